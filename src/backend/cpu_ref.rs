@@ -1,0 +1,201 @@
+//! The CPU reference: MODEL.md §4's literal algorithm with dense traces, one
+//! trial at a time, in f32. It is the oracle the other backends are checked
+//! against, so it is written to be read beside the paper's Algorithm 1.
+
+use super::{ftz, Backend, Recorder, TrialOutcome};
+use crate::model::rng::Purpose;
+use crate::model::{emg::CHANNELS, Model};
+use crate::sweep::{Sweep, Trial};
+use rayon::prelude::*;
+
+/// The reference backend: trials in parallel across all cores, each dense.
+pub struct CpuRef;
+
+/// Steps between two progress reports of one trial.
+const PROGRESS_EVERY: u32 = 1024;
+
+impl Backend for CpuRef {
+    fn name(&self) -> String {
+        "cpu-ref".into()
+    }
+
+    fn bytes_per_trial(&self, sweep: &Sweep) -> u64 {
+        let features = sweep.cells.iter().map(|c| c.layout().features).max().unwrap_or(0) as u64;
+        // Six weight and trace vectors and the dense x, in f32.
+        7 * 4 * features
+    }
+
+    fn batch_size(&self, _sweep: &Sweep) -> usize {
+        // Large enough to keep every core busy, small enough that an interrupted
+        // run loses little.
+        64 * rayon::current_num_threads()
+    }
+
+    fn run(&self, sweep: &Sweep, trials: &[Trial], progress: &(dyn Fn(u64) + Sync)) -> anyhow::Result<Vec<TrialOutcome>> {
+        let pool = ftz::pool()?;
+        Ok(pool.install(|| {
+            trials
+                .par_iter()
+                .map(|trial| {
+                    let model = Model::new(&sweep.cells[trial.cell as usize].params, trial.seed);
+                    run_trial(&model, sweep.steps, sweep.bin_steps, progress)
+                })
+                .collect()
+        }))
+    }
+}
+
+/// Runs one trial to the end, or until it diverges.
+pub fn run_trial(model: &Model, steps: u32, bin_steps: u32, progress: &(dyn Fn(u64) + Sync)) -> TrialOutcome {
+    let mut state = State::new(model);
+    let mut recorder = Recorder::new(steps, bin_steps);
+    for t in 0..steps {
+        let Some(r) = state.step(model, t) else {
+            progress(u64::from(steps - t / PROGRESS_EVERY * PROGRESS_EVERY));
+            return recorder.finish(true);
+        };
+        recorder.step(t, r.error, r.mdp_reward, r.human_reward, r.feedback, r.sigma);
+        if (t + 1) % PROGRESS_EVERY == 0 {
+            progress(u64::from(PROGRESS_EVERY));
+        }
+    }
+    progress(u64::from(steps % PROGRESS_EVERY));
+    let finite = [&state.w_mu, &state.w_sigma, &state.v].iter().all(|w| w.iter().all(|x| x.is_finite()));
+    recorder.finish(!finite)
+}
+
+/// What one step reports (MODEL.md §6).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepReport {
+    pub error: f32,
+    pub mdp_reward: f32,
+    pub human_reward: f32,
+    pub feedback: bool,
+    pub sigma: f32,
+}
+
+/// The dense state of one trial.
+#[derive(Clone, Debug)]
+pub struct State {
+    pub w_mu: Vec<f32>,
+    pub w_sigma: Vec<f32>,
+    pub v: Vec<f32>,
+    pub e_mu: Vec<f32>,
+    pub e_sigma: Vec<f32>,
+    pub e_v: Vec<f32>,
+    /// x(s_t) as a dense 0/1 vector, and its active indices.
+    pub x: Vec<f32>,
+    pub active: Vec<u32>,
+    active_next: Vec<u32>,
+    pub theta: f32,
+    /// The EMG's moving averages m_c.
+    pub smoothed: [f32; CHANNELS],
+    /// H_t, the smeared human reward.
+    pub human: f32,
+}
+
+impl State {
+    /// The state before step 0: zero weights and traces, θ_0 = c, and s_0
+    /// observed after the EMG samples of step 0.
+    pub fn new(model: &Model) -> State {
+        let n = model.layout.features;
+        let (task, emg) = (&model.task, &model.emg);
+        let mut smoothed = [0.0f32; CHANNELS];
+        emg.advance(&mut smoothed, emg.posture(task, 0), model.key, 0, Purpose::Emg);
+        let theta = task.center;
+        let mut active = vec![0u32; model.layout.active];
+        model.layout.active_features([model.calibration.observe(&smoothed), task.normalize(theta)], &mut active);
+        let mut x = vec![0.0f32; n];
+        for &i in &active {
+            x[i as usize] = 1.0;
+        }
+        State {
+            w_mu: vec![0.0; n],
+            w_sigma: vec![0.0; n],
+            v: vec![0.0; n],
+            e_mu: vec![0.0; n],
+            e_sigma: vec![0.0; n],
+            e_v: vec![0.0; n],
+            x,
+            active_next: active.clone(),
+            active,
+            theta,
+            smoothed,
+            human: 0.0,
+        }
+    }
+
+    /// Step `t` of Algorithm 1. `None` when the trial diverges (a non-finite μ,
+    /// σ or δ); the state is then left as it was before the step.
+    pub fn step(&mut self, model: &Model, t: u32) -> Option<StepReport> {
+        let Model { task, emg, calibration, layout, agent, trainer, key } = model;
+
+        // §4.1: the policy at s_t.
+        let mu = dot(&self.w_mu, &self.active);
+        let w_sigma_x = dot(&self.w_sigma, &self.active);
+        let sigma = agent.sigma(w_sigma_x);
+        if !(mu.is_finite() && w_sigma_x.is_finite() && sigma.is_finite()) {
+            return None;
+        }
+        // §4.2: act; §1: the arm moves and the MDP rewards.
+        let a = agent.action(mu, sigma, *key, t);
+        let theta_next = task.step(self.theta, a);
+        let target_next = task.target(t + 1);
+        let error = (theta_next - target_next).abs();
+        let mdp_reward = task.reward(error);
+        // §5: the human's feedback, smeared.
+        let h = trainer.feedback(*key, t, self.theta, theta_next, target_next);
+        let human = trainer.smear(self.human, h);
+        // §2, §3: s_{t+1} from the EMG samples of step t + 1 and the new angle.
+        let mut smoothed = self.smoothed;
+        emg.advance(&mut smoothed, emg.posture(task, t + 1), *key, t + 1, Purpose::Emg);
+        let s_next = [calibration.observe(&smoothed), task.normalize(theta_next)];
+        layout.active_features(s_next, &mut self.active_next);
+
+        // §4.3: the TD error of r = r_{t+1} + H_{t+1}.
+        let r = mdp_reward + human;
+        let delta = r + agent.gamma * dot(&self.v, &self.active_next) - dot(&self.v, &self.active);
+        if !delta.is_finite() {
+            return None;
+        }
+        // §4.4–6 on every feature, as written.
+        let n = self.x.len();
+        let (x, e_v, v) = (&self.x[..n], &mut self.e_v[..n], &mut self.v[..n]);
+        let (e_mu, w_mu) = (&mut self.e_mu[..n], &mut self.w_mu[..n]);
+        let (e_sigma, w_sigma) = (&mut self.e_sigma[..n], &mut self.w_sigma[..n]);
+        let deviation = a - mu;
+        let spread = deviation * deviation - sigma * sigma;
+        let (step_v, step_mu, step_sigma) = (agent.alpha_v * delta, agent.alpha_mu * delta, agent.alpha_sigma * delta);
+        for i in 0..n {
+            e_v[i] = (agent.critic_decay * e_v[i] + x[i]).min(1.0);
+            v[i] += step_v * e_v[i];
+            e_mu[i] = agent.lambda_w * e_mu[i] + deviation * x[i];
+            w_mu[i] += step_mu * e_mu[i];
+            e_sigma[i] = agent.lambda_w * e_sigma[i] + spread * x[i];
+            w_sigma[i] += step_sigma * e_sigma[i];
+        }
+
+        // s_t ← s_{t+1}.
+        for &i in &self.active {
+            self.x[i as usize] = 0.0;
+        }
+        for &i in &self.active_next {
+            self.x[i as usize] = 1.0;
+        }
+        std::mem::swap(&mut self.active, &mut self.active_next);
+        self.theta = theta_next;
+        self.smoothed = smoothed;
+        self.human = human;
+        Some(StepReport { error, mdp_reward, human_reward: human, feedback: h != 0.0, sigma })
+    }
+}
+
+/// wᵀx for a binary x given by its active indices, summed in index order
+/// (the same sum as the dense product: the other terms are exact zeros).
+pub fn dot(w: &[f32], active: &[u32]) -> f32 {
+    let mut s = 0.0f32;
+    for &i in active {
+        s += w[i as usize];
+    }
+    s
+}

@@ -1,0 +1,12 @@
+//! hfsweep: dense sweeps of human-feedback actor-critic trials.
+//!
+//! Data flows one way: a sweep file ([`sweep`]) becomes trials, a
+//! [`backend`] runs them on the model ([`model`]), and [`output`] writes
+//! and reads the results.
+
+pub mod backend;
+pub mod model;
+pub mod output;
+pub mod plan;
+pub mod run;
+pub mod sweep;

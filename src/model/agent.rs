@@ -1,0 +1,44 @@
+//! MODEL.md §4: the continuous actor-critic's constants and its policy.
+//! The weight and trace updates live with each backend, in §4's order.
+
+use super::params::Params;
+use super::rng::{draw, normal_pair, Purpose};
+
+/// The agent's constants for one trial, step sizes already divided by m.
+#[derive(Clone, Debug)]
+pub struct Agent {
+    pub gamma: f32,
+    pub lambda_w: f32,
+    /// λ_v·γ: the critic trace's decay, scaled by γ as the paper states.
+    pub critic_decay: f32,
+    pub alpha_v: f32,
+    pub alpha_mu: f32,
+    pub alpha_sigma: f32,
+    pub sigma_min: f32,
+}
+
+impl Agent {
+    pub fn new(p: &Params, active: usize) -> Agent {
+        let m = active as f32;
+        Agent {
+            gamma: p.gamma,
+            lambda_w: p.lambda_w,
+            critic_decay: p.lambda_v * p.gamma,
+            alpha_v: p.alpha_v / m,
+            alpha_mu: p.alpha_mu / m,
+            alpha_sigma: p.alpha_sigma / m,
+            sigma_min: p.sigma_min,
+        }
+    }
+
+    /// σ = max(σ_min, exp(w_σᵀx)).
+    pub fn sigma(&self, w_sigma_x: f32) -> f32 {
+        self.sigma_min.max(w_sigma_x.exp())
+    }
+
+    /// a ~ N(μ, σ²), from the step's policy draw.
+    pub fn action(&self, mu: f32, sigma: f32, key: [u32; 2], t: u32) -> f32 {
+        let w = draw(key, t, Purpose::Policy, 0);
+        mu + sigma * normal_pair(w[0], w[1]).0
+    }
+}

@@ -1,0 +1,357 @@
+//! Every parameter of MODEL.md, with its default and allowed range, stated once.
+//!
+//! The `params!` table below generates the typed [`Params`] the model reads
+//! and the [`SPECS`] registry that sweep files, validation, Parquet columns
+//! and documentation read. Registry order is MODEL.md's order.
+
+use std::fmt;
+
+/// A parameter's value as a sweep file gives it (kept in f64 so that Parquet
+/// columns show the value the user wrote, not its f32 rounding).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Value {
+    Real(f64),
+    Int(i64),
+    RealList(Vec<f64>),
+    IntList(Vec<i64>),
+}
+
+impl fmt::Display for Value {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fn join<T: fmt::Display>(f: &mut fmt::Formatter<'_>, xs: &[T]) -> fmt::Result {
+            let parts: Vec<String> = xs.iter().map(|x| x.to_string()).collect();
+            write!(f, "[{}]", parts.join(", "))
+        }
+        match self {
+            Value::Real(x) => write!(f, "{x}"),
+            Value::Int(x) => write!(f, "{x}"),
+            Value::RealList(xs) => join(f, xs),
+            Value::IntList(xs) => join(f, xs),
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    Real,
+    Int,
+    RealList,
+    IntList,
+}
+
+impl Kind {
+    pub fn describe(self) -> &'static str {
+        match self {
+            Kind::Real => "a number",
+            Kind::Int => "a whole number",
+            Kind::RealList => "a list of numbers",
+            Kind::IntList => "a list of whole numbers",
+        }
+    }
+}
+
+/// An interval of allowed values (for lists, of each element).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Range {
+    pub lo: f64,
+    pub hi: f64,
+    pub lo_open: bool,
+    pub hi_open: bool,
+}
+
+impl Range {
+    pub const fn closed(lo: f64, hi: f64) -> Range {
+        Range { lo, hi, lo_open: false, hi_open: false }
+    }
+    pub const fn closed_open(lo: f64, hi: f64) -> Range {
+        Range { lo, hi, lo_open: false, hi_open: true }
+    }
+    pub const fn open_closed(lo: f64, hi: f64) -> Range {
+        Range { lo, hi, lo_open: true, hi_open: false }
+    }
+    pub const fn at_least(lo: f64) -> Range {
+        Range { lo, hi: f64::INFINITY, lo_open: false, hi_open: true }
+    }
+    pub const fn positive() -> Range {
+        Range { lo: 0.0, hi: f64::INFINITY, lo_open: true, hi_open: true }
+    }
+    pub const fn finite() -> Range {
+        Range { lo: f64::NEG_INFINITY, hi: f64::INFINITY, lo_open: true, hi_open: true }
+    }
+
+    pub fn contains(&self, x: f64) -> bool {
+        let above = if self.lo_open { x > self.lo } else { x >= self.lo };
+        let below = if self.hi_open { x < self.hi } else { x <= self.hi };
+        x.is_finite() && above && below
+    }
+}
+
+impl fmt::Display for Range {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let lo = if self.lo.is_infinite() { "-inf".to_string() } else { self.lo.to_string() };
+        let hi = if self.hi.is_infinite() { "inf".to_string() } else { self.hi.to_string() };
+        let open = if self.lo_open { '(' } else { '[' };
+        let close = if self.hi_open { ')' } else { ']' };
+        write!(f, "{open}{lo}, {hi}{close}")
+    }
+}
+
+/// One parameter: its sweep-file key (also its Parquet column), its kind,
+/// default, range, the MODEL.md section it belongs to and what it means.
+#[derive(Debug)]
+pub struct Spec {
+    pub name: &'static str,
+    pub kind: Kind,
+    pub default: DefaultValue,
+    pub range: Range,
+    pub section: u8,
+    pub doc: &'static str,
+}
+
+/// A default in a form that can live in a `const` table.
+#[derive(Debug)]
+pub enum DefaultValue {
+    Real(f64),
+    Int(i64),
+    RealList(&'static [f64]),
+    IntList(&'static [i64]),
+}
+
+impl Spec {
+    pub fn default_value(&self) -> Value {
+        match self.default {
+            DefaultValue::Real(x) => Value::Real(x),
+            DefaultValue::Int(x) => Value::Int(x),
+            DefaultValue::RealList(xs) => Value::RealList(xs.to_vec()),
+            DefaultValue::IntList(xs) => Value::IntList(xs.to_vec()),
+        }
+    }
+
+    /// Checks a value of the right kind against the range; the message names the range.
+    pub fn check(&self, value: &Value) -> Result<(), String> {
+        let elements: Vec<f64> = match value {
+            Value::Real(x) => vec![*x],
+            Value::Int(x) => vec![*x as f64],
+            Value::RealList(xs) => xs.clone(),
+            Value::IntList(xs) => xs.iter().map(|&x| x as f64).collect(),
+        };
+        let is_list = matches!(value, Value::RealList(_) | Value::IntList(_));
+        if is_list && elements.is_empty() {
+            return Err("the list is empty".into());
+        }
+        for x in elements {
+            if !self.range.contains(x) {
+                let what = if is_list { "each element must lie in" } else { "allowed range" };
+                return Err(format!("{value} is out of range ({what} {})", self.range));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Looks a parameter up by its sweep-file key.
+pub fn spec(name: &str) -> Option<(usize, &'static Spec)> {
+    SPECS.iter().enumerate().find(|(_, s)| s.name == name)
+}
+
+/// The default value of every parameter, in registry order.
+pub fn defaults() -> Vec<Value> {
+    SPECS.iter().map(Spec::default_value).collect()
+}
+
+trait FromValue {
+    fn from_value(v: &Value) -> Self;
+}
+impl FromValue for f32 {
+    fn from_value(v: &Value) -> f32 {
+        match v {
+            Value::Real(x) => *x as f32,
+            Value::Int(x) => *x as f32,
+            other => unreachable!("checked kind: {other:?}"),
+        }
+    }
+}
+impl FromValue for u32 {
+    fn from_value(v: &Value) -> u32 {
+        match v {
+            Value::Int(x) => *x as u32,
+            other => unreachable!("checked kind: {other:?}"),
+        }
+    }
+}
+impl FromValue for Vec<f32> {
+    fn from_value(v: &Value) -> Vec<f32> {
+        match v {
+            Value::RealList(xs) => xs.iter().map(|&x| x as f32).collect(),
+            other => unreachable!("checked kind: {other:?}"),
+        }
+    }
+}
+impl FromValue for Vec<u32> {
+    fn from_value(v: &Value) -> Vec<u32> {
+        match v {
+            Value::IntList(xs) => xs.iter().map(|&x| x as u32).collect(),
+            other => unreachable!("checked kind: {other:?}"),
+        }
+    }
+}
+
+macro_rules! params {
+    ($( $(#[doc = $doc:literal])+ $name:ident : $kind:ident = $default:expr, $range:expr, section $sec:literal; )+) => {
+        /// The model's parameters for one trial, typed as the model reads them (f32 arithmetic, MODEL.md §7).
+        #[derive(Clone, Debug, PartialEq)]
+        pub struct Params {
+            $( $(#[doc = $doc])+ pub $name: params!(@ty $kind), )+
+        }
+
+        /// The registry: one entry per parameter, in MODEL.md's order.
+        pub const SPECS: &[Spec] = &[
+            $( Spec {
+                name: stringify!($name),
+                kind: Kind::$kind,
+                default: DefaultValue::$kind($default),
+                range: $range,
+                section: $sec,
+                doc: concat!($($doc),+),
+            }, )+
+        ];
+
+        impl Params {
+            /// Builds the typed parameters from values in registry order, already checked.
+            pub fn from_values(values: &[Value]) -> Params {
+                assert_eq!(values.len(), SPECS.len(), "one value per parameter");
+                let mut it = values.iter();
+                Params { $( $name: FromValue::from_value(it.next().unwrap()), )+ }
+            }
+        }
+    };
+    (@ty Real) => { f32 };
+    (@ty Int) => { u32 };
+    (@ty RealList) => { Vec<f32> };
+    (@ty IntList) => { Vec<u32> };
+}
+
+params! {
+    /// Lower joint limit θ_lo of the right elbow, rad.
+    theta_lo: Real = 0.0349, Range::finite(), section 1;
+    /// Upper joint limit θ_hi of the right elbow, rad.
+    theta_hi: Real = 1.5446, Range::finite(), section 1;
+    /// Amplitude A of the left arm's motion θ*(t) = c + A·sin(2πt/P), rad.
+    amplitude: Real = 0.6, Range::at_least(0.0), section 1;
+    /// Period P of the left arm's motion, steps.
+    period: Real = 200.0, Range::positive(), section 1;
+    /// Largest applied displacement per step, rad: clip(a, −clip, clip).
+    action_clip: Real = 0.1, Range::positive(), section 1;
+    /// Δθ_max: tracking error below which the MDP reward is 1, rad.
+    error_threshold: Real = 0.1, Range::positive(), section 1;
+    /// Electromechanical lead L of the EMG over the posture, steps.
+    emg_lead: Int = 2, Range::closed(0.0, 1e6), section 2;
+    /// Resting tone of every EMG channel's envelope.
+    emg_tone: Real = 0.05, Range::at_least(0.0), section 2;
+    /// Gains of the four flexor channels on flexion, mirrored by the four extensor channels on extension.
+    emg_gains: RealList = &[1.0, 0.8, 0.6, 0.4], Range::at_least(0.0), section 2;
+    /// Gain of every channel on the opposite muscle's drive.
+    emg_crosstalk: Real = 0.1, Range::at_least(0.0), section 2;
+    /// β of the EMG's exponential moving average, per raw sample.
+    emg_beta: Real = 0.05, Range::open_closed(0.0, 1.0), section 2;
+    /// S: raw EMG samples per control step.
+    samples_per_step: Int = 6, Range::closed(1.0, 1000.0), section 2;
+    /// Steps of the calibration run from which each trial's PCA is computed.
+    calibration_steps: Int = 400, Range::closed(2.0, 1e7), section 2;
+    /// Grid resolutions n of the tile coder, one group of tilings each.
+    tile_resolutions: IntList = &[5, 8, 12, 20], Range::closed(1.0, 1000.0), section 3;
+    /// T: tilings per resolution.
+    tilings: Int = 25, Range::closed(1.0, 1000.0), section 3;
+    /// Discount γ.
+    gamma: Real = 0.9, Range::closed(0.0, 1.0), section 4;
+    /// Actor trace decay λ_w.
+    lambda_w: Real = 0.3, Range::closed(0.0, 1.0), section 4;
+    /// Critic trace decay λ_v.
+    lambda_v: Real = 0.7, Range::closed(0.0, 1.0), section 4;
+    /// Critic step size before division by m: α_v = alpha_v / m.
+    alpha_v: Real = 0.1, Range::at_least(0.0), section 4;
+    /// Actor mean step size before division by m: α_μ = alpha_mu / m.
+    alpha_mu: Real = 0.01, Range::at_least(0.0), section 4;
+    /// Actor spread step size before division by m: α_σ = alpha_sigma / m.
+    alpha_sigma: Real = 0.01, Range::at_least(0.0), section 4;
+    /// Lower bound σ_min of the policy's standard deviation.
+    sigma_min: Real = 0.01, Range::positive(), section 4;
+    /// P(feedback): probability that the human gives feedback after a step.
+    p_feedback: Real = 0.0, Range::closed(0.0, 1.0), section 5;
+    /// P(correct): probability that a given feedback is the correct one.
+    p_correct: Real = 1.0, Range::closed(0.0, 1.0), section 5;
+    /// Decay with which each feedback is carried forward: H ← smear·H + scale·h.
+    smear: Real = 0.0, Range::closed_open(0.0, 1.0), section 5;
+    /// Scale β of each human feedback.
+    feedback_scale: Real = 1.0, Range::at_least(0.0), section 5;
+}
+
+/// The largest tile coder a trial may have (features); beyond it a dense
+/// trial would need more than a gigabyte.
+pub const MAX_FEATURES: u64 = 1 << 26;
+
+impl Params {
+    /// Checks what no single range can: relations between parameters.
+    /// Returns the key to blame and the message.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        if self.theta_lo >= self.theta_hi {
+            return Err((
+                "theta_hi",
+                format!("theta_hi = {} must be above theta_lo = {}", self.theta_hi, self.theta_lo),
+            ));
+        }
+        if self.emg_gains.len() != 4 {
+            return Err((
+                "emg_gains",
+                format!("needs exactly 4 gains (one per flexor channel), got {}", self.emg_gains.len()),
+            ));
+        }
+        if self.tile_resolutions.len() > 64 {
+            return Err(("tile_resolutions", "at most 64 resolutions".into()));
+        }
+        let features = crate::model::tiles::Layout::new(&self.tile_resolutions, self.tilings).features as u64;
+        if features > MAX_FEATURES {
+            return Err((
+                "tile_resolutions",
+                format!(
+                    "this layout has {features} features; at most {MAX_FEATURES} are allowed (lower tilings or the resolutions)"
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl Default for Params {
+    fn default() -> Params {
+        Params::from_values(&defaults())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_in_range_and_valid() {
+        for s in SPECS {
+            s.check(&s.default_value()).unwrap_or_else(|e| panic!("{}: {e}", s.name));
+        }
+        Params::default().validate().unwrap();
+    }
+
+    #[test]
+    fn names_are_unique() {
+        for (i, s) in SPECS.iter().enumerate() {
+            assert_eq!(spec(s.name).unwrap().0, i, "{} appears twice", s.name);
+        }
+    }
+
+    #[test]
+    fn ranges_print_as_intervals() {
+        assert_eq!(Range::closed_open(0.0, 1.0).to_string(), "[0, 1)");
+        assert_eq!(Range::positive().to_string(), "(0, inf)");
+        assert!(!Range::closed_open(0.0, 1.0).contains(1.0));
+        assert!(!Range::finite().contains(f64::NAN));
+    }
+}

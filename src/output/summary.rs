@@ -1,0 +1,182 @@
+//! Per-cell summaries of a results directory: the paper's statistic, mean
+//! and standard error of the final error.
+
+use super::{read_table, TRIALS};
+use crate::model::params::SPECS;
+use anyhow::{bail, Context};
+use arrow_array::{Array, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray, UInt32Array};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// One cell's row of the summary.
+#[derive(Clone, Debug, Serialize)]
+pub struct CellSummary {
+    pub cell: u32,
+    pub group: String,
+    /// The values of the parameters that vary across the sweep, by name.
+    pub params: BTreeMap<String, String>,
+    /// Trials that finished (their final errors are summarised).
+    pub n: usize,
+    pub diverged: usize,
+    pub mean: Option<f64>,
+    pub sem: Option<f64>,
+}
+
+/// The cells of a results directory, in cell order, and the names of the
+/// parameters that vary between them, in registry order.
+pub struct Summary {
+    pub varying: Vec<String>,
+    pub cells: Vec<CellSummary>,
+}
+
+/// Reads `dir/trials` and summarises it per cell.
+pub fn summarize(dir: &Path) -> anyhow::Result<Summary> {
+    let batches = read_table(dir, TRIALS)?;
+    let mut rows: BTreeMap<u32, (String, Vec<String>, Vec<f64>, usize)> = BTreeMap::new();
+    let mut distinct: Vec<std::collections::BTreeSet<String>> = vec![Default::default(); SPECS.len()];
+    for batch in &batches {
+        let cell: &UInt32Array = column(batch, "cell")?;
+        let group: &StringArray = column(batch, "group")?;
+        let final_error: &Float64Array = column(batch, "final_error")?;
+        let diverged: &BooleanArray = column(batch, "diverged")?;
+        let params: Vec<Vec<String>> = SPECS.iter().map(|s| text_column(batch, s.name)).collect::<anyhow::Result<_>>()?;
+        for r in 0..batch.num_rows() {
+            let values: Vec<String> = params.iter().map(|col| col[r].clone()).collect();
+            for (set, v) in distinct.iter_mut().zip(&values) {
+                set.insert(v.clone());
+            }
+            let entry = rows.entry(cell.value(r)).or_insert_with(|| (group.value(r).to_string(), values, Vec::new(), 0));
+            if diverged.value(r) || final_error.is_null(r) {
+                entry.3 += 1;
+            } else {
+                entry.2.push(final_error.value(r));
+            }
+        }
+    }
+    let varying: Vec<usize> = (0..SPECS.len()).filter(|&i| distinct[i].len() > 1).collect();
+    let cells = rows
+        .into_iter()
+        .map(|(cell, (group, values, errors, diverged))| {
+            let (mean, sem) = mean_sem(&errors);
+            CellSummary {
+                cell,
+                group,
+                params: varying.iter().map(|&i| (SPECS[i].name.to_string(), values[i].clone())).collect(),
+                n: errors.len(),
+                diverged,
+                mean,
+                sem,
+            }
+        })
+        .collect();
+    Ok(Summary { varying: varying.iter().map(|&i| SPECS[i].name.to_string()).collect(), cells })
+}
+
+/// Mean and standard error of the mean (sample standard deviation / √n).
+pub fn mean_sem(xs: &[f64]) -> (Option<f64>, Option<f64>) {
+    if xs.is_empty() {
+        return (None, None);
+    }
+    let n = xs.len() as f64;
+    let mean = xs.iter().sum::<f64>() / n;
+    if xs.len() < 2 {
+        return (Some(mean), None);
+    }
+    let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (Some(mean), Some((var / n).sqrt()))
+}
+
+fn column<'a, T: 'static>(batch: &'a RecordBatch, name: &str) -> anyhow::Result<&'a T> {
+    let Some(col) = batch.column_by_name(name) else { bail!("the trials table has no `{name}` column") };
+    col.as_any().downcast_ref::<T>().with_context(|| format!("column `{name}` has type {}, not the one hfsweep writes", col.data_type()))
+}
+
+fn text_column(batch: &RecordBatch, name: &str) -> anyhow::Result<Vec<String>> {
+    let Some(col) = batch.column_by_name(name) else { bail!("the trials table has no `{name}` column") };
+    let any = col.as_any();
+    if let Some(a) = any.downcast_ref::<Float64Array>() {
+        Ok(a.values().iter().map(|v| v.to_string()).collect())
+    } else if let Some(a) = any.downcast_ref::<Int64Array>() {
+        Ok(a.values().iter().map(|v| v.to_string()).collect())
+    } else if let Some(a) = any.downcast_ref::<StringArray>() {
+        Ok((0..a.len()).map(|i| a.value(i).to_string()).collect())
+    } else {
+        bail!("column `{name}` has type {}, not the one hfsweep writes", col.data_type())
+    }
+}
+
+/// The summary as an aligned text table, as CSV, or as JSON.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    Table,
+    Csv,
+    Json,
+}
+
+impl Summary {
+    pub fn render(&self, format: Format) -> String {
+        match format {
+            Format::Json => serde_json::to_string_pretty(&self.cells).expect("summaries serialise") + "\n",
+            Format::Csv => self.rows().iter().map(|r| r.iter().map(|c| csv_field(c)).collect::<Vec<_>>().join(",") + "\n").collect(),
+            Format::Table => {
+                let rows = self.rows();
+                let widths: Vec<usize> = (0..rows[0].len()).map(|c| rows.iter().map(|r| r[c].len()).max().unwrap_or(0)).collect();
+                let mut out = String::new();
+                for row in rows {
+                    let cells: Vec<String> = row.iter().zip(&widths).enumerate().map(|(c, (v, &w))| {
+                        // Text left, numbers right.
+                        if c == 1 { format!("{v:<w$}") } else { format!("{v:>w$}") }
+                    }).collect();
+                    out += cells.join("  ").trim_end();
+                    out.push('\n');
+                }
+                out
+            }
+        }
+    }
+
+    fn rows(&self) -> Vec<Vec<String>> {
+        let mut header = vec!["cell".to_string(), "group".to_string()];
+        header.extend(self.varying.iter().cloned());
+        header.extend(["n", "diverged", "mean_final_error", "sem"].map(String::from));
+        let opt = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:.4}"));
+        let mut rows = vec![header];
+        for c in &self.cells {
+            let mut row = vec![c.cell.to_string(), c.group.clone()];
+            row.extend(self.varying.iter().map(|k| c.params[k].clone()));
+            row.extend([c.n.to_string(), c.diverged.to_string(), opt(c.mean), opt(c.sem)]);
+            rows.push(row);
+        }
+        rows
+    }
+}
+
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mean_and_standard_error() {
+        let (m, s) = mean_sem(&[1.0, 2.0, 3.0, 4.0]);
+        assert_eq!(m, Some(2.5));
+        // Sample variance 5/3, SEM = sqrt(5/12).
+        assert!((s.unwrap() - (5.0f64 / 12.0).sqrt()).abs() < 1e-12);
+        assert_eq!(mean_sem(&[]), (None, None));
+        assert_eq!(mean_sem(&[2.0]), (Some(2.0), None));
+    }
+
+    #[test]
+    fn csv_quotes_lists() {
+        assert_eq!(csv_field("[5, 8]"), "\"[5, 8]\"");
+        assert_eq!(csv_field("0.5"), "0.5");
+    }
+}

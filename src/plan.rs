@@ -1,0 +1,78 @@
+//! `hfsweep plan`: what a sweep will run and what it will need, computed
+//! without running anything.
+
+use crate::backend::{cpu_ref::CpuRef, Backend};
+use crate::sweep::{Method, Sweep};
+use std::fmt::Write;
+
+/// A human-readable plan of the sweep.
+pub fn describe(sweep: &Sweep) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "sweep `{}` (seed {}): {} groups, {} cells, {} trials × {} steps = {:.3e} trial-steps",
+        sweep.name,
+        sweep.seed,
+        sweep.groups.len(),
+        sweep.cells.len(),
+        sweep.trials.len(),
+        sweep.steps,
+        sweep.trial_steps() as f64
+    );
+    let mut rows = vec![["group", "method", "cells", "replicates", "trials", "keys"].map(String::from).to_vec()];
+    for (g, group) in sweep.groups.iter().enumerate() {
+        let cells = sweep.cells.iter().filter(|c| c.group == g).count();
+        rows.push(vec![
+            group.name.clone(),
+            match group.method {
+                Method::Grid => "grid".into(),
+                Method::Random => "random".into(),
+            },
+            cells.to_string(),
+            group.replicates.to_string(),
+            (cells * group.replicates as usize).to_string(),
+            if group.keys.is_empty() { "(base only)".into() } else { group.keys.join(", ") },
+        ]);
+    }
+    let widths: Vec<usize> = (0..6).map(|c| rows.iter().map(|r| r[c].len()).max().unwrap_or(0)).collect();
+    for row in &rows {
+        let line: Vec<String> = row.iter().zip(&widths).map(|(v, w)| format!("{v:<w$}")).collect();
+        let _ = writeln!(s, "  {}", line.join("  ").trim_end());
+    }
+    let features = sweep.cells.iter().map(|c| c.layout().features).max().unwrap_or(0);
+    let backend = CpuRef;
+    let per_trial = backend.bytes_per_trial(sweep);
+    let batch = backend.batch_size(sweep).min(sweep.trials.len());
+    let _ = writeln!(
+        s,
+        "memory: {} per trial on {} (largest layout: {features} features); batches of {batch} trials: {}",
+        bytes(per_trial),
+        backend.name(),
+        bytes(per_trial * batch as u64)
+    );
+    let _ = writeln!(
+        s,
+        "output: {} trial rows, {} curve rows ({} bins of {} steps per trial)",
+        sweep.trials.len(),
+        sweep.trials.len() as u64 * u64::from(sweep.bins()),
+        sweep.bins(),
+        sweep.bin_steps
+    );
+    s
+}
+
+/// Bytes in the largest binary unit that keeps the number at least 1.
+pub fn bytes(n: u64) -> String {
+    const UNITS: [&str; 5] = ["B", "KiB", "MiB", "GiB", "TiB"];
+    let mut x = n as f64;
+    let mut unit = 0;
+    while x >= 1024.0 && unit + 1 < UNITS.len() {
+        x /= 1024.0;
+        unit += 1;
+    }
+    if unit == 0 {
+        format!("{n} B")
+    } else {
+        format!("{x:.1} {}", UNITS[unit])
+    }
+}

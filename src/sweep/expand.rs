@@ -1,0 +1,222 @@
+//! Groups → cells: parameter values read against the registry, grids
+//! multiplied out, random groups drawn. Keys are taken in sorted order, so a
+//! sweep's cells do not depend on the order its keys are written in.
+
+use super::file::{Entries, InputError, Locator, Raw};
+use super::{Cell, Group, Method};
+use crate::model::params::{self, Kind, Params, Spec, Value};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use toml::Spanned;
+
+pub(super) fn cells(raw: &Raw, text: &str, origin: &str) -> Result<(Vec<Group>, Vec<Cell>), InputError> {
+    let loc = Locator { text, origin };
+    let mut base = params::defaults();
+    for (key, value) in &raw.base {
+        let (index, spec) = params::spec(key).expect("keys checked when parsed");
+        base[index] = single(spec, value.get_ref()).map_err(|e| loc.at(value.span(), format!("[base], key `{key}`: {e}")))?;
+    }
+
+    let mut groups = Vec::with_capacity(raw.groups.len());
+    let mut cells = Vec::new();
+    for (g, group) in raw.groups.iter().enumerate() {
+        let context = |key: &str| format!("group `{}`, key `{key}`", group.name);
+        let points: Vec<Vec<(usize, Value)>> = match group.method {
+            Method::Grid => {
+                let mut axes = Vec::new();
+                for (key, value) in &group.params {
+                    let (index, spec) = params::spec(key).expect("keys checked when parsed");
+                    let values = grid_values(spec, value).map_err(|e| loc.at(value.span(), format!("{}: {e}", context(key))))?;
+                    axes.push((index, values));
+                }
+                product(&axes)
+            }
+            Method::Random => {
+                let draws = random_draws(&group.params).map_err(|(span, key, e)| loc.at(span, format!("{}: {e}", context(&key))))?;
+                let mut rng = ChaCha8Rng::seed_from_u64(raw.seed ^ (g as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+                (0..group.samples).map(|_| draws.iter().map(|(i, d)| (*i, d.draw(&mut rng))).collect()).collect()
+            }
+        };
+        for point in points {
+            let mut values = base.clone();
+            for (index, value) in point {
+                values[index] = value;
+            }
+            let params = Params::from_values(&values);
+            if let Err((key, message)) = params.validate() {
+                let at = group.params.get(key).or_else(|| raw.base.get(key)).map(Spanned::span).unwrap_or(0..0);
+                return Err(loc.at(at, format!("group `{}`, key `{key}`: {message}", group.name)));
+            }
+            cells.push(Cell { id: cells.len() as u32, group: g, values, params });
+        }
+        groups.push(Group {
+            name: group.name.clone(),
+            method: group.method,
+            replicates: group.replicates,
+            keys: group.params.keys().cloned().collect(),
+        });
+    }
+    Ok((groups, cells))
+}
+
+/// One value of a parameter's kind, in its range.
+fn single(spec: &Spec, v: &toml::Value) -> Result<Value, String> {
+    let number = |v: &toml::Value| match v {
+        toml::Value::Integer(i) => Some(*i as f64),
+        toml::Value::Float(f) => Some(*f),
+        _ => None,
+    };
+    let list = |v: &toml::Value| v.as_array().cloned();
+    let value = match spec.kind {
+        Kind::Real => number(v).map(Value::Real),
+        Kind::Int => v.as_integer().map(Value::Int),
+        Kind::RealList => list(v).and_then(|xs| xs.iter().map(number).collect::<Option<Vec<_>>>()).map(Value::RealList),
+        Kind::IntList => list(v).and_then(|xs| xs.iter().map(toml::Value::as_integer).collect::<Option<Vec<_>>>()).map(Value::IntList),
+    }
+    .ok_or_else(|| format!("{v} is not {}", spec.kind.describe()))?;
+    spec.check(&value)?;
+    Ok(value)
+}
+
+/// A grid axis: one value, a list of values, or `{ start, stop, num }`.
+fn grid_values(spec: &Spec, v: &Spanned<toml::Value>) -> Result<Vec<Value>, String> {
+    let list_kind = matches!(spec.kind, Kind::RealList | Kind::IntList);
+    match v.get_ref() {
+        toml::Value::Table(t) => {
+            if spec.kind != Kind::Real {
+                return Err(format!("a {{ start, stop, num }} range needs a real-valued parameter; list the values of this one ({})", spec.kind.describe()));
+            }
+            let (start, stop, num) = range_fields(t)?;
+            if num == 0 {
+                return Err("num = 0: a range needs at least one value".into());
+            }
+            if stop < start || (stop == start && num > 1) {
+                return Err(format!("stop = {stop} must be above start = {start}"));
+            }
+            (0..num)
+                .map(|i| {
+                    let x = if num == 1 { start } else if i == num - 1 { stop } else { start + (stop - start) * i as f64 / (num - 1) as f64 };
+                    let value = Value::Real(x);
+                    spec.check(&value).map(|_| value)
+                })
+                .collect()
+        }
+        toml::Value::Array(xs) if !list_kind || xs.first().is_some_and(toml::Value::is_array) => {
+            if xs.is_empty() {
+                return Err("the list of values is empty".into());
+            }
+            xs.iter().map(|x| single(spec, x)).collect()
+        }
+        other => Ok(vec![single(spec, other)?]),
+    }
+}
+
+fn range_fields(t: &toml::Table) -> Result<(f64, f64, u64), String> {
+    for key in t.keys() {
+        if !["start", "stop", "num"].contains(&key.as_str()) {
+            return Err(format!("unknown key `{key}` in a range (allowed: start, stop, num)"));
+        }
+    }
+    let field = |k: &str| -> Result<f64, String> {
+        match t.get(k) {
+            Some(toml::Value::Integer(i)) => Ok(*i as f64),
+            Some(toml::Value::Float(f)) if f.is_finite() => Ok(*f),
+            Some(other) => Err(format!("`{k}` = {other} is not a finite number")),
+            None => Err(format!("a range needs `start`, `stop` and `num`; `{k}` is missing")),
+        }
+    };
+    let num = match t.get("num") {
+        Some(toml::Value::Integer(n)) if (0..=1_000_000).contains(n) => *n as u64,
+        Some(other) => return Err(format!("`num` = {other} is out of range (allowed: a whole number in [0, 1000000])")),
+        None => return Err("a range needs `start`, `stop` and `num`; `num` is missing".into()),
+    };
+    Ok((field("start")?, field("stop")?, num))
+}
+
+/// The Cartesian product of the axes, the first axis slowest.
+fn product(axes: &[(usize, Vec<Value>)]) -> Vec<Vec<(usize, Value)>> {
+    let mut points = vec![Vec::new()];
+    for (index, values) in axes {
+        points = points
+            .into_iter()
+            .flat_map(|p| {
+                values.iter().map(move |v| {
+                    let mut q = p.clone();
+                    q.push((*index, v.clone()));
+                    q
+                })
+            })
+            .collect();
+    }
+    points
+}
+
+/// A random group's parameter: a distribution or one fixed value.
+enum Draw {
+    Fixed(Value),
+    Uniform(f64, f64),
+    LogUniform(f64, f64),
+    UniformInt(i64, i64),
+}
+
+impl Draw {
+    fn draw(&self, rng: &mut ChaCha8Rng) -> Value {
+        match *self {
+            Draw::Fixed(ref v) => v.clone(),
+            Draw::Uniform(lo, hi) => Value::Real(rng.random_range(lo..hi)),
+            Draw::LogUniform(lo, hi) => Value::Real(rng.random_range(lo.ln()..hi.ln()).exp().clamp(lo, hi)),
+            Draw::UniformInt(lo, hi) => Value::Int(rng.random_range(lo..=hi)),
+        }
+    }
+}
+
+type DrawError = (std::ops::Range<usize>, String, String);
+
+fn random_draws(entries: &Entries) -> Result<Vec<(usize, Draw)>, DrawError> {
+    let mut draws = Vec::new();
+    for (key, value) in entries {
+        let (index, spec) = params::spec(key).expect("keys checked when parsed");
+        let fail = |e: String| (value.span(), key.clone(), e);
+        let draw = match value.get_ref() {
+            toml::Value::Table(t) => distribution(spec, t).map_err(fail)?,
+            other => Draw::Fixed(single(spec, other).map_err(fail)?),
+        };
+        draws.push((index, draw));
+    }
+    Ok(draws)
+}
+
+fn distribution(spec: &Spec, t: &toml::Table) -> Result<Draw, String> {
+    for key in t.keys() {
+        if !["dist", "low", "high"].contains(&key.as_str()) {
+            return Err(format!("unknown key `{key}` in a distribution (allowed: dist, low, high)"));
+        }
+    }
+    let dist = t.get("dist").and_then(toml::Value::as_str).ok_or("a distribution needs `dist` = \"uniform\" or \"loguniform\"")?;
+    let bound = |k: &str| -> Result<f64, String> {
+        match t.get(k) {
+            Some(toml::Value::Integer(i)) => Ok(*i as f64),
+            Some(toml::Value::Float(f)) if f.is_finite() => Ok(*f),
+            Some(other) => Err(format!("`{k}` = {other} is not a finite number")),
+            None => Err(format!("a distribution needs `low` and `high`; `{k}` is missing")),
+        }
+    };
+    let (low, high) = (bound("low")?, bound("high")?);
+    if high <= low {
+        return Err(format!("high = {high} must be above low = {low}"));
+    }
+    let r = spec.range;
+    // Draws lie in [low, high), so `high` may sit on an open upper bound.
+    if !r.contains(low) || !(r.contains(high) || (r.hi_open && high == r.hi)) {
+        return Err(format!("[{low}, {high}) is out of range (allowed range {r})"));
+    }
+    match (spec.kind, dist) {
+        (Kind::Real, "uniform") => Ok(Draw::Uniform(low, high)),
+        (Kind::Real, "loguniform") if low > 0.0 => Ok(Draw::LogUniform(low, high)),
+        (Kind::Real, "loguniform") => Err(format!("loguniform needs low > 0, got {low}")),
+        (Kind::Int, "uniform") if low.fract() == 0.0 && high.fract() == 0.0 => Ok(Draw::UniformInt(low as i64, high as i64)),
+        (Kind::Int, "uniform") => Err("a whole-number parameter needs whole-number bounds".into()),
+        (Kind::Real | Kind::Int, other) => Err(format!("dist = {other:?} is not allowed (allowed: \"uniform\", \"loguniform\" for real-valued parameters)")),
+        _ => Err(format!("a list-valued parameter cannot be drawn; give one value ({})", spec.kind.describe())),
+    }
+}

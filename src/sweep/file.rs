@@ -1,0 +1,233 @@
+//! The sweep file's TOML, read with the position of every value so that
+//! each error can name the file, line, key and allowed range.
+
+use super::{Method, MAX_STEPS};
+use crate::model::params::SPECS;
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::fmt;
+use toml::Spanned;
+
+/// Bad input: a message that says what to fix. The command line exits with status 2.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct InputError(pub String);
+
+impl InputError {
+    pub fn new(message: impl Into<String>) -> InputError {
+        InputError(message.into())
+    }
+}
+
+impl fmt::Display for InputError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for InputError {}
+
+pub(super) type Entries = BTreeMap<String, Spanned<toml::Value>>;
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileSweep {
+    name: Spanned<String>,
+    seed: Spanned<i64>,
+    steps: Spanned<i64>,
+    bin_steps: Option<Spanned<i64>>,
+    #[serde(default)]
+    base: Entries,
+    #[serde(default)]
+    group: Vec<Spanned<Entries>>,
+}
+
+/// A sweep file's contents, checked except for parameter values.
+pub(super) struct Raw {
+    pub name: String,
+    pub seed: u64,
+    pub steps: u32,
+    pub bin_steps: u32,
+    pub base: Entries,
+    pub groups: Vec<RawGroup>,
+}
+
+pub(super) struct RawGroup {
+    pub name: String,
+    pub method: Method,
+    pub replicates: u32,
+    pub samples: u32,
+    pub params: Entries,
+}
+
+/// Keys a group has besides parameters.
+const GROUP_KEYS: [&str; 4] = ["name", "method", "replicates", "samples"];
+const DEFAULT_BIN_STEPS: i64 = 100;
+
+/// Where a value stands, for messages: `file:line:column`.
+pub(super) struct Locator<'a> {
+    pub text: &'a str,
+    pub origin: &'a str,
+}
+
+impl Locator<'_> {
+    pub fn at(&self, span: std::ops::Range<usize>, message: impl fmt::Display) -> InputError {
+        let before = &self.text[..span.start.min(self.text.len())];
+        let line = before.matches('\n').count() + 1;
+        let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+        InputError(format!("{}:{line}:{column}: {message}", self.origin))
+    }
+}
+
+pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
+    let loc = Locator { text, origin };
+    let file: FileSweep = toml::from_str(text).map_err(|e| InputError(format!("{origin}: {e}")))?;
+
+    let name = file.name.get_ref();
+    if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c)) || name.starts_with('.') {
+        return Err(loc.at(
+            file.name.span(),
+            format!("key `name`: {name:?} must be non-empty and use only letters, digits, '-', '_' and '.' (it names the output directory)"),
+        ));
+    }
+    let seed = *file.seed.get_ref();
+    if seed < 0 {
+        return Err(loc.at(file.seed.span(), format!("key `seed`: {seed} is out of range (allowed range [0, {}])", i64::MAX)));
+    }
+    let steps = whole(&loc, &file.steps, "steps", 1, MAX_STEPS)?;
+    let bin_steps = match &file.bin_steps {
+        Some(b) => whole(&loc, b, "bin_steps", 1, i64::from(steps))?,
+        None => DEFAULT_BIN_STEPS.min(i64::from(steps)) as u32,
+    };
+    for (key, value) in &file.base {
+        if !is_param(key) {
+            return Err(loc.at(value.span(), format!("unknown key `{key}` in [base]{}", suggest(key, false))));
+        }
+    }
+    if file.group.is_empty() {
+        return Err(InputError(format!(
+            "{origin}: the sweep has no [[group]]; add at least one (an empty `[[group]]` runs the [base] parameters)"
+        )));
+    }
+    let mut groups: Vec<RawGroup> = Vec::with_capacity(file.group.len());
+    for (index, g) in file.group.iter().enumerate() {
+        let group = parse_group(&loc, index, g)?;
+        if groups.iter().any(|other| other.name == group.name) {
+            return Err(loc.at(g.span(), format!("two groups are named `{}`; group names must be unique", group.name)));
+        }
+        groups.push(group);
+    }
+    Ok(Raw { name: name.clone(), seed: seed as u64, steps, bin_steps, base: file.base, groups })
+}
+
+fn parse_group(loc: &Locator, index: usize, g: &Spanned<Entries>) -> Result<RawGroup, InputError> {
+    let entries = g.get_ref();
+    let name = match entries.get("name") {
+        Some(v) => match v.get_ref() {
+            toml::Value::String(s) if !s.is_empty() => s.clone(),
+            _ => return Err(loc.at(v.span(), "key `name` of a group must be a non-empty string")),
+        },
+        None => format!("group{}", index + 1),
+    };
+    let method = match entries.get("method") {
+        None => Method::Grid,
+        Some(v) => match v.get_ref().as_str() {
+            Some("grid") => Method::Grid,
+            Some("random") => Method::Random,
+            _ => {
+                return Err(loc.at(
+                    v.span(),
+                    format!("group `{name}`, key `method`: {} is not allowed (allowed: \"grid\", \"random\")", v.get_ref()),
+                ))
+            }
+        },
+    };
+    let count = |key: &str, default: i64| -> Result<u32, InputError> {
+        match entries.get(key) {
+            None => Ok(default as u32),
+            Some(v) => match v.get_ref().as_integer() {
+                Some(n) if (1..=i64::from(u32::MAX)).contains(&n) => Ok(n as u32),
+                _ => Err(loc.at(
+                    v.span(),
+                    format!("group `{name}`, key `{key}`: {} is out of range (allowed: a whole number in [1, {}])", v.get_ref(), u32::MAX),
+                )),
+            },
+        }
+    };
+    let replicates = count("replicates", 1)?;
+    let samples = match (method, entries.get("samples")) {
+        (Method::Random, None) => {
+            return Err(loc.at(g.span(), format!("group `{name}` has method = \"random\" but no `samples` (how many points to draw)")))
+        }
+        (Method::Grid, Some(v)) => {
+            return Err(loc.at(v.span(), format!("group `{name}`: `samples` is for method = \"random\"; a grid's cells are its values")))
+        }
+        (Method::Random, Some(_)) => count("samples", 1)?,
+        (Method::Grid, None) => 1,
+    };
+    let mut params = Entries::new();
+    for (key, value) in entries {
+        if GROUP_KEYS.contains(&key.as_str()) {
+            continue;
+        }
+        if !is_param(key) {
+            return Err(loc.at(value.span(), format!("unknown key `{key}` in group `{name}`{}", suggest(key, true))));
+        }
+        params.insert(key.clone(), value.clone());
+    }
+    Ok(RawGroup { name, method, replicates, samples, params })
+}
+
+fn whole(loc: &Locator, v: &Spanned<i64>, key: &str, lo: i64, hi: i64) -> Result<u32, InputError> {
+    let n = *v.get_ref();
+    if n < lo || n > hi {
+        return Err(loc.at(v.span(), format!("key `{key}`: {n} is out of range (allowed range [{lo}, {hi}])")));
+    }
+    Ok(n as u32)
+}
+
+fn is_param(key: &str) -> bool {
+    SPECS.iter().any(|s| s.name == key)
+}
+
+/// "; did you mean `p_feedback`?" for a key within two edits of a known one.
+fn suggest(key: &str, in_group: bool) -> String {
+    let known = SPECS.iter().map(|s| s.name).chain(GROUP_KEYS.iter().copied().filter(|_| in_group));
+    let best = known.map(|k| (edit_distance(key, k), k)).min();
+    match best {
+        Some((d, k)) if d <= 2 => format!("; did you mean `{k}`?"),
+        _ => "; the parameters are listed in the README".into(),
+    }
+}
+
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let cur = row[j + 1];
+            row[j + 1] = (prev + usize::from(ca != cb)).min(row[j] + 1).min(cur + 1);
+            prev = cur;
+        }
+    }
+    row[b.len()]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn edit_distances() {
+        assert_eq!(edit_distance("p_feedbak", "p_feedback"), 1);
+        assert_eq!(edit_distance("smaer", "smear"), 2);
+        assert_eq!(suggest("p_feedbak", false), "; did you mean `p_feedback`?");
+    }
+
+    #[test]
+    fn locations_are_one_based() {
+        let loc = Locator { text: "a\nbc = 1\n", origin: "f.toml" };
+        assert_eq!(loc.at(7..8, "x").0, "f.toml:2:6: x");
+    }
+}
