@@ -31,9 +31,9 @@ enum Command {
         force: bool,
     },
     /// Show what a sweep will run, and the memory it needs, without running it.
-    Plan {
-        sweep: PathBuf,
-    },
+    Plan { sweep: PathBuf },
+    /// List every model parameter a sweep file can set, with its default and range.
+    Params,
     /// Mean and standard error of the final error for each cell of a results directory.
     Summarize {
         dir: PathBuf,
@@ -60,7 +60,12 @@ fn main() -> ExitCode {
 
 fn execute(command: Command) -> anyhow::Result<()> {
     match command {
-        Command::Run { sweep, out, backend, force } => {
+        Command::Run {
+            sweep,
+            out,
+            backend,
+            force,
+        } => {
             let sweep = Sweep::load(&sweep)?;
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&sweep.name));
             let (backend, picked) = backend::select(backend)?;
@@ -88,6 +93,10 @@ fn execute(command: Command) -> anyhow::Result<()> {
         Command::Plan { sweep } => {
             let sweep = Sweep::load(&sweep)?;
             print!("{}", hfsweep::plan::describe(&sweep));
+            Ok(())
+        }
+        Command::Params => {
+            print!("{}", hfsweep::plan::parameters());
             Ok(())
         }
         Command::Summarize { dir, format } => {

@@ -2,6 +2,7 @@
 //! without running anything.
 
 use crate::backend::{cpu_ref::CpuRef, Backend};
+use crate::model::params::SPECS;
 use crate::sweep::{Method, Sweep};
 use std::fmt::Write;
 
@@ -19,7 +20,9 @@ pub fn describe(sweep: &Sweep) -> String {
         sweep.steps,
         sweep.trial_steps() as f64
     );
-    let mut rows = vec![["group", "method", "cells", "replicates", "trials", "keys"].map(String::from).to_vec()];
+    let mut rows = vec![["group", "method", "cells", "replicates", "trials", "keys"]
+        .map(String::from)
+        .to_vec()];
     for (g, group) in sweep.groups.iter().enumerate() {
         let cells = sweep.cells.iter().filter(|c| c.group == g).count();
         rows.push(vec![
@@ -31,15 +34,30 @@ pub fn describe(sweep: &Sweep) -> String {
             cells.to_string(),
             group.replicates.to_string(),
             (cells * group.replicates as usize).to_string(),
-            if group.keys.is_empty() { "(base only)".into() } else { group.keys.join(", ") },
+            if group.keys.is_empty() {
+                "(base only)".into()
+            } else {
+                group.keys.join(", ")
+            },
         ]);
     }
-    let widths: Vec<usize> = (0..6).map(|c| rows.iter().map(|r| r[c].len()).max().unwrap_or(0)).collect();
+    let widths: Vec<usize> = (0..6)
+        .map(|c| rows.iter().map(|r| r[c].len()).max().unwrap_or(0))
+        .collect();
     for row in &rows {
-        let line: Vec<String> = row.iter().zip(&widths).map(|(v, w)| format!("{v:<w$}")).collect();
+        let line: Vec<String> = row
+            .iter()
+            .zip(&widths)
+            .map(|(v, w)| format!("{v:<w$}"))
+            .collect();
         let _ = writeln!(s, "  {}", line.join("  ").trim_end());
     }
-    let features = sweep.cells.iter().map(|c| c.layout().features).max().unwrap_or(0);
+    let features = sweep
+        .cells
+        .iter()
+        .map(|c| c.layout().features)
+        .max()
+        .unwrap_or(0);
     let backend = CpuRef;
     let per_trial = backend.bytes_per_trial(sweep);
     let batch = backend.batch_size(sweep).min(sweep.trials.len());
@@ -58,6 +76,24 @@ pub fn describe(sweep: &Sweep) -> String {
         sweep.bins(),
         sweep.bin_steps
     );
+    s
+}
+
+/// Every parameter as a Markdown table: key, MODEL.md section, default, range, meaning.
+pub fn parameters() -> String {
+    let mut s =
+        String::from("| key | MODEL.md | default | allowed | meaning |\n|---|---|---|---|---|\n");
+    for spec in SPECS {
+        let _ = writeln!(
+            s,
+            "| `{}` | §{} | {} | {} | {} |",
+            spec.name,
+            spec.section,
+            spec.default_value(),
+            spec.range,
+            spec.doc.trim()
+        );
+    }
     s
 }
 

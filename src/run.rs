@@ -14,7 +14,12 @@ pub fn prepare_output(out: &Path, force: bool) -> Result<(), InputError> {
     let existing = match std::fs::read_dir(out) {
         Ok(mut entries) => entries.next().is_some(),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => false,
-        Err(e) => return Err(InputError::new(format!("{}: cannot read the output directory: {e}", out.display()))),
+        Err(e) => {
+            return Err(InputError::new(format!(
+                "{}: cannot read the output directory: {e}",
+                out.display()
+            )))
+        }
     };
     if existing && !force {
         return Err(InputError::new(format!(
@@ -36,7 +41,12 @@ pub fn prepare_output(out: &Path, force: bool) -> Result<(), InputError> {
             }
             Ok(())
         };
-        clear().map_err(|e| InputError::new(format!("{}: cannot clear the previous results: {e}", out.display())))?;
+        clear().map_err(|e| {
+            InputError::new(format!(
+                "{}: cannot clear the previous results: {e}",
+                out.display()
+            ))
+        })?;
     }
     Ok(())
 }
@@ -51,13 +61,21 @@ pub struct RunReport {
 
 /// Runs every trial of `sweep` on `backend`, writing `out/sweep.toml`, then one
 /// part of each table per batch. `progress` shows trial-steps.
-pub fn run(sweep: &Sweep, backend: &dyn Backend, out: &Path, progress: &ProgressBar) -> anyhow::Result<RunReport> {
+pub fn run(
+    sweep: &Sweep,
+    backend: &dyn Backend,
+    out: &Path,
+    progress: &ProgressBar,
+) -> anyhow::Result<RunReport> {
     let start = Instant::now();
     for table in [TRIALS, CURVES] {
         std::fs::create_dir_all(out.join(table))?;
     }
     output::write_file_atomic(&out.join("sweep.toml"), sweep.source.as_bytes())?;
-    let provenance = Provenance { sweep_source: sweep.source.clone(), backend: backend.name() };
+    let provenance = Provenance {
+        sweep_source: sweep.source.clone(),
+        backend: backend.name(),
+    };
 
     progress.set_length(sweep.trial_steps());
     progress.set_style(
@@ -70,13 +88,30 @@ pub fn run(sweep: &Sweep, backend: &dyn Backend, out: &Path, progress: &Progress
         progress.set_message(format!("trials {done}/{}", sweep.trials.len()));
         let outcomes = backend.run(sweep, trials, &|steps| progress.inc(steps))?;
         let name = backend.name();
-        output::write_part(out, TRIALS, index, &output::trials_batch(sweep, trials, &outcomes, &name), &provenance)?;
-        output::write_part(out, CURVES, index, &output::curves_batch(trials, &outcomes), &provenance)?;
+        output::write_part(
+            out,
+            TRIALS,
+            index,
+            &output::trials_batch(sweep, trials, &outcomes, &name),
+            &provenance,
+        )?;
+        output::write_part(
+            out,
+            CURVES,
+            index,
+            &output::curves_batch(trials, &outcomes),
+            &provenance,
+        )?;
         done += trials.len();
         diverged += outcomes.iter().filter(|o| o.diverged).count();
         parts += 1;
     }
     progress.set_message(format!("trials {done}/{}", sweep.trials.len()));
     progress.finish();
-    Ok(RunReport { trials: done, diverged, parts, elapsed: start.elapsed() })
+    Ok(RunReport {
+        trials: done,
+        diverged,
+        parts,
+        elapsed: start.elapsed(),
+    })
 }

@@ -20,7 +20,12 @@ impl Backend for CpuRef {
     }
 
     fn bytes_per_trial(&self, sweep: &Sweep) -> u64 {
-        let features = sweep.cells.iter().map(|c| c.layout().features).max().unwrap_or(0) as u64;
+        let features = sweep
+            .cells
+            .iter()
+            .map(|c| c.layout().features)
+            .max()
+            .unwrap_or(0) as u64;
         // Six weight and trace vectors and the dense x, in f32.
         7 * 4 * features
     }
@@ -31,7 +36,12 @@ impl Backend for CpuRef {
         64 * rayon::current_num_threads()
     }
 
-    fn run(&self, sweep: &Sweep, trials: &[Trial], progress: &(dyn Fn(u64) + Sync)) -> anyhow::Result<Vec<TrialOutcome>> {
+    fn run(
+        &self,
+        sweep: &Sweep,
+        trials: &[Trial],
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> anyhow::Result<Vec<TrialOutcome>> {
         let pool = ftz::pool()?;
         Ok(pool.install(|| {
             trials
@@ -46,7 +56,12 @@ impl Backend for CpuRef {
 }
 
 /// Runs one trial to the end, or until it diverges.
-pub fn run_trial(model: &Model, steps: u32, bin_steps: u32, progress: &(dyn Fn(u64) + Sync)) -> TrialOutcome {
+pub fn run_trial(
+    model: &Model,
+    steps: u32,
+    bin_steps: u32,
+    progress: &(dyn Fn(u64) + Sync),
+) -> TrialOutcome {
     let mut state = State::new(model);
     let mut recorder = Recorder::new(steps, bin_steps);
     for t in 0..steps {
@@ -54,13 +69,22 @@ pub fn run_trial(model: &Model, steps: u32, bin_steps: u32, progress: &(dyn Fn(u
             progress(u64::from(steps - t / PROGRESS_EVERY * PROGRESS_EVERY));
             return recorder.finish(true);
         };
-        recorder.step(t, r.error, r.mdp_reward, r.human_reward, r.feedback, r.sigma);
+        recorder.step(
+            t,
+            r.error,
+            r.mdp_reward,
+            r.human_reward,
+            r.feedback,
+            r.sigma,
+        );
         if (t + 1) % PROGRESS_EVERY == 0 {
             progress(u64::from(PROGRESS_EVERY));
         }
     }
     progress(u64::from(steps % PROGRESS_EVERY));
-    let finite = [&state.w_mu, &state.w_sigma, &state.v].iter().all(|w| w.iter().all(|x| x.is_finite()));
+    let finite = [&state.w_mu, &state.w_sigma, &state.v]
+        .iter()
+        .all(|w| w.iter().all(|x| x.is_finite()));
     recorder.finish(!finite)
 }
 
@@ -101,10 +125,19 @@ impl State {
         let n = model.layout.features;
         let (task, emg) = (&model.task, &model.emg);
         let mut smoothed = [0.0f32; CHANNELS];
-        emg.advance(&mut smoothed, emg.posture(task, 0), model.key, 0, Purpose::Emg);
+        emg.advance(
+            &mut smoothed,
+            emg.posture(task, 0),
+            model.key,
+            0,
+            Purpose::Emg,
+        );
         let theta = task.center;
         let mut active = vec![0u32; model.layout.active];
-        model.layout.active_features([model.calibration.observe(&smoothed), task.normalize(theta)], &mut active);
+        model.layout.active_features(
+            [model.calibration.observe(&smoothed), task.normalize(theta)],
+            &mut active,
+        );
         let mut x = vec![0.0f32; n];
         for &i in &active {
             x[i as usize] = 1.0;
@@ -128,7 +161,15 @@ impl State {
     /// Step `t` of Algorithm 1. `None` when the trial diverges (a non-finite μ,
     /// σ or δ); the state is then left as it was before the step.
     pub fn step(&mut self, model: &Model, t: u32) -> Option<StepReport> {
-        let Model { task, emg, calibration, layout, agent, trainer, key } = model;
+        let Model {
+            task,
+            emg,
+            calibration,
+            layout,
+            agent,
+            trainer,
+            key,
+        } = model;
 
         // §4.1: the policy at s_t.
         let mu = dot(&self.w_mu, &self.active);
@@ -148,7 +189,13 @@ impl State {
         let human = trainer.smear(self.human, h);
         // §2, §3: s_{t+1} from the EMG samples of step t + 1 and the new angle.
         let mut smoothed = self.smoothed;
-        emg.advance(&mut smoothed, emg.posture(task, t + 1), *key, t + 1, Purpose::Emg);
+        emg.advance(
+            &mut smoothed,
+            emg.posture(task, t + 1),
+            *key,
+            t + 1,
+            Purpose::Emg,
+        );
         let s_next = [calibration.observe(&smoothed), task.normalize(theta_next)];
         layout.active_features(s_next, &mut self.active_next);
 
@@ -165,7 +212,11 @@ impl State {
         let (e_sigma, w_sigma) = (&mut self.e_sigma[..n], &mut self.w_sigma[..n]);
         let deviation = a - mu;
         let spread = deviation * deviation - sigma * sigma;
-        let (step_v, step_mu, step_sigma) = (agent.alpha_v * delta, agent.alpha_mu * delta, agent.alpha_sigma * delta);
+        let (step_v, step_mu, step_sigma) = (
+            agent.alpha_v * delta,
+            agent.alpha_mu * delta,
+            agent.alpha_sigma * delta,
+        );
         for i in 0..n {
             e_v[i] = (agent.critic_decay * e_v[i] + x[i]).min(1.0);
             v[i] += step_v * e_v[i];
@@ -186,7 +237,13 @@ impl State {
         self.theta = theta_next;
         self.smoothed = smoothed;
         self.human = human;
-        Some(StepReport { error, mdp_reward, human_reward: human, feedback: h != 0.0, sigma })
+        Some(StepReport {
+            error,
+            mdp_reward,
+            human_reward: human,
+            feedback: h != 0.0,
+            sigma,
+        })
     }
 }
 

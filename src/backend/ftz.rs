@@ -26,7 +26,9 @@ pub fn enable() {
 
 /// A thread pool whose workers all flush subnormals.
 pub fn pool() -> anyhow::Result<rayon::ThreadPool> {
-    Ok(rayon::ThreadPoolBuilder::new().start_handler(|_| enable()).build()?)
+    Ok(rayon::ThreadPoolBuilder::new()
+        .start_handler(|_| enable())
+        .build()?)
 }
 
 #[cfg(test)]

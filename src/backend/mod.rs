@@ -21,7 +21,12 @@ pub trait Backend: Sync {
     fn batch_size(&self, sweep: &Sweep) -> usize;
 
     /// Runs `trials` to the end; `progress` is called with counts of steps done.
-    fn run(&self, sweep: &Sweep, trials: &[Trial], progress: &(dyn Fn(u64) + Sync)) -> anyhow::Result<Vec<TrialOutcome>>;
+    fn run(
+        &self,
+        sweep: &Sweep,
+        trials: &[Trial],
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> anyhow::Result<Vec<TrialOutcome>>;
 }
 
 /// The `--backend` choices.

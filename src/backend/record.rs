@@ -52,11 +52,23 @@ impl Recorder {
     }
 
     /// Records step `t`: e_{t+1}, r_{t+1}, H_{t+1}, whether feedback was given, and σ.
-    pub fn step(&mut self, t: u32, error: f32, mdp_reward: f32, human_reward: f32, feedback: bool, sigma: f32) {
+    pub fn step(
+        &mut self,
+        t: u32,
+        error: f32,
+        mdp_reward: f32,
+        human_reward: f32,
+        feedback: bool,
+        sigma: f32,
+    ) {
         if t >= self.final_from {
             self.final_sum += f64::from(error);
         }
-        for (s, x) in self.sums.iter_mut().zip([error, mdp_reward, human_reward, sigma]) {
+        for (s, x) in self
+            .sums
+            .iter_mut()
+            .zip([error, mdp_reward, human_reward, sigma])
+        {
             *s += f64::from(x);
         }
         self.feedbacks += u32::from(feedback);
@@ -131,7 +143,10 @@ mod tests {
         let out = r.finish(true);
         assert_eq!(out.final_error, None);
         assert_eq!(out.steps_run, 25);
-        assert_eq!(out.bins.iter().map(|b| b.step_end).collect::<Vec<_>>(), vec![10, 20, 25]);
+        assert_eq!(
+            out.bins.iter().map(|b| b.step_end).collect::<Vec<_>>(),
+            vec![10, 20, 25]
+        );
     }
 
     #[test]

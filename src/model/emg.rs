@@ -29,7 +29,14 @@ impl Emg {
             gain_flex[k] = g;
             gain_ext[4 + k] = g;
         }
-        Emg { gain_flex, gain_ext, tone: p.emg_tone, beta: p.emg_beta, samples_per_step: p.samples_per_step, lead: p.emg_lead }
+        Emg {
+            gain_flex,
+            gain_ext,
+            tone: p.emg_tone,
+            beta: p.emg_beta,
+            samples_per_step: p.samples_per_step,
+            lead: p.emg_lead,
+        }
     }
 
     /// u(t) = (θ*(t + L) − θ_lo) / (θ_hi − θ_lo), the intended posture, held to [0, 1]
@@ -47,7 +54,14 @@ impl Emg {
     /// and folded into the moving average m_c ← m_c + β(|s| − m_c). Sample j of
     /// channel c uses normal number 8j + c of the step's draws; each Philox block
     /// gives four.
-    pub fn advance(&self, smoothed: &mut [f32; CHANNELS], u: f32, key: [u32; 2], t: u32, purpose: Purpose) {
+    pub fn advance(
+        &self,
+        smoothed: &mut [f32; CHANNELS],
+        u: f32,
+        key: [u32; 2],
+        t: u32,
+        purpose: Purpose,
+    ) {
         let env = self.envelopes(u);
         for j in 0..self.samples_per_step {
             for half in 0..2 {
@@ -82,7 +96,13 @@ impl Calibration {
         let mut smoothed = [0.0f32; CHANNELS];
         let mut rows = Vec::with_capacity(steps as usize);
         for t in 0..steps {
-            emg.advance(&mut smoothed, emg.posture(task, t), key, t, Purpose::Calibration);
+            emg.advance(
+                &mut smoothed,
+                emg.posture(task, t),
+                key,
+                t,
+                Purpose::Calibration,
+            );
             rows.push(smoothed);
         }
         let n = rows.len() as f64;
@@ -105,7 +125,12 @@ impl Calibration {
         if along_flex < 0.0 {
             pc.iter_mut().for_each(|p| *p = -*p);
         }
-        let mut cal = Calibration { pc, mean: std::array::from_fn(|c| mean[c] as f32), y_min: 0.0, y_max: 0.0 };
+        let mut cal = Calibration {
+            pc,
+            mean: std::array::from_fn(|c| mean[c] as f32),
+            y_min: 0.0,
+            y_max: 0.0,
+        };
         let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
         for r in &rows {
             let y = cal.project(r);
@@ -177,7 +202,10 @@ mod tests {
         for c in 0..CHANNELS {
             let expect = f64::from(env[c]) * (2.0 / std::f64::consts::PI).sqrt();
             let got = sum[c] / 3900.0;
-            assert!((got / expect - 1.0).abs() < 0.03, "channel {c}: {got} vs {expect}");
+            assert!(
+                (got / expect - 1.0).abs() < 0.03,
+                "channel {c}: {got} vs {expect}"
+            );
         }
     }
 
@@ -205,13 +233,22 @@ mod tests {
             extended = cal.observe(&m);
         }
         assert!((0.0..=1.0).contains(&flexed) && (0.0..=1.0).contains(&extended));
-        assert!(flexed > 0.7 && extended < 0.3, "flexed {flexed}, extended {extended}");
+        assert!(
+            flexed > 0.7 && extended < 0.3,
+            "flexed {flexed}, extended {extended}"
+        );
     }
 
     #[test]
     fn calibration_is_deterministic_per_key() {
         let (task, emg) = setup();
-        assert_eq!(Calibration::record(&task, &emg, [1, 1], 50), Calibration::record(&task, &emg, [1, 1], 50));
-        assert_ne!(Calibration::record(&task, &emg, [1, 1], 50), Calibration::record(&task, &emg, [1, 2], 50));
+        assert_eq!(
+            Calibration::record(&task, &emg, [1, 1], 50),
+            Calibration::record(&task, &emg, [1, 1], 50)
+        );
+        assert_ne!(
+            Calibration::record(&task, &emg, [1, 1], 50),
+            Calibration::record(&task, &emg, [1, 2], 50)
+        );
     }
 }

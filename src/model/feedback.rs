@@ -13,18 +13,34 @@ pub struct Trainer {
 
 impl Trainer {
     pub fn new(p: &Params) -> Trainer {
-        Trainer { p_feedback: p.p_feedback, p_correct: p.p_correct, smear: p.smear, scale: p.feedback_scale }
+        Trainer {
+            p_feedback: p.p_feedback,
+            p_correct: p.p_correct,
+            smear: p.smear,
+            scale: p.feedback_scale,
+        }
     }
 
     /// h_{t+1} ∈ {−1, 0, +1}: the feedback after the action of step `t`.
     /// The correct feedback is +1 when the step brought the arm closer to
     /// θ*(t+1), −1 otherwise (a tie is −1). A draw u ∈ (0, 1] succeeds when
     /// u ≤ p, so p = 0 never and p = 1 always succeeds.
-    pub fn feedback(&self, key: [u32; 2], t: u32, theta: f32, theta_next: f32, target_next: f32) -> f32 {
+    pub fn feedback(
+        &self,
+        key: [u32; 2],
+        t: u32,
+        theta: f32,
+        theta_next: f32,
+        target_next: f32,
+    ) -> f32 {
         if uniform(draw(key, t, Purpose::FeedbackGiven, 0)[0]) > self.p_feedback {
             return 0.0;
         }
-        let correct = if (theta_next - target_next).abs() < (theta - target_next).abs() { 1.0 } else { -1.0 };
+        let correct = if (theta_next - target_next).abs() < (theta - target_next).abs() {
+            1.0
+        } else {
+            -1.0
+        };
         if uniform(draw(key, t, Purpose::FeedbackCorrect, 0)[0]) <= self.p_correct {
             correct
         } else {
@@ -43,7 +59,12 @@ mod tests {
     use super::*;
 
     fn trainer(p_feedback: f32, p_correct: f32) -> Trainer {
-        Trainer { p_feedback, p_correct, smear: 0.5, scale: 1.0 }
+        Trainer {
+            p_feedback,
+            p_correct,
+            smear: 0.5,
+            scale: 1.0,
+        }
     }
 
     #[test]

@@ -1,12 +1,12 @@
 //! MODEL.md in code, shared by every backend, one module per section.
 
-pub mod params;
-pub mod task;
-pub mod emg;
-pub mod tiles;
 pub mod agent;
+pub mod emg;
 pub mod feedback;
+pub mod params;
 pub mod rng;
+pub mod task;
+pub mod tiles;
 
 use agent::Agent;
 use emg::{Calibration, Emg};
@@ -37,6 +37,14 @@ impl Model {
         let calibration = Calibration::record(&task, &emg, key, p.calibration_steps);
         let layout = Layout::new(&p.tile_resolutions, p.tilings);
         let agent = Agent::new(p, layout.active);
-        Model { task, emg, calibration, layout, agent, trainer: Trainer::new(p), key }
+        Model {
+            task,
+            emg,
+            calibration,
+            layout,
+            agent,
+            trainer: Trainer::new(p),
+            key,
+        }
     }
 }

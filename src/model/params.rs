@@ -61,35 +61,81 @@ pub struct Range {
 
 impl Range {
     pub const fn closed(lo: f64, hi: f64) -> Range {
-        Range { lo, hi, lo_open: false, hi_open: false }
+        Range {
+            lo,
+            hi,
+            lo_open: false,
+            hi_open: false,
+        }
     }
     pub const fn closed_open(lo: f64, hi: f64) -> Range {
-        Range { lo, hi, lo_open: false, hi_open: true }
+        Range {
+            lo,
+            hi,
+            lo_open: false,
+            hi_open: true,
+        }
     }
     pub const fn open_closed(lo: f64, hi: f64) -> Range {
-        Range { lo, hi, lo_open: true, hi_open: false }
+        Range {
+            lo,
+            hi,
+            lo_open: true,
+            hi_open: false,
+        }
     }
     pub const fn at_least(lo: f64) -> Range {
-        Range { lo, hi: f64::INFINITY, lo_open: false, hi_open: true }
+        Range {
+            lo,
+            hi: f64::INFINITY,
+            lo_open: false,
+            hi_open: true,
+        }
     }
     pub const fn positive() -> Range {
-        Range { lo: 0.0, hi: f64::INFINITY, lo_open: true, hi_open: true }
+        Range {
+            lo: 0.0,
+            hi: f64::INFINITY,
+            lo_open: true,
+            hi_open: true,
+        }
     }
     pub const fn finite() -> Range {
-        Range { lo: f64::NEG_INFINITY, hi: f64::INFINITY, lo_open: true, hi_open: true }
+        Range {
+            lo: f64::NEG_INFINITY,
+            hi: f64::INFINITY,
+            lo_open: true,
+            hi_open: true,
+        }
     }
 
     pub fn contains(&self, x: f64) -> bool {
-        let above = if self.lo_open { x > self.lo } else { x >= self.lo };
-        let below = if self.hi_open { x < self.hi } else { x <= self.hi };
+        let above = if self.lo_open {
+            x > self.lo
+        } else {
+            x >= self.lo
+        };
+        let below = if self.hi_open {
+            x < self.hi
+        } else {
+            x <= self.hi
+        };
         x.is_finite() && above && below
     }
 }
 
 impl fmt::Display for Range {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let lo = if self.lo.is_infinite() { "-inf".to_string() } else { self.lo.to_string() };
-        let hi = if self.hi.is_infinite() { "inf".to_string() } else { self.hi.to_string() };
+        let lo = if self.lo.is_infinite() {
+            "-inf".to_string()
+        } else {
+            self.lo.to_string()
+        };
+        let hi = if self.hi.is_infinite() {
+            "inf".to_string()
+        } else {
+            self.hi.to_string()
+        };
         let open = if self.lo_open { '(' } else { '[' };
         let close = if self.hi_open { ')' } else { ']' };
         write!(f, "{open}{lo}, {hi}{close}")
@@ -141,7 +187,11 @@ impl Spec {
         }
         for x in elements {
             if !self.range.contains(x) {
-                let what = if is_list { "each element must lie in" } else { "allowed range" };
+                let what = if is_list {
+                    "each element must lie in"
+                } else {
+                    "allowed range"
+                };
                 return Err(format!("{value} is out of range ({what} {})", self.range));
             }
         }
@@ -297,19 +347,26 @@ impl Params {
         if self.theta_lo >= self.theta_hi {
             return Err((
                 "theta_hi",
-                format!("theta_hi = {} must be above theta_lo = {}", self.theta_hi, self.theta_lo),
+                format!(
+                    "theta_hi = {} must be above theta_lo = {}",
+                    self.theta_hi, self.theta_lo
+                ),
             ));
         }
         if self.emg_gains.len() != 4 {
             return Err((
                 "emg_gains",
-                format!("needs exactly 4 gains (one per flexor channel), got {}", self.emg_gains.len()),
+                format!(
+                    "needs exactly 4 gains (one per flexor channel), got {}",
+                    self.emg_gains.len()
+                ),
             ));
         }
         if self.tile_resolutions.len() > 64 {
             return Err(("tile_resolutions", "at most 64 resolutions".into()));
         }
-        let features = crate::model::tiles::Layout::new(&self.tile_resolutions, self.tilings).features as u64;
+        let features =
+            crate::model::tiles::Layout::new(&self.tile_resolutions, self.tilings).features as u64;
         if features > MAX_FEATURES {
             return Err((
                 "tile_resolutions",
@@ -335,7 +392,8 @@ mod tests {
     #[test]
     fn defaults_are_in_range_and_valid() {
         for s in SPECS {
-            s.check(&s.default_value()).unwrap_or_else(|e| panic!("{}: {e}", s.name));
+            s.check(&s.default_value())
+                .unwrap_or_else(|e| panic!("{}: {e}", s.name));
         }
         Params::default().validate().unwrap();
     }

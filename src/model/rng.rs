@@ -89,7 +89,12 @@ pub fn normal4(w: [u32; 4]) -> [f32; 4] {
 /// MODEL.md §7: a trial's seed depends only on the sweep seed and its trial id.
 pub fn trial_seed(sweep_seed: u64, trial_id: u64) -> u64 {
     let w = philox4x32_10(
-        [trial_id as u32, (trial_id >> 32) as u32, Purpose::TrialSeed as u32, 0],
+        [
+            trial_id as u32,
+            (trial_id >> 32) as u32,
+            Purpose::TrialSeed as u32,
+            0,
+        ],
         key_of(sweep_seed),
     );
     u64::from(w[0]) | (u64::from(w[1]) << 32)

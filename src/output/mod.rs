@@ -7,6 +7,7 @@ pub mod summary;
 
 pub use schema::{curves_batch, trials_batch, CURVES, TRIALS};
 
+use crate::sweep::InputError;
 use anyhow::Context;
 use arrow_array::RecordBatch;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
@@ -26,7 +27,9 @@ pub struct Provenance {
 fn properties(p: &Provenance) -> WriterProperties {
     let kv = |k: &str, v: &str| KeyValue::new(k.to_string(), v.to_string());
     WriterProperties::builder()
-        .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).expect("3 is a valid zstd level")))
+        .set_compression(Compression::ZSTD(
+            ZstdLevel::try_new(3).expect("3 is a valid zstd level"),
+        ))
         .set_key_value_metadata(Some(vec![
             kv("hfsweep.version", env!("CARGO_PKG_VERSION")),
             kv("hfsweep.backend", &p.backend),
@@ -42,7 +45,13 @@ pub fn part_path(out: &Path, table: &str, index: usize) -> PathBuf {
 
 /// Writes one part: to a hidden temporary name first, synced, then renamed
 /// into place, so an interrupted run leaves only whole parts.
-pub fn write_part(out: &Path, table: &str, index: usize, batch: &RecordBatch, p: &Provenance) -> anyhow::Result<()> {
+pub fn write_part(
+    out: &Path,
+    table: &str,
+    index: usize,
+    batch: &RecordBatch,
+    p: &Provenance,
+) -> anyhow::Result<()> {
     let path = part_path(out, table, index);
     let dir = path.parent().expect("a part lives in a table directory");
     let tmp = dir.join(format!(".part-{index:05}.parquet.tmp"));
@@ -75,14 +84,25 @@ pub fn write_file_atomic(path: &Path, contents: &[u8]) -> anyhow::Result<()> {
 /// Reads every part of `table` under `dir`, in part order.
 pub fn read_table(dir: &Path, table: &str) -> anyhow::Result<Vec<RecordBatch>> {
     let tdir = dir.join(table);
+    let not_results = || {
+        InputError::new(format!(
+            "{} holds no `{table}/` of Parquet parts; is it an hfsweep output directory?",
+            dir.display()
+        ))
+    };
     let mut parts: Vec<PathBuf> = fs::read_dir(&tdir)
-        .with_context(|| format!("{} holds no `{table}` directory; is it an hfsweep output directory?", dir.display()))?
+        .map_err(|_| not_results())?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "parquet") && !p.file_name().is_some_and(|n| n.to_string_lossy().starts_with('.')))
+        .filter(|p| {
+            p.extension().is_some_and(|x| x == "parquet")
+                && !p
+                    .file_name()
+                    .is_some_and(|n| n.to_string_lossy().starts_with('.'))
+        })
         .collect();
     parts.sort();
     if parts.is_empty() {
-        anyhow::bail!("{} has no Parquet parts", tdir.display());
+        return Err(not_results().into());
     }
     let mut batches = Vec::new();
     for part in parts {

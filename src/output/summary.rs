@@ -4,7 +4,9 @@
 use super::{read_table, TRIALS};
 use crate::model::params::SPECS;
 use anyhow::{bail, Context};
-use arrow_array::{Array, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray, UInt32Array};
+use arrow_array::{
+    Array, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray, UInt32Array,
+};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -34,19 +36,25 @@ pub struct Summary {
 pub fn summarize(dir: &Path) -> anyhow::Result<Summary> {
     let batches = read_table(dir, TRIALS)?;
     let mut rows: BTreeMap<u32, (String, Vec<String>, Vec<f64>, usize)> = BTreeMap::new();
-    let mut distinct: Vec<std::collections::BTreeSet<String>> = vec![Default::default(); SPECS.len()];
+    let mut distinct: Vec<std::collections::BTreeSet<String>> =
+        vec![Default::default(); SPECS.len()];
     for batch in &batches {
         let cell: &UInt32Array = column(batch, "cell")?;
         let group: &StringArray = column(batch, "group")?;
         let final_error: &Float64Array = column(batch, "final_error")?;
         let diverged: &BooleanArray = column(batch, "diverged")?;
-        let params: Vec<Vec<String>> = SPECS.iter().map(|s| text_column(batch, s.name)).collect::<anyhow::Result<_>>()?;
+        let params: Vec<Vec<String>> = SPECS
+            .iter()
+            .map(|s| text_column(batch, s.name))
+            .collect::<anyhow::Result<_>>()?;
         for r in 0..batch.num_rows() {
             let values: Vec<String> = params.iter().map(|col| col[r].clone()).collect();
             for (set, v) in distinct.iter_mut().zip(&values) {
                 set.insert(v.clone());
             }
-            let entry = rows.entry(cell.value(r)).or_insert_with(|| (group.value(r).to_string(), values, Vec::new(), 0));
+            let entry = rows
+                .entry(cell.value(r))
+                .or_insert_with(|| (group.value(r).to_string(), values, Vec::new(), 0));
             if diverged.value(r) || final_error.is_null(r) {
                 entry.3 += 1;
             } else {
@@ -54,7 +62,9 @@ pub fn summarize(dir: &Path) -> anyhow::Result<Summary> {
             }
         }
     }
-    let varying: Vec<usize> = (0..SPECS.len()).filter(|&i| distinct[i].len() > 1).collect();
+    let varying: Vec<usize> = (0..SPECS.len())
+        .filter(|&i| distinct[i].len() > 1)
+        .collect();
     let cells = rows
         .into_iter()
         .map(|(cell, (group, values, errors, diverged))| {
@@ -62,7 +72,10 @@ pub fn summarize(dir: &Path) -> anyhow::Result<Summary> {
             CellSummary {
                 cell,
                 group,
-                params: varying.iter().map(|&i| (SPECS[i].name.to_string(), values[i].clone())).collect(),
+                params: varying
+                    .iter()
+                    .map(|&i| (SPECS[i].name.to_string(), values[i].clone()))
+                    .collect(),
                 n: errors.len(),
                 diverged,
                 mean,
@@ -70,7 +83,10 @@ pub fn summarize(dir: &Path) -> anyhow::Result<Summary> {
             }
         })
         .collect();
-    Ok(Summary { varying: varying.iter().map(|&i| SPECS[i].name.to_string()).collect(), cells })
+    Ok(Summary {
+        varying: varying.iter().map(|&i| SPECS[i].name.to_string()).collect(),
+        cells,
+    })
 }
 
 /// Mean and standard error of the mean (sample standard deviation / √n).
@@ -88,12 +104,21 @@ pub fn mean_sem(xs: &[f64]) -> (Option<f64>, Option<f64>) {
 }
 
 fn column<'a, T: 'static>(batch: &'a RecordBatch, name: &str) -> anyhow::Result<&'a T> {
-    let Some(col) = batch.column_by_name(name) else { bail!("the trials table has no `{name}` column") };
-    col.as_any().downcast_ref::<T>().with_context(|| format!("column `{name}` has type {}, not the one hfsweep writes", col.data_type()))
+    let Some(col) = batch.column_by_name(name) else {
+        bail!("the trials table has no `{name}` column")
+    };
+    col.as_any().downcast_ref::<T>().with_context(|| {
+        format!(
+            "column `{name}` has type {}, not the one hfsweep writes",
+            col.data_type()
+        )
+    })
 }
 
 fn text_column(batch: &RecordBatch, name: &str) -> anyhow::Result<Vec<String>> {
-    let Some(col) = batch.column_by_name(name) else { bail!("the trials table has no `{name}` column") };
+    let Some(col) = batch.column_by_name(name) else {
+        bail!("the trials table has no `{name}` column")
+    };
     let any = col.as_any();
     if let Some(a) = any.downcast_ref::<Float64Array>() {
         Ok(a.values().iter().map(|v| v.to_string()).collect())
@@ -102,7 +127,10 @@ fn text_column(batch: &RecordBatch, name: &str) -> anyhow::Result<Vec<String>> {
     } else if let Some(a) = any.downcast_ref::<StringArray>() {
         Ok((0..a.len()).map(|i| a.value(i).to_string()).collect())
     } else {
-        bail!("column `{name}` has type {}, not the one hfsweep writes", col.data_type())
+        bail!(
+            "column `{name}` has type {}, not the one hfsweep writes",
+            col.data_type()
+        )
     }
 }
 
@@ -117,17 +145,34 @@ pub enum Format {
 impl Summary {
     pub fn render(&self, format: Format) -> String {
         match format {
-            Format::Json => serde_json::to_string_pretty(&self.cells).expect("summaries serialise") + "\n",
-            Format::Csv => self.rows().iter().map(|r| r.iter().map(|c| csv_field(c)).collect::<Vec<_>>().join(",") + "\n").collect(),
+            Format::Json => {
+                serde_json::to_string_pretty(&self.cells).expect("summaries serialise") + "\n"
+            }
+            Format::Csv => self
+                .rows()
+                .iter()
+                .map(|r| r.iter().map(|c| csv_field(c)).collect::<Vec<_>>().join(",") + "\n")
+                .collect(),
             Format::Table => {
                 let rows = self.rows();
-                let widths: Vec<usize> = (0..rows[0].len()).map(|c| rows.iter().map(|r| r[c].len()).max().unwrap_or(0)).collect();
+                let widths: Vec<usize> = (0..rows[0].len())
+                    .map(|c| rows.iter().map(|r| r[c].len()).max().unwrap_or(0))
+                    .collect();
                 let mut out = String::new();
                 for row in rows {
-                    let cells: Vec<String> = row.iter().zip(&widths).enumerate().map(|(c, (v, &w))| {
-                        // Text left, numbers right.
-                        if c == 1 { format!("{v:<w$}") } else { format!("{v:>w$}") }
-                    }).collect();
+                    let cells: Vec<String> = row
+                        .iter()
+                        .zip(&widths)
+                        .enumerate()
+                        .map(|(c, (v, &w))| {
+                            // Text left, numbers right.
+                            if c == 1 {
+                                format!("{v:<w$}")
+                            } else {
+                                format!("{v:>w$}")
+                            }
+                        })
+                        .collect();
                     out += cells.join("  ").trim_end();
                     out.push('\n');
                 }
@@ -145,7 +190,12 @@ impl Summary {
         for c in &self.cells {
             let mut row = vec![c.cell.to_string(), c.group.clone()];
             row.extend(self.varying.iter().map(|k| c.params[k].clone()));
-            row.extend([c.n.to_string(), c.diverged.to_string(), opt(c.mean), opt(c.sem)]);
+            row.extend([
+                c.n.to_string(),
+                c.diverged.to_string(),
+                opt(c.mean),
+                opt(c.sem),
+            ]);
             rows.push(row);
         }
         rows

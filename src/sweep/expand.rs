@@ -9,12 +9,17 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use toml::Spanned;
 
-pub(super) fn cells(raw: &Raw, text: &str, origin: &str) -> Result<(Vec<Group>, Vec<Cell>), InputError> {
+pub(super) fn cells(
+    raw: &Raw,
+    text: &str,
+    origin: &str,
+) -> Result<(Vec<Group>, Vec<Cell>), InputError> {
     let loc = Locator { text, origin };
     let mut base = params::defaults();
     for (key, value) in &raw.base {
         let (index, spec) = params::spec(key).expect("keys checked when parsed");
-        base[index] = single(spec, value.get_ref()).map_err(|e| loc.at(value.span(), format!("[base], key `{key}`: {e}")))?;
+        base[index] = single(spec, value.get_ref())
+            .map_err(|e| loc.at(value.span(), format!("[base], key `{key}`: {e}")))?;
     }
 
     let mut groups = Vec::with_capacity(raw.groups.len());
@@ -26,15 +31,21 @@ pub(super) fn cells(raw: &Raw, text: &str, origin: &str) -> Result<(Vec<Group>, 
                 let mut axes = Vec::new();
                 for (key, value) in &group.params {
                     let (index, spec) = params::spec(key).expect("keys checked when parsed");
-                    let values = grid_values(spec, value).map_err(|e| loc.at(value.span(), format!("{}: {e}", context(key))))?;
+                    let values = grid_values(spec, value)
+                        .map_err(|e| loc.at(value.span(), format!("{}: {e}", context(key))))?;
                     axes.push((index, values));
                 }
                 product(&axes)
             }
             Method::Random => {
-                let draws = random_draws(&group.params).map_err(|(span, key, e)| loc.at(span, format!("{}: {e}", context(&key))))?;
-                let mut rng = ChaCha8Rng::seed_from_u64(raw.seed ^ (g as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-                (0..group.samples).map(|_| draws.iter().map(|(i, d)| (*i, d.draw(&mut rng))).collect()).collect()
+                let draws = random_draws(&group.params)
+                    .map_err(|(span, key, e)| loc.at(span, format!("{}: {e}", context(&key))))?;
+                let mut rng = ChaCha8Rng::seed_from_u64(
+                    raw.seed ^ (g as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+                );
+                (0..group.samples)
+                    .map(|_| draws.iter().map(|(i, d)| (*i, d.draw(&mut rng))).collect())
+                    .collect()
             }
         };
         for point in points {
@@ -44,10 +55,23 @@ pub(super) fn cells(raw: &Raw, text: &str, origin: &str) -> Result<(Vec<Group>, 
             }
             let params = Params::from_values(&values);
             if let Err((key, message)) = params.validate() {
-                let at = group.params.get(key).or_else(|| raw.base.get(key)).map(Spanned::span).unwrap_or(0..0);
-                return Err(loc.at(at, format!("group `{}`, key `{key}`: {message}", group.name)));
+                let at = group
+                    .params
+                    .get(key)
+                    .or_else(|| raw.base.get(key))
+                    .map(Spanned::span)
+                    .unwrap_or(0..0);
+                return Err(loc.at(
+                    at,
+                    format!("group `{}`, key `{key}`: {message}", group.name),
+                ));
             }
-            cells.push(Cell { id: cells.len() as u32, group: g, values, params });
+            cells.push(Cell {
+                id: cells.len() as u32,
+                group: g,
+                values,
+                params,
+            });
         }
         groups.push(Group {
             name: group.name.clone(),
@@ -70,8 +94,16 @@ fn single(spec: &Spec, v: &toml::Value) -> Result<Value, String> {
     let value = match spec.kind {
         Kind::Real => number(v).map(Value::Real),
         Kind::Int => v.as_integer().map(Value::Int),
-        Kind::RealList => list(v).and_then(|xs| xs.iter().map(number).collect::<Option<Vec<_>>>()).map(Value::RealList),
-        Kind::IntList => list(v).and_then(|xs| xs.iter().map(toml::Value::as_integer).collect::<Option<Vec<_>>>()).map(Value::IntList),
+        Kind::RealList => list(v)
+            .and_then(|xs| xs.iter().map(number).collect::<Option<Vec<_>>>())
+            .map(Value::RealList),
+        Kind::IntList => list(v)
+            .and_then(|xs| {
+                xs.iter()
+                    .map(toml::Value::as_integer)
+                    .collect::<Option<Vec<_>>>()
+            })
+            .map(Value::IntList),
     }
     .ok_or_else(|| format!("{v} is not {}", spec.kind.describe()))?;
     spec.check(&value)?;
@@ -95,7 +127,13 @@ fn grid_values(spec: &Spec, v: &Spanned<toml::Value>) -> Result<Vec<Value>, Stri
             }
             (0..num)
                 .map(|i| {
-                    let x = if num == 1 { start } else if i == num - 1 { stop } else { start + (stop - start) * i as f64 / (num - 1) as f64 };
+                    let x = if num == 1 {
+                        start
+                    } else if i == num - 1 {
+                        stop
+                    } else {
+                        start + (stop - start) * i as f64 / (num - 1) as f64
+                    };
                     let value = Value::Real(x);
                     spec.check(&value).map(|_| value)
                 })
@@ -114,7 +152,9 @@ fn grid_values(spec: &Spec, v: &Spanned<toml::Value>) -> Result<Vec<Value>, Stri
 fn range_fields(t: &toml::Table) -> Result<(f64, f64, u64), String> {
     for key in t.keys() {
         if !["start", "stop", "num"].contains(&key.as_str()) {
-            return Err(format!("unknown key `{key}` in a range (allowed: start, stop, num)"));
+            return Err(format!(
+                "unknown key `{key}` in a range (allowed: start, stop, num)"
+            ));
         }
     }
     let field = |k: &str| -> Result<f64, String> {
@@ -122,12 +162,18 @@ fn range_fields(t: &toml::Table) -> Result<(f64, f64, u64), String> {
             Some(toml::Value::Integer(i)) => Ok(*i as f64),
             Some(toml::Value::Float(f)) if f.is_finite() => Ok(*f),
             Some(other) => Err(format!("`{k}` = {other} is not a finite number")),
-            None => Err(format!("a range needs `start`, `stop` and `num`; `{k}` is missing")),
+            None => Err(format!(
+                "a range needs `start`, `stop` and `num`; `{k}` is missing"
+            )),
         }
     };
     let num = match t.get("num") {
         Some(toml::Value::Integer(n)) if (0..=1_000_000).contains(n) => *n as u64,
-        Some(other) => return Err(format!("`num` = {other} is out of range (allowed: a whole number in [0, 1000000])")),
+        Some(other) => {
+            return Err(format!(
+                "`num` = {other} is out of range (allowed: a whole number in [0, 1000000])"
+            ))
+        }
         None => return Err("a range needs `start`, `stop` and `num`; `num` is missing".into()),
     };
     Ok((field("start")?, field("stop")?, num))
@@ -164,7 +210,9 @@ impl Draw {
         match *self {
             Draw::Fixed(ref v) => v.clone(),
             Draw::Uniform(lo, hi) => Value::Real(rng.random_range(lo..hi)),
-            Draw::LogUniform(lo, hi) => Value::Real(rng.random_range(lo.ln()..hi.ln()).exp().clamp(lo, hi)),
+            Draw::LogUniform(lo, hi) => {
+                Value::Real(rng.random_range(lo.ln()..hi.ln()).exp().clamp(lo, hi))
+            }
             Draw::UniformInt(lo, hi) => Value::Int(rng.random_range(lo..=hi)),
         }
     }
@@ -189,16 +237,23 @@ fn random_draws(entries: &Entries) -> Result<Vec<(usize, Draw)>, DrawError> {
 fn distribution(spec: &Spec, t: &toml::Table) -> Result<Draw, String> {
     for key in t.keys() {
         if !["dist", "low", "high"].contains(&key.as_str()) {
-            return Err(format!("unknown key `{key}` in a distribution (allowed: dist, low, high)"));
+            return Err(format!(
+                "unknown key `{key}` in a distribution (allowed: dist, low, high)"
+            ));
         }
     }
-    let dist = t.get("dist").and_then(toml::Value::as_str).ok_or("a distribution needs `dist` = \"uniform\" or \"loguniform\"")?;
+    let dist = t
+        .get("dist")
+        .and_then(toml::Value::as_str)
+        .ok_or("a distribution needs `dist` = \"uniform\" or \"loguniform\"")?;
     let bound = |k: &str| -> Result<f64, String> {
         match t.get(k) {
             Some(toml::Value::Integer(i)) => Ok(*i as f64),
             Some(toml::Value::Float(f)) if f.is_finite() => Ok(*f),
             Some(other) => Err(format!("`{k}` = {other} is not a finite number")),
-            None => Err(format!("a distribution needs `low` and `high`; `{k}` is missing")),
+            None => Err(format!(
+                "a distribution needs `low` and `high`; `{k}` is missing"
+            )),
         }
     };
     let (low, high) = (bound("low")?, bound("high")?);
@@ -208,7 +263,9 @@ fn distribution(spec: &Spec, t: &toml::Table) -> Result<Draw, String> {
     let r = spec.range;
     // Draws lie in [low, high), so `high` may sit on an open upper bound.
     if !r.contains(low) || !(r.contains(high) || (r.hi_open && high == r.hi)) {
-        return Err(format!("[{low}, {high}) is out of range (allowed range {r})"));
+        return Err(format!(
+            "[{low}, {high}) is out of range (allowed range {r})"
+        ));
     }
     match (spec.kind, dist) {
         (Kind::Real, "uniform") => Ok(Draw::Uniform(low, high)),

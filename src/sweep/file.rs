@@ -83,7 +83,12 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
     let file: FileSweep = toml::from_str(text).map_err(|e| InputError(format!("{origin}: {e}")))?;
 
     let name = file.name.get_ref();
-    if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c)) || name.starts_with('.') {
+    if name.is_empty()
+        || !name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+        || name.starts_with('.')
+    {
         return Err(loc.at(
             file.name.span(),
             format!("key `name`: {name:?} must be non-empty and use only letters, digits, '-', '_' and '.' (it names the output directory)"),
@@ -91,7 +96,13 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
     }
     let seed = *file.seed.get_ref();
     if seed < 0 {
-        return Err(loc.at(file.seed.span(), format!("key `seed`: {seed} is out of range (allowed range [0, {}])", i64::MAX)));
+        return Err(loc.at(
+            file.seed.span(),
+            format!(
+                "key `seed`: {seed} is out of range (allowed range [0, {}])",
+                i64::MAX
+            ),
+        ));
     }
     let steps = whole(&loc, &file.steps, "steps", 1, MAX_STEPS)?;
     let bin_steps = match &file.bin_steps {
@@ -100,7 +111,10 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
     };
     for (key, value) in &file.base {
         if !is_param(key) {
-            return Err(loc.at(value.span(), format!("unknown key `{key}` in [base]{}", suggest(key, false))));
+            return Err(loc.at(
+                value.span(),
+                format!("unknown key `{key}` in [base]{}", suggest(key, false)),
+            ));
         }
     }
     if file.group.is_empty() {
@@ -112,11 +126,24 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
     for (index, g) in file.group.iter().enumerate() {
         let group = parse_group(&loc, index, g)?;
         if groups.iter().any(|other| other.name == group.name) {
-            return Err(loc.at(g.span(), format!("two groups are named `{}`; group names must be unique", group.name)));
+            return Err(loc.at(
+                g.span(),
+                format!(
+                    "two groups are named `{}`; group names must be unique",
+                    group.name
+                ),
+            ));
         }
         groups.push(group);
     }
-    Ok(Raw { name: name.clone(), seed: seed as u64, steps, bin_steps, base: file.base, groups })
+    Ok(Raw {
+        name: name.clone(),
+        seed: seed as u64,
+        steps,
+        bin_steps,
+        base: file.base,
+        groups,
+    })
 }
 
 fn parse_group(loc: &Locator, index: usize, g: &Spanned<Entries>) -> Result<RawGroup, InputError> {
@@ -170,17 +197,32 @@ fn parse_group(loc: &Locator, index: usize, g: &Spanned<Entries>) -> Result<RawG
             continue;
         }
         if !is_param(key) {
-            return Err(loc.at(value.span(), format!("unknown key `{key}` in group `{name}`{}", suggest(key, true))));
+            return Err(loc.at(
+                value.span(),
+                format!(
+                    "unknown key `{key}` in group `{name}`{}",
+                    suggest(key, true)
+                ),
+            ));
         }
         params.insert(key.clone(), value.clone());
     }
-    Ok(RawGroup { name, method, replicates, samples, params })
+    Ok(RawGroup {
+        name,
+        method,
+        replicates,
+        samples,
+        params,
+    })
 }
 
 fn whole(loc: &Locator, v: &Spanned<i64>, key: &str, lo: i64, hi: i64) -> Result<u32, InputError> {
     let n = *v.get_ref();
     if n < lo || n > hi {
-        return Err(loc.at(v.span(), format!("key `{key}`: {n} is out of range (allowed range [{lo}, {hi}])")));
+        return Err(loc.at(
+            v.span(),
+            format!("key `{key}`: {n} is out of range (allowed range [{lo}, {hi}])"),
+        ));
     }
     Ok(n as u32)
 }
@@ -191,7 +233,10 @@ fn is_param(key: &str) -> bool {
 
 /// "; did you mean `p_feedback`?" for a key within two edits of a known one.
 fn suggest(key: &str, in_group: bool) -> String {
-    let known = SPECS.iter().map(|s| s.name).chain(GROUP_KEYS.iter().copied().filter(|_| in_group));
+    let known = SPECS
+        .iter()
+        .map(|s| s.name)
+        .chain(GROUP_KEYS.iter().copied().filter(|_| in_group));
     let best = known.map(|k| (edit_distance(key, k), k)).min();
     match best {
         Some((d, k)) if d <= 2 => format!("; did you mean `{k}`?"),
@@ -227,7 +272,10 @@ mod tests {
 
     #[test]
     fn locations_are_one_based() {
-        let loc = Locator { text: "a\nbc = 1\n", origin: "f.toml" };
+        let loc = Locator {
+            text: "a\nbc = 1\n",
+            origin: "f.toml",
+        };
         assert_eq!(loc.at(7..8, "x").0, "f.toml:2:6: x");
     }
 }

@@ -72,8 +72,12 @@ pub struct Sweep {
 impl Sweep {
     /// Reads, validates and expands a sweep file.
     pub fn load(path: &Path) -> Result<Sweep, InputError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| InputError::new(format!("{}: cannot read the sweep file: {e}", path.display())))?;
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            InputError::new(format!(
+                "{}: cannot read the sweep file: {e}",
+                path.display()
+            ))
+        })?;
         Sweep::parse(&text, &path.display().to_string())
     }
 
@@ -85,7 +89,12 @@ impl Sweep {
         for cell in &cells {
             for replicate in 0..groups[cell.group].replicates {
                 let trial_id = trials.len() as u64;
-                trials.push(Trial { trial_id, cell: cell.id, replicate, seed: trial_seed(raw.seed, trial_id) });
+                trials.push(Trial {
+                    trial_id,
+                    cell: cell.id,
+                    replicate,
+                    seed: trial_seed(raw.seed, trial_id),
+                });
             }
         }
         Ok(Sweep {

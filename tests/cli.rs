@@ -1,0 +1,196 @@
+//! The real binary, end to end: exit statuses, output files, summaries, and
+//! the Parquet files read back by pyarrow and duckdb.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn hfsweep(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hfsweep"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// A fresh directory under the target directory, removed first if it exists.
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+#[test]
+fn run_then_summarize_the_smoke_sweep() {
+    let out = scratch("cli-smoke");
+    let o = hfsweep(&[
+        "run",
+        "sweeps/smoke.toml",
+        "--out",
+        out.to_str().unwrap(),
+        "--backend",
+        "cpu-ref",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("11 trials"), "{}", stderr(&o));
+    for f in [
+        "sweep.toml",
+        "trials/part-00000.parquet",
+        "curves/part-00000.parquet",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    assert_eq!(
+        std::fs::read_to_string(out.join("sweep.toml")).unwrap(),
+        std::fs::read_to_string("sweeps/smoke.toml").unwrap()
+    );
+
+    let o = hfsweep(&["summarize", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let table = stdout(&o);
+    let lines: Vec<&str> = table.lines().collect();
+    assert_eq!(lines.len(), 1 + 5, "{table}");
+    assert!(
+        lines[0].contains("p_feedback")
+            && lines[0].contains("smear")
+            && lines[0].contains("mean_final_error")
+    );
+    assert!(
+        lines[5].contains("control") && lines[5].split_whitespace().any(|w| w == "3"),
+        "{table}"
+    );
+
+    let o = hfsweep(&["summarize", out.to_str().unwrap(), "--format", "json"]);
+    let cells: serde_json::Value = serde_json::from_slice(&o.stdout).expect("valid JSON");
+    assert_eq!(cells.as_array().unwrap().len(), 5);
+    assert_eq!(cells[4]["n"], 3);
+    let o = hfsweep(&["summarize", out.to_str().unwrap(), "--format", "csv"]);
+    assert_eq!(stdout(&o).lines().count(), 6);
+
+    // Rerunning into the same directory is refused, and leaves the results alone.
+    let before = std::fs::read(out.join("trials/part-00000.parquet")).unwrap();
+    let o = hfsweep(&["run", "sweeps/smoke.toml", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("not empty") && stderr(&o).contains("--force"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(
+        std::fs::read(out.join("trials/part-00000.parquet")).unwrap(),
+        before
+    );
+
+    // The same sweep run again gives the same results, bit for bit.
+    let o = hfsweep(&[
+        "run",
+        "sweeps/smoke.toml",
+        "--out",
+        out.to_str().unwrap(),
+        "--force",
+        "--backend",
+        "cpu",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let again = hfsweep(&["summarize", out.to_str().unwrap()]);
+    assert_eq!(stdout(&again), table);
+}
+
+#[test]
+fn parquet_output_reads_in_pyarrow_and_duckdb() {
+    let out = scratch("cli-pyarrow");
+    let o = hfsweep(&["run", "sweeps/smoke.toml", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let py = Command::new("python3")
+        .args(["tests/read_results.py", out.to_str().unwrap(), "11", "8"])
+        .output();
+    let py = py.expect("python3 runs (the test script installs pyarrow and duckdb: scripts/test)");
+    assert!(
+        py.status.success(),
+        "reading with pyarrow/duckdb failed:\n{}{}",
+        stdout(&py),
+        stderr(&py)
+    );
+}
+
+#[test]
+fn bad_input_exits_2_and_writes_nothing() {
+    let dir = scratch("cli-bad");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("typo.toml");
+    std::fs::write(
+        &file,
+        "name = 'typo'\nseed = 1\nsteps = 100\n[[group]]\np_feedbak = [0.1]\n",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let o = hfsweep(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(
+        e.contains("typo.toml:5:") && e.contains("p_feedbak") && e.contains("p_feedback"),
+        "{e}"
+    );
+    assert!(!out.exists());
+
+    let o = hfsweep(&[
+        "run",
+        "sweeps/smoke.toml",
+        "--out",
+        out.to_str().unwrap(),
+        "--backend",
+        "gpu",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("no GPU backend"), "{}", stderr(&o));
+    assert!(!out.exists());
+
+    let o = hfsweep(&["plan", dir.join("missing.toml").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("missing.toml"), "{}", stderr(&o));
+
+    let o = hfsweep(&["summarize", dir.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("trials/") && stderr(&o).contains("output directory"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn plan_describes_the_paper_sweep() {
+    let o = hfsweep(&["plan", "sweeps/paper.toml"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(
+        text.contains("28 cells") && text.contains("249 trials") && text.contains("10000 steps"),
+        "{text}"
+    );
+    assert!(
+        text.contains("per trial") && text.contains("18176 features"),
+        "{text}"
+    );
+}
+
+#[test]
+fn the_readme_lists_every_parameter() {
+    let o = hfsweep(&["params"]);
+    assert!(o.status.success());
+    let readme = std::fs::read_to_string("README.md").unwrap();
+    assert!(
+        readme.contains(&stdout(&o)),
+        "README.md's parameter table is out of date: paste `hfsweep params` into it"
+    );
+}

@@ -1,0 +1,55 @@
+"""Reads an hfsweep results directory the way users do: pyarrow.dataset and duckdb.
+
+Usage: python3 read_results.py RESULTS_DIR EXPECTED_TRIALS EXPECTED_BINS
+Exits non-zero, with a message, on any mismatch.
+"""
+import sys
+
+import duckdb
+import pyarrow as pa
+import pyarrow.dataset as ds
+
+out, n_trials, n_bins = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+
+trials = ds.dataset(f"{out}/trials", format="parquet").to_table()
+curves = ds.dataset(f"{out}/curves", format="parquet").to_table()
+assert trials.num_rows == n_trials, (trials.num_rows, n_trials)
+assert curves.num_rows == n_trials * n_bins, (curves.num_rows, n_trials * n_bins)
+
+expect = {
+    "trial_id": pa.uint64(), "group": pa.string(), "cell": pa.uint32(), "replicate": pa.uint32(),
+    "seed": pa.uint64(), "p_feedback": pa.float64(), "p_correct": pa.float64(), "smear": pa.float64(),
+    "emg_lead": pa.int64(), "tile_resolutions": pa.string(), "steps": pa.uint32(),
+    "final_error": pa.float64(), "diverged": pa.bool_(), "backend": pa.string(),
+}
+for name, kind in expect.items():
+    assert trials.schema.field(name).type == kind, (name, trials.schema.field(name).type)
+for name in ["trial_id", "bin", "step_end", "tracking_error", "mdp_reward", "human_reward", "feedback_count", "sigma"]:
+    assert name in curves.schema.names, name
+
+meta = ds.dataset(f"{out}/trials", format="parquet").schema.metadata or {}
+first = sorted(ds.dataset(f"{out}/trials", format="parquet").files)[0]
+import pyarrow.parquet as pq
+kv = pq.ParquetFile(first).metadata.metadata
+for key in [b"hfsweep.version", b"hfsweep.backend", b"hfsweep.sweep"]:
+    assert key in kv, key
+assert b"[[group]]" in kv[b"hfsweep.sweep"]
+assert pq.ParquetFile(first).metadata.row_group(0).column(0).compression == "ZSTD"
+
+con = duckdb.connect()
+rows = con.execute(f"SELECT count(*), count(DISTINCT cell) FROM read_parquet('{out}/trials/*.parquet')").fetchone()
+assert rows[0] == n_trials, rows
+joined = con.execute(
+    f"""SELECT count(*) FROM read_parquet('{out}/curves/*.parquet') c
+        JOIN read_parquet('{out}/trials/*.parquet') t USING (trial_id)"""
+).fetchone()[0]
+assert joined == n_trials * n_bins, joined
+# Every finished trial's final error lies between the smallest and largest bin error it had.
+bad = con.execute(
+    f"""SELECT count(*) FROM read_parquet('{out}/trials/*.parquet') t
+        JOIN (SELECT trial_id, min(tracking_error) lo, max(tracking_error) hi
+              FROM read_parquet('{out}/curves/*.parquet') GROUP BY trial_id) c USING (trial_id)
+        WHERE NOT t.diverged AND (t.final_error < c.lo - 1e-6 OR t.final_error > c.hi + 1e-6)"""
+).fetchone()[0]
+assert bad == 0, bad
+print(f"read {trials.num_rows} trials, {curves.num_rows} curve rows, {rows[1]} cells")

@@ -1,0 +1,177 @@
+//! Sweep files: expansion, ids and seeds, and the messages for bad input.
+
+use hfsweep::model::params::{self, Value};
+use hfsweep::model::rng::trial_seed;
+use hfsweep::sweep::Sweep;
+use std::path::Path;
+
+fn parse(text: &str) -> Sweep {
+    Sweep::parse(text, "test.toml").unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn error(text: &str) -> String {
+    Sweep::parse(text, "bad.toml")
+        .expect_err("should be refused")
+        .to_string()
+}
+
+fn value(sweep: &Sweep, cell: usize, key: &str) -> Value {
+    sweep.cells[cell].values[params::spec(key).unwrap().0].clone()
+}
+
+#[test]
+fn the_paper_sweep_expands_to_28_cells_and_249_trials() {
+    let s = Sweep::load(Path::new("sweeps/paper.toml")).unwrap();
+    assert_eq!(s.cells.len(), 28);
+    assert_eq!(s.trials.len(), 27 * 7 + 60);
+    assert_eq!(s.steps, 10_000);
+    assert_eq!(s.bin_steps, 100);
+    for (i, t) in s.trials.iter().enumerate() {
+        assert_eq!(t.trial_id, i as u64);
+        assert_eq!(t.seed, trial_seed(2017, t.trial_id));
+    }
+    let control = &s.cells[27];
+    assert_eq!(s.groups[control.group].name, "control");
+    assert_eq!(s.trials.iter().filter(|t| t.cell == 27).count(), 60);
+    // Replicates count 0.. within each cell.
+    assert_eq!(
+        s.trials
+            .iter()
+            .filter(|t| t.cell == 3)
+            .map(|t| t.replicate)
+            .collect::<Vec<_>>(),
+        (0..7).collect::<Vec<_>>()
+    );
+    // Defaults fill what the file does not set.
+    assert_eq!(value(&s, 0, "gamma"), Value::Real(0.9));
+    assert_eq!(
+        value(&s, 0, "tile_resolutions"),
+        Value::IntList(vec![5, 8, 12, 20])
+    );
+}
+
+#[test]
+fn cells_do_not_depend_on_the_order_keys_are_written_in() {
+    let a =
+        parse("name='a'\nseed=1\nsteps=10\n[[group]]\np_feedback=[0.1,0.2]\nsmear=[0.3,0.5,0.7]\n");
+    let b =
+        parse("name='a'\nseed=1\nsteps=10\n[[group]]\nsmear=[0.3,0.5,0.7]\np_feedback=[0.1,0.2]\n");
+    assert_eq!(a.cells.len(), 6);
+    for (x, y) in a.cells.iter().zip(&b.cells) {
+        assert_eq!(x.values, y.values);
+    }
+    assert_eq!(a.trials, b.trials);
+    // The first key in sorted order varies slowest.
+    assert_eq!(value(&a, 0, "p_feedback"), Value::Real(0.1));
+    assert_eq!(value(&a, 1, "smear"), Value::Real(0.5));
+    assert_eq!(value(&a, 3, "p_feedback"), Value::Real(0.2));
+}
+
+#[test]
+fn a_trials_seed_depends_on_its_id_alone() {
+    let small = parse("name='a'\nseed=5\nsteps=10\n[[group]]\nreplicates=3\np_feedback=[0.1]\n");
+    let large = parse("name='a'\nseed=5\nsteps=10\n[[group]]\nreplicates=3\np_feedback=[0.1,0.2]\n[[group]]\nreplicates=9\n");
+    assert_eq!(small.trials[..], large.trials[..3]);
+    let other = parse("name='a'\nseed=6\nsteps=10\n[[group]]\nreplicates=3\np_feedback=[0.1]\n");
+    assert_ne!(small.trials[0].seed, other.trials[0].seed);
+}
+
+#[test]
+fn ranges_are_inclusive_and_evenly_spaced() {
+    let s = parse("name='a'\nseed=1\nsteps=10\n[[group]]\nsmear={start=0.0,stop=0.9,num=4}\n");
+    let smears: Vec<Value> = (0..4).map(|c| value(&s, c, "smear")).collect();
+    assert_eq!(
+        smears,
+        [0.0, 0.3, 0.6, 0.9].map(Value::Real).to_vec()
+    );
+    let dense = Sweep::load(Path::new("sweeps/dense.toml")).unwrap();
+    assert!(dense.trials.len() >= 32_768);
+}
+
+#[test]
+fn random_groups_are_drawn_from_the_seed_within_bounds() {
+    let text = "name='r'\nseed=3\nsteps=10\n[[group]]\nmethod='random'\nsamples=50\nreplicates=2\n\
+                p_feedback={dist='loguniform',low=0.001,high=0.2}\nsmear={dist='uniform',low=0.0,high=1.0}\nemg_lead={dist='uniform',low=0,high=4}\np_correct=0.8\n";
+    let a = parse(text);
+    let b = parse(text);
+    assert_eq!(a.cells.len(), 50);
+    assert_eq!(a.trials.len(), 100);
+    for (x, y) in a.cells.iter().zip(&b.cells) {
+        assert_eq!(x.values, y.values);
+        let p = x.params.p_feedback;
+        assert!((0.001..=0.2).contains(&p), "{p}");
+        assert!((0.0..1.0).contains(&x.params.smear));
+        assert!(x.params.emg_lead <= 4);
+        assert_eq!(x.params.p_correct, 0.8);
+    }
+    let distinct: std::collections::BTreeSet<u32> =
+        a.cells.iter().map(|c| c.params.emg_lead).collect();
+    assert!(distinct.len() > 2);
+}
+
+#[test]
+fn base_values_apply_to_every_group() {
+    let s = parse("name='a'\nseed=1\nsteps=10\n[base]\ngamma=0.5\ntile_resolutions=[4,6]\n[[group]]\n[[group]]\ngamma=[0.7]\n");
+    assert_eq!(s.cells[0].params.gamma, 0.5);
+    assert_eq!(s.cells[0].params.tile_resolutions, vec![4, 6]);
+    assert_eq!(s.cells[1].params.gamma, 0.7);
+}
+
+#[test]
+fn list_parameters_can_be_swept() {
+    let s = parse("name='a'\nseed=1\nsteps=10\n[[group]]\ntile_resolutions=[[4],[5,8]]\n");
+    assert_eq!(s.cells.len(), 2);
+    assert_eq!(s.cells[1].params.tile_resolutions, vec![5, 8]);
+}
+
+#[test]
+fn bad_input_names_the_file_line_key_and_range() {
+    let head = "name='a'\nseed=1\nsteps=10\n[[group]]\n";
+    let e = error(&format!("{head}p_feedbak=[0.1]\n"));
+    assert!(e.starts_with("bad.toml:5:"), "{e}");
+    assert!(
+        e.contains("`p_feedbak`") && e.contains("did you mean `p_feedback`"),
+        "{e}"
+    );
+    let e = error(&format!("{head}p_correct=[0.5,1.5]\n"));
+    assert!(
+        e.contains("bad.toml:5:")
+            && e.contains("p_correct")
+            && e.contains("1.5")
+            && e.contains("[0, 1]"),
+        "{e}"
+    );
+    let e = error(&format!("{head}smear=1.0\n"));
+    assert!(e.contains("smear") && e.contains("[0, 1)"), "{e}");
+    let e = error("name='a'\nseed=1\nsteps=0\n[[group]]\n");
+    assert!(
+        e.contains("bad.toml:3:") && e.contains("steps") && e.contains("[1, "),
+        "{e}"
+    );
+    let e = error(&format!("{head}smear={{start=0.5,stop=0.1,num=3}}\n"));
+    assert!(e.contains("stop") && e.contains("start"), "{e}");
+    let e = error(&format!("{head}smear={{start=0.1,stop=0.5,num=0}}\n"));
+    assert!(e.contains("num = 0"), "{e}");
+    let e = error(&format!("{head}replicates=0\n"));
+    assert!(e.contains("replicates") && e.contains("[1, "), "{e}");
+    let e = error(&format!("{head}p_feedback=[]\n"));
+    assert!(e.contains("empty"), "{e}");
+    let e = error(&format!("{head}theta_lo=2.0\n"));
+    assert!(e.contains("theta_hi") && e.contains("above"), "{e}");
+    let e = error("name='a'\nseed=1\nsteps=10\n");
+    assert!(e.contains("no [[group]]"), "{e}");
+    let e = error("name='a'\nseed=1\nstpes=10\n[[group]]\n");
+    assert!(e.contains("stpes") && e.contains("line 3"), "{e}");
+    let e = error(&format!("{head}emg_lead=1.5\n"));
+    assert!(e.contains("emg_lead") && e.contains("whole number"), "{e}");
+    let e = error(&format!(
+        "{head}method='random'\nsamples=3\nsmear={{dist='uniform',low=0.5,high=1.5}}\n"
+    ));
+    assert!(e.contains("smear") && e.contains("[0, 1)"), "{e}");
+    let e = error("name='a b'\nseed=1\nsteps=10\n[[group]]\n");
+    assert!(e.contains("`name`"), "{e}");
+    let e = error("name='a'\nseed=1\nsteps=10\n[[group]]\nname='x'\n[[group]]\nname='x'\n");
+    assert!(e.contains("unique"), "{e}");
+    let e = error("name = 'a'\nseed = 1\nsteps = [");
+    assert!(e.starts_with("bad.toml: TOML parse error at line 3"), "{e}");
+}
