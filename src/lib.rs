@@ -5,6 +5,7 @@
 //! and reads the results.
 
 pub mod backend;
+pub mod check;
 pub mod model;
 pub mod output;
 pub mod plan;

@@ -29,7 +29,23 @@ enum Command {
         /// Replace the results in a non-empty output directory.
         #[arg(long)]
         force: bool,
+        #[command(flatten)]
+        gpu: GpuArgs,
     },
+    /// Cross-check the GPU backend against the CPU reference (exit 1 if any check fails).
+    Check {
+        sweep: PathBuf,
+        /// Trials for the one-step and lockstep checks, spread through the sweep.
+        #[arg(long, default_value_t = 8)]
+        trials: usize,
+        /// Steps of the lockstep check.
+        #[arg(long, default_value_t = 1000)]
+        steps: u32,
+        #[command(flatten)]
+        gpu: GpuArgs,
+    },
+    /// List the GPU adapters wgpu finds, best first, with their limits.
+    Devices,
     /// Show what a sweep will run, and the memory it needs, without running it.
     Plan { sweep: PathBuf },
     /// List every model parameter a sweep file can set, with its default and range.
@@ -40,6 +56,52 @@ enum Command {
         #[arg(long, value_enum, default_value_t = Format::Table)]
         format: Format,
     },
+}
+
+#[derive(clap::Args)]
+struct GpuArgs {
+    /// Choose the GPU adapter whose name contains this (see `hfsweep devices`).
+    #[arg(long)]
+    adapter: Option<String>,
+    /// Cap the GPU memory one batch may use, e.g. 512MiB or 4GiB.
+    #[arg(long, value_parser = parse_bytes)]
+    gpu_memory: Option<u64>,
+}
+
+impl GpuArgs {
+    fn options(self) -> backend::GpuOptions {
+        backend::GpuOptions {
+            adapter: self.adapter,
+            memory: self.gpu_memory,
+        }
+    }
+}
+
+fn parse_bytes(s: &str) -> Result<u64, String> {
+    let t = s.trim();
+    let split = t
+        .find(|c: char| !c.is_ascii_digit() && c != '.')
+        .unwrap_or(t.len());
+    let (number, unit) = t.split_at(split);
+    let scale: u64 = match unit.trim().to_ascii_lowercase().as_str() {
+        "" | "b" => 1,
+        "k" | "kb" | "kib" => 1 << 10,
+        "m" | "mb" | "mib" => 1 << 20,
+        "g" | "gb" | "gib" => 1 << 30,
+        "t" | "tb" | "tib" => 1 << 40,
+        other => {
+            return Err(format!(
+                "unknown unit {other:?} (use B, KiB, MiB, GiB or TiB)"
+            ))
+        }
+    };
+    let x: f64 = number
+        .parse()
+        .map_err(|_| format!("{s:?} is not a size such as 512MiB or 4GiB"))?;
+    if x <= 0.0 {
+        return Err("the size must be above 0".into());
+    }
+    Ok((x * scale as f64) as u64)
 }
 
 fn main() -> ExitCode {
@@ -65,10 +127,12 @@ fn execute(command: Command) -> anyhow::Result<()> {
             out,
             backend,
             force,
+            gpu,
         } => {
             let sweep = Sweep::load(&sweep)?;
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&sweep.name));
-            let (backend, picked) = backend::select(backend)?;
+            hfsweep::run::check_output(&out, force)?;
+            let (backend, picked) = backend::select(backend, &gpu.options())?;
             hfsweep::run::prepare_output(&out, force)?;
             eprintln!("{picked}");
             eprintln!(
@@ -93,6 +157,43 @@ fn execute(command: Command) -> anyhow::Result<()> {
         Command::Plan { sweep } => {
             let sweep = Sweep::load(&sweep)?;
             print!("{}", hfsweep::plan::describe(&sweep));
+            Ok(())
+        }
+        Command::Check {
+            sweep,
+            trials,
+            steps,
+            gpu,
+        } => {
+            let sweep = Sweep::load(&sweep)?;
+            let gpu = gpu.options();
+            let device = hfsweep::backend::gpu::Gpu::new(gpu.adapter.as_deref(), gpu.memory)?;
+            let report = hfsweep::check::check(&device, &sweep, trials, steps)?;
+            print!("{}", report.text);
+            if !report.passed {
+                return Err(anyhow::anyhow!(
+                    "the GPU and the CPU reference disagree beyond the tolerances above"
+                ));
+            }
+            Ok(())
+        }
+        Command::Devices => {
+            let adapters = hfsweep::backend::gpu::adapters();
+            if adapters.is_empty() {
+                println!("no GPU adapter found; runs use the CPU (on Linux, Mesa's lavapipe gives a software adapter: apt-get install mesa-vulkan-drivers)");
+            }
+            for a in adapters {
+                println!(
+                    "{} ({}, {}, {})\n  max_storage_buffer_binding_size {}, max_buffer_size {}, max_compute_workgroups_per_dimension {}",
+                    a.name,
+                    a.kind,
+                    a.backend,
+                    a.driver,
+                    hfsweep::plan::bytes(a.max_storage_buffer_binding_size),
+                    hfsweep::plan::bytes(a.max_buffer_size),
+                    a.max_compute_workgroups_per_dimension
+                );
+            }
             Ok(())
         }
         Command::Params => {

@@ -8,10 +8,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-/// Refuses a non-empty output directory unless `force`; with `force`, clears
-/// only what a previous run wrote there (`trials/`, `curves/`, `sweep.toml`).
-pub fn prepare_output(out: &Path, force: bool) -> Result<(), InputError> {
-    let existing = match std::fs::read_dir(out) {
+/// Refuses a non-empty output directory unless `force`, touching nothing.
+pub fn check_output(out: &Path, force: bool) -> Result<(), InputError> {
+    let non_empty = match std::fs::read_dir(out) {
         Ok(mut entries) => entries.next().is_some(),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => false,
         Err(e) => {
@@ -21,34 +20,38 @@ pub fn prepare_output(out: &Path, force: bool) -> Result<(), InputError> {
             )))
         }
     };
-    if existing && !force {
+    if non_empty && !force {
         return Err(InputError::new(format!(
             "{}: the output directory is not empty; choose another --out, or pass --force to replace its results",
             out.display()
         )));
     }
-    if existing {
-        let clear = || -> std::io::Result<()> {
-            for table in [TRIALS, CURVES] {
-                let dir = out.join(table);
-                if dir.exists() {
-                    std::fs::remove_dir_all(dir)?;
-                }
-            }
-            let sweep = out.join("sweep.toml");
-            if sweep.exists() {
-                std::fs::remove_file(sweep)?;
-            }
-            Ok(())
-        };
-        clear().map_err(|e| {
-            InputError::new(format!(
-                "{}: cannot clear the previous results: {e}",
-                out.display()
-            ))
-        })?;
-    }
     Ok(())
+}
+
+/// Refuses a non-empty output directory unless `force`; with `force`, clears
+/// only what a previous run wrote there (`trials/`, `curves/`, `sweep.toml`).
+pub fn prepare_output(out: &Path, force: bool) -> Result<(), InputError> {
+    check_output(out, force)?;
+    let clear = || -> std::io::Result<()> {
+        for table in [TRIALS, CURVES] {
+            let dir = out.join(table);
+            if dir.exists() {
+                std::fs::remove_dir_all(dir)?;
+            }
+        }
+        let sweep = out.join("sweep.toml");
+        if sweep.exists() {
+            std::fs::remove_file(sweep)?;
+        }
+        Ok(())
+    };
+    clear().map_err(|e| {
+        InputError::new(format!(
+            "{}: cannot clear the previous results: {e}",
+            out.display()
+        ))
+    })
 }
 
 /// What a finished run reports.

@@ -38,7 +38,7 @@ fn run_then_summarize_the_smoke_sweep() {
         "cpu-ref",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("11 trials"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("40 trials"), "{}", stderr(&o));
     for f in [
         "sweep.toml",
         "trials/part-00000.parquet",
@@ -62,14 +62,14 @@ fn run_then_summarize_the_smoke_sweep() {
             && lines[0].contains("mean_final_error")
     );
     assert!(
-        lines[5].contains("control") && lines[5].split_whitespace().any(|w| w == "3"),
+        lines[5].contains("control") && lines[5].split_whitespace().any(|w| w == "8"),
         "{table}"
     );
 
     let o = hfsweep(&["summarize", out.to_str().unwrap(), "--format", "json"]);
     let cells: serde_json::Value = serde_json::from_slice(&o.stdout).expect("valid JSON");
     assert_eq!(cells.as_array().unwrap().len(), 5);
-    assert_eq!(cells[4]["n"], 3);
+    assert_eq!(cells[4]["n"], 8);
     let o = hfsweep(&["summarize", out.to_str().unwrap(), "--format", "csv"]);
     assert_eq!(stdout(&o).lines().count(), 6);
 
@@ -108,7 +108,7 @@ fn parquet_output_reads_in_pyarrow_and_duckdb() {
     let o = hfsweep(&["run", "sweeps/smoke.toml", "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     let py = Command::new("python3")
-        .args(["tests/read_results.py", out.to_str().unwrap(), "11", "8"])
+        .args(["tests/read_results.py", out.to_str().unwrap(), "40", "8"])
         .output();
     let py = py.expect("python3 runs (the test script installs pyarrow and duckdb: scripts/test)");
     assert!(
@@ -151,9 +151,26 @@ fn bad_input_exits_2_and_writes_nothing() {
         out.to_str().unwrap(),
         "--backend",
         "gpu",
+        "--adapter",
+        "no-such-adapter",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("no-such-adapter") || stderr(&o).contains("no GPU adapter"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.exists());
+
+    let o = hfsweep(&[
+        "run",
+        "sweeps/smoke.toml",
+        "--out",
+        out.to_str().unwrap(),
+        "--gpu-memory",
+        "lots",
     ]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("no GPU backend"), "{}", stderr(&o));
     assert!(!out.exists());
 
     let o = hfsweep(&["plan", dir.join("missing.toml").to_str().unwrap()]);

@@ -1,6 +1,6 @@
 """Reads an hfsweep results directory the way users do: pyarrow.dataset and duckdb.
 
-Usage: python3 read_results.py RESULTS_DIR EXPECTED_TRIALS EXPECTED_BINS
+Usage: python3 read_results.py RESULTS_DIR EXPECTED_TRIALS EXPECTED_BINS [BACKEND_PREFIX]
 Exits non-zero, with a message, on any mismatch.
 """
 import sys
@@ -10,6 +10,7 @@ import pyarrow as pa
 import pyarrow.dataset as ds
 
 out, n_trials, n_bins = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+backend_prefix = sys.argv[4] if len(sys.argv) > 4 else ""
 
 trials = ds.dataset(f"{out}/trials", format="parquet").to_table()
 curves = ds.dataset(f"{out}/curves", format="parquet").to_table()
@@ -35,6 +36,9 @@ for key in [b"hfsweep.version", b"hfsweep.backend", b"hfsweep.sweep"]:
     assert key in kv, key
 assert b"[[group]]" in kv[b"hfsweep.sweep"]
 assert pq.ParquetFile(first).metadata.row_group(0).column(0).compression == "ZSTD"
+
+backends = set(trials.column("backend").to_pylist())
+assert all(b.startswith(backend_prefix) for b in backends), backends
 
 con = duckdb.connect()
 rows = con.execute(f"SELECT count(*), count(DISTINCT cell) FROM read_parquet('{out}/trials/*.parquet')").fetchone()

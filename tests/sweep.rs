@@ -80,10 +80,7 @@ fn a_trials_seed_depends_on_its_id_alone() {
 fn ranges_are_inclusive_and_evenly_spaced() {
     let s = parse("name='a'\nseed=1\nsteps=10\n[[group]]\nsmear={start=0.0,stop=0.9,num=4}\n");
     let smears: Vec<Value> = (0..4).map(|c| value(&s, c, "smear")).collect();
-    assert_eq!(
-        smears,
-        [0.0, 0.3, 0.6, 0.9].map(Value::Real).to_vec()
-    );
+    assert_eq!(smears, [0.0, 0.3, 0.6, 0.9].map(Value::Real).to_vec());
     let dense = Sweep::load(Path::new("sweeps/dense.toml")).unwrap();
     assert!(dense.trials.len() >= 32_768);
 }

@@ -98,6 +98,39 @@ pub struct StepReport {
     pub sigma: f32,
 }
 
+/// What a trial knows before step 0 besides its zero vectors: θ_0 = c, the
+/// EMG filtered over the samples of step 0, and the active features of s_0.
+pub struct Start {
+    pub theta: f32,
+    pub smoothed: [f32; CHANNELS],
+    pub active: Vec<u32>,
+}
+
+impl Start {
+    pub fn new(model: &Model) -> Start {
+        let (task, emg) = (&model.task, &model.emg);
+        let mut smoothed = [0.0f32; CHANNELS];
+        emg.advance(
+            &mut smoothed,
+            emg.posture(task, 0),
+            model.key,
+            0,
+            Purpose::Emg,
+        );
+        let theta = task.center;
+        let mut active = vec![0u32; model.layout.active];
+        model.layout.active_features(
+            [model.calibration.observe(&smoothed), task.normalize(theta)],
+            &mut active,
+        );
+        Start {
+            theta,
+            smoothed,
+            active,
+        }
+    }
+}
+
 /// The dense state of one trial.
 #[derive(Clone, Debug)]
 pub struct State {
@@ -119,25 +152,14 @@ pub struct State {
 }
 
 impl State {
-    /// The state before step 0: zero weights and traces, θ_0 = c, and s_0
-    /// observed after the EMG samples of step 0.
+    /// The state before step 0: zero weights and traces, and [`Start`].
     pub fn new(model: &Model) -> State {
         let n = model.layout.features;
-        let (task, emg) = (&model.task, &model.emg);
-        let mut smoothed = [0.0f32; CHANNELS];
-        emg.advance(
-            &mut smoothed,
-            emg.posture(task, 0),
-            model.key,
-            0,
-            Purpose::Emg,
-        );
-        let theta = task.center;
-        let mut active = vec![0u32; model.layout.active];
-        model.layout.active_features(
-            [model.calibration.observe(&smoothed), task.normalize(theta)],
-            &mut active,
-        );
+        let Start {
+            theta,
+            smoothed,
+            active,
+        } = Start::new(model);
         let mut x = vec![0.0f32; n];
         for &i in &active {
             x[i as usize] = 1.0;

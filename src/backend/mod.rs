@@ -2,6 +2,7 @@
 
 pub mod cpu_ref;
 mod ftz;
+pub mod gpu;
 mod record;
 
 pub use record::{Bin, Recorder, TrialOutcome};
@@ -42,14 +43,45 @@ pub enum Choice {
     CpuRef,
 }
 
-/// The backend for a choice, with a line for standard error saying what was picked and why.
-pub fn select(choice: Choice) -> Result<(Box<dyn Backend>, String), crate::sweep::InputError> {
+/// Where and how to run on a GPU.
+#[derive(Clone, Debug, Default)]
+pub struct GpuOptions {
+    /// Part of the adapter's name to choose it by.
+    pub adapter: Option<String>,
+    /// The most bytes a batch may allocate on the GPU.
+    pub memory: Option<u64>,
+}
+
+/// The backend for a choice, with a line for standard error saying what was
+/// picked and why. `auto` takes a hardware GPU when there is one and the CPU
+/// otherwise: a software adapter is slower than the CPU backend.
+pub fn select(choice: Choice, gpu: &GpuOptions) -> anyhow::Result<(Box<dyn Backend>, String)> {
+    let open = || gpu::Gpu::new(gpu.adapter.as_deref(), gpu.memory);
     match choice {
-        Choice::Gpu => Err(crate::sweep::InputError::new(
-            "--backend gpu: this version of hfsweep has no GPU backend yet; use --backend cpu (or auto)",
+        Choice::Gpu => {
+            let g = open()?;
+            let line = format!("backend: {}", g.adapter_name());
+            Ok((Box::new(g), line))
+        }
+        Choice::Auto => {
+            let hardware = gpu::adapters()
+                .into_iter()
+                .any(|a| a.kind != "Cpu" && a.kind != "Other");
+            if hardware || gpu.adapter.is_some() {
+                if let Ok(g) = open() {
+                    let line = format!(
+                        "backend: {} (auto: a GPU adapter was found)",
+                        g.adapter_name()
+                    );
+                    return Ok((Box::new(g), line));
+                }
+            }
+            Ok((Box::new(cpu_ref::CpuRef), "backend: cpu (auto: no hardware GPU adapter; the fast CPU backend is the reference for now)".into()))
+        }
+        Choice::Cpu => Ok((
+            Box::new(cpu_ref::CpuRef),
+            "backend: cpu (the fast CPU backend is the reference for now)".into(),
         )),
-        Choice::Auto => Ok((Box::new(cpu_ref::CpuRef), "backend: cpu (no GPU backend in this version; the fast CPU backend is the reference for now)".into())),
-        Choice::Cpu => Ok((Box::new(cpu_ref::CpuRef), "backend: cpu (the fast CPU backend is the reference for now)".into())),
         Choice::CpuRef => Ok((Box::new(cpu_ref::CpuRef), "backend: cpu-ref".into())),
     }
 }

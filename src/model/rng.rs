@@ -70,11 +70,13 @@ pub fn uniform(word: u32) -> f32 {
     ((word >> 8) + 1) as f32 * (1.0 / 16_777_216.0)
 }
 
-/// Two independent N(0, 1) numbers from two words (Box–Muller).
+/// Two independent N(0, 1) numbers from two words (Box–Muller). The angle
+/// π(2u − 1) lies in (−π, π], where WGSL bounds the error of sin and cos;
+/// 2u − 1 is exact in f32.
 #[inline]
 pub fn normal_pair(w0: u32, w1: u32) -> (f32, f32) {
     let r = (-2.0 * uniform(w0).ln()).sqrt();
-    let angle = std::f32::consts::TAU * uniform(w1);
+    let angle = std::f32::consts::PI * (2.0 * uniform(w1) - 1.0);
     (r * angle.cos(), r * angle.sin())
 }
 

@@ -32,7 +32,8 @@ impl Task {
     /// only on [−π, π]); mathematically the same function.
     pub fn target(&self, t: u32) -> f32 {
         let cycles = t as f32 / self.period;
-        let phase = cycles - cycles.round();
+        // floor(x + ½) rather than round(): WGSL's round() breaks ties to even.
+        let phase = cycles - (cycles + 0.5).floor();
         self.center + self.amplitude * (std::f32::consts::TAU * phase).sin()
     }
 

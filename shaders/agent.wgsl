@@ -1,0 +1,11 @@
+// MODEL.md §4: the actor-critic's policy; mirrors src/model/agent.rs. The
+// weight and trace updates are in step.wgsl, as in the CPU reference.
+
+fn agent_sigma(p: TrialParams, w_sigma_x: f32) -> f32 {
+    return max(p.sigma_min, exp(w_sigma_x));
+}
+
+fn agent_action(p: TrialParams, mu: f32, sigma: f32, t: u32) -> f32 {
+    let w = draw(trial_key(p), t, PURPOSE_POLICY, 0u);
+    return mu + sigma * normal_pair(w.x, w.y).x;
+}

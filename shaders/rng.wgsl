@@ -1,0 +1,64 @@
+// MODEL.md §7: Philox4x32-10 on u32 only; mirrors src/model/rng.rs.
+
+const PHILOX_M0: u32 = 0xD2511F53u;
+const PHILOX_M1: u32 = 0xCD9E8D57u;
+const PHILOX_W0: u32 = 0x9E3779B9u;
+const PHILOX_W1: u32 = 0xBB67AE85u;
+
+const PURPOSE_POLICY: u32 = 1u;
+const PURPOSE_EMG: u32 = 2u;
+const PURPOSE_FEEDBACK_GIVEN: u32 = 3u;
+const PURPOSE_FEEDBACK_CORRECT: u32 = 4u;
+
+// The high and low words of the 64-bit product a·b, from 16-bit halves (WGSL has no u64).
+fn mulhilo(a: u32, b: u32) -> vec2<u32> {
+    let a_lo = a & 0xFFFFu;
+    let a_hi = a >> 16u;
+    let b_lo = b & 0xFFFFu;
+    let b_hi = b >> 16u;
+    let lo_lo = a_lo * b_lo;
+    let hi_lo = a_hi * b_lo;
+    let lo_hi = a_lo * b_hi;
+    let hi_hi = a_hi * b_hi;
+    let cross = (lo_lo >> 16u) + (hi_lo & 0xFFFFu) + (lo_hi & 0xFFFFu);
+    let hi = hi_hi + (hi_lo >> 16u) + (lo_hi >> 16u) + (cross >> 16u);
+    return vec2<u32>(hi, a * b);
+}
+
+fn philox4x32_10(ctr: vec4<u32>, key: vec2<u32>) -> vec4<u32> {
+    var c = ctr;
+    var k = key;
+    for (var round = 0u; round < 10u; round++) {
+        if (round > 0u) {
+            k = vec2<u32>(k.x + PHILOX_W0, k.y + PHILOX_W1);
+        }
+        let p0 = mulhilo(PHILOX_M0, c.x);
+        let p1 = mulhilo(PHILOX_M1, c.z);
+        c = vec4<u32>(p1.x ^ c.y ^ k.x, p1.y, p0.x ^ c.w ^ k.y, p0.y);
+    }
+    return c;
+}
+
+fn draw(key: vec2<u32>, step: u32, purpose: u32, index: u32) -> vec4<u32> {
+    return philox4x32_10(vec4<u32>(step, purpose, index, 0u), key);
+}
+
+fn uniform01(word: u32) -> f32 {
+    return f32((word >> 8u) + 1u) * (1.0 / 16777216.0);
+}
+
+fn normal_pair(w0: u32, w1: u32) -> vec2<f32> {
+    let r = sqrt(-2.0 * log(uniform01(w0)));
+    let angle = 3.14159265358979 * (2.0 * uniform01(w1) - 1.0);
+    return vec2<f32>(r * cos(angle), r * sin(angle));
+}
+
+fn normal4(w: vec4<u32>) -> vec4<f32> {
+    return vec4<f32>(normal_pair(w.x, w.y), normal_pair(w.z, w.w));
+}
+
+// Non-finite by its bits: WGSL lets compilers assume floats are finite, so a
+// comparison cannot be trusted to see a NaN or an infinity.
+fn is_finite(x: f32) -> bool {
+    return (bitcast<u32>(x) & 0x7F800000u) != 0x7F800000u;
+}

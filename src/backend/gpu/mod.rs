@@ -1,0 +1,499 @@
+//! The GPU backend: every trial of a batch stepped in lockstep by the WGSL
+//! shaders in `shaders/`, through wgpu. Trial state stays on the GPU for the
+//! whole batch; curves are accumulated there and read back once per batch.
+
+mod context;
+pub mod layout;
+
+pub use context::{adapters, AdapterSummary};
+
+use super::cpu_ref::{Start, State};
+use super::record::final_from;
+use super::{Backend, Bin, TrialOutcome};
+use crate::model::tiles::Layout;
+use crate::model::Model;
+use crate::sweep::{Sweep, Trial};
+use anyhow::{bail, Context as _};
+use layout::{Config, TrialParams, TrialState, BIN_FIELDS, MAX_RESOLUTIONS};
+use rayon::prelude::*;
+use wgpu::util::DeviceExt;
+
+/// Invocations per workgroup (one workgroup steps one trial).
+const WORKGROUP: u32 = 64;
+/// Steps per dispatch: long enough to amortise a submit, short enough for a
+/// responsive progress bar. Measured on lavapipe (Mesa 22.3): a dispatch of
+/// more than about 80 steps of the default layout ends early without an
+/// error, so every dispatch is verified (see `advance`) and kept short.
+const STEPS_PER_DISPATCH: u32 = 20;
+/// The most workgroups one dispatch dimension may have.
+const MAX_DISPATCH: usize = 65_535;
+
+/// The shader: one file per stage, in MODEL.md's order, then the entry point.
+pub const SHADER: &str = concat!(
+    include_str!("../../../shaders/rng.wgsl"),
+    include_str!("../../../shaders/task.wgsl"),
+    include_str!("../../../shaders/emg.wgsl"),
+    include_str!("../../../shaders/tiles.wgsl"),
+    include_str!("../../../shaders/feedback.wgsl"),
+    include_str!("../../../shaders/agent.wgsl"),
+    include_str!("../../../shaders/step.wgsl"),
+);
+
+pub struct Gpu {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    pipeline: wgpu::ComputePipeline,
+    info: wgpu::AdapterInfo,
+    limits: wgpu::Limits,
+    /// The most bytes of buffers one batch may allocate.
+    memory_budget: u64,
+}
+
+/// A batch of trials resident on the GPU.
+pub struct Batch {
+    config: Config,
+    state: wgpu::Buffer,
+    vecs: wgpu::Buffer,
+    active: wgpu::Buffer,
+    bins: wgpu::Buffer,
+    config_buffer: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+}
+
+/// Trials' state at step `t`, ready to upload.
+pub struct Initial {
+    pub t: u32,
+    pub scalars: Vec<TrialState>,
+    /// Per trial, the active features of s_t, twice (s_t and room for s_{t+1}).
+    pub active: Vec<u32>,
+    /// The dense vectors; `None` for zeros (a run's start).
+    pub vectors: Option<Vec<f32>>,
+}
+
+impl Initial {
+    /// The state before step 0.
+    pub fn start(models: &[Model]) -> Initial {
+        let starts: Vec<Start> = models.iter().map(Start::new).collect();
+        Initial {
+            t: 0,
+            scalars: starts
+                .iter()
+                .map(|s| TrialState::new(s.theta, 0.0, s.smoothed, 0))
+                .collect(),
+            active: starts
+                .iter()
+                .flat_map(|s| s.active.iter().chain(&s.active).copied())
+                .collect(),
+            vectors: None,
+        }
+    }
+
+    /// CPU reference states, all after `t` steps.
+    pub fn from_states(states: &[State], t: u32) -> Initial {
+        Initial {
+            t,
+            scalars: states
+                .iter()
+                .map(|s| TrialState::new(s.theta, s.human, s.smoothed, t))
+                .collect(),
+            active: states
+                .iter()
+                .flat_map(|s| s.active.iter().chain(&s.active).copied())
+                .collect(),
+            vectors: Some(
+                states
+                    .iter()
+                    .flat_map(|s| layout::vectors(s).flatten().copied())
+                    .collect(),
+            ),
+        }
+    }
+}
+
+/// What a batch reads back.
+pub struct Readback {
+    pub states: Vec<TrialState>,
+    pub bins: Vec<f32>,
+}
+
+impl Gpu {
+    /// Opens the best adapter (or the first whose name contains `adapter`),
+    /// with its own limits rather than wgpu's defaults.
+    pub fn new(adapter: Option<&str>, memory_budget: Option<u64>) -> anyhow::Result<Gpu> {
+        let adapter = context::pick(adapter)?;
+        let info = adapter.get_info();
+        let limits = adapter.limits();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("hfsweep"),
+            required_limits: limits.clone(),
+            ..Default::default()
+        }))
+        .with_context(|| format!("opening {} for compute", info.name))?;
+        // Shader and pipeline errors come back as errors, not panics.
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("hfsweep step"),
+            source: wgpu::ShaderSource::Wgsl(SHADER.into()),
+        });
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("step_trials"),
+            layout: None,
+            module: &module,
+            entry_point: Some("step_trials"),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants: &[("WORKGROUP", f64::from(WORKGROUP))],
+                ..Default::default()
+            },
+            cache: None,
+        });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            bail!("{} cannot build the step shader: {e}", info.name);
+        }
+        // Half the largest buffer the adapter allows, unless told otherwise.
+        let memory_budget = memory_budget.unwrap_or(limits.max_buffer_size / 2).max(1);
+        Ok(Gpu {
+            device,
+            queue,
+            pipeline,
+            info,
+            limits,
+            memory_budget,
+        })
+    }
+
+    /// The adapter's name and type, as the `backend` column shows it.
+    pub fn adapter_name(&self) -> String {
+        format!("gpu:{}", self.info.name)
+    }
+
+    /// Bytes one trial of `layout` occupies across the batch's buffers.
+    pub fn bytes_per_trial(layout: &Layout, bins: u32) -> u64 {
+        let vectors = 7 * 4 * layout.features as u64;
+        let active = 2 * 4 * layout.active as u64;
+        let fixed = (std::mem::size_of::<TrialParams>() + std::mem::size_of::<TrialState>()) as u64;
+        vectors + active + fixed + (BIN_FIELDS as u64 * 4 * u64::from(bins))
+    }
+
+    /// The most trials of `layout` one batch may hold: every buffer within
+    /// `max_storage_buffer_binding_size` and `max_buffer_size`, all of them
+    /// within the memory budget, and one dispatch dimension.
+    pub fn max_batch(&self, layout: &Layout, bins: u32) -> usize {
+        let binding = self
+            .limits
+            .max_storage_buffer_binding_size
+            .min(self.limits.max_buffer_size);
+        let largest_per_trial =
+            (7 * 4 * layout.features as u64).max(BIN_FIELDS as u64 * 4 * u64::from(bins));
+        let by_binding = binding / largest_per_trial.max(1);
+        let by_budget = self.memory_budget / Self::bytes_per_trial(layout, bins);
+        (by_binding.min(by_budget) as usize).clamp(1, MAX_DISPATCH)
+    }
+
+    /// Uploads trials: their models and their state at step `initial.t`.
+    pub fn upload(
+        &self,
+        models: &[Model],
+        initial: Initial,
+        steps: u32,
+        bin_steps: u32,
+    ) -> anyhow::Result<Batch> {
+        let layout = &models[0].layout;
+        if models.iter().any(|m| m.layout != *layout) {
+            bail!("a GPU batch needs one tile layout for all its trials");
+        }
+        if layout.resolutions.len() > MAX_RESOLUTIONS {
+            bail!("the GPU backend takes at most {MAX_RESOLUTIONS} tile resolutions");
+        }
+        let trials = models.len();
+        let bins = steps.div_ceil(bin_steps);
+        let mut config = Config::zeroed_with(layout, trials, bin_steps, final_from(steps), bins);
+        let Initial {
+            t,
+            scalars,
+            active,
+            vectors,
+        } = initial;
+        config.t_begin = t;
+        config.t_end = t;
+        let storage = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_SRC
+            | wgpu::BufferUsages::COPY_DST;
+        let init = |label: &str, contents: &[u8]| {
+            self.device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some(label),
+                    contents,
+                    usage: storage,
+                })
+        };
+        let params: Vec<TrialParams> = models.iter().map(TrialParams::new).collect();
+        let vec_bytes = 7 * 4 * layout.features as u64 * trials as u64;
+        let vecs = match vectors {
+            // wgpu zeroes new buffers; the shader sets x(s_0).
+            None => self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("vecs"),
+                size: vec_bytes,
+                usage: storage,
+                mapped_at_creation: false,
+            }),
+            Some(data) => init("vecs", bytemuck::cast_slice(&data)),
+        };
+        let bins_buffer = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("bins"),
+            size: (BIN_FIELDS as u64 * 4 * u64::from(bins) * trials as u64).max(4),
+            usage: storage,
+            mapped_at_creation: false,
+        });
+        let params = init("params", bytemuck::cast_slice(&params));
+        let state = init("state", bytemuck::cast_slice(&scalars));
+        let active = init("active", bytemuck::cast_slice(&active));
+        let config_buffer = init("config", bytemuck::bytes_of(&config));
+        let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("batch"),
+            layout: &self.pipeline.get_bind_group_layout(0),
+            entries: &[
+                &config_buffer,
+                &params,
+                &state,
+                &vecs,
+                &active,
+                &bins_buffer,
+            ]
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: b.as_entire_binding(),
+            })
+            .collect::<Vec<_>>(),
+        });
+        Ok(Batch {
+            config,
+            state,
+            vecs,
+            active,
+            bins: bins_buffer,
+            config_buffer,
+            bind_group,
+        })
+    }
+
+    /// Advances every trial of the batch to step `t_end`, `STEPS_PER_DISPATCH`
+    /// at a time, waiting for each; `progress` gets the trial-steps done.
+    pub fn advance(
+        &self,
+        batch: &mut Batch,
+        t_end: u32,
+        progress: &dyn Fn(u64),
+    ) -> anyhow::Result<()> {
+        while batch.config.t_end < t_end {
+            batch.config.t_begin = batch.config.t_end;
+            batch.config.t_end = (batch.config.t_begin + STEPS_PER_DISPATCH).min(t_end);
+            self.queue
+                .write_buffer(&batch.config_buffer, 0, bytemuck::bytes_of(&batch.config));
+            let mut encoder = self.device.create_command_encoder(&Default::default());
+            {
+                let mut pass = encoder.begin_compute_pass(&Default::default());
+                pass.set_pipeline(&self.pipeline);
+                pass.set_bind_group(0, &batch.bind_group, &[]);
+                pass.dispatch_workgroups(batch.config.trials, 1, 1);
+            }
+            self.queue.submit([encoder.finish()]);
+            self.device
+                .poll(wgpu::PollType::wait_indefinitely())
+                .context("waiting for the GPU")?;
+            // Every trial that has not stopped must have reached t_end.
+            let states: Vec<TrialState> = self.read(&batch.state)?;
+            if let Some(s) = states
+                .iter()
+                .find(|s| s.stopped == 0 && s.steps_run != batch.config.t_end)
+            {
+                bail!(
+                    "the GPU ended a dispatch early (a trial reached step {} of {}): the adapter cut the work short; try another adapter or --backend cpu",
+                    s.steps_run,
+                    batch.config.t_end
+                );
+            }
+            progress(
+                u64::from(batch.config.t_end - batch.config.t_begin)
+                    * u64::from(batch.config.trials),
+            );
+        }
+        Ok(())
+    }
+
+    /// Reads a buffer back through one staging buffer.
+    fn read<T: bytemuck::Pod>(&self, buffer: &wgpu::Buffer) -> anyhow::Result<Vec<T>> {
+        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: buffer.size(),
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut encoder = self.device.create_command_encoder(&Default::default());
+        encoder.copy_buffer_to_buffer(buffer, 0, &staging, 0, buffer.size());
+        self.queue.submit([encoder.finish()]);
+        let (tx, rx) = std::sync::mpsc::channel();
+        staging.map_async(wgpu::MapMode::Read, .., move |r| {
+            let _ = tx.send(r);
+        });
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .context("waiting for the GPU")?;
+        rx.recv()
+            .context("the GPU dropped a readback")?
+            .context("mapping a readback buffer")?;
+        let data = bytemuck::cast_slice(
+            &staging
+                .get_mapped_range(..)
+                .context("reading a mapped buffer")?,
+        )
+        .to_vec();
+        staging.unmap();
+        Ok(data)
+    }
+
+    /// The batch's scalar state and curve sums.
+    pub fn read_back(&self, batch: &Batch) -> anyhow::Result<Readback> {
+        Ok(Readback {
+            states: self.read(&batch.state)?,
+            bins: self.read(&batch.bins)?,
+        })
+    }
+
+    /// The batch's dense vectors, trial by trial in the order of `layout::vectors`.
+    pub fn read_vectors(&self, batch: &Batch) -> anyhow::Result<Vec<f32>> {
+        self.read(&batch.vecs)
+    }
+
+    /// The active features of s_t, trial by trial.
+    pub fn read_active(&self, batch: &Batch) -> anyhow::Result<Vec<u32>> {
+        let both: Vec<u32> = self.read(&batch.active)?;
+        let m = batch.config.active_count as usize;
+        Ok(both.chunks(2 * m).flat_map(|c| c[..m].to_vec()).collect())
+    }
+}
+
+impl Config {
+    fn zeroed_with(
+        layout: &Layout,
+        trials: usize,
+        bin_steps: u32,
+        final_from: u32,
+        bins: u32,
+    ) -> Config {
+        let mut c: Config = bytemuck::Zeroable::zeroed();
+        c.trials = trials as u32;
+        c.features = layout.features as u32;
+        c.active_count = layout.active as u32;
+        c.tilings = layout.tilings;
+        c.resolutions = layout.resolutions.len() as u32;
+        c.bin_steps = bin_steps;
+        c.final_from = final_from;
+        c.bins = bins;
+        for (r, (&n, &b)) in layout.resolutions.iter().zip(&layout.bases).enumerate() {
+            c.resolution[r] = n;
+            c.base[r] = b;
+        }
+        c
+    }
+}
+
+/// A trial's outcome from its read-back state and curve sums (MODEL.md §6).
+pub fn outcome(state: &TrialState, sums: &[f32], steps: u32, bin_steps: u32) -> TrialOutcome {
+    let diverged = state.stopped != 0 || state.weights_bad != 0;
+    let bins = sums
+        .chunks(BIN_FIELDS)
+        .enumerate()
+        .filter(|(_, s)| s[5] > 0.0)
+        .map(|(b, s)| {
+            let n = f64::from(s[5]);
+            let mean = |x: f32| (f64::from(x) / n) as f32;
+            Bin {
+                step_end: b as u32 * bin_steps + s[5] as u32,
+                tracking_error: mean(s[0]),
+                mdp_reward: mean(s[1]),
+                human_reward: mean(s[2]),
+                feedback_count: s[3] as u32,
+                sigma: mean(s[4]),
+            }
+        })
+        .collect();
+    let final_steps = steps - final_from(steps);
+    TrialOutcome {
+        final_error: (!diverged).then(|| f64::from(state.final_sum) / f64::from(final_steps)),
+        diverged,
+        steps_run: state.steps_run,
+        bins,
+    }
+}
+
+impl Backend for Gpu {
+    fn name(&self) -> String {
+        self.adapter_name()
+    }
+
+    fn bytes_per_trial(&self, sweep: &Sweep) -> u64 {
+        sweep
+            .cells
+            .iter()
+            .map(|c| Gpu::bytes_per_trial(&c.layout(), sweep.bins()))
+            .max()
+            .unwrap_or(0)
+    }
+
+    fn batch_size(&self, sweep: &Sweep) -> usize {
+        sweep
+            .cells
+            .iter()
+            .map(|c| self.max_batch(&c.layout(), sweep.bins()))
+            .min()
+            .unwrap_or(1)
+    }
+
+    fn run(
+        &self,
+        sweep: &Sweep,
+        trials: &[Trial],
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> anyhow::Result<Vec<TrialOutcome>> {
+        let mut outcomes: Vec<Option<TrialOutcome>> = vec![None; trials.len()];
+        // One upload per tile layout: the layout sets the buffers' shapes.
+        let mut by_layout: Vec<(Layout, Vec<usize>)> = Vec::new();
+        for (i, t) in trials.iter().enumerate() {
+            let l = sweep.cells[t.cell as usize].layout();
+            match by_layout.iter_mut().find(|(k, _)| *k == l) {
+                Some((_, v)) => v.push(i),
+                None => by_layout.push((l, vec![i])),
+            }
+        }
+        for (layout, members) in by_layout {
+            for chunk in members.chunks(self.max_batch(&layout, sweep.bins())) {
+                let models: Vec<Model> = chunk
+                    .par_iter()
+                    .map(|&i| {
+                        Model::new(&sweep.cells[trials[i].cell as usize].params, trials[i].seed)
+                    })
+                    .collect();
+                let mut batch = self.upload(
+                    &models,
+                    Initial::start(&models),
+                    sweep.steps,
+                    sweep.bin_steps,
+                )?;
+                self.advance(&mut batch, sweep.steps, &|n| progress(n))?;
+                let back = self.read_back(&batch)?;
+                let per_trial = BIN_FIELDS * sweep.bins() as usize;
+                for (k, &i) in chunk.iter().enumerate() {
+                    let sums = &back.bins[k * per_trial..(k + 1) * per_trial];
+                    outcomes[i] =
+                        Some(outcome(&back.states[k], sums, sweep.steps, sweep.bin_steps));
+                }
+            }
+        }
+        Ok(outcomes
+            .into_iter()
+            .map(|o| o.expect("every trial ran"))
+            .collect())
+    }
+}

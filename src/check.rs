@@ -1,0 +1,421 @@
+//! `hfsweep check`: the GPU against the CPU reference, three ways.
+//!
+//! - *one-step*: CPU states at several steps are copied into the GPU and both
+//!   step once; every scalar and vector must agree within `ONE_STEP_TOL`. A
+//!   wrong formula shows here however chaotic the run is later.
+//! - *lockstep*: the same trials from step 0 on both; the largest differences
+//!   in θ, μ, σ, H and the weights are reported at checkpoints, with the first
+//!   checkpoint beyond `LOCKSTEP_TOL`.
+//! - *statistical*: whole runs on both; per cell the difference of mean final
+//!   errors must lie within 3 combined standard errors, and a two-sample
+//!   Kolmogorov–Smirnov test over all trials must not reject at 1 %.
+//!
+//! Why tolerances: both backends compute in f32 with the same Philox words,
+//! but WGSL allows FMA contraction and bounds exp, log, sin and cos only to a
+//! few ULP (sin and cos absolutely on [−π, π]); the reward threshold and the
+//! joint clamps turn such last-bit differences into O(1) differences after
+//! thousands of steps. So one step is compared tightly, short horizons
+//! loosely, and whole runs statistically.
+
+use crate::backend::cpu_ref::{dot, run_trial, State};
+use crate::backend::gpu::{layout::vectors, Gpu, Initial};
+use crate::backend::{Backend, TrialOutcome};
+use crate::model::Model;
+use crate::output::summary::mean_sem;
+use crate::sweep::{Sweep, Trial};
+use rayon::prelude::*;
+use std::fmt::Write;
+
+/// One step from the same state: |gpu − cpu| ≤ tol · (1 + |cpu|).
+pub const ONE_STEP_TOL: f32 = 1e-4;
+/// Short horizons from step 0: the same bound on θ, μ, σ, H and every weight.
+pub const LOCKSTEP_TOL: f32 = 1e-3;
+/// The horizon the lockstep check decides on. Later checkpoints are reported
+/// but not judged: a rounding difference that lands on a tile boundary, the
+/// reward threshold or a feedback tie sends the two copies of a trial apart
+/// (measured on lavapipe: one weight of one trial of the smoke sweep by step
+/// 50), and that is the statistical check's to judge.
+pub const LOCKSTEP_HORIZON: u32 = 20;
+
+pub struct CheckReport {
+    pub text: String,
+    pub passed: bool,
+}
+
+/// Trials spread evenly through the sweep, `n` of them.
+pub fn spread(sweep: &Sweep, n: usize) -> Vec<Trial> {
+    let total = sweep.trials.len();
+    let n = n.clamp(1, total);
+    (0..n).map(|k| sweep.trials[k * total / n]).collect()
+}
+
+fn models(sweep: &Sweep, trials: &[Trial]) -> Vec<Model> {
+    trials
+        .par_iter()
+        .map(|t| Model::new(&sweep.cells[t.cell as usize].params, t.seed))
+        .collect()
+}
+
+fn scaled(a: f32, b: f32) -> f32 {
+    let d = (a - b).abs() / (1.0 + b.abs());
+    if d.is_nan() {
+        f32::INFINITY
+    } else {
+        d
+    }
+}
+
+/// Largest differences between GPU and CPU states: θ, μ, σ, H, weights.
+fn differences(
+    model: &Model,
+    cpu: &State,
+    gpu_vectors: &[f32],
+    gpu_theta: f32,
+    gpu_human: f32,
+) -> [f32; 5] {
+    let n = model.layout.features;
+    let g = |k: usize| &gpu_vectors[k * n..(k + 1) * n];
+    let weights = vectors(cpu)
+        .take(3)
+        .enumerate()
+        .flat_map(|(k, c)| c.iter().zip(g(k)).map(|(&c, &g)| scaled(g, c)))
+        .fold(0.0f32, f32::max);
+    let mu = scaled(dot(g(0), &cpu.active), dot(&cpu.w_mu, &cpu.active));
+    let sigma = scaled(
+        model.agent.sigma(dot(g(1), &cpu.active)),
+        model.agent.sigma(dot(&cpu.w_sigma, &cpu.active)),
+    );
+    [
+        scaled(gpu_theta, cpu.theta),
+        mu,
+        sigma,
+        scaled(gpu_human, cpu.human),
+        weights,
+    ]
+}
+
+/// The one-step check at each of `points`.
+pub fn one_step(
+    gpu: &Gpu,
+    sweep: &Sweep,
+    trials: &[Trial],
+    points: &[u32],
+) -> anyhow::Result<(String, bool)> {
+    let models = models(sweep, trials);
+    let mut text =
+        String::from("one-step (CPU states copied to the GPU, one step on both; scaled |Δ|):\n");
+    let _ = writeln!(
+        text,
+        "  {:>6}  {:>9}  {:>9}  {:>9}  {:>9}  {:>9}  {:>9}",
+        "step", "θ", "μ", "σ", "H", "weights", "traces"
+    );
+    let mut passed = true;
+    for &t in points.iter().filter(|&&t| t < sweep.steps) {
+        let mut states: Vec<State> = models.iter().map(State::new).collect();
+        for (s, m) in states.iter_mut().zip(&models) {
+            for k in 0..t {
+                s.step(m, k);
+            }
+        }
+        let mut batch = gpu.upload(
+            &models,
+            Initial::from_states(&states, t),
+            sweep.steps,
+            sweep.bin_steps,
+        )?;
+        gpu.advance(&mut batch, t + 1, &|_| ())?;
+        let back = gpu.read_back(&batch)?;
+        let vecs = gpu.read_vectors(&batch)?;
+        let mut worst = [0.0f32; 6];
+        let n7 = 7 * models[0].layout.features;
+        for (i, (s, m)) in states.iter_mut().zip(&models).enumerate() {
+            let stepped = s.step(m, t).is_some();
+            if !stepped {
+                continue;
+            }
+            let g = &vecs[i * n7..(i + 1) * n7];
+            let d = differences(m, s, g, back.states[i].theta, back.states[i].human);
+            let n = m.layout.features;
+            let traces = vectors(s)
+                .skip(3)
+                .take(3)
+                .enumerate()
+                .flat_map(|(k, c)| {
+                    c.iter()
+                        .zip(&g[(3 + k) * n..(4 + k) * n])
+                        .map(|(&c, &g)| scaled(g, c))
+                })
+                .fold(0.0f32, f32::max);
+            for (w, x) in worst.iter_mut().zip(d.iter().chain([&traces])) {
+                *w = w.max(*x);
+            }
+        }
+        let ok = worst.iter().all(|&w| w <= ONE_STEP_TOL);
+        passed &= ok;
+        let _ = writeln!(
+            text,
+            "  {t:>6}  {:>9.2e}  {:>9.2e}  {:>9.2e}  {:>9.2e}  {:>9.2e}  {:>9.2e}  {}",
+            worst[0],
+            worst[1],
+            worst[2],
+            worst[3],
+            worst[4],
+            worst[5],
+            if ok { "ok" } else { "FAIL" }
+        );
+    }
+    let _ = writeln!(
+        text,
+        "  tolerance {ONE_STEP_TOL:.0e}: {}",
+        if passed { "pass" } else { "FAIL" }
+    );
+    Ok((text, passed))
+}
+
+/// The lockstep check over the first `steps` steps, at checkpoints 1, 2, 5, 10, 20, 50, …
+pub fn lockstep(
+    gpu: &Gpu,
+    sweep: &Sweep,
+    trials: &[Trial],
+    steps: u32,
+) -> anyhow::Result<(String, bool)> {
+    let models = models(sweep, trials);
+    let mut states: Vec<State> = models.iter().map(State::new).collect();
+    let mut batch = gpu.upload(
+        &models,
+        Initial::start(&models),
+        sweep.steps,
+        sweep.bin_steps,
+    )?;
+    let steps = steps.min(sweep.steps);
+    let mut text = format!(
+        "lockstep ({} trials from step 0; largest scaled |Δ| at each checkpoint):\n",
+        trials.len()
+    );
+    let _ = writeln!(
+        text,
+        "  {:>6}  {:>9}  {:>9}  {:>9}  {:>9}  {:>9}",
+        "step", "θ", "μ", "σ", "H", "weights"
+    );
+    let mut first_over = None;
+    let mut passed = true;
+    let mut alive = vec![true; states.len()];
+    let mut t = 0;
+    for checkpoint in checkpoints(steps) {
+        gpu.advance(&mut batch, checkpoint, &|_| ())?;
+        for (i, (s, m)) in states.iter_mut().zip(&models).enumerate() {
+            for k in t..checkpoint {
+                if alive[i] && s.step(m, k).is_none() {
+                    alive[i] = false;
+                }
+            }
+        }
+        t = checkpoint;
+        let back = gpu.read_back(&batch)?;
+        let vecs = gpu.read_vectors(&batch)?;
+        let n7 = 7 * models[0].layout.features;
+        let mut worst = [0.0f32; 5];
+        for (i, (s, m)) in states
+            .iter()
+            .zip(&models)
+            .enumerate()
+            .filter(|(i, _)| alive[*i])
+        {
+            let d = differences(
+                m,
+                s,
+                &vecs[i * n7..(i + 1) * n7],
+                back.states[i].theta,
+                back.states[i].human,
+            );
+            for (w, x) in worst.iter_mut().zip(d) {
+                *w = w.max(x);
+            }
+        }
+        let over = worst.iter().any(|&w| w > LOCKSTEP_TOL);
+        if over && first_over.is_none() {
+            first_over = Some(checkpoint);
+        }
+        passed &= !(over && checkpoint <= LOCKSTEP_HORIZON);
+        let _ = writeln!(
+            text,
+            "  {checkpoint:>6}  {:>9.2e}  {:>9.2e}  {:>9.2e}  {:>9.2e}  {:>9.2e}{}",
+            worst[0],
+            worst[1],
+            worst[2],
+            worst[3],
+            worst[4],
+            if over { "  over" } else { "" }
+        );
+    }
+    let verdict = if passed { "pass" } else { "FAIL" };
+    let first = match first_over {
+        None => "no checkpoint over it".to_string(),
+        Some(c) => format!("first exceeded by step {c}"),
+    };
+    let _ = writeln!(text, "  tolerance {LOCKSTEP_TOL:.0e} over the first {LOCKSTEP_HORIZON} steps: {verdict} ({first})");
+    Ok((text, passed))
+}
+
+fn checkpoints(steps: u32) -> Vec<u32> {
+    let mut c: Vec<u32> = (0..10)
+        .flat_map(|e| [1, 2, 5].map(|m| m * 10u32.pow(e)))
+        .take_while(|&x| x < steps)
+        .collect();
+    c.push(steps);
+    c
+}
+
+/// Whole runs on both backends, compared per cell and over all trials.
+pub fn statistical(gpu: &Gpu, sweep: &Sweep, trials: &[Trial]) -> anyhow::Result<(String, bool)> {
+    let gpu_out = gpu.run(sweep, trials, &|_| ())?;
+    let cpu_out: Vec<TrialOutcome> = trials
+        .par_iter()
+        .map(|t| {
+            run_trial(
+                &Model::new(&sweep.cells[t.cell as usize].params, t.seed),
+                sweep.steps,
+                sweep.bin_steps,
+                &|_| (),
+            )
+        })
+        .collect();
+    let mut text = format!(
+        "statistical ({} trials × {} steps on both; final error per cell):\n",
+        trials.len(),
+        sweep.steps
+    );
+    let _ = writeln!(
+        text,
+        "  {:>5}  {:>10}  {:>10}  {:>10}  {:>10}  {:>9}",
+        "cell", "cpu mean", "gpu mean", "|Δ|", "3·SE", ""
+    );
+    let mut passed = true;
+    let mut cells: Vec<u32> = trials.iter().map(|t| t.cell).collect();
+    cells.dedup();
+    let finals = |o: &[TrialOutcome], cell: u32| -> Vec<f64> {
+        trials
+            .iter()
+            .zip(o)
+            .filter(|(t, _)| t.cell == cell)
+            .filter_map(|(_, o)| o.final_error)
+            .collect()
+    };
+    for cell in cells {
+        let (c, g) = (finals(&cpu_out, cell), finals(&gpu_out, cell));
+        let ((cm, cs), (gm, gs)) = (mean_sem(&c), mean_sem(&g));
+        let (Some(cm), Some(gm)) = (cm, gm) else {
+            continue;
+        };
+        let bound = 3.0 * (cs.unwrap_or(0.0).powi(2) + gs.unwrap_or(0.0).powi(2)).sqrt();
+        let ok = (cm - gm).abs() <= bound.max(1e-9);
+        passed &= ok;
+        let _ = writeln!(
+            text,
+            "  {cell:>5}  {cm:>10.5}  {gm:>10.5}  {:>10.2e}  {bound:>10.2e}  {:>9}",
+            (cm - gm).abs(),
+            if ok { "ok" } else { "FAIL" }
+        );
+    }
+    let all = |o: &[TrialOutcome]| -> Vec<f64> { o.iter().filter_map(|o| o.final_error).collect() };
+    let (d, p) = ks_two_sample(&all(&cpu_out), &all(&gpu_out));
+    let ks_ok = p >= 0.01;
+    passed &= ks_ok;
+    let div = |o: &[TrialOutcome]| o.iter().filter(|o| o.diverged).count();
+    let _ = writeln!(
+        text,
+        "  diverged: cpu {}, gpu {}",
+        div(&cpu_out),
+        div(&gpu_out)
+    );
+    let _ = writeln!(
+        text,
+        "  Kolmogorov–Smirnov over all trials: D = {d:.4}, p = {p:.3} {}",
+        if ks_ok { "ok" } else { "FAIL" }
+    );
+    Ok((text, passed))
+}
+
+/// The two-sample Kolmogorov–Smirnov statistic and its asymptotic p-value.
+pub fn ks_two_sample(a: &[f64], b: &[f64]) -> (f64, f64) {
+    if a.is_empty() || b.is_empty() {
+        return (0.0, 1.0);
+    }
+    let mut a = a.to_vec();
+    let mut b = b.to_vec();
+    a.sort_by(f64::total_cmp);
+    b.sort_by(f64::total_cmp);
+    let (mut i, mut j, mut d) = (0, 0, 0.0f64);
+    while i < a.len() && j < b.len() {
+        let x = a[i].min(b[j]);
+        while i < a.len() && a[i] <= x {
+            i += 1;
+        }
+        while j < b.len() && b[j] <= x {
+            j += 1;
+        }
+        d = d.max((i as f64 / a.len() as f64 - j as f64 / b.len() as f64).abs());
+    }
+    let ne = (a.len() * b.len()) as f64 / (a.len() + b.len()) as f64;
+    let lambda = (ne.sqrt() + 0.12 + 0.11 / ne.sqrt()) * d;
+    // Q_KS(λ) = 2 Σ (−1)^{k−1} exp(−2k²λ²).
+    let p: f64 = if lambda < 1e-3 {
+        1.0
+    } else {
+        (1..=100)
+            .map(|k| {
+                let k = k as f64;
+                2.0 * (-1f64).powf(k - 1.0) * (-2.0 * k * k * lambda * lambda).exp()
+            })
+            .sum()
+    };
+    (d, p.clamp(0.0, 1.0))
+}
+
+/// All three checks, as `hfsweep check` runs them.
+pub fn check(gpu: &Gpu, sweep: &Sweep, trials: usize, steps: u32) -> anyhow::Result<CheckReport> {
+    let picked = spread(sweep, trials);
+    let mut text = format!(
+        "check `{}` on {} against cpu-ref\n\n",
+        sweep.name,
+        gpu.adapter_name()
+    );
+    let (a, pa) = one_step(gpu, sweep, &picked, &[0, 1, 10, 100, 1000, 5000])?;
+    let (b, pb) = lockstep(gpu, sweep, &picked, steps)?;
+    let (c, pc) = statistical(gpu, sweep, &sweep.trials)?;
+    text += &a;
+    text.push('\n');
+    text += &b;
+    text.push('\n');
+    text += &c;
+    let passed = pa && pb && pc;
+    let _ = writeln!(
+        text,
+        "\n{}",
+        if passed {
+            "check passed"
+        } else {
+            "check FAILED"
+        }
+    );
+    Ok(CheckReport { text, passed })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ks_distinguishes() {
+        let a: Vec<f64> = (0..200).map(|i| i as f64 / 200.0).collect();
+        let shifted: Vec<f64> = a.iter().map(|x| x + 0.5).collect();
+        assert!(ks_two_sample(&a, &a).1 > 0.99);
+        assert!(ks_two_sample(&a, &shifted).1 < 1e-6);
+    }
+
+    #[test]
+    fn checkpoints_are_log_spaced() {
+        assert_eq!(checkpoints(100), vec![1, 2, 5, 10, 20, 50, 100]);
+        assert_eq!(checkpoints(30), vec![1, 2, 5, 10, 20, 30]);
+    }
+}

@@ -1,0 +1,149 @@
+//! The GPU backend against the CPU reference, on whatever adapter wgpu finds
+//! (lavapipe in CI). With no adapter these tests skip loudly; with
+//! HFSWEEP_REQUIRE_GPU=1 (set by scripts/test in CI) a skip is a failure.
+
+use hfsweep::backend::cpu_ref::run_trial;
+use hfsweep::backend::gpu::Gpu;
+use hfsweep::backend::Backend;
+use hfsweep::check;
+use hfsweep::model::Model;
+use hfsweep::sweep::Sweep;
+use std::path::Path;
+
+fn gpu(memory: Option<u64>) -> Option<Gpu> {
+    match Gpu::new(None, memory) {
+        Ok(g) => Some(g),
+        Err(e) if std::env::var("HFSWEEP_REQUIRE_GPU").is_ok_and(|v| v == "1") => {
+            panic!("HFSWEEP_REQUIRE_GPU=1 but no GPU: {e:#}")
+        }
+        Err(e) => {
+            eprintln!(
+                "SKIPPED: no GPU adapter ({e:#}); install mesa-vulkan-drivers to run the GPU tests"
+            );
+            None
+        }
+    }
+}
+
+fn smoke() -> Sweep {
+    Sweep::load(Path::new("sweeps/smoke.toml")).unwrap()
+}
+
+#[test]
+fn one_step_and_short_lockstep_agree_with_the_reference() {
+    let Some(g) = gpu(None) else { return };
+    let s = smoke();
+    let trials = check::spread(&s, 6);
+    let (text, ok) = check::one_step(&g, &s, &trials, &[0, 1, 10, 100]).unwrap();
+    assert!(ok, "{text}");
+    let (text, ok) = check::lockstep(&g, &s, &trials, check::LOCKSTEP_HORIZON).unwrap();
+    assert!(ok, "{text}");
+}
+
+#[test]
+fn whole_runs_agree_statistically() {
+    let Some(g) = gpu(None) else { return };
+    let s = smoke();
+    let (text, ok) = check::statistical(&g, &s, &s.trials).unwrap();
+    assert!(ok, "{text}");
+}
+
+#[test]
+fn batch_size_does_not_change_results() {
+    let Some(whole) = gpu(None) else { return };
+    let s = smoke();
+    let trials = &s.trials[..14];
+    let reference = whole.run(&s, trials, &|_| ()).unwrap();
+    let layout = s.cells[0].layout();
+    let per_trial = Gpu::bytes_per_trial(&layout, s.bins());
+    // Budgets for batches of 5 and 2 trials: 3 and 7 batches.
+    for batch in [5u64, 2] {
+        let g = gpu(Some(per_trial * batch)).unwrap();
+        assert_eq!(g.max_batch(&layout, s.bins()), batch as usize);
+        assert_eq!(
+            g.run(&s, trials, &|_| ()).unwrap(),
+            reference,
+            "batches of {batch}"
+        );
+    }
+}
+
+#[test]
+fn a_mixed_batch_matches_its_cells_run_alone() {
+    let Some(g) = gpu(None) else { return };
+    let s = smoke();
+    let mixed: Vec<_> = [0usize, 9, 17, 33].iter().map(|&i| s.trials[i]).collect();
+    assert!(mixed.windows(2).all(|w| w[0].cell != w[1].cell));
+    let together = g.run(&s, &mixed, &|_| ()).unwrap();
+    for (t, o) in mixed.iter().zip(&together) {
+        assert_eq!(&g.run(&s, std::slice::from_ref(t), &|_| ()).unwrap()[0], o);
+    }
+}
+
+#[test]
+fn gpu_curves_match_the_reference_early_on() {
+    let Some(g) = gpu(None) else { return };
+    let s = Sweep::parse(
+        "name='early'\nseed=3\nsteps=20\nbin_steps=10\n[[group]]\nreplicates=3\np_feedback=[0.3]\n",
+        "early.toml",
+    )
+    .unwrap();
+    let out = g.run(&s, &s.trials, &|_| ()).unwrap();
+    for (t, o) in s.trials.iter().zip(&out) {
+        let cpu = run_trial(
+            &Model::new(&s.cells[t.cell as usize].params, t.seed),
+            s.steps,
+            s.bin_steps,
+            &|_| (),
+        );
+        assert_eq!(o.bins.len(), cpu.bins.len());
+        for (a, b) in o.bins.iter().zip(&cpu.bins) {
+            assert_eq!(
+                (a.step_end, a.feedback_count),
+                (b.step_end, b.feedback_count)
+            );
+            assert!(
+                (a.tracking_error - b.tracking_error).abs() < 1e-4,
+                "{a:?} vs {b:?}"
+            );
+        }
+        assert!((o.final_error.unwrap() - cpu.final_error.unwrap()).abs() < 1e-4);
+    }
+}
+
+#[test]
+fn the_gpu_run_writes_the_same_tables() {
+    if gpu(None).is_none() {
+        return;
+    }
+    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("gpu-smoke");
+    let _ = std::fs::remove_dir_all(&out);
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_hfsweep"))
+        .args([
+            "run",
+            "sweeps/smoke.toml",
+            "--backend",
+            "gpu",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let py = std::process::Command::new("python3")
+        .args([
+            "tests/read_results.py",
+            out.to_str().unwrap(),
+            "40",
+            "8",
+            "gpu:",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        py.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&py.stdout),
+        String::from_utf8_lossy(&py.stderr)
+    );
+}
