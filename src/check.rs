@@ -17,7 +17,7 @@
 //! thousands of steps. So one step is compared tightly, short horizons
 //! loosely, and whole runs statistically.
 
-use crate::backend::cpu_ref::{dot, run_trial, State};
+use crate::backend::cpu_ref::{dot, step_all, CpuRef, State};
 use crate::backend::gpu::{layout::vectors, Gpu, Initial};
 use crate::backend::{Backend, TrialOutcome};
 use crate::model::Model;
@@ -50,10 +50,7 @@ pub fn spread(sweep: &Sweep, n: usize) -> Vec<Trial> {
 }
 
 fn models(sweep: &Sweep, trials: &[Trial]) -> Vec<Model> {
-    trials
-        .par_iter()
-        .map(|t| Model::new(&sweep.cells[t.cell as usize].params, t.seed))
-        .collect()
+    trials.par_iter().map(|t| sweep.model(t)).collect()
 }
 
 fn scaled(a: f32, b: f32) -> f32 {
@@ -112,11 +109,8 @@ pub fn one_step(
     let mut passed = true;
     for &t in points.iter().filter(|&&t| t < sweep.steps) {
         let mut states: Vec<State> = models.iter().map(State::new).collect();
-        for (s, m) in states.iter_mut().zip(&models) {
-            for k in 0..t {
-                s.step(m, k);
-            }
-        }
+        let mut alive = vec![true; states.len()];
+        step_all(&models, &mut states, &mut alive, 0, t)?;
         let mut batch = gpu.upload(
             &models,
             Initial::from_states(&states, t),
@@ -128,11 +122,13 @@ pub fn one_step(
         let vecs = gpu.read_vectors(&batch)?;
         let mut worst = [0.0f32; 6];
         let n7 = 7 * models[0].layout.features;
-        for (i, (s, m)) in states.iter_mut().zip(&models).enumerate() {
-            let stepped = s.step(m, t).is_some();
-            if !stepped {
-                continue;
-            }
+        step_all(&models, &mut states, &mut alive, t, t + 1)?;
+        for (i, (s, m)) in states
+            .iter()
+            .zip(&models)
+            .enumerate()
+            .filter(|(i, _)| alive[*i])
+        {
             let g = &vecs[i * n7..(i + 1) * n7];
             let d = differences(m, s, g, back.states[i].theta, back.states[i].human);
             let n = m.layout.features;
@@ -203,13 +199,7 @@ pub fn lockstep(
     let mut t = 0;
     for checkpoint in checkpoints(steps) {
         gpu.advance(&mut batch, checkpoint, &|_| ())?;
-        for (i, (s, m)) in states.iter_mut().zip(&models).enumerate() {
-            for k in t..checkpoint {
-                if alive[i] && s.step(m, k).is_none() {
-                    alive[i] = false;
-                }
-            }
-        }
+        step_all(&models, &mut states, &mut alive, t, checkpoint)?;
         t = checkpoint;
         let back = gpu.read_back(&batch)?;
         let vecs = gpu.read_vectors(&batch)?;
@@ -269,17 +259,7 @@ fn checkpoints(steps: u32) -> Vec<u32> {
 /// Whole runs on both backends, compared per cell and over all trials.
 pub fn statistical(gpu: &Gpu, sweep: &Sweep, trials: &[Trial]) -> anyhow::Result<(String, bool)> {
     let gpu_out = gpu.run(sweep, trials, &|_| ())?;
-    let cpu_out: Vec<TrialOutcome> = trials
-        .par_iter()
-        .map(|t| {
-            run_trial(
-                &Model::new(&sweep.cells[t.cell as usize].params, t.seed),
-                sweep.steps,
-                sweep.bin_steps,
-                &|_| (),
-            )
-        })
-        .collect();
+    let cpu_out = CpuRef.run(sweep, trials, &|_| ())?;
     let mut text = format!(
         "statistical ({} trials × {} steps on both; final error per cell):\n",
         trials.len(),

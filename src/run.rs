@@ -90,12 +90,11 @@ pub fn run(
     for (index, trials) in sweep.trials.chunks(batch).enumerate() {
         progress.set_message(format!("trials {done}/{}", sweep.trials.len()));
         let outcomes = backend.run(sweep, trials, &|steps| progress.inc(steps))?;
-        let name = backend.name();
         output::write_part(
             out,
             TRIALS,
             index,
-            &output::trials_batch(sweep, trials, &outcomes, &name),
+            &output::trials_batch(sweep, trials, &outcomes, &provenance.backend),
             &provenance,
         )?;
         output::write_part(

@@ -6,7 +6,6 @@ use hfsweep::backend::cpu_ref::run_trial;
 use hfsweep::backend::gpu::Gpu;
 use hfsweep::backend::Backend;
 use hfsweep::check;
-use hfsweep::model::Model;
 use hfsweep::sweep::Sweep;
 use std::path::Path;
 
@@ -90,12 +89,7 @@ fn gpu_curves_match_the_reference_early_on() {
     .unwrap();
     let out = g.run(&s, &s.trials, &|_| ()).unwrap();
     for (t, o) in s.trials.iter().zip(&out) {
-        let cpu = run_trial(
-            &Model::new(&s.cells[t.cell as usize].params, t.seed),
-            s.steps,
-            s.bin_steps,
-            &|_| (),
-        );
+        let cpu = run_trial(&s.model(t), s.steps, s.bin_steps, &|_| ());
         assert_eq!(o.bins.len(), cpu.bins.len());
         for (a, b) in o.bins.iter().zip(&cpu.bins) {
             assert_eq!(

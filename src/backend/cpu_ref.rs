@@ -46,13 +46,37 @@ impl Backend for CpuRef {
         Ok(pool.install(|| {
             trials
                 .par_iter()
-                .map(|trial| {
-                    let model = Model::new(&sweep.cells[trial.cell as usize].params, trial.seed);
-                    run_trial(&model, sweep.steps, sweep.bin_steps, progress)
-                })
+                .map(|trial| run_trial(&sweep.model(trial), sweep.steps, sweep.bin_steps, progress))
                 .collect()
         }))
     }
+}
+
+/// Steps every state whose `alive` flag is set from step `from` to `to`, on
+/// threads that flush subnormals as the backend's own runs do; a trial that
+/// diverges is marked not alive and left as it was.
+pub fn step_all(
+    models: &[Model],
+    states: &mut [State],
+    alive: &mut [bool],
+    from: u32,
+    to: u32,
+) -> anyhow::Result<()> {
+    ftz::pool()?.install(|| {
+        states
+            .par_iter_mut()
+            .zip(models)
+            .zip(alive.par_iter_mut())
+            .for_each(|((state, model), alive)| {
+                for t in from..to {
+                    if !*alive {
+                        return;
+                    }
+                    *alive = state.step(model, t).is_some();
+                }
+            })
+    });
+    Ok(())
 }
 
 /// Runs one trial to the end, or until it diverges.

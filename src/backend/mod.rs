@@ -64,9 +64,7 @@ pub fn select(choice: Choice, gpu: &GpuOptions) -> anyhow::Result<(Box<dyn Backe
             Ok((Box::new(g), line))
         }
         Choice::Auto => {
-            let hardware = gpu::adapters()
-                .into_iter()
-                .any(|a| a.kind != "Cpu" && a.kind != "Other");
+            let hardware = gpu::adapters().iter().any(|a| a.hardware);
             if hardware || gpu.adapter.is_some() {
                 if let Ok(g) = open() {
                     let line = format!(

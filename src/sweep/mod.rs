@@ -8,6 +8,7 @@ pub use file::InputError;
 use crate::model::params::{Params, Value};
 use crate::model::rng::trial_seed;
 use crate::model::tiles::Layout;
+use crate::model::Model;
 use std::path::Path;
 
 /// The longest run a sweep may ask for: step indices stay exact in f32.
@@ -107,6 +108,11 @@ impl Sweep {
             cells,
             trials,
         })
+    }
+
+    /// The model of one of the sweep's trials; this records its calibration run.
+    pub fn model(&self, trial: &Trial) -> Model {
+        Model::new(&self.cells[trial.cell as usize].params, trial.seed)
     }
 
     /// Total trial-steps of the sweep.

@@ -9,6 +9,8 @@ pub struct AdapterSummary {
     pub kind: String,
     pub backend: String,
     pub driver: String,
+    /// A hardware GPU (discrete, integrated or virtual), not a software rasteriser.
+    pub hardware: bool,
     pub max_storage_buffer_binding_size: u64,
     pub max_buffer_size: u64,
     pub max_compute_workgroups_per_dimension: u32,
@@ -48,6 +50,7 @@ pub fn adapters() -> Vec<AdapterSummary> {
                 name: info.name,
                 kind: format!("{:?}", info.device_type),
                 backend: format!("{:?}", info.backend),
+                hardware: rank(info.device_type) < rank(wgpu::DeviceType::Cpu),
                 driver: format!("{} {}", info.driver, info.driver_info)
                     .trim()
                     .to_string(),

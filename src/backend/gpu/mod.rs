@@ -469,19 +469,15 @@ impl Backend for Gpu {
         }
         for (layout, members) in by_layout {
             for chunk in members.chunks(self.max_batch(&layout, sweep.bins())) {
-                let models: Vec<Model> = chunk
-                    .par_iter()
-                    .map(|&i| {
-                        Model::new(&sweep.cells[trials[i].cell as usize].params, trials[i].seed)
-                    })
-                    .collect();
+                let models: Vec<Model> =
+                    chunk.par_iter().map(|&i| sweep.model(&trials[i])).collect();
                 let mut batch = self.upload(
                     &models,
                     Initial::start(&models),
                     sweep.steps,
                     sweep.bin_steps,
                 )?;
-                self.advance(&mut batch, sweep.steps, &|n| progress(n))?;
+                self.advance(&mut batch, sweep.steps, progress)?;
                 let back = self.read_back(&batch)?;
                 let per_trial = BIN_FIELDS * sweep.bins() as usize;
                 for (k, &i) in chunk.iter().enumerate() {
