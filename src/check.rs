@@ -17,9 +17,11 @@
 //! thousands of steps. So one step is compared tightly, short horizons
 //! loosely, and whole runs statistically.
 
-use crate::backend::cpu_ref::{dot, step_all, CpuRef, State};
-use crate::backend::gpu::{layout::vectors, Gpu, Initial};
-use crate::backend::{Backend, TrialOutcome};
+use crate::backend::cpu::{Cpu, Lazy};
+use crate::backend::cpu_ref::{dot, CpuRef, State};
+use crate::backend::gpu::{layout::vectors, Batch, Gpu, Initial};
+use crate::backend::trial::step_all;
+use crate::backend::{run_in_batches, Backend, TrialOutcome};
 use crate::model::Model;
 use crate::output::summary::mean_sem;
 use crate::sweep::{Sweep, Trial};
@@ -62,7 +64,7 @@ fn scaled(a: f32, b: f32) -> f32 {
     }
 }
 
-/// Largest differences between GPU and CPU states: θ, μ, σ, H, weights.
+/// Largest differences between a copy and the reference state: θ, μ, σ, H, weights.
 fn differences(
     model: &Model,
     cpu: &State,
@@ -168,80 +170,233 @@ pub fn one_step(
     Ok((text, passed))
 }
 
-/// The lockstep check over the first `steps` steps, at checkpoints 1, 2, 5, 10, 20, 50, …
+/// What a backend's copy of one trial holds at a checkpoint.
+pub struct Snapshot {
+    pub theta: f32,
+    pub human: f32,
+    /// w_μ, w_σ and v back to back (further vectors may follow).
+    pub vectors: Vec<f32>,
+    /// The active features of s_t.
+    pub active: Vec<u32>,
+}
+
+/// A backend's copies of the trials, stepped from step 0 beside the reference.
+pub trait Copies {
+    fn advance(&mut self, to: u32) -> anyhow::Result<()>;
+    fn snapshots(&self) -> anyhow::Result<Vec<Snapshot>>;
+}
+
+/// The trials resident on the GPU.
+struct GpuCopies<'a> {
+    gpu: &'a Gpu,
+    batch: Batch,
+}
+
+impl Copies for GpuCopies<'_> {
+    fn advance(&mut self, to: u32) -> anyhow::Result<()> {
+        self.gpu.advance(&mut self.batch, to, &|_| ())
+    }
+
+    fn snapshots(&self) -> anyhow::Result<Vec<Snapshot>> {
+        let back = self.gpu.read_back(&self.batch)?;
+        let vecs = self.gpu.read_vectors(&self.batch)?;
+        let active = self.gpu.read_active(&self.batch)?;
+        let trials = back.states.len();
+        let (n7, m) = (vecs.len() / trials, active.len() / trials);
+        Ok(back
+            .states
+            .iter()
+            .enumerate()
+            .map(|(i, s)| Snapshot {
+                theta: s.theta,
+                human: s.human,
+                vectors: vecs[i * n7..(i + 1) * n7].to_vec(),
+                active: active[i * m..(i + 1) * m].to_vec(),
+            })
+            .collect())
+    }
+}
+
+/// The trials on the fast CPU backend.
+struct LazyCopies<'a> {
+    models: &'a [Model],
+    states: Vec<Lazy>,
+    alive: Vec<bool>,
+    t: u32,
+}
+
+impl Copies for LazyCopies<'_> {
+    fn advance(&mut self, to: u32) -> anyhow::Result<()> {
+        step_all(self.models, &mut self.states, &mut self.alive, self.t, to)?;
+        self.t = to;
+        Ok(())
+    }
+
+    fn snapshots(&self) -> anyhow::Result<Vec<Snapshot>> {
+        Ok(self
+            .states
+            .iter()
+            .zip(self.models)
+            .map(|(s, m)| Snapshot {
+                theta: s.theta,
+                human: s.human,
+                vectors: s.weights(m).concat(),
+                active: s.active().to_vec(),
+            })
+            .collect())
+    }
+}
+
+/// Which backend the check compares with the reference.
+pub enum Subject<'a> {
+    Gpu(&'a Gpu),
+    Cpu { cutoff: f64 },
+}
+
+impl Subject<'_> {
+    fn name(&self) -> String {
+        match self {
+            Subject::Gpu(g) => g.adapter_name(),
+            Subject::Cpu { .. } => "cpu".into(),
+        }
+    }
+
+    fn copies<'m>(
+        &'m self,
+        sweep: &Sweep,
+        models: &'m [Model],
+    ) -> anyhow::Result<Box<dyn Copies + 'm>> {
+        Ok(match self {
+            Subject::Gpu(gpu) => Box::new(GpuCopies {
+                gpu,
+                batch: gpu.upload(models, Initial::start(models), sweep.steps, sweep.bin_steps)?,
+            }),
+            Subject::Cpu { cutoff } => Box::new(LazyCopies {
+                models,
+                states: models
+                    .iter()
+                    .map(|m| Lazy::new(m, *cutoff, sweep.steps))
+                    .collect(),
+                alive: vec![true; models.len()],
+                t: 0,
+            }),
+        })
+    }
+}
+
+/// The same trials from step 0 on the reference and on another backend.
+struct Pair<'m> {
+    models: &'m [Model],
+    copies: Box<dyn Copies + 'm>,
+    states: Vec<State>,
+    alive: Vec<bool>,
+    t: u32,
+}
+
+impl<'m> Pair<'m> {
+    fn new(subject: &'m Subject, sweep: &Sweep, models: &'m [Model]) -> anyhow::Result<Pair<'m>> {
+        Ok(Pair {
+            models,
+            copies: subject.copies(sweep, models)?,
+            states: models.iter().map(State::new).collect(),
+            alive: vec![true; models.len()],
+            t: 0,
+        })
+    }
+
+    fn advance(&mut self, to: u32) -> anyhow::Result<()> {
+        self.copies.advance(to)?;
+        step_all(self.models, &mut self.states, &mut self.alive, self.t, to)?;
+        self.t = to;
+        Ok(())
+    }
+
+    /// The largest differences over the trials still running, and how many
+    /// of them have other active tiles than the reference.
+    fn compare(&self) -> anyhow::Result<([f32; 5], usize)> {
+        let copies = self.copies.snapshots()?;
+        let mut worst = [0.0f32; 5];
+        let mut other_tiles = 0;
+        for (i, ((s, model), c)) in self.states.iter().zip(self.models).zip(&copies).enumerate() {
+            if !self.alive[i] {
+                continue;
+            }
+            let d = differences(model, s, &c.vectors, c.theta, c.human);
+            for (w, x) in worst.iter_mut().zip(d) {
+                *w = w.max(x);
+            }
+            other_tiles += usize::from(c.active != s.active);
+        }
+        Ok((worst, other_tiles))
+    }
+}
+
+/// The lockstep check over the first `steps` steps, at checkpoints 1, 2, 5,
+/// 10, 20, 50, …; where a checkpoint first exceeds the tolerance, the run is
+/// repeated and compared step by step since the previous checkpoint, to name
+/// the first step over it.
 pub fn lockstep(
-    gpu: &Gpu,
+    subject: &Subject,
     sweep: &Sweep,
     trials: &[Trial],
     steps: u32,
 ) -> anyhow::Result<(String, bool)> {
     let models = models(sweep, trials);
-    let mut states: Vec<State> = models.iter().map(State::new).collect();
-    let mut batch = gpu.upload(
-        &models,
-        Initial::start(&models),
-        sweep.steps,
-        sweep.bin_steps,
-    )?;
+    let mut pair = Pair::new(subject, sweep, &models)?;
     let steps = steps.min(sweep.steps);
     let mut text = format!(
-        "lockstep ({} trials from step 0; largest scaled |Δ| at each checkpoint):\n",
+        "lockstep ({} trials from step 0; largest scaled |Δ| at each checkpoint, and trials\n  whose active tiles differ):\n",
         trials.len()
     );
     let _ = writeln!(
         text,
-        "  {:>6}  {:>9}  {:>9}  {:>9}  {:>9}  {:>9}",
-        "step", "θ", "μ", "σ", "H", "weights"
+        "  {:>6}  {:>9}  {:>9}  {:>9}  {:>9}  {:>9}  {:>7}",
+        "step", "θ", "μ", "σ", "H", "weights", "tiles≠"
     );
+    let over = |w: &[f32; 5]| w.iter().any(|&w| w > LOCKSTEP_TOL);
     let mut first_over = None;
-    let mut passed = true;
-    let mut alive = vec![true; states.len()];
-    let mut t = 0;
+    let mut last_within = 0;
     for checkpoint in checkpoints(steps) {
-        gpu.advance(&mut batch, checkpoint, &|_| ())?;
-        step_all(&models, &mut states, &mut alive, t, checkpoint)?;
-        t = checkpoint;
-        let back = gpu.read_back(&batch)?;
-        let vecs = gpu.read_vectors(&batch)?;
-        let n7 = 7 * models[0].layout.features;
-        let mut worst = [0.0f32; 5];
-        for (i, (s, m)) in states
-            .iter()
-            .zip(&models)
-            .enumerate()
-            .filter(|(i, _)| alive[*i])
-        {
-            let d = differences(
-                m,
-                s,
-                &vecs[i * n7..(i + 1) * n7],
-                back.states[i].theta,
-                back.states[i].human,
-            );
-            for (w, x) in worst.iter_mut().zip(d) {
-                *w = w.max(x);
-            }
-        }
-        let over = worst.iter().any(|&w| w > LOCKSTEP_TOL);
-        if over && first_over.is_none() {
+        pair.advance(checkpoint)?;
+        let (worst, other_tiles) = pair.compare()?;
+        if over(&worst) && first_over.is_none() {
             first_over = Some(checkpoint);
         }
-        passed &= !(over && checkpoint <= LOCKSTEP_HORIZON);
+        if first_over.is_none() {
+            last_within = checkpoint;
+        }
         let _ = writeln!(
             text,
-            "  {checkpoint:>6}  {:>9.2e}  {:>9.2e}  {:>9.2e}  {:>9.2e}  {:>9.2e}{}",
+            "  {checkpoint:>6}  {:>9.2e}  {:>9.2e}  {:>9.2e}  {:>9.2e}  {:>9.2e}  {other_tiles:>7}{}",
             worst[0],
             worst[1],
             worst[2],
             worst[3],
             worst[4],
-            if over { "  over" } else { "" }
+            if over(&worst) { "  over" } else { "" }
         );
     }
-    let verdict = if passed { "pass" } else { "FAIL" };
     let first = match first_over {
-        None => "no checkpoint over it".to_string(),
-        Some(c) => format!("first exceeded by step {c}"),
+        None => None,
+        Some(c) => {
+            let mut replay = Pair::new(subject, sweep, &models)?;
+            replay.advance(last_within)?;
+            let mut first = c;
+            for t in last_within + 1..=c {
+                replay.advance(t)?;
+                if over(&replay.compare()?.0) {
+                    first = t;
+                    break;
+                }
+            }
+            Some(first)
+        }
+    };
+    let passed = first.is_none_or(|f| f > LOCKSTEP_HORIZON);
+    let verdict = if passed { "pass" } else { "FAIL" };
+    let first = match first {
+        None => format!("no trial over it in {steps} steps"),
+        Some(f) => format!("first exceeded at step {f}"),
     };
     let _ = writeln!(text, "  tolerance {LOCKSTEP_TOL:.0e} over the first {LOCKSTEP_HORIZON} steps: {verdict} ({first})");
     Ok((text, passed))
@@ -256,10 +411,14 @@ fn checkpoints(steps: u32) -> Vec<u32> {
     c
 }
 
-/// Whole runs on both backends, compared per cell and over all trials.
-pub fn statistical(gpu: &Gpu, sweep: &Sweep, trials: &[Trial]) -> anyhow::Result<(String, bool)> {
-    let gpu_out = gpu.run(sweep, trials, &|_| ())?;
-    let cpu_out = CpuRef.run(sweep, trials, &|_| ())?;
+/// Whole runs on `backend` and on the reference, compared per cell and over all trials.
+pub fn statistical(
+    backend: &dyn Backend,
+    sweep: &Sweep,
+    trials: &[Trial],
+) -> anyhow::Result<(String, bool)> {
+    let gpu_out = run_in_batches(backend, sweep, trials)?;
+    let cpu_out = run_in_batches(&CpuRef, sweep, trials)?;
     let mut text = format!(
         "statistical ({} trials × {} steps on both; final error per cell):\n",
         trials.len(),
@@ -268,7 +427,7 @@ pub fn statistical(gpu: &Gpu, sweep: &Sweep, trials: &[Trial]) -> anyhow::Result
     let _ = writeln!(
         text,
         "  {:>5}  {:>10}  {:>10}  {:>10}  {:>10}  {:>9}",
-        "cell", "cpu mean", "gpu mean", "|Δ|", "3·SE", ""
+        "cell", "ref mean", "mean", "|Δ|", "3·SE", ""
     );
     let mut passed = true;
     let mut cells: Vec<u32> = trials.iter().map(|t| t.cell).collect();
@@ -304,8 +463,9 @@ pub fn statistical(gpu: &Gpu, sweep: &Sweep, trials: &[Trial]) -> anyhow::Result
     let div = |o: &[TrialOutcome]| o.iter().filter(|o| o.diverged).count();
     let _ = writeln!(
         text,
-        "  diverged: cpu {}, gpu {}",
+        "  diverged: ref {}, {} {}",
         div(&cpu_out),
+        backend.name(),
         div(&gpu_out)
     );
     let _ = writeln!(
@@ -352,23 +512,37 @@ pub fn ks_two_sample(a: &[f64], b: &[f64]) -> (f64, f64) {
     (d, p.clamp(0.0, 1.0))
 }
 
-/// All three checks, as `hfsweep check` runs them.
-pub fn check(gpu: &Gpu, sweep: &Sweep, trials: usize, steps: u32) -> anyhow::Result<CheckReport> {
+/// The checks `hfsweep check` runs: on the GPU all three; on the fast CPU
+/// backend lockstep and statistical (its state is not the reference's, so
+/// there is no state to copy across for the one-step check).
+pub fn check(
+    subject: &Subject,
+    sweep: &Sweep,
+    trials: usize,
+    steps: u32,
+) -> anyhow::Result<CheckReport> {
     let picked = spread(sweep, trials);
     let mut text = format!(
         "check `{}` on {} against cpu-ref\n\n",
         sweep.name,
-        gpu.adapter_name()
+        subject.name()
     );
-    let (a, pa) = one_step(gpu, sweep, &picked, &[0, 1, 10, 100, 1000, 5000])?;
-    let (b, pb) = lockstep(gpu, sweep, &picked, steps)?;
-    let (c, pc) = statistical(gpu, sweep, &sweep.trials)?;
-    text += &a;
-    text.push('\n');
+    let mut passed = true;
+    if let Subject::Gpu(gpu) = subject {
+        let (a, pa) = one_step(gpu, sweep, &picked, &[0, 1, 10, 100, 1000, 5000])?;
+        text += &a;
+        text.push('\n');
+        passed &= pa;
+    }
+    let (b, pb) = lockstep(subject, sweep, &picked, steps)?;
+    let (c, pc) = match subject {
+        Subject::Gpu(gpu) => statistical(*gpu, sweep, &sweep.trials)?,
+        Subject::Cpu { cutoff } => statistical(&Cpu { cutoff: *cutoff }, sweep, &sweep.trials)?,
+    };
     text += &b;
     text.push('\n');
     text += &c;
-    let passed = pa && pb && pc;
+    passed &= pb && pc;
     let _ = writeln!(
         text,
         "\n{}",

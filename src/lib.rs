@@ -5,6 +5,7 @@
 //! and reads the results.
 
 pub mod backend;
+pub mod bench;
 pub mod check;
 pub mod model;
 pub mod output;

@@ -2,6 +2,7 @@
 
 use clap::{Parser, Subcommand};
 use hfsweep::backend::{self, Choice};
+use hfsweep::check::Subject;
 use hfsweep::output::summary::{self, Format};
 use hfsweep::sweep::{InputError, Sweep};
 use std::path::PathBuf;
@@ -30,11 +31,14 @@ enum Command {
         #[arg(long)]
         force: bool,
         #[command(flatten)]
-        gpu: GpuArgs,
+        how: BackendArgs,
     },
-    /// Cross-check the GPU backend against the CPU reference (exit 1 if any check fails).
+    /// Cross-check the GPU (or the fast CPU) backend against the CPU reference (exit 1 if any check fails).
     Check {
         sweep: PathBuf,
+        /// The backend to check against the reference: gpu or cpu.
+        #[arg(long, value_enum, default_value_t = Checked::Gpu)]
+        backend: Checked,
         /// Trials for the one-step and lockstep checks, spread through the sweep.
         #[arg(long, default_value_t = 8)]
         trials: usize,
@@ -42,12 +46,29 @@ enum Command {
         #[arg(long, default_value_t = 1000)]
         steps: u32,
         #[command(flatten)]
-        gpu: GpuArgs,
+        how: BackendArgs,
+    },
+    /// Measure each backend's trial-steps per second on a synthetic sweep,
+    /// beside the dense CPU reference.
+    Bench {
+        /// The backends to measure (repeat the flag for several).
+        #[arg(long, value_enum, default_values_t = [Choice::Cpu, Choice::Gpu])]
+        backend: Vec<Choice>,
+        #[arg(long, default_value_t = 1024, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+        trials: u32,
+        #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+        steps: u32,
+        #[command(flatten)]
+        how: BackendArgs,
     },
     /// List the GPU adapters wgpu finds, best first, with their limits.
     Devices,
     /// Show what a sweep will run, and the memory it needs, without running it.
-    Plan { sweep: PathBuf },
+    Plan {
+        sweep: PathBuf,
+        #[command(flatten)]
+        how: BackendArgs,
+    },
     /// List every model parameter a sweep file can set, with its default and range.
     Params,
     /// Mean and standard error of the final error for each cell of a results directory.
@@ -58,22 +79,42 @@ enum Command {
     },
 }
 
+/// The backends `check` compares with the reference.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum Checked {
+    Gpu,
+    Cpu,
+}
+
 #[derive(clap::Args)]
-struct GpuArgs {
+struct BackendArgs {
     /// Choose the GPU adapter whose name contains this (see `hfsweep devices`).
     #[arg(long)]
     adapter: Option<String>,
     /// Cap the GPU memory one batch may use, e.g. 512MiB or 4GiB.
     #[arg(long, value_parser = parse_bytes)]
     gpu_memory: Option<u64>,
+    /// The fast CPU backend's truncation of its lazy trace sums: traces are
+    /// followed until they decay below this (docs/MODEL-CHOICES.md).
+    #[arg(long, default_value_t = backend::cpu::DEFAULT_CUTOFF, value_parser = parse_cutoff)]
+    trace_cutoff: f64,
 }
 
-impl GpuArgs {
-    fn options(self) -> backend::GpuOptions {
-        backend::GpuOptions {
+impl BackendArgs {
+    fn into_options(self) -> backend::Options {
+        backend::Options {
             adapter: self.adapter,
             memory: self.gpu_memory,
+            cutoff: self.trace_cutoff,
         }
+    }
+}
+
+fn parse_cutoff(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(x) if x > 0.0 && x <= 1e-3 => Ok(x),
+        Ok(x) => Err(format!("{x} is outside the allowed range (0, 1e-3]")),
+        Err(_) => Err(format!("{s:?} is not a number such as 1e-7")),
     }
 }
 
@@ -127,12 +168,12 @@ fn execute(command: Command) -> anyhow::Result<()> {
             out,
             backend,
             force,
-            gpu,
+            how,
         } => {
             let sweep = Sweep::load(&sweep)?;
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&sweep.name));
             hfsweep::run::check_output(&out, force)?;
-            let (backend, picked) = backend::select(backend, &gpu.options())?;
+            let (backend, picked) = backend::select(backend, &how.into_options())?;
             hfsweep::run::prepare_output(&out, force)?;
             eprintln!("{picked}");
             eprintln!(
@@ -154,27 +195,76 @@ fn execute(command: Command) -> anyhow::Result<()> {
             );
             Ok(())
         }
-        Command::Plan { sweep } => {
+        Command::Plan { sweep, how } => {
             let sweep = Sweep::load(&sweep)?;
-            print!("{}", hfsweep::plan::describe(&sweep));
+            let options = how.into_options();
+            let cpu = backend::cpu::Cpu {
+                cutoff: options.cutoff,
+            };
+            let gpu = backend::gpu::Gpu::new(options.adapter.as_deref(), options.memory);
+            let mut backends: Vec<&dyn backend::Backend> = vec![&cpu, &backend::cpu_ref::CpuRef];
+            if let Ok(g) = &gpu {
+                backends.push(g);
+            }
+            print!("{}", hfsweep::plan::describe(&sweep, &backends));
+            if let Err(e) = gpu {
+                println!("  gpu: none ({e:#})");
+            }
             Ok(())
         }
         Command::Check {
             sweep,
+            backend,
             trials,
             steps,
-            gpu,
+            how,
         } => {
             let sweep = Sweep::load(&sweep)?;
-            let gpu = gpu.options();
-            let device = hfsweep::backend::gpu::Gpu::new(gpu.adapter.as_deref(), gpu.memory)?;
-            let report = hfsweep::check::check(&device, &sweep, trials, steps)?;
+            let options = how.into_options();
+            let device;
+            let subject = match backend {
+                Checked::Gpu => {
+                    device = backend::gpu::Gpu::new(options.adapter.as_deref(), options.memory)?;
+                    Subject::Gpu(&device)
+                }
+                Checked::Cpu => Subject::Cpu {
+                    cutoff: options.cutoff,
+                },
+            };
+            let report = hfsweep::check::check(&subject, &sweep, trials, steps)?;
             print!("{}", report.text);
             if !report.passed {
                 return Err(anyhow::anyhow!(
-                    "the GPU and the CPU reference disagree beyond the tolerances above"
+                    "the backend and the CPU reference disagree beyond the tolerances above"
                 ));
             }
+            Ok(())
+        }
+        Command::Bench {
+            backend,
+            trials,
+            steps,
+            how,
+        } => {
+            let options = how.into_options();
+            let mut picked = Vec::new();
+            for choice in backend {
+                match backend::select(choice, &options) {
+                    Ok((b, line)) => {
+                        eprintln!("{line}");
+                        picked.push(b);
+                    }
+                    // A machine without a GPU still benchmarks its CPU.
+                    Err(e) if choice == Choice::Gpu => eprintln!("skipping gpu: {e:#}"),
+                    Err(e) => return Err(e),
+                }
+            }
+            let refs: Vec<&dyn backend::Backend> = picked.iter().map(|b| b.as_ref()).collect();
+            eprintln!(
+                "measuring {trials} trials × {steps} steps (the reference on {} trials)",
+                hfsweep::bench::reference_trials(trials as usize)
+            );
+            print!("{}", hfsweep::bench::report(&refs, trials as usize, steps)?);
             Ok(())
         }
         Command::Devices => {

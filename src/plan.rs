@@ -1,13 +1,13 @@
 //! `hfsweep plan`: what a sweep will run and what it will need, computed
 //! without running anything.
 
-use crate::backend::{cpu_ref::CpuRef, Backend};
+use crate::backend::Backend;
 use crate::model::params::SPECS;
 use crate::sweep::{Method, Sweep};
 use std::fmt::Write;
 
 /// A human-readable plan of the sweep.
-pub fn describe(sweep: &Sweep) -> String {
+pub fn describe(sweep: &Sweep, backends: &[&dyn Backend]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -58,16 +58,19 @@ pub fn describe(sweep: &Sweep) -> String {
         .map(|c| c.layout().features)
         .max()
         .unwrap_or(0);
-    let backend = CpuRef;
-    let per_trial = backend.bytes_per_trial(sweep);
-    let batch = backend.batch_size(sweep).min(sweep.trials.len());
-    let _ = writeln!(
-        s,
-        "memory: {} per trial on {} (largest layout: {features} features); batches of {batch} trials: {}",
-        bytes(per_trial),
-        backend.name(),
-        bytes(per_trial * batch as u64)
-    );
+    let _ = writeln!(s, "memory (largest layout: {features} features):");
+    let width = backends.iter().map(|b| b.name().len()).max().unwrap_or(0);
+    for backend in backends {
+        let per_trial = backend.bytes_per_trial(sweep);
+        let batch = backend.batch_size(sweep).min(sweep.trials.len());
+        let _ = writeln!(
+            s,
+            "  {:<width$}  {} per trial; batches of {batch} trials: {}",
+            backend.name(),
+            bytes(per_trial),
+            bytes(per_trial * batch as u64)
+        );
+    }
     let _ = writeln!(
         s,
         "output: {} trial rows, {} curve rows ({} bins of {} steps per trial)",

@@ -2,27 +2,16 @@
 //! (lavapipe in CI). With no adapter these tests skip loudly; with
 //! HFSWEEP_REQUIRE_GPU=1 (set by scripts/test in CI) a skip is a failure.
 
-use hfsweep::backend::cpu_ref::run_trial;
+use hfsweep::backend::cpu_ref::State;
 use hfsweep::backend::gpu::Gpu;
+use hfsweep::backend::trial::run_trial;
 use hfsweep::backend::Backend;
 use hfsweep::check;
 use hfsweep::sweep::Sweep;
 use std::path::Path;
 
-fn gpu(memory: Option<u64>) -> Option<Gpu> {
-    match Gpu::new(None, memory) {
-        Ok(g) => Some(g),
-        Err(e) if std::env::var("HFSWEEP_REQUIRE_GPU").is_ok_and(|v| v == "1") => {
-            panic!("HFSWEEP_REQUIRE_GPU=1 but no GPU: {e:#}")
-        }
-        Err(e) => {
-            eprintln!(
-                "SKIPPED: no GPU adapter ({e:#}); install mesa-vulkan-drivers to run the GPU tests"
-            );
-            None
-        }
-    }
-}
+mod common;
+use common::gpu;
 
 fn smoke() -> Sweep {
     Sweep::load(Path::new("sweeps/smoke.toml")).unwrap()
@@ -35,7 +24,13 @@ fn one_step_and_short_lockstep_agree_with_the_reference() {
     let trials = check::spread(&s, 6);
     let (text, ok) = check::one_step(&g, &s, &trials, &[0, 1, 10, 100]).unwrap();
     assert!(ok, "{text}");
-    let (text, ok) = check::lockstep(&g, &s, &trials, check::LOCKSTEP_HORIZON).unwrap();
+    let (text, ok) = check::lockstep(
+        &check::Subject::Gpu(&g),
+        &s,
+        &trials,
+        check::LOCKSTEP_HORIZON,
+    )
+    .unwrap();
     assert!(ok, "{text}");
 }
 
@@ -89,7 +84,8 @@ fn gpu_curves_match_the_reference_early_on() {
     .unwrap();
     let out = g.run(&s, &s.trials, &|_| ()).unwrap();
     for (t, o) in s.trials.iter().zip(&out) {
-        let cpu = run_trial(&s.model(t), s.steps, s.bin_steps, &|_| ());
+        let model = s.model(t);
+        let cpu = run_trial(State::new(&model), &model, s.steps, s.bin_steps, &|_| ());
         assert_eq!(o.bins.len(), cpu.bins.len());
         for (a, b) in o.bins.iter().zip(&cpu.bins) {
             assert_eq!(

@@ -2,17 +2,14 @@
 //! trial at a time, in f32. It is the oracle the other backends are checked
 //! against, so it is written to be read beside the paper's Algorithm 1.
 
-use super::{ftz, Backend, Recorder, TrialOutcome};
+use super::trial::{run_all, Stepper};
+use super::{Backend, TrialOutcome};
 use crate::model::rng::Purpose;
-use crate::model::{emg::CHANNELS, Model};
+use crate::model::{emg::CHANNELS, Model, Transition};
 use crate::sweep::{Sweep, Trial};
-use rayon::prelude::*;
 
 /// The reference backend: trials in parallel across all cores, each dense.
 pub struct CpuRef;
-
-/// Steps between two progress reports of one trial.
-const PROGRESS_EVERY: u32 = 1024;
 
 impl Backend for CpuRef {
     fn name(&self) -> String {
@@ -42,74 +39,8 @@ impl Backend for CpuRef {
         trials: &[Trial],
         progress: &(dyn Fn(u64) + Sync),
     ) -> anyhow::Result<Vec<TrialOutcome>> {
-        let pool = ftz::pool()?;
-        Ok(pool.install(|| {
-            trials
-                .par_iter()
-                .map(|trial| run_trial(&sweep.model(trial), sweep.steps, sweep.bin_steps, progress))
-                .collect()
-        }))
+        run_all(sweep, trials, progress, &State::new)
     }
-}
-
-/// Steps every state whose `alive` flag is set from step `from` to `to`, on
-/// threads that flush subnormals as the backend's own runs do; a trial that
-/// diverges is marked not alive and left as it was.
-pub fn step_all(
-    models: &[Model],
-    states: &mut [State],
-    alive: &mut [bool],
-    from: u32,
-    to: u32,
-) -> anyhow::Result<()> {
-    ftz::pool()?.install(|| {
-        states
-            .par_iter_mut()
-            .zip(models)
-            .zip(alive.par_iter_mut())
-            .for_each(|((state, model), alive)| {
-                for t in from..to {
-                    if !*alive {
-                        return;
-                    }
-                    *alive = state.step(model, t).is_some();
-                }
-            })
-    });
-    Ok(())
-}
-
-/// Runs one trial to the end, or until it diverges.
-pub fn run_trial(
-    model: &Model,
-    steps: u32,
-    bin_steps: u32,
-    progress: &(dyn Fn(u64) + Sync),
-) -> TrialOutcome {
-    let mut state = State::new(model);
-    let mut recorder = Recorder::new(steps, bin_steps);
-    for t in 0..steps {
-        let Some(r) = state.step(model, t) else {
-            progress(u64::from(steps - t / PROGRESS_EVERY * PROGRESS_EVERY));
-            return recorder.finish(true);
-        };
-        recorder.step(
-            t,
-            r.error,
-            r.mdp_reward,
-            r.human_reward,
-            r.feedback,
-            r.sigma,
-        );
-        if (t + 1) % PROGRESS_EVERY == 0 {
-            progress(u64::from(PROGRESS_EVERY));
-        }
-    }
-    progress(u64::from(steps % PROGRESS_EVERY));
-    let finite = [&state.w_mu, &state.w_sigma, &state.v]
-        .iter()
-        .all(|w| w.iter().all(|x| x.is_finite()));
-    recorder.finish(!finite)
 }
 
 /// What one step reports (MODEL.md §6).
@@ -122,11 +53,25 @@ pub struct StepReport {
     pub sigma: f32,
 }
 
+impl StepReport {
+    pub fn new(tr: &Transition, sigma: f32) -> StepReport {
+        StepReport {
+            error: tr.error,
+            mdp_reward: tr.mdp_reward,
+            human_reward: tr.human,
+            feedback: tr.feedback != 0.0,
+            sigma,
+        }
+    }
+}
+
 /// What a trial knows before step 0 besides its zero vectors: θ_0 = c, the
 /// EMG filtered over the samples of step 0, and the active features of s_0.
 pub struct Start {
     pub theta: f32,
     pub smoothed: [f32; CHANNELS],
+    /// s_0, the tile coder's input, and its active features.
+    pub s: [f32; 2],
     pub active: Vec<u32>,
 }
 
@@ -142,14 +87,13 @@ impl Start {
             Purpose::Emg,
         );
         let theta = task.center;
+        let s = [model.calibration.observe(&smoothed), task.normalize(theta)];
         let mut active = vec![0u32; model.layout.active];
-        model.layout.active_features(
-            [model.calibration.observe(&smoothed), task.normalize(theta)],
-            &mut active,
-        );
+        model.layout.active_features(s, &mut active);
         Start {
             theta,
             smoothed,
+            s,
             active,
         }
     }
@@ -183,6 +127,7 @@ impl State {
             theta,
             smoothed,
             active,
+            ..
         } = Start::new(model);
         let mut x = vec![0.0f32; n];
         for &i in &active {
@@ -207,16 +152,7 @@ impl State {
     /// Step `t` of Algorithm 1. `None` when the trial diverges (a non-finite μ,
     /// σ or δ); the state is then left as it was before the step.
     pub fn step(&mut self, model: &Model, t: u32) -> Option<StepReport> {
-        let Model {
-            task,
-            emg,
-            calibration,
-            layout,
-            agent,
-            trainer,
-            key,
-        } = model;
-
+        let agent = &model.agent;
         // §4.1: the policy at s_t.
         let mu = dot(&self.w_mu, &self.active);
         let w_sigma_x = dot(&self.w_sigma, &self.active);
@@ -224,29 +160,12 @@ impl State {
         if !(mu.is_finite() && w_sigma_x.is_finite() && sigma.is_finite()) {
             return None;
         }
-        // §4.2: act; §1: the arm moves and the MDP rewards.
-        let a = agent.action(mu, sigma, *key, t);
-        let theta_next = task.step(self.theta, a);
-        let target_next = task.target(t + 1);
-        let error = (theta_next - target_next).abs();
-        let mdp_reward = task.reward(error);
-        // §5: the human's feedback, smeared.
-        let h = trainer.feedback(*key, t, self.theta, theta_next, target_next);
-        let human = trainer.smear(self.human, h);
-        // §2, §3: s_{t+1} from the EMG samples of step t + 1 and the new angle.
-        let mut smoothed = self.smoothed;
-        emg.advance(
-            &mut smoothed,
-            emg.posture(task, t + 1),
-            *key,
-            t + 1,
-            Purpose::Emg,
-        );
-        let s_next = [calibration.observe(&smoothed), task.normalize(theta_next)];
-        layout.active_features(s_next, &mut self.active_next);
+        // §4.2, §1, §5, §2, §3: act, move, feedback, and s_{t+1}.
+        let tr = model.transition(t, self.theta, self.human, &self.smoothed, mu, sigma);
+        model.layout.active_features(tr.s, &mut self.active_next);
 
         // §4.3: the TD error of r = r_{t+1} + H_{t+1}.
-        let r = mdp_reward + human;
+        let r = tr.mdp_reward + tr.human;
         let delta = r + agent.gamma * dot(&self.v, &self.active_next) - dot(&self.v, &self.active);
         if !delta.is_finite() {
             return None;
@@ -256,7 +175,7 @@ impl State {
         let (x, e_v, v) = (&self.x[..n], &mut self.e_v[..n], &mut self.v[..n]);
         let (e_mu, w_mu) = (&mut self.e_mu[..n], &mut self.w_mu[..n]);
         let (e_sigma, w_sigma) = (&mut self.e_sigma[..n], &mut self.w_sigma[..n]);
-        let deviation = a - mu;
+        let deviation = tr.action - mu;
         let spread = deviation * deviation - sigma * sigma;
         let (step_v, step_mu, step_sigma) = (
             agent.alpha_v * delta,
@@ -280,16 +199,22 @@ impl State {
             self.x[i as usize] = 1.0;
         }
         std::mem::swap(&mut self.active, &mut self.active_next);
-        self.theta = theta_next;
-        self.smoothed = smoothed;
-        self.human = human;
-        Some(StepReport {
-            error,
-            mdp_reward,
-            human_reward: human,
-            feedback: h != 0.0,
-            sigma,
-        })
+        self.theta = tr.theta;
+        self.smoothed = tr.smoothed;
+        self.human = tr.human;
+        Some(StepReport::new(&tr, sigma))
+    }
+}
+
+impl Stepper for State {
+    fn step(&mut self, model: &Model, t: u32) -> Option<StepReport> {
+        State::step(self, model, t)
+    }
+
+    fn weights_finite(&mut self, _model: &Model) -> bool {
+        [&self.w_mu, &self.w_sigma, &self.v]
+            .iter()
+            .all(|w| w.iter().all(|x| x.is_finite()))
     }
 }
 

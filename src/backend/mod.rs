@@ -1,9 +1,11 @@
 //! Backends step trials of a sweep and return what each trial reports (MODEL.md §6).
 
+pub mod cpu;
 pub mod cpu_ref;
 mod ftz;
 pub mod gpu;
 mod record;
+pub mod trial;
 
 pub use record::{Bin, Recorder, TrialOutcome};
 
@@ -30,6 +32,19 @@ pub trait Backend: Sync {
     ) -> anyhow::Result<Vec<TrialOutcome>>;
 }
 
+/// A backend's outcomes for `trials`, run in its own batch sizes.
+pub fn run_in_batches(
+    backend: &dyn Backend,
+    sweep: &Sweep,
+    trials: &[Trial],
+) -> anyhow::Result<Vec<TrialOutcome>> {
+    let mut out = Vec::with_capacity(trials.len());
+    for batch in trials.chunks(backend.batch_size(sweep).max(1)) {
+        out.extend(backend.run(sweep, batch, &|_| ())?);
+    }
+    Ok(out)
+}
+
 /// The `--backend` choices.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Choice {
@@ -43,20 +58,37 @@ pub enum Choice {
     CpuRef,
 }
 
-/// Where and how to run on a GPU.
-#[derive(Clone, Debug, Default)]
-pub struct GpuOptions {
+/// How to run: the GPU to use and the fast CPU backend's truncation.
+#[derive(Clone, Debug)]
+pub struct Options {
     /// Part of the adapter's name to choose it by.
     pub adapter: Option<String>,
     /// The most bytes a batch may allocate on the GPU.
     pub memory: Option<u64>,
+    /// The fast CPU backend's trace cutoff (see `cpu`).
+    pub cutoff: f64,
+}
+
+impl Default for Options {
+    fn default() -> Options {
+        Options {
+            adapter: None,
+            memory: None,
+            cutoff: cpu::DEFAULT_CUTOFF,
+        }
+    }
 }
 
 /// The backend for a choice, with a line for standard error saying what was
-/// picked and why. `auto` takes a hardware GPU when there is one and the CPU
-/// otherwise: a software adapter is slower than the CPU backend.
-pub fn select(choice: Choice, gpu: &GpuOptions) -> anyhow::Result<(Box<dyn Backend>, String)> {
-    let open = || gpu::Gpu::new(gpu.adapter.as_deref(), gpu.memory);
+/// picked and why. `auto` takes a hardware GPU when there is one and the fast
+/// CPU backend otherwise: a software adapter is slower than the CPU.
+pub fn select(choice: Choice, options: &Options) -> anyhow::Result<(Box<dyn Backend>, String)> {
+    let open = || gpu::Gpu::new(options.adapter.as_deref(), options.memory);
+    let cpu = || {
+        Box::new(cpu::Cpu {
+            cutoff: options.cutoff,
+        })
+    };
     match choice {
         Choice::Gpu => {
             let g = open()?;
@@ -65,7 +97,7 @@ pub fn select(choice: Choice, gpu: &GpuOptions) -> anyhow::Result<(Box<dyn Backe
         }
         Choice::Auto => {
             let hardware = gpu::adapters().iter().any(|a| a.hardware);
-            if hardware || gpu.adapter.is_some() {
+            if hardware || options.adapter.is_some() {
                 if let Ok(g) = open() {
                     let line = format!(
                         "backend: {} (auto: a GPU adapter was found)",
@@ -74,12 +106,9 @@ pub fn select(choice: Choice, gpu: &GpuOptions) -> anyhow::Result<(Box<dyn Backe
                     return Ok((Box::new(g), line));
                 }
             }
-            Ok((Box::new(cpu_ref::CpuRef), "backend: cpu (auto: no hardware GPU adapter; the fast CPU backend is the reference for now)".into()))
+            Ok((cpu(), "backend: cpu (auto: no hardware GPU adapter)".into()))
         }
-        Choice::Cpu => Ok((
-            Box::new(cpu_ref::CpuRef),
-            "backend: cpu (the fast CPU backend is the reference for now)".into(),
-        )),
+        Choice::Cpu => Ok((cpu(), "backend: cpu".into())),
         Choice::CpuRef => Ok((Box::new(cpu_ref::CpuRef), "backend: cpu-ref".into())),
     }
 }

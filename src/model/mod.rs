@@ -9,9 +9,10 @@ pub mod task;
 pub mod tiles;
 
 use agent::Agent;
-use emg::{Calibration, Emg};
+use emg::{Calibration, Emg, CHANNELS};
 use feedback::Trainer;
 use params::Params;
+use rng::Purpose;
 use task::Task;
 use tiles::Layout;
 
@@ -45,6 +46,77 @@ impl Model {
             agent,
             trainer: Trainer::new(p),
             key,
+        }
+    }
+}
+
+/// What follows the agent's policy at step t, the same for every CPU backend:
+/// §4.2 the action, §1 the arm's move and reward, §5 the trainer's smeared
+/// feedback, §2 the EMG of step t + 1, and §3's input s_{t+1}.
+pub struct Transition {
+    pub action: f32,
+    /// θ_{t+1}.
+    pub theta: f32,
+    /// e_{t+1} = |θ_{t+1} − θ*(t+1)|.
+    pub error: f32,
+    /// r_{t+1}.
+    pub mdp_reward: f32,
+    /// h_{t+1} ∈ {−1, 0, +1}.
+    pub feedback: f32,
+    /// H_{t+1}.
+    pub human: f32,
+    pub smoothed: [f32; CHANNELS],
+    /// s_{t+1} = (y, normalised θ_{t+1}).
+    pub s: [f32; 2],
+}
+
+impl Model {
+    /// Step `t` from θ_t, H_t and the EMG's averages, given the policy (μ, σ) at s_t.
+    pub fn transition(
+        &self,
+        t: u32,
+        theta: f32,
+        human: f32,
+        smoothed: &[f32; CHANNELS],
+        mu: f32,
+        sigma: f32,
+    ) -> Transition {
+        let Model {
+            task,
+            emg,
+            calibration,
+            agent,
+            trainer,
+            key,
+            ..
+        } = self;
+        // §4.2: act; §1: the arm moves and the MDP rewards.
+        let action = agent.action(mu, sigma, *key, t);
+        let theta_next = task.step(theta, action);
+        let target_next = task.target(t + 1);
+        let error = (theta_next - target_next).abs();
+        let mdp_reward = task.reward(error);
+        // §5: the human's feedback, smeared.
+        let feedback = trainer.feedback(*key, t, theta, theta_next, target_next);
+        let human = trainer.smear(human, feedback);
+        // §2, §3: s_{t+1} from the EMG samples of step t + 1 and the new angle.
+        let mut smoothed = *smoothed;
+        emg.advance(
+            &mut smoothed,
+            emg.posture(task, t + 1),
+            *key,
+            t + 1,
+            Purpose::Emg,
+        );
+        Transition {
+            action,
+            theta: theta_next,
+            error,
+            mdp_reward,
+            feedback,
+            human,
+            s: [calibration.observe(&smoothed), task.normalize(theta_next)],
+            smoothed,
         }
     }
 }

@@ -12,6 +12,8 @@ pub struct Layout {
     pub features: usize,
     /// m: active features per state, the bias included.
     pub active: usize,
+    /// 3i mod T for each tiling i: tiles3's displacement in dimension 1.
+    shift1: Vec<u32>,
 }
 
 impl Layout {
@@ -28,23 +30,34 @@ impl Layout {
             bases,
             features: (next + 1) as usize,
             active: resolutions.len() * tilings as usize + 1,
+            shift1: (0..tilings)
+                .map(|i| (3 * u64::from(i) % u64::from(tilings)) as u32)
+                .collect(),
         }
     }
 
     /// Writes the m active features of state `s` (each coordinate in [0, 1]) into
-    /// `out`, in increasing order.
+    /// `out`, in increasing order. Tiling i is displaced as tiles3 does, by
+    /// i·(2d + 1) in dimension d: c_0 = ⌊(q_0 + i mod T)/T⌋, c_1 = ⌊(q_1 + 3i mod T)/T⌋.
+    /// The divisions are done once per resolution (the hot path of every CPU
+    /// step): with q = T·⌊q/T⌋ + r, ⌊(q + d)/T⌋ = ⌊q/T⌋ + [r + d ≥ T] for d < T.
     pub fn active_features(&self, s: [f32; 2], out: &mut [u32]) {
         let t = self.tilings;
         let mut k = 0;
         for (r, &n) in self.resolutions.iter().enumerate() {
-            let q0 = ((s[0] * n as f32) * t as f32).floor() as u32;
-            let q1 = ((s[1] * n as f32) * t as f32).floor() as u32;
-            for i in 0..t {
-                // tiles3: tiling i is displaced by i·(2d + 1) in dimension d.
-                let c0 = (q0 + i % t) / t;
-                let c1 = (q1 + (3 * i) % t) / t;
-                out[k] = self.bases[r] + i * (n + 1) * (n + 1) + c0 * (n + 1) + c1;
+            // For s ≥ 0 the cast's truncation is the floor (and a NaN gives 0 both ways).
+            let q0 = ((s[0] * n as f32) * t as f32) as u32;
+            let q1 = ((s[1] * n as f32) * t as f32) as u32;
+            let (div0, rem0) = (q0 / t, q0 % t);
+            let (div1, rem1) = (q1 / t, q1 % t);
+            let side = n + 1;
+            let mut base = self.bases[r];
+            for (i, &d1) in (0..t).zip(&self.shift1) {
+                let c0 = div0 + u32::from(rem0 + i >= t);
+                let c1 = div1 + u32::from(rem1 + d1 >= t);
+                out[k] = base + c0 * side + c1;
                 k += 1;
+                base += side * side;
             }
         }
         out[k] = (self.features - 1) as u32;
@@ -94,6 +107,39 @@ mod tests {
         // i=0: (0,0)→0; i=1: (0,(2+3)/4=1)→5; i=2: ((1+2)/4=0,(2+2)/4=1)→9; i=3: ((1+3)/4=1,(2+1)/4=0)→14.
         assert_eq!(expect, vec![0, 5, 9, 14, 16]);
         assert_eq!(out, expect);
+    }
+
+    #[test]
+    fn the_displacements_equal_tiles3s_divisions() {
+        for (resolutions, t) in [
+            (vec![5, 8, 12, 20], 25),
+            (vec![3], 1),
+            (vec![7, 2], 2),
+            (vec![4], 3),
+        ] {
+            let l = Layout::new(&resolutions, t);
+            let mut out = vec![0u32; l.active];
+            for a in 0..=40 {
+                for b in 0..=40 {
+                    let s = [a as f32 / 40.0, b as f32 / 40.0];
+                    l.active_features(s, &mut out);
+                    let mut k = 0;
+                    for (r, &n) in resolutions.iter().enumerate() {
+                        let q0 = ((s[0] * n as f32) * t as f32).floor() as u32;
+                        let q1 = ((s[1] * n as f32) * t as f32).floor() as u32;
+                        for i in 0..t {
+                            let c0 = (q0 + i % t) / t;
+                            let c1 = (q1 + (3 * i) % t) / t;
+                            assert_eq!(
+                                out[k],
+                                l.bases[r] + i * (n + 1) * (n + 1) + c0 * (n + 1) + c1
+                            );
+                            k += 1;
+                        }
+                    }
+                }
+            }
+        }
     }
 
     #[test]

@@ -4,6 +4,7 @@
 
 mod context;
 pub mod layout;
+pub mod probe;
 
 pub use context::{adapters, AdapterSummary};
 
@@ -30,6 +31,7 @@ const MAX_DISPATCH: usize = 65_535;
 
 /// The shader: one file per stage, in MODEL.md's order, then the entry point.
 pub const SHADER: &str = concat!(
+    include_str!("../../../shaders/layout.wgsl"),
     include_str!("../../../shaders/rng.wgsl"),
     include_str!("../../../shaders/task.wgsl"),
     include_str!("../../../shaders/emg.wgsl"),
@@ -159,6 +161,11 @@ impl Gpu {
             limits,
             memory_budget,
         })
+    }
+
+    /// Whether the adapter is a software rasteriser (such as lavapipe) rather than a GPU.
+    pub fn is_software(&self) -> bool {
+        self.info.device_type == wgpu::DeviceType::Cpu
     }
 
     /// The adapter's name and type, as the `backend` column shows it.

@@ -1,0 +1,119 @@
+// Entry points for tests only: each calls one stage of the model on inputs
+// from the CPU, so that src/backend/gpu/probe.rs can set it beside its CPU
+// mirror. One invocation per case; a case's first input word is the index
+// of its trial's parameters. Floats travel as their bits.
+
+@group(0) @binding(0) var<storage, read> config: Config;
+@group(0) @binding(1) var<storage, read> params: array<TrialParams>;
+@group(0) @binding(2) var<storage, read_write> active_set: array<u32>;
+@group(0) @binding(3) var<storage, read> input: array<u32>;
+@group(0) @binding(4) var<storage, read_write> output: array<u32>;
+
+fn real(i: u32) -> f32 {
+    return bitcast<f32>(input[i]);
+}
+
+fn put(i: u32, x: f32) {
+    output[i] = bitcast<u32>(x);
+}
+
+// §7: in = key, counter (6 words); out = the block, its four uniforms and
+// its four normals (12 words).
+@compute @workgroup_size(64)
+fn probe_rng(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= config.trials) {
+        return;
+    }
+    let a = 6u * i;
+    let w = philox4x32_10(
+        vec4<u32>(input[a + 2u], input[a + 3u], input[a + 4u], input[a + 5u]),
+        vec2<u32>(input[a], input[a + 1u]),
+    );
+    let o = 12u * i;
+    let z = normal4(w);
+    for (var k = 0u; k < 4u; k++) {
+        output[o + k] = w[k];
+        put(o + 4u + k, uniform01(w[k]));
+        put(o + 8u + k, z[k]);
+    }
+}
+
+// §1: in = trial, t, θ, a, e; out = θ*(t), the next θ, r(e), θ normalised.
+@compute @workgroup_size(64)
+fn probe_task(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= config.trials) {
+        return;
+    }
+    let a = 5u * i;
+    let p = params[input[a]];
+    let o = 4u * i;
+    put(o, task_target(p, input[a + 1u]));
+    put(o + 1u, task_step(p, real(a + 2u), real(a + 3u)));
+    put(o + 2u, task_reward(p, real(a + 4u)));
+    put(o + 3u, task_normalize(p, real(a + 2u)));
+}
+
+// §2: in = trial, t, m (8); out = u(t), m after step t's samples (8), y.
+@compute @workgroup_size(64)
+fn probe_emg(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= config.trials) {
+        return;
+    }
+    let a = 10u * i;
+    let p = params[input[a]];
+    let t = input[a + 1u];
+    var smoothed: array<f32, 8>;
+    for (var c = 0u; c < 8u; c++) {
+        smoothed[c] = real(a + 2u + c);
+    }
+    let u = emg_posture(p, t);
+    emg_advance(p, &smoothed, u, t, PURPOSE_EMG);
+    let o = 10u * i;
+    put(o, u);
+    for (var c = 0u; c < 8u; c++) {
+        put(o + 1u + c, smoothed[c]);
+    }
+    put(o + 9u, emg_observe(p, smoothed));
+}
+
+// §3: in = trial, s (2); the active features go to active_set[m·i ..].
+@compute @workgroup_size(64)
+fn probe_tiles(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= config.trials) {
+        return;
+    }
+    let a = 3u * i;
+    tiles_active(vec2<f32>(real(a + 1u), real(a + 2u)), config.active_count * i);
+}
+
+// §5: in = trial, t, θ, θ', θ*', H; out = h, H'.
+@compute @workgroup_size(64)
+fn probe_feedback(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= config.trials) {
+        return;
+    }
+    let a = 6u * i;
+    let p = params[input[a]];
+    let h = trainer_feedback(p, input[a + 1u], real(a + 2u), real(a + 3u), real(a + 4u));
+    put(2u * i, h);
+    put(2u * i + 1u, trainer_smear(p, real(a + 5u), h));
+}
+
+// §4: in = trial, t, μ, w_σᵀx; out = σ, a.
+@compute @workgroup_size(64)
+fn probe_agent(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= config.trials) {
+        return;
+    }
+    let a = 4u * i;
+    let p = params[input[a]];
+    let sigma = agent_sigma(p, real(a + 3u));
+    put(2u * i, sigma);
+    put(2u * i + 1u, agent_action(p, real(a + 2u), sigma, input[a + 1u]));
+}

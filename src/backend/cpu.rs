@@ -1,0 +1,322 @@
+//! The fast CPU backend: Algorithm 1 with §4.4–6 applied lazily. The dense
+//! reference touches every feature every step, yet a feature outside s_t only
+//! sees its traces decay. So each feature keeps the step τ it was last active
+//! (its critic trace was then exactly 1) with its weights and actor traces as
+//! they were then; while it stays inactive its weights move by
+//!
+//!   v(s)  = v(τ)  + α_v·A_c(τ, s),         A_c(τ, s) = Σ_{τ<u≤s} δ_u c^{u−τ},  c = λ_v·γ
+//!   w(s)  = w(τ)  + α·e(τ)·A_λ(τ, s),      A_λ likewise with λ_w,
+//!
+//! and it is brought up to date only when s_t next contains it. The sums A
+//! are kept for the last K values of τ, K the least with max(c, λ_w)^K ≤ the
+//! cutoff; a feature idle for K steps is settled with its K-term sums and its
+//! traces dropped. What that drops is a tail below cutoff·|e|·Σ|δ_u| c^{u−τ−K}:
+//! with the default cutoff 1e-7 it is below f32's resolution of the weights.
+//! About 4·m records are touched per step, whatever the number of features.
+
+use super::cpu_ref::{Start, StepReport};
+use super::trial::{run_all, Stepper};
+use super::{Backend, TrialOutcome};
+use crate::model::tiles::Layout;
+use crate::model::{emg::CHANNELS, Model};
+use crate::sweep::{Sweep, Trial};
+
+/// The default truncation of the lazy sums (see the module's comment).
+pub const DEFAULT_CUTOFF: f64 = 1e-7;
+
+/// The fast CPU backend: lazy updates, trials in parallel across all cores.
+pub struct Cpu {
+    pub cutoff: f64,
+}
+
+impl Backend for Cpu {
+    fn name(&self) -> String {
+        "cpu".into()
+    }
+
+    fn bytes_per_trial(&self, sweep: &Sweep) -> u64 {
+        sweep
+            .cells
+            .iter()
+            .map(|c| {
+                let p = &c.params;
+                let k = ring_len(p.lambda_v * p.gamma, p.lambda_w, self.cutoff, sweep.steps);
+                Lazy::bytes(&c.layout(), k)
+            })
+            .max()
+            .unwrap_or(0)
+    }
+
+    fn batch_size(&self, _sweep: &Sweep) -> usize {
+        // Enough to keep every core busy, few enough that an interrupted run
+        // loses little.
+        64 * rayon::current_num_threads()
+    }
+
+    fn run(
+        &self,
+        sweep: &Sweep,
+        trials: &[Trial],
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> anyhow::Result<Vec<TrialOutcome>> {
+        run_all(sweep, trials, progress, &|m| {
+            Lazy::new(m, self.cutoff, sweep.steps)
+        })
+    }
+}
+
+/// K: steps a feature's traces are followed after it was last active, the
+/// least power of two with max(c, λ_w)^K ≤ `cutoff` (a power of two so that a
+/// step's slot is a mask), or enough for the whole run when the traces never
+/// decay that far.
+pub fn ring_len(critic_decay: f32, lambda_w: f32, cutoff: f64, steps: u32) -> u32 {
+    let decay = f64::from(critic_decay.max(lambda_w));
+    let whole_run = f64::from(steps) + 1.0;
+    let k = if decay <= 0.0 {
+        1.0
+    } else if decay >= 1.0 {
+        whole_run
+    } else {
+        (cutoff.ln() / decay.ln()).ceil().clamp(1.0, whole_run)
+    };
+    (k as u32).next_power_of_two()
+}
+
+/// One feature's learning state at its step τ, in one 24-byte record so a
+/// touch costs one cache line.
+#[derive(Clone, Copy, Debug)]
+#[repr(C)]
+struct Record {
+    w_mu: f32,
+    w_sigma: f32,
+    v: f32,
+    e_mu: f32,
+    e_sigma: f32,
+    /// τ, or `SETTLED` for a feature with no live trace.
+    tau: u32,
+}
+
+const SETTLED: u32 = u32::MAX;
+
+/// One trial's state for the lazy updates.
+pub struct Lazy {
+    records: Vec<Record>,
+    active: Vec<u32>,
+    active_next: Vec<u32>,
+    /// The active features of the step being settled (recomputed from its s).
+    settling: Vec<u32>,
+    /// s_t, as the tile coder's input.
+    s: [f32; 2],
+    /// Per step τ of the last K, at slot τ mod K: s_τ, A_c(τ, t) and A_λ(τ, t).
+    ring_s: Vec<[f32; 2]>,
+    sum_c: Vec<f32>,
+    sum_lambda: Vec<f32>,
+    /// c^k and λ_w^k for k in 0..=K.
+    pow_c: Vec<f32>,
+    pow_lambda: Vec<f32>,
+    pub theta: f32,
+    pub smoothed: [f32; CHANNELS],
+    pub human: f32,
+}
+
+impl Lazy {
+    pub fn new(model: &Model, cutoff: f64, steps: u32) -> Lazy {
+        let agent = &model.agent;
+        let k = ring_len(agent.critic_decay, agent.lambda_w, cutoff, steps) as usize;
+        let powers = |x: f32| -> Vec<f32> {
+            let mut p = vec![1.0f32; k + 1];
+            for i in 1..=k {
+                p[i] = p[i - 1] * x;
+            }
+            p
+        };
+        let Start {
+            theta,
+            smoothed,
+            s,
+            active,
+        } = Start::new(model);
+        let zero = Record {
+            w_mu: 0.0,
+            w_sigma: 0.0,
+            v: 0.0,
+            e_mu: 0.0,
+            e_sigma: 0.0,
+            tau: SETTLED,
+        };
+        let m = model.layout.active;
+        Lazy {
+            records: vec![zero; model.layout.features],
+            active_next: active.clone(),
+            active,
+            settling: vec![0; m],
+            s,
+            ring_s: vec![[0.0; 2]; k],
+            sum_c: vec![0.0; k],
+            sum_lambda: vec![0.0; k],
+            pow_c: powers(agent.critic_decay),
+            pow_lambda: powers(agent.lambda_w),
+            theta,
+            smoothed,
+            human: 0.0,
+        }
+    }
+
+    /// Bytes of one trial's state for a layout and ring length.
+    pub fn bytes(layout: &Layout, k: u32) -> u64 {
+        let records = std::mem::size_of::<Record>() as u64 * layout.features as u64;
+        let active = 3 * 4 * layout.active as u64;
+        let ring = u64::from(k) * (8 + 4 + 4) + 2 * 4 * (u64::from(k) + 1);
+        records + active + ring
+    }
+
+    /// The ring slot of step τ.
+    fn slot(&self, tau: u32) -> usize {
+        (tau & (self.sum_c.len() as u32 - 1)) as usize
+    }
+
+    /// Brings feature `i` to its values after step t − 1, with its sums'
+    /// contributions folded in; it has no live trace afterwards until updated.
+    fn catch_up(&mut self, model: &Model, i: u32, t: u32) {
+        let r = &mut self.records[i as usize];
+        if r.tau == SETTLED {
+            return;
+        }
+        let slot = (r.tau & (self.sum_c.len() as u32 - 1)) as usize;
+        let idle = (t - 1 - r.tau) as usize;
+        let agent = &model.agent;
+        r.v += agent.alpha_v * self.sum_c[slot];
+        r.w_mu += agent.alpha_mu * r.e_mu * self.sum_lambda[slot];
+        r.w_sigma += agent.alpha_sigma * r.e_sigma * self.sum_lambda[slot];
+        r.e_mu *= self.pow_lambda[idle];
+        r.e_sigma *= self.pow_lambda[idle];
+        r.tau = SETTLED;
+    }
+
+    /// v_i after step t − 1, without touching the record.
+    fn value(&self, model: &Model, i: u32) -> f32 {
+        let r = &self.records[i as usize];
+        if r.tau == SETTLED {
+            return r.v;
+        }
+        r.v + model.agent.alpha_v * self.sum_c[self.slot(r.tau)]
+    }
+
+    /// The current weights (w_μ, w_σ, v) of every feature, as the dense
+    /// reference holds them after the last step run.
+    pub fn weights(&self, model: &Model) -> [Vec<f32>; 3] {
+        let agent = &model.agent;
+        let mut out = [Vec::new(), Vec::new(), Vec::new()];
+        for r in &self.records {
+            let (c, l) = match r.tau {
+                SETTLED => (0.0, 0.0),
+                tau => (self.sum_c[self.slot(tau)], self.sum_lambda[self.slot(tau)]),
+            };
+            out[0].push(r.w_mu + agent.alpha_mu * r.e_mu * l);
+            out[1].push(r.w_sigma + agent.alpha_sigma * r.e_sigma * l);
+            out[2].push(r.v + agent.alpha_v * c);
+        }
+        out
+    }
+
+    /// The active features of s_t.
+    pub fn active(&self) -> &[u32] {
+        &self.active
+    }
+}
+
+impl Stepper for Lazy {
+    fn step(&mut self, model: &Model, t: u32) -> Option<StepReport> {
+        let agent = &model.agent;
+        // s_t's features, brought up to date, and §4.1's policy and V(s_t)
+        // read off them in one pass (three sums in index order, as dense).
+        let (mut mu, mut w_sigma_x, mut v_now) = (0.0f32, 0.0f32, 0.0f32);
+        for k in 0..self.active.len() {
+            let i = self.active[k];
+            self.catch_up(model, i, t);
+            let r = &self.records[i as usize];
+            mu += r.w_mu;
+            w_sigma_x += r.w_sigma;
+            v_now += r.v;
+        }
+        let sigma = agent.sigma(w_sigma_x);
+        if !(mu.is_finite() && w_sigma_x.is_finite() && sigma.is_finite()) {
+            return None;
+        }
+        // §4.2, §1, §5, §2, §3: act, move, feedback, and s_{t+1}.
+        let tr = model.transition(t, self.theta, self.human, &self.smoothed, mu, sigma);
+        model.layout.active_features(tr.s, &mut self.active_next);
+
+        // §4.3: the TD error, V(s_{t+1}) with the weights before this step's update.
+        let v_next = self
+            .active_next
+            .iter()
+            .fold(0.0f32, |s, &i| s + self.value(model, i));
+        let delta = tr.mdp_reward + tr.human + agent.gamma * v_next - v_now;
+        if !delta.is_finite() {
+            return None;
+        }
+        // §4.4–6 where x = 1: e_v = min(c·e_v + 1, 1) = 1.
+        let deviation = tr.action - mu;
+        let spread = deviation * deviation - sigma * sigma;
+        let (step_v, step_mu, step_sigma) = (
+            agent.alpha_v * delta,
+            agent.alpha_mu * delta,
+            agent.alpha_sigma * delta,
+        );
+        for &i in &self.active {
+            let r = &mut self.records[i as usize];
+            r.v += step_v;
+            r.e_mu = agent.lambda_w * r.e_mu + deviation;
+            r.w_mu += step_mu * r.e_mu;
+            r.e_sigma = agent.lambda_w * r.e_sigma + spread;
+            r.w_sigma += step_sigma * r.e_sigma;
+            r.tau = t;
+        }
+        // ... and where x = 0, into the sums of the last K steps.
+        let k = self.sum_c.len() as u32;
+        for tau in t.saturating_sub(k)..t {
+            let slot = self.slot(tau);
+            self.sum_c[slot] += delta * self.pow_c[(t - tau) as usize];
+            self.sum_lambda[slot] += delta * self.pow_lambda[(t - tau) as usize];
+        }
+        // Step t − K leaves the ring: its features still idle since are settled.
+        if t >= k {
+            let tau = t - k;
+            let slot = self.slot(tau);
+            model
+                .layout
+                .active_features(self.ring_s[slot], &mut self.settling);
+            for n in 0..self.settling.len() {
+                let i = self.settling[n] as usize;
+                if self.records[i].tau == tau {
+                    let r = &mut self.records[i];
+                    r.v += agent.alpha_v * self.sum_c[slot];
+                    r.w_mu += agent.alpha_mu * r.e_mu * self.sum_lambda[slot];
+                    r.w_sigma += agent.alpha_sigma * r.e_sigma * self.sum_lambda[slot];
+                    r.e_mu = 0.0;
+                    r.e_sigma = 0.0;
+                    r.tau = SETTLED;
+                }
+            }
+        }
+        let slot = self.slot(t);
+        self.ring_s[slot] = self.s;
+        self.sum_c[slot] = 0.0;
+        self.sum_lambda[slot] = 0.0;
+
+        // s_t ← s_{t+1}.
+        std::mem::swap(&mut self.active, &mut self.active_next);
+        self.s = tr.s;
+        self.theta = tr.theta;
+        self.smoothed = tr.smoothed;
+        self.human = tr.human;
+        Some(StepReport::new(&tr, sigma))
+    }
+
+    fn weights_finite(&mut self, model: &Model) -> bool {
+        self.weights(model)
+            .iter()
+            .all(|w| w.iter().all(|x| x.is_finite()))
+    }
+}

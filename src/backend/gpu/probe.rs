@@ -1,0 +1,159 @@
+//! The shader's stages one at a time (`shaders/probe.wgsl`), so that tests can
+//! set each beside its CPU mirror in `src/model/`.
+
+use super::layout::TrialParams;
+use super::{Config, Gpu};
+use crate::model::Model;
+use anyhow::bail;
+use wgpu::util::DeviceExt;
+
+/// The stages and the probe's entry points, compiled once.
+pub const PROBE_SHADER: &str = concat!(
+    include_str!("../../../shaders/layout.wgsl"),
+    include_str!("../../../shaders/rng.wgsl"),
+    include_str!("../../../shaders/task.wgsl"),
+    include_str!("../../../shaders/emg.wgsl"),
+    include_str!("../../../shaders/tiles.wgsl"),
+    include_str!("../../../shaders/feedback.wgsl"),
+    include_str!("../../../shaders/agent.wgsl"),
+    include_str!("../../../shaders/probe.wgsl"),
+);
+
+pub struct Probe<'a> {
+    gpu: &'a Gpu,
+    module: wgpu::ShaderModule,
+    layout: wgpu::BindGroupLayout,
+}
+
+/// What one probe dispatch gives back.
+pub struct Probed {
+    pub output: Vec<u32>,
+    /// Per case, the m features `probe_tiles` wrote.
+    pub active: Vec<u32>,
+}
+
+impl<'a> Probe<'a> {
+    pub fn new(gpu: &'a Gpu) -> anyhow::Result<Probe<'a>> {
+        let scope = gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = gpu
+            .device
+            .create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("hfsweep probe"),
+                source: wgpu::ShaderSource::Wgsl(PROBE_SHADER.into()),
+            });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            bail!("the probe shader does not compile: {e}");
+        }
+        let entry = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let layout = gpu
+            .device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("probe"),
+                entries: &[
+                    entry(0, true),
+                    entry(1, true),
+                    entry(2, false),
+                    entry(3, true),
+                    entry(4, false),
+                ],
+            });
+        Ok(Probe {
+            gpu,
+            module,
+            layout,
+        })
+    }
+
+    /// Runs `entry` on `cases` cases, each reading its words of `input` and
+    /// writing `out_per_case` words. `models` give the trials' parameters
+    /// (the first one's tile layout is the probe's).
+    pub fn run(
+        &self,
+        entry: &str,
+        models: &[Model],
+        input: &[u32],
+        cases: usize,
+        out_per_case: usize,
+    ) -> anyhow::Result<Probed> {
+        let device = &self.gpu.device;
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("probe"),
+            bind_group_layouts: &[Some(&self.layout)],
+            immediate_size: 0,
+        });
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(entry),
+            layout: Some(&pipeline_layout),
+            module: &self.module,
+            entry_point: Some(entry),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        let layout = &models[0].layout;
+        let config = Config::zeroed_with(layout, cases, 1, 0, 1);
+        let params: Vec<TrialParams> = models.iter().map(TrialParams::new).collect();
+        let usage = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_SRC
+            | wgpu::BufferUsages::COPY_DST;
+        let init = |label: &str, contents: &[u8]| {
+            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents,
+                usage,
+            })
+        };
+        let zeros = |label: &str, words: usize| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: 4 * words.max(1) as u64,
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        let buffers = [
+            init("config", bytemuck::bytes_of(&config)),
+            init("params", bytemuck::cast_slice(&params)),
+            zeros("active_set", cases * layout.active),
+            init("input", bytemuck::cast_slice(input)),
+            zeros("output", cases * out_per_case),
+        ];
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("probe"),
+            layout: &self.layout,
+            entries: &buffers
+                .iter()
+                .enumerate()
+                .map(|(i, b)| wgpu::BindGroupEntry {
+                    binding: i as u32,
+                    resource: b.as_entire_binding(),
+                })
+                .collect::<Vec<_>>(),
+        });
+        let mut encoder = device.create_command_encoder(&Default::default());
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            pass.set_pipeline(&pipeline);
+            pass.set_bind_group(0, &bind_group, &[]);
+            pass.dispatch_workgroups(cases.div_ceil(64) as u32, 1, 1);
+        }
+        self.gpu.queue.submit([encoder.finish()]);
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            bail!("probe {entry}: {e}");
+        }
+        let mut output = self.gpu.read(&buffers[4])?;
+        let mut active = self.gpu.read(&buffers[2])?;
+        output.truncate(cases * out_per_case);
+        active.truncate(cases * layout.active);
+        Ok(Probed { output, active })
+    }
+}

@@ -1,0 +1,141 @@
+//! The fast CPU backend (lazy updates) against the dense reference.
+
+use hfsweep::backend::cpu::{ring_len, Cpu, Lazy, DEFAULT_CUTOFF};
+use hfsweep::backend::cpu_ref::{dot, State};
+use hfsweep::backend::trial::Stepper;
+use hfsweep::backend::Backend;
+use hfsweep::check::{self, Subject};
+use hfsweep::sweep::Sweep;
+use std::path::Path;
+
+fn paper() -> Sweep {
+    Sweep::load(Path::new("sweeps/paper.toml")).unwrap()
+}
+
+/// Scaled difference, as the GPU check measures it.
+fn scaled(a: f32, b: f32) -> f32 {
+    (a - b).abs() / (1.0 + b.abs())
+}
+
+/// Steps dense and lazy copies of trials side by side for `steps` steps and
+/// returns the largest scaled differences in θ, μ and the weights.
+fn lockstep(sweep: &Sweep, picks: &[usize], steps: u32, cutoff: f64) -> [f32; 3] {
+    let mut worst = [0.0f32; 3];
+    for &i in picks {
+        let model = sweep.model(&sweep.trials[i]);
+        let mut dense = State::new(&model);
+        let mut lazy = Lazy::new(&model, cutoff, sweep.steps);
+        for t in 0..steps {
+            let a = dense.step(&model, t).expect("dense diverged");
+            let b = lazy.step(&model, t).expect("lazy diverged");
+            worst[0] = worst[0].max(scaled(lazy.theta, dense.theta));
+            worst[0] = worst[0].max(scaled(b.sigma, a.sigma));
+            assert_eq!(
+                lazy.active(),
+                &dense.active[..],
+                "trial {i}, step {t}: tiles"
+            );
+        }
+        let w = lazy.weights(&model);
+        worst[1] = worst[1].max(scaled(
+            dot(&w[0], lazy.active()),
+            dot(&dense.w_mu, &dense.active),
+        ));
+        for (l, d) in w.iter().zip([&dense.w_mu, &dense.w_sigma, &dense.v]) {
+            for (&l, &d) in l.iter().zip(d.iter()) {
+                worst[2] = worst[2].max(scaled(l, d));
+            }
+        }
+    }
+    worst
+}
+
+#[test]
+fn lazy_updates_follow_the_dense_reference() {
+    let s = paper();
+    let picks: Vec<usize> = (0..s.trials.len()).step_by(41).collect();
+    let worst = lockstep(&s, &picks, 1000, DEFAULT_CUTOFF);
+    eprintln!(
+        "lazy vs dense over 1000 steps: θ/σ {:.2e}, μ {:.2e}, weights {:.2e}",
+        worst[0], worst[1], worst[2]
+    );
+    assert!(worst.iter().all(|&w| w <= check::LOCKSTEP_TOL), "{worst:?}");
+}
+
+#[test]
+fn a_looser_cutoff_drifts_further_and_a_tighter_one_does_not() {
+    let s = paper();
+    let picks = [3, 100];
+    let tight = lockstep(&s, &picks, 600, 1e-12);
+    let loose = lockstep(&s, &picks, 600, 1e-2);
+    eprintln!(
+        "weights: cutoff 1e-12 {:.2e}, 1e-2 {:.2e}",
+        tight[2], loose[2]
+    );
+    assert!(tight[2] <= 1e-5, "{tight:?}");
+    assert!(
+        loose[2] > tight[2],
+        "the cutoff changes nothing: {loose:?} vs {tight:?}"
+    );
+}
+
+#[test]
+fn the_ring_covers_the_slower_trace() {
+    // c = 0.63, λ_w = 0.3: 0.63^35 < 1e-7, rounded up to a power of two.
+    assert_eq!(ring_len(0.63, 0.3, 1e-7, 10_000), 64);
+    assert!(0.63f64.powi(35) < 1e-7 && 0.63f64.powi(34) > 1e-7);
+    // Traces that never decay are followed for the whole run: exact.
+    assert_eq!(ring_len(1.0, 0.3, 1e-7, 1000), 1024);
+    assert_eq!(ring_len(0.999_999, 0.3, 1e-7, 100), 128);
+    // No traces at all.
+    assert_eq!(ring_len(0.0, 0.0, 1e-7, 1000), 1);
+}
+
+#[test]
+fn traces_that_never_decay_are_followed_exactly() {
+    let text = "name='slow'\nseed=5\nsteps=300\nbin_steps=100\n[[group]]\nreplicates=2\nlambda_v=1.0\ngamma=1.0\nlambda_w=1.0\np_feedback=[0.5]\n";
+    let s = Sweep::parse(text, "slow.toml").unwrap();
+    let worst = lockstep(&s, &[0, 1], 300, DEFAULT_CUTOFF);
+    assert!(worst.iter().all(|&w| w <= check::LOCKSTEP_TOL), "{worst:?}");
+}
+
+#[test]
+fn the_check_passes_on_the_smoke_sweep() {
+    let s = Sweep::load(Path::new("sweeps/smoke.toml")).unwrap();
+    let report = check::check(
+        &Subject::Cpu {
+            cutoff: DEFAULT_CUTOFF,
+        },
+        &s,
+        8,
+        400,
+    )
+    .unwrap();
+    assert!(report.passed, "{}", report.text);
+    assert!(report.text.contains("statistical"), "{}", report.text);
+}
+
+#[test]
+fn batch_size_does_not_change_results() {
+    let s = Sweep::load(Path::new("sweeps/smoke.toml")).unwrap();
+    let cpu = Cpu {
+        cutoff: DEFAULT_CUTOFF,
+    };
+    let whole = cpu.run(&s, &s.trials, &|_| ()).unwrap();
+    let mut pieces = Vec::new();
+    for chunk in s.trials.chunks(7) {
+        pieces.extend(cpu.run(&s, chunk, &|_| ()).unwrap());
+    }
+    assert_eq!(whole, pieces);
+}
+
+#[test]
+fn memory_per_trial_is_the_records_and_little_else() {
+    let s = paper();
+    let bytes = Cpu {
+        cutoff: DEFAULT_CUTOFF,
+    }
+    .bytes_per_trial(&s);
+    // 18 176 features × 24-byte records = 436 224 bytes.
+    assert!((436_224..450_000).contains(&bytes), "{bytes}");
+}

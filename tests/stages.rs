@@ -1,0 +1,216 @@
+//! Each shader stage (shaders/*.wgsl, through shaders/probe.wgsl) against its
+//! CPU mirror in src/model/, on inputs drawn at random. Integer results
+//! (Philox words, uniforms, tile indices, feedback) must be bit-identical;
+//! float results agree within WGSL's error bounds on exp, log, sin and cos.
+
+use hfsweep::backend::gpu::probe::{Probe, Probed};
+use hfsweep::model::rng::{normal4, philox4x32_10, uniform, Purpose};
+use hfsweep::model::Model;
+use hfsweep::sweep::Sweep;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::path::Path;
+
+mod common;
+
+/// Trials from every cell of the smoke sweep: different P(feedback),
+/// P(correct) and smear side by side.
+fn models() -> Vec<Model> {
+    let s = Sweep::load(Path::new("sweeps/smoke.toml")).unwrap();
+    s.trials.iter().step_by(3).map(|t| s.model(t)).collect()
+}
+
+fn probe(entry: &str, models: &[Model], input: &[u32], cases: usize, out: usize) -> Option<Probed> {
+    let g = common::gpu(None)?;
+    let p = Probe::new(&g).unwrap();
+    Some(p.run(entry, models, input, cases, out).unwrap())
+}
+
+fn f(word: u32) -> f32 {
+    f32::from_bits(word)
+}
+
+/// |gpu − cpu| ≤ tol·max(1, |cpu|), with the case named on failure.
+fn close(what: &str, case: usize, gpu: f32, cpu: f32, tol: f32) {
+    assert!(
+        (gpu - cpu).abs() <= tol * cpu.abs().max(1.0),
+        "{what}, case {case}: gpu {gpu} vs cpu {cpu}"
+    );
+}
+
+const CASES: usize = 1 << 16;
+
+#[test]
+fn philox_uniforms_and_normals_match_the_cpu() {
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let mut input = Vec::with_capacity(6 * CASES);
+    // Counters and keys at the edges of u32, then at random.
+    for edge in [0u32, 1, 0x7FFF_FFFF, 0x8000_0000, 0xFFFF_FFFE, 0xFFFF_FFFF] {
+        input.extend([edge; 6]);
+    }
+    while input.len() < 6 * CASES {
+        input.push(rng.random());
+    }
+    let Some(out) = probe("probe_rng", &models()[..1], &input, CASES, 12) else {
+        return;
+    };
+    let mut worst = 0f32;
+    for (i, (c, o)) in input.chunks(6).zip(out.output.chunks(12)).enumerate() {
+        let w = philox4x32_10([c[2], c[3], c[4], c[5]], [c[0], c[1]]);
+        assert_eq!(&o[..4], &w, "Philox block, case {i}: counter {c:?}");
+        for k in 0..4 {
+            assert_eq!(
+                f(o[4 + k]).to_bits(),
+                uniform(w[k]).to_bits(),
+                "uniform, case {i}"
+            );
+        }
+        for (k, z) in normal4(w).into_iter().enumerate() {
+            // log near u = 1 and the radius's sqrt amplify WGSL's absolute
+            // error bounds; 5e-5 is a few ulps of the largest normals.
+            close("normal", i, f(o[8 + k]), z, 5e-5);
+            worst = worst.max((f(o[8 + k]) - z).abs());
+        }
+    }
+    eprintln!(
+        "normals: largest difference {worst:e} over {} draws",
+        4 * CASES
+    );
+}
+
+#[test]
+fn the_task_matches_the_cpu() {
+    let models = models();
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let mut input = Vec::new();
+    for i in 0..CASES {
+        let m = &models[i % models.len()].task;
+        input.extend([
+            (i % models.len()) as u32,
+            rng.random_range(0..2_000_000),
+            rng.random_range(m.theta_lo..=m.theta_hi).to_bits(),
+            rng.random_range(-0.5f32..0.5).to_bits(),
+            rng.random_range(0f32..2.0).to_bits(),
+        ]);
+    }
+    let Some(out) = probe("probe_task", &models, &input, CASES, 4) else {
+        return;
+    };
+    for (i, (c, o)) in input.chunks(5).zip(out.output.chunks(4)).enumerate() {
+        let task = &models[c[0] as usize].task;
+        close("θ*", i, f(o[0]), task.target(c[1]), 1e-5);
+        assert_eq!(f(o[1]), task.step(f(c[2]), f(c[3])), "θ', case {i}");
+        assert_eq!(f(o[2]), task.reward(f(c[4])), "r, case {i}");
+        assert_eq!(f(o[3]), task.normalize(f(c[2])), "normalised θ, case {i}");
+    }
+}
+
+#[test]
+fn the_emg_matches_the_cpu() {
+    let models = models();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let cases = CASES / 8;
+    let mut input = Vec::new();
+    for i in 0..cases {
+        input.push((i % models.len()) as u32);
+        input.push(rng.random_range(0..2_000_000));
+        input.extend((0..8).map(|_| rng.random_range(0f32..2.0).to_bits()));
+    }
+    let Some(out) = probe("probe_emg", &models, &input, cases, 10) else {
+        return;
+    };
+    for (i, (c, o)) in input.chunks(10).zip(out.output.chunks(10)).enumerate() {
+        let m = &models[c[0] as usize];
+        let u = m.emg.posture(&m.task, c[1]);
+        close("u", i, f(o[0]), u, 1e-5);
+        let mut smoothed: [f32; 8] = std::array::from_fn(|k| f(c[2 + k]));
+        m.emg.advance(&mut smoothed, u, m.key, c[1], Purpose::Emg);
+        for k in 0..8 {
+            close("m_c", i, f(o[1 + k]), smoothed[k], 1e-4);
+        }
+        close("y", i, f(o[9]), m.calibration.observe(&smoothed), 1e-3);
+    }
+}
+
+#[test]
+fn the_tiles_match_the_cpu_exactly() {
+    let models = models();
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let mut input = Vec::new();
+    let edges = [0.0f32, 1.0, 0.5, 0.2, 1.0 - f32::EPSILON];
+    for i in 0..CASES {
+        let s = |rng: &mut ChaCha8Rng, k: usize| match i {
+            _ if i < edges.len() * edges.len() => edges[if k == 0 { i / 5 } else { i % 5 }],
+            _ => rng.random_range(0f32..=1.0),
+        };
+        let (s0, s1) = (s(&mut rng, 0), s(&mut rng, 1));
+        input.extend([0, s0.to_bits(), s1.to_bits()]);
+    }
+    let Some(out) = probe("probe_tiles", &models[..1], &input, CASES, 0) else {
+        return;
+    };
+    let layout = &models[0].layout;
+    let mut cpu = vec![0u32; layout.active];
+    for (i, (c, gpu)) in input
+        .chunks(3)
+        .zip(out.active.chunks(layout.active))
+        .enumerate()
+    {
+        layout.active_features([f(c[1]), f(c[2])], &mut cpu);
+        assert_eq!(gpu, &cpu[..], "case {i}: s = ({}, {})", f(c[1]), f(c[2]));
+    }
+}
+
+#[test]
+fn the_trainer_matches_the_cpu_exactly() {
+    let models = models();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut input = Vec::new();
+    for i in 0..CASES {
+        input.push((i % models.len()) as u32);
+        input.push(rng.random_range(0..2_000_000));
+        input.extend((0..3).map(|_| rng.random_range(-1.5f32..1.5).to_bits()));
+        input.push(rng.random_range(-3f32..3.0).to_bits());
+    }
+    let Some(out) = probe("probe_feedback", &models, &input, CASES, 2) else {
+        return;
+    };
+    let mut given = 0;
+    for (i, (c, o)) in input.chunks(6).zip(out.output.chunks(2)).enumerate() {
+        let tr = &models[c[0] as usize].trainer;
+        let key = models[c[0] as usize].key;
+        let h = tr.feedback(key, c[1], f(c[2]), f(c[3]), f(c[4]));
+        assert_eq!(f(o[0]), h, "h, case {i}");
+        close("H", i, f(o[1]), tr.smear(f(c[5]), h), 1e-6);
+        given += usize::from(h != 0.0);
+    }
+    assert!(given > 0, "no case gave feedback: the test tests nothing");
+}
+
+#[test]
+fn the_policy_matches_the_cpu() {
+    let models = models();
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    let mut input = Vec::new();
+    for i in 0..CASES {
+        input.push((i % models.len()) as u32);
+        input.push(rng.random_range(0..2_000_000));
+        input.push(rng.random_range(-1f32..1.0).to_bits());
+        input.push(rng.random_range(-8f32..2.0).to_bits());
+    }
+    let Some(out) = probe("probe_agent", &models, &input, CASES, 2) else {
+        return;
+    };
+    for (i, (c, o)) in input.chunks(4).zip(out.output.chunks(2)).enumerate() {
+        let m = &models[c[0] as usize];
+        let sigma = m.agent.sigma(f(c[3]));
+        close("σ", i, f(o[0]), sigma, 1e-5);
+        close(
+            "a",
+            i,
+            f(o[1]),
+            m.agent.action(f(c[2]), sigma, m.key, c[1]),
+            1e-4,
+        );
+    }
+}
