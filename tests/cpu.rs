@@ -1,6 +1,6 @@
 //! The fast CPU backend (lazy updates) against the dense reference.
 
-use hfsweep::backend::cpu::{ring_len, Cpu, Lazy, DEFAULT_CUTOFF};
+use hfsweep::backend::cpu::{follow_len, Cpu, Lazy, DEFAULT_CUTOFF};
 use hfsweep::backend::cpu_ref::{dot, State};
 use hfsweep::backend::trial::Stepper;
 use hfsweep::backend::Backend;
@@ -17,10 +17,12 @@ fn scaled(a: f32, b: f32) -> f32 {
     (a - b).abs() / (1.0 + b.abs())
 }
 
-/// Steps dense and lazy copies of trials side by side for `steps` steps and
-/// returns the largest scaled differences in θ, μ and the weights.
-fn lockstep(sweep: &Sweep, picks: &[usize], steps: u32, cutoff: f64) -> [f32; 3] {
+/// Steps dense and lazy copies of trials side by side for `steps` steps, or
+/// until their active tiles first differ, and returns the largest scaled
+/// differences in θ and σ, μ, and the weights, and whether the tiles stayed equal.
+fn lockstep(sweep: &Sweep, picks: &[usize], steps: u32, cutoff: f64) -> ([f32; 3], bool) {
     let mut worst = [0.0f32; 3];
+    let mut same_tiles = true;
     for &i in picks {
         let model = sweep.model(&sweep.trials[i]);
         let mut dense = State::new(&model);
@@ -30,11 +32,10 @@ fn lockstep(sweep: &Sweep, picks: &[usize], steps: u32, cutoff: f64) -> [f32; 3]
             let b = lazy.step(&model, t).expect("lazy diverged");
             worst[0] = worst[0].max(scaled(lazy.theta, dense.theta));
             worst[0] = worst[0].max(scaled(b.sigma, a.sigma));
-            assert_eq!(
-                lazy.active(),
-                &dense.active[..],
-                "trial {i}, step {t}: tiles"
-            );
+            if lazy.active() != &dense.active[..] {
+                same_tiles = false;
+                break;
+            }
         }
         let w = lazy.weights(&model);
         worst[1] = worst[1].max(scaled(
@@ -47,14 +48,15 @@ fn lockstep(sweep: &Sweep, picks: &[usize], steps: u32, cutoff: f64) -> [f32; 3]
             }
         }
     }
-    worst
+    (worst, same_tiles)
 }
 
 #[test]
 fn lazy_updates_follow_the_dense_reference() {
     let s = paper();
     let picks: Vec<usize> = (0..s.trials.len()).step_by(41).collect();
-    let worst = lockstep(&s, &picks, 1000, DEFAULT_CUTOFF);
+    let (worst, same_tiles) = lockstep(&s, &picks, 1000, DEFAULT_CUTOFF);
+    assert!(same_tiles, "the tiles differed");
     eprintln!(
         "lazy vs dense over 1000 steps: θ/σ {:.2e}, μ {:.2e}, weights {:.2e}",
         worst[0], worst[1], worst[2]
@@ -66,8 +68,9 @@ fn lazy_updates_follow_the_dense_reference() {
 fn a_looser_cutoff_drifts_further_and_a_tighter_one_does_not() {
     let s = paper();
     let picks = [3, 100];
-    let tight = lockstep(&s, &picks, 600, 1e-12);
-    let loose = lockstep(&s, &picks, 600, 1e-2);
+    let (tight, same_tiles) = lockstep(&s, &picks, 600, 1e-12);
+    assert!(same_tiles, "the tiles differed");
+    let (loose, _) = lockstep(&s, &picks, 600, 1e-2);
     eprintln!(
         "weights: cutoff 1e-12 {:.2e}, 1e-2 {:.2e}",
         tight[2], loose[2]
@@ -80,22 +83,23 @@ fn a_looser_cutoff_drifts_further_and_a_tighter_one_does_not() {
 }
 
 #[test]
-fn the_ring_covers_the_slower_trace() {
-    // c = 0.63, λ_w = 0.3: 0.63^35 < 1e-7, rounded up to a power of two.
-    assert_eq!(ring_len(0.63, 0.3, 1e-7, 10_000), 64);
+fn features_are_followed_until_the_slower_trace_is_below_the_cutoff() {
+    // c = 0.63, λ_w = 0.3: 0.63^35 < 1e-7 < 0.63^34.
+    assert_eq!(follow_len(0.63, 0.3, 1e-7, 10_000), 35);
     assert!(0.63f64.powi(35) < 1e-7 && 0.63f64.powi(34) > 1e-7);
     // Traces that never decay are followed for the whole run: exact.
-    assert_eq!(ring_len(1.0, 0.3, 1e-7, 1000), 1024);
-    assert_eq!(ring_len(0.999_999, 0.3, 1e-7, 100), 128);
+    assert_eq!(follow_len(1.0, 0.3, 1e-7, 1000), 1001);
+    assert_eq!(follow_len(0.999_999, 0.3, 1e-7, 100), 101);
     // No traces at all.
-    assert_eq!(ring_len(0.0, 0.0, 1e-7, 1000), 1);
+    assert_eq!(follow_len(0.0, 0.0, 1e-7, 1000), 1);
 }
 
 #[test]
 fn traces_that_never_decay_are_followed_exactly() {
     let text = "name='slow'\nseed=5\nsteps=300\nbin_steps=100\n[[group]]\nreplicates=2\nlambda_v=1.0\ngamma=1.0\nlambda_w=1.0\np_feedback=[0.5]\n";
     let s = Sweep::parse(text, "slow.toml").unwrap();
-    let worst = lockstep(&s, &[0, 1], 300, DEFAULT_CUTOFF);
+    let (worst, same_tiles) = lockstep(&s, &[0, 1], 300, DEFAULT_CUTOFF);
+    assert!(same_tiles, "the tiles differed");
     assert!(worst.iter().all(|&w| w <= check::LOCKSTEP_TOL), "{worst:?}");
 }
 

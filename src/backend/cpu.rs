@@ -17,6 +17,7 @@
 use super::cpu_ref::{Start, StepReport};
 use super::trial::{run_all, Stepper};
 use super::{Backend, TrialOutcome};
+use crate::model::agent::Agent;
 use crate::model::tiles::Layout;
 use crate::model::{emg::CHANNELS, Model};
 use crate::sweep::{Sweep, Trial};
@@ -40,8 +41,8 @@ impl Backend for Cpu {
             .iter()
             .map(|c| {
                 let p = &c.params;
-                let k = ring_len(p.lambda_v * p.gamma, p.lambda_w, self.cutoff, sweep.steps);
-                Lazy::bytes(&c.layout(), k)
+                let k = follow_len(p.lambda_v * p.gamma, p.lambda_w, self.cutoff, sweep.steps);
+                Lazy::bytes(&c.layout(), ring_len(k))
             })
             .max()
             .unwrap_or(0)
@@ -66,10 +67,9 @@ impl Backend for Cpu {
 }
 
 /// K: steps a feature's traces are followed after it was last active, the
-/// least power of two with max(c, λ_w)^K ≤ `cutoff` (a power of two so that a
-/// step's slot is a mask), or enough for the whole run when the traces never
-/// decay that far.
-pub fn ring_len(critic_decay: f32, lambda_w: f32, cutoff: f64, steps: u32) -> u32 {
+/// least with max(c, λ_w)^K ≤ `cutoff`, or the whole run when the traces
+/// never decay that far.
+pub fn follow_len(critic_decay: f32, lambda_w: f32, cutoff: f64, steps: u32) -> u32 {
     let decay = f64::from(critic_decay.max(lambda_w));
     let whole_run = f64::from(steps) + 1.0;
     let k = if decay <= 0.0 {
@@ -79,7 +79,13 @@ pub fn ring_len(critic_decay: f32, lambda_w: f32, cutoff: f64, steps: u32) -> u3
     } else {
         (cutoff.ln() / decay.ln()).ceil().clamp(1.0, whole_run)
     };
-    (k as u32).next_power_of_two()
+    k as u32
+}
+
+/// Ring slots for K followed steps and the current one: a power of two, so
+/// that a step's slot is a mask.
+fn ring_len(k: u32) -> u32 {
+    (k + 1).next_power_of_two()
 }
 
 /// One feature's learning state at its step τ, in one 24-byte record so a
@@ -107,29 +113,87 @@ pub struct Lazy {
     settling: Vec<u32>,
     /// s_t, as the tile coder's input.
     s: [f32; 2],
-    /// Per step τ of the last K, at slot τ mod K: s_τ, A_c(τ, t) and A_λ(τ, t).
-    ring_s: Vec<[f32; 2]>,
-    sum_c: Vec<f32>,
-    sum_lambda: Vec<f32>,
-    /// c^k and λ_w^k for k in 0..=K.
-    pow_c: Vec<f32>,
-    pow_lambda: Vec<f32>,
+    ring: Ring,
     pub theta: f32,
     pub smoothed: [f32; CHANNELS],
     pub human: f32,
 }
 
-impl Lazy {
-    pub fn new(model: &Model, cutoff: f64, steps: u32) -> Lazy {
-        let agent = &model.agent;
-        let k = ring_len(agent.critic_decay, agent.lambda_w, cutoff, steps) as usize;
+/// The last K steps' sums, at slot τ & mask (the ring holds more than K slots).
+struct Ring {
+    /// K, the steps a feature is followed (see `follow_len`).
+    k: u32,
+    mask: u32,
+    /// Per slot: s_τ, and (A_c(τ, t), A_λ(τ, t)).
+    s: Vec<[f32; 2]>,
+    sums: Vec<[f32; 2]>,
+    /// c^j and λ_w^j for j in 0..=K.
+    pow_c: Vec<f32>,
+    pow_lambda: Vec<f32>,
+}
+
+impl Ring {
+    fn new(critic_decay: f32, lambda_w: f32, cutoff: f64, steps: u32) -> Ring {
+        let k = follow_len(critic_decay, lambda_w, cutoff, steps);
+        let slots = ring_len(k) as usize;
         let powers = |x: f32| -> Vec<f32> {
-            let mut p = vec![1.0f32; k + 1];
-            for i in 1..=k {
-                p[i] = p[i - 1] * x;
+            let mut p = vec![1.0f32; k as usize + 1];
+            for j in 1..p.len() {
+                p[j] = p[j - 1] * x;
             }
             p
         };
+        Ring {
+            k,
+            mask: slots as u32 - 1,
+            s: vec![[0.0; 2]; slots],
+            sums: vec![[0.0; 2]; slots],
+            pow_c: powers(critic_decay),
+            pow_lambda: powers(lambda_w),
+        }
+    }
+
+    /// The sums (A_c, A_λ) of a feature last active at τ, up to the last step.
+    fn sums(&self, tau: u32) -> [f32; 2] {
+        if tau == SETTLED {
+            return [0.0; 2];
+        }
+        self.sums[(tau & self.mask) as usize]
+    }
+}
+
+impl Record {
+    /// Folds in the sums `a` = (A_c, A_λ) since τ: the weights after the last step.
+    fn weights(&self, agent: &Agent, a: [f32; 2]) -> [f32; 3] {
+        [
+            self.w_mu + agent.alpha_mu * self.e_mu * a[1],
+            self.w_sigma + agent.alpha_sigma * self.e_sigma * a[1],
+            self.v + agent.alpha_v * a[0],
+        ]
+    }
+
+    /// The feature brought to step t − 1 with no live trace left behind:
+    /// its weights take the sums, its actor traces decay for the idle steps.
+    fn catch_up(&mut self, agent: &Agent, ring: &Ring, t: u32) {
+        if self.tau == SETTLED {
+            return;
+        }
+        let [w_mu, w_sigma, v] = self.weights(agent, ring.sums(self.tau));
+        let decay = ring.pow_lambda[(t - 1 - self.tau) as usize];
+        *self = Record {
+            w_mu,
+            w_sigma,
+            v,
+            e_mu: self.e_mu * decay,
+            e_sigma: self.e_sigma * decay,
+            tau: SETTLED,
+        };
+    }
+}
+
+impl Lazy {
+    pub fn new(model: &Model, cutoff: f64, steps: u32) -> Lazy {
+        let agent = &model.agent;
         let Start {
             theta,
             smoothed,
@@ -144,18 +208,13 @@ impl Lazy {
             e_sigma: 0.0,
             tau: SETTLED,
         };
-        let m = model.layout.active;
         Lazy {
             records: vec![zero; model.layout.features],
             active_next: active.clone(),
+            settling: active.clone(),
             active,
-            settling: vec![0; m],
             s,
-            ring_s: vec![[0.0; 2]; k],
-            sum_c: vec![0.0; k],
-            sum_lambda: vec![0.0; k],
-            pow_c: powers(agent.critic_decay),
-            pow_lambda: powers(agent.lambda_w),
+            ring: Ring::new(agent.critic_decay, agent.lambda_w, cutoff, steps),
             theta,
             smoothed,
             human: 0.0,
@@ -163,58 +222,24 @@ impl Lazy {
     }
 
     /// Bytes of one trial's state for a layout and ring length.
-    pub fn bytes(layout: &Layout, k: u32) -> u64 {
+    pub fn bytes(layout: &Layout, slots: u32) -> u64 {
         let records = std::mem::size_of::<Record>() as u64 * layout.features as u64;
         let active = 3 * 4 * layout.active as u64;
-        let ring = u64::from(k) * (8 + 4 + 4) + 2 * 4 * (u64::from(k) + 1);
+        let ring = u64::from(slots) * (8 + 8) + 2 * 4 * (u64::from(slots) + 1);
         records + active + ring
-    }
-
-    /// The ring slot of step τ.
-    fn slot(&self, tau: u32) -> usize {
-        (tau & (self.sum_c.len() as u32 - 1)) as usize
-    }
-
-    /// Brings feature `i` to its values after step t − 1, with its sums'
-    /// contributions folded in; it has no live trace afterwards until updated.
-    fn catch_up(&mut self, model: &Model, i: u32, t: u32) {
-        let r = &mut self.records[i as usize];
-        if r.tau == SETTLED {
-            return;
-        }
-        let slot = (r.tau & (self.sum_c.len() as u32 - 1)) as usize;
-        let idle = (t - 1 - r.tau) as usize;
-        let agent = &model.agent;
-        r.v += agent.alpha_v * self.sum_c[slot];
-        r.w_mu += agent.alpha_mu * r.e_mu * self.sum_lambda[slot];
-        r.w_sigma += agent.alpha_sigma * r.e_sigma * self.sum_lambda[slot];
-        r.e_mu *= self.pow_lambda[idle];
-        r.e_sigma *= self.pow_lambda[idle];
-        r.tau = SETTLED;
-    }
-
-    /// v_i after step t − 1, without touching the record.
-    fn value(&self, model: &Model, i: u32) -> f32 {
-        let r = &self.records[i as usize];
-        if r.tau == SETTLED {
-            return r.v;
-        }
-        r.v + model.agent.alpha_v * self.sum_c[self.slot(r.tau)]
     }
 
     /// The current weights (w_μ, w_σ, v) of every feature, as the dense
     /// reference holds them after the last step run.
     pub fn weights(&self, model: &Model) -> [Vec<f32>; 3] {
-        let agent = &model.agent;
         let mut out = [Vec::new(), Vec::new(), Vec::new()];
         for r in &self.records {
-            let (c, l) = match r.tau {
-                SETTLED => (0.0, 0.0),
-                tau => (self.sum_c[self.slot(tau)], self.sum_lambda[self.slot(tau)]),
-            };
-            out[0].push(r.w_mu + agent.alpha_mu * r.e_mu * l);
-            out[1].push(r.w_sigma + agent.alpha_sigma * r.e_sigma * l);
-            out[2].push(r.v + agent.alpha_v * c);
+            for (o, w) in out
+                .iter_mut()
+                .zip(r.weights(&model.agent, self.ring.sums(r.tau)))
+            {
+                o.push(w);
+            }
         }
         out
     }
@@ -228,13 +253,21 @@ impl Lazy {
 impl Stepper for Lazy {
     fn step(&mut self, model: &Model, t: u32) -> Option<StepReport> {
         let agent = &model.agent;
+        let Lazy {
+            records,
+            active,
+            active_next,
+            settling,
+            ring,
+            ..
+        } = self;
+        let records = &mut records[..];
         // s_t's features, brought up to date, and §4.1's policy and V(s_t)
         // read off them in one pass (three sums in index order, as dense).
         let (mut mu, mut w_sigma_x, mut v_now) = (0.0f32, 0.0f32, 0.0f32);
-        for k in 0..self.active.len() {
-            let i = self.active[k];
-            self.catch_up(model, i, t);
-            let r = &self.records[i as usize];
+        for &i in active.iter() {
+            let r = &mut records[i as usize];
+            r.catch_up(agent, ring, t);
             mu += r.w_mu;
             w_sigma_x += r.w_sigma;
             v_now += r.v;
@@ -245,13 +278,14 @@ impl Stepper for Lazy {
         }
         // §4.2, §1, §5, §2, §3: act, move, feedback, and s_{t+1}.
         let tr = model.transition(t, self.theta, self.human, &self.smoothed, mu, sigma);
-        model.layout.active_features(tr.s, &mut self.active_next);
+        model.layout.active_features(tr.s, active_next);
 
         // §4.3: the TD error, V(s_{t+1}) with the weights before this step's update.
-        let v_next = self
-            .active_next
-            .iter()
-            .fold(0.0f32, |s, &i| s + self.value(model, i));
+        let mut v_next = 0.0f32;
+        for &i in active_next.iter() {
+            let r = &records[i as usize];
+            v_next += r.v + agent.alpha_v * ring.sums(r.tau)[0];
+        }
         let delta = tr.mdp_reward + tr.human + agent.gamma * v_next - v_now;
         if !delta.is_finite() {
             return None;
@@ -264,8 +298,8 @@ impl Stepper for Lazy {
             agent.alpha_mu * delta,
             agent.alpha_sigma * delta,
         );
-        for &i in &self.active {
-            let r = &mut self.records[i as usize];
+        for &i in active.iter() {
+            let r = &mut records[i as usize];
             r.v += step_v;
             r.e_mu = agent.lambda_w * r.e_mu + deviation;
             r.w_mu += step_mu * r.e_mu;
@@ -274,36 +308,35 @@ impl Stepper for Lazy {
             r.tau = t;
         }
         // ... and where x = 0, into the sums of the last K steps.
-        let k = self.sum_c.len() as u32;
+        let k = ring.k;
         for tau in t.saturating_sub(k)..t {
-            let slot = self.slot(tau);
-            self.sum_c[slot] += delta * self.pow_c[(t - tau) as usize];
-            self.sum_lambda[slot] += delta * self.pow_lambda[(t - tau) as usize];
+            let sums = &mut ring.sums[(tau & ring.mask) as usize];
+            sums[0] += delta * ring.pow_c[(t - tau) as usize];
+            sums[1] += delta * ring.pow_lambda[(t - tau) as usize];
         }
         // Step t − K leaves the ring: its features still idle since are settled.
         if t >= k {
             let tau = t - k;
-            let slot = self.slot(tau);
-            model
-                .layout
-                .active_features(self.ring_s[slot], &mut self.settling);
-            for n in 0..self.settling.len() {
-                let i = self.settling[n] as usize;
-                if self.records[i].tau == tau {
-                    let r = &mut self.records[i];
-                    r.v += agent.alpha_v * self.sum_c[slot];
-                    r.w_mu += agent.alpha_mu * r.e_mu * self.sum_lambda[slot];
-                    r.w_sigma += agent.alpha_sigma * r.e_sigma * self.sum_lambda[slot];
-                    r.e_mu = 0.0;
-                    r.e_sigma = 0.0;
-                    r.tau = SETTLED;
+            let slot = (tau & ring.mask) as usize;
+            model.layout.active_features(ring.s[slot], settling);
+            for &i in settling.iter() {
+                let r = &mut records[i as usize];
+                if r.tau == tau {
+                    let [w_mu, w_sigma, v] = r.weights(agent, ring.sums[slot]);
+                    *r = Record {
+                        w_mu,
+                        w_sigma,
+                        v,
+                        e_mu: 0.0,
+                        e_sigma: 0.0,
+                        tau: SETTLED,
+                    };
                 }
             }
         }
-        let slot = self.slot(t);
-        self.ring_s[slot] = self.s;
-        self.sum_c[slot] = 0.0;
-        self.sum_lambda[slot] = 0.0;
+        let slot = (t & ring.mask) as usize;
+        ring.s[slot] = self.s;
+        ring.sums[slot] = [0.0; 2];
 
         // s_t ← s_{t+1}.
         std::mem::swap(&mut self.active, &mut self.active_next);

@@ -14,6 +14,8 @@ pub struct Layout {
     pub active: usize,
     /// 3i mod T for each tiling i: tiles3's displacement in dimension 1.
     shift1: Vec<u32>,
+    /// base(n, i) = base(n, 0) + i·(n + 1)² for each resolution and tiling, in order.
+    tile_base: Vec<u32>,
 }
 
 impl Layout {
@@ -24,15 +26,23 @@ impl Layout {
             bases.push(next.min(u64::from(u32::MAX)) as u32);
             next += u64::from(tilings) * u64::from(n + 1) * u64::from(n + 1);
         }
+        let tile_base = resolutions
+            .iter()
+            .zip(&bases)
+            .flat_map(|(&n, &b)| {
+                (0..tilings).map(move |i| b.wrapping_add(i.wrapping_mul((n + 1) * (n + 1))))
+            })
+            .collect();
         Layout {
             resolutions: resolutions.to_vec(),
             tilings,
-            bases,
             features: (next + 1) as usize,
             active: resolutions.len() * tilings as usize + 1,
             shift1: (0..tilings)
                 .map(|i| (3 * u64::from(i) % u64::from(tilings)) as u32)
                 .collect(),
+            tile_base,
+            bases,
         }
     }
 
@@ -44,21 +54,24 @@ impl Layout {
     pub fn active_features(&self, s: [f32; 2], out: &mut [u32]) {
         let t = self.tilings;
         let mut k = 0;
-        for (r, &n) in self.resolutions.iter().enumerate() {
+        for &n in &self.resolutions {
             // For s ≥ 0 the cast's truncation is the floor (and a NaN gives 0 both ways).
             let q0 = ((s[0] * n as f32) * t as f32) as u32;
             let q1 = ((s[1] * n as f32) * t as f32) as u32;
-            let (div0, rem0) = (q0 / t, q0 % t);
-            let (div1, rem1) = (q1 / t, q1 % t);
+            let (rem0, rem1) = (q0 % t, q1 % t);
             let side = n + 1;
-            let mut base = self.bases[r];
-            for (i, &d1) in (0..t).zip(&self.shift1) {
-                let c0 = div0 + u32::from(rem0 + i >= t);
-                let c1 = div1 + u32::from(rem1 + d1 >= t);
-                out[k] = base + c0 * side + c1;
-                k += 1;
-                base += side * side;
+            let origin = (q0 / t) * side + q1 / t;
+            let tiles = out[k..k + t as usize]
+                .iter_mut()
+                .zip(&self.tile_base[k..k + t as usize])
+                .zip(&self.shift1);
+            for (i, ((o, &base), &d1)) in (0u32..).zip(tiles) {
+                // c_0 = ⌊q_0/T⌋ + [r_0 + i ≥ T], c_1 = ⌊q_1/T⌋ + [r_1 + d_1 ≥ T], as masks.
+                let step0 = side & 0u32.wrapping_sub(u32::from(rem0 + i >= t));
+                let step1 = u32::from(rem1 + d1 >= t);
+                *o = base + origin + step0 + step1;
             }
+            k += t as usize;
         }
         out[k] = (self.features - 1) as u32;
     }
