@@ -47,10 +47,41 @@ fn uniform01(word: u32) -> f32 {
     return f32((word >> 8u) + 1u) * (1.0 / 16777216.0);
 }
 
+// ln x for a positive normal x: x = 2^e·m, m in [√½, √2), ln m = 2·atanh z.
+// The same polynomial as the CPU's (rng.rs), rather than WGSL's log, whose
+// error bound near 1 is absolute and loose.
+fn ln_poly(x: f32) -> f32 {
+    let bits = bitcast<u32>(x);
+    var m = bitcast<f32>((bits & 0x007FFFFFu) | 0x3F800000u);
+    let big = m > 1.4142135381698608;
+    m = select(m, 0.5 * m, big);
+    let e = f32(i32(bits >> 23u) - 127 + select(0, 1, big));
+    let z = (m - 1.0) / (m + 1.0);
+    let z2 = z * z;
+    let series = 1.0 + z2 * (0.3333333432674408 + z2 * (0.20000000298023224 + z2 * (0.1428571492433548 + z2 * 0.1111111119389534)));
+    return e * 0.6931471824645996 + 2.0 * z * series;
+}
+
+// (sin πx, cos πx) for x in [−1, 1], as rng.rs computes them.
+fn sin_cos_pi(x: f32) -> vec2<f32> {
+    let q = i32(2.0 * x + 2.5) - 2;
+    let y = x - 0.5 * f32(q);
+    let y2 = y * y;
+    let s = y * (3.1415927410125732 + y2 * (-5.167712688446045 + y2 * (2.550163984298706 + y2 * (-0.5992645025253296 + y2 * 0.08214588463306427))));
+    let c = 1.0 + y2 * (-4.934802055358887 + y2 * (4.058712005615234 + y2 * (-1.3352627754211426 + y2 * (0.23533062636852264 + y2 * -0.025806890800595284))));
+    let n = q & 3;
+    let swap = (n & 1) == 1;
+    var sin_out = select(s, c, swap);
+    var cos_out = select(c, s, swap);
+    sin_out = select(sin_out, -sin_out, (n & 2) == 2);
+    cos_out = select(cos_out, -cos_out, n == 1 || n == 2);
+    return vec2<f32>(sin_out, cos_out);
+}
+
 fn normal_pair(w0: u32, w1: u32) -> vec2<f32> {
-    let r = sqrt(-2.0 * log(uniform01(w0)));
-    let angle = 3.14159265358979 * (2.0 * uniform01(w1) - 1.0);
-    return vec2<f32>(r * cos(angle), r * sin(angle));
+    let r = sqrt(-2.0 * ln_poly(uniform01(w0)));
+    let sc = sin_cos_pi(2.0 * uniform01(w1) - 1.0);
+    return vec2<f32>(r * sc.y, r * sc.x);
 }
 
 fn normal4(w: vec4<u32>) -> vec4<f32> {

@@ -1,21 +1,22 @@
-//! `hfsweep check`: the GPU against the CPU reference, three ways.
+//! `hfsweep check`: the GPU or the fast CPU backend against the CPU reference.
 //!
 //! - *one-step*: CPU states at several steps are copied into the GPU and both
 //!   step once; every scalar and vector must agree within `ONE_STEP_TOL`. A
 //!   wrong formula shows here however chaotic the run is later.
 //! - *lockstep*: the same trials from step 0 on both; the largest differences
 //!   in θ, μ, σ, H and the weights are reported at checkpoints, with the first
-//!   checkpoint beyond `LOCKSTEP_TOL`.
+//!   step beyond `LOCKSTEP_TOL`.
 //! - *statistical*: whole runs on both; per cell the difference of mean final
 //!   errors must lie within 3 combined standard errors, and a two-sample
 //!   Kolmogorov–Smirnov test over all trials must not reject at 1 %.
 //!
-//! Why tolerances: both backends compute in f32 with the same Philox words,
-//! but WGSL allows FMA contraction and bounds exp, log, sin and cos only to a
-//! few ULP (sin and cos absolutely on [−π, π]); the reward threshold and the
-//! joint clamps turn such last-bit differences into O(1) differences after
-//! thousands of steps. So one step is compared tightly, short horizons
-//! loosely, and whole runs statistically.
+//! Why tolerances: every backend computes in f32 with the same Philox words
+//! and the same polynomials for the normals, but WGSL allows FMA contraction
+//! and bounds exp (σ) and sin (the target) only to a few ULP, and the fast
+//! CPU backend sums the same terms in another order; the tile boundaries, the
+//! reward threshold and the joint clamps can turn such last-bit differences
+//! into O(1) differences after thousands of steps. So one step is compared
+//! tightly, short horizons loosely, and whole runs statistically.
 
 use crate::backend::cpu::{Cpu, Lazy};
 use crate::backend::cpu_ref::{dot, CpuRef, State};
@@ -35,8 +36,9 @@ pub const LOCKSTEP_TOL: f32 = 1e-3;
 /// The horizon the lockstep check decides on. Later checkpoints are reported
 /// but not judged: a rounding difference that lands on a tile boundary, the
 /// reward threshold or a feedback tie sends the two copies of a trial apart
-/// (measured on lavapipe: one weight of one trial of the smoke sweep by step
-/// 50), and that is the statistical check's to judge.
+/// (measured on lavapipe with WGSL's own log, sin and cos: one weight of one
+/// trial of the smoke sweep by step 22), and that is the statistical check's
+/// to judge.
 pub const LOCKSTEP_HORIZON: u32 = 20;
 
 pub struct CheckReport {

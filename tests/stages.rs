@@ -66,9 +66,9 @@ fn philox_uniforms_and_normals_match_the_cpu() {
             );
         }
         for (k, z) in normal4(w).into_iter().enumerate() {
-            // log near u = 1 and the radius's sqrt amplify WGSL's absolute
-            // error bounds; 5e-5 is a few ulps of the largest normals.
-            close("normal", i, f(o[8 + k]), z, 5e-5);
+            // The same polynomials on both sides (not WGSL's log, sin, cos):
+            // only FMA contraction may move the last bits.
+            close("normal", i, f(o[8 + k]), z, 1e-6);
             worst = worst.max((f(o[8 + k]) - z).abs());
         }
     }

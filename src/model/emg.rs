@@ -1,7 +1,7 @@
 //! MODEL.md §2: the simulated EMG, its filtering, and the per-trial PCA calibration.
 
 use super::params::Params;
-use super::rng::{draw, normal4, Purpose};
+use super::rng::{normals, Purpose};
 use super::task::Task;
 use nalgebra::{SMatrix, SVector};
 
@@ -63,15 +63,21 @@ impl Emg {
         purpose: Purpose,
     ) {
         let env = self.envelopes(u);
-        for j in 0..self.samples_per_step {
-            for half in 0..2 {
-                let z = normal4(draw(key, t, purpose, 2 * j + half));
-                for (k, zk) in z.into_iter().enumerate() {
-                    let c = 4 * half as usize + k;
-                    let s = env[c] * zk;
-                    smoothed[c] += self.beta * (s.abs() - smoothed[c]);
-                }
+        let mut fold = |z: &[f32]| {
+            for c in 0..CHANNELS {
+                let s = env[c] * z[c];
+                smoothed[c] += self.beta * (s.abs() - smoothed[c]);
             }
+        };
+        // Two samples (four Philox blocks) at a time: the generator's lanes.
+        let pairs = self.samples_per_step / 2;
+        for j in 0..pairs {
+            let z = normals::<4, 16>(key, t, purpose, 4 * j);
+            fold(&z[..CHANNELS]);
+            fold(&z[CHANNELS..]);
+        }
+        if self.samples_per_step % 2 == 1 {
+            fold(&normals::<2, 8>(key, t, purpose, 4 * pairs));
         }
     }
 }

@@ -3,9 +3,11 @@
 //! Every draw is a pure function of (trial seed, step, purpose, index), so
 //! any backend, batch size or shard reproduces the same numbers. The
 //! integer part is bit-identical on every backend; the conversions to
-//! floating point below use only exactly rounded operations except
-//! `ln`, `sqrt`, `sin`, `cos` in [`normal_pair`], where the GPU may differ
-//! in the last bits.
+//! floating point use only exactly rounded operations except `ln`, `sin`
+//! and `cos` in [`normal_pair`]. On the CPU these are the polynomials below,
+//! written so that the compiler vectorises them, so that both CPU backends
+//! draw the same normals bit for bit; the GPU's builtins may differ from
+//! them in the last bits.
 
 const M0: u32 = 0xD251_1F53;
 const M1: u32 = 0xCD9E_8D57;
@@ -70,14 +72,64 @@ pub fn uniform(word: u32) -> f32 {
     ((word >> 8) + 1) as f32 * (1.0 / 16_777_216.0)
 }
 
-/// Two independent N(0, 1) numbers from two words (Box–Muller). The angle
-/// π(2u − 1) lies in (−π, π], where WGSL bounds the error of sin and cos;
-/// 2u − 1 is exact in f32.
+/// ln x for a positive, normal x, within 2 ulp: x = 2^e·m with m in
+/// [√½, √2), and ln m = 2·atanh z, z = (m − 1)/(m + 1), |z| ≤ 0.172, by its
+/// series to z⁹ (the next term is below 1e-9 of the result). Branch-free,
+/// so a loop of them vectorises.
+#[inline]
+pub fn ln(x: f32) -> f32 {
+    let bits = x.to_bits();
+    let m = f32::from_bits((bits & 0x007F_FFFF) | 0x3F80_0000);
+    let big = m > std::f32::consts::SQRT_2;
+    let m = if big { 0.5 * m } else { m };
+    let e = ((bits >> 23) as i32 - 127 + i32::from(big)) as f32;
+    let z = (m - 1.0) / (m + 1.0);
+    let z2 = z * z;
+    let series = 1.0 + z2 * (1.0 / 3.0 + z2 * (1.0 / 5.0 + z2 * (1.0 / 7.0 + z2 * (1.0 / 9.0))));
+    e * std::f32::consts::LN_2 + 2.0 * z * series
+}
+
+/// (sin πx, cos πx) for x in [−1, 1], within 2 ulp: x = q/2 + y with
+/// |y| ≤ ¼, Taylor polynomials of sin πy (to y⁹) and cos πy (to y¹⁰), then
+/// the quadrant q. Branch-free, so a loop of them vectorises.
+#[inline]
+pub fn sin_cos_pi(x: f32) -> (f32, f32) {
+    use std::f64::consts::PI;
+    // q = round(2x), by truncating a positive number (no SSE4.1 needed).
+    let q = (2.0 * x + 2.5) as i32 - 2;
+    let y = x - 0.5 * q as f32;
+    let y2 = y * y;
+    const S: [f32; 5] = [
+        PI as f32,
+        (-PI * PI * PI / 6.0) as f32,
+        (PI * PI * PI * PI * PI / 120.0) as f32,
+        (-PI * PI * PI * PI * PI * PI * PI / 5040.0) as f32,
+        (PI * PI * PI * PI * PI * PI * PI * PI * PI / 362_880.0) as f32,
+    ];
+    const C: [f32; 5] = [
+        (-PI * PI / 2.0) as f32,
+        (PI * PI * PI * PI / 24.0) as f32,
+        (-PI * PI * PI * PI * PI * PI / 720.0) as f32,
+        (PI * PI * PI * PI * PI * PI * PI * PI / 40_320.0) as f32,
+        (-PI * PI * PI * PI * PI * PI * PI * PI * PI * PI / 3_628_800.0) as f32,
+    ];
+    let sin = y * (S[0] + y2 * (S[1] + y2 * (S[2] + y2 * (S[3] + y2 * S[4]))));
+    let cos = 1.0 + y2 * (C[0] + y2 * (C[1] + y2 * (C[2] + y2 * (C[3] + y2 * C[4]))));
+    // Quadrant n = q mod 4: (s, c), (c, −s), (−s, −c), (−c, s).
+    let n = q & 3;
+    let (s, c) = if n & 1 == 1 { (cos, sin) } else { (sin, cos) };
+    let s = if n & 2 == 2 { -s } else { s };
+    let c = if n == 1 || n == 2 { -c } else { c };
+    (s, c)
+}
+
+/// Two independent N(0, 1) numbers from two words (Box–Muller) with the
+/// angle π(2u − 1) in (−π, π]; 2u − 1 is exact in f32.
 #[inline]
 pub fn normal_pair(w0: u32, w1: u32) -> (f32, f32) {
-    let r = (-2.0 * uniform(w0).ln()).sqrt();
-    let angle = std::f32::consts::PI * (2.0 * uniform(w1) - 1.0);
-    (r * angle.cos(), r * angle.sin())
+    let r = (-2.0 * ln(uniform(w0))).sqrt();
+    let (sin, cos) = sin_cos_pi(2.0 * uniform(w1) - 1.0);
+    (r * cos, r * sin)
 }
 
 /// Four N(0, 1) numbers from one Philox block.
@@ -86,6 +138,58 @@ pub fn normal4(w: [u32; 4]) -> [f32; 4] {
     let (a, b) = normal_pair(w[0], w[1]);
     let (c, d) = normal_pair(w[2], w[3]);
     [a, b, c, d]
+}
+
+/// Philox4x32-10 on `L` counters at once, lane by lane, so that the
+/// compiler can vectorise the rounds; each lane equals [`philox4x32_10`].
+#[inline]
+pub fn philox4x32_10_lanes<const L: usize>(ctr: [[u32; 4]; L], key: [u32; 2]) -> [[u32; 4]; L] {
+    let mut c: [[u32; L]; 4] = std::array::from_fn(|w| std::array::from_fn(|l| ctr[l][w]));
+    let mut k = key;
+    for round in 0..10 {
+        if round > 0 {
+            k = [k[0].wrapping_add(W0), k[1].wrapping_add(W1)];
+        }
+        for l in 0..L {
+            let p0 = u64::from(M0) * u64::from(c[0][l]);
+            let p1 = u64::from(M1) * u64::from(c[2][l]);
+            let next = [
+                (p1 >> 32) as u32 ^ c[1][l] ^ k[0],
+                p1 as u32,
+                (p0 >> 32) as u32 ^ c[3][l] ^ k[1],
+                p0 as u32,
+            ];
+            for w in 0..4 {
+                c[w][l] = next[w];
+            }
+        }
+    }
+    std::array::from_fn(|l| std::array::from_fn(|w| c[w][l]))
+}
+
+/// The N(0, 1) numbers of the `B` blocks from `index` on, in order: each
+/// block's four, drawn together so that the generator's rounds and the
+/// Box–Muller pairs run side by side.
+#[inline]
+pub fn normals<const B: usize, const N: usize>(
+    key: [u32; 2],
+    step: u32,
+    purpose: Purpose,
+    index: u32,
+) -> [f32; N] {
+    const { assert!(N == 4 * B, "four normals per block") };
+    let p = purpose as u32;
+    let blocks =
+        philox4x32_10_lanes::<B>(std::array::from_fn(|b| [step, p, index + b as u32, 0]), key);
+    let w: [u32; N] = std::array::from_fn(|i| blocks[i / 4][i % 4]);
+    let mut out = [0.0f32; N];
+    for k in 0..N / 2 {
+        let r = (-2.0 * ln(uniform(w[2 * k]))).sqrt();
+        let (sin, cos) = sin_cos_pi(2.0 * uniform(w[2 * k + 1]) - 1.0);
+        out[2 * k] = r * cos;
+        out[2 * k + 1] = r * sin;
+    }
+    out
 }
 
 /// MODEL.md §7: a trial's seed depends only on the sweep seed and its trial id.
@@ -124,6 +228,62 @@ mod tests {
             ),
             [0xd16cfe09, 0x94fdcceb, 0x5001e420, 0x24126ea1]
         );
+    }
+
+    #[test]
+    fn lanes_equal_the_scalar_generator() {
+        let ctr = [
+            [1, 2, 3, 4],
+            [u32::MAX, 0, 7, 9],
+            [0x243f6a88, 0x85a308d3, 0x13198a2e, 0x03707344],
+        ];
+        let key = [0xa4093822, 0x299f31d0];
+        let lanes = philox4x32_10_lanes(ctr, key);
+        for (c, l) in ctr.iter().zip(lanes) {
+            assert_eq!(philox4x32_10(*c, key), l);
+        }
+        let many: [f32; 12] = normals::<3, 12>(key, 5, Purpose::Emg, 6);
+        let one_by_one: Vec<f32> = (6..9)
+            .flat_map(|i| normal4(draw(key, 5, Purpose::Emg, i)))
+            .collect();
+        assert_eq!(many.to_vec(), one_by_one);
+    }
+
+    /// ULPs between two finite floats of the same sign.
+    fn ulps(a: f32, b: f32) -> u32 {
+        (a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs() as u32
+    }
+
+    #[test]
+    fn ln_is_within_two_ulp() {
+        // Every uniform the generator can give: (k + 1)·2⁻²⁴ for k < 2²⁴, sampled.
+        for k in (0..1u32 << 24).step_by(97).chain([0, 1, (1 << 24) - 1]) {
+            let u = uniform(k << 8);
+            let exact = f64::from(u).ln() as f32;
+            if exact == 0.0 {
+                assert_eq!(ln(u), 0.0);
+                continue;
+            }
+            assert!(ulps(ln(u), exact) <= 2, "ln({u}) = {} vs {exact}", ln(u));
+        }
+    }
+
+    #[test]
+    fn sin_cos_pi_is_within_two_ulp() {
+        for k in 0..=1u32 << 20 {
+            let x = -1.0 + k as f32 * (2.0 / (1 << 20) as f32);
+            let (s, c) = sin_cos_pi(x);
+            let angle = std::f64::consts::PI * f64::from(x);
+            for (got, exact) in [(s, angle.sin()), (c, angle.cos())] {
+                // Near a zero the bound is absolute: a few ulp of 1.
+                let ok = if exact.abs() < 1e-3 {
+                    (f64::from(got) - exact).abs() < 3e-7
+                } else {
+                    ulps(got, exact as f32) <= 2
+                };
+                assert!(ok, "x = {x}: {got} vs {exact}");
+            }
+        }
     }
 
     #[test]

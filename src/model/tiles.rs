@@ -61,15 +61,13 @@ impl Layout {
             let (rem0, rem1) = (q0 % t, q1 % t);
             let side = n + 1;
             let origin = (q0 / t) * side + q1 / t;
-            let tiles = out[k..k + t as usize]
-                .iter_mut()
-                .zip(&self.tile_base[k..k + t as usize])
-                .zip(&self.shift1);
-            for (i, ((o, &base), &d1)) in (0u32..).zip(tiles) {
+            let out = &mut out[k..k + t as usize];
+            let (base, shift1) = (&self.tile_base[k..k + out.len()], &self.shift1[..out.len()]);
+            for i in 0..out.len() {
                 // c_0 = ⌊q_0/T⌋ + [r_0 + i ≥ T], c_1 = ⌊q_1/T⌋ + [r_1 + d_1 ≥ T], as masks.
-                let step0 = side & 0u32.wrapping_sub(u32::from(rem0 + i >= t));
-                let step1 = u32::from(rem1 + d1 >= t);
-                *o = base + origin + step0 + step1;
+                let step0 = side & 0u32.wrapping_sub(u32::from(rem0 + i as u32 >= t));
+                let step1 = u32::from(rem1 + shift1[i] >= t);
+                out[i] = base[i] + origin + step0 + step1;
             }
             k += t as usize;
         }
