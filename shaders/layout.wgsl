@@ -11,8 +11,9 @@ struct Config {
     bin_steps: u32,
     final_from: u32,
     bins: u32,
-    pad0: u32,
-    pad1: u32,
+    // The lazy kernel's K (steps a feature is followed) and ring slots.
+    follow: u32,
+    slots: u32,
     resolution: array<u32, 64>,
     base: array<u32, 64>,
 }

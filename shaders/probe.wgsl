@@ -8,6 +8,8 @@
 @group(0) @binding(2) var<storage, read_write> active_set: array<u32>;
 @group(0) @binding(3) var<storage, read> input: array<u32>;
 @group(0) @binding(4) var<storage, read_write> output: array<u32>;
+// Named by the shared stages (transition.wgsl); no probe uses it.
+@group(0) @binding(5) var<storage, read_write> bins: array<f32>;
 
 fn real(i: u32) -> f32 {
     return bitcast<f32>(input[i]);

@@ -60,49 +60,21 @@ fn scalar_stage(trial: u32, t: u32) -> u32 {
         state[trial].stopped = 1u;
         return 1u;
     }
-    // §4.2: act; §1: the arm moves and the MDP rewards.
-    let a = agent_action(p, mu, sigma, t);
-    let theta_next = task_step(p, st.theta, a);
-    let target_next = task_target(p, t + 1u);
-    let error = abs(theta_next - target_next);
-    let mdp_reward = task_reward(p, error);
-    // §5: the human's feedback, smeared.
-    let h = trainer_feedback(p, t, st.theta, theta_next, target_next);
-    let human = trainer_smear(p, st.human, h);
-    // §2, §3: s_{t+1}.
-    var smoothed = st.smoothed;
-    emg_advance(p, &smoothed, emg_posture(p, t + 1u), t + 1u, PURPOSE_EMG);
-    tiles_active(vec2<f32>(emg_observe(p, smoothed), task_normalize(p, theta_next)), next);
+    // §4.2, §1, §5, §2, §3: act, move, feedback, and s_{t+1}.
+    let tr = transition(p, t, st, mu, sigma);
+    tiles_active(tr.s, next);
 
     // §4.3: the TD error of r = r_{t+1} + H_{t+1}.
-    let r = mdp_reward + human;
+    let r = tr.mdp_reward + tr.human;
     let delta = r + p.gamma * dot_active(vec_base(trial, V), next) - dot_active(vec_base(trial, V), cur);
     if (!is_finite(delta)) {
         state[trial].stopped = 1u;
         return 1u;
     }
-    let deviation = a - mu;
+    let deviation = tr.action - mu;
     wg_deviation = vec2<f32>(deviation, deviation * deviation - sigma * sigma);
     wg_step = vec3<f32>(p.alpha_v * delta, p.alpha_mu * delta, p.alpha_sigma * delta);
-
-    // MODEL.md §6: the step's record.
-    let b = (trial * config.bins + t / config.bin_steps) * 6u;
-    bins[b] += error;
-    bins[b + 1u] += mdp_reward;
-    bins[b + 2u] += human;
-    bins[b + 3u] += select(0.0, 1.0, h != 0.0);
-    bins[b + 4u] += sigma;
-    bins[b + 5u] += 1.0;
-    if (t >= config.final_from) {
-        let y = error - st.final_comp;
-        let sum = st.final_sum + y;
-        st.final_comp = (sum - st.final_sum) - y;
-        st.final_sum = sum;
-    }
-    st.theta = theta_next;
-    st.human = human;
-    st.smoothed = smoothed;
-    st.steps_run = t + 1u;
+    record_step(trial, t, &st, tr, sigma);
     state[trial] = st;
     return 0u;
 }

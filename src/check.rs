@@ -103,8 +103,9 @@ pub fn one_step(
     points: &[u32],
 ) -> anyhow::Result<(String, bool)> {
     let models = models(sweep, trials);
-    let mut text =
-        String::from("one-step (CPU states copied to the GPU, one step on both; scaled |Δ|):\n");
+    let mut text = String::from(
+        "one-step (CPU states copied into the GPU's dense kernel, one step on both; scaled |Δ|):\n",
+    );
     let _ = writeln!(
         text,
         "  {:>6}  {:>9}  {:>9}  {:>9}  {:>9}  {:>9}  {:>9}",
@@ -188,9 +189,10 @@ pub trait Copies {
     fn snapshots(&self) -> anyhow::Result<Vec<Snapshot>>;
 }
 
-/// The trials resident on the GPU.
+/// The trials resident on the GPU, in the lazy kernel that runs sweeps.
 struct GpuCopies<'a> {
     gpu: &'a Gpu,
+    models: &'a [Model],
     batch: Batch,
 }
 
@@ -201,10 +203,10 @@ impl Copies for GpuCopies<'_> {
 
     fn snapshots(&self) -> anyhow::Result<Vec<Snapshot>> {
         let back = self.gpu.read_back(&self.batch)?;
-        let vecs = self.gpu.read_vectors(&self.batch)?;
+        let weights = self.gpu.read_lazy_weights(&self.batch, self.models)?;
         let active = self.gpu.read_active(&self.batch)?;
         let trials = back.states.len();
-        let (n7, m) = (vecs.len() / trials, active.len() / trials);
+        let (n3, m) = (weights.len() / trials, active.len() / trials);
         Ok(back
             .states
             .iter()
@@ -212,7 +214,7 @@ impl Copies for GpuCopies<'_> {
             .map(|(i, s)| Snapshot {
                 theta: s.theta,
                 human: s.human,
-                vectors: vecs[i * n7..(i + 1) * n7].to_vec(),
+                vectors: weights[i * n3..(i + 1) * n3].to_vec(),
                 active: active[i * m..(i + 1) * m].to_vec(),
             })
             .collect())
@@ -271,7 +273,13 @@ impl Subject<'_> {
         Ok(match self {
             Subject::Gpu(gpu) => Box::new(GpuCopies {
                 gpu,
-                batch: gpu.upload(models, Initial::start(models), sweep.steps, sweep.bin_steps)?,
+                models,
+                batch: gpu.upload_lazy(
+                    models,
+                    sweep.steps,
+                    sweep.bin_steps,
+                    gpu.follow(sweep, &models[0].layout),
+                )?,
             }),
             Subject::Cpu { cutoff } => Box::new(LazyCopies {
                 models,

@@ -3,7 +3,6 @@
 //! HFSWEEP_REQUIRE_GPU=1 (set by scripts/test in CI) a skip is a failure.
 
 use hfsweep::backend::cpu_ref::State;
-use hfsweep::backend::gpu::Gpu;
 use hfsweep::backend::trial::run_trial;
 use hfsweep::backend::Backend;
 use hfsweep::check;
@@ -48,12 +47,11 @@ fn batch_size_does_not_change_results() {
     let s = smoke();
     let trials = &s.trials[..14];
     let reference = whole.run(&s, trials, &|_| ()).unwrap();
-    let layout = s.cells[0].layout();
-    let per_trial = Gpu::bytes_per_trial(&layout, s.bins());
+    let per_trial = whole.bytes_per_trial(&s);
     // Budgets for batches of 5 and 2 trials: 3 and 7 batches.
     for batch in [5u64, 2] {
         let g = gpu(Some(per_trial * batch)).unwrap();
-        assert_eq!(g.max_batch(&layout, s.bins()), batch as usize);
+        assert_eq!(g.batch_size(&s), batch as usize);
         assert_eq!(
             g.run(&s, trials, &|_| ()).unwrap(),
             reference,
@@ -65,12 +63,20 @@ fn batch_size_does_not_change_results() {
 #[test]
 fn a_mixed_batch_matches_its_cells_run_alone() {
     let Some(g) = gpu(None) else { return };
-    let s = smoke();
-    let mixed: Vec<_> = [0usize, 9, 17, 33].iter().map(|&i| s.trials[i]).collect();
-    assert!(mixed.windows(2).all(|w| w[0].cell != w[1].cell));
-    let together = g.run(&s, &mixed, &|_| ()).unwrap();
-    for (t, o) in mixed.iter().zip(&together) {
-        assert_eq!(&g.run(&s, std::slice::from_ref(t), &|_| ()).unwrap()[0], o);
+    // Feedback cells side by side, and cells whose traces decay at other rates
+    // (another K for the lazy kernel).
+    let traces = Sweep::parse(
+        "name='traces'\nseed=4\nsteps=300\nbin_steps=100\n[[group]]\nreplicates=2\nlambda_v=[0.3, 0.95]\nlambda_w=[0.1, 0.6]\np_feedback=[0.2]\n",
+        "traces.toml",
+    )
+    .unwrap();
+    for (s, picks) in [(smoke(), vec![0usize, 9, 17, 33]), (traces, vec![0, 2, 4, 6])] {
+        let mixed: Vec<_> = picks.iter().map(|&i| s.trials[i]).collect();
+        assert!(mixed.windows(2).all(|w| w[0].cell != w[1].cell));
+        let together = g.run(&s, &mixed, &|_| ()).unwrap();
+        for (t, o) in mixed.iter().zip(&together) {
+            assert_eq!(&g.run(&s, std::slice::from_ref(t), &|_| ()).unwrap()[0], o);
+        }
     }
 }
 

@@ -82,27 +82,35 @@ pub fn follow_len(critic_decay: f32, lambda_w: f32, cutoff: f64, steps: u32) -> 
     k as u32
 }
 
+/// x^j for j in 0..=K, by repeated multiplication.
+pub fn powers(x: f32, k: u32) -> Vec<f32> {
+    let mut p = vec![1.0f32; k as usize + 1];
+    for j in 1..p.len() {
+        p[j] = p[j - 1] * x;
+    }
+    p
+}
+
 /// Ring slots for K followed steps and the current one: a power of two, so
 /// that a step's slot is a mask.
-fn ring_len(k: u32) -> u32 {
+pub fn ring_len(k: u32) -> u32 {
     (k + 1).next_power_of_two()
 }
 
 /// One feature's learning state at its step τ, in one 24-byte record so a
-/// touch costs one cache line.
-#[derive(Clone, Copy, Debug)]
+/// touch costs one cache line. The GPU's lazy kernel holds the same bytes.
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
-struct Record {
+pub struct Record {
     w_mu: f32,
     w_sigma: f32,
     v: f32,
     e_mu: f32,
     e_sigma: f32,
-    /// τ, or `SETTLED` for a feature with no live trace.
-    tau: u32,
+    /// τ + 1, or 0 for a feature with no live trace (so that zeroed memory
+    /// is the state before step 0).
+    since: u32,
 }
-
-const SETTLED: u32 = u32::MAX;
 
 /// One trial's state for the lazy updates.
 pub struct Lazy {
@@ -136,35 +144,33 @@ impl Ring {
     fn new(critic_decay: f32, lambda_w: f32, cutoff: f64, steps: u32) -> Ring {
         let k = follow_len(critic_decay, lambda_w, cutoff, steps);
         let slots = ring_len(k) as usize;
-        let powers = |x: f32| -> Vec<f32> {
-            let mut p = vec![1.0f32; k as usize + 1];
-            for j in 1..p.len() {
-                p[j] = p[j - 1] * x;
-            }
-            p
-        };
         Ring {
             k,
             mask: slots as u32 - 1,
             s: vec![[0.0; 2]; slots],
             sums: vec![[0.0; 2]; slots],
-            pow_c: powers(critic_decay),
-            pow_lambda: powers(lambda_w),
+            pow_c: powers(critic_decay, k),
+            pow_lambda: powers(lambda_w, k),
         }
     }
 
-    /// The sums (A_c, A_λ) of a feature last active at τ, up to the last step.
-    fn sums(&self, tau: u32) -> [f32; 2] {
-        if tau == SETTLED {
+    /// The sums (A_c, A_λ) of a feature last active at τ = since − 1, up to the last step.
+    fn sums(&self, since: u32) -> [f32; 2] {
+        if since == 0 {
             return [0.0; 2];
         }
-        self.sums[(tau & self.mask) as usize]
+        self.sums[((since - 1) & self.mask) as usize]
     }
 }
 
 impl Record {
+    /// τ + 1 of the step the feature was last active, or 0.
+    pub fn since(&self) -> u32 {
+        self.since
+    }
+
     /// Folds in the sums `a` = (A_c, A_λ) since τ: the weights after the last step.
-    fn weights(&self, agent: &Agent, a: [f32; 2]) -> [f32; 3] {
+    pub fn weights(&self, agent: &Agent, a: [f32; 2]) -> [f32; 3] {
         [
             self.w_mu + agent.alpha_mu * self.e_mu * a[1],
             self.w_sigma + agent.alpha_sigma * self.e_sigma * a[1],
@@ -175,18 +181,18 @@ impl Record {
     /// The feature brought to step t − 1 with no live trace left behind:
     /// its weights take the sums, its actor traces decay for the idle steps.
     fn catch_up(&mut self, agent: &Agent, ring: &Ring, t: u32) {
-        if self.tau == SETTLED {
+        if self.since == 0 {
             return;
         }
-        let [w_mu, w_sigma, v] = self.weights(agent, ring.sums(self.tau));
-        let decay = ring.pow_lambda[(t - 1 - self.tau) as usize];
+        let [w_mu, w_sigma, v] = self.weights(agent, ring.sums(self.since));
+        let decay = ring.pow_lambda[(t - self.since) as usize];
         *self = Record {
             w_mu,
             w_sigma,
             v,
             e_mu: self.e_mu * decay,
             e_sigma: self.e_sigma * decay,
-            tau: SETTLED,
+            since: 0,
         };
     }
 }
@@ -200,16 +206,8 @@ impl Lazy {
             s,
             active,
         } = Start::new(model);
-        let zero = Record {
-            w_mu: 0.0,
-            w_sigma: 0.0,
-            v: 0.0,
-            e_mu: 0.0,
-            e_sigma: 0.0,
-            tau: SETTLED,
-        };
         Lazy {
-            records: vec![zero; model.layout.features],
+            records: vec![bytemuck::Zeroable::zeroed(); model.layout.features],
             active_next: active.clone(),
             settling: active.clone(),
             active,
@@ -236,7 +234,7 @@ impl Lazy {
         for r in &self.records {
             for (o, w) in out
                 .iter_mut()
-                .zip(r.weights(&model.agent, self.ring.sums(r.tau)))
+                .zip(r.weights(&model.agent, self.ring.sums(r.since)))
             {
                 o.push(w);
             }
@@ -284,7 +282,7 @@ impl Stepper for Lazy {
         let mut v_next = 0.0f32;
         for &i in active_next.iter() {
             let r = &records[i as usize];
-            v_next += r.v + agent.alpha_v * ring.sums(r.tau)[0];
+            v_next += r.v + agent.alpha_v * ring.sums(r.since)[0];
         }
         let delta = tr.mdp_reward + tr.human + agent.gamma * v_next - v_now;
         if !delta.is_finite() {
@@ -305,7 +303,7 @@ impl Stepper for Lazy {
             r.w_mu += step_mu * r.e_mu;
             r.e_sigma = agent.lambda_w * r.e_sigma + spread;
             r.w_sigma += step_sigma * r.e_sigma;
-            r.tau = t;
+            r.since = t + 1;
         }
         // ... and where x = 0, into the sums of the last K steps.
         let k = ring.k;
@@ -321,7 +319,7 @@ impl Stepper for Lazy {
             model.layout.active_features(ring.s[slot], settling);
             for &i in settling.iter() {
                 let r = &mut records[i as usize];
-                if r.tau == tau {
+                if r.since == tau + 1 {
                     let [w_mu, w_sigma, v] = r.weights(agent, ring.sums[slot]);
                     *r = Record {
                         w_mu,
@@ -329,7 +327,7 @@ impl Stepper for Lazy {
                         v,
                         e_mu: 0.0,
                         e_sigma: 0.0,
-                        tau: SETTLED,
+                        since: 0,
                     };
                 }
             }

@@ -20,7 +20,9 @@ pub struct Config {
     pub bin_steps: u32,
     pub final_from: u32,
     pub bins: u32,
-    pub pad: [u32; 2],
+    /// The lazy kernel's K (steps a feature is followed) and ring slots.
+    pub follow: u32,
+    pub slots: u32,
     pub resolution: [u32; MAX_RESOLUTIONS],
     pub base: [u32; MAX_RESOLUTIONS],
 }

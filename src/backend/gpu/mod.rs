@@ -4,6 +4,7 @@
 
 mod context;
 pub mod layout;
+mod lazy;
 pub mod probe;
 
 pub use context::{adapters, AdapterSummary};
@@ -26,25 +27,50 @@ const WORKGROUP: u32 = 64;
 /// more than about 80 steps of the default layout ends early without an
 /// error, so every dispatch is verified (see `advance`) and kept short.
 const STEPS_PER_DISPATCH: u32 = 20;
+const STORAGE: wgpu::BufferUsages = wgpu::BufferUsages::STORAGE
+    .union(wgpu::BufferUsages::COPY_SRC)
+    .union(wgpu::BufferUsages::COPY_DST);
 /// The most workgroups one dispatch dimension may have.
 const MAX_DISPATCH: usize = 65_535;
 
-/// The shader: one file per stage, in MODEL.md's order, then the entry point.
-pub const SHADER: &str = concat!(
-    include_str!("../../../shaders/layout.wgsl"),
-    include_str!("../../../shaders/rng.wgsl"),
-    include_str!("../../../shaders/task.wgsl"),
-    include_str!("../../../shaders/emg.wgsl"),
-    include_str!("../../../shaders/tiles.wgsl"),
-    include_str!("../../../shaders/feedback.wgsl"),
-    include_str!("../../../shaders/agent.wgsl"),
-    include_str!("../../../shaders/step.wgsl"),
-);
+/// A shader module: the buffers' structs and one file per stage, in MODEL.md's
+/// order, then the file of its entry points.
+macro_rules! shader {
+    ($entries:literal) => {
+        concat!(
+            include_str!("../../../shaders/layout.wgsl"),
+            include_str!("../../../shaders/rng.wgsl"),
+            include_str!("../../../shaders/task.wgsl"),
+            include_str!("../../../shaders/emg.wgsl"),
+            include_str!("../../../shaders/tiles.wgsl"),
+            include_str!("../../../shaders/feedback.wgsl"),
+            include_str!("../../../shaders/agent.wgsl"),
+            include_str!("../../../shaders/transition.wgsl"),
+            include_str!(concat!("../../../shaders/", $entries)),
+        )
+    };
+}
+pub(crate) use shader;
+
+/// The dense kernel, MODEL.md §4 literally: the one-step check's mirror of the reference.
+pub const DENSE_SHADER: &str = shader!("step.wgsl");
+/// The lazy kernel that runs sweeps (`cpu.rs`'s method).
+pub const LAZY_SHADER: &str = shader!("lazy.wgsl");
+
+/// Which kernel a batch is stepped by.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kernel {
+    Dense,
+    Lazy,
+}
 
 pub struct Gpu {
     device: wgpu::Device,
     queue: wgpu::Queue,
-    pipeline: wgpu::ComputePipeline,
+    dense: wgpu::ComputePipeline,
+    lazy: wgpu::ComputePipeline,
+    /// The lazy kernel's truncation (see `cpu.rs`).
+    cutoff: f64,
     info: wgpu::AdapterInfo,
     limits: wgpu::Limits,
     /// The most bytes of buffers one batch may allocate.
@@ -53,9 +79,13 @@ pub struct Gpu {
 
 /// A batch of trials resident on the GPU.
 pub struct Batch {
+    kernel: Kernel,
     config: Config,
     state: wgpu::Buffer,
+    /// The dense kernel's vectors, or the lazy kernel's records.
     vecs: wgpu::Buffer,
+    /// The lazy kernel's ring.
+    ring: Option<wgpu::Buffer>,
     active: wgpu::Buffer,
     bins: wgpu::Buffer,
     config_buffer: wgpu::Buffer,
@@ -131,36 +161,25 @@ impl Gpu {
             ..Default::default()
         }))
         .with_context(|| format!("opening {} for compute", info.name))?;
-        // Shader and pipeline errors come back as errors, not panics.
-        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("hfsweep step"),
-            source: wgpu::ShaderSource::Wgsl(SHADER.into()),
-        });
-        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("step_trials"),
-            layout: None,
-            module: &module,
-            entry_point: Some("step_trials"),
-            compilation_options: wgpu::PipelineCompilationOptions {
-                constants: &[("WORKGROUP", f64::from(WORKGROUP))],
-                ..Default::default()
-            },
-            cache: None,
-        });
-        if let Some(e) = pollster::block_on(scope.pop()) {
-            bail!("{} cannot build the step shader: {e}", info.name);
-        }
+        let dense = pipeline(&device, &info, DENSE_SHADER, "step_trials")?;
+        let lazy = pipeline(&device, &info, LAZY_SHADER, "step_lazy")?;
         // Half the largest buffer the adapter allows, unless told otherwise.
         let memory_budget = memory_budget.unwrap_or(limits.max_buffer_size / 2).max(1);
         Ok(Gpu {
             device,
             queue,
-            pipeline,
+            dense,
+            lazy,
+            cutoff: crate::backend::cpu::DEFAULT_CUTOFF,
             info,
             limits,
             memory_budget,
         })
+    }
+
+    /// The same GPU with another truncation for the lazy kernel.
+    pub fn with_cutoff(self, cutoff: f64) -> Gpu {
+        Gpu { cutoff, ..self }
     }
 
     /// Whether the adapter is a software rasteriser (such as lavapipe) rather than a GPU.
@@ -185,14 +204,20 @@ impl Gpu {
     /// `max_storage_buffer_binding_size` and `max_buffer_size`, all of them
     /// within the memory budget, and one dispatch dimension.
     pub fn max_batch(&self, layout: &Layout, bins: u32) -> usize {
+        let largest_per_trial =
+            (7 * 4 * layout.features as u64).max(BIN_FIELDS as u64 * 4 * u64::from(bins));
+        self.fit(largest_per_trial, Self::bytes_per_trial(layout, bins))
+    }
+
+    /// Trials per batch when a trial's largest buffer takes `largest` bytes
+    /// and all of them `per_trial`.
+    fn fit(&self, largest: u64, per_trial: u64) -> usize {
         let binding = self
             .limits
             .max_storage_buffer_binding_size
             .min(self.limits.max_buffer_size);
-        let largest_per_trial =
-            (7 * 4 * layout.features as u64).max(BIN_FIELDS as u64 * 4 * u64::from(bins));
-        let by_binding = binding / largest_per_trial.max(1);
-        let by_budget = self.memory_budget / Self::bytes_per_trial(layout, bins);
+        let by_binding = binding / largest.max(1);
+        let by_budget = self.memory_budget / per_trial.max(1);
         (by_binding.min(by_budget) as usize).clamp(1, MAX_DISPATCH)
     }
 
@@ -204,16 +229,8 @@ impl Gpu {
         steps: u32,
         bin_steps: u32,
     ) -> anyhow::Result<Batch> {
-        let layout = &models[0].layout;
-        if models.iter().any(|m| m.layout != *layout) {
-            bail!("a GPU batch needs one tile layout for all its trials");
-        }
-        if layout.resolutions.len() > MAX_RESOLUTIONS {
-            bail!("the GPU backend takes at most {MAX_RESOLUTIONS} tile resolutions");
-        }
-        let trials = models.len();
-        let bins = steps.div_ceil(bin_steps);
-        let mut config = Config::zeroed_with(layout, trials, bin_steps, final_from(steps), bins);
+        let layout = one_layout(models)?;
+        let mut config = Config::for_batch(layout, models.len(), steps, bin_steps);
         let Initial {
             t,
             scalars,
@@ -222,67 +239,86 @@ impl Gpu {
         } = initial;
         config.t_begin = t;
         config.t_end = t;
-        let storage = wgpu::BufferUsages::STORAGE
-            | wgpu::BufferUsages::COPY_SRC
-            | wgpu::BufferUsages::COPY_DST;
-        let init = |label: &str, contents: &[u8]| {
-            self.device
-                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some(label),
-                    contents,
-                    usage: storage,
-                })
-        };
-        let params: Vec<TrialParams> = models.iter().map(TrialParams::new).collect();
-        let vec_bytes = 7 * 4 * layout.features as u64 * trials as u64;
+        let trials = models.len();
         let vecs = match vectors {
             // wgpu zeroes new buffers; the shader sets x(s_0).
-            None => self.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("vecs"),
-                size: vec_bytes,
-                usage: storage,
-                mapped_at_creation: false,
-            }),
-            Some(data) => init("vecs", bytemuck::cast_slice(&data)),
+            None => self.zeroed("vecs", 7 * 4 * layout.features as u64 * trials as u64),
+            Some(data) => self.storage("vecs", bytemuck::cast_slice(&data)),
         };
-        let bins_buffer = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("bins"),
-            size: (BIN_FIELDS as u64 * 4 * u64::from(bins) * trials as u64).max(4),
-            usage: storage,
+        Ok(self.assemble(Kernel::Dense, models, config, &scalars, &active, vecs, None))
+    }
+
+    fn storage(&self, label: &str, contents: &[u8]) -> wgpu::Buffer {
+        self.device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents,
+                usage: STORAGE,
+            })
+    }
+
+    fn zeroed(&self, label: &str, size: u64) -> wgpu::Buffer {
+        self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: size.max(4),
+            usage: STORAGE,
             mapped_at_creation: false,
-        });
-        let params = init("params", bytemuck::cast_slice(&params));
-        let state = init("state", bytemuck::cast_slice(&scalars));
-        let active = init("active", bytemuck::cast_slice(&active));
-        let config_buffer = init("config", bytemuck::bytes_of(&config));
+        })
+    }
+
+    /// The buffers both kernels share, and the bind group over them and the
+    /// kernel's own (`vecs`, and the lazy kernel's ring and powers).
+    #[allow(clippy::too_many_arguments)]
+    fn assemble(
+        &self,
+        kernel: Kernel,
+        models: &[Model],
+        config: Config,
+        scalars: &[TrialState],
+        active: &[u32],
+        vecs: wgpu::Buffer,
+        lazy: Option<(wgpu::Buffer, wgpu::Buffer)>,
+    ) -> Batch {
+        let params: Vec<TrialParams> = models.iter().map(TrialParams::new).collect();
+        let bins = self.zeroed(
+            "bins",
+            BIN_FIELDS as u64 * 4 * u64::from(config.bins) * models.len() as u64,
+        );
+        let params = self.storage("params", bytemuck::cast_slice(&params));
+        let state = self.storage("state", bytemuck::cast_slice(scalars));
+        let active = self.storage("active", bytemuck::cast_slice(active));
+        let config_buffer = self.storage("config", bytemuck::bytes_of(&config));
+        let mut entries = vec![&config_buffer, &params, &state, &vecs, &active, &bins];
+        if let Some((ring, powers)) = &lazy {
+            entries.extend([ring, powers]);
+        }
+        let pipeline = match kernel {
+            Kernel::Dense => &self.dense,
+            Kernel::Lazy => &self.lazy,
+        };
         let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("batch"),
-            layout: &self.pipeline.get_bind_group_layout(0),
-            entries: &[
-                &config_buffer,
-                &params,
-                &state,
-                &vecs,
-                &active,
-                &bins_buffer,
-            ]
-            .iter()
-            .enumerate()
-            .map(|(i, b)| wgpu::BindGroupEntry {
-                binding: i as u32,
-                resource: b.as_entire_binding(),
-            })
-            .collect::<Vec<_>>(),
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &entries
+                .iter()
+                .enumerate()
+                .map(|(i, b)| wgpu::BindGroupEntry {
+                    binding: i as u32,
+                    resource: b.as_entire_binding(),
+                })
+                .collect::<Vec<_>>(),
         });
-        Ok(Batch {
+        Batch {
+            kernel,
             config,
             state,
             vecs,
+            ring: lazy.map(|(ring, _)| ring),
             active,
-            bins: bins_buffer,
+            bins,
             config_buffer,
             bind_group,
-        })
+        }
     }
 
     /// Advances every trial of the batch to step `t_end`, `STEPS_PER_DISPATCH`
@@ -301,7 +337,10 @@ impl Gpu {
             let mut encoder = self.device.create_command_encoder(&Default::default());
             {
                 let mut pass = encoder.begin_compute_pass(&Default::default());
-                pass.set_pipeline(&self.pipeline);
+                pass.set_pipeline(match batch.kernel {
+                    Kernel::Dense => &self.dense,
+                    Kernel::Lazy => &self.lazy,
+                });
                 pass.set_bind_group(0, &batch.bind_group, &[]);
                 pass.dispatch_workgroups(batch.config.trials, 1, 1);
             }
@@ -381,7 +420,55 @@ impl Gpu {
     }
 }
 
+/// A compute pipeline for `entry` of `source`; shader and pipeline errors
+/// come back as errors, not panics.
+fn pipeline(
+    device: &wgpu::Device,
+    info: &wgpu::AdapterInfo,
+    source: &str,
+    entry: &str,
+) -> anyhow::Result<wgpu::ComputePipeline> {
+    let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(entry),
+        source: wgpu::ShaderSource::Wgsl(source.into()),
+    });
+    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some(entry),
+        layout: None,
+        module: &module,
+        entry_point: Some(entry),
+        compilation_options: wgpu::PipelineCompilationOptions {
+            constants: &[("WORKGROUP", f64::from(WORKGROUP))],
+            ..Default::default()
+        },
+        cache: None,
+    });
+    if let Some(e) = pollster::block_on(scope.pop()) {
+        bail!("{} cannot build the {entry} shader: {e}", info.name);
+    }
+    Ok(pipeline)
+}
+
+/// The tile layout every trial of a batch shares.
+fn one_layout(models: &[Model]) -> anyhow::Result<&Layout> {
+    let layout = &models[0].layout;
+    if models.iter().any(|m| m.layout != *layout) {
+        bail!("a GPU batch needs one tile layout for all its trials");
+    }
+    if layout.resolutions.len() > MAX_RESOLUTIONS {
+        bail!("the GPU backend takes at most {MAX_RESOLUTIONS} tile resolutions");
+    }
+    Ok(layout)
+}
+
 impl Config {
+    /// A batch's configuration before its first dispatch.
+    fn for_batch(layout: &Layout, trials: usize, steps: u32, bin_steps: u32) -> Config {
+        let bins = steps.div_ceil(bin_steps);
+        Config::zeroed_with(layout, trials, bin_steps, final_from(steps), bins)
+    }
+
     fn zeroed_with(
         layout: &Layout,
         trials: usize,
@@ -435,25 +522,63 @@ pub fn outcome(state: &TrialState, sums: &[f32], steps: u32, bin_steps: u32) -> 
     }
 }
 
+impl Gpu {
+    /// A sweep's trials grouped by tile layout (it sets the buffers' shapes),
+    /// each group with its K, in the order of `trials`.
+    fn groups(&self, sweep: &Sweep, trials: &[Trial]) -> Vec<(Layout, u32, Vec<usize>)> {
+        let mut groups: Vec<(Layout, u32, Vec<usize>)> = Vec::new();
+        for (i, t) in trials.iter().enumerate() {
+            let l = sweep.cells[t.cell as usize].layout();
+            match groups.iter_mut().find(|(g, _, _)| *g == l) {
+                Some((_, _, v)) => v.push(i),
+                None => {
+                    let k = self.follow(sweep, &l);
+                    groups.push((l, k, vec![i]));
+                }
+            }
+        }
+        groups
+    }
+
+    /// K for the trials of a tile layout: the longest any cell of the sweep
+    /// with that layout needs, so that no trial is truncated sooner than on
+    /// the CPU and a trial's result does not depend on its batch.
+    pub fn follow(&self, sweep: &Sweep, layout: &Layout) -> u32 {
+        sweep
+            .cells
+            .iter()
+            .filter(|c| c.layout() == *layout)
+            .map(|c| {
+                let p = &c.params;
+                crate::backend::cpu::follow_len(
+                    p.lambda_v * p.gamma,
+                    p.lambda_w,
+                    self.cutoff,
+                    sweep.steps,
+                )
+            })
+            .max()
+            .unwrap_or(1)
+    }
+}
+
 impl Backend for Gpu {
     fn name(&self) -> String {
         self.adapter_name()
     }
 
     fn bytes_per_trial(&self, sweep: &Sweep) -> u64 {
-        sweep
-            .cells
+        self.groups(sweep, &sweep.trials)
             .iter()
-            .map(|c| Gpu::bytes_per_trial(&c.layout(), sweep.bins()))
+            .map(|(l, k, _)| Gpu::lazy_bytes_per_trial(l, sweep.bins(), *k))
             .max()
             .unwrap_or(0)
     }
 
     fn batch_size(&self, sweep: &Sweep) -> usize {
-        sweep
-            .cells
+        self.groups(sweep, &sweep.trials)
             .iter()
-            .map(|c| self.max_batch(&c.layout(), sweep.bins()))
+            .map(|(l, k, _)| self.max_lazy_batch(l, sweep.bins(), *k))
             .min()
             .unwrap_or(1)
     }
@@ -465,25 +590,11 @@ impl Backend for Gpu {
         progress: &(dyn Fn(u64) + Sync),
     ) -> anyhow::Result<Vec<TrialOutcome>> {
         let mut outcomes: Vec<Option<TrialOutcome>> = vec![None; trials.len()];
-        // One upload per tile layout: the layout sets the buffers' shapes.
-        let mut by_layout: Vec<(Layout, Vec<usize>)> = Vec::new();
-        for (i, t) in trials.iter().enumerate() {
-            let l = sweep.cells[t.cell as usize].layout();
-            match by_layout.iter_mut().find(|(k, _)| *k == l) {
-                Some((_, v)) => v.push(i),
-                None => by_layout.push((l, vec![i])),
-            }
-        }
-        for (layout, members) in by_layout {
-            for chunk in members.chunks(self.max_batch(&layout, sweep.bins())) {
+        for (layout, follow, members) in self.groups(sweep, trials) {
+            for chunk in members.chunks(self.max_lazy_batch(&layout, sweep.bins(), follow)) {
                 let models: Vec<Model> =
                     chunk.par_iter().map(|&i| sweep.model(&trials[i])).collect();
-                let mut batch = self.upload(
-                    &models,
-                    Initial::start(&models),
-                    sweep.steps,
-                    sweep.bin_steps,
-                )?;
+                let mut batch = self.upload_lazy(&models, sweep.steps, sweep.bin_steps, follow)?;
                 self.advance(&mut batch, sweep.steps, progress)?;
                 let back = self.read_back(&batch)?;
                 let per_trial = BIN_FIELDS * sweep.bins() as usize;

@@ -7,17 +7,8 @@ use crate::model::Model;
 use anyhow::bail;
 use wgpu::util::DeviceExt;
 
-/// The stages and the probe's entry points, compiled once.
-pub const PROBE_SHADER: &str = concat!(
-    include_str!("../../../shaders/layout.wgsl"),
-    include_str!("../../../shaders/rng.wgsl"),
-    include_str!("../../../shaders/task.wgsl"),
-    include_str!("../../../shaders/emg.wgsl"),
-    include_str!("../../../shaders/tiles.wgsl"),
-    include_str!("../../../shaders/feedback.wgsl"),
-    include_str!("../../../shaders/agent.wgsl"),
-    include_str!("../../../shaders/probe.wgsl"),
-);
+/// The stages and the probe's entry points.
+pub const PROBE_SHADER: &str = super::shader!("probe.wgsl");
 
 pub struct Probe<'a> {
     gpu: &'a Gpu,

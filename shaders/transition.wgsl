@@ -1,0 +1,56 @@
+// What follows the policy at step t, as Model::transition computes it
+// (src/model/mod.rs): §4.2 the action, §1 the move and reward, §5 the smeared
+// feedback, §2 the EMG of step t + 1 and §3's input s_{t+1}. Then MODEL.md
+// §6's record of the step. Both step kernels share these.
+
+struct Transition {
+    action: f32,
+    theta: f32,
+    error: f32,
+    mdp_reward: f32,
+    feedback: f32,
+    human: f32,
+    smoothed: array<f32, 8>,
+    s: vec2<f32>,
+}
+
+fn transition(p: TrialParams, t: u32, st: TrialState, mu: f32, sigma: f32) -> Transition {
+    var tr: Transition;
+    // §4.2: act; §1: the arm moves and the MDP rewards.
+    tr.action = agent_action(p, mu, sigma, t);
+    tr.theta = task_step(p, st.theta, tr.action);
+    let target_next = task_target(p, t + 1u);
+    tr.error = abs(tr.theta - target_next);
+    tr.mdp_reward = task_reward(p, tr.error);
+    // §5: the human's feedback, smeared.
+    tr.feedback = trainer_feedback(p, t, st.theta, tr.theta, target_next);
+    tr.human = trainer_smear(p, st.human, tr.feedback);
+    // §2, §3: s_{t+1}.
+    var smoothed = st.smoothed;
+    emg_advance(p, &smoothed, emg_posture(p, t + 1u), t + 1u, PURPOSE_EMG);
+    tr.smoothed = smoothed;
+    tr.s = vec2<f32>(emg_observe(p, tr.smoothed), task_normalize(p, tr.theta));
+    return tr;
+}
+
+// §6: the step's bin sums, the final error's compensated sum, and the trial's
+// scalars moved to step t + 1.
+fn record_step(trial: u32, t: u32, st: ptr<function, TrialState>, tr: Transition, sigma: f32) {
+    let b = (trial * config.bins + t / config.bin_steps) * 6u;
+    bins[b] += tr.error;
+    bins[b + 1u] += tr.mdp_reward;
+    bins[b + 2u] += tr.human;
+    bins[b + 3u] += select(0.0, 1.0, tr.feedback != 0.0);
+    bins[b + 4u] += sigma;
+    bins[b + 5u] += 1.0;
+    if (t >= config.final_from) {
+        let y = tr.error - (*st).final_comp;
+        let sum = (*st).final_sum + y;
+        (*st).final_comp = (sum - (*st).final_sum) - y;
+        (*st).final_sum = sum;
+    }
+    (*st).theta = tr.theta;
+    (*st).human = tr.human;
+    (*st).smoothed = tr.smoothed;
+    (*st).steps_run = t + 1u;
+}

@@ -1,0 +1,106 @@
+//! The lazy kernel's batches (shaders/lazy.wgsl): records, ring and powers.
+
+use super::layout::{TrialState, BIN_FIELDS};
+use super::{one_layout, Batch, Config, Gpu, Kernel, TrialParams};
+use crate::backend::cpu::{powers, ring_len, Record};
+use crate::backend::cpu_ref::Start;
+use crate::model::tiles::Layout;
+use crate::model::Model;
+
+impl Gpu {
+    /// Bytes one trial of `layout` occupies across a lazy batch's buffers.
+    pub fn lazy_bytes_per_trial(layout: &Layout, bins: u32, follow: u32) -> u64 {
+        let records = std::mem::size_of::<Record>() as u64 * layout.features as u64;
+        let active = 2 * 4 * layout.active as u64;
+        let ring = 16 * u64::from(ring_len(follow)) + 8 * (u64::from(follow) + 1);
+        let fixed = (std::mem::size_of::<TrialParams>() + std::mem::size_of::<TrialState>()) as u64;
+        records + active + ring + fixed + BIN_FIELDS as u64 * 4 * u64::from(bins)
+    }
+
+    /// The most trials one lazy batch may hold: every buffer within the
+    /// adapter's binding and buffer limits, all within the memory budget.
+    pub fn max_lazy_batch(&self, layout: &Layout, bins: u32, follow: u32) -> usize {
+        let largest = (std::mem::size_of::<Record>() as u64 * layout.features as u64)
+            .max(BIN_FIELDS as u64 * 4 * u64::from(bins));
+        self.fit(largest, Self::lazy_bytes_per_trial(layout, bins, follow))
+    }
+
+    /// Uploads trials at their start for the lazy kernel, following each
+    /// feature for `follow` steps (K, see `Gpu::follow`).
+    pub fn upload_lazy(
+        &self,
+        models: &[Model],
+        steps: u32,
+        bin_steps: u32,
+        follow: u32,
+    ) -> anyhow::Result<Batch> {
+        let layout = one_layout(models)?;
+        let slots = ring_len(follow);
+        let mut config = Config::for_batch(layout, models.len(), steps, bin_steps);
+        config.follow = follow;
+        config.slots = slots;
+        let starts: Vec<Start> = models.iter().map(Start::new).collect();
+        let scalars: Vec<TrialState> = starts
+            .iter()
+            .map(|s| TrialState::new(s.theta, 0.0, s.smoothed, 0))
+            .collect();
+        let active: Vec<u32> = starts
+            .iter()
+            .flat_map(|s| s.active.iter().chain(&s.active).copied())
+            .collect();
+        // Slot 0 holds s_0 with empty sums; records start zeroed (no live trace).
+        let mut ring = vec![[0.0f32; 4]; slots as usize * models.len()];
+        for (k, s) in starts.iter().enumerate() {
+            ring[k * slots as usize] = [s.s[0], s.s[1], 0.0, 0.0];
+        }
+        let pows: Vec<[f32; 2]> = models
+            .iter()
+            .flat_map(|m| {
+                let c = powers(m.agent.critic_decay, follow);
+                let l = powers(m.agent.lambda_w, follow);
+                c.into_iter().zip(l).map(|(c, l)| [c, l])
+            })
+            .collect();
+        let records = self.zeroed(
+            "records",
+            std::mem::size_of::<Record>() as u64 * layout.features as u64 * models.len() as u64,
+        );
+        let ring = self.storage("ring", bytemuck::cast_slice(&ring));
+        let pows = self.storage("powers", bytemuck::cast_slice(&pows));
+        Ok(self.assemble(
+            Kernel::Lazy,
+            models,
+            config,
+            &scalars,
+            &active,
+            records,
+            Some((ring, pows)),
+        ))
+    }
+
+    /// Each trial's current (w_μ, w_σ, v), vector after vector, as the dense
+    /// reference holds them: the records with the ring's sums folded in.
+    pub fn read_lazy_weights(&self, batch: &Batch, models: &[Model]) -> anyhow::Result<Vec<f32>> {
+        let records: Vec<Record> = self.read(&batch.vecs)?;
+        let ring: Vec<[f32; 4]> = self.read(batch.ring.as_ref().expect("a lazy batch"))?;
+        let (n, slots) = (batch.config.features as usize, batch.config.slots);
+        let mut out = Vec::with_capacity(3 * n * models.len());
+        for (k, model) in models.iter().enumerate() {
+            let mut w = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+            for (i, r) in records[k * n..(k + 1) * n].iter().enumerate() {
+                let a = match r.since() {
+                    0 => [0.0; 2],
+                    since => {
+                        let slot = ring[k * slots as usize + ((since - 1) & (slots - 1)) as usize];
+                        [slot[2], slot[3]]
+                    }
+                };
+                for (v, x) in w.iter_mut().zip(r.weights(&model.agent, a)) {
+                    v[i] = x;
+                }
+            }
+            out.extend(w.into_iter().flatten());
+        }
+        Ok(out)
+    }
+}
