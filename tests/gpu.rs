@@ -70,7 +70,10 @@ fn a_mixed_batch_matches_its_cells_run_alone() {
         "traces.toml",
     )
     .unwrap();
-    for (s, picks) in [(smoke(), vec![0usize, 9, 17, 33]), (traces, vec![0, 2, 4, 6])] {
+    for (s, picks) in [
+        (smoke(), vec![0usize, 9, 17, 33]),
+        (traces, vec![0, 2, 4, 6]),
+    ] {
         let mixed: Vec<_> = picks.iter().map(|&i| s.trials[i]).collect();
         assert!(mixed.windows(2).all(|w| w[0].cell != w[1].cell));
         let together = g.run(&s, &mixed, &|_| ()).unwrap();

@@ -15,7 +15,7 @@
 //! About 4·m records are touched per step, whatever the number of features.
 
 use super::cpu_ref::{Start, StepReport};
-use super::trial::{run_all, Stepper};
+use super::trial::{self, run_all, Stepper};
 use super::{Backend, TrialOutcome};
 use crate::model::agent::Agent;
 use crate::model::tiles::Layout;
@@ -49,9 +49,7 @@ impl Backend for Cpu {
     }
 
     fn batch_size(&self, _sweep: &Sweep) -> usize {
-        // Enough to keep every core busy, few enough that an interrupted run
-        // loses little.
-        64 * rayon::current_num_threads()
+        trial::batch_size()
     }
 
     fn run(

@@ -2,7 +2,7 @@
 //! trial at a time, in f32. It is the oracle the other backends are checked
 //! against, so it is written to be read beside the paper's Algorithm 1.
 
-use super::trial::{run_all, Stepper};
+use super::trial::{self, run_all, Stepper};
 use super::{Backend, TrialOutcome};
 use crate::model::rng::Purpose;
 use crate::model::{emg::CHANNELS, Model, Transition};
@@ -28,9 +28,7 @@ impl Backend for CpuRef {
     }
 
     fn batch_size(&self, _sweep: &Sweep) -> usize {
-        // Large enough to keep every core busy, small enough that an interrupted
-        // run loses little.
-        64 * rayon::current_num_threads()
+        trial::batch_size()
     }
 
     fn run(

@@ -49,6 +49,12 @@ pub fn run_trial<S: Stepper>(
     recorder.finish(!finite)
 }
 
+/// Trials per batch on the CPU: enough to keep every core busy, few enough
+/// that an interrupted run loses little.
+pub fn batch_size() -> usize {
+    64 * rayon::current_num_threads()
+}
+
 /// Runs `trials` in parallel on threads that flush subnormals, each from the
 /// state `start` makes of its model.
 pub fn run_all<S: Stepper>(

@@ -266,6 +266,26 @@ impl Gpu {
         })
     }
 
+    /// A bind group of `buffers` at bindings 0, 1, 2, … of `layout`.
+    fn bind_group(
+        &self,
+        layout: &wgpu::BindGroupLayout,
+        buffers: &[&wgpu::Buffer],
+    ) -> wgpu::BindGroup {
+        self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout,
+            entries: &buffers
+                .iter()
+                .enumerate()
+                .map(|(i, b)| wgpu::BindGroupEntry {
+                    binding: i as u32,
+                    resource: b.as_entire_binding(),
+                })
+                .collect::<Vec<_>>(),
+        })
+    }
+
     /// The buffers both kernels share, and the bind group over them and the
     /// kernel's own (`vecs`, and the lazy kernel's ring and powers).
     #[allow(clippy::too_many_arguments)]
@@ -296,18 +316,7 @@ impl Gpu {
             Kernel::Dense => &self.dense,
             Kernel::Lazy => &self.lazy,
         };
-        let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("batch"),
-            layout: &pipeline.get_bind_group_layout(0),
-            entries: &entries
-                .iter()
-                .enumerate()
-                .map(|(i, b)| wgpu::BindGroupEntry {
-                    binding: i as u32,
-                    resource: b.as_entire_binding(),
-                })
-                .collect::<Vec<_>>(),
-        });
+        let bind_group = self.bind_group(&pipeline.get_bind_group_layout(0), &entries);
         Batch {
             kernel,
             config,

@@ -5,7 +5,6 @@ use super::layout::TrialParams;
 use super::{Config, Gpu};
 use crate::model::Model;
 use anyhow::bail;
-use wgpu::util::DeviceExt;
 
 /// The stages and the probe's entry points.
 pub const PROBE_SHADER: &str = super::shader!("probe.wgsl");
@@ -93,43 +92,15 @@ impl<'a> Probe<'a> {
         let layout = &models[0].layout;
         let config = Config::zeroed_with(layout, cases, 1, 0, 1);
         let params: Vec<TrialParams> = models.iter().map(TrialParams::new).collect();
-        let usage = wgpu::BufferUsages::STORAGE
-            | wgpu::BufferUsages::COPY_SRC
-            | wgpu::BufferUsages::COPY_DST;
-        let init = |label: &str, contents: &[u8]| {
-            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some(label),
-                contents,
-                usage,
-            })
-        };
-        let zeros = |label: &str, words: usize| {
-            device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size: 4 * words.max(1) as u64,
-                usage,
-                mapped_at_creation: false,
-            })
-        };
+        let gpu = self.gpu;
         let buffers = [
-            init("config", bytemuck::bytes_of(&config)),
-            init("params", bytemuck::cast_slice(&params)),
-            zeros("active_set", cases * layout.active),
-            init("input", bytemuck::cast_slice(input)),
-            zeros("output", cases * out_per_case),
+            gpu.storage("config", bytemuck::bytes_of(&config)),
+            gpu.storage("params", bytemuck::cast_slice(&params)),
+            gpu.zeroed("active_set", 4 * (cases * layout.active) as u64),
+            gpu.storage("input", bytemuck::cast_slice(input)),
+            gpu.zeroed("output", 4 * (cases * out_per_case) as u64),
         ];
-        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("probe"),
-            layout: &self.layout,
-            entries: &buffers
-                .iter()
-                .enumerate()
-                .map(|(i, b)| wgpu::BindGroupEntry {
-                    binding: i as u32,
-                    resource: b.as_entire_binding(),
-                })
-                .collect::<Vec<_>>(),
-        });
+        let bind_group = gpu.bind_group(&self.layout, &buffers.iter().collect::<Vec<_>>());
         let mut encoder = device.create_command_encoder(&Default::default());
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
