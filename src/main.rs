@@ -3,10 +3,14 @@
 use clap::{Parser, Subcommand};
 use hfsweep::backend::{self, Choice};
 use hfsweep::check::Subject;
+use hfsweep::output::manifest::Shard;
 use hfsweep::output::summary::{self, Format};
+use hfsweep::run::RunOptions;
 use hfsweep::sweep::{InputError, Sweep};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 /// Dense sweeps of human-feedback actor-critic trials (Mathewson & Pilarski 2017).
 #[derive(Parser)]
@@ -28,10 +32,33 @@ enum Command {
         #[arg(long, value_enum, default_value_t = Choice::Auto)]
         backend: Choice,
         /// Replace the results in a non-empty output directory.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "resume")]
         force: bool,
+        /// Continue an interrupted run of the same sweep in --out: only the
+        /// trials not yet written run.
+        #[arg(long)]
+        resume: bool,
+        /// Run shard K of N (1 ≤ K ≤ N): every N-th trial, spread over all
+        /// cells. Without it, a Slurm job array's SLURM_ARRAY_TASK_ID,
+        /// SLURM_ARRAY_TASK_MIN and SLURM_ARRAY_TASK_COUNT choose the shard.
+        #[arg(long, value_parser = parse_shard)]
+        shard: Option<Shard>,
+        /// Trials per batch (one Parquet part each) [default: the backend's].
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+        batch: Option<u32>,
         #[command(flatten)]
         how: BackendArgs,
+    },
+    /// Compact the parts of one or more results directories of the same sweep
+    /// (e.g. a cluster's shards) into one file per table.
+    Merge {
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+        /// Replace the results in a non-empty output directory.
+        #[arg(long)]
+        force: bool,
     },
     /// Cross-check the GPU (or the fast CPU) backend against the CPU reference (exit 1 if any check fails).
     Check {
@@ -110,6 +137,49 @@ impl BackendArgs {
     }
 }
 
+fn parse_shard(s: &str) -> Result<Shard, String> {
+    let bad = || format!("{s:?} is not a shard K/N with 1 ≤ K ≤ N, such as 2/8");
+    let (k, n) = s.split_once('/').ok_or_else(bad)?;
+    let (k, n): (u32, u32) = (
+        k.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    if k == 0 || n == 0 || k > n {
+        return Err(bad());
+    }
+    Ok(Shard { k, n })
+}
+
+/// The shard of a Slurm job array's task, if this runs in one.
+fn slurm_shard() -> Result<Option<Shard>, InputError> {
+    let var = |name: &str| std::env::var(name).ok();
+    let (Some(id), Some(count)) = (var("SLURM_ARRAY_TASK_ID"), var("SLURM_ARRAY_TASK_COUNT"))
+    else {
+        return Ok(None);
+    };
+    let min = var("SLURM_ARRAY_TASK_MIN").unwrap_or_else(|| "0".into());
+    let parse = |name: &str, v: &str| {
+        v.trim().parse::<u32>().map_err(|_| {
+            InputError::new(format!("environment: {name}={v:?} is not a whole number"))
+        })
+    };
+    let (id, count, min) = (
+        parse("SLURM_ARRAY_TASK_ID", &id)?,
+        parse("SLURM_ARRAY_TASK_COUNT", &count)?,
+        parse("SLURM_ARRAY_TASK_MIN", &min)?,
+    );
+    if count == 0 || id < min || id - min >= count {
+        return Err(InputError::new(format!(
+            "environment: SLURM_ARRAY_TASK_ID={id} is outside the array's {count} tasks from SLURM_ARRAY_TASK_MIN={min}; use a contiguous array such as --array=0-{}",
+            count.saturating_sub(1)
+        )));
+    }
+    Ok(Some(Shard {
+        k: id - min + 1,
+        n: count,
+    }))
+}
+
 fn parse_cutoff(s: &str) -> Result<f64, String> {
     match s.trim().parse::<f64>() {
         Ok(x) if x > 0.0 && x <= 1e-3 => Ok(x),
@@ -153,6 +223,9 @@ fn main() -> ExitCode {
             if e.downcast_ref::<InputError>().is_some() {
                 eprintln!("error: {e}");
                 ExitCode::from(2)
+            } else if e.to_string().starts_with("interrupted") {
+                eprintln!("{e}");
+                ExitCode::from(130)
             } else {
                 eprintln!("error: {e:#}");
                 ExitCode::from(1)
@@ -168,31 +241,76 @@ fn execute(command: Command) -> anyhow::Result<()> {
             out,
             backend,
             force,
+            resume,
+            shard,
+            batch,
             how,
         } => {
             let sweep = Sweep::load(&sweep)?;
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&sweep.name));
-            hfsweep::run::check_output(&out, force)?;
+            let shard = match shard {
+                Some(s) => Some(s),
+                None => slurm_shard()?,
+            };
+            let opts = RunOptions {
+                force,
+                resume,
+                shard,
+                batch: batch.map(|b| b as usize),
+            };
+            hfsweep::run::check_output(&out, &sweep, &opts)?;
             let (backend, picked) = backend::select(backend, &how.into_options())?;
-            hfsweep::run::prepare_output(&out, force)?;
+            hfsweep::run::check_fits(&sweep, backend.as_ref(), &opts)?;
+            hfsweep::run::prepare_output(&out, &opts)?;
             eprintln!("{picked}");
+            let share = match shard {
+                Some(s) => format!(" (shard {}/{})", s.k, s.n),
+                None => String::new(),
+            };
             eprintln!(
-                "sweep `{}`: {} trials × {} steps into {}",
+                "sweep `{}`{share}: {} trials × {} steps into {}",
                 sweep.name,
                 sweep.trials.len(),
                 sweep.steps,
                 out.display()
             );
+            // SIGINT or SIGTERM: finish and write the batch in flight, then stop.
+            let stop = Arc::new(AtomicBool::new(false));
+            let flag = stop.clone();
+            ctrlc::set_handler(move || {
+                if flag.swap(true, Ordering::SeqCst) {
+                    // A second signal: every written part is already whole.
+                    std::process::exit(130);
+                }
+                eprintln!("\nstopping after the batch in flight (signal again to stop now)");
+            })?;
             let bar = indicatif::ProgressBar::new(0);
-            let report = hfsweep::run::run(&sweep, backend.as_ref(), &out, &bar)?;
+            let report = hfsweep::run::run(&sweep, backend.as_ref(), &out, &bar, &opts, &stop)?;
+            let resumed = if report.resumed > 0 {
+                format!(", {} written before", report.resumed)
+            } else {
+                String::new()
+            };
             eprintln!(
-                "done: {} trials ({} diverged) in {:.1} s, {} parts in {}",
+                "{}: {} of {} trials written{resumed} ({} diverged this run) in {:.1} s, {} new parts in {}",
+                if report.interrupted { "interrupted" } else { "done" },
                 report.trials,
+                report.total,
                 report.diverged,
                 report.elapsed.as_secs_f64(),
                 report.parts,
                 out.display()
             );
+            if report.interrupted {
+                return Err(anyhow::anyhow!(
+                    "interrupted; continue with the same command and --resume"
+                ));
+            }
+            Ok(())
+        }
+        Command::Merge { dirs, out, force } => {
+            let report = hfsweep::merge::merge(&dirs, &out, force)?;
+            eprintln!("{report}");
             Ok(())
         }
         Command::Plan { sweep, how } => {

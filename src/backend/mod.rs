@@ -23,6 +23,11 @@ pub trait Backend: Sync {
     /// How many trials to run between two writes of results.
     fn batch_size(&self, sweep: &Sweep) -> usize;
 
+    /// Why `sweep` cannot run here even one trial at a time, if it cannot.
+    fn check_fits(&self, _sweep: &Sweep) -> Result<(), String> {
+        Ok(())
+    }
+
     /// Runs `trials` to the end; `progress` is called with counts of steps done.
     fn run(
         &self,

@@ -2,6 +2,7 @@
 //! `curves/part-NNNNN.parquet`, one part per batch, written so that a
 //! reader never sees a half-written file.
 
+pub mod manifest;
 mod schema;
 pub mod summary;
 
@@ -38,30 +39,25 @@ fn properties(p: &Provenance) -> WriterProperties {
         .build()
 }
 
-/// The path of part `index` of `table` under `out`.
-pub fn part_path(out: &Path, table: &str, index: usize) -> PathBuf {
-    out.join(table).join(format!("part-{index:05}.parquet"))
-}
-
-/// Writes one part: to a hidden temporary name first, synced, then renamed
-/// into place, so an interrupted run leaves only whole parts.
+/// Writes one part, `table/file`: to a hidden temporary name first, synced,
+/// then renamed into place, so an interrupted run leaves only whole parts.
 pub fn write_part(
     out: &Path,
     table: &str,
-    index: usize,
+    file: &str,
     batch: &RecordBatch,
     p: &Provenance,
 ) -> anyhow::Result<()> {
-    let path = part_path(out, table, index);
-    let dir = path.parent().expect("a part lives in a table directory");
-    let tmp = dir.join(format!(".part-{index:05}.parquet.tmp"));
+    let dir = out.join(table);
+    let path = dir.join(file);
+    let tmp = dir.join(format!(".{file}.tmp"));
     let write = || -> anyhow::Result<()> {
-        let file = File::create(&tmp)?;
-        let mut writer = ArrowWriter::try_new(file, batch.schema(), Some(properties(p)))?;
+        let f = File::create(&tmp)?;
+        let mut writer = ArrowWriter::try_new(f, batch.schema(), Some(properties(p)))?;
         writer.write(batch)?;
         writer.into_inner()?.sync_all()?;
         fs::rename(&tmp, &path)?;
-        File::open(dir)?.sync_all()?;
+        File::open(&dir)?.sync_all()?;
         Ok(())
     };
     write().with_context(|| format!("writing {}", path.display()))

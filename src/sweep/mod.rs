@@ -65,6 +65,8 @@ pub struct Sweep {
     pub bin_steps: u32,
     /// The sweep file's text, kept with the results.
     pub source: String,
+    /// Where the text came from (the file's path), for messages.
+    pub origin: String,
     pub groups: Vec<Group>,
     pub cells: Vec<Cell>,
     pub trials: Vec<Trial>,
@@ -104,6 +106,7 @@ impl Sweep {
             steps: raw.steps,
             bin_steps: raw.bin_steps,
             source: text.to_string(),
+            origin: origin.to_string(),
             groups,
             cells,
             trials,

@@ -584,6 +584,35 @@ impl Backend for Gpu {
             .unwrap_or(0)
     }
 
+    fn check_fits(&self, sweep: &Sweep) -> Result<(), String> {
+        for (layout, follow, _) in self.groups(sweep, &sweep.trials) {
+            let per_trial = Gpu::lazy_bytes_per_trial(&layout, sweep.bins(), follow);
+            let records =
+                std::mem::size_of::<crate::backend::cpu::Record>() as u64 * layout.features as u64;
+            let binding = self
+                .limits
+                .max_storage_buffer_binding_size
+                .min(self.limits.max_buffer_size);
+            if records > binding {
+                return Err(format!(
+                    "one trial's {} features need a {} buffer, more than {} allows in one binding ({}); use fewer tile_resolutions or tilings, or --backend cpu",
+                    layout.features,
+                    crate::plan::bytes(records),
+                    self.info.name,
+                    crate::plan::bytes(binding)
+                ));
+            }
+            if per_trial > self.memory_budget {
+                return Err(format!(
+                    "one trial needs {} on the GPU but the budget is {}; raise --gpu-memory or use --backend cpu",
+                    crate::plan::bytes(per_trial),
+                    crate::plan::bytes(self.memory_budget)
+                ));
+            }
+        }
+        Ok(())
+    }
+
     fn batch_size(&self, sweep: &Sweep) -> usize {
         self.groups(sweep, &sweep.trials)
             .iter()

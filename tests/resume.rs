@@ -1,0 +1,187 @@
+//! Never lose a result: runs killed at random moments and resumed, shards
+//! merged, and interrupted runs, each compared with one uninterrupted run.
+
+use hfsweep::merge::merge;
+use hfsweep::output::{read_table, CURVES, TRIALS};
+use rand::{Rng, SeedableRng};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+const SWEEP: &str = "tests/resume.toml";
+
+fn dir(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn hfsweep(args: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_hfsweep"));
+    c.args(args).stdout(Stdio::null()).stderr(Stdio::piped());
+    c
+}
+
+fn run_into(out: &Path, extra: &[&str]) -> Child {
+    let mut args = vec![
+        "run",
+        SWEEP,
+        "--backend",
+        "cpu",
+        "--batch",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(extra);
+    hfsweep(&args).spawn().unwrap()
+}
+
+/// Both tables of a results directory, compacted in trial order.
+fn tables(results: &[&Path]) -> Vec<arrow_array::RecordBatch> {
+    let name = results[0]
+        .file_name()
+        .unwrap()
+        .to_string_lossy()
+        .into_owned();
+    let merged = dir(&format!("{name}-merged"));
+    let dirs: Vec<PathBuf> = results.iter().map(|p| p.to_path_buf()).collect();
+    merge(&dirs, &merged, false).unwrap();
+    [TRIALS, CURVES]
+        .iter()
+        .flat_map(|t| read_table(&merged, t).unwrap())
+        .collect()
+}
+
+/// The uninterrupted run, into a directory of its own per test.
+fn reference(test: &str) -> Vec<arrow_array::RecordBatch> {
+    let out = dir(&format!("{test}-reference"));
+    let o = run_into(&out, &[]).wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    tables(&[&out])
+}
+
+#[test]
+fn runs_killed_at_random_moments_resume_to_the_same_results() {
+    let expected = reference("killed");
+    let out = dir("resume-killed");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let mut kills = 0;
+    loop {
+        let mut child = run_into(&out, &["--resume"]);
+        let started = Instant::now();
+        let wait = Duration::from_millis(rng.random_range(20..200));
+        while started.elapsed() < wait && child.try_wait().unwrap().is_none() {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        if let Some(status) = child.try_wait().unwrap() {
+            let o = child.wait_with_output().unwrap();
+            assert!(status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            break;
+        }
+        child.kill().unwrap(); // SIGKILL
+        child.wait().unwrap();
+        kills += 1;
+        assert!(kills < 200, "the run never finished");
+    }
+    assert!(
+        kills >= 3,
+        "only {kills} kills: the test did not interrupt the run"
+    );
+    eprintln!("{kills} kills");
+    assert_eq!(tables(&[&out]), expected, "after {kills} kills");
+    // Nothing but whole parts remain: no temporary files.
+    for table in [TRIALS, CURVES] {
+        for e in std::fs::read_dir(out.join(table)).unwrap() {
+            let name = e.unwrap().file_name().to_string_lossy().into_owned();
+            assert!(
+                name.ends_with(".parquet") && !name.starts_with('.'),
+                "{name}"
+            );
+        }
+    }
+}
+
+#[test]
+fn sigint_writes_the_batch_in_flight_and_resume_finishes() {
+    let expected = reference("sigint");
+    let out = dir("resume-sigint");
+    let child = run_into(&out, &[]);
+    std::thread::sleep(Duration::from_millis(300));
+    let pid = child.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-INT", &pid])
+        .status()
+        .unwrap()
+        .success());
+    let o = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    if o.status.success() {
+        panic!("the run finished before the signal; make tests/resume.toml longer\n{stderr}");
+    }
+    assert_eq!(o.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("--resume"), "{stderr}");
+    let o = run_into(&out, &["--resume"]).wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(tables(&[&out]), expected);
+}
+
+#[test]
+fn three_shards_make_the_whole_sweep() {
+    let expected = reference("shards");
+    let shards: Vec<PathBuf> = (1..=3).map(|k| dir(&format!("shard-{k}"))).collect();
+    for (k, out) in shards.iter().enumerate() {
+        let shard = format!("{}/3", k + 1);
+        let o = run_into(out, &["--shard", &shard])
+            .wait_with_output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let refs: Vec<&Path> = shards.iter().map(|p| p.as_path()).collect();
+    assert_eq!(tables(&refs), expected);
+    // A Slurm array task picks its shard from the environment.
+    let out = dir("shard-slurm");
+    let o = run_into(&out, &[])
+        .wait_with_output()
+        .map(|_| ())
+        .and_then(|_| {
+            hfsweep(&[
+                "run",
+                SWEEP,
+                "--backend",
+                "cpu",
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .env("SLURM_ARRAY_TASK_ID", "5")
+            .env("SLURM_ARRAY_TASK_MIN", "4")
+            .env("SLURM_ARRAY_TASK_COUNT", "3")
+            .arg("--force")
+            .output()
+        })
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("manifest-s02of03.json").exists());
+}
+
+#[test]
+fn a_non_empty_directory_or_another_sweep_is_refused() {
+    let out = dir("resume-refused");
+    assert!(run_into(&out, &[]).wait().unwrap().success());
+    let o = run_into(&out, &[]).wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--resume"));
+    let o = hfsweep(&[
+        "run",
+        "sweeps/smoke.toml",
+        "--backend",
+        "cpu",
+        "--resume",
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .output()
+    .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("another sweep"));
+}
