@@ -54,7 +54,7 @@ pub fn measure(backend: &dyn Backend, sweep: &Sweep) -> anyhow::Result<Measure> 
 /// The trials the reference is timed on: it is linear in trials, so a few
 /// batches' worth gives its rate without running a large sweep densely.
 pub fn reference_trials(trials: usize) -> usize {
-    trials.min(4 * rayon::current_num_threads()).max(1)
+    trials.min(32 * rayon::current_num_threads()).max(1)
 }
 
 /// Each backend and the reference, as a table with the ratio to the reference.

@@ -15,10 +15,7 @@ type RowOrder = BTreeMap<(u64, usize), (usize, usize)>;
 
 /// The rows of `table` from every directory, keyed by trial id then reading order,
 /// refusing two directories that hold the same trial.
-fn rows_by_trial(
-    dirs: &[PathBuf],
-    table: &str,
-) -> anyhow::Result<(Vec<RecordBatch>, RowOrder)> {
+fn rows_by_trial(dirs: &[PathBuf], table: &str) -> anyhow::Result<(Vec<RecordBatch>, RowOrder)> {
     let mut batches = Vec::new();
     let mut index = BTreeMap::new();
     let mut owner: BTreeMap<u64, usize> = BTreeMap::new();

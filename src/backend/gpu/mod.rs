@@ -18,6 +18,7 @@ use crate::sweep::{Sweep, Trial};
 use anyhow::{bail, Context as _};
 use layout::{Config, TrialParams, TrialState, BIN_FIELDS, MAX_RESOLUTIONS};
 use rayon::prelude::*;
+use std::sync::{Arc, Mutex};
 use wgpu::util::DeviceExt;
 
 /// Invocations per workgroup (one workgroup steps one trial).
@@ -71,6 +72,9 @@ pub struct Gpu {
     lazy: wgpu::ComputePipeline,
     /// The lazy kernel's truncation (see `cpu.rs`).
     cutoff: f64,
+    /// The first error wgpu reported outside an error scope (an allocation
+    /// that failed, a lost device): the run stops with it at the next check.
+    fault: Arc<Mutex<Option<String>>>,
     info: wgpu::AdapterInfo,
     limits: wgpu::Limits,
     /// The most bytes of buffers one batch may allocate.
@@ -161,6 +165,19 @@ impl Gpu {
             ..Default::default()
         }))
         .with_context(|| format!("opening {} for compute", info.name))?;
+        let fault = Arc::new(Mutex::new(None::<String>));
+        let slot = fault.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            slot.lock()
+                .expect("not poisoned")
+                .get_or_insert(e.to_string());
+        }));
+        let slot = fault.clone();
+        device.set_device_lost_callback(move |reason, message| {
+            slot.lock()
+                .expect("not poisoned")
+                .get_or_insert(format!("the device was lost ({reason:?}): {message}"));
+        });
         let dense = pipeline(&device, &info, DENSE_SHADER, "step_trials")?;
         let lazy = pipeline(&device, &info, LAZY_SHADER, "step_lazy")?;
         // Half the largest buffer the adapter allows, unless told otherwise.
@@ -171,10 +188,24 @@ impl Gpu {
             dense,
             lazy,
             cutoff: crate::backend::cpu::DEFAULT_CUTOFF,
+            fault,
             info,
             limits,
             memory_budget,
         })
+    }
+
+    /// Fails with the first error the device reported, if any: the parts
+    /// already written stay whole, and `--resume` continues (on another
+    /// backend if need be).
+    fn check_fault(&self) -> anyhow::Result<()> {
+        match self.fault.lock().expect("not poisoned").clone() {
+            None => Ok(()),
+            Some(e) => bail!(
+                "{} failed: {e}; the results written so far are whole: continue with --resume (with a smaller --gpu-memory, or --backend cpu)",
+                self.info.name
+            ),
+        }
     }
 
     /// The same GPU with another truncation for the lazy kernel.
@@ -357,6 +388,7 @@ impl Gpu {
             self.device
                 .poll(wgpu::PollType::wait_indefinitely())
                 .context("waiting for the GPU")?;
+            self.check_fault()?;
             // Every trial that has not stopped must have reached t_end.
             let states: Vec<TrialState> = self.read(&batch.state)?;
             if let Some(s) = states
