@@ -1,6 +1,8 @@
 //! Never lose a result: runs killed at random moments and resumed, shards
 //! merged, and interrupted runs, each compared with one uninterrupted run.
 
+mod common;
+
 use hfsweep::merge::merge;
 use hfsweep::output::{read_table, CURVES, TRIALS};
 use rand::{Rng, SeedableRng};
@@ -184,4 +186,44 @@ fn a_non_empty_directory_or_another_sweep_is_refused() {
     .unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("another sweep"));
+}
+
+#[test]
+fn a_run_resumes_on_another_backend() {
+    if common::gpu(None).is_none() {
+        return;
+    }
+    let out = dir("resume-other-backend");
+    let mut child = run_into(&out, &[]);
+    // Stop the CPU run after some of its parts, as a failing device would.
+    let manifest = out.join("manifest.json");
+    let started = Instant::now();
+    while !manifest.exists() && started.elapsed() < Duration::from_secs(20) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let o = hfsweep(&[
+        "run",
+        SWEEP,
+        "--backend",
+        "gpu",
+        "--resume",
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .output()
+    .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let manifest = std::fs::read_to_string(out.join("manifest.json")).unwrap();
+    assert!(
+        manifest.contains("\"cpu\"") && manifest.contains("gpu:"),
+        "{manifest}"
+    );
+    let trials: usize = read_table(&out, TRIALS)
+        .unwrap()
+        .iter()
+        .map(|b| b.num_rows())
+        .sum();
+    assert_eq!(trials, 40);
 }
