@@ -24,9 +24,10 @@ use wgpu::util::DeviceExt;
 /// Invocations per workgroup (one workgroup steps one trial).
 const WORKGROUP: u32 = 64;
 /// Steps per dispatch: long enough to amortise a submit, short enough for a
-/// responsive progress bar. Measured on lavapipe (Mesa 22.3): a dispatch of
-/// more than about 80 steps of the default layout ends early without an
-/// error, so every dispatch is verified (see `advance`) and kept short.
+/// responsive progress bar. Measured on lavapipe (Mesa 22.3): dispatches of
+/// more than about 80 dense or 150 lazy steps end early without an error, so
+/// every dispatch is verified (see `advance`) and kept short; 100 lazy steps
+/// per dispatch ran only 3 % faster than 20 there.
 const STEPS_PER_DISPATCH: u32 = 20;
 const STORAGE: wgpu::BufferUsages = wgpu::BufferUsages::STORAGE
     .union(wgpu::BufferUsages::COPY_SRC)
