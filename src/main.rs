@@ -101,6 +101,10 @@ enum Command {
     /// Mean and standard error of the final error for each cell of a results directory.
     Summarize {
         dir: PathBuf,
+        /// Pool the feedback cells by the levels of these keys (comma-separated),
+        /// as the paper's marginal tables, e.g. --by p_feedback or --by p_correct,smear.
+        #[arg(long, value_delimiter = ',')]
+        by: Vec<String>,
         #[arg(long, value_enum, default_value_t = Format::Table)]
         format: Format,
     },
@@ -408,8 +412,14 @@ fn execute(command: Command) -> anyhow::Result<()> {
             print!("{}", hfsweep::plan::parameters());
             Ok(())
         }
-        Command::Summarize { dir, format } => {
-            print!("{}", summary::summarize(&dir)?.render(format));
+        Command::Summarize { dir, by, format } => {
+            let cells = summary::summarize(&dir)?;
+            let table = if by.is_empty() {
+                cells
+            } else {
+                cells.marginal(&by)?
+            };
+            print!("{}", table.render(format));
             Ok(())
         }
     }

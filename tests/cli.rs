@@ -72,6 +72,38 @@ fn run_then_summarize_the_smoke_sweep() {
     assert_eq!(cells[4]["n"], 8);
     let o = hfsweep(&["summarize", out.to_str().unwrap(), "--format", "csv"]);
     assert_eq!(stdout(&o).lines().count(), 6);
+    // Every feedback cell against the control group, Holm-adjusted.
+    assert!(cells[0]["p_welch"].is_number() && cells[0]["p_holm"].is_number());
+    assert!(cells[0]["p_holm"].as_f64() >= cells[0]["p_welch"].as_f64());
+    assert!(
+        cells[4]["p_welch"].is_null(),
+        "the control is not compared with itself"
+    );
+
+    // The paper's marginal tables: feedback cells pooled per level.
+    let o = hfsweep(&[
+        "summarize",
+        out.to_str().unwrap(),
+        "--by",
+        "p_feedback",
+        "--format",
+        "json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let levels: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let levels = levels.as_array().unwrap();
+    assert_eq!(levels.len(), 2);
+    assert_eq!(levels[0]["params"]["p_feedback"], "0.05");
+    assert_eq!(levels[0]["n"], 16);
+    let mean = |c: &serde_json::Value| c["mean"].as_f64().unwrap();
+    let pooled = (mean(&cells[0]) + mean(&cells[1])) / 2.0;
+    assert!(
+        (mean(&levels[0]) - pooled).abs() < 1e-12,
+        "a level is its cells pooled"
+    );
+    let o = hfsweep(&["summarize", out.to_str().unwrap(), "--by", "p_feedbak"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("p_feedbak") && stderr(&o).contains("p_feedback"));
 
     // Rerunning into the same directory is refused, and leaves the results alone.
     let before = std::fs::read(out.join("trials/part-00000.parquet")).unwrap();

@@ -4,6 +4,7 @@
 
 pub mod manifest;
 mod schema;
+pub mod stats;
 pub mod summary;
 
 pub use schema::{curves_batch, trials_batch, CURVES, TRIALS};

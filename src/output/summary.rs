@@ -1,8 +1,11 @@
 //! Per-cell summaries of a results directory: the paper's statistic, mean
-//! and standard error of the final error.
+//! and standard error of the final error, each cell against the control
+//! group (the cells without feedback, p_feedback = 0) by Welch's t-test with
+//! Holm's correction across cells, and marginal tables over chosen keys.
 
-use super::{read_table, TRIALS};
+use super::{read_table, stats, TRIALS};
 use crate::model::params::SPECS;
+use crate::sweep::InputError;
 use anyhow::{bail, Context};
 use arrow_array::{
     Array, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray, UInt32Array,
@@ -23,6 +26,17 @@ pub struct CellSummary {
     pub diverged: usize,
     pub mean: Option<f64>,
     pub sem: Option<f64>,
+    /// Mean minus the control group's mean, Welch's two-sided p and Holm's
+    /// adjustment of it across the cells compared (feedback cells only).
+    pub vs_control: Option<f64>,
+    pub p_welch: Option<f64>,
+    pub p_holm: Option<f64>,
+    /// The finished trials' final errors.
+    #[serde(skip)]
+    pub errors: Vec<f64>,
+    /// Every parameter's value, in registry order.
+    #[serde(skip)]
+    pub values: Vec<String>,
 }
 
 /// The cells of a results directory, in cell order, and the names of the
@@ -30,6 +44,8 @@ pub struct CellSummary {
 pub struct Summary {
     pub varying: Vec<String>,
     pub cells: Vec<CellSummary>,
+    /// What a row is: a `cell`, or a `level` of a marginal table.
+    pub row: &'static str,
 }
 
 /// Reads `dir/trials` and summarises it per cell.
@@ -80,13 +96,57 @@ pub fn summarize(dir: &Path) -> anyhow::Result<Summary> {
                 diverged,
                 mean,
                 sem,
+                vs_control: None,
+                p_welch: None,
+                p_holm: None,
+                errors,
+                values,
             }
         })
         .collect();
-    Ok(Summary {
+    let mut summary = Summary {
         varying: varying.iter().map(|&i| SPECS[i].name.to_string()).collect(),
         cells,
-    })
+        row: "cell",
+    };
+    let control = summary.control();
+    compare(&mut summary.cells, &control);
+    Ok(summary)
+}
+
+/// Fills each non-control cell's comparison with the control sample and
+/// Holm-adjusts the p-values across them.
+fn compare(cells: &mut [CellSummary], control: &[f64]) {
+    let (Some(base), _) = mean_sem(control) else {
+        return;
+    };
+    let mut tested = Vec::new();
+    for (k, c) in cells.iter_mut().enumerate() {
+        if is_control(&c.values) {
+            continue;
+        }
+        c.vs_control = c.mean.map(|m| m - base);
+        if let Some((_, _, p)) = stats::welch(&c.errors, control) {
+            c.p_welch = Some(p);
+            tested.push(k);
+        }
+    }
+    let p: Vec<f64> = tested
+        .iter()
+        .map(|&k| cells[k].p_welch.expect("tested"))
+        .collect();
+    for (&k, adjusted) in tested.iter().zip(stats::holm(&p)) {
+        cells[k].p_holm = Some(adjusted);
+    }
+}
+
+/// The control condition: no feedback at all.
+fn is_control(values: &[String]) -> bool {
+    let i = SPECS
+        .iter()
+        .position(|s| s.name == "p_feedback")
+        .expect("p_feedback is a parameter");
+    values[i].parse::<f64>().is_ok_and(|p| p == 0.0)
 }
 
 /// Mean and standard error of the mean (sample standard deviation / √n).
@@ -143,6 +203,83 @@ pub enum Format {
 }
 
 impl Summary {
+    /// The final errors of every control trial, pooled.
+    pub fn control(&self) -> Vec<f64> {
+        self.cells
+            .iter()
+            .filter(|c| is_control(&c.values))
+            .flat_map(|c| c.errors.iter().copied())
+            .collect()
+    }
+
+    /// The feedback cells pooled by the levels of `keys`: the paper's marginal
+    /// tables, each level against the control group.
+    pub fn marginal(&self, keys: &[String]) -> Result<Summary, InputError> {
+        let mut index = Vec::new();
+        for key in keys {
+            match SPECS.iter().position(|s| s.name == key) {
+                Some(i) => index.push(i),
+                None => {
+                    return Err(InputError::new(format!(
+                        "--by: `{key}` is not a parameter; the parameters that vary in this sweep are: {}",
+                        self.varying.join(", ")
+                    )))
+                }
+            }
+        }
+        let mut levels: BTreeMap<Vec<String>, CellSummary> = BTreeMap::new();
+        for c in self.cells.iter().filter(|c| !is_control(&c.values)) {
+            let level: Vec<String> = index.iter().map(|&i| c.values[i].clone()).collect();
+            let entry = levels.entry(level.clone()).or_insert_with(|| CellSummary {
+                cell: 0,
+                group: c.group.clone(),
+                params: keys.iter().cloned().zip(level).collect(),
+                n: 0,
+                diverged: 0,
+                mean: None,
+                sem: None,
+                vs_control: None,
+                p_welch: None,
+                p_holm: None,
+                errors: Vec::new(),
+                values: c.values.clone(),
+            });
+            entry.errors.extend(&c.errors);
+            entry.diverged += c.diverged;
+            if entry.group != c.group {
+                entry.group = "(several)".into();
+            }
+        }
+        let mut cells: Vec<CellSummary> = levels
+            .into_values()
+            .enumerate()
+            .map(|(k, mut c)| {
+                c.cell = k as u32;
+                c.n = c.errors.len();
+                (c.mean, c.sem) = mean_sem(&c.errors);
+                c
+            })
+            .collect();
+        // Sort by the keys' numeric values where they have them.
+        cells.sort_by(|a, b| {
+            keys.iter()
+                .map(
+                    |k| match (a.params[k].parse::<f64>(), b.params[k].parse::<f64>()) {
+                        (Ok(x), Ok(y)) => x.total_cmp(&y),
+                        _ => a.params[k].cmp(&b.params[k]),
+                    },
+                )
+                .find(|o| o.is_ne())
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
+        compare(&mut cells, &self.control());
+        Ok(Summary {
+            varying: keys.to_vec(),
+            cells,
+            row: "level",
+        })
+    }
+
     pub fn render(&self, format: Format) -> String {
         match format {
             Format::Json => {
@@ -182,10 +319,19 @@ impl Summary {
     }
 
     fn rows(&self) -> Vec<Vec<String>> {
-        let mut header = vec!["cell".to_string(), "group".to_string()];
+        let mut header = vec![self.row.to_string(), "group".to_string()];
         header.extend(self.varying.iter().cloned());
         header.extend(["n", "diverged", "mean_final_error", "sem"].map(String::from));
+        let compared = self.cells.iter().any(|c| c.p_welch.is_some());
+        if compared {
+            header.extend(["vs_control", "p_welch", "p_holm"].map(String::from));
+        }
         let opt = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:.4}"));
+        let p = |x: Option<f64>| match x {
+            None => String::new(),
+            Some(v) if v >= 1e-3 => format!("{v:.4}"),
+            Some(v) => format!("{v:.2e}"),
+        };
         let mut rows = vec![header];
         for c in &self.cells {
             let mut row = vec![c.cell.to_string(), c.group.clone()];
@@ -196,6 +342,9 @@ impl Summary {
                 opt(c.mean),
                 opt(c.sem),
             ]);
+            if compared {
+                row.extend([opt(c.vs_control), p(c.p_welch), p(c.p_holm)]);
+            }
             rows.push(row);
         }
         rows
