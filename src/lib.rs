@@ -11,5 +11,6 @@ pub mod merge;
 pub mod model;
 pub mod output;
 pub mod plan;
+pub mod plot;
 pub mod run;
 pub mod sweep;

@@ -49,6 +49,22 @@ enum Command {
         #[command(flatten)]
         how: BackendArgs,
     },
+    /// Draw the paper's Figure 2, learning curves and a heatmap of a results
+    /// directory (PNG and SVG, with each figure's numbers as CSV).
+    Plot {
+        dir: PathBuf,
+        /// Where to write the figures [default: DIR/figures].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Draw one learning curve per level of this key instead of per cell.
+        #[arg(long)]
+        by: Option<String>,
+        /// The heatmap's axes [default: the first two swept parameters].
+        #[arg(long)]
+        x: Option<String>,
+        #[arg(long)]
+        y: Option<String>,
+    },
     /// Compact the parts of one or more results directories of the same sweep
     /// (e.g. a cluster's shards) into one file per table.
     Merge {
@@ -309,6 +325,15 @@ fn execute(command: Command) -> anyhow::Result<()> {
                 return Err(anyhow::anyhow!(
                     "interrupted; continue with the same command and --resume"
                 ));
+            }
+            Ok(())
+        }
+        Command::Plot { dir, out, by, x, y } => {
+            let out = out.unwrap_or_else(|| dir.join("figures"));
+            let request = hfsweep::plot::Request { by, x, y };
+            let figures = hfsweep::plot::figures(&dir, &request)?;
+            for path in hfsweep::plot::write(&figures, &out)? {
+                println!("{}", path.display());
             }
             Ok(())
         }

@@ -9,6 +9,7 @@ use crate::sweep::InputError;
 use anyhow::{bail, Context};
 use arrow_array::{
     Array, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray, UInt32Array,
+    UInt64Array,
 };
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -37,6 +38,35 @@ pub struct CellSummary {
     /// Every parameter's value, in registry order.
     #[serde(skip)]
     pub values: Vec<String>,
+    /// The ids of all the cell's trials, diverged ones included.
+    #[serde(skip)]
+    pub trials: Vec<u64>,
+}
+
+impl CellSummary {
+    fn empty(cell: u32, group: &str, values: Vec<String>) -> CellSummary {
+        CellSummary {
+            cell,
+            group: group.to_string(),
+            params: BTreeMap::new(),
+            n: 0,
+            diverged: 0,
+            mean: None,
+            sem: None,
+            vs_control: None,
+            p_welch: None,
+            p_holm: None,
+            errors: Vec::new(),
+            values,
+            trials: Vec::new(),
+        }
+    }
+
+    /// n, mean and SEM from the errors gathered.
+    fn finish(&mut self) {
+        self.n = self.errors.len();
+        (self.mean, self.sem) = mean_sem(&self.errors);
+    }
 }
 
 /// The cells of a results directory, in cell order, and the names of the
@@ -51,11 +81,12 @@ pub struct Summary {
 /// Reads `dir/trials` and summarises it per cell.
 pub fn summarize(dir: &Path) -> anyhow::Result<Summary> {
     let batches = read_table(dir, TRIALS)?;
-    let mut rows: BTreeMap<u32, (String, Vec<String>, Vec<f64>, usize)> = BTreeMap::new();
+    let mut rows: BTreeMap<u32, CellSummary> = BTreeMap::new();
     let mut distinct: Vec<std::collections::BTreeSet<String>> =
         vec![Default::default(); SPECS.len()];
     for batch in &batches {
         let cell: &UInt32Array = column(batch, "cell")?;
+        let trial_id: &UInt64Array = column(batch, "trial_id")?;
         let group: &StringArray = column(batch, "group")?;
         let final_error: &Float64Array = column(batch, "final_error")?;
         let diverged: &BooleanArray = column(batch, "diverged")?;
@@ -70,11 +101,12 @@ pub fn summarize(dir: &Path) -> anyhow::Result<Summary> {
             }
             let entry = rows
                 .entry(cell.value(r))
-                .or_insert_with(|| (group.value(r).to_string(), values, Vec::new(), 0));
+                .or_insert_with(|| CellSummary::empty(cell.value(r), group.value(r), values));
+            entry.trials.push(trial_id.value(r));
             if diverged.value(r) || final_error.is_null(r) {
-                entry.3 += 1;
+                entry.diverged += 1;
             } else {
-                entry.2.push(final_error.value(r));
+                entry.errors.push(final_error.value(r));
             }
         }
     }
@@ -82,26 +114,14 @@ pub fn summarize(dir: &Path) -> anyhow::Result<Summary> {
         .filter(|&i| distinct[i].len() > 1)
         .collect();
     let cells = rows
-        .into_iter()
-        .map(|(cell, (group, values, errors, diverged))| {
-            let (mean, sem) = mean_sem(&errors);
-            CellSummary {
-                cell,
-                group,
-                params: varying
-                    .iter()
-                    .map(|&i| (SPECS[i].name.to_string(), values[i].clone()))
-                    .collect(),
-                n: errors.len(),
-                diverged,
-                mean,
-                sem,
-                vs_control: None,
-                p_welch: None,
-                p_holm: None,
-                errors,
-                values,
-            }
+        .into_values()
+        .map(|mut c| {
+            c.params = varying
+                .iter()
+                .map(|&i| (SPECS[i].name.to_string(), c.values[i].clone()))
+                .collect();
+            c.finish();
+            c
         })
         .collect();
     let mut summary = Summary {
@@ -230,21 +250,13 @@ impl Summary {
         let mut levels: BTreeMap<Vec<String>, CellSummary> = BTreeMap::new();
         for c in self.cells.iter().filter(|c| !is_control(&c.values)) {
             let level: Vec<String> = index.iter().map(|&i| c.values[i].clone()).collect();
-            let entry = levels.entry(level.clone()).or_insert_with(|| CellSummary {
-                cell: 0,
-                group: c.group.clone(),
-                params: keys.iter().cloned().zip(level).collect(),
-                n: 0,
-                diverged: 0,
-                mean: None,
-                sem: None,
-                vs_control: None,
-                p_welch: None,
-                p_holm: None,
-                errors: Vec::new(),
-                values: c.values.clone(),
+            let entry = levels.entry(level.clone()).or_insert_with(|| {
+                let mut l = CellSummary::empty(0, &c.group, c.values.clone());
+                l.params = keys.iter().cloned().zip(level).collect();
+                l
             });
             entry.errors.extend(&c.errors);
+            entry.trials.extend(&c.trials);
             entry.diverged += c.diverged;
             if entry.group != c.group {
                 entry.group = "(several)".into();
@@ -255,8 +267,7 @@ impl Summary {
             .enumerate()
             .map(|(k, mut c)| {
                 c.cell = k as u32;
-                c.n = c.errors.len();
-                (c.mean, c.sem) = mean_sem(&c.errors);
+                c.finish();
                 c
             })
             .collect();

@@ -1,0 +1,158 @@
+//! `hfsweep plot`: every figure as a valid PNG and SVG, with CSV numbers
+//! equal to the summary's.
+
+use std::path::Path;
+use std::process::Command;
+
+fn hfsweep(args: &[&str]) -> std::process::Output {
+    let o = Command::new(env!("CARGO_BIN_EXE_hfsweep"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+/// The smoke sweep's results, run once per test binary.
+fn results(name: &str) -> std::path::PathBuf {
+    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&out);
+    hfsweep(&[
+        "run",
+        "sweeps/smoke.toml",
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    out
+}
+
+/// Equal to the last bits that JSON's decimal round trip keeps.
+fn same(a: &str, b: &serde_json::Value) -> bool {
+    let (a, b) = (a.parse::<f64>().unwrap(), b.as_f64().unwrap());
+    (a - b).abs() <= 1e-15 * a.abs().max(1.0)
+}
+
+fn csv(path: &Path) -> Vec<Vec<String>> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .map(|f| f.trim_matches('"').to_string())
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+fn plot_writes_valid_figures_whose_numbers_are_the_summarys() {
+    let dir = results("plot-smoke");
+    let figures = dir.join("figures");
+    hfsweep(&[
+        "plot",
+        dir.to_str().unwrap(),
+        "--x",
+        "p_feedback",
+        "--y",
+        "smear",
+    ]);
+    for name in ["figure2", "curves", "heatmap"] {
+        let png = std::fs::read(figures.join(format!("{name}.png"))).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{name}.png is not a PNG");
+        let svg = std::fs::read_to_string(figures.join(format!("{name}.svg"))).unwrap();
+        assert!(
+            svg.contains("<svg") && svg.trim_end().ends_with("</svg>"),
+            "{name}.svg"
+        );
+        assert!(figures.join(format!("{name}.csv")).exists());
+    }
+    // Figure 2's p_feedback panel is `summarize --by p_feedback`.
+    let o = hfsweep(&[
+        "summarize",
+        dir.to_str().unwrap(),
+        "--by",
+        "p_feedback",
+        "--format",
+        "json",
+    ]);
+    let levels: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let rows: Vec<_> = csv(&figures.join("figure2.csv"))
+        .into_iter()
+        .filter(|r| r[0] == "p_feedback")
+        .collect();
+    assert_eq!(rows.len(), levels.as_array().unwrap().len());
+    for (row, level) in rows.iter().zip(levels.as_array().unwrap()) {
+        assert_eq!(row[1], level["params"]["p_feedback"].as_str().unwrap());
+        assert_eq!(row[2].parse::<u64>().unwrap(), level["n"].as_u64().unwrap());
+        assert!(
+            same(&row[3], &level["mean"]) && same(&row[4], &level["sem"]),
+            "{row:?} vs {level}"
+        );
+    }
+    // The heatmap's cells are `summarize --by` over its two axes.
+    let o = hfsweep(&[
+        "summarize",
+        dir.to_str().unwrap(),
+        "--by",
+        "p_feedback,smear",
+        "--format",
+        "json",
+    ]);
+    let levels: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let heat = csv(&figures.join("heatmap.csv"));
+    assert_eq!(heat.len(), 4);
+    for level in levels.as_array().unwrap() {
+        let (x, y) = (
+            level["params"]["p_feedback"].as_str().unwrap(),
+            level["params"]["smear"].as_str().unwrap(),
+        );
+        let row = heat
+            .iter()
+            .find(|r| r[0] == x && r[1] == y)
+            .expect("a heatmap cell per level");
+        assert!(same(&row[3], &level["mean"]), "{row:?} vs {level}");
+    }
+    // One learning curve per cell (5 cells), 8 bins each.
+    let curves = csv(&figures.join("curves.csv"));
+    assert_eq!(curves.len(), 5 * 8);
+    assert!(
+        curves.iter().all(|r| r[2] == "8"),
+        "8 trials per cell and bin"
+    );
+}
+
+#[test]
+fn curves_can_be_drawn_per_level_of_a_key() {
+    let dir = results("plot-by");
+    let out = dir.join("by-smear");
+    hfsweep(&[
+        "plot",
+        dir.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--by",
+        "smear",
+        "--x",
+        "smear",
+        "--y",
+        "p_feedback",
+    ]);
+    let series: std::collections::BTreeSet<String> = csv(&out.join("curves.csv"))
+        .into_iter()
+        .map(|r| r[0].clone())
+        .collect();
+    assert_eq!(
+        series.into_iter().collect::<Vec<_>>(),
+        ["smear = 0", "smear = 0.2", "smear = 0.9"]
+    );
+    assert!(std::fs::read_to_string(out.join("heatmap.csv"))
+        .unwrap()
+        .starts_with("smear,p_feedback,"));
+}
