@@ -12,5 +12,6 @@ pub mod model;
 pub mod output;
 pub mod plan;
 pub mod plot;
+pub mod report;
 pub mod run;
 pub mod sweep;

@@ -65,6 +65,14 @@ enum Command {
         #[arg(long)]
         y: Option<String>,
     },
+    /// Write one self-contained HTML page of a results directory: the sweep,
+    /// the tables, the figures and, for the paper's sweep, the paper's claims.
+    Report {
+        dir: PathBuf,
+        /// The page to write [default: DIR/report.html].
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Compact the parts of one or more results directories of the same sweep
     /// (e.g. a cluster's shards) into one file per table.
     Merge {
@@ -335,6 +343,12 @@ fn execute(command: Command) -> anyhow::Result<()> {
             for path in hfsweep::plot::write(&figures, &out)? {
                 println!("{}", path.display());
             }
+            Ok(())
+        }
+        Command::Report { dir, out } => {
+            let out = out.unwrap_or_else(|| dir.join("report.html"));
+            hfsweep::output::write_file_atomic(&out, hfsweep::report::html(&dir)?.as_bytes())?;
+            println!("{}", out.display());
             Ok(())
         }
         Command::Merge { dirs, out, force } => {

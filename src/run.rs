@@ -206,6 +206,7 @@ pub fn run(
             break;
         }
         progress.set_message(format!("trials {written}/{}", share.len()));
+        let began = Instant::now();
         let outcomes = backend.run(sweep, trials, &|steps| progress.inc(steps))?;
         let file = Manifest::part_file(opts.shard, manifest.parts.len());
         let rows = output::trials_batch(sweep, trials, &outcomes, &provenance.backend);
@@ -216,6 +217,7 @@ pub fn run(
             file,
             backend: provenance.backend.clone(),
             trial_ids: trials.iter().map(|t| t.trial_id).collect(),
+            seconds: began.elapsed().as_secs_f64(),
         });
         manifest.save(out)?;
         written += trials.len();

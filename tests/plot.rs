@@ -18,12 +18,12 @@ fn hfsweep(args: &[&str]) -> std::process::Output {
 }
 
 /// The smoke sweep's results, run once per test binary.
-fn results(name: &str) -> std::path::PathBuf {
+fn results(sweep: &str, name: &str) -> std::path::PathBuf {
     let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
     let _ = std::fs::remove_dir_all(&out);
     hfsweep(&[
         "run",
-        "sweeps/smoke.toml",
+        sweep,
         "--backend",
         "cpu",
         "--out",
@@ -53,7 +53,7 @@ fn csv(path: &Path) -> Vec<Vec<String>> {
 
 #[test]
 fn plot_writes_valid_figures_whose_numbers_are_the_summarys() {
-    let dir = results("plot-smoke");
+    let dir = results("sweeps/paper.toml", "plot-paper");
     let figures = dir.join("figures");
     hfsweep(&[
         "plot",
@@ -107,7 +107,7 @@ fn plot_writes_valid_figures_whose_numbers_are_the_summarys() {
     ]);
     let levels: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let heat = csv(&figures.join("heatmap.csv"));
-    assert_eq!(heat.len(), 4);
+    assert_eq!(heat.len(), 9);
     for level in levels.as_array().unwrap() {
         let (x, y) = (
             level["params"]["p_feedback"].as_str().unwrap(),
@@ -119,18 +119,25 @@ fn plot_writes_valid_figures_whose_numbers_are_the_summarys() {
             .expect("a heatmap cell per level");
         assert!(same(&row[3], &level["mean"]), "{row:?} vs {level}");
     }
-    // One learning curve per cell (5 cells), 8 bins each.
+    // 28 cells are too many to draw: one curve per level of P(feedback), the
+    // control (P(feedback) = 0) among them, 100 bins each.
     let curves = csv(&figures.join("curves.csv"));
-    assert_eq!(curves.len(), 5 * 8);
+    assert_eq!(curves.len(), 4 * 100);
     assert!(
-        curves.iter().all(|r| r[2] == "8"),
-        "8 trials per cell and bin"
+        curves.iter().all(|r| r[2] == "63" || r[2] == "60"),
+        "trials per level and bin"
     );
+    // Figure 2 has its three panels.
+    let panels: std::collections::BTreeSet<String> = csv(&figures.join("figure2.csv"))
+        .into_iter()
+        .map(|r| r[0].clone())
+        .collect();
+    assert_eq!(panels.len(), 3);
 }
 
 #[test]
 fn curves_can_be_drawn_per_level_of_a_key() {
-    let dir = results("plot-by");
+    let dir = results("sweeps/smoke.toml", "plot-by");
     let out = dir.join("by-smear");
     hfsweep(&[
         "plot",

@@ -35,6 +35,9 @@ pub struct Part {
     pub file: String,
     pub backend: String,
     pub trial_ids: Vec<u64>,
+    /// Wall-clock seconds the batch took to run and write.
+    #[serde(default)]
+    pub seconds: f64,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]

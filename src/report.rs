@@ -1,0 +1,323 @@
+//! `hfsweep report`: one self-contained HTML page for a results directory:
+//! the sweep, how it ran, the summary tables, the figures (inline SVG), and
+//! for a sweep of the paper's three feedback factors, the paper's reported
+//! numbers (MODEL.md §8) beside ours with a verdict per claim.
+
+use crate::output::manifest::Manifest;
+use crate::output::stats::welch;
+use crate::output::summary::{summarize, CellSummary, Summary};
+use crate::plot::{self, Figure, FACTORS};
+use std::fmt::Write;
+use std::path::Path;
+
+/// One of the paper's claims with our numbers and whether they agree.
+#[derive(Clone, Debug)]
+pub struct Claim {
+    pub claim: &'static str,
+    pub paper: String,
+    pub ours: String,
+    pub verdict: &'static str,
+}
+
+fn pm(c: &CellSummary) -> String {
+    match (c.mean, c.sem) {
+        (Some(m), Some(s)) => format!("{m:.3} ± {s:.3} (n = {})", c.n),
+        (Some(m), None) => format!("{m:.3} (n = {})", c.n),
+        _ => "—".into(),
+    }
+}
+
+/// Whether a mean ± SEM lies within two combined standard errors of the
+/// paper's mean ± SEM.
+fn agrees(c: &CellSummary, paper: (f64, f64)) -> &'static str {
+    match (c.mean, c.sem) {
+        (Some(m), Some(s)) if (m - paper.0).abs() <= 2.0 * (s * s + paper.1 * paper.1).sqrt() => {
+            "agrees (within 2 combined SE)"
+        }
+        (Some(_), _) => "differs",
+        _ => "no data",
+    }
+}
+
+/// The paper's claims (MODEL.md §8) checked against a sweep of its three
+/// factors and a control group; empty for other sweeps.
+pub fn paper_claims(summary: &Summary) -> anyhow::Result<Vec<Claim>> {
+    if !FACTORS
+        .iter()
+        .all(|f| summary.varying.iter().any(|v| v == f))
+    {
+        return Ok(Vec::new());
+    }
+    let control = summary.control();
+    if control.is_empty() {
+        return Ok(Vec::new());
+    }
+    let mut claims = Vec::new();
+    let mut pooled = summary.cells[0].clone();
+    pooled.errors = control;
+    pooled.n = pooled.errors.len();
+    (pooled.mean, pooled.sem) = crate::output::summary::mean_sem(&pooled.errors);
+    claims.push(Claim {
+        claim: "control group (no feedback)",
+        paper: "0.22 ± 0.02 (n = 60)".into(),
+        ours: pm(&pooled),
+        verdict: agrees(&pooled, (0.22, 0.02)),
+    });
+    let feedback: Vec<&CellSummary> = summary
+        .cells
+        .iter()
+        .filter(|c| c.p_welch.is_some())
+        .collect();
+    if let Some(best) = feedback.iter().min_by(|a, b| by_mean(a, b)) {
+        claims.push(Claim {
+            claim: "best feedback condition",
+            paper: "0.12 ± 0.01 (n = 7)".into(),
+            ours: format!("{} at {}", pm(best), cell_name(best)),
+            verdict: agrees(best, (0.12, 0.01)),
+        });
+        let helps =
+            best.vs_control.is_some_and(|d| d < 0.0) && best.p_holm.is_some_and(|p| p < 0.05);
+        claims.push(Claim {
+            claim: "feedback helps: the best condition below the control group",
+            paper: "0.12 against 0.22".into(),
+            ours: format!(
+                "{:+.3} (Holm-adjusted Welch p = {:.2e})",
+                best.vs_control.unwrap_or(f64::NAN),
+                best.p_holm.unwrap_or(f64::NAN)
+            ),
+            verdict: if helps {
+                "reproduced"
+            } else {
+                "not reproduced"
+            },
+        });
+    }
+    let paper_worst = feedback.iter().find(|c| {
+        [("p_feedback", 0.09), ("p_correct", 0.9), ("smear", 0.9)]
+            .iter()
+            .all(|(k, v)| {
+                c.params[*k]
+                    .parse::<f64>()
+                    .is_ok_and(|x| (x - v).abs() < 1e-9)
+            })
+    });
+    if let (Some(pw), Some(worst)) = (paper_worst, feedback.iter().max_by(|a, b| by_mean(a, b))) {
+        let same = pw.cell == worst.cell;
+        claims.push(Claim {
+            claim: "worst condition: P(feedback) 0.09, P(correct) 0.9, smear 0.9",
+            paper: "0.38 ± 0.18 (n = 4), the worst".into(),
+            ours: format!(
+                "{}; our worst is {} at {}",
+                pm(pw),
+                pm(worst),
+                cell_name(worst)
+            ),
+            verdict: if same {
+                "reproduced: also our worst"
+            } else {
+                "not reproduced: not our worst"
+            },
+        });
+    }
+    let direction =
+        |factor: &str, claim: &'static str, paper: &str, want: Shape| -> anyhow::Result<Claim> {
+            let levels = summary.marginal(&[factor.to_string()])?;
+            let means: Vec<String> = levels
+                .cells
+                .iter()
+                .map(|c| format!("{} → {:.4}", c.params[factor], c.mean.unwrap_or(f64::NAN)))
+                .collect();
+            let (first, last) = (&levels.cells[0], &levels.cells[levels.cells.len() - 1]);
+            let p = welch(&first.errors, &last.errors).map_or(f64::NAN, |(_, _, p)| p);
+            let lowest = levels
+                .cells
+                .iter()
+                .enumerate()
+                .min_by(|a, b| by_mean(a.1, b.1))
+                .map_or(0, |(i, _)| i);
+            let ok = match want {
+                Shape::LowestBest => lowest == 0,
+                Shape::Flat => p > 0.05,
+                Shape::MiddleBest => lowest > 0 && lowest + 1 < levels.cells.len(),
+            };
+            Ok(Claim {
+                claim,
+                paper: paper.into(),
+                ours: format!(
+                    "{} (lowest vs highest level: Welch p = {p:.2e})",
+                    means.join(", ")
+                ),
+                verdict: if ok { "reproduced" } else { "not reproduced" },
+            })
+        };
+    claims.push(direction(
+        "p_feedback",
+        "effect of P(feedback)",
+        "lower P(feedback) did better",
+        Shape::LowestBest,
+    )?);
+    claims.push(direction(
+        "p_correct",
+        "effect of P(correct)",
+        "little effect in the tested range",
+        Shape::Flat,
+    )?);
+    claims.push(direction(
+        "smear",
+        "effect of smear",
+        "an intermediate smear was best",
+        Shape::MiddleBest,
+    )?);
+    Ok(claims)
+}
+
+fn by_mean(a: &CellSummary, b: &CellSummary) -> std::cmp::Ordering {
+    let m = |c: &CellSummary| c.mean.unwrap_or(f64::INFINITY);
+    m(a).total_cmp(&m(b))
+}
+
+#[derive(Clone, Copy)]
+enum Shape {
+    LowestBest,
+    Flat,
+    MiddleBest,
+}
+
+fn cell_name(c: &CellSummary) -> String {
+    c.params
+        .iter()
+        .map(|(k, v)| format!("{k} = {v}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+fn table(summary: &Summary) -> String {
+    let mut rows = summary.render(crate::output::summary::Format::Csv);
+    rows.pop();
+    let mut html = String::from("<table>\n");
+    for (i, line) in rows.lines().enumerate() {
+        let tag = if i == 0 { "th" } else { "td" };
+        html += "<tr>";
+        for field in split_csv(line) {
+            let _ = write!(html, "<{tag}>{}</{tag}>", escape(&field));
+        }
+        html += "</tr>\n";
+    }
+    html + "</table>\n"
+}
+
+fn split_csv(line: &str) -> Vec<String> {
+    let mut fields = vec![String::new()];
+    let mut quoted = false;
+    for ch in line.chars() {
+        match ch {
+            '"' => quoted = !quoted,
+            ',' if !quoted => fields.push(String::new()),
+            c => fields.last_mut().expect("a field").push(c),
+        }
+    }
+    fields
+}
+
+/// How the directory's runs went, from its manifests.
+fn run_info(dir: &Path) -> String {
+    let mut backends = std::collections::BTreeSet::new();
+    let (mut seconds, mut parts, mut trials) = (0.0, 0, 0);
+    for entry in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if !(name.starts_with("manifest") && name.ends_with(".json")) {
+            continue;
+        }
+        let Ok(text) = std::fs::read_to_string(entry.path()) else {
+            continue;
+        };
+        let Ok(m) = serde_json::from_str::<Manifest>(&text) else {
+            continue;
+        };
+        for p in &m.parts {
+            backends.insert(p.backend.clone());
+            seconds += p.seconds;
+            parts += 1;
+            trials += p.trial_ids.len();
+        }
+    }
+    if parts == 0 {
+        return "<p>No manifest here (merged results): the backend of each trial is in the <code>backend</code> column of <code>trials/</code>.</p>\n".into();
+    }
+    format!(
+        "<p>{trials} trials in {parts} parts on {}; {seconds:.1} s of compute (the batches' wall-clock time, summed).</p>\n",
+        escape(&backends.into_iter().collect::<Vec<_>>().join(", "))
+    )
+}
+
+/// The report's HTML. A script marks, on load, how many figures rendered
+/// (`data-figures-rendered` on the body), for headless checks.
+pub fn html(dir: &Path) -> anyhow::Result<String> {
+    let summary = summarize(dir)?;
+    let source = std::fs::read_to_string(dir.join("sweep.toml")).unwrap_or_default();
+    let name = source
+        .lines()
+        .find_map(|l| {
+            l.trim()
+                .strip_prefix("name")
+                .and_then(|r| r.trim().strip_prefix('='))
+        })
+        .map(|n| n.trim().trim_matches(['"', '\'']).to_string())
+        .unwrap_or_else(|| dir.display().to_string());
+    let figures: Vec<Figure> = plot::figures(dir, &plot::Request::default())?;
+    let mut h = String::new();
+    let _ = write!(
+        h,
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>hfsweep: {}</title>\n<style>\
+         body{{font-family:sans-serif;max-width:1250px;margin:2em auto;color:#222}}\
+         table{{border-collapse:collapse;margin:1em 0;font-size:90%}}td,th{{border:1px solid #ccc;padding:2px 8px;text-align:right}}\
+         th{{background:#f3f3f3}}pre{{background:#f7f7f7;padding:1em;overflow:auto}}figure{{margin:1em 0}}\
+         .verdict{{font-weight:bold}}</style></head>\n<body data-figures=\"{}\">\n<h1>Sweep <code>{}</code></h1>\n",
+        escape(&name),
+        figures.len(),
+        escape(&name)
+    );
+    h += &run_info(dir);
+    let claims = paper_claims(&summary)?;
+    if !claims.is_empty() {
+        h += "<h2>Against the paper (MODEL.md §8)</h2>\n<table><tr><th>claim</th><th>paper</th><th>here</th><th>verdict</th></tr>\n";
+        for c in &claims {
+            let _ = writeln!(
+                h,
+                "<tr><td>{}</td><td>{}</td><td>{}</td><td class=\"verdict\">{}</td></tr>",
+                escape(c.claim),
+                escape(&c.paper),
+                escape(&c.ours),
+                c.verdict
+            );
+        }
+        h += "</table>\n";
+    }
+    h += "<h2>Figures</h2>\n";
+    for f in &figures {
+        let _ = writeln!(
+            h,
+            "<figure class=\"figure\">{}<figcaption>{}</figcaption></figure>",
+            f.svg()?,
+            escape(&f.title())
+        );
+    }
+    h += "<h2>Cells</h2>\n<p>Final error: the mean tracking error over the last half of each trial (rad). Each feedback cell is compared with the control group (p_feedback = 0) by Welch's t-test, Holm-adjusted across cells.</p>\n";
+    h += &table(&summary);
+    for factor in FACTORS
+        .iter()
+        .filter(|f| summary.varying.iter().any(|v| v == *f))
+    {
+        let _ = writeln!(h, "<h3>By {factor} (feedback cells pooled)</h3>");
+        h += &table(&summary.marginal(&[factor.to_string()])?);
+    }
+    let _ = write!(h, "<h2>Sweep file</h2>\n<pre>{}</pre>\n", escape(&source));
+    h += "<script>\nwindow.addEventListener('load', () => {\n  const ok = [...document.querySelectorAll('figure svg')].filter(s => s.getBBox().width > 0 && s.querySelectorAll('*').length > 10);\n  document.body.dataset.figuresRendered = ok.length;\n});\n</script>\n</body></html>\n";
+    Ok(h)
+}

@@ -1,0 +1,137 @@
+//! `hfsweep report` writes one self-contained HTML page that a headless
+//! browser renders with every figure; `examples/curves.py` redraws the
+//! curves from the same results. Without Chromium the browser check skips
+//! loudly, unless HFSWEEP_REQUIRE_BROWSER=1 (CI), where it fails.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn hfsweep(args: &[&str]) -> std::process::Output {
+    let o = Command::new(env!("CARGO_BIN_EXE_hfsweep"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+fn results(sweep: &str, name: &str) -> PathBuf {
+    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&out);
+    hfsweep(&[
+        "run",
+        sweep,
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    out
+}
+
+#[test]
+fn the_report_is_one_page_with_its_figures_and_tables() {
+    let dir = results("sweeps/paper.toml", "report-paper");
+    hfsweep(&["report", dir.to_str().unwrap()]);
+    let page = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    assert!(page.starts_with("<!DOCTYPE html>") && page.trim_end().ends_with("</html>"));
+    assert_eq!(page.matches("<figure").count(), 3);
+    assert!(
+        !page.contains("src=\"http") && !page.contains("href=\"http"),
+        "the page needs the network"
+    );
+    // The summary's numbers are the page's.
+    let o = hfsweep(&["summarize", dir.to_str().unwrap(), "--format", "csv"]);
+    for line in String::from_utf8_lossy(&o.stdout).lines().skip(1) {
+        let mean = line.split(',').nth(8).unwrap();
+        assert!(
+            page.contains(&format!("<td>{mean}</td>")),
+            "{mean} is not in the report"
+        );
+    }
+    assert!(
+        page.contains("name = \"paper\""),
+        "the sweep file is on the page"
+    );
+    // The paper's seven claims, each with a verdict.
+    let claims = &page[page.find("Against the paper").expect("the paper's claims")
+        ..page.find("<h2>Figures").unwrap()];
+    assert_eq!(claims.matches("class=\"verdict\"").count(), 7, "{claims}");
+
+    let chromium = ["chromium", "chromium-browser", "google-chrome"]
+        .into_iter()
+        .find(|c| {
+            Command::new(c)
+                .arg("--version")
+                .output()
+                .is_ok_and(|o| o.status.success())
+        });
+    let Some(chromium) = chromium else {
+        if std::env::var("HFSWEEP_REQUIRE_BROWSER").is_ok_and(|v| v == "1") {
+            panic!("HFSWEEP_REQUIRE_BROWSER=1 but no Chromium: apt-get install chromium");
+        }
+        eprintln!("SKIPPED: no Chromium to render the report (apt-get install chromium)");
+        return;
+    };
+    let profile = Path::new(env!("CARGO_TARGET_TMPDIR")).join("chromium-profile");
+    let url = format!(
+        "file://{}",
+        std::fs::canonicalize(dir.join("report.html"))
+            .unwrap()
+            .display()
+    );
+    let o = Command::new(chromium)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--virtual-time-budget=5000",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .args(["--dump-dom", &url])
+        .output()
+        .unwrap();
+    let dom = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        dom.contains("data-figures-rendered=\"3\""),
+        "not every figure rendered: {}",
+        &dom[..dom.len().min(400)]
+    );
+}
+
+#[test]
+fn the_python_example_redraws_the_curves() {
+    let dir = results("sweeps/smoke.toml", "report-example");
+    let png = dir.join("example-curves.png");
+    let o = Command::new("python3")
+        .args([
+            "examples/curves.py",
+            dir.to_str().unwrap(),
+            png.to_str().unwrap(),
+            "--by",
+            "smear",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("3 curves"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    assert_eq!(&std::fs::read(&png).unwrap()[..4], b"\x89PNG");
+}
