@@ -2,35 +2,9 @@
 //! equal to the summary's.
 
 use std::path::Path;
-use std::process::Command;
 
-fn hfsweep(args: &[&str]) -> std::process::Output {
-    let o = Command::new(env!("CARGO_BIN_EXE_hfsweep"))
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
-}
-
-/// The smoke sweep's results, run once per test binary.
-fn results(sweep: &str, name: &str) -> std::path::PathBuf {
-    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&out);
-    hfsweep(&[
-        "run",
-        sweep,
-        "--backend",
-        "cpu",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    out
-}
+mod common;
+use common::{hfsweep, results};
 
 /// Equal to the last bits that JSON's decimal round trip keeps.
 fn same(a: &str, b: &serde_json::Value) -> bool {

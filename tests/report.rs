@@ -3,35 +3,11 @@
 //! curves from the same results. Without Chromium the browser check skips
 //! loudly, unless HFSWEEP_REQUIRE_BROWSER=1 (CI), where it fails.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
-fn hfsweep(args: &[&str]) -> std::process::Output {
-    let o = Command::new(env!("CARGO_BIN_EXE_hfsweep"))
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
-}
-
-fn results(sweep: &str, name: &str) -> PathBuf {
-    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&out);
-    hfsweep(&[
-        "run",
-        sweep,
-        "--backend",
-        "cpu",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    out
-}
+mod common;
+use common::{hfsweep, results};
 
 #[test]
 fn the_report_is_one_page_with_its_figures_and_tables() {

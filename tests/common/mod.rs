@@ -1,6 +1,38 @@
-//! What the GPU test files share.
+//! What the test files share; each uses a part of it.
+#![allow(dead_code)]
 
 use hfsweep::backend::gpu::Gpu;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// Runs the binary and insists that it succeeds.
+pub fn hfsweep(args: &[&str]) -> Output {
+    let o = Command::new(env!("CARGO_BIN_EXE_hfsweep"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+/// A sweep's results on the fast CPU backend, in a directory of the test's own.
+pub fn results(sweep: &str, name: &str) -> PathBuf {
+    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&out);
+    hfsweep(&[
+        "run",
+        sweep,
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    out
+}
 
 /// The first adapter wgpu finds, with an optional memory budget. With no
 /// adapter the caller skips loudly, unless HFSWEEP_REQUIRE_GPU=1 (CI), where
