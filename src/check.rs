@@ -2,7 +2,8 @@
 //!
 //! - *one-step*: CPU states at several steps are copied into the GPU and both
 //!   step once; every scalar and vector must agree within `ONE_STEP_TOL`. A
-//!   wrong formula shows here however chaotic the run is later.
+//!   wrong formula shows here however chaotic the run is later. Reference
+//!   states go into the dense kernel, fast-CPU states into the lazy one.
 //! - *lockstep*: the same trials from step 0 on both; the largest differences
 //!   in θ, μ, σ, H and the weights are reported at checkpoints, with the first
 //!   step beyond `LOCKSTEP_TOL`.
@@ -168,6 +169,95 @@ pub fn one_step(
     let _ = writeln!(
         text,
         "  tolerance {ONE_STEP_TOL:.0e}: {}",
+        if passed { "pass" } else { "FAIL" }
+    );
+    Ok((text, passed))
+}
+
+/// The one-step check of the lazy kernel: fast-CPU states at each of
+/// `points` copied into it (the same records and ring), one step on both;
+/// θ, H, the weights and the traces must agree within `ONE_STEP_TOL`, and
+/// every feature's last-active step exactly.
+pub fn one_step_lazy(
+    gpu: &Gpu,
+    sweep: &Sweep,
+    trials: &[Trial],
+    points: &[u32],
+) -> anyhow::Result<(String, bool)> {
+    let models = models(sweep, trials);
+    let mut text = String::from(
+        "one-step, lazy kernel (fast-CPU states copied into it, one step on both; scaled |Δ|):\n",
+    );
+    let _ = writeln!(
+        text,
+        "  {:>6}  {:>9}  {:>9}  {:>9}  {:>9}  {:>7}",
+        "step", "θ", "H", "weights", "traces", "τ≠"
+    );
+    let mut passed = true;
+    for &t in points.iter().filter(|&&t| t < sweep.steps) {
+        let mut states: Vec<Lazy> = models
+            .iter()
+            .map(|m| Lazy::new(m, gpu.cutoff(), sweep.steps))
+            .collect();
+        let mut alive = vec![true; states.len()];
+        step_all(&models, &mut states, &mut alive, 0, t)?;
+        let mut batch =
+            gpu.upload_lazy_states(&models, &states, t, sweep.steps, sweep.bin_steps)?;
+        gpu.advance(&mut batch, t + 1, &|_| ())?;
+        let back = gpu.read_back(&batch)?;
+        let weights = gpu.read_lazy_weights(&batch, &models)?;
+        let records = gpu.read_records(&batch)?;
+        step_all(&models, &mut states, &mut alive, t, t + 1)?;
+        let mut worst = [0.0f32; 4];
+        let mut other_tau = 0;
+        for (i, (s, m)) in states
+            .iter()
+            .zip(&models)
+            .enumerate()
+            .filter(|(i, _)| alive[*i])
+        {
+            let n = m.layout.features;
+            let cpu_weights = s.weights(m).concat();
+            let gpu_weights = &weights[i * 3 * n..(i + 1) * 3 * n];
+            let gpu_records = &records[i * n..(i + 1) * n];
+            let d = [
+                scaled(back.states[i].theta, s.theta),
+                scaled(back.states[i].human, s.human),
+                gpu_weights
+                    .iter()
+                    .zip(&cpu_weights)
+                    .map(|(&g, &c)| scaled(g, c))
+                    .fold(0.0, f32::max),
+                gpu_records
+                    .iter()
+                    .zip(s.records())
+                    .flat_map(|(g, c)| [scaled(g.e_mu, c.e_mu), scaled(g.e_sigma, c.e_sigma)])
+                    .fold(0.0, f32::max),
+            ];
+            other_tau += gpu_records
+                .iter()
+                .zip(s.records())
+                .filter(|(g, c)| g.since() != c.since())
+                .count();
+            for (w, x) in worst.iter_mut().zip(d) {
+                *w = w.max(x);
+            }
+        }
+        let ok = worst.iter().all(|&w| w <= ONE_STEP_TOL) && other_tau == 0;
+        passed &= ok;
+        let _ = writeln!(
+            text,
+            "  {t:>6}  {:>9.2e}  {:>9.2e}  {:>9.2e}  {:>9.2e}  {other_tau:>7}  {}",
+            worst[0],
+            worst[1],
+            worst[2],
+            worst[3],
+            if ok { "ok" } else { "FAIL" }
+        );
+    }
+    let _ = writeln!(
+        text,
+        "  tolerance {ONE_STEP_TOL:.0e}, τ exact: {}",
         if passed { "pass" } else { "FAIL" }
     );
     Ok((text, passed))
@@ -539,10 +629,14 @@ pub fn check(
     );
     let mut passed = true;
     if let Subject::Gpu(gpu) = subject {
-        let (a, pa) = one_step(gpu, sweep, &picked, &[0, 1, 10, 100, 1000, 5000])?;
+        let points = [0, 1, 10, 100, 1000, 5000];
+        let (a, pa) = one_step(gpu, sweep, &picked, &points)?;
+        let (l, pl) = one_step_lazy(gpu, sweep, &picked, &points)?;
         text += &a;
         text.push('\n');
-        passed &= pa;
+        text += &l;
+        text.push('\n');
+        passed &= pa && pl;
     }
     let (b, pb) = lockstep(subject, sweep, &picked, steps)?;
     let (c, pc) = match subject {

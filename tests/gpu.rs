@@ -23,6 +23,8 @@ fn one_step_and_short_lockstep_agree_with_the_reference() {
     let trials = check::spread(&s, 6);
     let (text, ok) = check::one_step(&g, &s, &trials, &[0, 1, 10, 100]).unwrap();
     assert!(ok, "{text}");
+    let (text, ok) = check::one_step_lazy(&g, &s, &trials, &[0, 1, 10, 100, 399]).unwrap();
+    assert!(ok, "{text}");
     let (text, ok) = check::lockstep(
         &check::Subject::Gpu(&g),
         &s,

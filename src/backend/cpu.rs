@@ -100,11 +100,11 @@ pub fn ring_len(k: u32) -> u32 {
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
 pub struct Record {
-    w_mu: f32,
-    w_sigma: f32,
-    v: f32,
-    e_mu: f32,
-    e_sigma: f32,
+    pub w_mu: f32,
+    pub w_sigma: f32,
+    pub v: f32,
+    pub e_mu: f32,
+    pub e_sigma: f32,
     /// τ + 1, or 0 for a feature with no live trace (so that zeroed memory
     /// is the state before step 0).
     since: u32,
@@ -243,6 +243,31 @@ impl Lazy {
     /// The active features of s_t.
     pub fn active(&self) -> &[u32] {
         &self.active
+    }
+
+    /// s_t, the tile coder's input.
+    pub fn input(&self) -> [f32; 2] {
+        self.s
+    }
+
+    /// K, the steps a feature is followed.
+    pub fn follow(&self) -> u32 {
+        self.ring.k
+    }
+
+    /// One record per feature.
+    pub fn records(&self) -> &[Record] {
+        &self.records
+    }
+
+    /// Per ring slot: s_τ, A_c and A_λ, as the GPU's lazy kernel lays it out.
+    pub fn ring(&self) -> Vec<[f32; 4]> {
+        self.ring
+            .s
+            .iter()
+            .zip(&self.ring.sums)
+            .map(|(s, a)| [s[0], s[1], a[0], a[1]])
+            .collect()
     }
 }
 

@@ -2,10 +2,11 @@
 
 use super::layout::{TrialState, BIN_FIELDS};
 use super::{one_layout, Batch, Config, Gpu, Kernel, TrialParams};
-use crate::backend::cpu::{powers, ring_len, Record};
+use crate::backend::cpu::{powers, ring_len, Lazy, Record};
 use crate::backend::cpu_ref::Start;
 use crate::model::tiles::Layout;
 use crate::model::Model;
+use anyhow::bail;
 
 impl Gpu {
     /// Bytes one trial of `layout` occupies across a lazy batch's buffers.
@@ -36,9 +37,6 @@ impl Gpu {
     ) -> anyhow::Result<Batch> {
         let layout = one_layout(models)?;
         let slots = ring_len(follow);
-        let mut config = Config::for_batch(layout, models.len(), steps, bin_steps);
-        config.follow = follow;
-        config.slots = slots;
         let starts: Vec<Start> = models.iter().map(Start::new).collect();
         let scalars: Vec<TrialState> = starts
             .iter()
@@ -53,6 +51,76 @@ impl Gpu {
         for (k, s) in starts.iter().enumerate() {
             ring[k * slots as usize] = [s.s[0], s.s[1], 0.0, 0.0];
         }
+        let records = self.zeroed(
+            "records",
+            std::mem::size_of::<Record>() as u64 * layout.features as u64 * models.len() as u64,
+        );
+        let config = Config::for_batch(layout, models.len(), steps, bin_steps);
+        Ok(self.lazy_batch(models, config, follow, &scalars, &active, records, &ring))
+    }
+
+    /// Uploads the fast CPU backend's states, all after `t` steps, for the
+    /// lazy kernel (the one-step check): the same records, and the ring as
+    /// the kernel expects it at the start of step t.
+    pub fn upload_lazy_states(
+        &self,
+        models: &[Model],
+        states: &[Lazy],
+        t: u32,
+        steps: u32,
+        bin_steps: u32,
+    ) -> anyhow::Result<Batch> {
+        let layout = one_layout(models)?;
+        let follow = states[0].follow();
+        if states.iter().any(|s| s.follow() != follow) {
+            bail!("the trials of a lazy batch must follow their features for the same K");
+        }
+        let slots = ring_len(follow) as usize;
+        let scalars: Vec<TrialState> = states
+            .iter()
+            .map(|s| TrialState::new(s.theta, s.human, s.smoothed, t))
+            .collect();
+        let active: Vec<u32> = states
+            .iter()
+            .flat_map(|s| s.active().iter().chain(s.active()).copied())
+            .collect();
+        let mut ring = Vec::with_capacity(slots * states.len());
+        for s in states {
+            let mut own = s.ring();
+            // The kernel holds s_t with empty sums in step t's slot.
+            let [s0, s1] = s.input();
+            own[t as usize & (slots - 1)] = [s0, s1, 0.0, 0.0];
+            ring.extend(own);
+        }
+        let records: Vec<Record> = states
+            .iter()
+            .flat_map(|s| s.records().iter().copied())
+            .collect();
+        let records = self.storage("records", bytemuck::cast_slice(&records));
+        let mut config = Config::for_batch(layout, models.len(), steps, bin_steps);
+        config.t_begin = t;
+        config.t_end = t;
+        Ok(self.lazy_batch(models, config, follow, &scalars, &active, records, &ring))
+    }
+
+    /// Reads the batch's records back, trial after trial.
+    pub fn read_records(&self, batch: &Batch) -> anyhow::Result<Vec<Record>> {
+        self.read(&batch.vecs)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn lazy_batch(
+        &self,
+        models: &[Model],
+        mut config: Config,
+        follow: u32,
+        scalars: &[TrialState],
+        active: &[u32],
+        records: wgpu::Buffer,
+        ring: &[[f32; 4]],
+    ) -> Batch {
+        config.follow = follow;
+        config.slots = ring_len(follow);
         let pows: Vec<[f32; 2]> = models
             .iter()
             .flat_map(|m| {
@@ -61,21 +129,17 @@ impl Gpu {
                 c.into_iter().zip(l).map(|(c, l)| [c, l])
             })
             .collect();
-        let records = self.zeroed(
-            "records",
-            std::mem::size_of::<Record>() as u64 * layout.features as u64 * models.len() as u64,
-        );
-        let ring = self.storage("ring", bytemuck::cast_slice(&ring));
+        let ring = self.storage("ring", bytemuck::cast_slice(ring));
         let pows = self.storage("powers", bytemuck::cast_slice(&pows));
-        Ok(self.assemble(
+        self.assemble(
             Kernel::Lazy,
             models,
             config,
-            &scalars,
-            &active,
+            scalars,
+            active,
             records,
             Some((ring, pows)),
-        ))
+        )
     }
 
     /// Each trial's current (w_μ, w_σ, v), vector after vector, as the dense

@@ -209,6 +209,11 @@ impl Gpu {
         }
     }
 
+    /// The lazy kernel's truncation.
+    pub fn cutoff(&self) -> f64 {
+        self.cutoff
+    }
+
     /// The same GPU with another truncation for the lazy kernel.
     pub fn with_cutoff(self, cutoff: f64) -> Gpu {
         Gpu { cutoff, ..self }
