@@ -22,6 +22,8 @@ const ERROR_AXIS: &str = "final tracking error (rad)";
 /// Curves drawn one per cell up to this many cells; beyond, one per level of
 /// the first swept parameter (or `--by`).
 const MAX_SERIES: usize = 12;
+/// The most curves a legend names.
+const MAX_LEGEND: usize = 24;
 
 /// Which figures to draw.
 #[derive(Clone, Debug, Default)]
@@ -77,7 +79,14 @@ impl Figure {
                 "Final tracking error by feedback parameter (mean ± SEM; band: control)".into()
             }
             Figure::Curves { .. } => "Learning curves: tracking error per bin (mean ± SEM)".into(),
-            Figure::Heatmap { x, y, .. } => format!("Mean final tracking error over {x} × {y}"),
+            Figure::Heatmap { x, y, cells, .. } => {
+                let (lo, hi) = cells
+                    .values()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
+                        (l.min(p.mean), h.max(p.mean))
+                    });
+                format!("Mean final tracking error over {x} × {y} (purple {lo:.3} → yellow {hi:.3} rad)")
+            }
         }
     }
 
@@ -237,7 +246,7 @@ impl Figure {
                             PathElement::new([(x, y), (x + 15, y)], color.stroke_width(2))
                         });
                 }
-                if series.len() <= MAX_SERIES {
+                if series.len() <= MAX_LEGEND {
                     chart
                         .configure_series_labels()
                         .background_style(WHITE.mix(0.8))
@@ -266,7 +275,9 @@ impl Figure {
                     )
                     .map_err(plot_error)?;
                 let label = |levels: &[String], v: &SegmentValue<usize>| match v {
-                    SegmentValue::CenterOf(i) => levels.get(*i).cloned().unwrap_or_default(),
+                    SegmentValue::CenterOf(i) => {
+                        levels.get(*i).map(|l| short(l)).unwrap_or_default()
+                    }
                     _ => String::new(),
                 };
                 chart
@@ -294,8 +305,10 @@ impl Figure {
                         )
                     }))
                     .map_err(plot_error)?;
+                // Each cell's value where there is room; a dense grid's are in the CSV.
+                let room = xs.len() <= 8 && ys.len() <= 12;
                 chart
-                    .draw_series(cells.iter().map(|(&(i, j), p)| {
+                    .draw_series(cells.iter().filter(|_| room).map(|(&(i, j), p)| {
                         let style = ("sans-serif", 16)
                             .into_font()
                             .color(&WHITE)
@@ -310,6 +323,23 @@ impl Figure {
             }
         }
         Ok(())
+    }
+}
+
+/// A level as a short label: numbers to four decimals, trailing zeros dropped
+/// (a linspace's 0.06999999999999999 reads 0.07).
+fn short(level: &str) -> String {
+    match level.parse::<f64>() {
+        Ok(x) => {
+            let s = format!("{x:.4}");
+            let s = s.trim_end_matches('0').trim_end_matches('.');
+            if s.is_empty() || s == "-" {
+                "0".into()
+            } else {
+                s.into()
+            }
+        }
+        Err(_) => level.to_string(),
     }
 }
 
@@ -401,7 +431,7 @@ pub fn curves(dir: &Path, summary: &Summary, by: Option<&str>) -> anyhow::Result
                     let i = crate::model::params::spec(key)
                         .ok_or_else(|| InputError::new(format!("--by: `{key}` is not a parameter; the parameters that vary in this sweep are: {}", summary.varying.join(", "))))?
                         .0;
-                    format!("{key} = {}", c.values[i])
+                    format!("{key} = {}", short(&c.values[i]))
                 }
                 None if c.params.is_empty() => c.group.clone(),
                 None => c
