@@ -67,6 +67,26 @@ fn scaled(a: f32, b: f32) -> f32 {
     }
 }
 
+/// The largest scaled difference between two vectors, element by element.
+fn largest(copy: &[f32], reference: &[f32]) -> f32 {
+    copy.iter()
+        .zip(reference)
+        .map(|(&g, &c)| scaled(g, c))
+        .fold(0.0, f32::max)
+}
+
+/// A table row: the step, then each value as `{:>9.2e}`.
+fn row(step: u32, values: &[f32]) -> String {
+    let cells: Vec<String> = values.iter().map(|v| format!("{v:>9.2e}")).collect();
+    format!("  {step:>6}  {}", cells.join("  "))
+}
+
+/// A table header: `step`, then each column right-aligned as the rows are.
+fn header(columns: &[&str]) -> String {
+    let cells: Vec<String> = columns.iter().map(|c| format!("{c:>9}")).collect();
+    format!("  {:>6}  {}", "step", cells.join("  "))
+}
+
 /// Largest differences between a copy and the reference state: θ, μ, σ, H, weights.
 fn differences(
     model: &Model,
@@ -80,7 +100,7 @@ fn differences(
     let weights = vectors(cpu)
         .take(3)
         .enumerate()
-        .flat_map(|(k, c)| c.iter().zip(g(k)).map(|(&c, &g)| scaled(g, c)))
+        .map(|(k, c)| largest(g(k), c))
         .fold(0.0f32, f32::max);
     let mu = scaled(dot(g(0), &cpu.active), dot(&cpu.w_mu, &cpu.active));
     let sigma = scaled(
@@ -109,8 +129,8 @@ pub fn one_step(
     );
     let _ = writeln!(
         text,
-        "  {:>6}  {:>9}  {:>9}  {:>9}  {:>9}  {:>9}  {:>9}",
-        "step", "θ", "μ", "σ", "H", "weights", "traces"
+        "{}",
+        header(&["θ", "μ", "σ", "H", "weights", "traces"])
     );
     let mut passed = true;
     for &t in points.iter().filter(|&&t| t < sweep.steps) {
@@ -142,11 +162,7 @@ pub fn one_step(
                 .skip(3)
                 .take(3)
                 .enumerate()
-                .flat_map(|(k, c)| {
-                    c.iter()
-                        .zip(&g[(3 + k) * n..(4 + k) * n])
-                        .map(|(&c, &g)| scaled(g, c))
-                })
+                .map(|(k, c)| largest(&g[(3 + k) * n..(4 + k) * n], c))
                 .fold(0.0f32, f32::max);
             for (w, x) in worst.iter_mut().zip(d.iter().chain([&traces])) {
                 *w = w.max(*x);
@@ -156,13 +172,8 @@ pub fn one_step(
         passed &= ok;
         let _ = writeln!(
             text,
-            "  {t:>6}  {:>9.2e}  {:>9.2e}  {:>9.2e}  {:>9.2e}  {:>9.2e}  {:>9.2e}  {}",
-            worst[0],
-            worst[1],
-            worst[2],
-            worst[3],
-            worst[4],
-            worst[5],
+            "{}  {}",
+            row(t, &worst),
             if ok { "ok" } else { "FAIL" }
         );
     }
@@ -190,8 +201,9 @@ pub fn one_step_lazy(
     );
     let _ = writeln!(
         text,
-        "  {:>6}  {:>9}  {:>9}  {:>9}  {:>9}  {:>7}",
-        "step", "θ", "H", "weights", "traces", "τ≠"
+        "{}  {:>7}",
+        header(&["θ", "H", "weights", "traces"]),
+        "τ≠"
     );
     let mut passed = true;
     for &t in points.iter().filter(|&&t| t < sweep.steps) {
@@ -223,11 +235,7 @@ pub fn one_step_lazy(
             let d = [
                 scaled(back.states[i].theta, s.theta),
                 scaled(back.states[i].human, s.human),
-                gpu_weights
-                    .iter()
-                    .zip(&cpu_weights)
-                    .map(|(&g, &c)| scaled(g, c))
-                    .fold(0.0, f32::max),
+                largest(gpu_weights, &cpu_weights),
                 gpu_records
                     .iter()
                     .zip(s.records())
@@ -245,15 +253,8 @@ pub fn one_step_lazy(
         }
         let ok = worst.iter().all(|&w| w <= ONE_STEP_TOL) && other_tau == 0;
         passed &= ok;
-        let _ = writeln!(
-            text,
-            "  {t:>6}  {:>9.2e}  {:>9.2e}  {:>9.2e}  {:>9.2e}  {other_tau:>7}  {}",
-            worst[0],
-            worst[1],
-            worst[2],
-            worst[3],
-            if ok { "ok" } else { "FAIL" }
-        );
+        let verdict = if ok { "ok" } else { "FAIL" };
+        let _ = writeln!(text, "{}  {other_tau:>7}  {verdict}", row(t, &worst));
     }
     let _ = writeln!(
         text,
@@ -450,8 +451,9 @@ pub fn lockstep(
     );
     let _ = writeln!(
         text,
-        "  {:>6}  {:>9}  {:>9}  {:>9}  {:>9}  {:>9}  {:>7}",
-        "step", "θ", "μ", "σ", "H", "weights", "tiles≠"
+        "{}  {:>7}",
+        header(&["θ", "μ", "σ", "H", "weights"]),
+        "tiles≠"
     );
     let over = |w: &[f32; 5]| w.iter().any(|&w| w > LOCKSTEP_TOL);
     let mut first_over = None;
@@ -465,16 +467,8 @@ pub fn lockstep(
         if first_over.is_none() {
             last_within = checkpoint;
         }
-        let _ = writeln!(
-            text,
-            "  {checkpoint:>6}  {:>9.2e}  {:>9.2e}  {:>9.2e}  {:>9.2e}  {:>9.2e}  {other_tiles:>7}{}",
-            worst[0],
-            worst[1],
-            worst[2],
-            worst[3],
-            worst[4],
-            if over(&worst) { "  over" } else { "" }
-        );
+        let mark = if over(&worst) { "  over" } else { "" };
+        let _ = writeln!(text, "{}  {other_tiles:>7}{mark}", row(checkpoint, &worst));
     }
     let first = match first_over {
         None => None,
