@@ -339,7 +339,8 @@ fn execute(command: Command) -> anyhow::Result<()> {
         Command::Plot { dir, out, by, x, y } => {
             let out = out.unwrap_or_else(|| dir.join("figures"));
             let request = hfsweep::plot::Request { by, x, y };
-            let figures = hfsweep::plot::figures(&dir, &request)?;
+            let summary = summary::summarize(&dir)?;
+            let figures = hfsweep::plot::figures(&dir, &summary, &request)?;
             for path in hfsweep::plot::write(&figures, &out)? {
                 println!("{}", path.display());
             }

@@ -1,7 +1,7 @@
 //! `hfsweep plot`: the paper's Figure 2, learning curves and a heatmap of a
 //! results directory, each as PNG and SVG with its numbers as CSV beside it.
 
-use crate::output::summary::{mean_sem, summarize, Summary};
+use crate::output::summary::{mean_sem, Summary};
 use crate::output::{read_table, CURVES};
 use crate::sweep::InputError;
 use anyhow::Context;
@@ -524,18 +524,18 @@ pub fn heatmap(summary: &Summary, x: &str, y: &str) -> anyhow::Result<Figure> {
     })
 }
 
-/// Every figure for `dir`: Figure 2 (if feedback factors vary), the curves,
-/// and a heatmap over `x`, `y` or the first two varying parameters.
-pub fn figures(dir: &Path, request: &Request) -> anyhow::Result<Vec<Figure>> {
-    let summary = summarize(dir)?;
+/// Every figure for `dir`, whose summary is `summary`: Figure 2 (if feedback
+/// factors vary), the curves, and a heatmap over `x`, `y` or the first two
+/// varying parameters.
+pub fn figures(dir: &Path, summary: &Summary, request: &Request) -> anyhow::Result<Vec<Figure>> {
     let mut out = Vec::new();
-    out.extend(factors(&summary)?);
+    out.extend(factors(summary)?);
     let by = request.by.clone().or_else(|| {
         (summary.cells.len() > MAX_SERIES)
             .then(|| summary.varying.first().cloned())
             .flatten()
     });
-    out.push(curves(dir, &summary, by.as_deref())?);
+    out.push(curves(dir, summary, by.as_deref())?);
     let mut axes: Vec<String> = request.x.iter().chain(&request.y).cloned().collect();
     for key in &summary.varying {
         if axes.len() < 2 && !axes.contains(key) {
@@ -543,7 +543,7 @@ pub fn figures(dir: &Path, request: &Request) -> anyhow::Result<Vec<Figure>> {
         }
     }
     if axes.len() == 2 {
-        out.push(heatmap(&summary, &axes[0], &axes[1])?);
+        out.push(heatmap(summary, &axes[0], &axes[1])?);
     }
     Ok(out)
 }

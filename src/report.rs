@@ -48,15 +48,11 @@ pub fn paper_claims(summary: &Summary) -> anyhow::Result<Vec<Claim>> {
     {
         return Ok(Vec::new());
     }
-    let control = summary.control();
-    if control.is_empty() {
+    let pooled = summary.control_group();
+    if pooled.errors.is_empty() {
         return Ok(Vec::new());
     }
     let mut claims = Vec::new();
-    let mut pooled = summary.cells[0].clone();
-    pooled.errors = control;
-    pooled.n = pooled.errors.len();
-    (pooled.mean, pooled.sem) = crate::output::summary::mean_sem(&pooled.errors);
     claims.push(Claim {
         claim: "control group (no feedback)",
         paper: "0.22 ± 0.02 (n = 60)".into(),
@@ -270,7 +266,7 @@ pub fn html(dir: &Path) -> anyhow::Result<String> {
         })
         .map(|n| n.trim().trim_matches(['"', '\'']).to_string())
         .unwrap_or_else(|| dir.display().to_string());
-    let figures: Vec<Figure> = plot::figures(dir, &plot::Request::default())?;
+    let figures: Vec<Figure> = plot::figures(dir, &summary, &plot::Request::default())?;
     let mut h = String::new();
     let _ = write!(
         h,

@@ -232,6 +232,14 @@ impl Summary {
             .collect()
     }
 
+    /// The control group as one pooled cell.
+    pub fn control_group(&self) -> CellSummary {
+        let mut c = CellSummary::empty(0, "control", Vec::new());
+        c.errors = self.control();
+        c.finish();
+        c
+    }
+
     /// The feedback cells pooled by the levels of `keys`: the paper's marginal
     /// tables, each level against the control group.
     pub fn marginal(&self, keys: &[String]) -> Result<Summary, InputError> {
