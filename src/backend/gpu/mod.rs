@@ -229,31 +229,18 @@ impl Gpu {
         format!("gpu:{}", self.info.name)
     }
 
-    /// Bytes one trial of `layout` occupies across the batch's buffers.
-    pub fn bytes_per_trial(layout: &Layout, bins: u32) -> u64 {
-        let vectors = 7 * 4 * layout.features as u64;
-        let active = 2 * 4 * layout.active as u64;
-        let fixed = (std::mem::size_of::<TrialParams>() + std::mem::size_of::<TrialState>()) as u64;
-        vectors + active + fixed + (BIN_FIELDS as u64 * 4 * u64::from(bins))
-    }
-
-    /// The most trials of `layout` one batch may hold: every buffer within
-    /// `max_storage_buffer_binding_size` and `max_buffer_size`, all of them
-    /// within the memory budget, and one dispatch dimension.
-    pub fn max_batch(&self, layout: &Layout, bins: u32) -> usize {
-        let largest_per_trial =
-            (7 * 4 * layout.features as u64).max(BIN_FIELDS as u64 * 4 * u64::from(bins));
-        self.fit(largest_per_trial, Self::bytes_per_trial(layout, bins))
+    /// The largest buffer one binding may hold.
+    fn binding_limit(&self) -> u64 {
+        self.limits
+            .max_storage_buffer_binding_size
+            .min(self.limits.max_buffer_size)
     }
 
     /// Trials per batch when a trial's largest buffer takes `largest` bytes
-    /// and all of them `per_trial`.
+    /// and all of them `per_trial`: every buffer within one binding, all of
+    /// them within the memory budget, and one dispatch dimension.
     fn fit(&self, largest: u64, per_trial: u64) -> usize {
-        let binding = self
-            .limits
-            .max_storage_buffer_binding_size
-            .min(self.limits.max_buffer_size);
-        let by_binding = binding / largest.max(1);
+        let by_binding = self.binding_limit() / largest.max(1);
         let by_budget = self.memory_budget / per_trial.max(1);
         (by_binding.min(by_budget) as usize).clamp(1, MAX_DISPATCH)
     }
@@ -627,10 +614,7 @@ impl Backend for Gpu {
             let per_trial = Gpu::lazy_bytes_per_trial(&layout, sweep.bins(), follow);
             let records =
                 std::mem::size_of::<crate::backend::cpu::Record>() as u64 * layout.features as u64;
-            let binding = self
-                .limits
-                .max_storage_buffer_binding_size
-                .min(self.limits.max_buffer_size);
+            let binding = self.binding_limit();
             if records > binding {
                 return Err(format!(
                     "one trial's {} features need a {} buffer, more than {} allows in one binding ({}); use fewer tile_resolutions or tilings, or --backend cpu",
