@@ -363,7 +363,7 @@ fn execute(command: Command) -> anyhow::Result<()> {
             let cpu = backend::cpu::Cpu {
                 cutoff: options.cutoff,
             };
-            let gpu = backend::gpu::Gpu::new(options.adapter.as_deref(), options.memory);
+            let gpu = options.open_gpu();
             let mut backends: Vec<&dyn backend::Backend> = vec![&cpu, &backend::cpu_ref::CpuRef];
             if let Ok(g) = &gpu {
                 backends.push(g);
@@ -386,7 +386,7 @@ fn execute(command: Command) -> anyhow::Result<()> {
             let device;
             let subject = match backend {
                 Checked::Gpu => {
-                    device = backend::gpu::Gpu::new(options.adapter.as_deref(), options.memory)?;
+                    device = options.open_gpu()?;
                     Subject::Gpu(&device)
                 }
                 Checked::Cpu => Subject::Cpu {

@@ -148,3 +148,21 @@ fn the_gpu_run_writes_the_same_tables() {
         String::from_utf8_lossy(&py.stderr)
     );
 }
+
+#[test]
+fn the_trace_cutoff_reaches_the_gpu() {
+    if gpu(None).is_none() {
+        return;
+    }
+    let s = smoke();
+    let bytes = |cutoff: f64| {
+        let options = hfsweep::backend::Options {
+            cutoff,
+            ..Default::default()
+        };
+        let (g, _) = hfsweep::backend::select(hfsweep::backend::Choice::Gpu, &options).unwrap();
+        g.bytes_per_trial(&s)
+    };
+    // A looser cutoff follows features for fewer steps: a shorter ring.
+    assert!(bytes(1e-3) < bytes(1e-7));
+}

@@ -74,6 +74,13 @@ pub struct Options {
     pub cutoff: f64,
 }
 
+impl Options {
+    /// The GPU these options choose, with their trace cutoff for its lazy kernel.
+    pub fn open_gpu(&self) -> anyhow::Result<gpu::Gpu> {
+        Ok(gpu::Gpu::new(self.adapter.as_deref(), self.memory)?.with_cutoff(self.cutoff))
+    }
+}
+
 impl Default for Options {
     fn default() -> Options {
         Options {
@@ -88,7 +95,7 @@ impl Default for Options {
 /// picked and why. `auto` takes a hardware GPU when there is one and the fast
 /// CPU backend otherwise: a software adapter is slower than the CPU.
 pub fn select(choice: Choice, options: &Options) -> anyhow::Result<(Box<dyn Backend>, String)> {
-    let open = || gpu::Gpu::new(options.adapter.as_deref(), options.memory);
+    let open = || options.open_gpu();
     let cpu = || {
         Box::new(cpu::Cpu {
             cutoff: options.cutoff,
