@@ -19,6 +19,7 @@ pub trait Stepper {
 }
 
 /// Runs one trial from its state before step 0 to the end, or until it diverges.
+#[inline(always)]
 pub fn run_trial<S: Stepper>(
     mut state: S,
     model: &Model,
@@ -67,17 +68,48 @@ pub fn run_all<S: Stepper>(
         trials
             .par_iter()
             .map(|trial| {
-                let model = sweep.model(trial);
-                run_trial(
-                    start(&model),
-                    &model,
-                    sweep.steps,
-                    sweep.bin_steps,
-                    progress,
-                )
+                #[cfg(target_arch = "x86_64")]
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: this CPU has AVX2.
+                    return unsafe { one_trial_avx2(sweep, trial, progress, start) };
+                }
+                one_trial(sweep, trial, progress, start)
             })
             .collect()
     }))
+}
+
+/// Builds a trial's model (its calibration run) and runs the trial.
+#[inline(always)]
+fn one_trial<S: Stepper>(
+    sweep: &Sweep,
+    trial: &Trial,
+    progress: &(dyn Fn(u64) + Sync),
+    start: &(dyn Fn(&Model) -> S + Sync),
+) -> TrialOutcome {
+    let model = sweep.model(trial);
+    run_trial(
+        start(&model),
+        &model,
+        sweep.steps,
+        sweep.bin_steps,
+        progress,
+    )
+}
+
+/// [`one_trial`] compiled for AVX2. It gives the same bits as the baseline
+/// build: Rust neither fuses nor reorders floating-point operations, so wider
+/// vectors only do the same operations several at a time. The hot functions
+/// of a step are `#[inline(always)]` so that they are compiled in here.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn one_trial_avx2<S: Stepper>(
+    sweep: &Sweep,
+    trial: &Trial,
+    progress: &(dyn Fn(u64) + Sync),
+    start: &(dyn Fn(&Model) -> S + Sync),
+) -> TrialOutcome {
+    one_trial(sweep, trial, progress, start)
 }
 
 /// Steps every state whose `alive` flag is set from step `from` to `to`, on
@@ -105,4 +137,50 @@ pub fn step_all<S: Stepper + Send>(
             })
     });
     Ok(())
+}
+
+#[cfg(all(test, target_arch = "x86_64"))]
+mod tests {
+    use super::*;
+    use crate::backend::cpu::{Lazy, DEFAULT_CUTOFF};
+    use crate::backend::cpu_ref::State;
+
+    fn outcomes<S: Stepper>(start: &(dyn Fn(&Model) -> S + Sync)) -> [Vec<TrialOutcome>; 2] {
+        let sweep = Sweep::parse(
+            "name = 'wide'\nseed = 3\nsteps = 600\nbin_steps = 100\n[[group]]\nname = 'g'\n\
+             replicates = 2\np_feedback = [0.0, 0.3]\np_correct = [0.8]\nsmear = [0.7]\n",
+            "wide",
+        )
+        .unwrap();
+        let run = |avx2: bool| {
+            sweep
+                .trials
+                .iter()
+                .map(|trial| {
+                    if avx2 {
+                        // SAFETY: the caller checked that this CPU has AVX2.
+                        unsafe { one_trial_avx2(&sweep, trial, &|_| {}, start) }
+                    } else {
+                        one_trial(&sweep, trial, &|_| {}, start)
+                    }
+                })
+                .collect()
+        };
+        [run(false), run(true)]
+    }
+
+    #[test]
+    fn the_avx2_build_gives_the_baseline_bits() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            eprintln!(
+                "no AVX2 on this CPU: every trial runs the baseline build, nothing to compare"
+            );
+            return;
+        }
+        ftz::enable();
+        let [base, wide] = outcomes(&|m| Lazy::new(m, DEFAULT_CUTOFF, 600));
+        assert_eq!(base, wide);
+        let [base, wide] = outcomes(&State::new);
+        assert_eq!(base, wide);
+    }
 }

@@ -37,6 +37,7 @@ impl Agent {
     }
 
     /// a ~ N(μ, σ²), from the step's policy draw.
+    #[inline(always)]
     pub fn action(&self, mu: f32, sigma: f32, key: [u32; 2], t: u32) -> f32 {
         let w = draw(key, t, Purpose::Policy, 0);
         mu + sigma * normal_pair(w[0], w[1]).0

@@ -54,6 +54,7 @@ impl Emg {
     /// and folded into the moving average m_c ← m_c + β(|s| − m_c). Sample j of
     /// channel c uses normal number 8j + c of the step's draws; each Philox block
     /// gives four.
+    #[inline(always)]
     pub fn advance(
         &self,
         smoothed: &mut [f32; CHANNELS],
@@ -98,6 +99,7 @@ impl Calibration {
     /// (its own noise, purpose `Calibration`), and reduces them. The covariance
     /// and its eigendecomposition are computed in f64 on the CPU; the result is
     /// stored in f32 and handed to every backend as data.
+    #[inline(always)]
     pub fn record(task: &Task, emg: &Emg, key: [u32; 2], steps: u32) -> Calibration {
         let mut smoothed = [0.0f32; CHANNELS];
         let mut rows = Vec::with_capacity(steps as usize);

@@ -25,6 +25,7 @@ impl Trainer {
     /// The correct feedback is +1 when the step brought the arm closer to
     /// θ*(t+1), −1 otherwise (a tie is −1). A draw u ∈ (0, 1] succeeds when
     /// u ≤ p, so p = 0 never and p = 1 always succeeds.
+    #[inline(always)]
     pub fn feedback(
         &self,
         key: [u32; 2],

@@ -31,6 +31,7 @@ pub struct Model {
 
 impl Model {
     /// Builds a trial's model; this records its calibration run (§2).
+    #[inline(always)]
     pub fn new(p: &Params, seed: u64) -> Model {
         let task = Task::new(p);
         let emg = Emg::new(p);
@@ -72,6 +73,7 @@ pub struct Transition {
 
 impl Model {
     /// Step `t` from θ_t, H_t and the EMG's averages, given the policy (μ, σ) at s_t.
+    #[inline(always)]
     pub fn transition(
         &self,
         t: u32,

@@ -39,6 +39,7 @@ fn mulhilo(a: u32, b: u32) -> (u32, u32) {
 }
 
 /// Philox4x32 with 10 rounds, exactly as Random123's `philox4x32_R(10, ctr, key)`.
+#[inline(always)]
 pub fn philox4x32_10(ctr: [u32; 4], key: [u32; 2]) -> [u32; 4] {
     let mut c = ctr;
     let mut k = key;
@@ -142,7 +143,7 @@ pub fn normal4(w: [u32; 4]) -> [f32; 4] {
 
 /// Philox4x32-10 on `L` counters at once, lane by lane, so that the
 /// compiler can vectorise the rounds; each lane equals [`philox4x32_10`].
-#[inline]
+#[inline(always)]
 pub fn philox4x32_10_lanes<const L: usize>(ctr: [[u32; 4]; L], key: [u32; 2]) -> [[u32; 4]; L] {
     let mut c: [[u32; L]; 4] = std::array::from_fn(|w| std::array::from_fn(|l| ctr[l][w]));
     let mut k = key;
@@ -170,7 +171,7 @@ pub fn philox4x32_10_lanes<const L: usize>(ctr: [[u32; 4]; L], key: [u32; 2]) ->
 /// The N(0, 1) numbers of the `B` blocks from `index` on, in order: each
 /// block's four, drawn together so that the generator's rounds and the
 /// Box–Muller pairs run side by side.
-#[inline]
+#[inline(always)]
 pub fn normals<const B: usize, const N: usize>(
     key: [u32; 2],
     step: u32,

@@ -114,6 +114,7 @@ impl Sweep {
     }
 
     /// The model of one of the sweep's trials; this records its calibration run.
+    #[inline(always)]
     pub fn model(&self, trial: &Trial) -> Model {
         Model::new(&self.cells[trial.cell as usize].params, trial.seed)
     }
