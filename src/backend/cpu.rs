@@ -130,7 +130,8 @@ struct Ring {
     /// K, the steps a feature is followed (see `follow_len`).
     k: u32,
     mask: u32,
-    /// Per slot: s_τ, and (A_c(τ, t), A_λ(τ, t)).
+    /// Per slot: s_τ, and (A_c(τ, t), A_λ(τ, t)); `sums` has one more entry,
+    /// always zero, for the features with no live trace.
     s: Vec<[f32; 2]>,
     sums: Vec<[f32; 2]>,
     /// c^j and λ_w^j for j in 0..=K.
@@ -146,18 +147,27 @@ impl Ring {
             k,
             mask: slots as u32 - 1,
             s: vec![[0.0; 2]; slots],
-            sums: vec![[0.0; 2]; slots],
+            sums: vec![[0.0; 2]; slots + 1],
             pow_c: powers(critic_decay, k),
             pow_lambda: powers(lambda_w, k),
         }
     }
 
-    /// The sums (A_c, A_λ) of a feature last active at τ = since − 1, up to the last step.
+    /// The sums (A_c, A_λ) of a feature last active at τ = since − 1, up to
+    /// the last step. Whether a feature has a live trace is as good as random,
+    /// so this selects the zero entry rather than branching.
+    #[inline(always)]
     fn sums(&self, since: u32) -> [f32; 2] {
-        if since == 0 {
-            return [0.0; 2];
-        }
-        self.sums[((since - 1) & self.mask) as usize]
+        let slot = since.wrapping_sub(1) & self.mask;
+        let zero = self.mask + 1;
+        self.sums[if since == 0 { zero } else { slot } as usize]
+    }
+
+    /// λ_w^(t − since): the actor traces' decay since a feature's step τ
+    /// (any power for a feature with no live trace, whose traces are zero).
+    #[inline(always)]
+    fn decay(&self, since: u32, t: u32) -> f32 {
+        self.pow_lambda[t.wrapping_sub(since).min(self.k) as usize]
     }
 }
 
@@ -168,6 +178,7 @@ impl Record {
     }
 
     /// Folds in the sums `a` = (A_c, A_λ) since τ: the weights after the last step.
+    #[inline(always)]
     pub fn weights(&self, agent: &Agent, a: [f32; 2]) -> [f32; 3] {
         [
             self.w_mu + agent.alpha_mu * self.e_mu * a[1],
@@ -178,12 +189,12 @@ impl Record {
 
     /// The feature brought to step t − 1 with no live trace left behind:
     /// its weights take the sums, its actor traces decay for the idle steps.
+    /// Without a branch: a feature with no live trace has zero sums and
+    /// zero actor traces, so it comes out as it went in.
+    #[inline(always)]
     fn catch_up(&mut self, agent: &Agent, ring: &Ring, t: u32) {
-        if self.since == 0 {
-            return;
-        }
         let [w_mu, w_sigma, v] = self.weights(agent, ring.sums(self.since));
-        let decay = ring.pow_lambda[(t - self.since) as usize];
+        let decay = ring.decay(self.since, t);
         *self = Record {
             w_mu,
             w_sigma,
@@ -193,6 +204,15 @@ impl Record {
             since: 0,
         };
     }
+}
+
+/// Feature `i`'s record, for an `i` from the tile coder of the records'
+/// layout (checked by `Lazy::step`; here in debug builds only).
+#[inline(always)]
+fn at(records: &mut [Record], i: u32) -> &mut Record {
+    debug_assert!((i as usize) < records.len());
+    // SAFETY: `i` < `records.len()`, as above.
+    unsafe { records.get_unchecked_mut(i as usize) }
 }
 
 impl Lazy {
@@ -221,7 +241,8 @@ impl Lazy {
     pub fn bytes(layout: &Layout, slots: u32) -> u64 {
         let records = std::mem::size_of::<Record>() as u64 * layout.features as u64;
         let active = 3 * 4 * layout.active as u64;
-        let ring = u64::from(slots) * (8 + 8) + 2 * 4 * (u64::from(slots) + 1);
+        // s and sums per slot, the zero entry, and the two powers' tables.
+        let ring = u64::from(slots) * (8 + 8) + 8 + 2 * 4 * (u64::from(slots) + 1);
         records + active + ring
     }
 
@@ -272,6 +293,7 @@ impl Lazy {
 }
 
 impl Stepper for Lazy {
+    #[inline(always)]
     fn step(&mut self, model: &Model, t: u32) -> Option<StepReport> {
         let agent = &model.agent;
         let Lazy {
@@ -282,12 +304,20 @@ impl Stepper for Lazy {
             ring,
             ..
         } = self;
+        // Every active set comes from this layout's tile coder, whose features
+        // are all below `features` (`Layout::active_features`), so with one
+        // record per feature `at` may skip the bounds check.
+        assert_eq!(
+            records.len(),
+            model.layout.features,
+            "a state of another layout"
+        );
         let records = &mut records[..];
         // s_t's features, brought up to date, and §4.1's policy and V(s_t)
         // read off them in one pass (three sums in index order, as dense).
         let (mut mu, mut w_sigma_x, mut v_now) = (0.0f32, 0.0f32, 0.0f32);
         for &i in active.iter() {
-            let r = &mut records[i as usize];
+            let r = at(records, i);
             r.catch_up(agent, ring, t);
             mu += r.w_mu;
             w_sigma_x += r.w_sigma;
@@ -304,7 +334,7 @@ impl Stepper for Lazy {
         // §4.3: the TD error, V(s_{t+1}) with the weights before this step's update.
         let mut v_next = 0.0f32;
         for &i in active_next.iter() {
-            let r = &records[i as usize];
+            let r = &*at(records, i);
             v_next += r.v + agent.alpha_v * ring.sums(r.since)[0];
         }
         let delta = tr.mdp_reward + tr.human + agent.gamma * v_next - v_now;
@@ -320,7 +350,7 @@ impl Stepper for Lazy {
             agent.alpha_sigma * delta,
         );
         for &i in active.iter() {
-            let r = &mut records[i as usize];
+            let r = at(records, i);
             r.v += step_v;
             r.e_mu = agent.lambda_w * r.e_mu + deviation;
             r.w_mu += step_mu * r.e_mu;
@@ -341,7 +371,7 @@ impl Stepper for Lazy {
             let slot = (tau & ring.mask) as usize;
             model.layout.active_features(ring.s[slot], settling);
             for &i in settling.iter() {
-                let r = &mut records[i as usize];
+                let r = at(records, i);
                 if r.since == tau + 1 {
                     let [w_mu, w_sigma, v] = r.weights(agent, ring.sums[slot]);
                     *r = Record {
@@ -369,8 +399,9 @@ impl Stepper for Lazy {
     }
 
     fn weights_finite(&mut self, model: &Model) -> bool {
-        self.weights(model)
-            .iter()
-            .all(|w| w.iter().all(|x| x.is_finite()))
+        self.records.iter().all(|r| {
+            let w = r.weights(&model.agent, self.ring.sums(r.since));
+            w.iter().all(|x| x.is_finite())
+        })
     }
 }

@@ -51,13 +51,18 @@ impl Layout {
     /// i·(2d + 1) in dimension d: c_0 = ⌊(q_0 + i mod T)/T⌋, c_1 = ⌊(q_1 + 3i mod T)/T⌋.
     /// The divisions are done once per resolution (the hot path of every CPU
     /// step): with q = T·⌊q/T⌋ + r, ⌊(q + d)/T⌋ = ⌊q/T⌋ + [r + d ≥ T] for d < T.
+    #[inline(always)]
     pub fn active_features(&self, s: [f32; 2], out: &mut [u32]) {
         let t = self.tilings;
         let mut k = 0;
         for &n in &self.resolutions {
             // For s ≥ 0 the cast's truncation is the floor (and a NaN gives 0 both ways).
-            let q0 = ((s[0] * n as f32) * t as f32) as u32;
-            let q1 = ((s[1] * n as f32) * t as f32) as u32;
+            // Held to n·T, which s ≤ 1 never exceeds, so that every feature is
+            // below `features` whatever s is: the CPU's lazy updates index
+            // their records with these unchecked.
+            let top = n.saturating_mul(t);
+            let q0 = (((s[0] * n as f32) * t as f32) as u32).min(top);
+            let q1 = (((s[1] * n as f32) * t as f32) as u32).min(top);
             let (rem0, rem1) = (q0 % t, q1 % t);
             let side = n + 1;
             let origin = (q0 / t) * side + q1 / t;
@@ -96,6 +101,33 @@ mod tests {
                 assert!(out.windows(2).all(|w| w[0] < w[1]), "{out:?}");
                 assert!((*out.last().unwrap() as usize) < l.features);
                 assert_eq!(*out.last().unwrap() as usize, l.features - 1);
+            }
+        }
+    }
+
+    #[test]
+    fn every_input_gives_features_in_range() {
+        let l = Layout::new(&[5, 8, 12, 20], 25);
+        let mut out = vec![0u32; l.active];
+        let odd = [
+            -1.0,
+            -0.0,
+            1.0 + f32::EPSILON,
+            1.5,
+            1e30,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+        ];
+        for &a in &odd {
+            for &b in odd.iter().chain(&[0.0, 0.5, 1.0]) {
+                for s in [[a, b], [b, a]] {
+                    l.active_features(s, &mut out);
+                    assert!(
+                        out.iter().all(|&i| (i as usize) < l.features),
+                        "{s:?}: {out:?}"
+                    );
+                }
             }
         }
     }
