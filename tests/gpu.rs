@@ -63,6 +63,24 @@ fn batch_size_does_not_change_results() {
 }
 
 #[test]
+fn a_batch_beyond_one_binding_runs_in_windows_with_the_same_results() {
+    let Some(g) = gpu(None) else { return };
+    let s = Sweep::parse(
+        "name = 'windows'\nseed = 5\nsteps = 40\nbin_steps = 10\n[[group]]\nname = 'g'\n\
+         replicates = 75\np_feedback = [0.0, 0.2]\n",
+        "windows",
+    )
+    .unwrap();
+    assert_eq!(s.trials.len(), 150);
+    let reference = g.run(&s, &s.trials, &|_| ()).unwrap();
+    // One binding holds 64 trials' records: one batch of 150, in windows of 64, 64 and 22.
+    let records = 24 * s.cells[0].layout().features as u64;
+    let windowed = gpu(None).unwrap().with_binding_limit(64 * records);
+    assert!(windowed.batch_size(&s) >= 150);
+    assert_eq!(windowed.run(&s, &s.trials, &|_| ()).unwrap(), reference);
+}
+
+#[test]
 fn a_mixed_batch_matches_its_cells_run_alone() {
     let Some(g) = gpu(None) else { return };
     // Feedback cells side by side, and cells whose traces decay at other rates

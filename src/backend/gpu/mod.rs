@@ -94,7 +94,8 @@ pub struct Batch {
     active: wgpu::Buffer,
     bins: wgpu::Buffer,
     config_buffer: wgpu::Buffer,
-    bind_group: wgpu::BindGroup,
+    /// Per window of trials, its trial count and its bind group.
+    windows: Vec<(u32, wgpu::BindGroup)>,
 }
 
 /// Trials' state at step `t`, ready to upload.
@@ -219,6 +220,14 @@ impl Gpu {
         Gpu { cutoff, ..self }
     }
 
+    /// The same GPU binding at most `bytes` per buffer, as an adapter with
+    /// that lower limit would: its batches are then bound in windows.
+    pub fn with_binding_limit(mut self, bytes: u64) -> Gpu {
+        self.limits.max_storage_buffer_binding_size =
+            self.limits.max_storage_buffer_binding_size.min(bytes);
+        self
+    }
+
     /// Whether the adapter is a software rasteriser (such as lavapipe) rather than a GPU.
     pub fn is_software(&self) -> bool {
         self.info.device_type == wgpu::DeviceType::Cpu
@@ -237,12 +246,19 @@ impl Gpu {
     }
 
     /// Trials per batch when a trial's largest buffer takes `largest` bytes
-    /// and all of them `per_trial`: every buffer within one binding, all of
-    /// them within the memory budget, and one dispatch dimension.
+    /// and all of them `per_trial`: all of them within the memory budget,
+    /// every buffer within the adapter's largest, and within one binding
+    /// unless a window of aligned trials fits one (`windows`).
     fn fit(&self, largest: u64, per_trial: u64) -> usize {
-        let by_binding = self.binding_limit() / largest.max(1);
+        let largest = largest.max(1);
+        let by_binding = self.binding_limit() / largest;
+        let by_buffer = if by_binding >= self.window_step() {
+            self.limits.max_buffer_size / largest
+        } else {
+            by_binding
+        };
         let by_budget = self.memory_budget / per_trial.max(1);
-        (by_binding.min(by_budget) as usize).clamp(1, MAX_DISPATCH)
+        (by_buffer.min(by_budget) as usize).clamp(1, MAX_DISPATCH)
     }
 
     /// Uploads trials: their models and their state at step `initial.t`.
@@ -340,7 +356,7 @@ impl Gpu {
             Kernel::Dense => &self.dense,
             Kernel::Lazy => &self.lazy,
         };
-        let bind_group = self.bind_group(&pipeline.get_bind_group_layout(0), &entries);
+        let windows = self.windows(&pipeline.get_bind_group_layout(0), &entries, models.len());
         Batch {
             kernel,
             config,
@@ -350,8 +366,67 @@ impl Gpu {
             active,
             bins,
             config_buffer,
-            bind_group,
+            windows,
         }
+    }
+
+    /// Trials per window: offsets in steps of this many trials are aligned
+    /// for every per-trial buffer (each a whole number of 4-byte words).
+    fn window_step(&self) -> u64 {
+        (u64::from(self.limits.min_storage_buffer_offset_alignment) / 4).max(1)
+    }
+
+    /// Bind groups over `trials` trials in windows that each fit one
+    /// binding: `entries[0]` (the config) bound whole, every other buffer
+    /// from its window's first trial. The kernels index trials from the
+    /// window's start, so they need not know of windows.
+    fn windows(
+        &self,
+        layout: &wgpu::BindGroupLayout,
+        entries: &[&wgpu::Buffer],
+        trials: usize,
+    ) -> Vec<(u32, wgpu::BindGroup)> {
+        let n = trials as u64;
+        let largest = entries[1..].iter().map(|b| b.size() / n).max().unwrap_or(1);
+        let fits = self.binding_limit() / largest.max(1);
+        let window = if fits >= n {
+            n
+        } else {
+            fits / self.window_step() * self.window_step()
+        }
+        .max(1);
+        (0..n)
+            .step_by(window as usize)
+            .map(|first| {
+                let count = window.min(n - first);
+                let bindings: Vec<wgpu::BindGroupEntry> = entries
+                    .iter()
+                    .enumerate()
+                    .map(|(i, b)| {
+                        let resource = if i == 0 {
+                            b.as_entire_binding()
+                        } else {
+                            let per = b.size() / n;
+                            wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                                buffer: b,
+                                offset: first * per,
+                                size: wgpu::BufferSize::new(count * per),
+                            })
+                        };
+                        wgpu::BindGroupEntry {
+                            binding: i as u32,
+                            resource,
+                        }
+                    })
+                    .collect();
+                let group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: None,
+                    layout,
+                    entries: &bindings,
+                });
+                (count as u32, group)
+            })
+            .collect()
     }
 
     /// Advances every trial of the batch to step `t_end`, `STEPS_PER_DISPATCH`
@@ -374,8 +449,10 @@ impl Gpu {
                     Kernel::Dense => &self.dense,
                     Kernel::Lazy => &self.lazy,
                 });
-                pass.set_bind_group(0, &batch.bind_group, &[]);
-                pass.dispatch_workgroups(batch.config.trials, 1, 1);
+                for (trials, group) in &batch.windows {
+                    pass.set_bind_group(0, group, &[]);
+                    pass.dispatch_workgroups(*trials, 1, 1);
+                }
             }
             self.queue.submit([encoder.finish()]);
             self.device
