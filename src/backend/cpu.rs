@@ -246,15 +246,19 @@ impl Lazy {
         records + active + ring
     }
 
+    /// Each feature's current (w_μ, w_σ, v), in feature order.
+    fn current<'a>(&'a self, agent: &'a Agent) -> impl Iterator<Item = [f32; 3]> + 'a {
+        self.records
+            .iter()
+            .map(|r| r.weights(agent, self.ring.sums(r.since)))
+    }
+
     /// The current weights (w_μ, w_σ, v) of every feature, as the dense
     /// reference holds them after the last step run.
     pub fn weights(&self, model: &Model) -> [Vec<f32>; 3] {
         let mut out = [Vec::new(), Vec::new(), Vec::new()];
-        for r in &self.records {
-            for (o, w) in out
-                .iter_mut()
-                .zip(r.weights(&model.agent, self.ring.sums(r.since)))
-            {
+        for w in self.current(&model.agent) {
+            for (o, w) in out.iter_mut().zip(w) {
                 o.push(w);
             }
         }
@@ -399,9 +403,7 @@ impl Stepper for Lazy {
     }
 
     fn weights_finite(&mut self, model: &Model) -> bool {
-        self.records.iter().all(|r| {
-            let w = r.weights(&model.agent, self.ring.sums(r.since));
-            w.iter().all(|x| x.is_finite())
-        })
+        self.current(&model.agent)
+            .all(|w| w.iter().all(|x| x.is_finite()))
     }
 }

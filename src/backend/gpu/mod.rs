@@ -251,11 +251,10 @@ impl Gpu {
     /// unless a window of aligned trials fits one (`windows`).
     fn fit(&self, largest: u64, per_trial: u64) -> usize {
         let largest = largest.max(1);
-        let by_binding = self.binding_limit() / largest;
-        let by_buffer = if by_binding >= self.window_step() {
+        let by_buffer = if self.window(largest) > 0 {
             self.limits.max_buffer_size / largest
         } else {
-            by_binding
+            self.binding_limit() / largest
         };
         let by_budget = self.memory_budget / per_trial.max(1);
         (by_buffer.min(by_budget) as usize).clamp(1, MAX_DISPATCH)
@@ -370,10 +369,13 @@ impl Gpu {
         }
     }
 
-    /// Trials per window: offsets in steps of this many trials are aligned
-    /// for every per-trial buffer (each a whole number of 4-byte words).
-    fn window_step(&self) -> u64 {
-        (u64::from(self.limits.min_storage_buffer_offset_alignment) / 4).max(1)
+    /// Trials per window of a batch whose largest per-trial buffer takes
+    /// `largest` bytes: as many as one binding holds, in whole steps of
+    /// trials whose offsets are aligned for every per-trial buffer (each a
+    /// whole number of 4-byte words); 0 when not even one step fits.
+    fn window(&self, largest: u64) -> u64 {
+        let step = (u64::from(self.limits.min_storage_buffer_offset_alignment) / 4).max(1);
+        self.binding_limit() / largest.max(1) / step * step
     }
 
     /// Bind groups over `trials` trials in windows that each fit one
@@ -388,11 +390,10 @@ impl Gpu {
     ) -> Vec<(u32, wgpu::BindGroup)> {
         let n = trials as u64;
         let largest = entries[1..].iter().map(|b| b.size() / n).max().unwrap_or(1);
-        let fits = self.binding_limit() / largest.max(1);
-        let window = if fits >= n {
+        let window = if n * largest <= self.binding_limit() {
             n
         } else {
-            fits / self.window_step() * self.window_step()
+            self.window(largest)
         }
         .max(1);
         (0..n)
@@ -637,17 +638,27 @@ impl Gpu {
     /// A sweep's trials grouped by tile layout (it sets the buffers' shapes),
     /// each group with its K, in the order of `trials`.
     fn groups(&self, sweep: &Sweep, trials: &[Trial]) -> Vec<(Layout, u32, Vec<usize>)> {
+        // Each cell's group, found once per cell rather than per trial.
         let mut groups: Vec<(Layout, u32, Vec<usize>)> = Vec::new();
+        let group_of: Vec<usize> = sweep
+            .cells
+            .iter()
+            .map(|c| {
+                let l = c.layout();
+                groups
+                    .iter()
+                    .position(|(g, _, _)| *g == l)
+                    .unwrap_or_else(|| {
+                        let k = self.follow(sweep, &l);
+                        groups.push((l, k, Vec::new()));
+                        groups.len() - 1
+                    })
+            })
+            .collect();
         for (i, t) in trials.iter().enumerate() {
-            let l = sweep.cells[t.cell as usize].layout();
-            match groups.iter_mut().find(|(g, _, _)| *g == l) {
-                Some((_, _, v)) => v.push(i),
-                None => {
-                    let k = self.follow(sweep, &l);
-                    groups.push((l, k, vec![i]));
-                }
-            }
+            groups[group_of[t.cell as usize]].2.push(i);
         }
+        groups.retain(|(_, _, members)| !members.is_empty());
         groups
     }
 
