@@ -75,8 +75,7 @@ pub fn check_fits(
         .min(sweep.trials.len());
     let needed = backend.bytes_per_trial(sweep) * batch as u64;
     if let Some(available) = available_memory() {
-        // The CPU backends hold a batch's states in memory at once.
-        if backend.name().starts_with("cpu") && needed > available {
+        if backend.states_in_host_memory() && needed > available {
             return Err(InputError::new(format!(
                 "{origin}: a batch of {batch} trials needs {} on {} but the machine has {} available; pass a smaller --batch",
                 crate::plan::bytes(needed),

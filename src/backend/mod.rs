@@ -23,6 +23,12 @@ pub trait Backend: Sync {
     /// How many trials to run between two writes of results.
     fn batch_size(&self, sweep: &Sweep) -> usize;
 
+    /// Whether a batch's trial states live in this machine's memory, as on
+    /// the CPU, rather than on a device whose limits `check_fits` checks.
+    fn states_in_host_memory(&self) -> bool {
+        true
+    }
+
     /// Why `sweep` cannot run here even one trial at a time, if it cannot.
     fn check_fits(&self, _sweep: &Sweep) -> Result<(), String> {
         Ok(())

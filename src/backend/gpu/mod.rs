@@ -697,6 +697,10 @@ impl Backend for Gpu {
             .unwrap_or(0)
     }
 
+    fn states_in_host_memory(&self) -> bool {
+        false
+    }
+
     fn check_fits(&self, sweep: &Sweep) -> Result<(), String> {
         for (layout, follow, _) in self.groups(sweep, &sweep.trials) {
             let per_trial = Gpu::lazy_bytes_per_trial(&layout, sweep.bins(), follow);
