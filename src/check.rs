@@ -116,7 +116,17 @@ fn differences(
     ]
 }
 
-/// The one-step check at each of `points`.
+/// The one-step checks' points, which must increase: the CPU side runs on
+/// from each to the next.
+fn increasing(points: &[u32]) -> std::slice::Iter<'_, u32> {
+    assert!(
+        points.windows(2).all(|w| w[0] < w[1]),
+        "one-step points must increase: {points:?}"
+    );
+    points.iter()
+}
+
+/// The one-step check at each of `points` (increasing).
 pub fn one_step(
     gpu: &Gpu,
     sweep: &Sweep,
@@ -133,10 +143,12 @@ pub fn one_step(
         header(&["θ", "μ", "σ", "H", "weights", "traces"])
     );
     let mut passed = true;
-    for &t in points.iter().filter(|&&t| t < sweep.steps) {
-        let mut states: Vec<State> = models.iter().map(State::new).collect();
-        let mut alive = vec![true; states.len()];
-        step_all(&models, &mut states, &mut alive, 0, t)?;
+    // The reference runs on from one point to the next (`points` increase).
+    let mut states: Vec<State> = models.iter().map(State::new).collect();
+    let mut alive = vec![true; states.len()];
+    let mut at = 0;
+    for &t in increasing(points).filter(|&&t| t < sweep.steps) {
+        step_all(&models, &mut states, &mut alive, at, t)?;
         let mut batch = gpu.upload(
             &models,
             Initial::from_states(&states, t),
@@ -149,6 +161,7 @@ pub fn one_step(
         let mut worst = [0.0f32; 6];
         let n7 = 7 * models[0].layout.features;
         step_all(&models, &mut states, &mut alive, t, t + 1)?;
+        at = t + 1;
         for (i, (s, m)) in states
             .iter()
             .zip(&models)
@@ -186,7 +199,7 @@ pub fn one_step(
 }
 
 /// The one-step check of the lazy kernel: fast-CPU states at each of
-/// `points` copied into it (the same records and ring), one step on both;
+/// `points` (increasing) copied into it (the same records and ring), one step on both;
 /// θ, H, the weights and the traces must agree within `ONE_STEP_TOL`, and
 /// every feature's last-active step exactly.
 pub fn one_step_lazy(
@@ -206,13 +219,14 @@ pub fn one_step_lazy(
         "τ≠"
     );
     let mut passed = true;
-    for &t in points.iter().filter(|&&t| t < sweep.steps) {
-        let mut states: Vec<Lazy> = models
-            .iter()
-            .map(|m| Lazy::new(m, gpu.cutoff(), sweep.steps))
-            .collect();
-        let mut alive = vec![true; states.len()];
-        step_all(&models, &mut states, &mut alive, 0, t)?;
+    let mut states: Vec<Lazy> = models
+        .iter()
+        .map(|m| Lazy::new(m, gpu.cutoff(), sweep.steps))
+        .collect();
+    let mut alive = vec![true; states.len()];
+    let mut at = 0;
+    for &t in increasing(points).filter(|&&t| t < sweep.steps) {
+        step_all(&models, &mut states, &mut alive, at, t)?;
         let mut batch =
             gpu.upload_lazy_states(&models, &states, t, sweep.steps, sweep.bin_steps)?;
         gpu.advance(&mut batch, t + 1, &|_| ())?;
@@ -220,6 +234,7 @@ pub fn one_step_lazy(
         let weights = gpu.read_lazy_weights(&batch, &models)?;
         let records = gpu.read_records(&batch)?;
         step_all(&models, &mut states, &mut alive, t, t + 1)?;
+        at = t + 1;
         let mut worst = [0.0f32; 4];
         let mut other_tau = 0;
         for (i, (s, m)) in states
