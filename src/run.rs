@@ -23,6 +23,15 @@ pub struct RunOptions {
     pub batch: Option<usize>,
 }
 
+impl RunOptions {
+    /// Trials per batch: `--batch`, else the backend's own.
+    pub fn batch_size(&self, backend: &dyn Backend, sweep: &Sweep) -> usize {
+        self.batch
+            .unwrap_or_else(|| backend.batch_size(sweep))
+            .max(1)
+    }
+}
+
 /// Refuses, touching nothing, an output directory that holds results unless
 /// `--force` or, for the same sweep, `--resume`.
 pub fn check_output(out: &Path, sweep: &Sweep, opts: &RunOptions) -> Result<(), InputError> {
@@ -69,10 +78,7 @@ pub fn check_fits(
     backend
         .check_fits(sweep)
         .map_err(|e| InputError::new(format!("{origin}: {e}")))?;
-    let batch = opts
-        .batch
-        .unwrap_or_else(|| backend.batch_size(sweep))
-        .min(sweep.trials.len());
+    let batch = opts.batch_size(backend, sweep).min(sweep.trials.len());
     let needed = backend.bytes_per_trial(sweep) * batch as u64;
     if let Some(available) = available_memory() {
         if backend.states_in_host_memory() && needed > available {
@@ -193,10 +199,7 @@ pub fn run(
         ProgressStyle::with_template("{spinner} [{elapsed_precise}] {wide_bar} {percent:>3}%  {msg}  {per_sec} trial-steps  ETA {eta}")
             .expect("a valid template"),
     );
-    let batch = opts
-        .batch
-        .unwrap_or_else(|| backend.batch_size(sweep))
-        .max(1);
+    let batch = opts.batch_size(backend, sweep);
     let (mut written, mut diverged, mut parts) = (done.len(), 0, 0);
     let mut interrupted = false;
     for trials in todo.chunks(batch) {
