@@ -64,7 +64,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<String
     }
     let sweep =
         crate::sweep::Sweep::parse(&source, &dirs[0].join("sweep.toml").display().to_string())?;
-    if out.exists() && std::fs::read_dir(out)?.next().is_some() && !force {
+    if crate::run::holds_files(out)? && !force {
         return Err(InputError::new(format!(
             "{}: the output directory is not empty; choose another --out or pass --force",
             out.display()

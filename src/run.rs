@@ -32,20 +32,22 @@ impl RunOptions {
     }
 }
 
+/// Whether the output directory `out` exists and holds anything.
+pub fn holds_files(out: &Path) -> Result<bool, InputError> {
+    match std::fs::read_dir(out) {
+        Ok(mut entries) => Ok(entries.next().is_some()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(false),
+        Err(e) => Err(InputError::new(format!(
+            "{}: cannot read the output directory: {e}",
+            out.display()
+        ))),
+    }
+}
+
 /// Refuses, touching nothing, an output directory that holds results unless
 /// `--force` or, for the same sweep, `--resume`.
 pub fn check_output(out: &Path, sweep: &Sweep, opts: &RunOptions) -> Result<(), InputError> {
-    let non_empty = match std::fs::read_dir(out) {
-        Ok(mut entries) => entries.next().is_some(),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => false,
-        Err(e) => {
-            return Err(InputError::new(format!(
-                "{}: cannot read the output directory: {e}",
-                out.display()
-            )))
-        }
-    };
-    if !non_empty || opts.force {
+    if !holds_files(out)? || opts.force {
         return Ok(());
     }
     if !opts.resume {
