@@ -40,8 +40,29 @@ fn properties(p: &Provenance) -> WriterProperties {
         .build()
 }
 
-/// Writes one part, `table/file`: to a hidden temporary name first, synced,
-/// then renamed into place, so an interrupted run leaves only whole parts.
+/// Writes `path` whole or not at all: `write` fills a hidden temporary file
+/// beside it, which is synced, renamed into place, and its directory synced,
+/// so an interrupted run leaves only whole files.
+fn replace_atomically(
+    path: &Path,
+    write: impl FnOnce(File) -> anyhow::Result<File>,
+) -> anyhow::Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("file");
+    let tmp = dir.join(format!(".{name}.tmp"));
+    let replace = || -> anyhow::Result<()> {
+        write(File::create(&tmp)?)?.sync_all()?;
+        fs::rename(&tmp, path)?;
+        File::open(dir)?.sync_all()?;
+        Ok(())
+    };
+    replace().with_context(|| format!("writing {}", path.display()))
+}
+
+/// Writes one part, `table/file`, atomically.
 pub fn write_part(
     out: &Path,
     table: &str,
@@ -49,33 +70,19 @@ pub fn write_part(
     batch: &RecordBatch,
     p: &Provenance,
 ) -> anyhow::Result<()> {
-    let dir = out.join(table);
-    let path = dir.join(file);
-    let tmp = dir.join(format!(".{file}.tmp"));
-    let write = || -> anyhow::Result<()> {
-        let f = File::create(&tmp)?;
+    replace_atomically(&out.join(table).join(file), |f| {
         let mut writer = ArrowWriter::try_new(f, batch.schema(), Some(properties(p)))?;
         writer.write(batch)?;
-        writer.into_inner()?.sync_all()?;
-        fs::rename(&tmp, &path)?;
-        File::open(&dir)?.sync_all()?;
-        Ok(())
-    };
-    write().with_context(|| format!("writing {}", path.display()))
+        Ok(writer.into_inner()?)
+    })
 }
 
-/// Writes a small file atomically (temporary name, sync, rename).
+/// Writes a small file atomically.
 pub fn write_file_atomic(path: &Path, contents: &[u8]) -> anyhow::Result<()> {
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("file");
-    let tmp = dir.join(format!(".{name}.tmp"));
-    let write = || -> anyhow::Result<()> {
-        fs::write(&tmp, contents)?;
-        File::open(&tmp)?.sync_all()?;
-        fs::rename(&tmp, path)?;
-        Ok(())
-    };
-    write().with_context(|| format!("writing {}", path.display()))
+    replace_atomically(path, |mut f| {
+        std::io::Write::write_all(&mut f, contents)?;
+        Ok(f)
+    })
 }
 
 /// Reads every part of `table` under `dir`, in part order.
