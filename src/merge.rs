@@ -21,10 +21,8 @@ fn rows_by_trial(dirs: &[PathBuf], table: &str) -> anyhow::Result<(Vec<RecordBat
     let mut owner: BTreeMap<u64, usize> = BTreeMap::new();
     for (d, dir) in dirs.iter().enumerate() {
         for batch in output::read_table(dir, table)? {
-            let ids = batch
-                .column_by_name("trial_id")
-                .and_then(|c| c.as_any().downcast_ref::<UInt64Array>())
-                .with_context(|| format!("{}: {table} has no trial_id column", dir.display()))?
+            let ids: UInt64Array = output::column::<UInt64Array>(&batch, table, "trial_id")
+                .with_context(|| dir.display().to_string())?
                 .clone();
             let b = batches.len();
             for row in 0..ids.len() {

@@ -2,10 +2,10 @@
 //! results directory, each as PNG and SVG with its numbers as CSV beside it.
 
 use crate::output::summary::{mean_sem, Summary};
-use crate::output::{read_table, CURVES};
+use crate::output::{column, read_table, CURVES};
 use crate::sweep::InputError;
 use anyhow::Context;
-use arrow_array::{Array, Float32Array, UInt32Array, UInt64Array};
+use arrow_array::{Float32Array, UInt32Array, UInt64Array};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -452,23 +452,9 @@ pub fn curves(dir: &Path, summary: &Summary, by: Option<&str>) -> anyhow::Result
     // series → step_end → the trials' tracking errors in that bin.
     let mut bins: BTreeMap<String, BTreeMap<u32, Vec<f64>>> = BTreeMap::new();
     for batch in read_table(dir, CURVES)? {
-        let col = |name: &str| {
-            batch
-                .column_by_name(name)
-                .with_context(|| format!("the curves table has no `{name}` column"))
-        };
-        let ids = col("trial_id")?
-            .as_any()
-            .downcast_ref::<UInt64Array>()
-            .context("trial_id type")?;
-        let step = col("step_end")?
-            .as_any()
-            .downcast_ref::<UInt32Array>()
-            .context("step_end type")?;
-        let err = col("tracking_error")?
-            .as_any()
-            .downcast_ref::<Float32Array>()
-            .context("tracking_error type")?;
+        let ids: &UInt64Array = column(&batch, CURVES, "trial_id")?;
+        let step: &UInt32Array = column(&batch, CURVES, "step_end")?;
+        let err: &Float32Array = column(&batch, CURVES, "tracking_error")?;
         for r in 0..batch.num_rows() {
             let Some(cell) = cell_of.get(&ids.value(r)) else {
                 continue;

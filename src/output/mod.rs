@@ -11,7 +11,7 @@ pub use schema::{curves_batch, trials_batch, CURVES, TRIALS};
 
 use crate::sweep::InputError;
 use anyhow::Context;
-use arrow_array::RecordBatch;
+use arrow_array::{ArrayRef, RecordBatch};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
@@ -82,6 +82,28 @@ pub fn write_file_atomic(path: &Path, contents: &[u8]) -> anyhow::Result<()> {
     replace_atomically(path, |mut f| {
         std::io::Write::write_all(&mut f, contents)?;
         Ok(f)
+    })
+}
+
+/// Column `name` of a batch of `table`, or an error naming both.
+pub fn named<'a>(batch: &'a RecordBatch, table: &str, name: &str) -> anyhow::Result<&'a ArrayRef> {
+    batch
+        .column_by_name(name)
+        .with_context(|| format!("the {table} table has no `{name}` column"))
+}
+
+/// Column `name` of a batch of `table`, as the array type hfsweep writes.
+pub fn column<'a, T: 'static>(
+    batch: &'a RecordBatch,
+    table: &str,
+    name: &str,
+) -> anyhow::Result<&'a T> {
+    let col = named(batch, table, name)?;
+    col.as_any().downcast_ref::<T>().with_context(|| {
+        format!(
+            "the {table} table's column `{name}` has type {}, not the one hfsweep writes",
+            col.data_type()
+        )
     })
 }
 

@@ -3,10 +3,10 @@
 //! group (the cells without feedback, p_feedback = 0) by Welch's t-test with
 //! Holm's correction across cells, and marginal tables over chosen keys.
 
-use super::{read_table, stats, TRIALS};
+use super::{column, named, read_table, stats, TRIALS};
 use crate::model::params::SPECS;
 use crate::sweep::InputError;
-use anyhow::{bail, Context};
+use anyhow::bail;
 use arrow_array::{
     Array, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray, UInt32Array,
     UInt64Array,
@@ -85,11 +85,11 @@ pub fn summarize(dir: &Path) -> anyhow::Result<Summary> {
     let mut distinct: Vec<std::collections::BTreeSet<String>> =
         vec![Default::default(); SPECS.len()];
     for batch in &batches {
-        let cell: &UInt32Array = column(batch, "cell")?;
-        let trial_id: &UInt64Array = column(batch, "trial_id")?;
-        let group: &StringArray = column(batch, "group")?;
-        let final_error: &Float64Array = column(batch, "final_error")?;
-        let diverged: &BooleanArray = column(batch, "diverged")?;
+        let cell: &UInt32Array = column(batch, TRIALS, "cell")?;
+        let trial_id: &UInt64Array = column(batch, TRIALS, "trial_id")?;
+        let group: &StringArray = column(batch, TRIALS, "group")?;
+        let final_error: &Float64Array = column(batch, TRIALS, "final_error")?;
+        let diverged: &BooleanArray = column(batch, TRIALS, "diverged")?;
         let params: Vec<Vec<String>> = SPECS
             .iter()
             .map(|s| text_column(batch, s.name))
@@ -183,22 +183,8 @@ pub fn mean_sem(xs: &[f64]) -> (Option<f64>, Option<f64>) {
     (Some(mean), Some((var / n).sqrt()))
 }
 
-fn column<'a, T: 'static>(batch: &'a RecordBatch, name: &str) -> anyhow::Result<&'a T> {
-    let Some(col) = batch.column_by_name(name) else {
-        bail!("the trials table has no `{name}` column")
-    };
-    col.as_any().downcast_ref::<T>().with_context(|| {
-        format!(
-            "column `{name}` has type {}, not the one hfsweep writes",
-            col.data_type()
-        )
-    })
-}
-
 fn text_column(batch: &RecordBatch, name: &str) -> anyhow::Result<Vec<String>> {
-    let Some(col) = batch.column_by_name(name) else {
-        bail!("the trials table has no `{name}` column")
-    };
+    let col = named(batch, TRIALS, name)?;
     let any = col.as_any();
     if let Some(a) = any.downcast_ref::<Float64Array>() {
         Ok(a.values().iter().map(|v| v.to_string()).collect())
@@ -208,7 +194,7 @@ fn text_column(batch: &RecordBatch, name: &str) -> anyhow::Result<Vec<String>> {
         Ok((0..a.len()).map(|i| a.value(i).to_string()).collect())
     } else {
         bail!(
-            "column `{name}` has type {}, not the one hfsweep writes",
+            "the {TRIALS} table's column `{name}` has type {}, not the one hfsweep writes",
             col.data_type()
         )
     }
