@@ -194,31 +194,16 @@ fn escape(s: &str) -> String {
 }
 
 fn table(summary: &Summary) -> String {
-    let mut rows = summary.render(crate::output::summary::Format::Csv);
-    rows.pop();
     let mut html = String::from("<table>\n");
-    for (i, line) in rows.lines().enumerate() {
+    for (i, row) in summary.rows().iter().enumerate() {
         let tag = if i == 0 { "th" } else { "td" };
         html += "<tr>";
-        for field in split_csv(line) {
-            let _ = write!(html, "<{tag}>{}</{tag}>", escape(&field));
+        for field in row {
+            let _ = write!(html, "<{tag}>{}</{tag}>", escape(field));
         }
         html += "</tr>\n";
     }
     html + "</table>\n"
-}
-
-fn split_csv(line: &str) -> Vec<String> {
-    let mut fields = vec![String::new()];
-    let mut quoted = false;
-    for ch in line.chars() {
-        match ch {
-            '"' => quoted = !quoted,
-            ',' if !quoted => fields.push(String::new()),
-            c => fields.last_mut().expect("a field").push(c),
-        }
-    }
-    fields
 }
 
 /// How the directory's runs went, from its manifests.

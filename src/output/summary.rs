@@ -323,7 +323,8 @@ impl Summary {
         }
     }
 
-    fn rows(&self) -> Vec<Vec<String>> {
+    /// The header, then one row per cell, as `render` prints them.
+    pub fn rows(&self) -> Vec<Vec<String>> {
         let mut header = vec![self.row.to_string(), "group".to_string()];
         header.extend(self.varying.iter().cloned());
         header.extend(["n", "diverged", "mean_final_error", "sem"].map(String::from));
