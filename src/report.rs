@@ -212,7 +212,7 @@ fn run_info(dir: &Path) -> String {
     let (mut seconds, mut parts, mut trials) = (0.0, 0, 0);
     for entry in std::fs::read_dir(dir).into_iter().flatten().flatten() {
         let name = entry.file_name().to_string_lossy().into_owned();
-        if !(name.starts_with("manifest") && name.ends_with(".json")) {
+        if !Manifest::is_manifest(&name) {
             continue;
         }
         let Ok(text) = std::fs::read_to_string(entry.path()) else {

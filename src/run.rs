@@ -119,8 +119,7 @@ pub fn prepare_output(out: &Path, opts: &RunOptions) -> Result<(), InputError> {
         if let Ok(entries) = std::fs::read_dir(out) {
             for e in entries.flatten() {
                 let name = e.file_name().to_string_lossy().into_owned();
-                if name == "sweep.toml" || (name.starts_with("manifest") && name.ends_with(".json"))
-                {
+                if name == "sweep.toml" || Manifest::is_manifest(&name) {
                     std::fs::remove_file(e.path())?;
                 }
             }

@@ -60,6 +60,11 @@ impl Manifest {
         }
     }
 
+    /// Whether a file name in a results directory is a manifest, of any shard.
+    pub fn is_manifest(name: &str) -> bool {
+        name.starts_with("manifest") && name.ends_with(".json")
+    }
+
     /// The manifest of `shard` under `out`, if one was written.
     pub fn load(out: &Path, shard: Option<Shard>) -> anyhow::Result<Option<Manifest>> {
         let path = Manifest::path(out, shard);
