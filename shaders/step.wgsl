@@ -87,13 +87,6 @@ fn step_trials(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
     let cur = trial * 2u * m;
     let next = cur + m;
     let x = vec_base(trial, X);
-    // A run starts from zero vectors: x(s_0) is set here rather than uploaded.
-    if (config.t_begin == 0u) {
-        for (var k = lid; k < m; k += WORKGROUP) {
-            vecs[x + active_set[cur + k]] = 1.0;
-        }
-    }
-    storageBarrier();
     for (var t = config.t_begin; t < config.t_end; t++) {
         if (lid == 0u) {
             wg_stop = scalar_stage(trial, t);

@@ -9,7 +9,7 @@ pub mod probe;
 
 pub use context::{adapters, AdapterSummary};
 
-use super::cpu_ref::{Start, State};
+use super::cpu_ref::State;
 use super::record::final_from;
 use super::{Backend, Bin, TrialOutcome};
 use crate::model::tiles::Layout;
@@ -104,28 +104,11 @@ pub struct Initial {
     pub scalars: Vec<TrialState>,
     /// Per trial, the active features of s_t, twice (s_t and room for s_{t+1}).
     pub active: Vec<u32>,
-    /// The dense vectors; `None` for zeros (a run's start).
-    pub vectors: Option<Vec<f32>>,
+    /// The dense vectors, trial by trial in the order of `layout::vectors`.
+    pub vectors: Vec<f32>,
 }
 
 impl Initial {
-    /// The state before step 0.
-    pub fn start(models: &[Model]) -> Initial {
-        let starts: Vec<Start> = models.iter().map(Start::new).collect();
-        Initial {
-            t: 0,
-            scalars: starts
-                .iter()
-                .map(|s| TrialState::new(s.theta, 0.0, s.smoothed, 0))
-                .collect(),
-            active: starts
-                .iter()
-                .flat_map(|s| s.active.iter().chain(&s.active).copied())
-                .collect(),
-            vectors: None,
-        }
-    }
-
     /// CPU reference states, all after `t` steps.
     pub fn from_states(states: &[State], t: u32) -> Initial {
         Initial {
@@ -138,12 +121,10 @@ impl Initial {
                 .iter()
                 .flat_map(|s| s.active.iter().chain(&s.active).copied())
                 .collect(),
-            vectors: Some(
-                states
-                    .iter()
-                    .flat_map(|s| layout::vectors(s).flatten().copied())
-                    .collect(),
-            ),
+            vectors: states
+                .iter()
+                .flat_map(|s| layout::vectors(s).flatten().copied())
+                .collect(),
         }
     }
 }
@@ -278,12 +259,7 @@ impl Gpu {
         } = initial;
         config.t_begin = t;
         config.t_end = t;
-        let trials = models.len();
-        let vecs = match vectors {
-            // wgpu zeroes new buffers; the shader sets x(s_0).
-            None => self.zeroed("vecs", 7 * 4 * layout.features as u64 * trials as u64),
-            Some(data) => self.storage("vecs", bytemuck::cast_slice(&data)),
-        };
+        let vecs = self.storage("vecs", bytemuck::cast_slice(&vectors));
         Ok(self.assemble(Kernel::Dense, models, config, &scalars, &active, vecs, None))
     }
 
