@@ -7,6 +7,7 @@
 pub mod backend;
 pub mod bench;
 pub mod check;
+pub mod memory;
 pub mod merge;
 pub mod model;
 pub mod output;
@@ -15,3 +16,4 @@ pub mod plot;
 pub mod report;
 pub mod run;
 pub mod sweep;
+pub mod table;

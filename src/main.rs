@@ -5,6 +5,7 @@ use hfsweep::backend::{self, Choice};
 use hfsweep::check::Subject;
 use hfsweep::output::manifest::Shard;
 use hfsweep::output::summary::{self, Format};
+use hfsweep::output::Dataset;
 use hfsweep::run::RunOptions;
 use hfsweep::sweep::{InputError, Sweep};
 use std::path::PathBuf;
@@ -262,6 +263,13 @@ fn main() -> ExitCode {
     }
 }
 
+/// What a reader should know about the results it read, on standard error.
+fn warn(notes: &[String]) {
+    for note in notes {
+        eprintln!("warning: {note}");
+    }
+}
+
 fn execute(command: Command) -> anyhow::Result<()> {
     match command {
         Command::Run {
@@ -286,11 +294,13 @@ fn execute(command: Command) -> anyhow::Result<()> {
                 shard,
                 batch: batch.map(|b| b as usize),
             };
-            hfsweep::run::check_output(&out, &sweep, &opts)?;
             let (backend, picked) = backend::select(backend, &how.into_options())?;
             hfsweep::run::check_fits(&sweep, backend.as_ref(), &opts)?;
-            hfsweep::run::prepare_output(&out, &opts)?;
+            let claim = hfsweep::run::claim(&out, &sweep, &opts)?;
             eprintln!("{picked}");
+            for note in &claim.notes {
+                eprintln!("warning: {note}");
+            }
             let share = match shard {
                 Some(s) => format!(" (shard {}/{})", s.k, s.n),
                 None => String::new(),
@@ -313,20 +323,25 @@ fn execute(command: Command) -> anyhow::Result<()> {
                 eprintln!("\nstopping after the batch in flight (signal again to stop now)");
             })?;
             let bar = indicatif::ProgressBar::new(0);
-            let report = hfsweep::run::run(&sweep, backend.as_ref(), &out, &bar, &opts, &stop)?;
+            let batch = opts.batch_size(backend.as_ref(), &sweep);
+            let report = hfsweep::run::run(&sweep, backend.as_ref(), claim, batch, &bar, &stop)?;
             let resumed = if report.resumed > 0 {
                 format!(", {} written before", report.resumed)
             } else {
                 String::new()
             };
             eprintln!(
-                "{}: {} of {} trials written{resumed} ({} diverged this run) in {:.1} s, {} new parts in {}",
-                if report.interrupted { "interrupted" } else { "done" },
+                "{}: {} of {} trials written{resumed} ({} diverged this run) in {:.1} s, {} in {}",
+                if report.interrupted {
+                    "interrupted"
+                } else {
+                    "done"
+                },
                 report.trials,
                 report.total,
                 report.diverged,
                 report.elapsed.as_secs_f64(),
-                report.parts,
+                hfsweep::output::plural(report.parts, "new part"),
                 out.display()
             );
             if report.interrupted {
@@ -339,8 +354,10 @@ fn execute(command: Command) -> anyhow::Result<()> {
         Command::Plot { dir, out, by, x, y } => {
             let out = out.unwrap_or_else(|| dir.join("figures"));
             let request = hfsweep::plot::Request { by, x, y };
-            let summary = summary::summarize(&dir)?;
-            let figures = hfsweep::plot::figures(&dir, &summary, &request)?;
+            let data = Dataset::open(&dir)?;
+            let summary = summary::summarize(&data)?;
+            warn(&summary.notes);
+            let figures = hfsweep::plot::figures(&data, &summary, &request)?;
             for path in hfsweep::plot::write(&figures, &out)? {
                 println!("{}", path.display());
             }
@@ -348,13 +365,16 @@ fn execute(command: Command) -> anyhow::Result<()> {
         }
         Command::Report { dir, out } => {
             let out = out.unwrap_or_else(|| dir.join("report.html"));
-            hfsweep::output::write_file_atomic(&out, hfsweep::report::html(&dir)?.as_bytes())?;
+            let data = Dataset::open(&dir)?;
+            warn(&data.warnings);
+            hfsweep::output::write_file_atomic(&out, hfsweep::report::html(&data)?.as_bytes())?;
             println!("{}", out.display());
             Ok(())
         }
         Command::Merge { dirs, out, force } => {
-            let report = hfsweep::merge::merge(&dirs, &out, force)?;
-            eprintln!("{report}");
+            let merged = hfsweep::merge::merge(&dirs, &out, force)?;
+            warn(&merged.warnings);
+            eprintln!("{}", merged.summary);
             Ok(())
         }
         Command::Plan { sweep, how } => {
@@ -441,8 +461,8 @@ fn execute(command: Command) -> anyhow::Result<()> {
                     a.kind,
                     a.backend,
                     a.driver,
-                    hfsweep::plan::bytes(a.max_storage_buffer_binding_size),
-                    hfsweep::plan::bytes(a.max_buffer_size),
+                    hfsweep::memory::bytes(a.max_storage_buffer_binding_size),
+                    hfsweep::memory::bytes(a.max_buffer_size),
                     a.max_compute_workgroups_per_dimension
                 );
             }
@@ -453,7 +473,8 @@ fn execute(command: Command) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Summarize { dir, by, format } => {
-            let cells = summary::summarize(&dir)?;
+            let cells = summary::summarize(&Dataset::open(&dir)?)?;
+            warn(&cells.notes);
             let table = if by.is_empty() {
                 cells
             } else {

@@ -1,13 +1,22 @@
-//! `hfsweep merge`: the parts of several results directories of one sweep
-//! (a cluster's shards, or resumed runs) compacted into one file per table,
-//! rows in trial order.
+//! `hfsweep merge`: the listed parts of several results directories of one
+//! sweep (a cluster's shards, or resumed runs) compacted into one file per
+//! table, rows in trial order, with a manifest of its own.
+//!
+//! The merged files are written into a hidden `.merging/` inside `--out`
+//! and moved into place with the manifest last, so a merge killed at any
+//! moment leaves nothing that a reader takes for complete results.
 
-use crate::output::{self, Provenance, CURVES, TRIALS};
+use crate::output::lock::{self, Lock};
+use crate::output::manifest::{Manifest, Part};
+use crate::output::{self, plural, sweep_id, Dataset, Provenance, CURVES, TRIALS};
 use crate::sweep::InputError;
 use anyhow::Context;
-use arrow_array::{Array, RecordBatch, UInt64Array};
-use std::collections::BTreeMap;
+use arrow_array::{Array, RecordBatch, StringArray, UInt64Array};
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
+
+/// Where the merged files are written before they move into `--out`.
+pub const SCRATCH: &str = ".merging";
 
 /// Where each row of the merged table comes from, in output order: keyed by
 /// (trial id, reading order), the value is (batch, row).
@@ -15,15 +24,24 @@ type RowOrder = BTreeMap<(u64, usize), (usize, usize)>;
 
 /// The rows of `table` from every directory, keyed by trial id then reading order,
 /// refusing two directories that hold the same trial.
-fn rows_by_trial(dirs: &[PathBuf], table: &str) -> anyhow::Result<(Vec<RecordBatch>, RowOrder)> {
-    let mut batches = Vec::new();
+fn rows_by_trial(data: &[Dataset], table: &str) -> anyhow::Result<(Vec<RecordBatch>, RowOrder)> {
+    let mut batches: Vec<RecordBatch> = Vec::new();
     let mut index = BTreeMap::new();
     let mut owner: BTreeMap<u64, usize> = BTreeMap::new();
-    for (d, dir) in dirs.iter().enumerate() {
-        for batch in output::read_table(dir, table)? {
-            let ids: UInt64Array = output::column::<UInt64Array>(&batch, table, "trial_id")
-                .with_context(|| dir.display().to_string())?
-                .clone();
+    for (d, set) in data.iter().enumerate() {
+        for batch in set.read(table)? {
+            if let Some(first) = batches.first() {
+                if first.schema() != batch.schema() {
+                    return Err(InputError::new(format!(
+                        "{} and {}: their {table} tables have different columns (written by different hfsweep versions?)",
+                        data[0].dir.display(),
+                        set.dir.display()
+                    ))
+                    .into());
+                }
+            }
+            let ids: &UInt64Array = output::column(&batch, table, "trial_id")
+                .with_context(|| set.dir.display().to_string())?;
             let b = batches.len();
             for row in 0..ids.len() {
                 let id = ids.value(row);
@@ -31,8 +49,8 @@ fn rows_by_trial(dirs: &[PathBuf], table: &str) -> anyhow::Result<(Vec<RecordBat
                     if other != d {
                         return Err(InputError::new(format!(
                             "trial {id} is in both {} and {}; merge each shard once",
-                            dirs[other].display(),
-                            dir.display()
+                            data[other].dir.display(),
+                            set.dir.display()
                         ))
                         .into());
                     }
@@ -47,21 +65,63 @@ fn rows_by_trial(dirs: &[PathBuf], table: &str) -> anyhow::Result<(Vec<RecordBat
     Ok((batches, index))
 }
 
-/// Merges `dirs` into `out`; returns a line saying what it wrote.
-pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<String> {
-    let source = sweep_of(&dirs[0])?;
-    for dir in &dirs[1..] {
-        if sweep_of(dir)? != source {
+/// `path` made absolute with its symbolic links resolved, as far as it exists.
+fn resolved(path: &Path) -> PathBuf {
+    let absolute = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+    let mut existing = absolute.as_path();
+    let mut rest = Vec::new();
+    while !existing.exists() {
+        match (existing.parent(), existing.file_name()) {
+            (Some(parent), Some(name)) => {
+                rest.push(name.to_os_string());
+                existing = parent;
+            }
+            _ => break,
+        }
+    }
+    let mut p = existing
+        .canonicalize()
+        .unwrap_or_else(|_| existing.to_path_buf());
+    p.extend(rest.iter().rev());
+    p
+}
+
+/// What a merge did.
+pub struct Merged {
+    /// One line saying what was written.
+    pub summary: String,
+    /// The inputs' warnings (missing trials, ignored files).
+    pub warnings: Vec<String>,
+}
+
+/// Merges `dirs` into `out`.
+pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<Merged> {
+    let target = resolved(out);
+    for dir in dirs {
+        let input = resolved(dir);
+        if input == target || input.starts_with(&target) {
             return Err(InputError::new(format!(
-                "{} and {} hold different sweeps (their sweep.toml differ)",
-                dirs[0].display(),
+                "{}: --out is or contains the input {}; merge into another directory",
+                out.display(),
                 dir.display()
             ))
             .into());
         }
     }
-    let sweep =
-        crate::sweep::Sweep::parse(&source, &dirs[0].join("sweep.toml").display().to_string())?;
+    let data: Vec<Dataset> = dirs
+        .iter()
+        .map(|d| Dataset::open(d))
+        .collect::<anyhow::Result<_>>()?;
+    for set in &data[1..] {
+        if set.source != data[0].source {
+            return Err(InputError::new(format!(
+                "{} and {} hold different sweeps (their sweep.toml differ)",
+                data[0].dir.display(),
+                set.dir.display()
+            ))
+            .into());
+        }
+    }
     if crate::run::holds_files(out)? && !force {
         return Err(InputError::new(format!(
             "{}: the output directory is not empty; choose another --out or pass --force",
@@ -69,20 +129,36 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<String
         ))
         .into());
     }
-    crate::run::prepare_output(
-        out,
-        &crate::run::RunOptions {
-            force: true,
-            ..Default::default()
-        },
-    )?;
+    let tables: Vec<(Vec<RecordBatch>, RowOrder)> = [TRIALS, CURVES]
+        .iter()
+        .map(|t| rows_by_trial(&data, t))
+        .collect::<anyhow::Result<_>>()?;
+
+    crate::run::create_output(out)?;
+    let input = |e: anyhow::Error| -> anyhow::Error { InputError::new(format!("{e:#}")).into() };
+    let _dir_lock = Lock::wait(&out.join(lock::DIR_LOCK)).map_err(input)?;
+    // No run may be writing into the directory being replaced.
+    let existing = Manifest::all(out).unwrap_or_default();
+    let mut held = vec![Lock::take(&Manifest::lock_path(out, None), "a run")?];
+    for (_, m) in &existing {
+        if m.shard.is_some() {
+            held.push(Lock::take(&Manifest::lock_path(out, m.shard), "a shard")?);
+        }
+    }
+
+    let source = &data[0].source;
     let provenance = Provenance {
-        sweep_source: source.clone(),
+        sweep_xxh3: sweep_id(source),
         backend: "merged".into(),
     };
+    let scratch = out.join(SCRATCH);
+    let _ = std::fs::remove_dir_all(&scratch);
+    let file = Manifest::part_file(None, 0);
+    let mut sums = Vec::new();
     let mut counts = Vec::new();
-    for table in [TRIALS, CURVES] {
-        let (batches, index) = rows_by_trial(dirs, table)?;
+    let mut trial_ids = Vec::new();
+    let mut backends = BTreeSet::new();
+    for (table, (batches, index)) in [TRIALS, CURVES].iter().zip(&tables) {
         let schema = batches
             .first()
             .map(|b| b.schema())
@@ -96,32 +172,80 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<String
             })
             .collect::<Result<Vec<_>, _>>()?;
         let merged = RecordBatch::try_new(schema, columns)?;
-        std::fs::create_dir_all(out.join(table))?;
-        output::write_part(out, table, "part-00000.parquet", &merged, &provenance)?;
+        if *table == TRIALS {
+            let ids: &UInt64Array = output::column(&merged, TRIALS, "trial_id")?;
+            trial_ids = ids.values().to_vec();
+            let b: &StringArray = output::column(&merged, TRIALS, "backend")?;
+            backends.extend(b.iter().flatten().map(String::from));
+        }
+        let dir = scratch.join(table);
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        sums.push(output::write_part(
+            &scratch,
+            table,
+            &file,
+            &merged,
+            &provenance,
+        )?);
         counts.push(merged.num_rows());
     }
-    output::write_file_atomic(&out.join("sweep.toml"), source.as_bytes())?;
-    let missing = sweep.trials.len() - counts[0];
-    Ok(format!(
-        "merged {} directories: {} of {} trials, {} curve rows into {}{}",
-        dirs.len(),
-        counts[0],
+    let sweep = &data[0].sweep;
+    let mut manifest = Manifest::new(
+        &sweep.name,
+        provenance.sweep_xxh3.clone(),
+        None,
         sweep.trials.len(),
-        counts[1],
-        out.display(),
-        if missing > 0 {
-            format!(" ({missing} trials not yet run)")
-        } else {
-            String::new()
-        }
-    ))
-}
+    );
+    let curves_sum = sums.pop();
+    manifest.parts.push(Part {
+        file: file.clone(),
+        backend: backends.into_iter().collect::<Vec<_>>().join(", "),
+        trial_ids,
+        seconds: data.iter().flat_map(|d| d.parts()).map(|p| p.seconds).sum(),
+        trials_sum: sums.pop(),
+        curves_sum,
+    });
 
-fn sweep_of(dir: &Path) -> Result<String, InputError> {
-    std::fs::read_to_string(dir.join("sweep.toml")).map_err(|e| {
-        InputError::new(format!(
-            "{}: no sweep.toml ({e}); is it an hfsweep results directory?",
-            dir.display()
-        ))
+    // Replace what the engine wrote there before, manifests first, so that
+    // at no moment does the directory look complete with old and new parts.
+    for (name, _) in &existing {
+        let path = out.join(name);
+        std::fs::remove_file(&path).with_context(|| format!("removing {}", path.display()))?;
+    }
+    for (_, m) in &existing {
+        for part in &m.parts {
+            for table in [TRIALS, CURVES] {
+                let _ = std::fs::remove_file(out.join(table).join(&part.file));
+            }
+        }
+    }
+    for table in [TRIALS, CURVES] {
+        let (from, to) = (scratch.join(table).join(&file), out.join(table).join(&file));
+        std::fs::create_dir_all(out.join(table))
+            .with_context(|| format!("creating {}", out.join(table).display()))?;
+        std::fs::rename(&from, &to)
+            .with_context(|| format!("moving {} to {}", from.display(), to.display()))?;
+    }
+    output::write_file_atomic(&out.join("sweep.toml"), source.as_bytes())?;
+    manifest.save(out)?;
+    std::fs::remove_dir_all(&scratch).with_context(|| format!("removing {}", scratch.display()))?;
+    drop(held);
+
+    let missing = sweep.trials.len().saturating_sub(counts[0]);
+    Ok(Merged {
+        summary: format!(
+            "merged {}: {} of {} trials, {} curve rows into {}{}",
+            plural(dirs.len(), "directory"),
+            counts[0],
+            sweep.trials.len(),
+            counts[1],
+            out.display(),
+            if missing > 0 {
+                format!(" ({} not yet run)", plural(missing, "trial"))
+            } else {
+                String::new()
+            }
+        ),
+        warnings: data.into_iter().flat_map(|d| d.warnings).collect(),
     })
 }

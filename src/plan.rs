@@ -41,17 +41,7 @@ pub fn describe(sweep: &Sweep, backends: &[&dyn Backend]) -> String {
             },
         ]);
     }
-    let widths: Vec<usize> = (0..6)
-        .map(|c| rows.iter().map(|r| r[c].len()).max().unwrap_or(0))
-        .collect();
-    for row in &rows {
-        let line: Vec<String> = row
-            .iter()
-            .zip(&widths)
-            .map(|(v, w)| format!("{v:<w$}"))
-            .collect();
-        let _ = writeln!(s, "  {}", line.join("  ").trim_end());
-    }
+    s += &crate::table::aligned(&rows, &[0, 1, 2, 3, 4, 5], "  ");
     let features = sweep
         .cells
         .iter()
@@ -67,8 +57,8 @@ pub fn describe(sweep: &Sweep, backends: &[&dyn Backend]) -> String {
             s,
             "  {:<width$}  {} per trial; batches of {batch} trials: {}",
             backend.name(),
-            bytes(per_trial),
-            bytes(per_trial * batch as u64)
+            crate::memory::bytes(per_trial),
+            crate::memory::bytes(per_trial * batch as u64)
         );
     }
     let _ = writeln!(
@@ -98,20 +88,4 @@ pub fn parameters() -> String {
         );
     }
     s
-}
-
-/// Bytes in the largest binary unit that keeps the number at least 1.
-pub fn bytes(n: u64) -> String {
-    const UNITS: [&str; 5] = ["B", "KiB", "MiB", "GiB", "TiB"];
-    let mut x = n as f64;
-    let mut unit = 0;
-    while x >= 1024.0 && unit + 1 < UNITS.len() {
-        x /= 1024.0;
-        unit += 1;
-    }
-    if unit == 0 {
-        format!("{n} B")
-    } else {
-        format!("{x:.1} {}", UNITS[unit])
-    }
 }

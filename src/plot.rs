@@ -2,7 +2,7 @@
 //! results directory, each as PNG and SVG with its numbers as CSV beside it.
 
 use crate::output::summary::{mean_sem, Summary};
-use crate::output::{column, read_table, CURVES};
+use crate::output::{column, Dataset, CURVES};
 use crate::sweep::InputError;
 use anyhow::Context;
 use arrow_array::{Float32Array, UInt32Array, UInt64Array};
@@ -421,7 +421,7 @@ pub fn factors(summary: &Summary) -> anyhow::Result<Option<Figure>> {
 }
 
 /// Learning curves per cell, or per level of `by`.
-pub fn curves(dir: &Path, summary: &Summary, by: Option<&str>) -> anyhow::Result<Figure> {
+pub fn curves(data: &Dataset, summary: &Summary, by: Option<&str>) -> anyhow::Result<Figure> {
     let name_of: HashMap<u32, String> = summary
         .cells
         .iter()
@@ -451,7 +451,7 @@ pub fn curves(dir: &Path, summary: &Summary, by: Option<&str>) -> anyhow::Result
         .collect();
     // series → step_end → the trials' tracking errors in that bin.
     let mut bins: BTreeMap<String, BTreeMap<u32, Vec<f64>>> = BTreeMap::new();
-    for batch in read_table(dir, CURVES)? {
+    for batch in data.read(CURVES)? {
         let ids: &UInt64Array = column(&batch, CURVES, "trial_id")?;
         let step: &UInt32Array = column(&batch, CURVES, "step_end")?;
         let err: &Float32Array = column(&batch, CURVES, "tracking_error")?;
@@ -513,7 +513,11 @@ pub fn heatmap(summary: &Summary, x: &str, y: &str) -> anyhow::Result<Figure> {
 /// Every figure for `dir`, whose summary is `summary`: Figure 2 (if feedback
 /// factors vary), the curves, and a heatmap over `x`, `y` or the first two
 /// varying parameters.
-pub fn figures(dir: &Path, summary: &Summary, request: &Request) -> anyhow::Result<Vec<Figure>> {
+pub fn figures(
+    data: &Dataset,
+    summary: &Summary,
+    request: &Request,
+) -> anyhow::Result<Vec<Figure>> {
     let mut out = Vec::new();
     out.extend(factors(summary)?);
     let by = request.by.clone().or_else(|| {
@@ -521,7 +525,7 @@ pub fn figures(dir: &Path, summary: &Summary, request: &Request) -> anyhow::Resu
             .then(|| summary.varying.first().cloned())
             .flatten()
     });
-    out.push(curves(dir, summary, by.as_deref())?);
+    out.push(curves(data, summary, by.as_deref())?);
     let mut axes: Vec<String> = request.x.iter().chain(&request.y).cloned().collect();
     for key in &summary.varying {
         if axes.len() < 2 && !axes.contains(key) {

@@ -3,12 +3,11 @@
 //! for a sweep of the paper's three feedback factors, the paper's reported
 //! numbers (MODEL.md §8) beside ours with a verdict per claim.
 
-use crate::output::manifest::Manifest;
 use crate::output::stats::welch;
 use crate::output::summary::{summarize, CellSummary, Summary};
+use crate::output::Dataset;
 use crate::plot::{self, Figure, FACTORS};
 use std::fmt::Write;
-use std::path::Path;
 
 /// One of the paper's claims with our numbers and whether they agree.
 #[derive(Clone, Debug)]
@@ -206,52 +205,34 @@ fn table(summary: &Summary) -> String {
     html + "</table>\n"
 }
 
-/// How the directory's runs went, from its manifests.
-fn run_info(dir: &Path) -> String {
+/// How the directory's runs went, from its manifests, and what its reader
+/// should know about it.
+fn run_info(data: &Dataset, summary: &Summary) -> String {
     let mut backends = std::collections::BTreeSet::new();
-    let (mut seconds, mut parts, mut trials) = (0.0, 0, 0);
-    for entry in std::fs::read_dir(dir).into_iter().flatten().flatten() {
-        let name = entry.file_name().to_string_lossy().into_owned();
-        if !Manifest::is_manifest(&name) {
-            continue;
-        }
-        let Ok(text) = std::fs::read_to_string(entry.path()) else {
-            continue;
-        };
-        let Ok(m) = serde_json::from_str::<Manifest>(&text) else {
-            continue;
-        };
-        for p in &m.parts {
-            backends.insert(p.backend.clone());
-            seconds += p.seconds;
-            parts += 1;
-            trials += p.trial_ids.len();
-        }
+    let (mut seconds, mut parts) = (0.0, 0);
+    for p in data.parts() {
+        backends.insert(p.backend.clone());
+        seconds += p.seconds;
+        parts += 1;
     }
-    if parts == 0 {
-        return "<p>No manifest here (merged results): the backend of each trial is in the <code>backend</code> column of <code>trials/</code>.</p>\n".into();
-    }
-    format!(
-        "<p>{trials} trials in {parts} parts on {}; {seconds:.1} s of compute (the batches' wall-clock time, summed).</p>\n",
+    let mut h = format!(
+        "<p>{} trials in {parts} parts on {}; {seconds:.1} s of compute (the batches' wall-clock time, summed).</p>\n",
+        data.trials(),
         escape(&backends.into_iter().collect::<Vec<_>>().join(", "))
-    )
+    );
+    for note in &summary.notes {
+        let _ = writeln!(h, "<p class=\"note\">Note: {}</p>", escape(note));
+    }
+    h
 }
 
 /// The report's HTML. A script marks, on load, how many figures rendered
 /// (`data-figures-rendered` on the body), for headless checks.
-pub fn html(dir: &Path) -> anyhow::Result<String> {
-    let summary = summarize(dir)?;
-    let source = std::fs::read_to_string(dir.join("sweep.toml")).unwrap_or_default();
-    let name = source
-        .lines()
-        .find_map(|l| {
-            l.trim()
-                .strip_prefix("name")
-                .and_then(|r| r.trim().strip_prefix('='))
-        })
-        .map(|n| n.trim().trim_matches(['"', '\'']).to_string())
-        .unwrap_or_else(|| dir.display().to_string());
-    let figures: Vec<Figure> = plot::figures(dir, &summary, &plot::Request::default())?;
+pub fn html(data: &Dataset) -> anyhow::Result<String> {
+    let summary = summarize(data)?;
+    let source = &data.source;
+    let name = &data.sweep.name;
+    let figures: Vec<Figure> = plot::figures(data, &summary, &plot::Request::default())?;
     let mut h = String::new();
     let _ = write!(
         h,
@@ -260,11 +241,11 @@ pub fn html(dir: &Path) -> anyhow::Result<String> {
          table{{border-collapse:collapse;margin:1em 0;font-size:90%}}td,th{{border:1px solid #ccc;padding:2px 8px;text-align:right}}\
          th{{background:#f3f3f3}}pre{{background:#f7f7f7;padding:1em;overflow:auto}}figure{{margin:1em 0}}\
          .verdict{{font-weight:bold}}</style></head>\n<body data-figures=\"{}\">\n<h1>Sweep <code>{}</code></h1>\n",
-        escape(&name),
+        escape(name),
         figures.len(),
-        escape(&name)
+        escape(name)
     );
-    h += &run_info(dir);
+    h += &run_info(data, &summary);
     let claims = paper_claims(&summary)?;
     if !claims.is_empty() {
         h += "<h2>Against the paper (MODEL.md §8)</h2>\n<table><tr><th>claim</th><th>paper</th><th>here</th><th>verdict</th></tr>\n";
@@ -298,7 +279,7 @@ pub fn html(dir: &Path) -> anyhow::Result<String> {
         let _ = writeln!(h, "<h3>By {factor} (feedback cells pooled)</h3>");
         h += &table(&summary.marginal(&[factor.to_string()])?);
     }
-    let _ = write!(h, "<h2>Sweep file</h2>\n<pre>{}</pre>\n", escape(&source));
+    let _ = write!(h, "<h2>Sweep file</h2>\n<pre>{}</pre>\n", escape(source));
     h += "<script>\nwindow.addEventListener('load', () => {\n  const ok = [...document.querySelectorAll('figure svg')].filter(s => s.getBBox().width > 0 && s.querySelectorAll('*').length > 10);\n  document.body.dataset.figuresRendered = ok.length;\n});\n</script>\n</body></html>\n";
     Ok(h)
 }

@@ -1,13 +1,18 @@
 //! Running a sweep into an output directory, batch by batch: each batch's
-//! results are written (atomically) before the next batch starts.
+//! results are written (atomically) before the next batch starts, and only
+//! after the run has claimed its share of the directory (`claim`).
 
-use crate::backend::Backend;
-use crate::output::manifest::{Manifest, Part, Shard};
-use crate::output::{self, Provenance, CURVES, TRIALS};
+use crate::backend::{Backend, Bin};
+use crate::memory;
+use crate::output::lock::{self, Lock};
+use crate::output::manifest::{Manifest, Part, Shard, FORMAT};
+use crate::output::{self, sweep_id, FileSum, Provenance, CURVES, TRIALS};
 use crate::sweep::{InputError, Sweep, Trial};
+use anyhow::Context;
+use arrow_array::UInt64Array;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::collections::HashSet;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -32,10 +37,14 @@ impl RunOptions {
     }
 }
 
-/// Whether the output directory `out` exists and holds anything.
+/// Whether the directory `out` exists and holds anything besides the
+/// engine's scratch: lock files and a killed merge's `.merging/`.
 pub fn holds_files(out: &Path) -> Result<bool, InputError> {
+    let scratch = |name: &str| lock::is_lock(name) || name == crate::merge::SCRATCH;
     match std::fs::read_dir(out) {
-        Ok(mut entries) => Ok(entries.next().is_some()),
+        Ok(entries) => Ok(entries
+            .flatten()
+            .any(|e| !scratch(&e.file_name().to_string_lossy()))),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(false),
         Err(e) => Err(InputError::new(format!(
             "{}: cannot read the output directory: {e}",
@@ -44,33 +53,9 @@ pub fn holds_files(out: &Path) -> Result<bool, InputError> {
     }
 }
 
-/// Refuses, touching nothing, an output directory that holds results unless
-/// `--force` or, for the same sweep, `--resume`.
-pub fn check_output(out: &Path, sweep: &Sweep, opts: &RunOptions) -> Result<(), InputError> {
-    if !holds_files(out)? || opts.force {
-        return Ok(());
-    }
-    if !opts.resume {
-        return Err(InputError::new(format!(
-            "{}: the output directory is not empty; pass --resume to continue the run there, --force to replace its results, or choose another --out",
-            out.display()
-        )));
-    }
-    match std::fs::read_to_string(out.join("sweep.toml")) {
-        Ok(text) if text == sweep.source => Ok(()),
-        Ok(_) => Err(InputError::new(format!(
-            "{}: holds the results of another sweep (its sweep.toml differs from this one); --resume needs the same sweep file",
-            out.display()
-        ))),
-        Err(_) => Err(InputError::new(format!(
-            "{}: has no sweep.toml, so it is not an hfsweep run to resume; choose another --out or pass --force",
-            out.display()
-        ))),
-    }
-}
-
 /// Refuses, before any work, a sweep whose batches cannot fit: in the
-/// backend's own limits (a GPU's buffers) or in the memory the machine has.
+/// backend's own limits (a GPU's buffers) or in the memory this process may
+/// still take (the machine's, its cgroup's, its address-space limit).
 pub fn check_fits(
     sweep: &Sweep,
     backend: &dyn Backend,
@@ -81,59 +66,331 @@ pub fn check_fits(
         .check_fits(sweep)
         .map_err(|e| InputError::new(format!("{origin}: {e}")))?;
     let batch = opts.batch_size(backend, sweep).min(sweep.trials.len());
-    let needed = backend.bytes_per_trial(sweep) * batch as u64;
-    if let Some(available) = available_memory() {
-        if backend.states_in_host_memory() && needed > available {
+    let state = if backend.states_in_host_memory() {
+        backend.bytes_per_trial(sweep)
+    } else {
+        0
+    };
+    // A batch's outcomes (its curves) are held until its parts are written.
+    let curve = u64::from(sweep.bins()) * std::mem::size_of::<Bin>() as u64;
+    let needed = (state + curve) * batch as u64;
+    if let Some(available) = memory::available() {
+        if needed > available.bytes {
             return Err(InputError::new(format!(
-                "{origin}: a batch of {batch} trials needs {} on {} but the machine has {} available; pass a smaller --batch",
-                crate::plan::bytes(needed),
+                "{origin}: a batch of {batch} trials needs {} on {} but {} leaves {}; pass a smaller --batch",
+                memory::bytes(needed),
                 backend.name(),
-                crate::plan::bytes(available)
+                available.limit,
+                memory::bytes(available.bytes)
             )));
         }
     }
     Ok(())
 }
 
-/// MemAvailable from /proc/meminfo, where there is one.
-fn available_memory() -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib * 1024)
-}
-
-/// With `--force`, clears what previous runs wrote (tables, manifests,
-/// sweep.toml) and nothing else.
-pub fn prepare_output(out: &Path, opts: &RunOptions) -> Result<(), InputError> {
-    if !opts.force {
-        return Ok(());
+/// Creates the output directory, or refuses (exit 2, naming the path and
+/// what failed) leaving nothing behind: the directories it made are removed.
+pub(crate) fn create_output(out: &Path) -> Result<(), InputError> {
+    let refuse =
+        |e: std::io::Error, what: &str| InputError::new(format!("{}: {what}: {e}", out.display()));
+    match std::fs::metadata(out) {
+        Ok(m) if m.is_dir() => return Ok(()),
+        Ok(_) => {
+            return Err(InputError::new(format!(
+                "{}: exists and is not a directory; choose another --out",
+                out.display()
+            )))
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => return Err(refuse(e, "cannot use the output directory")),
     }
-    let clear = || -> std::io::Result<()> {
-        for table in [TRIALS, CURVES] {
-            let dir = out.join(table);
-            if dir.exists() {
-                std::fs::remove_dir_all(dir)?;
-            }
+    let missing: Vec<&Path> = out
+        .ancestors()
+        .filter(|a| !a.as_os_str().is_empty() && !a.exists())
+        .collect();
+    std::fs::create_dir_all(out).map_err(|e| {
+        for dir in &missing {
+            let _ = std::fs::remove_dir(dir);
         }
-        if let Ok(entries) = std::fs::read_dir(out) {
-            for e in entries.flatten() {
-                let name = e.file_name().to_string_lossy().into_owned();
-                if name == "sweep.toml" || Manifest::is_manifest(&name) {
-                    std::fs::remove_file(e.path())?;
-                }
-            }
-        }
-        Ok(())
-    };
-    clear().map_err(|e| {
-        InputError::new(format!(
-            "{}: cannot clear the previous results: {e}",
-            out.display()
-        ))
+        refuse(e, "cannot create the output directory")
     })
 }
 
+/// A run's hold on its share of an output directory: the lock of its
+/// manifest, the manifest as verified, and the trials still to run.
+pub struct Claim {
+    out: PathBuf,
+    manifest: Manifest,
+    share: usize,
+    todo: Vec<Trial>,
+    /// What the claim found wrong and will redo, one line each.
+    pub notes: Vec<String>,
+    _lock: Lock,
+}
+
+/// Takes this run's share of `out`, before any work: creates the directory,
+/// locks this shard's manifest (refusing if another writer holds it), makes
+/// sure every manifest there is of this sweep and shard count, and with
+/// `--resume` verifies every listed part, dropping those that fail so their
+/// trials run again; with `--force` removes this shard's earlier results.
+pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Claim> {
+    create_output(out)?;
+    let input = |e: anyhow::Error| -> anyhow::Error { InputError::new(format!("{e:#}")).into() };
+    let dir_lock = Lock::wait(&out.join(lock::DIR_LOCK)).map_err(input)?;
+    if holds_files(out)? && !opts.resume && !opts.force {
+        return Err(InputError::new(format!(
+            "{}: the output directory is not empty; pass --resume to continue the run there, --force to replace its results, or choose another --out",
+            out.display()
+        ))
+        .into());
+    }
+    let own = Manifest::file_name(opts.shard);
+    let mut others_hold_results = false;
+    for entry in std::fs::read_dir(out)
+        .map_err(|e| input(e.into()))?
+        .flatten()
+    {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if !Manifest::is_manifest(&name) || name == own {
+            continue;
+        }
+        let other = Manifest::read(&entry.path())?;
+        let Some(other) = other else { continue };
+        if other.shard.map(|s| s.n) != opts.shard.map(|s| s.n) {
+            return Err(InputError::new(format!(
+                "{}: holds {} results ({name}) and this run is {}: their trials would overlap; use another --out",
+                out.display(),
+                Shard::describe(other.shard),
+                Shard::describe(opts.shard)
+            ))
+            .into());
+        }
+        others_hold_results |= !other.parts.is_empty();
+    }
+    let sweep_file = out.join("sweep.toml");
+    match std::fs::read_to_string(&sweep_file) {
+        Ok(text) if text == sweep.source => {}
+        Ok(_) if opts.resume => {
+            return Err(InputError::new(format!(
+                "{}: holds the results of another sweep (its sweep.toml differs from this one); --resume needs the same sweep file",
+                out.display()
+            ))
+            .into())
+        }
+        Ok(_) if others_hold_results => {
+            return Err(InputError::new(format!(
+                "{}: other shards there hold results of another sweep (its sweep.toml differs from this one); --force replaces only this shard's results, so use another --out",
+                out.display()
+            ))
+            .into())
+        }
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            return Err(input(anyhow::anyhow!("{}: cannot read: {e}", sweep_file.display())))
+        }
+        Err(_) if opts.resume && holds_files(out)? && !others_hold_results => {
+            return Err(InputError::new(format!(
+                "{}: has no sweep.toml, so it is not an hfsweep run to resume; choose another --out or pass --force",
+                out.display()
+            ))
+            .into())
+        }
+        _ => output::write_file_atomic(&sweep_file, sweep.source.as_bytes()).map_err(input)?,
+    }
+    let what = match opts.shard {
+        Some(s) => format!("shard {}/{}", s.k, s.n),
+        None => "the run".into(),
+    };
+    let held = Lock::take(&Manifest::lock_path(out, opts.shard), &what)?;
+    for table in [TRIALS, CURVES] {
+        let dir = out.join(table);
+        std::fs::create_dir_all(&dir)
+            .with_context(|| format!("creating {}", dir.display()))
+            .map_err(input)?;
+    }
+    let share: Vec<Trial> = sweep
+        .trials
+        .iter()
+        .filter(|t| opts.shard.is_none_or(|s| s.holds(t.trial_id)))
+        .copied()
+        .collect();
+    let mut notes = Vec::new();
+    if opts.force {
+        remove_own(out, opts.shard)?;
+    }
+    let fresh = Manifest::new(
+        &sweep.name,
+        sweep_id(&sweep.source),
+        opts.shard,
+        share.len(),
+    );
+    let manifest = match Manifest::load(out, opts.shard)? {
+        Some(m) => verify(out, sweep, m, &share, &mut notes)?,
+        None => fresh,
+    };
+    for part in remove_unlisted(out, &manifest)? {
+        notes.push(format!(
+            "{}: not listed in the manifest (a run was stopped before it could list it); removed, and its trials run again",
+            out.join(part).display()
+        ));
+    }
+    manifest.save(out)?;
+    drop(dir_lock);
+    let done: HashSet<u64> = manifest
+        .parts
+        .iter()
+        .flat_map(|p| p.trial_ids.iter().copied())
+        .collect();
+    let todo: Vec<Trial> = share
+        .iter()
+        .filter(|t| !done.contains(&t.trial_id))
+        .copied()
+        .collect();
+    Ok(Claim {
+        out: out.to_path_buf(),
+        manifest,
+        share: share.len(),
+        todo,
+        notes,
+        _lock: held,
+    })
+}
+
+/// A loaded manifest checked against the sweep and the files: ids outside
+/// this run's share are refused; a part whose files are missing, truncated,
+/// changed or of another sweep is dropped (its files deleted) so that its
+/// trials run again. Parts of format 1 get their checksums.
+fn verify(
+    out: &Path,
+    sweep: &Sweep,
+    mut manifest: Manifest,
+    share: &[Trial],
+    notes: &mut Vec<String>,
+) -> anyhow::Result<Manifest> {
+    let path = Manifest::path(out, manifest.shard);
+    let id = sweep_id(&sweep.source);
+    if manifest.sweep_xxh3.as_ref().is_some_and(|h| *h != id) {
+        return Err(InputError::new(format!(
+            "{}: was written for another sweep than this one (was sweep.toml edited?); rerun with --force or use another --out",
+            path.display()
+        ))
+        .into());
+    }
+    let ours: HashSet<u64> = share.iter().map(|t| t.trial_id).collect();
+    let mut seen = HashSet::new();
+    for part in &manifest.parts {
+        for t in &part.trial_ids {
+            if !ours.contains(t) {
+                return Err(InputError::new(format!(
+                    "{}: lists trial {t}, which is not one of this run's {} trials; the manifest is damaged or of another sweep: rerun with --force",
+                    path.display(),
+                    share.len()
+                ))
+                .into());
+            }
+            if !seen.insert(*t) {
+                return Err(InputError::new(format!(
+                    "{}: lists trial {t} twice; the manifest is damaged: rerun with --force",
+                    path.display()
+                ))
+                .into());
+            }
+        }
+    }
+    let mut kept = Vec::with_capacity(manifest.parts.len());
+    for mut part in std::mem::take(&mut manifest.parts) {
+        match check_part(out, &id, &mut part) {
+            Ok(()) => kept.push(part),
+            Err(why) => {
+                notes.push(format!(
+                    "{why}; its {} run again",
+                    crate::output::plural(part.trial_ids.len(), "trial")
+                ));
+                for table in [TRIALS, CURVES] {
+                    let _ = std::fs::remove_file(out.join(table).join(&part.file));
+                }
+            }
+        }
+    }
+    manifest.parts = kept;
+    manifest.format = FORMAT;
+    manifest.sweep_xxh3 = Some(id);
+    manifest.trials = share.len();
+    Ok(manifest)
+}
+
+/// Whether both files of a listed part are what the manifest says, and of
+/// this sweep. A part of format 1 (no checksums) must hold exactly its
+/// listed trials; it gets its checksums here.
+fn check_part(out: &Path, id: &str, part: &mut Part) -> Result<(), String> {
+    for table in [TRIALS, CURVES] {
+        let path = out.join(table).join(&part.file);
+        let bytes = std::fs::read(&path).map(bytes::Bytes::from).map_err(|e| {
+            if e.kind() == std::io::ErrorKind::NotFound {
+                format!("{}: listed in the manifest but missing", path.display())
+            } else {
+                format!("{}: cannot read: {e}", path.display())
+            }
+        })?;
+        part.check(out, table, Some(&bytes))?;
+        if output::part_sweep_id(&bytes).as_deref() != Some(id) {
+            return Err(format!("{}: not a part of this sweep", path.display()));
+        }
+        if part.sum(table).is_none() {
+            if table == TRIALS {
+                let held: Option<Vec<u64>> =
+                    output::read_parquet(&path, &bytes)
+                        .ok()
+                        .and_then(|batches| {
+                            let mut ids = Vec::new();
+                            for b in &batches {
+                                let col: &UInt64Array =
+                                    output::column(b, TRIALS, "trial_id").ok()?;
+                                ids.extend(col.values().iter().copied());
+                            }
+                            Some(ids)
+                        });
+                if held.as_ref() != Some(&part.trial_ids) {
+                    return Err(format!(
+                        "{}: does not hold the trials its manifest lists",
+                        path.display()
+                    ));
+                }
+            }
+            let sum = Some(FileSum::of(&bytes));
+            if table == TRIALS {
+                part.trials_sum = sum;
+            } else {
+                part.curves_sum = sum;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// With `--force`: this shard's manifest, the parts it lists and the files
+/// its runs write (temporary files, parts a killed run left), and nothing
+/// else: other shards' results and the user's files stay.
+fn remove_own(out: &Path, shard: Option<Shard>) -> anyhow::Result<()> {
+    let remove = |path: PathBuf| -> anyhow::Result<()> {
+        match std::fs::remove_file(&path) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                Err(InputError::new(format!("{}: cannot remove: {e}", path.display())).into())
+            }
+            _ => Ok(()),
+        }
+    };
+    // A damaged manifest lists nothing we can trust; its parts go by name below.
+    if let Ok(Some(m)) = Manifest::load(out, shard) {
+        for part in &m.parts {
+            for table in [TRIALS, CURVES] {
+                remove(out.join(table).join(&part.file))?;
+            }
+        }
+    }
+    remove(Manifest::path(out, shard))?;
+    let empty = Manifest::new("", String::new(), shard, 0);
+    remove_unlisted(out, &empty).map(|_| ())
+}
 /// What a run reports.
 pub struct RunReport {
     /// Trials of this run's share that are now written, earlier runs' included.
@@ -149,90 +406,64 @@ pub struct RunReport {
     pub interrupted: bool,
 }
 
-/// Runs the trials of `sweep` (of its shard, those not yet written) on
-/// `backend`, batch by batch: each batch's trials and curves parts, then the
-/// manifest, each written atomically. Between batches, `stop` ends the run.
+/// Runs the trials of `claim` on `backend`, `batch` at a time: each batch's
+/// trials and curves parts, then the manifest, each written atomically.
+/// Between batches, `stop` ends the run.
 pub fn run(
     sweep: &Sweep,
     backend: &dyn Backend,
-    out: &Path,
+    mut claim: Claim,
+    batch: usize,
     progress: &ProgressBar,
-    opts: &RunOptions,
     stop: &AtomicBool,
 ) -> anyhow::Result<RunReport> {
     let start = Instant::now();
-    for table in [TRIALS, CURVES] {
-        std::fs::create_dir_all(out.join(table))?;
-    }
-    if !out.join("sweep.toml").exists() {
-        output::write_file_atomic(&out.join("sweep.toml"), sweep.source.as_bytes())?;
-    }
-    let share: Vec<Trial> = sweep
-        .trials
-        .iter()
-        .filter(|t| opts.shard.is_none_or(|s| s.holds(t.trial_id)))
-        .copied()
-        .collect();
-    let mut manifest = Manifest::load(out, opts.shard)?.unwrap_or(Manifest {
-        sweep: sweep.name.clone(),
-        shard: opts.shard,
-        trials: share.len(),
-        parts: Vec::new(),
-    });
-    remove_unlisted(out, &manifest)?;
-    let done: HashSet<u64> = manifest
-        .parts
-        .iter()
-        .flat_map(|p| p.trial_ids.iter().copied())
-        .collect();
-    let todo: Vec<Trial> = share
-        .iter()
-        .filter(|t| !done.contains(&t.trial_id))
-        .copied()
-        .collect();
+    let out = claim.out.clone();
+    let manifest = &mut claim.manifest;
     let provenance = Provenance {
-        sweep_source: sweep.source.clone(),
+        sweep_xxh3: sweep_id(&sweep.source),
         backend: backend.name(),
     };
-
-    progress.set_length(todo.len() as u64 * u64::from(sweep.steps));
+    let resumed = claim.share - claim.todo.len();
+    progress.set_length(claim.todo.len() as u64 * u64::from(sweep.steps));
     progress.set_style(
         ProgressStyle::with_template("{spinner} [{elapsed_precise}] {wide_bar} {percent:>3}%  {msg}  {per_sec} trial-steps  ETA {eta}")
             .expect("a valid template"),
     );
-    let batch = opts.batch_size(backend, sweep);
-    let (mut written, mut diverged, mut parts) = (done.len(), 0, 0);
+    let (mut written, mut diverged, mut parts) = (resumed, 0, 0);
     let mut interrupted = false;
-    for trials in todo.chunks(batch) {
+    for trials in claim.todo.chunks(batch) {
         if stop.load(Ordering::SeqCst) {
             interrupted = true;
             break;
         }
-        progress.set_message(format!("trials {written}/{}", share.len()));
+        progress.set_message(format!("trials {written}/{}", claim.share));
         let began = Instant::now();
         let outcomes = backend.run(sweep, trials, &|steps| progress.inc(steps))?;
-        let file = Manifest::part_file(opts.shard, manifest.parts.len());
+        let file = manifest.next_part_file();
         let rows = output::trials_batch(sweep, trials, &outcomes, &provenance.backend);
-        output::write_part(out, TRIALS, &file, &rows, &provenance)?;
+        let trials_sum = output::write_part(&out, TRIALS, &file, &rows, &provenance)?;
         let curves = output::curves_batch(trials, &outcomes);
-        output::write_part(out, CURVES, &file, &curves, &provenance)?;
+        let curves_sum = output::write_part(&out, CURVES, &file, &curves, &provenance)?;
         manifest.parts.push(Part {
             file,
             backend: provenance.backend.clone(),
             trial_ids: trials.iter().map(|t| t.trial_id).collect(),
             seconds: began.elapsed().as_secs_f64(),
+            trials_sum: Some(trials_sum),
+            curves_sum: Some(curves_sum),
         });
-        manifest.save(out)?;
+        manifest.save(&out)?;
         written += trials.len();
         diverged += outcomes.iter().filter(|o| o.diverged).count();
         parts += 1;
     }
-    progress.set_message(format!("trials {written}/{}", share.len()));
+    progress.set_message(format!("trials {written}/{}", claim.share));
     progress.finish();
     Ok(RunReport {
         trials: written,
-        resumed: done.len(),
-        total: share.len(),
+        resumed,
+        total: claim.share,
         diverged,
         parts,
         elapsed: start.elapsed(),
@@ -242,15 +473,25 @@ pub fn run(
 
 /// Deletes this shard's parts and temporary files that its manifest does not
 /// list: what a killed run left between a part and its manifest entry.
-fn remove_unlisted(out: &Path, manifest: &Manifest) -> anyhow::Result<()> {
+/// Returns the parts (not temporary files) it removed, as `table/file`.
+fn remove_unlisted(out: &Path, manifest: &Manifest) -> anyhow::Result<Vec<String>> {
+    let mut removed = Vec::new();
     let listed: HashSet<&str> = manifest.parts.iter().map(|p| p.file.as_str()).collect();
     for table in [TRIALS, CURVES] {
-        for entry in std::fs::read_dir(out.join(table))?.flatten() {
+        let dir = out.join(table);
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        for entry in entries.flatten() {
             let name = entry.file_name().to_string_lossy().into_owned();
             if Manifest::owns(manifest.shard, &name) && !listed.contains(name.as_str()) {
-                std::fs::remove_file(entry.path())?;
+                std::fs::remove_file(entry.path())
+                    .with_context(|| format!("removing {}", entry.path().display()))?;
+                if !name.starts_with('.') {
+                    removed.push(format!("{table}/{name}"));
+                }
             }
         }
     }
-    Ok(())
+    Ok(removed)
 }

@@ -212,7 +212,7 @@ fn bad_input_exits_2_and_writes_nothing() {
     let o = hfsweep(&["summarize", dir.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     assert!(
-        stderr(&o).contains("trials/") && stderr(&o).contains("output directory"),
+        stderr(&o).contains("no sweep.toml") && stderr(&o).contains("results directory"),
         "{}",
         stderr(&o)
     );

@@ -32,9 +32,13 @@ meta = ds.dataset(f"{out}/trials", format="parquet").schema.metadata or {}
 first = sorted(ds.dataset(f"{out}/trials", format="parquet").files)[0]
 import pyarrow.parquet as pq
 kv = pq.ParquetFile(first).metadata.metadata
-for key in [b"hfsweep.version", b"hfsweep.backend", b"hfsweep.sweep"]:
+for key in [b"hfsweep.version", b"hfsweep.backend", b"hfsweep.sweep_xxh3"]:
     assert key in kv, key
-assert b"[[group]]" in kv[b"hfsweep.sweep"]
+# The sweep's text is kept once, in sweep.toml; each part names it by checksum.
+import json
+manifest = json.load(open(f"{out}/manifest.json"))
+assert kv[b"hfsweep.sweep_xxh3"].decode() == manifest["sweep_xxh3"], (kv, manifest)
+assert b"hfsweep.sweep" not in kv
 assert pq.ParquetFile(first).metadata.row_group(0).column(0).compression == "ZSTD"
 
 backends = set(trials.column("backend").to_pylist())

@@ -7,36 +7,15 @@ use hfsweep::merge::merge;
 use hfsweep::output::{read_table, CURVES, TRIALS};
 use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
 const SWEEP: &str = "tests/resume.toml";
 
-fn dir(name: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-fn hfsweep(args: &[&str]) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_hfsweep"));
-    c.args(args).stdout(Stdio::null()).stderr(Stdio::piped());
-    c
-}
+use common::{command as hfsweep, scratch as dir};
 
 fn run_into(out: &Path, extra: &[&str]) -> Child {
-    let mut args = vec![
-        "run",
-        SWEEP,
-        "--backend",
-        "cpu",
-        "--batch",
-        "2",
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    args.extend(extra);
-    hfsweep(&args).spawn().unwrap()
+    common::run_into(SWEEP, out, extra)
 }
 
 /// Both tables of a results directory, compacted in trial order.
@@ -63,12 +42,42 @@ fn reference(test: &str) -> Vec<arrow_array::RecordBatch> {
     tables(&[&out])
 }
 
+/// Between a kill and the resume, now and then deletes, truncates or
+/// corrupts one listed part, as a disk or a careless hand might. Returns
+/// whether it did.
+fn tamper(out: &Path, rng: &mut impl Rng) -> bool {
+    let Ok(text) = std::fs::read_to_string(out.join("manifest.json")) else {
+        return false;
+    };
+    let manifest: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let parts = manifest["parts"].as_array().unwrap();
+    if parts.is_empty() || rng.random_bool(0.5) {
+        return false;
+    }
+    let file = parts[rng.random_range(0..parts.len())]["file"]
+        .as_str()
+        .unwrap();
+    let table = [TRIALS, CURVES][rng.random_range(0..2)];
+    let path = out.join(table).join(file);
+    let mut bytes = std::fs::read(&path).unwrap();
+    match rng.random_range(0..3) {
+        0 => std::fs::remove_file(&path).unwrap(),
+        1 => std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap(),
+        _ => {
+            let at = rng.random_range(0..bytes.len());
+            bytes[at] ^= 0x55;
+            std::fs::write(&path, &bytes).unwrap();
+        }
+    }
+    true
+}
+
 #[test]
 fn runs_killed_at_random_moments_resume_to_the_same_results() {
     let expected = reference("killed");
     let out = dir("resume-killed");
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-    let mut kills = 0;
+    let (mut kills, mut tampers) = (0, 0);
     loop {
         let mut child = run_into(&out, &["--resume"]);
         let started = Instant::now();
@@ -84,13 +93,15 @@ fn runs_killed_at_random_moments_resume_to_the_same_results() {
         child.kill().unwrap(); // SIGKILL
         child.wait().unwrap();
         kills += 1;
+        tampers += tamper(&out, &mut rng) as usize;
         assert!(kills < 200, "the run never finished");
     }
     assert!(
         kills >= 3,
         "only {kills} kills: the test did not interrupt the run"
     );
-    eprintln!("{kills} kills");
+    eprintln!("{kills} kills, {tampers} parts tampered with");
+    assert!(tampers >= 2, "only {tampers} parts tampered with");
     assert_eq!(tables(&[&out]), expected, "after {kills} kills");
     // Nothing but whole parts remain: no temporary files.
     for table in [TRIALS, CURVES] {
@@ -143,25 +154,19 @@ fn three_shards_make_the_whole_sweep() {
     assert_eq!(tables(&refs), expected);
     // A Slurm array task picks its shard from the environment.
     let out = dir("shard-slurm");
-    let o = run_into(&out, &[])
-        .wait_with_output()
-        .map(|_| ())
-        .and_then(|_| {
-            hfsweep(&[
-                "run",
-                SWEEP,
-                "--backend",
-                "cpu",
-                "--out",
-                out.to_str().unwrap(),
-            ])
-            .env("SLURM_ARRAY_TASK_ID", "5")
-            .env("SLURM_ARRAY_TASK_MIN", "4")
-            .env("SLURM_ARRAY_TASK_COUNT", "3")
-            .arg("--force")
-            .output()
-        })
-        .unwrap();
+    let o = hfsweep(&[
+        "run",
+        SWEEP,
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .env("SLURM_ARRAY_TASK_ID", "5")
+    .env("SLURM_ARRAY_TASK_MIN", "4")
+    .env("SLURM_ARRAY_TASK_COUNT", "3")
+    .output()
+    .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(out.join("manifest-s02of03.json").exists());
 }
@@ -197,8 +202,9 @@ fn a_run_resumes_on_another_backend() {
     let mut child = run_into(&out, &[]);
     // Stop the CPU run after some of its parts, as a failing device would.
     let manifest = out.join("manifest.json");
+    let lists_a_part = || std::fs::read_to_string(&manifest).is_ok_and(|m| m.contains("\"file\""));
     let started = Instant::now();
-    while !manifest.exists() && started.elapsed() < Duration::from_secs(20) {
+    while !lists_a_part() && started.elapsed() < Duration::from_secs(20) {
         std::thread::sleep(Duration::from_millis(5));
     }
     child.kill().unwrap();

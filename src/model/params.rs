@@ -185,14 +185,34 @@ impl Spec {
         if is_list && elements.is_empty() {
             return Err("the list is empty".into());
         }
+        let what = if is_list {
+            "each element must lie in"
+        } else {
+            "allowed range"
+        };
+        let real = matches!(value, Value::Real(_) | Value::RealList(_));
         for x in elements {
             if !self.range.contains(x) {
-                let what = if is_list {
-                    "each element must lie in"
-                } else {
-                    "allowed range"
-                };
                 return Err(format!("{value} is out of range ({what} {})", self.range));
+            }
+            if !real {
+                continue;
+            }
+            // The model computes in f32 (MODEL.md §7), with subnormals flushed
+            // to zero: the value must mean there what it says here.
+            let y = x as f32;
+            if x != 0.0 && y.abs() < f32::MIN_POSITIVE {
+                return Err(format!(
+                    "{x} is below f32's smallest normal number ({:e}), so the model (f32 arithmetic) would run it as 0; use 0 or a value of at least {:e}",
+                    f32::MIN_POSITIVE,
+                    f32::MIN_POSITIVE
+                ));
+            }
+            if !self.range.contains(f64::from(y)) {
+                return Err(format!(
+                    "{x} is {y:e} as the f32 the model uses, out of range ({what} {})",
+                    self.range
+                ));
             }
         }
         Ok(())

@@ -1,10 +1,15 @@
 //! Which trials a results directory holds: one manifest per shard, rewritten
-//! atomically after each batch's parts are in place. A part the manifest does
-//! not list (a crash between the part and the manifest) is not a result: a
-//! resumed run deletes it and runs its trials again.
+//! atomically after each batch's parts are in place. The manifest is the
+//! truth: a part it does not list is not a result, and a listed part counts
+//! only while its size and checksum are those the manifest recorded.
 
+use crate::sweep::InputError;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+
+/// The manifest format this version writes. Format 1 (hfsweep 0.1) had no
+/// checksums; its parts are checked by their trial ids and sweep instead.
+pub const FORMAT: u32 = 2;
 
 /// One of N shards of a sweep, K from 1 to N.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -27,6 +32,35 @@ impl Shard {
             Some(s) => format!("s{:02}of{:02}-", s.k, s.n),
         }
     }
+
+    /// How a directory's manifests split the sweep, for messages.
+    pub fn describe(shard: Option<Shard>) -> String {
+        match shard {
+            None => "unsharded".into(),
+            Some(s) => format!("{} shards", s.n),
+        }
+    }
+}
+
+/// A file's size and xxh3-64 checksum, as written.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FileSum {
+    pub bytes: u64,
+    pub xxh3: String,
+}
+
+impl FileSum {
+    pub fn of(contents: &[u8]) -> FileSum {
+        FileSum {
+            bytes: contents.len() as u64,
+            xxh3: xxh3(contents),
+        }
+    }
+}
+
+/// The xxh3-64 checksum of `bytes`, as 16 hex digits.
+pub fn xxh3(bytes: &[u8]) -> String {
+    format!("{:016x}", twox_hash::XxHash3_64::oneshot(bytes))
 }
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -38,26 +72,113 @@ pub struct Part {
     /// Wall-clock seconds the batch took to run and write.
     #[serde(default)]
     pub seconds: f64,
+    /// The size and checksum of `trials/<file>` and `curves/<file>`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trials_sum: Option<FileSum>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub curves_sum: Option<FileSum>,
+}
+
+impl Part {
+    /// The recorded size and checksum of this part's file in `table`.
+    pub fn sum(&self, table: &str) -> Option<&FileSum> {
+        if table == super::TRIALS {
+            self.trials_sum.as_ref()
+        } else {
+            self.curves_sum.as_ref()
+        }
+    }
+
+    /// Checks this part's file of `table` under `dir` against the manifest:
+    /// present and, where recorded, of the same size. `contents`, when the
+    /// caller has read the file, is checked against the checksum too.
+    /// The error says what is wrong with the file.
+    pub fn check(&self, dir: &Path, table: &str, contents: Option<&[u8]>) -> Result<(), String> {
+        let path = dir.join(table).join(&self.file);
+        let meta = match std::fs::metadata(&path) {
+            Ok(m) => m,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                return Err(format!(
+                    "{}: listed in the manifest but missing",
+                    path.display()
+                ))
+            }
+            Err(e) => return Err(format!("{}: cannot read: {e}", path.display())),
+        };
+        let Some(sum) = self.sum(table) else {
+            return Ok(());
+        };
+        if meta.len() != sum.bytes {
+            return Err(format!(
+                "{}: {} bytes where the manifest recorded {} (truncated or changed since it was written)",
+                path.display(),
+                meta.len(),
+                sum.bytes
+            ));
+        }
+        if let Some(bytes) = contents {
+            if xxh3(bytes) != sum.xxh3 {
+                return Err(format!(
+                    "{}: its checksum is not the one the manifest recorded (changed since it was written)",
+                    path.display()
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// This part's index among its shard's parts (from its file name).
+    fn index(&self) -> Option<usize> {
+        let stem = self.file.strip_prefix("part-")?.strip_suffix(".parquet")?;
+        stem.rsplit('-').next()?.parse().ok()
+    }
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Manifest {
+    #[serde(default = "format_one")]
+    pub format: u32,
     pub sweep: String,
+    /// The checksum of the sweep text the parts were run from (`sweep_id`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep_xxh3: Option<String>,
     pub shard: Option<Shard>,
     /// Trials this shard (or the whole sweep) holds.
     pub trials: usize,
     pub parts: Vec<Part>,
 }
 
+fn format_one() -> u32 {
+    1
+}
+
 impl Manifest {
-    pub fn path(out: &Path, shard: Option<Shard>) -> PathBuf {
-        match shard {
-            None => out.join("manifest.json"),
-            Some(s) => out.join(format!(
-                "manifest-{}json",
-                Shard::tag(Some(s)).replace('-', ".")
-            )),
+    /// An empty manifest of `shard` of a sweep.
+    pub fn new(name: &str, sweep_xxh3: String, shard: Option<Shard>, trials: usize) -> Manifest {
+        Manifest {
+            format: FORMAT,
+            sweep: name.to_string(),
+            sweep_xxh3: Some(sweep_xxh3),
+            shard,
+            trials,
+            parts: Vec::new(),
         }
+    }
+
+    pub fn file_name(shard: Option<Shard>) -> String {
+        match shard {
+            None => "manifest.json".into(),
+            Some(s) => format!("manifest-{}json", Shard::tag(Some(s)).replace('-', ".")),
+        }
+    }
+
+    pub fn path(out: &Path, shard: Option<Shard>) -> PathBuf {
+        out.join(Manifest::file_name(shard))
+    }
+
+    /// The lock a writer of this shard's manifest holds for its whole run.
+    pub fn lock_path(out: &Path, shard: Option<Shard>) -> PathBuf {
+        out.join(format!(".{}.lock", Manifest::file_name(shard)))
     }
 
     /// Whether a file name in a results directory is a manifest, of any shard.
@@ -67,17 +188,55 @@ impl Manifest {
 
     /// The manifest of `shard` under `out`, if one was written.
     pub fn load(out: &Path, shard: Option<Shard>) -> anyhow::Result<Option<Manifest>> {
-        let path = Manifest::path(out, shard);
-        match std::fs::read(&path) {
+        Manifest::read(&Manifest::path(out, shard))
+    }
+
+    /// The manifest at `path`, if there is a file.
+    pub fn read(path: &Path) -> anyhow::Result<Option<Manifest>> {
+        match std::fs::read(path) {
             Ok(bytes) => Ok(Some(serde_json::from_slice(&bytes).map_err(|e| {
-                anyhow::anyhow!(
-                    "{}: not a valid manifest ({e}); rerun with --force",
+                InputError::new(format!(
+                    "{}: not a valid manifest ({e}); it is damaged: rerun that shard with --force",
                     path.display()
-                )
+                ))
             })?)),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-            Err(e) => Err(anyhow::anyhow!("{}: {e}", path.display())),
+            Err(e) => Err(InputError::new(format!(
+                "{}: cannot read the manifest: {e}",
+                path.display()
+            ))
+            .into()),
         }
+    }
+
+    /// Every manifest in `dir`, with its file name, in name order.
+    pub fn all(dir: &Path) -> anyhow::Result<Vec<(String, Manifest)>> {
+        let entries = std::fs::read_dir(dir).map_err(|e| {
+            InputError::new(format!("{}: cannot read the directory: {e}", dir.display()))
+        })?;
+        let mut names: Vec<String> = entries
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| Manifest::is_manifest(n))
+            .collect();
+        names.sort();
+        let mut manifests = Vec::new();
+        for name in names {
+            let path = dir.join(&name);
+            if let Some(m) = Manifest::read(&path)? {
+                if name != Manifest::file_name(m.shard) {
+                    return Err(InputError::new(format!(
+                        "{}: holds the manifest of {}, not of the shard its name says; restore its name ({})",
+                        path.display(),
+                        m.shard.map_or("the unsharded run".into(), |s| format!("shard {}/{}", s.k, s.n)),
+                        Manifest::file_name(m.shard)
+                    ))
+                    .into());
+                }
+                manifests.push((name, m));
+            }
+        }
+        Ok(manifests)
     }
 
     pub fn save(&self, out: &Path) -> anyhow::Result<()> {
@@ -90,17 +249,71 @@ impl Manifest {
         format!("part-{}{index:05}.parquet", Shard::tag(shard))
     }
 
-    /// Whether a file name in a table directory is one of this shard's parts
-    /// (or their temporary files).
+    /// The name of the next part: after every part listed, so that no
+    /// listed part is ever overwritten.
+    pub fn next_part_file(&self) -> String {
+        let next = self
+            .parts
+            .iter()
+            .map(|p| p.index().map_or(self.parts.len(), |i| i + 1))
+            .max()
+            .unwrap_or(0)
+            .max(self.parts.len());
+        Manifest::part_file(self.shard, next)
+    }
+
+    /// Whether a file name in a table directory is one this shard writes:
+    /// `part-<tag>NNNNN.parquet` or its temporary `.part-<tag>NNNNN.parquet.tmp`.
     pub fn owns(shard: Option<Shard>, file: &str) -> bool {
-        let name = file.trim_start_matches('.');
-        let rest = match name.strip_prefix("part-") {
-            Some(r) => r,
-            None => return false,
+        let name = match file.strip_prefix('.') {
+            Some(hidden) => match hidden.strip_suffix(".tmp") {
+                Some(n) => n,
+                None => return false,
+            },
+            None => file,
         };
-        match shard {
-            None => rest.starts_with(|c: char| c.is_ascii_digit()),
-            Some(s) => rest.starts_with(&Shard::tag(Some(s))),
+        let digits = name
+            .strip_prefix("part-")
+            .and_then(|r| r.strip_prefix(&Shard::tag(shard)))
+            .and_then(|r| r.strip_suffix(".parquet"));
+        digits.is_some_and(|d| d.len() >= 5 && d.bytes().all(|b| b.is_ascii_digit()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parts_are_owned_by_their_shard_alone() {
+        let s = Some(Shard { k: 2, n: 3 });
+        assert!(Manifest::owns(None, "part-00012.parquet"));
+        assert!(Manifest::owns(None, ".part-00012.parquet.tmp"));
+        assert!(!Manifest::owns(None, "part-00012 (copy).parquet"));
+        assert!(!Manifest::owns(None, "part-s02of03-00001.parquet"));
+        assert!(Manifest::owns(s, "part-s02of03-00001.parquet"));
+        assert!(!Manifest::owns(s, "part-s01of03-00001.parquet"));
+        assert!(!Manifest::owns(s, "notes.parquet"));
+    }
+
+    #[test]
+    fn the_next_part_never_reuses_a_listed_name() {
+        let mut m = Manifest::new("x", "0".into(), None, 10);
+        assert_eq!(m.next_part_file(), "part-00000.parquet");
+        for i in [1, 2] {
+            m.parts.push(Part {
+                file: Manifest::part_file(None, i),
+                ..Part::default()
+            });
         }
+        // Part 0 lost from the manifest: the next is 3, not 2.
+        assert_eq!(m.next_part_file(), "part-00003.parquet");
+        let s = Some(Shard { k: 1, n: 2 });
+        let mut m = Manifest::new("x", "0".into(), s, 5);
+        m.parts.push(Part {
+            file: Manifest::part_file(s, 7),
+            ..Part::default()
+        });
+        assert_eq!(m.next_part_file(), "part-s01of02-00008.parquet");
     }
 }

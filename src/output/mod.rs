@@ -2,11 +2,15 @@
 //! `curves/part-NNNNN.parquet`, one part per batch, written so that a
 //! reader never sees a half-written file.
 
+mod dataset;
+pub mod lock;
 pub mod manifest;
 mod schema;
 pub mod stats;
 pub mod summary;
 
+pub use dataset::{plural, Dataset};
+pub use manifest::FileSum;
 pub use schema::{curves_batch, trials_batch, CURVES, TRIALS};
 
 use crate::sweep::InputError;
@@ -18,13 +22,22 @@ use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 use std::fs::{self, File};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-/// What every part carries in its key-value metadata.
+/// What every part carries in its key-value metadata. The sweep's text is
+/// kept once, in `sweep.toml`; a part carries its checksum (`sweep_id`).
 pub struct Provenance {
-    pub sweep_source: String,
+    pub sweep_xxh3: String,
     pub backend: String,
 }
+
+/// The identity of a sweep's text: its xxh3-64 checksum.
+pub fn sweep_id(source: &str) -> String {
+    manifest::xxh3(source.as_bytes())
+}
+
+/// The key of a part's metadata that names its sweep.
+pub const SWEEP_KEY: &str = "hfsweep.sweep_xxh3";
 
 fn properties(p: &Provenance) -> WriterProperties {
     let kv = |k: &str, v: &str| KeyValue::new(k.to_string(), v.to_string());
@@ -35,7 +48,7 @@ fn properties(p: &Provenance) -> WriterProperties {
         .set_key_value_metadata(Some(vec![
             kv("hfsweep.version", env!("CARGO_PKG_VERSION")),
             kv("hfsweep.backend", &p.backend),
-            kv("hfsweep.sweep", &p.sweep_source),
+            kv(SWEEP_KEY, &p.sweep_xxh3),
         ]))
         .build()
 }
@@ -54,33 +67,44 @@ fn replace_atomically(
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("file");
     let tmp = dir.join(format!(".{name}.tmp"));
     let replace = || -> anyhow::Result<()> {
-        write(File::create(&tmp)?)?.sync_all()?;
-        fs::rename(&tmp, path)?;
-        File::open(dir)?.sync_all()?;
-        Ok(())
+        let file = File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        write(file)?
+            .sync_all()
+            .with_context(|| format!("syncing {}", tmp.display()))?;
+        fs::rename(&tmp, path)
+            .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+        File::open(dir)
+            .and_then(|d| d.sync_all())
+            .with_context(|| format!("syncing the directory {}", dir.display()))
     };
-    replace().with_context(|| format!("writing {}", path.display()))
+    let result = replace();
+    if result.is_err() {
+        let _ = fs::remove_file(&tmp);
+    }
+    result.with_context(|| format!("writing {}", path.display()))
 }
 
-/// Writes one part, `table/file`, atomically.
+/// Writes one part, `table/file`, atomically; returns its size and checksum
+/// for the manifest.
 pub fn write_part(
     out: &Path,
     table: &str,
     file: &str,
     batch: &RecordBatch,
     p: &Provenance,
-) -> anyhow::Result<()> {
-    replace_atomically(&out.join(table).join(file), |f| {
-        let mut writer = ArrowWriter::try_new(f, batch.schema(), Some(properties(p)))?;
-        writer.write(batch)?;
-        Ok(writer.into_inner()?)
-    })
+) -> anyhow::Result<FileSum> {
+    let mut writer = ArrowWriter::try_new(Vec::new(), batch.schema(), Some(properties(p)))?;
+    writer.write(batch)?;
+    let bytes = writer.into_inner()?;
+    write_file_atomic(&out.join(table).join(file), &bytes)?;
+    Ok(FileSum::of(&bytes))
 }
 
 /// Writes a small file atomically.
 pub fn write_file_atomic(path: &Path, contents: &[u8]) -> anyhow::Result<()> {
     replace_atomically(path, |mut f| {
-        std::io::Write::write_all(&mut f, contents)?;
+        std::io::Write::write_all(&mut f, contents)
+            .with_context(|| format!("writing {}", path.display()))?;
         Ok(f)
     })
 }
@@ -107,38 +131,39 @@ pub fn column<'a, T: 'static>(
     })
 }
 
-/// Reads every part of `table` under `dir`, in part order.
+/// Reads every listed part of `table` under `dir` (see [`Dataset`]).
 pub fn read_table(dir: &Path, table: &str) -> anyhow::Result<Vec<RecordBatch>> {
-    let tdir = dir.join(table);
-    let not_results = || {
-        InputError::new(format!(
-            "{} holds no `{table}/` of Parquet parts; is it an hfsweep output directory?",
-            dir.display()
-        ))
-    };
-    let mut parts: Vec<PathBuf> = fs::read_dir(&tdir)
-        .map_err(|_| not_results())?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.extension().is_some_and(|x| x == "parquet")
-                && !p
-                    .file_name()
-                    .is_some_and(|n| n.to_string_lossy().starts_with('.'))
+    Dataset::open(dir)?.read(table)
+}
+
+/// Reads one Parquet file already in memory; `path` names it in errors.
+pub fn read_parquet(path: &Path, bytes: &bytes::Bytes) -> anyhow::Result<Vec<RecordBatch>> {
+    let reader = ParquetRecordBatchReaderBuilder::try_new(bytes.clone())
+        .and_then(|b| b.build())
+        .map_err(|e| {
+            InputError::new(format!(
+                "{}: not a readable Parquet file ({e})",
+                path.display()
+            ))
+        })?;
+    reader
+        .map(|b| {
+            b.map_err(|e| {
+                InputError::new(format!(
+                    "{}: not a readable Parquet file ({e})",
+                    path.display()
+                ))
+                .into()
+            })
         })
-        .collect();
-    parts.sort();
-    if parts.is_empty() {
-        return Err(not_results().into());
-    }
-    let mut batches = Vec::new();
-    for part in parts {
-        let file = File::open(&part).with_context(|| format!("opening {}", part.display()))?;
-        let reader = ParquetRecordBatchReaderBuilder::try_new(file)
-            .and_then(|b| b.build())
-            .with_context(|| format!("reading {}", part.display()))?;
-        for batch in reader {
-            batches.push(batch.with_context(|| format!("reading {}", part.display()))?);
-        }
-    }
-    Ok(batches)
+        .collect()
+}
+
+/// The sweep checksum in a Parquet file's metadata: `hfsweep.sweep_xxh3`, or
+/// for parts of format 1 the checksum of the `hfsweep.sweep` text they carry.
+pub fn part_sweep_id(bytes: &bytes::Bytes) -> Option<String> {
+    let reader = ParquetRecordBatchReaderBuilder::try_new(bytes.clone()).ok()?;
+    let kv = reader.metadata().file_metadata().key_value_metadata()?;
+    let value = |key: &str| kv.iter().find(|e| e.key == key)?.value.clone();
+    value(SWEEP_KEY).or_else(|| value("hfsweep.sweep").map(|text| sweep_id(&text)))
 }

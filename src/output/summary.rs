@@ -3,7 +3,7 @@
 //! group (the cells without feedback, p_feedback = 0) by Welch's t-test with
 //! Holm's correction across cells, and marginal tables over chosen keys.
 
-use super::{column, named, read_table, stats, TRIALS};
+use super::{column, named, stats, Dataset, TRIALS};
 use crate::model::params::SPECS;
 use crate::sweep::InputError;
 use anyhow::bail;
@@ -13,7 +13,6 @@ use arrow_array::{
 };
 use serde::Serialize;
 use std::collections::BTreeMap;
-use std::path::Path;
 
 /// One cell's row of the summary.
 #[derive(Clone, Debug, Serialize)]
@@ -76,11 +75,15 @@ pub struct Summary {
     pub cells: Vec<CellSummary>,
     /// What a row is: a `cell`, or a `level` of a marginal table.
     pub row: &'static str,
+    /// What the reader should know about the data: trials missing, files
+    /// ignored, backends mixed.
+    pub notes: Vec<String>,
 }
 
-/// Reads `dir/trials` and summarises it per cell.
-pub fn summarize(dir: &Path) -> anyhow::Result<Summary> {
-    let batches = read_table(dir, TRIALS)?;
+/// Reads the trials table of `data` and summarises it per cell.
+pub fn summarize(data: &Dataset) -> anyhow::Result<Summary> {
+    let batches = data.read(TRIALS)?;
+    let mut backends: BTreeMap<String, usize> = BTreeMap::new();
     let mut rows: BTreeMap<u32, CellSummary> = BTreeMap::new();
     let mut distinct: Vec<std::collections::BTreeSet<String>> =
         vec![Default::default(); SPECS.len()];
@@ -90,6 +93,7 @@ pub fn summarize(dir: &Path) -> anyhow::Result<Summary> {
         let group: &StringArray = column(batch, TRIALS, "group")?;
         let final_error: &Float64Array = column(batch, TRIALS, "final_error")?;
         let diverged: &BooleanArray = column(batch, TRIALS, "diverged")?;
+        let backend: &StringArray = column(batch, TRIALS, "backend")?;
         let params: Vec<Vec<String>> = SPECS
             .iter()
             .map(|s| text_column(batch, s.name))
@@ -103,6 +107,7 @@ pub fn summarize(dir: &Path) -> anyhow::Result<Summary> {
                 .entry(cell.value(r))
                 .or_insert_with(|| CellSummary::empty(cell.value(r), group.value(r), values));
             entry.trials.push(trial_id.value(r));
+            *backends.entry(backend.value(r).to_string()).or_default() += 1;
             if diverged.value(r) || final_error.is_null(r) {
                 entry.diverged += 1;
             } else {
@@ -128,7 +133,19 @@ pub fn summarize(dir: &Path) -> anyhow::Result<Summary> {
         varying: varying.iter().map(|&i| SPECS[i].name.to_string()).collect(),
         cells,
         row: "cell",
+        notes: data.warnings.clone(),
     };
+    if backends.len() > 1 {
+        let counts: Vec<String> = backends
+            .iter()
+            .map(|(b, n)| format!("{b}: {}", super::plural(*n, "trial")))
+            .collect();
+        summary.notes.push(format!(
+            "{}: mixes backends ({}); a trial repeats bit for bit on its own backend, and backends agree statistically, not bit for bit",
+            data.dir.display(),
+            counts.join(", ")
+        ));
+    }
     let control = summary.control();
     compare(&mut summary.cells, &control);
     Ok(summary)
@@ -282,6 +299,7 @@ impl Summary {
             varying: keys.to_vec(),
             cells,
             row: "level",
+            notes: self.notes.clone(),
         })
     }
 
@@ -295,31 +313,8 @@ impl Summary {
                 .iter()
                 .map(|r| r.iter().map(|c| csv_field(c)).collect::<Vec<_>>().join(",") + "\n")
                 .collect(),
-            Format::Table => {
-                let rows = self.rows();
-                let widths: Vec<usize> = (0..rows[0].len())
-                    .map(|c| rows.iter().map(|r| r[c].len()).max().unwrap_or(0))
-                    .collect();
-                let mut out = String::new();
-                for row in rows {
-                    let cells: Vec<String> = row
-                        .iter()
-                        .zip(&widths)
-                        .enumerate()
-                        .map(|(c, (v, &w))| {
-                            // Text left, numbers right.
-                            if c == 1 {
-                                format!("{v:<w$}")
-                            } else {
-                                format!("{v:>w$}")
-                            }
-                        })
-                        .collect();
-                    out += cells.join("  ").trim_end();
-                    out.push('\n');
-                }
-                out
-            }
+            // The group's name left, numbers right.
+            Format::Table => crate::table::aligned(&self.rows(), &[1], ""),
         }
     }
 

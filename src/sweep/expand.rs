@@ -3,7 +3,8 @@
 //! sweep's cells do not depend on the order its keys are written in.
 
 use super::file::{Entries, InputError, Locator, Raw};
-use super::{Cell, Group, Method};
+use super::{Cell, Group, Method, MAX_CELLS, MAX_TRIALS};
+use crate::memory;
 use crate::model::params::{self, Kind, Params, Spec, Value};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -22,11 +23,13 @@ pub(super) fn cells(
             .map_err(|e| loc.at(value.span(), format!("[base], key `{key}`: {e}")))?;
     }
 
-    let mut groups = Vec::with_capacity(raw.groups.len());
-    let mut cells = Vec::new();
-    for (g, group) in raw.groups.iter().enumerate() {
+    // Every group's axes or distributions first, so that the sweep's size is
+    // known, and refused if too large, before any cell is made.
+    let mut shapes = Vec::with_capacity(raw.groups.len());
+    let (mut total_cells, mut total_trials) = (0u64, 0u64);
+    for group in &raw.groups {
         let context = |key: &str| format!("group `{}`, key `{key}`", group.name);
-        let points: Vec<Vec<(usize, Value)>> = match group.method {
+        let (shape, count) = match group.method {
             Method::Grid => {
                 let mut axes = Vec::new();
                 for (key, value) in &group.params {
@@ -35,11 +38,54 @@ pub(super) fn cells(
                         .map_err(|e| loc.at(value.span(), format!("{}: {e}", context(key))))?;
                     axes.push((index, values));
                 }
-                product(&axes)
+                let count = axes
+                    .iter()
+                    .try_fold(1u64, |n, (_, v)| n.checked_mul(v.len() as u64));
+                (Shape::Grid(axes), count.unwrap_or(u64::MAX))
             }
             Method::Random => {
                 let draws = random_draws(&group.params)
                     .map_err(|(span, key, e)| loc.at(span, format!("{}: {e}", context(&key))))?;
+                (Shape::Random(draws), u64::from(group.samples))
+            }
+        };
+        total_cells = total_cells.saturating_add(count);
+        total_trials =
+            total_trials.saturating_add(count.saturating_mul(u64::from(group.replicates)));
+        if total_cells > MAX_CELLS {
+            return Err(loc.at(
+                group.span.clone(),
+                format!("group `{}`: its {count} cells bring the sweep to {total_cells} cells; at most {MAX_CELLS} are allowed", group.name),
+            ));
+        }
+        if total_trials > MAX_TRIALS {
+            return Err(loc.at(
+                group.span.clone(),
+                format!("group `{}`, key `replicates`: {count} cells × {} replicates bring the sweep to {total_trials} trials; at most {MAX_TRIALS} are allowed", group.name, group.replicates),
+            ));
+        }
+        shapes.push(shape);
+    }
+    // The expanded sweep may take half of what is left: the run needs the rest.
+    let needed =
+        total_cells * CELL_BYTES + total_trials * std::mem::size_of::<super::Trial>() as u64;
+    if let Some(available) = memory::available() {
+        if needed > available.bytes / 2 {
+            return Err(InputError::new(format!(
+                "{origin}: its {total_cells} cells and {total_trials} trials need about {} to expand, more than half of the {} that {} leaves; split the sweep or lower `replicates`",
+                memory::bytes(needed),
+                available.limit,
+                memory::bytes(available.bytes)
+            )));
+        }
+    }
+
+    let mut groups = Vec::with_capacity(raw.groups.len());
+    let mut cells = Vec::with_capacity(total_cells as usize);
+    for (g, (group, shape)) in raw.groups.iter().zip(shapes).enumerate() {
+        let points: Vec<Vec<(usize, Value)>> = match shape {
+            Shape::Grid(axes) => product(&axes),
+            Shape::Random(draws) => {
                 let mut rng = ChaCha8Rng::seed_from_u64(
                     raw.seed ^ (g as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15),
                 );
@@ -82,6 +128,15 @@ pub(super) fn cells(
     }
     Ok((groups, cells))
 }
+
+/// A group before its cells are made: a grid's axes or a random group's draws.
+enum Shape {
+    Grid(Vec<(usize, Vec<Value>)>),
+    Random(Vec<(usize, Draw)>),
+}
+
+/// About what one cell takes in memory: its values and its typed parameters.
+const CELL_BYTES: u64 = 2048;
 
 /// One value of a parameter's kind, in its range.
 fn single(spec: &Spec, v: &toml::Value) -> Result<Value, String> {

@@ -1,7 +1,7 @@
 //! The sweep file's TOML, read with the position of every value so that
 //! each error can name the file, line, key and allowed range.
 
-use super::{Method, MAX_STEPS};
+use super::{Method, MAX_BINS, MAX_NAME, MAX_STEPS};
 use crate::model::params::SPECS;
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -53,6 +53,8 @@ pub(super) struct Raw {
 
 pub(super) struct RawGroup {
     pub name: String,
+    /// Where the group's table stands, for messages about it as a whole.
+    pub span: std::ops::Range<usize>,
     pub method: Method,
     pub replicates: u32,
     pub samples: u32,
@@ -83,6 +85,12 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
     let file: FileSweep = toml::from_str(text).map_err(|e| InputError(format!("{origin}: {e}")))?;
 
     let name = file.name.get_ref();
+    if name.chars().count() > MAX_NAME {
+        return Err(loc.at(
+            file.name.span(),
+            format!("key `name`: {} characters; at most {MAX_NAME} are allowed (it names the output directory)", name.chars().count()),
+        ));
+    }
     if name.is_empty()
         || !name
             .chars()
@@ -105,9 +113,18 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
         ));
     }
     let steps = whole(&loc, &file.steps, "steps", 1, MAX_STEPS)?;
+    // The default bin is 100 steps, or more where 100 would make too many bins.
+    let fewest = u64::from(steps).div_ceil(MAX_BINS as u64) as i64;
     let bin_steps = match &file.bin_steps {
-        Some(b) => whole(&loc, b, "bin_steps", 1, i64::from(steps))?,
-        None => DEFAULT_BIN_STEPS.min(i64::from(steps)) as u32,
+        Some(b) => whole(
+            &loc,
+            b,
+            "bin_steps",
+            fewest.min(i64::from(steps)),
+            i64::from(steps),
+        )
+        .map_err(|e| InputError(format!("{e}; a trial's curve has at most {MAX_BINS} bins")))?,
+        None => DEFAULT_BIN_STEPS.max(fewest).min(i64::from(steps)) as u32,
     };
     for (key, value) in &file.base {
         if !is_param(key) {
@@ -150,8 +167,8 @@ fn parse_group(loc: &Locator, index: usize, g: &Spanned<Entries>) -> Result<RawG
     let entries = g.get_ref();
     let name = match entries.get("name") {
         Some(v) => match v.get_ref() {
-            toml::Value::String(s) if !s.is_empty() => s.clone(),
-            _ => return Err(loc.at(v.span(), "key `name` of a group must be a non-empty string")),
+            toml::Value::String(s) if !s.is_empty() && s.chars().count() <= MAX_NAME && !s.chars().any(char::is_control) => s.clone(),
+            _ => return Err(loc.at(v.span(), format!("key `name` of a group must be a non-empty string of at most {MAX_NAME} characters, without control characters"))),
         },
         None => format!("group{}", index + 1),
     };
@@ -209,6 +226,7 @@ fn parse_group(loc: &Locator, index: usize, g: &Spanned<Entries>) -> Result<RawG
     }
     Ok(RawGroup {
         name,
+        span: g.span(),
         method,
         replicates,
         samples,

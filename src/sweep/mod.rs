@@ -13,6 +13,15 @@ use std::path::Path;
 
 /// The longest run a sweep may ask for: step indices stay exact in f32.
 pub const MAX_STEPS: i64 = 1 << 24;
+/// The most trials a sweep may hold (a cluster's sweep is far smaller);
+/// the memory its expansion takes is checked too.
+pub const MAX_TRIALS: u64 = 1 << 32;
+/// The most cells a sweep may hold: each keeps its parameters in memory.
+pub const MAX_CELLS: u64 = 1 << 24;
+/// The most learning-curve bins per trial: a batch holds its curves in memory.
+pub const MAX_BINS: i64 = 1 << 16;
+/// The longest sweep or group name.
+pub const MAX_NAME: usize = 200;
 
 /// How a group makes its cells.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -88,7 +97,11 @@ impl Sweep {
     pub fn parse(text: &str, origin: &str) -> Result<Sweep, InputError> {
         let raw = file::parse(text, origin)?;
         let (groups, cells) = expand::cells(&raw, text, origin)?;
-        let mut trials = Vec::new();
+        let total = cells
+            .iter()
+            .map(|c| groups[c.group].replicates as usize)
+            .sum();
+        let mut trials = Vec::with_capacity(total);
         for cell in &cells {
             for replicate in 0..groups[cell.group].replicates {
                 let trial_id = trials.len() as u64;

@@ -3,7 +3,33 @@
 
 use hfsweep::backend::gpu::Gpu;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output, Stdio};
+
+/// A fresh directory under the target directory, removed first if it exists.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// The binary with `args`, its output captured.
+pub fn command(args: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_hfsweep"));
+    c.args(args).stdout(Stdio::piped()).stderr(Stdio::piped());
+    c
+}
+
+/// Starts `hfsweep run SWEEP` on the fast CPU backend into `out`, in
+/// batches of 2 unless `extra` says otherwise.
+pub fn run_into(sweep: &str, out: &Path, extra: &[&str]) -> Child {
+    let mut args = vec!["run", sweep, "--backend", "cpu", "--out"];
+    args.push(out.to_str().unwrap());
+    args.extend(extra);
+    if !extra.contains(&"--batch") {
+        args.extend(["--batch", "2"]);
+    }
+    command(&args).spawn().unwrap()
+}
 
 /// Runs the binary and insists that it succeeds.
 pub fn hfsweep(args: &[&str]) -> Output {
@@ -21,8 +47,7 @@ pub fn hfsweep(args: &[&str]) -> Output {
 
 /// A sweep's results on the fast CPU backend, in a directory of the test's own.
 pub fn results(sweep: &str, name: &str) -> PathBuf {
-    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&out);
+    let out = scratch(name);
     hfsweep(&[
         "run",
         sweep,

@@ -687,16 +687,16 @@ impl Backend for Gpu {
                 return Err(format!(
                     "one trial's {} features need a {} buffer, more than {} allows in one binding ({}); use fewer tile_resolutions or tilings, or --backend cpu",
                     layout.features,
-                    crate::plan::bytes(records),
+                    crate::memory::bytes(records),
                     self.info.name,
-                    crate::plan::bytes(binding)
+                    crate::memory::bytes(binding)
                 ));
             }
             if per_trial > self.memory_budget {
                 return Err(format!(
                     "one trial needs {} on the GPU but the budget is {}; raise --gpu-memory or use --backend cpu",
-                    crate::plan::bytes(per_trial),
-                    crate::plan::bytes(self.memory_budget)
+                    crate::memory::bytes(per_trial),
+                    crate::memory::bytes(self.memory_budget)
                 ));
             }
         }

@@ -1,0 +1,192 @@
+//! A results directory as every reader (summarize, plot, report, merge) sees
+//! it: the parts its manifests list, each checked against its size and
+//! checksum, and nothing else. Files no manifest lists are ignored and named;
+//! a trial listed twice, manifests of different shard counts, or a listed
+//! part that changed are refused with what to do about it.
+
+use super::manifest::{Manifest, Part, Shard};
+use super::{read_parquet, sweep_id, CURVES, TRIALS};
+use crate::sweep::{InputError, Sweep};
+use arrow_array::RecordBatch;
+use std::collections::{BTreeSet, HashMap};
+use std::path::{Path, PathBuf};
+
+/// A results directory, opened through its manifests.
+pub struct Dataset {
+    pub dir: PathBuf,
+    /// The text of `sweep.toml`.
+    pub source: String,
+    pub sweep: Sweep,
+    /// Every manifest, with its file name, in name order.
+    pub manifests: Vec<(String, Manifest)>,
+    /// What a reader should be told: missing trials, ignored files.
+    pub warnings: Vec<String>,
+}
+
+fn refuse(message: String) -> anyhow::Error {
+    InputError::new(message).into()
+}
+
+impl Dataset {
+    /// Opens `dir`, checking that its manifests agree with each other, with
+    /// `sweep.toml` and with the files present.
+    pub fn open(dir: &Path) -> anyhow::Result<Dataset> {
+        let sweep_path = dir.join("sweep.toml");
+        let source = std::fs::read_to_string(&sweep_path).map_err(|e| {
+            refuse(if e.kind() == std::io::ErrorKind::NotFound {
+                format!(
+                    "{}: no sweep.toml; is it an hfsweep results directory?",
+                    dir.display()
+                )
+            } else {
+                format!("{}: cannot read: {e}", sweep_path.display())
+            })
+        })?;
+        let sweep = Sweep::parse(&source, &sweep_path.display().to_string())?;
+        let manifests = Manifest::all(dir)?;
+        if manifests.is_empty() {
+            return Err(refuse(format!(
+                "{}: no manifest, so no results: the run wrote no batch yet, or a merge into it did not finish (run `hfsweep merge` again)",
+                dir.display()
+            )));
+        }
+        let splits: BTreeSet<Option<u32>> = manifests
+            .iter()
+            .map(|(_, m)| m.shard.map(|s| s.n))
+            .collect();
+        if splits.len() > 1 {
+            let names: Vec<&str> = manifests.iter().map(|(n, _)| n.as_str()).collect();
+            return Err(refuse(format!(
+                "{}: holds manifests that split the sweep differently ({}); their trials overlap. Keep each shard count in a directory of its own",
+                dir.display(),
+                names.join(", ")
+            )));
+        }
+        let id = sweep_id(&source);
+        let total = sweep.trials.len() as u64;
+        let mut owner: HashMap<u64, &str> = HashMap::new();
+        for (name, m) in &manifests {
+            if m.sweep_xxh3.as_ref().is_some_and(|h| *h != id) {
+                return Err(refuse(format!(
+                    "{}: was written for another sweep than its sweep.toml; the directory mixes two sweeps",
+                    dir.join(name).display()
+                )));
+            }
+            for part in &m.parts {
+                for &t in &part.trial_ids {
+                    if t >= total || m.shard.is_some_and(|s: Shard| !s.holds(t)) {
+                        return Err(refuse(format!(
+                            "{}: lists trial {t}, which is not in {} (the sweep has {total} trials)",
+                            dir.join(name).display(),
+                            m.shard.map_or("the sweep".into(), |s| format!("shard {}/{}", s.k, s.n)),
+                        )));
+                    }
+                    if let Some(first) = owner.insert(t, &part.file) {
+                        return Err(refuse(format!(
+                            "{}: trial {t} is listed twice ({first} and {}); the manifests are damaged",
+                            dir.display(),
+                            part.file
+                        )));
+                    }
+                }
+                for table in [TRIALS, CURVES] {
+                    part.check(dir, table, None).map_err(|e| {
+                        refuse(format!("{e}; rerun with --resume to run its trials again"))
+                    })?;
+                }
+            }
+        }
+        if owner.is_empty() {
+            return Err(refuse(format!(
+                "{}: no trial written yet (its run has not finished a batch)",
+                dir.display()
+            )));
+        }
+        let mut warnings = Vec::new();
+        let listed: BTreeSet<&str> = manifests
+            .iter()
+            .flat_map(|(_, m)| m.parts.iter().map(|p| p.file.as_str()))
+            .collect();
+        let mut ignored = Vec::new();
+        for table in [TRIALS, CURVES] {
+            for entry in std::fs::read_dir(dir.join(table))
+                .into_iter()
+                .flatten()
+                .flatten()
+            {
+                let name = entry.file_name().to_string_lossy().into_owned();
+                if !name.starts_with('.') && !listed.contains(name.as_str()) {
+                    ignored.push(format!("{table}/{name}"));
+                }
+            }
+        }
+        if !ignored.is_empty() {
+            ignored.sort();
+            warnings.push(format!(
+                "{}: ignored {} not listed in any manifest: {}",
+                dir.display(),
+                plural(ignored.len(), "file"),
+                ignored.join(", ")
+            ));
+        }
+        let held = owner.len() as u64;
+        if held < total {
+            warnings.push(format!(
+                "{}: holds {held} of the sweep's {total} trials; {} not yet run (run the sweep again with --resume, every shard for a sharded run)",
+                dir.display(),
+                plural((total - held) as usize, "trial")
+            ));
+        }
+        Ok(Dataset {
+            dir: dir.to_path_buf(),
+            source,
+            sweep,
+            manifests,
+            warnings,
+        })
+    }
+
+    /// Every listed part, manifest by manifest, in the order written.
+    pub fn parts(&self) -> impl Iterator<Item = &Part> {
+        self.manifests.iter().flat_map(|(_, m)| m.parts.iter())
+    }
+
+    /// The trials the listed parts hold.
+    pub fn trials(&self) -> usize {
+        self.parts().map(|p| p.trial_ids.len()).sum()
+    }
+
+    /// Every listed part of `table`, each checked against its checksum as
+    /// it is read, all with the columns of the first.
+    pub fn read(&self, table: &str) -> anyhow::Result<Vec<RecordBatch>> {
+        let mut batches: Vec<RecordBatch> = Vec::new();
+        for part in self.parts() {
+            let path = self.dir.join(table).join(&part.file);
+            let bytes = std::fs::read(&path)
+                .map_err(|e| refuse(format!("{}: cannot read: {e}", path.display())))?;
+            part.check(&self.dir, table, Some(&bytes))
+                .map_err(|e| refuse(format!("{e}; rerun with --resume to run its trials again")))?;
+            for batch in read_parquet(&path, &bytes::Bytes::from(bytes))? {
+                if let Some(first) = batches.first() {
+                    if first.schema() != batch.schema() {
+                        return Err(refuse(format!(
+                            "{}: its columns differ from those of the directory's first part; it was not written by this sweep's run",
+                            path.display()
+                        )));
+                    }
+                }
+                batches.push(batch);
+            }
+        }
+        Ok(batches)
+    }
+}
+
+/// "1 file", "3 files", "2 directories".
+pub fn plural(n: usize, noun: &str) -> String {
+    match (n, noun.strip_suffix('y')) {
+        (1, _) => format!("1 {noun}"),
+        (_, Some(stem)) => format!("{n} {stem}ies"),
+        _ => format!("{n} {noun}s"),
+    }
+}
