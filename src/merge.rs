@@ -96,6 +96,7 @@ pub struct Merged {
 
 /// Merges `dirs` into `out`.
 pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<Merged> {
+    crate::run::plain_path(out)?;
     let target = resolved(out);
     for dir in dirs {
         let input = resolved(dir);
@@ -108,10 +109,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<Merged
             .into());
         }
     }
-    let data: Vec<Dataset> = dirs
-        .iter()
-        .map(|d| Dataset::open(d))
-        .collect::<anyhow::Result<_>>()?;
+    let data: Vec<Dataset> = dirs.iter().map(|d| Dataset::open(d)).collect::<anyhow::Result<_>>()?;
     for set in &data[1..] {
         if set.source != data[0].source {
             return Err(InputError::new(format!(
@@ -122,13 +120,6 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<Merged
             .into());
         }
     }
-    if crate::run::holds_files(out)? && !force {
-        return Err(InputError::new(format!(
-            "{}: the output directory is not empty; choose another --out or pass --force",
-            out.display()
-        ))
-        .into());
-    }
     let tables: Vec<(Vec<RecordBatch>, RowOrder)> = [TRIALS, CURVES]
         .iter()
         .map(|t| rows_by_trial(&data, t))
@@ -137,12 +128,26 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<Merged
     crate::run::create_output(out)?;
     let input = |e: anyhow::Error| -> anyhow::Error { InputError::new(format!("{e:#}")).into() };
     let _dir_lock = Lock::wait(&out.join(lock::DIR_LOCK)).map_err(input)?;
-    // No run may be writing into the directory being replaced.
-    let existing = Manifest::all(out).unwrap_or_default();
+    // Under the lock: a second merge into the same new --out waits, then
+    // finds it full.
+    if crate::run::holds_files(out)? && !force {
+        return Err(InputError::new(format!(
+            "{}: the output directory is not empty; choose another --out or pass --force",
+            out.display()
+        ))
+        .into());
+    }
+    // No run may be writing into the directory being replaced: every
+    // manifest's lock, found by name so that a damaged manifest counts too.
+    let mut existing = Vec::new();
     let mut held = vec![Lock::take(&Manifest::lock_path(out, None), "a run")?];
-    for (_, m) in &existing {
-        if m.shard.is_some() {
-            held.push(Lock::take(&Manifest::lock_path(out, m.shard), "a shard")?);
+    for entry in std::fs::read_dir(out).map_err(|e| input(e.into()))?.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if let Some(shard) = Manifest::shard_of(&name) {
+            if shard.is_some() {
+                held.push(Lock::take(&Manifest::lock_path(out, shard), "a shard")?);
+            }
+            existing.push((name, shard));
         }
     }
 
@@ -212,12 +217,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<Merged
         let path = out.join(name);
         std::fs::remove_file(&path).with_context(|| format!("removing {}", path.display()))?;
     }
-    for (_, m) in &existing {
-        for part in &m.parts {
-            for table in [TRIALS, CURVES] {
-                let _ = std::fs::remove_file(out.join(table).join(&part.file));
-            }
-        }
+    for (_, shard) in &existing {
+        crate::run::remove_parts(out, *shard)?;
     }
     for table in [TRIALS, CURVES] {
         let (from, to) = (scratch.join(table).join(&file), out.join(table).join(&file));

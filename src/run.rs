@@ -9,7 +9,6 @@ use crate::output::manifest::{Manifest, Part, Shard, FORMAT};
 use crate::output::{self, sweep_id, FileSum, Provenance, CURVES, TRIALS};
 use crate::sweep::{InputError, Sweep, Trial};
 use anyhow::Context;
-use arrow_array::UInt64Array;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
@@ -38,13 +37,22 @@ impl RunOptions {
 }
 
 /// Whether the directory `out` exists and holds anything besides the
-/// engine's scratch: lock files and a killed merge's `.merging/`.
+/// engine's scratch: lock files, temporary files, a killed merge's
+/// `.merging/`, and table directories holding nothing else.
 pub fn holds_files(out: &Path) -> Result<bool, InputError> {
-    let scratch = |name: &str| lock::is_lock(name) || name == crate::merge::SCRATCH;
+    fn scratch(entry: &std::fs::DirEntry) -> bool {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let temporary = name.starts_with('.') && name.ends_with(".tmp");
+        if lock::is_lock(&name) || temporary || name == crate::merge::SCRATCH {
+            return true;
+        }
+        (name == TRIALS || name == CURVES)
+            && entry.file_type().is_ok_and(|t| t.is_dir())
+            && std::fs::read_dir(entry.path())
+                .is_ok_and(|mut inside| inside.all(|e| e.is_ok_and(|e| scratch(&e))))
+    }
     match std::fs::read_dir(out) {
-        Ok(entries) => Ok(entries
-            .flatten()
-            .any(|e| !scratch(&e.file_name().to_string_lossy()))),
+        Ok(entries) => Ok(entries.flatten().any(|e| !scratch(&e))),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(false),
         Err(e) => Err(InputError::new(format!(
             "{}: cannot read the output directory: {e}",
@@ -88,9 +96,30 @@ pub fn check_fits(
     Ok(())
 }
 
+/// Refuses an output path with `..` below a directory that does not exist
+/// (`X/new/..`): the system would create `X/new` and then write into `X`,
+/// which the emptiness and containment checks did not look at.
+pub(crate) fn plain_path(out: &Path) -> Result<(), InputError> {
+    let mut prefix = PathBuf::new();
+    let mut exists = true;
+    for c in out.components() {
+        if !exists && c == std::path::Component::ParentDir {
+            return Err(InputError::new(format!(
+                "{}: `..` after {}, which does not exist; give the directory's own path",
+                out.display(),
+                prefix.display()
+            )));
+        }
+        prefix.push(c);
+        exists = exists && prefix.exists();
+    }
+    Ok(())
+}
+
 /// Creates the output directory, or refuses (exit 2, naming the path and
 /// what failed) leaving nothing behind: the directories it made are removed.
 pub(crate) fn create_output(out: &Path) -> Result<(), InputError> {
+    plain_path(out)?;
     let refuse =
         |e: std::io::Error, what: &str| InputError::new(format!("{}: {what}: {e}", out.display()));
     match std::fs::metadata(out) {
@@ -136,71 +165,80 @@ pub struct Claim {
 pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Claim> {
     create_output(out)?;
     let input = |e: anyhow::Error| -> anyhow::Error { InputError::new(format!("{e:#}")).into() };
+    let refuse = |message: String| -> anyhow::Error { InputError::new(message).into() };
+    // Both locks before anything is written: a refused run changes nothing.
     let dir_lock = Lock::wait(&out.join(lock::DIR_LOCK)).map_err(input)?;
-    if holds_files(out)? && !opts.resume && !opts.force {
-        return Err(InputError::new(format!(
-            "{}: the output directory is not empty; pass --resume to continue the run there, --force to replace its results, or choose another --out",
-            out.display()
-        ))
-        .into());
-    }
-    let own = Manifest::file_name(opts.shard);
-    let mut others_hold_results = false;
-    for entry in std::fs::read_dir(out)
-        .map_err(|e| input(e.into()))?
-        .flatten()
-    {
-        let name = entry.file_name().to_string_lossy().into_owned();
-        if !Manifest::is_manifest(&name) || name == own {
-            continue;
-        }
-        let other = Manifest::read(&entry.path())?;
-        let Some(other) = other else { continue };
-        if other.shard.map(|s| s.n) != opts.shard.map(|s| s.n) {
-            return Err(InputError::new(format!(
-                "{}: holds {} results ({name}) and this run is {}: their trials would overlap; use another --out",
-                out.display(),
-                Shard::describe(other.shard),
-                Shard::describe(opts.shard)
-            ))
-            .into());
-        }
-        others_hold_results |= !other.parts.is_empty();
-    }
-    let sweep_file = out.join("sweep.toml");
-    match std::fs::read_to_string(&sweep_file) {
-        Ok(text) if text == sweep.source => {}
-        Ok(_) if opts.resume => {
-            return Err(InputError::new(format!(
-                "{}: holds the results of another sweep (its sweep.toml differs from this one); --resume needs the same sweep file",
-                out.display()
-            ))
-            .into())
-        }
-        Ok(_) if others_hold_results => {
-            return Err(InputError::new(format!(
-                "{}: other shards there hold results of another sweep (its sweep.toml differs from this one); --force replaces only this shard's results, so use another --out",
-                out.display()
-            ))
-            .into())
-        }
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-            return Err(input(anyhow::anyhow!("{}: cannot read: {e}", sweep_file.display())))
-        }
-        Err(_) if opts.resume && holds_files(out)? && !others_hold_results => {
-            return Err(InputError::new(format!(
-                "{}: has no sweep.toml, so it is not an hfsweep run to resume; choose another --out or pass --force",
-                out.display()
-            ))
-            .into())
-        }
-        _ => output::write_file_atomic(&sweep_file, sweep.source.as_bytes()).map_err(input)?,
-    }
     let what = match opts.shard {
         Some(s) => format!("shard {}/{}", s.k, s.n),
         None => "the run".into(),
     };
     let held = Lock::take(&Manifest::lock_path(out, opts.shard), &what)?;
+    if holds_files(out)? && !opts.resume && !opts.force {
+        return Err(refuse(format!(
+            "{}: the output directory is not empty; pass --resume to continue the run there, --force to replace its results, or choose another --out",
+            out.display()
+        )));
+    }
+    for table in [TRIALS, CURVES] {
+        let dir = out.join(table);
+        if dir.exists() && !dir.is_dir() {
+            return Err(refuse(format!(
+                "{}: exists and is not a directory; an hfsweep results directory keeps its {table} there",
+                dir.display()
+            )));
+        }
+    }
+    // Other writers' manifests, by name, so that a damaged one counts too.
+    let own = Manifest::file_name(opts.shard);
+    let mut others = Vec::new();
+    for entry in std::fs::read_dir(out).map_err(|e| input(e.into()))?.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name == own {
+            continue;
+        }
+        if let Some(shard) = Manifest::shard_of(&name) {
+            if shard.map(|s| s.n) != opts.shard.map(|s| s.n) {
+                return Err(refuse(format!(
+                    "{}: holds {} results ({name}) and this run is {}: their trials would overlap; use another --out",
+                    out.display(),
+                    Shard::describe(shard),
+                    Shard::describe(opts.shard)
+                )));
+            }
+            others.push(name);
+        }
+    }
+    let sweep_file = out.join("sweep.toml");
+    let write_sweep = match std::fs::read_to_string(&sweep_file) {
+        Ok(text) if text == sweep.source => false,
+        Ok(_) if opts.resume => {
+            return Err(refuse(format!(
+                "{}: holds the results of another sweep (its sweep.toml differs from this one); --resume needs the same sweep file",
+                out.display()
+            )))
+        }
+        Ok(_) if !others.is_empty() => {
+            return Err(refuse(format!(
+                "{}: other shards there ({}) are of another sweep (its sweep.toml differs from this one); --force replaces only this shard's results, so use another --out",
+                out.display(),
+                others.join(", ")
+            )))
+        }
+        Ok(_) => true,
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            return Err(refuse(format!("{}: cannot read: {e}", sweep_file.display())))
+        }
+        Err(_) if opts.resume && holds_files(out)? => {
+            return Err(refuse(format!(
+                "{}: has no sweep.toml, so it is not an hfsweep run to resume; choose another --out or pass --force",
+                out.display()
+            )))
+        }
+        Err(_) => true,
+    };
+    if write_sweep {
+        output::write_file_atomic(&sweep_file, sweep.source.as_bytes()).map_err(input)?;
+    }
     for table in [TRIALS, CURVES] {
         let dir = out.join(table);
         std::fs::create_dir_all(&dir)
@@ -233,7 +271,8 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
             out.join(part).display()
         ));
     }
-    manifest.save(out)?;
+    probe_part_paths(out, &manifest.next_part_file())?;
+    manifest.save(out).map_err(input)?;
     drop(dir_lock);
     let done: HashSet<u64> = manifest
         .parts
@@ -253,6 +292,19 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
         notes,
         _lock: held,
     })
+}
+
+/// Creates and removes the temporary file of the next part in each table,
+/// so that a path the system cannot hold (too long, say) is refused before
+/// any work rather than after the first batch.
+fn probe_part_paths(out: &Path, file: &str) -> Result<(), InputError> {
+    for table in [TRIALS, CURVES] {
+        let tmp = out.join(table).join(format!(".{file}.tmp"));
+        std::fs::File::create(&tmp)
+            .and_then(|_| std::fs::remove_file(&tmp))
+            .map_err(|e| InputError::new(format!("{}: cannot write a part there: {e}", tmp.display())))?;
+    }
+    Ok(())
 }
 
 /// A loaded manifest checked against the sweep and the files: ids outside
@@ -335,27 +387,16 @@ fn check_part(out: &Path, id: &str, part: &mut Part) -> Result<(), String> {
         if output::part_sweep_id(&bytes).as_deref() != Some(id) {
             return Err(format!("{}: not a part of this sweep", path.display()));
         }
+        let held = output::read_parquet(&path, &bytes)
+            .and_then(|batches| output::held_trials(&batches, table))
+            .map_err(|e| format!("{e:#}"))?;
+        if held != part.trial_ids {
+            return Err(format!(
+                "{}: does not hold the trials its manifest lists",
+                path.display()
+            ));
+        }
         if part.sum(table).is_none() {
-            if table == TRIALS {
-                let held: Option<Vec<u64>> =
-                    output::read_parquet(&path, &bytes)
-                        .ok()
-                        .and_then(|batches| {
-                            let mut ids = Vec::new();
-                            for b in &batches {
-                                let col: &UInt64Array =
-                                    output::column(b, TRIALS, "trial_id").ok()?;
-                                ids.extend(col.values().iter().copied());
-                            }
-                            Some(ids)
-                        });
-                if held.as_ref() != Some(&part.trial_ids) {
-                    return Err(format!(
-                        "{}: does not hold the trials its manifest lists",
-                        path.display()
-                    ));
-                }
-            }
             let sum = Some(FileSum::of(&bytes));
             if table == TRIALS {
                 part.trials_sum = sum;
@@ -367,30 +408,27 @@ fn check_part(out: &Path, id: &str, part: &mut Part) -> Result<(), String> {
     Ok(())
 }
 
-/// With `--force`: this shard's manifest, the parts it lists and the files
-/// its runs write (temporary files, parts a killed run left), and nothing
-/// else: other shards' results and the user's files stay.
+/// With `--force`: this shard's manifest, then every file its runs write
+/// (the parts it lists, which are all named as its parts, temporary files,
+/// parts a killed run left), and nothing else: other shards' results and the
+/// user's files stay.
 fn remove_own(out: &Path, shard: Option<Shard>) -> anyhow::Result<()> {
-    let remove = |path: PathBuf| -> anyhow::Result<()> {
-        match std::fs::remove_file(&path) {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                Err(InputError::new(format!("{}: cannot remove: {e}", path.display())).into())
-            }
-            _ => Ok(()),
+    let path = Manifest::path(out, shard);
+    match std::fs::remove_file(&path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            return Err(InputError::new(format!("{}: cannot remove: {e}", path.display())).into())
         }
-    };
-    // A damaged manifest lists nothing we can trust; its parts go by name below.
-    if let Ok(Some(m)) = Manifest::load(out, shard) {
-        for part in &m.parts {
-            for table in [TRIALS, CURVES] {
-                remove(out.join(table).join(&part.file))?;
-            }
-        }
+        _ => {}
     }
-    remove(Manifest::path(out, shard))?;
+    remove_parts(out, shard)
+}
+
+/// Removes every part (and temporary file) named as `shard`'s.
+pub(crate) fn remove_parts(out: &Path, shard: Option<Shard>) -> anyhow::Result<()> {
     let empty = Manifest::new("", String::new(), shard, 0);
     remove_unlisted(out, &empty).map(|_| ())
 }
+
 /// What a run reports.
 pub struct RunReport {
     /// Trials of this run's share that are now written, earlier runs' included.

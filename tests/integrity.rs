@@ -716,3 +716,131 @@ fn no_damaged_directory_makes_any_command_panic() {
         }
     }
 }
+
+#[test]
+fn a_refused_writer_changes_nothing() {
+    let out = dir("refused-force");
+    let first = run_into(&out, &["--resume"]);
+    wait_for_first_part(&out);
+    let other = out.with_extension("toml");
+    std::fs::write(
+        &other,
+        std::fs::read_to_string(SWEEP).unwrap().replace("seed = 21", "seed = 22"),
+    )
+    .unwrap();
+    let o = output(&[
+        "run", other.to_str().unwrap(), "--backend", "cpu", "--force", "--out", out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let o = finish(first);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(out.join("sweep.toml")).unwrap(),
+        std::fs::read_to_string(SWEEP).unwrap()
+    );
+    assert_eq!(trial_ids(&out), all_trials());
+
+    // --force of one shard never replaces the sweep another shard's manifest is of.
+    let shared = dir("refused-force-shard");
+    complete(&shared, &["--shard", "2/2", "--batch", "40"]);
+    let o = output(&[
+        "run", other.to_str().unwrap(), "--backend", "cpu", "--force", "--shard", "1/2", "--out",
+        shared.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("another sweep"), "{}", stderr(&o));
+}
+
+#[test]
+fn a_run_killed_before_its_first_write_resumes() {
+    let out = dir("killed-at-start");
+    std::fs::create_dir_all(out.join("trials")).unwrap();
+    for scratch in [".hfsweep.lock", ".sweep.toml.tmp", ".manifest.json.lock"] {
+        std::fs::write(out.join(scratch), "").unwrap();
+    }
+    complete(&out, &["--resume"]);
+    assert_eq!(trial_ids(&out), all_trials());
+}
+
+#[test]
+fn manifests_are_checked_against_the_parts_they_list() {
+    // A listed id the part does not hold, or a part it holds unlisted.
+    let out = dir("ids-dropped");
+    complete(&out, &[]);
+    edit_manifest(&out, |m| m["parts"][0]["trial_ids"] = serde_json::json!([0]));
+    let o = output(&["summarize", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("does not hold the trials"), "{}", stderr(&o));
+    complete(&out, &["--resume"]);
+    assert_eq!(trial_ids(&out), all_trials());
+
+    // One file listed under two entries.
+    let out = dir("ids-twice");
+    complete(&out, &[]);
+    edit_manifest(&out, |m| {
+        let first = m["parts"][0]["file"].clone();
+        m["parts"][1]["file"] = first;
+    });
+    for args in [vec!["summarize", out.to_str().unwrap()], vec!["run", SWEEP, "--backend", "cpu", "--resume", "--out", out.to_str().unwrap()]] {
+        let o = output(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains("twice"), "{}", stderr(&o));
+    }
+
+    // A part named outside the directory is never touched.
+    let out = dir("ids-escape");
+    complete(&out, &[]);
+    let victim = out.with_extension("victim");
+    std::fs::write(&victim, "precious").unwrap();
+    edit_manifest(&out, |m| m["parts"][0]["file"] = "../../ids-escape.victim".into());
+    for extra in [&["--resume"][..], &["--force"][..]] {
+        let o = finish(run_into(&out, extra));
+        assert!(victim.exists(), "{extra:?} deleted a file outside the directory");
+        if extra == ["--resume"] {
+            assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+            assert!(stderr(&o).contains("not a name its shard writes"), "{}", stderr(&o));
+        }
+    }
+}
+
+#[test]
+fn merge_refuses_paths_through_missing_directories_and_running_shards() {
+    let a = dir("merge-dotdot-a");
+    complete(&a, &[]);
+    let b = dir("merge-dotdot-b");
+    complete(&b, &["--shard", "1/2"]);
+    for out in [b.join("missing/.."), a.join("sub/..")] {
+        let o = output(&["merge", a.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(2), "{}: {}", out.display(), stderr(&o));
+        assert!(stderr(&o).contains("does not exist"), "{}", stderr(&o));
+    }
+    assert!(!b.join("missing").exists() && !a.join("sub").exists());
+    assert_eq!(trial_ids(&a), all_trials());
+
+    // A shard still writing (its lock held, here by this test), its sibling's
+    // manifest damaged: merge --force must not replace the directory.
+    let lock = b.join(".manifest-s02of02.json.lock");
+    let _held = hfsweep::output::lock::Lock::take(&lock, "shard 2/2").unwrap();
+    std::fs::write(b.join("manifest-s02of02.json"), "{}").unwrap();
+    std::fs::write(b.join("manifest-s01of02.json"), "garbage").unwrap();
+    let o = output(&["merge", a.to_str().unwrap(), "--out", b.to_str().unwrap(), "--force"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("being written by"), "{}", stderr(&o));
+    assert!(b.join("manifest-s01of02.json").exists());
+}
+
+#[test]
+fn an_output_path_too_long_for_its_parts_is_refused_up_front() {
+    // Short enough for the directory, its manifest and its locks (PATH_MAX
+    // is 4 096 with the final NUL), too long for `trials/.part-00000.parquet.tmp`.
+    let mut out = dir("long-path");
+    while out.as_os_str().len() < 4064 - 201 {
+        out.push("d".repeat(200));
+    }
+    let last = 4070 - out.as_os_str().len() - 1;
+    out.push("d".repeat(last));
+    assert_eq!(out.as_os_str().len(), 4070);
+    let o = output(&["run", SWEEP, "--backend", "cpu", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("cannot write a part there"), "{}", stderr(&o));
+}

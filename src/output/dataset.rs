@@ -166,7 +166,14 @@ impl Dataset {
                 .map_err(|e| refuse(format!("{}: cannot read: {e}", path.display())))?;
             part.check(&self.dir, table, Some(&bytes))
                 .map_err(|e| refuse(format!("{e}; rerun with --resume to run its trials again")))?;
-            for batch in read_parquet(&path, &bytes::Bytes::from(bytes))? {
+            let part_batches = read_parquet(&path, &bytes::Bytes::from(bytes))?;
+            if held_trials(&part_batches, table)? != part.trial_ids {
+                return Err(refuse(format!(
+                    "{}: does not hold the trials its manifest lists; the manifest is damaged: rerun that shard with --force",
+                    path.display()
+                )));
+            }
+            for batch in part_batches {
                 if let Some(first) = batches.first() {
                     if first.schema() != batch.schema() {
                         return Err(refuse(format!(
@@ -180,6 +187,21 @@ impl Dataset {
         }
         Ok(batches)
     }
+}
+
+/// The trials a part's rows hold, in order: each row's `trial_id`; in the
+/// curves table a trial's consecutive rows (its curve's bins) count once.
+pub fn held_trials(batches: &[RecordBatch], table: &str) -> anyhow::Result<Vec<u64>> {
+    let mut ids: Vec<u64> = Vec::new();
+    for batch in batches {
+        let col: &arrow_array::UInt64Array = super::column(batch, table, "trial_id")?;
+        for &id in col.values() {
+            if table != CURVES || ids.last() != Some(&id) {
+                ids.push(id);
+            }
+        }
+    }
+    Ok(ids)
 }
 
 /// "1 file", "3 files", "2 directories".

@@ -192,14 +192,39 @@ impl Manifest {
     }
 
     /// The manifest at `path`, if there is a file.
+    /// It must be of the shard its file name says, and list each part once,
+    /// by a name its shard writes (never a path elsewhere).
     pub fn read(path: &Path) -> anyhow::Result<Option<Manifest>> {
+        let damaged = |why: String| -> anyhow::Error {
+            InputError::new(format!(
+                "{}: {why}; the manifest is damaged: rerun that shard with --force",
+                path.display()
+            ))
+            .into()
+        };
         match std::fs::read(path) {
-            Ok(bytes) => Ok(Some(serde_json::from_slice(&bytes).map_err(|e| {
-                InputError::new(format!(
-                    "{}: not a valid manifest ({e}); it is damaged: rerun that shard with --force",
-                    path.display()
-                ))
-            })?)),
+            Ok(bytes) => {
+                let m: Manifest = serde_json::from_slice(&bytes)
+                    .map_err(|e| damaged(format!("not a valid manifest ({e})")))?;
+                let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
+                if name.as_deref() != Some(Manifest::file_name(m.shard).as_str()) {
+                    return Err(damaged(format!(
+                        "holds the manifest of {}, whose file is named {}",
+                        m.shard.map_or("the unsharded run".into(), |s| format!("shard {}/{}", s.k, s.n)),
+                        Manifest::file_name(m.shard)
+                    )));
+                }
+                let mut files = std::collections::HashSet::new();
+                for part in &m.parts {
+                    if part.file.starts_with('.') || !Manifest::owns(m.shard, &part.file) {
+                        return Err(damaged(format!("lists a part named {:?}, not a name its shard writes", part.file)));
+                    }
+                    if !files.insert(part.file.as_str()) {
+                        return Err(damaged(format!("lists the part {} twice", part.file)));
+                    }
+                }
+                Ok(Some(m))
+            }
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
             Err(e) => Err(InputError::new(format!(
                 "{}: cannot read the manifest: {e}",
@@ -224,15 +249,6 @@ impl Manifest {
         for name in names {
             let path = dir.join(&name);
             if let Some(m) = Manifest::read(&path)? {
-                if name != Manifest::file_name(m.shard) {
-                    return Err(InputError::new(format!(
-                        "{}: holds the manifest of {}, not of the shard its name says; restore its name ({})",
-                        path.display(),
-                        m.shard.map_or("the unsharded run".into(), |s| format!("shard {}/{}", s.k, s.n)),
-                        Manifest::file_name(m.shard)
-                    ))
-                    .into());
-                }
                 manifests.push((name, m));
             }
         }
@@ -242,6 +258,22 @@ impl Manifest {
     pub fn save(&self, out: &Path) -> anyhow::Result<()> {
         let text = serde_json::to_string(self)?;
         super::write_file_atomic(&Manifest::path(out, self.shard), text.as_bytes())
+    }
+
+    /// The shard whose manifest a file name is: `Some(None)` for
+    /// `manifest.json`, `Some(Some(shard))` for `manifest-sKKofNN.json`.
+    pub fn shard_of(name: &str) -> Option<Option<Shard>> {
+        if name == "manifest.json" {
+            return Some(None);
+        }
+        let tag = name.strip_prefix("manifest-s")?.strip_suffix(".json")?;
+        let (k, n) = tag.split_once("of")?;
+        let shard = Shard {
+            k: k.parse().ok()?,
+            n: n.parse().ok()?,
+        };
+        (shard.k >= 1 && shard.k <= shard.n && Manifest::file_name(Some(shard)) == name)
+            .then_some(Some(shard))
     }
 
     /// The name of this shard's part number `index`.

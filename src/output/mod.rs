@@ -9,7 +9,7 @@ mod schema;
 pub mod stats;
 pub mod summary;
 
-pub use dataset::{plural, Dataset};
+pub use dataset::{held_trials, plural, Dataset};
 pub use manifest::FileSum;
 pub use schema::{curves_batch, trials_batch, CURVES, TRIALS};
 
