@@ -5,9 +5,10 @@
 //! HFSWEEP_BENCH_STEPS sets the steps per trial (default 200).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use hfsweep::backend::cpu::{Cpu, DEFAULT_CUTOFF};
+use hfsweep::backend::cpu::Cpu;
 use hfsweep::backend::cpu_ref::CpuRef;
 use hfsweep::backend::gpu::Gpu;
+use hfsweep::backend::lazy::DEFAULT_CUTOFF;
 use hfsweep::backend::Backend;
 use hfsweep::bench::{measure, sweep};
 use std::time::Duration;

@@ -1,5 +1,5 @@
-// MODEL.md §4: the actor-critic's policy; mirrors src/model/agent.rs. The
-// weight and trace updates are in step.wgsl, as in the CPU reference.
+// MODEL.md §4.1–2: the actor-critic's policy; mirrors src/model/agent.rs.
+// The TD error and the weight and trace updates are in learn.wgsl.
 
 fn agent_sigma(p: TrialParams, w_sigma_x: f32) -> f32 {
     return max(p.sigma_min, exp(w_sigma_x));

@@ -1,5 +1,5 @@
 // The lazy step kernel: one workgroup per trial, MODEL.md §4 as
-// src/backend/cpu.rs applies it. A feature keeps its weights and actor traces
+// src/backend/lazy.rs applies it. A feature keeps its weights and actor traces
 // as of the step τ it was last active; while idle its weights grow by
 // α·e(τ)·A(τ, t), where the ring holds A_c and A_λ for the last K values of
 // τ, and it is brought up to date when next touched. About 4·m records are
@@ -7,7 +7,7 @@
 
 override WORKGROUP: u32 = 64u;
 
-// One feature, byte for byte as cpu::Record.
+// One feature, byte for byte as lazy::Record.
 struct Record {
     w_mu: f32,
     w_sigma: f32,
@@ -25,7 +25,7 @@ struct Record {
 @group(0) @binding(3) var<storage, read_write> records: array<Record>;
 // Per trial, the active features of s_t, then those of s_{t+1}.
 @group(0) @binding(4) var<storage, read_write> active_set: array<u32>;
-// Per trial and bin: Σ error, Σ MDP reward, Σ H, feedbacks, Σ σ, steps.
+// Per trial and bin: one sum per curve column, then the steps (BIN_FIELDS).
 @group(0) @binding(5) var<storage, read_write> bins: array<f32>;
 // Per trial and ring slot τ & (slots − 1): s_τ, A_c(τ, t), A_λ(τ, t).
 @group(0) @binding(6) var<storage, read_write> ring: array<vec4<f32>>;
@@ -33,9 +33,7 @@ struct Record {
 @group(0) @binding(7) var<storage, read> powers: array<vec2<f32>>;
 
 var<workgroup> wg_stop: u32;
-// α_v·δ, α_μ·δ, α_σ·δ, δ.
-var<workgroup> wg_step: vec4<f32>;
-var<workgroup> wg_deviation: vec2<f32>;
+var<workgroup> wg_update: Update;
 var<workgroup> wg_s_next: vec2<f32>;
 var<workgroup> wg_bad: atomic<u32>;
 
@@ -55,7 +53,7 @@ fn sums(trial: u32, since: u32) -> vec2<f32> {
     return ring[ring_index(trial, since - 1u)].zw;
 }
 
-// (w_μ, w_σ, v) with the sums a = (A_c, A_λ) folded in (cpu::Record::weights).
+// (w_μ, w_σ, v) with the sums a = (A_c, A_λ) folded in (lazy::Record::weights).
 fn weights(p: TrialParams, r: Record, a: vec2<f32>) -> vec3<f32> {
     return vec3<f32>(
         r.w_mu + p.alpha_mu * r.e_mu * a.y,
@@ -71,7 +69,7 @@ fn store(index: u32, r: Record) {
     }
 }
 
-// Feature i brought to step t − 1 with no live trace left (cpu::Record::catch_up).
+// Feature i brought to step t − 1 with no live trace left (lazy::Record::catch_up).
 fn catch_up(p: TrialParams, trial: u32, i: u32, t: u32) {
     let index = record_index(trial, i);
     let r = records[index];
@@ -118,14 +116,12 @@ fn lazy_scalar_stage(trial: u32, t: u32) -> u32 {
         let r = records[record_index(trial, active_set[next + k])];
         v_next += r.v + p.alpha_v * sums(trial, r.since).x;
     }
-    let delta = tr.mdp_reward + tr.human + p.gamma * v_next - v_now;
+    let delta = td_error(tr.mdp_reward, tr.human, p.gamma, v_next, v_now);
     if (!is_finite(delta)) {
         state[trial].stopped = 1u;
         return 1u;
     }
-    let deviation = tr.action - mu;
-    wg_deviation = vec2<f32>(deviation, deviation * deviation - sigma * sigma);
-    wg_step = vec4<f32>(p.alpha_v * delta, p.alpha_mu * delta, p.alpha_sigma * delta, delta);
+    wg_update = learn_update(p, delta, tr.action, mu, sigma);
     wg_s_next = tr.s;
     record_step(trial, t, &st, tr, sigma);
     state[trial] = st;
@@ -154,17 +150,16 @@ fn step_lazy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_in
             break;
         }
         storageBarrier();
-        let step = wg_step;
-        let dev = wg_deviation;
-        // §4.4–6 where x = 1: e_v = min(c·e_v + 1, 1) = 1.
+        let u = workgroupUniformLoad(&wg_update);
+        // §4.4–6 where x = 1, whose critic trace is min(c·e_v + 1, 1) = 1.
         for (var k = lid; k < m; k += WORKGROUP) {
             let index = record_index(trial, active_set[cur + k]);
             var r = records[index];
-            r.v += step.x;
-            r.e_mu = p.lambda_w * r.e_mu + dev.x;
-            r.w_mu += step.y * r.e_mu;
-            r.e_sigma = p.lambda_w * r.e_sigma + dev.y;
-            r.w_sigma += step.z * r.e_sigma;
+            r.v = weight(r.v, u.step_v, 1.0);
+            r.e_mu = actor_trace(p.lambda_w, r.e_mu, u.deviation, 1.0);
+            r.w_mu = weight(r.w_mu, u.step_mu, r.e_mu);
+            r.e_sigma = actor_trace(p.lambda_w, r.e_sigma, u.spread, 1.0);
+            r.w_sigma = weight(r.w_sigma, u.step_sigma, r.e_sigma);
             r.since = t + 1u;
             store(index, r);
         }
@@ -173,7 +168,7 @@ fn step_lazy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_in
         for (var tau = lo + lid; tau < t; tau += WORKGROUP) {
             let j = ring_index(trial, tau);
             let pw = powers[pow_base + t - tau];
-            ring[j] = vec4<f32>(ring[j].xy, ring[j].z + step.w * pw.x, ring[j].w + step.w * pw.y);
+            ring[j] = vec4<f32>(ring[j].xy, ring[j].z + u.delta * pw.x, ring[j].w + u.delta * pw.y);
         }
         storageBarrier();
         // Step t − K leaves the ring: its features still idle since are settled.

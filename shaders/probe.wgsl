@@ -119,3 +119,30 @@ fn probe_agent(@builtin(global_invocation_id) id: vec3<u32>) {
     put(2u * i, sigma);
     put(2u * i + 1u, agent_action(p, real(a + 2u), sigma, input[a + 1u]));
 }
+
+// §4.3–6: in = trial, r_mdp, H, V(s'), V(s), a, μ, σ, x, e_v, e, w (12 words);
+// out = δ, then e_v, v, e_μ, w_μ, e_σ, w_σ of one feature after the step,
+// each trace from e and each weight from w (7 words).
+@compute @workgroup_size(64)
+fn probe_learn(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= config.trials) {
+        return;
+    }
+    let a = 12u * i;
+    let p = params[input[a]];
+    let delta = td_error(real(a + 1u), real(a + 2u), p.gamma, real(a + 3u), real(a + 4u));
+    let u = learn_update(p, delta, real(a + 5u), real(a + 6u), real(a + 7u));
+    let x = real(a + 8u);
+    let e_v = critic_trace(p.critic_decay, real(a + 9u), x);
+    let e_mu = actor_trace(p.lambda_w, real(a + 10u), u.deviation, x);
+    let e_sigma = actor_trace(p.lambda_w, real(a + 10u), u.spread, x);
+    let o = 7u * i;
+    put(o, delta);
+    put(o + 1u, e_v);
+    put(o + 2u, weight(real(a + 11u), u.step_v, e_v));
+    put(o + 3u, e_mu);
+    put(o + 4u, weight(real(a + 11u), u.step_mu, e_mu));
+    put(o + 5u, e_sigma);
+    put(o + 6u, weight(real(a + 11u), u.step_sigma, e_sigma));
+}

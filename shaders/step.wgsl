@@ -1,5 +1,5 @@
 // The step entry point: one workgroup per trial, MODEL.md §4 as in
-// src/backend/cpu_ref.rs. Invocation 0 runs the step's scalar part (policy,
+// src/backend/dense.rs. Invocation 0 runs the step's scalar part (policy,
 // task, trainer, EMG, tiles, δ); then every invocation updates its share of
 // the dense vectors, and the dense x is moved to s_{t+1}.
 
@@ -12,12 +12,11 @@ override WORKGROUP: u32 = 64u;
 @group(0) @binding(3) var<storage, read_write> vecs: array<f32>;
 // Per trial, the active features of s_t, then those of s_{t+1}.
 @group(0) @binding(4) var<storage, read_write> active_set: array<u32>;
-// Per trial and bin: Σ error, Σ MDP reward, Σ H, feedbacks, Σ σ, steps.
+// Per trial and bin: one sum per curve column, then the steps (BIN_FIELDS).
 @group(0) @binding(5) var<storage, read_write> bins: array<f32>;
 
 var<workgroup> wg_stop: u32;
-var<workgroup> wg_step: vec3<f32>;
-var<workgroup> wg_deviation: vec2<f32>;
+var<workgroup> wg_update: Update;
 var<workgroup> wg_bad: atomic<u32>;
 
 const W_MU: u32 = 0u;
@@ -41,7 +40,7 @@ fn dot_active(base: u32, offset: u32) -> f32 {
     return s;
 }
 
-// The scalar part of step t (cpu_ref::State::step up to δ). Returns 1 when
+// The scalar part of step t (dense::State::step up to δ). Returns 1 when
 // the trial has stopped; state changes only when the step is finite.
 fn scalar_stage(trial: u32, t: u32) -> u32 {
     let p = params[trial];
@@ -64,16 +63,15 @@ fn scalar_stage(trial: u32, t: u32) -> u32 {
     let tr = transition(p, t, st, mu, sigma);
     tiles_active(tr.s, next);
 
-    // §4.3: the TD error of r = r_{t+1} + H_{t+1}.
-    let r = tr.mdp_reward + tr.human;
-    let delta = r + p.gamma * dot_active(vec_base(trial, V), next) - dot_active(vec_base(trial, V), cur);
+    // §4.3: the TD error.
+    let v_next = dot_active(vec_base(trial, V), next);
+    let v_now = dot_active(vec_base(trial, V), cur);
+    let delta = td_error(tr.mdp_reward, tr.human, p.gamma, v_next, v_now);
     if (!is_finite(delta)) {
         state[trial].stopped = 1u;
         return 1u;
     }
-    let deviation = tr.action - mu;
-    wg_deviation = vec2<f32>(deviation, deviation * deviation - sigma * sigma);
-    wg_step = vec3<f32>(p.alpha_v * delta, p.alpha_mu * delta, p.alpha_sigma * delta);
+    wg_update = learn_update(p, delta, tr.action, mu, sigma);
     record_step(trial, t, &st, tr, sigma);
     state[trial] = st;
     return 0u;
@@ -95,23 +93,22 @@ fn step_trials(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
             break;
         }
         // §4.4–6 on every feature, as written.
-        let step = wg_step;
-        let dev = wg_deviation;
+        let u = workgroupUniformLoad(&wg_update);
         let critic_decay = params[trial].critic_decay;
         let lambda_w = params[trial].lambda_w;
         for (var i = lid; i < n; i += WORKGROUP) {
             let xi = vecs[x + i];
-            let e_v = min(critic_decay * vecs[vec_base(trial, E_V) + i] + xi, 1.0);
+            let e_v = critic_trace(critic_decay, vecs[vec_base(trial, E_V) + i], xi);
             vecs[vec_base(trial, E_V) + i] = e_v;
-            let v = vecs[vec_base(trial, V) + i] + step.x * e_v;
+            let v = weight(vecs[vec_base(trial, V) + i], u.step_v, e_v);
             vecs[vec_base(trial, V) + i] = v;
-            let e_mu = lambda_w * vecs[vec_base(trial, E_MU) + i] + dev.x * xi;
+            let e_mu = actor_trace(lambda_w, vecs[vec_base(trial, E_MU) + i], u.deviation, xi);
             vecs[vec_base(trial, E_MU) + i] = e_mu;
-            let w_mu = vecs[vec_base(trial, W_MU) + i] + step.y * e_mu;
+            let w_mu = weight(vecs[vec_base(trial, W_MU) + i], u.step_mu, e_mu);
             vecs[vec_base(trial, W_MU) + i] = w_mu;
-            let e_sigma = lambda_w * vecs[vec_base(trial, E_SIGMA) + i] + dev.y * xi;
+            let e_sigma = actor_trace(lambda_w, vecs[vec_base(trial, E_SIGMA) + i], u.spread, xi);
             vecs[vec_base(trial, E_SIGMA) + i] = e_sigma;
-            let w_sigma = vecs[vec_base(trial, W_SIGMA) + i] + step.z * e_sigma;
+            let w_sigma = weight(vecs[vec_base(trial, W_SIGMA) + i], u.step_sigma, e_sigma);
             vecs[vec_base(trial, W_SIGMA) + i] = w_sigma;
             if (!(is_finite(v) && is_finite(w_mu) && is_finite(w_sigma))) {
                 atomicOr(&wg_bad, 1u);

@@ -33,16 +33,17 @@ fn transition(p: TrialParams, t: u32, st: TrialState, mu: f32, sigma: f32) -> Tr
     return tr;
 }
 
-// §6: the step's bin sums, the final error's compensated sum, and the trial's
-// scalars moved to step t + 1.
+// §6: the step's bin sums (one per column of backend/record.rs's outcomes
+// table, placed by the BIN_ constants generated from it), the final error's
+// compensated sum, and the trial's scalars moved to step t + 1.
 fn record_step(trial: u32, t: u32, st: ptr<function, TrialState>, tr: Transition, sigma: f32) {
-    let b = (trial * config.bins + t / config.bin_steps) * 6u;
-    bins[b] += tr.error;
-    bins[b + 1u] += tr.mdp_reward;
-    bins[b + 2u] += tr.human;
-    bins[b + 3u] += select(0.0, 1.0, tr.feedback != 0.0);
-    bins[b + 4u] += sigma;
-    bins[b + 5u] += 1.0;
+    let b = (trial * config.bins + t / config.bin_steps) * BIN_FIELDS;
+    bins[b + BIN_TRACKING_ERROR] += tr.error;
+    bins[b + BIN_MDP_REWARD] += tr.mdp_reward;
+    bins[b + BIN_HUMAN_REWARD] += tr.human;
+    bins[b + BIN_FEEDBACK_COUNT] += select(0.0, 1.0, tr.feedback != 0.0);
+    bins[b + BIN_SIGMA] += sigma;
+    bins[b + BIN_STEPS] += 1.0;
     if (t >= config.final_from) {
         let y = tr.error - (*st).final_comp;
         let sum = (*st).final_sum + y;

@@ -19,9 +19,11 @@
 //! into O(1) differences after thousands of steps. So one step is compared
 //! tightly, short horizons loosely, and whole runs statistically.
 
-use crate::backend::cpu::{Cpu, Lazy};
-use crate::backend::cpu_ref::{dot, CpuRef, State};
+use crate::backend::cpu::Cpu;
+use crate::backend::cpu_ref::CpuRef;
+use crate::backend::dense::{dot, State};
 use crate::backend::gpu::{layout::vectors, Batch, Gpu, Initial};
+use crate::backend::lazy::Lazy;
 use crate::backend::trial::step_all;
 use crate::backend::{run_in_batches, Backend, TrialOutcome};
 use crate::model::Model;
@@ -36,10 +38,12 @@ pub const ONE_STEP_TOL: f32 = 1e-4;
 pub const LOCKSTEP_TOL: f32 = 1e-3;
 /// The horizon the lockstep check decides on. Later checkpoints are reported
 /// but not judged: a rounding difference that lands on a tile boundary, the
-/// reward threshold or a feedback tie sends the two copies of a trial apart
-/// (measured on lavapipe with WGSL's own log, sin and cos: one weight of one
-/// trial of the smoke sweep by step 22), and that is the statistical check's
-/// to judge.
+/// reward threshold or a feedback tie sends the two copies of a trial apart,
+/// and that is the statistical check's to judge. The normals' ln, sin and cos
+/// are the same polynomials on both sides, but σ's exp and the target's sin
+/// are WGSL's own, bounded to a few ULP only, and an adapter may fuse
+/// multiply-adds; so the horizon is short. (On lavapipe the paper sweep's
+/// first step over the tolerance is 1 582.)
 pub const LOCKSTEP_HORIZON: u32 = 20;
 
 pub struct CheckReport {

@@ -150,9 +150,10 @@ struct BackendArgs {
     /// Cap the GPU memory one batch may use, e.g. 512MiB or 4GiB.
     #[arg(long, value_parser = parse_bytes)]
     gpu_memory: Option<u64>,
-    /// The fast CPU backend's truncation of its lazy trace sums: traces are
-    /// followed until they decay below this (docs/MODEL-CHOICES.md).
-    #[arg(long, default_value_t = backend::cpu::DEFAULT_CUTOFF, value_parser = parse_cutoff)]
+    /// The lazy method's truncation of its trace sums, on the fast CPU
+    /// backend and the GPU alike: traces are followed until they decay below
+    /// this (docs/MODEL-CHOICES.md).
+    #[arg(long, default_value_t = backend::lazy::DEFAULT_CUTOFF, value_parser = parse_cutoff)]
     trace_cutoff: f64,
 }
 

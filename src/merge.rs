@@ -109,7 +109,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<Merged
             .into());
         }
     }
-    let data: Vec<Dataset> = dirs.iter().map(|d| Dataset::open(d)).collect::<anyhow::Result<_>>()?;
+    let data: Vec<Dataset> = dirs
+        .iter()
+        .map(|d| Dataset::open(d))
+        .collect::<anyhow::Result<_>>()?;
     for set in &data[1..] {
         if set.source != data[0].source {
             return Err(InputError::new(format!(
@@ -141,7 +144,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<Merged
     // manifest's lock, found by name so that a damaged manifest counts too.
     let mut existing = Vec::new();
     let mut held = vec![Lock::take(&Manifest::lock_path(out, None), "a run")?];
-    for entry in std::fs::read_dir(out).map_err(|e| input(e.into()))?.flatten() {
+    for entry in std::fs::read_dir(out)
+        .map_err(|e| input(e.into()))?
+        .flatten()
+    {
         let name = entry.file_name().to_string_lossy().into_owned();
         if let Some(shard) = Manifest::shard_of(&name) {
             if shard.is_some() {

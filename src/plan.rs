@@ -83,7 +83,7 @@ pub fn parameters() -> String {
             spec.name,
             spec.section,
             spec.default_value(),
-            spec.range,
+            spec.allowed,
             spec.doc.trim()
         );
     }

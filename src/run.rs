@@ -191,7 +191,10 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
     // Other writers' manifests, by name, so that a damaged one counts too.
     let own = Manifest::file_name(opts.shard);
     let mut others = Vec::new();
-    for entry in std::fs::read_dir(out).map_err(|e| input(e.into()))?.flatten() {
+    for entry in std::fs::read_dir(out)
+        .map_err(|e| input(e.into()))?
+        .flatten()
+    {
         let name = entry.file_name().to_string_lossy().into_owned();
         if name == own {
             continue;
@@ -302,7 +305,9 @@ fn probe_part_paths(out: &Path, file: &str) -> Result<(), InputError> {
         let tmp = out.join(table).join(format!(".{file}.tmp"));
         std::fs::File::create(&tmp)
             .and_then(|_| std::fs::remove_file(&tmp))
-            .map_err(|e| InputError::new(format!("{}: cannot write a part there: {e}", tmp.display())))?;
+            .map_err(|e| {
+                InputError::new(format!("{}: cannot write a part there: {e}", tmp.display()))
+            })?;
     }
     Ok(())
 }

@@ -2,7 +2,7 @@
 //! MODEL.md §4, on a layout small enough to follow: one 1×1 grid (4 tiles)
 //! and the bias, so m = 2 active features out of 5.
 
-use hfsweep::backend::cpu_ref::{dot, State};
+use hfsweep::backend::dense::{dot, State};
 use hfsweep::model::params::{self, Params, Value};
 use hfsweep::model::rng::{draw, normal_pair, Purpose};
 use hfsweep::model::Model;
@@ -44,7 +44,7 @@ fn first_two_steps_match_algorithm_1() {
     assert_eq!(state.theta, theta1);
     let target1 = model.task.target(1);
     let e1 = (theta1 - target1).abs();
-    assert_eq!(r0.error, e1);
+    assert_eq!(r0.tracking_error, e1);
     let mdp1 = if e1 < 0.1 {
         1.0
     } else {
@@ -58,7 +58,7 @@ fn first_two_steps_match_algorithm_1() {
         -1.0
     };
     assert_eq!(r0.human_reward, h1);
-    assert!(r0.feedback);
+    assert_eq!(r0.feedback_count, 1.0);
     // δ = r + γ·0 − 0, with α_v = 0.1/2, α_μ = α_σ = 0.01/2.
     let d0 = mdp1 + h1;
     for i in 0..5 {

@@ -234,6 +234,16 @@ fn plan_describes_the_paper_sweep() {
 }
 
 #[test]
+fn the_readme_lists_every_curve_column() {
+    let readme = std::fs::read_to_string("README.md").unwrap();
+    let table = hfsweep::output::curves_markdown();
+    assert!(
+        readme.contains(&table),
+        "README.md's curves table is out of date; it should read:\n{table}"
+    );
+}
+
+#[test]
 fn the_readme_lists_every_parameter() {
     let o = hfsweep(&["params"]);
     assert!(o.status.success());

@@ -1,7 +1,8 @@
 //! The fast CPU backend (lazy updates) against the dense reference.
 
-use hfsweep::backend::cpu::{follow_len, Cpu, Lazy, DEFAULT_CUTOFF};
-use hfsweep::backend::cpu_ref::{dot, State};
+use hfsweep::backend::cpu::Cpu;
+use hfsweep::backend::dense::{dot, State};
+use hfsweep::backend::lazy::{follow_len, Lazy, DEFAULT_CUTOFF};
 use hfsweep::backend::trial::Stepper;
 use hfsweep::backend::Backend;
 use hfsweep::check::{self, Subject};

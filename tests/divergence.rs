@@ -1,8 +1,9 @@
 //! A trial that diverges is marked, keeps its curve up to its last step, and
 //! leaves the rest of its batch untouched, on every backend.
 
-use hfsweep::backend::cpu::{Cpu, DEFAULT_CUTOFF};
+use hfsweep::backend::cpu::Cpu;
 use hfsweep::backend::cpu_ref::CpuRef;
+use hfsweep::backend::lazy::DEFAULT_CUTOFF;
 use hfsweep::backend::Backend;
 use hfsweep::sweep::Sweep;
 

@@ -2,7 +2,7 @@
 //! (lavapipe in CI). With no adapter these tests skip loudly; with
 //! HFSWEEP_REQUIRE_GPU=1 (set by scripts/test in CI) a skip is a failure.
 
-use hfsweep::backend::cpu_ref::State;
+use hfsweep::backend::dense::State;
 use hfsweep::backend::trial::run_trial;
 use hfsweep::backend::Backend;
 use hfsweep::check;

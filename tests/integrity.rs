@@ -54,6 +54,14 @@ fn trial_ids(out: &Path) -> BTreeSet<u64> {
     ids
 }
 
+/// Another sweep (the test sweep with another seed), in a file beside `out`.
+fn other_sweep(out: &Path) -> PathBuf {
+    let file = out.with_extension("toml");
+    let text = std::fs::read_to_string(SWEEP).unwrap();
+    std::fs::write(&file, text.replace("seed = 21", "seed = 22")).unwrap();
+    file
+}
+
 fn all_trials() -> BTreeSet<u64> {
     (0..40).collect()
 }
@@ -278,12 +286,8 @@ fn resume_refuses_manifests_that_are_not_of_this_sweep() {
     // parts are of the old sweep, so resuming would mix two sweeps.
     let out = dir("tamper-edited-sweep");
     complete(&out, &[]);
-    let edited = std::fs::read_to_string(SWEEP)
-        .unwrap()
-        .replace("seed = 21", "seed = 22");
-    std::fs::write(out.join("sweep.toml"), &edited).unwrap();
-    let file = out.with_extension("toml");
-    std::fs::write(&file, &edited).unwrap();
+    let file = other_sweep(&out);
+    std::fs::copy(&file, out.join("sweep.toml")).unwrap();
     let o = output(&[
         "run",
         file.to_str().unwrap(),
@@ -722,14 +726,15 @@ fn a_refused_writer_changes_nothing() {
     let out = dir("refused-force");
     let first = run_into(&out, &["--resume"]);
     wait_for_first_part(&out);
-    let other = out.with_extension("toml");
-    std::fs::write(
-        &other,
-        std::fs::read_to_string(SWEEP).unwrap().replace("seed = 21", "seed = 22"),
-    )
-    .unwrap();
+    let other = other_sweep(&out);
     let o = output(&[
-        "run", other.to_str().unwrap(), "--backend", "cpu", "--force", "--out", out.to_str().unwrap(),
+        "run",
+        other.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--force",
+        "--out",
+        out.to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     let o = finish(first);
@@ -744,7 +749,14 @@ fn a_refused_writer_changes_nothing() {
     let shared = dir("refused-force-shard");
     complete(&shared, &["--shard", "2/2", "--batch", "40"]);
     let o = output(&[
-        "run", other.to_str().unwrap(), "--backend", "cpu", "--force", "--shard", "1/2", "--out",
+        "run",
+        other.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--force",
+        "--shard",
+        "1/2",
+        "--out",
         shared.to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
@@ -767,10 +779,16 @@ fn manifests_are_checked_against_the_parts_they_list() {
     // A listed id the part does not hold, or a part it holds unlisted.
     let out = dir("ids-dropped");
     complete(&out, &[]);
-    edit_manifest(&out, |m| m["parts"][0]["trial_ids"] = serde_json::json!([0]));
+    edit_manifest(&out, |m| {
+        m["parts"][0]["trial_ids"] = serde_json::json!([0])
+    });
     let o = output(&["summarize", out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("does not hold the trials"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("does not hold the trials"),
+        "{}",
+        stderr(&o)
+    );
     complete(&out, &["--resume"]);
     assert_eq!(trial_ids(&out), all_trials());
 
@@ -781,7 +799,18 @@ fn manifests_are_checked_against_the_parts_they_list() {
         let first = m["parts"][0]["file"].clone();
         m["parts"][1]["file"] = first;
     });
-    for args in [vec!["summarize", out.to_str().unwrap()], vec!["run", SWEEP, "--backend", "cpu", "--resume", "--out", out.to_str().unwrap()]] {
+    for args in [
+        vec!["summarize", out.to_str().unwrap()],
+        vec![
+            "run",
+            SWEEP,
+            "--backend",
+            "cpu",
+            "--resume",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    ] {
         let o = output(&args);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
         assert!(stderr(&o).contains("twice"), "{}", stderr(&o));
@@ -792,13 +821,22 @@ fn manifests_are_checked_against_the_parts_they_list() {
     complete(&out, &[]);
     let victim = out.with_extension("victim");
     std::fs::write(&victim, "precious").unwrap();
-    edit_manifest(&out, |m| m["parts"][0]["file"] = "../../ids-escape.victim".into());
+    edit_manifest(&out, |m| {
+        m["parts"][0]["file"] = "../../ids-escape.victim".into()
+    });
     for extra in [&["--resume"][..], &["--force"][..]] {
         let o = finish(run_into(&out, extra));
-        assert!(victim.exists(), "{extra:?} deleted a file outside the directory");
+        assert!(
+            victim.exists(),
+            "{extra:?} deleted a file outside the directory"
+        );
         if extra == ["--resume"] {
             assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-            assert!(stderr(&o).contains("not a name its shard writes"), "{}", stderr(&o));
+            assert!(
+                stderr(&o).contains("not a name its shard writes"),
+                "{}",
+                stderr(&o)
+            );
         }
     }
 }
@@ -811,7 +849,13 @@ fn merge_refuses_paths_through_missing_directories_and_running_shards() {
     complete(&b, &["--shard", "1/2"]);
     for out in [b.join("missing/.."), a.join("sub/..")] {
         let o = output(&["merge", a.to_str().unwrap(), "--out", out.to_str().unwrap()]);
-        assert_eq!(o.status.code(), Some(2), "{}: {}", out.display(), stderr(&o));
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{}: {}",
+            out.display(),
+            stderr(&o)
+        );
         assert!(stderr(&o).contains("does not exist"), "{}", stderr(&o));
     }
     assert!(!b.join("missing").exists() && !a.join("sub").exists());
@@ -823,7 +867,13 @@ fn merge_refuses_paths_through_missing_directories_and_running_shards() {
     let _held = hfsweep::output::lock::Lock::take(&lock, "shard 2/2").unwrap();
     std::fs::write(b.join("manifest-s02of02.json"), "{}").unwrap();
     std::fs::write(b.join("manifest-s01of02.json"), "garbage").unwrap();
-    let o = output(&["merge", a.to_str().unwrap(), "--out", b.to_str().unwrap(), "--force"]);
+    let o = output(&[
+        "merge",
+        a.to_str().unwrap(),
+        "--out",
+        b.to_str().unwrap(),
+        "--force",
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("being written by"), "{}", stderr(&o));
     assert!(b.join("manifest-s01of02.json").exists());
@@ -840,7 +890,18 @@ fn an_output_path_too_long_for_its_parts_is_refused_up_front() {
     let last = 4070 - out.as_os_str().len() - 1;
     out.push("d".repeat(last));
     assert_eq!(out.as_os_str().len(), 4070);
-    let o = output(&["run", SWEEP, "--backend", "cpu", "--out", out.to_str().unwrap()]);
+    let o = output(&[
+        "run",
+        SWEEP,
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("cannot write a part there"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("cannot write a part there"),
+        "{}",
+        stderr(&o)
+    );
 }

@@ -59,7 +59,10 @@ fn tamper(out: &Path, rng: &mut impl Rng) -> bool {
         .unwrap();
     let table = [TRIALS, CURVES][rng.random_range(0..2)];
     let path = out.join(table).join(file);
-    let mut bytes = std::fs::read(&path).unwrap();
+    // A part deleted before the last kill may still be listed.
+    let Ok(mut bytes) = std::fs::read(&path) else {
+        return false;
+    };
     match rng.random_range(0..3) {
         0 => std::fs::remove_file(&path).unwrap(),
         1 => std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap(),

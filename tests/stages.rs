@@ -214,3 +214,55 @@ fn the_policy_matches_the_cpu() {
         );
     }
 }
+
+#[test]
+fn the_learning_rule_matches_the_cpu() {
+    use hfsweep::model::learn::{self, Update};
+    let models = models();
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let mut input = Vec::new();
+    for i in 0..CASES {
+        input.push((i % models.len()) as u32);
+        let mut real = |lo: f32, hi: f32| rng.random_range(lo..hi).to_bits();
+        let words = [
+            real(0.0, 1.0),
+            real(-1.0, 1.0),
+            real(-5.0, 5.0),
+            real(-5.0, 5.0),
+            real(-1.0, 1.0),
+            real(-1.0, 1.0),
+            real(0.01, 1.0),
+            if i % 2 == 0 { 1f32.to_bits() } else { 0 },
+            real(0.0, 1.0),
+            real(-2.0, 2.0),
+            real(-3.0, 3.0),
+        ];
+        input.extend(words);
+    }
+    let Some(out) = probe("probe_learn", &models, &input, CASES, 7) else {
+        return;
+    };
+    for (i, (c, o)) in input.chunks(12).zip(out.output.chunks(7)).enumerate() {
+        let a = &models[c[0] as usize].agent;
+        let delta = learn::td_error(f(c[1]), f(c[2]), a.gamma, f(c[3]), f(c[4]));
+        let u = Update::new(a, delta, f(c[5]), f(c[6]), f(c[7]));
+        let x = f(c[8]);
+        let e_v = learn::critic_trace(a.critic_decay, f(c[9]), x);
+        let e_mu = learn::actor_trace(a.lambda_w, f(c[10]), u.deviation, x);
+        let e_sigma = learn::actor_trace(a.lambda_w, f(c[10]), u.spread, x);
+        let w = f(c[11]);
+        let cpu = [
+            delta,
+            e_v,
+            learn::weight(w, u.step_v, e_v),
+            e_mu,
+            learn::weight(w, u.step_mu, e_mu),
+            e_sigma,
+            learn::weight(w, u.step_sigma, e_sigma),
+        ];
+        // WGSL may fuse a multiply-add: a last-bit difference, no more.
+        for (k, (&gpu, cpu)) in o.iter().zip(cpu).enumerate() {
+            close(&format!("learn output {k}"), i, f(gpu), cpu, 1e-6);
+        }
+    }
+}

@@ -1,7 +1,8 @@
 //! Flush-to-zero and denormals-are-zero for the current thread (MODEL.md §7).
 //!
 //! Dense traces decay geometrically into subnormals, where x86 arithmetic is
-//! ~100× slower; GPUs flush them, so flushing here also matches the GPU.
+//! far slower (the dense reference ran 28× slower without this, MODEL.md §7);
+//! GPUs flush them, so flushing here also matches the GPU.
 
 /// Sets FTZ and DAZ (x86-64 MXCSR bits 15 and 6) or FZ (AArch64 FPCR bit 24).
 pub fn enable() {

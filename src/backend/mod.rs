@@ -2,12 +2,14 @@
 
 pub mod cpu;
 pub mod cpu_ref;
+pub mod dense;
 mod ftz;
 pub mod gpu;
+pub mod lazy;
 mod record;
 pub mod trial;
 
-pub use record::{Bin, Recorder, TrialOutcome};
+pub use record::{Accumulate, Bin, Recorder, StepReport, TrialOutcome, COLUMNS};
 
 use crate::sweep::{Sweep, Trial};
 
@@ -92,7 +94,7 @@ impl Default for Options {
         Options {
             adapter: None,
             memory: None,
-            cutoff: cpu::DEFAULT_CUTOFF,
+            cutoff: lazy::DEFAULT_CUTOFF,
         }
     }
 }

@@ -1,15 +1,129 @@
 //! MODEL.md §6: what a trial reports, accumulated step by step.
+//!
+//! The `outcomes!` table below is the one list of what a step reports: one
+//! entry per curve column, with how it accumulates over a bin. It generates
+//! [`StepReport`], [`Bin`], the recorder's sums, [`COLUMNS`] (which the curves
+//! schema, the README's table and the GPU's bin layout read), and the WGSL
+//! constants that place each column in the GPU's `bins` buffer. Adding a
+//! column is one entry here plus one accumulation per language: in
+//! [`StepReport::of`] and in `shaders/transition.wgsl`'s `record_step`.
 
-/// One bin of a learning curve: means over the bin's steps.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Bin {
-    /// One past the last step of the bin that ran.
-    pub step_end: u32,
-    pub tracking_error: f32,
-    pub mdp_reward: f32,
-    pub human_reward: f32,
-    pub feedback_count: u32,
-    pub sigma: f32,
+use crate::model::Transition;
+
+/// How a column accumulates over a bin's steps.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Accumulate {
+    /// The mean of the steps' values, as f32.
+    Mean,
+    /// The number of steps whose value is 1, as u32.
+    Count,
+}
+
+/// One curve column: its name (in Parquet too), accumulation and meaning.
+#[derive(Debug)]
+pub struct Column {
+    pub name: &'static str,
+    pub accumulate: Accumulate,
+    pub doc: &'static str,
+}
+
+macro_rules! outcomes {
+    ($( $(#[doc = $doc:literal])+ $name:ident : $acc:ident; )+) => {
+        /// What one step reports: one value per curve column, as f32 (a
+        /// `Count` column's value is 0 or 1).
+        #[derive(Clone, Copy, Debug, Default, PartialEq)]
+        pub struct StepReport {
+            $( $(#[doc = $doc])+ pub $name: f32, )+
+        }
+
+        /// One bin of a learning curve.
+        #[derive(Clone, Debug, PartialEq)]
+        pub struct Bin {
+            /// One past the last step of the bin that ran.
+            pub step_end: u32,
+            $( $(#[doc = $doc])+ pub $name: outcomes!(@ty $acc), )+
+        }
+
+        /// The curve columns after `trial_id`, `bin` and `step_end`, in order.
+        pub const COLUMNS: &[Column] = &[
+            $( Column {
+                name: stringify!($name),
+                accumulate: Accumulate::$acc,
+                doc: concat!($($doc),+),
+            }, )+
+        ];
+
+        impl StepReport {
+            /// The values in column order.
+            pub fn values(&self) -> [f32; COLUMNS.len()] {
+                [$( self.$name ),+]
+            }
+        }
+
+        impl Bin {
+            /// A bin of `n` steps from its sums, in column order.
+            pub fn from_sums(step_end: u32, sums: &[f64], n: f64) -> Bin {
+                let mut next = sums.iter().copied();
+                Bin {
+                    step_end,
+                    $( $name: outcomes!(@finish $acc, next.next().expect("one sum per column"), n), )+
+                }
+            }
+
+            /// Column `c`'s value (exact in f64 for both kinds).
+            pub fn value(&self, c: usize) -> f64 {
+                [$( f64::from(self.$name) ),+][c]
+            }
+        }
+    };
+    (@ty Mean) => { f32 };
+    (@ty Count) => { u32 };
+    (@finish Mean, $sum:expr, $n:expr) => { ($sum / $n) as f32 };
+    (@finish Count, $sum:expr, $n:expr) => { $sum as u32 };
+}
+
+outcomes! {
+    /// Mean |θ − θ*| over the bin, rad.
+    tracking_error: Mean;
+    /// Mean MDP reward.
+    mdp_reward: Mean;
+    /// Mean smeared human reward H.
+    human_reward: Mean;
+    /// Feedbacks given in the bin.
+    feedback_count: Count;
+    /// Mean policy standard deviation σ.
+    sigma: Mean;
+}
+
+impl StepReport {
+    /// What step t reports: e_{t+1}, r_{t+1}, H_{t+1}, whether feedback was
+    /// given, and σ_t. Mirrored by `record_step` in shaders/transition.wgsl.
+    pub fn of(tr: &Transition, sigma: f32) -> StepReport {
+        StepReport {
+            tracking_error: tr.error,
+            mdp_reward: tr.mdp_reward,
+            human_reward: tr.human,
+            feedback_count: if tr.feedback != 0.0 { 1.0 } else { 0.0 },
+            sigma,
+        }
+    }
+}
+
+/// Per trial and bin, the GPU's `bins` buffer holds one f32 sum per column,
+/// then the bin's step count.
+pub const BIN_FIELDS: usize = COLUMNS.len() + 1;
+
+/// The WGSL constants that place each column in a bin of the GPU's `bins`
+/// buffer (`BIN_TRACKING_ERROR`, …, `BIN_STEPS`, `BIN_FIELDS`), prepended to
+/// every shader module so that no shader hard-codes them.
+pub fn wgsl_constants() -> String {
+    let mut s = String::from("// Generated from backend/record.rs's outcomes! table.\n");
+    for (i, c) in COLUMNS.iter().enumerate() {
+        s += &format!("const BIN_{}: u32 = {i}u;\n", c.name.to_ascii_uppercase());
+    }
+    s += &format!("const BIN_STEPS: u32 = {}u;\n", COLUMNS.len());
+    s += &format!("const BIN_FIELDS: u32 = {BIN_FIELDS}u;\n");
+    s
 }
 
 /// Everything a trial reports.
@@ -29,8 +143,7 @@ pub struct Recorder {
     bin_steps: u32,
     final_from: u32,
     final_sum: f64,
-    sums: [f64; 4],
-    feedbacks: u32,
+    sums: [f64; COLUMNS.len()],
     in_bin: u32,
     steps_run: u32,
     bins: Vec<Bin>,
@@ -43,35 +156,21 @@ impl Recorder {
             bin_steps,
             final_from: final_from(steps),
             final_sum: 0.0,
-            sums: [0.0; 4],
-            feedbacks: 0,
+            sums: [0.0; COLUMNS.len()],
             in_bin: 0,
             steps_run: 0,
             bins: Vec::with_capacity(steps.div_ceil(bin_steps) as usize),
         }
     }
 
-    /// Records step `t`: e_{t+1}, r_{t+1}, H_{t+1}, whether feedback was given, and σ.
-    pub fn step(
-        &mut self,
-        t: u32,
-        error: f32,
-        mdp_reward: f32,
-        human_reward: f32,
-        feedback: bool,
-        sigma: f32,
-    ) {
+    /// Records what step `t` reported.
+    pub fn step(&mut self, t: u32, report: &StepReport) {
         if t >= self.final_from {
-            self.final_sum += f64::from(error);
+            self.final_sum += f64::from(report.tracking_error);
         }
-        for (s, x) in self
-            .sums
-            .iter_mut()
-            .zip([error, mdp_reward, human_reward, sigma])
-        {
+        for (s, x) in self.sums.iter_mut().zip(report.values()) {
             *s += f64::from(x);
         }
-        self.feedbacks += u32::from(feedback);
         self.in_bin += 1;
         self.steps_run = t + 1;
         if self.in_bin == self.bin_steps {
@@ -81,16 +180,9 @@ impl Recorder {
 
     fn close_bin(&mut self) {
         let n = f64::from(self.in_bin);
-        self.bins.push(Bin {
-            step_end: self.steps_run,
-            tracking_error: (self.sums[0] / n) as f32,
-            mdp_reward: (self.sums[1] / n) as f32,
-            human_reward: (self.sums[2] / n) as f32,
-            feedback_count: self.feedbacks,
-            sigma: (self.sums[3] / n) as f32,
-        });
-        self.sums = [0.0; 4];
-        self.feedbacks = 0;
+        self.bins
+            .push(Bin::from_sums(self.steps_run, &self.sums, n));
+        self.sums = [0.0; COLUMNS.len()];
         self.in_bin = 0;
     }
 
@@ -122,7 +214,14 @@ mod tests {
     fn bins_and_final_error() {
         let mut r = Recorder::new(10, 4);
         for t in 0..10 {
-            r.step(t, t as f32, 1.0, 0.0, t % 2 == 0, 2.0);
+            let report = StepReport {
+                tracking_error: t as f32,
+                mdp_reward: 1.0,
+                feedback_count: if t % 2 == 0 { 1.0 } else { 0.0 },
+                sigma: 2.0,
+                ..StepReport::default()
+            };
+            r.step(t, &report);
         }
         let out = r.finish(false);
         assert_eq!(out.final_error, Some((5.0 + 6.0 + 7.0 + 8.0 + 9.0) / 5.0));
@@ -138,7 +237,13 @@ mod tests {
     fn a_diverged_trial_keeps_its_curve() {
         let mut r = Recorder::new(100, 10);
         for t in 0..25 {
-            r.step(t, 1.0, 1.0, 0.0, false, 1.0);
+            let report = StepReport {
+                tracking_error: 1.0,
+                mdp_reward: 1.0,
+                sigma: 1.0,
+                ..StepReport::default()
+            };
+            r.step(t, &report);
         }
         let out = r.finish(true);
         assert_eq!(out.final_error, None);

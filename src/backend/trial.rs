@@ -1,8 +1,7 @@
 //! One trial from step 0 to its end, on either CPU backend's state, and a
 //! batch of them across all cores.
 
-use super::cpu_ref::StepReport;
-use super::{ftz, Recorder, TrialOutcome};
+use super::{ftz, Recorder, StepReport, TrialOutcome};
 use crate::model::Model;
 use crate::sweep::{Sweep, Trial};
 use rayon::prelude::*;
@@ -33,14 +32,7 @@ pub fn run_trial<S: Stepper>(
             progress(u64::from(steps - t / PROGRESS_EVERY * PROGRESS_EVERY));
             return recorder.finish(true);
         };
-        recorder.step(
-            t,
-            r.error,
-            r.mdp_reward,
-            r.human_reward,
-            r.feedback,
-            r.sigma,
-        );
+        recorder.step(t, &r);
         if (t + 1) % PROGRESS_EVERY == 0 {
             progress(u64::from(PROGRESS_EVERY));
         }
@@ -142,8 +134,8 @@ pub fn step_all<S: Stepper + Send>(
 #[cfg(all(test, target_arch = "x86_64"))]
 mod tests {
     use super::*;
-    use crate::backend::cpu::{Lazy, DEFAULT_CUTOFF};
-    use crate::backend::cpu_ref::State;
+    use crate::backend::dense::State;
+    use crate::backend::lazy::{Lazy, DEFAULT_CUTOFF};
 
     fn outcomes<S: Stepper>(start: &(dyn Fn(&Model) -> S + Sync)) -> [Vec<TrialOutcome>; 2] {
         let sweep = Sweep::parse(

@@ -1,5 +1,5 @@
-//! MODEL.md §4: the continuous actor-critic's constants and its policy.
-//! The weight and trace updates live with each backend, in §4's order.
+//! MODEL.md §4.1–2: the continuous actor-critic's constants and its policy.
+//! The TD error and the weight and trace updates are in `learn.rs`.
 
 use super::params::Params;
 use super::rng::{draw, normal_pair, Purpose};

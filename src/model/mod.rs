@@ -3,6 +3,7 @@
 pub mod agent;
 pub mod emg;
 pub mod feedback;
+pub mod learn;
 pub mod params;
 pub mod rng;
 pub mod task;
@@ -119,6 +120,40 @@ impl Model {
             human,
             s: [calibration.observe(&smoothed), task.normalize(theta_next)],
             smoothed,
+        }
+    }
+}
+
+/// What a trial knows before step 0 besides its zero vectors: θ_0 = c, the
+/// EMG filtered over the samples of step 0, and the active features of s_0.
+pub struct Start {
+    pub theta: f32,
+    pub smoothed: [f32; CHANNELS],
+    /// s_0, the tile coder's input, and its active features.
+    pub s: [f32; 2],
+    pub active: Vec<u32>,
+}
+
+impl Start {
+    pub fn new(model: &Model) -> Start {
+        let (task, emg) = (&model.task, &model.emg);
+        let mut smoothed = [0.0f32; CHANNELS];
+        emg.advance(
+            &mut smoothed,
+            emg.posture(task, 0),
+            model.key,
+            0,
+            Purpose::Emg,
+        );
+        let theta = task.center;
+        let s = [model.calibration.observe(&smoothed), task.normalize(theta)];
+        let mut active = vec![0u32; model.layout.active];
+        model.layout.active_features(s, &mut active);
+        Start {
+            theta,
+            smoothed,
+            s,
+            active,
         }
     }
 }

@@ -14,6 +14,8 @@ pub enum Value {
     Int(i64),
     RealList(Vec<f64>),
     IntList(Vec<i64>),
+    /// One of a choice parameter's names (the registry's own string).
+    Choice(&'static str),
 }
 
 impl fmt::Display for Value {
@@ -27,6 +29,7 @@ impl fmt::Display for Value {
             Value::Int(x) => write!(f, "{x}"),
             Value::RealList(xs) => join(f, xs),
             Value::IntList(xs) => join(f, xs),
+            Value::Choice(name) => f.write_str(name),
         }
     }
 }
@@ -37,6 +40,8 @@ pub enum Kind {
     Int,
     RealList,
     IntList,
+    /// One of a fixed set of names, given as a string.
+    Choice,
 }
 
 impl Kind {
@@ -46,7 +51,37 @@ impl Kind {
             Kind::Int => "a whole number",
             Kind::RealList => "a list of numbers",
             Kind::IntList => "a list of whole numbers",
+            Kind::Choice => "a string",
         }
+    }
+}
+
+/// What values a parameter allows: an interval of numbers (for lists, of
+/// each element), or one of a set of names.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Allowed {
+    Range(Range),
+    OneOf(&'static [&'static str]),
+}
+
+impl fmt::Display for Allowed {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Allowed::Range(r) => r.fmt(f),
+            Allowed::OneOf(names) => {
+                let quoted: Vec<String> = names.iter().map(|n| format!("\"{n}\"")).collect();
+                write!(f, "{}", quoted.join(", "))
+            }
+        }
+    }
+}
+
+/// The names a choice parameter allows, for the `params!` table.
+pub struct OneOf(pub &'static [&'static str]);
+
+impl OneOf {
+    pub const fn allowed(self) -> Allowed {
+        Allowed::OneOf(self.0)
     }
 }
 
@@ -60,6 +95,10 @@ pub struct Range {
 }
 
 impl Range {
+    pub const fn allowed(self) -> Allowed {
+        Allowed::Range(self)
+    }
+
     pub const fn closed(lo: f64, hi: f64) -> Range {
         Range {
             lo,
@@ -143,13 +182,13 @@ impl fmt::Display for Range {
 }
 
 /// One parameter: its sweep-file key (also its Parquet column), its kind,
-/// default, range, the MODEL.md section it belongs to and what it means.
+/// default, allowed values, the MODEL.md section it belongs to and what it means.
 #[derive(Debug)]
 pub struct Spec {
     pub name: &'static str,
     pub kind: Kind,
     pub default: DefaultValue,
-    pub range: Range,
+    pub allowed: Allowed,
     pub section: u8,
     pub doc: &'static str,
 }
@@ -161,6 +200,7 @@ pub enum DefaultValue {
     Int(i64),
     RealList(&'static [f64]),
     IntList(&'static [i64]),
+    Choice(&'static str),
 }
 
 impl Spec {
@@ -170,16 +210,51 @@ impl Spec {
             DefaultValue::Int(x) => Value::Int(x),
             DefaultValue::RealList(xs) => Value::RealList(xs.to_vec()),
             DefaultValue::IntList(xs) => Value::IntList(xs.to_vec()),
+            DefaultValue::Choice(name) => Value::Choice(name),
         }
+    }
+
+    /// The interval a numeric parameter's values must lie in.
+    pub fn range(&self) -> Option<Range> {
+        match self.allowed {
+            Allowed::Range(r) => Some(r),
+            Allowed::OneOf(_) => None,
+        }
+    }
+
+    /// A choice parameter's value named `name`, or why there is none.
+    pub fn choose(&self, name: &str) -> Result<Value, String> {
+        let Allowed::OneOf(names) = self.allowed else {
+            return Err(format!("\"{name}\" is not {}", self.kind.describe()));
+        };
+        if let Some(known) = names.iter().find(|n| **n == name) {
+            return Ok(Value::Choice(known));
+        }
+        let hint = names
+            .iter()
+            .map(|n| (edit_distance(name, n), *n))
+            .min()
+            .filter(|(d, _)| *d <= 2)
+            .map_or(String::new(), |(_, n)| format!("; did you mean \"{n}\"?"));
+        Err(format!(
+            "\"{name}\" is not allowed (allowed: {}){hint}",
+            self.allowed
+        ))
     }
 
     /// Checks a value of the right kind against the range; the message names the range.
     pub fn check(&self, value: &Value) -> Result<(), String> {
+        let range = match (value, self.allowed) {
+            (Value::Choice(name), _) => return self.choose(name).map(|_| ()),
+            (_, Allowed::Range(r)) => r,
+            (v, Allowed::OneOf(_)) => return Err(format!("{v} is not {}", self.kind.describe())),
+        };
         let elements: Vec<f64> = match value {
             Value::Real(x) => vec![*x],
             Value::Int(x) => vec![*x as f64],
             Value::RealList(xs) => xs.clone(),
             Value::IntList(xs) => xs.iter().map(|&x| x as f64).collect(),
+            Value::Choice(_) => unreachable!("returned above"),
         };
         let is_list = matches!(value, Value::RealList(_) | Value::IntList(_));
         if is_list && elements.is_empty() {
@@ -192,8 +267,8 @@ impl Spec {
         };
         let real = matches!(value, Value::Real(_) | Value::RealList(_));
         for x in elements {
-            if !self.range.contains(x) {
-                return Err(format!("{value} is out of range ({what} {})", self.range));
+            if !range.contains(x) {
+                return Err(format!("{value} is out of range ({what} {range})"));
             }
             if !real {
                 continue;
@@ -208,15 +283,30 @@ impl Spec {
                     f32::MIN_POSITIVE
                 ));
             }
-            if !self.range.contains(f64::from(y)) {
+            if !range.contains(f64::from(y)) {
                 return Err(format!(
-                    "{x} is {y:e} as the f32 the model uses, out of range ({what} {})",
-                    self.range
+                    "{x} is {y:e} as the f32 the model uses, out of range ({what} {range})"
                 ));
             }
         }
         Ok(())
     }
+}
+
+/// The Levenshtein distance between two names, for "did you mean" hints.
+pub fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let cur = row[j + 1];
+            row[j + 1] = (prev + usize::from(ca != cb)).min(row[j] + 1).min(cur + 1);
+            prev = cur;
+        }
+    }
+    row[b.len()]
 }
 
 /// Looks a parameter up by its sweep-file key.
@@ -257,6 +347,14 @@ impl FromValue for Vec<f32> {
         }
     }
 }
+impl FromValue for &'static str {
+    fn from_value(v: &Value) -> &'static str {
+        match v {
+            Value::Choice(name) => name,
+            other => unreachable!("checked kind: {other:?}"),
+        }
+    }
+}
 impl FromValue for Vec<u32> {
     fn from_value(v: &Value) -> Vec<u32> {
         match v {
@@ -280,7 +378,7 @@ macro_rules! params {
                 name: stringify!($name),
                 kind: Kind::$kind,
                 default: DefaultValue::$kind($default),
-                range: $range,
+                allowed: $range.allowed(),
                 section: $sec,
                 doc: concat!($($doc),+),
             }, )+
@@ -299,6 +397,7 @@ macro_rules! params {
     (@ty Int) => { u32 };
     (@ty RealList) => { Vec<f32> };
     (@ty IntList) => { Vec<u32> };
+    (@ty Choice) => { &'static str };
 }
 
 params! {
@@ -405,6 +504,21 @@ impl Default for Params {
     }
 }
 
+/// A choice parameter for the tests: no shipped parameter is one yet.
+#[cfg(test)]
+pub(crate) mod test_only {
+    use super::*;
+
+    pub const MODEL: Spec = Spec {
+        name: "model",
+        kind: Kind::Choice,
+        default: DefaultValue::Choice("reward"),
+        allowed: OneOf(&["reward", "coach", "tamer"]).allowed(),
+        section: 5,
+        doc: "A test-only choice.",
+    };
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -423,6 +537,31 @@ mod tests {
         for (i, s) in SPECS.iter().enumerate() {
             assert_eq!(spec(s.name).unwrap().0, i, "{} appears twice", s.name);
         }
+    }
+
+    use test_only::MODEL;
+
+    #[test]
+    fn a_choice_takes_its_names_and_suggests_the_nearest() {
+        assert_eq!(MODEL.choose("coach"), Ok(Value::Choice("coach")));
+        assert_eq!(MODEL.default_value(), Value::Choice("reward"));
+        MODEL.check(&Value::Choice("tamer")).unwrap();
+        let e = MODEL.choose("tamr").unwrap_err();
+        assert!(e.contains("did you mean \"tamer\"?"), "{e}");
+        assert!(
+            e.contains("(allowed: \"reward\", \"coach\", \"tamer\")"),
+            "{e}"
+        );
+        assert!(!MODEL
+            .choose("quadratic")
+            .unwrap_err()
+            .contains("did you mean"));
+        assert!(MODEL.check(&Value::Real(1.0)).is_err());
+        assert_eq!(
+            MODEL.allowed.to_string(),
+            "\"reward\", \"coach\", \"tamer\""
+        );
+        assert_eq!(Value::Choice("coach").to_string(), "coach");
     }
 
     #[test]

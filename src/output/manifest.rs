@@ -210,14 +210,20 @@ impl Manifest {
                 if name.as_deref() != Some(Manifest::file_name(m.shard).as_str()) {
                     return Err(damaged(format!(
                         "holds the manifest of {}, whose file is named {}",
-                        m.shard.map_or("the unsharded run".into(), |s| format!("shard {}/{}", s.k, s.n)),
+                        m.shard.map_or("the unsharded run".into(), |s| format!(
+                            "shard {}/{}",
+                            s.k, s.n
+                        )),
                         Manifest::file_name(m.shard)
                     )));
                 }
                 let mut files = std::collections::HashSet::new();
                 for part in &m.parts {
                     if part.file.starts_with('.') || !Manifest::owns(m.shard, &part.file) {
-                        return Err(damaged(format!("lists a part named {:?}, not a name its shard writes", part.file)));
+                        return Err(damaged(format!(
+                            "lists a part named {:?}, not a name its shard writes",
+                            part.file
+                        )));
                     }
                     if !files.insert(part.file.as_str()) {
                         return Err(damaged(format!("lists the part {} twice", part.file)));

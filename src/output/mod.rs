@@ -11,7 +11,7 @@ pub mod summary;
 
 pub use dataset::{held_trials, plural, Dataset};
 pub use manifest::FileSum;
-pub use schema::{curves_batch, trials_batch, CURVES, TRIALS};
+pub use schema::{curves_batch, curves_markdown, trials_batch, CURVES, TRIALS};
 
 use crate::sweep::InputError;
 use anyhow::Context;

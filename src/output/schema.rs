@@ -1,11 +1,12 @@
 //! The two tables' columns. Column names equal the sweep-file keys.
 
-use crate::backend::TrialOutcome;
+use crate::backend::{Accumulate, TrialOutcome, COLUMNS};
 use crate::model::params::{Kind, Value, SPECS};
 use crate::sweep::{Sweep, Trial};
+use arrow_array::types::Int32Type;
 use arrow_array::{
-    ArrayRef, BooleanArray, Float32Array, Float64Array, Int64Array, RecordBatch, StringArray,
-    UInt32Array, UInt64Array,
+    Array, ArrayRef, BooleanArray, DictionaryArray, Float32Array, Float64Array, Int64Array,
+    RecordBatch, StringArray, UInt32Array, UInt64Array,
 };
 use arrow_schema::{DataType, Field, Schema};
 use std::sync::Arc;
@@ -45,20 +46,7 @@ pub fn trials_batch(
     ];
     for (i, spec) in SPECS.iter().enumerate() {
         let values = trials.iter().map(|t| &cell(t).values[i]);
-        let (ty, column): (DataType, ArrayRef) = match spec.kind {
-            Kind::Real => (
-                DataType::Float64,
-                Arc::new(Float64Array::from_iter_values(values.map(real))),
-            ),
-            Kind::Int => (
-                DataType::Int64,
-                Arc::new(Int64Array::from_iter_values(values.map(int))),
-            ),
-            Kind::RealList | Kind::IntList => (
-                DataType::Utf8,
-                Arc::new(StringArray::from_iter_values(values.map(|v| v.to_string()))),
-            ),
-        };
+        let (ty, column) = param_column(spec.kind, values);
         fields.push(Field::new(spec.name, ty, false));
         columns.push(column);
     }
@@ -85,7 +73,32 @@ pub fn trials_batch(
     RecordBatch::try_new(Arc::new(Schema::new(fields)), columns).expect("columns match the schema")
 }
 
-/// The curves table: long format, one row per trial and bin.
+/// A parameter's column: f64 or i64 numbers, lists as text, and a choice
+/// as a dictionary-encoded string (pandas reads it as a categorical).
+fn param_column<'a>(kind: Kind, values: impl Iterator<Item = &'a Value>) -> (DataType, ArrayRef) {
+    match kind {
+        Kind::Real => (
+            DataType::Float64,
+            Arc::new(Float64Array::from_iter_values(values.map(real))),
+        ),
+        Kind::Int => (
+            DataType::Int64,
+            Arc::new(Int64Array::from_iter_values(values.map(int))),
+        ),
+        Kind::RealList | Kind::IntList => (
+            DataType::Utf8,
+            Arc::new(StringArray::from_iter_values(values.map(|v| v.to_string()))),
+        ),
+        Kind::Choice => {
+            let column: DictionaryArray<Int32Type> = values.map(choice).map(Some).collect();
+            (column.data_type().clone(), Arc::new(column))
+        }
+    }
+}
+
+/// The curves table: long format, one row per trial and bin; after
+/// `trial_id`, `bin` and `step_end`, one column per entry of the outcomes
+/// table (`backend::COLUMNS`).
 pub fn curves_batch(trials: &[Trial], outcomes: &[TrialOutcome]) -> RecordBatch {
     let rows = || {
         trials.iter().zip(outcomes).flat_map(|(t, o)| {
@@ -95,35 +108,54 @@ pub fn curves_batch(trials: &[Trial], outcomes: &[TrialOutcome]) -> RecordBatch 
                 .map(move |(b, bin)| (t.trial_id, b as u32, bin))
         })
     };
-    let fields = vec![
+    let mut fields = vec![
         Field::new("trial_id", DataType::UInt64, false),
         Field::new("bin", DataType::UInt32, false),
         Field::new("step_end", DataType::UInt32, false),
-        Field::new("tracking_error", DataType::Float32, false),
-        Field::new("mdp_reward", DataType::Float32, false),
-        Field::new("human_reward", DataType::Float32, false),
-        Field::new("feedback_count", DataType::UInt32, false),
-        Field::new("sigma", DataType::Float32, false),
     ];
-    let columns: Vec<ArrayRef> = vec![
+    let mut columns: Vec<ArrayRef> = vec![
         Arc::new(UInt64Array::from_iter_values(rows().map(|r| r.0))),
         Arc::new(UInt32Array::from_iter_values(rows().map(|r| r.1))),
         Arc::new(UInt32Array::from_iter_values(rows().map(|r| r.2.step_end))),
-        Arc::new(Float32Array::from_iter_values(
-            rows().map(|r| r.2.tracking_error),
-        )),
-        Arc::new(Float32Array::from_iter_values(
-            rows().map(|r| r.2.mdp_reward),
-        )),
-        Arc::new(Float32Array::from_iter_values(
-            rows().map(|r| r.2.human_reward),
-        )),
-        Arc::new(UInt32Array::from_iter_values(
-            rows().map(|r| r.2.feedback_count),
-        )),
-        Arc::new(Float32Array::from_iter_values(rows().map(|r| r.2.sigma))),
     ];
+    for (c, column) in COLUMNS.iter().enumerate() {
+        let values = rows().map(move |r| r.2.value(c));
+        let (ty, array): (DataType, ArrayRef) = match column.accumulate {
+            Accumulate::Mean => (
+                DataType::Float32,
+                Arc::new(Float32Array::from_iter_values(values.map(|x| x as f32))),
+            ),
+            Accumulate::Count => (
+                DataType::UInt32,
+                Arc::new(UInt32Array::from_iter_values(values.map(|x| x as u32))),
+            ),
+        };
+        fields.push(Field::new(column.name, ty, false));
+        columns.push(array);
+    }
     RecordBatch::try_new(Arc::new(Schema::new(fields)), columns).expect("columns match the schema")
+}
+
+/// The README's table of the curves columns.
+pub fn curves_markdown() -> String {
+    let mut s = String::from(
+        "| column | type | meaning |\n|---|---|---|\n\
+         | `trial_id` | uint64 | joins with `trials` |\n\
+         | `bin` | uint32 | bin index |\n\
+         | `step_end` | uint32 | one past the bin's last step |\n",
+    );
+    for c in COLUMNS {
+        let ty = match c.accumulate {
+            Accumulate::Mean => "float32",
+            Accumulate::Count => "uint32",
+        };
+        s += &format!(
+            "| `{}` | {ty} | {} |\n",
+            c.name,
+            c.doc.trim().replace('|', "\\|")
+        );
+    }
+    s
 }
 
 fn real(v: &Value) -> f64 {
@@ -133,9 +165,49 @@ fn real(v: &Value) -> f64 {
     }
 }
 
+fn choice(v: &Value) -> &'static str {
+    match v {
+        Value::Choice(name) => name,
+        other => unreachable!("checked kind: {other:?}"),
+    }
+}
+
 fn int(v: &Value) -> i64 {
     match v {
         Value::Int(x) => *x,
         other => unreachable!("checked kind: {other:?}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_choice_is_a_dictionary_of_its_names() {
+        let values = [
+            Value::Choice("coach"),
+            Value::Choice("reward"),
+            Value::Choice("coach"),
+        ];
+        let (ty, column) = param_column(Kind::Choice, values.iter());
+        assert_eq!(
+            ty,
+            DataType::Dictionary(Box::new(DataType::Int32), Box::new(DataType::Utf8))
+        );
+        let dict = column
+            .as_any()
+            .downcast_ref::<DictionaryArray<Int32Type>>()
+            .unwrap();
+        assert_eq!(dict.values().len(), 2, "each name is stored once");
+        let batch = RecordBatch::try_new(
+            Arc::new(Schema::new(vec![Field::new("model", ty, false)])),
+            vec![column],
+        )
+        .unwrap();
+        assert_eq!(
+            crate::output::summary::text_column(&batch, "model").unwrap(),
+            ["coach", "reward", "coach"]
+        );
     }
 }

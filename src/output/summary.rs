@@ -7,9 +7,11 @@ use super::{column, named, stats, Dataset, TRIALS};
 use crate::model::params::SPECS;
 use crate::sweep::InputError;
 use anyhow::bail;
+use anyhow::Context;
+use arrow_array::types::Int32Type;
 use arrow_array::{
-    Array, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray, UInt32Array,
-    UInt64Array,
+    Array, BooleanArray, DictionaryArray, Float64Array, Int64Array, RecordBatch, StringArray,
+    UInt32Array, UInt64Array,
 };
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -200,7 +202,7 @@ pub fn mean_sem(xs: &[f64]) -> (Option<f64>, Option<f64>) {
     (Some(mean), Some((var / n).sqrt()))
 }
 
-fn text_column(batch: &RecordBatch, name: &str) -> anyhow::Result<Vec<String>> {
+pub(crate) fn text_column(batch: &RecordBatch, name: &str) -> anyhow::Result<Vec<String>> {
     let col = named(batch, TRIALS, name)?;
     let any = col.as_any();
     if let Some(a) = any.downcast_ref::<Float64Array>() {
@@ -209,6 +211,17 @@ fn text_column(batch: &RecordBatch, name: &str) -> anyhow::Result<Vec<String>> {
         Ok(a.values().iter().map(|v| v.to_string()).collect())
     } else if let Some(a) = any.downcast_ref::<StringArray>() {
         Ok((0..a.len()).map(|i| a.value(i).to_string()).collect())
+    } else if let Some(a) = any.downcast_ref::<DictionaryArray<Int32Type>>() {
+        // A choice parameter's column.
+        let names = a.values().as_any().downcast_ref::<StringArray>();
+        let names = names.with_context(|| {
+            format!("the {TRIALS} table's column `{name}` is a dictionary of other than strings")
+        })?;
+        Ok(a.keys()
+            .values()
+            .iter()
+            .map(|&k| names.value(k as usize).to_string())
+            .collect())
     } else {
         bail!(
             "the {TRIALS} table's column `{name}` has type {}, not the one hfsweep writes",

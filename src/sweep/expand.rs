@@ -146,6 +146,12 @@ fn single(spec: &Spec, v: &toml::Value) -> Result<Value, String> {
         _ => None,
     };
     let list = |v: &toml::Value| v.as_array().cloned();
+    if spec.kind == Kind::Choice {
+        return match v.as_str() {
+            Some(name) => spec.choose(name),
+            None => Err(format!("{v} is not a string (allowed: {})", spec.allowed)),
+        };
+    }
     let value = match spec.kind {
         Kind::Real => number(v).map(Value::Real),
         Kind::Int => v.as_integer().map(Value::Int),
@@ -159,6 +165,7 @@ fn single(spec: &Spec, v: &toml::Value) -> Result<Value, String> {
                     .collect::<Option<Vec<_>>>()
             })
             .map(Value::IntList),
+        Kind::Choice => unreachable!("returned above"),
     }
     .ok_or_else(|| format!("{v} is not {}", spec.kind.describe()))?;
     spec.check(&value)?;
@@ -315,7 +322,12 @@ fn distribution(spec: &Spec, t: &toml::Table) -> Result<Draw, String> {
     if high <= low {
         return Err(format!("high = {high} must be above low = {low}"));
     }
-    let r = spec.range;
+    let Some(r) = spec.range() else {
+        return Err(format!(
+            "a choice cannot be drawn from a distribution; give one of {} or use a grid group",
+            spec.allowed
+        ));
+    };
     // Draws lie in [low, high), so `high` may sit on an open upper bound.
     if !r.contains(low) || !(r.contains(high) || (r.hi_open && high == r.hi)) {
         return Err(format!(
@@ -330,5 +342,34 @@ fn distribution(spec: &Spec, t: &toml::Table) -> Result<Draw, String> {
         (Kind::Int, "uniform") => Err("a whole-number parameter needs whole-number bounds".into()),
         (Kind::Real | Kind::Int, other) => Err(format!("dist = {other:?} is not allowed (allowed: \"uniform\", \"loguniform\" for real-valued parameters)")),
         _ => Err(format!("a list-valued parameter cannot be drawn; give one value ({})", spec.kind.describe())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::params::test_only::MODEL;
+    use crate::model::params::Allowed;
+
+    fn toml_value(text: &str) -> Spanned<toml::Value> {
+        let mut entries: Entries = toml::from_str(&format!("v = {text}")).unwrap();
+        entries.remove("v").unwrap()
+    }
+
+    #[test]
+    fn a_choice_is_swept_as_a_list_of_names() {
+        let values = grid_values(&MODEL, &toml_value("[\"reward\", \"tamer\"]")).unwrap();
+        assert_eq!(values, [Value::Choice("reward"), Value::Choice("tamer")]);
+        assert_eq!(
+            grid_values(&MODEL, &toml_value("\"coach\"")).unwrap(),
+            [Value::Choice("coach")]
+        );
+        let e = grid_values(&MODEL, &toml_value("[\"reward\", \"tamr\"]")).unwrap_err();
+        assert!(e.contains("did you mean \"tamer\"?"), "{e}");
+        let e = grid_values(&MODEL, &toml_value("1")).unwrap_err();
+        assert!(e.contains("not a string"), "{e}");
+        assert!(matches!(MODEL.allowed, Allowed::OneOf(_)));
+        let table: toml::Table = toml::from_str("dist = \"uniform\"\nlow = 0\nhigh = 1").unwrap();
+        assert!(distribution(&MODEL, &table).is_err());
     }
 }

@@ -2,7 +2,7 @@
 //! each error can name the file, line, key and allowed range.
 
 use super::{Method, MAX_BINS, MAX_NAME, MAX_STEPS};
-use crate::model::params::SPECS;
+use crate::model::params::{edit_distance, SPECS};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::fmt;
@@ -260,21 +260,6 @@ fn suggest(key: &str, in_group: bool) -> String {
         Some((d, k)) if d <= 2 => format!("; did you mean `{k}`?"),
         _ => "; the parameters are listed in the README".into(),
     }
-}
-
-fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut row: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut prev = row[0];
-        row[0] = i + 1;
-        for (j, &cb) in b.iter().enumerate() {
-            let cur = row[j + 1];
-            row[j + 1] = (prev + usize::from(ca != cb)).min(row[j] + 1).min(cur + 1);
-            prev = cur;
-        }
-    }
-    row[b.len()]
 }
 
 #[cfg(test)]

@@ -1,6 +1,6 @@
-//! The GPU's buffers, laid out byte for byte as the structs of shaders/step.wgsl.
+//! The GPU's buffers, laid out byte for byte as the structs of shaders/layout.wgsl.
 
-use crate::backend::cpu_ref::State;
+use crate::backend::dense::State;
 use crate::model::Model;
 use bytemuck::{Pod, Zeroable};
 
@@ -136,9 +136,6 @@ pub fn vectors(s: &State) -> impl Iterator<Item = &[f32]> {
         .into_iter()
         .map(Vec::as_slice)
 }
-
-/// Bin fields per trial and bin in the `bins` buffer.
-pub const BIN_FIELDS: usize = 6;
 
 #[cfg(test)]
 mod tests {

@@ -1,11 +1,12 @@
 //! The lazy kernel's batches (shaders/lazy.wgsl): records, ring and powers.
 
-use super::layout::{TrialState, BIN_FIELDS};
+use super::layout::TrialState;
 use super::{one_layout, Batch, Config, Gpu, Kernel, TrialParams};
-use crate::backend::cpu::{powers, ring_len, Lazy, Record};
-use crate::backend::cpu_ref::Start;
+use crate::backend::lazy::{powers, ring_len, ring_sums, Lazy, Record};
+use crate::backend::record::BIN_FIELDS;
 use crate::model::tiles::Layout;
 use crate::model::Model;
+use crate::model::Start;
 use anyhow::bail;
 
 impl Gpu {
@@ -60,8 +61,7 @@ impl Gpu {
     }
 
     /// Uploads the fast CPU backend's states, all after `t` steps, for the
-    /// lazy kernel (the one-step check): the same records, and the ring as
-    /// the kernel expects it at the start of step t.
+    /// lazy kernel (the one-step check): the same records and ring.
     pub fn upload_lazy_states(
         &self,
         models: &[Model],
@@ -84,14 +84,8 @@ impl Gpu {
             .iter()
             .flat_map(|s| s.active().iter().chain(s.active()).copied())
             .collect();
-        let mut ring = Vec::with_capacity(slots * states.len());
-        for s in states {
-            let mut own = s.ring();
-            // The kernel holds s_t with empty sums in step t's slot.
-            let [s0, s1] = s.input();
-            own[t as usize & (slots - 1)] = [s0, s1, 0.0, 0.0];
-            ring.extend(own);
-        }
+        let ring: Vec<[f32; 4]> = states.iter().flat_map(Lazy::ring).collect();
+        debug_assert_eq!(ring.len(), slots * states.len());
         let records: Vec<Record> = states
             .iter()
             .flat_map(|s| s.records().iter().copied())
@@ -147,18 +141,13 @@ impl Gpu {
     pub fn read_lazy_weights(&self, batch: &Batch, models: &[Model]) -> anyhow::Result<Vec<f32>> {
         let records: Vec<Record> = self.read(&batch.vecs)?;
         let ring: Vec<[f32; 4]> = self.read(batch.ring.as_ref().expect("a lazy batch"))?;
-        let (n, slots) = (batch.config.features as usize, batch.config.slots);
+        let (n, slots) = (batch.config.features as usize, batch.config.slots as usize);
         let mut out = Vec::with_capacity(3 * n * models.len());
         for (k, model) in models.iter().enumerate() {
             let mut w = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+            let own = &ring[k * slots..(k + 1) * slots];
             for (i, r) in records[k * n..(k + 1) * n].iter().enumerate() {
-                let a = match r.since() {
-                    0 => [0.0; 2],
-                    since => {
-                        let slot = ring[k * slots as usize + ((since - 1) & (slots - 1)) as usize];
-                        [slot[2], slot[3]]
-                    }
-                };
+                let a = ring_sums(own, r.since());
                 for (v, x) in w.iter_mut().zip(r.weights(&model.agent, a)) {
                     v[i] = x;
                 }

@@ -9,14 +9,15 @@ pub mod probe;
 
 pub use context::{adapters, AdapterSummary};
 
-use super::cpu_ref::State;
+use super::dense::State;
 use super::record::final_from;
-use super::{Backend, Bin, TrialOutcome};
+use super::record::BIN_FIELDS;
+use super::{Backend, Bin, TrialOutcome, COLUMNS};
 use crate::model::tiles::Layout;
 use crate::model::Model;
 use crate::sweep::{Sweep, Trial};
 use anyhow::{bail, Context as _};
-use layout::{Config, TrialParams, TrialState, BIN_FIELDS, MAX_RESOLUTIONS};
+use layout::{Config, TrialParams, TrialState, MAX_RESOLUTIONS};
 use rayon::prelude::*;
 use std::sync::{Arc, Mutex};
 use wgpu::util::DeviceExt;
@@ -35,29 +36,29 @@ const STORAGE: wgpu::BufferUsages = wgpu::BufferUsages::STORAGE
 /// The most workgroups one dispatch dimension may have.
 const MAX_DISPATCH: usize = 65_535;
 
-/// A shader module: the buffers' structs and one file per stage, in MODEL.md's
-/// order, then the file of its entry points.
-macro_rules! shader {
-    ($entries:literal) => {
-        concat!(
-            include_str!("../../../shaders/layout.wgsl"),
-            include_str!("../../../shaders/rng.wgsl"),
-            include_str!("../../../shaders/task.wgsl"),
-            include_str!("../../../shaders/emg.wgsl"),
-            include_str!("../../../shaders/tiles.wgsl"),
-            include_str!("../../../shaders/feedback.wgsl"),
-            include_str!("../../../shaders/agent.wgsl"),
-            include_str!("../../../shaders/transition.wgsl"),
-            include_str!(concat!("../../../shaders/", $entries)),
-        )
-    };
+/// The buffers' structs and one file per stage, in MODEL.md's order.
+const STAGES: &str = concat!(
+    include_str!("../../../shaders/layout.wgsl"),
+    include_str!("../../../shaders/rng.wgsl"),
+    include_str!("../../../shaders/task.wgsl"),
+    include_str!("../../../shaders/emg.wgsl"),
+    include_str!("../../../shaders/tiles.wgsl"),
+    include_str!("../../../shaders/feedback.wgsl"),
+    include_str!("../../../shaders/agent.wgsl"),
+    include_str!("../../../shaders/learn.wgsl"),
+    include_str!("../../../shaders/transition.wgsl"),
+);
+
+/// A shader module: the constants generated from the outcomes table, the
+/// stages, then the file of its entry points.
+pub fn module(entries: &str) -> String {
+    format!("{}{STAGES}{entries}", super::record::wgsl_constants())
 }
-pub(crate) use shader;
 
 /// The dense kernel, MODEL.md §4 literally: the one-step check's mirror of the reference.
-pub const DENSE_SHADER: &str = shader!("step.wgsl");
-/// The lazy kernel that runs sweeps (`cpu.rs`'s method).
-pub const LAZY_SHADER: &str = shader!("lazy.wgsl");
+pub const DENSE_ENTRIES: &str = include_str!("../../../shaders/step.wgsl");
+/// The lazy kernel that runs sweeps (`backend/lazy.rs`'s method).
+pub const LAZY_ENTRIES: &str = include_str!("../../../shaders/lazy.wgsl");
 
 /// Which kernel a batch is stepped by.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -71,7 +72,7 @@ pub struct Gpu {
     queue: wgpu::Queue,
     dense: wgpu::ComputePipeline,
     lazy: wgpu::ComputePipeline,
-    /// The lazy kernel's truncation (see `cpu.rs`).
+    /// The lazy kernel's truncation (see `lazy.rs`).
     cutoff: f64,
     /// The first error wgpu reported outside an error scope (an allocation
     /// that failed, a lost device): the run stops with it at the next check.
@@ -161,8 +162,8 @@ impl Gpu {
                 .expect("not poisoned")
                 .get_or_insert(format!("the device was lost ({reason:?}): {message}"));
         });
-        let dense = pipeline(&device, &info, DENSE_SHADER, "step_trials")?;
-        let lazy = pipeline(&device, &info, LAZY_SHADER, "step_lazy")?;
+        let dense = pipeline(&device, &info, &module(DENSE_ENTRIES), "step_trials")?;
+        let lazy = pipeline(&device, &info, &module(LAZY_ENTRIES), "step_lazy")?;
         // Half the largest buffer the adapter allows, unless told otherwise.
         let memory_budget = memory_budget.unwrap_or(limits.max_buffer_size / 2).max(1);
         Ok(Gpu {
@@ -170,7 +171,7 @@ impl Gpu {
             queue,
             dense,
             lazy,
-            cutoff: crate::backend::cpu::DEFAULT_CUTOFF,
+            cutoff: crate::backend::lazy::DEFAULT_CUTOFF,
             fault,
             info,
             limits,
@@ -587,18 +588,11 @@ pub fn outcome(state: &TrialState, sums: &[f32], steps: u32, bin_steps: u32) -> 
     let bins = sums
         .chunks(BIN_FIELDS)
         .enumerate()
-        .filter(|(_, s)| s[5] > 0.0)
+        .filter(|(_, s)| s[COLUMNS.len()] > 0.0)
         .map(|(b, s)| {
-            let n = f64::from(s[5]);
-            let mean = |x: f32| (f64::from(x) / n) as f32;
-            Bin {
-                step_end: b as u32 * bin_steps + s[5] as u32,
-                tracking_error: mean(s[0]),
-                mdp_reward: mean(s[1]),
-                human_reward: mean(s[2]),
-                feedback_count: s[3] as u32,
-                sigma: mean(s[4]),
-            }
+            let steps = s[COLUMNS.len()];
+            let sums: Vec<f64> = s[..COLUMNS.len()].iter().map(|&x| f64::from(x)).collect();
+            Bin::from_sums(b as u32 * bin_steps + steps as u32, &sums, f64::from(steps))
         })
         .collect();
     let final_steps = steps - final_from(steps);
@@ -648,7 +642,7 @@ impl Gpu {
             .filter(|c| c.layout() == *layout)
             .map(|c| {
                 let p = &c.params;
-                crate::backend::cpu::follow_len(
+                crate::backend::lazy::follow_len(
                     p.lambda_v * p.gamma,
                     p.lambda_w,
                     self.cutoff,
@@ -681,7 +675,7 @@ impl Backend for Gpu {
         for (layout, follow, _) in self.groups(sweep, &sweep.trials) {
             let per_trial = Gpu::lazy_bytes_per_trial(&layout, sweep.bins(), follow);
             let records =
-                std::mem::size_of::<crate::backend::cpu::Record>() as u64 * layout.features as u64;
+                std::mem::size_of::<crate::backend::lazy::Record>() as u64 * layout.features as u64;
             let binding = self.binding_limit();
             if records > binding {
                 return Err(format!(

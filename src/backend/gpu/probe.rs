@@ -7,7 +7,7 @@ use crate::model::Model;
 use anyhow::bail;
 
 /// The stages and the probe's entry points.
-pub const PROBE_SHADER: &str = super::shader!("probe.wgsl");
+const PROBE_ENTRIES: &str = include_str!("../../../shaders/probe.wgsl");
 
 pub struct Probe<'a> {
     gpu: &'a Gpu,
@@ -29,7 +29,7 @@ impl<'a> Probe<'a> {
             .device
             .create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some("hfsweep probe"),
-                source: wgpu::ShaderSource::Wgsl(PROBE_SHADER.into()),
+                source: wgpu::ShaderSource::Wgsl(super::module(PROBE_ENTRIES).into()),
             });
         if let Some(e) = pollster::block_on(scope.pop()) {
             bail!("the probe shader does not compile: {e}");

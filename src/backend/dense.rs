@@ -1,0 +1,134 @@
+//! The dense method: MODEL.md §4's literal algorithm, every feature's six
+//! weight and trace values updated every step, in f32, written to be read
+//! beside the paper's Algorithm 1. The CPU reference runs it; the GPU's
+//! dense kernel (shaders/step.wgsl) mirrors it.
+
+use super::trial::Stepper;
+use super::StepReport;
+use crate::model::emg::CHANNELS;
+use crate::model::learn::{self, Update};
+use crate::model::{Model, Start};
+
+/// The dense state of one trial.
+#[derive(Clone, Debug)]
+pub struct State {
+    pub w_mu: Vec<f32>,
+    pub w_sigma: Vec<f32>,
+    pub v: Vec<f32>,
+    pub e_mu: Vec<f32>,
+    pub e_sigma: Vec<f32>,
+    pub e_v: Vec<f32>,
+    /// x(s_t) as a dense 0/1 vector, and its active indices.
+    pub x: Vec<f32>,
+    pub active: Vec<u32>,
+    active_next: Vec<u32>,
+    pub theta: f32,
+    /// The EMG's moving averages m_c.
+    pub smoothed: [f32; CHANNELS],
+    /// H_t, the smeared human reward.
+    pub human: f32,
+}
+
+impl State {
+    /// The state before step 0: zero weights and traces, and [`Start`].
+    pub fn new(model: &Model) -> State {
+        let n = model.layout.features;
+        let Start {
+            theta,
+            smoothed,
+            active,
+            ..
+        } = Start::new(model);
+        let mut x = vec![0.0f32; n];
+        for &i in &active {
+            x[i as usize] = 1.0;
+        }
+        State {
+            w_mu: vec![0.0; n],
+            w_sigma: vec![0.0; n],
+            v: vec![0.0; n],
+            e_mu: vec![0.0; n],
+            e_sigma: vec![0.0; n],
+            e_v: vec![0.0; n],
+            x,
+            active_next: active.clone(),
+            active,
+            theta,
+            smoothed,
+            human: 0.0,
+        }
+    }
+
+    /// Step `t` of Algorithm 1. `None` when the trial diverges (a non-finite μ,
+    /// σ or δ); the state is then left as it was before the step.
+    pub fn step(&mut self, model: &Model, t: u32) -> Option<StepReport> {
+        let agent = &model.agent;
+        // §4.1: the policy at s_t.
+        let mu = dot(&self.w_mu, &self.active);
+        let w_sigma_x = dot(&self.w_sigma, &self.active);
+        let sigma = agent.sigma(w_sigma_x);
+        if !(mu.is_finite() && w_sigma_x.is_finite() && sigma.is_finite()) {
+            return None;
+        }
+        // §4.2, §1, §5, §2, §3: act, move, feedback, and s_{t+1}.
+        let tr = model.transition(t, self.theta, self.human, &self.smoothed, mu, sigma);
+        model.layout.active_features(tr.s, &mut self.active_next);
+
+        // §4.3: the TD error.
+        let v_next = dot(&self.v, &self.active_next);
+        let v_now = dot(&self.v, &self.active);
+        let delta = learn::td_error(tr.mdp_reward, tr.human, agent.gamma, v_next, v_now);
+        if !delta.is_finite() {
+            return None;
+        }
+        // §4.4–6 on every feature, as written.
+        let u = Update::new(agent, delta, tr.action, mu, sigma);
+        let n = self.x.len();
+        let (x, e_v, v) = (&self.x[..n], &mut self.e_v[..n], &mut self.v[..n]);
+        let (e_mu, w_mu) = (&mut self.e_mu[..n], &mut self.w_mu[..n]);
+        let (e_sigma, w_sigma) = (&mut self.e_sigma[..n], &mut self.w_sigma[..n]);
+        for i in 0..n {
+            e_v[i] = learn::critic_trace(agent.critic_decay, e_v[i], x[i]);
+            v[i] = learn::weight(v[i], u.step_v, e_v[i]);
+            e_mu[i] = learn::actor_trace(agent.lambda_w, e_mu[i], u.deviation, x[i]);
+            w_mu[i] = learn::weight(w_mu[i], u.step_mu, e_mu[i]);
+            e_sigma[i] = learn::actor_trace(agent.lambda_w, e_sigma[i], u.spread, x[i]);
+            w_sigma[i] = learn::weight(w_sigma[i], u.step_sigma, e_sigma[i]);
+        }
+
+        // s_t ← s_{t+1}.
+        for &i in &self.active {
+            self.x[i as usize] = 0.0;
+        }
+        for &i in &self.active_next {
+            self.x[i as usize] = 1.0;
+        }
+        std::mem::swap(&mut self.active, &mut self.active_next);
+        self.theta = tr.theta;
+        self.smoothed = tr.smoothed;
+        self.human = tr.human;
+        Some(StepReport::of(&tr, sigma))
+    }
+}
+
+impl Stepper for State {
+    fn step(&mut self, model: &Model, t: u32) -> Option<StepReport> {
+        State::step(self, model, t)
+    }
+
+    fn weights_finite(&mut self, _model: &Model) -> bool {
+        [&self.w_mu, &self.w_sigma, &self.v]
+            .iter()
+            .all(|w| w.iter().all(|x| x.is_finite()))
+    }
+}
+
+/// wᵀx for a binary x given by its active indices, summed in index order
+/// (the same sum as the dense product: the other terms are exact zeros).
+pub fn dot(w: &[f32], active: &[u32]) -> f32 {
+    let mut s = 0.0f32;
+    for &i in active {
+        s += w[i as usize];
+    }
+    s
+}
