@@ -246,6 +246,14 @@ fn parse_bytes(s: &str) -> Result<u64, String> {
 }
 
 fn main() -> ExitCode {
+    // A reader that stops early (`| head`) ends the command quietly, as it
+    // does `cat`: SIGPIPE's default action instead of Rust's ignoring it and
+    // then panicking on the failed write.
+    #[cfg(unix)]
+    // SAFETY: restoring a signal's default disposition, before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     match execute(cli.command) {
         Ok(()) => ExitCode::SUCCESS,

@@ -93,9 +93,10 @@ fn run_then_summarize_the_smoke_sweep() {
     let levels: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let levels = levels.as_array().unwrap();
     assert_eq!(levels.len(), 2);
-    assert_eq!(levels[0]["params"]["p_feedback"], "0.05");
+    assert_eq!(levels[0]["p_feedback"], 0.05);
+    assert_eq!(levels[0]["level"], 0);
     assert_eq!(levels[0]["n"], 16);
-    let mean = |c: &serde_json::Value| c["mean"].as_f64().unwrap();
+    let mean = |c: &serde_json::Value| c["mean_final_error"].as_f64().unwrap();
     let pooled = (mean(&cells[0]) + mean(&cells[1])) / 2.0;
     assert!(
         (mean(&levels[0]) - pooled).abs() < 1e-12,
@@ -230,6 +231,93 @@ fn plan_describes_the_paper_sweep() {
     assert!(
         text.contains("per trial") && text.contains("18176 features"),
         "{text}"
+    );
+}
+
+#[test]
+fn summarize_formats_agree_on_names_and_types() {
+    let out = scratch("cli-formats");
+    let o = hfsweep(&[
+        "run",
+        "sweeps/smoke.toml",
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let dir = out.to_str().unwrap();
+    for by in [None, Some("p_feedback")] {
+        let mut args = vec!["summarize", dir];
+        if let Some(by) = by {
+            args.extend(["--by", by]);
+        }
+        let format = |f: &str| {
+            let mut a = args.clone();
+            a.extend(["--format", f]);
+            stdout(&hfsweep(&a))
+        };
+        let table = format("table");
+        let header: Vec<&str> = table.lines().next().unwrap().split_whitespace().collect();
+        let csv = format("csv");
+        let csv_header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+        assert_eq!(csv_header, header, "{by:?}");
+        let json: serde_json::Value = serde_json::from_str(&format("json")).unwrap();
+        let first = json[0].as_object().unwrap();
+        let mut keys: Vec<&str> = first.keys().map(String::as_str).collect();
+        let mut names = header.clone();
+        keys.sort();
+        names.sort();
+        assert_eq!(keys, names, "{by:?}");
+        assert!(
+            first["p_feedback"].is_number() && first["n"].is_u64(),
+            "{first:?}"
+        );
+        assert!(first["mean_final_error"].is_f64() && first["group"].is_string());
+        // CSV keeps full precision: its mean reads back as JSON's.
+        let column = header
+            .iter()
+            .position(|h| *h == "mean_final_error")
+            .unwrap();
+        let mean: f64 = csv
+            .lines()
+            .nth(1)
+            .unwrap()
+            .split(',')
+            .nth(column)
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert_eq!(mean, first["mean_final_error"].as_f64().unwrap());
+    }
+}
+
+#[test]
+fn a_reader_that_stops_early_ends_the_command_quietly() {
+    let out = scratch("cli-pipe");
+    let o = hfsweep(&[
+        "run",
+        "sweeps/smoke.toml",
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let o = Command::new(env!("CARGO_BIN_EXE_hfsweep"))
+        .args(["summarize", out.to_str().unwrap()])
+        .stdout(writer)
+        .output()
+        .unwrap();
+    let e = stderr(&o);
+    assert!(!e.contains("panicked") && !e.contains("Broken pipe"), "{e}");
+    use std::os::unix::process::ExitStatusExt;
+    assert!(
+        o.status.success() || o.status.signal() == Some(13),
+        "{:?}",
+        o.status
     );
 }
 

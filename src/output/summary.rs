@@ -13,11 +13,10 @@ use arrow_array::{
     Array, BooleanArray, DictionaryArray, Float64Array, Int64Array, RecordBatch, StringArray,
     UInt32Array, UInt64Array,
 };
-use serde::Serialize;
 use std::collections::BTreeMap;
 
 /// One cell's row of the summary.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug)]
 pub struct CellSummary {
     pub cell: u32,
     pub group: String,
@@ -34,13 +33,10 @@ pub struct CellSummary {
     pub p_welch: Option<f64>,
     pub p_holm: Option<f64>,
     /// The finished trials' final errors.
-    #[serde(skip)]
     pub errors: Vec<f64>,
     /// Every parameter's value, in registry order.
-    #[serde(skip)]
     pub values: Vec<String>,
     /// The ids of all the cell's trials, diverged ones included.
-    #[serde(skip)]
     pub trials: Vec<u64>,
 }
 
@@ -316,23 +312,49 @@ impl Summary {
         })
     }
 
+    /// The summary in `format`: the same columns, by the same names, in
+    /// each; CSV and JSON at full precision (JSON's numbers as numbers),
+    /// the table rounded for reading.
     pub fn render(&self, format: Format) -> String {
+        let (header, rows) = self.fields();
         match format {
             Format::Json => {
-                serde_json::to_string_pretty(&self.cells).expect("summaries serialise") + "\n"
+                let objects: Vec<serde_json::Value> = rows
+                    .iter()
+                    .map(|row| {
+                        let object: serde_json::Map<String, serde_json::Value> = header
+                            .iter()
+                            .zip(row)
+                            .map(|(h, f)| (h.clone(), f.json()))
+                            .collect();
+                        serde_json::Value::Object(object)
+                    })
+                    .collect();
+                serde_json::to_string_pretty(&objects).expect("summaries serialise") + "\n"
             }
-            Format::Csv => self
-                .rows()
-                .iter()
-                .map(|r| r.iter().map(|c| csv_field(c)).collect::<Vec<_>>().join(",") + "\n")
+            Format::Csv => std::iter::once(header.iter().map(|h| csv_field(h)).collect::<Vec<_>>())
+                .chain(
+                    rows.iter()
+                        .map(|r| r.iter().map(|f| csv_field(&f.full())).collect()),
+                )
+                .map(|r| r.join(",") + "\n")
                 .collect(),
             // The group's name left, numbers right.
             Format::Table => crate::table::aligned(&self.rows(), &[1], ""),
         }
     }
 
-    /// The header, then one row per cell, as `render` prints them.
+    /// The header, then one row per cell, rounded for reading (the table
+    /// `render` prints, and the report's).
     pub fn rows(&self) -> Vec<Vec<String>> {
+        let (header, rows) = self.fields();
+        std::iter::once(header)
+            .chain(rows.iter().map(|r| r.iter().map(Field::rounded).collect()))
+            .collect()
+    }
+
+    /// The column names, and each cell's fields under them.
+    fn fields(&self) -> (Vec<String>, Vec<Vec<Field>>) {
         let mut header = vec![self.row.to_string(), "group".to_string()];
         header.extend(self.varying.iter().cloned());
         header.extend(["n", "diverged", "mean_final_error", "sem"].map(String::from));
@@ -340,28 +362,82 @@ impl Summary {
         if compared {
             header.extend(["vs_control", "p_welch", "p_holm"].map(String::from));
         }
-        let opt = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:.4}"));
-        let p = |x: Option<f64>| match x {
-            None => String::new(),
-            Some(v) if v >= 1e-3 => format!("{v:.4}"),
-            Some(v) => format!("{v:.2e}"),
-        };
-        let mut rows = vec![header];
-        for c in &self.cells {
-            let mut row = vec![c.cell.to_string(), c.group.clone()];
-            row.extend(self.varying.iter().map(|k| c.params[k].clone()));
-            row.extend([
-                c.n.to_string(),
-                c.diverged.to_string(),
-                opt(c.mean),
-                opt(c.sem),
-            ]);
-            if compared {
-                row.extend([opt(c.vs_control), p(c.p_welch), p(c.p_holm)]);
-            }
-            rows.push(row);
+        let rows = self
+            .cells
+            .iter()
+            .map(|c| {
+                let mut row = vec![
+                    Field::Count(u64::from(c.cell)),
+                    Field::Text(c.group.clone()),
+                ];
+                row.extend(
+                    self.varying
+                        .iter()
+                        .map(|k| Field::Param(c.params[k].clone())),
+                );
+                row.extend([
+                    Field::Count(c.n as u64),
+                    Field::Count(c.diverged as u64),
+                    Field::Number(c.mean),
+                    Field::Number(c.sem),
+                ]);
+                if compared {
+                    row.extend([
+                        Field::Number(c.vs_control),
+                        Field::P(c.p_welch),
+                        Field::P(c.p_holm),
+                    ]);
+                }
+                row
+            })
+            .collect();
+        (header, rows)
+    }
+}
+
+/// One field of a summary row, kept typed until it is rendered.
+enum Field {
+    Count(u64),
+    Number(Option<f64>),
+    /// A p-value: rounded to 4 decimals, or 3 digits when small.
+    P(Option<f64>),
+    Text(String),
+    /// A parameter's value as written in the trials table.
+    Param(String),
+}
+
+impl Field {
+    fn rounded(&self) -> String {
+        match self {
+            Field::Number(Some(v)) => format!("{v:.4}"),
+            Field::P(Some(v)) if *v >= 1e-3 => format!("{v:.4}"),
+            Field::P(Some(v)) => format!("{v:.2e}"),
+            other => other.full(),
         }
-        rows
+    }
+
+    /// At full precision: Rust's shortest text that reads back the same f64.
+    fn full(&self) -> String {
+        match self {
+            Field::Count(n) => n.to_string(),
+            Field::Number(v) | Field::P(v) => v.map_or(String::new(), |v| v.to_string()),
+            Field::Text(s) | Field::Param(s) => s.clone(),
+        }
+    }
+
+    fn json(&self) -> serde_json::Value {
+        use serde_json::Value;
+        let number = |v: f64| serde_json::Number::from_f64(v).map_or(Value::Null, Value::Number);
+        match self {
+            Field::Count(n) => Value::from(*n),
+            Field::Number(v) | Field::P(v) => v.map_or(Value::Null, number),
+            Field::Text(s) => Value::from(s.as_str()),
+            // A number where the parameter is one, else its text (lists, choices).
+            Field::Param(s) => match s.parse::<f64>() {
+                Ok(v) if v.is_finite() => number(v),
+                _ => Value::from(s.as_str()),
+            },
+        }
     }
 }
 
