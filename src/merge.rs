@@ -97,6 +97,10 @@ pub struct Merged {
 /// Merges `dirs` into `out`.
 pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<Merged> {
     crate::run::plain_path(out)?;
+    crate::run::fits_paths(
+        out,
+        &[&format!("{SCRATCH}/{CURVES}/.part-00000.parquet.tmp")],
+    )?;
     let target = resolved(out);
     for dir in dirs {
         let input = resolved(dir);

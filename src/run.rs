@@ -96,6 +96,30 @@ pub fn check_fits(
     Ok(())
 }
 
+/// The longest path a name may have here (PATH_MAX, less the final NUL).
+#[cfg(unix)]
+const PATH_MAX: usize = libc::PATH_MAX as usize - 1;
+#[cfg(not(unix))]
+const PATH_MAX: usize = 259;
+
+/// Refuses, before anything is created, an output directory in which one of
+/// the longest files the engine writes (`longest`, relative to it) would
+/// have a path the system cannot hold.
+pub(crate) fn fits_paths(out: &Path, longest: &[&str]) -> Result<(), InputError> {
+    for name in longest {
+        let path = out.join(name);
+        let len = path.as_os_str().len();
+        if len > PATH_MAX {
+            return Err(InputError::new(format!(
+                "{}: too long a path for its files ({} has {len} bytes; the system allows {PATH_MAX}); choose a shorter --out",
+                out.display(),
+                path.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Refuses an output path with `..` below a directory that does not exist
 /// (`X/new/..`): the system would create `X/new` and then write into `X`,
 /// which the emptiness and containment checks did not look at.
@@ -163,6 +187,9 @@ pub struct Claim {
 /// `--resume` verifies every listed part, dropping those that fail so their
 /// trials run again; with `--force` removes this shard's earlier results.
 pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Claim> {
+    let longest = Manifest::part_file(opts.shard, 99_999);
+    let lock = format!(".{}.lock", Manifest::file_name(opts.shard));
+    fits_paths(out, &[&format!("{TRIALS}/.{longest}.tmp"), &lock])?;
     create_output(out)?;
     let input = |e: anyhow::Error| -> anyhow::Error { InputError::new(format!("{e:#}")).into() };
     let refuse = |message: String| -> anyhow::Error { InputError::new(message).into() };
@@ -172,7 +199,13 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
         Some(s) => format!("shard {}/{}", s.k, s.n),
         None => "the run".into(),
     };
-    let held = Lock::take(&Manifest::lock_path(out, opts.shard), &what)?;
+    let held = Lock::take(&Manifest::lock_path(out, opts.shard), &what).map_err(|e| {
+        if e.downcast_ref::<InputError>().is_some() {
+            e
+        } else {
+            input(e)
+        }
+    })?;
     if holds_files(out)? && !opts.resume && !opts.force {
         return Err(refuse(format!(
             "{}: the output directory is not empty; pass --resume to continue the run there, --force to replace its results, or choose another --out",
@@ -188,15 +221,25 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
             )));
         }
     }
-    // Other writers' manifests, by name, so that a damaged one counts too.
+    // Other writers: their manifests, by name, so that a damaged one counts
+    // too, and the locks of running ones, whose manifest may have gone.
+    // (Under the directory's lock no claim can take a lock meanwhile.)
     let own = Manifest::file_name(opts.shard);
     let mut others = Vec::new();
     for entry in std::fs::read_dir(out)
         .map_err(|e| input(e.into()))?
         .flatten()
     {
-        let name = entry.file_name().to_string_lossy().into_owned();
-        if name == own {
+        let mut name = entry.file_name().to_string_lossy().into_owned();
+        if let Some(manifest) = name.strip_prefix('.').and_then(|n| n.strip_suffix(".lock")) {
+            let running =
+                Manifest::shard_of(manifest).is_some() && Lock::take(&entry.path(), "").is_err();
+            if !running {
+                continue;
+            }
+            name = manifest.to_string();
+        }
+        if name == own || others.contains(&name) {
             continue;
         }
         if let Some(shard) = Manifest::shard_of(&name) {
@@ -274,7 +317,6 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
             out.join(part).display()
         ));
     }
-    probe_part_paths(out, &manifest.next_part_file())?;
     manifest.save(out).map_err(input)?;
     drop(dir_lock);
     let done: HashSet<u64> = manifest
@@ -295,21 +337,6 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
         notes,
         _lock: held,
     })
-}
-
-/// Creates and removes the temporary file of the next part in each table,
-/// so that a path the system cannot hold (too long, say) is refused before
-/// any work rather than after the first batch.
-fn probe_part_paths(out: &Path, file: &str) -> Result<(), InputError> {
-    for table in [TRIALS, CURVES] {
-        let tmp = out.join(table).join(format!(".{file}.tmp"));
-        std::fs::File::create(&tmp)
-            .and_then(|_| std::fs::remove_file(&tmp))
-            .map_err(|e| {
-                InputError::new(format!("{}: cannot write a part there: {e}", tmp.display()))
-            })?;
-    }
-    Ok(())
 }
 
 /// A loaded manifest checked against the sweep and the files: ids outside

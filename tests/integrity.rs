@@ -899,9 +899,54 @@ fn an_output_path_too_long_for_its_parts_is_refused_up_front() {
         out.to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(
-        stderr(&o).contains("cannot write a part there"),
-        "{}",
-        stderr(&o)
+    assert!(stderr(&o).contains("too long a path"), "{}", stderr(&o));
+    assert!(!out.exists(), "a refused run created its directory");
+    let o = output(&[
+        "run",
+        SWEEP,
+        "--backend",
+        "cpu",
+        "--shard",
+        "1/2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let base = dir("long-path-base");
+    complete(&base, &[]);
+    let o = output(&[
+        "merge",
+        base.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(!out.exists(), "a refused merge created its directory");
+}
+
+#[test]
+fn force_keeps_the_sweep_of_a_running_shard_whose_manifest_is_gone() {
+    let out = dir("force-running-no-manifest");
+    complete(&out, &["--shard", "2/2", "--batch", "40"]);
+    std::fs::remove_file(out.join("manifest-s02of02.json")).unwrap();
+    let _running =
+        hfsweep::output::lock::Lock::take(&out.join(".manifest-s02of02.json.lock"), "shard 2/2")
+            .unwrap();
+    let other = other_sweep(&out);
+    let o = output(&[
+        "run",
+        other.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--force",
+        "--shard",
+        "1/2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(out.join("sweep.toml")).unwrap(),
+        std::fs::read_to_string(SWEEP).unwrap()
     );
 }
