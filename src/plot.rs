@@ -428,9 +428,7 @@ pub fn curves(data: &Dataset, summary: &Summary, by: Option<&str>) -> anyhow::Re
         .map(|c| {
             let label = match by {
                 Some(key) => {
-                    let i = crate::model::params::spec(key)
-                        .ok_or_else(|| InputError::new(format!("--by: `{key}` is not a parameter; the parameters that vary in this sweep are: {}", summary.varying.join(", "))))?
-                        .0;
+                    let i = summary.parameter("--by", key)?;
                     format!("{key} = {}", short(&c.values[i]))
                 }
                 None if c.params.is_empty() => c.group.clone(),
@@ -481,6 +479,8 @@ pub fn curves(data: &Dataset, summary: &Summary, by: Option<&str>) -> anyhow::Re
 
 /// Mean final error over keys `x` and `y`, the other parameters pooled.
 pub fn heatmap(summary: &Summary, x: &str, y: &str) -> anyhow::Result<Figure> {
+    summary.parameter("--x", x)?;
+    summary.parameter("--y", y)?;
     let levels = summary.marginal(&[x.to_string(), y.to_string()])?;
     let sorted = |key: &str| -> Vec<String> {
         let mut v: Vec<String> = levels.cells.iter().map(|c| c.params[key].clone()).collect();
@@ -526,14 +526,12 @@ pub fn figures(
             .flatten()
     });
     out.push(curves(data, summary, by.as_deref())?);
-    let mut axes: Vec<String> = request.x.iter().chain(&request.y).cloned().collect();
-    for key in &summary.varying {
-        if axes.len() < 2 && !axes.contains(key) {
-            axes.push(key.clone());
-        }
-    }
-    if axes.len() == 2 {
-        out.push(heatmap(summary, &axes[0], &axes[1])?);
+    // Each axis as asked, else the first swept key the other does not take.
+    let free = |taken: Option<&String>| summary.varying.iter().find(|k| Some(*k) != taken).cloned();
+    let x = request.x.clone().or_else(|| free(request.y.as_ref()));
+    let y = request.y.clone().or_else(|| free(x.as_ref()));
+    if let (Some(x), Some(y)) = (x, y) {
+        out.push(heatmap(summary, &x, &y)?);
     }
     Ok(out)
 }

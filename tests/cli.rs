@@ -293,6 +293,66 @@ fn summarize_formats_agree_on_names_and_types() {
 }
 
 #[test]
+fn a_wrong_key_is_blamed_on_its_own_flag() {
+    let out = scratch("cli-flags");
+    let o = hfsweep(&[
+        "run",
+        "sweeps/smoke.toml",
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let dir = out.to_str().unwrap();
+    let figures = out.join("figures");
+    for (flag, args) in [
+        (
+            "--x",
+            vec![
+                "plot",
+                dir,
+                "--x",
+                "foo",
+                "--out",
+                figures.to_str().unwrap(),
+            ],
+        ),
+        (
+            "--y",
+            vec![
+                "plot",
+                dir,
+                "--y",
+                "foo",
+                "--out",
+                figures.to_str().unwrap(),
+            ],
+        ),
+        (
+            "--by",
+            vec![
+                "plot",
+                dir,
+                "--by",
+                "foo",
+                "--out",
+                figures.to_str().unwrap(),
+            ],
+        ),
+        ("--by", vec!["summarize", dir, "--by", "foo"]),
+    ] {
+        let o = hfsweep(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        assert!(
+            stderr(&o).starts_with(&format!("error: {flag}: `foo`")),
+            "{args:?}: {}",
+            stderr(&o)
+        );
+    }
+}
+
+#[test]
 fn a_reader_that_stops_early_ends_the_command_quietly() {
     let out = scratch("cli-pipe");
     let o = hfsweep(&[

@@ -63,10 +63,10 @@ fn plot_writes_valid_figures_whose_numbers_are_the_summarys() {
         .collect();
     assert_eq!(rows.len(), levels.as_array().unwrap().len());
     for (row, level) in rows.iter().zip(levels.as_array().unwrap()) {
-        assert_eq!(row[1], level["params"]["p_feedback"].as_str().unwrap());
+        assert_eq!(row[1].parse::<f64>().ok(), level["p_feedback"].as_f64());
         assert_eq!(row[2].parse::<u64>().unwrap(), level["n"].as_u64().unwrap());
         assert!(
-            same(&row[3], &level["mean"]) && same(&row[4], &level["sem"]),
+            same(&row[3], &level["mean_final_error"]) && same(&row[4], &level["sem"]),
             "{row:?} vs {level}"
         );
     }
@@ -83,15 +83,15 @@ fn plot_writes_valid_figures_whose_numbers_are_the_summarys() {
     let heat = csv(&figures.join("heatmap.csv"));
     assert_eq!(heat.len(), 9);
     for level in levels.as_array().unwrap() {
-        let (x, y) = (
-            level["params"]["p_feedback"].as_str().unwrap(),
-            level["params"]["smear"].as_str().unwrap(),
-        );
+        let (x, y) = (level["p_feedback"].as_f64(), level["smear"].as_f64());
         let row = heat
             .iter()
-            .find(|r| r[0] == x && r[1] == y)
+            .find(|r| r[0].parse::<f64>().ok() == x && r[1].parse::<f64>().ok() == y)
             .expect("a heatmap cell per level");
-        assert!(same(&row[3], &level["mean"]), "{row:?} vs {level}");
+        assert!(
+            same(&row[3], &level["mean_final_error"]),
+            "{row:?} vs {level}"
+        );
     }
     // 28 cells are too many to draw: one curve per level of P(feedback), the
     // control (P(feedback) = 0) among them, 100 bins each.

@@ -252,21 +252,24 @@ impl Summary {
         c
     }
 
+    /// The registry index of parameter `key`, or an error naming the `flag`
+    /// it was given with and the keys this sweep varies.
+    pub fn parameter(&self, flag: &str, key: &str) -> Result<usize, InputError> {
+        SPECS.iter().position(|s| s.name == key).ok_or_else(|| {
+            InputError::new(format!(
+                "{flag}: `{key}` is not a parameter; the parameters that vary in this sweep are: {}",
+                self.varying.join(", ")
+            ))
+        })
+    }
+
     /// The feedback cells pooled by the levels of `keys`: the paper's marginal
     /// tables, each level against the control group.
     pub fn marginal(&self, keys: &[String]) -> Result<Summary, InputError> {
-        let mut index = Vec::new();
-        for key in keys {
-            match SPECS.iter().position(|s| s.name == key) {
-                Some(i) => index.push(i),
-                None => {
-                    return Err(InputError::new(format!(
-                        "--by: `{key}` is not a parameter; the parameters that vary in this sweep are: {}",
-                        self.varying.join(", ")
-                    )))
-                }
-            }
-        }
+        let index = keys
+            .iter()
+            .map(|key| self.parameter("--by", key))
+            .collect::<Result<Vec<_>, _>>()?;
         let mut levels: BTreeMap<Vec<String>, CellSummary> = BTreeMap::new();
         for c in self.cells.iter().filter(|c| !is_control(&c.values)) {
             let level: Vec<String> = index.iter().map(|&i| c.values[i].clone()).collect();
