@@ -13,6 +13,7 @@ pub mod model;
 pub mod output;
 pub mod plan;
 pub mod plot;
+pub mod progress;
 pub mod report;
 pub mod run;
 pub mod sweep;

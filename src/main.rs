@@ -47,6 +47,10 @@ enum Command {
         /// Trials per batch (one Parquet part each) [default: the backend's].
         #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
         batch: Option<u32>,
+        /// Where standard error is not a terminal (a log file, a Slurm job),
+        /// print a progress line every this many seconds.
+        #[arg(long, default_value = "30", value_parser = parse_interval)]
+        progress_interval: std::time::Duration,
         #[command(flatten)]
         how: BackendArgs,
     },
@@ -210,6 +214,16 @@ fn slurm_shard() -> Result<Option<Shard>, InputError> {
     }))
 }
 
+fn parse_interval(s: &str) -> Result<std::time::Duration, String> {
+    match s.trim().parse::<f64>() {
+        Ok(x) if (0.1..=86_400.0).contains(&x) => Ok(std::time::Duration::from_secs_f64(x)),
+        Ok(x) => Err(format!(
+            "{x} is outside the allowed range [0.1, 86400] seconds"
+        )),
+        Err(_) => Err(format!("{s:?} is not a number of seconds such as 30")),
+    }
+}
+
 fn parse_cutoff(s: &str) -> Result<f64, String> {
     match s.trim().parse::<f64>() {
         Ok(x) if x > 0.0 && x <= 1e-3 => Ok(x),
@@ -289,6 +303,7 @@ fn execute(command: Command) -> anyhow::Result<()> {
             resume,
             shard,
             batch,
+            progress_interval,
             how,
         } => {
             let sweep = Sweep::load(&sweep)?;
@@ -331,9 +346,11 @@ fn execute(command: Command) -> anyhow::Result<()> {
                 }
                 eprintln!("\nstopping after the batch in flight (signal again to stop now)");
             })?;
-            let bar = indicatif::ProgressBar::new(0);
+            let mut progress = hfsweep::progress::Progress::new(progress_interval);
             let batch = opts.batch_size(backend.as_ref(), &sweep);
-            let report = hfsweep::run::run(&sweep, backend.as_ref(), claim, batch, &bar, &stop)?;
+            let report =
+                hfsweep::run::run(&sweep, backend.as_ref(), claim, batch, &progress, &stop)?;
+            progress.finish();
             let resumed = if report.resumed > 0 {
                 format!(", {} written before", report.resumed)
             } else {

@@ -7,9 +7,9 @@ use crate::memory;
 use crate::output::lock::{self, Lock};
 use crate::output::manifest::{Manifest, Part, Shard, FORMAT};
 use crate::output::{self, sweep_id, FileSum, Provenance, CURVES, TRIALS};
+use crate::progress::Progress;
 use crate::sweep::{InputError, Sweep, Trial};
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressStyle};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -484,7 +484,7 @@ pub fn run(
     backend: &dyn Backend,
     mut claim: Claim,
     batch: usize,
-    progress: &ProgressBar,
+    progress: &Progress,
     stop: &AtomicBool,
 ) -> anyhow::Result<RunReport> {
     let start = Instant::now();
@@ -495,11 +495,7 @@ pub fn run(
         backend: backend.name(),
     };
     let resumed = claim.share - claim.todo.len();
-    progress.set_length(claim.todo.len() as u64 * u64::from(sweep.steps));
-    progress.set_style(
-        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {wide_bar} {percent:>3}%  {msg}  {per_sec} trial-steps  ETA {eta}")
-            .expect("a valid template"),
-    );
+    progress.start(claim.todo.len(), sweep.steps, resumed, claim.share);
     let (mut written, mut diverged, mut parts) = (resumed, 0, 0);
     let mut interrupted = false;
     for trials in claim.todo.chunks(batch) {
@@ -507,7 +503,6 @@ pub fn run(
             interrupted = true;
             break;
         }
-        progress.set_message(format!("trials {written}/{}", claim.share));
         let began = Instant::now();
         let outcomes = backend.run(sweep, trials, &|steps| progress.inc(steps))?;
         let file = manifest.next_part_file();
@@ -528,8 +523,6 @@ pub fn run(
         diverged += outcomes.iter().filter(|o| o.diverged).count();
         parts += 1;
     }
-    progress.set_message(format!("trials {written}/{}", claim.share));
-    progress.finish();
     Ok(RunReport {
         trials: written,
         resumed,

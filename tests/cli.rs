@@ -293,6 +293,34 @@ fn summarize_formats_agree_on_names_and_types() {
 }
 
 #[test]
+fn off_a_terminal_progress_is_a_plain_line_every_interval() {
+    let out = scratch("cli-progress");
+    let o = hfsweep(&[
+        "run",
+        "tests/resume.toml",
+        "--backend",
+        "cpu-ref",
+        "--batch",
+        "8",
+        "--progress-interval",
+        "0.2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e = stderr(&o);
+    let lines: Vec<&str> = e.lines().filter(|l| l.starts_with("progress: ")).collect();
+    assert!(lines.len() >= 2, "{e}");
+    for line in lines {
+        assert!(
+            line.contains("/40 trials (") && line.contains(" trial-steps/s, ETA "),
+            "{line}"
+        );
+    }
+    assert!(e.contains("5 new parts"), "{e}");
+}
+
+#[test]
 fn a_wrong_key_is_blamed_on_its_own_flag() {
     let out = scratch("cli-flags");
     let o = hfsweep(&[
