@@ -1,6 +1,6 @@
 //! `hfsweep merge`: the listed parts of several results directories of one
 //! sweep (a cluster's shards, or resumed runs) compacted into one file per
-//! table, rows in trial order, with a manifest of its own.
+//! table, rows in the sweep's order, with a manifest of its own.
 //!
 //! The merged files are written into a hidden `.merging/` inside `--out`
 //! and moved into place with the manifest last, so a merge killed at any
@@ -8,7 +8,7 @@
 
 use crate::output::lock::{self, Lock};
 use crate::output::manifest::{Manifest, Part};
-use crate::output::{self, plural, sweep_id, Dataset, Provenance, CURVES, TRIALS};
+use crate::output::{self, plural, Dataset, Provenance, CURVES, TRIALS};
 use crate::sweep::InputError;
 use anyhow::Context;
 use arrow_array::{Array, RecordBatch, StringArray, UInt64Array};
@@ -19,15 +19,22 @@ use std::path::{Path, PathBuf};
 pub const SCRATCH: &str = ".merging";
 
 /// Where each row of the merged table comes from, in output order: keyed by
-/// (trial id, reading order), the value is (batch, row).
+/// (the trial's place in the sweep, reading order), the value is (batch, row).
 type RowOrder = BTreeMap<(u64, usize), (usize, usize)>;
 
-/// The rows of `table` from every directory, keyed by trial id then reading order,
+/// The rows of `table` from every directory, in the sweep's order then reading order,
 /// refusing two directories that hold the same trial.
 fn rows_by_trial(data: &[Dataset], table: &str) -> anyhow::Result<(Vec<RecordBatch>, RowOrder)> {
     let mut batches: Vec<RecordBatch> = Vec::new();
     let mut index = BTreeMap::new();
     let mut owner: BTreeMap<u64, usize> = BTreeMap::new();
+    let place: std::collections::HashMap<u64, u64> = data[0]
+        .sweep
+        .trials
+        .iter()
+        .enumerate()
+        .map(|(i, t)| (t.trial_id, i as u64))
+        .collect();
     for (d, set) in data.iter().enumerate() {
         for batch in set.read(table)? {
             if let Some(first) = batches.first() {
@@ -57,7 +64,8 @@ fn rows_by_trial(data: &[Dataset], table: &str) -> anyhow::Result<(Vec<RecordBat
                 }
                 owner.insert(id, d);
                 // A trial's rows (its curve's bins) keep the order they were written in.
-                index.insert((id, index.len()), (b, row));
+                // (Every listed trial is in the sweep: `Dataset::open` checked.)
+                index.insert((place[&id], index.len()), (b, row));
             }
             batches.push(batch);
         }
@@ -118,11 +126,12 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<Merged
         .map(|d| Dataset::open(d))
         .collect::<anyhow::Result<_>>()?;
     for set in &data[1..] {
-        if set.source != data[0].source {
+        if !set.sweep.same_trials(&data[0].sweep) {
             return Err(InputError::new(format!(
-                "{} and {} hold different sweeps (their sweep.toml differ)",
+                "{} and {} hold different sweeps; their sweep.toml differ in:\n{}\nresume each with the same sweep file first",
                 data[0].dir.display(),
-                set.dir.display()
+                set.dir.display(),
+                crate::sweep::diff_lines(&data[0].source, &set.source).join("\n")
             ))
             .into());
         }
@@ -161,9 +170,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<Merged
         }
     }
 
-    let source = &data[0].source;
     let provenance = Provenance {
-        sweep_xxh3: sweep_id(source),
+        sweep_xxh3: data[0].sweep.id(),
         backend: "merged".into(),
     };
     let scratch = out.join(SCRATCH);
@@ -211,13 +219,13 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<Merged
         None,
         sweep.trials.len(),
     );
-    let curves_sum = sums.pop();
+    let curves_sum = sums.pop().expect("a sum per table");
     manifest.parts.push(Part {
         file: file.clone(),
         backend: backends.into_iter().collect::<Vec<_>>().join(", "),
         trial_ids,
         seconds: data.iter().flat_map(|d| d.parts()).map(|p| p.seconds).sum(),
-        trials_sum: sums.pop(),
+        trials_sum: sums.pop().expect("a sum per table"),
         curves_sum,
     });
 
@@ -237,7 +245,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<Merged
         std::fs::rename(&from, &to)
             .with_context(|| format!("moving {} to {}", from.display(), to.display()))?;
     }
-    output::write_file_atomic(&out.join("sweep.toml"), source.as_bytes())?;
+    output::write_file_atomic(&out.join("sweep.toml"), data[0].source.as_bytes())?;
     manifest.save(out)?;
     std::fs::remove_dir_all(&scratch).with_context(|| format!("removing {}", scratch.display()))?;
     drop(held);

@@ -422,7 +422,7 @@ pub fn factors(summary: &Summary) -> anyhow::Result<Option<Figure>> {
 
 /// Learning curves per cell, or per level of `by`.
 pub fn curves(data: &Dataset, summary: &Summary, by: Option<&str>) -> anyhow::Result<Figure> {
-    let name_of: HashMap<u32, String> = summary
+    let name_of: HashMap<u64, String> = summary
         .cells
         .iter()
         .map(|c| {
@@ -442,7 +442,7 @@ pub fn curves(data: &Dataset, summary: &Summary, by: Option<&str>) -> anyhow::Re
             Ok((c.cell, label))
         })
         .collect::<Result<_, InputError>>()?;
-    let cell_of: HashMap<u64, u32> = summary
+    let cell_of: HashMap<u64, u64> = summary
         .cells
         .iter()
         .flat_map(|c| c.trials.iter().map(move |&t| (t, c.cell)))

@@ -5,8 +5,8 @@
 use crate::backend::{Backend, Bin};
 use crate::memory;
 use crate::output::lock::{self, Lock};
-use crate::output::manifest::{Manifest, Part, Shard, FORMAT};
-use crate::output::{self, sweep_id, FileSum, Provenance, CURVES, TRIALS};
+use crate::output::manifest::{Manifest, Part, Shard};
+use crate::output::{self, Provenance, CURVES, TRIALS};
 use crate::progress::Progress;
 use crate::sweep::{InputError, Sweep, Trial};
 use anyhow::Context;
@@ -178,6 +178,9 @@ pub struct Claim {
     todo: Vec<Trial>,
     /// What the claim found wrong and will redo, one line each.
     pub notes: Vec<String>,
+    /// The trials of the sweep the directory was run with, where this one
+    /// grows it.
+    pub grew: Option<usize>,
     _lock: Lock,
 }
 
@@ -254,21 +257,30 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
             others.push(name);
         }
     }
+    // The directory's sweep may be replaced by one that grows it: one that
+    // keeps every trial it had, by meaning, and may add more.
     let sweep_file = out.join("sweep.toml");
+    let mut grew = None;
     let write_sweep = match std::fs::read_to_string(&sweep_file) {
         Ok(text) if text == sweep.source => false,
-        Ok(_) if opts.resume => {
-            return Err(refuse(format!(
-                "{}: holds the results of another sweep (its sweep.toml differs from this one); --resume needs the same sweep file",
-                out.display()
-            )))
-        }
-        Ok(_) if !others.is_empty() => {
-            return Err(refuse(format!(
-                "{}: other shards there ({}) are of another sweep (its sweep.toml differs from this one); --force replaces only this shard's results, so use another --out",
-                out.display(),
-                others.join(", ")
-            )))
+        Ok(text) if opts.resume || !others.is_empty() => {
+            let what = if opts.resume {
+                "resume with the sweep file it was run with, or run into another --out".to_string()
+            } else {
+                format!(
+                    "other shards there ({}) keep their results, so use another --out",
+                    others.join(", ")
+                )
+            };
+            let origin = sweep_file.display().to_string();
+            let earlier = Sweep::parse(&text, &origin).map_err(|e| {
+                refuse(format!("{e}\n(the sweep the directory was run with no longer reads; {what})"))
+            })?;
+            earlier
+                .check_grows_into(sweep)
+                .map_err(|e| refuse(format!("{}: was run with another sweep: {e}\n{what}", out.display())))?;
+            grew = Some(earlier.trials.len());
+            true
         }
         Ok(_) => true,
         Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
@@ -301,12 +313,7 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
     if opts.force {
         remove_own(out, opts.shard)?;
     }
-    let fresh = Manifest::new(
-        &sweep.name,
-        sweep_id(&sweep.source),
-        opts.shard,
-        share.len(),
-    );
+    let fresh = Manifest::new(&sweep.name, sweep.id(), opts.shard, share.len());
     let manifest = match Manifest::load(out, opts.shard)? {
         Some(m) => verify(out, sweep, m, &share, &mut notes)?,
         None => fresh,
@@ -335,6 +342,7 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
         share: share.len(),
         todo,
         notes,
+        grew: grew.filter(|&n| n != sweep.trials.len()),
         _lock: held,
     })
 }
@@ -342,7 +350,7 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
 /// A loaded manifest checked against the sweep and the files: ids outside
 /// this run's share are refused; a part whose files are missing, truncated,
 /// changed or of another sweep is dropped (its files deleted) so that its
-/// trials run again. Parts of format 1 get their checksums.
+/// trials run again.
 fn verify(
     out: &Path,
     sweep: &Sweep,
@@ -351,8 +359,8 @@ fn verify(
     notes: &mut Vec<String>,
 ) -> anyhow::Result<Manifest> {
     let path = Manifest::path(out, manifest.shard);
-    let id = sweep_id(&sweep.source);
-    if manifest.sweep_xxh3.as_ref().is_some_and(|h| *h != id) {
+    let id = sweep.id();
+    if manifest.sweep_xxh3 != id {
         return Err(InputError::new(format!(
             "{}: was written for another sweep than this one (was sweep.toml edited?); rerun with --force or use another --out",
             path.display()
@@ -381,8 +389,8 @@ fn verify(
         }
     }
     let mut kept = Vec::with_capacity(manifest.parts.len());
-    for mut part in std::mem::take(&mut manifest.parts) {
-        match check_part(out, &id, &mut part) {
+    for part in std::mem::take(&mut manifest.parts) {
+        match check_part(out, &id, &part) {
             Ok(()) => kept.push(part),
             Err(why) => {
                 notes.push(format!(
@@ -396,16 +404,14 @@ fn verify(
         }
     }
     manifest.parts = kept;
-    manifest.format = FORMAT;
-    manifest.sweep_xxh3 = Some(id);
+    // A grown sweep gives this shard more trials.
     manifest.trials = share.len();
     Ok(manifest)
 }
 
 /// Whether both files of a listed part are what the manifest says, and of
-/// this sweep. A part of format 1 (no checksums) must hold exactly its
-/// listed trials; it gets its checksums here.
-fn check_part(out: &Path, id: &str, part: &mut Part) -> Result<(), String> {
+/// this sweep, holding exactly its listed trials.
+fn check_part(out: &Path, id: &str, part: &Part) -> Result<(), String> {
     for table in [TRIALS, CURVES] {
         let path = out.join(table).join(&part.file);
         let bytes = std::fs::read(&path).map(bytes::Bytes::from).map_err(|e| {
@@ -427,14 +433,6 @@ fn check_part(out: &Path, id: &str, part: &mut Part) -> Result<(), String> {
                 "{}: does not hold the trials its manifest lists",
                 path.display()
             ));
-        }
-        if part.sum(table).is_none() {
-            let sum = Some(FileSum::of(&bytes));
-            if table == TRIALS {
-                part.trials_sum = sum;
-            } else {
-                part.curves_sum = sum;
-            }
         }
     }
     Ok(())
@@ -491,7 +489,7 @@ pub fn run(
     let out = claim.out.clone();
     let manifest = &mut claim.manifest;
     let provenance = Provenance {
-        sweep_xxh3: sweep_id(&sweep.source),
+        sweep_xxh3: sweep.id(),
         backend: backend.name(),
     };
     let resumed = claim.share - claim.todo.len();
@@ -515,8 +513,8 @@ pub fn run(
             backend: provenance.backend.clone(),
             trial_ids: trials.iter().map(|t| t.trial_id).collect(),
             seconds: began.elapsed().as_secs_f64(),
-            trials_sum: Some(trials_sum),
-            curves_sum: Some(curves_sum),
+            trials_sum,
+            curves_sum,
         });
         manifest.save(&out)?;
         written += trials.len();

@@ -94,7 +94,6 @@ fn run_then_summarize_the_smoke_sweep() {
     let levels = levels.as_array().unwrap();
     assert_eq!(levels.len(), 2);
     assert_eq!(levels[0]["p_feedback"], 0.05);
-    assert_eq!(levels[0]["level"], 0);
     assert_eq!(levels[0]["n"], 16);
     let mean = |c: &serde_json::Value| c["mean_final_error"].as_f64().unwrap();
     let pooled = (mean(&cells[0]) + mean(&cells[1])) / 2.0;

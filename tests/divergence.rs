@@ -10,7 +10,7 @@ use hfsweep::sweep::Sweep;
 mod common;
 
 const SWEEP: &str = "name='div'\nseed=3\nsteps=400\nbin_steps=50\n\
-    [[group]]\nname='wild'\nreplicates=2\nalpha_sigma=[5000.0]\nalpha_mu=[5000.0]\n\
+    [[group]]\nname='wild'\nreplicates=4\nalpha_sigma=[5000.0]\nalpha_mu=[5000.0]\n\
     [[group]]\nname='tame'\nreplicates=2\np_feedback=[0.2]\n";
 
 fn check(backend: &dyn Backend) {

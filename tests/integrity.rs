@@ -63,7 +63,9 @@ fn other_sweep(out: &Path) -> PathBuf {
 }
 
 fn all_trials() -> BTreeSet<u64> {
-    (0..40).collect()
+    let sweep = hfsweep::sweep::Sweep::load(Path::new(SWEEP)).unwrap();
+    assert_eq!(sweep.trials.len(), 40);
+    sweep.trials.iter().map(|t| t.trial_id).collect()
 }
 
 /// Waits until the run has written its first part.
@@ -381,10 +383,11 @@ fn readers_count_only_listed_parts_and_refuse_mixed_shard_counts() {
 fn readers_say_how_many_trials_are_missing_and_which_backends_mixed() {
     let out = dir("readers-missing");
     complete(&out, &["--resume", "--shard", "1/2"]);
+    let first = all_trials().iter().filter(|t| *t % 2 == 0).count();
     let o = output(&["summarize", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
-        stderr(&o).contains("holds 20 of the sweep's 40 trials"),
+        stderr(&o).contains(&format!("holds {first} of the sweep's 40 trials")),
         "{}",
         stderr(&o)
     );
@@ -403,9 +406,12 @@ fn readers_say_how_many_trials_are_missing_and_which_backends_mixed() {
     let o = output(&["summarize", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     let e = stderr(&o);
-    assert!(!e.contains("holds 20"), "{e}");
+    assert!(!e.contains("of the sweep's"), "{e}");
     assert!(
-        e.contains("mixes backends (cpu: 20 trials, cpu-ref: 20 trials)"),
+        e.contains(&format!(
+            "mixes backends (cpu: {first} trials, cpu-ref: {} trials)",
+            40 - first
+        )),
         "{e}"
     );
 }
@@ -780,7 +786,8 @@ fn manifests_are_checked_against_the_parts_they_list() {
     let out = dir("ids-dropped");
     complete(&out, &[]);
     edit_manifest(&out, |m| {
-        m["parts"][0]["trial_ids"] = serde_json::json!([0])
+        let first = m["parts"][0]["trial_ids"][0].clone();
+        m["parts"][0]["trial_ids"] = serde_json::json!([first])
     });
     let o = output(&["summarize", out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));

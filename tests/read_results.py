@@ -18,7 +18,7 @@ assert trials.num_rows == n_trials, (trials.num_rows, n_trials)
 assert curves.num_rows == n_trials * n_bins, (curves.num_rows, n_trials * n_bins)
 
 expect = {
-    "trial_id": pa.uint64(), "group": pa.string(), "cell": pa.uint32(), "replicate": pa.uint32(),
+    "trial_id": pa.uint64(), "group": pa.string(), "cell": pa.uint64(), "replicate": pa.uint32(),
     "seed": pa.uint64(), "p_feedback": pa.float64(), "p_correct": pa.float64(), "smear": pa.float64(),
     "emg_lead": pa.int64(), "tile_resolutions": pa.string(), "steps": pa.uint32(),
     "final_error": pa.float64(), "diverged": pa.bool_(), "backend": pa.string(),

@@ -20,13 +20,19 @@ fn the_report_is_one_page_with_its_figures_and_tables() {
         !page.contains("src=\"http") && !page.contains("href=\"http"),
         "the page needs the network"
     );
-    // The summary's numbers are the page's.
+    // The summary's numbers are the page's, rounded for reading.
     let o = hfsweep(&["summarize", dir.to_str().unwrap(), "--format", "csv"]);
-    for line in String::from_utf8_lossy(&o.stdout).lines().skip(1) {
-        let mean = line.split(',').nth(8).unwrap();
+    let csv = String::from_utf8_lossy(&o.stdout);
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let column = header
+        .iter()
+        .position(|h| *h == "mean_final_error")
+        .unwrap();
+    for line in csv.lines().skip(1) {
+        let mean: f64 = line.split(',').nth(column).unwrap().parse().unwrap();
         assert!(
-            page.contains(&format!("<td>{mean}</td>")),
-            "{mean} is not in the report"
+            page.contains(&format!("<td>{mean:.4}</td>")),
+            "{mean:.4} is not in the report"
         );
     }
     assert!(

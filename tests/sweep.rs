@@ -26,8 +26,9 @@ fn the_paper_sweep_expands_to_28_cells_and_249_trials() {
     assert_eq!(s.trials.len(), 27 * 7 + 60);
     assert_eq!(s.steps, 10_000);
     assert_eq!(s.bin_steps, 100);
-    for (i, t) in s.trials.iter().enumerate() {
-        assert_eq!(t.trial_id, i as u64);
+    let ids: std::collections::HashSet<u64> = s.trials.iter().map(|t| t.trial_id).collect();
+    assert_eq!(ids.len(), s.trials.len());
+    for t in &s.trials {
         assert_eq!(t.seed, trial_seed(2017, t.trial_id));
     }
     let control = &s.cells[27];
@@ -74,6 +75,45 @@ fn a_trials_seed_depends_on_its_id_alone() {
     assert_eq!(small.trials[..], large.trials[..3]);
     let other = parse("name='a'\nseed=6\nsteps=10\n[[group]]\nreplicates=3\np_feedback=[0.1]\n");
     assert_ne!(small.trials[0].seed, other.trials[0].seed);
+}
+
+#[test]
+fn a_trial_is_what_it_is_not_where_it_is() {
+    let a =
+        parse("name='a'\nseed=5\nsteps=10\n[[group]]\nname='g'\nreplicates=2\nsmear=[0.2,0.5]\n");
+    // A value inserted before, a group before, a base value that is the
+    // default: the trials of `a` keep their ids and seeds.
+    let b = parse("name='a'\nseed=5\nsteps=10\n[base]\ngamma=0.9\n[[group]]\nname='h'\n[[group]]\nname='g'\nreplicates=3\nsmear=[0.1,0.2,0.5]\n");
+    let theirs = b.by_id();
+    for t in &a.trials {
+        let u = theirs[&t.trial_id];
+        assert_eq!(u.seed, t.seed);
+        assert_eq!(u.replicate, t.replicate);
+        assert_eq!(
+            b.cells[u.cell as usize].values,
+            a.cells[t.cell as usize].values
+        );
+    }
+    assert!(a.check_grows_into(&b).is_ok());
+    assert!(b.check_grows_into(&a).is_err());
+    // A random group's sample keeps its values when more are drawn.
+    let r = |n: u32| {
+        parse(&format!("name='a'\nseed=5\nsteps=10\n[[group]]\nname='r'\nmethod='random'\nsamples={n}\nsmear={{dist='uniform',low=0.0,high=1.0}}\n"))
+    };
+    let (few, many) = (r(3), r(5));
+    assert_eq!(
+        few.cells[..].iter().map(|c| &c.values).collect::<Vec<_>>(),
+        many.cells[..3]
+            .iter()
+            .map(|c| &c.values)
+            .collect::<Vec<_>>()
+    );
+    assert_eq!(few.trials[..], many.trials[..3]);
+    // The same point twice in one group is refused.
+    assert!(
+        error("name='a'\nseed=5\nsteps=10\n[[group]]\nname='g'\nsmear=[0.2,0.2]\n")
+            .contains("group `g`: two of its cells are the same point (smear=0.2)")
+    );
 }
 
 #[test]

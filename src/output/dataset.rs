@@ -5,7 +5,7 @@
 //! part that changed are refused with what to do about it.
 
 use super::manifest::{Manifest, Part, Shard};
-use super::{read_parquet, sweep_id, CURVES, TRIALS};
+use super::{read_parquet, CURVES, TRIALS};
 use crate::sweep::{InputError, Sweep};
 use arrow_array::RecordBatch;
 use std::collections::{BTreeSet, HashMap};
@@ -62,11 +62,13 @@ impl Dataset {
                 names.join(", ")
             )));
         }
-        let id = sweep_id(&source);
+        let id = sweep.id();
         let total = sweep.trials.len() as u64;
+        let in_sweep: std::collections::HashSet<u64> =
+            sweep.trials.iter().map(|t| t.trial_id).collect();
         let mut owner: HashMap<u64, &str> = HashMap::new();
         for (name, m) in &manifests {
-            if m.sweep_xxh3.as_ref().is_some_and(|h| *h != id) {
+            if m.sweep_xxh3 != id {
                 return Err(refuse(format!(
                     "{}: was written for another sweep than its sweep.toml; the directory mixes two sweeps",
                     dir.join(name).display()
@@ -74,7 +76,7 @@ impl Dataset {
             }
             for part in &m.parts {
                 for &t in &part.trial_ids {
-                    if t >= total || m.shard.is_some_and(|s: Shard| !s.holds(t)) {
+                    if !in_sweep.contains(&t) || m.shard.is_some_and(|s: Shard| !s.holds(t)) {
                         return Err(refuse(format!(
                             "{}: lists trial {t}, which is not in {} (the sweep has {total} trials)",
                             dir.join(name).display(),

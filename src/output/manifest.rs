@@ -7,9 +7,10 @@ use crate::sweep::InputError;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// The manifest format this version writes. Format 1 (hfsweep 0.1) had no
-/// checksums; its parts are checked by their trial ids and sweep instead.
-pub const FORMAT: u32 = 2;
+/// The manifest format this version writes and reads. Format 3 keys trials
+/// by what they are (their ids and seeds changed); formats 1 and 2 keyed
+/// them by their place in the sweep, and are refused with what to do.
+pub const FORMAT: u32 = 3;
 
 /// One of N shards of a sweep, K from 1 to N.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -43,7 +44,7 @@ impl Shard {
 }
 
 /// A file's size and xxh3-64 checksum, as written.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct FileSum {
     pub bytes: u64,
     pub xxh3: String,
@@ -73,24 +74,22 @@ pub struct Part {
     #[serde(default)]
     pub seconds: f64,
     /// The size and checksum of `trials/<file>` and `curves/<file>`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub trials_sum: Option<FileSum>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub curves_sum: Option<FileSum>,
+    pub trials_sum: FileSum,
+    pub curves_sum: FileSum,
 }
 
 impl Part {
     /// The recorded size and checksum of this part's file in `table`.
-    pub fn sum(&self, table: &str) -> Option<&FileSum> {
+    pub fn sum(&self, table: &str) -> &FileSum {
         if table == super::TRIALS {
-            self.trials_sum.as_ref()
+            &self.trials_sum
         } else {
-            self.curves_sum.as_ref()
+            &self.curves_sum
         }
     }
 
     /// Checks this part's file of `table` under `dir` against the manifest:
-    /// present and, where recorded, of the same size. `contents`, when the
+    /// present and of the recorded size. `contents`, when the
     /// caller has read the file, is checked against the checksum too.
     /// The error says what is wrong with the file.
     pub fn check(&self, dir: &Path, table: &str, contents: Option<&[u8]>) -> Result<(), String> {
@@ -105,9 +104,7 @@ impl Part {
             }
             Err(e) => return Err(format!("{}: cannot read: {e}", path.display())),
         };
-        let Some(sum) = self.sum(table) else {
-            return Ok(());
-        };
+        let sum = self.sum(table);
         if meta.len() != sum.bytes {
             return Err(format!(
                 "{}: {} bytes where the manifest recorded {} (truncated or changed since it was written)",
@@ -136,16 +133,21 @@ impl Part {
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Manifest {
-    #[serde(default = "format_one")]
     pub format: u32,
     pub sweep: String,
-    /// The checksum of the sweep text the parts were run from (`sweep_id`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub sweep_xxh3: Option<String>,
+    /// What the parts' trials share (`Sweep::id`): name, seed, steps, bins.
+    pub sweep_xxh3: String,
     pub shard: Option<Shard>,
     /// Trials this shard (or the whole sweep) holds.
     pub trials: usize,
     pub parts: Vec<Part>,
+}
+
+/// Just a manifest's format, read before the rest.
+#[derive(Deserialize)]
+struct Format {
+    #[serde(default = "format_one")]
+    format: u32,
 }
 
 fn format_one() -> u32 {
@@ -158,7 +160,7 @@ impl Manifest {
         Manifest {
             format: FORMAT,
             sweep: name.to_string(),
-            sweep_xxh3: Some(sweep_xxh3),
+            sweep_xxh3,
             shard,
             trials,
             parts: Vec::new(),
@@ -204,6 +206,17 @@ impl Manifest {
         };
         match std::fs::read(path) {
             Ok(bytes) => {
+                let format = serde_json::from_slice::<Format>(&bytes)
+                    .map_err(|e| damaged(format!("not a valid manifest ({e})")))?
+                    .format;
+                if format != FORMAT {
+                    return Err(InputError::new(format!(
+                        "{}: written by {} hfsweep (manifest format {format}; this one reads {FORMAT}), whose trials have other ids and seeds; its Parquet files stay readable by any tool, but to continue or summarise the sweep here rerun it into another --out",
+                        path.display(),
+                        if format < FORMAT { "an earlier" } else { "a later" }
+                    ))
+                    .into());
+                }
                 let m: Manifest = serde_json::from_slice(&bytes)
                     .map_err(|e| damaged(format!("not a valid manifest ({e})")))?;
                 let name = path.file_name().map(|n| n.to_string_lossy().into_owned());

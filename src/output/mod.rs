@@ -25,15 +25,10 @@ use std::fs::{self, File};
 use std::path::Path;
 
 /// What every part carries in its key-value metadata. The sweep's text is
-/// kept once, in `sweep.toml`; a part carries its checksum (`sweep_id`).
+/// kept once, in `sweep.toml`; a part carries what its trials share (`Sweep::id`).
 pub struct Provenance {
     pub sweep_xxh3: String,
     pub backend: String,
-}
-
-/// The identity of a sweep's text: its xxh3-64 checksum.
-pub fn sweep_id(source: &str) -> String {
-    manifest::xxh3(source.as_bytes())
 }
 
 /// The key of a part's metadata that names its sweep.
@@ -159,11 +154,9 @@ pub fn read_parquet(path: &Path, bytes: &bytes::Bytes) -> anyhow::Result<Vec<Rec
         .collect()
 }
 
-/// The sweep checksum in a Parquet file's metadata: `hfsweep.sweep_xxh3`, or
-/// for parts of format 1 the checksum of the `hfsweep.sweep` text they carry.
+/// The sweep checksum in a Parquet file's metadata: `hfsweep.sweep_xxh3`.
 pub fn part_sweep_id(bytes: &bytes::Bytes) -> Option<String> {
     let reader = ParquetRecordBatchReaderBuilder::try_new(bytes.clone()).ok()?;
     let kv = reader.metadata().file_metadata().key_value_metadata()?;
-    let value = |key: &str| kv.iter().find(|e| e.key == key)?.value.clone();
-    value(SWEEP_KEY).or_else(|| value("hfsweep.sweep").map(|text| sweep_id(&text)))
+    kv.iter().find(|e| e.key == SWEEP_KEY)?.value.clone()
 }

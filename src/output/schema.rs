@@ -24,7 +24,7 @@ pub fn trials_batch(
     let mut fields = vec![
         Field::new("trial_id", DataType::UInt64, false),
         Field::new("group", DataType::Utf8, false),
-        Field::new("cell", DataType::UInt32, false),
+        Field::new("cell", DataType::UInt64, false),
         Field::new("replicate", DataType::UInt32, false),
         Field::new("seed", DataType::UInt64, false),
     ];
@@ -38,7 +38,9 @@ pub fn trials_batch(
                 .iter()
                 .map(|t| sweep.groups[cell(t).group].name.as_str()),
         )),
-        Arc::new(UInt32Array::from_iter_values(trials.iter().map(|t| t.cell))),
+        Arc::new(UInt64Array::from_iter_values(
+            trials.iter().map(|t| cell(t).key),
+        )),
         Arc::new(UInt32Array::from_iter_values(
             trials.iter().map(|t| t.replicate),
         )),

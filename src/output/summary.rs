@@ -11,14 +11,16 @@ use anyhow::Context;
 use arrow_array::types::Int32Type;
 use arrow_array::{
     Array, BooleanArray, DictionaryArray, Float64Array, Int64Array, RecordBatch, StringArray,
-    UInt32Array, UInt64Array,
+    UInt64Array,
 };
 use std::collections::BTreeMap;
 
 /// One cell's row of the summary.
 #[derive(Clone, Debug)]
 pub struct CellSummary {
-    pub cell: u32,
+    /// The cell's key (the trials table's `cell`); for a level of a
+    /// marginal table, 0.
+    pub cell: u64,
     pub group: String,
     /// The values of the parameters that vary across the sweep, by name.
     pub params: BTreeMap<String, String>,
@@ -41,7 +43,7 @@ pub struct CellSummary {
 }
 
 impl CellSummary {
-    fn empty(cell: u32, group: &str, values: Vec<String>) -> CellSummary {
+    fn empty(cell: u64, group: &str, values: Vec<String>) -> CellSummary {
         CellSummary {
             cell,
             group: group.to_string(),
@@ -66,13 +68,11 @@ impl CellSummary {
     }
 }
 
-/// The cells of a results directory, in cell order, and the names of the
-/// parameters that vary between them, in registry order.
+/// The cells of a results directory, in the order of its sweep file, and
+/// the names of the parameters that vary between them, in registry order.
 pub struct Summary {
     pub varying: Vec<String>,
     pub cells: Vec<CellSummary>,
-    /// What a row is: a `cell`, or a `level` of a marginal table.
-    pub row: &'static str,
     /// What the reader should know about the data: trials missing, files
     /// ignored, backends mixed.
     pub notes: Vec<String>,
@@ -82,11 +82,11 @@ pub struct Summary {
 pub fn summarize(data: &Dataset) -> anyhow::Result<Summary> {
     let batches = data.read(TRIALS)?;
     let mut backends: BTreeMap<String, usize> = BTreeMap::new();
-    let mut rows: BTreeMap<u32, CellSummary> = BTreeMap::new();
+    let mut rows: BTreeMap<u64, CellSummary> = BTreeMap::new();
     let mut distinct: Vec<std::collections::BTreeSet<String>> =
         vec![Default::default(); SPECS.len()];
     for batch in &batches {
-        let cell: &UInt32Array = column(batch, TRIALS, "cell")?;
+        let cell: &UInt64Array = column(batch, TRIALS, "cell")?;
         let trial_id: &UInt64Array = column(batch, TRIALS, "trial_id")?;
         let group: &StringArray = column(batch, TRIALS, "group")?;
         let final_error: &Float64Array = column(batch, TRIALS, "final_error")?;
@@ -116,7 +116,9 @@ pub fn summarize(data: &Dataset) -> anyhow::Result<Summary> {
     let varying: Vec<usize> = (0..SPECS.len())
         .filter(|&i| distinct[i].len() > 1)
         .collect();
-    let cells = rows
+    let place: std::collections::HashMap<u64, u32> =
+        data.sweep.cells.iter().map(|c| (c.key, c.id)).collect();
+    let mut cells: Vec<CellSummary> = rows
         .into_values()
         .map(|mut c| {
             c.params = varying
@@ -127,10 +129,11 @@ pub fn summarize(data: &Dataset) -> anyhow::Result<Summary> {
             c
         })
         .collect();
+    // (Every trial read is of the sweep: `Dataset::open` checked its id.)
+    cells.sort_by_key(|c| place.get(&c.cell).copied().unwrap_or(u32::MAX));
     let mut summary = Summary {
         varying: varying.iter().map(|&i| SPECS[i].name.to_string()).collect(),
         cells,
-        row: "cell",
         notes: data.warnings.clone(),
     };
     if backends.len() > 1 {
@@ -287,9 +290,7 @@ impl Summary {
         }
         let mut cells: Vec<CellSummary> = levels
             .into_values()
-            .enumerate()
-            .map(|(k, mut c)| {
-                c.cell = k as u32;
+            .map(|mut c| {
                 c.finish();
                 c
             })
@@ -310,7 +311,6 @@ impl Summary {
         Ok(Summary {
             varying: keys.to_vec(),
             cells,
-            row: "level",
             notes: self.notes.clone(),
         })
     }
@@ -343,7 +343,7 @@ impl Summary {
                 .map(|r| r.join(",") + "\n")
                 .collect(),
             // The group's name left, numbers right.
-            Format::Table => crate::table::aligned(&self.rows(), &[1], ""),
+            Format::Table => crate::table::aligned(&self.rows(), &[0], ""),
         }
     }
 
@@ -358,7 +358,7 @@ impl Summary {
 
     /// The column names, and each cell's fields under them.
     fn fields(&self) -> (Vec<String>, Vec<Vec<Field>>) {
-        let mut header = vec![self.row.to_string(), "group".to_string()];
+        let mut header = vec!["group".to_string()];
         header.extend(self.varying.iter().cloned());
         header.extend(["n", "diverged", "mean_final_error", "sem"].map(String::from));
         let compared = self.cells.iter().any(|c| c.p_welch.is_some());
@@ -369,10 +369,7 @@ impl Summary {
             .cells
             .iter()
             .map(|c| {
-                let mut row = vec![
-                    Field::Count(u64::from(c.cell)),
-                    Field::Text(c.group.clone()),
-                ];
+                let mut row = vec![Field::Text(c.group.clone())];
                 row.extend(
                     self.varying
                         .iter()

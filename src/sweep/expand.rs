@@ -1,8 +1,10 @@
 //! Groups → cells: parameter values read against the registry, grids
-//! multiplied out, random groups drawn. Keys are taken in sorted order, so a
-//! sweep's cells do not depend on the order its keys are written in.
+//! multiplied out, random groups drawn, each cell keyed by what it is
+//! (`identity`). Keys are taken in sorted order, so a sweep's cells do not
+//! depend on the order its keys are written in.
 
 use super::file::{Entries, InputError, Locator, Raw};
+use super::identity::{self, Made};
 use super::{Cell, Group, Method, MAX_CELLS, MAX_TRIALS};
 use crate::memory;
 use crate::model::params::{self, Kind, Params, Spec, Value};
@@ -80,24 +82,52 @@ pub(super) fn cells(
         }
     }
 
+    let defaults = params::defaults();
+    let mut keys = std::collections::HashMap::with_capacity(total_cells as usize);
     let mut groups = Vec::with_capacity(raw.groups.len());
     let mut cells = Vec::with_capacity(total_cells as usize);
     for (g, (group, shape)) in raw.groups.iter().zip(shapes).enumerate() {
         let points: Vec<Vec<(usize, Value)>> = match shape {
             Shape::Grid(axes) => product(&axes),
-            Shape::Random(draws) => {
-                let mut rng = ChaCha8Rng::seed_from_u64(
-                    raw.seed ^ (g as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15),
-                );
-                (0..group.samples)
-                    .map(|_| draws.iter().map(|(i, d)| (*i, d.draw(&mut rng))).collect())
-                    .collect()
-            }
+            Shape::Random(draws) => (0..group.samples)
+                .map(|sample| {
+                    let mut rng = ChaCha8Rng::seed_from_u64(identity::sample_seed(
+                        raw.seed,
+                        &group.name,
+                        sample,
+                    ));
+                    draws.iter().map(|(i, d)| (*i, d.draw(&mut rng))).collect()
+                })
+                .collect(),
         };
-        for point in points {
+        for (sample, point) in points.into_iter().enumerate() {
             let mut values = base.clone();
             for (index, value) in point {
                 values[index] = value;
+            }
+            let made = match group.method {
+                Method::Grid => Made::Grid(&values),
+                Method::Random => Made::Random(sample as u32),
+            };
+            let text = identity::cell_text(&group.name, &made, &defaults);
+            let key = identity::cell_key(&text);
+            if let Some(twin) = keys.insert(key, text) {
+                let message = if twin == keys[&key] {
+                    let values: Vec<&str> =
+                        twin.split('\0').skip(2).filter(|v| !v.is_empty()).collect();
+                    let point = if values.is_empty() {
+                        "every parameter at its default".to_string()
+                    } else {
+                        values.join(", ")
+                    };
+                    format!("two of its cells are the same point ({point}); list each value once")
+                } else {
+                    format!("one of its cells has the key of a cell of group `{}` (a hash collision); rename either group", twin.split('\0').nth(1).unwrap_or_default())
+                };
+                return Err(loc.at(
+                    group.span.clone(),
+                    format!("group `{}`: {message}", group.name),
+                ));
             }
             let params = Params::from_values(&values);
             if let Err((key, message)) = params.validate() {
@@ -114,6 +144,7 @@ pub(super) fn cells(
             }
             cells.push(Cell {
                 id: cells.len() as u32,
+                key,
                 group: g,
                 values,
                 params,

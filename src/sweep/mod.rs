@@ -1,7 +1,10 @@
 //! Sweep files → validated trials, each with a stable id and seed (MODEL.md §7).
 
+mod diff;
+pub use diff::lines as diff_lines;
 mod expand;
 mod file;
+mod identity;
 
 pub use file::InputError;
 
@@ -44,7 +47,10 @@ pub struct Group {
 /// One point of parameter space: every parameter's value, in registry order.
 #[derive(Clone, Debug)]
 pub struct Cell {
+    /// Where the cell stands in the sweep.
     pub id: u32,
+    /// What the cell is (`identity`): the trials table's `cell`.
+    pub key: u64,
     pub group: usize,
     pub values: Vec<Value>,
     pub params: Params,
@@ -59,7 +65,9 @@ impl Cell {
 /// One trial: a cell, a replicate, and the seed its randomness is keyed by.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Trial {
+    /// What the trial is (`identity`), whatever else the sweep holds.
     pub trial_id: u64,
+    /// The index of its cell in `Sweep::cells`.
     pub cell: u32,
     pub replicate: u32,
     pub seed: u64,
@@ -104,7 +112,7 @@ impl Sweep {
         let mut trials = Vec::with_capacity(total);
         for cell in &cells {
             for replicate in 0..groups[cell.group].replicates {
-                let trial_id = trials.len() as u64;
+                let trial_id = identity::trial_id(cell.key, replicate);
                 trials.push(Trial {
                     trial_id,
                     cell: cell.id,
@@ -112,6 +120,17 @@ impl Sweep {
                     seed: trial_seed(raw.seed, trial_id),
                 });
             }
+        }
+        let mut ids: Vec<u64> = trials.iter().map(|t| t.trial_id).collect();
+        ids.sort_unstable();
+        if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
+            let twins: Vec<&Trial> = trials.iter().filter(|t| t.trial_id == w[0]).collect();
+            let name = |t: &Trial| &groups[cells[t.cell as usize].group].name;
+            return Err(InputError::new(format!(
+                "{origin}: a trial of group `{}` and one of group `{}` have the same id (a hash collision, which for a million trials happens about once in 4·10⁷ sweeps); rename either group",
+                name(twins[0]),
+                name(twins[1])
+            )));
         }
         Ok(Sweep {
             name: raw.name,
@@ -140,5 +159,75 @@ impl Sweep {
     /// Curve bins per trial.
     pub fn bins(&self) -> u32 {
         self.steps.div_ceil(self.bin_steps)
+    }
+
+    /// What every trial of the sweep shares, as a checksum kept with its
+    /// results: name, seed, steps and bins. A sweep that grows keeps it.
+    pub fn id(&self) -> String {
+        let text = format!(
+            "sweep\0{}\0seed={}\0steps={}\0bin_steps={}\0",
+            self.name, self.seed, self.steps, self.bin_steps
+        );
+        crate::output::manifest::xxh3(text.as_bytes())
+    }
+
+    /// Whether `other` runs exactly the trials of this sweep, each with the
+    /// same seed and parameters (its text may differ: comments, order).
+    pub fn same_trials(&self, other: &Sweep) -> bool {
+        self.id() == other.id() && self.trials.len() == other.trials.len() && {
+            let theirs = other.by_id();
+            self.trials.iter().all(|t| {
+                theirs.get(&t.trial_id).is_some_and(|u| {
+                    self.cells[t.cell as usize].values == other.cells[u.cell as usize].values
+                        && t.seed == u.seed
+                })
+            })
+        }
+    }
+
+    /// The trials by id.
+    pub fn by_id(&self) -> std::collections::HashMap<u64, &Trial> {
+        self.trials.iter().map(|t| (t.trial_id, t)).collect()
+    }
+
+    /// Refuses `grown` in place of this sweep (the one a directory was run
+    /// with) if it would change or drop any trial of this one, with what
+    /// differs between the two files; otherwise it may add trials.
+    pub fn check_grows_into(&self, grown: &Sweep) -> Result<(), InputError> {
+        let theirs = grown.by_id();
+        let (mut changed, mut dropped) = (0usize, 0usize);
+        if self.id() == grown.id() {
+            for t in &self.trials {
+                match theirs.get(&t.trial_id) {
+                    None => dropped += 1,
+                    Some(u)
+                        if self.cells[t.cell as usize].values
+                            != grown.cells[u.cell as usize].values =>
+                    {
+                        changed += 1
+                    }
+                    Some(_) => {}
+                }
+            }
+            if changed + dropped == 0 {
+                return Ok(());
+            }
+        } else {
+            changed = self.trials.len();
+        }
+        let mut effect = Vec::new();
+        if changed > 0 {
+            effect.push(format!("change {changed}"));
+        }
+        if dropped > 0 {
+            effect.push(format!("drop {dropped}"));
+        }
+        Err(InputError::new(format!(
+            "{} would {} of the {} trials the directory was run with; a sweep may only grow (more replicates, values, samples or groups). What differs:\n{}",
+            grown.origin,
+            effect.join(" and "),
+            self.trials.len(),
+            diff_lines(&self.source, &grown.source).join("\n")
+        )))
     }
 }

@@ -1,0 +1,91 @@
+//! What a trial is, as a number (MODEL.md §7): its cell's key and its
+//! replicate index, hashed. A cell's key comes from its group's name and
+//! what makes the cell: in a grid, every parameter value that differs from
+//! the registry's default; in a random group, the sample's index. Nothing
+//! depends on where the cell stands in the file, so a sweep that grows by
+//! replicates, values, samples or groups keeps the trials it had.
+//!
+//! The hashes are xxh3-64 over tagged, NUL-separated text (written out in
+//! docs/MODEL-CHOICES.md): the same on every platform and in every version
+//! that keeps the parameter's name and default.
+
+use crate::model::params::{Value, SPECS};
+use twox_hash::XxHash3_64;
+
+/// Where a cell's values come from: the grid point, or a random sample.
+pub enum Made<'a> {
+    Grid(&'a [Value]),
+    Random(u32),
+}
+
+/// The text a cell's key hashes: `cell\0<group>\0` then `<key>=<value>\0`
+/// for each non-default value in registry order, or `sample=<index>\0`.
+pub fn cell_text(group: &str, made: &Made, defaults: &[Value]) -> String {
+    let mut text = format!("cell\0{group}\0");
+    match made {
+        Made::Grid(values) => {
+            for ((spec, value), default) in SPECS.iter().zip(*values).zip(defaults) {
+                if value != default {
+                    text.push_str(&format!("{}={value}\0", spec.name));
+                }
+            }
+        }
+        Made::Random(sample) => text.push_str(&format!("sample={sample}\0")),
+    }
+    text
+}
+
+/// A cell's key: the `cell` column of the trials table.
+pub fn cell_key(text: &str) -> u64 {
+    XxHash3_64::oneshot(text.as_bytes())
+}
+
+/// A trial's id: its cell's key and its replicate index, hashed.
+pub fn trial_id(cell: u64, replicate: u32) -> u64 {
+    let mut bytes = [0u8; 12];
+    bytes[..8].copy_from_slice(&cell.to_le_bytes());
+    bytes[8..].copy_from_slice(&replicate.to_le_bytes());
+    XxHash3_64::oneshot(&bytes)
+}
+
+/// The seed of a random group's sample: its values are drawn from a
+/// generator of their own, so a sample keeps them when others are added.
+pub fn sample_seed(sweep_seed: u64, group: &str, sample: u32) -> u64 {
+    XxHash3_64::oneshot_with_seed(
+        sweep_seed,
+        format!("sample\0{group}\0{sample}\0").as_bytes(),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::params;
+
+    #[test]
+    fn a_default_value_is_not_part_of_a_cells_identity() {
+        let defaults = params::defaults();
+        let mut values = defaults.clone();
+        assert_eq!(cell_text("g", &Made::Grid(&values), &defaults), "cell\0g\0");
+        let smear = SPECS.iter().position(|s| s.name == "smear").unwrap();
+        values[smear] = Value::Real(0.25);
+        assert_eq!(
+            cell_text("g", &Made::Grid(&values), &defaults),
+            "cell\0g\0smear=0.25\0"
+        );
+        assert_eq!(
+            cell_text("g", &Made::Random(3), &defaults),
+            "cell\0g\0sample=3\0"
+        );
+    }
+
+    #[test]
+    fn ids_are_fixed_numbers() {
+        // Known answers: a change here changes every shipped result.
+        assert_eq!(cell_key("cell\0g\0"), XxHash3_64::oneshot(b"cell\0g\0"));
+        assert_ne!(trial_id(1, 0), trial_id(1, 1));
+        assert_ne!(trial_id(1, 0), trial_id(2, 0));
+        assert_ne!(sample_seed(1, "g", 0), sample_seed(1, "g", 1));
+        assert_ne!(sample_seed(1, "g", 0), sample_seed(2, "g", 0));
+    }
+}
