@@ -57,29 +57,119 @@ pub fn reference_trials(trials: usize) -> usize {
     trials.min(32 * rayon::current_num_threads()).max(1)
 }
 
-/// Each backend and the reference, as a table with the ratio to the reference.
-pub fn report(backends: &[&dyn Backend], trials: usize, steps: u32) -> anyhow::Result<String> {
-    let reference = measure(&CpuRef, &sweep(reference_trials(trials), steps))?;
-    let base = reference.trial_steps_per_second();
-    let mut rows = vec![reference];
-    for b in backends {
-        rows.push(measure(*b, &sweep(trials, steps))?);
+/// The median, least and greatest of `repeats` measurements of `backend`
+/// on `sweep`, in trial-steps per second, and the last measure.
+fn repeated(
+    backend: &dyn Backend,
+    sweep: &Sweep,
+    repeats: u32,
+) -> anyhow::Result<(f64, f64, f64, Measure)> {
+    let mut rates = Vec::new();
+    let mut last = None;
+    for _ in 0..repeats.max(1) {
+        let m = measure(backend, sweep)?;
+        rates.push(m.trial_steps_per_second());
+        last = Some(m);
     }
-    let mut s = format!(
-        "{:<34} {:>7} {:>7} {:>9} {:>16} {:>12} {:>8}\n",
-        "backend", "trials", "steps", "seconds", "trial-steps/s", "bytes/trial", "× ref"
-    );
-    for m in &rows {
-        s += &format!(
-            "{:<34} {:>7} {:>7} {:>9.2} {:>16.3e} {:>12} {:>8.1}\n",
-            m.backend,
-            m.trials,
-            m.steps,
-            m.seconds,
-            m.trial_steps_per_second(),
-            m.bytes_per_trial,
-            m.trial_steps_per_second() / base
-        );
+    rates.sort_by(f64::total_cmp);
+    let n = rates.len();
+    let median = if n % 2 == 1 {
+        rates[n / 2]
+    } else {
+        (rates[n / 2 - 1] + rates[n / 2]) / 2.0
+    };
+    Ok((
+        median,
+        rates[0],
+        rates[n - 1],
+        last.expect("at least one measure"),
+    ))
+}
+
+/// Each backend and the reference, `repeats` times each, as a table of the
+/// median rate with its least and greatest, and the ratio of medians to the
+/// reference's.
+pub fn report(
+    backends: &[&dyn Backend],
+    trials: usize,
+    steps: u32,
+    repeats: u32,
+) -> anyhow::Result<String> {
+    let mut rows = vec![[
+        "backend",
+        "trials",
+        "steps",
+        "median",
+        "min",
+        "max",
+        "bytes/trial",
+        "× ref",
+    ]
+    .map(String::from)
+    .to_vec()];
+    let reference = sweep(reference_trials(trials), steps);
+    let measured = std::iter::once((&CpuRef as &dyn Backend, &reference));
+    let own = sweep(trials, steps);
+    let mut base = None;
+    for (backend, s) in measured.chain(backends.iter().map(|b| (*b, &own))) {
+        let (median, min, max, m) = repeated(backend, s, repeats)?;
+        let base = *base.get_or_insert(median);
+        rows.push(vec![
+            backend.label(),
+            m.trials.to_string(),
+            m.steps.to_string(),
+            crate::progress::number(median),
+            crate::progress::number(min),
+            crate::progress::number(max),
+            crate::memory::bytes(m.bytes_per_trial),
+            format!("{:.1}", median / base),
+        ]);
     }
-    Ok(s)
+    Ok(crate::table::aligned(&rows, &[0], ""))
+}
+
+/// About how long `sweep` takes on `backend` here, from short runs of a
+/// spread of its own trials (a second or two): seconds, and what was run.
+/// Two lengths of run separate a trial's fixed cost (its calibration, its
+/// share of a batch's set-up) from its cost per step.
+pub fn estimate(backend: &dyn Backend, sweep: &Sweep) -> anyhow::Result<(f64, String)> {
+    let short = sweep.steps.min(250);
+    let mut sample = sweep.clone();
+    let mut timed = |n: usize, steps: u32| -> anyhow::Result<Measure> {
+        let stride = (sweep.trials.len() / n).max(1);
+        sample.trials = sweep
+            .trials
+            .iter()
+            .step_by(stride)
+            .take(n)
+            .copied()
+            .collect();
+        sample.steps = steps;
+        sample.bin_steps = steps;
+        measure(backend, &sample)
+    };
+    // Enough trials to fill a batch of the backend's, up to a budget of time.
+    let most = sweep.trials.len().min(backend.batch_size(sweep)).max(1);
+    let mut n = rayon::current_num_threads().min(most);
+    let first = loop {
+        let m = timed(n, short)?;
+        if m.seconds > 0.25 || n == most {
+            break m;
+        }
+        n = (n * 4).min(most);
+    };
+    let per_trial = |m: &Measure| m.seconds / m.trials as f64;
+    let long = (2 * short).min(sweep.steps);
+    let (fixed, per_step, lengths) = if long > short {
+        let second = timed(n, long)?;
+        let per_step =
+            ((per_trial(&second) - per_trial(&first)) / f64::from(long - short)).max(0.0);
+        let fixed = (per_trial(&first) - per_step * f64::from(short)).max(0.0);
+        (fixed, per_step, format!("{short} and {long}"))
+    } else {
+        (0.0, per_trial(&first) / f64::from(short), short.to_string())
+    };
+    let batches = sweep.trials.len().div_ceil(n) as f64;
+    let seconds = batches * n as f64 * (fixed + per_step * f64::from(sweep.steps));
+    Ok((seconds, format!("{n} trials × {lengths} steps")))
 }

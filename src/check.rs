@@ -370,7 +370,7 @@ pub enum Subject<'a> {
 impl Subject<'_> {
     fn name(&self) -> String {
         match self {
-            Subject::Gpu(g) => g.adapter_name(),
+            Subject::Gpu(g) => g.label(),
             Subject::Cpu { .. } => "cpu".into(),
         }
     }

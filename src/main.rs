@@ -24,19 +24,28 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Run a sweep and write its results as Parquet datasets.
+    #[command(after_long_help = "Examples:
+  hfsweep run sweeps/paper.toml                     # into results/paper, on the best backend
+  hfsweep run sweeps/paper.toml --backend cpu --out /tmp/paper
+  hfsweep run sweeps/paper.toml --resume            # after a stop, or after growing the sweep
+  hfsweep run sweeps/dense.toml --shard 3/8 --out results/dense/shard-3")]
     Run {
         /// The sweep file (TOML), e.g. sweeps/paper.toml.
         sweep: PathBuf,
         /// Output directory [default: results/<sweep name>].
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Where the trials run: the GPU if an adapter is found, else the
+        /// fast CPU backend (auto); the GPU; the fast CPU backend; or the
+        /// dense CPU reference.
         #[arg(long, value_enum, default_value_t = Choice::Auto)]
         backend: Choice,
         /// Replace the results in a non-empty output directory.
         #[arg(long, conflicts_with = "resume")]
         force: bool,
-        /// Continue an interrupted run of the same sweep in --out: only the
-        /// trials not yet written run.
+        /// Continue the run in --out: only the trials not yet written run.
+        /// The sweep file may have grown since (more replicates, values,
+        /// samples or groups); a change to trials already run is refused.
         #[arg(long)]
         resume: bool,
         /// Run shard K of N (1 ≤ K ≤ N): every N-th trial, spread over all
@@ -56,7 +65,11 @@ enum Command {
     },
     /// Draw the paper's Figure 2, learning curves and a heatmap of a results
     /// directory (PNG and SVG, with each figure's numbers as CSV).
+    #[command(after_long_help = "Examples:
+  hfsweep plot results/paper
+  hfsweep plot results/dense --by p_feedback --x smear --y p_correct --out figs")]
     Plot {
+        /// A results directory (written by `run` or `merge`).
         dir: PathBuf,
         /// Where to write the figures [default: DIR/figures].
         #[arg(long)]
@@ -64,15 +77,19 @@ enum Command {
         /// Draw one learning curve per level of this key instead of per cell.
         #[arg(long)]
         by: Option<String>,
-        /// The heatmap's axes [default: the first two swept parameters].
+        /// The heatmap's x axis [default: the first swept parameter].
         #[arg(long)]
         x: Option<String>,
+        /// The heatmap's y axis [default: the second swept parameter].
         #[arg(long)]
         y: Option<String>,
     },
     /// Write one self-contained HTML page of a results directory: the sweep,
     /// the tables, the figures and, for the paper's sweep, the paper's claims.
+    #[command(after_long_help = "Example:
+  hfsweep report results/paper && xdg-open results/paper/report.html")]
     Report {
+        /// A results directory (written by `run` or `merge`).
         dir: PathBuf,
         /// The page to write [default: DIR/report.html].
         #[arg(long)]
@@ -80,9 +97,13 @@ enum Command {
     },
     /// Compact the parts of one or more results directories of the same sweep
     /// (e.g. a cluster's shards) into one file per table.
+    #[command(after_long_help = "Example:
+  hfsweep merge results/dense/shard-* --out results/dense/merged")]
     Merge {
+        /// The results directories to merge: shards or resumed runs of one sweep.
         #[arg(required = true)]
         dirs: Vec<PathBuf>,
+        /// The directory to write the merged results into (new or empty).
         #[arg(long)]
         out: PathBuf,
         /// Replace the results in a non-empty output directory.
@@ -90,7 +111,11 @@ enum Command {
         force: bool,
     },
     /// Cross-check the GPU (or the fast CPU) backend against the CPU reference (exit 1 if any check fails).
+    #[command(after_long_help = "Examples:
+  hfsweep check sweeps/paper.toml
+  hfsweep check sweeps/smoke.toml --backend cpu --trials 4 --steps 200")]
     Check {
+        /// The sweep whose trials are checked (a spread of its cells).
         sweep: PathBuf,
         /// The backend to check against the reference: gpu or cpu.
         #[arg(long, value_enum, default_value_t = Checked::Gpu)]
@@ -106,21 +131,33 @@ enum Command {
     },
     /// Measure each backend's trial-steps per second on a synthetic sweep,
     /// beside the dense CPU reference.
+    #[command(after_long_help = "Examples:
+  hfsweep bench
+  hfsweep bench --backend cpu --trials 4096 --steps 2000 --repeats 5")]
     Bench {
         /// The backends to measure (repeat the flag for several).
         #[arg(long, value_enum, default_values_t = [Choice::Cpu, Choice::Gpu])]
         backend: Vec<Choice>,
+        /// Trials of the synthetic sweep (the reference runs fewer).
         #[arg(long, default_value_t = 1024, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
         trials: u32,
+        /// Steps per trial.
         #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
         steps: u32,
+        /// Measurements per backend; the median is reported, with min and max.
+        #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
+        repeats: u32,
         #[command(flatten)]
         how: BackendArgs,
     },
     /// List the GPU adapters wgpu finds, best first, with their limits.
     Devices,
-    /// Show what a sweep will run, and the memory it needs, without running it.
+    /// Show what a sweep will run, the memory it needs and about how long it
+    /// will take, without running it.
+    #[command(after_long_help = "Example:
+  hfsweep plan sweeps/dense.toml")]
     Plan {
+        /// The sweep file (TOML).
         sweep: PathBuf,
         #[command(flatten)]
         how: BackendArgs,
@@ -128,12 +165,19 @@ enum Command {
     /// List every model parameter a sweep file can set, with its default and range.
     Params,
     /// Mean and standard error of the final error for each cell of a results directory.
+    #[command(after_long_help = "Examples:
+  hfsweep summarize results/paper
+  hfsweep summarize results/paper --by p_feedback
+  hfsweep summarize results/paper --format csv > paper.csv")]
     Summarize {
+        /// A results directory (written by `run` or `merge`).
         dir: PathBuf,
         /// Pool the feedback cells by the levels of these keys (comma-separated),
         /// as the paper's marginal tables, e.g. --by p_feedback or --by p_correct,smear.
         #[arg(long, value_delimiter = ',')]
         by: Vec<String>,
+        /// An aligned table to read, or CSV or JSON for other tools (full
+        /// precision, the same columns).
         #[arg(long, value_enum, default_value_t = Format::Table)]
         format: Format,
     },
@@ -259,6 +303,28 @@ fn parse_bytes(s: &str) -> Result<u64, String> {
     Ok((x * scale as f64) as u64)
 }
 
+/// Mesa's Vulkan drivers print "XDG_RUNTIME_DIR is invalid or not set" to
+/// the terminal wherever it is (a Slurm job, ssh without a session, a
+/// container), though the engine shows nothing on a display. A private
+/// directory of the user's keeps that noise away; adapter errors still show.
+#[cfg(unix)]
+fn quiet_vulkan_loader() {
+    use std::os::unix::fs::PermissionsExt;
+    let set = std::env::var_os("XDG_RUNTIME_DIR");
+    if set.is_some_and(|d| std::path::Path::new(&d).is_dir()) {
+        return;
+    }
+    // SAFETY: getuid has no preconditions.
+    let uid = unsafe { libc::getuid() };
+    let dir = std::env::temp_dir().join(format!("hfsweep-runtime-{uid}"));
+    let private = std::fs::create_dir_all(&dir).is_ok()
+        && std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700)).is_ok();
+    if private {
+        // Before any thread starts, so no other thread reads the environment.
+        std::env::set_var("XDG_RUNTIME_DIR", &dir);
+    }
+}
+
 fn main() -> ExitCode {
     // A reader that stops early (`| head`) ends the command quietly, as it
     // does `cat`: SIGPIPE's default action instead of Rust's ignoring it and
@@ -268,6 +334,8 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    #[cfg(unix)]
+    quiet_vulkan_loader();
     let cli = Cli::parse();
     match execute(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
@@ -324,6 +392,12 @@ fn execute(command: Command) -> anyhow::Result<()> {
             eprintln!("{picked}");
             for note in &claim.notes {
                 eprintln!("warning: {note}");
+            }
+            if let Some(earlier) = claim.grew {
+                eprintln!(
+                    "the sweep grew from {earlier} to {} trials; those already run are kept",
+                    sweep.trials.len()
+                );
             }
             let share = match shard {
                 Some(s) => format!(" (shard {}/{})", s.k, s.n),
@@ -415,9 +489,12 @@ fn execute(command: Command) -> anyhow::Result<()> {
                 backends.push(g);
             }
             print!("{}", hfsweep::plan::describe(&sweep, &backends));
-            if let Err(e) = gpu {
+            if let Err(e) = &gpu {
                 println!("  gpu: none ({e:#})");
             }
+            // The dense reference is for checking, not for sweeps: not timed.
+            backends.retain(|b| b.name() != "cpu-ref");
+            print!("{}", hfsweep::plan::estimates(&sweep, &backends)?);
             Ok(())
         }
         Command::Check {
@@ -452,6 +529,7 @@ fn execute(command: Command) -> anyhow::Result<()> {
             backend,
             trials,
             steps,
+            repeats,
             how,
         } => {
             let options = how.into_options();
@@ -469,10 +547,13 @@ fn execute(command: Command) -> anyhow::Result<()> {
             }
             let refs: Vec<&dyn backend::Backend> = picked.iter().map(|b| b.as_ref()).collect();
             eprintln!(
-                "measuring {trials} trials × {steps} steps (the reference on {} trials)",
+                "measuring {trials} trials × {steps} steps {repeats} times each (the reference on {} trials); rates in trial-steps per second",
                 hfsweep::bench::reference_trials(trials as usize)
             );
-            print!("{}", hfsweep::bench::report(&refs, trials as usize, steps)?);
+            print!(
+                "{}",
+                hfsweep::bench::report(&refs, trials as usize, steps, repeats)?
+            );
             Ok(())
         }
         Command::Devices => {
@@ -482,8 +563,9 @@ fn execute(command: Command) -> anyhow::Result<()> {
             }
             for a in adapters {
                 println!(
-                    "{} ({}, {}, {})\n  max_storage_buffer_binding_size {}, max_buffer_size {}, max_compute_workgroups_per_dimension {}",
+                    "{} ({}, {}, {}, {})\n  max_storage_buffer_binding_size {}, max_buffer_size {}, max_compute_workgroups_per_dimension {}",
                     a.name,
+                    if a.hardware { "hardware" } else { "software" },
                     a.kind,
                     a.backend,
                     a.driver,

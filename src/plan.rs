@@ -72,6 +72,34 @@ pub fn describe(sweep: &Sweep, backends: &[&dyn Backend]) -> String {
     s
 }
 
+/// About how long the sweep takes on each backend here, each estimated
+/// from a short run of a spread of its trials.
+pub fn estimates(sweep: &Sweep, backends: &[&dyn Backend]) -> anyhow::Result<String> {
+    let mut rows = Vec::new();
+    for backend in backends {
+        let (seconds, measured) = crate::bench::estimate(*backend, sweep)?;
+        rows.push(vec![
+            backend.label(),
+            format!("about {}", duration(seconds)),
+            format!("(from {measured})"),
+        ]);
+    }
+    Ok(format!(
+        "time, estimated from a short run on this machine:\n{}",
+        crate::table::aligned(&rows, &[0, 1, 2], "  ")
+    ))
+}
+
+/// A duration for reading: `40 s`, `12 min`, `3.5 h`, `2.1 days`.
+fn duration(seconds: f64) -> String {
+    match seconds {
+        s if s < 90.0 => format!("{} s", s.ceil().max(1.0)),
+        s if s < 5400.0 => format!("{:.0} min", s / 60.0),
+        s if s < 172_800.0 => format!("{:.1} h", s / 3600.0),
+        s => format!("{:.1} days", s / 86_400.0),
+    }
+}
+
 /// Every parameter as a Markdown table: key, MODEL.md section, default, range, meaning.
 pub fn parameters() -> String {
     let mut s =

@@ -137,6 +137,11 @@ fn plain_lines(count: &Count, interval: Duration) {
 
 /// A rate for reading: `853 k trial-steps/s`, `1.61 M trial-steps/s`.
 pub fn rate(per_sec: f64) -> String {
+    format!("{} trial-steps/s", number(per_sec))
+}
+
+/// A large number for reading, to three digits: `853 k`, `1.61 M`.
+pub fn number(per_sec: f64) -> String {
     let (scale, unit) = [(1e9, " G"), (1e6, " M"), (1e3, " k")]
         .into_iter()
         .find(|(s, _)| per_sec >= *s)
@@ -149,7 +154,7 @@ pub fn rate(per_sec: f64) -> String {
     } else {
         0
     };
-    format!("{v:.digits$}{unit} trial-steps/s")
+    format!("{v:.digits$}{unit}")
 }
 
 /// h:mm:ss.

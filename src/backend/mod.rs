@@ -19,6 +19,12 @@ pub trait Backend: Sync {
     /// What the `backend` column and the run's messages call this backend.
     fn name(&self) -> String;
 
+    /// The name, and for a GPU whether its adapter is hardware or software,
+    /// for messages and tables.
+    fn label(&self) -> String {
+        self.name()
+    }
+
     /// Bytes of state one trial of `sweep` needs while it runs.
     fn bytes_per_trial(&self, sweep: &Sweep) -> u64;
 
@@ -112,17 +118,14 @@ pub fn select(choice: Choice, options: &Options) -> anyhow::Result<(Box<dyn Back
     match choice {
         Choice::Gpu => {
             let g = open()?;
-            let line = format!("backend: {}", g.adapter_name());
+            let line = format!("backend: {}", g.label());
             Ok((Box::new(g), line))
         }
         Choice::Auto => {
             let hardware = gpu::adapters().iter().any(|a| a.hardware);
             if hardware || options.adapter.is_some() {
                 if let Ok(g) = open() {
-                    let line = format!(
-                        "backend: {} (auto: a GPU adapter was found)",
-                        g.adapter_name()
-                    );
+                    let line = format!("backend: {} (auto: a GPU adapter was found)", g.label());
                     return Ok((Box::new(g), line));
                 }
             }

@@ -7,6 +7,18 @@
 #   # when all tasks are done:
 #   hfsweep merge results/dense/shard-* --out results/dense/merged
 #
+# Size a task to your nodes and sweep: the #SBATCH lines below are defaults,
+# and options on the sbatch line override them. `hfsweep plan SWEEP` gives
+# the memory of a batch per backend and an estimate of the run's time; a
+# task needs a batch's memory and some 200 MB besides, and its time is the
+# estimate over the number of tasks. For example, on 4-core nodes:
+#
+#   sbatch --array=0-15 --cpus-per-task=4 --mem=4G --time=00:30:00 \
+#       sweeps/slurm/array.sh sweeps/dense.toml --backend cpu
+#
+# A request larger than any node is refused by sbatch ("Requested node
+# configuration is not available"): lower --cpus-per-task and --mem.
+#
 #SBATCH --job-name=hfsweep
 #SBATCH --cpus-per-task=16
 #SBATCH --mem=32G

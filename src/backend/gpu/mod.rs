@@ -659,6 +659,15 @@ impl Backend for Gpu {
         self.adapter_name()
     }
 
+    fn label(&self) -> String {
+        let kind = if self.is_software() {
+            "software adapter"
+        } else {
+            "hardware adapter"
+        };
+        format!("{} ({kind})", self.adapter_name())
+    }
+
     fn bytes_per_trial(&self, sweep: &Sweep) -> u64 {
         self.groups(sweep, &sweep.trials)
             .iter()
