@@ -265,6 +265,16 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<Merged
                 String::new()
             }
         ),
-        warnings: data.into_iter().flat_map(|d| d.warnings).collect(),
+        // The summary says what the merge misses; an input's own count of
+        // missing trials (a shard's are the other shards') would mislead.
+        warnings: data
+            .into_iter()
+            .flat_map(|mut d| {
+                if d.missing > 0 {
+                    d.warnings.pop();
+                }
+                d.warnings
+            })
+            .collect(),
     })
 }

@@ -19,8 +19,11 @@ pub struct Dataset {
     pub sweep: Sweep,
     /// Every manifest, with its file name, in name order.
     pub manifests: Vec<(String, Manifest)>,
-    /// What a reader should be told: missing trials, ignored files.
+    /// What a reader should be told: ignored files, and last, if any are
+    /// missing, how many trials are (`missing`).
     pub warnings: Vec<String>,
+    /// How many of the sweep's trials no manifest lists.
+    pub missing: usize,
 }
 
 fn refuse(message: String) -> anyhow::Error {
@@ -132,6 +135,7 @@ impl Dataset {
             ));
         }
         let held = owner.len() as u64;
+        let missing = (total - held) as usize;
         if held < total {
             warnings.push(format!(
                 "{}: holds {held} of the sweep's {total} trials; {} not yet run (run the sweep again with --resume, every shard for a sharded run)",
@@ -145,6 +149,7 @@ impl Dataset {
             sweep,
             manifests,
             warnings,
+            missing,
         })
     }
 
