@@ -133,7 +133,7 @@ pub fn report(
 /// Two lengths of run separate a trial's fixed cost (its calibration, its
 /// share of a batch's set-up) from its cost per step.
 pub fn estimate(backend: &dyn Backend, sweep: &Sweep) -> anyhow::Result<(f64, String)> {
-    let short = sweep.steps.min(250);
+    let short = sweep.steps.min(100);
     let mut sample = sweep.clone();
     let mut timed = |n: usize, steps: u32| -> anyhow::Result<Measure> {
         let stride = (sweep.trials.len() / n).max(1);
@@ -148,9 +148,14 @@ pub fn estimate(backend: &dyn Backend, sweep: &Sweep) -> anyhow::Result<(f64, St
         sample.bin_steps = steps;
         measure(backend, &sample)
     };
-    // Enough trials to fill a batch of the backend's, up to a budget of time.
+    // Enough trials to fill a batch of the backend's, up to a budget of
+    // time; a GPU's batch runs in lockstep, so it is timed whole.
     let most = sweep.trials.len().min(backend.batch_size(sweep)).max(1);
-    let mut n = rayon::current_num_threads().min(most);
+    let mut n = if backend.states_in_host_memory() {
+        rayon::current_num_threads().min(most)
+    } else {
+        most
+    };
     let first = loop {
         let m = timed(n, short)?;
         if m.seconds > 0.25 || n == most {

@@ -1,7 +1,9 @@
 //! The real binary, end to end: exit statuses, output files, summaries, and
 //! the Parquet files read back by pyarrow and duckdb.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use common::scratch;
 use std::process::{Command, Output};
 
 fn hfsweep(args: &[&str]) -> Output {
@@ -20,12 +22,6 @@ fn stdout(o: &Output) -> String {
 }
 
 /// A fresh directory under the target directory, removed first if it exists.
-fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
-
 #[test]
 fn run_then_summarize_the_smoke_sweep() {
     let out = scratch("cli-smoke");
@@ -235,16 +231,7 @@ fn plan_describes_the_paper_sweep() {
 
 #[test]
 fn summarize_formats_agree_on_names_and_types() {
-    let out = scratch("cli-formats");
-    let o = hfsweep(&[
-        "run",
-        "sweeps/smoke.toml",
-        "--backend",
-        "cpu",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let out = common::results("sweeps/smoke.toml", "cli-formats");
     let dir = out.to_str().unwrap();
     for by in [None, Some("p_feedback")] {
         let mut args = vec!["summarize", dir];
@@ -321,16 +308,7 @@ fn off_a_terminal_progress_is_a_plain_line_every_interval() {
 
 #[test]
 fn a_wrong_key_is_blamed_on_its_own_flag() {
-    let out = scratch("cli-flags");
-    let o = hfsweep(&[
-        "run",
-        "sweeps/smoke.toml",
-        "--backend",
-        "cpu",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let out = common::results("sweeps/smoke.toml", "cli-flags");
     let dir = out.to_str().unwrap();
     let figures = out.join("figures");
     for (flag, args) in [
@@ -381,16 +359,7 @@ fn a_wrong_key_is_blamed_on_its_own_flag() {
 
 #[test]
 fn a_reader_that_stops_early_ends_the_command_quietly() {
-    let out = scratch("cli-pipe");
-    let o = hfsweep(&[
-        "run",
-        "sweeps/smoke.toml",
-        "--backend",
-        "cpu",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let out = common::results("sweeps/smoke.toml", "cli-pipe");
     let (reader, writer) = std::io::pipe().unwrap();
     drop(reader);
     let o = Command::new(env!("CARGO_BIN_EXE_hfsweep"))
