@@ -50,6 +50,9 @@ struct TrialParams {
     p_correct: f32,
     smear: f32,
     feedback_scale: f32,
+    perception_threshold: f32,
+    feedback_delay: u32,
+    delay_jitter: u32,
 }
 
 struct TrialState {
@@ -65,6 +68,8 @@ struct TrialState {
     final_sum: f32,
     final_comp: f32,
     pad: u32,
+    // The feedback on its way (model/feedback.rs's ring).
+    pending: array<f32, PENDING>,
 }
 
 fn trial_key(p: TrialParams) -> vec2<u32> {

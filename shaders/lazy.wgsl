@@ -108,7 +108,7 @@ fn lazy_scalar_stage(trial: u32, t: u32) -> u32 {
         return 1u;
     }
     // §4.2, §1, §5, §2, §3: act, move, feedback, and s_{t+1}.
-    let tr = transition(p, t, st, mu, sigma);
+    let tr = transition(p, t, &st, mu, sigma);
     tiles_active(tr.s, next);
     // §4.3: the TD error, V(s_{t+1}) with the weights before this step's update.
     var v_next = 0.0;

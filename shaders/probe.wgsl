@@ -92,18 +92,36 @@ fn probe_tiles(@builtin(global_invocation_id) id: vec3<u32>) {
     tiles_active(vec2<f32>(real(a + 1u), real(a + 2u)), config.active_count * i);
 }
 
-// §5: in = trial, t, θ, θ', θ*', H; out = h, H'.
+// §5 and TRAINERS.md §A: in = trial, t, θ, θ', θ*', H, a pattern of 64
+// bits; out = h, H', the lateness at t, and Σ_k (k + 1)·h received at step
+// t + k for k < 128, a ring starting empty and given ±1 where the pattern
+// says (bit k mod 64, its sign by bit k + 1).
 @compute @workgroup_size(64)
 fn probe_feedback(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
     if (i >= config.trials) {
         return;
     }
-    let a = 6u * i;
+    let a = 8u * i;
     let p = params[input[a]];
-    let h = trainer_feedback(p, input[a + 1u], real(a + 2u), real(a + 3u), real(a + 4u));
-    put(2u * i, h);
-    put(2u * i + 1u, trainer_smear(p, real(a + 5u), h));
+    let t = input[a + 1u];
+    let h = trainer_feedback(p, t, real(a + 2u), real(a + 3u), real(a + 4u));
+    let o = 4u * i;
+    put(o, h);
+    put(o + 1u, trainer_smear(p, real(a + 5u), h));
+    output[o + 2u] = trainer_lateness(p, t);
+    var st: TrialState;
+    var sum = 0.0;
+    for (var k = 0u; k < 128u; k++) {
+        let word = input[a + 6u + (k / 32u) % 2u];
+        let next = input[a + 6u + ((k + 1u) / 32u) % 2u];
+        var given = 0.0;
+        if (((word >> (k % 32u)) & 1u) != 0u) {
+            given = select(-1.0, 1.0, ((next >> ((k + 1u) % 32u)) & 1u) != 0u);
+        }
+        sum += f32(k + 1u) * trainer_receive(p, &st, t + k, given);
+    }
+    put(o + 3u, sum);
 }
 
 // §4: in = trial, t, μ, w_σᵀx; out = σ, a.

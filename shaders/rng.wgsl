@@ -9,6 +9,7 @@ const PURPOSE_POLICY: u32 = 1u;
 const PURPOSE_EMG: u32 = 2u;
 const PURPOSE_FEEDBACK_GIVEN: u32 = 3u;
 const PURPOSE_FEEDBACK_CORRECT: u32 = 4u;
+const PURPOSE_FEEDBACK_DELAY: u32 = 7u;
 
 // The high and low words of the 64-bit product a·b, from 16-bit halves (WGSL has no u64).
 fn mulhilo(a: u32, b: u32) -> vec2<u32> {

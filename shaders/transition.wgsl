@@ -8,25 +8,28 @@ struct Transition {
     theta: f32,
     error: f32,
     mdp_reward: f32,
+    given: f32,
     feedback: f32,
     human: f32,
     smoothed: array<f32, 8>,
     s: vec2<f32>,
 }
 
-fn transition(p: TrialParams, t: u32, st: TrialState, mu: f32, sigma: f32) -> Transition {
+// The feedback on its way moves in `st`; the caller keeps it only if the step is finite.
+fn transition(p: TrialParams, t: u32, st: ptr<function, TrialState>, mu: f32, sigma: f32) -> Transition {
     var tr: Transition;
     // §4.2: act; §1: the arm moves and the MDP rewards.
     tr.action = agent_action(p, mu, sigma, t);
-    tr.theta = task_step(p, st.theta, tr.action);
+    tr.theta = task_step(p, (*st).theta, tr.action);
     let target_next = task_target(p, t + 1u);
     tr.error = abs(tr.theta - target_next);
     tr.mdp_reward = task_reward(p, tr.error);
-    // §5: the human's feedback, smeared.
-    tr.feedback = trainer_feedback(p, t, st.theta, tr.theta, target_next);
-    tr.human = trainer_smear(p, st.human, tr.feedback);
+    // §5: the human's feedback, on its way (TRAINERS.md §A), smeared.
+    tr.given = trainer_feedback(p, t, (*st).theta, tr.theta, target_next);
+    tr.feedback = trainer_receive(p, st, t, tr.given);
+    tr.human = trainer_smear(p, (*st).human, tr.feedback);
     // §2, §3: s_{t+1}.
-    var smoothed = st.smoothed;
+    var smoothed = (*st).smoothed;
     emg_advance(p, &smoothed, emg_posture(p, t + 1u), t + 1u, PURPOSE_EMG);
     tr.smoothed = smoothed;
     tr.s = vec2<f32>(emg_observe(p, tr.smoothed), task_normalize(p, tr.theta));
@@ -41,7 +44,8 @@ fn record_step(trial: u32, t: u32, st: ptr<function, TrialState>, tr: Transition
     bins[b + BIN_TRACKING_ERROR] += tr.error;
     bins[b + BIN_MDP_REWARD] += tr.mdp_reward;
     bins[b + BIN_HUMAN_REWARD] += tr.human;
-    bins[b + BIN_FEEDBACK_COUNT] += select(0.0, 1.0, tr.feedback != 0.0);
+    bins[b + BIN_FEEDBACK_COUNT] += select(0.0, 1.0, tr.given != 0.0);
+    bins[b + BIN_FEEDBACK_RECEIVED] += tr.feedback;
     bins[b + BIN_SIGMA] += sigma;
     bins[b + BIN_STEPS] += 1.0;
     if (t >= config.final_from) {

@@ -36,6 +36,49 @@ fn one_step_and_short_lockstep_agree_with_the_reference() {
 }
 
 #[test]
+fn late_and_unseen_feedback_agree_with_the_reference() {
+    let Some(g) = gpu(None) else { return };
+    let s = Sweep::load(Path::new("sweeps/trainers-smoke.toml")).unwrap();
+    let trials = check::spread(&s, 9);
+    let (text, ok) = check::one_step(&g, &s, &trials, &[0, 1, 10, 100]).unwrap();
+    assert!(ok, "{text}");
+    let (text, ok) = check::one_step_lazy(&g, &s, &trials, &[0, 1, 10, 100, 399]).unwrap();
+    assert!(ok, "{text}");
+    let (text, ok) = check::lockstep(
+        &check::Subject::Gpu(&g),
+        &s,
+        &trials,
+        check::LOCKSTEP_HORIZON,
+    )
+    .unwrap();
+    assert!(ok, "{text}");
+    let (text, ok) = check::statistical(&g, &s, &s.trials).unwrap();
+    assert!(ok, "{text}");
+    // Cells of every delay, jitter and threshold share one batch.
+    let mixed: Vec<_> = (0..s.cells.len())
+        .map(|c| *s.trials.iter().find(|t| t.cell as usize == c).unwrap())
+        .collect();
+    let together = g.run(&s, &mixed, &|_| ()).unwrap();
+    for (t, o) in mixed.iter().zip(&together) {
+        assert_eq!(&g.run(&s, std::slice::from_ref(t), &|_| ()).unwrap()[0], o);
+    }
+    // Late feedback arrives: what is received sums to what was given, less
+    // what was due after the last step.
+    let late = together
+        .iter()
+        .zip(&mixed)
+        .find(|(_, t)| s.cells[t.cell as usize].params.feedback_delay == 7)
+        .unwrap()
+        .0;
+    let given: u32 = late.bins.iter().map(|b| b.feedback_count).sum();
+    let received: i32 = late.bins.iter().map(|b| b.feedback_received.abs()).sum();
+    assert!(
+        given > 0 && received > 0,
+        "{given} given, {received} received"
+    );
+}
+
+#[test]
 fn whole_runs_agree_statistically() {
     let Some(g) = gpu(None) else { return };
     let s = smoke();

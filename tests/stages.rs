@@ -163,28 +163,67 @@ fn the_tiles_match_the_cpu_exactly() {
 
 #[test]
 fn the_trainer_matches_the_cpu_exactly() {
-    let models = models();
+    // Every cell of both sweeps: on time and late, with jitter and a threshold.
+    let mut models = models();
+    let s = Sweep::load(Path::new("sweeps/trainers-smoke.toml")).unwrap();
+    models.extend(s.trials.iter().step_by(4).map(|t| s.model(t)));
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let mut input = Vec::new();
     for i in 0..CASES {
         input.push((i % models.len()) as u32);
         input.push(rng.random_range(0..2_000_000));
-        input.extend((0..3).map(|_| rng.random_range(-1.5f32..1.5).to_bits()));
+        // θ, θ′ and θ*′, the change of the error sometimes below 0.01.
+        let theta: f32 = rng.random_range(-1.5..1.5);
+        let step = if rng.random_bool(0.5) { 0.02 } else { 0.3 };
+        input.extend(
+            [
+                theta,
+                theta + rng.random_range(-step..step),
+                rng.random_range(-1.5..1.5),
+            ]
+            .map(f32::to_bits),
+        );
         input.push(rng.random_range(-3f32..3.0).to_bits());
+        input.extend([rng.random::<u32>(), rng.random::<u32>()]);
     }
-    let Some(out) = probe("probe_feedback", &models, &input, CASES, 2) else {
+    let Some(out) = probe("probe_feedback", &models, &input, CASES, 4) else {
         return;
     };
-    let mut given = 0;
-    for (i, (c, o)) in input.chunks(6).zip(out.output.chunks(2)).enumerate() {
+    let (mut given, mut unseen, mut late) = (0, 0, 0);
+    for (i, (c, o)) in input.chunks(8).zip(out.output.chunks(4)).enumerate() {
         let tr = &models[c[0] as usize].trainer;
         let key = models[c[0] as usize].key;
-        let h = tr.feedback(key, c[1], f(c[2]), f(c[3]), f(c[4]));
+        let t = c[1];
+        let h = tr.feedback(key, t, f(c[2]), f(c[3]), f(c[4]));
         assert_eq!(f(o[0]), h, "h, case {i}");
         close("H", i, f(o[1]), tr.smear(f(c[5]), h), 1e-6);
+        assert_eq!(o[2], tr.lateness(key, t), "lateness, case {i}");
+        let mut pending = [0.0; hfsweep::model::feedback::PENDING];
+        let mut sum = 0.0f32;
+        for k in 0..128u32 {
+            let bit = |k: u32| (c[6 + ((k / 32) % 2) as usize] >> (k % 32)) & 1 != 0;
+            let g = if bit(k) {
+                if bit(k + 1) {
+                    1.0
+                } else {
+                    -1.0
+                }
+            } else {
+                0.0
+            };
+            sum += (k + 1) as f32 * tr.receive(&mut pending, key, t + k, g);
+        }
+        assert_eq!(f(o[3]), sum, "received, case {i}");
         given += usize::from(h != 0.0);
+        let seen = tr.threshold == 0.0
+            || ((f(c[3]) - f(c[4])).abs() - (f(c[2]) - f(c[4])).abs()).abs() >= tr.threshold;
+        unseen += usize::from(!seen && tr.p_feedback > 0.0);
+        late += usize::from(tr.lateness(key, t) > 0);
     }
-    assert!(given > 0, "no case gave feedback: the test tests nothing");
+    assert!(
+        given > 0 && unseen > 0 && late > 0,
+        "{given} given, {unseen} unseen, {late} late: the test tests too little"
+    );
 }
 
 #[test]

@@ -6,6 +6,7 @@
 use super::trial::Stepper;
 use super::StepReport;
 use crate::model::emg::CHANNELS;
+use crate::model::feedback::PENDING;
 use crate::model::learn::{self, Update};
 use crate::model::{Model, Start};
 
@@ -27,6 +28,8 @@ pub struct State {
     pub smoothed: [f32; CHANNELS],
     /// H_t, the smeared human reward.
     pub human: f32,
+    /// The feedback on its way (TRAINERS.md §A).
+    pub pending: [f32; PENDING],
 }
 
 impl State {
@@ -56,6 +59,7 @@ impl State {
             theta,
             smoothed,
             human: 0.0,
+            pending: [0.0; PENDING],
         }
     }
 
@@ -71,7 +75,16 @@ impl State {
             return None;
         }
         // §4.2, §1, §5, §2, §3: act, move, feedback, and s_{t+1}.
-        let tr = model.transition(t, self.theta, self.human, &self.smoothed, mu, sigma);
+        let mut pending = self.pending;
+        let tr = model.transition(
+            t,
+            self.theta,
+            self.human,
+            &mut pending,
+            &self.smoothed,
+            mu,
+            sigma,
+        );
         model.layout.active_features(tr.s, &mut self.active_next);
 
         // §4.3: the TD error.
@@ -107,6 +120,7 @@ impl State {
         self.theta = tr.theta;
         self.smoothed = tr.smoothed;
         self.human = tr.human;
+        self.pending = pending;
         Some(StepReport::of(&tr, sigma))
     }
 }

@@ -22,6 +22,7 @@
 use super::trial::Stepper;
 use super::StepReport;
 use crate::model::agent::Agent;
+use crate::model::feedback::PENDING;
 use crate::model::learn::{self, Update};
 use crate::model::tiles::Layout;
 use crate::model::{emg::CHANNELS, Model, Start};
@@ -98,6 +99,8 @@ pub struct Lazy {
     pub theta: f32,
     pub smoothed: [f32; CHANNELS],
     pub human: f32,
+    /// The feedback on its way (TRAINERS.md §A).
+    pub pending: [f32; PENDING],
 }
 
 /// The last K steps' sums, at slot τ & mask (the ring holds more than K slots).
@@ -210,6 +213,7 @@ impl Lazy {
             theta,
             smoothed,
             human: 0.0,
+            pending: [0.0; PENDING],
         }
     }
 
@@ -219,7 +223,8 @@ impl Lazy {
         let active = 3 * 4 * layout.active as u64;
         // s and sums per slot, the zero entry, and the two powers' tables.
         let ring = u64::from(slots) * (8 + 8) + 8 + 2 * 4 * (u64::from(slots) + 1);
-        records + active + ring
+        let pending = 4 * PENDING as u64;
+        records + active + ring + pending
     }
 
     /// Each feature's current (w_μ, w_σ, v), in feature order.
@@ -303,7 +308,16 @@ impl Stepper for Lazy {
             return None;
         }
         // §4.2, §1, §5, §2, §3: act, move, feedback, and s_{t+1}.
-        let tr = model.transition(t, self.theta, self.human, &self.smoothed, mu, sigma);
+        let mut pending = self.pending;
+        let tr = model.transition(
+            t,
+            self.theta,
+            self.human,
+            &mut pending,
+            &self.smoothed,
+            mu,
+            sigma,
+        );
         model.layout.active_features(tr.s, active_next);
 
         // §4.3: the TD error, V(s_{t+1}) with the weights before this step's update.
@@ -362,6 +376,7 @@ impl Stepper for Lazy {
         self.theta = tr.theta;
         self.smoothed = tr.smoothed;
         self.human = tr.human;
+        self.pending = pending;
         Some(StepReport::of(&tr, sigma))
     }
 

@@ -17,6 +17,8 @@ pub enum Accumulate {
     Mean,
     /// The number of steps whose value is 1, as u32.
     Count,
+    /// The sum of the steps' whole values, as i32.
+    Sum,
 }
 
 /// One curve column: its name (in Parquet too), accumulation and meaning.
@@ -78,8 +80,10 @@ macro_rules! outcomes {
     };
     (@ty Mean) => { f32 };
     (@ty Count) => { u32 };
+    (@ty Sum) => { i32 };
     (@finish Mean, $sum:expr, $n:expr) => { ($sum / $n) as f32 };
     (@finish Count, $sum:expr, $n:expr) => { $sum as u32 };
+    (@finish Sum, $sum:expr, $n:expr) => { $sum as i32 };
 }
 
 outcomes! {
@@ -91,19 +95,23 @@ outcomes! {
     human_reward: Mean;
     /// Feedbacks given in the bin.
     feedback_count: Count;
+    /// The signed sum of the feedback received in the bin (it differs from what was given once feedback is late).
+    feedback_received: Sum;
     /// Mean policy standard deviation σ.
     sigma: Mean;
 }
 
 impl StepReport {
     /// What step t reports: e_{t+1}, r_{t+1}, H_{t+1}, whether feedback was
-    /// given, and σ_t. Mirrored by `record_step` in shaders/transition.wgsl.
+    /// given, h_{t+1} and σ_t. Mirrored by `record_step` in
+    /// shaders/transition.wgsl.
     pub fn of(tr: &Transition, sigma: f32) -> StepReport {
         StepReport {
             tracking_error: tr.error,
             mdp_reward: tr.mdp_reward,
             human_reward: tr.human,
-            feedback_count: if tr.feedback != 0.0 { 1.0 } else { 0.0 },
+            feedback_count: if tr.given != 0.0 { 1.0 } else { 0.0 },
+            feedback_received: tr.feedback,
             sigma,
         }
     }

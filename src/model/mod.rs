@@ -11,7 +11,7 @@ pub mod tiles;
 
 use agent::Agent;
 use emg::{Calibration, Emg, CHANNELS};
-use feedback::Trainer;
+use feedback::{Trainer, PENDING};
 use params::Params;
 use rng::Purpose;
 use task::Task;
@@ -63,7 +63,9 @@ pub struct Transition {
     pub error: f32,
     /// r_{t+1}.
     pub mdp_reward: f32,
-    /// h_{t+1} ∈ {−1, 0, +1}.
+    /// The feedback given about step t's action, in {−1, 0, +1}.
+    pub given: f32,
+    /// h_{t+1}: the feedback received after step t (late feedback adds up).
     pub feedback: f32,
     /// H_{t+1}.
     pub human: f32,
@@ -73,13 +75,16 @@ pub struct Transition {
 }
 
 impl Model {
-    /// Step `t` from θ_t, H_t and the EMG's averages, given the policy (μ, σ) at s_t.
+    /// Step `t` from θ_t, H_t, the feedback on its way and the EMG's
+    /// averages, given the policy (μ, σ) at s_t.
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     pub fn transition(
         &self,
         t: u32,
         theta: f32,
         human: f32,
+        pending: &mut [f32; PENDING],
         smoothed: &[f32; CHANNELS],
         mu: f32,
         sigma: f32,
@@ -99,8 +104,9 @@ impl Model {
         let target_next = task.target(t + 1);
         let error = (theta_next - target_next).abs();
         let mdp_reward = task.reward(error);
-        // §5: the human's feedback, smeared.
-        let feedback = trainer.feedback(*key, t, theta, theta_next, target_next);
+        // §5: the human's feedback, on its way (TRAINERS.md §A), smeared.
+        let given = trainer.feedback(*key, t, theta, theta_next, target_next);
+        let feedback = trainer.receive(pending, *key, t, given);
         let human = trainer.smear(human, feedback);
         // §2, §3: s_{t+1} from the EMG samples of step t + 1 and the new angle.
         let mut smoothed = *smoothed;
@@ -116,6 +122,7 @@ impl Model {
             theta: theta_next,
             error,
             mdp_reward,
+            given,
             feedback,
             human,
             s: [calibration.observe(&smoothed), task.normalize(theta_next)],

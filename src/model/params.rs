@@ -453,7 +453,17 @@ params! {
     smear: Real = 0.0, Range::closed_open(0.0, 1.0), section 5;
     /// Scale β of each human feedback.
     feedback_scale: Real = 1.0, Range::at_least(0.0), section 5;
+    /// ε: a change of the error smaller than this (rad) the trainer cannot see, and gives no feedback.
+    perception_threshold: Real = 0.0, Range::at_least(0.0), section 5;
+    /// d: steps by which each feedback arrives late; with the jitter, d + j ≤ 63.
+    feedback_delay: Int = 0, Range::closed(0.0, 63.0), section 5;
+    /// j: each feedback arrives d + k steps late, k drawn uniformly from {0, …, j}.
+    delay_jitter: Int = 0, Range::closed(0.0, 63.0), section 5;
 }
+
+/// The latest a feedback may arrive, d + j steps (TRAINERS.md §A): a trial
+/// keeps the feedback on its way in a ring of one more slot than that.
+pub const MAX_LATENESS: u32 = 63;
 
 /// The largest tile coder a trial may have (features); beyond it a dense
 /// trial would need more than a gigabyte.
@@ -478,6 +488,17 @@ impl Params {
                 format!(
                     "needs exactly 4 gains (one per flexor channel), got {}",
                     self.emg_gains.len()
+                ),
+            ));
+        }
+        if self.feedback_delay + self.delay_jitter > MAX_LATENESS {
+            return Err((
+                "delay_jitter",
+                format!(
+                    "feedback_delay = {} plus delay_jitter = {} is {}; at most {MAX_LATENESS} steps are allowed",
+                    self.feedback_delay,
+                    self.delay_jitter,
+                    self.feedback_delay + self.delay_jitter
                 ),
             ));
         }

@@ -30,6 +30,8 @@ pub enum Purpose {
     Calibration = 5,
     /// Deriving a trial's seed from the sweep seed (§7).
     TrialSeed = 6,
+    /// How late a feedback arrives within the jitter (TRAINERS.md §A).
+    FeedbackDelay = 7,
 }
 
 #[inline]

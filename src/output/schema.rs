@@ -5,8 +5,8 @@ use crate::model::params::{Kind, Value, SPECS};
 use crate::sweep::{Sweep, Trial};
 use arrow_array::types::Int32Type;
 use arrow_array::{
-    Array, ArrayRef, BooleanArray, DictionaryArray, Float32Array, Float64Array, Int64Array,
-    RecordBatch, StringArray, UInt32Array, UInt64Array,
+    Array, ArrayRef, BooleanArray, DictionaryArray, Float32Array, Float64Array, Int32Array,
+    Int64Array, RecordBatch, StringArray, UInt32Array, UInt64Array,
 };
 use arrow_schema::{DataType, Field, Schema};
 use std::sync::Arc;
@@ -131,6 +131,10 @@ pub fn curves_batch(trials: &[Trial], outcomes: &[TrialOutcome]) -> RecordBatch 
                 DataType::UInt32,
                 Arc::new(UInt32Array::from_iter_values(values.map(|x| x as u32))),
             ),
+            Accumulate::Sum => (
+                DataType::Int32,
+                Arc::new(Int32Array::from_iter_values(values.map(|x| x as i32))),
+            ),
         };
         fields.push(Field::new(column.name, ty, false));
         columns.push(array);
@@ -150,6 +154,7 @@ pub fn curves_markdown() -> String {
         let ty = match c.accumulate {
             Accumulate::Mean => "float32",
             Accumulate::Count => "uint32",
+            Accumulate::Sum => "int32",
         };
         s += &format!(
             "| `{}` | {ty} | {} |\n",

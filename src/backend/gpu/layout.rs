@@ -1,6 +1,7 @@
 //! The GPU's buffers, laid out byte for byte as the structs of shaders/layout.wgsl.
 
 use crate::backend::dense::State;
+use crate::model::feedback::PENDING;
 use crate::model::Model;
 use bytemuck::{Pod, Zeroable};
 
@@ -59,6 +60,9 @@ pub struct TrialParams {
     pub p_correct: f32,
     pub smear: f32,
     pub feedback_scale: f32,
+    pub perception_threshold: f32,
+    pub feedback_delay: u32,
+    pub delay_jitter: u32,
 }
 
 impl TrialParams {
@@ -95,6 +99,9 @@ impl TrialParams {
             p_correct: trainer.p_correct,
             smear: trainer.smear,
             feedback_scale: trainer.scale,
+            perception_threshold: trainer.threshold,
+            feedback_delay: trainer.delay,
+            delay_jitter: trainer.jitter,
         }
     }
 }
@@ -111,14 +118,23 @@ pub struct TrialState {
     pub final_sum: f32,
     pub final_comp: f32,
     pub pad: u32,
+    /// The feedback on its way (model/feedback.rs).
+    pub pending: [f32; PENDING],
 }
 
 impl TrialState {
     /// A trial's scalars after `t` steps.
-    pub fn new(theta: f32, human: f32, smoothed: [f32; 8], t: u32) -> TrialState {
+    pub fn new(
+        theta: f32,
+        human: f32,
+        pending: [f32; PENDING],
+        smoothed: [f32; 8],
+        t: u32,
+    ) -> TrialState {
         TrialState {
             theta,
             human,
+            pending,
             smoothed,
             steps_run: t,
             stopped: 0,
@@ -147,7 +163,7 @@ mod tests {
             std::mem::size_of::<Config>(),
             (12 + 2 * MAX_RESOLUTIONS) * 4
         );
-        assert_eq!(std::mem::size_of::<TrialParams>(), 58 * 4);
-        assert_eq!(std::mem::size_of::<TrialState>(), 16 * 4);
+        assert_eq!(std::mem::size_of::<TrialParams>(), 61 * 4);
+        assert_eq!(std::mem::size_of::<TrialState>(), (16 + PENDING) * 4);
     }
 }

@@ -52,7 +52,11 @@ const STAGES: &str = concat!(
 /// A shader module: the constants generated from the outcomes table, the
 /// stages, then the file of its entry points.
 pub fn module(entries: &str) -> String {
-    format!("{}{STAGES}{entries}", super::record::wgsl_constants())
+    format!(
+        "{}const PENDING: u32 = {}u;\n{STAGES}{entries}",
+        super::record::wgsl_constants(),
+        crate::model::feedback::PENDING
+    )
 }
 
 /// The dense kernel, MODEL.md §4 literally: the one-step check's mirror of the reference.
@@ -116,7 +120,7 @@ impl Initial {
             t,
             scalars: states
                 .iter()
-                .map(|s| TrialState::new(s.theta, s.human, s.smoothed, t))
+                .map(|s| TrialState::new(s.theta, s.human, s.pending, s.smoothed, t))
                 .collect(),
             active: states
                 .iter()
