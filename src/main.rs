@@ -172,8 +172,9 @@ enum Command {
     Summarize {
         /// A results directory (written by `run` or `merge`).
         dir: PathBuf,
-        /// Pool the feedback cells by the levels of these keys (comma-separated),
-        /// as the paper's marginal tables, e.g. --by p_feedback or --by p_correct,smear.
+        /// Pool the cells outside the control group by the levels of these
+        /// keys (comma-separated; parameters or `group`), as the paper's
+        /// marginal tables, e.g. --by p_feedback or --by p_correct,smear.
         #[arg(long, value_delimiter = ',')]
         by: Vec<String>,
         /// An aligned table to read, or CSV or JSON for other tools (full
@@ -588,6 +589,7 @@ fn execute(command: Command) -> anyhow::Result<()> {
             } else {
                 cells.marginal(&by)?
             };
+            eprintln!("{}", table.control_rule);
             print!("{}", table.render(format));
             Ok(())
         }

@@ -397,3 +397,62 @@ fn the_readme_lists_every_parameter() {
         "README.md's parameter table is out of date: paste `hfsweep params` into it"
     );
 }
+
+#[test]
+fn control_groups_are_what_the_sweep_says() {
+    let dir = scratch("cli-controls");
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |name: &str, text: &str| {
+        let file = dir.join(format!("{name}.toml"));
+        std::fs::write(&file, text).unwrap();
+        let out = dir.join(name);
+        let o = hfsweep(&[
+            "run",
+            file.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        out
+    };
+    let json = |out: &std::path::Path, by: &[&str]| -> (Vec<serde_json::Value>, String) {
+        let mut args = vec!["summarize", out.to_str().unwrap(), "--format", "json"];
+        args.extend(by);
+        let o = hfsweep(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        (rows.as_array().unwrap().clone(), stderr(&o))
+    };
+    // A hyperparameter sweep without feedback: no control, every table whole.
+    let hyper = run("hyper", "name='hyper'\nseed=1\nsteps=300\n[[group]]\nname='lr'\nreplicates=3\nalpha_v=[0.05,0.2]\nalpha_mu=[0.005,0.02]\n");
+    let (cells, note) = json(&hyper, &[]);
+    assert_eq!(cells.len(), 4);
+    assert!(note.contains("no control group"), "{note}");
+    assert!(
+        cells.iter().all(|c| c.get("vs_control").is_none()),
+        "{cells:?}"
+    );
+    let (levels, _) = json(&hyper, &["--by", "alpha_v"]);
+    assert_eq!(levels.len(), 2);
+    assert_eq!(levels[0]["n"], 6);
+    // A group that says it is the control, though it has feedback.
+    let named = run("named", "name='named'\nseed=1\nsteps=300\n[base]\np_feedback=0.1\n[[group]]\nname='usual'\ncontrol=true\nreplicates=4\n[[group]]\nname='smeared'\nreplicates=4\nsmear=[0.5,0.9]\n");
+    let (cells, note) = json(&named, &[]);
+    assert!(note.contains("usual (control = true)"), "{note}");
+    assert!(cells[0]["group"] == "usual" && cells[0]["p_welch"].is_null());
+    assert!(
+        cells[1]["p_welch"].is_number() && cells[2]["p_holm"].is_number(),
+        "{cells:?}"
+    );
+    let (groups, _) = json(&named, &["--by", "group"]);
+    assert_eq!(groups.len(), 1, "{groups:?}");
+    assert_eq!(
+        (groups[0]["group"].as_str(), groups[0]["n"].as_u64()),
+        (Some("smeared"), Some(8))
+    );
+    let o = hfsweep(&["summarize", named.to_str().unwrap(), "--by", "group,smear"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(stdout(&o).lines().count(), 3, "{}", stdout(&o));
+}

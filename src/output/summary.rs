@@ -1,7 +1,9 @@
 //! Per-cell summaries of a results directory: the paper's statistic, mean
 //! and standard error of the final error, each cell against the control
-//! group (the cells without feedback, p_feedback = 0) by Welch's t-test with
-//! Holm's correction across cells, and marginal tables over chosen keys.
+//! group by Welch's t-test with Holm's correction across cells, and
+//! marginal tables over chosen keys. The control group is the groups that
+//! say `control = true`; where none does, the cells without feedback
+//! (p_feedback = 0), if others have feedback; else there is none.
 
 use super::{column, named, stats, Dataset, TRIALS};
 use crate::model::params::SPECS;
@@ -40,6 +42,8 @@ pub struct CellSummary {
     pub values: Vec<String>,
     /// The ids of all the cell's trials, diverged ones included.
     pub trials: Vec<u64>,
+    /// Whether the cell belongs to the control group.
+    pub control: bool,
 }
 
 impl CellSummary {
@@ -58,6 +62,7 @@ impl CellSummary {
             errors: Vec::new(),
             values,
             trials: Vec::new(),
+            control: false,
         }
     }
 
@@ -73,6 +78,10 @@ impl CellSummary {
 pub struct Summary {
     pub varying: Vec<String>,
     pub cells: Vec<CellSummary>,
+    /// The control group's final errors, pooled (empty where there is none).
+    pub control_errors: Vec<f64>,
+    /// Which cells are the control group, for the reader.
+    pub control_rule: String,
     /// What the reader should know about the data: trials missing, files
     /// ignored, backends mixed.
     pub notes: Vec<String>,
@@ -131,9 +140,17 @@ pub fn summarize(data: &Dataset) -> anyhow::Result<Summary> {
         .collect();
     // (Every trial read is of the sweep: `Dataset::open` checked its id.)
     cells.sort_by_key(|c| place.get(&c.cell).copied().unwrap_or(u32::MAX));
+    let control_rule = mark_controls(&mut cells, &data.sweep);
+    let control_errors = cells
+        .iter()
+        .filter(|c| c.control)
+        .flat_map(|c| c.errors.iter().copied())
+        .collect();
     let mut summary = Summary {
         varying: varying.iter().map(|&i| SPECS[i].name.to_string()).collect(),
         cells,
+        control_errors,
+        control_rule,
         notes: data.warnings.clone(),
     };
     if backends.len() > 1 {
@@ -152,6 +169,32 @@ pub fn summarize(data: &Dataset) -> anyhow::Result<Summary> {
     Ok(summary)
 }
 
+/// Marks the control group's cells, and says which they are: the groups
+/// with `control = true`; else the cells with p_feedback = 0 where others
+/// have feedback; else none.
+fn mark_controls(cells: &mut [CellSummary], sweep: &crate::sweep::Sweep) -> String {
+    let named: Vec<&str> = sweep
+        .groups
+        .iter()
+        .filter(|g| g.control)
+        .map(|g| g.name.as_str())
+        .collect();
+    if !named.is_empty() {
+        for c in cells.iter_mut() {
+            c.control = named.contains(&c.group.as_str());
+        }
+        return format!("the control group: {} (control = true)", named.join(", "));
+    }
+    let without: Vec<bool> = cells.iter().map(|c| without_feedback(&c.values)).collect();
+    if without.iter().all(|&w| w) || !without.iter().any(|&w| w) {
+        return "no control group: no group says control = true, and no cells are without feedback beside cells with it".into();
+    }
+    for (c, w) in cells.iter_mut().zip(without) {
+        c.control = w;
+    }
+    "the control group: the cells without feedback (p_feedback = 0)".into()
+}
+
 /// Fills each non-control cell's comparison with the control sample and
 /// Holm-adjusts the p-values across them.
 fn compare(cells: &mut [CellSummary], control: &[f64]) {
@@ -160,7 +203,7 @@ fn compare(cells: &mut [CellSummary], control: &[f64]) {
     };
     let mut tested = Vec::new();
     for (k, c) in cells.iter_mut().enumerate() {
-        if is_control(&c.values) {
+        if c.control {
             continue;
         }
         c.vs_control = c.mean.map(|m| m - base);
@@ -178,8 +221,8 @@ fn compare(cells: &mut [CellSummary], control: &[f64]) {
     }
 }
 
-/// The control condition: no feedback at all.
-fn is_control(values: &[String]) -> bool {
+/// Whether a cell gives no feedback at all.
+fn without_feedback(values: &[String]) -> bool {
     let i = SPECS
         .iter()
         .position(|s| s.name == "p_feedback")
@@ -240,11 +283,7 @@ pub enum Format {
 impl Summary {
     /// The final errors of every control trial, pooled.
     pub fn control(&self) -> Vec<f64> {
-        self.cells
-            .iter()
-            .filter(|c| is_control(&c.values))
-            .flat_map(|c| c.errors.iter().copied())
-            .collect()
+        self.control_errors.clone()
     }
 
     /// The control group as one pooled cell.
@@ -266,19 +305,32 @@ impl Summary {
         })
     }
 
-    /// The feedback cells pooled by the levels of `keys`: the paper's marginal
-    /// tables, each level against the control group.
+    /// The cells outside the control group pooled by the levels of `keys`
+    /// (parameters, or `group`): the paper's marginal tables, each level
+    /// against the control group.
     pub fn marginal(&self, keys: &[String]) -> Result<Summary, InputError> {
+        // `None` for the group, which the table shows in its own column.
         let index = keys
             .iter()
-            .map(|key| self.parameter("--by", key))
+            .map(|key| match key.as_str() {
+                "group" => Ok(None),
+                _ => self.parameter("--by", key).map(Some),
+            })
             .collect::<Result<Vec<_>, _>>()?;
+        let keys: Vec<String> = keys.iter().filter(|k| *k != "group").cloned().collect();
         let mut levels: BTreeMap<Vec<String>, CellSummary> = BTreeMap::new();
-        for c in self.cells.iter().filter(|c| !is_control(&c.values)) {
-            let level: Vec<String> = index.iter().map(|&i| c.values[i].clone()).collect();
+        for c in self.cells.iter().filter(|c| !c.control) {
+            let level: Vec<String> = index
+                .iter()
+                .map(|i| i.map_or_else(|| c.group.clone(), |i| c.values[i].clone()))
+                .collect();
             let entry = levels.entry(level.clone()).or_insert_with(|| {
                 let mut l = CellSummary::empty(0, &c.group, c.values.clone());
-                l.params = keys.iter().cloned().zip(level).collect();
+                l.params = index
+                    .iter()
+                    .zip(level)
+                    .filter_map(|(i, v)| i.map(|i| (SPECS[i].name.to_string(), v)))
+                    .collect();
                 l
             });
             entry.errors.extend(&c.errors);
@@ -311,6 +363,8 @@ impl Summary {
         Ok(Summary {
             varying: keys.to_vec(),
             cells,
+            control_errors: self.control_errors.clone(),
+            control_rule: self.control_rule.clone(),
             notes: self.notes.clone(),
         })
     }

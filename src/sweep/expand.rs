@@ -154,6 +154,7 @@ pub(super) fn cells(
             name: group.name.clone(),
             method: group.method,
             replicates: group.replicates,
+            control: group.control,
             keys: group.params.keys().cloned().collect(),
         });
     }

@@ -58,11 +58,13 @@ pub(super) struct RawGroup {
     pub method: Method,
     pub replicates: u32,
     pub samples: u32,
+    /// Whether the group says `control = true`.
+    pub control: bool,
     pub params: Entries,
 }
 
 /// Keys a group has besides parameters.
-const GROUP_KEYS: [&str; 4] = ["name", "method", "replicates", "samples"];
+const GROUP_KEYS: [&str; 5] = ["name", "method", "replicates", "samples", "control"];
 const DEFAULT_BIN_STEPS: i64 = 100;
 
 /// Where a value stands, for messages: `file:line:column`.
@@ -198,6 +200,18 @@ fn parse_group(loc: &Locator, index: usize, g: &Spanned<Entries>) -> Result<RawG
         }
     };
     let replicates = count("replicates", 1)?;
+    let control = match entries.get("control") {
+        None => false,
+        Some(v) => v.get_ref().as_bool().ok_or_else(|| {
+            loc.at(
+                v.span(),
+                format!(
+                    "group `{name}`, key `control`: {} is not allowed (allowed: true, false)",
+                    v.get_ref()
+                ),
+            )
+        })?,
+    };
     let samples = match (method, entries.get("samples")) {
         (Method::Random, None) => {
             return Err(loc.at(g.span(), format!("group `{name}` has method = \"random\" but no `samples` (how many points to draw)")))
@@ -230,6 +244,7 @@ fn parse_group(loc: &Locator, index: usize, g: &Spanned<Entries>) -> Result<RawG
         method,
         replicates,
         samples,
+        control,
         params,
     })
 }

@@ -40,6 +40,8 @@ pub struct Group {
     pub name: String,
     pub method: Method,
     pub replicates: u32,
+    /// Whether the file names it a control group (`control = true`).
+    pub control: bool,
     /// The keys this group sets, sorted.
     pub keys: Vec<String>,
 }
