@@ -177,6 +177,10 @@ enum Command {
         /// marginal tables, e.g. --by p_feedback or --by p_correct,smear.
         #[arg(long, value_delimiter = ',')]
         by: Vec<String>,
+        /// With --by, a numeric key with more values than this (a random
+        /// group's, a dense range) is pooled in this many quantile bins.
+        #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=1000))]
+        bins: u32,
         /// An aligned table to read, or CSV or JSON for other tools (full
         /// precision, the same columns).
         #[arg(long, value_enum, default_value_t = Format::Table)]
@@ -581,13 +585,18 @@ fn execute(command: Command) -> anyhow::Result<()> {
             print!("{}", hfsweep::plan::parameters());
             Ok(())
         }
-        Command::Summarize { dir, by, format } => {
+        Command::Summarize {
+            dir,
+            by,
+            bins,
+            format,
+        } => {
             let cells = summary::summarize(&Dataset::open(&dir)?)?;
             warn(&cells.notes);
             let table = if by.is_empty() {
                 cells
             } else {
-                cells.marginal(&by)?
+                cells.marginal(&by, Some(bins as usize))?
             };
             eprintln!("{}", table.control_rule);
             print!("{}", table.render(format));

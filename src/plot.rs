@@ -402,7 +402,7 @@ pub fn factors(summary: &Summary) -> anyhow::Result<Option<Figure>> {
         .iter()
         .filter(|f| summary.varying.iter().any(|v| v == *f))
     {
-        let levels = summary.marginal(&[factor.to_string()])?;
+        let levels = summary.marginal(&[factor.to_string()], None)?;
         let points: Vec<Point> = levels
             .cells
             .iter()
@@ -481,7 +481,7 @@ pub fn curves(data: &Dataset, summary: &Summary, by: Option<&str>) -> anyhow::Re
 pub fn heatmap(summary: &Summary, x: &str, y: &str) -> anyhow::Result<Figure> {
     summary.parameter("--x", x)?;
     summary.parameter("--y", y)?;
-    let levels = summary.marginal(&[x.to_string(), y.to_string()])?;
+    let levels = summary.marginal(&[x.to_string(), y.to_string()], None)?;
     let sorted = |key: &str| -> Vec<String> {
         let mut v: Vec<String> = levels.cells.iter().map(|c| c.params[key].clone()).collect();
         v.sort_by(|a, b| match (a.parse::<f64>(), b.parse::<f64>()) {

@@ -116,7 +116,7 @@ pub fn paper_claims(summary: &Summary) -> anyhow::Result<Vec<Claim>> {
     }
     let direction =
         |factor: &str, claim: &'static str, paper: &str, want: Shape| -> anyhow::Result<Claim> {
-            let levels = summary.marginal(&[factor.to_string()])?;
+            let levels = summary.marginal(&[factor.to_string()], None)?;
             let means: Vec<String> = levels
                 .cells
                 .iter()
@@ -277,7 +277,7 @@ pub fn html(data: &Dataset) -> anyhow::Result<String> {
         .filter(|f| summary.varying.iter().any(|v| v == *f))
     {
         let _ = writeln!(h, "<h3>By {factor} (feedback cells pooled)</h3>");
-        h += &table(&summary.marginal(&[factor.to_string()])?);
+        h += &table(&summary.marginal(&[factor.to_string()], None)?);
     }
     let _ = write!(h, "<h2>Sweep file</h2>\n<pre>{}</pre>\n", escape(source));
     h += "<script>\nwindow.addEventListener('load', () => {\n  const ok = [...document.querySelectorAll('figure svg')].filter(s => s.getBBox().width > 0 && s.querySelectorAll('*').length > 10);\n  document.body.dataset.figuresRendered = ok.length;\n});\n</script>\n</body></html>\n";

@@ -456,3 +456,50 @@ fn control_groups_are_what_the_sweep_says() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(stdout(&o).lines().count(), 3, "{}", stdout(&o));
 }
+
+#[test]
+fn a_random_key_is_pooled_in_quantile_bins() {
+    let dir = scratch("cli-bins");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("rnd.toml");
+    std::fs::write(&file, "name='rnd'\nseed=3\nsteps=200\n[[group]]\nname='explore'\nmethod='random'\nsamples=40\np_feedback={dist='loguniform',low=0.001,high=0.3}\n[[group]]\nname='control'\nreplicates=4\np_feedback=0.0\n").unwrap();
+    let out = dir.join("out");
+    let o = hfsweep(&[
+        "run",
+        file.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for (bins, expect) in [(None, 8usize), (Some("3"), 3), (Some("100"), 40)] {
+        let mut args = vec![
+            "summarize",
+            out.to_str().unwrap(),
+            "--by",
+            "p_feedback",
+            "--format",
+            "json",
+        ];
+        if let Some(b) = bins {
+            args.extend(["--bins", b]);
+        }
+        let o = hfsweep(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let levels: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        let levels = levels.as_array().unwrap();
+        assert_eq!(levels.len(), expect, "{bins:?}: {levels:?}");
+        let n: u64 = levels.iter().map(|l| l["n"].as_u64().unwrap()).sum();
+        assert_eq!(n, 40, "every sample in one level");
+        if expect < 40 {
+            let first = levels[0]["p_feedback"].as_str().unwrap();
+            let last = levels[expect - 1]["p_feedback"].as_str().unwrap();
+            assert!(
+                first.starts_with("[0.001") && first.ends_with(')'),
+                "{first}"
+            );
+            assert!(last.ends_with(']'), "{last}");
+        }
+    }
+}

@@ -221,6 +221,101 @@ fn compare(cells: &mut [CellSummary], control: &[f64]) {
     }
 }
 
+/// A level's sort key: numbers in order, NaN (text) after them.
+#[derive(Clone, Copy, Debug)]
+struct OrderedKey(f64);
+
+impl PartialEq for OrderedKey {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other).is_eq()
+    }
+}
+impl Eq for OrderedKey {}
+impl PartialOrd for OrderedKey {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for OrderedKey {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&other.0)
+    }
+}
+
+/// Quantile bins of a numeric key's values: edges at the cells' quantiles,
+/// each bin closed below and open above (the last closed), labelled in the
+/// fewest digits that tell the edges apart.
+struct Bins {
+    edges: Vec<f64>,
+    labels: Vec<String>,
+}
+
+impl Bins {
+    /// `bins` bins of `values`, or `None` where the key has no more
+    /// distinct values than that (its values are its levels).
+    fn of(values: &[f64], bins: usize) -> Option<Bins> {
+        let mut sorted = values.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        let mut distinct = sorted.clone();
+        distinct.dedup();
+        if distinct.len() <= bins.max(1) {
+            return None;
+        }
+        let n = sorted.len();
+        let mut edges: Vec<f64> = (0..bins).map(|j| sorted[j * n / bins]).collect();
+        edges.dedup();
+        edges.push(sorted[n - 1]);
+        let text = shortest(&edges);
+        let labels = (0..edges.len() - 1)
+            .map(|k| {
+                let close = if k + 2 == edges.len() { "]" } else { ")" };
+                format!("[{}, {}{close}", text[k], text[k + 1])
+            })
+            .collect();
+        Some(Bins { edges, labels })
+    }
+
+    /// The bin of `x`.
+    fn of_value(&self, x: f64) -> usize {
+        let inner = &self.edges[1..self.edges.len() - 1];
+        inner.iter().take_while(|&&e| x >= e).count()
+    }
+}
+
+/// Numbers in the fewest significant digits (at least 2, and at least their
+/// whole part's, at most 17) that keep the distinct ones apart: levels for
+/// reading, not for computing.
+pub fn shortest(values: &[f64]) -> Vec<String> {
+    let round = |x: f64, digits: i32| -> f64 {
+        if x == 0.0 || !x.is_finite() {
+            return x;
+        }
+        let scale = 10f64.powi(digits - 1 - x.abs().log10().floor() as i32);
+        (x * scale).round() / scale
+    };
+    let mut distinct = values.to_vec();
+    distinct.sort_by(f64::total_cmp);
+    distinct.dedup();
+    // Never fewer digits than a value's whole part has.
+    let whole = distinct
+        .iter()
+        .filter(|x| x.is_finite() && **x != 0.0)
+        .map(|x| x.abs().log10().floor() as i32 + 1)
+        .max()
+        .unwrap_or(0);
+    let digits = (whole.clamp(2, 17)..=17)
+        .find(|&d| {
+            let mut r: Vec<f64> = distinct.iter().map(|&x| round(x, d)).collect();
+            r.dedup();
+            r.len() == distinct.len()
+        })
+        .unwrap_or(17);
+    values
+        .iter()
+        .map(|&x| round(x, digits).to_string())
+        .collect()
+}
+
 /// Whether a cell gives no feedback at all.
 fn without_feedback(values: &[String]) -> bool {
     let i = SPECS
@@ -307,8 +402,10 @@ impl Summary {
 
     /// The cells outside the control group pooled by the levels of `keys`
     /// (parameters, or `group`): the paper's marginal tables, each level
-    /// against the control group.
-    pub fn marginal(&self, keys: &[String]) -> Result<Summary, InputError> {
+    /// against the control group. With `bins`, a numeric key with more
+    /// values than that (a random group's, a dense range) is pooled in that
+    /// many quantile bins of its cells' values instead.
+    pub fn marginal(&self, keys: &[String], bins: Option<usize>) -> Result<Summary, InputError> {
         // `None` for the group, which the table shows in its own column.
         let index = keys
             .iter()
@@ -318,18 +415,42 @@ impl Summary {
             })
             .collect::<Result<Vec<_>, _>>()?;
         let keys: Vec<String> = keys.iter().filter(|k| *k != "group").cloned().collect();
-        let mut levels: BTreeMap<Vec<String>, CellSummary> = BTreeMap::new();
-        for c in self.cells.iter().filter(|c| !c.control) {
-            let level: Vec<String> = index
+        let pooled: Vec<&CellSummary> = self.cells.iter().filter(|c| !c.control).collect();
+        let binned: Vec<Option<Bins>> = index
+            .iter()
+            .map(|i| {
+                let values: Vec<f64> = pooled
+                    .iter()
+                    .map(|c| i.and_then(|i| c.values[i].parse().ok()))
+                    .collect::<Option<_>>()?;
+                Bins::of(&values, bins?)
+            })
+            .collect();
+        // Each level: its sort keys (a bin's index, a value, or NaN to sort
+        // by text) and its labels.
+        let mut levels: BTreeMap<Vec<(OrderedKey, String)>, CellSummary> = BTreeMap::new();
+        for c in pooled {
+            let level: Vec<(OrderedKey, String)> = index
                 .iter()
-                .map(|i| i.map_or_else(|| c.group.clone(), |i| c.values[i].clone()))
+                .zip(&binned)
+                .map(|(i, b)| match (i, b) {
+                    (None, _) => (OrderedKey(f64::NAN), c.group.clone()),
+                    (Some(i), Some(b)) => {
+                        let k = b.of_value(c.values[*i].parse().expect("numeric: binned"));
+                        (OrderedKey(k as f64), b.labels[k].clone())
+                    }
+                    (Some(i), None) => {
+                        let v = &c.values[*i];
+                        (OrderedKey(v.parse().unwrap_or(f64::NAN)), v.clone())
+                    }
+                })
                 .collect();
             let entry = levels.entry(level.clone()).or_insert_with(|| {
                 let mut l = CellSummary::empty(0, &c.group, c.values.clone());
                 l.params = index
                     .iter()
                     .zip(level)
-                    .filter_map(|(i, v)| i.map(|i| (SPECS[i].name.to_string(), v)))
+                    .filter_map(|(i, (_, v))| i.map(|i| (SPECS[i].name.to_string(), v)))
                     .collect();
                 l
             });
@@ -340,6 +461,7 @@ impl Summary {
                 entry.group = "(several)".into();
             }
         }
+        // In the levels' order: by bin, by value, else by text.
         let mut cells: Vec<CellSummary> = levels
             .into_values()
             .map(|mut c| {
@@ -347,18 +469,6 @@ impl Summary {
                 c
             })
             .collect();
-        // Sort by the keys' numeric values where they have them.
-        cells.sort_by(|a, b| {
-            keys.iter()
-                .map(
-                    |k| match (a.params[k].parse::<f64>(), b.params[k].parse::<f64>()) {
-                        (Ok(x), Ok(y)) => x.total_cmp(&y),
-                        _ => a.params[k].cmp(&b.params[k]),
-                    },
-                )
-                .find(|o| o.is_ne())
-                .unwrap_or(std::cmp::Ordering::Equal)
-        });
         compare(&mut cells, &self.control());
         Ok(Summary {
             varying: keys.to_vec(),
@@ -405,9 +515,21 @@ impl Summary {
     /// `render` prints, and the report's).
     pub fn rows(&self) -> Vec<Vec<String>> {
         let (header, rows) = self.fields();
-        std::iter::once(header)
-            .chain(rows.iter().map(|r| r.iter().map(Field::rounded).collect()))
-            .collect()
+        let mut rows: Vec<Vec<String>> = rows
+            .iter()
+            .map(|r| r.iter().map(Field::rounded).collect())
+            .collect();
+        // A numeric parameter's column in the fewest digits that keep its
+        // values apart (a linspace's 0.1357142857142857 is 0.14 beside 0.2).
+        for column in 1..=self.varying.len() {
+            let numbers: Option<Vec<f64>> = rows.iter().map(|r| r[column].parse().ok()).collect();
+            if let Some(numbers) = numbers {
+                for (row, text) in rows.iter_mut().zip(shortest(&numbers)) {
+                    row[column] = text;
+                }
+            }
+        }
+        std::iter::once(header).chain(rows).collect()
     }
 
     /// The column names, and each cell's fields under them.
@@ -506,6 +628,21 @@ fn csv_field(s: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn levels_print_in_the_fewest_digits_that_tell_them_apart() {
+        assert_eq!(
+            shortest(&[0.1, 0.1357142857142857, 0.2]),
+            ["0.1", "0.14", "0.2"]
+        );
+        assert_eq!(
+            shortest(&[0.03, 0.05, 0.09, 0.0]),
+            ["0.03", "0.05", "0.09", "0"]
+        );
+        assert_eq!(shortest(&[1.0012, 1.0019]), ["1.001", "1.002"]);
+        assert_eq!(shortest(&[2017.0, 2017.0]), ["2017", "2017"]);
+        assert_eq!(shortest(&[150.0, 200.0]), ["150", "200"]);
+    }
 
     #[test]
     fn mean_and_standard_error() {
