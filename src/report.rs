@@ -38,18 +38,34 @@ fn agrees(c: &CellSummary, paper: (f64, f64)) -> &'static str {
     }
 }
 
+/// The paper's trials: 10 000 steps, whose last half gives the final error.
+pub const PAPER_STEPS: u32 = 10_000;
+
 /// The paper's claims (MODEL.md §8) checked against a sweep of its three
-/// factors and a control group; empty for other sweeps.
-pub fn paper_claims(summary: &Summary) -> anyhow::Result<Vec<Claim>> {
-    if !FACTORS
+/// factors, its trial length and a control group; for another sweep, why
+/// they are not compared.
+pub fn paper_claims(summary: &Summary, steps: u32) -> anyhow::Result<Result<Vec<Claim>, String>> {
+    let missing: Vec<&str> = FACTORS
         .iter()
-        .all(|f| summary.varying.iter().any(|v| v == f))
-    {
-        return Ok(Vec::new());
+        .copied()
+        .filter(|f| !summary.varying.iter().any(|v| v == f))
+        .collect();
+    if !missing.is_empty() {
+        return Ok(Err(format!(
+            "this sweep does not vary the paper's {}",
+            missing.join(", ")
+        )));
+    }
+    if steps != PAPER_STEPS {
+        return Ok(Err(format!(
+            "its trials run {steps} steps, the paper's {PAPER_STEPS}: their final errors are not comparable"
+        )));
     }
     let pooled = summary.control_group();
     if pooled.errors.is_empty() {
-        return Ok(Vec::new());
+        return Ok(Err(
+            "it has no control group to set the feedback cells against".into(),
+        ));
     }
     let mut claims = Vec::new();
     claims.push(Claim {
@@ -163,7 +179,7 @@ pub fn paper_claims(summary: &Summary) -> anyhow::Result<Vec<Claim>> {
         "an intermediate smear was best",
         Shape::MiddleBest,
     )?);
-    Ok(claims)
+    Ok(Ok(claims))
 }
 
 fn by_mean(a: &CellSummary, b: &CellSummary) -> std::cmp::Ordering {
@@ -246,9 +262,20 @@ pub fn html(data: &Dataset) -> anyhow::Result<String> {
         escape(name)
     );
     h += &run_info(data, &summary);
-    let claims = paper_claims(&summary)?;
+    h += "<h2>Against the paper (MODEL.md §8)</h2>\n";
+    let claims = match paper_claims(&summary, data.sweep.steps)? {
+        Ok(claims) => claims,
+        Err(why) => {
+            let _ = writeln!(
+                h,
+                "<p class=\"not-compared\">Not compared: {}.</p>",
+                escape(&why)
+            );
+            Vec::new()
+        }
+    };
     if !claims.is_empty() {
-        h += "<h2>Against the paper (MODEL.md §8)</h2>\n<table><tr><th>claim</th><th>paper</th><th>here</th><th>verdict</th></tr>\n";
+        h += "<table><tr><th>claim</th><th>paper</th><th>here</th><th>verdict</th></tr>\n";
         for c in &claims {
             let _ = writeln!(
                 h,
@@ -270,7 +297,21 @@ pub fn html(data: &Dataset) -> anyhow::Result<String> {
             escape(&f.title())
         );
     }
-    h += "<h2>Cells</h2>\n<p>Final error: the mean tracking error over the last half of each trial (rad). Each feedback cell is compared with the control group (p_feedback = 0) by Welch's t-test, Holm-adjusted across cells.</p>\n";
+    let compared = if summary.control_errors.is_empty() {
+        format!("Nothing is compared: {}.", summary.control_rule)
+    } else {
+        format!(
+            "Each cell is compared with {} by Welch's t-test, Holm-adjusted across cells.",
+            summary
+                .control_rule
+                .replace("the control group: ", "the control group, ")
+        )
+    };
+    let _ = writeln!(
+        h,
+        "<h2>Cells</h2>\n<p>Final error: the mean tracking error over the last half of each trial (rad). {}</p>",
+        escape(&compared)
+    );
     h += &table(&summary);
     for factor in FACTORS
         .iter()

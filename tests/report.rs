@@ -117,3 +117,22 @@ fn the_python_example_redraws_the_curves() {
     );
     assert_eq!(&std::fs::read(&png).unwrap()[..4], b"\x89PNG");
 }
+
+#[test]
+fn the_papers_claims_appear_only_where_they_apply() {
+    // The smoke sweep varies the paper's factors, over 400 steps.
+    let dir = results("sweeps/smoke.toml", "report-smoke");
+    hfsweep(&["report", dir.to_str().unwrap()]);
+    let page = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    let section = &page[page.find("Against the paper").unwrap()..page.find("<h2>Figures").unwrap()];
+    assert!(!section.contains("class=\"verdict\""), "{section}");
+    assert!(
+        section.contains("Not compared: its trials run 400 steps, the paper&#39;s 10000")
+            || section.contains("Not compared: its trials run 400 steps, the paper's 10000"),
+        "{section}"
+    );
+    assert!(
+        page.contains("compared with the control group, the cells without feedback"),
+        "cells paragraph"
+    );
+}
