@@ -38,6 +38,25 @@ fn agrees(c: &CellSummary, paper: (f64, f64)) -> &'static str {
     }
 }
 
+/// The best of many noisy cells, without the winner's curse: each cell's
+/// trials are split by turns, the best cell is chosen on the first half and
+/// its error estimated on the second, which the choice did not see.
+fn best_held_out<'a>(cells: &[&'a CellSummary]) -> Option<(&'a CellSummary, CellSummary)> {
+    let half = |c: &CellSummary, parity: usize| -> Vec<f64> {
+        c.errors.iter().skip(parity).step_by(2).copied().collect()
+    };
+    let mean = |xs: &[f64]| xs.iter().sum::<f64>() / xs.len() as f64;
+    let best = cells
+        .iter()
+        .filter(|c| c.errors.len() >= 2)
+        .min_by(|a, b| mean(&half(a, 0)).total_cmp(&mean(&half(b, 0))))?;
+    let mut held_out = (*best).clone();
+    held_out.errors = half(best, 1);
+    held_out.n = held_out.errors.len();
+    (held_out.mean, held_out.sem) = crate::output::summary::mean_sem(&held_out.errors);
+    Some((best, held_out))
+}
+
 /// The paper's trials: 10 000 steps, whose last half gives the final error.
 pub const PAPER_STEPS: u32 = 10_000;
 
@@ -79,22 +98,28 @@ pub fn paper_claims(summary: &Summary, steps: u32) -> anyhow::Result<Result<Vec<
         .iter()
         .filter(|c| c.p_welch.is_some())
         .collect();
-    if let Some(best) = feedback.iter().min_by(|a, b| by_mean(a, b)) {
+    if let Some((best, held_out)) = best_held_out(&feedback) {
         claims.push(Claim {
             claim: "best feedback condition",
             paper: "0.12 ± 0.01 (n = 7)".into(),
-            ours: format!("{} at {}", pm(best), cell_name(best)),
-            verdict: agrees(best, (0.12, 0.01)),
+            ours: format!(
+                "{} at {} (chosen on half of each cell's trials, estimated on the other half)",
+                pm(&held_out),
+                cell_name(best)
+            ),
+            verdict: agrees(&held_out, (0.12, 0.01)),
         });
-        let helps =
-            best.vs_control.is_some_and(|d| d < 0.0) && best.p_holm.is_some_and(|p| p < 0.05);
+        let control = summary.control();
+        let difference = held_out.mean.zip(pooled.mean).map(|(b, c)| b - c);
+        let p = welch(&held_out.errors, &control).map(|(_, _, p)| p);
+        let helps = difference.is_some_and(|d| d < 0.0) && p.is_some_and(|p| p < 0.05);
         claims.push(Claim {
             claim: "feedback helps: the best condition below the control group",
             paper: "0.12 against 0.22".into(),
             ours: format!(
-                "{:+.3} (Holm-adjusted Welch p = {:.2e})",
-                best.vs_control.unwrap_or(f64::NAN),
-                best.p_holm.unwrap_or(f64::NAN)
+                "{:+.3} on the held-out half (Welch p = {:.2e})",
+                difference.unwrap_or(f64::NAN),
+                p.unwrap_or(f64::NAN)
             ),
             verdict: if helps {
                 "reproduced"

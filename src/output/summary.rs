@@ -101,9 +101,14 @@ pub fn summarize(data: &Dataset) -> anyhow::Result<Summary> {
         let final_error: &Float64Array = column(batch, TRIALS, "final_error")?;
         let diverged: &BooleanArray = column(batch, TRIALS, "diverged")?;
         let backend: &StringArray = column(batch, TRIALS, "backend")?;
+        // A parameter added after the directory was written ran at its
+        // default, which is what its trials computed.
         let params: Vec<Vec<String>> = SPECS
             .iter()
-            .map(|s| text_column(batch, s.name))
+            .map(|s| match batch.column_by_name(s.name) {
+                Some(_) => text_column(batch, s.name),
+                None => Ok(vec![s.default_value().to_string(); batch.num_rows()]),
+            })
             .collect::<anyhow::Result<_>>()?;
         for r in 0..batch.num_rows() {
             let values: Vec<String> = params.iter().map(|col| col[r].clone()).collect();
