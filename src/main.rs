@@ -400,7 +400,7 @@ fn execute(command: Command) -> anyhow::Result<()> {
             }
             if let Some(earlier) = claim.grew {
                 eprintln!(
-                    "the sweep grew from {earlier} to {} trials; those already run are kept",
+                    "the sweep has {} trials (it had {earlier}); every trial already written is kept",
                     sweep.trials.len()
                 );
             }

@@ -258,7 +258,7 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
         }
     }
     // The directory's sweep may be replaced by one that grows it: one that
-    // keeps every trial it had, by meaning, and may add more.
+    // keeps every trial written there, by meaning, and may add more.
     let sweep_file = out.join("sweep.toml");
     let mut grew = None;
     let write_sweep = match std::fs::read_to_string(&sweep_file) {
@@ -276,8 +276,13 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
             let earlier = Sweep::parse(&text, &origin).map_err(|e| {
                 refuse(format!("{e}\n(the sweep the directory was run with no longer reads; {what})"))
             })?;
+            // Every shard's written trials, this one's but under --force; a
+            // shard whose manifest does not read (or is gone while it runs)
+            // counts as having written them all.
+            let written = written_trials(out, &others, (!opts.force).then_some(own.as_str()))
+                .unwrap_or_else(|| earlier.trials.iter().map(|t| t.trial_id).collect());
             earlier
-                .check_grows_into(sweep)
+                .check_grows_into(sweep, &written)
                 .map_err(|e| refuse(format!("{}: was run with another sweep: {e}\n{what}", out.display())))?;
             grew = Some(earlier.trials.len());
             true
@@ -345,6 +350,24 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
         grew: grew.filter(|&n| n != sweep.trials.len()),
         _lock: held,
     })
+}
+
+/// The trials written by the shards whose manifests are `others` and, if
+/// given, this run's `own`; `None` if another's manifest does not read or
+/// is gone while its shard runs. (This run's own may not exist yet.)
+fn written_trials(out: &Path, others: &[String], own: Option<&str>) -> Option<HashSet<u64>> {
+    let mut written = HashSet::new();
+    let mut add =
+        |m: Manifest| written.extend(m.parts.iter().flat_map(|p| p.trial_ids.iter().copied()));
+    for name in others {
+        add(Manifest::read(&out.join(name)).ok()??);
+    }
+    if let Some(own) = own {
+        if let Some(m) = Manifest::read(&out.join(own)).ok()? {
+            add(m);
+        }
+    }
+    Some(written)
 }
 
 /// A loaded manifest checked against the sweep and the files: ids outside

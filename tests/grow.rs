@@ -177,3 +177,33 @@ fn a_change_to_trials_already_run_is_refused_with_what_differs() {
     assert_eq!(code, Some(0), "{err}");
     assert!(err.contains("6 written before"), "{err}");
 }
+
+#[test]
+fn a_sweep_grown_by_mistake_and_stopped_takes_back_its_old_file() {
+    use hfsweep::run::{claim, RunOptions};
+    use hfsweep::sweep::Sweep;
+    let out = scratch("grow-mistake");
+    let (code, err) = run(&out, BASE, &[]);
+    assert_eq!(code, Some(0), "{err}");
+    let resume = RunOptions {
+        resume: true,
+        ..RunOptions::default()
+    };
+    // A typo's growth is claimed (its sweep.toml written), then stopped
+    // before any of its trials is.
+    let typo = Sweep::parse(
+        &BASE.replace("replicates = 2", "replicates = 200"),
+        "typo.toml",
+    )
+    .unwrap();
+    drop(claim(&out, &typo, &resume).unwrap());
+    assert!(std::fs::read_to_string(out.join("sweep.toml"))
+        .unwrap()
+        .contains("replicates = 200"));
+    let (code, err) = run(&out, BASE, &["--resume"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        err.contains("6 of 6 trials written, 6 written before"),
+        "{err}"
+    );
+}

@@ -94,8 +94,11 @@ fn a_trial_is_what_it_is_not_where_it_is() {
             a.cells[t.cell as usize].values
         );
     }
-    assert!(a.check_grows_into(&b).is_ok());
-    assert!(b.check_grows_into(&a).is_err());
+    let all = |s: &Sweep| s.trials.iter().map(|t| t.trial_id).collect();
+    assert!(a.check_grows_into(&b, &all(&a)).is_ok());
+    assert!(b.check_grows_into(&a, &all(&b)).is_err());
+    // Trials not yet written may go.
+    assert!(b.check_grows_into(&a, &all(&a)).is_ok());
     // A random group's sample keeps its values when more are drawn.
     let r = |n: u32| {
         parse(&format!("name='a'\nseed=5\nsteps=10\n[[group]]\nname='r'\nmethod='random'\nsamples={n}\nsmear={{dist='uniform',low=0.0,high=1.0}}\n"))
@@ -109,6 +112,27 @@ fn a_trial_is_what_it_is_not_where_it_is() {
             .collect::<Vec<_>>()
     );
     assert_eq!(few.trials[..], many.trials[..3]);
+    // A range is the list it spells, extended or not, and −0 is 0.
+    let list = parse("name='a'\nseed=5\nsteps=10\n[[group]]\nname='g'\nsmear=[0.1,0.3,0.5]\n");
+    let range = parse(
+        "name='a'\nseed=5\nsteps=10\n[[group]]\nname='g'\nsmear={start=0.1,stop=0.5,num=3}\n",
+    );
+    let longer = parse(
+        "name='a'\nseed=5\nsteps=10\n[[group]]\nname='g'\nsmear={start=0.1,stop=0.7,num=4}\n",
+    );
+    assert_eq!(list.trials, range.trials);
+    assert!(range.check_grows_into(&longer, &all(&range)).is_ok());
+    let zero = |z: &str| {
+        parse(&format!(
+            "name='a'\nseed=5\nsteps=10\n[[group]]\nname='g'\ntheta_lo={z}\n"
+        ))
+        .trials
+    };
+    assert_eq!(zero("-0.0"), zero("0.0"));
+    assert!(
+        error("name='a'\nseed=5\nsteps=10\n[[group]]\nname='g'\ntheta_lo=[0.0,-0.0]\n")
+            .contains("the same point")
+    );
     // The same point twice in one group is refused.
     assert!(
         error("name='a'\nseed=5\nsteps=10\n[[group]]\nname='g'\nsmear=[0.2,0.2]\n")

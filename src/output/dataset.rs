@@ -101,7 +101,9 @@ impl Dataset {
                 }
             }
         }
-        if owner.is_empty() {
+        // A shard may hold no trial at all (more shards than trials).
+        let share: usize = manifests.iter().map(|(_, m)| m.trials).sum();
+        if owner.is_empty() && share > 0 {
             return Err(refuse(format!(
                 "{}: no trial written yet (its run has not finished a batch)",
                 dir.display()

@@ -35,6 +35,15 @@ pub fn lines(old: &str, new: &str) -> Vec<String> {
     out
 }
 
+/// Whether a sweep file has a group without a `name`.
+pub fn unnamed_groups(text: &str) -> bool {
+    let table = toml::from_str::<Table>(text).unwrap_or_default();
+    let list = table.get("group").and_then(Value::as_array);
+    list.into_iter()
+        .flatten()
+        .any(|g| g.as_table().is_some_and(|g| !g.contains_key("name")))
+}
+
 /// Key-by-key changes between two tables, each line led by `at`.
 fn table(out: &mut Vec<String>, at: &str, old: &Table, new: &Table) {
     for (key, a) in old {

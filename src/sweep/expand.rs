@@ -184,6 +184,8 @@ fn single(spec: &Spec, v: &toml::Value) -> Result<Value, String> {
             None => Err(format!("{v} is not a string (allowed: {})", spec.allowed)),
         };
     }
+    // −0 is 0: the same point, the same trial.
+    let number = |v: &toml::Value| number(v).map(|x| if x == 0.0 { 0.0 } else { x });
     let value = match spec.kind {
         Kind::Real => number(v).map(Value::Real),
         Kind::Int => v.as_integer().map(Value::Int),
@@ -226,9 +228,14 @@ fn grid_values(spec: &Spec, v: &Spanned<toml::Value>) -> Result<Vec<Value>, Stri
                     } else if i == num - 1 {
                         stop
                     } else {
-                        start + (stop - start) * i as f64 / (num - 1) as f64
+                        // To 15 digits, so that a range's 0.30000000000000004
+                        // is the 0.3 a list would give.
+                        let x = start + (stop - start) * i as f64 / (num - 1) as f64;
+                        format!("{x:.14e}")
+                            .parse()
+                            .expect("a formatted number parses")
                     };
-                    let value = Value::Real(x);
+                    let value = Value::Real(if x == 0.0 { 0.0 } else { x });
                     spec.check(&value).map(|_| value)
                 })
                 .collect()

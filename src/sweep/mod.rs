@@ -193,13 +193,24 @@ impl Sweep {
     }
 
     /// Refuses `grown` in place of this sweep (the one a directory was run
-    /// with) if it would change or drop any trial of this one, with what
-    /// differs between the two files; otherwise it may add trials.
-    pub fn check_grows_into(&self, grown: &Sweep) -> Result<(), InputError> {
+    /// with) if it would change or drop any of the trials already written
+    /// (`written`, by id), with what differs between the two files. Trials
+    /// not yet written may come and go: a sweep grown by mistake can be
+    /// taken back.
+    pub fn check_grows_into(
+        &self,
+        grown: &Sweep,
+        written: &std::collections::HashSet<u64>,
+    ) -> Result<(), InputError> {
         let theirs = grown.by_id();
+        let ours: Vec<&Trial> = self
+            .trials
+            .iter()
+            .filter(|t| written.contains(&t.trial_id))
+            .collect();
         let (mut changed, mut dropped) = (0usize, 0usize);
         if self.id() == grown.id() {
-            for t in &self.trials {
+            for t in &ours {
                 match theirs.get(&t.trial_id) {
                     None => dropped += 1,
                     Some(u)
@@ -211,11 +222,11 @@ impl Sweep {
                     Some(_) => {}
                 }
             }
-            if changed + dropped == 0 {
-                return Ok(());
-            }
         } else {
-            changed = self.trials.len();
+            changed = ours.len();
+        }
+        if changed + dropped == 0 {
+            return Ok(());
         }
         let mut effect = Vec::new();
         if changed > 0 {
@@ -224,12 +235,16 @@ impl Sweep {
         if dropped > 0 {
             effect.push(format!("drop {dropped}"));
         }
+        let mut differs = diff_lines(&self.source, &grown.source);
+        if diff::unnamed_groups(&self.source) || diff::unnamed_groups(&grown.source) {
+            differs.push("  (a group without a `name` is called group<N> after its place in the file: name every group, as `name = \"group1\"` for the first, to add groups before it)".into());
+        }
         Err(InputError::new(format!(
-            "{} would {} of the {} trials the directory was run with; a sweep may only grow (more replicates, values, samples or groups). What differs:\n{}",
+            "{} would {} of the {} trials already written; a sweep may only grow (more replicates, values, samples or groups). What differs:\n{}",
             grown.origin,
             effect.join(" and "),
-            self.trials.len(),
-            diff_lines(&self.source, &grown.source).join("\n")
+            ours.len(),
+            differs.join("\n")
         )))
     }
 }
