@@ -398,25 +398,29 @@ fn the_readme_lists_every_parameter() {
     );
 }
 
+/// Runs the sweep `text` on the fast CPU backend into `dir/name`, from a
+/// file `dir/name.toml`.
+fn run_text(dir: &std::path::Path, name: &str, text: &str) -> std::path::PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let file = dir.join(format!("{name}.toml"));
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join(name);
+    let o = hfsweep(&[
+        "run",
+        file.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    out
+}
+
 #[test]
 fn control_groups_are_what_the_sweep_says() {
     let dir = scratch("cli-controls");
-    std::fs::create_dir_all(&dir).unwrap();
-    let run = |name: &str, text: &str| {
-        let file = dir.join(format!("{name}.toml"));
-        std::fs::write(&file, text).unwrap();
-        let out = dir.join(name);
-        let o = hfsweep(&[
-            "run",
-            file.to_str().unwrap(),
-            "--backend",
-            "cpu",
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", stderr(&o));
-        out
-    };
+    let run = |name: &str, text: &str| run_text(&dir, name, text);
     let json = |out: &std::path::Path, by: &[&str]| -> (Vec<serde_json::Value>, String) {
         let mut args = vec!["summarize", out.to_str().unwrap(), "--format", "json"];
         args.extend(by);
@@ -459,20 +463,11 @@ fn control_groups_are_what_the_sweep_says() {
 
 #[test]
 fn a_random_key_is_pooled_in_quantile_bins() {
-    let dir = scratch("cli-bins");
-    std::fs::create_dir_all(&dir).unwrap();
-    let file = dir.join("rnd.toml");
-    std::fs::write(&file, "name='rnd'\nseed=3\nsteps=200\n[[group]]\nname='explore'\nmethod='random'\nsamples=40\np_feedback={dist='loguniform',low=0.001,high=0.3}\n[[group]]\nname='control'\nreplicates=4\np_feedback=0.0\n").unwrap();
-    let out = dir.join("out");
-    let o = hfsweep(&[
-        "run",
-        file.to_str().unwrap(),
-        "--backend",
-        "cpu",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let out = run_text(
+        &scratch("cli-bins"),
+        "rnd",
+        "name='rnd'\nseed=3\nsteps=200\n[[group]]\nname='explore'\nmethod='random'\nsamples=40\np_feedback={dist='loguniform',low=0.001,high=0.3}\n[[group]]\nname='control'\nreplicates=4\np_feedback=0.0\n",
+    );
     for (bins, expect) in [(None, 8usize), (Some("3"), 3), (Some("100"), 40)] {
         let mut args = vec![
             "summarize",

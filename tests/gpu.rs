@@ -16,23 +16,23 @@ fn smoke() -> Sweep {
     Sweep::load(Path::new("sweeps/smoke.toml")).unwrap()
 }
 
+/// One step from the reference's states on both kernels, then lockstep.
+fn step_by_step(g: &hfsweep::backend::gpu::Gpu, s: &Sweep, trials: &[hfsweep::sweep::Trial]) {
+    let (text, ok) = check::one_step(g, s, trials, &[0, 1, 10, 100]).unwrap();
+    assert!(ok, "{text}");
+    let (text, ok) = check::one_step_lazy(g, s, trials, &[0, 1, 10, 100, 399]).unwrap();
+    assert!(ok, "{text}");
+    let (text, ok) =
+        check::lockstep(&check::Subject::Gpu(g), s, trials, check::LOCKSTEP_HORIZON).unwrap();
+    assert!(ok, "{text}");
+}
+
 #[test]
 fn one_step_and_short_lockstep_agree_with_the_reference() {
     let Some(g) = gpu(None) else { return };
     let s = smoke();
     let trials = check::spread(&s, 6);
-    let (text, ok) = check::one_step(&g, &s, &trials, &[0, 1, 10, 100]).unwrap();
-    assert!(ok, "{text}");
-    let (text, ok) = check::one_step_lazy(&g, &s, &trials, &[0, 1, 10, 100, 399]).unwrap();
-    assert!(ok, "{text}");
-    let (text, ok) = check::lockstep(
-        &check::Subject::Gpu(&g),
-        &s,
-        &trials,
-        check::LOCKSTEP_HORIZON,
-    )
-    .unwrap();
-    assert!(ok, "{text}");
+    step_by_step(&g, &s, &trials);
 }
 
 #[test]
@@ -40,18 +40,7 @@ fn late_and_unseen_feedback_agree_with_the_reference() {
     let Some(g) = gpu(None) else { return };
     let s = Sweep::load(Path::new("sweeps/trainers-smoke.toml")).unwrap();
     let trials = check::spread(&s, 9);
-    let (text, ok) = check::one_step(&g, &s, &trials, &[0, 1, 10, 100]).unwrap();
-    assert!(ok, "{text}");
-    let (text, ok) = check::one_step_lazy(&g, &s, &trials, &[0, 1, 10, 100, 399]).unwrap();
-    assert!(ok, "{text}");
-    let (text, ok) = check::lockstep(
-        &check::Subject::Gpu(&g),
-        &s,
-        &trials,
-        check::LOCKSTEP_HORIZON,
-    )
-    .unwrap();
-    assert!(ok, "{text}");
+    step_by_step(&g, &s, &trials);
     let (text, ok) = check::statistical(&g, &s, &s.trials).unwrap();
     assert!(ok, "{text}");
     // Cells of every delay, jitter and threshold share one batch.

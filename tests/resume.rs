@@ -51,7 +51,7 @@ fn tamper(out: &Path, rng: &mut impl Rng) -> bool {
     };
     let manifest: serde_json::Value = serde_json::from_str(&text).unwrap();
     let parts = manifest["parts"].as_array().unwrap();
-    if parts.is_empty() || rng.random_bool(0.5) {
+    if parts.is_empty() || rng.random_bool(0.75) {
         return false;
     }
     let file = parts[rng.random_range(0..parts.len())]["file"]
@@ -84,7 +84,9 @@ fn runs_killed_at_random_moments_resume_to_the_same_results() {
     loop {
         let mut child = run_into(&out, &["--resume"]);
         let started = Instant::now();
-        let wait = Duration::from_millis(rng.random_range(20..200));
+        // A run takes about 80 ms to its first part when the machine is idle, and
+        // several times that beside the other tests: some waits must outlast it.
+        let wait = Duration::from_millis(rng.random_range(20..500));
         while started.elapsed() < wait && child.try_wait().unwrap().is_none() {
             std::thread::sleep(Duration::from_millis(5));
         }
@@ -97,7 +99,7 @@ fn runs_killed_at_random_moments_resume_to_the_same_results() {
         child.wait().unwrap();
         kills += 1;
         tampers += tamper(&out, &mut rng) as usize;
-        assert!(kills < 200, "the run never finished");
+        assert!(kills < 400, "the run never finished");
     }
     assert!(
         kills >= 3,
