@@ -417,40 +417,43 @@ fn run_text(dir: &std::path::Path, name: &str, text: &str) -> std::path::PathBuf
     out
 }
 
+/// `summarize DIR --format json` with `extra` options: its rows, and what
+/// it said on standard error.
+fn summary_json(out: &std::path::Path, extra: &[&str]) -> (Vec<serde_json::Value>, String) {
+    let mut args = vec!["summarize", out.to_str().unwrap(), "--format", "json"];
+    args.extend(extra);
+    let o = hfsweep(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    (rows.as_array().unwrap().clone(), stderr(&o))
+}
+
 #[test]
 fn control_groups_are_what_the_sweep_says() {
     let dir = scratch("cli-controls");
     let run = |name: &str, text: &str| run_text(&dir, name, text);
-    let json = |out: &std::path::Path, by: &[&str]| -> (Vec<serde_json::Value>, String) {
-        let mut args = vec!["summarize", out.to_str().unwrap(), "--format", "json"];
-        args.extend(by);
-        let o = hfsweep(&args);
-        assert!(o.status.success(), "{}", stderr(&o));
-        let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-        (rows.as_array().unwrap().clone(), stderr(&o))
-    };
     // A hyperparameter sweep without feedback: no control, every table whole.
     let hyper = run("hyper", "name='hyper'\nseed=1\nsteps=300\n[[group]]\nname='lr'\nreplicates=3\nalpha_v=[0.05,0.2]\nalpha_mu=[0.005,0.02]\n");
-    let (cells, note) = json(&hyper, &[]);
+    let (cells, note) = summary_json(&hyper, &[]);
     assert_eq!(cells.len(), 4);
     assert!(note.contains("no control group"), "{note}");
     assert!(
         cells.iter().all(|c| c.get("vs_control").is_none()),
         "{cells:?}"
     );
-    let (levels, _) = json(&hyper, &["--by", "alpha_v"]);
+    let (levels, _) = summary_json(&hyper, &["--by", "alpha_v"]);
     assert_eq!(levels.len(), 2);
     assert_eq!(levels[0]["n"], 6);
     // A group that says it is the control, though it has feedback.
     let named = run("named", "name='named'\nseed=1\nsteps=300\n[base]\np_feedback=0.1\n[[group]]\nname='usual'\ncontrol=true\nreplicates=4\n[[group]]\nname='smeared'\nreplicates=4\nsmear=[0.5,0.9]\n");
-    let (cells, note) = json(&named, &[]);
+    let (cells, note) = summary_json(&named, &[]);
     assert!(note.contains("usual (control = true)"), "{note}");
     assert!(cells[0]["group"] == "usual" && cells[0]["p_welch"].is_null());
     assert!(
         cells[1]["p_welch"].is_number() && cells[2]["p_holm"].is_number(),
         "{cells:?}"
     );
-    let (groups, _) = json(&named, &["--by", "group"]);
+    let (groups, _) = summary_json(&named, &["--by", "group"]);
     assert_eq!(groups.len(), 1, "{groups:?}");
     assert_eq!(
         (groups[0]["group"].as_str(), groups[0]["n"].as_u64()),
@@ -469,21 +472,11 @@ fn a_random_key_is_pooled_in_quantile_bins() {
         "name='rnd'\nseed=3\nsteps=200\n[[group]]\nname='explore'\nmethod='random'\nsamples=40\np_feedback={dist='loguniform',low=0.001,high=0.3}\n[[group]]\nname='control'\nreplicates=4\np_feedback=0.0\n",
     );
     for (bins, expect) in [(None, 8usize), (Some("3"), 3), (Some("100"), 40)] {
-        let mut args = vec![
-            "summarize",
-            out.to_str().unwrap(),
-            "--by",
-            "p_feedback",
-            "--format",
-            "json",
-        ];
+        let mut extra = vec!["--by", "p_feedback"];
         if let Some(b) = bins {
-            args.extend(["--bins", b]);
+            extra.extend(["--bins", b]);
         }
-        let o = hfsweep(&args);
-        assert!(o.status.success(), "{}", stderr(&o));
-        let levels: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-        let levels = levels.as_array().unwrap();
+        let (levels, _) = summary_json(&out, &extra);
         assert_eq!(levels.len(), expect, "{bins:?}: {levels:?}");
         let n: u64 = levels.iter().map(|l| l["n"].as_u64().unwrap()).sum();
         assert_eq!(n, 40, "every sample in one level");

@@ -308,12 +308,11 @@ impl Stepper for Lazy {
             return None;
         }
         // §4.2, §1, §5, §2, §3: act, move, feedback, and s_{t+1}.
-        let mut pending = self.pending;
         let tr = model.transition(
             t,
             self.theta,
             self.human,
-            &mut pending,
+            &self.pending,
             &self.smoothed,
             mu,
             sigma,
@@ -376,7 +375,7 @@ impl Stepper for Lazy {
         self.theta = tr.theta;
         self.smoothed = tr.smoothed;
         self.human = tr.human;
-        self.pending = pending;
+        self.pending = tr.pending;
         Some(StepReport::of(&tr, sigma))
     }
 

@@ -69,6 +69,8 @@ pub struct Transition {
     pub feedback: f32,
     /// H_{t+1}.
     pub human: f32,
+    /// The feedback on its way after step t.
+    pub pending: [f32; PENDING],
     pub smoothed: [f32; CHANNELS],
     /// s_{t+1} = (y, normalised θ_{t+1}).
     pub s: [f32; 2],
@@ -76,7 +78,8 @@ pub struct Transition {
 
 impl Model {
     /// Step `t` from θ_t, H_t, the feedback on its way and the EMG's
-    /// averages, given the policy (μ, σ) at s_t.
+    /// averages, given the policy (μ, σ) at s_t; their values after the
+    /// step are in the transition, for the caller to keep if it is finite.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     pub fn transition(
@@ -84,7 +87,7 @@ impl Model {
         t: u32,
         theta: f32,
         human: f32,
-        pending: &mut [f32; PENDING],
+        pending: &[f32; PENDING],
         smoothed: &[f32; CHANNELS],
         mu: f32,
         sigma: f32,
@@ -106,7 +109,8 @@ impl Model {
         let mdp_reward = task.reward(error);
         // §5: the human's feedback, on its way (TRAINERS.md §A), smeared.
         let given = trainer.feedback(*key, t, theta, theta_next, target_next);
-        let feedback = trainer.receive(pending, *key, t, given);
+        let mut pending = *pending;
+        let feedback = trainer.receive(&mut pending, *key, t, given);
         let human = trainer.smear(human, feedback);
         // §2, §3: s_{t+1} from the EMG samples of step t + 1 and the new angle.
         let mut smoothed = *smoothed;
@@ -125,6 +129,7 @@ impl Model {
             given,
             feedback,
             human,
+            pending,
             s: [calibration.observe(&smoothed), task.normalize(theta_next)],
             smoothed,
         }
