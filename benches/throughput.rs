@@ -1,5 +1,5 @@
-//! Trial-steps per second of each backend at 1, 64, 1 024 and 16 384 trials
-//! (`cargo bench`), through `Backend::run` as a sweep runs them: batches,
+//! Trial-steps per second of each backend and feedback model at 1, 64, 1 024
+//! and 16 384 trials (`cargo bench`), through `Backend::run` as a sweep runs them: batches,
 //! the trials' calibration runs and all. `cargo bench -- --test` (CI) runs
 //! each once at small sizes, to show the benchmarks work; it measures nothing.
 //! HFSWEEP_BENCH_STEPS sets the steps per trial (default 200).
@@ -11,6 +11,7 @@ use hfsweep::backend::gpu::Gpu;
 use hfsweep::backend::lazy::DEFAULT_CUTOFF;
 use hfsweep::backend::Backend;
 use hfsweep::bench::{measure, sweep};
+use hfsweep::model::params::FEEDBACK_MODELS;
 use std::time::Duration;
 
 fn quick() -> bool {
@@ -60,18 +61,20 @@ fn throughput(c: &mut Criterion) {
             .warm_up_time(Duration::from_millis(500))
             .measurement_time(Duration::from_secs(3));
         for trials in sizes(*largest) {
-            let s = sweep(trials, steps);
-            group.throughput(Throughput::Elements(trials as u64 * u64::from(steps)));
-            group.bench_with_input(BenchmarkId::from_parameter(trials), &s, |b, s| {
-                b.iter_custom(|iters| {
-                    (0..iters)
-                        .map(|_| {
-                            let m = measure(backend.as_ref(), s).expect("the run succeeds");
-                            Duration::from_secs_f64(m.seconds)
-                        })
-                        .sum()
-                })
-            });
+            for model in FEEDBACK_MODELS {
+                let s = sweep(trials, steps, model);
+                group.throughput(Throughput::Elements(trials as u64 * u64::from(steps)));
+                group.bench_with_input(BenchmarkId::new(*model, trials), &s, |b, s| {
+                    b.iter_custom(|iters| {
+                        (0..iters)
+                            .map(|_| {
+                                let m = measure(backend.as_ref(), s).expect("the run succeeds");
+                                Duration::from_secs_f64(m.seconds)
+                            })
+                            .sum()
+                    })
+                });
+            }
         }
         group.finish();
     }

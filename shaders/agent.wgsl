@@ -9,3 +9,8 @@ fn agent_action(p: TrialParams, mu: f32, sigma: f32, t: u32) -> f32 {
     let w = draw(trial_key(p), t, PURPOSE_POLICY, 0u);
     return mu + sigma * normal_pair(w.x, w.y).x;
 }
+
+// â = clip(a, −clip, clip)/clip: the applied displacement, normalised.
+fn agent_applied(p: TrialParams, action: f32) -> f32 {
+    return clamp(action, -p.action_clip, p.action_clip) / p.action_clip;
+}

@@ -1,5 +1,8 @@
 // The buffers' structs, byte for byte as src/backend/gpu/layout.rs writes them.
 
+// Invocations per workgroup; one workgroup steps one trial.
+override WORKGROUP: u32 = 64u;
+
 struct Config {
     trials: u32,
     features: u32,
@@ -53,6 +56,14 @@ struct TrialParams {
     perception_threshold: f32,
     feedback_delay: u32,
     delay_jitter: u32,
+    // TRAINERS.md §B: MODEL_REWARD, MODEL_COACH or MODEL_TAMER, and their constants.
+    feedback_model: u32,
+    coach_lambda: f32,
+    coach_step: f32,
+    tamer_lo: u32,
+    tamer_hi: u32,
+    tamer_scale: f32,
+    tamer_rate: f32,
 }
 
 struct TrialState {

@@ -1,11 +1,9 @@
 // The lazy step kernel: one workgroup per trial, MODEL.md §4 as
 // src/backend/lazy.rs applies it. A feature keeps its weights and actor traces
 // as of the step τ it was last active; while idle its weights grow by
-// α·e(τ)·A(τ, t), where the ring holds A_c and A_λ for the last K values of
-// τ, and it is brought up to date when next touched. About 4·m records are
+// α·e(τ)·A(τ, t), where the ring holds A_c, A_λ and COACH's A_h for the
+// last K values of τ, and it is brought up to date when next touched. About 4·m records are
 // touched per step instead of every feature's six vectors.
-
-override WORKGROUP: u32 = 64u;
 
 // One feature, byte for byte as lazy::Record.
 struct Record {
@@ -16,6 +14,17 @@ struct Record {
     e_sigma: f32,
     // τ + 1, or 0 for no live trace (zeroed memory is the state before step 0).
     since: u32,
+    // COACH's (z_μ, z_σ) at τ, TAMER's (u, 0), zeros for `reward`.
+    human: vec2<f32>,
+}
+
+// One ring slot, byte for byte as lazy::Slot: s_τ, A_c, A_λ, A_h.
+struct Slot {
+    s: vec2<f32>,
+    a_c: f32,
+    a_lambda: f32,
+    a_h: f32,
+    pad: f32,
 }
 
 @group(0) @binding(0) var<storage, read> config: Config;
@@ -27,14 +36,15 @@ struct Record {
 @group(0) @binding(4) var<storage, read_write> active_set: array<u32>;
 // Per trial and bin: one sum per curve column, then the steps (BIN_FIELDS).
 @group(0) @binding(5) var<storage, read_write> bins: array<f32>;
-// Per trial and ring slot τ & (slots − 1): s_τ, A_c(τ, t), A_λ(τ, t).
-@group(0) @binding(6) var<storage, read_write> ring: array<vec4<f32>>;
-// Per trial, (c^j, λ_w^j) for j in 0..=K.
-@group(0) @binding(7) var<storage, read> powers: array<vec2<f32>>;
+// Per trial and ring slot τ & (slots − 1): s_τ and the sums since τ.
+@group(0) @binding(6) var<storage, read_write> ring: array<Slot>;
+// Per trial, (c^j, λ_w^j, λ_c^j, 0) for j in 0..=K.
+@group(0) @binding(7) var<storage, read> powers: array<vec4<f32>>;
+// Per trial, TAMER's window (window.wgsl).
+@group(0) @binding(8) var<storage, read_write> window: array<Seen>;
 
 var<workgroup> wg_stop: u32;
 var<workgroup> wg_update: Update;
-var<workgroup> wg_s_next: vec2<f32>;
 var<workgroup> wg_bad: atomic<u32>;
 
 fn record_index(trial: u32, i: u32) -> u32 {
@@ -45,21 +55,47 @@ fn ring_index(trial: u32, tau: u32) -> u32 {
     return trial * config.slots + (tau & (config.slots - 1u));
 }
 
-// (A_c, A_λ) since a record's τ, up to the last step.
-fn sums(trial: u32, since: u32) -> vec2<f32> {
-    if (since == 0u) {
-        return vec2<f32>(0.0);
-    }
-    return ring[ring_index(trial, since - 1u)].zw;
+fn slot_sums(slot: Slot) -> vec3<f32> {
+    return vec3<f32>(slot.a_c, slot.a_lambda, slot.a_h);
 }
 
-// (w_μ, w_σ, v) with the sums a = (A_c, A_λ) folded in (lazy::Record::weights).
-fn weights(p: TrialParams, r: Record, a: vec2<f32>) -> vec3<f32> {
-    return vec3<f32>(
+// (A_c, A_λ, A_h) since a record's τ, up to the last step.
+fn sums(trial: u32, since: u32) -> vec3<f32> {
+    if (since == 0u) {
+        return vec3<f32>(0.0);
+    }
+    return slot_sums(ring[ring_index(trial, since - 1u)]);
+}
+
+// (w_μ, w_σ, v) with the sums a = (A_c, A_λ, A_h) folded in (lazy::Record::weights).
+fn weights(p: TrialParams, r: Record, a: vec3<f32>) -> vec3<f32> {
+    var w = vec3<f32>(
         r.w_mu + p.alpha_mu * r.e_mu * a.y,
         r.w_sigma + p.alpha_sigma * r.e_sigma * a.y,
         r.v + p.alpha_v * a.x,
     );
+    if (p.feedback_model == MODEL_COACH) {
+        w.x += p.coach_step * r.human.x * a.z;
+        w.y += p.coach_step * r.human.y * a.z;
+    }
+    return w;
+}
+
+// The feedback model's values once a feature's traces are settled:
+// COACH's dropped with the actor's, TAMER's u kept.
+fn settled_human(p: TrialParams, r: Record) -> vec2<f32> {
+    if (p.feedback_model == MODEL_COACH) {
+        return vec2<f32>(0.0);
+    }
+    return r.human;
+}
+
+fn tamer_u(trial: u32, i: u32) -> f32 {
+    return records[record_index(trial, i)].human.x;
+}
+
+fn tamer_set_u(trial: u32, i: u32, u: f32) {
+    records[record_index(trial, i)].human.x = u;
 }
 
 fn store(index: u32, r: Record) {
@@ -77,8 +113,12 @@ fn catch_up(p: TrialParams, trial: u32, i: u32, t: u32) {
         return;
     }
     let w = weights(p, r, sums(trial, r.since));
-    let decay = powers[trial * (config.follow + 1u) + t - r.since].y;
-    store(index, Record(w.x, w.y, w.z, r.e_mu * decay, r.e_sigma * decay, 0u));
+    let decay = powers[trial * (config.follow + 1u) + t - r.since];
+    var human = r.human;
+    if (p.feedback_model == MODEL_COACH) {
+        human *= decay.z;
+    }
+    store(index, Record(w.x, w.y, w.z, r.e_mu * decay.y, r.e_sigma * decay.y, 0u, human));
 }
 
 // The scalar part of step t, after s_t's features were caught up: the policy,
@@ -92,15 +132,17 @@ fn lazy_scalar_stage(trial: u32, t: u32) -> u32 {
     let m = config.active_count;
     let cur = trial * 2u * m;
     let next = cur + m;
-    // §4.1: the policy and V(s_t), three sums in index order.
+    // §4.1: the policy, V(s_t) and TAMER's uᵀx(s_t), sums in index order.
     var mu = 0.0;
     var w_sigma_x = 0.0;
     var v_now = 0.0;
+    var u_x = 0.0;
     for (var k = 0u; k < m; k++) {
         let r = records[record_index(trial, active_set[cur + k])];
         mu += r.w_mu;
         w_sigma_x += r.w_sigma;
         v_now += r.v;
+        u_x += r.human.x;
     }
     let sigma = agent_sigma(p, w_sigma_x);
     if (!(is_finite(mu) && is_finite(w_sigma_x) && is_finite(sigma))) {
@@ -108,7 +150,7 @@ fn lazy_scalar_stage(trial: u32, t: u32) -> u32 {
         return 1u;
     }
     // §4.2, §1, §5, §2, §3: act, move, feedback, and s_{t+1}.
-    let tr = transition(p, t, &st, mu, sigma);
+    let tr = transition(p, t, &st, mu, sigma, u_x);
     tiles_active(tr.s, next);
     // §4.3: the TD error, V(s_{t+1}) with the weights before this step's update.
     var v_next = 0.0;
@@ -116,13 +158,17 @@ fn lazy_scalar_stage(trial: u32, t: u32) -> u32 {
         let r = records[record_index(trial, active_set[next + k])];
         v_next += r.v + p.alpha_v * sums(trial, r.since).x;
     }
-    let delta = td_error(tr.mdp_reward, tr.human, p.gamma, v_next, v_now);
+    let delta = td_error(tr.mdp_reward, tr.shaping, p.gamma, v_next, v_now);
     if (!is_finite(delta)) {
         state[trial].stopped = 1u;
         return 1u;
     }
-    wg_update = learn_update(p, delta, tr.action, mu, sigma);
+    wg_update = learn_update(p, delta, tr.action, mu, sigma, tr.feedback);
+    if (p.feedback_model == MODEL_TAMER) {
+        tamer_act(trial, t, tr.applied);
+    }
     wg_s_next = tr.s;
+    wg_feedback = tr.feedback;
     record_step(trial, t, &st, tr, sigma);
     state[trial] = st;
     return 0u;
@@ -137,6 +183,7 @@ fn step_lazy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_in
     let next = cur + m;
     let p = params[trial];
     let pow_base = trial * (k_follow + 1u);
+    let coach = p.feedback_model == MODEL_COACH;
     for (var t = config.t_begin; t < config.t_end; t++) {
         // s_t's features, up to date.
         for (var k = lid; k < m; k += WORKGROUP) {
@@ -160,15 +207,28 @@ fn step_lazy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_in
             r.w_mu = weight(r.w_mu, u.step_mu, r.e_mu);
             r.e_sigma = actor_trace(p.lambda_w, r.e_sigma, u.spread, 1.0);
             r.w_sigma = weight(r.w_sigma, u.step_sigma, r.e_sigma);
+            // TRAINERS.md §B: COACH's traces and its step along them.
+            if (coach) {
+                r.human.x = actor_trace(p.coach_lambda, r.human.x, u.deviation, 1.0);
+                r.w_mu = weight(r.w_mu, u.step_coach, r.human.x);
+                r.human.y = actor_trace(p.coach_lambda, r.human.y, u.spread, 1.0);
+                r.w_sigma = weight(r.w_sigma, u.step_coach, r.human.y);
+            }
             r.since = t + 1u;
             store(index, r);
         }
         // ... and where x = 0, into the sums of the last K steps.
         let lo = select(0u, t - k_follow, t >= k_follow);
+        let feedback = workgroupUniformLoad(&wg_feedback);
+        let h = select(0.0, feedback, coach);
         for (var tau = lo + lid; tau < t; tau += WORKGROUP) {
             let j = ring_index(trial, tau);
             let pw = powers[pow_base + t - tau];
-            ring[j] = vec4<f32>(ring[j].xy, ring[j].z + u.delta * pw.x, ring[j].w + u.delta * pw.y);
+            ring[j].a_c += u.delta * pw.x;
+            ring[j].a_lambda += u.delta * pw.y;
+            if (h != 0.0) {
+                ring[j].a_h += h * pw.z;
+            }
         }
         storageBarrier();
         // Step t − K leaves the ring: its features still idle since are settled.
@@ -176,18 +236,26 @@ fn step_lazy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_in
             let tau = t - k_follow;
             let slot = ring[ring_index(trial, tau)];
             for (var k = lid; k < m; k += WORKGROUP) {
-                let index = record_index(trial, tile_feature(slot.xy, k));
+                let index = record_index(trial, tile_feature(slot.s, k));
                 let r = records[index];
                 if (r.since == tau + 1u) {
-                    let w = weights(p, r, slot.zw);
-                    store(index, Record(w.x, w.y, w.z, 0.0, 0.0, 0u));
+                    let w = weights(p, r, slot_sums(slot));
+                    store(index, Record(w.x, w.y, w.z, 0.0, 0.0, 0u, settled_human(p, r)));
                 }
             }
         }
         storageBarrier();
+        // TAMER's model of the human, credited with what arrived.
+        let tamer = p.feedback_model == MODEL_TAMER;
+        if (tamer && feedback != 0.0) {
+            tamer_credit(p, trial, t, feedback, lid);
+        }
         // Slot t + 1 now holds s_{t+1} (its old step was settled), and s_t ← s_{t+1}.
         if (lid == 0u) {
-            ring[ring_index(trial, t + 1u)] = vec4<f32>(wg_s_next, 0.0, 0.0);
+            ring[ring_index(trial, t + 1u)] = Slot(wg_s_next, 0.0, 0.0, 0.0, 0.0);
+            if (tamer) {
+                tamer_observe(trial, t, wg_s_next);
+            }
         }
         for (var k = lid; k < m; k += WORKGROUP) {
             active_set[cur + k] = active_set[next + k];

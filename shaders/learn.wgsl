@@ -1,10 +1,11 @@
 // MODEL.md §4.3–6: the TD error and the per-feature updates of the traces
-// and weights; mirrors src/model/learn.rs. Both kernels call these: the dense
+// and weights, with TRAINERS.md §B's COACH step and TAMER's estimate;
+// mirrors src/model/learn.rs. Both kernels call these: the dense
 // one for every feature, the lazy one for the features of s_t.
 
-// §4.3: δ = r + γ·vᵀx(s_{t+1}) − vᵀx(s_t), with r = r_{t+1} + H_{t+1}.
-fn td_error(mdp_reward: f32, human: f32, gamma: f32, v_next: f32, v_now: f32) -> f32 {
-    return mdp_reward + human + gamma * v_next - v_now;
+// §4.3: δ = r + γ·vᵀx(s_{t+1}) − vᵀx(s_t), with r = r_{t+1} + what the feedback adds.
+fn td_error(mdp_reward: f32, shaping: f32, gamma: f32, v_next: f32, v_now: f32) -> f32 {
+    return mdp_reward + shaping + gamma * v_next - v_now;
 }
 
 // What §4.4–6 apply to every feature at one step (learn::Update).
@@ -15,9 +16,11 @@ struct Update {
     step_sigma: f32,
     deviation: f32,
     spread: f32,
+    step_coach: f32,
 }
 
-fn learn_update(p: TrialParams, delta: f32, action: f32, mu: f32, sigma: f32) -> Update {
+// `feedback` is h_{t+1}, the feedback received after the step.
+fn learn_update(p: TrialParams, delta: f32, action: f32, mu: f32, sigma: f32, feedback: f32) -> Update {
     let deviation = action - mu;
     return Update(
         delta,
@@ -26,6 +29,7 @@ fn learn_update(p: TrialParams, delta: f32, action: f32, mu: f32, sigma: f32) ->
         p.alpha_sigma * delta,
         deviation,
         deviation * deviation - sigma * sigma,
+        p.coach_step * feedback,
     );
 }
 
@@ -34,12 +38,22 @@ fn critic_trace(critic_decay: f32, e_v: f32, x: f32) -> f32 {
     return min(critic_decay * e_v + x, 1.0);
 }
 
-// §4.5–6: e ← λ_w·e + g·x.
+// §4.5–6: e ← λ_w·e + g·x; with λ_c, COACH's z.
 fn actor_trace(lambda_w: f32, e: f32, gradient: f32, x: f32) -> f32 {
     return lambda_w * e + gradient * x;
 }
 
-// §4.4–6: w ← w + α·δ·e, step = α·δ.
+// §4.4–6: w ← w + α·δ·e, step = α·δ; COACH's w ← w + α_c·β·h·z.
 fn weight(w: f32, step: f32, e: f32) -> f32 {
     return w + step * e;
+}
+
+// TRAINERS.md §B `tamer`: Ĥ(s, a) = (uᵀx(s))·â.
+fn tamer_estimate(u_x: f32, applied: f32) -> f32 {
+    return u_x * applied;
+}
+
+// α_T·c·(β·h − Ĥ(s_k, a_k))·â_k.
+fn tamer_step(p: TrialParams, h: f32, estimate: f32, applied: f32) -> f32 {
+    return p.tamer_rate * (p.tamer_scale * h - estimate) * applied;
 }

@@ -138,24 +138,30 @@ fn probe_agent(@builtin(global_invocation_id) id: vec3<u32>) {
     put(2u * i + 1u, agent_action(p, real(a + 2u), sigma, input[a + 1u]));
 }
 
-// §4.3–6: in = trial, r_mdp, H, V(s'), V(s), a, μ, σ, x, e_v, e, w (12 words);
-// out = δ, then e_v, v, e_μ, w_μ, e_σ, w_σ of one feature after the step,
-// each trace from e and each weight from w (7 words).
+// §4.3–6 and TRAINERS.md §B: in = trial, r_mdp, H, V(s'), V(s), a, μ, σ, x,
+// e_v, e, w, h, â (14 words); out = δ, then e_v, v, e_μ, w_μ, e_σ, w_σ of
+// one feature after the step, each trace from e and each weight from w, then
+// COACH's z_μ, w_μ, z_σ, w_σ from the same e and w, and TAMER's Ĥ (with
+// uᵀx = V(s')) and step (13 words).
 @compute @workgroup_size(64)
 fn probe_learn(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
     if (i >= config.trials) {
         return;
     }
-    let a = 12u * i;
+    let a = 14u * i;
     let p = params[input[a]];
+    let h = real(a + 12u);
     let delta = td_error(real(a + 1u), real(a + 2u), p.gamma, real(a + 3u), real(a + 4u));
-    let u = learn_update(p, delta, real(a + 5u), real(a + 6u), real(a + 7u));
+    let u = learn_update(p, delta, real(a + 5u), real(a + 6u), real(a + 7u), h);
     let x = real(a + 8u);
     let e_v = critic_trace(p.critic_decay, real(a + 9u), x);
     let e_mu = actor_trace(p.lambda_w, real(a + 10u), u.deviation, x);
     let e_sigma = actor_trace(p.lambda_w, real(a + 10u), u.spread, x);
-    let o = 7u * i;
+    let z_mu = actor_trace(p.coach_lambda, real(a + 10u), u.deviation, x);
+    let z_sigma = actor_trace(p.coach_lambda, real(a + 10u), u.spread, x);
+    let estimate = tamer_estimate(real(a + 3u), real(a + 13u));
+    let o = 13u * i;
     put(o, delta);
     put(o + 1u, e_v);
     put(o + 2u, weight(real(a + 11u), u.step_v, e_v));
@@ -163,4 +169,42 @@ fn probe_learn(@builtin(global_invocation_id) id: vec3<u32>) {
     put(o + 4u, weight(real(a + 11u), u.step_mu, e_mu));
     put(o + 5u, e_sigma);
     put(o + 6u, weight(real(a + 11u), u.step_sigma, e_sigma));
+    put(o + 7u, z_mu);
+    put(o + 8u, weight(real(a + 11u), u.step_coach, z_mu));
+    put(o + 9u, z_sigma);
+    put(o + 10u, weight(real(a + 11u), u.step_coach, z_sigma));
+    put(o + 11u, estimate);
+    put(o + 12u, tamer_step(p, h, estimate, real(a + 13u)));
+}
+
+// TRAINERS.md §B `tamer`: in = trial, t, h, the window (WINDOW slots of s_0,
+// s_1, â), u (one word per feature); out = u after h is credited.
+fn probe_tamer_base(c: u32) -> u32 {
+    return c * (3u + 3u * WINDOW + config.features);
+}
+
+fn tamer_seen(c: u32, k: u32) -> Seen {
+    let a = probe_tamer_base(c) + 3u + 3u * (k % WINDOW);
+    return Seen(real(a), real(a + 1u), real(a + 2u));
+}
+
+fn tamer_u(c: u32, i: u32) -> f32 {
+    return bitcast<f32>(output[c * config.features + i]);
+}
+
+fn tamer_set_u(c: u32, i: u32, u: f32) {
+    output[c * config.features + i] = bitcast<u32>(u);
+}
+
+// One workgroup per case, as the kernels credit.
+@compute @workgroup_size(64)
+fn probe_tamer(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    let i = wid.x;
+    let a = probe_tamer_base(i);
+    let u = a + 3u + 3u * WINDOW;
+    for (var f = lid; f < config.features; f += 64u) {
+        output[i * config.features + f] = input[u + f];
+    }
+    storageBarrier();
+    tamer_credit(params[input[a]], i, input[a + 1u], real(a + 2u), lid);
 }

@@ -3,17 +3,18 @@
 // task, trainer, EMG, tiles, δ); then every invocation updates its share of
 // the dense vectors, and the dense x is moved to s_{t+1}.
 
-override WORKGROUP: u32 = 64u;
-
 @group(0) @binding(0) var<storage, read> config: Config;
 @group(0) @binding(1) var<storage, read> params: array<TrialParams>;
 @group(0) @binding(2) var<storage, read_write> state: array<TrialState>;
-// Per trial, seven vectors of `features`: w_μ, w_σ, v, e_μ, e_σ, e_v, x.
+// Per trial, ten vectors of `features`: w_μ, w_σ, v, e_μ, e_σ, e_v, x, and
+// COACH's z_μ, z_σ and TAMER's u (zero for the other models).
 @group(0) @binding(3) var<storage, read_write> vecs: array<f32>;
 // Per trial, the active features of s_t, then those of s_{t+1}.
 @group(0) @binding(4) var<storage, read_write> active_set: array<u32>;
 // Per trial and bin: one sum per curve column, then the steps (BIN_FIELDS).
 @group(0) @binding(5) var<storage, read_write> bins: array<f32>;
+// Per trial, TAMER's window (window.wgsl).
+@group(0) @binding(6) var<storage, read_write> window: array<Seen>;
 
 var<workgroup> wg_stop: u32;
 var<workgroup> wg_update: Update;
@@ -26,9 +27,21 @@ const E_MU: u32 = 3u;
 const E_SIGMA: u32 = 4u;
 const E_V: u32 = 5u;
 const X: u32 = 6u;
+const Z_MU: u32 = 7u;
+const Z_SIGMA: u32 = 8u;
+const U: u32 = 9u;
+const VECTORS: u32 = 10u;
 
 fn vec_base(trial: u32, which: u32) -> u32 {
-    return (trial * 7u + which) * config.features;
+    return (trial * VECTORS + which) * config.features;
+}
+
+fn tamer_u(trial: u32, i: u32) -> f32 {
+    return vecs[vec_base(trial, U) + i];
+}
+
+fn tamer_set_u(trial: u32, i: u32, u: f32) {
+    vecs[vec_base(trial, U) + i] = u;
 }
 
 // wᵀx over the active features at active_set[offset ..], in index order.
@@ -60,18 +73,27 @@ fn scalar_stage(trial: u32, t: u32) -> u32 {
         return 1u;
     }
     // §4.2, §1, §5, §2, §3: act, move, feedback, and s_{t+1}.
-    let tr = transition(p, t, &st, mu, sigma);
+    var u_x = 0.0;
+    if (p.feedback_model == MODEL_TAMER) {
+        u_x = dot_active(vec_base(trial, U), cur);
+    }
+    let tr = transition(p, t, &st, mu, sigma, u_x);
     tiles_active(tr.s, next);
 
     // §4.3: the TD error.
     let v_next = dot_active(vec_base(trial, V), next);
     let v_now = dot_active(vec_base(trial, V), cur);
-    let delta = td_error(tr.mdp_reward, tr.human, p.gamma, v_next, v_now);
+    let delta = td_error(tr.mdp_reward, tr.shaping, p.gamma, v_next, v_now);
     if (!is_finite(delta)) {
         state[trial].stopped = 1u;
         return 1u;
     }
-    wg_update = learn_update(p, delta, tr.action, mu, sigma);
+    wg_update = learn_update(p, delta, tr.action, mu, sigma, tr.feedback);
+    if (p.feedback_model == MODEL_TAMER) {
+        tamer_act(trial, t, tr.applied);
+    }
+    wg_feedback = tr.feedback;
+    wg_s_next = tr.s;
     record_step(trial, t, &st, tr, sigma);
     state[trial] = st;
     return 0u;
@@ -96,6 +118,8 @@ fn step_trials(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
         let u = workgroupUniformLoad(&wg_update);
         let critic_decay = params[trial].critic_decay;
         let lambda_w = params[trial].lambda_w;
+        let coach = params[trial].feedback_model == MODEL_COACH;
+        let coach_lambda = params[trial].coach_lambda;
         for (var i = lid; i < n; i += WORKGROUP) {
             let xi = vecs[x + i];
             let e_v = critic_trace(critic_decay, vecs[vec_base(trial, E_V) + i], xi);
@@ -104,17 +128,37 @@ fn step_trials(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
             vecs[vec_base(trial, V) + i] = v;
             let e_mu = actor_trace(lambda_w, vecs[vec_base(trial, E_MU) + i], u.deviation, xi);
             vecs[vec_base(trial, E_MU) + i] = e_mu;
-            let w_mu = weight(vecs[vec_base(trial, W_MU) + i], u.step_mu, e_mu);
+            var w_mu = weight(vecs[vec_base(trial, W_MU) + i], u.step_mu, e_mu);
             vecs[vec_base(trial, W_MU) + i] = w_mu;
             let e_sigma = actor_trace(lambda_w, vecs[vec_base(trial, E_SIGMA) + i], u.spread, xi);
             vecs[vec_base(trial, E_SIGMA) + i] = e_sigma;
-            let w_sigma = weight(vecs[vec_base(trial, W_SIGMA) + i], u.step_sigma, e_sigma);
+            var w_sigma = weight(vecs[vec_base(trial, W_SIGMA) + i], u.step_sigma, e_sigma);
             vecs[vec_base(trial, W_SIGMA) + i] = w_sigma;
+            // TRAINERS.md §B: COACH's traces and its step along them.
+            if (coach) {
+                let z_mu = actor_trace(coach_lambda, vecs[vec_base(trial, Z_MU) + i], u.deviation, xi);
+                vecs[vec_base(trial, Z_MU) + i] = z_mu;
+                w_mu = weight(w_mu, u.step_coach, z_mu);
+                vecs[vec_base(trial, W_MU) + i] = w_mu;
+                let z_sigma = actor_trace(coach_lambda, vecs[vec_base(trial, Z_SIGMA) + i], u.spread, xi);
+                vecs[vec_base(trial, Z_SIGMA) + i] = z_sigma;
+                w_sigma = weight(w_sigma, u.step_coach, z_sigma);
+                vecs[vec_base(trial, W_SIGMA) + i] = w_sigma;
+            }
             if (!(is_finite(v) && is_finite(w_mu) && is_finite(w_sigma))) {
                 atomicOr(&wg_bad, 1u);
             }
         }
         storageBarrier();
+        // TAMER's model of the human, credited with what arrived.
+        let feedback = workgroupUniformLoad(&wg_feedback);
+        let tamer = params[trial].feedback_model == MODEL_TAMER;
+        if (tamer && feedback != 0.0) {
+            tamer_credit(params[trial], trial, t, feedback, lid);
+        }
+        if (lid == 0u && tamer) {
+            tamer_observe(trial, t, wg_s_next);
+        }
         // s_t ← s_{t+1}: clear x at the old features, then set it at the new.
         for (var k = lid; k < m; k += WORKGROUP) {
             vecs[x + active_set[cur + k]] = 0.0;

@@ -5,18 +5,21 @@
 
 struct Transition {
     action: f32,
+    applied: f32,
     theta: f32,
     error: f32,
     mdp_reward: f32,
     given: f32,
     feedback: f32,
     human: f32,
+    shaping: f32,
     smoothed: array<f32, 8>,
     s: vec2<f32>,
 }
 
-// The feedback on its way moves in `st`; the caller keeps it only if the step is finite.
-fn transition(p: TrialParams, t: u32, st: ptr<function, TrialState>, mu: f32, sigma: f32) -> Transition {
+// The feedback on its way moves in `st`; the caller keeps it only if the
+// step is finite. `u_x` is TAMER's uᵀx(s_t).
+fn transition(p: TrialParams, t: u32, st: ptr<function, TrialState>, mu: f32, sigma: f32, u_x: f32) -> Transition {
     var tr: Transition;
     // §4.2: act; §1: the arm moves and the MDP rewards.
     tr.action = agent_action(p, mu, sigma, t);
@@ -24,10 +27,19 @@ fn transition(p: TrialParams, t: u32, st: ptr<function, TrialState>, mu: f32, si
     let target_next = task_target(p, t + 1u);
     tr.error = abs(tr.theta - target_next);
     tr.mdp_reward = task_reward(p, tr.error);
-    // §5: the human's feedback, on its way (TRAINERS.md §A), smeared.
+    // §5: the human's feedback, on its way (TRAINERS.md §A), and what it
+    // adds to the reward (§B): smeared, or the model of the human's.
     tr.given = trainer_feedback(p, t, (*st).theta, tr.theta, target_next);
     tr.feedback = trainer_receive(p, st, t, tr.given);
-    tr.human = trainer_smear(p, (*st).human, tr.feedback);
+    tr.applied = agent_applied(p, tr.action);
+    tr.human = 0.0;
+    tr.shaping = 0.0;
+    if (p.feedback_model == MODEL_REWARD) {
+        tr.human = trainer_smear(p, (*st).human, tr.feedback);
+        tr.shaping = tr.human;
+    } else if (p.feedback_model == MODEL_TAMER) {
+        tr.shaping = tamer_estimate(u_x, tr.applied);
+    }
     // §2, §3: s_{t+1}.
     var smoothed = (*st).smoothed;
     emg_advance(p, &smoothed, emg_posture(p, t + 1u), t + 1u, PURPOSE_EMG);
@@ -43,7 +55,7 @@ fn record_step(trial: u32, t: u32, st: ptr<function, TrialState>, tr: Transition
     let b = (trial * config.bins + t / config.bin_steps) * BIN_FIELDS;
     bins[b + BIN_TRACKING_ERROR] += tr.error;
     bins[b + BIN_MDP_REWARD] += tr.mdp_reward;
-    bins[b + BIN_HUMAN_REWARD] += tr.human;
+    bins[b + BIN_HUMAN_REWARD] += tr.shaping;
     bins[b + BIN_FEEDBACK_COUNT] += select(0.0, 1.0, tr.given != 0.0);
     bins[b + BIN_FEEDBACK_RECEIVED] += tr.feedback;
     bins[b + BIN_SIGMA] += sigma;

@@ -1,16 +1,19 @@
 //! `hfsweep bench` and `cargo bench`: trial-steps per second of a backend on a
-//! synthetic sweep of default-model trials with varied feedback, and the
-//! ratio to the dense CPU reference measured in the same run.
+//! synthetic sweep of default-model trials with varied feedback, used as
+//! reward or by another feedback model, and the ratio to the dense CPU
+//! reference measured in the same run.
 
 use crate::backend::cpu_ref::CpuRef;
 use crate::backend::{run_in_batches, Backend};
 use crate::sweep::Sweep;
 use std::time::Instant;
 
-/// A sweep of `trials` trials × `steps` steps: four feedback cells, replicated.
-pub fn sweep(trials: usize, steps: u32) -> Sweep {
+/// A sweep of `trials` trials × `steps` steps: four feedback cells,
+/// replicated, whose agents use the feedback as `feedback_model` says.
+pub fn sweep(trials: usize, steps: u32, feedback_model: &str) -> Sweep {
     let text = format!(
         "name = 'bench'\nseed = 1\nsteps = {steps}\nbin_steps = {steps}\n\
+         [base]\nfeedback_model = '{feedback_model}'\n\
          [[group]]\nname = 'bench'\nreplicates = {}\n\
          p_feedback = [0.03, 0.09]\np_correct = [0.6, 0.9]\nsmear = [0.5]\n",
         trials.div_ceil(4).max(1)
@@ -86,16 +89,18 @@ fn repeated(
     ))
 }
 
-/// Each backend and the reference, `repeats` times each, as a table of the
-/// median rate with its least and greatest, and the ratio of medians to the
-/// reference's.
+/// Each backend and the reference, `repeats` times each, for each feedback
+/// model, as a table of the median rate with its least and greatest, and the
+/// ratio of medians to the reference's on the same model.
 pub fn report(
     backends: &[&dyn Backend],
     trials: usize,
     steps: u32,
     repeats: u32,
+    feedback_models: &[&str],
 ) -> anyhow::Result<String> {
     let mut rows = vec![[
+        "model",
         "backend",
         "trials",
         "steps",
@@ -107,25 +112,28 @@ pub fn report(
     ]
     .map(String::from)
     .to_vec()];
-    let reference = sweep(reference_trials(trials), steps);
-    let measured = std::iter::once((&CpuRef as &dyn Backend, &reference));
-    let own = sweep(trials, steps);
-    let mut base = None;
-    for (backend, s) in measured.chain(backends.iter().map(|b| (*b, &own))) {
-        let (median, min, max, m) = repeated(backend, s, repeats)?;
-        let base = *base.get_or_insert(median);
-        rows.push(vec![
-            backend.label(),
-            m.trials.to_string(),
-            m.steps.to_string(),
-            crate::progress::number(median),
-            crate::progress::number(min),
-            crate::progress::number(max),
-            crate::memory::bytes(m.bytes_per_trial),
-            format!("{:.1}", median / base),
-        ]);
+    for &model in feedback_models {
+        let reference = sweep(reference_trials(trials), steps, model);
+        let measured = std::iter::once((&CpuRef as &dyn Backend, &reference));
+        let own = sweep(trials, steps, model);
+        let mut base = None;
+        for (backend, s) in measured.chain(backends.iter().map(|b| (*b, &own))) {
+            let (median, min, max, m) = repeated(backend, s, repeats)?;
+            let base = *base.get_or_insert(median);
+            rows.push(vec![
+                model.to_string(),
+                backend.label(),
+                m.trials.to_string(),
+                m.steps.to_string(),
+                crate::progress::number(median),
+                crate::progress::number(min),
+                crate::progress::number(max),
+                crate::memory::bytes(m.bytes_per_trial),
+                format!("{:.1}", median / base),
+            ]);
+        }
     }
-    Ok(crate::table::aligned(&rows, &[0], ""))
+    Ok(crate::table::aligned(&rows, &[0, 1], ""))
 }
 
 /// About how long `sweep` takes on `backend` here, from short runs of a

@@ -22,7 +22,8 @@
 use crate::backend::cpu::Cpu;
 use crate::backend::cpu_ref::CpuRef;
 use crate::backend::dense::{dot, State};
-use crate::backend::gpu::{layout::vectors, Batch, Gpu, Initial};
+use crate::backend::gpu::layout::{vectors, VECTORS};
+use crate::backend::gpu::{Batch, Gpu, Initial};
 use crate::backend::lazy::Lazy;
 use crate::backend::trial::step_all;
 use crate::backend::{run_in_batches, Backend, TrialOutcome};
@@ -91,19 +92,21 @@ fn header(columns: &[&str]) -> String {
     format!("  {:>6}  {}", "step", cells.join("  "))
 }
 
-/// Largest differences between a copy and the reference state: θ, μ, σ, H, weights.
+/// Largest differences between a copy and the reference state: θ, μ, σ, H,
+/// and the weights (w_μ, w_σ, v and TAMER's u, back to back in `weights`).
 fn differences(
     model: &Model,
     cpu: &State,
-    gpu_vectors: &[f32],
+    weights: &[f32],
     gpu_theta: f32,
     gpu_human: f32,
 ) -> [f32; 5] {
     let n = model.layout.features;
-    let g = |k: usize| &gpu_vectors[k * n..(k + 1) * n];
-    let weights = vectors(cpu)
-        .take(3)
+    let g = |k: usize| &weights[k * n..(k + 1) * n];
+    let weights = [&cpu.w_mu, &cpu.w_sigma, &cpu.v, &cpu.u]
+        .iter()
         .enumerate()
+        .filter(|(_, c)| !c.is_empty())
         .map(|(k, c)| largest(g(k), c))
         .fold(0.0f32, f32::max);
     let mu = scaled(dot(g(0), &cpu.active), dot(&cpu.w_mu, &cpu.active));
@@ -163,7 +166,7 @@ pub fn one_step(
         let back = gpu.read_back(&batch)?;
         let vecs = gpu.read_vectors(&batch)?;
         let mut worst = [0.0f32; 6];
-        let n7 = 7 * models[0].layout.features;
+        let n = models[0].layout.features;
         step_all(&models, &mut states, &mut alive, t, t + 1)?;
         at = t + 1;
         for (i, (s, m)) in states
@@ -172,14 +175,17 @@ pub fn one_step(
             .enumerate()
             .filter(|(i, _)| alive[*i])
         {
-            let g = &vecs[i * n7..(i + 1) * n7];
-            let d = differences(m, s, g, back.states[i].theta, back.states[i].human);
-            let n = m.layout.features;
+            let g = &vecs[i * VECTORS * n..(i + 1) * VECTORS * n];
+            let v = |k: usize| &g[k * n..(k + 1) * n];
+            // w_μ, w_σ, v and u.
+            let weights = [v(0), v(1), v(2), v(9)].concat();
+            let d = differences(m, s, &weights, back.states[i].theta, back.states[i].human);
+            // e_μ, e_σ, e_v and COACH's z_μ, z_σ.
             let traces = vectors(s)
-                .skip(3)
-                .take(3)
+                .iter()
                 .enumerate()
-                .map(|(k, c)| largest(&g[(3 + k) * n..(4 + k) * n], c))
+                .filter(|&(k, c)| [3, 4, 5, 7, 8].contains(&k) && !c.is_empty())
+                .map(|(k, c)| largest(v(k), c))
                 .fold(0.0f32, f32::max);
             for (w, x) in worst.iter_mut().zip(d.iter().chain([&traces])) {
                 *w = w.max(*x);
@@ -225,7 +231,7 @@ pub fn one_step_lazy(
     let mut passed = true;
     let mut states: Vec<Lazy> = models
         .iter()
-        .map(|m| Lazy::new(m, gpu.cutoff(), sweep.steps))
+        .map(|m| Lazy::following(m, gpu.follow(sweep, &m.layout)))
         .collect();
     let mut alive = vec![true; states.len()];
     let mut at = 0;
@@ -249,7 +255,7 @@ pub fn one_step_lazy(
         {
             let n = m.layout.features;
             let cpu_weights = s.weights(m).concat();
-            let gpu_weights = &weights[i * 3 * n..(i + 1) * 3 * n];
+            let gpu_weights = &weights[i * 4 * n..(i + 1) * 4 * n];
             let gpu_records = &records[i * n..(i + 1) * n];
             let d = [
                 scaled(back.states[i].theta, s.theta),
@@ -258,7 +264,14 @@ pub fn one_step_lazy(
                 gpu_records
                     .iter()
                     .zip(s.records())
-                    .flat_map(|(g, c)| [scaled(g.e_mu, c.e_mu), scaled(g.e_sigma, c.e_sigma)])
+                    .flat_map(|(g, c)| {
+                        [
+                            scaled(g.e_mu, c.e_mu),
+                            scaled(g.e_sigma, c.e_sigma),
+                            scaled(g.human[0], c.human[0]),
+                            scaled(g.human[1], c.human[1]),
+                        ]
+                    })
                     .fold(0.0, f32::max),
             ];
             other_tau += gpu_records
@@ -287,7 +300,7 @@ pub fn one_step_lazy(
 pub struct Snapshot {
     pub theta: f32,
     pub human: f32,
-    /// w_μ, w_σ and v back to back (further vectors may follow).
+    /// w_μ, w_σ, v and TAMER's u (zeros for the other models) back to back.
     pub vectors: Vec<f32>,
     /// The active features of s_t.
     pub active: Vec<u32>,

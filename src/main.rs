@@ -147,6 +147,9 @@ enum Command {
         /// Measurements per backend; the median is reported, with min and max.
         #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
         repeats: u32,
+        /// How the synthetic trials use their feedback (repeat the flag for several).
+        #[arg(long, default_values = ["reward"], value_parser = clap::builder::PossibleValuesParser::new(hfsweep::model::params::FEEDBACK_MODELS))]
+        feedback_model: Vec<String>,
         #[command(flatten)]
         how: BackendArgs,
     },
@@ -535,6 +538,7 @@ fn execute(command: Command) -> anyhow::Result<()> {
             trials,
             steps,
             repeats,
+            feedback_model,
             how,
         } => {
             let options = how.into_options();
@@ -551,13 +555,14 @@ fn execute(command: Command) -> anyhow::Result<()> {
                 }
             }
             let refs: Vec<&dyn backend::Backend> = picked.iter().map(|b| b.as_ref()).collect();
+            let models: Vec<&str> = feedback_model.iter().map(String::as_str).collect();
             eprintln!(
                 "measuring {trials} trials × {steps} steps {repeats} times each (the reference on {} trials); rates in trial-steps per second",
                 hfsweep::bench::reference_trials(trials as usize)
             );
             print!(
                 "{}",
-                hfsweep::bench::report(&refs, trials as usize, steps, repeats)?
+                hfsweep::bench::report(&refs, trials as usize, steps, repeats, &models)?
             );
             Ok(())
         }

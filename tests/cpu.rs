@@ -2,7 +2,7 @@
 
 use hfsweep::backend::cpu::Cpu;
 use hfsweep::backend::dense::{dot, State};
-use hfsweep::backend::lazy::{follow_len, Lazy, DEFAULT_CUTOFF};
+use hfsweep::backend::lazy::{follow_len, follow_of, Lazy, DEFAULT_CUTOFF};
 use hfsweep::backend::trial::Stepper;
 use hfsweep::backend::Backend;
 use hfsweep::check::{self, Subject};
@@ -84,15 +84,27 @@ fn a_looser_cutoff_drifts_further_and_a_tighter_one_does_not() {
 }
 
 #[test]
-fn features_are_followed_until_the_slower_trace_is_below_the_cutoff() {
+fn features_are_followed_until_the_slowest_trace_is_below_the_cutoff() {
     // c = 0.63, λ_w = 0.3: 0.63^35 < 1e-7 < 0.63^34.
-    assert_eq!(follow_len(0.63, 0.3, 1e-7, 10_000), 35);
+    assert_eq!(follow_len(0.63, 1e-7, 10_000), 35);
     assert!(0.63f64.powi(35) < 1e-7 && 0.63f64.powi(34) > 1e-7);
     // Traces that never decay are followed for the whole run: exact.
-    assert_eq!(follow_len(1.0, 0.3, 1e-7, 1000), 1001);
-    assert_eq!(follow_len(0.999_999, 0.3, 1e-7, 100), 101);
+    assert_eq!(follow_len(1.0, 1e-7, 1000), 1001);
+    assert_eq!(follow_len(0.999_999, 1e-7, 100), 101);
     // No traces at all.
-    assert_eq!(follow_len(0.0, 0.0, 1e-7, 1000), 1);
+    assert_eq!(follow_len(0.0, 1e-7, 1000), 1);
+    // The slowest decay decides: λ_v·γ = 0.63 for `reward`, COACH's λ_c = 0.9 for `coach`.
+    let p = |model: &str| {
+        let text = format!(
+            "name='k'\nseed=1\nsteps=10000\n[base]\nfeedback_model='{model}'\n[[group]]\nreplicates=1\n"
+        );
+        let s = Sweep::parse(&text, "k").unwrap();
+        follow_of(&s.cells[0].params, 1e-7, 10_000)
+    };
+    assert_eq!(p("reward"), 35);
+    assert_eq!(p("tamer"), 35);
+    // 0.9^153 < 1e-7 < 0.9^152.
+    assert_eq!(p("coach"), 153);
 }
 
 #[test]
@@ -141,6 +153,18 @@ fn memory_per_trial_is_the_records_and_little_else() {
         cutoff: DEFAULT_CUTOFF,
     }
     .bytes_per_trial(&s);
-    // 18 176 features × 24-byte records = 436 224 bytes.
-    assert!((436_224..450_000).contains(&bytes), "{bytes}");
+    // 18 176 features × 32-byte records = 581 632 bytes.
+    assert!((581_632..600_000).contains(&bytes), "{bytes}");
+    // COACH's longer ring (K = 153) and TAMER's window stay within 600 KB too.
+    for model in ["coach", "tamer"] {
+        let text = format!(
+            "name='m'\nseed=1\nsteps=10000\n[base]\nfeedback_model='{model}'\n[[group]]\nreplicates=1\n"
+        );
+        let s = Sweep::parse(&text, "m").unwrap();
+        let bytes = Cpu {
+            cutoff: DEFAULT_CUTOFF,
+        }
+        .bytes_per_trial(&s);
+        assert!((581_632..600_000).contains(&bytes), "{model}: {bytes}");
+    }
 }

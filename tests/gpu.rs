@@ -36,17 +36,28 @@ fn one_step_and_short_lockstep_agree_with_the_reference() {
 }
 
 #[test]
-fn late_and_unseen_feedback_agree_with_the_reference() {
+fn every_trainer_model_and_imperfection_agrees_with_the_reference() {
     let Some(g) = gpu(None) else { return };
+    // `hfsweep check` as a user runs it: one step on both kernels, lockstep
+    // and whole runs, on trials of every model.
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_hfsweep"))
+        .args(["check", "sweeps/trainers-smoke.toml", "--trials", "12"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success() && text.contains("check passed"),
+        "{text}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let s = Sweep::load(Path::new("sweeps/trainers-smoke.toml")).unwrap();
-    let trials = check::spread(&s, 9);
-    step_by_step(&g, &s, &trials);
-    let (text, ok) = check::statistical(&g, &s, &s.trials).unwrap();
-    assert!(ok, "{text}");
-    // Cells of every delay, jitter and threshold share one batch.
+    // Cells of every feedback model, delay, jitter and threshold share one batch.
     let mixed: Vec<_> = (0..s.cells.len())
         .map(|c| *s.trials.iter().find(|t| t.cell as usize == c).unwrap())
         .collect();
+    let models: std::collections::BTreeSet<_> =
+        s.cells.iter().map(|c| c.params.feedback_model).collect();
+    assert_eq!(models.len(), 3, "{models:?}");
     let together = g.run(&s, &mixed, &|_| ()).unwrap();
     for (t, o) in mixed.iter().zip(&together) {
         assert_eq!(&g.run(&s, std::slice::from_ref(t), &|_| ()).unwrap()[0], o);
@@ -106,7 +117,8 @@ fn a_batch_beyond_one_binding_runs_in_windows_with_the_same_results() {
     assert_eq!(s.trials.len(), 150);
     let reference = g.run(&s, &s.trials, &|_| ()).unwrap();
     // One binding holds 64 trials' records: one batch of 150, in windows of 64, 64 and 22.
-    let records = 24 * s.cells[0].layout().features as u64;
+    let records = std::mem::size_of::<hfsweep::backend::lazy::Record>() as u64
+        * s.cells[0].layout().features as u64;
     let windowed = gpu(None).unwrap().with_binding_limit(64 * records);
     assert!(windowed.batch_size(&s) >= 150);
     assert_eq!(windowed.run(&s, &s.trials, &|_| ()).unwrap(), reference);

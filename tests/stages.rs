@@ -275,20 +275,26 @@ fn the_learning_rule_matches_the_cpu() {
             real(0.0, 1.0),
             real(-2.0, 2.0),
             real(-3.0, 3.0),
+            [1f32, -1.0, 2.0, 0.0][i % 4].to_bits(),
+            real(-1.0, 1.0),
         ];
         input.extend(words);
     }
-    let Some(out) = probe("probe_learn", &models, &input, CASES, 7) else {
+    let Some(out) = probe("probe_learn", &models, &input, CASES, 13) else {
         return;
     };
-    for (i, (c, o)) in input.chunks(12).zip(out.output.chunks(7)).enumerate() {
+    for (i, (c, o)) in input.chunks(14).zip(out.output.chunks(13)).enumerate() {
         let a = &models[c[0] as usize].agent;
         let delta = learn::td_error(f(c[1]), f(c[2]), a.gamma, f(c[3]), f(c[4]));
-        let u = Update::new(a, delta, f(c[5]), f(c[6]), f(c[7]));
+        let (h, applied) = (f(c[12]), f(c[13]));
+        let u = Update::new(a, delta, f(c[5]), f(c[6]), f(c[7]), h);
         let x = f(c[8]);
         let e_v = learn::critic_trace(a.critic_decay, f(c[9]), x);
         let e_mu = learn::actor_trace(a.lambda_w, f(c[10]), u.deviation, x);
         let e_sigma = learn::actor_trace(a.lambda_w, f(c[10]), u.spread, x);
+        let z_mu = learn::actor_trace(a.coach_lambda, f(c[10]), u.deviation, x);
+        let z_sigma = learn::actor_trace(a.coach_lambda, f(c[10]), u.spread, x);
+        let estimate = learn::tamer_estimate(f(c[3]), applied);
         let w = f(c[11]);
         let cpu = [
             delta,
@@ -298,10 +304,66 @@ fn the_learning_rule_matches_the_cpu() {
             learn::weight(w, u.step_mu, e_mu),
             e_sigma,
             learn::weight(w, u.step_sigma, e_sigma),
+            z_mu,
+            learn::weight(w, u.step_coach, z_mu),
+            z_sigma,
+            learn::weight(w, u.step_coach, z_sigma),
+            estimate,
+            learn::tamer_step(a, h, estimate, applied),
         ];
         // WGSL may fuse a multiply-add: a last-bit difference, no more.
         for (k, (&gpu, cpu)) in o.iter().zip(cpu).enumerate() {
             close(&format!("learn output {k}"), i, f(gpu), cpu, 1e-6);
+        }
+    }
+}
+
+#[test]
+fn tamers_credit_matches_the_cpu() {
+    use hfsweep::model::tamer::{self, Window, WINDOW};
+    let s = Sweep::parse(
+        "name = 't'\nseed = 1\nsteps = 100\n[base]\nfeedback_model = 'tamer'\n\
+         tile_resolutions = [3, 5]\ntilings = 4\n[[group]]\nname = 'g'\nreplicates = 2\n\
+         tamer_window = [[0, 0], [3, 9], [7, 20], [0, 63]]\n",
+        "t",
+    )
+    .unwrap();
+    let models: Vec<Model> = s.trials.iter().map(|t| s.model(t)).collect();
+    let n = models[0].layout.features;
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let cases = 256;
+    let mut input = Vec::new();
+    let mut cpu = Vec::new();
+    for i in 0..cases {
+        let trial = i % models.len();
+        let m = &models[trial];
+        // Steps before, inside and past the window's reach, feedback ±1 or ±2.
+        let t = [0u32, 2, 7, 20, 63, 64, 500][i % 7] + rng.random_range(0..3);
+        let h = [1f32, -1.0, 2.0, -2.0][i % 4];
+        let mut window = Window::new([rng.random(), rng.random()]);
+        for slot in window.seen.iter_mut() {
+            *slot = [rng.random(), rng.random(), rng.random_range(-1f32..1.0)];
+        }
+        let mut u: Vec<f32> = (0..n).map(|_| rng.random_range(-0.5f32..0.5)).collect();
+        input.extend([trial as u32, t, h.to_bits()]);
+        input.extend(window.seen.iter().flatten().map(|x| x.to_bits()));
+        input.extend(u.iter().map(|x| x.to_bits()));
+        let mut room = vec![0u32; m.layout.active];
+        tamer::credit(m, &window, t, h, &mut room, &mut u, |u| u);
+        cpu.push(u);
+    }
+    assert_eq!(input.len(), cases * (3 + 3 * WINDOW + n));
+    let Some(g) = common::gpu(None) else {
+        return;
+    };
+    let probe = Probe::new(&g).unwrap();
+    let out = probe
+        .run_per_workgroup("probe_tamer", &models, &input, cases, n)
+        .unwrap();
+    for (i, (o, c)) in out.output.chunks(n).zip(&cpu).enumerate() {
+        for (&g, &c) in o.iter().zip(c) {
+            // Up to 64 steps of fused multiply-adds.
+            close("u", i, f(g), c, 1e-5);
         }
     }
 }

@@ -1,7 +1,7 @@
 //! The fast CPU backend: the lazy method (`lazy.rs`), one trial per core at
 //! a time, in a build for AVX2 where the CPU has it.
 
-use super::lazy::{follow_len, ring_len, Lazy};
+use super::lazy::{follow_of, ring_len, Lazy};
 use super::trial::{self, run_all};
 use super::{Backend, TrialOutcome};
 use crate::sweep::{Sweep, Trial};
@@ -21,8 +21,7 @@ impl Backend for Cpu {
             .cells
             .iter()
             .map(|c| {
-                let p = &c.params;
-                let k = follow_len(p.lambda_v * p.gamma, p.lambda_w, self.cutoff, sweep.steps);
+                let k = follow_of(&c.params, self.cutoff, sweep.steps);
                 Lazy::bytes(&c.layout(), ring_len(k))
             })
             .max()

@@ -5,6 +5,7 @@
 use super::dense::State;
 use super::trial::{self, run_all};
 use super::{Backend, TrialOutcome};
+use crate::model::agent::FeedbackModel;
 use crate::sweep::{Sweep, Trial};
 
 /// The reference backend: trials in parallel across all cores, each dense.
@@ -16,14 +17,21 @@ impl Backend for CpuRef {
     }
 
     fn bytes_per_trial(&self, sweep: &Sweep) -> u64 {
-        let features = sweep
+        // Six weight and trace vectors and the dense x, in f32, and the
+        // feedback model's own: COACH's two traces or TAMER's u.
+        sweep
             .cells
             .iter()
-            .map(|c| c.layout().features)
+            .map(|c| {
+                let own = match FeedbackModel::named(c.params.feedback_model) {
+                    FeedbackModel::Reward => 0,
+                    FeedbackModel::Coach => 2,
+                    FeedbackModel::Tamer => 1,
+                };
+                (7 + own) * 4 * c.layout().features as u64
+            })
             .max()
-            .unwrap_or(0) as u64;
-        // Six weight and trace vectors and the dense x, in f32.
-        7 * 4 * features
+            .unwrap_or(0)
     }
 
     fn batch_size(&self, _sweep: &Sweep) -> usize {

@@ -1,13 +1,15 @@
 //! The dense method: MODEL.md §4's literal algorithm, every feature's six
-//! weight and trace values updated every step, in f32, written to be read
-//! beside the paper's Algorithm 1. The CPU reference runs it; the GPU's
+//! weight and trace values (and COACH's two traces) updated every step, in
+//! f32, written to be read beside the paper's Algorithm 1. The CPU reference runs it; the GPU's
 //! dense kernel (shaders/step.wgsl) mirrors it.
 
 use super::trial::Stepper;
 use super::StepReport;
+use crate::model::agent::FeedbackModel;
 use crate::model::emg::CHANNELS;
 use crate::model::feedback::PENDING;
 use crate::model::learn::{self, Update};
+use crate::model::tamer::{self, Window};
 use crate::model::{Model, Start};
 
 /// The dense state of one trial.
@@ -19,10 +21,16 @@ pub struct State {
     pub e_mu: Vec<f32>,
     pub e_sigma: Vec<f32>,
     pub e_v: Vec<f32>,
+    /// COACH's traces z_μ, z_σ, and TAMER's u: empty for the other models.
+    pub z_mu: Vec<f32>,
+    pub z_sigma: Vec<f32>,
+    pub u: Vec<f32>,
     /// x(s_t) as a dense 0/1 vector, and its active indices.
     pub x: Vec<f32>,
     pub active: Vec<u32>,
     active_next: Vec<u32>,
+    /// Room for the features of a step TAMER credits.
+    credited: Vec<u32>,
     pub theta: f32,
     /// The EMG's moving averages m_c.
     pub smoothed: [f32; CHANNELS],
@@ -30,6 +38,8 @@ pub struct State {
     pub human: f32,
     /// The feedback on its way (TRAINERS.md §A).
     pub pending: [f32; PENDING],
+    /// TAMER's recent steps.
+    pub window: Window,
 }
 
 impl State {
@@ -39,9 +49,16 @@ impl State {
         let Start {
             theta,
             smoothed,
+            s,
             active,
-            ..
         } = Start::new(model);
+        let own = |m: FeedbackModel| {
+            if model.agent.model == m {
+                vec![0.0; n]
+            } else {
+                Vec::new()
+            }
+        };
         let mut x = vec![0.0f32; n];
         for &i in &active {
             x[i as usize] = 1.0;
@@ -53,13 +70,18 @@ impl State {
             e_mu: vec![0.0; n],
             e_sigma: vec![0.0; n],
             e_v: vec![0.0; n],
+            z_mu: own(FeedbackModel::Coach),
+            z_sigma: own(FeedbackModel::Coach),
+            u: own(FeedbackModel::Tamer),
             x,
             active_next: active.clone(),
+            credited: active.clone(),
             active,
             theta,
             smoothed,
             human: 0.0,
             pending: [0.0; PENDING],
+            window: Window::new(s),
         }
     }
 
@@ -75,6 +97,11 @@ impl State {
             return None;
         }
         // §4.2, §1, §5, §2, §3: act, move, feedback, and s_{t+1}.
+        let u_x = if self.u.is_empty() {
+            0.0
+        } else {
+            dot(&self.u, &self.active)
+        };
         let tr = model.transition(
             t,
             self.theta,
@@ -83,18 +110,19 @@ impl State {
             &self.smoothed,
             mu,
             sigma,
+            u_x,
         );
         model.layout.active_features(tr.s, &mut self.active_next);
 
         // §4.3: the TD error.
         let v_next = dot(&self.v, &self.active_next);
         let v_now = dot(&self.v, &self.active);
-        let delta = learn::td_error(tr.mdp_reward, tr.human, agent.gamma, v_next, v_now);
+        let delta = learn::td_error(tr.mdp_reward, tr.shaping, agent.gamma, v_next, v_now);
         if !delta.is_finite() {
             return None;
         }
         // §4.4–6 on every feature, as written.
-        let u = Update::new(agent, delta, tr.action, mu, sigma);
+        let u = Update::new(agent, delta, tr.action, mu, sigma, tr.feedback);
         let n = self.x.len();
         let (x, e_v, v) = (&self.x[..n], &mut self.e_v[..n], &mut self.v[..n]);
         let (e_mu, w_mu) = (&mut self.e_mu[..n], &mut self.w_mu[..n]);
@@ -106,6 +134,26 @@ impl State {
             w_mu[i] = learn::weight(w_mu[i], u.step_mu, e_mu[i]);
             e_sigma[i] = learn::actor_trace(agent.lambda_w, e_sigma[i], u.spread, x[i]);
             w_sigma[i] = learn::weight(w_sigma[i], u.step_sigma, e_sigma[i]);
+        }
+        // TRAINERS.md §B: COACH's traces and its step along them, on every feature.
+        if agent.model == FeedbackModel::Coach {
+            let (z_mu, z_sigma) = (&mut self.z_mu[..n], &mut self.z_sigma[..n]);
+            let lambda = agent.coach_lambda;
+            for i in 0..n {
+                z_mu[i] = learn::actor_trace(lambda, z_mu[i], u.deviation, x[i]);
+                w_mu[i] = learn::weight(w_mu[i], u.step_coach, z_mu[i]);
+                z_sigma[i] = learn::actor_trace(lambda, z_sigma[i], u.spread, x[i]);
+                w_sigma[i] = learn::weight(w_sigma[i], u.step_coach, z_sigma[i]);
+            }
+        }
+        // ... and TAMER's model of the human, credited with what arrived.
+        if agent.model == FeedbackModel::Tamer {
+            self.window.act(t, tr.applied);
+            if tr.feedback != 0.0 {
+                let (w, room) = (&self.window, &mut self.credited);
+                tamer::credit(model, w, t, tr.feedback, room, &mut self.u, |u| u);
+            }
+            self.window.observe(t, tr.s);
         }
 
         // s_t ← s_{t+1}.
@@ -144,4 +192,57 @@ pub fn dot(w: &[f32], active: &[u32]) -> f32 {
         s += w[i as usize];
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::lazy::{Lazy, DEFAULT_CUTOFF};
+    use crate::backend::trial::Stepper;
+    use crate::sweep::Sweep;
+
+    #[test]
+    fn one_coach_step_by_hand() {
+        // One tiling of a 3 × 3 grid and the bias: m = 2. Feedback after every step.
+        let s = Sweep::parse(
+            "name='c'\nseed=3\nsteps=10\nbin_steps=10\n[base]\nfeedback_model='coach'\n\
+             p_feedback=1.0\ntile_resolutions=[2]\ntilings=1\nalpha_coach=0.4\n\
+             [[group]]\nreplicates=1\n",
+            "c",
+        )
+        .unwrap();
+        let model = s.model(&s.trials[0]);
+        let mut dense = State::new(&model);
+        let mut lazy = Lazy::new(&model, DEFAULT_CUTOFF, 10);
+        let active = dense.active.clone();
+        let r = dense.step(&model, 0).unwrap();
+        assert_eq!(Stepper::step(&mut lazy, &model, 0), Some(r));
+        // At step 0 every weight is 0: μ = 0, σ = max(0.01, e⁰) = 1, V = 0,
+        // and COACH adds nothing to the reward, so δ = r_1.
+        let a = model.agent.action(0.0, 1.0, model.key, 0);
+        let (delta, h) = (r.mdp_reward, r.feedback_received);
+        assert_eq!(h.abs(), 1.0);
+        assert_eq!(r.human_reward, 0.0);
+        // z = e = the gradient (a − μ or (a − μ)² − σ²), and
+        // w = α/m·δ·e + α_c/m·β·h·z with β = 1.
+        let (g_mu, g_sigma) = (a, a * a - 1.0);
+        let want_mu = 0.01 / 2.0 * delta * g_mu + 0.4 / 2.0 * h * g_mu;
+        let want_sigma = 0.01 / 2.0 * delta * g_sigma + 0.4 / 2.0 * h * g_sigma;
+        let close =
+            |x: f32, y: f32| assert!((x - y).abs() <= 1e-6 * y.abs().max(1.0), "{x} vs {y}");
+        let [w_mu, w_sigma, _, _] = lazy.weights(&model);
+        for i in 0..dense.x.len() {
+            let (mu, sigma, z_mu, z_sigma) = if active.contains(&(i as u32)) {
+                (want_mu, want_sigma, g_mu, g_sigma)
+            } else {
+                (0.0, 0.0, 0.0, 0.0)
+            };
+            close(dense.w_mu[i], mu);
+            close(dense.w_sigma[i], sigma);
+            close(dense.z_mu[i], z_mu);
+            close(dense.z_sigma[i], z_sigma);
+            close(w_mu[i], mu);
+            close(w_sigma[i], sigma);
+        }
+    }
 }

@@ -7,23 +7,28 @@
 //!   v(s)  = v(τ)  + α_v·A_c(τ, s),         A_c(τ, s) = Σ_{τ<u≤s} δ_u c^{u−τ},  c = λ_v·γ
 //!   w(s)  = w(τ)  + α·e(τ)·A_λ(τ, s),      A_λ likewise with λ_w,
 //!
-//! and it is brought up to date only when s_t next contains it. The sums A
-//! are kept for the last K values of τ, K the least with max(c, λ_w)^K ≤ the
+//! and it is brought up to date only when s_t next contains it. COACH's
+//! traces z_μ, z_σ (TRAINERS.md §B) are kept the same way, its weights moving
+//! by α_c·β·z(τ)·A_h(τ, s), A_h the sum of the feedback h_u λ_c^{u−τ}; TAMER's
+//! u has no traces and is written where it changes. The sums A
+//! are kept for the last K values of τ, K the least with max(c, λ_w, λ_c)^K ≤ the
 //! cutoff; a feature idle for K steps is settled with its K-term sums and its
 //! traces dropped. What that drops is a tail below cutoff·|e|·Σ|δ_u| c^{u−τ−K}:
 //! with the default cutoff 1e-7 it is below f32's resolution of the weights.
 //! About 4·m records are touched per step, whatever the number of features.
 //!
-//! Ring slot τ & mask holds s_τ and (A_c(τ, t), A_λ(τ, t)); at the start of
+//! Ring slot τ & mask holds s_τ and (A_c(τ, t), A_λ(τ, t), A_h(τ, t)); at the start of
 //! step t, slot t holds s_t with empty sums. The fast CPU backend steps this
 //! state; the GPU's lazy kernel (shaders/lazy.wgsl) holds the same records
 //! and ring, slot for slot, so states move between them unchanged.
 
 use super::trial::Stepper;
 use super::StepReport;
-use crate::model::agent::Agent;
+use crate::model::agent::{Agent, FeedbackModel};
 use crate::model::feedback::PENDING;
 use crate::model::learn::{self, Update};
+use crate::model::params::Params;
+use crate::model::tamer::{self, Window, WINDOW};
 use crate::model::tiles::Layout;
 use crate::model::{emg::CHANNELS, Model, Start};
 
@@ -31,10 +36,10 @@ use crate::model::{emg::CHANNELS, Model, Start};
 pub const DEFAULT_CUTOFF: f64 = 1e-7;
 
 /// K: steps a feature's traces are followed after it was last active, the
-/// least with max(c, λ_w)^K ≤ `cutoff`, or the whole run when the traces
-/// never decay that far.
-pub fn follow_len(critic_decay: f32, lambda_w: f32, cutoff: f64, steps: u32) -> u32 {
-    let decay = f64::from(critic_decay.max(lambda_w));
+/// least with `decay`^K ≤ `cutoff` for the slowest of its traces' decays
+/// (`Agent::slowest_decay`), or the whole run when they never decay that far.
+pub fn follow_len(decay: f32, cutoff: f64, steps: u32) -> u32 {
+    let decay = f64::from(decay);
     let whole_run = f64::from(steps) + 1.0;
     let k = if decay <= 0.0 {
         1.0
@@ -44,6 +49,11 @@ pub fn follow_len(critic_decay: f32, lambda_w: f32, cutoff: f64, steps: u32) -> 
         (cutoff.ln() / decay.ln()).ceil().clamp(1.0, whole_run)
     };
     k as u32
+}
+
+/// K for a trial of parameters `p` (the decays do not depend on m).
+pub fn follow_of(p: &Params, cutoff: f64, steps: u32) -> u32 {
+    follow_len(Agent::new(p, 1).slowest_decay(), cutoff, steps)
 }
 
 /// x^j for j in 0..=K, by repeated multiplication.
@@ -61,19 +71,26 @@ pub fn ring_len(k: u32) -> u32 {
     (k + 1).next_power_of_two()
 }
 
-/// The sums (A_c, A_λ) of a feature last active at τ = since − 1, read from
-/// one trial's ring as [`Lazy::ring`] and the GPU's lazy kernel hold it.
-pub fn ring_sums(ring: &[[f32; 4]], since: u32) -> [f32; 2] {
+/// One ring slot as [`Lazy::ring`] and the GPU's lazy kernel hold it: s_τ
+/// and the sums (A_c, A_λ, A_h) since τ.
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+pub struct Slot {
+    pub s: [f32; 2],
+    pub sums: [f32; 3],
+    pad: f32,
+}
+
+/// The sums (A_c, A_λ, A_h) of a feature last active at τ = since − 1, read
+/// from one trial's ring.
+pub fn ring_sums(ring: &[Slot], since: u32) -> [f32; 3] {
     match since {
-        0 => [0.0; 2],
-        since => {
-            let slot = ring[(since - 1) as usize & (ring.len() - 1)];
-            [slot[2], slot[3]]
-        }
+        0 => [0.0; 3],
+        since => ring[(since - 1) as usize & (ring.len() - 1)].sums,
     }
 }
 
-/// One feature's learning state at its step τ, in one 24-byte record so a
+/// One feature's learning state at its step τ, in one 32-byte record so a
 /// touch costs one cache line. The GPU's lazy kernel holds the same bytes.
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
@@ -86,6 +103,9 @@ pub struct Record {
     /// τ + 1, or 0 for a feature with no live trace (so that zeroed memory
     /// is the state before step 0).
     since: u32,
+    /// The feedback model's values: COACH's traces (z_μ, z_σ) at τ, TAMER's
+    /// (u, 0) now, zeros for `reward`.
+    pub human: [f32; 2],
 }
 
 /// One trial's state for the lazy updates.
@@ -101,6 +121,8 @@ pub struct Lazy {
     pub human: f32,
     /// The feedback on its way (TRAINERS.md §A).
     pub pending: [f32; PENDING],
+    /// TAMER's recent steps.
+    pub window: Window,
 }
 
 /// The last K steps' sums, at slot τ & mask (the ring holds more than K slots).
@@ -108,44 +130,65 @@ struct Ring {
     /// K, the steps a feature is followed (see `follow_len`).
     k: u32,
     mask: u32,
-    /// Per slot: s_τ, and (A_c(τ, t), A_λ(τ, t)); `sums` has one more entry,
-    /// always zero, for the features with no live trace.
+    /// Per slot: s_τ, (A_c(τ, t), A_λ(τ, t)) and COACH's A_h(τ, t); the sums
+    /// have one more entry, always zero, for the features with no live trace.
     s: Vec<[f32; 2]>,
     sums: Vec<[f32; 2]>,
-    /// c^j and λ_w^j for j in 0..=K.
+    feedback_sums: Vec<f32>,
+    /// c^j, λ_w^j and λ_c^j for j in 0..=K.
     pow_c: Vec<f32>,
     pow_lambda: Vec<f32>,
+    pow_coach: Vec<f32>,
 }
 
 impl Ring {
-    fn new(critic_decay: f32, lambda_w: f32, cutoff: f64, steps: u32) -> Ring {
-        let k = follow_len(critic_decay, lambda_w, cutoff, steps);
+    fn new(agent: &Agent, k: u32) -> Ring {
         let slots = ring_len(k) as usize;
         Ring {
             k,
             mask: slots as u32 - 1,
             s: vec![[0.0; 2]; slots],
             sums: vec![[0.0; 2]; slots + 1],
-            pow_c: powers(critic_decay, k),
-            pow_lambda: powers(lambda_w, k),
+            feedback_sums: vec![0.0; slots + 1],
+            pow_c: powers(agent.critic_decay, k),
+            pow_lambda: powers(agent.lambda_w, k),
+            pow_coach: powers(agent.coach_lambda, k),
         }
     }
 
-    /// The sums (A_c, A_λ) of a feature last active at τ = since − 1, up to
-    /// the last step. Whether a feature has a live trace is as good as random,
-    /// so this selects the zero entry rather than branching.
+    /// The entry of the sums of a feature last active at τ = since − 1.
+    /// Whether a feature has a live trace is as good as random, so this
+    /// selects the zero entry rather than branching.
     #[inline(always)]
-    fn sums(&self, since: u32) -> [f32; 2] {
+    fn entry(&self, since: u32) -> usize {
         let slot = since.wrapping_sub(1) & self.mask;
         let zero = self.mask + 1;
-        self.sums[if since == 0 { zero } else { slot } as usize]
+        (if since == 0 { zero } else { slot }) as usize
     }
 
-    /// λ_w^(t − since): the actor traces' decay since a feature's step τ
-    /// (any power for a feature with no live trace, whose traces are zero).
+    /// The sums (A_c, A_λ, A_h) of a feature last active at τ = since − 1, up
+    /// to the last step; A_h only for COACH (0 otherwise).
     #[inline(always)]
-    fn decay(&self, since: u32, t: u32) -> f32 {
-        self.pow_lambda[t.wrapping_sub(since).min(self.k) as usize]
+    fn sums(&self, since: u32, coach: bool) -> [f32; 3] {
+        let e = self.entry(since);
+        let [a_c, a_lambda] = self.sums[e];
+        [
+            a_c,
+            a_lambda,
+            if coach { self.feedback_sums[e] } else { 0.0 },
+        ]
+    }
+
+    /// λ_w^(t − since) and λ_c^(t − since): the actor's and COACH's traces'
+    /// decay since a feature's step τ (any power for a feature with no live
+    /// trace, whose traces are zero).
+    #[inline(always)]
+    fn decay(&self, since: u32, t: u32, coach: bool) -> [f32; 2] {
+        let j = t.wrapping_sub(since).min(self.k) as usize;
+        [
+            self.pow_lambda[j],
+            if coach { self.pow_coach[j] } else { 1.0 },
+        ]
     }
 }
 
@@ -155,14 +198,37 @@ impl Record {
         self.since
     }
 
-    /// Folds in the sums `a` = (A_c, A_λ) since τ: the weights after the last step.
+    /// Folds in the sums `a` = (A_c, A_λ, A_h) since τ: the weights after the last step.
     #[inline(always)]
-    pub fn weights(&self, agent: &Agent, a: [f32; 2]) -> [f32; 3] {
-        [
+    pub fn weights(&self, agent: &Agent, a: [f32; 3]) -> [f32; 3] {
+        self.weights_as(agent, a, agent.model == FeedbackModel::Coach)
+    }
+
+    /// [`Record::weights`] for a trial that is COACH's or not, as the step
+    /// (compiled once per feedback model) knows.
+    #[inline(always)]
+    fn weights_as(&self, agent: &Agent, a: [f32; 3], coach: bool) -> [f32; 3] {
+        let mut w = [
             self.w_mu + agent.alpha_mu * self.e_mu * a[1],
             self.w_sigma + agent.alpha_sigma * self.e_sigma * a[1],
             self.v + agent.alpha_v * a[0],
-        ]
+        ];
+        if coach {
+            w[0] += agent.coach_step * self.human[0] * a[2];
+            w[1] += agent.coach_step * self.human[1] * a[2];
+        }
+        w
+    }
+
+    /// The feedback model's values once the feature's traces are settled:
+    /// COACH's traces dropped with the actor's, TAMER's u kept.
+    #[inline(always)]
+    fn settled_human(&self, coach: bool) -> [f32; 2] {
+        if coach {
+            [0.0; 2]
+        } else {
+            self.human
+        }
     }
 
     /// The feature brought to step t − 1 with no live trace left behind:
@@ -170,9 +236,14 @@ impl Record {
     /// Without a branch: a feature with no live trace has zero sums and
     /// zero actor traces, so it comes out as it went in.
     #[inline(always)]
-    fn catch_up(&mut self, agent: &Agent, ring: &Ring, t: u32) {
-        let [w_mu, w_sigma, v] = self.weights(agent, ring.sums(self.since));
-        let decay = ring.decay(self.since, t);
+    fn catch_up(&mut self, agent: &Agent, ring: &Ring, t: u32, coach: bool) {
+        let [w_mu, w_sigma, v] = self.weights_as(agent, ring.sums(self.since, coach), coach);
+        let [decay, decay_coach] = ring.decay(self.since, t, coach);
+        let human = if coach {
+            self.human.map(|z| z * decay_coach)
+        } else {
+            self.human
+        };
         *self = Record {
             w_mu,
             w_sigma,
@@ -180,6 +251,7 @@ impl Record {
             e_mu: self.e_mu * decay,
             e_sigma: self.e_sigma * decay,
             since: 0,
+            human,
         };
     }
 }
@@ -194,7 +266,16 @@ fn at(records: &mut [Record], i: u32) -> &mut Record {
 }
 
 impl Lazy {
+    /// A trial's state before step 0, its features followed for K steps as
+    /// `cutoff` decides for a run of `steps`.
     pub fn new(model: &Model, cutoff: f64, steps: u32) -> Lazy {
+        let k = follow_len(model.agent.slowest_decay(), cutoff, steps);
+        Lazy::following(model, k)
+    }
+
+    /// The state before step 0 with features followed for `k` steps (at
+    /// least the trial's own K: the GPU's, shared by a sweep's trials).
+    pub fn following(model: &Model, k: u32) -> Lazy {
         let agent = &model.agent;
         let Start {
             theta,
@@ -202,7 +283,7 @@ impl Lazy {
             s,
             active,
         } = Start::new(model);
-        let mut ring = Ring::new(agent.critic_decay, agent.lambda_w, cutoff, steps);
+        let mut ring = Ring::new(agent, k);
         ring.s[0] = s;
         Lazy {
             records: vec![bytemuck::Zeroable::zeroed(); model.layout.features],
@@ -214,6 +295,7 @@ impl Lazy {
             smoothed,
             human: 0.0,
             pending: [0.0; PENDING],
+            window: Window::new(s),
         }
     }
 
@@ -221,27 +303,30 @@ impl Lazy {
     pub fn bytes(layout: &Layout, slots: u32) -> u64 {
         let records = std::mem::size_of::<Record>() as u64 * layout.features as u64;
         let active = 3 * 4 * layout.active as u64;
-        // s and sums per slot, the zero entry, and the two powers' tables.
-        let ring = u64::from(slots) * (8 + 8) + 8 + 2 * 4 * (u64::from(slots) + 1);
-        let pending = 4 * PENDING as u64;
-        records + active + ring + pending
+        // s and sums per slot, the zero entry, and the three powers' tables.
+        let ring = u64::from(slots) * (8 + 12) + 12 + 3 * 4 * (u64::from(slots) + 1);
+        let trainer = 4 * PENDING as u64 + 12 * WINDOW as u64;
+        records + active + ring + trainer
     }
 
     /// Each feature's current (w_μ, w_σ, v), in feature order.
     fn current<'a>(&'a self, agent: &'a Agent) -> impl Iterator<Item = [f32; 3]> + 'a {
-        self.records
-            .iter()
-            .map(|r| r.weights(agent, self.ring.sums(r.since)))
+        self.records.iter().map(|r| {
+            let coach = agent.model == FeedbackModel::Coach;
+            r.weights(agent, self.ring.sums(r.since, coach))
+        })
     }
 
     /// The current weights (w_μ, w_σ, v) of every feature, as the dense
-    /// reference holds them after the last step run.
-    pub fn weights(&self, model: &Model) -> [Vec<f32>; 3] {
-        let mut out = [Vec::new(), Vec::new(), Vec::new()];
-        for w in self.current(&model.agent) {
+    /// reference holds them after the last step run, and TAMER's u (zeros
+    /// for the other models).
+    pub fn weights(&self, model: &Model) -> [Vec<f32>; 4] {
+        let mut out = [Vec::new(), Vec::new(), Vec::new(), Vec::new()];
+        for (w, r) in self.current(&model.agent).zip(&self.records) {
             for (o, w) in out.iter_mut().zip(w) {
                 o.push(w);
             }
+            out[3].push(tamer_u(&model.agent, r));
         }
         out
     }
@@ -261,20 +346,54 @@ impl Lazy {
         &self.records
     }
 
-    /// Per ring slot: s_τ, A_c and A_λ, as the GPU's lazy kernel holds it.
-    pub fn ring(&self) -> Vec<[f32; 4]> {
+    /// Per ring slot: s_τ and the sums, as the GPU's lazy kernel holds it.
+    pub fn ring(&self) -> Vec<Slot> {
         self.ring
             .s
             .iter()
-            .zip(&self.ring.sums)
-            .map(|(s, a)| [s[0], s[1], a[0], a[1]])
+            .zip(self.ring.sums.iter().zip(&self.ring.feedback_sums))
+            .map(|(&s, (&[a_c, a_lambda], &a_h))| Slot {
+                s,
+                sums: [a_c, a_lambda, a_h],
+                pad: 0.0,
+            })
             .collect()
+    }
+}
+
+/// A record's TAMER u, or 0 for the other models.
+pub fn tamer_u(agent: &Agent, r: &Record) -> f32 {
+    match agent.model {
+        FeedbackModel::Tamer => r.human[0],
+        _ => 0.0,
     }
 }
 
 impl Stepper for Lazy {
     #[inline(always)]
     fn step(&mut self, model: &Model, t: u32) -> Option<StepReport> {
+        match model.agent.model {
+            FeedbackModel::Reward => self.step_as::<false, false>(model, t),
+            FeedbackModel::Coach => self.step_as::<true, false>(model, t),
+            FeedbackModel::Tamer => self.step_as::<false, true>(model, t),
+        }
+    }
+
+    fn weights_finite(&mut self, model: &Model) -> bool {
+        self.current(&model.agent)
+            .all(|w| w.iter().all(|x| x.is_finite()))
+    }
+}
+
+impl Lazy {
+    /// Step `t`, compiled once per feedback model so that the default
+    /// model's step has no branch on the others.
+    #[inline(always)]
+    fn step_as<const COACH: bool, const TAMER: bool>(
+        &mut self,
+        model: &Model,
+        t: u32,
+    ) -> Option<StepReport> {
         let agent = &model.agent;
         let Lazy {
             records,
@@ -282,6 +401,7 @@ impl Stepper for Lazy {
             active_next,
             settling,
             ring,
+            window,
             ..
         } = self;
         // Every active set comes from this layout's tile coder, whose features
@@ -293,15 +413,18 @@ impl Stepper for Lazy {
             "a state of another layout"
         );
         let records = &mut records[..];
-        // s_t's features, brought up to date, and §4.1's policy and V(s_t)
-        // read off them in one pass (three sums in index order, as dense).
-        let (mut mu, mut w_sigma_x, mut v_now) = (0.0f32, 0.0f32, 0.0f32);
+        // s_t's features, brought up to date, and §4.1's policy, V(s_t) and
+        // TAMER's uᵀx(s_t) read off them in one pass (sums in index order, as dense).
+        let (mut mu, mut w_sigma_x, mut v_now, mut u_x) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
         for &i in active.iter() {
             let r = at(records, i);
-            r.catch_up(agent, ring, t);
+            r.catch_up(agent, ring, t, COACH);
             mu += r.w_mu;
             w_sigma_x += r.w_sigma;
             v_now += r.v;
+            if TAMER {
+                u_x += r.human[0];
+            }
         }
         let sigma = agent.sigma(w_sigma_x);
         if !(mu.is_finite() && w_sigma_x.is_finite() && sigma.is_finite()) {
@@ -316,6 +439,7 @@ impl Stepper for Lazy {
             &self.smoothed,
             mu,
             sigma,
+            u_x,
         );
         model.layout.active_features(tr.s, active_next);
 
@@ -323,14 +447,15 @@ impl Stepper for Lazy {
         let mut v_next = 0.0f32;
         for &i in active_next.iter() {
             let r = &*at(records, i);
-            v_next += r.v + agent.alpha_v * ring.sums(r.since)[0];
+            v_next += r.v + agent.alpha_v * ring.sums[ring.entry(r.since)][0];
         }
-        let delta = learn::td_error(tr.mdp_reward, tr.human, agent.gamma, v_next, v_now);
+        let delta = learn::td_error(tr.mdp_reward, tr.shaping, agent.gamma, v_next, v_now);
         if !delta.is_finite() {
             return None;
         }
-        // §4.4–6 where x = 1, whose critic trace is min(c·e_v + 1, 1) = 1.
-        let u = Update::new(agent, delta, tr.action, mu, sigma);
+        // §4.4–6 where x = 1, whose critic trace is min(c·e_v + 1, 1) = 1,
+        // and COACH's traces and step along them (TRAINERS.md §B).
+        let u = Update::new(agent, delta, tr.action, mu, sigma, tr.feedback);
         for &i in active.iter() {
             let r = at(records, i);
             r.v = learn::weight(r.v, u.step_v, 1.0);
@@ -338,6 +463,13 @@ impl Stepper for Lazy {
             r.w_mu = learn::weight(r.w_mu, u.step_mu, r.e_mu);
             r.e_sigma = learn::actor_trace(agent.lambda_w, r.e_sigma, u.spread, 1.0);
             r.w_sigma = learn::weight(r.w_sigma, u.step_sigma, r.e_sigma);
+            if COACH {
+                let lambda = agent.coach_lambda;
+                r.human[0] = learn::actor_trace(lambda, r.human[0], u.deviation, 1.0);
+                r.w_mu = learn::weight(r.w_mu, u.step_coach, r.human[0]);
+                r.human[1] = learn::actor_trace(lambda, r.human[1], u.spread, 1.0);
+                r.w_sigma = learn::weight(r.w_sigma, u.step_coach, r.human[1]);
+            }
             r.since = t + 1;
         }
         // ... and where x = 0, into the sums of the last K steps.
@@ -347,6 +479,12 @@ impl Stepper for Lazy {
             sums[0] += delta * ring.pow_c[(t - tau) as usize];
             sums[1] += delta * ring.pow_lambda[(t - tau) as usize];
         }
+        if COACH && tr.feedback != 0.0 {
+            for tau in t.saturating_sub(k)..t {
+                let a_h = &mut ring.feedback_sums[(tau & ring.mask) as usize];
+                *a_h += tr.feedback * ring.pow_coach[(t - tau) as usize];
+            }
+        }
         // Step t − K leaves the ring: its features still idle since are settled.
         if t >= k {
             let tau = t - k;
@@ -355,7 +493,9 @@ impl Stepper for Lazy {
             for &i in settling.iter() {
                 let r = at(records, i);
                 if r.since == tau + 1 {
-                    let [w_mu, w_sigma, v] = r.weights(agent, ring.sums[slot]);
+                    let [a_c, a_lambda] = ring.sums[slot];
+                    let a = [a_c, a_lambda, ring.feedback_sums[slot]];
+                    let [w_mu, w_sigma, v] = r.weights_as(agent, a, COACH);
                     *r = Record {
                         w_mu,
                         w_sigma,
@@ -363,24 +503,31 @@ impl Stepper for Lazy {
                         e_mu: 0.0,
                         e_sigma: 0.0,
                         since: 0,
+                        human: r.settled_human(COACH),
                     };
                 }
             }
+        }
+        // TAMER's model of the human, credited with what arrived.
+        if TAMER {
+            window.act(t, tr.applied);
+            if tr.feedback != 0.0 {
+                tamer::credit(model, window, t, tr.feedback, settling, records, |r| {
+                    &mut r.human[0]
+                });
+            }
+            window.observe(t, tr.s);
         }
         // Slot t + 1 now holds s_{t+1} (its old step was settled), and s_t ← s_{t+1}.
         let slot = ((t + 1) & ring.mask) as usize;
         ring.s[slot] = tr.s;
         ring.sums[slot] = [0.0; 2];
+        ring.feedback_sums[slot] = 0.0;
         std::mem::swap(&mut self.active, &mut self.active_next);
         self.theta = tr.theta;
         self.smoothed = tr.smoothed;
         self.human = tr.human;
         self.pending = tr.pending;
         Some(StepReport::of(&tr, sigma))
-    }
-
-    fn weights_finite(&mut self, model: &Model) -> bool {
-        self.current(&model.agent)
-            .all(|w| w.iter().all(|x| x.is_finite()))
     }
 }

@@ -91,7 +91,7 @@ outcomes! {
     tracking_error: Mean;
     /// Mean MDP reward.
     mdp_reward: Mean;
-    /// Mean smeared human reward H.
+    /// Mean of what the feedback added to the agent's reward: the smeared H (reward), Ĥ (tamer) or 0 (coach).
     human_reward: Mean;
     /// Feedbacks given in the bin.
     feedback_count: Count;
@@ -102,14 +102,15 @@ outcomes! {
 }
 
 impl StepReport {
-    /// What step t reports: e_{t+1}, r_{t+1}, H_{t+1}, whether feedback was
+    /// What step t reports: e_{t+1}, r_{t+1}, what the feedback added to the
+    /// reward (H_{t+1}, Ĥ(s_t, a_t) or 0), whether feedback was
     /// given, h_{t+1} and σ_t. Mirrored by `record_step` in
     /// shaders/transition.wgsl.
     pub fn of(tr: &Transition, sigma: f32) -> StepReport {
         StepReport {
             tracking_error: tr.error,
             mdp_reward: tr.mdp_reward,
-            human_reward: tr.human,
+            human_reward: tr.shaping,
             feedback_count: if tr.given != 0.0 { 1.0 } else { 0.0 },
             feedback_received: tr.feedback,
             sigma,

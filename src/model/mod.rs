@@ -6,10 +6,11 @@ pub mod feedback;
 pub mod learn;
 pub mod params;
 pub mod rng;
+pub mod tamer;
 pub mod task;
 pub mod tiles;
 
-use agent::Agent;
+use agent::{applied, Agent, FeedbackModel};
 use emg::{Calibration, Emg, CHANNELS};
 use feedback::{Trainer, PENDING};
 use params::Params;
@@ -53,10 +54,13 @@ impl Model {
 }
 
 /// What follows the agent's policy at step t, the same for every CPU backend:
-/// §4.2 the action, §1 the arm's move and reward, §5 the trainer's smeared
-/// feedback, §2 the EMG of step t + 1, and §3's input s_{t+1}.
+/// §4.2 the action, §1 the arm's move and reward, §5 the trainer's feedback
+/// and what it adds to the reward (TRAINERS.md §B), §2 the EMG of step t + 1,
+/// and §3's input s_{t+1}.
 pub struct Transition {
     pub action: f32,
+    /// â_t: the applied displacement, normalised (TAMER's view of the action).
+    pub applied: f32,
     /// θ_{t+1}.
     pub theta: f32,
     /// e_{t+1} = |θ_{t+1} − θ*(t+1)|.
@@ -67,8 +71,11 @@ pub struct Transition {
     pub given: f32,
     /// h_{t+1}: the feedback received after step t (late feedback adds up).
     pub feedback: f32,
-    /// H_{t+1}.
+    /// H_{t+1}, the smeared feedback (0 unless the feedback model is `reward`).
     pub human: f32,
+    /// What the feedback adds to the agent's reward: H_{t+1}, Ĥ(s_t, a_t)
+    /// for `tamer`, 0 for `coach`.
+    pub shaping: f32,
     /// The feedback on its way after step t.
     pub pending: [f32; PENDING],
     pub smoothed: [f32; CHANNELS],
@@ -78,8 +85,9 @@ pub struct Transition {
 
 impl Model {
     /// Step `t` from θ_t, H_t, the feedback on its way and the EMG's
-    /// averages, given the policy (μ, σ) at s_t; their values after the
-    /// step are in the transition, for the caller to keep if it is finite.
+    /// averages, given the policy (μ, σ) at s_t and, for TAMER, uᵀx(s_t);
+    /// their values after the step are in the transition, for the caller to
+    /// keep if it is finite.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     pub fn transition(
@@ -91,6 +99,7 @@ impl Model {
         smoothed: &[f32; CHANNELS],
         mu: f32,
         sigma: f32,
+        u_x: f32,
     ) -> Transition {
         let Model {
             task,
@@ -107,11 +116,20 @@ impl Model {
         let target_next = task.target(t + 1);
         let error = (theta_next - target_next).abs();
         let mdp_reward = task.reward(error);
-        // §5: the human's feedback, on its way (TRAINERS.md §A), smeared.
+        // §5: the human's feedback, on its way (TRAINERS.md §A), and what
+        // it adds to the reward (§B): smeared, or the model of the human's.
         let given = trainer.feedback(*key, t, theta, theta_next, target_next);
         let mut pending = *pending;
         let feedback = trainer.receive(&mut pending, *key, t, given);
-        let human = trainer.smear(human, feedback);
+        let applied = applied(action, task.action_clip);
+        let (human, shaping) = match agent.model {
+            FeedbackModel::Reward => {
+                let h = trainer.smear(human, feedback);
+                (h, h)
+            }
+            FeedbackModel::Coach => (0.0, 0.0),
+            FeedbackModel::Tamer => (0.0, learn::tamer_estimate(u_x, applied)),
+        };
         // §2, §3: s_{t+1} from the EMG samples of step t + 1 and the new angle.
         let mut smoothed = *smoothed;
         emg.advance(
@@ -123,12 +141,14 @@ impl Model {
         );
         Transition {
             action,
+            applied,
             theta: theta_next,
             error,
             mdp_reward,
             given,
             feedback,
             human,
+            shaping,
             pending,
             s: [calibration.observe(&smoothed), task.normalize(theta_next)],
             smoothed,

@@ -459,7 +459,20 @@ params! {
     feedback_delay: Int = 0, Range::closed(0.0, 63.0), section 5;
     /// j: each feedback arrives d + k steps late, k drawn uniformly from {0, …, j}.
     delay_jitter: Int = 0, Range::closed(0.0, 63.0), section 5;
+    /// How the agent uses the feedback it receives: as reward (the paper), as the actor's advantage (COACH), or through a learned model of the human's reward (TAMER).
+    feedback_model: Choice = "reward", OneOf(FEEDBACK_MODELS), section 5;
+    /// λ_c: decay of COACH's actor traces z_μ and z_σ.
+    coach_lambda: Real = 0.9, Range::closed_open(0.0, 1.0), section 5;
+    /// COACH's step size before division by m: α_c = alpha_coach / m.
+    alpha_coach: Real = 0.01, Range::at_least(0.0), section 5;
+    /// [lo, hi]: the delays, in steps, over which TAMER spreads each feedback's credit; lo ≤ hi.
+    tamer_window: IntList = &[7, 20], Range::closed(0.0, 63.0), section 5;
+    /// TAMER's step size before division by m: α_T = alpha_tamer / m.
+    alpha_tamer: Real = 0.1, Range::at_least(0.0), section 5;
 }
+
+/// The values of `feedback_model`, in the order of `agent::FeedbackModel`.
+pub const FEEDBACK_MODELS: &[&str] = &["reward", "coach", "tamer"];
 
 /// The latest a feedback may arrive, d + j steps (TRAINERS.md §A): a trial
 /// keeps the feedback on its way in a ring of one more slot than that.
@@ -502,6 +515,24 @@ impl Params {
                 ),
             ));
         }
+        match self.tamer_window[..] {
+            [lo, hi] if lo > hi => {
+                return Err((
+                    "tamer_window",
+                    format!("[{lo}, {hi}] starts after it ends; give [lo, hi] with lo ≤ hi"),
+                ))
+            }
+            [_, _] => {}
+            _ => {
+                return Err((
+                    "tamer_window",
+                    format!(
+                        "must be a pair [lo, hi] of delays in steps, got {} values",
+                        self.tamer_window.len()
+                    ),
+                ))
+            }
+        }
         if self.tile_resolutions.len() > 64 {
             return Err(("tile_resolutions", "at most 64 resolutions".into()));
         }
@@ -525,21 +556,6 @@ impl Default for Params {
     }
 }
 
-/// A choice parameter for the tests: no shipped parameter is one yet.
-#[cfg(test)]
-pub(crate) mod test_only {
-    use super::*;
-
-    pub const MODEL: Spec = Spec {
-        name: "model",
-        kind: Kind::Choice,
-        default: DefaultValue::Choice("reward"),
-        allowed: OneOf(&["reward", "coach", "tamer"]).allowed(),
-        section: 5,
-        doc: "A test-only choice.",
-    };
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -560,26 +576,25 @@ mod tests {
         }
     }
 
-    use test_only::MODEL;
-
     #[test]
     fn a_choice_takes_its_names_and_suggests_the_nearest() {
-        assert_eq!(MODEL.choose("coach"), Ok(Value::Choice("coach")));
-        assert_eq!(MODEL.default_value(), Value::Choice("reward"));
-        MODEL.check(&Value::Choice("tamer")).unwrap();
-        let e = MODEL.choose("tamr").unwrap_err();
+        let model = spec("feedback_model").unwrap().1;
+        assert_eq!(model.choose("coach"), Ok(Value::Choice("coach")));
+        assert_eq!(model.default_value(), Value::Choice("reward"));
+        model.check(&Value::Choice("tamer")).unwrap();
+        let e = model.choose("tamr").unwrap_err();
         assert!(e.contains("did you mean \"tamer\"?"), "{e}");
         assert!(
             e.contains("(allowed: \"reward\", \"coach\", \"tamer\")"),
             "{e}"
         );
-        assert!(!MODEL
+        assert!(!model
             .choose("quadratic")
             .unwrap_err()
             .contains("did you mean"));
-        assert!(MODEL.check(&Value::Real(1.0)).is_err());
+        assert!(model.check(&Value::Real(1.0)).is_err());
         assert_eq!(
-            MODEL.allowed.to_string(),
+            model.allowed.to_string(),
             "\"reward\", \"coach\", \"tamer\""
         );
         assert_eq!(Value::Choice("coach").to_string(), "coach");

@@ -387,8 +387,7 @@ fn distribution(spec: &Spec, t: &toml::Table) -> Result<Draw, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::params::test_only::MODEL;
-    use crate::model::params::Allowed;
+    use crate::model::params::{spec, Allowed};
 
     fn toml_value(text: &str) -> Spanned<toml::Value> {
         let mut entries: Entries = toml::from_str(&format!("v = {text}")).unwrap();
@@ -397,18 +396,19 @@ mod tests {
 
     #[test]
     fn a_choice_is_swept_as_a_list_of_names() {
-        let values = grid_values(&MODEL, &toml_value("[\"reward\", \"tamer\"]")).unwrap();
+        let model = spec("feedback_model").unwrap().1;
+        let values = grid_values(model, &toml_value("[\"reward\", \"tamer\"]")).unwrap();
         assert_eq!(values, [Value::Choice("reward"), Value::Choice("tamer")]);
         assert_eq!(
-            grid_values(&MODEL, &toml_value("\"coach\"")).unwrap(),
+            grid_values(model, &toml_value("\"coach\"")).unwrap(),
             [Value::Choice("coach")]
         );
-        let e = grid_values(&MODEL, &toml_value("[\"reward\", \"tamr\"]")).unwrap_err();
+        let e = grid_values(model, &toml_value("[\"reward\", \"tamr\"]")).unwrap_err();
         assert!(e.contains("did you mean \"tamer\"?"), "{e}");
-        let e = grid_values(&MODEL, &toml_value("1")).unwrap_err();
+        let e = grid_values(model, &toml_value("1")).unwrap_err();
         assert!(e.contains("not a string"), "{e}");
-        assert!(matches!(MODEL.allowed, Allowed::OneOf(_)));
+        assert!(matches!(model.allowed, Allowed::OneOf(_)));
         let table: toml::Table = toml::from_str("dist = \"uniform\"\nlow = 0\nhigh = 1").unwrap();
-        assert!(distribution(&MODEL, &table).is_err());
+        assert!(distribution(model, &table).is_err());
     }
 }

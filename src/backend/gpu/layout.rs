@@ -63,6 +63,13 @@ pub struct TrialParams {
     pub perception_threshold: f32,
     pub feedback_delay: u32,
     pub delay_jitter: u32,
+    pub feedback_model: u32,
+    pub coach_lambda: f32,
+    pub coach_step: f32,
+    pub tamer_lo: u32,
+    pub tamer_hi: u32,
+    pub tamer_scale: f32,
+    pub tamer_rate: f32,
 }
 
 impl TrialParams {
@@ -102,6 +109,13 @@ impl TrialParams {
             perception_threshold: trainer.threshold,
             feedback_delay: trainer.delay,
             delay_jitter: trainer.jitter,
+            feedback_model: agent.model as u32,
+            coach_lambda: agent.coach_lambda,
+            coach_step: agent.coach_step,
+            tamer_lo: agent.tamer_window[0],
+            tamer_hi: agent.tamer_window[1],
+            tamer_scale: agent.tamer_scale,
+            tamer_rate: agent.tamer_rate,
         }
     }
 }
@@ -146,11 +160,16 @@ impl TrialState {
     }
 }
 
-/// The seven dense vectors of a CPU state, in the shader's order.
-pub fn vectors(s: &State) -> impl Iterator<Item = &[f32]> {
-    [&s.w_mu, &s.w_sigma, &s.v, &s.e_mu, &s.e_sigma, &s.e_v, &s.x]
-        .into_iter()
-        .map(Vec::as_slice)
+/// The dense kernel's vectors per trial (shaders/step.wgsl's `VECTORS`).
+pub const VECTORS: usize = 10;
+
+/// The dense vectors of a CPU state, in the shader's order; a feedback
+/// model's vectors are empty in the states of the other models.
+pub fn vectors(s: &State) -> [&[f32]; VECTORS] {
+    [
+        &s.w_mu, &s.w_sigma, &s.v, &s.e_mu, &s.e_sigma, &s.e_v, &s.x, &s.z_mu, &s.z_sigma, &s.u,
+    ]
+    .map(Vec::as_slice)
 }
 
 #[cfg(test)]
@@ -163,7 +182,9 @@ mod tests {
             std::mem::size_of::<Config>(),
             (12 + 2 * MAX_RESOLUTIONS) * 4
         );
-        assert_eq!(std::mem::size_of::<TrialParams>(), 61 * 4);
+        assert_eq!(std::mem::size_of::<TrialParams>(), 68 * 4);
+        assert_eq!(std::mem::size_of::<crate::backend::lazy::Record>(), 32);
+        assert_eq!(std::mem::size_of::<crate::backend::lazy::Slot>(), 24);
         assert_eq!(std::mem::size_of::<TrialState>(), (16 + PENDING) * 4);
     }
 }

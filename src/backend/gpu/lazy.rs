@@ -1,10 +1,11 @@
 //! The lazy kernel's batches (shaders/lazy.wgsl): records, ring and powers.
 
 use super::layout::TrialState;
-use super::{one_layout, Batch, Config, Gpu, Kernel, TrialParams};
-use crate::backend::lazy::{powers, ring_len, ring_sums, Lazy, Record};
+use super::{one_layout, Batch, Config, Gpu, Kernel, Parts, TrialParams};
+use crate::backend::lazy::{powers, ring_len, ring_sums, tamer_u, Lazy, Record, Slot};
 use crate::backend::record::BIN_FIELDS;
 use crate::model::feedback::PENDING;
+use crate::model::tamer::{Window, WINDOW};
 use crate::model::tiles::Layout;
 use crate::model::Model;
 use crate::model::Start;
@@ -15,8 +16,10 @@ impl Gpu {
     pub fn lazy_bytes_per_trial(layout: &Layout, bins: u32, follow: u32) -> u64 {
         let records = std::mem::size_of::<Record>() as u64 * layout.features as u64;
         let active = 2 * 4 * layout.active as u64;
-        let ring = 16 * u64::from(ring_len(follow)) + 8 * (u64::from(follow) + 1);
-        let fixed = (std::mem::size_of::<TrialParams>() + std::mem::size_of::<TrialState>()) as u64;
+        let ring = std::mem::size_of::<Slot>() as u64 * u64::from(ring_len(follow))
+            + 16 * (u64::from(follow) + 1);
+        let fixed = (std::mem::size_of::<TrialParams>() + std::mem::size_of::<TrialState>()) as u64
+            + 12 * WINDOW as u64;
         records + active + ring + fixed + BIN_FIELDS as u64 * 4 * u64::from(bins)
     }
 
@@ -49,16 +52,24 @@ impl Gpu {
             .flat_map(|s| s.active.iter().chain(&s.active).copied())
             .collect();
         // Slot 0 holds s_0 with empty sums; records start zeroed (no live trace).
-        let mut ring = vec![[0.0f32; 4]; slots as usize * models.len()];
+        let mut ring: Vec<Slot> = vec![bytemuck::Zeroable::zeroed(); slots as usize * models.len()];
         for (k, s) in starts.iter().enumerate() {
-            ring[k * slots as usize] = [s.s[0], s.s[1], 0.0, 0.0];
+            ring[k * slots as usize].s = s.s;
         }
+        let tamer: Vec<[f32; 3]> = starts.iter().flat_map(|s| Window::new(s.s).seen).collect();
         let records = self.zeroed(
             "records",
             std::mem::size_of::<Record>() as u64 * layout.features as u64 * models.len() as u64,
         );
         let config = Config::for_batch(layout, models.len(), steps, bin_steps);
-        Ok(self.lazy_batch(models, config, follow, &scalars, &active, records, &ring))
+        let parts = Parts {
+            scalars: &scalars,
+            active: &active,
+            tamer: &tamer,
+            vecs: records,
+            lazy: None,
+        };
+        Ok(self.lazy_batch(models, config, follow, parts, &ring))
     }
 
     /// Uploads the fast CPU backend's states, all after `t` steps, for the
@@ -85,7 +96,11 @@ impl Gpu {
             .iter()
             .flat_map(|s| s.active().iter().chain(s.active()).copied())
             .collect();
-        let ring: Vec<[f32; 4]> = states.iter().flat_map(Lazy::ring).collect();
+        let ring: Vec<Slot> = states.iter().flat_map(Lazy::ring).collect();
+        let tamer: Vec<[f32; 3]> = states
+            .iter()
+            .flat_map(|s| s.window.seen.iter().copied())
+            .collect();
         debug_assert_eq!(ring.len(), slots * states.len());
         let records: Vec<Record> = states
             .iter()
@@ -95,7 +110,14 @@ impl Gpu {
         let mut config = Config::for_batch(layout, models.len(), steps, bin_steps);
         config.t_begin = t;
         config.t_end = t;
-        Ok(self.lazy_batch(models, config, follow, &scalars, &active, records, &ring))
+        let parts = Parts {
+            scalars: &scalars,
+            active: &active,
+            tamer: &tamer,
+            vecs: records,
+            lazy: None,
+        };
+        Ok(self.lazy_batch(models, config, follow, parts, &ring))
     }
 
     /// Reads the batch's records back, trial after trial.
@@ -103,55 +125,54 @@ impl Gpu {
         self.read(&batch.vecs)
     }
 
-    #[allow(clippy::too_many_arguments)]
+    /// A lazy batch from its parts, with the ring and the powers of every
+    /// trial's decays (c, λ_w, λ_c) for K = `follow`.
     fn lazy_batch(
         &self,
         models: &[Model],
         mut config: Config,
         follow: u32,
-        scalars: &[TrialState],
-        active: &[u32],
-        records: wgpu::Buffer,
-        ring: &[[f32; 4]],
+        parts: Parts,
+        ring: &[Slot],
     ) -> Batch {
         config.follow = follow;
         config.slots = ring_len(follow);
-        let pows: Vec<[f32; 2]> = models
+        let pows: Vec<[f32; 4]> = models
             .iter()
             .flat_map(|m| {
-                let c = powers(m.agent.critic_decay, follow);
-                let l = powers(m.agent.lambda_w, follow);
-                c.into_iter().zip(l).map(|(c, l)| [c, l])
+                let a = &m.agent;
+                let c = powers(a.critic_decay, follow);
+                let l = powers(a.lambda_w, follow);
+                let z = powers(a.coach_lambda, follow);
+                (0..c.len()).map(move |j| [c[j], l[j], z[j], 0.0])
             })
             .collect();
         let ring = self.storage("ring", bytemuck::cast_slice(ring));
         let pows = self.storage("powers", bytemuck::cast_slice(&pows));
-        self.assemble(
-            Kernel::Lazy,
-            models,
-            config,
-            scalars,
-            active,
-            records,
-            Some((ring, pows)),
-        )
+        let parts = Parts {
+            lazy: Some((ring, pows)),
+            ..parts
+        };
+        self.assemble(Kernel::Lazy, models, config, parts)
     }
 
-    /// Each trial's current (w_μ, w_σ, v), vector after vector, as the dense
-    /// reference holds them: the records with the ring's sums folded in.
+    /// Each trial's current (w_μ, w_σ, v) and TAMER's u, vector after
+    /// vector, as the dense reference holds them (u zero for the other
+    /// models): the records with the ring's sums folded in.
     pub fn read_lazy_weights(&self, batch: &Batch, models: &[Model]) -> anyhow::Result<Vec<f32>> {
         let records: Vec<Record> = self.read(&batch.vecs)?;
-        let ring: Vec<[f32; 4]> = self.read(batch.ring.as_ref().expect("a lazy batch"))?;
+        let ring: Vec<Slot> = self.read(batch.ring.as_ref().expect("a lazy batch"))?;
         let (n, slots) = (batch.config.features as usize, batch.config.slots as usize);
-        let mut out = Vec::with_capacity(3 * n * models.len());
+        let mut out = Vec::with_capacity(4 * n * models.len());
         for (k, model) in models.iter().enumerate() {
-            let mut w = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+            let mut w = [vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]];
             let own = &ring[k * slots..(k + 1) * slots];
             for (i, r) in records[k * n..(k + 1) * n].iter().enumerate() {
                 let a = ring_sums(own, r.since());
                 for (v, x) in w.iter_mut().zip(r.weights(&model.agent, a)) {
                     v[i] = x;
                 }
+                w[3][i] = tamer_u(&model.agent, r);
             }
             out.extend(w.into_iter().flatten());
         }

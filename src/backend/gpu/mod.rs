@@ -13,6 +13,7 @@ use super::dense::State;
 use super::record::final_from;
 use super::record::BIN_FIELDS;
 use super::{Backend, Bin, TrialOutcome, COLUMNS};
+use crate::model::agent::FeedbackModel;
 use crate::model::tiles::Layout;
 use crate::model::Model;
 use crate::sweep::{Sweep, Trial};
@@ -30,6 +31,24 @@ const WORKGROUP: u32 = 64;
 /// every dispatch is verified (see `advance`) and kept short; 100 lazy steps
 /// per dispatch ran only 3 % faster than 20 there.
 const STEPS_PER_DISPATCH: u32 = 20;
+
+/// Steps per dispatch for a batch of `models`: `STEPS_PER_DISPATCH`, fewer
+/// where TAMER's credit makes a step dearer, so that a dispatch's work stays
+/// about the same. A step touches about 4·m records; one that credits
+/// feedback (a share p_feedback of steps) to n steps touches 2·n·m more.
+fn steps_per_dispatch(models: &[Model]) -> u32 {
+    let dearest = models
+        .iter()
+        .map(|m| match m.agent.model {
+            FeedbackModel::Tamer => {
+                let [lo, hi] = m.agent.tamer_window;
+                1.0 + m.trainer.p_feedback * (hi - lo + 1) as f32 / 2.0
+            }
+            _ => 1.0,
+        })
+        .fold(1.0f32, f32::max);
+    ((STEPS_PER_DISPATCH as f32 / dearest) as u32).max(1)
+}
 const STORAGE: wgpu::BufferUsages = wgpu::BufferUsages::STORAGE
     .union(wgpu::BufferUsages::COPY_SRC)
     .union(wgpu::BufferUsages::COPY_DST);
@@ -46,23 +65,32 @@ const STAGES: &str = concat!(
     include_str!("../../../shaders/feedback.wgsl"),
     include_str!("../../../shaders/agent.wgsl"),
     include_str!("../../../shaders/learn.wgsl"),
+    include_str!("../../../shaders/tamer.wgsl"),
     include_str!("../../../shaders/transition.wgsl"),
 );
 
-/// A shader module: the constants generated from the outcomes table, the
-/// stages, then the file of its entry points.
+/// A shader module: the constants generated from the outcomes table and the
+/// model, the stages, then the file of its entry points.
 pub fn module(entries: &str) -> String {
     format!(
-        "{}const PENDING: u32 = {}u;\n{STAGES}{entries}",
+        "{}{}const PENDING: u32 = {}u;\nconst WINDOW: u32 = {}u;\n{STAGES}{entries}",
         super::record::wgsl_constants(),
-        crate::model::feedback::PENDING
+        crate::model::agent::FeedbackModel::wgsl_constants(),
+        crate::model::feedback::PENDING,
+        crate::model::tamer::WINDOW,
     )
 }
 
 /// The dense kernel, MODEL.md §4 literally: the one-step check's mirror of the reference.
-pub const DENSE_ENTRIES: &str = include_str!("../../../shaders/step.wgsl");
+pub const DENSE_ENTRIES: &str = concat!(
+    include_str!("../../../shaders/window.wgsl"),
+    include_str!("../../../shaders/step.wgsl")
+);
 /// The lazy kernel that runs sweeps (`backend/lazy.rs`'s method).
-pub const LAZY_ENTRIES: &str = include_str!("../../../shaders/lazy.wgsl");
+pub const LAZY_ENTRIES: &str = concat!(
+    include_str!("../../../shaders/window.wgsl"),
+    include_str!("../../../shaders/lazy.wgsl")
+);
 
 /// Which kernel a batch is stepped by.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -91,6 +119,7 @@ pub struct Gpu {
 pub struct Batch {
     kernel: Kernel,
     config: Config,
+    steps_per_dispatch: u32,
     state: wgpu::Buffer,
     /// The dense kernel's vectors, or the lazy kernel's records.
     vecs: wgpu::Buffer,
@@ -111,6 +140,8 @@ pub struct Initial {
     pub active: Vec<u32>,
     /// The dense vectors, trial by trial in the order of `layout::vectors`.
     pub vectors: Vec<f32>,
+    /// TAMER's windows, trial by trial.
+    pub tamer: Vec<[f32; 3]>,
 }
 
 impl Initial {
@@ -128,10 +159,33 @@ impl Initial {
                 .collect(),
             vectors: states
                 .iter()
-                .flat_map(|s| layout::vectors(s).flatten().copied())
+                .flat_map(|s| {
+                    let n = s.x.len();
+                    layout::vectors(s).into_iter().flat_map(move |v| {
+                        // A vector of another feedback model: zeros.
+                        v.iter()
+                            .copied()
+                            .chain(std::iter::repeat_n(0.0, n - v.len()))
+                    })
+                })
+                .collect(),
+            tamer: states
+                .iter()
+                .flat_map(|s| s.window.seen.iter().copied())
                 .collect(),
         }
     }
+}
+
+/// What a batch's buffers start from: the trials' scalars, active features
+/// and TAMER windows, the kernel's vectors or records, and the lazy kernel's
+/// ring and powers.
+struct Parts<'a> {
+    scalars: &'a [TrialState],
+    active: &'a [u32],
+    tamer: &'a [[f32; 3]],
+    vecs: wgpu::Buffer,
+    lazy: Option<(wgpu::Buffer, wgpu::Buffer)>,
 }
 
 /// What a batch reads back.
@@ -261,11 +315,19 @@ impl Gpu {
             scalars,
             active,
             vectors,
+            tamer,
         } = initial;
         config.t_begin = t;
         config.t_end = t;
         let vecs = self.storage("vecs", bytemuck::cast_slice(&vectors));
-        Ok(self.assemble(Kernel::Dense, models, config, &scalars, &active, vecs, None))
+        let parts = Parts {
+            scalars: &scalars,
+            active: &active,
+            tamer: &tamer,
+            vecs,
+            lazy: None,
+        };
+        Ok(self.assemble(Kernel::Dense, models, config, parts))
     }
 
     fn storage(&self, label: &str, contents: &[u8]) -> wgpu::Buffer {
@@ -308,17 +370,14 @@ impl Gpu {
 
     /// The buffers both kernels share, and the bind group over them and the
     /// kernel's own (`vecs`, and the lazy kernel's ring and powers).
-    #[allow(clippy::too_many_arguments)]
-    fn assemble(
-        &self,
-        kernel: Kernel,
-        models: &[Model],
-        config: Config,
-        scalars: &[TrialState],
-        active: &[u32],
-        vecs: wgpu::Buffer,
-        lazy: Option<(wgpu::Buffer, wgpu::Buffer)>,
-    ) -> Batch {
+    fn assemble(&self, kernel: Kernel, models: &[Model], config: Config, parts: Parts) -> Batch {
+        let Parts {
+            scalars,
+            active,
+            tamer,
+            vecs,
+            lazy,
+        } = parts;
         let params: Vec<TrialParams> = models.iter().map(TrialParams::new).collect();
         let bins = self.zeroed(
             "bins",
@@ -328,10 +387,12 @@ impl Gpu {
         let state = self.storage("state", bytemuck::cast_slice(scalars));
         let active = self.storage("active", bytemuck::cast_slice(active));
         let config_buffer = self.storage("config", bytemuck::bytes_of(&config));
+        let tamer = self.storage("window", bytemuck::cast_slice(tamer));
         let mut entries = vec![&config_buffer, &params, &state, &vecs, &active, &bins];
         if let Some((ring, powers)) = &lazy {
             entries.extend([ring, powers]);
         }
+        entries.push(&tamer);
         let pipeline = match kernel {
             Kernel::Dense => &self.dense,
             Kernel::Lazy => &self.lazy,
@@ -340,6 +401,7 @@ impl Gpu {
         Batch {
             kernel,
             config,
+            steps_per_dispatch: steps_per_dispatch(models),
             state,
             vecs,
             ring: lazy.map(|(ring, _)| ring),
@@ -411,7 +473,7 @@ impl Gpu {
             .collect()
     }
 
-    /// Advances every trial of the batch to step `t_end`, `STEPS_PER_DISPATCH`
+    /// Advances every trial of the batch to step `t_end`, `steps_per_dispatch`
     /// at a time, waiting for each; `progress` gets the trial-steps done.
     pub fn advance(
         &self,
@@ -421,7 +483,7 @@ impl Gpu {
     ) -> anyhow::Result<()> {
         while batch.config.t_end < t_end {
             batch.config.t_begin = batch.config.t_end;
-            batch.config.t_end = (batch.config.t_begin + STEPS_PER_DISPATCH).min(t_end);
+            batch.config.t_end = (batch.config.t_begin + batch.steps_per_dispatch).min(t_end);
             self.queue
                 .write_buffer(&batch.config_buffer, 0, bytemuck::bytes_of(&batch.config));
             let mut encoder = self.device.create_command_encoder(&Default::default());
@@ -644,15 +706,7 @@ impl Gpu {
             .cells
             .iter()
             .filter(|c| c.layout() == *layout)
-            .map(|c| {
-                let p = &c.params;
-                crate::backend::lazy::follow_len(
-                    p.lambda_v * p.gamma,
-                    p.lambda_w,
-                    self.cutoff,
-                    sweep.steps,
-                )
-            })
+            .map(|c| crate::backend::lazy::follow_of(&c.params, self.cutoff, sweep.steps))
             .max()
             .unwrap_or(1)
     }

@@ -63,9 +63,9 @@ impl<'a> Probe<'a> {
         })
     }
 
-    /// Runs `entry` on `cases` cases, each reading its words of `input` and
-    /// writing `out_per_case` words. `models` give the trials' parameters
-    /// (the first one's tile layout is the probe's).
+    /// Runs `entry` on `cases` cases, one invocation each, each reading its
+    /// words of `input` and writing `out_per_case` words. `models` give the
+    /// trials' parameters (the first one's tile layout is the probe's).
     pub fn run(
         &self,
         entry: &str,
@@ -73,6 +73,31 @@ impl<'a> Probe<'a> {
         input: &[u32],
         cases: usize,
         out_per_case: usize,
+    ) -> anyhow::Result<Probed> {
+        let groups = cases.div_ceil(64) as u32;
+        self.dispatch(entry, models, input, (cases, out_per_case), groups)
+    }
+
+    /// [`Probe::run`] for an entry that takes one workgroup per case, as
+    /// the step kernels give one to each trial.
+    pub fn run_per_workgroup(
+        &self,
+        entry: &str,
+        models: &[Model],
+        input: &[u32],
+        cases: usize,
+        out_per_case: usize,
+    ) -> anyhow::Result<Probed> {
+        self.dispatch(entry, models, input, (cases, out_per_case), cases as u32)
+    }
+
+    fn dispatch(
+        &self,
+        entry: &str,
+        models: &[Model],
+        input: &[u32],
+        (cases, out_per_case): (usize, usize),
+        groups: u32,
     ) -> anyhow::Result<Probed> {
         let device = &self.gpu.device;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
@@ -106,7 +131,7 @@ impl<'a> Probe<'a> {
             let mut pass = encoder.begin_compute_pass(&Default::default());
             pass.set_pipeline(&pipeline);
             pass.set_bind_group(0, &bind_group, &[]);
-            pass.dispatch_workgroups(cases.div_ceil(64) as u32, 1, 1);
+            pass.dispatch_workgroups(groups, 1, 1);
         }
         self.gpu.queue.submit([encoder.finish()]);
         if let Some(e) = pollster::block_on(scope.pop()) {
