@@ -2,8 +2,8 @@
 // src/backend/lazy.rs applies it. A feature keeps its weights and actor traces
 // as of the step τ it was last active; while idle its weights grow by
 // α·e(τ)·A(τ, t), where the ring holds A_c, A_λ and COACH's A_h for the
-// last K values of τ, and it is brought up to date when next touched. About 4·m records are
-// touched per step instead of every feature's six vectors.
+// last K values of τ, and it is brought up to date when next touched. About
+// 4·m records are touched per step instead of every feature's six vectors.
 
 // One feature, byte for byte as lazy::Record.
 struct Record {

@@ -1,7 +1,8 @@
 // The step entry point: one workgroup per trial, MODEL.md §4 as in
 // src/backend/dense.rs. Invocation 0 runs the step's scalar part (policy,
 // task, trainer, EMG, tiles, δ); then every invocation updates its share of
-// the dense vectors, and the dense x is moved to s_{t+1}.
+// the dense vectors (with COACH's traces), TAMER's credit is shared out, and
+// the dense x is moved to s_{t+1}.
 
 @group(0) @binding(0) var<storage, read> config: Config;
 @group(0) @binding(1) var<storage, read> params: array<TrialParams>;

@@ -3,7 +3,7 @@
 //! (Philox words, uniforms, tile indices, feedback) must be bit-identical;
 //! float results agree within WGSL's error bounds on exp, log, sin and cos.
 
-use hfsweep::backend::gpu::probe::{Probe, Probed};
+use hfsweep::backend::gpu::probe::{Cases, Probe, Probed};
 use hfsweep::model::rng::{normal4, philox4x32_10, uniform, Purpose};
 use hfsweep::model::Model;
 use hfsweep::sweep::Sweep;
@@ -23,7 +23,10 @@ fn models() -> Vec<Model> {
 fn probe(entry: &str, models: &[Model], input: &[u32], cases: usize, out: usize) -> Option<Probed> {
     let g = common::gpu(None)?;
     let p = Probe::new(&g).unwrap();
-    Some(p.run(entry, models, input, cases, out).unwrap())
+    Some(
+        p.run(entry, models, input, Cases::PerInvocation(cases), out)
+            .unwrap(),
+    )
 }
 
 fn f(word: u32) -> f32 {
@@ -358,7 +361,13 @@ fn tamers_credit_matches_the_cpu() {
     };
     let probe = Probe::new(&g).unwrap();
     let out = probe
-        .run_per_workgroup("probe_tamer", &models, &input, cases, n)
+        .run(
+            "probe_tamer",
+            &models,
+            &input,
+            Cases::PerWorkgroup(cases),
+            n,
+        )
         .unwrap();
     for (i, (o, c)) in out.output.chunks(n).zip(&cpu).enumerate() {
         for (&g, &c) in o.iter().zip(c) {

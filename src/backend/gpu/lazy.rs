@@ -62,13 +62,7 @@ impl Gpu {
             std::mem::size_of::<Record>() as u64 * layout.features as u64 * models.len() as u64,
         );
         let config = Config::for_batch(layout, models.len(), steps, bin_steps);
-        let parts = Parts {
-            scalars: &scalars,
-            active: &active,
-            tamer: &tamer,
-            vecs: records,
-            lazy: None,
-        };
+        let parts = Parts::new(&scalars, &active, &tamer, records);
         Ok(self.lazy_batch(models, config, follow, parts, &ring))
     }
 
@@ -110,13 +104,7 @@ impl Gpu {
         let mut config = Config::for_batch(layout, models.len(), steps, bin_steps);
         config.t_begin = t;
         config.t_end = t;
-        let parts = Parts {
-            scalars: &scalars,
-            active: &active,
-            tamer: &tamer,
-            vecs: records,
-            lazy: None,
-        };
+        let parts = Parts::new(&scalars, &active, &tamer, records);
         Ok(self.lazy_batch(models, config, follow, parts, &ring))
     }
 

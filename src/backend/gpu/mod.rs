@@ -188,6 +188,23 @@ struct Parts<'a> {
     lazy: Option<(wgpu::Buffer, wgpu::Buffer)>,
 }
 
+impl<'a> Parts<'a> {
+    fn new(
+        scalars: &'a [TrialState],
+        active: &'a [u32],
+        tamer: &'a [[f32; 3]],
+        vecs: wgpu::Buffer,
+    ) -> Parts<'a> {
+        Parts {
+            scalars,
+            active,
+            tamer,
+            vecs,
+            lazy: None,
+        }
+    }
+}
+
 /// What a batch reads back.
 pub struct Readback {
     pub states: Vec<TrialState>,
@@ -320,13 +337,7 @@ impl Gpu {
         config.t_begin = t;
         config.t_end = t;
         let vecs = self.storage("vecs", bytemuck::cast_slice(&vectors));
-        let parts = Parts {
-            scalars: &scalars,
-            active: &active,
-            tamer: &tamer,
-            vecs,
-            lazy: None,
-        };
+        let parts = Parts::new(&scalars, &active, &tamer, vecs);
         Ok(self.assemble(Kernel::Dense, models, config, parts))
     }
 

@@ -15,6 +15,14 @@ pub struct Probe<'a> {
     layout: wgpu::BindGroupLayout,
 }
 
+/// How many cases a probe runs, and whether each takes one invocation or,
+/// as the step kernels give each trial, a workgroup.
+#[derive(Clone, Copy, Debug)]
+pub enum Cases {
+    PerInvocation(usize),
+    PerWorkgroup(usize),
+}
+
 /// What one probe dispatch gives back.
 pub struct Probed {
     pub output: Vec<u32>,
@@ -63,42 +71,21 @@ impl<'a> Probe<'a> {
         })
     }
 
-    /// Runs `entry` on `cases` cases, one invocation each, each reading its
-    /// words of `input` and writing `out_per_case` words. `models` give the
-    /// trials' parameters (the first one's tile layout is the probe's).
+    /// Runs `entry` on `cases` cases, each reading its words of `input` and
+    /// writing `out_per_case` words. `models` give the trials' parameters
+    /// (the first one's tile layout is the probe's).
     pub fn run(
         &self,
         entry: &str,
         models: &[Model],
         input: &[u32],
-        cases: usize,
+        cases: Cases,
         out_per_case: usize,
     ) -> anyhow::Result<Probed> {
-        let groups = cases.div_ceil(64) as u32;
-        self.dispatch(entry, models, input, (cases, out_per_case), groups)
-    }
-
-    /// [`Probe::run`] for an entry that takes one workgroup per case, as
-    /// the step kernels give one to each trial.
-    pub fn run_per_workgroup(
-        &self,
-        entry: &str,
-        models: &[Model],
-        input: &[u32],
-        cases: usize,
-        out_per_case: usize,
-    ) -> anyhow::Result<Probed> {
-        self.dispatch(entry, models, input, (cases, out_per_case), cases as u32)
-    }
-
-    fn dispatch(
-        &self,
-        entry: &str,
-        models: &[Model],
-        input: &[u32],
-        (cases, out_per_case): (usize, usize),
-        groups: u32,
-    ) -> anyhow::Result<Probed> {
+        let (cases, groups) = match cases {
+            Cases::PerInvocation(n) => (n, n.div_ceil(64) as u32),
+            Cases::PerWorkgroup(n) => (n, n as u32),
+        };
         let device = &self.gpu.device;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
