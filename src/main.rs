@@ -171,6 +171,7 @@ enum Command {
     #[command(after_long_help = "Examples:
   hfsweep summarize results/paper
   hfsweep summarize results/paper --by p_feedback
+  hfsweep summarize results/paper --importance
   hfsweep summarize results/paper --format csv > paper.csv")]
     Summarize {
         /// A results directory (written by `run` or `merge`).
@@ -184,6 +185,12 @@ enum Command {
         /// group's, a dense range) is pooled in this many quantile bins.
         #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=1000))]
         bins: u32,
+        /// Instead of the cells, the share of the variance of the final
+        /// error each key swept in a group explains: main effects and
+        /// pairwise interactions on a full grid, binned main effects in a
+        /// random group, and the replicates' noise, each ± its bootstrap SD.
+        #[arg(long, conflicts_with = "by")]
+        importance: bool,
         /// An aligned table to read, or CSV or JSON for other tools (full
         /// precision, the same columns).
         #[arg(long, value_enum, default_value_t = Format::Table)]
@@ -594,10 +601,17 @@ fn execute(command: Command) -> anyhow::Result<()> {
             dir,
             by,
             bins,
+            importance,
             format,
         } => {
             let cells = summary::summarize(&Dataset::open(&dir)?)?;
             warn(&cells.notes);
+            if importance {
+                let shares = hfsweep::output::importance::importance(&cells, bins as usize);
+                warn(&shares.notes);
+                print!("{}", shares.render(format));
+                return Ok(());
+            }
             let table = if by.is_empty() {
                 cells
             } else {

@@ -491,3 +491,62 @@ fn a_random_key_is_pooled_in_quantile_bins() {
         }
     }
 }
+
+#[test]
+fn importance_weighs_every_swept_key_and_the_noise() {
+    let out = run_text(
+        &scratch("cli-importance"),
+        "imp",
+        "name='imp'\nseed=2\nsteps=300\n[base]\np_feedback=0.1\naction_clip=0.001\n[[group]]\nname='grid'\n\
+         replicates=4\namplitude=[0.0, 0.6]\np_correct=[0.5, 1.0]\nsmear=[0.0, 0.5]\n\
+         [[group]]\nname='drawn'\nmethod='random'\nsamples=24\n\
+         amplitude={dist='uniform',low=0.0,high=0.6}\n",
+    );
+    let (rows, _) = summary_json(&out, &["--importance"]);
+    let grid: Vec<_> = rows.iter().filter(|r| r["group"] == "grid").collect();
+    let effects: Vec<&str> = grid.iter().map(|r| r["effect"].as_str().unwrap()).collect();
+    assert_eq!(
+        effects,
+        [
+            "amplitude",
+            "p_correct",
+            "smear",
+            "amplitude × p_correct",
+            "amplitude × smear",
+            "p_correct × smear",
+            "higher-order interactions",
+            "replicates"
+        ]
+    );
+    // A full decomposition of the variance; an arm that hardly moves (clip
+    // 0.001 rad) errs by the target's amplitude, whatever the feedback.
+    let total: f64 = grid.iter().map(|r| r["share"].as_f64().unwrap()).sum();
+    assert!((total - 1.0).abs() < 1e-9, "{total}");
+    let amplitude = grid[0]["share"].as_f64().unwrap();
+    assert!(amplitude > 0.9 && grid[0]["kind"] == "main", "{grid:?}");
+    assert!(grid[0]["sd"].as_f64().unwrap() > 0.0);
+    assert!(grid[7]["noise"].is_null() && grid[1]["noise"].as_f64().unwrap() > 0.0);
+    // A random group: a binned main effect, stated as such.
+    let drawn: Vec<_> = rows.iter().filter(|r| r["group"] == "drawn").collect();
+    assert_eq!(drawn[0]["kind"], "binned main");
+    assert_eq!(drawn[0]["levels"], 8);
+    assert!(drawn[0]["share"].as_f64().unwrap() > 0.5, "{drawn:?}");
+    // The table and CSV carry the same rows; --by and --importance exclude each other.
+    let o = hfsweep(&[
+        "summarize",
+        out.to_str().unwrap(),
+        "--importance",
+        "--format",
+        "csv",
+    ]);
+    assert_eq!(stdout(&o).lines().count(), rows.len() + 1);
+    assert!(stdout(&o).starts_with("group,effect,kind,levels,share,sd,noise\n"));
+    let o = hfsweep(&[
+        "summarize",
+        out.to_str().unwrap(),
+        "--importance",
+        "--by",
+        "smear",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}

@@ -3,6 +3,7 @@
 //! reader never sees a half-written file.
 
 mod dataset;
+pub mod importance;
 pub mod lock;
 pub mod manifest;
 mod schema;

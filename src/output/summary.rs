@@ -250,15 +250,15 @@ impl Ord for OrderedKey {
 /// Quantile bins of a numeric key's values: edges at the cells' quantiles,
 /// each bin closed below and open above (the last closed), labelled in the
 /// fewest digits that tell the edges apart.
-struct Bins {
+pub(super) struct Bins {
     edges: Vec<f64>,
-    labels: Vec<String>,
+    pub(super) labels: Vec<String>,
 }
 
 impl Bins {
     /// `bins` bins of `values`, or `None` where the key has no more
     /// distinct values than that (its values are its levels).
-    fn of(values: &[f64], bins: usize) -> Option<Bins> {
+    pub(super) fn of(values: &[f64], bins: usize) -> Option<Bins> {
         let mut sorted = values.to_vec();
         sorted.sort_by(f64::total_cmp);
         let mut distinct = sorted.clone();
@@ -281,7 +281,7 @@ impl Bins {
     }
 
     /// The bin of `x`.
-    fn of_value(&self, x: f64) -> usize {
+    pub(super) fn of_value(&self, x: f64) -> usize {
         let inner = &self.edges[1..self.edges.len() - 1];
         inner.iter().take_while(|&&e| x >= e).count()
     }
@@ -622,7 +622,7 @@ impl Field {
     }
 }
 
-fn csv_field(s: &str) -> String {
+pub(super) fn csv_field(s: &str) -> String {
     if s.contains([',', '"', '\n']) {
         format!("\"{}\"", s.replace('"', "\"\""))
     } else {

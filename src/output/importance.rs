@@ -1,0 +1,542 @@
+//! `summarize --importance`: how much of the variance of the final error
+//! each swept key explains, per group.
+//!
+//! Cells count equally (the uniform measure over a group's points), so the
+//! variance of the final error splits into the variance of the cell means
+//! and the replicate noise within cells. On a full grid the cell means split
+//! further by functional ANOVA: a key's main effect is the variance of its
+//! levels' means, a pair's interaction the variance of what their joint
+//! means add to both main effects; the rest is higher-order interaction.
+//! A group that is not a full grid of at most `--bins` levels per key (a
+//! random group, a dense range) gets, per numeric key, a binned main effect: the variance of the means of its cells in quantile
+//! bins of the key, an estimate that the noise in each bin's mean inflates.
+//! The uncertainty is the standard deviation over bootstrap resamples of
+//! each cell's replicates. Noise alone gives an effect of d degrees of
+//! freedom a share of about d/C · mean(s²/n) over the total variance (C
+//! cells, s² and n each cell's variance and trials): the `noise` column, the
+//! share below which an effect cannot be told from the replicates' noise.
+
+use super::summary::{csv_field, Bins, CellSummary, Summary};
+use crate::model::params::SPECS;
+use rand::{Rng, SeedableRng};
+use std::collections::BTreeMap;
+
+/// Bootstrap resamples behind each share's uncertainty.
+const RESAMPLES: usize = 200;
+
+/// One row: a share of the variance of the final error within a group.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Share {
+    pub group: String,
+    /// A key, `a × b` for an interaction, or what is left.
+    pub effect: String,
+    /// `main`, `interaction`, `binned main`, `higher order` or `replicates`.
+    pub kind: &'static str,
+    /// The effect's levels (bins for a binned key; cells for the rest).
+    pub levels: usize,
+    pub share: f64,
+    /// Its standard deviation over the bootstrap resamples.
+    pub sd: f64,
+    /// The share noise alone would give it (none for the noise itself).
+    pub noise: Option<f64>,
+}
+
+/// The groups' shares, and why a group was left out.
+pub struct Importance {
+    pub shares: Vec<Share>,
+    pub notes: Vec<String>,
+}
+
+/// A group's cells: each one's value of every key it varies, and errors.
+struct Group<'a> {
+    name: String,
+    keys: Vec<usize>,
+    cells: Vec<&'a CellSummary>,
+}
+
+/// The importance of every key swept within each group of `summary` other
+/// than the control, with `bins` quantile bins for keys of random groups.
+pub fn importance(summary: &Summary, bins: usize) -> Importance {
+    let mut groups: BTreeMap<&str, Vec<&CellSummary>> = BTreeMap::new();
+    let mut order = Vec::new();
+    for c in summary.cells.iter().filter(|c| !c.control) {
+        if !groups.contains_key(c.group.as_str()) {
+            order.push(c.group.as_str());
+        }
+        groups.entry(&c.group).or_default().push(c);
+    }
+    let mut out = Importance {
+        shares: Vec::new(),
+        notes: Vec::new(),
+    };
+    for name in order {
+        let cells = &groups[name];
+        let keys: Vec<usize> = (0..SPECS.len())
+            .filter(|&i| cells.iter().any(|c| c.values[i] != cells[0].values[i]))
+            .collect();
+        if keys.is_empty() {
+            out.notes.push(format!("group `{name}` varies no key"));
+            continue;
+        }
+        if let Some(c) = cells.iter().find(|c| c.errors.is_empty()) {
+            out.notes.push(format!(
+                "group `{name}` has a cell with no finished trial ({}); its keys are not weighed",
+                describe(c, &keys)
+            ));
+            continue;
+        }
+        let group = Group {
+            name: name.to_string(),
+            keys,
+            cells: cells.clone(),
+        };
+        out.shares.extend(group.shares(bins));
+    }
+    out
+}
+
+fn describe(c: &CellSummary, keys: &[usize]) -> String {
+    keys.iter()
+        .map(|&i| format!("{} = {}", SPECS[i].name, c.values[i]))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+impl Group<'_> {
+    /// Whether every combination of the keys' levels is a cell, once.
+    fn is_full_grid(&self) -> bool {
+        let levels: usize = self.keys.iter().map(|&k| self.levels(k).len()).product();
+        let points: std::collections::BTreeSet<Vec<&str>> = self
+            .cells
+            .iter()
+            .map(|c| self.keys.iter().map(|&k| c.values[k].as_str()).collect())
+            .collect();
+        points.len() == self.cells.len() && levels == self.cells.len()
+    }
+
+    fn levels(&self, key: usize) -> Vec<&str> {
+        let mut v: Vec<&str> = self.cells.iter().map(|c| c.values[key].as_str()).collect();
+        v.sort();
+        v.dedup();
+        v
+    }
+
+    /// Each effect's share, from the cells' replicates as they are and from
+    /// `RESAMPLES` bootstrap resamples of them.
+    fn shares(&self, bins: usize) -> Vec<Share> {
+        // A key with more values than bins is continuous (a random
+        // group's, a dense range): binned, as `--by` pools it.
+        let grid = self.is_full_grid() && self.keys.iter().all(|&k| self.levels(k).len() <= bins);
+        let effects = if grid {
+            self.grid_effects()
+        } else {
+            self.binned_effects(bins)
+        };
+        let observed: Vec<Vec<f64>> = self.cells.iter().map(|c| c.errors.clone()).collect();
+        let point = shares_of(&effects, &observed);
+        let noise = noise_floor(&effects, &observed);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        let resampled: Vec<Vec<f64>> = (0..RESAMPLES)
+            .map(|_| {
+                let errors: Vec<Vec<f64>> = observed
+                    .iter()
+                    .map(|e| {
+                        (0..e.len())
+                            .map(|_| e[rng.random_range(0..e.len())])
+                            .collect()
+                    })
+                    .collect();
+                shares_of(&effects, &errors)
+            })
+            .collect();
+        effects
+            .iter()
+            .enumerate()
+            .map(|(k, e)| {
+                let xs: Vec<f64> = resampled.iter().map(|r| r[k]).collect();
+                let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+                let var =
+                    xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (xs.len() - 1) as f64;
+                Share {
+                    group: self.name.clone(),
+                    effect: e.name.clone(),
+                    kind: e.kind,
+                    levels: e.levels,
+                    share: point[k],
+                    sd: var.sqrt(),
+                    noise: noise[k],
+                }
+            })
+            .collect()
+    }
+
+    /// A full grid's main effects, pairwise interactions, what higher
+    /// orders leave, and the replicates' noise.
+    fn grid_effects(&self) -> Vec<Effect> {
+        let mut effects = Vec::new();
+        let part = |keys: &[usize]| -> Vec<usize> {
+            let mut index = BTreeMap::new();
+            self.cells
+                .iter()
+                .map(|c| {
+                    let key: Vec<&str> = keys.iter().map(|&k| c.values[k].as_str()).collect();
+                    let n = index.len();
+                    *index.entry(key).or_insert(n)
+                })
+                .collect()
+        };
+        let mains: Vec<Vec<usize>> = self.keys.iter().map(|&k| part(&[k])).collect();
+        for (i, &k) in self.keys.iter().enumerate() {
+            let levels = self.levels(k).len();
+            effects.push(Effect {
+                name: SPECS[k].name.to_string(),
+                kind: "main",
+                levels,
+                df: levels - 1,
+                parts: vec![(mains[i].clone(), 1.0)],
+            });
+        }
+        for i in 0..self.keys.len() {
+            for j in i + 1..self.keys.len() {
+                let (a, b) = (self.keys[i], self.keys[j]);
+                let (la, lb) = (self.levels(a).len(), self.levels(b).len());
+                effects.push(Effect {
+                    name: format!("{} × {}", SPECS[a].name, SPECS[b].name),
+                    kind: "interaction",
+                    levels: la * lb,
+                    df: (la - 1) * (lb - 1),
+                    // f_ab = m_ab − m_a − m_b + μ.
+                    parts: vec![
+                        (part(&[a, b]), 1.0),
+                        (mains[i].clone(), -1.0),
+                        (mains[j].clone(), -1.0),
+                    ],
+                });
+            }
+        }
+        if self.keys.len() > 2 {
+            let lower: usize = effects.iter().map(|e| e.df).sum();
+            effects.push(Effect {
+                name: "higher-order interactions".into(),
+                kind: "higher order",
+                levels: self.cells.len(),
+                df: self.cells.len() - 1 - lower,
+                parts: Vec::new(),
+            });
+        }
+        effects.push(Effect::replicates(self.cells.len()));
+        effects
+    }
+
+    /// A random group's binned main effect per numeric key, and the noise.
+    fn binned_effects(&self, bins: usize) -> Vec<Effect> {
+        let mut effects = Vec::new();
+        for &k in &self.keys {
+            let values: Option<Vec<f64>> = self
+                .cells
+                .iter()
+                .map(|c| c.values[k].parse().ok())
+                .collect();
+            let Some(values) = values else { continue };
+            let (part, levels) = match Bins::of(&values, bins) {
+                Some(b) => (
+                    values.iter().map(|&v| b.of_value(v)).collect(),
+                    b.labels.len(),
+                ),
+                None => {
+                    let mut distinct = values.clone();
+                    distinct.sort_by(f64::total_cmp);
+                    distinct.dedup();
+                    let part = values
+                        .iter()
+                        .map(|v| distinct.iter().position(|d| d == v).expect("a value"))
+                        .collect();
+                    (part, distinct.len())
+                }
+            };
+            effects.push(Effect {
+                name: SPECS[k].name.to_string(),
+                kind: "binned main",
+                levels,
+                df: levels - 1,
+                parts: vec![(part, 1.0)],
+            });
+        }
+        effects.push(Effect::replicates(self.cells.len()));
+        effects
+    }
+}
+
+/// One effect: a signed sum of partitions of the cells, whose per-cell value
+/// (the mean of the cell means in its part, less the grand mean) is squared
+/// and averaged over the cells. With no parts, what the others leave of the
+/// cell means; `replicates`, the noise within cells.
+struct Effect {
+    name: String,
+    kind: &'static str,
+    levels: usize,
+    /// Degrees of freedom: what noise alone gives it.
+    df: usize,
+    parts: Vec<(Vec<usize>, f64)>,
+}
+
+impl Effect {
+    fn replicates(cells: usize) -> Effect {
+        Effect {
+            name: "replicates".into(),
+            kind: "replicates",
+            levels: cells,
+            df: 0,
+            parts: Vec::new(),
+        }
+    }
+}
+
+/// Each cell's mean, the grand mean, the variance of the cell means, the
+/// mean variance within cells, and the mean variance of a cell's mean.
+fn moments(errors: &[Vec<f64>]) -> (Vec<f64>, f64, f64, f64, f64) {
+    let n = errors.len() as f64;
+    let means: Vec<f64> = errors
+        .iter()
+        .map(|e| e.iter().sum::<f64>() / e.len() as f64)
+        .collect();
+    let grand = means.iter().sum::<f64>() / n;
+    let between = means.iter().map(|m| (m - grand).powi(2)).sum::<f64>() / n;
+    let variances: Vec<f64> = errors
+        .iter()
+        .zip(&means)
+        .map(|(e, m)| match e.len() {
+            1 => 0.0,
+            k => e.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (k - 1) as f64,
+        })
+        .collect();
+    let within = variances.iter().sum::<f64>() / n;
+    let of_mean = variances
+        .iter()
+        .zip(errors)
+        .map(|(v, e)| v / e.len() as f64)
+        .sum::<f64>()
+        / n;
+    (means, grand, between, within, of_mean)
+}
+
+/// The share noise alone would give each effect: df/C · mean(s²/n) / total.
+fn noise_floor(effects: &[Effect], errors: &[Vec<f64>]) -> Vec<Option<f64>> {
+    let (_, _, between, within, of_mean) = moments(errors);
+    let total = between + within;
+    effects
+        .iter()
+        .map(|e| {
+            (e.kind != "replicates" && total > 0.0)
+                .then(|| e.df as f64 / errors.len() as f64 * of_mean / total)
+        })
+        .collect()
+}
+
+/// Each effect's share of the variance of the final error, for the cells'
+/// `errors`: V_effect / (V_cell means + V_within).
+fn shares_of(effects: &[Effect], errors: &[Vec<f64>]) -> Vec<f64> {
+    let n = errors.len() as f64;
+    let (means, grand, between, within, _) = moments(errors);
+    let total = between + within;
+    let mut explained = 0.0;
+    let mut out: Vec<f64> = effects
+        .iter()
+        .map(|e| {
+            if e.parts.is_empty() {
+                return 0.0;
+            }
+            // Each part adds ±(its level's mean − μ): for an interaction,
+            // (m_ab − μ) − (m_a − μ) − (m_b − μ) = m_ab − m_a − m_b + μ.
+            let mut f = vec![0.0; errors.len()];
+            for (part, sign) in &e.parts {
+                let levels = part.iter().max().map_or(0, |m| m + 1);
+                let mut sum = vec![0.0; levels];
+                let mut count = vec![0.0; levels];
+                for (&p, m) in part.iter().zip(&means) {
+                    sum[p] += m;
+                    count[p] += 1.0;
+                }
+                for (x, &p) in f.iter_mut().zip(part) {
+                    *x += sign * (sum[p] / count[p] - grand);
+                }
+            }
+            let v = f.iter().map(|x| x * x).sum::<f64>() / n;
+            explained += v;
+            v / total
+        })
+        .collect();
+    for (e, s) in effects.iter().zip(out.iter_mut()) {
+        match e.kind {
+            "replicates" => *s = within / total,
+            "higher order" => *s = (between - explained).max(0.0) / total,
+            _ => {}
+        }
+    }
+    if total == 0.0 {
+        out.iter_mut().for_each(|s| *s = 0.0);
+    }
+    out
+}
+
+impl Importance {
+    /// The shares as a table, CSV or JSON, the same columns in each.
+    pub fn render(&self, format: super::summary::Format) -> String {
+        use super::summary::Format;
+        let header = ["group", "effect", "kind", "levels", "share", "sd", "noise"];
+        match format {
+            Format::Json => {
+                let rows: Vec<serde_json::Value> = self
+                    .shares
+                    .iter()
+                    .map(|s| {
+                        serde_json::json!({
+                            "group": s.group, "effect": s.effect, "kind": s.kind,
+                            "levels": s.levels, "share": s.share, "sd": s.sd,
+                            "noise": s.noise,
+                        })
+                    })
+                    .collect();
+                serde_json::to_string_pretty(&rows).expect("shares serialise") + "\n"
+            }
+            Format::Csv => {
+                let mut out = header.join(",") + "\n";
+                for s in &self.shares {
+                    let row = [
+                        csv_field(&s.group),
+                        csv_field(&s.effect),
+                        s.kind.to_string(),
+                        s.levels.to_string(),
+                        s.share.to_string(),
+                        s.sd.to_string(),
+                        s.noise.map_or(String::new(), |x| x.to_string()),
+                    ];
+                    out += &(row.join(",") + "\n");
+                }
+                out
+            }
+            Format::Table => {
+                let mut rows = vec![header.map(String::from).to_vec()];
+                rows.extend(self.shares.iter().map(|s| {
+                    vec![
+                        s.group.clone(),
+                        s.effect.clone(),
+                        s.kind.to_string(),
+                        s.levels.to_string(),
+                        format!("{:.1} %", 100.0 * s.share),
+                        format!("± {:.1}", 100.0 * s.sd),
+                        s.noise
+                            .map_or(String::new(), |x| format!("{:.1} %", 100.0 * x)),
+                    ]
+                }));
+                crate::table::aligned(&rows, &[0, 1, 2], "")
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::params::defaults;
+
+    /// A cell of group `g` at `keys` (name, value), with these final errors.
+    fn cell(g: &str, keys: &[(&str, &str)], errors: &[f64]) -> CellSummary {
+        let mut values: Vec<String> = defaults().iter().map(|v| v.to_string()).collect();
+        for (k, v) in keys {
+            values[crate::model::params::spec(k).unwrap().0] = v.to_string();
+        }
+        CellSummary {
+            cell: 0,
+            group: g.into(),
+            params: BTreeMap::new(),
+            n: errors.len(),
+            diverged: 0,
+            mean: None,
+            sem: None,
+            vs_control: None,
+            p_welch: None,
+            p_holm: None,
+            errors: errors.to_vec(),
+            values,
+            trials: Vec::new(),
+            control: false,
+        }
+    }
+
+    fn summary(cells: Vec<CellSummary>) -> Summary {
+        Summary {
+            varying: Vec::new(),
+            cells,
+            control_errors: Vec::new(),
+            control_rule: String::new(),
+            notes: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn an_additive_grid_splits_exactly() {
+        // f = a + b with a ∈ {0, 2}, b ∈ {0, 1, 2}, and replicates ±1 around it.
+        let mut cells = Vec::new();
+        for (a, x) in [("0.1", 0.0), ("0.2", 2.0)] {
+            for (b, y) in [("0.3", 0.0), ("0.4", 1.0), ("0.5", 2.0)] {
+                let m: f64 = x + y;
+                let keys = [("p_feedback", a), ("smear", b)];
+                cells.push(cell("g", &keys, &[m - 1.0, m + 1.0]));
+            }
+        }
+        let shares = importance(&summary(cells), 8).shares;
+        let by: BTreeMap<&str, f64> = shares
+            .iter()
+            .map(|s| (s.effect.as_str(), s.share))
+            .collect();
+        // Var(a) = 1, Var(b) = 2/3, no interaction; within-cell variance 2.
+        let total = 1.0 + 2.0 / 3.0 + 2.0;
+        let close = |x: f64, y: f64| assert!((x - y).abs() < 1e-12, "{x} vs {y}");
+        close(by["p_feedback"], 1.0 / total);
+        close(by["smear"], 2.0 / 3.0 / total);
+        close(by["p_feedback × smear"], 0.0);
+        close(by["replicates"], 2.0 / total);
+        assert_eq!(shares[0].kind, "main");
+        // Noise alone: d/C · mean(s²/n) / total, d = 1 for p_feedback, C = 6.
+        close(shares[0].noise.unwrap(), 1.0 / 6.0 * (2.0 / 2.0) / total);
+    }
+
+    #[test]
+    fn a_pure_interaction_has_no_main_effects() {
+        // f = +1 on the diagonal, −1 off it (exact cells, no noise).
+        let cells = [
+            ("0.1", "0.3", 1.0),
+            ("0.1", "0.4", -1.0),
+            ("0.2", "0.3", -1.0),
+            ("0.2", "0.4", 1.0),
+        ]
+        .iter()
+        .map(|&(a, b, m)| cell("g", &[("p_feedback", a), ("smear", b)], &[m, m]))
+        .collect();
+        let shares = importance(&summary(cells), 8).shares;
+        let s: Vec<f64> = shares.iter().map(|s| s.share).collect();
+        assert_eq!(s, [0.0, 0.0, 1.0, 0.0]);
+        assert!(shares.iter().all(|s| s.sd == 0.0));
+    }
+
+    #[test]
+    fn groups_without_a_grid_or_finished_trials_say_so() {
+        let mut cells: Vec<CellSummary> = (0..20)
+            .map(|i| {
+                let v = format!("{}", 0.01 * f64::from(i + 1));
+                cell(
+                    "random",
+                    &[("p_feedback", &v)],
+                    &[f64::from(i), f64::from(i) + 1.0],
+                )
+            })
+            .collect();
+        cells.push(cell("broken", &[("smear", "0.5")], &[]));
+        cells.push(cell("broken", &[("smear", "0.6")], &[1.0]));
+        let out = importance(&summary(cells), 4);
+        assert_eq!(out.shares[0].kind, "binned main");
+        assert_eq!(out.shares[0].levels, 4);
+        assert!(out.notes[0].contains("`broken`") && out.notes[0].contains("smear = 0.5"));
+    }
+}
