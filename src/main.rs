@@ -63,8 +63,9 @@ enum Command {
         #[command(flatten)]
         how: BackendArgs,
     },
-    /// Draw the paper's Figure 2, learning curves and a heatmap of a results
-    /// directory (PNG and SVG, with each figure's numbers as CSV).
+    /// Draw the paper's Figure 2, learning curves, a heatmap and the
+    /// importance of each swept key of a results directory (PNG and SVG,
+    /// with each figure's numbers as CSV).
     #[command(after_long_help = "Examples:
   hfsweep plot results/paper
   hfsweep plot results/dense --by p_feedback --x smear --y p_correct --out figs")]

@@ -1,6 +1,8 @@
-//! `hfsweep plot`: the paper's Figure 2, learning curves and a heatmap of a
-//! results directory, each as PNG and SVG with its numbers as CSV beside it.
+//! `hfsweep plot`: the paper's Figure 2, learning curves, a heatmap and the
+//! importance of each swept key of a results directory, each as PNG and SVG
+//! with its numbers as CSV beside it.
 
+use crate::output::importance::{importance, Share};
 use crate::output::summary::{mean_sem, Summary};
 use crate::output::{column, Dataset, CURVES};
 use crate::sweep::InputError;
@@ -24,6 +26,8 @@ const ERROR_AXIS: &str = "final tracking error (rad)";
 const MAX_SERIES: usize = 12;
 /// The most curves a legend names.
 const MAX_LEGEND: usize = 24;
+/// The most effects the importance figure draws (the largest; all are in its CSV).
+const MAX_EFFECTS: usize = 30;
 
 /// Which figures to draw.
 #[derive(Clone, Debug, Default)]
@@ -62,6 +66,8 @@ pub enum Figure {
         ys: Vec<String>,
         cells: BTreeMap<(usize, usize), Point>,
     },
+    /// Each group's shares of the variance of the final error, largest first.
+    Importance { shares: Vec<Share> },
 }
 
 impl Figure {
@@ -70,6 +76,17 @@ impl Figure {
             Figure::Factors { .. } => "figure2",
             Figure::Curves { .. } => "curves",
             Figure::Heatmap { .. } => "heatmap",
+            Figure::Importance { .. } => "importance",
+        }
+    }
+
+    /// Width and height in pixels: one row per effect for the importance bars.
+    fn size(&self) -> (u32, u32) {
+        match self {
+            Figure::Importance { shares } => {
+                (SIZE.0, 110 + 24 * shares.len().min(MAX_EFFECTS) as u32)
+            }
+            _ => SIZE,
         }
     }
 
@@ -86,6 +103,10 @@ impl Figure {
                         (l.min(p.mean), h.max(p.mean))
                     });
                 format!("Mean final tracking error over {x} × {y} (purple {lo:.3} → yellow {hi:.3} rad)")
+            }
+            Figure::Importance { .. } => {
+                "Share of the variance of the final error (± bootstrap SD; tick: noise alone)"
+                    .into()
             }
         }
     }
@@ -124,6 +145,17 @@ impl Figure {
                     let _ = writeln!(s, "{},{},{},{},{}", xs[i], ys[j], p.n, p.mean, p.sem);
                 }
             }
+            Figure::Importance { shares } => {
+                s += "group,effect,kind,levels,share,sd,noise\n";
+                for e in shares {
+                    let noise = e.noise.map_or(String::new(), |x| x.to_string());
+                    let _ = writeln!(
+                        s,
+                        "\"{}\",\"{}\",{},{},{},{},{noise}",
+                        e.group, e.effect, e.kind, e.levels, e.share, e.sd
+                    );
+                }
+            }
         }
         s
     }
@@ -131,7 +163,7 @@ impl Figure {
     pub fn svg(&self) -> anyhow::Result<String> {
         let mut svg = String::new();
         {
-            let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+            let root = SVGBackend::with_string(&mut svg, self.size()).into_drawing_area();
             self.draw(&root)?;
             root.present().map_err(plot_error)?;
         }
@@ -139,7 +171,7 @@ impl Figure {
     }
 
     pub fn png(&self, path: &Path) -> anyhow::Result<()> {
-        let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+        let root = BitMapBackend::new(path, self.size()).into_drawing_area();
         self.draw(&root)?;
         root.present().map_err(plot_error)?;
         Ok(())
@@ -321,9 +353,104 @@ impl Figure {
                     }))
                     .map_err(plot_error)?;
             }
+            Figure::Importance { shares } => {
+                let shown = &shares[..shares.len().min(MAX_EFFECTS)];
+                let hi = shown
+                    .iter()
+                    .map(|e| e.share + e.sd)
+                    .fold(0.01, f64::max)
+                    .min(1.0);
+                let mut chart = ChartBuilder::on(&root)
+                    .margin(12)
+                    .x_label_area_size(40)
+                    .y_label_area_size(330)
+                    .build_cartesian_2d(
+                        0.0..hi * 1.05,
+                        (0..shown.len().saturating_sub(1)).into_segmented(),
+                    )
+                    .map_err(plot_error)?;
+                // The first effect on top: row i at segment n − 1 − i.
+                let n = shown.len();
+                let at = |i: usize| n - 1 - i;
+                let label = |v: &SegmentValue<usize>| match v {
+                    SegmentValue::CenterOf(i) if *i < n => shown
+                        .get(at(*i))
+                        .map(|e| format!("{}: {}", e.group, e.effect))
+                        .unwrap_or_default(),
+                    _ => String::new(),
+                };
+                chart
+                    .configure_mesh()
+                    .disable_y_mesh()
+                    .x_desc("share of the variance of the final error")
+                    .x_label_formatter(&|v| format!("{:.0} %", 100.0 * v))
+                    .y_label_formatter(&label)
+                    .y_labels(shown.len())
+                    .draw()
+                    .map_err(plot_error)?;
+                let colour = |e: &Share| match e.kind {
+                    "replicates" => RGBColor(190, 190, 190),
+                    "interaction" | "higher order" => RGBColor(230, 159, 0),
+                    _ => RGBColor(0, 114, 178),
+                };
+                chart
+                    .draw_series(shown.iter().enumerate().map(|(i, e)| {
+                        let mut bar = Rectangle::new(
+                            [
+                                (0.0, SegmentValue::Exact(at(i))),
+                                (e.share, SegmentValue::Exact(at(i) + 1)),
+                            ],
+                            colour(e).filled(),
+                        );
+                        bar.set_margin(4, 4, 0, 0);
+                        bar
+                    }))
+                    .map_err(plot_error)?;
+                chart
+                    .draw_series(shown.iter().enumerate().map(|(i, e)| {
+                        ErrorBar::new_horizontal(
+                            SegmentValue::CenterOf(at(i)),
+                            (e.share - e.sd).max(0.0),
+                            e.share,
+                            e.share + e.sd,
+                            BLACK.stroke_width(1),
+                            6,
+                        )
+                    }))
+                    .map_err(plot_error)?;
+                chart
+                    .draw_series(shown.iter().enumerate().filter_map(|(i, e)| {
+                        let x = e.noise?;
+                        Some(PathElement::new(
+                            [
+                                (x, SegmentValue::Exact(at(i))),
+                                (x, SegmentValue::Exact(at(i) + 1)),
+                            ],
+                            RED.stroke_width(2),
+                        ))
+                    }))
+                    .map_err(plot_error)?;
+            }
         }
         Ok(())
     }
+}
+
+/// The importance of every key swept in a group, largest share first within
+/// each group, the groups in the sweep's order; `None` when no group varies one.
+pub fn importance_figure(summary: &Summary) -> Option<Figure> {
+    let mut shares = importance(summary, 8).shares;
+    if shares.is_empty() {
+        return None;
+    }
+    let order: Vec<String> = shares.iter().map(|s| s.group.clone()).collect();
+    let rank = |g: &str| order.iter().position(|o| o == g);
+    shares.sort_by(|a, b| {
+        rank(&a.group)
+            .cmp(&rank(&b.group))
+            .then(b.share.total_cmp(&a.share))
+    });
+    Some(Figure::Importance { shares })
 }
 
 /// A level as a short label: numbers to four decimals, trailing zeros dropped
@@ -533,6 +660,7 @@ pub fn figures(
     if let (Some(x), Some(y)) = (x, y) {
         out.push(heatmap(summary, &x, &y)?);
     }
+    out.extend(importance_figure(summary));
     Ok(out)
 }
 

@@ -37,7 +37,7 @@ fn plot_writes_valid_figures_whose_numbers_are_the_summarys() {
         "--y",
         "smear",
     ]);
-    for name in ["figure2", "curves", "heatmap"] {
+    for name in ["figure2", "curves", "heatmap", "importance"] {
         let png = std::fs::read(figures.join(format!("{name}.png"))).unwrap();
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{name}.png is not a PNG");
         let svg = std::fs::read_to_string(figures.join(format!("{name}.svg"))).unwrap();
@@ -92,6 +92,24 @@ fn plot_writes_valid_figures_whose_numbers_are_the_summarys() {
             same(&row[3], &level["mean_final_error"]),
             "{row:?} vs {level}"
         );
+    }
+    // The importance bars are `summarize --importance`'s shares, every one.
+    let o = hfsweep(&[
+        "summarize",
+        dir.to_str().unwrap(),
+        "--importance",
+        "--format",
+        "json",
+    ]);
+    let shares: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let bars = csv(&figures.join("importance.csv"));
+    assert_eq!(bars.len(), shares.as_array().unwrap().len());
+    for share in shares.as_array().unwrap() {
+        let bar = bars
+            .iter()
+            .find(|r| r[0] == share["group"] && r[1] == share["effect"])
+            .expect("a bar per share");
+        assert!(same(&bar[4], &share["share"]), "{bar:?} vs {share}");
     }
     // 28 cells are too many to draw: one curve per level of P(feedback), the
     // control (P(feedback) = 0) among them, 100 bins each.

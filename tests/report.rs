@@ -15,7 +15,8 @@ fn the_report_is_one_page_with_its_figures_and_tables() {
     hfsweep(&["report", dir.to_str().unwrap()]);
     let page = std::fs::read_to_string(dir.join("report.html")).unwrap();
     assert!(page.starts_with("<!DOCTYPE html>") && page.trim_end().ends_with("</html>"));
-    assert_eq!(page.matches("<figure").count(), 3);
+    // Figure 2, the curves, the heatmap and the importance of each key.
+    assert_eq!(page.matches("<figure").count(), 4);
     assert!(
         !page.contains("src=\"http") && !page.contains("href=\"http"),
         "the page needs the network"
@@ -84,7 +85,7 @@ fn the_report_is_one_page_with_its_figures_and_tables() {
         .unwrap();
     let dom = String::from_utf8_lossy(&o.stdout);
     assert!(
-        dom.contains("data-figures-rendered=\"3\""),
+        dom.contains("data-figures-rendered=\"4\""),
         "not every figure rendered: {}",
         &dom[..dom.len().min(400)]
     );
