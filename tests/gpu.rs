@@ -51,6 +51,12 @@ fn every_trainer_model_and_imperfection_agrees_with_the_reference() {
         String::from_utf8_lossy(&o.stderr)
     );
     let s = Sweep::load(Path::new("sweeps/trainers-smoke.toml")).unwrap();
+    // One step from the fast CPU's states past the wrap of COACH's ring
+    // (K = 153 in 256 slots) and TAMER's window (64 slots).
+    let trials = check::spread(&s, 12);
+    let points = [0, 63, 64, 150, 200, 255, 256, 300, 399];
+    let (text, ok) = check::one_step_lazy(&g, &s, &trials, &points).unwrap();
+    assert!(ok, "{text}");
     // Cells of every feedback model, delay, jitter and threshold share one batch.
     let mixed: Vec<_> = (0..s.cells.len())
         .map(|c| *s.trials.iter().find(|t| t.cell as usize == c).unwrap())
