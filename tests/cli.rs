@@ -550,3 +550,31 @@ fn importance_weighs_every_swept_key_and_the_noise() {
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 }
+
+#[test]
+fn importance_ranks_a_planted_effect_first() {
+    // P(correct) decides what frequent feedback teaches; the EMG's lead of
+    // one step or three hardly matters.
+    let out = run_text(
+        &scratch("cli-planted"),
+        "planted",
+        "name='planted'\nseed=5\nsteps=2000\n[base]\np_feedback=0.5\nsmear=0.5\n\
+         [[group]]\nname='grid'\nreplicates=8\np_correct=[0.5, 1.0]\nemg_lead=[1, 3]\n",
+    );
+    let (rows, _) = summary_json(&out, &["--importance"]);
+    let share = |effect: &str| {
+        let r = rows.iter().find(|r| r["effect"] == effect).unwrap();
+        (
+            r["share"].as_f64().unwrap(),
+            r["sd"].as_f64().unwrap(),
+            r["noise"].as_f64(),
+        )
+    };
+    let (correct, sd, _) = share("p_correct");
+    let (lead, _, noise) = share("emg_lead");
+    assert!(correct > 0.3 && correct - 3.0 * sd > lead, "{rows:?}");
+    assert!(
+        lead < 2.0 * noise.unwrap(),
+        "the lead is within noise: {rows:?}"
+    );
+}
