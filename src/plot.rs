@@ -23,9 +23,25 @@ const SIZE: (u32, u32) = (1200, 440);
 const ERROR_AXIS: &str = "final tracking error (rad)";
 /// Curves drawn one per cell up to this many cells; beyond, one per level of
 /// the first swept parameter (or `--by`).
-const MAX_SERIES: usize = 12;
-/// The most curves a legend names.
-const MAX_LEGEND: usize = 24;
+const MAX_SERIES: usize = 10;
+/// The most curves a legend names (the rest are in the CSV).
+const MAX_LEGEND: usize = 18;
+/// Ten colours that stay distinct side by side (Tableau 10); a figure of
+/// more series repeats them, which its legend says.
+const PALETTE: [RGBColor; 10] = [
+    RGBColor(78, 121, 167),
+    RGBColor(242, 142, 43),
+    RGBColor(225, 87, 89),
+    RGBColor(118, 183, 178),
+    RGBColor(89, 161, 79),
+    RGBColor(237, 201, 72),
+    RGBColor(176, 122, 161),
+    RGBColor(255, 157, 167),
+    RGBColor(156, 117, 95),
+    RGBColor(186, 176, 172),
+];
+/// The strip right of a chart for its legend or colour bar, pixels.
+const LEGEND_WIDTH: u32 = 280;
 /// The most effects the importance figure draws (the largest; all are in its CSV).
 const MAX_EFFECTS: usize = 30;
 
@@ -244,7 +260,9 @@ impl Figure {
                 let all = series.iter().flat_map(|(_, p)| p);
                 let x1 = all.clone().map(|p| p.x).fold(1.0, f64::max);
                 let (lo, hi) = span(all.map(|p| (p.mean - p.sem, p.mean + p.sem)));
-                let mut chart = ChartBuilder::on(&root)
+                // The legend right of the data, never over it.
+                let (plot, legend) = root.split_horizontally(root.dim_in_pixel().0 - LEGEND_WIDTH);
+                let mut chart = ChartBuilder::on(&plot)
                     .margin(12)
                     .x_label_area_size(40)
                     .y_label_area_size(60)
@@ -257,8 +275,8 @@ impl Figure {
                     .y_desc("tracking error (rad)")
                     .draw()
                     .map_err(plot_error)?;
-                for (k, (name, points)) in series.iter().enumerate() {
-                    let color = Palette99::pick(k);
+                for (k, (_, points)) in series.iter().enumerate() {
+                    let color = PALETTE[k % PALETTE.len()];
                     let band: Vec<(f64, f64)> = points
                         .iter()
                         .map(|p| (p.x, p.mean + p.sem))
@@ -272,19 +290,28 @@ impl Figure {
                             points.iter().map(|p| (p.x, p.mean)),
                             color.stroke_width(2),
                         ))
-                        .map_err(plot_error)?
-                        .label(name.as_str())
-                        .legend(move |(x, y)| {
-                            PathElement::new([(x, y), (x + 15, y)], color.stroke_width(2))
-                        });
+                        .map_err(plot_error)?;
                 }
-                if series.len() <= MAX_LEGEND {
-                    chart
-                        .configure_series_labels()
-                        .background_style(WHITE.mix(0.8))
-                        .border_style(BLACK)
-                        .label_font(("sans-serif", 12))
-                        .draw()
+                for (k, (name, _)) in series.iter().take(MAX_LEGEND).enumerate() {
+                    let y = 30 + 20 * k as i32;
+                    let color = PALETTE[k % PALETTE.len()];
+                    legend
+                        .draw(&PathElement::new([(10, y), (34, y)], color.stroke_width(3)))
+                        .map_err(plot_error)?;
+                    legend
+                        .draw(&Text::new(
+                            short_name(name),
+                            (42, y - 7),
+                            ("sans-serif", 13).into_font(),
+                        ))
+                        .map_err(plot_error)?;
+                }
+                if series.len() > PALETTE.len() {
+                    let more =
+                        format!("{} series, colours repeat; all in curves.csv", series.len());
+                    let y = 30 + 20 * series.len().min(MAX_LEGEND) as i32;
+                    legend
+                        .draw(&Text::new(more, (10, y), ("sans-serif", 12).into_font()))
                         .map_err(plot_error)?;
                 }
             }
@@ -296,7 +323,9 @@ impl Figure {
                 cells,
             } => {
                 let (lo, hi) = span(cells.values().map(|p| (p.mean, p.mean)));
-                let mut chart = ChartBuilder::on(&root)
+                let (plot, bar) = root.split_horizontally(root.dim_in_pixel().0 - LEGEND_WIDTH / 2);
+                colour_bar(&bar, lo, hi)?;
+                let mut chart = ChartBuilder::on(&plot)
                     .margin(12)
                     .x_label_area_size(40)
                     .y_label_area_size(60)
@@ -434,6 +463,54 @@ impl Figure {
         }
         Ok(())
     }
+}
+
+/// A vertical colour bar from `lo` (bottom) to `hi` (top) in the heatmap's
+/// viridis scale, labelled at its ends and middle, rad.
+fn colour_bar<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    lo: f64,
+    hi: f64,
+) -> anyhow::Result<()> {
+    let (_, height) = area.dim_in_pixel();
+    let (top, bottom) = (20i32, height as i32 - 60);
+    let steps = 100;
+    for k in 0..steps {
+        let t = f64::from(k) / f64::from(steps - 1);
+        let y = bottom - (f64::from(bottom - top) * t) as i32;
+        let h = (f64::from(bottom - top) / f64::from(steps)).ceil() as i32 + 1;
+        area.draw(&Rectangle::new(
+            [(10, y - h), (34, y)],
+            ViridisRGB::get_color(t).filled(),
+        ))
+        .map_err(plot_error)?;
+    }
+    for t in [0.0, 0.5, 1.0] {
+        let y = bottom - (f64::from(bottom - top) * t) as i32;
+        let value = lo + (hi - lo) * t;
+        area.draw(&Text::new(
+            format!("{value:.3}"),
+            (40, y - 7),
+            ("sans-serif", 13).into_font(),
+        ))
+        .map_err(plot_error)?;
+    }
+    area.draw(&Text::new(
+        "rad",
+        (10, bottom + 12),
+        ("sans-serif", 13).into_font(),
+    ))
+    .map_err(plot_error)?;
+    Ok(())
+}
+
+/// A series' name cut to fit the legend.
+fn short_name(name: &str) -> String {
+    const MAX: usize = 34;
+    if name.chars().count() <= MAX {
+        return name.to_string();
+    }
+    name.chars().take(MAX - 1).collect::<String>() + "…"
 }
 
 /// The importance of every key swept in a group, largest share first within
