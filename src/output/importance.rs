@@ -85,11 +85,30 @@ pub fn importance(summary: &Summary, bins: usize) -> Importance {
             ));
             continue;
         }
+        if cells.iter().any(|c| c.errors.len() < 2) {
+            out.notes.push(format!(
+                "group `{name}` has cells with one finished trial: the replicates' noise cannot be measured there, so its shares' SDs understate their uncertainty and no noise share is given"
+            ));
+        }
         let group = Group {
             name: name.to_string(),
             keys,
             cells: cells.clone(),
         };
+        if !group.is_full_grid(bins) {
+            for &k in &group.keys {
+                if group
+                    .cells
+                    .iter()
+                    .any(|c| c.values[k].parse::<f64>().is_err())
+                {
+                    out.notes.push(format!(
+                        "group `{name}` is not a grid of at most {bins} levels per key, and `{}` is not a number: it has no binned effect",
+                        SPECS[k].name
+                    ));
+                }
+            }
+        }
         out.shares.extend(group.shares(bins));
     }
     out
@@ -103,9 +122,17 @@ fn describe(c: &CellSummary, keys: &[usize]) -> String {
 }
 
 impl Group<'_> {
-    /// Whether every combination of the keys' levels is a cell, once.
-    fn is_full_grid(&self) -> bool {
-        let levels: usize = self.keys.iter().map(|&k| self.levels(k).len()).product();
+    /// Whether every combination of the keys' levels is a cell, once, with
+    /// at most `bins` levels per key: a key with more is continuous (a
+    /// random group's, a dense range), binned as `--by` pools it.
+    fn is_full_grid(&self, bins: usize) -> bool {
+        let counts: Vec<usize> = self.keys.iter().map(|&k| self.levels(k).len()).collect();
+        if counts.iter().any(|&n| n > bins) {
+            return false;
+        }
+        let Some(levels) = counts.iter().try_fold(1usize, |a, &n| a.checked_mul(n)) else {
+            return false;
+        };
         let points: std::collections::BTreeSet<Vec<&str>> = self
             .cells
             .iter()
@@ -124,9 +151,7 @@ impl Group<'_> {
     /// Each effect's share, from the cells' replicates as they are and from
     /// `RESAMPLES` bootstrap resamples of them.
     fn shares(&self, bins: usize) -> Vec<Share> {
-        // A key with more values than bins is continuous (a random
-        // group's, a dense range): binned, as `--by` pools it.
-        let grid = self.is_full_grid() && self.keys.iter().all(|&k| self.levels(k).len() <= bins);
+        let grid = self.is_full_grid(bins);
         let effects = if grid {
             self.grid_effects()
         } else {
@@ -134,7 +159,11 @@ impl Group<'_> {
         };
         let observed: Vec<Vec<f64>> = self.cells.iter().map(|c| c.errors.clone()).collect();
         let point = shares_of(&effects, &observed);
-        let noise = noise_floor(&effects, &observed);
+        let single = observed.iter().any(|e| e.len() < 2);
+        let noise: Vec<Option<f64>> = noise_floor(&effects, &observed)
+            .into_iter()
+            .map(|n| n.filter(|_| !single))
+            .collect();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
         let resampled: Vec<Vec<f64>> = (0..RESAMPLES)
             .map(|_| {
@@ -534,8 +563,16 @@ mod tests {
             .collect();
         cells.push(cell("broken", &[("smear", "0.5")], &[]));
         cells.push(cell("broken", &[("smear", "0.6")], &[1.0]));
+        cells.push(cell("once", &[("smear", "0.5")], &[1.0]));
+        cells.push(cell("once", &[("smear", "0.6")], &[2.0, 3.0]));
         let out = importance(&summary(cells), 4);
         assert_eq!(out.shares[0].kind, "binned main");
+        let once: Vec<_> = out.shares.iter().filter(|s| s.group == "once").collect();
+        assert!(once.iter().all(|s| s.noise.is_none()), "{once:?}");
+        assert!(out
+            .notes
+            .iter()
+            .any(|n| n.contains("`once` has cells with one finished trial")));
         assert_eq!(out.shares[0].levels, 4);
         assert!(out.notes[0].contains("`broken`") && out.notes[0].contains("smear = 0.5"));
     }
