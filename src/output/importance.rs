@@ -475,22 +475,10 @@ mod tests {
         for (k, v) in keys {
             values[crate::model::params::spec(k).unwrap().0] = v.to_string();
         }
-        CellSummary {
-            cell: 0,
-            group: g.into(),
-            params: BTreeMap::new(),
-            n: errors.len(),
-            diverged: 0,
-            mean: None,
-            sem: None,
-            vs_control: None,
-            p_welch: None,
-            p_holm: None,
-            errors: errors.to_vec(),
-            values,
-            trials: Vec::new(),
-            control: false,
-        }
+        let mut c = CellSummary::empty(0, g, values);
+        c.errors = errors.to_vec();
+        c.finish();
+        c
     }
 
     fn summary(cells: Vec<CellSummary>) -> Summary {

@@ -47,7 +47,7 @@ pub struct CellSummary {
 }
 
 impl CellSummary {
-    fn empty(cell: u64, group: &str, values: Vec<String>) -> CellSummary {
+    pub(super) fn empty(cell: u64, group: &str, values: Vec<String>) -> CellSummary {
         CellSummary {
             cell,
             group: group.to_string(),
@@ -67,7 +67,7 @@ impl CellSummary {
     }
 
     /// n, mean and SEM from the errors gathered.
-    fn finish(&mut self) {
+    pub(super) fn finish(&mut self) {
         self.n = self.errors.len();
         (self.mean, self.sem) = mean_sem(&self.errors);
     }
