@@ -219,6 +219,10 @@ struct BackendArgs {
     /// this (docs/MODEL-CHOICES.md).
     #[arg(long, default_value_t = backend::lazy::DEFAULT_CUTOFF, value_parser = parse_cutoff)]
     trace_cutoff: f64,
+    /// Invocations per GPU workgroup (one workgroup steps one trial); the
+    /// results are the same for every size, the speed is not.
+    #[arg(long, default_value_t = backend::gpu::WORKGROUP, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    workgroup: u32,
 }
 
 impl BackendArgs {
@@ -227,6 +231,7 @@ impl BackendArgs {
             adapter: self.adapter,
             memory: self.gpu_memory,
             cutoff: self.trace_cutoff,
+            workgroup: self.workgroup,
         }
     }
 }

@@ -234,3 +234,26 @@ fn the_trace_cutoff_reaches_the_gpu() {
     // A looser cutoff follows features for fewer steps: a shorter ring.
     assert!(bytes(1e-3) < bytes(1e-7));
 }
+
+#[test]
+fn the_workgroup_size_changes_no_result() {
+    let Some(g) = gpu(None) else { return };
+    let s = Sweep::load(Path::new("sweeps/trainers-smoke.toml")).unwrap();
+    // A trial of every cell: every feedback model, delay and window.
+    let trials: Vec<_> = (0..s.cells.len())
+        .map(|c| *s.trials.iter().find(|t| t.cell as usize == c).unwrap())
+        .collect();
+    let reference = g.run(&s, &trials, &|_| ()).unwrap();
+    for n in [32, 128] {
+        let other = gpu(None).unwrap().with_workgroup(n).unwrap();
+        assert_eq!(other.workgroup(), n);
+        assert!(other.label().contains(&format!("workgroup {n}")));
+        assert_eq!(
+            other.run(&s, &trials, &|_| ()).unwrap(),
+            reference,
+            "workgroup {n}"
+        );
+    }
+    let e = gpu(None).unwrap().with_workgroup(1 << 20).err().unwrap();
+    assert!(e.to_string().contains("invocations per workgroup"), "{e}");
+}

@@ -86,12 +86,17 @@ pub struct Options {
     pub memory: Option<u64>,
     /// The fast CPU backend's trace cutoff (see `cpu`).
     pub cutoff: f64,
+    /// Invocations per GPU workgroup.
+    pub workgroup: u32,
 }
 
 impl Options {
-    /// The GPU these options choose, with their trace cutoff for its lazy kernel.
+    /// The GPU these options choose, with their trace cutoff for its lazy
+    /// kernel and their workgroup size.
     pub fn open_gpu(&self) -> anyhow::Result<gpu::Gpu> {
-        Ok(gpu::Gpu::new(self.adapter.as_deref(), self.memory)?.with_cutoff(self.cutoff))
+        gpu::Gpu::new(self.adapter.as_deref(), self.memory)?
+            .with_cutoff(self.cutoff)
+            .with_workgroup(self.workgroup)
     }
 }
 
@@ -101,6 +106,7 @@ impl Default for Options {
             adapter: None,
             memory: None,
             cutoff: lazy::DEFAULT_CUTOFF,
+            workgroup: gpu::WORKGROUP,
         }
     }
 }

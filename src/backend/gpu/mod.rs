@@ -23,8 +23,9 @@ use rayon::prelude::*;
 use std::sync::{Arc, Mutex};
 use wgpu::util::DeviceExt;
 
-/// Invocations per workgroup (one workgroup steps one trial).
-const WORKGROUP: u32 = 64;
+/// Invocations per workgroup (one workgroup steps one trial), unless
+/// `Gpu::with_workgroup` says otherwise.
+pub const WORKGROUP: u32 = 64;
 /// Steps per dispatch: long enough to amortise a submit, short enough for a
 /// responsive progress bar. Measured on lavapipe (Mesa 22.3): dispatches of
 /// more than about 80 dense or 150 lazy steps end early without an error, so
@@ -104,6 +105,8 @@ pub struct Gpu {
     queue: wgpu::Queue,
     dense: wgpu::ComputePipeline,
     lazy: wgpu::ComputePipeline,
+    /// Invocations per workgroup, the kernels' `WORKGROUP` override.
+    workgroup: u32,
     /// The lazy kernel's truncation (see `lazy.rs`).
     cutoff: f64,
     /// The first error wgpu reported outside an error scope (an allocation
@@ -237,8 +240,8 @@ impl Gpu {
                 .expect("not poisoned")
                 .get_or_insert(format!("the device was lost ({reason:?}): {message}"));
         });
-        let dense = pipeline(&device, &info, &module(DENSE_ENTRIES), "step_trials")?;
-        let lazy = pipeline(&device, &info, &module(LAZY_ENTRIES), "step_lazy")?;
+        let dense = pipeline(&device, &info, DENSE_ENTRIES, "step_trials", WORKGROUP)?;
+        let lazy = pipeline(&device, &info, LAZY_ENTRIES, "step_lazy", WORKGROUP)?;
         // Half the largest buffer the adapter allows, unless told otherwise.
         let memory_budget = memory_budget.unwrap_or(limits.max_buffer_size / 2).max(1);
         Ok(Gpu {
@@ -246,6 +249,7 @@ impl Gpu {
             queue,
             dense,
             lazy,
+            workgroup: WORKGROUP,
             cutoff: crate::backend::lazy::DEFAULT_CUTOFF,
             fault,
             info,
@@ -275,6 +279,38 @@ impl Gpu {
     /// The same GPU with another truncation for the lazy kernel.
     pub fn with_cutoff(self, cutoff: f64) -> Gpu {
         Gpu { cutoff, ..self }
+    }
+
+    /// The same GPU with `n` invocations per workgroup: both kernels built
+    /// again with that `WORKGROUP`. Results do not depend on it (each
+    /// invocation's share of a step's features is independent of the rest).
+    pub fn with_workgroup(self, n: u32) -> anyhow::Result<Gpu> {
+        let most = self
+            .limits
+            .max_compute_invocations_per_workgroup
+            .min(self.limits.max_compute_workgroup_size_x);
+        if n == 0 || n > most {
+            bail!(
+                "--workgroup {n}: {} allows 1 to {most} invocations per workgroup",
+                self.info.name
+            );
+        }
+        if n == self.workgroup {
+            return Ok(self);
+        }
+        let dense = pipeline(&self.device, &self.info, DENSE_ENTRIES, "step_trials", n)?;
+        let lazy = pipeline(&self.device, &self.info, LAZY_ENTRIES, "step_lazy", n)?;
+        Ok(Gpu {
+            dense,
+            lazy,
+            workgroup: n,
+            ..self
+        })
+    }
+
+    /// Invocations per workgroup.
+    pub fn workgroup(&self) -> u32 {
+        self.workgroup
     }
 
     /// The same GPU binding at most `bytes` per buffer, as an adapter with
@@ -586,18 +622,20 @@ impl Gpu {
     }
 }
 
-/// A compute pipeline for `entry` of `source`; shader and pipeline errors
-/// come back as errors, not panics.
+/// A compute pipeline for `entry` of the module of `entries`, `workgroup`
+/// invocations per workgroup; shader and pipeline errors come back as
+/// errors, not panics.
 fn pipeline(
     device: &wgpu::Device,
     info: &wgpu::AdapterInfo,
-    source: &str,
+    entries: &str,
     entry: &str,
+    workgroup: u32,
 ) -> anyhow::Result<wgpu::ComputePipeline> {
     let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some(entry),
-        source: wgpu::ShaderSource::Wgsl(source.into()),
+        source: wgpu::ShaderSource::Wgsl(module(entries).into()),
     });
     let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
         label: Some(entry),
@@ -605,7 +643,7 @@ fn pipeline(
         module: &module,
         entry_point: Some(entry),
         compilation_options: wgpu::PipelineCompilationOptions {
-            constants: &[("WORKGROUP", f64::from(WORKGROUP))],
+            constants: &[("WORKGROUP", f64::from(workgroup))],
             ..Default::default()
         },
         cache: None,
@@ -734,7 +772,11 @@ impl Backend for Gpu {
         } else {
             "hardware adapter"
         };
-        format!("{} ({kind})", self.adapter_name())
+        format!(
+            "{} ({kind}, workgroup {})",
+            self.adapter_name(),
+            self.workgroup
+        )
     }
 
     fn bytes_per_trial(&self, sweep: &Sweep) -> u64 {
