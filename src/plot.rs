@@ -161,17 +161,7 @@ impl Figure {
                     let _ = writeln!(s, "{},{},{},{},{}", xs[i], ys[j], p.n, p.mean, p.sem);
                 }
             }
-            Figure::Importance { shares } => {
-                s += "group,effect,kind,levels,share,sd,noise\n";
-                for e in shares {
-                    let noise = e.noise.map_or(String::new(), |x| x.to_string());
-                    let _ = writeln!(
-                        s,
-                        "\"{}\",\"{}\",{},{},{},{},{noise}",
-                        e.group, e.effect, e.kind, e.levels, e.share, e.sd
-                    );
-                }
-            }
+            Figure::Importance { shares } => s += &crate::output::importance::csv(shares),
         }
         s
     }

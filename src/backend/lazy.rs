@@ -311,10 +311,10 @@ impl Lazy {
 
     /// Each feature's current (w_μ, w_σ, v), in feature order.
     fn current<'a>(&'a self, agent: &'a Agent) -> impl Iterator<Item = [f32; 3]> + 'a {
-        self.records.iter().map(|r| {
-            let coach = agent.model == FeedbackModel::Coach;
-            r.weights(agent, self.ring.sums(r.since, coach))
-        })
+        let coach = agent.model == FeedbackModel::Coach;
+        self.records
+            .iter()
+            .map(move |r| r.weights_as(agent, self.ring.sums(r.since, coach), coach))
     }
 
     /// The current weights (w_μ, w_σ, v) of every feature, as the dense
@@ -493,8 +493,7 @@ impl Lazy {
             for &i in settling.iter() {
                 let r = at(records, i);
                 if r.since == tau + 1 {
-                    let [a_c, a_lambda] = ring.sums[slot];
-                    let a = [a_c, a_lambda, ring.feedback_sums[slot]];
+                    let a = ring.sums(tau + 1, COACH);
                     let [w_mu, w_sigma, v] = r.weights_as(agent, a, COACH);
                     *r = Record {
                         w_mu,

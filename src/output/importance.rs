@@ -408,11 +408,32 @@ fn shares_of(effects: &[Effect], errors: &[Vec<f64>]) -> Vec<f64> {
     out
 }
 
+/// The columns of every rendering, and of the importance figure's CSV.
+const HEADER: [&str; 7] = ["group", "effect", "kind", "levels", "share", "sd", "noise"];
+
+/// `shares` as CSV at full precision, with a header.
+pub fn csv(shares: &[Share]) -> String {
+    let mut out = HEADER.join(",") + "\n";
+    for s in shares {
+        let row = [
+            csv_field(&s.group),
+            csv_field(&s.effect),
+            s.kind.to_string(),
+            s.levels.to_string(),
+            s.share.to_string(),
+            s.sd.to_string(),
+            s.noise.map_or(String::new(), |x| x.to_string()),
+        ];
+        out += &(row.join(",") + "\n");
+    }
+    out
+}
+
 impl Importance {
     /// The shares as a table, CSV or JSON, the same columns in each.
     pub fn render(&self, format: super::summary::Format) -> String {
         use super::summary::Format;
-        let header = ["group", "effect", "kind", "levels", "share", "sd", "noise"];
+        let header = HEADER;
         match format {
             Format::Json => {
                 let rows: Vec<serde_json::Value> = self
@@ -428,22 +449,7 @@ impl Importance {
                     .collect();
                 serde_json::to_string_pretty(&rows).expect("shares serialise") + "\n"
             }
-            Format::Csv => {
-                let mut out = header.join(",") + "\n";
-                for s in &self.shares {
-                    let row = [
-                        csv_field(&s.group),
-                        csv_field(&s.effect),
-                        s.kind.to_string(),
-                        s.levels.to_string(),
-                        s.share.to_string(),
-                        s.sd.to_string(),
-                        s.noise.map_or(String::new(), |x| x.to_string()),
-                    ];
-                    out += &(row.join(",") + "\n");
-                }
-                out
-            }
+            Format::Csv => csv(&self.shares),
             Format::Table => {
                 let mut rows = vec![header.map(String::from).to_vec()];
                 rows.extend(self.shares.iter().map(|s| {
