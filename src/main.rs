@@ -84,6 +84,10 @@ enum Command {
         /// The heatmap's y axis [default: the second swept parameter].
         #[arg(long)]
         y: Option<String>,
+        /// A key with more levels than a figure shows (16; the curves, this
+        /// many) is pooled in this many quantile bins of its values.
+        #[arg(long, default_value_t = summary::BINS as u32, value_parser = clap::value_parser!(u32).range(1..=100))]
+        bins: u32,
     },
     /// Write one self-contained HTML page of a results directory: the sweep,
     /// the tables, the figures and, for the paper's sweep, the paper's claims.
@@ -184,7 +188,7 @@ enum Command {
         by: Vec<String>,
         /// With --by, a numeric key with more values than this (a random
         /// group's, a dense range) is pooled in this many quantile bins.
-        #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=1000))]
+        #[arg(long, default_value_t = summary::BINS as u32, value_parser = clap::value_parser!(u32).range(1..=1000))]
         bins: u32,
         /// Instead of the cells, the share of the variance of the final
         /// error each key swept in a group explains: main effects and
@@ -472,9 +476,17 @@ fn execute(command: Command) -> anyhow::Result<()> {
             }
             Ok(())
         }
-        Command::Plot { dir, out, by, x, y } => {
+        Command::Plot {
+            dir,
+            out,
+            by,
+            x,
+            y,
+            bins,
+        } => {
             let out = out.unwrap_or_else(|| dir.join("figures"));
-            let request = hfsweep::plot::Request { by, x, y };
+            let bins = Some(bins as usize);
+            let request = hfsweep::plot::Request { by, x, y, bins };
             let data = Dataset::open(&dir)?;
             let summary = summary::summarize(&data)?;
             warn(&summary.notes);

@@ -18,9 +18,17 @@ fn csv(path: &Path) -> Vec<Vec<String>> {
         .lines()
         .skip(1)
         .map(|l| {
-            l.split(',')
-                .map(|f| f.trim_matches('"').to_string())
-                .collect()
+            // Fields split at commas outside quotes ("[0.01, 0.03)" is one).
+            let mut fields = vec![String::new()];
+            let mut quoted = false;
+            for ch in l.chars() {
+                match ch {
+                    '"' => quoted = !quoted,
+                    ',' if !quoted => fields.push(String::new()),
+                    c => fields.last_mut().unwrap().push(c),
+                }
+            }
+            fields
         })
         .collect()
 }
@@ -111,8 +119,8 @@ fn plot_writes_valid_figures_whose_numbers_are_the_summarys() {
             .expect("a bar per share");
         assert!(same(&bar[4], &share["share"]), "{bar:?} vs {share}");
     }
-    // 28 cells are too many to draw: one curve per level of P(feedback), the
-    // control (P(feedback) = 0) among them, 100 bins each.
+    // 28 cells are too many to draw: one curve per level of P(feedback) and
+    // one for the control group, 100 bins each.
     let curves = csv(&figures.join("curves.csv"));
     assert_eq!(curves.len(), 4 * 100);
     assert!(
@@ -149,9 +157,150 @@ fn curves_can_be_drawn_per_level_of_a_key() {
         .collect();
     assert_eq!(
         series.into_iter().collect::<Vec<_>>(),
-        ["smear = 0", "smear = 0.2", "smear = 0.9"]
+        ["control", "smear = 0.2", "smear = 0.9"]
     );
     assert!(std::fs::read_to_string(out.join("heatmap.csv"))
         .unwrap()
         .starts_with("smear,p_feedback,"));
+}
+
+/// A sweep written into its own scratch directory, run on the fast CPU backend.
+fn sweep_results(name: &str, toml: &str) -> std::path::PathBuf {
+    let dir = common::scratch(name);
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("sweep.in.toml");
+    std::fs::write(&file, toml).unwrap();
+    let out = dir.join("results");
+    hfsweep(&[
+        "run",
+        file.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    hfsweep(&["plot", out.to_str().unwrap()]);
+    out.join("figures")
+}
+
+fn series(figures: &Path) -> std::collections::BTreeSet<String> {
+    csv(&figures.join("curves.csv"))
+        .into_iter()
+        .map(|r| r[0].clone())
+        .collect()
+}
+
+#[test]
+fn a_random_groups_keys_are_binned_and_a_loguniform_one_drawn_on_a_log_axis() {
+    let figures = sweep_results(
+        "plot-random",
+        r#"
+name = "random"
+seed = 11
+steps = 300
+bin_steps = 50
+[[group]]
+name = "explore"
+method = "random"
+samples = 60
+p_feedback = { dist = "loguniform", low = 0.001, high = 0.3 }
+smear = { dist = "uniform", low = 0.0, high = 0.95 }
+[[group]]
+name = "control"
+control = true
+replicates = 8
+p_feedback = 0.0
+"#,
+    );
+    // Figure 2: eight quantile bins per key, each at the mean of its cells'
+    // values, inside its bin, all 60 samples among them.
+    let rows = csv(&figures.join("figure2.csv"));
+    for key in ["p_feedback", "smear"] {
+        let bins: Vec<&Vec<String>> = rows.iter().filter(|r| r[0] == key).collect();
+        assert_eq!(bins.len(), 8, "{key}: {bins:?}");
+        let n: u64 = bins.iter().map(|b| b[2].parse::<u64>().unwrap()).sum();
+        assert_eq!(n, 60, "{key}");
+        for b in bins {
+            let x: f64 = b[1].parse().unwrap();
+            let (lo, hi) = b[7][1..b[7].len() - 1].split_once(", ").unwrap();
+            let (lo, hi): (f64, f64) = (lo.parse().unwrap(), hi.parse().unwrap());
+            // The edges are rounded for reading: within a digit of them.
+            assert!(
+                x >= lo * 0.9 && x <= hi * 1.1,
+                "{key}: {x} outside {}",
+                b[7]
+            );
+        }
+    }
+    let svg = std::fs::read_to_string(figures.join("figure2.svg")).unwrap();
+    assert_eq!(
+        svg.matches("(log scale)").count(),
+        1,
+        "p_feedback alone is loguniform"
+    );
+    assert!(svg.contains("P(feedback), per step (log scale)"));
+    // The curves: the bins of the first key, and the control group.
+    let names = series(&figures);
+    assert_eq!(names.len(), 9, "{names:?}");
+    assert!(
+        names.contains("control") && names.iter().any(|n| n.starts_with("p_feedback ∈ [0.001")),
+        "{names:?}"
+    );
+    // The heatmap: at most 8 × 8 bins, every sample in one.
+    let heat = csv(&figures.join("heatmap.csv"));
+    let n: u64 = heat.iter().map(|r| r[2].parse::<u64>().unwrap()).sum();
+    assert!(heat.len() <= 64 && n == 60, "{heat:?}");
+    assert!(heat[0][0].starts_with("[0.001, "), "{heat:?}");
+}
+
+#[test]
+fn a_16_by_16_grid_keeps_its_levels_and_draws_at_most_ten_curves() {
+    let figures = sweep_results(
+        "plot-grid16",
+        r#"
+name = "grid16"
+seed = 12
+steps = 300
+bin_steps = 50
+[[group]]
+name = "feedback"
+p_feedback = { start = 0.01, stop = 0.16, num = 16 }
+smear = { start = 0.0, stop = 0.9, num = 16 }
+[[group]]
+name = "control"
+replicates = 8
+p_feedback = 0.0
+"#,
+    );
+    let rows = csv(&figures.join("figure2.csv"));
+    for key in ["p_feedback", "smear"] {
+        let levels: Vec<&Vec<String>> = rows.iter().filter(|r| r[0] == key).collect();
+        assert_eq!(levels.len(), 16, "{key}");
+        assert!(
+            levels.iter().all(|r| r[7].is_empty() && r[2] == "16"),
+            "{key}: levels, not bins"
+        );
+    }
+    let svg = std::fs::read_to_string(figures.join("figure2.svg")).unwrap();
+    assert!(!svg.contains("log scale"), "0.01 … 0.16 is an even grid");
+    // 256 cells: the curves bin p_feedback's 16 levels in 8, with the control.
+    let names = series(&figures);
+    assert!(names.len() <= 10 && names.contains("control"), "{names:?}");
+    assert!(names.contains("p_feedback ∈ [0.01, 0.03)"), "{names:?}");
+    // The heatmap: every cell, its levels in their shortest form, a colour bar.
+    let heat = csv(&figures.join("heatmap.csv"));
+    assert_eq!(heat.len(), 256);
+    let svg = std::fs::read_to_string(figures.join("heatmap.svg")).unwrap();
+    let texts: Vec<&str> = svg
+        .split("<text")
+        .skip(1)
+        .filter_map(|t| Some(t.split_once('>')?.1.split_once("</text>")?.0.trim()))
+        .collect();
+    for label in ["0.07", "0.84", "rad"] {
+        assert!(
+            texts.contains(&label),
+            "heatmap.svg has no {label}: {texts:?}"
+        );
+    }
+    assert!(!svg.contains("0.0699999"), "levels are shown short");
 }

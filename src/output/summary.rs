@@ -247,18 +247,22 @@ impl Ord for OrderedKey {
     }
 }
 
+/// How many quantile bins a key with more levels than that is pooled in,
+/// unless `--bins` says otherwise.
+pub const BINS: usize = 8;
+
 /// Quantile bins of a numeric key's values: edges at the cells' quantiles,
 /// each bin closed below and open above (the last closed), labelled in the
 /// fewest digits that tell the edges apart.
-pub(super) struct Bins {
+pub(crate) struct Bins {
     edges: Vec<f64>,
-    pub(super) labels: Vec<String>,
+    pub(crate) labels: Vec<String>,
 }
 
 impl Bins {
     /// `bins` bins of `values`, or `None` where the key has no more
     /// distinct values than that (its values are its levels).
-    pub(super) fn of(values: &[f64], bins: usize) -> Option<Bins> {
+    pub(crate) fn of(values: &[f64], bins: usize) -> Option<Bins> {
         let mut sorted = values.to_vec();
         sorted.sort_by(f64::total_cmp);
         let mut distinct = sorted.clone();
@@ -281,7 +285,7 @@ impl Bins {
     }
 
     /// The bin of `x`.
-    pub(super) fn of_value(&self, x: f64) -> usize {
+    pub(crate) fn of_value(&self, x: f64) -> usize {
         let inner = &self.edges[1..self.edges.len() - 1];
         inner.iter().take_while(|&&e| x >= e).count()
     }

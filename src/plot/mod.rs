@@ -2,12 +2,14 @@
 //! importance of each swept key of a results directory, each as PNG and SVG
 //! with its numbers as CSV beside it.
 
+mod axis;
+
 use crate::output::importance::{importance, Share};
-use crate::output::summary::{mean_sem, Summary};
+use crate::output::summary::{mean_sem, shortest, Summary, BINS};
 use crate::output::{column, Dataset, CURVES};
-use crate::sweep::InputError;
 use anyhow::Context;
 use arrow_array::{Float32Array, UInt32Array, UInt64Array};
+use axis::{power_label, Axis};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -21,9 +23,14 @@ pub const FACTORS: [&str; 3] = ["p_feedback", "p_correct", "smear"];
 
 const SIZE: (u32, u32) = (1200, 440);
 const ERROR_AXIS: &str = "final tracking error (rad)";
-/// Curves drawn one per cell up to this many cells; beyond, one per level of
-/// the first swept parameter (or `--by`).
+/// Curves drawn one per cell up to this many cells; beyond, one per level
+/// (or bin) of the first swept parameter (or `--by`).
 const MAX_SERIES: usize = 10;
+/// Figure 2 and the heatmap show a key's levels up to this many; beyond, its
+/// quantile bins (the curves bin beyond `--bins`, to stay within ten series).
+const MAX_LEVELS: usize = 16;
+/// Figure 2's panels for a sweep that varies none of the paper's factors.
+const MAX_PANELS: usize = 4;
 /// The most curves a legend names (the rest are in the CSV).
 const MAX_LEGEND: usize = 18;
 /// Ten colours that stay distinct side by side (Tableau 10); a figure of
@@ -53,6 +60,8 @@ pub struct Request {
     /// The heatmap's axes [default: the first two varying parameters].
     pub x: Option<String>,
     pub y: Option<String>,
+    /// Quantile bins for a key with too many levels to show [default: 8].
+    pub bins: Option<usize>,
 }
 
 /// A mean with its standard error, over `n` trials.
@@ -64,22 +73,43 @@ pub struct Point {
     pub n: usize,
 }
 
+/// Final error against one key, the others pooled: a point per level or
+/// bin (at the mean of its cells' values).
+pub struct Panel {
+    pub key: String,
+    /// Each point's level as the data hold it, or its bin.
+    pub levels: Vec<String>,
+    pub points: Vec<Point>,
+    /// Each cell's (value, mean) where the points are bins, drawn behind
+    /// them so the bins hide no shape.
+    pub cells: Vec<(f64, f64)>,
+    pub binned: bool,
+    pub log: bool,
+}
+
+/// One heatmap axis: each level as the data hold it, and as labelled.
+pub struct Levels {
+    pub key: String,
+    pub data: Vec<String>,
+    pub labels: Vec<String>,
+}
+
 /// One figure's numbers; `draw` paints them on any backend.
 pub enum Figure {
-    /// Final error against each factor, the other two pooled, with the
-    /// control group's mean ± SEM as a band.
+    /// Final error against each of the paper's factors (or, where the sweep
+    /// varies none, its first numeric keys), with the control group's
+    /// mean ± SEM as a band.
     Factors {
-        panels: Vec<(String, Vec<Point>)>,
+        panels: Vec<Panel>,
         control: Option<(f64, f64)>,
+        paper: bool,
     },
     /// Tracking error per bin (x = the bin's last step), one series each.
     Curves { series: Vec<(String, Vec<Point>)> },
     /// Mean final error over two parameters, the rest pooled.
     Heatmap {
-        x: String,
-        y: String,
-        xs: Vec<String>,
-        ys: Vec<String>,
+        x: Levels,
+        y: Levels,
         cells: BTreeMap<(usize, usize), Point>,
     },
     /// Each group's shares of the variance of the final error, largest first.
@@ -108,11 +138,22 @@ impl Figure {
 
     pub fn title(&self) -> String {
         match self {
-            Figure::Factors { .. } => {
-                "Final tracking error by feedback parameter (mean ± SEM; band: control)".into()
+            Figure::Factors { paper, panels, .. } => {
+                let what = if *paper {
+                    "feedback parameter"
+                } else {
+                    "swept parameter"
+                };
+                let dots = if panels.iter().any(|p| p.binned) {
+                    "; dots: cells"
+                } else {
+                    ""
+                };
+                format!("Final tracking error by {what} (mean ± SEM; band: control{dots})")
             }
             Figure::Curves { .. } => "Learning curves: tracking error per bin (mean ± SEM)".into(),
-            Figure::Heatmap { x, y, cells, .. } => {
+            Figure::Heatmap { x, y, cells } => {
+                let (x, y) = (&x.key, &y.key);
                 let (lo, hi) = cells
                     .values()
                     .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
@@ -131,13 +172,20 @@ impl Figure {
     pub fn csv(&self) -> String {
         let mut s = String::new();
         match self {
-            Figure::Factors { panels, control } => {
+            Figure::Factors {
+                panels, control, ..
+            } => {
                 let (cm, cs) = control.unwrap_or((f64::NAN, f64::NAN));
-                s += "factor,level,n,mean,sem,control_mean,control_sem\n";
-                for (factor, points) in panels {
-                    for p in points {
-                        let _ =
-                            writeln!(s, "{factor},{},{},{},{},{cm},{cs}", p.x, p.n, p.mean, p.sem);
+                // `level`: the level, or the mean value of the bin's cells.
+                s += "factor,level,n,mean,sem,control_mean,control_sem,bin\n";
+                for panel in panels {
+                    for (p, level) in panel.points.iter().zip(&panel.levels) {
+                        let bin = if panel.binned { level.as_str() } else { "" };
+                        let _ = writeln!(
+                            s,
+                            "{},{},{},{},{},{cm},{cs},\"{bin}\"",
+                            panel.key, p.x, p.n, p.mean, p.sem
+                        );
                     }
                 }
             }
@@ -149,16 +197,14 @@ impl Figure {
                     }
                 }
             }
-            Figure::Heatmap {
-                x,
-                y,
-                xs,
-                ys,
-                cells,
-            } => {
-                let _ = writeln!(s, "{x},{y},n,mean,sem");
+            Figure::Heatmap { x, y, cells } => {
+                let _ = writeln!(s, "{},{},n,mean,sem", x.key, y.key);
                 for (&(i, j), p) in cells {
-                    let _ = writeln!(s, "{},{},{},{},{}", xs[i], ys[j], p.n, p.mean, p.sem);
+                    let _ = writeln!(
+                        s,
+                        "\"{}\",\"{}\",{},{},{}",
+                        x.data[i], y.data[j], p.n, p.mean, p.sem
+                    );
                 }
             }
             Figure::Importance { shares } => s += &crate::output::importance::csv(shares),
@@ -190,60 +236,28 @@ impl Figure {
             .titled(&self.title(), ("sans-serif", 22))
             .map_err(plot_error)?;
         match self {
-            Figure::Factors { panels, control } => {
-                let all = panels.iter().flat_map(|(_, p)| p);
+            Figure::Factors {
+                panels, control, ..
+            } => {
+                let all = panels.iter().flat_map(|p| &p.points);
+                // The cells' dots widen the axis to their 2nd–98th percentiles,
+                // so a few outliers do not flatten the points.
+                let mut dots: Vec<f64> = panels
+                    .iter()
+                    .flat_map(|p| p.cells.iter().map(|c| c.1))
+                    .collect();
+                dots.sort_by(f64::total_cmp);
+                let within = dots
+                    .get(dots.len() / 50)
+                    .zip(dots.get(dots.len() - dots.len() / 50 - 1))
+                    .map(|(&a, &b)| (a, b));
                 let (lo, hi) = span(
                     all.map(|p| (p.mean - p.sem, p.mean + p.sem))
-                        .chain(control.map(|(m, s)| (m - s, m + s))),
+                        .chain(control.map(|(m, s)| (m - s, m + s)))
+                        .chain(within),
                 );
-                for ((factor, points), area) in
-                    panels.iter().zip(root.split_evenly((1, panels.len())))
-                {
-                    let (x0, x1) = span(points.iter().map(|p| (p.x, p.x)));
-                    let pad = ((x1 - x0) * 0.1).max(0.01);
-                    let mut chart = ChartBuilder::on(&area)
-                        .margin(12)
-                        .x_label_area_size(40)
-                        .y_label_area_size(60)
-                        .build_cartesian_2d(x0 - pad..x1 + pad, lo..hi)
-                        .map_err(plot_error)?;
-                    chart
-                        .configure_mesh()
-                        .x_desc(axis_name(factor))
-                        .y_desc(ERROR_AXIS)
-                        .draw()
-                        .map_err(plot_error)?;
-                    if let Some((m, s)) = control {
-                        let band = [(x0 - pad, m - s), (x1 + pad, m + s)];
-                        chart
-                            .draw_series([Rectangle::new(
-                                band,
-                                RGBColor(200, 200, 200).mix(0.5).filled(),
-                            )])
-                            .map_err(plot_error)?
-                            .label("control")
-                            .legend(|(x, y)| {
-                                Rectangle::new(
-                                    [(x, y - 5), (x + 15, y + 5)],
-                                    RGBColor(200, 200, 200).filled(),
-                                )
-                            });
-                    }
-                    chart
-                        .draw_series(points.iter().map(|p| {
-                            ErrorBar::new_vertical(
-                                p.x,
-                                p.mean - p.sem,
-                                p.mean,
-                                p.mean + p.sem,
-                                BLUE.filled(),
-                                8,
-                            )
-                        }))
-                        .map_err(plot_error)?;
-                    chart
-                        .draw_series(LineSeries::new(points.iter().map(|p| (p.x, p.mean)), &BLUE))
-                        .map_err(plot_error)?;
+                for (panel, area) in panels.iter().zip(root.split_evenly((1, panels.len()))) {
+                    draw_panel(&area, panel, *control, lo..hi)?;
                 }
             }
             Figure::Curves { series } => {
@@ -305,39 +319,33 @@ impl Figure {
                         .map_err(plot_error)?;
                 }
             }
-            Figure::Heatmap {
-                x,
-                y,
-                xs,
-                ys,
-                cells,
-            } => {
+            Figure::Heatmap { x, y, cells } => {
                 let (lo, hi) = span(cells.values().map(|p| (p.mean, p.mean)));
                 let (plot, bar) = root.split_horizontally(root.dim_in_pixel().0 - LEGEND_WIDTH / 2);
                 colour_bar(&bar, lo, hi)?;
                 let mut chart = ChartBuilder::on(&plot)
                     .margin(12)
                     .x_label_area_size(40)
-                    .y_label_area_size(60)
+                    .y_label_area_size(100)
                     // A segmented range 0..n has n + 1 segments.
                     .build_cartesian_2d(
-                        (0..xs.len().saturating_sub(1)).into_segmented(),
-                        (0..ys.len().saturating_sub(1)).into_segmented(),
+                        (0..x.data.len().saturating_sub(1)).into_segmented(),
+                        (0..y.data.len().saturating_sub(1)).into_segmented(),
                     )
                     .map_err(plot_error)?;
-                let label = |levels: &[String], v: &SegmentValue<usize>| match v {
-                    SegmentValue::CenterOf(i) => {
-                        levels.get(*i).map(|l| short(l)).unwrap_or_default()
-                    }
+                let label = |levels: &Levels, v: &SegmentValue<usize>| match v {
+                    SegmentValue::CenterOf(i) => levels.labels.get(*i).cloned().unwrap_or_default(),
                     _ => String::new(),
                 };
                 chart
                     .configure_mesh()
                     .disable_mesh()
-                    .x_desc(axis_name(x))
-                    .y_desc(axis_name(y))
-                    .x_label_formatter(&|v| label(xs, v))
-                    .y_label_formatter(&|v| label(ys, v))
+                    .x_desc(axis_name(&x.key))
+                    .y_desc(axis_name(&y.key))
+                    .x_labels(x.data.len())
+                    .y_labels(y.data.len())
+                    .x_label_formatter(&|v| label(x, v))
+                    .y_label_formatter(&|v| label(y, v))
                     .draw()
                     .map_err(plot_error)?;
                 chart
@@ -357,7 +365,7 @@ impl Figure {
                     }))
                     .map_err(plot_error)?;
                 // Each cell's value where there is room; a dense grid's are in the CSV.
-                let room = xs.len() <= 8 && ys.len() <= 12;
+                let room = x.data.len() <= 8 && y.data.len() <= 12;
                 chart
                     .draw_series(cells.iter().filter(|_| room).map(|(&(i, j), p)| {
                         let style = ("sans-serif", 16)
@@ -455,6 +463,90 @@ impl Figure {
     }
 }
 
+/// One panel of Figure 2: the points joined, each with its SEM, the cells
+/// as dots behind binned points, and the control band across.
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    panel: &Panel,
+    control: Option<(f64, f64)>,
+    errors: std::ops::Range<f64>,
+) -> anyhow::Result<()> {
+    let at = |x: f64| if panel.log { x.log10() } else { x };
+    let xs = panel
+        .points
+        .iter()
+        .map(|p| p.x)
+        .chain(panel.cells.iter().map(|c| c.0));
+    let (x0, x1) = span(xs.map(|x| (at(x), at(x))));
+    // A key that cannot be negative gets no negative axis.
+    let x0 = if !panel.log && panel.points.iter().all(|p| p.x >= 0.0) {
+        x0.max(0.0)
+    } else {
+        x0
+    };
+    let mut chart = ChartBuilder::on(area)
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x0..x1, errors.clone())
+        .map_err(plot_error)?;
+    let log = panel.log;
+    let ticks = move |v: &f64| {
+        if log {
+            power_label(*v)
+        } else {
+            shortest(&[*v]).remove(0)
+        }
+    };
+    let scale = if log { " (log scale)" } else { "" };
+    chart
+        .configure_mesh()
+        .x_desc(format!("{}{scale}", axis_name(&panel.key)))
+        .y_desc(ERROR_AXIS)
+        .x_label_formatter(&ticks)
+        .draw()
+        .map_err(plot_error)?;
+    if let Some((m, s)) = control {
+        let band = [(x0, m - s), (x1, m + s)];
+        chart
+            .draw_series([Rectangle::new(
+                band,
+                RGBColor(200, 200, 200).mix(0.5).filled(),
+            )])
+            .map_err(plot_error)?;
+    }
+    chart
+        .draw_series(
+            panel
+                .cells
+                .iter()
+                .filter(|c| errors.contains(&c.1))
+                .map(|&(x, m)| {
+                    Circle::new((at(x), m), 2, RGBColor(120, 120, 120).mix(0.35).filled())
+                }),
+        )
+        .map_err(plot_error)?;
+    chart
+        .draw_series(panel.points.iter().map(|p| {
+            ErrorBar::new_vertical(
+                at(p.x),
+                p.mean - p.sem,
+                p.mean,
+                p.mean + p.sem,
+                BLUE.filled(),
+                8,
+            )
+        }))
+        .map_err(plot_error)?;
+    chart
+        .draw_series(LineSeries::new(
+            panel.points.iter().map(|p| (at(p.x), p.mean)),
+            &BLUE,
+        ))
+        .map_err(plot_error)?;
+    Ok(())
+}
+
 /// A vertical colour bar from `lo` (bottom) to `hi` (top) in the heatmap's
 /// viridis scale, labelled at its ends and middle, rad.
 fn colour_bar<DB: DrawingBackend>(
@@ -505,8 +597,8 @@ fn short_name(name: &str) -> String {
 
 /// The importance of every key swept in a group, largest share first within
 /// each group, the groups in the sweep's order; `None` when no group varies one.
-pub fn importance_figure(summary: &Summary) -> Option<Figure> {
-    let mut shares = importance(summary, 8).shares;
+pub fn importance_figure(summary: &Summary, bins: usize) -> Option<Figure> {
+    let mut shares = importance(summary, bins).shares;
     if shares.is_empty() {
         return None;
     }
@@ -518,23 +610,6 @@ pub fn importance_figure(summary: &Summary) -> Option<Figure> {
             .then(b.share.total_cmp(&a.share))
     });
     Some(Figure::Importance { shares })
-}
-
-/// A level as a short label: numbers to four decimals, trailing zeros dropped
-/// (a linspace's 0.06999999999999999 reads 0.07).
-fn short(level: &str) -> String {
-    match level.parse::<f64>() {
-        Ok(x) => {
-            let s = format!("{x:.4}");
-            let s = s.trim_end_matches('0').trim_end_matches('.');
-            if s.is_empty() || s == "-" {
-                "0".into()
-            } else {
-                s.into()
-            }
-        }
-        Err(_) => level.to_string(),
-    }
 }
 
 /// An axis title for a parameter: the paper's name where it has one.
@@ -572,7 +647,7 @@ fn register_font() {
         let _ = plotters::style::register_font(
             "sans-serif",
             FontStyle::Normal,
-            include_bytes!("../assets/DejaVuSans.ttf"),
+            include_bytes!("../../assets/DejaVuSans.ttf"),
         );
     });
 }
@@ -589,21 +664,60 @@ fn point(x: f64, errors: &[f64]) -> Option<Point> {
     })
 }
 
-/// The paper's Figure 2, when the sweep varies at least one feedback factor.
-pub fn factors(summary: &Summary) -> anyhow::Result<Option<Figure>> {
-    let mut panels = Vec::new();
-    for factor in FACTORS
+/// The paper's Figure 2 over its factors where the sweep varies one, else
+/// the same over the sweep's first numeric keys; `None` if it varies none.
+pub fn factors(summary: &Summary, bins: usize) -> anyhow::Result<Option<Figure>> {
+    let paper = FACTORS
         .iter()
-        .filter(|f| summary.varying.iter().any(|v| v == *f))
-    {
-        let levels = summary.marginal(&[factor.to_string()], None)?;
-        let points: Vec<Point> = levels
-            .cells
+        .any(|f| summary.varying.iter().any(|v| v == f));
+    let keys: Vec<&String> = if paper {
+        summary
+            .varying
             .iter()
-            .filter_map(|c| point(c.params[*factor].parse().ok()?, &c.errors))
-            .collect();
+            .filter(|v| FACTORS.contains(&v.as_str()))
+            .collect()
+    } else {
+        summary.varying.iter().collect()
+    };
+    let mut panels = Vec::new();
+    for key in keys {
+        let axis = Axis::of(summary, "--by", key, MAX_LEVELS, bins)?;
+        let mut errors = vec![Vec::new(); axis.len()];
+        let mut values = vec![Vec::new(); axis.len()];
+        let mut cells = Vec::new();
+        for c in summary.cells.iter().filter(|c| !c.control) {
+            let (Some(k), Some(v)) = (axis.of_cell(c), axis.value(c)) else {
+                continue;
+            };
+            errors[k].extend(&c.errors);
+            values[k].push(v);
+            if let (true, Some(m)) = (axis.binned(), c.mean) {
+                cells.push((v, m));
+            }
+        }
+        let (mut levels, mut points) = (Vec::new(), Vec::new());
+        for k in 0..axis.len() {
+            let x = match axis.binned() {
+                true => mean_sem(&values[k]).0,
+                false => axis.level(k).parse().ok(),
+            };
+            if let Some(p) = x.and_then(|x| point(x, &errors[k])) {
+                levels.push(axis.level(k).to_string());
+                points.push(p);
+            }
+        }
         if !points.is_empty() {
-            panels.push((factor.to_string(), points));
+            panels.push(Panel {
+                key: key.clone(),
+                levels,
+                points,
+                cells,
+                binned: axis.binned(),
+                log: axis.log,
+            });
+        }
+        if !paper && panels.len() == MAX_PANELS {
+            break;
         }
     }
     if panels.is_empty() {
@@ -611,55 +725,109 @@ pub fn factors(summary: &Summary) -> anyhow::Result<Option<Figure>> {
     }
     let control = summary.control();
     let control = point(0.0, &control).map(|p| (p.mean, p.sem));
-    Ok(Some(Figure::Factors { panels, control }))
+    Ok(Some(Figure::Factors {
+        panels,
+        control,
+        paper,
+    }))
 }
 
-/// Learning curves per cell, or per level of `by`.
-pub fn curves(data: &Dataset, summary: &Summary, by: Option<&str>) -> anyhow::Result<Figure> {
-    let name_of: HashMap<u64, String> = summary
+/// Each cell's name in a legend: its group where it varies nothing, else
+/// its swept values, each key's in the fewest digits that tell them apart.
+fn cell_names(summary: &Summary) -> HashMap<u64, String> {
+    let mut shown: HashMap<(&str, &str), String> = HashMap::new();
+    for key in &summary.varying {
+        let raw: Vec<&str> = summary
+            .cells
+            .iter()
+            .filter_map(|c| c.params.get(key).map(String::as_str))
+            .collect();
+        let numbers: Option<Vec<f64>> = raw.iter().map(|v| v.parse().ok()).collect();
+        let labels = match numbers {
+            Some(n) => shortest(&n),
+            None => raw.iter().map(|v| v.to_string()).collect(),
+        };
+        shown.extend(
+            raw.into_iter()
+                .zip(labels)
+                .map(|(v, l)| ((key.as_str(), v), l)),
+        );
+    }
+    summary
         .cells
         .iter()
         .map(|c| {
-            let label = match by {
-                Some(key) => {
-                    let i = summary.parameter("--by", key)?;
-                    format!("{key} = {}", short(&c.values[i]))
-                }
-                None if c.params.is_empty() => c.group.clone(),
-                None => c
+            let name = match c.params.is_empty() {
+                true => c.group.clone(),
+                false => c
                     .params
                     .iter()
-                    .map(|(k, v)| format!("{k}={v}"))
+                    .map(|(k, v)| format!("{k}={}", shown[&(k.as_str(), v.as_str())]))
                     .collect::<Vec<_>>()
                     .join(" "),
             };
-            Ok((c.cell, label))
+            (c.cell, name)
         })
-        .collect::<Result<_, InputError>>()?;
-    let cell_of: HashMap<u64, u64> = summary
+        .collect()
+}
+
+/// Learning curves per cell, or per level (or bin) of `by` with the control
+/// group as one more.
+pub fn curves(
+    data: &Dataset,
+    summary: &Summary,
+    by: Option<&str>,
+    bins: usize,
+) -> anyhow::Result<Figure> {
+    // Each series' name, and the series of each cell.
+    let (names, series_of): (Vec<String>, HashMap<u64, usize>) = match by {
+        Some(key) => {
+            let axis = Axis::of(summary, "--by", key, bins, bins)?;
+            let mut names: Vec<String> = (0..axis.len()).map(|k| axis.name(k)).collect();
+            names.push("control".into());
+            let of = summary
+                .cells
+                .iter()
+                .filter_map(|c| match c.control {
+                    true => Some((c.cell, axis.len())),
+                    false => Some((c.cell, axis.of_cell(c)?)),
+                })
+                .collect();
+            (names, of)
+        }
+        None => {
+            let names = cell_names(summary);
+            let cells = &summary.cells;
+            let of = cells.iter().enumerate().map(|(k, c)| (c.cell, k)).collect();
+            (cells.iter().map(|c| names[&c.cell].clone()).collect(), of)
+        }
+    };
+    let series_of_trial: HashMap<u64, usize> = summary
         .cells
         .iter()
-        .flat_map(|c| c.trials.iter().map(move |&t| (t, c.cell)))
+        .filter_map(|c| Some((c, *series_of.get(&c.cell)?)))
+        .flat_map(|(c, k)| c.trials.iter().map(move |&t| (t, k)))
         .collect();
     // series → step_end → the trials' tracking errors in that bin.
-    let mut bins: BTreeMap<String, BTreeMap<u32, Vec<f64>>> = BTreeMap::new();
+    let mut bins: Vec<BTreeMap<u32, Vec<f64>>> = vec![BTreeMap::new(); names.len()];
     for batch in data.read(CURVES)? {
         let ids: &UInt64Array = column(&batch, CURVES, "trial_id")?;
         let step: &UInt32Array = column(&batch, CURVES, "step_end")?;
         let err: &Float32Array = column(&batch, CURVES, "tracking_error")?;
         for r in 0..batch.num_rows() {
-            let Some(cell) = cell_of.get(&ids.value(r)) else {
+            let Some(&k) = series_of_trial.get(&ids.value(r)) else {
                 continue;
             };
-            bins.entry(name_of[cell].clone())
-                .or_default()
+            bins[k]
                 .entry(step.value(r))
                 .or_default()
                 .push(f64::from(err.value(r)));
         }
     }
-    let series = bins
+    let series = names
         .into_iter()
+        .zip(bins)
+        .filter(|(_, steps)| !steps.is_empty())
         .map(|(name, steps)| {
             let points = steps
                 .into_iter()
@@ -671,63 +839,59 @@ pub fn curves(data: &Dataset, summary: &Summary, by: Option<&str>) -> anyhow::Re
     Ok(Figure::Curves { series })
 }
 
-/// Mean final error over keys `x` and `y`, the other parameters pooled.
-pub fn heatmap(summary: &Summary, x: &str, y: &str) -> anyhow::Result<Figure> {
-    summary.parameter("--x", x)?;
-    summary.parameter("--y", y)?;
-    let levels = summary.marginal(&[x.to_string(), y.to_string()], None)?;
-    let sorted = |key: &str| -> Vec<String> {
-        let mut v: Vec<String> = levels.cells.iter().map(|c| c.params[key].clone()).collect();
-        v.sort_by(|a, b| match (a.parse::<f64>(), b.parse::<f64>()) {
-            (Ok(p), Ok(q)) => p.total_cmp(&q),
-            _ => a.cmp(b),
-        });
-        v.dedup();
-        v
-    };
-    let (xs, ys) = (sorted(x), sorted(y));
-    let cells = levels
-        .cells
-        .iter()
-        .filter_map(|c| {
-            let i = xs.iter().position(|v| *v == c.params[x])?;
-            let j = ys.iter().position(|v| *v == c.params[y])?;
-            Some(((i, j), point(0.0, &c.errors)?))
-        })
+/// Mean final error over keys `x` and `y` (each its levels, or its bins
+/// beyond `MAX_LEVELS`), the other parameters pooled.
+pub fn heatmap(summary: &Summary, x: &str, y: &str, bins: usize) -> anyhow::Result<Figure> {
+    let ax = Axis::of(summary, "--x", x, MAX_LEVELS, bins)?;
+    let ay = Axis::of(summary, "--y", y, MAX_LEVELS, bins)?;
+    let mut pooled: BTreeMap<(usize, usize), Vec<f64>> = BTreeMap::new();
+    for c in summary.cells.iter().filter(|c| !c.control) {
+        if let (Some(i), Some(j)) = (ax.of_cell(c), ay.of_cell(c)) {
+            pooled.entry((i, j)).or_default().extend(&c.errors);
+        }
+    }
+    let cells = pooled
+        .into_iter()
+        .filter_map(|(ij, e)| Some((ij, point(0.0, &e)?)))
         .collect();
+    let levels = |a: &Axis| Levels {
+        key: a.key.clone(),
+        data: (0..a.len()).map(|k| a.level(k).to_string()).collect(),
+        labels: a.labels.clone(),
+    };
     Ok(Figure::Heatmap {
-        x: x.into(),
-        y: y.into(),
-        xs,
-        ys,
+        x: levels(&ax),
+        y: levels(&ay),
         cells,
     })
 }
 
-/// Every figure for `dir`, whose summary is `summary`: Figure 2 (if feedback
-/// factors vary), the curves, and a heatmap over `x`, `y` or the first two
-/// varying parameters.
+/// Every figure for `dir`, whose summary is `summary`: Figure 2 (over the
+/// paper's factors, or the first swept keys), the curves, a heatmap over
+/// `x`, `y` or the first two varying parameters, and the importance of
+/// each swept key.
 pub fn figures(
     data: &Dataset,
     summary: &Summary,
     request: &Request,
 ) -> anyhow::Result<Vec<Figure>> {
+    let bins = request.bins.unwrap_or(BINS);
     let mut out = Vec::new();
-    out.extend(factors(summary)?);
+    out.extend(factors(summary, bins)?);
     let by = request.by.clone().or_else(|| {
         (summary.cells.len() > MAX_SERIES)
             .then(|| summary.varying.first().cloned())
             .flatten()
     });
-    out.push(curves(data, summary, by.as_deref())?);
+    out.push(curves(data, summary, by.as_deref(), bins)?);
     // Each axis as asked, else the first swept key the other does not take.
     let free = |taken: Option<&String>| summary.varying.iter().find(|k| Some(*k) != taken).cloned();
     let x = request.x.clone().or_else(|| free(request.y.as_ref()));
     let y = request.y.clone().or_else(|| free(x.as_ref()));
     if let (Some(x), Some(y)) = (x, y) {
-        out.push(heatmap(summary, &x, &y)?);
+        out.push(heatmap(summary, &x, &y, bins)?);
     }
-    out.extend(importance_figure(summary));
+    out.extend(importance_figure(summary, bins));
     Ok(out)
 }
 
