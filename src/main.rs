@@ -500,7 +500,10 @@ fn execute(command: Command) -> anyhow::Result<()> {
             let out = out.unwrap_or_else(|| dir.join("report.html"));
             let data = Dataset::open(&dir)?;
             warn(&data.warnings);
-            hfsweep::output::write_file_atomic(&out, hfsweep::report::html(&data)?.as_bytes())?;
+            hfsweep::output::write_file_atomic(
+                &out,
+                hfsweep::report::html(&data, &out)?.as_bytes(),
+            )?;
             println!("{}", out.display());
             Ok(())
         }

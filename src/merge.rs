@@ -227,6 +227,15 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<Merged
         seconds: data.iter().flat_map(|d| d.parts()).map(|p| p.seconds).sum(),
         trials_sum: sums.pop().expect("a sum per table"),
         curves_sum,
+        host: joined(data.iter().flat_map(|d| d.parts()).map(|p| &p.host)),
+        // When the newest of its results was computed.
+        written: data
+            .iter()
+            .flat_map(|d| d.parts())
+            .map(|p| p.written)
+            .max()
+            .unwrap_or(0),
+        engine: joined(data.iter().flat_map(|d| d.parts()).map(|p| &p.engine)),
     });
 
     // Replace what the engine wrote there before, manifests first, so that
@@ -277,4 +286,13 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<Merged
             })
             .collect(),
     })
+}
+
+/// The distinct non-empty values, sorted, comma-separated.
+fn joined<'a>(values: impl Iterator<Item = &'a String>) -> String {
+    let set: BTreeSet<&str> = values
+        .map(String::as_str)
+        .filter(|v| !v.is_empty())
+        .collect();
+    set.into_iter().collect::<Vec<_>>().join(", ")
 }

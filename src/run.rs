@@ -538,6 +538,9 @@ pub fn run(
             seconds: began.elapsed().as_secs_f64(),
             trials_sum,
             curves_sum,
+            host: output::manifest::host(),
+            written: output::manifest::now(),
+            engine: env!("CARGO_PKG_VERSION").into(),
         });
         manifest.save(&out)?;
         written += trials.len();

@@ -21,21 +21,25 @@ fn the_report_is_one_page_with_its_figures_and_tables() {
         !page.contains("src=\"http") && !page.contains("href=\"http"),
         "the page needs the network"
     );
-    // The summary's numbers are the page's, rounded for reading.
-    let o = hfsweep(&["summarize", dir.to_str().unwrap(), "--format", "csv"]);
-    let csv = String::from_utf8_lossy(&o.stdout);
-    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
-    let column = header
-        .iter()
-        .position(|h| *h == "mean_final_error")
-        .unwrap();
-    for line in csv.lines().skip(1) {
-        let mean: f64 = line.split(',').nth(column).unwrap().parse().unwrap();
-        assert!(
-            page.contains(&format!("<td>{mean:.4}</td>")),
-            "{mean:.4} is not in the report"
-        );
+    // The explorer's cells are the summary's, at full precision.
+    let data = explorer_data(&page);
+    let o = hfsweep(&["summarize", dir.to_str().unwrap(), "--format", "json"]);
+    let rows: Vec<serde_json::Value> = serde_json::from_slice(&o.stdout).unwrap();
+    let cells = data["cells"].as_array().unwrap();
+    assert_eq!(cells.len(), rows.len());
+    for (cell, row) in cells.iter().zip(&rows) {
+        assert_eq!(cell["mean"], row["mean_final_error"], "{cell} vs {row}");
+        assert_eq!(cell["n"], row["n"]);
+        assert_eq!(cell["p"], row.get("p_holm").cloned().unwrap_or_default());
     }
+    // Every trial's curve, on one grid of points.
+    let points = data["curves"]["steps"].as_array().unwrap().len();
+    let trials = data["trials"]["id"].as_array().unwrap().len();
+    assert_eq!(trials, 249);
+    assert_eq!(
+        data["curves"]["values"].as_array().unwrap().len(),
+        trials * points
+    );
     assert!(
         page.contains("name = \"paper\""),
         "the sweep file is on the page"
@@ -45,7 +49,60 @@ fn the_report_is_one_page_with_its_figures_and_tables() {
         ..page.find("<h2>Figures").unwrap()];
     assert_eq!(claims.matches("class=\"verdict\"").count(), 7, "{claims}");
 
-    let chromium = ["chromium", "chromium-browser", "google-chrome"]
+    let Some(chromium) = chromium() else {
+        return;
+    };
+    // Brushing P(feedback) over [0.03, 0.05] through the page's script
+    // selects the cells `summarize` has there.
+    let (lo, hi) = (0.03, 0.05);
+    let inside: Vec<&serde_json::Value> = rows
+        .iter()
+        .filter(|r| {
+            r["p_feedback"]
+                .as_f64()
+                .is_some_and(|p| (lo..=hi).contains(&p))
+        })
+        .collect();
+    let n: u64 = inside.iter().map(|r| r["n"].as_u64().unwrap()).sum();
+    assert_eq!((inside.len(), n), (18, 126));
+    let dom = render(
+        &chromium,
+        &dir.join("report.html"),
+        &format!("#brush=p_feedback:{lo}:{hi}"),
+    );
+    assert!(
+        dom.contains("data-figures-rendered=\"4\""),
+        "not every figure rendered: {}",
+        &dom[..dom.len().min(400)]
+    );
+    assert!(
+        dom.contains(&format!("data-selected-cells=\"{}\"", inside.len())),
+        "{}",
+        &dom[..dom.len().min(600)]
+    );
+    assert!(dom.contains(&format!("data-selected-trials=\"{n}\"")));
+    assert!(dom.contains("18 of 28 cells selected (126 finished trials)"));
+    assert!(
+        dom.contains("data-render-ms=\""),
+        "the page says when it rendered"
+    );
+    // The table shows the selection's first page: 18 rows and a header.
+    let table = &dom[dom.find("<table id=\"cells\"").unwrap()..];
+    let table = &table[..table.find("</table>").unwrap()];
+    assert_eq!(table.matches("<tr class=\"row").count(), 18, "{table}");
+}
+
+/// The JSON the page embeds for its explorer.
+fn explorer_data(page: &str) -> serde_json::Value {
+    let start = "<script type=\"application/json\" id=\"hfsweep-data\">";
+    let json = &page[page.find(start).expect("the explorer's data") + start.len()..];
+    let json = &json[..json.find("</script>").unwrap()];
+    serde_json::from_str(&json.replace("<\\/", "</")).unwrap()
+}
+
+/// Chromium, or `None` (the browser checks skip loudly, except in CI).
+fn chromium() -> Option<&'static str> {
+    let found = ["chromium", "chromium-browser", "google-chrome"]
         .into_iter()
         .find(|c| {
             Command::new(c)
@@ -53,19 +110,21 @@ fn the_report_is_one_page_with_its_figures_and_tables() {
                 .output()
                 .is_ok_and(|o| o.status.success())
         });
-    let Some(chromium) = chromium else {
+    if found.is_none() {
         if std::env::var("HFSWEEP_REQUIRE_BROWSER").is_ok_and(|v| v == "1") {
             panic!("HFSWEEP_REQUIRE_BROWSER=1 but no Chromium: apt-get install chromium");
         }
         eprintln!("SKIPPED: no Chromium to render the report (apt-get install chromium)");
-        return;
-    };
+    }
+    found
+}
+
+/// The page's DOM once headless Chromium has run its scripts.
+fn render(chromium: &str, page: &Path, fragment: &str) -> String {
     let profile = Path::new(env!("CARGO_TARGET_TMPDIR")).join("chromium-profile");
     let url = format!(
-        "file://{}",
-        std::fs::canonicalize(dir.join("report.html"))
-            .unwrap()
-            .display()
+        "file://{}{fragment}",
+        std::fs::canonicalize(page).unwrap().display()
     );
     let o = Command::new(chromium)
         .args([
@@ -83,12 +142,7 @@ fn the_report_is_one_page_with_its_figures_and_tables() {
         .args(["--dump-dom", &url])
         .output()
         .unwrap();
-    let dom = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        dom.contains("data-figures-rendered=\"4\""),
-        "not every figure rendered: {}",
-        &dom[..dom.len().min(400)]
-    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
 #[test]

@@ -76,6 +76,40 @@ pub struct Part {
     /// The size and checksum of `trials/<file>` and `curves/<file>`.
     pub trials_sum: FileSum,
     pub curves_sum: FileSum,
+    /// Where, when (Unix seconds) and by which engine version it was
+    /// written; empty in manifests from before they were recorded.
+    #[serde(default)]
+    pub host: String,
+    #[serde(default)]
+    pub written: u64,
+    #[serde(default)]
+    pub engine: String,
+}
+
+/// This machine's name, as a part records it.
+pub fn host() -> String {
+    #[cfg(unix)]
+    let name = {
+        let mut buf = [0u8; 256];
+        // SAFETY: gethostname writes at most `len` bytes into the buffer.
+        let ok = unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) } == 0;
+        let end = buf.iter().position(|&b| b == 0).unwrap_or(buf.len());
+        ok.then(|| String::from_utf8_lossy(&buf[..end]).into_owned())
+    };
+    #[cfg(not(unix))]
+    let name: Option<String> = None;
+    name.or_else(|| std::env::var("HOSTNAME").ok())
+        .or_else(|| std::env::var("COMPUTERNAME").ok())
+        .map(|h| h.trim().to_string())
+        .filter(|h| !h.is_empty())
+        .unwrap_or_else(|| "unknown".into())
+}
+
+/// Now, in Unix seconds.
+pub fn now() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs())
 }
 
 impl Part {

@@ -116,7 +116,7 @@ impl Axis {
 /// decade, and spread more evenly in their logarithm than in their value
 /// (as a loguniform draw's or a geometric grid's are, a uniform one's not),
 /// judged by where the median falls in each scale's range.
-pub(super) fn log_scale(values: &[f64]) -> bool {
+pub(crate) fn log_scale(values: &[f64]) -> bool {
     let mut v: Vec<f64> = values.to_vec();
     v.sort_by(f64::total_cmp);
     let (Some(&lo), Some(&hi)) = (v.first(), v.last()) else {

@@ -9,6 +9,7 @@ use crate::output::summary::{mean_sem, shortest, Summary, BINS};
 use crate::output::{column, Dataset, CURVES};
 use anyhow::Context;
 use arrow_array::{Float32Array, UInt32Array, UInt64Array};
+pub(crate) use axis::log_scale;
 use axis::{power_label, Axis};
 use plotters::coord::Shift;
 use plotters::prelude::*;

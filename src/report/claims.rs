@@ -1,13 +1,9 @@
-//! `hfsweep report`: one self-contained HTML page for a results directory:
-//! the sweep, how it ran, the summary tables, the figures (inline SVG), and
-//! for a sweep of the paper's three feedback factors, the paper's reported
-//! numbers (MODEL.md §8) beside ours with a verdict per claim.
+//! The paper's claims (MODEL.md §8) against a sweep of its factors: its
+//! reported numbers beside ours, with a verdict per claim.
 
 use crate::output::stats::welch;
-use crate::output::summary::{summarize, CellSummary, Summary};
-use crate::output::Dataset;
-use crate::plot::{self, Figure, FACTORS};
-use std::fmt::Write;
+use crate::output::summary::{CellSummary, Summary};
+use crate::plot::FACTORS;
 
 /// One of the paper's claims with our numbers and whether they agree.
 #[derive(Clone, Debug)]
@@ -225,127 +221,4 @@ fn cell_name(c: &CellSummary) -> String {
         .map(|(k, v)| format!("{k} = {v}"))
         .collect::<Vec<_>>()
         .join(", ")
-}
-
-fn escape(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-}
-
-fn table(summary: &Summary) -> String {
-    let mut html = String::from("<table>\n");
-    for (i, row) in summary.rows().iter().enumerate() {
-        let tag = if i == 0 { "th" } else { "td" };
-        html += "<tr>";
-        for field in row {
-            let _ = write!(html, "<{tag}>{}</{tag}>", escape(field));
-        }
-        html += "</tr>\n";
-    }
-    html + "</table>\n"
-}
-
-/// How the directory's runs went, from its manifests, and what its reader
-/// should know about it.
-fn run_info(data: &Dataset, summary: &Summary) -> String {
-    let mut backends = std::collections::BTreeSet::new();
-    let (mut seconds, mut parts) = (0.0, 0);
-    for p in data.parts() {
-        backends.insert(p.backend.clone());
-        seconds += p.seconds;
-        parts += 1;
-    }
-    let mut h = format!(
-        "<p>{} trials in {parts} parts on {}; {seconds:.1} s of compute (the batches' wall-clock time, summed).</p>\n",
-        data.trials(),
-        escape(&backends.into_iter().collect::<Vec<_>>().join(", "))
-    );
-    for note in &summary.notes {
-        let _ = writeln!(h, "<p class=\"note\">Note: {}</p>", escape(note));
-    }
-    h
-}
-
-/// The report's HTML. A script marks, on load, how many figures rendered
-/// (`data-figures-rendered` on the body), for headless checks.
-pub fn html(data: &Dataset) -> anyhow::Result<String> {
-    let summary = summarize(data)?;
-    let source = &data.source;
-    let name = &data.sweep.name;
-    let figures: Vec<Figure> = plot::figures(data, &summary, &plot::Request::default())?;
-    let mut h = String::new();
-    let _ = write!(
-        h,
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>hfsweep: {}</title>\n<style>\
-         body{{font-family:sans-serif;max-width:1250px;margin:2em auto;color:#222}}\
-         table{{border-collapse:collapse;margin:1em 0;font-size:90%}}td,th{{border:1px solid #ccc;padding:2px 8px;text-align:right}}\
-         th{{background:#f3f3f3}}pre{{background:#f7f7f7;padding:1em;overflow:auto}}figure{{margin:1em 0}}\
-         .verdict{{font-weight:bold}}</style></head>\n<body data-figures=\"{}\">\n<h1>Sweep <code>{}</code></h1>\n",
-        escape(name),
-        figures.len(),
-        escape(name)
-    );
-    h += &run_info(data, &summary);
-    h += "<h2>Against the paper (MODEL.md §8)</h2>\n";
-    let claims = match paper_claims(&summary, data.sweep.steps)? {
-        Ok(claims) => claims,
-        Err(why) => {
-            let _ = writeln!(
-                h,
-                "<p class=\"not-compared\">Not compared: {}.</p>",
-                escape(&why)
-            );
-            Vec::new()
-        }
-    };
-    if !claims.is_empty() {
-        h += "<table><tr><th>claim</th><th>paper</th><th>here</th><th>verdict</th></tr>\n";
-        for c in &claims {
-            let _ = writeln!(
-                h,
-                "<tr><td>{}</td><td>{}</td><td>{}</td><td class=\"verdict\">{}</td></tr>",
-                escape(c.claim),
-                escape(&c.paper),
-                escape(&c.ours),
-                c.verdict
-            );
-        }
-        h += "</table>\n";
-    }
-    h += "<h2>Figures</h2>\n";
-    for f in &figures {
-        let _ = writeln!(
-            h,
-            "<figure class=\"figure\">{}<figcaption>{}</figcaption></figure>",
-            f.svg()?,
-            escape(&f.title())
-        );
-    }
-    let compared = if summary.control_errors.is_empty() {
-        format!("Nothing is compared: {}.", summary.control_rule)
-    } else {
-        format!(
-            "Each cell is compared with {} by Welch's t-test, Holm-adjusted across cells.",
-            summary
-                .control_rule
-                .replace("the control group: ", "the control group, ")
-        )
-    };
-    let _ = writeln!(
-        h,
-        "<h2>Cells</h2>\n<p>Final error: the mean tracking error over the last half of each trial (rad). {}</p>",
-        escape(&compared)
-    );
-    h += &table(&summary);
-    for factor in FACTORS
-        .iter()
-        .filter(|f| summary.varying.iter().any(|v| v == *f))
-    {
-        let _ = writeln!(h, "<h3>By {factor} (feedback cells pooled)</h3>");
-        h += &table(&summary.marginal(&[factor.to_string()], None)?);
-    }
-    let _ = write!(h, "<h2>Sweep file</h2>\n<pre>{}</pre>\n", escape(source));
-    h += "<script>\nwindow.addEventListener('load', () => {\n  const ok = [...document.querySelectorAll('figure svg')].filter(s => s.getBBox().width > 0 && s.querySelectorAll('*').length > 10);\n  document.body.dataset.figuresRendered = ok.length;\n});\n</script>\n</body></html>\n";
-    Ok(h)
 }

@@ -1,0 +1,119 @@
+//! The data the report's explorer script reads: every cell with its swept
+//! values and statistics, every trial's final error, and every trial's
+//! learning curve, its bins pooled in runs so that the page stays small
+//! (about a million numbers in all) however many trials the sweep has.
+
+use crate::output::summary::Summary;
+use crate::output::{column, Dataset, CURVES, TRIALS};
+use crate::plot::log_scale;
+use arrow_array::{Array, BooleanArray, Float32Array, Float64Array, UInt32Array, UInt64Array};
+use serde_json::{json, Value};
+use std::collections::{BTreeSet, HashMap};
+
+/// About how many curve points the page holds; a trial keeps at least
+/// `MIN_POINTS` of its bins.
+const POINTS: usize = 1_000_000;
+const MIN_POINTS: usize = 8;
+
+/// The explorer's data as JSON. The trials are in the cells' order, each
+/// cell's contiguous from its `first`.
+pub fn data(data: &Dataset, summary: &Summary) -> anyhow::Result<Value> {
+    let non_control = || summary.cells.iter().filter(|c| !c.control);
+    let mut keys: Vec<Value> = Vec::new();
+    for key in &summary.varying {
+        let numbers: Option<Vec<f64>> = non_control().map(|c| c.params[key].parse().ok()).collect();
+        keys.push(json!({
+            "name": key,
+            "numeric": numbers.is_some(),
+            "log": numbers.as_deref().is_some_and(log_scale),
+        }));
+    }
+    let value = |v: &str| match v.parse::<f64>() {
+        Ok(x) if x.is_finite() => json!(x),
+        _ => json!(v),
+    };
+
+    // Each trial's final error (null if it diverged) and replicate.
+    let mut outcome: HashMap<u64, (Option<f64>, u32)> = HashMap::new();
+    for batch in data.read(TRIALS)? {
+        let ids: &UInt64Array = column(&batch, TRIALS, "trial_id")?;
+        let err: &Float64Array = column(&batch, TRIALS, "final_error")?;
+        let diverged: &BooleanArray = column(&batch, TRIALS, "diverged")?;
+        let replicate: &UInt32Array = column(&batch, TRIALS, "replicate")?;
+        for r in 0..batch.num_rows() {
+            let e = (!err.is_null(r) && !diverged.value(r)).then(|| err.value(r));
+            outcome.insert(ids.value(r), (e, replicate.value(r)));
+        }
+    }
+    let mut order: Vec<u64> = Vec::new();
+    let mut cells = Vec::new();
+    for c in &summary.cells {
+        cells.push(json!({
+            "id": c.cell.to_string(),
+            "group": c.group,
+            "control": c.control,
+            "v": summary.varying.iter().map(|k| value(&c.params[k])).collect::<Vec<_>>(),
+            "n": c.n,
+            "diverged": c.diverged,
+            "mean": c.mean,
+            "sem": c.sem,
+            "diff": c.vs_control,
+            "p": c.p_holm,
+            "first": order.len(),
+            "trials": c.trials.len(),
+        }));
+        order.extend(&c.trials);
+    }
+    let trials = json!({
+        "id": order.iter().map(|t| t.to_string()).collect::<Vec<_>>(),
+        "replicate": order.iter().map(|t| outcome.get(t).map(|o| o.1)).collect::<Vec<_>>(),
+        "final": order.iter().map(|t| outcome.get(t).and_then(|o| o.0)).collect::<Vec<_>>(),
+    });
+
+    // Every trial's bins on one grid of bin ends, then pooled in runs.
+    let row_of: HashMap<u64, usize> = order.iter().enumerate().map(|(i, &t)| (t, i)).collect();
+    let batches = data.read(CURVES)?;
+    let mut ends = BTreeSet::new();
+    for batch in &batches {
+        let step: &UInt32Array = column(batch, CURVES, "step_end")?;
+        ends.extend(step.values().iter().copied());
+    }
+    let ends: Vec<u32> = ends.into_iter().collect();
+    let bin_of: HashMap<u32, usize> = ends.iter().enumerate().map(|(i, &s)| (s, i)).collect();
+    let bins = ends.len();
+    let mut grid = vec![f32::NAN; order.len() * bins];
+    for batch in &batches {
+        let ids: &UInt64Array = column(batch, CURVES, "trial_id")?;
+        let step: &UInt32Array = column(batch, CURVES, "step_end")?;
+        let err: &Float32Array = column(batch, CURVES, "tracking_error")?;
+        for r in 0..batch.num_rows() {
+            if let Some(&row) = row_of.get(&ids.value(r)) {
+                grid[row * bins + bin_of[&step.value(r)]] = err.value(r);
+            }
+        }
+    }
+    let points = bins.min((POINTS / order.len().max(1)).max(MIN_POINTS));
+    // Point j pools bins [j·bins/points, (j + 1)·bins/points), at the last one's end.
+    let run = |j: usize| (j * bins / points)..((j + 1) * bins / points);
+    let steps: Vec<u32> = (0..points).map(|j| ends[run(j).end - 1]).collect();
+    let mut values: Vec<Option<f32>> = Vec::with_capacity(order.len() * points);
+    for row in grid.chunks(bins.max(1)).take(order.len()) {
+        for j in 0..points {
+            let finite: Vec<f32> = row[run(j)]
+                .iter()
+                .copied()
+                .filter(|e| e.is_finite())
+                .collect();
+            let mean = finite.iter().sum::<f32>() / finite.len() as f32;
+            // Four decimals of a radian: the page's figures need no more.
+            values.push((!finite.is_empty()).then(|| (mean * 1e4).round() / 1e4));
+        }
+    }
+    Ok(json!({
+        "keys": keys,
+        "cells": cells,
+        "trials": trials,
+        "curves": { "steps": steps, "values": values },
+        "bins": bins,
+    }))
+}

@@ -1,0 +1,251 @@
+//! `hfsweep report`: one self-contained HTML page for a results directory,
+//! that works offline: how the sweep ran, an explorer (a sortable, filtered
+//! cell table, parallel coordinates whose axes brush, learning curves of the
+//! cells selected), the figures (inline SVG), the tables per swept key, for
+//! a sweep of the paper's factors the paper's claims with a verdict each,
+//! the numbers as CSV and links to the Parquet parts.
+
+mod claims;
+mod explore;
+
+use crate::output::summary::{summarize, Format, Summary, BINS};
+use crate::output::{Dataset, CURVES, TRIALS};
+use crate::plot::{self, Figure};
+use claims::paper_claims;
+use std::collections::BTreeSet;
+use std::fmt::Write;
+use std::path::Path;
+
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+fn table(summary: &Summary) -> String {
+    let mut html = String::from("<table>\n");
+    for (i, row) in summary.rows().iter().enumerate() {
+        let tag = if i == 0 { "th" } else { "td" };
+        html += "<tr>";
+        for field in row {
+            let _ = write!(html, "<{tag}>{}</{tag}>", escape(field));
+        }
+        html += "</tr>\n";
+    }
+    html + "</table>\n"
+}
+
+/// How the directory's runs went, from its manifests: trials, parts,
+/// backends, hosts, engine versions, when, and compute time; and what its
+/// reader should know about it.
+fn run_info(data: &Dataset, summary: &Summary) -> String {
+    let (mut backends, mut hosts, mut engines) =
+        (BTreeSet::new(), BTreeSet::new(), BTreeSet::new());
+    let (mut seconds, mut parts, mut first, mut last) = (0.0, 0, u64::MAX, 0);
+    for p in data.parts() {
+        backends.insert(p.backend.as_str());
+        hosts.extend(p.host.split(", ").filter(|h| !h.is_empty()));
+        engines.extend(p.engine.split(", ").filter(|e| !e.is_empty()));
+        if p.written > 0 {
+            first = first.min(p.written);
+            last = last.max(p.written);
+        }
+        seconds += p.seconds;
+        parts += 1;
+    }
+    let list = |set: BTreeSet<&str>| match set.is_empty() {
+        true => "not recorded".to_string(),
+        false => escape(&set.into_iter().collect::<Vec<_>>().join(", ")),
+    };
+    let when = match last {
+        0 => "not recorded".to_string(),
+        _ if utc(first) == utc(last) => utc(last),
+        _ => format!("{} to {}", utc(first), utc(last)),
+    };
+    let mut h = format!(
+        "<dl class=\"meta\"><dt>trials</dt><dd>{} in {parts} parts</dd><dt>backends</dt><dd>{}</dd>\
+         <dt>compute</dt><dd>{seconds:.1} s (the batches' wall-clock time, summed)</dd>\
+         <dt>run</dt><dd>{when}</dd><dt>hosts</dt><dd>{}</dd><dt>engine</dt><dd>{} (this report: hfsweep {}, {})</dd></dl>\n",
+        data.trials(),
+        list(backends),
+        list(hosts),
+        list(engines),
+        env!("CARGO_PKG_VERSION"),
+        utc(crate::output::manifest::now()),
+    );
+    for note in &summary.notes {
+        let _ = writeln!(h, "<p class=\"note\">Note: {}</p>", escape(note));
+    }
+    h
+}
+
+/// Unix seconds as a UTC date and time, to the minute.
+fn utc(secs: u64) -> String {
+    let (days, rest) = ((secs / 86_400) as i64, secs % 86_400);
+    // Howard Hinnant's days-to-civil algorithm.
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02} {:02}:{:02} UTC",
+        rest / 3600,
+        rest % 3600 / 60
+    )
+}
+
+/// A link that downloads `text` as `name`, from the page itself.
+fn download(name: &str, text: &str) -> String {
+    use base64::Engine;
+    format!(
+        "<a download=\"{name}\" href=\"data:text/csv;base64,{}\">{name}</a>",
+        base64::engine::general_purpose::STANDARD.encode(text)
+    )
+}
+
+/// Links to the Parquet parts: relative where the page sits in the results
+/// directory, else by absolute path.
+fn parts(data: &Dataset, page: &Path) -> String {
+    let beside = page
+        .parent()
+        .and_then(|p| {
+            std::fs::canonicalize(if p.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                p
+            })
+            .ok()
+        })
+        .zip(std::fs::canonicalize(&data.dir).ok())
+        .is_some_and(|(p, d)| p == d);
+    let base = match beside {
+        true => String::new(),
+        false => {
+            let dir = std::fs::canonicalize(&data.dir).unwrap_or_else(|_| data.dir.clone());
+            format!("file://{}/", dir.display())
+        }
+    };
+    let mut h = String::new();
+    for table in [TRIALS, CURVES] {
+        let links: Vec<String> = data
+            .parts()
+            .map(|p| format!("<a href=\"{base}{table}/{0}\">{0}</a>", escape(&p.file)))
+            .collect();
+        let _ = writeln!(
+            h,
+            "<details><summary>{table}/: {} Parquet parts</summary><p class=\"parts\">{}</p></details>",
+            links.len(),
+            links.join(" ")
+        );
+    }
+    h
+}
+
+/// The report's HTML, to be written at `page`. Its script marks on the body,
+/// once it has rendered, how many figures did (`data-figures-rendered`),
+/// how long the explorer took (`data-render-ms`) and what it selects
+/// (`data-selected-cells`, `data-selected-trials`), for headless checks.
+pub fn html(data: &Dataset, page: &Path) -> anyhow::Result<String> {
+    let summary = summarize(data)?;
+    let name = &data.sweep.name;
+    let figures: Vec<Figure> = plot::figures(data, &summary, &plot::Request::default())?;
+    let mut h = String::new();
+    let _ = write!(
+        h,
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>hfsweep: {}</title>\n<style>{}</style></head>\n\
+         <body data-figures=\"{}\">\n<h1>Sweep <code>{}</code></h1>\n",
+        escape(name),
+        include_str!("../../assets/report.css"),
+        figures.len(),
+        escape(name)
+    );
+    h += &run_info(data, &summary);
+    h += "<h2>Against the paper (MODEL.md §8)</h2>\n";
+    let claims = match paper_claims(&summary, data.sweep.steps)? {
+        Ok(claims) => claims,
+        Err(why) => {
+            let _ = writeln!(
+                h,
+                "<p class=\"not-compared\">Not compared: {}.</p>",
+                escape(&why)
+            );
+            Vec::new()
+        }
+    };
+    if !claims.is_empty() {
+        h += "<table><tr><th>claim</th><th>paper</th><th>here</th><th>verdict</th></tr>\n";
+        for c in &claims {
+            let _ = writeln!(
+                h,
+                "<tr><td>{}</td><td>{}</td><td>{}</td><td class=\"verdict\">{}</td></tr>",
+                escape(c.claim),
+                escape(&c.paper),
+                escape(&c.ours),
+                c.verdict
+            );
+        }
+        h += "</table>\n";
+    }
+    let compared = if summary.control_errors.is_empty() {
+        format!("Nothing is compared: {}.", summary.control_rule)
+    } else {
+        format!(
+            "Each cell is compared with {} by Welch's t-test, Holm-adjusted across cells (★: p < 0.05).",
+            summary
+                .control_rule
+                .replace("the control group: ", "the control group, ")
+        )
+    };
+    let _ = writeln!(
+        h,
+        "<h2>Explore</h2>\n<p>Final error: the mean tracking error over the last half of each trial (rad). {} \
+         Drag along an axis to select cells (click it to clear); click a row for its trials.</p>",
+        escape(&compared)
+    );
+    h += include_str!("../../assets/report.html");
+    h += "<h2>Figures</h2>\n";
+    for f in &figures {
+        let _ = writeln!(
+            h,
+            "<figure class=\"figure\">{}<figcaption>{}</figcaption></figure>",
+            f.svg()?,
+            escape(&f.title())
+        );
+    }
+    for key in &summary.varying {
+        let _ = writeln!(
+            h,
+            "<h3>By {} (cells outside the control group pooled)</h3>",
+            escape(key)
+        );
+        h += &table(&summary.marginal(std::slice::from_ref(key), Some(BINS))?);
+    }
+    h += "<h2>Data</h2>\n<p>The numbers as CSV: ";
+    let mut links = vec![download("cells.csv", &summary.render(Format::Csv))];
+    links.extend(
+        figures
+            .iter()
+            .map(|f| download(&format!("{}.csv", f.name()), &f.csv())),
+    );
+    h += &links.join(", ");
+    h += ".</p>\n";
+    h += &parts(data, page);
+    let _ = write!(
+        h,
+        "<h2>Sweep file</h2>\n<pre>{}</pre>\n",
+        escape(&data.source)
+    );
+    // The data as JSON in the page; `</` escaped so no string ends the script.
+    let json = serde_json::to_string(&explore::data(data, &summary)?)?.replace("</", "<\\/");
+    let _ = write!(
+        h,
+        "<script type=\"application/json\" id=\"hfsweep-data\">{json}</script>\n<script>{}</script>\n</body></html>\n",
+        include_str!("../../assets/report.js")
+    );
+    Ok(h)
+}
