@@ -1,4 +1,5 @@
-// The report's explorer, over the data the page embeds (#hfsweep-data):
+// The report's explorer, over the data the page embeds (#hfsweep-data and
+// the trials' curves, #hfsweep-curves):
 // parallel coordinates of the cells whose axes brush, the learning curves of
 // the cells selected (and of one cell's trials), and a sortable, filtered,
 // paginated cell table. One selection drives all three. No libraries, no
@@ -9,7 +10,9 @@
   'use strict';
   const D = JSON.parse(document.getElementById('hfsweep-data').textContent);
   const cells = D.cells;
-  const curve = D.curves.values;
+  // Each trial's curve, its points in turn; NaN where it has none.
+  const values = JSON.parse(document.getElementById('hfsweep-curves').textContent);
+  const curve = Float32Array.from(values, v => (v === null ? NaN : v * D.curves.unit));
   const steps = D.curves.steps;
   const P = steps.length;
   const PAGE = 25;
@@ -169,7 +172,7 @@
       for (let t = c.first; t < c.first + c.trials; t++) {
         for (let j = 0; j < P; j++) {
           const v = curve[t * P + j];
-          if (v !== null) {
+          if (!Number.isNaN(v)) {
             sum[j] += v;
             sq[j] += v * v;
             n[j]++;
@@ -201,7 +204,7 @@
       const c = cells[picked];
       for (let t = c.first; t < c.first + c.trials; t++) {
         const pts = [];
-        for (let j = 0; j < P; j++) if (curve[t * P + j] !== null) pts.push([steps[j], curve[t * P + j], 0]);
+        for (let j = 0; j < P; j++) if (!Number.isNaN(curve[t * P + j])) pts.push([steps[j], curve[t * P + j], 0]);
         series.push({ name: null, colour: 'rgba(242,142,43,0.45)', points: pts, band: false, width: 1 });
       }
       series.push({ name: `cell ${cellName(c)}: its ${c.trials} trials`, colour: '#e15759', points: pooled([c]), band: true });

@@ -99,6 +99,26 @@ enum Command {
         /// The page to write [default: DIR/report.html].
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Also evaluate the paper's claims at each level of this key, each
+        /// level's cells as if run alone (see `hfsweep claims`).
+        #[arg(long, value_name = "KEY")]
+        claims_by: Option<String>,
+    },
+    /// The paper's seven claims (MODEL.md §8; their tests in docs/EXPLAIN.md)
+    /// against a results directory: each with its statistic and verdict, and
+    /// with --by, at each level of a key, each level's cells as if run alone.
+    #[command(after_long_help = "Examples:
+  hfsweep claims results/paper
+  hfsweep claims results/explain-scale --by feedback_scale --format csv")]
+    Claims {
+        /// A results directory (written by `run` or `merge`).
+        dir: PathBuf,
+        /// Evaluate the claims at each level of this key.
+        #[arg(long)]
+        by: Option<String>,
+        /// An aligned table to read, or CSV or JSON with every field.
+        #[arg(long, value_enum, default_value_t = Format::Table)]
+        format: Format,
     },
     /// Compact the parts of one or more results directories of the same sweep
     /// (e.g. a cluster's shards) into one file per table.
@@ -496,15 +516,34 @@ fn execute(command: Command) -> anyhow::Result<()> {
             }
             Ok(())
         }
-        Command::Report { dir, out } => {
+        Command::Report {
+            dir,
+            out,
+            claims_by,
+        } => {
             let out = out.unwrap_or_else(|| dir.join("report.html"));
             let data = Dataset::open(&dir)?;
             warn(&data.warnings);
-            hfsweep::output::write_file_atomic(
-                &out,
-                hfsweep::report::html(&data, &out)?.as_bytes(),
-            )?;
+            let page = hfsweep::report::html(&data, &out, claims_by.as_deref())?;
+            hfsweep::output::write_file_atomic(&out, page.as_bytes())?;
             println!("{}", out.display());
+            Ok(())
+        }
+        Command::Claims { dir, by, format } => {
+            let data = Dataset::open(&dir)?;
+            let cells = summary::summarize(&data)?;
+            warn(&cells.notes);
+            let levels = match &by {
+                Some(key) => hfsweep::report::claims_by(&cells, data.sweep.steps, key)?,
+                None => vec![(
+                    String::new(),
+                    hfsweep::report::paper_claims(&cells, data.sweep.steps)?,
+                )],
+            };
+            print!(
+                "{}",
+                hfsweep::report::render_claims(&levels, by.as_deref(), format)
+            );
             Ok(())
         }
         Command::Merge { dirs, out, force } => {

@@ -170,10 +170,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<Merged
         }
     }
 
-    let provenance = Provenance {
-        sweep_xxh3: data[0].sweep.id(),
-        backend: "merged".into(),
-    };
+    let provenance = Provenance::new(&data[0].sweep, "merged".into());
     let scratch = out.join(SCRATCH);
     let _ = std::fs::remove_dir_all(&scratch);
     let file = Manifest::part_file(None, 0);
@@ -255,6 +252,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<Merged
             .with_context(|| format!("moving {} to {}", from.display(), to.display()))?;
     }
     output::write_file_atomic(&out.join("sweep.toml"), data[0].source.as_bytes())?;
+    output::write_cells(out, sweep, &provenance)?;
     manifest.save(out)?;
     std::fs::remove_dir_all(&scratch).with_context(|| format!("removing {}", scratch.display()))?;
     drop(held);

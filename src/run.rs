@@ -511,10 +511,8 @@ pub fn run(
     let start = Instant::now();
     let out = claim.out.clone();
     let manifest = &mut claim.manifest;
-    let provenance = Provenance {
-        sweep_xxh3: sweep.id(),
-        backend: backend.name(),
-    };
+    let provenance = Provenance::new(sweep, backend.name());
+    output::write_cells(&out, sweep, &provenance)?;
     let resumed = claim.share - claim.todo.len();
     progress.start(claim.todo.len(), sweep.steps, resumed, claim.share);
     let (mut written, mut diverged, mut parts) = (resumed, 0, 0);

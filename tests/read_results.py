@@ -17,10 +17,12 @@ curves = ds.dataset(f"{out}/curves", format="parquet").to_table()
 assert trials.num_rows == n_trials, (trials.num_rows, n_trials)
 assert curves.num_rows == n_trials * n_bins, (curves.num_rows, n_trials * n_bins)
 
+category = pa.dictionary(pa.int32(), pa.string())
 expect = {
-    "trial_id": pa.uint64(), "group": pa.string(), "cell": pa.uint64(), "replicate": pa.uint32(),
+    "trial_id": pa.uint64(), "group": category, "cell": pa.uint64(), "replicate": pa.uint32(),
     "seed": pa.uint64(), "p_feedback": pa.float64(), "p_correct": pa.float64(), "smear": pa.float64(),
-    "emg_lead": pa.int64(), "tile_resolutions": pa.string(), "steps": pa.uint32(),
+    "emg_lead": pa.int64(), "tile_resolutions": pa.list_(pa.int64()),
+    "emg_gains": pa.list_(pa.float64()), "feedback_model": category, "steps": pa.uint32(),
     "final_error": pa.float64(), "diverged": pa.bool_(), "backend": pa.string(),
 }
 for name, kind in expect.items():
@@ -32,8 +34,18 @@ meta = ds.dataset(f"{out}/trials", format="parquet").schema.metadata or {}
 first = sorted(ds.dataset(f"{out}/trials", format="parquet").files)[0]
 import pyarrow.parquet as pq
 kv = pq.ParquetFile(first).metadata.metadata
-for key in [b"hfsweep.version", b"hfsweep.backend", b"hfsweep.sweep_xxh3"]:
+for key in [b"hfsweep.version", b"hfsweep.backend", b"hfsweep.sweep_xxh3", b"hfsweep.varying"]:
     assert key in kv, key
+# A list-valued parameter is a list of numbers.
+assert trials.column("tile_resolutions")[0].as_py() == [5, 8, 12, 20], trials.column("tile_resolutions")[0]
+
+# The cells table: one row per cell, its swept values, joined to the trials on `cell`.
+import pyarrow.parquet as pq
+cells = pq.read_table(f"{out}/cells.parquet")
+varying = pq.ParquetFile(f"{out}/cells.parquet").metadata.metadata[b"hfsweep.varying"].decode().split(",")
+assert cells.column_names == ["cell", "group"] + varying, (cells.column_names, varying)
+assert cells.num_rows == len(set(trials.column("cell").to_pylist())), cells.num_rows
+assert len(set(cells.column("cell").to_pylist())) == cells.num_rows
 # The sweep's text is kept once, in sweep.toml; each part names it by checksum.
 import json
 manifest = json.load(open(f"{out}/manifest.json"))
@@ -52,6 +64,12 @@ joined = con.execute(
         JOIN read_parquet('{out}/trials/*.parquet') t USING (trial_id)"""
 ).fetchone()[0]
 assert joined == n_trials * n_bins, joined
+same = con.execute(
+    f"""SELECT count(*) FROM read_parquet('{out}/trials/*.parquet') t
+        JOIN read_parquet('{out}/cells.parquet') c USING (cell)
+        WHERE t.group = c.group AND t.p_feedback = c.p_feedback"""
+).fetchone()[0]
+assert same == n_trials, same
 # Every finished trial's final error lies between the smallest and largest bin error it had.
 bad = con.execute(
     f"""SELECT count(*) FROM read_parquet('{out}/trials/*.parquet') t

@@ -36,10 +36,8 @@ fn the_report_is_one_page_with_its_figures_and_tables() {
     let points = data["curves"]["steps"].as_array().unwrap().len();
     let trials = data["trials"]["id"].as_array().unwrap().len();
     assert_eq!(trials, 249);
-    assert_eq!(
-        data["curves"]["values"].as_array().unwrap().len(),
-        trials * points
-    );
+    let curves = embedded(&page, "hfsweep-curves");
+    assert_eq!(curves.as_array().unwrap().len(), trials * points);
     assert!(
         page.contains("name = \"paper\""),
         "the sweep file is on the page"
@@ -94,8 +92,13 @@ fn the_report_is_one_page_with_its_figures_and_tables() {
 
 /// The JSON the page embeds for its explorer.
 fn explorer_data(page: &str) -> serde_json::Value {
-    let start = "<script type=\"application/json\" id=\"hfsweep-data\">";
-    let json = &page[page.find(start).expect("the explorer's data") + start.len()..];
+    embedded(page, "hfsweep-data")
+}
+
+/// The JSON of the page's script element `id`.
+fn embedded(page: &str, id: &str) -> serde_json::Value {
+    let start = format!("<script type=\"application/json\" id=\"{id}\">");
+    let json = &page[page.find(&start).expect("the explorer's data") + start.len()..];
     let json = &json[..json.find("</script>").unwrap()];
     serde_json::from_str(&json.replace("<\\/", "</")).unwrap()
 }

@@ -183,6 +183,10 @@ impl Dataset {
                 )));
             }
             for batch in part_batches {
+                let batch = match table {
+                    TRIALS => super::schema::upgrade(batch)?,
+                    _ => batch,
+                };
                 if let Some(first) = batches.first() {
                     if first.schema() != batch.schema() {
                         return Err(refuse(format!(

@@ -12,9 +12,9 @@ pub mod summary;
 
 pub use dataset::{held_trials, plural, Dataset};
 pub use manifest::FileSum;
-pub use schema::{curves_batch, curves_markdown, trials_batch, CURVES, TRIALS};
+pub use schema::{curves_batch, curves_markdown, trials_batch, CELLS, CURVES, TRIALS};
 
-use crate::sweep::InputError;
+use crate::sweep::{InputError, Sweep};
 use anyhow::Context;
 use arrow_array::{ArrayRef, RecordBatch};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
@@ -30,6 +30,18 @@ use std::path::Path;
 pub struct Provenance {
     pub sweep_xxh3: String,
     pub backend: String,
+    /// The keys the sweep varies, comma-separated.
+    pub varying: String,
+}
+
+impl Provenance {
+    pub fn new(sweep: &Sweep, backend: String) -> Provenance {
+        Provenance {
+            sweep_xxh3: sweep.id(),
+            backend,
+            varying: sweep.varying().join(","),
+        }
+    }
 }
 
 /// The key of a part's metadata that names its sweep.
@@ -45,6 +57,7 @@ fn properties(p: &Provenance) -> WriterProperties {
             kv("hfsweep.version", env!("CARGO_PKG_VERSION")),
             kv("hfsweep.backend", &p.backend),
             kv(SWEEP_KEY, &p.sweep_xxh3),
+            kv("hfsweep.varying", &p.varying),
         ]))
         .build()
 }
@@ -94,6 +107,15 @@ pub fn write_part(
     let bytes = writer.into_inner()?;
     write_file_atomic(&out.join(table).join(file), &bytes)?;
     Ok(FileSum::of(&bytes))
+}
+
+/// Writes the cells table, `cells.parquet`, atomically: the sweep's cells
+/// as they stand (a grown sweep rewrites it).
+pub fn write_cells(out: &Path, sweep: &Sweep, p: &Provenance) -> anyhow::Result<()> {
+    let batch = schema::cells_batch(sweep);
+    let mut writer = ArrowWriter::try_new(Vec::new(), batch.schema(), Some(properties(p)))?;
+    writer.write(&batch)?;
+    write_file_atomic(&out.join(CELLS), &writer.into_inner()?)
 }
 
 /// Writes a small file atomically.

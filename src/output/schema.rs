@@ -3,16 +3,51 @@
 use crate::backend::{Accumulate, TrialOutcome, COLUMNS};
 use crate::model::params::{Kind, Value, SPECS};
 use crate::sweep::{Sweep, Trial};
-use arrow_array::types::Int32Type;
+use anyhow::Context;
+use arrow_array::types::{Float64Type, Int32Type, Int64Type};
 use arrow_array::{
     Array, ArrayRef, BooleanArray, DictionaryArray, Float32Array, Float64Array, Int32Array,
-    Int64Array, RecordBatch, StringArray, UInt32Array, UInt64Array,
+    Int64Array, ListArray, RecordBatch, StringArray, UInt32Array, UInt64Array,
 };
 use arrow_schema::{DataType, Field, Schema};
 use std::sync::Arc;
 
 pub const TRIALS: &str = "trials";
 pub const CURVES: &str = "curves";
+
+/// The cells table's file, beside `trials/` and `curves/`.
+pub const CELLS: &str = "cells.parquet";
+
+/// The cells table: one row per cell of the sweep, with its key (the trials
+/// table's `cell`, to join on), its group and its value of each key the
+/// sweep varies.
+pub fn cells_batch(sweep: &Sweep) -> RecordBatch {
+    let mut fields = vec![
+        Field::new("cell", DataType::UInt64, false),
+        Field::new("group", dictionary_type(), false),
+    ];
+    let mut columns: Vec<ArrayRef> = vec![
+        Arc::new(UInt64Array::from_iter_values(
+            sweep.cells.iter().map(|c| c.key),
+        )),
+        Arc::new(dictionary(
+            sweep
+                .cells
+                .iter()
+                .map(|c| sweep.groups[c.group].name.as_str()),
+        )),
+    ];
+    for name in sweep.varying() {
+        let i = SPECS
+            .iter()
+            .position(|s| s.name == name)
+            .expect("a parameter");
+        let (ty, column) = param_column(SPECS[i].kind, sweep.cells.iter().map(|c| &c.values[i]));
+        fields.push(Field::new(name, ty, false));
+        columns.push(column);
+    }
+    RecordBatch::try_new(Arc::new(Schema::new(fields)), columns).expect("columns match the schema")
+}
 
 /// The trials table: one row per trial.
 pub fn trials_batch(
@@ -23,7 +58,7 @@ pub fn trials_batch(
 ) -> RecordBatch {
     let mut fields = vec![
         Field::new("trial_id", DataType::UInt64, false),
-        Field::new("group", DataType::Utf8, false),
+        Field::new("group", dictionary_type(), false),
         Field::new("cell", DataType::UInt64, false),
         Field::new("replicate", DataType::UInt32, false),
         Field::new("seed", DataType::UInt64, false),
@@ -33,7 +68,7 @@ pub fn trials_batch(
         Arc::new(UInt64Array::from_iter_values(
             trials.iter().map(|t| t.trial_id),
         )),
-        Arc::new(StringArray::from_iter_values(
+        Arc::new(dictionary(
             trials
                 .iter()
                 .map(|t| sweep.groups[cell(t).group].name.as_str()),
@@ -87,15 +122,99 @@ fn param_column<'a>(kind: Kind, values: impl Iterator<Item = &'a Value>) -> (Dat
             DataType::Int64,
             Arc::new(Int64Array::from_iter_values(values.map(int))),
         ),
-        Kind::RealList | Kind::IntList => (
-            DataType::Utf8,
-            Arc::new(StringArray::from_iter_values(values.map(|v| v.to_string()))),
-        ),
+        Kind::RealList => {
+            let lists = values.map(|v| match v {
+                Value::RealList(xs) => Some(xs.iter().map(|&x| Some(x)).collect::<Vec<_>>()),
+                other => unreachable!("checked kind: {other:?}"),
+            });
+            let column = ListArray::from_iter_primitive::<Float64Type, _, _>(lists);
+            (column.data_type().clone(), Arc::new(column))
+        }
+        Kind::IntList => {
+            let lists = values.map(|v| match v {
+                Value::IntList(xs) => Some(xs.iter().map(|&x| Some(x)).collect::<Vec<_>>()),
+                other => unreachable!("checked kind: {other:?}"),
+            });
+            let column = ListArray::from_iter_primitive::<Int64Type, _, _>(lists);
+            (column.data_type().clone(), Arc::new(column))
+        }
         Kind::Choice => {
-            let column: DictionaryArray<Int32Type> = values.map(choice).map(Some).collect();
+            let column = dictionary(values.map(choice));
             (column.data_type().clone(), Arc::new(column))
         }
     }
+}
+
+/// Strings stored once each, as pandas' categoricals and duckdb's enums are.
+fn dictionary<'a>(values: impl Iterator<Item = &'a str>) -> DictionaryArray<Int32Type> {
+    values.map(Some).collect()
+}
+
+fn dictionary_type() -> DataType {
+    DataType::Dictionary(Box::new(DataType::Int32), Box::new(DataType::Utf8))
+}
+
+/// A trials batch in today's columns, from a part an earlier version wrote
+/// (the values are the same; only how they are stored changed): `group` as
+/// text, list-valued parameters as text, or a parameter added since (its
+/// trials ran at its default) missing.
+pub(crate) fn upgrade(batch: RecordBatch) -> anyhow::Result<RecordBatch> {
+    let mut fields = Vec::new();
+    let mut columns: Vec<ArrayRef> = Vec::new();
+    let text = |name: &str| crate::output::summary::text_column(&batch, name);
+    for field in batch.schema().fields() {
+        let name = field.name().as_str();
+        let column = batch.column_by_name(name).expect("a field of the batch");
+        let spec = SPECS.iter().find(|s| s.name == name);
+        let stale = column.data_type() == &DataType::Utf8;
+        let (ty, column) = match (name, spec) {
+            ("group", _) if stale => {
+                let names = text(name)?;
+                let column = dictionary(names.iter().map(String::as_str));
+                (dictionary_type(), Arc::new(column) as ArrayRef)
+            }
+            (_, Some(spec)) if stale && matches!(spec.kind, Kind::RealList | Kind::IntList) => {
+                let values = text(name)?
+                    .iter()
+                    .map(|t| list_value(spec.kind, t))
+                    .collect::<anyhow::Result<Vec<_>>>()?;
+                param_column(spec.kind, values.iter())
+            }
+            _ => (field.data_type().clone(), column.clone()),
+        };
+        fields.push(Field::new(name, ty, field.is_nullable()));
+        columns.push(column);
+        // A parameter the part predates goes where today's table has it.
+        if let Some(i) = SPECS.iter().position(|s| s.name == name) {
+            for later in SPECS[i + 1..]
+                .iter()
+                .take_while(|s| batch.column_by_name(s.name).is_none())
+            {
+                let default = vec![later.default_value(); batch.num_rows()];
+                let (ty, column) = param_column(later.kind, default.iter());
+                fields.push(Field::new(later.name, ty, false));
+                columns.push(column);
+            }
+        }
+    }
+    Ok(RecordBatch::try_new(
+        Arc::new(Schema::new(fields)),
+        columns,
+    )?)
+}
+
+/// A list-valued parameter from its old text form, `[a, b]`.
+fn list_value(kind: Kind, text: &str) -> anyhow::Result<Value> {
+    let inner = text
+        .trim()
+        .strip_prefix('[')
+        .and_then(|t| t.strip_suffix(']'));
+    let inner = inner.with_context(|| format!("`{text}` is not a list"))?;
+    let items = inner.split(',').map(str::trim).filter(|t| !t.is_empty());
+    Ok(match kind {
+        Kind::RealList => Value::RealList(items.map(str::parse).collect::<Result<_, _>>()?),
+        _ => Value::IntList(items.map(str::parse).collect::<Result<_, _>>()?),
+    })
 }
 
 /// The curves table: long format, one row per trial and bin; after
@@ -189,6 +308,52 @@ fn int(v: &Value) -> i64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A part as versions before list columns, a dictionary `group` and
+    /// `feedback_model` wrote it reads as today's.
+    #[test]
+    fn an_earlier_versions_part_upgrades_to_todays_columns() {
+        let text = "name = \"u\"\nseed = 1\nsteps = 10\n[[group]]\nname = \"g\"\nreplicates = 2\nsmear = [0.1, 0.2]\n";
+        let sweep = Sweep::parse(text, "u.toml").unwrap();
+        let outcome = TrialOutcome {
+            final_error: Some(0.25),
+            diverged: false,
+            steps_run: 10,
+            bins: Vec::new(),
+        };
+        let today = trials_batch(
+            &sweep,
+            &sweep.trials,
+            &vec![outcome; sweep.trials.len()],
+            "cpu",
+        );
+        let (mut fields, mut columns) = (Vec::new(), Vec::new());
+        for (field, column) in today.schema().fields().iter().zip(today.columns()) {
+            let name = field.name().as_str();
+            let old: ArrayRef = match name {
+                "feedback_model" => continue,
+                "group" | "tile_resolutions" | "emg_gains" => {
+                    let text = crate::output::summary::text_column(&today, name).unwrap();
+                    Arc::new(StringArray::from(text))
+                }
+                _ => column.clone(),
+            };
+            fields.push(Field::new(
+                name,
+                old.data_type().clone(),
+                field.is_nullable(),
+            ));
+            columns.push(old);
+        }
+        let old = RecordBatch::try_new(Arc::new(Schema::new(fields)), columns).unwrap();
+        assert_ne!(old.schema(), today.schema());
+        assert_eq!(upgrade(old).unwrap(), today);
+        assert_eq!(
+            upgrade(today.clone()).unwrap(),
+            today,
+            "today's parts stay as they are"
+        );
+    }
 
     #[test]
     fn a_choice_is_a_dictionary_of_its_names() {

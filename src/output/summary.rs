@@ -12,8 +12,8 @@ use anyhow::bail;
 use anyhow::Context;
 use arrow_array::types::Int32Type;
 use arrow_array::{
-    Array, BooleanArray, DictionaryArray, Float64Array, Int64Array, RecordBatch, StringArray,
-    UInt64Array,
+    Array, BooleanArray, DictionaryArray, Float64Array, Int64Array, ListArray, RecordBatch,
+    StringArray, UInt64Array,
 };
 use std::collections::BTreeMap;
 
@@ -97,27 +97,31 @@ pub fn summarize(data: &Dataset) -> anyhow::Result<Summary> {
     for batch in &batches {
         let cell: &UInt64Array = column(batch, TRIALS, "cell")?;
         let trial_id: &UInt64Array = column(batch, TRIALS, "trial_id")?;
-        let group: &StringArray = column(batch, TRIALS, "group")?;
+        let group = named(batch, TRIALS, "group")?;
         let final_error: &Float64Array = column(batch, TRIALS, "final_error")?;
         let diverged: &BooleanArray = column(batch, TRIALS, "diverged")?;
         let backend: &StringArray = column(batch, TRIALS, "backend")?;
-        // A parameter added after the directory was written ran at its
-        // default, which is what its trials computed.
-        let params: Vec<Vec<String>> = SPECS
+        let params = SPECS
             .iter()
-            .map(|s| match batch.column_by_name(s.name) {
-                Some(_) => text_column(batch, s.name),
-                None => Ok(vec![s.default_value().to_string(); batch.num_rows()]),
-            })
-            .collect::<anyhow::Result<_>>()?;
+            .map(|s| named(batch, TRIALS, s.name))
+            .collect::<anyhow::Result<Vec<_>>>()?;
         for r in 0..batch.num_rows() {
-            let values: Vec<String> = params.iter().map(|col| col[r].clone()).collect();
-            for (set, v) in distinct.iter_mut().zip(&values) {
-                set.insert(v.clone());
-            }
-            let entry = rows
-                .entry(cell.value(r))
-                .or_insert_with(|| CellSummary::empty(cell.value(r), group.value(r), values));
+            // A cell's trials share its values: read them at its first.
+            let entry = match rows.entry(cell.value(r)) {
+                std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
+                std::collections::btree_map::Entry::Vacant(e) => {
+                    let values: Vec<String> = SPECS
+                        .iter()
+                        .zip(&params)
+                        .map(|(s, col)| text_value(col.as_ref(), s.name, r))
+                        .collect::<anyhow::Result<_>>()?;
+                    for (set, v) in distinct.iter_mut().zip(&values) {
+                        set.insert(v.clone());
+                    }
+                    let group = text_value(group.as_ref(), "group", r)?;
+                    e.insert(CellSummary::empty(cell.value(r), &group, values))
+                }
+            };
             entry.trials.push(trial_id.value(r));
             *backends.entry(backend.value(r).to_string()).or_default() += 1;
             if diverged.value(r) || final_error.is_null(r) {
@@ -348,26 +352,37 @@ pub fn mean_sem(xs: &[f64]) -> (Option<f64>, Option<f64>) {
     (Some(mean), Some((var / n).sqrt()))
 }
 
+/// A parameter's (or `group`'s) column as text, one string per row.
 pub(crate) fn text_column(batch: &RecordBatch, name: &str) -> anyhow::Result<Vec<String>> {
     let col = named(batch, TRIALS, name)?;
+    (0..col.len())
+        .map(|r| text_value(col.as_ref(), name, r))
+        .collect()
+}
+
+/// Row `r` of column `name` as text, as `Value` prints it (`[a, b]` for a
+/// list).
+pub(crate) fn text_value(col: &dyn Array, name: &str, r: usize) -> anyhow::Result<String> {
     let any = col.as_any();
     if let Some(a) = any.downcast_ref::<Float64Array>() {
-        Ok(a.values().iter().map(|v| v.to_string()).collect())
+        Ok(a.value(r).to_string())
     } else if let Some(a) = any.downcast_ref::<Int64Array>() {
-        Ok(a.values().iter().map(|v| v.to_string()).collect())
+        Ok(a.value(r).to_string())
     } else if let Some(a) = any.downcast_ref::<StringArray>() {
-        Ok((0..a.len()).map(|i| a.value(i).to_string()).collect())
+        Ok(a.value(r).to_string())
+    } else if let Some(a) = any.downcast_ref::<ListArray>() {
+        let item = a.value(r);
+        let items: Vec<String> = (0..item.len())
+            .map(|i| text_value(item.as_ref(), name, i))
+            .collect::<anyhow::Result<_>>()?;
+        Ok(format!("[{}]", items.join(", ")))
     } else if let Some(a) = any.downcast_ref::<DictionaryArray<Int32Type>>() {
-        // A choice parameter's column.
+        // A choice parameter's column, or `group`.
         let names = a.values().as_any().downcast_ref::<StringArray>();
         let names = names.with_context(|| {
             format!("the {TRIALS} table's column `{name}` is a dictionary of other than strings")
         })?;
-        Ok(a.keys()
-            .values()
-            .iter()
-            .map(|&k| names.value(k as usize).to_string())
-            .collect())
+        Ok(names.value(a.keys().value(r) as usize).to_string())
     } else {
         bail!(
             "the {TRIALS} table's column `{name}` has type {}, not the one hfsweep writes",
@@ -406,6 +421,51 @@ impl Summary {
                 "{flag}: `{key}` is not a parameter; the parameters that vary in this sweep are: {}",
                 self.varying.join(", ")
             ))
+        })
+    }
+
+    /// The levels of parameter `key` among the cells outside the control
+    /// group, in order.
+    pub fn levels(&self, key: &str) -> Result<Vec<String>, InputError> {
+        let i = self.parameter("--by", key)?;
+        let outside = self.cells.iter().filter(|c| !c.control);
+        let mut levels: Vec<String> = outside.map(|c| c.values[i].clone()).collect();
+        levels.sort_by(|a, b| match (a.parse::<f64>(), b.parse::<f64>()) {
+            (Ok(p), Ok(q)) => p.total_cmp(&q),
+            _ => a.cmp(b),
+        });
+        levels.dedup();
+        Ok(levels)
+    }
+
+    /// The sweep's cells at one level of parameter `key`, as if they had
+    /// been run alone: compared again with the control cells at that level,
+    /// or with the whole control group where it has none there (a control
+    /// group that does not vary `key`).
+    pub fn at(&self, key: &str, level: &str) -> Result<Summary, InputError> {
+        let i = self.parameter("--by", key)?;
+        let control_here = self.cells.iter().any(|c| c.control && c.values[i] == level);
+        let mut cells: Vec<CellSummary> = self
+            .cells
+            .iter()
+            .filter(|c| c.values[i] == level || (c.control && !control_here))
+            .cloned()
+            .collect();
+        for c in &mut cells {
+            (c.vs_control, c.p_welch, c.p_holm) = (None, None, None);
+        }
+        let control_errors: Vec<f64> = cells
+            .iter()
+            .filter(|c| c.control)
+            .flat_map(|c| c.errors.iter().copied())
+            .collect();
+        compare(&mut cells, &control_errors);
+        Ok(Summary {
+            varying: self.varying.clone(),
+            cells,
+            control_errors,
+            control_rule: self.control_rule.clone(),
+            notes: self.notes.clone(),
         })
     }
 
@@ -626,7 +686,7 @@ impl Field {
     }
 }
 
-pub(super) fn csv_field(s: &str) -> String {
+pub(crate) fn csv_field(s: &str) -> String {
     if s.contains([',', '"', '\n']) {
         format!("\"{}\"", s.replace('"', "\"\""))
     } else {

@@ -139,7 +139,11 @@ impl Figure {
 
     pub fn title(&self) -> String {
         match self {
-            Figure::Factors { paper, panels, .. } => {
+            Figure::Factors {
+                paper,
+                panels,
+                control,
+            } => {
                 let what = if *paper {
                     "feedback parameter"
                 } else {
@@ -150,7 +154,12 @@ impl Figure {
                 } else {
                     ""
                 };
-                format!("Final tracking error by {what} (mean ± SEM; band: control{dots})")
+                let band = if control.is_some() {
+                    "; band: control"
+                } else {
+                    ""
+                };
+                format!("Final tracking error by {what} (mean ± SEM{band}{dots})")
             }
             Figure::Curves { .. } => "Learning curves: tracking error per bin (mean ± SEM)".into(),
             Figure::Heatmap { x, y, cells } => {

@@ -2,16 +2,22 @@
 //! reported numbers beside ours, with a verdict per claim.
 
 use crate::output::stats::welch;
-use crate::output::summary::{CellSummary, Summary};
+use crate::output::summary::{csv_field, CellSummary, Format, Summary};
 use crate::plot::FACTORS;
 
 /// One of the paper's claims with our numbers and whether they agree.
 #[derive(Clone, Debug)]
 pub struct Claim {
+    /// A short name for tables and files: `control`, `best`, `helps`,
+    /// `worst`, `p_feedback`, `p_correct`, `smear`.
+    pub key: &'static str,
     pub claim: &'static str,
     pub paper: String,
     pub ours: String,
     pub verdict: &'static str,
+    pub holds: bool,
+    /// The number the verdict rests on (docs/EXPLAIN.md states each).
+    pub statistic: f64,
 }
 
 fn pm(c: &CellSummary) -> String {
@@ -24,13 +30,13 @@ fn pm(c: &CellSummary) -> String {
 
 /// Whether a mean ± SEM lies within two combined standard errors of the
 /// paper's mean ± SEM.
-fn agrees(c: &CellSummary, paper: (f64, f64)) -> &'static str {
+fn agrees(c: &CellSummary, paper: (f64, f64)) -> (&'static str, bool) {
     match (c.mean, c.sem) {
         (Some(m), Some(s)) if (m - paper.0).abs() <= 2.0 * (s * s + paper.1 * paper.1).sqrt() => {
-            "agrees (within 2 combined SE)"
+            ("agrees (within 2 combined SE)", true)
         }
-        (Some(_), _) => "differs",
-        _ => "no data",
+        (Some(_), _) => ("differs", false),
+        _ => ("no data", false),
     }
 }
 
@@ -83,11 +89,15 @@ pub fn paper_claims(summary: &Summary, steps: u32) -> anyhow::Result<Result<Vec<
         ));
     }
     let mut claims = Vec::new();
+    let (verdict, holds) = agrees(&pooled, (0.22, 0.02));
     claims.push(Claim {
+        key: "control",
         claim: "control group (no feedback)",
         paper: "0.22 ± 0.02 (n = 60)".into(),
         ours: pm(&pooled),
-        verdict: agrees(&pooled, (0.22, 0.02)),
+        verdict,
+        holds,
+        statistic: pooled.mean.unwrap_or(f64::NAN),
     });
     let feedback: Vec<&CellSummary> = summary
         .cells
@@ -95,7 +105,9 @@ pub fn paper_claims(summary: &Summary, steps: u32) -> anyhow::Result<Result<Vec<
         .filter(|c| c.p_welch.is_some())
         .collect();
     if let Some((best, held_out)) = best_held_out(&feedback) {
+        let (verdict, holds) = agrees(&held_out, (0.12, 0.01));
         claims.push(Claim {
+            key: "best",
             claim: "best feedback condition",
             paper: "0.12 ± 0.01 (n = 7)".into(),
             ours: format!(
@@ -103,13 +115,16 @@ pub fn paper_claims(summary: &Summary, steps: u32) -> anyhow::Result<Result<Vec<
                 pm(&held_out),
                 cell_name(best)
             ),
-            verdict: agrees(&held_out, (0.12, 0.01)),
+            verdict,
+            holds,
+            statistic: held_out.mean.unwrap_or(f64::NAN),
         });
         let control = summary.control();
         let difference = held_out.mean.zip(pooled.mean).map(|(b, c)| b - c);
         let p = welch(&held_out.errors, &control).map(|(_, _, p)| p);
         let helps = difference.is_some_and(|d| d < 0.0) && p.is_some_and(|p| p < 0.05);
         claims.push(Claim {
+            key: "helps",
             claim: "feedback helps: the best condition below the control group",
             paper: "0.12 against 0.22".into(),
             ours: format!(
@@ -122,6 +137,8 @@ pub fn paper_claims(summary: &Summary, steps: u32) -> anyhow::Result<Result<Vec<
             } else {
                 "not reproduced"
             },
+            holds: helps,
+            statistic: difference.unwrap_or(f64::NAN),
         });
     }
     let paper_worst = feedback.iter().find(|c| {
@@ -135,7 +152,10 @@ pub fn paper_claims(summary: &Summary, steps: u32) -> anyhow::Result<Result<Vec<
     });
     if let (Some(pw), Some(worst)) = (paper_worst, feedback.iter().max_by(|a, b| by_mean(a, b))) {
         let same = pw.cell == worst.cell;
+        // Its place from the worst: 1 where it is the worst.
+        let rank = 1 + feedback.iter().filter(|c| by_mean(c, pw).is_gt()).count();
         claims.push(Claim {
+            key: "worst",
             claim: "worst condition: P(feedback) 0.09, P(correct) 0.9, smear 0.9",
             paper: "0.38 ± 0.18 (n = 4), the worst".into(),
             ours: format!(
@@ -149,39 +169,61 @@ pub fn paper_claims(summary: &Summary, steps: u32) -> anyhow::Result<Result<Vec<
             } else {
                 "not reproduced: not our worst"
             },
+            holds: same,
+            statistic: rank as f64,
         });
     }
-    let direction =
-        |factor: &str, claim: &'static str, paper: &str, want: Shape| -> anyhow::Result<Claim> {
-            let levels = summary.marginal(&[factor.to_string()], None)?;
-            let means: Vec<String> = levels
-                .cells
-                .iter()
-                .map(|c| format!("{} → {:.4}", c.params[factor], c.mean.unwrap_or(f64::NAN)))
-                .collect();
-            let (first, last) = (&levels.cells[0], &levels.cells[levels.cells.len() - 1]);
-            let p = welch(&first.errors, &last.errors).map_or(f64::NAN, |(_, _, p)| p);
-            let lowest = levels
-                .cells
-                .iter()
-                .enumerate()
-                .min_by(|a, b| by_mean(a.1, b.1))
-                .map_or(0, |(i, _)| i);
-            let ok = match want {
-                Shape::LowestBest => lowest == 0,
-                Shape::Flat => p > 0.05,
-                Shape::MiddleBest => lowest > 0 && lowest + 1 < levels.cells.len(),
-            };
-            Ok(Claim {
-                claim,
-                paper: paper.into(),
-                ours: format!(
-                    "{} (lowest vs highest level: Welch p = {p:.2e})",
-                    means.join(", ")
-                ),
-                verdict: if ok { "reproduced" } else { "not reproduced" },
-            })
+    let direction = |factor: &'static str,
+                     claim: &'static str,
+                     paper: &str,
+                     want: Shape|
+     -> anyhow::Result<Claim> {
+        let levels = summary.marginal(&[factor.to_string()], None)?;
+        let means: Vec<String> = levels
+            .cells
+            .iter()
+            .map(|c| format!("{} → {:.4}", c.params[factor], c.mean.unwrap_or(f64::NAN)))
+            .collect();
+        let (first, last) = (&levels.cells[0], &levels.cells[levels.cells.len() - 1]);
+        let p = welch(&first.errors, &last.errors).map_or(f64::NAN, |(_, _, p)| p);
+        let lowest = levels
+            .cells
+            .iter()
+            .enumerate()
+            .min_by(|a, b| by_mean(a.1, b.1))
+            .map_or(0, |(i, _)| i);
+        let ok = match want {
+            Shape::LowestBest => lowest == 0,
+            Shape::Flat => p > 0.05,
+            Shape::MiddleBest => lowest > 0 && lowest + 1 < levels.cells.len(),
         };
+        // The lowest level's mean less the best other's (< 0: lowest
+        // best); the p-value; the best inner level's mean less the
+        // better end's (< 0: middle best).
+        let mean = |c: &CellSummary| c.mean.unwrap_or(f64::NAN);
+        let best_of = |cs: &[CellSummary]| cs.iter().map(mean).fold(f64::INFINITY, f64::min);
+        let n = levels.cells.len();
+        let statistic = match want {
+            Shape::LowestBest => mean(first) - best_of(&levels.cells[1..]),
+            Shape::Flat => p,
+            Shape::MiddleBest if n > 2 => {
+                best_of(&levels.cells[1..n - 1]) - mean(first).min(mean(last))
+            }
+            Shape::MiddleBest => f64::NAN,
+        };
+        Ok(Claim {
+            key: factor,
+            claim,
+            paper: paper.into(),
+            ours: format!(
+                "{} (lowest vs highest level: Welch p = {p:.2e})",
+                means.join(", ")
+            ),
+            verdict: if ok { "reproduced" } else { "not reproduced" },
+            holds: ok,
+            statistic,
+        })
+    };
     claims.push(direction(
         "p_feedback",
         "effect of P(feedback)",
@@ -221,4 +263,106 @@ fn cell_name(c: &CellSummary) -> String {
         .map(|(k, v)| format!("{k} = {v}"))
         .collect::<Vec<_>>()
         .join(", ")
+}
+
+/// The claims at each level of `key`, each level's cells as if run alone
+/// (`Summary::at`); a level where they do not apply says why.
+pub fn claims_by(
+    summary: &Summary,
+    steps: u32,
+    key: &str,
+) -> anyhow::Result<Vec<(String, Result<Vec<Claim>, String>)>> {
+    summary
+        .levels(key)?
+        .into_iter()
+        .map(|level| {
+            let claims = paper_claims(&summary.at(key, &level)?, steps)?;
+            Ok((level, claims))
+        })
+        .collect()
+}
+
+/// The claims of each level (one level, "", without `--by`) in `format`:
+/// the terminal table short, CSV and JSON with every field.
+pub fn render(
+    levels: &[(String, Result<Vec<Claim>, String>)],
+    by: Option<&str>,
+    format: Format,
+) -> String {
+    let mut header: Vec<&str> = by.into_iter().collect();
+    header.extend(["claim", "holds", "statistic", "verdict", "paper", "ours"]);
+    let mut rows: Vec<Vec<String>> = Vec::new();
+    for (level, claims) in levels {
+        let lead: Vec<String> = by.map(|_| level.clone()).into_iter().collect();
+        match claims {
+            Ok(claims) => rows.extend(claims.iter().map(|c| {
+                let mut row = lead.clone();
+                row.extend([
+                    c.key.to_string(),
+                    c.holds.to_string(),
+                    c.statistic.to_string(),
+                    c.verdict.to_string(),
+                    c.paper.clone(),
+                    c.ours.clone(),
+                ]);
+                row
+            })),
+            Err(why) => {
+                let mut row = lead.clone();
+                row.extend(["", "", "", &format!("not compared: {why}"), "", ""].map(String::from));
+                rows.push(row);
+            }
+        }
+    }
+    match format {
+        Format::Table => {
+            // Level, claim, holds, statistic and verdict: the rest is long.
+            let keep = header.len() - 2;
+            let mut table = vec![header[..keep]
+                .iter()
+                .map(|h| h.to_string())
+                .collect::<Vec<_>>()];
+            table.extend(rows.iter().map(|r| {
+                let mut r = r[..keep].to_vec();
+                let s = keep - 2;
+                if let Ok(x) = r[s].parse::<f64>() {
+                    r[s] = match x.abs() {
+                        a if a != 0.0 && a < 1e-3 => format!("{x:.2e}"),
+                        _ => format!("{x:.4}"),
+                    };
+                }
+                r
+            }));
+            crate::table::aligned(&table, &[0, 1, keep - 1], "")
+        }
+        Format::Csv => {
+            let mut out = header.join(",") + "\n";
+            for r in &rows {
+                out += &r.iter().map(|f| csv_field(f)).collect::<Vec<_>>().join(",");
+                out += "\n";
+            }
+            out
+        }
+        Format::Json => {
+            let objects: Vec<serde_json::Value> = rows
+                .iter()
+                .map(|r| {
+                    let fields = header.iter().zip(r).map(|(h, f)| {
+                        let value = match *h {
+                            "holds" if !f.is_empty() => serde_json::json!(f == "true"),
+                            "statistic" => f
+                                .parse::<f64>()
+                                .ok()
+                                .filter(|x| x.is_finite())
+                                .map_or(serde_json::Value::Null, |x| serde_json::json!(x)),
+                            _ => serde_json::json!(f),
+                        };
+                        (h.to_string(), value)
+                    });
+                    serde_json::Value::Object(fields.collect())
+                })
+                .collect();
+            serde_json::to_string_pretty(&objects).expect("JSON of strings and numbers") + "\n"
+        }
+    }
 }

@@ -9,15 +9,18 @@ use crate::plot::log_scale;
 use arrow_array::{Array, BooleanArray, Float32Array, Float64Array, UInt32Array, UInt64Array};
 use serde_json::{json, Value};
 use std::collections::{BTreeSet, HashMap};
+use std::fmt::Write;
 
 /// About how many curve points the page holds; a trial keeps at least
 /// `MIN_POINTS` of its bins.
 const POINTS: usize = 1_000_000;
 const MIN_POINTS: usize = 8;
 
-/// The explorer's data as JSON. The trials are in the cells' order, each
-/// cell's contiguous from its `first`.
-pub fn data(data: &Dataset, summary: &Summary) -> anyhow::Result<Value> {
+/// The explorer's data as JSON, and apart from it the trials' curves as one
+/// JSON array, trial by trial, `curves.steps` points each, in units of
+/// `curves.unit` rad (null where a trial has no point). The trials are in
+/// the cells' order, each cell's contiguous from its `first`.
+pub fn data(data: &Dataset, summary: &Summary) -> anyhow::Result<(Value, String)> {
     let non_control = || summary.cells.iter().filter(|c| !c.control);
     let mut keys: Vec<Value> = Vec::new();
     for key in &summary.varying {
@@ -96,24 +99,37 @@ pub fn data(data: &Dataset, summary: &Summary) -> anyhow::Result<Value> {
     // Point j pools bins [j·bins/points, (j + 1)·bins/points), at the last one's end.
     let run = |j: usize| (j * bins / points)..((j + 1) * bins / points);
     let steps: Vec<u32> = (0..points).map(|j| ends[run(j).end - 1]).collect();
-    let mut values: Vec<Option<f32>> = Vec::with_capacity(order.len() * points);
+    // In units of 1e-4 rad, as integers: the page's figures need no finer,
+    // and five digits a number keep a dense sweep's page small.
+    // A JSON array written directly: a million numbers as JSON values
+    // would cost more than the rest of the report.
+    let mut values = String::with_capacity(order.len() * points * 6 + 2);
+    values.push('[');
     for row in grid.chunks(bins.max(1)).take(order.len()) {
         for j in 0..points {
-            let finite: Vec<f32> = row[run(j)]
-                .iter()
-                .copied()
-                .filter(|e| e.is_finite())
-                .collect();
-            let mean = finite.iter().sum::<f32>() / finite.len() as f32;
-            // Four decimals of a radian: the page's figures need no more.
-            values.push((!finite.is_empty()).then(|| (mean * 1e4).round() / 1e4));
+            let (mut sum, mut n) = (0.0, 0);
+            for &e in row[run(j)].iter().filter(|e| e.is_finite()) {
+                sum += f64::from(e);
+                n += 1;
+            }
+            if values.len() > 1 {
+                values.push(',');
+            }
+            match n {
+                0 => values.push_str("null"),
+                _ => {
+                    let _ = write!(values, "{}", (sum / n as f64 * 1e4).round() as i64);
+                }
+            }
         }
     }
-    Ok(json!({
+    values.push(']');
+    let meta = json!({
         "keys": keys,
         "cells": cells,
         "trials": trials,
-        "curves": { "steps": steps, "values": values },
+        "curves": { "steps": steps, "unit": 1e-4 },
         "bins": bins,
-    }))
+    });
+    Ok((meta, values))
 }

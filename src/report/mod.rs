@@ -11,7 +11,7 @@ mod explore;
 use crate::output::summary::{summarize, Format, Summary, BINS};
 use crate::output::{Dataset, CURVES, TRIALS};
 use crate::plot::{self, Figure};
-use claims::paper_claims;
+pub use claims::{claims_by, paper_claims, render as render_claims, Claim};
 use std::collections::BTreeSet;
 use std::fmt::Write;
 use std::path::Path;
@@ -99,6 +99,53 @@ fn utc(secs: u64) -> String {
     )
 }
 
+/// The claims (rows) at each level of `key` (columns): ✓ where one holds,
+/// ✗ where not, with its statistic; hover for our numbers.
+fn claims_matrix(levels: &[(String, Result<Vec<Claim>, String>)], key: &str) -> String {
+    let mut h = format!(
+        "<h3>The claims by {}</h3>\n<table><tr><th>claim</th>",
+        escape(key)
+    );
+    for (level, _) in levels {
+        let _ = write!(h, "<th>{} = {}</th>", escape(key), escape(level));
+    }
+    h += "</tr>\n";
+    let names: Vec<&'static str> = levels
+        .iter()
+        .find_map(|(_, c)| c.as_ref().ok())
+        .map(|c| c.iter().map(|c| c.claim).collect())
+        .unwrap_or_default();
+    for name in names {
+        let _ = write!(h, "<tr><td>{}</td>", escape(name));
+        for (_, claims) in levels {
+            match claims
+                .as_ref()
+                .map(|cs| cs.iter().find(|c| c.claim == name))
+            {
+                Ok(Some(c)) => {
+                    let _ = write!(
+                        h,
+                        "<td class=\"verdict-by\" title=\"{}\">{} {:.3}</td>",
+                        escape(&c.ours).replace('"', "&quot;"),
+                        if c.holds { "✓" } else { "✗" },
+                        c.statistic
+                    );
+                }
+                Ok(None) => h += "<td>—</td>",
+                Err(why) => {
+                    let _ = write!(
+                        h,
+                        "<td title=\"{}\">n/a</td>",
+                        escape(why).replace('"', "&quot;")
+                    );
+                }
+            }
+        }
+        h += "</tr>\n";
+    }
+    h + "</table>\n"
+}
+
 /// A link that downloads `text` as `name`, from the page itself.
 fn download(name: &str, text: &str) -> String {
     use base64::Engine;
@@ -150,7 +197,8 @@ fn parts(data: &Dataset, page: &Path) -> String {
 /// once it has rendered, how many figures did (`data-figures-rendered`),
 /// how long the explorer took (`data-render-ms`) and what it selects
 /// (`data-selected-cells`, `data-selected-trials`), for headless checks.
-pub fn html(data: &Dataset, page: &Path) -> anyhow::Result<String> {
+/// With `claims_by`, the claims at each level of that key too.
+pub fn html(data: &Dataset, page: &Path, claims_by: Option<&str>) -> anyhow::Result<String> {
     let summary = summarize(data)?;
     let name = &data.sweep.name;
     let figures: Vec<Figure> = plot::figures(data, &summary, &plot::Request::default())?;
@@ -190,6 +238,9 @@ pub fn html(data: &Dataset, page: &Path) -> anyhow::Result<String> {
             );
         }
         h += "</table>\n";
+    }
+    if let Some(key) = claims_by {
+        h += &claims_matrix(&claims::claims_by(&summary, data.sweep.steps, key)?, key);
     }
     let compared = if summary.control_errors.is_empty() {
         format!("Nothing is compared: {}.", summary.control_rule)
@@ -241,10 +292,12 @@ pub fn html(data: &Dataset, page: &Path) -> anyhow::Result<String> {
         escape(&data.source)
     );
     // The data as JSON in the page; `</` escaped so no string ends the script.
-    let json = serde_json::to_string(&explore::data(data, &summary)?)?.replace("</", "<\\/");
+    let (json, curves) = explore::data(data, &summary)?;
+    let json = serde_json::to_string(&json)?.replace("</", "<\\/");
     let _ = write!(
         h,
-        "<script type=\"application/json\" id=\"hfsweep-data\">{json}</script>\n<script>{}</script>\n</body></html>\n",
+        "<script type=\"application/json\" id=\"hfsweep-data\">{json}</script>\n\
+         <script type=\"application/json\" id=\"hfsweep-curves\">{curves}</script>\n<script>{}</script>\n</body></html>\n",
         include_str!("../../assets/report.js")
     );
     Ok(h)

@@ -8,7 +8,7 @@ mod identity;
 
 pub use file::InputError;
 
-use crate::model::params::{Params, Value};
+use crate::model::params::{Params, Value, SPECS};
 use crate::model::rng::trial_seed;
 use crate::model::tiles::Layout;
 use crate::model::Model;
@@ -92,6 +92,19 @@ pub struct Sweep {
 }
 
 impl Sweep {
+    /// The parameters whose value differs between cells, in registry order.
+    pub fn varying(&self) -> Vec<&'static str> {
+        SPECS
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| {
+                let first = self.cells.first().map(|c| &c.values[*i]);
+                self.cells.iter().any(|c| Some(&c.values[*i]) != first)
+            })
+            .map(|(_, s)| s.name)
+            .collect()
+    }
+
     /// Reads, validates and expands a sweep file.
     pub fn load(path: &Path) -> Result<Sweep, InputError> {
         let text = std::fs::read_to_string(path).map_err(|e| {

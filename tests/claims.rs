@@ -1,0 +1,124 @@
+//! `hfsweep claims --by KEY` and `report --claims-by KEY`: the paper's
+//! claims at each level of a key are those of that level's cells run alone.
+
+use std::path::{Path, PathBuf};
+
+mod common;
+use common::{hfsweep, scratch};
+
+/// The paper's grid at 2 trials a cell, its 10 000 steps, with `extra`
+/// lines in its feedback group, and a control group of 6.
+fn sweep(name: &str, base: &str, extra: &str) -> String {
+    format!(
+        "name = \"{name}\"\nseed = 5\nsteps = 10000\n[base]\n{base}\n[[group]]\nname = \"feedback\"\nreplicates = 2\n\
+         p_feedback = [0.03, 0.05, 0.09]\np_correct = [0.6, 0.75, 0.9]\nsmear = [0.2, 0.5, 0.9]\n{extra}\n\
+         [[group]]\nname = \"control\"\ncontrol = true\nreplicates = 6\np_feedback = 0.0\n"
+    )
+}
+
+fn run(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let file = dir.join(format!("{name}.toml"));
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join(name);
+    let (f, o) = (file.to_str().unwrap(), out.to_str().unwrap());
+    hfsweep(&["run", f, "--backend", "cpu", "--out", o]);
+    out
+}
+
+fn claims(dir: &Path, by: &[&str]) -> Vec<serde_json::Value> {
+    let mut args = vec!["claims", dir.to_str().unwrap(), "--format", "json"];
+    args.extend(by);
+    serde_json::from_slice(&hfsweep(&args).stdout).unwrap()
+}
+
+#[test]
+fn the_claims_at_each_level_are_those_of_its_cells_run_alone() {
+    let dir = scratch("claims-by");
+    std::fs::create_dir_all(&dir).unwrap();
+    // feedback_scale crossed with the grid; the control group has one
+    // (feedback_scale is idle without feedback), which every level shares.
+    let both = run(
+        &dir,
+        "both",
+        &sweep("both", "", "feedback_scale = [0.5, 2.0]"),
+    );
+    let by = claims(&both, &["--by", "feedback_scale"]);
+    assert_eq!(
+        by.len(),
+        2 * 7,
+        "seven claims at each of two levels: {by:?}"
+    );
+    for level in [0.5, 2.0] {
+        // A level's cells have the same keys, so the same trials, alone.
+        let alone = run(
+            &dir,
+            &format!("alone-{level}"),
+            &sweep("alone", "", &format!("feedback_scale = {level}")),
+        );
+        let alone = claims(&alone, &[]);
+        let here: Vec<&serde_json::Value> = by
+            .iter()
+            .filter(|c| {
+                c["feedback_scale"]
+                    .as_str()
+                    .unwrap()
+                    .parse::<f64>()
+                    .unwrap()
+                    == level
+            })
+            .collect();
+        assert_eq!(here.len(), alone.len());
+        for (a, b) in here.iter().zip(&alone) {
+            for field in ["claim", "holds", "statistic", "verdict", "ours"] {
+                assert_eq!(
+                    a[field], b[field],
+                    "feedback_scale = {level}, {field}: {a} vs {b}"
+                );
+            }
+        }
+    }
+    // The report's table of them: a column per level, a row per claim.
+    let page = both.join("report.html");
+    let (d, p) = (both.to_str().unwrap(), page.to_str().unwrap());
+    hfsweep(&["report", d, "--out", p, "--claims-by", "feedback_scale"]);
+    let page = std::fs::read_to_string(page).unwrap();
+    let table = &page[page
+        .find("<h3>The claims by feedback_scale</h3>")
+        .expect("the claims by level")..];
+    let table = &table[..table.find("</table>").unwrap()];
+    assert_eq!(table.matches("<th>feedback_scale = ").count(), 2);
+    let marks = table.matches("class=\"verdict-by\"").count();
+    assert_eq!(marks, 14, "{table}");
+    let holding = by.iter().filter(|c| c["holds"] == true).count();
+    assert_eq!(table.matches("✓").count(), holding, "{table}");
+}
+
+#[test]
+fn claims_by_an_unknown_key_is_refused_with_the_swept_ones() {
+    let o = common::command(&["claims", "results-that-do-not-exist", "--by", "nope"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let dir = scratch("claims-bad");
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = run(
+        &dir,
+        "short",
+        "name = \"s\"\nseed = 1\nsteps = 300\n[[group]]\nsmear = [0.2, 0.5]\n",
+    );
+    let o = common::command(&["claims", out.to_str().unwrap(), "--by", "smaer"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("`smaer` is not a parameter") && err.contains("smear"),
+        "{err}"
+    );
+    // A sweep the claims do not apply to says why, and exits 0.
+    let o = hfsweep(&["claims", out.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("not compared: this sweep does not vary the paper's p_feedback"),
+        "{text}"
+    );
+}
