@@ -120,8 +120,12 @@
       g.lineWidth = width;
       g.stroke();
     };
-    lines(faint, 'rgba(0,0,0,0.06)', 1);
-    buckets.forEach((list, k) => lines(list, VIRIDIS[k] + (list.length > 400 ? '60' : 'b0'), 1.2));
+    // Fainter the more lines there are, so that thousands stay readable.
+    const alpha = (n, most) => Math.max(0.015, Math.min(most, 40 / Math.max(1, n)));
+    lines(faint, `rgba(0,0,0,${alpha(faint.length, 0.08)})`, 1);
+    const chosen = buckets.reduce((n, l) => n + l.length, 0);
+    const hex = Math.round(255 * alpha(chosen / 4, 0.7)).toString(16).padStart(2, '0');
+    buckets.forEach((list, k) => lines(list, VIRIDIS[k] + hex, 1.2));
     axes.forEach((a, i) => {
       const x = axisX(i);
       g.strokeStyle = '#333';

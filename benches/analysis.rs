@@ -10,6 +10,9 @@
 //! the smoke sweep, which it runs itself: it shows the benchmark works and
 //! asserts nothing about speed.
 
+#[path = "../tests/common/browser.rs"]
+mod browser;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Instant;
@@ -18,6 +21,10 @@ const HFSWEEP: &str = env!("CARGO_BIN_EXE_hfsweep");
 
 /// Runs `program args`, waits for it alone, and returns its wall seconds and
 /// peak resident set in MiB.
+#[expect(
+    clippy::zombie_processes,
+    reason = "wait4 reaps the child, with its resource use"
+)]
 fn measure(program: &str, args: &[&str]) -> (f64, f64) {
     let began = Instant::now();
     let child = Command::new(program)
@@ -43,35 +50,9 @@ fn median(mut xs: Vec<f64>) -> f64 {
     xs[xs.len() / 2]
 }
 
-fn chromium() -> Option<&'static str> {
-    ["chromium", "chromium-browser", "google-chrome"]
-        .into_iter()
-        .find(|c| {
-            Command::new(c)
-                .arg("--version")
-                .output()
-                .is_ok_and(|o| o.status.success())
-        })
-}
-
 /// The page's first render in ms, as its script reports it.
 fn render_ms(chromium: &str, page: &Path, profile: &Path) -> Option<f64> {
-    let url = format!("file://{}", std::fs::canonicalize(page).ok()?.display());
-    let o = Command::new(chromium)
-        .args([
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--virtual-time-budget=20000",
-        ])
-        .arg(format!("--user-data-dir={}", profile.display()))
-        .args(["--dump-dom", &url])
-        .stderr(Stdio::null())
-        .output()
-        .ok()?;
-    let dom = String::from_utf8_lossy(&o.stdout);
+    let dom = browser::dom(chromium, page, "", profile);
     let at = dom.find("data-render-ms=\"")? + "data-render-ms=\"".len();
     dom[at..].split('"').next()?.parse().ok()
 }
@@ -119,8 +100,8 @@ fn main() {
         );
     }
     let size = std::fs::metadata(&page).map_or(0, |m| m.len());
-    println!("    report: {:.1} MB", size as f64 / 1e6);
-    match chromium() {
+    println!("      page: {:.1} MB", size as f64 / 1e6);
+    match browser::chromium() {
         Some(c) => {
             let profile = scratch.join("chromium-profile");
             let ms: Vec<f64> = (0..runs)

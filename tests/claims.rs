@@ -1,10 +1,10 @@
 //! `hfsweep claims --by KEY` and `report --claims-by KEY`: the paper's
 //! claims at each level of a key are those of that level's cells run alone.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 mod common;
-use common::{hfsweep, scratch};
+use common::{hfsweep, run_text as run, scratch};
 
 /// The paper's grid at 2 trials a cell, its 10 000 steps, with `extra`
 /// lines in its feedback group, and a control group of 6.
@@ -14,15 +14,6 @@ fn sweep(name: &str, base: &str, extra: &str) -> String {
          p_feedback = [0.03, 0.05, 0.09]\np_correct = [0.6, 0.75, 0.9]\nsmear = [0.2, 0.5, 0.9]\n{extra}\n\
          [[group]]\nname = \"control\"\ncontrol = true\nreplicates = 6\np_feedback = 0.0\n"
     )
-}
-
-fn run(dir: &Path, name: &str, text: &str) -> PathBuf {
-    let file = dir.join(format!("{name}.toml"));
-    std::fs::write(&file, text).unwrap();
-    let out = dir.join(name);
-    let (f, o) = (file.to_str().unwrap(), out.to_str().unwrap());
-    hfsweep(&["run", f, "--backend", "cpu", "--out", o]);
-    out
 }
 
 fn claims(dir: &Path, by: &[&str]) -> Vec<serde_json::Value> {

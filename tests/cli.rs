@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::scratch;
+use common::{run_text, scratch};
 use std::process::{Command, Output};
 
 fn hfsweep(args: &[&str]) -> Output {
@@ -396,25 +396,6 @@ fn the_readme_lists_every_parameter() {
         readme.contains(&stdout(&o)),
         "README.md's parameter table is out of date: paste `hfsweep params` into it"
     );
-}
-
-/// Runs the sweep `text` on the fast CPU backend into `dir/name`, from a
-/// file `dir/name.toml`.
-fn run_text(dir: &std::path::Path, name: &str, text: &str) -> std::path::PathBuf {
-    std::fs::create_dir_all(dir).unwrap();
-    let file = dir.join(format!("{name}.toml"));
-    std::fs::write(&file, text).unwrap();
-    let out = dir.join(name);
-    let o = hfsweep(&[
-        "run",
-        file.to_str().unwrap(),
-        "--backend",
-        "cpu",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    out
 }
 
 /// `summarize DIR --format json` with `extra` options: its rows, and what

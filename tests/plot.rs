@@ -164,21 +164,9 @@ fn curves_can_be_drawn_per_level_of_a_key() {
         .starts_with("smear,p_feedback,"));
 }
 
-/// A sweep written into its own scratch directory, run on the fast CPU backend.
+/// A sweep run in its own scratch directory, and plotted.
 fn sweep_results(name: &str, toml: &str) -> std::path::PathBuf {
-    let dir = common::scratch(name);
-    std::fs::create_dir_all(&dir).unwrap();
-    let file = dir.join("sweep.in.toml");
-    std::fs::write(&file, toml).unwrap();
-    let out = dir.join("results");
-    hfsweep(&[
-        "run",
-        file.to_str().unwrap(),
-        "--backend",
-        "cpu",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let out = common::run_text(&common::scratch(name), "results", toml);
     hfsweep(&["plot", out.to_str().unwrap()]);
     out.join("figures")
 }

@@ -64,7 +64,7 @@ fn the_report_is_one_page_with_its_figures_and_tables() {
     let n: u64 = inside.iter().map(|r| r["n"].as_u64().unwrap()).sum();
     assert_eq!((inside.len(), n), (18, 126));
     let dom = render(
-        &chromium,
+        chromium,
         &dir.join("report.html"),
         &format!("#brush=p_feedback:{lo}:{hi}"),
     );
@@ -105,14 +105,7 @@ fn embedded(page: &str, id: &str) -> serde_json::Value {
 
 /// Chromium, or `None` (the browser checks skip loudly, except in CI).
 fn chromium() -> Option<&'static str> {
-    let found = ["chromium", "chromium-browser", "google-chrome"]
-        .into_iter()
-        .find(|c| {
-            Command::new(c)
-                .arg("--version")
-                .output()
-                .is_ok_and(|o| o.status.success())
-        });
+    let found = common::browser::chromium();
     if found.is_none() {
         if std::env::var("HFSWEEP_REQUIRE_BROWSER").is_ok_and(|v| v == "1") {
             panic!("HFSWEEP_REQUIRE_BROWSER=1 but no Chromium: apt-get install chromium");
@@ -125,27 +118,7 @@ fn chromium() -> Option<&'static str> {
 /// The page's DOM once headless Chromium has run its scripts.
 fn render(chromium: &str, page: &Path, fragment: &str) -> String {
     let profile = Path::new(env!("CARGO_TARGET_TMPDIR")).join("chromium-profile");
-    let url = format!(
-        "file://{}{fragment}",
-        std::fs::canonicalize(page).unwrap().display()
-    );
-    let o = Command::new(chromium)
-        .args([
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-quic",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--virtual-time-budget=5000",
-        ])
-        .arg(format!("--user-data-dir={}", profile.display()))
-        .args(["--dump-dom", &url])
-        .output()
-        .unwrap();
-    String::from_utf8_lossy(&o.stdout).into_owned()
+    common::browser::dom(chromium, page, fragment, &profile)
 }
 
 #[test]

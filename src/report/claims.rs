@@ -2,7 +2,7 @@
 //! reported numbers beside ours, with a verdict per claim.
 
 use crate::output::stats::welch;
-use crate::output::summary::{csv_field, CellSummary, Format, Summary};
+use crate::output::summary::{csv_field, shortest, CellSummary, Format, Summary};
 use crate::plot::FACTORS;
 
 /// One of the paper's claims with our numbers and whether they agree.
@@ -19,6 +19,9 @@ pub struct Claim {
     /// The number the verdict rests on (docs/EXPLAIN.md states each).
     pub statistic: f64,
 }
+
+/// The claims of a sweep, or why they do not apply to it.
+pub type Claims = Result<Vec<Claim>, String>;
 
 fn pm(c: &CellSummary) -> String {
     match (c.mean, c.sem) {
@@ -65,7 +68,7 @@ pub const PAPER_STEPS: u32 = 10_000;
 /// The paper's claims (MODEL.md §8) checked against a sweep of its three
 /// factors, its trial length and a control group; for another sweep, why
 /// they are not compared.
-pub fn paper_claims(summary: &Summary, steps: u32) -> anyhow::Result<Result<Vec<Claim>, String>> {
+pub fn paper_claims(summary: &Summary, steps: u32) -> anyhow::Result<Claims> {
     let missing: Vec<&str> = FACTORS
         .iter()
         .copied()
@@ -113,7 +116,7 @@ pub fn paper_claims(summary: &Summary, steps: u32) -> anyhow::Result<Result<Vec<
             ours: format!(
                 "{} at {} (chosen on half of each cell's trials, estimated on the other half)",
                 pm(&held_out),
-                cell_name(best)
+                cell_name(summary, best)
             ),
             verdict,
             holds,
@@ -162,7 +165,7 @@ pub fn paper_claims(summary: &Summary, steps: u32) -> anyhow::Result<Result<Vec<
                 "{}; our worst is {} at {}",
                 pm(pw),
                 pm(worst),
-                cell_name(worst)
+                cell_name(summary, worst)
             ),
             verdict: if same {
                 "reproduced: also our worst"
@@ -179,10 +182,16 @@ pub fn paper_claims(summary: &Summary, steps: u32) -> anyhow::Result<Result<Vec<
                      want: Shape|
      -> anyhow::Result<Claim> {
         let levels = summary.marginal(&[factor.to_string()], None)?;
-        let means: Vec<String> = levels
+        // Each level in the fewest digits that tell the levels apart.
+        let values: Vec<f64> = levels
             .cells
             .iter()
-            .map(|c| format!("{} → {:.4}", c.params[factor], c.mean.unwrap_or(f64::NAN)))
+            .map(|c| c.params[factor].parse().unwrap_or(f64::NAN))
+            .collect();
+        let means: Vec<String> = shortest(&values)
+            .iter()
+            .zip(&levels.cells)
+            .map(|(v, c)| format!("{v} → {:.4}", c.mean.unwrap_or(f64::NAN)))
             .collect();
         let (first, last) = (&levels.cells[0], &levels.cells[levels.cells.len() - 1]);
         let p = welch(&first.errors, &last.errors).map_or(f64::NAN, |(_, _, p)| p);
@@ -257,10 +266,24 @@ enum Shape {
     MiddleBest,
 }
 
-fn cell_name(c: &CellSummary) -> String {
+/// A cell by its swept values, each in the fewest digits that tell it from
+/// the key's other levels in `summary`.
+fn cell_name(summary: &Summary, c: &CellSummary) -> String {
+    let short = |k: &str, v: &str| -> String {
+        let mut levels: Vec<f64> = summary
+            .cells
+            .iter()
+            .filter_map(|c| c.params.get(k)?.parse().ok())
+            .collect();
+        let Ok(x) = v.parse::<f64>() else {
+            return v.to_string();
+        };
+        levels.push(x);
+        shortest(&levels).pop().unwrap_or_default()
+    };
     c.params
         .iter()
-        .map(|(k, v)| format!("{k} = {v}"))
+        .map(|(k, v)| format!("{k} = {}", short(k, v)))
         .collect::<Vec<_>>()
         .join(", ")
 }
@@ -271,7 +294,7 @@ pub fn claims_by(
     summary: &Summary,
     steps: u32,
     key: &str,
-) -> anyhow::Result<Vec<(String, Result<Vec<Claim>, String>)>> {
+) -> anyhow::Result<Vec<(String, Claims)>> {
     summary
         .levels(key)?
         .into_iter()
@@ -284,11 +307,7 @@ pub fn claims_by(
 
 /// The claims of each level (one level, "", without `--by`) in `format`:
 /// the terminal table short, CSV and JSON with every field.
-pub fn render(
-    levels: &[(String, Result<Vec<Claim>, String>)],
-    by: Option<&str>,
-    format: Format,
-) -> String {
+pub fn render(levels: &[(String, Claims)], by: Option<&str>, format: Format) -> String {
     let mut header: Vec<&str> = by.into_iter().collect();
     header.extend(["claim", "holds", "statistic", "verdict", "paper", "ours"]);
     let mut rows: Vec<Vec<String>> = Vec::new();

@@ -11,7 +11,7 @@ mod explore;
 use crate::output::summary::{summarize, Format, Summary, BINS};
 use crate::output::{Dataset, CURVES, TRIALS};
 use crate::plot::{self, Figure};
-pub use claims::{claims_by, paper_claims, render as render_claims, Claim};
+pub use claims::{claims_by, paper_claims, render as render_claims, Claim, Claims};
 use std::collections::BTreeSet;
 use std::fmt::Write;
 use std::path::Path;
@@ -101,7 +101,7 @@ fn utc(secs: u64) -> String {
 
 /// The claims (rows) at each level of `key` (columns): ✓ where one holds,
 /// ✗ where not, with its statistic; hover for our numbers.
-fn claims_matrix(levels: &[(String, Result<Vec<Claim>, String>)], key: &str) -> String {
+fn claims_matrix(levels: &[(String, claims::Claims)], key: &str) -> String {
     let mut h = format!(
         "<h3>The claims by {}</h3>\n<table><tr><th>claim</th>",
         escape(key)

@@ -1,6 +1,8 @@
 //! What the test files share; each uses a part of it.
 #![allow(dead_code)]
 
+pub mod browser;
+
 use hfsweep::backend::gpu::Gpu;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
@@ -43,6 +45,18 @@ pub fn hfsweep(args: &[&str]) -> Output {
         String::from_utf8_lossy(&o.stderr)
     );
     o
+}
+
+/// Sweep `text`, written as `dir/NAME.toml`, run on the fast CPU backend
+/// into `dir/NAME`.
+pub fn run_text(dir: &Path, name: &str, text: &str) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let file = dir.join(format!("{name}.toml"));
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join(name);
+    let (f, o) = (file.to_str().unwrap(), out.to_str().unwrap());
+    hfsweep(&["run", f, "--backend", "cpu", "--out", o]);
+    out
 }
 
 /// A sweep's results on the fast CPU backend, in a directory of the test's own.
