@@ -99,10 +99,11 @@ enum Command {
         /// The page to write [default: DIR/report.html].
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Also evaluate the paper's claims at each level of this key, each
-        /// level's cells as if run alone (see `hfsweep claims`).
-        #[arg(long, value_name = "KEY")]
-        claims_by: Option<String>,
+        /// Also evaluate the paper's claims at each level of these keys
+        /// (comma-separated: each combination), each level's cells as if run
+        /// alone (see `hfsweep claims`).
+        #[arg(long, value_name = "KEY", value_delimiter = ',')]
+        claims_by: Vec<String>,
     },
     /// The paper's seven claims (MODEL.md §8; their tests in docs/EXPLAIN.md)
     /// against a results directory: each with its statistic and verdict, and
@@ -113,9 +114,10 @@ enum Command {
     Claims {
         /// A results directory (written by `run` or `merge`).
         dir: PathBuf,
-        /// Evaluate the claims at each level of this key.
-        #[arg(long)]
-        by: Option<String>,
+        /// Evaluate the claims at each level of these keys (comma-separated:
+        /// each combination of their levels).
+        #[arg(long, value_delimiter = ',')]
+        by: Vec<String>,
         /// An aligned table to read, or CSV or JSON with every field.
         #[arg(long, value_enum, default_value_t = Format::Table)]
         format: Format,
@@ -524,7 +526,7 @@ fn execute(command: Command) -> anyhow::Result<()> {
             let out = out.unwrap_or_else(|| dir.join("report.html"));
             let data = Dataset::open(&dir)?;
             warn(&data.warnings);
-            let page = hfsweep::report::html(&data, &out, claims_by.as_deref())?;
+            let page = hfsweep::report::html(&data, &out, &claims_by)?;
             hfsweep::output::write_file_atomic(&out, page.as_bytes())?;
             println!("{}", out.display());
             Ok(())
@@ -533,17 +535,14 @@ fn execute(command: Command) -> anyhow::Result<()> {
             let data = Dataset::open(&dir)?;
             let cells = summary::summarize(&data)?;
             warn(&cells.notes);
-            let levels = match &by {
-                Some(key) => hfsweep::report::claims_by(&cells, data.sweep.steps, key)?,
-                None => vec![(
-                    String::new(),
+            let levels = match by.is_empty() {
+                false => hfsweep::report::claims_by(&cells, data.sweep.steps, &by)?,
+                true => vec![(
+                    Vec::new(),
                     hfsweep::report::paper_claims(&cells, data.sweep.steps)?,
                 )],
             };
-            print!(
-                "{}",
-                hfsweep::report::render_claims(&levels, by.as_deref(), format)
-            );
+            print!("{}", hfsweep::report::render_claims(&levels, &by, format));
             Ok(())
         }
         Command::Merge { dirs, out, force } => {

@@ -424,31 +424,57 @@ impl Summary {
         })
     }
 
-    /// The levels of parameter `key` among the cells outside the control
-    /// group, in order.
-    pub fn levels(&self, key: &str) -> Result<Vec<String>, InputError> {
-        let i = self.parameter("--by", key)?;
+    /// The combinations of levels of parameters `keys` among the cells
+    /// outside the control group, in order.
+    pub fn levels(&self, keys: &[String]) -> Result<Vec<Vec<String>>, InputError> {
+        let index = keys
+            .iter()
+            .map(|k| self.parameter("--by", k))
+            .collect::<Result<Vec<_>, _>>()?;
         let outside = self.cells.iter().filter(|c| !c.control);
-        let mut levels: Vec<String> = outside.map(|c| c.values[i].clone()).collect();
-        levels.sort_by(|a, b| match (a.parse::<f64>(), b.parse::<f64>()) {
+        let mut levels: Vec<Vec<String>> = outside
+            .map(|c| index.iter().map(|&i| c.values[i].clone()).collect())
+            .collect();
+        let order = |a: &String, b: &String| match (a.parse::<f64>(), b.parse::<f64>()) {
             (Ok(p), Ok(q)) => p.total_cmp(&q),
             _ => a.cmp(b),
+        };
+        levels.sort_by(|a, b| {
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| order(x, y))
+                .find(|o| o.is_ne())
+                .unwrap_or(std::cmp::Ordering::Equal)
         });
         levels.dedup();
         Ok(levels)
     }
 
-    /// The sweep's cells at one level of parameter `key`, as if they had
-    /// been run alone: compared again with the control cells at that level,
-    /// or with the whole control group where it has none there (a control
-    /// group that does not vary `key`).
-    pub fn at(&self, key: &str, level: &str) -> Result<Summary, InputError> {
-        let i = self.parameter("--by", key)?;
-        let control_here = self.cells.iter().any(|c| c.control && c.values[i] == level);
+    /// The sweep's cells at one combination of levels (`keys[k]` at
+    /// `level[k]`), as if they had been run alone: compared again with the
+    /// control cells at those levels, where the control group varies a key,
+    /// else with all of it (a control group does not vary a feedback choice).
+    pub fn at(&self, keys: &[String], level: &[String]) -> Result<Summary, InputError> {
+        let index = keys
+            .iter()
+            .map(|k| self.parameter("--by", k))
+            .collect::<Result<Vec<_>, _>>()?;
+        let matches = |c: &CellSummary, i: usize, l: &String| c.values[i] == *l;
+        let control_varies: Vec<bool> = index
+            .iter()
+            .zip(level)
+            .map(|(&i, l)| self.cells.iter().any(|c| c.control && matches(c, i, l)))
+            .collect();
         let mut cells: Vec<CellSummary> = self
             .cells
             .iter()
-            .filter(|c| c.values[i] == level || (c.control && !control_here))
+            .filter(|c| {
+                index
+                    .iter()
+                    .zip(level)
+                    .zip(&control_varies)
+                    .all(|((&i, l), &varies)| matches(c, i, l) || (c.control && !varies))
+            })
             .cloned()
             .collect();
         for c in &mut cells {

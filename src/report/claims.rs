@@ -288,31 +288,32 @@ fn cell_name(summary: &Summary, c: &CellSummary) -> String {
         .join(", ")
 }
 
-/// The claims at each level of `key`, each level's cells as if run alone
-/// (`Summary::at`); a level where they do not apply says why.
+/// The claims at each combination of levels of `keys`, each one's cells as
+/// if run alone (`Summary::at`); one the claims do not apply to says why.
 pub fn claims_by(
     summary: &Summary,
     steps: u32,
-    key: &str,
-) -> anyhow::Result<Vec<(String, Claims)>> {
+    keys: &[String],
+) -> anyhow::Result<Vec<(Vec<String>, Claims)>> {
     summary
-        .levels(key)?
+        .levels(keys)?
         .into_iter()
         .map(|level| {
-            let claims = paper_claims(&summary.at(key, &level)?, steps)?;
+            let claims = paper_claims(&summary.at(keys, &level)?, steps)?;
             Ok((level, claims))
         })
         .collect()
 }
 
-/// The claims of each level (one level, "", without `--by`) in `format`:
-/// the terminal table short, CSV and JSON with every field.
-pub fn render(levels: &[(String, Claims)], by: Option<&str>, format: Format) -> String {
-    let mut header: Vec<&str> = by.into_iter().collect();
+/// The claims of each combination of levels of the keys `by` (one, of no
+/// keys, without `--by`) in `format`: the terminal table short, CSV and
+/// JSON with every field.
+pub fn render(levels: &[(Vec<String>, Claims)], by: &[String], format: Format) -> String {
+    let mut header: Vec<&str> = by.iter().map(String::as_str).collect();
     header.extend(["claim", "holds", "statistic", "verdict", "paper", "ours"]);
     let mut rows: Vec<Vec<String>> = Vec::new();
     for (level, claims) in levels {
-        let lead: Vec<String> = by.map(|_| level.clone()).into_iter().collect();
+        let lead = level.clone();
         match claims {
             Ok(claims) => rows.extend(claims.iter().map(|c| {
                 let mut row = lead.clone();
@@ -352,7 +353,8 @@ pub fn render(levels: &[(String, Claims)], by: Option<&str>, format: Format) -> 
                 }
                 r
             }));
-            crate::table::aligned(&table, &[0, 1, keep - 1], "")
+            let left: Vec<usize> = (0..=by.len()).chain([keep - 1]).collect();
+            crate::table::aligned(&table, &left, "")
         }
         Format::Csv => {
             let mut out = header.join(",") + "\n";

@@ -99,15 +99,20 @@ fn utc(secs: u64) -> String {
     )
 }
 
-/// The claims (rows) at each level of `key` (columns): ✓ where one holds,
+/// The claims (rows) at each combination of levels of `keys` (columns): ✓ where one holds,
 /// ✗ where not, with its statistic; hover for our numbers.
-fn claims_matrix(levels: &[(String, claims::Claims)], key: &str) -> String {
+fn claims_matrix(levels: &[(Vec<String>, claims::Claims)], keys: &[String]) -> String {
     let mut h = format!(
         "<h3>The claims by {}</h3>\n<table><tr><th>claim</th>",
-        escape(key)
+        escape(&keys.join(", "))
     );
     for (level, _) in levels {
-        let _ = write!(h, "<th>{} = {}</th>", escape(key), escape(level));
+        let named: Vec<String> = keys
+            .iter()
+            .zip(level)
+            .map(|(k, l)| format!("{k} = {l}"))
+            .collect();
+        let _ = write!(h, "<th>{}</th>", escape(&named.join(", ")));
     }
     h += "</tr>\n";
     let names: Vec<&'static str> = levels
@@ -197,8 +202,8 @@ fn parts(data: &Dataset, page: &Path) -> String {
 /// once it has rendered, how many figures did (`data-figures-rendered`),
 /// how long the explorer took (`data-render-ms`) and what it selects
 /// (`data-selected-cells`, `data-selected-trials`), for headless checks.
-/// With `claims_by`, the claims at each level of that key too.
-pub fn html(data: &Dataset, page: &Path, claims_by: Option<&str>) -> anyhow::Result<String> {
+/// With `claims_by`, the claims at each combination of levels of those keys too.
+pub fn html(data: &Dataset, page: &Path, claims_by: &[String]) -> anyhow::Result<String> {
     let summary = summarize(data)?;
     let name = &data.sweep.name;
     let figures: Vec<Figure> = plot::figures(data, &summary, &plot::Request::default())?;
@@ -239,8 +244,9 @@ pub fn html(data: &Dataset, page: &Path, claims_by: Option<&str>) -> anyhow::Res
         }
         h += "</table>\n";
     }
-    if let Some(key) = claims_by {
-        h += &claims_matrix(&claims::claims_by(&summary, data.sweep.steps, key)?, key);
+    if !claims_by.is_empty() {
+        let levels = claims::claims_by(&summary, data.sweep.steps, claims_by)?;
+        h += &claims_matrix(&levels, claims_by);
     }
     let compared = if summary.control_errors.is_empty() {
         format!("Nothing is compared: {}.", summary.control_rule)
