@@ -143,7 +143,8 @@
       const b = brushes.get(i);
       if (b) {
         g.fillStyle = 'rgba(255,140,0,0.35)';
-        g.fillRect(x - 7, axisY(b[1]), 14, axisY(b[0]) - axisY(b[1]));
+        const [lo, hi] = [Math.max(0, b[0]), Math.min(1, b[1])];
+        g.fillRect(x - 7, axisY(hi), 14, axisY(lo) - axisY(hi));
       }
     });
   }
@@ -349,26 +350,45 @@
   }
 
   // The checks' and the console's handle: brush an axis in its own units.
+  // A brush of `key` (an axis's name, or final_error) over [lo, hi] in the
+  // axis's own units; on a log axis a bound ≤ 0 reaches its bottom. A key or
+  // level the page does not have is an error.
+  function brushOf(key, lo, hi) {
+    const i = axes.findIndex((a, k) => a.name === key || (key === 'final_error' && k === axes.length - 1));
+    if (i < 0) throw new Error(`no axis ${key}; the axes are ${axes.map(a => a.name).join(', ')}`);
+    const a = axes[i];
+    const bound = v => {
+      const x = a.numeric ? +v : v;
+      if (a.numeric && a.log && x <= 0) return -Infinity;
+      const p = position(a, x);
+      if (p === null || Number.isNaN(p)) throw new Error(`${key} has no level ${v}`);
+      return p;
+    };
+    const [p, q] = [bound(lo), bound(hi)];
+    return [i, [Math.min(p, q), Math.max(p, q)]];
+  }
   window.hfsweep = {
     brush(key, lo, hi) {
-      const i = axes.findIndex((a, k) => a.name === key || (key === 'final_error' && k === axes.length - 1));
-      if (i < 0) throw new Error(`no axis ${key}; the axes are ${axes.map(a => a.name).join(', ')}`);
-      const [p, q] = [position(axes[i], lo), position(axes[i], hi)];
-      brushes.set(i, [Math.min(p, q), Math.max(p, q)]);
+      brushes.set(...brushOf(key, lo, hi));
       render();
       return +document.body.dataset.selectedCells;
     },
     clear() { brushes.clear(); render(); },
   };
-  for (const b of decodeURIComponent(location.hash).replace(/^#brush=/, '').split(';')) {
+  let hash = '';
+  try {
+    hash = decodeURIComponent(location.hash);
+  } catch (e) {
+    console.warn(`ignoring the URL's fragment: ${e}`);
+  }
+  for (const b of hash.replace(/^#brush=/, '').split(';')) {
     const m = b.match(/^([^:]+):([^:]+):([^:]+)$/);
     if (!m) continue;
-    const i = axes.findIndex(a => a.name === m[1]);
-    if (i < 0) continue;
-    const a = axes[i];
-    const v = s => (a.numeric ? +s : s);
-    const [p, q] = [position(a, v(m[2])), position(a, v(m[3]))];
-    if (p !== null && q !== null) brushes.set(i, [Math.min(p, q), Math.max(p, q)]);
+    try {
+      brushes.set(...brushOf(m[1], m[2], m[3]));
+    } catch (e) {
+      console.warn(`ignoring the brush ${b}: ${e.message}`);
+    }
   }
   render();
   document.body.dataset.renderMs = Math.round(performance.now());

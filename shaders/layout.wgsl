@@ -2,6 +2,9 @@
 
 // Invocations per workgroup; one workgroup steps one trial.
 override WORKGROUP: u32 = 64u;
+// For a test: the first trial of each window stops its dispatch at this step,
+// as an adapter that cuts dispatches short would. Never, by default.
+override CUT_SHORT: u32 = 0xffffffffu;
 
 struct Config {
     trials: u32,

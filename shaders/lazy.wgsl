@@ -42,6 +42,9 @@ struct Slot {
 @group(0) @binding(7) var<storage, read> powers: array<vec4<f32>>;
 // Per trial, TAMER's window (window.wgsl).
 @group(0) @binding(8) var<storage, read_write> window: array<Seen>;
+// The batch's dispatch record, bound whole: [0] trials found behind where
+// the last dispatch should have left them (cut short), [1] workgroups done.
+@group(0) @binding(9) var<storage, read_write> progress: array<atomic<u32>, 2>;
 
 var<workgroup> wg_stop: u32;
 var<workgroup> wg_update: Update;
@@ -184,7 +187,15 @@ fn step_lazy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_in
     let p = params[trial];
     let pow_base = trial * (k_follow + 1u);
     let coach = p.feedback_model == MODEL_COACH;
+    // A trial still running starts where the last dispatch ended; one
+    // behind it was cut short, which the host reports.
+    if (lid == 0u && state[trial].stopped == 0u && state[trial].steps_run != config.t_begin) {
+        atomicAdd(&progress[0], 1u);
+    }
     for (var t = config.t_begin; t < config.t_end; t++) {
+        if (trial == 0u && t == CUT_SHORT) {
+            break;
+        }
         // s_t's features, up to date.
         for (var k = lid; k < m; k += WORKGROUP) {
             catch_up(p, trial, active_set[cur + k], t);
@@ -265,5 +276,8 @@ fn step_lazy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_in
     workgroupBarrier();
     if (lid == 0u && atomicLoad(&wg_bad) != 0u) {
         state[trial].weights_bad = 1u;
+    }
+    if (lid == 0u) {
+        atomicAdd(&progress[1], 1u);
     }
 }

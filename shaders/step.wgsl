@@ -16,6 +16,9 @@
 @group(0) @binding(5) var<storage, read_write> bins: array<f32>;
 // Per trial, TAMER's window (window.wgsl).
 @group(0) @binding(6) var<storage, read_write> window: array<Seen>;
+// The batch's dispatch record, bound whole: [0] trials found behind where
+// the last dispatch should have left them (cut short), [1] workgroups done.
+@group(0) @binding(7) var<storage, read_write> progress: array<atomic<u32>, 2>;
 
 var<workgroup> wg_stop: u32;
 var<workgroup> wg_update: Update;
@@ -108,7 +111,15 @@ fn step_trials(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
     let cur = trial * 2u * m;
     let next = cur + m;
     let x = vec_base(trial, X);
+    // A trial still running starts where the last dispatch ended; one
+    // behind it was cut short, which the host reports.
+    if (lid == 0u && state[trial].stopped == 0u && state[trial].steps_run != config.t_begin) {
+        atomicAdd(&progress[0], 1u);
+    }
     for (var t = config.t_begin; t < config.t_end; t++) {
+        if (trial == 0u && t == CUT_SHORT) {
+            break;
+        }
         if (lid == 0u) {
             wg_stop = scalar_stage(trial, t);
         }
@@ -175,5 +186,8 @@ fn step_trials(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
     workgroupBarrier();
     if (lid == 0u && atomicLoad(&wg_bad) != 0u) {
         state[trial].weights_bad = 1u;
+    }
+    if (lid == 0u) {
+        atomicAdd(&progress[1], 1u);
     }
 }

@@ -68,13 +68,21 @@ fn the_claims_at_each_level_are_those_of_its_cells_run_alone() {
             }
         }
     }
-    // Two keys: a column per combination of their levels.
+    // Two keys: a row per combination of their levels; one of the paper's
+    // factors held fixed leaves nothing to compare.
     let pairs = claims(&both, &["--by", "feedback_scale,smear"]);
-    // (At smear 0.2 and 0.5 the paper's worst cell, of smear 0.9, is absent.)
-    assert_eq!(pairs.len(), 2 * 3 * 7 - 2 * 2);
-    assert!(pairs
-        .iter()
-        .all(|c| c["feedback_scale"].is_string() && c["smear"].is_string()));
+    assert_eq!(pairs.len(), 2 * 3, "{pairs:?}");
+    for c in &pairs {
+        assert!(
+            c["feedback_scale"].is_string() && c["smear"].is_string(),
+            "{c}"
+        );
+        let verdict = c["verdict"].as_str().unwrap();
+        assert!(
+            verdict.contains("does not vary the paper's smear"),
+            "{verdict}"
+        );
+    }
     // The report's table of them: a column per level, a row per claim.
     let page = both.join("report.html");
     let (d, p) = (both.to_str().unwrap(), page.to_str().unwrap());

@@ -257,3 +257,32 @@ fn the_workgroup_size_changes_no_result() {
     let e = gpu(None).unwrap().with_workgroup(1 << 20).err().unwrap();
     assert!(e.to_string().contains("invocations per workgroup"), "{e}");
 }
+
+#[test]
+fn a_dispatch_cut_short_fails_the_run_with_a_clear_error() {
+    let Some(g) = gpu(None) else { return };
+    let s = smoke();
+    let trials = &s.trials[..4];
+    // The first trial stops at step 45, within its third dispatch, as an
+    // adapter that cuts dispatches short would leave it; or at 399, within
+    // the last, which only the empty dispatch after it checks.
+    for step in [45, 399] {
+        let cut = gpu(None).unwrap().with_cut_short(step).unwrap();
+        let e = cut
+            .run(&s, trials, &|_| ())
+            .err()
+            .expect("a cut-short run fails");
+        let e = format!("{e:#}");
+        assert!(
+            e.contains("ended a dispatch early") && e.contains("1 trials behind"),
+            "{e}"
+        );
+    }
+    // Uncut, the same trials run, and the progress adds up to every step.
+    let done = std::sync::atomic::AtomicU64::new(0);
+    let add = |n: u64| {
+        done.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
+    };
+    g.run(&s, trials, &add).unwrap();
+    assert_eq!(done.into_inner(), 4 * u64::from(s.steps));
+}

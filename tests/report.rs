@@ -157,9 +157,10 @@ fn the_papers_claims_appear_only_where_they_apply() {
     let page = std::fs::read_to_string(dir.join("report.html")).unwrap();
     let section = &page[page.find("Against the paper").unwrap()..page.find("<h2>Figures").unwrap()];
     assert!(!section.contains("class=\"verdict\""), "{section}");
+    // It varies P(correct) in no feedback cell (its control group's 1 aside).
     assert!(
-        section.contains("Not compared: its trials run 400 steps, the paper&#39;s 10000")
-            || section.contains("Not compared: its trials run 400 steps, the paper's 10000"),
+        section.contains("Not compared: this sweep does not vary the paper&#39;s p_correct")
+            || section.contains("Not compared: this sweep does not vary the paper's p_correct"),
         "{section}"
     );
     assert!(

@@ -257,9 +257,10 @@ impl Figure {
                     .flat_map(|p| p.cells.iter().map(|c| c.1))
                     .collect();
                 dots.sort_by(f64::total_cmp);
+                let cut = dots.len() / 50;
                 let within = dots
-                    .get(dots.len() / 50)
-                    .zip(dots.get(dots.len() - dots.len() / 50 - 1))
+                    .get(cut)
+                    .zip(dots.len().checked_sub(cut + 1).and_then(|i| dots.get(i)))
                     .map(|(&a, &b)| (a, b));
                 let (lo, hi) = span(
                     all.map(|p| (p.mean - p.sem, p.mean + p.sem))
@@ -680,17 +681,18 @@ pub fn factors(summary: &Summary, bins: usize) -> anyhow::Result<Option<Figure>>
     let paper = FACTORS
         .iter()
         .any(|f| summary.varying.iter().any(|v| v == f));
-    let keys: Vec<&String> = if paper {
+    let keys: Vec<String> = if paper {
         summary
             .varying
             .iter()
             .filter(|v| FACTORS.contains(&v.as_str()))
+            .cloned()
             .collect()
     } else {
-        summary.varying.iter().collect()
+        swept(summary)
     };
     let mut panels = Vec::new();
-    for key in keys {
+    for key in &keys {
         let axis = Axis::of(summary, "--by", key, MAX_LEVELS, bins)?;
         let mut errors = vec![Vec::new(); axis.len()];
         let mut values = vec![Vec::new(); axis.len()];
@@ -876,6 +878,26 @@ pub fn heatmap(summary: &Summary, x: &str, y: &str, bins: usize) -> anyhow::Resu
     })
 }
 
+/// The keys with two levels or more among the cells outside the control
+/// group, in the summary's order.
+fn swept(summary: &Summary) -> Vec<String> {
+    summary
+        .varying
+        .iter()
+        .filter(|k| {
+            let mut levels = summary
+                .cells
+                .iter()
+                .filter(|c| !c.control)
+                .filter_map(|c| c.params.get(*k));
+            levels
+                .next()
+                .is_some_and(|first| levels.any(|l| l != first))
+        })
+        .cloned()
+        .collect()
+}
+
 /// Every figure for `dir`, whose summary is `summary`: Figure 2 (over the
 /// paper's factors, or the first swept keys), the curves, a heatmap over
 /// `x`, `y` or the first two varying parameters, and the importance of
@@ -888,14 +910,16 @@ pub fn figures(
     let bins = request.bins.unwrap_or(BINS);
     let mut out = Vec::new();
     out.extend(factors(summary, bins)?);
+    // The defaults: keys swept outside the control group, not by it alone.
+    let swept = swept(summary);
     let by = request.by.clone().or_else(|| {
         (summary.cells.len() > MAX_SERIES)
-            .then(|| summary.varying.first().cloned())
+            .then(|| swept.first().cloned())
             .flatten()
     });
     out.push(curves(data, summary, by.as_deref(), bins)?);
     // Each axis as asked, else the first swept key the other does not take.
-    let free = |taken: Option<&String>| summary.varying.iter().find(|k| Some(*k) != taken).cloned();
+    let free = |taken: Option<&String>| swept.iter().find(|k| Some(*k) != taken).cloned();
     let x = request.x.clone().or_else(|| free(request.y.as_ref()));
     let y = request.y.clone().or_else(|| free(x.as_ref()));
     if let (Some(x), Some(y)) = (x, y) {

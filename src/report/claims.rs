@@ -69,14 +69,27 @@ pub const PAPER_STEPS: u32 = 10_000;
 /// factors, its trial length and a control group; for another sweep, why
 /// they are not compared.
 pub fn paper_claims(summary: &Summary, steps: u32) -> anyhow::Result<Claims> {
+    // Each factor over the feedback cells: two levels at least, three for
+    // smear (whose claim is of an inner level).
+    let levels = |f: &str| -> usize {
+        let mut seen: Vec<&String> = summary
+            .cells
+            .iter()
+            .filter(|c| !c.control)
+            .filter_map(|c| c.params.get(f))
+            .collect();
+        seen.sort();
+        seen.dedup();
+        seen.len()
+    };
     let missing: Vec<&str> = FACTORS
         .iter()
         .copied()
-        .filter(|f| !summary.varying.iter().any(|v| v == f))
+        .filter(|f| levels(f) < if *f == "smear" { 3 } else { 2 })
         .collect();
     if !missing.is_empty() {
         return Ok(Err(format!(
-            "this sweep does not vary the paper's {}",
+            "this sweep does not vary the paper's {} over its feedback cells (two levels at least, three for smear)",
             missing.join(", ")
         )));
     }
@@ -346,10 +359,7 @@ pub fn render(levels: &[(Vec<String>, Claims)], by: &[String], format: Format) -
                 let mut r = r[..keep].to_vec();
                 let s = keep - 2;
                 if let Ok(x) = r[s].parse::<f64>() {
-                    r[s] = match x.abs() {
-                        a if a != 0.0 && a < 1e-3 => format!("{x:.2e}"),
-                        _ => format!("{x:.4}"),
-                    };
+                    r[s] = statistic(x);
                 }
                 r
             }));
@@ -385,5 +395,14 @@ pub fn render(levels: &[(Vec<String>, Claims)], by: &[String], format: Format) -
                 .collect();
             serde_json::to_string_pretty(&objects).expect("JSON of strings and numbers") + "\n"
         }
+    }
+}
+
+/// A statistic for reading: four decimals, or two significant digits in
+/// exponent form when smaller than 10⁻³ (a p-value).
+pub fn statistic(x: f64) -> String {
+    match x.abs() {
+        a if a != 0.0 && a < 1e-3 => format!("{x:.2e}"),
+        _ => format!("{x:.4}"),
     }
 }

@@ -115,11 +115,13 @@ fn claims_matrix(levels: &[(Vec<String>, claims::Claims)], keys: &[String]) -> S
         let _ = write!(h, "<th>{}</th>", escape(&named.join(", ")));
     }
     h += "</tr>\n";
-    let names: Vec<&'static str> = levels
-        .iter()
-        .find_map(|(_, c)| c.as_ref().ok())
-        .map(|c| c.iter().map(|c| c.claim).collect())
-        .unwrap_or_default();
+    // Every claim of any level, in the order they first appear.
+    let mut names: Vec<&'static str> = Vec::new();
+    for claim in levels.iter().filter_map(|(_, c)| c.as_ref().ok()).flatten() {
+        if !names.contains(&claim.claim) {
+            names.push(claim.claim);
+        }
+    }
     for name in names {
         let _ = write!(h, "<tr><td>{}</td>", escape(name));
         for (_, claims) in levels {
@@ -130,10 +132,10 @@ fn claims_matrix(levels: &[(Vec<String>, claims::Claims)], keys: &[String]) -> S
                 Ok(Some(c)) => {
                     let _ = write!(
                         h,
-                        "<td class=\"verdict-by\" title=\"{}\">{} {:.3}</td>",
+                        "<td class=\"verdict-by\" title=\"{}\">{} {}</td>",
                         escape(&c.ours).replace('"', "&quot;"),
                         if c.holds { "✓" } else { "✗" },
-                        c.statistic
+                        claims::statistic(c.statistic)
                     );
                 }
                 Ok(None) => h += "<td>—</td>",

@@ -21,6 +21,7 @@ use anyhow::{bail, Context as _};
 use layout::{Config, TrialParams, TrialState, MAX_RESOLUTIONS};
 use rayon::prelude::*;
 use std::sync::{Arc, Mutex};
+use std::time::Instant;
 use wgpu::util::DeviceExt;
 
 /// Invocations per workgroup (one workgroup steps one trial), unless
@@ -32,6 +33,12 @@ pub const WORKGROUP: u32 = 64;
 /// every dispatch is verified (see `advance`) and kept short; 100 lazy steps
 /// per dispatch ran only 3 % faster than 20 there.
 const STEPS_PER_DISPATCH: u32 = 20;
+/// Device time to queue between two waits, seconds: long enough that a
+/// wait's round trip is a small share, short for a live progress bar and
+/// far from an OS watchdog (each dispatch is short in itself).
+const WAIT: f64 = 0.05;
+/// The most dispatches queued between two waits.
+const MAX_QUEUED: u32 = 64;
 
 /// Steps per dispatch for a batch of `models`: `STEPS_PER_DISPATCH`, fewer
 /// where TAMER's credit makes a step dearer, so that a dispatch's work stays
@@ -105,8 +112,8 @@ pub struct Gpu {
     queue: wgpu::Queue,
     dense: wgpu::ComputePipeline,
     lazy: wgpu::ComputePipeline,
-    /// Invocations per workgroup, the kernels' `WORKGROUP` override.
-    workgroup: u32,
+    /// The kernels' override constants.
+    kernels: Kernels,
     /// The lazy kernel's truncation (see `lazy.rs`).
     cutoff: f64,
     /// The first error wgpu reported outside an error scope (an allocation
@@ -131,6 +138,10 @@ pub struct Batch {
     active: wgpu::Buffer,
     bins: wgpu::Buffer,
     config_buffer: wgpu::Buffer,
+    /// What the dispatches record: trials found cut short, workgroups done;
+    /// and how many workgroups were dispatched.
+    progress: wgpu::Buffer,
+    dispatched: u32,
     /// Per window of trials, its trial count and its bind group.
     windows: Vec<(u32, wgpu::BindGroup)>,
 }
@@ -240,8 +251,9 @@ impl Gpu {
                 .expect("not poisoned")
                 .get_or_insert(format!("the device was lost ({reason:?}): {message}"));
         });
-        let dense = pipeline(&device, &info, DENSE_ENTRIES, "step_trials", WORKGROUP)?;
-        let lazy = pipeline(&device, &info, LAZY_ENTRIES, "step_lazy", WORKGROUP)?;
+        let kernels = Kernels::default();
+        let dense = pipeline(&device, &info, DENSE_ENTRIES, "step_trials", kernels)?;
+        let lazy = pipeline(&device, &info, LAZY_ENTRIES, "step_lazy", kernels)?;
         // Half the largest buffer the adapter allows, unless told otherwise.
         let memory_budget = memory_budget.unwrap_or(limits.max_buffer_size / 2).max(1);
         Ok(Gpu {
@@ -249,7 +261,7 @@ impl Gpu {
             queue,
             dense,
             lazy,
-            workgroup: WORKGROUP,
+            kernels,
             cutoff: crate::backend::lazy::DEFAULT_CUTOFF,
             fault,
             info,
@@ -295,22 +307,47 @@ impl Gpu {
                 self.info.name
             );
         }
-        if n == self.workgroup {
+        let kernels = Kernels {
+            workgroup: n,
+            ..self.kernels
+        };
+        self.with_kernels(kernels)
+    }
+
+    /// The same GPU whose kernels stop the first trial of each window at
+    /// `step` within its dispatch, as an adapter that cuts dispatches short
+    /// would: for the test that such a run fails, and says so.
+    pub fn with_cut_short(self, step: u32) -> anyhow::Result<Gpu> {
+        let kernels = Kernels {
+            cut_short: step,
+            ..self.kernels
+        };
+        self.with_kernels(kernels)
+    }
+
+    fn with_kernels(self, kernels: Kernels) -> anyhow::Result<Gpu> {
+        if kernels == self.kernels {
             return Ok(self);
         }
-        let dense = pipeline(&self.device, &self.info, DENSE_ENTRIES, "step_trials", n)?;
-        let lazy = pipeline(&self.device, &self.info, LAZY_ENTRIES, "step_lazy", n)?;
+        let dense = pipeline(
+            &self.device,
+            &self.info,
+            DENSE_ENTRIES,
+            "step_trials",
+            kernels,
+        )?;
+        let lazy = pipeline(&self.device, &self.info, LAZY_ENTRIES, "step_lazy", kernels)?;
         Ok(Gpu {
             dense,
             lazy,
-            workgroup: n,
+            kernels,
             ..self
         })
     }
 
     /// Invocations per workgroup.
     pub fn workgroup(&self) -> u32 {
-        self.workgroup
+        self.kernels.workgroup
     }
 
     /// The same GPU binding at most `bytes` per buffer, as an adapter with
@@ -435,11 +472,12 @@ impl Gpu {
         let active = self.storage("active", bytemuck::cast_slice(active));
         let config_buffer = self.storage("config", bytemuck::bytes_of(&config));
         let tamer = self.storage("window", bytemuck::cast_slice(tamer));
+        let progress = self.zeroed("progress", 8);
         let mut entries = vec![&config_buffer, &params, &state, &vecs, &active, &bins];
         if let Some((ring, powers)) = &lazy {
             entries.extend([ring, powers]);
         }
-        entries.push(&tamer);
+        entries.extend([&tamer, &progress]);
         let pipeline = match kernel {
             Kernel::Dense => &self.dense,
             Kernel::Lazy => &self.lazy,
@@ -455,6 +493,8 @@ impl Gpu {
             active,
             bins,
             config_buffer,
+            progress,
+            dispatched: 0,
             windows,
         }
     }
@@ -469,9 +509,10 @@ impl Gpu {
     }
 
     /// Bind groups over `trials` trials in windows that each fit one
-    /// binding: `entries[0]` (the config) bound whole, every other buffer
-    /// from its window's first trial. The kernels index trials from the
-    /// window's start, so they need not know of windows.
+    /// binding: the first and last entries (the config and the dispatch
+    /// record) bound whole, every other buffer from its window's first
+    /// trial. The kernels index trials from the window's start, so they need
+    /// not know of windows.
     fn windows(
         &self,
         layout: &wgpu::BindGroupLayout,
@@ -479,7 +520,12 @@ impl Gpu {
         trials: usize,
     ) -> Vec<(u32, wgpu::BindGroup)> {
         let n = trials as u64;
-        let largest = entries[1..].iter().map(|b| b.size() / n).max().unwrap_or(1);
+        let whole = |i: usize| i == 0 || i + 1 == entries.len();
+        let largest = entries[1..entries.len() - 1]
+            .iter()
+            .map(|b| b.size() / n)
+            .max()
+            .unwrap_or(1);
         let window = if n * largest <= self.binding_limit() {
             n
         } else {
@@ -494,7 +540,7 @@ impl Gpu {
                     .iter()
                     .enumerate()
                     .map(|(i, b)| {
-                        let resource = if i == 0 {
+                        let resource = if whole(i) {
                             b.as_entire_binding()
                         } else {
                             let per = b.size() / n;
@@ -521,53 +567,74 @@ impl Gpu {
     }
 
     /// Advances every trial of the batch to step `t_end`, `steps_per_dispatch`
-    /// at a time, waiting for each; `progress` gets the trial-steps done.
+    /// steps a dispatch; `progress` gets the trial-steps done. Dispatches
+    /// are queued without waiting, as many between waits as fill about
+    /// `WAIT` of the device's time (measured as they run); at each wait only
+    /// the 8-byte dispatch record is read. Each dispatch checks that every
+    /// running trial starts where the last left it, and a last, empty
+    /// dispatch checks the final one: a cut-short dispatch fails the run.
     pub fn advance(
         &self,
         batch: &mut Batch,
         t_end: u32,
         progress: &dyn Fn(u64),
     ) -> anyhow::Result<()> {
-        while batch.config.t_end < t_end {
+        let groups: u32 = batch.windows.iter().map(|(trials, _)| trials).sum();
+        let (mut queued, mut per_wait, mut waited) = (0u32, 1u32, batch.config.t_end);
+        let mut began = Instant::now();
+        loop {
+            // Once every step is queued, one more dispatch of none checks the last.
+            let check_only = batch.config.t_end >= t_end;
             batch.config.t_begin = batch.config.t_end;
             batch.config.t_end = (batch.config.t_begin + batch.steps_per_dispatch).min(t_end);
-            self.queue
-                .write_buffer(&batch.config_buffer, 0, bytemuck::bytes_of(&batch.config));
-            let mut encoder = self.device.create_command_encoder(&Default::default());
-            {
-                let mut pass = encoder.begin_compute_pass(&Default::default());
-                pass.set_pipeline(match batch.kernel {
-                    Kernel::Dense => &self.dense,
-                    Kernel::Lazy => &self.lazy,
-                });
-                for (trials, group) in &batch.windows {
-                    pass.set_bind_group(0, group, &[]);
-                    pass.dispatch_workgroups(*trials, 1, 1);
-                }
+            self.dispatch(batch);
+            batch.dispatched += groups;
+            queued += 1;
+            if queued < per_wait && !check_only {
+                continue;
             }
-            self.queue.submit([encoder.finish()]);
-            self.device
-                .poll(wgpu::PollType::wait_indefinitely())
-                .context("waiting for the GPU")?;
+            let [behind, done] = self.read::<u32>(&batch.progress)?[..] else {
+                unreachable!("the dispatch record is two words")
+            };
             self.check_fault()?;
-            // Every trial that has not stopped must have reached t_end.
-            let states: Vec<TrialState> = self.read(&batch.state)?;
-            if let Some(s) = states
-                .iter()
-                .find(|s| s.stopped == 0 && s.steps_run != batch.config.t_end)
-            {
+            if behind > 0 || done != batch.dispatched {
                 bail!(
-                    "the GPU ended a dispatch early (a trial reached step {} of {}): the adapter cut the work short; try another adapter or --backend cpu",
-                    s.steps_run,
-                    batch.config.t_end
+                    "the GPU ended a dispatch early ({behind} trials behind at step {}; {done} of {} workgroups done): the adapter cut the work short; the results written so far are whole: continue with --resume on another adapter, or with --backend cpu",
+                    batch.config.t_begin,
+                    batch.dispatched
                 );
             }
-            progress(
-                u64::from(batch.config.t_end - batch.config.t_begin)
-                    * u64::from(batch.config.trials),
-            );
+            progress(u64::from(batch.config.t_end - waited) * u64::from(batch.config.trials));
+            waited = batch.config.t_end;
+            if check_only {
+                return Ok(());
+            }
+            // As many dispatches between waits as fill about WAIT.
+            let each = began.elapsed().as_secs_f64() / f64::from(queued);
+            per_wait = ((WAIT / each.max(1e-6)) as u32).clamp(1, MAX_QUEUED);
+            (queued, began) = (0, Instant::now());
         }
-        Ok(())
+    }
+
+    /// Queues one dispatch of the batch's kernel over every window, from
+    /// `config.t_begin` to `config.t_end`.
+    fn dispatch(&self, batch: &Batch) {
+        // Ordered: a buffer write lands before the next submission.
+        self.queue
+            .write_buffer(&batch.config_buffer, 0, bytemuck::bytes_of(&batch.config));
+        let mut encoder = self.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            pass.set_pipeline(match batch.kernel {
+                Kernel::Dense => &self.dense,
+                Kernel::Lazy => &self.lazy,
+            });
+            for (trials, group) in &batch.windows {
+                pass.set_bind_group(0, group, &[]);
+                pass.dispatch_workgroups(*trials, 1, 1);
+            }
+        }
+        self.queue.submit([encoder.finish()]);
     }
 
     /// Reads a buffer back through one staging buffer.
@@ -622,15 +689,31 @@ impl Gpu {
     }
 }
 
-/// A compute pipeline for `entry` of the module of `entries`, `workgroup`
-/// invocations per workgroup; shader and pipeline errors come back as
-/// errors, not panics.
+/// The kernels' override constants (layout.wgsl).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Kernels {
+    workgroup: u32,
+    cut_short: u32,
+}
+
+impl Default for Kernels {
+    fn default() -> Kernels {
+        Kernels {
+            workgroup: WORKGROUP,
+            cut_short: u32::MAX,
+        }
+    }
+}
+
+/// A compute pipeline for `entry` of the module of `entries` with the
+/// constants `kernels`; shader and pipeline errors come back as errors, not
+/// panics.
 fn pipeline(
     device: &wgpu::Device,
     info: &wgpu::AdapterInfo,
     entries: &str,
     entry: &str,
-    workgroup: u32,
+    kernels: Kernels,
 ) -> anyhow::Result<wgpu::ComputePipeline> {
     let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
@@ -643,7 +726,10 @@ fn pipeline(
         module: &module,
         entry_point: Some(entry),
         compilation_options: wgpu::PipelineCompilationOptions {
-            constants: &[("WORKGROUP", f64::from(workgroup))],
+            constants: &[
+                ("WORKGROUP", f64::from(kernels.workgroup)),
+                ("CUT_SHORT", f64::from(kernels.cut_short)),
+            ],
             ..Default::default()
         },
         cache: None,
@@ -775,7 +861,7 @@ impl Backend for Gpu {
         format!(
             "{} ({kind}, workgroup {})",
             self.adapter_name(),
-            self.workgroup
+            self.kernels.workgroup
         )
     }
 
