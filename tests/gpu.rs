@@ -270,8 +270,7 @@ fn a_dispatch_cut_short_fails_the_run_with_a_clear_error() {
         let cut = gpu(None).unwrap().with_cut_short(step).unwrap();
         let e = cut
             .run(&s, trials, &|_| ())
-            .err()
-            .expect("a cut-short run fails");
+            .expect_err("a cut-short run fails");
         let e = format!("{e:#}");
         assert!(
             e.contains("ended a dispatch early") && e.contains("1 trials behind"),
