@@ -4,7 +4,7 @@ use crate::backend::{Accumulate, TrialOutcome, COLUMNS};
 use crate::model::params::{Kind, Value, SPECS};
 use crate::sweep::{Sweep, Trial};
 use anyhow::Context;
-use arrow_array::types::{Float64Type, Int32Type, Int64Type};
+use arrow_array::types::{ArrowPrimitiveType, Float64Type, Int32Type, Int64Type};
 use arrow_array::{
     Array, ArrayRef, BooleanArray, DictionaryArray, Float32Array, Float64Array, Int32Array,
     Int64Array, ListArray, RecordBatch, StringArray, UInt32Array, UInt64Array,
@@ -122,27 +122,22 @@ fn param_column<'a>(kind: Kind, values: impl Iterator<Item = &'a Value>) -> (Dat
             DataType::Int64,
             Arc::new(Int64Array::from_iter_values(values.map(int))),
         ),
-        Kind::RealList => {
-            let lists = values.map(|v| match v {
-                Value::RealList(xs) => Some(xs.iter().map(|&x| Some(x)).collect::<Vec<_>>()),
-                other => unreachable!("checked kind: {other:?}"),
-            });
-            let column = ListArray::from_iter_primitive::<Float64Type, _, _>(lists);
-            (column.data_type().clone(), Arc::new(column))
-        }
-        Kind::IntList => {
-            let lists = values.map(|v| match v {
-                Value::IntList(xs) => Some(xs.iter().map(|&x| Some(x)).collect::<Vec<_>>()),
-                other => unreachable!("checked kind: {other:?}"),
-            });
-            let column = ListArray::from_iter_primitive::<Int64Type, _, _>(lists);
-            (column.data_type().clone(), Arc::new(column))
-        }
+        Kind::RealList => list_column::<Float64Type>(values.map(real_list)),
+        Kind::IntList => list_column::<Int64Type>(values.map(int_list)),
         Kind::Choice => {
             let column = dictionary(values.map(choice));
             (column.data_type().clone(), Arc::new(column))
         }
     }
+}
+
+/// A list-valued parameter's column: a Parquet list of its numbers.
+fn list_column<'a, T: ArrowPrimitiveType>(
+    lists: impl Iterator<Item = &'a [T::Native]>,
+) -> (DataType, ArrayRef) {
+    let lists = lists.map(|xs| Some(xs.iter().map(|&x| Some(x)).collect::<Vec<_>>()));
+    let column = ListArray::from_iter_primitive::<T, _, _>(lists);
+    (column.data_type().clone(), Arc::new(column))
 }
 
 /// Strings stored once each, as pandas' categoricals and duckdb's enums are.
@@ -301,6 +296,20 @@ fn choice(v: &Value) -> &'static str {
 fn int(v: &Value) -> i64 {
     match v {
         Value::Int(x) => *x,
+        other => unreachable!("checked kind: {other:?}"),
+    }
+}
+
+fn real_list(v: &Value) -> &[f64] {
+    match v {
+        Value::RealList(xs) => xs,
+        other => unreachable!("checked kind: {other:?}"),
+    }
+}
+
+fn int_list(v: &Value) -> &[i64] {
+    match v {
+        Value::IntList(xs) => xs,
         other => unreachable!("checked kind: {other:?}"),
     }
 }
