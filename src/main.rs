@@ -512,7 +512,8 @@ fn execute(command: Command) -> anyhow::Result<()> {
             let data = Dataset::open(&dir)?;
             let summary = summary::summarize(&data)?;
             warn(&summary.notes);
-            let figures = hfsweep::plot::figures(&data, &summary, &request)?;
+            let curves = data.read(hfsweep::output::CURVES)?;
+            let figures = hfsweep::plot::figures(curves, &summary, &request)?;
             for path in hfsweep::plot::write(&figures, &out)? {
                 println!("{}", path.display());
             }

@@ -15,7 +15,7 @@ use arrow_array::{
     Array, BooleanArray, DictionaryArray, Float64Array, Int64Array, ListArray, RecordBatch,
     StringArray, UInt64Array,
 };
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 
 /// One cell's row of the summary.
 #[derive(Clone, Debug)]
@@ -329,6 +329,14 @@ pub fn shortest(values: &[f64]) -> Vec<String> {
         .collect()
 }
 
+/// Two levels of a key in order: as numbers where both are, else as text.
+pub(crate) fn level_order(a: &str, b: &str) -> std::cmp::Ordering {
+    match (a.parse::<f64>(), b.parse::<f64>()) {
+        (Ok(p), Ok(q)) => p.total_cmp(&q),
+        _ => a.cmp(b),
+    }
+}
+
 /// Whether a cell gives no feedback at all.
 fn without_feedback(values: &[String]) -> bool {
     let i = SPECS
@@ -435,14 +443,10 @@ impl Summary {
         let mut levels: Vec<Vec<String>> = outside
             .map(|c| index.iter().map(|&i| c.values[i].clone()).collect())
             .collect();
-        let order = |a: &String, b: &String| match (a.parse::<f64>(), b.parse::<f64>()) {
-            (Ok(p), Ok(q)) => p.total_cmp(&q),
-            _ => a.cmp(b),
-        };
         levels.sort_by(|a, b| {
             a.iter()
                 .zip(b)
-                .map(|(x, y)| order(x, y))
+                .map(|(x, y)| level_order(x, y))
                 .find(|o| o.is_ne())
                 .unwrap_or(std::cmp::Ordering::Equal)
         });
@@ -616,15 +620,36 @@ impl Summary {
             .collect();
         // A numeric parameter's column in the fewest digits that keep its
         // values apart (a linspace's 0.1357142857142857 is 0.14 beside 0.2).
-        for column in 1..=self.varying.len() {
-            let numbers: Option<Vec<f64>> = rows.iter().map(|r| r[column].parse().ok()).collect();
-            if let Some(numbers) = numbers {
-                for (row, text) in rows.iter_mut().zip(shortest(&numbers)) {
-                    row[column] = text;
-                }
+        let shown = self.shown();
+        for (row, c) in rows.iter_mut().zip(&self.cells) {
+            for (j, key) in self.varying.iter().enumerate() {
+                row[1 + j] = shown[&(key.clone(), c.params[key].clone())].clone();
             }
         }
         std::iter::once(header).chain(rows).collect()
+    }
+
+    /// Each swept key's value in each cell as it is read, by (key, value):
+    /// a numeric key's in the fewest digits that tell its values apart
+    /// (`shortest`), any other as it is.
+    pub fn shown(&self) -> HashMap<(String, String), String> {
+        let mut shown = HashMap::new();
+        for key in &self.varying {
+            let raw: Vec<&String> = self
+                .cells
+                .iter()
+                .filter_map(|c| c.params.get(key))
+                .collect();
+            let numbers: Option<Vec<f64>> = raw.iter().map(|v| v.parse().ok()).collect();
+            let labels = match numbers {
+                Some(numbers) => shortest(&numbers),
+                None => raw.iter().map(|v| v.to_string()).collect(),
+            };
+            for (v, label) in raw.into_iter().zip(labels) {
+                shown.insert((key.clone(), v.clone()), label);
+            }
+        }
+        shown
     }
 
     /// The column names, and each cell's fields under them.

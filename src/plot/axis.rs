@@ -3,7 +3,7 @@
 //! on a log scale where its values spread evenly over more than a decade.
 //! Labels are in the fewest digits that tell the levels apart.
 
-use crate::output::summary::{shortest, Bins, CellSummary, Summary};
+use crate::output::summary::{level_order, shortest, Bins, CellSummary, Summary};
 use crate::sweep::InputError;
 
 /// One key of a figure, over the summary's cells outside the control group.
@@ -42,10 +42,7 @@ impl Axis {
         let cells: Vec<&CellSummary> = summary.cells.iter().filter(|c| !c.control).collect();
         let numbers: Option<Vec<f64>> = cells.iter().map(|c| text(c).parse().ok()).collect();
         let mut levels: Vec<String> = cells.iter().map(|c| text(c)).collect();
-        levels.sort_by(|a, b| match (a.parse::<f64>(), b.parse::<f64>()) {
-            (Ok(p), Ok(q)) => p.total_cmp(&q),
-            _ => a.cmp(b),
-        });
+        levels.sort_by(|a, b| level_order(a, b));
         levels.dedup();
         let bins = numbers
             .as_ref()

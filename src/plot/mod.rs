@@ -6,9 +6,9 @@ mod axis;
 
 use crate::output::importance::{importance, Share};
 use crate::output::summary::{mean_sem, shortest, Summary, BINS};
-use crate::output::{column, Dataset, CURVES};
+use crate::output::{column, CURVES};
 use anyhow::Context;
-use arrow_array::{Float32Array, UInt32Array, UInt64Array};
+use arrow_array::{Float32Array, RecordBatch, UInt32Array, UInt64Array};
 pub(crate) use axis::log_scale;
 use axis::{power_label, Axis};
 use plotters::coord::Shift;
@@ -747,24 +747,7 @@ pub fn factors(summary: &Summary, bins: usize) -> anyhow::Result<Option<Figure>>
 /// Each cell's name in a legend: its group where it varies nothing, else
 /// its swept values, each key's in the fewest digits that tell them apart.
 fn cell_names(summary: &Summary) -> HashMap<u64, String> {
-    let mut shown: HashMap<(&str, &str), String> = HashMap::new();
-    for key in &summary.varying {
-        let raw: Vec<&str> = summary
-            .cells
-            .iter()
-            .filter_map(|c| c.params.get(key).map(String::as_str))
-            .collect();
-        let numbers: Option<Vec<f64>> = raw.iter().map(|v| v.parse().ok()).collect();
-        let labels = match numbers {
-            Some(n) => shortest(&n),
-            None => raw.iter().map(|v| v.to_string()).collect(),
-        };
-        shown.extend(
-            raw.into_iter()
-                .zip(labels)
-                .map(|(v, l)| ((key.as_str(), v), l)),
-        );
-    }
+    let shown = summary.shown();
     summary
         .cells
         .iter()
@@ -774,7 +757,7 @@ fn cell_names(summary: &Summary) -> HashMap<u64, String> {
                 false => c
                     .params
                     .iter()
-                    .map(|(k, v)| format!("{k}={}", shown[&(k.as_str(), v.as_str())]))
+                    .map(|(k, v)| format!("{k}={}", shown[&(k.clone(), v.clone())]))
                     .collect::<Vec<_>>()
                     .join(" "),
             };
@@ -786,7 +769,7 @@ fn cell_names(summary: &Summary) -> HashMap<u64, String> {
 /// Learning curves per cell, or per level (or bin) of `by` with the control
 /// group as one more.
 pub fn curves(
-    data: &Dataset,
+    curves: Vec<RecordBatch>,
     summary: &Summary,
     by: Option<&str>,
     bins: usize,
@@ -822,7 +805,8 @@ pub fn curves(
         .collect();
     // series → step_end → the trials' tracking errors in that bin.
     let mut bins: Vec<BTreeMap<u32, Vec<f64>>> = vec![BTreeMap::new(); names.len()];
-    for batch in data.read(CURVES)? {
+    // Each part of the table freed as soon as it is counted.
+    for batch in curves {
         let ids: &UInt64Array = column(&batch, CURVES, "trial_id")?;
         let step: &UInt32Array = column(&batch, CURVES, "step_end")?;
         let err: &Float32Array = column(&batch, CURVES, "tracking_error")?;
@@ -898,12 +882,13 @@ fn swept(summary: &Summary) -> Vec<String> {
         .collect()
 }
 
-/// Every figure for `dir`, whose summary is `summary`: Figure 2 (over the
-/// paper's factors, or the first swept keys), the curves, a heatmap over
-/// `x`, `y` or the first two varying parameters, and the importance of
-/// each swept key.
+/// Every figure of a results directory, from its summary and its curves
+/// table (`Dataset::read(CURVES)`, taken so that it is freed as the curves
+/// count it): Figure 2 (over the paper's factors, or the first
+/// swept keys), the curves, a heatmap over `x`, `y` or the first two
+/// varying parameters, and the importance of each swept key.
 pub fn figures(
-    data: &Dataset,
+    curves_table: Vec<RecordBatch>,
     summary: &Summary,
     request: &Request,
 ) -> anyhow::Result<Vec<Figure>> {
@@ -917,7 +902,7 @@ pub fn figures(
             .then(|| swept.first().cloned())
             .flatten()
     });
-    out.push(curves(data, summary, by.as_deref(), bins)?);
+    out.push(curves(curves_table, summary, by.as_deref(), bins)?);
     // Each axis as asked, else the first swept key the other does not take.
     let free = |taken: Option<&String>| swept.iter().find(|k| Some(*k) != taken).cloned();
     let x = request.x.clone().or_else(|| free(request.y.as_ref()));

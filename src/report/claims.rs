@@ -282,21 +282,10 @@ enum Shape {
 /// A cell by its swept values, each in the fewest digits that tell it from
 /// the key's other levels in `summary`.
 fn cell_name(summary: &Summary, c: &CellSummary) -> String {
-    let short = |k: &str, v: &str| -> String {
-        let mut levels: Vec<f64> = summary
-            .cells
-            .iter()
-            .filter_map(|c| c.params.get(k)?.parse().ok())
-            .collect();
-        let Ok(x) = v.parse::<f64>() else {
-            return v.to_string();
-        };
-        levels.push(x);
-        shortest(&levels).pop().unwrap_or_default()
-    };
+    let shown = summary.shown();
     c.params
         .iter()
-        .map(|(k, v)| format!("{k} = {}", short(k, v)))
+        .map(|(k, v)| format!("{k} = {}", shown[&(k.clone(), v.clone())]))
         .collect::<Vec<_>>()
         .join(", ")
 }

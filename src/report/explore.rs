@@ -1,12 +1,14 @@
 //! The data the report's explorer script reads: every cell with its swept
 //! values and statistics, every trial's final error, and every trial's
 //! learning curve, its bins pooled in runs so that the page stays small
-//! (about a million numbers in all) however many trials the sweep has.
+//! (about a million numbers in all, up to 125 000 trials; beyond, 8 a trial).
 
 use crate::output::summary::Summary;
 use crate::output::{column, Dataset, CURVES, TRIALS};
 use crate::plot::log_scale;
-use arrow_array::{Array, BooleanArray, Float32Array, Float64Array, UInt32Array, UInt64Array};
+use arrow_array::{
+    Array, BooleanArray, Float32Array, Float64Array, RecordBatch, UInt32Array, UInt64Array,
+};
 use serde_json::{json, Value};
 use std::collections::{BTreeSet, HashMap};
 use std::fmt::Write;
@@ -20,7 +22,11 @@ const MIN_POINTS: usize = 8;
 /// JSON array, trial by trial, `curves.steps` points each, in units of
 /// `curves.unit` rad (null where a trial has no point). The trials are in
 /// the cells' order, each cell's contiguous from its `first`.
-pub fn data(data: &Dataset, summary: &Summary) -> anyhow::Result<(Value, String)> {
+pub fn data(
+    data: &Dataset,
+    summary: &Summary,
+    curves: &[RecordBatch],
+) -> anyhow::Result<(Value, String)> {
     let non_control = || summary.cells.iter().filter(|c| !c.control);
     let mut keys: Vec<Value> = Vec::new();
     for key in &summary.varying {
@@ -75,9 +81,8 @@ pub fn data(data: &Dataset, summary: &Summary) -> anyhow::Result<(Value, String)
 
     // Every trial's bins on one grid of bin ends, then pooled in runs.
     let row_of: HashMap<u64, usize> = order.iter().enumerate().map(|(i, &t)| (t, i)).collect();
-    let batches = data.read(CURVES)?;
     let mut ends = BTreeSet::new();
-    for batch in &batches {
+    for batch in curves {
         let step: &UInt32Array = column(batch, CURVES, "step_end")?;
         ends.extend(step.values().iter().copied());
     }
@@ -85,7 +90,7 @@ pub fn data(data: &Dataset, summary: &Summary) -> anyhow::Result<(Value, String)
     let bin_of: HashMap<u32, usize> = ends.iter().enumerate().map(|(i, &s)| (s, i)).collect();
     let bins = ends.len();
     let mut grid = vec![f32::NAN; order.len() * bins];
-    for batch in &batches {
+    for batch in curves {
         let ids: &UInt64Array = column(batch, CURVES, "trial_id")?;
         let step: &UInt32Array = column(batch, CURVES, "step_end")?;
         let err: &Float32Array = column(batch, CURVES, "tracking_error")?;

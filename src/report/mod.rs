@@ -208,7 +208,10 @@ fn parts(data: &Dataset, page: &Path) -> String {
 pub fn html(data: &Dataset, page: &Path, claims_by: &[String]) -> anyhow::Result<String> {
     let summary = summarize(data)?;
     let name = &data.sweep.name;
-    let figures: Vec<Figure> = plot::figures(data, &summary, &plot::Request::default())?;
+    // The curves table, read once: for the explorer, then the figures.
+    let curves = data.read(CURVES)?;
+    let (json, explored) = explore::data(data, &summary, &curves)?;
+    let figures: Vec<Figure> = plot::figures(curves, &summary, &plot::Request::default())?;
     let mut h = String::new();
     let _ = write!(
         h,
@@ -300,12 +303,11 @@ pub fn html(data: &Dataset, page: &Path, claims_by: &[String]) -> anyhow::Result
         escape(&data.source)
     );
     // The data as JSON in the page; `</` escaped so no string ends the script.
-    let (json, curves) = explore::data(data, &summary)?;
     let json = serde_json::to_string(&json)?.replace("</", "<\\/");
     let _ = write!(
         h,
         "<script type=\"application/json\" id=\"hfsweep-data\">{json}</script>\n\
-         <script type=\"application/json\" id=\"hfsweep-curves\">{curves}</script>\n<script>{}</script>\n</body></html>\n",
+         <script type=\"application/json\" id=\"hfsweep-curves\">{explored}</script>\n<script>{}</script>\n</body></html>\n",
         include_str!("../../assets/report.js")
     );
     Ok(h)
