@@ -4,8 +4,10 @@
 //! reference measured in the same run.
 
 use crate::backend::cpu_ref::CpuRef;
-use crate::backend::{run_in_batches, Backend};
+use crate::backend::{run_in_batches, Backend, Phases};
+use crate::run::RunOptions;
 use crate::sweep::Sweep;
+use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 /// A sweep of `trials` trials × `steps` steps: four feedback cells,
@@ -31,6 +33,8 @@ pub struct Measure {
     pub steps: u32,
     pub seconds: f64,
     pub bytes_per_trial: u64,
+    /// Where the time went, for backends that measure it.
+    pub phases: Option<Phases>,
 }
 
 impl Measure {
@@ -51,7 +55,64 @@ pub fn measure(backend: &dyn Backend, sweep: &Sweep) -> anyhow::Result<Measure> 
         steps: sweep.steps,
         seconds: start.elapsed().as_secs_f64(),
         bytes_per_trial: backend.bytes_per_trial(sweep),
+        phases: backend.take_phases(),
     })
+}
+
+/// How `hfsweep bench` runs its sweeps.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Runs {
+    /// Measurements per backend.
+    pub repeats: u32,
+    /// Trials per batch, instead of the backend's own.
+    pub batch: Option<usize>,
+    /// Each batch's phases one after another rather than overlapped.
+    pub serial: bool,
+}
+
+/// Runs `sweep` on `backend` as `hfsweep run` does, into a scratch
+/// directory that is removed after, and times it: calibration, the
+/// backend's batches and the Parquet parts, overlapped unless `serial`.
+pub fn measure_run(backend: &dyn Backend, sweep: &Sweep, how: Runs) -> anyhow::Result<Measure> {
+    static RUNS: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let n = RUNS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let out = std::env::temp_dir().join(format!("hfsweep-bench-{}-{n}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let measured = (|| {
+        let opts = RunOptions {
+            batch: how.batch,
+            ..RunOptions::default()
+        };
+        let claim = crate::run::claim(&out, sweep, &opts)?;
+        let batch = opts.batch_size(backend, sweep);
+        backend.take_phases();
+        let start = Instant::now();
+        let progress = crate::progress::Progress::hidden();
+        let report = crate::run::run(
+            sweep,
+            backend,
+            claim,
+            batch,
+            !how.serial,
+            &progress,
+            &AtomicBool::new(false),
+        )?;
+        let seconds = start.elapsed().as_secs_f64();
+        let phases = backend.take_phases().map(|mut p| {
+            p.write = report.write;
+            p
+        });
+        anyhow::Ok(Measure {
+            backend: backend.name(),
+            trials: sweep.trials.len(),
+            steps: sweep.steps,
+            seconds,
+            bytes_per_trial: backend.bytes_per_trial(sweep),
+            phases,
+        })
+    })();
+    let _ = std::fs::remove_dir_all(&out);
+    measured
 }
 
 /// The trials the reference is timed on: it is linear in trials, so a few
@@ -60,44 +121,28 @@ pub fn reference_trials(trials: usize) -> usize {
     trials.min(32 * rayon::current_num_threads()).max(1)
 }
 
-/// The median, least and greatest of `repeats` measurements of `backend`
-/// on `sweep`, in trial-steps per second, and the last measure.
-fn repeated(
-    backend: &dyn Backend,
-    sweep: &Sweep,
-    repeats: u32,
-) -> anyhow::Result<(f64, f64, f64, Measure)> {
-    let mut rates = Vec::new();
-    let mut last = None;
-    for _ in 0..repeats.max(1) {
-        let m = measure(backend, sweep)?;
-        rates.push(m.trial_steps_per_second());
-        last = Some(m);
-    }
-    rates.sort_by(f64::total_cmp);
-    let n = rates.len();
-    let median = if n % 2 == 1 {
-        rates[n / 2]
+/// The median of `values` (not empty).
+fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    if n % 2 == 1 {
+        values[n / 2]
     } else {
-        (rates[n / 2 - 1] + rates[n / 2]) / 2.0
-    };
-    Ok((
-        median,
-        rates[0],
-        rates[n - 1],
-        last.expect("at least one measure"),
-    ))
+        (values[n / 2 - 1] + values[n / 2]) / 2.0
+    }
 }
 
 /// Each backend and the reference, `repeats` times each, for each feedback
-/// model, as a table of the median rate with its least and greatest, and the
-/// ratio of medians to the reference's on the same model.
+/// model, run as sweeps run (`measure_run`): a table of the median rate with
+/// its least and greatest, and the ratio of medians to the reference's on
+/// the same model; then, for backends that measure their phases, one row
+/// per repeat of where its time went, and their medians.
 pub fn report(
     backends: &[&dyn Backend],
     trials: usize,
     steps: u32,
-    repeats: u32,
     feedback_models: &[&str],
+    how: Runs,
 ) -> anyhow::Result<String> {
     let mut rows = vec![[
         "model",
@@ -112,28 +157,132 @@ pub fn report(
     ]
     .map(String::from)
     .to_vec()];
+    let mut split = Vec::new();
     for &model in feedback_models {
         let reference = sweep(reference_trials(trials), steps, model);
         let measured = std::iter::once((&CpuRef as &dyn Backend, &reference));
         let own = sweep(trials, steps, model);
         let mut base = None;
         for (backend, s) in measured.chain(backends.iter().map(|b| (*b, &own))) {
-            let (median, min, max, m) = repeated(backend, s, repeats)?;
-            let base = *base.get_or_insert(median);
+            let runs = (0..how.repeats.max(1))
+                .map(|_| measure_run(backend, s, how))
+                .collect::<anyhow::Result<Vec<Measure>>>()?;
+            let rates: Vec<f64> = runs.iter().map(Measure::trial_steps_per_second).collect();
+            let rate = median(rates.clone());
+            let base = *base.get_or_insert(rate);
+            let m = &runs[0];
             rows.push(vec![
                 model.to_string(),
                 backend.label(),
                 m.trials.to_string(),
                 m.steps.to_string(),
-                crate::progress::number(median),
-                crate::progress::number(min),
-                crate::progress::number(max),
+                crate::progress::number(rate),
+                crate::progress::number(rates.iter().copied().fold(f64::INFINITY, f64::min)),
+                crate::progress::number(rates.iter().copied().fold(0.0, f64::max)),
                 crate::memory::bytes(m.bytes_per_trial),
-                format!("{:.1}", median / base),
+                format!("{:.1}", rate / base),
             ]);
+            if runs.iter().all(|r| r.phases.is_some()) {
+                let size = how
+                    .batch
+                    .unwrap_or_else(|| backend.batch_size(s))
+                    .min(s.trials.len());
+                split.push((model, backend.label(), size, runs));
+            }
         }
     }
-    Ok(crate::table::aligned(&rows, &[0, 1], ""))
+    let mut text = crate::table::aligned(&rows, &[0, 1], "");
+    for (model, label, size, runs) in split {
+        let batches = runs[0].phases.map_or(0, |p| p.batches);
+        text.push_str(&format!(
+            "\n{label}, {model}: {} of up to {size} trials, {}; seconds per repeat\n",
+            crate::output::plural(batches as usize, "batch"),
+            if how.serial {
+                "each phase in turn"
+            } else {
+                "overlapped"
+            }
+        ));
+        text.push_str(&phase_table(&runs));
+    }
+    Ok(text)
+}
+
+/// How a figure of the phase table reads.
+#[derive(Clone, Copy)]
+enum Shown {
+    Seconds,
+    Share,
+    Rate,
+}
+
+/// A column of the phase table: its name, its figure for a run (none where
+/// the run did not measure it), and how it reads.
+type Column = (&'static str, fn(&Measure, &Phases) -> Option<f64>, Shown);
+
+/// The phase table's columns. `device` is the kernels' time by timestamp
+/// queries; `idle` the share of the wall time the device had no work, by
+/// the timestamps where there are some, else by when the host had work
+/// queued; `stall/batch` the device's wait for the host between batches.
+const COLUMNS: [Column; 11] = [
+    ("wall", |m, _| Some(m.seconds), Shown::Seconds),
+    ("device", |_, p| p.device, Shown::Seconds),
+    ("calibrate", |_, p| Some(p.calibrate), Shown::Seconds),
+    ("upload", |_, p| Some(p.upload), Shown::Seconds),
+    ("submit", |_, p| Some(p.submit), Shown::Seconds),
+    ("wait", |_, p| Some(p.wait), Shown::Seconds),
+    ("read back", |_, p| Some(p.read_back), Shown::Seconds),
+    ("write", |_, p| Some(p.write), Shown::Seconds),
+    (
+        "stall/batch",
+        |_, p| Some(p.stall / f64::from(p.batches.max(1))),
+        Shown::Seconds,
+    ),
+    (
+        "idle",
+        |m, p| Some((1.0 - p.device.unwrap_or(p.busy) / m.seconds).max(0.0)),
+        Shown::Share,
+    ),
+    (
+        "trial-steps/s",
+        |m, _| Some(m.trial_steps_per_second()),
+        Shown::Rate,
+    ),
+];
+
+/// One row per run of where its time went, in seconds, and a row of medians.
+fn phase_table(runs: &[Measure]) -> String {
+    let shown = |how: Shown, v: Option<f64>| match (how, v) {
+        (_, None) => "—".to_string(),
+        (Shown::Seconds, Some(v)) => format!("{v:.3}"),
+        (Shown::Share, Some(v)) => format!("{:.0} %", 100.0 * v),
+        (Shown::Rate, Some(v)) => crate::progress::number(v),
+    };
+    let figures: Vec<Vec<Option<f64>>> = runs
+        .iter()
+        .map(|m| {
+            let p = m.phases.expect("runs that measured their phases");
+            COLUMNS.iter().map(|(_, f, _)| f(m, &p)).collect()
+        })
+        .collect();
+    let mut rows = vec![std::iter::once("repeat")
+        .chain(COLUMNS.iter().map(|c| c.0))
+        .map(String::from)
+        .collect::<Vec<_>>()];
+    for (r, f) in figures.iter().enumerate() {
+        let cells = COLUMNS.iter().zip(f).map(|(c, &v)| shown(c.2, v));
+        rows.push(std::iter::once((r + 1).to_string()).chain(cells).collect());
+    }
+    let medians = COLUMNS.iter().enumerate().map(|(i, c)| {
+        let values: Option<Vec<f64>> = figures.iter().map(|f| f[i]).collect();
+        shown(c.2, values.map(median))
+    });
+    rows.push(
+        std::iter::once("median".to_string())
+            .chain(medians)
+            .collect(),
+    );
+    crate::table::aligned(&rows, &[], "")
 }
 
 /// About how long `sweep` takes on `backend` here, from short runs of a

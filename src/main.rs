@@ -177,6 +177,13 @@ enum Command {
         /// How the synthetic trials use their feedback (repeat the flag for several).
         #[arg(long, default_values = ["reward"], value_parser = clap::builder::PossibleValuesParser::new(hfsweep::model::params::FEEDBACK_MODELS))]
         feedback_model: Vec<String>,
+        /// Trials per batch [default: the backend's].
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+        batch: Option<u32>,
+        /// Run each batch's calibration, device work and writing one after
+        /// another rather than beside each other, to measure what the overlap buys.
+        #[arg(long)]
+        serial: bool,
         #[command(flatten)]
         how: BackendArgs,
     },
@@ -469,8 +476,15 @@ fn execute(command: Command) -> anyhow::Result<()> {
             })?;
             let mut progress = hfsweep::progress::Progress::new(progress_interval);
             let batch = opts.batch_size(backend.as_ref(), &sweep);
-            let report =
-                hfsweep::run::run(&sweep, backend.as_ref(), claim, batch, &progress, &stop)?;
+            let report = hfsweep::run::run(
+                &sweep,
+                backend.as_ref(),
+                claim,
+                batch,
+                true,
+                &progress,
+                &stop,
+            )?;
             progress.finish();
             let resumed = if report.resumed > 0 {
                 format!(", {} written before", report.resumed)
@@ -606,6 +620,8 @@ fn execute(command: Command) -> anyhow::Result<()> {
             steps,
             repeats,
             feedback_model,
+            batch,
+            serial,
             how,
         } => {
             let options = how.into_options();
@@ -623,13 +639,18 @@ fn execute(command: Command) -> anyhow::Result<()> {
             }
             let refs: Vec<&dyn backend::Backend> = picked.iter().map(|b| b.as_ref()).collect();
             let models: Vec<&str> = feedback_model.iter().map(String::as_str).collect();
+            let runs = hfsweep::bench::Runs {
+                repeats,
+                batch: batch.map(|b| b as usize),
+                serial,
+            };
             eprintln!(
                 "measuring {trials} trials × {steps} steps {repeats} times each (the reference on {} trials); rates in trial-steps per second",
                 hfsweep::bench::reference_trials(trials as usize)
             );
             print!(
                 "{}",
-                hfsweep::bench::report(&refs, trials as usize, steps, repeats, &models)?
+                hfsweep::bench::report(&refs, trials as usize, steps, &models, runs)?
             );
             Ok(())
         }

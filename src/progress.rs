@@ -40,6 +40,11 @@ pub struct Progress {
 impl Progress {
     /// Progress on standard error; off a terminal, a line every `interval`.
     pub fn new(interval: Duration) -> Progress {
+        Progress::shown(Some(interval))
+    }
+
+    /// Progress on standard error, or (`None`) nowhere.
+    fn shown(interval: Option<Duration>) -> Progress {
         let count = Arc::new(Count {
             steps: AtomicU64::new(0),
             total: AtomicU64::new(0),
@@ -48,10 +53,12 @@ impl Progress {
             share: AtomicU64::new(0),
             done: AtomicBool::new(false),
         });
-        let plain = (!std::io::stderr().is_terminal()).then(|| {
-            let count = count.clone();
-            std::thread::spawn(move || plain_lines(&count, interval))
-        });
+        let plain = interval
+            .filter(|_| !std::io::stderr().is_terminal())
+            .map(|interval| {
+                let count = count.clone();
+                std::thread::spawn(move || plain_lines(&count, interval))
+            });
         let trials = count.clone();
         let style = ProgressStyle::with_template(
             "{spinner} [{elapsed_precise}] {wide_bar} {percent:>3}%  trials {trials}  {rate}  ETA {eta}",
@@ -63,9 +70,17 @@ impl Progress {
         .with_key("rate", |s: &ProgressState, w: &mut dyn std::fmt::Write| {
             let _ = w.write_str(&rate(s.per_sec()));
         });
-        let bar = ProgressBar::new(0);
+        let bar = match interval {
+            Some(_) => ProgressBar::new(0),
+            None => ProgressBar::hidden(),
+        };
         bar.set_style(style);
         Progress { bar, count, plain }
+    }
+
+    /// Progress that shows nothing (a benchmark's runs).
+    pub fn hidden() -> Progress {
+        Progress::shown(None)
     }
 
     /// A run of `trials` trials of `steps` steps each starts, `resumed` of

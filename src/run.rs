@@ -1,8 +1,8 @@
 //! Running a sweep into an output directory, batch by batch: each batch's
-//! results are written (atomically) before the next batch starts, and only
-//! after the run has claimed its share of the directory (`claim`).
+//! results are written (atomically) as the next batch runs, and only after
+//! the run has claimed its share of the directory (`claim`).
 
-use crate::backend::{Backend, Bin};
+use crate::backend::{Backend, Bin, TrialOutcome};
 use crate::memory;
 use crate::output::lock::{self, Lock};
 use crate::output::manifest::{Manifest, Part, Shard};
@@ -11,6 +11,7 @@ use crate::progress::Progress;
 use crate::sweep::{InputError, Sweep, Trial};
 use anyhow::Context;
 use std::collections::HashSet;
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -483,6 +484,7 @@ pub(crate) fn remove_parts(out: &Path, shard: Option<Shard>) -> anyhow::Result<(
 }
 
 /// What a run reports.
+#[derive(Debug)]
 pub struct RunReport {
     /// Trials of this run's share that are now written, earlier runs' included.
     pub trials: usize,
@@ -493,67 +495,148 @@ pub struct RunReport {
     pub diverged: usize,
     pub parts: usize,
     pub elapsed: Duration,
+    /// Seconds spent writing parts and the manifest.
+    pub write: f64,
     /// Stopped early by a signal, after writing the batch in flight.
     pub interrupted: bool,
 }
 
 /// Runs the trials of `claim` on `backend`, `batch` at a time: each batch's
-/// trials and curves parts, then the manifest, each written atomically.
-/// Between batches, `stop` ends the run.
+/// trials and curves parts, then the manifest, each written atomically. A
+/// writer thread writes each batch while the backend runs the next (in turn
+/// where `overlap` is false); a batch the backend finished is written even
+/// when a later one fails. Between batches, `stop` ends the run.
 pub fn run(
     sweep: &Sweep,
     backend: &dyn Backend,
-    mut claim: Claim,
+    claim: Claim,
     batch: usize,
+    overlap: bool,
     progress: &Progress,
     stop: &AtomicBool,
 ) -> anyhow::Result<RunReport> {
     let start = Instant::now();
-    let out = claim.out.clone();
-    let manifest = &mut claim.manifest;
+    let Claim {
+        out,
+        mut manifest,
+        share,
+        todo,
+        // Held to the end of the run.
+        _lock: _held,
+        ..
+    } = claim;
     let provenance = Provenance::new(sweep, backend.name());
     output::write_cells(&out, sweep, &provenance)?;
-    let resumed = claim.share - claim.todo.len();
-    progress.start(claim.todo.len(), sweep.steps, resumed, claim.share);
-    let (mut written, mut diverged, mut parts) = (resumed, 0, 0);
-    let mut interrupted = false;
-    for trials in claim.todo.chunks(batch) {
-        if stop.load(Ordering::SeqCst) {
-            interrupted = true;
-            break;
-        }
+    let resumed = share - todo.len();
+    progress.start(todo.len(), sweep.steps, resumed, share);
+    let mut writer = Writer {
+        out: &out,
+        sweep,
+        manifest: &mut manifest,
+        provenance: &provenance,
+        written: resumed,
+        diverged: 0,
+        parts: 0,
+        seconds: 0.0,
+    };
+    let inc = |steps| progress.inc(steps);
+    let next = || match stop.load(Ordering::SeqCst) {
+        true => ControlFlow::Break(()),
+        false => ControlFlow::Continue(()),
+    };
+    // Each batch's share of the wall time, for its manifest entry.
+    let mut last = Instant::now();
+    let mut lap = move || std::mem::replace(&mut last, Instant::now()).elapsed();
+    let writer = if overlap {
+        std::thread::scope(|s| {
+            let (tx, rx) = std::sync::mpsc::sync_channel::<Batch>(0);
+            let writing = s.spawn(move || {
+                for (trials, outcomes, seconds) in rx {
+                    writer.write(&trials, &outcomes, seconds)?;
+                }
+                anyhow::Ok(writer)
+            });
+            let ran =
+                backend.run_batches(sweep, &todo, batch, true, &inc, &mut |trials, outcomes| {
+                    tx.send((trials.to_vec(), outcomes, lap()))
+                        .map_err(|_| anyhow::anyhow!("the writer stopped"))?;
+                    Ok(next())
+                });
+            drop(tx);
+            // The writer's own error first: the backend's would only be that the writer stopped.
+            let writer = writing.join().expect("the writer does not panic")?;
+            ran.map(|()| writer)
+        })?
+    } else {
+        backend.run_batches(sweep, &todo, batch, false, &inc, &mut |trials, outcomes| {
+            writer.write(trials, &outcomes, lap())?;
+            Ok(next())
+        })?;
+        writer
+    };
+    let written = writer.written;
+    Ok(RunReport {
+        trials: written,
+        resumed,
+        total: share,
+        diverged: writer.diverged,
+        parts: writer.parts,
+        elapsed: start.elapsed(),
+        write: writer.seconds,
+        interrupted: written < share,
+    })
+}
+
+/// A batch the backend finished: its trials, their outcomes, and its share
+/// of the wall time.
+type Batch = (Vec<Trial>, Vec<TrialOutcome>, Duration);
+
+/// Writes each batch's parts, then the manifest that lists them.
+struct Writer<'a> {
+    out: &'a Path,
+    sweep: &'a Sweep,
+    manifest: &'a mut Manifest,
+    provenance: &'a Provenance,
+    /// Trials of the share written, batches written, trials of them that
+    /// diverged, and seconds spent writing.
+    written: usize,
+    parts: usize,
+    diverged: usize,
+    seconds: f64,
+}
+
+impl Writer<'_> {
+    fn write(
+        &mut self,
+        trials: &[Trial],
+        outcomes: &[TrialOutcome],
+        ran: Duration,
+    ) -> anyhow::Result<()> {
         let began = Instant::now();
-        let outcomes = backend.run(sweep, trials, &|steps| progress.inc(steps))?;
-        let file = manifest.next_part_file();
-        let rows = output::trials_batch(sweep, trials, &outcomes, &provenance.backend);
-        let trials_sum = output::write_part(&out, TRIALS, &file, &rows, &provenance)?;
-        let curves = output::curves_batch(trials, &outcomes);
-        let curves_sum = output::write_part(&out, CURVES, &file, &curves, &provenance)?;
-        manifest.parts.push(Part {
+        let (out, provenance) = (self.out, self.provenance);
+        let file = self.manifest.next_part_file();
+        let rows = output::trials_batch(self.sweep, trials, outcomes, &provenance.backend);
+        let trials_sum = output::write_part(out, TRIALS, &file, &rows, provenance)?;
+        let curves = output::curves_batch(trials, outcomes);
+        let curves_sum = output::write_part(out, CURVES, &file, &curves, provenance)?;
+        self.manifest.parts.push(Part {
             file,
             backend: provenance.backend.clone(),
             trial_ids: trials.iter().map(|t| t.trial_id).collect(),
-            seconds: began.elapsed().as_secs_f64(),
+            seconds: ran.as_secs_f64(),
             trials_sum,
             curves_sum,
             host: output::manifest::host(),
             written: output::manifest::now(),
             engine: env!("CARGO_PKG_VERSION").into(),
         });
-        manifest.save(&out)?;
-        written += trials.len();
-        diverged += outcomes.iter().filter(|o| o.diverged).count();
-        parts += 1;
+        self.manifest.save(out)?;
+        self.written += trials.len();
+        self.diverged += outcomes.iter().filter(|o| o.diverged).count();
+        self.parts += 1;
+        self.seconds += began.elapsed().as_secs_f64();
+        Ok(())
     }
-    Ok(RunReport {
-        trials: written,
-        resumed,
-        total: claim.share,
-        diverged,
-        parts,
-        elapsed: start.elapsed(),
-        interrupted,
-    })
 }
 
 /// Deletes this shard's parts and temporary files that its manifest does not
@@ -579,4 +662,141 @@ fn remove_unlisted(out: &Path, manifest: &Manifest) -> anyhow::Result<Vec<String
         }
     }
     Ok(removed)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::cpu::Cpu;
+    use std::sync::atomic::AtomicUsize;
+
+    /// The fast CPU backend in batches of 3, but before its `at`-th batch
+    /// (from 0) it runs `before`, and then fails if `fails`.
+    struct Failing {
+        cpu: Cpu,
+        batches: AtomicUsize,
+        at: usize,
+        fails: bool,
+        before: Box<dyn Fn() + Sync>,
+    }
+
+    impl Backend for Failing {
+        fn name(&self) -> String {
+            self.cpu.name()
+        }
+        fn bytes_per_trial(&self, sweep: &Sweep) -> u64 {
+            self.cpu.bytes_per_trial(sweep)
+        }
+        fn batch_size(&self, _: &Sweep) -> usize {
+            3
+        }
+        fn run(
+            &self,
+            sweep: &Sweep,
+            trials: &[Trial],
+            progress: &(dyn Fn(u64) + Sync),
+        ) -> anyhow::Result<Vec<TrialOutcome>> {
+            if self.batches.fetch_add(1, Ordering::SeqCst) == self.at {
+                (self.before)();
+                if self.fails {
+                    anyhow::bail!("batch {} failed", self.at);
+                }
+            }
+            self.cpu.run(sweep, trials, progress)
+        }
+    }
+
+    fn scratch(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("hfsweep-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        dir
+    }
+
+    fn sweep() -> Sweep {
+        let text = "name = 'pipe'\nseed = 3\nsteps = 20\nbin_steps = 10\n\
+                    [[group]]\nname = 'g'\nreplicates = 10\n";
+        Sweep::parse(text, "pipe").unwrap()
+    }
+
+    fn run_on(backend: &Failing, out: &Path, overlap: bool) -> anyhow::Result<RunReport> {
+        let s = sweep();
+        let claim = claim(out, &s, &RunOptions::default())?;
+        let batch = backend.batch_size(&s);
+        let stop = AtomicBool::new(false);
+        run(
+            &s,
+            backend,
+            claim,
+            batch,
+            overlap,
+            &Progress::hidden(),
+            &stop,
+        )
+    }
+
+    fn failing(at: usize, fails: bool, before: impl Fn() + Sync + 'static) -> Failing {
+        Failing {
+            cpu: Cpu {
+                cutoff: crate::backend::lazy::DEFAULT_CUTOFF,
+            },
+            batches: AtomicUsize::new(0),
+            at,
+            fails,
+            before: Box::new(before),
+        }
+    }
+
+    #[test]
+    fn a_failing_batch_keeps_every_batch_before_it_written() {
+        for overlap in [true, false] {
+            let out = scratch(&format!("fails-{overlap}"));
+            let e = run_on(&failing(2, true, || ()), &out, overlap).unwrap_err();
+            assert_eq!(format!("{e:#}"), "batch 2 failed");
+            let m = Manifest::load(&out, None).unwrap().unwrap();
+            let ids: Vec<u64> = m.parts.iter().flat_map(|p| p.trial_ids.clone()).collect();
+            let first: Vec<u64> = sweep().trials[..6].iter().map(|t| t.trial_id).collect();
+            assert_eq!(ids, first, "overlap {overlap}");
+            for part in &m.parts {
+                check_part(&out, &sweep().id(), part).unwrap();
+            }
+            // And the run resumes from there.
+            let resumed = claim(
+                &out,
+                &sweep(),
+                &RunOptions {
+                    resume: true,
+                    ..RunOptions::default()
+                },
+            )
+            .unwrap();
+            assert_eq!(resumed.todo.len(), 4);
+            assert!(resumed.notes.is_empty(), "{:?}", resumed.notes);
+            std::fs::remove_dir_all(&out).unwrap();
+        }
+    }
+
+    #[test]
+    fn a_writer_that_fails_stops_the_run_with_its_own_error() {
+        let out = scratch("writer-fails");
+        // Before the second batch runs, the curves directory becomes a file.
+        let curves = out.join(CURVES);
+        let blocked = failing(1, false, move || {
+            let _ = std::fs::remove_dir_all(&curves);
+            std::fs::write(&curves, "").unwrap();
+        });
+        let e = run_on(&blocked, &out, true).unwrap_err();
+        let text = format!("{e:#}");
+        assert!(
+            text.contains(CURVES) && !text.contains("writer stopped"),
+            "{text}"
+        );
+        // What the manifest lists is whole.
+        for part in Manifest::load(&out, None)
+            .unwrap()
+            .map_or(vec![], |m| m.parts)
+        {
+            check_part(&out, &sweep().id(), &part).unwrap();
+        }
+        std::fs::remove_dir_all(&out).unwrap();
+    }
 }

@@ -112,6 +112,89 @@ fn batch_size_does_not_change_results() {
 }
 
 #[test]
+fn parts_overlapped_or_in_turn_give_the_same_outcomes_and_stop_when_told() {
+    use std::ops::ControlFlow;
+    let Some(g) = gpu(None) else { return };
+    let s = smoke();
+    let trials = &s.trials[..10];
+    let reference = g.run(&s, trials, &|_| ()).unwrap();
+    for overlap in [true, false] {
+        g.take_phases();
+        let (mut sizes, mut got) = (Vec::new(), Vec::new());
+        g.run_batches(&s, trials, 4, overlap, &|_| (), &mut |t, o| {
+            sizes.push(t.len());
+            got.extend(o);
+            Ok(ControlFlow::Continue(()))
+        })
+        .unwrap();
+        assert_eq!(sizes, [4, 4, 2], "overlap {overlap}");
+        assert_eq!(got, reference, "overlap {overlap}");
+        let p = g.take_phases().unwrap();
+        assert_eq!(p.batches, 3);
+        assert!(p.calibrate > 0.0 && p.busy > 0.0 && p.stall > 0.0, "{p:?}");
+        assert!(p.wait <= p.busy, "{p:?}");
+    }
+    // A sink that says stop is handed no further part.
+    let mut parts = 0;
+    g.run_batches(&s, trials, 4, true, &|_| (), &mut |_, _| {
+        parts += 1;
+        Ok(ControlFlow::Break(()))
+    })
+    .unwrap();
+    assert_eq!(parts, 1);
+    assert_eq!(g.take_phases().unwrap().batches, 1);
+}
+
+#[test]
+fn the_gpu_bench_splits_each_repeat_into_phases() {
+    let Some(_) = gpu(None) else { return };
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_hfsweep"))
+        .args([
+            "bench",
+            "--backend",
+            "gpu",
+            "--trials",
+            "6",
+            "--steps",
+            "30",
+        ])
+        .args(["--repeats", "2", "--batch", "3"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        text.contains(": 2 batches of up to 3 trials, overlapped"),
+        "{text}"
+    );
+    let lines: Vec<&str> = text.lines().collect();
+    let header = lines
+        .iter()
+        .position(|l| l.starts_with("repeat"))
+        .expect(&text);
+    assert!(lines[header].contains("device") && lines[header].contains("stall/batch"));
+    // Two repeats and their medians, each with every figure.
+    for (row, first) in lines[header + 1..header + 4]
+        .iter()
+        .zip(["1", "2", "median"])
+    {
+        let cells: Vec<&str> = row.split_whitespace().collect();
+        assert_eq!(cells[0], first, "{text}");
+        let wall: f64 = cells[1].parse().expect(row);
+        assert!(wall > 0.0, "{row}");
+        assert!(
+            cells[2] == "—" || cells[2].parse::<f64>().unwrap() <= wall,
+            "{row}"
+        );
+        assert!(row.contains(" %"), "{row}");
+    }
+}
+
+#[test]
 fn a_batch_beyond_one_binding_runs_in_windows_with_the_same_results() {
     let Some(g) = gpu(None) else { return };
     let s = Sweep::parse(

@@ -12,6 +12,59 @@ pub mod trial;
 pub use record::{Accumulate, Bin, Recorder, StepReport, TrialOutcome, COLUMNS};
 
 use crate::sweep::{Sweep, Trial};
+use std::ops::ControlFlow;
+
+/// What a run does with each batch's outcomes, in order, as the batch ends:
+/// `Break` stops the run before the next batch.
+pub type Sink<'a> = dyn FnMut(&[Trial], Vec<TrialOutcome>) -> anyhow::Result<ControlFlow<()>> + 'a;
+
+/// Where a run's time went, summed over its batches, for `bench`: the
+/// backend's phases, and `write`, which the run adds.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Phases {
+    /// Batches run.
+    pub batches: u32,
+    /// Building the trials' models (each a calibration run and a PCA).
+    pub calibrate: f64,
+    /// Creating and filling the device's buffers.
+    pub upload: f64,
+    /// Encoding and submitting the device's work (where a software adapter
+    /// may do the work itself).
+    pub submit: f64,
+    /// The host blocked on the device.
+    pub wait: f64,
+    /// Reading outcomes back.
+    pub read_back: f64,
+    /// Writing Parquet parts and the manifest.
+    pub write: f64,
+    /// The device without work between two batches (and before the first):
+    /// the host's stall, whatever it was doing.
+    pub stall: f64,
+    /// Time the device spent in the kernels, from timestamp queries where
+    /// the adapter has them.
+    pub device: Option<f64>,
+    /// Time the device had work queued, as the host saw it.
+    pub busy: f64,
+}
+
+impl Phases {
+    /// The sums of both.
+    pub fn add(&mut self, other: &Phases) {
+        self.batches += other.batches;
+        self.calibrate += other.calibrate;
+        self.upload += other.upload;
+        self.submit += other.submit;
+        self.wait += other.wait;
+        self.read_back += other.read_back;
+        self.write += other.write;
+        self.stall += other.stall;
+        self.busy += other.busy;
+        self.device = match (self.device, other.device) {
+            (Some(a), Some(b)) => Some(a + b),
+            (a, b) => a.or(b),
+        };
+    }
+}
 
 /// A way of running trials. Backends know nothing of files: they take trials
 /// and give back outcomes in the same order.
@@ -49,6 +102,32 @@ pub trait Backend: Sync {
         trials: &[Trial],
         progress: &(dyn Fn(u64) + Sync),
     ) -> anyhow::Result<Vec<TrialOutcome>>;
+
+    /// Runs `trials` `batch` at a time, handing each batch's outcomes to
+    /// `sink` in order. A backend that can prepare a batch while another
+    /// runs does so where `overlap` allows.
+    fn run_batches(
+        &self,
+        sweep: &Sweep,
+        trials: &[Trial],
+        batch: usize,
+        _overlap: bool,
+        progress: &(dyn Fn(u64) + Sync),
+        sink: &mut Sink,
+    ) -> anyhow::Result<()> {
+        for chunk in trials.chunks(batch.max(1)) {
+            if sink(chunk, self.run(sweep, chunk, progress)?)?.is_break() {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// Where the runs since the last call spent their time, for backends
+    /// that measure it.
+    fn take_phases(&self) -> Option<Phases> {
+        None
+    }
 }
 
 /// A backend's outcomes for `trials`, run in its own batch sizes.

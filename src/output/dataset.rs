@@ -217,11 +217,13 @@ pub fn held_trials(batches: &[RecordBatch], table: &str) -> anyhow::Result<Vec<u
     Ok(ids)
 }
 
-/// "1 file", "3 files", "2 directories".
+/// "1 file", "3 files", "2 directories", "4 batches".
 pub fn plural(n: usize, noun: &str) -> String {
+    let sibilant = ["ch", "sh", "s", "x"].iter().any(|end| noun.ends_with(end));
     match (n, noun.strip_suffix('y')) {
         (1, _) => format!("1 {noun}"),
         (_, Some(stem)) => format!("{n} {stem}ies"),
+        _ if sibilant => format!("{n} {noun}es"),
         _ => format!("{n} {noun}s"),
     }
 }

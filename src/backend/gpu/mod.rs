@@ -3,8 +3,10 @@
 //! whole batch; curves are accumulated there and read back once per batch.
 
 mod context;
+mod dispatch;
 pub mod layout;
 mod lazy;
+mod pipeline;
 pub mod probe;
 
 pub use context::{adapters, AdapterSummary};
@@ -12,51 +14,20 @@ pub use context::{adapters, AdapterSummary};
 use super::dense::State;
 use super::record::final_from;
 use super::record::BIN_FIELDS;
-use super::{Backend, Bin, TrialOutcome, COLUMNS};
-use crate::model::agent::FeedbackModel;
+use super::{Backend, Bin, Phases, Sink, TrialOutcome, COLUMNS};
 use crate::model::tiles::Layout;
 use crate::model::Model;
 use crate::sweep::{Sweep, Trial};
 use anyhow::{bail, Context as _};
+use dispatch::{Pace, Timing};
 use layout::{Config, TrialParams, TrialState, MAX_RESOLUTIONS};
-use rayon::prelude::*;
+use std::ops::ControlFlow;
 use std::sync::{Arc, Mutex};
-use std::time::Instant;
 use wgpu::util::DeviceExt;
 
 /// Invocations per workgroup (one workgroup steps one trial), unless
 /// `Gpu::with_workgroup` says otherwise.
 pub const WORKGROUP: u32 = 64;
-/// Steps per dispatch: long enough to amortise a submit, short enough for a
-/// responsive progress bar. Measured on lavapipe (Mesa 22.3): dispatches of
-/// more than about 80 dense or 150 lazy steps end early without an error, so
-/// every dispatch is verified (see `advance`) and kept short; 100 lazy steps
-/// per dispatch ran only 3 % faster than 20 there.
-const STEPS_PER_DISPATCH: u32 = 20;
-/// Device time to queue between two waits, seconds: long enough that a
-/// wait's round trip is a small share, short for a live progress bar and
-/// far from an OS watchdog (each dispatch is short in itself).
-const WAIT: f64 = 0.05;
-/// The most dispatches queued between two waits.
-const MAX_QUEUED: u32 = 64;
-
-/// Steps per dispatch for a batch of `models`: `STEPS_PER_DISPATCH`, fewer
-/// where TAMER's credit makes a step dearer, so that a dispatch's work stays
-/// about the same. A step touches about 4·m records; one that credits
-/// feedback (a share p_feedback of steps) to n steps touches 2·n·m more.
-fn steps_per_dispatch(models: &[Model]) -> u32 {
-    let dearest = models
-        .iter()
-        .map(|m| match m.agent.model {
-            FeedbackModel::Tamer => {
-                let [lo, hi] = m.agent.tamer_window;
-                1.0 + m.trainer.p_feedback * (hi - lo + 1) as f32 / 2.0
-            }
-            _ => 1.0,
-        })
-        .fold(1.0f32, f32::max);
-    ((STEPS_PER_DISPATCH as f32 / dearest) as u32).max(1)
-}
 const STORAGE: wgpu::BufferUsages = wgpu::BufferUsages::STORAGE
     .union(wgpu::BufferUsages::COPY_SRC)
     .union(wgpu::BufferUsages::COPY_DST);
@@ -123,13 +94,17 @@ pub struct Gpu {
     limits: wgpu::Limits,
     /// The most bytes of buffers one batch may allocate.
     memory_budget: u64,
+    /// Whether the device times its passes (timestamp queries).
+    timestamps: bool,
+    /// Where the runs since `take_phases` spent their time.
+    phases: Mutex<Phases>,
 }
 
 /// A batch of trials resident on the GPU.
 pub struct Batch {
     kernel: Kernel,
     config: Config,
-    steps_per_dispatch: u32,
+    pace: Pace,
     state: wgpu::Buffer,
     /// The dense kernel's vectors, or the lazy kernel's records.
     vecs: wgpu::Buffer,
@@ -138,6 +113,11 @@ pub struct Batch {
     active: wgpu::Buffer,
     bins: wgpu::Buffer,
     config_buffer: wgpu::Buffer,
+    /// Per submission in flight, the configs its dispatches copy into
+    /// `config_buffer` one after another.
+    configs: Vec<wgpu::Buffer>,
+    /// The passes' timestamps, where the adapter has them.
+    timing: Option<Timing>,
     /// What the dispatches record: trials found cut short, workgroups done;
     /// and how many workgroups were dispatched.
     progress: wgpu::Buffer,
@@ -232,9 +212,11 @@ impl Gpu {
         let adapter = context::pick(adapter)?;
         let info = adapter.get_info();
         let limits = adapter.limits();
+        let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("hfsweep"),
             required_limits: limits.clone(),
+            required_features: adapter.features() & wgpu::Features::TIMESTAMP_QUERY,
             ..Default::default()
         }))
         .with_context(|| format!("opening {} for compute", info.name))?;
@@ -267,6 +249,8 @@ impl Gpu {
             info,
             limits,
             memory_budget,
+            timestamps,
+            phases: Mutex::default(),
         })
     }
 
@@ -483,10 +467,23 @@ impl Gpu {
             Kernel::Lazy => &self.lazy,
         };
         let windows = self.windows(&pipeline.get_bind_group_layout(0), &entries, models.len());
+        let config_size = std::mem::size_of::<Config>() as u64;
+        let configs = (0..2)
+            .map(|_| {
+                self.zeroed(
+                    "configs",
+                    config_size * u64::from(dispatch::MOST_PER_SUBMISSION + 1),
+                )
+            })
+            .collect();
         Batch {
             kernel,
             config,
-            steps_per_dispatch: steps_per_dispatch(models),
+            pace: Pace::new(models, self.is_software()),
+            configs,
+            timing: self
+                .timestamps
+                .then(|| Timing::new(&self.device, &self.queue)),
             state,
             vecs,
             ring: lazy.map(|(ring, _)| ring),
@@ -564,77 +561,6 @@ impl Gpu {
                 (count as u32, group)
             })
             .collect()
-    }
-
-    /// Advances every trial of the batch to step `t_end`, `steps_per_dispatch`
-    /// steps a dispatch; `progress` gets the trial-steps done. Dispatches
-    /// are queued without waiting, as many between waits as fill about
-    /// `WAIT` of the device's time (measured as they run); at each wait only
-    /// the 8-byte dispatch record is read. Each dispatch checks that every
-    /// running trial starts where the last left it, and a last, empty
-    /// dispatch checks the final one: a cut-short dispatch fails the run.
-    pub fn advance(
-        &self,
-        batch: &mut Batch,
-        t_end: u32,
-        progress: &dyn Fn(u64),
-    ) -> anyhow::Result<()> {
-        let groups: u32 = batch.windows.iter().map(|(trials, _)| trials).sum();
-        let (mut queued, mut per_wait, mut waited) = (0u32, 1u32, batch.config.t_end);
-        let mut began = Instant::now();
-        loop {
-            // Once every step is queued, one more dispatch of none checks the last.
-            let check_only = batch.config.t_end >= t_end;
-            batch.config.t_begin = batch.config.t_end;
-            batch.config.t_end = (batch.config.t_begin + batch.steps_per_dispatch).min(t_end);
-            self.dispatch(batch);
-            batch.dispatched += groups;
-            queued += 1;
-            if queued < per_wait && !check_only {
-                continue;
-            }
-            let [behind, done] = self.read::<u32>(&batch.progress)?[..] else {
-                unreachable!("the dispatch record is two words")
-            };
-            self.check_fault()?;
-            if behind > 0 || done != batch.dispatched {
-                bail!(
-                    "the GPU ended a dispatch early ({behind} trials behind at step {}; {done} of {} workgroups done): the adapter cut the work short; the results written so far are whole: continue with --resume on another adapter, or with --backend cpu",
-                    batch.config.t_begin,
-                    batch.dispatched
-                );
-            }
-            progress(u64::from(batch.config.t_end - waited) * u64::from(batch.config.trials));
-            waited = batch.config.t_end;
-            if check_only {
-                return Ok(());
-            }
-            // As many dispatches between waits as fill about WAIT.
-            let each = began.elapsed().as_secs_f64() / f64::from(queued);
-            per_wait = ((WAIT / each.max(1e-6)) as u32).clamp(1, MAX_QUEUED);
-            (queued, began) = (0, Instant::now());
-        }
-    }
-
-    /// Queues one dispatch of the batch's kernel over every window, from
-    /// `config.t_begin` to `config.t_end`.
-    fn dispatch(&self, batch: &Batch) {
-        // Ordered: a buffer write lands before the next submission.
-        self.queue
-            .write_buffer(&batch.config_buffer, 0, bytemuck::bytes_of(&batch.config));
-        let mut encoder = self.device.create_command_encoder(&Default::default());
-        {
-            let mut pass = encoder.begin_compute_pass(&Default::default());
-            pass.set_pipeline(match batch.kernel {
-                Kernel::Dense => &self.dense,
-                Kernel::Lazy => &self.lazy,
-            });
-            for (trials, group) in &batch.windows {
-                pass.set_bind_group(0, group, &[]);
-                pass.dispatch_workgroups(*trials, 1, 1);
-            }
-        }
-        self.queue.submit([encoder.finish()]);
     }
 
     /// Reads a buffer back through one staging buffer.
@@ -917,25 +843,29 @@ impl Backend for Gpu {
         trials: &[Trial],
         progress: &(dyn Fn(u64) + Sync),
     ) -> anyhow::Result<Vec<TrialOutcome>> {
-        let mut outcomes: Vec<Option<TrialOutcome>> = vec![None; trials.len()];
-        for (layout, follow, members) in self.groups(sweep, trials) {
-            for chunk in members.chunks(self.max_lazy_batch(&layout, sweep.bins(), follow)) {
-                let models: Vec<Model> =
-                    chunk.par_iter().map(|&i| sweep.model(&trials[i])).collect();
-                let mut batch = self.upload_lazy(&models, sweep.steps, sweep.bin_steps, follow)?;
-                self.advance(&mut batch, sweep.steps, progress)?;
-                let back = self.read_back(&batch)?;
-                let per_trial = BIN_FIELDS * sweep.bins() as usize;
-                for (k, &i) in chunk.iter().enumerate() {
-                    let sums = &back.bins[k * per_trial..(k + 1) * per_trial];
-                    outcomes[i] =
-                        Some(outcome(&back.states[k], sums, sweep.steps, sweep.bin_steps));
-                }
-            }
-        }
-        Ok(outcomes
-            .into_iter()
-            .map(|o| o.expect("every trial ran"))
-            .collect())
+        let mut out = Vec::new();
+        self.stream(sweep, trials, trials.len(), true, progress, &mut |_, o| {
+            out = o;
+            Ok(ControlFlow::Continue(()))
+        })?;
+        Ok(out)
+    }
+
+    fn run_batches(
+        &self,
+        sweep: &Sweep,
+        trials: &[Trial],
+        batch: usize,
+        overlap: bool,
+        progress: &(dyn Fn(u64) + Sync),
+        sink: &mut Sink,
+    ) -> anyhow::Result<()> {
+        self.stream(sweep, trials, batch, overlap, progress, sink)
+    }
+
+    fn take_phases(&self) -> Option<Phases> {
+        Some(std::mem::take(
+            &mut *self.phases.lock().expect("not poisoned"),
+        ))
     }
 }

@@ -1,0 +1,126 @@
+//! A run's batches through the GPU, one after another, with the host's work
+//! beside the device's: while one batch runs, another thread builds the next
+//! batch's models (each trial's calibration run and PCA), and the run's
+//! writer writes the last; the device waits only for an upload and a read-back
+//! between batches.
+
+use super::{outcome, Gpu, BIN_FIELDS};
+use crate::backend::{Sink, TrialOutcome};
+use crate::model::Model;
+use crate::sweep::{Sweep, Trial};
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// One of the device's batches: trials of one part that share a tile layout,
+/// as indices into the part, and their K.
+struct Unit {
+    part: usize,
+    follow: u32,
+    members: Vec<usize>,
+}
+
+impl Gpu {
+    /// Runs `trials` in parts of `batch` trials, handing each part's outcomes
+    /// to `sink` in order. A part's trials are grouped by tile layout (it sets
+    /// the buffers' shapes) into the device's batches; with `overlap`, each
+    /// batch's models are built while the one before runs.
+    pub(super) fn stream(
+        &self,
+        sweep: &Sweep,
+        trials: &[Trial],
+        batch: usize,
+        overlap: bool,
+        progress: &(dyn Fn(u64) + Sync),
+        sink: &mut Sink,
+    ) -> anyhow::Result<()> {
+        let parts: Vec<&[Trial]> = trials.chunks(batch.max(1)).collect();
+        let mut units = Vec::new();
+        for (part, trials) in parts.iter().enumerate() {
+            for (layout, follow, members) in self.groups(sweep, trials) {
+                for chunk in members.chunks(self.max_lazy_batch(&layout, sweep.bins(), follow)) {
+                    units.push(Unit {
+                        part,
+                        follow,
+                        members: chunk.to_vec(),
+                    });
+                }
+            }
+        }
+        let models = |unit: &Unit| -> (Vec<Model>, f64) {
+            let began = Instant::now();
+            let part = parts[unit.part];
+            let models = unit
+                .members
+                .par_iter()
+                .map(|&i| sweep.model(&part[i]))
+                .collect();
+            (models, began.elapsed().as_secs_f64())
+        };
+        std::thread::scope(|s| {
+            // One batch's models ahead: the thread blocks until this one takes them.
+            let (tx, ahead) = std::sync::mpsc::sync_channel(0);
+            if overlap {
+                let units = &units;
+                s.spawn(move || {
+                    for unit in units {
+                        if tx.send(models(unit)).is_err() {
+                            break;
+                        }
+                    }
+                });
+            }
+            let per_trial = BIN_FIELDS * sweep.bins() as usize;
+            let mut outcomes: Vec<Option<TrialOutcome>> = Vec::new();
+            // Since when the device has had nothing to do.
+            let mut idle = Instant::now();
+            for (k, unit) in units.iter().enumerate() {
+                let part = parts[unit.part];
+                outcomes.resize(part.len(), None);
+                let (models, calibrate) = if overlap {
+                    ahead.recv().expect("the model builder sends every batch")
+                } else {
+                    models(unit)
+                };
+                let began = Instant::now();
+                let mut batch =
+                    self.upload_lazy(&models, sweep.steps, sweep.bin_steps, unit.follow)?;
+                let upload = began.elapsed().as_secs_f64();
+                self.add_phases(|p| {
+                    p.calibrate += calibrate;
+                    p.upload += upload;
+                    p.stall += idle.elapsed().as_secs_f64();
+                });
+                self.advance(&mut batch, sweep.steps, progress)?;
+                idle = Instant::now();
+                let back = self.read_back(&batch)?;
+                for (j, &i) in unit.members.iter().enumerate() {
+                    let sums = &back.bins[j * per_trial..(j + 1) * per_trial];
+                    outcomes[i] =
+                        Some(outcome(&back.states[j], sums, sweep.steps, sweep.bin_steps));
+                }
+                let read_back = idle.elapsed().as_secs_f64();
+                self.add_phases(|p| {
+                    p.read_back += read_back;
+                    p.batches += 1;
+                });
+                let part_done = units.get(k + 1).is_none_or(|next| next.part != unit.part);
+                if part_done {
+                    let done = outcomes
+                        .drain(..)
+                        .map(|o| o.expect("every trial of the part ran"))
+                        .collect();
+                    if sink(part, done)?.is_break() {
+                        break;
+                    }
+                }
+            }
+            // Dropping the receiver ends the model builder at its next batch.
+            drop(ahead);
+            Ok(())
+        })
+    }
+
+    fn add_phases(&self, add: impl FnOnce(&mut crate::backend::Phases)) {
+        add(&mut self.phases.lock().expect("not poisoned"));
+    }
+}
