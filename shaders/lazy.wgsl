@@ -188,9 +188,21 @@ fn step_lazy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_in
     let pow_base = trial * (k_follow + 1u);
     let coach = p.feedback_model == MODEL_COACH;
     // A trial still running starts where the last dispatch ended; one
-    // behind it was cut short, which the host reports.
-    if (lid == 0u && state[trial].stopped == 0u && state[trial].steps_run != config.t_begin) {
-        atomicAdd(&progress[0], 1u);
+    // behind it was cut short, which the host reports. One that stopped
+    // earlier does nothing more: no catch-up, so its records do not depend
+    // on where dispatches split.
+    if (lid == 0u) {
+        let stopped = state[trial].stopped;
+        if (stopped == 0u && state[trial].steps_run != config.t_begin) {
+            atomicAdd(&progress[0], 1u);
+        }
+        wg_stop = stopped;
+    }
+    if (workgroupUniformLoad(&wg_stop) != 0u) {
+        if (lid == 0u) {
+            atomicAdd(&progress[1], 1u);
+        }
+        return;
     }
     for (var t = config.t_begin; t < config.t_end; t++) {
         if (trial == 0u && t == CUT_SHORT) {

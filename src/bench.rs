@@ -221,12 +221,14 @@ enum Shown {
 type Column = (&'static str, fn(&Measure, &Phases) -> Option<f64>, Shown);
 
 /// The phase table's columns. `device` is the kernels' time by timestamp
-/// queries; `idle` the share of the wall time the device had no work, by
-/// the timestamps where there are some, else by when the host had work
-/// queued; `stall/batch` the device's wait for the host between batches.
-const COLUMNS: [Column; 11] = [
+/// queries; `start` the device's wait for the first batch (its models and
+/// upload); `stall/batch` its wait for the host between two batches; `idle`
+/// the share of the wall time it had no work, by the timestamps where there
+/// are some, else by when the host had work queued.
+const COLUMNS: [Column; 12] = [
     ("wall", |m, _| Some(m.seconds), Shown::Seconds),
     ("device", |_, p| p.device, Shown::Seconds),
+    ("start", |_, p| Some(p.start), Shown::Seconds),
     ("calibrate", |_, p| Some(p.calibrate), Shown::Seconds),
     ("upload", |_, p| Some(p.upload), Shown::Seconds),
     ("submit", |_, p| Some(p.submit), Shown::Seconds),
@@ -235,7 +237,7 @@ const COLUMNS: [Column; 11] = [
     ("write", |_, p| Some(p.write), Shown::Seconds),
     (
         "stall/batch",
-        |_, p| Some(p.stall / f64::from(p.batches.max(1))),
+        |_, p| (p.batches > 1).then(|| p.stall / f64::from(p.batches - 1)),
         Shown::Seconds,
     ),
     (

@@ -547,7 +547,9 @@ pub fn run(
     // Each batch's share of the wall time, for its manifest entry.
     let mut last = Instant::now();
     let mut lap = move || std::mem::replace(&mut last, Instant::now()).elapsed();
-    let writer = if overlap {
+    let writer = if stop.load(Ordering::SeqCst) {
+        writer
+    } else if overlap {
         std::thread::scope(|s| {
             let (tx, rx) = std::sync::mpsc::sync_channel::<Batch>(0);
             let writing = s.spawn(move || {
@@ -559,12 +561,19 @@ pub fn run(
             let ran =
                 backend.run_batches(sweep, &todo, batch, true, &inc, &mut |trials, outcomes| {
                     tx.send((trials.to_vec(), outcomes, lap()))
-                        .map_err(|_| anyhow::anyhow!("the writer stopped"))?;
+                        .map_err(|_| WriterStopped)?;
                     Ok(next())
                 });
             drop(tx);
-            // The writer's own error first: the backend's would only be that the writer stopped.
-            let writer = writing.join().expect("the writer does not panic")?;
+            // The writer's own error first, with the backend's where it
+            // failed on its own rather than because the writer stopped.
+            let writer = writing.join().expect("the writer does not panic");
+            let writer = writer.map_err(|e| match &ran {
+                Err(b) if b.downcast_ref::<WriterStopped>().is_none() => {
+                    e.context(format!("(the backend failed as well: {b:#})"))
+                }
+                _ => e,
+            })?;
             ran.map(|()| writer)
         })?
     } else {
@@ -586,6 +595,11 @@ pub fn run(
         interrupted: written < share,
     })
 }
+
+/// The backend's error when the writer has stopped, which reports its own.
+#[derive(Debug, thiserror::Error)]
+#[error("the writer stopped")]
+struct WriterStopped;
 
 /// A batch the backend finished: its trials, their outcomes, and its share
 /// of the wall time.
@@ -778,11 +792,10 @@ mod tests {
     #[test]
     fn a_writer_that_fails_stops_the_run_with_its_own_error() {
         let out = scratch("writer-fails");
-        // Before the second batch runs, the curves directory becomes a file.
-        let curves = out.join(CURVES);
+        // Before the second batch runs, a directory takes its curves part's name.
+        let second = out.join(CURVES).join(Manifest::part_file(None, 1));
         let blocked = failing(1, false, move || {
-            let _ = std::fs::remove_dir_all(&curves);
-            std::fs::write(&curves, "").unwrap();
+            std::fs::create_dir_all(second.join("in-the-way")).unwrap();
         });
         let e = run_on(&blocked, &out, true).unwrap_err();
         let text = format!("{e:#}");
@@ -790,13 +803,10 @@ mod tests {
             text.contains(CURVES) && !text.contains("writer stopped"),
             "{text}"
         );
-        // What the manifest lists is whole.
-        for part in Manifest::load(&out, None)
-            .unwrap()
-            .map_or(vec![], |m| m.parts)
-        {
-            check_part(&out, &sweep().id(), &part).unwrap();
-        }
+        // The first batch is written, whole, and listed alone.
+        let parts = Manifest::load(&out, None).unwrap().unwrap().parts;
+        assert_eq!(parts.len(), 1);
+        check_part(&out, &sweep().id(), &parts[0]).unwrap();
         std::fs::remove_dir_all(&out).unwrap();
     }
 }

@@ -37,8 +37,11 @@ pub struct Phases {
     pub read_back: f64,
     /// Writing Parquet parts and the manifest.
     pub write: f64,
-    /// The device without work between two batches (and before the first):
-    /// the host's stall, whatever it was doing.
+    /// The device without work before the first batch: its models and
+    /// upload, which nothing can overlap.
+    pub start: f64,
+    /// The device without work between two batches: the host's stall,
+    /// whatever it was doing.
     pub stall: f64,
     /// Time the device spent in the kernels, from timestamp queries where
     /// the adapter has them.
@@ -57,6 +60,7 @@ impl Phases {
         self.wait += other.wait;
         self.read_back += other.read_back;
         self.write += other.write;
+        self.start += other.start;
         self.stall += other.stall;
         self.busy += other.busy;
         self.device = match (self.device, other.device) {

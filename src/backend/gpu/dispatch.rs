@@ -215,10 +215,12 @@ impl Gpu {
             progress(u64::from(flight.t_end - flight.t_begin) * u64::from(batch.config.trials));
             // Its device time: by its timestamps, else from when the device
             // could start it (submitted, and the one before done) to its end.
+            // (An adapter whose timestamps read zero gives none.)
             let stamped = batch
                 .timing
                 .as_ref()
-                .map(|t| pass_seconds(&words[2..], flight.passes, t.period));
+                .map(|t| pass_seconds(&words[2..], flight.passes, t.period))
+                .filter(|&s| s > 0.0);
             let took = stamped.unwrap_or((now - flight.submitted.max(last_done)).as_secs_f64());
             if let (Some(sum), Some(s)) = (device.as_mut(), stamped) {
                 *sum += s;
@@ -253,8 +255,11 @@ impl Gpu {
             batch.config.t_begin = batch.config.t_end;
             configs.push(batch.config);
         }
+        // Counted modulo 2^32, as the kernel's atomic counter wraps.
         let groups: u32 = batch.windows.iter().map(|(trials, _)| trials).sum();
-        batch.dispatched += groups * configs.len() as u32;
+        batch.dispatched = batch
+            .dispatched
+            .wrapping_add(groups.wrapping_mul(configs.len() as u32));
         // Ordered: the write lands before this submission runs, and after
         // the last one that read this slot (it has been waited for).
         let configs_buffer = &batch.configs[slot];

@@ -9,6 +9,7 @@ use crate::backend::{Sink, TrialOutcome};
 use crate::model::Model;
 use crate::sweep::{Sweep, Trial};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// One of the device's batches: trials of one part that share a tile layout,
@@ -46,24 +47,28 @@ impl Gpu {
                 }
             }
         }
-        let models = |unit: &Unit| -> (Vec<Model>, f64) {
+        // Set when the run ends early, so that the batch being built is dropped.
+        let cancelled = AtomicBool::new(false);
+        let models = |unit: &Unit| -> Option<(Vec<Model>, f64)> {
             let began = Instant::now();
             let part = parts[unit.part];
             let models = unit
                 .members
                 .par_iter()
-                .map(|&i| sweep.model(&part[i]))
-                .collect();
-            (models, began.elapsed().as_secs_f64())
+                .map(|&i| (!cancelled.load(Ordering::Relaxed)).then(|| sweep.model(&part[i])))
+                .collect::<Option<Vec<Model>>>()?;
+            Some((models, began.elapsed().as_secs_f64()))
         };
         std::thread::scope(|s| {
+            let _cancel = Cancel(&cancelled);
             // One batch's models ahead: the thread blocks until this one takes them.
             let (tx, ahead) = std::sync::mpsc::sync_channel(0);
             if overlap {
-                let units = &units;
+                let (units, models) = (&units, &models);
                 s.spawn(move || {
                     for unit in units {
-                        if tx.send(models(unit)).is_err() {
+                        let Some(built) = models(unit) else { break };
+                        if tx.send(built).is_err() {
                             break;
                         }
                     }
@@ -79,16 +84,17 @@ impl Gpu {
                 let (models, calibrate) = if overlap {
                     ahead.recv().expect("the model builder sends every batch")
                 } else {
-                    models(unit)
+                    models(unit).expect("not cancelled")
                 };
                 let began = Instant::now();
                 let mut batch =
                     self.upload_lazy(&models, sweep.steps, sweep.bin_steps, unit.follow)?;
                 let upload = began.elapsed().as_secs_f64();
+                let waited = idle.elapsed().as_secs_f64();
                 self.add_phases(|p| {
                     p.calibrate += calibrate;
                     p.upload += upload;
-                    p.stall += idle.elapsed().as_secs_f64();
+                    *if k == 0 { &mut p.start } else { &mut p.stall } += waited;
                 });
                 self.advance(&mut batch, sweep.steps, progress)?;
                 idle = Instant::now();
@@ -114,13 +120,22 @@ impl Gpu {
                     }
                 }
             }
-            // Dropping the receiver ends the model builder at its next batch.
-            drop(ahead);
             Ok(())
         })
     }
 
     fn add_phases(&self, add: impl FnOnce(&mut crate::backend::Phases)) {
         add(&mut self.phases.lock().expect("not poisoned"));
+    }
+}
+
+/// Cancels the model builder when the run's loop ends, however it ends:
+/// the builder drops the batch it is building, and the dropped receiver
+/// stops it from starting another.
+struct Cancel<'a>(&'a AtomicBool);
+
+impl Drop for Cancel<'_> {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Relaxed);
     }
 }
