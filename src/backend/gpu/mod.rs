@@ -14,14 +14,13 @@ pub use context::{adapters, AdapterSummary};
 use super::dense::State;
 use super::record::final_from;
 use super::record::BIN_FIELDS;
-use super::{Backend, Bin, Phases, Sink, TrialOutcome, COLUMNS};
+use super::{Bin, Phases, TrialOutcome, COLUMNS};
 use crate::model::tiles::Layout;
 use crate::model::Model;
 use crate::sweep::{Sweep, Trial};
 use anyhow::{bail, Context as _};
 use dispatch::{Pace, Timing};
 use layout::{Config, TrialParams, TrialState, MAX_RESOLUTIONS};
-use std::ops::ControlFlow;
 use std::sync::{Arc, Mutex};
 use wgpu::util::DeviceExt;
 
@@ -770,102 +769,5 @@ impl Gpu {
             .map(|c| crate::backend::lazy::follow_of(&c.params, self.cutoff, sweep.steps))
             .max()
             .unwrap_or(1)
-    }
-}
-
-impl Backend for Gpu {
-    fn name(&self) -> String {
-        self.adapter_name()
-    }
-
-    fn label(&self) -> String {
-        let kind = if self.is_software() {
-            "software adapter"
-        } else {
-            "hardware adapter"
-        };
-        format!(
-            "{} ({kind}, workgroup {})",
-            self.adapter_name(),
-            self.kernels.workgroup
-        )
-    }
-
-    fn bytes_per_trial(&self, sweep: &Sweep) -> u64 {
-        self.groups(sweep, &sweep.trials)
-            .iter()
-            .map(|(l, k, _)| Gpu::lazy_bytes_per_trial(l, sweep.bins(), *k))
-            .max()
-            .unwrap_or(0)
-    }
-
-    fn states_in_host_memory(&self) -> bool {
-        false
-    }
-
-    fn check_fits(&self, sweep: &Sweep) -> Result<(), String> {
-        for (layout, follow, _) in self.groups(sweep, &sweep.trials) {
-            let per_trial = Gpu::lazy_bytes_per_trial(&layout, sweep.bins(), follow);
-            let records =
-                std::mem::size_of::<crate::backend::lazy::Record>() as u64 * layout.features as u64;
-            let binding = self.binding_limit();
-            if records > binding {
-                return Err(format!(
-                    "one trial's {} features need a {} buffer, more than {} allows in one binding ({}); use fewer tile_resolutions or tilings, or --backend cpu",
-                    layout.features,
-                    crate::memory::bytes(records),
-                    self.info.name,
-                    crate::memory::bytes(binding)
-                ));
-            }
-            if per_trial > self.memory_budget {
-                return Err(format!(
-                    "one trial needs {} on the GPU but the budget is {}; raise --gpu-memory or use --backend cpu",
-                    crate::memory::bytes(per_trial),
-                    crate::memory::bytes(self.memory_budget)
-                ));
-            }
-        }
-        Ok(())
-    }
-
-    fn batch_size(&self, sweep: &Sweep) -> usize {
-        self.groups(sweep, &sweep.trials)
-            .iter()
-            .map(|(l, k, _)| self.max_lazy_batch(l, sweep.bins(), *k))
-            .min()
-            .unwrap_or(1)
-    }
-
-    fn run(
-        &self,
-        sweep: &Sweep,
-        trials: &[Trial],
-        progress: &(dyn Fn(u64) + Sync),
-    ) -> anyhow::Result<Vec<TrialOutcome>> {
-        let mut out = Vec::new();
-        self.stream(sweep, trials, trials.len(), true, progress, &mut |_, o| {
-            out = o;
-            Ok(ControlFlow::Continue(()))
-        })?;
-        Ok(out)
-    }
-
-    fn run_batches(
-        &self,
-        sweep: &Sweep,
-        trials: &[Trial],
-        batch: usize,
-        overlap: bool,
-        progress: &(dyn Fn(u64) + Sync),
-        sink: &mut Sink,
-    ) -> anyhow::Result<()> {
-        self.stream(sweep, trials, batch, overlap, progress, sink)
-    }
-
-    fn take_phases(&self) -> Option<Phases> {
-        Some(std::mem::take(
-            &mut *self.phases.lock().expect("not poisoned"),
-        ))
     }
 }

@@ -1,14 +1,15 @@
-//! A run's batches through the GPU, one after another, with the host's work
-//! beside the device's: while one batch runs, another thread builds the next
-//! batch's models (each trial's calibration run and PCA), and the run's
-//! writer writes the last; the device waits only for an upload and a read-back
-//! between batches.
+//! The GPU as a backend, and a run's batches through it one after another,
+//! with the host's work beside the device's: while one batch runs, another
+//! thread builds the next batch's models (each trial's calibration run and
+//! PCA), and the run's writer writes the last; the device waits only for an
+//! upload and a read-back between batches.
 
 use super::{outcome, Gpu, BIN_FIELDS};
-use crate::backend::{Sink, TrialOutcome};
+use crate::backend::{Backend, Phases, Sink, TrialOutcome};
 use crate::model::Model;
 use crate::sweep::{Sweep, Trial};
 use rayon::prelude::*;
+use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
@@ -21,11 +22,106 @@ struct Unit {
 }
 
 impl Gpu {
-    /// Runs `trials` in parts of `batch` trials, handing each part's outcomes
-    /// to `sink` in order. A part's trials are grouped by tile layout (it sets
-    /// the buffers' shapes) into the device's batches; with `overlap`, each
-    /// batch's models are built while the one before runs.
-    pub(super) fn stream(
+    fn add_phases(&self, add: impl FnOnce(&mut Phases)) {
+        add(&mut self.phases.lock().expect("not poisoned"));
+    }
+}
+
+/// Cancels the model builder when the run's loop ends, however it ends:
+/// the builder drops the batch it is building, and the dropped receiver
+/// stops it from starting another.
+struct Cancel<'a>(&'a AtomicBool);
+
+impl Drop for Cancel<'_> {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+}
+
+/// Runs trials in parts of `batch` trials, handing each part's outcomes to
+/// the run in order.
+impl Backend for Gpu {
+    fn name(&self) -> String {
+        self.adapter_name()
+    }
+
+    fn label(&self) -> String {
+        let kind = if self.is_software() {
+            "software adapter"
+        } else {
+            "hardware adapter"
+        };
+        format!(
+            "{} ({kind}, workgroup {})",
+            self.adapter_name(),
+            self.kernels.workgroup
+        )
+    }
+
+    fn bytes_per_trial(&self, sweep: &Sweep) -> u64 {
+        self.groups(sweep, &sweep.trials)
+            .iter()
+            .map(|(l, k, _)| Gpu::lazy_bytes_per_trial(l, sweep.bins(), *k))
+            .max()
+            .unwrap_or(0)
+    }
+
+    fn states_in_host_memory(&self) -> bool {
+        false
+    }
+
+    fn check_fits(&self, sweep: &Sweep) -> Result<(), String> {
+        for (layout, follow, _) in self.groups(sweep, &sweep.trials) {
+            let per_trial = Gpu::lazy_bytes_per_trial(&layout, sweep.bins(), follow);
+            let records =
+                std::mem::size_of::<crate::backend::lazy::Record>() as u64 * layout.features as u64;
+            let binding = self.binding_limit();
+            if records > binding {
+                return Err(format!(
+                    "one trial's {} features need a {} buffer, more than {} allows in one binding ({}); use fewer tile_resolutions or tilings, or --backend cpu",
+                    layout.features,
+                    crate::memory::bytes(records),
+                    self.info.name,
+                    crate::memory::bytes(binding)
+                ));
+            }
+            if per_trial > self.memory_budget {
+                return Err(format!(
+                    "one trial needs {} on the GPU but the budget is {}; raise --gpu-memory or use --backend cpu",
+                    crate::memory::bytes(per_trial),
+                    crate::memory::bytes(self.memory_budget)
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn batch_size(&self, sweep: &Sweep) -> usize {
+        self.groups(sweep, &sweep.trials)
+            .iter()
+            .map(|(l, k, _)| self.max_lazy_batch(l, sweep.bins(), *k))
+            .min()
+            .unwrap_or(1)
+    }
+
+    fn run(
+        &self,
+        sweep: &Sweep,
+        trials: &[Trial],
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> anyhow::Result<Vec<TrialOutcome>> {
+        let mut out = Vec::new();
+        self.run_batches(sweep, trials, trials.len(), true, progress, &mut |_, o| {
+            out = o;
+            Ok(ControlFlow::Continue(()))
+        })?;
+        Ok(out)
+    }
+
+    /// Each part's trials are grouped by tile layout (it sets the buffers'
+    /// shapes) into the device's batches; with `overlap`, each batch's models
+    /// are built while the one before runs.
+    fn run_batches(
         &self,
         sweep: &Sweep,
         trials: &[Trial],
@@ -124,18 +220,9 @@ impl Gpu {
         })
     }
 
-    fn add_phases(&self, add: impl FnOnce(&mut crate::backend::Phases)) {
-        add(&mut self.phases.lock().expect("not poisoned"));
-    }
-}
-
-/// Cancels the model builder when the run's loop ends, however it ends:
-/// the builder drops the batch it is building, and the dropped receiver
-/// stops it from starting another.
-struct Cancel<'a>(&'a AtomicBool);
-
-impl Drop for Cancel<'_> {
-    fn drop(&mut self) {
-        self.0.store(true, Ordering::Relaxed);
+    fn take_phases(&self) -> Option<Phases> {
+        Some(std::mem::take(
+            &mut *self.phases.lock().expect("not poisoned"),
+        ))
     }
 }
