@@ -70,6 +70,16 @@ pub struct Runs {
     pub serial: bool,
 }
 
+impl Runs {
+    /// The run options of each measured run: a fresh directory, `batch`.
+    fn options(&self) -> RunOptions {
+        RunOptions {
+            batch: self.batch,
+            ..RunOptions::default()
+        }
+    }
+}
+
 /// Runs `sweep` on `backend` as `hfsweep run` does, into a scratch
 /// directory that is removed after, and times it: calibration, the
 /// backend's batches and the Parquet parts, overlapped unless `serial`.
@@ -79,10 +89,7 @@ pub fn measure_run(backend: &dyn Backend, sweep: &Sweep, how: Runs) -> anyhow::R
     let out = std::env::temp_dir().join(format!("hfsweep-bench-{}-{n}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
     let measured = (|| {
-        let opts = RunOptions {
-            batch: how.batch,
-            ..RunOptions::default()
-        };
+        let opts = how.options();
         let claim = crate::run::claim(&out, sweep, &opts)?;
         let batch = opts.batch_size(backend, sweep);
         backend.take_phases();
@@ -183,10 +190,7 @@ pub fn report(
                 format!("{:.1}", rate / base),
             ]);
             if runs.iter().all(|r| r.phases.is_some()) {
-                let size = how
-                    .batch
-                    .unwrap_or_else(|| backend.batch_size(s))
-                    .min(s.trials.len());
+                let size = how.options().batch_size(backend, s).min(s.trials.len());
                 split.push((model, backend.label(), size, runs));
             }
         }

@@ -50,26 +50,6 @@ pub struct Phases {
     pub busy: f64,
 }
 
-impl Phases {
-    /// The sums of both.
-    pub fn add(&mut self, other: &Phases) {
-        self.batches += other.batches;
-        self.calibrate += other.calibrate;
-        self.upload += other.upload;
-        self.submit += other.submit;
-        self.wait += other.wait;
-        self.read_back += other.read_back;
-        self.write += other.write;
-        self.start += other.start;
-        self.stall += other.stall;
-        self.busy += other.busy;
-        self.device = match (self.device, other.device) {
-            (Some(a), Some(b)) => Some(a + b),
-            (a, b) => a.or(b),
-        };
-    }
-}
-
 /// A way of running trials. Backends know nothing of files: they take trials
 /// and give back outcomes in the same order.
 pub trait Backend: Sync {

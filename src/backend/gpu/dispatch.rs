@@ -5,7 +5,7 @@
 //! the last one left it; per submission the host reads back its 8-byte
 //! record, and the passes' timestamps where the adapter has them.
 
-use super::{Batch, Gpu, Kernel};
+use super::{Batch, Gpu};
 use crate::model::agent::FeedbackModel;
 use crate::model::Model;
 use anyhow::{bail, Context as _};
@@ -32,7 +32,7 @@ const FIRST_STEPS: u32 = 20;
 /// The most steps of one dispatch on a hardware adapter.
 const MOST_STEPS: u32 = 4096;
 /// Submissions in flight: one running while the host checks the other.
-const IN_FLIGHT: usize = 2;
+pub(super) const IN_FLIGHT: usize = 2;
 
 /// A batch's steps per dispatch and dispatches per submission, measured
 /// again at every submission as the batch runs.
@@ -170,7 +170,8 @@ impl Gpu {
         let (mut slot, mut queued_last) = (0, false);
         let mut last_done = began;
         let (mut submitted, mut waited) = (0.0, 0.0);
-        let mut device = batch.timing.as_ref().map(|_| 0.0);
+        // The passes' time by timestamps, once any read more than zero.
+        let mut device: Option<f64> = None;
         loop {
             while flights.len() < IN_FLIGHT && !queued_last {
                 let flight = self.submit(batch, t_end, slot);
@@ -222,19 +223,21 @@ impl Gpu {
                 .map(|t| pass_seconds(&words[2..], flight.passes, t.period))
                 .filter(|&s| s > 0.0);
             let took = stamped.unwrap_or((now - flight.submitted.max(last_done)).as_secs_f64());
-            if let (Some(sum), Some(s)) = (device.as_mut(), stamped) {
-                *sum += s;
+            if let Some(s) = stamped {
+                *device.get_or_insert(0.0) += s;
             }
             last_done = now;
             batch.pace.measured(flight.t_end - flight.t_begin, took);
         }
-        let mut phases = self.phases.lock().expect("not poisoned");
-        phases.submit += submitted;
-        phases.wait += waited;
-        phases.busy += began.elapsed().as_secs_f64();
-        if let Some(d) = device {
-            *phases.device.get_or_insert(0.0) += d;
-        }
+        let busy = began.elapsed().as_secs_f64();
+        self.add_phases(|p| {
+            p.submit += submitted;
+            p.wait += waited;
+            p.busy += busy;
+            if let Some(d) = device {
+                *p.device.get_or_insert(0.0) += d;
+            }
+        });
         Ok(())
     }
 
@@ -296,10 +299,7 @@ impl Gpu {
                 label: None,
                 timestamp_writes,
             });
-            pass.set_pipeline(match batch.kernel {
-                Kernel::Dense => &self.dense,
-                Kernel::Lazy => &self.lazy,
-            });
+            pass.set_pipeline(self.pipeline_of(batch.kernel));
             for (trials, group) in &batch.windows {
                 pass.set_bind_group(0, group, &[]);
                 pass.dispatch_workgroups(*trials, 1, 1);

@@ -328,6 +328,19 @@ impl Gpu {
         })
     }
 
+    /// Adds to where the runs since `take_phases` spent their time.
+    fn add_phases(&self, add: impl FnOnce(&mut Phases)) {
+        add(&mut self.phases.lock().expect("not poisoned"));
+    }
+
+    /// The pipeline of a batch's kernel.
+    fn pipeline_of(&self, kernel: Kernel) -> &wgpu::ComputePipeline {
+        match kernel {
+            Kernel::Dense => &self.dense,
+            Kernel::Lazy => &self.lazy,
+        }
+    }
+
     /// Invocations per workgroup.
     pub fn workgroup(&self) -> u32 {
         self.kernels.workgroup
@@ -461,13 +474,10 @@ impl Gpu {
             entries.extend([ring, powers]);
         }
         entries.extend([&tamer, &progress]);
-        let pipeline = match kernel {
-            Kernel::Dense => &self.dense,
-            Kernel::Lazy => &self.lazy,
-        };
-        let windows = self.windows(&pipeline.get_bind_group_layout(0), &entries, models.len());
+        let layout = self.pipeline_of(kernel).get_bind_group_layout(0);
+        let windows = self.windows(&layout, &entries, models.len());
         let config_size = std::mem::size_of::<Config>() as u64;
-        let configs = (0..2)
+        let configs = (0..dispatch::IN_FLIGHT)
             .map(|_| {
                 self.zeroed(
                     "configs",

@@ -21,12 +21,6 @@ struct Unit {
     members: Vec<usize>,
 }
 
-impl Gpu {
-    fn add_phases(&self, add: impl FnOnce(&mut Phases)) {
-        add(&mut self.phases.lock().expect("not poisoned"));
-    }
-}
-
 /// Cancels the model builder when the run's loop ends, however it ends:
 /// the builder drops the batch it is building, and the dropped receiver
 /// stops it from starting another.
