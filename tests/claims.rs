@@ -128,3 +128,27 @@ fn claims_by_an_unknown_key_is_refused_with_the_swept_ones() {
         "{text}"
     );
 }
+
+#[test]
+fn a_sharded_directory_summarises_and_claims_as_one_run_does() {
+    let dir = scratch("claims-shards");
+    let text = sweep("shards", "", "").replace("replicates = 2", "replicates = 4");
+    let whole = run(&dir, "whole", &text);
+    // Three shards in small parts: each cell's trials are read out of
+    // replicate order, and the same trials run in another batch.
+    let (file, sharded) = (dir.join("whole.toml"), dir.join("sharded"));
+    let (f, s) = (file.to_str().unwrap(), sharded.to_str().unwrap());
+    for k in 1..=3 {
+        let shard = format!("{k}/3");
+        let args = ["--backend", "cpu", "--batch", "7", "--shard", &shard];
+        hfsweep(&[&["run", f, "--out", s, "--resume"][..], &args].concat());
+    }
+    let summary = |d: &Path| {
+        let o = hfsweep(&["summarize", d.to_str().unwrap(), "--format", "json"]);
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()
+    };
+    assert_eq!(summary(&sharded), summary(&whole));
+    let (a, b) = (claims(&sharded, &[]), claims(&whole, &[]));
+    assert_eq!(a.len(), 7, "{a:?}");
+    assert_eq!(a, b);
+}

@@ -13,7 +13,7 @@ use anyhow::Context;
 use arrow_array::types::Int32Type;
 use arrow_array::{
     Array, BooleanArray, DictionaryArray, Float64Array, Int64Array, ListArray, RecordBatch,
-    StringArray, UInt64Array,
+    StringArray, UInt32Array, UInt64Array,
 };
 use std::collections::{BTreeMap, HashMap};
 
@@ -36,7 +36,8 @@ pub struct CellSummary {
     pub vs_control: Option<f64>,
     pub p_welch: Option<f64>,
     pub p_holm: Option<f64>,
-    /// The finished trials' final errors.
+    /// The finished trials' final errors, in replicate order: a cell's
+    /// figures do not depend on the order its parts were read in.
     pub errors: Vec<f64>,
     /// Every parameter's value, in registry order.
     pub values: Vec<String>,
@@ -92,11 +93,13 @@ pub fn summarize(data: &Dataset) -> anyhow::Result<Summary> {
     let batches = data.read(TRIALS)?;
     let mut backends: BTreeMap<String, usize> = BTreeMap::new();
     let mut rows: BTreeMap<u64, CellSummary> = BTreeMap::new();
+    let mut finished: BTreeMap<u64, Vec<(u32, f64)>> = BTreeMap::new();
     let mut distinct: Vec<std::collections::BTreeSet<String>> =
         vec![Default::default(); SPECS.len()];
     for batch in &batches {
         let cell: &UInt64Array = column(batch, TRIALS, "cell")?;
         let trial_id: &UInt64Array = column(batch, TRIALS, "trial_id")?;
+        let replicate: &UInt32Array = column(batch, TRIALS, "replicate")?;
         let group = named(batch, TRIALS, "group")?;
         let final_error: &Float64Array = column(batch, TRIALS, "final_error")?;
         let diverged: &BooleanArray = column(batch, TRIALS, "diverged")?;
@@ -127,7 +130,8 @@ pub fn summarize(data: &Dataset) -> anyhow::Result<Summary> {
             if diverged.value(r) || final_error.is_null(r) {
                 entry.diverged += 1;
             } else {
-                entry.errors.push(final_error.value(r));
+                (finished.entry(cell.value(r)).or_default())
+                    .push((replicate.value(r), final_error.value(r)));
             }
         }
     }
@@ -139,6 +143,9 @@ pub fn summarize(data: &Dataset) -> anyhow::Result<Summary> {
     let mut cells: Vec<CellSummary> = rows
         .into_values()
         .map(|mut c| {
+            let mut errors = finished.remove(&c.cell).unwrap_or_default();
+            errors.sort_by_key(|&(replicate, _)| replicate);
+            c.errors = errors.into_iter().map(|(_, e)| e).collect();
             c.params = varying
                 .iter()
                 .map(|&i| (SPECS[i].name.to_string(), c.values[i].clone()))

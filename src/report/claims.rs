@@ -44,8 +44,10 @@ fn agrees(c: &CellSummary, paper: (f64, f64)) -> (&'static str, bool) {
 }
 
 /// The best of many noisy cells, without the winner's curse: each cell's
-/// trials are split by turns, the best cell is chosen on the first half and
-/// its error estimated on the second, which the choice did not see.
+/// finished trials are split by turns in replicate order, the best cell is
+/// chosen on the first half and its error estimated on the second, which the
+/// choice did not see. (Replicate order, so that a sharded directory and its
+/// merge choose alike.)
 fn best_held_out<'a>(cells: &[&'a CellSummary]) -> Option<(&'a CellSummary, CellSummary)> {
     let half = |c: &CellSummary, parity: usize| -> Vec<f64> {
         c.errors.iter().skip(parity).step_by(2).copied().collect()
