@@ -151,4 +151,21 @@ fn a_sharded_directory_summarises_and_claims_as_one_run_does() {
     let (a, b) = (claims(&sharded, &[]), claims(&whole, &[]));
     assert_eq!(a.len(), 7, "{a:?}");
     assert_eq!(a, b);
+    // The report's data and its explorer's trials, in the same order.
+    let data = |d: &Path| {
+        let page = dir.join(format!("{}.html", d.file_name().unwrap().to_str().unwrap()));
+        hfsweep(&[
+            "report",
+            d.to_str().unwrap(),
+            "--out",
+            page.to_str().unwrap(),
+        ]);
+        let page = std::fs::read_to_string(page).unwrap();
+        let json = |id: &str| {
+            let start = page.find(&format!("id=\"{id}\">")).expect(id) + id.len() + 6;
+            page[start..start + page[start..].find("</script>").unwrap()].to_string()
+        };
+        (json("hfsweep-data"), json("hfsweep-curves"))
+    };
+    assert!(data(&sharded) == data(&whole), "the reports' data differ");
 }

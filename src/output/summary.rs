@@ -41,7 +41,8 @@ pub struct CellSummary {
     pub errors: Vec<f64>,
     /// Every parameter's value, in registry order.
     pub values: Vec<String>,
-    /// The ids of all the cell's trials, diverged ones included.
+    /// The ids of all the cell's trials, diverged ones included, in
+    /// replicate order.
     pub trials: Vec<u64>,
     /// Whether the cell belongs to the control group.
     pub control: bool,
@@ -92,8 +93,10 @@ pub struct Summary {
 pub fn summarize(data: &Dataset) -> anyhow::Result<Summary> {
     let batches = data.read(TRIALS)?;
     let mut backends: BTreeMap<String, usize> = BTreeMap::new();
-    let mut rows: BTreeMap<u64, CellSummary> = BTreeMap::new();
-    let mut finished: BTreeMap<u64, Vec<(u32, f64)>> = BTreeMap::new();
+    // Per cell, its summary and each trial's (replicate, id, final error),
+    // put in replicate order once all are read.
+    type Members = Vec<(u32, u64, Option<f64>)>;
+    let mut rows: BTreeMap<u64, (CellSummary, Members)> = BTreeMap::new();
     let mut distinct: Vec<std::collections::BTreeSet<String>> =
         vec![Default::default(); SPECS.len()];
     for batch in &batches {
@@ -110,7 +113,7 @@ pub fn summarize(data: &Dataset) -> anyhow::Result<Summary> {
             .collect::<anyhow::Result<Vec<_>>>()?;
         for r in 0..batch.num_rows() {
             // A cell's trials share its values: read them at its first.
-            let entry = match rows.entry(cell.value(r)) {
+            let (_, members) = match rows.entry(cell.value(r)) {
                 std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
                 std::collections::btree_map::Entry::Vacant(e) => {
                     let values: Vec<String> = SPECS
@@ -122,17 +125,16 @@ pub fn summarize(data: &Dataset) -> anyhow::Result<Summary> {
                         set.insert(v.clone());
                     }
                     let group = text_value(group.as_ref(), "group", r)?;
-                    e.insert(CellSummary::empty(cell.value(r), &group, values))
+                    e.insert((
+                        CellSummary::empty(cell.value(r), &group, values),
+                        Vec::new(),
+                    ))
                 }
             };
-            entry.trials.push(trial_id.value(r));
             *backends.entry(backend.value(r).to_string()).or_default() += 1;
-            if diverged.value(r) || final_error.is_null(r) {
-                entry.diverged += 1;
-            } else {
-                (finished.entry(cell.value(r)).or_default())
-                    .push((replicate.value(r), final_error.value(r)));
-            }
+            let finished = !(diverged.value(r) || final_error.is_null(r));
+            let error = finished.then(|| final_error.value(r));
+            members.push((replicate.value(r), trial_id.value(r), error));
         }
     }
     let varying: Vec<usize> = (0..SPECS.len())
@@ -142,10 +144,11 @@ pub fn summarize(data: &Dataset) -> anyhow::Result<Summary> {
         data.sweep.cells.iter().map(|c| (c.key, c.id)).collect();
     let mut cells: Vec<CellSummary> = rows
         .into_values()
-        .map(|mut c| {
-            let mut errors = finished.remove(&c.cell).unwrap_or_default();
-            errors.sort_by_key(|&(replicate, _)| replicate);
-            c.errors = errors.into_iter().map(|(_, e)| e).collect();
+        .map(|(mut c, mut members)| {
+            members.sort_by_key(|&(replicate, _, _)| replicate);
+            c.trials = members.iter().map(|&(_, id, _)| id).collect();
+            c.errors = members.iter().filter_map(|&(_, _, e)| e).collect();
+            c.diverged = members.len() - c.errors.len();
             c.params = varying
                 .iter()
                 .map(|&i| (SPECS[i].name.to_string(), c.values[i].clone()))
