@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One sweep over a Slurm job array: each task runs its shard into its own
-# directory (hfsweep reads SLURM_ARRAY_TASK_ID/MIN/COUNT), resuming whatever
+# directory (hfsweep reads SLURM_ARRAY_TASK_ID/MIN/MAX/STEP/COUNT), resuming whatever
 # an earlier, preempted or timed-out attempt of the task wrote.
 #
 #   sbatch --array=0-15 sweeps/slurm/array.sh sweeps/dense.toml
