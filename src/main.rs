@@ -13,6 +13,21 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
+use hfsweep::say;
+
+/// Prints a command's result on standard output; see `streams::emit`.
+macro_rules! out {
+    ($($arg:tt)*) => {
+        hfsweep::streams::emit(&format!($($arg)*))?
+    };
+}
+
+macro_rules! outln {
+    ($($arg:tt)*) => {
+        hfsweep::streams::emit(&format!("{}\n", format_args!($($arg)*)))?
+    };
+}
+
 /// Dense sweeps of human-feedback actor-critic trials (Mathewson & Pilarski 2017).
 #[derive(Parser)]
 #[command(version, about)]
@@ -60,6 +75,11 @@ enum Command {
         /// print a progress line every this many seconds.
         #[arg(long, default_value = "30", value_parser = parse_interval)]
         progress_interval: std::time::Duration,
+        /// Give up after this many seconds waiting for the output
+        /// directory's lock (held by a merge, or a run taking its share)
+        /// [default: wait, saying whom for once a minute].
+        #[arg(long, value_parser = parse_interval)]
+        lock_timeout: Option<std::time::Duration>,
         #[command(flatten)]
         how: BackendArgs,
     },
@@ -136,6 +156,23 @@ enum Command {
         /// Replace the results in a non-empty output directory.
         #[arg(long)]
         force: bool,
+        /// Give up after this many seconds waiting for --out's lock
+        /// [default: wait, saying whom for once a minute].
+        #[arg(long, value_parser = parse_interval)]
+        lock_timeout: Option<std::time::Duration>,
+    },
+    /// Rebuild a results directory's lost or damaged manifests from the
+    /// parts that verify, adopting whole parts no manifest lists; files
+    /// hfsweep did not write for its sweep are named and left alone.
+    #[command(after_long_help = "Example:
+  hfsweep repair results/paper")]
+    Repair {
+        /// A results directory (written by `run` or `merge`).
+        dir: PathBuf,
+        /// Give up after this many seconds waiting for the directory's lock
+        /// [default: wait, saying whom for once a minute].
+        #[arg(long, value_parser = parse_interval)]
+        lock_timeout: Option<std::time::Duration>,
     },
     /// Cross-check the GPU (or the fast CPU) backend against the CPU reference (exit 1 if any check fails).
     #[command(after_long_help = "Examples:
@@ -284,32 +321,7 @@ fn parse_shard(s: &str) -> Result<Shard, String> {
 
 /// The shard of a Slurm job array's task, if this runs in one.
 fn slurm_shard() -> Result<Option<Shard>, InputError> {
-    let var = |name: &str| std::env::var(name).ok();
-    let (Some(id), Some(count)) = (var("SLURM_ARRAY_TASK_ID"), var("SLURM_ARRAY_TASK_COUNT"))
-    else {
-        return Ok(None);
-    };
-    let min = var("SLURM_ARRAY_TASK_MIN").unwrap_or_else(|| "0".into());
-    let parse = |name: &str, v: &str| {
-        v.trim().parse::<u32>().map_err(|_| {
-            InputError::new(format!("environment: {name}={v:?} is not a whole number"))
-        })
-    };
-    let (id, count, min) = (
-        parse("SLURM_ARRAY_TASK_ID", &id)?,
-        parse("SLURM_ARRAY_TASK_COUNT", &count)?,
-        parse("SLURM_ARRAY_TASK_MIN", &min)?,
-    );
-    if count == 0 || id < min || id - min >= count {
-        return Err(InputError::new(format!(
-            "environment: SLURM_ARRAY_TASK_ID={id} is outside the array's {count} tasks from SLURM_ARRAY_TASK_MIN={min}; use a contiguous array such as --array=0-{}",
-            count.saturating_sub(1)
-        )));
-    }
-    Ok(Some(Shard {
-        k: id - min + 1,
-        n: count,
-    }))
+    Shard::from_slurm(|name| std::env::var(name).ok())
 }
 
 fn parse_interval(s: &str) -> Result<std::time::Duration, String> {
@@ -380,14 +392,9 @@ fn quiet_vulkan_loader() {
 }
 
 fn main() -> ExitCode {
-    // A reader that stops early (`| head`) ends the command quietly, as it
-    // does `cat`: SIGPIPE's default action instead of Rust's ignoring it and
-    // then panicking on the failed write.
-    #[cfg(unix)]
-    // SAFETY: restoring a signal's default disposition, before any thread starts.
-    unsafe {
-        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
-    }
+    // A closed pipe fails a write instead of killing the process: a run
+    // whose `| tee` died goes on and writes its batch (`streams`).
+    hfsweep::streams::ignore_sigpipe();
     #[cfg(unix)]
     quiet_vulkan_loader();
     let cli = Cli::parse();
@@ -395,23 +402,35 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             if e.downcast_ref::<InputError>().is_some() {
-                eprintln!("error: {e}");
+                say!("error: {e}");
                 ExitCode::from(2)
             } else if e.to_string().starts_with("interrupted") {
-                eprintln!("{e}");
+                say!("{e}");
                 ExitCode::from(130)
             } else {
-                eprintln!("error: {e:#}");
+                say!("error: {e:#}");
                 ExitCode::from(1)
             }
         }
     }
 }
 
+/// Refuses a list flag that names a key twice (`--by p_feedback,p_feedback`).
+fn named_once(flag: &str, keys: &[String]) -> Result<(), InputError> {
+    for (i, key) in keys.iter().enumerate() {
+        if keys[..i].contains(key) {
+            return Err(InputError::new(format!(
+                "{flag} names `{key}` twice; name each key once"
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// What a reader should know about the results it read, on standard error.
 fn warn(notes: &[String]) {
     for note in notes {
-        eprintln!("warning: {note}");
+        say!("warning: {note}");
     }
 }
 
@@ -426,8 +445,20 @@ fn execute(command: Command) -> anyhow::Result<()> {
             shard,
             batch,
             progress_interval,
+            lock_timeout,
             how,
         } => {
+            // SIGINT or SIGTERM, from the start: finish and write the batch
+            // in flight, then stop (before the first batch: run none).
+            let stop = Arc::new(AtomicBool::new(false));
+            let flag = stop.clone();
+            ctrlc::set_handler(move || {
+                if flag.swap(true, Ordering::SeqCst) {
+                    // A second signal: every written part is already whole.
+                    std::process::exit(130);
+                }
+                say!("\nstopping after the batch in flight (signal again to stop now)");
+            })?;
             let sweep = Sweep::load(&sweep)?;
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&sweep.name));
             let shard = match shard {
@@ -439,16 +470,17 @@ fn execute(command: Command) -> anyhow::Result<()> {
                 resume,
                 shard,
                 batch: batch.map(|b| b as usize),
+                lock_timeout,
             };
             let (backend, picked) = backend::select(backend, &how.into_options())?;
             hfsweep::run::check_fits(&sweep, backend.as_ref(), &opts)?;
             let claim = hfsweep::run::claim(&out, &sweep, &opts)?;
-            eprintln!("{picked}");
+            say!("{picked}");
             for note in &claim.notes {
-                eprintln!("warning: {note}");
+                say!("warning: {note}");
             }
             if let Some(earlier) = claim.grew {
-                eprintln!(
+                say!(
                     "the sweep has {} trials (it had {earlier}); every trial already written is kept",
                     sweep.trials.len()
                 );
@@ -457,23 +489,13 @@ fn execute(command: Command) -> anyhow::Result<()> {
                 Some(s) => format!(" (shard {}/{})", s.k, s.n),
                 None => String::new(),
             };
-            eprintln!(
+            say!(
                 "sweep `{}`{share}: {} trials × {} steps into {}",
                 sweep.name,
                 sweep.trials.len(),
                 sweep.steps,
                 out.display()
             );
-            // SIGINT or SIGTERM: finish and write the batch in flight, then stop.
-            let stop = Arc::new(AtomicBool::new(false));
-            let flag = stop.clone();
-            ctrlc::set_handler(move || {
-                if flag.swap(true, Ordering::SeqCst) {
-                    // A second signal: every written part is already whole.
-                    std::process::exit(130);
-                }
-                eprintln!("\nstopping after the batch in flight (signal again to stop now)");
-            })?;
             let mut progress = hfsweep::progress::Progress::new(progress_interval);
             let batch = opts.batch_size(backend.as_ref(), &sweep);
             let report = hfsweep::run::run(
@@ -491,7 +513,7 @@ fn execute(command: Command) -> anyhow::Result<()> {
             } else {
                 String::new()
             };
-            eprintln!(
+            say!(
                 "{}: {} of {} trials written{resumed} ({} diverged this run) in {:.1} s, {} in {}",
                 if report.interrupted {
                     "interrupted"
@@ -529,7 +551,7 @@ fn execute(command: Command) -> anyhow::Result<()> {
             let curves = data.read(hfsweep::output::CURVES)?;
             let figures = hfsweep::plot::figures(curves, &summary, &request)?;
             for path in hfsweep::plot::write(&figures, &out)? {
-                println!("{}", path.display());
+                outln!("{}", path.display());
             }
             Ok(())
         }
@@ -541,15 +563,17 @@ fn execute(command: Command) -> anyhow::Result<()> {
             let out = out.unwrap_or_else(|| dir.join("report.html"));
             let data = Dataset::open(&dir)?;
             warn(&data.warnings);
+            named_once("--claims-by", &claims_by)?;
             let page = hfsweep::report::html(&data, &out, &claims_by)?;
             hfsweep::output::write_file_atomic(&out, page.as_bytes())?;
-            println!("{}", out.display());
+            outln!("{}", out.display());
             Ok(())
         }
         Command::Claims { dir, by, format } => {
             let data = Dataset::open(&dir)?;
             let cells = summary::summarize(&data)?;
             warn(&cells.notes);
+            named_once("--by", &by)?;
             let levels = match by.is_empty() {
                 false => hfsweep::report::claims_by(&cells, data.sweep.steps, &by)?,
                 true => vec![(
@@ -557,13 +581,26 @@ fn execute(command: Command) -> anyhow::Result<()> {
                     hfsweep::report::paper_claims(&cells, data.sweep.steps)?,
                 )],
             };
-            print!("{}", hfsweep::report::render_claims(&levels, &by, format));
+            out!("{}", hfsweep::report::render_claims(&levels, &by, format));
             Ok(())
         }
-        Command::Merge { dirs, out, force } => {
-            let merged = hfsweep::merge::merge(&dirs, &out, force)?;
+        Command::Merge {
+            dirs,
+            out,
+            force,
+            lock_timeout,
+        } => {
+            let merged = hfsweep::merge::merge(&dirs, &out, force, lock_timeout)?;
             warn(&merged.warnings);
-            eprintln!("{}", merged.summary);
+            say!("{}", merged.summary);
+            Ok(())
+        }
+        Command::Repair { dir, lock_timeout } => {
+            let repaired = hfsweep::repair::repair(&dir, lock_timeout)?;
+            warn(&repaired.notes);
+            for line in &repaired.lines {
+                outln!("{line}");
+            }
             Ok(())
         }
         Command::Plan { sweep, how } => {
@@ -577,13 +614,13 @@ fn execute(command: Command) -> anyhow::Result<()> {
             if let Ok(g) = &gpu {
                 backends.push(g);
             }
-            print!("{}", hfsweep::plan::describe(&sweep, &backends));
+            out!("{}", hfsweep::plan::describe(&sweep, &backends));
             if let Err(e) = &gpu {
-                println!("  gpu: none ({e:#})");
+                outln!("  gpu: none ({e:#})");
             }
             // The dense reference is for checking, not for sweeps: not timed.
             backends.retain(|b| b.name() != "cpu-ref");
-            print!("{}", hfsweep::plan::estimates(&sweep, &backends)?);
+            out!("{}", hfsweep::plan::estimates(&sweep, &backends));
             Ok(())
         }
         Command::Check {
@@ -606,7 +643,7 @@ fn execute(command: Command) -> anyhow::Result<()> {
                 },
             };
             let report = hfsweep::check::check(&subject, &sweep, trials, steps)?;
-            print!("{}", report.text);
+            out!("{}", report.text);
             if !report.passed {
                 return Err(anyhow::anyhow!(
                     "the backend and the CPU reference disagree beyond the tolerances above"
@@ -629,11 +666,11 @@ fn execute(command: Command) -> anyhow::Result<()> {
             for choice in backend {
                 match backend::select(choice, &options) {
                     Ok((b, line)) => {
-                        eprintln!("{line}");
+                        say!("{line}");
                         picked.push(b);
                     }
                     // A machine without a GPU still benchmarks its CPU.
-                    Err(e) if choice == Choice::Gpu => eprintln!("skipping gpu: {e:#}"),
+                    Err(e) if choice == Choice::Gpu => say!("skipping gpu: {e:#}"),
                     Err(e) => return Err(e),
                 }
             }
@@ -644,11 +681,11 @@ fn execute(command: Command) -> anyhow::Result<()> {
                 batch: batch.map(|b| b as usize),
                 serial,
             };
-            eprintln!(
+            say!(
                 "measuring {trials} trials × {steps} steps {repeats} times each (the reference on {} trials); rates in trial-steps per second",
                 hfsweep::bench::reference_trials(trials as usize)
             );
-            print!(
+            out!(
                 "{}",
                 hfsweep::bench::report(&refs, trials as usize, steps, &models, runs)?
             );
@@ -657,10 +694,10 @@ fn execute(command: Command) -> anyhow::Result<()> {
         Command::Devices => {
             let adapters = hfsweep::backend::gpu::adapters();
             if adapters.is_empty() {
-                println!("no GPU adapter found; runs use the CPU (on Linux, Mesa's lavapipe gives a software adapter: apt-get install mesa-vulkan-drivers)");
+                outln!("no GPU adapter found; runs use the CPU (on Linux, Mesa's lavapipe gives a software adapter: apt-get install mesa-vulkan-drivers)");
             }
             for a in adapters {
-                println!(
+                outln!(
                     "{} ({}, {}, {}, {})\n  max_storage_buffer_binding_size {}, max_buffer_size {}, max_compute_workgroups_per_dimension {}",
                     a.name,
                     if a.hardware { "hardware" } else { "software" },
@@ -675,7 +712,7 @@ fn execute(command: Command) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Params => {
-            print!("{}", hfsweep::plan::parameters());
+            out!("{}", hfsweep::plan::parameters());
             Ok(())
         }
         Command::Summarize {
@@ -690,16 +727,17 @@ fn execute(command: Command) -> anyhow::Result<()> {
             if importance {
                 let shares = hfsweep::output::importance::importance(&cells, bins as usize);
                 warn(&shares.notes);
-                print!("{}", shares.render(format));
+                out!("{}", shares.render(format));
                 return Ok(());
             }
+            named_once("--by", &by)?;
             let table = if by.is_empty() {
                 cells
             } else {
                 cells.marginal(&by, Some(bins as usize))?
             };
-            eprintln!("{}", table.control_rule);
-            print!("{}", table.render(format));
+            say!("{}", table.control_rule);
+            out!("{}", table.render(format));
             Ok(())
         }
     }

@@ -103,18 +103,26 @@ pub struct Merged {
 }
 
 /// Merges `dirs` into `out`.
-pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<Merged> {
+pub fn merge(
+    dirs: &[PathBuf],
+    out: &Path,
+    force: bool,
+    lock_timeout: Option<std::time::Duration>,
+) -> anyhow::Result<Merged> {
     crate::run::plain_path(out)?;
     crate::run::fits_paths(
         out,
-        &[&format!("{SCRATCH}/{CURVES}/.part-00000.parquet.tmp")],
+        &[&format!(
+            "{SCRATCH}/{CURVES}/{}",
+            output::longest_temporary(&Manifest::part_file(None, 0))
+        )],
     )?;
     let target = resolved(out);
     for dir in dirs {
         let input = resolved(dir);
-        if input == target || input.starts_with(&target) {
+        if input == target || input.starts_with(&target) || target.starts_with(&input) {
             return Err(InputError::new(format!(
-                "{}: --out is or contains the input {}; merge into another directory",
+                "{}: --out is, contains or lies inside the input {}; merge into a directory of its own",
                 out.display(),
                 dir.display()
             ))
@@ -143,7 +151,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<Merged
 
     crate::run::create_output(out)?;
     let input = |e: anyhow::Error| -> anyhow::Error { InputError::new(format!("{e:#}")).into() };
-    let _dir_lock = Lock::wait(&out.join(lock::DIR_LOCK)).map_err(input)?;
+    let _dir_lock = Lock::wait(&out.join(lock::DIR_LOCK), lock_timeout).map_err(input)?;
     // Under the lock: a second merge into the same new --out waits, then
     // finds it full.
     if crate::run::holds_files(out)? && !force {

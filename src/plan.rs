@@ -74,20 +74,28 @@ pub fn describe(sweep: &Sweep, backends: &[&dyn Backend]) -> String {
 
 /// About how long the sweep takes on each backend here, each estimated
 /// from a short run of a spread of its trials.
-pub fn estimates(sweep: &Sweep, backends: &[&dyn Backend]) -> anyhow::Result<String> {
+/// A backend whose short run fails (a sweep too large for its batches, say)
+/// gets a line saying so and why, in place of its estimate: the plan stands.
+pub fn estimates(sweep: &Sweep, backends: &[&dyn Backend]) -> String {
     let mut rows = Vec::new();
     for backend in backends {
-        let (seconds, measured) = crate::bench::estimate(*backend, sweep)?;
-        rows.push(vec![
-            backend.label(),
-            format!("about {}", duration(seconds)),
-            format!("(from {measured})"),
-        ]);
+        rows.push(match crate::bench::estimate(*backend, sweep) {
+            Ok((seconds, measured)) => vec![
+                backend.label(),
+                format!("about {}", duration(seconds)),
+                format!("(from {measured})"),
+            ],
+            Err(e) => vec![
+                backend.label(),
+                "not estimated:".into(),
+                format!("its short timing run failed: {}", e.root_cause()),
+            ],
+        });
     }
-    Ok(format!(
+    format!(
         "time, estimated from a short run on this machine:\n{}",
         crate::table::aligned(&rows, &[0, 1, 2], "  ")
-    ))
+    )
 }
 
 /// A duration for reading: `40 s`, `12 min`, `3.5 h`, `2.1 days`.
@@ -111,7 +119,7 @@ pub fn parameters() -> String {
             spec.name,
             spec.section,
             spec.default_value(),
-            spec.allowed,
+            spec.allowed_shown(),
             spec.doc.trim()
         );
     }

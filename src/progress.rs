@@ -140,7 +140,7 @@ fn plain_lines(count: &Count, interval: Duration) {
         } else {
             "unknown".into()
         };
-        eprintln!(
+        crate::say!(
             "progress: {}/{} trials ({} %), {}, ETA {eta}",
             count.trials(),
             count.share.load(Ordering::Relaxed),

@@ -26,6 +26,9 @@ pub struct RunOptions {
     pub shard: Option<Shard>,
     /// Trials per batch (one part each), instead of the backend's own.
     pub batch: Option<usize>,
+    /// How long to wait for the directory's lock; `None` waits as long as
+    /// its holder keeps it.
+    pub lock_timeout: Option<Duration>,
 }
 
 impl RunOptions {
@@ -43,7 +46,7 @@ impl RunOptions {
 pub fn holds_files(out: &Path) -> Result<bool, InputError> {
     fn scratch(entry: &std::fs::DirEntry) -> bool {
         let name = entry.file_name().to_string_lossy().into_owned();
-        let temporary = name.starts_with('.') && name.ends_with(".tmp");
+        let temporary = output::temporary_of(&name).is_some();
         if lock::is_lock(&name) || temporary || name == crate::merge::SCRATCH {
             return true;
         }
@@ -193,12 +196,12 @@ pub struct Claim {
 pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Claim> {
     let longest = Manifest::part_file(opts.shard, 99_999);
     let lock = format!(".{}.lock", Manifest::file_name(opts.shard));
-    fits_paths(out, &[&format!("{TRIALS}/.{longest}.tmp"), &lock])?;
+    fits_paths(out, &[&format!("{TRIALS}/{}", output::longest_temporary(&longest)), &lock])?;
     create_output(out)?;
     let input = |e: anyhow::Error| -> anyhow::Error { InputError::new(format!("{e:#}")).into() };
     let refuse = |message: String| -> anyhow::Error { InputError::new(message).into() };
     // Both locks before anything is written: a refused run changes nothing.
-    let dir_lock = Lock::wait(&out.join(lock::DIR_LOCK)).map_err(input)?;
+    let dir_lock = Lock::wait(&out.join(lock::DIR_LOCK), opts.lock_timeout).map_err(input)?;
     let what = match opts.shard {
         Some(s) => format!("shard {}/{}", s.k, s.n),
         None => "the run".into(),
@@ -230,16 +233,20 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
     // (Under the directory's lock no claim can take a lock meanwhile.)
     let own = Manifest::file_name(opts.shard);
     let mut others = Vec::new();
+    // The shards running now, each with who runs it.
+    let mut running = Vec::new();
     for entry in std::fs::read_dir(out)
         .map_err(|e| input(e.into()))?
         .flatten()
     {
         let mut name = entry.file_name().to_string_lossy().into_owned();
         if let Some(manifest) = name.strip_prefix('.').and_then(|n| n.strip_suffix(".lock")) {
-            let running =
-                Manifest::shard_of(manifest).is_some() && Lock::take(&entry.path(), "").is_err();
-            if !running {
+            if Manifest::shard_of(manifest).is_none() {
                 continue;
+            }
+            match Lock::holder(&entry.path()) {
+                Some(holder) if manifest != own => running.push(format!("{manifest} by {holder}")),
+                _ => continue,
             }
             name = manifest.to_string();
         }
@@ -264,6 +271,17 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
     let mut grew = None;
     let write_sweep = match std::fs::read_to_string(&sweep_file) {
         Ok(text) if text == sweep.source => false,
+        // A running shard runs the sweep the directory holds, to its end.
+        Ok(text) if !running.is_empty() => {
+            return Err(refuse(format!(
+                "{}: its sweep.toml is being run ({}), and {} differs from it; a directory's sweep file changes only while no shard runs. Wait for {} to finish, or run into another --out. What differs:\n{}",
+                out.display(),
+                running.join("; "),
+                sweep.origin,
+                if running.len() == 1 { "it" } else { "them" },
+                crate::sweep::diff_lines(&text, &sweep.source).join("\n")
+            )))
+        }
         Ok(text) if opts.resume || !others.is_empty() => {
             let what = if opts.resume {
                 "resume with the sweep file it was run with, or run into another --out".to_string()
@@ -320,16 +338,20 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
         remove_own(out, opts.shard)?;
     }
     let fresh = Manifest::new(&sweep.name, sweep.id(), opts.shard, share.len());
-    let manifest = match Manifest::load(out, opts.shard)? {
-        Some(m) => verify(out, sweep, m, &share, &mut notes)?,
-        None => fresh,
+    let path = Manifest::path(out, opts.shard);
+    let mut manifest = match Manifest::read_or_damage(&path)? {
+        Ok(Some(m)) => verify(out, sweep, m, &share, &mut notes)?,
+        Ok(None) => fresh,
+        Err(why) => {
+            notes.push(format!(
+                "{}: {why}; rebuilt from the parts that verify",
+                path.display()
+            ));
+            fresh
+        }
     };
-    for part in remove_unlisted(out, &manifest)? {
-        notes.push(format!(
-            "{}: not listed in the manifest (a run was stopped before it could list it); removed, and its trials run again",
-            out.join(part).display()
-        ));
-    }
+    let ids: HashSet<u64> = share.iter().map(|t| t.trial_id).collect();
+    crate::repair::adopt(out, sweep, &ids, &mut manifest, &mut notes)?;
     manifest.save(out).map_err(input)?;
     drop(dir_lock);
     let done: HashSet<u64> = manifest
@@ -397,7 +419,7 @@ fn verify(
         for t in &part.trial_ids {
             if !ours.contains(t) {
                 return Err(InputError::new(format!(
-                    "{}: lists trial {t}, which is not one of this run's {} trials; the manifest is damaged or of another sweep: rerun with --force",
+                    "{}: lists trial {t}, which is not one of this run's {} trials: the sweep no longer holds it (was it shrunk after that trial was written?). Resume with a sweep file that holds it (the one it was run with; a sweep may grow back), or run into another --out",
                     path.display(),
                     share.len()
                 ))
@@ -405,8 +427,9 @@ fn verify(
             }
             if !seen.insert(*t) {
                 return Err(InputError::new(format!(
-                    "{}: lists trial {t} twice; the manifest is damaged: rerun with --force",
-                    path.display()
+                    "{}: lists trial {t} twice; the manifest is damaged: run `hfsweep repair {}` to rebuild it from the parts that verify",
+                    path.display(),
+                    out.display()
                 ))
                 .into());
             }
@@ -414,15 +437,19 @@ fn verify(
     }
     let mut kept = Vec::with_capacity(manifest.parts.len());
     for part in std::mem::take(&mut manifest.parts) {
-        match check_part(out, &id, &part) {
+        match crate::repair::check_part(out, &id, &part) {
             Ok(()) => kept.push(part),
             Err(why) => {
                 notes.push(format!(
                     "{why}; its {} run again",
                     crate::output::plural(part.trial_ids.len(), "trial")
                 ));
+                // Listed, so ours; but a part another sweep's run wrote there stays.
                 for table in [TRIALS, CURVES] {
-                    let _ = std::fs::remove_file(out.join(table).join(&part.file));
+                    let path = out.join(table).join(&part.file);
+                    if output::file_sweep_id(&path).is_none_or(|theirs| theirs == id) {
+                        let _ = std::fs::remove_file(path);
+                    }
                 }
             }
         }
@@ -431,35 +458,6 @@ fn verify(
     // A grown sweep gives this shard more trials.
     manifest.trials = share.len();
     Ok(manifest)
-}
-
-/// Whether both files of a listed part are what the manifest says, and of
-/// this sweep, holding exactly its listed trials.
-fn check_part(out: &Path, id: &str, part: &Part) -> Result<(), String> {
-    for table in [TRIALS, CURVES] {
-        let path = out.join(table).join(&part.file);
-        let bytes = std::fs::read(&path).map(bytes::Bytes::from).map_err(|e| {
-            if e.kind() == std::io::ErrorKind::NotFound {
-                format!("{}: listed in the manifest but missing", path.display())
-            } else {
-                format!("{}: cannot read: {e}", path.display())
-            }
-        })?;
-        part.check(out, table, Some(&bytes))?;
-        if output::part_sweep_id(&bytes).as_deref() != Some(id) {
-            return Err(format!("{}: not a part of this sweep", path.display()));
-        }
-        let held = output::read_parquet(&path, &bytes)
-            .and_then(|batches| output::held_trials(&batches, table))
-            .map_err(|e| format!("{e:#}"))?;
-        if held != part.trial_ids {
-            return Err(format!(
-                "{}: does not hold the trials its manifest lists",
-                path.display()
-            ));
-        }
-    }
-    Ok(())
 }
 
 /// With `--force`: this shard's manifest, then every file its runs write
@@ -475,12 +473,6 @@ fn remove_own(out: &Path, shard: Option<Shard>) -> anyhow::Result<()> {
         _ => {}
     }
     remove_parts(out, shard)
-}
-
-/// Removes every part (and temporary file) named as `shard`'s.
-pub(crate) fn remove_parts(out: &Path, shard: Option<Shard>) -> anyhow::Result<()> {
-    let empty = Manifest::new("", String::new(), shard, 0);
-    remove_unlisted(out, &empty).map(|_| ())
 }
 
 /// What a run reports.
@@ -628,7 +620,7 @@ impl Writer<'_> {
     ) -> anyhow::Result<()> {
         let began = Instant::now();
         let (out, provenance) = (self.out, self.provenance);
-        let file = self.manifest.next_part_file();
+        let file = self.manifest.next_free_part_file(out);
         let rows = output::trials_batch(self.sweep, trials, outcomes, &provenance.backend);
         let trials_sum = output::write_part(out, TRIALS, &file, &rows, provenance)?;
         let curves = output::curves_batch(trials, outcomes);
@@ -653,12 +645,9 @@ impl Writer<'_> {
     }
 }
 
-/// Deletes this shard's parts and temporary files that its manifest does not
-/// list: what a killed run left between a part and its manifest entry.
-/// Returns the parts (not temporary files) it removed, as `table/file`.
-fn remove_unlisted(out: &Path, manifest: &Manifest) -> anyhow::Result<Vec<String>> {
-    let mut removed = Vec::new();
-    let listed: HashSet<&str> = manifest.parts.iter().map(|p| p.file.as_str()).collect();
+/// Removes every part of `shard` that hfsweep wrote (any other file of a
+/// part's name stays), and its temporary files.
+pub(crate) fn remove_parts(out: &Path, shard: Option<Shard>) -> anyhow::Result<()> {
     for table in [TRIALS, CURVES] {
         let dir = out.join(table);
         let Ok(entries) = std::fs::read_dir(&dir) else {
@@ -666,16 +655,15 @@ fn remove_unlisted(out: &Path, manifest: &Manifest) -> anyhow::Result<Vec<String
         };
         for entry in entries.flatten() {
             let name = entry.file_name().to_string_lossy().into_owned();
-            if Manifest::owns(manifest.shard, &name) && !listed.contains(name.as_str()) {
+            let ours = output::temporary_of(&name).is_some()
+                || output::file_sweep_id(&entry.path()).is_some();
+            if Manifest::owns(shard, &name) && ours {
                 std::fs::remove_file(entry.path())
                     .with_context(|| format!("removing {}", entry.path().display()))?;
-                if !name.starts_with('.') {
-                    removed.push(format!("{table}/{name}"));
-                }
             }
         }
     }
-    Ok(removed)
+    Ok(())
 }
 
 #[cfg(test)]
@@ -771,7 +759,7 @@ mod tests {
             let first: Vec<u64> = sweep().trials[..6].iter().map(|t| t.trial_id).collect();
             assert_eq!(ids, first, "overlap {overlap}");
             for part in &m.parts {
-                check_part(&out, &sweep().id(), part).unwrap();
+                crate::repair::check_part(&out, &sweep().id(), part).unwrap();
             }
             // And the run resumes from there.
             let resumed = claim(
@@ -792,10 +780,16 @@ mod tests {
     #[test]
     fn a_writer_that_fails_stops_the_run_with_its_own_error() {
         let out = scratch("writer-fails");
-        // Before the second batch runs, a directory takes its curves part's name.
-        let second = out.join(CURVES).join(Manifest::part_file(None, 1));
+        // Once the first batch is listed, a file takes the curves
+        // directory's place (which is put back before the check below).
+        let (dir, curves) = (out.clone(), out.join(CURVES));
+        let moved = out.join("curves-moved");
         let blocked = failing(1, false, move || {
-            std::fs::create_dir_all(second.join("in-the-way")).unwrap();
+            while Manifest::load(&dir, None).unwrap().is_none_or(|m| m.parts.is_empty()) {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            std::fs::rename(&curves, dir.join("curves-moved")).unwrap();
+            std::fs::write(&curves, "in the way").unwrap();
         });
         let e = run_on(&blocked, &out, true).unwrap_err();
         let text = format!("{e:#}");
@@ -804,9 +798,11 @@ mod tests {
             "{text}"
         );
         // The first batch is written, whole, and listed alone.
+        std::fs::remove_file(out.join(CURVES)).unwrap();
+        std::fs::rename(&moved, out.join(CURVES)).unwrap();
         let parts = Manifest::load(&out, None).unwrap().unwrap().parts;
         assert_eq!(parts.len(), 1);
-        check_part(&out, &sweep().id(), &parts[0]).unwrap();
+        crate::repair::check_part(&out, &sweep().id(), &parts[0]).unwrap();
         std::fs::remove_dir_all(&out).unwrap();
     }
 }

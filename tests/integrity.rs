@@ -209,7 +209,7 @@ fn tables(out: &Path) -> Vec<arrow_array::RecordBatch> {
         "{}-merged",
         out.file_name().unwrap().to_string_lossy()
     ));
-    hfsweep::merge::merge(&[out.to_path_buf()], &merged, false).unwrap();
+    hfsweep::merge::merge(&[out.to_path_buf()], &merged, false, None).unwrap();
     [TRIALS, CURVES]
         .iter()
         .flat_map(|t| hfsweep::output::read_table(&merged, t).unwrap())
@@ -254,14 +254,17 @@ fn resume_repairs_parts_that_are_missing_truncated_or_unlisted() {
             let mut m: serde_json::Value =
                 serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
             m["parts"].as_array_mut().unwrap().remove(0);
+            m.as_object_mut().unwrap().remove("checksum");
             std::fs::write(&path, m.to_string()).unwrap();
         }),
     ];
     for (name, tamper) in repairs {
         let (out, o) = tampered(name, tamper);
         assert!(o.status.success(), "{name}: {}", stderr(&o));
+        // A part dropped from the manifest is whole, so it is adopted.
+        let said = if name == "tamper-first-entry" { "adopted" } else { "run again" };
         assert!(
-            stderr(&o).contains("run again"),
+            stderr(&o).contains(said),
             "{name}: the repair is not reported: {}",
             stderr(&o)
         );
@@ -279,6 +282,7 @@ fn resume_refuses_manifests_that_are_not_of_this_sweep() {
             .as_array_mut()
             .unwrap()
             .push(205.into());
+        m.as_object_mut().unwrap().remove("checksum");
         std::fs::write(&path, m.to_string()).unwrap();
     });
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
@@ -569,6 +573,9 @@ fn edit_manifest(out: &Path, edit: impl Fn(&mut serde_json::Value)) {
     let mut m: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
     edit(&mut m);
+    // As a manifest from before manifests carried their own checksum, so
+    // that the checks behind it are reached.
+    m.as_object_mut().unwrap().remove("checksum");
     std::fs::write(&path, m.to_string()).unwrap();
 }
 
@@ -773,7 +780,7 @@ fn a_refused_writer_changes_nothing() {
 fn a_run_killed_before_its_first_write_resumes() {
     let out = dir("killed-at-start");
     std::fs::create_dir_all(out.join("trials")).unwrap();
-    for scratch in [".hfsweep.lock", ".sweep.toml.tmp", ".manifest.json.lock"] {
+    for scratch in [".hfsweep.lock", ".sweep.toml.812-0.tmp", ".manifest.json.lock"] {
         std::fs::write(out.join(scratch), "").unwrap();
     }
     complete(&out, &["--resume"]);
@@ -806,22 +813,14 @@ fn manifests_are_checked_against_the_parts_they_list() {
         let first = m["parts"][0]["file"].clone();
         m["parts"][1]["file"] = first;
     });
-    for args in [
-        vec!["summarize", out.to_str().unwrap()],
-        vec![
-            "run",
-            SWEEP,
-            "--backend",
-            "cpu",
-            "--resume",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-    ] {
-        let o = output(&args);
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
-        assert!(stderr(&o).contains("twice"), "{}", stderr(&o));
-    }
+    let o = output(&["summarize", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("twice"), "{}", stderr(&o));
+    // A resume rebuilds such a manifest from the parts, and loses none.
+    let o = output(&["run", SWEEP, "--backend", "cpu", "--resume", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("twice; rebuilt from the parts that verify"), "{}", stderr(&o));
+    assert_eq!(trial_ids(&out), all_trials());
 
     // A part named outside the directory is never touched.
     let out = dir("ids-escape");

@@ -27,7 +27,7 @@ fn tables(results: &[&Path]) -> Vec<arrow_array::RecordBatch> {
         .into_owned();
     let merged = dir(&format!("{name}-merged"));
     let dirs: Vec<PathBuf> = results.iter().map(|p| p.to_path_buf()).collect();
-    merge(&dirs, &merged, false).unwrap();
+    merge(&dirs, &merged, false, None).unwrap();
     [TRIALS, CURVES]
         .iter()
         .flat_map(|t| read_table(&merged, t).unwrap())
@@ -169,6 +169,8 @@ fn three_shards_make_the_whole_sweep() {
     ])
     .env("SLURM_ARRAY_TASK_ID", "5")
     .env("SLURM_ARRAY_TASK_MIN", "4")
+    .env("SLURM_ARRAY_TASK_MAX", "6")
+    .env("SLURM_ARRAY_TASK_STEP", "1")
     .env("SLURM_ARRAY_TASK_COUNT", "3")
     .output()
     .unwrap();

@@ -20,17 +20,27 @@ pub enum Value {
 
 impl fmt::Display for Value {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        fn join<T: fmt::Display>(f: &mut fmt::Formatter<'_>, xs: &[T]) -> fmt::Result {
-            let parts: Vec<String> = xs.iter().map(|x| x.to_string()).collect();
+        fn join(f: &mut fmt::Formatter<'_>, parts: Vec<String>) -> fmt::Result {
             write!(f, "[{}]", parts.join(", "))
         }
         match self {
-            Value::Real(x) => write!(f, "{x}"),
+            Value::Real(x) => f.write_str(&real_text(*x)),
             Value::Int(x) => write!(f, "{x}"),
-            Value::RealList(xs) => join(f, xs),
-            Value::IntList(xs) => join(f, xs),
+            Value::RealList(xs) => join(f, xs.iter().map(|&x| real_text(x)).collect()),
+            Value::IntList(xs) => join(f, xs.iter().map(i64::to_string).collect()),
             Value::Choice(name) => f.write_str(name),
         }
+    }
+}
+
+/// A real value as a reader wants it: every digit that tells it apart,
+/// and an exponent past sixteen digits (`1e300`, not 301 of them).
+pub fn real_text(x: f64) -> String {
+    let magnitude = x.abs();
+    if magnitude >= 1e16 || (magnitude > 0.0 && magnitude < 1e-9) {
+        format!("{x:e}")
+    } else {
+        x.to_string()
     }
 }
 
@@ -163,18 +173,29 @@ impl Range {
     }
 }
 
+impl Range {
+    /// The range a real parameter really has: the model computes in f32, so
+    /// an unbounded end stops at f32's largest value.
+    pub fn in_f32(self) -> Range {
+        let max = f64::from(f32::MAX);
+        Range {
+            lo: if self.lo == f64::NEG_INFINITY { -max } else { self.lo },
+            hi: if self.hi == f64::INFINITY { max } else { self.hi },
+            lo_open: self.lo_open && self.lo.is_finite(),
+            hi_open: self.hi_open && self.hi.is_finite(),
+        }
+    }
+}
+
 impl fmt::Display for Range {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let lo = if self.lo.is_infinite() {
-            "-inf".to_string()
-        } else {
-            self.lo.to_string()
+        let end = |x: f64| match x {
+            f64::INFINITY => "inf".to_string(),
+            f64::NEG_INFINITY => "-inf".to_string(),
+            x if x.abs() == f64::from(f32::MAX) => format!("{:e}", x as f32),
+            x => real_text(x),
         };
-        let hi = if self.hi.is_infinite() {
-            "inf".to_string()
-        } else {
-            self.hi.to_string()
-        };
+        let (lo, hi) = (end(self.lo), end(self.hi));
         let open = if self.lo_open { '(' } else { '[' };
         let close = if self.hi_open { ')' } else { ']' };
         write!(f, "{open}{lo}, {hi}{close}")
@@ -204,6 +225,14 @@ pub enum DefaultValue {
 }
 
 impl Spec {
+    /// The values allowed, as a real parameter really has them (`Range::in_f32`).
+    pub fn allowed_shown(&self) -> Allowed {
+        match (self.kind, self.allowed) {
+            (Kind::Real | Kind::RealList, Allowed::Range(r)) => Allowed::Range(r.in_f32()),
+            (_, allowed) => allowed,
+        }
+    }
+
     pub fn default_value(&self) -> Value {
         match self.default {
             DefaultValue::Real(x) => Value::Real(x),
@@ -266,6 +295,7 @@ impl Spec {
             "allowed range"
         };
         let real = matches!(value, Value::Real(_) | Value::RealList(_));
+        let range = if real { range.in_f32() } else { range };
         for x in elements {
             if !range.contains(x) {
                 return Err(format!("{value} is out of range ({what} {range})"));
@@ -278,14 +308,16 @@ impl Spec {
             let y = x as f32;
             if x != 0.0 && y.abs() < f32::MIN_POSITIVE {
                 return Err(format!(
-                    "{x} is below f32's smallest normal number ({:e}), so the model (f32 arithmetic) would run it as 0; use 0 or a value of at least {:e}",
+                    "{} is below f32's smallest normal number ({:e}), so the model (f32 arithmetic) would run it as 0; use 0 or a value of at least {:e}",
+                    real_text(x),
                     f32::MIN_POSITIVE,
                     f32::MIN_POSITIVE
                 ));
             }
             if !range.contains(f64::from(y)) {
                 return Err(format!(
-                    "{x} is {y:e} as the f32 the model uses, out of range ({what} {range})"
+                    "{} is {y:e} as the f32 the model uses, out of range ({what} {range})",
+                    real_text(x)
                 ));
             }
         }

@@ -6,6 +6,7 @@
 
 use super::manifest::{Manifest, Part, Shard};
 use super::{read_parquet, CURVES, TRIALS};
+use crate::model::params::SPECS;
 use crate::sweep::{InputError, Sweep};
 use arrow_array::RecordBatch;
 use std::collections::{BTreeSet, HashMap};
@@ -49,7 +50,7 @@ impl Dataset {
         let manifests = Manifest::all(dir)?;
         if manifests.is_empty() {
             return Err(refuse(format!(
-                "{}: no manifest, so no results: the run wrote no batch yet, or a merge into it did not finish (run `hfsweep merge` again)",
+                "{}: no manifest, so no results: the run wrote no batch yet, or a merge into it did not finish (run that `hfsweep merge` again, with --force)",
                 dir.display()
             )));
         }
@@ -81,7 +82,7 @@ impl Dataset {
                 for &t in &part.trial_ids {
                     if !in_sweep.contains(&t) || m.shard.is_some_and(|s: Shard| !s.holds(t)) {
                         return Err(refuse(format!(
-                            "{}: lists trial {t}, which is not in {} (the sweep has {total} trials)",
+                            "{}: lists trial {t}, which is not in {} of the directory's sweep.toml (the sweep has {total} trials): the sweep was changed after that trial was written. Run the shard again with --resume and a sweep file that holds it (the one it was run with; a sweep may grow back)",
                             dir.join(name).display(),
                             m.shard.map_or("the sweep".into(), |s| format!("shard {}/{}", s.k, s.n)),
                         )));
@@ -169,17 +170,28 @@ impl Dataset {
     /// it is read, all with the columns of the first.
     pub fn read(&self, table: &str) -> anyhow::Result<Vec<RecordBatch>> {
         let mut batches: Vec<RecordBatch> = Vec::new();
+        let id = self.sweep.id();
+        let mut cells = Cells::new(&self.sweep);
         for part in self.parts() {
             let path = self.dir.join(table).join(&part.file);
             let bytes = std::fs::read(&path)
                 .map_err(|e| refuse(format!("{}: cannot read: {e}", path.display())))?;
             part.check(&self.dir, table, Some(&bytes))
                 .map_err(|e| refuse(format!("{e}; rerun with --resume to run its trials again")))?;
-            let part_batches = read_parquet(&path, &bytes::Bytes::from(bytes))?;
+            let bytes = bytes::Bytes::from(bytes);
+            if super::part_sweep_id(&bytes).as_deref() != Some(id.as_str()) {
+                return Err(refuse(format!(
+                    "{}: not a part of the directory's sweep (its own metadata names another, or none); it was copied there by hand or written by a run of another sweep: move it away, then run `hfsweep repair {}`",
+                    path.display(),
+                    self.dir.display()
+                )));
+            }
+            let part_batches = read_parquet(&path, &bytes)?;
             if held_trials(&part_batches, table)? != part.trial_ids {
                 return Err(refuse(format!(
-                    "{}: does not hold the trials its manifest lists; the manifest is damaged: rerun that shard with --force",
-                    path.display()
+                    "{}: does not hold the trials its manifest lists; the manifest is damaged: run `hfsweep repair {}` to rebuild it from the parts that verify",
+                    path.display(),
+                    self.dir.display()
                 )));
             }
             for batch in part_batches {
@@ -187,6 +199,14 @@ impl Dataset {
                     TRIALS => super::schema::upgrade(batch)?,
                     _ => batch,
                 };
+                if table == TRIALS {
+                    cells.check(&batch).map_err(|e| {
+                        refuse(format!(
+                            "{}: {e}; the trial ran with other values than the directory's sweep.toml gives its cell (the sweep file was changed while a shard ran): its results cannot be pooled with the cell's others. Rerun that part's trials into another --out",
+                            path.display()
+                        ))
+                    })?;
+                }
                 if let Some(first) = batches.first() {
                     if first.schema() != batch.schema() {
                         return Err(refuse(format!(
@@ -199,6 +219,57 @@ impl Dataset {
             }
         }
         Ok(batches)
+    }
+}
+
+/// Each cell's values as the trials table writes them, for checking that
+/// every row of a cell has its cell's values.
+struct Cells<'a> {
+    sweep: &'a Sweep,
+    cell_of: HashMap<u64, u32>,
+    text: HashMap<u32, Vec<String>>,
+}
+
+impl<'a> Cells<'a> {
+    fn new(sweep: &'a Sweep) -> Cells<'a> {
+        Cells {
+            sweep,
+            cell_of: sweep.trials.iter().map(|t| (t.trial_id, t.cell)).collect(),
+            text: HashMap::new(),
+        }
+    }
+
+    /// Refuses, naming the first, a row whose parameters are not its cell's.
+    fn check(&mut self, batch: &RecordBatch) -> anyhow::Result<()> {
+        let ids: &arrow_array::UInt64Array = super::column(batch, TRIALS, "trial_id")?;
+        let columns = SPECS
+            .iter()
+            .map(|s| super::named(batch, TRIALS, s.name))
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        for r in 0..batch.num_rows() {
+            let trial = ids.value(r);
+            // (Every listed trial is in the sweep: `Dataset::open` checked.)
+            let Some(&cell) = self.cell_of.get(&trial) else {
+                continue;
+            };
+            let sweep = self.sweep;
+            let expected = self.text.entry(cell).or_insert_with(|| {
+                sweep.cells[cell as usize].values.iter().map(|v| v.to_string()).collect()
+            });
+            for ((spec, column), want) in SPECS.iter().zip(&columns).zip(expected.iter()) {
+                let got = super::schema::text_value(column.as_ref(), spec.name, r)?;
+                if &got != want {
+                    let c = &sweep.cells[cell as usize];
+                    anyhow::bail!(
+                        "trial {trial} of cell {} (group `{}`) has {} = {got} where sweep.toml gives {want}",
+                        c.key,
+                        sweep.groups[c.group].name,
+                        spec.name
+                    );
+                }
+            }
+        }
+        Ok(())
     }
 }
 

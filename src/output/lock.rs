@@ -13,6 +13,7 @@ use anyhow::Context;
 use std::fs::{File, OpenOptions, TryLockError};
 use std::io::{Read, Seek, Write};
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 /// The lock of the whole directory, held briefly while a writer takes its share.
 pub const DIR_LOCK: &str = ".hfsweep.lock";
@@ -71,35 +72,105 @@ impl Lock {
                     .with_context(|| format!("{}: cannot write the lock file", path.display()))?;
                 Ok(Lock { _file: file })
             }
-            Err(TryLockError::WouldBlock) => {
-                let mut holder = String::new();
-                let _ = file.read_to_string(&mut holder);
-                let holder = holder.trim();
-                let holder = if holder.is_empty() {
-                    "another process"
-                } else {
-                    holder
-                };
-                Err(InputError::new(format!(
-                    "{}: {what} is being written by {holder}; wait for it to finish, or write elsewhere",
-                    parent(path).display()
-                ))
-                .into())
-            }
+            Err(TryLockError::WouldBlock) => Err(InputError::new(format!(
+                "{}: {what} is being written by {}; wait for it to finish, or write elsewhere",
+                parent(path).display(),
+                holder(&mut file)
+            ))
+            .into()),
             Err(TryLockError::Error(e)) => {
                 Err(e).with_context(|| format!("{}: cannot lock", path.display()))
             }
         }
     }
 
-    /// Waits for the lock on `path`: for locks held only for a moment.
-    pub fn wait(path: &Path) -> anyhow::Result<Lock> {
+    /// Waits for the lock on `path`, which its holders keep for a moment
+    /// (a claim) or for a while (a merge, or a writer stopped by its job
+    /// scheduler): says at once whom it waits for, and again each minute;
+    /// gives up (exit 2) after `timeout`, if one is given.
+    pub fn wait(path: &Path, timeout: Option<Duration>) -> anyhow::Result<Lock> {
         let mut file = open(path)?;
-        file.lock()
-            .with_context(|| format!("{}: cannot lock", path.display()))?;
+        let started = Instant::now();
+        let mut next_line = Duration::ZERO;
+        loop {
+            match file.try_lock() {
+                Ok(()) => break,
+                Err(TryLockError::WouldBlock) => {}
+                Err(TryLockError::Error(e)) => {
+                    return Err(e).with_context(|| format!("{}: cannot lock", path.display()))
+                }
+            }
+            let waited = started.elapsed();
+            let holder = holder(&mut file);
+            if timeout.is_some_and(|t| waited >= t) {
+                return Err(InputError::new(format!(
+                    "{}: gave up after {} waiting for the directory's lock, held by {holder}; wait for it to finish, pass a longer --lock-timeout, or write elsewhere",
+                    parent(path).display(),
+                    seconds(waited)
+                ))
+                .into());
+            }
+            if waited >= next_line {
+                crate::say!(
+                    "waiting for the lock of {}, held by {holder} (waited {} so far{})",
+                    parent(path).display(),
+                    seconds(waited),
+                    timeout.map_or(String::new(), |t| format!(", giving up after {}", seconds(t)))
+                );
+                next_line += WAIT_LINE;
+            }
+            std::thread::sleep(POLL);
+        }
         sign(&mut file)
             .with_context(|| format!("{}: cannot write the lock file", path.display()))?;
         Ok(Lock { _file: file })
+    }
+}
+
+impl Lock {
+    /// Who holds the lock on `path` now, as they signed it; `None` if no one
+    /// does (or there is no such lock file).
+    pub fn holder(path: &Path) -> Option<String> {
+        let mut file = OpenOptions::new().read(true).write(true).open(path).ok()?;
+        match file.try_lock() {
+            Err(TryLockError::WouldBlock) => Some(holder(&mut file)),
+            // Free (released again when `file` closes), or not lockable.
+            _ => None,
+        }
+    }
+}
+
+/// How often a waiting writer tries the lock, and says that it still waits.
+const POLL: Duration = Duration::from_millis(50);
+const WAIT_LINE: Duration = Duration::from_secs(60);
+
+/// Who holds a lock, as its holder signed it, with how long it has held it.
+fn holder(file: &mut File) -> String {
+    let mut text = String::new();
+    let _ = file.rewind().and_then(|()| file.read_to_string(&mut text));
+    let text = text.trim();
+    if text.is_empty() {
+        return "another process".into();
+    }
+    let since = text
+        .rsplit_once("unix time ")
+        .and_then(|(_, t)| t.trim_end_matches(')').parse::<u64>().ok());
+    match since {
+        Some(since) => {
+            let held = crate::output::manifest::now().saturating_sub(since);
+            format!("{text}, for {}", seconds(Duration::from_secs(held)))
+        }
+        None => text.to_string(),
+    }
+}
+
+/// A wait for reading: `0 s`, `45 s`, `3 min`, `2.5 h`.
+fn seconds(d: Duration) -> String {
+    match d.as_secs_f64() {
+        s if s < 10.0 => format!("{s:.1} s"),
+        s if s < 120.0 => format!("{s:.0} s"),
+        s if s < 7200.0 => format!("{:.0} min", s / 60.0),
+        s => format!("{:.1} h", s / 3600.0),
     }
 }
 

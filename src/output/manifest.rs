@@ -34,6 +34,52 @@ impl Shard {
         }
     }
 
+    /// The shard of a Slurm job array's task, from the variables Slurm sets
+    /// (`var` reads one): task ID among MIN..=MAX by STEP is shard
+    /// (ID − MIN) / STEP + 1 of COUNT, so `--array=0-14:2` runs shards 1 to 8.
+    /// `None` outside an array; an error naming the variable where one is
+    /// missing or the array is not evenly spaced.
+    pub fn from_slurm(var: impl Fn(&str) -> Option<String>) -> Result<Option<Shard>, InputError> {
+        const VARS: [&str; 5] = [
+            "SLURM_ARRAY_TASK_ID",
+            "SLURM_ARRAY_TASK_MIN",
+            "SLURM_ARRAY_TASK_MAX",
+            "SLURM_ARRAY_TASK_STEP",
+            "SLURM_ARRAY_TASK_COUNT",
+        ];
+        if VARS.iter().all(|v| var(v).is_none()) {
+            return Ok(None);
+        }
+        let mut values = [0u64; 5];
+        for (value, name) in values.iter_mut().zip(VARS) {
+            let text = var(name).ok_or_else(|| {
+                InputError::new(format!(
+                    "environment: {name} is not set, though other SLURM_ARRAY_TASK_* variables are; run inside a Slurm job array, or pass --shard K/N"
+                ))
+            })?;
+            *value = text.trim().parse().map_err(|_| {
+                InputError::new(format!("environment: {name}={text:?} is not a whole number"))
+            })?;
+        }
+        let [id, min, max, step, count] = values;
+        let spaced = step >= 1 && min <= max && count == (max - min) / step + 1;
+        if !spaced || count > u64::from(u32::MAX) {
+            return Err(InputError::new(format!(
+                "environment: a job array of SLURM_ARRAY_TASK_COUNT={count} tasks from SLURM_ARRAY_TASK_MIN={min} to SLURM_ARRAY_TASK_MAX={max} by SLURM_ARRAY_TASK_STEP={step} is not evenly spaced; use a range such as --array=0-{} (a step is fine), or pass --shard K/N",
+                count.saturating_sub(1)
+            )));
+        }
+        if id < min || id > max || (id - min) % step != 0 {
+            return Err(InputError::new(format!(
+                "environment: SLURM_ARRAY_TASK_ID={id} is not one of the array's tasks {min}-{max}:{step}"
+            )));
+        }
+        Ok(Some(Shard {
+            k: ((id - min) / step + 1) as u32,
+            n: count as u32,
+        }))
+    }
+
     /// How a directory's manifests split the sweep, for messages.
     pub fn describe(shard: Option<Shard>) -> String {
         match shard {
@@ -177,6 +223,40 @@ pub struct Manifest {
     pub parts: Vec<Part>,
 }
 
+/// The key of a manifest's own checksum: the last, over the text before it.
+const SEAL: &str = ",\"checksum\":\"";
+
+/// A manifest's JSON object with its checksum appended as a last key: the
+/// xxh3 of the text as it would read without it.
+pub fn seal(json: String) -> String {
+    let sum = xxh3(json.as_bytes());
+    let open = json.strip_suffix('}').unwrap_or(&json);
+    format!("{open}{SEAL}{sum}\"}}")
+}
+
+/// Whether a manifest's checksum, where it has one, is that of its text.
+/// (A manifest written before manifests carried one has none.)
+fn sealed(bytes: &[u8]) -> bool {
+    let Ok(text) = std::str::from_utf8(bytes) else {
+        return false;
+    };
+    let text = text.trim_end();
+    let Some((open, tail)) = text.rsplit_once(SEAL) else {
+        return !text.contains("\"checksum\"");
+    };
+    match tail.strip_suffix("\"}") {
+        Some(sum) => xxh3(format!("{open}}}").as_bytes()) == sum,
+        None => false,
+    }
+}
+
+fn parent(path: &Path) -> PathBuf {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
 /// Just a manifest's format, read before the rest.
 #[derive(Deserialize)]
 struct Format {
@@ -231,60 +311,74 @@ impl Manifest {
     /// It must be of the shard its file name says, and list each part once,
     /// by a name its shard writes (never a path elsewhere).
     pub fn read(path: &Path) -> anyhow::Result<Option<Manifest>> {
-        let damaged = |why: String| -> anyhow::Error {
+        Manifest::read_or_damage(path)?.map_err(|why| {
             InputError::new(format!(
-                "{}: {why}; the manifest is damaged: rerun that shard with --force",
-                path.display()
+                "{}: {why}; the manifest is damaged: run `hfsweep repair {}` to rebuild it from the parts that verify (or resume that shard's run, which does the same)",
+                path.display(),
+                parent(path).display()
             ))
             .into()
-        };
-        match std::fs::read(path) {
-            Ok(bytes) => {
-                let format = serde_json::from_slice::<Format>(&bytes)
-                    .map_err(|e| damaged(format!("not a valid manifest ({e})")))?
-                    .format;
-                if format != FORMAT {
-                    return Err(InputError::new(format!(
-                        "{}: written by {} hfsweep (manifest format {format}; this one reads {FORMAT}), whose trials have other ids and seeds; its Parquet files stay readable by any tool, but to continue or summarise the sweep here rerun it into another --out",
-                        path.display(),
-                        if format < FORMAT { "an earlier" } else { "a later" }
-                    ))
-                    .into());
-                }
-                let m: Manifest = serde_json::from_slice(&bytes)
-                    .map_err(|e| damaged(format!("not a valid manifest ({e})")))?;
-                let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
-                if name.as_deref() != Some(Manifest::file_name(m.shard).as_str()) {
-                    return Err(damaged(format!(
-                        "holds the manifest of {}, whose file is named {}",
-                        m.shard.map_or("the unsharded run".into(), |s| format!(
-                            "shard {}/{}",
-                            s.k, s.n
-                        )),
-                        Manifest::file_name(m.shard)
-                    )));
-                }
-                let mut files = std::collections::HashSet::new();
-                for part in &m.parts {
-                    if part.file.starts_with('.') || !Manifest::owns(m.shard, &part.file) {
-                        return Err(damaged(format!(
-                            "lists a part named {:?}, not a name its shard writes",
-                            part.file
-                        )));
-                    }
-                    if !files.insert(part.file.as_str()) {
-                        return Err(damaged(format!("lists the part {} twice", part.file)));
-                    }
-                }
-                Ok(Some(m))
+        })
+    }
+
+    /// As [`Manifest::read`], but a damaged manifest is `Ok(Err(why))`.
+    pub fn read_or_damage(path: &Path) -> anyhow::Result<Result<Option<Manifest>, String>> {
+        let bytes = match std::fs::read(path) {
+            Ok(bytes) => bytes,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Ok(None)),
+            Err(e) => {
+                return Err(InputError::new(format!(
+                    "{}: cannot read the manifest: {e}",
+                    path.display()
+                ))
+                .into())
             }
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-            Err(e) => Err(InputError::new(format!(
-                "{}: cannot read the manifest: {e}",
-                path.display()
+        };
+        let format = match serde_json::from_slice::<Format>(&bytes) {
+            Ok(f) => f.format,
+            Err(e) => return Ok(Err(format!("not a valid manifest ({e})"))),
+        };
+        if format != FORMAT {
+            return Err(InputError::new(format!(
+                "{}: written by {} hfsweep (manifest format {format}; this one reads {FORMAT}), whose trials have other ids and seeds; its Parquet files stay readable by any tool, but to continue or summarise the sweep here rerun it into another --out",
+                path.display(),
+                if format < FORMAT { "an earlier" } else { "a later" }
             ))
-            .into()),
+            .into());
         }
+        if !sealed(&bytes) {
+            return Ok(Err(
+                "its checksum is not that of its contents (changed or damaged since it was written)".into(),
+            ));
+        }
+        let m: Manifest = match serde_json::from_slice(&bytes) {
+            Ok(m) => m,
+            Err(e) => return Ok(Err(format!("not a valid manifest ({e})"))),
+        };
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
+        if name.as_deref() != Some(Manifest::file_name(m.shard).as_str()) {
+            return Ok(Err(format!(
+                "holds the manifest of {}, whose file is named {}",
+                m.shard.map_or("the unsharded run".into(), |s| format!(
+                    "shard {}/{}",
+                    s.k, s.n
+                )),
+                Manifest::file_name(m.shard)
+            )));
+        }
+        let mut files = std::collections::HashSet::new();
+        for part in &m.parts {
+            if part.file.starts_with('.') || !Manifest::owns(m.shard, &part.file) {
+                return Ok(Err(format!(
+                    "lists a part named {:?}, not a name its shard writes",
+                    part.file
+                )));
+            }
+            if !files.insert(part.file.as_str()) {
+                return Ok(Err(format!("lists the part {} twice", part.file)));
+            }
+        }
+        Ok(Ok(Some(m)))
     }
 
     /// Every manifest in `dir`, with its file name, in name order.
@@ -308,8 +402,9 @@ impl Manifest {
         Ok(manifests)
     }
 
+    /// Writes the manifest atomically, sealed with its own checksum.
     pub fn save(&self, out: &Path) -> anyhow::Result<()> {
-        let text = serde_json::to_string(self)?;
+        let text = seal(serde_json::to_string(self)?);
         super::write_file_atomic(&Manifest::path(out, self.shard), text.as_bytes())
     }
 
@@ -327,6 +422,24 @@ impl Manifest {
         };
         (shard.k >= 1 && shard.k <= shard.n && Manifest::file_name(Some(shard)) == name)
             .then_some(Some(shard))
+    }
+
+    /// The shard whose part a file name is, as [`Manifest::shard_of`].
+    pub fn shard_of_part(name: &str) -> Option<Option<Shard>> {
+        let rest = name.strip_prefix("part-")?;
+        let shard = match rest.strip_prefix('s') {
+            Some(tag) => {
+                let (k, rest) = tag.split_once("of")?;
+                let n = rest.split_once('-')?.0;
+                Some(Shard {
+                    k: k.parse().ok()?,
+                    n: n.parse().ok()?,
+                })
+            }
+            None => None,
+        };
+        let sane = shard.is_none_or(|s| s.k >= 1 && s.k <= s.n);
+        (sane && Manifest::owns(shard, name)).then_some(shard)
     }
 
     /// The name of this shard's part number `index`.
@@ -347,15 +460,28 @@ impl Manifest {
         Manifest::part_file(self.shard, next)
     }
 
+    /// The next part's name that no file in `out`'s tables has: a file
+    /// left there that hfsweep did not write is never overwritten.
+    pub fn next_free_part_file(&self, out: &Path) -> String {
+        let mut file = self.next_part_file();
+        let taken = |f: &str| [super::TRIALS, super::CURVES].iter().any(|t| out.join(t).join(f).exists());
+        let mut index = Part { file: file.clone(), ..Part::default() }.index().unwrap_or(0);
+        while taken(&file) {
+            index += 1;
+            file = Manifest::part_file(self.shard, index);
+        }
+        file
+    }
+
     /// Whether a file name in a table directory is one this shard writes:
-    /// `part-<tag>NNNNN.parquet` or its temporary `.part-<tag>NNNNN.parquet.tmp`.
+    /// `part-<tag>NNNNN.parquet` or a temporary of it (`super::temporary_name`).
     pub fn owns(shard: Option<Shard>, file: &str) -> bool {
-        let name = match file.strip_prefix('.') {
-            Some(hidden) => match hidden.strip_suffix(".tmp") {
+        let name = match file.starts_with('.') {
+            true => match super::temporary_of(file) {
                 Some(n) => n,
                 None => return false,
             },
-            None => file,
+            false => file,
         };
         let digits = name
             .strip_prefix("part-")
@@ -373,12 +499,47 @@ mod tests {
     fn parts_are_owned_by_their_shard_alone() {
         let s = Some(Shard { k: 2, n: 3 });
         assert!(Manifest::owns(None, "part-00012.parquet"));
-        assert!(Manifest::owns(None, ".part-00012.parquet.tmp"));
+        assert!(Manifest::owns(None, ".part-00012.parquet.812-3.tmp"));
+        assert!(!Manifest::owns(None, ".part-00012.parquet.tmp"));
         assert!(!Manifest::owns(None, "part-00012 (copy).parquet"));
         assert!(!Manifest::owns(None, "part-s02of03-00001.parquet"));
         assert!(Manifest::owns(s, "part-s02of03-00001.parquet"));
         assert!(!Manifest::owns(s, "part-s01of03-00001.parquet"));
         assert!(!Manifest::owns(s, "notes.parquet"));
+        assert_eq!(Manifest::shard_of_part("part-s02of03-00001.parquet"), Some(s));
+        assert_eq!(Manifest::shard_of_part("part-00001.parquet"), Some(None));
+        assert_eq!(Manifest::shard_of_part("part-s04of03-00001.parquet"), None);
+        assert_eq!(Manifest::shard_of_part(".part-00001.parquet.1-2.tmp"), None);
+    }
+
+    #[test]
+    fn a_slurm_array_with_a_step_or_an_offset_maps_onto_every_shard() {
+        let shard = |vars: [(&str, u64); 5]| {
+            Shard::from_slurm(|name| {
+                vars.iter()
+                    .find(|(v, _)| name.ends_with(v))
+                    .map(|(_, x)| x.to_string())
+            })
+        };
+        let array = |id, min, max, step, count| {
+            shard([("ID", id), ("MIN", min), ("MAX", max), ("STEP", step), ("COUNT", count)])
+        };
+        // --array=0-14:2: eight tasks, shards 1 to 8, each once.
+        let ks: Vec<u32> = (0..=14)
+            .step_by(2)
+            .map(|id| array(id, 0, 14, 2, 8).unwrap().unwrap())
+            .inspect(|s| assert_eq!(s.n, 8))
+            .map(|s| s.k)
+            .collect();
+        assert_eq!(ks, (1..=8).collect::<Vec<_>>());
+        // --array=5-7: an offset.
+        assert_eq!(array(7, 5, 7, 1, 3).unwrap(), Some(Shard { k: 3, n: 3 }));
+        // Not a task of the array, an uneven list, a missing variable.
+        assert!(array(3, 0, 14, 2, 8).is_err());
+        assert!(array(1, 1, 7, 1, 3).is_err(), "--array=1,3,7");
+        let e = Shard::from_slurm(|name| (name == "SLURM_ARRAY_TASK_ID").then(|| "2".into()));
+        assert!(e.unwrap_err().to_string().contains("SLURM_ARRAY_TASK_MIN is not set"));
+        assert_eq!(Shard::from_slurm(|_| None).unwrap(), None);
     }
 
     #[test]

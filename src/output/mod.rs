@@ -62,6 +62,29 @@ fn properties(p: &Provenance) -> WriterProperties {
         .build()
 }
 
+/// The hidden temporary name under which `name` is written: unique to this
+/// writer (process and write), so that writers of one file in one directory
+/// (shards writing `cells.parquet`, two reports) never rename each other's.
+pub fn temporary_name(name: &str) -> String {
+    static WRITES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = WRITES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    format!(".{name}.{}-{n}.tmp", std::process::id())
+}
+
+/// The longest temporary name of `name`, for the checks of path lengths.
+pub fn longest_temporary(name: &str) -> String {
+    format!(".{name}.{}-{}.tmp", u32::MAX, u64::MAX)
+}
+
+/// The name a temporary file from [`temporary_name`] stands in for.
+pub fn temporary_of(file: &str) -> Option<&str> {
+    let inner = file.strip_prefix('.')?.strip_suffix(".tmp")?;
+    let (name, writer) = inner.rsplit_once('.')?;
+    let (pid, n) = writer.split_once('-')?;
+    let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    (digits(pid) && digits(n)).then_some(name)
+}
+
 /// Writes `path` whole or not at all: `write` fills a hidden temporary file
 /// beside it, which is synced, renamed into place, and its directory synced,
 /// so an interrupted run leaves only whole files.
@@ -74,7 +97,7 @@ fn replace_atomically(
         _ => Path::new("."),
     };
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("file");
-    let tmp = dir.join(format!(".{name}.tmp"));
+    let tmp = dir.join(temporary_name(name));
     let replace = || -> anyhow::Result<()> {
         let file = File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
         write(file)?
@@ -179,7 +202,24 @@ pub fn read_parquet(path: &Path, bytes: &bytes::Bytes) -> anyhow::Result<Vec<Rec
 
 /// The sweep checksum in a Parquet file's metadata: `hfsweep.sweep_xxh3`.
 pub fn part_sweep_id(bytes: &bytes::Bytes) -> Option<String> {
-    let reader = ParquetRecordBatchReaderBuilder::try_new(bytes.clone()).ok()?;
+    key_of(ParquetRecordBatchReaderBuilder::try_new(bytes.clone()).ok()?, SWEEP_KEY)
+}
+
+/// As [`part_sweep_id`], of a file, reading only its footer; `None` if it
+/// is not a Parquet file hfsweep wrote (or cannot be read).
+pub fn file_sweep_id(path: &Path) -> Option<String> {
+    file_key(path, SWEEP_KEY)
+}
+
+/// A key of a Parquet file's key-value metadata, reading only its footer.
+pub fn file_key(path: &Path, key: &str) -> Option<String> {
+    key_of(ParquetRecordBatchReaderBuilder::try_new(File::open(path).ok()?).ok()?, key)
+}
+
+fn key_of<T: parquet::file::reader::ChunkReader>(
+    reader: ParquetRecordBatchReaderBuilder<T>,
+    key: &str,
+) -> Option<String> {
     let kv = reader.metadata().file_metadata().key_value_metadata()?;
-    kv.iter().find(|e| e.key == SWEEP_KEY)?.value.clone()
+    kv.iter().find(|e| e.key == key)?.value.clone()
 }

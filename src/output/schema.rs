@@ -2,8 +2,9 @@
 
 use crate::backend::{Accumulate, TrialOutcome, COLUMNS};
 use crate::model::params::{Kind, Value, SPECS};
+use super::named;
 use crate::sweep::{Sweep, Trial};
-use anyhow::Context;
+use anyhow::{bail, Context};
 use arrow_array::types::{ArrowPrimitiveType, Float64Type, Int32Type, Int64Type};
 use arrow_array::{
     Array, ArrayRef, BooleanArray, DictionaryArray, Float32Array, Float64Array, Int32Array,
@@ -156,7 +157,7 @@ fn dictionary_type() -> DataType {
 pub(crate) fn upgrade(batch: RecordBatch) -> anyhow::Result<RecordBatch> {
     let mut fields = Vec::new();
     let mut columns: Vec<ArrayRef> = Vec::new();
-    let text = |name: &str| crate::output::summary::text_column(&batch, name);
+    let text = |name: &str| text_column(&batch, name);
     for field in batch.schema().fields() {
         let name = field.name().as_str();
         let column = batch.column_by_name(name).expect("a field of the batch");
@@ -314,6 +315,45 @@ fn int_list(v: &Value) -> &[i64] {
     }
 }
 
+/// A parameter's (or `group`'s) column as text, one string per row.
+pub(crate) fn text_column(batch: &RecordBatch, name: &str) -> anyhow::Result<Vec<String>> {
+    let col = named(batch, TRIALS, name)?;
+    (0..col.len())
+        .map(|r| text_value(col.as_ref(), name, r))
+        .collect()
+}
+
+/// Row `r` of column `name` as text, as `Value` prints it (`[a, b]` for a
+/// list).
+pub(crate) fn text_value(col: &dyn Array, name: &str, r: usize) -> anyhow::Result<String> {
+    let any = col.as_any();
+    if let Some(a) = any.downcast_ref::<Float64Array>() {
+        Ok(crate::model::params::real_text(a.value(r)))
+    } else if let Some(a) = any.downcast_ref::<Int64Array>() {
+        Ok(a.value(r).to_string())
+    } else if let Some(a) = any.downcast_ref::<StringArray>() {
+        Ok(a.value(r).to_string())
+    } else if let Some(a) = any.downcast_ref::<ListArray>() {
+        let item = a.value(r);
+        let items: Vec<String> = (0..item.len())
+            .map(|i| text_value(item.as_ref(), name, i))
+            .collect::<anyhow::Result<_>>()?;
+        Ok(format!("[{}]", items.join(", ")))
+    } else if let Some(a) = any.downcast_ref::<DictionaryArray<Int32Type>>() {
+        // A choice parameter's column, or `group`.
+        let names = a.values().as_any().downcast_ref::<StringArray>();
+        let names = names.with_context(|| {
+            format!("the {TRIALS} table's column `{name}` is a dictionary of other than strings")
+        })?;
+        Ok(names.value(a.keys().value(r) as usize).to_string())
+    } else {
+        bail!(
+            "the {TRIALS} table's column `{name}` has type {}, not the one hfsweep writes",
+            col.data_type()
+        )
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -342,7 +382,7 @@ mod tests {
             let old: ArrayRef = match name {
                 "feedback_model" => continue,
                 "group" | "tile_resolutions" | "emg_gains" => {
-                    let text = crate::output::summary::text_column(&today, name).unwrap();
+                    let text = text_column(&today, name).unwrap();
                     Arc::new(StringArray::from(text))
                 }
                 _ => column.clone(),
@@ -387,7 +427,7 @@ mod tests {
         )
         .unwrap();
         assert_eq!(
-            crate::output::summary::text_column(&batch, "model").unwrap(),
+            text_column(&batch, "model").unwrap(),
             ["coach", "reward", "coach"]
         );
     }

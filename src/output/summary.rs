@@ -8,13 +8,7 @@
 use super::{column, named, stats, Dataset, TRIALS};
 use crate::model::params::SPECS;
 use crate::sweep::InputError;
-use anyhow::bail;
-use anyhow::Context;
-use arrow_array::types::Int32Type;
-use arrow_array::{
-    Array, BooleanArray, DictionaryArray, Float64Array, Int64Array, ListArray, RecordBatch,
-    StringArray, UInt32Array, UInt64Array,
-};
+use arrow_array::{Array, BooleanArray, Float64Array, StringArray, UInt32Array, UInt64Array};
 use std::collections::{BTreeMap, HashMap};
 
 /// One cell's row of the summary.
@@ -119,12 +113,12 @@ pub fn summarize(data: &Dataset) -> anyhow::Result<Summary> {
                     let values: Vec<String> = SPECS
                         .iter()
                         .zip(&params)
-                        .map(|(s, col)| text_value(col.as_ref(), s.name, r))
+                        .map(|(s, col)| super::schema::text_value(col.as_ref(), s.name, r))
                         .collect::<anyhow::Result<_>>()?;
                     for (set, v) in distinct.iter_mut().zip(&values) {
                         set.insert(v.clone());
                     }
-                    let group = text_value(group.as_ref(), "group", r)?;
+                    let group = super::schema::text_value(group.as_ref(), "group", r)?;
                     e.insert((
                         CellSummary::empty(cell.value(r), &group, values),
                         Vec::new(),
@@ -160,6 +154,7 @@ pub fn summarize(data: &Dataset) -> anyhow::Result<Summary> {
     // (Every trial read is of the sweep: `Dataset::open` checked its id.)
     cells.sort_by_key(|c| place.get(&c.cell).copied().unwrap_or(u32::MAX));
     let control_rule = mark_controls(&mut cells, &data.sweep);
+    let pooled = control_notes(&cells);
     let control_errors = cells
         .iter()
         .filter(|c| c.control)
@@ -170,7 +165,7 @@ pub fn summarize(data: &Dataset) -> anyhow::Result<Summary> {
         cells,
         control_errors,
         control_rule,
-        notes: data.warnings.clone(),
+        notes: data.warnings.iter().cloned().chain(pooled).collect(),
     };
     if backends.len() > 1 {
         let counts: Vec<String> = backends
@@ -212,6 +207,38 @@ fn mark_controls(cells: &mut [CellSummary], sweep: &crate::sweep::Sweep) -> Stri
         c.control = w;
     }
     "the control group: the cells without feedback (p_feedback = 0)".into()
+}
+
+/// What a reader should know of the control sample: cells of different
+/// parameters pooled into it, or control cells that give feedback.
+fn control_notes(cells: &[CellSummary]) -> Vec<String> {
+    let control: Vec<&CellSummary> = cells.iter().filter(|c| c.control).collect();
+    let mut notes = Vec::new();
+    let differ: Vec<&str> = SPECS
+        .iter()
+        .enumerate()
+        .filter(|&(i, _)| control.iter().any(|c| c.values[i] != control[0].values[i]))
+        .map(|(_, s)| s.name)
+        .collect();
+    if !differ.is_empty() {
+        notes.push(format!(
+            "the control sample pools cells that differ in {}: every comparison is against their mixture",
+            differ.join(", ")
+        ));
+    }
+    let mut feeding: Vec<&str> = control
+        .iter()
+        .filter(|c| !without_feedback(&c.values))
+        .map(|c| c.group.as_str())
+        .collect();
+    feeding.dedup();
+    if !feeding.is_empty() {
+        notes.push(format!(
+            "the control group {} gives feedback (p_feedback above 0); it is the control all the same, as control = true says",
+            feeding.join(", ")
+        ));
+    }
+    notes
 }
 
 /// Fills each non-control cell's comparison with the control sample and
@@ -368,45 +395,6 @@ pub fn mean_sem(xs: &[f64]) -> (Option<f64>, Option<f64>) {
     }
     let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
     (Some(mean), Some((var / n).sqrt()))
-}
-
-/// A parameter's (or `group`'s) column as text, one string per row.
-pub(crate) fn text_column(batch: &RecordBatch, name: &str) -> anyhow::Result<Vec<String>> {
-    let col = named(batch, TRIALS, name)?;
-    (0..col.len())
-        .map(|r| text_value(col.as_ref(), name, r))
-        .collect()
-}
-
-/// Row `r` of column `name` as text, as `Value` prints it (`[a, b]` for a
-/// list).
-pub(crate) fn text_value(col: &dyn Array, name: &str, r: usize) -> anyhow::Result<String> {
-    let any = col.as_any();
-    if let Some(a) = any.downcast_ref::<Float64Array>() {
-        Ok(a.value(r).to_string())
-    } else if let Some(a) = any.downcast_ref::<Int64Array>() {
-        Ok(a.value(r).to_string())
-    } else if let Some(a) = any.downcast_ref::<StringArray>() {
-        Ok(a.value(r).to_string())
-    } else if let Some(a) = any.downcast_ref::<ListArray>() {
-        let item = a.value(r);
-        let items: Vec<String> = (0..item.len())
-            .map(|i| text_value(item.as_ref(), name, i))
-            .collect::<anyhow::Result<_>>()?;
-        Ok(format!("[{}]", items.join(", ")))
-    } else if let Some(a) = any.downcast_ref::<DictionaryArray<Int32Type>>() {
-        // A choice parameter's column, or `group`.
-        let names = a.values().as_any().downcast_ref::<StringArray>();
-        let names = names.with_context(|| {
-            format!("the {TRIALS} table's column `{name}` is a dictionary of other than strings")
-        })?;
-        Ok(names.value(a.keys().value(r) as usize).to_string())
-    } else {
-        bail!(
-            "the {TRIALS} table's column `{name}` has type {}, not the one hfsweep writes",
-            col.data_type()
-        )
-    }
 }
 
 /// The summary as an aligned text table, as CSV, or as JSON.

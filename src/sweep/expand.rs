@@ -201,7 +201,7 @@ fn single(spec: &Spec, v: &toml::Value) -> Result<Value, String> {
             .map(Value::IntList),
         Kind::Choice => unreachable!("returned above"),
     }
-    .ok_or_else(|| format!("{v} is not {}", spec.kind.describe()))?;
+    .ok_or_else(|| format!("{} is not {}", super::file::shown(v), spec.kind.describe()))?;
     spec.check(&value)?;
     Ok(value)
 }

@@ -82,6 +82,15 @@ impl Locator<'_> {
     }
 }
 
+/// A value as the file wrote it, for messages: toml prints a bare date or
+/// time as its private table (`{ "$__toml_private_datetime" = … }`).
+pub(super) fn shown(value: &toml::Value) -> String {
+    match value {
+        toml::Value::Datetime(d) => d.to_string(),
+        v => v.to_string(),
+    }
+}
+
 pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
     let loc = Locator { text, origin };
     let file: FileSweep = toml::from_str(text).map_err(|e| InputError(format!("{origin}: {e}")))?;
@@ -101,7 +110,7 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
     {
         return Err(loc.at(
             file.name.span(),
-            format!("key `name`: {name:?} must be non-empty and use only letters, digits, '-', '_' and '.' (it names the output directory)"),
+            format!("key `name`: {name:?} must be non-empty and use only ASCII letters and digits, '-', '_' and '.' (it names the output directory)"),
         ));
     }
     let seed = *file.seed.get_ref();
@@ -125,7 +134,11 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
             fewest.min(i64::from(steps)),
             i64::from(steps),
         )
-        .map_err(|e| InputError(format!("{e}; a trial's curve has at most {MAX_BINS} bins")))?,
+        .map_err(|e| {
+            InputError(format!(
+                "{e}: a bin is at most the run's steps, and a trial's curve has at most {MAX_BINS} bins (left out, bin_steps is {DEFAULT_BIN_STEPS} or the steps, whichever is fewer)"
+            ))
+        })?,
         None => DEFAULT_BIN_STEPS.max(fewest).min(i64::from(steps)) as u32,
     };
     for (key, value) in &file.base {
@@ -182,7 +195,7 @@ fn parse_group(loc: &Locator, index: usize, g: &Spanned<Entries>) -> Result<RawG
             _ => {
                 return Err(loc.at(
                     v.span(),
-                    format!("group `{name}`, key `method`: {} is not allowed (allowed: \"grid\", \"random\")", v.get_ref()),
+                    format!("group `{name}`, key `method`: {} is not allowed (allowed: \"grid\", \"random\")", shown(v.get_ref())),
                 ))
             }
         },
@@ -192,9 +205,13 @@ fn parse_group(loc: &Locator, index: usize, g: &Spanned<Entries>) -> Result<RawG
             None => Ok(default as u32),
             Some(v) => match v.get_ref().as_integer() {
                 Some(n) if (1..=i64::from(u32::MAX)).contains(&n) => Ok(n as u32),
-                _ => Err(loc.at(
+                None => Err(loc.at(
                     v.span(),
-                    format!("group `{name}`, key `{key}`: {} is out of range (allowed: a whole number in [1, {}])", v.get_ref(), u32::MAX),
+                    format!("group `{name}`, key `{key}`: {} is not a whole number (allowed: a whole number in [1, {}], written without a decimal point)", shown(v.get_ref()), u32::MAX),
+                )),
+                Some(_) => Err(loc.at(
+                    v.span(),
+                    format!("group `{name}`, key `{key}`: {} is out of range (allowed: a whole number in [1, {}])", shown(v.get_ref()), u32::MAX),
                 )),
             },
         }
@@ -207,7 +224,7 @@ fn parse_group(loc: &Locator, index: usize, g: &Spanned<Entries>) -> Result<RawG
                 v.span(),
                 format!(
                     "group `{name}`, key `control`: {} is not allowed (allowed: true, false)",
-                    v.get_ref()
+                    shown(v.get_ref())
                 ),
             )
         })?,

@@ -78,9 +78,10 @@ pub fn pick(name: Option<&str>) -> anyhow::Result<wgpu::Adapter> {
         .find(|a| a.get_info().name.to_lowercase().contains(&wanted))
     {
         Some(a) => Ok(a),
-        None => bail!(
-            "no adapter's name contains {name:?}; found: {}",
+        None => Err(crate::sweep::InputError::new(format!(
+            "--adapter {name:?}: no adapter's name contains it; found: {} (see `hfsweep devices`)",
             names.join(", ")
-        ),
+        ))
+        .into()),
     }
 }

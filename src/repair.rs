@@ -1,0 +1,286 @@
+//! Parts a manifest does not list, judged by what they hold: a whole part of
+//! this sweep and shard is adopted (a run stopped between writing a part and
+//! listing it, or a manifest lost or damaged), a half-written pair of ours
+//! is removed, and a file hfsweep did not write for this sweep is left where
+//! it is and named. `hfsweep repair` rebuilds every shard's manifest so.
+
+use crate::output::lock::{self, Lock};
+use crate::output::manifest::{FileSum, Manifest, Part, Shard};
+use crate::output::{self, plural, CURVES, TRIALS};
+use crate::sweep::{InputError, Sweep};
+use anyhow::Context;
+use std::collections::{BTreeSet, HashSet};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// Whether both files of a listed part are what the manifest says, and of
+/// this sweep, holding exactly its listed trials.
+pub fn check_part(out: &Path, id: &str, part: &Part) -> Result<(), String> {
+    for table in [TRIALS, CURVES] {
+        let path = out.join(table).join(&part.file);
+        let bytes = read(&path)?;
+        part.check(out, table, Some(&bytes))?;
+        held(&path, table, &bytes, id).and_then(|ids| {
+            (ids == part.trial_ids).then_some(()).ok_or_else(|| {
+                format!(
+                    "{}: does not hold the trials its manifest lists",
+                    path.display()
+                )
+            })
+        })?;
+    }
+    Ok(())
+}
+
+fn read(path: &Path) -> Result<bytes::Bytes, String> {
+    std::fs::read(path).map(bytes::Bytes::from).map_err(|e| {
+        if e.kind() == std::io::ErrorKind::NotFound {
+            format!("{}: listed in the manifest but missing", path.display())
+        } else {
+            format!("{}: cannot read: {e}", path.display())
+        }
+    })
+}
+
+/// The trials a part of sweep `id` holds, or why it is not such a part.
+fn held(path: &Path, table: &str, bytes: &bytes::Bytes, id: &str) -> Result<Vec<u64>, String> {
+    if output::part_sweep_id(bytes).as_deref() != Some(id) {
+        return Err(format!("{}: not a part of this sweep", path.display()));
+    }
+    output::read_parquet(path, bytes)
+        .and_then(|batches| output::held_trials(&batches, table))
+        .map_err(|e| format!("{e:#}"))
+}
+
+/// What to do with a part no manifest lists.
+enum Verdict {
+    Adopt(Part),
+    /// Written by hfsweep for this sweep but not whole or not wanted: removed.
+    Remove(String),
+    /// Not hfsweep's for this sweep: left in place.
+    Leave(String),
+}
+
+/// Judges the unlisted part `file` of `out`: `share` is the trials its shard
+/// may hold, `done` those already listed.
+fn judge(out: &Path, id: &str, file: &str, share: &HashSet<u64>, done: &HashSet<u64>) -> Verdict {
+    let paths = [TRIALS, CURVES].map(|t| out.join(t).join(file));
+    let ours: Vec<bool> = paths.iter().map(|p| output::file_sweep_id(p).as_deref() == Some(id)).collect();
+    let present: Vec<bool> = paths.iter().map(|p| p.exists()).collect();
+    if !ours.iter().zip(&present).any(|(o, p)| *o && *p) {
+        return Verdict::Leave(format!("not a part hfsweep wrote for this sweep"));
+    }
+    if present.contains(&false) || ours.contains(&false) {
+        return Verdict::Remove("one of its two files is missing or not of this sweep (a run was stopped between writing them)".into());
+    }
+    let mut ids = Vec::new();
+    let mut sums = Vec::new();
+    for (table, path) in [TRIALS, CURVES].iter().zip(&paths) {
+        let bytes = match read(path) {
+            Ok(b) => b,
+            Err(why) => return Verdict::Remove(why),
+        };
+        match held(path, table, &bytes, id) {
+            Ok(held) => ids.push(held),
+            Err(why) => return Verdict::Remove(why),
+        }
+        sums.push(FileSum::of(&bytes));
+    }
+    if ids[0] != ids[1] {
+        return Verdict::Remove("its two files hold different trials".into());
+    }
+    if let Some(t) = ids[0].iter().find(|t| !share.contains(t)) {
+        return Verdict::Remove(format!("holds trial {t}, which is not one of its shard's"));
+    }
+    if ids[0].iter().any(|t| done.contains(t)) {
+        return Verdict::Remove("holds trials another part already holds".into());
+    }
+    let metadata = |key: &str| output::file_key(&paths[0], key).unwrap_or_default();
+    let written = std::fs::metadata(&paths[0])
+        .and_then(|m| m.modified())
+        .ok()
+        .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+        .map_or(0, |d| d.as_secs());
+    let curves_sum = sums.pop().expect("two sums");
+    Verdict::Adopt(Part {
+        file: file.to_string(),
+        backend: metadata("hfsweep.backend"),
+        trial_ids: ids.swap_remove(0),
+        seconds: 0.0,
+        trials_sum: sums.pop().expect("two sums"),
+        curves_sum,
+        host: String::new(),
+        written,
+        engine: metadata("hfsweep.version"),
+    })
+}
+
+/// The names in `out`'s table directories that `shard` writes, temporary
+/// files apart, sorted.
+fn shard_files(out: &Path, shard: Option<Shard>) -> (BTreeSet<String>, Vec<PathBuf>) {
+    let mut parts = BTreeSet::new();
+    let mut temporary = Vec::new();
+    for table in [TRIALS, CURVES] {
+        for entry in std::fs::read_dir(out.join(table)).into_iter().flatten().flatten() {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if !Manifest::owns(shard, &name) {
+                continue;
+            }
+            match output::temporary_of(&name) {
+                Some(_) => temporary.push(entry.path()),
+                None => {
+                    parts.insert(name);
+                }
+            }
+        }
+    }
+    (parts, temporary)
+}
+
+/// Adds to `manifest` every whole part of its shard under `out` that it
+/// does not list, removes the temporary files and half-written parts of its
+/// shard's runs, and leaves any other file (naming it in `notes`).
+pub fn adopt(
+    out: &Path,
+    sweep: &Sweep,
+    share: &HashSet<u64>,
+    manifest: &mut Manifest,
+    notes: &mut Vec<String>,
+) -> anyhow::Result<()> {
+    let id = sweep.id();
+    let (files, temporary) = shard_files(out, manifest.shard);
+    for path in temporary {
+        remove(&path)?;
+    }
+    let listed: HashSet<String> = manifest.parts.iter().map(|p| p.file.clone()).collect();
+    let mut done: HashSet<u64> = manifest
+        .parts
+        .iter()
+        .flat_map(|p| p.trial_ids.iter().copied())
+        .collect();
+    for file in files.into_iter().filter(|f| !listed.contains(f)) {
+        let shown = out.join(TRIALS).join(&file);
+        match judge(out, &id, &file, share, &done) {
+            Verdict::Adopt(part) => {
+                notes.push(format!(
+                    "{}: whole but not listed (a run was stopped before it could list it); adopted with its {}",
+                    shown.display(),
+                    plural(part.trial_ids.len(), "trial")
+                ));
+                done.extend(part.trial_ids.iter().copied());
+                manifest.parts.push(part);
+            }
+            Verdict::Remove(why) => {
+                notes.push(format!("{}: {why}; removed, and its trials run again", shown.display()));
+                for table in [TRIALS, CURVES] {
+                    let path = out.join(table).join(&file);
+                    if output::file_sweep_id(&path).as_deref() == Some(id.as_str()) {
+                        remove(&path)?;
+                    }
+                }
+            }
+            Verdict::Leave(why) => notes.push(format!(
+                "{}: {why}; left in place (move it out of the results directory)",
+                shown.display()
+            )),
+        }
+    }
+    Ok(())
+}
+
+fn remove(path: &Path) -> anyhow::Result<()> {
+    match std::fs::remove_file(path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            Err(e).with_context(|| format!("removing {}", path.display()))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// What `hfsweep repair` did.
+pub struct Repaired {
+    /// One line per shard.
+    pub lines: Vec<String>,
+    pub notes: Vec<String>,
+}
+
+/// Rebuilds every lost or damaged manifest of the results directory `out`
+/// from the parts that verify, and adopts into the others the whole parts
+/// they do not list; refuses while any writer holds the directory.
+pub fn repair(out: &Path, lock_timeout: Option<Duration>) -> anyhow::Result<Repaired> {
+    let input = |e: anyhow::Error| -> anyhow::Error { InputError::new(format!("{e:#}")).into() };
+    let sweep_path = out.join("sweep.toml");
+    let text = std::fs::read_to_string(&sweep_path).map_err(|e| {
+        InputError::new(format!(
+            "{}: cannot read ({e}); repair needs the sweep the directory was run with: put its sweep file back there as sweep.toml",
+            sweep_path.display()
+        ))
+    })?;
+    let sweep = Sweep::parse(&text, &sweep_path.display().to_string())?;
+    let _dir_lock = Lock::wait(&out.join(lock::DIR_LOCK), lock_timeout).map_err(input)?;
+    let mut shards = BTreeSet::new();
+    for entry in std::fs::read_dir(out).map_err(|e| input(e.into()))?.flatten() {
+        if let Some(shard) = Manifest::shard_of(&entry.file_name().to_string_lossy()) {
+            shards.insert(shard.map(|s| (s.n, s.k)));
+        }
+    }
+    for table in [TRIALS, CURVES] {
+        for entry in std::fs::read_dir(out.join(table)).into_iter().flatten().flatten() {
+            if let Some(shard) = Manifest::shard_of_part(&entry.file_name().to_string_lossy()) {
+                shards.insert(shard.map(|s| (s.n, s.k)));
+            }
+        }
+    }
+    let (mut lines, mut notes) = (Vec::new(), Vec::new());
+    for shard in shards {
+        let shard = shard.map(|(n, k)| Shard { k, n });
+        let _held = Lock::take(&Manifest::lock_path(out, shard), "that shard")?;
+        let path = Manifest::path(out, shard);
+        let share: Vec<u64> = sweep
+            .trials
+            .iter()
+            .map(|t| t.trial_id)
+            .filter(|&t| shard.is_none_or(|s| s.holds(t)))
+            .collect();
+        let (mut manifest, state) = match Manifest::read_or_damage(&path)? {
+            Ok(Some(m)) => (m, "verified"),
+            Ok(None) => (Manifest::new(&sweep.name, sweep.id(), shard, share.len()), "lost"),
+            Err(why) => {
+                notes.push(format!("{}: {why}", path.display()));
+                (Manifest::new(&sweep.name, sweep.id(), shard, share.len()), "damaged")
+            }
+        };
+        if manifest.sweep_xxh3 != sweep.id() {
+            return Err(InputError::new(format!(
+                "{}: was written for another sweep than the directory's sweep.toml; put back the sweep file it was run with",
+                path.display()
+            ))
+            .into());
+        }
+        let listed = manifest.parts.len();
+        let before = notes.len();
+        let share: HashSet<u64> = share.into_iter().collect();
+        adopt(out, &sweep, &share, &mut manifest, &mut notes)?;
+        let adopted = manifest.parts.len() - listed;
+        if state != "verified" || adopted > 0 {
+            manifest.save(out).map_err(input)?;
+        }
+        let trials: usize = manifest.parts.iter().map(|p| p.trial_ids.len()).sum();
+        lines.push(format!(
+            "{}: {state}; {} adopted, {} of {} trials listed{}",
+            path.display(),
+            plural(adopted, "part"),
+            trials,
+            share.len(),
+            if notes.len() > before { " (see the warnings)" } else { "" }
+        ));
+    }
+    if lines.is_empty() {
+        return Err(InputError::new(format!(
+            "{}: no manifest and no part to repair from",
+            out.display()
+        ))
+        .into());
+    }
+    Ok(Repaired { lines, notes })
+}

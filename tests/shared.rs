@@ -1,0 +1,369 @@
+//! A results directory shared by several writers and readers, a run whose
+//! own streams fail, and bookkeeping lost: shards that cannot disagree,
+//! streams that cannot kill a run, manifests that can be rebuilt.
+
+mod common;
+
+use common::{command, scratch};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// A sweep whose shards run long enough (on the fast CPU backend, a trial a
+/// batch) for others to start beside them.
+const SLOW: &str = "name = 'shared'\nseed = 5\nsteps = 4000\n\
+    [[group]]\nname = 'fb'\nreplicates = 40\np_feedback = [0.2, 0.5]\n";
+
+/// A random group: the same trial ids and sweep id whatever the distribution.
+const RANDOM: &str = "name = 'rand'\nseed = 2\nsteps = 200\n\
+    [[group]]\nname = 'r'\nmethod = 'random'\nsamples = 6\nreplicates = 2\n\
+    p_feedback = { dist = 'uniform', low = 0.0, high = 0.1 }\n";
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    std::fs::create_dir_all(dir).unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path.to_str().unwrap().to_string()
+}
+
+fn output(args: &[&str]) -> Output {
+    command(args).output().unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// `hfsweep run` on the fast CPU backend, a trial a batch.
+fn run(sweep: &str, out: &Path, extra: &[&str]) -> Child {
+    let mut args = vec!["run", sweep, "--backend", "cpu", "--batch", "1", "--out"];
+    args.push(out.to_str().unwrap());
+    args.extend(extra);
+    command(&args).spawn().unwrap()
+}
+
+/// Waits until `path` exists.
+fn wait_for(path: &Path) {
+    let started = Instant::now();
+    while !path.exists() {
+        assert!(started.elapsed() < Duration::from_secs(60), "{} never appeared", path.display());
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+fn stop(mut child: Child) {
+    let _ = child.kill();
+    let _ = child.wait();
+}
+
+#[test]
+fn a_sweep_changed_while_another_shard_runs_is_refused() {
+    let dir = scratch("shared-edit");
+    let first = write(&dir, "a.toml", SLOW);
+    let edited = write(&dir, "b.toml", &SLOW.replace("[0.2, 0.5]", "[0.2, 0.7]"));
+    let shrunk = write(&dir, "c.toml", &SLOW.replace("replicates = 40", "replicates = 4"));
+    let out = dir.join("out");
+    let running = run(&first, &out, &["--shard", "1/2"]);
+    wait_for(&out.join("manifest-s01of02.json"));
+    for (sweep, what) in [(&edited, "0.7"), (&shrunk, "40 → 4")] {
+        let o = output(&["run", sweep, "--backend", "cpu", "--shard", "2/2", "--resume", "--out", out.to_str().unwrap()]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains("is being run") && err.contains("pid ") && err.contains(what), "{err}");
+    }
+    stop(running);
+    let kept = std::fs::read_to_string(out.join("sweep.toml")).unwrap();
+    assert_eq!(kept, SLOW, "a refused writer changed the directory's sweep");
+}
+
+#[test]
+fn readers_refuse_a_cell_whose_rows_ran_with_other_values() {
+    let dir = scratch("shared-cells");
+    let sweep = write(&dir, "r.toml", RANDOM);
+    let out = dir.join("out");
+    let o = run(&sweep, &out, &[]).wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    // Another distribution draws other values for the same trial ids.
+    std::fs::write(out.join("sweep.toml"), RANDOM.replace("high = 0.1", "high = 0.9")).unwrap();
+    for command in ["summarize", "claims"] {
+        let o = output(&[command, out.to_str().unwrap()]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{command}: {err}");
+        assert!(err.contains("of cell") && err.contains("p_feedback = "), "{command}: {err}");
+    }
+}
+
+/// Eight shards of one directory started together, round after round, with
+/// now a sweep edit and now a shrink raced in among them; then `report` and
+/// `plot` twice each at once. Every command either succeeds or is refused
+/// with a reason, every trial is written exactly once, and every cell's rows
+/// agree (the readers check both). HFSWEEP_STRESS_ROUNDS sets the rounds.
+#[test]
+fn shards_started_together_never_fail_or_disagree() {
+    let rounds: usize = std::env::var("HFSWEEP_STRESS_ROUNDS")
+        .ok()
+        .and_then(|r| r.parse().ok())
+        .unwrap_or(12);
+    let dir = scratch("shared-stress");
+    let base = "name = 'stress'\nseed = 9\nsteps = 60\nbin_steps = 20\n\
+        [[group]]\nname = 'g'\nreplicates = 6\np_feedback = [0.1, 0.4]\n";
+    let sweeps = [
+        write(&dir, "base.toml", base),
+        write(&dir, "edit.toml", &base.replace("[0.1, 0.4]", "[0.1, 0.6]")),
+        write(&dir, "grow.toml", &base.replace("replicates = 6", "replicates = 9")),
+    ];
+    let (mut refused, mut ran) = (0, 0);
+    for round in 0..rounds {
+        let out = dir.join(format!("round-{round}"));
+        let children: Vec<(usize, Child)> = (1..=8)
+            .map(|k| {
+                // Shard 3 now and then runs an edit, shard 6 a grown sweep.
+                let which = match (k, round % 3) {
+                    (3, 1) => 1,
+                    (6, 2) => 2,
+                    _ => 0,
+                };
+                let shard = format!("{k}/8");
+                let mut c = vec!["run", sweeps[which].as_str(), "--backend", "cpu", "--out"];
+                c.push(out.to_str().unwrap());
+                c.extend(["--shard", shard.as_str(), "--resume", "--batch", "2"]);
+                (which, command(&c).stdin(Stdio::null()).spawn().unwrap())
+            })
+            .collect();
+        for (which, child) in children {
+            let o = child.wait_with_output().unwrap();
+            let err = stderr(&o);
+            match o.status.code() {
+                Some(0) => ran += 1,
+                Some(2) if which > 0 || err.contains("is being run") || err.contains("was run with another sweep") => refused += 1,
+                _ => panic!("round {round}: {:?}: {err}", o.status),
+            }
+        }
+        // Whatever ran, the directory reads: each trial once, each cell agreeing.
+        let o = output(&["summarize", out.to_str().unwrap(), "--format", "json"]);
+        assert!(o.status.success(), "round {round}: {}", stderr(&o));
+        let again: Vec<Child> = (0..2)
+            .flat_map(|_| [vec!["report", out.to_str().unwrap()], vec!["plot", out.to_str().unwrap()]])
+            .map(|args| command(&args).spawn().unwrap())
+            .collect();
+        for child in again {
+            let o = child.wait_with_output().unwrap();
+            assert!(o.status.success(), "round {round}: {}", stderr(&o));
+        }
+    }
+    eprintln!("{rounds} rounds: {ran} shard runs succeeded, {refused} refused");
+    assert!(ran > 0 && refused > 0, "{ran} ran, {refused} refused");
+}
+
+#[test]
+fn a_run_whose_stderr_pipe_closes_still_writes_the_batch_in_flight() {
+    let dir = scratch("shared-pipe");
+    let slower = SLOW.replace("replicates = 40", "replicates = 2").replace("steps = 4000", "steps = 40000");
+    let sweep = write(&dir, "s.toml", &slower);
+    let out = dir.join("out");
+    // Two batches of two trials; the reader of stderr goes away at once,
+    // as `tee` does on Ctrl-C.
+    let mut child = command(&["run", &sweep, "--backend", "cpu-ref", "--batch", "2", "--out", out.to_str().unwrap()])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stderr.take());
+    // The cells table is written as the first batch starts.
+    wait_for(&out.join("cells.parquet"));
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130), "{status:?}");
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let written: usize = manifest["parts"].as_array().unwrap().iter().map(|p| p["trial_ids"].as_array().unwrap().len()).sum();
+    assert!(written >= 2, "the batch in flight was lost: {manifest}");
+}
+
+#[test]
+fn no_command_panics_on_a_full_stream() {
+    let dir = scratch("shared-full");
+    let sweep = write(&dir, "s.toml", RANDOM);
+    let out = dir.join("out");
+    let full = || std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
+    // A run whose stderr is a full disk runs to its end.
+    let o = command(&["run", &sweep, "--backend", "cpu", "--out", out.to_str().unwrap()])
+        .stderr(full())
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0));
+    let d = out.to_str().unwrap();
+    let commands: Vec<Vec<&str>> = vec![
+        vec!["summarize", d],
+        vec!["summarize", d, "--importance"],
+        vec!["claims", d],
+        vec!["params"],
+        vec!["plan", &sweep],
+        vec!["devices"],
+        vec!["plot", d],
+        vec!["report", d],
+        vec!["summarize", "/nonexistent"],
+    ];
+    for args in commands {
+        for stdout in [true, false] {
+            let mut c = command(&args);
+            if stdout {
+                c.stdout(full());
+            } else {
+                c.stderr(full());
+            }
+            let o = c.output().unwrap();
+            let code = o.status.code();
+            let which = if stdout { "stdout" } else { "stderr" };
+            assert!(matches!(code, Some(0..=2)), "{args:?} with a full {which}: {code:?} {}", stderr(&o));
+        }
+    }
+    // A result that could not be written is an error that says so.
+    let o = command(&["summarize", d]).stdout(full()).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("cannot write to standard output"), "{}", stderr(&o));
+}
+
+#[test]
+fn a_writer_waiting_for_the_lock_says_whom_for_and_can_give_up() {
+    let dir = scratch("shared-lock");
+    let sweep = write(&dir, "s.toml", RANDOM);
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    let held = hfsweep::output::lock::Lock::wait(&out.join(".hfsweep.lock"), None).unwrap();
+    let o = output(&["run", &sweep, "--backend", "cpu", "--lock-timeout", "0.5", "--out", out.to_str().unwrap()]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    let pid = format!("pid {}", std::process::id());
+    assert!(err.contains("gave up after") && err.contains(&pid), "{err}");
+    // Without a limit it waits, says so, and runs once the lock is free.
+    let child = command(&["run", &sweep, "--backend", "cpu", "--out", out.to_str().unwrap()]).spawn().unwrap();
+    std::thread::sleep(Duration::from_millis(600));
+    drop(held);
+    let o = child.wait_with_output().unwrap();
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("waiting for the lock") && err.contains(&pid), "{err}");
+}
+
+/// `hfsweep run` of `text` into `dir/out`, a trial a batch, to its end.
+fn complete(dir: &Path, text: &str, extra: &[&str]) -> (PathBuf, Output) {
+    let sweep = write(dir, "s.toml", text);
+    let out = dir.join("out");
+    let o = run(&sweep, &out, extra).wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    (out, o)
+}
+
+fn summary(out: &Path) -> String {
+    let o = output(&["summarize", out.to_str().unwrap(), "--format", "csv"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    String::from_utf8(o.stdout).unwrap()
+}
+
+#[test]
+fn a_lost_manifest_is_rebuilt_from_its_parts_by_resume_and_by_repair() {
+    let dir = scratch("shared-lost");
+    let (out, _) = complete(&dir, RANDOM, &[]);
+    let before = summary(&out);
+    let sweep = dir.join("s.toml");
+    let sweep = sweep.to_str().unwrap();
+    // Deleted: --resume adopts every part and runs nothing again.
+    std::fs::remove_file(out.join("manifest.json")).unwrap();
+    let o = run(sweep, &out, &["--resume"]).wait_with_output().unwrap();
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("adopted") && err.contains("0 new parts"), "{err}");
+    assert_eq!(summary(&out), before);
+    // Truncated: readers say to repair, and repair does.
+    let text = std::fs::read_to_string(out.join("manifest.json")).unwrap();
+    std::fs::write(out.join("manifest.json"), &text[..text.len() / 2]).unwrap();
+    let o = output(&["summarize", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("hfsweep repair"), "{}", stderr(&o));
+    let o = output(&["repair", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("damaged; 12 parts adopted, 12 of 12 trials listed"), "{}", String::from_utf8_lossy(&o.stdout));
+    assert_eq!(summary(&out), before);
+}
+
+#[test]
+fn a_file_hfsweep_did_not_write_is_never_deleted() {
+    let dir = scratch("shared-foreign");
+    let (out, _) = complete(&dir, RANDOM, &[]);
+    let sweep = dir.join("s.toml");
+    let sweep = sweep.to_str().unwrap();
+    let foreign = out.join("trials").join("part-00099.parquet");
+    std::fs::write(&foreign, "the user's own file").unwrap();
+    let o = run(sweep, &out, &["--resume"]).wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("left in place"), "{}", stderr(&o));
+    let o = run(sweep, &out, &["--force"]).wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(&foreign).unwrap(), "the user's own file");
+    // Runs write around it.
+    let o = output(&["summarize", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn readers_refuse_a_listed_part_of_another_sweep_and_a_changed_manifest() {
+    let dir = scratch("shared-other-part");
+    let (out, _) = complete(&dir, RANDOM, &[]);
+    let (other, _) = complete(&dir.join("other"), &RANDOM.replace("seed = 2", "seed = 3"), &[]);
+    // Another sweep's part in place of one of ours, the manifest's sums made
+    // to match it (and its own checksum dropped, as an older manifest's).
+    let path = out.join("manifest.json");
+    let mut m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let theirs: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(other.join("manifest.json")).unwrap()).unwrap();
+    let file = m["parts"][0]["file"].as_str().unwrap().to_string();
+    for table in ["trials", "curves"] {
+        std::fs::copy(other.join(table).join(&file), out.join(table).join(&file)).unwrap();
+    }
+    for key in ["trial_ids", "trials_sum", "curves_sum"] {
+        m["parts"][0][key] = theirs["parts"][0][key].clone();
+    }
+    let changed = m.to_string();
+    std::fs::write(&path, &changed).unwrap();
+    let o = output(&["summarize", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("checksum"), "{}", stderr(&o));
+    m.as_object_mut().unwrap().remove("checksum");
+    std::fs::write(&path, m.to_string()).unwrap();
+    let o = output(&["summarize", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr(&o);
+    assert!(err.contains("not a part of the directory's sweep") || err.contains("not in the sweep"), "{err}");
+}
+
+#[test]
+fn a_stepped_slurm_array_runs_its_own_shard() {
+    let dir = scratch("shared-slurm");
+    let sweep = write(&dir, "s.toml", RANDOM);
+    let out = dir.join("out");
+    let vars = [("ID", "14"), ("MIN", "0"), ("MAX", "14"), ("STEP", "2"), ("COUNT", "8")];
+    let mut c = command(&["run", &sweep, "--backend", "cpu", "--out", out.to_str().unwrap()]);
+    for (v, x) in vars {
+        c.env(format!("SLURM_ARRAY_TASK_{v}"), x);
+    }
+    let o = c.output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("(shard 8/8)"), "{}", stderr(&o));
+    let mut c = command(&["run", &sweep, "--backend", "cpu", "--out", dir.join("b").to_str().unwrap()]);
+    c.env("SLURM_ARRAY_TASK_ID", "3");
+    let o = c.output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("SLURM_ARRAY_TASK_MIN is not set"), "{}", stderr(&o));
+}
+
+#[test]
+fn sigterm_at_the_start_stops_the_run_cleanly() {
+    let dir = scratch("shared-term");
+    let sweep = write(&dir, "s.toml", SLOW);
+    let out = dir.join("out");
+    let child = run(&sweep, &out, &[]);
+    std::thread::sleep(Duration::from_millis(50));
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+}
