@@ -161,11 +161,16 @@ fn merge_refuses_an_out_that_is_or_contains_an_input() {
         ]);
         assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
         assert!(
-            stderr(&o).contains("is or contains the input"),
+            stderr(&o).contains("is, contains or lies inside the input"),
             "{}",
             stderr(&o)
         );
     }
+    // Nor a directory inside an input.
+    let inside = x.join("sub");
+    let o = output(&["merge", x.to_str().unwrap(), "--out", inside.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(!inside.exists(), "a refused merge created its --out");
     assert_eq!(trial_ids(&x), all_trials());
 }
 
@@ -837,9 +842,10 @@ fn manifests_are_checked_against_the_parts_they_list() {
             "{extra:?} deleted a file outside the directory"
         );
         if extra == ["--resume"] {
-            assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+            // Rebuilt from the parts, the file outside untouched.
+            assert!(o.status.success(), "{}", stderr(&o));
             assert!(
-                stderr(&o).contains("not a name its shard writes"),
+                stderr(&o).contains("not a name its shard writes; rebuilt"),
                 "{}",
                 stderr(&o)
             );

@@ -51,7 +51,7 @@ fn tamper(out: &Path, rng: &mut impl Rng) -> bool {
     };
     let manifest: serde_json::Value = serde_json::from_str(&text).unwrap();
     let parts = manifest["parts"].as_array().unwrap();
-    if parts.is_empty() || rng.random_bool(0.75) {
+    if parts.is_empty() || rng.random_bool(0.5) {
         return false;
     }
     let file = parts[rng.random_range(0..parts.len())]["file"]
@@ -86,7 +86,9 @@ fn runs_killed_at_random_moments_resume_to_the_same_results() {
         let started = Instant::now();
         // A run takes about 80 ms to its first part when the machine is idle, and
         // several times that beside the other tests: some waits must outlast it.
-        let wait = Duration::from_millis(rng.random_range(20..500));
+        // (A resume adopts the whole parts a kill left unlisted, so a run
+        // finishes in fewer tries than when it wrote them again.)
+        let wait = Duration::from_millis(rng.random_range(10..200));
         while started.elapsed() < wait && child.try_wait().unwrap().is_none() {
             std::thread::sleep(Duration::from_millis(5));
         }

@@ -367,3 +367,29 @@ fn sigterm_at_the_start_stops_the_run_cleanly() {
     let o = child.wait_with_output().unwrap();
     assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
 }
+
+#[test]
+fn plan_stands_where_an_estimate_fails() {
+    let dir = scratch("shared-plan");
+    let sweep = write(
+        &dir,
+        "big.toml",
+        "name = 'big'\nseed = 1\nsteps = 100\n[[group]]\nname = 'g'\ntilings = 1000\ntile_resolutions = [1000]\n",
+    );
+    let o = output(&["plan", &sweep]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("time, estimated"), "{text}");
+    assert!(!text.contains("--resume"), "{text}");
+}
+
+#[test]
+fn a_key_named_twice_is_refused() {
+    let dir = scratch("shared-by-twice");
+    let (out, _) = complete(&dir, RANDOM, &[]);
+    for args in [["summarize", "--by"], ["claims", "--by"]] {
+        let o = output(&[args[0], out.to_str().unwrap(), args[1], "p_feedback,p_feedback"]);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(stderr(&o).contains("names `p_feedback` twice"), "{}", stderr(&o));
+    }
+}
