@@ -129,7 +129,7 @@ pub fn merge(
             .into());
         }
     }
-    let data: Vec<Dataset> = dirs
+    let mut data: Vec<Dataset> = dirs
         .iter()
         .map(|d| Dataset::open(d))
         .collect::<anyhow::Result<_>>()?;
@@ -148,6 +148,9 @@ pub fn merge(
         .iter()
         .map(|t| rows_by_trial(&data, t))
         .collect::<anyhow::Result<_>>()?;
+    // Read: the inputs' writers may go on (and two merges into each other's
+    // inputs do not wait on each other).
+    data.iter_mut().for_each(Dataset::done_reading);
 
     crate::run::create_output(out)?;
     let input = |e: anyhow::Error| -> anyhow::Error { InputError::new(format!("{e:#}")).into() };

@@ -88,7 +88,7 @@ pub fn estimates(sweep: &Sweep, backends: &[&dyn Backend]) -> String {
             Err(e) => vec![
                 backend.label(),
                 "not estimated:".into(),
-                format!("its short timing run failed: {}", e.root_cause()),
+                format!("its short timing run failed: {}", why(&e)),
             ],
         });
     }
@@ -96,6 +96,14 @@ pub fn estimates(sweep: &Sweep, backends: &[&dyn Backend]) -> String {
         "time, estimated from a short run on this machine:\n{}",
         crate::table::aligned(&rows, &[0, 1, 2], "  ")
     )
+}
+
+/// Why a timing run failed, without advice about results it never wrote.
+fn why(e: &anyhow::Error) -> String {
+    match e.chain().find_map(|c| c.downcast_ref::<crate::backend::Failed>()) {
+        Some(failed) => failed.what.clone(),
+        None => e.root_cause().to_string(),
+    }
 }
 
 /// A duration for reading: `40 s`, `12 min`, `3.5 h`, `2.1 days`.

@@ -44,17 +44,6 @@ impl RunOptions {
 /// engine's scratch: lock files, temporary files, a killed merge's
 /// `.merging/`, and table directories holding nothing else.
 pub fn holds_files(out: &Path) -> Result<bool, InputError> {
-    fn scratch(entry: &std::fs::DirEntry) -> bool {
-        let name = entry.file_name().to_string_lossy().into_owned();
-        let temporary = output::temporary_of(&name).is_some();
-        if lock::is_lock(&name) || temporary || name == crate::merge::SCRATCH {
-            return true;
-        }
-        (name == TRIALS || name == CURVES)
-            && entry.file_type().is_ok_and(|t| t.is_dir())
-            && std::fs::read_dir(entry.path())
-                .is_ok_and(|mut inside| inside.all(|e| e.is_ok_and(|e| scratch(&e))))
-    }
     match std::fs::read_dir(out) {
         Ok(entries) => Ok(entries.flatten().any(|e| !scratch(&e))),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(false),
@@ -63,6 +52,20 @@ pub fn holds_files(out: &Path) -> Result<bool, InputError> {
             out.display()
         ))),
     }
+}
+
+/// Whether an entry of a results directory is the engine's scratch (see
+/// [`holds_files`]).
+fn scratch(entry: &std::fs::DirEntry) -> bool {
+    let name = entry.file_name().to_string_lossy().into_owned();
+    let temporary = output::temporary_of(&name).is_some();
+    if lock::is_lock(&name) || temporary || name == crate::merge::SCRATCH {
+        return true;
+    }
+    (name == TRIALS || name == CURVES)
+        && entry.file_type().is_ok_and(|t| t.is_dir())
+        && std::fs::read_dir(entry.path())
+            .is_ok_and(|mut inside| inside.all(|e| e.is_ok_and(|e| scratch(&e))))
 }
 
 /// Refuses, before any work, a sweep whose batches cannot fit: in the
@@ -197,7 +200,32 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
     let longest = Manifest::part_file(opts.shard, 99_999);
     let lock = format!(".{}.lock", Manifest::file_name(opts.shard));
     fits_paths(out, &[&format!("{TRIALS}/{}", output::longest_temporary(&longest)), &lock])?;
+    let created = std::fs::symlink_metadata(out).is_err();
     create_output(out)?;
+    // A claim that fails in a directory it created (a full disk, say)
+    // leaves nothing behind: no directory holding only a lock.
+    claim_in(out, sweep, opts, &lock).inspect_err(|_| {
+        if created && holds_only_claims(out) {
+            let _ = std::fs::remove_dir_all(out);
+        }
+    })
+}
+
+/// Whether `out` holds nothing but what a claim writes before any trial:
+/// scratch, `sweep.toml`, and manifests that list no part.
+fn holds_only_claims(out: &Path) -> bool {
+    let Ok(entries) = std::fs::read_dir(out) else {
+        return false;
+    };
+    entries.flatten().all(|e| {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let empty_manifest = Manifest::shard_of(&name).is_some()
+            && Manifest::read(&e.path()).is_ok_and(|m| m.is_none_or(|m| m.parts.is_empty()));
+        name == "sweep.toml" || empty_manifest || scratch(&e)
+    })
+}
+
+fn claim_in(out: &Path, sweep: &Sweep, opts: &RunOptions, lock: &str) -> anyhow::Result<Claim> {
     let input = |e: anyhow::Error| -> anyhow::Error { InputError::new(format!("{e:#}")).into() };
     let refuse = |message: String| -> anyhow::Error { InputError::new(message).into() };
     // Both locks before anything is written: a refused run changes nothing.
@@ -206,6 +234,7 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
         Some(s) => format!("shard {}/{}", s.k, s.n),
         None => "the run".into(),
     };
+    debug_assert_eq!(Manifest::lock_path(out, opts.shard), out.join(lock));
     let held = Lock::take(&Manifest::lock_path(out, opts.shard), &what).map_err(|e| {
         if e.downcast_ref::<InputError>().is_some() {
             e

@@ -374,13 +374,13 @@ fn plan_stands_where_an_estimate_fails() {
     let sweep = write(
         &dir,
         "big.toml",
-        "name = 'big'\nseed = 1\nsteps = 100\n[[group]]\nname = 'g'\ntilings = 1000\ntile_resolutions = [1000]\n",
+        "name = 'big'\nseed = 1\nsteps = 100\n[[group]]\nname = 'g'\nsamples_per_step = 1000\n",
     );
     let o = output(&["plan", &sweep]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("time, estimated"), "{text}");
-    assert!(!text.contains("--resume"), "{text}");
+    assert!(!text.contains("--resume"), "plan writes no results to resume: {text}");
 }
 
 #[test]
@@ -392,4 +392,73 @@ fn a_key_named_twice_is_refused() {
         assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
         assert!(stderr(&o).contains("names `p_feedback` twice"), "{}", stderr(&o));
     }
+}
+
+#[test]
+fn a_claim_that_fails_in_a_new_directory_leaves_nothing_behind() {
+    // A file-size limit of 0 fails the first write, as a full disk would.
+    let dir = scratch("shared-full-disk");
+    let sweep = write(&dir, "s.toml", RANDOM);
+    let out = dir.join("out");
+    let script = format!(
+        "trap '' XFSZ; ulimit -f 0; exec {} run {sweep} --backend cpu --out {}",
+        env!("CARGO_BIN_EXE_hfsweep"),
+        out.display()
+    );
+    let o = std::process::Command::new("bash").args(["-c", &script]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("File too large"), "{}", stderr(&o));
+    assert!(!out.exists(), "the failed claim left its directory");
+}
+
+#[test]
+fn readers_never_see_a_merge_force_half_done() {
+    let dir = scratch("shared-merge-force");
+    let (input, _) = complete(&dir, &SLOW.replace("steps = 4000", "steps = 200"), &[]);
+    let merged = dir.join("merged");
+    let (i, m) = (input.to_str().unwrap(), merged.to_str().unwrap());
+    let o = output(&["merge", i, "--out", m]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut reads = 0;
+    for _ in 0..8 {
+        let mut merging = command(&["merge", i, "--out", m, "--force"]).spawn().unwrap();
+        while merging.try_wait().unwrap().is_none() {
+            let o = output(&["summarize", m, "--format", "csv"]);
+            assert!(o.status.success(), "a reader during merge --force: {}", stderr(&o));
+            reads += 1;
+        }
+        assert!(merging.wait().unwrap().success());
+    }
+    assert!(reads > 0);
+}
+
+#[test]
+fn a_mixed_or_feeding_control_group_is_named() {
+    let dir = scratch("shared-controls");
+    let text = "name = 'ctl'\nseed = 1\nsteps = 100\n\
+        [[group]]\nname = 'fb'\np_feedback = [0.5]\nreplicates = 2\n\
+        [[group]]\nname = 'c1'\ncontrol = true\np_feedback = [0.0]\nreplicates = 2\n\
+        [[group]]\nname = 'c2'\ncontrol = true\np_feedback = [0.2]\nsmear = [0.5]\nreplicates = 2\n";
+    let (out, _) = complete(&dir, text, &[]);
+    let o = output(&["summarize", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.contains("pools cells that differ in p_feedback, smear"), "{err}");
+    assert!(err.contains("the control group c2 gives feedback"), "{err}");
+}
+
+#[test]
+fn a_killed_merge_says_to_merge_again_with_force() {
+    let dir = scratch("shared-killed-merge");
+    let (input, _) = complete(&dir, RANDOM, &[]);
+    // What a merge killed before its manifest leaves: the sweep, no manifest.
+    let merged = dir.join("merged");
+    std::fs::create_dir_all(merged.join(".merging")).unwrap();
+    std::fs::copy(input.join("sweep.toml"), merged.join("sweep.toml")).unwrap();
+    let o = output(&["summarize", merged.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("again, with --force"), "{}", stderr(&o));
+    let (i, m) = (input.to_str().unwrap(), merged.to_str().unwrap());
+    let o = output(&["merge", i, "--out", m, "--force"]);
+    assert!(o.status.success(), "{}", stderr(&o));
 }

@@ -12,6 +12,15 @@ pub mod trial;
 pub use record::{Accumulate, Bin, Recorder, StepReport, TrialOutcome, COLUMNS};
 
 use crate::sweep::{Sweep, Trial};
+
+/// A backend's failure during a run, with what its user can do about the
+/// run's results; a caller that writes no results (`plan`) shows `what` alone.
+#[derive(Debug, thiserror::Error)]
+#[error("{what}; {advice}")]
+pub struct Failed {
+    pub what: String,
+    pub advice: &'static str,
+}
 use std::ops::ControlFlow;
 
 /// What a run does with each batch's outcomes, in order, as the batch ends:

@@ -25,6 +25,8 @@ pub struct Dataset {
     pub warnings: Vec<String>,
     /// How many of the sweep's trials no manifest lists.
     pub missing: usize,
+    /// Held while the dataset is read: no writer replaces its files meanwhile.
+    _reading: Option<super::lock::Lock>,
 }
 
 fn refuse(message: String) -> anyhow::Error {
@@ -35,6 +37,7 @@ impl Dataset {
     /// Opens `dir`, checking that its manifests agree with each other, with
     /// `sweep.toml` and with the files present.
     pub fn open(dir: &Path) -> anyhow::Result<Dataset> {
+        let reading = super::lock::Lock::read(dir);
         let sweep_path = dir.join("sweep.toml");
         let source = std::fs::read_to_string(&sweep_path).map_err(|e| {
             refuse(if e.kind() == std::io::ErrorKind::NotFound {
@@ -153,7 +156,13 @@ impl Dataset {
             manifests,
             warnings,
             missing,
+            _reading: reading,
         })
+    }
+
+    /// Lets writers at the directory again, once its tables are read.
+    pub fn done_reading(&mut self) {
+        self._reading = None;
     }
 
     /// Every listed part, manifest by manifest, in the order written.

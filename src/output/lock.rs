@@ -128,6 +128,28 @@ impl Lock {
 }
 
 impl Lock {
+    /// A reader's hold on the directory `dir`: shared with other readers,
+    /// and waited for while a writer replaces what readers read (a merge,
+    /// a `--force`, a claim). A directory without the lock file, or one this
+    /// process may not lock (read-only media), is read without it.
+    pub fn read(dir: &Path) -> Option<Lock> {
+        let path = dir.join(DIR_LOCK);
+        let mut file = File::open(&path).ok()?;
+        match file.try_lock_shared() {
+            Ok(()) => {}
+            Err(TryLockError::WouldBlock) => {
+                crate::say!(
+                    "waiting for {} to be written, by {}",
+                    dir.display(),
+                    holder(&mut file)
+                );
+                file.lock_shared().ok()?;
+            }
+            Err(TryLockError::Error(_)) => return None,
+        }
+        Some(Lock { _file: file })
+    }
+
     /// Who holds the lock on `path` now, as they signed it; `None` if no one
     /// does (or there is no such lock file).
     pub fn holder(path: &Path) -> Option<String> {

@@ -8,7 +8,7 @@
 use super::{Batch, Gpu};
 use crate::model::agent::FeedbackModel;
 use crate::model::Model;
-use anyhow::{bail, Context as _};
+use anyhow::Context as _;
 use std::collections::VecDeque;
 use std::sync::mpsc;
 use std::time::Instant;
@@ -207,11 +207,14 @@ impl Gpu {
             self.check_fault()?;
             let (behind, done) = (words[0], words[1]);
             if behind > 0 || done != flight.dispatched {
-                bail!(
-                    "the GPU ended a dispatch early ({behind} trials behind by step {}; {done} of {} workgroups done): the adapter cut the work short; the results written so far are whole: continue with --resume on another adapter, or with --backend cpu",
-                    flight.t_end,
-                    flight.dispatched
-                );
+                return Err(crate::backend::Failed {
+                    what: format!(
+                        "the GPU ended a dispatch early ({behind} trials behind by step {}; {done} of {} workgroups done): the adapter cut the work short",
+                        flight.t_end, flight.dispatched
+                    ),
+                    advice: "the results written so far are whole: continue with --resume on another adapter, or with --backend cpu",
+                }
+                .into());
             }
             progress(u64::from(flight.t_end - flight.t_begin) * u64::from(batch.config.trials));
             // Its device time: by its timestamps, else from when the device

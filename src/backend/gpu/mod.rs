@@ -259,10 +259,11 @@ impl Gpu {
     fn check_fault(&self) -> anyhow::Result<()> {
         match self.fault.lock().expect("not poisoned").clone() {
             None => Ok(()),
-            Some(e) => bail!(
-                "{} failed: {e}; the results written so far are whole: continue with --resume (with a smaller --gpu-memory, or --backend cpu)",
-                self.info.name
-            ),
+            Some(e) => Err(crate::backend::Failed {
+                what: format!("{} failed: {e}", self.info.name),
+                advice: "the results written so far are whole: continue with --resume (with a smaller --gpu-memory, or --backend cpu)",
+            }
+            .into()),
         }
     }
 
