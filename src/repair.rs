@@ -68,7 +68,7 @@ fn judge(out: &Path, id: &str, file: &str, share: &HashSet<u64>, done: &HashSet<
     let ours: Vec<bool> = paths.iter().map(|p| output::file_sweep_id(p).as_deref() == Some(id)).collect();
     let present: Vec<bool> = paths.iter().map(|p| p.exists()).collect();
     if !ours.iter().zip(&present).any(|(o, p)| *o && *p) {
-        return Verdict::Leave(format!("not a part hfsweep wrote for this sweep"));
+        return Verdict::Leave("not a part hfsweep wrote for this sweep".into());
     }
     if present.contains(&false) || ours.contains(&false) {
         return Verdict::Remove("one of its two files is missing or not of this sweep (a run was stopped between writing them)".into());

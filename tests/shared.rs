@@ -94,7 +94,7 @@ fn readers_refuse_a_cell_whose_rows_ran_with_other_values() {
 }
 
 /// Eight shards of one directory started together, round after round, with
-/// now a sweep edit and now a shrink raced in among them; then `report` and
+/// now a sweep edit, a growth or a shrink raced in among them; then `report` and
 /// `plot` twice each at once. Every command either succeeds or is refused
 /// with a reason, every trial is written exactly once, and every cell's rows
 /// agree (the readers check both). HFSWEEP_STRESS_ROUNDS sets the rounds.
@@ -111,16 +111,19 @@ fn shards_started_together_never_fail_or_disagree() {
         write(&dir, "base.toml", base),
         write(&dir, "edit.toml", &base.replace("[0.1, 0.4]", "[0.1, 0.6]")),
         write(&dir, "grow.toml", &base.replace("replicates = 6", "replicates = 9")),
+        write(&dir, "shrink.toml", &base.replace("replicates = 6", "replicates = 3")),
     ];
     let (mut refused, mut ran) = (0, 0);
     for round in 0..rounds {
         let out = dir.join(format!("round-{round}"));
         let children: Vec<(usize, Child)> = (1..=8)
             .map(|k| {
-                // Shard 3 now and then runs an edit, shard 6 a grown sweep.
-                let which = match (k, round % 3) {
+                // Now and then shard 3 runs an edit, shard 6 a grown sweep,
+                // shard 5 a shrunk one.
+                let which = match (k, round % 4) {
                     (3, 1) => 1,
                     (6, 2) => 2,
+                    (5, 3) => 3,
                     _ => 0,
                 };
                 let shard = format!("{k}/8");
@@ -461,4 +464,11 @@ fn a_killed_merge_says_to_merge_again_with_force() {
     let (i, m) = (input.to_str().unwrap(), merged.to_str().unwrap());
     let o = output(&["merge", i, "--out", m, "--force"]);
     assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn params_give_the_ranges_the_model_computes_in() {
+    let o = output(&["params"]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("| `amplitude` | §1 | 0.6 | [0, 3.4028235e38] |"), "{text}");
 }
