@@ -100,7 +100,10 @@ pub fn estimates(sweep: &Sweep, backends: &[&dyn Backend]) -> String {
 
 /// Why a timing run failed, without advice about results it never wrote.
 fn why(e: &anyhow::Error) -> String {
-    match e.chain().find_map(|c| c.downcast_ref::<crate::backend::Failed>()) {
+    match e
+        .chain()
+        .find_map(|c| c.downcast_ref::<crate::backend::Failed>())
+    {
         Some(failed) => failed.what.clone(),
         None => e.root_cause().to_string(),
     }

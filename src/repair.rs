@@ -65,7 +65,10 @@ enum Verdict {
 /// may hold, `done` those already listed.
 fn judge(out: &Path, id: &str, file: &str, share: &HashSet<u64>, done: &HashSet<u64>) -> Verdict {
     let paths = [TRIALS, CURVES].map(|t| out.join(t).join(file));
-    let ours: Vec<bool> = paths.iter().map(|p| output::file_sweep_id(p).as_deref() == Some(id)).collect();
+    let ours: Vec<bool> = paths
+        .iter()
+        .map(|p| output::file_sweep_id(p).as_deref() == Some(id))
+        .collect();
     let present: Vec<bool> = paths.iter().map(|p| p.exists()).collect();
     if !ours.iter().zip(&present).any(|(o, p)| *o && *p) {
         return Verdict::Leave("not a part hfsweep wrote for this sweep".into());
@@ -121,7 +124,11 @@ fn shard_files(out: &Path, shard: Option<Shard>) -> (BTreeSet<String>, Vec<PathB
     let mut parts = BTreeSet::new();
     let mut temporary = Vec::new();
     for table in [TRIALS, CURVES] {
-        for entry in std::fs::read_dir(out.join(table)).into_iter().flatten().flatten() {
+        for entry in std::fs::read_dir(out.join(table))
+            .into_iter()
+            .flatten()
+            .flatten()
+        {
             let name = entry.file_name().to_string_lossy().into_owned();
             if !Manifest::owns(shard, &name) {
                 continue;
@@ -171,7 +178,10 @@ pub fn adopt(
                 manifest.parts.push(part);
             }
             Verdict::Remove(why) => {
-                notes.push(format!("{}: {why}; removed, and its trials run again", shown.display()));
+                notes.push(format!(
+                    "{}: {why}; removed, and its trials run again",
+                    shown.display()
+                ));
                 for table in [TRIALS, CURVES] {
                     let path = out.join(table).join(&file);
                     if output::file_sweep_id(&path).as_deref() == Some(id.as_str()) {
@@ -219,13 +229,20 @@ pub fn repair(out: &Path, lock_timeout: Option<Duration>) -> anyhow::Result<Repa
     let sweep = Sweep::parse(&text, &sweep_path.display().to_string())?;
     let _dir_lock = Lock::wait(&out.join(lock::DIR_LOCK), lock_timeout).map_err(input)?;
     let mut shards = BTreeSet::new();
-    for entry in std::fs::read_dir(out).map_err(|e| input(e.into()))?.flatten() {
+    for entry in std::fs::read_dir(out)
+        .map_err(|e| input(e.into()))?
+        .flatten()
+    {
         if let Some(shard) = Manifest::shard_of(&entry.file_name().to_string_lossy()) {
             shards.insert(shard.map(|s| (s.n, s.k)));
         }
     }
     for table in [TRIALS, CURVES] {
-        for entry in std::fs::read_dir(out.join(table)).into_iter().flatten().flatten() {
+        for entry in std::fs::read_dir(out.join(table))
+            .into_iter()
+            .flatten()
+            .flatten()
+        {
             if let Some(shard) = Manifest::shard_of_part(&entry.file_name().to_string_lossy()) {
                 shards.insert(shard.map(|s| (s.n, s.k)));
             }
@@ -244,10 +261,16 @@ pub fn repair(out: &Path, lock_timeout: Option<Duration>) -> anyhow::Result<Repa
             .collect();
         let (mut manifest, state) = match Manifest::read_or_damage(&path)? {
             Ok(Some(m)) => (m, "verified"),
-            Ok(None) => (Manifest::new(&sweep.name, sweep.id(), shard, share.len()), "lost"),
+            Ok(None) => (
+                Manifest::new(&sweep.name, sweep.id(), shard, share.len()),
+                "lost",
+            ),
             Err(why) => {
                 notes.push(format!("{}: {why}", path.display()));
-                (Manifest::new(&sweep.name, sweep.id(), shard, share.len()), "damaged")
+                (
+                    Manifest::new(&sweep.name, sweep.id(), shard, share.len()),
+                    "damaged",
+                )
             }
         };
         if manifest.sweep_xxh3 != sweep.id() {
@@ -272,7 +295,11 @@ pub fn repair(out: &Path, lock_timeout: Option<Duration>) -> anyhow::Result<Repa
             plural(adopted, "part"),
             trials,
             share.len(),
-            if notes.len() > before { " (see the warnings)" } else { "" }
+            if notes.len() > before {
+                " (see the warnings)"
+            } else {
+                ""
+            }
         ));
     }
     if lines.is_empty() {

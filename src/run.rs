@@ -199,7 +199,13 @@ pub struct Claim {
 pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Claim> {
     let longest = Manifest::part_file(opts.shard, 99_999);
     let lock = format!(".{}.lock", Manifest::file_name(opts.shard));
-    fits_paths(out, &[&format!("{TRIALS}/{}", output::longest_temporary(&longest)), &lock])?;
+    fits_paths(
+        out,
+        &[
+            &format!("{TRIALS}/{}", output::longest_temporary(&longest)),
+            &lock,
+        ],
+    )?;
     let created = std::fs::symlink_metadata(out).is_err();
     create_output(out)?;
     // A claim that fails in a directory it created (a full disk, say)
@@ -814,7 +820,10 @@ mod tests {
         let (dir, curves) = (out.clone(), out.join(CURVES));
         let moved = out.join("curves-moved");
         let blocked = failing(1, false, move || {
-            while Manifest::load(&dir, None).unwrap().is_none_or(|m| m.parts.is_empty()) {
+            while Manifest::load(&dir, None)
+                .unwrap()
+                .is_none_or(|m| m.parts.is_empty())
+            {
                 std::thread::sleep(Duration::from_millis(5));
             }
             std::fs::rename(&curves, dir.join("curves-moved")).unwrap();

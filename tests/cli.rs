@@ -183,7 +183,11 @@ fn bad_input_exits_2_and_writes_nothing() {
         "no-such-adapter",
     ]);
     // A name no adapter has is the user's to fix (exit 2); no adapter at all, the machine's.
-    let code = if stderr(&o).contains("no GPU adapter") { 1 } else { 2 };
+    let code = if stderr(&o).contains("no GPU adapter") {
+        1
+    } else {
+        2
+    };
     assert_eq!(o.status.code(), Some(code), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("no-such-adapter") || code == 1,

@@ -168,7 +168,12 @@ fn merge_refuses_an_out_that_is_or_contains_an_input() {
     }
     // Nor a directory inside an input.
     let inside = x.join("sub");
-    let o = output(&["merge", x.to_str().unwrap(), "--out", inside.to_str().unwrap()]);
+    let o = output(&[
+        "merge",
+        x.to_str().unwrap(),
+        "--out",
+        inside.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(!inside.exists(), "a refused merge created its --out");
     assert_eq!(trial_ids(&x), all_trials());
@@ -267,7 +272,11 @@ fn resume_repairs_parts_that_are_missing_truncated_or_unlisted() {
         let (out, o) = tampered(name, tamper);
         assert!(o.status.success(), "{name}: {}", stderr(&o));
         // A part dropped from the manifest is whole, so it is adopted.
-        let said = if name == "tamper-first-entry" { "adopted" } else { "run again" };
+        let said = if name == "tamper-first-entry" {
+            "adopted"
+        } else {
+            "run again"
+        };
         assert!(
             stderr(&o).contains(said),
             "{name}: the repair is not reported: {}",
@@ -785,7 +794,11 @@ fn a_refused_writer_changes_nothing() {
 fn a_run_killed_before_its_first_write_resumes() {
     let out = dir("killed-at-start");
     std::fs::create_dir_all(out.join("trials")).unwrap();
-    for scratch in [".hfsweep.lock", ".sweep.toml.812-0.tmp", ".manifest.json.lock"] {
+    for scratch in [
+        ".hfsweep.lock",
+        ".sweep.toml.812-0.tmp",
+        ".manifest.json.lock",
+    ] {
         std::fs::write(out.join(scratch), "").unwrap();
     }
     complete(&out, &["--resume"]);
@@ -822,9 +835,21 @@ fn manifests_are_checked_against_the_parts_they_list() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("twice"), "{}", stderr(&o));
     // A resume rebuilds such a manifest from the parts, and loses none.
-    let o = output(&["run", SWEEP, "--backend", "cpu", "--resume", "--out", out.to_str().unwrap()]);
+    let o = output(&[
+        "run",
+        SWEEP,
+        "--backend",
+        "cpu",
+        "--resume",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("twice; rebuilt from the parts that verify"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("twice; rebuilt from the parts that verify"),
+        "{}",
+        stderr(&o)
+    );
     assert_eq!(trial_ids(&out), all_trials());
 
     // A part named outside the directory is never touched.

@@ -46,7 +46,11 @@ fn run(sweep: &str, out: &Path, extra: &[&str]) -> Child {
 fn wait_for(path: &Path) {
     let started = Instant::now();
     while !path.exists() {
-        assert!(started.elapsed() < Duration::from_secs(60), "{} never appeared", path.display());
+        assert!(
+            started.elapsed() < Duration::from_secs(60),
+            "{} never appeared",
+            path.display()
+        );
         std::thread::sleep(Duration::from_millis(10));
     }
 }
@@ -61,15 +65,32 @@ fn a_sweep_changed_while_another_shard_runs_is_refused() {
     let dir = scratch("shared-edit");
     let first = write(&dir, "a.toml", SLOW);
     let edited = write(&dir, "b.toml", &SLOW.replace("[0.2, 0.5]", "[0.2, 0.7]"));
-    let shrunk = write(&dir, "c.toml", &SLOW.replace("replicates = 40", "replicates = 4"));
+    let shrunk = write(
+        &dir,
+        "c.toml",
+        &SLOW.replace("replicates = 40", "replicates = 4"),
+    );
     let out = dir.join("out");
     let running = run(&first, &out, &["--shard", "1/2"]);
     wait_for(&out.join("manifest-s01of02.json"));
     for (sweep, what) in [(&edited, "0.7"), (&shrunk, "40 → 4")] {
-        let o = output(&["run", sweep, "--backend", "cpu", "--shard", "2/2", "--resume", "--out", out.to_str().unwrap()]);
+        let o = output(&[
+            "run",
+            sweep,
+            "--backend",
+            "cpu",
+            "--shard",
+            "2/2",
+            "--resume",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{err}");
-        assert!(err.contains("is being run") && err.contains("pid ") && err.contains(what), "{err}");
+        assert!(
+            err.contains("is being run") && err.contains("pid ") && err.contains(what),
+            "{err}"
+        );
     }
     stop(running);
     let kept = std::fs::read_to_string(out.join("sweep.toml")).unwrap();
@@ -84,12 +105,19 @@ fn readers_refuse_a_cell_whose_rows_ran_with_other_values() {
     let o = run(&sweep, &out, &[]).wait_with_output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     // Another distribution draws other values for the same trial ids.
-    std::fs::write(out.join("sweep.toml"), RANDOM.replace("high = 0.1", "high = 0.9")).unwrap();
+    std::fs::write(
+        out.join("sweep.toml"),
+        RANDOM.replace("high = 0.1", "high = 0.9"),
+    )
+    .unwrap();
     for command in ["summarize", "claims"] {
         let o = output(&[command, out.to_str().unwrap()]);
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{command}: {err}");
-        assert!(err.contains("of cell") && err.contains("p_feedback = "), "{command}: {err}");
+        assert!(
+            err.contains("of cell") && err.contains("p_feedback = "),
+            "{command}: {err}"
+        );
     }
 }
 
@@ -110,8 +138,16 @@ fn shards_started_together_never_fail_or_disagree() {
     let sweeps = [
         write(&dir, "base.toml", base),
         write(&dir, "edit.toml", &base.replace("[0.1, 0.4]", "[0.1, 0.6]")),
-        write(&dir, "grow.toml", &base.replace("replicates = 6", "replicates = 9")),
-        write(&dir, "shrink.toml", &base.replace("replicates = 6", "replicates = 3")),
+        write(
+            &dir,
+            "grow.toml",
+            &base.replace("replicates = 6", "replicates = 9"),
+        ),
+        write(
+            &dir,
+            "shrink.toml",
+            &base.replace("replicates = 6", "replicates = 3"),
+        ),
     ];
     let (mut refused, mut ran) = (0, 0);
     for round in 0..rounds {
@@ -138,7 +174,13 @@ fn shards_started_together_never_fail_or_disagree() {
             let err = stderr(&o);
             match o.status.code() {
                 Some(0) => ran += 1,
-                Some(2) if which > 0 || err.contains("is being run") || err.contains("was run with another sweep") => refused += 1,
+                Some(2)
+                    if which > 0
+                        || err.contains("is being run")
+                        || err.contains("was run with another sweep") =>
+                {
+                    refused += 1
+                }
                 _ => panic!("round {round}: {:?}: {err}", o.status),
             }
         }
@@ -146,7 +188,12 @@ fn shards_started_together_never_fail_or_disagree() {
         let o = output(&["summarize", out.to_str().unwrap(), "--format", "json"]);
         assert!(o.status.success(), "round {round}: {}", stderr(&o));
         let again: Vec<Child> = (0..2)
-            .flat_map(|_| [vec!["report", out.to_str().unwrap()], vec!["plot", out.to_str().unwrap()]])
+            .flat_map(|_| {
+                [
+                    vec!["report", out.to_str().unwrap()],
+                    vec!["plot", out.to_str().unwrap()],
+                ]
+            })
             .map(|args| command(&args).spawn().unwrap())
             .collect();
         for child in again {
@@ -161,15 +208,26 @@ fn shards_started_together_never_fail_or_disagree() {
 #[test]
 fn a_run_whose_stderr_pipe_closes_still_writes_the_batch_in_flight() {
     let dir = scratch("shared-pipe");
-    let slower = SLOW.replace("replicates = 40", "replicates = 2").replace("steps = 4000", "steps = 40000");
+    let slower = SLOW
+        .replace("replicates = 40", "replicates = 2")
+        .replace("steps = 4000", "steps = 40000");
     let sweep = write(&dir, "s.toml", &slower);
     let out = dir.join("out");
     // Two batches of two trials; the reader of stderr goes away at once,
     // as `tee` does on Ctrl-C.
-    let mut child = command(&["run", &sweep, "--backend", "cpu-ref", "--batch", "2", "--out", out.to_str().unwrap()])
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = command(&[
+        "run",
+        &sweep,
+        "--backend",
+        "cpu-ref",
+        "--batch",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .stderr(Stdio::piped())
+    .spawn()
+    .unwrap();
     drop(child.stderr.take());
     // The cells table is written as the first batch starts.
     wait_for(&out.join("cells.parquet"));
@@ -178,7 +236,12 @@ fn a_run_whose_stderr_pipe_closes_still_writes_the_batch_in_flight() {
     assert_eq!(status.code(), Some(130), "{status:?}");
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
-    let written: usize = manifest["parts"].as_array().unwrap().iter().map(|p| p["trial_ids"].as_array().unwrap().len()).sum();
+    let written: usize = manifest["parts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["trial_ids"].as_array().unwrap().len())
+        .sum();
     assert!(written >= 2, "the batch in flight was lost: {manifest}");
 }
 
@@ -187,12 +250,24 @@ fn no_command_panics_on_a_full_stream() {
     let dir = scratch("shared-full");
     let sweep = write(&dir, "s.toml", RANDOM);
     let out = dir.join("out");
-    let full = || std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
+    let full = || {
+        std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .unwrap()
+    };
     // A run whose stderr is a full disk runs to its end.
-    let o = command(&["run", &sweep, "--backend", "cpu", "--out", out.to_str().unwrap()])
-        .stderr(full())
-        .output()
-        .unwrap();
+    let o = command(&[
+        "run",
+        &sweep,
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .stderr(full())
+    .output()
+    .unwrap();
     assert_eq!(o.status.code(), Some(0));
     let d = out.to_str().unwrap();
     let commands: Vec<Vec<&str>> = vec![
@@ -217,13 +292,21 @@ fn no_command_panics_on_a_full_stream() {
             let o = c.output().unwrap();
             let code = o.status.code();
             let which = if stdout { "stdout" } else { "stderr" };
-            assert!(matches!(code, Some(0..=2)), "{args:?} with a full {which}: {code:?} {}", stderr(&o));
+            assert!(
+                matches!(code, Some(0..=2)),
+                "{args:?} with a full {which}: {code:?} {}",
+                stderr(&o)
+            );
         }
     }
     // A result that could not be written is an error that says so.
     let o = command(&["summarize", d]).stdout(full()).output().unwrap();
     assert_eq!(o.status.code(), Some(1));
-    assert!(stderr(&o).contains("cannot write to standard output"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("cannot write to standard output"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]
@@ -233,19 +316,40 @@ fn a_writer_waiting_for_the_lock_says_whom_for_and_can_give_up() {
     let out = dir.join("out");
     std::fs::create_dir_all(&out).unwrap();
     let held = hfsweep::output::lock::Lock::wait(&out.join(".hfsweep.lock"), None).unwrap();
-    let o = output(&["run", &sweep, "--backend", "cpu", "--lock-timeout", "0.5", "--out", out.to_str().unwrap()]);
+    let o = output(&[
+        "run",
+        &sweep,
+        "--backend",
+        "cpu",
+        "--lock-timeout",
+        "0.5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{err}");
     let pid = format!("pid {}", std::process::id());
     assert!(err.contains("gave up after") && err.contains(&pid), "{err}");
     // Without a limit it waits, says so, and runs once the lock is free.
-    let child = command(&["run", &sweep, "--backend", "cpu", "--out", out.to_str().unwrap()]).spawn().unwrap();
+    let child = command(&[
+        "run",
+        &sweep,
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .spawn()
+    .unwrap();
     std::thread::sleep(Duration::from_millis(600));
     drop(held);
     let o = child.wait_with_output().unwrap();
     let err = stderr(&o);
     assert!(o.status.success(), "{err}");
-    assert!(err.contains("waiting for the lock") && err.contains(&pid), "{err}");
+    assert!(
+        err.contains("waiting for the lock") && err.contains(&pid),
+        "{err}"
+    );
 }
 
 /// `hfsweep run` of `text` into `dir/out`, a trial a batch, to its end.
@@ -275,7 +379,10 @@ fn a_lost_manifest_is_rebuilt_from_its_parts_by_resume_and_by_repair() {
     let o = run(sweep, &out, &["--resume"]).wait_with_output().unwrap();
     let err = stderr(&o);
     assert!(o.status.success(), "{err}");
-    assert!(err.contains("adopted") && err.contains("0 new parts"), "{err}");
+    assert!(
+        err.contains("adopted") && err.contains("0 new parts"),
+        "{err}"
+    );
     assert_eq!(summary(&out), before);
     // Truncated: readers say to repair, and repair does.
     let text = std::fs::read_to_string(out.join("manifest.json")).unwrap();
@@ -285,7 +392,12 @@ fn a_lost_manifest_is_rebuilt_from_its_parts_by_resume_and_by_repair() {
     assert!(stderr(&o).contains("hfsweep repair"), "{}", stderr(&o));
     let o = output(&["repair", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(String::from_utf8_lossy(&o.stdout).contains("damaged; 12 parts adopted, 12 of 12 trials listed"), "{}", String::from_utf8_lossy(&o.stdout));
+    assert!(
+        String::from_utf8_lossy(&o.stdout)
+            .contains("damaged; 12 parts adopted, 12 of 12 trials listed"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
     assert_eq!(summary(&out), before);
 }
 
@@ -302,7 +414,10 @@ fn a_file_hfsweep_did_not_write_is_never_deleted() {
     assert!(stderr(&o).contains("left in place"), "{}", stderr(&o));
     let o = run(sweep, &out, &["--force"]).wait_with_output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
-    assert_eq!(std::fs::read_to_string(&foreign).unwrap(), "the user's own file");
+    assert_eq!(
+        std::fs::read_to_string(&foreign).unwrap(),
+        "the user's own file"
+    );
     // Runs write around it.
     let o = output(&["summarize", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -312,13 +427,19 @@ fn a_file_hfsweep_did_not_write_is_never_deleted() {
 fn readers_refuse_a_listed_part_of_another_sweep_and_a_changed_manifest() {
     let dir = scratch("shared-other-part");
     let (out, _) = complete(&dir, RANDOM, &[]);
-    let (other, _) = complete(&dir.join("other"), &RANDOM.replace("seed = 2", "seed = 3"), &[]);
+    let (other, _) = complete(
+        &dir.join("other"),
+        &RANDOM.replace("seed = 2", "seed = 3"),
+        &[],
+    );
     // Another sweep's part in place of one of ours, the manifest's sums made
     // to match it (and its own checksum dropped, as an older manifest's).
     let path = out.join("manifest.json");
-    let mut m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let mut m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
     let theirs: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(other.join("manifest.json")).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(other.join("manifest.json")).unwrap())
+            .unwrap();
     let file = m["parts"][0]["file"].as_str().unwrap().to_string();
     for table in ["trials", "curves"] {
         std::fs::copy(other.join(table).join(&file), out.join(table).join(&file)).unwrap();
@@ -336,7 +457,10 @@ fn readers_refuse_a_listed_part_of_another_sweep_and_a_changed_manifest() {
     let o = output(&["summarize", out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     let err = stderr(&o);
-    assert!(err.contains("not a part of the directory's sweep") || err.contains("not in the sweep"), "{err}");
+    assert!(
+        err.contains("not a part of the directory's sweep") || err.contains("not in the sweep"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -344,19 +468,43 @@ fn a_stepped_slurm_array_runs_its_own_shard() {
     let dir = scratch("shared-slurm");
     let sweep = write(&dir, "s.toml", RANDOM);
     let out = dir.join("out");
-    let vars = [("ID", "14"), ("MIN", "0"), ("MAX", "14"), ("STEP", "2"), ("COUNT", "8")];
-    let mut c = command(&["run", &sweep, "--backend", "cpu", "--out", out.to_str().unwrap()]);
+    let vars = [
+        ("ID", "14"),
+        ("MIN", "0"),
+        ("MAX", "14"),
+        ("STEP", "2"),
+        ("COUNT", "8"),
+    ];
+    let mut c = command(&[
+        "run",
+        &sweep,
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     for (v, x) in vars {
         c.env(format!("SLURM_ARRAY_TASK_{v}"), x);
     }
     let o = c.output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("(shard 8/8)"), "{}", stderr(&o));
-    let mut c = command(&["run", &sweep, "--backend", "cpu", "--out", dir.join("b").to_str().unwrap()]);
+    let mut c = command(&[
+        "run",
+        &sweep,
+        "--backend",
+        "cpu",
+        "--out",
+        dir.join("b").to_str().unwrap(),
+    ]);
     c.env("SLURM_ARRAY_TASK_ID", "3");
     let o = c.output().unwrap();
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("SLURM_ARRAY_TASK_MIN is not set"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("SLURM_ARRAY_TASK_MIN is not set"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]
@@ -383,7 +531,10 @@ fn plan_stands_where_an_estimate_fails() {
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("time, estimated"), "{text}");
-    assert!(!text.contains("--resume"), "plan writes no results to resume: {text}");
+    assert!(
+        !text.contains("--resume"),
+        "plan writes no results to resume: {text}"
+    );
 }
 
 #[test]
@@ -391,9 +542,18 @@ fn a_key_named_twice_is_refused() {
     let dir = scratch("shared-by-twice");
     let (out, _) = complete(&dir, RANDOM, &[]);
     for args in [["summarize", "--by"], ["claims", "--by"]] {
-        let o = output(&[args[0], out.to_str().unwrap(), args[1], "p_feedback,p_feedback"]);
+        let o = output(&[
+            args[0],
+            out.to_str().unwrap(),
+            args[1],
+            "p_feedback,p_feedback",
+        ]);
         assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-        assert!(stderr(&o).contains("names `p_feedback` twice"), "{}", stderr(&o));
+        assert!(
+            stderr(&o).contains("names `p_feedback` twice"),
+            "{}",
+            stderr(&o)
+        );
     }
 }
 
@@ -408,7 +568,10 @@ fn a_claim_that_fails_in_a_new_directory_leaves_nothing_behind() {
         env!("CARGO_BIN_EXE_hfsweep"),
         out.display()
     );
-    let o = std::process::Command::new("bash").args(["-c", &script]).output().unwrap();
+    let o = std::process::Command::new("bash")
+        .args(["-c", &script])
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("File too large"), "{}", stderr(&o));
     assert!(!out.exists(), "the failed claim left its directory");
@@ -424,10 +587,16 @@ fn readers_never_see_a_merge_force_half_done() {
     assert!(o.status.success(), "{}", stderr(&o));
     let mut reads = 0;
     for _ in 0..8 {
-        let mut merging = command(&["merge", i, "--out", m, "--force"]).spawn().unwrap();
+        let mut merging = command(&["merge", i, "--out", m, "--force"])
+            .spawn()
+            .unwrap();
         while merging.try_wait().unwrap().is_none() {
             let o = output(&["summarize", m, "--format", "csv"]);
-            assert!(o.status.success(), "a reader during merge --force: {}", stderr(&o));
+            assert!(
+                o.status.success(),
+                "a reader during merge --force: {}",
+                stderr(&o)
+            );
             reads += 1;
         }
         assert!(merging.wait().unwrap().success());
@@ -446,7 +615,10 @@ fn a_mixed_or_feeding_control_group_is_named() {
     let o = output(&["summarize", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     let err = stderr(&o);
-    assert!(err.contains("pools cells that differ in p_feedback, smear"), "{err}");
+    assert!(
+        err.contains("pools cells that differ in p_feedback, smear"),
+        "{err}"
+    );
     assert!(err.contains("the control group c2 gives feedback"), "{err}");
 }
 
@@ -470,5 +642,8 @@ fn a_killed_merge_says_to_merge_again_with_force() {
 fn params_give_the_ranges_the_model_computes_in() {
     let o = output(&["params"]);
     let text = String::from_utf8_lossy(&o.stdout);
-    assert!(text.contains("| `amplitude` | §1 | 0.6 | [0, 3.4028235e38] |"), "{text}");
+    assert!(
+        text.contains("| `amplitude` | §1 | 0.6 | [0, 3.4028235e38] |"),
+        "{text}"
+    );
 }

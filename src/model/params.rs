@@ -179,8 +179,16 @@ impl Range {
     pub fn in_f32(self) -> Range {
         let max = f64::from(f32::MAX);
         Range {
-            lo: if self.lo == f64::NEG_INFINITY { -max } else { self.lo },
-            hi: if self.hi == f64::INFINITY { max } else { self.hi },
+            lo: if self.lo == f64::NEG_INFINITY {
+                -max
+            } else {
+                self.lo
+            },
+            hi: if self.hi == f64::INFINITY {
+                max
+            } else {
+                self.hi
+            },
             lo_open: self.lo_open && self.lo.is_finite(),
             hi_open: self.hi_open && self.hi.is_finite(),
         }

@@ -263,7 +263,11 @@ impl<'a> Cells<'a> {
             };
             let sweep = self.sweep;
             let expected = self.text.entry(cell).or_insert_with(|| {
-                sweep.cells[cell as usize].values.iter().map(|v| v.to_string()).collect()
+                sweep.cells[cell as usize]
+                    .values
+                    .iter()
+                    .map(|v| v.to_string())
+                    .collect()
             });
             for ((spec, column), want) in SPECS.iter().zip(&columns).zip(expected.iter()) {
                 let got = super::schema::text_value(column.as_ref(), spec.name, r)?;

@@ -115,7 +115,10 @@ impl Lock {
                     "waiting for the lock of {}, held by {holder} (waited {} so far{})",
                     parent(path).display(),
                     seconds(waited),
-                    timeout.map_or(String::new(), |t| format!(", giving up after {}", seconds(t)))
+                    timeout.map_or(String::new(), |t| format!(
+                        ", giving up after {}",
+                        seconds(t)
+                    ))
                 );
                 next_line += WAIT_LINE;
             }

@@ -58,7 +58,9 @@ impl Shard {
                 ))
             })?;
             *value = text.trim().parse().map_err(|_| {
-                InputError::new(format!("environment: {name}={text:?} is not a whole number"))
+                InputError::new(format!(
+                    "environment: {name}={text:?} is not a whole number"
+                ))
             })?;
         }
         let [id, min, max, step, count] = values;
@@ -464,8 +466,17 @@ impl Manifest {
     /// left there that hfsweep did not write is never overwritten.
     pub fn next_free_part_file(&self, out: &Path) -> String {
         let mut file = self.next_part_file();
-        let taken = |f: &str| [super::TRIALS, super::CURVES].iter().any(|t| out.join(t).join(f).exists());
-        let mut index = Part { file: file.clone(), ..Part::default() }.index().unwrap_or(0);
+        let taken = |f: &str| {
+            [super::TRIALS, super::CURVES]
+                .iter()
+                .any(|t| out.join(t).join(f).exists())
+        };
+        let mut index = Part {
+            file: file.clone(),
+            ..Part::default()
+        }
+        .index()
+        .unwrap_or(0);
         while taken(&file) {
             index += 1;
             file = Manifest::part_file(self.shard, index);
@@ -506,7 +517,10 @@ mod tests {
         assert!(Manifest::owns(s, "part-s02of03-00001.parquet"));
         assert!(!Manifest::owns(s, "part-s01of03-00001.parquet"));
         assert!(!Manifest::owns(s, "notes.parquet"));
-        assert_eq!(Manifest::shard_of_part("part-s02of03-00001.parquet"), Some(s));
+        assert_eq!(
+            Manifest::shard_of_part("part-s02of03-00001.parquet"),
+            Some(s)
+        );
         assert_eq!(Manifest::shard_of_part("part-00001.parquet"), Some(None));
         assert_eq!(Manifest::shard_of_part("part-s04of03-00001.parquet"), None);
         assert_eq!(Manifest::shard_of_part(".part-00001.parquet.1-2.tmp"), None);
@@ -522,7 +536,13 @@ mod tests {
             })
         };
         let array = |id, min, max, step, count| {
-            shard([("ID", id), ("MIN", min), ("MAX", max), ("STEP", step), ("COUNT", count)])
+            shard([
+                ("ID", id),
+                ("MIN", min),
+                ("MAX", max),
+                ("STEP", step),
+                ("COUNT", count),
+            ])
         };
         // --array=0-14:2: eight tasks, shards 1 to 8, each once.
         let ks: Vec<u32> = (0..=14)
@@ -538,7 +558,10 @@ mod tests {
         assert!(array(3, 0, 14, 2, 8).is_err());
         assert!(array(1, 1, 7, 1, 3).is_err(), "--array=1,3,7");
         let e = Shard::from_slurm(|name| (name == "SLURM_ARRAY_TASK_ID").then(|| "2".into()));
-        assert!(e.unwrap_err().to_string().contains("SLURM_ARRAY_TASK_MIN is not set"));
+        assert!(e
+            .unwrap_err()
+            .to_string()
+            .contains("SLURM_ARRAY_TASK_MIN is not set"));
         assert_eq!(Shard::from_slurm(|_| None).unwrap(), None);
     }
 

@@ -202,7 +202,10 @@ pub fn read_parquet(path: &Path, bytes: &bytes::Bytes) -> anyhow::Result<Vec<Rec
 
 /// The sweep checksum in a Parquet file's metadata: `hfsweep.sweep_xxh3`.
 pub fn part_sweep_id(bytes: &bytes::Bytes) -> Option<String> {
-    key_of(ParquetRecordBatchReaderBuilder::try_new(bytes.clone()).ok()?, SWEEP_KEY)
+    key_of(
+        ParquetRecordBatchReaderBuilder::try_new(bytes.clone()).ok()?,
+        SWEEP_KEY,
+    )
 }
 
 /// As [`part_sweep_id`], of a file, reading only its footer; `None` if it
@@ -213,7 +216,10 @@ pub fn file_sweep_id(path: &Path) -> Option<String> {
 
 /// A key of a Parquet file's key-value metadata, reading only its footer.
 pub fn file_key(path: &Path, key: &str) -> Option<String> {
-    key_of(ParquetRecordBatchReaderBuilder::try_new(File::open(path).ok()?).ok()?, key)
+    key_of(
+        ParquetRecordBatchReaderBuilder::try_new(File::open(path).ok()?).ok()?,
+        key,
+    )
 }
 
 fn key_of<T: parquet::file::reader::ChunkReader>(
