@@ -6,25 +6,9 @@ use crate::model::params::{edit_distance, SPECS};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::fmt;
+
+pub use crate::error::InputError;
 use toml::Spanned;
-
-/// Bad input: a message that says what to fix. The command line exits with status 2.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct InputError(pub String);
-
-impl InputError {
-    pub fn new(message: impl Into<String>) -> InputError {
-        InputError(message.into())
-    }
-}
-
-impl fmt::Display for InputError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for InputError {}
 
 pub(super) type Entries = BTreeMap<String, Spanned<toml::Value>>;
 

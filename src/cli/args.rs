@@ -1,0 +1,373 @@
+//! The command line's arguments: every subcommand's flags, with their help.
+
+use clap::{Parser, Subcommand};
+use hfsweep::backend::{self, Choice};
+use hfsweep::output::manifest::Shard;
+use hfsweep::output::summary::{self, Format};
+use std::path::PathBuf;
+
+/// Dense sweeps of human-feedback actor-critic trials (Mathewson & Pilarski 2017).
+#[derive(Parser)]
+#[command(version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand)]
+pub enum Command {
+    /// Run a sweep and write its results as Parquet datasets.
+    #[command(after_long_help = "Examples:
+  hfsweep run sweeps/paper.toml                     # into results/paper, on the best backend
+  hfsweep run sweeps/paper.toml --backend cpu --out /tmp/paper
+  hfsweep run sweeps/paper.toml --resume            # after a stop, or after growing the sweep
+  hfsweep run sweeps/dense.toml --shard 3/8 --out results/dense/shard-3")]
+    Run(RunArgs),
+    /// Draw the paper's Figure 2, learning curves, a heatmap and the
+    /// importance of each swept key of a results directory (PNG and SVG,
+    /// with each figure's numbers as CSV).
+    #[command(after_long_help = "Examples:
+  hfsweep plot results/paper
+  hfsweep plot results/dense --by p_feedback --x smear --y p_correct --out figs")]
+    Plot(PlotArgs),
+    /// Write one self-contained HTML page of a results directory: the sweep,
+    /// the tables, the figures and, for the paper's sweep, the paper's claims.
+    #[command(after_long_help = "Example:
+  hfsweep report results/paper && xdg-open results/paper/report.html")]
+    Report(ReportArgs),
+    /// The paper's seven claims (MODEL.md §8; their tests in docs/EXPLAIN.md)
+    /// against a results directory: each with its statistic and verdict, and
+    /// with --by, at each level of a key, each level's cells as if run alone.
+    #[command(after_long_help = "Examples:
+  hfsweep claims results/paper
+  hfsweep claims results/explain-scale --by feedback_scale --format csv")]
+    Claims(ClaimsArgs),
+    /// Compact the parts of one or more results directories of the same sweep
+    /// (e.g. a cluster's shards) into one file per table.
+    #[command(after_long_help = "Example:
+  hfsweep merge results/dense/shard-* --out results/dense/merged")]
+    Merge(MergeArgs),
+    /// Rebuild a results directory's lost or damaged manifests from the
+    /// parts that verify, adopting whole parts no manifest lists; files
+    /// hfsweep did not write for its sweep are named and left alone.
+    #[command(after_long_help = "Example:
+  hfsweep repair results/paper")]
+    Repair(RepairArgs),
+    /// Cross-check the GPU (or the fast CPU) backend against the CPU reference (exit 1 if any check fails).
+    #[command(after_long_help = "Examples:
+  hfsweep check sweeps/paper.toml
+  hfsweep check sweeps/smoke.toml --backend cpu --trials 4 --steps 200")]
+    Check(CheckArgs),
+    /// Measure each backend's trial-steps per second on a synthetic sweep,
+    /// beside the dense CPU reference.
+    #[command(after_long_help = "Examples:
+  hfsweep bench
+  hfsweep bench --backend cpu --trials 4096 --steps 2000 --repeats 5")]
+    Bench(BenchArgs),
+    /// List the GPU adapters wgpu finds, best first, with their limits.
+    Devices,
+    /// Show what a sweep will run, the memory it needs and about how long it
+    /// will take, without running it.
+    #[command(after_long_help = "Example:
+  hfsweep plan sweeps/dense.toml")]
+    Plan(PlanArgs),
+    /// List every model parameter a sweep file can set, with its default and range.
+    Params,
+    /// Mean and standard error of the final error for each cell of a results directory.
+    #[command(after_long_help = "Examples:
+  hfsweep summarize results/paper
+  hfsweep summarize results/paper --by p_feedback
+  hfsweep summarize results/paper --importance
+  hfsweep summarize results/paper --format csv > paper.csv")]
+    Summarize(SummarizeArgs),
+}
+
+#[derive(clap::Args)]
+pub struct RunArgs {
+    /// The sweep file (TOML), e.g. sweeps/paper.toml.
+    pub sweep: PathBuf,
+    /// Output directory [default: results/<sweep name>].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Where the trials run: the GPU if an adapter is found, else the
+    /// fast CPU backend (auto); the GPU; the fast CPU backend; or the
+    /// dense CPU reference.
+    #[arg(long, value_enum, default_value_t = Choice::Auto)]
+    pub backend: Choice,
+    /// Replace the results in a non-empty output directory.
+    #[arg(long, conflicts_with = "resume")]
+    pub force: bool,
+    /// Continue the run in --out: only the trials not yet written run.
+    /// The sweep file may have grown since (more replicates, values,
+    /// samples or groups); a change to trials already run is refused.
+    #[arg(long)]
+    pub resume: bool,
+    /// Run shard K of N (1 ≤ K ≤ N): every N-th trial, spread over all
+    /// cells. Without it, inside a Slurm job array, the task is shard
+    /// (SLURM_ARRAY_TASK_ID − _MIN) / _STEP + 1 of SLURM_ARRAY_TASK_COUNT.
+    #[arg(long, value_parser = parse_shard)]
+    pub shard: Option<Shard>,
+    /// Trials per batch (one Parquet part each) [default: the backend's].
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+    pub batch: Option<u32>,
+    /// Where standard error is not a terminal (a log file, a Slurm job),
+    /// print a progress line every this many seconds.
+    #[arg(long, default_value = "30", value_parser = parse_interval)]
+    pub progress_interval: std::time::Duration,
+    /// Give up after this many seconds waiting for the output
+    /// directory's lock (held by a merge, or a run taking its share)
+    /// [default: wait, saying whom for once a minute].
+    #[arg(long, value_parser = parse_interval)]
+    pub lock_timeout: Option<std::time::Duration>,
+    #[command(flatten)]
+    pub how: BackendArgs,
+}
+
+#[derive(clap::Args)]
+pub struct PlotArgs {
+    /// A results directory (written by `run` or `merge`).
+    pub dir: PathBuf,
+    /// Where to write the figures [default: DIR/figures].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Draw one learning curve per level of this key instead of per cell.
+    #[arg(long)]
+    pub by: Option<String>,
+    /// The heatmap's x axis [default: the first swept parameter].
+    #[arg(long)]
+    pub x: Option<String>,
+    /// The heatmap's y axis [default: the second swept parameter].
+    #[arg(long)]
+    pub y: Option<String>,
+    /// A key with more levels than a figure shows (16; the curves, this
+    /// many) is pooled in this many quantile bins of its values.
+    #[arg(long, default_value_t = summary::BINS as u32, value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub bins: u32,
+}
+
+#[derive(clap::Args)]
+pub struct ReportArgs {
+    /// A results directory (written by `run` or `merge`).
+    pub dir: PathBuf,
+    /// The page to write [default: DIR/report.html].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Also evaluate the paper's claims at each level of these keys
+    /// (comma-separated: each combination), each level's cells as if run
+    /// alone (see `hfsweep claims`).
+    #[arg(long, value_name = "KEY", value_delimiter = ',')]
+    pub claims_by: Vec<String>,
+}
+
+#[derive(clap::Args)]
+pub struct ClaimsArgs {
+    /// A results directory (written by `run` or `merge`).
+    pub dir: PathBuf,
+    /// Evaluate the claims at each level of these keys (comma-separated:
+    /// each combination of their levels).
+    #[arg(long, value_delimiter = ',')]
+    pub by: Vec<String>,
+    /// An aligned table to read, or CSV or JSON with every field.
+    #[arg(long, value_enum, default_value_t = Format::Table)]
+    pub format: Format,
+}
+
+#[derive(clap::Args)]
+pub struct MergeArgs {
+    /// The results directories to merge: shards or resumed runs of one sweep.
+    #[arg(required = true)]
+    pub dirs: Vec<PathBuf>,
+    /// The directory to write the merged results into (new or empty).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Replace the results in a non-empty output directory.
+    #[arg(long)]
+    pub force: bool,
+    /// Give up after this many seconds waiting for --out's lock
+    /// [default: wait, saying whom for once a minute].
+    #[arg(long, value_parser = parse_interval)]
+    pub lock_timeout: Option<std::time::Duration>,
+}
+
+#[derive(clap::Args)]
+pub struct RepairArgs {
+    /// A results directory (written by `run` or `merge`).
+    pub dir: PathBuf,
+    /// Give up after this many seconds waiting for the directory's lock
+    /// [default: wait, saying whom for once a minute].
+    #[arg(long, value_parser = parse_interval)]
+    pub lock_timeout: Option<std::time::Duration>,
+}
+
+#[derive(clap::Args)]
+pub struct CheckArgs {
+    /// The sweep whose trials are checked (a spread of its cells).
+    pub sweep: PathBuf,
+    /// The backend to check against the reference: gpu or cpu.
+    #[arg(long, value_enum, default_value_t = Checked::Gpu)]
+    pub backend: Checked,
+    /// Trials for the one-step and lockstep checks, spread through the sweep.
+    #[arg(long, default_value_t = 8)]
+    pub trials: usize,
+    /// Steps of the lockstep check.
+    #[arg(long, default_value_t = 1000)]
+    pub steps: u32,
+    #[command(flatten)]
+    pub how: BackendArgs,
+}
+
+#[derive(clap::Args)]
+pub struct BenchArgs {
+    /// The backends to measure (repeat the flag for several).
+    #[arg(long, value_enum, default_values_t = [Choice::Cpu, Choice::Gpu])]
+    pub backend: Vec<Choice>,
+    /// Trials of the synthetic sweep (the reference runs fewer).
+    #[arg(long, default_value_t = 1024, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+    pub trials: u32,
+    /// Steps per trial.
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+    pub steps: u32,
+    /// Measurements per backend; the median is reported, with min and max.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub repeats: u32,
+    /// How the synthetic trials use their feedback (repeat the flag for several).
+    #[arg(long, default_values = ["reward"], value_parser = clap::builder::PossibleValuesParser::new(hfsweep::model::params::FEEDBACK_MODELS))]
+    pub feedback_model: Vec<String>,
+    /// Trials per batch [default: the backend's].
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    pub batch: Option<u32>,
+    /// Run each batch's calibration, device work and writing one after
+    /// another rather than beside each other, to measure what the overlap buys.
+    #[arg(long)]
+    pub serial: bool,
+    #[command(flatten)]
+    pub how: BackendArgs,
+}
+
+#[derive(clap::Args)]
+pub struct PlanArgs {
+    /// The sweep file (TOML).
+    pub sweep: PathBuf,
+    #[command(flatten)]
+    pub how: BackendArgs,
+}
+
+#[derive(clap::Args)]
+pub struct SummarizeArgs {
+    /// A results directory (written by `run` or `merge`).
+    pub dir: PathBuf,
+    /// Pool the cells outside the control group by the levels of these
+    /// keys (comma-separated; parameters or `group`), as the paper's
+    /// marginal tables, e.g. --by p_feedback or --by p_correct,smear.
+    #[arg(long, value_delimiter = ',')]
+    pub by: Vec<String>,
+    /// With --by, a numeric key with more values than this (a random
+    /// group's, a dense range) is pooled in this many quantile bins.
+    #[arg(long, default_value_t = summary::BINS as u32, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub bins: u32,
+    /// Instead of the cells, the share of the variance of the final
+    /// error each key swept in a group explains: main effects and
+    /// pairwise interactions on a full grid, binned main effects in a
+    /// random group, and the replicates' noise, each ± its bootstrap SD.
+    #[arg(long, conflicts_with = "by")]
+    pub importance: bool,
+    /// An aligned table to read, or CSV or JSON for other tools (full
+    /// precision, the same columns).
+    #[arg(long, value_enum, default_value_t = Format::Table)]
+    pub format: Format,
+}
+
+/// The backends `check` compares with the reference.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum Checked {
+    Gpu,
+    Cpu,
+}
+
+#[derive(clap::Args)]
+pub struct BackendArgs {
+    /// Choose the GPU adapter whose name contains this (see `hfsweep devices`).
+    #[arg(long)]
+    pub adapter: Option<String>,
+    /// Cap the GPU memory one batch may use, e.g. 512MiB or 4GiB.
+    #[arg(long, value_parser = parse_bytes)]
+    pub gpu_memory: Option<u64>,
+    /// The lazy method's truncation of its trace sums, on the fast CPU
+    /// backend and the GPU alike: traces are followed until they decay below
+    /// this (docs/MODEL-CHOICES.md).
+    #[arg(long, default_value_t = backend::lazy::DEFAULT_CUTOFF, value_parser = parse_cutoff)]
+    pub trace_cutoff: f64,
+    /// Invocations per GPU workgroup (one workgroup steps one trial); the
+    /// results are the same for every size, the speed is not.
+    #[arg(long, default_value_t = backend::gpu::WORKGROUP, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub workgroup: u32,
+}
+
+impl BackendArgs {
+    pub fn into_options(self) -> backend::Options {
+        backend::Options {
+            adapter: self.adapter,
+            memory: self.gpu_memory,
+            cutoff: self.trace_cutoff,
+            workgroup: self.workgroup,
+        }
+    }
+}
+
+pub fn parse_shard(s: &str) -> Result<Shard, String> {
+    let bad = || format!("{s:?} is not a shard K/N with 1 ≤ K ≤ N, such as 2/8");
+    let (k, n) = s.split_once('/').ok_or_else(bad)?;
+    let (k, n): (u32, u32) = (
+        k.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    if k == 0 || n == 0 || k > n {
+        return Err(bad());
+    }
+    Ok(Shard { k, n })
+}
+
+pub fn parse_interval(s: &str) -> Result<std::time::Duration, String> {
+    match s.trim().parse::<f64>() {
+        Ok(x) if (0.1..=86_400.0).contains(&x) => Ok(std::time::Duration::from_secs_f64(x)),
+        Ok(x) => Err(format!(
+            "{x} is outside the allowed range [0.1, 86400] seconds"
+        )),
+        Err(_) => Err(format!("{s:?} is not a number of seconds such as 30")),
+    }
+}
+
+pub fn parse_cutoff(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(x) if x > 0.0 && x <= 1e-3 => Ok(x),
+        Ok(x) => Err(format!("{x} is outside the allowed range (0, 1e-3]")),
+        Err(_) => Err(format!("{s:?} is not a number such as 1e-7")),
+    }
+}
+
+pub fn parse_bytes(s: &str) -> Result<u64, String> {
+    let t = s.trim();
+    let split = t
+        .find(|c: char| !c.is_ascii_digit() && c != '.')
+        .unwrap_or(t.len());
+    let (number, unit) = t.split_at(split);
+    let scale: u64 = match unit.trim().to_ascii_lowercase().as_str() {
+        "" | "b" => 1,
+        "k" | "kb" | "kib" => 1 << 10,
+        "m" | "mb" | "mib" => 1 << 20,
+        "g" | "gb" | "gib" => 1 << 30,
+        "t" | "tb" | "tib" => 1 << 40,
+        other => {
+            return Err(format!(
+                "unknown unit {other:?} (use B, KiB, MiB, GiB or TiB)"
+            ))
+        }
+    };
+    let x: f64 = number
+        .parse()
+        .map_err(|_| format!("{s:?} is not a size such as 512MiB or 4GiB"))?;
+    if x <= 0.0 {
+        return Err("the size must be above 0".into());
+    }
+    Ok((x * scale as f64) as u64)
+}

@@ -1,0 +1,128 @@
+//! What runs where and how fast: plan, check, bench, devices, params.
+
+use super::args::{BenchArgs, CheckArgs, Checked, PlanArgs};
+use super::{out, outln};
+use hfsweep::backend::{self, Choice};
+use hfsweep::check::Subject;
+use hfsweep::say;
+use hfsweep::sweep::Sweep;
+
+pub fn plan(args: PlanArgs) -> anyhow::Result<()> {
+    let PlanArgs { sweep, how } = args;
+    let sweep = Sweep::load(&sweep)?;
+    let options = how.into_options();
+    let cpu = backend::cpu::Cpu {
+        cutoff: options.cutoff,
+    };
+    let gpu = options.open_gpu();
+    let mut backends: Vec<&dyn backend::Backend> = vec![&cpu, &backend::cpu_ref::CpuRef];
+    if let Ok(g) = &gpu {
+        backends.push(g);
+    }
+    out!("{}", hfsweep::plan::describe(&sweep, &backends));
+    if let Err(e) = &gpu {
+        outln!("  gpu: none ({e:#})");
+    }
+    // The dense reference is for checking, not for sweeps: not timed.
+    backends.retain(|b| b.name() != "cpu-ref");
+    out!("{}", hfsweep::plan::estimates(&sweep, &backends));
+    Ok(())
+}
+
+pub fn check(args: CheckArgs) -> anyhow::Result<()> {
+    let CheckArgs {
+        sweep,
+        backend,
+        trials,
+        steps,
+        how,
+    } = args;
+    let sweep = Sweep::load(&sweep)?;
+    let options = how.into_options();
+    let device;
+    let subject = match backend {
+        Checked::Gpu => {
+            device = options.open_gpu()?;
+            Subject::Gpu(&device)
+        }
+        Checked::Cpu => Subject::Cpu {
+            cutoff: options.cutoff,
+        },
+    };
+    let report = hfsweep::check::check(&subject, &sweep, trials, steps)?;
+    out!("{}", report.text);
+    if !report.passed {
+        return Err(anyhow::anyhow!(
+            "the backend and the CPU reference disagree beyond the tolerances above"
+        ));
+    }
+    Ok(())
+}
+
+pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
+    let BenchArgs {
+        backend,
+        trials,
+        steps,
+        repeats,
+        feedback_model,
+        batch,
+        serial,
+        how,
+    } = args;
+    let options = how.into_options();
+    let mut picked = Vec::new();
+    for choice in backend {
+        match backend::select(choice, &options) {
+            Ok((b, line)) => {
+                say!("{line}");
+                picked.push(b);
+            }
+            // A machine without a GPU still benchmarks its CPU.
+            Err(e) if choice == Choice::Gpu => say!("skipping gpu: {e:#}"),
+            Err(e) => return Err(e),
+        }
+    }
+    let refs: Vec<&dyn backend::Backend> = picked.iter().map(|b| b.as_ref()).collect();
+    let models: Vec<&str> = feedback_model.iter().map(String::as_str).collect();
+    let runs = hfsweep::bench::Runs {
+        repeats,
+        batch: batch.map(|b| b as usize),
+        serial,
+    };
+    say!(
+        "measuring {trials} trials × {steps} steps {repeats} times each (the reference on {} trials); rates in trial-steps per second",
+        hfsweep::bench::reference_trials(trials as usize)
+    );
+    out!(
+        "{}",
+        hfsweep::bench::report(&refs, trials as usize, steps, &models, runs)?
+    );
+    Ok(())
+}
+
+pub fn devices() -> anyhow::Result<()> {
+    let adapters = hfsweep::backend::gpu::adapters();
+    if adapters.is_empty() {
+        outln!("no GPU adapter found; runs use the CPU (on Linux, Mesa's lavapipe gives a software adapter: apt-get install mesa-vulkan-drivers)");
+    }
+    for a in adapters {
+        outln!(
+            "{} ({}, {}, {}, {})\n  max_storage_buffer_binding_size {}, max_buffer_size {}, max_compute_workgroups_per_dimension {}",
+            a.name,
+            if a.hardware { "hardware" } else { "software" },
+            a.kind,
+            a.backend,
+            a.driver,
+            hfsweep::memory::bytes(a.max_storage_buffer_binding_size),
+            hfsweep::memory::bytes(a.max_buffer_size),
+            a.max_compute_workgroups_per_dimension
+        );
+    }
+    Ok(())
+}
+
+pub fn params() -> anyhow::Result<()> {
+    out!("{}", hfsweep::plan::parameters());
+    Ok(())
+}

@@ -1,0 +1,114 @@
+//! The commands that read, merge or repair results directories.
+
+use super::args::{ClaimsArgs, MergeArgs, PlotArgs, RepairArgs, ReportArgs, SummarizeArgs};
+use super::{named_once, warn};
+use super::{out, outln};
+use hfsweep::output::summary;
+use hfsweep::output::Dataset;
+use hfsweep::say;
+
+pub fn plot(args: PlotArgs) -> anyhow::Result<()> {
+    let PlotArgs {
+        dir,
+        out,
+        by,
+        x,
+        y,
+        bins,
+    } = args;
+    let out = out.unwrap_or_else(|| dir.join("figures"));
+    let bins = Some(bins as usize);
+    let request = hfsweep::plot::Request { by, x, y, bins };
+    let data = Dataset::open(&dir)?;
+    let summary = summary::summarize(&data)?;
+    warn(&summary.notes);
+    let curves = data.read(hfsweep::output::CURVES)?;
+    let figures = hfsweep::plot::figures(curves, &summary, &request)?;
+    for path in hfsweep::plot::write(&figures, &out)? {
+        outln!("{}", path.display());
+    }
+    Ok(())
+}
+
+pub fn report(args: ReportArgs) -> anyhow::Result<()> {
+    let ReportArgs {
+        dir,
+        out,
+        claims_by,
+    } = args;
+    let out = out.unwrap_or_else(|| dir.join("report.html"));
+    let data = Dataset::open(&dir)?;
+    warn(&data.warnings);
+    named_once("--claims-by", &claims_by)?;
+    let page = hfsweep::report::html(&data, &out, &claims_by)?;
+    hfsweep::output::write_file_atomic(&out, page.as_bytes())?;
+    outln!("{}", out.display());
+    Ok(())
+}
+
+pub fn claims(args: ClaimsArgs) -> anyhow::Result<()> {
+    let ClaimsArgs { dir, by, format } = args;
+    let data = Dataset::open(&dir)?;
+    let cells = summary::summarize(&data)?;
+    warn(&cells.notes);
+    named_once("--by", &by)?;
+    let levels = match by.is_empty() {
+        false => hfsweep::report::claims_by(&cells, data.sweep.steps, &by)?,
+        true => vec![(
+            Vec::new(),
+            hfsweep::report::paper_claims(&cells, data.sweep.steps)?,
+        )],
+    };
+    out!("{}", hfsweep::report::render_claims(&levels, &by, format));
+    Ok(())
+}
+
+pub fn merge(args: MergeArgs) -> anyhow::Result<()> {
+    let MergeArgs {
+        dirs,
+        out,
+        force,
+        lock_timeout,
+    } = args;
+    let merged = hfsweep::merge::merge(&dirs, &out, force, lock_timeout)?;
+    warn(&merged.warnings);
+    say!("{}", merged.summary);
+    Ok(())
+}
+
+pub fn repair(args: RepairArgs) -> anyhow::Result<()> {
+    let RepairArgs { dir, lock_timeout } = args;
+    let repaired = hfsweep::repair::repair(&dir, lock_timeout)?;
+    warn(&repaired.notes);
+    for line in &repaired.lines {
+        outln!("{line}");
+    }
+    Ok(())
+}
+
+pub fn summarize(args: SummarizeArgs) -> anyhow::Result<()> {
+    let SummarizeArgs {
+        dir,
+        by,
+        bins,
+        importance,
+        format,
+    } = args;
+    let cells = summary::summarize(&Dataset::open(&dir)?)?;
+    warn(&cells.notes);
+    if importance {
+        let shares = hfsweep::output::importance::importance(&cells, bins as usize);
+        warn(&shares.notes);
+        out!("{}", shares.render(format));
+        return Ok(());
+    }
+    named_once("--by", &by)?;
+    let table = if by.is_empty() {
+        cells
+    } else {
+        cells.marginal(&by, Some(bins as usize))?
+    };
+    say!("{}", table.control_rule);
+    out!("{}", table.render(format));
+    Ok(())
+}

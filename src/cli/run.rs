@@ -1,0 +1,129 @@
+//! `hfsweep run`: a sweep into a results directory, stopped cleanly by a signal.
+
+use super::args::RunArgs;
+use hfsweep::backend;
+use hfsweep::output::manifest::Shard;
+use hfsweep::run::{Claim, RunOptions, RunReport};
+use hfsweep::say;
+use hfsweep::sweep::{InputError, Sweep};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+pub fn run(args: RunArgs) -> anyhow::Result<()> {
+    let stop = stop_on_signal()?;
+    let RunArgs {
+        sweep,
+        out,
+        backend,
+        force,
+        resume,
+        shard,
+        batch,
+        progress_interval,
+        lock_timeout,
+        how,
+    } = args;
+    let sweep = Sweep::load(&sweep)?;
+    let out = out.unwrap_or_else(|| PathBuf::from("results").join(&sweep.name));
+    let shard = match shard {
+        Some(s) => Some(s),
+        None => slurm_shard()?,
+    };
+    let opts = RunOptions {
+        force,
+        resume,
+        shard,
+        batch: batch.map(|b| b as usize),
+        lock_timeout,
+    };
+    let (backend, picked) = backend::select(backend, &how.into_options())?;
+    hfsweep::run::check_fits(&sweep, backend.as_ref(), &opts)?;
+    let claim = hfsweep::run::claim(&out, &sweep, &opts)?;
+    say!("{picked}");
+    say_claimed(&claim, &sweep, shard, &out);
+    let mut progress = hfsweep::progress::Progress::new(progress_interval);
+    let batch = opts.batch_size(backend.as_ref(), &sweep);
+    let report = hfsweep::run::run(
+        &sweep,
+        backend.as_ref(),
+        claim,
+        batch,
+        true,
+        &progress,
+        &stop,
+    )?;
+    progress.finish();
+    say_done(&report, &out);
+    if report.interrupted {
+        return Err(hfsweep::error::Interrupted.into());
+    }
+    Ok(())
+}
+
+/// SIGINT or SIGTERM, from the start: finish and write the batch in flight,
+/// then stop (before the first batch: run none); a second signal stops now.
+fn stop_on_signal() -> anyhow::Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    ctrlc::set_handler(move || {
+        if flag.swap(true, Ordering::SeqCst) {
+            // Every written part is already whole.
+            std::process::exit(130);
+        }
+        say!("\nstopping after the batch in flight (signal again to stop now)");
+    })?;
+    Ok(stop)
+}
+
+/// What the claim found and what the run will do.
+fn say_claimed(claim: &Claim, sweep: &Sweep, shard: Option<Shard>, out: &Path) {
+    for note in &claim.notes {
+        say!("warning: {note}");
+    }
+    if let Some(earlier) = claim.grew {
+        say!(
+            "the sweep has {} trials (it had {earlier}); every trial already written is kept",
+            sweep.trials.len()
+        );
+    }
+    let share = match shard {
+        Some(s) => format!(" (shard {}/{})", s.k, s.n),
+        None => String::new(),
+    };
+    say!(
+        "sweep `{}`{share}: {} trials × {} steps into {}",
+        sweep.name,
+        sweep.trials.len(),
+        sweep.steps,
+        out.display()
+    );
+}
+
+/// The run's last line: `done: …` or `interrupted: …`.
+fn say_done(report: &RunReport, out: &Path) {
+    let resumed = if report.resumed > 0 {
+        format!(", {} written before", report.resumed)
+    } else {
+        String::new()
+    };
+    say!(
+        "{}: {} of {} trials written{resumed} ({} diverged this run) in {:.1} s, {} in {}",
+        if report.interrupted {
+            "interrupted"
+        } else {
+            "done"
+        },
+        report.trials,
+        report.total,
+        report.diverged,
+        report.elapsed.as_secs_f64(),
+        hfsweep::output::plural(report.parts, "new part"),
+        out.display()
+    );
+}
+
+/// The shard of a Slurm job array's task, if this runs in one.
+fn slurm_shard() -> Result<Option<Shard>, InputError> {
+    Shard::from_slurm(|name| std::env::var(name).ok())
+}
