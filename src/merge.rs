@@ -154,7 +154,7 @@ pub fn merge(
 
     crate::run::create_output(out)?;
     let input = |e: anyhow::Error| -> anyhow::Error { InputError::new(format!("{e:#}")).into() };
-    let _dir_lock = Lock::wait(&out.join(lock::DIR_LOCK), lock_timeout).map_err(input)?;
+    let _dir_lock = Lock::wait(&out.join(lock::DIR_LOCK), lock_timeout, None).map_err(input)?;
     // Under the lock: a second merge into the same new --out waits, then
     // finds it full.
     if crate::run::holds_files(out)? && !force {
@@ -248,12 +248,17 @@ pub fn merge(
 
     // Replace what the engine wrote there before, manifests first, so that
     // at no moment does the directory look complete with old and new parts.
+    // Their parts are those of the sweeps their manifests name, and ours.
+    let mut ids = vec![provenance.sweep_xxh3.clone()];
     for (name, _) in &existing {
         let path = out.join(name);
+        if let Ok(Some(m)) = Manifest::read(&path) {
+            ids.push(m.sweep_xxh3);
+        }
         std::fs::remove_file(&path).with_context(|| format!("removing {}", path.display()))?;
     }
     for (_, shard) in &existing {
-        crate::run::remove_parts(out, *shard)?;
+        crate::run::remove_parts(out, *shard, &ids)?;
     }
     for table in [TRIALS, CURVES] {
         let (from, to) = (scratch.join(table).join(&file), out.join(table).join(&file));

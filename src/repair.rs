@@ -52,6 +52,40 @@ fn held(path: &Path, table: &str, bytes: &bytes::Bytes, id: &str) -> Result<Vec<
         .map_err(|e| format!("{e:#}"))
 }
 
+/// Drops from `manifest` every listed part whose files are missing,
+/// truncated, changed or not of sweep `id`, removing those files unless
+/// another sweep's run wrote them, so that their trials run again; returns
+/// how many it dropped.
+pub fn drop_damaged(
+    out: &Path,
+    id: &str,
+    manifest: &mut Manifest,
+    notes: &mut Vec<String>,
+) -> usize {
+    let before = manifest.parts.len();
+    let mut kept = Vec::with_capacity(before);
+    for part in std::mem::take(&mut manifest.parts) {
+        match check_part(out, id, &part) {
+            Ok(()) => kept.push(part),
+            Err(why) => {
+                notes.push(format!(
+                    "{why}; its {} run again",
+                    plural(part.trial_ids.len(), "trial")
+                ));
+                // Listed, so ours; but a part another sweep's run wrote there stays.
+                for table in [TRIALS, CURVES] {
+                    let path = out.join(table).join(&part.file);
+                    if output::file_sweep_id(&path).is_none_or(|theirs| theirs == id) {
+                        let _ = std::fs::remove_file(path);
+                    }
+                }
+            }
+        }
+    }
+    manifest.parts = kept;
+    before - manifest.parts.len()
+}
+
 /// What to do with a part no manifest lists.
 enum Verdict {
     Adopt(Part),
@@ -63,7 +97,15 @@ enum Verdict {
 
 /// Judges the unlisted part `file` of `out`: `share` is the trials its shard
 /// may hold, `done` those already listed.
-fn judge(out: &Path, id: &str, file: &str, share: &HashSet<u64>, done: &HashSet<u64>) -> Verdict {
+fn judge(
+    out: &Path,
+    sweep: &Sweep,
+    file: &str,
+    share: &HashSet<u64>,
+    done: &HashSet<u64>,
+) -> Verdict {
+    let id = sweep.id();
+    let id = id.as_str();
     let paths = [TRIALS, CURVES].map(|t| out.join(t).join(file));
     let ours: Vec<bool> = paths
         .iter()
@@ -76,27 +118,39 @@ fn judge(out: &Path, id: &str, file: &str, share: &HashSet<u64>, done: &HashSet<
     if present.contains(&false) || ours.contains(&false) {
         return Verdict::Remove("one of its two files is missing or not of this sweep (a run was stopped between writing them)".into());
     }
+    // Whole, and of this sweep: adopted if it holds what its shard would
+    // write now; else kept for the user to judge (it may be the work of a
+    // sweep file since changed).
     let mut ids = Vec::new();
     let mut sums = Vec::new();
     for (table, path) in [TRIALS, CURVES].iter().zip(&paths) {
         let bytes = match read(path) {
             Ok(b) => b,
-            Err(why) => return Verdict::Remove(why),
+            Err(why) => return Verdict::Leave(why),
         };
         match held(path, table, &bytes, id) {
             Ok(held) => ids.push(held),
-            Err(why) => return Verdict::Remove(why),
+            Err(why) => return Verdict::Leave(why),
+        }
+        if *table == TRIALS {
+            let values = output::read_parquet(path, &bytes)
+                .and_then(|batches| output::check_values(sweep, &batches));
+            if let Err(e) = values {
+                return Verdict::Leave(format!("{e:#}, so it is not this sweep's"));
+            }
         }
         sums.push(FileSum::of(&bytes));
     }
     if ids[0] != ids[1] {
-        return Verdict::Remove("its two files hold different trials".into());
+        return Verdict::Leave("its two files hold different trials".into());
     }
     if let Some(t) = ids[0].iter().find(|t| !share.contains(t)) {
-        return Verdict::Remove(format!("holds trial {t}, which is not one of its shard's"));
+        return Verdict::Leave(format!(
+            "holds trial {t}, which the sweep no longer gives its shard"
+        ));
     }
     if ids[0].iter().any(|t| done.contains(t)) {
-        return Verdict::Remove("holds trials another part already holds".into());
+        return Verdict::Leave("holds trials another part already holds".into());
     }
     let metadata = |key: &str| output::file_key(&paths[0], key).unwrap_or_default();
     let written = std::fs::metadata(&paths[0])
@@ -167,7 +221,7 @@ pub fn adopt(
         .collect();
     for file in files.into_iter().filter(|f| !listed.contains(f)) {
         let shown = out.join(TRIALS).join(&file);
-        match judge(out, &id, &file, share, &done) {
+        match judge(out, sweep, &file, share, &done) {
             Verdict::Adopt(part) => {
                 notes.push(format!(
                     "{}: whole but not listed (a run was stopped before it could list it); adopted with its {}",
@@ -227,7 +281,10 @@ pub fn repair(out: &Path, lock_timeout: Option<Duration>) -> anyhow::Result<Repa
         ))
     })?;
     let sweep = Sweep::parse(&text, &sweep_path.display().to_string())?;
-    let _dir_lock = Lock::wait(&out.join(lock::DIR_LOCK), lock_timeout).map_err(input)?;
+    let _dir_lock = Lock::wait(&out.join(lock::DIR_LOCK), lock_timeout, None).map_err(input)?;
+    // The shards: those of the manifests there, and of the parts whose
+    // shard count is the manifests' (a stray file of another count is not
+    // a shard of this directory).
     let mut shards = BTreeSet::new();
     for entry in std::fs::read_dir(out)
         .map_err(|e| input(e.into()))?
@@ -237,6 +294,7 @@ pub fn repair(out: &Path, lock_timeout: Option<Duration>) -> anyhow::Result<Repa
             shards.insert(shard.map(|s| (s.n, s.k)));
         }
     }
+    let counts: BTreeSet<Option<u32>> = shards.iter().map(|s| s.map(|(n, _)| n)).collect();
     for table in [TRIALS, CURVES] {
         for entry in std::fs::read_dir(out.join(table))
             .into_iter()
@@ -244,33 +302,38 @@ pub fn repair(out: &Path, lock_timeout: Option<Duration>) -> anyhow::Result<Repa
             .flatten()
         {
             if let Some(shard) = Manifest::shard_of_part(&entry.file_name().to_string_lossy()) {
-                shards.insert(shard.map(|s| (s.n, s.k)));
+                if counts.is_empty() || counts.contains(&shard.map(|s| s.n)) {
+                    shards.insert(shard.map(|s| (s.n, s.k)));
+                }
             }
         }
     }
+    let shards: Vec<Option<Shard>> = shards
+        .into_iter()
+        .map(|s| s.map(|(n, k)| Shard { k, n }))
+        .collect();
+    // Every shard's lock before any is rewritten: a running shard refuses
+    // the repair before it has changed anything.
+    let _held = shards
+        .iter()
+        .map(|&shard| Lock::take(&Manifest::lock_path(out, shard), "that shard"))
+        .collect::<anyhow::Result<Vec<Lock>>>()?;
     let (mut lines, mut notes) = (Vec::new(), Vec::new());
     for shard in shards {
-        let shard = shard.map(|(n, k)| Shard { k, n });
-        let _held = Lock::take(&Manifest::lock_path(out, shard), "that shard")?;
         let path = Manifest::path(out, shard);
-        let share: Vec<u64> = sweep
+        let share: HashSet<u64> = sweep
             .trials
             .iter()
             .map(|t| t.trial_id)
             .filter(|&t| shard.is_none_or(|s| s.holds(t)))
             .collect();
+        let fresh = || Manifest::new(&sweep.name, sweep.id(), shard, share.len());
         let (mut manifest, state) = match Manifest::read_or_damage(&path)? {
             Ok(Some(m)) => (m, "verified"),
-            Ok(None) => (
-                Manifest::new(&sweep.name, sweep.id(), shard, share.len()),
-                "lost",
-            ),
+            Ok(None) => (fresh(), "lost"),
             Err(why) => {
                 notes.push(format!("{}: {why}", path.display()));
-                (
-                    Manifest::new(&sweep.name, sweep.id(), shard, share.len()),
-                    "damaged",
-                )
+                (fresh(), "damaged")
             }
         };
         if manifest.sweep_xxh3 != sweep.id() {
@@ -280,19 +343,28 @@ pub fn repair(out: &Path, lock_timeout: Option<Duration>) -> anyhow::Result<Repa
             ))
             .into());
         }
-        let listed = manifest.parts.len();
         let before = notes.len();
-        let share: HashSet<u64> = share.into_iter().collect();
+        let dropped = drop_damaged(out, &sweep.id(), &mut manifest, &mut notes);
+        let listed = manifest.parts.len();
         adopt(out, &sweep, &share, &mut manifest, &mut notes)?;
         let adopted = manifest.parts.len() - listed;
-        if state != "verified" || adopted > 0 {
+        if state == "lost" && adopted == 0 {
+            // Nothing to list: no manifest is written for it.
+            lines.push(format!(
+                "{}: lost; no part of it verifies, so none is written (see the warnings)",
+                path.display()
+            ));
+            continue;
+        }
+        if state != "verified" || adopted + dropped > 0 {
             manifest.save(out).map_err(input)?;
         }
         let trials: usize = manifest.parts.iter().map(|p| p.trial_ids.len()).sum();
         lines.push(format!(
-            "{}: {state}; {} adopted, {} of {} trials listed{}",
+            "{}: {state}; {} adopted, {} dropped, {} of {} trials listed{}",
             path.display(),
             plural(adopted, "part"),
+            dropped,
             trials,
             share.len(),
             if notes.len() > before {

@@ -29,6 +29,8 @@ pub struct RunOptions {
     /// How long to wait for the directory's lock; `None` waits as long as
     /// its holder keeps it.
     pub lock_timeout: Option<Duration>,
+    /// Set by a signal: a claim waiting for the lock stops waiting.
+    pub stop: Option<&'static AtomicBool>,
 }
 
 impl RunOptions {
@@ -208,23 +210,42 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
     )?;
     let created = std::fs::symlink_metadata(out).is_err();
     create_output(out)?;
-    // A claim that fails in a directory it created (a full disk, say)
-    // leaves nothing behind: no directory holding only a lock.
-    claim_in(out, sweep, opts, &lock).inspect_err(|_| {
-        if created && holds_only_claims(out) {
-            let _ = std::fs::remove_dir_all(out);
-        }
-    })
+    let input = |e: anyhow::Error| -> anyhow::Error { InputError::new(format!("{e:#}")).into() };
+    let dir_lock =
+        Lock::wait(&out.join(lock::DIR_LOCK), opts.lock_timeout, opts.stop).map_err(|e| {
+            match e.downcast_ref::<crate::error::Interrupted>() {
+                Some(_) => e,
+                None => input(e),
+            }
+        });
+    let claimed = dir_lock.and_then(|_held| {
+        // A claim that fails in a directory it created (a full disk, say)
+        // leaves nothing behind, unless another writer came meanwhile.
+        claim_in(out, sweep, opts, &lock).inspect_err(|_| {
+            if created && holds_only_claims(out) {
+                let _ = std::fs::remove_dir_all(out);
+            }
+        })
+    });
+    if claimed.is_err() && created {
+        // Failed before its lock file could be made: an empty directory.
+        let _ = std::fs::remove_dir(out);
+    }
+    claimed
 }
 
 /// Whether `out` holds nothing but what a claim writes before any trial:
-/// scratch, `sweep.toml`, and manifests that list no part.
+/// scratch, `sweep.toml`, and manifests that list no part; and no other
+/// writer holds one of its shards' locks. (Called under the directory's lock.)
 fn holds_only_claims(out: &Path) -> bool {
     let Ok(entries) = std::fs::read_dir(out) else {
         return false;
     };
     entries.flatten().all(|e| {
         let name = e.file_name().to_string_lossy().into_owned();
+        if lock::is_lock(&name) && name != lock::DIR_LOCK && Lock::holder(&e.path()).is_some() {
+            return false;
+        }
         let empty_manifest = Manifest::shard_of(&name).is_some()
             && Manifest::read(&e.path()).is_ok_and(|m| m.is_none_or(|m| m.parts.is_empty()));
         name == "sweep.toml" || empty_manifest || scratch(&e)
@@ -234,8 +255,8 @@ fn holds_only_claims(out: &Path) -> bool {
 fn claim_in(out: &Path, sweep: &Sweep, opts: &RunOptions, lock: &str) -> anyhow::Result<Claim> {
     let input = |e: anyhow::Error| -> anyhow::Error { InputError::new(format!("{e:#}")).into() };
     let refuse = |message: String| -> anyhow::Error { InputError::new(message).into() };
-    // Both locks before anything is written: a refused run changes nothing.
-    let dir_lock = Lock::wait(&out.join(lock::DIR_LOCK), opts.lock_timeout).map_err(input)?;
+    // Both locks (the directory's is the caller's) before anything is
+    // written: a refused run changes nothing.
     let what = match opts.shard {
         Some(s) => format!("shard {}/{}", s.k, s.n),
         None => "the run".into(),
@@ -370,7 +391,7 @@ fn claim_in(out: &Path, sweep: &Sweep, opts: &RunOptions, lock: &str) -> anyhow:
         .collect();
     let mut notes = Vec::new();
     if opts.force {
-        remove_own(out, opts.shard)?;
+        remove_own(out, opts.shard, sweep.id())?;
     }
     let fresh = Manifest::new(&sweep.name, sweep.id(), opts.shard, share.len());
     let path = Manifest::path(out, opts.shard);
@@ -388,7 +409,6 @@ fn claim_in(out: &Path, sweep: &Sweep, opts: &RunOptions, lock: &str) -> anyhow:
     let ids: HashSet<u64> = share.iter().map(|t| t.trial_id).collect();
     crate::repair::adopt(out, sweep, &ids, &mut manifest, &mut notes)?;
     manifest.save(out).map_err(input)?;
-    drop(dir_lock);
     let done: HashSet<u64> = manifest
         .parts
         .iter()
@@ -421,11 +441,24 @@ fn written_trials(out: &Path, others: &[String], own: Option<&str>) -> Option<Ha
         add(Manifest::read(&out.join(name)).ok()??);
     }
     if let Some(own) = own {
-        if let Some(m) = Manifest::read(&out.join(own)).ok()? {
-            add(m);
+        match Manifest::read(&out.join(own)).ok()? {
+            Some(m) => add(m),
+            // Lost, with parts left that a resume would adopt.
+            None if has_parts(out, Manifest::shard_of(own)?) => return None,
+            None => {}
         }
     }
     Some(written)
+}
+
+/// Whether `out`'s trials table holds a part named as `shard`'s.
+fn has_parts(out: &Path, shard: Option<Shard>) -> bool {
+    std::fs::read_dir(out.join(TRIALS)).is_ok_and(|entries| {
+        entries.flatten().any(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            Manifest::owns(shard, &name) && output::temporary_of(&name).is_none()
+        })
+    })
 }
 
 /// A loaded manifest checked against the sweep and the files: ids outside
@@ -470,26 +503,7 @@ fn verify(
             }
         }
     }
-    let mut kept = Vec::with_capacity(manifest.parts.len());
-    for part in std::mem::take(&mut manifest.parts) {
-        match crate::repair::check_part(out, &id, &part) {
-            Ok(()) => kept.push(part),
-            Err(why) => {
-                notes.push(format!(
-                    "{why}; its {} run again",
-                    crate::output::plural(part.trial_ids.len(), "trial")
-                ));
-                // Listed, so ours; but a part another sweep's run wrote there stays.
-                for table in [TRIALS, CURVES] {
-                    let path = out.join(table).join(&part.file);
-                    if output::file_sweep_id(&path).is_none_or(|theirs| theirs == id) {
-                        let _ = std::fs::remove_file(path);
-                    }
-                }
-            }
-        }
-    }
-    manifest.parts = kept;
+    crate::repair::drop_damaged(out, &id, &mut manifest, notes);
     // A grown sweep gives this shard more trials.
     manifest.trials = share.len();
     Ok(manifest)
@@ -499,15 +513,20 @@ fn verify(
 /// (the parts it lists, which are all named as its parts, temporary files,
 /// parts a killed run left), and nothing else: other shards' results and the
 /// user's files stay.
-fn remove_own(out: &Path, shard: Option<Shard>) -> anyhow::Result<()> {
+fn remove_own(out: &Path, shard: Option<Shard>, id: String) -> anyhow::Result<()> {
     let path = Manifest::path(out, shard);
+    // This sweep's parts, and those of the sweep the manifest was run with.
+    let mut ids = vec![id];
+    if let Ok(Some(m)) = Manifest::read(&path) {
+        ids.push(m.sweep_xxh3);
+    }
     match std::fs::remove_file(&path) {
         Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
             return Err(InputError::new(format!("{}: cannot remove: {e}", path.display())).into())
         }
         _ => {}
     }
-    remove_parts(out, shard)
+    remove_parts(out, shard, &ids)
 }
 
 /// What a run reports.
@@ -680,9 +699,9 @@ impl Writer<'_> {
     }
 }
 
-/// Removes every part of `shard` that hfsweep wrote (any other file of a
-/// part's name stays), and its temporary files.
-pub(crate) fn remove_parts(out: &Path, shard: Option<Shard>) -> anyhow::Result<()> {
+/// Removes every part of `shard` that hfsweep wrote for one of the sweeps
+/// `ids` (any other file of a part's name stays), and its temporary files.
+pub(crate) fn remove_parts(out: &Path, shard: Option<Shard>, ids: &[String]) -> anyhow::Result<()> {
     for table in [TRIALS, CURVES] {
         let dir = out.join(table);
         let Ok(entries) = std::fs::read_dir(&dir) else {
@@ -691,7 +710,7 @@ pub(crate) fn remove_parts(out: &Path, shard: Option<Shard>) -> anyhow::Result<(
         for entry in entries.flatten() {
             let name = entry.file_name().to_string_lossy().into_owned();
             let ours = output::temporary_of(&name).is_some()
-                || output::file_sweep_id(&entry.path()).is_some();
+                || output::file_sweep_id(&entry.path()).is_some_and(|id| ids.contains(&id));
             if Manifest::owns(shard, &name) && ours {
                 std::fs::remove_file(entry.path())
                     .with_context(|| format!("removing {}", entry.path().display()))?;

@@ -315,7 +315,7 @@ fn a_writer_waiting_for_the_lock_says_whom_for_and_can_give_up() {
     let sweep = write(&dir, "s.toml", RANDOM);
     let out = dir.join("out");
     std::fs::create_dir_all(&out).unwrap();
-    let held = hfsweep::output::lock::Lock::wait(&out.join(".hfsweep.lock"), None).unwrap();
+    let held = hfsweep::output::lock::Lock::wait(&out.join(".hfsweep.lock"), None, None).unwrap();
     let o = output(&[
         "run",
         &sweep,
@@ -394,7 +394,7 @@ fn a_lost_manifest_is_rebuilt_from_its_parts_by_resume_and_by_repair() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
         String::from_utf8_lossy(&o.stdout)
-            .contains("damaged; 12 parts adopted, 12 of 12 trials listed"),
+            .contains("damaged; 12 parts adopted, 0 dropped, 12 of 12 trials listed"),
         "{}",
         String::from_utf8_lossy(&o.stdout)
     );
@@ -646,4 +646,125 @@ fn params_give_the_ranges_the_model_computes_in() {
         text.contains("| `amplitude` | §1 | 0.6 | [0, 3.4028235e38] |"),
         "{text}"
     );
+}
+
+/// The part files of `out`'s trials table.
+fn parts(out: &Path) -> usize {
+    std::fs::read_dir(out.join("trials")).unwrap().count()
+}
+
+#[test]
+fn a_lost_manifest_never_lets_an_edited_sweep_discard_the_parts() {
+    let dir = scratch("shared-lost-edit");
+    let (out, _) = complete(&dir, RANDOM, &[]);
+    let before = parts(&out);
+    std::fs::remove_file(out.join("manifest.json")).unwrap();
+    let edited = write(
+        &dir,
+        "edited.toml",
+        &RANDOM.replace("high = 0.1", "high = 0.9"),
+    );
+    let o = run(&edited, &out, &["--resume"])
+        .wait_with_output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(parts(&out), before, "{}", stderr(&o));
+    // Repair against an edited sweep.toml keeps them too, named.
+    std::fs::copy(&edited, out.join("sweep.toml")).unwrap();
+    let o = output(&["repair", out.to_str().unwrap()]);
+    assert!(stderr(&o).contains("left in place"), "{}", stderr(&o));
+    assert_eq!(parts(&out), before);
+}
+
+#[test]
+fn force_removes_only_parts_of_its_own_sweeps() {
+    let dir = scratch("shared-force-other");
+    let (out, _) = complete(&dir, RANDOM, &[]);
+    let (other, _) = complete(
+        &dir.join("other"),
+        &RANDOM.replace("steps = 200", "steps = 100"),
+        &[],
+    );
+    let theirs = out.join("trials").join("part-00099.parquet");
+    std::fs::copy(other.join("trials").join("part-00000.parquet"), &theirs).unwrap();
+    let sweep = dir.join("s.toml");
+    let o = run(sweep.to_str().unwrap(), &out, &["--force"])
+        .wait_with_output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(theirs.exists(), "--force removed another sweep's part");
+}
+
+#[test]
+fn repair_drops_damaged_listed_parts_and_ignores_strays() {
+    let dir = scratch("shared-repair-listed");
+    let (out, _) = complete(&dir, RANDOM, &[]);
+    std::fs::remove_file(out.join("curves").join("part-00001.parquet")).unwrap();
+    // A stray of another shard count, and a file that only looks like a manifest.
+    std::fs::write(
+        out.join("trials").join("part-s01of03-00000.parquet"),
+        "junk",
+    )
+    .unwrap();
+    std::fs::write(out.join("manifest-old.json"), "{}").unwrap();
+    let o = output(&["repair", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        said.contains("verified; 0 parts adopted, 1 dropped, 11 of 12 trials listed"),
+        "{said}"
+    );
+    assert!(!out.join("manifest-s01of03.json").exists(), "{said}");
+    let o = output(&["summarize", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(dir.join("s.toml").to_str().unwrap(), &out, &["--resume"])
+        .wait_with_output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn a_damaged_format_number_is_damage_not_a_version() {
+    let dir = scratch("shared-format");
+    let (out, _) = complete(&dir, RANDOM, &[]);
+    let path = out.join("manifest.json");
+    let text = std::fs::read_to_string(&path).unwrap();
+    std::fs::write(&path, text.replace("\"format\":3", "\"format\":4")).unwrap();
+    let o = output(&["summarize", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("checksum"), "{}", stderr(&o));
+}
+
+#[test]
+fn a_lock_names_no_one_once_its_writer_is_done_and_a_signal_stops_the_wait() {
+    let dir = scratch("shared-lock-signal");
+    let (out, _) = complete(&dir, RANDOM, &[]);
+    for lock in [".hfsweep.lock", ".manifest.json.lock"] {
+        assert_eq!(
+            std::fs::read_to_string(out.join(lock)).unwrap(),
+            "",
+            "{lock}"
+        );
+    }
+    // A legacy temporary file is scratch, and a resume clears it.
+    let legacy = out.join("trials").join(".part-00003.parquet.tmp");
+    std::fs::write(&legacy, "half").unwrap();
+    let fresh = dir.join("fresh");
+    std::fs::create_dir_all(&fresh).unwrap();
+    let held = hfsweep::output::lock::Lock::wait(&fresh.join(".hfsweep.lock"), None, None).unwrap();
+    let child = run(dir.join("s.toml").to_str().unwrap(), &fresh, &[]);
+    std::thread::sleep(Duration::from_millis(400));
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert!(
+        !fresh.join("sweep.toml").exists(),
+        "an interrupted wait wrote the sweep"
+    );
+    drop(held);
+    let o = run(dir.join("s.toml").to_str().unwrap(), &out, &["--resume"])
+        .wait_with_output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!legacy.exists());
 }

@@ -8,7 +8,6 @@ use hfsweep::say;
 use hfsweep::sweep::{InputError, Sweep};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let stop = stop_on_signal()?;
@@ -36,6 +35,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         shard,
         batch: batch.map(|b| b as usize),
         lock_timeout,
+        stop: Some(stop),
     };
     let (backend, picked) = backend::select(backend, &how.into_options())?;
     hfsweep::run::check_fits(&sweep, backend.as_ref(), &opts)?;
@@ -51,7 +51,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         batch,
         true,
         &progress,
-        &stop,
+        stop,
     )?;
     progress.finish();
     say_done(&report, &out);
@@ -62,18 +62,18 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
 }
 
 /// SIGINT or SIGTERM, from the start: finish and write the batch in flight,
-/// then stop (before the first batch: run none); a second signal stops now.
-fn stop_on_signal() -> anyhow::Result<Arc<AtomicBool>> {
-    let stop = Arc::new(AtomicBool::new(false));
-    let flag = stop.clone();
-    ctrlc::set_handler(move || {
-        if flag.swap(true, Ordering::SeqCst) {
+/// then stop (before the first batch, or while waiting for the directory's
+/// lock: run none); a second signal stops now.
+fn stop_on_signal() -> anyhow::Result<&'static AtomicBool> {
+    static STOP: AtomicBool = AtomicBool::new(false);
+    ctrlc::set_handler(|| {
+        if STOP.swap(true, Ordering::SeqCst) {
             // Every written part is already whole.
             std::process::exit(130);
         }
         say!("\nstopping after the batch in flight (signal again to stop now)");
     })?;
-    Ok(stop)
+    Ok(&STOP)
 }
 
 /// What the claim found and what the run will do.

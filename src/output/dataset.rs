@@ -286,6 +286,16 @@ impl<'a> Cells<'a> {
     }
 }
 
+/// Refuses, naming the first, a row of trials-table `batches` whose
+/// parameters are not those `sweep` gives its cell.
+pub fn check_values(sweep: &Sweep, batches: &[RecordBatch]) -> anyhow::Result<()> {
+    let mut cells = Cells::new(sweep);
+    for batch in batches {
+        cells.check(&super::schema::upgrade(batch.clone())?)?;
+    }
+    Ok(())
+}
+
 /// The trials a part's rows hold, in order: each row's `trial_id`; in the
 /// curves table a trial's consecutive rows (its curve's bins) count once.
 pub fn held_trials(batches: &[RecordBatch], table: &str) -> anyhow::Result<Vec<u64>> {

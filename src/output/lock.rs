@@ -13,15 +13,26 @@ use anyhow::Context;
 use std::fs::{File, OpenOptions, TryLockError};
 use std::io::{Read, Seek, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// The lock of the whole directory, held briefly while a writer takes its share.
 pub const DIR_LOCK: &str = ".hfsweep.lock";
 
-/// A held lock; dropping it releases it.
+/// A held lock; dropping it releases it, and a writer's signature with it
+/// (so that no one is later named for a lock they no longer hold).
 #[derive(Debug)]
 pub struct Lock {
-    _file: File,
+    file: File,
+    signed: bool,
+}
+
+impl Drop for Lock {
+    fn drop(&mut self) {
+        if self.signed {
+            let _ = self.file.set_len(0);
+        }
+    }
 }
 
 fn open(path: &Path) -> anyhow::Result<File> {
@@ -68,9 +79,8 @@ impl Lock {
         let mut file = open(path)?;
         match file.try_lock() {
             Ok(()) => {
-                sign(&mut file)
-                    .with_context(|| format!("{}: cannot write the lock file", path.display()))?;
-                Ok(Lock { _file: file })
+                let signed = sign(&mut file).is_ok();
+                Ok(Lock { file, signed })
             }
             Err(TryLockError::WouldBlock) => Err(InputError::new(format!(
                 "{}: {what} is being written by {}; wait for it to finish, or write elsewhere",
@@ -88,7 +98,11 @@ impl Lock {
     /// (a claim) or for a while (a merge, or a writer stopped by its job
     /// scheduler): says at once whom it waits for, and again each minute;
     /// gives up (exit 2) after `timeout`, if one is given.
-    pub fn wait(path: &Path, timeout: Option<Duration>) -> anyhow::Result<Lock> {
+    pub fn wait(
+        path: &Path,
+        timeout: Option<Duration>,
+        stop: Option<&AtomicBool>,
+    ) -> anyhow::Result<Lock> {
         let mut file = open(path)?;
         let started = Instant::now();
         let mut next_line = Duration::ZERO;
@@ -99,6 +113,9 @@ impl Lock {
                 Err(TryLockError::Error(e)) => {
                     return Err(e).with_context(|| format!("{}: cannot lock", path.display()))
                 }
+            }
+            if stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
+                return Err(crate::error::Interrupted.into());
             }
             let waited = started.elapsed();
             let holder = holder(&mut file);
@@ -124,9 +141,10 @@ impl Lock {
             }
             std::thread::sleep(POLL);
         }
-        sign(&mut file)
-            .with_context(|| format!("{}: cannot write the lock file", path.display()))?;
-        Ok(Lock { _file: file })
+        // Who holds it is for others' messages: a file that cannot take
+        // the signature (a full disk) still locks.
+        let signed = sign(&mut file).is_ok();
+        Ok(Lock { file, signed })
     }
 }
 
@@ -138,19 +156,29 @@ impl Lock {
     pub fn read(dir: &Path) -> Option<Lock> {
         let path = dir.join(DIR_LOCK);
         let mut file = File::open(&path).ok()?;
-        match file.try_lock_shared() {
-            Ok(()) => {}
-            Err(TryLockError::WouldBlock) => {
-                crate::say!(
-                    "waiting for {} to be written, by {}",
-                    dir.display(),
-                    holder(&mut file)
-                );
-                file.lock_shared().ok()?;
+        let started = Instant::now();
+        let mut next_line = Duration::ZERO;
+        loop {
+            match file.try_lock_shared() {
+                Ok(()) => break,
+                Err(TryLockError::WouldBlock) => {}
+                Err(TryLockError::Error(_)) => return None,
             }
-            Err(TryLockError::Error(_)) => return None,
+            if started.elapsed() >= next_line {
+                crate::say!(
+                    "waiting to read {}, which {} is writing (waited {} so far)",
+                    dir.display(),
+                    holder(&mut file),
+                    seconds(started.elapsed())
+                );
+                next_line += WAIT_LINE;
+            }
+            std::thread::sleep(POLL);
         }
-        Some(Lock { _file: file })
+        Some(Lock {
+            file,
+            signed: false,
+        })
     }
 
     /// Who holds the lock on `path` now, as they signed it; `None` if no one
@@ -175,7 +203,7 @@ fn holder(file: &mut File) -> String {
     let _ = file.rewind().and_then(|()| file.read_to_string(&mut text));
     let text = text.trim();
     if text.is_empty() {
-        return "another process".into();
+        return "another process (a reader of the directory, or a writer starting)".into();
     }
     let since = text
         .rsplit_once("unix time ")

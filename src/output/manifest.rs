@@ -244,7 +244,7 @@ fn sealed(bytes: &[u8]) -> bool {
     };
     let text = text.trim_end();
     let Some((open, tail)) = text.rsplit_once(SEAL) else {
-        return !text.contains("\"checksum\"");
+        return !text.contains("\"checksum\":");
     };
     match tail.strip_suffix("\"}") {
         Some(sum) => xxh3(format!("{open}}}").as_bytes()) == sum,
@@ -299,9 +299,10 @@ impl Manifest {
         out.join(format!(".{}.lock", Manifest::file_name(shard)))
     }
 
-    /// Whether a file name in a results directory is a manifest, of any shard.
+    /// Whether a file name in a results directory is a manifest, of any
+    /// shard: `manifest.json` or `manifest-sKKofNN.json` (no other name).
     pub fn is_manifest(name: &str) -> bool {
-        name.starts_with("manifest") && name.ends_with(".json")
+        Manifest::shard_of(name).is_some()
     }
 
     /// The manifest of `shard` under `out`, if one was written.
@@ -336,6 +337,12 @@ impl Manifest {
                 .into())
             }
         };
+        // The checksum first: a damaged format number is damage, not a version.
+        if !sealed(&bytes) {
+            return Ok(Err(
+                "its checksum is not that of its contents (changed or damaged since it was written)".into(),
+            ));
+        }
         let format = match serde_json::from_slice::<Format>(&bytes) {
             Ok(f) => f.format,
             Err(e) => return Ok(Err(format!("not a valid manifest ({e})"))),
@@ -347,11 +354,6 @@ impl Manifest {
                 if format < FORMAT { "an earlier" } else { "a later" }
             ))
             .into());
-        }
-        if !sealed(&bytes) {
-            return Ok(Err(
-                "its checksum is not that of its contents (changed or damaged since it was written)".into(),
-            ));
         }
         let m: Manifest = match serde_json::from_slice(&bytes) {
             Ok(m) => m,
@@ -510,8 +512,13 @@ mod tests {
     fn parts_are_owned_by_their_shard_alone() {
         let s = Some(Shard { k: 2, n: 3 });
         assert!(Manifest::owns(None, "part-00012.parquet"));
-        assert!(Manifest::owns(None, ".part-00012.parquet.812-3.tmp"));
-        assert!(!Manifest::owns(None, ".part-00012.parquet.tmp"));
+        assert!(Manifest::owns(
+            None,
+            ".part-00012.parquet.00c0ffee00c0ffee-3.tmp"
+        ));
+        // As earlier versions named them.
+        assert!(Manifest::owns(None, ".part-00012.parquet.tmp"));
+        assert!(!Manifest::owns(None, ".notes.tmp"));
         assert!(!Manifest::owns(None, "part-00012 (copy).parquet"));
         assert!(!Manifest::owns(None, "part-s02of03-00001.parquet"));
         assert!(Manifest::owns(s, "part-s02of03-00001.parquet"));
@@ -523,7 +530,10 @@ mod tests {
         );
         assert_eq!(Manifest::shard_of_part("part-00001.parquet"), Some(None));
         assert_eq!(Manifest::shard_of_part("part-s04of03-00001.parquet"), None);
-        assert_eq!(Manifest::shard_of_part(".part-00001.parquet.1-2.tmp"), None);
+        assert_eq!(
+            Manifest::shard_of_part(".part-00001.parquet.00c0ffee00c0ffee-2.tmp"),
+            None
+        );
     }
 
     #[test]

@@ -10,7 +10,7 @@ mod schema;
 pub mod stats;
 pub mod summary;
 
-pub use dataset::{held_trials, plural, Dataset};
+pub use dataset::{check_values, held_trials, plural, Dataset};
 pub use manifest::FileSum;
 pub use schema::{curves_batch, curves_markdown, trials_batch, CELLS, CURVES, TRIALS};
 
@@ -63,26 +63,36 @@ fn properties(p: &Provenance) -> WriterProperties {
 }
 
 /// The hidden temporary name under which `name` is written: unique to this
-/// writer (process and write), so that writers of one file in one directory
-/// (shards writing `cells.parquet`, two reports) never rename each other's.
+/// writer (a random number drawn once per process, as pids repeat across
+/// hosts and containers, and a count of its writes), so that writers of one
+/// file in one directory (shards writing `cells.parquet`, two reports) never
+/// rename each other's.
 pub fn temporary_name(name: &str) -> String {
+    static WRITER: std::sync::OnceLock<u64> = std::sync::OnceLock::new();
     static WRITES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let writer = WRITER.get_or_init(rand::random::<u64>);
     let n = WRITES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    format!(".{name}.{}-{n}.tmp", std::process::id())
+    format!(".{name}.{writer:016x}-{n}.tmp")
 }
 
 /// The longest temporary name of `name`, for the checks of path lengths.
 pub fn longest_temporary(name: &str) -> String {
-    format!(".{name}.{}-{}.tmp", u32::MAX, u64::MAX)
+    format!(".{name}.{:016x}-{}.tmp", u64::MAX, u64::MAX)
 }
 
-/// The name a temporary file from [`temporary_name`] stands in for.
+/// The name a temporary file stands in for: one of [`temporary_name`]'s, or
+/// `.NAME.tmp` as earlier versions wrote them.
 pub fn temporary_of(file: &str) -> Option<&str> {
     let inner = file.strip_prefix('.')?.strip_suffix(".tmp")?;
-    let (name, writer) = inner.rsplit_once('.')?;
-    let (pid, n) = writer.split_once('-')?;
-    let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
-    (digits(pid) && digits(n)).then_some(name)
+    let ours = inner.rsplit_once('.').filter(|(_, writer)| {
+        writer.split_once('-').is_some_and(|(w, n)| {
+            w.len() == 16
+                && w.bytes().all(|b| b.is_ascii_hexdigit())
+                && !n.is_empty()
+                && n.bytes().all(|b| b.is_ascii_digit())
+        })
+    });
+    Some(ours.map_or(inner, |(name, _)| name)).filter(|name| !name.is_empty())
 }
 
 /// Writes `path` whole or not at all: `write` fills a hidden temporary file
