@@ -6,6 +6,7 @@
 //! and moved into place with the manifest last, so a merge killed at any
 //! moment leaves nothing that a reader takes for complete results.
 
+use crate::output::dir::{self, SCRATCH};
 use crate::output::lock::{self, Lock};
 use crate::output::manifest::{Manifest, Part};
 use crate::output::{self, plural, Dataset, Provenance, CURVES, TRIALS};
@@ -14,9 +15,6 @@ use anyhow::Context;
 use arrow_array::{Array, RecordBatch, StringArray, UInt64Array};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
-
-/// Where the merged files are written before they move into `--out`.
-pub const SCRATCH: &str = ".merging";
 
 /// Where each row of the merged table comes from, in output order: keyed by
 /// (the trial's place in the sweep, reading order), the value is (batch, row).
@@ -109,8 +107,8 @@ pub fn merge(
     force: bool,
     lock_timeout: Option<std::time::Duration>,
 ) -> anyhow::Result<Merged> {
-    crate::run::plain_path(out)?;
-    crate::run::fits_paths(
+    dir::plain_path(out)?;
+    dir::fits_paths(
         out,
         &[&format!(
             "{SCRATCH}/{CURVES}/{}",
@@ -152,12 +150,12 @@ pub fn merge(
     // inputs do not wait on each other).
     data.iter_mut().for_each(Dataset::done_reading);
 
-    crate::run::create_output(out)?;
+    dir::create_output(out)?;
     let input = |e: anyhow::Error| -> anyhow::Error { InputError::new(format!("{e:#}")).into() };
     let _dir_lock = Lock::wait(&out.join(lock::DIR_LOCK), lock_timeout, None).map_err(input)?;
     // Under the lock: a second merge into the same new --out waits, then
     // finds it full.
-    if crate::run::holds_files(out)? && !force {
+    if dir::holds_files(out)? && !force {
         return Err(InputError::new(format!(
             "{}: the output directory is not empty; choose another --out or pass --force",
             out.display()
@@ -258,7 +256,7 @@ pub fn merge(
         std::fs::remove_file(&path).with_context(|| format!("removing {}", path.display()))?;
     }
     for (_, shard) in &existing {
-        crate::run::remove_parts(out, *shard, &ids)?;
+        dir::remove_parts(out, *shard, &ids)?;
     }
     for table in [TRIALS, CURVES] {
         let (from, to) = (scratch.join(table).join(&file), out.join(table).join(&file));

@@ -107,10 +107,7 @@ impl FileSum {
     }
 }
 
-/// The xxh3-64 checksum of `bytes`, as 16 hex digits.
-pub fn xxh3(bytes: &[u8]) -> String {
-    format!("{:016x}", twox_hash::XxHash3_64::oneshot(bytes))
-}
+pub use crate::sweep::xxh3;
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Part {

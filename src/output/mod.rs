@@ -3,6 +3,7 @@
 //! reader never sees a half-written file.
 
 mod dataset;
+pub mod dir;
 pub mod importance;
 pub mod lock;
 pub mod manifest;

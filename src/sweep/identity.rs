@@ -12,6 +12,12 @@
 use crate::model::params::{Value, SPECS};
 use twox_hash::XxHash3_64;
 
+/// The xxh3-64 checksum of `bytes`, as 16 hex digits: a sweep's id, and a
+/// results file's checksum.
+pub fn xxh3(bytes: &[u8]) -> String {
+    format!("{:016x}", XxHash3_64::oneshot(bytes))
+}
+
 /// Where a cell's values come from: the grid point, or a random sample.
 pub enum Made<'a> {
     Grid(&'a [Value]),

@@ -5,6 +5,7 @@ pub use diff::lines as diff_lines;
 mod expand;
 mod file;
 mod identity;
+pub use identity::xxh3;
 
 pub use file::InputError;
 
@@ -183,7 +184,7 @@ impl Sweep {
             "sweep\0{}\0seed={}\0steps={}\0bin_steps={}\0",
             self.name, self.seed, self.steps, self.bin_steps
         );
-        crate::output::manifest::xxh3(text.as_bytes())
+        xxh3(text.as_bytes())
     }
 
     /// Whether `other` runs exactly the trials of this sweep, each with the
