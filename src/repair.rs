@@ -13,31 +13,43 @@ use std::collections::{BTreeSet, HashSet};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
+/// Why a listed part does not count.
+#[derive(Debug)]
+pub enum Bad {
+    /// Missing, truncated, changed, or not of this sweep: its trials run again.
+    Damaged(String),
+    /// Not readable now (an I/O error): nothing can be said of it, so a
+    /// writer stops rather than drop it.
+    Unreadable(String),
+}
+
 /// Whether both files of a listed part are what the manifest says, and of
 /// this sweep, holding exactly its listed trials.
-pub fn check_part(out: &Path, id: &str, part: &Part) -> Result<(), String> {
+pub fn check_part(out: &Path, id: &str, part: &Part) -> Result<(), Bad> {
     for table in [TRIALS, CURVES] {
         let path = out.join(table).join(&part.file);
         let bytes = read(&path)?;
-        part.check(out, table, Some(&bytes))?;
-        held(&path, table, &bytes, id).and_then(|ids| {
-            (ids == part.trial_ids).then_some(()).ok_or_else(|| {
-                format!(
-                    "{}: does not hold the trials its manifest lists",
-                    path.display()
-                )
-            })
-        })?;
+        part.check(out, table, Some(&bytes)).map_err(Bad::Damaged)?;
+        let ids = held(&path, table, &bytes, id).map_err(Bad::Damaged)?;
+        if ids != part.trial_ids {
+            return Err(Bad::Damaged(format!(
+                "{}: does not hold the trials its manifest lists",
+                path.display()
+            )));
+        }
     }
     Ok(())
 }
 
-fn read(path: &Path) -> Result<bytes::Bytes, String> {
+fn read(path: &Path) -> Result<bytes::Bytes, Bad> {
     std::fs::read(path).map(bytes::Bytes::from).map_err(|e| {
         if e.kind() == std::io::ErrorKind::NotFound {
-            format!("{}: listed in the manifest but missing", path.display())
+            Bad::Damaged(format!(
+                "{}: listed in the manifest but missing",
+                path.display()
+            ))
         } else {
-            format!("{}: cannot read: {e}", path.display())
+            Bad::Unreadable(format!("{}: cannot read: {e}", path.display()))
         }
     })
 }
@@ -55,35 +67,42 @@ fn held(path: &Path, table: &str, bytes: &bytes::Bytes, id: &str) -> Result<Vec<
 /// Drops from `manifest` every listed part whose files are missing,
 /// truncated, changed or not of sweep `id`, removing those files unless
 /// another sweep's run wrote them, so that their trials run again; returns
-/// how many it dropped.
+/// how many it dropped. A part that cannot be read now stops it, with
+/// nothing dropped.
 pub fn drop_damaged(
     out: &Path,
     id: &str,
     manifest: &mut Manifest,
     notes: &mut Vec<String>,
-) -> usize {
-    let before = manifest.parts.len();
-    let mut kept = Vec::with_capacity(before);
-    for part in std::mem::take(&mut manifest.parts) {
-        match check_part(out, id, &part) {
-            Ok(()) => kept.push(part),
-            Err(why) => {
-                notes.push(format!(
-                    "{why}; its {} run again",
-                    plural(part.trial_ids.len(), "trial")
-                ));
-                // Listed, so ours; but a part another sweep's run wrote there stays.
-                for table in [TRIALS, CURVES] {
-                    let path = out.join(table).join(&part.file);
-                    if output::file_sweep_id(&path).is_none_or(|theirs| theirs == id) {
-                        let _ = std::fs::remove_file(path);
-                    }
-                }
+) -> anyhow::Result<usize> {
+    let mut damaged = Vec::new();
+    for (i, part) in manifest.parts.iter().enumerate() {
+        match check_part(out, id, part) {
+            Ok(()) => {}
+            Err(Bad::Damaged(why)) => damaged.push((i, why)),
+            Err(Bad::Unreadable(why)) => {
+                anyhow::bail!("{why}; nothing was changed: try again once it reads")
             }
         }
     }
-    manifest.parts = kept;
-    before - manifest.parts.len()
+    for (i, why) in damaged.iter().rev() {
+        let part = manifest.parts.remove(*i);
+        notes.push(format!(
+            "{why}; its {} run again",
+            plural(part.trial_ids.len(), "trial")
+        ));
+        // Listed, so ours; but a part another sweep's run wrote there stays.
+        for table in [TRIALS, CURVES] {
+            let path = out.join(table).join(&part.file);
+            if output::file_sweep_id(&path).is_none_or(|theirs| theirs == id) {
+                let _ = std::fs::remove_file(path);
+            }
+        }
+    }
+    // In the order listed.
+    let first = notes.len() - damaged.len();
+    notes[first..].reverse();
+    Ok(damaged.len())
 }
 
 /// What to do with a part no manifest lists.
@@ -126,7 +145,7 @@ fn judge(
     for (table, path) in [TRIALS, CURVES].iter().zip(&paths) {
         let bytes = match read(path) {
             Ok(b) => b,
-            Err(why) => return Verdict::Leave(why),
+            Err(Bad::Damaged(why) | Bad::Unreadable(why)) => return Verdict::Leave(why),
         };
         match held(path, table, &bytes, id) {
             Ok(held) => ids.push(held),
@@ -308,6 +327,19 @@ pub fn repair(out: &Path, lock_timeout: Option<Duration>) -> anyhow::Result<Repa
             }
         }
     }
+    let found: BTreeSet<Option<u32>> = shards.iter().map(|s| s.map(|(n, _)| n)).collect();
+    if found.len() > 1 {
+        let named: Vec<String> = found
+            .into_iter()
+            .map(|n| Shard::describe(n.map(|n| Shard { k: 1, n })))
+            .collect();
+        return Err(InputError::new(format!(
+            "{}: holds parts of {} and no manifest says which are its own; move the others out of the directory, then repair it",
+            out.display(),
+            named.join(" and ")
+        ))
+        .into());
+    }
     let shards: Vec<Option<Shard>> = shards
         .into_iter()
         .map(|s| s.map(|(n, k)| Shard { k, n }))
@@ -329,7 +361,7 @@ pub fn repair(out: &Path, lock_timeout: Option<Duration>) -> anyhow::Result<Repa
             .collect();
         let fresh = || Manifest::new(&sweep.name, sweep.id(), shard, share.len());
         let (mut manifest, state) = match Manifest::read_or_damage(&path)? {
-            Ok(Some(m)) => (m, "verified"),
+            Ok(Some(m)) => (m, "checked"),
             Ok(None) => (fresh(), "lost"),
             Err(why) => {
                 notes.push(format!("{}: {why}", path.display()));
@@ -344,7 +376,7 @@ pub fn repair(out: &Path, lock_timeout: Option<Duration>) -> anyhow::Result<Repa
             .into());
         }
         let before = notes.len();
-        let dropped = drop_damaged(out, &sweep.id(), &mut manifest, &mut notes);
+        let dropped = drop_damaged(out, &sweep.id(), &mut manifest, &mut notes)?;
         let listed = manifest.parts.len();
         adopt(out, &sweep, &share, &mut manifest, &mut notes)?;
         let adopted = manifest.parts.len() - listed;
@@ -356,7 +388,7 @@ pub fn repair(out: &Path, lock_timeout: Option<Duration>) -> anyhow::Result<Repa
             ));
             continue;
         }
-        if state != "verified" || adopted + dropped > 0 {
+        if state != "checked" || adopted + dropped > 0 {
             manifest.save(out).map_err(input)?;
         }
         let trials: usize = manifest.parts.iter().map(|p| p.trial_ids.len()).sum();

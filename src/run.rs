@@ -341,22 +341,24 @@ fn written_trials(out: &Path, others: &[String], own: Option<&str>) -> Option<Ha
         add(Manifest::read(&out.join(name)).ok()??);
     }
     if let Some(own) = own {
-        match Manifest::read(&out.join(own)).ok()? {
-            Some(m) => add(m),
-            // Lost, with parts left that a resume would adopt.
-            None if has_parts(out, Manifest::shard_of(own)?) => return None,
-            None => {}
+        if let Some(m) = Manifest::read(&out.join(own)).ok()? {
+            add(m);
         }
+    }
+    // A shard whose manifest is lost, with parts left that a resume would
+    // adopt: its trials are written too, but which is not known.
+    if lost_with_parts(out) {
+        return None;
     }
     Some(written)
 }
 
-/// Whether `out`'s trials table holds a part named as `shard`'s.
-fn has_parts(out: &Path, shard: Option<Shard>) -> bool {
+/// Whether `out`'s trials table holds a part of a shard that has no manifest.
+fn lost_with_parts(out: &Path) -> bool {
     std::fs::read_dir(out.join(TRIALS)).is_ok_and(|entries| {
         entries.flatten().any(|e| {
             let name = e.file_name().to_string_lossy().into_owned();
-            Manifest::owns(shard, &name) && output::temporary_of(&name).is_none()
+            Manifest::shard_of_part(&name).is_some_and(|shard| !Manifest::path(out, shard).exists())
         })
     })
 }
@@ -403,7 +405,7 @@ fn verify(
             }
         }
     }
-    crate::repair::drop_damaged(out, &id, &mut manifest, notes);
+    crate::repair::drop_damaged(out, &id, &mut manifest, notes)?;
     // A grown sweep gives this shard more trials.
     manifest.trials = share.len();
     Ok(manifest)

@@ -711,7 +711,7 @@ fn repair_drops_damaged_listed_parts_and_ignores_strays() {
     assert!(o.status.success(), "{}", stderr(&o));
     let said = String::from_utf8_lossy(&o.stdout);
     assert!(
-        said.contains("verified; 0 parts adopted, 1 dropped, 11 of 12 trials listed"),
+        said.contains("checked; 0 parts adopted, 1 dropped, 11 of 12 trials listed"),
         "{said}"
     );
     assert!(!out.join("manifest-s01of03.json").exists(), "{said}");
@@ -767,4 +767,118 @@ fn a_lock_names_no_one_once_its_writer_is_done_and_a_signal_stops_the_wait() {
         .unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(!legacy.exists());
+}
+
+#[test]
+fn repair_refuses_parts_of_several_shard_counts_without_a_manifest() {
+    let dir = scratch("shared-repair-counts");
+    let (out, _) = complete(&dir, RANDOM, &[]);
+    let sharded = dir.join("sharded");
+    let o = run(
+        dir.join("s.toml").to_str().unwrap(),
+        &sharded,
+        &["--shard", "1/2"],
+    )
+    .wait_with_output()
+    .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    for table in ["trials", "curves"] {
+        let file = "part-s01of02-00000.parquet";
+        std::fs::copy(sharded.join(table).join(file), out.join(table).join(file)).unwrap();
+    }
+    std::fs::remove_file(out.join("manifest.json")).unwrap();
+    let o = output(&["repair", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("unsharded and 2 shards"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.join("manifest-s01of02.json").exists());
+}
+
+#[test]
+fn another_shards_lost_manifest_blocks_a_shrink() {
+    let dir = scratch("shared-lost-other");
+    let sweep = write(&dir, "s.toml", RANDOM);
+    let out = dir.join("out");
+    for k in ["1/2", "2/2"] {
+        let o = run(&sweep, &out, &["--shard", k, "--resume"])
+            .wait_with_output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    std::fs::remove_file(out.join("manifest-s02of02.json")).unwrap();
+    let shrunk = write(
+        &dir,
+        "shrunk.toml",
+        &RANDOM.replace("replicates = 2", "replicates = 1"),
+    );
+    let o = run(&shrunk, &out, &["--shard", "1/2", "--resume"])
+        .wait_with_output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(out.join("sweep.toml")).unwrap(),
+        RANDOM
+    );
+}
+
+#[test]
+fn a_part_that_cannot_be_read_now_is_kept_and_the_resume_stops() {
+    let dir = scratch("shared-unreadable");
+    let (out, _) = complete(&dir, RANDOM, &[]);
+    // A directory where a listed file should be reads as an I/O error, not as damage.
+    let curves = out.join("curves").join("part-00001.parquet");
+    let kept = dir.join("kept.parquet");
+    std::fs::rename(&curves, &kept).unwrap();
+    std::fs::create_dir(&curves).unwrap();
+    let o = run(dir.join("s.toml").to_str().unwrap(), &out, &["--resume"])
+        .wait_with_output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("nothing was changed"), "{}", stderr(&o));
+    assert!(out.join("trials").join("part-00001.parquet").exists());
+    std::fs::remove_dir(&curves).unwrap();
+    std::fs::rename(&kept, &curves).unwrap();
+    assert!(output(&["summarize", out.to_str().unwrap()])
+        .status
+        .success());
+}
+
+#[test]
+fn a_dead_writers_signature_names_no_one() {
+    let dir = scratch("shared-dead-signer");
+    let (out, _) = complete(&dir, RANDOM, &[]);
+    let host = std::env::var("HOSTNAME")
+        .ok()
+        .or_else(|| std::fs::read_to_string("/proc/sys/kernel/hostname").ok())
+        .unwrap();
+    let lock = out.join(".hfsweep.lock");
+    std::fs::write(
+        &lock,
+        format!("pid 999999 on {} (since unix time 1)\n", host.trim()),
+    )
+    .unwrap();
+    let reading = hfsweep::output::lock::Lock::read(&out).unwrap();
+    let sweep = dir.join("s.toml");
+    let o = output(&[
+        "run",
+        sweep.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--resume",
+        "--lock-timeout",
+        "0.3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    drop(reading);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("pid 999999"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("a reader of the directory"),
+        "{}",
+        stderr(&o)
+    );
 }

@@ -19,10 +19,12 @@ pub fn plot(args: PlotArgs) -> anyhow::Result<()> {
     let out = out.unwrap_or_else(|| dir.join("figures"));
     let bins = Some(bins as usize);
     let request = hfsweep::plot::Request { by, x, y, bins };
-    let data = Dataset::open(&dir)?;
+    let mut data = Dataset::open(&dir)?;
     let summary = summary::summarize(&data)?;
     warn(&summary.notes);
     let curves = data.read(hfsweep::output::CURVES)?;
+    // Drawing takes a while: writers need not wait for it.
+    data.done_reading();
     let figures = hfsweep::plot::figures(curves, &summary, &request)?;
     for path in hfsweep::plot::write(&figures, &out)? {
         outln!("{}", path.display());

@@ -71,7 +71,7 @@ fn stop_on_signal() -> anyhow::Result<&'static AtomicBool> {
             // Every written part is already whole.
             std::process::exit(130);
         }
-        say!("\nstopping after the batch in flight (signal again to stop now)");
+        say!("\nstopping once the batch in flight is written, if one runs (signal again to stop now)");
     })?;
     Ok(&STOP)
 }

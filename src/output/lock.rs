@@ -45,6 +45,23 @@ fn open(path: &Path) -> anyhow::Result<File> {
         .with_context(|| format!("{}: cannot open the lock file", path.display()))
 }
 
+/// Whether `file` is the file at `path` (not one removed from there).
+fn is_at(file: &File, path: &Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        match (file.metadata(), std::fs::metadata(path)) {
+            (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
+            _ => false,
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = (file, path);
+        true
+    }
+}
+
 /// Writes who holds the lock into its file, for a refused writer to name.
 fn sign(file: &mut File) -> std::io::Result<()> {
     let since = std::time::SystemTime::now()
@@ -77,6 +94,10 @@ impl Lock {
     /// `what` says what the lock guards, for the message.
     pub fn take(path: &Path, what: &str) -> anyhow::Result<Lock> {
         let mut file = open(path)?;
+        if file.try_lock().is_ok() && !is_at(&file, path) {
+            // Removed meanwhile: the one at the path now.
+            file = open(path)?;
+        }
         match file.try_lock() {
             Ok(()) => {
                 let signed = sign(&mut file).is_ok();
@@ -108,6 +129,12 @@ impl Lock {
         let mut next_line = Duration::ZERO;
         loop {
             match file.try_lock() {
+                // A lock file removed meanwhile (a failed claim's directory)
+                // locks nothing: open the one at the path again.
+                Ok(()) if !is_at(&file, path) => {
+                    file = open(path)?;
+                    continue;
+                }
                 Ok(()) => break,
                 Err(TryLockError::WouldBlock) => {}
                 Err(TryLockError::Error(e)) => {
@@ -202,7 +229,7 @@ fn holder(file: &mut File) -> String {
     let mut text = String::new();
     let _ = file.rewind().and_then(|()| file.read_to_string(&mut text));
     let text = text.trim();
-    if text.is_empty() {
+    if text.is_empty() || signer_gone(text) {
         return "another process (a reader of the directory, or a writer starting)".into();
     }
     let since = text
@@ -214,6 +241,32 @@ fn holder(file: &mut File) -> String {
             format!("{text}, for {}", seconds(Duration::from_secs(held)))
         }
         None => text.to_string(),
+    }
+}
+
+/// Whether a signature (`pid N on HOST …`) names a process of this host
+/// that no longer runs: a writer killed before it could clear it.
+fn signer_gone(text: &str) -> bool {
+    let mut words = text.split_whitespace();
+    let (Some("pid"), Some(pid), Some("on"), Some(on)) =
+        (words.next(), words.next(), words.next(), words.next())
+    else {
+        return false;
+    };
+    let Ok(pid) = pid.parse::<i32>() else {
+        return false;
+    };
+    #[cfg(unix)]
+    {
+        // SAFETY: kill with signal 0 only checks that the process exists.
+        let gone = unsafe { libc::kill(pid, 0) } != 0
+            && std::io::Error::last_os_error().raw_os_error() == Some(libc::ESRCH);
+        on == host() && gone
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = (pid, on);
+        false
     }
 }
 
@@ -256,6 +309,29 @@ mod tests {
         );
         drop(held);
         Lock::take(&path, "the run").unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_waiter_whose_lock_file_is_removed_locks_the_one_at_the_path() {
+        let dir = std::env::temp_dir().join(format!("hfsweep-relock-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(".x.lock");
+        let held = Lock::wait(&path, None, None).unwrap();
+        let waiting = {
+            let path = path.clone();
+            std::thread::spawn(move || Lock::wait(&path, None, None).unwrap())
+        };
+        // The waiter has opened the file; it goes, as a failed claim's does.
+        std::thread::sleep(Duration::from_millis(200));
+        std::fs::remove_file(&path).unwrap();
+        drop(held);
+        let second = waiting.join().unwrap();
+        assert!(
+            Lock::take(&path, "the run").is_err(),
+            "the waiter holds a lock file no longer at its path"
+        );
+        drop(second);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

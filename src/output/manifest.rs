@@ -241,7 +241,11 @@ fn sealed(bytes: &[u8]) -> bool {
     };
     let text = text.trim_end();
     let Some((open, tail)) = text.rsplit_once(SEAL) else {
-        return !text.contains("\"checksum\":");
+        // Sealed in another form (spaces, another place) is not ours: damaged.
+        let keyed = text
+            .match_indices("\"checksum\"")
+            .any(|(at, key)| text[at + key.len()..].trim_start().starts_with(':'));
+        return !keyed;
     };
     match tail.strip_suffix("\"}") {
         Some(sum) => xxh3(format!("{open}}}").as_bytes()) == sum,
