@@ -34,6 +34,13 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// Insists that a command exited with `code`, saying `words` on stderr.
+fn says(o: &Output, code: i32, words: &str) {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(code), "{err}");
+    assert!(err.contains(words), "no {words:?} in: {err}");
+}
+
 /// `hfsweep run` on the fast CPU backend, a trial a batch.
 fn run(sweep: &str, out: &Path, extra: &[&str]) -> Child {
     let mut args = vec!["run", sweep, "--backend", "cpu", "--batch", "1", "--out"];
@@ -74,17 +81,9 @@ fn a_sweep_changed_while_another_shard_runs_is_refused() {
     let running = run(&first, &out, &["--shard", "1/2"]);
     wait_for(&out.join("manifest-s01of02.json"));
     for (sweep, what) in [(&edited, "0.7"), (&shrunk, "40 → 4")] {
-        let o = output(&[
-            "run",
-            sweep,
-            "--backend",
-            "cpu",
-            "--shard",
-            "2/2",
-            "--resume",
-            "--out",
-            out.to_str().unwrap(),
-        ]);
+        let o = run(sweep, &out, &["--shard", "2/2", "--resume"])
+            .wait_with_output()
+            .unwrap();
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{err}");
         assert!(
@@ -301,12 +300,7 @@ fn no_command_panics_on_a_full_stream() {
     }
     // A result that could not be written is an error that says so.
     let o = command(&["summarize", d]).stdout(full()).output().unwrap();
-    assert_eq!(o.status.code(), Some(1));
-    assert!(
-        stderr(&o).contains("cannot write to standard output"),
-        "{}",
-        stderr(&o)
-    );
+    says(&o, 1, "cannot write to standard output");
 }
 
 #[test]
@@ -316,16 +310,9 @@ fn a_writer_waiting_for_the_lock_says_whom_for_and_can_give_up() {
     let out = dir.join("out");
     std::fs::create_dir_all(&out).unwrap();
     let held = hfsweep::output::lock::Lock::wait(&out.join(".hfsweep.lock"), None, None).unwrap();
-    let o = output(&[
-        "run",
-        &sweep,
-        "--backend",
-        "cpu",
-        "--lock-timeout",
-        "0.5",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = run(&sweep, &out, &["--lock-timeout", "0.5"])
+        .wait_with_output()
+        .unwrap();
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{err}");
     let pid = format!("pid {}", std::process::id());
@@ -388,8 +375,7 @@ fn a_lost_manifest_is_rebuilt_from_its_parts_by_resume_and_by_repair() {
     let text = std::fs::read_to_string(out.join("manifest.json")).unwrap();
     std::fs::write(out.join("manifest.json"), &text[..text.len() / 2]).unwrap();
     let o = output(&["summarize", out.to_str().unwrap()]);
-    assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("hfsweep repair"), "{}", stderr(&o));
+    says(&o, 2, "hfsweep repair");
     let o = output(&["repair", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
@@ -450,8 +436,7 @@ fn readers_refuse_a_listed_part_of_another_sweep_and_a_changed_manifest() {
     let changed = m.to_string();
     std::fs::write(&path, &changed).unwrap();
     let o = output(&["summarize", out.to_str().unwrap()]);
-    assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("checksum"), "{}", stderr(&o));
+    says(&o, 2, "checksum");
     m.as_object_mut().unwrap().remove("checksum");
     std::fs::write(&path, m.to_string()).unwrap();
     let o = output(&["summarize", out.to_str().unwrap()]);
@@ -499,12 +484,7 @@ fn a_stepped_slurm_array_runs_its_own_shard() {
     ]);
     c.env("SLURM_ARRAY_TASK_ID", "3");
     let o = c.output().unwrap();
-    assert_eq!(o.status.code(), Some(2));
-    assert!(
-        stderr(&o).contains("SLURM_ARRAY_TASK_MIN is not set"),
-        "{}",
-        stderr(&o)
-    );
+    says(&o, 2, "SLURM_ARRAY_TASK_MIN is not set");
 }
 
 #[test]
@@ -572,8 +552,7 @@ fn a_claim_that_fails_in_a_new_directory_leaves_nothing_behind() {
         .args(["-c", &script])
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("File too large"), "{}", stderr(&o));
+    says(&o, 2, "File too large");
     assert!(!out.exists(), "the failed claim left its directory");
 }
 
@@ -631,8 +610,7 @@ fn a_killed_merge_says_to_merge_again_with_force() {
     std::fs::create_dir_all(merged.join(".merging")).unwrap();
     std::fs::copy(input.join("sweep.toml"), merged.join("sweep.toml")).unwrap();
     let o = output(&["summarize", merged.to_str().unwrap()]);
-    assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("again, with --force"), "{}", stderr(&o));
+    says(&o, 2, "again, with --force");
     let (i, m) = (input.to_str().unwrap(), merged.to_str().unwrap());
     let o = output(&["merge", i, "--out", m, "--force"]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -731,8 +709,7 @@ fn a_damaged_format_number_is_damage_not_a_version() {
     let text = std::fs::read_to_string(&path).unwrap();
     std::fs::write(&path, text.replace("\"format\":3", "\"format\":4")).unwrap();
     let o = output(&["summarize", out.to_str().unwrap()]);
-    assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("checksum"), "{}", stderr(&o));
+    says(&o, 2, "checksum");
 }
 
 #[test]
@@ -788,12 +765,7 @@ fn repair_refuses_parts_of_several_shard_counts_without_a_manifest() {
     }
     std::fs::remove_file(out.join("manifest.json")).unwrap();
     let o = output(&["repair", out.to_str().unwrap()]);
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(
-        stderr(&o).contains("unsharded and 2 shards"),
-        "{}",
-        stderr(&o)
-    );
+    says(&o, 2, "unsharded and 2 shards");
     assert!(!out.join("manifest-s01of02.json").exists());
 }
 
@@ -836,8 +808,7 @@ fn a_part_that_cannot_be_read_now_is_kept_and_the_resume_stops() {
     let o = run(dir.join("s.toml").to_str().unwrap(), &out, &["--resume"])
         .wait_with_output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
-    assert!(stderr(&o).contains("nothing was changed"), "{}", stderr(&o));
+    says(&o, 1, "nothing was changed");
     assert!(out.join("trials").join("part-00001.parquet").exists());
     std::fs::remove_dir(&curves).unwrap();
     std::fs::rename(&kept, &curves).unwrap();
@@ -862,17 +833,13 @@ fn a_dead_writers_signature_names_no_one() {
     .unwrap();
     let reading = hfsweep::output::lock::Lock::read(&out).unwrap();
     let sweep = dir.join("s.toml");
-    let o = output(&[
-        "run",
+    let o = run(
         sweep.to_str().unwrap(),
-        "--backend",
-        "cpu",
-        "--resume",
-        "--lock-timeout",
-        "0.3",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+        &out,
+        &["--resume", "--lock-timeout", "0.3"],
+    )
+    .wait_with_output()
+    .unwrap();
     drop(reading);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(!stderr(&o).contains("pid 999999"), "{}", stderr(&o));
