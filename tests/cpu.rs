@@ -133,20 +133,6 @@ fn the_check_passes_on_the_smoke_sweep() {
 }
 
 #[test]
-fn batch_size_does_not_change_results() {
-    let s = Sweep::load(Path::new("sweeps/smoke.toml")).unwrap();
-    let cpu = Cpu {
-        cutoff: DEFAULT_CUTOFF,
-    };
-    let whole = cpu.run(&s, &s.trials, &|_| ()).unwrap();
-    let mut pieces = Vec::new();
-    for chunk in s.trials.chunks(7) {
-        pieces.extend(cpu.run(&s, chunk, &|_| ()).unwrap());
-    }
-    assert_eq!(whole, pieces);
-}
-
-#[test]
 fn memory_per_trial_is_the_records_and_little_else() {
     let s = paper();
     let bytes = Cpu {

@@ -214,29 +214,6 @@ fn a_batch_beyond_one_binding_runs_in_windows_with_the_same_results() {
 }
 
 #[test]
-fn a_mixed_batch_matches_its_cells_run_alone() {
-    let Some(g) = gpu(None) else { return };
-    // Feedback cells side by side, and cells whose traces decay at other rates
-    // (another K for the lazy kernel).
-    let traces = Sweep::parse(
-        "name='traces'\nseed=4\nsteps=300\nbin_steps=100\n[[group]]\nreplicates=2\nlambda_v=[0.3, 0.95]\nlambda_w=[0.1, 0.6]\np_feedback=[0.2]\n",
-        "traces.toml",
-    )
-    .unwrap();
-    for (s, picks) in [
-        (smoke(), vec![0usize, 9, 17, 33]),
-        (traces, vec![0, 2, 4, 6]),
-    ] {
-        let mixed: Vec<_> = picks.iter().map(|&i| s.trials[i]).collect();
-        assert!(mixed.windows(2).all(|w| w[0].cell != w[1].cell));
-        let together = g.run(&s, &mixed, &|_| ()).unwrap();
-        for (t, o) in mixed.iter().zip(&together) {
-            assert_eq!(&g.run(&s, std::slice::from_ref(t), &|_| ()).unwrap()[0], o);
-        }
-    }
-}
-
-#[test]
 fn gpu_curves_match_the_reference_early_on() {
     let Some(g) = gpu(None) else { return };
     let s = Sweep::parse(

@@ -1,0 +1,134 @@
+//! The properties every backend must have, written once and run on each of
+//! `cpu-ref`, `cpu` and `gpu` (where an adapter is found): batches of any
+//! size give the same outcomes, a batch that mixes cells, rules and trainer
+//! imperfections gives each trial what it gets alone, and a trial that
+//! diverges is marked and leaves the rest of its batch untouched.
+//! (A run stopped on one backend and resumed on another: tests/resume.rs.)
+
+use hfsweep::backend::cpu::Cpu;
+use hfsweep::backend::cpu_ref::CpuRef;
+use hfsweep::backend::lazy::DEFAULT_CUTOFF;
+use hfsweep::backend::Backend;
+use hfsweep::sweep::Sweep;
+
+mod common;
+
+/// Every rule, late and jittered trainers, trainers blind to small changes,
+/// TAMER's window at its edges, and a control: one cell of each, short.
+const MIXED: &str = "name='contract'\nseed=5\nsteps=150\nbin_steps=50\n\
+    [base]\np_feedback=0.5\np_correct=0.9\nsmear=0.5\n\
+    [[group]]\nname='late'\nreplicates=2\nfeedback_model=['reward', 'coach', 'tamer']\n\
+    feedback_delay=[0, 7]\ndelay_jitter=[0, 5]\nperception_threshold=[0.01]\n\
+    [[group]]\nname='window'\nreplicates=2\nfeedback_model='tamer'\nfeedback_delay=7\n\
+    tamer_window=[[0, 0], [0, 63]]\n\
+    [[group]]\nname='traces'\nreplicates=2\nlambda_v=[0.3, 0.95]\nlambda_w=[0.1]\n\
+    [[group]]\nname='control'\nreplicates=2\np_feedback=0.0\n";
+
+/// Trials that diverge beside trials that do not.
+const DIVERGING: &str = "name='div'\nseed=3\nsteps=400\nbin_steps=50\n\
+    [[group]]\nname='wild'\nreplicates=4\nalpha_sigma=[5000.0]\nalpha_mu=[5000.0]\n\
+    [[group]]\nname='tame'\nreplicates=2\np_feedback=[0.2]\n";
+
+fn sweep(text: &str) -> Sweep {
+    Sweep::parse(text, "contract.toml").unwrap()
+}
+
+fn batches_of_any_size_give_the_same_outcomes(backend: &dyn Backend) {
+    let s = sweep(MIXED);
+    let whole = backend.run(&s, &s.trials, &|_| ()).unwrap();
+    for size in [7, 3] {
+        let mut pieces = Vec::new();
+        for chunk in s.trials.chunks(size) {
+            pieces.extend(backend.run(&s, chunk, &|_| ()).unwrap());
+        }
+        assert_eq!(whole, pieces, "{}: batches of {size}", backend.name());
+    }
+}
+
+fn a_mixed_batch_gives_each_trial_what_it_gets_alone(backend: &dyn Backend) {
+    let s = sweep(MIXED);
+    // One trial of each cell, side by side.
+    let mixed: Vec<_> = s
+        .cells
+        .iter()
+        .map(|c| *s.trials.iter().find(|t| t.cell == c.id).unwrap())
+        .collect();
+    let together = backend.run(&s, &mixed, &|_| ()).unwrap();
+    for (t, o) in mixed.iter().zip(&together) {
+        let alone = backend.run(&s, std::slice::from_ref(t), &|_| ()).unwrap();
+        assert_eq!(&alone[0], o, "{}: trial {}", backend.name(), t.trial_id);
+    }
+}
+
+fn a_diverging_trial_is_marked_and_stays_in_its_own(backend: &dyn Backend) {
+    let s = sweep(DIVERGING);
+    let together = backend.run(&s, &s.trials, &|_| ()).unwrap();
+    let wild: Vec<_> = together.iter().filter(|o| o.diverged).collect();
+    assert!(!wild.is_empty(), "{}: nothing diverged", backend.name());
+    for o in &wild {
+        assert_eq!(o.final_error, None);
+        let last = o.bins.last().expect("a curve up to the divergence");
+        assert_eq!(last.step_end, o.steps_run, "{}: {o:?}", backend.name());
+        assert!(o.bins.iter().all(|b| b.tracking_error.is_finite()));
+    }
+    for (t, o) in s.trials.iter().zip(&together) {
+        if s.groups[s.cells[t.cell as usize].group].name == "tame" {
+            assert!(!o.diverged);
+            let alone = backend.run(&s, std::slice::from_ref(t), &|_| ()).unwrap();
+            assert_eq!(
+                &alone[0],
+                o,
+                "{}: a diverging neighbour changed trial {}",
+                backend.name(),
+                t.trial_id
+            );
+        }
+    }
+}
+
+/// The contract's tests for one backend, in a module of its name; a
+/// backend that cannot be had here (no GPU adapter) skips as `common::gpu` says.
+macro_rules! contract {
+    ($name:ident, $backend:expr) => {
+        mod $name {
+            use super::*;
+
+            fn backend() -> Option<Box<dyn Backend>> {
+                $backend
+            }
+
+            #[test]
+            fn batches_of_any_size_give_the_same_outcomes() {
+                if let Some(b) = backend() {
+                    super::batches_of_any_size_give_the_same_outcomes(b.as_ref());
+                }
+            }
+
+            #[test]
+            fn a_mixed_batch_gives_each_trial_what_it_gets_alone() {
+                if let Some(b) = backend() {
+                    super::a_mixed_batch_gives_each_trial_what_it_gets_alone(b.as_ref());
+                }
+            }
+
+            #[test]
+            fn a_diverging_trial_is_marked_and_stays_in_its_own() {
+                if let Some(b) = backend() {
+                    super::a_diverging_trial_is_marked_and_stays_in_its_own(b.as_ref());
+                }
+            }
+        }
+    };
+}
+
+contract!(cpu_ref, Some(Box::new(CpuRef)));
+contract!(
+    cpu,
+    Some(Box::new(Cpu {
+        cutoff: DEFAULT_CUTOFF
+    }))
+);
+contract!(
+    gpu,
+    common::gpu(None).map(|g| Box::new(g) as Box<dyn Backend>)
+);
