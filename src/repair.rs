@@ -30,7 +30,7 @@ pub fn check_part(out: &Path, id: &str, part: &Part) -> Result<(), Bad> {
         let path = out.join(table).join(&part.file);
         let bytes = read(&path)?;
         part.check(out, table, Some(&bytes)).map_err(Bad::Damaged)?;
-        let ids = held(&path, table, &bytes, id).map_err(Bad::Damaged)?;
+        let (ids, _) = held(&path, table, &bytes, id).map_err(Bad::Damaged)?;
         if ids != part.trial_ids {
             return Err(Bad::Damaged(format!(
                 "{}: does not hold the trials its manifest lists",
@@ -54,13 +54,19 @@ fn read(path: &Path) -> Result<bytes::Bytes, Bad> {
     })
 }
 
-/// The trials a part of sweep `id` holds, or why it is not such a part.
-fn held(path: &Path, table: &str, bytes: &bytes::Bytes, id: &str) -> Result<Vec<u64>, String> {
+/// The trials a part of sweep `id` holds, with its rows, or why it is not
+/// such a part.
+fn held(
+    path: &Path,
+    table: &str,
+    bytes: &bytes::Bytes,
+    id: &str,
+) -> Result<(Vec<u64>, Vec<arrow_array::RecordBatch>), String> {
     if output::part_sweep_id(bytes).as_deref() != Some(id) {
         return Err(format!("{}: not a part of this sweep", path.display()));
     }
     output::read_parquet(path, bytes)
-        .and_then(|batches| output::held_trials(&batches, table))
+        .and_then(|batches| Ok((output::held_trials(&batches, table)?, batches)))
         .map_err(|e| format!("{e:#}"))
 }
 
@@ -75,18 +81,25 @@ pub fn drop_damaged(
     manifest: &mut Manifest,
     notes: &mut Vec<String>,
 ) -> anyhow::Result<usize> {
-    let mut damaged = Vec::new();
-    for (i, part) in manifest.parts.iter().enumerate() {
-        match check_part(out, id, part) {
-            Ok(()) => {}
-            Err(Bad::Damaged(why)) => damaged.push((i, why)),
+    // Every part judged before any is dropped.
+    let mut verdicts = Vec::with_capacity(manifest.parts.len());
+    for part in &manifest.parts {
+        verdicts.push(match check_part(out, id, part) {
+            Ok(()) => None,
+            Err(Bad::Damaged(why)) => Some(why),
             Err(Bad::Unreadable(why)) => {
                 anyhow::bail!("{why}; nothing was changed: try again once it reads")
             }
-        }
+        });
     }
-    for (i, why) in damaged.iter().rev() {
-        let part = manifest.parts.remove(*i);
+    let mut dropped = 0;
+    let parts = std::mem::take(&mut manifest.parts);
+    for (part, verdict) in parts.into_iter().zip(verdicts) {
+        let Some(why) = verdict else {
+            manifest.parts.push(part);
+            continue;
+        };
+        dropped += 1;
         notes.push(format!(
             "{why}; its {} run again",
             plural(part.trial_ids.len(), "trial")
@@ -99,10 +112,7 @@ pub fn drop_damaged(
             }
         }
     }
-    // In the order listed.
-    let first = notes.len() - damaged.len();
-    notes[first..].reverse();
-    Ok(damaged.len())
+    Ok(dropped)
 }
 
 /// What to do with a part no manifest lists.
@@ -147,17 +157,16 @@ fn judge(
             Ok(b) => b,
             Err(Bad::Damaged(why) | Bad::Unreadable(why)) => return Verdict::Leave(why),
         };
-        match held(path, table, &bytes, id) {
-            Ok(held) => ids.push(held),
+        let (held, rows) = match held(path, table, &bytes, id) {
+            Ok(held) => held,
             Err(why) => return Verdict::Leave(why),
-        }
+        };
         if *table == TRIALS {
-            let values = output::read_parquet(path, &bytes)
-                .and_then(|batches| output::check_values(sweep, &batches));
-            if let Err(e) = values {
+            if let Err(e) = output::check_values(sweep, &rows) {
                 return Verdict::Leave(format!("{e:#}, so it is not this sweep's"));
             }
         }
+        ids.push(held);
         sums.push(FileSum::of(&bytes));
     }
     if ids[0] != ids[1] {

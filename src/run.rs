@@ -121,7 +121,7 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
     let claimed = dir_lock.and_then(|_held| {
         // A claim that fails in a directory it created (a full disk, say)
         // leaves nothing behind, unless another writer came meanwhile.
-        claim_in(out, sweep, opts, &lock).inspect_err(|_| {
+        claim_in(out, sweep, opts).inspect_err(|_| {
             if created && holds_only_claims(out) {
                 let _ = std::fs::remove_dir_all(out);
             }
@@ -152,7 +152,7 @@ fn holds_only_claims(out: &Path) -> bool {
     })
 }
 
-fn claim_in(out: &Path, sweep: &Sweep, opts: &RunOptions, lock: &str) -> anyhow::Result<Claim> {
+fn claim_in(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Claim> {
     let input = |e: anyhow::Error| -> anyhow::Error { InputError::new(format!("{e:#}")).into() };
     let refuse = |message: String| -> anyhow::Error { InputError::new(message).into() };
     // Both locks (the directory's is the caller's) before anything is
@@ -161,7 +161,6 @@ fn claim_in(out: &Path, sweep: &Sweep, opts: &RunOptions, lock: &str) -> anyhow:
         Some(s) => format!("shard {}/{}", s.k, s.n),
         None => "the run".into(),
     };
-    debug_assert_eq!(Manifest::lock_path(out, opts.shard), out.join(lock));
     let held = Lock::take(&Manifest::lock_path(out, opts.shard), &what).map_err(|e| {
         if e.downcast_ref::<InputError>().is_some() {
             e

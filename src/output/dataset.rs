@@ -180,7 +180,8 @@ impl Dataset {
     pub fn read(&self, table: &str) -> anyhow::Result<Vec<RecordBatch>> {
         let mut batches: Vec<RecordBatch> = Vec::new();
         let id = self.sweep.id();
-        let mut cells = Cells::new(&self.sweep);
+        // Only the trials table holds each trial's parameters.
+        let mut cells = (table == TRIALS).then(|| Cells::new(&self.sweep));
         for part in self.parts() {
             let path = self.dir.join(table).join(&part.file);
             let bytes = std::fs::read(&path)
@@ -208,7 +209,7 @@ impl Dataset {
                     TRIALS => super::schema::upgrade(batch)?,
                     _ => batch,
                 };
-                if table == TRIALS {
+                if let Some(cells) = cells.as_mut() {
                     cells.check(&batch).map_err(|e| {
                         refuse(format!(
                             "{}: {e}; the trial ran with other values than the directory's sweep.toml gives its cell (the sweep file was changed while a shard ran): its results cannot be pooled with the cell's others. Rerun that part's trials into another --out",

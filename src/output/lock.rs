@@ -8,11 +8,12 @@
 //! stale lock. Lock files stay in place: deleting one would let a second
 //! writer lock a new file while the first still holds the old one.
 
+use super::parent;
 use crate::sweep::InputError;
 use anyhow::Context;
 use std::fs::{File, OpenOptions, TryLockError};
 use std::io::{Read, Seek, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -173,9 +174,7 @@ impl Lock {
         let signed = sign(&mut file).is_ok();
         Ok(Lock { file, signed })
     }
-}
 
-impl Lock {
     /// A reader's hold on the directory `dir`: shared with other readers,
     /// and waited for while a writer replaces what readers read (a merge,
     /// a `--force`, a claim). A directory without the lock file, or one this
@@ -278,11 +277,6 @@ fn seconds(d: Duration) -> String {
         s if s < 7200.0 => format!("{:.0} min", s / 60.0),
         s => format!("{:.1} h", s / 3600.0),
     }
-}
-
-fn parent(path: &Path) -> PathBuf {
-    path.parent()
-        .map_or_else(|| PathBuf::from("."), Path::to_path_buf)
 }
 
 /// Whether a file name in a results directory is one of hfsweep's lock files.

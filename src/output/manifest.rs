@@ -253,13 +253,6 @@ fn sealed(bytes: &[u8]) -> bool {
     }
 }
 
-fn parent(path: &Path) -> PathBuf {
-    match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    }
-}
-
 /// Just a manifest's format, read before the rest.
 #[derive(Deserialize)]
 struct Format {
@@ -319,7 +312,7 @@ impl Manifest {
             InputError::new(format!(
                 "{}: {why}; the manifest is damaged: run `hfsweep repair {}` to rebuild it from the parts that verify (or resume that shard's run, which does the same)",
                 path.display(),
-                parent(path).display()
+                super::parent(path).display()
             ))
             .into()
         })
@@ -455,36 +448,31 @@ impl Manifest {
     /// The name of the next part: after every part listed, so that no
     /// listed part is ever overwritten.
     pub fn next_part_file(&self) -> String {
-        let next = self
-            .parts
+        Manifest::part_file(self.shard, self.next_index())
+    }
+
+    /// The index after every part listed.
+    fn next_index(&self) -> usize {
+        self.parts
             .iter()
             .map(|p| p.index().map_or(self.parts.len(), |i| i + 1))
             .max()
             .unwrap_or(0)
-            .max(self.parts.len());
-        Manifest::part_file(self.shard, next)
+            .max(self.parts.len())
     }
 
     /// The next part's name that no file in `out`'s tables has: a file
     /// left there that hfsweep did not write is never overwritten.
     pub fn next_free_part_file(&self, out: &Path) -> String {
-        let mut file = self.next_part_file();
         let taken = |f: &str| {
             [super::TRIALS, super::CURVES]
                 .iter()
                 .any(|t| out.join(t).join(f).exists())
         };
-        let mut index = Part {
-            file: file.clone(),
-            ..Part::default()
-        }
-        .index()
-        .unwrap_or(0);
-        while taken(&file) {
-            index += 1;
-            file = Manifest::part_file(self.shard, index);
-        }
-        file
+        (self.next_index()..)
+            .map(|i| Manifest::part_file(self.shard, i))
+            .find(|f| !taken(f))
+            .expect("a free index")
     }
 
     /// Whether a file name in a table directory is one this shard writes:

@@ -76,6 +76,15 @@ pub fn temporary_name(name: &str) -> String {
     format!(".{name}.{writer:016x}-{n}.tmp")
 }
 
+/// The directory a file of a results directory is in, for messages (`.` for
+/// a bare name).
+pub(crate) fn parent(path: &Path) -> std::path::PathBuf {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    }
+}
+
 /// The longest temporary name of `name`, for the checks of path lengths.
 pub fn longest_temporary(name: &str) -> String {
     format!(".{name}.{:016x}-{}.tmp", u64::MAX, u64::MAX)
