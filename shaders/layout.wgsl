@@ -20,6 +20,8 @@ struct Config {
     // The lazy kernel's K (steps a feature is followed) and ring slots.
     follow: u32,
     slots: u32,
+    // Floats of each trial's share of `rule_state` (rules.wgsl).
+    rule_stride: u32,
     resolution: array<u32, 64>,
     base: array<u32, 64>,
 }
@@ -59,14 +61,9 @@ struct TrialParams {
     perception_threshold: f32,
     feedback_delay: u32,
     delay_jitter: u32,
-    // TRAINERS.md §B: MODEL_REWARD, MODEL_COACH or MODEL_TAMER, and their constants.
-    feedback_model: u32,
-    coach_lambda: f32,
-    coach_step: f32,
-    tamer_lo: u32,
-    tamer_hi: u32,
-    tamer_scale: f32,
-    tamer_rate: f32,
+    // TRAINERS.md §B: the trial's rule (RULE_*) and its constants, as the rule packs them.
+    rule: u32,
+    rule_params: array<f32, 4>,
 }
 
 struct TrialState {

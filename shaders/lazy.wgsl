@@ -1,9 +1,10 @@
 // The lazy step kernel: one workgroup per trial, MODEL.md §4 as
 // src/backend/lazy.rs applies it. A feature keeps its weights and actor traces
 // as of the step τ it was last active; while idle its weights grow by
-// α·e(τ)·A(τ, t), where the ring holds A_c, A_λ and COACH's A_h for the
-// last K values of τ, and it is brought up to date when next touched. About
-// 4·m records are touched per step instead of every feature's six vectors.
+// α·e(τ)·A(τ, t), where the ring holds A_c, A_λ and the rule's A_h for the
+// last K values of τ, and it is brought up to date when next touched; its
+// rule's slot (rules.wgsl) is kept beside it, as of τ. About 4·m records are
+// touched per step instead of every feature's six vectors.
 
 // One feature, byte for byte as lazy::Record.
 struct Record {
@@ -14,8 +15,6 @@ struct Record {
     e_sigma: f32,
     // τ + 1, or 0 for no live trace (zeroed memory is the state before step 0).
     since: u32,
-    // COACH's (z_μ, z_σ) at τ, TAMER's (u, 0), zeros for `reward`.
-    human: vec2<f32>,
 }
 
 // One ring slot, byte for byte as lazy::Slot: s_τ, A_c, A_λ, A_h.
@@ -38,10 +37,10 @@ struct Slot {
 @group(0) @binding(5) var<storage, read_write> bins: array<f32>;
 // Per trial and ring slot τ & (slots − 1): s_τ and the sums since τ.
 @group(0) @binding(6) var<storage, read_write> ring: array<Slot>;
-// Per trial, (c^j, λ_w^j, λ_c^j, 0) for j in 0..=K.
+// Per trial, (c^j, λ_w^j, λ_r^j, 0) for j in 0..=K, λ_r its rule's decay.
 @group(0) @binding(7) var<storage, read> powers: array<vec4<f32>>;
-// Per trial, TAMER's window (window.wgsl).
-@group(0) @binding(8) var<storage, read_write> window: array<Seen>;
+// Per trial, its rule's own state (rules.wgsl).
+@group(0) @binding(8) var<storage, read_write> rule_state: array<f32>;
 // The batch's dispatch record, bound whole: [0] trials found behind where
 // the last dispatch should have left them (cut short), [1] workgroups done.
 @group(0) @binding(9) var<storage, read_write> progress: array<atomic<u32>, 2>;
@@ -70,35 +69,16 @@ fn sums(trial: u32, since: u32) -> vec3<f32> {
     return slot_sums(ring[ring_index(trial, since - 1u)]);
 }
 
-// (w_μ, w_σ, v) with the sums a = (A_c, A_λ, A_h) folded in (lazy::Record::weights).
-fn weights(p: TrialParams, r: Record, a: vec3<f32>) -> vec3<f32> {
+// (w_μ, w_σ, v) with the sums a = (A_c, A_λ, A_h) and the rule's slot
+// folded in (lazy::Record::weights).
+fn weights(p: TrialParams, r: Record, a: vec3<f32>, slot: vec2<f32>) -> vec3<f32> {
     var w = vec3<f32>(
         r.w_mu + p.alpha_mu * r.e_mu * a.y,
         r.w_sigma + p.alpha_sigma * r.e_sigma * a.y,
         r.v + p.alpha_v * a.x,
     );
-    if (p.feedback_model == MODEL_COACH) {
-        w.x += p.coach_step * r.human.x * a.z;
-        w.y += p.coach_step * r.human.y * a.z;
-    }
+    rule_fold(p, slot, a.z, &w);
     return w;
-}
-
-// The feedback model's values once a feature's traces are settled:
-// COACH's dropped with the actor's, TAMER's u kept.
-fn settled_human(p: TrialParams, r: Record) -> vec2<f32> {
-    if (p.feedback_model == MODEL_COACH) {
-        return vec2<f32>(0.0);
-    }
-    return r.human;
-}
-
-fn tamer_u(trial: u32, i: u32) -> f32 {
-    return records[record_index(trial, i)].human.x;
-}
-
-fn tamer_set_u(trial: u32, i: u32, u: f32) {
-    records[record_index(trial, i)].human.x = u;
 }
 
 fn store(index: u32, r: Record) {
@@ -115,13 +95,11 @@ fn catch_up(p: TrialParams, trial: u32, i: u32, t: u32) {
     if (r.since == 0u) {
         return;
     }
-    let w = weights(p, r, sums(trial, r.since));
+    let slot = rule_slot(p, trial, i);
+    let w = weights(p, r, sums(trial, r.since), slot);
     let decay = powers[trial * (config.follow + 1u) + t - r.since];
-    var human = r.human;
-    if (p.feedback_model == MODEL_COACH) {
-        human *= decay.z;
-    }
-    store(index, Record(w.x, w.y, w.z, r.e_mu * decay.y, r.e_sigma * decay.y, 0u, human));
+    set_rule_slot(p, trial, i, rule_idle(p, slot, decay.z));
+    store(index, Record(w.x, w.y, w.z, r.e_mu * decay.y, r.e_sigma * decay.y, 0u));
 }
 
 // The scalar part of step t, after s_t's features were caught up: the policy,
@@ -135,17 +113,21 @@ fn lazy_scalar_stage(trial: u32, t: u32) -> u32 {
     let m = config.active_count;
     let cur = trial * 2u * m;
     let next = cur + m;
-    // §4.1: the policy, V(s_t) and TAMER's uᵀx(s_t), sums in index order.
+    // §4.1: the policy, V(s_t) and what the rule reads of s_t, sums in index order.
     var mu = 0.0;
     var w_sigma_x = 0.0;
     var v_now = 0.0;
-    var u_x = 0.0;
+    var read = 0.0;
+    let reads = rule_reads(p.rule);
     for (var k = 0u; k < m; k++) {
-        let r = records[record_index(trial, active_set[cur + k])];
+        let i = active_set[cur + k];
+        let r = records[record_index(trial, i)];
         mu += r.w_mu;
         w_sigma_x += r.w_sigma;
         v_now += r.v;
-        u_x += r.human.x;
+        if (reads) {
+            read += rule_read(p, trial, i);
+        }
     }
     let sigma = agent_sigma(p, w_sigma_x);
     if (!(is_finite(mu) && is_finite(w_sigma_x) && is_finite(sigma))) {
@@ -153,7 +135,7 @@ fn lazy_scalar_stage(trial: u32, t: u32) -> u32 {
         return 1u;
     }
     // §4.2, §1, §5, §2, §3: act, move, feedback, and s_{t+1}.
-    let tr = transition(p, t, &st, mu, sigma, u_x);
+    let tr = transition(p, t, &st, mu, sigma, read);
     tiles_active(tr.s, next);
     // §4.3: the TD error, V(s_{t+1}) with the weights before this step's update.
     var v_next = 0.0;
@@ -166,10 +148,8 @@ fn lazy_scalar_stage(trial: u32, t: u32) -> u32 {
         state[trial].stopped = 1u;
         return 1u;
     }
-    wg_update = learn_update(p, delta, tr.action, mu, sigma, tr.feedback);
-    if (p.feedback_model == MODEL_TAMER) {
-        tamer_act(trial, t, tr.applied);
-    }
+    wg_update = learn_update(p, rule_step(p, tr.feedback), delta, tr.action, mu, sigma);
+    rule_act(p, trial, t, tr.applied);
     wg_s_next = tr.s;
     wg_feedback = tr.feedback;
     record_step(trial, t, &st, tr, sigma);
@@ -186,7 +166,7 @@ fn step_lazy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_in
     let next = cur + m;
     let p = params[trial];
     let pow_base = trial * (k_follow + 1u);
-    let coach = p.feedback_model == MODEL_COACH;
+    let traces = rule_traces(p.rule);
     // A trial still running starts where the last dispatch ended; one
     // behind it was cut short, which the host reports. One that stopped
     // earlier does nothing more: no catch-up, so its records do not depend
@@ -221,29 +201,31 @@ fn step_lazy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_in
         }
         storageBarrier();
         let u = workgroupUniformLoad(&wg_update);
-        // §4.4–6 where x = 1, whose critic trace is min(c·e_v + 1, 1) = 1.
+        // §4.4–6 where x = 1, whose critic trace is min(c·e_v + 1, 1) = 1,
+        // and the rule's slot.
         for (var k = lid; k < m; k += WORKGROUP) {
-            let index = record_index(trial, active_set[cur + k]);
+            let i = active_set[cur + k];
+            let index = record_index(trial, i);
             var r = records[index];
             r.v = weight(r.v, u.step_v, 1.0);
             r.e_mu = actor_trace(p.lambda_w, r.e_mu, u.deviation, 1.0);
-            r.w_mu = weight(r.w_mu, u.step_mu, r.e_mu);
+            var w: vec2<f32>;
+            w.x = weight(r.w_mu, u.step_mu, r.e_mu);
             r.e_sigma = actor_trace(p.lambda_w, r.e_sigma, u.spread, 1.0);
-            r.w_sigma = weight(r.w_sigma, u.step_sigma, r.e_sigma);
-            // TRAINERS.md §B: COACH's traces and its step along them.
-            if (coach) {
-                r.human.x = actor_trace(p.coach_lambda, r.human.x, u.deviation, 1.0);
-                r.w_mu = weight(r.w_mu, u.step_coach, r.human.x);
-                r.human.y = actor_trace(p.coach_lambda, r.human.y, u.spread, 1.0);
-                r.w_sigma = weight(r.w_sigma, u.step_coach, r.human.y);
-            }
+            w.y = weight(r.w_sigma, u.step_sigma, r.e_sigma);
+            var slot = rule_slot(p, trial, i);
+            rule_learn(p, &slot, &w, u, 1.0);
+            set_rule_slot(p, trial, i, slot);
+            r.w_mu = w.x;
+            r.w_sigma = w.y;
             r.since = t + 1u;
             store(index, r);
         }
-        // ... and where x = 0, into the sums of the last K steps.
+        // ... and where x = 0, into the sums of the last K steps (A_h for a
+        // rule with traces).
         let lo = select(0u, t - k_follow, t >= k_follow);
         let feedback = workgroupUniformLoad(&wg_feedback);
-        let h = select(0.0, feedback, coach);
+        let h = select(0.0, feedback, traces);
         for (var tau = lo + lid; tau < t; tau += WORKGROUP) {
             let j = ring_index(trial, tau);
             let pw = powers[pow_base + t - tau];
@@ -259,26 +241,24 @@ fn step_lazy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_in
             let tau = t - k_follow;
             let slot = ring[ring_index(trial, tau)];
             for (var k = lid; k < m; k += WORKGROUP) {
-                let index = record_index(trial, tile_feature(slot.s, k));
+                let i = tile_feature(slot.s, k);
+                let index = record_index(trial, i);
                 let r = records[index];
                 if (r.since == tau + 1u) {
-                    let w = weights(p, r, slot_sums(slot));
-                    store(index, Record(w.x, w.y, w.z, 0.0, 0.0, 0u, settled_human(p, r)));
+                    let own = rule_slot(p, trial, i);
+                    let w = weights(p, r, slot_sums(slot), own);
+                    set_rule_slot(p, trial, i, rule_settle(p, own));
+                    store(index, Record(w.x, w.y, w.z, 0.0, 0.0, 0u));
                 }
             }
         }
         storageBarrier();
-        // TAMER's model of the human, credited with what arrived.
-        let tamer = p.feedback_model == MODEL_TAMER;
-        if (tamer && feedback != 0.0) {
-            tamer_credit(p, trial, t, feedback, lid);
-        }
+        // Whatever the rule does after the step.
+        let s_next = workgroupUniformLoad(&wg_s_next);
+        rule_after(p, trial, t, feedback, s_next, lid);
         // Slot t + 1 now holds s_{t+1} (its old step was settled), and s_t ← s_{t+1}.
         if (lid == 0u) {
-            ring[ring_index(trial, t + 1u)] = Slot(wg_s_next, 0.0, 0.0, 0.0, 0.0);
-            if (tamer) {
-                tamer_observe(trial, t, wg_s_next);
-            }
+            ring[ring_index(trial, t + 1u)] = Slot(s_next, 0.0, 0.0, 0.0, 0.0);
         }
         for (var k = lid; k < m; k += WORKGROUP) {
             active_set[cur + k] = active_set[next + k];

@@ -1,6 +1,5 @@
 // MODEL.md §4.3–6: the TD error and the per-feature updates of the traces
-// and weights, with TRAINERS.md §B's COACH step and TAMER's estimate;
-// mirrors src/model/learn.rs. Both kernels call these: the dense
+// and weights, which the rules' own updates use too; mirrors src/model/learn.rs. Both kernels call these: the dense
 // one for every feature, the lazy one for the features of s_t.
 
 // §4.3: δ = r + γ·vᵀx(s_{t+1}) − vᵀx(s_t), with r = r_{t+1} + what the feedback adds.
@@ -16,11 +15,11 @@ struct Update {
     step_sigma: f32,
     deviation: f32,
     spread: f32,
-    step_coach: f32,
+    step_rule: f32,
 }
 
-// `feedback` is h_{t+1}, the feedback received after the step.
-fn learn_update(p: TrialParams, delta: f32, action: f32, mu: f32, sigma: f32, feedback: f32) -> Update {
+// `step_rule` is the rule's step at this step (`rule_step`).
+fn learn_update(p: TrialParams, step_rule: f32, delta: f32, action: f32, mu: f32, sigma: f32) -> Update {
     let deviation = action - mu;
     return Update(
         delta,
@@ -29,7 +28,7 @@ fn learn_update(p: TrialParams, delta: f32, action: f32, mu: f32, sigma: f32, fe
         p.alpha_sigma * delta,
         deviation,
         deviation * deviation - sigma * sigma,
-        p.coach_step * feedback,
+        step_rule,
     );
 }
 
@@ -38,22 +37,12 @@ fn critic_trace(critic_decay: f32, e_v: f32, x: f32) -> f32 {
     return min(critic_decay * e_v + x, 1.0);
 }
 
-// §4.5–6: e ← λ_w·e + g·x; with λ_c, COACH's z.
+// §4.5–6: e ← λ_w·e + g·x (a rule's traces decay by their own λ).
 fn actor_trace(lambda_w: f32, e: f32, gradient: f32, x: f32) -> f32 {
     return lambda_w * e + gradient * x;
 }
 
-// §4.4–6: w ← w + α·δ·e, step = α·δ; COACH's w ← w + α_c·β·h·z.
+// §4.4–6: w ← w + α·δ·e, step = α·δ (or a rule's step).
 fn weight(w: f32, step: f32, e: f32) -> f32 {
     return w + step * e;
-}
-
-// TRAINERS.md §B `tamer`: Ĥ(s, a) = (uᵀx(s))·â.
-fn tamer_estimate(u_x: f32, applied: f32) -> f32 {
-    return u_x * applied;
-}
-
-// α_T·c·(β·h − Ĥ(s_k, a_k))·â_k.
-fn tamer_step(p: TrialParams, h: f32, estimate: f32, applied: f32) -> f32 {
-    return p.tamer_rate * (p.tamer_scale * h - estimate) * applied;
 }

@@ -8,8 +8,10 @@
 @group(0) @binding(2) var<storage, read_write> active_set: array<u32>;
 @group(0) @binding(3) var<storage, read> input: array<u32>;
 @group(0) @binding(4) var<storage, read_write> output: array<u32>;
+// The rules' own states (rules.wgsl), for probe_after.
+@group(0) @binding(5) var<storage, read_write> rule_state: array<f32>;
 // Named by the shared stages (transition.wgsl); no probe uses it.
-@group(0) @binding(5) var<storage, read_write> bins: array<f32>;
+@group(0) @binding(6) var<storage, read_write> bins: array<f32>;
 
 fn real(i: u32) -> f32 {
     return bitcast<f32>(input[i]);
@@ -138,30 +140,24 @@ fn probe_agent(@builtin(global_invocation_id) id: vec3<u32>) {
     put(2u * i + 1u, agent_action(p, real(a + 2u), sigma, input[a + 1u]));
 }
 
-// §4.3–6 and TRAINERS.md §B: in = trial, r_mdp, H, V(s'), V(s), a, μ, σ, x,
-// e_v, e, w, h, â (14 words); out = δ, then e_v, v, e_μ, w_μ, e_σ, w_σ of
-// one feature after the step, each trace from e and each weight from w, then
-// COACH's z_μ, w_μ, z_σ, w_σ from the same e and w, and TAMER's Ĥ (with
-// uᵀx = V(s')) and step (13 words).
+// §4.3–6: in = trial, r_mdp, H, V(s'), V(s), a, μ, σ, x, e_v, e, w (12
+// words); out = δ, then e_v, v, e_μ, w_μ, e_σ, w_σ of one feature after the
+// step, each trace from e and each weight from w (7 words).
 @compute @workgroup_size(64)
 fn probe_learn(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
     if (i >= config.trials) {
         return;
     }
-    let a = 14u * i;
+    let a = 12u * i;
     let p = params[input[a]];
-    let h = real(a + 12u);
     let delta = td_error(real(a + 1u), real(a + 2u), p.gamma, real(a + 3u), real(a + 4u));
-    let u = learn_update(p, delta, real(a + 5u), real(a + 6u), real(a + 7u), h);
+    let u = learn_update(p, 0.0, delta, real(a + 5u), real(a + 6u), real(a + 7u));
     let x = real(a + 8u);
     let e_v = critic_trace(p.critic_decay, real(a + 9u), x);
     let e_mu = actor_trace(p.lambda_w, real(a + 10u), u.deviation, x);
     let e_sigma = actor_trace(p.lambda_w, real(a + 10u), u.spread, x);
-    let z_mu = actor_trace(p.coach_lambda, real(a + 10u), u.deviation, x);
-    let z_sigma = actor_trace(p.coach_lambda, real(a + 10u), u.spread, x);
-    let estimate = tamer_estimate(real(a + 3u), real(a + 13u));
-    let o = 13u * i;
+    let o = 7u * i;
     put(o, delta);
     put(o + 1u, e_v);
     put(o + 2u, weight(real(a + 11u), u.step_v, e_v));
@@ -169,42 +165,56 @@ fn probe_learn(@builtin(global_invocation_id) id: vec3<u32>) {
     put(o + 4u, weight(real(a + 11u), u.step_mu, e_mu));
     put(o + 5u, e_sigma);
     put(o + 6u, weight(real(a + 11u), u.step_sigma, e_sigma));
-    put(o + 7u, z_mu);
-    put(o + 8u, weight(real(a + 11u), u.step_coach, z_mu));
-    put(o + 9u, z_sigma);
-    put(o + 10u, weight(real(a + 11u), u.step_coach, z_sigma));
-    put(o + 11u, estimate);
-    put(o + 12u, tamer_step(p, h, estimate, real(a + 13u)));
 }
 
-// TRAINERS.md §B `tamer`: in = trial, t, h, the window (WINDOW slots of s_0,
-// s_1, â), u (one word per feature); out = u after h is credited.
-fn probe_tamer_base(c: u32) -> u32 {
-    return c * (3u + 3u * WINDOW + config.features);
-}
-
-fn tamer_seen(c: u32, k: u32) -> Seen {
-    let a = probe_tamer_base(c) + 3u + 3u * (k % WINDOW);
-    return Seen(real(a), real(a + 1u), real(a + 2u));
-}
-
-fn tamer_u(c: u32, i: u32) -> f32 {
-    return bitcast<f32>(output[c * config.features + i]);
-}
-
-fn tamer_set_u(c: u32, i: u32, u: f32) {
-    output[c * config.features + i] = bitcast<u32>(u);
-}
-
-// One workgroup per case, as the kernels credit.
+// TRAINERS.md §B, each trial's rule through the table's dispatch: in =
+// trial, then H, h, read, â, δ, a, μ, σ, x, slot (2), w (2), A_h, pow (15
+// words); out = shaping (2), step, the slot and w after `learn` (4), w after
+// `fold` (3, from (w, 0) and the slot), `idle` and `settle` of the slot (4):
+// 14 words.
 @compute @workgroup_size(64)
-fn probe_tamer(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
-    let i = wid.x;
-    let a = probe_tamer_base(i);
-    let u = a + 3u + 3u * WINDOW;
-    for (var f = lid; f < config.features; f += 64u) {
-        output[i * config.features + f] = input[u + f];
+fn probe_rule(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (i >= config.trials) {
+        return;
+    }
+    let a = 16u * i;
+    let p = params[input[a]];
+    let feedback = real(a + 2u);
+    let shaping = rule_shaping(p, real(a + 1u), feedback, real(a + 3u), real(a + 4u));
+    let step = rule_step(p, feedback);
+    let u = learn_update(p, step, real(a + 5u), real(a + 6u), real(a + 7u), real(a + 8u));
+    let given = vec2<f32>(real(a + 10u), real(a + 11u));
+    var slot = given;
+    var w = vec2<f32>(real(a + 12u), real(a + 13u));
+    rule_learn(p, &slot, &w, u, real(a + 9u));
+    var folded = vec3<f32>(real(a + 12u), real(a + 13u), 0.0);
+    rule_fold(p, given, real(a + 14u), &folded);
+    let idle = rule_idle(p, given, real(a + 15u));
+    let settled = rule_settle(p, given);
+    let o = 14u * i;
+    let out = array<f32, 14>(
+        shaping.x, shaping.y, step, slot.x, slot.y, w.x, w.y,
+        folded.x, folded.y, folded.z, idle.x, idle.y, settled.x, settled.y,
+    );
+    for (var k = 0u; k < 14u; k++) {
+        put(o + k, out[k]);
+    }
+}
+
+// TRAINERS.md §B, a rule's `act` and `after` on a trial's own state: in =
+// trial, t, h, â, s_{t+1} (6 words); `rule_state` holds each case's own
+// state, `config.rule_stride` floats, and the probe reads it back. One
+// workgroup per case, as the kernels step a trial.
+@compute @workgroup_size(WORKGROUP)
+fn probe_after(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    let c = wid.x;
+    let a = 6u * c;
+    let p = params[input[a]];
+    let t = input[a + 1u];
+    if (lid == 0u) {
+        rule_act(p, c, t, real(a + 3u));
     }
     storageBarrier();
-    tamer_credit(params[input[a]], i, input[a + 1u], real(a + 2u), lid);
+    rule_after(p, c, t, real(a + 2u), vec2<f32>(real(a + 4u), real(a + 5u)), lid);
 }

@@ -17,9 +17,13 @@ struct Transition {
     s: vec2<f32>,
 }
 
+// What the scalar stage leaves for the whole workgroup: h_{t+1} and s_{t+1}.
+var<workgroup> wg_feedback: f32;
+var<workgroup> wg_s_next: vec2<f32>;
+
 // The feedback on its way moves in `st`; the caller keeps it only if the
-// step is finite. `u_x` is TAMER's uᵀx(s_t).
-fn transition(p: TrialParams, t: u32, st: ptr<function, TrialState>, mu: f32, sigma: f32, u_x: f32) -> Transition {
+// step is finite. `read` is what the rule reads of s_t (`rule_read`).
+fn transition(p: TrialParams, t: u32, st: ptr<function, TrialState>, mu: f32, sigma: f32, read: f32) -> Transition {
     var tr: Transition;
     // §4.2: act; §1: the arm moves and the MDP rewards.
     tr.action = agent_action(p, mu, sigma, t);
@@ -27,19 +31,14 @@ fn transition(p: TrialParams, t: u32, st: ptr<function, TrialState>, mu: f32, si
     let target_next = task_target(p, t + 1u);
     tr.error = abs(tr.theta - target_next);
     tr.mdp_reward = task_reward(p, tr.error);
-    // §5: the human's feedback, on its way (TRAINERS.md §A), and what it
-    // adds to the reward (§B): smeared, or the model of the human's.
+    // §5: the human's feedback, on its way (TRAINERS.md §A), and what the
+    // rule adds to the reward (§B).
     tr.given = trainer_feedback(p, t, (*st).theta, tr.theta, target_next);
     tr.feedback = trainer_receive(p, st, t, tr.given);
     tr.applied = agent_applied(p, tr.action);
-    tr.human = 0.0;
-    tr.shaping = 0.0;
-    if (p.feedback_model == MODEL_REWARD) {
-        tr.human = trainer_smear(p, (*st).human, tr.feedback);
-        tr.shaping = tr.human;
-    } else if (p.feedback_model == MODEL_TAMER) {
-        tr.shaping = tamer_estimate(u_x, tr.applied);
-    }
+    let shaping = rule_shaping(p, (*st).human, tr.feedback, read, tr.applied);
+    tr.human = shaping.x;
+    tr.shaping = shaping.y;
     // §2, §3: s_{t+1}.
     var smoothed = (*st).smoothed;
     emg_advance(p, &smoothed, emg_posture(p, t + 1u), t + 1u, PURPOSE_EMG);

@@ -22,7 +22,7 @@
 use crate::backend::cpu::Cpu;
 use crate::backend::cpu_ref::CpuRef;
 use crate::backend::dense::{dot, State};
-use crate::backend::gpu::layout::{vectors, VECTORS};
+use crate::backend::gpu::layout::{vectors, E_MU, E_SIGMA, E_V, V, VECTORS, W_MU, W_SIGMA};
 use crate::backend::gpu::{Batch, Gpu, Initial};
 use crate::backend::lazy::Lazy;
 use crate::backend::trial::step_all;
@@ -93,32 +93,27 @@ fn header(columns: &[&str]) -> String {
 }
 
 /// Largest differences between a copy and the reference state: θ, μ, σ, H,
-/// and the weights (w_μ, w_σ, v and TAMER's u, back to back in `weights`).
-fn differences(
-    model: &Model,
-    cpu: &State,
-    weights: &[f32],
-    gpu_theta: f32,
-    gpu_human: f32,
-) -> [f32; 5] {
+/// and the weights (w_μ, w_σ, v back to back in `weights`, and the rule's
+/// weights, `Rule::WEIGHTS`, in `rule`).
+fn differences(model: &Model, cpu: &State, copy: &Snapshot) -> [f32; 5] {
     let n = model.layout.features;
-    let g = |k: usize| &weights[k * n..(k + 1) * n];
-    let weights = [&cpu.w_mu, &cpu.w_sigma, &cpu.v, &cpu.u]
+    let g = |k: usize| &copy.vectors[k * n..(k + 1) * n];
+    let weights = [&cpu.w_mu, &cpu.w_sigma, &cpu.v]
         .iter()
         .enumerate()
-        .filter(|(_, c)| !c.is_empty())
         .map(|(k, c)| largest(g(k), c))
-        .fold(0.0f32, f32::max);
+        .fold(0.0f32, f32::max)
+        .max(largest(&copy.rule, &model.agent.rule.own_weights(&cpu.own)));
     let mu = scaled(dot(g(0), &cpu.active), dot(&cpu.w_mu, &cpu.active));
     let sigma = scaled(
         model.agent.sigma(dot(g(1), &cpu.active)),
         model.agent.sigma(dot(&cpu.w_sigma, &cpu.active)),
     );
     [
-        scaled(gpu_theta, cpu.theta),
+        scaled(copy.theta, cpu.theta),
         mu,
         sigma,
-        scaled(gpu_human, cpu.human),
+        scaled(copy.human, cpu.human),
         weights,
     ]
 }
@@ -165,6 +160,7 @@ pub fn one_step(
         gpu.advance(&mut batch, t + 1, &|_| ())?;
         let back = gpu.read_back(&batch)?;
         let vecs = gpu.read_vectors(&batch)?;
+        let own = gpu.read_own(&batch, |k| states[k].own.len())?;
         let mut worst = [0.0f32; 6];
         let n = models[0].layout.features;
         step_all(&models, &mut states, &mut alive, t, t + 1)?;
@@ -177,16 +173,21 @@ pub fn one_step(
         {
             let g = &vecs[i * VECTORS * n..(i + 1) * VECTORS * n];
             let v = |k: usize| &g[k * n..(k + 1) * n];
-            // w_μ, w_σ, v and u.
-            let weights = [v(0), v(1), v(2), v(9)].concat();
-            let d = differences(m, s, &weights, back.states[i].theta, back.states[i].human);
-            // e_μ, e_σ, e_v and COACH's z_μ, z_σ.
+            let copy = Snapshot {
+                theta: back.states[i].theta,
+                human: back.states[i].human,
+                vectors: [v(W_MU), v(W_SIGMA), v(V)].concat(),
+                rule: m.agent.rule.own_weights(&own[i]),
+                active: Vec::new(),
+            };
+            let d = differences(m, s, &copy);
+            // e_μ, e_σ, e_v and the rule's whole own state.
             let traces = vectors(s)
                 .iter()
                 .enumerate()
-                .filter(|&(k, c)| [3, 4, 5, 7, 8].contains(&k) && !c.is_empty())
+                .filter(|&(k, _)| [E_MU, E_SIGMA, E_V].contains(&k))
                 .map(|(k, c)| largest(v(k), c))
-                .fold(0.0f32, f32::max);
+                .fold(largest(&own[i], &s.own), f32::max);
             for (w, x) in worst.iter_mut().zip(d.iter().chain([&traces])) {
                 *w = w.max(*x);
             }
@@ -243,6 +244,7 @@ pub fn one_step_lazy(
         let back = gpu.read_back(&batch)?;
         let weights = gpu.read_lazy_weights(&batch, &models)?;
         let records = gpu.read_records(&batch)?;
+        let own = gpu.read_own(&batch, |k| states[k].own.len())?;
         step_all(&models, &mut states, &mut alive, t, t + 1)?;
         at = t + 1;
         let mut worst = [0.0f32; 4];
@@ -254,25 +256,19 @@ pub fn one_step_lazy(
             .filter(|(i, _)| alive[*i])
         {
             let n = m.layout.features;
-            let cpu_weights = s.weights(m).concat();
-            let gpu_weights = &weights[i * 4 * n..(i + 1) * 4 * n];
+            let rule = &m.agent.rule;
+            let cpu_weights = [s.weights(m).concat(), rule.own_weights(&s.own)].concat();
+            let gpu_weights = [&weights[i * 3 * n..(i + 1) * 3 * n], &rule.own_weights(&own[i])].concat();
             let gpu_records = &records[i * n..(i + 1) * n];
             let d = [
                 scaled(back.states[i].theta, s.theta),
                 scaled(back.states[i].human, s.human),
-                largest(gpu_weights, &cpu_weights),
+                largest(&gpu_weights, &cpu_weights),
                 gpu_records
                     .iter()
                     .zip(s.records())
-                    .flat_map(|(g, c)| {
-                        [
-                            scaled(g.e_mu, c.e_mu),
-                            scaled(g.e_sigma, c.e_sigma),
-                            scaled(g.human[0], c.human[0]),
-                            scaled(g.human[1], c.human[1]),
-                        ]
-                    })
-                    .fold(0.0, f32::max),
+                    .flat_map(|(g, c)| [scaled(g.e_mu, c.e_mu), scaled(g.e_sigma, c.e_sigma)])
+                    .fold(largest(&own[i], &s.own), f32::max),
             ];
             other_tau += gpu_records
                 .iter()
@@ -300,8 +296,10 @@ pub fn one_step_lazy(
 pub struct Snapshot {
     pub theta: f32,
     pub human: f32,
-    /// w_μ, w_σ, v and TAMER's u (zeros for the other models) back to back.
+    /// w_μ, w_σ and v back to back.
     pub vectors: Vec<f32>,
+    /// The weights in the rule's own state (`AnyRule::own_weights`).
+    pub rule: Vec<f32>,
     /// The active features of s_t.
     pub active: Vec<u32>,
 }
@@ -328,6 +326,10 @@ impl Copies for GpuCopies<'_> {
         let back = self.gpu.read_back(&self.batch)?;
         let weights = self.gpu.read_lazy_weights(&self.batch, self.models)?;
         let active = self.gpu.read_active(&self.batch)?;
+        let n = self.models[0].layout.features;
+        let own = self
+            .gpu
+            .read_own(&self.batch, |k| self.models[k].agent.rule.own_len(n))?;
         let trials = back.states.len();
         let (n3, m) = (weights.len() / trials, active.len() / trials);
         Ok(back
@@ -338,6 +340,7 @@ impl Copies for GpuCopies<'_> {
                 theta: s.theta,
                 human: s.human,
                 vectors: weights[i * n3..(i + 1) * n3].to_vec(),
+                rule: self.models[i].agent.rule.own_weights(&own[i]),
                 active: active[i * m..(i + 1) * m].to_vec(),
             })
             .collect())
@@ -368,6 +371,7 @@ impl Copies for LazyCopies<'_> {
                 theta: s.theta,
                 human: s.human,
                 vectors: s.weights(m).concat(),
+                rule: m.agent.rule.own_weights(&s.own),
                 active: s.active().to_vec(),
             })
             .collect())
@@ -454,7 +458,7 @@ impl<'m> Pair<'m> {
             if !self.alive[i] {
                 continue;
             }
-            let d = differences(model, s, &c.vectors, c.theta, c.human);
+            let d = differences(model, s, c);
             for (w, x) in worst.iter_mut().zip(d) {
                 *w = w.max(x);
             }

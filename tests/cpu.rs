@@ -133,24 +133,21 @@ fn the_check_passes_on_the_smoke_sweep() {
 }
 
 #[test]
-fn memory_per_trial_is_the_records_and_little_else() {
-    let s = paper();
-    let bytes = Cpu {
+fn memory_per_trial_is_the_records_and_the_rules_own() {
+    let cpu = Cpu {
         cutoff: DEFAULT_CUTOFF,
-    }
-    .bytes_per_trial(&s);
-    // 18 176 features × 32-byte records = 581 632 bytes.
-    assert!((581_632..600_000).contains(&bytes), "{bytes}");
-    // COACH's longer ring (K = 153) and TAMER's window stay within 600 KB too.
-    for model in ["coach", "tamer"] {
+    };
+    // 18 176 features × 24-byte records = 436 224 bytes: within 430 KiB for
+    // a reward-only sweep, which carries no rule state.
+    let bytes = cpu.bytes_per_trial(&paper());
+    assert!((436_224..=430 * 1024).contains(&bytes), "{bytes}");
+    // COACH adds two floats a feature (and a longer ring, K = 153), TAMER
+    // one and its window of 64 × 3 floats.
+    for (model, least, most) in [("coach", 581_632, 600_000), ("tamer", 509_696, 520_000)] {
         let text = format!(
             "name='m'\nseed=1\nsteps=10000\n[base]\nfeedback_model='{model}'\n[[group]]\nreplicates=1\n"
         );
-        let s = Sweep::parse(&text, "m").unwrap();
-        let bytes = Cpu {
-            cutoff: DEFAULT_CUTOFF,
-        }
-        .bytes_per_trial(&s);
-        assert!((581_632..600_000).contains(&bytes), "{model}: {bytes}");
+        let bytes = cpu.bytes_per_trial(&Sweep::parse(&text, "m").unwrap());
+        assert!((least..most).contains(&bytes), "{model}: {bytes}");
     }
 }

@@ -5,6 +5,7 @@
 
 use hfsweep::backend::gpu::probe::{Cases, Probe, Probed};
 use hfsweep::model::rng::{normal4, philox4x32_10, uniform, Purpose};
+use hfsweep::model::rules::{Rule, Visit};
 use hfsweep::model::Model;
 use hfsweep::sweep::Sweep;
 use rand::{Rng, SeedableRng};
@@ -278,26 +279,20 @@ fn the_learning_rule_matches_the_cpu() {
             real(0.0, 1.0),
             real(-2.0, 2.0),
             real(-3.0, 3.0),
-            [1f32, -1.0, 2.0, 0.0][i % 4].to_bits(),
-            real(-1.0, 1.0),
         ];
         input.extend(words);
     }
-    let Some(out) = probe("probe_learn", &models, &input, CASES, 13) else {
+    let Some(out) = probe("probe_learn", &models, &input, CASES, 7) else {
         return;
     };
-    for (i, (c, o)) in input.chunks(14).zip(out.output.chunks(13)).enumerate() {
+    for (i, (c, o)) in input.chunks(12).zip(out.output.chunks(7)).enumerate() {
         let a = &models[c[0] as usize].agent;
         let delta = learn::td_error(f(c[1]), f(c[2]), a.gamma, f(c[3]), f(c[4]));
-        let (h, applied) = (f(c[12]), f(c[13]));
-        let u = Update::new(a, delta, f(c[5]), f(c[6]), f(c[7]), h);
+        let u = Update::new(a, 0.0, delta, f(c[5]), f(c[6]), f(c[7]));
         let x = f(c[8]);
         let e_v = learn::critic_trace(a.critic_decay, f(c[9]), x);
         let e_mu = learn::actor_trace(a.lambda_w, f(c[10]), u.deviation, x);
         let e_sigma = learn::actor_trace(a.lambda_w, f(c[10]), u.spread, x);
-        let z_mu = learn::actor_trace(a.coach_lambda, f(c[10]), u.deviation, x);
-        let z_sigma = learn::actor_trace(a.coach_lambda, f(c[10]), u.spread, x);
-        let estimate = learn::tamer_estimate(f(c[3]), applied);
         let w = f(c[11]);
         let cpu = [
             delta,
@@ -307,12 +302,6 @@ fn the_learning_rule_matches_the_cpu() {
             learn::weight(w, u.step_mu, e_mu),
             e_sigma,
             learn::weight(w, u.step_sigma, e_sigma),
-            z_mu,
-            learn::weight(w, u.step_coach, z_mu),
-            z_sigma,
-            learn::weight(w, u.step_coach, z_sigma),
-            estimate,
-            learn::tamer_step(a, h, estimate, applied),
         ];
         // WGSL may fuse a multiply-add: a last-bit difference, no more.
         for (k, (&gpu, cpu)) in o.iter().zip(cpu).enumerate() {
@@ -321,58 +310,160 @@ fn the_learning_rule_matches_the_cpu() {
     }
 }
 
-#[test]
-fn tamers_credit_matches_the_cpu() {
-    use hfsweep::model::tamer::{self, Window, WINDOW};
+/// Trials of every rule side by side, with one tile layout.
+fn rule_models() -> Vec<Model> {
     let s = Sweep::parse(
-        "name = 't'\nseed = 1\nsteps = 100\n[base]\nfeedback_model = 'tamer'\n\
-         tile_resolutions = [3, 5]\ntilings = 4\n[[group]]\nname = 'g'\nreplicates = 2\n\
+        "name = 't'\nseed = 1\nsteps = 100\n[base]\ntile_resolutions = [3, 5]\ntilings = 4\n\
+         p_feedback = 0.5\n[[group]]\nname = 'g'\nreplicates = 2\nfeedback_model = ['reward', 'coach', 'tamer']\n\
+         [[group]]\nname = 'windows'\nfeedback_model = 'tamer'\nsmear = 0.5\n\
          tamer_window = [[0, 0], [3, 9], [7, 20], [0, 63]]\n",
         "t",
     )
     .unwrap();
-    let models: Vec<Model> = s.trials.iter().map(|t| s.model(t)).collect();
+    s.trials.iter().map(|t| s.model(t)).collect()
+}
+
+/// One case of `probe_rule` on the CPU: the input words after the trial's.
+struct RuleTwin<'a> {
+    model: &'a Model,
+    c: &'a [u32],
+}
+
+impl Visit for RuleTwin<'_> {
+    type Out = [f32; 14];
+
+    fn visit<R: Rule>(self, rule: &R) -> [f32; 14] {
+        use hfsweep::model::learn::Update;
+        let c = |k: usize| f(self.c[k]);
+        let feedback = c(1);
+        let shaping = rule.shaping(&self.model.trainer, c(0), feedback, c(2), c(3));
+        let step = rule.step(feedback);
+        let u = Update::new(&self.model.agent, step, c(4), c(5), c(6), c(7));
+        let given = [c(9), c(10)];
+        let (mut slot, mut w) = (given, [c(11), c(12)]);
+        rule.learn(&mut slot[..R::WIDTH], &mut w, &u, c(8));
+        let mut folded = [c(11), c(12), 0.0];
+        rule.fold(&given[..R::WIDTH], c(13), &mut folded);
+        let (mut idle, mut settled) = (given, given);
+        rule.idle(&mut idle[..R::WIDTH], c(14));
+        rule.settle(&mut settled[..R::WIDTH]);
+        [
+            shaping[0], shaping[1], step, slot[0], slot[1], w[0], w[1], folded[0], folded[1],
+            folded[2], idle[0], idle[1], settled[0], settled[1],
+        ]
+    }
+}
+
+#[test]
+fn every_rules_hooks_match_the_cpu() {
+    let models = rule_models();
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let mut input = Vec::new();
+    for i in 0..CASES {
+        input.push((i % models.len()) as u32);
+        let mut real = |lo: f32, hi: f32| rng.random_range(lo..hi).to_bits();
+        input.extend([
+            real(-2.0, 2.0),
+            [1f32, -1.0, 2.0, 0.0][i % 4].to_bits(),
+            real(-3.0, 3.0),
+            real(-1.0, 1.0),
+            real(-1.0, 1.0),
+            real(-5.0, 5.0),
+            real(-5.0, 5.0),
+            real(0.01, 1.0),
+            if i % 2 == 0 { 1f32.to_bits() } else { 0 },
+            real(-2.0, 2.0),
+            real(-2.0, 2.0),
+            real(-3.0, 3.0),
+            real(-3.0, 3.0),
+            real(-4.0, 4.0),
+            real(0.0, 1.0),
+        ]);
+    }
+    let Some(out) = probe("probe_rule", &models, &input, CASES, 14) else {
+        return;
+    };
+    for (i, (c, o)) in input.chunks(16).zip(out.output.chunks(14)).enumerate() {
+        let model = &models[c[0] as usize];
+        let cpu = model.agent.rule.visit(RuleTwin { model, c: &c[1..] });
+        for (k, (&gpu, cpu)) in o.iter().zip(cpu).enumerate() {
+            let what = format!("{} output {k}", model.agent.rule.name());
+            close(&what, i, f(gpu), cpu, 1e-6);
+        }
+    }
+}
+
+/// A rule's `act` and `after` on the CPU.
+struct AfterTwin<'a> {
+    model: &'a Model,
+    own: &'a mut [f32],
+    t: u32,
+    h: f32,
+    applied: f32,
+    s_next: [f32; 2],
+}
+
+impl Visit for AfterTwin<'_> {
+    type Out = ();
+
+    fn visit<R: Rule>(self, rule: &R) {
+        rule.act(&mut self.own[..R::HEAD], self.t, self.applied);
+        let mut room = vec![0u32; self.model.layout.active];
+        rule.after(self.model, self.own, self.t, self.h, self.s_next, &mut room);
+    }
+}
+
+#[test]
+fn every_rules_after_matches_the_cpu() {
+    let models = rule_models();
     let n = models[0].layout.features;
+    let stride = models.iter().map(|m| m.agent.rule.own_len(n)).max().unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(8);
     let cases = 256;
-    let mut input = Vec::new();
-    let mut cpu = Vec::new();
+    let (mut input, mut own, mut cpu) = (Vec::new(), Vec::new(), Vec::new());
     for i in 0..cases {
         let trial = i % models.len();
         let m = &models[trial];
-        // Steps before, inside and past the window's reach, feedback ±1 or ±2.
+        // Steps before, inside and past a window's reach, feedback ±1, ±2 or none.
         let t = [0u32, 2, 7, 20, 63, 64, 500][i % 7] + rng.random_range(0..3);
-        let h = [1f32, -1.0, 2.0, -2.0][i % 4];
-        let mut window = Window::new([rng.random(), rng.random()]);
-        for slot in window.seen.iter_mut() {
-            *slot = [rng.random(), rng.random(), rng.random_range(-1f32..1.0)];
-        }
-        let mut u: Vec<f32> = (0..n).map(|_| rng.random_range(-0.5f32..0.5)).collect();
-        input.extend([trial as u32, t, h.to_bits()]);
-        input.extend(window.seen.iter().flatten().map(|x| x.to_bits()));
-        input.extend(u.iter().map(|x| x.to_bits()));
-        let mut room = vec![0u32; m.layout.active];
-        tamer::credit(m, &window, t, h, &mut room, &mut u, |u| u);
-        cpu.push(u);
+        let h = [1f32, -1.0, 2.0, -2.0, 0.0][i % 5];
+        let applied = rng.random_range(-1f32..1.0);
+        let s_next = [rng.random(), rng.random()];
+        // A state as a run leaves it: s in [0, 1], â in [−1, 1], small weights.
+        let mut state: Vec<f32> = (0..m.agent.rule.own_len(n))
+            .map(|_| rng.random_range(-0.5f32..1.0))
+            .collect();
+        input.extend([trial as u32, t, h.to_bits(), applied.to_bits()]);
+        input.extend(s_next.map(f32::to_bits));
+        own.extend(state.iter().copied().chain(std::iter::repeat_n(0.0, stride - state.len())));
+        m.agent.rule.visit(AfterTwin {
+            model: m,
+            own: &mut state,
+            t,
+            h,
+            applied,
+            s_next,
+        });
+        cpu.push(state);
     }
-    assert_eq!(input.len(), cases * (3 + 3 * WINDOW + n));
     let Some(g) = common::gpu(None) else {
         return;
     };
     let probe = Probe::new(&g).unwrap();
     let out = probe
-        .run(
-            "probe_tamer",
+        .run_with_own(
+            "probe_after",
             &models,
             &input,
             Cases::PerWorkgroup(cases),
-            n,
+            0,
+            (&own, stride),
         )
         .unwrap();
-    for (i, (o, c)) in out.output.chunks(n).zip(&cpu).enumerate() {
+    for (i, (o, c)) in out.own.chunks(stride).zip(&cpu).enumerate() {
         for (&g, &c) in o.iter().zip(c) {
             // Up to 64 steps of fused multiply-adds.
-            close("u", i, f(g), c, 1e-5);
+            close("own state", i, g, c, 1e-5);
         }
     }
 }

@@ -4,6 +4,7 @@
 use super::lazy::{follow_of, ring_len, Lazy};
 use super::trial::{self, run_all};
 use super::{Backend, TrialOutcome};
+use crate::model::rules::AnyRule;
 use crate::sweep::{Sweep, Trial};
 
 /// The fast CPU backend: lazy updates, trials in parallel across all cores.
@@ -22,7 +23,7 @@ impl Backend for Cpu {
             .iter()
             .map(|c| {
                 let k = follow_of(&c.params, self.cutoff, sweep.steps);
-                Lazy::bytes(&c.layout(), ring_len(k))
+                Lazy::bytes(&c.layout(), ring_len(k), &AnyRule::new(&c.params, 1.0))
             })
             .max()
             .unwrap_or(0)

@@ -5,7 +5,7 @@
 use super::dense::State;
 use super::trial::{self, run_all};
 use super::{Backend, TrialOutcome};
-use crate::model::agent::FeedbackModel;
+use crate::model::rules::AnyRule;
 use crate::sweep::{Sweep, Trial};
 
 /// The reference backend: trials in parallel across all cores, each dense.
@@ -18,17 +18,14 @@ impl Backend for CpuRef {
 
     fn bytes_per_trial(&self, sweep: &Sweep) -> u64 {
         // Six weight and trace vectors and the dense x, in f32, and the
-        // feedback model's own: COACH's two traces or TAMER's u.
+        // rule's own state.
         sweep
             .cells
             .iter()
             .map(|c| {
-                let own = match FeedbackModel::named(c.params.feedback_model) {
-                    FeedbackModel::Reward => 0,
-                    FeedbackModel::Coach => 2,
-                    FeedbackModel::Tamer => 1,
-                };
-                (7 + own) * 4 * c.layout().features as u64
+                let features = c.layout().features;
+                let own = AnyRule::new(&c.params, 1.0).own_len(features);
+                (7 * features + own) as u64 * 4
             })
             .max()
             .unwrap_or(0)

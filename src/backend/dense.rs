@@ -1,15 +1,14 @@
 //! The dense method: MODEL.md §4's literal algorithm, every feature's six
-//! weight and trace values (and COACH's two traces) updated every step, in
+//! weight and trace values (and its rule's slot) updated every step, in
 //! f32, written to be read beside the paper's Algorithm 1. The CPU reference runs it; the GPU's
 //! dense kernel (shaders/step.wgsl) mirrors it.
 
 use super::trial::Stepper;
 use super::StepReport;
-use crate::model::agent::FeedbackModel;
 use crate::model::emg::CHANNELS;
 use crate::model::feedback::PENDING;
 use crate::model::learn::{self, Update};
-use crate::model::tamer::{self, Window};
+use crate::model::rules::{self, with_rule, Rule};
 use crate::model::{Model, Start};
 
 /// The dense state of one trial.
@@ -21,16 +20,12 @@ pub struct State {
     pub e_mu: Vec<f32>,
     pub e_sigma: Vec<f32>,
     pub e_v: Vec<f32>,
-    /// COACH's traces z_μ, z_σ, and TAMER's u: empty for the other models.
-    pub z_mu: Vec<f32>,
-    pub z_sigma: Vec<f32>,
-    pub u: Vec<f32>,
     /// x(s_t) as a dense 0/1 vector, and its active indices.
     pub x: Vec<f32>,
     pub active: Vec<u32>,
     active_next: Vec<u32>,
-    /// Room for the features of a step TAMER credits.
-    credited: Vec<u32>,
+    /// Room for the active features of one s, for the rule's `after`.
+    room: Vec<u32>,
     pub theta: f32,
     /// The EMG's moving averages m_c.
     pub smoothed: [f32; CHANNELS],
@@ -38,8 +33,8 @@ pub struct State {
     pub human: f32,
     /// The feedback on its way (TRAINERS.md §A).
     pub pending: [f32; PENDING],
-    /// TAMER's recent steps.
-    pub window: Window,
+    /// The rule's own state: its head, then a slot per feature (`rules`).
+    pub own: Vec<f32>,
 }
 
 impl State {
@@ -52,13 +47,6 @@ impl State {
             s,
             active,
         } = Start::new(model);
-        let own = |m: FeedbackModel| {
-            if model.agent.model == m {
-                vec![0.0; n]
-            } else {
-                Vec::new()
-            }
-        };
         let mut x = vec![0.0f32; n];
         for &i in &active {
             x[i as usize] = 1.0;
@@ -70,39 +58,42 @@ impl State {
             e_mu: vec![0.0; n],
             e_sigma: vec![0.0; n],
             e_v: vec![0.0; n],
-            z_mu: own(FeedbackModel::Coach),
-            z_sigma: own(FeedbackModel::Coach),
-            u: own(FeedbackModel::Tamer),
             x,
             active_next: active.clone(),
-            credited: active.clone(),
+            room: active.clone(),
             active,
             theta,
             smoothed,
             human: 0.0,
             pending: [0.0; PENDING],
-            window: Window::new(s),
+            own: model.agent.rule.start(n, s),
         }
     }
 
     /// Step `t` of Algorithm 1. `None` when the trial diverges (a non-finite μ,
     /// σ or δ); the state is then left as it was before the step.
     pub fn step(&mut self, model: &Model, t: u32) -> Option<StepReport> {
+        with_rule!(&model.agent.rule, r => self.step_as(model, t, r))
+    }
+
+    fn step_as<R: Rule>(&mut self, model: &Model, t: u32, rule: &R) -> Option<StepReport> {
         let agent = &model.agent;
-        // §4.1: the policy at s_t.
+        // §4.1: the policy at s_t, and what the rule reads of s_t.
         let mu = dot(&self.w_mu, &self.active);
         let w_sigma_x = dot(&self.w_sigma, &self.active);
         let sigma = agent.sigma(w_sigma_x);
         if !(mu.is_finite() && w_sigma_x.is_finite() && sigma.is_finite()) {
             return None;
         }
+        let mut read = 0.0f32;
+        if R::READS {
+            for &i in &self.active {
+                read += rules::slot::<R>(&self.own, i)[0];
+            }
+        }
         // §4.2, §1, §5, §2, §3: act, move, feedback, and s_{t+1}.
-        let u_x = if self.u.is_empty() {
-            0.0
-        } else {
-            dot(&self.u, &self.active)
-        };
         let tr = model.transition(
+            rule,
             t,
             self.theta,
             self.human,
@@ -110,7 +101,7 @@ impl State {
             &self.smoothed,
             mu,
             sigma,
-            u_x,
+            read,
         );
         model.layout.active_features(tr.s, &mut self.active_next);
 
@@ -121,8 +112,9 @@ impl State {
         if !delta.is_finite() {
             return None;
         }
-        // §4.4–6 on every feature, as written.
-        let u = Update::new(agent, delta, tr.action, mu, sigma, tr.feedback);
+        rule.act(&mut self.own[..R::HEAD], t, tr.applied);
+        // §4.4–6 on every feature, as written, and the rule's slot.
+        let u = Update::new(agent, rule.step(tr.feedback), delta, tr.action, mu, sigma);
         let n = self.x.len();
         let (x, e_v, v) = (&self.x[..n], &mut self.e_v[..n], &mut self.v[..n]);
         let (e_mu, w_mu) = (&mut self.e_mu[..n], &mut self.w_mu[..n]);
@@ -131,30 +123,15 @@ impl State {
             e_v[i] = learn::critic_trace(agent.critic_decay, e_v[i], x[i]);
             v[i] = learn::weight(v[i], u.step_v, e_v[i]);
             e_mu[i] = learn::actor_trace(agent.lambda_w, e_mu[i], u.deviation, x[i]);
-            w_mu[i] = learn::weight(w_mu[i], u.step_mu, e_mu[i]);
+            let mut w = [0.0f32; 2];
+            w[0] = learn::weight(w_mu[i], u.step_mu, e_mu[i]);
             e_sigma[i] = learn::actor_trace(agent.lambda_w, e_sigma[i], u.spread, x[i]);
-            w_sigma[i] = learn::weight(w_sigma[i], u.step_sigma, e_sigma[i]);
+            w[1] = learn::weight(w_sigma[i], u.step_sigma, e_sigma[i]);
+            rule.learn(rules::slot_mut::<R>(&mut self.own, i as u32), &mut w, &u, x[i]);
+            [w_mu[i], w_sigma[i]] = w;
         }
-        // TRAINERS.md §B: COACH's traces and its step along them, on every feature.
-        if agent.model == FeedbackModel::Coach {
-            let (z_mu, z_sigma) = (&mut self.z_mu[..n], &mut self.z_sigma[..n]);
-            let lambda = agent.coach_lambda;
-            for i in 0..n {
-                z_mu[i] = learn::actor_trace(lambda, z_mu[i], u.deviation, x[i]);
-                w_mu[i] = learn::weight(w_mu[i], u.step_coach, z_mu[i]);
-                z_sigma[i] = learn::actor_trace(lambda, z_sigma[i], u.spread, x[i]);
-                w_sigma[i] = learn::weight(w_sigma[i], u.step_coach, z_sigma[i]);
-            }
-        }
-        // ... and TAMER's model of the human, credited with what arrived.
-        if agent.model == FeedbackModel::Tamer {
-            self.window.act(t, tr.applied);
-            if tr.feedback != 0.0 {
-                let (w, room) = (&self.window, &mut self.credited);
-                tamer::credit(model, w, t, tr.feedback, room, &mut self.u, |u| u);
-            }
-            self.window.observe(t, tr.s);
-        }
+        // ... and whatever the rule does after the step.
+        rule.after(model, &mut self.own, t, tr.feedback, tr.s, &mut self.room);
 
         // s_t ← s_{t+1}.
         for &i in &self.active {
@@ -230,7 +207,7 @@ mod tests {
         let want_sigma = 0.01 / 2.0 * delta * g_sigma + 0.4 / 2.0 * h * g_sigma;
         let close =
             |x: f32, y: f32| assert!((x - y).abs() <= 1e-6 * y.abs().max(1.0), "{x} vs {y}");
-        let [w_mu, w_sigma, _, _] = lazy.weights(&model);
+        let [w_mu, w_sigma, _] = lazy.weights(&model);
         for i in 0..dense.x.len() {
             let (mu, sigma, z_mu, z_sigma) = if active.contains(&(i as u32)) {
                 (want_mu, want_sigma, g_mu, g_sigma)
@@ -239,8 +216,8 @@ mod tests {
             };
             close(dense.w_mu[i], mu);
             close(dense.w_sigma[i], sigma);
-            close(dense.z_mu[i], z_mu);
-            close(dense.z_sigma[i], z_sigma);
+            close(dense.own[2 * i], z_mu);
+            close(dense.own[2 * i + 1], z_sigma);
             close(w_mu[i], mu);
             close(w_sigma[i], sigma);
         }

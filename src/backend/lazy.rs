@@ -7,11 +7,11 @@
 //!   v(s)  = v(τ)  + α_v·A_c(τ, s),         A_c(τ, s) = Σ_{τ<u≤s} δ_u c^{u−τ},  c = λ_v·γ
 //!   w(s)  = w(τ)  + α·e(τ)·A_λ(τ, s),      A_λ likewise with λ_w,
 //!
-//! and it is brought up to date only when s_t next contains it. COACH's
-//! traces z_μ, z_σ (TRAINERS.md §B) are kept the same way, its weights moving
-//! by α_c·β·z(τ)·A_h(τ, s), A_h the sum of the feedback h_u λ_c^{u−τ}; TAMER's
-//! u has no traces and is written where it changes. The sums A
-//! are kept for the last K values of τ, K the least with max(c, λ_w, λ_c)^K ≤ the
+//! and it is brought up to date only when s_t next contains it. A rule with
+//! traces of its own (decay λ_r, `Rule::decay`) keeps them the same way, as
+//! of τ, and folds in A_h(τ, s), the sum of the feedback h_u λ_r^{u−τ}
+//! (`Rule::fold`); a rule's weights are written where they change. The sums A
+//! are kept for the last K values of τ, K the least with max(c, λ_w, λ_r)^K ≤ the
 //! cutoff; a feature idle for K steps is settled with its K-term sums and its
 //! traces dropped. What that drops is a tail below cutoff·|e|·Σ|δ_u| c^{u−τ−K}:
 //! with the default cutoff 1e-7 it is below f32's resolution of the weights.
@@ -24,13 +24,13 @@
 
 use super::trial::Stepper;
 use super::StepReport;
-use crate::model::agent::{Agent, FeedbackModel};
+use crate::model::agent::Agent;
 use crate::model::feedback::PENDING;
 use crate::model::learn::{self, Update};
 use crate::model::params::Params;
-use crate::model::tamer::{self, Window, WINDOW};
+use crate::model::rules::{self, traces, with_rule, AnyRule, Rule};
 use crate::model::tiles::Layout;
-use crate::model::{emg::CHANNELS, Model, Start};
+use crate::model::{emg::CHANNELS, Model, Start, Transition};
 
 /// The default truncation of the lazy sums (see the module's comment).
 pub const DEFAULT_CUTOFF: f64 = 1e-7;
@@ -90,8 +90,9 @@ pub fn ring_sums(ring: &[Slot], since: u32) -> [f32; 3] {
     }
 }
 
-/// One feature's learning state at its step τ, in one 32-byte record so a
-/// touch costs one cache line. The GPU's lazy kernel holds the same bytes.
+/// One feature's learning state at its step τ, in one 24-byte record (its
+/// rule's slot is apart, in the trial's own state). The GPU's lazy kernel
+/// holds the same bytes.
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
 pub struct Record {
@@ -103,9 +104,6 @@ pub struct Record {
     /// τ + 1, or 0 for a feature with no live trace (so that zeroed memory
     /// is the state before step 0).
     since: u32,
-    /// The feedback model's values: COACH's traces (z_μ, z_σ) at τ, TAMER's
-    /// (u, 0) now, zeros for `reward`.
-    pub human: [f32; 2],
 }
 
 /// One trial's state for the lazy updates.
@@ -121,8 +119,9 @@ pub struct Lazy {
     pub human: f32,
     /// The feedback on its way (TRAINERS.md §A).
     pub pending: [f32; PENDING],
-    /// TAMER's recent steps.
-    pub window: Window,
+    /// The rule's own state: its head, then a slot per feature (`rules`);
+    /// a slot's traces are as of its feature's τ, its weights current.
+    pub own: Vec<f32>,
 }
 
 /// The last K steps' sums, at slot τ & mask (the ring holds more than K slots).
@@ -130,15 +129,15 @@ struct Ring {
     /// K, the steps a feature is followed (see `follow_len`).
     k: u32,
     mask: u32,
-    /// Per slot: s_τ, (A_c(τ, t), A_λ(τ, t)) and COACH's A_h(τ, t); the sums
+    /// Per slot: s_τ, (A_c(τ, t), A_λ(τ, t)) and the rule's A_h(τ, t); the sums
     /// have one more entry, always zero, for the features with no live trace.
     s: Vec<[f32; 2]>,
     sums: Vec<[f32; 2]>,
     feedback_sums: Vec<f32>,
-    /// c^j, λ_w^j and λ_c^j for j in 0..=K.
+    /// c^j, λ_w^j and λ_r^j for j in 0..=K.
     pow_c: Vec<f32>,
     pow_lambda: Vec<f32>,
-    pow_coach: Vec<f32>,
+    pow_rule: Vec<f32>,
 }
 
 impl Ring {
@@ -152,7 +151,7 @@ impl Ring {
             feedback_sums: vec![0.0; slots + 1],
             pow_c: powers(agent.critic_decay, k),
             pow_lambda: powers(agent.lambda_w, k),
-            pow_coach: powers(agent.coach_lambda, k),
+            pow_rule: powers(agent.rule.decay(), k),
         }
     }
 
@@ -167,30 +166,28 @@ impl Ring {
     }
 
     /// The sums (A_c, A_λ, A_h) of a feature last active at τ = since − 1, up
-    /// to the last step; A_h only for COACH (0 otherwise).
+    /// to the last step; A_h only for a rule with traces (0 otherwise).
     #[inline(always)]
-    fn sums(&self, since: u32, coach: bool) -> [f32; 3] {
+    fn sums(&self, since: u32, traces: bool) -> [f32; 3] {
         let e = self.entry(since);
         let [a_c, a_lambda] = self.sums[e];
         [
             a_c,
             a_lambda,
-            if coach { self.feedback_sums[e] } else { 0.0 },
+            if traces { self.feedback_sums[e] } else { 0.0 },
         ]
     }
 
-    /// λ_w^(t − since) and λ_c^(t − since): the actor's and COACH's traces'
-    /// decay since a feature's step τ (any power for a feature with no live
-    /// trace, whose traces are zero).
+    /// λ_w^(t − since) and λ_r^(t − since): the actor's and the rule's
+    /// traces' decay since a feature's step τ (any power for a feature with
+    /// no live trace, whose traces are zero).
     #[inline(always)]
-    fn decay(&self, since: u32, t: u32, coach: bool) -> [f32; 2] {
+    fn decay(&self, since: u32, t: u32) -> [f32; 2] {
         let j = t.wrapping_sub(since).min(self.k) as usize;
-        [
-            self.pow_lambda[j],
-            if coach { self.pow_coach[j] } else { 1.0 },
-        ]
+        [self.pow_lambda[j], self.pow_rule[j]]
     }
 }
+
 
 impl Record {
     /// τ + 1 of the step the feature was last active, or 0.
@@ -198,52 +195,35 @@ impl Record {
         self.since
     }
 
-    /// Folds in the sums `a` = (A_c, A_λ, A_h) since τ: the weights after the last step.
+    /// Folds in the sums `a` = (A_c, A_λ, A_h) since τ, with the rule's
+    /// `slot`: the weights after the last step.
     #[inline(always)]
-    pub fn weights(&self, agent: &Agent, a: [f32; 3]) -> [f32; 3] {
-        self.weights_as(agent, a, agent.model == FeedbackModel::Coach)
+    pub fn weights(&self, agent: &Agent, slot: &[f32], a: [f32; 3]) -> [f32; 3] {
+        with_rule!(&agent.rule, r => self.weights_as(agent, r, slot, a))
     }
 
-    /// [`Record::weights`] for a trial that is COACH's or not, as the step
-    /// (compiled once per feedback model) knows.
+    /// [`Record::weights`] for a rule of its own type.
     #[inline(always)]
-    fn weights_as(&self, agent: &Agent, a: [f32; 3], coach: bool) -> [f32; 3] {
+    fn weights_as<R: Rule>(&self, agent: &Agent, rule: &R, slot: &[f32], a: [f32; 3]) -> [f32; 3] {
         let mut w = [
             self.w_mu + agent.alpha_mu * self.e_mu * a[1],
             self.w_sigma + agent.alpha_sigma * self.e_sigma * a[1],
             self.v + agent.alpha_v * a[0],
         ];
-        if coach {
-            w[0] += agent.coach_step * self.human[0] * a[2];
-            w[1] += agent.coach_step * self.human[1] * a[2];
-        }
+        rule.fold(slot, a[2], &mut w);
         w
     }
 
-    /// The feedback model's values once the feature's traces are settled:
-    /// COACH's traces dropped with the actor's, TAMER's u kept.
-    #[inline(always)]
-    fn settled_human(&self, coach: bool) -> [f32; 2] {
-        if coach {
-            [0.0; 2]
-        } else {
-            self.human
-        }
-    }
-
     /// The feature brought to step t − 1 with no live trace left behind:
-    /// its weights take the sums, its actor traces decay for the idle steps.
-    /// Without a branch: a feature with no live trace has zero sums and
-    /// zero actor traces, so it comes out as it went in.
+    /// its weights take the sums, its actor traces (and the rule's) decay
+    /// for the idle steps. Without a branch: a feature with no live trace
+    /// has zero sums and zero traces, so it comes out as it went in.
     #[inline(always)]
-    fn catch_up(&mut self, agent: &Agent, ring: &Ring, t: u32, coach: bool) {
-        let [w_mu, w_sigma, v] = self.weights_as(agent, ring.sums(self.since, coach), coach);
-        let [decay, decay_coach] = ring.decay(self.since, t, coach);
-        let human = if coach {
-            self.human.map(|z| z * decay_coach)
-        } else {
-            self.human
-        };
+    fn catch_up<R: Rule>(&mut self, agent: &Agent, rule: &R, slot: &mut [f32], ring: &Ring, t: u32) {
+        let a = ring.sums(self.since, traces::<R>());
+        let [w_mu, w_sigma, v] = self.weights_as(agent, rule, slot, a);
+        let [decay, decay_rule] = ring.decay(self.since, t);
+        rule.idle(slot, decay_rule);
         *self = Record {
             w_mu,
             w_sigma,
@@ -251,7 +231,6 @@ impl Record {
             e_mu: self.e_mu * decay,
             e_sigma: self.e_sigma * decay,
             since: 0,
-            human,
         };
     }
 }
@@ -285,8 +264,9 @@ impl Lazy {
         } = Start::new(model);
         let mut ring = Ring::new(agent, k);
         ring.s[0] = s;
+        let features = model.layout.features;
         Lazy {
-            records: vec![bytemuck::Zeroable::zeroed(); model.layout.features],
+            records: vec![bytemuck::Zeroable::zeroed(); features],
             active_next: active.clone(),
             settling: active.clone(),
             active,
@@ -295,38 +275,38 @@ impl Lazy {
             smoothed,
             human: 0.0,
             pending: [0.0; PENDING],
-            window: Window::new(s),
+            own: agent.rule.start(features, s),
         }
     }
 
-    /// Bytes of one trial's state for a layout and ring length.
-    pub fn bytes(layout: &Layout, slots: u32) -> u64 {
+    /// Bytes of one trial's state for a layout, ring length and rule.
+    pub fn bytes(layout: &Layout, slots: u32, rule: &AnyRule) -> u64 {
         let records = std::mem::size_of::<Record>() as u64 * layout.features as u64;
+        let own = 4 * rule.own_len(layout.features) as u64;
         let active = 3 * 4 * layout.active as u64;
         // s and sums per slot, the zero entry, and the three powers' tables.
         let ring = u64::from(slots) * (8 + 12) + 12 + 3 * 4 * (u64::from(slots) + 1);
-        let trainer = 4 * PENDING as u64 + 12 * WINDOW as u64;
-        records + active + ring + trainer
+        records + own + active + ring + 4 * PENDING as u64
     }
 
     /// Each feature's current (w_μ, w_σ, v), in feature order.
     fn current<'a>(&'a self, agent: &'a Agent) -> impl Iterator<Item = [f32; 3]> + 'a {
-        let coach = agent.model == FeedbackModel::Coach;
-        self.records
-            .iter()
-            .map(move |r| r.weights_as(agent, self.ring.sums(r.since, coach), coach))
+        let [head, width, _] = agent.rule.shape();
+        let traces = width > agent.rule.shape()[2];
+        self.records.iter().enumerate().map(move |(i, r)| {
+            let slot = &self.own[head + width * i..head + width * (i + 1)];
+            r.weights(agent, slot, self.ring.sums(r.since, traces))
+        })
     }
 
     /// The current weights (w_μ, w_σ, v) of every feature, as the dense
-    /// reference holds them after the last step run, and TAMER's u (zeros
-    /// for the other models).
-    pub fn weights(&self, model: &Model) -> [Vec<f32>; 4] {
-        let mut out = [Vec::new(), Vec::new(), Vec::new(), Vec::new()];
-        for (w, r) in self.current(&model.agent).zip(&self.records) {
+    /// reference holds them after the last step run.
+    pub fn weights(&self, model: &Model) -> [Vec<f32>; 3] {
+        let mut out = [Vec::new(), Vec::new(), Vec::new()];
+        for w in self.current(&model.agent) {
             for (o, w) in out.iter_mut().zip(w) {
                 o.push(w);
             }
-            out[3].push(tamer_u(&model.agent, r));
         }
         out
     }
@@ -361,22 +341,10 @@ impl Lazy {
     }
 }
 
-/// A record's TAMER u, or 0 for the other models.
-pub fn tamer_u(agent: &Agent, r: &Record) -> f32 {
-    match agent.model {
-        FeedbackModel::Tamer => r.human[0],
-        _ => 0.0,
-    }
-}
-
 impl Stepper for Lazy {
     #[inline(always)]
     fn step(&mut self, model: &Model, t: u32) -> Option<StepReport> {
-        match model.agent.model {
-            FeedbackModel::Reward => self.step_as::<false, false>(model, t),
-            FeedbackModel::Coach => self.step_as::<true, false>(model, t),
-            FeedbackModel::Tamer => self.step_as::<false, true>(model, t),
-        }
+        with_rule!(&model.agent.rule, r => self.step_as(model, t, r))
     }
 
     fn weights_finite(&mut self, model: &Model) -> bool {
@@ -386,52 +354,22 @@ impl Stepper for Lazy {
 }
 
 impl Lazy {
-    /// Step `t`, compiled once per feedback model so that the default
-    /// model's step has no branch on the others.
+    /// Step `t`, compiled once per rule so that each rule's step has no
+    /// branch on the others. In named phases, as shaders/lazy.wgsl's `step_lazy`.
     #[inline(always)]
-    fn step_as<const COACH: bool, const TAMER: bool>(
-        &mut self,
-        model: &Model,
-        t: u32,
-    ) -> Option<StepReport> {
-        let agent = &model.agent;
-        let Lazy {
-            records,
-            active,
-            active_next,
-            settling,
-            ring,
-            window,
-            ..
-        } = self;
+    fn step_as<R: Rule>(&mut self, model: &Model, t: u32, rule: &R) -> Option<StepReport> {
         // Every active set comes from this layout's tile coder, whose features
         // are all below `features` (`Layout::active_features`), so with one
         // record per feature `at` may skip the bounds check.
         assert_eq!(
-            records.len(),
+            self.records.len(),
             model.layout.features,
             "a state of another layout"
         );
-        let records = &mut records[..];
-        // s_t's features, brought up to date, and §4.1's policy, V(s_t) and
-        // TAMER's uᵀx(s_t) read off them in one pass (sums in index order, as dense).
-        let (mut mu, mut w_sigma_x, mut v_now, mut u_x) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
-        for &i in active.iter() {
-            let r = at(records, i);
-            r.catch_up(agent, ring, t, COACH);
-            mu += r.w_mu;
-            w_sigma_x += r.w_sigma;
-            v_now += r.v;
-            if TAMER {
-                u_x += r.human[0];
-            }
-        }
-        let sigma = agent.sigma(w_sigma_x);
-        if !(mu.is_finite() && w_sigma_x.is_finite() && sigma.is_finite()) {
-            return None;
-        }
+        let (mu, sigma, v_now, read) = self.policy(model, t, rule)?;
         // §4.2, §1, §5, §2, §3: act, move, feedback, and s_{t+1}.
         let tr = model.transition(
+            rule,
             t,
             self.theta,
             self.human,
@@ -439,85 +377,18 @@ impl Lazy {
             &self.smoothed,
             mu,
             sigma,
-            u_x,
+            read,
         );
-        model.layout.active_features(tr.s, active_next);
-
-        // §4.3: the TD error, V(s_{t+1}) with the weights before this step's update.
-        let mut v_next = 0.0f32;
-        for &i in active_next.iter() {
-            let r = &*at(records, i);
-            v_next += r.v + agent.alpha_v * ring.sums[ring.entry(r.since)][0];
-        }
-        let delta = learn::td_error(tr.mdp_reward, tr.shaping, agent.gamma, v_next, v_now);
-        if !delta.is_finite() {
-            return None;
-        }
-        // §4.4–6 where x = 1, whose critic trace is min(c·e_v + 1, 1) = 1,
-        // and COACH's traces and step along them (TRAINERS.md §B).
-        let u = Update::new(agent, delta, tr.action, mu, sigma, tr.feedback);
-        for &i in active.iter() {
-            let r = at(records, i);
-            r.v = learn::weight(r.v, u.step_v, 1.0);
-            r.e_mu = learn::actor_trace(agent.lambda_w, r.e_mu, u.deviation, 1.0);
-            r.w_mu = learn::weight(r.w_mu, u.step_mu, r.e_mu);
-            r.e_sigma = learn::actor_trace(agent.lambda_w, r.e_sigma, u.spread, 1.0);
-            r.w_sigma = learn::weight(r.w_sigma, u.step_sigma, r.e_sigma);
-            if COACH {
-                let lambda = agent.coach_lambda;
-                r.human[0] = learn::actor_trace(lambda, r.human[0], u.deviation, 1.0);
-                r.w_mu = learn::weight(r.w_mu, u.step_coach, r.human[0]);
-                r.human[1] = learn::actor_trace(lambda, r.human[1], u.spread, 1.0);
-                r.w_sigma = learn::weight(r.w_sigma, u.step_coach, r.human[1]);
-            }
-            r.since = t + 1;
-        }
-        // ... and where x = 0, into the sums of the last K steps.
-        let k = ring.k;
-        for tau in t.saturating_sub(k)..t {
-            let sums = &mut ring.sums[(tau & ring.mask) as usize];
-            sums[0] += delta * ring.pow_c[(t - tau) as usize];
-            sums[1] += delta * ring.pow_lambda[(t - tau) as usize];
-        }
-        if COACH && tr.feedback != 0.0 {
-            for tau in t.saturating_sub(k)..t {
-                let a_h = &mut ring.feedback_sums[(tau & ring.mask) as usize];
-                *a_h += tr.feedback * ring.pow_coach[(t - tau) as usize];
-            }
-        }
-        // Step t − K leaves the ring: its features still idle since are settled.
-        if t >= k {
-            let tau = t - k;
-            let slot = (tau & ring.mask) as usize;
-            model.layout.active_features(ring.s[slot], settling);
-            for &i in settling.iter() {
-                let r = at(records, i);
-                if r.since == tau + 1 {
-                    let a = ring.sums(tau + 1, COACH);
-                    let [w_mu, w_sigma, v] = r.weights_as(agent, a, COACH);
-                    *r = Record {
-                        w_mu,
-                        w_sigma,
-                        v,
-                        e_mu: 0.0,
-                        e_sigma: 0.0,
-                        since: 0,
-                        human: r.settled_human(COACH),
-                    };
-                }
-            }
-        }
-        // TAMER's model of the human, credited with what arrived.
-        if TAMER {
-            window.act(t, tr.applied);
-            if tr.feedback != 0.0 {
-                tamer::credit(model, window, t, tr.feedback, settling, records, |r| {
-                    &mut r.human[0]
-                });
-            }
-            window.observe(t, tr.s);
-        }
+        model.layout.active_features(tr.s, &mut self.active_next);
+        let delta = self.td_error(model, &tr, v_now)?;
+        rule.act(&mut self.own[..R::HEAD], t, tr.applied);
+        let u = Update::new(&model.agent, rule.step(tr.feedback), delta, tr.action, mu, sigma);
+        self.update_active(model, t, rule, &u);
+        self.update_idle(t, delta, tr.feedback, traces::<R>());
+        self.settle(model, t, rule);
+        rule.after(model, &mut self.own, t, tr.feedback, tr.s, &mut self.settling);
         // Slot t + 1 now holds s_{t+1} (its old step was settled), and s_t ← s_{t+1}.
+        let ring = &mut self.ring;
         let slot = ((t + 1) & ring.mask) as usize;
         ring.s[slot] = tr.s;
         ring.sums[slot] = [0.0; 2];
@@ -528,5 +399,109 @@ impl Lazy {
         self.human = tr.human;
         self.pending = tr.pending;
         Some(StepReport::of(&tr, sigma))
+    }
+
+    /// s_t's features, brought up to date, and §4.1's policy, V(s_t) and
+    /// what the rule reads of s_t, read off them in one pass (sums in index
+    /// order, as dense). `None` when μ or σ is not finite.
+    #[inline(always)]
+    fn policy<R: Rule>(&mut self, model: &Model, t: u32, rule: &R) -> Option<(f32, f32, f32, f32)> {
+        let agent = &model.agent;
+        let (mut mu, mut w_sigma_x, mut v_now, mut read) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
+        for &i in self.active.iter() {
+            let r = at(&mut self.records, i);
+            let slot = rules::slot_mut::<R>(&mut self.own, i);
+            r.catch_up(agent, rule, slot, &self.ring, t);
+            mu += r.w_mu;
+            w_sigma_x += r.w_sigma;
+            v_now += r.v;
+            if R::READS {
+                read += slot[0];
+            }
+        }
+        let sigma = agent.sigma(w_sigma_x);
+        (mu.is_finite() && w_sigma_x.is_finite() && sigma.is_finite())
+            .then_some((mu, sigma, v_now, read))
+    }
+
+    /// §4.3: the TD error, V(s_{t+1}) with the weights before this step's
+    /// update; `None` when it is not finite.
+    #[inline(always)]
+    fn td_error(&mut self, model: &Model, tr: &Transition, v_now: f32) -> Option<f32> {
+        let (agent, ring) = (&model.agent, &self.ring);
+        let mut v_next = 0.0f32;
+        for &i in self.active_next.iter() {
+            let r = &*at(&mut self.records, i);
+            v_next += r.v + agent.alpha_v * ring.sums[ring.entry(r.since)][0];
+        }
+        let delta = learn::td_error(tr.mdp_reward, tr.shaping, agent.gamma, v_next, v_now);
+        delta.is_finite().then_some(delta)
+    }
+
+    /// §4.4–6 where x = 1, whose critic trace is min(c·e_v + 1, 1) = 1, and
+    /// the rule's slot.
+    #[inline(always)]
+    fn update_active<R: Rule>(&mut self, model: &Model, t: u32, rule: &R, u: &Update) {
+        let agent = &model.agent;
+        for &i in self.active.iter() {
+            let r = at(&mut self.records, i);
+            r.v = learn::weight(r.v, u.step_v, 1.0);
+            r.e_mu = learn::actor_trace(agent.lambda_w, r.e_mu, u.deviation, 1.0);
+            let mut w = [0.0f32; 2];
+            w[0] = learn::weight(r.w_mu, u.step_mu, r.e_mu);
+            r.e_sigma = learn::actor_trace(agent.lambda_w, r.e_sigma, u.spread, 1.0);
+            w[1] = learn::weight(r.w_sigma, u.step_sigma, r.e_sigma);
+            rule.learn(rules::slot_mut::<R>(&mut self.own, i), &mut w, u, 1.0);
+            [r.w_mu, r.w_sigma] = w;
+            r.since = t + 1;
+        }
+    }
+
+    /// ... and where x = 0, into the sums of the last K steps (A_h for a
+    /// rule with traces, when feedback arrived).
+    #[inline(always)]
+    fn update_idle(&mut self, t: u32, delta: f32, feedback: f32, traces: bool) {
+        let ring = &mut self.ring;
+        let k = ring.k;
+        for tau in t.saturating_sub(k)..t {
+            let sums = &mut ring.sums[(tau & ring.mask) as usize];
+            sums[0] += delta * ring.pow_c[(t - tau) as usize];
+            sums[1] += delta * ring.pow_lambda[(t - tau) as usize];
+        }
+        if traces && feedback != 0.0 {
+            for tau in t.saturating_sub(k)..t {
+                let a_h = &mut ring.feedback_sums[(tau & ring.mask) as usize];
+                *a_h += feedback * ring.pow_rule[(t - tau) as usize];
+            }
+        }
+    }
+
+    /// Step t − K leaves the ring: its features still idle since are settled.
+    #[inline(always)]
+    fn settle<R: Rule>(&mut self, model: &Model, t: u32, rule: &R) {
+        let ring = &self.ring;
+        if t < ring.k {
+            return;
+        }
+        let tau = t - ring.k;
+        let slot = (tau & ring.mask) as usize;
+        model.layout.active_features(ring.s[slot], &mut self.settling);
+        for &i in self.settling.iter() {
+            let r = at(&mut self.records, i);
+            if r.since == tau + 1 {
+                let own = rules::slot_mut::<R>(&mut self.own, i);
+                let a = ring.sums(tau + 1, traces::<R>());
+                let [w_mu, w_sigma, v] = r.weights_as(&model.agent, rule, own, a);
+                rule.settle(own);
+                *r = Record {
+                    w_mu,
+                    w_sigma,
+                    v,
+                    e_mu: 0.0,
+                    e_sigma: 0.0,
+                    since: 0,
+                };
+            }
+        }
     }
 }

@@ -1,58 +1,10 @@
-//! MODEL.md §4.1–2: the continuous actor-critic's constants and its policy,
-//! and how it uses the feedback it receives (TRAINERS.md §B). The TD error
-//! and the weight and trace updates are in `learn.rs`.
+//! MODEL.md §4.1–2: the continuous actor-critic's constants and its policy.
+//! The TD error and the weight and trace updates are in `learn.rs`; how it
+//! uses the feedback it receives is its rule's (`rules/`, TRAINERS.md §B).
 
-use super::params::{Params, FEEDBACK_MODELS};
+use super::params::Params;
 use super::rng::{draw, normal_pair, Purpose};
-
-/// How the agent uses the feedback it receives (TRAINERS.md §B); the GPU
-/// reads it as this number.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-#[repr(u32)]
-pub enum FeedbackModel {
-    /// Smeared into the reward (MODEL.md §5, the paper).
-    Reward = 0,
-    /// As the actor's advantage, through traces z_μ, z_σ (COACH).
-    Coach = 1,
-    /// Through a learned model Ĥ of the human's reward, added to the reward (TAMER+RL).
-    Tamer = 2,
-}
-
-impl FeedbackModel {
-    const ALL: [FeedbackModel; 3] = [
-        FeedbackModel::Reward,
-        FeedbackModel::Coach,
-        FeedbackModel::Tamer,
-    ];
-
-    /// The model a `feedback_model` value names.
-    pub fn named(name: &str) -> FeedbackModel {
-        let i = FEEDBACK_MODELS
-            .iter()
-            .position(|n| *n == name)
-            .expect("a checked feedback_model");
-        FeedbackModel::ALL[i]
-    }
-
-    /// Its `feedback_model` value.
-    pub fn name(self) -> &'static str {
-        FEEDBACK_MODELS[self as usize]
-    }
-
-    /// The WGSL constants that name each model (`MODEL_REWARD`, …).
-    pub fn wgsl_constants() -> String {
-        FeedbackModel::ALL
-            .iter()
-            .map(|m| {
-                format!(
-                    "const MODEL_{}: u32 = {}u;\n",
-                    m.name().to_ascii_uppercase(),
-                    *m as u32
-                )
-            })
-            .collect()
-    }
-}
+use super::rules::AnyRule;
 
 /// The agent's constants for one trial, step sizes already divided by m.
 #[derive(Clone, Debug)]
@@ -65,14 +17,8 @@ pub struct Agent {
     pub alpha_mu: f32,
     pub alpha_sigma: f32,
     pub sigma_min: f32,
-    pub model: FeedbackModel,
-    /// COACH: λ_c, and α_c·β, the step of w by z per unit of feedback.
-    pub coach_lambda: f32,
-    pub coach_step: f32,
-    /// TAMER: the window [lo, hi] of delays, β, and α_T·c with c = 1/(hi − lo + 1).
-    pub tamer_window: [u32; 2],
-    pub tamer_scale: f32,
-    pub tamer_rate: f32,
+    /// How it uses the feedback it receives, with the rule's constants.
+    pub rule: AnyRule,
 }
 
 impl Agent {
@@ -86,22 +32,13 @@ impl Agent {
             alpha_mu: p.alpha_mu / m,
             alpha_sigma: p.alpha_sigma / m,
             sigma_min: p.sigma_min,
-            model: FeedbackModel::named(p.feedback_model),
-            coach_lambda: p.coach_lambda,
-            coach_step: p.alpha_coach / m * p.feedback_scale,
-            tamer_window: [p.tamer_window[0], p.tamer_window[1]],
-            tamer_scale: p.feedback_scale,
-            tamer_rate: p.alpha_tamer / m / (p.tamer_window[1] - p.tamer_window[0] + 1) as f32,
+            rule: AnyRule::new(p, m),
         }
     }
 
-    /// The slowest decay of any of the trial's traces: λ_v·γ, λ_w, and λ_c for COACH.
+    /// The slowest decay of any of the trial's traces: λ_v·γ, λ_w, and the rule's own.
     pub fn slowest_decay(&self) -> f32 {
-        let coach = match self.model {
-            FeedbackModel::Coach => self.coach_lambda,
-            _ => 0.0,
-        };
-        self.critic_decay.max(self.lambda_w).max(coach)
+        self.critic_decay.max(self.lambda_w).max(self.rule.decay())
     }
 
     /// σ = max(σ_min, exp(w_σᵀx)).
@@ -118,7 +55,7 @@ impl Agent {
 }
 
 /// â = clip(a, −clip, clip)/clip ∈ [−1, 1]: the applied displacement,
-/// normalised, as TAMER's model of the human reads the action.
+/// normalised, as a rule's model of the human may read the action.
 #[inline(always)]
 pub fn applied(action: f32, action_clip: f32) -> f32 {
     action.clamp(-action_clip, action_clip) / action_clip

@@ -6,15 +6,16 @@ pub mod feedback;
 pub mod learn;
 pub mod params;
 pub mod rng;
-pub mod tamer;
+pub mod rules;
 pub mod task;
 pub mod tiles;
 
-use agent::{applied, Agent, FeedbackModel};
+use agent::{applied, Agent};
 use emg::{Calibration, Emg, CHANNELS};
 use feedback::{Trainer, PENDING};
 use params::Params;
 use rng::Purpose;
+use rules::Rule;
 use task::Task;
 use tiles::Layout;
 
@@ -55,11 +56,11 @@ impl Model {
 
 /// What follows the agent's policy at step t, the same for every CPU backend:
 /// §4.2 the action, §1 the arm's move and reward, §5 the trainer's feedback
-/// and what it adds to the reward (TRAINERS.md §B), §2 the EMG of step t + 1,
+/// and what the trial's rule adds to the reward (TRAINERS.md §B), §2 the EMG of step t + 1,
 /// and §3's input s_{t+1}.
 pub struct Transition {
     pub action: f32,
-    /// â_t: the applied displacement, normalised (TAMER's view of the action).
+    /// â_t: the applied displacement, normalised.
     pub applied: f32,
     /// θ_{t+1}.
     pub theta: f32,
@@ -71,10 +72,9 @@ pub struct Transition {
     pub given: f32,
     /// h_{t+1}: the feedback received after step t (late feedback adds up).
     pub feedback: f32,
-    /// H_{t+1}, the smeared feedback (0 unless the feedback model is `reward`).
+    /// H_{t+1}, the smeared feedback (0 for a rule that does not smear).
     pub human: f32,
-    /// What the feedback adds to the agent's reward: H_{t+1}, Ĥ(s_t, a_t)
-    /// for `tamer`, 0 for `coach`.
+    /// What the rule adds to the agent's reward.
     pub shaping: f32,
     /// The feedback on its way after step t.
     pub pending: [f32; PENDING],
@@ -85,13 +85,14 @@ pub struct Transition {
 
 impl Model {
     /// Step `t` from θ_t, H_t, the feedback on its way and the EMG's
-    /// averages, given the policy (μ, σ) at s_t and, for TAMER, uᵀx(s_t);
-    /// their values after the step are in the transition, for the caller to
-    /// keep if it is finite.
+    /// averages, given the policy (μ, σ) at s_t and what `rule` reads of
+    /// s_t (`Rule::READS`); their values after the step are in the
+    /// transition, for the caller to keep if it is finite.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    pub fn transition(
+    pub fn transition<R: Rule>(
         &self,
+        rule: &R,
         t: u32,
         theta: f32,
         human: f32,
@@ -99,7 +100,7 @@ impl Model {
         smoothed: &[f32; CHANNELS],
         mu: f32,
         sigma: f32,
-        u_x: f32,
+        read: f32,
     ) -> Transition {
         let Model {
             task,
@@ -117,19 +118,12 @@ impl Model {
         let error = (theta_next - target_next).abs();
         let mdp_reward = task.reward(error);
         // §5: the human's feedback, on its way (TRAINERS.md §A), and what
-        // it adds to the reward (§B): smeared, or the model of the human's.
+        // the rule adds to the reward (§B).
         let given = trainer.feedback(*key, t, theta, theta_next, target_next);
         let mut pending = *pending;
         let feedback = trainer.receive(&mut pending, *key, t, given);
         let applied = applied(action, task.action_clip);
-        let (human, shaping) = match agent.model {
-            FeedbackModel::Reward => {
-                let h = trainer.smear(human, feedback);
-                (h, h)
-            }
-            FeedbackModel::Coach => (0.0, 0.0),
-            FeedbackModel::Tamer => (0.0, learn::tamer_estimate(u_x, applied)),
-        };
+        let [human, shaping] = rule.shaping(trainer, human, feedback, read, applied);
         // §2, §3: s_{t+1} from the EMG samples of step t + 1 and the new angle.
         let mut smoothed = *smoothed;
         emg.advance(

@@ -500,7 +500,7 @@ params! {
     /// j: each feedback arrives d + k steps late, k drawn uniformly from {0, …, j}.
     delay_jitter: Int = 0, Range::closed(0.0, 63.0), section 5;
     /// How the agent uses the feedback it receives: as reward (the paper), as the actor's advantage (COACH), or through a learned model of the human's reward (TAMER).
-    feedback_model: Choice = "reward", OneOf(FEEDBACK_MODELS), section 5;
+    feedback_model: Choice = "reward", OneOf(crate::model::rules::NAMES), section 5;
     /// λ_c: decay of COACH's actor traces z_μ and z_σ.
     coach_lambda: Real = 0.9, Range::closed_open(0.0, 1.0), section 5;
     /// COACH's step size before division by m: α_c = alpha_coach / m.
@@ -510,9 +510,6 @@ params! {
     /// TAMER's step size before division by m: α_T = alpha_tamer / m.
     alpha_tamer: Real = 0.1, Range::at_least(0.0), section 5;
 }
-
-/// The values of `feedback_model`, in the order of `agent::FeedbackModel`.
-pub const FEEDBACK_MODELS: &[&str] = &["reward", "coach", "tamer"];
 
 /// The latest a feedback may arrive, d + j steps (TRAINERS.md §A): a trial
 /// keeps the feedback on its way in a ring of one more slot than that.
@@ -555,24 +552,7 @@ impl Params {
                 ),
             ));
         }
-        match self.tamer_window[..] {
-            [lo, hi] if lo > hi => {
-                return Err((
-                    "tamer_window",
-                    format!("[{lo}, {hi}] starts after it ends; give [lo, hi] with lo ≤ hi"),
-                ))
-            }
-            [_, _] => {}
-            _ => {
-                return Err((
-                    "tamer_window",
-                    format!(
-                        "must be a pair [lo, hi] of delays in steps, got {} values",
-                        self.tamer_window.len()
-                    ),
-                ))
-            }
-        }
+        crate::model::rules::AnyRule::validate(self)?;
         if self.tile_resolutions.len() > 64 {
             return Err(("tile_resolutions", "at most 64 resolutions".into()));
         }

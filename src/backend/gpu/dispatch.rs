@@ -6,7 +6,6 @@
 //! record, and the passes' timestamps where the adapter has them.
 
 use super::{Batch, Gpu};
-use crate::model::agent::FeedbackModel;
 use crate::model::Model;
 use anyhow::Context as _;
 use std::collections::VecDeque;
@@ -47,8 +46,8 @@ pub(super) struct Pace {
 
 impl Pace {
     /// Before any measurement, for a batch of `models` on a software adapter
-    /// or not: `FIRST_STEPS`, fewer where TAMER's credit makes a step
-    /// dearer, one dispatch a submission.
+    /// or not: `FIRST_STEPS`, fewer where a rule makes a step dearer, one
+    /// dispatch a submission.
     pub fn new(models: &[Model], software: bool) -> Pace {
         let first = first_steps(models);
         let (least, most) = if software {
@@ -79,20 +78,12 @@ impl Pace {
     }
 }
 
-/// `FIRST_STEPS` for a batch of `models`, fewer where TAMER's credit makes a
-/// step dearer, so that a dispatch's work stays about the same. A step
-/// touches about 4·m records; one that credits feedback (a share p_feedback
-/// of steps) to n steps touches 2·n·m more.
+/// `FIRST_STEPS` for a batch of `models`, fewer where a rule makes a step
+/// dearer (`Rule::cost`), so that a dispatch's work stays about the same.
 fn first_steps(models: &[Model]) -> u32 {
     let dearest = models
         .iter()
-        .map(|m| match m.agent.model {
-            FeedbackModel::Tamer => {
-                let [lo, hi] = m.agent.tamer_window;
-                1.0 + m.trainer.p_feedback * (hi - lo + 1) as f32 / 2.0
-            }
-            _ => 1.0,
-        })
+        .map(|m| m.agent.rule.cost(m.trainer.p_feedback))
         .fold(1.0f32, f32::max);
     ((FIRST_STEPS as f32 / dearest) as u32).max(1)
 }

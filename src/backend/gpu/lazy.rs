@@ -1,34 +1,35 @@
 //! The lazy kernel's batches (shaders/lazy.wgsl): records, ring and powers.
 
 use super::layout::TrialState;
-use super::{one_layout, Batch, Config, Gpu, Kernel, Parts, TrialParams};
-use crate::backend::lazy::{powers, ring_len, ring_sums, tamer_u, Lazy, Record, Slot};
+use super::{one_layout, own_states, Batch, Config, Gpu, Group, Kernel, Parts, TrialParams};
+use crate::backend::lazy::{powers, ring_len, ring_sums, Lazy, Record, Slot};
 use crate::backend::record::BIN_FIELDS;
 use crate::model::feedback::PENDING;
-use crate::model::tamer::{Window, WINDOW};
 use crate::model::tiles::Layout;
 use crate::model::Model;
 use crate::model::Start;
 use anyhow::bail;
 
 impl Gpu {
-    /// Bytes one trial of `layout` occupies across a lazy batch's buffers.
-    pub fn lazy_bytes_per_trial(layout: &Layout, bins: u32, follow: u32) -> u64 {
+    /// Bytes one trial of `layout` occupies across a lazy batch's buffers,
+    /// its rule's own state taking `own` floats.
+    pub fn lazy_bytes_per_trial(layout: &Layout, bins: u32, follow: u32, own: usize) -> u64 {
         let records = std::mem::size_of::<Record>() as u64 * layout.features as u64;
         let active = 2 * 4 * layout.active as u64;
         let ring = std::mem::size_of::<Slot>() as u64 * u64::from(ring_len(follow))
             + 16 * (u64::from(follow) + 1);
         let fixed = (std::mem::size_of::<TrialParams>() + std::mem::size_of::<TrialState>()) as u64
-            + 12 * WINDOW as u64;
+            + 4 * own.max(1) as u64;
         records + active + ring + fixed + BIN_FIELDS as u64 * 4 * u64::from(bins)
     }
 
-    /// The most trials one lazy batch may hold: every buffer within the
+    /// The most trials one lazy batch of `group` may hold: every buffer within the
     /// adapter's binding and buffer limits, all within the memory budget.
-    pub fn max_lazy_batch(&self, layout: &Layout, bins: u32, follow: u32) -> usize {
-        let largest = (std::mem::size_of::<Record>() as u64 * layout.features as u64)
+    pub(super) fn max_lazy_batch(&self, group: &Group, bins: u32) -> usize {
+        let largest = (std::mem::size_of::<Record>() as u64 * group.layout.features as u64)
+            .max(4 * group.own as u64)
             .max(BIN_FIELDS as u64 * 4 * u64::from(bins));
-        self.fit(largest, Self::lazy_bytes_per_trial(layout, bins, follow))
+        self.fit(largest, group.bytes_per_trial(bins))
     }
 
     /// Uploads trials at their start for the lazy kernel, following each
@@ -56,18 +57,23 @@ impl Gpu {
         for (k, s) in starts.iter().enumerate() {
             ring[k * slots as usize].s = s.s;
         }
-        let tamer: Vec<[f32; 3]> = starts.iter().flat_map(|s| Window::new(s.s).seen).collect();
+        let own: Vec<Vec<f32>> = models
+            .iter()
+            .zip(&starts)
+            .map(|(m, s)| m.agent.rule.start(layout.features, s.s))
+            .collect();
+        let own = own_states(own.iter().map(Vec::as_slice));
         let records = self.zeroed(
             "records",
             std::mem::size_of::<Record>() as u64 * layout.features as u64 * models.len() as u64,
         );
         let config = Config::for_batch(layout, models.len(), steps, bin_steps);
-        let parts = Parts::new(&scalars, &active, &tamer, records);
+        let parts = Parts::new(&scalars, &active, (&own.0, own.1), records);
         Ok(self.lazy_batch(models, config, follow, parts, &ring))
     }
 
     /// Uploads the fast CPU backend's states, all after `t` steps, for the
-    /// lazy kernel (the one-step check): the same records and ring.
+    /// lazy kernel (the one-step check): the same records, ring and own states.
     pub fn upload_lazy_states(
         &self,
         models: &[Model],
@@ -91,10 +97,7 @@ impl Gpu {
             .flat_map(|s| s.active().iter().chain(s.active()).copied())
             .collect();
         let ring: Vec<Slot> = states.iter().flat_map(Lazy::ring).collect();
-        let tamer: Vec<[f32; 3]> = states
-            .iter()
-            .flat_map(|s| s.window.seen.iter().copied())
-            .collect();
+        let own = own_states(states.iter().map(|s| &s.own[..]));
         debug_assert_eq!(ring.len(), slots * states.len());
         let records: Vec<Record> = states
             .iter()
@@ -104,7 +107,7 @@ impl Gpu {
         let mut config = Config::for_batch(layout, models.len(), steps, bin_steps);
         config.t_begin = t;
         config.t_end = t;
-        let parts = Parts::new(&scalars, &active, &tamer, records);
+        let parts = Parts::new(&scalars, &active, (&own.0, own.1), records);
         Ok(self.lazy_batch(models, config, follow, parts, &ring))
     }
 
@@ -114,7 +117,7 @@ impl Gpu {
     }
 
     /// A lazy batch from its parts, with the ring and the powers of every
-    /// trial's decays (c, λ_w, λ_c) for K = `follow`.
+    /// trial's decays (c, λ_w, λ_r) for K = `follow`.
     fn lazy_batch(
         &self,
         models: &[Model],
@@ -131,7 +134,7 @@ impl Gpu {
                 let a = &m.agent;
                 let c = powers(a.critic_decay, follow);
                 let l = powers(a.lambda_w, follow);
-                let z = powers(a.coach_lambda, follow);
+                let z = powers(a.rule.decay(), follow);
                 (0..c.len()).map(move |j| [c[j], l[j], z[j], 0.0])
             })
             .collect();
@@ -144,23 +147,26 @@ impl Gpu {
         self.assemble(Kernel::Lazy, models, config, parts)
     }
 
-    /// Each trial's current (w_μ, w_σ, v) and TAMER's u, vector after
-    /// vector, as the dense reference holds them (u zero for the other
-    /// models): the records with the ring's sums folded in.
+    /// Each trial's current (w_μ, w_σ, v), vector after vector, as the dense
+    /// reference holds them: the records with the ring's sums and the
+    /// rule's slots folded in.
     pub fn read_lazy_weights(&self, batch: &Batch, models: &[Model]) -> anyhow::Result<Vec<f32>> {
         let records: Vec<Record> = self.read(&batch.vecs)?;
         let ring: Vec<Slot> = self.read(batch.ring.as_ref().expect("a lazy batch"))?;
-        let (n, slots) = (batch.config.features as usize, batch.config.slots as usize);
-        let mut out = Vec::with_capacity(4 * n * models.len());
+        let n = batch.config.features as usize;
+        let own = self.read_own(batch, |k| models[k].agent.rule.own_len(n))?;
+        let slots = batch.config.slots as usize;
+        let mut out = Vec::with_capacity(3 * n * models.len());
         for (k, model) in models.iter().enumerate() {
-            let mut w = [vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]];
-            let own = &ring[k * slots..(k + 1) * slots];
+            let mut w = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+            let own_ring = &ring[k * slots..(k + 1) * slots];
+            let [head, width, _] = model.agent.rule.shape();
             for (i, r) in records[k * n..(k + 1) * n].iter().enumerate() {
-                let a = ring_sums(own, r.since());
-                for (v, x) in w.iter_mut().zip(r.weights(&model.agent, a)) {
+                let a = ring_sums(own_ring, r.since());
+                let slot = &own[k][head + width * i..head + width * (i + 1)];
+                for (v, x) in w.iter_mut().zip(r.weights(&model.agent, slot, a)) {
                     v[i] = x;
                 }
-                w[3][i] = tamer_u(&model.agent, r);
             }
             out.extend(w.into_iter().flatten());
         }

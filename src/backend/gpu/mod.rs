@@ -15,6 +15,7 @@ use super::dense::State;
 use super::record::final_from;
 use super::record::BIN_FIELDS;
 use super::{Bin, Phases, TrialOutcome, COLUMNS};
+use crate::model::rules::AnyRule;
 use crate::model::tiles::Layout;
 use crate::model::Model;
 use crate::sweep::{Sweep, Trial};
@@ -43,32 +44,30 @@ const STAGES: &str = concat!(
     include_str!("../../../shaders/feedback.wgsl"),
     include_str!("../../../shaders/agent.wgsl"),
     include_str!("../../../shaders/learn.wgsl"),
-    include_str!("../../../shaders/tamer.wgsl"),
+    include_str!("../../../shaders/rules/reward.wgsl"),
+    include_str!("../../../shaders/rules/coach.wgsl"),
+    include_str!("../../../shaders/rules/tamer.wgsl"),
+    include_str!("../../../shaders/rules.wgsl"),
     include_str!("../../../shaders/transition.wgsl"),
 );
 
-/// A shader module: the constants generated from the outcomes table and the
-/// model, the stages, then the file of its entry points.
+/// A shader module: the constants generated from the outcomes table, the
+/// model and the rules' table, the stages, then the file of its entry points.
 pub fn module(entries: &str) -> String {
     format!(
-        "{}{}const PENDING: u32 = {}u;\nconst WINDOW: u32 = {}u;\n{STAGES}{entries}",
+        "{}{}const PENDING: u32 = {}u;\nconst WINDOW: u32 = {}u;\n{}{STAGES}{entries}",
         super::record::wgsl_constants(),
-        crate::model::agent::FeedbackModel::wgsl_constants(),
+        layout::wgsl_constants(),
         crate::model::feedback::PENDING,
-        crate::model::tamer::WINDOW,
+        crate::model::rules::tamer::WINDOW,
+        crate::model::rules::wgsl(),
     )
 }
 
 /// The dense kernel, MODEL.md §4 literally: the one-step check's mirror of the reference.
-pub const DENSE_ENTRIES: &str = concat!(
-    include_str!("../../../shaders/window.wgsl"),
-    include_str!("../../../shaders/step.wgsl")
-);
+pub const DENSE_ENTRIES: &str = include_str!("../../../shaders/step.wgsl");
 /// The lazy kernel that runs sweeps (`backend/lazy.rs`'s method).
-pub const LAZY_ENTRIES: &str = concat!(
-    include_str!("../../../shaders/window.wgsl"),
-    include_str!("../../../shaders/lazy.wgsl")
-);
+pub const LAZY_ENTRIES: &str = include_str!("../../../shaders/lazy.wgsl");
 
 /// Which kernel a batch is stepped by.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -109,6 +108,8 @@ pub struct Batch {
     vecs: wgpu::Buffer,
     /// The lazy kernel's ring.
     ring: Option<wgpu::Buffer>,
+    /// The rules' own states, `config.rule_stride` floats a trial.
+    own: wgpu::Buffer,
     active: wgpu::Buffer,
     bins: wgpu::Buffer,
     config_buffer: wgpu::Buffer,
@@ -133,13 +134,15 @@ pub struct Initial {
     pub active: Vec<u32>,
     /// The dense vectors, trial by trial in the order of `layout::vectors`.
     pub vectors: Vec<f32>,
-    /// TAMER's windows, trial by trial.
-    pub tamer: Vec<[f32; 3]>,
+    /// The rules' own states, trial by trial, `stride` floats each.
+    pub own: Vec<f32>,
+    pub stride: usize,
 }
 
 impl Initial {
     /// CPU reference states, all after `t` steps.
     pub fn from_states(states: &[State], t: u32) -> Initial {
+        let (own, stride) = own_states(states.iter().map(|s| &s.own[..]));
         Initial {
             t,
             scalars: states
@@ -152,31 +155,32 @@ impl Initial {
                 .collect(),
             vectors: states
                 .iter()
-                .flat_map(|s| {
-                    let n = s.x.len();
-                    layout::vectors(s).into_iter().flat_map(move |v| {
-                        // A vector of another feedback model: zeros.
-                        v.iter()
-                            .copied()
-                            .chain(std::iter::repeat_n(0.0, n - v.len()))
-                    })
-                })
+                .flat_map(|s| layout::vectors(s).into_iter().flatten().copied())
                 .collect(),
-            tamer: states
-                .iter()
-                .flat_map(|s| s.window.seen.iter().copied())
-                .collect(),
+            own,
+            stride,
         }
     }
 }
 
+/// Trials' own states (their rules'), each padded to the longest (at least
+/// one float, so that every trial's share of the buffer is whole), and that stride.
+pub(super) fn own_states<'a>(own: impl Iterator<Item = &'a [f32]> + Clone) -> (Vec<f32>, usize) {
+    let stride = own.clone().map(<[f32]>::len).max().unwrap_or(0).max(1);
+    let flat = own
+        .flat_map(|o| o.iter().copied().chain(std::iter::repeat_n(0.0, stride - o.len())))
+        .collect();
+    (flat, stride)
+}
+
 /// What a batch's buffers start from: the trials' scalars, active features
-/// and TAMER windows, the kernel's vectors or records, and the lazy kernel's
-/// ring and powers.
+/// and rules' own states (`stride` floats a trial), the kernel's vectors or
+/// records, and the lazy kernel's ring and powers.
 struct Parts<'a> {
     scalars: &'a [TrialState],
     active: &'a [u32],
-    tamer: &'a [[f32; 3]],
+    own: &'a [f32],
+    stride: usize,
     vecs: wgpu::Buffer,
     lazy: Option<(wgpu::Buffer, wgpu::Buffer)>,
 }
@@ -185,13 +189,14 @@ impl<'a> Parts<'a> {
     fn new(
         scalars: &'a [TrialState],
         active: &'a [u32],
-        tamer: &'a [[f32; 3]],
+        (own, stride): (&'a [f32], usize),
         vecs: wgpu::Buffer,
     ) -> Parts<'a> {
         Parts {
             scalars,
             active,
-            tamer,
+            own,
+            stride,
             vecs,
             lazy: None,
         }
@@ -402,12 +407,13 @@ impl Gpu {
             scalars,
             active,
             vectors,
-            tamer,
+            own,
+            stride,
         } = initial;
         config.t_begin = t;
         config.t_end = t;
         let vecs = self.storage("vecs", bytemuck::cast_slice(&vectors));
-        let parts = Parts::new(&scalars, &active, &tamer, vecs);
+        let parts = Parts::new(&scalars, &active, (&own, stride), vecs);
         Ok(self.assemble(Kernel::Dense, models, config, parts))
     }
 
@@ -451,14 +457,16 @@ impl Gpu {
 
     /// The buffers both kernels share, and the bind group over them and the
     /// kernel's own (`vecs`, and the lazy kernel's ring and powers).
-    fn assemble(&self, kernel: Kernel, models: &[Model], config: Config, parts: Parts) -> Batch {
+    fn assemble(&self, kernel: Kernel, models: &[Model], mut config: Config, parts: Parts) -> Batch {
         let Parts {
             scalars,
             active,
-            tamer,
+            own,
+            stride,
             vecs,
             lazy,
         } = parts;
+        config.rule_stride = stride as u32;
         let params: Vec<TrialParams> = models.iter().map(TrialParams::new).collect();
         let bins = self.zeroed(
             "bins",
@@ -468,13 +476,13 @@ impl Gpu {
         let state = self.storage("state", bytemuck::cast_slice(scalars));
         let active = self.storage("active", bytemuck::cast_slice(active));
         let config_buffer = self.storage("config", bytemuck::bytes_of(&config));
-        let tamer = self.storage("window", bytemuck::cast_slice(tamer));
+        let own = self.storage("rule_state", bytemuck::cast_slice(own));
         let progress = self.zeroed("progress", 8);
         let mut entries = vec![&config_buffer, &params, &state, &vecs, &active, &bins];
         if let Some((ring, powers)) = &lazy {
             entries.extend([ring, powers]);
         }
-        entries.extend([&tamer, &progress]);
+        entries.extend([&own, &progress]);
         let layout = self.pipeline_of(kernel).get_bind_group_layout(0);
         let windows = self.windows(&layout, &entries, models.len());
         let config_size = std::mem::size_of::<Config>() as u64;
@@ -497,6 +505,7 @@ impl Gpu {
             state,
             vecs,
             ring: lazy.map(|(ring, _)| ring),
+            own,
             active,
             bins,
             config_buffer,
@@ -615,6 +624,18 @@ impl Gpu {
     /// The batch's dense vectors, trial by trial in the order of `layout::vectors`.
     pub fn read_vectors(&self, batch: &Batch) -> anyhow::Result<Vec<f32>> {
         self.read(&batch.vecs)
+    }
+
+    /// Each trial's own state for its rule (`len` floats of its stride).
+    pub fn read_own(&self, batch: &Batch, len: impl Fn(usize) -> usize) -> anyhow::Result<Vec<Vec<f32>>> {
+        let all: Vec<f32> = self.read(&batch.own)?;
+        let stride = batch.config.rule_stride as usize;
+        Ok(all
+            .chunks(stride)
+            .take(batch.config.trials as usize)
+            .enumerate()
+            .map(|(k, c)| c[..len(k)].to_vec())
+            .collect())
     }
 
     /// The active features of s_t, trial by trial.
@@ -741,32 +762,58 @@ pub fn outcome(state: &TrialState, sums: &[f32], steps: u32, bin_steps: u32) -> 
     }
 }
 
+/// Trials that one lazy batch holds together: one tile layout (it sets the
+/// buffers' shapes) and one rule (it sets each trial's own state, `own`
+/// floats), followed for K = `follow` steps; as indices into a run's trials.
+pub(super) struct Group {
+    pub layout: Layout,
+    pub follow: u32,
+    pub own: usize,
+    pub members: Vec<usize>,
+}
+
+impl Group {
+    /// Bytes one of its trials occupies across a lazy batch's buffers.
+    pub fn bytes_per_trial(&self, bins: u32) -> u64 {
+        Gpu::lazy_bytes_per_trial(&self.layout, bins, self.follow, self.own)
+    }
+}
+
 impl Gpu {
-    /// A sweep's trials grouped by tile layout (it sets the buffers' shapes),
-    /// each group with its K, in the order of `trials`.
-    fn groups(&self, sweep: &Sweep, trials: &[Trial]) -> Vec<(Layout, u32, Vec<usize>)> {
+    /// A sweep's trials grouped by tile layout and rule, each group with its
+    /// K, in the order of `trials`.
+    fn groups(&self, sweep: &Sweep, trials: &[Trial]) -> Vec<Group> {
         // Each cell's group, found once per cell rather than per trial.
-        let mut groups: Vec<(Layout, u32, Vec<usize>)> = Vec::new();
+        let mut groups: Vec<(u32, Group)> = Vec::new();
         let group_of: Vec<usize> = sweep
             .cells
             .iter()
             .map(|c| {
-                let l = c.layout();
+                let layout = c.layout();
+                let rule = AnyRule::new(&c.params, 1.0);
                 groups
                     .iter()
-                    .position(|(g, _, _)| *g == l)
+                    .position(|(r, g)| *r == rule.number() && g.layout == layout)
                     .unwrap_or_else(|| {
-                        let k = self.follow(sweep, &l);
-                        groups.push((l, k, Vec::new()));
+                        let group = Group {
+                            follow: self.follow(sweep, &layout),
+                            own: rule.own_len(layout.features),
+                            layout,
+                            members: Vec::new(),
+                        };
+                        groups.push((rule.number(), group));
                         groups.len() - 1
                     })
             })
             .collect();
         for (i, t) in trials.iter().enumerate() {
-            groups[group_of[t.cell as usize]].2.push(i);
+            groups[group_of[t.cell as usize]].1.members.push(i);
         }
-        groups.retain(|(_, _, members)| !members.is_empty());
         groups
+            .into_iter()
+            .map(|(_, g)| g)
+            .filter(|g| !g.members.is_empty())
+            .collect()
     }
 
     /// K for the trials of a tile layout: the longest any cell of the sweep

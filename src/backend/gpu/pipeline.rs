@@ -13,8 +13,8 @@ use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-/// One of the device's batches: trials of one part that share a tile layout,
-/// as indices into the part, and their K.
+/// One of the device's batches: trials of one part that share a tile layout
+/// and a rule, as indices into the part, and their K.
 struct Unit {
     part: usize,
     follow: u32,
@@ -55,7 +55,7 @@ impl Backend for Gpu {
     fn bytes_per_trial(&self, sweep: &Sweep) -> u64 {
         self.groups(sweep, &sweep.trials)
             .iter()
-            .map(|(l, k, _)| Gpu::lazy_bytes_per_trial(l, sweep.bins(), *k))
+            .map(|g| g.bytes_per_trial(sweep.bins()))
             .max()
             .unwrap_or(0)
     }
@@ -65,8 +65,8 @@ impl Backend for Gpu {
     }
 
     fn check_fits(&self, sweep: &Sweep) -> Result<(), String> {
-        for (layout, follow, _) in self.groups(sweep, &sweep.trials) {
-            let per_trial = Gpu::lazy_bytes_per_trial(&layout, sweep.bins(), follow);
+        for group in self.groups(sweep, &sweep.trials) {
+            let (layout, per_trial) = (&group.layout, group.bytes_per_trial(sweep.bins()));
             let records =
                 std::mem::size_of::<crate::backend::lazy::Record>() as u64 * layout.features as u64;
             let binding = self.binding_limit();
@@ -93,7 +93,7 @@ impl Backend for Gpu {
     fn batch_size(&self, sweep: &Sweep) -> usize {
         self.groups(sweep, &sweep.trials)
             .iter()
-            .map(|(l, k, _)| self.max_lazy_batch(l, sweep.bins(), *k))
+            .map(|g| self.max_lazy_batch(g, sweep.bins()))
             .min()
             .unwrap_or(1)
     }
@@ -127,11 +127,11 @@ impl Backend for Gpu {
         let parts: Vec<&[Trial]> = trials.chunks(batch.max(1)).collect();
         let mut units = Vec::new();
         for (part, trials) in parts.iter().enumerate() {
-            for (layout, follow, members) in self.groups(sweep, trials) {
-                for chunk in members.chunks(self.max_lazy_batch(&layout, sweep.bins(), follow)) {
+            for group in self.groups(sweep, trials) {
+                for chunk in group.members.chunks(self.max_lazy_batch(&group, sweep.bins())) {
                     units.push(Unit {
                         part,
-                        follow,
+                        follow: group.follow,
                         members: chunk.to_vec(),
                     });
                 }

@@ -28,6 +28,8 @@ pub struct Probed {
     pub output: Vec<u32>,
     /// Per case, the m features `probe_tiles` wrote.
     pub active: Vec<u32>,
+    /// Per case, its own state for its rule as `probe_after` left it.
+    pub own: Vec<f32>,
 }
 
 impl<'a> Probe<'a> {
@@ -62,6 +64,7 @@ impl<'a> Probe<'a> {
                     entry(2, false),
                     entry(3, true),
                     entry(4, false),
+                    entry(5, false),
                 ],
             });
         Ok(Probe {
@@ -81,6 +84,20 @@ impl<'a> Probe<'a> {
         input: &[u32],
         cases: Cases,
         out_per_case: usize,
+    ) -> anyhow::Result<Probed> {
+        self.run_with_own(entry, models, input, cases, out_per_case, (&[0.0], 1))
+    }
+
+    /// [`Probe::run`] with the cases' own states for their rules, `stride`
+    /// floats each, in `rule_state`.
+    pub fn run_with_own(
+        &self,
+        entry: &str,
+        models: &[Model],
+        input: &[u32],
+        cases: Cases,
+        out_per_case: usize,
+        (own, stride): (&[f32], usize),
     ) -> anyhow::Result<Probed> {
         let (cases, groups) = match cases {
             Cases::PerInvocation(n) => (n, n.div_ceil(64) as u32),
@@ -102,7 +119,8 @@ impl<'a> Probe<'a> {
             cache: None,
         });
         let layout = &models[0].layout;
-        let config = Config::zeroed_with(layout, cases, 1, 0, 1);
+        let mut config = Config::zeroed_with(layout, cases, 1, 0, 1);
+        config.rule_stride = stride as u32;
         let params: Vec<TrialParams> = models.iter().map(TrialParams::new).collect();
         let gpu = self.gpu;
         let buffers = [
@@ -111,6 +129,7 @@ impl<'a> Probe<'a> {
             gpu.zeroed("active_set", 4 * (cases * layout.active) as u64),
             gpu.storage("input", bytemuck::cast_slice(input)),
             gpu.zeroed("output", 4 * (cases * out_per_case) as u64),
+            gpu.storage("rule_state", bytemuck::cast_slice(own)),
         ];
         let bind_group = gpu.bind_group(&self.layout, &buffers.iter().collect::<Vec<_>>());
         let mut encoder = device.create_command_encoder(&Default::default());
@@ -126,8 +145,13 @@ impl<'a> Probe<'a> {
         }
         let mut output = self.gpu.read(&buffers[4])?;
         let mut active = self.gpu.read(&buffers[2])?;
+        let own = self.gpu.read(&buffers[5])?;
         output.truncate(cases * out_per_case);
         active.truncate(cases * layout.active);
-        Ok(Probed { output, active })
+        Ok(Probed {
+            output,
+            active,
+            own,
+        })
     }
 }

@@ -1,0 +1,101 @@
+// TRAINERS.md §B `tamer`: a learned model Ĥ(s, a) = (uᵀx(s))·â of the
+// human's reward, added to the reward; each feedback credited to the recent
+// steps it may be about. Mirrors src/model/rules/tamer.rs, slot for slot:
+// the head is the window, per slot k mod WINDOW s_k and â_k; each feature's
+// slot is its u.
+
+// The window [lo, hi], β and α_T·c, as `Tamer::pack` packs them.
+struct Tamer {
+    lo: u32,
+    hi: u32,
+    scale: f32,
+    rate: f32,
+}
+
+fn tamer_of(p: TrialParams) -> Tamer {
+    return Tamer(u32(p.rule_params[0]), u32(p.rule_params[1]), p.rule_params[2], p.rule_params[3]);
+}
+
+fn tamer_estimate(u_x: f32, applied: f32) -> f32 {
+    return u_x * applied;
+}
+
+// α_T·c·(β·h − Ĥ(s_k, a_k))·â_k.
+fn tamer_step_of(tm: Tamer, h: f32, estimate: f32, applied: f32) -> f32 {
+    return tm.rate * (tm.scale * h - estimate) * applied;
+}
+
+// Ĥ(s_t, a_t), `read` being uᵀx(s_t).
+fn tamer_shaping(p: TrialParams, human: f32, feedback: f32, read: f32, applied: f32) -> vec2<f32> {
+    return vec2<f32>(0.0, tamer_estimate(read, applied));
+}
+
+fn tamer_step(p: TrialParams, feedback: f32) -> f32 {
+    return 0.0;
+}
+
+fn tamer_learn(p: TrialParams, slot: ptr<function, vec2<f32>>, w: ptr<function, vec2<f32>>, u: Update, x: f32) {}
+
+fn tamer_fold(p: TrialParams, slot: vec2<f32>, a_h: f32, w: ptr<function, vec3<f32>>) {}
+
+fn tamer_idle(p: TrialParams, slot: vec2<f32>, pow: f32) -> vec2<f32> {
+    return slot;
+}
+
+fn tamer_settle(p: TrialParams, slot: vec2<f32>) -> vec2<f32> {
+    return slot;
+}
+
+// â_t, before step t's feedback is credited (it may be about step t).
+fn tamer_act(p: TrialParams, trial: u32, t: u32, applied: f32) {
+    set_rule_value(trial, 3u * (t % WINDOW) + 2u, applied);
+}
+
+fn tamer_u(trial: u32, i: u32) -> f32 {
+    return rule_value(trial, TAMER_HEAD + i);
+}
+
+var<workgroup> wg_tamer_step: f32;
+
+// Feedback h, received after step t, credited to k = t − hi, …, t − lo
+// (k ≥ 0), in order. Every invocation of the trial's workgroup calls it
+// with the same t and h: the first sums uᵀx(s_k) in index order, as the CPU
+// does, and each then updates its share of the features.
+fn tamer_credit(tm: Tamer, trial: u32, t: u32, h: f32, lid: u32) {
+    if (t < tm.lo) {
+        return;
+    }
+    let first = select(0u, t - tm.hi, t >= tm.hi);
+    for (var k = first; k <= t - tm.lo; k++) {
+        let at = 3u * (k % WINDOW);
+        let s = vec2<f32>(rule_value(trial, at), rule_value(trial, at + 1u));
+        if (lid == 0u) {
+            var u_x = 0.0;
+            for (var j = 0u; j < config.active_count; j++) {
+                u_x += tamer_u(trial, tile_feature(s, j));
+            }
+            let applied = rule_value(trial, at + 2u);
+            wg_tamer_step = tamer_step_of(tm, h, tamer_estimate(u_x, applied), applied);
+        }
+        let step = workgroupUniformLoad(&wg_tamer_step);
+        for (var j = lid; j < config.active_count; j += WORKGROUP) {
+            let i = tile_feature(s, j);
+            set_rule_value(trial, TAMER_HEAD + i, weight(tamer_u(trial, i), step, 1.0));
+        }
+        storageBarrier();
+    }
+}
+
+// The feedback credited, then s_{t+1} stored: its slot held step t + 1 −
+// WINDOW, the oldest the window may credit, which the credit has read.
+fn tamer_after(p: TrialParams, trial: u32, t: u32, feedback: f32, s_next: vec2<f32>, lid: u32) {
+    if (feedback != 0.0) {
+        tamer_credit(tamer_of(p), trial, t, feedback, lid);
+    }
+    if (lid == 0u) {
+        let at = 3u * ((t + 1u) % WINDOW);
+        set_rule_value(trial, at, s_next.x);
+        set_rule_value(trial, at + 1u, s_next.y);
+        set_rule_value(trial, at + 2u, 0.0);
+    }
+}
