@@ -11,7 +11,7 @@ use hfsweep::backend::gpu::Gpu;
 use hfsweep::backend::lazy::DEFAULT_CUTOFF;
 use hfsweep::backend::Backend;
 use hfsweep::bench::{measure, sweep};
-use hfsweep::model::params::FEEDBACK_MODELS;
+use hfsweep::model::rules::NAMES;
 use std::time::Duration;
 
 fn quick() -> bool {
@@ -61,7 +61,7 @@ fn throughput(c: &mut Criterion) {
             .warm_up_time(Duration::from_millis(500))
             .measurement_time(Duration::from_secs(3));
         for trials in sizes(*largest) {
-            for model in FEEDBACK_MODELS {
+            for model in NAMES {
                 let s = sweep(trials, steps, model);
                 group.throughput(Throughput::Elements(trials as u64 * u64::from(steps)));
                 group.bench_with_input(BenchmarkId::new(*model, trials), &s, |b, s| {

@@ -28,7 +28,7 @@ use crate::backend::lazy::Lazy;
 use crate::backend::trial::step_all;
 use crate::backend::{run_in_batches, Backend, TrialOutcome};
 use crate::model::Model;
-use crate::output::summary::mean_sem;
+use crate::output::stats::mean_sem;
 use crate::sweep::{Sweep, Trial};
 use rayon::prelude::*;
 use std::fmt::Write;
@@ -258,7 +258,11 @@ pub fn one_step_lazy(
             let n = m.layout.features;
             let rule = &m.agent.rule;
             let cpu_weights = [s.weights(m).concat(), rule.own_weights(&s.own)].concat();
-            let gpu_weights = [&weights[i * 3 * n..(i + 1) * 3 * n], &rule.own_weights(&own[i])].concat();
+            let gpu_weights = [
+                &weights[i * 3 * n..(i + 1) * 3 * n],
+                &rule.own_weights(&own[i]),
+            ]
+            .concat();
             let gpu_records = &records[i * n..(i + 1) * n];
             let d = [
                 scaled(back.states[i].theta, s.theta),

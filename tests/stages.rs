@@ -260,7 +260,7 @@ fn the_policy_matches_the_cpu() {
 
 #[test]
 fn the_learning_rule_matches_the_cpu() {
-    use hfsweep::model::learn::{self, Update};
+    use hfsweep::model::learn;
     let models = models();
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let mut input = Vec::new();
@@ -288,7 +288,7 @@ fn the_learning_rule_matches_the_cpu() {
     for (i, (c, o)) in input.chunks(12).zip(out.output.chunks(7)).enumerate() {
         let a = &models[c[0] as usize].agent;
         let delta = learn::td_error(f(c[1]), f(c[2]), a.gamma, f(c[3]), f(c[4]));
-        let u = Update::new(a, 0.0, delta, f(c[5]), f(c[6]), f(c[7]));
+        let u = a.update(0.0, delta, f(c[5]), f(c[6]), f(c[7]));
         let x = f(c[8]);
         let e_v = learn::critic_trace(a.critic_decay, f(c[9]), x);
         let e_mu = learn::actor_trace(a.lambda_w, f(c[10]), u.deviation, x);
@@ -333,12 +333,11 @@ impl Visit for RuleTwin<'_> {
     type Out = [f32; 14];
 
     fn visit<R: Rule>(self, rule: &R) -> [f32; 14] {
-        use hfsweep::model::learn::Update;
         let c = |k: usize| f(self.c[k]);
         let feedback = c(1);
         let shaping = rule.shaping(&self.model.trainer, c(0), feedback, c(2), c(3));
         let step = rule.step(feedback);
-        let u = Update::new(&self.model.agent, step, c(4), c(5), c(6), c(7));
+        let u = self.model.agent.update(step, c(4), c(5), c(6), c(7));
         let given = [c(9), c(10)];
         let (mut slot, mut w) = (given, [c(11), c(12)]);
         rule.learn(&mut slot[..R::WIDTH], &mut w, &u, c(8));
@@ -417,7 +416,11 @@ impl Visit for AfterTwin<'_> {
 fn every_rules_after_matches_the_cpu() {
     let models = rule_models();
     let n = models[0].layout.features;
-    let stride = models.iter().map(|m| m.agent.rule.own_len(n)).max().unwrap();
+    let stride = models
+        .iter()
+        .map(|m| m.agent.rule.own_len(n))
+        .max()
+        .unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(8);
     let cases = 256;
     let (mut input, mut own, mut cpu) = (Vec::new(), Vec::new(), Vec::new());
@@ -435,7 +438,12 @@ fn every_rules_after_matches_the_cpu() {
             .collect();
         input.extend([trial as u32, t, h.to_bits(), applied.to_bits()]);
         input.extend(s_next.map(f32::to_bits));
-        own.extend(state.iter().copied().chain(std::iter::repeat_n(0.0, stride - state.len())));
+        own.extend(
+            state
+                .iter()
+                .copied()
+                .chain(std::iter::repeat_n(0.0, stride - state.len())),
+        );
         m.agent.rule.visit(AfterTwin {
             model: m,
             own: &mut state,

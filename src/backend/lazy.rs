@@ -188,7 +188,6 @@ impl Ring {
     }
 }
 
-
 impl Record {
     /// τ + 1 of the step the feature was last active, or 0.
     pub fn since(&self) -> u32 {
@@ -219,7 +218,14 @@ impl Record {
     /// for the idle steps. Without a branch: a feature with no live trace
     /// has zero sums and zero traces, so it comes out as it went in.
     #[inline(always)]
-    fn catch_up<R: Rule>(&mut self, agent: &Agent, rule: &R, slot: &mut [f32], ring: &Ring, t: u32) {
+    fn catch_up<R: Rule>(
+        &mut self,
+        agent: &Agent,
+        rule: &R,
+        slot: &mut [f32],
+        ring: &Ring,
+        t: u32,
+    ) {
         let a = ring.sums(self.since, traces::<R>());
         let [w_mu, w_sigma, v] = self.weights_as(agent, rule, slot, a);
         let [decay, decay_rule] = ring.decay(self.since, t);
@@ -382,11 +388,20 @@ impl Lazy {
         model.layout.active_features(tr.s, &mut self.active_next);
         let delta = self.td_error(model, &tr, v_now)?;
         rule.act(&mut self.own[..R::HEAD], t, tr.applied);
-        let u = Update::new(&model.agent, rule.step(tr.feedback), delta, tr.action, mu, sigma);
+        let u = model
+            .agent
+            .update(rule.step(tr.feedback), delta, tr.action, mu, sigma);
         self.update_active(model, t, rule, &u);
         self.update_idle(t, delta, tr.feedback, traces::<R>());
         self.settle(model, t, rule);
-        rule.after(model, &mut self.own, t, tr.feedback, tr.s, &mut self.settling);
+        rule.after(
+            model,
+            &mut self.own,
+            t,
+            tr.feedback,
+            tr.s,
+            &mut self.settling,
+        );
         // Slot t + 1 now holds s_{t+1} (its old step was settled), and s_t ← s_{t+1}.
         let ring = &mut self.ring;
         let slot = ((t + 1) & ring.mask) as usize;
@@ -485,7 +500,9 @@ impl Lazy {
         }
         let tau = t - ring.k;
         let slot = (tau & ring.mask) as usize;
-        model.layout.active_features(ring.s[slot], &mut self.settling);
+        model
+            .layout
+            .active_features(ring.s[slot], &mut self.settling);
         for &i in self.settling.iter() {
             let r = at(&mut self.records, i);
             if r.since == tau + 1 {

@@ -91,7 +91,7 @@ outcomes! {
     tracking_error: Mean;
     /// Mean MDP reward.
     mdp_reward: Mean;
-    /// Mean of what the feedback added to the agent's reward: the smeared H (reward), Ĥ (tamer) or 0 (coach).
+    /// Mean of what the feedback added to the agent's reward, as its rule adds it (TRAINERS.md §B).
     human_reward: Mean;
     /// Feedbacks given in the bin.
     feedback_count: Count;

@@ -231,7 +231,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
     pub repeats: u32,
     /// How the synthetic trials use their feedback (repeat the flag for several).
-    #[arg(long, default_values = ["reward"], value_parser = clap::builder::PossibleValuesParser::new(hfsweep::model::rules::NAMES))]
+    #[arg(long, default_values = &hfsweep::model::rules::NAMES[..1], value_parser = clap::builder::PossibleValuesParser::new(hfsweep::model::rules::NAMES))]
     pub feedback_model: Vec<String>,
     /// Trials per batch [default: the backend's].
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]

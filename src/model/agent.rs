@@ -2,6 +2,7 @@
 //! The TD error and the weight and trace updates are in `learn.rs`; how it
 //! uses the feedback it receives is its rule's (`rules/`, TRAINERS.md §B).
 
+use super::learn::Update;
 use super::params::Params;
 use super::rng::{draw, normal_pair, Purpose};
 use super::rules::AnyRule;
@@ -39,6 +40,23 @@ impl Agent {
     /// The slowest decay of any of the trial's traces: λ_v·γ, λ_w, and the rule's own.
     pub fn slowest_decay(&self) -> f32 {
         self.critic_decay.max(self.lambda_w).max(self.rule.decay())
+    }
+
+    /// What §4.4–6 apply to every feature at a step of TD error `delta`
+    /// and action `action` from the policy (μ, σ); `step_rule` is the
+    /// rule's step at this step (`Rule::step`).
+    #[inline(always)]
+    pub fn update(&self, step_rule: f32, delta: f32, action: f32, mu: f32, sigma: f32) -> Update {
+        let deviation = action - mu;
+        Update {
+            delta,
+            step_v: self.alpha_v * delta,
+            step_mu: self.alpha_mu * delta,
+            step_sigma: self.alpha_sigma * delta,
+            deviation,
+            spread: deviation * deviation - sigma * sigma,
+            step_rule,
+        }
     }
 
     /// σ = max(σ_min, exp(w_σᵀx)).

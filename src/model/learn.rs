@@ -6,8 +6,6 @@
 //! closed form to the others; they differ in which features they visit,
 //! never in this arithmetic.
 
-use super::agent::Agent;
-
 /// §4.3: δ = r + γ·vᵀx(s_{t+1}) − vᵀx(s_t), with r = r_{t+1} plus what the
 /// feedback adds to it (`shaping`, the rule's: TRAINERS.md §B–C).
 #[inline(always)]
@@ -27,30 +25,6 @@ pub struct Update {
     pub deviation: f32,
     pub spread: f32,
     pub step_rule: f32,
-}
-
-impl Update {
-    /// `step_rule` is the rule's step at this step.
-    #[inline(always)]
-    pub fn new(
-        agent: &Agent,
-        step_rule: f32,
-        delta: f32,
-        action: f32,
-        mu: f32,
-        sigma: f32,
-    ) -> Update {
-        let deviation = action - mu;
-        Update {
-            delta,
-            step_v: agent.alpha_v * delta,
-            step_mu: agent.alpha_mu * delta,
-            step_sigma: agent.alpha_sigma * delta,
-            deviation,
-            spread: deviation * deviation - sigma * sigma,
-            step_rule,
-        }
-    }
 }
 
 /// §4.4: e_v ← min(1, λ_v·γ·e_v + x), for one feature.

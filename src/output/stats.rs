@@ -1,7 +1,6 @@
 //! The tests `summarize` reports: Welch's two-sample t-test and Holm's
 //! correction for testing many cells against one control.
 
-use super::summary::mean_sem;
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
 /// Welch's t-test of `a` against `b`: (t, degrees of freedom, two-sided p).
@@ -37,6 +36,20 @@ pub fn holm(p: &[f64]) -> Vec<f64> {
         adjusted[i] = running;
     }
     adjusted
+}
+
+/// Mean and standard error of the mean (sample standard deviation / √n).
+pub fn mean_sem(xs: &[f64]) -> (Option<f64>, Option<f64>) {
+    if xs.is_empty() {
+        return (None, None);
+    }
+    let n = xs.len() as f64;
+    let mean = xs.iter().sum::<f64>() / n;
+    if xs.len() < 2 {
+        return (Some(mean), None);
+    }
+    let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (Some(mean), Some((var / n).sqrt()))
 }
 
 #[cfg(test)]

@@ -5,7 +5,8 @@
 //! say `control = true`; where none does, the cells without feedback
 //! (p_feedback = 0), if others have feedback; else there is none.
 
-use super::{column, named, stats, Dataset, TRIALS};
+use super::stats::{self, mean_sem};
+use super::{column, named, Dataset, TRIALS};
 use crate::model::params::SPECS;
 use crate::sweep::InputError;
 use arrow_array::{Array, BooleanArray, Float64Array, StringArray, UInt32Array, UInt64Array};
@@ -381,20 +382,6 @@ fn without_feedback(values: &[String]) -> bool {
         .position(|s| s.name == "p_feedback")
         .expect("p_feedback is a parameter");
     values[i].parse::<f64>().is_ok_and(|p| p == 0.0)
-}
-
-/// Mean and standard error of the mean (sample standard deviation / √n).
-pub fn mean_sem(xs: &[f64]) -> (Option<f64>, Option<f64>) {
-    if xs.is_empty() {
-        return (None, None);
-    }
-    let n = xs.len() as f64;
-    let mean = xs.iter().sum::<f64>() / n;
-    if xs.len() < 2 {
-        return (Some(mean), None);
-    }
-    let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
-    (Some(mean), Some((var / n).sqrt()))
 }
 
 /// The summary as an aligned text table, as CSV, or as JSON.

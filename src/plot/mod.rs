@@ -5,7 +5,8 @@
 mod axis;
 
 use crate::output::importance::{importance, Share};
-use crate::output::summary::{mean_sem, shortest, Summary, BINS};
+use crate::output::stats::mean_sem;
+use crate::output::summary::{shortest, Summary, BINS};
 use crate::output::{column, CURVES};
 use anyhow::Context;
 use arrow_array::{Float32Array, RecordBatch, UInt32Array, UInt64Array};

@@ -60,7 +60,7 @@ fn best_held_out<'a>(cells: &[&'a CellSummary]) -> Option<(&'a CellSummary, Cell
     let mut held_out = (*best).clone();
     held_out.errors = half(best, 1);
     held_out.n = held_out.errors.len();
-    (held_out.mean, held_out.sem) = crate::output::summary::mean_sem(&held_out.errors);
+    (held_out.mean, held_out.sem) = crate::output::stats::mean_sem(&held_out.errors);
     Some((best, held_out))
 }
 

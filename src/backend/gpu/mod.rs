@@ -44,23 +44,23 @@ const STAGES: &str = concat!(
     include_str!("../../../shaders/feedback.wgsl"),
     include_str!("../../../shaders/agent.wgsl"),
     include_str!("../../../shaders/learn.wgsl"),
-    include_str!("../../../shaders/rules/reward.wgsl"),
-    include_str!("../../../shaders/rules/coach.wgsl"),
-    include_str!("../../../shaders/rules/tamer.wgsl"),
     include_str!("../../../shaders/rules.wgsl"),
-    include_str!("../../../shaders/transition.wgsl"),
 );
 
+/// After the rules: the stages that call them.
+const LATER_STAGES: &str = include_str!("../../../shaders/transition.wgsl");
+
 /// A shader module: the constants generated from the outcomes table, the
-/// model and the rules' table, the stages, then the file of its entry points.
+/// model and the rules' table, the stages with each rule's file, then the
+/// file of its entry points.
 pub fn module(entries: &str) -> String {
     format!(
-        "{}{}const PENDING: u32 = {}u;\nconst WINDOW: u32 = {}u;\n{}{STAGES}{entries}",
+        "{}{}const PENDING: u32 = {}u;\n{}{STAGES}{}{LATER_STAGES}{entries}",
         super::record::wgsl_constants(),
         layout::wgsl_constants(),
         crate::model::feedback::PENDING,
-        crate::model::rules::tamer::WINDOW,
         crate::model::rules::wgsl(),
+        crate::model::rules::WGSL_FILES.concat(),
     )
 }
 
@@ -168,7 +168,11 @@ impl Initial {
 pub(super) fn own_states<'a>(own: impl Iterator<Item = &'a [f32]> + Clone) -> (Vec<f32>, usize) {
     let stride = own.clone().map(<[f32]>::len).max().unwrap_or(0).max(1);
     let flat = own
-        .flat_map(|o| o.iter().copied().chain(std::iter::repeat_n(0.0, stride - o.len())))
+        .flat_map(|o| {
+            o.iter()
+                .copied()
+                .chain(std::iter::repeat_n(0.0, stride - o.len()))
+        })
         .collect();
     (flat, stride)
 }
@@ -457,7 +461,13 @@ impl Gpu {
 
     /// The buffers both kernels share, and the bind group over them and the
     /// kernel's own (`vecs`, and the lazy kernel's ring and powers).
-    fn assemble(&self, kernel: Kernel, models: &[Model], mut config: Config, parts: Parts) -> Batch {
+    fn assemble(
+        &self,
+        kernel: Kernel,
+        models: &[Model],
+        mut config: Config,
+        parts: Parts,
+    ) -> Batch {
         let Parts {
             scalars,
             active,
@@ -627,7 +637,11 @@ impl Gpu {
     }
 
     /// Each trial's own state for its rule (`len` floats of its stride).
-    pub fn read_own(&self, batch: &Batch, len: impl Fn(usize) -> usize) -> anyhow::Result<Vec<Vec<f32>>> {
+    pub fn read_own(
+        &self,
+        batch: &Batch,
+        len: impl Fn(usize) -> usize,
+    ) -> anyhow::Result<Vec<Vec<f32>>> {
         let all: Vec<f32> = self.read(&batch.own)?;
         let stride = batch.config.rule_stride as usize;
         Ok(all

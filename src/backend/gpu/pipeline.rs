@@ -128,7 +128,10 @@ impl Backend for Gpu {
         let mut units = Vec::new();
         for (part, trials) in parts.iter().enumerate() {
             for group in self.groups(sweep, trials) {
-                for chunk in group.members.chunks(self.max_lazy_batch(&group, sweep.bins())) {
+                for chunk in group
+                    .members
+                    .chunks(self.max_lazy_batch(&group, sweep.bins()))
+                {
                     units.push(Unit {
                         part,
                         follow: group.follow,

@@ -36,6 +36,11 @@ pub trait Rule: Sized {
     /// TAMER, uᵀx(s_t)) and hands it to [`Rule::shaping`].
     const READS: bool = false;
 
+    /// The WGSL constants its file reads, from their Rust twins.
+    fn wgsl_constants() -> String {
+        String::new()
+    }
+
     /// Its constants from a trial's parameters; `m` is the number of active features.
     fn new(p: &Params, m: f32) -> Self;
 
@@ -68,8 +73,14 @@ pub trait Rule: Sized {
     /// §5 and TRAINERS.md §B: H_{t+1} and what the feedback adds to the
     /// reward, from H_t, the feedback h_{t+1} received after step t, the
     /// sum `read` of s_t's slots (when `READS`) and the applied action â_t.
-    fn shaping(&self, trainer: &Trainer, human: f32, feedback: f32, read: f32, applied: f32)
-        -> [f32; 2];
+    fn shaping(
+        &self,
+        trainer: &Trainer,
+        human: f32,
+        feedback: f32,
+        read: f32,
+        applied: f32,
+    ) -> [f32; 2];
 
     /// Its step per unit of its traces at this step ([`Update::step_rule`]).
     fn step(&self, _feedback: f32) -> f32 {
@@ -226,6 +237,11 @@ macro_rules! rules {
         /// Every rule's `feedback_model` value, in the order of their numbers.
         pub const NAMES: &[&str] = &[$(stringify!($name)),*];
 
+        /// Every rule's WGSL file, in the table's order.
+        pub const WGSL_FILES: &[&str] = &[
+            $(include_str!(concat!("../../../shaders/rules/", stringify!($name), ".wgsl"))),*
+        ];
+
         /// One trial's rule and its constants.
         #[derive(Clone, Debug)]
         pub enum AnyRule {
@@ -321,7 +337,7 @@ macro_rules! rules {
             }
         }
 
-        /// The WGSL the table generates: each rule's number and shape as
+        /// The WGSL the table generates: each rule's number, shape and own
         /// constants, and `rule_<hook>` switching to each rule's hook.
         pub fn wgsl() -> String {
             let mut s = String::new();
@@ -332,6 +348,7 @@ macro_rules! rules {
                 s += &format!("const {upper}_WIDTH: u32 = {}u;\n", <$name::$ty as Rule>::WIDTH);
                 s += &format!("const {upper}_READS: bool = {};\n", <$name::$ty as Rule>::READS);
                 s += &format!("const {upper}_TRACES: bool = {};\n", traces::<$name::$ty>());
+                s += &<$name::$ty as Rule>::wgsl_constants();
                 assert!(
                     <$name::$ty as Rule>::WIDTH <= 2,
                     "the kernels hold a rule's slot in a vec2"

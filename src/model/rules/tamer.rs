@@ -34,6 +34,10 @@ impl Rule for Tamer {
     /// uᵀx(s_t).
     const READS: bool = true;
 
+    fn wgsl_constants() -> String {
+        format!("const WINDOW: u32 = {WINDOW}u;\n")
+    }
+
     fn new(p: &Params, m: f32) -> Tamer {
         let [lo, hi] = [p.tamer_window[0], p.tamer_window[1]];
         Tamer {
