@@ -5,9 +5,9 @@ fn emg_posture(p: TrialParams, t: u32) -> f32 {
     return clamp(task_normalize(p, task_target(p, t + p.emg_lead)), 0.0, 1.0);
 }
 
-fn emg_advance(p: TrialParams, smoothed: ptr<function, array<f32, 8>>, u: f32, t: u32, purpose: u32) {
-    var env: array<f32, 8>;
-    for (var c = 0u; c < 8u; c++) {
+fn emg_advance(p: TrialParams, smoothed: ptr<function, array<f32, CHANNELS>>, u: f32, t: u32, purpose: u32) {
+    var env: array<f32, CHANNELS>;
+    for (var c = 0u; c < CHANNELS; c++) {
         env[c] = p.emg_tone + p.gain_flex[c] * u + p.gain_ext[c] * (1.0 - u);
     }
     for (var j = 0u; j < p.samples_per_step; j++) {
@@ -22,15 +22,15 @@ fn emg_advance(p: TrialParams, smoothed: ptr<function, array<f32, 8>>, u: f32, t
     }
 }
 
-fn emg_project(p: TrialParams, smoothed: array<f32, 8>) -> f32 {
+fn emg_project(p: TrialParams, smoothed: array<f32, CHANNELS>) -> f32 {
     var y = 0.0;
-    for (var c = 0u; c < 8u; c++) {
+    for (var c = 0u; c < CHANNELS; c++) {
         y += p.pc[c] * (smoothed[c] - p.pc_mean[c]);
     }
     return y;
 }
 
-fn emg_observe(p: TrialParams, smoothed: array<f32, 8>) -> f32 {
+fn emg_observe(p: TrialParams, smoothed: array<f32, CHANNELS>) -> f32 {
     let span = p.y_max - p.y_min;
     if (span <= 0.0) {
         return 0.0;

@@ -6,25 +6,7 @@
 // rule's slot (rules.wgsl) is kept beside it, as of τ. About 4·m records are
 // touched per step instead of every feature's six vectors.
 
-// One feature, byte for byte as lazy::Record.
-struct Record {
-    w_mu: f32,
-    w_sigma: f32,
-    v: f32,
-    e_mu: f32,
-    e_sigma: f32,
-    // τ + 1, or 0 for no live trace (zeroed memory is the state before step 0).
-    since: u32,
-}
-
-// One ring slot, byte for byte as lazy::Slot: s_τ, A_c, A_λ, A_h.
-struct Slot {
-    s: vec2<f32>,
-    a_c: f32,
-    a_lambda: f32,
-    a_h: f32,
-    pad: f32,
-}
+// Record and Slot are lazy::Record and lazy::Slot, generated from them.
 
 @group(0) @binding(0) var<storage, read> config: Config;
 @group(0) @binding(1) var<storage, read> params: array<TrialParams>;
@@ -58,7 +40,7 @@ fn ring_index(trial: u32, tau: u32) -> u32 {
 }
 
 fn slot_sums(slot: Slot) -> vec3<f32> {
-    return vec3<f32>(slot.a_c, slot.a_lambda, slot.a_h);
+    return vec3<f32>(slot.sums[0], slot.sums[1], slot.sums[2]);
 }
 
 // (A_c, A_λ, A_h) since a record's τ, up to the last step.
@@ -229,10 +211,10 @@ fn step_lazy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_in
         for (var tau = lo + lid; tau < t; tau += WORKGROUP) {
             let j = ring_index(trial, tau);
             let pw = powers[pow_base + t - tau];
-            ring[j].a_c += u.delta * pw.x;
-            ring[j].a_lambda += u.delta * pw.y;
+            ring[j].sums[0] += u.delta * pw.x;
+            ring[j].sums[1] += u.delta * pw.y;
             if (h != 0.0) {
-                ring[j].a_h += h * pw.z;
+                ring[j].sums[2] += h * pw.z;
             }
         }
         storageBarrier();
@@ -258,7 +240,7 @@ fn step_lazy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_in
         rule_after(p, trial, t, feedback, s_next, lid);
         // Slot t + 1 now holds s_{t+1} (its old step was settled), and s_t ← s_{t+1}.
         if (lid == 0u) {
-            ring[ring_index(trial, t + 1u)] = Slot(s_next, 0.0, 0.0, 0.0, 0.0);
+            ring[ring_index(trial, t + 1u)] = Slot(s_next, array<f32, 3>(0.0, 0.0, 0.0), 0.0);
         }
         for (var k = lid; k < m; k += WORKGROUP) {
             active_set[cur + k] = active_set[next + k];

@@ -69,15 +69,15 @@ fn probe_emg(@builtin(global_invocation_id) id: vec3<u32>) {
     let a = 10u * i;
     let p = params[input[a]];
     let t = input[a + 1u];
-    var smoothed: array<f32, 8>;
-    for (var c = 0u; c < 8u; c++) {
+    var smoothed: array<f32, CHANNELS>;
+    for (var c = 0u; c < CHANNELS; c++) {
         smoothed[c] = real(a + 2u + c);
     }
     let u = emg_posture(p, t);
     emg_advance(p, &smoothed, u, t, PURPOSE_EMG);
     let o = 10u * i;
     put(o, u);
-    for (var c = 0u; c < 8u; c++) {
+    for (var c = 0u; c < CHANNELS; c++) {
         put(o + 1u + c, smoothed[c]);
     }
     put(o + 9u, emg_observe(p, smoothed));

@@ -1,15 +1,5 @@
 // MODEL.md §7: Philox4x32-10 on u32 only; mirrors src/model/rng.rs.
-
-const PHILOX_M0: u32 = 0xD2511F53u;
-const PHILOX_M1: u32 = 0xCD9E8D57u;
-const PHILOX_W0: u32 = 0x9E3779B9u;
-const PHILOX_W1: u32 = 0xBB67AE85u;
-
-const PURPOSE_POLICY: u32 = 1u;
-const PURPOSE_EMG: u32 = 2u;
-const PURPOSE_FEEDBACK_GIVEN: u32 = 3u;
-const PURPOSE_FEEDBACK_CORRECT: u32 = 4u;
-const PURPOSE_FEEDBACK_DELAY: u32 = 7u;
+// PHILOX_* and PURPOSE_* are generated from src/model/rng.rs.
 
 // The high and low words of the 64-bit product a·b, from 16-bit halves (WGSL has no u64).
 fn mulhilo(a: u32, b: u32) -> vec2<u32> {

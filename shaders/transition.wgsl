@@ -13,7 +13,7 @@ struct Transition {
     feedback: f32,
     human: f32,
     shaping: f32,
-    smoothed: array<f32, 8>,
+    smoothed: array<f32, CHANNELS>,
     s: vec2<f32>,
 }
 

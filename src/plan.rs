@@ -49,6 +49,12 @@ pub fn describe(sweep: &Sweep, backends: &[&dyn Backend]) -> String {
         .max()
         .unwrap_or(0);
     let _ = writeln!(s, "memory (largest layout: {features} features):");
+    // A trial carries its own rule's state: with several rules, each's figure.
+    let rules: Vec<&str> = crate::model::rules::NAMES
+        .iter()
+        .copied()
+        .filter(|r| sweep.cells.iter().any(|c| c.params.feedback_model == *r))
+        .collect();
     let width = backends.iter().map(|b| b.name().len()).max().unwrap_or(0);
     for backend in backends {
         let per_trial = backend.bytes_per_trial(sweep);
@@ -60,6 +66,15 @@ pub fn describe(sweep: &Sweep, backends: &[&dyn Backend]) -> String {
             crate::memory::bytes(per_trial),
             crate::memory::bytes(per_trial * batch as u64)
         );
+        for rule in rules.iter().filter(|_| rules.len() > 1) {
+            let only = sweep.only(|c| c.params.feedback_model == *rule);
+            let _ = writeln!(
+                s,
+                "  {:<width$}  {} per trial",
+                format!("  {rule}"),
+                crate::memory::bytes(backend.bytes_per_trial(&only)),
+            );
+        }
     }
     let _ = writeln!(
         s,

@@ -626,6 +626,13 @@ mod tests {
         fn batch_size(&self, _: &Sweep) -> usize {
             3
         }
+        fn start<'a>(
+            &'a self,
+            sweep: &Sweep,
+            trials: &[Trial],
+        ) -> anyhow::Result<Box<dyn crate::backend::Resident + 'a>> {
+            self.cpu.start(sweep, trials)
+        }
         fn run(
             &self,
             sweep: &Sweep,

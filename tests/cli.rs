@@ -236,6 +236,31 @@ fn plan_describes_the_paper_sweep() {
 }
 
 #[test]
+fn plan_gives_the_memory_of_each_rule_a_sweep_mixes() {
+    let o = hfsweep(&["plan", "sweeps/trainers-smoke.toml"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    // Per backend, a line per rule; a trial carries only its own rule's state.
+    let cpu: Vec<&str> = text
+        .lines()
+        .skip_while(|l| !l.trim_start().starts_with("cpu "))
+        .take(4)
+        .collect();
+    let kib = |rule: &str| -> f64 {
+        let line = cpu
+            .iter()
+            .find(|l| l.trim_start().starts_with(rule))
+            .unwrap();
+        line.split_whitespace().nth(1).unwrap().parse().unwrap()
+    };
+    assert!(
+        kib("reward") < kib("tamer") && kib("tamer") < kib("coach"),
+        "{text}"
+    );
+    assert!(kib("reward") <= 430.0, "{text}");
+}
+
+#[test]
 fn summarize_formats_agree_on_names_and_types() {
     let out = common::results("sweeps/smoke.toml", "cli-formats");
     let dir = out.to_str().unwrap();

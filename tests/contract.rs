@@ -1,8 +1,10 @@
 //! The properties every backend must have, written once and run on each of
 //! `cpu-ref`, `cpu` and `gpu` (where an adapter is found): batches of any
 //! size give the same outcomes, a batch that mixes cells, rules and trainer
-//! imperfections gives each trial what it gets alone, and a trial that
-//! diverges is marked and leaves the rest of its batch untouched.
+//! imperfections gives each trial what it gets alone, a batch advanced in
+//! stages with some of its trials stopped gives the rest what a whole run
+//! gives, and a trial that diverges is marked and leaves the rest of its
+//! batch untouched.
 //! (A run stopped on one backend and resumed on another: tests/resume.rs.)
 
 use hfsweep::backend::cpu::Cpu;
@@ -86,6 +88,47 @@ fn a_diverging_trial_is_marked_and_stays_in_its_own(backend: &dyn Backend) {
     }
 }
 
+fn stages_and_stops_give_what_a_whole_run_gives(backend: &dyn Backend) {
+    let s = sweep(MIXED);
+    let name = backend.name();
+    let whole = backend.run(&s, &s.trials, &|_| ()).unwrap();
+    let mut staged = backend.start(&s, &s.trials).unwrap();
+    staged.advance(50, &|_| ()).unwrap();
+    let first = staged.so_far().unwrap();
+    for (f, w) in first.iter().zip(&whole) {
+        assert_eq!(
+            (f.steps_run, f.final_error, f.diverged),
+            (50, None, false),
+            "{name}"
+        );
+        assert_eq!(f.bins[..], w.bins[..1], "{name}: the first bin");
+    }
+    // Inside a bin, the curve so far ends with that bin's part.
+    staged.advance(75, &|_| ()).unwrap();
+    let inside = staged.so_far().unwrap();
+    assert!(
+        inside
+            .iter()
+            .all(|o| o.bins.len() == 2 && o.bins[1].step_end == 75),
+        "{name}"
+    );
+    staged.advance(100, &|_| ()).unwrap();
+    let second = staged.so_far().unwrap();
+    // Every third trial stops at step 100; the rest run on to the end.
+    let stopped: Vec<usize> = (0..s.trials.len()).step_by(3).collect();
+    staged.stop(&stopped).unwrap();
+    staged.advance(150, &|_| ()).unwrap();
+    let end = staged.finish().unwrap();
+    for (i, (e, w)) in end.iter().zip(&whole).enumerate() {
+        if stopped.contains(&i) {
+            assert_eq!(e, &second[i], "{name}: trial {i} stopped at 100");
+            assert_eq!(e.bins[..], w.bins[..2], "{name}: trial {i}'s curve to 100");
+        } else {
+            assert_eq!(e, w, "{name}: trial {i} continued");
+        }
+    }
+}
+
 /// The contract's tests for one backend, in a module of its name; a
 /// backend that cannot be had here (no GPU adapter) skips as `common::gpu` says.
 macro_rules! contract {
@@ -108,6 +151,13 @@ macro_rules! contract {
             fn a_mixed_batch_gives_each_trial_what_it_gets_alone() {
                 if let Some(b) = backend() {
                     super::a_mixed_batch_gives_each_trial_what_it_gets_alone(b.as_ref());
+                }
+            }
+
+            #[test]
+            fn stages_and_stops_give_what_a_whole_run_gives() {
+                if let Some(b) = backend() {
+                    super::stages_and_stops_give_what_a_whole_run_gives(b.as_ref());
                 }
             }
 

@@ -2,8 +2,8 @@
 //! a time, in a build for AVX2 where the CPU has it.
 
 use super::lazy::{follow_of, ring_len, Lazy};
-use super::trial::{self, run_all};
-use super::{Backend, TrialOutcome};
+use super::trial::{self, run_all, Staged};
+use super::{Backend, Resident, TrialOutcome};
 use crate::model::rules::AnyRule;
 use crate::sweep::{Sweep, Trial};
 
@@ -31,6 +31,17 @@ impl Backend for Cpu {
 
     fn batch_size(&self, _sweep: &Sweep) -> usize {
         trial::batch_size()
+    }
+
+    fn start<'a>(
+        &'a self,
+        sweep: &Sweep,
+        trials: &[Trial],
+    ) -> anyhow::Result<Box<dyn Resident + 'a>> {
+        let (cutoff, steps) = (self.cutoff, sweep.steps);
+        Ok(Box::new(Staged::new(sweep, trials, &|m| {
+            Lazy::new(m, cutoff, steps)
+        })?))
     }
 
     fn run(

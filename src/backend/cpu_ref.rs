@@ -3,8 +3,8 @@
 //! checked against.
 
 use super::dense::State;
-use super::trial::{self, run_all};
-use super::{Backend, TrialOutcome};
+use super::trial::{self, run_all, Staged};
+use super::{Backend, Resident, TrialOutcome};
 use crate::model::rules::AnyRule;
 use crate::sweep::{Sweep, Trial};
 
@@ -33,6 +33,14 @@ impl Backend for CpuRef {
 
     fn batch_size(&self, _sweep: &Sweep) -> usize {
         trial::batch_size()
+    }
+
+    fn start<'a>(
+        &'a self,
+        sweep: &Sweep,
+        trials: &[Trial],
+    ) -> anyhow::Result<Box<dyn Resident + 'a>> {
+        Ok(Box::new(Staged::new(sweep, trials, &State::new)?))
     }
 
     fn run(

@@ -23,6 +23,7 @@
 //! and ring, slot for slot, so states move between them unchanged.
 
 use super::trial::Stepper;
+use super::twin::twin_struct;
 use super::StepReport;
 use crate::model::agent::Agent;
 use crate::model::feedback::PENDING;
@@ -71,14 +72,14 @@ pub fn ring_len(k: u32) -> u32 {
     (k + 1).next_power_of_two()
 }
 
-/// One ring slot as [`Lazy::ring`] and the GPU's lazy kernel hold it: s_τ
-/// and the sums (A_c, A_λ, A_h) since τ.
-#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
-#[repr(C)]
-pub struct Slot {
-    pub s: [f32; 2],
-    pub sums: [f32; 3],
-    pad: f32,
+twin_struct! {
+    /// One ring slot as [`Lazy::ring`] and the GPU's lazy kernel hold it: s_τ
+    /// and the sums (A_c, A_λ, A_h) since τ.
+    pub struct Slot {
+        pub s: [f32; 2] as "vec2<f32>",
+        pub sums: [f32; 3],
+        pad: f32,
+    }
 }
 
 /// The sums (A_c, A_λ, A_h) of a feature last active at τ = since − 1, read
@@ -90,20 +91,20 @@ pub fn ring_sums(ring: &[Slot], since: u32) -> [f32; 3] {
     }
 }
 
-/// One feature's learning state at its step τ, in one 24-byte record (its
-/// rule's slot is apart, in the trial's own state). The GPU's lazy kernel
-/// holds the same bytes.
-#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
-#[repr(C)]
-pub struct Record {
-    pub w_mu: f32,
-    pub w_sigma: f32,
-    pub v: f32,
-    pub e_mu: f32,
-    pub e_sigma: f32,
-    /// τ + 1, or 0 for a feature with no live trace (so that zeroed memory
-    /// is the state before step 0).
-    since: u32,
+twin_struct! {
+    /// One feature's learning state at its step τ, in one 24-byte record (its
+    /// rule's slot is apart, in the trial's own state). The GPU's lazy kernel
+    /// holds the same bytes.
+    pub struct Record {
+        pub w_mu: f32,
+        pub w_sigma: f32,
+        pub v: f32,
+        pub e_mu: f32,
+        pub e_sigma: f32,
+        /// τ + 1, or 0 for a feature with no live trace (so that zeroed memory
+        /// is the state before step 0).
+        since: u32,
+    }
 }
 
 /// One trial's state for the lazy updates.
@@ -462,12 +463,14 @@ impl Lazy {
             let r = at(&mut self.records, i);
             r.v = learn::weight(r.v, u.step_v, 1.0);
             r.e_mu = learn::actor_trace(agent.lambda_w, r.e_mu, u.deviation, 1.0);
-            let mut w = [0.0f32; 2];
-            w[0] = learn::weight(r.w_mu, u.step_mu, r.e_mu);
+            r.w_mu = learn::weight(r.w_mu, u.step_mu, r.e_mu);
             r.e_sigma = learn::actor_trace(agent.lambda_w, r.e_sigma, u.spread, 1.0);
-            w[1] = learn::weight(r.w_sigma, u.step_sigma, r.e_sigma);
-            rule.learn(rules::slot_mut::<R>(&mut self.own, i), &mut w, u, 1.0);
-            [r.w_mu, r.w_sigma] = w;
+            r.w_sigma = learn::weight(r.w_sigma, u.step_sigma, r.e_sigma);
+            if R::LEARNS {
+                let mut w = [r.w_mu, r.w_sigma];
+                rule.learn(rules::slot_mut::<R>(&mut self.own, i), &mut w, u, 1.0);
+                [r.w_mu, r.w_sigma] = w;
+            }
             r.since = t + 1;
         }
     }

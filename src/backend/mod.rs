@@ -8,6 +8,7 @@ pub mod gpu;
 pub mod lazy;
 mod record;
 pub mod trial;
+pub mod twin;
 
 pub use record::{Accumulate, Bin, Recorder, StepReport, TrialOutcome, COLUMNS};
 
@@ -59,6 +60,26 @@ pub struct Phases {
     pub busy: f64,
 }
 
+/// A batch of trials resident in a backend, stepped in stages: advanced to
+/// a step, its curves so far read, some trials stopped, the rest continued.
+/// Every stage gives the outcomes an uninterrupted run gives (the contract
+/// suite checks it on every backend).
+pub trait Resident {
+    /// Steps run so far by the trials still running.
+    fn step(&self) -> u32;
+    /// Runs every trial still running up to step `to` (at most the sweep's steps).
+    fn advance(&mut self, to: u32, progress: &(dyn Fn(u64) + Sync)) -> anyhow::Result<()>;
+    /// Each trial's outcome so far: its bins (the last one partial if the
+    /// step is inside a bin), no final error unless it diverged.
+    fn so_far(&self) -> anyhow::Result<Vec<TrialOutcome>>;
+    /// Stops `trials` (indices into the batch): they step no more, and end
+    /// with what they ran, not diverged and with no final error.
+    fn stop(&mut self, trials: &[usize]) -> anyhow::Result<()>;
+    /// Each trial's outcome: as a whole run gives it for a trial that ran
+    /// every step, as `so_far` for one stopped.
+    fn finish(self: Box<Self>) -> anyhow::Result<Vec<TrialOutcome>>;
+}
+
 /// A way of running trials. Backends know nothing of files: they take trials
 /// and give back outcomes in the same order.
 pub trait Backend: Sync {
@@ -87,6 +108,14 @@ pub trait Backend: Sync {
     fn check_fits(&self, _sweep: &Sweep) -> Result<(), String> {
         Ok(())
     }
+
+    /// `trials` at their start, resident for staged runs (one batch: at most
+    /// `batch_size` trials, all of one tile layout on the GPU).
+    fn start<'a>(
+        &'a self,
+        sweep: &Sweep,
+        trials: &[Trial],
+    ) -> anyhow::Result<Box<dyn Resident + 'a>>;
 
     /// Runs `trials` to the end; `progress` is called with counts of steps done.
     fn run(

@@ -91,7 +91,7 @@ outcomes! {
     tracking_error: Mean;
     /// Mean MDP reward.
     mdp_reward: Mean;
-    /// Mean of what the feedback added to the agent's reward, as its rule adds it (TRAINERS.md §B).
+    /// Mean of what the feedback added to the agent's reward, as its rule adds it (TRAINERS.md §B: the smeared H, the learned Ĥ, or 0).
     human_reward: Mean;
     /// Feedbacks given in the bin.
     feedback_count: Count;
@@ -147,6 +147,7 @@ pub struct TrialOutcome {
 }
 
 /// Accumulates a trial's curve and final error as its steps run.
+#[derive(Clone, Debug)]
 pub struct Recorder {
     steps: u32,
     bin_steps: u32,
@@ -170,6 +171,11 @@ impl Recorder {
             steps_run: 0,
             bins: Vec::with_capacity(steps.div_ceil(bin_steps) as usize),
         }
+    }
+
+    /// Steps recorded so far.
+    pub fn steps_run(&self) -> u32 {
+        self.steps_run
     }
 
     /// Records what step `t` reported.
@@ -204,6 +210,22 @@ impl Recorder {
         TrialOutcome {
             final_error: (!diverged).then(|| self.final_sum / f64::from(final_steps)),
             diverged,
+            steps_run: self.steps_run,
+            bins: self.bins,
+        }
+    }
+}
+
+impl Recorder {
+    /// The outcome of a trial stopped before its end (or its curve so far):
+    /// its bins up to its last step, the last one partial, no final error.
+    pub fn stopped(mut self) -> TrialOutcome {
+        if self.in_bin > 0 {
+            self.close_bin();
+        }
+        TrialOutcome {
+            final_error: None,
+            diverged: false,
             steps_run: self.steps_run,
             bins: self.bins,
         }

@@ -20,26 +20,186 @@ pub trait Stepper {
 /// Runs one trial from its state before step 0 to the end, or until it diverges.
 #[inline(always)]
 pub fn run_trial<S: Stepper>(
-    mut state: S,
+    state: S,
     model: &Model,
     steps: u32,
     bin_steps: u32,
     progress: &(dyn Fn(u64) + Sync),
 ) -> TrialOutcome {
-    let mut recorder = Recorder::new(steps, bin_steps);
-    for t in 0..steps {
-        let Some(r) = state.step(model, t) else {
-            progress(u64::from(steps - t / PROGRESS_EVERY * PROGRESS_EVERY));
-            return recorder.finish(true);
-        };
-        recorder.step(t, &r);
-        if (t + 1) % PROGRESS_EVERY == 0 {
-            progress(u64::from(PROGRESS_EVERY));
+    let mut trial = Staging::new(state, steps, bin_steps);
+    trial.advance(model, 0, steps, progress);
+    trial.end(model)
+}
+
+/// Where a trial stands between stages.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Status {
+    Running,
+    Diverged,
+    Stopped,
+}
+
+/// One trial's state and record, stepped a stretch at a time.
+struct Staging<S> {
+    state: S,
+    recorder: Recorder,
+    status: Status,
+    steps: u32,
+}
+
+impl<S: Stepper> Staging<S> {
+    fn new(state: S, steps: u32, bin_steps: u32) -> Staging<S> {
+        Staging {
+            state,
+            recorder: Recorder::new(steps, bin_steps),
+            status: Status::Running,
+            steps,
         }
     }
-    progress(u64::from(steps % PROGRESS_EVERY));
-    let finite = state.weights_finite(model);
-    recorder.finish(!finite)
+
+    /// Steps `from` to `to` while the trial runs; `progress` hears of every
+    /// step of the stretch, the rest of it at once when the trial diverges.
+    #[inline(always)]
+    fn advance(&mut self, model: &Model, from: u32, to: u32, progress: &(dyn Fn(u64) + Sync)) {
+        if self.status != Status::Running {
+            return;
+        }
+        let mut told = 0;
+        for t in from..to {
+            let Some(r) = self.state.step(model, t) else {
+                self.status = Status::Diverged;
+                break;
+            };
+            self.recorder.step(t, &r);
+            if (t + 1 - from).is_multiple_of(PROGRESS_EVERY) {
+                progress(u64::from(PROGRESS_EVERY));
+                told += PROGRESS_EVERY;
+            }
+        }
+        progress(u64::from(to.saturating_sub(from) - told));
+    }
+
+    /// Its outcome so far, or at its end: a trial that ran every step is
+    /// diverged if any weight is not finite.
+    fn end(mut self, model: &Model) -> TrialOutcome {
+        match self.status {
+            Status::Diverged => self.recorder.finish(true),
+            Status::Running if self.recorder_done() => {
+                let finite = self.state.weights_finite(model);
+                self.recorder.finish(!finite)
+            }
+            Status::Running | Status::Stopped => self.recorder.stopped(),
+        }
+    }
+
+    fn recorder_done(&self) -> bool {
+        self.recorder.steps_run() == self.steps
+    }
+}
+
+/// A batch of trials on a CPU backend, stepped in stages (`Resident`).
+pub struct Staged<S> {
+    models: Vec<Model>,
+    trials: Vec<Staging<S>>,
+    t: u32,
+    steps: u32,
+}
+
+impl<S: Stepper + Send> Staged<S> {
+    /// `trials` at their start, each from the state `start` makes of its model.
+    pub fn new(
+        sweep: &Sweep,
+        trials: &[Trial],
+        start: &(dyn Fn(&Model) -> S + Sync),
+    ) -> anyhow::Result<Staged<S>> {
+        let (models, trials) = ftz::pool()?.install(|| {
+            trials
+                .par_iter()
+                .map(|t| {
+                    let model = sweep.model(t);
+                    let state = Staging::new(start(&model), sweep.steps, sweep.bin_steps);
+                    (model, state)
+                })
+                .unzip()
+        });
+        Ok(Staged {
+            models,
+            trials,
+            t: 0,
+            steps: sweep.steps,
+        })
+    }
+}
+
+impl<S: Stepper + Send> super::Resident for Staged<S> {
+    fn step(&self) -> u32 {
+        self.t
+    }
+
+    fn advance(&mut self, to: u32, progress: &(dyn Fn(u64) + Sync)) -> anyhow::Result<()> {
+        let (from, to) = (self.t, to.min(self.steps));
+        if to <= from {
+            return Ok(());
+        }
+        ftz::pool()?.install(|| {
+            self.trials
+                .par_iter_mut()
+                .zip(&self.models)
+                .for_each(|(trial, model)| {
+                    #[cfg(target_arch = "x86_64")]
+                    if std::arch::is_x86_feature_detected!("avx2") {
+                        // SAFETY: this CPU has AVX2.
+                        return unsafe { advance_avx2(trial, model, from, to, progress) };
+                    }
+                    trial.advance(model, from, to, progress);
+                })
+        });
+        self.t = to;
+        Ok(())
+    }
+
+    fn so_far(&self) -> anyhow::Result<Vec<TrialOutcome>> {
+        Ok(self
+            .trials
+            .iter()
+            .map(|trial| match trial.status {
+                Status::Diverged => trial.recorder.clone().finish(true),
+                _ => trial.recorder.clone().stopped(),
+            })
+            .collect())
+    }
+
+    fn stop(&mut self, trials: &[usize]) -> anyhow::Result<()> {
+        for &i in trials {
+            let trial = &mut self.trials[i];
+            if trial.status == Status::Running {
+                trial.status = Status::Stopped;
+            }
+        }
+        Ok(())
+    }
+
+    fn finish(self: Box<Self>) -> anyhow::Result<Vec<TrialOutcome>> {
+        let Staged { models, trials, .. } = *self;
+        Ok(trials
+            .into_iter()
+            .zip(&models)
+            .map(|(t, m)| t.end(m))
+            .collect())
+    }
+}
+
+/// [`Staging::advance`] compiled for AVX2 (see [`one_trial_avx2`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn advance_avx2<S: Stepper>(
+    trial: &mut Staging<S>,
+    model: &Model,
+    from: u32,
+    to: u32,
+    progress: &(dyn Fn(u64) + Sync),
+) {
+    trial.advance(model, from, to, progress)
 }
 
 /// Trials per batch on the CPU: enough to keep every core busy, few enough

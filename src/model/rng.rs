@@ -34,6 +34,32 @@ pub enum Purpose {
     FeedbackDelay = 7,
 }
 
+impl Purpose {
+    /// Every purpose with its WGSL name.
+    const ALL: [(&'static str, Purpose); 7] = [
+        ("POLICY", Purpose::Policy),
+        ("EMG", Purpose::Emg),
+        ("FEEDBACK_GIVEN", Purpose::FeedbackGiven),
+        ("FEEDBACK_CORRECT", Purpose::FeedbackCorrect),
+        ("CALIBRATION", Purpose::Calibration),
+        ("TRIAL_SEED", Purpose::TrialSeed),
+        ("FEEDBACK_DELAY", Purpose::FeedbackDelay),
+    ];
+}
+
+/// The WGSL constants of shaders/rng.wgsl: Philox's multipliers and Weyl
+/// increments, and each purpose's number as `PURPOSE_*`.
+pub fn wgsl_constants() -> String {
+    let philox = [("M0", M0), ("M1", M1), ("W0", W0), ("W1", W1)];
+    let philox = philox
+        .iter()
+        .map(|(name, x)| format!("const PHILOX_{name}: u32 = {x:#010X}u;\n"));
+    let purposes = Purpose::ALL
+        .iter()
+        .map(|(name, p)| format!("const PURPOSE_{name}: u32 = {}u;\n", *p as u32));
+    philox.chain(purposes).collect()
+}
+
 #[inline]
 fn mulhilo(a: u32, b: u32) -> (u32, u32) {
     let p = u64::from(a) * u64::from(b);

@@ -93,6 +93,29 @@ pub struct Sweep {
 }
 
 impl Sweep {
+    /// The same sweep with only the cells `keep` keeps, and their trials
+    /// (for figures about part of it, such as `plan`'s memory per rule).
+    pub fn only(&self, keep: impl Fn(&Cell) -> bool) -> Sweep {
+        let mut index = vec![None; self.cells.len()];
+        let mut cells = Vec::new();
+        for (i, c) in self.cells.iter().enumerate() {
+            if keep(c) {
+                index[i] = Some(cells.len() as u32);
+                cells.push(c.clone());
+            }
+        }
+        let trials = self
+            .trials
+            .iter()
+            .filter_map(|t| index[t.cell as usize].map(|cell| Trial { cell, ..*t }))
+            .collect();
+        Sweep {
+            cells,
+            trials,
+            ..self.clone()
+        }
+    }
+
     /// The parameters whose value differs between cells, in registry order.
     pub fn varying(&self) -> Vec<&'static str> {
         SPECS

@@ -1,73 +1,74 @@
 //! The GPU's buffers, laid out byte for byte as the structs of shaders/layout.wgsl.
 
 use crate::backend::dense::State;
+use crate::backend::twin::twin_struct;
+use crate::model::emg::CHANNELS;
 use crate::model::feedback::PENDING;
 use crate::model::Model;
-use bytemuck::{Pod, Zeroable};
 
 /// Resolutions a layout may have on the GPU (`Config.resolution`).
 pub const MAX_RESOLUTIONS: usize = 64;
 
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable)]
-pub struct Config {
-    pub trials: u32,
-    pub features: u32,
-    pub active_count: u32,
-    pub tilings: u32,
-    pub resolutions: u32,
-    pub t_begin: u32,
-    pub t_end: u32,
-    pub bin_steps: u32,
-    pub final_from: u32,
-    pub bins: u32,
-    /// The lazy kernel's K (steps a feature is followed) and ring slots.
-    pub follow: u32,
-    pub slots: u32,
-    /// Floats of each trial's share of `rule_state`: its rule's own state.
-    pub rule_stride: u32,
-    pub resolution: [u32; MAX_RESOLUTIONS],
-    pub base: [u32; MAX_RESOLUTIONS],
+twin_struct! {
+    pub struct Config {
+        pub trials: u32,
+        pub features: u32,
+        pub active_count: u32,
+        pub tilings: u32,
+        pub resolutions: u32,
+        pub t_begin: u32,
+        pub t_end: u32,
+        pub bin_steps: u32,
+        pub final_from: u32,
+        pub bins: u32,
+        /// The lazy kernel's K (steps a feature is followed) and ring slots.
+        pub follow: u32,
+        pub slots: u32,
+        /// Floats of each trial's share of `rule_state`: its rule's own state.
+        pub rule_stride: u32,
+        pub resolution: [u32; MAX_RESOLUTIONS],
+        pub base: [u32; MAX_RESOLUTIONS],
+    }
 }
 
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable)]
-pub struct TrialParams {
-    pub key: [u32; 2],
-    pub theta_lo: f32,
-    pub theta_hi: f32,
-    pub center: f32,
-    pub amplitude: f32,
-    pub period: f32,
-    pub action_clip: f32,
-    pub error_threshold: f32,
-    pub gain_flex: [f32; 8],
-    pub gain_ext: [f32; 8],
-    pub emg_tone: f32,
-    pub emg_beta: f32,
-    pub samples_per_step: u32,
-    pub emg_lead: u32,
-    pub pc: [f32; 8],
-    pub pc_mean: [f32; 8],
-    pub y_min: f32,
-    pub y_max: f32,
-    pub gamma: f32,
-    pub lambda_w: f32,
-    pub critic_decay: f32,
-    pub alpha_v: f32,
-    pub alpha_mu: f32,
-    pub alpha_sigma: f32,
-    pub sigma_min: f32,
-    pub p_feedback: f32,
-    pub p_correct: f32,
-    pub smear: f32,
-    pub feedback_scale: f32,
-    pub perception_threshold: f32,
-    pub feedback_delay: u32,
-    pub delay_jitter: u32,
-    /// The trial's rule (`rules::AnyRule::number`) and its constants (`Rule::pack`).
-    pub rule: u32,
-    pub rule_params: [f32; 4],
+twin_struct! {
+    pub struct TrialParams {
+        pub key: [u32; 2],
+        pub theta_lo: f32,
+        pub theta_hi: f32,
+        pub center: f32,
+        pub amplitude: f32,
+        pub period: f32,
+        pub action_clip: f32,
+        pub error_threshold: f32,
+        pub gain_flex: [f32; CHANNELS],
+        pub gain_ext: [f32; CHANNELS],
+        pub emg_tone: f32,
+        pub emg_beta: f32,
+        pub samples_per_step: u32,
+        pub emg_lead: u32,
+        pub pc: [f32; CHANNELS],
+        pub pc_mean: [f32; CHANNELS],
+        pub y_min: f32,
+        pub y_max: f32,
+        pub gamma: f32,
+        pub lambda_w: f32,
+        pub critic_decay: f32,
+        pub alpha_v: f32,
+        pub alpha_mu: f32,
+        pub alpha_sigma: f32,
+        pub sigma_min: f32,
+        pub p_feedback: f32,
+        pub p_correct: f32,
+        pub smear: f32,
+        pub feedback_scale: f32,
+        pub perception_threshold: f32,
+        pub feedback_delay: u32,
+        pub delay_jitter: u32,
+        /// The trial's rule (`rules::AnyRule::number`) and its constants (`Rule::pack`).
+        pub rule: u32,
+        pub rule_params: [f32; 4],
+    }
 }
 
 impl TrialParams {
@@ -113,20 +114,20 @@ impl TrialParams {
     }
 }
 
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Pod, Zeroable)]
-pub struct TrialState {
-    pub theta: f32,
-    pub human: f32,
-    pub smoothed: [f32; 8],
-    pub steps_run: u32,
-    pub stopped: u32,
-    pub weights_bad: u32,
-    pub final_sum: f32,
-    pub final_comp: f32,
-    pub pad: u32,
-    /// The feedback on its way (model/feedback.rs).
-    pub pending: [f32; PENDING],
+twin_struct! {
+    pub struct TrialState {
+        pub theta: f32,
+        pub human: f32,
+        pub smoothed: [f32; CHANNELS],
+        pub steps_run: u32,
+        pub stopped: u32,
+        pub weights_bad: u32,
+        pub final_sum: f32,
+        pub final_comp: f32,
+        pub pad: u32,
+        /// The feedback on its way (model/feedback.rs).
+        pub pending: [f32; PENDING],
+    }
 }
 
 impl TrialState {
@@ -135,7 +136,7 @@ impl TrialState {
         theta: f32,
         human: f32,
         pending: [f32; PENDING],
-        smoothed: [f32; 8],
+        smoothed: [f32; CHANNELS],
         t: u32,
     ) -> TrialState {
         TrialState {
@@ -184,21 +185,4 @@ pub fn wgsl_constants() -> String {
 /// The dense vectors of a CPU state, in the shader's order.
 pub fn vectors(s: &State) -> [&[f32]; VECTORS] {
     [&s.w_mu, &s.w_sigma, &s.v, &s.e_mu, &s.e_sigma, &s.e_v, &s.x].map(Vec::as_slice)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn sizes_match_the_wgsl_structs() {
-        assert_eq!(
-            std::mem::size_of::<Config>(),
-            (13 + 2 * MAX_RESOLUTIONS) * 4
-        );
-        assert_eq!(std::mem::size_of::<TrialParams>(), 66 * 4);
-        assert_eq!(std::mem::size_of::<crate::backend::lazy::Record>(), 24);
-        assert_eq!(std::mem::size_of::<crate::backend::lazy::Slot>(), 24);
-        assert_eq!(std::mem::size_of::<TrialState>(), (16 + PENDING) * 4);
-    }
 }

@@ -50,18 +50,35 @@ const STAGES: &str = concat!(
 /// After the rules: the stages that call them.
 const LATER_STAGES: &str = include_str!("../../../shaders/transition.wgsl");
 
-/// A shader module: the constants generated from the outcomes table, the
-/// model and the rules' table, the stages with each rule's file, then the
-/// file of its entry points.
+/// A shader module: the constants and structs generated from their Rust
+/// twins (the outcomes table, the model, the shared structs and the rules'
+/// table), the stages with each rule's file, then the file of its entry points.
 pub fn module(entries: &str) -> String {
     format!(
-        "{}{}const PENDING: u32 = {}u;\n{}{STAGES}{}{LATER_STAGES}{entries}",
+        "{}{}{}const PENDING: u32 = {}u;\nconst CHANNELS: u32 = {}u;\n{}{}{STAGES}{}{LATER_STAGES}{entries}",
         super::record::wgsl_constants(),
         layout::wgsl_constants(),
+        crate::model::rng::wgsl_constants(),
         crate::model::feedback::PENDING,
+        crate::model::emg::CHANNELS,
+        shared_structs(),
         crate::model::rules::wgsl(),
         crate::model::rules::WGSL_FILES.concat(),
     )
+}
+
+/// The WGSL declarations of every struct the buffers share.
+fn shared_structs() -> String {
+    use crate::backend::lazy::{Record, Slot};
+    use crate::backend::twin::Twin;
+    [
+        Config::wgsl(),
+        TrialParams::wgsl(),
+        TrialState::wgsl(),
+        Record::wgsl(),
+        Slot::wgsl(),
+    ]
+    .concat()
 }
 
 /// The dense kernel, MODEL.md §4 literally: the one-step check's mirror of the reference.
@@ -631,6 +648,21 @@ impl Gpu {
         })
     }
 
+    /// Stops `trials` of the batch that still run (`Resident::stop`): the
+    /// kernels step a trial only while its `stopped` is 0.
+    pub fn halt(&self, batch: &Batch, trials: &[usize]) -> anyhow::Result<()> {
+        let states: Vec<TrialState> = self.read(&batch.state)?;
+        let size = std::mem::size_of::<TrialState>() as u64;
+        let at = std::mem::offset_of!(TrialState, stopped) as u64;
+        for &i in trials.iter().filter(|&&i| states[i].stopped == 0) {
+            let offset = i as u64 * size + at;
+            self.queue
+                .write_buffer(&batch.state, offset, bytemuck::bytes_of(&HALTED));
+        }
+        self.queue.submit([]);
+        Ok(())
+    }
+
     /// The batch's dense vectors, trial by trial in the order of `layout::vectors`.
     pub fn read_vectors(&self, batch: &Batch) -> anyhow::Result<Vec<f32>> {
         self.read(&batch.vecs)
@@ -754,9 +786,14 @@ impl Config {
     }
 }
 
-/// A trial's outcome from its read-back state and curve sums (MODEL.md §6).
+/// `TrialState::stopped` of a trial the host stopped (`Resident::stop`);
+/// 1 is a trial that diverged.
+pub const HALTED: u32 = 2;
+
+/// A trial's outcome from its read-back state and curve sums (MODEL.md §6):
+/// a final error only for a trial that ran every step.
 pub fn outcome(state: &TrialState, sums: &[f32], steps: u32, bin_steps: u32) -> TrialOutcome {
-    let diverged = state.stopped != 0 || state.weights_bad != 0;
+    let diverged = state.stopped == 1 || state.weights_bad != 0;
     let bins = sums
         .chunks(BIN_FIELDS)
         .enumerate()
@@ -769,7 +806,8 @@ pub fn outcome(state: &TrialState, sums: &[f32], steps: u32, bin_steps: u32) -> 
         .collect();
     let final_steps = steps - final_from(steps);
     TrialOutcome {
-        final_error: (!diverged).then(|| f64::from(state.final_sum) / f64::from(final_steps)),
+        final_error: (!diverged && state.steps_run == steps)
+            .then(|| f64::from(state.final_sum) / f64::from(final_steps)),
         diverged,
         steps_run: state.steps_run,
         bins,

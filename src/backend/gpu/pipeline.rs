@@ -4,8 +4,8 @@
 //! PCA), and the run's writer writes the last; the device waits only for an
 //! upload and a read-back between batches.
 
-use super::{outcome, Gpu, BIN_FIELDS};
-use crate::backend::{Backend, Phases, Sink, TrialOutcome};
+use super::{one_layout, outcome, Batch, Gpu, BIN_FIELDS};
+use crate::backend::{Backend, Phases, Resident, Sink, TrialOutcome};
 use crate::model::Model;
 use crate::sweep::{Sweep, Trial};
 use rayon::prelude::*;
@@ -19,6 +19,55 @@ struct Unit {
     part: usize,
     follow: u32,
     members: Vec<usize>,
+}
+
+/// A batch resident on the device, stepped in stages.
+struct Staged<'a> {
+    gpu: &'a Gpu,
+    batch: Batch,
+    t: u32,
+    steps: u32,
+    bin_steps: u32,
+}
+
+impl Staged<'_> {
+    fn outcomes(&self) -> anyhow::Result<Vec<TrialOutcome>> {
+        let back = self.gpu.read_back(&self.batch)?;
+        let per_trial = back.bins.len() / back.states.len().max(1);
+        Ok(back
+            .states
+            .iter()
+            .zip(back.bins.chunks(per_trial.max(1)))
+            .map(|(state, sums)| outcome(state, sums, self.steps, self.bin_steps))
+            .collect())
+    }
+}
+
+impl Resident for Staged<'_> {
+    fn step(&self) -> u32 {
+        self.t
+    }
+
+    fn advance(&mut self, to: u32, progress: &(dyn Fn(u64) + Sync)) -> anyhow::Result<()> {
+        let to = to.min(self.steps);
+        if to > self.t {
+            self.gpu.advance(&mut self.batch, to, progress)?;
+            self.t = to;
+        }
+        Ok(())
+    }
+
+    fn so_far(&self) -> anyhow::Result<Vec<TrialOutcome>> {
+        self.outcomes()
+    }
+
+    fn stop(&mut self, trials: &[usize]) -> anyhow::Result<()> {
+        self.gpu.halt(&self.batch, trials)
+    }
+
+    fn finish(self: Box<Self>) -> anyhow::Result<Vec<TrialOutcome>> {
+        self.outcomes()
+    }
 }
 
 /// Cancels the model builder when the run's loop ends, however it ends:
@@ -96,6 +145,23 @@ impl Backend for Gpu {
             .map(|g| self.max_lazy_batch(g, sweep.bins()))
             .min()
             .unwrap_or(1)
+    }
+
+    fn start<'a>(
+        &'a self,
+        sweep: &Sweep,
+        trials: &[Trial],
+    ) -> anyhow::Result<Box<dyn Resident + 'a>> {
+        let models: Vec<Model> = trials.par_iter().map(|t| sweep.model(t)).collect();
+        let follow = self.follow(sweep, &one_layout(&models)?.clone());
+        let batch = self.upload_lazy(&models, sweep.steps, sweep.bin_steps, follow)?;
+        Ok(Box::new(Staged {
+            gpu: self,
+            batch,
+            t: 0,
+            steps: sweep.steps,
+            bin_steps: sweep.bin_steps,
+        }))
     }
 
     fn run(

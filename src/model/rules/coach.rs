@@ -20,6 +20,7 @@ impl Rule for Coach {
     const NAME: &'static str = "coach";
     /// (z_μ, z_σ).
     const WIDTH: usize = 2;
+    const LEARNS: bool = true;
 
     fn new(p: &Params, m: f32) -> Coach {
         Coach {

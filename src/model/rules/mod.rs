@@ -32,6 +32,9 @@ pub trait Rule: Sized {
     /// change, so current in both methods. The rest are traces, which the
     /// lazy method keeps as of the feature's step τ.
     const WEIGHTS: usize = 0;
+    /// Whether [`Rule::learn`] does anything: a method skips the call,
+    /// and the dense method's loop over every feature stays vectorised.
+    const LEARNS: bool = false;
     /// Whether the policy stage sums the first float of s_t's slots (for
     /// TAMER, uᵀx(s_t)) and hands it to [`Rule::shaping`].
     const READS: bool = false;

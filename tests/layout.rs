@@ -1,0 +1,74 @@
+//! The Rust↔WGSL contract: every struct the buffers share is declared once
+//! in Rust and generated into the shaders (src/backend/twin.rs); here naga
+//! reflects each kernel's module and checks every field's name and offset
+//! and each struct's size against the Rust `#[repr(C)]` twin.
+
+use hfsweep::backend::gpu::layout::{Config, TrialParams, TrialState};
+use hfsweep::backend::gpu::{module, DENSE_ENTRIES, LAZY_ENTRIES};
+use hfsweep::backend::lazy::{Record, Slot};
+use hfsweep::backend::twin::Twin;
+
+/// A struct's name, its fields' names and offsets, and its size.
+type Shape = (String, Vec<(String, u32)>, u32);
+
+/// Each struct of a WGSL module.
+fn reflect(source: &str) -> Vec<Shape> {
+    let module = naga::front::wgsl::parse_str(source)
+        .unwrap_or_else(|e| panic!("{}", e.emit_to_string(source)));
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).unwrap();
+    module
+        .types
+        .iter()
+        .filter_map(|(handle, ty)| match &ty.inner {
+            naga::TypeInner::Struct { members, .. } => Some((
+                ty.name.clone()?,
+                members
+                    .iter()
+                    .map(|m| (m.name.clone().unwrap_or_default(), m.offset))
+                    .collect(),
+                layouter[handle].size,
+            )),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The Rust side of `T`: its fields' names and offsets, and its size.
+fn rust<T: Twin>() -> Shape {
+    let fields = T::fields()
+        .into_iter()
+        .map(|(name, offset, _)| (name.to_string(), offset as u32))
+        .collect();
+    (T::NAME.to_string(), fields, std::mem::size_of::<T>() as u32)
+}
+
+#[test]
+fn every_shared_struct_has_the_same_layout_in_rust_and_wgsl() {
+    let twins = [
+        rust::<Config>(),
+        rust::<TrialParams>(),
+        rust::<TrialState>(),
+        rust::<Record>(),
+        rust::<Slot>(),
+    ];
+    for (kernel, entries) in [("dense", DENSE_ENTRIES), ("lazy", LAZY_ENTRIES)] {
+        let wgsl = reflect(&module(entries));
+        for (name, fields, size) in &twins {
+            let Some((_, members, wgsl_size)) = wgsl.iter().find(|(n, ..)| n == name) else {
+                panic!("the {kernel} kernel's module has no struct {name}");
+            };
+            assert_eq!(members, fields, "{name}'s fields in the {kernel} kernel");
+            assert_eq!(wgsl_size, size, "{name}'s size in the {kernel} kernel");
+        }
+    }
+}
+
+#[test]
+fn a_field_whose_wgsl_type_aligns_otherwise_is_caught() {
+    // vec2<f32> aligns to 8: after one f32 it lands at 8, not at 4 as in Rust.
+    let wgsl = reflect("struct S { a: f32, b: vec2<f32>, }");
+    let (_, members, size) = &wgsl[0];
+    assert_eq!(members, &[("a".to_string(), 0), ("b".to_string(), 8)]);
+    assert_eq!(*size, 16);
+}
