@@ -115,25 +115,18 @@ impl State {
         rule.act(&mut self.own[..R::HEAD], t, tr.applied);
         // §4.4–6 on every feature, as written, and the rule's slot.
         let u = agent.update(rule.step(tr.feedback), delta, tr.action, mu, sigma);
-        let n = self.x.len();
-        let (x, e_v, v) = (&self.x[..n], &mut self.e_v[..n], &mut self.v[..n]);
-        let (e_mu, w_mu) = (&mut self.e_mu[..n], &mut self.w_mu[..n]);
-        let (e_sigma, w_sigma) = (&mut self.e_sigma[..n], &mut self.w_sigma[..n]);
-        for i in 0..n {
-            e_v[i] = learn::critic_trace(agent.critic_decay, e_v[i], x[i]);
-            v[i] = learn::weight(v[i], u.step_v, e_v[i]);
-            e_mu[i] = learn::actor_trace(agent.lambda_w, e_mu[i], u.deviation, x[i]);
-            let mut w = [0.0f32; 2];
-            w[0] = learn::weight(w_mu[i], u.step_mu, e_mu[i]);
-            e_sigma[i] = learn::actor_trace(agent.lambda_w, e_sigma[i], u.spread, x[i]);
-            w[1] = learn::weight(w_sigma[i], u.step_sigma, e_sigma[i]);
-            rule.learn(
-                rules::slot_mut::<R>(&mut self.own, i as u32),
-                &mut w,
-                &u,
-                x[i],
-            );
-            [w_mu[i], w_sigma[i]] = w;
+        self.learn_every_feature(agent, &u);
+        // The rule's slots in a loop of their own, each feature's after its
+        // own update as the kernel has it.
+        if R::LEARNS {
+            let n = self.x.len();
+            let (x, w_mu, w_sigma) = (&self.x[..n], &mut self.w_mu[..n], &mut self.w_sigma[..n]);
+            let slots = &mut self.own[R::HEAD..R::HEAD + R::WIDTH * n];
+            for (i, slot) in slots.chunks_exact_mut(R::WIDTH).enumerate() {
+                let mut w = [w_mu[i], w_sigma[i]];
+                rule.learn(slot, &mut w, &u, x[i]);
+                [w_mu[i], w_sigma[i]] = w;
+            }
         }
         // ... and whatever the rule does after the step.
         rule.after(model, &mut self.own, t, tr.feedback, tr.s, &mut self.room);
@@ -151,6 +144,26 @@ impl State {
         self.human = tr.human;
         self.pending = tr.pending;
         Some(StepReport::of(&tr, sigma))
+    }
+}
+
+impl State {
+    /// §4.4–6 on every feature: apart from the rule's step and compiled
+    /// once, so that the loop is vectorised whatever the rule inlines beside it.
+    #[inline(never)]
+    fn learn_every_feature(&mut self, agent: &crate::model::agent::Agent, u: &learn::Update) {
+        let n = self.x.len();
+        let (x, e_v, v) = (&self.x[..n], &mut self.e_v[..n], &mut self.v[..n]);
+        let (e_mu, w_mu) = (&mut self.e_mu[..n], &mut self.w_mu[..n]);
+        let (e_sigma, w_sigma) = (&mut self.e_sigma[..n], &mut self.w_sigma[..n]);
+        for i in 0..n {
+            e_v[i] = learn::critic_trace(agent.critic_decay, e_v[i], x[i]);
+            v[i] = learn::weight(v[i], u.step_v, e_v[i]);
+            e_mu[i] = learn::actor_trace(agent.lambda_w, e_mu[i], u.deviation, x[i]);
+            w_mu[i] = learn::weight(w_mu[i], u.step_mu, e_mu[i]);
+            e_sigma[i] = learn::actor_trace(agent.lambda_w, e_sigma[i], u.spread, x[i]);
+            w_sigma[i] = learn::weight(w_sigma[i], u.step_sigma, e_sigma[i]);
+        }
     }
 }
 
