@@ -139,15 +139,92 @@ fn lazy_scalar_stage(trial: u32, t: u32) -> u32 {
     return 0u;
 }
 
+// The step's phases, as lazy::Lazy::step_as names them; `step_lazy` puts
+// the barriers between them. Each invocation takes its share of the work.
+
+// s_t's features, up to date (the catch-up of `Lazy::policy`).
+fn catch_up_active(p: TrialParams, trial: u32, t: u32, lid: u32) {
+    let cur = trial * 2u * config.active_count;
+    for (var k = lid; k < config.active_count; k += WORKGROUP) {
+        catch_up(p, trial, active_set[cur + k], t);
+    }
+}
+
+// §4.4–6 where x = 1, whose critic trace is min(c·e_v + 1, 1) = 1, and the
+// rule's slot.
+fn update_active(p: TrialParams, trial: u32, t: u32, u: Update, lid: u32) {
+    let cur = trial * 2u * config.active_count;
+    for (var k = lid; k < config.active_count; k += WORKGROUP) {
+        let i = active_set[cur + k];
+        let index = record_index(trial, i);
+        var r = records[index];
+        r.v = weight(r.v, u.step_v, 1.0);
+        r.e_mu = actor_trace(p.lambda_w, r.e_mu, u.deviation, 1.0);
+        var w: vec2<f32>;
+        w.x = weight(r.w_mu, u.step_mu, r.e_mu);
+        r.e_sigma = actor_trace(p.lambda_w, r.e_sigma, u.spread, 1.0);
+        w.y = weight(r.w_sigma, u.step_sigma, r.e_sigma);
+        var slot = rule_slot(p, trial, i);
+        rule_learn(p, &slot, &w, u, 1.0);
+        set_rule_slot(p, trial, i, slot);
+        r.w_mu = w.x;
+        r.w_sigma = w.y;
+        r.since = t + 1u;
+        store(index, r);
+    }
+}
+
+// ... and where x = 0, into the sums of the last K steps (A_h for a rule
+// with traces, `h` its feedback).
+fn update_idle(trial: u32, t: u32, delta: f32, h: f32, lid: u32) {
+    let lo = select(0u, t - config.follow, t >= config.follow);
+    let pow_base = trial * (config.follow + 1u);
+    for (var tau = lo + lid; tau < t; tau += WORKGROUP) {
+        let j = ring_index(trial, tau);
+        let pw = powers[pow_base + t - tau];
+        ring[j].sums[0] += delta * pw.x;
+        ring[j].sums[1] += delta * pw.y;
+        if (h != 0.0) {
+            ring[j].sums[2] += h * pw.z;
+        }
+    }
+}
+
+// Step t − K leaves the ring: its features still idle since are settled.
+fn settle(p: TrialParams, trial: u32, t: u32, lid: u32) {
+    if (t < config.follow) {
+        return;
+    }
+    let tau = t - config.follow;
+    let slot = ring[ring_index(trial, tau)];
+    for (var k = lid; k < config.active_count; k += WORKGROUP) {
+        let i = tile_feature(slot.s, k);
+        let index = record_index(trial, i);
+        let r = records[index];
+        if (r.since == tau + 1u) {
+            let own = rule_slot(p, trial, i);
+            let w = weights(p, r, slot_sums(slot), own);
+            set_rule_slot(p, trial, i, rule_settle(p, own));
+            store(index, Record(w.x, w.y, w.z, 0.0, 0.0, 0u));
+        }
+    }
+}
+
+// Slot t + 1 now holds s_{t+1} (its old step was settled), and s_t ← s_{t+1}.
+fn next_step(trial: u32, t: u32, s_next: vec2<f32>, lid: u32) {
+    let cur = trial * 2u * config.active_count;
+    if (lid == 0u) {
+        ring[ring_index(trial, t + 1u)] = Slot(s_next, array<f32, 3>(0.0, 0.0, 0.0), 0.0);
+    }
+    for (var k = lid; k < config.active_count; k += WORKGROUP) {
+        active_set[cur + k] = active_set[cur + config.active_count + k];
+    }
+}
+
 @compute @workgroup_size(WORKGROUP)
 fn step_lazy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     let trial = wid.x;
-    let m = config.active_count;
-    let k_follow = config.follow;
-    let cur = trial * 2u * m;
-    let next = cur + m;
     let p = params[trial];
-    let pow_base = trial * (k_follow + 1u);
     let traces = rule_traces(p.rule);
     // A trial still running starts where the last dispatch ended; one
     // behind it was cut short, which the host reports. One that stopped
@@ -170,10 +247,7 @@ fn step_lazy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_in
         if (trial == 0u && t == CUT_SHORT) {
             break;
         }
-        // s_t's features, up to date.
-        for (var k = lid; k < m; k += WORKGROUP) {
-            catch_up(p, trial, active_set[cur + k], t);
-        }
+        catch_up_active(p, trial, t, lid);
         storageBarrier();
         if (lid == 0u) {
             wg_stop = lazy_scalar_stage(trial, t);
@@ -183,68 +257,16 @@ fn step_lazy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_in
         }
         storageBarrier();
         let u = workgroupUniformLoad(&wg_update);
-        // §4.4–6 where x = 1, whose critic trace is min(c·e_v + 1, 1) = 1,
-        // and the rule's slot.
-        for (var k = lid; k < m; k += WORKGROUP) {
-            let i = active_set[cur + k];
-            let index = record_index(trial, i);
-            var r = records[index];
-            r.v = weight(r.v, u.step_v, 1.0);
-            r.e_mu = actor_trace(p.lambda_w, r.e_mu, u.deviation, 1.0);
-            var w: vec2<f32>;
-            w.x = weight(r.w_mu, u.step_mu, r.e_mu);
-            r.e_sigma = actor_trace(p.lambda_w, r.e_sigma, u.spread, 1.0);
-            w.y = weight(r.w_sigma, u.step_sigma, r.e_sigma);
-            var slot = rule_slot(p, trial, i);
-            rule_learn(p, &slot, &w, u, 1.0);
-            set_rule_slot(p, trial, i, slot);
-            r.w_mu = w.x;
-            r.w_sigma = w.y;
-            r.since = t + 1u;
-            store(index, r);
-        }
-        // ... and where x = 0, into the sums of the last K steps (A_h for a
-        // rule with traces).
-        let lo = select(0u, t - k_follow, t >= k_follow);
         let feedback = workgroupUniformLoad(&wg_feedback);
-        let h = select(0.0, feedback, traces);
-        for (var tau = lo + lid; tau < t; tau += WORKGROUP) {
-            let j = ring_index(trial, tau);
-            let pw = powers[pow_base + t - tau];
-            ring[j].sums[0] += u.delta * pw.x;
-            ring[j].sums[1] += u.delta * pw.y;
-            if (h != 0.0) {
-                ring[j].sums[2] += h * pw.z;
-            }
-        }
+        update_active(p, trial, t, u, lid);
+        update_idle(trial, t, u.delta, select(0.0, feedback, traces), lid);
         storageBarrier();
-        // Step t − K leaves the ring: its features still idle since are settled.
-        if (t >= k_follow) {
-            let tau = t - k_follow;
-            let slot = ring[ring_index(trial, tau)];
-            for (var k = lid; k < m; k += WORKGROUP) {
-                let i = tile_feature(slot.s, k);
-                let index = record_index(trial, i);
-                let r = records[index];
-                if (r.since == tau + 1u) {
-                    let own = rule_slot(p, trial, i);
-                    let w = weights(p, r, slot_sums(slot), own);
-                    set_rule_slot(p, trial, i, rule_settle(p, own));
-                    store(index, Record(w.x, w.y, w.z, 0.0, 0.0, 0u));
-                }
-            }
-        }
+        settle(p, trial, t, lid);
         storageBarrier();
         // Whatever the rule does after the step.
         let s_next = workgroupUniformLoad(&wg_s_next);
         rule_after(p, trial, t, feedback, s_next, lid);
-        // Slot t + 1 now holds s_{t+1} (its old step was settled), and s_t ← s_{t+1}.
-        if (lid == 0u) {
-            ring[ring_index(trial, t + 1u)] = Slot(s_next, array<f32, 3>(0.0, 0.0, 0.0), 0.0);
-        }
-        for (var k = lid; k < m; k += WORKGROUP) {
-            active_set[cur + k] = active_set[next + k];
-        }
+        next_step(trial, t, s_next, lid);
         storageBarrier();
     }
     workgroupBarrier();
