@@ -249,230 +249,260 @@ impl Figure {
         match self {
             Figure::Factors {
                 panels, control, ..
-            } => {
-                let all = panels.iter().flat_map(|p| &p.points);
-                // The cells' dots widen the axis to their 2nd–98th percentiles,
-                // so a few outliers do not flatten the points.
-                let mut dots: Vec<f64> = panels
-                    .iter()
-                    .flat_map(|p| p.cells.iter().map(|c| c.1))
-                    .collect();
-                dots.sort_by(f64::total_cmp);
-                let cut = dots.len() / 50;
-                let within = dots
-                    .get(cut)
-                    .zip(dots.len().checked_sub(cut + 1).and_then(|i| dots.get(i)))
-                    .map(|(&a, &b)| (a, b));
-                let (lo, hi) = span(
-                    all.map(|p| (p.mean - p.sem, p.mean + p.sem))
-                        .chain(control.map(|(m, s)| (m - s, m + s)))
-                        .chain(within),
-                );
-                for (panel, area) in panels.iter().zip(root.split_evenly((1, panels.len()))) {
-                    draw_panel(&area, panel, *control, lo..hi)?;
-                }
-            }
-            Figure::Curves { series } => {
-                let all = series.iter().flat_map(|(_, p)| p);
-                let x1 = all.clone().map(|p| p.x).fold(1.0, f64::max);
-                let (lo, hi) = span(all.map(|p| (p.mean - p.sem, p.mean + p.sem)));
-                // The legend right of the data, never over it.
-                let (plot, legend) = root.split_horizontally(root.dim_in_pixel().0 - LEGEND_WIDTH);
-                let mut chart = ChartBuilder::on(&plot)
-                    .margin(12)
-                    .x_label_area_size(40)
-                    .y_label_area_size(60)
-                    .build_cartesian_2d(0.0..x1, lo.max(0.0)..hi)
-                    .map_err(plot_error)?;
-                chart
-                    .configure_mesh()
-                    .x_label_formatter(&|v| format!("{v:.0}"))
-                    .x_desc("step")
-                    .y_desc("tracking error (rad)")
-                    .draw()
-                    .map_err(plot_error)?;
-                for (k, (_, points)) in series.iter().enumerate() {
-                    let color = PALETTE[k % PALETTE.len()];
-                    let band: Vec<(f64, f64)> = points
-                        .iter()
-                        .map(|p| (p.x, p.mean + p.sem))
-                        .chain(points.iter().rev().map(|p| (p.x, p.mean - p.sem)))
-                        .collect();
-                    chart
-                        .draw_series([Polygon::new(band, color.mix(0.15).filled())])
-                        .map_err(plot_error)?;
-                    chart
-                        .draw_series(LineSeries::new(
-                            points.iter().map(|p| (p.x, p.mean)),
-                            color.stroke_width(2),
-                        ))
-                        .map_err(plot_error)?;
-                }
-                for (k, (name, _)) in series.iter().take(MAX_LEGEND).enumerate() {
-                    let y = 30 + 20 * k as i32;
-                    let color = PALETTE[k % PALETTE.len()];
-                    legend
-                        .draw(&PathElement::new([(10, y), (34, y)], color.stroke_width(3)))
-                        .map_err(plot_error)?;
-                    legend
-                        .draw(&Text::new(
-                            short_name(name),
-                            (42, y - 7),
-                            ("sans-serif", 13).into_font(),
-                        ))
-                        .map_err(plot_error)?;
-                }
-                if series.len() > PALETTE.len() {
-                    let more =
-                        format!("{} series, colours repeat; all in curves.csv", series.len());
-                    let y = 30 + 20 * series.len().min(MAX_LEGEND) as i32;
-                    legend
-                        .draw(&Text::new(more, (10, y), ("sans-serif", 12).into_font()))
-                        .map_err(plot_error)?;
-                }
-            }
-            Figure::Heatmap { x, y, cells } => {
-                let (lo, hi) = span(cells.values().map(|p| (p.mean, p.mean)));
-                let (plot, bar) = root.split_horizontally(root.dim_in_pixel().0 - LEGEND_WIDTH / 2);
-                colour_bar(&bar, lo, hi)?;
-                let mut chart = ChartBuilder::on(&plot)
-                    .margin(12)
-                    .x_label_area_size(40)
-                    .y_label_area_size(100)
-                    // A segmented range 0..n has n + 1 segments.
-                    .build_cartesian_2d(
-                        (0..x.data.len().saturating_sub(1)).into_segmented(),
-                        (0..y.data.len().saturating_sub(1)).into_segmented(),
-                    )
-                    .map_err(plot_error)?;
-                let label = |levels: &Levels, v: &SegmentValue<usize>| match v {
-                    SegmentValue::CenterOf(i) => levels.labels.get(*i).cloned().unwrap_or_default(),
-                    _ => String::new(),
-                };
-                chart
-                    .configure_mesh()
-                    .disable_mesh()
-                    .x_desc(axis_name(&x.key))
-                    .y_desc(axis_name(&y.key))
-                    .x_labels(x.data.len())
-                    .y_labels(y.data.len())
-                    .x_label_formatter(&|v| label(x, v))
-                    .y_label_formatter(&|v| label(y, v))
-                    .draw()
-                    .map_err(plot_error)?;
-                chart
-                    .draw_series(cells.iter().map(|(&(i, j), p)| {
-                        let t = if hi > lo {
-                            (p.mean - lo) / (hi - lo)
-                        } else {
-                            0.5
-                        };
-                        Rectangle::new(
-                            [
-                                (SegmentValue::Exact(i), SegmentValue::Exact(j)),
-                                (SegmentValue::Exact(i + 1), SegmentValue::Exact(j + 1)),
-                            ],
-                            ViridisRGB::get_color(t).filled(),
-                        )
-                    }))
-                    .map_err(plot_error)?;
-                // Each cell's value where there is room; a dense grid's are in the CSV.
-                let room = x.data.len() <= 8 && y.data.len() <= 12;
-                chart
-                    .draw_series(cells.iter().filter(|_| room).map(|(&(i, j), p)| {
-                        let style = ("sans-serif", 16)
-                            .into_font()
-                            .color(&WHITE)
-                            .pos(Pos::new(HPos::Center, VPos::Center));
-                        Text::new(
-                            format!("{:.4} (n = {})", p.mean, p.n),
-                            (SegmentValue::CenterOf(i), SegmentValue::CenterOf(j)),
-                            style,
-                        )
-                    }))
-                    .map_err(plot_error)?;
-            }
-            Figure::Importance { shares } => {
-                let shown = &shares[..shares.len().min(MAX_EFFECTS)];
-                let hi = shown
-                    .iter()
-                    .map(|e| e.share + e.sd)
-                    .fold(0.01, f64::max)
-                    .min(1.0);
-                let mut chart = ChartBuilder::on(&root)
-                    .margin(12)
-                    .x_label_area_size(40)
-                    .y_label_area_size(330)
-                    .build_cartesian_2d(
-                        0.0..hi * 1.05,
-                        (0..shown.len().saturating_sub(1)).into_segmented(),
-                    )
-                    .map_err(plot_error)?;
-                // The first effect on top: row i at segment n − 1 − i.
-                let n = shown.len();
-                let at = |i: usize| n - 1 - i;
-                let label = |v: &SegmentValue<usize>| match v {
-                    SegmentValue::CenterOf(i) if *i < n => shown
-                        .get(at(*i))
-                        .map(|e| format!("{}: {}", e.group, e.effect))
-                        .unwrap_or_default(),
-                    _ => String::new(),
-                };
-                chart
-                    .configure_mesh()
-                    .disable_y_mesh()
-                    .x_desc("share of the variance of the final error")
-                    .x_label_formatter(&|v| format!("{:.0} %", 100.0 * v))
-                    .y_label_formatter(&label)
-                    .y_labels(shown.len())
-                    .draw()
-                    .map_err(plot_error)?;
-                let colour = |e: &Share| match e.kind {
-                    "replicates" => RGBColor(190, 190, 190),
-                    "interaction" | "higher order" => RGBColor(230, 159, 0),
-                    _ => RGBColor(0, 114, 178),
-                };
-                chart
-                    .draw_series(shown.iter().enumerate().map(|(i, e)| {
-                        let mut bar = Rectangle::new(
-                            [
-                                (0.0, SegmentValue::Exact(at(i))),
-                                (e.share, SegmentValue::Exact(at(i) + 1)),
-                            ],
-                            colour(e).filled(),
-                        );
-                        bar.set_margin(4, 4, 0, 0);
-                        bar
-                    }))
-                    .map_err(plot_error)?;
-                chart
-                    .draw_series(shown.iter().enumerate().map(|(i, e)| {
-                        ErrorBar::new_horizontal(
-                            SegmentValue::CenterOf(at(i)),
-                            (e.share - e.sd).max(0.0),
-                            e.share,
-                            e.share + e.sd,
-                            BLACK.stroke_width(1),
-                            6,
-                        )
-                    }))
-                    .map_err(plot_error)?;
-                chart
-                    .draw_series(shown.iter().enumerate().filter_map(|(i, e)| {
-                        let x = e.noise?;
-                        Some(PathElement::new(
-                            [
-                                (x, SegmentValue::Exact(at(i))),
-                                (x, SegmentValue::Exact(at(i) + 1)),
-                            ],
-                            RED.stroke_width(2),
-                        ))
-                    }))
-                    .map_err(plot_error)?;
-            }
+            } => draw_factors(&root, panels, control)?,
+            Figure::Curves { series } => draw_curves(&root, series)?,
+            Figure::Heatmap { x, y, cells } => draw_heatmap(&root, x, y, cells)?,
+            Figure::Importance { shares } => draw_importance(&root, shares)?,
         }
         Ok(())
     }
+}
+
+/// Figure 2: a panel per factor, on one error axis.
+fn draw_factors<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    panels: &[Panel],
+    control: &Option<(f64, f64)>,
+) -> anyhow::Result<()> {
+    let all = panels.iter().flat_map(|p| &p.points);
+    // The cells' dots widen the axis to their 2nd–98th percentiles,
+    // so a few outliers do not flatten the points.
+    let mut dots: Vec<f64> = panels
+        .iter()
+        .flat_map(|p| p.cells.iter().map(|c| c.1))
+        .collect();
+    dots.sort_by(f64::total_cmp);
+    let cut = dots.len() / 50;
+    let within = dots
+        .get(cut)
+        .zip(dots.len().checked_sub(cut + 1).and_then(|i| dots.get(i)))
+        .map(|(&a, &b)| (a, b));
+    let (lo, hi) = span(
+        all.map(|p| (p.mean - p.sem, p.mean + p.sem))
+            .chain(control.map(|(m, s)| (m - s, m + s)))
+            .chain(within),
+    );
+    for (panel, area) in panels.iter().zip(root.split_evenly((1, panels.len()))) {
+        draw_panel(&area, panel, *control, lo..hi)?;
+    }
+    Ok(())
+}
+
+/// The learning curves, with their legend beside them.
+fn draw_curves<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    series: &[(String, Vec<Point>)],
+) -> anyhow::Result<()> {
+    let all = series.iter().flat_map(|(_, p)| p);
+    let x1 = all.clone().map(|p| p.x).fold(1.0, f64::max);
+    let (lo, hi) = span(all.map(|p| (p.mean - p.sem, p.mean + p.sem)));
+    // The legend right of the data, never over it.
+    let (plot, legend) = root.split_horizontally(root.dim_in_pixel().0 - LEGEND_WIDTH);
+    let mut chart = ChartBuilder::on(&plot)
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..x1, lo.max(0.0)..hi)
+        .map_err(plot_error)?;
+    chart
+        .configure_mesh()
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .x_desc("step")
+        .y_desc("tracking error (rad)")
+        .draw()
+        .map_err(plot_error)?;
+    for (k, (_, points)) in series.iter().enumerate() {
+        let color = PALETTE[k % PALETTE.len()];
+        let band: Vec<(f64, f64)> = points
+            .iter()
+            .map(|p| (p.x, p.mean + p.sem))
+            .chain(points.iter().rev().map(|p| (p.x, p.mean - p.sem)))
+            .collect();
+        chart
+            .draw_series([Polygon::new(band, color.mix(0.15).filled())])
+            .map_err(plot_error)?;
+        chart
+            .draw_series(LineSeries::new(
+                points.iter().map(|p| (p.x, p.mean)),
+                color.stroke_width(2),
+            ))
+            .map_err(plot_error)?;
+    }
+    for (k, (name, _)) in series.iter().take(MAX_LEGEND).enumerate() {
+        let y = 30 + 20 * k as i32;
+        let color = PALETTE[k % PALETTE.len()];
+        legend
+            .draw(&PathElement::new([(10, y), (34, y)], color.stroke_width(3)))
+            .map_err(plot_error)?;
+        legend
+            .draw(&Text::new(
+                short_name(name),
+                (42, y - 7),
+                ("sans-serif", 13).into_font(),
+            ))
+            .map_err(plot_error)?;
+    }
+    if series.len() > PALETTE.len() {
+        let more = format!("{} series, colours repeat; all in curves.csv", series.len());
+        let y = 30 + 20 * series.len().min(MAX_LEGEND) as i32;
+        legend
+            .draw(&Text::new(more, (10, y), ("sans-serif", 12).into_font()))
+            .map_err(plot_error)?;
+    }
+    Ok(())
+}
+
+/// The heatmap over two keys, with its colour bar.
+fn draw_heatmap<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    x: &Levels,
+    y: &Levels,
+    cells: &BTreeMap<(usize, usize), Point>,
+) -> anyhow::Result<()> {
+    let (lo, hi) = span(cells.values().map(|p| (p.mean, p.mean)));
+    let (plot, bar) = root.split_horizontally(root.dim_in_pixel().0 - LEGEND_WIDTH / 2);
+    colour_bar(&bar, lo, hi)?;
+    let mut chart = ChartBuilder::on(&plot)
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(100)
+        // A segmented range 0..n has n + 1 segments.
+        .build_cartesian_2d(
+            (0..x.data.len().saturating_sub(1)).into_segmented(),
+            (0..y.data.len().saturating_sub(1)).into_segmented(),
+        )
+        .map_err(plot_error)?;
+    let label = |levels: &Levels, v: &SegmentValue<usize>| match v {
+        SegmentValue::CenterOf(i) => levels.labels.get(*i).cloned().unwrap_or_default(),
+        _ => String::new(),
+    };
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc(axis_name(&x.key))
+        .y_desc(axis_name(&y.key))
+        .x_labels(x.data.len())
+        .y_labels(y.data.len())
+        .x_label_formatter(&|v| label(x, v))
+        .y_label_formatter(&|v| label(y, v))
+        .draw()
+        .map_err(plot_error)?;
+    chart
+        .draw_series(cells.iter().map(|(&(i, j), p)| {
+            let t = if hi > lo {
+                (p.mean - lo) / (hi - lo)
+            } else {
+                0.5
+            };
+            Rectangle::new(
+                [
+                    (SegmentValue::Exact(i), SegmentValue::Exact(j)),
+                    (SegmentValue::Exact(i + 1), SegmentValue::Exact(j + 1)),
+                ],
+                ViridisRGB::get_color(t).filled(),
+            )
+        }))
+        .map_err(plot_error)?;
+    // Each cell's value where there is room; a dense grid's are in the CSV.
+    let room = x.data.len() <= 8 && y.data.len() <= 12;
+    chart
+        .draw_series(cells.iter().filter(|_| room).map(|(&(i, j), p)| {
+            let style = ("sans-serif", 16)
+                .into_font()
+                .color(&WHITE)
+                .pos(Pos::new(HPos::Center, VPos::Center));
+            Text::new(
+                format!("{:.4} (n = {})", p.mean, p.n),
+                (SegmentValue::CenterOf(i), SegmentValue::CenterOf(j)),
+                style,
+            )
+        }))
+        .map_err(plot_error)?;
+    Ok(())
+}
+
+/// The variance shares as bars, with the noise marks.
+fn draw_importance<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    shares: &[Share],
+) -> anyhow::Result<()> {
+    let shown = &shares[..shares.len().min(MAX_EFFECTS)];
+    let hi = shown
+        .iter()
+        .map(|e| e.share + e.sd)
+        .fold(0.01, f64::max)
+        .min(1.0);
+    let mut chart = ChartBuilder::on(root)
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(330)
+        .build_cartesian_2d(
+            0.0..hi * 1.05,
+            (0..shown.len().saturating_sub(1)).into_segmented(),
+        )
+        .map_err(plot_error)?;
+    // The first effect on top: row i at segment n − 1 − i.
+    let n = shown.len();
+    let at = |i: usize| n - 1 - i;
+    let label = |v: &SegmentValue<usize>| match v {
+        SegmentValue::CenterOf(i) if *i < n => shown
+            .get(at(*i))
+            .map(|e| format!("{}: {}", e.group, e.effect))
+            .unwrap_or_default(),
+        _ => String::new(),
+    };
+    chart
+        .configure_mesh()
+        .disable_y_mesh()
+        .x_desc("share of the variance of the final error")
+        .x_label_formatter(&|v| format!("{:.0} %", 100.0 * v))
+        .y_label_formatter(&label)
+        .y_labels(shown.len())
+        .draw()
+        .map_err(plot_error)?;
+    let colour = |e: &Share| match e.kind {
+        "replicates" => RGBColor(190, 190, 190),
+        "interaction" | "higher order" => RGBColor(230, 159, 0),
+        _ => RGBColor(0, 114, 178),
+    };
+    chart
+        .draw_series(shown.iter().enumerate().map(|(i, e)| {
+            let mut bar = Rectangle::new(
+                [
+                    (0.0, SegmentValue::Exact(at(i))),
+                    (e.share, SegmentValue::Exact(at(i) + 1)),
+                ],
+                colour(e).filled(),
+            );
+            bar.set_margin(4, 4, 0, 0);
+            bar
+        }))
+        .map_err(plot_error)?;
+    chart
+        .draw_series(shown.iter().enumerate().map(|(i, e)| {
+            ErrorBar::new_horizontal(
+                SegmentValue::CenterOf(at(i)),
+                (e.share - e.sd).max(0.0),
+                e.share,
+                e.share + e.sd,
+                BLACK.stroke_width(1),
+                6,
+            )
+        }))
+        .map_err(plot_error)?;
+    chart
+        .draw_series(shown.iter().enumerate().filter_map(|(i, e)| {
+            let x = e.noise?;
+            Some(PathElement::new(
+                [
+                    (x, SegmentValue::Exact(at(i))),
+                    (x, SegmentValue::Exact(at(i) + 1)),
+                ],
+                RED.stroke_width(2),
+            ))
+        }))
+        .map_err(plot_error)?;
+    Ok(())
 }
 
 /// One panel of Figure 2: the points joined, each with its SEM, the cells
