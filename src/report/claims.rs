@@ -70,7 +70,51 @@ pub const PAPER_STEPS: u32 = 10_000;
 /// The paper's claims (MODEL.md §8) checked against a sweep of its three
 /// factors, its trial length and a control group; for another sweep, why
 /// they are not compared.
+/// The paper's claims judged on `summary`, or why they cannot be: a table
+/// of checks, each its own function, the three directions from `DIRECTIONS`.
 pub fn paper_claims(summary: &Summary, steps: u32) -> anyhow::Result<Claims> {
+    if let Some(why) = cannot_judge(summary, steps) {
+        return Ok(Err(why));
+    }
+    let pooled = summary.control_group();
+    let feedback: Vec<&CellSummary> = summary
+        .cells
+        .iter()
+        .filter(|c| c.p_welch.is_some())
+        .collect();
+    let mut claims = vec![control_claim(&pooled)];
+    claims.extend(best_and_helps(summary, &pooled, &feedback));
+    claims.extend(worst_claim(summary, &feedback));
+    for &(factor, claim, paper, want) in DIRECTIONS {
+        claims.push(direction(summary, factor, claim, paper, want)?);
+    }
+    Ok(Ok(claims))
+}
+
+/// The factors whose effect the paper states: the claim, its words, its shape.
+const DIRECTIONS: &[(&str, &str, &str, Shape)] = &[
+    (
+        "p_feedback",
+        "effect of P(feedback)",
+        "lower P(feedback) did better",
+        Shape::LowestBest,
+    ),
+    (
+        "p_correct",
+        "effect of P(correct)",
+        "little effect in the tested range",
+        Shape::Flat,
+    ),
+    (
+        "smear",
+        "effect of smear",
+        "an intermediate smear was best",
+        Shape::MiddleBest,
+    ),
+];
+
+/// Why the paper's claims cannot be judged on this sweep, if they cannot.
+fn cannot_judge(summary: &Summary, steps: u32) -> Option<String> {
     // Each factor over the feedback cells: two levels at least, three for
     // smear (whose claim is of an inner level).
     let levels = |f: &str| -> usize {
@@ -90,75 +134,86 @@ pub fn paper_claims(summary: &Summary, steps: u32) -> anyhow::Result<Claims> {
         .filter(|f| levels(f) < if *f == "smear" { 3 } else { 2 })
         .collect();
     if !missing.is_empty() {
-        return Ok(Err(format!(
+        return Some(format!(
             "this sweep does not vary the paper's {} over its feedback cells (two levels at least, three for smear)",
             missing.join(", ")
-        )));
-    }
-    if steps != PAPER_STEPS {
-        return Ok(Err(format!(
-            "its trials run {steps} steps, the paper's {PAPER_STEPS}: their final errors are not comparable"
-        )));
-    }
-    let pooled = summary.control_group();
-    if pooled.errors.is_empty() {
-        return Ok(Err(
-            "it has no control group to set the feedback cells against".into(),
         ));
     }
-    let mut claims = Vec::new();
-    let (verdict, holds) = agrees(&pooled, (0.22, 0.02));
-    claims.push(Claim {
+    if steps != PAPER_STEPS {
+        return Some(format!(
+            "its trials run {steps} steps, the paper's {PAPER_STEPS}: their final errors are not comparable"
+        ));
+    }
+    if summary.control_group().errors.is_empty() {
+        return Some("it has no control group to set the feedback cells against".into());
+    }
+    None
+}
+
+/// The control group against the paper's.
+fn control_claim(pooled: &CellSummary) -> Claim {
+    let (verdict, holds) = agrees(pooled, (0.22, 0.02));
+    Claim {
         key: "control",
         claim: "control group (no feedback)",
         paper: "0.22 ± 0.02 (n = 60)".into(),
-        ours: pm(&pooled),
+        ours: pm(pooled),
         verdict,
         holds,
         statistic: pooled.mean.unwrap_or(f64::NAN),
-    });
-    let feedback: Vec<&CellSummary> = summary
-        .cells
-        .iter()
-        .filter(|c| c.p_welch.is_some())
-        .collect();
-    if let Some((best, held_out)) = best_held_out(&feedback) {
-        let (verdict, holds) = agrees(&held_out, (0.12, 0.01));
-        claims.push(Claim {
-            key: "best",
-            claim: "best feedback condition",
-            paper: "0.12 ± 0.01 (n = 7)".into(),
-            ours: format!(
-                "{} at {} (chosen on half of each cell's trials, estimated on the other half)",
-                pm(&held_out),
-                cell_name(summary, best)
-            ),
-            verdict,
-            holds,
-            statistic: held_out.mean.unwrap_or(f64::NAN),
-        });
-        let control = summary.control();
-        let difference = held_out.mean.zip(pooled.mean).map(|(b, c)| b - c);
-        let p = welch(&held_out.errors, &control).map(|(_, _, p)| p);
-        let helps = difference.is_some_and(|d| d < 0.0) && p.is_some_and(|p| p < 0.05);
-        claims.push(Claim {
-            key: "helps",
-            claim: "feedback helps: the best condition below the control group",
-            paper: "0.12 against 0.22".into(),
-            ours: format!(
-                "{:+.3} on the held-out half (Welch p = {:.2e})",
-                difference.unwrap_or(f64::NAN),
-                p.unwrap_or(f64::NAN)
-            ),
-            verdict: if helps {
-                "reproduced"
-            } else {
-                "not reproduced"
-            },
-            holds: helps,
-            statistic: difference.unwrap_or(f64::NAN),
-        });
     }
+}
+
+/// The best feedback condition, chosen on half of each cell's trials and
+/// estimated on the other half, and whether it beats the control.
+fn best_and_helps(
+    summary: &Summary,
+    pooled: &CellSummary,
+    feedback: &[&CellSummary],
+) -> Vec<Claim> {
+    let Some((best, held_out)) = best_held_out(feedback) else {
+        return Vec::new();
+    };
+    let (verdict, holds) = agrees(&held_out, (0.12, 0.01));
+    let best = Claim {
+        key: "best",
+        claim: "best feedback condition",
+        paper: "0.12 ± 0.01 (n = 7)".into(),
+        ours: format!(
+            "{} at {} (chosen on half of each cell's trials, estimated on the other half)",
+            pm(&held_out),
+            cell_name(summary, best)
+        ),
+        verdict,
+        holds,
+        statistic: held_out.mean.unwrap_or(f64::NAN),
+    };
+    let control = summary.control();
+    let difference = held_out.mean.zip(pooled.mean).map(|(b, c)| b - c);
+    let p = welch(&held_out.errors, &control).map(|(_, _, p)| p);
+    let better = difference.is_some_and(|d| d < 0.0) && p.is_some_and(|p| p < 0.05);
+    let helps = Claim {
+        key: "helps",
+        claim: "feedback helps: the best condition below the control group",
+        paper: "0.12 against 0.22".into(),
+        ours: format!(
+            "{:+.3} on the held-out half (Welch p = {:.2e})",
+            difference.unwrap_or(f64::NAN),
+            p.unwrap_or(f64::NAN)
+        ),
+        verdict: if better {
+            "reproduced"
+        } else {
+            "not reproduced"
+        },
+        holds: better,
+        statistic: difference.unwrap_or(f64::NAN),
+    };
+    vec![best, helps]
+}
+
+/// The paper's worst condition, and whether it is ours.
+fn worst_claim(summary: &Summary, feedback: &[&CellSummary]) -> Option<Claim> {
     let paper_worst = feedback.iter().find(|c| {
         [("p_feedback", 0.09), ("p_correct", 0.9), ("smear", 0.9)]
             .iter()
@@ -168,105 +223,89 @@ pub fn paper_claims(summary: &Summary, steps: u32) -> anyhow::Result<Claims> {
                     .is_ok_and(|x| (x - v).abs() < 1e-9)
             })
     });
-    if let (Some(pw), Some(worst)) = (paper_worst, feedback.iter().max_by(|a, b| by_mean(a, b))) {
-        let same = pw.cell == worst.cell;
-        // Its place from the worst: 1 where it is the worst.
-        let rank = 1 + feedback.iter().filter(|c| by_mean(c, pw).is_gt()).count();
-        claims.push(Claim {
-            key: "worst",
-            claim: "worst condition: P(feedback) 0.09, P(correct) 0.9, smear 0.9",
-            paper: "0.38 ± 0.18 (n = 4), the worst".into(),
-            ours: format!(
-                "{}; our worst is {} at {}",
-                pm(pw),
-                pm(worst),
-                cell_name(summary, worst)
-            ),
-            verdict: if same {
-                "reproduced: also our worst"
-            } else {
-                "not reproduced: not our worst"
-            },
-            holds: same,
-            statistic: rank as f64,
-        });
-    }
-    let direction = |factor: &'static str,
-                     claim: &'static str,
-                     paper: &str,
-                     want: Shape|
-     -> anyhow::Result<Claim> {
-        let levels = summary.marginal(&[factor.to_string()], None)?;
-        // Each level in the fewest digits that tell the levels apart.
-        let values: Vec<f64> = levels
-            .cells
-            .iter()
-            .map(|c| c.params[factor].parse().unwrap_or(f64::NAN))
-            .collect();
-        let means: Vec<String> = shortest(&values)
-            .iter()
-            .zip(&levels.cells)
-            .map(|(v, c)| format!("{v} → {:.4}", c.mean.unwrap_or(f64::NAN)))
-            .collect();
-        let (first, last) = (&levels.cells[0], &levels.cells[levels.cells.len() - 1]);
-        let p = welch(&first.errors, &last.errors).map_or(f64::NAN, |(_, _, p)| p);
-        let lowest = levels
-            .cells
-            .iter()
-            .enumerate()
-            .min_by(|a, b| by_mean(a.1, b.1))
-            .map_or(0, |(i, _)| i);
-        let ok = match want {
-            Shape::LowestBest => lowest == 0,
-            Shape::Flat => p > 0.05,
-            Shape::MiddleBest => lowest > 0 && lowest + 1 < levels.cells.len(),
-        };
-        // The lowest level's mean less the best other's (< 0: lowest
-        // best); the p-value; the best inner level's mean less the
-        // better end's (< 0: middle best).
-        let mean = |c: &CellSummary| c.mean.unwrap_or(f64::NAN);
-        let best_of = |cs: &[CellSummary]| cs.iter().map(mean).fold(f64::INFINITY, f64::min);
-        let n = levels.cells.len();
-        let statistic = match want {
-            Shape::LowestBest => mean(first) - best_of(&levels.cells[1..]),
-            Shape::Flat => p,
-            Shape::MiddleBest if n > 2 => {
-                best_of(&levels.cells[1..n - 1]) - mean(first).min(mean(last))
-            }
-            Shape::MiddleBest => f64::NAN,
-        };
-        Ok(Claim {
-            key: factor,
-            claim,
-            paper: paper.into(),
-            ours: format!(
-                "{} (lowest vs highest level: Welch p = {p:.2e})",
-                means.join(", ")
-            ),
-            verdict: if ok { "reproduced" } else { "not reproduced" },
-            holds: ok,
-            statistic,
-        })
+    let (pw, worst) = (paper_worst?, feedback.iter().max_by(|a, b| by_mean(a, b))?);
+    let same = pw.cell == worst.cell;
+    // Its place from the worst: 1 where it is the worst.
+    let rank = 1 + feedback.iter().filter(|c| by_mean(c, pw).is_gt()).count();
+    Some(Claim {
+        key: "worst",
+        claim: "worst condition: P(feedback) 0.09, P(correct) 0.9, smear 0.9",
+        paper: "0.38 ± 0.18 (n = 4), the worst".into(),
+        ours: format!(
+            "{}; our worst is {} at {}",
+            pm(pw),
+            pm(worst),
+            cell_name(summary, worst)
+        ),
+        verdict: if same {
+            "reproduced: also our worst"
+        } else {
+            "not reproduced: not our worst"
+        },
+        holds: same,
+        statistic: rank as f64,
+    })
+}
+
+/// A factor's effect on the final error, judged against the shape the paper states.
+fn direction(
+    summary: &Summary,
+    factor: &'static str,
+    claim: &'static str,
+    paper: &str,
+    want: Shape,
+) -> anyhow::Result<Claim> {
+    let levels = summary.marginal(&[factor.to_string()], None)?;
+    // Each level in the fewest digits that tell the levels apart.
+    let values: Vec<f64> = levels
+        .cells
+        .iter()
+        .map(|c| c.params[factor].parse().unwrap_or(f64::NAN))
+        .collect();
+    let means: Vec<String> = shortest(&values)
+        .iter()
+        .zip(&levels.cells)
+        .map(|(v, c)| format!("{v} → {:.4}", c.mean.unwrap_or(f64::NAN)))
+        .collect();
+    let (first, last) = (&levels.cells[0], &levels.cells[levels.cells.len() - 1]);
+    let p = welch(&first.errors, &last.errors).map_or(f64::NAN, |(_, _, p)| p);
+    let lowest = levels
+        .cells
+        .iter()
+        .enumerate()
+        .min_by(|a, b| by_mean(a.1, b.1))
+        .map_or(0, |(i, _)| i);
+    let ok = match want {
+        Shape::LowestBest => lowest == 0,
+        Shape::Flat => p > 0.05,
+        Shape::MiddleBest => lowest > 0 && lowest + 1 < levels.cells.len(),
     };
-    claims.push(direction(
-        "p_feedback",
-        "effect of P(feedback)",
-        "lower P(feedback) did better",
-        Shape::LowestBest,
-    )?);
-    claims.push(direction(
-        "p_correct",
-        "effect of P(correct)",
-        "little effect in the tested range",
-        Shape::Flat,
-    )?);
-    claims.push(direction(
-        "smear",
-        "effect of smear",
-        "an intermediate smear was best",
-        Shape::MiddleBest,
-    )?);
-    Ok(Ok(claims))
+    // The lowest level's mean less the best other's (< 0: lowest
+    // best); the p-value; the best inner level's mean less the
+    // better end's (< 0: middle best).
+    let mean = |c: &CellSummary| c.mean.unwrap_or(f64::NAN);
+    let best_of = |cs: &[CellSummary]| cs.iter().map(mean).fold(f64::INFINITY, f64::min);
+    let n = levels.cells.len();
+    let statistic = match want {
+        Shape::LowestBest => mean(first) - best_of(&levels.cells[1..]),
+        Shape::Flat => p,
+        Shape::MiddleBest if n > 2 => {
+            best_of(&levels.cells[1..n - 1]) - mean(first).min(mean(last))
+        }
+        Shape::MiddleBest => f64::NAN,
+    };
+    Ok(Claim {
+        key: factor,
+        claim,
+        paper: paper.into(),
+        ours: format!(
+            "{} (lowest vs highest level: Welch p = {p:.2e})",
+            means.join(", ")
+        ),
+        verdict: if ok { "reproduced" } else { "not reproduced" },
+        holds: ok,
+        statistic,
+    })
 }
 
 fn by_mean(a: &CellSummary, b: &CellSummary) -> std::cmp::Ordering {
