@@ -8,7 +8,7 @@
 
 use crate::output::dir::{self, SCRATCH};
 use crate::output::lock::{self, Lock};
-use crate::output::manifest::{Manifest, Part};
+use crate::output::manifest::{FileSum, Manifest, Part, Shard};
 use crate::output::{self, plural, Dataset, Provenance, CURVES, TRIALS};
 use crate::sweep::InputError;
 use anyhow::Context;
@@ -107,41 +107,8 @@ pub fn merge(
     force: bool,
     lock_timeout: Option<std::time::Duration>,
 ) -> anyhow::Result<Merged> {
-    dir::plain_path(out)?;
-    dir::fits_paths(
-        out,
-        &[&format!(
-            "{SCRATCH}/{CURVES}/{}",
-            output::longest_temporary(&Manifest::part_file(None, 0))
-        )],
-    )?;
-    let target = resolved(out);
-    for dir in dirs {
-        let input = resolved(dir);
-        if input == target || input.starts_with(&target) || target.starts_with(&input) {
-            return Err(InputError::new(format!(
-                "{}: --out is, contains or lies inside the input {}; merge into a directory of its own",
-                out.display(),
-                dir.display()
-            ))
-            .into());
-        }
-    }
-    let mut data: Vec<Dataset> = dirs
-        .iter()
-        .map(|d| Dataset::open(d))
-        .collect::<anyhow::Result<_>>()?;
-    for set in &data[1..] {
-        if !set.sweep.same_trials(&data[0].sweep) {
-            return Err(InputError::new(format!(
-                "{} and {} hold different sweeps; their sweep.toml differ in:\n{}\nresume each with the same sweep file first",
-                data[0].dir.display(),
-                set.dir.display(),
-                crate::sweep::diff_lines(&data[0].source, &set.source).join("\n")
-            ))
-            .into());
-        }
-    }
+    check_paths(dirs, out)?;
+    let mut data = open_inputs(dirs)?;
     let tables: Vec<(Vec<RecordBatch>, RowOrder)> = [TRIALS, CURVES]
         .iter()
         .map(|t| rows_by_trial(&data, t))
@@ -150,121 +117,25 @@ pub fn merge(
     // inputs do not wait on each other).
     data.iter_mut().for_each(Dataset::done_reading);
 
-    dir::create_output(out)?;
-    let input = |e: anyhow::Error| -> anyhow::Error { InputError::new(format!("{e:#}")).into() };
-    let _dir_lock = Lock::wait(&out.join(lock::DIR_LOCK), lock_timeout, None).map_err(input)?;
-    // Under the lock: a second merge into the same new --out waits, then
-    // finds it full.
-    if dir::holds_files(out)? && !force {
-        return Err(InputError::new(format!(
-            "{}: the output directory is not empty; choose another --out or pass --force",
-            out.display()
-        ))
-        .into());
-    }
-    // No run may be writing into the directory being replaced: every
-    // manifest's lock, found by name so that a damaged manifest counts too.
-    let mut existing = Vec::new();
-    let mut held = vec![Lock::take(&Manifest::lock_path(out, None), "a run")?];
-    for entry in std::fs::read_dir(out)
-        .map_err(|e| input(e.into()))?
-        .flatten()
-    {
-        let name = entry.file_name().to_string_lossy().into_owned();
-        if let Some(shard) = Manifest::shard_of(&name) {
-            if shard.is_some() {
-                held.push(Lock::take(&Manifest::lock_path(out, shard), "a shard")?);
-            }
-            existing.push((name, shard));
-        }
-    }
-
+    // Held to the end: readers wait for the whole replacement.
+    let Claimed {
+        _dir_lock,
+        held,
+        existing,
+    } = claim_output(out, force, lock_timeout)?;
     let provenance = Provenance::new(&data[0].sweep, "merged".into());
     let scratch = out.join(SCRATCH);
     let _ = std::fs::remove_dir_all(&scratch);
     let file = Manifest::part_file(None, 0);
-    let mut sums = Vec::new();
-    let mut counts = Vec::new();
-    let mut trial_ids = Vec::new();
-    let mut backends = BTreeSet::new();
-    for (table, (batches, index)) in [TRIALS, CURVES].iter().zip(&tables) {
-        let schema = batches
-            .first()
-            .map(|b| b.schema())
-            .with_context(|| format!("no {table} rows to merge"))?;
-        let order: Vec<(usize, usize)> = index.values().copied().collect();
-        let columns = (0..schema.fields().len())
-            .map(|c| {
-                let column: Vec<&dyn Array> =
-                    batches.iter().map(|b| b.column(c).as_ref()).collect();
-                arrow_select::interleave::interleave(&column, &order)
-            })
-            .collect::<Result<Vec<_>, _>>()?;
-        let merged = RecordBatch::try_new(schema, columns)?;
-        if *table == TRIALS {
-            let ids: &UInt64Array = output::column(&merged, TRIALS, "trial_id")?;
-            trial_ids = ids.values().to_vec();
-            let b: &StringArray = output::column(&merged, TRIALS, "backend")?;
-            backends.extend(b.iter().flatten().map(String::from));
-        }
-        let dir = scratch.join(table);
-        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-        sums.push(output::write_part(
-            &scratch,
-            table,
-            &file,
-            &merged,
-            &provenance,
-        )?);
-        counts.push(merged.num_rows());
-    }
-    let sweep = &data[0].sweep;
-    let mut manifest = Manifest::new(
-        &sweep.name,
-        provenance.sweep_xxh3.clone(),
-        None,
-        sweep.trials.len(),
-    );
-    let curves_sum = sums.pop().expect("a sum per table");
-    manifest.parts.push(Part {
-        file: file.clone(),
-        backend: backends.into_iter().collect::<Vec<_>>().join(", "),
+    let Written {
+        sums,
+        counts,
         trial_ids,
-        seconds: data.iter().flat_map(|d| d.parts()).map(|p| p.seconds).sum(),
-        trials_sum: sums.pop().expect("a sum per table"),
-        curves_sum,
-        host: joined(data.iter().flat_map(|d| d.parts()).map(|p| &p.host)),
-        // When the newest of its results was computed.
-        written: data
-            .iter()
-            .flat_map(|d| d.parts())
-            .map(|p| p.written)
-            .max()
-            .unwrap_or(0),
-        engine: joined(data.iter().flat_map(|d| d.parts()).map(|p| &p.engine)),
-    });
-
-    // Replace what the engine wrote there before, manifests first, so that
-    // at no moment does the directory look complete with old and new parts.
-    // Their parts are those of the sweeps their manifests name, and ours.
-    let mut ids = vec![provenance.sweep_xxh3.clone()];
-    for (name, _) in &existing {
-        let path = out.join(name);
-        if let Ok(Some(m)) = Manifest::read(&path) {
-            ids.push(m.sweep_xxh3);
-        }
-        std::fs::remove_file(&path).with_context(|| format!("removing {}", path.display()))?;
-    }
-    for (_, shard) in &existing {
-        dir::remove_parts(out, *shard, &ids)?;
-    }
-    for table in [TRIALS, CURVES] {
-        let (from, to) = (scratch.join(table).join(&file), out.join(table).join(&file));
-        std::fs::create_dir_all(out.join(table))
-            .with_context(|| format!("creating {}", out.join(table).display()))?;
-        std::fs::rename(&from, &to)
-            .with_context(|| format!("moving {} to {}", from.display(), to.display()))?;
-    }
+        backends,
+    } = write_scratch(&scratch, &file, &tables, &provenance)?;
+    let sweep = &data[0].sweep;
+    let manifest = merged_manifest(&data, &provenance, &file, &sums, trial_ids, backends);
+    replace(out, &existing, &provenance, &scratch, &file)?;
     output::write_file_atomic(&out.join("sweep.toml"), data[0].source.as_bytes())?;
     output::write_cells(out, sweep, &provenance)?;
     manifest.save(out)?;
@@ -298,6 +169,223 @@ pub fn merge(
             })
             .collect(),
     })
+}
+
+/// --out is a plain path with room for the longest name a merge writes,
+/// and neither an input nor inside one, nor around one.
+fn check_paths(dirs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
+    dir::plain_path(out)?;
+    dir::fits_paths(
+        out,
+        &[&format!(
+            "{SCRATCH}/{CURVES}/{}",
+            output::longest_temporary(&Manifest::part_file(None, 0))
+        )],
+    )?;
+    let target = resolved(out);
+    for dir in dirs {
+        let input = resolved(dir);
+        if input == target || input.starts_with(&target) || target.starts_with(&input) {
+            return Err(InputError::new(format!(
+                "{}: --out is, contains or lies inside the input {}; merge into a directory of its own",
+                out.display(),
+                dir.display()
+            ))
+            .into());
+        }
+    }
+    Ok(())
+}
+
+/// The inputs, which must hold the same sweep.
+fn open_inputs(dirs: &[PathBuf]) -> anyhow::Result<Vec<Dataset>> {
+    let data: Vec<Dataset> = dirs
+        .iter()
+        .map(|d| Dataset::open(d))
+        .collect::<anyhow::Result<_>>()?;
+    for set in &data[1..] {
+        if !set.sweep.same_trials(&data[0].sweep) {
+            return Err(InputError::new(format!(
+                "{} and {} hold different sweeps; their sweep.toml differ in:\n{}\nresume each with the same sweep file first",
+                data[0].dir.display(),
+                set.dir.display(),
+                crate::sweep::diff_lines(&data[0].source, &set.source).join("\n")
+            ))
+            .into());
+        }
+    }
+    Ok(data)
+}
+
+/// The output directory, locked: its directory lock, the locks of every
+/// manifest in it (no run may be writing there), and those manifests' names.
+struct Claimed {
+    _dir_lock: Lock,
+    held: Vec<Lock>,
+    existing: Vec<(String, Option<Shard>)>,
+}
+
+fn claim_output(
+    out: &Path,
+    force: bool,
+    lock_timeout: Option<std::time::Duration>,
+) -> anyhow::Result<Claimed> {
+    dir::create_output(out)?;
+    let input = |e: anyhow::Error| -> anyhow::Error { InputError::new(format!("{e:#}")).into() };
+    let _dir_lock = Lock::wait(&out.join(lock::DIR_LOCK), lock_timeout, None).map_err(input)?;
+    // Under the lock: a second merge into the same new --out waits, then
+    // finds it full.
+    if dir::holds_files(out)? && !force {
+        return Err(InputError::new(format!(
+            "{}: the output directory is not empty; choose another --out or pass --force",
+            out.display()
+        ))
+        .into());
+    }
+    // No run may be writing into the directory being replaced: every
+    // manifest's lock, found by name so that a damaged manifest counts too.
+    let mut existing = Vec::new();
+    let mut held = vec![Lock::take(&Manifest::lock_path(out, None), "a run")?];
+    for entry in std::fs::read_dir(out)
+        .map_err(|e| input(e.into()))?
+        .flatten()
+    {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if let Some(shard) = Manifest::shard_of(&name) {
+            if shard.is_some() {
+                held.push(Lock::take(&Manifest::lock_path(out, shard), "a shard")?);
+            }
+            existing.push((name, shard));
+        }
+    }
+    Ok(Claimed {
+        _dir_lock,
+        held,
+        existing,
+    })
+}
+
+/// What the merged tables' parts hold, once written to the scratch directory.
+struct Written {
+    sums: Vec<FileSum>,
+    counts: Vec<usize>,
+    trial_ids: Vec<u64>,
+    backends: BTreeSet<String>,
+}
+
+/// Each table's rows in trial order, written as one part in `scratch`.
+fn write_scratch(
+    scratch: &Path,
+    file: &str,
+    tables: &[(Vec<RecordBatch>, RowOrder)],
+    provenance: &Provenance,
+) -> anyhow::Result<Written> {
+    let mut sums = Vec::new();
+    let mut counts = Vec::new();
+    let mut trial_ids = Vec::new();
+    let mut backends = BTreeSet::new();
+    for (table, (batches, index)) in [TRIALS, CURVES].iter().zip(tables) {
+        let schema = batches
+            .first()
+            .map(|b| b.schema())
+            .with_context(|| format!("no {table} rows to merge"))?;
+        let order: Vec<(usize, usize)> = index.values().copied().collect();
+        let columns = (0..schema.fields().len())
+            .map(|c| {
+                let column: Vec<&dyn Array> =
+                    batches.iter().map(|b| b.column(c).as_ref()).collect();
+                arrow_select::interleave::interleave(&column, &order)
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let merged = RecordBatch::try_new(schema, columns)?;
+        if *table == TRIALS {
+            let ids: &UInt64Array = output::column(&merged, TRIALS, "trial_id")?;
+            trial_ids = ids.values().to_vec();
+            let b: &StringArray = output::column(&merged, TRIALS, "backend")?;
+            backends.extend(b.iter().flatten().map(String::from));
+        }
+        let dir = scratch.join(table);
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        sums.push(output::write_part(
+            scratch, table, file, &merged, provenance,
+        )?);
+        counts.push(merged.num_rows());
+    }
+    Ok(Written {
+        sums,
+        counts,
+        trial_ids,
+        backends,
+    })
+}
+
+/// The merged directory's manifest: one part of every trial written.
+fn merged_manifest(
+    data: &[Dataset],
+    provenance: &Provenance,
+    file: &str,
+    sums: &[FileSum],
+    trial_ids: Vec<u64>,
+    backends: BTreeSet<String>,
+) -> Manifest {
+    let sweep = &data[0].sweep;
+    let mut manifest = Manifest::new(
+        &sweep.name,
+        provenance.sweep_xxh3.clone(),
+        None,
+        sweep.trials.len(),
+    );
+    let [trials_sum, curves_sum] = [sums[0].clone(), sums[1].clone()];
+    manifest.parts.push(Part {
+        file: file.to_string(),
+        backend: backends.into_iter().collect::<Vec<_>>().join(", "),
+        trial_ids,
+        seconds: data.iter().flat_map(|d| d.parts()).map(|p| p.seconds).sum(),
+        trials_sum,
+        curves_sum,
+        host: joined(data.iter().flat_map(|d| d.parts()).map(|p| &p.host)),
+        // When the newest of its results was computed.
+        written: data
+            .iter()
+            .flat_map(|d| d.parts())
+            .map(|p| p.written)
+            .max()
+            .unwrap_or(0),
+        engine: joined(data.iter().flat_map(|d| d.parts()).map(|p| &p.engine)),
+    });
+    manifest
+}
+
+/// Replaces what the engine wrote in `out` before with the scratch's parts.
+fn replace(
+    out: &Path,
+    existing: &[(String, Option<Shard>)],
+    provenance: &Provenance,
+    scratch: &Path,
+    file: &str,
+) -> anyhow::Result<()> {
+    // Replace what the engine wrote there before, manifests first, so that
+    // at no moment does the directory look complete with old and new parts.
+    // Their parts are those of the sweeps their manifests name, and ours.
+    let mut ids = vec![provenance.sweep_xxh3.clone()];
+    for (name, _) in existing {
+        let path = out.join(name);
+        if let Ok(Some(m)) = Manifest::read(&path) {
+            ids.push(m.sweep_xxh3);
+        }
+        std::fs::remove_file(&path).with_context(|| format!("removing {}", path.display()))?;
+    }
+    for (_, shard) in existing {
+        dir::remove_parts(out, *shard, &ids)?;
+    }
+    for table in [TRIALS, CURVES] {
+        let (from, to) = (scratch.join(table).join(file), out.join(table).join(file));
+        std::fs::create_dir_all(out.join(table))
+            .with_context(|| format!("creating {}", out.join(table).display()))?;
+        std::fs::rename(&from, &to)
+            .with_context(|| format!("moving {} to {}", from.display(), to.display()))?;
+    }
+    Ok(())
 }
 
 /// The distinct non-empty values, sorted, comma-separated.
