@@ -110,12 +110,11 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
     )?;
     let created = std::fs::symlink_metadata(out).is_err();
     create_output(out)?;
-    let input = |e: anyhow::Error| -> anyhow::Error { InputError::new(format!("{e:#}")).into() };
     let dir_lock =
         Lock::wait(&out.join(lock::DIR_LOCK), opts.lock_timeout, opts.stop).map_err(|e| {
             match e.downcast_ref::<crate::error::Interrupted>() {
                 Some(_) => e,
-                None => input(e),
+                None => as_input(e),
             }
         });
     let claimed = dir_lock.and_then(|_held| {
@@ -153,23 +152,11 @@ fn holds_only_claims(out: &Path) -> bool {
 }
 
 fn claim_in(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Claim> {
-    let input = |e: anyhow::Error| -> anyhow::Error { InputError::new(format!("{e:#}")).into() };
-    let refuse = |message: String| -> anyhow::Error { InputError::new(message).into() };
     // Both locks (the directory's is the caller's) before anything is
     // written: a refused run changes nothing.
-    let what = match opts.shard {
-        Some(s) => format!("shard {}/{}", s.k, s.n),
-        None => "the run".into(),
-    };
-    let held = Lock::take(&Manifest::lock_path(out, opts.shard), &what).map_err(|e| {
-        if e.downcast_ref::<InputError>().is_some() {
-            e
-        } else {
-            input(e)
-        }
-    })?;
+    let held = own_lock(out, opts)?;
     if holds_files(out)? && !opts.resume && !opts.force {
-        return Err(refuse(format!(
+        return Err(refused(format!(
             "{}: the output directory is not empty; pass --resume to continue the run there, --force to replace its results, or choose another --out",
             out.display()
         )));
@@ -177,7 +164,7 @@ fn claim_in(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Clai
     for table in [TRIALS, CURVES] {
         let dir = out.join(table);
         if dir.exists() && !dir.is_dir() {
-            return Err(refuse(format!(
+            return Err(refused(format!(
                 "{}: exists and is not a directory; an hfsweep results directory keeps its {table} there",
                 dir.display()
             )));
@@ -187,100 +174,17 @@ fn claim_in(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Clai
     // too, and the locks of running ones, whose manifest may have gone.
     // (Under the directory's lock no claim can take a lock meanwhile.)
     let own = Manifest::file_name(opts.shard);
-    let mut others = Vec::new();
-    // The shards running now, each with who runs it.
-    let mut running = Vec::new();
-    for entry in std::fs::read_dir(out)
-        .map_err(|e| input(e.into()))?
-        .flatten()
-    {
-        let mut name = entry.file_name().to_string_lossy().into_owned();
-        if let Some(manifest) = name.strip_prefix('.').and_then(|n| n.strip_suffix(".lock")) {
-            if Manifest::shard_of(manifest).is_none() {
-                continue;
-            }
-            match Lock::holder(&entry.path()) {
-                Some(holder) if manifest != own => running.push(format!("{manifest} by {holder}")),
-                _ => continue,
-            }
-            name = manifest.to_string();
-        }
-        if name == own || others.contains(&name) {
-            continue;
-        }
-        if let Some(shard) = Manifest::shard_of(&name) {
-            if shard.map(|s| s.n) != opts.shard.map(|s| s.n) {
-                return Err(refuse(format!(
-                    "{}: holds {} results ({name}) and this run is {}: their trials would overlap; use another --out",
-                    out.display(),
-                    Shard::describe(shard),
-                    Shard::describe(opts.shard)
-                )));
-            }
-            others.push(name);
-        }
-    }
-    // The directory's sweep may be replaced by one that grows it: one that
-    // keeps every trial written there, by meaning, and may add more.
-    let sweep_file = out.join("sweep.toml");
-    let mut grew = None;
-    let write_sweep = match std::fs::read_to_string(&sweep_file) {
-        Ok(text) if text == sweep.source => false,
-        // A running shard runs the sweep the directory holds, to its end.
-        Ok(text) if !running.is_empty() => {
-            return Err(refuse(format!(
-                "{}: its sweep.toml is being run ({}), and {} differs from it; a directory's sweep file changes only while no shard runs. Wait for {} to finish, or run into another --out. What differs:\n{}",
-                out.display(),
-                running.join("; "),
-                sweep.origin,
-                if running.len() == 1 { "it" } else { "them" },
-                crate::sweep::diff_lines(&text, &sweep.source).join("\n")
-            )))
-        }
-        Ok(text) if opts.resume || !others.is_empty() => {
-            let what = if opts.resume {
-                "resume with the sweep file it was run with, or run into another --out".to_string()
-            } else {
-                format!(
-                    "other shards there ({}) keep their results, so use another --out",
-                    others.join(", ")
-                )
-            };
-            let origin = sweep_file.display().to_string();
-            let earlier = Sweep::parse(&text, &origin).map_err(|e| {
-                refuse(format!("{e}\n(the sweep the directory was run with no longer reads; {what})"))
-            })?;
-            // Every shard's written trials, this one's but under --force; a
-            // shard whose manifest does not read (or is gone while it runs)
-            // counts as having written them all.
-            let written = written_trials(out, &others, (!opts.force).then_some(own.as_str()))
-                .unwrap_or_else(|| earlier.trials.iter().map(|t| t.trial_id).collect());
-            earlier
-                .check_grows_into(sweep, &written)
-                .map_err(|e| refuse(format!("{}: was run with another sweep: {e}\n{what}", out.display())))?;
-            grew = Some(earlier.trials.len());
-            true
-        }
-        Ok(_) => true,
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-            return Err(refuse(format!("{}: cannot read: {e}", sweep_file.display())))
-        }
-        Err(_) if opts.resume && holds_files(out)? => {
-            return Err(refuse(format!(
-                "{}: has no sweep.toml, so it is not an hfsweep run to resume; choose another --out or pass --force",
-                out.display()
-            )))
-        }
-        Err(_) => true,
-    };
+    let (others, running) = other_writers(out, opts, &own)?;
+    let (write_sweep, grew) = sweep_to_write(out, sweep, opts, &own, &others, &running)?;
     if write_sweep {
-        output::write_file_atomic(&sweep_file, sweep.source.as_bytes()).map_err(input)?;
+        output::write_file_atomic(&out.join("sweep.toml"), sweep.source.as_bytes())
+            .map_err(as_input)?;
     }
     for table in [TRIALS, CURVES] {
         let dir = out.join(table);
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("creating {}", dir.display()))
-            .map_err(input)?;
+            .map_err(as_input)?;
     }
     let share: Vec<Trial> = sweep
         .trials
@@ -288,26 +192,7 @@ fn claim_in(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Clai
         .filter(|t| opts.shard.is_none_or(|s| s.holds(t.trial_id)))
         .copied()
         .collect();
-    let mut notes = Vec::new();
-    if opts.force {
-        remove_own(out, opts.shard, sweep.id())?;
-    }
-    let fresh = Manifest::new(&sweep.name, sweep.id(), opts.shard, share.len());
-    let path = Manifest::path(out, opts.shard);
-    let mut manifest = match Manifest::read_or_damage(&path)? {
-        Ok(Some(m)) => verify(out, sweep, m, &share, &mut notes)?,
-        Ok(None) => fresh,
-        Err(why) => {
-            notes.push(format!(
-                "{}: {why}; rebuilt from the parts that verify",
-                path.display()
-            ));
-            fresh
-        }
-    };
-    let ids: HashSet<u64> = share.iter().map(|t| t.trial_id).collect();
-    crate::repair::adopt(out, sweep, &ids, &mut manifest, &mut notes)?;
-    manifest.save(out).map_err(input)?;
+    let (manifest, notes) = own_manifest(out, sweep, opts, &share)?;
     let done: HashSet<u64> = manifest
         .parts
         .iter()
@@ -327,6 +212,170 @@ fn claim_in(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Clai
         grew: grew.filter(|&n| n != sweep.trials.len()),
         _lock: held,
     })
+}
+
+/// An error about the directory, shown as the user's to fix (exit 2).
+fn as_input(e: anyhow::Error) -> anyhow::Error {
+    InputError::new(format!("{e:#}")).into()
+}
+
+fn refused(message: String) -> anyhow::Error {
+    InputError::new(message).into()
+}
+
+/// This run's (or shard's) manifest lock.
+fn own_lock(out: &Path, opts: &RunOptions) -> anyhow::Result<Lock> {
+    let what = match opts.shard {
+        Some(s) => format!("shard {}/{}", s.k, s.n),
+        None => "the run".into(),
+    };
+    Lock::take(&Manifest::lock_path(out, opts.shard), &what).map_err(|e| {
+        if e.downcast_ref::<InputError>().is_some() {
+            e
+        } else {
+            as_input(e)
+        }
+    })
+}
+
+/// The other shards' manifests in `out` (names), and the shards running
+/// now, each with who runs it; refused if another shard count wrote there.
+fn other_writers(
+    out: &Path,
+    opts: &RunOptions,
+    own: &str,
+) -> anyhow::Result<(Vec<String>, Vec<String>)> {
+    let mut others = Vec::new();
+    // The shards running now, each with who runs it.
+    let mut running = Vec::new();
+    for entry in std::fs::read_dir(out)
+        .map_err(|e| as_input(e.into()))?
+        .flatten()
+    {
+        let mut name = entry.file_name().to_string_lossy().into_owned();
+        if let Some(manifest) = name.strip_prefix('.').and_then(|n| n.strip_suffix(".lock")) {
+            if Manifest::shard_of(manifest).is_none() {
+                continue;
+            }
+            match Lock::holder(&entry.path()) {
+                Some(holder) if manifest != own => running.push(format!("{manifest} by {holder}")),
+                _ => continue,
+            }
+            name = manifest.to_string();
+        }
+        if name == own || others.contains(&name) {
+            continue;
+        }
+        if let Some(shard) = Manifest::shard_of(&name) {
+            if shard.map(|s| s.n) != opts.shard.map(|s| s.n) {
+                return Err(refused(format!(
+                    "{}: holds {} results ({name}) and this run is {}: their trials would overlap; use another --out",
+                    out.display(),
+                    Shard::describe(shard),
+                    Shard::describe(opts.shard)
+                )));
+            }
+            others.push(name);
+        }
+    }
+    Ok((others, running))
+}
+
+/// Whether the run writes its sweep.toml into `out`, and the trial count
+/// of the sweep it grows, if it grows one. The directory's sweep may be
+/// replaced by one that grows it: one that keeps every trial written
+/// there, by meaning, and may add more.
+fn sweep_to_write(
+    out: &Path,
+    sweep: &Sweep,
+    opts: &RunOptions,
+    own: &str,
+    others: &[String],
+    running: &[String],
+) -> anyhow::Result<(bool, Option<usize>)> {
+    let sweep_file = out.join("sweep.toml");
+    let mut grew = None;
+    let write_sweep = match std::fs::read_to_string(&sweep_file) {
+        Ok(text) if text == sweep.source => false,
+        // A running shard runs the sweep the directory holds, to its end.
+        Ok(text) if !running.is_empty() => {
+            return Err(refused(format!(
+                "{}: its sweep.toml is being run ({}), and {} differs from it; a directory's sweep file changes only while no shard runs. Wait for {} to finish, or run into another --out. What differs:\n{}",
+                out.display(),
+                running.join("; "),
+                sweep.origin,
+                if running.len() == 1 { "it" } else { "them" },
+                crate::sweep::diff_lines(&text, &sweep.source).join("\n")
+            )))
+        }
+        Ok(text) if opts.resume || !others.is_empty() => {
+            let what = if opts.resume {
+                "resume with the sweep file it was run with, or run into another --out".to_string()
+            } else {
+                format!(
+                    "other shards there ({}) keep their results, so use another --out",
+                    others.join(", ")
+                )
+            };
+            let origin = sweep_file.display().to_string();
+            let earlier = Sweep::parse(&text, &origin).map_err(|e| {
+                refused(format!("{e}\n(the sweep the directory was run with no longer reads; {what})"))
+            })?;
+            // Every shard's written trials, this one's but under --force; a
+            // shard whose manifest does not read (or is gone while it runs)
+            // counts as having written them all.
+            let written = written_trials(out, others, (!opts.force).then_some(own))
+                .unwrap_or_else(|| earlier.trials.iter().map(|t| t.trial_id).collect());
+            earlier
+                .check_grows_into(sweep, &written)
+                .map_err(|e| refused(format!("{}: was run with another sweep: {e}\n{what}", out.display())))?;
+            grew = Some(earlier.trials.len());
+            true
+        }
+        Ok(_) => true,
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            return Err(refused(format!("{}: cannot read: {e}", sweep_file.display())))
+        }
+        Err(_) if opts.resume && holds_files(out)? => {
+            return Err(refused(format!(
+                "{}: has no sweep.toml, so it is not an hfsweep run to resume; choose another --out or pass --force",
+                out.display()
+            )))
+        }
+        Err(_) => true,
+    };
+    Ok((write_sweep, grew))
+}
+
+/// The run's manifest as its parts verify (or rebuilt from them), with the
+/// parts no manifest lists adopted, and what it noticed on the way.
+fn own_manifest(
+    out: &Path,
+    sweep: &Sweep,
+    opts: &RunOptions,
+    share: &[Trial],
+) -> anyhow::Result<(Manifest, Vec<String>)> {
+    let mut notes = Vec::new();
+    if opts.force {
+        remove_own(out, opts.shard, sweep.id())?;
+    }
+    let fresh = Manifest::new(&sweep.name, sweep.id(), opts.shard, share.len());
+    let path = Manifest::path(out, opts.shard);
+    let mut manifest = match Manifest::read_or_damage(&path)? {
+        Ok(Some(m)) => verify(out, sweep, m, share, &mut notes)?,
+        Ok(None) => fresh,
+        Err(why) => {
+            notes.push(format!(
+                "{}: {why}; rebuilt from the parts that verify",
+                path.display()
+            ));
+            fresh
+        }
+    };
+    let ids: HashSet<u64> = share.iter().map(|t| t.trial_id).collect();
+    crate::repair::adopt(out, sweep, &ids, &mut manifest, &mut notes)?;
+    manifest.save(out).map_err(as_input)?;
+    Ok((manifest, notes))
 }
 
 /// The trials written by the shards whose manifests are `others` and, if
