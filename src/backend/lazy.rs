@@ -298,11 +298,9 @@ impl Lazy {
 
     /// Each feature's current (w_μ, w_σ, v), in feature order.
     fn current<'a>(&'a self, agent: &'a Agent) -> impl Iterator<Item = [f32; 3]> + 'a {
-        let [head, width, _] = agent.rule.shape();
-        let traces = width > agent.rule.shape()[2];
-        self.records.iter().enumerate().map(move |(i, r)| {
-            let slot = &self.own[head + width * i..head + width * (i + 1)];
-            r.weights(agent, slot, self.ring.sums(r.since, traces))
+        let traces = agent.rule.traces();
+        current_weights(agent, &self.records, &self.own, move |since| {
+            self.ring.sums(since, traces)
         })
     }
 
@@ -346,6 +344,21 @@ impl Lazy {
             })
             .collect()
     }
+}
+
+/// Each feature's current (w_μ, w_σ, v): its record with the sums since its
+/// τ (`sums` of its `since`) and its rule's slot folded in; the fast CPU
+/// backend's state and the GPU's read-back alike.
+pub fn current_weights<'a>(
+    agent: &'a Agent,
+    records: &'a [Record],
+    own: &'a [f32],
+    sums: impl Fn(u32) -> [f32; 3] + 'a,
+) -> impl Iterator<Item = [f32; 3]> + 'a {
+    records
+        .iter()
+        .enumerate()
+        .map(move |(i, r)| r.weights(agent, agent.rule.slot(own, i), sums(r.since)))
 }
 
 impl Stepper for Lazy {

@@ -65,8 +65,6 @@ pub struct Phases {
 /// Every stage gives the outcomes an uninterrupted run gives (the contract
 /// suite checks it on every backend).
 pub trait Resident {
-    /// Steps run so far by the trials still running.
-    fn step(&self) -> u32;
     /// Runs every trial still running up to step `to` (at most the sweep's steps).
     fn advance(&mut self, to: u32, progress: &(dyn Fn(u64) + Sync)) -> anyhow::Result<()>;
     /// Each trial's outcome so far: its bins (the last one partial if the

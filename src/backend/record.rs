@@ -173,9 +173,9 @@ impl Recorder {
         }
     }
 
-    /// Steps recorded so far.
-    pub fn steps_run(&self) -> u32 {
-        self.steps_run
+    /// Whether every step of the trial was recorded.
+    pub fn done(&self) -> bool {
+        self.steps_run == self.steps
     }
 
     /// Records what step `t` reported.
@@ -214,9 +214,7 @@ impl Recorder {
             bins: self.bins,
         }
     }
-}
 
-impl Recorder {
     /// The outcome of a trial stopped before its end (or its curve so far):
     /// its bins up to its last step, the last one partial, no final error.
     pub fn stopped(mut self) -> TrialOutcome {

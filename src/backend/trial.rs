@@ -44,7 +44,6 @@ struct Staging<S> {
     state: S,
     recorder: Recorder,
     status: Status,
-    steps: u32,
 }
 
 impl<S: Stepper> Staging<S> {
@@ -53,7 +52,6 @@ impl<S: Stepper> Staging<S> {
             state,
             recorder: Recorder::new(steps, bin_steps),
             status: Status::Running,
-            steps,
         }
     }
 
@@ -84,16 +82,12 @@ impl<S: Stepper> Staging<S> {
     fn end(mut self, model: &Model) -> TrialOutcome {
         match self.status {
             Status::Diverged => self.recorder.finish(true),
-            Status::Running if self.recorder_done() => {
+            Status::Running if self.recorder.done() => {
                 let finite = self.state.weights_finite(model);
                 self.recorder.finish(!finite)
             }
             Status::Running | Status::Stopped => self.recorder.stopped(),
         }
-    }
-
-    fn recorder_done(&self) -> bool {
-        self.recorder.steps_run() == self.steps
     }
 }
 
@@ -132,10 +126,6 @@ impl<S: Stepper + Send> Staged<S> {
 }
 
 impl<S: Stepper + Send> super::Resident for Staged<S> {
-    fn step(&self) -> u32 {
-        self.t
-    }
-
     fn advance(&mut self, to: u32, progress: &(dyn Fn(u64) + Sync)) -> anyhow::Result<()> {
         let (from, to) = (self.t, to.min(self.steps));
         if to <= from {

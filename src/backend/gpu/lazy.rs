@@ -2,7 +2,7 @@
 
 use super::layout::TrialState;
 use super::{one_layout, own_states, Batch, Config, Gpu, Group, Kernel, Parts, TrialParams};
-use crate::backend::lazy::{powers, ring_len, ring_sums, Lazy, Record, Slot};
+use crate::backend::lazy::{current_weights, powers, ring_len, ring_sums, Lazy, Record, Slot};
 use crate::backend::record::BIN_FIELDS;
 use crate::model::feedback::PENDING;
 use crate::model::tiles::Layout;
@@ -160,11 +160,12 @@ impl Gpu {
         for (k, model) in models.iter().enumerate() {
             let mut w = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
             let own_ring = &ring[k * slots..(k + 1) * slots];
-            let [head, width, _] = model.agent.rule.shape();
-            for (i, r) in records[k * n..(k + 1) * n].iter().enumerate() {
-                let a = ring_sums(own_ring, r.since());
-                let slot = &own[k][head + width * i..head + width * (i + 1)];
-                for (v, x) in w.iter_mut().zip(r.weights(&model.agent, slot, a)) {
+            let trial = &records[k * n..(k + 1) * n];
+            let current = current_weights(&model.agent, trial, &own[k], |since| {
+                ring_sums(own_ring, since)
+            });
+            for (i, weights) in current.enumerate() {
+                for (v, x) in w.iter_mut().zip(weights) {
                     v[i] = x;
                 }
             }

@@ -230,6 +230,18 @@ pub struct Readback {
     pub bins: Vec<f32>,
 }
 
+impl Readback {
+    /// Each trial's outcome (`outcome`), in batch order.
+    pub fn outcomes(&self, steps: u32, bin_steps: u32) -> Vec<TrialOutcome> {
+        let per_trial = self.bins.len() / self.states.len().max(1);
+        self.states
+            .iter()
+            .zip(self.bins.chunks(per_trial.max(1)))
+            .map(|(state, sums)| outcome(state, sums, steps, bin_steps))
+            .collect()
+    }
+}
+
 impl Gpu {
     /// Opens the best adapter (or the first whose name contains `adapter`),
     /// with its own limits rather than wgpu's defaults.

@@ -4,7 +4,7 @@
 //! PCA), and the run's writer writes the last; the device waits only for an
 //! upload and a read-back between batches.
 
-use super::{one_layout, outcome, Batch, Gpu, BIN_FIELDS};
+use super::{one_layout, Batch, Gpu};
 use crate::backend::{Backend, Phases, Resident, Sink, TrialOutcome};
 use crate::model::Model;
 use crate::sweep::{Sweep, Trial};
@@ -33,21 +33,11 @@ struct Staged<'a> {
 impl Staged<'_> {
     fn outcomes(&self) -> anyhow::Result<Vec<TrialOutcome>> {
         let back = self.gpu.read_back(&self.batch)?;
-        let per_trial = back.bins.len() / back.states.len().max(1);
-        Ok(back
-            .states
-            .iter()
-            .zip(back.bins.chunks(per_trial.max(1)))
-            .map(|(state, sums)| outcome(state, sums, self.steps, self.bin_steps))
-            .collect())
+        Ok(back.outcomes(self.steps, self.bin_steps))
     }
 }
 
 impl Resident for Staged<'_> {
-    fn step(&self) -> u32 {
-        self.t
-    }
-
     fn advance(&mut self, to: u32, progress: &(dyn Fn(u64) + Sync)) -> anyhow::Result<()> {
         let to = to.min(self.steps);
         if to > self.t {
@@ -153,7 +143,7 @@ impl Backend for Gpu {
         trials: &[Trial],
     ) -> anyhow::Result<Box<dyn Resident + 'a>> {
         let models: Vec<Model> = trials.par_iter().map(|t| sweep.model(t)).collect();
-        let follow = self.follow(sweep, &one_layout(&models)?.clone());
+        let follow = self.follow(sweep, one_layout(&models)?);
         let batch = self.upload_lazy(&models, sweep.steps, sweep.bin_steps, follow)?;
         Ok(Box::new(Staged {
             gpu: self,
@@ -233,7 +223,6 @@ impl Backend for Gpu {
                     }
                 });
             }
-            let per_trial = BIN_FIELDS * sweep.bins() as usize;
             let mut outcomes: Vec<Option<TrialOutcome>> = Vec::new();
             // Since when the device has had nothing to do.
             let mut idle = Instant::now();
@@ -258,10 +247,9 @@ impl Backend for Gpu {
                 self.advance(&mut batch, sweep.steps, progress)?;
                 idle = Instant::now();
                 let back = self.read_back(&batch)?;
-                for (j, &i) in unit.members.iter().enumerate() {
-                    let sums = &back.bins[j * per_trial..(j + 1) * per_trial];
-                    outcomes[i] =
-                        Some(outcome(&back.states[j], sums, sweep.steps, sweep.bin_steps));
+                let done = back.outcomes(sweep.steps, sweep.bin_steps);
+                for (&i, o) in unit.members.iter().zip(done) {
+                    outcomes[i] = Some(o);
                 }
                 let read_back = idle.elapsed().as_secs_f64();
                 self.add_phases(|p| {

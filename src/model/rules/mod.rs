@@ -300,6 +300,17 @@ macro_rules! rules {
                 with_rule!(self, r => shape_of(r))
             }
 
+            /// Feature `i`'s slot in a trial's own state.
+            pub fn slot<'a>(&self, own: &'a [f32], i: usize) -> &'a [f32] {
+                let [head, width, _] = self.shape();
+                &own[head + width * i..head + width * (i + 1)]
+            }
+
+            /// Whether the rule keeps traces the lazy method follows ([`traces`]).
+            pub fn traces(&self) -> bool {
+                with_rule!(self, r => traces_of(r))
+            }
+
             /// Floats of a trial's own state for `features` features.
             pub fn own_len(&self, features: usize) -> usize {
                 let [head, width, _] = self.shape();
@@ -381,6 +392,10 @@ pub fn traces<R: Rule>() -> bool {
 
 fn name_of<R: Rule>(_: &R) -> &'static str {
     R::NAME
+}
+
+fn traces_of<R: Rule>(_: &R) -> bool {
+    traces::<R>()
 }
 
 fn shape_of<R: Rule>(_: &R) -> [usize; 3] {
