@@ -236,3 +236,30 @@ fn bad_input_names_the_file_line_key_and_range() {
     let e = error("name = 'a'\nseed = 1\nsteps = [");
     assert!(e.starts_with("bad.toml: TOML parse error at line 3"), "{e}");
 }
+
+#[test]
+fn a_file_is_valid_or_not_the_same_on_every_machine() {
+    // Too large to expand on most machines, and invalid in its last cell:
+    // the bound it breaks is reported, not this machine's memory.
+    let e = error(
+        "name='a'\nseed=1\nsteps=10\n[[group]]\nreplicates=2000000000\ntheta_lo=[0.0, 2.0]\ntheta_hi=1.5\n",
+    );
+    assert!(e.contains("theta_hi") && e.contains("must be above"), "{e}");
+    assert!(!e.contains("to expand"), "{e}");
+}
+
+#[test]
+fn a_grid_is_walked_with_its_last_key_fastest() {
+    let s = parse(
+        "name='a'\nseed=1\nsteps=10\n[[group]]\np_correct=[0.6,0.9]\np_feedback=[0.1,0.2,0.3]\n",
+    );
+    let points: Vec<(f32, f32)> = s
+        .cells
+        .iter()
+        .map(|c| (c.params.p_correct, c.params.p_feedback))
+        .collect();
+    assert_eq!(
+        points,
+        [(0.6, 0.1), (0.6, 0.2), (0.6, 0.3), (0.9, 0.1), (0.9, 0.2), (0.9, 0.3)]
+    );
+}

@@ -3,32 +3,111 @@
 //! (`identity`). Keys are taken in sorted order, so a sweep's cells do not
 //! depend on the order its keys are written in.
 
-use super::file::{Entries, InputError, Locator, Raw};
+use super::file::{Entries, InputError, Locator, Raw, RawGroup};
 use super::identity::{self, Made};
 use super::{Cell, Group, Method, MAX_CELLS, MAX_TRIALS};
 use crate::memory;
 use crate::model::params::{self, Kind, Params, Spec, Value};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::collections::HashMap;
 use toml::Spanned;
 
+/// Every check a sweep file must pass, then, once it is known to be valid,
+/// whether it fits in this machine's memory: a file is valid or not the same
+/// on every machine, and only a valid one can be too large for this one.
 pub(super) fn cells(
     raw: &Raw,
     text: &str,
     origin: &str,
 ) -> Result<(Vec<Group>, Vec<Cell>), InputError> {
     let loc = Locator { text, origin };
+    let base = base_values(raw, &loc)?;
+    let (shapes, size) = shapes(raw, &loc)?;
+    let fits = size.fits(origin);
+    let mut cells = Vec::with_capacity(if fits.is_ok() { size.cells as usize } else { 0 });
+    let mut checker = Checker {
+        loc: &loc,
+        raw,
+        defaults: params::defaults(),
+        seen: HashMap::new(),
+    };
+    for (g, (group, shape)) in raw.groups.iter().zip(&shapes).enumerate() {
+        let mut each = |sample: usize, values: Vec<Value>| -> Result<(), InputError> {
+            let (key, params) = checker.cell(g, sample, &values)?;
+            if fits.is_ok() {
+                let id = cells.len() as u32;
+                cells.push(Cell {
+                    id,
+                    key,
+                    group: g,
+                    values,
+                    params,
+                });
+            }
+            Ok(())
+        };
+        points(raw.seed, group, shape, &base, &mut each)?;
+    }
+    fits?;
+    let groups = raw
+        .groups
+        .iter()
+        .map(|group| Group {
+            name: group.name.clone(),
+            method: group.method,
+            replicates: group.replicates,
+            control: group.control,
+            keys: group.params.keys().cloned().collect(),
+        })
+        .collect();
+    Ok((groups, cells))
+}
+
+/// The `[base]` table over the registry's defaults.
+fn base_values(raw: &Raw, loc: &Locator) -> Result<Vec<Value>, InputError> {
     let mut base = params::defaults();
     for (key, value) in &raw.base {
         let (index, spec) = params::spec(key).expect("keys checked when parsed");
         base[index] = single(spec, value.get_ref())
             .map_err(|e| loc.at(value.span(), format!("[base], key `{key}`: {e}")))?;
     }
+    Ok(base)
+}
 
-    // Every group's axes or distributions first, so that the sweep's size is
-    // known, and refused if too large, before any cell is made.
+/// A sweep's size, known before any cell is made.
+struct Size {
+    cells: u64,
+    trials: u64,
+}
+
+impl Size {
+    /// The expanded sweep may take half of what is left: the run needs the rest.
+    fn fits(&self, origin: &str) -> Result<(), InputError> {
+        let needed =
+            self.cells * CELL_BYTES + self.trials * std::mem::size_of::<super::Trial>() as u64;
+        match memory::available() {
+            Some(available) if needed > available.bytes / 2 => Err(InputError::new(format!(
+                "{origin}: its {} cells and {} trials need about {} to expand, more than half of the {} that {} leaves; split the sweep or lower `replicates`",
+                self.cells,
+                self.trials,
+                memory::bytes(needed),
+                available.limit,
+                memory::bytes(available.bytes)
+            ))),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// Every group's axes or distributions, and the sweep's size, refused if
+/// larger than the limits.
+fn shapes(raw: &Raw, loc: &Locator) -> Result<(Vec<Shape>, Size), InputError> {
     let mut shapes = Vec::with_capacity(raw.groups.len());
-    let (mut total_cells, mut total_trials) = (0u64, 0u64);
+    let mut size = Size {
+        cells: 0,
+        trials: 0,
+    };
     for group in &raw.groups {
         let context = |key: &str| format!("group `{}`, key `{key}`", group.name);
         let (shape, count) = match group.method {
@@ -51,114 +130,134 @@ pub(super) fn cells(
                 (Shape::Random(draws), u64::from(group.samples))
             }
         };
-        total_cells = total_cells.saturating_add(count);
-        total_trials =
-            total_trials.saturating_add(count.saturating_mul(u64::from(group.replicates)));
-        if total_cells > MAX_CELLS {
+        size.cells = size.cells.saturating_add(count);
+        size.trials = size
+            .trials
+            .saturating_add(count.saturating_mul(u64::from(group.replicates)));
+        if size.cells > MAX_CELLS {
             return Err(loc.at(
                 group.span.clone(),
-                format!("group `{}`: its {count} cells bring the sweep to {total_cells} cells; at most {MAX_CELLS} are allowed", group.name),
+                format!("group `{}`: its {count} cells bring the sweep to {} cells; at most {MAX_CELLS} are allowed", group.name, size.cells),
             ));
         }
-        if total_trials > MAX_TRIALS {
+        if size.trials > MAX_TRIALS {
             return Err(loc.at(
                 group.span.clone(),
-                format!("group `{}`, key `replicates`: {count} cells × {} replicates bring the sweep to {total_trials} trials; at most {MAX_TRIALS} are allowed", group.name, group.replicates),
+                format!("group `{}`, key `replicates`: {count} cells × {} replicates bring the sweep to {} trials; at most {MAX_TRIALS} are allowed", group.name, group.replicates, size.trials),
             ));
         }
         shapes.push(shape);
     }
-    // The expanded sweep may take half of what is left: the run needs the rest.
-    let needed =
-        total_cells * CELL_BYTES + total_trials * std::mem::size_of::<super::Trial>() as u64;
-    if let Some(available) = memory::available() {
-        if needed > available.bytes / 2 {
-            return Err(InputError::new(format!(
-                "{origin}: its {total_cells} cells and {total_trials} trials need about {} to expand, more than half of the {} that {} leaves; split the sweep or lower `replicates`",
-                memory::bytes(needed),
-                available.limit,
-                memory::bytes(available.bytes)
-            )));
-        }
-    }
+    Ok((shapes, size))
+}
 
-    let defaults = params::defaults();
-    let mut keys = std::collections::HashMap::with_capacity(total_cells as usize);
-    let mut groups = Vec::with_capacity(raw.groups.len());
-    let mut cells = Vec::with_capacity(total_cells as usize);
-    for (g, (group, shape)) in raw.groups.iter().zip(shapes).enumerate() {
-        let points: Vec<Vec<(usize, Value)>> = match shape {
-            Shape::Grid(axes) => product(&axes),
-            Shape::Random(draws) => (0..group.samples)
-                .map(|sample| {
-                    let mut rng = ChaCha8Rng::seed_from_u64(identity::sample_seed(
-                        raw.seed,
-                        &group.name,
-                        sample,
-                    ));
-                    draws.iter().map(|(i, d)| (*i, d.draw(&mut rng))).collect()
-                })
-                .collect(),
-        };
-        for (sample, point) in points.into_iter().enumerate() {
-            let mut values = base.clone();
-            for (index, value) in point {
-                values[index] = value;
-            }
-            let made = match group.method {
-                Method::Grid => Made::Grid(&values),
-                Method::Random => Made::Random(sample as u32),
-            };
-            let text = identity::cell_text(&group.name, &made, &defaults);
-            let key = identity::cell_key(&text);
-            if let Some(twin) = keys.insert(key, text) {
-                let message = if twin == keys[&key] {
-                    let values: Vec<&str> =
-                        twin.split('\0').skip(2).filter(|v| !v.is_empty()).collect();
-                    let point = if values.is_empty() {
-                        "every parameter at its default".to_string()
-                    } else {
-                        values.join(", ")
-                    };
-                    format!("two of its cells are the same point ({point}); list each value once")
-                } else {
-                    format!("one of its cells has the key of a cell of group `{}` (a hash collision); rename either group", twin.split('\0').nth(1).unwrap_or_default())
+/// Each of a group's points, as full value vectors, one at a time (a grid is
+/// never multiplied out in memory).
+fn points(
+    seed: u64,
+    group: &RawGroup,
+    shape: &Shape,
+    base: &[Value],
+    each: &mut dyn FnMut(usize, Vec<Value>) -> Result<(), InputError>,
+) -> Result<(), InputError> {
+    match shape {
+        Shape::Grid(axes) => {
+            // An odometer over the axes, the last key turning fastest.
+            let mut digit = vec![0usize; axes.len()];
+            for sample in 0.. {
+                let mut values = base.to_vec();
+                for ((index, levels), &d) in axes.iter().zip(&digit) {
+                    values[*index] = levels[d].clone();
+                }
+                each(sample, values)?;
+                let Some(turn) = (0..axes.len())
+                    .rev()
+                    .find(|&a| digit[a] + 1 < axes[a].1.len())
+                else {
+                    return Ok(());
                 };
-                return Err(loc.at(
-                    group.span.clone(),
-                    format!("group `{}`: {message}", group.name),
-                ));
+                digit[turn] += 1;
+                digit[turn + 1..].fill(0);
             }
-            let params = Params::from_values(&values);
-            if let Err((key, message)) = params.validate() {
-                let at = group
-                    .params
-                    .get(key)
-                    .or_else(|| raw.base.get(key))
-                    .map(Spanned::span)
-                    .unwrap_or(0..0);
-                return Err(loc.at(
-                    at,
-                    format!("group `{}`, key `{key}`: {message}", group.name),
-                ));
-            }
-            cells.push(Cell {
-                id: cells.len() as u32,
-                key,
-                group: g,
-                values,
-                params,
-            });
+            Ok(())
         }
-        groups.push(Group {
-            name: group.name.clone(),
-            method: group.method,
-            replicates: group.replicates,
-            control: group.control,
-            keys: group.params.keys().cloned().collect(),
-        });
+        Shape::Random(draws) => {
+            for sample in 0..group.samples {
+                let mut rng =
+                    ChaCha8Rng::seed_from_u64(identity::sample_seed(seed, &group.name, sample));
+                let mut values = base.to_vec();
+                for (index, draw) in draws {
+                    values[*index] = draw.draw(&mut rng);
+                }
+                each(sample as usize, values)?;
+            }
+            Ok(())
+        }
     }
-    Ok((groups, cells))
+}
+
+/// What the cells are checked against: the file, the defaults, and the
+/// keys so far, each with its group and a second hash of its text, which
+/// tells a point listed twice from a collision of keys.
+struct Checker<'a> {
+    loc: &'a Locator<'a>,
+    raw: &'a Raw,
+    defaults: Vec<Value>,
+    seen: HashMap<u64, (usize, u64)>,
+}
+
+impl Checker<'_> {
+    /// One cell's key and parameters, refused if its point was listed
+    /// before, its key collides with another cell's, or its values break a
+    /// bound that ties parameters together.
+    fn cell(
+        &mut self,
+        g: usize,
+        sample: usize,
+        values: &[Value],
+    ) -> Result<(u64, Params), InputError> {
+        let group = &self.raw.groups[g];
+        let made = match group.method {
+            Method::Grid => Made::Grid(values),
+            Method::Random => Made::Random(sample as u32),
+        };
+        let text = identity::cell_text(&group.name, &made, &self.defaults);
+        let key = identity::cell_key(&text);
+        let check = identity::cell_check(&text);
+        if let Some(&(twin, twin_check)) = self.seen.get(&key) {
+            let message = if (twin, twin_check) == (g, check) {
+                let values: Vec<&str> =
+                    text.split('\0').skip(2).filter(|v| !v.is_empty()).collect();
+                let point = if values.is_empty() {
+                    "every parameter at its default".to_string()
+                } else {
+                    values.join(", ")
+                };
+                format!("two of its cells are the same point ({point}); list each value once")
+            } else {
+                format!("one of its cells has the key of a cell of group `{}` (a hash collision); rename either group", self.raw.groups[twin].name)
+            };
+            return Err(self.loc.at(
+                group.span.clone(),
+                format!("group `{}`: {message}", group.name),
+            ));
+        }
+        self.seen.insert(key, (g, check));
+        let params = Params::from_values(values);
+        if let Err((key, message)) = params.validate() {
+            let at = group
+                .params
+                .get(key)
+                .or_else(|| self.raw.base.get(key))
+                .map(Spanned::span)
+                .unwrap_or(0..0);
+            return Err(self.loc.at(
+                at,
+                format!("group `{}`, key `{key}`: {message}", group.name),
+            ));
+        }
+        Ok((key, params))
+    }
 }
 
 /// A group before its cells are made: a grid's axes or a random group's draws.
@@ -278,24 +377,6 @@ fn range_fields(t: &toml::Table) -> Result<(f64, f64, u64), String> {
         None => return Err("a range needs `start`, `stop` and `num`; `num` is missing".into()),
     };
     Ok((field("start")?, field("stop")?, num))
-}
-
-/// The Cartesian product of the axes, the first axis slowest.
-fn product(axes: &[(usize, Vec<Value>)]) -> Vec<Vec<(usize, Value)>> {
-    let mut points = vec![Vec::new()];
-    for (index, values) in axes {
-        points = points
-            .into_iter()
-            .flat_map(|p| {
-                values.iter().map(move |v| {
-                    let mut q = p.clone();
-                    q.push((*index, v.clone()));
-                    q
-                })
-            })
-            .collect();
-    }
-    points
 }
 
 /// A random group's parameter: a distribution or one fixed value.

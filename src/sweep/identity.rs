@@ -46,6 +46,12 @@ pub fn cell_key(text: &str) -> u64 {
     XxHash3_64::oneshot(text.as_bytes())
 }
 
+/// A second, independent hash of a cell's text: two cells whose keys and
+/// checks both agree are the same point, not a collision.
+pub fn cell_check(text: &str) -> u64 {
+    XxHash3_64::oneshot_with_seed(1, text.as_bytes())
+}
+
 /// A trial's id: its cell's key and its replicate index, hashed.
 pub fn trial_id(cell: u64, replicate: u32) -> u64 {
     let mut bytes = [0u8; 12];
