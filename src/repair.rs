@@ -300,7 +300,37 @@ pub struct Repaired {
 /// from the parts that verify, and adopts into the others the whole parts
 /// they do not list; refuses while any writer holds the directory.
 pub fn repair(out: &Path, lock_timeout: Option<Duration>) -> anyhow::Result<Repaired> {
-    let input = |e: anyhow::Error| -> anyhow::Error { InputError::new(format!("{e:#}")).into() };
+    let sweep = directory_sweep(out)?;
+    let _dir_lock = Lock::wait(&out.join(lock::DIR_LOCK), lock_timeout, None).map_err(input)?;
+    let shards = shards_present(out)?;
+    // Every shard's lock before any is rewritten: a running shard refuses
+    // the repair before it has changed anything.
+    let _held = shards
+        .iter()
+        .map(|&shard| Lock::take(&Manifest::lock_path(out, shard), "that shard"))
+        .collect::<anyhow::Result<Vec<Lock>>>()?;
+    let mut notes = Vec::new();
+    let lines = shards
+        .into_iter()
+        .map(|shard| repair_shard(out, &sweep, shard, &mut notes))
+        .collect::<anyhow::Result<Vec<String>>>()?;
+    if lines.is_empty() {
+        return Err(InputError::new(format!(
+            "{}: no manifest and no part to repair from",
+            out.display()
+        ))
+        .into());
+    }
+    Ok(Repaired { lines, notes })
+}
+
+/// A failure the user can fix by hand, as an input error.
+fn input(e: anyhow::Error) -> anyhow::Error {
+    InputError::new(format!("{e:#}")).into()
+}
+
+/// The sweep the directory was run with, from its `sweep.toml`.
+fn directory_sweep(out: &Path) -> anyhow::Result<Sweep> {
     let sweep_path = out.join("sweep.toml");
     let text = std::fs::read_to_string(&sweep_path).map_err(|e| {
         InputError::new(format!(
@@ -308,11 +338,14 @@ pub fn repair(out: &Path, lock_timeout: Option<Duration>) -> anyhow::Result<Repa
             sweep_path.display()
         ))
     })?;
-    let sweep = Sweep::parse(&text, &sweep_path.display().to_string())?;
-    let _dir_lock = Lock::wait(&out.join(lock::DIR_LOCK), lock_timeout, None).map_err(input)?;
-    // The shards: those of the manifests there, and of the parts whose
-    // shard count is the manifests' (a stray file of another count is not
-    // a shard of this directory).
+    Ok(Sweep::parse(&text, &sweep_path.display().to_string())?)
+}
+
+/// The shards of the directory: those of the manifests there, and of the
+/// parts whose shard count is the manifests' (a stray file of another count
+/// is not a shard of this directory). Refused if parts of several shard
+/// counts are there and no manifest says which are the directory's.
+fn shards_present(out: &Path) -> anyhow::Result<Vec<Option<Shard>>> {
     let mut shards = BTreeSet::new();
     for entry in std::fs::read_dir(out)
         .map_err(|e| input(e.into()))?
@@ -349,78 +382,70 @@ pub fn repair(out: &Path, lock_timeout: Option<Duration>) -> anyhow::Result<Repa
         ))
         .into());
     }
-    let shards: Vec<Option<Shard>> = shards
+    Ok(shards
         .into_iter()
         .map(|s| s.map(|(n, k)| Shard { k, n }))
-        .collect();
-    // Every shard's lock before any is rewritten: a running shard refuses
-    // the repair before it has changed anything.
-    let _held = shards
+        .collect())
+}
+
+/// One shard's manifest checked, rebuilt or adopted into; its line of the
+/// report.
+fn repair_shard(
+    out: &Path,
+    sweep: &Sweep,
+    shard: Option<Shard>,
+    notes: &mut Vec<String>,
+) -> anyhow::Result<String> {
+    let path = Manifest::path(out, shard);
+    let share: HashSet<u64> = sweep
+        .trials
         .iter()
-        .map(|&shard| Lock::take(&Manifest::lock_path(out, shard), "that shard"))
-        .collect::<anyhow::Result<Vec<Lock>>>()?;
-    let (mut lines, mut notes) = (Vec::new(), Vec::new());
-    for shard in shards {
-        let path = Manifest::path(out, shard);
-        let share: HashSet<u64> = sweep
-            .trials
-            .iter()
-            .map(|t| t.trial_id)
-            .filter(|&t| shard.is_none_or(|s| s.holds(t)))
-            .collect();
-        let fresh = || Manifest::new(&sweep.name, sweep.id(), shard, share.len());
-        let (mut manifest, state) = match Manifest::read_or_damage(&path)? {
-            Ok(Some(m)) => (m, "checked"),
-            Ok(None) => (fresh(), "lost"),
-            Err(why) => {
-                notes.push(format!("{}: {why}", path.display()));
-                (fresh(), "damaged")
-            }
-        };
-        if manifest.sweep_xxh3 != sweep.id() {
-            return Err(InputError::new(format!(
-                "{}: was written for another sweep than the directory's sweep.toml; put back the sweep file it was run with",
-                path.display()
-            ))
-            .into());
+        .map(|t| t.trial_id)
+        .filter(|&t| shard.is_none_or(|s| s.holds(t)))
+        .collect();
+    let fresh = || Manifest::new(&sweep.name, sweep.id(), shard, share.len());
+    let (mut manifest, state) = match Manifest::read_or_damage(&path)? {
+        Ok(Some(m)) => (m, "checked"),
+        Ok(None) => (fresh(), "lost"),
+        Err(why) => {
+            notes.push(format!("{}: {why}", path.display()));
+            (fresh(), "damaged")
         }
-        let before = notes.len();
-        let dropped = drop_damaged(out, &sweep.id(), &mut manifest, &mut notes)?;
-        let listed = manifest.parts.len();
-        adopt(out, &sweep, &share, &mut manifest, &mut notes)?;
-        let adopted = manifest.parts.len() - listed;
-        if state == "lost" && adopted == 0 {
-            // Nothing to list: no manifest is written for it.
-            lines.push(format!(
-                "{}: lost; no part of it verifies, so none is written (see the warnings)",
-                path.display()
-            ));
-            continue;
-        }
-        if state != "checked" || adopted + dropped > 0 {
-            manifest.save(out).map_err(input)?;
-        }
-        let trials: usize = manifest.parts.iter().map(|p| p.trial_ids.len()).sum();
-        lines.push(format!(
-            "{}: {state}; {} adopted, {} dropped, {} of {} trials listed{}",
-            path.display(),
-            plural(adopted, "part"),
-            dropped,
-            trials,
-            share.len(),
-            if notes.len() > before {
-                " (see the warnings)"
-            } else {
-                ""
-            }
-        ));
-    }
-    if lines.is_empty() {
+    };
+    if manifest.sweep_xxh3 != sweep.id() {
         return Err(InputError::new(format!(
-            "{}: no manifest and no part to repair from",
-            out.display()
+            "{}: was written for another sweep than the directory's sweep.toml; put back the sweep file it was run with",
+            path.display()
         ))
         .into());
     }
-    Ok(Repaired { lines, notes })
+    let before = notes.len();
+    let dropped = drop_damaged(out, &sweep.id(), &mut manifest, notes)?;
+    let listed = manifest.parts.len();
+    adopt(out, sweep, &share, &mut manifest, notes)?;
+    let adopted = manifest.parts.len() - listed;
+    if state == "lost" && adopted == 0 {
+        // Nothing to list: no manifest is written for it.
+        return Ok(format!(
+            "{}: lost; no part of it verifies, so none is written (see the warnings)",
+            path.display()
+        ));
+    }
+    if state != "checked" || adopted + dropped > 0 {
+        manifest.save(out).map_err(input)?;
+    }
+    let trials: usize = manifest.parts.iter().map(|p| p.trial_ids.len()).sum();
+    Ok(format!(
+        "{}: {state}; {} adopted, {} dropped, {} of {} trials listed{}",
+        path.display(),
+        plural(adopted, "part"),
+        dropped,
+        trials,
+        share.len(),
+        if notes.len() > before {
+            " (see the warnings)"
+        } else {
+            ""
+        }
+    ))
 }

@@ -546,32 +546,7 @@ pub fn run(
     let writer = if stop.load(Ordering::SeqCst) {
         writer
     } else if overlap {
-        std::thread::scope(|s| {
-            let (tx, rx) = std::sync::mpsc::sync_channel::<Batch>(0);
-            let writing = s.spawn(move || {
-                for (trials, outcomes, seconds) in rx {
-                    writer.write(&trials, &outcomes, seconds)?;
-                }
-                anyhow::Ok(writer)
-            });
-            let ran =
-                backend.run_batches(sweep, &todo, batch, true, &inc, &mut |trials, outcomes| {
-                    tx.send((trials.to_vec(), outcomes, lap()))
-                        .map_err(|_| WriterStopped)?;
-                    Ok(next())
-                });
-            drop(tx);
-            // The writer's own error first, with the backend's where it
-            // failed on its own rather than because the writer stopped.
-            let writer = writing.join().expect("the writer does not panic");
-            let writer = writer.map_err(|e| match &ran {
-                Err(b) if b.downcast_ref::<WriterStopped>().is_none() => {
-                    e.context(format!("(the backend failed as well: {b:#})"))
-                }
-                _ => e,
-            })?;
-            ran.map(|()| writer)
-        })?
+        run_overlapped(sweep, backend, &todo, batch, writer, &inc, &next, &mut lap)?
     } else {
         backend.run_batches(sweep, &todo, batch, false, &inc, &mut |trials, outcomes| {
             writer.write(trials, &outcomes, lap())?;
@@ -589,6 +564,47 @@ pub fn run(
         elapsed: start.elapsed(),
         write: writer.seconds,
         interrupted: written < share,
+    })
+}
+
+/// The backend runs each batch while a writer thread writes the one before;
+/// `next` says, after each, whether to go on, and `lap` gives its share of
+/// the wall time.
+#[allow(clippy::too_many_arguments)] // the run's parts, lent for its length
+fn run_overlapped<'a>(
+    sweep: &Sweep,
+    backend: &dyn Backend,
+    todo: &[Trial],
+    batch: usize,
+    mut writer: Writer<'a>,
+    inc: &(dyn Fn(u64) + Sync),
+    next: &dyn Fn() -> ControlFlow<()>,
+    lap: &mut dyn FnMut() -> Duration,
+) -> anyhow::Result<Writer<'a>> {
+    std::thread::scope(|s| {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Batch>(0);
+        let writing = s.spawn(move || {
+            for (trials, outcomes, seconds) in rx {
+                writer.write(&trials, &outcomes, seconds)?;
+            }
+            anyhow::Ok(writer)
+        });
+        let ran = backend.run_batches(sweep, todo, batch, true, inc, &mut |trials, outcomes| {
+            tx.send((trials.to_vec(), outcomes, lap()))
+                .map_err(|_| WriterStopped)?;
+            Ok(next())
+        });
+        drop(tx);
+        // The writer's own error first, with the backend's where it
+        // failed on its own rather than because the writer stopped.
+        let writer = writing.join().expect("the writer does not panic");
+        let writer = writer.map_err(|e| match &ran {
+            Err(b) if b.downcast_ref::<WriterStopped>().is_none() => {
+                e.context(format!("(the backend failed as well: {b:#})"))
+            }
+            _ => e,
+        })?;
+        ran.map(|()| writer)
     })
 }
 

@@ -38,18 +38,7 @@ impl Dataset {
     /// `sweep.toml` and with the files present.
     pub fn open(dir: &Path) -> anyhow::Result<Dataset> {
         let reading = super::lock::Lock::read(dir);
-        let sweep_path = dir.join("sweep.toml");
-        let source = std::fs::read_to_string(&sweep_path).map_err(|e| {
-            refuse(if e.kind() == std::io::ErrorKind::NotFound {
-                format!(
-                    "{}: no sweep.toml; is it an hfsweep results directory?",
-                    dir.display()
-                )
-            } else {
-                format!("{}: cannot read: {e}", sweep_path.display())
-            })
-        })?;
-        let sweep = Sweep::parse(&source, &sweep_path.display().to_string())?;
+        let (source, sweep) = read_sweep(dir)?;
         let manifests = Manifest::all(dir)?;
         if manifests.is_empty() {
             return Err(refuse(format!(
@@ -57,91 +46,18 @@ impl Dataset {
                 dir.display()
             )));
         }
-        let splits: BTreeSet<Option<u32>> = manifests
-            .iter()
-            .map(|(_, m)| m.shard.map(|s| s.n))
-            .collect();
-        if splits.len() > 1 {
-            let names: Vec<&str> = manifests.iter().map(|(n, _)| n.as_str()).collect();
-            return Err(refuse(format!(
-                "{}: holds manifests that split the sweep differently ({}); their trials overlap. Keep each shard count in a directory of its own",
-                dir.display(),
-                names.join(", ")
-            )));
-        }
-        let id = sweep.id();
-        let total = sweep.trials.len() as u64;
-        let in_sweep: std::collections::HashSet<u64> =
-            sweep.trials.iter().map(|t| t.trial_id).collect();
-        let mut owner: HashMap<u64, &str> = HashMap::new();
-        for (name, m) in &manifests {
-            if m.sweep_xxh3 != id {
-                return Err(refuse(format!(
-                    "{}: was written for another sweep than its sweep.toml; the directory mixes two sweeps",
-                    dir.join(name).display()
-                )));
-            }
-            for part in &m.parts {
-                for &t in &part.trial_ids {
-                    if !in_sweep.contains(&t) || m.shard.is_some_and(|s: Shard| !s.holds(t)) {
-                        return Err(refuse(format!(
-                            "{}: lists trial {t}, which is not in {} of the directory's sweep.toml (the sweep has {total} trials): the sweep was changed after that trial was written. Run the shard again with --resume and a sweep file that holds it (the one it was run with; a sweep may grow back)",
-                            dir.join(name).display(),
-                            m.shard.map_or("the sweep".into(), |s| format!("shard {}/{}", s.k, s.n)),
-                        )));
-                    }
-                    if let Some(first) = owner.insert(t, &part.file) {
-                        return Err(refuse(format!(
-                            "{}: trial {t} is listed twice ({first} and {}); the manifests are damaged",
-                            dir.display(),
-                            part.file
-                        )));
-                    }
-                }
-                for table in [TRIALS, CURVES] {
-                    part.check(dir, table, None).map_err(|e| {
-                        refuse(format!("{e}; rerun with --resume to run its trials again"))
-                    })?;
-                }
-            }
-        }
+        one_split(dir, &manifests)?;
+        let held = verify_parts(dir, &sweep, &manifests)? as u64;
         // A shard may hold no trial at all (more shards than trials).
         let share: usize = manifests.iter().map(|(_, m)| m.trials).sum();
-        if owner.is_empty() && share > 0 {
+        if held == 0 && share > 0 {
             return Err(refuse(format!(
                 "{}: no trial written yet (its run has not finished a batch)",
                 dir.display()
             )));
         }
-        let mut warnings = Vec::new();
-        let listed: BTreeSet<&str> = manifests
-            .iter()
-            .flat_map(|(_, m)| m.parts.iter().map(|p| p.file.as_str()))
-            .collect();
-        let mut ignored = Vec::new();
-        for table in [TRIALS, CURVES] {
-            for entry in std::fs::read_dir(dir.join(table))
-                .into_iter()
-                .flatten()
-                .flatten()
-            {
-                let name = entry.file_name().to_string_lossy().into_owned();
-                if !name.starts_with('.') && !listed.contains(name.as_str()) {
-                    ignored.push(format!("{table}/{name}"));
-                }
-            }
-        }
-        if !ignored.is_empty() {
-            ignored.sort();
-            warnings.push(format!(
-                "{}: ignored {} not listed in any manifest: {}",
-                dir.display(),
-                plural(ignored.len(), "file"),
-                ignored.join(", ")
-            ));
-        }
-        let held = owner.len() as u64;
-        let missing = (total - held) as usize;
+        let mut warnings: Vec<String> = unlisted_files(dir, &manifests).into_iter().collect();
+        let total = sweep.trials.len() as u64;
         if held < total {
             warnings.push(format!(
                 "{}: holds {held} of the sweep's {total} trials; {} not yet run (run the sweep again with --resume, every shard for a sharded run)",
@@ -155,7 +71,7 @@ impl Dataset {
             sweep,
             manifests,
             warnings,
-            missing,
+            missing: (total - held) as usize,
             _reading: reading,
         })
     }
@@ -321,4 +237,115 @@ pub fn plural(n: usize, noun: &str) -> String {
         _ if sibilant => format!("{n} {noun}es"),
         _ => format!("{n} {noun}s"),
     }
+}
+
+/// The directory's `sweep.toml`, as text and parsed.
+fn read_sweep(dir: &Path) -> anyhow::Result<(String, Sweep)> {
+    let sweep_path = dir.join("sweep.toml");
+    let source = std::fs::read_to_string(&sweep_path).map_err(|e| {
+        refuse(if e.kind() == std::io::ErrorKind::NotFound {
+            format!(
+                "{}: no sweep.toml; is it an hfsweep results directory?",
+                dir.display()
+            )
+        } else {
+            format!("{}: cannot read: {e}", sweep_path.display())
+        })
+    })?;
+    let sweep = Sweep::parse(&source, &sweep_path.display().to_string())?;
+    Ok((source, sweep))
+}
+
+/// Refuses manifests that split the sweep into different shard counts.
+fn one_split(dir: &Path, manifests: &[(String, Manifest)]) -> anyhow::Result<()> {
+    let splits: BTreeSet<Option<u32>> = manifests
+        .iter()
+        .map(|(_, m)| m.shard.map(|s| s.n))
+        .collect();
+    if splits.len() > 1 {
+        let names: Vec<&str> = manifests.iter().map(|(n, _)| n.as_str()).collect();
+        return Err(refuse(format!(
+            "{}: holds manifests that split the sweep differently ({}); their trials overlap. Keep each shard count in a directory of its own",
+            dir.display(),
+            names.join(", ")
+        )));
+    }
+    Ok(())
+}
+
+/// Checks that every listed trial is the sweep's and its shard's, listed
+/// once, and that every listed part verifies; the number of trials held.
+fn verify_parts(
+    dir: &Path,
+    sweep: &Sweep,
+    manifests: &[(String, Manifest)],
+) -> anyhow::Result<usize> {
+    let id = sweep.id();
+    let total = sweep.trials.len();
+    let in_sweep: std::collections::HashSet<u64> =
+        sweep.trials.iter().map(|t| t.trial_id).collect();
+    let mut owner: HashMap<u64, &str> = HashMap::new();
+    for (name, m) in manifests {
+        if m.sweep_xxh3 != id {
+            return Err(refuse(format!(
+                "{}: was written for another sweep than its sweep.toml; the directory mixes two sweeps",
+                dir.join(name).display()
+            )));
+        }
+        for part in &m.parts {
+            for &t in &part.trial_ids {
+                if !in_sweep.contains(&t) || m.shard.is_some_and(|s: Shard| !s.holds(t)) {
+                    return Err(refuse(format!(
+                        "{}: lists trial {t}, which is not in {} of the directory's sweep.toml (the sweep has {total} trials): the sweep was changed after that trial was written. Run the shard again with --resume and a sweep file that holds it (the one it was run with; a sweep may grow back)",
+                        dir.join(name).display(),
+                        m.shard.map_or("the sweep".into(), |s| format!("shard {}/{}", s.k, s.n)),
+                    )));
+                }
+                if let Some(first) = owner.insert(t, &part.file) {
+                    return Err(refuse(format!(
+                        "{}: trial {t} is listed twice ({first} and {}); the manifests are damaged",
+                        dir.display(),
+                        part.file
+                    )));
+                }
+            }
+            for table in [TRIALS, CURVES] {
+                part.check(dir, table, None).map_err(|e| {
+                    refuse(format!("{e}; rerun with --resume to run its trials again"))
+                })?;
+            }
+        }
+    }
+    Ok(owner.len())
+}
+
+/// A warning naming the part files no manifest lists, if any.
+fn unlisted_files(dir: &Path, manifests: &[(String, Manifest)]) -> Option<String> {
+    let listed: BTreeSet<&str> = manifests
+        .iter()
+        .flat_map(|(_, m)| m.parts.iter().map(|p| p.file.as_str()))
+        .collect();
+    let mut ignored = Vec::new();
+    for table in [TRIALS, CURVES] {
+        for entry in std::fs::read_dir(dir.join(table))
+            .into_iter()
+            .flatten()
+            .flatten()
+        {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if !name.starts_with('.') && !listed.contains(name.as_str()) {
+                ignored.push(format!("{table}/{name}"));
+            }
+        }
+    }
+    if ignored.is_empty() {
+        return None;
+    }
+    ignored.sort();
+    Some(format!(
+        "{}: ignored {} not listed in any manifest: {}",
+        dir.display(),
+        plural(ignored.len(), "file"),
+        ignored.join(", ")
+    ))
 }

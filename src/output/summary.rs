@@ -86,15 +86,72 @@ pub struct Summary {
 
 /// Reads the trials table of `data` and summarises it per cell.
 pub fn summarize(data: &Dataset) -> anyhow::Result<Summary> {
-    let batches = data.read(TRIALS)?;
+    let Read {
+        rows,
+        distinct,
+        backends,
+    } = read_trials(&data.read(TRIALS)?)?;
+    let varying: Vec<usize> = (0..SPECS.len())
+        .filter(|&i| distinct[i].len() > 1)
+        .collect();
+    let place: std::collections::HashMap<u64, u32> =
+        data.sweep.cells.iter().map(|c| (c.key, c.id)).collect();
+    let mut cells: Vec<CellSummary> = rows
+        .into_values()
+        .map(|(mut c, mut members)| {
+            members.sort_by_key(|&(replicate, _, _)| replicate);
+            c.trials = members.iter().map(|&(_, id, _)| id).collect();
+            c.errors = members.iter().filter_map(|&(_, _, e)| e).collect();
+            c.diverged = members.len() - c.errors.len();
+            c.params = varying
+                .iter()
+                .map(|&i| (SPECS[i].name.to_string(), c.values[i].clone()))
+                .collect();
+            c.finish();
+            c
+        })
+        .collect();
+    // (Every trial read is of the sweep: `Dataset::open` checked its id.)
+    cells.sort_by_key(|c| place.get(&c.cell).copied().unwrap_or(u32::MAX));
+    let control_rule = mark_controls(&mut cells, &data.sweep);
+    let pooled = control_notes(&cells);
+    let control_errors = cells
+        .iter()
+        .filter(|c| c.control)
+        .flat_map(|c| c.errors.iter().copied())
+        .collect();
+    let mut summary = Summary {
+        varying: varying.iter().map(|&i| SPECS[i].name.to_string()).collect(),
+        cells,
+        control_errors,
+        control_rule,
+        notes: data.warnings.iter().cloned().chain(pooled).collect(),
+    };
+    summary.notes.extend(backends_note(&data.dir, &backends));
+    let control = summary.control();
+    compare(&mut summary.cells, &control);
+    Ok(summary)
+}
+
+/// Each trial's (replicate, id, final error), in the order read.
+type Members = Vec<(u32, u64, Option<f64>)>;
+
+/// The trials table, cell by cell.
+struct Read {
+    /// Per cell, its summary and its trials, not yet in replicate order.
+    rows: BTreeMap<u64, (CellSummary, Members)>,
+    /// Per parameter, the values the cells hold.
+    distinct: Vec<std::collections::BTreeSet<String>>,
+    /// How many trials each backend ran.
+    backends: BTreeMap<String, usize>,
+}
+
+fn read_trials(batches: &[arrow_array::RecordBatch]) -> anyhow::Result<Read> {
     let mut backends: BTreeMap<String, usize> = BTreeMap::new();
-    // Per cell, its summary and each trial's (replicate, id, final error),
-    // put in replicate order once all are read.
-    type Members = Vec<(u32, u64, Option<f64>)>;
     let mut rows: BTreeMap<u64, (CellSummary, Members)> = BTreeMap::new();
     let mut distinct: Vec<std::collections::BTreeSet<String>> =
         vec![Default::default(); SPECS.len()];
-    for batch in &batches {
+    for batch in batches {
         let cell: &UInt64Array = column(batch, TRIALS, "cell")?;
         let trial_id: &UInt64Array = column(batch, TRIALS, "trial_id")?;
         let replicate: &UInt32Array = column(batch, TRIALS, "replicate")?;
@@ -132,56 +189,27 @@ pub fn summarize(data: &Dataset) -> anyhow::Result<Summary> {
             members.push((replicate.value(r), trial_id.value(r), error));
         }
     }
-    let varying: Vec<usize> = (0..SPECS.len())
-        .filter(|&i| distinct[i].len() > 1)
-        .collect();
-    let place: std::collections::HashMap<u64, u32> =
-        data.sweep.cells.iter().map(|c| (c.key, c.id)).collect();
-    let mut cells: Vec<CellSummary> = rows
-        .into_values()
-        .map(|(mut c, mut members)| {
-            members.sort_by_key(|&(replicate, _, _)| replicate);
-            c.trials = members.iter().map(|&(_, id, _)| id).collect();
-            c.errors = members.iter().filter_map(|&(_, _, e)| e).collect();
-            c.diverged = members.len() - c.errors.len();
-            c.params = varying
-                .iter()
-                .map(|&i| (SPECS[i].name.to_string(), c.values[i].clone()))
-                .collect();
-            c.finish();
-            c
-        })
-        .collect();
-    // (Every trial read is of the sweep: `Dataset::open` checked its id.)
-    cells.sort_by_key(|c| place.get(&c.cell).copied().unwrap_or(u32::MAX));
-    let control_rule = mark_controls(&mut cells, &data.sweep);
-    let pooled = control_notes(&cells);
-    let control_errors = cells
-        .iter()
-        .filter(|c| c.control)
-        .flat_map(|c| c.errors.iter().copied())
-        .collect();
-    let mut summary = Summary {
-        varying: varying.iter().map(|&i| SPECS[i].name.to_string()).collect(),
-        cells,
-        control_errors,
-        control_rule,
-        notes: data.warnings.iter().cloned().chain(pooled).collect(),
-    };
-    if backends.len() > 1 {
-        let counts: Vec<String> = backends
-            .iter()
-            .map(|(b, n)| format!("{b}: {}", super::plural(*n, "trial")))
-            .collect();
-        summary.notes.push(format!(
-            "{}: mixes backends ({}); a trial repeats bit for bit on its own backend, and backends agree statistically, not bit for bit",
-            data.dir.display(),
-            counts.join(", ")
-        ));
+    Ok(Read {
+        rows,
+        distinct,
+        backends,
+    })
+}
+
+/// A note, where the trials were run by several backends, of how many each ran.
+fn backends_note(dir: &std::path::Path, backends: &BTreeMap<String, usize>) -> Option<String> {
+    if backends.len() < 2 {
+        return None;
     }
-    let control = summary.control();
-    compare(&mut summary.cells, &control);
-    Ok(summary)
+    let counts: Vec<String> = backends
+        .iter()
+        .map(|(b, n)| format!("{b}: {}", super::plural(*n, "trial")))
+        .collect();
+    Some(format!(
+        "{}: mixes backends ({}); a trial repeats bit for bit on its own backend, and backends agree statistically, not bit for bit",
+        dir.display(),
+        counts.join(", ")
+    ))
 }
 
 /// Marks the control group's cells, and says which they are: the groups

@@ -27,23 +27,46 @@ pub fn data(
     summary: &Summary,
     curves: &[RecordBatch],
 ) -> anyhow::Result<(Value, String)> {
-    let non_control = || summary.cells.iter().filter(|c| !c.control);
-    let mut keys: Vec<Value> = Vec::new();
-    for key in &summary.varying {
-        let numbers: Option<Vec<f64>> = non_control().map(|c| c.params[key].parse().ok()).collect();
-        keys.push(json!({
-            "name": key,
-            "numeric": numbers.is_some(),
-            "log": numbers.as_deref().is_some_and(log_scale),
-        }));
-    }
-    let value = |v: &str| match v.parse::<f64>() {
-        Ok(x) if x.is_finite() => json!(x),
-        _ => json!(v),
-    };
+    let outcome = outcomes(data)?;
+    let (cells, order) = cells(summary);
+    let trials = json!({
+        "id": order.iter().map(|t| t.to_string()).collect::<Vec<_>>(),
+        "replicate": order.iter().map(|t| outcome.get(t).map(|o| o.1)).collect::<Vec<_>>(),
+        "final": order.iter().map(|t| outcome.get(t).and_then(|o| o.0)).collect::<Vec<_>>(),
+    });
+    let (ends, grid) = curve_grid(curves, &order)?;
+    let (steps, values) = pooled(&grid, &ends, order.len());
+    let meta = json!({
+        "keys": keys(summary),
+        "cells": cells,
+        "trials": trials,
+        "curves": { "steps": steps, "unit": 1e-4 },
+        "bins": ends.len(),
+    });
+    Ok((meta, values))
+}
 
-    // Each trial's final error (null if it diverged) and replicate.
-    let mut outcome: HashMap<u64, (Option<f64>, u32)> = HashMap::new();
+/// Each swept key, and whether its values are numbers and log-spaced.
+fn keys(summary: &Summary) -> Vec<Value> {
+    let non_control = || summary.cells.iter().filter(|c| !c.control);
+    summary
+        .varying
+        .iter()
+        .map(|key| {
+            let numbers: Option<Vec<f64>> =
+                non_control().map(|c| c.params[key].parse().ok()).collect();
+            json!({
+                "name": key,
+                "numeric": numbers.is_some(),
+                "log": numbers.as_deref().is_some_and(log_scale),
+            })
+        })
+        .collect()
+}
+
+/// Each trial's final error (None if it diverged) and replicate.
+fn outcomes(data: &Dataset) -> anyhow::Result<HashMap<u64, (Option<f64>, u32)>> {
+    let mut outcome = HashMap::new();
     for batch in data.read(TRIALS)? {
         let ids: &UInt64Array = column(&batch, TRIALS, "trial_id")?;
         let err: &Float64Array = column(&batch, TRIALS, "final_error")?;
@@ -54,6 +77,16 @@ pub fn data(
             outcome.insert(ids.value(r), (e, replicate.value(r)));
         }
     }
+    Ok(outcome)
+}
+
+/// Every cell with its values and statistics, and the trials in the cells'
+/// order, each cell's contiguous from its `first`.
+fn cells(summary: &Summary) -> (Vec<Value>, Vec<u64>) {
+    let value = |v: &str| match v.parse::<f64>() {
+        Ok(x) if x.is_finite() => json!(x),
+        _ => json!(v),
+    };
     let mut order: Vec<u64> = Vec::new();
     let mut cells = Vec::new();
     for c in &summary.cells {
@@ -73,13 +106,12 @@ pub fn data(
         }));
         order.extend(&c.trials);
     }
-    let trials = json!({
-        "id": order.iter().map(|t| t.to_string()).collect::<Vec<_>>(),
-        "replicate": order.iter().map(|t| outcome.get(t).map(|o| o.1)).collect::<Vec<_>>(),
-        "final": order.iter().map(|t| outcome.get(t).and_then(|o| o.0)).collect::<Vec<_>>(),
-    });
+    (cells, order)
+}
 
-    // Every trial's bins on one grid of bin ends, then pooled in runs.
+/// Every trial's bins on one grid of bin ends (NaN where it has none), a
+/// row per trial of `order`; and the ends.
+fn curve_grid(curves: &[RecordBatch], order: &[u64]) -> anyhow::Result<(Vec<u32>, Vec<f32>)> {
     let row_of: HashMap<u64, usize> = order.iter().enumerate().map(|(i, &t)| (t, i)).collect();
     let mut ends = BTreeSet::new();
     for batch in curves {
@@ -100,17 +132,23 @@ pub fn data(
             }
         }
     }
-    let points = bins.min((POINTS / order.len().max(1)).max(MIN_POINTS));
+    Ok((ends, grid))
+}
+
+/// The grid's bins pooled in runs: the step each point ends at, and the
+/// points as one JSON array, in units of 1e-4 rad, as integers: the page's
+/// figures need no finer, and five digits a number keep a dense sweep's page
+/// small. Written directly: a million numbers as JSON values would cost more
+/// than the rest of the report.
+fn pooled(grid: &[f32], ends: &[u32], trials: usize) -> (Vec<u32>, String) {
+    let bins = ends.len();
+    let points = bins.min((POINTS / trials.max(1)).max(MIN_POINTS));
     // Point j pools bins [j·bins/points, (j + 1)·bins/points), at the last one's end.
     let run = |j: usize| (j * bins / points)..((j + 1) * bins / points);
     let steps: Vec<u32> = (0..points).map(|j| ends[run(j).end - 1]).collect();
-    // In units of 1e-4 rad, as integers: the page's figures need no finer,
-    // and five digits a number keep a dense sweep's page small.
-    // A JSON array written directly: a million numbers as JSON values
-    // would cost more than the rest of the report.
-    let mut values = String::with_capacity(order.len() * points * 6 + 2);
+    let mut values = String::with_capacity(trials * points * 6 + 2);
     values.push('[');
-    for row in grid.chunks(bins.max(1)).take(order.len()) {
+    for row in grid.chunks(bins.max(1)).take(trials) {
         for j in 0..points {
             let (mut sum, mut n) = (0.0, 0);
             for &e in row[run(j)].iter().filter(|e| e.is_finite()) {
@@ -129,12 +167,5 @@ pub fn data(
         }
     }
     values.push(']');
-    let meta = json!({
-        "keys": keys,
-        "cells": cells,
-        "trials": trials,
-        "curves": { "steps": steps, "unit": 1e-4 },
-        "bins": bins,
-    });
-    Ok((meta, values))
+    (steps, values)
 }

@@ -223,8 +223,45 @@ pub fn html(data: &Dataset, page: &Path, claims_by: &[String]) -> anyhow::Result
         escape(name)
     );
     h += &run_info(data, &summary);
+    h += &claims_section(data, &summary, claims_by)?;
+    h += &explore_section(&summary);
+    h += &figures_section(&figures, &summary)?;
+    h += "<h2>Data</h2>\n<p>The numbers as CSV: ";
+    let mut links = vec![download("cells.csv", &summary.render(Format::Csv))];
+    links.extend(
+        figures
+            .iter()
+            .map(|f| download(&format!("{}.csv", f.name()), &f.csv())),
+    );
+    h += &links.join(", ");
+    h += ".</p>\n";
+    h += &parts(data, page);
+    let _ = write!(
+        h,
+        "<h2>Sweep file</h2>\n<pre>{}</pre>\n",
+        escape(&data.source)
+    );
+    // The data as JSON in the page; `</` escaped so no string ends the script.
+    let json = serde_json::to_string(&json)?.replace("</", "<\\/");
+    let _ = write!(
+        h,
+        "<script type=\"application/json\" id=\"hfsweep-data\">{json}</script>\n\
+         <script type=\"application/json\" id=\"hfsweep-curves\">{explored}</script>\n<script>{}</script>\n</body></html>\n",
+        include_str!("../../assets/report.js")
+    );
+    Ok(h)
+}
+
+/// The paper's claims against the sweep, and at each combination of levels
+/// of `claims_by`.
+fn claims_section(
+    data: &Dataset,
+    summary: &Summary,
+    claims_by: &[String],
+) -> anyhow::Result<String> {
+    let mut h = String::new();
     h += "<h2>Against the paper (MODEL.md §8)</h2>\n";
-    let claims = match paper_claims(&summary, data.sweep.steps)? {
+    let claims = match paper_claims(summary, data.sweep.steps)? {
         Ok(claims) => claims,
         Err(why) => {
             let _ = writeln!(
@@ -250,9 +287,15 @@ pub fn html(data: &Dataset, page: &Path, claims_by: &[String]) -> anyhow::Result
         h += "</table>\n";
     }
     if !claims_by.is_empty() {
-        let levels = claims::claims_by(&summary, data.sweep.steps, claims_by)?;
+        let levels = claims::claims_by(summary, data.sweep.steps, claims_by)?;
         h += &claims_matrix(&levels, claims_by);
     }
+    Ok(h)
+}
+
+/// The explorer's heading, what it compares, and its page.
+fn explore_section(summary: &Summary) -> String {
+    let mut h = String::new();
     let compared = if summary.control_errors.is_empty() {
         format!("Nothing is compared: {}.", summary.control_rule)
     } else {
@@ -270,8 +313,14 @@ pub fn html(data: &Dataset, page: &Path, claims_by: &[String]) -> anyhow::Result
         escape(&compared)
     );
     h += include_str!("../../assets/report.html");
+    h
+}
+
+/// Every figure with its caption, and a table per swept key.
+fn figures_section(figures: &[Figure], summary: &Summary) -> anyhow::Result<String> {
+    let mut h = String::new();
     h += "<h2>Figures</h2>\n";
-    for f in &figures {
+    for f in figures {
         let _ = writeln!(
             h,
             "<figure class=\"figure\">{}<figcaption>{}</figcaption></figure>",
@@ -287,28 +336,5 @@ pub fn html(data: &Dataset, page: &Path, claims_by: &[String]) -> anyhow::Result
         );
         h += &table(&summary.marginal(std::slice::from_ref(key), Some(BINS))?);
     }
-    h += "<h2>Data</h2>\n<p>The numbers as CSV: ";
-    let mut links = vec![download("cells.csv", &summary.render(Format::Csv))];
-    links.extend(
-        figures
-            .iter()
-            .map(|f| download(&format!("{}.csv", f.name()), &f.csv())),
-    );
-    h += &links.join(", ");
-    h += ".</p>\n";
-    h += &parts(data, page);
-    let _ = write!(
-        h,
-        "<h2>Sweep file</h2>\n<pre>{}</pre>\n",
-        escape(&data.source)
-    );
-    // The data as JSON in the page; `</` escaped so no string ends the script.
-    let json = serde_json::to_string(&json)?.replace("</", "<\\/");
-    let _ = write!(
-        h,
-        "<script type=\"application/json\" id=\"hfsweep-data\">{json}</script>\n\
-         <script type=\"application/json\" id=\"hfsweep-curves\">{explored}</script>\n<script>{}</script>\n</body></html>\n",
-        include_str!("../../assets/report.js")
-    );
     Ok(h)
 }

@@ -79,24 +79,7 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
     let loc = Locator { text, origin };
     let file: FileSweep = toml::from_str(text).map_err(|e| InputError(format!("{origin}: {e}")))?;
 
-    let name = file.name.get_ref();
-    if name.chars().count() > MAX_NAME {
-        return Err(loc.at(
-            file.name.span(),
-            format!("key `name`: {} characters; at most {MAX_NAME} are allowed (it names the output directory)", name.chars().count()),
-        ));
-    }
-    if name.is_empty()
-        || !name
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
-        || name.starts_with('.')
-    {
-        return Err(loc.at(
-            file.name.span(),
-            format!("key `name`: {name:?} must be non-empty and use only ASCII letters and digits, '-', '_' and '.' (it names the output directory)"),
-        ));
-    }
+    let name = sweep_name(&loc, &file.name)?;
     let seed = *file.seed.get_ref();
     if seed < 0 {
         return Err(loc.at(
@@ -108,23 +91,7 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
         ));
     }
     let steps = whole(&loc, &file.steps, "steps", 1, MAX_STEPS)?;
-    // The default bin is 100 steps, or more where 100 would make too many bins.
-    let fewest = u64::from(steps).div_ceil(MAX_BINS as u64) as i64;
-    let bin_steps = match &file.bin_steps {
-        Some(b) => whole(
-            &loc,
-            b,
-            "bin_steps",
-            fewest.min(i64::from(steps)),
-            i64::from(steps),
-        )
-        .map_err(|e| {
-            InputError(format!(
-                "{e}: a bin is at most the run's steps, and a trial's curve has at most {MAX_BINS} bins (left out, bin_steps is {DEFAULT_BIN_STEPS} or the steps, whichever is fewer)"
-            ))
-        })?,
-        None => DEFAULT_BIN_STEPS.max(fewest).min(i64::from(steps)) as u32,
-    };
+    let bin_steps = bin_steps(&loc, file.bin_steps.as_ref(), steps)?;
     for (key, value) in &file.base {
         if !is_param(key) {
             return Err(loc.at(
@@ -153,7 +120,7 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
         groups.push(group);
     }
     Ok(Raw {
-        name: name.clone(),
+        name,
         seed: seed as u64,
         steps,
         bin_steps,
@@ -184,23 +151,7 @@ fn parse_group(loc: &Locator, index: usize, g: &Spanned<Entries>) -> Result<RawG
             }
         },
     };
-    let count = |key: &str, default: i64| -> Result<u32, InputError> {
-        match entries.get(key) {
-            None => Ok(default as u32),
-            Some(v) => match v.get_ref().as_integer() {
-                Some(n) if (1..=i64::from(u32::MAX)).contains(&n) => Ok(n as u32),
-                None => Err(loc.at(
-                    v.span(),
-                    format!("group `{name}`, key `{key}`: {} is not a whole number (allowed: a whole number in [1, {}], written without a decimal point)", shown(v.get_ref()), u32::MAX),
-                )),
-                Some(_) => Err(loc.at(
-                    v.span(),
-                    format!("group `{name}`, key `{key}`: {} is out of range (allowed: a whole number in [1, {}])", shown(v.get_ref()), u32::MAX),
-                )),
-            },
-        }
-    };
-    let replicates = count("replicates", 1)?;
+    let replicates = count(loc, entries, &name, "replicates", 1)?;
     let control = match entries.get("control") {
         None => false,
         Some(v) => v.get_ref().as_bool().ok_or_else(|| {
@@ -220,9 +171,92 @@ fn parse_group(loc: &Locator, index: usize, g: &Spanned<Entries>) -> Result<RawG
         (Method::Grid, Some(v)) => {
             return Err(loc.at(v.span(), format!("group `{name}`: `samples` is for method = \"random\"; a grid's cells are its values")))
         }
-        (Method::Random, Some(_)) => count("samples", 1)?,
+        (Method::Random, Some(_)) => count(loc, entries, &name, "samples", 1)?,
         (Method::Grid, None) => 1,
     };
+    let params = group_params(loc, entries, &name)?;
+    Ok(RawGroup {
+        name,
+        span: g.span(),
+        method,
+        replicates,
+        samples,
+        control,
+        params,
+    })
+}
+
+/// The sweep's `name`, which names its output directory.
+fn sweep_name(loc: &Locator, name: &Spanned<String>) -> Result<String, InputError> {
+    let file_name = name;
+    let name = file_name.get_ref();
+    if name.chars().count() > MAX_NAME {
+        return Err(loc.at(
+            file_name.span(),
+            format!("key `name`: {} characters; at most {MAX_NAME} are allowed (it names the output directory)", name.chars().count()),
+        ));
+    }
+    if name.is_empty()
+        || !name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+        || name.starts_with('.')
+    {
+        return Err(loc.at(
+            file_name.span(),
+            format!("key `name`: {name:?} must be non-empty and use only ASCII letters and digits, '-', '_' and '.' (it names the output directory)"),
+        ));
+    }
+    Ok(name.clone())
+}
+
+/// `bin_steps`, or its default: 100 steps, or more where 100 would make too
+/// many bins.
+fn bin_steps(loc: &Locator, given: Option<&Spanned<i64>>, steps: u32) -> Result<u32, InputError> {
+    let fewest = u64::from(steps).div_ceil(MAX_BINS as u64) as i64;
+    Ok(match given {
+        Some(b) => whole(
+            &loc,
+            b,
+            "bin_steps",
+            fewest.min(i64::from(steps)),
+            i64::from(steps),
+        )
+        .map_err(|e| {
+            InputError(format!(
+                "{e}: a bin is at most the run's steps, and a trial's curve has at most {MAX_BINS} bins (left out, bin_steps is {DEFAULT_BIN_STEPS} or the steps, whichever is fewer)"
+            ))
+        })?,
+        None => DEFAULT_BIN_STEPS.max(fewest).min(i64::from(steps)) as u32,
+    })
+}
+
+/// A group's count (`replicates`, `samples`): a whole number in [1, 2³²).
+fn count(
+    loc: &Locator,
+    entries: &Entries,
+    name: &str,
+    key: &str,
+    default: u32,
+) -> Result<u32, InputError> {
+    match entries.get(key) {
+        None => Ok(default),
+        Some(v) => match v.get_ref().as_integer() {
+            Some(n) if (1..=i64::from(u32::MAX)).contains(&n) => Ok(n as u32),
+            None => Err(loc.at(
+                v.span(),
+                format!("group `{name}`, key `{key}`: {} is not a whole number (allowed: a whole number in [1, {}], written without a decimal point)", shown(v.get_ref()), u32::MAX),
+            )),
+            Some(_) => Err(loc.at(
+                v.span(),
+                format!("group `{name}`, key `{key}`: {} is out of range (allowed: a whole number in [1, {}])", shown(v.get_ref()), u32::MAX),
+            )),
+        },
+    }
+}
+
+/// A group's parameters: every key but the group's own, each a registry key.
+fn group_params(loc: &Locator, entries: &Entries, name: &str) -> Result<Entries, InputError> {
     let mut params = Entries::new();
     for (key, value) in entries {
         if GROUP_KEYS.contains(&key.as_str()) {
@@ -239,15 +273,7 @@ fn parse_group(loc: &Locator, index: usize, g: &Spanned<Entries>) -> Result<RawG
         }
         params.insert(key.clone(), value.clone());
     }
-    Ok(RawGroup {
-        name,
-        span: g.span(),
-        method,
-        replicates,
-        samples,
-        control,
-        params,
-    })
+    Ok(params)
 }
 
 fn whole(loc: &Locator, v: &Spanned<i64>, key: &str, lo: i64, hi: i64) -> Result<u32, InputError> {

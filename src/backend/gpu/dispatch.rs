@@ -175,38 +175,9 @@ impl Gpu {
                 break;
             };
             let wait = Instant::now();
-            self.device
-                .poll(wgpu::PollType::Wait {
-                    submission_index: Some(flight.index.clone()),
-                    timeout: None,
-                })
-                .context("waiting for the GPU")?;
-            flight
-                .mapped
-                .recv()
-                .context("the GPU dropped a readback")?
-                .context("mapping a dispatch record")?;
+            let words = self.landed(&flight)?;
             let now = Instant::now();
             waited += (now - wait).as_secs_f64();
-            let words: Vec<u32> = bytemuck::cast_slice(
-                &flight
-                    .staging
-                    .get_mapped_range(..)
-                    .context("reading a dispatch record")?,
-            )
-            .to_vec();
-            self.check_fault()?;
-            let (behind, done) = (words[0], words[1]);
-            if behind > 0 || done != flight.dispatched {
-                return Err(crate::backend::Failed {
-                    what: format!(
-                        "the GPU ended a dispatch early ({behind} trials behind by step {}; {done} of {} workgroups done): the adapter cut the work short",
-                        flight.t_end, flight.dispatched
-                    ),
-                    advice: "the results written so far are whole: continue with --resume on another adapter, or with --backend cpu",
-                }
-                .into());
-            }
             progress(u64::from(flight.t_end - flight.t_begin) * u64::from(batch.config.trials));
             // Its device time: by its timestamps, else from when the device
             // could start it (submitted, and the one before done) to its end.
@@ -233,6 +204,79 @@ impl Gpu {
             }
         });
         Ok(())
+    }
+
+    /// Waits for a submission and reads its record: the words of the
+    /// dispatch counter, then its timestamps. Fails if the device faulted or
+    /// cut a dispatch short.
+    fn landed(&self, flight: &Flight) -> anyhow::Result<Vec<u32>> {
+        self.device
+            .poll(wgpu::PollType::Wait {
+                submission_index: Some(flight.index.clone()),
+                timeout: None,
+            })
+            .context("waiting for the GPU")?;
+        flight
+            .mapped
+            .recv()
+            .context("the GPU dropped a readback")?
+            .context("mapping a dispatch record")?;
+        let words: Vec<u32> = bytemuck::cast_slice(
+            &flight
+                .staging
+                .get_mapped_range(..)
+                .context("reading a dispatch record")?,
+        )
+        .to_vec();
+        self.check_fault()?;
+        let (behind, done) = (words[0], words[1]);
+        if behind > 0 || done != flight.dispatched {
+            return Err(crate::backend::Failed {
+                what: format!(
+                    "the GPU ended a dispatch early ({behind} trials behind by step {}; {done} of {} workgroups done): the adapter cut the work short",
+                    flight.t_end, flight.dispatched
+                ),
+                advice: "the results written so far are whole: continue with --resume on another adapter, or with --backend cpu",
+            }
+            .into());
+        }
+        Ok(words)
+    }
+
+    /// An encoder holding `passes` compute passes over every binding window
+    /// of the batch, each pass's config copied from `slot`'s buffer first.
+    fn passes(&self, batch: &Batch, slot: usize, passes: u32) -> wgpu::CommandEncoder {
+        let size = std::mem::size_of_val(&batch.config) as u64;
+        let configs_buffer = &batch.configs[slot];
+        let mut encoder = self.device.create_command_encoder(&Default::default());
+        for i in 0..passes {
+            encoder.copy_buffer_to_buffer(
+                configs_buffer,
+                u64::from(i) * size,
+                &batch.config_buffer,
+                0,
+                size,
+            );
+            let timestamp_writes =
+                batch
+                    .timing
+                    .as_ref()
+                    .map(|t| wgpu::ComputePassTimestampWrites {
+                        query_set: &t.sets[slot],
+                        beginning_of_pass_write_index: Some(2 * i),
+                        end_of_pass_write_index: Some(2 * i + 1),
+                    });
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: None,
+                timestamp_writes,
+            });
+            pass.set_pipeline(self.pipeline_of(batch.kernel));
+            for (trials, group) in &batch.windows {
+                pass.set_bind_group(0, group, &[]);
+                pass.dispatch_workgroups(*trials, 1, 1);
+            }
+        }
+        encoder
     }
 
     /// Queues one submission: up to `per_submission` dispatches of the
@@ -262,7 +306,6 @@ impl Gpu {
         let configs_buffer = &batch.configs[slot];
         self.queue
             .write_buffer(configs_buffer, 0, bytemuck::cast_slice(&configs));
-        let size = std::mem::size_of_val(&batch.config) as u64;
         let passes = configs.len() as u32;
         let stamps = u64::from(2 * passes) * u64::from(wgpu::QUERY_SIZE);
         let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
@@ -271,34 +314,7 @@ impl Gpu {
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let mut encoder = self.device.create_command_encoder(&Default::default());
-        for i in 0..passes {
-            encoder.copy_buffer_to_buffer(
-                configs_buffer,
-                u64::from(i) * size,
-                &batch.config_buffer,
-                0,
-                size,
-            );
-            let timestamp_writes =
-                batch
-                    .timing
-                    .as_ref()
-                    .map(|t| wgpu::ComputePassTimestampWrites {
-                        query_set: &t.sets[slot],
-                        beginning_of_pass_write_index: Some(2 * i),
-                        end_of_pass_write_index: Some(2 * i + 1),
-                    });
-            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: None,
-                timestamp_writes,
-            });
-            pass.set_pipeline(self.pipeline_of(batch.kernel));
-            for (trials, group) in &batch.windows {
-                pass.set_bind_group(0, group, &[]);
-                pass.dispatch_workgroups(*trials, 1, 1);
-            }
-        }
+        let mut encoder = self.passes(batch, slot, passes);
         encoder.copy_buffer_to_buffer(&batch.progress, 0, &staging, 0, 8);
         if let Some(t) = &batch.timing {
             encoder.resolve_query_set(&t.sets[slot], 0..2 * passes, &t.resolved[slot], 0);

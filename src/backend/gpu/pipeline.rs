@@ -181,21 +181,7 @@ impl Backend for Gpu {
         sink: &mut Sink,
     ) -> anyhow::Result<()> {
         let parts: Vec<&[Trial]> = trials.chunks(batch.max(1)).collect();
-        let mut units = Vec::new();
-        for (part, trials) in parts.iter().enumerate() {
-            for group in self.groups(sweep, trials) {
-                for chunk in group
-                    .members
-                    .chunks(self.max_lazy_batch(&group, sweep.bins()))
-                {
-                    units.push(Unit {
-                        part,
-                        follow: group.follow,
-                        members: chunk.to_vec(),
-                    });
-                }
-            }
-        }
+        let units = self.units(sweep, &parts);
         // Set when the run ends early, so that the batch being built is dropped.
         let cancelled = AtomicBool::new(false);
         let models = |unit: &Unit| -> Option<(Vec<Model>, f64)> {
@@ -234,28 +220,12 @@ impl Backend for Gpu {
                 } else {
                     models(unit).expect("not cancelled")
                 };
-                let began = Instant::now();
-                let mut batch =
-                    self.upload_lazy(&models, sweep.steps, sweep.bin_steps, unit.follow)?;
-                let upload = began.elapsed().as_secs_f64();
-                let waited = idle.elapsed().as_secs_f64();
-                self.add_phases(|p| {
-                    p.calibrate += calibrate;
-                    p.upload += upload;
-                    *if k == 0 { &mut p.start } else { &mut p.stall } += waited;
-                });
-                self.advance(&mut batch, sweep.steps, progress)?;
-                idle = Instant::now();
-                let back = self.read_back(&batch)?;
-                let done = back.outcomes(sweep.steps, sweep.bin_steps);
+                self.add_phases(|p| p.calibrate += calibrate);
+                let done =
+                    self.run_unit(sweep, &models, unit.follow, k == 0, progress, &mut idle)?;
                 for (&i, o) in unit.members.iter().zip(done) {
                     outcomes[i] = Some(o);
                 }
-                let read_back = idle.elapsed().as_secs_f64();
-                self.add_phases(|p| {
-                    p.read_back += read_back;
-                    p.batches += 1;
-                });
                 let part_done = units.get(k + 1).is_none_or(|next| next.part != unit.part);
                 if part_done {
                     let done = outcomes
@@ -275,5 +245,58 @@ impl Backend for Gpu {
         Some(std::mem::take(
             &mut *self.phases.lock().expect("not poisoned"),
         ))
+    }
+}
+
+impl Gpu {
+    /// The device's batches: each part's trials grouped by tile layout and
+    /// rule, each group cut to what the device holds at once.
+    fn units(&self, sweep: &Sweep, parts: &[&[Trial]]) -> Vec<Unit> {
+        let mut units = Vec::new();
+        for (part, trials) in parts.iter().enumerate() {
+            for group in self.groups(sweep, trials) {
+                for chunk in group
+                    .members
+                    .chunks(self.max_lazy_batch(&group, sweep.bins()))
+                {
+                    units.push(Unit {
+                        part,
+                        follow: group.follow,
+                        members: chunk.to_vec(),
+                    });
+                }
+            }
+        }
+        units
+    }
+
+    /// One batch uploaded, run to the end and read back. `idle` says since
+    /// when the device has had nothing to do (the start's wait, or a stall,
+    /// until this batch is uploaded), and is set to when it next has nothing.
+    fn run_unit(
+        &self,
+        sweep: &Sweep,
+        models: &[Model],
+        follow: u32,
+        first: bool,
+        progress: &(dyn Fn(u64) + Sync),
+        idle: &mut Instant,
+    ) -> anyhow::Result<Vec<TrialOutcome>> {
+        let began = Instant::now();
+        let mut batch = self.upload_lazy(models, sweep.steps, sweep.bin_steps, follow)?;
+        let upload = began.elapsed().as_secs_f64();
+        let waited = idle.elapsed().as_secs_f64();
+        self.add_phases(|p| *if first { &mut p.start } else { &mut p.stall } += waited);
+        self.advance(&mut batch, sweep.steps, progress)?;
+        *idle = Instant::now();
+        let back = self.read_back(&batch)?;
+        let done = back.outcomes(sweep.steps, sweep.bin_steps);
+        let read_back = idle.elapsed().as_secs_f64();
+        self.add_phases(|p| {
+            p.upload += upload;
+            p.read_back += read_back;
+            p.batches += 1;
+        });
+        Ok(done)
     }
 }
