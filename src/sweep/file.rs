@@ -216,7 +216,7 @@ fn bin_steps(loc: &Locator, given: Option<&Spanned<i64>>, steps: u32) -> Result<
     let fewest = u64::from(steps).div_ceil(MAX_BINS as u64) as i64;
     Ok(match given {
         Some(b) => whole(
-            &loc,
+            loc,
             b,
             "bin_steps",
             fewest.min(i64::from(steps)),
