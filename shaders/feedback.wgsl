@@ -1,24 +1,57 @@
 // MODEL.md §5: the simulated human trainer, with TRAINERS.md §A's unseen
-// changes and late feedback; mirrors src/model/feedback.rs.
+// changes and late feedback and §E's hindsight, noise, inattention and
+// fatigue; mirrors src/model/feedback.rs.
 
-fn trainer_feedback(p: TrialParams, t: u32, theta: f32, theta_next: f32, target_next: f32) -> f32 {
-    let key = trial_key(p);
-    if (uniform01(draw(key, t, PURPOSE_FEEDBACK_GIVEN, 0u).x) > p.p_feedback) {
+// θ_{t+1−k} from the ring of past angles, where θ = θ_t.
+fn trainer_before(p: TrialParams, st: ptr<function, TrialState>, t: u32, theta: f32) -> f32 {
+    if (p.trainer_horizon == 1u) {
+        return theta;
+    }
+    return (*st).past[(t + 1u + HISTORY - p.trainer_horizon) % HISTORY];
+}
+
+// The feedback given about step t: none unless attentive and speaking, none
+// if |Δ_t| < ε, else what the trainer believes correct, flipped unless the
+// P(correct) draw succeeds.
+fn trainer_feedback(p: TrialParams, t: u32, attentive: bool, before: f32, theta_next: f32, target_next: f32) -> f32 {
+    if (!(attentive && trainer_speaks(p, t))) {
         return 0.0;
     }
     let after = abs(theta_next - target_next);
-    let before = abs(theta - target_next);
-    if (abs(after - before) < p.perception_threshold) {
+    let was = abs(before - target_next);
+    if (abs(after - was) < p.perception_threshold) {
         return 0.0;
     }
-    var correct = -1.0;
-    if (after < before) {
-        correct = 1.0;
-    }
-    if (uniform01(draw(key, t, PURPOSE_FEEDBACK_CORRECT, 0u).x) <= p.p_correct) {
+    let correct = trainer_believed(p, t, after, was);
+    if (uniform01(draw(trial_key(p), t, PURPOSE_FEEDBACK_CORRECT, 0u).x) <= p.p_correct) {
         return correct;
     }
     return -correct;
+}
+
+// u ≤ P(feedback)·2^(−t/T), as ln u ≤ ln P − t·ln 2/T.
+fn trainer_speaks(p: TrialParams, t: u32) -> bool {
+    let u = uniform01(draw(trial_key(p), t, PURPOSE_FEEDBACK_GIVEN, 0u).x);
+    return u <= p.p_feedback && (p.fatigue == 0.0 || ln_poly(u) <= p.ln_p_feedback - f32(t) * p.fatigue);
+}
+
+// +1 iff closer (τ = 0), else +1 with probability σ(Δ/τ): Δ ≥ τ·(ln u − ln(1 − u)).
+fn trainer_believed(p: TrialParams, t: u32, after: f32, before: f32) -> f32 {
+    var closer = after < before;
+    if (p.trainer_noise != 0.0) {
+        let u = uniform01(draw(trial_key(p), t, PURPOSE_FEEDBACK_NOISE, 0u).x);
+        closer = u < 1.0 && before - after >= p.trainer_noise * (ln_poly(u) - ln_poly(1.0 - u));
+    }
+    return select(-1.0, 1.0, closer);
+}
+
+// Whether the trainer is attentive at step t + 1, from step t's.
+fn trainer_attend(p: TrialParams, t: u32, attentive: bool) -> bool {
+    if (p.attention_leave == 0.0) {
+        return true;
+    }
+    let v = uniform01(draw(trial_key(p), t, PURPOSE_ATTENTION, 0u).x);
+    return select(v <= p.attention_back, v > p.attention_leave, attentive);
 }
 
 // d + k steps after step t + 1, k from the top 24 bits of a draw, in integers.

@@ -94,10 +94,11 @@ fn probe_tiles(@builtin(global_invocation_id) id: vec3<u32>) {
     tiles_active(vec2<f32>(real(a + 1u), real(a + 2u)), config.active_count * i);
 }
 
-// §5 and TRAINERS.md §A: in = trial, t, θ, θ', θ*', H, a pattern of 64
-// bits; out = h, H', the lateness at t, and Σ_k (k + 1)·h received at step
-// t + k for k < 128, a ring starting empty and given ±1 where the pattern
-// says (bit k mod 64, its sign by bit k + 1).
+// §5 and TRAINERS.md §A, §E: in = trial, t, θ, θ', θ*', H, a pattern of 64
+// bits; out = h, H', the lateness at t, Σ_k (k + 1)·h received at step
+// t + k for k < 128 (a ring starting empty and given ±1 where the pattern
+// says: bit k mod 64, its sign by bit k + 1), h when inattentive, and the
+// attention after step t from attentive and from inattentive.
 @compute @workgroup_size(64)
 fn probe_feedback(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
@@ -107,8 +108,8 @@ fn probe_feedback(@builtin(global_invocation_id) id: vec3<u32>) {
     let a = 8u * i;
     let p = params[input[a]];
     let t = input[a + 1u];
-    let h = trainer_feedback(p, t, real(a + 2u), real(a + 3u), real(a + 4u));
-    let o = 4u * i;
+    let h = trainer_feedback(p, t, true, real(a + 2u), real(a + 3u), real(a + 4u));
+    let o = 7u * i;
     put(o, h);
     put(o + 1u, trainer_smear(p, real(a + 5u), h));
     output[o + 2u] = trainer_lateness(p, t);
@@ -124,6 +125,9 @@ fn probe_feedback(@builtin(global_invocation_id) id: vec3<u32>) {
         sum += f32(k + 1u) * trainer_receive(p, &st, t + k, given);
     }
     put(o + 3u, sum);
+    put(o + 4u, trainer_feedback(p, t, false, real(a + 2u), real(a + 3u), real(a + 4u)));
+    output[o + 5u] = select(0u, 1u, trainer_attend(p, t, true));
+    output[o + 6u] = select(0u, 1u, trainer_attend(p, t, false));
 }
 
 // §4: in = trial, t, μ, w_σᵀx; out = σ, a.

@@ -11,6 +11,9 @@ struct Transition {
     mdp_reward: f32,
     given: f32,
     feedback: f32,
+    // Whether the trainer was attentive at step t, and is at step t + 1.
+    attended: bool,
+    attentive: bool,
     human: f32,
     shaping: f32,
     smoothed: array<f32, CHANNELS>,
@@ -33,8 +36,11 @@ fn transition(p: TrialParams, t: u32, st: ptr<function, TrialState>, mu: f32, si
     tr.mdp_reward = task_reward(p, tr.error);
     // §5: the human's feedback, on its way (TRAINERS.md §A), and what the
     // rule adds to the reward (§B).
-    tr.given = trainer_feedback(p, t, (*st).theta, tr.theta, target_next);
+    let before = trainer_before(p, st, t, (*st).theta);
+    tr.attended = (*st).attentive != 0u;
+    tr.given = trainer_feedback(p, t, tr.attended, before, tr.theta, target_next);
     tr.feedback = trainer_receive(p, st, t, tr.given);
+    tr.attentive = trainer_attend(p, t, tr.attended);
     tr.applied = agent_applied(p, tr.action);
     let shaping = rule_shaping(p, (*st).human, tr.feedback, read, tr.applied);
     tr.human = shaping.x;
@@ -58,6 +64,7 @@ fn record_step(trial: u32, t: u32, st: ptr<function, TrialState>, tr: Transition
     bins[b + BIN_FEEDBACK_COUNT] += select(0.0, 1.0, tr.given != 0.0);
     bins[b + BIN_FEEDBACK_RECEIVED] += tr.feedback;
     bins[b + BIN_SIGMA] += sigma;
+    bins[b + BIN_ATTENTIVE] += select(0.0, 1.0, tr.attended);
     bins[b + BIN_STEPS] += 1.0;
     if (t >= config.final_from) {
         let y = tr.error - (*st).final_comp;
@@ -66,6 +73,8 @@ fn record_step(trial: u32, t: u32, st: ptr<function, TrialState>, tr: Transition
         (*st).final_sum = sum;
     }
     (*st).theta = tr.theta;
+    (*st).past[(t + 1u) % HISTORY] = tr.theta;
+    (*st).attentive = select(0u, 1u, tr.attentive);
     (*st).human = tr.human;
     (*st).smoothed = tr.smoothed;
     (*st).steps_run = t + 1u;

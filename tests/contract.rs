@@ -1,7 +1,7 @@
 //! The properties every backend must have, written once and run on each of
 //! `cpu-ref`, `cpu` and `gpu` (where an adapter is found): batches of any
 //! size give the same outcomes, a batch that mixes cells, rules and trainer
-//! imperfections gives each trial what it gets alone, a batch advanced in
+//! imperfections (§A and §E) gives each trial what it gets alone, a batch advanced in
 //! stages with some of its trials stopped gives the rest what a whole run
 //! gives, and a trial that diverges is marked and leaves the rest of its
 //! batch untouched.
@@ -16,7 +16,9 @@ use hfsweep::sweep::Sweep;
 mod common;
 
 /// Every rule, late and jittered trainers, trainers blind to small changes,
-/// TAMER's window at its edges, and a control: one cell of each, short.
+/// TAMER's window at its edges, trainers as people are (TRAINERS.md §E:
+/// hindsighted, noisy, inattentive and tiring, and one whose attention
+/// flickers every step), and a control: one cell of each, short.
 const MIXED: &str = "name='contract'\nseed=5\nsteps=150\nbin_steps=50\n\
     [base]\np_feedback=0.5\np_correct=0.9\nsmear=0.5\n\
     [[group]]\nname='late'\nreplicates=2\nfeedback_model=['reward', 'coach', 'tamer']\n\
@@ -24,6 +26,10 @@ const MIXED: &str = "name='contract'\nseed=5\nsteps=150\nbin_steps=50\n\
     [[group]]\nname='window'\nreplicates=2\nfeedback_model='tamer'\nfeedback_delay=7\n\
     tamer_window=[[0, 0], [0, 63]]\n\
     [[group]]\nname='traces'\nreplicates=2\nlambda_v=[0.3, 0.95]\nlambda_w=[0.1]\n\
+    [[group]]\nname='people'\nreplicates=2\nfeedback_model=['reward', 'coach', 'tamer']\n\
+    trainer_horizon=[5]\ntrainer_noise=[0.01]\nattention_on=[20.0]\nattention_off=[10.0]\n\
+    feedback_half_life=[100.0]\nfeedback_delay=[3]\n\
+    [[group]]\nname='flicker'\nreplicates=2\ntrainer_horizon=[63]\nattention_on=[1.0]\nattention_off=[1.0]\n\
     [[group]]\nname='control'\nreplicates=2\np_feedback=0.0\n";
 
 /// Trials that diverge beside trials that do not.

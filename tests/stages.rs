@@ -167,10 +167,14 @@ fn the_tiles_match_the_cpu_exactly() {
 
 #[test]
 fn the_trainer_matches_the_cpu_exactly() {
-    // Every cell of both sweeps: on time and late, with jitter and a threshold.
+    // Every cell of these sweeps: on time and late, with jitter and a
+    // threshold, hindsighted, noisy, inattentive and tiring.
     let mut models = models();
     let s = Sweep::load(Path::new("sweeps/trainers-smoke.toml")).unwrap();
     models.extend(s.trials.iter().step_by(4).map(|t| s.model(t)));
+    // ... and every behaviour of TRAINERS.md §E.
+    let s = Sweep::load(Path::new("sweeps/people-smoke.toml")).unwrap();
+    models.extend(s.trials.iter().map(|t| s.model(t)));
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let mut input = Vec::new();
     for i in 0..CASES {
@@ -190,16 +194,24 @@ fn the_trainer_matches_the_cpu_exactly() {
         input.push(rng.random_range(-3f32..3.0).to_bits());
         input.extend([rng.random::<u32>(), rng.random::<u32>()]);
     }
-    let Some(out) = probe("probe_feedback", &models, &input, CASES, 4) else {
+    let Some(out) = probe("probe_feedback", &models, &input, CASES, 7) else {
         return;
     };
     let (mut given, mut unseen, mut late) = (0, 0, 0);
-    for (i, (c, o)) in input.chunks(8).zip(out.output.chunks(4)).enumerate() {
+    let (mut wandered, mut returned, mut noisy, mut tiring) = (0, 0, 0, 0);
+    for (i, (c, o)) in input.chunks(8).zip(out.output.chunks(7)).enumerate() {
         let tr = &models[c[0] as usize].trainer;
         let key = models[c[0] as usize].key;
         let t = c[1];
-        let h = tr.feedback(key, t, f(c[2]), f(c[3]), f(c[4]));
+        let h = tr.feedback(key, t, true, f(c[2]), f(c[3]), f(c[4]));
         assert_eq!(f(o[0]), h, "h, case {i}");
+        assert_eq!(f(o[4]), 0.0, "h when inattentive, case {i}");
+        let attend = [tr.attend(key, t, true), tr.attend(key, t, false)];
+        assert_eq!([o[5] == 1, o[6] == 1], attend, "attention, case {i}");
+        wandered += usize::from(!attend[0]);
+        returned += usize::from(attend[1] && tr.leave > 0.0);
+        noisy += usize::from(tr.noise > 0.0 && h != 0.0);
+        tiring += usize::from(tr.fade > 0.0 && h != 0.0);
         close("H", i, f(o[1]), tr.smear(f(c[5]), h), 1e-6);
         assert_eq!(o[2], tr.lateness(key, t), "lateness, case {i}");
         let mut pending = [0.0; hfsweep::model::feedback::PENDING];
@@ -227,6 +239,10 @@ fn the_trainer_matches_the_cpu_exactly() {
     assert!(
         given > 0 && unseen > 0 && late > 0,
         "{given} given, {unseen} unseen, {late} late: the test tests too little"
+    );
+    assert!(
+        wandered > 0 && returned > 0 && noisy > 0 && tiring > 0,
+        "{wandered} wandered, {returned} returned, {noisy} noisy, {tiring} tiring: the test tests too little"
     );
 }
 

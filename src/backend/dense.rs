@@ -6,7 +6,7 @@
 use super::trial::Stepper;
 use super::StepReport;
 use crate::model::emg::CHANNELS;
-use crate::model::feedback::PENDING;
+use crate::model::feedback::Memory;
 use crate::model::learn;
 use crate::model::rules::{self, with_rule, Rule};
 use crate::model::{Model, Start};
@@ -31,8 +31,8 @@ pub struct State {
     pub smoothed: [f32; CHANNELS],
     /// H_t, the smeared human reward.
     pub human: f32,
-    /// The feedback on its way (TRAINERS.md §A).
-    pub pending: [f32; PENDING],
+    /// What the trainer carries from step to step (TRAINERS.md §A, §E).
+    pub trainer: Memory,
     /// The rule's own state: its head, then a slot per feature (`rules`).
     pub own: Vec<f32>,
 }
@@ -65,7 +65,7 @@ impl State {
             theta,
             smoothed,
             human: 0.0,
-            pending: [0.0; PENDING],
+            trainer: Memory::new(theta),
             own: model.agent.rule.start(n, s),
         }
     }
@@ -97,7 +97,7 @@ impl State {
             t,
             self.theta,
             self.human,
-            &self.pending,
+            &self.trainer,
             &self.smoothed,
             mu,
             sigma,
@@ -142,7 +142,8 @@ impl State {
         self.theta = tr.theta;
         self.smoothed = tr.smoothed;
         self.human = tr.human;
-        self.pending = tr.pending;
+        self.trainer
+            .moved_on(t, tr.theta, &tr.pending, tr.attentive);
         Some(StepReport::of(&tr, sigma))
     }
 }

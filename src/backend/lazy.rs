@@ -26,7 +26,7 @@ use super::trial::Stepper;
 use super::twin::twin_struct;
 use super::StepReport;
 use crate::model::agent::Agent;
-use crate::model::feedback::PENDING;
+use crate::model::feedback::Memory;
 use crate::model::learn::{self, Update};
 use crate::model::params::Params;
 use crate::model::rules::{self, traces, with_rule, AnyRule, Rule};
@@ -118,8 +118,8 @@ pub struct Lazy {
     pub theta: f32,
     pub smoothed: [f32; CHANNELS],
     pub human: f32,
-    /// The feedback on its way (TRAINERS.md §A).
-    pub pending: [f32; PENDING],
+    /// What the trainer carries from step to step (TRAINERS.md §A, §E).
+    pub trainer: Memory,
     /// The rule's own state: its head, then a slot per feature (`rules`);
     /// a slot's traces are as of its feature's τ, its weights current.
     pub own: Vec<f32>,
@@ -281,7 +281,7 @@ impl Lazy {
             theta,
             smoothed,
             human: 0.0,
-            pending: [0.0; PENDING],
+            trainer: Memory::new(theta),
             own: agent.rule.start(features, s),
         }
     }
@@ -293,7 +293,7 @@ impl Lazy {
         let active = 3 * 4 * layout.active as u64;
         // s and sums per slot, the zero entry, and the three powers' tables.
         let ring = u64::from(slots) * (8 + 12) + 12 + 3 * 4 * (u64::from(slots) + 1);
-        records + own + active + ring + 4 * PENDING as u64
+        records + own + active + ring + std::mem::size_of::<Memory>() as u64
     }
 
     /// Each feature's current (w_μ, w_σ, v), in feature order.
@@ -393,7 +393,7 @@ impl Lazy {
             t,
             self.theta,
             self.human,
-            &self.pending,
+            &self.trainer,
             &self.smoothed,
             mu,
             sigma,
@@ -426,7 +426,8 @@ impl Lazy {
         self.theta = tr.theta;
         self.smoothed = tr.smoothed;
         self.human = tr.human;
-        self.pending = tr.pending;
+        self.trainer
+            .moved_on(t, tr.theta, &tr.pending, tr.attentive);
         Some(StepReport::of(&tr, sigma))
     }
 

@@ -99,12 +99,14 @@ outcomes! {
     feedback_received: Sum;
     /// Mean policy standard deviation σ.
     sigma: Mean;
+    /// The fraction of the bin's steps at which the trainer was attentive (TRAINERS.md §E; 1 when `attention_on` = 0).
+    attentive: Mean;
 }
 
 impl StepReport {
     /// What step t reports: e_{t+1}, r_{t+1}, what the feedback added to the
     /// reward (H_{t+1}, Ĥ(s_t, a_t) or 0), whether feedback was
-    /// given, h_{t+1} and σ_t. Mirrored by `record_step` in
+    /// given, h_{t+1}, σ_t and whether the trainer was attentive. Mirrored by `record_step` in
     /// shaders/transition.wgsl.
     pub fn of(tr: &Transition, sigma: f32) -> StepReport {
         StepReport {
@@ -114,6 +116,7 @@ impl StepReport {
             feedback_count: if tr.given != 0.0 { 1.0 } else { 0.0 },
             feedback_received: tr.feedback,
             sigma,
+            attentive: if tr.attended { 1.0 } else { 0.0 },
         }
     }
 }

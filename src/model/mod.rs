@@ -12,7 +12,7 @@ pub mod tiles;
 
 use agent::{applied, Agent};
 use emg::{Calibration, Emg, CHANNELS};
-use feedback::{Trainer, PENDING};
+use feedback::{Memory, Trainer, PENDING};
 use params::Params;
 use rng::Purpose;
 use rules::Rule;
@@ -78,13 +78,16 @@ pub struct Transition {
     pub shaping: f32,
     /// The feedback on its way after step t.
     pub pending: [f32; PENDING],
+    /// Whether the trainer was attentive at step t, and is at step t + 1.
+    pub attended: bool,
+    pub attentive: bool,
     pub smoothed: [f32; CHANNELS],
     /// s_{t+1} = (y, normalised θ_{t+1}).
     pub s: [f32; 2],
 }
 
 impl Model {
-    /// Step `t` from θ_t, H_t, the feedback on its way and the EMG's
+    /// Step `t` from θ_t, H_t, the trainer's memory and the EMG's
     /// averages, given the policy (μ, σ) at s_t and what `rule` reads of
     /// s_t (`Rule::READS`); their values after the step are in the
     /// transition, for the caller to keep if it is finite.
@@ -96,7 +99,7 @@ impl Model {
         t: u32,
         theta: f32,
         human: f32,
-        pending: &[f32; PENDING],
+        memory: &Memory,
         smoothed: &[f32; CHANNELS],
         mu: f32,
         sigma: f32,
@@ -119,9 +122,12 @@ impl Model {
         let mdp_reward = task.reward(error);
         // §5: the human's feedback, on its way (TRAINERS.md §A), and what
         // the rule adds to the reward (§B).
-        let given = trainer.feedback(*key, t, theta, theta_next, target_next);
-        let mut pending = *pending;
+        let before = memory.before(trainer.horizon, t, theta);
+        let attended = memory.attentive;
+        let given = trainer.feedback(*key, t, attended, before, theta_next, target_next);
+        let mut pending = memory.pending;
         let feedback = trainer.receive(&mut pending, *key, t, given);
+        let attentive = trainer.attend(*key, t, attended);
         let applied = applied(action, task.action_clip);
         let [human, shaping] = rule.shaping(trainer, human, feedback, read, applied);
         // §2, §3: s_{t+1} from the EMG samples of step t + 1 and the new angle.
@@ -144,6 +150,8 @@ impl Model {
             human,
             shaping,
             pending,
+            attended,
+            attentive,
             s: [calibration.observe(&smoothed), task.normalize(theta_next)],
             smoothed,
         }

@@ -499,6 +499,16 @@ params! {
     feedback_delay: Int = 0, Range::closed(0.0, 63.0), section 5;
     /// j: each feedback arrives d + k steps late, k drawn uniformly from {0, …, j}.
     delay_jitter: Int = 0, Range::closed(0.0, 63.0), section 5;
+    /// k: the trainer judges whether the arm is closer to where the target now is than it was k steps ago (TRAINERS.md §E); 1 is the last step alone.
+    trainer_horizon: Int = 1, Range::closed(1.0, 63.0), section 5;
+    /// τ, rad: a Boltzmann-rational trainer believes +1 correct with probability σ(Δ/τ); 0 is the sign of Δ.
+    trainer_noise: Real = 0.0, Range::at_least(0.0), section 5;
+    /// Mean spell, in steps, for which the trainer stays attentive; 0: always attentive.
+    attention_on: Real = 0.0, Range::at_least(0.0), section 5;
+    /// Mean spell, in steps, for which an inattentive trainer stays silent; at least 1 when attention_on is set.
+    attention_off: Real = 0.0, Range::at_least(0.0), section 5;
+    /// T, steps: a tiring trainer gives feedback about step t with probability P(feedback)·2^(−t/T); 0: never tires.
+    feedback_half_life: Real = 0.0, Range::at_least(0.0), section 5;
     /// How the agent uses the feedback it receives: as reward (the paper), as the actor's advantage (COACH), or through a learned model of the human's reward (TAMER).
     feedback_model: Choice = "reward", OneOf(crate::model::rules::NAMES), section 5;
     /// λ_c: decay of COACH's actor traces z_μ and z_σ.
@@ -514,6 +524,10 @@ params! {
 /// The latest a feedback may arrive, d + j steps (TRAINERS.md §A): a trial
 /// keeps the feedback on its way in a ring of one more slot than that.
 pub const MAX_LATENESS: u32 = 63;
+
+/// The longest hindsight k (TRAINERS.md §E): a trial keeps θ of the last
+/// steps in a ring of one more slot than that.
+pub const MAX_HORIZON: u32 = 63;
 
 /// The largest tile coder a trial may have (features); beyond it a dense
 /// trial would need more than a gigabyte.
@@ -549,6 +563,24 @@ impl Params {
                     self.feedback_delay,
                     self.delay_jitter,
                     self.feedback_delay + self.delay_jitter
+                ),
+            ));
+        }
+        if self.attention_on > 0.0 && self.attention_on < 1.0 {
+            return Err((
+                "attention_on",
+                format!(
+                    "{} is a mean spell of under one step; allowed: 0 (always attentive) or at least 1",
+                    self.attention_on
+                ),
+            ));
+        }
+        if self.attention_on > 0.0 && self.attention_off < 1.0 {
+            return Err((
+                "attention_off",
+                format!(
+                    "{} with attention_on = {}: an inattentive spell lasts at least 1 step; set attention_off ≥ 1",
+                    self.attention_off, self.attention_on
                 ),
             ));
         }

@@ -32,11 +32,15 @@ pub enum Purpose {
     TrialSeed = 6,
     /// How late a feedback arrives within the jitter (TRAINERS.md §A).
     FeedbackDelay = 7,
+    /// Which feedback a noisy trainer believes correct (TRAINERS.md §E).
+    FeedbackNoise = 8,
+    /// Whether the trainer's attention changes after a step (TRAINERS.md §E).
+    Attention = 9,
 }
 
 impl Purpose {
     /// Every purpose with its WGSL name.
-    const ALL: [(&'static str, Purpose); 7] = [
+    const ALL: [(&'static str, Purpose); 9] = [
         ("POLICY", Purpose::Policy),
         ("EMG", Purpose::Emg),
         ("FEEDBACK_GIVEN", Purpose::FeedbackGiven),
@@ -44,6 +48,8 @@ impl Purpose {
         ("CALIBRATION", Purpose::Calibration),
         ("TRIAL_SEED", Purpose::TrialSeed),
         ("FEEDBACK_DELAY", Purpose::FeedbackDelay),
+        ("FEEDBACK_NOISE", Purpose::FeedbackNoise),
+        ("ATTENTION", Purpose::Attention),
     ];
 }
 

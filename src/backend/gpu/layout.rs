@@ -3,7 +3,7 @@
 use crate::backend::dense::State;
 use crate::backend::twin::twin_struct;
 use crate::model::emg::CHANNELS;
-use crate::model::feedback::PENDING;
+use crate::model::feedback::{Memory, HISTORY, PENDING};
 use crate::model::Model;
 
 /// Resolutions a layout may have on the GPU (`Config.resolution`).
@@ -65,6 +65,13 @@ twin_struct! {
         pub perception_threshold: f32,
         pub feedback_delay: u32,
         pub delay_jitter: u32,
+        /// TRAINERS.md §E, as model/feedback.rs's `Trainer` holds it.
+        pub trainer_horizon: u32,
+        pub trainer_noise: f32,
+        pub attention_leave: f32,
+        pub attention_back: f32,
+        pub ln_p_feedback: f32,
+        pub fatigue: f32,
         /// The trial's rule (`rules::AnyRule::number`) and its constants (`Rule::pack`).
         pub rule: u32,
         pub rule_params: [f32; 4],
@@ -108,6 +115,12 @@ impl TrialParams {
             perception_threshold: trainer.threshold,
             feedback_delay: trainer.delay,
             delay_jitter: trainer.jitter,
+            trainer_horizon: trainer.horizon,
+            trainer_noise: trainer.noise,
+            attention_leave: trainer.leave,
+            attention_back: trainer.back,
+            ln_p_feedback: trainer.ln_p,
+            fatigue: trainer.fade,
             rule: agent.rule.number(),
             rule_params: agent.rule.pack(),
         }
@@ -124,9 +137,11 @@ twin_struct! {
         pub weights_bad: u32,
         pub final_sum: f32,
         pub final_comp: f32,
-        pub pad: u32,
-        /// The feedback on its way (model/feedback.rs).
+        /// Whether the trainer is attentive (1) or not (0) at the current step.
+        pub attentive: u32,
+        /// The feedback on its way, and θ of the last steps (model/feedback.rs's `Memory`).
         pub pending: [f32; PENDING],
+        pub past: [f32; HISTORY],
     }
 }
 
@@ -135,21 +150,22 @@ impl TrialState {
     pub fn new(
         theta: f32,
         human: f32,
-        pending: [f32; PENDING],
+        trainer: &Memory,
         smoothed: [f32; CHANNELS],
         t: u32,
     ) -> TrialState {
         TrialState {
             theta,
             human,
-            pending,
+            attentive: u32::from(trainer.attentive),
+            pending: trainer.pending,
+            past: trainer.past,
             smoothed,
             steps_run: t,
             stopped: 0,
             weights_bad: 0,
             final_sum: 0.0,
             final_comp: 0.0,
-            pad: 0,
         }
     }
 }

@@ -4,7 +4,7 @@ use super::layout::TrialState;
 use super::{one_layout, own_states, Batch, Config, Gpu, Group, Kernel, Parts, TrialParams};
 use crate::backend::lazy::{current_weights, powers, ring_len, ring_sums, Lazy, Record, Slot};
 use crate::backend::record::BIN_FIELDS;
-use crate::model::feedback::PENDING;
+use crate::model::feedback::Memory;
 use crate::model::tiles::Layout;
 use crate::model::Model;
 use crate::model::Start;
@@ -46,7 +46,7 @@ impl Gpu {
         let starts: Vec<Start> = models.iter().map(Start::new).collect();
         let scalars: Vec<TrialState> = starts
             .iter()
-            .map(|s| TrialState::new(s.theta, 0.0, [0.0; PENDING], s.smoothed, 0))
+            .map(|s| TrialState::new(s.theta, 0.0, &Memory::new(s.theta), s.smoothed, 0))
             .collect();
         let active: Vec<u32> = starts
             .iter()
@@ -90,7 +90,7 @@ impl Gpu {
         let slots = ring_len(follow) as usize;
         let scalars: Vec<TrialState> = states
             .iter()
-            .map(|s| TrialState::new(s.theta, s.human, s.pending, s.smoothed, t))
+            .map(|s| TrialState::new(s.theta, s.human, &s.trainer, s.smoothed, t))
             .collect();
         let active: Vec<u32> = states
             .iter()

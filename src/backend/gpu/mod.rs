@@ -55,11 +55,12 @@ const LATER_STAGES: &str = include_str!("../../../shaders/transition.wgsl");
 /// table), the stages with each rule's file, then the file of its entry points.
 pub fn module(entries: &str) -> String {
     format!(
-        "{}{}{}const PENDING: u32 = {}u;\nconst CHANNELS: u32 = {}u;\n{}{}{STAGES}{}{LATER_STAGES}{entries}",
+        "{}{}{}const PENDING: u32 = {}u;\nconst HISTORY: u32 = {}u;\nconst CHANNELS: u32 = {}u;\n{}{}{STAGES}{}{LATER_STAGES}{entries}",
         super::record::wgsl_constants(),
         layout::wgsl_constants(),
         crate::model::rng::wgsl_constants(),
         crate::model::feedback::PENDING,
+        crate::model::feedback::HISTORY,
         crate::model::emg::CHANNELS,
         shared_structs(),
         crate::model::rules::wgsl(),
@@ -164,7 +165,7 @@ impl Initial {
             t,
             scalars: states
                 .iter()
-                .map(|s| TrialState::new(s.theta, s.human, s.pending, s.smoothed, t))
+                .map(|s| TrialState::new(s.theta, s.human, &s.trainer, s.smoothed, t))
                 .collect(),
             active: states
                 .iter()
