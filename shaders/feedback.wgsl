@@ -2,12 +2,19 @@
 // changes and late feedback and §E's hindsight, noise, inattention and
 // fatigue; mirrors src/model/feedback.rs.
 
-// θ_{t+1−k} from the ring of past angles, where θ = θ_t.
-fn trainer_before(p: TrialParams, st: ptr<function, TrialState>, t: u32, theta: f32) -> f32 {
+// θ_{t+1−k} from the trial's ring of past angles, where θ = θ_t.
+fn trainer_before(p: TrialParams, trial: u32, t: u32, theta: f32) -> f32 {
     if (p.trainer_horizon == 1u) {
         return theta;
     }
-    return (*st).past[(t + 1u + HISTORY - p.trainer_horizon) % HISTORY];
+    return past[trial * config.past_stride + (t + 1u + HISTORY - p.trainer_horizon) % HISTORY];
+}
+
+// θ_{t+1} kept once step t is finite, by a trainer in hindsight only.
+fn trainer_remember(p: TrialParams, trial: u32, t: u32, theta_next: f32) {
+    if (p.trainer_horizon > 1u) {
+        past[trial * config.past_stride + (t + 1u) % HISTORY] = theta_next;
+    }
 }
 
 // The feedback given about step t: none unless attentive and speaking, none

@@ -23,9 +23,11 @@
 @group(0) @binding(7) var<storage, read> powers: array<vec4<f32>>;
 // Per trial, its rule's own state (rules.wgsl).
 @group(0) @binding(8) var<storage, read_write> rule_state: array<f32>;
+// Per trial, θ of the last HISTORY steps, for a trainer in hindsight (feedback.wgsl).
+@group(0) @binding(9) var<storage, read_write> past: array<f32>;
 // The batch's dispatch record, bound whole: [0] trials found behind where
 // the last dispatch should have left them (cut short), [1] workgroups done.
-@group(0) @binding(9) var<storage, read_write> progress: array<atomic<u32>, 2>;
+@group(0) @binding(10) var<storage, read_write> progress: array<atomic<u32>, 2>;
 
 var<workgroup> wg_stop: u32;
 var<workgroup> wg_update: Update;
@@ -117,7 +119,7 @@ fn lazy_scalar_stage(trial: u32, t: u32) -> u32 {
         return 1u;
     }
     // §4.2, §1, §5, §2, §3: act, move, feedback, and s_{t+1}.
-    let tr = transition(p, t, &st, mu, sigma, read);
+    let tr = transition(p, trial, t, &st, mu, sigma, read);
     tiles_active(tr.s, next);
     // §4.3: the TD error, V(s_{t+1}) with the weights before this step's update.
     var v_next = 0.0;
@@ -134,7 +136,7 @@ fn lazy_scalar_stage(trial: u32, t: u32) -> u32 {
     rule_act(p, trial, t, tr.applied);
     wg_s_next = tr.s;
     wg_feedback = tr.feedback;
-    record_step(trial, t, &st, tr, sigma);
+    record_step(p, trial, t, &st, tr, sigma);
     state[trial] = st;
     return 0u;
 }

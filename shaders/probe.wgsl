@@ -10,8 +10,9 @@
 @group(0) @binding(4) var<storage, read_write> output: array<u32>;
 // The rules' own states (rules.wgsl), for probe_after.
 @group(0) @binding(5) var<storage, read_write> rule_state: array<f32>;
-// Named by the shared stages (transition.wgsl); no probe uses it.
+// Named by the shared stages (transition.wgsl, feedback.wgsl); no probe uses them.
 @group(0) @binding(6) var<storage, read_write> bins: array<f32>;
+@group(0) @binding(7) var<storage, read_write> past: array<f32>;
 
 fn real(i: u32) -> f32 {
     return bitcast<f32>(input[i]);

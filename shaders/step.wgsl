@@ -16,9 +16,11 @@
 @group(0) @binding(5) var<storage, read_write> bins: array<f32>;
 // Per trial, its rule's own state (rules.wgsl).
 @group(0) @binding(6) var<storage, read_write> rule_state: array<f32>;
+// Per trial, θ of the last HISTORY steps, for a trainer in hindsight (feedback.wgsl).
+@group(0) @binding(7) var<storage, read_write> past: array<f32>;
 // The batch's dispatch record, bound whole: [0] trials found behind where
 // the last dispatch should have left them (cut short), [1] workgroups done.
-@group(0) @binding(7) var<storage, read_write> progress: array<atomic<u32>, 2>;
+@group(0) @binding(8) var<storage, read_write> progress: array<atomic<u32>, 2>;
 
 var<workgroup> wg_stop: u32;
 var<workgroup> wg_update: Update;
@@ -64,7 +66,7 @@ fn scalar_stage(trial: u32, t: u32) -> u32 {
             read += rule_read(p, trial, active_set[cur + k]);
         }
     }
-    let tr = transition(p, t, &st, mu, sigma, read);
+    let tr = transition(p, trial, t, &st, mu, sigma, read);
     tiles_active(tr.s, next);
 
     // §4.3: the TD error.
@@ -79,7 +81,7 @@ fn scalar_stage(trial: u32, t: u32) -> u32 {
     rule_act(p, trial, t, tr.applied);
     wg_feedback = tr.feedback;
     wg_s_next = tr.s;
-    record_step(trial, t, &st, tr, sigma);
+    record_step(p, trial, t, &st, tr, sigma);
     state[trial] = st;
     return 0u;
 }

@@ -26,7 +26,7 @@ var<workgroup> wg_s_next: vec2<f32>;
 
 // The feedback on its way moves in `st`; the caller keeps it only if the
 // step is finite. `read` is what the rule reads of s_t (`rule_read`).
-fn transition(p: TrialParams, t: u32, st: ptr<function, TrialState>, mu: f32, sigma: f32, read: f32) -> Transition {
+fn transition(p: TrialParams, trial: u32, t: u32, st: ptr<function, TrialState>, mu: f32, sigma: f32, read: f32) -> Transition {
     var tr: Transition;
     // §4.2: act; §1: the arm moves and the MDP rewards.
     tr.action = agent_action(p, mu, sigma, t);
@@ -36,7 +36,7 @@ fn transition(p: TrialParams, t: u32, st: ptr<function, TrialState>, mu: f32, si
     tr.mdp_reward = task_reward(p, tr.error);
     // §5: the human's feedback, on its way (TRAINERS.md §A), and what the
     // rule adds to the reward (§B).
-    let before = trainer_before(p, st, t, (*st).theta);
+    let before = trainer_before(p, trial, t, (*st).theta);
     tr.attended = (*st).attentive != 0u;
     tr.given = trainer_feedback(p, t, tr.attended, before, tr.theta, target_next);
     tr.feedback = trainer_receive(p, st, t, tr.given);
@@ -56,7 +56,7 @@ fn transition(p: TrialParams, t: u32, st: ptr<function, TrialState>, mu: f32, si
 // §6: the step's bin sums (one per column of backend/record.rs's outcomes
 // table, placed by the BIN_ constants generated from it), the final error's
 // compensated sum, and the trial's scalars moved to step t + 1.
-fn record_step(trial: u32, t: u32, st: ptr<function, TrialState>, tr: Transition, sigma: f32) {
+fn record_step(p: TrialParams, trial: u32, t: u32, st: ptr<function, TrialState>, tr: Transition, sigma: f32) {
     let b = (trial * config.bins + t / config.bin_steps) * BIN_FIELDS;
     bins[b + BIN_TRACKING_ERROR] += tr.error;
     bins[b + BIN_MDP_REWARD] += tr.mdp_reward;
@@ -73,7 +73,7 @@ fn record_step(trial: u32, t: u32, st: ptr<function, TrialState>, tr: Transition
         (*st).final_sum = sum;
     }
     (*st).theta = tr.theta;
-    (*st).past[(t + 1u) % HISTORY] = tr.theta;
+    trainer_remember(p, trial, t, tr.theta);
     (*st).attentive = select(0u, 1u, tr.attentive);
     (*st).human = tr.human;
     (*st).smoothed = tr.smoothed;

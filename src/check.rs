@@ -153,7 +153,7 @@ pub fn one_step(
         step_all(&models, &mut states, &mut alive, at, t)?;
         let mut batch = gpu.upload(
             &models,
-            Initial::from_states(&states, t),
+            Initial::from_states(&models, &states, t),
             sweep.steps,
             sweep.bin_steps,
         )?;

@@ -3,7 +3,7 @@
 use crate::backend::dense::State;
 use crate::backend::twin::twin_struct;
 use crate::model::emg::CHANNELS;
-use crate::model::feedback::{Memory, HISTORY, PENDING};
+use crate::model::feedback::{Memory, PENDING};
 use crate::model::Model;
 
 /// Resolutions a layout may have on the GPU (`Config.resolution`).
@@ -26,6 +26,9 @@ twin_struct! {
         pub slots: u32,
         /// Floats of each trial's share of `rule_state`: its rule's own state.
         pub rule_stride: u32,
+        /// Floats of each trial's share of `past`: `HISTORY` where a trial
+        /// of the batch judges in hindsight, else 1 (unused).
+        pub past_stride: u32,
         pub resolution: [u32; MAX_RESOLUTIONS],
         pub base: [u32; MAX_RESOLUTIONS],
     }
@@ -139,9 +142,9 @@ twin_struct! {
         pub final_comp: f32,
         /// Whether the trainer is attentive (1) or not (0) at the current step.
         pub attentive: u32,
-        /// The feedback on its way, and θ of the last steps (model/feedback.rs's `Memory`).
+        /// The feedback on its way (model/feedback.rs's `Memory`; its past
+        /// angles are in the `past` buffer, touched only in hindsight).
         pub pending: [f32; PENDING],
-        pub past: [f32; HISTORY],
     }
 }
 
@@ -159,7 +162,6 @@ impl TrialState {
             human,
             attentive: u32::from(trainer.attentive),
             pending: trainer.pending,
-            past: trainer.past,
             smoothed,
             steps_run: t,
             stopped: 0,

@@ -1,10 +1,12 @@
 //! The lazy kernel's batches (shaders/lazy.wgsl): records, ring and powers.
 
 use super::layout::TrialState;
-use super::{one_layout, own_states, Batch, Config, Gpu, Group, Kernel, Parts, TrialParams};
+use super::{
+    one_layout, own_states, past_states, Batch, Config, Gpu, Group, Kernel, Parts, TrialParams,
+};
 use crate::backend::lazy::{current_weights, powers, ring_len, ring_sums, Lazy, Record, Slot};
 use crate::backend::record::BIN_FIELDS;
-use crate::model::feedback::Memory;
+use crate::model::feedback::{Memory, HISTORY};
 use crate::model::tiles::Layout;
 use crate::model::Model;
 use crate::model::Start;
@@ -12,14 +14,20 @@ use anyhow::bail;
 
 impl Gpu {
     /// Bytes one trial of `layout` occupies across a lazy batch's buffers,
-    /// its rule's own state taking `own` floats.
-    pub fn lazy_bytes_per_trial(layout: &Layout, bins: u32, follow: u32, own: usize) -> u64 {
+    /// its rule's own state taking `own` floats and its past angles `past`.
+    pub fn lazy_bytes_per_trial(
+        layout: &Layout,
+        bins: u32,
+        follow: u32,
+        own: usize,
+        past: usize,
+    ) -> u64 {
         let records = std::mem::size_of::<Record>() as u64 * layout.features as u64;
         let active = 2 * 4 * layout.active as u64;
         let ring = std::mem::size_of::<Slot>() as u64 * u64::from(ring_len(follow))
             + 16 * (u64::from(follow) + 1);
         let fixed = (std::mem::size_of::<TrialParams>() + std::mem::size_of::<TrialState>()) as u64
-            + 4 * own.max(1) as u64;
+            + 4 * (own.max(1) + past) as u64;
         records + active + ring + fixed + BIN_FIELDS as u64 * 4 * u64::from(bins)
     }
 
@@ -63,12 +71,20 @@ impl Gpu {
             .map(|(m, s)| m.agent.rule.start(layout.features, s.s))
             .collect();
         let own = own_states(own.iter().map(Vec::as_slice));
+        let pasts: Vec<[f32; HISTORY]> = starts.iter().map(|s| [s.theta; HISTORY]).collect();
+        let past = past_states(models, pasts.iter());
         let records = self.zeroed(
             "records",
             std::mem::size_of::<Record>() as u64 * layout.features as u64 * models.len() as u64,
         );
         let config = Config::for_batch(layout, models.len(), steps, bin_steps);
-        let parts = Parts::new(&scalars, &active, (&own.0, own.1), records);
+        let parts = Parts::new(
+            &scalars,
+            &active,
+            (&own.0, own.1),
+            (&past.0, past.1),
+            records,
+        );
         Ok(self.lazy_batch(models, config, follow, parts, &ring))
     }
 
@@ -98,6 +114,7 @@ impl Gpu {
             .collect();
         let ring: Vec<Slot> = states.iter().flat_map(Lazy::ring).collect();
         let own = own_states(states.iter().map(|s| &s.own[..]));
+        let past = past_states(models, states.iter().map(|s| &s.trainer.past));
         debug_assert_eq!(ring.len(), slots * states.len());
         let records: Vec<Record> = states
             .iter()
@@ -107,7 +124,13 @@ impl Gpu {
         let mut config = Config::for_batch(layout, models.len(), steps, bin_steps);
         config.t_begin = t;
         config.t_end = t;
-        let parts = Parts::new(&scalars, &active, (&own.0, own.1), records);
+        let parts = Parts::new(
+            &scalars,
+            &active,
+            (&own.0, own.1),
+            (&past.0, past.1),
+            records,
+        );
         Ok(self.lazy_batch(models, config, follow, parts, &ring))
     }
 

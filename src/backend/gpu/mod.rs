@@ -15,6 +15,7 @@ use super::dense::State;
 use super::record::final_from;
 use super::record::BIN_FIELDS;
 use super::{Bin, Phases, TrialOutcome, COLUMNS};
+use crate::model::feedback::HISTORY;
 use crate::model::rules::AnyRule;
 use crate::model::tiles::Layout;
 use crate::model::Model;
@@ -155,12 +156,15 @@ pub struct Initial {
     /// The rules' own states, trial by trial, `stride` floats each.
     pub own: Vec<f32>,
     pub stride: usize,
+    /// The trainers' past angles, trial by trial (`past_states`).
+    pub past: (Vec<f32>, usize),
 }
 
 impl Initial {
     /// CPU reference states, all after `t` steps.
-    pub fn from_states(states: &[State], t: u32) -> Initial {
+    pub fn from_states(models: &[Model], states: &[State], t: u32) -> Initial {
         let (own, stride) = own_states(states.iter().map(|s| &s.own[..]));
+        let past = past_states(models, states.iter().map(|s| &s.trainer.past));
         Initial {
             t,
             scalars: states
@@ -177,8 +181,22 @@ impl Initial {
                 .collect(),
             own,
             stride,
+            past,
         }
     }
+}
+
+/// Trials' past angles, `HISTORY` floats each where a trial of the batch
+/// judges in hindsight (TRAINERS.md §E), else one unused float each; and
+/// that stride. Trials that do not judge in hindsight never touch theirs.
+pub(super) fn past_states<'a>(
+    models: &[Model],
+    past: impl Iterator<Item = &'a [f32; HISTORY]>,
+) -> (Vec<f32>, usize) {
+    if models.iter().all(|m| m.trainer.horizon == 1) {
+        return (vec![0.0; models.len()], 1);
+    }
+    (past.flat_map(|p| p.iter().copied()).collect(), HISTORY)
 }
 
 /// Trials' own states (their rules'), each padded to the longest (at least
@@ -203,6 +221,8 @@ struct Parts<'a> {
     active: &'a [u32],
     own: &'a [f32],
     stride: usize,
+    past: &'a [f32],
+    past_stride: usize,
     vecs: wgpu::Buffer,
     lazy: Option<(wgpu::Buffer, wgpu::Buffer)>,
 }
@@ -212,6 +232,7 @@ impl<'a> Parts<'a> {
         scalars: &'a [TrialState],
         active: &'a [u32],
         (own, stride): (&'a [f32], usize),
+        (past, past_stride): (&'a [f32], usize),
         vecs: wgpu::Buffer,
     ) -> Parts<'a> {
         Parts {
@@ -219,6 +240,8 @@ impl<'a> Parts<'a> {
             active,
             own,
             stride,
+            past,
+            past_stride,
             vecs,
             lazy: None,
         }
@@ -443,11 +466,12 @@ impl Gpu {
             vectors,
             own,
             stride,
+            past,
         } = initial;
         config.t_begin = t;
         config.t_end = t;
         let vecs = self.storage("vecs", bytemuck::cast_slice(&vectors));
-        let parts = Parts::new(&scalars, &active, (&own, stride), vecs);
+        let parts = Parts::new(&scalars, &active, (&own, stride), (&past.0, past.1), vecs);
         Ok(self.assemble(Kernel::Dense, models, config, parts))
     }
 
@@ -503,10 +527,13 @@ impl Gpu {
             active,
             own,
             stride,
+            past,
+            past_stride,
             vecs,
             lazy,
         } = parts;
         config.rule_stride = stride as u32;
+        config.past_stride = past_stride as u32;
         let params: Vec<TrialParams> = models.iter().map(TrialParams::new).collect();
         let bins = self.zeroed(
             "bins",
@@ -517,12 +544,13 @@ impl Gpu {
         let active = self.storage("active", bytemuck::cast_slice(active));
         let config_buffer = self.storage("config", bytemuck::bytes_of(&config));
         let own = self.storage("rule_state", bytemuck::cast_slice(own));
+        let past = self.storage("past", bytemuck::cast_slice(past));
         let progress = self.zeroed("progress", 8);
         let mut entries = vec![&config_buffer, &params, &state, &vecs, &active, &bins];
         if let Some((ring, powers)) = &lazy {
             entries.extend([ring, powers]);
         }
-        entries.extend([&own, &progress]);
+        entries.extend([&own, &past, &progress]);
         let layout = self.pipeline_of(kernel).get_bind_group_layout(0);
         let windows = self.windows(&layout, &entries, models.len());
         let config_size = std::mem::size_of::<Config>() as u64;
@@ -829,18 +857,20 @@ pub fn outcome(state: &TrialState, sums: &[f32], steps: u32, bin_steps: u32) -> 
 
 /// Trials that one lazy batch holds together: one tile layout (it sets the
 /// buffers' shapes) and one rule (it sets each trial's own state, `own`
-/// floats), followed for K = `follow` steps; as indices into a run's trials.
+/// floats), followed for K = `follow` steps, `past` floats of past angles
+/// each (`past_states`); as indices into a run's trials.
 pub(super) struct Group {
     pub layout: Layout,
     pub follow: u32,
     pub own: usize,
+    pub past: usize,
     pub members: Vec<usize>,
 }
 
 impl Group {
     /// Bytes one of its trials occupies across a lazy batch's buffers.
     pub fn bytes_per_trial(&self, bins: u32) -> u64 {
-        Gpu::lazy_bytes_per_trial(&self.layout, bins, self.follow, self.own)
+        Gpu::lazy_bytes_per_trial(&self.layout, bins, self.follow, self.own, self.past)
     }
 }
 
@@ -856,19 +886,27 @@ impl Gpu {
             .map(|c| {
                 let layout = c.layout();
                 let rule = AnyRule::new(&c.params, 1.0);
-                groups
+                let past = if c.params.trainer_horizon > 1 {
+                    HISTORY
+                } else {
+                    1
+                };
+                let at = groups
                     .iter()
                     .position(|(r, g)| *r == rule.number() && g.layout == layout)
                     .unwrap_or_else(|| {
                         let group = Group {
                             follow: self.follow(sweep, &layout),
                             own: rule.own_len(layout.features),
+                            past,
                             layout,
                             members: Vec::new(),
                         };
                         groups.push((rule.number(), group));
                         groups.len() - 1
-                    })
+                    });
+                groups[at].1.past = groups[at].1.past.max(past);
+                at
             })
             .collect();
         for (i, t) in trials.iter().enumerate() {
