@@ -39,17 +39,20 @@ fn one_step_and_short_lockstep_agree_with_the_reference() {
 fn every_trainer_model_and_imperfection_agrees_with_the_reference() {
     let Some(g) = gpu(None) else { return };
     // `hfsweep check` as a user runs it: one step on both kernels, lockstep
-    // and whole runs, on trials of every model.
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_hfsweep"))
-        .args(["check", "sweeps/trainers-smoke.toml", "--trials", "12"])
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        o.status.success() && text.contains("check passed"),
-        "{text}{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    // and whole runs, on trials of every model, and of every behaviour of
+    // TRAINERS.md §E.
+    for sweep in ["sweeps/trainers-smoke.toml", "sweeps/people-smoke.toml"] {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_hfsweep"))
+            .args(["check", sweep, "--trials", "12"])
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            o.status.success() && text.contains("check passed"),
+            "{sweep}: {text}{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
     let s = Sweep::load(Path::new("sweeps/trainers-smoke.toml")).unwrap();
     // One step from the fast CPU's states past the wrap of COACH's ring
     // (K = 153 in 256 slots) and TAMER's window (64 slots).
