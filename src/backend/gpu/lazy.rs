@@ -71,8 +71,7 @@ impl Gpu {
             .map(|(m, s)| m.agent.rule.start(layout.features, s.s))
             .collect();
         let own = own_states(own.iter().map(Vec::as_slice));
-        let pasts: Vec<[f32; HISTORY]> = starts.iter().map(|s| [s.theta; HISTORY]).collect();
-        let past = past_states(models, pasts.iter());
+        let past = past_states(models, starts.iter().map(|s| [s.theta; HISTORY]));
         let records = self.zeroed(
             "records",
             std::mem::size_of::<Record>() as u64 * layout.features as u64 * models.len() as u64,
@@ -114,7 +113,7 @@ impl Gpu {
             .collect();
         let ring: Vec<Slot> = states.iter().flat_map(Lazy::ring).collect();
         let own = own_states(states.iter().map(|s| &s.own[..]));
-        let past = past_states(models, states.iter().map(|s| &s.trainer.past));
+        let past = past_states(models, states.iter().map(|s| s.trainer.past));
         debug_assert_eq!(ring.len(), slots * states.len());
         let records: Vec<Record> = states
             .iter()

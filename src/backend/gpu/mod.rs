@@ -164,7 +164,7 @@ impl Initial {
     /// CPU reference states, all after `t` steps.
     pub fn from_states(models: &[Model], states: &[State], t: u32) -> Initial {
         let (own, stride) = own_states(states.iter().map(|s| &s.own[..]));
-        let past = past_states(models, states.iter().map(|s| &s.trainer.past));
+        let past = past_states(models, states.iter().map(|s| s.trainer.past));
         Initial {
             t,
             scalars: states
@@ -189,14 +189,14 @@ impl Initial {
 /// Trials' past angles, `HISTORY` floats each where a trial of the batch
 /// judges in hindsight (TRAINERS.md §E), else one unused float each; and
 /// that stride. Trials that do not judge in hindsight never touch theirs.
-pub(super) fn past_states<'a>(
+pub(super) fn past_states(
     models: &[Model],
-    past: impl Iterator<Item = &'a [f32; HISTORY]>,
+    past: impl Iterator<Item = [f32; HISTORY]>,
 ) -> (Vec<f32>, usize) {
     if models.iter().all(|m| m.trainer.horizon == 1) {
         return (vec![0.0; models.len()], 1);
     }
-    (past.flat_map(|p| p.iter().copied()).collect(), HISTORY)
+    (past.flatten().collect(), HISTORY)
 }
 
 /// Trials' own states (their rules'), each padded to the longest (at least
