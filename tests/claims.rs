@@ -124,7 +124,7 @@ fn claims_by_an_unknown_key_is_refused_with_the_swept_ones() {
     let o = hfsweep(&["claims", out.to_str().unwrap()]);
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(
-        text.contains("not compared: this sweep does not vary the paper's p_feedback"),
+        text.contains("not compared: no group varies the paper's p_feedback, p_correct and smear as a grid: `group1` does not vary the paper's p_feedback, p_correct"),
         "{text}"
     );
 }

@@ -69,12 +69,38 @@ fn run_then_summarize_the_smoke_sweep() {
     let o = hfsweep(&["summarize", out.to_str().unwrap(), "--format", "csv"]);
     assert_eq!(stdout(&o).lines().count(), 6);
     // Every feedback cell against the control group, Holm-adjusted.
-    assert!(cells[0]["p_welch"].is_number() && cells[0]["p_holm"].is_number());
-    assert!(cells[0]["p_holm"].as_f64() >= cells[0]["p_welch"].as_f64());
+    assert!(cells[0]["p"].is_number() && cells[0]["p_holm"].is_number());
+    assert_eq!(cells[0]["test"], "welch");
+    assert!(cells[0]["p_holm"].as_f64() >= cells[0]["p"].as_f64());
     assert!(
-        cells[4]["p_welch"].is_null(),
+        cells[4]["p"].is_null(),
         "the control is not compared with itself"
     );
+    // Every row keys its cell as the trials table does, with an interval
+    // about its mean and its median.
+    let trials = hfsweep::output::read_table(&out, hfsweep::output::TRIALS).unwrap();
+    let keys: std::collections::HashSet<u64> = trials
+        .iter()
+        .flat_map(|b| {
+            let c: &arrow_array::UInt64Array = b
+                .column_by_name("cell")
+                .unwrap()
+                .as_any()
+                .downcast_ref()
+                .unwrap();
+            c.values().to_vec()
+        })
+        .collect();
+    for c in cells.as_array().unwrap() {
+        assert!(keys.contains(&c["cell"].as_u64().unwrap()), "{c}");
+        let (lo, mean, hi) = (
+            c["ci_low"].as_f64().unwrap(),
+            c["mean_final_error"].as_f64().unwrap(),
+            c["ci_high"].as_f64().unwrap(),
+        );
+        assert!(lo < mean && mean < hi, "{c}");
+        assert!(c["median"].is_number());
+    }
 
     // The paper's marginal tables: feedback cells pooled per level.
     let o = hfsweep(&[
@@ -278,11 +304,13 @@ fn summarize_formats_agree_on_names_and_types() {
         let header: Vec<&str> = table.lines().next().unwrap().split_whitespace().collect();
         let csv = format("csv");
         let csv_header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
-        assert_eq!(csv_header, header, "{by:?}");
+        // The table leaves out the cell's key, which CSV and JSON join on.
+        assert_eq!(csv_header[0], "cell");
+        assert_eq!(csv_header[1..], header, "{by:?}");
         let json: serde_json::Value = serde_json::from_str(&format("json")).unwrap();
         let first = json[0].as_object().unwrap();
         let mut keys: Vec<&str> = first.keys().map(String::as_str).collect();
-        let mut names = header.clone();
+        let mut names = csv_header.clone();
         keys.sort();
         names.sort();
         assert_eq!(keys, names, "{by:?}");
@@ -292,7 +320,7 @@ fn summarize_formats_agree_on_names_and_types() {
         );
         assert!(first["mean_final_error"].is_f64() && first["group"].is_string());
         // CSV keeps full precision: its mean reads back as JSON's.
-        let column = header
+        let column = csv_header
             .iter()
             .position(|h| *h == "mean_final_error")
             .unwrap();
@@ -477,9 +505,9 @@ fn control_groups_are_what_the_sweep_says() {
     let named = run("named", "name='named'\nseed=1\nsteps=300\n[base]\np_feedback=0.1\n[[group]]\nname='usual'\ncontrol=true\nreplicates=4\n[[group]]\nname='smeared'\nreplicates=4\nsmear=[0.5,0.9]\n");
     let (cells, note) = summary_json(&named, &[]);
     assert!(note.contains("usual (control = true)"), "{note}");
-    assert!(cells[0]["group"] == "usual" && cells[0]["p_welch"].is_null());
+    assert!(cells[0]["group"] == "usual" && cells[0]["p"].is_null());
     assert!(
-        cells[1]["p_welch"].is_number() && cells[2]["p_holm"].is_number(),
+        cells[1]["p"].is_number() && cells[2]["p_holm"].is_number(),
         "{cells:?}"
     );
     let (groups, _) = summary_json(&named, &["--by", "group"]);

@@ -137,7 +137,7 @@ fn a_finished_sweep_grows_by_replicates_values_samples_and_groups() {
     let groups: Vec<&str> = csv
         .lines()
         .skip(1)
-        .map(|l| l.split(',').next().unwrap())
+        .map(|l| l.split(',').nth(1).unwrap())
         .collect();
     assert_eq!(
         groups,
@@ -165,6 +165,13 @@ fn a_change_to_trials_already_run_is_refused_with_what_differs() {
             "change 2 of the 6 trials",
         ),
         (BASE.replace("replicates = 2", "replicates = 1"), "group \"fb\", replicates: 2 → 1", "drop 2"),
+        // Pairing changes the seeds, not the cells.
+        (BASE.replace("steps = 300", "steps = 300\npaired = true"), "paired: (added) true", "change 6 of the 6 trials"),
+        (
+            BASE.replace("name = \"fb\"", "name = \"fb\"\npaired = true"),
+            "group \"fb\", paired: (added) true",
+            "change 4 of the 6 trials",
+        ),
     ];
     for (text, diff, effect) in cases {
         let (code, err) = run(&out, &text, &["--resume"]);

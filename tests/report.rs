@@ -159,8 +159,9 @@ fn the_papers_claims_appear_only_where_they_apply() {
     assert!(!section.contains("class=\"verdict\""), "{section}");
     // It varies P(correct) in no feedback cell (its control group's 1 aside).
     assert!(
-        section.contains("Not compared: this sweep does not vary the paper&#39;s p_correct")
-            || section.contains("Not compared: this sweep does not vary the paper's p_correct"),
+        section.contains("Not compared: no group varies the paper")
+            && section.contains("`feedback` does not vary the paper")
+            && section.contains("s p_correct, smear over enough levels"),
         "{section}"
     );
     assert!(

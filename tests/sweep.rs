@@ -150,6 +150,60 @@ fn ranges_are_inclusive_and_evenly_spaced() {
 }
 
 #[test]
+fn paired_replicates_share_a_seed_and_keep_their_ids() {
+    let text = "name='a'\nseed=5\nsteps=10\npaired=true\n[[group]]\nname='g'\nreplicates=3\np_correct=[0.6,0.9]\n\
+                [[group]]\nname='c'\nreplicates=4\np_feedback=0.0\n[[group]]\nname='apart'\npaired=false\nreplicates=2\n";
+    let s = parse(text);
+    let seed = |cell: u32, r: u32| {
+        s.trials
+            .iter()
+            .find(|t| t.cell == cell && t.replicate == r)
+            .unwrap()
+            .seed
+    };
+    for r in 0..3 {
+        assert_eq!(seed(0, r), seed(1, r));
+        assert_eq!(seed(0, r), seed(2, r), "the paired control too");
+    }
+    assert_ne!(seed(0, 0), seed(0, 1));
+    assert_ne!(seed(3, 0), seed(0, 0), "a group can opt out");
+    let ids: std::collections::HashSet<u64> = s.trials.iter().map(|t| t.trial_id).collect();
+    assert_eq!(ids.len(), s.trials.len(), "ids stay distinct");
+    // Without `paired`, the same trials have the seeds of their ids.
+    let unpaired = parse(&text.replace("paired=true\n", ""));
+    for (p, u) in s.trials.iter().zip(&unpaired.trials) {
+        assert_eq!(p.trial_id, u.trial_id);
+        assert_eq!(u.seed, trial_seed(5, u.trial_id));
+    }
+    let e = error("name='a'\nseed=1\nsteps=10\npaired='yes'\n[[group]]\n");
+    assert!(
+        e.contains("bad.toml:4:") && e.contains("`paired`") && e.contains("true, false"),
+        "{e}"
+    );
+    let e = error("name='a'\nseed=1\nsteps=10\n[[group]]\nname='g'\npaired=1\n");
+    assert!(e.contains("group `g`, key `paired`"), "{e}");
+}
+
+#[test]
+fn a_log_range_is_spaced_by_equal_ratios() {
+    let s = parse(
+        "name='a'\nseed=1\nsteps=10\n[[group]]\nalpha_mu={start=0.001,stop=0.1,num=3,log=true}\n",
+    );
+    let alphas: Vec<Value> = (0..3).map(|c| value(&s, c, "alpha_mu")).collect();
+    // 0.01 as a list would write it, not exp(ln 0.01)'s 0.010000000000000002.
+    assert_eq!(alphas, [0.001, 0.01, 0.1].map(Value::Real).to_vec());
+    let e =
+        error("name='a'\nseed=1\nsteps=10\n[[group]]\nsmear={start=0.0,stop=0.9,num=4,log=true}\n");
+    assert!(
+        e.contains("bad.toml:5:") && e.contains("smear") && e.contains("above 0"),
+        "{e}"
+    );
+    let e =
+        error("name='a'\nseed=1\nsteps=10\n[[group]]\nsmear={start=0.1,stop=0.9,num=4,log=1}\n");
+    assert!(e.contains("`log` = 1") && e.contains("true, false"), "{e}");
+}
+
+#[test]
 fn random_groups_are_drawn_from_the_seed_within_bounds() {
     let text = "name='r'\nseed=3\nsteps=10\n[[group]]\nmethod='random'\nsamples=50\nreplicates=2\n\
                 p_feedback={dist='loguniform',low=0.001,high=0.2}\nsmear={dist='uniform',low=0.0,high=1.0}\nemg_lead={dist='uniform',low=0,high=4}\np_correct=0.8\n";

@@ -3,7 +3,7 @@
 use clap::{Parser, Subcommand};
 use hfsweep::backend::{self, Choice};
 use hfsweep::output::manifest::Shard;
-use hfsweep::output::summary::{self, Format};
+use hfsweep::output::summary::{self, Failures, Format, Test};
 use std::path::PathBuf;
 
 /// Dense sweeps of human-feedback actor-critic trials (Mathewson & Pilarski 2017).
@@ -157,6 +157,8 @@ pub struct ReportArgs {
     /// alone (see `hfsweep claims`).
     #[arg(long, value_name = "KEY", value_delimiter = ',')]
     pub claims_by: Vec<String>,
+    #[command(flatten)]
+    pub analysis: AnalysisArgs,
 }
 
 #[derive(clap::Args)]
@@ -170,6 +172,8 @@ pub struct ClaimsArgs {
     /// An aligned table to read, or CSV or JSON with every field.
     #[arg(long, value_enum, default_value_t = Format::Table)]
     pub format: Format,
+    #[command(flatten)]
+    pub analysis: AnalysisArgs,
 }
 
 #[derive(clap::Args)]
@@ -272,9 +276,41 @@ pub struct SummarizeArgs {
     #[arg(long, conflicts_with = "by")]
     pub importance: bool,
     /// An aligned table to read, or CSV or JSON for other tools (full
-    /// precision, the same columns).
+    /// precision, the same columns and a `cell` key to join the trials
+    /// table on).
     #[arg(long, value_enum, default_value_t = Format::Table)]
     pub format: Format,
+    #[command(flatten)]
+    pub analysis: AnalysisArgs,
+}
+
+/// How the analysis counts diverged trials and compares cells.
+#[derive(clap::Args)]
+pub struct AnalysisArgs {
+    /// What a diverged trial counts as: left out and counted (exclude),
+    /// above every finite error for the median and the rank tests (worst;
+    /// a mean over it is +∞), or a final error of X (as-error=X, e.g.
+    /// as-error=0.382, the motionless arm's).
+    #[arg(long, default_value = "exclude", value_parser = parse_failures)]
+    pub failures: Failures,
+    /// The test of each cell against the control: on the means (Welch's t,
+    /// or the paired t where the cell is paired with the control) or on the
+    /// ranks (Mann–Whitney's U, or Wilcoxon's signed-rank test).
+    #[arg(long, value_enum, default_value_t = Test::T)]
+    pub test: Test,
+}
+
+impl AnalysisArgs {
+    pub fn options(&self) -> summary::Options {
+        summary::Options {
+            failures: self.failures,
+            test: self.test,
+        }
+    }
+}
+
+fn parse_failures(s: &str) -> Result<Failures, String> {
+    s.parse()
 }
 
 /// The backends `check` compares with the reference.

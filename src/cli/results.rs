@@ -20,7 +20,7 @@ pub fn plot(args: PlotArgs) -> anyhow::Result<()> {
     let bins = Some(bins as usize);
     let request = hfsweep::plot::Request { by, x, y, bins };
     let mut data = Dataset::open(&dir)?;
-    let summary = summary::summarize(&data)?;
+    let summary = summary::summarize(&data, summary::Options::default())?;
     warn(&summary.notes);
     let curves = data.read(hfsweep::output::CURVES)?;
     // Drawing takes a while: writers need not wait for it.
@@ -37,23 +37,32 @@ pub fn report(args: ReportArgs) -> anyhow::Result<()> {
         dir,
         out,
         claims_by,
+        analysis,
     } = args;
     let out = out.unwrap_or_else(|| dir.join("report.html"));
     let data = Dataset::open(&dir)?;
     warn(&data.warnings);
     named_once("--claims-by", &claims_by)?;
-    let page = hfsweep::report::html(&data, &out, &claims_by)?;
+    let page = hfsweep::report::html(&data, &out, &claims_by, analysis.options())?;
     hfsweep::output::write_file_atomic(&out, page.as_bytes())?;
     outln!("{}", out.display());
     Ok(())
 }
 
 pub fn claims(args: ClaimsArgs) -> anyhow::Result<()> {
-    let ClaimsArgs { dir, by, format } = args;
+    let ClaimsArgs {
+        dir,
+        by,
+        format,
+        analysis,
+    } = args;
     let data = Dataset::open(&dir)?;
-    let cells = summary::summarize(&data)?;
+    let cells = summary::summarize(&data, analysis.options())?;
     warn(&cells.notes);
     named_once("--by", &by)?;
+    if let Ok((_, Some(scope))) = hfsweep::report::judged(&cells) {
+        warn(&[scope]);
+    }
     let levels = match by.is_empty() {
         false => hfsweep::report::claims_by(&cells, data.sweep.steps, &by)?,
         true => vec![(
@@ -95,10 +104,11 @@ pub fn summarize(args: SummarizeArgs) -> anyhow::Result<()> {
         bins,
         importance,
         format,
+        analysis,
     } = args;
-    let cells = summary::summarize(&Dataset::open(&dir)?)?;
-    warn(&cells.notes);
+    let cells = summary::summarize(&Dataset::open(&dir)?, analysis.options())?;
     if importance {
+        warn(&cells.notes);
         let shares = hfsweep::output::importance::importance(&cells, bins as usize);
         warn(&shares.notes);
         out!("{}", shares.render(format));
@@ -110,6 +120,7 @@ pub fn summarize(args: SummarizeArgs) -> anyhow::Result<()> {
     } else {
         cells.marginal(&by, Some(bins as usize))?
     };
+    warn(&table.notes);
     say!("{}", table.control_rule);
     out!("{}", table.render(format));
     Ok(())

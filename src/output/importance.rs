@@ -492,8 +492,11 @@ mod tests {
             varying: Vec::new(),
             cells,
             control_errors: Vec::new(),
+            control_seeds: Vec::new(),
             control_rule: String::new(),
             notes: Vec::new(),
+            groups: Vec::new(),
+            options: Default::default(),
         }
     }
 

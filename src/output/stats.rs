@@ -1,7 +1,10 @@
-//! The tests `summarize` reports: Welch's two-sample t-test and Holm's
-//! correction for testing many cells against one control.
+//! The statistics `summarize` reports: Welch's two-sample t-test and the
+//! paired t-test, their rank counterparts (Mann–Whitney's U and Wilcoxon's
+//! signed-rank test), Holm's correction for testing many cells against one
+//! control, medians and bootstrap intervals of a mean.
 
-use statrs::distribution::{ContinuousCDF, StudentsT};
+use rand::{Rng, SeedableRng};
+use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
 
 /// Welch's t-test of `a` against `b`: (t, degrees of freedom, two-sided p).
 /// `None` when either sample has fewer than two values or no spread.
@@ -17,6 +20,157 @@ pub fn welch(a: &[f64], b: &[f64]) -> Option<(f64, f64, f64)> {
     let (na, nb) = (a.len() as f64, b.len() as f64);
     let df = (va + vb).powi(2) / (va * va / (na - 1.0) + vb * vb / (nb - 1.0));
     Some((t, df, student_two_sided(t, df)))
+}
+
+/// The paired t-test of differences `d` against 0: (t, degrees of
+/// freedom, two-sided p). `None` with fewer than two or no spread.
+pub fn paired_t(d: &[f64]) -> Option<(f64, f64, f64)> {
+    let (Some(m), Some(s)) = mean_sem(d) else {
+        return None;
+    };
+    if s == 0.0 || !s.is_finite() {
+        return None;
+    }
+    let (t, df) = (m / s, d.len() as f64 - 1.0);
+    Some((t, df, student_two_sided(t, df)))
+}
+
+/// Mann–Whitney's U test of `a` against `b` (Wilcoxon's rank-sum test),
+/// by the normal approximation with the tie correction and a continuity
+/// correction of ½ (scipy's `mannwhitneyu(method="asymptotic")`):
+/// (U of `a`, two-sided p). +∞ ranks above every finite value (a diverged
+/// trial under `--failures worst`). `None` where a sample is empty or every
+/// value ties.
+pub fn mann_whitney(a: &[f64], b: &[f64]) -> Option<(f64, f64)> {
+    let (n1, n2) = (a.len() as f64, b.len() as f64);
+    if a.is_empty() || b.is_empty() {
+        return None;
+    }
+    let all: Vec<f64> = a.iter().chain(b).copied().collect();
+    let (ranks, ties) = ranks(&all);
+    let r1: f64 = ranks[..a.len()].iter().sum();
+    let u1 = r1 - n1 * (n1 + 1.0) / 2.0;
+    let n = n1 + n2;
+    let var = n1 * n2 / 12.0 * ((n + 1.0) - ties / (n * (n - 1.0)));
+    if var <= 0.0 {
+        return None;
+    }
+    let u = u1.max(n1 * n2 - u1);
+    let z = (u - n1 * n2 / 2.0 - 0.5) / var.sqrt();
+    Some((u1, normal_two_sided(z)))
+}
+
+/// Wilcoxon's signed-rank test of differences `d` against 0, zero
+/// differences dropped, by the normal approximation with the tie and
+/// continuity corrections (scipy's `wilcoxon(zero_method="wilcox",
+/// correction=True, method="approx")`): (T, the smaller signed rank sum,
+/// two-sided p). `None` where no difference is left or all tie.
+pub fn wilcoxon(d: &[f64]) -> Option<(f64, f64)> {
+    let d: Vec<f64> = d.iter().copied().filter(|&x| x != 0.0).collect();
+    if d.is_empty() {
+        return None;
+    }
+    let n = d.len() as f64;
+    let magnitudes: Vec<f64> = d.iter().map(|x| x.abs()).collect();
+    let (ranks, ties) = ranks(&magnitudes);
+    let plus: f64 = d
+        .iter()
+        .zip(&ranks)
+        .filter(|(x, _)| **x > 0.0)
+        .map(|(_, r)| r)
+        .sum();
+    let t = plus.min(n * (n + 1.0) / 2.0 - plus);
+    let mean = n * (n + 1.0) / 4.0;
+    let var = n * (n + 1.0) * (2.0 * n + 1.0) / 24.0 - ties / 48.0;
+    if var <= 0.0 {
+        return None;
+    }
+    let z = (t - mean + 0.5 * f64::from(t < mean)) / var.sqrt();
+    Some((t, normal_two_sided(z)))
+}
+
+/// The ranks of `xs` from 1, ties at their average rank, and the ties'
+/// Σ(t³ − t) over each group of t equal values.
+fn ranks(xs: &[f64]) -> (Vec<f64>, f64) {
+    let mut order: Vec<usize> = (0..xs.len()).collect();
+    order.sort_by(|&i, &j| xs[i].total_cmp(&xs[j]));
+    let mut ranks = vec![0.0; xs.len()];
+    let mut ties = 0.0;
+    let mut start = 0;
+    while start < order.len() {
+        let end = start
+            + order[start..]
+                .iter()
+                .take_while(|&&k| xs[k] == xs[order[start]])
+                .count();
+        let rank = (start + end + 1) as f64 / 2.0;
+        for &k in &order[start..end] {
+            ranks[k] = rank;
+        }
+        let t = (end - start) as f64;
+        ties += t * t * t - t;
+        start = end;
+    }
+    (ranks, ties)
+}
+
+/// P(|Z| ≥ |z|) for a standard normal Z.
+fn normal_two_sided(z: f64) -> f64 {
+    let normal = Normal::new(0.0, 1.0).expect("the standard normal");
+    (2.0 * normal.sf(z.abs())).clamp(0.0, 1.0)
+}
+
+/// The `q`-quantile of sorted values, interpolated linearly between the two
+/// nearest (numpy's default); `None` for none.
+pub fn quantile(sorted: &[f64], q: f64) -> Option<f64> {
+    let last = sorted.len().checked_sub(1)?;
+    let at = q * last as f64;
+    let (i, f) = (at.floor() as usize, at.fract());
+    let next = sorted[(i + 1).min(last)];
+    Some(match f {
+        0.0 => sorted[i],
+        _ => sorted[i] + (next - sorted[i]) * f,
+    })
+}
+
+/// The median of `xs` (+∞ counts as the largest value).
+pub fn median(xs: &[f64]) -> Option<f64> {
+    let mut sorted = xs.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    quantile(&sorted, 0.5)
+}
+
+/// Bootstrap resamples of an interval.
+pub const RESAMPLES: usize = 2000;
+
+/// A 95 % percentile bootstrap interval of the mean of `xs`, resampling
+/// `units` (the values' unit index, e.g. their seed: values of one unit,
+/// such as one paired replicate in several cells, are drawn together)
+/// `RESAMPLES` times with a generator seeded by `seed`, so an interval is
+/// the same on every run. `None` with fewer than two units.
+pub fn bootstrap_mean(xs: &[f64], units: &[u64], seed: u64) -> Option<(f64, f64)> {
+    let mut by_unit: std::collections::BTreeMap<u64, (f64, usize)> = Default::default();
+    for (&x, &u) in xs.iter().zip(units) {
+        let e = by_unit.entry(u).or_default();
+        (e.0, e.1) = (e.0 + x, e.1 + 1);
+    }
+    let groups: Vec<(f64, usize)> = by_unit.into_values().collect();
+    if groups.len() < 2 {
+        return None;
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut means: Vec<f64> = (0..RESAMPLES)
+        .map(|_| {
+            let (mut sum, mut n) = (0.0, 0);
+            for _ in 0..groups.len() {
+                let (s, k) = groups[rng.random_range(0..groups.len())];
+                (sum, n) = (sum + s, n + k);
+            }
+            sum / n as f64
+        })
+        .collect();
+    means.sort_by(f64::total_cmp);
+    Some((quantile(&means, 0.025)?, quantile(&means, 0.975)?))
 }
 
 /// P(|T| ≥ |t|) for Student's t with `df` > 0 degrees of freedom.
@@ -38,14 +192,16 @@ pub fn holm(p: &[f64]) -> Vec<f64> {
     adjusted
 }
 
-/// Mean and standard error of the mean (sample standard deviation / √n).
+/// Mean and standard error of the mean (sample standard deviation / √n);
+/// with an infinite value (a diverged trial counted as the worst), the
+/// mean is +∞ and there is no standard error.
 pub fn mean_sem(xs: &[f64]) -> (Option<f64>, Option<f64>) {
     if xs.is_empty() {
         return (None, None);
     }
     let n = xs.len() as f64;
     let mean = xs.iter().sum::<f64>() / n;
-    if xs.len() < 2 {
+    if xs.len() < 2 || !mean.is_finite() {
         return (Some(mean), None);
     }
     let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
@@ -83,6 +239,64 @@ mod tests {
         assert!((t + 2.0).abs() < 1e-12 && (df - 8.0).abs() < 1e-12);
         assert!((p - 0.08052).abs() < 2e-4, "{p}");
         assert_eq!(welch(&a, &[1.0]), None);
+    }
+
+    #[test]
+    fn rank_tests_match_scipy() {
+        // scipy 1.17: mannwhitneyu(a, b, method="asymptotic").
+        let a = [0.21, 0.19, 0.25, 0.30, 0.18, 0.22, 0.27];
+        let b = [0.17, 0.16, 0.20, 0.19, 0.15, 0.21, 0.18, 0.16];
+        let (u, p) = mann_whitney(&a, &b).unwrap();
+        assert!(
+            u == 49.5 && (p - 0.014727801096476945).abs() < 1e-9,
+            "{u} {p}"
+        );
+        let (u, p) =
+            mann_whitney(&[1., 2., 2., 3., 3., 3., 4.], &[2., 3., 4., 4., 5., 5.]).unwrap();
+        assert!(
+            u == 8.5 && (p - 0.07826242947714618).abs() < 1e-9,
+            "{u} {p}"
+        );
+        // A diverged trial ranks above every finite one.
+        let (u, _) = mann_whitney(&[f64::INFINITY], &[1.0, 2.0]).unwrap();
+        assert_eq!(u, 2.0);
+        assert_eq!(mann_whitney(&[1.0], &[1.0, 1.0]), None);
+        // wilcoxon(x, y, zero_method="wilcox", correction=True, method="approx").
+        let x = [0.21, 0.19, 0.25, 0.30, 0.18, 0.22, 0.27, 0.20];
+        let y = [0.17, 0.16, 0.20, 0.19, 0.15, 0.21, 0.18, 0.16];
+        let d: Vec<f64> = x.iter().zip(&y).map(|(x, y)| x - y).collect();
+        let (t, p) = wilcoxon(&d).unwrap();
+        assert!(
+            t == 0.0 && (p - 0.014147403886021512).abs() < 1e-9,
+            "{t} {p}"
+        );
+        let (t, p) = wilcoxon(&[1., 2., -2., 3., 0., 3., -1., 4., 4., 5.]).unwrap();
+        assert!(
+            t == 5.0 && (p - 0.04327042717606974).abs() < 1e-9,
+            "{t} {p}"
+        );
+        // ttest_rel(x, y).
+        let (t, df, p) = paired_t(&d).unwrap();
+        assert!((t - 4.236592728681618).abs() < 1e-9 && df == 7.0, "{t}");
+        assert!((p - 0.003856528923011782).abs() < 1e-6, "{p}");
+    }
+
+    #[test]
+    fn medians_and_bootstrap_intervals() {
+        assert_eq!(median(&[3.0, 1.0, 2.0]), Some(2.0));
+        assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), Some(2.5));
+        assert_eq!(median(&[1.0, f64::INFINITY, 2.0]), Some(2.0));
+        let xs: Vec<f64> = (0..40).map(|i| f64::from(i % 10)).collect();
+        let units: Vec<u64> = (0..40).collect();
+        let (lo, hi) = bootstrap_mean(&xs, &units, 7).unwrap();
+        // About the mean (4.5) ± 1.96 · SEM (0.46).
+        assert!(
+            (3.4..3.8).contains(&lo) && (5.2..5.6).contains(&hi),
+            "{lo} {hi}"
+        );
+        assert_eq!(bootstrap_mean(&xs, &units, 7), Some((lo, hi)), "seeded");
+        // Values of one unit move together: one unit, no interval.
+        assert_eq!(bootstrap_mean(&xs, &[3; 40], 7), None);
     }
 
     #[test]

@@ -2,8 +2,10 @@
 //! reported numbers beside ours, with a verdict per claim.
 
 use crate::output::stats::welch;
-use crate::output::summary::{csv_field, shortest, CellSummary, Format, Summary};
+use crate::output::summary::{csv_field, shortest, Bins, CellSummary, Format, Summary};
 use crate::plot::FACTORS;
+use crate::sweep::Method;
+use std::collections::BTreeMap;
 
 /// One of the paper's claims with our numbers and whether they agree.
 #[derive(Clone, Debug)]
@@ -23,10 +25,15 @@ pub struct Claim {
 /// The claims of a sweep, or why they do not apply to it.
 pub type Claims = Result<Vec<Claim>, String>;
 
+/// Mean ± SEM and n, and how many trials diverged where any did.
 fn pm(c: &CellSummary) -> String {
+    let n = match c.diverged {
+        0 => format!("n = {}", c.n),
+        d => format!("n = {}, {d} diverged", c.n),
+    };
     match (c.mean, c.sem) {
-        (Some(m), Some(s)) => format!("{m:.3} ± {s:.3} (n = {})", c.n),
-        (Some(m), None) => format!("{m:.3} (n = {})", c.n),
+        (Some(m), Some(s)) => format!("{m:.3} ± {s:.3} ({n})"),
+        (Some(m), None) => format!("{m:.3} ({n})"),
         _ => "—".into(),
     }
 }
@@ -67,21 +74,22 @@ fn best_held_out<'a>(cells: &[&'a CellSummary]) -> Option<(&'a CellSummary, Cell
 /// The paper's trials: 10 000 steps, whose last half gives the final error.
 pub const PAPER_STEPS: u32 = 10_000;
 
-/// The paper's claims (MODEL.md §8) checked against a sweep of its three
-/// factors, its trial length and a control group; for another sweep, why
-/// they are not compared.
-/// The paper's claims judged on `summary`, or why they cannot be: a table
-/// of checks, each its own function, the three directions from `DIRECTIONS`.
+/// The paper's claims (MODEL.md §8) judged on the groups of `summary` that
+/// sweep its three factors as a grid (a random group's in terciles), with
+/// its trial length and a control group; for another sweep, why they are
+/// not compared. A table of checks, each its own function, the three
+/// directions from `DIRECTIONS`.
 pub fn paper_claims(summary: &Summary, steps: u32) -> anyhow::Result<Claims> {
+    let summary = match judged(summary) {
+        Ok((judged, _)) => judged,
+        Err(why) => return Ok(Err(why)),
+    };
+    let summary = &summary;
     if let Some(why) = cannot_judge(summary, steps) {
         return Ok(Err(why));
     }
     let pooled = summary.control_group();
-    let feedback: Vec<&CellSummary> = summary
-        .cells
-        .iter()
-        .filter(|c| c.p_welch.is_some())
-        .collect();
+    let feedback: Vec<&CellSummary> = summary.cells.iter().filter(|c| c.p.is_some()).collect();
     let mut claims = vec![control_claim(&pooled)];
     claims.extend(best_and_helps(summary, &pooled, &feedback));
     claims.extend(worst_claim(summary, &feedback));
@@ -113,32 +121,156 @@ const DIRECTIONS: &[(&str, &str, &str, Shape)] = &[
     ),
 ];
 
-/// Why the paper's claims cannot be judged on this sweep, if they cannot.
-fn cannot_judge(summary: &Summary, steps: u32) -> Option<String> {
-    // Each factor over the feedback cells: two levels at least, three for
-    // smear (whose claim is of an inner level).
-    let levels = |f: &str| -> usize {
-        let mut seen: Vec<&String> = summary
+/// Bins of a random group's factor for the claims: terciles, as the
+/// paper's three levels.
+const TERCILES: usize = 3;
+
+/// The cells the claims are judged on, and which groups were left out and
+/// why: the control, every grid group whose p_feedback, p_correct and smear
+/// form a grid (of at least 2 × 2 × 3 levels, whatever else it sweeps), and
+/// every random group that draws all three, its cells pooled by the
+/// factors' terciles into the cells of a 3 × 3 × 3 grid. Where no group
+/// qualifies, why not.
+pub fn judged(summary: &Summary) -> Result<(Summary, Option<String>), String> {
+    let mut cells: Vec<CellSummary> = summary
+        .cells
+        .iter()
+        .filter(|c| c.control)
+        .cloned()
+        .collect();
+    let (mut kept, mut why_not) = (Vec::new(), Vec::new());
+    for g in summary.groups.iter().filter(|g| !g.control) {
+        let members: Vec<&CellSummary> = summary
             .cells
             .iter()
-            .filter(|c| !c.control)
-            .filter_map(|c| c.params.get(f))
+            .filter(|c| c.group == g.name && !c.control)
             .collect();
-        seen.sort();
-        seen.dedup();
-        seen.len()
-    };
-    let missing: Vec<&str> = FACTORS
-        .iter()
-        .copied()
-        .filter(|f| levels(f) < if *f == "smear" { 3 } else { 2 })
-        .collect();
-    if !missing.is_empty() {
-        return Some(format!(
-            "this sweep does not vary the paper's {} over its feedback cells (two levels at least, three for smear)",
-            missing.join(", ")
-        ));
+        let missing: Vec<&str> = FACTORS
+            .iter()
+            .copied()
+            .filter(|f| !g.keys.iter().any(|k| k == f))
+            .collect();
+        let levels = |f: &str| -> usize {
+            let mut seen: Vec<&String> = members.iter().filter_map(|c| c.params.get(f)).collect();
+            seen.sort();
+            seen.dedup();
+            seen.len()
+        };
+        let few: Vec<&str> = FACTORS
+            .iter()
+            .copied()
+            .filter(|f| levels(f) < if *f == "smear" { 3 } else { 2 })
+            .collect();
+        let combinations = {
+            let mut seen: Vec<Vec<&String>> = members
+                .iter()
+                .map(|c| FACTORS.iter().filter_map(|f| c.params.get(*f)).collect())
+                .collect();
+            seen.sort();
+            seen.dedup();
+            seen.len()
+        };
+        let full = combinations == FACTORS.iter().map(|f| levels(f)).product::<usize>();
+        let why = if members.is_empty() {
+            continue;
+        } else if !missing.is_empty() {
+            format!(
+                "`{}` does not vary the paper's {}",
+                g.name,
+                missing.join(", ")
+            )
+        } else if !few.is_empty() {
+            format!("`{}` does not vary the paper's {} over enough levels (two at least, three for smear)", g.name, few.join(", "))
+        } else if g.method == Method::Grid && !full {
+            format!(
+                "`{}`'s p_feedback, p_correct and smear are not a full grid",
+                g.name
+            )
+        } else {
+            kept.push(g.name.as_str());
+            match g.method {
+                Method::Grid => cells.extend(members.into_iter().cloned()),
+                Method::Random => cells.extend(terciles(&members)),
+            }
+            continue;
+        };
+        why_not.push(why);
     }
+    if kept.is_empty() {
+        return Err(match why_not.is_empty() {
+            true => "this sweep does not vary the paper's p_feedback, p_correct and smear over its feedback cells".into(),
+            false => format!("no group varies the paper's p_feedback, p_correct and smear as a grid: {}", why_not.join("; ")),
+        });
+    }
+    let note = (!why_not.is_empty()).then(|| {
+        format!(
+            "the paper's claims are judged on {} and the control; left out: {}",
+            kept.join(", "),
+            why_not.join("; ")
+        )
+    });
+    let mut judged = summary.clone();
+    judged.cells = cells;
+    Ok((judged.recompared(), note))
+}
+
+/// A random group's cells pooled by the terciles of each factor's values:
+/// each combination of terciles one cell, its factors' values the bins'
+/// labels (`summarize --by` bins alike).
+fn terciles(members: &[&CellSummary]) -> Vec<CellSummary> {
+    let bins: Vec<Option<Bins>> = FACTORS
+        .iter()
+        .map(|f| {
+            let values: Option<Vec<f64>> =
+                members.iter().map(|c| c.params[*f].parse().ok()).collect();
+            Bins::of(&values?, TERCILES)
+        })
+        .collect();
+    let mut pooled: BTreeMap<Vec<usize>, CellSummary> = BTreeMap::new();
+    for c in members {
+        let at: Vec<(usize, String)> = FACTORS
+            .iter()
+            .zip(&bins)
+            .map(|(f, b)| {
+                let v = &c.params[*f];
+                match (b, v.parse::<f64>()) {
+                    (Some(b), Ok(x)) => {
+                        let k = b.of_value(x);
+                        (k, b.labels[k].clone())
+                    }
+                    _ => (0, v.clone()),
+                }
+            })
+            .collect();
+        let key: Vec<usize> = at.iter().map(|(k, _)| *k).collect();
+        let cell = pooled.entry(key).or_insert_with(|| {
+            let mut p = CellSummary::empty(0, &c.group, c.values.clone());
+            p.params = c.params.clone();
+            for (f, (_, label)) in FACTORS.iter().zip(&at) {
+                p.params.insert(f.to_string(), label.clone());
+                let (i, _) = crate::model::params::spec(f).expect("a factor is a parameter");
+                p.values[i] = label.clone();
+            }
+            p
+        });
+        cell.cell ^= c.cell;
+        cell.errors.extend(&c.errors);
+        cell.seeds.extend(&c.seeds);
+        cell.trials.extend(&c.trials);
+        cell.diverged += c.diverged;
+    }
+    pooled
+        .into_values()
+        .map(|mut c| {
+            c.finish();
+            c
+        })
+        .collect()
+}
+
+/// Why the paper's claims cannot be judged on the cells `judged` keeps, if
+/// they cannot.
+fn cannot_judge(summary: &Summary, steps: u32) -> Option<String> {
     if steps != PAPER_STEPS {
         return Some(format!(
             "its trials run {steps} steps, the paper's {PAPER_STEPS}: their final errors are not comparable"
@@ -256,13 +388,21 @@ fn direction(
     want: Shape,
 ) -> anyhow::Result<Claim> {
     let levels = summary.marginal(&[factor.to_string()], None)?;
-    // Each level in the fewest digits that tell the levels apart.
-    let values: Vec<f64> = levels
+    // Each level in the fewest digits that tell the levels apart, or its bin.
+    let values: Option<Vec<f64>> = levels
         .cells
         .iter()
-        .map(|c| c.params[factor].parse().unwrap_or(f64::NAN))
+        .map(|c| c.params[factor].parse().ok())
         .collect();
-    let means: Vec<String> = shortest(&values)
+    let labels = match values {
+        Some(values) => shortest(&values),
+        None => levels
+            .cells
+            .iter()
+            .map(|c| c.params[factor].clone())
+            .collect(),
+    };
+    let means: Vec<String> = labels
         .iter()
         .zip(&levels.cells)
         .map(|(v, c)| format!("{v} → {:.4}", c.mean.unwrap_or(f64::NAN)))

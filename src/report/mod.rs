@@ -8,10 +8,10 @@
 mod claims;
 mod explore;
 
-use crate::output::summary::{summarize, Format, Summary, BINS};
+use crate::output::summary::{summarize, Format, Options, Summary, Test, BINS};
 use crate::output::{Dataset, CURVES, TRIALS};
 use crate::plot::{self, Figure};
-pub use claims::{claims_by, paper_claims, render as render_claims, Claim, Claims};
+pub use claims::{claims_by, judged, paper_claims, render as render_claims, Claim, Claims};
 use std::collections::BTreeSet;
 use std::fmt::Write;
 use std::path::Path;
@@ -204,9 +204,15 @@ fn parts(data: &Dataset, page: &Path) -> String {
 /// once it has rendered, how many figures did (`data-figures-rendered`),
 /// how long the explorer took (`data-render-ms`) and what it selects
 /// (`data-selected-cells`, `data-selected-trials`), for headless checks.
-/// With `claims_by`, the claims at each combination of levels of those keys too.
-pub fn html(data: &Dataset, page: &Path, claims_by: &[String]) -> anyhow::Result<String> {
-    let summary = summarize(data)?;
+/// With `claims_by`, the claims at each combination of levels of those keys
+/// too; `options` say what a diverged trial counts as and which tests run.
+pub fn html(
+    data: &Dataset,
+    page: &Path,
+    claims_by: &[String],
+    options: Options,
+) -> anyhow::Result<String> {
+    let summary = summarize(data, options)?;
     let name = &data.sweep.name;
     // The curves table, read once: for the explorer, then the figures.
     let curves = data.read(CURVES)?;
@@ -261,6 +267,9 @@ fn claims_section(
 ) -> anyhow::Result<String> {
     let mut h = String::new();
     h += "<h2>Against the paper (MODEL.md §8)</h2>\n";
+    if let Ok((_, Some(scope))) = judged(summary) {
+        let _ = writeln!(h, "<p class=\"note\">Note: {}.</p>", escape(&scope));
+    }
     let claims = match paper_claims(summary, data.sweep.steps)? {
         Ok(claims) => claims,
         Err(why) => {
@@ -299,8 +308,12 @@ fn explore_section(summary: &Summary) -> String {
     let compared = if summary.control_errors.is_empty() {
         format!("Nothing is compared: {}.", summary.control_rule)
     } else {
+        let test = match summary.options.test {
+            Test::T => "Welch's t-test (the paired t-test where a cell is paired with the control)",
+            Test::Rank => "Mann–Whitney's U test (Wilcoxon's signed-rank test where a cell is paired with the control)",
+        };
         format!(
-            "Each cell is compared with {} by Welch's t-test, Holm-adjusted across cells (★: p < 0.05).",
+            "Each cell is compared with {} by {test}, Holm-adjusted across cells (★: p < 0.05); each mean has a 95 % bootstrap interval.",
             summary
                 .control_rule
                 .replace("the control group: ", "the control group, ")

@@ -58,6 +58,7 @@ pub(super) fn cells(
             method: group.method,
             replicates: group.replicates,
             control: group.control,
+            paired: group.paired,
             keys: group.params.keys().cloned().collect(),
         })
         .collect();
@@ -313,12 +314,17 @@ fn grid_values(spec: &Spec, v: &Spanned<toml::Value>) -> Result<Vec<Value>, Stri
             if spec.kind != Kind::Real {
                 return Err(format!("a {{ start, stop, num }} range needs a real-valued parameter; list the values of this one ({})", spec.kind.describe()));
             }
-            let (start, stop, num) = range_fields(t)?;
+            let (start, stop, num, log) = range_fields(t)?;
             if num == 0 {
                 return Err("num = 0: a range needs at least one value".into());
             }
             if stop < start || (stop == start && num > 1) {
                 return Err(format!("stop = {stop} must be above start = {start}"));
+            }
+            if log && start <= 0.0 {
+                return Err(format!(
+                    "log = true spaces the values by equal ratios: start = {start} must be above 0"
+                ));
             }
             (0..num)
                 .map(|i| {
@@ -327,9 +333,13 @@ fn grid_values(spec: &Spec, v: &Spanned<toml::Value>) -> Result<Vec<Value>, Stri
                     } else if i == num - 1 {
                         stop
                     } else {
+                        let f = i as f64 / (num - 1) as f64;
+                        let x = match log {
+                            true => (start.ln() + (stop.ln() - start.ln()) * f).exp(),
+                            false => start + (stop - start) * f,
+                        };
                         // To 15 digits, so that a range's 0.30000000000000004
                         // is the 0.3 a list would give.
-                        let x = start + (stop - start) * i as f64 / (num - 1) as f64;
                         format!("{x:.14e}")
                             .parse()
                             .expect("a formatted number parses")
@@ -349,14 +359,25 @@ fn grid_values(spec: &Spec, v: &Spanned<toml::Value>) -> Result<Vec<Value>, Stri
     }
 }
 
-fn range_fields(t: &toml::Table) -> Result<(f64, f64, u64), String> {
+/// A range's `start`, `stop`, `num` and whether it is spaced by equal
+/// ratios (`log = true`) rather than equal steps.
+fn range_fields(t: &toml::Table) -> Result<(f64, f64, u64, bool), String> {
     for key in t.keys() {
-        if !["start", "stop", "num"].contains(&key.as_str()) {
+        if !["start", "stop", "num", "log"].contains(&key.as_str()) {
             return Err(format!(
-                "unknown key `{key}` in a range (allowed: start, stop, num)"
+                "unknown key `{key}` in a range (allowed: start, stop, num, log)"
             ));
         }
     }
+    let log = match t.get("log") {
+        None => false,
+        Some(toml::Value::Boolean(b)) => *b,
+        Some(other) => {
+            return Err(format!(
+                "`log` = {other} is not allowed (allowed: true, false)"
+            ))
+        }
+    };
     let field = |k: &str| -> Result<f64, String> {
         match t.get(k) {
             Some(toml::Value::Integer(i)) => Ok(*i as f64),
@@ -376,7 +397,7 @@ fn range_fields(t: &toml::Table) -> Result<(f64, f64, u64), String> {
         }
         None => return Err("a range needs `start`, `stop` and `num`; `num` is missing".into()),
     };
-    Ok((field("start")?, field("stop")?, num))
+    Ok((field("start")?, field("stop")?, num, log))
 }
 
 /// A random group's parameter: a distribution or one fixed value.

@@ -19,6 +19,7 @@ struct FileSweep {
     seed: Spanned<i64>,
     steps: Spanned<i64>,
     bin_steps: Option<Spanned<i64>>,
+    paired: Option<Spanned<toml::Value>>,
     #[serde(default)]
     base: Entries,
     #[serde(default)]
@@ -44,11 +45,21 @@ pub(super) struct RawGroup {
     pub samples: u32,
     /// Whether the group says `control = true`.
     pub control: bool,
+    /// Whether its replicate r draws the same noise as replicate r of every
+    /// other paired cell (`paired`, the group's or else the sweep's).
+    pub paired: bool,
     pub params: Entries,
 }
 
 /// Keys a group has besides parameters.
-const GROUP_KEYS: [&str; 5] = ["name", "method", "replicates", "samples", "control"];
+const GROUP_KEYS: [&str; 6] = [
+    "name",
+    "method",
+    "replicates",
+    "samples",
+    "control",
+    "paired",
+];
 const DEFAULT_BIN_STEPS: i64 = 100;
 
 /// Where a value stands, for messages: `file:line:column`.
@@ -105,9 +116,13 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
             "{origin}: the sweep has no [[group]]; add at least one (an empty `[[group]]` runs the [base] parameters)"
         )));
     }
+    let paired = match &file.paired {
+        None => false,
+        Some(v) => flag(&loc, v, "key `paired`")?,
+    };
     let mut groups: Vec<RawGroup> = Vec::with_capacity(file.group.len());
     for (index, g) in file.group.iter().enumerate() {
-        let group = parse_group(&loc, index, g)?;
+        let group = parse_group(&loc, index, g, paired)?;
         if groups.iter().any(|other| other.name == group.name) {
             return Err(loc.at(
                 g.span(),
@@ -129,7 +144,25 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
     })
 }
 
-fn parse_group(loc: &Locator, index: usize, g: &Spanned<Entries>) -> Result<RawGroup, InputError> {
+/// A `true` or `false`; `what` names the key in the message.
+fn flag(loc: &Locator, v: &Spanned<toml::Value>, what: &str) -> Result<bool, InputError> {
+    v.get_ref().as_bool().ok_or_else(|| {
+        loc.at(
+            v.span(),
+            format!(
+                "{what}: {} is not allowed (allowed: true, false)",
+                shown(v.get_ref())
+            ),
+        )
+    })
+}
+
+fn parse_group(
+    loc: &Locator,
+    index: usize,
+    g: &Spanned<Entries>,
+    paired: bool,
+) -> Result<RawGroup, InputError> {
     let entries = g.get_ref();
     let name = match entries.get("name") {
         Some(v) => match v.get_ref() {
@@ -154,15 +187,11 @@ fn parse_group(loc: &Locator, index: usize, g: &Spanned<Entries>) -> Result<RawG
     let replicates = count(loc, entries, &name, "replicates", 1)?;
     let control = match entries.get("control") {
         None => false,
-        Some(v) => v.get_ref().as_bool().ok_or_else(|| {
-            loc.at(
-                v.span(),
-                format!(
-                    "group `{name}`, key `control`: {} is not allowed (allowed: true, false)",
-                    shown(v.get_ref())
-                ),
-            )
-        })?,
+        Some(v) => flag(loc, v, &format!("group `{name}`, key `control`"))?,
+    };
+    let paired = match entries.get("paired") {
+        None => paired,
+        Some(v) => flag(loc, v, &format!("group `{name}`, key `paired`"))?,
     };
     let samples = match (method, entries.get("samples")) {
         (Method::Random, None) => {
@@ -182,6 +211,7 @@ fn parse_group(loc: &Locator, index: usize, g: &Spanned<Entries>) -> Result<RawG
         replicates,
         samples,
         control,
+        paired,
         params,
     })
 }

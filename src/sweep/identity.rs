@@ -60,6 +60,13 @@ pub fn trial_id(cell: u64, replicate: u32) -> u64 {
     XxHash3_64::oneshot(&bytes)
 }
 
+/// What a paired trial's seed is drawn from: its replicate index alone, so
+/// replicate r of every paired cell draws the same noise (MODEL.md §7). The
+/// tag keeps it apart from every trial id, which hashes 12 bytes, not text.
+pub fn pair_id(replicate: u32) -> u64 {
+    XxHash3_64::oneshot(format!("pair\0{replicate}\0").as_bytes())
+}
+
 /// The seed of a random group's sample: its values are drawn from a
 /// generator of their own, so a sample keeps them when others are added.
 pub fn sample_seed(sweep_seed: u64, group: &str, sample: u32) -> u64 {

@@ -43,6 +43,9 @@ pub struct Group {
     pub replicates: u32,
     /// Whether the file names it a control group (`control = true`).
     pub control: bool,
+    /// Whether its replicates draw paired noise (`paired = true`): the
+    /// seed of replicate r is the same in every paired cell.
+    pub paired: bool,
     /// The keys this group sets, sorted.
     pub keys: Vec<String>,
 }
@@ -150,13 +153,19 @@ impl Sweep {
             .sum();
         let mut trials = Vec::with_capacity(total);
         for cell in &cells {
-            for replicate in 0..groups[cell.group].replicates {
+            let group: &Group = &groups[cell.group];
+            for replicate in 0..group.replicates {
                 let trial_id = identity::trial_id(cell.key, replicate);
+                // MODEL.md §7: a paired trial's seed is its replicate's.
+                let drawn_as = match group.paired {
+                    true => identity::pair_id(replicate),
+                    false => trial_id,
+                };
                 trials.push(Trial {
                     trial_id,
                     cell: cell.id,
                     replicate,
-                    seed: trial_seed(raw.seed, trial_id),
+                    seed: trial_seed(raw.seed, drawn_as),
                 });
             }
         }
@@ -252,7 +261,8 @@ impl Sweep {
                     None => dropped += 1,
                     Some(u)
                         if self.cells[t.cell as usize].values
-                            != grown.cells[u.cell as usize].values =>
+                            != grown.cells[u.cell as usize].values
+                            || t.seed != u.seed =>
                     {
                         changed += 1
                     }

@@ -1,0 +1,168 @@
+//! Each cell against the control group: by the difference of the means
+//! (Welch) or of the ranks (Mann–Whitney), or, where the cell's trials share
+//! their seeds with the control's (`paired = true`), by the paired
+//! difference (the paired t-test, Wilcoxon's signed-rank test); Holm's
+//! correction across the cells compared.
+
+use super::{CellSummary, Summary, Test};
+use crate::output::stats;
+use std::collections::BTreeMap;
+
+/// The mean error of each seed's trials in a sample: one value per paired
+/// replicate, however many cells a pooled level holds at it.
+fn by_seed(errors: &[f64], seeds: &[u64]) -> BTreeMap<u64, f64> {
+    let mut sums: BTreeMap<u64, (f64, f64)> = BTreeMap::new();
+    for (&e, &s) in errors.iter().zip(seeds) {
+        let t = sums.entry(s).or_default();
+        *t = (t.0 + e, t.1 + 1.0);
+    }
+    sums.into_iter().map(|(s, (sum, n))| (s, sum / n)).collect()
+}
+
+/// The paired differences of a cell from the control, seed by seed, over
+/// the seeds both have; two diverged trials under `--failures worst` tie.
+fn differences(cell: &CellSummary, control: &BTreeMap<u64, f64>) -> Vec<f64> {
+    by_seed(&cell.errors, &cell.seeds)
+        .into_iter()
+        .filter_map(|(s, e)| {
+            let c = control.get(&s)?;
+            Some(if e == *c { 0.0 } else { e - c })
+        })
+        .collect()
+}
+
+impl Summary {
+    /// Fills each non-control cell's comparison with the control sample and
+    /// Holm-adjusts the p-values across them; says which were paired.
+    pub(super) fn compare(&mut self) {
+        let control = &self.control_errors;
+        let base = stats::mean_sem(control).0;
+        if control.is_empty() {
+            return;
+        }
+        let paired_control = by_seed(control, &self.control_seeds);
+        let test = self.options.test;
+        let (mut tested, mut paired) = (Vec::new(), 0);
+        for (k, c) in self.cells.iter_mut().enumerate() {
+            if c.control {
+                continue;
+            }
+            let d = differences(c, &paired_control);
+            // Seeds are shared only by design: one in common is a pairing.
+            let outcome = match (d.is_empty(), test) {
+                (true, Test::T) => stats::welch(&c.errors, control).map(|(_, _, p)| ("welch", p)),
+                (true, Test::Rank) => {
+                    stats::mann_whitney(&c.errors, control).map(|(_, p)| ("mann-whitney", p))
+                }
+                (false, Test::T) => stats::paired_t(&d).map(|(_, _, p)| ("paired t", p)),
+                (false, Test::Rank) => stats::wilcoxon(&d).map(|(_, p)| ("wilcoxon", p)),
+            };
+            c.vs_control = match d.is_empty() {
+                true => c.mean.zip(base).map(|(m, b)| m - b),
+                false => stats::mean_sem(&d).0,
+            };
+            paired += usize::from(!d.is_empty());
+            if let Some((name, p)) = outcome {
+                (c.test, c.p) = (Some(name), Some(p));
+                tested.push(k);
+            }
+        }
+        let p: Vec<f64> = tested
+            .iter()
+            .map(|&k| self.cells[k].p.expect("tested"))
+            .collect();
+        for (&k, adjusted) in tested.iter().zip(stats::holm(&p)) {
+            self.cells[k].p_holm = Some(adjusted);
+        }
+        let compared = self.cells.iter().filter(|c| !c.control).count();
+        if paired > 0 {
+            let how = match test {
+                Test::T => "the paired t-test",
+                Test::Rank => "Wilcoxon's signed-rank test",
+            };
+            self.notes.push(format!(
+                "{paired} of {compared} cells are paired with the control (their replicates share its seeds): compared by the paired difference, replicate by replicate, with {how}; vs_control is the mean paired difference"
+            ));
+        }
+    }
+
+    /// The same summary with every comparison made again (after cells were
+    /// pooled or left out), against the same control sample.
+    pub fn recompared(mut self) -> Summary {
+        for c in &mut self.cells {
+            (c.vs_control, c.test, c.p, c.p_holm) = (None, None, None, None);
+        }
+        self.notes
+            .retain(|n| !n.contains("are paired with the control"));
+        self.compare();
+        self
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::output::summary::Options;
+
+    fn cell(errors: &[f64], seeds: &[u64], control: bool) -> CellSummary {
+        let mut c = CellSummary::empty(seeds[0], "g", Vec::new());
+        (c.errors, c.seeds, c.control) = (errors.to_vec(), seeds.to_vec(), control);
+        c.finish();
+        c
+    }
+
+    fn summary(cells: Vec<CellSummary>) -> Summary {
+        let mut s = Summary {
+            varying: Vec::new(),
+            cells,
+            control_errors: Vec::new(),
+            control_seeds: Vec::new(),
+            control_rule: String::new(),
+            notes: Vec::new(),
+            groups: Vec::new(),
+            options: Options::default(),
+        };
+        s.pool_control();
+        s.compare();
+        s
+    }
+
+    #[test]
+    fn a_paired_cell_is_compared_by_its_differences() {
+        // The cell is the control plus 0.01 with a little noise: paired,
+        // the shift is plain; unpaired, the control's spread hides it.
+        let control = [0.20, 0.25, 0.18, 0.30, 0.22];
+        let shifted = [0.211, 0.259, 0.192, 0.309, 0.232];
+        let s = summary(vec![
+            cell(&shifted, &[1, 2, 3, 4, 5], false),
+            cell(&control, &[1, 2, 3, 4, 5], true),
+        ]);
+        let c = &s.cells[0];
+        assert_eq!(c.test, Some("paired t"));
+        assert!((c.vs_control.unwrap() - 0.0106).abs() < 1e-12);
+        assert!(c.p.unwrap() < 1e-4, "{:?}", c.p);
+        assert!(
+            s.notes[0].contains("1 of 1 cells are paired"),
+            "{:?}",
+            s.notes
+        );
+        let s = summary(vec![
+            cell(&shifted, &[11, 12, 13, 14, 15], false),
+            cell(&control, &[1, 2, 3, 4, 5], true),
+        ]);
+        assert_eq!(s.cells[0].test, Some("welch"));
+        assert!(s.cells[0].p.unwrap() > 0.5, "{:?}", s.cells[0].p);
+        assert!(s.notes.is_empty());
+    }
+
+    #[test]
+    fn pooled_trials_of_one_seed_are_one_pair() {
+        let c = cell(&[1.0, 3.0, 5.0], &[1, 1, 2], false);
+        let control = BTreeMap::from([(1, 1.0), (2, 4.0), (3, 9.0)]);
+        assert_eq!(differences(&c, &control), [1.0, 1.0]);
+        // Both diverged under --failures worst: a tie, not NaN.
+        let c = cell(&[f64::INFINITY, 2.0], &[1, 2], false);
+        let control = BTreeMap::from([(1, f64::INFINITY), (2, 1.0)]);
+        assert_eq!(differences(&c, &control), [0.0, 1.0]);
+    }
+}

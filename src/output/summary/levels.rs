@@ -1,0 +1,351 @@
+//! Marginal tables: the cells pooled by the levels of chosen keys (or by
+//! quantile bins of a key with many values), and the cells at one
+//! combination of levels, each compared with the control again.
+
+use super::{CellSummary, Summary};
+use crate::model::params::SPECS;
+use crate::sweep::InputError;
+use std::collections::BTreeMap;
+
+impl Summary {
+    /// The combinations of levels of parameters `keys` among the cells
+    /// outside the control group, in order.
+    pub fn levels(&self, keys: &[String]) -> Result<Vec<Vec<String>>, InputError> {
+        let index = keys
+            .iter()
+            .map(|k| self.parameter("--by", k))
+            .collect::<Result<Vec<_>, _>>()?;
+        let outside = self.cells.iter().filter(|c| !c.control);
+        let mut levels: Vec<Vec<String>> = outside
+            .map(|c| index.iter().map(|&i| c.values[i].clone()).collect())
+            .collect();
+        levels.sort_by(|a, b| {
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| level_order(x, y))
+                .find(|o| o.is_ne())
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
+        levels.dedup();
+        Ok(levels)
+    }
+
+    /// The sweep's cells at one combination of levels (`keys[k]` at
+    /// `level[k]`), as if they had been run alone: compared again with the
+    /// control cells at those levels, where the control group varies a key,
+    /// else with all of it (a control group does not vary a feedback choice).
+    pub fn at(&self, keys: &[String], level: &[String]) -> Result<Summary, InputError> {
+        let index = keys
+            .iter()
+            .map(|k| self.parameter("--by", k))
+            .collect::<Result<Vec<_>, _>>()?;
+        let matches = |c: &CellSummary, i: usize, l: &String| c.values[i] == *l;
+        let control_varies: Vec<bool> = index
+            .iter()
+            .zip(level)
+            .map(|(&i, l)| self.cells.iter().any(|c| c.control && matches(c, i, l)))
+            .collect();
+        let cells: Vec<CellSummary> = self
+            .cells
+            .iter()
+            .filter(|c| {
+                index
+                    .iter()
+                    .zip(level)
+                    .zip(&control_varies)
+                    .all(|((&i, l), &varies)| matches(c, i, l) || (c.control && !varies))
+            })
+            .cloned()
+            .collect();
+        Ok(self
+            .with(cells, self.varying.clone(), self.notes.clone())
+            .recompared())
+    }
+
+    /// The cells outside the control group pooled by the levels of `keys`
+    /// (parameters, or `group`): the paper's marginal tables, each level
+    /// against the control group. With `bins`, a numeric key with more
+    /// values than that (a random group's, a dense range) is pooled in that
+    /// many quantile bins of its cells' values instead.
+    pub fn marginal(&self, keys: &[String], bins: Option<usize>) -> Result<Summary, InputError> {
+        // `None` for the group, which the table shows in its own column.
+        let index = keys
+            .iter()
+            .map(|key| match key.as_str() {
+                "group" => Ok(None),
+                _ => self.parameter("--by", key).map(Some),
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let keys: Vec<String> = keys.iter().filter(|k| *k != "group").cloned().collect();
+        let (pooled, apart) = self.setting(&keys)?;
+        let binned: Vec<Option<Bins>> = index
+            .iter()
+            .map(|i| {
+                let values: Vec<f64> = pooled
+                    .iter()
+                    .map(|c| i.and_then(|i| c.values[i].parse().ok()))
+                    .collect::<Option<_>>()?;
+                Bins::of(&values, bins?)
+            })
+            .collect();
+        // Each level: its sort keys (a bin's index, a value, or NaN to sort
+        // by text) and its labels.
+        let mut levels: BTreeMap<Vec<(OrderedKey, String)>, CellSummary> = BTreeMap::new();
+        for c in pooled {
+            let level: Vec<(OrderedKey, String)> = index
+                .iter()
+                .zip(&binned)
+                .map(|(i, b)| match (i, b) {
+                    (None, _) => (OrderedKey(f64::NAN), c.group.clone()),
+                    (Some(i), Some(b)) => {
+                        let k = b.of_value(c.values[*i].parse().expect("numeric: binned"));
+                        (OrderedKey(k as f64), b.labels[k].clone())
+                    }
+                    (Some(i), None) => {
+                        let v = &c.values[*i];
+                        (OrderedKey(level_value(v)), v.clone())
+                    }
+                })
+                .collect();
+            let entry = levels.entry(level.clone()).or_insert_with(|| {
+                let mut l = CellSummary::empty(0, &c.group, c.values.clone());
+                l.params = index
+                    .iter()
+                    .zip(level)
+                    .filter_map(|(i, (_, v))| i.map(|i| (SPECS[i].name.to_string(), v)))
+                    .collect();
+                l
+            });
+            entry.errors.extend(&c.errors);
+            entry.seeds.extend(&c.seeds);
+            entry.trials.extend(&c.trials);
+            entry.diverged += c.diverged;
+            if entry.group != c.group {
+                entry.group = "(several)".into();
+            }
+        }
+        // In the levels' order: by bin, by value, else by text.
+        let cells: Vec<CellSummary> = levels
+            .into_values()
+            .map(|mut c| {
+                c.finish();
+                c
+            })
+            .collect();
+        let mut notes = self.notes.clone();
+        notes.extend(apart);
+        let mut pooled = self.with(cells, keys, notes);
+        (pooled.control_errors, pooled.control_seeds) =
+            (self.control_errors.clone(), self.control_seeds.clone());
+        Ok(pooled.recompared())
+    }
+
+    /// A summary of `cells`, with this one's groups, rule and options, its
+    /// control sample pooled from the control cells among them.
+    fn with(&self, cells: Vec<CellSummary>, varying: Vec<String>, notes: Vec<String>) -> Summary {
+        let mut s = Summary {
+            varying,
+            cells,
+            control_errors: Vec::new(),
+            control_seeds: Vec::new(),
+            control_rule: self.control_rule.clone(),
+            notes,
+            groups: self.groups.clone(),
+            options: self.options,
+        };
+        s.pool_control();
+        s
+    }
+
+    /// The cells outside the control group whose groups set every one of
+    /// `keys` in their own tables, and a note naming the groups left out:
+    /// a group at the [base] value or the default of a key is not one of
+    /// its levels (a TAMER group is not COACH's α at 0.01).
+    fn setting(&self, keys: &[String]) -> Result<(Vec<&CellSummary>, Option<String>), InputError> {
+        let sets = |c: &CellSummary| {
+            self.group(&c.group)
+                .is_none_or(|g| keys.iter().all(|k| g.keys.contains(k)))
+        };
+        let (pooled, apart): (Vec<&CellSummary>, Vec<&CellSummary>) = self
+            .cells
+            .iter()
+            .filter(|c| !c.control)
+            .partition(|c| sets(c));
+        let mut left: Vec<&str> = apart.iter().map(|c| c.group.as_str()).collect();
+        left.dedup();
+        let by = keys.join(", ");
+        if pooled.is_empty() && !left.is_empty() {
+            let setting: Vec<&str> = self
+                .groups
+                .iter()
+                .filter(|g| !g.control && !g.keys.is_empty())
+                .map(|g| g.name.as_str())
+                .collect();
+            return Err(InputError::new(format!(
+                "--by {by}: no group outside the control sets {by} in its own table (the groups that set keys: {}); --by pools only groups that set the key",
+                setting.join(", ")
+            )));
+        }
+        let note = (!left.is_empty()).then(|| {
+            format!(
+                "--by {by}: left out {}, which set{} no {by} in {} own table (at the [base] value or the default, not at one of the levels)",
+                left.join(", "),
+                if left.len() == 1 { "s" } else { "" },
+                if left.len() == 1 { "its" } else { "their" },
+            )
+        });
+        Ok((pooled, note))
+    }
+}
+
+/// A level's sort key: numbers in order, NaN (text) after them.
+#[derive(Clone, Copy, Debug)]
+struct OrderedKey(f64);
+
+impl PartialEq for OrderedKey {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other).is_eq()
+    }
+}
+impl Eq for OrderedKey {}
+impl PartialOrd for OrderedKey {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for OrderedKey {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&other.0)
+    }
+}
+
+/// How many quantile bins a key with more levels than that is pooled in,
+/// unless `--bins` says otherwise.
+pub const BINS: usize = 8;
+
+/// Quantile bins of a numeric key's values: edges at the cells' quantiles,
+/// each bin closed below and open above (the last closed), labelled in the
+/// fewest digits that tell the edges apart.
+pub(crate) struct Bins {
+    edges: Vec<f64>,
+    pub(crate) labels: Vec<String>,
+}
+
+impl Bins {
+    /// `bins` bins of `values`, or `None` where the key has no more
+    /// distinct values than that (its values are its levels).
+    pub(crate) fn of(values: &[f64], bins: usize) -> Option<Bins> {
+        let mut sorted = values.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        let mut distinct = sorted.clone();
+        distinct.dedup();
+        if distinct.len() <= bins.max(1) {
+            return None;
+        }
+        let n = sorted.len();
+        let mut edges: Vec<f64> = (0..bins).map(|j| sorted[j * n / bins]).collect();
+        edges.dedup();
+        edges.push(sorted[n - 1]);
+        let text = shortest(&edges);
+        let labels = (0..edges.len() - 1)
+            .map(|k| {
+                let close = if k + 2 == edges.len() { "]" } else { ")" };
+                format!("[{}, {}{close}", text[k], text[k + 1])
+            })
+            .collect();
+        Some(Bins { edges, labels })
+    }
+
+    /// The bin of `x`.
+    pub(crate) fn of_value(&self, x: f64) -> usize {
+        let inner = &self.edges[1..self.edges.len() - 1];
+        inner.iter().take_while(|&&e| x >= e).count()
+    }
+}
+
+/// Numbers in the fewest significant digits (at least 2, and at least their
+/// whole part's, at most 17) that keep the distinct ones apart: levels for
+/// reading, not for computing.
+pub fn shortest(values: &[f64]) -> Vec<String> {
+    let round = |x: f64, digits: i32| -> f64 {
+        if x == 0.0 || !x.is_finite() {
+            return x;
+        }
+        let scale = 10f64.powi(digits - 1 - x.abs().log10().floor() as i32);
+        (x * scale).round() / scale
+    };
+    let mut distinct = values.to_vec();
+    distinct.sort_by(f64::total_cmp);
+    distinct.dedup();
+    // Never fewer digits than a value's whole part has.
+    let whole = distinct
+        .iter()
+        .filter(|x| x.is_finite() && **x != 0.0)
+        .map(|x| x.abs().log10().floor() as i32 + 1)
+        .max()
+        .unwrap_or(0);
+    let digits = (whole.clamp(2, 17)..=17)
+        .find(|&d| {
+            let mut r: Vec<f64> = distinct.iter().map(|&x| round(x, d)).collect();
+            r.dedup();
+            r.len() == distinct.len()
+        })
+        .unwrap_or(17);
+    values
+        .iter()
+        .map(|&x| round(x, digits).to_string())
+        .collect()
+}
+
+/// A level as a number to order it by: its value, a bin label's lower
+/// edge (`[0.01, 0.02)` is 0.01; a list its first), else NaN (text,
+/// ordered as text).
+pub(crate) fn level_value(v: &str) -> f64 {
+    let edge = v
+        .strip_prefix('[')
+        .and_then(|rest| rest.split_once(", "))
+        .filter(|(_, upper)| upper.ends_with(')') || upper.ends_with(']'));
+    match edge {
+        Some((lower, _)) => lower.parse().unwrap_or(f64::NAN),
+        None => v.parse().unwrap_or(f64::NAN),
+    }
+}
+
+/// Two levels of a key in order: as numbers where both are (a bin by its
+/// lower edge), else as text.
+pub(crate) fn level_order(a: &str, b: &str) -> std::cmp::Ordering {
+    match (level_value(a), level_value(b)) {
+        (p, q) if !p.is_nan() && !q.is_nan() => p.total_cmp(&q),
+        _ => a.cmp(b),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn levels_print_in_the_fewest_digits_that_tell_them_apart() {
+        assert_eq!(
+            shortest(&[0.1, 0.1357142857142857, 0.2]),
+            ["0.1", "0.14", "0.2"]
+        );
+        assert_eq!(
+            shortest(&[0.03, 0.05, 0.09, 0.0]),
+            ["0.03", "0.05", "0.09", "0"]
+        );
+        assert_eq!(shortest(&[1.0012, 1.0019]), ["1.001", "1.002"]);
+        assert_eq!(shortest(&[2017.0, 2017.0]), ["2017", "2017"]);
+        assert_eq!(shortest(&[150.0, 200.0]), ["150", "200"]);
+    }
+
+    #[test]
+    fn bins_order_by_their_lower_edge() {
+        assert_eq!(level_value("[0.05, 0.3]"), 0.05);
+        assert_eq!(level_value("[10, 20)"), 10.0);
+        assert_eq!(level_value("0.5"), 0.5);
+        assert_eq!(level_value("[5, 8, 12]"), 5.0, "a list by its first");
+        assert!(level_order("[9, 10)", "[10, 20]").is_lt());
+        assert!(level_order("coach", "reward").is_lt());
+    }
+}

@@ -1,0 +1,507 @@
+//! Per-cell summaries of a results directory: the paper's statistic, mean,
+//! standard error, median and bootstrap interval of the final error, each
+//! cell against the control group (`compare`), and marginal tables over
+//! chosen keys (`levels`). The control group is the groups that say
+//! `control = true`; where none does, the cells without feedback
+//! (p_feedback = 0), if others have feedback; else there is none.
+
+mod compare;
+mod levels;
+mod render;
+
+pub(crate) use levels::{level_order, Bins};
+pub use levels::{shortest, BINS};
+pub(crate) use render::csv_field;
+pub use render::Format;
+
+use super::stats::{self, mean_sem};
+use super::{column, named, Dataset, TRIALS};
+use crate::model::params::SPECS;
+use crate::sweep::{Group, InputError};
+use arrow_array::{Array, BooleanArray, Float64Array, StringArray, UInt32Array, UInt64Array};
+use std::collections::BTreeMap;
+
+/// What a diverged trial counts as (`--failures`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Failures {
+    /// Left out of every statistic, and counted where it is.
+    Exclude,
+    /// +∞: above every finite error, for the median and the rank tests;
+    /// a mean over it is +∞.
+    Worst,
+    /// This final error (e.g. 0.382, the motionless arm's).
+    AsError(f64),
+}
+
+impl std::str::FromStr for Failures {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Failures, String> {
+        let bad = || {
+            format!("{s:?} is not allowed (allowed: exclude, worst, as-error=X with X a finite number ≥ 0, such as as-error=0.382)")
+        };
+        match s.trim() {
+            "exclude" => Ok(Failures::Exclude),
+            "worst" => Ok(Failures::Worst),
+            other => match other.strip_prefix("as-error=").map(str::parse::<f64>) {
+                Some(Ok(x)) if x.is_finite() && x >= 0.0 => Ok(Failures::AsError(x)),
+                _ => Err(bad()),
+            },
+        }
+    }
+}
+
+impl std::fmt::Display for Failures {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        match self {
+            Failures::Exclude => write!(f, "exclude"),
+            Failures::Worst => write!(f, "worst"),
+            Failures::AsError(x) => write!(f, "as-error={x}"),
+        }
+    }
+}
+
+/// Which family of tests compares a cell with the control (`--test`): on
+/// the means (Welch, or the paired t-test where the cell is paired with the
+/// control) or on the ranks (Mann–Whitney, or Wilcoxon's signed-rank test).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Test {
+    #[default]
+    T,
+    Rank,
+}
+
+/// How a summary counts failures and compares cells.
+#[derive(Clone, Copy, Debug)]
+pub struct Options {
+    pub failures: Failures,
+    pub test: Test,
+}
+
+impl Default for Options {
+    fn default() -> Options {
+        Options {
+            failures: Failures::Exclude,
+            test: Test::T,
+        }
+    }
+}
+
+/// One cell's row of the summary.
+#[derive(Clone, Debug)]
+pub struct CellSummary {
+    /// The cell's key (the trials table's `cell`); for a level of a
+    /// marginal table, 0.
+    pub cell: u64,
+    pub group: String,
+    /// The values of the parameters that vary across the sweep, by name.
+    pub params: BTreeMap<String, String>,
+    /// Trials counted (finished ones; diverged ones too, where `--failures`
+    /// gives them a value).
+    pub n: usize,
+    pub diverged: usize,
+    pub mean: Option<f64>,
+    pub sem: Option<f64>,
+    pub median: Option<f64>,
+    /// A 95 % percentile bootstrap interval of the mean.
+    pub ci: Option<(f64, f64)>,
+    /// The cell's difference from the control group (of the means, or
+    /// the mean paired difference), the test's name and two-sided p, and
+    /// Holm's adjustment of p across the cells compared.
+    pub vs_control: Option<f64>,
+    pub test: Option<&'static str>,
+    pub p: Option<f64>,
+    pub p_holm: Option<f64>,
+    /// The final errors counted, in replicate order: a cell's figures do
+    /// not depend on the order its parts were read in.
+    pub errors: Vec<f64>,
+    /// Each counted error's trial seed: paired trials share one.
+    pub seeds: Vec<u64>,
+    /// Every parameter's value, in registry order.
+    pub values: Vec<String>,
+    /// The ids of all the cell's trials, diverged ones included, in
+    /// replicate order.
+    pub trials: Vec<u64>,
+    /// Whether the cell belongs to the control group.
+    pub control: bool,
+}
+
+impl CellSummary {
+    pub(crate) fn empty(cell: u64, group: &str, values: Vec<String>) -> CellSummary {
+        CellSummary {
+            cell,
+            group: group.to_string(),
+            params: BTreeMap::new(),
+            n: 0,
+            diverged: 0,
+            mean: None,
+            sem: None,
+            median: None,
+            ci: None,
+            vs_control: None,
+            test: None,
+            p: None,
+            p_holm: None,
+            errors: Vec::new(),
+            seeds: Vec::new(),
+            values,
+            trials: Vec::new(),
+            control: false,
+        }
+    }
+
+    /// n, mean, SEM, median and interval from the errors gathered. The
+    /// interval resamples seeds (a paired replicate's trials together),
+    /// with a generator seeded by the cell's trials, so it is the same on
+    /// every run and read order.
+    pub(crate) fn finish(&mut self) {
+        self.n = self.errors.len();
+        (self.mean, self.sem) = mean_sem(&self.errors);
+        self.median = stats::median(&self.errors);
+        let seed = self.trials.iter().fold(self.cell, |a, t| a ^ t);
+        self.ci = stats::bootstrap_mean(&self.errors, &self.seeds, seed);
+    }
+}
+
+/// The cells of a results directory, in the order of its sweep file, and
+/// the names of the parameters that vary between them, in registry order.
+#[derive(Clone)]
+pub struct Summary {
+    pub varying: Vec<String>,
+    pub cells: Vec<CellSummary>,
+    /// The control group's final errors and their seeds, pooled (empty
+    /// where there is none).
+    pub control_errors: Vec<f64>,
+    pub control_seeds: Vec<u64>,
+    /// Which cells are the control group, for the reader.
+    pub control_rule: String,
+    /// What the reader should know about the data: trials missing, files
+    /// ignored, backends mixed, trials diverged, comparisons paired.
+    pub notes: Vec<String>,
+    /// The sweep's groups: what each sets, whether it is random or paired.
+    pub groups: Vec<Group>,
+    pub options: Options,
+}
+
+/// Reads the trials table of `data` and summarises it per cell.
+pub fn summarize(data: &Dataset, options: Options) -> anyhow::Result<Summary> {
+    let Read {
+        rows,
+        distinct,
+        backends,
+    } = read_trials(&data.read(TRIALS)?)?;
+    let varying: Vec<usize> = (0..SPECS.len())
+        .filter(|&i| distinct[i].len() > 1)
+        .collect();
+    let place: std::collections::HashMap<u64, u32> =
+        data.sweep.cells.iter().map(|c| (c.key, c.id)).collect();
+    let mut cells: Vec<CellSummary> = rows
+        .into_values()
+        .map(|(mut c, mut members)| {
+            members.sort_by_key(|m| m.replicate);
+            c.trials = members.iter().map(|m| m.id).collect();
+            for m in &members {
+                if let Some(e) = options.failures.counts(m.error) {
+                    c.errors.push(e);
+                    c.seeds.push(m.seed);
+                }
+            }
+            c.diverged = members.iter().filter(|m| m.error.is_none()).count();
+            c.params = varying
+                .iter()
+                .map(|&i| (SPECS[i].name.to_string(), c.values[i].clone()))
+                .collect();
+            c.finish();
+            c
+        })
+        .collect();
+    // (Every trial read is of the sweep: `Dataset::open` checked its id.)
+    cells.sort_by_key(|c| place.get(&c.cell).copied().unwrap_or(u32::MAX));
+    let control_rule = mark_controls(&mut cells, &data.sweep);
+    let pooled = control_notes(&cells);
+    let mut summary = Summary {
+        varying: varying.iter().map(|&i| SPECS[i].name.to_string()).collect(),
+        cells,
+        control_errors: Vec::new(),
+        control_seeds: Vec::new(),
+        control_rule,
+        notes: data.warnings.iter().cloned().chain(pooled).collect(),
+        groups: data.sweep.groups.clone(),
+        options,
+    };
+    summary.pool_control();
+    summary.notes.extend(backends_note(&data.dir, &backends));
+    summary.notes.extend(summary.failures_note());
+    summary.compare();
+    Ok(summary)
+}
+
+impl Failures {
+    /// What a trial's final error (`None`: it diverged) counts as, if anything.
+    fn counts(self, error: Option<f64>) -> Option<f64> {
+        match (error, self) {
+            (Some(e), _) => Some(e),
+            (None, Failures::Exclude) => None,
+            (None, Failures::Worst) => Some(f64::INFINITY),
+            (None, Failures::AsError(x)) => Some(x),
+        }
+    }
+}
+
+/// One trial as the summary reads it.
+struct Member {
+    replicate: u32,
+    id: u64,
+    seed: u64,
+    /// Its final error; `None` where it diverged.
+    error: Option<f64>,
+}
+
+/// The trials table, cell by cell.
+struct Read {
+    /// Per cell, its summary and its trials, not yet in replicate order.
+    rows: BTreeMap<u64, (CellSummary, Vec<Member>)>,
+    /// Per parameter, the values the cells hold.
+    distinct: Vec<std::collections::BTreeSet<String>>,
+    /// How many trials each backend ran.
+    backends: BTreeMap<String, usize>,
+}
+
+fn read_trials(batches: &[arrow_array::RecordBatch]) -> anyhow::Result<Read> {
+    let mut backends: BTreeMap<String, usize> = BTreeMap::new();
+    let mut rows: BTreeMap<u64, (CellSummary, Vec<Member>)> = BTreeMap::new();
+    let mut distinct: Vec<std::collections::BTreeSet<String>> =
+        vec![Default::default(); SPECS.len()];
+    for batch in batches {
+        let cell: &UInt64Array = column(batch, TRIALS, "cell")?;
+        let trial_id: &UInt64Array = column(batch, TRIALS, "trial_id")?;
+        let seed: &UInt64Array = column(batch, TRIALS, "seed")?;
+        let replicate: &UInt32Array = column(batch, TRIALS, "replicate")?;
+        let group = named(batch, TRIALS, "group")?;
+        let final_error: &Float64Array = column(batch, TRIALS, "final_error")?;
+        let diverged: &BooleanArray = column(batch, TRIALS, "diverged")?;
+        let backend: &StringArray = column(batch, TRIALS, "backend")?;
+        let params = SPECS
+            .iter()
+            .map(|s| named(batch, TRIALS, s.name))
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        for r in 0..batch.num_rows() {
+            // A cell's trials share its values: read them at its first.
+            let (_, members) = match rows.entry(cell.value(r)) {
+                std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
+                std::collections::btree_map::Entry::Vacant(e) => {
+                    let values: Vec<String> = SPECS
+                        .iter()
+                        .zip(&params)
+                        .map(|(s, col)| super::schema::text_value(col.as_ref(), s.name, r))
+                        .collect::<anyhow::Result<_>>()?;
+                    for (set, v) in distinct.iter_mut().zip(&values) {
+                        set.insert(v.clone());
+                    }
+                    let group = super::schema::text_value(group.as_ref(), "group", r)?;
+                    e.insert((
+                        CellSummary::empty(cell.value(r), &group, values),
+                        Vec::new(),
+                    ))
+                }
+            };
+            *backends.entry(backend.value(r).to_string()).or_default() += 1;
+            let finished = !(diverged.value(r) || final_error.is_null(r));
+            members.push(Member {
+                replicate: replicate.value(r),
+                id: trial_id.value(r),
+                seed: seed.value(r),
+                error: finished.then(|| final_error.value(r)),
+            });
+        }
+    }
+    Ok(Read {
+        rows,
+        distinct,
+        backends,
+    })
+}
+
+/// A note, where the trials were run by several backends, of how many each ran.
+fn backends_note(dir: &std::path::Path, backends: &BTreeMap<String, usize>) -> Option<String> {
+    if backends.len() < 2 {
+        return None;
+    }
+    let counts: Vec<String> = backends
+        .iter()
+        .map(|(b, n)| format!("{b}: {}", super::plural(*n, "trial")))
+        .collect();
+    Some(format!(
+        "{}: mixes backends ({}); a trial repeats bit for bit on its own backend, and backends agree statistically, not bit for bit",
+        dir.display(),
+        counts.join(", ")
+    ))
+}
+
+/// Marks the control group's cells, and says which they are: the groups
+/// with `control = true`; else the cells with p_feedback = 0 where others
+/// have feedback; else none.
+fn mark_controls(cells: &mut [CellSummary], sweep: &crate::sweep::Sweep) -> String {
+    let named: Vec<&str> = sweep
+        .groups
+        .iter()
+        .filter(|g| g.control)
+        .map(|g| g.name.as_str())
+        .collect();
+    if !named.is_empty() {
+        for c in cells.iter_mut() {
+            c.control = named.contains(&c.group.as_str());
+        }
+        return format!("the control group: {} (control = true)", named.join(", "));
+    }
+    let without: Vec<bool> = cells.iter().map(|c| without_feedback(&c.values)).collect();
+    if without.iter().all(|&w| w) || !without.iter().any(|&w| w) {
+        return "no control group: no group says control = true, and no cells are without feedback beside cells with it".into();
+    }
+    for (c, w) in cells.iter_mut().zip(without) {
+        c.control = w;
+    }
+    "the control group: the cells without feedback (p_feedback = 0)".into()
+}
+
+/// What a reader should know of the control sample: cells of different
+/// parameters pooled into it, or control cells that give feedback.
+fn control_notes(cells: &[CellSummary]) -> Vec<String> {
+    let control: Vec<&CellSummary> = cells.iter().filter(|c| c.control).collect();
+    let mut notes = Vec::new();
+    let differ: Vec<&str> = SPECS
+        .iter()
+        .enumerate()
+        .filter(|&(i, _)| control.iter().any(|c| c.values[i] != control[0].values[i]))
+        .map(|(_, s)| s.name)
+        .collect();
+    if !differ.is_empty() {
+        notes.push(format!(
+            "the control sample pools cells that differ in {}: every comparison is against their mixture",
+            differ.join(", ")
+        ));
+    }
+    let mut feeding: Vec<&str> = control
+        .iter()
+        .filter(|c| !without_feedback(&c.values))
+        .map(|c| c.group.as_str())
+        .collect();
+    feeding.dedup();
+    if !feeding.is_empty() {
+        notes.push(format!(
+            "the control group {} gives feedback (p_feedback above 0); it is the control all the same, as control = true says",
+            feeding.join(", ")
+        ));
+    }
+    notes
+}
+
+/// Whether a cell gives no feedback at all.
+fn without_feedback(values: &[String]) -> bool {
+    let i = SPECS
+        .iter()
+        .position(|s| s.name == "p_feedback")
+        .expect("p_feedback is a parameter");
+    values[i].parse::<f64>().is_ok_and(|p| p == 0.0)
+}
+
+impl Summary {
+    /// The control cells' errors and seeds, pooled into the summary's.
+    fn pool_control(&mut self) {
+        let control = self.cells.iter().filter(|c| c.control);
+        (self.control_errors, self.control_seeds) = control
+            .flat_map(|c| c.errors.iter().copied().zip(c.seeds.iter().copied()))
+            .unzip();
+    }
+
+    /// How many trials diverged, and what they count as: said wherever one
+    /// did, so that no mean hides them.
+    fn failures_note(&self) -> Option<String> {
+        let diverged: usize = self.cells.iter().map(|c| c.diverged).sum();
+        let total: usize = self.cells.iter().map(|c| c.trials.len()).sum();
+        let cells = self.cells.iter().filter(|c| c.diverged > 0).count();
+        if diverged == 0 {
+            return None;
+        }
+        let counted = match self.options.failures {
+            Failures::Exclude => "excluded from n, the means and the tests (the `diverged` column counts them; --failures worst or as-error=X counts them)".to_string(),
+            Failures::Worst => "counted as the worst error (+∞): a cell's mean is +∞ where one diverged; its median and the rank tests (--test rank) rank it last".to_string(),
+            Failures::AsError(x) => format!("counted as a final error of {x} (--failures as-error={x})"),
+        };
+        Some(format!(
+            "{} of {} diverged, in {}: {counted}",
+            super::plural(diverged, "trial"),
+            total,
+            super::plural(cells, "cell")
+        ))
+    }
+
+    /// The final errors of every control trial, pooled.
+    pub fn control(&self) -> Vec<f64> {
+        self.control_errors.clone()
+    }
+
+    /// The control group as one pooled cell.
+    pub fn control_group(&self) -> CellSummary {
+        let mut c = CellSummary::empty(0, "control", Vec::new());
+        c.errors = self.control();
+        c.seeds = self.control_seeds.clone();
+        c.diverged = self
+            .cells
+            .iter()
+            .filter(|c| c.control)
+            .map(|c| c.diverged)
+            .sum();
+        c.finish();
+        c
+    }
+
+    /// The group named `name`, if the sweep has it.
+    pub fn group(&self, name: &str) -> Option<&Group> {
+        self.groups.iter().find(|g| g.name == name)
+    }
+
+    /// The registry index of parameter `key`, or an error naming the `flag`
+    /// it was given with and the keys this sweep varies.
+    pub fn parameter(&self, flag: &str, key: &str) -> Result<usize, InputError> {
+        SPECS.iter().position(|s| s.name == key).ok_or_else(|| {
+            InputError::new(format!(
+                "{flag}: `{key}` is not a parameter; the parameters that vary in this sweep are: {}",
+                self.varying.join(", ")
+            ))
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mean_and_standard_error() {
+        let (m, s) = mean_sem(&[1.0, 2.0, 3.0, 4.0]);
+        assert_eq!(m, Some(2.5));
+        // Sample variance 5/3, SEM = sqrt(5/12).
+        assert!((s.unwrap() - (5.0f64 / 12.0).sqrt()).abs() < 1e-12);
+        assert_eq!(mean_sem(&[]), (None, None));
+        assert_eq!(mean_sem(&[2.0]), (Some(2.0), None));
+        assert_eq!(mean_sem(&[2.0, f64::INFINITY]), (Some(f64::INFINITY), None));
+    }
+
+    #[test]
+    fn failures_are_read_and_counted() {
+        let parse = |s: &str| s.parse::<Failures>();
+        assert_eq!(parse("exclude"), Ok(Failures::Exclude));
+        assert_eq!(parse("worst"), Ok(Failures::Worst));
+        assert_eq!(parse("as-error=0.382"), Ok(Failures::AsError(0.382)));
+        for bad in ["as-error=", "as-error=-1", "as-error=inf", "drop"] {
+            assert!(
+                parse(bad).unwrap_err().contains("allowed: exclude, worst"),
+                "{bad}"
+            );
+        }
+        assert_eq!(Failures::Exclude.counts(None), None);
+        assert_eq!(Failures::Worst.counts(None), Some(f64::INFINITY));
+        assert_eq!(Failures::AsError(0.4).counts(None), Some(0.4));
+        assert_eq!(Failures::Worst.counts(Some(0.1)), Some(0.1));
+    }
+}

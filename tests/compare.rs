@@ -1,0 +1,195 @@
+//! Comparisons users can trust: paired seeds, diverged trials counted under
+//! every `--failures` mode, `--by` that pools only the groups that set the
+//! key, and the paper's claims judged on a random group by its terciles.
+
+mod common;
+
+use common::{hfsweep, run_text as run, scratch};
+use serde_json::Value;
+use std::path::Path;
+
+fn summary(dir: &Path, extra: &[&str]) -> (Vec<Value>, String) {
+    let mut args = vec!["summarize", dir.to_str().unwrap(), "--format", "json"];
+    args.extend(extra);
+    let o = hfsweep(&args);
+    let cells: Value = serde_json::from_slice(&o.stdout).unwrap();
+    (
+        cells.as_array().unwrap().clone(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// Two cells without feedback that differ only in P(correct), which they
+/// never use, and a control: paired, their trials are the same trials.
+const IDLE: &str =
+    "name = \"idle\"\nseed = 9\nsteps = 1500\npaired = true\n[base]\np_feedback = 0.0\n\
+                    [[group]]\nname = \"idle\"\nreplicates = 6\np_correct = [0.6, 0.9]\n\
+                    [[group]]\nname = \"control\"\ncontrol = true\nreplicates = 6\n";
+
+#[test]
+fn paired_cells_draw_the_same_noise() {
+    let dir = scratch("compare-paired");
+    let paired = run(&dir, "paired", IDLE);
+    let unpaired = run(&dir, "unpaired", &IDLE.replace("paired = true\n", ""));
+    let (cells, notes) = summary(&paired, &[]);
+    let errors = |c: &Value| (c["mean_final_error"].as_f64(), c["median"].as_f64());
+    assert_eq!(errors(&cells[0]), errors(&cells[1]), "{cells:?}");
+    assert_eq!(errors(&cells[0]), errors(&cells[2]), "the control's too");
+    // Every paired difference is 0: nothing to test, and said so.
+    assert_eq!(cells[0]["vs_control"], 0.0);
+    assert!(
+        notes.contains("2 of 2 cells are paired with the control"),
+        "{notes}"
+    );
+    let (cells, notes) = summary(&unpaired, &[]);
+    assert_ne!(errors(&cells[0]), errors(&cells[1]));
+    assert_eq!(cells[0]["test"], "welch");
+    assert!(!notes.contains("paired"), "{notes}");
+}
+
+/// COACH with a step size that diverges about half of its trials.
+const DIVERGING: &str = "name = \"diverging\"\nseed = 3\nsteps = 2000\n[base]\np_feedback = 0.05\n\
+                         [[group]]\nname = \"coach\"\nreplicates = 12\nfeedback_model = \"coach\"\nalpha_coach = [0.001, 0.3]\n\
+                         [[group]]\nname = \"reward\"\nreplicates = 12\nsmear = [0.2, 0.5]\n\
+                         [[group]]\nname = \"control\"\ncontrol = true\nreplicates = 12\np_feedback = 0.0\n";
+
+#[test]
+fn every_failures_mode_counts_the_diverged_trials() {
+    let dir = run(&scratch("compare-failures"), "diverging", DIVERGING);
+    let (cells, notes) = summary(&dir, &[]);
+    let bad = &cells[1];
+    let diverged = bad["diverged"].as_u64().unwrap();
+    assert!((1..12).contains(&diverged), "{bad}");
+    assert_eq!(bad["n"].as_u64().unwrap() + diverged, 12);
+    assert!(
+        notes.contains(&format!(
+            "{diverged} trials of 60 diverged, in 1 cell: excluded"
+        )),
+        "{notes}"
+    );
+    // Worst: above every finite error; a mean over it is +∞ (null), the
+    // median and the rank test stand.
+    let (worst, notes) = summary(&dir, &["--failures", "worst", "--test", "rank"]);
+    assert!(notes.contains("counted as the worst error"), "{notes}");
+    let w = &worst[1];
+    assert_eq!(w["n"], 12);
+    assert!(w["mean_final_error"].is_null() && w["sem"].is_null(), "{w}");
+    // (+∞ too, where most diverged.)
+    let median = w["median"].as_f64().unwrap_or(f64::INFINITY);
+    assert!(median >= bad["median"].as_f64().unwrap(), "{w}");
+    assert_eq!(w["test"], "mann-whitney");
+    assert!(w["p"].is_number(), "{w}");
+    // As an error: each diverged trial counts as that error.
+    let (fixed, notes) = summary(&dir, &["--failures", "as-error=0.382"]);
+    assert!(
+        notes.contains("counted as a final error of 0.382"),
+        "{notes}"
+    );
+    let f = &fixed[1];
+    let (n, m) = (
+        bad["n"].as_f64().unwrap(),
+        bad["mean_final_error"].as_f64().unwrap(),
+    );
+    let expected = (n * m + diverged as f64 * 0.382) / 12.0;
+    assert!(
+        (f["mean_final_error"].as_f64().unwrap() - expected).abs() < 1e-12,
+        "{f}"
+    );
+    // The claims' numbers say how many diverged too.
+    let o = common::command(&["summarize", dir.to_str().unwrap(), "--failures", "as-error"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.code() == Some(2) && err.contains("as-error=X"),
+        "{err}"
+    );
+}
+
+#[test]
+fn by_pools_only_the_groups_that_set_the_key() {
+    let dir = run(&scratch("compare-by"), "diverging", DIVERGING);
+    let (levels, notes) = summary(&dir, &["--by", "alpha_coach"]);
+    assert_eq!(levels.len(), 2, "{levels:?}");
+    for l in &levels {
+        assert_eq!(l["group"], "coach", "reward is not COACH at 0.01: {l}");
+    }
+    assert!(
+        notes.contains("--by alpha_coach: left out reward"),
+        "{notes}"
+    );
+    let (levels, _) = summary(&dir, &["--by", "smear"]);
+    assert!(levels.iter().all(|l| l["group"] == "reward"), "{levels:?}");
+    // The table shows a key only where the row's group sets it.
+    let o = hfsweep(&["summarize", dir.to_str().unwrap()]);
+    let table = String::from_utf8_lossy(&o.stdout);
+    let lines: Vec<&str> = table.lines().collect();
+    let column = lines[0].find(" smear").unwrap() + 1..lines[0].find(" smear").unwrap() + 6;
+    let under = |row: &str| row[column.clone()].trim().to_string();
+    assert!(
+        lines[1].starts_with("coach") && under(lines[1]).is_empty(),
+        "{table}"
+    );
+    assert!(
+        lines[3].starts_with("reward") && under(lines[3]) == "0.2",
+        "{table}"
+    );
+    let o = common::command(&["summarize", dir.to_str().unwrap(), "--by", "gamma"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.code() == Some(2) && err.contains("no group outside the control sets gamma"),
+        "{err}"
+    );
+}
+
+#[test]
+fn the_claims_judge_a_random_group_by_its_terciles() {
+    let text = "name = \"explore\"\nseed = 2017\nsteps = 10000\n[[group]]\nname = \"explore\"\nmethod = \"random\"\nsamples = 81\n\
+                p_feedback = { dist = \"loguniform\", low = 0.001, high = 0.3 }\np_correct = { dist = \"uniform\", low = 0.5, high = 1.0 }\n\
+                smear = { dist = \"uniform\", low = 0.0, high = 0.95 }\n[[group]]\nname = \"control\"\ncontrol = true\nreplicates = 12\np_feedback = 0.0\n\
+                [[group]]\nname = \"aside\"\nreplicates = 2\nsmear = [0.2, 0.5]\n";
+    let dir = run(&scratch("compare-claims"), "explore", text);
+    let o = hfsweep(&["claims", dir.to_str().unwrap(), "--format", "json"]);
+    let claims: Vec<Value> = serde_json::from_slice(&o.stdout).unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("judged on explore and the control; left out: `aside` does not vary the paper's p_feedback, p_correct"), "{err}");
+    let claim = |k: &str| claims.iter().find(|c| c["claim"] == k);
+    // The best of 27 terciles is chosen on half of its trials: more than one.
+    let best = claim("best").expect("a best condition");
+    let ours = best["ours"].as_str().unwrap();
+    let n: usize = ours
+        .split("n = ")
+        .nth(1)
+        .unwrap()
+        .split([')', ','])
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(n >= 2, "{ours}");
+    assert!(
+        ours.contains("p_feedback = ["),
+        "a bin, not a sampled value: {ours}"
+    );
+    let helps = claim("helps").unwrap()["ours"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    assert!(!helps.contains("NaN"), "{helps}");
+    // Each factor in three levels, not 81.
+    let smear = claim("smear").unwrap()["ours"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    assert_eq!(smear.matches(" → ").count(), 3, "{smear}");
+    // The report agrees.
+    hfsweep(&["report", dir.to_str().unwrap()]);
+    let page = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    assert!(
+        page.contains("judged on explore and the control"),
+        "the report's note"
+    );
+    assert!(!page.contains("Welch p = NaN"));
+}
