@@ -4,8 +4,10 @@
 // the cells selected (and of one cell's trials), and a sortable, filtered,
 // paginated cell table. One selection drives all three. No libraries, no
 // network. For headless checks the body gets, once rendered,
-// data-render-ms, data-selected-cells and data-selected-trials, and
-// `#brush=key:lo:hi;key:lo:hi` in the URL brushes on load.
+// data-render-ms, data-selected-cells, data-selected-trials, data-axes (each
+// axis's ticks, and how many cells it would draw outside itself) and
+// data-curves-range (the curves' error axis); `#brush=key:lo:hi;key:lo:hi`
+// in the URL brushes on load, and `&pick=N` (or `#pick=N`) picks cell N.
 (() => {
   'use strict';
   const D = JSON.parse(document.getElementById('hfsweep-data').textContent);
@@ -22,14 +24,18 @@
   const fixed = (x, d) => (x === null || x === undefined ? '—' : x.toFixed(d));
 
   // The axes: each swept key, then the cell's mean final error. A value's
-  // position runs from 0 (bottom) to 1 (top); null where it has none (a
-  // missing mean, a value ≤ 0 on a log axis).
+  // position runs from 0 (bottom) to 1 (top) over every cell's values, the
+  // control's too; null where it has none (a missing mean). A log axis whose
+  // cells include 0 (the control's P(feedback)) keeps its bottom for it; an
+  // axis of one value draws it in its middle.
+  const ZERO = 0.1;
   const axes = D.keys.map((k, i) => ({ ...k, of: c => c.v[i] }));
   axes.push({ name: 'final error (rad)', numeric: true, log: false, of: c => c.mean });
   for (const a of axes) {
-    const values = cells.filter(c => !c.control).map(a.of).filter(v => v !== null && v !== undefined);
+    const values = cells.map(a.of).filter(v => v !== null && v !== undefined);
     if (a.numeric) {
       a.t = a.log ? Math.log10 : x => x;
+      a.zero = a.log && values.some(v => v <= 0);
       let lo = Infinity, hi = -Infinity;
       for (const v of values) {
         if (a.log && v <= 0) continue;
@@ -37,12 +43,12 @@
         if (x < lo) lo = x;
         if (x > hi) hi = x;
       }
-      if (!isFinite(lo)) [lo, hi] = [0, 1];
-      if (!(hi > lo)) [lo, hi] = [lo - 0.5, hi + 0.5];
-      [a.lo, a.hi] = [lo, hi];
+      if (!isFinite(lo)) [lo, hi] = [0, 0];
+      [a.lo, a.hi, a.single] = [lo, hi, !(hi > lo)];
     } else {
       a.levels = [...new Set(values)].sort();
     }
+    a.ticks = ticks(a);
   }
   function position(a, v) {
     if (v === null || v === undefined) return null;
@@ -50,8 +56,18 @@
       const i = a.levels.indexOf(v);
       return i < 0 ? null : a.levels.length > 1 ? i / (a.levels.length - 1) : 0.5;
     }
-    if (a.log && v <= 0) return null;
-    return (a.t(v) - a.lo) / (a.hi - a.lo);
+    if (a.log && v <= 0) return 0;
+    const p = a.single ? 0.5 : (a.t(v) - a.lo) / (a.hi - a.lo);
+    return a.zero ? ZERO + (1 - ZERO) * p : p;
+  }
+  // Each tick's position and label: a text axis's levels, a numeric one's
+  // quarters (its one value, where it has one), and 0 at a log axis's bottom.
+  function ticks(a) {
+    const label = x => String(+(a.log ? Math.pow(10, x) : x).toPrecision(3));
+    if (!a.numeric) return a.levels.map((l, k) => [a.levels.length > 1 ? k / (a.levels.length - 1) : 0.5, l]);
+    const inner = a.single ? [0.5] : [0, 0.25, 0.5, 0.75, 1];
+    const out = inner.map(q => [a.zero ? ZERO + (1 - ZERO) * q : q, label(a.single ? a.lo : a.lo + q * (a.hi - a.lo))]);
+    return a.zero ? [[0, '0'], ...out] : out;
   }
   cells.forEach((c, i) => {
     c.index = i;
@@ -66,6 +82,8 @@
   let picked = null;
   let sort = { col: null, dir: 1 };
   let page = 0;
+  const pick = (location.hash.match(/(?:^#|&)pick=(\d+)/) || [])[1];
+  if (pick !== undefined && +pick < cells.length) picked = +pick;
   const selected = c =>
     [...brushes].every(([i, [lo, hi]]) => c.pos[i] !== null && c.pos[i] >= lo && c.pos[i] <= hi) &&
     (!filter || c.text.includes(filter));
@@ -93,11 +111,6 @@
   let parSize = null;
   const axisX = i => M.left + (axes.length > 1 ? (i * (parSize.w - M.left - M.right)) / (axes.length - 1) : (parSize.w - M.left - M.right) / 2);
   const axisY = p => M.top + (1 - p) * (parSize.h - M.top - M.bottom);
-  function tick(a, p) {
-    if (!a.numeric) return a.levels[Math.round(p * (a.levels.length - 1))];
-    const x = a.lo + p * (a.hi - a.lo);
-    return String(+(a.log ? Math.pow(10, x) : x).toPrecision(3));
-  }
   function drawParallel() {
     parSize = parSize || surface(par);
     const { g, w, h } = parSize;
@@ -138,8 +151,7 @@
       g.textAlign = 'center';
       g.fillText(a.name + (a.log ? ' (log)' : ''), x, 16);
       g.textAlign = 'right';
-      const ticks = a.numeric ? [0, 0.25, 0.5, 0.75, 1] : a.levels.map((_, k) => (a.levels.length > 1 ? k / (a.levels.length - 1) : 0.5));
-      for (const p of ticks) g.fillText(tick(a, p), x - 5, axisY(p) + 4);
+      for (const [p, label] of a.ticks) g.fillText(label, x - 5, axisY(p) + 4);
       const b = brushes.get(i);
       if (b) {
         g.fillStyle = 'rgba(255,140,0,0.35)';
@@ -215,15 +227,19 @@
       series.push({ name: `cell ${cellName(c)}: its ${c.trials} trials`, colour: '#e15759', points: pooled([c]), band: true });
     }
     const L = { left: 60, right: 16, top: 12, bottom: 34 };
+    // The error axis spans the means ± SEM; a single trial's curve (one
+    // diverging, say) is clipped to it rather than stretching it.
     let lo = Infinity, hi = -Infinity, end = 1;
     for (const s of series) for (const [x, m, e] of s.points) {
+      end = Math.max(end, x);
+      if (!s.band) continue;
       lo = Math.min(lo, m - e);
       hi = Math.max(hi, m + e);
-      end = Math.max(end, x);
     }
     if (!isFinite(lo)) [lo, hi] = [0, 1];
     const pad = (hi - lo) * 0.05 || 0.01;
     [lo, hi] = [Math.max(0, lo - pad), hi + pad];
+    document.body.dataset.curvesRange = `${lo.toFixed(4)} ${hi.toFixed(4)}`;
     const X = x => L.left + (x / end) * (w - L.left - L.right);
     const Y = y => L.top + (1 - (y - lo) / (hi - lo)) * (h - L.top - L.bottom);
     g.strokeStyle = '#333';
@@ -239,6 +255,10 @@
     for (let k = 0; k <= 5; k++) g.fillText(String(Math.round((end * k) / 5)), X((end * k) / 5), h - 18);
     g.fillText('step; tracking error per bin (rad), mean ± SEM', w / 2, h - 3);
     let legend = 0;
+    g.save();
+    g.beginPath();
+    g.rect(L.left, L.top, w - L.left - L.right, h - L.top - L.bottom);
+    g.clip();
     for (const s of series) {
       if (s.band && s.points.length) {
         g.fillStyle = s.colour + '30';
@@ -258,6 +278,7 @@
         g.fillText(s.name, L.left + 10, L.top + 16 + 16 * legend++);
       }
     }
+    g.restore();
   }
 
   // The cell table.
@@ -381,7 +402,7 @@
   } catch (e) {
     console.warn(`ignoring the URL's fragment: ${e}`);
   }
-  for (const b of hash.replace(/^#brush=/, '').split(';')) {
+  for (const b of hash.replace(/&?pick=\d+/, '').replace(/^#brush=/, '').split(';')) {
     const m = b.match(/^([^:]+):([^:]+):([^:]+)$/);
     if (!m) continue;
     try {
@@ -392,6 +413,11 @@
   }
   render();
   document.body.dataset.renderMs = Math.round(performance.now());
+  document.body.dataset.axes = JSON.stringify(axes.map(a => ({
+    name: a.name,
+    ticks: a.ticks.map(t => t[1]),
+    outside: cells.filter(c => c.pos[axes.indexOf(a)] !== null && (c.pos[axes.indexOf(a)] < 0 || c.pos[axes.indexOf(a)] > 1)).length,
+  })));
   window.addEventListener('resize', () => { parSize = curvesSize = null; schedule(); });
   window.addEventListener('load', () => {
     const ok = [...document.querySelectorAll('figure svg')].filter(s => s.getBBox().width > 0 && s.querySelectorAll('*').length > 10);

@@ -137,8 +137,8 @@ pub fn merge(
     let manifest = merged_manifest(&data, &provenance, &file, &sums, trial_ids, backends);
     replace(out, &existing, &provenance, &scratch, &file)?;
     output::write_file_atomic(&out.join("sweep.toml"), data[0].source.as_bytes())?;
-    output::write_cells(out, sweep, &provenance)?;
     manifest.save(out)?;
+    output::write_index(out, sweep, &provenance)?;
     std::fs::remove_dir_all(&scratch).with_context(|| format!("removing {}", scratch.display()))?;
     drop(held);
 

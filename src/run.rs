@@ -522,7 +522,7 @@ pub fn run(
         ..
     } = claim;
     let provenance = Provenance::new(sweep, backend.name());
-    output::write_cells(&out, sweep, &provenance)?;
+    output::write_index(&out, sweep, &provenance)?;
     let resumed = share - todo.len();
     progress.start(todo.len(), sweep.steps, resumed, share);
     let mut writer = Writer {
@@ -554,15 +554,23 @@ pub fn run(
         })?;
         writer
     };
-    let written = writer.written;
+    let (written, diverged, parts, write) = (
+        writer.written,
+        writer.diverged,
+        writer.parts,
+        writer.seconds,
+    );
+    let elapsed = start.elapsed();
+    // The cells' figures over every trial written, this run's too.
+    output::write_index(&out, sweep, &provenance)?;
     Ok(RunReport {
         trials: written,
         resumed,
         total: share,
-        diverged: writer.diverged,
-        parts: writer.parts,
-        elapsed: start.elapsed(),
-        write: writer.seconds,
+        diverged,
+        parts,
+        elapsed,
+        write,
         interrupted: written < share,
     })
 }

@@ -193,3 +193,71 @@ fn the_claims_judge_a_random_group_by_its_terciles() {
     );
     assert!(!page.contains("Welch p = NaN"));
 }
+
+#[test]
+fn the_tables_join_on_the_cell_key() {
+    let text = "name = \"windows\"\nseed = 4\nsteps = 600\n[base]\np_feedback = 0.05\nfeedback_model = \"tamer\"\n\
+                [[group]]\nname = \"tamer\"\nreplicates = 3\ntamer_window = [[0, 0], [5, 5]]\nfeedback_delay = [0, 5]\n";
+    let dir = run(&scratch("compare-join"), "windows", text);
+    // The cells table holds summarize's figures, cell by cell.
+    let (cells, _) = summary(&dir, &[]);
+    let table = hfsweep::output::read_parquet(
+        &dir.join("cells.parquet"),
+        &std::fs::read(dir.join("cells.parquet")).unwrap().into(),
+    )
+    .unwrap();
+    let column = |name: &str| -> Vec<f64> {
+        let c = table[0].column_by_name(name).unwrap();
+        let c: &arrow_array::Float64Array = c.as_any().downcast_ref().unwrap();
+        c.values().to_vec()
+    };
+    let keys: &arrow_array::UInt64Array = table[0]
+        .column_by_name("cell")
+        .unwrap()
+        .as_any()
+        .downcast_ref()
+        .unwrap();
+    for (k, (mean, lo)) in column("mean_final_error")
+        .iter()
+        .zip(column("ci_low"))
+        .enumerate()
+    {
+        let c = cells
+            .iter()
+            .find(|c| c["cell"].as_u64() == Some(keys.value(k)))
+            .unwrap();
+        assert_eq!(c["mean_final_error"].as_f64(), Some(*mean));
+        assert_eq!(c["ci_low"].as_f64(), Some(lo));
+        // JSON keeps a list as a list and an integer as an integer.
+        assert!(
+            c["tamer_window"].is_array() && c["feedback_delay"].is_u64(),
+            "{c}"
+        );
+    }
+    let about: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("dataset.json")).unwrap()).unwrap();
+    let part = dir.join("trials").join("part-00000.parquet");
+    assert_eq!(
+        about["sweep_xxh3"].as_str(),
+        hfsweep::output::file_sweep_id(&part).as_deref()
+    );
+    assert_eq!(
+        about["schema_version"].to_string(),
+        hfsweep::output::file_key(&part, "hfsweep.schema_version").unwrap()
+    );
+    // pandas groups on a list key as tuples.
+    let o = std::process::Command::new("python3")
+        .args(["examples/groupby.py", dir.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let printed = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{printed}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        printed.contains("(0, 0)") && printed.contains("(5, 5)"),
+        "{printed}"
+    );
+}

@@ -15,8 +15,9 @@ fn the_report_is_one_page_with_its_figures_and_tables() {
     hfsweep(&["report", dir.to_str().unwrap()]);
     let page = std::fs::read_to_string(dir.join("report.html")).unwrap();
     assert!(page.starts_with("<!DOCTYPE html>") && page.trim_end().ends_with("</html>"));
-    // Figure 2, the curves, the heatmap and the importance of each key.
-    assert_eq!(page.matches("<figure").count(), 4);
+    // Figure 2, the curves, the heatmap, the importance of each key and
+    // the study figure.
+    assert_eq!(page.matches("<figure").count(), 5);
     assert!(
         !page.contains("src=\"http") && !page.contains("href=\"http"),
         "the page needs the network"
@@ -69,7 +70,7 @@ fn the_report_is_one_page_with_its_figures_and_tables() {
         &format!("#brush=p_feedback:{lo}:{hi}"),
     );
     assert!(
-        dom.contains("data-figures-rendered=\"4\""),
+        dom.contains("data-figures-rendered=\"5\""),
         "not every figure rendered: {}",
         &dom[..dom.len().min(400)]
     );
@@ -168,4 +169,85 @@ fn the_papers_claims_appear_only_where_they_apply() {
         page.contains("compared with the control group, the cells without feedback"),
         "cells paragraph"
     );
+}
+
+/// The body's `data-NAME` attribute, unescaped.
+fn attribute(dom: &str, name: &str) -> String {
+    let start = format!("data-{name}=\"");
+    let at = dom.find(&start).unwrap_or_else(|| panic!("no data-{name}")) + start.len();
+    dom[at..at + dom[at..].find('"').unwrap()]
+        .replace("&quot;", "\"")
+        .replace("&amp;", "&")
+}
+
+#[test]
+fn the_explorer_keeps_every_cell_and_curve_within_its_axes() {
+    // The smoke sweep varies P(correct) in its control cell alone, and its
+    // control's P(feedback) is 0 on a log axis.
+    let dir = results("sweeps/smoke.toml", "report-axes");
+    hfsweep(&["report", dir.to_str().unwrap()]);
+    let Some(chromium) = chromium() else {
+        return;
+    };
+    let dom = render(chromium, &dir.join("report.html"), "");
+    let axes: Vec<serde_json::Value> = serde_json::from_str(&attribute(&dom, "axes")).unwrap();
+    let page = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    let data = explorer_data(&page);
+    for (k, axis) in axes.iter().enumerate() {
+        // 1. No cell, the control's included, is drawn outside an axis.
+        assert_eq!(axis["outside"], 0, "{axis}");
+        // 2. Every tick is within the values the cells hold.
+        let Some(key) = data["keys"].get(k) else {
+            continue;
+        };
+        if key["numeric"] != true {
+            continue;
+        }
+        let values: Vec<f64> = data["cells"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| c["v"][k].as_f64().unwrap())
+            .collect();
+        let (lo, hi) = values
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
+                (l.min(v), h.max(v))
+            });
+        for tick in axis["ticks"].as_array().unwrap() {
+            let t: f64 = tick.as_str().unwrap().parse().unwrap();
+            assert!(
+                t >= lo - 1e-9 && t <= hi + 1e-9,
+                "{}: tick {t} outside [{lo}, {hi}]",
+                axis["name"]
+            );
+        }
+    }
+    // 3. A picked cell's trial curves do not stretch the error axis: it
+    // spans the means ± SEM, below the largest single trial's error.
+    let cells = data["cells"].as_array().unwrap();
+    let unit = data["curves"]["unit"].as_f64().unwrap();
+    let points = data["curves"]["steps"].as_array().unwrap().len();
+    let curves = embedded(&page, "hfsweep-curves");
+    let curves = curves.as_array().unwrap();
+    let (pick, cell) = cells
+        .iter()
+        .enumerate()
+        .max_by_key(|(_, c)| c["trials"].as_u64())
+        .unwrap();
+    let first = cell["first"].as_u64().unwrap() as usize;
+    let trials = cell["trials"].as_u64().unwrap() as usize;
+    let highest = curves[first * points..(first + trials) * points]
+        .iter()
+        .filter_map(|v| v.as_f64())
+        .fold(0.0f64, f64::max)
+        * unit;
+    let dom = render(chromium, &dir.join("report.html"), &format!("#pick={pick}"));
+    let range = attribute(&dom, "curves-range");
+    let hi: f64 = range.split(' ').nth(1).unwrap().parse().unwrap();
+    assert!(
+        hi < highest,
+        "the axis reaches {hi}, the highest trial {highest}"
+    );
+    assert!(dom.contains("<h3>Trials of"), "the cell was picked");
 }

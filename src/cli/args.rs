@@ -28,7 +28,8 @@ pub enum Command {
     /// with each figure's numbers as CSV).
     #[command(after_long_help = "Examples:
   hfsweep plot results/paper
-  hfsweep plot results/dense --by p_feedback --x smear --y p_correct --out figs")]
+  hfsweep plot results/dense --by p_feedback --x smear --y p_correct --out figs
+  hfsweep plot results/trainers --compare --by feedback_delay")]
     Plot(PlotArgs),
     /// Write one self-contained HTML page of a results directory: the sweep,
     /// the tables, the figures and, for the paper's sweep, the paper's claims.
@@ -130,7 +131,8 @@ pub struct PlotArgs {
     /// Where to write the figures [default: DIR/figures].
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Draw one learning curve per level of this key instead of per cell.
+    /// Draw one learning curve per level of this key instead of per cell
+    /// (with --compare, a row of panels per level).
     #[arg(long)]
     pub by: Option<String>,
     /// The heatmap's x axis [default: the first swept parameter].
@@ -143,6 +145,11 @@ pub struct PlotArgs {
     /// many) is pooled in this many quantile bins of its values.
     #[arg(long, default_value_t = summary::BINS as u32, value_parser = clap::value_parser!(u32).range(1..=100))]
     pub bins: u32,
+    /// Also draw the study figure, compare.png: each group's final error
+    /// against the key it sweeps (its own knob), with the control's interval
+    /// as a band and the knob's default dashed.
+    #[arg(long)]
+    pub compare: bool,
 }
 
 #[derive(clap::Args)]

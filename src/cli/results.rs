@@ -15,10 +15,17 @@ pub fn plot(args: PlotArgs) -> anyhow::Result<()> {
         x,
         y,
         bins,
+        compare,
     } = args;
     let out = out.unwrap_or_else(|| dir.join("figures"));
     let bins = Some(bins as usize);
-    let request = hfsweep::plot::Request { by, x, y, bins };
+    let request = hfsweep::plot::Request {
+        by,
+        x,
+        y,
+        bins,
+        compare,
+    };
     let mut data = Dataset::open(&dir)?;
     let summary = summary::summarize(&data, summary::Options::default())?;
     warn(&summary.notes);

@@ -13,7 +13,9 @@ pub mod summary;
 
 pub use dataset::{check_values, held_trials, plural, Dataset};
 pub use manifest::FileSum;
-pub use schema::{curves_batch, curves_markdown, trials_batch, CELLS, CURVES, TRIALS};
+pub use schema::{
+    curves_batch, curves_markdown, trials_batch, CELLS, CURVES, SCHEMA_VERSION, TRIALS,
+};
 
 use crate::sweep::{InputError, Sweep};
 use anyhow::Context;
@@ -59,6 +61,7 @@ fn properties(p: &Provenance) -> WriterProperties {
             kv("hfsweep.backend", &p.backend),
             kv(SWEEP_KEY, &p.sweep_xxh3),
             kv("hfsweep.varying", &p.varying),
+            kv("hfsweep.schema_version", &SCHEMA_VERSION.to_string()),
         ]))
         .build()
 }
@@ -152,13 +155,39 @@ pub fn write_part(
     Ok(FileSum::of(&bytes))
 }
 
-/// Writes the cells table, `cells.parquet`, atomically: the sweep's cells
-/// as they stand (a grown sweep rewrites it).
-pub fn write_cells(out: &Path, sweep: &Sweep, p: &Provenance) -> anyhow::Result<()> {
-    let batch = schema::cells_batch(sweep);
+/// The file beside the manifest that says, for any reader, what the
+/// directory holds: its sweep, engine and schema version.
+pub const DATASET_JSON: &str = "dataset.json";
+
+/// Writes what describes the directory as a whole, each file atomically:
+/// the cells table, `cells.parquet` (the sweep's cells as they stand, a
+/// grown sweep rewrites it, with each one's figures over the trials written
+/// when it is written: a run writes it as it starts and ends, a merge as it
+/// ends), and `dataset.json`, the metadata each part carries.
+pub fn write_index(out: &Path, sweep: &Sweep, p: &Provenance) -> anyhow::Result<()> {
+    // Nothing written yet (a fresh run) leaves the figures null.
+    let summary = Dataset::open(out)
+        .ok()
+        .and_then(|data| summary::summarize(&data, summary::Options::default()).ok());
+    let keys: Vec<u64> = sweep.cells.iter().map(|c| c.key).collect();
+    let figures = summary::Summary::figures(summary.as_ref(), &keys);
+    let batch = schema::cells_batch(sweep, figures);
     let mut writer = ArrowWriter::try_new(Vec::new(), batch.schema(), Some(properties(p)))?;
     writer.write(&batch)?;
-    write_file_atomic(&out.join(CELLS), &writer.into_inner()?)
+    write_file_atomic(&out.join(CELLS), &writer.into_inner()?)?;
+    let about = serde_json::json!({
+        "sweep": sweep.name,
+        "sweep_xxh3": p.sweep_xxh3,
+        "seed": sweep.seed,
+        "steps": sweep.steps,
+        "bin_steps": sweep.bin_steps,
+        "varying": sweep.varying(),
+        "engine": env!("CARGO_PKG_VERSION"),
+        "schema_version": SCHEMA_VERSION,
+        "tables": {"trials": "trials/*.parquet", "curves": "curves/*.parquet", "cells": CELLS},
+    });
+    let text = serde_json::to_string_pretty(&about).expect("JSON of strings and numbers") + "\n";
+    write_file_atomic(&out.join(DATASET_JSON), text.as_bytes())
 }
 
 /// Writes a small file atomically.

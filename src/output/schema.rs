@@ -19,10 +19,14 @@ pub const CURVES: &str = "curves";
 /// The cells table's file, beside `trials/` and `curves/`.
 pub const CELLS: &str = "cells.parquet";
 
+/// The tables' columns as of this version of the engine: it grows when a
+/// column is added, renamed or retyped (`dataset.json`, each part's metadata).
+pub const SCHEMA_VERSION: u32 = 2;
+
 /// The cells table: one row per cell of the sweep, with its key (the trials
-/// table's `cell`, to join on), its group and its value of each key the
-/// sweep varies.
-pub fn cells_batch(sweep: &Sweep) -> RecordBatch {
+/// table's `cell`, to join on), its group, its value of each key the sweep
+/// varies, and then the columns `figures` (a summary's, one row per cell).
+pub fn cells_batch(sweep: &Sweep, figures: Vec<(Field, ArrayRef)>) -> RecordBatch {
     let mut fields = vec![
         Field::new("cell", DataType::UInt64, false),
         Field::new("group", dictionary_type(), false),
@@ -45,6 +49,10 @@ pub fn cells_batch(sweep: &Sweep) -> RecordBatch {
             .expect("a parameter");
         let (ty, column) = param_column(SPECS[i].kind, sweep.cells.iter().map(|c| &c.values[i]));
         fields.push(Field::new(name, ty, false));
+        columns.push(column);
+    }
+    for (field, column) in figures {
+        fields.push(field);
         columns.push(column);
     }
     RecordBatch::try_new(Arc::new(Schema::new(fields)), columns).expect("columns match the schema")

@@ -1,8 +1,11 @@
-//! `hfsweep plot`: the paper's Figure 2, learning curves, a heatmap and the
-//! importance of each swept key of a results directory, each as PNG and SVG
-//! with its numbers as CSV beside it.
+//! `hfsweep plot`: the paper's Figure 2, learning curves, a heatmap, the
+//! importance of each swept key of a results directory and, with
+//! `--compare`, the study figure of each group against its own knob, each
+//! as PNG and SVG with its numbers as CSV beside it. A figure that leaves
+//! diverged trials out says how many.
 
 mod axis;
+mod compare;
 
 use crate::output::importance::{importance, Share};
 use crate::output::stats::mean_sem;
@@ -64,6 +67,9 @@ pub struct Request {
     pub y: Option<String>,
     /// Quantile bins for a key with too many levels to show [default: 8].
     pub bins: Option<usize>,
+    /// The study figure too: each group against its own knob, a row of
+    /// panels per level of `by`.
+    pub compare: bool,
 }
 
 /// A mean with its standard error, over `n` trials.
@@ -105,17 +111,31 @@ pub enum Figure {
         panels: Vec<Panel>,
         control: Option<(f64, f64)>,
         paper: bool,
+        /// Diverged trials left out.
+        diverged: usize,
     },
-    /// Tracking error per bin (x = the bin's last step), one series each.
-    Curves { series: Vec<(String, Vec<Point>)> },
+    /// Tracking error per bin (x = the bin's last step), one series each; a
+    /// diverged trial drawn up to the bin before the one it diverged in.
+    Curves {
+        series: Vec<(String, Vec<Point>)>,
+        diverged: usize,
+    },
     /// Mean final error over two parameters, the rest pooled.
     Heatmap {
         x: Levels,
         y: Levels,
         cells: BTreeMap<(usize, usize), Point>,
+        diverged: usize,
     },
     /// Each group's shares of the variance of the final error, largest first.
     Importance { shares: Vec<Share> },
+    /// Each group's final error against its own knob, a row per level of `by`.
+    Compare {
+        by: Option<String>,
+        rows: Vec<compare::Row>,
+        control: Option<compare::Band>,
+        diverged: usize,
+    },
 }
 
 impl Figure {
@@ -125,6 +145,7 @@ impl Figure {
             Figure::Curves { .. } => "curves",
             Figure::Heatmap { .. } => "heatmap",
             Figure::Importance { .. } => "importance",
+            Figure::Compare { .. } => "compare",
         }
     }
 
@@ -134,6 +155,7 @@ impl Figure {
             Figure::Importance { shares } => {
                 (SIZE.0, 110 + 24 * shares.len().min(MAX_EFFECTS) as u32)
             }
+            Figure::Compare { rows, .. } => compare::size(rows),
             _ => SIZE,
         }
     }
@@ -144,6 +166,7 @@ impl Figure {
                 paper,
                 panels,
                 control,
+                diverged,
             } => {
                 let what = if *paper {
                     "feedback parameter"
@@ -160,21 +183,53 @@ impl Figure {
                 } else {
                     ""
                 };
-                format!("Final tracking error by {what} (mean ± SEM{band}{dots})")
+                format!(
+                    "Final tracking error by {what} (mean ± SEM{band}{dots}{})",
+                    excluded(*diverged)
+                )
             }
-            Figure::Curves { .. } => "Learning curves: tracking error per bin (mean ± SEM)".into(),
-            Figure::Heatmap { x, y, cells } => {
+            Figure::Curves { diverged, .. } => {
+                let stopped = match diverged {
+                    0 => String::new(),
+                    n => format!(
+                        "; {} drawn to the bin before they diverged",
+                        crate::output::plural(*n, "diverged trial")
+                    ),
+                };
+                format!("Learning curves: tracking error per bin (mean ± SEM{stopped})")
+            }
+            Figure::Heatmap {
+                x,
+                y,
+                cells,
+                diverged,
+            } => {
                 let (x, y) = (&x.key, &y.key);
                 let (lo, hi) = cells
                     .values()
                     .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
                         (l.min(p.mean), h.max(p.mean))
                     });
-                format!("Mean final tracking error over {x} × {y} (purple {lo:.3} → yellow {hi:.3} rad)")
+                format!(
+                    "Mean final tracking error over {x} × {y} (purple {lo:.3} → yellow {hi:.3} rad{})",
+                    excluded(*diverged)
+                )
             }
             Figure::Importance { .. } => {
                 "Share of the variance of the final error (± bootstrap SD; tick: noise alone)"
                     .into()
+            }
+            Figure::Compare {
+                control, diverged, ..
+            } => {
+                let band = match control {
+                    Some(_) => "; band: control",
+                    None => "",
+                };
+                format!(
+                    "Each group against its own knob (mean, 95 % interval{band}; dashed: default){}",
+                    excluded(*diverged)
+                )
             }
         }
     }
@@ -200,7 +255,7 @@ impl Figure {
                     }
                 }
             }
-            Figure::Curves { series } => {
+            Figure::Curves { series, .. } => {
                 s += "series,step_end,n,mean,sem\n";
                 for (name, points) in series {
                     for p in points {
@@ -208,7 +263,7 @@ impl Figure {
                     }
                 }
             }
-            Figure::Heatmap { x, y, cells } => {
+            Figure::Heatmap { x, y, cells, .. } => {
                 let _ = writeln!(s, "{},{},n,mean,sem", x.key, y.key);
                 for (&(i, j), p) in cells {
                     let _ = writeln!(
@@ -219,6 +274,9 @@ impl Figure {
                 }
             }
             Figure::Importance { shares } => s += &crate::output::importance::csv(shares),
+            Figure::Compare {
+                by, rows, control, ..
+            } => s += &compare::csv(rows, by.as_deref(), *control),
         }
         s
     }
@@ -250,9 +308,12 @@ impl Figure {
             Figure::Factors {
                 panels, control, ..
             } => draw_factors(&root, panels, control)?,
-            Figure::Curves { series } => draw_curves(&root, series)?,
-            Figure::Heatmap { x, y, cells } => draw_heatmap(&root, x, y, cells)?,
+            Figure::Curves { series, .. } => draw_curves(&root, series)?,
+            Figure::Heatmap { x, y, cells, .. } => draw_heatmap(&root, x, y, cells)?,
             Figure::Importance { shares } => draw_importance(&root, shares)?,
+            Figure::Compare {
+                by, rows, control, ..
+            } => compare::draw(&root, rows, by.as_deref(), *control)?,
         }
         Ok(())
     }
@@ -772,6 +833,7 @@ pub fn factors(summary: &Summary, bins: usize) -> anyhow::Result<Option<Figure>>
         panels,
         control,
         paper,
+        diverged: summary.cells.iter().map(|c| c.diverged).sum(),
     }))
 }
 
@@ -836,19 +898,36 @@ pub fn curves(
         .collect();
     // series → step_end → the trials' tracking errors in that bin.
     let mut bins: Vec<BTreeMap<u32, Vec<f64>>> = vec![BTreeMap::new(); names.len()];
+    // A diverged trial's bins, held until its last (the one it diverged in,
+    // whose error is the blow-up's) is known and left out.
+    let mut failed: BTreeMap<u64, Vec<(u32, f64)>> = summary
+        .cells
+        .iter()
+        .flat_map(|c| c.failed.iter().map(|&t| (t, Vec::new())))
+        .collect();
+    let diverged = failed.len();
     // Each part of the table freed as soon as it is counted.
     for batch in curves {
         let ids: &UInt64Array = column(&batch, CURVES, "trial_id")?;
         let step: &UInt32Array = column(&batch, CURVES, "step_end")?;
         let err: &Float32Array = column(&batch, CURVES, "tracking_error")?;
         for r in 0..batch.num_rows() {
-            let Some(&k) = series_of_trial.get(&ids.value(r)) else {
-                continue;
-            };
-            bins[k]
-                .entry(step.value(r))
-                .or_default()
-                .push(f64::from(err.value(r)));
+            let (id, e) = (ids.value(r), f64::from(err.value(r)));
+            if let Some(held) = failed.get_mut(&id) {
+                held.push((step.value(r), e));
+            } else if let Some(&k) = series_of_trial.get(&id) {
+                bins[k].entry(step.value(r)).or_default().push(e);
+            }
+        }
+    }
+    for (id, mut held) in failed {
+        let Some(&k) = series_of_trial.get(&id) else {
+            continue;
+        };
+        held.sort_by_key(|&(s, _)| s);
+        held.pop();
+        for (s, e) in held.into_iter().filter(|(_, e)| e.is_finite()) {
+            bins[k].entry(s).or_default().push(e);
         }
     }
     let series = names
@@ -863,7 +942,7 @@ pub fn curves(
             (name, points)
         })
         .collect();
-    Ok(Figure::Curves { series })
+    Ok(Figure::Curves { series, diverged })
 }
 
 /// Mean final error over keys `x` and `y` (each its levels, or its bins
@@ -886,10 +965,12 @@ pub fn heatmap(summary: &Summary, x: &str, y: &str, bins: usize) -> anyhow::Resu
         data: (0..a.len()).map(|k| a.level(k).to_string()).collect(),
         labels: a.labels.clone(),
     };
+    let outside = summary.cells.iter().filter(|c| !c.control);
     Ok(Figure::Heatmap {
         x: levels(&ax),
         y: levels(&ay),
         cells,
+        diverged: outside.map(|c| c.diverged).sum(),
     })
 }
 
@@ -942,7 +1023,24 @@ pub fn figures(
         out.push(heatmap(summary, &x, &y, bins)?);
     }
     out.extend(importance_figure(summary, bins));
+    if request.compare {
+        let (rows, control, diverged) = compare::study(summary, request.by.as_deref())?;
+        out.push(Figure::Compare {
+            by: request.by.clone(),
+            rows,
+            control,
+            diverged,
+        });
+    }
     Ok(out)
+}
+
+/// A title's word on the diverged trials a figure leaves out, if any.
+fn excluded(diverged: usize) -> String {
+    match diverged {
+        0 => String::new(),
+        n => format!("; {} excluded", crate::output::plural(n, "diverged trial")),
+    }
 }
 
 /// Writes each figure as `NAME.png`, `NAME.svg` and `NAME.csv` into `out`;

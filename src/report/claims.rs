@@ -254,10 +254,7 @@ fn terciles(members: &[&CellSummary]) -> Vec<CellSummary> {
             p
         });
         cell.cell ^= c.cell;
-        cell.errors.extend(&c.errors);
-        cell.seeds.extend(&c.seeds);
-        cell.trials.extend(&c.trials);
-        cell.diverged += c.diverged;
+        cell.pool(c);
     }
     pooled
         .into_values()

@@ -8,7 +8,7 @@
 mod claims;
 mod explore;
 
-use crate::output::summary::{summarize, Format, Options, Summary, Test, BINS};
+use crate::output::summary::{summarize, Failures, Format, Options, Summary, Test, BINS};
 use crate::output::{Dataset, CURVES, TRIALS};
 use crate::plot::{self, Figure};
 pub use claims::{claims_by, judged, paper_claims, render as render_claims, Claim, Claims};
@@ -217,7 +217,22 @@ pub fn html(
     // The curves table, read once: for the explorer, then the figures.
     let curves = data.read(CURVES)?;
     let (json, explored) = explore::data(data, &summary, &curves)?;
-    let figures: Vec<Figure> = plot::figures(curves, &summary, &plot::Request::default())?;
+    let request = plot::Request {
+        compare: true,
+        ..Default::default()
+    };
+    // The figures leave diverged trials out, whatever the tables count them as.
+    let drawn = match options.failures {
+        Failures::Exclude => None,
+        _ => Some(summarize(
+            data,
+            Options {
+                failures: Failures::Exclude,
+                ..options
+            },
+        )?),
+    };
+    let figures: Vec<Figure> = plot::figures(curves, drawn.as_ref().unwrap_or(&summary), &request)?;
     let mut h = String::new();
     let _ = write!(
         h,

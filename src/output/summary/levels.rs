@@ -116,10 +116,7 @@ impl Summary {
                     .collect();
                 l
             });
-            entry.errors.extend(&c.errors);
-            entry.seeds.extend(&c.seeds);
-            entry.trials.extend(&c.trials);
-            entry.diverged += c.diverged;
+            entry.pool(c);
             if entry.group != c.group {
                 entry.group = "(several)".into();
             }
@@ -160,7 +157,8 @@ impl Summary {
     /// The cells outside the control group whose groups set every one of
     /// `keys` in their own tables, and a note naming the groups left out:
     /// a group at the [base] value or the default of a key is not one of
-    /// its levels (a TAMER group is not COACH's α at 0.01).
+    /// its levels (one rule's group is not at the default of another rule's
+    /// step size).
     fn setting(&self, keys: &[String]) -> Result<(Vec<&CellSummary>, Option<String>), InputError> {
         let sets = |c: &CellSummary| {
             self.group(&c.group)

@@ -121,6 +121,8 @@ pub struct CellSummary {
     /// The ids of all the cell's trials, diverged ones included, in
     /// replicate order.
     pub trials: Vec<u64>,
+    /// The ids of those that diverged.
+    pub failed: Vec<u64>,
     /// Whether the cell belongs to the control group.
     pub control: bool,
 }
@@ -145,8 +147,19 @@ impl CellSummary {
             seeds: Vec::new(),
             values,
             trials: Vec::new(),
+            failed: Vec::new(),
             control: false,
         }
+    }
+
+    /// Adds `other`'s trials to this pooled cell (a level, a bin, a point
+    /// of a figure); `finish` then gives its figures.
+    pub(crate) fn pool(&mut self, other: &CellSummary) {
+        self.errors.extend(&other.errors);
+        self.seeds.extend(&other.seeds);
+        self.trials.extend(&other.trials);
+        self.failed.extend(&other.failed);
+        self.diverged += other.diverged;
     }
 
     /// n, mean, SEM, median and interval from the errors gathered. The
@@ -205,7 +218,12 @@ pub fn summarize(data: &Dataset, options: Options) -> anyhow::Result<Summary> {
                     c.seeds.push(m.seed);
                 }
             }
-            c.diverged = members.iter().filter(|m| m.error.is_none()).count();
+            c.failed = members
+                .iter()
+                .filter(|m| m.error.is_none())
+                .map(|m| m.id)
+                .collect();
+            c.diverged = c.failed.len();
             c.params = varying
                 .iter()
                 .map(|&i| (SPECS[i].name.to_string(), c.values[i].clone()))
@@ -405,6 +423,47 @@ fn without_feedback(values: &[String]) -> bool {
 }
 
 impl Summary {
+    /// The cells table's figures of the cells `keys`, in that order: n,
+    /// diverged, mean, SEM, the bootstrap interval and median of the final
+    /// error, each null where `summary` has no trial of the cell (or none).
+    pub fn figures(
+        summary: Option<&Summary>,
+        keys: &[u64],
+    ) -> Vec<(arrow_schema::Field, arrow_array::ArrayRef)> {
+        use arrow_schema::{DataType, Field};
+        use std::sync::Arc;
+        let of: std::collections::HashMap<u64, &CellSummary> = summary
+            .map(|s| s.cells.iter().map(|c| (c.cell, c)).collect())
+            .unwrap_or_default();
+        let cells: Vec<Option<&&CellSummary>> = keys.iter().map(|k| of.get(k)).collect();
+        let mut columns: Vec<(Field, arrow_array::ArrayRef)> = Vec::new();
+        type Count = fn(&CellSummary) -> usize;
+        let counts: [(&str, Count); 2] = [("n", |c| c.n), ("diverged", |c| c.diverged)];
+        for (name, count) in counts {
+            let values = cells.iter().map(|c| c.map(|c| count(c) as u64));
+            columns.push((
+                Field::new(name, DataType::UInt64, true),
+                Arc::new(UInt64Array::from_iter(values)),
+            ));
+        }
+        type Figure = fn(&CellSummary) -> Option<f64>;
+        let figures: [(&str, Figure); 5] = [
+            ("mean_final_error", |c| c.mean),
+            ("sem", |c| c.sem),
+            ("ci_low", |c| c.ci.map(|i| i.0)),
+            ("ci_high", |c| c.ci.map(|i| i.1)),
+            ("median", |c| c.median),
+        ];
+        for (name, figure) in figures {
+            let values = cells.iter().map(|c| c.and_then(|c| figure(c)));
+            columns.push((
+                Field::new(name, DataType::Float64, true),
+                Arc::new(Float64Array::from_iter(values)),
+            ));
+        }
+        columns
+    }
+
     /// The control cells' errors and seeds, pooled into the summary's.
     fn pool_control(&mut self) {
         let control = self.cells.iter().filter(|c| c.control);
