@@ -402,7 +402,7 @@
   } catch (e) {
     console.warn(`ignoring the URL's fragment: ${e}`);
   }
-  for (const b of hash.replace(/&?pick=\d+/, '').replace(/^#brush=/, '').split(';')) {
+  for (const b of hash.replace(/(^#|&)pick=\d+/, (_, lead) => (lead === '#' ? '#' : '')).replace(/^#&?/, '').replace(/^brush=/, '').split(';')) {
     const m = b.match(/^([^:]+):([^:]+):([^:]+)$/);
     if (!m) continue;
     try {

@@ -138,9 +138,11 @@ pub fn merge(
     replace(out, &existing, &provenance, &scratch, &file)?;
     output::write_file_atomic(&out.join("sweep.toml"), data[0].source.as_bytes())?;
     manifest.save(out)?;
-    output::write_index(out, sweep, &provenance)?;
     std::fs::remove_dir_all(&scratch).with_context(|| format!("removing {}", scratch.display()))?;
     drop(held);
+    // Read back as any reader does, once the directory is let go of.
+    drop(_dir_lock);
+    let index = output::write_index(out, sweep, &provenance).err();
 
     let missing = sweep.trials.len().saturating_sub(counts[0]);
     Ok(Merged {
@@ -159,14 +161,15 @@ pub fn merge(
         ),
         // The summary says what the merge misses; an input's own count of
         // missing trials (a shard's are the other shards') would mislead.
-        warnings: data
+        warnings: index
+            .map(|e| output::index_warning(out, &e))
             .into_iter()
-            .flat_map(|mut d| {
+            .chain(data.into_iter().flat_map(|mut d| {
                 if d.missing > 0 {
                     d.warnings.pop();
                 }
                 d.warnings
-            })
+            }))
             .collect(),
     })
 }

@@ -561,8 +561,11 @@ pub fn run(
         writer.seconds,
     );
     let elapsed = start.elapsed();
-    // The cells' figures over every trial written, this run's too.
-    output::write_index(&out, sweep, &provenance)?;
+    // The cells' figures over every trial written, this run's too; a
+    // failure here loses nothing written, so it is a warning.
+    if let Err(e) = output::write_index(&out, sweep, &provenance) {
+        crate::say!("warning: {}", output::index_warning(&out, &e));
+    }
     Ok(RunReport {
         trials: written,
         resumed,

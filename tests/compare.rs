@@ -261,3 +261,66 @@ fn the_tables_join_on_the_cell_key() {
         "{printed}"
     );
 }
+
+#[test]
+fn the_report_and_study_figure_read_a_study_of_several_rules() {
+    // p_feedback varies, but only the control sets it (the rest have [base]'s).
+    let dir = run(&scratch("compare-report"), "diverging", DIVERGING);
+    let d = dir.to_str().unwrap();
+    hfsweep(&["report", d, "--failures", "worst", "--test", "rank"]);
+    let page = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    assert!(page.contains("Mann–Whitney"), "the report names its test");
+    assert!(
+        !page.contains("By p_feedback"),
+        "no table of a key only the control sets"
+    );
+    for by in [None, Some("group"), Some("smear")] {
+        let mut args = vec!["plot", d, "--compare"];
+        args.extend(by.iter().flat_map(|b| ["--by", b]));
+        hfsweep(&args);
+        let csv = std::fs::read_to_string(dir.join("figures/compare.csv")).unwrap();
+        // COACH against its α, reward against its smear; by smear, only
+        // the group that sets it, a panel per level.
+        let svg = std::fs::read_to_string(dir.join("figures/compare.svg")).unwrap();
+        assert_eq!(
+            svg.contains("diverged trials excluded"),
+            by != Some("smear"),
+            "the figure counts the failures it leaves out (none where COACH is not drawn)"
+        );
+        if by == Some("smear") {
+            assert!(
+                !csv.contains("coach") && csv.contains("\"0.5\",\"reward\""),
+                "{csv}"
+            );
+        } else {
+            assert!(
+                csv.contains("\"coach\",\"\",alpha_coach,\"0.001\""),
+                "{by:?}: {csv}"
+            );
+            assert!(
+                csv.contains("\"reward\",\"\",smear,\"0.2\""),
+                "{by:?}: {csv}"
+            );
+        }
+    }
+
+    // A merge writes the cells' figures too, and returns.
+    let merged = dir.with_file_name("merged");
+    hfsweep(&["merge", d, "--out", merged.to_str().unwrap()]);
+    let (cells, _) = summary(&merged, &[]);
+    let table = hfsweep::output::read_parquet(
+        &merged.join("cells.parquet"),
+        &std::fs::read(merged.join("cells.parquet")).unwrap().into(),
+    )
+    .unwrap();
+    let n: &arrow_array::UInt64Array = table[0]
+        .column_by_name("n")
+        .unwrap()
+        .as_any()
+        .downcast_ref()
+        .unwrap();
+    assert_eq!(
+        n.values().iter().sum::<u64>(),
+        cells.iter().map(|c| c["n"].as_u64().unwrap()).sum::<u64>()
+    );
+}

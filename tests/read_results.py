@@ -43,9 +43,22 @@ assert trials.column("tile_resolutions")[0].as_py() == [5, 8, 12, 20], trials.co
 import pyarrow.parquet as pq
 cells = pq.read_table(f"{out}/cells.parquet")
 varying = pq.ParquetFile(f"{out}/cells.parquet").metadata.metadata[b"hfsweep.varying"].decode().split(",")
-assert cells.column_names == ["cell", "group"] + varying, (cells.column_names, varying)
+figures = ["n", "diverged", "mean_final_error", "sem", "ci_low", "ci_high", "median"]
+assert cells.column_names == ["cell", "group"] + varying + figures, (cells.column_names, varying)
 assert cells.num_rows == len(set(trials.column("cell").to_pylist())), cells.num_rows
 assert len(set(cells.column("cell").to_pylist())) == cells.num_rows
+# Each cell's n and mean are its finished trials'.
+by_cell = duckdb.sql(
+    f"""SELECT c.cell, c.n, c.mean_final_error, count(t.final_error) AS finished, avg(t.final_error) AS mean
+        FROM '{out}/cells.parquet' c JOIN '{out}/trials/*.parquet' t USING (cell) GROUP BY ALL"""
+).fetchall()
+for cell, n, mean, finished, mean_t in by_cell:
+    assert n == finished and abs(mean - mean_t) < 1e-12, (cell, n, finished, mean, mean_t)
+# The directory's metadata, for readers that do not read Parquet metadata.
+import json
+about = json.load(open(f"{out}/dataset.json"))
+assert about["sweep_xxh3"] == kv[b"hfsweep.sweep_xxh3"].decode() and about["varying"] == varying, about
+assert str(about["schema_version"]) == kv[b"hfsweep.schema_version"].decode(), about
 # The sweep's text is kept once, in sweep.toml; each part names it by checksum.
 import json
 manifest = json.load(open(f"{out}/manifest.json"))

@@ -118,7 +118,12 @@ fn chromium() -> Option<&'static str> {
 
 /// The page's DOM once headless Chromium has run its scripts.
 fn render(chromium: &str, page: &Path, fragment: &str) -> String {
-    let profile = Path::new(env!("CARGO_TARGET_TMPDIR")).join("chromium-profile");
+    // A profile of each page's own: tests render side by side, and two
+    // Chromiums on one profile refuse each other.
+    let results = page.parent().and_then(|d| d.file_name()).unwrap();
+    let profile = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("chromium-profile")
+        .join(results);
     common::browser::dom(chromium, page, fragment, &profile)
 }
 
@@ -180,29 +185,44 @@ fn attribute(dom: &str, name: &str) -> String {
         .replace("&amp;", "&")
 }
 
-#[test]
-fn the_explorer_keeps_every_cell_and_curve_within_its_axes() {
-    // The smoke sweep varies P(correct) in its control cell alone, and its
-    // control's P(feedback) is 0 on a log axis.
-    let dir = results("sweeps/smoke.toml", "report-axes");
+/// The smoke sweep's report, its page, its explorer's data and Chromium:
+/// the smoke sweep varies P(correct) in its control cell alone, and its
+/// control's P(feedback) is 0.
+fn smoke_report(
+    name: &str,
+) -> Option<(std::path::PathBuf, String, serde_json::Value, &'static str)> {
+    let dir = results("sweeps/smoke.toml", name);
     hfsweep(&["report", dir.to_str().unwrap()]);
-    let Some(chromium) = chromium() else {
-        return;
-    };
-    let dom = render(chromium, &dir.join("report.html"), "");
-    let axes: Vec<serde_json::Value> = serde_json::from_str(&attribute(&dom, "axes")).unwrap();
+    let chromium = chromium()?;
     let page = std::fs::read_to_string(dir.join("report.html")).unwrap();
     let data = explorer_data(&page);
-    for (k, axis) in axes.iter().enumerate() {
-        // 1. No cell, the control's included, is drawn outside an axis.
+    Some((dir.join("report.html"), page, data, chromium))
+}
+
+/// The explorer's axes as it drew them: name, tick labels, cells outside.
+fn axes(chromium: &str, page: &Path) -> Vec<serde_json::Value> {
+    serde_json::from_str(&attribute(&render(chromium, page, ""), "axes")).unwrap()
+}
+
+#[test]
+fn the_explorer_draws_the_control_within_its_axes() {
+    let Some((page, _, _, chromium)) = smoke_report("report-axes-control") else {
+        return;
+    };
+    for axis in axes(chromium, &page) {
         assert_eq!(axis["outside"], 0, "{axis}");
-        // 2. Every tick is within the values the cells hold.
-        let Some(key) = data["keys"].get(k) else {
+    }
+}
+
+#[test]
+fn the_explorer_ticks_an_axis_within_its_values() {
+    let Some((page, _, data, chromium)) = smoke_report("report-axes-ticks") else {
+        return;
+    };
+    for (k, axis) in axes(chromium, &page).iter().enumerate() {
+        let Some(key) = data["keys"].get(k).filter(|key| key["numeric"] == true) else {
             continue;
         };
-        if key["numeric"] != true {
-            continue;
-        }
         let values: Vec<f64> = data["cells"]
             .as_array()
             .unwrap()
@@ -219,12 +239,19 @@ fn the_explorer_keeps_every_cell_and_curve_within_its_axes() {
             assert!(
                 t >= lo - 1e-9 && t <= hi + 1e-9,
                 "{}: tick {t} outside [{lo}, {hi}]",
-                axis["name"]
+                key["name"]
             );
         }
     }
-    // 3. A picked cell's trial curves do not stretch the error axis: it
-    // spans the means ± SEM, below the largest single trial's error.
+}
+
+#[test]
+fn the_explorer_clips_trial_curves_to_the_means() {
+    let Some((page_path, page, data, chromium)) = smoke_report("report-axes-curves") else {
+        return;
+    };
+    // A picked cell's trial curves do not stretch the error axis: it spans
+    // the means ± SEM, below the largest single trial's error.
     let cells = data["cells"].as_array().unwrap();
     let unit = data["curves"]["unit"].as_f64().unwrap();
     let points = data["curves"]["steps"].as_array().unwrap().len();
@@ -242,7 +269,7 @@ fn the_explorer_keeps_every_cell_and_curve_within_its_axes() {
         .filter_map(|v| v.as_f64())
         .fold(0.0f64, f64::max)
         * unit;
-    let dom = render(chromium, &dir.join("report.html"), &format!("#pick={pick}"));
+    let dom = render(chromium, &page_path, &format!("#pick={pick}"));
     let range = attribute(&dom, "curves-range");
     let hi: f64 = range.split(' ').nth(1).unwrap().parse().unwrap();
     assert!(

@@ -115,6 +115,12 @@ pub fn summarize(args: SummarizeArgs) -> anyhow::Result<()> {
     } = args;
     let cells = summary::summarize(&Dataset::open(&dir)?, analysis.options())?;
     if importance {
+        if analysis.failures == summary::Failures::Worst {
+            return Err(hfsweep::sweep::InputError::new(
+                "--importance splits the variance of finite errors: --failures worst (+∞) has none; use exclude or as-error=X",
+            )
+            .into());
+        }
         warn(&cells.notes);
         let shares = hfsweep::output::importance::importance(&cells, bins as usize);
         warn(&shares.notes);

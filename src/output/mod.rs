@@ -159,6 +159,14 @@ pub fn write_part(
 /// directory holds: its sweep, engine and schema version.
 pub const DATASET_JSON: &str = "dataset.json";
 
+/// What a reader is told where `write_index` failed: the results stand.
+pub fn index_warning(out: &Path, e: &anyhow::Error) -> String {
+    format!(
+        "{}: the trials are written, but {CELLS} and {DATASET_JSON} could not be updated ({e:#}); `hfsweep summarize` reads the trials themselves",
+        out.display()
+    )
+}
+
 /// Writes what describes the directory as a whole, each file atomically:
 /// the cells table, `cells.parquet` (the sweep's cells as they stand, a
 /// grown sweep rewrites it, with each one's figures over the trials written

@@ -56,7 +56,8 @@ pub fn mann_whitney(a: &[f64], b: &[f64]) -> Option<(f64, f64)> {
         return None;
     }
     let u = u1.max(n1 * n2 - u1);
-    let z = (u - n1 * n2 / 2.0 - 0.5) / var.sqrt();
+    // U ≥ n₁n₂/2, so z ≥ −½/σ: a z below 0 (U at its mean) is p = 1.
+    let z = (u - n1 * n2 / 2.0 - 0.5).max(0.0) / var.sqrt();
     Some((u1, normal_two_sided(z)))
 }
 
@@ -127,9 +128,10 @@ pub fn quantile(sorted: &[f64], q: f64) -> Option<f64> {
     let at = q * last as f64;
     let (i, f) = (at.floor() as usize, at.fract());
     let next = sorted[(i + 1).min(last)];
-    Some(match f {
-        0.0 => sorted[i],
-        _ => sorted[i] + (next - sorted[i]) * f,
+    // (Equal neighbours, +∞ included, are their value.)
+    Some(match f == 0.0 || next == sorted[i] {
+        true => sorted[i],
+        false => sorted[i] + (next - sorted[i]) * f,
     })
 }
 
@@ -143,30 +145,22 @@ pub fn median(xs: &[f64]) -> Option<f64> {
 /// Bootstrap resamples of an interval.
 pub const RESAMPLES: usize = 2000;
 
-/// A 95 % percentile bootstrap interval of the mean of `xs`, resampling
-/// `units` (the values' unit index, e.g. their seed: values of one unit,
-/// such as one paired replicate in several cells, are drawn together)
-/// `RESAMPLES` times with a generator seeded by `seed`, so an interval is
-/// the same on every run. `None` with fewer than two units.
-pub fn bootstrap_mean(xs: &[f64], units: &[u64], seed: u64) -> Option<(f64, f64)> {
-    let mut by_unit: std::collections::BTreeMap<u64, (f64, usize)> = Default::default();
-    for (&x, &u) in xs.iter().zip(units) {
-        let e = by_unit.entry(u).or_default();
-        (e.0, e.1) = (e.0 + x, e.1 + 1);
-    }
-    let groups: Vec<(f64, usize)> = by_unit.into_values().collect();
-    if groups.len() < 2 {
+/// A 95 % percentile bootstrap interval of the mean of `xs` (independent
+/// values), from `RESAMPLES` resamples drawn with a generator seeded by
+/// `seed`, so an interval is the same on every run. `None` with fewer than
+/// two values, or an infinite one (a mean over a diverged trial counted as
+/// the worst has none).
+pub fn bootstrap_mean(xs: &[f64], seed: u64) -> Option<(f64, f64)> {
+    if xs.len() < 2 || xs.iter().any(|x| !x.is_finite()) {
         return None;
     }
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let mut means: Vec<f64> = (0..RESAMPLES)
         .map(|_| {
-            let (mut sum, mut n) = (0.0, 0);
-            for _ in 0..groups.len() {
-                let (s, k) = groups[rng.random_range(0..groups.len())];
-                (sum, n) = (sum + s, n + k);
-            }
-            sum / n as f64
+            let sum: f64 = (0..xs.len())
+                .map(|_| xs[rng.random_range(0..xs.len())])
+                .sum();
+            sum / xs.len() as f64
         })
         .collect();
     means.sort_by(f64::total_cmp);
@@ -261,6 +255,8 @@ mod tests {
         let (u, _) = mann_whitney(&[f64::INFINITY], &[1.0, 2.0]).unwrap();
         assert_eq!(u, 2.0);
         assert_eq!(mann_whitney(&[1.0], &[1.0, 1.0]), None);
+        // U at its mean: scipy's p is 1.
+        assert_eq!(mann_whitney(&[1.0, 4.0], &[2.0, 3.0]).unwrap().1, 1.0);
         // wilcoxon(x, y, zero_method="wilcox", correction=True, method="approx").
         let x = [0.21, 0.19, 0.25, 0.30, 0.18, 0.22, 0.27, 0.20];
         let y = [0.17, 0.16, 0.20, 0.19, 0.15, 0.21, 0.18, 0.16];
@@ -286,17 +282,18 @@ mod tests {
         assert_eq!(median(&[3.0, 1.0, 2.0]), Some(2.0));
         assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), Some(2.5));
         assert_eq!(median(&[1.0, f64::INFINITY, 2.0]), Some(2.0));
+        let inf = f64::INFINITY;
+        assert_eq!(median(&[1.0, inf, inf, inf]), Some(inf), "not NaN");
+        assert_eq!(bootstrap_mean(&[1.0, inf, 2.0], 7), None);
         let xs: Vec<f64> = (0..40).map(|i| f64::from(i % 10)).collect();
-        let units: Vec<u64> = (0..40).collect();
-        let (lo, hi) = bootstrap_mean(&xs, &units, 7).unwrap();
+        let (lo, hi) = bootstrap_mean(&xs, 7).unwrap();
         // About the mean (4.5) ± 1.96 · SEM (0.46).
         assert!(
             (3.4..3.8).contains(&lo) && (5.2..5.6).contains(&hi),
             "{lo} {hi}"
         );
-        assert_eq!(bootstrap_mean(&xs, &units, 7), Some((lo, hi)), "seeded");
-        // Values of one unit move together: one unit, no interval.
-        assert_eq!(bootstrap_mean(&xs, &[3; 40], 7), None);
+        assert_eq!(bootstrap_mean(&xs, 7), Some((lo, hi)), "seeded");
+        assert_eq!(bootstrap_mean(&xs[..1], 7), None);
     }
 
     #[test]

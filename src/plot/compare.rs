@@ -1,8 +1,10 @@
 //! The study figure (`plot --compare`): for each group, the final error
 //! against the key that group sweeps (its own knob), the control's 95 %
 //! interval as a band across and the key's default marked; a row of panels
-//! per level of a `--by` key. A knob whose values span decades is drawn on
-//! a log axis, one that is not a number as its values side by side.
+//! per level of a `--by` key. The knob is the group's first numeric swept
+//! key; the other keys it sweeps (a choice of rule, say) give a line each.
+//! A knob whose values span decades is drawn on a log axis, one that is not
+//! a number as its values side by side.
 
 use super::axis::{log_scale, power_label};
 use super::{axis_name, plot_error, span, PALETTE};
@@ -32,7 +34,8 @@ pub struct Level {
     pub diverged: usize,
 }
 
-/// One group at one level of `--by`: its final error against its knob.
+/// One group at one level of `--by`: its final error against its knob, a
+/// line per combination of the other keys it sweeps.
 pub struct Knob {
     pub group: String,
     /// The key on the x axis; `None` where the group sweeps none.
@@ -40,7 +43,11 @@ pub struct Knob {
     pub log: bool,
     /// Whether `x` is a place among text values rather than a value.
     pub text: bool,
-    pub levels: Vec<Level>,
+    /// Each line's name (the other keys' values; empty for the only one)
+    /// and points.
+    pub lines: Vec<(String, Vec<Level>)>,
+    /// Every value of the knob, labelled, where it is drawn.
+    pub ticks: Vec<(f64, String)>,
     /// The key's default, where it is drawn.
     pub default: Option<f64>,
 }
@@ -59,8 +66,17 @@ pub fn study(
     summary: &Summary,
     by: Option<&str>,
 ) -> anyhow::Result<(Vec<Row>, Option<Band>, usize)> {
-    let by = by.map(|k| summary.parameter("--by", k)).transpose()?;
-    let outside: Vec<&CellSummary> = summary.cells.iter().filter(|c| !c.control).collect();
+    // Each group has its panels already: `--by group` splits nothing more.
+    let by = by.filter(|k| *k != "group");
+    let index = by.map(|k| summary.parameter("--by", k)).transpose()?;
+    // As `summarize --by`, only the groups that set the key have its levels.
+    let keys: Vec<String> = by.iter().map(|k| k.to_string()).collect();
+    let outside: Vec<&CellSummary> = summary
+        .cells
+        .iter()
+        .filter(|c| !c.control && summary.sets(c, &keys))
+        .collect();
+    let by = index;
     let mut levels: Vec<Option<String>> = match by {
         Some(i) => outside.iter().map(|c| Some(c.values[i].clone())).collect(),
         None => vec![None],
@@ -103,49 +119,80 @@ pub fn study(
     Ok((rows, band, diverged))
 }
 
-/// Group `group`'s panel over the cells `here`: against the first key its
-/// cells (`all`, at every level of `by`) take more than one value of.
+/// Group `group`'s panel over the cells `here`: against the first numeric
+/// key its cells (`all`, at every level of `by`) take more than one value
+/// of (else the first such key), a line per value of the others.
 fn knob(group: &str, all: &[&CellSummary], here: &[&CellSummary], by: Option<usize>) -> Knob {
-    let key = (0..SPECS.len())
+    let swept: Vec<usize> = (0..SPECS.len())
         .filter(|&i| Some(i) != by)
-        .find(|&i| all.iter().any(|c| c.values[i] != all[0].values[i]));
+        .filter(|&i| all.iter().any(|c| c.values[i] != all[0].values[i]))
+        .collect();
+    let numeric = |i: usize| all.iter().all(|c| c.values[i].parse::<f64>().is_ok());
+    let key = swept
+        .iter()
+        .copied()
+        .find(|&i| numeric(i))
+        .or(swept.first().copied());
     let value = |c: &CellSummary| key.map_or(String::new(), |i| c.values[i].clone());
-    let mut pooled: BTreeMap<String, CellSummary> = BTreeMap::new();
-    for c in here {
-        pooled
-            .entry(value(c))
-            .or_insert_with(|| CellSummary::empty(c.cell, group, c.values.clone()))
-            .pool(c);
-    }
-    let mut values: Vec<String> = pooled.keys().cloned().collect();
+    let line = |c: &CellSummary| {
+        let others = swept.iter().filter(|&&i| Some(i) != key);
+        others
+            .map(|&i| format!("{} = {}", SPECS[i].name, c.values[i]))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let mut values: Vec<String> = here.iter().map(|c| value(c)).collect();
     values.sort_by(|a, b| level_order(a, b));
+    values.dedup();
     let numbers: Option<Vec<f64>> = values.iter().map(|v| v.parse().ok()).collect();
     let log = numbers.as_deref().is_some_and(log_scale);
     let at = |x: f64| if log { x.log10() } else { x };
-    let text = numbers.is_none();
     let labels = match &numbers {
         Some(n) => shortest(n),
         None => values.clone(),
     };
-    let levels = values
+    let place = |k: usize| numbers.as_ref().map_or(k as f64, |n| at(n[k]));
+    let ticks: Vec<(f64, String)> = labels
         .iter()
-        .zip(labels)
         .enumerate()
-        .filter_map(|(k, (v, label))| {
-            let mut c = pooled.remove(v)?;
-            c.finish();
-            let mean = c.mean?;
-            let (lo, hi) = c.ci.unwrap_or((mean, mean));
-            let x = numbers.as_ref().map_or(k as f64, |n| at(n[k]));
-            Some(Level {
-                label,
-                x,
-                mean,
-                lo,
-                hi,
-                n: c.n,
-                diverged: c.diverged,
-            })
+        .map(|(k, l)| (place(k), l.clone()))
+        .collect();
+    // Each line's cells pooled by the knob's value, in the lines' and values' order.
+    let mut pooled: BTreeMap<String, BTreeMap<usize, CellSummary>> = BTreeMap::new();
+    for c in here {
+        let k = values
+            .iter()
+            .position(|v| *v == value(c))
+            .expect("a value of the knob");
+        pooled
+            .entry(line(c))
+            .or_default()
+            .entry(k)
+            .or_insert_with(|| CellSummary::empty(c.cell, group, c.values.clone()))
+            .pool(c);
+    }
+    let lines = pooled
+        .into_iter()
+        .map(|(name, points)| {
+            let levels = points
+                .into_iter()
+                .filter_map(|(k, mut c)| {
+                    c.finish();
+                    let mean = c.mean?;
+                    let (lo, hi) = c.ci.unwrap_or((mean, mean));
+                    let (x, label) = ticks[k].clone();
+                    Some(Level {
+                        label,
+                        x,
+                        mean,
+                        lo,
+                        hi,
+                        n: c.n,
+                        diverged: c.diverged,
+                    })
+                })
+                .collect();
+            (name, levels)
         })
         .collect();
     let default = key.and_then(|i| {
@@ -159,8 +206,9 @@ fn knob(group: &str, all: &[&CellSummary], here: &[&CellSummary], by: Option<usi
         group: group.to_string(),
         key: key.map(|i| SPECS[i].name.to_string()),
         log,
-        text,
-        levels,
+        text: numbers.is_none(),
+        lines,
+        ticks,
         default,
     }
 }
@@ -181,25 +229,27 @@ pub fn size(rows: &[Row]) -> (u32, u32) {
 pub fn csv(rows: &[Row], by: Option<&str>, band: Option<Band>) -> String {
     let (cm, clo, chi) = band.unwrap_or((f64::NAN, f64::NAN, f64::NAN));
     let mut s = format!(
-        "{},group,key,value,n,diverged,mean,ci_low,ci_high,control_mean,control_ci_low,control_ci_high\n",
+        "{},group,line,key,value,n,diverged,mean,ci_low,ci_high,control_mean,control_ci_low,control_ci_high\n",
         by.unwrap_or("level")
     );
     for row in rows {
         for k in &row.knobs {
-            for l in &k.levels {
-                let _ = writeln!(
-                    s,
-                    "\"{}\",\"{}\",{},\"{}\",{},{},{},{},{},{cm},{clo},{chi}",
-                    row.level.as_deref().unwrap_or(""),
-                    k.group,
-                    k.key.as_deref().unwrap_or(""),
-                    l.label,
-                    l.n,
-                    l.diverged,
-                    l.mean,
-                    l.lo,
-                    l.hi
-                );
+            for (line, levels) in &k.lines {
+                for l in levels {
+                    let _ = writeln!(
+                        s,
+                        "\"{}\",\"{}\",\"{line}\",{},\"{}\",{},{},{},{},{},{cm},{clo},{chi}",
+                        row.level.as_deref().unwrap_or(""),
+                        k.group,
+                        k.key.as_deref().unwrap_or(""),
+                        l.label,
+                        l.n,
+                        l.diverged,
+                        l.mean,
+                        l.lo,
+                        l.hi
+                    );
+                }
             }
         }
     }
@@ -214,14 +264,14 @@ pub fn draw<DB: DrawingBackend>(
     band: Option<Band>,
 ) -> anyhow::Result<()> {
     let shown = &rows[..rows.len().min(MAX_ROWS)];
+    let points = shown
+        .iter()
+        .flat_map(|r| &r.knobs)
+        .flat_map(|k| &k.lines)
+        .flat_map(|(_, ls)| ls);
     let (lo, hi) = span(
-        shown
-            .iter()
-            .flat_map(|r| {
-                r.knobs
-                    .iter()
-                    .flat_map(|k| k.levels.iter().map(|l| (l.lo, l.hi)))
-            })
+        points
+            .map(|l| (l.lo, l.hi))
             .chain(band.map(|(_, lo, hi)| (lo, hi))),
     );
     let columns = shown
@@ -229,61 +279,50 @@ pub fn draw<DB: DrawingBackend>(
         .map(|r| r.knobs.len())
         .max()
         .unwrap_or(1)
-        .min(MAX_COLUMNS);
+        .clamp(1, MAX_COLUMNS);
     for (row, strip) in shown.iter().zip(root.split_evenly((shown.len(), 1))) {
-        for (k, (knob, area)) in row
-            .knobs
-            .iter()
-            .zip(strip.split_evenly((1, columns.max(1))))
-            .enumerate()
-        {
+        for (knob, area) in row.knobs.iter().zip(strip.split_evenly((1, columns))) {
             let title = match (by, &row.level) {
                 (Some(by), Some(level)) => format!("{} · {by} = {level}", knob.group),
                 _ => knob.group.clone(),
             };
-            panel(
-                &area,
-                knob,
-                &title,
-                PALETTE[k % PALETTE.len()],
-                band,
-                lo..hi,
-            )?;
+            panel(&area, knob, &title, band, lo..hi)?;
         }
     }
     Ok(())
 }
 
-/// One group's panel: its points with their intervals, joined where the
-/// knob is a number, over the control band, its default a dashed line.
+/// One group's panel: each line's points with their intervals, joined
+/// where the knob is a number, over the control band, its default a dashed
+/// line, and the lines named where there are several.
 fn panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     knob: &Knob,
     title: &str,
-    colour: RGBColor,
     band: Option<Band>,
     errors: std::ops::Range<f64>,
 ) -> anyhow::Result<()> {
-    let xs = knob
-        .levels
-        .iter()
-        .map(|l| (l.x, l.x))
-        .chain(knob.default.map(|d| (d, d)));
-    let (x0, x1) = match knob.text || knob.key.is_none() {
-        true => (-0.5, knob.levels.len() as f64 - 0.5),
-        false => span(xs),
+    let text = knob.text || knob.key.is_none();
+    let (x0, x1) = match text {
+        true => (-0.5, knob.ticks.len() as f64 - 0.5),
+        false => span(
+            knob.ticks
+                .iter()
+                .map(|t| (t.0, t.0))
+                .chain(knob.default.map(|d| (d, d))),
+        ),
     };
     let mut chart = ChartBuilder::on(area)
         .caption(title, ("sans-serif", 16))
         .margin(10)
         .x_label_area_size(36)
         .y_label_area_size(52)
-        .build_cartesian_2d(x0..x1, errors)
+        .build_cartesian_2d(x0..x1, errors.clone())
         .map_err(plot_error)?;
-    let labels: Vec<(f64, String)> = knob.levels.iter().map(|l| (l.x, l.label.clone())).collect();
-    let (log, text) = (knob.log, knob.text || knob.key.is_none());
-    let ticks = move |v: &f64| match (text, log) {
-        (true, _) => labels
+    let ticks = knob.ticks.clone();
+    let log = knob.log;
+    let label = move |v: &f64| match (text, log) {
+        (true, _) => ticks
             .iter()
             .find(|(x, _)| (x - v).abs() < 1e-9)
             .map_or(String::new(), |(_, l)| l.clone()),
@@ -299,43 +338,58 @@ fn panel<DB: DrawingBackend>(
         .configure_mesh()
         .x_desc(format!("{desc}{scale}"))
         .y_desc("final tracking error (rad)")
-        .x_labels(if text { knob.levels.len().max(1) } else { 6 })
-        .x_label_formatter(&ticks)
+        .x_labels(if text { knob.ticks.len().max(1) } else { 6 })
+        .x_label_formatter(&label)
         .draw()
         .map_err(plot_error)?;
     if let Some((_, lo, hi)) = band {
+        let grey = RGBColor(200, 200, 200).mix(0.5).filled();
         chart
-            .draw_series([Rectangle::new(
-                [(x0, lo), (x1, hi)],
-                RGBColor(200, 200, 200).mix(0.5).filled(),
-            )])
+            .draw_series([Rectangle::new([(x0, lo), (x1, hi)], grey)])
             .map_err(plot_error)?;
     }
     if let Some(d) = knob.default {
-        let (y0, y1) = (chart.y_range().start, chart.y_range().end);
+        let dashed = RGBColor(90, 90, 90).stroke_width(1);
         chart
             .draw_series(DashedLineSeries::new(
-                [(d, y0), (d, y1)],
+                [(d, errors.start), (d, errors.end)],
                 6,
                 4,
-                RGBColor(90, 90, 90).stroke_width(1),
+                dashed,
             ))
             .map_err(plot_error)?;
     }
-    if !text {
+    for (k, (name, levels)) in knob.lines.iter().enumerate() {
+        let colour = PALETTE[k % PALETTE.len()];
+        // Side by side where the knob is text, so the lines' bars do not hide each other.
+        let shift = match text {
+            true => (k as f64 - (knob.lines.len() as f64 - 1.0) / 2.0) * 0.12,
+            false => 0.0,
+        };
+        let bars = levels
+            .iter()
+            .map(|l| ErrorBar::new_vertical(l.x + shift, l.lo, l.mean, l.hi, colour.filled(), 8));
+        let series = chart.draw_series(bars).map_err(plot_error)?;
+        if knob.lines.len() > 1 {
+            series.label(name.clone()).legend(move |(x, y)| {
+                PathElement::new([(x, y), (x + 16, y)], colour.stroke_width(2))
+            });
+        }
+        if !text {
+            let points = levels.iter().map(|l| (l.x, l.mean));
+            chart
+                .draw_series(LineSeries::new(points, colour.stroke_width(2)))
+                .map_err(plot_error)?;
+        }
+    }
+    if knob.lines.len() > 1 {
         chart
-            .draw_series(LineSeries::new(
-                knob.levels.iter().map(|l| (l.x, l.mean)),
-                colour.stroke_width(2),
-            ))
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 12))
+            .draw()
             .map_err(plot_error)?;
     }
-    chart
-        .draw_series(
-            knob.levels
-                .iter()
-                .map(|l| ErrorBar::new_vertical(l.x, l.lo, l.mean, l.hi, colour.filled(), 8)),
-        )
-        .map_err(plot_error)?;
     Ok(())
 }

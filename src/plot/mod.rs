@@ -128,7 +128,7 @@ pub enum Figure {
         diverged: usize,
     },
     /// Each group's shares of the variance of the final error, largest first.
-    Importance { shares: Vec<Share> },
+    Importance { shares: Vec<Share>, diverged: usize },
     /// Each group's final error against its own knob, a row per level of `by`.
     Compare {
         by: Option<String>,
@@ -152,7 +152,7 @@ impl Figure {
     /// Width and height in pixels: one row per effect for the importance bars.
     fn size(&self) -> (u32, u32) {
         match self {
-            Figure::Importance { shares } => {
+            Figure::Importance { shares, .. } => {
                 (SIZE.0, 110 + 24 * shares.len().min(MAX_EFFECTS) as u32)
             }
             Figure::Compare { rows, .. } => compare::size(rows),
@@ -215,10 +215,10 @@ impl Figure {
                     excluded(*diverged)
                 )
             }
-            Figure::Importance { .. } => {
-                "Share of the variance of the final error (± bootstrap SD; tick: noise alone)"
-                    .into()
-            }
+            Figure::Importance { diverged, .. } => format!(
+                "Share of the variance of the final error (± bootstrap SD; tick: noise alone{})",
+                excluded(*diverged)
+            ),
             Figure::Compare {
                 control, diverged, ..
             } => {
@@ -273,7 +273,7 @@ impl Figure {
                     );
                 }
             }
-            Figure::Importance { shares } => s += &crate::output::importance::csv(shares),
+            Figure::Importance { shares, .. } => s += &crate::output::importance::csv(shares),
             Figure::Compare {
                 by, rows, control, ..
             } => s += &compare::csv(rows, by.as_deref(), *control),
@@ -310,7 +310,7 @@ impl Figure {
             } => draw_factors(&root, panels, control)?,
             Figure::Curves { series, .. } => draw_curves(&root, series)?,
             Figure::Heatmap { x, y, cells, .. } => draw_heatmap(&root, x, y, cells)?,
-            Figure::Importance { shares } => draw_importance(&root, shares)?,
+            Figure::Importance { shares, .. } => draw_importance(&root, shares)?,
             Figure::Compare {
                 by, rows, control, ..
             } => compare::draw(&root, rows, by.as_deref(), *control)?,
@@ -712,7 +712,8 @@ pub fn importance_figure(summary: &Summary, bins: usize) -> Option<Figure> {
             .cmp(&rank(&b.group))
             .then(b.share.total_cmp(&a.share))
     });
-    Some(Figure::Importance { shares })
+    let diverged = summary.cells.iter().map(|c| c.diverged).sum();
+    Some(Figure::Importance { shares, diverged })
 }
 
 /// An axis title for a parameter: the paper's name where it has one.
@@ -905,7 +906,6 @@ pub fn curves(
         .iter()
         .flat_map(|c| c.failed.iter().map(|&t| (t, Vec::new())))
         .collect();
-    let diverged = failed.len();
     // Each part of the table freed as soon as it is counted.
     for batch in curves {
         let ids: &UInt64Array = column(&batch, CURVES, "trial_id")?;
@@ -920,10 +920,12 @@ pub fn curves(
             }
         }
     }
+    let mut diverged = 0;
     for (id, mut held) in failed {
         let Some(&k) = series_of_trial.get(&id) else {
             continue;
         };
+        diverged += 1;
         held.sort_by_key(|&(s, _)| s);
         held.pop();
         for (s, e) in held.into_iter().filter(|(_, e)| e.is_finite()) {

@@ -2,7 +2,9 @@
 //! reported numbers beside ours, with a verdict per claim.
 
 use crate::output::stats::welch;
-use crate::output::summary::{csv_field, shortest, Bins, CellSummary, Format, Summary};
+use crate::output::summary::{
+    csv_field, level_order, shortest, Bins, CellSummary, Format, Summary,
+};
 use crate::plot::FACTORS;
 use crate::sweep::Method;
 use std::collections::BTreeMap;
@@ -67,6 +69,8 @@ fn best_held_out<'a>(cells: &[&'a CellSummary]) -> Option<(&'a CellSummary, Cell
     let mut held_out = (*best).clone();
     held_out.errors = half(best, 1);
     held_out.n = held_out.errors.len();
+    // (Its diverged trials belong to neither half; the cell's row counts them.)
+    held_out.diverged = 0;
     (held_out.mean, held_out.sem) = crate::output::stats::mean_sem(&held_out.errors);
     Some((best, held_out))
 }
@@ -89,7 +93,13 @@ pub fn paper_claims(summary: &Summary, steps: u32) -> anyhow::Result<Claims> {
         return Ok(Err(why));
     }
     let pooled = summary.control_group();
-    let feedback: Vec<&CellSummary> = summary.cells.iter().filter(|c| c.p.is_some()).collect();
+    // Every feedback cell with a trial counted, tested or not (a mean of +∞
+    // under --failures worst has no t-test, and is still the worst).
+    let feedback: Vec<&CellSummary> = summary
+        .cells
+        .iter()
+        .filter(|c| !c.control && c.n > 0)
+        .collect();
     let mut claims = vec![control_claim(&pooled)];
     claims.extend(best_and_helps(summary, &pooled, &feedback));
     claims.extend(worst_claim(summary, &feedback));
@@ -132,6 +142,24 @@ const TERCILES: usize = 3;
 /// factors' terciles into the cells of a 3 × 3 × 3 grid. Where no group
 /// qualifies, why not.
 pub fn judged(summary: &Summary) -> Result<(Summary, Option<String>), String> {
+    let members = |g: &crate::sweep::Group| -> Vec<&CellSummary> {
+        let of = summary
+            .cells
+            .iter()
+            .filter(|c| c.group == g.name && !c.control);
+        of.collect()
+    };
+    let groups: Vec<(&crate::sweep::Group, Result<(), String>)> = summary
+        .groups
+        .iter()
+        .filter(|g| !g.control && !members(g).is_empty())
+        .map(|g| (g, qualifies(g, &members(g))))
+        .collect();
+    // A random group's terciles are not levels of a grid's factors: with a
+    // grid to judge, it is left out rather than mixed in.
+    let grid = groups
+        .iter()
+        .any(|(g, ok)| g.method == Method::Grid && ok.is_ok());
     let mut cells: Vec<CellSummary> = summary
         .cells
         .iter()
@@ -139,62 +167,21 @@ pub fn judged(summary: &Summary) -> Result<(Summary, Option<String>), String> {
         .cloned()
         .collect();
     let (mut kept, mut why_not) = (Vec::new(), Vec::new());
-    for g in summary.groups.iter().filter(|g| !g.control) {
-        let members: Vec<&CellSummary> = summary
-            .cells
-            .iter()
-            .filter(|c| c.group == g.name && !c.control)
-            .collect();
-        let missing: Vec<&str> = FACTORS
-            .iter()
-            .copied()
-            .filter(|f| !g.keys.iter().any(|k| k == f))
-            .collect();
-        let levels = |f: &str| -> usize {
-            let mut seen: Vec<&String> = members.iter().filter_map(|c| c.params.get(f)).collect();
-            seen.sort();
-            seen.dedup();
-            seen.len()
-        };
-        let few: Vec<&str> = FACTORS
-            .iter()
-            .copied()
-            .filter(|f| levels(f) < if *f == "smear" { 3 } else { 2 })
-            .collect();
-        let combinations = {
-            let mut seen: Vec<Vec<&String>> = members
-                .iter()
-                .map(|c| FACTORS.iter().filter_map(|f| c.params.get(*f)).collect())
-                .collect();
-            seen.sort();
-            seen.dedup();
-            seen.len()
-        };
-        let full = combinations == FACTORS.iter().map(|f| levels(f)).product::<usize>();
-        let why = if members.is_empty() {
-            continue;
-        } else if !missing.is_empty() {
-            format!(
-                "`{}` does not vary the paper's {}",
-                g.name,
-                missing.join(", ")
-            )
-        } else if !few.is_empty() {
-            format!("`{}` does not vary the paper's {} over enough levels (two at least, three for smear)", g.name, few.join(", "))
-        } else if g.method == Method::Grid && !full {
-            format!(
-                "`{}`'s p_feedback, p_correct and smear are not a full grid",
+    for (g, ok) in groups {
+        match (ok, g.method) {
+            (Err(why), _) => why_not.push(why),
+            (Ok(()), Method::Random) if grid => why_not.push(format!(
+                "`{}` is a random group, judged only in a sweep without a grid group (its terciles are not the grid's levels)",
                 g.name
-            )
-        } else {
-            kept.push(g.name.as_str());
-            match g.method {
-                Method::Grid => cells.extend(members.into_iter().cloned()),
-                Method::Random => cells.extend(terciles(&members)),
+            )),
+            (Ok(()), method) => {
+                kept.push(g.name.as_str());
+                match method {
+                    Method::Grid => cells.extend(members(g).into_iter().cloned()),
+                    Method::Random => cells.extend(terciles(&members(g))),
+                }
             }
-            continue;
-        };
-        why_not.push(why);
+        }
     }
     if kept.is_empty() {
         return Err(match why_not.is_empty() {
@@ -214,6 +201,54 @@ pub fn judged(summary: &Summary) -> Result<(Summary, Option<String>), String> {
     Ok((judged.recompared(), note))
 }
 
+/// Whether group `g`'s cells `members` vary the paper's three factors
+/// enough to judge its claims on (a grid group's as a full grid), or why not.
+fn qualifies(g: &crate::sweep::Group, members: &[&CellSummary]) -> Result<(), String> {
+    let missing: Vec<&str> = FACTORS
+        .iter()
+        .copied()
+        .filter(|f| !g.keys.iter().any(|k| k == f))
+        .collect();
+    let levels = |f: &str| -> usize {
+        let mut seen: Vec<&String> = members.iter().filter_map(|c| c.params.get(f)).collect();
+        seen.sort();
+        seen.dedup();
+        seen.len()
+    };
+    let few: Vec<&str> = FACTORS
+        .iter()
+        .copied()
+        .filter(|f| levels(f) < if *f == "smear" { 3 } else { 2 })
+        .collect();
+    let mut combinations: Vec<Vec<&String>> = members
+        .iter()
+        .map(|c| FACTORS.iter().filter_map(|f| c.params.get(*f)).collect())
+        .collect();
+    combinations.sort();
+    combinations.dedup();
+    let full = combinations.len() == FACTORS.iter().map(|f| levels(f)).product::<usize>();
+    if !missing.is_empty() {
+        Err(format!(
+            "`{}` does not vary the paper's {}",
+            g.name,
+            missing.join(", ")
+        ))
+    } else if !few.is_empty() {
+        Err(format!(
+            "`{}` does not vary the paper's {} over enough levels (two at least, three for smear)",
+            g.name,
+            few.join(", ")
+        ))
+    } else if g.method == Method::Grid && !full {
+        Err(format!(
+            "`{}`'s p_feedback, p_correct and smear are not a full grid",
+            g.name
+        ))
+    } else {
+        Ok(())
+    }
+}
+
 /// A random group's cells pooled by the terciles of each factor's values:
 /// each combination of terciles one cell, its factors' values the bins'
 /// labels (`summarize --by` bins alike).
@@ -226,19 +261,36 @@ fn terciles(members: &[&CellSummary]) -> Vec<CellSummary> {
             Bins::of(&values?, TERCILES)
         })
         .collect();
+    // A factor with three values or fewer keeps them as its levels.
+    let distinct: Vec<Vec<&String>> = FACTORS
+        .iter()
+        .map(|f| {
+            let mut v: Vec<&String> = members.iter().map(|c| &c.params[*f]).collect();
+            v.sort_by(|a, b| level_order(a, b));
+            v.dedup();
+            v
+        })
+        .collect();
     let mut pooled: BTreeMap<Vec<usize>, CellSummary> = BTreeMap::new();
     for c in members {
         let at: Vec<(usize, String)> = FACTORS
             .iter()
             .zip(&bins)
-            .map(|(f, b)| {
+            .zip(&distinct)
+            .map(|((f, b), distinct)| {
                 let v = &c.params[*f];
                 match (b, v.parse::<f64>()) {
                     (Some(b), Ok(x)) => {
                         let k = b.of_value(x);
                         (k, b.labels[k].clone())
                     }
-                    _ => (0, v.clone()),
+                    _ => (
+                        distinct
+                            .iter()
+                            .position(|d| *d == v)
+                            .expect("its own value"),
+                        v.clone(),
+                    ),
                 }
             })
             .collect();

@@ -216,12 +216,8 @@ pub fn html(
     let name = &data.sweep.name;
     // The curves table, read once: for the explorer, then the figures.
     let curves = data.read(CURVES)?;
-    let (json, explored) = explore::data(data, &summary, &curves)?;
-    let request = plot::Request {
-        compare: true,
-        ..Default::default()
-    };
-    // The figures leave diverged trials out, whatever the tables count them as.
+    // The explorer and the figures leave diverged trials out, whatever the
+    // tables count them as (a mean of +∞ has no place on an axis).
     let drawn = match options.failures {
         Failures::Exclude => None,
         _ => Some(summarize(
@@ -232,7 +228,13 @@ pub fn html(
             },
         )?),
     };
-    let figures: Vec<Figure> = plot::figures(curves, drawn.as_ref().unwrap_or(&summary), &request)?;
+    let drawn = drawn.as_ref().unwrap_or(&summary);
+    let (json, explored) = explore::data(data, drawn, &curves)?;
+    let request = plot::Request {
+        compare: true,
+        ..Default::default()
+    };
+    let figures: Vec<Figure> = plot::figures(curves, drawn, &request)?;
     let mut h = String::new();
     let _ = write!(
         h,
@@ -356,7 +358,8 @@ fn figures_section(figures: &[Figure], summary: &Summary) -> anyhow::Result<Stri
             escape(&f.title())
         );
     }
-    for key in &summary.varying {
+    // (A key only the control sets has no levels to pool.)
+    for key in summary.varying.iter().filter(|k| summary.swept_outside(k)) {
         let _ = writeln!(
             h,
             "<h3>By {} (cells outside the control group pooled)</h3>",

@@ -8,6 +8,19 @@ use super::{CellSummary, Summary, Test};
 use crate::output::stats;
 use std::collections::BTreeMap;
 
+/// A sample's independent values: its errors, or where trials share seeds
+/// (paired cells pooled into one level) the mean of each seed's, one per
+/// paired replicate, in seed order.
+pub(super) fn units(errors: &[f64], seeds: &[u64]) -> Vec<f64> {
+    let mut distinct = seeds.to_vec();
+    distinct.sort_unstable();
+    distinct.dedup();
+    match distinct.len() == seeds.len() {
+        true => errors.to_vec(),
+        false => by_seed(errors, seeds).into_values().collect(),
+    }
+}
+
 /// The mean error of each seed's trials in a sample: one value per paired
 /// replicate, however many cells a pooled level holds at it.
 fn by_seed(errors: &[f64], seeds: &[u64]) -> BTreeMap<u64, f64> {
@@ -35,12 +48,13 @@ impl Summary {
     /// Fills each non-control cell's comparison with the control sample and
     /// Holm-adjusts the p-values across them; says which were paired.
     pub(super) fn compare(&mut self) {
-        let control = &self.control_errors;
-        let base = stats::mean_sem(control).0;
-        if control.is_empty() {
+        if self.control_errors.is_empty() {
             return;
         }
-        let paired_control = by_seed(control, &self.control_seeds);
+        let control = units(&self.control_errors, &self.control_seeds);
+        let control = &control;
+        let base = stats::mean_sem(control).0;
+        let paired_control = by_seed(&self.control_errors, &self.control_seeds);
         let test = self.options.test;
         let (mut tested, mut paired) = (Vec::new(), 0);
         for (k, c) in self.cells.iter_mut().enumerate() {
@@ -48,19 +62,22 @@ impl Summary {
                 continue;
             }
             let d = differences(c, &paired_control);
+            let sample = units(&c.errors, &c.seeds);
             // Seeds are shared only by design: one in common is a pairing.
             let outcome = match (d.is_empty(), test) {
-                (true, Test::T) => stats::welch(&c.errors, control).map(|(_, _, p)| ("welch", p)),
+                (true, Test::T) => stats::welch(&sample, control).map(|(_, _, p)| ("welch", p)),
                 (true, Test::Rank) => {
-                    stats::mann_whitney(&c.errors, control).map(|(_, p)| ("mann-whitney", p))
+                    stats::mann_whitney(&sample, control).map(|(_, p)| ("mann-whitney", p))
                 }
                 (false, Test::T) => stats::paired_t(&d).map(|(_, _, p)| ("paired t", p)),
                 (false, Test::Rank) => stats::wilcoxon(&d).map(|(_, p)| ("wilcoxon", p)),
             };
+            // (+∞ less +∞, under --failures worst, is no difference to show.)
             c.vs_control = match d.is_empty() {
                 true => c.mean.zip(base).map(|(m, b)| m - b),
                 false => stats::mean_sem(&d).0,
-            };
+            }
+            .filter(|v| !v.is_nan());
             paired += usize::from(!d.is_empty());
             if let Some((name, p)) = outcome {
                 (c.test, c.p) = (Some(name), Some(p));
@@ -153,6 +170,16 @@ mod tests {
         assert_eq!(s.cells[0].test, Some("welch"));
         assert!(s.cells[0].p.unwrap() > 0.5, "{:?}", s.cells[0].p);
         assert!(s.notes.is_empty());
+    }
+
+    #[test]
+    fn paired_trials_pooled_are_one_value_per_seed() {
+        assert_eq!(units(&[1.0, 3.0, 5.0], &[1, 1, 2]), [2.0, 5.0]);
+        assert_eq!(units(&[1.0, 3.0], &[9, 2]), [1.0, 3.0], "as they are");
+        // A pooled level's SEM is over its replicates, not its trials.
+        let c = cell(&[1.0, 1.1, 3.0, 3.1], &[1, 1, 2, 2], false);
+        let (_, sem) = stats::mean_sem(&[1.05, 3.05]);
+        assert_eq!((c.mean, c.sem), (Some(2.05), sem));
     }
 
     #[test]

@@ -9,14 +9,15 @@ use std::collections::BTreeMap;
 
 impl Summary {
     /// The combinations of levels of parameters `keys` among the cells
-    /// outside the control group, in order.
+    /// outside the control group whose groups set them, in order.
     pub fn levels(&self, keys: &[String]) -> Result<Vec<Vec<String>>, InputError> {
         let index = keys
             .iter()
             .map(|k| self.parameter("--by", k))
             .collect::<Result<Vec<_>, _>>()?;
-        let outside = self.cells.iter().filter(|c| !c.control);
+        let (outside, _) = self.setting(keys)?;
         let mut levels: Vec<Vec<String>> = outside
+            .iter()
             .map(|c| index.iter().map(|&i| c.values[i].clone()).collect())
             .collect();
         levels.sort_by(|a, b| {
@@ -31,9 +32,10 @@ impl Summary {
     }
 
     /// The sweep's cells at one combination of levels (`keys[k]` at
-    /// `level[k]`), as if they had been run alone: compared again with the
-    /// control cells at those levels, where the control group varies a key,
-    /// else with all of it (a control group does not vary a feedback choice).
+    /// `level[k]`) of the groups that set them, as if they had been run
+    /// alone: compared again with the control cells at those levels, where
+    /// the control group varies a key, else with all of it (a control group
+    /// does not vary a feedback choice).
     pub fn at(&self, keys: &[String], level: &[String]) -> Result<Summary, InputError> {
         let index = keys
             .iter()
@@ -48,6 +50,7 @@ impl Summary {
         let cells: Vec<CellSummary> = self
             .cells
             .iter()
+            .filter(|c| c.control || self.sets(c, keys))
             .filter(|c| {
                 index
                     .iter()
@@ -154,42 +157,58 @@ impl Summary {
         s
     }
 
+    /// Whether cell `c`'s group sets every one of `keys` in its own table.
+    pub fn sets(&self, c: &CellSummary, keys: &[String]) -> bool {
+        self.group(&c.group)
+            .is_none_or(|g| keys.iter().all(|k| g.keys.contains(k)))
+    }
+
+    /// Whether some group outside the control sets `key` in its own table.
+    pub fn swept_outside(&self, key: &str) -> bool {
+        let keys = [key.to_string()];
+        self.cells.iter().any(|c| !c.control && self.sets(c, &keys))
+    }
+
     /// The cells outside the control group whose groups set every one of
     /// `keys` in their own tables, and a note naming the groups left out:
     /// a group at the [base] value or the default of a key is not one of
     /// its levels (one rule's group is not at the default of another rule's
     /// step size).
     fn setting(&self, keys: &[String]) -> Result<(Vec<&CellSummary>, Option<String>), InputError> {
-        let sets = |c: &CellSummary| {
-            self.group(&c.group)
-                .is_none_or(|g| keys.iter().all(|k| g.keys.contains(k)))
-        };
         let (pooled, apart): (Vec<&CellSummary>, Vec<&CellSummary>) = self
             .cells
             .iter()
             .filter(|c| !c.control)
-            .partition(|c| sets(c));
+            .partition(|c| self.sets(c, keys));
         let mut left: Vec<&str> = apart.iter().map(|c| c.group.as_str()).collect();
         left.dedup();
         let by = keys.join(", ");
         if pooled.is_empty() && !left.is_empty() {
-            let setting: Vec<&str> = self
+            let set: Vec<String> = self
                 .groups
                 .iter()
-                .filter(|g| !g.control && !g.keys.is_empty())
-                .map(|g| g.name.as_str())
+                .filter(|g| !g.control)
+                .map(|g| {
+                    format!(
+                        "{} sets {}",
+                        g.name,
+                        if g.keys.is_empty() {
+                            "none".into()
+                        } else {
+                            g.keys.join(", ")
+                        }
+                    )
+                })
                 .collect();
             return Err(InputError::new(format!(
-                "--by {by}: no group outside the control sets {by} in its own table (the groups that set keys: {}); --by pools only groups that set the key",
-                setting.join(", ")
+                "--by {by}: no group outside the control sets {by} in its own table ({}); --by pools only the groups that set it",
+                set.join("; ")
             )));
         }
         let note = (!left.is_empty()).then(|| {
             format!(
-                "--by {by}: left out {}, which set{} no {by} in {} own table (at the [base] value or the default, not at one of the levels)",
+                "--by {by}: left out {}, whose own tables do not set {by} (at the [base] value or the default, not at one of the levels)",
                 left.join(", "),
-                if left.len() == 1 { "s" } else { "" },
-                if left.len() == 1 { "its" } else { "their" },
             )
         });
         Ok((pooled, note))

@@ -162,16 +162,18 @@ impl CellSummary {
         self.diverged += other.diverged;
     }
 
-    /// n, mean, SEM, median and interval from the errors gathered. The
-    /// interval resamples seeds (a paired replicate's trials together),
-    /// with a generator seeded by the cell's trials, so it is the same on
-    /// every run and read order.
+    /// n (the trials counted), and mean, SEM, median and interval from
+    /// the cell's independent values: its errors, or where paired cells
+    /// were pooled, one mean per seed (their trials are not independent).
+    /// The interval's generator is seeded by the cell's trials, so it is the
+    /// same on every run and read order.
     pub(crate) fn finish(&mut self) {
         self.n = self.errors.len();
-        (self.mean, self.sem) = mean_sem(&self.errors);
-        self.median = stats::median(&self.errors);
+        let units = compare::units(&self.errors, &self.seeds);
+        (self.mean, self.sem) = mean_sem(&units);
+        self.median = stats::median(&units);
         let seed = self.trials.iter().fold(self.cell, |a, t| a ^ t);
-        self.ci = stats::bootstrap_mean(&self.errors, &self.seeds, seed);
+        self.ci = stats::bootstrap_mean(&units, seed);
     }
 }
 
