@@ -3,7 +3,7 @@
 //! signed-rank test), Holm's correction for testing many cells against one
 //! control, medians and bootstrap intervals of a mean.
 
-use rand::{Rng, SeedableRng};
+use rand::{RngCore, SeedableRng};
 use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
 
 /// Welch's t-test of `a` against `b`: (t, degrees of freedom, two-sided p).
@@ -155,16 +155,39 @@ pub fn bootstrap_mean(xs: &[f64], seed: u64) -> Option<(f64, f64)> {
         return None;
     }
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let n = xs.len() as u64;
+    // An index from each half of a word, by multiply-shift (Lemire): its
+    // bias, below n/2³², is nothing beside the bootstrap's own noise.
+    let index = |half: u64| ((half & 0xffff_ffff) * n >> 32) as usize;
     let mut means: Vec<f64> = (0..RESAMPLES)
         .map(|_| {
-            let sum: f64 = (0..xs.len())
-                .map(|_| xs[rng.random_range(0..xs.len())])
-                .sum();
+            let mut sum = 0.0;
+            for _ in 0..xs.len() / 2 {
+                let w = rng.next_u64();
+                sum += xs[index(w)] + xs[index(w >> 32)];
+            }
+            if xs.len() % 2 == 1 {
+                sum += xs[index(rng.next_u64())];
+            }
             sum / xs.len() as f64
         })
         .collect();
-    means.sort_by(f64::total_cmp);
-    Some((quantile(&means, 0.025)?, quantile(&means, 0.975)?))
+    Some((
+        selected_quantile(&mut means, 0.025),
+        selected_quantile(&mut means, 0.975),
+    ))
+}
+
+/// [`quantile`] of values not yet sorted, by selecting the two nearest
+/// rather than sorting them all.
+fn selected_quantile(xs: &mut [f64], q: f64) -> f64 {
+    let at = q * (xs.len() - 1) as f64;
+    let (i, f) = (at.floor() as usize, at.fract());
+    let (_, &mut lower, above) = xs.select_nth_unstable_by(i, f64::total_cmp);
+    match above.iter().copied().min_by(f64::total_cmp) {
+        Some(next) if f > 0.0 && next != lower => lower + (next - lower) * f,
+        _ => lower,
+    }
 }
 
 /// P(|T| ≥ |t|) for Student's t with `df` > 0 degrees of freedom.
@@ -294,6 +317,13 @@ mod tests {
         );
         assert_eq!(bootstrap_mean(&xs, 7), Some((lo, hi)), "seeded");
         assert_eq!(bootstrap_mean(&xs[..1], 7), None);
+        // Selecting the quantile's neighbours is sorting's answer.
+        let mut v: Vec<f64> = (0..2000).map(|i| f64::from((i * 7919) % 2000)).collect();
+        let mut sorted = v.clone();
+        sorted.sort_by(f64::total_cmp);
+        for q in [0.025, 0.5, 0.975] {
+            assert_eq!(selected_quantile(&mut v, q), quantile(&sorted, q).unwrap());
+        }
     }
 
     #[test]

@@ -18,6 +18,9 @@ use std::fmt::Write;
 /// The most panels a row draws, and rows a figure draws (the rest are in its CSV).
 const MAX_COLUMNS: usize = 8;
 const MAX_ROWS: usize = 6;
+/// The most lines a panel draws, one per combination of the keys its group
+/// sweeps besides the knob; beyond, they are pooled into one.
+const MAX_LINES: usize = 6;
 
 /// One value of a group's knob: its cells pooled (the other keys the group
 /// sweeps averaged over).
@@ -134,12 +137,21 @@ fn knob(group: &str, all: &[&CellSummary], here: &[&CellSummary], by: Option<usi
         .find(|&i| numeric(i))
         .or(swept.first().copied());
     let value = |c: &CellSummary| key.map_or(String::new(), |i| c.values[i].clone());
-    let line = |c: &CellSummary| {
+    let named = |c: &CellSummary| {
         let others = swept.iter().filter(|&&i| Some(i) != key);
         others
             .map(|&i| format!("{} = {}", SPECS[i].name, c.values[i]))
             .collect::<Vec<_>>()
             .join(", ")
+    };
+    // Beyond a legend's worth of lines, the other keys are pooled.
+    let mut names: Vec<String> = here.iter().map(|c| named(c)).collect();
+    names.sort();
+    names.dedup();
+    let pool = names.len() > MAX_LINES;
+    let line = |c: &CellSummary| match pool {
+        true => "(the other keys pooled)".to_string(),
+        false => named(c),
     };
     let mut values: Vec<String> = here.iter().map(|c| value(c)).collect();
     values.sort_by(|a, b| level_order(a, b));

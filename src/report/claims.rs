@@ -311,7 +311,7 @@ fn terciles(members: &[&CellSummary]) -> Vec<CellSummary> {
     pooled
         .into_values()
         .map(|mut c| {
-            c.finish();
+            c.finish_means();
             c
         })
         .collect()
@@ -436,7 +436,7 @@ fn direction(
     paper: &str,
     want: Shape,
 ) -> anyhow::Result<Claim> {
-    let levels = summary.marginal(&[factor.to_string()], None)?;
+    let levels = summary.marginal_means(&[factor.to_string()], None)?;
     // Each level in the fewest digits that tell the levels apart, or its bin.
     let values: Option<Vec<f64>> = levels
         .cells

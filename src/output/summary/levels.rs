@@ -71,6 +71,25 @@ impl Summary {
     /// values than that (a random group's, a dense range) is pooled in that
     /// many quantile bins of its cells' values instead.
     pub fn marginal(&self, keys: &[String], bins: Option<usize>) -> Result<Summary, InputError> {
+        self.pooled(keys, bins, true)
+    }
+
+    /// `marginal` without the levels' intervals (the paper's claims read
+    /// only their means).
+    pub fn marginal_means(
+        &self,
+        keys: &[String],
+        bins: Option<usize>,
+    ) -> Result<Summary, InputError> {
+        self.pooled(keys, bins, false)
+    }
+
+    fn pooled(
+        &self,
+        keys: &[String],
+        bins: Option<usize>,
+        intervals: bool,
+    ) -> Result<Summary, InputError> {
         // `None` for the group, which the table shows in its own column.
         let index = keys
             .iter()
@@ -128,7 +147,10 @@ impl Summary {
         let cells: Vec<CellSummary> = levels
             .into_values()
             .map(|mut c| {
-                c.finish();
+                match intervals {
+                    true => c.finish(),
+                    false => c.finish_means(),
+                }
                 c
             })
             .collect();
