@@ -158,7 +158,7 @@ pub fn bootstrap_mean(xs: &[f64], seed: u64) -> Option<(f64, f64)> {
     let n = xs.len() as u64;
     // An index from each half of a word, by multiply-shift (Lemire): its
     // bias, below n/2³², is nothing beside the bootstrap's own noise.
-    let index = |half: u64| ((half & 0xffff_ffff) * n >> 32) as usize;
+    let index = |half: u64| (((half & 0xffff_ffff) * n) >> 32) as usize;
     let mut means: Vec<f64> = (0..RESAMPLES)
         .map(|_| {
             let mut sum = 0.0;
