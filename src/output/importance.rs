@@ -488,16 +488,7 @@ mod tests {
     }
 
     fn summary(cells: Vec<CellSummary>) -> Summary {
-        Summary {
-            varying: Vec::new(),
-            cells,
-            control_errors: Vec::new(),
-            control_seeds: Vec::new(),
-            control_rule: String::new(),
-            notes: Vec::new(),
-            groups: Vec::new(),
-            options: Default::default(),
-        }
+        Summary::of(cells)
     }
 
     #[test]

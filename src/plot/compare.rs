@@ -225,14 +225,15 @@ fn knob(group: &str, all: &[&CellSummary], here: &[&CellSummary], by: Option<usi
     }
 }
 
+/// The panels a row has room for: the most groups a row shows.
+fn columns(rows: &[Row]) -> usize {
+    let most = rows.iter().map(|r| r.knobs.len()).max();
+    most.unwrap_or(1).clamp(1, MAX_COLUMNS)
+}
+
 /// The figure's size: a column per group, a row per level shown.
 pub fn size(rows: &[Row]) -> (u32, u32) {
-    let columns = rows
-        .iter()
-        .map(|r| r.knobs.len())
-        .max()
-        .unwrap_or(1)
-        .clamp(1, MAX_COLUMNS);
+    let columns = columns(rows);
     let shown = rows.len().clamp(1, MAX_ROWS);
     ((340 * columns as u32).max(1000), 60 + 300 * shown as u32)
 }
@@ -286,12 +287,7 @@ pub fn draw<DB: DrawingBackend>(
             .map(|l| (l.lo, l.hi))
             .chain(band.map(|(_, lo, hi)| (lo, hi))),
     );
-    let columns = shown
-        .iter()
-        .map(|r| r.knobs.len())
-        .max()
-        .unwrap_or(1)
-        .clamp(1, MAX_COLUMNS);
+    let columns = columns(shown);
     for (row, strip) in shown.iter().zip(root.split_evenly((shown.len(), 1))) {
         for (knob, area) in row.knobs.iter().zip(strip.split_evenly((1, columns))) {
             let title = match (by, &row.level) {

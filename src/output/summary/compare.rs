@@ -119,7 +119,6 @@ impl Summary {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::output::summary::Options;
 
     fn cell(errors: &[f64], seeds: &[u64], control: bool) -> CellSummary {
         let mut c = CellSummary::empty(seeds[0], "g", Vec::new());
@@ -129,16 +128,7 @@ mod tests {
     }
 
     fn summary(cells: Vec<CellSummary>) -> Summary {
-        let mut s = Summary {
-            varying: Vec::new(),
-            cells,
-            control_errors: Vec::new(),
-            control_seeds: Vec::new(),
-            control_rule: String::new(),
-            notes: Vec::new(),
-            groups: Vec::new(),
-            options: Options::default(),
-        };
+        let mut s = Summary::of(cells);
         s.pool_control();
         s.compare();
         s

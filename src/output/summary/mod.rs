@@ -541,6 +541,24 @@ impl Summary {
 }
 
 #[cfg(test)]
+impl Summary {
+    /// A summary of `cells` alone, for the tests: no groups, no control
+    /// sample pooled, default options.
+    pub(crate) fn of(cells: Vec<CellSummary>) -> Summary {
+        Summary {
+            varying: Vec::new(),
+            cells,
+            control_errors: Vec::new(),
+            control_seeds: Vec::new(),
+            control_rule: String::new(),
+            notes: Vec::new(),
+            groups: Vec::new(),
+            options: Options::default(),
+        }
+    }
+}
+
+#[cfg(test)]
 mod tests {
     use super::*;
 
