@@ -173,16 +173,6 @@ pub fn index_warning(out: &Path, e: &anyhow::Error) -> String {
 /// when it is written: a run writes it as it starts and ends, a merge as it
 /// ends), and `dataset.json`, the metadata each part carries.
 pub fn write_index(out: &Path, sweep: &Sweep, p: &Provenance) -> anyhow::Result<()> {
-    // Nothing written yet (a fresh run) leaves the figures null.
-    let summary = Dataset::open(out)
-        .ok()
-        .and_then(|data| summary::summarize(&data, summary::Options::default()).ok());
-    let keys: Vec<u64> = sweep.cells.iter().map(|c| c.key).collect();
-    let figures = summary::Summary::figures(summary.as_ref(), &keys);
-    let batch = schema::cells_batch(sweep, figures);
-    let mut writer = ArrowWriter::try_new(Vec::new(), batch.schema(), Some(properties(p)))?;
-    writer.write(&batch)?;
-    write_file_atomic(&out.join(CELLS), &writer.into_inner()?)?;
     let about = serde_json::json!({
         "sweep": sweep.name,
         "sweep_xxh3": p.sweep_xxh3,
@@ -195,7 +185,18 @@ pub fn write_index(out: &Path, sweep: &Sweep, p: &Provenance) -> anyhow::Result<
         "tables": {"trials": "trials/*.parquet", "curves": "curves/*.parquet", "cells": CELLS},
     });
     let text = serde_json::to_string_pretty(&about).expect("JSON of strings and numbers") + "\n";
-    write_file_atomic(&out.join(DATASET_JSON), text.as_bytes())
+    write_file_atomic(&out.join(DATASET_JSON), text.as_bytes())?;
+    // Nothing written yet (a fresh run) leaves the figures null. The cells
+    // table comes last: as a run starts, its batches follow at once.
+    let summary = Dataset::open(out)
+        .ok()
+        .and_then(|data| summary::summarize(&data, summary::Options::default()).ok());
+    let keys: Vec<u64> = sweep.cells.iter().map(|c| c.key).collect();
+    let figures = summary::Summary::figures(summary.as_ref(), &keys);
+    let batch = schema::cells_batch(sweep, figures);
+    let mut writer = ArrowWriter::try_new(Vec::new(), batch.schema(), Some(properties(p)))?;
+    writer.write(&batch)?;
+    write_file_atomic(&out.join(CELLS), &writer.into_inner()?)
 }
 
 /// Writes a small file atomically.
