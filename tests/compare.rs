@@ -304,6 +304,26 @@ fn the_report_and_study_figure_read_a_study_of_several_rules() {
         }
     }
 
+    // A key no group sets is refused, as summarize refuses it, and the
+    // figure already drawn stays.
+    let before = std::fs::read(dir.join("figures/compare.csv")).unwrap();
+    let o = common::command(&["plot", d, "--compare", "--by", "alpha_tamer"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.code() == Some(2) && err.contains("no group outside the control sets alpha_tamer"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read(dir.join("figures/compare.csv")).unwrap(),
+        before
+    );
+    // The report's table by a key names the groups it leaves out.
+    assert!(
+        page.contains("--by alpha_coach: left out reward"),
+        "the report names them"
+    );
     // A merge writes the cells' figures too, and returns.
     let merged = dir.with_file_name("merged");
     hfsweep(&["merge", d, "--out", merged.to_str().unwrap()]);

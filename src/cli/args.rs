@@ -296,8 +296,9 @@ pub struct SummarizeArgs {
 pub struct AnalysisArgs {
     /// What a diverged trial counts as: left out and counted (exclude),
     /// above every finite error for the median and the rank tests (worst;
-    /// a mean over it is +∞), or a final error of X (as-error=X, e.g.
-    /// as-error=0.382, the motionless arm's).
+    /// a mean over it is +∞), or a final error of X (as-error=X: choose X
+    /// above the sweep's own errors; 0.382 is the motionless arm's over
+    /// the paper's 10 000 steps).
     #[arg(long, default_value = "exclude", value_parser = parse_failures)]
     pub failures: Failures,
     /// The test of each cell against the control: on the means (Welch's t,

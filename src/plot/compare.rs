@@ -25,6 +25,8 @@ const MAX_LINES: usize = 6;
 /// One value of a group's knob: its cells pooled (the other keys the group
 /// sweeps averaged over).
 pub struct Level {
+    /// The knob's value as the trials table holds it, and as labelled.
+    pub value: String,
     pub label: String,
     /// Where it is drawn: its value (its logarithm on a log axis), or its
     /// place among the values for a key that is not a number.
@@ -72,8 +74,12 @@ pub fn study(
     // Each group has its panels already: `--by group` splits nothing more.
     let by = by.filter(|k| *k != "group");
     let index = by.map(|k| summary.parameter("--by", k)).transpose()?;
-    // As `summarize --by`, only the groups that set the key have its levels.
+    // As `summarize --by`, only the groups that set the key have its levels
+    // (and a key no group sets is refused as it refuses it).
     let keys: Vec<String> = by.iter().map(|k| k.to_string()).collect();
+    if !keys.is_empty() {
+        summary.levels(&keys)?;
+    }
     let outside: Vec<&CellSummary> = summary
         .cells
         .iter()
@@ -194,6 +200,7 @@ fn knob(group: &str, all: &[&CellSummary], here: &[&CellSummary], by: Option<usi
                     let (lo, hi) = c.ci.unwrap_or((mean, mean));
                     let (x, label) = ticks[k].clone();
                     Some(Level {
+                        value: values[k].clone(),
                         label,
                         x,
                         mean,
@@ -235,7 +242,7 @@ fn columns(rows: &[Row]) -> usize {
 pub fn size(rows: &[Row]) -> (u32, u32) {
     let columns = columns(rows);
     let shown = rows.len().clamp(1, MAX_ROWS);
-    ((340 * columns as u32).max(1000), 60 + 300 * shown as u32)
+    ((340 * columns as u32).max(1200), 60 + 300 * shown as u32)
 }
 
 /// The plotted numbers, one row per point.
@@ -255,7 +262,7 @@ pub fn csv(rows: &[Row], by: Option<&str>, band: Option<Band>) -> String {
                         row.level.as_deref().unwrap_or(""),
                         k.group,
                         k.key.as_deref().unwrap_or(""),
-                        l.label,
+                        l.value,
                         l.n,
                         l.diverged,
                         l.mean,

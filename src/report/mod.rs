@@ -365,7 +365,12 @@ fn figures_section(figures: &[Figure], summary: &Summary) -> anyhow::Result<Stri
             "<h3>By {} (cells outside the control group pooled)</h3>",
             escape(key)
         );
-        h += &table(&summary.marginal(std::slice::from_ref(key), Some(BINS))?);
+        let levels = summary.marginal(std::slice::from_ref(key), Some(BINS))?;
+        h += &table(&levels);
+        // The groups `--by` leaves out, named as `summarize` names them.
+        for note in levels.notes.iter().filter(|n| n.starts_with("--by ")) {
+            let _ = writeln!(h, "<p class=\"note\">{}</p>", escape(note));
+        }
     }
     Ok(h)
 }
