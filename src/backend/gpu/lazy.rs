@@ -77,13 +77,7 @@ impl Gpu {
             std::mem::size_of::<Record>() as u64 * layout.features as u64 * models.len() as u64,
         );
         let config = Config::for_batch(layout, models.len(), steps, bin_steps);
-        let parts = Parts::new(
-            &scalars,
-            &active,
-            (&own.0, own.1),
-            (&past.0, past.1),
-            records,
-        );
+        let parts = Parts::new(&scalars, &active, &own, &past, records);
         Ok(self.lazy_batch(models, config, follow, parts, &ring))
     }
 
@@ -123,13 +117,7 @@ impl Gpu {
         let mut config = Config::for_batch(layout, models.len(), steps, bin_steps);
         config.t_begin = t;
         config.t_end = t;
-        let parts = Parts::new(
-            &scalars,
-            &active,
-            (&own.0, own.1),
-            (&past.0, past.1),
-            records,
-        );
+        let parts = Parts::new(&scalars, &active, &own, &past, records);
         Ok(self.lazy_batch(models, config, follow, parts, &ring))
     }
 

@@ -153,17 +153,23 @@ pub struct Initial {
     pub active: Vec<u32>,
     /// The dense vectors, trial by trial in the order of `layout::vectors`.
     pub vectors: Vec<f32>,
-    /// The rules' own states, trial by trial, `stride` floats each.
-    pub own: Vec<f32>,
-    pub stride: usize,
+    /// The rules' own states, trial by trial (`own_states`).
+    pub own: Strided,
     /// The trainers' past angles, trial by trial (`past_states`).
-    pub past: (Vec<f32>, usize),
+    pub past: Strided,
+}
+
+/// Per-trial floats laid end to end, `stride` a trial: the rules' own
+/// states and the trainers' past angles, each a buffer of its own.
+pub struct Strided {
+    pub values: Vec<f32>,
+    pub stride: usize,
 }
 
 impl Initial {
     /// CPU reference states, all after `t` steps.
     pub fn from_states(models: &[Model], states: &[State], t: u32) -> Initial {
-        let (own, stride) = own_states(states.iter().map(|s| &s.own[..]));
+        let own = own_states(states.iter().map(|s| &s.own[..]));
         let past = past_states(models, states.iter().map(|s| s.trainer.past));
         Initial {
             t,
@@ -180,7 +186,6 @@ impl Initial {
                 .flat_map(|s| layout::vectors(s).into_iter().flatten().copied())
                 .collect(),
             own,
-            stride,
             past,
         }
     }
@@ -189,19 +194,21 @@ impl Initial {
 /// Trials' past angles, `HISTORY` floats each where a trial of the batch
 /// judges in hindsight (TRAINERS.md §E), else one unused float each; and
 /// that stride. Trials that do not judge in hindsight never touch theirs.
-pub(super) fn past_states(
-    models: &[Model],
-    past: impl Iterator<Item = [f32; HISTORY]>,
-) -> (Vec<f32>, usize) {
+pub(super) fn past_states(models: &[Model], past: impl Iterator<Item = [f32; HISTORY]>) -> Strided {
     if models.iter().all(|m| m.trainer.horizon == 1) {
-        return (vec![0.0; models.len()], 1);
+        let values = vec![0.0; models.len()];
+        return Strided { values, stride: 1 };
     }
-    (past.flatten().collect(), HISTORY)
+    let values = past.flatten().collect();
+    Strided {
+        values,
+        stride: HISTORY,
+    }
 }
 
 /// Trials' own states (their rules'), each padded to the longest (at least
 /// one float, so that every trial's share of the buffer is whole), and that stride.
-pub(super) fn own_states<'a>(own: impl Iterator<Item = &'a [f32]> + Clone) -> (Vec<f32>, usize) {
+pub(super) fn own_states<'a>(own: impl Iterator<Item = &'a [f32]> + Clone) -> Strided {
     let stride = own.clone().map(<[f32]>::len).max().unwrap_or(0).max(1);
     let flat = own
         .flat_map(|o| {
@@ -210,19 +217,20 @@ pub(super) fn own_states<'a>(own: impl Iterator<Item = &'a [f32]> + Clone) -> (V
                 .chain(std::iter::repeat_n(0.0, stride - o.len()))
         })
         .collect();
-    (flat, stride)
+    Strided {
+        values: flat,
+        stride,
+    }
 }
 
-/// What a batch's buffers start from: the trials' scalars, active features
-/// and rules' own states (`stride` floats a trial), the kernel's vectors or
+/// What a batch's buffers start from: the trials' scalars, active features,
+/// rules' own states and trainers' past angles, the kernel's vectors or
 /// records, and the lazy kernel's ring and powers.
 struct Parts<'a> {
     scalars: &'a [TrialState],
     active: &'a [u32],
-    own: &'a [f32],
-    stride: usize,
-    past: &'a [f32],
-    past_stride: usize,
+    own: &'a Strided,
+    past: &'a Strided,
     vecs: wgpu::Buffer,
     lazy: Option<(wgpu::Buffer, wgpu::Buffer)>,
 }
@@ -231,17 +239,15 @@ impl<'a> Parts<'a> {
     fn new(
         scalars: &'a [TrialState],
         active: &'a [u32],
-        (own, stride): (&'a [f32], usize),
-        (past, past_stride): (&'a [f32], usize),
+        own: &'a Strided,
+        past: &'a Strided,
         vecs: wgpu::Buffer,
     ) -> Parts<'a> {
         Parts {
             scalars,
             active,
             own,
-            stride,
             past,
-            past_stride,
             vecs,
             lazy: None,
         }
@@ -465,13 +471,12 @@ impl Gpu {
             active,
             vectors,
             own,
-            stride,
             past,
         } = initial;
         config.t_begin = t;
         config.t_end = t;
         let vecs = self.storage("vecs", bytemuck::cast_slice(&vectors));
-        let parts = Parts::new(&scalars, &active, (&own, stride), (&past.0, past.1), vecs);
+        let parts = Parts::new(&scalars, &active, &own, &past, vecs);
         Ok(self.assemble(Kernel::Dense, models, config, parts))
     }
 
@@ -526,14 +531,12 @@ impl Gpu {
             scalars,
             active,
             own,
-            stride,
             past,
-            past_stride,
             vecs,
             lazy,
         } = parts;
-        config.rule_stride = stride as u32;
-        config.past_stride = past_stride as u32;
+        config.rule_stride = own.stride as u32;
+        config.past_stride = past.stride as u32;
         let params: Vec<TrialParams> = models.iter().map(TrialParams::new).collect();
         let bins = self.zeroed(
             "bins",
@@ -543,8 +546,8 @@ impl Gpu {
         let state = self.storage("state", bytemuck::cast_slice(scalars));
         let active = self.storage("active", bytemuck::cast_slice(active));
         let config_buffer = self.storage("config", bytemuck::bytes_of(&config));
-        let own = self.storage("rule_state", bytemuck::cast_slice(own));
-        let past = self.storage("past", bytemuck::cast_slice(past));
+        let own = self.storage("rule_state", bytemuck::cast_slice(&own.values));
+        let past = self.storage("past", bytemuck::cast_slice(&past.values));
         let progress = self.zeroed("progress", 8);
         let mut entries = vec![&config_buffer, &params, &state, &vecs, &active, &bins];
         if let Some((ring, powers)) = &lazy {
