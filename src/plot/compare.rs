@@ -10,6 +10,7 @@ use super::axis::{log_scale, power_label};
 use super::{axis_name, plot_error, span, PALETTE};
 use crate::model::params::{self, SPECS};
 use crate::output::summary::{level_order, shortest, CellSummary, Summary};
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::collections::BTreeMap;
@@ -132,50 +133,14 @@ pub fn study(
 /// key its cells (`all`, at every level of `by`) take more than one value
 /// of (else the first such key), a line per value of the others.
 fn knob(group: &str, all: &[&CellSummary], here: &[&CellSummary], by: Option<usize>) -> Knob {
-    let swept: Vec<usize> = (0..SPECS.len())
-        .filter(|&i| Some(i) != by)
-        .filter(|&i| all.iter().any(|c| c.values[i] != all[0].values[i]))
-        .collect();
-    let numeric = |i: usize| all.iter().all(|c| c.values[i].parse::<f64>().is_ok());
-    let key = swept
-        .iter()
-        .copied()
-        .find(|&i| numeric(i))
-        .or(swept.first().copied());
+    let (key, others) = knob_keys(all, by);
     let value = |c: &CellSummary| key.map_or(String::new(), |i| c.values[i].clone());
-    let named = |c: &CellSummary| {
-        let others = swept.iter().filter(|&&i| Some(i) != key);
-        others
-            .map(|&i| format!("{} = {}", SPECS[i].name, c.values[i]))
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
-    // Beyond a legend's worth of lines, the other keys are pooled.
-    let mut names: Vec<String> = here.iter().map(|c| named(c)).collect();
-    names.sort();
-    names.dedup();
-    let pool = names.len() > MAX_LINES;
-    let line = |c: &CellSummary| match pool {
-        true => "(the other keys pooled)".to_string(),
-        false => named(c),
-    };
     let mut values: Vec<String> = here.iter().map(|c| value(c)).collect();
     values.sort_by(|a, b| level_order(a, b));
     values.dedup();
-    let numbers: Option<Vec<f64>> = values.iter().map(|v| v.parse().ok()).collect();
-    let log = numbers.as_deref().is_some_and(log_scale);
-    let at = |x: f64| if log { x.log10() } else { x };
-    let labels = match &numbers {
-        Some(n) => shortest(n),
-        None => values.clone(),
-    };
-    let place = |k: usize| numbers.as_ref().map_or(k as f64, |n| at(n[k]));
-    let ticks: Vec<(f64, String)> = labels
-        .iter()
-        .enumerate()
-        .map(|(k, l)| (place(k), l.clone()))
-        .collect();
+    let axis = KnobAxis::of(&values);
     // Each line's cells pooled by the knob's value, in the lines' and values' order.
+    let line = line_names(here, &others);
     let mut pooled: BTreeMap<String, BTreeMap<usize, CellSummary>> = BTreeMap::new();
     for c in here {
         let k = values
@@ -194,41 +159,135 @@ fn knob(group: &str, all: &[&CellSummary], here: &[&CellSummary], by: Option<usi
         .map(|(name, points)| {
             let levels = points
                 .into_iter()
-                .filter_map(|(k, mut c)| {
-                    c.finish();
-                    let mean = c.mean?;
-                    let (lo, hi) = c.ci.unwrap_or((mean, mean));
-                    let (x, label) = ticks[k].clone();
-                    Some(Level {
-                        value: values[k].clone(),
-                        label,
-                        x,
-                        mean,
-                        lo,
-                        hi,
-                        n: c.n,
-                        diverged: c.diverged,
-                    })
-                })
+                .filter_map(|(k, c)| axis.level(&values[k], k, c))
                 .collect();
             (name, levels)
         })
         .collect();
-    let default = key.and_then(|i| {
-        let d = params::defaults()[i].to_string();
-        match &numbers {
-            Some(_) => d.parse::<f64>().ok().filter(|&x| !log || x > 0.0).map(at),
-            None => values.iter().position(|v| *v == d).map(|k| k as f64),
-        }
-    });
+    let default = key.and_then(|i| axis.default(&values, &params::defaults()[i].to_string()));
     Knob {
         group: group.to_string(),
         key: key.map(|i| SPECS[i].name.to_string()),
-        log,
-        text: numbers.is_none(),
+        log: axis.log,
+        text: axis.numbers.is_none(),
         lines,
-        ticks,
+        ticks: axis.ticks,
         default,
+    }
+}
+
+/// The knob of a group whose cells are `all` (its first numeric key that
+/// takes more than one value, else its first such key, `by` aside), and the
+/// other keys it sweeps.
+fn knob_keys(all: &[&CellSummary], by: Option<usize>) -> (Option<usize>, Vec<usize>) {
+    let swept: Vec<usize> = (0..SPECS.len())
+        .filter(|&i| Some(i) != by)
+        .filter(|&i| all.iter().any(|c| c.values[i] != all[0].values[i]))
+        .collect();
+    let numeric = |i: usize| all.iter().all(|c| c.values[i].parse::<f64>().is_ok());
+    let key = swept
+        .iter()
+        .copied()
+        .find(|&i| numeric(i))
+        .or(swept.first().copied());
+    let others = swept.into_iter().filter(|&i| Some(i) != key).collect();
+    (key, others)
+}
+
+/// Each cell's line: its values of the `others` keys, or one line for all
+/// where the cells `here` have more than a legend's worth of them.
+fn line_names<'a>(
+    here: &[&CellSummary],
+    others: &'a [usize],
+) -> impl Fn(&CellSummary) -> String + 'a {
+    let named = |c: &CellSummary| {
+        others
+            .iter()
+            .map(|&i| format!("{} = {}", SPECS[i].name, c.values[i]))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let mut names: Vec<String> = here.iter().map(|c| named(c)).collect();
+    names.sort();
+    names.dedup();
+    let pool = names.len() > MAX_LINES;
+    move |c| match pool {
+        true => "(the other keys pooled)".to_string(),
+        false => named(c),
+    }
+}
+
+/// Where a knob's values (in order) are drawn: at their values, or their
+/// logarithms where they span decades, or side by side where they are not
+/// numbers; each labelled in the fewest digits that tell them apart.
+struct KnobAxis {
+    numbers: Option<Vec<f64>>,
+    log: bool,
+    ticks: Vec<(f64, String)>,
+}
+
+impl KnobAxis {
+    fn of(values: &[String]) -> KnobAxis {
+        let numbers: Option<Vec<f64>> = values.iter().map(|v| v.parse().ok()).collect();
+        let log = numbers.as_deref().is_some_and(log_scale);
+        let labels = match &numbers {
+            Some(n) => shortest(n),
+            None => values.to_vec(),
+        };
+        let mut axis = KnobAxis {
+            numbers,
+            log,
+            ticks: Vec::new(),
+        };
+        axis.ticks = labels
+            .into_iter()
+            .enumerate()
+            .map(|(k, l)| (axis.place(k), l))
+            .collect();
+        axis
+    }
+
+    /// Where value `k` is drawn.
+    fn place(&self, k: usize) -> f64 {
+        self.numbers.as_ref().map_or(k as f64, |n| self.at(n[k]))
+    }
+
+    fn at(&self, x: f64) -> f64 {
+        if self.log {
+            x.log10()
+        } else {
+            x
+        }
+    }
+
+    /// Value `k` (`value`) of the knob over the cells pooled in `c`.
+    fn level(&self, value: &str, k: usize, mut c: CellSummary) -> Option<Level> {
+        c.finish();
+        let mean = c.mean?;
+        let (lo, hi) = c.ci.unwrap_or((mean, mean));
+        let (x, label) = self.ticks[k].clone();
+        Some(Level {
+            value: value.to_string(),
+            label,
+            x,
+            mean,
+            lo,
+            hi,
+            n: c.n,
+            diverged: c.diverged,
+        })
+    }
+
+    /// Where the knob's default `d` is drawn, if it can be.
+    fn default(&self, values: &[String], d: &str) -> Option<f64> {
+        match &self.numbers {
+            Some(_) => d
+                .parse::<f64>()
+                .ok()
+                .filter(|&x| !self.log || x > 0.0)
+                .map(|x| self.at(x)),
+            None => values.iter().position(|v| v == d).map(|k| k as f64),
+        }
     }
 }
 
@@ -307,9 +366,8 @@ pub fn draw<DB: DrawingBackend>(
     Ok(())
 }
 
-/// One group's panel: each line's points with their intervals, joined
-/// where the knob is a number, over the control band, its default a dashed
-/// line, and the lines named where there are several.
+/// One group's panel: its lines (`lines`) over the control band, the
+/// knob's default a dashed line.
 fn panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     knob: &Knob,
@@ -374,6 +432,17 @@ fn panel<DB: DrawingBackend>(
             ))
             .map_err(plot_error)?;
     }
+    lines(&mut chart, knob, text)
+}
+
+/// Each line of a panel, its points with their intervals (joined where
+/// the knob is a number, side by side where it is text), and the lines
+/// named where there are several.
+fn lines<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    knob: &Knob,
+    text: bool,
+) -> anyhow::Result<()> {
     for (k, (name, levels)) in knob.lines.iter().enumerate() {
         let colour = PALETTE[k % PALETTE.len()];
         // Side by side where the knob is text, so the lines' bars do not hide each other.

@@ -860,16 +860,14 @@ fn cell_names(summary: &Summary) -> HashMap<u64, String> {
         .collect()
 }
 
-/// Learning curves per cell, or per level (or bin) of `by` with the control
-/// group as one more.
-pub fn curves(
-    curves: Vec<RecordBatch>,
+/// Each series' name, and the series of each cell (by its key): a series
+/// per cell, or per level (or bin) of `by` with the control group as one more.
+fn series(
     summary: &Summary,
     by: Option<&str>,
     bins: usize,
-) -> anyhow::Result<Figure> {
-    // Each series' name, and the series of each cell.
-    let (names, series_of): (Vec<String>, HashMap<u64, usize>) = match by {
+) -> anyhow::Result<(Vec<String>, HashMap<u64, usize>)> {
+    Ok(match by {
         Some(key) => {
             let axis = Axis::of(summary, "--by", key, bins, bins)?;
             let mut names: Vec<String> = (0..axis.len()).map(|k| axis.name(k)).collect();
@@ -890,7 +888,18 @@ pub fn curves(
             let of = cells.iter().enumerate().map(|(k, c)| (c.cell, k)).collect();
             (cells.iter().map(|c| names[&c.cell].clone()).collect(), of)
         }
-    };
+    })
+}
+
+/// Learning curves per cell, or per level (or bin) of `by` with the control
+/// group as one more.
+pub fn curves(
+    curves: Vec<RecordBatch>,
+    summary: &Summary,
+    by: Option<&str>,
+    bins: usize,
+) -> anyhow::Result<Figure> {
+    let (names, series_of) = series(summary, by, bins)?;
     let series_of_trial: HashMap<u64, usize> = summary
         .cells
         .iter()
