@@ -67,15 +67,18 @@ pub fn claims(args: ClaimsArgs) -> anyhow::Result<()> {
     let cells = summary::summarize(&data, analysis.options())?;
     warn(&cells.notes);
     named_once("--by", &by)?;
-    if let Ok((_, Some(scope))) = hfsweep::report::judged(&cells) {
-        warn(&[scope]);
-    }
     let levels = match by.is_empty() {
-        false => hfsweep::report::claims_by(&cells, data.sweep.steps, &by)?,
-        true => vec![(
-            Vec::new(),
-            hfsweep::report::paper_claims(&cells, data.sweep.steps)?,
-        )],
+        false => {
+            if let Ok((_, Some(scope))) = hfsweep::report::judged(&cells) {
+                warn(&[scope]);
+            }
+            hfsweep::report::claims_by(&cells, data.sweep.steps, &by)?
+        }
+        true => {
+            let (claims, scope) = hfsweep::report::paper_claims(&cells, data.sweep.steps)?;
+            warn(&scope.into_iter().collect::<Vec<_>>());
+            vec![(Vec::new(), claims)]
+        }
     };
     out!("{}", hfsweep::report::render_claims(&levels, &by, format));
     Ok(())

@@ -81,16 +81,16 @@ pub const PAPER_STEPS: u32 = 10_000;
 /// The paper's claims (MODEL.md §8) judged on the groups of `summary` that
 /// sweep its three factors as a grid (a random group's in terciles), with
 /// its trial length and a control group; for another sweep, why they are
-/// not compared. A table of checks, each its own function, the three
-/// directions from `DIRECTIONS`.
-pub fn paper_claims(summary: &Summary, steps: u32) -> anyhow::Result<Claims> {
-    let summary = match judged(summary) {
-        Ok((judged, _)) => judged,
-        Err(why) => return Ok(Err(why)),
+/// not compared; and which groups were left out (`judged`). A table of
+/// checks, each its own function, the three directions from `DIRECTIONS`.
+pub fn paper_claims(summary: &Summary, steps: u32) -> anyhow::Result<(Claims, Option<String>)> {
+    let (summary, scope) = match judged(summary) {
+        Ok(judged) => judged,
+        Err(why) => return Ok((Err(why), None)),
     };
     let summary = &summary;
     if let Some(why) = cannot_judge(summary, steps) {
-        return Ok(Err(why));
+        return Ok((Err(why), scope));
     }
     let pooled = summary.control_group();
     // Every feedback cell with a trial counted, tested or not (a mean of +∞
@@ -106,7 +106,7 @@ pub fn paper_claims(summary: &Summary, steps: u32) -> anyhow::Result<Claims> {
     for &(factor, claim, paper, want) in DIRECTIONS {
         claims.push(direction(summary, factor, claim, paper, want)?);
     }
-    Ok(Ok(claims))
+    Ok((Ok(claims), scope))
 }
 
 /// The factors whose effect the paper states: the claim, its words, its shape.
@@ -531,7 +531,7 @@ pub fn claims_by(
         .levels(keys)?
         .into_iter()
         .map(|level| {
-            let claims = paper_claims(&summary.at(keys, &level)?, steps)?;
+            let (claims, _) = paper_claims(&summary.at(keys, &level)?, steps)?;
             Ok((level, claims))
         })
         .collect()

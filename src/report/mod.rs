@@ -284,10 +284,11 @@ fn claims_section(
 ) -> anyhow::Result<String> {
     let mut h = String::new();
     h += "<h2>Against the paper (MODEL.md §8)</h2>\n";
-    if let Ok((_, Some(scope))) = judged(summary) {
+    let (claims, scope) = paper_claims(summary, data.sweep.steps)?;
+    if let Some(scope) = scope {
         let _ = writeln!(h, "<p class=\"note\">Note: {}.</p>", escape(&scope));
     }
-    let claims = match paper_claims(summary, data.sweep.steps)? {
+    let claims = match claims {
         Ok(claims) => claims,
         Err(why) => {
             let _ = writeln!(
