@@ -147,9 +147,10 @@ impl Summary {
         let cells: Vec<CellSummary> = levels
             .into_values()
             .map(|mut c| {
-                match intervals {
-                    true => c.finish(),
-                    false => c.finish_means(),
+                if intervals {
+                    c.finish();
+                } else {
+                    c.finish_means();
                 }
                 c
             })

@@ -168,19 +168,20 @@ impl CellSummary {
     /// The interval's generator is seeded by the cell's trials, so it is the
     /// same on every run and read order.
     pub(crate) fn finish(&mut self) {
-        self.finish_means();
-        let units = compare::units(&self.errors, &self.seeds);
+        let units = self.finish_means();
         let seed = self.trials.iter().fold(self.cell, |a, t| a ^ t);
         self.ci = stats::bootstrap_mean(&units, seed);
     }
 
     /// `finish` but the interval, whose bootstrap a pooled level of
     /// thousands of trials pays for: for figures that show no interval.
-    pub(crate) fn finish_means(&mut self) {
+    /// Returns the independent values it summarised.
+    pub(crate) fn finish_means(&mut self) -> Vec<f64> {
         self.n = self.errors.len();
         let units = compare::units(&self.errors, &self.seeds);
         (self.mean, self.sem) = mean_sem(&units);
         self.median = stats::median(&units);
+        units
     }
 }
 
