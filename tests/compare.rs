@@ -19,6 +19,14 @@ fn summary(dir: &Path, extra: &[&str]) -> (Vec<Value>, String) {
     )
 }
 
+/// The standard error of `args`, which must be refused as bad input (exit 2).
+fn refused(args: &[&str]) -> String {
+    let o = common::command(args).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    err
+}
+
 /// Two cells without feedback that differ only in P(correct), which they
 /// never use, and a control: paired, their trials are the same trials.
 const IDLE: &str =
@@ -95,15 +103,9 @@ fn every_failures_mode_counts_the_diverged_trials() {
         (f["mean_final_error"].as_f64().unwrap() - expected).abs() < 1e-12,
         "{f}"
     );
-    // The claims' numbers say how many diverged too.
-    let o = common::command(&["summarize", dir.to_str().unwrap(), "--failures", "as-error"])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        o.status.code() == Some(2) && err.contains("as-error=X"),
-        "{err}"
-    );
+    // `as-error` wants its X.
+    let err = refused(&["summarize", dir.to_str().unwrap(), "--failures", "as-error"]);
+    assert!(err.contains("as-error=X"), "{err}");
 }
 
 #[test]
@@ -134,12 +136,9 @@ fn by_pools_only_the_groups_that_set_the_key() {
         lines[3].starts_with("reward") && under(lines[3]) == "0.2",
         "{table}"
     );
-    let o = common::command(&["summarize", dir.to_str().unwrap(), "--by", "gamma"])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = refused(&["summarize", dir.to_str().unwrap(), "--by", "gamma"]);
     assert!(
-        o.status.code() == Some(2) && err.contains("no group outside the control sets gamma"),
+        err.contains("no group outside the control sets gamma"),
         "{err}"
     );
 }
@@ -307,12 +306,9 @@ fn the_report_and_study_figure_read_a_study_of_several_rules() {
     // A key no group sets is refused, as summarize refuses it, and the
     // figure already drawn stays.
     let before = std::fs::read(dir.join("figures/compare.csv")).unwrap();
-    let o = common::command(&["plot", d, "--compare", "--by", "alpha_tamer"])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = refused(&["plot", d, "--compare", "--by", "alpha_tamer"]);
     assert!(
-        o.status.code() == Some(2) && err.contains("no group outside the control sets alpha_tamer"),
+        err.contains("no group outside the control sets alpha_tamer"),
         "{err}"
     );
     assert_eq!(
