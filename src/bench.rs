@@ -337,7 +337,9 @@ pub fn estimate(backend: &dyn Backend, sweep: &Sweep) -> anyhow::Result<(f64, St
     } else {
         (0.0, per_trial(&first) / f64::from(short), short.to_string())
     };
-    let batches = sweep.trials.len().div_ceil(n) as f64;
-    let seconds = batches * n as f64 * (fixed + per_step * f64::from(sweep.steps));
+    // Every trial pays its model once; a tuned group's budget is its ladder and finals.
+    let trials = sweep.planned();
+    let batches = trials.div_ceil(n) as f64;
+    let seconds = batches * n as f64 * fixed + per_step * sweep.planned_steps() as f64;
     Ok((seconds, format!("{n} trials × {lengths} steps")))
 }

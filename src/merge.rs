@@ -144,13 +144,13 @@ pub fn merge(
     drop(_dir_lock);
     let index = output::write_index(out, sweep, &provenance).err();
 
-    let missing = sweep.trials.len().saturating_sub(counts[0]);
+    let missing = sweep.planned().saturating_sub(counts[0]);
     Ok(Merged {
         summary: format!(
             "merged {}: {} of {} trials, {} curve rows into {}{}",
             plural(dirs.len(), "directory"),
             counts[0],
-            sweep.trials.len(),
+            sweep.planned(),
             counts[1],
             out.display(),
             if missing > 0 {
@@ -336,8 +336,10 @@ fn merged_manifest(
         &sweep.name,
         provenance.sweep_xxh3.clone(),
         None,
-        sweep.trials.len(),
+        sweep.planned(),
     );
+    // Each condition was tuned inside one shard: the ladders only add up.
+    manifest.ladder = data.iter().flat_map(|d| d.ladder()).cloned().collect();
     let [trials_sum, curves_sum] = [sums[0].clone(), sums[1].clone()];
     manifest.parts.push(Part {
         file: file.to_string(),

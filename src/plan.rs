@@ -16,24 +16,49 @@ pub fn describe(sweep: &Sweep, backends: &[&dyn Backend]) -> String {
         sweep.seed,
         sweep.groups.len(),
         sweep.cells.len(),
-        sweep.trials.len(),
+        sweep.planned(),
         sweep.steps,
-        sweep.trial_steps() as f64
+        sweep.planned_steps() as f64
     );
+    for (g, group) in sweep.groups.iter().enumerate() {
+        let Some(t) = sweep.tuning(g) else { continue };
+        let _ = writeln!(
+            s,
+            "  `{}` tunes {} conditions × {} configurations: its ladder {:.3e} trial-steps + its winners' finals {:.3e} = {:.3e}, against {:.3e} to run every configuration to the end ({:.2}×)",
+            group.name,
+            t.conditions,
+            t.configurations,
+            t.ladder as f64,
+            t.finals as f64,
+            (t.ladder + t.finals) as f64,
+            t.full as f64,
+            (t.ladder + t.finals) as f64 / t.full.max(1) as f64
+        );
+    }
     let mut rows = vec![["group", "method", "cells", "replicates", "trials", "keys"]
         .map(String::from)
         .to_vec()];
     for (g, group) in sweep.groups.iter().enumerate() {
         let cells = sweep.cells.iter().filter(|c| c.group == g).count();
+        let planned = sweep.planned_in(|t| sweep.cells[t.cell as usize].group == g);
+        let (cells, replicates) = match &group.tune {
+            // A tuned group's cells: its conditions × configurations.
+            Some((tune, _)) => (
+                cells / 2,
+                format!("{} + {} final", tune.replicates, tune.final_replicates),
+            ),
+            None => (cells, group.replicates.to_string()),
+        };
         rows.push(vec![
             group.name.clone(),
             match group.method {
                 Method::Grid => "grid".into(),
                 Method::Random => "random".into(),
+                Method::Tune => "tune".into(),
             },
             cells.to_string(),
-            group.replicates.to_string(),
-            (cells * group.replicates as usize).to_string(),
+            replicates,
+            planned.to_string(),
             if group.keys.is_empty() {
                 "(base only)".into()
             } else {
@@ -78,9 +103,9 @@ pub fn describe(sweep: &Sweep, backends: &[&dyn Backend]) -> String {
     }
     let _ = writeln!(
         s,
-        "output: {} trial rows, {} curve rows ({} bins of {} steps per trial)",
-        sweep.trials.len(),
-        sweep.trials.len() as u64 * u64::from(sweep.bins()),
+        "output: {} trial rows, at most {} curve rows ({} bins of {} steps per trial)",
+        sweep.planned(),
+        sweep.planned() as u64 * u64::from(sweep.bins()),
         sweep.bins(),
         sweep.bin_steps
     );

@@ -397,13 +397,15 @@ fn repair_shard(
     notes: &mut Vec<String>,
 ) -> anyhow::Result<String> {
     let path = Manifest::path(out, shard);
+    let holds = |t: &crate::sweep::Trial| shard.is_none_or(|s| s.holds(t.deal));
     let share: HashSet<u64> = sweep
         .trials
         .iter()
+        .filter(|t| holds(t))
         .map(|t| t.trial_id)
-        .filter(|&t| shard.is_none_or(|s| s.holds(t)))
         .collect();
-    let fresh = || Manifest::new(&sweep.name, sweep.id(), shard, share.len());
+    let planned = sweep.planned_in(holds);
+    let fresh = || Manifest::new(&sweep.name, sweep.id(), shard, planned);
     let (mut manifest, state) = match Manifest::read_or_damage(&path)? {
         Ok(Some(m)) => (m, "checked"),
         Ok(None) => (fresh(), "lost"),

@@ -10,7 +10,7 @@ mod record;
 pub mod trial;
 pub mod twin;
 
-pub use record::{Accumulate, Bin, Recorder, StepReport, TrialOutcome, COLUMNS};
+pub use record::{final_from, Accumulate, Bin, Recorder, StepReport, TrialOutcome, COLUMNS};
 
 use crate::sweep::{Sweep, Trial};
 
@@ -100,6 +100,12 @@ pub trait Backend: Sync {
     /// the CPU, rather than on a device whose limits `check_fits` checks.
     fn states_in_host_memory(&self) -> bool {
         true
+    }
+
+    /// The most bytes of trial states the device may hold at once, for a
+    /// backend whose states are not in host memory.
+    fn device_budget(&self) -> Option<u64> {
+        None
     }
 
     /// Why `sweep` cannot run here even one trial at a time, if it cannot.

@@ -282,6 +282,11 @@ pub struct SummarizeArgs {
     /// random group, and the replicates' noise, each ± its bootstrap SD.
     #[arg(long, conflicts_with = "by")]
     pub importance: bool,
+    /// Instead of the cells, the tuned groups' searches: each condition's
+    /// configurations, their tuned values, their objective at each rung
+    /// they were ranked at, and where each stopped (or won).
+    #[arg(long, conflicts_with_all = ["by", "importance"])]
+    pub tuning: bool,
     /// An aligned table to read, or CSV or JSON for other tools (full
     /// precision, the same columns and a `cell` key to join the trials
     /// table on).

@@ -23,6 +23,19 @@ pub fn plan(args: PlanArgs) -> anyhow::Result<()> {
     if let Err(e) = &gpu {
         outln!("  gpu: none ({e:#})");
     }
+    // A tuned population that no backend here can hold is refused.
+    let opts = hfsweep::run::RunOptions::default();
+    let refusals: Vec<String> = backends
+        .iter()
+        .filter_map(|b| hfsweep::run::check_population_fits(&sweep, *b, &opts).err())
+        .map(|e| e.to_string())
+        .collect();
+    if refusals.len() == backends.len() {
+        return Err(hfsweep::sweep::InputError::new(refusals.join("\n")).into());
+    }
+    for line in &refusals {
+        outln!("  cannot tune here: {line}");
+    }
     // The dense reference is for checking, not for sweeps: not timed.
     backends.retain(|b| b.name() != "cpu-ref");
     out!("{}", hfsweep::plan::estimates(&sweep, &backends));

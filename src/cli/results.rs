@@ -113,10 +113,24 @@ pub fn summarize(args: SummarizeArgs) -> anyhow::Result<()> {
         by,
         bins,
         importance,
+        tuning,
         format,
         analysis,
     } = args;
-    let cells = summary::summarize(&Dataset::open(&dir)?, analysis.options())?;
+    let data = Dataset::open(&dir)?;
+    if tuning {
+        warn(&data.warnings);
+        if data.ladder().next().is_none() {
+            return Err(hfsweep::sweep::InputError::new(format!(
+                "{}: no tuned group has decided a rung yet (a group tunes with a [group.tune] table)",
+                dir.display()
+            ))
+            .into());
+        }
+        out!("{}", hfsweep::output::ladder::render(&data, format));
+        return Ok(());
+    }
+    let cells = summary::summarize(&data, analysis.options())?;
     if importance {
         if analysis.failures == summary::Failures::Worst {
             return Err(hfsweep::sweep::InputError::new(

@@ -84,7 +84,7 @@ fn say_claimed(claim: &Claim, sweep: &Sweep, shard: Option<Shard>, out: &Path) {
     if let Some(earlier) = claim.grew {
         say!(
             "the sweep has {} trials (it had {earlier}); every trial already written is kept",
-            sweep.trials.len()
+            sweep.planned()
         );
     }
     let share = match shard {
@@ -94,7 +94,7 @@ fn say_claimed(claim: &Claim, sweep: &Sweep, shard: Option<Shard>, out: &Path) {
     say!(
         "sweep `{}`{share}: {} trials × {} steps into {}",
         sweep.name,
-        sweep.trials.len(),
+        sweep.planned(),
         sweep.steps,
         out.display()
     );

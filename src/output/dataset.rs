@@ -57,7 +57,7 @@ impl Dataset {
             )));
         }
         let mut warnings: Vec<String> = unlisted_files(dir, &manifests).into_iter().collect();
-        let total = sweep.trials.len() as u64;
+        let total = sweep.planned() as u64;
         if held < total {
             warnings.push(format!(
                 "{}: holds {held} of the sweep's {total} trials; {} not yet run (run the sweep again with --resume, every shard for a sharded run)",
@@ -84,6 +84,11 @@ impl Dataset {
     /// Every listed part, manifest by manifest, in the order written.
     pub fn parts(&self) -> impl Iterator<Item = &Part> {
         self.manifests.iter().flat_map(|(_, m)| m.parts.iter())
+    }
+
+    /// The tuned groups' decisions, every shard's.
+    pub fn ladder(&self) -> impl Iterator<Item = &crate::output::manifest::Rung> {
+        self.manifests.iter().flat_map(|(_, m)| m.ladder.iter())
     }
 
     /// The trials the listed parts hold.
@@ -282,8 +287,8 @@ fn verify_parts(
 ) -> anyhow::Result<usize> {
     let id = sweep.id();
     let total = sweep.trials.len();
-    let in_sweep: std::collections::HashSet<u64> =
-        sweep.trials.iter().map(|t| t.trial_id).collect();
+    // Each trial's id, and what it is dealt to a shard by.
+    let in_sweep: HashMap<u64, u64> = sweep.trials.iter().map(|t| (t.trial_id, t.deal)).collect();
     let mut owner: HashMap<u64, &str> = HashMap::new();
     for (name, m) in manifests {
         if m.sweep_xxh3 != id {
@@ -294,7 +299,8 @@ fn verify_parts(
         }
         for part in &m.parts {
             for &t in &part.trial_ids {
-                if !in_sweep.contains(&t) || m.shard.is_some_and(|s: Shard| !s.holds(t)) {
+                let deal = in_sweep.get(&t);
+                if deal.is_none_or(|&d| m.shard.is_some_and(|s: Shard| !s.holds(d))) {
                     return Err(refuse(format!(
                         "{}: lists trial {t}, which is not in {} of the directory's sweep.toml (the sweep has {total} trials): the sweep was changed after that trial was written. Run the shard again with --resume and a sweep file that holds it (the one it was run with; a sweep may grow back)",
                         dir.join(name).display(),

@@ -220,6 +220,25 @@ pub struct Manifest {
     /// Trials this shard (or the whole sweep) holds.
     pub trials: usize,
     pub parts: Vec<Part>,
+    /// A tuned group's decisions, rung by rung, each saved with the part
+    /// of the trials it stopped (docs/TUNING.md).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub ladder: Vec<Rung>,
+}
+
+/// One condition's decision at one rung of its ladder.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Rung {
+    pub group: String,
+    /// The condition's key, as 16 hex digits.
+    pub condition: String,
+    /// The steps every configuration ranked had run.
+    pub steps: u32,
+    /// The configurations still running, best first, each with its
+    /// objective (the mean over its replicates; `null` where one diverged).
+    pub ranked: Vec<(u32, Option<f64>)>,
+    /// How many of `ranked` go on: at the last rung, 1, the winner.
+    pub kept: usize,
 }
 
 /// The key of a manifest's own checksum: the last, over the text before it.
@@ -274,6 +293,7 @@ impl Manifest {
             shard,
             trials,
             parts: Vec::new(),
+            ladder: Vec::new(),
         }
     }
 

@@ -5,6 +5,7 @@
 mod dataset;
 pub mod dir;
 pub mod importance;
+pub mod ladder;
 pub mod lock;
 pub mod manifest;
 mod schema;

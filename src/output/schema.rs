@@ -90,6 +90,24 @@ pub fn trials_batch(
         )),
         Arc::new(UInt64Array::from_iter_values(trials.iter().map(|t| t.seed))),
     ];
+    // A sweep that tunes says which trials tuned and which measure a
+    // winner, and of which configuration (null outside tuned groups).
+    if sweep.groups.iter().any(|g| g.tune.is_some()) {
+        fields.extend([
+            Field::new("role", dictionary_type(), true),
+            Field::new("configuration", DataType::UInt32, true),
+        ]);
+        let tuned = |t: &Trial| cell(t).tuned;
+        columns.push(Arc::new(
+            trials
+                .iter()
+                .map(|t| tuned(t).map(|c| c.role.name()))
+                .collect::<DictionaryArray<Int32Type>>(),
+        ));
+        columns.push(Arc::new(UInt32Array::from_iter(
+            trials.iter().map(|t| tuned(t).map(|c| c.configuration)),
+        )));
+    }
     for (i, spec) in SPECS.iter().enumerate() {
         let values = trials.iter().map(|t| &cell(t).values[i]);
         let (ty, column) = param_column(spec.kind, values);

@@ -169,6 +169,10 @@ pub fn judged(summary: &Summary) -> Result<(Summary, Option<String>), String> {
     let (mut kept, mut why_not) = (Vec::new(), Vec::new());
     for (g, ok) in groups {
         match (ok, g.method) {
+            (_, Method::Tune) => why_not.push(format!(
+                "`{}` tunes inside each condition (its winners are compared in `summarize`)",
+                g.name
+            )),
             (Err(why), _) => why_not.push(why),
             (Ok(()), Method::Random) if grid => why_not.push(format!(
                 "`{}` is a random group, judged only in a sweep without a grid group (its terciles are not the grid's levels)",
@@ -179,6 +183,7 @@ pub fn judged(summary: &Summary) -> Result<(Summary, Option<String>), String> {
                 match method {
                     Method::Grid => cells.extend(members(g).into_iter().cloned()),
                     Method::Random => cells.extend(terciles(&members(g))),
+                    Method::Tune => unreachable!("left out above"),
                 }
             }
         }

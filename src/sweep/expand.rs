@@ -5,7 +5,7 @@
 
 use super::file::{Entries, InputError, Locator, Raw, RawGroup};
 use super::identity::{self, Made};
-use super::{Cell, Group, Method, MAX_CELLS, MAX_TRIALS};
+use super::{Cell, Group, Method, Role, Tuned, MAX_CELLS, MAX_TRIALS};
 use crate::memory;
 use crate::model::params::{self, Kind, Params, Spec, Value};
 use rand::{Rng, SeedableRng};
@@ -33,8 +33,8 @@ pub(super) fn cells(
         seen: HashMap::new(),
     };
     for (g, (group, shape)) in raw.groups.iter().zip(&shapes).enumerate() {
-        let mut each = |sample: usize, values: Vec<Value>| -> Result<(), InputError> {
-            let (key, params) = checker.cell(g, sample, &values)?;
+        let mut each = |point: Point, values: Vec<Value>| -> Result<(), InputError> {
+            let (key, params, tuned) = checker.cell(g, point, &values)?;
             if fits.is_ok() {
                 let id = cells.len() as u32;
                 cells.push(Cell {
@@ -43,6 +43,7 @@ pub(super) fn cells(
                     group: g,
                     values,
                     params,
+                    tuned,
                 });
             }
             Ok(())
@@ -59,7 +60,18 @@ pub(super) fn cells(
             replicates: group.replicates,
             control: group.control,
             paired: group.paired,
-            keys: group.params.keys().cloned().collect(),
+            keys: group
+                .params
+                .keys()
+                .chain(group.tune.iter().flat_map(|(_, keys)| keys.keys()))
+                .cloned()
+                .collect::<std::collections::BTreeSet<_>>()
+                .into_iter()
+                .collect(),
+            tune: group
+                .tune
+                .as_ref()
+                .map(|(tune, keys)| (tune.clone(), keys.keys().cloned().collect())),
         })
         .collect();
     Ok((groups, cells))
@@ -113,17 +125,14 @@ fn shapes(raw: &Raw, loc: &Locator) -> Result<(Vec<Shape>, Size), InputError> {
         let context = |key: &str| format!("group `{}`, key `{key}`", group.name);
         let (shape, count) = match group.method {
             Method::Grid => {
-                let mut axes = Vec::new();
-                for (key, value) in &group.params {
-                    let (index, spec) = params::spec(key).expect("keys checked when parsed");
-                    let values = grid_values(spec, value)
-                        .map_err(|e| loc.at(value.span(), format!("{}: {e}", context(key))))?;
-                    axes.push((index, values));
-                }
-                let count = axes
-                    .iter()
-                    .try_fold(1u64, |n, (_, v)| n.checked_mul(v.len() as u64));
-                (Shape::Grid(axes), count.unwrap_or(u64::MAX))
+                let (axes, count) = grid(&group.params, loc, &context)?;
+                (Shape::Grid(axes), count)
+            }
+            Method::Tune => {
+                let (axes, conditions) = grid(&group.params, loc, &context)?;
+                let configurations = configurations(raw.seed, group, loc)?;
+                let count = conditions.saturating_mul(2 * configurations.len() as u64);
+                (Shape::Tuned(axes, configurations), count)
             }
             Method::Random => {
                 let draws = random_draws(&group.params)
@@ -132,9 +141,14 @@ fn shapes(raw: &Raw, loc: &Locator) -> Result<(Vec<Shape>, Size), InputError> {
             }
         };
         size.cells = size.cells.saturating_add(count);
+        let replicates = match &group.tune {
+            // Half its cells tune, half are finals.
+            Some((tune, _)) => (u64::from(tune.replicates) + u64::from(tune.final_replicates)) / 2,
+            None => u64::from(group.replicates),
+        };
         size.trials = size
             .trials
-            .saturating_add(count.saturating_mul(u64::from(group.replicates)));
+            .saturating_add(count.saturating_mul(replicates.max(1)));
         if size.cells > MAX_CELLS {
             return Err(loc.at(
                 group.span.clone(),
@@ -152,6 +166,32 @@ fn shapes(raw: &Raw, loc: &Locator) -> Result<(Vec<Shape>, Size), InputError> {
     Ok((shapes, size))
 }
 
+/// One axis of a grid: a parameter's index and its values.
+type Axis = (usize, Vec<Value>);
+
+/// The axes of a grid's `entries`, and how many points they make
+/// (`u64::MAX` past it); `context` names a key in messages.
+fn grid(
+    entries: &Entries,
+    loc: &Locator,
+    context: &dyn Fn(&str) -> String,
+) -> Result<(Vec<Axis>, u64), InputError> {
+    let mut axes = Vec::new();
+    for (key, value) in entries {
+        let (index, spec) = params::spec(key).expect("keys checked when parsed");
+        let values = grid_values(spec, value)
+            .map_err(|e| loc.at(value.span(), format!("{}: {e}", context(key))))?;
+        axes.push((index, values));
+    }
+    let count = axes
+        .iter()
+        .try_fold(1u64, |n, (_, v)| n.checked_mul(v.len() as u64));
+    Ok((axes, count.unwrap_or(u64::MAX)))
+}
+
+/// What `points` calls with each point: how it was made, and its values.
+type Each<'a> = dyn FnMut(Point, Vec<Value>) -> Result<(), InputError> + 'a;
+
 /// Each of a group's points, as full value vectors, one at a time (a grid is
 /// never multiplied out in memory).
 fn points(
@@ -159,29 +199,22 @@ fn points(
     group: &RawGroup,
     shape: &Shape,
     base: &[Value],
-    each: &mut dyn FnMut(usize, Vec<Value>) -> Result<(), InputError>,
+    each: &mut Each,
 ) -> Result<(), InputError> {
     match shape {
-        Shape::Grid(axes) => {
-            // An odometer over the axes, the last key turning fastest.
-            let mut digit = vec![0usize; axes.len()];
-            for sample in 0.. {
-                let mut values = base.to_vec();
-                for ((index, levels), &d) in axes.iter().zip(&digit) {
-                    values[*index] = levels[d].clone();
+        Shape::Grid(axes) => odometer(axes, base, &mut |values| each(Point::Grid, values)),
+        Shape::Tuned(axes, configurations) => odometer(axes, base, &mut |condition| {
+            for role in [Role::Tune, Role::Final] {
+                for (c, configuration) in configurations.iter().enumerate() {
+                    let mut values = condition.clone();
+                    for (index, value) in configuration {
+                        values[*index] = value.clone();
+                    }
+                    each(Point::Tuned(&condition, c as u32, role), values)?;
                 }
-                each(sample, values)?;
-                let Some(turn) = (0..axes.len())
-                    .rev()
-                    .find(|&a| digit[a] + 1 < axes[a].1.len())
-                else {
-                    return Ok(());
-                };
-                digit[turn] += 1;
-                digit[turn + 1..].fill(0);
             }
             Ok(())
-        }
+        }),
         Shape::Random(draws) => {
             for sample in 0..group.samples {
                 let mut rng =
@@ -190,11 +223,108 @@ fn points(
                 for (index, draw) in draws {
                     values[*index] = draw.draw(&mut rng);
                 }
-                each(sample as usize, values)?;
+                each(Point::Random(sample), values)?;
             }
             Ok(())
         }
     }
+}
+
+/// Each point of a grid's axes over `base`, the last key turning fastest
+/// (a grid is never multiplied out in memory).
+fn odometer(
+    axes: &[Axis],
+    base: &[Value],
+    each: &mut dyn FnMut(Vec<Value>) -> Result<(), InputError>,
+) -> Result<(), InputError> {
+    let mut digit = vec![0usize; axes.len()];
+    loop {
+        let mut values = base.to_vec();
+        for ((index, levels), &d) in axes.iter().zip(&digit) {
+            values[*index] = levels[d].clone();
+        }
+        each(values)?;
+        let Some(turn) = (0..axes.len())
+            .rev()
+            .find(|&a| digit[a] + 1 < axes[a].1.len())
+        else {
+            return Ok(());
+        };
+        digit[turn] += 1;
+        digit[turn + 1..].fill(0);
+    }
+}
+
+/// A tuned group's configurations, the same in every condition: the grid
+/// of its tuned lists, or `configurations` draws from its distributions,
+/// each from a generator of its own (as a random group's samples).
+fn configurations(
+    seed: u64,
+    group: &RawGroup,
+    loc: &Locator,
+) -> Result<Vec<Vec<(usize, Value)>>, InputError> {
+    let (tune, entries) = group.tune.as_ref().expect("a tuned group");
+    let context = |key: &str| format!("group `{}`, [group.tune], key `{key}`", group.name);
+    // A distribution is a table with `dist`; a list or a range is a grid axis.
+    let is_draw = |v: &toml::Value| v.as_table().is_some_and(|t| t.contains_key("dist"));
+    let is_axis = |k: &str, v: &toml::Value| {
+        (v.is_array() && !is_list_kind(k)) || (v.is_table() && !is_draw(v))
+    };
+    let drawn = entries.values().any(|v| is_draw(v.get_ref()));
+    if !drawn {
+        if let Some(n) = tune.configurations {
+            return Err(loc.at(group.span.clone(), format!("group `{}`, [group.tune], key `configurations`: {n} draws, but no tuned key is a distribution; the tuned lists' grid gives the configurations, so leave `configurations` out", group.name)));
+        }
+        let (axes, count) = grid(entries, loc, &context)?;
+        if count > 1_000_000 {
+            return Err(loc.at(
+                group.span.clone(),
+                format!(
+                    "{}: the tuned lists make {count} configurations; at most 1000000 are allowed",
+                    context("tune")
+                ),
+            ));
+        }
+        let mut all = Vec::new();
+        odometer(&axes, &params::defaults(), &mut |values| {
+            all.push(axes.iter().map(|(i, _)| (*i, values[*i].clone())).collect());
+            Ok(())
+        })?;
+        return Ok(all);
+    }
+    let Some(n) = tune.configurations else {
+        return Err(loc.at(
+            group.span.clone(),
+            format!(
+                "{}: a tuned key is a distribution, so `configurations` must say how many to draw",
+                context("configurations")
+            ),
+        ));
+    };
+    if let Some((key, v)) = entries.iter().find(|(k, v)| is_axis(k, v.get_ref())) {
+        return Err(loc.at(v.span(), format!("{}: a list or range among distributions; draw every tuned key, or list every one (their grid gives the configurations)", context(key))));
+    }
+    let draws = random_draws(entries)
+        .map_err(|(span, key, e)| loc.at(span, format!("{}: {e}", context(&key))))?;
+    Ok((0..n)
+        .map(|c| {
+            let mut rng = ChaCha8Rng::seed_from_u64(identity::sample_seed(seed, &group.name, c));
+            draws.iter().map(|(i, d)| (*i, d.draw(&mut rng))).collect()
+        })
+        .collect())
+}
+
+/// Whether a parameter's one value is itself a list.
+fn is_list_kind(key: &str) -> bool {
+    params::spec(key).is_some_and(|(_, s)| matches!(s.kind, Kind::RealList | Kind::IntList))
+}
+
+/// How a cell was made, for its key.
+enum Point<'a> {
+    Grid,
+    Random(u32),
+    /// A tuned group's configuration in a condition (its values).
+    Tuned(&'a [Value], u32, Role),
 }
 
 /// What the cells are checked against: the file, the defaults, and the
@@ -214,13 +344,25 @@ impl Checker<'_> {
     fn cell(
         &mut self,
         g: usize,
-        sample: usize,
+        point: Point,
         values: &[Value],
-    ) -> Result<(u64, Params), InputError> {
+    ) -> Result<(u64, Params, Option<Tuned>), InputError> {
         let group = &self.raw.groups[g];
-        let made = match group.method {
-            Method::Grid => Made::Grid(values),
-            Method::Random => Made::Random(sample as u32),
+        let (made, tuned) = match point {
+            Point::Grid => (Made::Grid(values), None),
+            Point::Random(sample) => (Made::Random(sample), None),
+            Point::Tuned(condition, configuration, role) => (
+                Made::Tuned {
+                    condition,
+                    configuration,
+                    role,
+                },
+                Some(Tuned {
+                    condition: identity::condition_key(&group.name, condition, &self.defaults),
+                    configuration,
+                    role,
+                }),
+            ),
         };
         let text = identity::cell_text(&group.name, &made, &self.defaults);
         let key = identity::cell_key(&text);
@@ -246,9 +388,11 @@ impl Checker<'_> {
         self.seen.insert(key, (g, check));
         let params = Params::from_values(values);
         if let Err((key, message)) = params.validate() {
+            let tuned = group.tune.as_ref().and_then(|(_, keys)| keys.get(key));
             let at = group
                 .params
                 .get(key)
+                .or(tuned)
                 .or_else(|| self.raw.base.get(key))
                 .map(Spanned::span)
                 .unwrap_or(0..0);
@@ -257,14 +401,16 @@ impl Checker<'_> {
                 format!("group `{}`, key `{key}`: {message}", group.name),
             ));
         }
-        Ok((key, params))
+        Ok((key, params, tuned))
     }
 }
 
-/// A group before its cells are made: a grid's axes or a random group's draws.
+/// A group before its cells are made: a grid's axes, a random group's
+/// draws, or a tuned group's conditions and configurations.
 enum Shape {
-    Grid(Vec<(usize, Vec<Value>)>),
+    Grid(Vec<Axis>),
     Random(Vec<(usize, Draw)>),
+    Tuned(Vec<Axis>, Vec<Vec<(usize, Value)>>),
 }
 
 /// About what one cell takes in memory: its values and its typed parameters.

@@ -26,6 +26,19 @@ struct FileSweep {
     group: Vec<Spanned<Entries>>,
 }
 
+/// Each group's `[group.tune]` table, read again for its values' places
+/// (inside a group's entries a table's values have none).
+#[derive(Deserialize)]
+struct TuneTables {
+    #[serde(default)]
+    group: Vec<TuneTable>,
+}
+
+#[derive(Deserialize)]
+struct TuneTable {
+    tune: Option<Entries>,
+}
+
 /// A sweep file's contents, checked except for parameter values.
 pub(super) struct Raw {
     pub name: String,
@@ -49,16 +62,19 @@ pub(super) struct RawGroup {
     /// other paired cell (`paired`, the group's or else the sweep's).
     pub paired: bool,
     pub params: Entries,
+    /// A tuned group's search and its tuned keys (`[group.tune]`).
+    pub tune: Option<(super::Tune, Entries)>,
 }
 
 /// Keys a group has besides parameters.
-const GROUP_KEYS: [&str; 6] = [
+const GROUP_KEYS: [&str; 7] = [
     "name",
     "method",
     "replicates",
     "samples",
     "control",
     "paired",
+    "tune",
 ];
 const DEFAULT_BIN_STEPS: i64 = 100;
 
@@ -120,9 +136,23 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
         None => false,
         Some(v) => flag(&loc, v, "key `paired`")?,
     };
+    let tunes = toml::from_str::<TuneTables>(text)
+        .map(|t| t.group)
+        .unwrap_or_default();
     let mut groups: Vec<RawGroup> = Vec::with_capacity(file.group.len());
     for (index, g) in file.group.iter().enumerate() {
-        let group = parse_group(&loc, index, g, paired)?;
+        let tune = tunes.get(index).and_then(|t| t.tune.as_ref());
+        let mut group = parse_group(&loc, index, g, paired)?;
+        match (tune, g.get_ref().get("tune")) {
+            (Some(tune), _) => tuned(&loc, &mut group, g, tune, steps, bin_steps)?,
+            (None, Some(v)) => {
+                return Err(loc.at(
+                    v.span(),
+                    format!("group `{}`, key `tune`: must be a table of the search ([group.tune] after the group's keys)", group.name),
+                ))
+            }
+            (None, None) => {}
+        }
         if groups.iter().any(|other| other.name == group.name) {
             return Err(loc.at(
                 g.span(),
@@ -202,6 +232,7 @@ fn parse_group(
         }
         (Method::Random, Some(_)) => count(loc, entries, &name, "samples", 1)?,
         (Method::Grid, None) => 1,
+        (Method::Tune, _) => unreachable!("a group is made a tuned one after it is read"),
     };
     let params = group_params(loc, entries, &name)?;
     Ok(RawGroup {
@@ -213,7 +244,52 @@ fn parse_group(
         control,
         paired,
         params,
+        tune: None,
     })
+}
+
+/// Makes `group` a tuned one: its grid keys are its conditions, and its
+/// trials are what `[group.tune]` says.
+fn tuned(
+    loc: &Locator,
+    group: &mut RawGroup,
+    g: &Spanned<Entries>,
+    table: &Entries,
+    steps: u32,
+    bin_steps: u32,
+) -> Result<(), InputError> {
+    let name = group.name.clone();
+    for (key, why) in [
+        ("method", "its conditions are the grid of its keys, and [group.tune] says what is searched inside each"),
+        ("replicates", "its trials are [group.tune]'s `replicates` (each configuration while tuning) and `final_replicates` (each condition's winner)"),
+        ("samples", "[group.tune]'s `configurations` says how many are drawn"),
+    ] {
+        if let Some(v) = g.get_ref().get(key) {
+            return Err(loc.at(v.span(), format!("group `{name}`, key `{key}`: not for a tuned group: {why}")));
+        }
+    }
+    let (tune, params) = super::tune::parse(loc, &name, table, steps, bin_steps)?;
+    for (key, value) in &params {
+        if !is_param(key) {
+            return Err(loc.at(
+                value.span(),
+                format!(
+                    "unknown key `{key}` in group `{name}`'s [group.tune]{}",
+                    suggest(key, false)
+                ),
+            ));
+        }
+        if group.params.contains_key(key) {
+            return Err(loc.at(
+                value.span(),
+                format!("group `{name}`, key `{key}`: set both as a condition and in [group.tune]; keep it in one"),
+            ));
+        }
+    }
+    group.method = Method::Tune;
+    group.replicates = tune.replicates;
+    group.tune = Some((tune, params));
+    Ok(())
 }
 
 /// The sweep's `name`, which names its output directory.

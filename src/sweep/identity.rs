@@ -9,6 +9,7 @@
 //! docs/MODEL-CHOICES.md): the same on every platform and in every version
 //! that keeps the parameter's name and default.
 
+use super::Role;
 use crate::model::params::{Value, SPECS};
 use twox_hash::XxHash3_64;
 
@@ -18,27 +19,56 @@ pub fn xxh3(bytes: &[u8]) -> String {
     format!("{:016x}", XxHash3_64::oneshot(bytes))
 }
 
-/// Where a cell's values come from: the grid point, or a random sample.
+/// Where a cell's values come from: the grid point, a random sample, or a
+/// tuned group's configuration in a condition (the condition's values), as
+/// a tuning or a final cell.
 pub enum Made<'a> {
     Grid(&'a [Value]),
     Random(u32),
+    Tuned {
+        condition: &'a [Value],
+        configuration: u32,
+        role: Role,
+    },
 }
 
 /// The text a cell's key hashes: `cell\0<group>\0` then `<key>=<value>\0`
-/// for each non-default value in registry order, or `sample=<index>\0`.
+/// for each non-default value in registry order, or `sample=<index>\0`; a
+/// tuned cell's condition as a grid's, then `configuration=<index>\0` and
+/// `role=tune\0` or `role=final\0`.
 pub fn cell_text(group: &str, made: &Made, defaults: &[Value]) -> String {
     let mut text = format!("cell\0{group}\0");
     match made {
-        Made::Grid(values) => {
-            for ((spec, value), default) in SPECS.iter().zip(*values).zip(defaults) {
-                if value != default {
-                    text.push_str(&format!("{}={value}\0", spec.name));
-                }
-            }
-        }
+        Made::Grid(values) => text.push_str(&non_defaults(values, defaults)),
         Made::Random(sample) => text.push_str(&format!("sample={sample}\0")),
+        Made::Tuned {
+            condition,
+            configuration,
+            role,
+        } => text.push_str(&format!(
+            "{}configuration={configuration}\0role={}\0",
+            non_defaults(condition, defaults),
+            role.name()
+        )),
     }
     text
+}
+
+/// `<key>=<value>\0` for each value that is not its default.
+fn non_defaults(values: &[Value], defaults: &[Value]) -> String {
+    let mut text = String::new();
+    for ((spec, value), default) in SPECS.iter().zip(values).zip(defaults) {
+        if value != default {
+            text.push_str(&format!("{}={value}\0", spec.name));
+        }
+    }
+    text
+}
+
+/// A tuned group's condition, as a number: its trials' shard is dealt by it.
+pub fn condition_key(group: &str, condition: &[Value], defaults: &[Value]) -> u64 {
+    let text = format!("condition\0{group}\0{}", non_defaults(condition, defaults));
+    XxHash3_64::oneshot(text.as_bytes())
 }
 
 /// A cell's key: the `cell` column of the trials table.
@@ -65,6 +95,13 @@ pub fn trial_id(cell: u64, replicate: u32) -> u64 {
 /// tag keeps it apart from every trial id, which hashes 12 bytes, not text.
 pub fn pair_id(replicate: u32) -> u64 {
     XxHash3_64::oneshot(format!("pair\0{replicate}\0").as_bytes())
+}
+
+/// What a tuning trial's seed is drawn from: its replicate index, from
+/// pairs apart from `pair_id`'s, so that replicate r of every configuration
+/// draws the same noise and no final trial draws a tuning trial's.
+pub fn tune_pair_id(replicate: u32) -> u64 {
+    XxHash3_64::oneshot(format!("tune\0{replicate}\0").as_bytes())
 }
 
 /// The seed of a random group's sample: its values are drawn from a

@@ -6,6 +6,8 @@ mod expand;
 mod file;
 mod identity;
 pub use identity::xxh3;
+mod tune;
+pub use tune::{Objective, Tune};
 
 pub use file::InputError;
 
@@ -13,6 +15,7 @@ use crate::model::params::{Params, Value, SPECS};
 use crate::model::rng::trial_seed;
 use crate::model::tiles::Layout;
 use crate::model::Model;
+use std::collections::HashMap;
 use std::path::Path;
 
 /// The longest run a sweep may ask for: step indices stay exact in f32.
@@ -34,6 +37,9 @@ pub enum Method {
     Grid,
     /// `samples` points drawn from the given distributions.
     Random,
+    /// A grid of conditions, each searched by successive halving over the
+    /// configurations `[group.tune]` gives.
+    Tune,
 }
 
 #[derive(Clone, Debug)]
@@ -46,8 +52,39 @@ pub struct Group {
     /// Whether its replicates draw paired noise (`paired = true`): the
     /// seed of replicate r is the same in every paired cell.
     pub paired: bool,
-    /// The keys this group sets, sorted.
+    /// The keys this group sets, sorted (a tuned group's conditions and
+    /// tuned keys).
     pub keys: Vec<String>,
+    /// A tuned group's search, and the keys it tunes, sorted.
+    pub tune: Option<(Tune, Vec<String>)>,
+}
+
+/// What a cell of a tuned group is: a configuration in a condition, whose
+/// trials tune or measure the condition's winner afresh.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Tuned {
+    /// The condition's key: its trials are dealt to shards by it.
+    pub condition: u64,
+    pub configuration: u32,
+    pub role: Role,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    /// A configuration's trials while tuning, stopped at a rung or run to the end.
+    Tune,
+    /// Fresh trials of a condition's winner: only these estimate its outcome.
+    Final,
+}
+
+impl Role {
+    /// The trials table's `role`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::Tune => "tune",
+            Role::Final => "final",
+        }
+    }
 }
 
 /// One point of parameter space: every parameter's value, in registry order.
@@ -60,6 +97,8 @@ pub struct Cell {
     pub group: usize,
     pub values: Vec<Value>,
     pub params: Params,
+    /// Where a tuned group's cell stands in its search.
+    pub tuned: Option<Tuned>,
 }
 
 impl Cell {
@@ -77,6 +116,32 @@ pub struct Trial {
     pub cell: u32,
     pub replicate: u32,
     pub seed: u64,
+    /// What the trial is dealt to a shard by: its id, or a tuned trial's
+    /// condition, so that each condition is tuned inside one shard.
+    pub deal: u64,
+}
+
+/// A cell's trials: its group's replicates, or a tuned cell's tuning or
+/// final replicates.
+fn replicates(groups: &[Group], cell: &Cell) -> u32 {
+    let group = &groups[cell.group];
+    match (cell.tuned, &group.tune) {
+        (Some(t), Some((tune, _))) if t.role == Role::Final => tune.final_replicates,
+        (Some(_), Some((tune, _))) => tune.replicates,
+        _ => group.replicates,
+    }
+}
+
+/// A tuned group's search in figures, for `plan` and `run`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Tuning {
+    pub conditions: usize,
+    pub configurations: usize,
+    /// Trial-steps its ladders run, and its winners' finals.
+    pub ladder: u64,
+    pub finals: u64,
+    /// Trial-steps of every configuration's tuning trials run to the end.
+    pub full: u64,
 }
 
 /// A validated, expanded sweep.
@@ -147,25 +212,26 @@ impl Sweep {
     pub fn parse(text: &str, origin: &str) -> Result<Sweep, InputError> {
         let raw = file::parse(text, origin)?;
         let (groups, cells) = expand::cells(&raw, text, origin)?;
-        let total = cells
-            .iter()
-            .map(|c| groups[c.group].replicates as usize)
-            .sum();
+        let total = cells.iter().map(|c| replicates(&groups, c) as usize).sum();
         let mut trials = Vec::with_capacity(total);
         for cell in &cells {
             let group: &Group = &groups[cell.group];
-            for replicate in 0..group.replicates {
+            for replicate in 0..replicates(&groups, cell) {
                 let trial_id = identity::trial_id(cell.key, replicate);
-                // MODEL.md §7: a paired trial's seed is its replicate's.
-                let drawn_as = match group.paired {
-                    true => identity::pair_id(replicate),
-                    false => trial_id,
+                // MODEL.md §7: a paired trial's seed is its replicate's; a
+                // tuning trial's is always its replicate's, from pairs of
+                // its own (docs/TUNING.md).
+                let drawn_as = match (cell.tuned.map(|t| t.role), group.paired) {
+                    (Some(Role::Tune), _) => identity::tune_pair_id(replicate),
+                    (_, true) => identity::pair_id(replicate),
+                    (_, false) => trial_id,
                 };
                 trials.push(Trial {
                     trial_id,
                     cell: cell.id,
                     replicate,
                     seed: trial_seed(raw.seed, drawn_as),
+                    deal: cell.tuned.map_or(trial_id, |t| t.condition),
                 });
             }
         }
@@ -190,6 +256,73 @@ impl Sweep {
             groups,
             cells,
             trials,
+        })
+    }
+
+    /// The trials a whole run writes: every trial, but of a tuned group's
+    /// final cells only its conditions' winners'.
+    pub fn planned(&self) -> usize {
+        self.planned_in(|_| true)
+    }
+
+    /// `planned` of the trials that `holds` (a shard's).
+    pub fn planned_in(&self, holds: impl Fn(&Trial) -> bool) -> usize {
+        let mut finals: HashMap<u64, usize> = HashMap::new();
+        let mut n = 0;
+        for t in self.trials.iter().filter(|t| holds(t)) {
+            match self.cells[t.cell as usize].tuned {
+                Some(Tuned {
+                    role: Role::Final,
+                    condition,
+                    configuration,
+                }) => {
+                    // One configuration's finals stand for the winner's.
+                    if configuration == 0 {
+                        *finals.entry(condition).or_default() += 1;
+                    }
+                }
+                _ => n += 1,
+            }
+        }
+        n + finals.values().sum::<usize>()
+    }
+
+    /// The trial-steps a whole run takes: each trial's steps, but a tuned
+    /// group's the steps its ladder runs and its winners' finals.
+    pub fn planned_steps(&self) -> u64 {
+        let tuned: u64 = (0..self.groups.len())
+            .filter_map(|g| self.tuning(g))
+            .map(|t| t.ladder + t.finals)
+            .sum();
+        let plain = self
+            .trials
+            .iter()
+            .filter(|t| self.cells[t.cell as usize].tuned.is_none())
+            .count() as u64;
+        plain * u64::from(self.steps) + tuned
+    }
+
+    /// Group `g`'s search, if it tunes, in figures.
+    pub fn tuning(&self, g: usize) -> Option<Tuning> {
+        let (tune, _) = self.groups[g].tune.as_ref()?;
+        let cells = self
+            .cells
+            .iter()
+            .filter(|c| c.group == g && c.tuned.is_some_and(|t| t.role == Role::Tune));
+        let configurations = cells
+            .clone()
+            .map(|c| c.tuned.map_or(0, |t| t.configuration) + 1)
+            .max()
+            .unwrap_or(0) as usize;
+        let conditions = cells.count() / configurations.max(1);
+        let steps = u64::from(self.steps);
+        let n = conditions as u64;
+        Some(Tuning {
+            conditions,
+            configurations,
+            ladder: n * tune.ladder_steps(configurations),
+            finals: n * u64::from(tune.final_replicates) * steps,
+            full: n * configurations as u64 * u64::from(tune.replicates) * steps,
         })
     }
 
@@ -233,6 +366,46 @@ impl Sweep {
         }
     }
 
+    /// Refuses `grown` if a tuned group that has written trials searches
+    /// otherwise there (only `final_replicates` may change), or if it adds
+    /// tuning to a directory written without (its trials table would gain
+    /// two columns).
+    fn check_tuning_kept(
+        &self,
+        grown: &Sweep,
+        written: &std::collections::HashSet<u64>,
+    ) -> Result<(), InputError> {
+        let wrote = |g: usize| {
+            self.trials
+                .iter()
+                .any(|t| self.cells[t.cell as usize].group == g && written.contains(&t.trial_id))
+        };
+        let fail = |why: String| {
+            Err(InputError::new(format!(
+                "{} {why}. What differs:\n{}",
+                grown.origin,
+                diff_lines(&self.source, &grown.source).join("\n")
+            )))
+        };
+        for (g, group) in self.groups.iter().enumerate() {
+            let Some((tune, keys)) = &group.tune else {
+                continue;
+            };
+            let theirs = grown.groups.iter().find(|o| o.name == group.name);
+            let same = theirs
+                .and_then(|o| o.tune.as_ref())
+                .is_some_and(|(t, k)| t.decides() == tune.decides() && k == keys);
+            if !same && wrote(g) {
+                return fail(format!("changes the search of tuned group `{}`, which has written trials; a tuned group may only change its `final_replicates` (its conditions may grow), so run the changed search into another --out", group.name));
+            }
+        }
+        let tunes = |s: &Sweep| s.groups.iter().any(|g| g.tune.is_some());
+        if tunes(grown) && !tunes(self) && !written.is_empty() {
+            return fail("tunes a group, and the directory was written by a sweep that tunes none (its trials table has no `role` and `configuration` columns); run it into another --out".into());
+        }
+        Ok(())
+    }
+
     /// The trials by id.
     pub fn by_id(&self) -> std::collections::HashMap<u64, &Trial> {
         self.trials.iter().map(|t| (t.trial_id, t)).collect()
@@ -273,7 +446,7 @@ impl Sweep {
             changed = ours.len();
         }
         if changed + dropped == 0 {
-            return Ok(());
+            return self.check_tuning_kept(grown, written);
         }
         let mut effect = Vec::new();
         if changed > 0 {

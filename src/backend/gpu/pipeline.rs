@@ -103,6 +103,10 @@ impl Backend for Gpu {
         false
     }
 
+    fn device_budget(&self) -> Option<u64> {
+        Some(self.memory_budget)
+    }
+
     fn check_fits(&self, sweep: &Sweep) -> Result<(), String> {
         for group in self.groups(sweep, &sweep.trials) {
             let (layout, per_trial) = (&group.layout, group.bytes_per_trial(sweep.bins()));

@@ -244,6 +244,7 @@ pub fn summarize(data: &Dataset, options: Options) -> anyhow::Result<Summary> {
         .collect();
     // (Every trial read is of the sweep: `Dataset::open` checked its id.)
     cells.sort_by_key(|c| place.get(&c.cell).copied().unwrap_or(u32::MAX));
+    let tuning = tuning_note(data, &mut cells);
     let control_rule = mark_controls(&mut cells, &data.sweep);
     let pooled = control_notes(&cells);
     let mut summary = Summary {
@@ -252,7 +253,13 @@ pub fn summarize(data: &Dataset, options: Options) -> anyhow::Result<Summary> {
         control_errors: Vec::new(),
         control_seeds: Vec::new(),
         control_rule,
-        notes: data.warnings.iter().cloned().chain(pooled).collect(),
+        notes: data
+            .warnings
+            .iter()
+            .cloned()
+            .chain(pooled)
+            .chain(tuning)
+            .collect(),
         groups: data.sweep.groups.clone(),
         options,
     };
@@ -261,6 +268,26 @@ pub fn summarize(data: &Dataset, options: Options) -> anyhow::Result<Summary> {
     summary.notes.extend(summary.failures_note());
     summary.compare();
     Ok(summary)
+}
+
+/// Leaves the tuning cells out of `cells`: a tuned condition's outcome is
+/// its winner's final trials, measured afresh (its ladder is `--tuning`'s).
+fn tuning_note(data: &Dataset, cells: &mut Vec<CellSummary>) -> Option<String> {
+    let tuning: std::collections::HashSet<u64> = data
+        .sweep
+        .cells
+        .iter()
+        .filter(|c| c.tuned.is_some_and(|t| t.role == crate::sweep::Role::Tune))
+        .map(|c| c.key)
+        .collect();
+    let before = cells.len();
+    cells.retain(|c| !tuning.contains(&c.cell));
+    (cells.len() < before).then(|| {
+        format!(
+            "{} tuning cells are left out: each tuned condition is its winner's final trials, run afresh (its search: summarize --tuning)",
+            before - cells.len()
+        )
+    })
 }
 
 impl Failures {

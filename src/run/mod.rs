@@ -1,6 +1,11 @@
 //! Running a sweep into an output directory, batch by batch: each batch's
 //! results are written (atomically) as the next batch runs, and only after
-//! the run has claimed its share of the directory (`claim`).
+//! the run has claimed its share of the directory (`claim`). Tuned
+//! groups are searched first (`tune`), then the rest run with their winners'
+//! final trials.
+
+mod tune;
+pub use tune::half_mean;
 
 use crate::backend::{Backend, Bin, TrialOutcome};
 use crate::memory;
@@ -75,7 +80,52 @@ pub fn check_fits(
             )));
         }
     }
-    Ok(())
+    check_population_fits(sweep, backend, opts)
+}
+
+/// Refuses a share whose tuning trials cannot all be held at once: a
+/// tuned condition's configurations stay resident from rung to rung.
+pub fn check_population_fits(
+    sweep: &Sweep,
+    backend: &dyn Backend,
+    opts: &RunOptions,
+) -> Result<(), InputError> {
+    let population = sweep
+        .trials
+        .iter()
+        .filter(|t| opts.shard.is_none_or(|s| s.holds(t.deal)))
+        .filter(|t| {
+            sweep.cells[t.cell as usize]
+                .tuned
+                .is_some_and(|c| c.role == crate::sweep::Role::Tune)
+        })
+        .count() as u64;
+    if population == 0 {
+        return Ok(());
+    }
+    let curve = u64::from(sweep.bins()) * std::mem::size_of::<Bin>() as u64;
+    let per_trial = backend.bytes_per_trial(sweep) + curve;
+    let needed = per_trial * population;
+    let (budget, whose) = match backend.device_budget() {
+        Some(b) => (
+            Some(b),
+            format!("the {} budget (--gpu-memory)", backend.name()),
+        ),
+        None => (
+            memory::available().map(|a| a.bytes),
+            "this machine's free memory".into(),
+        ),
+    };
+    match budget {
+        Some(b) if needed > b => Err(InputError::new(format!(
+            "{}: the tuned groups' {population} tuning trials stay resident from rung to rung and need {}, more than {whose} of {}: at most {} fit; lower `configurations` or `replicates` in [group.tune], or split the conditions over shards (--shard)",
+            sweep.origin,
+            memory::bytes(needed),
+            memory::bytes(b),
+            b / per_trial.max(1)
+        ))),
+        _ => Ok(()),
+    }
 }
 
 /// A run's hold on its share of an output directory: the lock of its
@@ -83,8 +133,13 @@ pub fn check_fits(
 pub struct Claim {
     out: PathBuf,
     manifest: Manifest,
+    /// Trials of the share a whole run writes (`Sweep::planned_in`).
     share: usize,
+    /// The share's trials of groups that do not tune, not yet written.
     todo: Vec<Trial>,
+    /// The share's trials of tuned groups, written or not: which run is
+    /// decided as they run.
+    tuned: Vec<Trial>,
     /// What the claim found wrong and will redo, one line each.
     pub notes: Vec<String>,
     /// The trials of the sweep the directory was run with, where this one
@@ -186,30 +241,30 @@ fn claim_in(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Clai
             .with_context(|| format!("creating {}", dir.display()))
             .map_err(as_input)?;
     }
-    let share: Vec<Trial> = sweep
-        .trials
-        .iter()
-        .filter(|t| opts.shard.is_none_or(|s| s.holds(t.trial_id)))
-        .copied()
-        .collect();
-    let (manifest, notes) = own_manifest(out, sweep, opts, &share)?;
+    let holds = |t: &Trial| opts.shard.is_none_or(|s| s.holds(t.deal));
+    let share: Vec<Trial> = sweep.trials.iter().filter(|t| holds(t)).copied().collect();
+    let planned = sweep.planned_in(holds);
+    let (manifest, notes) = own_manifest(out, sweep, opts, &share, planned)?;
     let done: HashSet<u64> = manifest
         .parts
         .iter()
         .flat_map(|p| p.trial_ids.iter().copied())
         .collect();
-    let todo: Vec<Trial> = share
+    let (tuned, plain): (Vec<Trial>, Vec<Trial>) = share
         .iter()
+        .partition(|t| sweep.cells[t.cell as usize].tuned.is_some());
+    let todo = plain
+        .into_iter()
         .filter(|t| !done.contains(&t.trial_id))
-        .copied()
         .collect();
     Ok(Claim {
         out: out.to_path_buf(),
         manifest,
-        share: share.len(),
+        share: planned,
         todo,
+        tuned,
         notes,
-        grew: grew.filter(|&n| n != sweep.trials.len()),
+        grew: grew.filter(|&n| n != sweep.planned()),
         _lock: held,
     })
 }
@@ -329,7 +384,7 @@ fn sweep_to_write(
             earlier
                 .check_grows_into(sweep, &written)
                 .map_err(|e| refused(format!("{}: was run with another sweep: {e}\n{what}", out.display())))?;
-            grew = Some(earlier.trials.len());
+            grew = Some(earlier.planned());
             true
         }
         Ok(_) => true,
@@ -354,15 +409,16 @@ fn own_manifest(
     sweep: &Sweep,
     opts: &RunOptions,
     share: &[Trial],
+    planned: usize,
 ) -> anyhow::Result<(Manifest, Vec<String>)> {
     let mut notes = Vec::new();
     if opts.force {
         remove_own(out, opts.shard, sweep.id())?;
     }
-    let fresh = Manifest::new(&sweep.name, sweep.id(), opts.shard, share.len());
+    let fresh = Manifest::new(&sweep.name, sweep.id(), opts.shard, planned);
     let path = Manifest::path(out, opts.shard);
     let mut manifest = match Manifest::read_or_damage(&path)? {
-        Ok(Some(m)) => verify(out, sweep, m, share, &mut notes)?,
+        Ok(Some(m)) => verify(out, sweep, m, share, planned, &mut notes)?,
         Ok(None) => fresh,
         Err(why) => {
             notes.push(format!(
@@ -420,6 +476,7 @@ fn verify(
     sweep: &Sweep,
     mut manifest: Manifest,
     share: &[Trial],
+    planned: usize,
     notes: &mut Vec<String>,
 ) -> anyhow::Result<Manifest> {
     let path = Manifest::path(out, manifest.shard);
@@ -437,9 +494,8 @@ fn verify(
         for t in &part.trial_ids {
             if !ours.contains(t) {
                 return Err(InputError::new(format!(
-                    "{}: lists trial {t}, which is not one of this run's {} trials: the sweep no longer holds it (was it shrunk after that trial was written?). Resume with a sweep file that holds it (the one it was run with; a sweep may grow back), or run into another --out",
+                    "{}: lists trial {t}, which is not one of this run's {planned} trials: the sweep no longer holds it (was it shrunk after that trial was written?). Resume with a sweep file that holds it (the one it was run with; a sweep may grow back), or run into another --out",
                     path.display(),
-                    share.len()
                 ))
                 .into());
             }
@@ -455,7 +511,7 @@ fn verify(
     }
     crate::repair::drop_damaged(out, &id, &mut manifest, notes)?;
     // A grown sweep gives this shard more trials.
-    manifest.trials = share.len();
+    manifest.trials = planned;
     Ok(manifest)
 }
 
@@ -516,15 +572,17 @@ pub fn run(
         out,
         mut manifest,
         share,
-        todo,
+        mut todo,
+        tuned,
         // Held to the end of the run.
         _lock: _held,
         ..
     } = claim;
     let provenance = Provenance::new(sweep, backend.name());
     output::write_index(&out, sweep, &provenance)?;
-    let resumed = share - todo.len();
-    progress.start(todo.len(), sweep.steps, resumed, share);
+    let resumed = manifest.parts.iter().map(|p| p.trial_ids.len()).sum();
+    let searching = tuning_steps(sweep, &tuned, &manifest).div_ceil(u64::from(sweep.steps));
+    progress.start(todo.len() + searching as usize, sweep.steps, resumed, share);
     let mut writer = Writer {
         out: &out,
         sweep,
@@ -543,6 +601,13 @@ pub fn run(
     // Each batch's share of the wall time, for its manifest entry.
     let mut last = Instant::now();
     let mut lap = move || std::mem::replace(&mut last, Instant::now()).elapsed();
+    // Tuned conditions first: their winners' finals then run with the rest.
+    if !tuned.is_empty() && !stop.load(Ordering::SeqCst) {
+        let searched = tune::search(sweep, backend, &tuned, batch, &mut writer, &inc, stop)?;
+        if let ControlFlow::Continue(finals) = searched {
+            todo.extend(finals);
+        }
+    }
     let writer = if stop.load(Ordering::SeqCst) {
         writer
     } else if overlap {
@@ -642,7 +707,46 @@ struct Writer<'a> {
     seconds: f64,
 }
 
+/// The trial-steps the tuned trials `tuned` take, if any is not written:
+/// each condition's ladder and its winner's finals.
+fn tuning_steps(sweep: &Sweep, tuned: &[Trial], manifest: &Manifest) -> u64 {
+    let written: HashSet<u64> = manifest
+        .parts
+        .iter()
+        .flat_map(|p| p.trial_ids.iter().copied())
+        .collect();
+    let mut conditions: std::collections::HashMap<u64, (usize, u32)> = Default::default();
+    for t in tuned.iter().filter(|t| !written.contains(&t.trial_id)) {
+        let cell = &sweep.cells[t.cell as usize];
+        let tuned = cell.tuned.expect("a tuned trial");
+        let entry = conditions.entry(tuned.condition).or_insert((cell.group, 0));
+        entry.1 = entry.1.max(tuned.configuration + 1);
+    }
+    conditions
+        .values()
+        .map(|&(g, configurations)| {
+            let (tune, _) = sweep.groups[g].tune.as_ref().expect("a tuned group");
+            tune.ladder_steps(configurations as usize)
+                + u64::from(tune.final_replicates) * u64::from(sweep.steps)
+        })
+        .sum()
+}
+
 impl Writer<'_> {
+    /// The trials the manifest lists.
+    fn written_ids(&self) -> HashSet<u64> {
+        self.manifest
+            .parts
+            .iter()
+            .flat_map(|p| p.trial_ids.iter().copied())
+            .collect()
+    }
+
+    /// Saves the manifest (a rung's decisions that stopped no trial).
+    fn save(&mut self) -> anyhow::Result<()> {
+        self.manifest.save(self.out)
+    }
+
     fn write(
         &mut self,
         trials: &[Trial],

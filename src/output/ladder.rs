@@ -1,0 +1,143 @@
+//! The tuned groups' searches as a table (`summarize --tuning`): each
+//! configuration of each condition, its tuned values, its objective at each
+//! rung it was ranked at, and where it stopped, from the manifests' ladders.
+
+use super::summary::{csv_field, Format};
+use super::Dataset;
+use crate::model::params::SPECS;
+use crate::sweep::Role;
+use std::collections::{BTreeSet, HashMap};
+
+/// A configuration of a condition: its group, the condition's key (hex)
+/// and the configuration's index.
+type Key<'a> = (&'a str, &'a str, u32);
+
+/// The table's header and rows, every value as text (objectives in full).
+pub fn rows(data: &Dataset) -> (Vec<String>, Vec<Vec<String>>) {
+    let sweep = &data.sweep;
+    let tuned_keys: BTreeSet<&str> = sweep
+        .groups
+        .iter()
+        .filter_map(|g| g.tune.as_ref())
+        .flat_map(|(_, keys)| keys.iter().map(String::as_str))
+        .collect();
+    let rungs: BTreeSet<u32> = data.ladder().map(|r| r.steps).collect();
+    // Each condition's rank of each configuration, and where it stopped.
+    let mut at: HashMap<Key, Vec<(u32, Option<f64>)>> = HashMap::new();
+    let mut end: HashMap<Key, String> = HashMap::new();
+    for r in data.ladder() {
+        for (i, (k, objective)) in r.ranked.iter().enumerate() {
+            let key = (r.group.as_str(), r.condition.as_str(), *k);
+            at.entry(key).or_default().push((r.steps, *objective));
+            if r.steps == sweep.steps && i == 0 {
+                end.insert(key, "winner".into());
+            } else if i >= r.kept || r.steps == sweep.steps {
+                end.insert(key, format!("stopped at {}", r.steps));
+            }
+        }
+    }
+    let mut header: Vec<String> = ["group", "condition", "configuration"]
+        .map(String::from)
+        .to_vec();
+    header.extend(tuned_keys.iter().map(|k| k.to_string()));
+    header.extend(rungs.iter().map(|s| format!("at_{s}")));
+    header.push("outcome".into());
+    let mut rows = Vec::new();
+    for cell in &sweep.cells {
+        let Some(t) = cell.tuned.filter(|t| t.role == Role::Tune) else {
+            continue;
+        };
+        let group = &sweep.groups[cell.group];
+        let (_, keys) = group.tune.as_ref().expect("a tuned cell's group tunes");
+        let value = |k: &str| {
+            let i = SPECS.iter().position(|s| s.name == k).expect("a parameter");
+            cell.values[i].to_string()
+        };
+        let condition: Vec<String> = group
+            .keys
+            .iter()
+            .filter(|k| !keys.contains(k))
+            .map(|k| format!("{k}={}", value(k)))
+            .collect();
+        let hex = format!("{:016x}", t.condition);
+        let key = (group.name.as_str(), hex.as_str(), t.configuration);
+        let ranked = at.get(&key);
+        let mut row = vec![
+            group.name.clone(),
+            condition.join(" "),
+            t.configuration.to_string(),
+        ];
+        row.extend(
+            tuned_keys
+                .iter()
+                .map(|k| match keys.iter().any(|x| x == k) {
+                    true => value(k),
+                    false => String::new(),
+                }),
+        );
+        for s in &rungs {
+            let objective = ranked.and_then(|r| r.iter().find(|(at, _)| at == s));
+            row.push(match objective {
+                Some((_, Some(x))) => x.to_string(),
+                Some((_, None)) => "diverged".into(),
+                None => String::new(),
+            });
+        }
+        row.push(
+            end.get(&key)
+                .cloned()
+                .unwrap_or_else(|| "not yet decided".into()),
+        );
+        rows.push(row);
+    }
+    (header, rows)
+}
+
+/// The table in `format`: aligned (objectives to four places), CSV, or JSON
+/// (an array of objects, objectives as numbers).
+pub fn render(data: &Dataset, format: Format) -> String {
+    let (header, mut rows) = rows(data);
+    let numeric = |h: &str| h.starts_with("at_");
+    match format {
+        Format::Table => {
+            for row in &mut rows {
+                for (v, h) in row.iter_mut().zip(&header) {
+                    if let (true, Ok(x)) = (numeric(h), v.parse::<f64>()) {
+                        *v = format!("{x:.4}");
+                    }
+                }
+            }
+            let mut all = vec![header];
+            all.extend(rows);
+            let outcome = all[0].len() - 1;
+            crate::table::aligned(&all, &[0, 1, outcome], "")
+        }
+        Format::Csv => {
+            let line = |r: &[String]| r.iter().map(|v| csv_field(v)).collect::<Vec<_>>().join(",");
+            let mut s = line(&header) + "\n";
+            for row in &rows {
+                s += &(line(row) + "\n");
+            }
+            s
+        }
+        Format::Json => {
+            let objects: Vec<serde_json::Value> = rows
+                .iter()
+                .map(|row| {
+                    let mut o = serde_json::Map::new();
+                    for (h, v) in header.iter().zip(row) {
+                        let json = match (v.parse::<u32>(), v.parse::<f64>()) {
+                            (Ok(k), _) if h == "configuration" => serde_json::json!(k),
+                            (_, Ok(x)) if numeric(h) => serde_json::json!(x),
+                            _ if v.is_empty() => serde_json::Value::Null,
+                            _ => serde_json::json!(v),
+                        };
+                        o.insert(h.clone(), json);
+                    }
+                    serde_json::Value::Object(o)
+                })
+                .collect();
+            serde_json::to_string_pretty(&objects).expect("values serialise") + "\n"
+        }
+    }
+}

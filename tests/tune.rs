@@ -1,0 +1,395 @@
+//! Tuned groups (docs/TUNING.md): successive halving finds what a full run
+//! finds at a fraction of its steps; its decisions are the same on every
+//! backend, batch size and shard, and after kills at random moments; its
+//! final trials are fresh; a directory keeps its search.
+
+mod common;
+
+use arrow_array::types::Int32Type;
+use arrow_array::{Array, DictionaryArray, RecordBatch, StringArray, UInt32Array, UInt64Array};
+use hfsweep::output::{read_table, TRIALS};
+use hfsweep::sweep::{Role, Sweep};
+use rand::{Rng, SeedableRng};
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use common::{command as hfsweep, scratch};
+
+const SMOKE: &str = "sweeps/tune-smoke.toml";
+const KILLED: &str = "tests/tune.toml";
+
+/// Each decision of a directory's ladders: (group, condition, steps) →
+/// (configurations best first, how many went on, their objectives).
+type Decisions = BTreeMap<(String, String, u32), (Vec<u32>, usize, Vec<Option<f64>>)>;
+
+fn decisions(out: &Path) -> Decisions {
+    let mut all = Decisions::new();
+    for entry in std::fs::read_dir(out).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        if !name.starts_with("manifest") || !name.ends_with(".json") {
+            continue;
+        }
+        let m: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        for r in m["ladder"].as_array().into_iter().flatten() {
+            let ranked = r["ranked"].as_array().unwrap();
+            let key = (
+                r["group"].as_str().unwrap().to_string(),
+                r["condition"].as_str().unwrap().to_string(),
+                r["steps"].as_u64().unwrap() as u32,
+            );
+            let value = (
+                ranked
+                    .iter()
+                    .map(|x| x[0].as_u64().unwrap() as u32)
+                    .collect(),
+                r["kept"].as_u64().unwrap() as usize,
+                ranked.iter().map(|x| x[1].as_f64()).collect(),
+            );
+            assert!(all.insert(key, value).is_none(), "a decision made twice");
+        }
+    }
+    all
+}
+
+/// The written trials by id: (role, configuration, steps run, final error).
+fn trials(out: &Path) -> BTreeMap<u64, (String, Option<u32>, u32, Option<f64>)> {
+    let mut all = BTreeMap::new();
+    for b in read_table(out, TRIALS).unwrap() {
+        let ids: &UInt64Array = col(&b, "trial_id");
+        let role: &DictionaryArray<Int32Type> = col(&b, "role");
+        let names: &StringArray = role.values().as_any().downcast_ref().unwrap();
+        let configuration: &UInt32Array = col(&b, "configuration");
+        let steps: &UInt32Array = col(&b, "steps");
+        let error: &arrow_array::Float64Array = col(&b, "final_error");
+        for r in 0..b.num_rows() {
+            let value = (
+                role.key(r)
+                    .map(|k| names.value(k).to_string())
+                    .unwrap_or_default(),
+                configuration.is_valid(r).then(|| configuration.value(r)),
+                steps.value(r),
+                error.is_valid(r).then(|| error.value(r)),
+            );
+            assert!(
+                all.insert(ids.value(r), value).is_none(),
+                "a trial written twice"
+            );
+        }
+    }
+    all
+}
+
+fn col<'a, T: 'static>(b: &'a RecordBatch, name: &str) -> &'a T {
+    b.column_by_name(name)
+        .unwrap_or_else(|| panic!("no column {name}"))
+        .as_any()
+        .downcast_ref::<T>()
+        .unwrap()
+}
+
+fn run(sweep: &str, out: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec!["run", sweep, "--out", out.to_str().unwrap()];
+    args.extend(extra);
+    let o = hfsweep(&args).output().unwrap();
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+/// 27 configurations of the actor's and critic's step sizes, without a
+/// trainer: tuned by successive halving, and each run in full on fresh seeds.
+const LANDSCAPE: &str = r#"
+name = "landscape"
+seed = 3
+steps = 3000
+bin_steps = 100
+[base]
+p_feedback = 0.0
+[[group]]
+name = "tuned"
+[group.tune]
+replicates = 2
+rungs = [200, 1000]
+keep = 0.334
+final_replicates = 8
+alpha_mu = { start = 0.0003, stop = 1.0, num = 9, log = true }
+alpha_v = [0.03, 0.1, 0.3]
+[[group]]
+name = "full"
+replicates = 8
+alpha_mu = { start = 0.0003, stop = 1.0, num = 9, log = true }
+alpha_v = [0.03, 0.1, 0.3]
+"#;
+
+#[test]
+fn a_landscape_is_searched_to_its_best_at_a_fraction_of_the_steps() {
+    let dir = scratch("tune-landscape");
+    let out = common::run_text(&dir, "landscape", LANDSCAPE);
+    let o = hfsweep(&["summarize", out.to_str().unwrap(), "--format", "json"])
+        .output()
+        .unwrap();
+    let rows: Vec<serde_json::Value> = serde_json::from_slice(&o.stdout).unwrap();
+    let point = |r: &serde_json::Value| (r["alpha_mu"].to_string(), r["alpha_v"].to_string());
+    let mean = |r: &serde_json::Value| r["mean_final_error"].as_f64().unwrap();
+    let mut full: Vec<&serde_json::Value> = rows.iter().filter(|r| r["group"] == "full").collect();
+    full.sort_by(|a, b| mean(a).total_cmp(&mean(b)));
+    let winner = rows.iter().find(|r| r["group"] == "tuned").unwrap();
+    assert_eq!((full.len(), winner["n"].as_u64()), (27, Some(8)));
+    // The winner is among the three best of the full run, and its own
+    // fresh trials are within 5 % of the best configuration's.
+    let place = full.iter().position(|r| point(r) == point(winner)).unwrap();
+    assert!(place < 3, "the winner is only the {}th best", place + 1);
+    assert!(
+        mean(winner) <= 1.05 * mean(full[0]),
+        "winner {} against the best {}",
+        mean(winner),
+        mean(full[0])
+    );
+    // And its ladder spent at most a third of the steps that running every
+    // configuration's tuning trials to the end would have.
+    let spent: u64 = trials(&out)
+        .values()
+        .filter(|t| t.0 == "tune")
+        .map(|t| u64::from(t.2))
+        .sum();
+    assert!(
+        spent * 3 <= 27 * 2 * 3000,
+        "the ladder spent {spent} trial-steps"
+    );
+    // Every configuration stopped at a rung has the final error of the
+    // steps it ran: the objective it was ranked by.
+    for ((_, _, steps), (order, kept, objectives)) in decisions(&out) {
+        let written = trials(&out);
+        for (k, objective) in order.iter().zip(&objectives).skip(kept) {
+            let stopped: Vec<_> = written
+                .values()
+                .filter(|t| t.1 == Some(*k) && t.0 == "tune")
+                .collect();
+            assert!(stopped.iter().all(|t| t.2 == steps), "configuration {k}");
+            let errors: f64 =
+                stopped.iter().map(|t| t.3.unwrap()).sum::<f64>() / stopped.len() as f64;
+            assert!(
+                (errors - objective.unwrap()).abs() < 1e-12,
+                "configuration {k}"
+            );
+        }
+    }
+}
+
+#[test]
+fn decisions_are_the_same_on_every_backend_batch_size_and_shard() {
+    let reference = scratch("tune-cpu");
+    run(SMOKE, &reference, &["--backend", "cpu"]);
+    let expected = decisions(&reference);
+    assert_eq!(expected.len(), 4 * 3, "four conditions, three rungs each");
+    let ids: BTreeSet<u64> = trials(&reference).keys().copied().collect();
+    let exactly = |out: &Path, what: &str| {
+        assert_eq!(decisions(out), expected, "{what}");
+        assert_eq!(
+            trials(out).keys().copied().collect::<BTreeSet<_>>(),
+            ids,
+            "{what}"
+        );
+    };
+    let batch = scratch("tune-batch");
+    run(SMOKE, &batch, &["--backend", "cpu", "--batch", "3"]);
+    exactly(&batch, "--batch 3");
+    // Each shard decides whole conditions (`decisions` refuses a decision
+    // made twice), and their merge holds every decision.
+    let shards: Vec<_> = (1..=2)
+        .map(|k| scratch(&format!("tune-shard-{k}")))
+        .collect();
+    for (k, out) in shards.iter().enumerate() {
+        run(
+            SMOKE,
+            out,
+            &["--backend", "cpu", "--shard", &format!("{}/2", k + 1)],
+        );
+        assert!(
+            !decisions(out).is_empty(),
+            "shard {} decided nothing",
+            k + 1
+        );
+    }
+    let merged = scratch("tune-shards-merged");
+    hfsweep::merge::merge(&shards, &merged, false, None).unwrap();
+    exactly(&merged, "two shards, merged");
+    let mut backends = vec!["cpu-ref"];
+    if common::gpu(None).is_some() {
+        backends.push("gpu");
+    }
+    for backend in backends {
+        let out = scratch(&format!("tune-{backend}"));
+        run(SMOKE, &out, &["--backend", backend]);
+        // The same decisions; the objectives agree to the backends' tolerance.
+        let theirs = decisions(&out);
+        for (key, (order, kept, objectives)) in &expected {
+            let (o, k, x) = &theirs[key];
+            assert_eq!((o, k), (order, kept), "{backend}: {key:?}");
+            for (a, b) in objectives.iter().zip(x) {
+                assert!((a.unwrap() - b.unwrap()).abs() < 1e-4, "{backend}: {key:?}");
+            }
+        }
+        assert_eq!(
+            trials(&out).keys().copied().collect::<BTreeSet<_>>(),
+            ids,
+            "{backend}"
+        );
+    }
+}
+
+#[test]
+fn a_search_killed_at_random_moments_resumes_to_the_same_decisions() {
+    let reference = scratch("tune-killed-reference");
+    run(KILLED, &reference, &["--backend", "cpu", "--batch", "2"]);
+    let (expected, written) = (decisions(&reference), trials(&reference));
+    let out = scratch("tune-killed");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let mut kills = 0;
+    loop {
+        let mut child = common::run_into(KILLED, &out, &["--resume"]);
+        let started = Instant::now();
+        let wait = Duration::from_millis(rng.random_range(20..700));
+        while started.elapsed() < wait && child.try_wait().unwrap().is_none() {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        if let Some(status) = child.try_wait().unwrap() {
+            let o = child.wait_with_output().unwrap();
+            assert!(status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            break;
+        }
+        child.kill().unwrap(); // SIGKILL
+        child.wait().unwrap();
+        kills += 1;
+        // Now and then a part is lost between a kill and the resume: its
+        // condition is searched again, to the same decisions.
+        if kills % 4 == 0 {
+            lose_a_part(&out, &mut rng);
+        }
+        assert!(kills < 200, "the run never finished");
+    }
+    assert!(
+        kills >= 3,
+        "only {kills} kills: the test did not interrupt the run"
+    );
+    eprintln!("{kills} kills");
+    assert_eq!(decisions(&out), expected, "after {kills} kills");
+    assert_eq!(trials(&out), written, "after {kills} kills");
+}
+
+/// Deletes one listed part of `out`'s trials table, if it has one.
+fn lose_a_part(out: &Path, rng: &mut impl Rng) {
+    let Ok(text) = std::fs::read_to_string(out.join("manifest.json")) else {
+        return;
+    };
+    let m: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let parts = m["parts"].as_array().unwrap();
+    if !parts.is_empty() {
+        let file = parts[rng.random_range(0..parts.len())]["file"]
+            .as_str()
+            .unwrap();
+        let _ = std::fs::remove_file(out.join(TRIALS).join(file));
+    }
+}
+
+#[test]
+fn final_trials_are_fresh_and_paired_with_the_control() {
+    let sweep = Sweep::load(Path::new(SMOKE)).unwrap();
+    let role = |t: &hfsweep::sweep::Trial| sweep.cells[t.cell as usize].tuned.map(|c| c.role);
+    let of = |r: Role| -> Vec<&hfsweep::sweep::Trial> {
+        sweep.trials.iter().filter(|t| role(t) == Some(r)).collect()
+    };
+    let (tuning, finals) = (of(Role::Tune), of(Role::Final));
+    assert_eq!((tuning.len(), finals.len()), (4 * 8 * 2, 4 * 8 * 4));
+    let ids =
+        |ts: &[&hfsweep::sweep::Trial]| ts.iter().map(|t| t.trial_id).collect::<BTreeSet<_>>();
+    let seeds = |ts: &[&hfsweep::sweep::Trial]| ts.iter().map(|t| t.seed).collect::<BTreeSet<_>>();
+    assert!(ids(&tuning).is_disjoint(&ids(&finals)));
+    assert!(seeds(&tuning).is_disjoint(&seeds(&finals)));
+    // Tuning replicate r draws the same noise in every configuration, and a
+    // paired group's finals the control's replicates'.
+    assert_eq!(seeds(&tuning).len(), 2);
+    let control: Vec<&hfsweep::sweep::Trial> =
+        sweep.trials.iter().filter(|t| role(t).is_none()).collect();
+    assert_eq!(seeds(&finals), seeds(&control));
+    // Each condition is dealt to one shard whole.
+    for t in &tuning {
+        assert_eq!(
+            t.deal,
+            sweep.cells[t.cell as usize].tuned.unwrap().condition
+        );
+    }
+}
+
+#[test]
+fn a_directory_keeps_its_search_and_grows_only_its_finals() {
+    let out = scratch("tune-grow");
+    run(SMOKE, &out, &["--backend", "cpu"]);
+    let text = std::fs::read_to_string(SMOKE).unwrap();
+    let file = out.with_extension("toml");
+    let resume = |text: &str| {
+        std::fs::write(&file, text).unwrap();
+        let args = [
+            "run",
+            file.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--resume",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        hfsweep(&args).output().unwrap()
+    };
+    let o = resume(&text.replace("keep = 0.34", "keep = 0.5"));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("changes the search of tuned group `coach`")
+            && stderr.contains("keep = 0.5"),
+        "{stderr}"
+    );
+    let before = (decisions(&out), trials(&out));
+    let o = resume(&text.replace("final_replicates = 4", "final_replicates = 6"));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let after = trials(&out);
+    assert_eq!(decisions(&out), before.0, "the search stands");
+    assert!(
+        before.1.iter().all(|(id, t)| after.get(id) == Some(t)),
+        "every trial kept"
+    );
+    let finals = after.values().filter(|t| t.0 == "final").count();
+    assert_eq!((finals, after.len() - before.1.len()), (4 * 6, 4 * 2));
+}
+
+#[test]
+fn a_population_the_device_cannot_hold_is_refused_with_what_fits() {
+    if common::gpu(None).is_none() {
+        return;
+    }
+    let out = scratch("tune-too-large");
+    let o = hfsweep(&[
+        "run",
+        SMOKE,
+        "--backend",
+        "gpu",
+        "--gpu-memory",
+        "4MiB",
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .output()
+    .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("64 tuning trials") && stderr.contains(" fit; lower"),
+        "{stderr}"
+    );
+    assert!(!out.exists(), "nothing is written");
+}
