@@ -53,7 +53,7 @@ fn transition(p: TrialParams, trial: u32, t: u32, st: ptr<function, TrialState>,
     return tr;
 }
 
-// §6: the step's bin sums (one per column of backend/record.rs's outcomes
+// §6: the step's bin sums (one per column of model/record.rs's outcomes
 // table, placed by the BIN_ constants generated from it), the final error's
 // compensated sum, and the trial's scalars moved to step t + 1.
 fn record_step(p: TrialParams, trial: u32, t: u32, st: ptr<function, TrialState>, tr: Transition, sigma: f32) {

@@ -6,11 +6,12 @@ pub mod dense;
 mod ftz;
 pub mod gpu;
 pub mod lazy;
-mod record;
 pub mod trial;
 pub mod twin;
 
-pub use record::{final_from, Accumulate, Bin, Recorder, StepReport, TrialOutcome, COLUMNS};
+pub use crate::model::record::{
+    final_from, Accumulate, Bin, Recorder, StepReport, TrialOutcome, COLUMNS,
+};
 
 use crate::sweep::{Sweep, Trial};
 

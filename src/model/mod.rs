@@ -5,6 +5,7 @@ pub mod emg;
 pub mod feedback;
 pub mod learn;
 pub mod params;
+pub mod record;
 pub mod rng;
 pub mod rules;
 pub mod task;

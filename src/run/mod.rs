@@ -5,7 +5,6 @@
 //! final trials.
 
 mod tune;
-pub use tune::half_mean;
 
 use crate::backend::{Backend, Bin, TrialOutcome};
 use crate::memory;

@@ -134,7 +134,7 @@ fn objective(tune: &Tune, outcomes: &[&TrialOutcome], at: u32, steps: u32) -> Op
 /// Column `c`'s mean over the bins of the second half of the first `at`
 /// steps, each weighted by its steps (exact where the half starts on a
 /// bin's edge, as a rung's does).
-pub fn half_mean(o: &TrialOutcome, c: usize, at: u32) -> f64 {
+fn half_mean(o: &TrialOutcome, c: usize, at: u32) -> f64 {
     let from = crate::backend::final_from(at);
     let (mut sum, mut n, mut start) = (0.0, 0.0, 0);
     for b in &o.bins {

@@ -3,8 +3,9 @@
 //! (`identity`). Keys are taken in sorted order, so a sweep's cells do not
 //! depend on the order its keys are written in.
 
-use super::file::{Entries, InputError, Locator, Raw, RawGroup};
+use super::file::{InputError, Raw, RawGroup};
 use super::identity::{self, Made};
+use super::locate::{Entries, Locator};
 use super::{Cell, Group, Method, Role, Tuned, MAX_CELLS, MAX_TRIALS};
 use crate::memory;
 use crate::model::params::{self, Kind, Params, Spec, Value};
@@ -447,7 +448,13 @@ fn single(spec: &Spec, v: &toml::Value) -> Result<Value, String> {
             .map(Value::IntList),
         Kind::Choice => unreachable!("returned above"),
     }
-    .ok_or_else(|| format!("{} is not {}", super::file::shown(v), spec.kind.describe()))?;
+    .ok_or_else(|| {
+        format!(
+            "{} is not {}",
+            super::locate::shown(v),
+            spec.kind.describe()
+        )
+    })?;
     spec.check(&value)?;
     Ok(value)
 }

@@ -1,16 +1,13 @@
 //! The sweep file's TOML, read with the position of every value so that
 //! each error can name the file, line, key and allowed range.
 
+use super::locate::{shown, Entries, Locator};
 use super::{Method, MAX_BINS, MAX_NAME, MAX_STEPS};
 use crate::model::params::{edit_distance, SPECS};
 use serde::Deserialize;
-use std::collections::BTreeMap;
-use std::fmt;
 
 pub use crate::error::InputError;
 use toml::Spanned;
-
-pub(super) type Entries = BTreeMap<String, Spanned<toml::Value>>;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -77,30 +74,6 @@ const GROUP_KEYS: [&str; 7] = [
     "tune",
 ];
 const DEFAULT_BIN_STEPS: i64 = 100;
-
-/// Where a value stands, for messages: `file:line:column`.
-pub(super) struct Locator<'a> {
-    pub text: &'a str,
-    pub origin: &'a str,
-}
-
-impl Locator<'_> {
-    pub fn at(&self, span: std::ops::Range<usize>, message: impl fmt::Display) -> InputError {
-        let before = &self.text[..span.start.min(self.text.len())];
-        let line = before.matches('\n').count() + 1;
-        let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
-        InputError(format!("{}:{line}:{column}: {message}", self.origin))
-    }
-}
-
-/// A value as the file wrote it, for messages: toml prints a bare date or
-/// time as its private table (`{ "$__toml_private_datetime" = … }`).
-pub(super) fn shown(value: &toml::Value) -> String {
-    match value {
-        toml::Value::Datetime(d) => d.to_string(),
-        v => v.to_string(),
-    }
-}
 
 pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
     let loc = Locator { text, origin };

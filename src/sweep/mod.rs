@@ -5,6 +5,7 @@ pub use diff::lines as diff_lines;
 mod expand;
 mod file;
 mod identity;
+mod locate;
 pub use identity::xxh3;
 mod tune;
 pub use tune::{Objective, Tune};

@@ -1,8 +1,9 @@
 //! A group's `[group.tune]` table: what is searched inside each of its
 //! conditions and how (successive halving, docs/TUNING.md).
 
-use super::file::{shown, Entries, InputError, Locator};
-use crate::backend::COLUMNS;
+use super::locate::{shown, Entries, Locator};
+use crate::error::InputError;
+use crate::model::record::COLUMNS;
 
 /// What a tuned configuration is ranked by at a rung.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -5,8 +5,8 @@ use super::{
     one_layout, own_states, past_states, Batch, Config, Gpu, Group, Kernel, Parts, TrialParams,
 };
 use crate::backend::lazy::{current_weights, powers, ring_len, ring_sums, Lazy, Record, Slot};
-use crate::backend::record::BIN_FIELDS;
 use crate::model::feedback::{Memory, HISTORY};
+use crate::model::record::BIN_FIELDS;
 use crate::model::tiles::Layout;
 use crate::model::Model;
 use crate::model::Start;

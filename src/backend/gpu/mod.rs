@@ -12,10 +12,10 @@ pub mod probe;
 pub use context::{adapters, AdapterSummary};
 
 use super::dense::State;
-use super::record::final_from;
-use super::record::BIN_FIELDS;
 use super::{Bin, Phases, TrialOutcome, COLUMNS};
 use crate::model::feedback::HISTORY;
+use crate::model::record::final_from;
+use crate::model::record::BIN_FIELDS;
 use crate::model::rules::AnyRule;
 use crate::model::tiles::Layout;
 use crate::model::Model;
@@ -57,7 +57,7 @@ const LATER_STAGES: &str = include_str!("../../../shaders/transition.wgsl");
 pub fn module(entries: &str) -> String {
     format!(
         "{}{}{}const PENDING: u32 = {}u;\nconst HISTORY: u32 = {}u;\nconst CHANNELS: u32 = {}u;\n{}{}{STAGES}{}{LATER_STAGES}{entries}",
-        super::record::wgsl_constants(),
+        crate::model::record::wgsl_constants(),
         layout::wgsl_constants(),
         crate::model::rng::wgsl_constants(),
         crate::model::feedback::PENDING,

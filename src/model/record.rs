@@ -129,7 +129,7 @@ pub const BIN_FIELDS: usize = COLUMNS.len() + 1;
 /// buffer (`BIN_TRACKING_ERROR`, …, `BIN_STEPS`, `BIN_FIELDS`), prepended to
 /// every shader module so that no shader hard-codes them.
 pub fn wgsl_constants() -> String {
-    let mut s = String::from("// Generated from backend/record.rs's outcomes! table.\n");
+    let mut s = String::from("// Generated from model/record.rs's outcomes! table.\n");
     for (i, c) in COLUMNS.iter().enumerate() {
         s += &format!("const BIN_{}: u32 = {i}u;\n", c.name.to_ascii_uppercase());
     }
