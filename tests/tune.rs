@@ -393,3 +393,78 @@ fn a_population_the_device_cannot_hold_is_refused_with_what_fits() {
     );
     assert!(!out.exists(), "nothing is written");
 }
+
+#[test]
+fn two_groups_are_aggregated_as_rliable_defines_it() {
+    let out = scratch("tune-aggregates");
+    run(SMOKE, &out, &["--backend", "cpu"]);
+    let o = hfsweep(&[
+        "summarize",
+        out.to_str().unwrap(),
+        "--compare",
+        "coach,control",
+        "--format",
+        "json",
+    ])
+    .output()
+    .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let got: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    // From the trials table: each condition's final trials of the winner,
+    // and the control's.
+    let mut coach: BTreeMap<(i64, u64), Vec<f64>> = BTreeMap::new();
+    let mut control = Vec::new();
+    for b in read_table(&out, TRIALS).unwrap() {
+        let delay: &arrow_array::Int64Array = col(&b, "feedback_delay");
+        let p: &arrow_array::Float64Array = col(&b, "p_correct");
+        let error: &arrow_array::Float64Array = col(&b, "final_error");
+        let role: &DictionaryArray<Int32Type> = col(&b, "role");
+        let names: &StringArray = role.values().as_any().downcast_ref().unwrap();
+        let p_feedback: &arrow_array::Float64Array = col(&b, "p_feedback");
+        for r in 0..b.num_rows() {
+            match role.key(r).map(|k| names.value(k)) {
+                Some("final") => coach
+                    .entry((delay.value(r), p.value(r).to_bits()))
+                    .or_default()
+                    .push(error.value(r)),
+                None if p_feedback.value(r) == 0.0 => control.push(error.value(r)),
+                _ => {}
+            }
+        }
+    }
+    let iqm = |xs: &mut Vec<f64>| {
+        xs.sort_by(f64::total_cmp);
+        let cut = xs.len() / 4;
+        xs[cut..xs.len() - cut].iter().sum::<f64>() / (xs.len() - 2 * cut) as f64
+    };
+    let mut pooled: Vec<f64> = coach.values().flatten().copied().collect();
+    let below = |x: &[f64], y: &[f64]| {
+        let pairs = x.iter().flat_map(|a| y.iter().map(move |b| (a, b)));
+        pairs
+            .map(|(a, b)| {
+                if a < b {
+                    1.0
+                } else if a == b {
+                    0.5
+                } else {
+                    0.0
+                }
+            })
+            .sum::<f64>()
+            / (x.len() * y.len()) as f64
+    };
+    let p = coach.values().map(|x| below(x, &control)).sum::<f64>() / coach.len() as f64;
+    let close = |a: f64, b: &serde_json::Value| (a - b.as_f64().unwrap()).abs() < 1e-12;
+    assert!(close(iqm(&mut pooled), &got["iqm"][0]["value"]), "{got}");
+    assert!(
+        close(iqm(&mut control.clone()), &got["iqm"][1]["value"]),
+        "{got}"
+    );
+    assert!(close(p, &got["p_improvement"]["value"]), "{got}");
+    assert_eq!(got["conditions"].as_array().unwrap().len(), 4);
+    let (lo, hi) = (
+        got["p_improvement"]["ci_low"].as_f64().unwrap(),
+        got["p_improvement"]["ci_high"].as_f64().unwrap(),
+    );
+    assert!(lo <= p && p <= hi && lo < hi, "{got}");
+}

@@ -287,6 +287,13 @@ pub struct SummarizeArgs {
     /// they were ranked at, and where each stopped (or won).
     #[arg(long, conflicts_with_all = ["by", "importance"])]
     pub tuning: bool,
+    /// Instead of the cells, two groups over the conditions they share, as
+    /// rliable aggregates them: each one's interquartile mean of the final
+    /// error, the probability that A's error is below B's, and stratified
+    /// bootstrap 95 % intervals (a tuned group enters as its winners'
+    /// final trials), e.g. --compare coach,reward.
+    #[arg(long, value_delimiter = ',', num_args = 1, value_name = "A,B", conflicts_with_all = ["by", "importance", "tuning"])]
+    pub compare: Vec<String>,
     /// An aligned table to read, or CSV or JSON for other tools (full
     /// precision, the same columns and a `cell` key to join the trials
     /// table on).

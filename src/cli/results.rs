@@ -114,6 +114,7 @@ pub fn summarize(args: SummarizeArgs) -> anyhow::Result<()> {
         bins,
         importance,
         tuning,
+        compare,
         format,
         analysis,
     } = args;
@@ -131,6 +132,18 @@ pub fn summarize(args: SummarizeArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     let cells = summary::summarize(&data, analysis.options())?;
+    if !compare.is_empty() {
+        let [a, b] = compare.as_slice() else {
+            return Err(hfsweep::sweep::InputError::new(format!(
+                "--compare: {} groups given; give two, as --compare A,B",
+                compare.len()
+            ))
+            .into());
+        };
+        warn(&cells.notes);
+        out!("{}", cells.aggregates(a, b)?.render(format));
+        return Ok(());
+    }
     if importance {
         if analysis.failures == summary::Failures::Worst {
             return Err(hfsweep::sweep::InputError::new(

@@ -142,6 +142,17 @@ pub fn median(xs: &[f64]) -> Option<f64> {
     quantile(&sorted, 0.5)
 }
 
+/// The interquartile mean: the mean of the middle half of `xs` once
+/// sorted, ⌊n/4⌋ values cut from each end (scipy's `trim_mean(xs, 0.25)`,
+/// rliable's IQM). NaN where nothing is left.
+pub fn iqm(xs: &[f64]) -> f64 {
+    let mut sorted = xs.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let cut = sorted.len() / 4;
+    let middle = &sorted[cut..sorted.len() - cut];
+    middle.iter().sum::<f64>() / middle.len() as f64
+}
+
 /// Bootstrap resamples of an interval.
 pub const RESAMPLES: usize = 2000;
 
@@ -228,6 +239,14 @@ pub fn mean_sem(xs: &[f64]) -> (Option<f64>, Option<f64>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_interquartile_mean_is_scipys_trim_mean_of_a_quarter() {
+        // scipy.stats.trim_mean(range(1, 10) + [100], 0.25) = 5.5.
+        let xs = [100.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0];
+        assert_eq!(iqm(&xs), 5.5);
+        assert_eq!(iqm(&[2.0, 1.0, 3.0]), 2.0);
+    }
 
     #[test]
     fn student_t_matches_tables() {

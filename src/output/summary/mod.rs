@@ -5,10 +5,12 @@
 //! `control = true`; where none does, the cells without feedback
 //! (p_feedback = 0), if others have feedback; else there is none.
 
+mod aggregate;
 mod compare;
 mod levels;
 mod render;
 
+pub use aggregate::Aggregates;
 pub(crate) use levels::{level_order, Bins};
 pub use levels::{shortest, BINS};
 pub(crate) use render::csv_field;
