@@ -5,6 +5,7 @@
 //! final trials.
 
 mod tune;
+pub use tune::Decided;
 
 use crate::backend::{Backend, Bin, TrialOutcome};
 use crate::memory;
@@ -548,6 +549,8 @@ pub struct RunReport {
     pub elapsed: Duration,
     /// Seconds spent writing parts and the manifest.
     pub write: f64,
+    /// The tuned groups' rungs decided, and the host's time at them.
+    pub decided: Decided,
     /// Stopped early by a signal, after writing the batch in flight.
     pub interrupted: bool,
 }
@@ -601,8 +604,10 @@ pub fn run(
     let mut last = Instant::now();
     let mut lap = move || std::mem::replace(&mut last, Instant::now()).elapsed();
     // Tuned conditions first: their winners' finals then run with the rest.
+    let mut decided = Decided::default();
     if !tuned.is_empty() && !stop.load(Ordering::SeqCst) {
-        let searched = tune::search(sweep, backend, &tuned, batch, &mut writer, &inc, stop)?;
+        let searched;
+        (searched, decided) = tune::search(sweep, backend, &tuned, batch, &mut writer, &inc, stop)?;
         if let ControlFlow::Continue(finals) = searched {
             todo.extend(finals);
         }
@@ -638,6 +643,7 @@ pub fn run(
         parts,
         elapsed,
         write,
+        decided,
         interrupted: written < share,
     })
 }

@@ -257,9 +257,18 @@ impl<'a> Batches<'a> {
     }
 }
 
+/// The rungs a search decided, and the host's seconds at them: reading the
+/// curves so far, ranking, stopping and writing (for `bench`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Decided {
+    pub rungs: usize,
+    pub seconds: f64,
+}
+
 /// Runs the share's tuned conditions to their winners, writing each rung's
 /// stopped trials with its decisions; gives the final trials still to run
-/// (the winners', of `share`), or `Break` if `stop` was set between rungs.
+/// (the winners', of `share`), or `Break` if `stop` was set between rungs,
+/// and what deciding cost.
 pub(super) fn search(
     sweep: &Sweep,
     backend: &dyn Backend,
@@ -268,8 +277,9 @@ pub(super) fn search(
     writer: &mut Writer,
     progress: &(dyn Fn(u64) + Sync),
     stop: &AtomicBool,
-) -> anyhow::Result<ControlFlow<(), Vec<Trial>>> {
+) -> anyhow::Result<(ControlFlow<(), Vec<Trial>>, Decided)> {
     let mut conditions = conditions(sweep, share, writer);
+    let mut decided = Decided::default();
     let live: Vec<Trial> = conditions
         .iter()
         .filter(|c| c.winner.is_none())
@@ -288,9 +298,10 @@ pub(super) fn search(
             .collect();
         for at in rungs {
             if stop.load(Ordering::SeqCst) {
-                return Ok(ControlFlow::Break(()));
+                return Ok((ControlFlow::Break(()), decided));
             }
             batches.advance(at, progress)?;
+            let began = std::time::Instant::now();
             let end = at == sweep.steps;
             let outcomes = batches.outcomes(end)?;
             let mut stopped = Vec::new();
@@ -303,17 +314,18 @@ pub(super) fn search(
                 batches.stop(&stopped.iter().map(|t| t.trial_id).collect::<Vec<_>>())?;
             }
             write_rung(writer, &stopped, &outcomes, at, end)?;
+            decided.rungs += 1;
+            decided.seconds += began.elapsed().as_secs_f64();
         }
     }
     let written = writer.written_ids();
-    Ok(ControlFlow::Continue(
-        conditions
-            .iter()
-            .filter_map(|c| c.winner.map(|w| (c, w)))
-            .flat_map(|(c, w)| finals(sweep, share, c.key, w))
-            .filter(|t| !written.contains(&t.trial_id))
-            .collect(),
-    ))
+    let finals = conditions
+        .iter()
+        .filter_map(|c| c.winner.map(|w| (c, w)))
+        .flat_map(|(c, w)| finals(sweep, share, c.key, w))
+        .filter(|t| !written.contains(&t.trial_id))
+        .collect();
+    Ok((ControlFlow::Continue(finals), decided))
 }
 
 /// Condition `c`'s decision at rung `at`, recorded in the manifest's
