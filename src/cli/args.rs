@@ -291,7 +291,7 @@ pub struct SummarizeArgs {
     /// rliable aggregates them: each one's interquartile mean of the final
     /// error, the probability that A's error is below B's, and stratified
     /// bootstrap 95 % intervals (a tuned group enters as its winners'
-    /// final trials), e.g. --compare coach,reward.
+    /// final trials), e.g. --compare tuned,control.
     #[arg(long, value_delimiter = ',', num_args = 1, value_name = "A,B", conflicts_with_all = ["by", "importance", "tuning"])]
     pub compare: Vec<String>,
     /// An aligned table to read, or CSV or JSON for other tools (full
