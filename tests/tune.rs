@@ -468,3 +468,29 @@ fn two_groups_are_aggregated_as_rliable_defines_it() {
     );
     assert!(lo <= p && p <= hi && lo < hi, "{got}");
 }
+
+#[test]
+fn each_search_is_drawn_and_the_report_compares_the_tuned_groups() {
+    let out = scratch("tune-drawn");
+    run(SMOKE, &out, &["--backend", "cpu"]);
+    let dir = out.to_str().unwrap();
+    assert!(hfsweep(&["plot", dir]).output().unwrap().status.success());
+    // One row per rung of each of the four conditions, each with its
+    // winner's fresh trials.
+    let csv = std::fs::read_to_string(out.join("figures/tuning.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    assert_eq!(rows.len(), 4 * 3, "{csv}");
+    assert!(
+        rows.iter()
+            .all(|r| r.ends_with(|c: char| c.is_ascii_digit()) && r.contains(",4,")),
+        "{csv}"
+    );
+    assert!(hfsweep(&["report", dir]).output().unwrap().status.success());
+    let page = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(
+        page.contains("<h2>Tuned groups</h2>")
+            && page.contains("<tr><td>coach</td><td>control</td><td>4</td>"),
+        "no tuned section"
+    );
+    assert!(page.contains("tuning-ladder.csv") && page.contains("tuning.csv"));
+}

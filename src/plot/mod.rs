@@ -6,6 +6,7 @@
 
 mod axis;
 mod compare;
+mod tuning;
 
 use crate::output::importance::{importance, Share};
 use crate::output::stats::mean_sem;
@@ -136,6 +137,8 @@ pub enum Figure {
         control: Option<compare::Band>,
         diverged: usize,
     },
+    /// Each tuned group's search, a line per condition, and its winners afresh.
+    Tuning { panels: Vec<tuning::Panel> },
 }
 
 impl Figure {
@@ -146,6 +149,7 @@ impl Figure {
             Figure::Heatmap { .. } => "heatmap",
             Figure::Importance { .. } => "importance",
             Figure::Compare { .. } => "compare",
+            Figure::Tuning { .. } => "tuning",
         }
     }
 
@@ -156,6 +160,7 @@ impl Figure {
                 (SIZE.0, 110 + 24 * shares.len().min(MAX_EFFECTS) as u32)
             }
             Figure::Compare { rows, .. } => compare::size(rows),
+            Figure::Tuning { panels } => tuning::size(panels),
             _ => SIZE,
         }
     }
@@ -231,6 +236,7 @@ impl Figure {
                     excluded(*diverged)
                 )
             }
+            Figure::Tuning { .. } => tuning::title(),
         }
     }
 
@@ -277,6 +283,7 @@ impl Figure {
             Figure::Compare {
                 by, rows, control, ..
             } => s += &compare::csv(rows, by.as_deref(), *control),
+            Figure::Tuning { panels } => s += &tuning::csv(panels),
         }
         s
     }
@@ -314,6 +321,7 @@ impl Figure {
             Figure::Compare {
                 by, rows, control, ..
             } => compare::draw(&root, rows, by.as_deref(), *control)?,
+            Figure::Tuning { panels } => tuning::draw(&root, panels)?,
         }
         Ok(())
     }
@@ -1034,6 +1042,9 @@ pub fn figures(
         out.push(heatmap(summary, &x, &y, bins)?);
     }
     out.extend(importance_figure(summary, bins));
+    if let Some(panels) = tuning::panels(summary) {
+        out.push(Figure::Tuning { panels });
+    }
     if request.compare {
         let (rows, control, diverged) = compare::study(summary, request.by.as_deref())?;
         out.push(Figure::Compare {

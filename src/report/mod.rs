@@ -248,6 +248,7 @@ pub fn html(
     h += &run_info(data, &summary);
     h += &claims_section(data, &summary, claims_by)?;
     h += &explore_section(&summary);
+    h += &tuned_section(data, &summary);
     h += &figures_section(&figures, &summary)?;
     h += "<h2>Data</h2>\n<p>The numbers as CSV: ";
     let mut links = vec![download("cells.csv", &summary.render(Format::Csv))];
@@ -348,6 +349,70 @@ fn explore_section(summary: &Summary) -> String {
 }
 
 /// Every figure with its caption, and a table per swept key.
+/// For a sweep with tuned groups: what their rows are, the ladder to
+/// download, and every pair of tuned groups (and each against the control)
+/// over the conditions they share, as rliable aggregates them.
+fn tuned_section(data: &Dataset, summary: &Summary) -> String {
+    let tuned: Vec<&str> = summary
+        .groups
+        .iter()
+        .filter(|g| g.tune.is_some())
+        .map(|g| g.name.as_str())
+        .collect();
+    if tuned.is_empty() {
+        return String::new();
+    }
+    let mut h = String::from(
+        "<h2>Tuned groups</h2>
+",
+    );
+    let _ = writeln!(
+        h,
+        "<p>Each condition of {} is searched by successive halving; its rows above are its winner's fresh trials, and the tuning figure below shows each search. The ladder, every configuration at every rung: {}.</p>",
+        tuned.iter().map(|g| format!("<code>{}</code>", escape(g))).collect::<Vec<_>>().join(", "),
+        download("tuning-ladder.csv", &crate::output::ladder::render(data, Format::Csv))
+    );
+    let control = summary
+        .groups
+        .iter()
+        .find(|g| g.control)
+        .map(|g| g.name.as_str());
+    let mut pairs: Vec<(&str, &str)> = Vec::new();
+    for (i, a) in tuned.iter().enumerate() {
+        pairs.extend(tuned[i + 1..].iter().map(|b| (*a, *b)));
+        pairs.extend(control.map(|c| (*a, c)));
+    }
+    h += "<table><tr><th>A</th><th>B</th><th>conditions</th><th>IQM of A</th><th>IQM of B</th><th>P(A below B)</th></tr>\n";
+    for (a, b) in pairs {
+        let shown = |(x, (lo, hi)): (f64, (f64, f64))| format!("{x:.4} [{lo:.4}, {hi:.4}]");
+        match summary.aggregates(a, b) {
+            Ok(g) => {
+                let _ = writeln!(
+                    h,
+                    "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+                    escape(a),
+                    escape(b),
+                    g.conditions.len(),
+                    shown(g.iqm[0]),
+                    shown(g.iqm[1]),
+                    shown(g.improvement)
+                );
+            }
+            Err(e) => {
+                let _ = writeln!(
+                    h,
+                    "<tr><td>{}</td><td>{}</td><td colspan=\"4\">{}</td></tr>",
+                    escape(a),
+                    escape(b),
+                    escape(&e.to_string())
+                );
+            }
+        }
+    }
+    h += "</table>\n<p class=\"note\">IQM: the mean of the middle half of the final errors, every condition's trials pooled; P(A below B): in each condition, the chance that a trial of A ends below one of B (Mann–Whitney's U over the pairs), averaged; 95 % intervals by the stratified bootstrap (Agarwal et al., NeurIPS 2021).</p>\n";
+    h
+}
+
 fn figures_section(figures: &[Figure], summary: &Summary) -> anyhow::Result<String> {
     let mut h = String::new();
     h += "<h2>Figures</h2>\n";

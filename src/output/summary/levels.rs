@@ -174,6 +174,7 @@ impl Summary {
             control_rule: self.control_rule.clone(),
             notes,
             groups: self.groups.clone(),
+            searches: self.searches.clone(),
             options: self.options,
         };
         s.pool_control();

@@ -204,6 +204,8 @@ pub struct Summary {
     pub notes: Vec<String>,
     /// The sweep's groups: what each sets, whether it is random or paired.
     pub groups: Vec<Group>,
+    /// The tuned conditions' searches, for the tuning figure.
+    pub searches: Vec<super::ladder::Search>,
     pub options: Options,
 }
 
@@ -263,6 +265,7 @@ pub fn summarize(data: &Dataset, options: Options) -> anyhow::Result<Summary> {
             .chain(tuning)
             .collect(),
         groups: data.sweep.groups.clone(),
+        searches: super::ladder::searches(data),
         options,
     };
     summary.pool_control();
@@ -583,6 +586,7 @@ impl Summary {
             control_rule: String::new(),
             notes: Vec::new(),
             groups: Vec::new(),
+            searches: Vec::new(),
             options: Options::default(),
         }
     }

@@ -1,0 +1,169 @@
+//! The tuning figure: for each tuned group, one line per condition of the
+//! best objective found at each rung against the trial-steps spent by then
+//! (an expected-validation-performance curve in the sense of Dodge et al.,
+//! EMNLP 2019, for successive halving), and at its end the winner on its
+//! fresh trials, mean ± SEM: how far the search's own estimate was optimistic.
+
+use super::{plot_error, short_name, span, PALETTE};
+use crate::output::ladder::Search;
+use crate::output::summary::Summary;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::fmt::Write;
+
+/// One tuned group's panel: each condition's line and its winner afresh.
+#[derive(Clone, Debug)]
+pub struct Panel {
+    pub group: String,
+    pub objective: &'static str,
+    pub lines: Vec<Line>,
+}
+
+#[derive(Clone, Debug)]
+pub struct Line {
+    pub condition: String,
+    /// (trial-steps spent, best objective) at each rung.
+    pub rungs: Vec<(f64, f64)>,
+    /// The winner's fresh trials: (n, mean, SEM) of their final error.
+    pub fresh: Option<(usize, f64, f64)>,
+}
+
+/// The panels of `summary`'s searches, one per tuned group, `None` where
+/// nothing was tuned.
+pub fn panels(summary: &Summary) -> Option<Vec<Panel>> {
+    let mut panels: Vec<Panel> = Vec::new();
+    for s in &summary.searches {
+        let fresh = s
+            .winner
+            .and_then(|key| summary.cells.iter().find(|c| c.cell == key))
+            .and_then(|c| Some((c.n, c.mean?, c.sem.unwrap_or(0.0))));
+        let line = line(s, fresh);
+        match panels.iter_mut().find(|p| p.group == s.group) {
+            Some(p) => p.lines.push(line),
+            None => panels.push(Panel {
+                group: s.group.clone(),
+                objective: s.objective,
+                lines: vec![line],
+            }),
+        }
+    }
+    (!panels.is_empty()).then_some(panels)
+}
+
+fn line(s: &Search, fresh: Option<(usize, f64, f64)>) -> Line {
+    Line {
+        condition: s.condition.clone(),
+        rungs: s.rungs.iter().map(|&(x, y)| (x as f64, y)).collect(),
+        fresh,
+    }
+}
+
+pub fn title() -> String {
+    "Tuned groups: the best objective at each rung against the trial-steps spent, per condition (dot: the winner on fresh trials, mean ± SEM)".into()
+}
+
+pub fn csv(panels: &[Panel]) -> String {
+    let mut s =
+        String::from("group,condition,trial_steps,best_objective,fresh_n,fresh_mean,fresh_sem\n");
+    for p in panels {
+        for l in &p.lines {
+            let (n, m, e) = l.fresh.map_or(
+                (String::new(), String::new(), String::new()),
+                |(n, m, e)| (n.to_string(), m.to_string(), e.to_string()),
+            );
+            for &(x, y) in &l.rungs {
+                let _ = writeln!(s, "\"{}\",\"{}\",{x},{y},{n},{m},{e}", p.group, l.condition);
+            }
+        }
+    }
+    s
+}
+
+/// The figure's width and height: a panel of 600 pixels per group.
+pub fn size(panels: &[Panel]) -> (u32, u32) {
+    ((600 * panels.len() as u32).max(1200), 480)
+}
+
+pub fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    panels: &[Panel],
+) -> anyhow::Result<()> {
+    let areas = root.split_evenly((1, panels.len()));
+    for (area, panel) in areas.iter().zip(panels) {
+        draw_panel(area, panel)?;
+    }
+    Ok(())
+}
+
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    panel: &Panel,
+) -> anyhow::Result<()> {
+    let x1 = panel
+        .lines
+        .iter()
+        .flat_map(|l| l.rungs.iter().map(|p| p.0))
+        .fold(1.0f64, f64::max);
+    let ys = panel.lines.iter().flat_map(|l| {
+        l.rungs
+            .iter()
+            .map(|p| (p.1, p.1))
+            .chain(l.fresh.map(|(_, m, e)| (m - e, m + e)))
+    });
+    let (lo, hi) = span(ys);
+    // The winner's dot stands a little right of the last rung.
+    let right = x1 * 1.15;
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.group, ("sans-serif", 16))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..right, lo..hi)
+        .map_err(plot_error)?;
+    chart
+        .configure_mesh()
+        .x_desc("trial-steps spent by the condition")
+        .y_desc(format!("best {}", panel.objective))
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .draw()
+        .map_err(plot_error)?;
+    for (k, line) in panel.lines.iter().enumerate() {
+        let color = PALETTE[k % PALETTE.len()];
+        chart
+            .draw_series(LineSeries::new(
+                line.rungs.iter().copied(),
+                color.stroke_width(2),
+            ))
+            .map_err(plot_error)?
+            .label(short_name(&line.condition))
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color.stroke_width(3)));
+        chart
+            .draw_series(
+                line.rungs
+                    .iter()
+                    .map(|&p| Circle::new(p, 3, color.filled())),
+            )
+            .map_err(plot_error)?;
+        if let Some((_, mean, sem)) = line.fresh {
+            let x = x1 * (1.05 + 0.08 * k as f64 / panel.lines.len().max(1) as f64);
+            chart
+                .draw_series([PathElement::new(
+                    [(x, mean - sem), (x, mean + sem)],
+                    color.stroke_width(2),
+                )])
+                .map_err(plot_error)?;
+            chart
+                .draw_series([Circle::new((x, mean), 5, color.filled())])
+                .map_err(plot_error)?;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerLeft)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 11))
+        .draw()
+        .map_err(plot_error)?;
+    Ok(())
+}
