@@ -20,53 +20,8 @@ pub fn describe(sweep: &Sweep, backends: &[&dyn Backend]) -> String {
         sweep.steps,
         sweep.planned_steps() as f64
     );
-    for (g, group) in sweep.groups.iter().enumerate() {
-        let Some(t) = sweep.tuning(g) else { continue };
-        let _ = writeln!(
-            s,
-            "  `{}` tunes {} conditions × {} configurations: its ladder {:.3e} trial-steps + its winners' finals {:.3e} = {:.3e}, against {:.3e} to run every configuration to the end ({:.2}×)",
-            group.name,
-            t.conditions,
-            t.configurations,
-            t.ladder as f64,
-            t.finals as f64,
-            (t.ladder + t.finals) as f64,
-            t.full as f64,
-            (t.ladder + t.finals) as f64 / t.full.max(1) as f64
-        );
-    }
-    let mut rows = vec![["group", "method", "cells", "replicates", "trials", "keys"]
-        .map(String::from)
-        .to_vec()];
-    for (g, group) in sweep.groups.iter().enumerate() {
-        let cells = sweep.cells.iter().filter(|c| c.group == g).count();
-        let planned = sweep.planned_in(|t| sweep.cells[t.cell as usize].group == g);
-        let (cells, replicates) = match &group.tune {
-            // A tuned group's cells: its conditions × configurations.
-            Some((tune, _)) => (
-                cells / 2,
-                format!("{} + {} final", tune.replicates, tune.final_replicates),
-            ),
-            None => (cells, group.replicates.to_string()),
-        };
-        rows.push(vec![
-            group.name.clone(),
-            match group.method {
-                Method::Grid => "grid".into(),
-                Method::Random => "random".into(),
-                Method::Tune => "tune".into(),
-            },
-            cells.to_string(),
-            replicates,
-            planned.to_string(),
-            if group.keys.is_empty() {
-                "(base only)".into()
-            } else {
-                group.keys.join(", ")
-            },
-        ]);
-    }
-    s += &crate::table::aligned(&rows, &[0, 1, 2, 3, 4, 5], "  ");
+    s += &tuning(sweep);
+    s += &groups(sweep);
     let features = sweep
         .cells
         .iter()
@@ -175,4 +130,62 @@ pub fn parameters() -> String {
         );
     }
     s
+}
+
+/// Each tuned group's trial-steps, its ladder's and its winners' finals,
+/// beside those of running every configuration to the end.
+fn tuning(sweep: &Sweep) -> String {
+    let mut s = String::new();
+    for (g, group) in sweep.groups.iter().enumerate() {
+        let Some(t) = sweep.tuning(g) else { continue };
+        let _ = writeln!(
+            s,
+            "  `{}` tunes {} conditions × {} configurations: its ladder {:.3e} trial-steps + its winners' finals {:.3e} = {:.3e}, against {:.3e} to run every configuration to the end ({:.2}×)",
+            group.name,
+            t.conditions,
+            t.configurations,
+            t.ladder as f64,
+            t.finals as f64,
+            (t.ladder + t.finals) as f64,
+            t.full as f64,
+            (t.ladder + t.finals) as f64 / t.full.max(1) as f64
+        );
+    }
+    s
+}
+
+/// The groups as a table: method, cells, replicates, trials and keys.
+fn groups(sweep: &Sweep) -> String {
+    let mut rows = vec![["group", "method", "cells", "replicates", "trials", "keys"]
+        .map(String::from)
+        .to_vec()];
+    for (g, group) in sweep.groups.iter().enumerate() {
+        let cells = sweep.cells.iter().filter(|c| c.group == g).count();
+        let planned = sweep.planned_in(|t| sweep.cells[t.cell as usize].group == g);
+        let (cells, replicates) = match &group.tune {
+            // A tuned group's cells: its conditions × configurations.
+            Some((tune, _)) => (
+                cells / 2,
+                format!("{} + {} final", tune.replicates, tune.final_replicates),
+            ),
+            None => (cells, group.replicates.to_string()),
+        };
+        rows.push(vec![
+            group.name.clone(),
+            match group.method {
+                Method::Grid => "grid".into(),
+                Method::Random => "random".into(),
+                Method::Tune => "tune".into(),
+            },
+            cells.to_string(),
+            replicates,
+            planned.to_string(),
+            if group.keys.is_empty() {
+                "(base only)".into()
+            } else {
+                group.keys.join(", ")
+            },
+        ]);
+    }
+    crate::table::aligned(&rows, &[0, 1, 2, 3, 4, 5], "  ")
 }

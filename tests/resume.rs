@@ -85,10 +85,11 @@ fn runs_killed_at_random_moments_resume_to_the_same_results() {
         let mut child = run_into(&out, &["--resume"]);
         let started = Instant::now();
         // A run takes about 80 ms to its first part when the machine is idle, and
-        // several times that beside the other tests: some waits must outlast it.
+        // several times that beside the other tests (a resume first verifies
+        // and reads every part written): some waits must outlast it.
         // (A resume adopts the whole parts a kill left unlisted, so a run
         // finishes in fewer tries than when it wrote them again.)
-        let wait = Duration::from_millis(rng.random_range(10..200));
+        let wait = Duration::from_millis(rng.random_range(10..400));
         while started.elapsed() < wait && child.try_wait().unwrap().is_none() {
             std::thread::sleep(Duration::from_millis(5));
         }

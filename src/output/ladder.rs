@@ -2,6 +2,7 @@
 //! configuration of each condition, its tuned values, its objective at each
 //! rung it was ranked at, and where it stopped, from the manifests' ladders.
 
+use super::search::Labels;
 use super::summary::{csv_field, Format};
 use super::Dataset;
 use crate::model::params::SPECS;
@@ -134,127 +135,5 @@ pub fn render(data: &Dataset, format: Format) -> String {
                 .collect();
             serde_json::to_string_pretty(&objects).expect("values serialise") + "\n"
         }
-    }
-}
-
-/// One tuned condition's search in figures, for the tuning figure: the
-/// best objective at each rung against the trial-steps spent by then.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Search {
-    pub group: String,
-    /// The condition, as `key=value` of its keys.
-    pub condition: String,
-    /// What it was ranked by, and whether the largest is best.
-    pub objective: &'static str,
-    pub maximise: bool,
-    /// (trial-steps spent up to the rung, the best objective there), in
-    /// rung order; a rung whose best diverged is left out.
-    pub rungs: Vec<(u64, f64)>,
-    /// The key of the winner's final cell, once the last rung is decided.
-    pub winner: Option<u64>,
-}
-
-/// Every tuned condition that has decided a rung, in the sweep's order.
-pub fn searches(data: &Dataset) -> Vec<Search> {
-    let sweep = &data.sweep;
-    let labels = Labels::new(sweep);
-    let mut out: Vec<Search> = Vec::new();
-    for cell in &sweep.cells {
-        let Some(t) = cell
-            .tuned
-            .filter(|t| t.role == Role::Tune && t.configuration == 0)
-        else {
-            continue;
-        };
-        let group = &sweep.groups[cell.group];
-        let (tune, _) = group.tune.as_ref().expect("a tuned cell's group tunes");
-        let hex = format!("{:016x}", t.condition);
-        let mut rungs: Vec<&crate::output::manifest::Rung> = data
-            .ladder()
-            .filter(|r| r.group == group.name && r.condition == hex)
-            .collect();
-        if rungs.is_empty() {
-            continue;
-        }
-        rungs.sort_by_key(|r| r.steps);
-        let (mut spent, mut from) = (0u64, 0u64);
-        let mut points = Vec::new();
-        for r in &rungs {
-            spent +=
-                r.ranked.len() as u64 * u64::from(tune.replicates) * (u64::from(r.steps) - from);
-            from = u64::from(r.steps);
-            if let Some(best) = r.ranked.first().and_then(|x| x.1) {
-                points.push((spent, best));
-            }
-        }
-        let last = rungs.last().expect("one rung at least");
-        let winner = (last.steps == sweep.steps).then(|| {
-            let k = last.ranked[0].0;
-            sweep
-                .cells
-                .iter()
-                .find(|c| {
-                    c.tuned.is_some_and(|u| {
-                        u.condition == t.condition && u.configuration == k && u.role == Role::Final
-                    })
-                })
-                .map(|c| c.key)
-        });
-        let condition = labels.of(cell);
-        out.push(Search {
-            group: group.name.clone(),
-            condition,
-            objective: tune.objective.name(),
-            maximise: tune.maximise,
-            rungs: points,
-            winner: winner.flatten(),
-        });
-    }
-    out
-}
-
-/// Each tuned group's condition keys to show: those its conditions vary
-/// (all of them where none varies), by registry index.
-struct Labels(HashMap<usize, Vec<(usize, String)>>);
-
-impl Labels {
-    fn new(sweep: &crate::sweep::Sweep) -> Labels {
-        let mut shown = HashMap::new();
-        for (g, group) in sweep.groups.iter().enumerate() {
-            let Some((_, tuned)) = &group.tune else {
-                continue;
-            };
-            let keys: Vec<(usize, String)> = group
-                .keys
-                .iter()
-                .filter(|k| !tuned.contains(k))
-                .map(|k| {
-                    (
-                        SPECS.iter().position(|s| s.name == k).expect("a parameter"),
-                        k.clone(),
-                    )
-                })
-                .collect();
-            let cells: Vec<&crate::sweep::Cell> =
-                sweep.cells.iter().filter(|c| c.group == g).collect();
-            let varying: Vec<(usize, String)> = keys
-                .iter()
-                .filter(|(i, _)| cells.iter().any(|c| c.values[*i] != cells[0].values[*i]))
-                .cloned()
-                .collect();
-            shown.insert(g, if varying.is_empty() { keys } else { varying });
-        }
-        Labels(shown)
-    }
-
-    /// A tuned cell's condition, as `key=value` of the keys shown.
-    fn of(&self, cell: &crate::sweep::Cell) -> String {
-        self.0
-            .get(&cell.group)
-            .into_iter()
-            .flatten()
-            .map(|(i, k)| format!("{k}={}", cell.values[*i]))
-            .collect::<Vec<_>>()
-            .join(" ")
     }
 }

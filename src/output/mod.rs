@@ -9,6 +9,7 @@ pub mod ladder;
 pub mod lock;
 pub mod manifest;
 mod schema;
+pub mod search;
 pub mod stats;
 pub mod summary;
 

@@ -5,7 +5,7 @@
 //! fresh trials, mean ± SEM: how far the search's own estimate was optimistic.
 
 use super::{plot_error, short_name, span, PALETTE};
-use crate::output::ladder::Search;
+use crate::output::search::Search;
 use crate::output::summary::Summary;
 use plotters::coord::Shift;
 use plotters::prelude::*;

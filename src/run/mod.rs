@@ -623,29 +623,23 @@ pub fn run(
         })?;
         writer
     };
-    let (written, diverged, parts, write) = (
-        writer.written,
-        writer.diverged,
-        writer.parts,
-        writer.seconds,
-    );
-    let elapsed = start.elapsed();
+    let report = RunReport {
+        trials: writer.written,
+        resumed,
+        total: share,
+        diverged: writer.diverged,
+        parts: writer.parts,
+        elapsed: start.elapsed(),
+        write: writer.seconds,
+        decided,
+        interrupted: writer.written < share,
+    };
     // The cells' figures over every trial written, this run's too; a
     // failure here loses nothing written, so it is a warning.
     if let Err(e) = output::write_index(&out, sweep, &provenance) {
         crate::say!("warning: {}", output::index_warning(&out, &e));
     }
-    Ok(RunReport {
-        trials: written,
-        resumed,
-        total: share,
-        diverged,
-        parts,
-        elapsed,
-        write,
-        decided,
-        interrupted: written < share,
-    })
+    Ok(report)
 }
 
 /// The backend runs each batch while a writer thread writes the one before;

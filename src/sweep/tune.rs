@@ -86,8 +86,7 @@ const TUNE_KEYS: [&str; 7] = [
 ];
 
 /// A group's `[group.tune]` table read (`entries`, each with its place):
-/// the search and the tuned keys, which the caller
-/// checks as parameters.
+/// the search and the tuned keys, which the caller checks as parameters.
 pub(super) fn parse(
     loc: &Locator,
     group: &str,
@@ -95,78 +94,123 @@ pub(super) fn parse(
     steps: u32,
     bin_steps: u32,
 ) -> Result<(Tune, Entries), InputError> {
-    let at = |span: std::ops::Range<usize>, key: &str, message: String| {
-        loc.at(
+    let table = Table {
+        loc,
+        group,
+        entries,
+    };
+    let tune = Tune {
+        configurations: table.whole("configurations")?,
+        replicates: table.whole("replicates")?.unwrap_or(1),
+        ladder: table.ladder(steps, bin_steps)?,
+        keep: table.keep()?,
+        final_replicates: table.whole("final_replicates")?.unwrap_or(10),
+        objective: table.objective()?,
+        maximise: table.maximise()?,
+    };
+    let params: Entries = entries
+        .iter()
+        .filter(|(key, _)| !TUNE_KEYS.contains(&key.as_str()))
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    Ok((tune, params))
+}
+
+/// A `[group.tune]` table as read, for its keys one at a time.
+struct Table<'a> {
+    loc: &'a Locator<'a>,
+    group: &'a str,
+    entries: &'a Entries,
+}
+
+/// The most configurations, replicates or final replicates a table may ask for.
+const MOST: i64 = 1_000_000;
+
+impl Table<'_> {
+    fn get(&self, key: &str) -> Option<(std::ops::Range<usize>, &toml::Value)> {
+        self.entries.get(key).map(|v| (v.span(), v.get_ref()))
+    }
+
+    fn at(&self, span: std::ops::Range<usize>, key: &str, message: String) -> InputError {
+        let group = self.group;
+        self.loc.at(
             span,
             format!("group `{group}`, [group.tune], key `{key}`: {message}"),
         )
-    };
-    let get = |key: &str| entries.get(key).map(|v| (v.span(), v.get_ref()));
-    let whole = |key: &str, lo: i64, hi: i64| -> Result<Option<u32>, InputError> {
-        match get(key) {
+    }
+
+    /// A count in [1, MOST], if given.
+    fn whole(&self, key: &str) -> Result<Option<u32>, InputError> {
+        match self.get(key) {
             None => Ok(None),
             Some((span, v)) => match v.as_integer() {
-                Some(n) if (lo..=hi).contains(&n) => Ok(Some(n as u32)),
-                _ => Err(at(
+                Some(n) if (1..=MOST).contains(&n) => Ok(Some(n as u32)),
+                _ => Err(self.at(
                     span,
                     key,
                     format!(
-                        "{} is out of range (allowed: a whole number in [{lo}, {hi}])",
+                        "{} is out of range (allowed: a whole number in [1, {MOST}])",
                         shown(v)
                     ),
                 )),
             },
         }
-    };
-    let configurations = whole("configurations", 1, 1_000_000)?;
-    let replicates = whole("replicates", 1, 1_000_000)?.unwrap_or(1);
-    let final_replicates = whole("final_replicates", 1, 1_000_000)?.unwrap_or(10);
-    let mut ladder = Vec::new();
-    if let Some((span, v)) = get("rungs") {
-        let bad = |why: String| at(span.clone(), "rungs", why);
-        let Some(list) = v.as_array() else {
-            return Err(bad(format!("{} is not a list of steps", shown(v))));
-        };
-        for r in list {
-            let n = r
-                .as_integer()
-                .ok_or_else(|| bad(format!("{} is not a whole number of steps", shown(r))))?;
-            let last = ladder.last().copied().unwrap_or(0);
-            if n <= i64::from(last) || n >= i64::from(steps) {
-                return Err(bad(format!("{n}: rungs must rise and lie strictly between 0 and the sweep's steps ({steps}), which end the ladder")));
-            }
-            if n % (2 * i64::from(bin_steps)) != 0 {
-                return Err(bad(format!("{n} is not a multiple of 2 × bin_steps = {}: a rung's second half must start and end on a bin's edge, so that its objective is exact", 2 * bin_steps)));
-            }
-            ladder.push(n as u32);
-        }
     }
-    ladder.push(steps);
-    let keep = match get("keep") {
-        None => 1.0 / 3.0,
-        Some((span, v)) => match v.as_float().or(v.as_integer().map(|i| i as f64)) {
-            Some(k) if k > 0.0 && k <= 1.0 => k,
-            _ => {
-                return Err(at(
+
+    /// `rungs`, each checked, then the sweep's steps.
+    fn ladder(&self, steps: u32, bin_steps: u32) -> Result<Vec<u32>, InputError> {
+        let mut ladder = Vec::new();
+        if let Some((span, v)) = self.get("rungs") {
+            let bad = |why: String| self.at(span.clone(), "rungs", why);
+            let Some(list) = v.as_array() else {
+                return Err(bad(format!("{} is not a list of steps", shown(v))));
+            };
+            for r in list {
+                let n = r
+                    .as_integer()
+                    .ok_or_else(|| bad(format!("{} is not a whole number of steps", shown(r))))?;
+                let last = ladder.last().copied().unwrap_or(0);
+                if n <= i64::from(last) || n >= i64::from(steps) {
+                    return Err(bad(format!("{n}: rungs must rise and lie strictly between 0 and the sweep's steps ({steps}), which end the ladder")));
+                }
+                if n % (2 * i64::from(bin_steps)) != 0 {
+                    return Err(bad(format!("{n} is not a multiple of 2 × bin_steps = {}: a rung's second half must start and end on a bin's edge, so that its objective is exact", 2 * bin_steps)));
+                }
+                ladder.push(n as u32);
+            }
+        }
+        ladder.push(steps);
+        Ok(ladder)
+    }
+
+    fn keep(&self) -> Result<f64, InputError> {
+        match self.get("keep") {
+            None => Ok(1.0 / 3.0),
+            Some((span, v)) => match v.as_float().or(v.as_integer().map(|i| i as f64)) {
+                Some(k) if k > 0.0 && k <= 1.0 => Ok(k),
+                _ => Err(self.at(
                     span,
                     "keep",
                     format!("{} is out of range (allowed range (0, 1])", shown(v)),
-                ))
-            }
-        },
-    };
-    let objective = match get("objective") {
-        None => Objective::FinalError,
-        Some((span, v)) => match v.as_str() {
-            Some("final_error") => Objective::FinalError,
-            Some(name) if COLUMNS.iter().any(|c| c.name == name) => {
-                Objective::Column(COLUMNS.iter().position(|c| c.name == name).expect("found"))
-            }
+                )),
+            },
+        }
+    }
+
+    fn objective(&self) -> Result<Objective, InputError> {
+        let Some((span, v)) = self.get("objective") else {
+            return Ok(Objective::FinalError);
+        };
+        match v.as_str() {
+            Some("final_error") => Ok(Objective::FinalError),
+            Some(name) if COLUMNS.iter().any(|c| c.name == name) => Ok(Objective::Column(
+                COLUMNS.iter().position(|c| c.name == name).expect("found"),
+            )),
             _ => {
                 let names: Vec<&str> = std::iter::once("final_error")
                     .chain(COLUMNS.iter().map(|c| c.name))
                     .collect();
-                return Err(at(
+                Err(self.at(
                     span,
                     "objective",
                     format!(
@@ -174,33 +218,21 @@ pub(super) fn parse(
                         shown(v),
                         names.join(", ")
                     ),
-                ));
+                ))
             }
-        },
-    };
-    let maximise = match get("maximise") {
-        None => false,
-        Some((span, v)) => v.as_bool().ok_or_else(|| {
-            at(
-                span,
-                "maximise",
-                format!("{} is not allowed (allowed: true, false)", shown(v)),
-            )
-        })?,
-    };
-    let params: Entries = entries
-        .iter()
-        .filter(|(key, _)| !TUNE_KEYS.contains(&key.as_str()))
-        .map(|(k, v)| (k.clone(), v.clone()))
-        .collect();
-    let tune = Tune {
-        configurations,
-        replicates,
-        ladder,
-        keep,
-        final_replicates,
-        objective,
-        maximise,
-    };
-    Ok((tune, params))
+        }
+    }
+
+    fn maximise(&self) -> Result<bool, InputError> {
+        match self.get("maximise") {
+            None => Ok(false),
+            Some((span, v)) => v.as_bool().ok_or_else(|| {
+                self.at(
+                    span,
+                    "maximise",
+                    format!("{} is not allowed (allowed: true, false)", shown(v)),
+                )
+            }),
+        }
+    }
 }

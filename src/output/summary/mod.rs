@@ -205,7 +205,7 @@ pub struct Summary {
     /// The sweep's groups: what each sets, whether it is random or paired.
     pub groups: Vec<Group>,
     /// The tuned conditions' searches, for the tuning figure.
-    pub searches: Vec<super::ladder::Search>,
+    pub searches: Vec<super::search::Search>,
     pub options: Options,
 }
 
@@ -265,7 +265,7 @@ pub fn summarize(data: &Dataset, options: Options) -> anyhow::Result<Summary> {
             .chain(tuning)
             .collect(),
         groups: data.sweep.groups.clone(),
-        searches: super::ladder::searches(data),
+        searches: super::search::searches(data),
         options,
     };
     summary.pool_control();
