@@ -80,30 +80,19 @@ fn runs_killed_at_random_moments_resume_to_the_same_results() {
     let expected = reference("killed");
     let out = dir("resume-killed");
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-    let (mut kills, mut tampers) = (0, 0);
-    loop {
-        let mut child = run_into(&out, &["--resume"]);
-        let started = Instant::now();
-        // A run takes about 80 ms to its first part when the machine is idle, and
-        // several times that beside the other tests (a resume first verifies
-        // and reads every part written): some waits must outlast it.
-        // (A resume adopts the whole parts a kill left unlisted, so a run
-        // finishes in fewer tries than when it wrote them again.)
-        let wait = Duration::from_millis(rng.random_range(10..400));
-        while started.elapsed() < wait && child.try_wait().unwrap().is_none() {
-            std::thread::sleep(Duration::from_millis(5));
-        }
-        if let Some(status) = child.try_wait().unwrap() {
-            let o = child.wait_with_output().unwrap();
-            assert!(status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-            break;
-        }
-        child.kill().unwrap(); // SIGKILL
-        child.wait().unwrap();
-        kills += 1;
-        tampers += tamper(&out, &mut rng) as usize;
-        assert!(kills < 400, "the run never finished");
-    }
+    // A run takes about 80 ms to its first part when the machine is idle, and
+    // several times that beside the other tests (a resume first verifies
+    // and reads every part written): some waits must outlast it. (A resume
+    // adopts the whole parts a kill left unlisted, so a run finishes in
+    // fewer tries than when it wrote them again.)
+    let mut tampers = 0;
+    let kills = common::killed_until_done(
+        SWEEP,
+        &out,
+        &mut rng,
+        Duration::from_millis(400),
+        &mut |_, rng| tampers += tamper(&out, rng) as usize,
+    );
     assert!(
         kills >= 3,
         "only {kills} kills: the test did not interrupt the run"

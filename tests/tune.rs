@@ -12,7 +12,7 @@ use hfsweep::sweep::{Role, Sweep};
 use rand::{Rng, SeedableRng};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use common::{command as hfsweep, scratch};
 
@@ -251,29 +251,19 @@ fn a_search_killed_at_random_moments_resumes_to_the_same_decisions() {
     let (expected, written) = (decisions(&reference), trials(&reference));
     let out = scratch("tune-killed");
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-    let mut kills = 0;
-    loop {
-        let mut child = common::run_into(KILLED, &out, &["--resume"]);
-        let started = Instant::now();
-        let wait = Duration::from_millis(rng.random_range(20..700));
-        while started.elapsed() < wait && child.try_wait().unwrap().is_none() {
-            std::thread::sleep(Duration::from_millis(5));
-        }
-        if let Some(status) = child.try_wait().unwrap() {
-            let o = child.wait_with_output().unwrap();
-            assert!(status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-            break;
-        }
-        child.kill().unwrap(); // SIGKILL
-        child.wait().unwrap();
-        kills += 1;
-        // Now and then a part is lost between a kill and the resume: its
-        // condition is searched again, to the same decisions.
-        if kills % 4 == 0 {
-            lose_a_part(&out, &mut rng);
-        }
-        assert!(kills < 200, "the run never finished");
-    }
+    // Now and then a part is lost between a kill and the resume: its
+    // condition is searched again, to the same decisions.
+    let kills = common::killed_until_done(
+        KILLED,
+        &out,
+        &mut rng,
+        Duration::from_millis(700),
+        &mut |kills, rng| {
+            if kills % 4 == 0 {
+                lose_a_part(&out, rng);
+            }
+        },
+    );
     assert!(
         kills >= 3,
         "only {kills} kills: the test did not interrupt the run"

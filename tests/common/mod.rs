@@ -90,3 +90,39 @@ pub fn gpu(memory: Option<u64>) -> Option<Gpu> {
         }
     }
 }
+
+/// Runs `hfsweep run SWEEP --resume` into `out` (as `run_into`) again and
+/// again, each try SIGKILLed after a random wait below `most` unless it
+/// finished first, and `after(kills, rng)` between a kill and the next try,
+/// until a try finishes (which must succeed); the number of kills. At
+/// most 400 tries.
+pub fn killed_until_done(
+    sweep: &str,
+    out: &Path,
+    rng: &mut rand_chacha::ChaCha8Rng,
+    most: std::time::Duration,
+    after: &mut dyn FnMut(usize, &mut rand_chacha::ChaCha8Rng),
+) -> usize {
+    use rand::Rng;
+    let mut kills = 0;
+    loop {
+        let mut child = run_into(sweep, out, &["--resume"]);
+        let started = std::time::Instant::now();
+        let wait = rng.random_range(10..most.as_millis() as u64);
+        while started.elapsed().as_millis() < u128::from(wait)
+            && child.try_wait().unwrap().is_none()
+        {
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        if let Some(status) = child.try_wait().unwrap() {
+            let o = child.wait_with_output().unwrap();
+            assert!(status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            return kills;
+        }
+        child.kill().unwrap(); // SIGKILL
+        child.wait().unwrap();
+        kills += 1;
+        after(kills, rng);
+        assert!(kills < 400, "the run never finished");
+    }
+}
