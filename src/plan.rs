@@ -15,7 +15,7 @@ pub fn describe(sweep: &Sweep, backends: &[&dyn Backend]) -> String {
         sweep.name,
         sweep.seed,
         sweep.groups.len(),
-        sweep.cells.len(),
+        planned_cells(sweep),
         sweep.planned(),
         sweep.steps,
         sweep.planned_steps() as f64
@@ -132,6 +132,18 @@ pub fn parameters() -> String {
     s
 }
 
+/// The cells a whole run writes: a tuned condition's final cell only for
+/// its winner.
+fn planned_cells(sweep: &Sweep) -> usize {
+    let finals =
+        |c: &&crate::sweep::Cell| c.tuned.is_some_and(|t| t.role == crate::sweep::Role::Final);
+    let conditions: usize = (0..sweep.groups.len())
+        .filter_map(|g| sweep.tuning(g))
+        .map(|t| t.conditions)
+        .sum();
+    sweep.cells.iter().filter(|c| !finals(c)).count() + conditions
+}
+
 /// Each tuned group's trial-steps, its ladder's and its winners' finals,
 /// beside those of running every configuration to the end.
 fn tuning(sweep: &Sweep) -> String {
@@ -140,15 +152,14 @@ fn tuning(sweep: &Sweep) -> String {
         let Some(t) = sweep.tuning(g) else { continue };
         let _ = writeln!(
             s,
-            "  `{}` tunes {} conditions × {} configurations: its ladder {:.3e} trial-steps + its winners' finals {:.3e} = {:.3e}, against {:.3e} to run every configuration to the end ({:.2}×)",
+            "  `{}` tunes {} × {}: its ladder takes {:.3e} trial-steps, against {:.3e} to run every configuration's tuning trials to the end ({:.2}×); its winners' finals {:.3e} more",
             group.name,
-            t.conditions,
-            t.configurations,
+            crate::output::plural(t.conditions, "condition"),
+            crate::output::plural(t.configurations, "configuration"),
             t.ladder as f64,
-            t.finals as f64,
-            (t.ladder + t.finals) as f64,
             t.full as f64,
-            (t.ladder + t.finals) as f64 / t.full.max(1) as f64
+            t.ladder as f64 / t.full.max(1) as f64,
+            t.finals as f64,
         );
     }
     s

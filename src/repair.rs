@@ -443,7 +443,7 @@ fn repair_shard(
         plural(adopted, "part"),
         dropped,
         trials,
-        share.len(),
+        planned,
         if notes.len() > before {
             " (see the warnings)"
         } else {

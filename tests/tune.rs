@@ -308,13 +308,19 @@ fn final_trials_are_fresh_and_paired_with_the_control() {
     let control: Vec<&hfsweep::sweep::Trial> =
         sweep.trials.iter().filter(|t| role(t).is_none()).collect();
     assert_eq!(seeds(&finals), seeds(&control));
-    // Each condition is dealt to one shard whole.
-    for t in &tuning {
-        assert_eq!(
-            t.deal,
-            sweep.cells[t.cell as usize].tuned.unwrap().condition
-        );
-    }
+    // Each condition is dealt to one shard whole, the conditions round-robin.
+    let conditions: BTreeSet<(u64, u64)> = tuning
+        .iter()
+        .chain(&finals)
+        .map(|t| {
+            (
+                sweep.cells[t.cell as usize].tuned.unwrap().condition,
+                t.deal,
+            )
+        })
+        .collect();
+    let deals: BTreeSet<u64> = conditions.iter().map(|c| c.1).collect();
+    assert_eq!((conditions.len(), deals), (4, (0..4).collect()));
 }
 
 #[test]
@@ -483,4 +489,22 @@ fn each_search_is_drawn_and_the_report_compares_the_tuned_groups() {
         "no tuned section"
     );
     assert!(page.contains("tuning-ladder.csv") && page.contains("tuning.csv"));
+}
+
+#[test]
+fn shards_share_the_conditions_evenly() {
+    // Four conditions over three shards: two, one and one, none idle.
+    let mut per_shard = Vec::new();
+    for k in 1..=3 {
+        let out = scratch(&format!("tune-even-{k}"));
+        run(
+            SMOKE,
+            &out,
+            &["--backend", "cpu", "--shard", &format!("{k}/3")],
+        );
+        let conditions: BTreeSet<String> = decisions(&out).keys().map(|k| k.1.clone()).collect();
+        per_shard.push(conditions.len());
+    }
+    per_shard.sort_unstable();
+    assert_eq!(per_shard, [1, 1, 2]);
 }

@@ -122,11 +122,13 @@ pub fn summarize(args: SummarizeArgs) -> anyhow::Result<()> {
     if tuning {
         warn(&data.warnings);
         if data.ladder().next().is_none() {
-            return Err(hfsweep::sweep::InputError::new(format!(
-                "{}: no tuned group has decided a rung yet (a group tunes with a [group.tune] table)",
-                dir.display()
-            ))
-            .into());
+            let why = match data.sweep.groups.iter().any(|g| g.tune.is_some()) {
+                true => "no tuned group has decided a rung yet (or `repair` rebuilt the manifest, which keeps no ladder: `run --resume` searches again, to the same decisions)",
+                false => "its sweep tunes no group (a group tunes with a [group.tune] table)",
+            };
+            return Err(
+                hfsweep::sweep::InputError::new(format!("{}: {why}", dir.display())).into(),
+            );
         }
         out!("{}", hfsweep::output::ladder::render(&data, format));
         return Ok(());

@@ -30,10 +30,16 @@ pub fn rows(data: &Dataset) -> (Vec<String>, Vec<Vec<String>>) {
         for (i, (k, objective)) in r.ranked.iter().enumerate() {
             let key = (r.group.as_str(), r.condition.as_str(), *k);
             at.entry(key).or_default().push((r.steps, *objective));
+            // A configuration whose replicate diverged ranks last.
+            let diverged = if objective.is_none() {
+                "diverged; "
+            } else {
+                ""
+            };
             if r.steps == sweep.steps && i == 0 {
-                end.insert(key, "winner".into());
+                end.insert(key, format!("{diverged}winner"));
             } else if i >= r.kept || r.steps == sweep.steps {
-                end.insert(key, format!("stopped at {}", r.steps));
+                end.insert(key, format!("{diverged}stopped at {}", r.steps));
             }
         }
     }
@@ -94,6 +100,7 @@ pub fn rows(data: &Dataset) -> (Vec<String>, Vec<Vec<String>>) {
 pub fn render(data: &Dataset, format: Format) -> String {
     let (header, mut rows) = rows(data);
     let numeric = |h: &str| h.starts_with("at_");
+    let text = |h: &str| ["group", "condition", "outcome"].contains(&h);
     match format {
         Format::Table => {
             for row in &mut rows {
@@ -122,10 +129,13 @@ pub fn render(data: &Dataset, format: Format) -> String {
                 .map(|row| {
                     let mut o = serde_json::Map::new();
                     for (h, v) in header.iter().zip(row) {
-                        let json = match (v.parse::<u32>(), v.parse::<f64>()) {
-                            (Ok(k), _) if h == "configuration" => serde_json::json!(k),
-                            (_, Ok(x)) if numeric(h) => serde_json::json!(x),
-                            _ if v.is_empty() => serde_json::Value::Null,
+                        // Numbers as numbers and lists as arrays, as the
+                        // table's text gives them; a diverged objective null.
+                        let json = match serde_json::from_str::<serde_json::Value>(v) {
+                            Ok(x) if (x.is_number() || x.is_array()) && !text(h) => x,
+                            _ if v.is_empty() || (numeric(h) && v == "diverged") => {
+                                serde_json::Value::Null
+                            }
                             _ => serde_json::json!(v),
                         };
                         o.insert(h.clone(), json);

@@ -59,7 +59,8 @@ fn line(s: &Search, fresh: Option<(usize, f64, f64)>) -> Line {
 }
 
 pub fn title() -> String {
-    "Tuned groups: the best objective at each rung against the trial-steps spent, per condition (dot: the winner on fresh trials, mean ± SEM)".into()
+    "Each condition's best objective at each rung (dot: its winner on fresh trials, mean ± SEM)"
+        .into()
 }
 
 pub fn csv(panels: &[Panel]) -> String {

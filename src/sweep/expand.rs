@@ -132,6 +132,9 @@ fn shapes(raw: &Raw, loc: &Locator) -> Result<(Vec<Shape>, Size), InputError> {
             Method::Tune => {
                 let (axes, conditions) = grid(&group.params, loc, &context)?;
                 let configurations = configurations(raw.seed, group, loc)?;
+                if configurations.len() < 2 {
+                    return Err(loc.at(group.span.clone(), format!("group `{}`, [group.tune]: its tuned keys make one configuration, and a search compares two at least; list more values or draw `configurations` ≥ 2", group.name)));
+                }
                 let count = conditions.saturating_mul(2 * configurations.len() as u64);
                 (Shape::Tuned(axes, configurations), count)
             }

@@ -243,13 +243,25 @@ fn tuned(
     }
     let (tune, params) = super::tune::parse(loc, &name, table, steps, bin_steps)?;
     for (key, value) in &params {
-        if !is_param(key) {
+        if GROUP_KEYS.contains(&key.as_str()) {
             return Err(loc.at(
                 value.span(),
-                format!(
-                    "unknown key `{key}` in group `{name}`'s [group.tune]{}",
-                    suggest(key, false)
-                ),
+                format!("group `{name}`, [group.tune], key `{key}`: a key of the group, not of its search; put it above [group.tune]"),
+            ));
+        }
+        if !is_param(key) {
+            let keys = super::tune::TUNE_KEYS.iter().copied();
+            let near = keys
+                .map(|k| (edit_distance(key, k), k))
+                .min()
+                .filter(|(d, _)| *d <= 2);
+            let hint = match near {
+                Some((_, k)) => format!("; did you mean `{k}`?"),
+                None => suggest(key, false),
+            };
+            return Err(loc.at(
+                value.span(),
+                format!("unknown key `{key}` in group `{name}`'s [group.tune]{hint}"),
             ));
         }
         if group.params.contains_key(key) {
@@ -258,6 +270,12 @@ fn tuned(
                 format!("group `{name}`, key `{key}`: set both as a condition and in [group.tune]; keep it in one"),
             ));
         }
+    }
+    if params.is_empty() {
+        return Err(loc.at(
+            g.span(),
+            format!("group `{name}`'s [group.tune] tunes no key: give at least one parameter as a distribution or a list of values to search over"),
+        ));
     }
     group.method = Method::Tune;
     group.replicates = tune.replicates;

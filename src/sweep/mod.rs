@@ -64,7 +64,7 @@ pub struct Group {
 /// trials tune or measure the condition's winner afresh.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Tuned {
-    /// The condition's key: its trials are dealt to shards by it.
+    /// The condition's key: what the ladder names it by.
     pub condition: u64,
     pub configuration: u32,
     pub role: Role,
@@ -118,7 +118,8 @@ pub struct Trial {
     pub replicate: u32,
     pub seed: u64,
     /// What the trial is dealt to a shard by: its id, or a tuned trial's
-    /// condition, so that each condition is tuned inside one shard.
+    /// condition's place among the sweep's conditions, so that each
+    /// condition is tuned inside one shard and the shards share them evenly.
     pub deal: u64,
 }
 
@@ -215,6 +216,14 @@ impl Sweep {
         let (groups, cells) = expand::cells(&raw, text, origin)?;
         let total = cells.iter().map(|c| replicates(&groups, c) as usize).sum();
         let mut trials = Vec::with_capacity(total);
+        // Tuned conditions are dealt to shards by their place among the
+        // sweep's conditions, round-robin: there are few of them, and each
+        // shard gets ⌊C/N⌋ or ⌈C/N⌉ (a hash would leave some with none).
+        let mut places: HashMap<u64, u64> = HashMap::new();
+        for t in cells.iter().filter_map(|c| c.tuned) {
+            let next = places.len() as u64;
+            places.entry(t.condition).or_insert(next);
+        }
         for cell in &cells {
             let group: &Group = &groups[cell.group];
             for replicate in 0..replicates(&groups, cell) {
@@ -232,7 +241,7 @@ impl Sweep {
                     cell: cell.id,
                     replicate,
                     seed: trial_seed(raw.seed, drawn_as),
-                    deal: cell.tuned.map_or(trial_id, |t| t.condition),
+                    deal: cell.tuned.map_or(trial_id, |t| places[&t.condition]),
                 });
             }
         }

@@ -75,7 +75,7 @@ impl Tune {
 }
 
 /// The keys of a `[group.tune]` table besides the tuned parameters.
-const TUNE_KEYS: [&str; 7] = [
+pub(super) const TUNE_KEYS: [&str; 7] = [
     "configurations",
     "replicates",
     "rungs",
@@ -108,6 +108,10 @@ pub(super) fn parse(
         objective: table.objective()?,
         maximise: table.maximise()?,
     };
+    if tune.maximise && tune.objective == Objective::FinalError {
+        let (span, _) = table.get("maximise").expect("maximise = true was read");
+        return Err(table.at(span, "maximise", "the objective is final_error, an error, which is minimised; maximise = true is for a curve column to maximise, such as objective = \"mdp_reward\"".into()));
+    }
     let params: Entries = entries
         .iter()
         .filter(|(key, _)| !TUNE_KEYS.contains(&key.as_str()))
@@ -188,10 +192,15 @@ impl Table<'_> {
             None => Ok(1.0 / 3.0),
             Some((span, v)) => match v.as_float().or(v.as_integer().map(|i| i as f64)) {
                 Some(k) if k > 0.0 && k <= 1.0 => Ok(k),
-                _ => Err(self.at(
+                Some(_) => Err(self.at(
                     span,
                     "keep",
                     format!("{} is out of range (allowed range (0, 1])", shown(v)),
+                )),
+                None => Err(self.at(
+                    span,
+                    "keep",
+                    format!("{} is not a number (allowed range (0, 1])", shown(v)),
                 )),
             },
         }

@@ -40,20 +40,20 @@ pub struct Aggregates {
 /// Each condition's errors of each group: (condition, A's, B's).
 type Strata = Vec<(String, Vec<f64>, Vec<f64>)>;
 
-/// The trials counted of group `g`'s cells.
-fn counted(summary: &Summary, g: &str) -> usize {
-    summary
-        .cells
-        .iter()
-        .filter(|c| c.group == g)
-        .map(|c| c.errors.len())
-        .sum()
+/// The trials of one side (0: A, 1: B) in the conditions compared, a
+/// group of one cell, which stands in every condition, counted once.
+fn counted(strata: &Strata, side: usize, single: bool) -> usize {
+    let of = |s: &(String, Vec<f64>, Vec<f64>)| if side == 0 { s.1.len() } else { s.2.len() };
+    match single {
+        true => strata.first().map_or(0, of),
+        false => strata.iter().map(of).sum(),
+    }
 }
 
 impl Summary {
     /// Groups `a` and `b` compared over the conditions they share.
     pub fn aggregates(&self, a: &str, b: &str) -> Result<Aggregates, InputError> {
-        let strata = self.strata(a, b)?;
+        let (strata, single) = self.strata(a, b)?;
         let pooled = |s: &Strata, which: usize| -> Vec<f64> {
             s.iter()
                 .flat_map(|(_, x, y)| if which == 0 { x } else { y })
@@ -96,17 +96,21 @@ impl Summary {
         Ok(Aggregates {
             groups: [a.to_string(), b.to_string()],
             conditions: strata.iter().map(|s| s.0.clone()).collect(),
-            n: [counted(self, a), counted(self, b)],
+            n: [
+                counted(&strata, 0, single[0]),
+                counted(&strata, 1, single[1]),
+            ],
             iqm: [(point[0], interval(da)), (point[1], interval(db))],
             improvement: (point[2], interval(dp)),
         })
     }
 
-    /// Each condition the two groups share, with each one's errors there.
+    /// Each condition the two groups share, with each one's errors there,
+    /// and whether each group is of one cell.
     /// Conditions are the values of the keys that vary among either group's
     /// cells; both must vary the same keys, unless one has a single cell,
     /// which then stands in every condition.
-    fn strata(&self, a: &str, b: &str) -> Result<Strata, InputError> {
+    fn strata(&self, a: &str, b: &str) -> Result<(Strata, [bool; 2]), InputError> {
         let cells = |g: &str| -> Result<Vec<&CellSummary>, InputError> {
             let cells: Vec<&CellSummary> = self.cells.iter().filter(|c| c.group == g).collect();
             match cells.is_empty() {
@@ -121,6 +125,11 @@ impl Summary {
                 false => Ok(cells),
             }
         };
+        if a == b {
+            return Err(InputError::new(format!(
+                "--compare: `{a}` twice; compare two different groups"
+            )));
+        }
         let (ca, cb) = (cells(a)?, cells(b)?);
         // A tuned group's winners differ in their tuned values: those are
         // not the condition.
@@ -182,7 +191,7 @@ impl Summary {
                 "--compare: `{a}` and `{b}` share no condition with trials in both"
             )));
         }
-        Ok(strata)
+        Ok((strata, [ca.len() == 1, cb.len() == 1]))
     }
 }
 
