@@ -585,16 +585,7 @@ pub fn run(
     let resumed = manifest.parts.iter().map(|p| p.trial_ids.len()).sum();
     let searching = tuning_steps(sweep, &tuned, &manifest).div_ceil(u64::from(sweep.steps));
     progress.start(todo.len() + searching as usize, sweep.steps, resumed, share);
-    let mut writer = Writer {
-        out: &out,
-        sweep,
-        manifest: &mut manifest,
-        provenance: &provenance,
-        written: resumed,
-        diverged: 0,
-        parts: 0,
-        seconds: 0.0,
-    };
+    let mut writer = Writer::new(&out, sweep, &mut manifest, &provenance, resumed);
     let inc = |steps| progress.inc(steps);
     let next = || match stop.load(Ordering::SeqCst) {
         true => ControlFlow::Break(()),
@@ -731,7 +722,27 @@ fn tuning_steps(sweep: &Sweep, tuned: &[Trial], manifest: &Manifest) -> u64 {
         .sum()
 }
 
-impl Writer<'_> {
+impl<'a> Writer<'a> {
+    /// A writer into `out`'s `manifest`, which lists `written` trials.
+    fn new(
+        out: &'a Path,
+        sweep: &'a Sweep,
+        manifest: &'a mut Manifest,
+        provenance: &'a Provenance,
+        written: usize,
+    ) -> Writer<'a> {
+        Writer {
+            out,
+            sweep,
+            manifest,
+            provenance,
+            written,
+            parts: 0,
+            diverged: 0,
+            seconds: 0.0,
+        }
+    }
+
     /// The trials the manifest lists.
     fn written_ids(&self) -> HashSet<u64> {
         self.manifest

@@ -105,6 +105,23 @@ impl Summary {
         })
     }
 
+    /// The registry indices of the keys that vary among `cells`, the
+    /// tuned keys of groups `a` and `b` aside: a tuned group's winners differ
+    /// in their tuned values, and those are not the condition.
+    fn condition_keys(&self, a: &str, b: &str, cells: &[&CellSummary]) -> Vec<usize> {
+        let tuned: Vec<&str> = self
+            .groups
+            .iter()
+            .filter(|g| g.name == a || g.name == b)
+            .filter_map(|g| g.tune.as_ref())
+            .flat_map(|(_, keys)| keys.iter().map(String::as_str))
+            .collect();
+        (0..SPECS.len())
+            .filter(|&i| !tuned.contains(&SPECS[i].name))
+            .filter(|&i| cells.iter().any(|c| c.values[i] != cells[0].values[i]))
+            .collect()
+    }
+
     /// Each condition the two groups share, with each one's errors there,
     /// and whether each group is of one cell.
     /// Conditions are the values of the keys that vary among either group's
@@ -131,21 +148,7 @@ impl Summary {
             )));
         }
         let (ca, cb) = (cells(a)?, cells(b)?);
-        // A tuned group's winners differ in their tuned values: those are
-        // not the condition.
-        let tuned: Vec<&str> = self
-            .groups
-            .iter()
-            .filter(|g| g.name == a || g.name == b)
-            .filter_map(|g| g.tune.as_ref())
-            .flat_map(|(_, keys)| keys.iter().map(String::as_str))
-            .collect();
-        let varying = |cells: &[&CellSummary]| -> Vec<usize> {
-            (0..SPECS.len())
-                .filter(|&i| !tuned.contains(&SPECS[i].name))
-                .filter(|&i| cells.iter().any(|c| c.values[i] != cells[0].values[i]))
-                .collect()
-        };
+        let varying = |cells: &[&CellSummary]| self.condition_keys(a, b, cells);
         let (ka, kb) = (varying(&ca), varying(&cb));
         let keys = match (ca.len(), cb.len()) {
             (_, 1) => ka,
