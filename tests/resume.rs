@@ -82,7 +82,8 @@ fn runs_killed_at_random_moments_resume_to_the_same_results() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
     // A run takes about 80 ms to its first part when the machine is idle, and
     // several times that beside the other tests (a resume first verifies
-    // and reads every part written): some waits must outlast it. (A resume
+    // and reads every part written): some waits must outlast it, and the
+    // bound grows with each kill so that they do. (A resume
     // adopts the whole parts a kill left unlisted, so a run finishes in
     // fewer tries than when it wrote them again.)
     let mut tampers = 0;
@@ -90,7 +91,7 @@ fn runs_killed_at_random_moments_resume_to_the_same_results() {
         SWEEP,
         &out,
         &mut rng,
-        Duration::from_millis(400),
+        Duration::from_millis(200),
         &mut |_, rng| tampers += tamper(&out, rng) as usize,
     );
     assert!(

@@ -92,8 +92,9 @@ pub fn gpu(memory: Option<u64>) -> Option<Gpu> {
 }
 
 /// Runs `hfsweep run SWEEP --resume` into `out` (as `run_into`) again and
-/// again, each try SIGKILLed after a random wait below `most` unless it
-/// finished first, and `after(kills, rng)` between a kill and the next try,
+/// again, each try SIGKILLed after a random wait below `most` (10 ms more
+/// after each kill, so that a loaded machine, where a resume takes longer to
+/// reach its first batch, finishes too) unless it finished first, and `after(kills, rng)` between a kill and the next try,
 /// until a try finishes (which must succeed); the number of kills. At
 /// most 400 tries.
 pub fn killed_until_done(
@@ -108,7 +109,7 @@ pub fn killed_until_done(
     loop {
         let mut child = run_into(sweep, out, &["--resume"]);
         let started = std::time::Instant::now();
-        let wait = rng.random_range(10..most.as_millis() as u64);
+        let wait = rng.random_range(10..most.as_millis() as u64 + 10 * kills as u64);
         while started.elapsed().as_millis() < u128::from(wait)
             && child.try_wait().unwrap().is_none()
         {
