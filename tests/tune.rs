@@ -508,3 +508,35 @@ fn shards_share_the_conditions_evenly() {
     per_shard.sort_unstable();
     assert_eq!(per_shard, [1, 1, 2]);
 }
+
+#[test]
+fn a_condition_whose_every_configuration_diverges_is_said_to() {
+    let dir = scratch("tune-diverged");
+    let text = r#"
+name = "diverged"
+seed = 1
+steps = 400
+bin_steps = 50
+[[group]]
+name = "g"
+p_correct = [0.6, 0.9]
+[group.tune]
+rungs = [100]
+final_replicates = 2
+alpha_v = [1e20, 1e38]
+"#;
+    let out = common::run_text(&dir, "diverged", text);
+    let o = hfsweep(&["summarize", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr
+            .contains("every configuration diverged in `g` at p_correct=0.6, `g` at p_correct=0.9"),
+        "{stderr}"
+    );
+    let o = hfsweep(&["summarize", out.to_str().unwrap(), "--tuning"])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&o.stdout).contains("diverged; winner"));
+}

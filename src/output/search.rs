@@ -21,6 +21,9 @@ pub struct Search {
     pub rungs: Vec<(u64, f64)>,
     /// The key of the winner's final cell, once the last rung is decided.
     pub winner: Option<u64>,
+    /// Whether every configuration diverged by the last rung: the winner
+    /// is then a diverged one.
+    pub all_diverged: bool,
 }
 
 /// Every tuned condition that has decided a rung, in the sweep's order.
@@ -77,6 +80,7 @@ pub fn searches(data: &Dataset) -> Vec<Search> {
             maximise: tune.maximise,
             rungs: points,
             winner: winner.flatten(),
+            all_diverged: last.steps == sweep.steps && last.ranked[0].1.is_none(),
         });
     }
     out

@@ -249,6 +249,18 @@ pub fn summarize(data: &Dataset, options: Options) -> anyhow::Result<Summary> {
     // (Every trial read is of the sweep: `Dataset::open` checked its id.)
     cells.sort_by_key(|c| place.get(&c.cell).copied().unwrap_or(u32::MAX));
     let tuning = tuning_note(data, &mut cells);
+    let searches = super::search::searches(data);
+    let failed: Vec<String> = searches
+        .iter()
+        .filter(|s| s.all_diverged)
+        .map(|s| format!("`{}` at {}", s.group, s.condition))
+        .collect();
+    let failed = (!failed.is_empty()).then(|| {
+        format!(
+            "every configuration diverged in {}: each winner there is a diverged one, and its final trials say so",
+            failed.join(", ")
+        )
+    });
     let control_rule = mark_controls(&mut cells, &data.sweep);
     let pooled = control_notes(&cells);
     let mut summary = Summary {
@@ -263,9 +275,10 @@ pub fn summarize(data: &Dataset, options: Options) -> anyhow::Result<Summary> {
             .cloned()
             .chain(pooled)
             .chain(tuning)
+            .chain(failed)
             .collect(),
         groups: data.sweep.groups.clone(),
-        searches: super::search::searches(data),
+        searches,
         options,
     };
     summary.pool_control();
