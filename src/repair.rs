@@ -242,11 +242,7 @@ pub fn adopt(
         remove(&path)?;
     }
     let listed: HashSet<String> = manifest.parts.iter().map(|p| p.file.clone()).collect();
-    let mut done: HashSet<u64> = manifest
-        .parts
-        .iter()
-        .flat_map(|p| p.trial_ids.iter().copied())
-        .collect();
+    let mut done: HashSet<u64> = manifest.written();
     for file in files.into_iter().filter(|f| !listed.contains(f)) {
         let shown = out.join(TRIALS).join(&file);
         match judge(out, sweep, &file, share, &done) {

@@ -61,7 +61,7 @@ pub fn rows(data: &Dataset) -> (Vec<String>, Vec<Vec<String>>) {
             let i = SPECS.iter().position(|s| s.name == k).expect("a parameter");
             cell.values[i].to_string()
         };
-        let hex = format!("{:016x}", t.condition);
+        let hex = crate::output::manifest::Rung::condition_of(t.condition);
         let key = (group.name.as_str(), hex.as_str(), t.configuration);
         let ranked = at.get(&key);
         let mut row = vec![

@@ -241,6 +241,13 @@ pub struct Rung {
     pub kept: usize,
 }
 
+impl Rung {
+    /// How a rung names condition `key`: 16 hex digits.
+    pub fn condition_of(key: u64) -> String {
+        format!("{key:016x}")
+    }
+}
+
 /// The key of a manifest's own checksum: the last, over the text before it.
 const SEAL: &str = ",\"checksum\":\"";
 
@@ -284,6 +291,14 @@ fn format_one() -> u32 {
 }
 
 impl Manifest {
+    /// The ids of the trials its parts list.
+    pub fn written(&self) -> std::collections::HashSet<u64> {
+        self.parts
+            .iter()
+            .flat_map(|p| p.trial_ids.iter().copied())
+            .collect()
+    }
+
     /// An empty manifest of `shard` of a sweep.
     pub fn new(name: &str, sweep_xxh3: String, shard: Option<Shard>, trials: usize) -> Manifest {
         Manifest {

@@ -1,6 +1,7 @@
 //! Each tuned condition's search in figures, read from the manifests'
 //! ladders: what the tuning figure draws and the summary carries.
 
+use super::manifest::Rung;
 use super::Dataset;
 use crate::model::params::SPECS;
 use crate::sweep::Role;
@@ -13,9 +14,8 @@ pub struct Search {
     pub group: String,
     /// The condition, as `key=value` of its keys.
     pub condition: String,
-    /// What it was ranked by, and whether the largest is best.
+    /// What it was ranked by.
     pub objective: &'static str,
-    pub maximise: bool,
     /// (trial-steps spent up to the rung, the best objective there), in
     /// rung order; a rung whose best diverged is left out.
     pub rungs: Vec<(u64, f64)>,
@@ -30,6 +30,19 @@ pub struct Search {
 pub fn searches(data: &Dataset) -> Vec<Search> {
     let sweep = &data.sweep;
     let labels = Labels::new(sweep);
+    // Each condition's rungs, and each final cell by (condition,
+    // configuration), read once.
+    let mut ladders: HashMap<(&str, &str), Vec<&Rung>> = HashMap::new();
+    for r in data.ladder() {
+        ladders.entry((&r.group, &r.condition)).or_default().push(r);
+    }
+    let finals: HashMap<(u64, u32), u64> = sweep
+        .cells
+        .iter()
+        .filter_map(|c| c.tuned.map(|t| (t, c.key)))
+        .filter(|(t, _)| t.role == Role::Final)
+        .map(|(t, key)| ((t.condition, t.configuration), key))
+        .collect();
     let mut out: Vec<Search> = Vec::new();
     for cell in &sweep.cells {
         let Some(t) = cell
@@ -40,14 +53,10 @@ pub fn searches(data: &Dataset) -> Vec<Search> {
         };
         let group = &sweep.groups[cell.group];
         let (tune, _) = group.tune.as_ref().expect("a tuned cell's group tunes");
-        let hex = format!("{:016x}", t.condition);
-        let mut rungs: Vec<&crate::output::manifest::Rung> = data
-            .ladder()
-            .filter(|r| r.group == group.name && r.condition == hex)
-            .collect();
-        if rungs.is_empty() {
+        let hex = Rung::condition_of(t.condition);
+        let Some(mut rungs) = ladders.get(&(group.name.as_str(), hex.as_str())).cloned() else {
             continue;
-        }
+        };
         rungs.sort_by_key(|r| r.steps);
         let (mut spent, mut from) = (0u64, 0u64);
         let mut points = Vec::new();
@@ -60,24 +69,13 @@ pub fn searches(data: &Dataset) -> Vec<Search> {
             }
         }
         let last = rungs.last().expect("one rung at least");
-        let winner = (last.steps == sweep.steps).then(|| {
-            let k = last.ranked[0].0;
-            sweep
-                .cells
-                .iter()
-                .find(|c| {
-                    c.tuned.is_some_and(|u| {
-                        u.condition == t.condition && u.configuration == k && u.role == Role::Final
-                    })
-                })
-                .map(|c| c.key)
-        });
+        let winner = (last.steps == sweep.steps)
+            .then(|| finals.get(&(t.condition, last.ranked[0].0)).copied());
         let condition = labels.of(cell);
         out.push(Search {
             group: group.name.clone(),
             condition,
             objective: tune.objective.name(),
-            maximise: tune.maximise,
             rungs: points,
             winner: winner.flatten(),
             all_diverged: last.steps == sweep.steps && last.ranked[0].1.is_none(),

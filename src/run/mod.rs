@@ -67,8 +67,7 @@ pub fn check_fits(
         0
     };
     // A batch's outcomes (its curves) are held until its parts are written.
-    let curve = u64::from(sweep.bins()) * std::mem::size_of::<Bin>() as u64;
-    let needed = (state + curve) * batch as u64;
+    let needed = (state + curve_bytes(sweep)) * batch as u64;
     if let Some(available) = memory::available() {
         if needed > available.bytes {
             return Err(InputError::new(format!(
@@ -81,6 +80,11 @@ pub fn check_fits(
         }
     }
     check_population_fits(sweep, backend, opts)
+}
+
+/// The bytes of one trial's curve, held in host memory until it is written.
+fn curve_bytes(sweep: &Sweep) -> u64 {
+    u64::from(sweep.bins()) * std::mem::size_of::<Bin>() as u64
 }
 
 /// Refuses a share whose tuning trials cannot all be held at once: a
@@ -103,8 +107,7 @@ pub fn check_population_fits(
     if population == 0 {
         return Ok(());
     }
-    let curve = u64::from(sweep.bins()) * std::mem::size_of::<Bin>() as u64;
-    let per_trial = backend.bytes_per_trial(sweep) + curve;
+    let per_trial = backend.bytes_per_trial(sweep) + curve_bytes(sweep);
     let needed = per_trial * population;
     let (budget, whose) = match backend.device_budget() {
         Some(b) => (
@@ -245,11 +248,7 @@ fn claim_in(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Clai
     let share: Vec<Trial> = sweep.trials.iter().filter(|t| holds(t)).copied().collect();
     let planned = sweep.planned_in(holds);
     let (manifest, notes) = own_manifest(out, sweep, opts, &share, planned)?;
-    let done: HashSet<u64> = manifest
-        .parts
-        .iter()
-        .flat_map(|p| p.trial_ids.iter().copied())
-        .collect();
+    let done = manifest.written();
     let (tuned, plain): (Vec<Trial>, Vec<Trial>) = share
         .iter()
         .partition(|t| sweep.cells[t.cell as usize].tuned.is_some());
@@ -700,11 +699,7 @@ struct Writer<'a> {
 /// The trial-steps the tuned trials `tuned` take, if any is not written:
 /// each condition's ladder and its winner's finals.
 fn tuning_steps(sweep: &Sweep, tuned: &[Trial], manifest: &Manifest) -> u64 {
-    let written: HashSet<u64> = manifest
-        .parts
-        .iter()
-        .flat_map(|p| p.trial_ids.iter().copied())
-        .collect();
+    let written = manifest.written();
     let mut conditions: std::collections::HashMap<u64, (usize, u32)> = Default::default();
     for t in tuned.iter().filter(|t| !written.contains(&t.trial_id)) {
         let cell = &sweep.cells[t.cell as usize];
@@ -741,15 +736,6 @@ impl<'a> Writer<'a> {
             diverged: 0,
             seconds: 0.0,
         }
-    }
-
-    /// The trials the manifest lists.
-    fn written_ids(&self) -> HashSet<u64> {
-        self.manifest
-            .parts
-            .iter()
-            .flat_map(|p| p.trial_ids.iter().copied())
-            .collect()
     }
 
     /// Saves the manifest (a rung's decisions that stopped no trial).

@@ -29,7 +29,7 @@ struct Condition<'a> {
 
 impl Condition<'_> {
     fn hex(&self) -> String {
-        format!("{:016x}", self.key)
+        Rung::condition_of(self.key)
     }
 }
 
@@ -62,7 +62,7 @@ fn conditions<'a>(sweep: &'a Sweep, share: &[Trial], writer: &mut Writer) -> Vec
         }
         c.configurations[k].push(*t);
     }
-    let written: HashSet<u64> = writer.written_ids();
+    let written: HashSet<u64> = writer.manifest.written();
     let mut all: Vec<Condition> = by_key.into_values().collect();
     all.sort_by_key(|c| (c.group.to_string(), c.key));
     for c in &mut all {
@@ -178,6 +178,14 @@ struct Held<'a> {
     running: Vec<bool>,
 }
 
+impl Held<'_> {
+    /// Whether a trial of the batch still runs: one whose every trial
+    /// stopped is neither advanced nor read again.
+    fn live(&self) -> bool {
+        self.running.iter().any(|&x| x)
+    }
+}
+
 impl<'a> Batches<'a> {
     fn start(
         backend: &'a dyn Backend,
@@ -213,26 +221,27 @@ impl<'a> Batches<'a> {
     }
 
     fn advance(&mut self, to: u32, progress: &(dyn Fn(u64) + Sync)) -> anyhow::Result<()> {
-        for held in &mut self.resident {
-            // A batch whose every trial stopped costs nothing more.
-            if held.running.iter().any(|&x| x) {
-                held.batch.advance(to, progress)?;
-            }
+        for held in self.resident.iter_mut().filter(|h| h.live()) {
+            held.batch.advance(to, progress)?;
         }
         Ok(())
     }
 
-    /// Every resident trial's outcome so far, by id; at the `end`, as a
+    /// The outcome so far, by id, of every trial of a batch that still
+    /// runs (the rest were written when they stopped); at the `end`, as a
     /// whole run gives it (the batches are then done with).
     fn outcomes(&mut self, end: bool) -> anyhow::Result<HashMap<u64, TrialOutcome>> {
         let mut out = HashMap::new();
         if end {
-            for held in std::mem::take(&mut self.resident) {
+            for held in std::mem::take(&mut self.resident)
+                .into_iter()
+                .filter(|h| h.live())
+            {
                 let ids = held.trials.iter().map(|t| t.trial_id);
                 out.extend(ids.zip(held.batch.finish()?));
             }
         } else {
-            for held in &self.resident {
+            for held in self.resident.iter().filter(|h| h.live()) {
                 let ids = held.trials.iter().map(|t| t.trial_id);
                 out.extend(ids.zip(held.batch.so_far()?));
             }
@@ -318,7 +327,7 @@ pub(super) fn search(
             decided.seconds += began.elapsed().as_secs_f64();
         }
     }
-    let written = writer.written_ids();
+    let written = writer.manifest.written();
     let finals = conditions
         .iter()
         .filter_map(|c| c.winner.map(|w| (c, w)))
@@ -385,7 +394,7 @@ fn write_rung(
     end: bool,
 ) -> anyhow::Result<()> {
     // A condition searched again (its ladder lost) writes only what is missing.
-    let written = writer.written_ids();
+    let written = writer.manifest.written();
     let stopped: Vec<Trial> = stopped
         .iter()
         .filter(|t| !written.contains(&t.trial_id))
@@ -569,7 +578,7 @@ mod tests {
                     sweep.trials.iter().filter(move |t| {
                         cells[t.cell as usize].tuned.is_some_and(|c| {
                             c.role == Role::Tune
-                                && format!("{:016x}", c.condition) == condition
+                                && Rung::condition_of(c.condition) == condition
                                 && ks.contains(&c.configuration)
                         })
                     })
