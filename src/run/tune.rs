@@ -328,11 +328,13 @@ pub(super) fn search(
         }
     }
     let written = writer.manifest.written();
+    let finals = finals(sweep, share);
     let finals = conditions
         .iter()
-        .filter_map(|c| c.winner.map(|w| (c, w)))
-        .flat_map(|(c, w)| finals(sweep, share, c.key, w))
+        .filter_map(|c| c.winner.and_then(|w| finals.get(&(c.key, w))))
+        .flatten()
         .filter(|t| !written.contains(&t.trial_id))
+        .copied()
         .collect();
     Ok((ControlFlow::Continue(finals), decided))
 }
@@ -416,17 +418,21 @@ fn write_rung(
     writer.write(&stopped, &rows, std::time::Duration::ZERO)
 }
 
-/// The final trials of condition `key`'s configuration `winner`, of `share`.
-fn finals(sweep: &Sweep, share: &[Trial], key: u64, winner: u32) -> Vec<Trial> {
-    share
-        .iter()
-        .filter(|t| {
-            sweep.cells[t.cell as usize].tuned.is_some_and(|c| {
-                c.role == Role::Final && c.condition == key && c.configuration == winner
-            })
-        })
-        .copied()
-        .collect()
+/// The final trials of `share`, by (condition, configuration).
+fn finals(sweep: &Sweep, share: &[Trial]) -> HashMap<(u64, u32), Vec<Trial>> {
+    let mut finals: HashMap<(u64, u32), Vec<Trial>> = HashMap::new();
+    for t in share {
+        if let Some(c) = sweep.cells[t.cell as usize]
+            .tuned
+            .filter(|c| c.role == Role::Final)
+        {
+            finals
+                .entry((c.condition, c.configuration))
+                .or_default()
+                .push(*t);
+        }
+    }
+    finals
 }
 
 #[cfg(test)]
