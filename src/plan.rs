@@ -185,7 +185,15 @@ fn groups(sweep: &Sweep) -> String {
             group.name.clone(),
             match group.method {
                 Method::Grid => "grid".into(),
-                Method::Random => "random".into(),
+                Method::Random if group.cross.is_empty() => "random".into(),
+                Method::Random => {
+                    let samples = sweep.cells.iter().filter(|c| c.group == g);
+                    let samples = samples.filter_map(|c| c.sample).max().map_or(0, |s| s + 1);
+                    format!(
+                        "random: {samples} samples × {} points",
+                        cells / (samples as usize).max(1)
+                    )
+                }
                 Method::Tune => "tune".into(),
             },
             cells.to_string(),

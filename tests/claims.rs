@@ -169,3 +169,83 @@ fn a_sharded_directory_summarises_and_claims_as_one_run_does() {
     };
     assert!(data(&sharded) == data(&whole), "the reports' data differ");
 }
+
+#[test]
+fn claims_by_sample_judge_each_sample_of_a_crossed_group_against_its_own_control() {
+    let dir = scratch("claims-sample");
+    std::fs::create_dir_all(&dir).unwrap();
+    // Each sample's agent learns at its own rate, so each needs its own
+    // control: the cross's cells without feedback.
+    let text = "name = \"crossed\"\nseed = 5\nsteps = 10000\n[[group]]\nname = \"search\"\nmethod = \"random\"\n\
+                samples = 2\nreplicates = 2\nalpha_mu = { dist = \"loguniform\", low = 0.005, high = 0.03 }\n\
+                [group.cross]\np_feedback = [0.0, 0.03, 0.05, 0.09]\np_correct = [0.6, 0.75, 0.9]\nsmear = [0.2, 0.5, 0.9]\n";
+    let out = run(&dir, "crossed", text);
+    // The trials table says each trial's sample, 72 trials each.
+    let mut per_sample = std::collections::BTreeMap::new();
+    for b in hfsweep::output::read_table(&out, hfsweep::output::TRIALS).unwrap() {
+        let column = b.column_by_name("sample").expect("a `sample` column");
+        let sample: &arrow_array::UInt32Array = column.as_any().downcast_ref().unwrap();
+        for s in sample.iter() {
+            *per_sample
+                .entry(s.expect("every trial has a sample"))
+                .or_insert(0) += 1;
+        }
+    }
+    assert_eq!(per_sample, [(0, 72), (1, 72)].into());
+    let by_sample = claims(&out, &["--by", "sample"]);
+    assert_eq!(by_sample.len(), 2 * 7, "{by_sample:?}");
+    // The drawn key tells the samples apart as well: the same claims, the
+    // control matched by value instead of by sample.
+    let by_value = claims(&out, &["--by", "alpha_mu"]);
+    assert_eq!(by_value.len(), by_sample.len());
+    let summary = |args: &[&str]| -> Vec<serde_json::Value> {
+        let mut all = vec!["summarize", out.to_str().unwrap(), "--format", "json"];
+        all.extend(args);
+        serde_json::from_slice(&hfsweep(&all).stdout).unwrap()
+    };
+    let cells = summary(&[]);
+    // summarize --by sample: a row per sample, its drawn value beside it,
+    // compared with its own control.
+    let rows = summary(&["--by", "sample"]);
+    assert_eq!(rows.len(), 2, "{rows:?}");
+    for (sample, r) in rows.iter().enumerate() {
+        assert_eq!(r["sample"], sample, "{r}");
+        assert_eq!(r["n"], 27 * 2, "{r}");
+        assert!(r["vs_control"].is_number(), "{r}");
+        let rate = r["alpha_mu"].as_f64().unwrap();
+        let here: Vec<&serde_json::Value> = by_sample
+            .iter()
+            .filter(|c| c["sample"] == sample.to_string().as_str())
+            .collect();
+        let there: Vec<&serde_json::Value> = by_value
+            .iter()
+            .filter(|c| c["alpha_mu"].as_str().unwrap().parse::<f64>().unwrap() == rate)
+            .collect();
+        assert_eq!((here.len(), there.len()), (7, 7), "sample {sample}");
+        for (a, b) in here.iter().zip(&there) {
+            for field in ["claim", "holds", "statistic", "verdict"] {
+                assert_eq!(a[field], b[field], "sample {sample}, {field}");
+            }
+        }
+        // The control claim is the mean of this sample's 9 cells without
+        // feedback, 18 trials.
+        let own: Vec<&serde_json::Value> = cells
+            .iter()
+            .filter(|c| c["p_feedback"] == 0.0 && c["alpha_mu"] == rate)
+            .collect();
+        assert_eq!(own.len(), 9);
+        let n = |c: &serde_json::Value| c["n"].as_f64().unwrap();
+        let mean = own
+            .iter()
+            .map(|c| c["mean_final_error"].as_f64().unwrap() * n(c))
+            .sum::<f64>()
+            / own.iter().map(|c| n(c)).sum::<f64>();
+        let control = here[0]["statistic"].as_f64().unwrap();
+        assert!((control - mean).abs() < 1e-12, "{control} vs {mean}");
+    }
+    let o = common::command(&["summarize", out.to_str().unwrap(), "--by", "sample"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("compared with its own sample's"), "{err}");
+}

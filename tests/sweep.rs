@@ -324,3 +324,65 @@ fn a_grid_is_walked_with_its_last_key_fastest() {
         ]
     );
 }
+
+#[test]
+fn a_crossed_random_group_runs_every_sample_at_every_grid_point() {
+    let plain = "name='x'\nseed=4\nsteps=10\n[[group]]\nname='s'\nmethod='random'\nsamples=3\nreplicates=2\n\
+                 feedback_scale={dist='loguniform',low=0.3,high=30.0}\n";
+    let crossed = format!("{plain}[group.cross]\np_feedback=[0.0, 0.05]\nsmear=[0.2, 0.5, 0.9]\n");
+    let (a, b) = (parse(plain), parse(&crossed));
+    assert_eq!(b.cells.len(), 3 * 2 * 3);
+    assert_eq!(b.trials.len(), 3 * 6 * 2);
+    assert_eq!(b.groups[0].cross, ["p_feedback", "smear"]);
+    for c in &b.cells {
+        let s = c.sample.expect("a random group's cell has a sample") as usize;
+        // A sample's draws are the same at every point, and those of the
+        // group without the cross.
+        assert_eq!(
+            value(&b, c.id as usize, "feedback_scale"),
+            value(&a, s, "feedback_scale")
+        );
+    }
+    let points: std::collections::BTreeSet<(u32, String, String)> = b
+        .cells
+        .iter()
+        .map(|c| {
+            let at = |k| format!("{:?}", value(&b, c.id as usize, k));
+            (c.sample.unwrap(), at("p_feedback"), at("smear"))
+        })
+        .collect();
+    assert_eq!(points.len(), 18, "each sample at each point once");
+    // Without a cross, a sample is one cell, with the ids it always had.
+    assert!(a
+        .cells
+        .iter()
+        .enumerate()
+        .all(|(i, c)| c.sample == Some(i as u32)));
+    let a_ids: Vec<u64> = a.trials.iter().map(|t| t.trial_id).collect();
+    let again: Vec<u64> = parse(&plain.replace("samples=3", "samples=4"))
+        .trials
+        .iter()
+        .map(|t| t.trial_id)
+        .take(6)
+        .collect();
+    assert_eq!(a_ids, again, "more samples keep the trials");
+    let grown = parse(&crossed.replace("[0.0, 0.05]", "[0.0, 0.05, 0.09]"));
+    let ids: std::collections::HashSet<u64> = grown.trials.iter().map(|t| t.trial_id).collect();
+    assert!(
+        b.trials.iter().all(|t| ids.contains(&t.trial_id)),
+        "a grid point added keeps every trial"
+    );
+    assert_eq!(b.optional_columns(), ["sample"]);
+    assert!(a.optional_columns().is_empty());
+    // A directory written without the cross is not grown into one: its
+    // trials table has no `sample`.
+    let written: std::collections::HashSet<u64> = a.trials.iter().map(|t| t.trial_id).collect();
+    let e = a
+        .check_grows_into(
+            &parse(&format!("{plain}[group.cross]\np_feedback=0.0\n")),
+            &written,
+        )
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("`sample`") && e.contains("another --out"), "{e}");
+}

@@ -90,23 +90,9 @@ pub fn trials_batch(
         )),
         Arc::new(UInt64Array::from_iter_values(trials.iter().map(|t| t.seed))),
     ];
-    // A sweep that tunes says which trials tuned and which measure a
-    // winner, and of which configuration (null outside tuned groups).
-    if sweep.groups.iter().any(|g| g.tune.is_some()) {
-        fields.extend([
-            Field::new("role", dictionary_type(), true),
-            Field::new("configuration", DataType::UInt32, true),
-        ]);
-        let tuned = |t: &Trial| cell(t).tuned;
-        columns.push(Arc::new(
-            trials
-                .iter()
-                .map(|t| tuned(t).map(|c| c.role.name()))
-                .collect::<DictionaryArray<Int32Type>>(),
-        ));
-        columns.push(Arc::new(UInt32Array::from_iter(
-            trials.iter().map(|t| tuned(t).map(|c| c.configuration)),
-        )));
+    for (field, column) in optional_columns(sweep, trials) {
+        fields.push(field);
+        columns.push(column);
     }
     for (i, spec) in SPECS.iter().enumerate() {
         let values = trials.iter().map(|t| &cell(t).values[i]);
@@ -135,6 +121,42 @@ pub fn trials_batch(
         )),
     ]);
     RecordBatch::try_new(Arc::new(Schema::new(fields)), columns).expect("columns match the schema")
+}
+
+/// The trials table's columns that only some sweeps have
+/// (`Sweep::optional_columns`).
+fn optional_columns(sweep: &Sweep, trials: &[Trial]) -> Vec<(Field, ArrayRef)> {
+    let cell = |t: &Trial| &sweep.cells[t.cell as usize];
+    let optional = sweep.optional_columns();
+    let mut fields = Vec::new();
+    let mut columns: Vec<ArrayRef> = Vec::new();
+    // A sweep that tunes says which trials tuned and which measure a
+    // winner, and of which configuration (null outside tuned groups).
+    if optional.contains(&"role") {
+        fields.extend([
+            Field::new("role", dictionary_type(), true),
+            Field::new("configuration", DataType::UInt32, true),
+        ]);
+        let tuned = |t: &Trial| cell(t).tuned;
+        columns.push(Arc::new(
+            trials
+                .iter()
+                .map(|t| tuned(t).map(|c| c.role.name()))
+                .collect::<DictionaryArray<Int32Type>>(),
+        ));
+        columns.push(Arc::new(UInt32Array::from_iter(
+            trials.iter().map(|t| tuned(t).map(|c| c.configuration)),
+        )));
+    }
+    // A sweep that crosses samples with a grid says each trial's sample,
+    // which its cell no longer is (null outside random groups).
+    if optional.contains(&"sample") {
+        fields.push(Field::new("sample", DataType::UInt32, true));
+        columns.push(Arc::new(UInt32Array::from_iter(
+            trials.iter().map(|t| cell(t).sample),
+        )));
+    }
+    fields.into_iter().zip(columns).collect()
 }
 
 /// A parameter's column: f64 or i64 numbers, lists as text, and a choice

@@ -137,10 +137,12 @@ const TERCILES: usize = 3;
 
 /// The cells the claims are judged on, and which groups were left out and
 /// why: the control, every grid group whose p_feedback, p_correct and smear
-/// form a grid (of at least 2 × 2 × 3 levels, whatever else it sweeps), and
-/// every random group that draws all three, its cells pooled by the
-/// factors' terciles into the cells of a 3 × 3 × 3 grid. Where no group
-/// qualifies, why not.
+/// form a grid (of at least 2 × 2 × 3 levels, whatever else it sweeps),
+/// every random group that crosses such a grid, its samples pooled at each
+/// point of it (`claims --by sample` judges each sample alone), and every
+/// random group that draws all three, its cells pooled by the factors'
+/// terciles into the cells of a 3 × 3 × 3 grid. Where no group qualifies,
+/// why not.
 pub fn judged(summary: &Summary) -> Result<(Summary, Option<String>), String> {
     let members = |g: &crate::sweep::Group| -> Vec<&CellSummary> {
         let of = summary
@@ -157,9 +159,7 @@ pub fn judged(summary: &Summary) -> Result<(Summary, Option<String>), String> {
         .collect();
     // A random group's terciles are not levels of a grid's factors: with a
     // grid to judge, it is left out rather than mixed in.
-    let grid = groups
-        .iter()
-        .any(|(g, ok)| g.method == Method::Grid && ok.is_ok());
+    let grid = groups.iter().any(|(g, ok)| gridded(g) && ok.is_ok());
     let mut cells: Vec<CellSummary> = summary
         .cells
         .iter()
@@ -174,7 +174,7 @@ pub fn judged(summary: &Summary) -> Result<(Summary, Option<String>), String> {
                 g.name
             )),
             (Err(why), _) => why_not.push(why),
-            (Ok(()), Method::Random) if grid => why_not.push(format!(
+            (Ok(()), Method::Random) if grid && !gridded(g) => why_not.push(format!(
                 "`{}` is a random group, judged only in a sweep without a grid group (its terciles are not the grid's levels)",
                 g.name
             )),
@@ -182,7 +182,10 @@ pub fn judged(summary: &Summary) -> Result<(Summary, Option<String>), String> {
                 kept.push(g.name.as_str());
                 match method {
                     Method::Grid => cells.extend(members(g).into_iter().cloned()),
-                    Method::Random => cells.extend(terciles(&members(g))),
+                    Method::Random if gridded(g) => {
+                        cells.extend(pooled_by_factors(&members(g), None))
+                    }
+                    Method::Random => cells.extend(pooled_by_factors(&members(g), Some(TERCILES))),
                     Method::Tune => unreachable!("left out above"),
                 }
             }
@@ -244,7 +247,7 @@ fn qualifies(g: &crate::sweep::Group, members: &[&CellSummary]) -> Result<(), St
             g.name,
             few.join(", ")
         ))
-    } else if g.method == Method::Grid && !full {
+    } else if gridded(g) && !full {
         Err(format!(
             "`{}`'s p_feedback, p_correct and smear are not a full grid",
             g.name
@@ -254,16 +257,22 @@ fn qualifies(g: &crate::sweep::Group, members: &[&CellSummary]) -> Result<(), St
     }
 }
 
-/// A random group's cells pooled by the terciles of each factor's values:
-/// each combination of terciles one cell, its factors' values the bins'
-/// labels (`summarize --by` bins alike).
-fn terciles(members: &[&CellSummary]) -> Vec<CellSummary> {
+/// Whether group `g` gives the paper's factors as a grid: its own, or the
+/// one its samples cross.
+fn gridded(g: &crate::sweep::Group) -> bool {
+    g.method == Method::Grid || FACTORS.iter().all(|f| g.cross.iter().any(|k| k == f))
+}
+
+/// A random group's cells pooled by each factor's values, or by their
+/// `bins` quantiles (terciles): each combination one cell, its factors'
+/// values the bins' labels (`summarize --by` bins alike).
+fn pooled_by_factors(members: &[&CellSummary], bins: Option<usize>) -> Vec<CellSummary> {
     let bins: Vec<Option<Bins>> = FACTORS
         .iter()
         .map(|f| {
             let values: Option<Vec<f64>> =
                 members.iter().map(|c| c.params[*f].parse().ok()).collect();
-            Bins::of(&values?, TERCILES)
+            Bins::of(&values?, bins?)
         })
         .collect();
     // A factor with three values or fewer keeps them as its levels.

@@ -35,6 +35,10 @@ pub(super) fn cells(
     };
     for (g, (group, shape)) in raw.groups.iter().zip(&shapes).enumerate() {
         let mut each = |point: Point, values: Vec<Value>| -> Result<(), InputError> {
+            let sample = match point {
+                Point::Random(sample, _) => Some(sample),
+                _ => None,
+            };
             let (key, params, tuned) = checker.cell(g, point, &values)?;
             if fits.is_ok() {
                 let id = cells.len() as u32;
@@ -45,6 +49,7 @@ pub(super) fn cells(
                     values,
                     params,
                     tuned,
+                    sample,
                 });
             }
             Ok(())
@@ -65,6 +70,7 @@ pub(super) fn cells(
                 .params
                 .keys()
                 .chain(group.tune.iter().flat_map(|(_, keys)| keys.keys()))
+                .chain(group.cross.keys())
                 .cloned()
                 .collect::<std::collections::BTreeSet<_>>()
                 .into_iter()
@@ -73,6 +79,7 @@ pub(super) fn cells(
                 .tune
                 .as_ref()
                 .map(|(tune, keys)| (tune.clone(), keys.keys().cloned().collect())),
+            cross: group.cross.keys().cloned().collect(),
         })
         .collect();
     Ok((groups, cells))
@@ -141,7 +148,11 @@ fn shapes(raw: &Raw, loc: &Locator) -> Result<(Vec<Shape>, Size), InputError> {
             Method::Random => {
                 let draws = random_draws(&group.params)
                     .map_err(|(span, key, e)| loc.at(span, format!("{}: {e}", context(&key))))?;
-                (Shape::Random(draws), u64::from(group.samples))
+                let cross =
+                    |key: &str| format!("group `{}`, [group.cross], key `{key}`", group.name);
+                let (axes, points) = grid(&group.cross, loc, &cross)?;
+                let count = u64::from(group.samples).saturating_mul(points);
+                (Shape::Random(draws, axes), count)
             }
         };
         size.cells = size.cells.saturating_add(count);
@@ -219,15 +230,24 @@ fn points(
             }
             Ok(())
         }),
-        Shape::Random(draws) => {
+        Shape::Random(draws, cross) => {
+            let defaults = params::defaults();
             for sample in 0..group.samples {
                 let mut rng =
                     ChaCha8Rng::seed_from_u64(identity::sample_seed(seed, &group.name, sample));
-                let mut values = base.to_vec();
+                let mut drawn = base.to_vec();
                 for (index, draw) in draws {
-                    values[*index] = draw.draw(&mut rng);
+                    drawn[*index] = draw.draw(&mut rng);
                 }
-                each(Point::Random(sample), values)?;
+                // Every sample at every point of the grid it crosses (none:
+                // one point, the defaults).
+                odometer(cross, &defaults, &mut |point| {
+                    let mut values = drawn.clone();
+                    for (index, _) in cross {
+                        values[*index] = point[*index].clone();
+                    }
+                    each(Point::Random(sample, &point), values)
+                })?;
             }
             Ok(())
         }
@@ -326,7 +346,9 @@ fn is_list_kind(key: &str) -> bool {
 /// How a cell was made, for its key.
 enum Point<'a> {
     Grid,
-    Random(u32),
+    /// A random group's sample at a point of the grid it crosses (the
+    /// defaults but for the crossed keys).
+    Random(u32, &'a [Value]),
     /// A tuned group's configuration in a condition (its values).
     Tuned(&'a [Value], u32, Role),
 }
@@ -354,7 +376,7 @@ impl Checker<'_> {
         let group = &self.raw.groups[g];
         let (made, tuned) = match point {
             Point::Grid => (Made::Grid(values), None),
-            Point::Random(sample) => (Made::Random(sample), None),
+            Point::Random(sample, cross) => (Made::Random { sample, cross }, None),
             Point::Tuned(condition, configuration, role) => (
                 Made::Tuned {
                     condition,
@@ -410,10 +432,11 @@ impl Checker<'_> {
 }
 
 /// A group before its cells are made: a grid's axes, a random group's
-/// draws, or a tuned group's conditions and configurations.
+/// draws and the axes it crosses, or a tuned group's conditions and
+/// configurations.
 enum Shape {
     Grid(Vec<Axis>),
-    Random(Vec<(usize, Draw)>),
+    Random(Vec<(usize, Draw)>, Vec<Axis>),
     Tuned(Vec<Axis>, Vec<Vec<(usize, Value)>>),
 }
 

@@ -23,17 +23,18 @@ struct FileSweep {
     group: Vec<Spanned<Entries>>,
 }
 
-/// Each group's `[group.tune]` table, read again for its values' places
-/// (inside a group's entries a table's values have none).
+/// Each group's `[group.tune]` and `[group.cross]` tables, read again for
+/// their values' places (inside a group's entries a table's values have none).
 #[derive(Deserialize)]
-struct TuneTables {
+struct SubTables {
     #[serde(default)]
-    group: Vec<TuneTable>,
+    group: Vec<SubTable>,
 }
 
 #[derive(Deserialize)]
-struct TuneTable {
+struct SubTable {
     tune: Option<Entries>,
+    cross: Option<Entries>,
 }
 
 /// A sweep file's contents, checked except for parameter values.
@@ -61,10 +62,13 @@ pub(super) struct RawGroup {
     pub params: Entries,
     /// A tuned group's search and its tuned keys (`[group.tune]`).
     pub tune: Option<(super::Tune, Entries)>,
+    /// A random group's grid that every sample runs at (`[group.cross]`);
+    /// empty where it crosses none.
+    pub cross: Entries,
 }
 
 /// Keys a group has besides parameters.
-const GROUP_KEYS: [&str; 7] = [
+const GROUP_KEYS: [&str; 8] = [
     "name",
     "method",
     "replicates",
@@ -72,6 +76,7 @@ const GROUP_KEYS: [&str; 7] = [
     "control",
     "paired",
     "tune",
+    "cross",
 ];
 const DEFAULT_BIN_STEPS: i64 = 100;
 
@@ -109,23 +114,13 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
         None => false,
         Some(v) => flag(&loc, v, "key `paired`")?,
     };
-    let tunes = toml::from_str::<TuneTables>(text)
+    let tables = toml::from_str::<SubTables>(text)
         .map(|t| t.group)
         .unwrap_or_default();
     let mut groups: Vec<RawGroup> = Vec::with_capacity(file.group.len());
     for (index, g) in file.group.iter().enumerate() {
-        let tune = tunes.get(index).and_then(|t| t.tune.as_ref());
         let mut group = parse_group(&loc, index, g, paired)?;
-        match (tune, g.get_ref().get("tune")) {
-            (Some(tune), _) => tuned(&loc, &mut group, g, tune, steps, bin_steps)?,
-            (None, Some(v)) => {
-                return Err(loc.at(
-                    v.span(),
-                    format!("group `{}`, key `tune`: must be a table of the search ([group.tune] after the group's keys)", group.name),
-                ))
-            }
-            (None, None) => {}
-        }
+        sub_tables(&loc, &mut group, g, tables.get(index), (steps, bin_steps))?;
         if groups.iter().any(|other| other.name == group.name) {
             return Err(loc.at(
                 g.span(),
@@ -218,7 +213,40 @@ fn parse_group(
         paired,
         params,
         tune: None,
+        cross: Entries::new(),
     })
+}
+
+/// Reads group `g`'s `[group.tune]` and `[group.cross]` tables (`table`,
+/// with their values' places) into `group`; a `tune` or `cross` key that is
+/// not a table is refused.
+fn sub_tables(
+    loc: &Locator,
+    group: &mut RawGroup,
+    g: &Spanned<Entries>,
+    table: Option<&SubTable>,
+    (steps, bin_steps): (u32, u32),
+) -> Result<(), InputError> {
+    let name = group.name.clone();
+    let not_a_table = |key: &str, v: &Spanned<toml::Value>, of: &str| {
+        Err(loc.at(
+            v.span(),
+            format!("group `{}`, key `{key}`: must be a table of {of} ([group.{key}] after the group's keys)", name),
+        ))
+    };
+    match (table.and_then(|t| t.tune.as_ref()), g.get_ref().get("tune")) {
+        (Some(tune), _) => tuned(loc, group, g, tune, steps, bin_steps)?,
+        (None, Some(v)) => return not_a_table("tune", v, "the search"),
+        (None, None) => {}
+    }
+    match (
+        table.and_then(|t| t.cross.as_ref()),
+        g.get_ref().get("cross"),
+    ) {
+        (Some(cross), _) => crossed(loc, group, g, cross),
+        (None, Some(v)) => not_a_table("cross", v, "grid keys"),
+        (None, None) => Ok(()),
+    }
 }
 
 /// Makes `group` a tuned one: its grid keys are its conditions, and its
@@ -242,35 +270,15 @@ fn tuned(
         }
     }
     let (tune, params) = super::tune::parse(loc, &name, table, steps, bin_steps)?;
-    for (key, value) in &params {
-        if GROUP_KEYS.contains(&key.as_str()) {
-            return Err(loc.at(
-                value.span(),
-                format!("group `{name}`, [group.tune], key `{key}`: a key of the group, not of its search; put it above [group.tune]"),
-            ));
-        }
-        if !is_param(key) {
-            let keys = super::tune::TUNE_KEYS.iter().copied();
-            let near = keys
-                .map(|k| (edit_distance(key, k), k))
-                .min()
-                .filter(|(d, _)| *d <= 2);
-            let hint = match near {
-                Some((_, k)) => format!("; did you mean `{k}`?"),
-                None => suggest(key, false),
-            };
-            return Err(loc.at(
-                value.span(),
-                format!("unknown key `{key}` in group `{name}`'s [group.tune]{hint}"),
-            ));
-        }
-        if group.params.contains_key(key) {
-            return Err(loc.at(
-                value.span(),
-                format!("group `{name}`, key `{key}`: set both as a condition and in [group.tune]; keep it in one"),
-            ));
-        }
-    }
+    let keys = &super::tune::TUNE_KEYS;
+    sub_table_keys(
+        loc,
+        group,
+        ("tune", "search"),
+        &params,
+        keys,
+        "as a condition",
+    )?;
     if params.is_empty() {
         return Err(loc.at(
             g.span(),
@@ -280,6 +288,89 @@ fn tuned(
     group.method = Method::Tune;
     group.replicates = tune.replicates;
     group.tune = Some((tune, params));
+    Ok(())
+}
+
+/// Makes random group `group` cross its samples with the grid of `table`:
+/// every sample runs at every point of it.
+fn crossed(
+    loc: &Locator,
+    group: &mut RawGroup,
+    g: &Spanned<Entries>,
+    table: &Entries,
+) -> Result<(), InputError> {
+    let name = &group.name;
+    if group.method != Method::Random {
+        let why = match group.method {
+            Method::Tune => "a tuned group searches inside its conditions already",
+            _ => "a grid group's keys are its grid already",
+        };
+        return Err(loc.at(g.span(), format!("group `{name}`: [group.cross] crosses a random group's samples with a grid, and {why}; give the group method = \"random\" and `samples`")));
+    }
+    sub_table_keys(
+        loc,
+        group,
+        ("cross", "grid"),
+        table,
+        &[],
+        "in the group's draws",
+    )?;
+    if let Some((key, v)) = table.iter().find(|(_, v)| {
+        v.get_ref()
+            .as_table()
+            .is_some_and(|t| t.contains_key("dist"))
+    }) {
+        return Err(loc.at(v.span(), format!("group `{name}`, [group.cross], key `{key}`: a distribution; the cross is a grid (a value, a list or a range), and the group's own keys are what is drawn")));
+    }
+    if table.is_empty() {
+        return Err(loc.at(g.span(), format!("group `{name}`'s [group.cross] lists no key: give the grid keys every sample runs at, such as p_feedback = [0.0, 0.05]")));
+    }
+    group.cross = table.clone();
+    Ok(())
+}
+
+/// Refuses a key of group `group`'s `[group.TABLE]` (which holds its
+/// `noun`) that is a key of the group, not a parameter (suggesting one of
+/// `own`, the table's own keys, or a parameter), or that the group sets too
+/// (`what` says where).
+fn sub_table_keys(
+    loc: &Locator,
+    group: &RawGroup,
+    (table, noun): (&str, &str),
+    entries: &Entries,
+    own: &[&str],
+    what: &str,
+) -> Result<(), InputError> {
+    let name = &group.name;
+    for (key, value) in entries {
+        if GROUP_KEYS.contains(&key.as_str()) {
+            return Err(loc.at(
+                value.span(),
+                format!("group `{name}`, [group.{table}], key `{key}`: a key of the group, not of its {noun}; put it above [group.{table}]"),
+            ));
+        }
+        if !is_param(key) {
+            let near = own
+                .iter()
+                .map(|k| (edit_distance(key, k), *k))
+                .min()
+                .filter(|(d, _)| *d <= 2);
+            let hint = match near {
+                Some((_, k)) => format!("; did you mean `{k}`?"),
+                None => suggest(key, false),
+            };
+            return Err(loc.at(
+                value.span(),
+                format!("unknown key `{key}` in group `{name}`'s [group.{table}]{hint}"),
+            ));
+        }
+        if group.params.contains_key(key) {
+            return Err(loc.at(
+                value.span(),
+                format!("group `{name}`, key `{key}`: set both {what} and in [group.{table}]; keep it in one"),
+            ));
+        }
+    }
     Ok(())
 }
 

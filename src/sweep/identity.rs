@@ -1,7 +1,8 @@
 //! What a trial is, as a number (MODEL.md §7): its cell's key and its
 //! replicate index, hashed. A cell's key comes from its group's name and
 //! what makes the cell: in a grid, every parameter value that differs from
-//! the registry's default; in a random group, the sample's index. Nothing
+//! the registry's default; in a random group, the sample's index (and where
+//! it crosses a grid, the grid point's values that are not defaults). Nothing
 //! depends on where the cell stands in the file, so a sweep that grows by
 //! replicates, values, samples or groups keeps the trials it had.
 //!
@@ -19,12 +20,16 @@ pub fn xxh3(bytes: &[u8]) -> String {
     format!("{:016x}", XxHash3_64::oneshot(bytes))
 }
 
-/// Where a cell's values come from: the grid point, a random sample, or a
-/// tuned group's configuration in a condition (the condition's values), as
-/// a tuning or a final cell.
+/// Where a cell's values come from: the grid point, a random sample (at a
+/// point of the grid it crosses: the defaults, but for the crossed keys), or
+/// a tuned group's configuration in a condition (the condition's values),
+/// as a tuning or a final cell.
 pub enum Made<'a> {
     Grid(&'a [Value]),
-    Random(u32),
+    Random {
+        sample: u32,
+        cross: &'a [Value],
+    },
     Tuned {
         condition: &'a [Value],
         configuration: u32,
@@ -33,14 +38,17 @@ pub enum Made<'a> {
 }
 
 /// The text a cell's key hashes: `cell\0<group>\0` then `<key>=<value>\0`
-/// for each non-default value in registry order, or `sample=<index>\0`; a
-/// tuned cell's condition as a grid's, then `configuration=<index>\0` and
-/// `role=tune\0` or `role=final\0`.
+/// for each non-default value in registry order, or `sample=<index>\0` and
+/// the crossed point's as a grid's; a tuned cell's condition as a grid's,
+/// then `configuration=<index>\0` and `role=tune\0` or `role=final\0`.
 pub fn cell_text(group: &str, made: &Made, defaults: &[Value]) -> String {
     let mut text = format!("cell\0{group}\0");
     match made {
         Made::Grid(values) => text.push_str(&non_defaults(values, defaults)),
-        Made::Random(sample) => text.push_str(&format!("sample={sample}\0")),
+        Made::Random { sample, cross } => {
+            text.push_str(&format!("sample={sample}\0"));
+            text.push_str(&non_defaults(cross, defaults));
+        }
         Made::Tuned {
             condition,
             configuration,
@@ -129,9 +137,15 @@ mod tests {
             cell_text("g", &Made::Grid(&values), &defaults),
             "cell\0g\0smear=0.25\0"
         );
+        let sample = |cross| Made::Random { sample: 3, cross };
         assert_eq!(
-            cell_text("g", &Made::Random(3), &defaults),
+            cell_text("g", &sample(&defaults), &defaults),
             "cell\0g\0sample=3\0"
+        );
+        assert_eq!(
+            cell_text("g", &sample(&values), &defaults),
+            "cell\0g\0sample=3\0smear=0.25\0",
+            "a crossed point after the sample"
         );
     }
 

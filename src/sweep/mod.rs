@@ -58,6 +58,9 @@ pub struct Group {
     pub keys: Vec<String>,
     /// A tuned group's search, and the keys it tunes, sorted.
     pub tune: Option<(Tune, Vec<String>)>,
+    /// The keys of the grid a random group's every sample runs at
+    /// (`[group.cross]`), sorted; empty where it crosses none.
+    pub cross: Vec<String>,
 }
 
 /// What a cell of a tuned group is: a configuration in a condition, whose
@@ -100,6 +103,9 @@ pub struct Cell {
     pub params: Params,
     /// Where a tuned group's cell stands in its search.
     pub tuned: Option<Tuned>,
+    /// A random group's cell's sample: the trials table's `sample` where a
+    /// group crosses a grid.
+    pub sample: Option<u32>,
 }
 
 impl Cell {
@@ -377,9 +383,9 @@ impl Sweep {
     }
 
     /// Refuses `grown` if a tuned group that has written trials searches
-    /// otherwise there (only `final_replicates` may change), or if it adds
-    /// tuning to a directory written without (its trials table would gain
-    /// two columns).
+    /// otherwise there (only `final_replicates` may change), or if its
+    /// trials table's columns would differ from the written one's (tuning or
+    /// crossing added or taken away).
     fn check_tuning_kept(
         &self,
         grown: &Sweep,
@@ -409,11 +415,32 @@ impl Sweep {
                 return fail(format!("changes the search of tuned group `{}`, which has written trials; a tuned group may only change its `final_replicates` (its conditions may grow), so run the changed search into another --out", group.name));
             }
         }
-        let tunes = |s: &Sweep| s.groups.iter().any(|g| g.tune.is_some());
-        if tunes(grown) && !tunes(self) && !written.is_empty() {
-            return fail("tunes a group, and the directory was written by a sweep that tunes none (its trials table has no `role` and `configuration` columns); run it into another --out".into());
+        let (ours, theirs) = (self.optional_columns(), grown.optional_columns());
+        if ours != theirs && !written.is_empty() {
+            let named = |c: &[&str]| match c {
+                [] => "none".to_string(),
+                c => c
+                    .iter()
+                    .map(|c| format!("`{c}`"))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            };
+            return fail(format!("would give the trials table the columns {} where the directory's has {} (a group that tunes gives `role` and `configuration`, one that crosses a grid `sample`); run it into another --out", named(&theirs), named(&ours)));
         }
         Ok(())
+    }
+
+    /// The trials table's columns that only some sweeps have: `role` and
+    /// `configuration` where a group tunes, `sample` where one crosses.
+    pub fn optional_columns(&self) -> Vec<&'static str> {
+        let mut columns = Vec::new();
+        if self.groups.iter().any(|g| g.tune.is_some()) {
+            columns.extend(["role", "configuration"]);
+        }
+        if self.groups.iter().any(|g| !g.cross.is_empty()) {
+            columns.push("sample");
+        }
+        columns
     }
 
     /// The trials by id.

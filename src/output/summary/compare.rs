@@ -44,24 +44,54 @@ fn differences(cell: &CellSummary, control: &BTreeMap<u64, f64>) -> Vec<f64> {
         .collect()
 }
 
+/// A control sample as a comparison reads it: its independent values, their
+/// mean, and its errors by seed.
+struct Control {
+    units: Vec<f64>,
+    base: Option<f64>,
+    by_seed: BTreeMap<u64, f64>,
+}
+
+impl Control {
+    fn of(errors: &[f64], seeds: &[u64]) -> Control {
+        let units = units(errors, seeds);
+        Control {
+            base: stats::mean_sem(&units).0,
+            units,
+            by_seed: by_seed(errors, seeds),
+        }
+    }
+}
+
 impl Summary {
-    /// Fills each non-control cell's comparison with the control sample and
-    /// Holm-adjusts the p-values across them; says which were paired.
+    /// Fills each non-control cell's comparison with the control sample (a
+    /// random group's cell with its own sample's control cells, where it
+    /// has them) and Holm-adjusts the p-values across them; says which
+    /// were paired.
     pub(super) fn compare(&mut self) {
         if self.control_errors.is_empty() {
             return;
         }
-        let control = units(&self.control_errors, &self.control_seeds);
-        let control = &control;
-        let base = stats::mean_sem(control).0;
-        let paired_control = by_seed(&self.control_errors, &self.control_seeds);
+        let pooled = Control::of(&self.control_errors, &self.control_seeds);
+        let own: BTreeMap<&(String, u32), Control> = self
+            .sample_controls
+            .iter()
+            .map(|(k, (e, s))| (k, Control::of(e, s)))
+            .collect();
         let test = self.options.test;
         let (mut tested, mut paired) = (Vec::new(), 0);
         for (k, c) in self.cells.iter_mut().enumerate() {
             if c.control {
                 continue;
             }
-            let d = differences(c, &paired_control);
+            let of_sample = c.sample.and_then(|s| own.get(&(c.group.clone(), s)));
+            let Control {
+                units: control,
+                base,
+                by_seed: paired_control,
+            } = of_sample.unwrap_or(&pooled);
+            let (control, base) = (control, *base);
+            let d = differences(c, paired_control);
             let sample = units(&c.errors, &c.seeds);
             // Seeds are shared only by design: one in common is a pairing.
             let outcome = match (d.is_empty(), test) {

@@ -1,24 +1,55 @@
 //! Marginal tables: the cells pooled by the levels of chosen keys (or by
 //! quantile bins of a key with many values), and the cells at one
-//! combination of levels, each compared with the control again.
+//! combination of levels, each compared with the control again. A key is a
+//! parameter, `group`, or `sample` (a random group's draw, which a group
+//! that crosses a grid runs at every point of it).
 
 use super::{CellSummary, Summary};
 use crate::model::params::SPECS;
 use crate::sweep::InputError;
 use std::collections::BTreeMap;
 
+/// What `--by` splits or pools the cells by.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum By {
+    /// A parameter, by its registry index.
+    Param(usize),
+    Group,
+    /// A random group's sample index.
+    Sample,
+}
+
+impl By {
+    /// Cell `c`'s level of this key.
+    fn of(self, c: &CellSummary) -> String {
+        match self {
+            By::Param(i) => c.values[i].clone(),
+            By::Group => c.group.clone(),
+            By::Sample => c.sample.map(|s| s.to_string()).unwrap_or_default(),
+        }
+    }
+}
+
 impl Summary {
-    /// The combinations of levels of parameters `keys` among the cells
-    /// outside the control group whose groups set them, in order.
+    /// What each of `keys` splits by, or an error naming the key.
+    fn by(&self, keys: &[String]) -> Result<Vec<By>, InputError> {
+        keys.iter()
+            .map(|k| match k.as_str() {
+                "group" => Ok(By::Group),
+                "sample" => Ok(By::Sample),
+                _ => self.parameter("--by", k).map(By::Param),
+            })
+            .collect()
+    }
+
+    /// The combinations of levels of `keys` among the cells outside the
+    /// control group whose groups set them, in order.
     pub fn levels(&self, keys: &[String]) -> Result<Vec<Vec<String>>, InputError> {
-        let index = keys
-            .iter()
-            .map(|k| self.parameter("--by", k))
-            .collect::<Result<Vec<_>, _>>()?;
+        let index = self.by(keys)?;
         let (outside, _) = self.setting(keys)?;
         let mut levels: Vec<Vec<String>> = outside
             .iter()
-            .map(|c| index.iter().map(|&i| c.values[i].clone()).collect())
+            .map(|c| index.iter().map(|by| by.of(c)).collect())
             .collect();
         levels.sort_by(|a, b| {
             a.iter()
@@ -35,17 +66,15 @@ impl Summary {
     /// `level[k]`) of the groups that set them, as if they had been run
     /// alone: compared again with the control cells at those levels, where
     /// the control group varies a key, else with all of it (a control group
-    /// does not vary a feedback choice).
+    /// does not vary a feedback choice; a crossed group's sample is compared
+    /// with its own cells without feedback, where it has them).
     pub fn at(&self, keys: &[String], level: &[String]) -> Result<Summary, InputError> {
-        let index = keys
-            .iter()
-            .map(|k| self.parameter("--by", k))
-            .collect::<Result<Vec<_>, _>>()?;
-        let matches = |c: &CellSummary, i: usize, l: &String| c.values[i] == *l;
+        let index = self.by(keys)?;
+        let matches = |c: &CellSummary, by: &By, l: &String| by.of(c) == *l;
         let control_varies: Vec<bool> = index
             .iter()
             .zip(level)
-            .map(|(&i, l)| self.cells.iter().any(|c| c.control && matches(c, i, l)))
+            .map(|(by, l)| self.cells.iter().any(|c| c.control && matches(c, by, l)))
             .collect();
         let cells: Vec<CellSummary> = self
             .cells
@@ -56,7 +85,7 @@ impl Summary {
                     .iter()
                     .zip(level)
                     .zip(&control_varies)
-                    .all(|((&i, l), &varies)| matches(c, i, l) || (c.control && !varies))
+                    .all(|((by, l), &varies)| matches(c, by, l) || (c.control && !varies))
             })
             .cloned()
             .collect();
@@ -66,10 +95,11 @@ impl Summary {
     }
 
     /// The cells outside the control group pooled by the levels of `keys`
-    /// (parameters, or `group`): the paper's marginal tables, each level
-    /// against the control group. With `bins`, a numeric key with more
-    /// values than that (a random group's, a dense range) is pooled in that
-    /// many quantile bins of its cells' values instead.
+    /// (parameters, `group` or `sample`): the paper's marginal tables, each
+    /// level against the control group. With `bins`, a numeric parameter
+    /// with more values than that (a random group's, a dense range) is
+    /// pooled in that many quantile bins of its cells' values instead. By
+    /// `sample`, each level shows the sample's drawn values too.
     pub fn marginal(&self, keys: &[String], bins: Option<usize>) -> Result<Summary, InputError> {
         self.pooled(keys, bins, true)
     }
@@ -90,52 +120,44 @@ impl Summary {
         bins: Option<usize>,
         intervals: bool,
     ) -> Result<Summary, InputError> {
-        // `None` for the group, which the table shows in its own column.
-        let index = keys
-            .iter()
-            .map(|key| match key.as_str() {
-                "group" => Ok(None),
-                _ => self.parameter("--by", key).map(Some),
-            })
-            .collect::<Result<Vec<_>, _>>()?;
-        let keys: Vec<String> = keys.iter().filter(|k| *k != "group").cloned().collect();
-        let (pooled, apart) = self.setting(&keys)?;
+        let index = self.by(keys)?;
+        // (The group has a column of its own.)
+        let columns: Vec<String> = keys.iter().filter(|k| *k != "group").cloned().collect();
+        let (pooled, apart) = self.setting(&columns)?;
         let binned: Vec<Option<Bins>> = index
             .iter()
-            .map(|i| {
+            .map(|by| {
+                let By::Param(i) = *by else { return None };
                 let values: Vec<f64> = pooled
                     .iter()
-                    .map(|c| i.and_then(|i| c.values[i].parse().ok()))
+                    .map(|c| c.values[i].parse().ok())
                     .collect::<Option<_>>()?;
                 Bins::of(&values, bins?)
             })
             .collect();
+        let drawn = match index.contains(&By::Sample) {
+            true => self.drawn(&pooled),
+            false => Vec::new(),
+        };
         // Each level: its sort keys (a bin's index, a value, or NaN to sort
         // by text) and its labels.
         let mut levels: BTreeMap<Vec<(OrderedKey, String)>, CellSummary> = BTreeMap::new();
         for c in pooled {
-            let level: Vec<(OrderedKey, String)> = index
-                .iter()
-                .zip(&binned)
-                .map(|(i, b)| match (i, b) {
-                    (None, _) => (OrderedKey(f64::NAN), c.group.clone()),
-                    (Some(i), Some(b)) => {
-                        let k = b.of_value(c.values[*i].parse().expect("numeric: binned"));
-                        (OrderedKey(k as f64), b.labels[k].clone())
-                    }
-                    (Some(i), None) => {
-                        let v = &c.values[*i];
-                        (OrderedKey(level_value(v)), v.clone())
-                    }
-                })
-                .collect();
+            let level = level_of(c, &index, &binned);
             let entry = levels.entry(level.clone()).or_insert_with(|| {
                 let mut l = CellSummary::empty(0, &c.group, c.values.clone());
-                l.params = index
+                l.sample = c.sample;
+                l.params = keys
                     .iter()
+                    .zip(&index)
                     .zip(level)
-                    .filter_map(|(i, (_, v))| i.map(|i| (SPECS[i].name.to_string(), v)))
+                    .filter(|((_, by), _)| **by != By::Group)
+                    .map(|((k, _), (_, v))| (k.clone(), v))
                     .collect();
+                for &i in &drawn {
+                    l.params
+                        .insert(SPECS[i].name.to_string(), c.values[i].clone());
+                }
                 l
             });
             entry.pool(c);
@@ -157,9 +179,12 @@ impl Summary {
             .collect();
         let mut notes = self.notes.clone();
         notes.extend(apart);
-        let mut pooled = self.with(cells, keys, notes);
+        let mut varying = columns;
+        varying.extend(drawn.iter().map(|&i| SPECS[i].name.to_string()));
+        let mut pooled = self.with(cells, varying, notes);
         (pooled.control_errors, pooled.control_seeds) =
             (self.control_errors.clone(), self.control_seeds.clone());
+        pooled.sample_controls = self.sample_controls.clone();
         Ok(pooled.recompared())
     }
 
@@ -171,6 +196,7 @@ impl Summary {
             cells,
             control_errors: Vec::new(),
             control_seeds: Vec::new(),
+            sample_controls: BTreeMap::new(),
             control_rule: self.control_rule.clone(),
             notes,
             groups: self.groups.clone(),
@@ -181,10 +207,29 @@ impl Summary {
         s
     }
 
-    /// Whether cell `c`'s group sets every one of `keys` in its own table.
+    /// Whether cell `c`'s group sets every one of `keys` in its own table
+    /// (every group has a `group`; a random group's cells a `sample`).
     pub fn sets(&self, c: &CellSummary, keys: &[String]) -> bool {
-        self.group(&c.group)
-            .is_none_or(|g| keys.iter().all(|k| g.keys.contains(k)))
+        let group = self.group(&c.group);
+        keys.iter().all(|k| match k.as_str() {
+            "group" => true,
+            "sample" => c.sample.is_some(),
+            k => group.is_none_or(|g| g.keys.iter().any(|x| x == k)),
+        })
+    }
+
+    /// The registry indices of the keys the random groups of `cells` draw
+    /// (set in their own tables, not crossed), which a sample holds fixed.
+    fn drawn(&self, cells: &[&CellSummary]) -> Vec<usize> {
+        let mut drawn: Vec<usize> = cells
+            .iter()
+            .filter_map(|c| self.group(&c.group))
+            .flat_map(|g| g.keys.iter().filter(|k| !g.cross.contains(k)))
+            .filter_map(|k| SPECS.iter().position(|s| s.name == k))
+            .collect();
+        drawn.sort_unstable();
+        drawn.dedup();
+        drawn
     }
 
     /// Whether some group outside the control sets `key` in its own table.
@@ -237,6 +282,27 @@ impl Summary {
         });
         Ok((pooled, note))
     }
+}
+
+/// Cell `c`'s level of each key `index` (in its bin, where `binned` has
+/// one): its sort key (a bin's index, a value, or NaN to sort by text) and
+/// its label.
+fn level_of(c: &CellSummary, index: &[By], binned: &[Option<Bins>]) -> Vec<(OrderedKey, String)> {
+    index
+        .iter()
+        .zip(binned)
+        .map(|(by, b)| match (by, b) {
+            (By::Param(i), Some(b)) => {
+                let k = b.of_value(c.values[*i].parse().expect("numeric: binned"));
+                (OrderedKey(k as f64), b.labels[k].clone())
+            }
+            (By::Group, _) => (OrderedKey(f64::NAN), c.group.clone()),
+            (by, _) => {
+                let v = by.of(c);
+                (OrderedKey(level_value(&v)), v)
+            }
+        })
+        .collect()
 }
 
 /// A level's sort key: numbers in order, NaN (text) after them.

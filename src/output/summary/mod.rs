@@ -127,6 +127,8 @@ pub struct CellSummary {
     pub failed: Vec<u64>,
     /// Whether the cell belongs to the control group.
     pub control: bool,
+    /// A random group's cell's sample (a level of `--by sample`).
+    pub sample: Option<u32>,
 }
 
 impl CellSummary {
@@ -151,7 +153,32 @@ impl CellSummary {
             trials: Vec::new(),
             failed: Vec::new(),
             control: false,
+            sample: None,
         }
+    }
+
+    /// The cell's trials `members`, in replicate order, and its figures: the
+    /// errors `failures` counts, and the values of the `varying` parameters.
+    fn gather(&mut self, mut members: Vec<Member>, varying: &[usize], failures: Failures) {
+        members.sort_by_key(|m| m.replicate);
+        self.trials = members.iter().map(|m| m.id).collect();
+        for m in &members {
+            if let Some(e) = failures.counts(m.error) {
+                self.errors.push(e);
+                self.seeds.push(m.seed);
+            }
+        }
+        self.failed = members
+            .iter()
+            .filter(|m| m.error.is_none())
+            .map(|m| m.id)
+            .collect();
+        self.diverged = self.failed.len();
+        self.params = varying
+            .iter()
+            .map(|&i| (SPECS[i].name.to_string(), self.values[i].clone()))
+            .collect();
+        self.finish();
     }
 
     /// Adds `other`'s trials to this pooled cell (a level, a bin, a point
@@ -197,6 +224,10 @@ pub struct Summary {
     /// where there is none).
     pub control_errors: Vec<f64>,
     pub control_seeds: Vec<u64>,
+    /// The control cells of each sample of a random group (by group and
+    /// sample), pooled: where a crossed group runs its samples without
+    /// feedback too, each of its cells is compared with its own sample's.
+    pub sample_controls: BTreeMap<(String, u32), (Vec<f64>, Vec<u64>)>,
     /// Which cells are the control group, for the reader.
     pub control_rule: String,
     /// What the reader should know about the data: trials missing, files
@@ -219,35 +250,22 @@ pub fn summarize(data: &Dataset, options: Options) -> anyhow::Result<Summary> {
     let varying: Vec<usize> = (0..SPECS.len())
         .filter(|&i| distinct[i].len() > 1)
         .collect();
-    let place: std::collections::HashMap<u64, u32> =
-        data.sweep.cells.iter().map(|c| (c.key, c.id)).collect();
+    let place: std::collections::HashMap<u64, (u32, Option<u32>)> = data
+        .sweep
+        .cells
+        .iter()
+        .map(|c| (c.key, (c.id, c.sample)))
+        .collect();
     let mut cells: Vec<CellSummary> = rows
         .into_values()
-        .map(|(mut c, mut members)| {
-            members.sort_by_key(|m| m.replicate);
-            c.trials = members.iter().map(|m| m.id).collect();
-            for m in &members {
-                if let Some(e) = options.failures.counts(m.error) {
-                    c.errors.push(e);
-                    c.seeds.push(m.seed);
-                }
-            }
-            c.failed = members
-                .iter()
-                .filter(|m| m.error.is_none())
-                .map(|m| m.id)
-                .collect();
-            c.diverged = c.failed.len();
-            c.params = varying
-                .iter()
-                .map(|&i| (SPECS[i].name.to_string(), c.values[i].clone()))
-                .collect();
-            c.finish();
+        .map(|(mut c, members)| {
+            c.sample = place.get(&c.cell).and_then(|p| p.1);
+            c.gather(members, &varying, options.failures);
             c
         })
         .collect();
     // (Every trial read is of the sweep: `Dataset::open` checked its id.)
-    cells.sort_by_key(|c| place.get(&c.cell).copied().unwrap_or(u32::MAX));
+    cells.sort_by_key(|c| place.get(&c.cell).map_or(u32::MAX, |p| p.0));
     let tuning = tuning_note(data, &mut cells);
     let searches = super::search::searches(data);
     let failed: Vec<String> = searches
@@ -268,6 +286,7 @@ pub fn summarize(data: &Dataset, options: Options) -> anyhow::Result<Summary> {
         cells,
         control_errors: Vec::new(),
         control_seeds: Vec::new(),
+        sample_controls: BTreeMap::new(),
         control_rule,
         notes: data
             .warnings
@@ -441,6 +460,10 @@ fn mark_controls(cells: &mut [CellSummary], sweep: &crate::sweep::Sweep) -> Stri
 fn control_notes(cells: &[CellSummary]) -> Vec<String> {
     let control: Vec<&CellSummary> = cells.iter().filter(|c| c.control).collect();
     let mut notes = Vec::new();
+    if !control.is_empty() && control.iter().all(|c| c.sample.is_some()) {
+        notes.push("the control cells are a random group's samples without feedback: each of its cells is compared with its own sample's, and the pooled control mixes the samples".into());
+        return notes;
+    }
     let differ: Vec<&str> = SPECS
         .iter()
         .enumerate()
@@ -519,12 +542,25 @@ impl Summary {
         columns
     }
 
-    /// The control cells' errors and seeds, pooled into the summary's.
+    /// The control cells' errors and seeds, pooled into the summary's,
+    /// and each sample's apart.
     fn pool_control(&mut self) {
         let control = self.cells.iter().filter(|c| c.control);
         (self.control_errors, self.control_seeds) = control
+            .clone()
             .flat_map(|c| c.errors.iter().copied().zip(c.seeds.iter().copied()))
             .unzip();
+        self.sample_controls.clear();
+        for c in control {
+            if let Some(sample) = c.sample {
+                let own = self
+                    .sample_controls
+                    .entry((c.group.clone(), sample))
+                    .or_default();
+                own.0.extend(&c.errors);
+                own.1.extend(&c.seeds);
+            }
+        }
     }
 
     /// How many trials diverged, and what they count as: said wherever one
@@ -596,6 +632,7 @@ impl Summary {
             cells,
             control_errors: Vec::new(),
             control_seeds: Vec::new(),
+            sample_controls: BTreeMap::new(),
             control_rule: String::new(),
             notes: Vec::new(),
             groups: Vec::new(),

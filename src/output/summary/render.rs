@@ -116,11 +116,15 @@ impl Summary {
         if compared {
             header.extend(["vs_control", "test", "p", "p_holm"].map(String::from));
         }
-        // (A bin's label, `[0.01, 0.02)`, is of a real key: it stays text.)
+        // (A bin's label, `[0.01, 0.02)`, is of a real key: it stays text;
+        // a sample is a whole number.)
         let kinds: Vec<Option<Kind>> = self
             .varying
             .iter()
-            .map(|k| SPECS.iter().find(|s| s.name == k).map(|s| s.kind))
+            .map(|k| match k.as_str() {
+                "sample" => Some(Kind::Int),
+                k => SPECS.iter().find(|s| s.name == k).map(|s| s.kind),
+            })
             .collect();
         let rows = self
             .cells
