@@ -3,8 +3,13 @@
 // as of the step τ it was last active; while idle its weights grow by
 // α·e(τ)·A(τ, t), where the ring holds A_c, A_λ and the rule's A_h for the
 // last K values of τ, and it is brought up to date when next touched; its
-// rule's slot (rules.wgsl) is kept beside it, as of τ. About 4·m records are
-// touched per step instead of every feature's six vectors.
+// rule's slot (rules.wgsl) is kept beside it, as of τ. A step touches only
+// active features' records, not every feature's six vectors: s_t's are read
+// and written by the catch-up and the update and read by the policy,
+// s_{t+1}'s read for V(s_{t+1}), and those of the step leaving the ring read
+// and written by the settle. The step's sums and s_{t+1}'s tile
+// coding are spread over the workgroup; the rest of the step's scalar work
+// (the draws, the transition, δ) is the first invocation's.
 
 // Record and Slot are lazy::Record and lazy::Slot, generated from them.
 
@@ -86,56 +91,84 @@ fn catch_up(p: TrialParams, trial: u32, i: u32, t: u32) {
     store(index, Record(w.x, w.y, w.z, r.e_mu * decay.y, r.e_sigma * decay.y, 0u));
 }
 
-// The scalar part of step t, after s_t's features were caught up: the policy,
-// the transition, V(s_{t+1}) and δ. Returns 1 when the trial has stopped.
-fn lazy_scalar_stage(trial: u32, t: u32) -> u32 {
-    let p = params[trial];
+// A step's sums are gathered by the whole workgroup, a chunk of TERMS terms
+// at a time, and added by invocation 0 in index order: each sum is the
+// serial one, bit for bit (a subgroup or tree sum would change its order).
+const TERMS: u32 = 256u;
+var<workgroup> wg_terms: array<vec4<f32>, TERMS>;
+
+// `total` and, on invocation 0, the chunk's first `n` terms added to it in
+// index order.
+fn add_terms(total: vec4<f32>, n: u32, lid: u32) -> vec4<f32> {
+    var sum = total;
+    workgroupBarrier();
+    if (lid == 0u) {
+        for (var j = 0u; j < n; j++) {
+            sum += wg_terms[j];
+        }
+    }
+    workgroupBarrier();
+    return sum;
+}
+
+// §4.1's terms of s_t's feature k: (w_μ, w_σ, v, what the rule reads).
+fn policy_term(p: TrialParams, trial: u32, k: u32, reads: bool) -> vec4<f32> {
+    let i = active_set[trial * 2u * config.active_count + k];
+    let r = records[record_index(trial, i)];
+    var read = 0.0;
+    if (reads) {
+        read = rule_read(p, trial, i);
+    }
+    return vec4<f32>(r.w_mu, r.w_sigma, r.v, read);
+}
+
+// §3: s_{t+1}'s feature k, into the active set, and §4.3's term of
+// V(s_{t+1}), with the weights before this step's update.
+fn next_term(p: TrialParams, trial: u32, k: u32, s: vec2<f32>) -> vec4<f32> {
+    let m = config.active_count;
+    let i = tile_feature(s, k);
+    active_set[trial * 2u * m + m + k] = i;
+    let r = records[record_index(trial, i)];
+    return vec4<f32>(r.v + p.alpha_v * sums(trial, r.since).x, 0.0, 0.0, 0.0);
+}
+
+// What invocation 0 carries from a step's first serial stage to its second.
+var<private> carried_state: TrialState;
+var<private> carried: Transition;
+
+// §4.2, §1, §5, §2: from the policy's sums `policy` (μ, w_σ·x, V(s_t), the
+// rule's read), act, move, feedback, and s_{t+1} into `wg_s_next`. Returns
+// 1 when the trial has stopped.
+fn lazy_act(p: TrialParams, trial: u32, t: u32, policy: vec4<f32>) -> u32 {
     var st = state[trial];
     if (st.stopped != 0u) {
         return 1u;
     }
-    let m = config.active_count;
-    let cur = trial * 2u * m;
-    let next = cur + m;
-    // §4.1: the policy, V(s_t) and what the rule reads of s_t, sums in index order.
-    var mu = 0.0;
-    var w_sigma_x = 0.0;
-    var v_now = 0.0;
-    var read = 0.0;
-    let reads = rule_reads(p.rule);
-    for (var k = 0u; k < m; k++) {
-        let i = active_set[cur + k];
-        let r = records[record_index(trial, i)];
-        mu += r.w_mu;
-        w_sigma_x += r.w_sigma;
-        v_now += r.v;
-        if (reads) {
-            read += rule_read(p, trial, i);
-        }
-    }
-    let sigma = agent_sigma(p, w_sigma_x);
-    if (!(is_finite(mu) && is_finite(w_sigma_x) && is_finite(sigma))) {
+    let sigma = agent_sigma(p, policy.y);
+    if (!(is_finite(policy.x) && is_finite(policy.y) && is_finite(sigma))) {
         state[trial].stopped = 1u;
         return 1u;
     }
-    // §4.2, §1, §5, §2, §3: act, move, feedback, and s_{t+1}.
-    let tr = transition(p, trial, t, &st, mu, sigma, read);
-    tiles_active(tr.s, next);
-    // §4.3: the TD error, V(s_{t+1}) with the weights before this step's update.
-    var v_next = 0.0;
-    for (var k = 0u; k < m; k++) {
-        let r = records[record_index(trial, active_set[next + k])];
-        v_next += r.v + p.alpha_v * sums(trial, r.since).x;
-    }
-    let delta = td_error(tr.mdp_reward, tr.shaping, p.gamma, v_next, v_now);
+    carried = transition(p, trial, t, &st, policy.x, sigma, policy.w);
+    carried_state = st;
+    wg_s_next = carried.s;
+    return 0u;
+}
+
+// §4.3: δ from V(s_{t+1}) (`v_next`), the update for the whole workgroup,
+// and the step's record. Returns 1 when the trial has stopped.
+fn lazy_learn(p: TrialParams, trial: u32, t: u32, policy: vec4<f32>, v_next: f32) -> u32 {
+    let tr = carried;
+    let sigma = agent_sigma(p, policy.y);
+    let delta = td_error(tr.mdp_reward, tr.shaping, p.gamma, v_next, policy.z);
     if (!is_finite(delta)) {
         state[trial].stopped = 1u;
         return 1u;
     }
-    wg_update = learn_update(p, rule_step(p, tr.feedback), delta, tr.action, mu, sigma);
+    wg_update = learn_update(p, rule_step(p, tr.feedback), delta, tr.action, policy.x, sigma);
     rule_act(p, trial, t, tr.applied);
-    wg_s_next = tr.s;
     wg_feedback = tr.feedback;
+    var st = carried_state;
     record_step(p, trial, t, &st, tr, sigma);
     state[trial] = st;
     return 0u;
@@ -245,14 +278,41 @@ fn step_lazy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_in
         }
         return;
     }
+    let m = config.active_count;
+    let reads = rule_reads(p.rule);
     for (var t = config.t_begin; t < config.t_end; t++) {
         if (trial == 0u && t == CUT_SHORT) {
             break;
         }
         catch_up_active(p, trial, t, lid);
         storageBarrier();
+        // §4.1: the policy, V(s_t) and what the rule reads of s_t.
+        var policy = vec4<f32>(0.0);
+        for (var base = 0u; base < m; base += TERMS) {
+            let n = min(TERMS, m - base);
+            for (var k = lid; k < n; k += WORKGROUP) {
+                wg_terms[k] = policy_term(p, trial, base + k, reads);
+            }
+            policy = add_terms(policy, n, lid);
+        }
         if (lid == 0u) {
-            wg_stop = lazy_scalar_stage(trial, t);
+            wg_stop = lazy_act(p, trial, t, policy);
+        }
+        if (workgroupUniformLoad(&wg_stop) != 0u) {
+            break;
+        }
+        // §3 and §4.3: s_{t+1}'s features and V(s_{t+1}).
+        let s_next = workgroupUniformLoad(&wg_s_next);
+        var v_next = vec4<f32>(0.0);
+        for (var base = 0u; base < m; base += TERMS) {
+            let n = min(TERMS, m - base);
+            for (var k = lid; k < n; k += WORKGROUP) {
+                wg_terms[k] = next_term(p, trial, base + k, s_next);
+            }
+            v_next = add_terms(v_next, n, lid);
+        }
+        if (lid == 0u) {
+            wg_stop = lazy_learn(p, trial, t, policy, v_next.x);
         }
         if (workgroupUniformLoad(&wg_stop) != 0u) {
             break;
@@ -266,7 +326,6 @@ fn step_lazy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_in
         settle(p, trial, t, lid);
         storageBarrier();
         // Whatever the rule does after the step.
-        let s_next = workgroupUniformLoad(&wg_s_next);
         rule_after(p, trial, t, feedback, s_next, lid);
         next_step(trial, t, s_next, lid);
         storageBarrier();
