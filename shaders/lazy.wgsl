@@ -97,17 +97,29 @@ fn catch_up(p: TrialParams, trial: u32, i: u32, t: u32) {
 const TERMS: u32 = 256u;
 var<workgroup> wg_terms: array<vec4<f32>, TERMS>;
 
-// `total` and, on invocation 0, the chunk's first `n` terms added to it in
-// index order.
-fn add_terms(total: vec4<f32>, n: u32, lid: u32) -> vec4<f32> {
-    var sum = total;
-    workgroupBarrier();
-    if (lid == 0u) {
-        for (var j = 0u; j < n; j++) {
-            sum += wg_terms[j];
+// On invocation 0, the sum in index order of the m terms of s_t's policy,
+// or (`next`) of s_{t+1} = `s`'s V; every invocation computes its share.
+fn gathered(p: TrialParams, trial: u32, lid: u32, next: bool, s: vec2<f32>) -> vec4<f32> {
+    let m = config.active_count;
+    let reads = rule_reads(p.rule);
+    var sum = vec4<f32>(0.0);
+    for (var base = 0u; base < m; base += TERMS) {
+        let n = min(TERMS, m - base);
+        for (var k = lid; k < n; k += WORKGROUP) {
+            if (next) {
+                wg_terms[k] = next_term(p, trial, base + k, s);
+            } else {
+                wg_terms[k] = policy_term(p, trial, base + k, reads);
+            }
         }
+        workgroupBarrier();
+        if (lid == 0u) {
+            for (var j = 0u; j < n; j++) {
+                sum += wg_terms[j];
+            }
+        }
+        workgroupBarrier();
     }
-    workgroupBarrier();
     return sum;
 }
 
@@ -278,8 +290,6 @@ fn step_lazy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_in
         }
         return;
     }
-    let m = config.active_count;
-    let reads = rule_reads(p.rule);
     for (var t = config.t_begin; t < config.t_end; t++) {
         if (trial == 0u && t == CUT_SHORT) {
             break;
@@ -287,14 +297,7 @@ fn step_lazy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_in
         catch_up_active(p, trial, t, lid);
         storageBarrier();
         // §4.1: the policy, V(s_t) and what the rule reads of s_t.
-        var policy = vec4<f32>(0.0);
-        for (var base = 0u; base < m; base += TERMS) {
-            let n = min(TERMS, m - base);
-            for (var k = lid; k < n; k += WORKGROUP) {
-                wg_terms[k] = policy_term(p, trial, base + k, reads);
-            }
-            policy = add_terms(policy, n, lid);
-        }
+        let policy = gathered(p, trial, lid, false, vec2<f32>(0.0));
         if (lid == 0u) {
             wg_stop = lazy_act(p, trial, t, policy);
         }
@@ -303,14 +306,7 @@ fn step_lazy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_in
         }
         // §3 and §4.3: s_{t+1}'s features and V(s_{t+1}).
         let s_next = workgroupUniformLoad(&wg_s_next);
-        var v_next = vec4<f32>(0.0);
-        for (var base = 0u; base < m; base += TERMS) {
-            let n = min(TERMS, m - base);
-            for (var k = lid; k < n; k += WORKGROUP) {
-                wg_terms[k] = next_term(p, trial, base + k, s_next);
-            }
-            v_next = add_terms(v_next, n, lid);
-        }
+        let v_next = gathered(p, trial, lid, true, s_next);
         if (lid == 0u) {
             wg_stop = lazy_learn(p, trial, t, policy, v_next.x);
         }
