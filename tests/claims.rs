@@ -234,12 +234,7 @@ fn claims_by_sample_judge_each_sample_of_a_crossed_group_against_its_own_control
             .filter(|c| c["p_feedback"] == 0.0 && c["alpha_mu"] == rate)
             .collect();
         assert_eq!(own.len(), 9);
-        let n = |c: &serde_json::Value| c["n"].as_f64().unwrap();
-        let mean = own
-            .iter()
-            .map(|c| c["mean_final_error"].as_f64().unwrap() * n(c))
-            .sum::<f64>()
-            / own.iter().map(|c| n(c)).sum::<f64>();
+        let mean = pooled_mean(&own);
         let control = here[0]["statistic"].as_f64().unwrap();
         assert!((control - mean).abs() < 1e-12, "{control} vs {mean}");
     }
@@ -248,4 +243,85 @@ fn claims_by_sample_judge_each_sample_of_a_crossed_group_against_its_own_control
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("compared with its own sample's"), "{err}");
+}
+
+#[test]
+fn a_samples_control_is_matched_on_the_crossed_keys_that_shape_learning() {
+    let dir = scratch("claims-sample-learning");
+    std::fs::create_dir_all(&dir).unwrap();
+    // The tiles shape learning without feedback; the trainer's window does
+    // not: each cell's control is its sample's at its own tiles, pooled
+    // over the windows.
+    let group = |name: &str| {
+        format!(
+            "[[group]]\nname = \"{name}\"\nmethod = \"random\"\nsamples = 2\nreplicates = 2\nfeedback_model = \"tamer\"\n\
+             alpha_mu = {{ dist = \"uniform\", low = 0.003, high = 0.03 }}\n[group.cross]\n\
+             tile_resolutions = [[5, 8], [12, 20]]\ntamer_window = [[3, 5], [7, 20]]\np_feedback = [0.0, 0.05]\n"
+        )
+    };
+    let text = format!(
+        "name = \"learning\"\nseed = 3\nsteps = 300\n{}{}",
+        group("a"),
+        group("b")
+    );
+    let out = run(&dir, "learning", &text);
+    let cells: Vec<serde_json::Value> = serde_json::from_slice(
+        &hfsweep(&["summarize", out.to_str().unwrap(), "--format", "json"]).stdout,
+    )
+    .unwrap();
+    let mut compared = 0;
+    for c in cells.iter().filter(|c| c["p_feedback"] != 0.0) {
+        let own: Vec<&serde_json::Value> = cells
+            .iter()
+            .filter(|o| {
+                o["p_feedback"] == 0.0
+                    && ["group", "alpha_mu", "tile_resolutions"]
+                        .iter()
+                        .all(|k| o[*k] == c[*k])
+            })
+            .collect();
+        assert_eq!(own.len(), 2, "both windows: {c}");
+        let mean = pooled_mean(&own);
+        let vs = c["vs_control"].as_f64().unwrap();
+        let expected = c["mean_final_error"].as_f64().unwrap() - mean;
+        assert!((vs - expected).abs() < 1e-12, "{vs} vs {expected}: {c}");
+        compared += 1;
+    }
+    assert_eq!(
+        compared,
+        2 * 2 * 2 * 2,
+        "every feedback cell of both groups"
+    );
+    // Two groups' samples 0 are different draws: not one level.
+    let o = common::command(&["summarize", out.to_str().unwrap(), "--by", "sample"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("give --by group,sample"),
+        "{err}"
+    );
+    let rows: Vec<serde_json::Value> = serde_json::from_slice(
+        &hfsweep(&[
+            "summarize",
+            out.to_str().unwrap(),
+            "--by",
+            "group,sample",
+            "--format",
+            "json",
+        ])
+        .stdout,
+    )
+    .unwrap();
+    assert_eq!(rows.len(), 4, "{rows:?}");
+}
+
+/// The mean final error of the trials of `cells` (summarize's JSON rows).
+fn pooled_mean(cells: &[&serde_json::Value]) -> f64 {
+    let n = |c: &serde_json::Value| c["n"].as_f64().unwrap();
+    let sum: f64 = cells
+        .iter()
+        .map(|c| c["mean_final_error"].as_f64().unwrap() * n(c))
+        .sum();
+    sum / cells.iter().map(|c| n(c)).sum::<f64>()
 }

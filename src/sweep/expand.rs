@@ -419,6 +419,7 @@ impl Checker<'_> {
                 .params
                 .get(key)
                 .or(tuned)
+                .or_else(|| group.cross.get(key))
                 .or_else(|| self.raw.base.get(key))
                 .map(Spanned::span)
                 .unwrap_or(0..0);

@@ -418,14 +418,14 @@ impl Sweep {
         let (ours, theirs) = (self.optional_columns(), grown.optional_columns());
         if ours != theirs && !written.is_empty() {
             let named = |c: &[&str]| match c {
-                [] => "none".to_string(),
+                [] => "none of them".to_string(),
                 c => c
                     .iter()
                     .map(|c| format!("`{c}`"))
                     .collect::<Vec<_>>()
                     .join(", "),
             };
-            return fail(format!("would give the trials table the columns {} where the directory's has {} (a group that tunes gives `role` and `configuration`, one that crosses a grid `sample`); run it into another --out", named(&theirs), named(&ours)));
+            return fail(format!("would change the trials table's optional columns, which a group that tunes adds (`role`, `configuration`) and one that crosses a grid (`sample`): the directory's has {}, this sweep's would have {}; run it into another --out", named(&ours), named(&theirs)));
         }
         Ok(())
     }

@@ -73,10 +73,23 @@ impl Summary {
             return;
         }
         let pooled = Control::of(&self.control_errors, &self.control_seeds);
-        let own: BTreeMap<&(String, u32), Control> = self
-            .sample_controls
+        // A cell's own: its sample's control at its values of the keys that
+        // shape learning; a level pooled over them (`--by sample`), all of
+        // its sample's control.
+        let mut own: BTreeMap<(&str, u32, Option<Vec<String>>), Control> = BTreeMap::new();
+        for ((group, sample), at) in &self.sample_controls {
+            let (mut errors, mut seeds) = (Vec::new(), Vec::new());
+            for (values, (e, s)) in at {
+                own.insert((group, *sample, Some(values.clone())), Control::of(e, s));
+                errors.extend(e);
+                seeds.extend(s);
+            }
+            own.insert((group, *sample, None), Control::of(&errors, &seeds));
+        }
+        let learning: Vec<Option<Vec<String>>> = self
+            .cells
             .iter()
-            .map(|(k, (e, s))| (k, Control::of(e, s)))
+            .map(|c| (c.cell != 0).then(|| self.learning(c)))
             .collect();
         let test = self.options.test;
         let (mut tested, mut paired) = (Vec::new(), 0);
@@ -84,7 +97,9 @@ impl Summary {
             if c.control {
                 continue;
             }
-            let of_sample = c.sample.and_then(|s| own.get(&(c.group.clone(), s)));
+            let of_sample = c
+                .sample
+                .and_then(|s| own.get(&(c.group.as_str(), s, learning[k].clone())));
             let Control {
                 units: control,
                 base,

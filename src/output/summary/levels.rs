@@ -31,8 +31,25 @@ impl By {
 }
 
 impl Summary {
-    /// What each of `keys` splits by, or an error naming the key.
+    /// What each of `keys` splits by, or an error naming the key. A sample
+    /// is one group's: samples of several groups are split by `group` too.
     fn by(&self, keys: &[String]) -> Result<Vec<By>, InputError> {
+        let has = |k: &str| keys.iter().any(|x| x == k);
+        if has("sample") && !has("group") {
+            let mut groups: Vec<&str> = self
+                .cells
+                .iter()
+                .filter(|c| !c.control && c.sample.is_some())
+                .map(|c| c.group.as_str())
+                .collect();
+            groups.dedup();
+            if groups.len() > 1 {
+                return Err(InputError::new(format!(
+                    "--by sample: the random groups {} each have a sample 0, 1, …, which are different draws; give --by group,sample",
+                    groups.join(", ")
+                )));
+            }
+        }
         keys.iter()
             .map(|k| match k.as_str() {
                 "group" => Ok(By::Group),
@@ -135,10 +152,11 @@ impl Summary {
                 Bins::of(&values, bins?)
             })
             .collect();
-        let drawn = match index.contains(&By::Sample) {
+        let mut drawn = match index.contains(&By::Sample) {
             true => self.drawn(&pooled),
             false => Vec::new(),
         };
+        drawn.retain(|&i| !columns.iter().any(|k| k == SPECS[i].name));
         // Each level: its sort keys (a bin's index, a value, or NaN to sort
         // by text) and its labels.
         let mut levels: BTreeMap<Vec<(OrderedKey, String)>, CellSummary> = BTreeMap::new();

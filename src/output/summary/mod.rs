@@ -225,9 +225,11 @@ pub struct Summary {
     pub control_errors: Vec<f64>,
     pub control_seeds: Vec<u64>,
     /// The control cells of each sample of a random group (by group and
-    /// sample), pooled: where a crossed group runs its samples without
-    /// feedback too, each of its cells is compared with its own sample's.
-    pub sample_controls: BTreeMap<(String, u32), (Vec<f64>, Vec<u64>)>,
+    /// sample, then by the values of the crossed keys that shape learning
+    /// without feedback: `Summary::learning`), pooled: where a crossed group
+    /// runs its samples without feedback too, each of its cells is compared
+    /// with its own sample's at its own such values.
+    pub sample_controls: SampleControls,
     /// Which cells are the control group, for the reader.
     pub control_rule: String,
     /// What the reader should know about the data: trials missing, files
@@ -239,6 +241,10 @@ pub struct Summary {
     pub searches: Vec<super::search::Search>,
     pub options: Options,
 }
+
+/// Each sample's control cells, by (group, sample) and then by the values
+/// of its crossed keys that shape learning: their errors and seeds.
+pub type SampleControls = BTreeMap<(String, u32), BTreeMap<Vec<String>, (Vec<f64>, Vec<u64>)>>;
 
 /// Reads the trials table of `data` and summarises it per cell.
 pub fn summarize(data: &Dataset, options: Options) -> anyhow::Result<Summary> {
@@ -280,7 +286,8 @@ pub fn summarize(data: &Dataset, options: Options) -> anyhow::Result<Summary> {
         )
     });
     let control_rule = mark_controls(&mut cells, &data.sweep);
-    let pooled = control_notes(&cells);
+    let named = data.sweep.groups.iter().any(|g| g.control);
+    let pooled = control_notes(&cells, named);
     let mut summary = Summary {
         varying: varying.iter().map(|&i| SPECS[i].name.to_string()).collect(),
         cells,
@@ -456,12 +463,14 @@ fn mark_controls(cells: &mut [CellSummary], sweep: &crate::sweep::Sweep) -> Stri
 }
 
 /// What a reader should know of the control sample: cells of different
-/// parameters pooled into it, or control cells that give feedback.
-fn control_notes(cells: &[CellSummary]) -> Vec<String> {
+/// parameters pooled into it, or control cells that give feedback; or, where
+/// the control is a random group's cells without feedback (no group is
+/// `named` the control), that each sample has its own.
+fn control_notes(cells: &[CellSummary], named: bool) -> Vec<String> {
     let control: Vec<&CellSummary> = cells.iter().filter(|c| c.control).collect();
     let mut notes = Vec::new();
-    if !control.is_empty() && control.iter().all(|c| c.sample.is_some()) {
-        notes.push("the control cells are a random group's samples without feedback: each of its cells is compared with its own sample's, and the pooled control mixes the samples".into());
+    if !named && !control.is_empty() && control.iter().all(|c| c.sample.is_some()) {
+        notes.push("the control cells are a random group's samples without feedback: each of its cells is compared with its own sample's (at its own values of the crossed keys that shape learning without feedback, outside MODEL.md §5, and the rule), and the pooled control mixes the samples".into());
         return notes;
     }
     let differ: Vec<&str> = SPECS
@@ -550,17 +559,35 @@ impl Summary {
             .clone()
             .flat_map(|c| c.errors.iter().copied().zip(c.seeds.iter().copied()))
             .unzip();
-        self.sample_controls.clear();
+        let mut controls = SampleControls::new();
         for c in control {
             if let Some(sample) = c.sample {
-                let own = self
-                    .sample_controls
+                let own = controls
                     .entry((c.group.clone(), sample))
+                    .or_default()
+                    .entry(self.learning(c))
                     .or_default();
                 own.0.extend(&c.errors);
                 own.1.extend(&c.seeds);
             }
         }
+        self.sample_controls = controls;
+    }
+
+    /// Cell `c`'s values of its group's crossed keys that shape learning
+    /// without feedback: those outside the trainer's (MODEL.md §5), and the
+    /// rule. A sample's cells are compared with its control cells at these.
+    pub(crate) fn learning(&self, c: &CellSummary) -> Vec<String> {
+        let Some(g) = self.group(&c.group) else {
+            return Vec::new();
+        };
+        SPECS
+            .iter()
+            .zip(&c.values)
+            .filter(|(s, _)| s.section != 5 || s.name == "feedback_model")
+            .filter(|(s, _)| g.cross.iter().any(|k| k == s.name))
+            .map(|(_, v)| v.clone())
+            .collect()
     }
 
     /// How many trials diverged, and what they count as: said wherever one
