@@ -103,8 +103,10 @@ pub struct RunArgs {
     /// samples or groups); a change to trials already run is refused.
     #[arg(long)]
     pub resume: bool,
-    /// Run shard K of N (1 ≤ K ≤ N): every N-th trial, spread over all
-    /// cells. Without it, inside a Slurm job array, the task is shard
+    /// Run shard K of N (1 ≤ K ≤ N): the trials whose id is K − 1 modulo N,
+    /// about one in N of every cell's (ids are hashes, so a small sweep's
+    /// shards can be uneven); a tuned group's conditions are dealt whole,
+    /// round-robin. Without it, inside a Slurm job array, the task is shard
     /// (SLURM_ARRAY_TASK_ID − _MIN) / _STEP + 1 of SLURM_ARRAY_TASK_COUNT.
     #[arg(long, value_parser = parse_shard)]
     pub shard: Option<Shard>,

@@ -20,10 +20,11 @@ pub struct Shard {
 }
 
 impl Shard {
-    /// Whether a trial belongs to this shard: trial ids are dealt round-robin,
-    /// so every cell's replicates spread evenly over the shards.
-    pub fn holds(&self, trial_id: u64) -> bool {
-        trial_id % u64::from(self.n) == u64::from(self.k - 1)
+    /// Whether a trial belongs to this shard by its `deal` (its id, a hash,
+    /// so that every cell's replicates spread over the shards, evenly on
+    /// average; a tuned trial's condition's place).
+    pub fn holds(&self, deal: u64) -> bool {
+        deal % u64::from(self.n) == u64::from(self.k - 1)
     }
 
     /// The prefix of this shard's file names, e.g. `s03of08-`.
