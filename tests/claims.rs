@@ -243,6 +243,15 @@ fn claims_by_sample_judge_each_sample_of_a_crossed_group_against_its_own_control
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("compared with its own sample's"), "{err}");
+    // The study figure has no row per sample, and says where one is.
+    let o = common::command(&["plot", out.to_str().unwrap(), "--by", "sample"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("summarize --by sample"),
+        "{err}"
+    );
 }
 
 #[test]

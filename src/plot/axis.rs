@@ -33,6 +33,7 @@ impl Axis {
     ) -> Result<Axis, InputError> {
         let index = match key {
             "group" => None,
+            "sample" => return Err(InputError::new(format!("{flag} sample: a figure draws a line or a row per level, and a random group's samples are too many to read; `summarize --by sample` and `claims --by sample` give a row per sample"))),
             _ => Some(summary.parameter(flag, key)?),
         };
         let text = |c: &CellSummary| match index {
