@@ -238,20 +238,23 @@ fn claims_by_sample_judge_each_sample_of_a_crossed_group_against_its_own_control
         let control = here[0]["statistic"].as_f64().unwrap();
         assert!((control - mean).abs() < 1e-12, "{control} vs {mean}");
     }
-    let o = common::command(&["summarize", out.to_str().unwrap(), "--by", "sample"])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("compared with its own sample's"), "{err}");
-    // The study figure has no row per sample, and says where one is.
-    let o = common::command(&["plot", out.to_str().unwrap(), "--by", "sample"])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
+    let (ok, err) = stderr(&["summarize", out.to_str().unwrap(), "--by", "sample"]);
     assert!(
-        !o.status.success() && err.contains("summarize --by sample"),
+        ok && err.contains("compared with its own sample's"),
         "{err}"
     );
+    // The study figure has no row per sample, and says where one is.
+    let (ok, err) = stderr(&["plot", out.to_str().unwrap(), "--by", "sample"]);
+    assert!(!ok && err.contains("summarize --by sample"), "{err}");
+}
+
+/// Whether `args` succeed, and what they print on standard error.
+fn stderr(args: &[&str]) -> (bool, String) {
+    let o = common::command(args).output().unwrap();
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
 }
 
 #[test]
@@ -302,14 +305,8 @@ fn a_samples_control_is_matched_on_the_crossed_keys_that_shape_learning() {
         "every feedback cell of both groups"
     );
     // Two groups' samples 0 are different draws: not one level.
-    let o = common::command(&["summarize", out.to_str().unwrap(), "--by", "sample"])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        !o.status.success() && err.contains("give --by group,sample"),
-        "{err}"
-    );
+    let (ok, err) = stderr(&["summarize", out.to_str().unwrap(), "--by", "sample"]);
+    assert!(!ok && err.contains("give --by group,sample"), "{err}");
     let rows: Vec<serde_json::Value> = serde_json::from_slice(
         &hfsweep(&[
             "summarize",
