@@ -243,6 +243,15 @@ fn claims_by_sample_judge_each_sample_of_a_crossed_group_against_its_own_control
         ok && err.contains("compared with its own sample's"),
         "{err}"
     );
+    // A level pooled over the samples is compared with all their control.
+    let control: Vec<&serde_json::Value> =
+        cells.iter().filter(|c| c["p_feedback"] == 0.0).collect();
+    let control = pooled_mean(&control);
+    for r in summary(&["--by", "p_correct"]) {
+        let vs = r["vs_control"].as_f64().unwrap();
+        let expected = r["mean_final_error"].as_f64().unwrap() - control;
+        assert!((vs - expected).abs() < 1e-12, "{vs} vs {expected}: {r}");
+    }
     // The study figure has no row per sample, and says where one is.
     let (ok, err) = stderr(&["plot", out.to_str().unwrap(), "--by", "sample"]);
     assert!(!ok && err.contains("summarize --by sample"), "{err}");

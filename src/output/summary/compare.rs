@@ -97,29 +97,26 @@ impl Summary {
             if c.control {
                 continue;
             }
-            let of_sample = c
+            let control = c
                 .sample
-                .and_then(|s| own.get(&(c.group.as_str(), s, learning[k].clone())));
-            let Control {
-                units: control,
-                base,
-                by_seed: paired_control,
-            } = of_sample.unwrap_or(&pooled);
-            let (control, base) = (control, *base);
-            let d = differences(c, paired_control);
+                .and_then(|s| own.get(&(c.group.as_str(), s, learning[k].clone())))
+                .unwrap_or(&pooled);
+            let d = differences(c, &control.by_seed);
             let sample = units(&c.errors, &c.seeds);
             // Seeds are shared only by design: one in common is a pairing.
             let outcome = match (d.is_empty(), test) {
-                (true, Test::T) => stats::welch(&sample, control).map(|(_, _, p)| ("welch", p)),
+                (true, Test::T) => {
+                    stats::welch(&sample, &control.units).map(|(_, _, p)| ("welch", p))
+                }
                 (true, Test::Rank) => {
-                    stats::mann_whitney(&sample, control).map(|(_, p)| ("mann-whitney", p))
+                    stats::mann_whitney(&sample, &control.units).map(|(_, p)| ("mann-whitney", p))
                 }
                 (false, Test::T) => stats::paired_t(&d).map(|(_, _, p)| ("paired t", p)),
                 (false, Test::Rank) => stats::wilcoxon(&d).map(|(_, p)| ("wilcoxon", p)),
             };
             // (+∞ less +∞, under --failures worst, is no difference to show.)
             c.vs_control = match d.is_empty() {
-                true => c.mean.zip(base).map(|(m, b)| m - b),
+                true => c.mean.zip(control.base).map(|(m, b)| m - b),
                 false => stats::mean_sem(&d).0,
             }
             .filter(|v| !v.is_nan());

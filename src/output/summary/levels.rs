@@ -164,7 +164,9 @@ impl Summary {
             let level = level_of(c, &index, &binned);
             let entry = levels.entry(level.clone()).or_insert_with(|| {
                 let mut l = CellSummary::empty(0, &c.group, c.values.clone());
-                l.sample = c.sample;
+                // A level is a sample's only where it splits by sample:
+                // pooled over samples, it is compared with all their control.
+                l.sample = c.sample.filter(|_| index.contains(&By::Sample));
                 l.params = keys
                     .iter()
                     .zip(&index)
