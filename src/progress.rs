@@ -102,6 +102,15 @@ impl Progress {
         self.bar.inc(steps);
     }
 
+    /// Trials done (a trial's steps counting as a share of it) and the
+    /// trials of the run's share, for a caller that shows them its own way.
+    pub fn trials(&self) -> (u64, u64) {
+        (
+            self.count.trials(),
+            self.count.share.load(Ordering::Relaxed),
+        )
+    }
+
     /// The run has ended (finished or stopped).
     pub fn finish(&mut self) {
         self.bar.finish();

@@ -373,16 +373,7 @@ impl BackendArgs {
 }
 
 pub fn parse_shard(s: &str) -> Result<Shard, String> {
-    let bad = || format!("{s:?} is not a shard K/N with 1 ≤ K ≤ N, such as 2/8");
-    let (k, n) = s.split_once('/').ok_or_else(bad)?;
-    let (k, n): (u32, u32) = (
-        k.trim().parse().map_err(|_| bad())?,
-        n.trim().parse().map_err(|_| bad())?,
-    );
-    if k == 0 || n == 0 || k > n {
-        return Err(bad());
-    }
-    Ok(Shard { k, n })
+    s.parse()
 }
 
 pub fn parse_interval(s: &str) -> Result<std::time::Duration, String> {

@@ -45,18 +45,6 @@ pub fn execute(command: Command) -> anyhow::Result<()> {
     }
 }
 
-/// Refuses a list flag that names a key twice (`--by p_feedback,p_feedback`).
-pub(crate) fn named_once(flag: &str, keys: &[String]) -> Result<(), hfsweep::sweep::InputError> {
-    for (i, key) in keys.iter().enumerate() {
-        if keys[..i].contains(key) {
-            return Err(hfsweep::sweep::InputError::new(format!(
-                "{flag} names `{key}` twice; name each key once"
-            )));
-        }
-    }
-    Ok(())
-}
-
 /// What a reader should know about the results it read, on standard error.
 pub(crate) fn warn(notes: &[String]) {
     for note in notes {

@@ -19,6 +19,23 @@ pub struct Shard {
     pub n: u32,
 }
 
+/// `K/N`, as `--shard` takes it.
+impl std::str::FromStr for Shard {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Shard, String> {
+        let bad = || format!("{s:?} is not a shard K/N with 1 ≤ K ≤ N, such as 2/8");
+        let (k, n) = s.split_once('/').ok_or_else(bad)?;
+        let (k, n): (u32, u32) = (
+            k.trim().parse().map_err(|_| bad())?,
+            n.trim().parse().map_err(|_| bad())?,
+        );
+        if k == 0 || n == 0 || k > n {
+            return Err(bad());
+        }
+        Ok(Shard { k, n })
+    }
+}
+
 impl Shard {
     /// Whether a trial belongs to this shard by its `deal` (its id, a hash,
     /// so that every cell's replicates spread over the shards, evenly on
