@@ -1,0 +1,106 @@
+"""Dense sweeps of human-feedback actor-critic trials, as Arrow tables.
+
+The same engine as the `hfsweep` command line: a sweep runs into a results
+directory the command reads, and the command's directories open here.
+"""
+
+import os
+from typing import Any, Callable, Literal, Optional, Sequence, Union
+
+__version__: str
+
+class InputError(ValueError):
+    """Bad input, refused before any work, with the command line's message.
+
+    `file`, `line` and `column` say where it stands and `group` and `key`
+    what it names, where the message gives them (else None).
+    """
+
+    file: Optional[str]
+    line: Optional[int]
+    column: Optional[int]
+    group: Optional[str]
+    key: Optional[str]
+
+class Table:
+    """A table of results behind the Arrow PyCapsule interface: read it
+    with `pyarrow.table(t)`, `polars.DataFrame(t)` or duckdb."""
+
+    @property
+    def num_rows(self) -> int: ...
+    @property
+    def column_names(self) -> list[str]: ...
+    def __len__(self) -> int: ...
+    def __arrow_c_stream__(self, requested_schema: Optional[object] = None) -> object: ...
+    def __arrow_c_schema__(self) -> object: ...
+
+class Sweep:
+    """A validated, expanded sweep: its groups, cells and trials."""
+
+    def __init__(self, spec: dict[str, Any]) -> None:
+        """A sweep from a dict of the sweep file's structure."""
+    @staticmethod
+    def from_file(path: Union[str, os.PathLike[str]]) -> Sweep: ...
+    @staticmethod
+    def from_toml(text: str, origin: str = "<string>") -> Sweep: ...
+    def to_toml(self) -> str: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def seed(self) -> int: ...
+    @property
+    def steps(self) -> int: ...
+    @property
+    def trials(self) -> int: ...
+    def plan(self, estimate: bool = False) -> dict[str, Any]:
+        """Groups, cells, trials, steps, bins, the CPU backend's memory, and
+        with `estimate=True` the seconds it takes here (`seconds`)."""
+
+Keys = Union[str, Sequence[str], None]
+
+class Results:
+    """A results directory, read through its manifests."""
+
+    @property
+    def dir(self) -> str: ...
+    @property
+    def run(self) -> Optional[dict[str, Any]]: ...
+    def trials(self) -> Table: ...
+    def curves(self) -> Table: ...
+    def cells(self) -> Table: ...
+    def summarize(
+        self,
+        by: Keys = None,
+        *,
+        bins: int = ...,
+        importance: bool = False,
+        tuning: bool = False,
+        compare: Optional[Sequence[str]] = None,
+        failures: str = "exclude",
+        test: Literal["t", "rank"] = "t",
+    ) -> Table: ...
+    def claims(
+        self,
+        by: Keys = None,
+        *,
+        failures: str = "exclude",
+        test: Literal["t", "rank"] = "t",
+    ) -> Table: ...
+
+def run(
+    sweep: Union[Sweep, str, os.PathLike[str], dict[str, Any]],
+    out: Union[str, os.PathLike[str], None] = None,
+    *,
+    backend: Literal["auto", "gpu", "cpu", "cpu-ref"] = "auto",
+    resume: bool = False,
+    force: bool = False,
+    shard: Optional[str] = None,
+    batch: Optional[int] = None,
+    progress: Union[None, Literal[False], Callable[[int, int], object]] = None,
+) -> Results:
+    """Runs a sweep into `out` as `hfsweep run` does (a private temporary
+    directory where None). Ctrl-C stops it after the batch in flight, which
+    is written, then raises KeyboardInterrupt."""
+
+def open(path: Union[str, os.PathLike[str]]) -> Results:
+    """Opens a results directory, checking it as every command does."""

@@ -1,0 +1,232 @@
+//! `hfsweep.Results`: a results directory, read through its manifests as
+//! every command reads it, its tables and its answers as Arrow tables.
+
+use crate::error::{input, to_py};
+use crate::table::{self, Table};
+use hfsweep::answers::{self, Question};
+use hfsweep::output::summary::{self, Failures, Format, Test};
+use hfsweep::output::{Dataset, CELLS, CURVES, TRIALS};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyString};
+use std::path::PathBuf;
+
+/// A results directory: what `hfsweep run` writes, and the CLI's commands
+/// read. `hfsweep.open(path)` opens one; `hfsweep.run` returns one.
+#[pyclass(module = "hfsweep", frozen)]
+pub struct Results {
+    dir: PathBuf,
+    /// A run's own directory (`out=None`), removed with this object.
+    temporary: bool,
+    run: Option<Py<PyDict>>,
+}
+
+impl Results {
+    pub fn new(dir: PathBuf, temporary: bool, run: Option<Py<PyDict>>) -> Results {
+        Results {
+            dir,
+            temporary,
+            run,
+        }
+    }
+
+    fn data(&self, py: Python<'_>) -> PyResult<Dataset> {
+        py.detach(|| Dataset::open(&self.dir)).map_err(to_py)
+    }
+
+    fn table(&self, py: Python<'_>, name: &str) -> PyResult<Table> {
+        let data = self.data(py)?;
+        let batches = py.detach(|| data.read(name)).map_err(to_py)?;
+        warn(py, &data.warnings)?;
+        Ok(Table::of(batches, table::no_columns))
+    }
+
+    /// An answer as a table, its notes as warnings.
+    fn answer(&self, py: Python<'_>, answer: &answers::Answer) -> PyResult<Table> {
+        warn(py, &answer.notes)?;
+        table::from_json(&answer.render(Format::Json), &answer.render(Format::Csv)).map_err(to_py)
+    }
+}
+
+impl Drop for Results {
+    fn drop(&mut self) {
+        if self.temporary {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        }
+    }
+}
+
+#[pymethods]
+impl Results {
+    /// The directory (a private temporary one for a run with `out=None`,
+    /// removed with this object).
+    #[getter]
+    fn dir(&self) -> PathBuf {
+        self.dir.clone()
+    }
+
+    /// What the run that returned this did: trials written, resumed and
+    /// diverged, parts, seconds, and whether it was interrupted; None for
+    /// a directory opened with `hfsweep.open`.
+    #[getter]
+    fn run(&self, py: Python<'_>) -> Option<Py<PyDict>> {
+        self.run.as_ref().map(|r| r.clone_ref(py))
+    }
+
+    /// The trials table: one row per trial, with its parameters, seed,
+    /// final error and whether it diverged.
+    fn trials(&self, py: Python<'_>) -> PyResult<Table> {
+        self.table(py, TRIALS)
+    }
+
+    /// The curves table: one row per trial and bin of steps.
+    fn curves(&self, py: Python<'_>) -> PyResult<Table> {
+        self.table(py, CURVES)
+    }
+
+    /// The cells table (`cells.parquet`): one row per cell, with its
+    /// figures over the trials written.
+    fn cells(&self) -> PyResult<Table> {
+        let path = self.dir.join(CELLS);
+        let bytes = std::fs::read(&path)
+            .map_err(|e| input(&format!("{}: cannot read: {e}", path.display())))?;
+        let batches = hfsweep::output::read_parquet(&path, &bytes.into()).map_err(to_py)?;
+        Ok(Table::of(batches, table::no_columns))
+    }
+
+    /// The table `hfsweep summarize` prints, with every column its JSON
+    /// has: one row per cell; per combination of levels of `by` (a key,
+    /// `"a,b"` or a list); each parameter's share of the variance
+    /// (`importance=True`, over `bins` curve bins); the tuned groups'
+    /// ladders (`tuning=True`); or two groups compared (`compare=("A", "B")`).
+    /// `failures` and `test` are the command's `--failures` and `--test`.
+    #[pyo3(signature = (by = None, *, bins = summary::BINS as u32, importance = false, tuning = false, compare = None, failures = "exclude", test = "t"))]
+    #[allow(clippy::too_many_arguments)] // the command's flags, by name
+    fn summarize(
+        &self,
+        py: Python<'_>,
+        by: Option<&Bound<'_, PyAny>>,
+        bins: u32,
+        importance: bool,
+        tuning: bool,
+        compare: Option<Vec<String>>,
+        failures: &str,
+        test: &str,
+    ) -> PyResult<Table> {
+        if !(1..=1000).contains(&bins) {
+            return Err(input(&format!(
+                "bins: {bins} is out of range (allowed range [1, 1000])"
+            )));
+        }
+        let by = keys(by)?;
+        let asked: Vec<&str> = [
+            (!by.is_empty(), "by"),
+            (importance, "importance"),
+            (tuning, "tuning"),
+            (compare.is_some(), "compare"),
+        ]
+        .into_iter()
+        .filter_map(|(given, name)| given.then_some(name))
+        .collect();
+        if asked.len() > 1 {
+            return Err(input(&format!(
+                "{} ask for different tables; give one of by, importance, tuning and compare",
+                asked.join(" and ")
+            )));
+        }
+        let question = match (tuning, importance, compare) {
+            (true, _, _) => Question::Tuning,
+            (_, true, _) => Question::Importance,
+            (_, _, Some(groups)) => Question::Compare(groups),
+            _ => Question::By(by),
+        };
+        let options = analysis(failures, test)?;
+        let data = self.data(py)?;
+        let answer = py
+            .detach(|| answers::summarize(&data, question, bins, options))
+            .map_err(to_py)?;
+        self.answer(py, &answer)
+    }
+
+    /// The paper's claims, each with its verdict, as `hfsweep claims`
+    /// gives them; with `by`, at each combination of its keys' levels.
+    #[pyo3(signature = (by = None, *, failures = "exclude", test = "t"))]
+    fn claims(
+        &self,
+        py: Python<'_>,
+        by: Option<&Bound<'_, PyAny>>,
+        failures: &str,
+        test: &str,
+    ) -> PyResult<Table> {
+        let by = keys(by)?;
+        let options = analysis(failures, test)?;
+        let data = self.data(py)?;
+        let answer = py
+            .detach(|| answers::claims(&data, &by, options))
+            .map_err(to_py)?;
+        self.answer(py, &answer)
+    }
+
+    fn __repr__(&self) -> String {
+        format!("hfsweep.Results({:?})", self.dir.display().to_string())
+    }
+}
+
+/// Opens a results directory, checking its manifests and parts as every
+/// command does.
+#[pyfunction]
+pub fn open(py: Python<'_>, path: PathBuf) -> PyResult<Results> {
+    let results = Results::new(path, false, None);
+    results.data(py)?;
+    Ok(results)
+}
+
+/// `by` as keys: None, a key, keys joined by commas, or a list of keys.
+fn keys(by: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
+    let Some(by) = by else {
+        return Ok(Vec::new());
+    };
+    if by.is_instance_of::<PyString>() {
+        let s: String = by.extract()?;
+        return Ok(s.split(',').map(|k| k.trim().to_string()).collect());
+    }
+    by.extract::<Vec<String>>()
+        .map_err(|_| input("by: give a key, keys joined by commas, or a list of keys"))
+}
+
+/// `--failures` and `--test`, as the command line takes them.
+fn analysis(failures: &str, test: &str) -> PyResult<summary::Options> {
+    let failures: Failures = failures
+        .parse()
+        .map_err(|e: String| input(&format!("failures: {e}")))?;
+    let test = match test {
+        "t" => Test::T,
+        "rank" => Test::Rank,
+        other => {
+            return Err(input(&format!(
+                "test: {other:?} is not allowed (allowed: t, rank)"
+            )))
+        }
+    };
+    Ok(summary::Options { failures, test })
+}
+
+/// Notes a reader should know, as Python warnings.
+pub fn warn(py: Python<'_>, notes: &[String]) -> PyResult<()> {
+    let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
+    for note in notes {
+        let text = std::ffi::CString::new(note.replace('\0', " ")).expect("no NUL left");
+        PyErr::warn(py, category.as_any(), &text, 2)?;
+    }
+    Ok(())
+}
+
+/// A directory of its own for a run with `out=None`, not yet made.
+pub fn fresh_dir() -> PathBuf {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static NEXT: AtomicU64 = AtomicU64::new(0);
+    let n = NEXT.fetch_add(1, Ordering::Relaxed);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    std::env::temp_dir().join(format!("hfsweep-{}-{nanos:09}-{n}", std::process::id()))
+}

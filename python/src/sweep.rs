@@ -1,0 +1,211 @@
+//! `hfsweep.Sweep`: a sweep file's sweep, read from a file, from TOML text
+//! or from a dict of the file's structure, and its plan.
+
+use crate::error::{input, to_py};
+use hfsweep::backend::{self, Choice};
+use hfsweep::sweep::Sweep as Inner;
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+use std::path::PathBuf;
+
+/// A validated, expanded sweep: its groups, cells and trials, each with its
+/// parameters and seed. Make one with `Sweep.from_file(path)`,
+/// `Sweep.from_toml(text)` or `Sweep(dict)`, the dict having the sweep
+/// file's structure: `{"name": "x", "steps": 3000, "group": [{"name": "fb",
+/// "p_feedback": [0.0, 0.1]}]}`.
+#[pyclass(module = "hfsweep", frozen)]
+pub struct Sweep {
+    pub inner: Inner,
+}
+
+#[pymethods]
+impl Sweep {
+    /// A sweep from a dict of the sweep file's structure. Its messages
+    /// name `<dict>` and the line of the TOML it is written as (`to_toml`).
+    #[new]
+    fn new(spec: &Bound<'_, PyDict>) -> PyResult<Sweep> {
+        let toml::Value::Table(table) = value(spec.as_any(), "")? else {
+            unreachable!("a dict is a table")
+        };
+        let text = toml::to_string(&table)
+            .map_err(|e| input(&format!("<dict>: cannot be written as TOML: {e}")))?;
+        Sweep::from_toml(&text, "<dict>")
+    }
+
+    /// A sweep from a sweep file.
+    #[staticmethod]
+    fn from_file(path: PathBuf) -> PyResult<Sweep> {
+        let inner = Inner::load(&path).map_err(|e| input(&e.to_string()))?;
+        Ok(Sweep { inner })
+    }
+
+    /// A sweep from a sweep file's text; `origin` names it in messages.
+    #[staticmethod]
+    #[pyo3(signature = (text, origin = "<string>"))]
+    fn from_toml(text: &str, origin: &str) -> PyResult<Sweep> {
+        let inner = Inner::parse(text, origin).map_err(|e| input(&e.to_string()))?;
+        Ok(Sweep { inner })
+    }
+
+    /// The sweep file's text, as a run keeps it in `sweep.toml`.
+    fn to_toml(&self) -> String {
+        self.inner.source.clone()
+    }
+
+    #[getter]
+    fn name(&self) -> String {
+        self.inner.name.clone()
+    }
+
+    #[getter]
+    fn seed(&self) -> u64 {
+        self.inner.seed
+    }
+
+    /// Steps per trial.
+    #[getter]
+    fn steps(&self) -> u32 {
+        self.inner.steps
+    }
+
+    /// Trials a whole run writes.
+    #[getter]
+    fn trials(&self) -> usize {
+        self.inner.planned()
+    }
+
+    /// What the sweep runs and needs, as `hfsweep plan` prints it: its
+    /// groups, cells, trials and steps, the CPU backend's memory, and with
+    /// `estimate=True` the seconds it takes on the CPU backend here,
+    /// estimated from a short run of a spread of its trials.
+    #[pyo3(signature = (estimate = false))]
+    fn plan<'py>(&self, py: Python<'py>, estimate: bool) -> PyResult<Bound<'py, PyDict>> {
+        let sweep = &self.inner;
+        let plan = PyDict::new(py);
+        plan.set_item("name", &sweep.name)?;
+        plan.set_item("seed", sweep.seed)?;
+        let groups = PyList::empty(py);
+        for (g, group) in sweep.groups.iter().enumerate() {
+            let entry = PyDict::new(py);
+            entry.set_item("name", &group.name)?;
+            entry.set_item("method", format!("{:?}", group.method).to_lowercase())?;
+            entry.set_item("cells", sweep.cells.iter().filter(|c| c.group == g).count())?;
+            let trials = sweep.planned_in(|t| sweep.cells[t.cell as usize].group == g);
+            entry.set_item("trials", trials)?;
+            groups.append(entry)?;
+        }
+        plan.set_item("groups", groups)?;
+        plan.set_item("cells", sweep.cells.len())?;
+        plan.set_item("trials", sweep.planned())?;
+        plan.set_item("steps", sweep.steps)?;
+        plan.set_item("trial_steps", sweep.planned_steps())?;
+        plan.set_item("bins", sweep.bins())?;
+        let (cpu, _) = backend::select(Choice::Cpu, &backend::Options::default()).map_err(to_py)?;
+        let memory = PyDict::new(py);
+        memory.set_item("backend", cpu.name())?;
+        memory.set_item("bytes_per_trial", cpu.bytes_per_trial(sweep))?;
+        memory.set_item(
+            "batch_trials",
+            cpu.batch_size(sweep).min(sweep.trials.len()),
+        )?;
+        plan.set_item("memory", memory)?;
+        let seconds = match estimate {
+            true => {
+                let (seconds, _) = py
+                    .detach(|| hfsweep::bench::estimate(cpu.as_ref(), sweep))
+                    .map_err(to_py)?;
+                Some(seconds)
+            }
+            false => None,
+        };
+        plan.set_item("seconds", seconds)?;
+        Ok(plan)
+    }
+
+    fn __repr__(&self) -> String {
+        let s = &self.inner;
+        format!(
+            "hfsweep.Sweep({:?}: {} groups, {} cells, {} trials × {} steps)",
+            s.name,
+            s.groups.len(),
+            s.cells.len(),
+            s.planned(),
+            s.steps
+        )
+    }
+}
+
+impl Sweep {
+    /// The sweep `run` is given: a `Sweep`, a sweep file's path, or a dict.
+    pub fn given(sweep: &Bound<'_, PyAny>) -> PyResult<Inner> {
+        if let Ok(s) = sweep.cast::<Sweep>() {
+            return Ok(s.get().inner.clone());
+        }
+        if let Ok(d) = sweep.cast::<PyDict>() {
+            return Ok(Sweep::new(d)?.inner);
+        }
+        match sweep.extract::<PathBuf>() {
+            Ok(path) => Ok(Sweep::from_file(path)?.inner),
+            Err(_) => Err(input(&format!(
+                "sweep: a {} is not a sweep; give an hfsweep.Sweep, a sweep file's path or a dict of its structure",
+                sweep.get_type().name()?
+            ))),
+        }
+    }
+}
+
+/// A Python value as TOML, for a sweep given as a dict; `at` is its key's
+/// dotted path, for messages.
+fn value(v: &Bound<'_, PyAny>, at: &str) -> PyResult<toml::Value> {
+    let inside = |key: &str| match at {
+        "" => key.to_string(),
+        _ => format!("{at}.{key}"),
+    };
+    // A bool is an int in Python: test it first.
+    if v.is_instance_of::<PyBool>() {
+        return Ok(toml::Value::Boolean(v.extract()?));
+    }
+    if v.is_instance_of::<PyInt>() {
+        return v.extract::<i64>().map(toml::Value::Integer).map_err(|_| {
+            input(&format!(
+                "<dict>: key `{at}`: {v} is outside TOML's integers (64-bit)"
+            ))
+        });
+    }
+    if v.is_instance_of::<PyFloat>() {
+        return Ok(toml::Value::Float(v.extract()?));
+    }
+    if v.is_instance_of::<PyString>() {
+        return Ok(toml::Value::String(v.extract()?));
+    }
+    if let Ok(d) = v.cast::<PyDict>() {
+        let mut table = toml::Table::new();
+        for (key, item) in d.iter() {
+            let Ok(key) = key.extract::<String>() else {
+                return Err(input(&format!(
+                    "<dict>: a key of `{at}` is {key}, not a string; a sweep's keys are names"
+                )));
+            };
+            let item = value(&item, &inside(&key))?;
+            table.insert(key, item);
+        }
+        return Ok(toml::Value::Table(table));
+    }
+    if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() {
+        let items: Vec<Bound<'_, PyAny>> = v.try_iter()?.collect::<PyResult<_>>()?;
+        return items
+            .iter()
+            .map(|item| value(item, at))
+            .collect::<PyResult<Vec<_>>>()
+            .map(toml::Value::Array);
+    }
+    let what = if v.is_none() {
+        "None; leave the key out for its default".to_string()
+    } else {
+        format!(
+            "a {}; a sweep holds numbers, strings, booleans, lists and dicts",
+            v.get_type().name()?
+        )
+    };
+    Err(input(&format!("<dict>: key `{at}`: {what}")))
+}

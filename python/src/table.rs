@@ -1,0 +1,219 @@
+//! A table for Python: record batches behind the Arrow PyCapsule interface
+//! (`__arrow_c_stream__`), which pyarrow, polars and duckdb read without a
+//! copy and without this package depending on any of them.
+
+use arrow_array::ffi_stream::FFI_ArrowArrayStream;
+use arrow_array::{ArrayRef, RecordBatch, RecordBatchIterator};
+use arrow_schema::ffi::FFI_ArrowSchema;
+use arrow_schema::{ArrowError, Field, Schema, SchemaRef};
+use pyo3::prelude::*;
+use pyo3::types::PyCapsule;
+use std::sync::Arc;
+
+/// A table of results. Read it with `pyarrow.table(t)`, `polars.DataFrame(t)`
+/// or duckdb (`duckdb.sql("select * from t")`), which take it through the
+/// Arrow PyCapsule interface.
+#[pyclass(module = "hfsweep", frozen)]
+pub struct Table {
+    schema: SchemaRef,
+    batches: Vec<RecordBatch>,
+}
+
+impl Table {
+    pub fn new(schema: SchemaRef, batches: Vec<RecordBatch>) -> Table {
+        Table { schema, batches }
+    }
+
+    /// The batches, all of the first's schema (a results directory's parts
+    /// are read with the columns of the first).
+    pub fn of(batches: Vec<RecordBatch>, empty: impl FnOnce() -> SchemaRef) -> Table {
+        let schema = batches.first().map_or_else(empty, RecordBatch::schema);
+        Table::new(schema, batches)
+    }
+}
+
+#[pymethods]
+impl Table {
+    /// The table as an Arrow C stream, in a capsule (the PyCapsule interface).
+    /// The requested schema is not applied: the table comes as it is.
+    #[pyo3(signature = (requested_schema=None))]
+    fn __arrow_c_stream__<'py>(
+        &self,
+        py: Python<'py>,
+        requested_schema: Option<Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyCapsule>> {
+        let _ = requested_schema;
+        let batches: Vec<Result<RecordBatch, ArrowError>> =
+            self.batches.iter().cloned().map(Ok).collect();
+        let reader = RecordBatchIterator::new(batches, self.schema.clone());
+        let stream = FFI_ArrowArrayStream::new(Box::new(reader));
+        PyCapsule::new_with_value(py, stream, c"arrow_array_stream")
+    }
+
+    /// The table's schema as an Arrow C schema, in a capsule.
+    fn __arrow_c_schema__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyCapsule>> {
+        let schema = FFI_ArrowSchema::try_from(self.schema.as_ref())
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+        PyCapsule::new_with_value(py, schema, c"arrow_schema")
+    }
+
+    #[getter]
+    fn num_rows(&self) -> usize {
+        self.batches.iter().map(RecordBatch::num_rows).sum()
+    }
+
+    #[getter]
+    fn column_names(&self) -> Vec<String> {
+        self.schema
+            .fields()
+            .iter()
+            .map(|f| f.name().clone())
+            .collect()
+    }
+
+    fn __len__(&self) -> usize {
+        self.num_rows()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "hfsweep.Table({} rows: {})",
+            self.num_rows(),
+            self.column_names().join(", ")
+        )
+    }
+}
+
+/// A table from an answer's JSON (an array of objects) with its columns
+/// in the order of its CSV header, each typed by the values it holds:
+/// booleans, unsigned or signed integers, numbers (integers among them
+/// become numbers), text, or lists of these; a column of mixed kinds is
+/// its values' JSON text.
+pub fn from_json(json: &str, csv: &str) -> anyhow::Result<Table> {
+    let rows: Vec<serde_json::Map<String, serde_json::Value>> = serde_json::from_str(json)?;
+    let header = csv.lines().next().unwrap_or_default();
+    let names: Vec<String> = header
+        .split(',')
+        .filter(|h| !h.is_empty())
+        .map(|h| h.trim_matches('"').to_string())
+        .collect();
+    let mut fields = Vec::new();
+    let mut columns = Vec::new();
+    for name in names {
+        let values: Vec<&serde_json::Value> = rows
+            .iter()
+            .map(|r| r.get(&name).unwrap_or(&serde_json::Value::Null))
+            .collect();
+        let column = json_column(&values);
+        fields.push(Field::new(name, column.data_type().clone(), true));
+        columns.push(column);
+    }
+    let schema = Arc::new(Schema::new(fields));
+    let batch = RecordBatch::try_new(schema.clone(), columns)?;
+    Ok(Table::new(schema, vec![batch]))
+}
+
+/// What a JSON column holds.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Null,
+    Bool,
+    UInt,
+    Int,
+    Float,
+    Text,
+    Mixed,
+}
+
+impl Kind {
+    fn of(v: &serde_json::Value) -> Kind {
+        use serde_json::Value as V;
+        match v {
+            V::Null => Kind::Null,
+            V::Bool(_) => Kind::Bool,
+            V::Number(n) if n.is_u64() => Kind::UInt,
+            V::Number(n) if n.is_i64() => Kind::Int,
+            V::Number(_) => Kind::Float,
+            V::String(_) => Kind::Text,
+            V::Array(_) | V::Object(_) => Kind::Mixed,
+        }
+    }
+
+    /// The kind of a column holding both.
+    fn join(self, other: Kind) -> Kind {
+        use Kind::*;
+        match (self, other) {
+            (a, b) if a == b => a,
+            (Null, k) | (k, Null) => k,
+            (UInt, Int) | (Int, UInt) => Int,
+            (UInt | Int | Float, UInt | Int | Float) => Float,
+            _ => Mixed,
+        }
+    }
+
+    fn of_all<'a>(values: impl IntoIterator<Item = &'a serde_json::Value>) -> Kind {
+        values
+            .into_iter()
+            .map(Kind::of)
+            .fold(Kind::Null, Kind::join)
+    }
+}
+
+/// One column of JSON values as an Arrow array: lists of one kind as a
+/// list array of that kind.
+fn json_column(values: &[&serde_json::Value]) -> ArrayRef {
+    use arrow_array::builder::{Float64Builder, Int64Builder, ListBuilder, UInt64Builder};
+    use arrow_array::{BooleanArray, Float64Array, Int64Array, StringArray, UInt64Array};
+    let lists: Option<Vec<Option<&Vec<serde_json::Value>>>> = values
+        .iter()
+        .map(|v| match v {
+            serde_json::Value::Array(a) => Some(Some(a)),
+            serde_json::Value::Null => Some(None),
+            _ => None,
+        })
+        .collect();
+    if let Some(lists) = lists.filter(|l| l.iter().any(Option::is_some)) {
+        let kind = Kind::of_all(lists.iter().flatten().flat_map(|l| l.iter()));
+        macro_rules! list {
+            ($builder:expr, $get:ident) => {{
+                let mut b = ListBuilder::new($builder);
+                for l in &lists {
+                    match l {
+                        Some(l) => {
+                            for v in l.iter() {
+                                b.values().append_option(v.$get());
+                            }
+                            b.append(true);
+                        }
+                        None => b.append(false),
+                    }
+                }
+                Arc::new(b.finish()) as ArrayRef
+            }};
+        }
+        match kind {
+            Kind::UInt => return list!(UInt64Builder::new(), as_u64),
+            Kind::Int => return list!(Int64Builder::new(), as_i64),
+            Kind::Float => return list!(Float64Builder::new(), as_f64),
+            _ => {}
+        }
+    }
+    match Kind::of_all(values.iter().copied()) {
+        Kind::Bool => Arc::new(values.iter().map(|v| v.as_bool()).collect::<BooleanArray>()),
+        Kind::UInt => Arc::new(values.iter().map(|v| v.as_u64()).collect::<UInt64Array>()),
+        Kind::Int => Arc::new(values.iter().map(|v| v.as_i64()).collect::<Int64Array>()),
+        Kind::Float => Arc::new(values.iter().map(|v| v.as_f64()).collect::<Float64Array>()),
+        Kind::Text => Arc::new(values.iter().map(|v| v.as_str()).collect::<StringArray>()),
+        Kind::Null | Kind::Mixed => Arc::new(
+            values
+                .iter()
+                .map(|v| (!v.is_null()).then(|| v.to_string()))
+                .collect::<StringArray>(),
+        ),
+    }
+}
+
+/// The schema of a table with no rows and no known columns.
+pub fn no_columns() -> SchemaRef {
+    Arc::new(Schema::new(Vec::<Field>::new()))
+}

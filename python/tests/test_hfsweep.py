@@ -1,0 +1,239 @@
+"""The Python package against the command line: the same sweeps give the
+same tables, each resumes the other's runs, and bad input is refused as the
+command refuses it."""
+
+import json
+import os
+import pathlib
+import signal
+
+import duckdb
+import polars as pl
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+import hfsweep
+from conftest import ROOT
+
+SMOKE = ROOT / "sweeps" / "smoke.toml"
+
+# The smoke sweep, as a dict of the file's structure.
+SMOKE_DICT = {
+    "name": "smoke",
+    "seed": 7,
+    "steps": 400,
+    "bin_steps": 50,
+    "group": [
+        {"name": "feedback", "replicates": 8, "p_feedback": [0.05, 0.5], "p_correct": [0.9], "smear": [0.2, 0.9]},
+        {"name": "control", "replicates": 8, "p_feedback": 0.0},
+    ],
+}
+
+
+def written(directory: pathlib.Path, table: str) -> pa.Table:
+    """A table as pyarrow reads the command's Parquet parts, by trial."""
+    return sorted_by_trial(pq.read_table(directory / table))
+
+
+def sorted_by_trial(t: pa.Table) -> pa.Table:
+    keys = [("trial_id", "ascending")] + ([("bin", "ascending")] if "bin" in t.column_names else [])
+    # The trials table's `group` is dictionary-encoded in each part:
+    # compared as its values.
+    return t.sort_by(keys).combine_chunks().cast(pa.schema([
+        pa.field(f.name, f.type.value_type if pa.types.is_dictionary(f.type) else f.type) for f in t.schema
+    ]))
+
+
+@pytest.fixture(scope="module")
+def cli_smoke(cli, tmp_path_factory):
+    """The smoke sweep as the command line runs it."""
+    out = tmp_path_factory.mktemp("cli") / "smoke"
+    cli("run", SMOKE, "--out", out, "--backend", "cpu")
+    return out
+
+
+def test_a_dict_and_a_file_are_the_same_sweep():
+    from_dict = hfsweep.Sweep(SMOKE_DICT)
+    from_file = hfsweep.Sweep.from_file(SMOKE)
+    assert (from_dict.name, from_dict.trials, from_dict.steps) == ("smoke", 40, 400)
+    a = hfsweep.run(from_dict, backend="cpu", progress=False)
+    b = hfsweep.run(SMOKE, backend="cpu", progress=False)
+    assert a.run["trials"] == b.run["trials"] == 40
+    assert written(a.dir, "trials").equals(written(b.dir, "trials"))
+
+
+def test_the_plan_counts_what_the_run_writes():
+    plan = hfsweep.Sweep.from_file(SMOKE).plan(estimate=True)
+    assert [(g["name"], g["cells"], g["trials"]) for g in plan["groups"]] == [("feedback", 4, 32), ("control", 1, 8)]
+    assert (plan["cells"], plan["trials"], plan["steps"], plan["trial_steps"], plan["bins"]) == (5, 40, 400, 16000, 8)
+    assert plan["memory"]["bytes_per_trial"] > 0 and plan["seconds"] > 0
+
+
+def test_tables_equal_the_command_lines_in_every_reader(cli_smoke, tmp_path):
+    res = hfsweep.run(SMOKE, out=tmp_path / "py", backend="cpu", progress=False)
+    for table, ours in [("trials", res.trials()), ("curves", res.curves())]:
+        theirs = written(cli_smoke, table)
+        by_pyarrow = sorted_by_trial(pa.table(ours))
+        assert by_pyarrow.equals(theirs), table
+        by_polars = pl.DataFrame(ours).sort(theirs.column_names[:2] if table == "curves" else "trial_id")
+        assert by_polars.equals(pl.DataFrame(theirs)), table
+        t = ours  # duckdb reads the object by its name
+        by_duckdb = duckdb.sql("select * from t").arrow()
+        assert sorted_by_trial(pa.table(by_duckdb)).equals(theirs), table
+    # The directory the command wrote, opened here, reads the same.
+    opened = hfsweep.open(cli_smoke)
+    assert sorted_by_trial(pa.table(opened.trials())).equals(written(cli_smoke, "trials"))
+    cells = pa.table(opened.cells())
+    assert cells.equals(pq.read_table(cli_smoke / "cells.parquet"))
+
+
+def test_answers_equal_the_command_lines_json(cli, cli_smoke):
+    res = hfsweep.open(cli_smoke)
+    for ours, args in [
+        (res.summarize(), []),
+        (res.summarize(by="p_feedback"), ["--by", "p_feedback"]),
+        (res.summarize(by=["p_feedback", "smear"], failures="worst", test="rank"), ["--by", "p_feedback,smear", "--failures", "worst", "--test", "rank"]),
+    ]:
+        theirs = json.loads(cli("summarize", cli_smoke, "--format", "json", *args).stdout)
+        assert pa.table(ours).to_pylist() == theirs, args
+    # Columns come in the order the command's CSV gives them.
+    header = cli("summarize", cli_smoke, "--format", "csv").stdout.splitlines()[0].split(",")
+    assert res.summarize().column_names == header
+    claims = json.loads(cli("claims", cli_smoke, "--format", "json").stdout)
+    assert pa.table(res.claims()).to_pylist() == claims
+
+
+def test_conflicting_questions_are_refused(cli_smoke):
+    res = hfsweep.open(cli_smoke)
+    with pytest.raises(hfsweep.InputError, match="by and importance"):
+        res.summarize(by="p_feedback", importance=True)
+    with pytest.raises(hfsweep.InputError, match="names `smear` twice"):
+        res.summarize(by="smear,smear")
+    with pytest.raises(hfsweep.InputError, match="allowed: t, rank"):
+        res.claims(test="welch")
+
+
+def grown(replicates: int) -> dict:
+    """The smoke sweep with more replicates: every trial already written stays."""
+    spec = json.loads(json.dumps(SMOKE_DICT))
+    for group in spec["group"]:
+        group["replicates"] = replicates
+    return spec
+
+
+def test_python_resumes_the_command_lines_run(cli, tmp_path):
+    out = tmp_path / "grown"
+    cli("run", SMOKE, "--out", out, "--backend", "cpu")
+    res = hfsweep.run(grown(12), out=out, backend="cpu", resume=True, progress=False)
+    assert (res.run["resumed"], res.run["trials"]) == (40, 60)
+    # And the command line resumes Python's.
+    again = tmp_path / "grown-again"
+    (again.parent / "grown.toml").write_text(hfsweep.Sweep(grown(12)).to_toml())
+    hfsweep.run(SMOKE_DICT, out=again, backend="cpu", progress=False)
+    said = cli("run", again.parent / "grown.toml", "--out", again, "--backend", "cpu", "--resume").stderr
+    assert "60 of 60 trials written, 40 written before" in said
+    assert written(again, "trials").equals(written(out, "trials"))
+
+
+def long_sweep() -> dict:
+    """Enough batches of two trials to stop between them."""
+    return {"name": "long", "seed": 3, "steps": 2000, "group": [{"name": "g", "replicates": 200, "p_feedback": 0.1}]}
+
+
+def test_an_interrupted_run_keeps_what_it_wrote_and_resumes(cli, tmp_path):
+    out = tmp_path / "long"
+    seen = []
+
+    def interrupt(done, total):
+        seen.append(done)
+        if done > 0 and len(seen) == 1:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    with pytest.raises(KeyboardInterrupt):
+        hfsweep.run(long_sweep(), out=out, backend="cpu", batch=2, progress=interrupt)
+    kept = pq.read_table(out / "trials").num_rows
+    assert 0 < kept < 200 and kept % 2 == 0
+    (tmp_path / "long.toml").write_text(hfsweep.Sweep(long_sweep()).to_toml())
+    said = cli("run", tmp_path / "long.toml", "--out", out, "--backend", "cpu", "--resume").stderr
+    assert f"200 of 200 trials written, {kept} written before" in said
+
+
+def test_an_exception_in_the_callback_stops_the_run_after_its_batch(tmp_path):
+    out = tmp_path / "stopped"
+
+    def fail(done, total):
+        if done > 0:
+            raise RuntimeError("enough")
+
+    with pytest.raises(RuntimeError, match="enough"):
+        hfsweep.run(long_sweep(), out=out, backend="cpu", batch=2, progress=fail)
+    res = hfsweep.run(long_sweep(), out=out, backend="cpu", resume=True, progress=False)
+    assert 0 < res.run["resumed"] < 200 and res.run["trials"] == 200
+
+
+@pytest.mark.parametrize("name", ["coach-lambda-one.toml", "cross-unknown-key.toml", "duplicate-group-names.toml"])
+def test_bad_files_raise_the_command_lines_message(cli, name, tmp_path):
+    path = ROOT / "tests" / "bad" / name
+    said = cli("run", path, "--out", tmp_path / "never", check=False)
+    assert said.returncode == 2
+    with pytest.raises(hfsweep.InputError) as raised:
+        hfsweep.run(path, out=tmp_path / "never", progress=False)
+    e = raised.value
+    assert isinstance(e, ValueError)
+    assert said.stderr.strip() == f"error: {e}"
+    assert pathlib.Path(e.file) == path and e.line >= 1 and e.column >= 1
+    assert f"`{e.key}`" in str(e) or e.key is None
+    assert not (tmp_path / "never").exists()
+
+
+def test_input_error_names_the_file_line_and_key():
+    with pytest.raises(hfsweep.InputError) as raised:
+        hfsweep.Sweep.from_file(ROOT / "tests" / "bad" / "coach-lambda-one.toml")
+    e = raised.value
+    assert (e.line, e.column, e.key, e.group) == (8, 16, "coach_lambda", None)
+    with pytest.raises(hfsweep.InputError) as raised:
+        hfsweep.Sweep({"name": "x", "seed": 1, "steps": 100, "group": [{"name": "a", "p_feedbak": 0.1}]})
+    assert raised.value.key == "p_feedbak" and raised.value.file == "<dict>"
+    with pytest.raises(hfsweep.InputError, match="leave the key out"):
+        hfsweep.Sweep({"name": "x", "seed": 1, "steps": 100, "base": {"gamma": None}})
+    with pytest.raises(hfsweep.InputError, match="allowed: auto, gpu, cpu, cpu-ref"):
+        hfsweep.run(SMOKE, backend="fast")
+
+
+def test_a_run_without_out_leaves_nothing(tmp_path):
+    res = hfsweep.run(SMOKE_DICT, backend="cpu", progress=False)
+    where = res.dir
+    assert (where / "sweep.toml").exists()
+    del res
+    assert not where.exists()
+
+
+def test_the_quickstart_runs():
+    """examples/quickstart.py, and the notebook it is the twin of."""
+    script = ROOT / "examples" / "quickstart.py"
+    notebook = json.loads((ROOT / "examples" / "quickstart.ipynb").read_text())
+    cells = ["".join(c["source"]) for c in notebook["cells"] if c["cell_type"] == "code"]
+    assert cells == code_cells(script.read_text()), "run scripts/quickstart-notebook to bring the notebook in line"
+    os.environ["MPLBACKEND"] = "Agg"
+    here = os.getcwd()
+    os.chdir(ROOT)
+    try:
+        exec(compile(script.read_text(), str(script), "exec"), {"__name__": "__main__"})
+    finally:
+        os.chdir(here)
+
+
+def code_cells(text: str) -> list:
+    """The `# %%` cells of a percent-format script, as the notebook holds them."""
+    cells, current = [], None
+    for line in text.splitlines(keepends=True):
+        if line.startswith("# %%"):
+            if current is not None:
+                cells.append(current)
+            current = None if "[markdown]" in line else ""
+        elif current is not None:
+            current += line
+    if current is not None:
+        cells.append(current)
+    return [c.strip("\n") for c in cells]
