@@ -5,6 +5,7 @@ directory the command reads, and the command's directories open here.
 """
 
 import os
+import pathlib
 from typing import Any, Callable, Literal, Optional, Sequence, Union
 
 __version__: str
@@ -24,7 +25,9 @@ class InputError(ValueError):
 
 class Table:
     """A table of results behind the Arrow PyCapsule interface: read it
-    with `pyarrow.table(t)`, `polars.DataFrame(t)` or duckdb."""
+    with `pyarrow.table(t)` (and `.to_pandas()`), `polars.DataFrame(t)`
+    (`polars.from_arrow(t)` gives a Series of structs), or duckdb
+    (`duckdb.sql("select * from t")`)."""
 
     @property
     def num_rows(self) -> int: ...
@@ -62,7 +65,7 @@ class Results:
     """A results directory, read through its manifests."""
 
     @property
-    def dir(self) -> str: ...
+    def dir(self) -> pathlib.Path: ...
     @property
     def run(self) -> Optional[dict[str, Any]]: ...
     def trials(self) -> Table: ...
@@ -75,7 +78,7 @@ class Results:
         bins: int = ...,
         importance: bool = False,
         tuning: bool = False,
-        compare: Optional[Sequence[str]] = None,
+        compare: Keys = None,
         failures: str = "exclude",
         test: Literal["t", "rank"] = "t",
     ) -> Table: ...
@@ -96,11 +99,14 @@ def run(
     force: bool = False,
     shard: Optional[str] = None,
     batch: Optional[int] = None,
-    progress: Union[None, Literal[False], Callable[[int, int], object]] = None,
+    progress: Union[None, bool, Callable[[int, int], object]] = None,
 ) -> Results:
     """Runs a sweep into `out` as `hfsweep run` does (a private temporary
-    directory where None). Ctrl-C stops it after the batch in flight, which
-    is written, then raises KeyboardInterrupt."""
+    directory where None, removed with the Results or on failure). Inside a
+    Slurm job array, without `shard`, it runs the task's shard. Ctrl-C
+    stops it after the batch in flight, which is written, then raises
+    KeyboardInterrupt; `progress` is None or True (the command's bar on
+    standard error), False, or a callable given (trials done, trials)."""
 
 def open(path: Union[str, os.PathLike[str]]) -> Results:
     """Opens a results directory, checking it as every command does."""

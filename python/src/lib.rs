@@ -3,6 +3,7 @@
 //! model or of the results' layout is stated here; every call goes to the
 //! `hfsweep` library the command line uses.
 
+mod dict;
 mod error;
 mod results;
 mod run;

@@ -43,7 +43,7 @@ impl Results {
     /// An answer as a table, its notes as warnings.
     fn answer(&self, py: Python<'_>, answer: &answers::Answer) -> PyResult<Table> {
         warn(py, &answer.notes)?;
-        table::from_json(&answer.render(Format::Json), &answer.render(Format::Csv)).map_err(to_py)
+        table::from_answer(&answer.render(Format::Json), &answer.render(Format::Csv)).map_err(to_py)
     }
 }
 
@@ -68,8 +68,8 @@ impl Results {
     /// diverged, parts, seconds, and whether it was interrupted; None for
     /// a directory opened with `hfsweep.open`.
     #[getter]
-    fn run(&self, py: Python<'_>) -> Option<Py<PyDict>> {
-        self.run.as_ref().map(|r| r.clone_ref(py))
+    fn run<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        self.run.as_ref().map(|r| r.bind(py).copy()).transpose()
     }
 
     /// The trials table: one row per trial, with its parameters, seed,
@@ -99,16 +99,16 @@ impl Results {
     /// (`importance=True`, over `bins` curve bins); the tuned groups'
     /// ladders (`tuning=True`); or two groups compared (`compare=("A", "B")`).
     /// `failures` and `test` are the command's `--failures` and `--test`.
-    #[pyo3(signature = (by = None, *, bins = summary::BINS as u32, importance = false, tuning = false, compare = None, failures = "exclude", test = "t"))]
+    #[pyo3(signature = (by = None, *, bins = summary::BINS as i64, importance = false, tuning = false, compare = None, failures = "exclude", test = "t"))]
     #[allow(clippy::too_many_arguments)] // the command's flags, by name
     fn summarize(
         &self,
         py: Python<'_>,
         by: Option<&Bound<'_, PyAny>>,
-        bins: u32,
+        bins: i64,
         importance: bool,
         tuning: bool,
-        compare: Option<Vec<String>>,
+        compare: Option<&Bound<'_, PyAny>>,
         failures: &str,
         test: &str,
     ) -> PyResult<Table> {
@@ -118,6 +118,7 @@ impl Results {
             )));
         }
         let by = keys(by)?;
+        let compare = compare.map(|c| keys(Some(c))).transpose()?;
         let asked: Vec<&str> = [
             (!by.is_empty(), "by"),
             (importance, "importance"),
@@ -142,7 +143,7 @@ impl Results {
         let options = analysis(failures, test)?;
         let data = self.data(py)?;
         let answer = py
-            .detach(|| answers::summarize(&data, question, bins, options))
+            .detach(|| answers::summarize(&data, question, bins as u32, options))
             .map_err(to_py)?;
         self.answer(py, &answer)
     }
@@ -180,7 +181,8 @@ pub fn open(py: Python<'_>, path: PathBuf) -> PyResult<Results> {
     Ok(results)
 }
 
-/// `by` as keys: None, a key, keys joined by commas, or a list of keys.
+/// `by` (or `compare`) as keys: None, a key, keys joined by commas, or a
+/// list of keys.
 fn keys(by: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
     let Some(by) = by else {
         return Ok(Vec::new());
@@ -190,7 +192,7 @@ fn keys(by: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
         return Ok(s.split(',').map(|k| k.trim().to_string()).collect());
     }
     by.extract::<Vec<String>>()
-        .map_err(|_| input("by: give a key, keys joined by commas, or a list of keys"))
+        .map_err(|_| input("give a key, keys joined by commas, or a list of keys"))
 }
 
 /// `--failures` and `--test`, as the command line takes them.
@@ -215,18 +217,7 @@ pub fn warn(py: Python<'_>, notes: &[String]) -> PyResult<()> {
     let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
     for note in notes {
         let text = std::ffi::CString::new(note.replace('\0', " ")).expect("no NUL left");
-        PyErr::warn(py, category.as_any(), &text, 2)?;
+        PyErr::warn(py, category.as_any(), &text, 1)?;
     }
     Ok(())
-}
-
-/// A directory of its own for a run with `out=None`, not yet made.
-pub fn fresh_dir() -> PathBuf {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static NEXT: AtomicU64 = AtomicU64::new(0);
-    let n = NEXT.fetch_add(1, Ordering::Relaxed);
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.subsec_nanos());
-    std::env::temp_dir().join(format!("hfsweep-{}-{nanos:09}-{n}", std::process::id()))
 }

@@ -3,21 +3,26 @@
 //! from the progress callback) stops the run after the batch in flight,
 //! which is written, and is raised once it is.
 
-use crate::error::{input, to_py};
-use crate::results::{fresh_dir, warn, Results};
+use crate::error::{input, to_py, INTERRUPTED};
+use crate::results::{warn, Results};
 use crate::sweep::Sweep;
 use hfsweep::backend::{self, Choice};
 use hfsweep::output::manifest::Shard;
 use hfsweep::progress::Progress;
 use hfsweep::run::{RunOptions, RunReport};
+use pyo3::exceptions::PyKeyboardInterrupt;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
 use std::time::Duration;
 
 /// How often the callback is called and Ctrl-C looked for.
 const POLL: Duration = Duration::from_millis(100);
+
+/// The most trials a batch may hold (`--batch`'s range).
+const MOST_BATCH: i64 = 1_000_000;
 
 /// Runs `sweep` (an `hfsweep.Sweep`, a sweep file's path, or a dict of its
 /// structure) into `out`, exactly as `hfsweep run` does: the CLI and
@@ -26,10 +31,11 @@ const POLL: Duration = Duration::from_millis(100);
 /// when it is garbage collected.
 ///
 /// `backend` is `auto` (a hardware GPU, else the CPU backend), `gpu`,
-/// `cpu` or `cpu-ref`; `resume`, `force`, `shard` ("K/N") and `batch` are
-/// the command's flags. `progress` is None (the command's bar or lines on
-/// standard error), False (nothing), or a callable called with the trials
-/// done and the trials in the run's share, about ten times a second.
+/// `cpu` or `cpu-ref`; `resume`, `force`, `shard` ("K/N"; inside a Slurm
+/// job array, the task's shard) and `batch` are the command's flags.
+/// `progress` is None or True (the command's bar or lines on standard
+/// error), False (nothing), or a callable called with the trials done and
+/// the trials in the run's share, about ten times a second.
 #[pyfunction]
 #[pyo3(signature = (sweep, out = None, *, backend = "auto", resume = false, force = false, shard = None, batch = None, progress = None))]
 #[allow(clippy::too_many_arguments)] // the command's flags, by name
@@ -41,7 +47,7 @@ pub fn run(
     resume: bool,
     force: bool,
     shard: Option<&str>,
-    batch: Option<usize>,
+    batch: Option<i64>,
     progress: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Results> {
     let sweep = Sweep::given(sweep)?;
@@ -56,91 +62,174 @@ pub fn run(
             )))
         }
     };
-    let shard: Option<Shard> = shard
-        .map(|s| s.parse().map_err(|e: String| input(&format!("shard: {e}"))))
-        .transpose()?;
-    if batch == Some(0) {
-        return Err(input(
-            "batch: 0 is out of range (allowed range [1, 1000000])",
-        ));
+    let shard = match shard {
+        Some(s) => Some(
+            s.parse::<Shard>()
+                .map_err(|e| input(&format!("shard: {e}")))?,
+        ),
+        None => Shard::from_slurm(|name| std::env::var(name).ok()).map_err(|e| input(&e.0))?,
+    };
+    if let Some(b) = batch.filter(|b| !(1..=MOST_BATCH).contains(b)) {
+        return Err(input(&format!(
+            "batch: {b} is out of range (allowed range [1, {MOST_BATCH}])"
+        )));
     }
-    let callback = match progress {
-        Some(p) if p.is_callable() => Some(p.clone().unbind()),
-        Some(p) if p.extract::<bool>().is_ok_and(|shown| !shown) => None,
-        None => None,
-        Some(p) => {
-            return Err(input(&format!(
-                "progress: a {} is not allowed (allowed: None for the command's bar, False for none, or a callable)",
-                p.get_type().name()?
-            )))
-        }
-    };
-    let shown = progress.is_none();
-    let (out, temporary) = match out {
-        Some(out) => (out, false),
-        None => (fresh_dir(), true),
-    };
-    // A run's stop flag outlives it: the library keeps it for its lock waits.
-    let stop: &'static AtomicBool = Box::leak(Box::new(AtomicBool::new(false)));
+    let (shown, callback) = progress_of(progress)?;
     let opts = RunOptions {
         force,
         resume,
         shard,
-        batch,
+        batch: batch.map(|b| b as usize),
         lock_timeout: None,
-        stop: Some(stop),
+        // A run's stop flag outlives it: the library keeps it for its lock waits.
+        stop: Some(Box::leak(Box::new(AtomicBool::new(false)))),
     };
     let (backend, _) = backend::select(choice, &backend::Options::default()).map_err(to_py)?;
     hfsweep::run::check_fits(&sweep, backend.as_ref(), &opts).map_err(|e| input(&e.0))?;
-    let claim = py
-        .detach(|| hfsweep::run::claim(&out, &sweep, &opts))
-        .map_err(to_py)?;
-    warn(py, &claim.notes)?;
+    if let Some(f) = &callback {
+        // A callback that cannot be called fails before any trial runs.
+        let share = sweep.planned_in(|t| shard.is_none_or(|s| s.holds(t.deal)));
+        f.call1(py, (0, share))?;
+    }
+    let (out, temporary) = match out {
+        Some(out) => (out, false),
+        None => (private_dir()?, true),
+    };
+    let ran = run_polled(
+        py,
+        &sweep,
+        backend.as_ref(),
+        &out,
+        &opts,
+        shown,
+        callback.as_ref(),
+    );
+    let report = match ran {
+        Ok(report) => report,
+        Err(e) => {
+            if temporary {
+                let _ = std::fs::remove_dir_all(&out);
+            }
+            return Err(e);
+        }
+    };
+    let about = about(py, &report, &backend.label())?;
+    Ok(Results::new(out, temporary, Some(about)))
+}
+
+/// `progress` as the bar's showing and the callback.
+fn progress_of(progress: Option<&Bound<'_, PyAny>>) -> PyResult<(bool, Option<Py<PyAny>>)> {
+    match progress {
+        None => Ok((true, None)),
+        Some(p) if p.is_callable() => Ok((false, Some(p.clone().unbind()))),
+        Some(p) if p.is_instance_of::<pyo3::types::PyBool>() => Ok((p.extract()?, None)),
+        Some(p) => Err(input(&format!(
+            "progress: a {} is not allowed (allowed: None or True for the command's bar, False for none, or a callable)",
+            p.get_type().name()?
+        ))),
+    }
+}
+
+/// Claims `out` and runs the sweep in a thread of its own, while this one
+/// reports progress and looks for Ctrl-C between polls; a signal or an
+/// exception from the callback stops the run after its batch in flight.
+fn run_polled(
+    py: Python<'_>,
+    sweep: &hfsweep::sweep::Sweep,
+    backend: &dyn backend::Backend,
+    out: &Path,
+    opts: &RunOptions,
+    shown: bool,
+    callback: Option<&Py<PyAny>>,
+) -> PyResult<RunReport> {
+    let stop = opts.stop.expect("a run's stop flag");
     let mut bar = match shown {
         true => Progress::new(Duration::from_secs(30)),
         false => Progress::hidden(),
     };
-    let batch = opts.batch_size(backend.as_ref(), &sweep);
+    let batch = opts.batch_size(backend, sweep);
+    let (notes_tx, notes) = mpsc::channel::<Vec<String>>();
+    // Polled from this thread while the interpreter is let go.
+    let notes = std::sync::Mutex::new(notes);
     let mut raised: Option<PyErr> = None;
+    let mut signalled = false;
+    let mut poll = |py: Python<'_>, bar: &Progress| -> PyResult<()> {
+        let received: Vec<Vec<String>> = notes.lock().expect("one poller").try_iter().collect();
+        for n in received {
+            warn(py, &n)?;
+        }
+        if let Err(e) = py.check_signals() {
+            signalled |= e.is_instance_of::<PyKeyboardInterrupt>(py);
+            stop.store(true, Ordering::SeqCst);
+            raised.get_or_insert(e);
+        }
+        if let (Some(f), None) = (callback, &raised) {
+            if let Err(e) = f.call1(py, bar.trials()) {
+                // Ctrl-C lands in the callback as often as between polls.
+                signalled |= e.is_instance_of::<PyKeyboardInterrupt>(py);
+                stop.store(true, Ordering::SeqCst);
+                raised = Some(e);
+            }
+        }
+        Ok(())
+    };
     let report = py.detach(|| {
         std::thread::scope(|s| {
             let worker = s.spawn(|| {
-                hfsweep::run::run(&sweep, backend.as_ref(), claim, batch, true, &bar, stop)
+                let claim = hfsweep::run::claim(out, sweep, opts)?;
+                let _ = notes_tx.send(claim.notes.clone());
+                hfsweep::run::run(sweep, backend, claim, batch, true, &bar, stop)
             });
+            let mut failed = None;
             while !worker.is_finished() {
                 std::thread::sleep(POLL);
-                Python::attach(|py| {
-                    let called = py.check_signals().and_then(|()| match &callback {
-                        Some(f) => f.call1(py, bar.trials()).map(drop),
-                        None => Ok(()),
-                    });
-                    if let Err(e) = called {
-                        stop.store(true, Ordering::SeqCst);
-                        raised.get_or_insert(e);
-                    }
-                });
+                if let Err(e) = Python::attach(|py| poll(py, &bar)) {
+                    failed.get_or_insert(e);
+                }
             }
-            worker.join().expect("a run does not panic")
+            (worker.join().expect("a run does not panic"), failed)
         })
     });
     bar.finish();
-    let report = report.map_err(to_py)?;
-    if let Some(f) = &callback {
-        f.call1(py, bar.trials())?;
-    }
-    if let Some(e) = raised {
+    poll(py, &bar)?;
+    let (report, failed) = report;
+    if let Some(e) = failed {
         return Err(e);
     }
-    if report.interrupted {
-        return Err(to_py(hfsweep::error::Interrupted.into()));
+    let report = report.map_err(to_py)?;
+    match raised {
+        // A signal that found nothing left to stop: the run is whole, as
+        // the command line's is.
+        Some(_) if signalled && !report.interrupted => Ok(report),
+        Some(_) if signalled => Err(PyKeyboardInterrupt::new_err(INTERRUPTED)),
+        Some(e) => Err(e),
+        None => Ok(report),
     }
-    let about = about(py, &report)?;
-    Ok(Results::new(out, temporary, Some(about)))
+}
+
+/// A directory of its own for a run with `out=None`: made now, readable by
+/// its owner only.
+fn private_dir() -> PyResult<PathBuf> {
+    use std::sync::atomic::AtomicU64;
+    static NEXT: AtomicU64 = AtomicU64::new(0);
+    let n = NEXT.fetch_add(1, Ordering::Relaxed);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    let dir = std::env::temp_dir().join(format!("hfsweep-{}-{nanos:09}-{n}", std::process::id()));
+    let mut builder = std::fs::DirBuilder::new();
+    #[cfg(unix)]
+    std::os::unix::fs::DirBuilderExt::mode(&mut builder, 0o700);
+    builder.create(&dir).map_err(|e| {
+        pyo3::exceptions::PyOSError::new_err(format!("{}: cannot create: {e}", dir.display()))
+    })?;
+    Ok(dir)
 }
 
 /// The run's report as a dict.
-fn about(py: Python<'_>, report: &RunReport) -> PyResult<Py<PyDict>> {
+fn about(py: Python<'_>, report: &RunReport, backend: &str) -> PyResult<Py<PyDict>> {
     let d = PyDict::new(py);
+    d.set_item("backend", backend)?;
     d.set_item("trials", report.trials)?;
     d.set_item("resumed", report.resumed)?;
     d.set_item("total", report.total)?;

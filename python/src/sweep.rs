@@ -1,11 +1,11 @@
 //! `hfsweep.Sweep`: a sweep file's sweep, read from a file, from TOML text
 //! or from a dict of the file's structure, and its plan.
 
-use crate::error::{input, to_py};
+use crate::error::{input, input_from, to_py};
 use hfsweep::backend::{self, Choice};
 use hfsweep::sweep::Sweep as Inner;
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+use pyo3::types::{PyDict, PyList};
 use std::path::PathBuf;
 
 /// A validated, expanded sweep: its groups, cells and trials, each with its
@@ -24,18 +24,14 @@ impl Sweep {
     /// name `<dict>` and the line of the TOML it is written as (`to_toml`).
     #[new]
     fn new(spec: &Bound<'_, PyDict>) -> PyResult<Sweep> {
-        let toml::Value::Table(table) = value(spec.as_any(), "")? else {
-            unreachable!("a dict is a table")
-        };
-        let text = toml::to_string(&table)
-            .map_err(|e| input(&format!("<dict>: cannot be written as TOML: {e}")))?;
-        Sweep::from_toml(&text, "<dict>")
+        Sweep::from_toml(&crate::dict::to_toml(spec)?, "<dict>")
     }
 
     /// A sweep from a sweep file.
     #[staticmethod]
     fn from_file(path: PathBuf) -> PyResult<Sweep> {
-        let inner = Inner::load(&path).map_err(|e| input(&e.to_string()))?;
+        let origin = path.display().to_string();
+        let inner = Inner::load(&path).map_err(|e| input_from(&e.to_string(), Some(&origin)))?;
         Ok(Sweep { inner })
     }
 
@@ -43,7 +39,8 @@ impl Sweep {
     #[staticmethod]
     #[pyo3(signature = (text, origin = "<string>"))]
     fn from_toml(text: &str, origin: &str) -> PyResult<Sweep> {
-        let inner = Inner::parse(text, origin).map_err(|e| input(&e.to_string()))?;
+        let inner =
+            Inner::parse(text, origin).map_err(|e| input_from(&e.to_string(), Some(origin)))?;
         Ok(Sweep { inner })
     }
 
@@ -152,60 +149,4 @@ impl Sweep {
             ))),
         }
     }
-}
-
-/// A Python value as TOML, for a sweep given as a dict; `at` is its key's
-/// dotted path, for messages.
-fn value(v: &Bound<'_, PyAny>, at: &str) -> PyResult<toml::Value> {
-    let inside = |key: &str| match at {
-        "" => key.to_string(),
-        _ => format!("{at}.{key}"),
-    };
-    // A bool is an int in Python: test it first.
-    if v.is_instance_of::<PyBool>() {
-        return Ok(toml::Value::Boolean(v.extract()?));
-    }
-    if v.is_instance_of::<PyInt>() {
-        return v.extract::<i64>().map(toml::Value::Integer).map_err(|_| {
-            input(&format!(
-                "<dict>: key `{at}`: {v} is outside TOML's integers (64-bit)"
-            ))
-        });
-    }
-    if v.is_instance_of::<PyFloat>() {
-        return Ok(toml::Value::Float(v.extract()?));
-    }
-    if v.is_instance_of::<PyString>() {
-        return Ok(toml::Value::String(v.extract()?));
-    }
-    if let Ok(d) = v.cast::<PyDict>() {
-        let mut table = toml::Table::new();
-        for (key, item) in d.iter() {
-            let Ok(key) = key.extract::<String>() else {
-                return Err(input(&format!(
-                    "<dict>: a key of `{at}` is {key}, not a string; a sweep's keys are names"
-                )));
-            };
-            let item = value(&item, &inside(&key))?;
-            table.insert(key, item);
-        }
-        return Ok(toml::Value::Table(table));
-    }
-    if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() {
-        let items: Vec<Bound<'_, PyAny>> = v.try_iter()?.collect::<PyResult<_>>()?;
-        return items
-            .iter()
-            .map(|item| value(item, at))
-            .collect::<PyResult<Vec<_>>>()
-            .map(toml::Value::Array);
-    }
-    let what = if v.is_none() {
-        "None; leave the key out for its default".to_string()
-    } else {
-        format!(
-            "a {}; a sweep holds numbers, strings, booleans, lists and dicts",
-            v.get_type().name()?
-        )
-    };
-    Err(input(&format!("<dict>: key `{at}`: {what}")))
 }

@@ -84,19 +84,31 @@ impl Table {
     }
 }
 
-/// A table from an answer's JSON (an array of objects) with its columns
-/// in the order of its CSV header, each typed by the values it holds:
-/// booleans, unsigned or signed integers, numbers (integers among them
-/// become numbers), text, or lists of these; a column of mixed kinds is
-/// its values' JSON text.
-pub fn from_json(json: &str, csv: &str) -> anyhow::Result<Table> {
-    let rows: Vec<serde_json::Map<String, serde_json::Value>> = serde_json::from_str(json)?;
-    let header = csv.lines().next().unwrap_or_default();
-    let names: Vec<String> = header
-        .split(',')
-        .filter(|h| !h.is_empty())
-        .map(|h| h.trim_matches('"').to_string())
-        .collect();
+/// A table from an answer's JSON with its columns in the order of its
+/// CSV header, each typed by the values it holds: booleans, unsigned or
+/// signed integers, numbers (integers among them become numbers), text,
+/// or lists of these; a column of mixed kinds is its values' JSON text,
+/// one of no values Arrow's null type. An answer whose JSON is not an
+/// array of rows (a comparison's) is read from its CSV, its numbers as
+/// numbers.
+pub fn from_answer(json: &str, csv: &str) -> anyhow::Result<Table> {
+    let mut lines = csv_rows(csv).into_iter();
+    let names = lines.next().unwrap_or_default();
+    let rows: Vec<serde_json::Map<String, serde_json::Value>> = match serde_json::from_str(json) {
+        Ok(rows) => rows,
+        Err(_) => lines
+            .map(|fields| {
+                names
+                    .iter()
+                    .cloned()
+                    .zip(fields.into_iter().map(|f| match f.parse::<f64>() {
+                        Ok(x) => serde_json::json!(x),
+                        Err(_) => serde_json::Value::String(f),
+                    }))
+                    .collect()
+            })
+            .collect(),
+    };
     let mut fields = Vec::new();
     let mut columns = Vec::new();
     for name in names {
@@ -199,18 +211,47 @@ fn json_column(values: &[&serde_json::Value]) -> ArrayRef {
         }
     }
     match Kind::of_all(values.iter().copied()) {
+        Kind::Null => Arc::new(arrow_array::NullArray::new(values.len())),
         Kind::Bool => Arc::new(values.iter().map(|v| v.as_bool()).collect::<BooleanArray>()),
         Kind::UInt => Arc::new(values.iter().map(|v| v.as_u64()).collect::<UInt64Array>()),
         Kind::Int => Arc::new(values.iter().map(|v| v.as_i64()).collect::<Int64Array>()),
         Kind::Float => Arc::new(values.iter().map(|v| v.as_f64()).collect::<Float64Array>()),
         Kind::Text => Arc::new(values.iter().map(|v| v.as_str()).collect::<StringArray>()),
-        Kind::Null | Kind::Mixed => Arc::new(
+        Kind::Mixed => Arc::new(
             values
                 .iter()
                 .map(|v| (!v.is_null()).then(|| v.to_string()))
                 .collect::<StringArray>(),
         ),
     }
+}
+
+/// CSV's rows, each as its fields: a field in double quotes may hold
+/// commas, line breaks and doubled quotes.
+fn csv_rows(csv: &str) -> Vec<Vec<String>> {
+    let mut rows = Vec::new();
+    let (mut row, mut field, mut quoted) = (Vec::new(), String::new(), false);
+    let mut chars = csv.chars().peekable();
+    while let Some(c) = chars.next() {
+        match (c, quoted) {
+            ('"', true) if chars.peek() == Some(&'"') => {
+                field.push('"');
+                chars.next();
+            }
+            ('"', _) => quoted = !quoted,
+            (',', false) => row.push(std::mem::take(&mut field)),
+            ('\n', false) => {
+                row.push(std::mem::take(&mut field));
+                rows.push(std::mem::take(&mut row));
+            }
+            (c, _) => field.push(c),
+        }
+    }
+    if !field.is_empty() || !row.is_empty() {
+        row.push(field);
+        rows.push(row);
+    }
+    rows
 }
 
 /// The schema of a table with no rows and no known columns.

@@ -146,11 +146,11 @@ def test_an_interrupted_run_keeps_what_it_wrote_and_resumes(cli, tmp_path):
     seen = []
 
     def interrupt(done, total):
-        seen.append(done)
-        if done > 0 and len(seen) == 1:
+        if done > 0 and not seen:
+            seen.append(done)
             os.kill(os.getpid(), signal.SIGINT)
 
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt, match="resume=True"):
         hfsweep.run(long_sweep(), out=out, backend="cpu", batch=2, progress=interrupt)
     kept = pq.read_table(out / "trials").num_rows
     assert 0 < kept < 200 and kept % 2 == 0
@@ -237,3 +237,91 @@ def code_cells(text: str) -> list:
     if current is not None:
         cells.append(current)
     return [c.strip("\n") for c in cells]
+
+
+def test_a_dict_writes_distributions_and_ranges_as_a_file_does(tmp_path):
+    spec = {"name": "x", "seed": 1, "steps": 100, "group": [{
+        "name": "s", "method": "random", "samples": 3,
+        "alpha_mu": {"dist": "uniform", "low": 0.01, "high": 0.05},
+        "cross": {"smear": {"start": 0.1, "stop": 0.5, "num": 3}},
+    }]}
+    text = """name = "x"
+seed = 1
+steps = 100
+
+[[group]]
+name = "s"
+method = "random"
+samples = 3
+alpha_mu = { dist = "uniform", low = 0.01, high = 0.05 }
+
+[group.cross]
+smear = { start = 0.1, stop = 0.5, num = 3 }
+"""
+    (tmp_path / "x.toml").write_text(text)
+    from_dict, from_file = hfsweep.Sweep(spec), hfsweep.Sweep.from_file(tmp_path / "x.toml")
+    assert from_dict.plan() == from_file.plan() and from_dict.trials == 9
+
+
+def test_odd_dict_values_are_refused_or_taken_as_python_takes_them():
+    numpy = __import__("numpy")
+    spec = {"name": "x", "seed": numpy.int64(1), "steps": 100,
+            "group": [{"name": "g", "p_feedback": [numpy.float32(0.25), 0.5], "paired": numpy.bool_(True)}]}
+    assert hfsweep.Sweep(spec).trials == 2
+    itself = []
+    itself.append(itself)
+    with pytest.raises(hfsweep.InputError, match="nested more than") as raised:
+        hfsweep.Sweep({"name": "x", "seed": 1, "steps": 100, "group": [{"name": "g", "p_feedback": itself}]})
+    assert raised.value.key == "p_feedback"
+    with pytest.raises(hfsweep.InputError, match=r"at `group\[0\]\.p_feedback`"):
+        hfsweep.Sweep({"name": "x", "seed": 1, "steps": 100, "group": [{"name": "g", "p_feedback": object()}]})
+
+
+def test_places_are_read_from_every_kind_of_message(tmp_path):
+    with pytest.raises(hfsweep.InputError) as raised:
+        hfsweep.Sweep.from_toml('name = "x"\nseed = 1\nsteps = 100\n[base]\ngamma = 2.0\n[[group]]\n', origin="a:1:2")
+    assert (raised.value.file, raised.value.line, raised.value.key) == ("a:1:2", 5, "gamma")
+    spaced = tmp_path / "my sweeps" / "bare.toml"
+    spaced.parent.mkdir()
+    spaced.write_text((ROOT / "tests" / "bad" / "malformed-bare-word.toml").read_text())
+    with pytest.raises(hfsweep.InputError) as raised:
+        hfsweep.Sweep.from_file(spaced)
+    assert (raised.value.file, raised.value.line, raised.value.column) == (str(spaced), 6, 14)
+    with pytest.raises(hfsweep.InputError) as raised:
+        hfsweep.Sweep.from_file(ROOT / "tests" / "bad" / "unknown-top-level-key.toml")
+    assert (raised.value.line, raised.value.key) == (5, "stpes")
+
+
+def test_compare_gives_the_aggregates_as_rows(cli, cli_smoke):
+    import csv
+    ours = pa.table(hfsweep.open(cli_smoke).summarize(compare="feedback,control"))
+    theirs = list(csv.DictReader(cli("summarize", cli_smoke, "--compare", "feedback,control", "--format", "csv").stdout.splitlines()))
+    assert ours.column_names == ["aggregate", "value", "ci_low", "ci_high"]
+    assert ours.to_pylist() == [{k: v if k == "aggregate" else float(v) for k, v in row.items()} for row in theirs]
+    assert pa.types.is_floating(ours.schema.field("value").type)
+
+
+def test_a_failed_run_without_out_leaves_nothing(tmp_path):
+    import glob
+    import tempfile
+    mine = lambda: set(glob.glob(os.path.join(tempfile.gettempdir(), f"hfsweep-{os.getpid()}-*")))
+    before = mine()
+
+    def fail(done, total):
+        if done > 0:
+            raise RuntimeError("enough")
+
+    with pytest.raises(RuntimeError):
+        hfsweep.run(long_sweep(), backend="cpu", batch=2, progress=fail)
+    with pytest.raises(TypeError):
+        hfsweep.run(SMOKE, backend="cpu", progress=lambda: None)
+    assert mine() == before
+
+
+def test_inside_a_slurm_array_a_run_is_its_tasks_shard(tmp_path, monkeypatch):
+    for name, value in [("SLURM_ARRAY_TASK_ID", "1"), ("SLURM_ARRAY_TASK_MIN", "0"),
+                        ("SLURM_ARRAY_TASK_MAX", "2"), ("SLURM_ARRAY_TASK_STEP", "1"), ("SLURM_ARRAY_TASK_COUNT", "3")]:
+        monkeypatch.setenv(name, value)
+    res = hfsweep.run(SMOKE, out=tmp_path / "shard", backend="cpu", progress=False)
+    assert 0 < res.run["total"] < 40
+    assert [p.name for p in (tmp_path / "shard").glob("manifest*")] == ["manifest-s02of03.json"]
