@@ -296,7 +296,10 @@ fn phase_table(runs: &[Measure]) -> String {
 /// Two lengths of run separate a trial's fixed cost (its calibration, its
 /// share of a batch's set-up) from its cost per step.
 pub fn estimate(backend: &dyn Backend, sweep: &Sweep) -> anyhow::Result<(f64, String)> {
-    let short = sweep.steps.min(100);
+    // A trial's first hundred steps cost less than its later ones (its
+    // traces have touched fewer features): runs of 100 and 200 steps put
+    // the paper's sweep at half its time, of 500 and 1000 within 10 %.
+    let short = sweep.steps.min(500);
     let mut sample = sweep.clone();
     let mut timed = |n: usize, steps: u32| -> anyhow::Result<Measure> {
         let stride = (sweep.trials.len() / n).max(1);

@@ -104,10 +104,11 @@ fn why(e: &anyhow::Error) -> String {
     }
 }
 
-/// A duration for reading: `40 s`, `12 min`, `3.5 h`, `2.1 days`.
+/// A duration for reading: `2.4 s`, `40 s`, `12 min`, `3.5 h`, `2.1 days`.
 fn duration(seconds: f64) -> String {
     match seconds {
-        s if s < 90.0 => format!("{} s", s.ceil().max(1.0)),
+        s if s < 10.0 => format!("{:.1} s", s.max(0.1)),
+        s if s < 90.0 => format!("{} s", s.ceil()),
         s if s < 5400.0 => format!("{:.0} min", s / 60.0),
         s if s < 172_800.0 => format!("{:.1} h", s / 3600.0),
         s => format!("{:.1} days", s / 86_400.0),
