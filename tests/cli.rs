@@ -437,24 +437,70 @@ fn a_reader_that_stops_early_ends_the_command_quietly() {
 }
 
 #[test]
-fn the_readme_lists_every_curve_column() {
-    let readme = std::fs::read_to_string("README.md").unwrap();
+fn the_output_page_lists_every_curve_column() {
+    let page = std::fs::read_to_string("docs/OUTPUT.md").unwrap();
     let table = hfsweep::output::curves_markdown();
     assert!(
-        readme.contains(&table),
-        "README.md's curves table is out of date; it should read:\n{table}"
+        page.contains(&table),
+        "docs/OUTPUT.md's curves table is out of date; it should read:\n{table}"
     );
 }
 
 #[test]
-fn the_readme_lists_every_parameter() {
+fn the_sweeps_page_lists_every_parameter() {
     let o = hfsweep(&["params"]);
     assert!(o.status.success());
-    let readme = std::fs::read_to_string("README.md").unwrap();
+    let page = std::fs::read_to_string("docs/SWEEPS.md").unwrap();
     assert!(
-        readme.contains(&stdout(&o)),
-        "README.md's parameter table is out of date: paste `hfsweep params` into it"
+        page.contains(&stdout(&o)),
+        "docs/SWEEPS.md's parameter table is out of date: paste `hfsweep params` into it"
     );
+}
+
+/// The README's table has one row per subcommand, saying what its `-h`
+/// says first, so the two cannot drift apart.
+#[test]
+fn the_readme_lists_every_command_as_its_help_does() {
+    let readme = std::fs::read_to_string("README.md").unwrap();
+    let rows: Vec<(&str, &str)> = readme
+        .lines()
+        .filter_map(|l| l.strip_prefix("| `hfsweep "))
+        .filter_map(|l| l.split_once("` | "))
+        .map(|(usage, about)| (usage, about.trim_end_matches(" |")))
+        .collect();
+    let o = hfsweep(&["help"]);
+    let listed: Vec<String> = stdout(&o)
+        .lines()
+        .skip_while(|l| !l.starts_with("Commands:"))
+        .skip(1)
+        .take_while(|l| l.starts_with("  "))
+        .filter_map(|l| l.split_whitespace().next().map(str::to_string))
+        .filter(|c| c != "help")
+        .collect();
+    assert!(listed.len() >= 10, "{listed:?}");
+    let named: Vec<&str> = rows
+        .iter()
+        .map(|(usage, _)| usage.split(' ').next().unwrap())
+        .collect();
+    assert_eq!(
+        named.iter().collect::<std::collections::BTreeSet<_>>(),
+        listed
+            .iter()
+            .map(String::as_str)
+            .collect::<std::collections::BTreeSet<_>>()
+            .iter()
+            .collect(),
+        "README.md's command table should have a row per subcommand"
+    );
+    for (usage, about) in rows {
+        let command = usage.split(' ').next().unwrap();
+        let o = hfsweep(&[command, "-h"]);
+        let first = stdout(&o).lines().next().unwrap_or_default().to_string();
+        assert_eq!(
+            about, first,
+            "README.md's row for `{command}` should say what `hfsweep {command} -h` does"
+        );
+    }
 }
 
 /// `summarize DIR --format json` with `extra` options: its rows, and what

@@ -43,7 +43,7 @@ fn every_trainer_model_and_imperfection_agrees_with_the_reference() {
     // TRAINERS.md §E.
     for sweep in ["sweeps/trainers-smoke.toml", "sweeps/people-smoke.toml"] {
         let o = std::process::Command::new(env!("CARGO_BIN_EXE_hfsweep"))
-            .args(["check", sweep, "--trials", "12"])
+            .args(["check", sweep, "--backend", "gpu", "--trials", "12"])
             .output()
             .unwrap();
         let text = String::from_utf8_lossy(&o.stdout);

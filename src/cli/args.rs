@@ -17,6 +17,12 @@ pub struct Cli {
 #[derive(Subcommand)]
 pub enum Command {
     /// Run a sweep and write its results as Parquet datasets.
+    ///
+    /// Runs a sweep with a progress bar on standard error (off a terminal, as
+    /// in a Slurm log, a plain progress line every 30 s or
+    /// `--progress-interval`); results go to `results/<name>` unless `--out`; a
+    /// non-empty directory is refused unless `--resume` (continue the same
+    /// sweep) or `--force` (replace it).
     #[command(after_long_help = "Examples:
   hfsweep run sweeps/paper.toml                     # into results/paper, on the best backend
   hfsweep run sweeps/paper.toml --backend cpu --out /tmp/paper
@@ -26,6 +32,23 @@ pub enum Command {
     /// Draw the paper's Figure 2, learning curves, a heatmap and the
     /// importance of each swept key of a results directory (PNG and SVG,
     /// with each figure's numbers as CSV).
+    ///
+    /// The paper's Figure 2 (final error against P(feedback), P(correct) and
+    /// smear, each pooling the others, with the control group as a band; for a
+    /// sweep of none of them, against its first four swept keys), learning
+    /// curves (per cell up to 10 cells, else per level of `--by` or of the
+    /// first swept key, with the control group as its own series), a heatmap of
+    /// the final error over two keys with a colour bar, and the importance of
+    /// each swept key (the bars of `summarize --importance`), as PNG and SVG
+    /// with each figure's numbers as CSV, in `DIR/figures`. A key with more
+    /// levels than a figure shows (16 in Figure 2 and the heatmap, N in the
+    /// curves, default 8) is pooled in N quantile bins, with each cell's mean
+    /// as a dot behind Figure 2's bins; a key whose values spread evenly over
+    /// more than a decade (a loguniform draw) gets a log axis; labels are in
+    /// the fewest digits that tell the levels apart; `--compare` adds the study
+    /// figure, each group against its own knob with the control band and the
+    /// knob's default, a row per level of `--by`; a figure that leaves diverged
+    /// trials out says how many.
     #[command(after_long_help = "Examples:
   hfsweep plot results/paper
   hfsweep plot results/dense --by p_feedback --x smear --y p_correct --out figs
@@ -33,48 +56,140 @@ pub enum Command {
     Plot(PlotArgs),
     /// Write one self-contained HTML page of a results directory: the sweep,
     /// the tables, the figures and, for the paper's sweep, the paper's claims.
+    ///
+    /// One self-contained HTML page that works offline (no network, no server):
+    /// when, where, on which backends and by which engine version the results
+    /// were computed, and their compute time; an explorer (parallel coordinates
+    /// of the cells over the swept keys and the final error, brushed by
+    /// dragging along any axis; the learning curves of the cells selected, mean
+    /// ± SEM, against the control group, and of one cell's trials; a sortable,
+    /// filtered, paginated cell table with each cell against the control group,
+    /// ★ where Holm's p < 0.05); the paper's claims beside ours with a verdict
+    /// each (for a sweep of the paper's three factors, its 10 000 steps and a
+    /// control group; otherwise the page says why they are not compared); the
+    /// figures; a table per swept key; the numbers as CSV to download from the
+    /// page; links to the Parquet parts; and the sweep file.
     #[command(after_long_help = "Example:
   hfsweep report results/paper && xdg-open results/paper/report.html")]
     Report(ReportArgs),
     /// The paper's seven claims (MODEL.md §8; their tests in docs/EXPLAIN.md)
     /// against a results directory: each with its statistic and verdict, and
     /// with --by, at each level of a key, each level's cells as if run alone.
+    ///
+    /// The paper's seven claims (MODEL.md §8; each test in docs/EXPLAIN.md)
+    /// against the results: each claim's statistic, whether it holds, the
+    /// verdict, the paper's numbers and ours; with `--by`, at each level of KEY
+    /// (of several keys, each combination of their levels; `sample`: each
+    /// sample of a random group crossed with the paper's grid), each level's
+    /// cells compared with the control cells at that level (or the whole
+    /// control group where it has none there), as if run alone; a level the
+    /// claims do not apply to says why.
     #[command(after_long_help = "Examples:
   hfsweep claims results/paper
   hfsweep claims results/explain-scale --by feedback_scale --format csv")]
     Claims(ClaimsArgs),
     /// Compact the parts of one or more results directories of the same sweep
     /// (e.g. a cluster's shards) into one file per table.
+    ///
+    /// Compacts the parts of one or more results directories of a sweep
+    /// (shards, resumed runs) into one file per table, in trial order.
     #[command(after_long_help = "Example:
   hfsweep merge results/dense/shard-* --out results/dense/merged")]
     Merge(MergeArgs),
     /// Rebuild a results directory's lost or damaged manifests from the
     /// parts that verify, adopting whole parts no manifest lists; files
     /// hfsweep did not write for its sweep are named and left alone.
+    ///
+    /// Rebuilds a results directory's lost or damaged manifests from the parts
+    /// that verify, adopting whole parts no manifest lists; names and leaves
+    /// alone any file hfsweep did not write for the sweep.
     #[command(after_long_help = "Example:
   hfsweep repair results/paper")]
     Repair(RepairArgs),
     /// Cross-check the GPU (or the fast CPU) backend against the CPU reference (exit 1 if any check fails).
+    ///
+    /// Cross-checks a backend against the CPU reference: one-step (GPU only),
+    /// lockstep and statistical; exit 1 if any fails.
     #[command(after_long_help = "Examples:
   hfsweep check sweeps/paper.toml
   hfsweep check sweeps/smoke.toml --backend cpu --trials 4 --steps 200")]
     Check(CheckArgs),
     /// Measure each backend's trial-steps per second on a synthetic sweep,
     /// beside the dense CPU reference.
+    ///
+    /// Trial-steps per second (median, min and max of R runs, default 3) and
+    /// bytes per trial of each backend on a synthetic sweep, run as `run` runs
+    /// it (Parquet parts included), and the ratio of medians to the dense
+    /// reference measured in the same run; for a GPU, each repeat's time by
+    /// phase: device time by timestamp queries, calibration, upload,
+    /// submission, waits, read-back, writing, the device's stall between
+    /// batches and its idle share (`--serial` runs the phases in turn, to
+    /// measure what overlapping them buys).
     #[command(after_long_help = "Examples:
   hfsweep bench
   hfsweep bench --backend cpu --trials 4096 --steps 2000 --repeats 5")]
     Bench(BenchArgs),
     /// List the GPU adapters wgpu finds, best first, with their limits.
+    ///
+    /// The GPU adapters wgpu finds, best first, with their limits.
     Devices,
     /// Show what a sweep will run, the memory it needs and about how long it
     /// will take, without running it.
+    ///
+    /// Groups, cells, trials, steps, output size, each backend's memory per
+    /// trial and batch size, and an estimate of the run's time on each backend
+    /// from a short run here (a second or two).
     #[command(after_long_help = "Example:
   hfsweep plan sweeps/dense.toml")]
     Plan(PlanArgs),
     /// List every model parameter a sweep file can set, with its default and range.
+    ///
+    /// Every model parameter with its default and allowed range (the table in
+    /// docs/SWEEPS.md).
     Params,
-    /// Mean and standard error of the final error for each cell of a results directory.
+    /// The final error of each cell of a results directory against the
+    /// control; or pooled by levels of keys (--by), each key's share of its
+    /// variance (--importance), the tuned groups' searches (--tuning), or two
+    /// groups compared (--compare).
+    ///
+    /// One row per cell, in the sweep file's order: the swept parameters, n,
+    /// diverged trials, mean, SEM, 95 % bootstrap interval and median of the
+    /// final error, and each cell against the control group (the groups with
+    /// `control = true`; where none says so, the cells with `p_feedback = 0` if
+    /// others have feedback; else there is none, and nothing is compared): the
+    /// difference, the test (Welch's t or Mann–Whitney's U; paired t or
+    /// Wilcoxon's signed-rank where the cell is paired with the control), its
+    /// two-sided p and Holm's adjustment across cells; `--failures` says what a
+    /// diverged trial counts as (docs/ANALYSIS.md, "Comparing groups fairly");
+    /// `--by` pools the cells outside the control group per level of the keys,
+    /// parameters, `group` or `sample` (a random group's draws, with their
+    /// values beside them; the paper's marginal tables), only from the groups
+    /// that set the key, a numeric key with more than N values (a random
+    /// group's; default 8) in N quantile bins labelled `[lo, hi)`; the table
+    /// prints each parameter in the fewest digits that tell its values apart,
+    /// only where the row's group sets it; CSV and JSON have the same columns
+    /// and a `cell` key, at full precision (integers as integers, lists as JSON
+    /// arrays), the table rounded.
+    ///
+    /// With --importance: For each group but the control, the share of the
+    /// variance of the final error (cells weighted equally) that each swept key
+    /// explains: on a full grid by functional ANOVA, each key's main effect and
+    /// each pair's interaction, what higher orders leave, and the replicates'
+    /// noise (they sum to 100 %); in a random group (or a key with more than N
+    /// values), a binned main effect per key, stated as such; each share ± its
+    /// standard deviation over 200 bootstrap resamples of the replicates, and
+    /// the share noise alone would give it.
+    ///
+    /// With --tuning: The tuned groups' searches (docs/TUNING.md): each
+    /// condition's configurations, their tuned values, their objective at each
+    /// rung they were ranked at, and where each stopped or won.
+    ///
+    /// With --compare: Two groups over the conditions they share, as rliable
+    /// aggregates them: each one's interquartile mean of the final error, the
+    /// probability that A's error is below B's (Mann–Whitney's U over the
+    /// pairs, averaged over conditions), each with a stratified bootstrap 95 %
+    /// interval; a tuned group enters as its winners' final trials, a group of
+    /// one cell (a control) stands in every condition.
     #[command(after_long_help = "Examples:
   hfsweep summarize results/paper
   hfsweep summarize results/paper --by p_feedback
@@ -90,9 +205,10 @@ pub struct RunArgs {
     /// Output directory [default: results/<sweep name>].
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Where the trials run: the GPU if an adapter is found, else the
-    /// fast CPU backend (auto); the GPU; the fast CPU backend; or the
-    /// dense CPU reference.
+    /// Where the trials run: a hardware GPU if one is found, else the
+    /// fast CPU backend (auto; a software adapter such as lavapipe is
+    /// slower than the CPU, so only `gpu` takes one); the GPU; the fast
+    /// CPU backend; or the dense CPU reference.
     #[arg(long, value_enum, default_value_t = Choice::Auto)]
     pub backend: Choice,
     /// Replace the results in a non-empty output directory.
@@ -216,9 +332,11 @@ pub struct RepairArgs {
 pub struct CheckArgs {
     /// The sweep whose trials are checked (a spread of its cells).
     pub sweep: PathBuf,
-    /// The backend to check against the reference: gpu or cpu.
-    #[arg(long, value_enum, default_value_t = Checked::Gpu)]
-    pub backend: Checked,
+    /// The backend to check against the reference: gpu or cpu [default:
+    /// gpu where a hardware adapter is found, else cpu; `gpu` checks a
+    /// software adapter too].
+    #[arg(long, value_enum)]
+    pub backend: Option<Checked>,
     /// Trials for the one-step and lockstep checks, spread through the sweep.
     #[arg(long, default_value_t = 8)]
     pub trials: usize,
@@ -231,8 +349,10 @@ pub struct CheckArgs {
 
 #[derive(clap::Args)]
 pub struct BenchArgs {
-    /// The backends to measure (repeat the flag for several).
-    #[arg(long, value_enum, default_values_t = [Choice::Cpu, Choice::Gpu])]
+    /// The backends to measure (repeat the flag for several) [default: cpu,
+    /// and gpu where a hardware adapter is found; `gpu` measures a
+    /// software adapter too].
+    #[arg(long, value_enum)]
     pub backend: Vec<Choice>,
     /// Trials of the synthetic sweep (the reference runs fewer).
     #[arg(long, default_value_t = 1024, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
@@ -261,6 +381,11 @@ pub struct BenchArgs {
 pub struct PlanArgs {
     /// The sweep file (TOML).
     pub sweep: PathBuf,
+    /// The backends to plan for (repeat the flag for several) [default: cpu
+    /// and the dense reference (its memory, not timed), and gpu where a
+    /// hardware adapter is found; `gpu` plans on a software adapter too].
+    #[arg(long, value_enum)]
+    pub backend: Vec<Choice>,
     #[command(flatten)]
     pub how: BackendArgs,
 }

@@ -8,20 +8,36 @@ use hfsweep::say;
 use hfsweep::sweep::Sweep;
 
 pub fn plan(args: PlanArgs) -> anyhow::Result<()> {
-    let PlanArgs { sweep, how } = args;
+    let PlanArgs {
+        sweep,
+        backend,
+        how,
+    } = args;
     let sweep = Sweep::load(&sweep)?;
     let options = how.into_options();
-    let cpu = backend::cpu::Cpu {
-        cutoff: options.cutoff,
+    let asked = !backend.is_empty();
+    let choices = match asked {
+        true => backend,
+        false => defaults(&options, &[Choice::Cpu, Choice::CpuRef]),
     };
-    let gpu = options.open_gpu();
-    let mut backends: Vec<&dyn backend::Backend> = vec![&cpu, &backend::cpu_ref::CpuRef];
-    if let Ok(g) = &gpu {
-        backends.push(g);
+    let mut picked: Vec<Box<dyn backend::Backend>> = Vec::new();
+    let mut missing = None;
+    for choice in choices {
+        match backend::select(choice, &options) {
+            Ok((b, _)) if picked.iter().all(|p| p.name() != b.name()) => picked.push(b),
+            Ok(_) => {}
+            Err(e) if choice == Choice::Gpu => missing = Some(format!("{e:#}")),
+            Err(e) => return Err(e),
+        }
     }
+    let mut backends: Vec<&dyn backend::Backend> = picked.iter().map(|b| b.as_ref()).collect();
     out!("{}", hfsweep::plan::describe(&sweep, &backends));
-    if let Err(e) = &gpu {
-        outln!("  gpu: none ({e:#})");
+    match missing {
+        Some(e) => outln!("  gpu: none ({e})"),
+        None if !asked && !backends.iter().any(|b| b.name().starts_with("gpu")) => {
+            outln!("  gpu: no hardware adapter found (--backend gpu plans on a software one)")
+        }
+        None => {}
     }
     // A tuned population that no backend here can hold is refused.
     let opts = hfsweep::run::RunOptions::default();
@@ -52,6 +68,13 @@ pub fn check(args: CheckArgs) -> anyhow::Result<()> {
     } = args;
     let sweep = Sweep::load(&sweep)?;
     let options = how.into_options();
+    let backend = backend.unwrap_or_else(|| match hardware_gpu(&options) {
+        true => Checked::Gpu,
+        false => {
+            say!("check: no hardware GPU adapter found, so the fast CPU backend is checked (--backend gpu checks a software adapter)");
+            Checked::Cpu
+        }
+    });
     let device;
     let subject = match backend {
         Checked::Gpu => {
@@ -84,6 +107,10 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         how,
     } = args;
     let options = how.into_options();
+    let backend = match backend.is_empty() {
+        true => defaults(&options, &[Choice::Cpu]),
+        false => backend,
+    };
     let mut picked = Vec::new();
     for choice in backend {
         match backend::select(choice, &options) {
@@ -112,6 +139,21 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         hfsweep::bench::report(&refs, trials as usize, steps, &models, runs)?
     );
     Ok(())
+}
+
+/// A command's backends where none is named: `cpu_side`, and the GPU
+/// where it is hardware (or named by --adapter); a software adapter runs
+/// only when asked for, being slower than the CPU.
+fn defaults(options: &backend::Options, cpu_side: &[Choice]) -> Vec<Choice> {
+    let mut choices = cpu_side.to_vec();
+    if hardware_gpu(options) {
+        choices.push(Choice::Gpu);
+    }
+    choices
+}
+
+fn hardware_gpu(options: &backend::Options) -> bool {
+    options.adapter.is_some() || backend::gpu::adapters().iter().any(|a| a.hardware)
 }
 
 pub fn devices() -> anyhow::Result<()> {

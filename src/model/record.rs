@@ -3,7 +3,7 @@
 //! The `outcomes!` table below is the one list of what a step reports: one
 //! entry per curve column, with how it accumulates over a bin. It generates
 //! [`StepReport`], [`Bin`], the recorder's sums, [`COLUMNS`] (which the curves
-//! schema, the README's table and the GPU's bin layout read), and the WGSL
+//! schema, docs/OUTPUT.md's table and the GPU's bin layout read), and the WGSL
 //! constants that place each column in the GPU's `bins` buffer. Adding a
 //! column is one entry here plus one accumulation per language: in
 //! [`StepReport::of`] and in `shaders/transition.wgsl`'s `record_step`.

@@ -305,7 +305,7 @@ pub fn curves_batch(trials: &[Trial], outcomes: &[TrialOutcome]) -> RecordBatch 
     RecordBatch::try_new(Arc::new(Schema::new(fields)), columns).expect("columns match the schema")
 }
 
-/// The README's table of the curves columns.
+/// The table of the curves columns in docs/OUTPUT.md.
 pub fn curves_markdown() -> String {
     let mut s = String::from(
         "| column | type | meaning |\n|---|---|---|\n\

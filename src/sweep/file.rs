@@ -488,7 +488,7 @@ fn suggest(key: &str, in_group: bool) -> String {
     let best = known.map(|k| (edit_distance(key, k), k)).min();
     match best {
         Some((d, k)) if d <= 2 => format!("; did you mean `{k}`?"),
-        _ => "; the parameters are listed in the README".into(),
+        _ => "; `hfsweep params` lists the parameters".into(),
     }
 }
 
