@@ -8,17 +8,17 @@
 # This notebook is the twin of `examples/quickstart.py` (the tests run it
 # and check the two agree; `scripts/quickstart-notebook` writes the notebook).
 
-# %%
-import hfsweep
-import matplotlib.pyplot as plt
-import polars as pl
-
 # %% [markdown]
 # A sweep is a dict of the sweep file's structure: the paper's three
 # feedback factors at two levels each, and a control group without feedback.
 # 16 trials a cell of 1500 steps take a few seconds on a laptop's CPU.
+# `out=None` keeps the results in a private temporary directory; give a path
+# to keep them where `hfsweep summarize` and the rest of the command line
+# read them. This cell needs nothing but the package.
 
 # %%
+import hfsweep
+
 sweep = hfsweep.Sweep({
     "name": "quickstart",
     "seed": 1,
@@ -30,17 +30,19 @@ sweep = hfsweep.Sweep({
         {"name": "control", "replicates": 16, "p_feedback": 0.0},
     ],
 })
-print(sweep, sweep.plan()["trial_steps"], "trial-steps")
+res = hfsweep.run(sweep, backend="auto", progress=False)
+print(sweep, res.run)
 
 # %% [markdown]
-# `out=None` keeps the results in a private temporary directory; give a path
-# to keep them where `hfsweep summarize` and the rest of the command line read them.
+# The tables cross to polars (or pyarrow, pandas, duckdb) without a copy;
+# the figures below need `pip install polars matplotlib`.
 
 # %%
-res = hfsweep.run(sweep, backend="auto", progress=False)
+import matplotlib.pyplot as plt
+import polars as pl
+
 trials = pl.DataFrame(res.trials())
 curves = pl.DataFrame(res.curves())
-print(res.run)
 
 # %% [markdown]
 # Learning curves: the mean tracking error in each bin of steps, one line
