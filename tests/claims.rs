@@ -50,12 +50,8 @@ fn the_claims_at_each_level_are_those_of_its_cells_run_alone() {
         let here: Vec<&serde_json::Value> = by
             .iter()
             .filter(|c| {
-                c["feedback_scale"]
-                    .as_str()
-                    .unwrap()
-                    .parse::<f64>()
-                    .unwrap()
-                    == level
+                // A level is typed as its key's values are.
+                c["feedback_scale"].as_f64().unwrap() == level
             })
             .collect();
         assert_eq!(here.len(), alone.len());
@@ -74,7 +70,7 @@ fn the_claims_at_each_level_are_those_of_its_cells_run_alone() {
     assert_eq!(pairs.len(), 2 * 3, "{pairs:?}");
     for c in &pairs {
         assert!(
-            c["feedback_scale"].is_string() && c["smear"].is_string(),
+            c["feedback_scale"].is_f64() && c["smear"].is_f64() && c["holds"].is_null(),
             "{c}"
         );
         let verdict = c["verdict"].as_str().unwrap();
@@ -215,11 +211,11 @@ fn claims_by_sample_judge_each_sample_of_a_crossed_group_against_its_own_control
         let rate = r["alpha_mu"].as_f64().unwrap();
         let here: Vec<&serde_json::Value> = by_sample
             .iter()
-            .filter(|c| c["sample"] == sample.to_string().as_str())
+            .filter(|c| c["sample"].as_u64() == Some(sample as u64))
             .collect();
         let there: Vec<&serde_json::Value> = by_value
             .iter()
-            .filter(|c| c["alpha_mu"].as_str().unwrap().parse::<f64>().unwrap() == rate)
+            .filter(|c| c["alpha_mu"].as_f64().unwrap() == rate)
             .collect();
         assert_eq!((here.len(), there.len()), (7, 7), "sample {sample}");
         for (a, b) in here.iter().zip(&there) {

@@ -3,7 +3,7 @@
 
 use crate::output::stats::welch;
 use crate::output::summary::{
-    csv_field, level_order, shortest, Bins, CellSummary, Format, Summary,
+    csv_field, level_json, level_order, shortest, Bins, CellSummary, Format, Summary,
 };
 use crate::plot::FACTORS;
 use crate::sweep::Method;
@@ -612,8 +612,13 @@ pub fn render(levels: &[(Vec<String>, Claims)], by: &[String], format: Format) -
                 .iter()
                 .map(|r| {
                     let fields = header.iter().zip(r).map(|(h, f)| {
+                        // A level as its key's values are typed (a bin's
+                        // `[lo, hi)` as text); a level without claims has
+                        // no `holds`.
                         let value = match *h {
-                            "holds" if !f.is_empty() => serde_json::json!(f == "true"),
+                            _ if by.iter().any(|k| k == h) => level_json(h, f),
+                            "holds" if f.is_empty() => serde_json::Value::Null,
+                            "holds" => serde_json::json!(f == "true"),
                             "statistic" => f
                                 .parse::<f64>()
                                 .ok()

@@ -13,8 +13,8 @@ mod render;
 pub use aggregate::Aggregates;
 pub(crate) use levels::{level_order, Bins};
 pub use levels::{shortest, BINS};
-pub(crate) use render::csv_field;
 pub use render::Format;
+pub(crate) use render::{csv_field, level_json};
 
 use super::stats::{self, mean_sem};
 use super::{column, named, Dataset, TRIALS};

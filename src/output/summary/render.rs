@@ -116,16 +116,7 @@ impl Summary {
         if compared {
             header.extend(["vs_control", "test", "p", "p_holm"].map(String::from));
         }
-        // (A bin's label, `[0.01, 0.02)`, is of a real key: it stays text;
-        // a sample is a whole number.)
-        let kinds: Vec<Option<Kind>> = self
-            .varying
-            .iter()
-            .map(|k| match k.as_str() {
-                "sample" => Some(Kind::Int),
-                k => SPECS.iter().find(|s| s.name == k).map(|s| s.kind),
-            })
-            .collect();
+        let kinds: Vec<Option<Kind>> = self.varying.iter().map(|k| kind_of(k)).collect();
         let rows = self
             .cells
             .iter()
@@ -221,6 +212,22 @@ impl Field {
             },
         }
     }
+}
+
+/// How a key's values are typed, as the trials table types them: a
+/// parameter's by its kind, a sample's index as a whole number, anything
+/// else (a group) as text. (A bin's label, `[0.01, 0.02)`, of a real key
+/// stays text.)
+fn kind_of(key: &str) -> Option<Kind> {
+    match key {
+        "sample" => Some(Kind::Int),
+        _ => SPECS.iter().find(|s| s.name == key).map(|s| s.kind),
+    }
+}
+
+/// A level of the key `key` (`--by`) in JSON, typed as `kind_of` says.
+pub(crate) fn level_json(key: &str, level: &str) -> serde_json::Value {
+    Field::Param(kind_of(key), level.to_string()).json()
 }
 
 pub(crate) fn csv_field(s: &str) -> String {
