@@ -7,13 +7,13 @@ fn trainer_before(p: TrialParams, trial: u32, t: u32, theta: f32) -> f32 {
     if (p.trainer_horizon == 1u) {
         return theta;
     }
-    return past[trial * config.past_stride + (t + 1u + HISTORY - p.trainer_horizon) % HISTORY];
+    return floats[past_at(trial) + (t + 1u + HISTORY - p.trainer_horizon) % HISTORY];
 }
 
 // θ_{t+1} kept once step t is finite, by a trainer in hindsight only.
 fn trainer_remember(p: TrialParams, trial: u32, t: u32, theta_next: f32) {
     if (p.trainer_horizon > 1u) {
-        past[trial * config.past_stride + (t + 1u) % HISTORY] = theta_next;
+        floats[past_at(trial) + (t + 1u) % HISTORY] = theta_next;
     }
 }
 

@@ -7,6 +7,22 @@ override WORKGROUP: u32 = 64u;
 // as an adapter that cuts dispatches short would. Never, by default.
 override CUT_SHORT: u32 = 0xffffffffu;
 
+// A trial's share of the `floats` buffer, `config.float_stride` floats: its
+// rule's own state (`rule_stride`), its trainer's past angles
+// (`past_stride`), then its bins (`bins` × BIN_FIELDS). One buffer keeps
+// the kernels within WebGPU's default of 8 storage buffers.
+fn own_at(trial: u32) -> u32 {
+    return trial * config.float_stride;
+}
+
+fn past_at(trial: u32) -> u32 {
+    return own_at(trial) + config.rule_stride;
+}
+
+fn bins_at(trial: u32) -> u32 {
+    return past_at(trial) + config.past_stride;
+}
+
 fn trial_key(p: TrialParams) -> vec2<u32> {
     return vec2<u32>(p.key[0], p.key[1]);
 }

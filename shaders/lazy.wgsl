@@ -13,26 +13,23 @@
 
 // Record and Slot are lazy::Record and lazy::Slot, generated from them.
 
-@group(0) @binding(0) var<storage, read> config: Config;
+@group(0) @binding(0) var<uniform> config: Config;
 @group(0) @binding(1) var<storage, read> params: array<TrialParams>;
 @group(0) @binding(2) var<storage, read_write> state: array<TrialState>;
 // Per trial, one record per feature.
 @group(0) @binding(3) var<storage, read_write> records: array<Record>;
 // Per trial, the active features of s_t, then those of s_{t+1}.
 @group(0) @binding(4) var<storage, read_write> active_set: array<u32>;
-// Per trial and bin: one sum per curve column, then the steps (BIN_FIELDS).
-@group(0) @binding(5) var<storage, read_write> bins: array<f32>;
+// Per trial, its floats (layout.wgsl): its rule's own state, its trainer's
+// past angles and its bins.
+@group(0) @binding(5) var<storage, read_write> floats: array<f32>;
 // Per trial and ring slot τ & (slots − 1): s_τ and the sums since τ.
 @group(0) @binding(6) var<storage, read_write> ring: array<Slot>;
 // Per trial, (c^j, λ_w^j, λ_r^j, 0) for j in 0..=K, λ_r its rule's decay.
 @group(0) @binding(7) var<storage, read> powers: array<vec4<f32>>;
-// Per trial, its rule's own state (rules.wgsl).
-@group(0) @binding(8) var<storage, read_write> rule_state: array<f32>;
-// Per trial, θ of the last HISTORY steps, for a trainer in hindsight (feedback.wgsl).
-@group(0) @binding(9) var<storage, read_write> past: array<f32>;
 // The batch's dispatch record, bound whole: [0] trials found behind where
 // the last dispatch should have left them (cut short), [1] workgroups done.
-@group(0) @binding(10) var<storage, read_write> progress: array<atomic<u32>, 2>;
+@group(0) @binding(8) var<storage, read_write> progress: array<atomic<u32>, 2>;
 
 var<workgroup> wg_stop: u32;
 var<workgroup> wg_update: Update;

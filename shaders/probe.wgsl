@@ -3,16 +3,15 @@
 // mirror. One invocation per case; a case's first input word is the index
 // of its trial's parameters. Floats travel as their bits.
 
-@group(0) @binding(0) var<storage, read> config: Config;
+@group(0) @binding(0) var<uniform> config: Config;
 @group(0) @binding(1) var<storage, read> params: array<TrialParams>;
 @group(0) @binding(2) var<storage, read_write> active_set: array<u32>;
 @group(0) @binding(3) var<storage, read> input: array<u32>;
 @group(0) @binding(4) var<storage, read_write> output: array<u32>;
-// The rules' own states (rules.wgsl), for probe_after.
-@group(0) @binding(5) var<storage, read_write> rule_state: array<f32>;
-// Named by the shared stages (transition.wgsl, feedback.wgsl); no probe uses them.
-@group(0) @binding(6) var<storage, read_write> bins: array<f32>;
-@group(0) @binding(7) var<storage, read_write> past: array<f32>;
+// Per case, its floats (layout.wgsl): the rule's own state, for
+// probe_after (no probe touches the past angles or bins the shared
+// stages name, and the cases have none).
+@group(0) @binding(5) var<storage, read_write> floats: array<f32>;
 
 fn real(i: u32) -> f32 {
     return bitcast<f32>(input[i]);
@@ -208,8 +207,8 @@ fn probe_rule(@builtin(global_invocation_id) id: vec3<u32>) {
 }
 
 // TRAINERS.md §B, a rule's `act` and `after` on a trial's own state: in =
-// trial, t, h, â, s_{t+1} (6 words); `rule_state` holds each case's own
-// state, `config.rule_stride` floats, and the probe reads it back. One
+// trial, t, h, â, s_{t+1} (6 words); `floats` holds each case's own
+// state, `config.rule_stride` floats of `floats`, and the probe reads it back. One
 // workgroup per case, as the kernels step a trial.
 @compute @workgroup_size(WORKGROUP)
 fn probe_after(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {

@@ -1,15 +1,15 @@
 // The rules' own state (src/model/rules/mod.rs): per trial,
-// `config.rule_stride` floats of the `rule_state` buffer, which the module
-// that includes this declares: the rule's head, then a slot of its width
+// `config.rule_stride` floats of its share of the `floats` buffer
+// (layout.wgsl), which the module that includes this declares: the rule's head, then a slot of its width
 // per feature. The constants and the dispatch `rule_<hook>` come from the
 // rules' table.
 
 fn rule_value(trial: u32, j: u32) -> f32 {
-    return rule_state[trial * config.rule_stride + j];
+    return floats[own_at(trial) + j];
 }
 
 fn set_rule_value(trial: u32, j: u32, x: f32) {
-    rule_state[trial * config.rule_stride + j] = x;
+    floats[own_at(trial) + j] = x;
 }
 
 // Feature i's slot, zeros beyond the rule's width.

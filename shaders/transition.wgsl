@@ -57,15 +57,15 @@ fn transition(p: TrialParams, trial: u32, t: u32, st: ptr<function, TrialState>,
 // table, placed by the BIN_ constants generated from it), the final error's
 // compensated sum, and the trial's scalars moved to step t + 1.
 fn record_step(p: TrialParams, trial: u32, t: u32, st: ptr<function, TrialState>, tr: Transition, sigma: f32) {
-    let b = (trial * config.bins + t / config.bin_steps) * BIN_FIELDS;
-    bins[b + BIN_TRACKING_ERROR] += tr.error;
-    bins[b + BIN_MDP_REWARD] += tr.mdp_reward;
-    bins[b + BIN_HUMAN_REWARD] += tr.shaping;
-    bins[b + BIN_FEEDBACK_COUNT] += select(0.0, 1.0, tr.given != 0.0);
-    bins[b + BIN_FEEDBACK_RECEIVED] += tr.feedback;
-    bins[b + BIN_SIGMA] += sigma;
-    bins[b + BIN_ATTENTIVE] += select(0.0, 1.0, tr.attended);
-    bins[b + BIN_STEPS] += 1.0;
+    let b = bins_at(trial) + (t / config.bin_steps) * BIN_FIELDS;
+    floats[b + BIN_TRACKING_ERROR] += tr.error;
+    floats[b + BIN_MDP_REWARD] += tr.mdp_reward;
+    floats[b + BIN_HUMAN_REWARD] += tr.shaping;
+    floats[b + BIN_FEEDBACK_COUNT] += select(0.0, 1.0, tr.given != 0.0);
+    floats[b + BIN_FEEDBACK_RECEIVED] += tr.feedback;
+    floats[b + BIN_SIGMA] += sigma;
+    floats[b + BIN_ATTENTIVE] += select(0.0, 1.0, tr.attended);
+    floats[b + BIN_STEPS] += 1.0;
     if (t >= config.final_from) {
         let y = tr.error - (*st).final_comp;
         let sum = (*st).final_sum + y;

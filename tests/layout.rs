@@ -72,3 +72,33 @@ fn a_field_whose_wgsl_type_aligns_otherwise_is_caught() {
     assert_eq!(members, &[("a".to_string(), 0), ("b".to_string(), 8)]);
     assert_eq!(*size, 16);
 }
+
+/// WebGPU's default limit of storage buffers a shader stage may bind: a
+/// kernel within it runs under any adapter's limits, a browser's too.
+const WEBGPU_STORAGE_BUFFERS: usize = 8;
+
+#[test]
+fn each_kernel_binds_at_most_webgpus_default_of_storage_buffers() {
+    for (kernel, entries) in [("dense", DENSE_ENTRIES), ("lazy", LAZY_ENTRIES)] {
+        let source = module(entries);
+        let module = naga::front::wgsl::parse_str(&source).unwrap();
+        let storage = module
+            .global_variables
+            .iter()
+            .filter(|(_, v)| matches!(v.space, naga::AddressSpace::Storage { .. }))
+            .count();
+        let uniform = module
+            .global_variables
+            .iter()
+            .filter(|(_, v)| v.space == naga::AddressSpace::Uniform)
+            .count();
+        assert!(
+            storage <= WEBGPU_STORAGE_BUFFERS,
+            "the {kernel} kernel declares {storage} storage buffers, more than WebGPU's default of {WEBGPU_STORAGE_BUFFERS}"
+        );
+        assert_eq!(
+            uniform, 1,
+            "the {kernel} kernel's config is its one uniform"
+        );
+    }
+}

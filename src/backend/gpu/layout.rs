@@ -24,13 +24,20 @@ twin_struct! {
         /// The lazy kernel's K (steps a feature is followed) and ring slots.
         pub follow: u32,
         pub slots: u32,
-        /// Floats of each trial's share of `rule_state`: its rule's own state.
+        /// Floats of its rule's own state in each trial's share of `floats`.
         pub rule_stride: u32,
-        /// Floats of each trial's share of `past`: `HISTORY` where a trial
+        /// Floats of its past angles there: `HISTORY` where a trial
         /// of the batch judges in hindsight, else 1 (unused).
         pub past_stride: u32,
-        pub resolution: [u32; MAX_RESOLUTIONS],
-        pub base: [u32; MAX_RESOLUTIONS],
+        /// Floats of each trial's share of `floats`: its rule's own state,
+        /// its past angles, then its bins (layout.wgsl's `own_at`).
+        pub float_stride: u32,
+        /// A uniform buffer's arrays start on 16 bytes.
+        pub pad: u32,
+        /// Read as vectors of four: a uniform buffer's array elements are
+        /// 16 bytes apart (tiles.wgsl).
+        pub resolution: [u32; MAX_RESOLUTIONS] as "array<vec4<u32>, 16>",
+        pub base: [u32; MAX_RESOLUTIONS] as "array<vec4<u32>, 16>",
     }
 }
 

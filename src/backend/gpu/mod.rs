@@ -32,6 +32,8 @@ pub const WORKGROUP: u32 = 64;
 const STORAGE: wgpu::BufferUsages = wgpu::BufferUsages::STORAGE
     .union(wgpu::BufferUsages::COPY_SRC)
     .union(wgpu::BufferUsages::COPY_DST);
+/// The config's: a uniform, which each dispatch's copy replaces.
+const UNIFORM: wgpu::BufferUsages = wgpu::BufferUsages::UNIFORM.union(wgpu::BufferUsages::COPY_DST);
 /// The most workgroups one dispatch dimension may have.
 const MAX_DISPATCH: usize = 65_535;
 
@@ -127,10 +129,10 @@ pub struct Batch {
     vecs: wgpu::Buffer,
     /// The lazy kernel's ring.
     ring: Option<wgpu::Buffer>,
-    /// The rules' own states, `config.rule_stride` floats a trial.
-    own: wgpu::Buffer,
+    /// Per trial, its rule's own state, its past angles and its bins
+    /// (`config.float_stride` floats; layout.wgsl's `own_at`).
+    floats: wgpu::Buffer,
     active: wgpu::Buffer,
-    bins: wgpu::Buffer,
     config_buffer: wgpu::Buffer,
     /// Per submission in flight, the configs its dispatches copy into
     /// `config_buffer` one after another.
@@ -489,6 +491,15 @@ impl Gpu {
             })
     }
 
+    fn uniform(&self, label: &str, contents: &[u8]) -> wgpu::Buffer {
+        self.device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents,
+                usage: UNIFORM,
+            })
+    }
+
     fn zeroed(&self, label: &str, size: u64) -> wgpu::Buffer {
         self.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some(label),
@@ -537,23 +548,29 @@ impl Gpu {
         } = parts;
         config.rule_stride = own.stride as u32;
         config.past_stride = past.stride as u32;
+        let bins = BIN_FIELDS * config.bins as usize;
+        config.float_stride = (own.stride + past.stride + bins) as u32;
         let params: Vec<TrialParams> = models.iter().map(TrialParams::new).collect();
-        let bins = self.zeroed(
-            "bins",
-            BIN_FIELDS as u64 * 4 * u64::from(config.bins) * models.len() as u64,
-        );
+        let floats: Vec<f32> = (0..models.len())
+            .flat_map(|k| {
+                own.values[k * own.stride..][..own.stride]
+                    .iter()
+                    .chain(&past.values[k * past.stride..][..past.stride])
+                    .copied()
+                    .chain(std::iter::repeat_n(0.0, bins))
+            })
+            .collect();
         let params = self.storage("params", bytemuck::cast_slice(&params));
         let state = self.storage("state", bytemuck::cast_slice(scalars));
         let active = self.storage("active", bytemuck::cast_slice(active));
-        let config_buffer = self.storage("config", bytemuck::bytes_of(&config));
-        let own = self.storage("rule_state", bytemuck::cast_slice(&own.values));
-        let past = self.storage("past", bytemuck::cast_slice(&past.values));
+        let config_buffer = self.uniform("config", bytemuck::bytes_of(&config));
+        let floats = self.storage("floats", bytemuck::cast_slice(&floats));
         let progress = self.zeroed("progress", 8);
-        let mut entries = vec![&config_buffer, &params, &state, &vecs, &active, &bins];
+        let mut entries = vec![&config_buffer, &params, &state, &vecs, &active, &floats];
         if let Some((ring, powers)) = &lazy {
             entries.extend([ring, powers]);
         }
-        entries.extend([&own, &past, &progress]);
+        entries.push(&progress);
         let layout = self.pipeline_of(kernel).get_bind_group_layout(0);
         let windows = self.windows(&layout, &entries, models.len());
         let config_size = std::mem::size_of::<Config>() as u64;
@@ -576,9 +593,8 @@ impl Gpu {
             state,
             vecs,
             ring: lazy.map(|(ring, _)| ring),
-            own,
+            floats,
             active,
-            bins,
             config_buffer,
             progress,
             dispatched: 0,
@@ -686,10 +702,26 @@ impl Gpu {
 
     /// The batch's scalar state and curve sums.
     pub fn read_back(&self, batch: &Batch) -> anyhow::Result<Readback> {
+        let c = &batch.config;
+        let (at, len) = (
+            (c.rule_stride + c.past_stride) as usize,
+            BIN_FIELDS * c.bins as usize,
+        );
         Ok(Readback {
             states: self.read(&batch.state)?,
-            bins: self.read(&batch.bins)?,
+            bins: self
+                .read_floats(batch)?
+                .flat_map(|f| f[at..][..len].to_vec())
+                .collect(),
         })
+    }
+
+    /// Each trial's share of the batch's `floats`.
+    fn read_floats(&self, batch: &Batch) -> anyhow::Result<impl Iterator<Item = Vec<f32>>> {
+        let all: Vec<f32> = self.read(&batch.floats)?;
+        let stride = batch.config.float_stride as usize;
+        let trials = batch.config.trials as usize;
+        Ok((0..trials).map(move |k| all[k * stride..][..stride].to_vec()))
     }
 
     /// Stops `trials` of the batch that still run (`Resident::stop`): the
@@ -718,13 +750,10 @@ impl Gpu {
         batch: &Batch,
         len: impl Fn(usize) -> usize,
     ) -> anyhow::Result<Vec<Vec<f32>>> {
-        let all: Vec<f32> = self.read(&batch.own)?;
-        let stride = batch.config.rule_stride as usize;
-        Ok(all
-            .chunks(stride)
-            .take(batch.config.trials as usize)
+        Ok(self
+            .read_floats(batch)?
             .enumerate()
-            .map(|(k, c)| c[..len(k)].to_vec())
+            .map(|(k, f)| f[..len(k)].to_vec())
             .collect())
     }
 

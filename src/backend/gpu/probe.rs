@@ -59,7 +59,16 @@ impl<'a> Probe<'a> {
             .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("probe"),
                 entries: &[
-                    entry(0, true),
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 0,
+                        visibility: wgpu::ShaderStages::COMPUTE,
+                        ty: wgpu::BindingType::Buffer {
+                            ty: wgpu::BufferBindingType::Uniform,
+                            has_dynamic_offset: false,
+                            min_binding_size: None,
+                        },
+                        count: None,
+                    },
                     entry(1, true),
                     entry(2, false),
                     entry(3, true),
@@ -89,7 +98,7 @@ impl<'a> Probe<'a> {
     }
 
     /// [`Probe::run`] with the cases' own states for their rules, `stride`
-    /// floats each, in `rule_state`.
+    /// floats each, in `floats`.
     pub fn run_with_own(
         &self,
         entry: &str,
@@ -120,16 +129,18 @@ impl<'a> Probe<'a> {
         });
         let layout = &models[0].layout;
         let mut config = Config::zeroed_with(layout, cases, 1, 0, 1);
+        // Each case's floats are its rule's own state alone.
         config.rule_stride = stride as u32;
+        config.float_stride = stride as u32;
         let params: Vec<TrialParams> = models.iter().map(TrialParams::new).collect();
         let gpu = self.gpu;
         let buffers = [
-            gpu.storage("config", bytemuck::bytes_of(&config)),
+            gpu.uniform("config", bytemuck::bytes_of(&config)),
             gpu.storage("params", bytemuck::cast_slice(&params)),
             gpu.zeroed("active_set", 4 * (cases * layout.active) as u64),
             gpu.storage("input", bytemuck::cast_slice(input)),
             gpu.zeroed("output", 4 * (cases * out_per_case) as u64),
-            gpu.storage("rule_state", bytemuck::cast_slice(own)),
+            gpu.storage("floats", bytemuck::cast_slice(own)),
         ];
         let bind_group = gpu.bind_group(&self.layout, &buffers.iter().collect::<Vec<_>>());
         let mut encoder = device.create_command_encoder(&Default::default());
