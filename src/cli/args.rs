@@ -138,7 +138,8 @@ pub enum Command {
     ///
     /// Groups, cells, trials, steps, output size, each backend's memory per
     /// trial and batch size, and an estimate of the run's time on each backend
-    /// from a short run here (a second or two).
+    /// from a short run here (a second or two on the CPU; much longer on a
+    /// software GPU adapter, which `--backend gpu` asks for).
     #[command(after_long_help = "Example:
   hfsweep plan sweeps/dense.toml")]
     Plan(PlanArgs),
