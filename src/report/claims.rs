@@ -607,33 +607,34 @@ pub fn render(levels: &[(Vec<String>, Claims)], by: &[String], format: Format) -
             }
             out
         }
-        Format::Json => {
-            let objects: Vec<serde_json::Value> = rows
-                .iter()
-                .map(|r| {
-                    let fields = header.iter().zip(r).map(|(h, f)| {
-                        // A level as its key's values are typed (a bin's
-                        // `[lo, hi)` as text); a level without claims has
-                        // no `holds`.
-                        let value = match *h {
-                            _ if by.iter().any(|k| k == h) => level_json(h, f),
-                            "holds" if f.is_empty() => serde_json::Value::Null,
-                            "holds" => serde_json::json!(f == "true"),
-                            "statistic" => f
-                                .parse::<f64>()
-                                .ok()
-                                .filter(|x| x.is_finite())
-                                .map_or(serde_json::Value::Null, |x| serde_json::json!(x)),
-                            _ => serde_json::json!(f),
-                        };
-                        (h.to_string(), value)
-                    });
-                    serde_json::Value::Object(fields.collect())
-                })
-                .collect();
-            serde_json::to_string_pretty(&objects).expect("JSON of strings and numbers") + "\n"
-        }
+        Format::Json => json(&header, &rows, by),
     }
+}
+
+/// The claims' rows as JSON: a level typed as its key, `holds` a boolean
+/// (null for a level without claims), the statistic a number.
+fn json(header: &[&str], rows: &[Vec<String>], by: &[String]) -> String {
+    let objects: Vec<serde_json::Value> = rows
+        .iter()
+        .map(|r| {
+            let fields = header.iter().zip(r).map(|(h, f)| {
+                let value = match *h {
+                    _ if by.iter().any(|k| k == h) => level_json(h, f),
+                    "holds" if f.is_empty() => serde_json::Value::Null,
+                    "holds" => serde_json::json!(f == "true"),
+                    "statistic" => f
+                        .parse::<f64>()
+                        .ok()
+                        .filter(|x| x.is_finite())
+                        .map_or(serde_json::Value::Null, |x| serde_json::json!(x)),
+                    _ => serde_json::json!(f),
+                };
+                (h.to_string(), value)
+            });
+            serde_json::Value::Object(fields.collect())
+        })
+        .collect();
+    serde_json::to_string_pretty(&objects).expect("JSON of strings and numbers") + "\n"
 }
 
 /// A statistic for reading: four decimals, or two significant digits in

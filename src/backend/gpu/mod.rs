@@ -483,20 +483,19 @@ impl Gpu {
     }
 
     fn storage(&self, label: &str, contents: &[u8]) -> wgpu::Buffer {
-        self.device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some(label),
-                contents,
-                usage: STORAGE,
-            })
+        self.buffer(label, contents, STORAGE)
     }
 
     fn uniform(&self, label: &str, contents: &[u8]) -> wgpu::Buffer {
+        self.buffer(label, contents, UNIFORM)
+    }
+
+    fn buffer(&self, label: &str, contents: &[u8], usage: wgpu::BufferUsages) -> wgpu::Buffer {
         self.device
             .create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some(label),
                 contents,
-                usage: UNIFORM,
+                usage,
             })
     }
 
