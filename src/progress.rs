@@ -111,6 +111,12 @@ impl Progress {
         )
     }
 
+    /// The plain line of progress (`progress: 12/86 trials …`), `elapsed`
+    /// after the run started, for a caller that prints it its own way.
+    pub fn line(&self, elapsed: Duration) -> String {
+        line(&self.count, elapsed)
+    }
+
     /// The run has ended (finished or stopped).
     pub fn finish(&mut self) {
         self.bar.finish();
@@ -139,24 +145,30 @@ fn plain_lines(count: &Count, interval: Duration) {
             continue;
         }
         next += interval;
-        let done = count.steps.load(Ordering::Relaxed);
-        let total = count.total.load(Ordering::Relaxed).max(1);
-        let per_sec = done as f64 / elapsed.as_secs_f64();
-        let eta = if per_sec > 0.0 {
-            clock(Duration::from_secs_f64(
-                total.saturating_sub(done) as f64 / per_sec,
-            ))
-        } else {
-            "unknown".into()
-        };
-        crate::say!(
-            "progress: {}/{} trials ({} %), {}, ETA {eta}",
-            count.trials(),
-            count.share.load(Ordering::Relaxed),
-            100 * done / total,
-            rate(per_sec)
-        );
+        crate::say!("{}", line(count, elapsed));
     }
+}
+
+/// `progress: 12/86 trials (14 %), 1.61 M trial-steps/s, ETA 0:03:12`,
+/// `elapsed` after the run started.
+fn line(count: &Count, elapsed: Duration) -> String {
+    let done = count.steps.load(Ordering::Relaxed);
+    let total = count.total.load(Ordering::Relaxed).max(1);
+    let per_sec = done as f64 / elapsed.as_secs_f64().max(1e-9);
+    let eta = if per_sec > 0.0 {
+        clock(Duration::from_secs_f64(
+            total.saturating_sub(done) as f64 / per_sec,
+        ))
+    } else {
+        "unknown".into()
+    };
+    format!(
+        "progress: {}/{} trials ({} %), {}, ETA {eta}",
+        count.trials(),
+        count.share.load(Ordering::Relaxed),
+        100 * done / total,
+        rate(per_sec)
+    )
 }
 
 /// A rate for reading: `853 k trial-steps/s`, `1.61 M trial-steps/s`.

@@ -64,9 +64,8 @@ impl Results {
         self.dir.clone()
     }
 
-    /// What the run that returned this did: trials written, resumed and
-    /// diverged, parts, seconds, and whether it was interrupted; None for
-    /// a directory opened with `hfsweep.open`.
+    /// What the run that returned this did (hfsweep.pyi lists its keys);
+    /// None for a directory opened with `hfsweep.open`.
     #[getter]
     fn run<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
         self.run.as_ref().map(|r| r.bind(py).copy()).transpose()

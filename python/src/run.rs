@@ -16,7 +16,7 @@ use pyo3::types::PyDict;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// How often the callback is called and Ctrl-C looked for.
 const POLL: Duration = Duration::from_millis(100);
@@ -104,8 +104,8 @@ pub fn run(
         shown,
         callback.as_ref(),
     );
-    let report = match ran {
-        Ok(report) => report,
+    let (report, grew) = match ran {
+        Ok(ran) => ran,
         Err(e) => {
             if temporary {
                 let _ = std::fs::remove_dir_all(&out);
@@ -113,7 +113,7 @@ pub fn run(
             return Err(e);
         }
     };
-    let about = about(py, &report, &backend.label())?;
+    let about = about(py, &report, &backend.label(), grew)?;
     Ok(Results::new(out, temporary, Some(about)))
 }
 
@@ -133,6 +133,8 @@ fn progress_of(progress: Option<&Bound<'_, PyAny>>) -> PyResult<(bool, Option<Py
 /// Claims `out` and runs the sweep in a thread of its own, while this one
 /// reports progress and looks for Ctrl-C between polls; a signal or an
 /// exception from the callback stops the run after its batch in flight.
+/// Returns the run's report and the trials the directory's sweep had where
+/// this one grew it.
 fn run_polled(
     py: Python<'_>,
     sweep: &hfsweep::sweep::Sweep,
@@ -141,49 +143,41 @@ fn run_polled(
     opts: &RunOptions,
     shown: bool,
     callback: Option<&Py<PyAny>>,
-) -> PyResult<RunReport> {
+) -> PyResult<(RunReport, Option<usize>)> {
     let stop = opts.stop.expect("a run's stop flag");
-    let mut bar = match shown {
+    // The command's bar where standard error is a terminal; elsewhere (a
+    // notebook) lines through Python's sys.stderr, which the notebook shows.
+    let terminal = shown
+        && stderr(py)
+            .and_then(|e| e.call_method0("isatty")?.extract())
+            .unwrap_or(false);
+    let mut bar = match terminal {
         true => Progress::new(Duration::from_secs(30)),
         false => Progress::hidden(),
     };
     let batch = opts.batch_size(backend, sweep);
-    let (notes_tx, notes) = mpsc::channel::<Vec<String>>();
-    // Polled from this thread while the interpreter is let go.
-    let notes = std::sync::Mutex::new(notes);
-    let mut raised: Option<PyErr> = None;
-    let mut signalled = false;
-    let mut poll = |py: Python<'_>, bar: &Progress| -> PyResult<()> {
-        let received: Vec<Vec<String>> = notes.lock().expect("one poller").try_iter().collect();
-        for n in received {
-            warn(py, &n)?;
-        }
-        if let Err(e) = py.check_signals() {
-            signalled |= e.is_instance_of::<PyKeyboardInterrupt>(py);
-            stop.store(true, Ordering::SeqCst);
-            raised.get_or_insert(e);
-        }
-        if let (Some(f), None) = (callback, &raised) {
-            if let Err(e) = f.call1(py, bar.trials()) {
-                // Ctrl-C lands in the callback as often as between polls.
-                signalled |= e.is_instance_of::<PyKeyboardInterrupt>(py);
-                stop.store(true, Ordering::SeqCst);
-                raised = Some(e);
-            }
-        }
-        Ok(())
+    let (claimed, notes) = mpsc::channel::<(Vec<String>, Option<usize>)>();
+    let mut poller = Poller {
+        stop,
+        callback,
+        lines: (shown && !terminal).then(|| (Instant::now(), LINES)),
+        // Polled from this thread while the interpreter is let go.
+        notes: std::sync::Mutex::new(notes),
+        grew: None,
+        raised: None,
+        signalled: false,
     };
     let report = py.detach(|| {
         std::thread::scope(|s| {
             let worker = s.spawn(|| {
                 let claim = hfsweep::run::claim(out, sweep, opts)?;
-                let _ = notes_tx.send(claim.notes.clone());
+                let _ = claimed.send((claim.notes.clone(), claim.grew));
                 hfsweep::run::run(sweep, backend, claim, batch, true, &bar, stop)
             });
             let mut failed = None;
             while !worker.is_finished() {
                 std::thread::sleep(POLL);
-                if let Err(e) = Python::attach(|py| poll(py, &bar)) {
+                if let Err(e) = Python::attach(|py| poller.poll(py, &bar)) {
                     failed.get_or_insert(e);
                 }
             }
@@ -191,20 +185,74 @@ fn run_polled(
         })
     });
     bar.finish();
-    poll(py, &bar)?;
+    poller.poll(py, &bar)?;
     let (report, failed) = report;
     if let Some(e) = failed {
         return Err(e);
     }
     let report = report.map_err(to_py)?;
-    match raised {
+    match poller.raised {
         // A signal that found nothing left to stop: the run is whole, as
         // the command line's is.
-        Some(_) if signalled && !report.interrupted => Ok(report),
-        Some(_) if signalled => Err(PyKeyboardInterrupt::new_err(INTERRUPTED)),
+        Some(_) if poller.signalled && !report.interrupted => Ok((report, poller.grew)),
+        Some(_) if poller.signalled => Err(PyKeyboardInterrupt::new_err(INTERRUPTED)),
         Some(e) => Err(e),
-        None => Ok(report),
+        None => Ok((report, poller.grew)),
     }
+}
+
+/// How often a run off a terminal prints a line of progress.
+const LINES: Duration = Duration::from_secs(10);
+
+/// What the polling thread keeps between polls.
+struct Poller<'a> {
+    stop: &'static AtomicBool,
+    callback: Option<&'a Py<PyAny>>,
+    /// Where progress goes to sys.stderr: when the run started, and when
+    /// the next line is due after it.
+    lines: Option<(Instant, Duration)>,
+    notes: std::sync::Mutex<mpsc::Receiver<(Vec<String>, Option<usize>)>>,
+    grew: Option<usize>,
+    /// The first exception: Ctrl-C's or the callback's.
+    raised: Option<PyErr>,
+    signalled: bool,
+}
+
+impl Poller<'_> {
+    fn poll(&mut self, py: Python<'_>, bar: &Progress) -> PyResult<()> {
+        let claimed: Vec<_> = self.notes.lock().expect("one poller").try_iter().collect();
+        for (notes, grew) in claimed {
+            warn(py, &notes)?;
+            self.grew = grew;
+        }
+        if let Err(e) = py.check_signals() {
+            self.stopped(py, e);
+        }
+        if let (Some(f), None) = (self.callback, &self.raised) {
+            if let Err(e) = f.call1(py, bar.trials()) {
+                // Ctrl-C lands in the callback as often as between polls.
+                self.stopped(py, e);
+            }
+        }
+        if let Some((started, next)) = &mut self.lines {
+            if started.elapsed() >= *next {
+                *next += LINES;
+                let line = format!("{}\n", bar.line(started.elapsed()));
+                stderr(py)?.call_method1("write", (line,))?;
+            }
+        }
+        Ok(())
+    }
+
+    fn stopped(&mut self, py: Python<'_>, e: PyErr) {
+        self.signalled |= e.is_instance_of::<PyKeyboardInterrupt>(py);
+        self.stop.store(true, Ordering::SeqCst);
+        self.raised.get_or_insert(e);
+    }
+}
+
+fn stderr(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
+    py.import("sys")?.getattr("stderr")
 }
 
 /// A directory of its own for a run with `out=None`: made now, readable by
@@ -226,10 +274,17 @@ fn private_dir() -> PyResult<PathBuf> {
     Ok(dir)
 }
 
-/// The run's report as a dict.
-fn about(py: Python<'_>, report: &RunReport, backend: &str) -> PyResult<Py<PyDict>> {
+/// The run's report as a dict; `grown_from`, the trials of the sweep the
+/// directory held where this one grew it.
+fn about(
+    py: Python<'_>,
+    report: &RunReport,
+    backend: &str,
+    grew: Option<usize>,
+) -> PyResult<Py<PyDict>> {
     let d = PyDict::new(py);
     d.set_item("backend", backend)?;
+    d.set_item("grown_from", grew)?;
     d.set_item("trials", report.trials)?;
     d.set_item("resumed", report.resumed)?;
     d.set_item("total", report.total)?;

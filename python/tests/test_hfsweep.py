@@ -126,7 +126,7 @@ def test_python_resumes_the_command_lines_run(cli, tmp_path):
     out = tmp_path / "grown"
     cli("run", SMOKE, "--out", out, "--backend", "cpu")
     res = hfsweep.run(grown(12), out=out, backend="cpu", resume=True, progress=False)
-    assert (res.run["resumed"], res.run["trials"]) == (40, 60)
+    assert (res.run["resumed"], res.run["trials"], res.run["grown_from"]) == (40, 60, 40)
     # And the command line resumes Python's.
     again = tmp_path / "grown-again"
     (again.parent / "grown.toml").write_text(hfsweep.Sweep(grown(12)).to_toml())
