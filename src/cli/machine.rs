@@ -107,10 +107,14 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         how,
     } = args;
     let options = how.into_options();
-    let backend = match backend.is_empty() {
-        true => defaults(&options, &[Choice::Cpu]),
-        false => backend,
+    let asked = !backend.is_empty();
+    let backend = match asked {
+        true => backend,
+        false => defaults(&options, &[Choice::Cpu]),
     };
+    if !asked && !backend.contains(&Choice::Gpu) {
+        say!("bench: no hardware GPU adapter found, so the CPU is measured (--backend gpu measures a software adapter)");
+    }
     let mut picked = Vec::new();
     for choice in backend {
         match backend::select(choice, &options) {
