@@ -348,3 +348,22 @@ fn a_dispatch_cut_short_fails_the_run_with_a_clear_error() {
     g.run(&s, trials, &add).unwrap();
     assert_eq!(done.into_inner(), 4 * u64::from(s.steps));
 }
+
+/// Under WebGPU's default limits (8 storage buffers a stage, 128 MiB
+/// bindings), as a browser grants them, the kernels run and give what
+/// they give under the adapter's own limits, bit for bit.
+#[test]
+fn the_kernels_run_within_webgpus_default_limits() {
+    let Some(own) = gpu(None) else { return };
+    let webgpu = hfsweep::backend::gpu::Gpu::with_webgpu_limits(None, None).unwrap();
+    let s = Sweep::load(Path::new("sweeps/trainers-smoke.toml")).unwrap();
+    let trials = check::spread(&s, 16);
+    let outcome = |g: &hfsweep::backend::gpu::Gpu| {
+        hfsweep::backend::run_in_batches(g, &s, &trials)
+            .unwrap()
+            .into_iter()
+            .map(|o| format!("{o:?}"))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(outcome(&webgpu), outcome(&own));
+}

@@ -278,9 +278,27 @@ impl Gpu {
     /// Opens the best adapter (or the first whose name contains `adapter`),
     /// with its own limits rather than wgpu's defaults.
     pub fn new(adapter: Option<&str>, memory_budget: Option<u64>) -> anyhow::Result<Gpu> {
+        Gpu::open(adapter, memory_budget, wgpu::Adapter::limits)
+    }
+
+    /// `new` with WebGPU's default limits, as a browser grants them (8
+    /// storage buffers a stage, bindings of 128 MiB), instead of the
+    /// adapter's own: the kernels are written to run within them.
+    pub fn with_webgpu_limits(
+        adapter: Option<&str>,
+        memory_budget: Option<u64>,
+    ) -> anyhow::Result<Gpu> {
+        Gpu::open(adapter, memory_budget, |_| wgpu::Limits::default())
+    }
+
+    fn open(
+        adapter: Option<&str>,
+        memory_budget: Option<u64>,
+        limits: impl FnOnce(&wgpu::Adapter) -> wgpu::Limits,
+    ) -> anyhow::Result<Gpu> {
         let adapter = context::pick(adapter)?;
         let info = adapter.get_info();
-        let limits = adapter.limits();
+        let limits = limits(&adapter);
         let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("hfsweep"),
