@@ -16,7 +16,7 @@ with `file`, `line`, `column`, `group` and `key` where it names them (else None)
 
 /// What an interrupted run raises (the library's words are the command line's).
 pub const INTERRUPTED: &str =
-    "interrupted after the batch in flight was written; run again with resume=True to continue";
+    "interrupted; every batch written is whole: run again with resume=True to continue";
 
 /// The exception for a library error.
 pub fn to_py(e: anyhow::Error) -> PyErr {

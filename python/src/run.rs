@@ -106,12 +106,17 @@ pub fn run(
     );
     let (report, grew) = match ran {
         Ok(ran) => ran,
-        Err(e) => {
-            if temporary {
-                let _ = std::fs::remove_dir_all(&out);
-            }
-            return Err(e);
+        Err(e) if temporary => {
+            let _ = std::fs::remove_dir_all(&out);
+            // Nothing of a run with out=None is kept to resume.
+            return Err(match e.is_instance_of::<PyKeyboardInterrupt>(py) {
+                true => PyKeyboardInterrupt::new_err(
+                    "interrupted; a run with out=None keeps nothing: give out= to keep a run and resume it",
+                ),
+                false => e,
+            });
         }
+        Err(e) => return Err(e),
     };
     let about = about(py, &report, &backend.label(), grew)?;
     Ok(Results::new(out, temporary, Some(about)))
@@ -238,7 +243,9 @@ impl Poller<'_> {
             if started.elapsed() >= *next {
                 *next += LINES;
                 let line = format!("{}\n", bar.line(started.elapsed()));
-                stderr(py)?.call_method1("write", (line,))?;
+                // A stderr that is None or cannot be written to shows no
+                // progress; the run goes on.
+                let _ = stderr(py).and_then(|e| e.call_method1("write", (line,)));
             }
         }
         Ok(())

@@ -313,6 +313,13 @@ def test_a_failed_run_without_out_leaves_nothing(tmp_path):
 
     with pytest.raises(RuntimeError):
         hfsweep.run(long_sweep(), backend="cpu", batch=2, progress=fail)
+
+    def interrupt(done, total):
+        if done > 0:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    with pytest.raises(KeyboardInterrupt, match="out=None keeps nothing"):
+        hfsweep.run(long_sweep(), backend="cpu", batch=2, progress=interrupt)
     with pytest.raises(TypeError):
         hfsweep.run(SMOKE, backend="cpu", progress=lambda: None)
     assert mine() == before
