@@ -197,6 +197,13 @@ pub struct Options {
 }
 
 impl Options {
+    /// Whether these options would have `auto` take a GPU: a hardware
+    /// adapter is found, or one is named by --adapter (a software adapter is
+    /// slower than the CPU, so it runs only when asked for).
+    pub fn hardware_gpu(&self) -> bool {
+        self.adapter.is_some() || gpu::adapters().iter().any(|a| a.hardware)
+    }
+
     /// The GPU these options choose, with their trace cutoff for its lazy
     /// kernel and their workgroup size.
     pub fn open_gpu(&self) -> anyhow::Result<gpu::Gpu> {
@@ -234,8 +241,7 @@ pub fn select(choice: Choice, options: &Options) -> anyhow::Result<(Box<dyn Back
             Ok((Box::new(g), line))
         }
         Choice::Auto => {
-            let hardware = gpu::adapters().iter().any(|a| a.hardware);
-            if hardware || options.adapter.is_some() {
+            if options.hardware_gpu() {
                 if let Ok(g) = open() {
                     let line = format!("backend: {} (auto: a GPU adapter was found)", g.label());
                     return Ok((Box::new(g), line));

@@ -68,7 +68,7 @@ pub fn check(args: CheckArgs) -> anyhow::Result<()> {
     } = args;
     let sweep = Sweep::load(&sweep)?;
     let options = how.into_options();
-    let backend = backend.unwrap_or_else(|| match hardware_gpu(&options) {
+    let backend = backend.unwrap_or_else(|| match options.hardware_gpu() {
         true => Checked::Gpu,
         false => {
             say!("check: no hardware GPU adapter found, so the fast CPU backend is checked (--backend gpu checks a software adapter)");
@@ -146,18 +146,13 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
 }
 
 /// A command's backends where none is named: `cpu_side`, and the GPU
-/// where it is hardware (or named by --adapter); a software adapter runs
-/// only when asked for, being slower than the CPU.
+/// where `auto` would take it (`Options::hardware_gpu`).
 fn defaults(options: &backend::Options, cpu_side: &[Choice]) -> Vec<Choice> {
     let mut choices = cpu_side.to_vec();
-    if hardware_gpu(options) {
+    if options.hardware_gpu() {
         choices.push(Choice::Gpu);
     }
     choices
-}
-
-fn hardware_gpu(options: &backend::Options) -> bool {
-    options.adapter.is_some() || backend::gpu::adapters().iter().any(|a| a.hardware)
 }
 
 pub fn devices() -> anyhow::Result<()> {

@@ -728,17 +728,18 @@ impl Gpu {
             states: self.read(&batch.state)?,
             bins: self
                 .read_floats(batch)?
-                .flat_map(|f| f[at..][..len].to_vec())
+                .chunks(c.float_stride as usize)
+                .flat_map(|f| &f[at..][..len])
+                .copied()
                 .collect(),
         })
     }
 
-    /// Each trial's share of the batch's `floats`.
-    fn read_floats(&self, batch: &Batch) -> anyhow::Result<impl Iterator<Item = Vec<f32>>> {
-        let all: Vec<f32> = self.read(&batch.floats)?;
-        let stride = batch.config.float_stride as usize;
-        let trials = batch.config.trials as usize;
-        Ok((0..trials).map(move |k| all[k * stride..][..stride].to_vec()))
+    /// The batch's `floats`, `config.float_stride` a trial, its trials' only.
+    fn read_floats(&self, batch: &Batch) -> anyhow::Result<Vec<f32>> {
+        let mut all: Vec<f32> = self.read(&batch.floats)?;
+        all.truncate(batch.config.trials as usize * batch.config.float_stride as usize);
+        Ok(all)
     }
 
     /// Stops `trials` of the batch that still run (`Resident::stop`): the
@@ -769,6 +770,7 @@ impl Gpu {
     ) -> anyhow::Result<Vec<Vec<f32>>> {
         Ok(self
             .read_floats(batch)?
+            .chunks(batch.config.float_stride as usize)
             .enumerate()
             .map(|(k, f)| f[..len(k)].to_vec())
             .collect())
