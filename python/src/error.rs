@@ -27,6 +27,22 @@ pub fn to_py(e: anyhow::Error) -> PyErr {
     }
 }
 
+/// One of the command line's named choices (`--backend`, `--test`), by the
+/// name it takes there; `key` names the argument in the message.
+pub fn one_of<T: clap::ValueEnum>(key: &str, value: &str) -> PyResult<T> {
+    T::from_str(value, false).map_err(|_| {
+        let names: Vec<String> = T::value_variants()
+            .iter()
+            .filter_map(|v| v.to_possible_value())
+            .map(|p| p.get_name().to_string())
+            .collect();
+        input(&format!(
+            "{key}: {value:?} is not allowed (allowed: {})",
+            names.join(", ")
+        ))
+    })
+}
+
 /// An `InputError` with its message's place and names as attributes.
 pub fn input(message: &str) -> PyErr {
     input_from(message, None)

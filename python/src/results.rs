@@ -1,7 +1,7 @@
 //! `hfsweep.Results`: a results directory, read through its manifests as
 //! every command reads it, its tables and its answers as Arrow tables.
 
-use crate::error::{input, to_py};
+use crate::error::{input, one_of, to_py};
 use crate::table::{self, Table};
 use hfsweep::answers::{self, Question};
 use hfsweep::output::summary::{self, Failures, Format, Test};
@@ -111,9 +111,10 @@ impl Results {
         failures: &str,
         test: &str,
     ) -> PyResult<Table> {
-        if !(1..=1000).contains(&bins) {
+        if !(1..=i64::from(summary::MOST_BINS)).contains(&bins) {
             return Err(input(&format!(
-                "bins: {bins} is out of range (allowed range [1, 1000])"
+                "bins: {bins} is out of range (allowed range [1, {}])",
+                summary::MOST_BINS
             )));
         }
         let by = keys(by)?;
@@ -199,15 +200,7 @@ fn analysis(failures: &str, test: &str) -> PyResult<summary::Options> {
     let failures: Failures = failures
         .parse()
         .map_err(|e: String| input(&format!("failures: {e}")))?;
-    let test = match test {
-        "t" => Test::T,
-        "rank" => Test::Rank,
-        other => {
-            return Err(input(&format!(
-                "test: {other:?} is not allowed (allowed: t, rank)"
-            )))
-        }
-    };
+    let test: Test = one_of("test", test)?;
     Ok(summary::Options { failures, test })
 }
 

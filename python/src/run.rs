@@ -3,7 +3,7 @@
 //! from the progress callback) stops the run after the batch in flight,
 //! which is written, and is raised once it is.
 
-use crate::error::{input, to_py, INTERRUPTED};
+use crate::error::{input, one_of, to_py, INTERRUPTED};
 use crate::results::{warn, Results};
 use crate::sweep::Sweep;
 use hfsweep::backend::{self, Choice};
@@ -22,7 +22,7 @@ use std::time::{Duration, Instant};
 const POLL: Duration = Duration::from_millis(100);
 
 /// The most trials a batch may hold (`--batch`'s range).
-const MOST_BATCH: i64 = 1_000_000;
+const MOST_BATCH: i64 = hfsweep::run::MOST_BATCH as i64;
 
 /// Runs `sweep` (an `hfsweep.Sweep`, a sweep file's path, or a dict of its
 /// structure) into `out`, exactly as `hfsweep run` does: the CLI and
@@ -51,17 +51,7 @@ pub fn run(
     progress: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Results> {
     let sweep = Sweep::given(sweep)?;
-    let choice = match backend {
-        "auto" => Choice::Auto,
-        "gpu" => Choice::Gpu,
-        "cpu" => Choice::Cpu,
-        "cpu-ref" => Choice::CpuRef,
-        other => {
-            return Err(input(&format!(
-                "backend: {other:?} is not allowed (allowed: auto, gpu, cpu, cpu-ref)"
-            )))
-        }
-    };
+    let choice: Choice = one_of("backend", backend)?;
     let shard = match shard {
         Some(s) => Some(
             s.parse::<Shard>()

@@ -228,7 +228,7 @@ pub struct RunArgs {
     #[arg(long, value_parser = parse_shard)]
     pub shard: Option<Shard>,
     /// Trials per batch (one Parquet part each) [default: the backend's].
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=i64::from(hfsweep::run::MOST_BATCH)))]
     pub batch: Option<u32>,
     /// Where standard error is not a terminal (a log file, a Slurm job),
     /// print a progress line every this many seconds.
@@ -402,7 +402,7 @@ pub struct SummarizeArgs {
     pub by: Vec<String>,
     /// With --by, a numeric key with more values than this (a random
     /// group's, a dense range) is pooled in this many quantile bins.
-    #[arg(long, default_value_t = summary::BINS as u32, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    #[arg(long, default_value_t = summary::BINS as u32, value_parser = clap::value_parser!(u32).range(1..=i64::from(summary::MOST_BINS)))]
     pub bins: u32,
     /// Instead of the cells, the share of the variance of the final
     /// error each key swept in a group explains: main effects and

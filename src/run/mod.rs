@@ -22,6 +22,9 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+/// The most trials a batch may hold (`--batch`).
+pub const MOST_BATCH: u32 = 1_000_000;
+
 /// How a run treats its output directory and which trials it runs.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct RunOptions {

@@ -350,6 +350,9 @@ impl Ord for OrderedKey {
 /// unless `--bins` says otherwise.
 pub const BINS: usize = 8;
 
+/// The most bins `summarize --bins` takes.
+pub const MOST_BINS: u32 = 1000;
+
 /// Quantile bins of a numeric key's values: edges at the cells' quantiles,
 /// each bin closed below and open above (the last closed), labelled in the
 /// fewest digits that tell the edges apart.

@@ -12,7 +12,7 @@ mod render;
 
 pub use aggregate::Aggregates;
 pub(crate) use levels::{level_order, Bins};
-pub use levels::{shortest, BINS};
+pub use levels::{shortest, BINS, MOST_BINS};
 pub use render::Format;
 pub(crate) use render::{csv_field, level_json};
 
