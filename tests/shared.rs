@@ -228,8 +228,11 @@ fn a_run_whose_stderr_pipe_closes_still_writes_the_batch_in_flight() {
     .spawn()
     .unwrap();
     drop(child.stderr.take());
-    // The cells table is written as the first batch starts.
+    // The cells table is written just before the first batch starts (a
+    // signal before it runs none): a moment later that batch, some half a
+    // second of the reference's steps, is in flight.
     wait_for(&out.join("cells.parquet"));
+    std::thread::sleep(Duration::from_millis(150));
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
     let status = child.wait().unwrap();
     assert_eq!(status.code(), Some(130), "{status:?}");
