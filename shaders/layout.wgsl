@@ -1,7 +1,8 @@
 // The kernels' override constants; the buffers' structs are generated from
 // their Rust twins (src/backend/twin.rs) ahead of every module.
 
-// Invocations per workgroup; one workgroup steps one trial.
+// Invocations per workgroup: the lazy kernel steps that many trials, the
+// dense kernel one trial, a workgroup.
 override WORKGROUP: u32 = 64u;
 // For a test: the first trial of each window stops its dispatch at this step,
 // as an adapter that cuts dispatches short would. Never, by default.

@@ -55,10 +55,8 @@ fn tamer_u(trial: u32, i: u32) -> f32 {
     return rule_value(trial, TAMER_HEAD + i);
 }
 
-var<workgroup> wg_tamer_step: f32;
-
 // Feedback h, received after step t, credited to k = t − hi, …, t − lo
-// (k ≥ 0), in order. Every invocation of the trial's workgroup calls it
+// (k ≥ 0), in order. Every invocation of the trial (lanes.wgsl) calls it
 // with the same t and h: the first sums uᵀx(s_k) in index order, as the CPU
 // does, and each then updates its share of the features.
 fn tamer_credit(tm: Tamer, trial: u32, t: u32, h: f32, lid: u32) {
@@ -69,20 +67,21 @@ fn tamer_credit(tm: Tamer, trial: u32, t: u32, h: f32, lid: u32) {
     for (var k = first; k <= t - tm.lo; k++) {
         let at = 3u * (k % WINDOW);
         let s = vec2<f32>(rule_value(trial, at), rule_value(trial, at + 1u));
+        var step = 0.0;
         if (lid == 0u) {
             var u_x = 0.0;
             for (var j = 0u; j < config.active_count; j++) {
                 u_x += tamer_u(trial, tile_feature(s, j));
             }
             let applied = rule_value(trial, at + 2u);
-            wg_tamer_step = tamer_step_of(tm, h, tamer_estimate(u_x, applied), applied);
+            step = tamer_step_of(tm, h, tamer_estimate(u_x, applied), applied);
         }
-        let step = workgroupUniformLoad(&wg_tamer_step);
-        for (var j = lid; j < config.active_count; j += WORKGROUP) {
+        step = trial_share(step, lid);
+        for (var j = lid; j < config.active_count; j += TRIAL_LANES) {
             let i = tile_feature(s, j);
             set_rule_value(trial, TAMER_HEAD + i, weight(tamer_u(trial, i), step, 1.0));
         }
-        storageBarrier();
+        trial_sync();
     }
 }
 

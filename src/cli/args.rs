@@ -481,8 +481,9 @@ pub struct BackendArgs {
     /// this (docs/MODEL-CHOICES.md).
     #[arg(long, default_value_t = backend::lazy::DEFAULT_CUTOFF, value_parser = parse_cutoff)]
     pub trace_cutoff: f64,
-    /// Invocations per GPU workgroup (one workgroup steps one trial); the
-    /// results are the same for every size, the speed is not.
+    /// Invocations per GPU workgroup (the lazy kernel's trials a workgroup,
+    /// the dense one's invocations a trial); the results are the same for
+    /// every size, the speed is not.
     #[arg(long, default_value_t = backend::gpu::WORKGROUP, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub workgroup: u32,
 }

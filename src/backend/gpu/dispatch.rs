@@ -271,9 +271,9 @@ impl Gpu {
                 timestamp_writes,
             });
             pass.set_pipeline(self.pipeline_of(batch.kernel));
-            for (trials, group) in &batch.windows {
+            for (workgroups, group) in &batch.windows {
                 pass.set_bind_group(0, group, &[]);
-                pass.dispatch_workgroups(*trials, 1, 1);
+                pass.dispatch_workgroups(*workgroups, 1, 1);
             }
         }
         encoder
@@ -297,7 +297,7 @@ impl Gpu {
             configs.push(batch.config);
         }
         // Counted modulo 2^32, as the kernel's atomic counter wraps.
-        let groups: u32 = batch.windows.iter().map(|(trials, _)| trials).sum();
+        let groups: u32 = batch.windows.iter().map(|(workgroups, _)| workgroups).sum();
         batch.dispatched = batch
             .dispatched
             .wrapping_add(groups.wrapping_mul(configs.len() as u32));

@@ -26,8 +26,9 @@ use layout::{Config, TrialParams, TrialState, MAX_RESOLUTIONS};
 use std::sync::{Arc, Mutex};
 use wgpu::util::DeviceExt;
 
-/// Invocations per workgroup (one workgroup steps one trial), unless
-/// `Gpu::with_workgroup` says otherwise.
+/// Invocations per workgroup (the lazy kernel's trials a workgroup, the
+/// dense kernel's invocations a trial), unless `Gpu::with_workgroup` says
+/// otherwise.
 pub const WORKGROUP: u32 = 64;
 const STORAGE: wgpu::BufferUsages = wgpu::BufferUsages::STORAGE
     .union(wgpu::BufferUsages::COPY_SRC)
@@ -85,9 +86,14 @@ fn shared_structs() -> String {
     .concat()
 }
 
-/// The dense kernel, MODEL.md §4 literally: the one-step check's mirror of the reference.
-pub const DENSE_ENTRIES: &str = include_str!("../../../shaders/step.wgsl");
-/// The lazy kernel that runs sweeps (`backend/lazy.rs`'s method).
+/// The dense kernel, MODEL.md §4 literally: the one-step check's mirror of the
+/// reference; a workgroup a trial.
+pub const DENSE_ENTRIES: &str = concat!(
+    include_str!("../../../shaders/lanes.wgsl"),
+    include_str!("../../../shaders/step.wgsl")
+);
+/// The lazy kernel that runs sweeps (`backend/lazy.rs`'s method); an
+/// invocation a trial.
 pub const LAZY_ENTRIES: &str = include_str!("../../../shaders/lazy.wgsl");
 
 /// Which kernel a batch is stepped by.
@@ -143,7 +149,7 @@ pub struct Batch {
     /// and how many workgroups were dispatched.
     progress: wgpu::Buffer,
     dispatched: u32,
-    /// Per window of trials, its trial count and its bind group.
+    /// Per window of trials, its workgroups and its bind group.
     windows: Vec<(u32, wgpu::BindGroup)>,
 }
 
@@ -366,8 +372,9 @@ impl Gpu {
     }
 
     /// The same GPU with `n` invocations per workgroup: both kernels built
-    /// again with that `WORKGROUP`. Results do not depend on it (each
-    /// invocation's share of a step's features is independent of the rest).
+    /// again with that `WORKGROUP`. Results do not depend on it (a lazy
+    /// trial is one invocation's; a dense invocation's share of a step's
+    /// features is independent of the rest).
     pub fn with_workgroup(self, n: u32) -> anyhow::Result<Gpu> {
         let most = self
             .limits
@@ -589,7 +596,15 @@ impl Gpu {
         }
         entries.push(&progress);
         let layout = self.pipeline_of(kernel).get_bind_group_layout(0);
-        let windows = self.windows(&layout, &entries, models.len());
+        let trials_per_workgroup = match kernel {
+            Kernel::Dense => 1,
+            Kernel::Lazy => self.kernels.workgroup,
+        };
+        let windows = self
+            .windows(&layout, &entries, models.len())
+            .into_iter()
+            .map(|(trials, group)| (trials.div_ceil(trials_per_workgroup), group))
+            .collect();
         let config_size = std::mem::size_of::<Config>() as u64;
         let configs = (0..dispatch::IN_FLIGHT)
             .map(|_| {

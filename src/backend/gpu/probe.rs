@@ -7,7 +7,10 @@ use crate::model::Model;
 use anyhow::bail;
 
 /// The stages and the probe's entry points.
-const PROBE_ENTRIES: &str = include_str!("../../../shaders/probe.wgsl");
+const PROBE_ENTRIES: &str = concat!(
+    include_str!("../../../shaders/lanes.wgsl"),
+    include_str!("../../../shaders/probe.wgsl")
+);
 
 pub struct Probe<'a> {
     gpu: &'a Gpu,
