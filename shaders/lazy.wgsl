@@ -129,8 +129,9 @@ fn next_value(p: TrialParams, trial: u32, s: vec2<f32>) -> f32 {
     let m = config.active_count;
     let next = trial * 2u * m + m;
     var v_next = 0.0;
+    var tiles = tiles_from(s, 0u);
     for (var k = 0u; k < m; k++) {
-        let i = tile_feature(s, k);
+        let i = tiles_next(&tiles);
         active_set[next + k] = i;
         let r = records[record_index(trial, i)];
         v_next += r.v + p.alpha_v * sums(trial, r.since).x;
@@ -185,8 +186,9 @@ fn settle(p: TrialParams, trial: u32, t: u32) {
     }
     let tau = t - config.follow;
     let slot = ring[ring_index(trial, tau)];
+    var tiles = tiles_from(slot.s, 0u);
     for (var k = 0u; k < config.active_count; k++) {
-        let i = tile_feature(slot.s, k);
+        let i = tiles_next(&tiles);
         let index = record_index(trial, i);
         let r = records[index];
         if (r.since == tau + 1u) {

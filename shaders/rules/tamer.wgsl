@@ -70,15 +70,20 @@ fn tamer_credit(tm: Tamer, trial: u32, t: u32, h: f32, lid: u32) {
         var step = 0.0;
         if (lid == 0u) {
             var u_x = 0.0;
+            var tiles = tiles_from(s, 0u);
             for (var j = 0u; j < config.active_count; j++) {
-                u_x += tamer_u(trial, tile_feature(s, j));
+                u_x += tamer_u(trial, tiles_next(&tiles));
             }
             let applied = rule_value(trial, at + 2u);
             step = tamer_step_of(tm, h, tamer_estimate(u_x, applied), applied);
         }
         step = trial_share(step, lid);
-        for (var j = lid; j < config.active_count; j += TRIAL_LANES) {
-            let i = tile_feature(s, j);
+        var tiles = tiles_from(s, 0u);
+        for (var j = 0u; j < config.active_count; j++) {
+            let i = tiles_next(&tiles);
+            if (j % TRIAL_LANES != lid) {
+                continue;
+            }
             set_rule_value(trial, TAMER_HEAD + i, weight(tamer_u(trial, i), step, 1.0));
         }
         trial_sync();
