@@ -346,3 +346,22 @@ pub fn estimate(backend: &dyn Backend, sweep: &Sweep) -> anyhow::Result<(f64, St
     let seconds = batches * n as f64 * fixed + per_step * sweep.planned_steps() as f64;
     Ok((seconds, format!("{n} trials × {lengths} steps")))
 }
+
+/// The lazy kernel's cost model for the first trial of each of `models`'
+/// synthetic sweeps (`crate::cost`), its active sets measured over `steps`
+/// steps on the CPU.
+pub fn cost(steps: u32, models: &[&str], cutoff: f64) -> String {
+    models
+        .iter()
+        .map(|name| {
+            let sweep = sweep(1, steps, name);
+            let trial = &sweep.trials[0];
+            let model = sweep.model(trial);
+            let params = &sweep.cells[trial.cell as usize].params;
+            let follow = crate::backend::lazy::follow_of(params, cutoff, steps);
+            crate::cost::report(name, &crate::cost::Shape::measure(&model, follow, steps))
+        })
+        .collect::<Vec<_>>()
+        .join("\n\n")
+}
+

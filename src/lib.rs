@@ -8,6 +8,7 @@ pub mod answers;
 pub mod backend;
 pub mod bench;
 pub mod check;
+pub mod cost;
 pub mod error;
 pub mod memory;
 pub mod merge;

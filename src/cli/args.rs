@@ -374,6 +374,13 @@ pub struct BenchArgs {
     /// another rather than beside each other, to measure what the overlap buys.
     #[arg(long)]
     pub serial: bool,
+    /// Instead of measuring, print the lazy GPU kernel's cost model for the
+    /// synthetic sweep: per trial-step, each phase's instructions, bytes
+    /// from device memory and share of a warp's lanes at work, and the
+    /// throughput an H100, an A100 and an RTX 4090 would allow, with its
+    /// assumptions (no GPU needed; docs/PERFORMANCE.md).
+    #[arg(long)]
+    pub cost: bool,
     #[command(flatten)]
     pub how: BackendArgs,
 }

@@ -104,9 +104,15 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         feedback_model,
         batch,
         serial,
+        cost,
         how,
     } = args;
     let options = how.into_options();
+    let models: Vec<&str> = feedback_model.iter().map(String::as_str).collect();
+    if cost {
+        out!("{}", hfsweep::bench::cost(steps, &models, options.cutoff));
+        return Ok(());
+    }
     let asked = !backend.is_empty();
     let backend = match asked {
         true => backend,
@@ -128,7 +134,6 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         }
     }
     let refs: Vec<&dyn backend::Backend> = picked.iter().map(|b| b.as_ref()).collect();
-    let models: Vec<&str> = feedback_model.iter().map(String::as_str).collect();
     let runs = hfsweep::bench::Runs {
         repeats,
         batch: batch.map(|b| b as usize),

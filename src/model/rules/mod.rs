@@ -306,6 +306,11 @@ macro_rules! rules {
                 &own[head + width * i..head + width * (i + 1)]
             }
 
+            /// Whether the rule reads s_t's slots (`Rule::READS`).
+            pub fn reads(&self) -> bool {
+                with_rule!(self, r => reads_of(r))
+            }
+
             /// Whether the rule keeps traces the lazy method follows ([`traces`]).
             pub fn traces(&self) -> bool {
                 with_rule!(self, r => traces_of(r))
@@ -396,6 +401,10 @@ fn name_of<R: Rule>(_: &R) -> &'static str {
 
 fn traces_of<R: Rule>(_: &R) -> bool {
     traces::<R>()
+}
+
+fn reads_of<R: Rule>(_: &R) -> bool {
+    R::READS
 }
 
 fn shape_of<R: Rule>(_: &R) -> [usize; 3] {

@@ -1,0 +1,454 @@
+//! The lazy kernel's cost model (`hfsweep bench --cost`): per trial-step,
+//! each phase of `step_trial` (shaders/lazy.wgsl) as lane-instructions,
+//! 32-byte sectors from device memory and the share of a warp's lanes at
+//! work, counted statically from the kernel's loops for a batch's shape and
+//! from how its active sets move (measured by stepping one of its trials on
+//! the CPU); then the throughput that the published limits of three GPUs
+//! allow. No hardware GPU has run the kernel: the first run of
+//! `scripts/gpu-check` on one tests the model.
+
+use crate::backend::lazy::Lazy;
+use crate::backend::trial::Stepper;
+use crate::model::Model;
+
+/// Lane-instructions of the kernel's units, counted by hand from the WGSL
+/// (an add, a multiply, a compare, a select, a load or a store of one word
+/// each; a 32-bit division or remainder by a runtime value 20).
+mod unit {
+    /// `philox4x32_10`: ten rounds of two `mulhilo` (18 with one factor a
+    /// constant: 4 multiplies, 7 masks and shifts, 6 adds, the low word) and 8 more.
+    pub const PHILOX: f64 = 10.0 * (2.0 * 18.0 + 8.0);
+    /// `normal_pair`: two `uniform01`, `ln_poly`, a square root and `sin_cos_pi`.
+    pub const NORMAL_PAIR: f64 = 6.0 + 24.0 + 4.0 + 34.0;
+    /// `tiles_next`: two compares and selects, the feature's sum, the walk's
+    /// counters; `tiles_from` (two floors, two divisions and two
+    /// remainders) once every T features.
+    pub const TILE: f64 = 16.0;
+    pub const TILE_RESOLUTION: f64 = 4.0 * 20.0 + 16.0;
+    /// A 24-byte record: its address and six words; a store adds
+    /// `is_finite` of three weights.
+    pub const RECORD_LOAD: f64 = 9.0;
+    pub const RECORD_STORE: f64 = 9.0 + 9.0;
+    /// A loop's counter, compare and branch.
+    pub const LOOP: f64 = 3.0;
+}
+
+/// A random 24-byte record spans this many 32-byte sectors on average (its
+/// offset modulo 32 is 0, 8, 16 or 24 alike, and two of the four straddle).
+const RECORD_SECTORS: f64 = 1.5;
+/// Lanes in a warp, on all three GPUs.
+const WARP: f64 = 32.0;
+
+/// What the cost of a batch's step depends on.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Shape {
+    /// Active features m, tilings T, K, EMG samples a step.
+    pub m: f64,
+    pub tilings: f64,
+    pub follow: f64,
+    pub samples: f64,
+    /// Floats of the rule's slot per feature, and whether it reads s_t's.
+    pub width: f64,
+    pub reads: bool,
+    pub p_feedback: f64,
+    /// `Rule::cost`: how much dearer than a plain step its steps are.
+    pub rule_cost: f64,
+    /// Per step, the shares of m: s_{t+1}'s features not in s_t (their
+    /// records come from device memory), and s_{t−K}'s still idle since
+    /// (the settle's branch, and its stores).
+    pub fresh: f64,
+    pub settled: f64,
+}
+
+impl Shape {
+    /// The shape of `model`'s trials followed K = `follow` steps, with the
+    /// moves of its active sets measured over `steps` steps on the CPU.
+    pub fn measure(model: &Model, follow: u32, steps: u32) -> Shape {
+        let m = model.layout.active;
+        let k = follow as usize;
+        let mut lazy = Lazy::following(model, follow);
+        // Each feature's last active step, and every step's active set.
+        let mut last = vec![usize::MAX; model.layout.features];
+        let mut sets: Vec<Vec<u32>> = vec![lazy.active().to_vec()];
+        let (mut fresh, mut settled, mut counted) = (0usize, 0usize, 0usize);
+        for &i in &sets[0] {
+            last[i as usize] = 0;
+        }
+        for t in 0..steps as usize {
+            if lazy.step(model, t as u32).is_none() {
+                break;
+            }
+            // Step t's settle sees s_t active at t, and s_{t−K}'s features
+            // last active then.
+            if t >= k {
+                settled += sets[t - k].iter().filter(|&&i| last[i as usize] == t - k).count();
+            }
+            let next = lazy.active().to_vec();
+            fresh += next.iter().filter(|&&i| last[i as usize] != t).count();
+            for &i in &next {
+                last[i as usize] = t + 1;
+            }
+            sets.push(next);
+            counted += 1;
+        }
+        let per_step = |n: usize| n as f64 / (counted.max(1) * m) as f64;
+        let p_feedback = f64::from(model.trainer.p_feedback);
+        Shape {
+            m: m as f64,
+            tilings: f64::from(model.layout.tilings),
+            follow: f64::from(follow),
+            samples: f64::from(model.emg.samples_per_step),
+            width: model.agent.rule.shape()[1] as f64,
+            reads: model.agent.rule.reads(),
+            p_feedback,
+            rule_cost: f64::from(model.agent.rule.cost(p_feedback as f32)),
+            fresh: per_step(fresh),
+            settled: per_step(settled),
+        }
+    }
+}
+
+/// One phase of a step, per trial.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Phase {
+    /// The kernel's function (`step_trial` calls them in this order).
+    pub name: &'static str,
+    pub instructions: f64,
+    /// 32-byte sectors from device memory.
+    pub sectors: f64,
+    /// The share of the lanes a warp issues for that are at work.
+    pub lanes: f64,
+}
+
+/// The share of lanes at work in a branch that a lane takes with
+/// probability `q`, independently: the warp runs it when any lane does.
+fn branch_lanes(q: f64) -> f64 {
+    if q <= 0.0 {
+        return 1.0;
+    }
+    q / (1.0 - (1.0 - q).powf(WARP))
+}
+
+/// A phase of a uniform part of `base` instructions and a branch of
+/// `body` instructions that each lane takes with probability `q`.
+fn phase(name: &'static str, base: f64, body: f64, q: f64, sectors: f64) -> Phase {
+    let work = base + body * q;
+    let issued = base + body * q / branch_lanes(q);
+    Phase {
+        name,
+        instructions: work,
+        sectors,
+        // A phase that issues nothing idles no lane.
+        lanes: if issued > 0.0 { work / issued } else { 1.0 },
+    }
+}
+
+/// The phases of one step of a trial of `shape`, in `step_trial`'s order.
+/// Every load and store of a record is counted as its sectors from device
+/// memory: with thousands of trials resident, each trial's records outlive
+/// their stay in the L2 cache between two touches (see `Assumptions`).
+pub fn phases(s: &Shape) -> Vec<Phase> {
+    use unit::*;
+    let m = s.m;
+    let slot = 2.0 * s.width + if s.width > 0.0 { 4.0 } else { 2.0 };
+    let record = RECORD_SECTORS;
+    let tile = TILE + TILE_RESOLUTION / s.tilings;
+    // The catch-up: the ring's sums and the decays' powers (one slot each
+    // for every feature of s_t active at t − 1, so cached), the weights, the
+    // rule's slot, the store.
+    let catch_up = 8.0 + 8.0 + 6.0 + 2.0 * slot + RECORD_STORE;
+    let policy = m * (2.0 + RECORD_LOAD + 2.0 + catch_up + 3.0 + LOOP)
+        + if s.reads { 4.0 * m } else { 0.0 };
+    // §4.2, §1, §5, §2: the policy's draw, the EMG's 2 blocks and 8
+    // channels a sample, the trainer's draws (the second when it speaks).
+    let draws = 1.0 + 2.0 * s.samples + 1.0;
+    let transition = draws * PHILOX
+        + (1.0 + 4.0 * s.samples) * NORMAL_PAIR
+        + s.samples * 8.0 * 5.0
+        + 150.0;
+    let next = m * (tile + 2.0 + RECORD_LOAD + 5.0 + 3.0 + LOOP);
+    let update = m * (2.0 + RECORD_LOAD + 8.0 + 2.0 * slot + RECORD_STORE + LOOP);
+    let idle = s.follow * (5.0 + 8.0 + 2.0 + 3.0 + LOOP);
+    let settle = m * (tile + RECORD_LOAD + 2.0 + LOOP);
+    let settle_body = 6.0 + 2.0 * slot + RECORD_STORE;
+    // A rule dearer than a plain step spends the difference after it, on
+    // the steps with feedback.
+    let records = policy + next + update + settle;
+    let after = (s.rule_cost - 1.0).max(0.0) * records;
+    vec![
+        phase("policy", policy, 0.0, 0.0, m * 2.0 * record),
+        phase("transition", transition - PHILOX, PHILOX, s.p_feedback, 0.0),
+        phase("next_value", next, 0.0, 0.0, m * record),
+        phase("learn_update", 40.0, 0.0, 0.0, 0.0),
+        phase("record_step", 60.0, 0.0, 0.0, 0.0),
+        phase("update_active", update, 0.0, 0.0, m * 2.0 * record),
+        // The ring's and the powers' K slots, read in order.
+        phase("update_idle", idle, 0.0, 0.0, s.follow * (2.0 * 24.0 + 16.0) / 32.0),
+        phase(
+            "settle",
+            settle,
+            m * settle_body,
+            s.settled,
+            m * (1.0 + s.settled) * record,
+        ),
+        phase(
+            "rule_after",
+            0.0,
+            after / s.p_feedback.max(f64::MIN_POSITIVE),
+            s.p_feedback.min(1.0),
+            (s.rule_cost - 1.0).max(0.0) * m * 6.0 * record,
+        ),
+        phase("next_step", 8.0 + m * (4.0 + LOOP), 0.0, 0.0, 0.0),
+    ]
+}
+
+/// A GPU's published limits.
+#[derive(Clone, Copy, Debug)]
+pub struct Device {
+    pub name: &'static str,
+    pub sms: f64,
+    /// Boost clock, GHz.
+    pub clock: f64,
+    /// Device memory bandwidth, bytes a second.
+    pub bandwidth: f64,
+    /// 32-bit registers a multiprocessor.
+    pub registers: f64,
+}
+
+/// NVIDIA's data sheets: H100 SXM5 80 GB, A100 SXM4 80 GB, GeForce RTX 4090.
+pub const DEVICES: [Device; 3] = [
+    Device {
+        name: "H100 SXM5",
+        sms: 132.0,
+        clock: 1.98,
+        bandwidth: 3.35e12,
+        registers: 65536.0,
+    },
+    Device {
+        name: "A100 SXM4",
+        sms: 108.0,
+        clock: 1.41,
+        bandwidth: 2.04e12,
+        registers: 65536.0,
+    },
+    Device {
+        name: "RTX 4090",
+        sms: 128.0,
+        clock: 2.52,
+        bandwidth: 1.008e12,
+        registers: 65536.0,
+    },
+];
+
+/// What the prediction assumes, printed with it.
+pub mod assumptions {
+    /// Lane-instructions a multiprocessor issues a clock: four schedulers,
+    /// one warp-instruction each, at the phase's share of lanes at work.
+    pub const ISSUE: f64 = 4.0 * 32.0;
+    /// The share of the peak issue rate reached: the loads' latency hidden
+    /// by the warps resident, the integer multiplies at half rate.
+    pub const ISSUE_EFFICIENCY: f64 = 0.5;
+    /// The share of the memory's bandwidth random 32-byte sectors reach.
+    pub const SECTOR_EFFICIENCY: f64 = 0.6;
+    /// Registers a thread (the kernel holds a trial's 320-byte state,
+    /// partly in local memory): residents a multiprocessor = registers / this.
+    pub const REGISTERS: f64 = 96.0;
+}
+
+/// The throughput a device allows, trial-steps a second.
+#[derive(Clone, Copy, Debug)]
+pub struct Prediction {
+    pub issue: f64,
+    pub memory: f64,
+    /// Trials resident at once.
+    pub resident: f64,
+}
+
+impl Prediction {
+    pub fn rate(&self) -> f64 {
+        self.issue.min(self.memory)
+    }
+}
+
+/// Lane-instructions the warps issue a step, idle lanes included.
+fn issued(phases: &[Phase]) -> f64 {
+    phases.iter().map(|p| p.instructions / p.lanes).sum()
+}
+
+pub fn predict(phases: &[Phase], d: &Device) -> Prediction {
+    use assumptions::*;
+    let issued = issued(phases);
+    let bytes: f64 = phases.iter().map(|p| p.sectors).sum::<f64>() * 32.0;
+    Prediction {
+        issue: d.sms * ISSUE * d.clock * 1e9 * ISSUE_EFFICIENCY / issued,
+        memory: d.bandwidth * SECTOR_EFFICIENCY / bytes,
+        resident: d.sms * (d.registers / REGISTERS).min(2048.0),
+    }
+}
+
+/// The model for `shape`, named `what`: its phases, their totals, what the
+/// kernel holds, and each device's bounds with the assumptions.
+pub fn report(what: &str, shape: &Shape) -> String {
+    use assumptions::*;
+    use std::fmt::Write as _;
+    let phases = phases(shape);
+    let mut s = format!(
+        "the lazy kernel's cost per trial-step, {what} (m = {}, K = {}, {} EMG samples; per step {:.1} % of s_{{t+1}}'s features fresh, {:.1} % of s_{{t−K}}'s settled):\n",
+        shape.m, shape.follow, shape.samples, 100.0 * shape.fresh, 100.0 * shape.settled
+    );
+    let _ = writeln!(s, "  {:<14} {:>13} {:>10} {:>14}", "phase", "instructions", "bytes", "lanes at work");
+    for p in &phases {
+        let _ = writeln!(
+            s,
+            "  {:<14} {:>13.0} {:>10.0} {:>14.2}",
+            p.name,
+            p.instructions,
+            32.0 * p.sectors,
+            p.lanes
+        );
+    }
+    let work: f64 = phases.iter().map(|p| p.instructions).sum();
+    let issued = issued(&phases);
+    let bytes: f64 = 32.0 * phases.iter().map(|p| p.sectors).sum::<f64>();
+    let _ = writeln!(
+        s,
+        "  {:<14} {:>13.0} {:>10.0} {:>14.2}",
+        "step",
+        work,
+        bytes,
+        work / issued
+    );
+    let _ = writeln!(
+        s,
+        "  a workgroup: no workgroup memory and no barrier in a step (one a dispatch); registers are unknown until a hardware build (assumed {REGISTERS})"
+    );
+    let _ = writeln!(
+        s,
+        "  {:<10} {:>14} {:>14} {:>12} {:>9}",
+        "device", "issue bound", "memory bound", "predicted", "resident"
+    );
+    for d in &DEVICES {
+        let p = predict(&phases, d);
+        let _ = writeln!(
+            s,
+            "  {:<10} {:>14.2e} {:>14.2e} {:>12.2e} {:>9.0}",
+            d.name,
+            p.issue,
+            p.memory,
+            p.rate(),
+            p.resident
+        );
+    }
+    let _ = write!(
+        s,
+        "  assuming: {ISSUE} lane-instructions a multiprocessor a clock at {ISSUE_EFFICIENCY} of peak; random 32-byte sectors at {SECTOR_EFFICIENCY} of the memory's bandwidth; every record touch from device memory, since with the resident trials above each trial's share of the L2 cache is a few hundred bytes"
+    );
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The scalar helpers `step_trial` calls that the model counts in the
+    /// phases beside them (`learn_update`'s and `record_step`'s figures).
+    const HELPERS: [&str; 8] = [
+        "atomicAdd",
+        "rule_traces",
+        "agent_sigma",
+        "is_finite",
+        "td_error",
+        "rule_step",
+        "rule_act",
+        "select",
+    ];
+
+    /// The functions `step_trial`'s body calls, in the order written.
+    fn calls_of_step_trial() -> Vec<String> {
+        let src = crate::backend::gpu::LAZY_ENTRIES;
+        let body = &src[src.find("fn step_trial(").expect("step_trial")..];
+        let body = &body[body.find('{').unwrap()..body.find("\n}\n").unwrap()];
+        let code: String = body
+            .lines()
+            .map(|l| l.split("//").next().unwrap_or(""))
+            .collect::<Vec<_>>()
+            .join("\n");
+        let mut calls = Vec::new();
+        let mut word = String::new();
+        for c in code.chars() {
+            if c.is_alphanumeric() || c == '_' {
+                word.push(c);
+                continue;
+            }
+            if c == '(' && !word.is_empty() && !word.chars().next().unwrap().is_ascii_digit() {
+                calls.push(word.clone());
+            }
+            word.clear();
+        }
+        calls
+    }
+
+    fn bench_shape() -> Shape {
+        let sweep = crate::bench::sweep(1, 1000, "reward");
+        let trial = &sweep.trials[0];
+        let params = &sweep.cells[trial.cell as usize].params;
+        let follow = crate::backend::lazy::follow_of(params, 1e-7, 1000);
+        Shape::measure(&sweep.model(trial), follow, 1000)
+    }
+
+    #[test]
+    fn the_model_has_a_phase_for_every_pass_the_kernel_makes_in_its_order() {
+        let shape = bench_shape();
+        let names: Vec<&str> = phases(&shape).iter().map(|p| p.name).collect();
+        let calls = calls_of_step_trial();
+        let passes: Vec<&str> = calls
+            .iter()
+            .map(String::as_str)
+            .filter(|c| names.contains(c))
+            .collect();
+        // td_error(…, next_value(…), …) is written around next_value.
+        assert_eq!(passes, names, "step_trial calls {calls:?}");
+        for c in &calls {
+            assert!(
+                names.contains(&c.as_str()) || HELPERS.contains(&c.as_str()),
+                "step_trial calls {c}, which the cost model does not count"
+            );
+        }
+    }
+
+    #[test]
+    fn a_reward_step_keeps_at_least_half_the_lanes_at_work_in_every_phase() {
+        let shape = bench_shape();
+        assert_eq!(shape.m, 101.0);
+        assert!(shape.fresh > 0.0 && shape.fresh < 1.0, "{shape:?}");
+        assert!(shape.settled > 0.0 && shape.settled < 1.0, "{shape:?}");
+        for p in phases(&shape) {
+            assert!(p.lanes >= 0.5 && p.lanes <= 1.0, "{p:?}");
+            assert!(p.instructions >= 0.0 && p.sectors >= 0.0, "{p:?}");
+        }
+    }
+
+    #[test]
+    fn a_branch_keeps_its_lanes_at_work_as_often_as_one_lane_takes_it_over_any() {
+        assert_eq!(branch_lanes(0.0), 1.0);
+        assert_eq!(branch_lanes(1.0), 1.0);
+        // A branch one lane in 32 takes on average runs 0.64 of the time.
+        let q = 1.0 / 32.0;
+        assert!((branch_lanes(q) - q / (1.0 - (1.0 - q).powi(32))).abs() < 1e-12);
+        assert!(branch_lanes(q) < 0.05);
+        // Feedback on every step: each lane's draw is at work.
+        let every = phase("x", 100.0, 50.0, 1.0, 0.0);
+        assert_eq!((every.instructions, every.lanes), (150.0, 1.0));
+    }
+
+    #[test]
+    fn the_bounds_scale_with_the_devices_limits() {
+        let p = phases(&bench_shape());
+        let h100 = predict(&p, &DEVICES[0]);
+        let a100 = predict(&p, &DEVICES[1]);
+        let ratio = |a: f64, b: f64| (a / b - 1.0).abs() < 1e-9;
+        assert!(ratio(h100.memory / a100.memory, 3.35 / 2.04));
+        assert!(ratio(h100.issue / a100.issue, (132.0 * 1.98) / (108.0 * 1.41)));
+        assert_eq!(h100.rate(), h100.issue.min(h100.memory));
+    }
+}
