@@ -209,7 +209,7 @@ fn probe_rule(@builtin(global_invocation_id) id: vec3<u32>) {
 // TRAINERS.md §B, a rule's `act` and `after` on a trial's own state: in =
 // trial, t, h, â, s_{t+1} (6 words); `floats` holds each case's own
 // state, `config.rule_stride` floats of `floats`, and the probe reads it back. One
-// workgroup per case, as the kernels step a trial.
+// workgroup per case, as the dense kernel steps a trial (lanes.wgsl).
 @compute @workgroup_size(WORKGROUP)
 fn probe_after(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     let c = wid.x;

@@ -364,4 +364,3 @@ pub fn cost(steps: u32, models: &[&str], cutoff: f64) -> String {
         .collect::<Vec<_>>()
         .join("\n\n")
 }
-

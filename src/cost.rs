@@ -53,10 +53,13 @@ pub struct Shape {
     pub p_feedback: f64,
     /// `Rule::cost`: how much dearer than a plain step its steps are.
     pub rule_cost: f64,
-    /// Per step, the shares of m: s_{t+1}'s features not in s_t (their
-    /// records come from device memory), and s_{t−K}'s still idle since
-    /// (the settle's branch, and its stores).
+    /// Per step, the shares of m: s_{t+1}'s features not in s_t; s_t's
+    /// idle for 2 to K steps (the catch-up reads their ring slot and power
+    /// at random) and idle for longer (settled: no catch-up); and s_{t−K}'s
+    /// still idle since (the settle's branch, and its stores).
     pub fresh: f64,
+    pub idle: f64,
+    pub asleep: f64,
     pub settled: f64,
 }
 
@@ -70,7 +73,8 @@ impl Shape {
         // Each feature's last active step, and every step's active set.
         let mut last = vec![usize::MAX; model.layout.features];
         let mut sets: Vec<Vec<u32>> = vec![lazy.active().to_vec()];
-        let (mut fresh, mut settled, mut counted) = (0usize, 0usize, 0usize);
+        let (mut fresh, mut settled, mut counted, mut settling) = (0usize, 0usize, 0usize, 0usize);
+        let (mut idle, mut asleep) = (0usize, 0usize);
         for &i in &sets[0] {
             last[i as usize] = 0;
         }
@@ -81,9 +85,21 @@ impl Shape {
             // Step t's settle sees s_t active at t, and s_{t−K}'s features
             // last active then.
             if t >= k {
-                settled += sets[t - k].iter().filter(|&&i| last[i as usize] == t - k).count();
+                settled += sets[t - k]
+                    .iter()
+                    .filter(|&&i| last[i as usize] == t - k)
+                    .count();
+                settling += 1;
             }
+            // s_{t+1}'s features by the steps since each was last active.
             let next = lazy.active().to_vec();
+            for &i in &next {
+                match last[i as usize] {
+                    at if at == t => {}
+                    at if at != usize::MAX && t + 1 - at <= k => idle += 1,
+                    _ => asleep += 1,
+                }
+            }
             fresh += next.iter().filter(|&&i| last[i as usize] != t).count();
             for &i in &next {
                 last[i as usize] = t + 1;
@@ -91,7 +107,7 @@ impl Shape {
             sets.push(next);
             counted += 1;
         }
-        let per_step = |n: usize| n as f64 / (counted.max(1) * m) as f64;
+        let per_step = |n: usize, steps: usize| n as f64 / (steps.max(1) * m) as f64;
         let p_feedback = f64::from(model.trainer.p_feedback);
         Shape {
             m: m as f64,
@@ -102,8 +118,10 @@ impl Shape {
             reads: model.agent.rule.reads(),
             p_feedback,
             rule_cost: f64::from(model.agent.rule.cost(p_feedback as f32)),
-            fresh: per_step(fresh),
-            settled: per_step(settled),
+            fresh: per_step(fresh, counted),
+            idle: per_step(idle, counted),
+            asleep: per_step(asleep, counted),
+            settled: per_step(settled, settling),
         }
     }
 }
@@ -152,53 +170,89 @@ pub fn phases(s: &Shape) -> Vec<Phase> {
     let m = s.m;
     let slot = 2.0 * s.width + if s.width > 0.0 { 4.0 } else { 2.0 };
     let record = RECORD_SECTORS;
+    // A ring slot (24 bytes) and a power (16, aligned) read at random, for
+    // the features of s_t or s_{t+1} new to it (the others' are the last
+    // step's, or none).
+    let (ring, power) = (RECORD_SECTORS, 1.0);
+    // The rule's slot, a word or two of `floats`: a sector a touch.
+    let own = if s.width > 0.0 { 1.0 } else { 0.0 };
+    // The active set's m indices, read or written in order.
+    let indices = m * 4.0 / 32.0;
     let tile = TILE + TILE_RESOLUTION / s.tilings;
-    // The catch-up: the ring's sums and the decays' powers (one slot each
-    // for every feature of s_t active at t − 1, so cached), the weights, the
-    // rule's slot, the store.
+    // The catch-up: the ring's sums and the decays' powers, the weights,
+    // the rule's slot, the store.
     let catch_up = 8.0 + 8.0 + 6.0 + 2.0 * slot + RECORD_STORE;
-    let policy = m * (2.0 + RECORD_LOAD + 2.0 + catch_up + 3.0 + LOOP)
-        + if s.reads { 4.0 * m } else { 0.0 };
+    let caught = 1.0 - s.asleep;
+    let policy = m * (2.0 + RECORD_LOAD + 2.0 + 3.0 + LOOP) + if s.reads { 4.0 * m } else { 0.0 };
     // §4.2, §1, §5, §2: the policy's draw, the EMG's 2 blocks and 8
     // channels a sample, the trainer's draws (the second when it speaks).
     let draws = 1.0 + 2.0 * s.samples + 1.0;
-    let transition = draws * PHILOX
-        + (1.0 + 4.0 * s.samples) * NORMAL_PAIR
-        + s.samples * 8.0 * 5.0
-        + 150.0;
+    let transition =
+        draws * PHILOX + (1.0 + 4.0 * s.samples) * NORMAL_PAIR + s.samples * 8.0 * 5.0 + 150.0;
     let next = m * (tile + 2.0 + RECORD_LOAD + 5.0 + 3.0 + LOOP);
     let update = m * (2.0 + RECORD_LOAD + 8.0 + 2.0 * slot + RECORD_STORE + LOOP);
     let idle = s.follow * (5.0 + 8.0 + 2.0 + 3.0 + LOOP);
     let settle = m * (tile + RECORD_LOAD + 2.0 + LOOP);
     let settle_body = 6.0 + 2.0 * slot + RECORD_STORE;
-    // A rule dearer than a plain step spends the difference after it, on
-    // the steps with feedback.
-    let records = policy + next + update + settle;
-    let after = (s.rule_cost - 1.0).max(0.0) * records;
+    // A rule dearer than a plain step (TAMER) credits each feedback to n
+    // steps, each a walk of s_k's features summing their slots and one
+    // updating them: `Rule::cost` is 1 + p·n/2.
+    let credited = 2.0 * (s.rule_cost - 1.0).max(0.0) / s.p_feedback.max(f64::MIN_POSITIVE);
+    let credit = m * (tile + 2.0 + 3.0) + m * (tile + 2.0 + 4.0 + LOOP) + 20.0;
     vec![
-        phase("policy", policy, 0.0, 0.0, m * 2.0 * record),
+        phase(
+            "policy",
+            policy,
+            m * catch_up,
+            caught,
+            m * (record + caught * (record + 2.0 * own) + s.idle * (ring + power)) + indices,
+        ),
         phase("transition", transition - PHILOX, PHILOX, s.p_feedback, 0.0),
-        phase("next_value", next, 0.0, 0.0, m * record),
+        phase(
+            "next_value",
+            next,
+            0.0,
+            0.0,
+            m * (record + (s.fresh - s.asleep) * ring) + indices,
+        ),
         phase("learn_update", 40.0, 0.0, 0.0, 0.0),
         phase("record_step", 60.0, 0.0, 0.0, 0.0),
-        phase("update_active", update, 0.0, 0.0, m * 2.0 * record),
+        phase(
+            "update_active",
+            update,
+            0.0,
+            0.0,
+            m * (2.0 * record + 2.0 * own) + indices,
+        ),
         // The ring's and the powers' K slots, read in order.
-        phase("update_idle", idle, 0.0, 0.0, s.follow * (2.0 * 24.0 + 16.0) / 32.0),
+        phase(
+            "update_idle",
+            idle,
+            0.0,
+            0.0,
+            s.follow * (2.0 * 24.0 + 16.0) / 32.0,
+        ),
         phase(
             "settle",
             settle,
             m * settle_body,
             s.settled,
-            m * (1.0 + s.settled) * record,
+            m * record + m * s.settled * (record + 2.0 * own),
         ),
         phase(
             "rule_after",
             0.0,
-            after / s.p_feedback.max(f64::MIN_POSITIVE),
+            credited * credit,
             s.p_feedback.min(1.0),
-            (s.rule_cost - 1.0).max(0.0) * m * 6.0 * record,
+            s.p_feedback * credited * 3.0 * m * own,
         ),
-        phase("next_step", 8.0 + m * (4.0 + LOOP), 0.0, 0.0, 0.0),
+        phase(
+            "next_step",
+            8.0 + m * (4.0 + LOOP),
+            0.0,
+            0.0,
+            2.0 * indices + 1.0,
+        ),
     ]
 }
 
@@ -293,10 +347,20 @@ pub fn report(what: &str, shape: &Shape) -> String {
     use std::fmt::Write as _;
     let phases = phases(shape);
     let mut s = format!(
-        "the lazy kernel's cost per trial-step, {what} (m = {}, K = {}, {} EMG samples; per step {:.1} % of s_{{t+1}}'s features fresh, {:.1} % of s_{{t−K}}'s settled):\n",
-        shape.m, shape.follow, shape.samples, 100.0 * shape.fresh, 100.0 * shape.settled
+        "the lazy kernel's cost per trial-step, {what} (m = {}, K = {}, {} EMG samples); per step, of s_t's features {:.1} % new to it ({:.1} % idle 2 to K steps, {:.1} % longer), of s_{{t−K}}'s {:.1} % settled:\n",
+        shape.m,
+        shape.follow,
+        shape.samples,
+        100.0 * shape.fresh,
+        100.0 * shape.idle,
+        100.0 * shape.asleep,
+        100.0 * shape.settled
     );
-    let _ = writeln!(s, "  {:<14} {:>13} {:>10} {:>14}", "phase", "instructions", "bytes", "lanes at work");
+    let _ = writeln!(
+        s,
+        "  {:<14} {:>13} {:>10} {:>14}",
+        "phase", "instructions", "bytes", "lanes at work"
+    );
     for p in &phases {
         let _ = writeln!(
             s,
@@ -448,7 +512,10 @@ mod tests {
         let a100 = predict(&p, &DEVICES[1]);
         let ratio = |a: f64, b: f64| (a / b - 1.0).abs() < 1e-9;
         assert!(ratio(h100.memory / a100.memory, 3.35 / 2.04));
-        assert!(ratio(h100.issue / a100.issue, (132.0 * 1.98) / (108.0 * 1.41)));
+        assert!(ratio(
+            h100.issue / a100.issue,
+            (132.0 * 1.98) / (108.0 * 1.41)
+        ));
         assert_eq!(h100.rate(), h100.issue.min(h100.memory));
     }
 }

@@ -22,7 +22,8 @@ const SUBMISSION: f64 = 0.06;
 /// The most dispatches in one submission (and one more that checks the last).
 pub(super) const MOST_PER_SUBMISSION: u32 = 64;
 /// Steps of a batch's first dispatch, before any is measured, and of every
-/// dispatch on a software adapter. Measured on lavapipe (Mesa 22.3):
+/// dispatch on a software adapter. Measured on lavapipe (Mesa 22.3), with
+/// a lazy kernel that gave each trial a workgroup:
 /// dispatches of more than about 80 dense or 150 lazy steps end early
 /// without an error; 100 lazy steps per dispatch ran only 3 % faster than
 /// 20, but 1 step per dispatch 30 % slower (a dispatch costs it about 5 ms).

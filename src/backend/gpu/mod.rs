@@ -479,7 +479,9 @@ impl Gpu {
             self.binding_limit() / largest
         };
         let by_budget = self.memory_budget / per_trial.max(1);
-        (by_buffer.min(by_budget) as usize).clamp(1, MAX_DISPATCH)
+        // The lazy kernel steps `workgroup` trials a workgroup.
+        let most = MAX_DISPATCH * self.kernels.workgroup as usize;
+        (by_buffer.min(by_budget) as usize).clamp(1, most)
     }
 
     /// Uploads trials: their models and their state at step `initial.t`.

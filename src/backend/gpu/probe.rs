@@ -19,7 +19,7 @@ pub struct Probe<'a> {
 }
 
 /// How many cases a probe runs, and whether each takes one invocation or,
-/// as the step kernels give each trial, a workgroup.
+/// as the dense kernel gives each trial, a workgroup.
 #[derive(Clone, Copy, Debug)]
 pub enum Cases {
     PerInvocation(usize),

@@ -2,7 +2,7 @@
 //! human's reward, added to the reward. Each feature keeps its weight u;
 //! the trial keeps a window of the recent steps each feedback may be about,
 //! and credits each of them in turn. Mirrored by shaders/rules/tamer.wgsl,
-//! slot for slot, with a workgroup sharing the updates.
+//! slot for slot (the dense kernel's workgroup sharing the updates).
 
 use super::Rule;
 use crate::model::feedback::Trainer;
