@@ -184,54 +184,43 @@ pub fn phases(s: &Shape) -> Vec<Phase> {
     let catch_up = 8.0 + 8.0 + 6.0 + 2.0 * slot + RECORD_STORE;
     let caught = 1.0 - s.asleep;
     let policy = m * (2.0 + RECORD_LOAD + 2.0 + 3.0 + LOOP) + if s.reads { 4.0 * m } else { 0.0 };
-    // §4.2, §1, §5, §2: the policy's draw, the EMG's 2 blocks and 8
-    // channels a sample, the trainer's draws (the second when it speaks).
-    let draws = 1.0 + 2.0 * s.samples + 1.0;
-    let transition =
-        draws * PHILOX + (1.0 + 4.0 * s.samples) * NORMAL_PAIR + s.samples * 8.0 * 5.0 + 150.0;
     let next = m * (tile + 2.0 + RECORD_LOAD + 5.0 + 3.0 + LOOP);
     let update = m * (2.0 + RECORD_LOAD + 8.0 + 2.0 * slot + RECORD_STORE + LOOP);
     let idle = s.follow * (5.0 + 8.0 + 2.0 + 3.0 + LOOP);
     let settle = m * (tile + RECORD_LOAD + 2.0 + LOOP);
     let settle_body = 6.0 + 2.0 * slot + RECORD_STORE;
-    // A rule dearer than a plain step (TAMER) credits each feedback to n
-    // steps, each a walk of s_k's features summing their slots and one
-    // updating them: `Rule::cost` is 1 + p·n/2.
-    let credited = 2.0 * (s.rule_cost - 1.0).max(0.0) / s.p_feedback.max(f64::MIN_POSITIVE);
-    let credit = m * (tile + 2.0 + 3.0) + m * (tile + 2.0 + 4.0 + LOOP) + 20.0;
+    let (credited, credit) = credits(s, tile);
+    let flat = |name, instructions, sectors| phase(name, instructions, 0.0, 0.0, sectors);
+    let policy_sectors = record + caught * (record + 2.0 * own) + s.idle * (ring + power);
     vec![
         phase(
             "policy",
             policy,
             m * catch_up,
             caught,
-            m * (record + caught * (record + 2.0 * own) + s.idle * (ring + power)) + indices,
+            m * policy_sectors + indices,
         ),
-        phase("transition", transition - PHILOX, PHILOX, s.p_feedback, 0.0),
         phase(
+            "transition",
+            transition(s) - PHILOX,
+            PHILOX,
+            s.p_feedback,
+            0.0,
+        ),
+        flat(
             "next_value",
             next,
-            0.0,
-            0.0,
             m * (record + (s.fresh - s.asleep) * ring) + indices,
         ),
-        phase("learn_update", 40.0, 0.0, 0.0, 0.0),
-        phase("record_step", 60.0, 0.0, 0.0, 0.0),
-        phase(
+        flat("learn_update", 40.0, 0.0),
+        flat("record_step", 60.0, 0.0),
+        flat(
             "update_active",
             update,
-            0.0,
-            0.0,
             m * (2.0 * record + 2.0 * own) + indices,
         ),
         // The ring's and the powers' K slots, read in order.
-        phase(
-            "update_idle",
-            idle,
-            0.0,
-            0.0,
-            s.follow * (2.0 * 24.0 + 16.0) / 32.0,
-        ),
+        flat("update_idle", idle, s.follow * (2.0 * 24.0 + 16.0) / 32.0),
         phase(
             "settle",
             settle,
@@ -246,14 +235,28 @@ pub fn phases(s: &Shape) -> Vec<Phase> {
             s.p_feedback.min(1.0),
             s.p_feedback * credited * 3.0 * m * own,
         ),
-        phase(
-            "next_step",
-            8.0 + m * (4.0 + LOOP),
-            0.0,
-            0.0,
-            2.0 * indices + 1.0,
-        ),
+        flat("next_step", 8.0 + m * (4.0 + LOOP), 2.0 * indices + 1.0),
     ]
+}
+
+/// §4.2, §1, §5, §2: the policy's draw, the EMG's 2 blocks and 8 channels
+/// a sample, the trainer's draws (the second when it speaks), the rest.
+fn transition(s: &Shape) -> f64 {
+    use unit::*;
+    let draws = 1.0 + 2.0 * s.samples + 1.0;
+    draws * PHILOX + (1.0 + 4.0 * s.samples) * NORMAL_PAIR + s.samples * 8.0 * 5.0 + 150.0
+}
+
+/// A rule dearer than a plain step credits each feedback to n steps
+/// (`Rule::cost` is 1 + p·n/2), each a walk of s_k's features summing their
+/// slots and one updating them: n, and one credit's instructions.
+fn credits(s: &Shape, tile: f64) -> (f64, f64) {
+    let n = 2.0 * (s.rule_cost - 1.0).max(0.0) / s.p_feedback.max(f64::MIN_POSITIVE);
+    let m = s.m;
+    (
+        n,
+        m * (tile + 2.0 + 3.0) + m * (tile + 2.0 + 4.0 + unit::LOOP) + 20.0,
+    )
 }
 
 /// A GPU's published limits.
