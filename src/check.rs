@@ -354,6 +354,7 @@ impl Copies for GpuCopies<'_> {
 /// The trials on the fast CPU backend.
 struct LazyCopies<'a> {
     models: &'a [Model],
+    fused: bool,
     states: Vec<Lazy>,
     alive: Vec<bool>,
     t: u32,
@@ -361,7 +362,11 @@ struct LazyCopies<'a> {
 
 impl Copies for LazyCopies<'_> {
     fn advance(&mut self, to: u32) -> anyhow::Result<()> {
-        step_all(self.models, &mut self.states, &mut self.alive, self.t, to)?;
+        if self.fused {
+            self.advance_fused(to)?;
+        } else {
+            step_all(self.models, &mut self.states, &mut self.alive, self.t, to)?;
+        }
         self.t = to;
         Ok(())
     }
@@ -382,17 +387,45 @@ impl Copies for LazyCopies<'_> {
     }
 }
 
+impl LazyCopies<'_> {
+    #[cfg(feature = "fused")]
+    fn advance_fused(&mut self, to: u32) -> anyhow::Result<()> {
+        let mut fused: Vec<_> = self
+            .states
+            .iter_mut()
+            .map(crate::backend::cpu::Fused)
+            .collect();
+        step_all(self.models, &mut fused, &mut self.alive, self.t, to)
+    }
+
+    #[cfg(not(feature = "fused"))]
+    fn advance_fused(&mut self, _to: u32) -> anyhow::Result<()> {
+        anyhow::bail!(NO_FUSED)
+    }
+}
+
+/// Why `--fused` cannot run in this build.
+const NO_FUSED: &str =
+    "check --fused needs a build with the `fused` feature: cargo build --release --features fused";
+
 /// Which backend the check compares with the reference.
 pub enum Subject<'a> {
     Gpu(&'a Gpu),
-    Cpu { cutoff: f64 },
+    /// The fast CPU backend; `fused`: with the multiply-adds the shaders
+    /// write fused, as a GPU driver may (`model::fused`, a build with the
+    /// `fused` feature).
+    Cpu {
+        cutoff: f64,
+        fused: bool,
+    },
 }
 
 impl Subject<'_> {
     fn name(&self) -> String {
         match self {
             Subject::Gpu(g) => g.label(),
-            Subject::Cpu { .. } => "cpu".into(),
+            Subject::Cpu { fused: false, .. } => "cpu".into(),
+            Subject::Cpu { fused: true, .. } => "cpu, its multiply-adds fused".into(),
         }
     }
 
@@ -412,8 +445,9 @@ impl Subject<'_> {
                     gpu.follow(sweep, &models[0].layout),
                 )?,
             }),
-            Subject::Cpu { cutoff } => Box::new(LazyCopies {
+            Subject::Cpu { cutoff, fused } => Box::new(LazyCopies {
                 models,
+                fused: *fused,
                 states: models
                     .iter()
                     .map(|m| Lazy::new(m, *cutoff, sweep.steps))
@@ -655,6 +689,11 @@ pub fn check(
     trials: usize,
     steps: u32,
 ) -> anyhow::Result<CheckReport> {
+    if let Subject::Cpu { fused: true, .. } = subject {
+        if !cfg!(feature = "fused") {
+            anyhow::bail!(NO_FUSED);
+        }
+    }
     let picked = spread(sweep, trials);
     let mut text = format!(
         "check `{}` on {} against cpu-ref\n\n",
@@ -675,7 +714,9 @@ pub fn check(
     let (b, pb) = lockstep(subject, sweep, &picked, steps)?;
     let (c, pc) = match subject {
         Subject::Gpu(gpu) => statistical(*gpu, sweep, &sweep.trials)?,
-        Subject::Cpu { cutoff } => statistical(&Cpu { cutoff: *cutoff }, sweep, &sweep.trials)?,
+        Subject::Cpu { cutoff, fused } => {
+            statistical(&*fast_cpu(*cutoff, *fused)?, sweep, &sweep.trials)?
+        }
     };
     text += &b;
     text.push('\n');
@@ -691,6 +732,18 @@ pub fn check(
         }
     );
     Ok(CheckReport { text, passed })
+}
+
+/// The fast CPU backend, its multiply-adds fused where `fused`.
+fn fast_cpu(cutoff: f64, fused: bool) -> anyhow::Result<Box<dyn Backend>> {
+    let cpu = Cpu { cutoff };
+    match fused {
+        false => Ok(Box::new(cpu)),
+        #[cfg(feature = "fused")]
+        true => Ok(Box::new(crate::backend::cpu::FusedCpu(cpu))),
+        #[cfg(not(feature = "fused"))]
+        true => anyhow::bail!(NO_FUSED),
+    }
 }
 
 #[cfg(test)]

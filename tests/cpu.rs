@@ -122,6 +122,7 @@ fn the_check_passes_on_the_smoke_sweep() {
     let report = check::check(
         &Subject::Cpu {
             cutoff: DEFAULT_CUTOFF,
+            fused: false,
         },
         &s,
         8,

@@ -55,3 +55,60 @@ impl Backend for Cpu {
         })
     }
 }
+
+/// A trial of the fast CPU backend stepped with its multiply-adds fused, as
+/// a GPU driver may fuse them (`model::fused`; `hfsweep check --fused`).
+#[cfg(feature = "fused")]
+pub struct Fused<S>(pub S);
+
+#[cfg(feature = "fused")]
+impl<S: std::borrow::BorrowMut<Lazy>> trial::Stepper for Fused<S> {
+    fn step(&mut self, model: &crate::model::Model, t: u32) -> Option<super::StepReport> {
+        crate::model::fused::within(|| trial::Stepper::step(self.0.borrow_mut(), model, t))
+    }
+
+    fn weights_finite(&mut self, model: &crate::model::Model) -> bool {
+        trial::Stepper::weights_finite(self.0.borrow_mut(), model)
+    }
+}
+
+/// The fast CPU backend with every trial `Fused`.
+#[cfg(feature = "fused")]
+pub struct FusedCpu(pub Cpu);
+
+#[cfg(feature = "fused")]
+impl Backend for FusedCpu {
+    fn name(&self) -> String {
+        "cpu (multiply-adds fused)".into()
+    }
+
+    fn bytes_per_trial(&self, sweep: &Sweep) -> u64 {
+        self.0.bytes_per_trial(sweep)
+    }
+
+    fn batch_size(&self, sweep: &Sweep) -> usize {
+        self.0.batch_size(sweep)
+    }
+
+    fn start<'a>(
+        &'a self,
+        sweep: &Sweep,
+        trials: &[Trial],
+    ) -> anyhow::Result<Box<dyn Resident + 'a>> {
+        let (cutoff, steps) = (self.0.cutoff, sweep.steps);
+        Ok(Box::new(Staged::new(sweep, trials, &|m| {
+            Fused(Lazy::new(m, cutoff, steps))
+        })?))
+    }
+
+    fn run(
+        &self,
+        sweep: &Sweep,
+        trials: &[Trial],
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> anyhow::Result<Vec<TrialOutcome>> {
+        run_all(sweep, trials, progress, &|m| {
+            Fused(Lazy::new(m, self.0.cutoff, sweep.steps))
+        })
+    }
+}

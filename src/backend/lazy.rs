@@ -27,6 +27,7 @@ use super::twin::twin_struct;
 use super::StepReport;
 use crate::model::agent::Agent;
 use crate::model::feedback::Memory;
+use crate::model::fused::mad;
 use crate::model::learn::{self, Update};
 use crate::model::params::Params;
 use crate::model::rules::{self, traces, with_rule, AnyRule, Rule};
@@ -206,9 +207,9 @@ impl Record {
     #[inline(always)]
     fn weights_as<R: Rule>(&self, agent: &Agent, rule: &R, slot: &[f32], a: [f32; 3]) -> [f32; 3] {
         let mut w = [
-            self.w_mu + agent.alpha_mu * self.e_mu * a[1],
-            self.w_sigma + agent.alpha_sigma * self.e_sigma * a[1],
-            self.v + agent.alpha_v * a[0],
+            mad(agent.alpha_mu * self.e_mu, a[1], self.w_mu),
+            mad(agent.alpha_sigma * self.e_sigma, a[1], self.w_sigma),
+            mad(agent.alpha_v, a[0], self.v),
         ];
         rule.fold(slot, a[2], &mut w);
         w
@@ -462,7 +463,7 @@ impl Lazy {
         let mut v_next = 0.0f32;
         for &i in self.active_next.iter() {
             let r = &*at(&mut self.records, i);
-            v_next += r.v + agent.alpha_v * ring.sums[ring.entry(r.since)][0];
+            v_next += mad(agent.alpha_v, ring.sums[ring.entry(r.since)][0], r.v);
         }
         let delta = learn::td_error(tr.mdp_reward, tr.shaping, agent.gamma, v_next, v_now);
         delta.is_finite().then_some(delta)
@@ -497,13 +498,13 @@ impl Lazy {
         let k = ring.k;
         for tau in t.saturating_sub(k)..t {
             let sums = &mut ring.sums[(tau & ring.mask) as usize];
-            sums[0] += delta * ring.pow_c[(t - tau) as usize];
-            sums[1] += delta * ring.pow_lambda[(t - tau) as usize];
+            sums[0] = mad(delta, ring.pow_c[(t - tau) as usize], sums[0]);
+            sums[1] = mad(delta, ring.pow_lambda[(t - tau) as usize], sums[1]);
         }
         if traces && feedback != 0.0 {
             for tau in t.saturating_sub(k)..t {
                 let a_h = &mut ring.feedback_sums[(tau & ring.mask) as usize];
-                *a_h += feedback * ring.pow_rule[(t - tau) as usize];
+                *a_h = mad(feedback, ring.pow_rule[(t - tau) as usize], *a_h);
             }
         }
     }

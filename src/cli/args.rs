@@ -344,6 +344,11 @@ pub struct CheckArgs {
     /// Steps of the lockstep check.
     #[arg(long, default_value_t = 1000)]
     pub steps: u32,
+    /// Check the fast CPU backend with every multiply-add the shaders write
+    /// as a*b + c fused into one rounding, as a GPU driver may fuse them
+    /// (needs --backend cpu, and a build with `--features fused`).
+    #[arg(long)]
+    pub fused: bool,
     #[command(flatten)]
     pub how: BackendArgs,
 }

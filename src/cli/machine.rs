@@ -64,11 +64,20 @@ pub fn check(args: CheckArgs) -> anyhow::Result<()> {
         backend,
         trials,
         steps,
+        fused,
         how,
     } = args;
     let sweep = Sweep::load(&sweep)?;
     let options = how.into_options();
+    if fused && matches!(backend, Some(Checked::Gpu)) {
+        return Err(hfsweep::sweep::InputError::new(
+            "check --fused fuses the fast CPU backend's multiply-adds: use it with --backend cpu"
+                .to_string(),
+        )
+        .into());
+    }
     let backend = backend.unwrap_or_else(|| match options.hardware_gpu() {
+        _ if fused => Checked::Cpu,
         true => Checked::Gpu,
         false => {
             say!("check: no hardware GPU adapter found, so the fast CPU backend is checked (--backend gpu checks a software adapter)");
@@ -83,6 +92,7 @@ pub fn check(args: CheckArgs) -> anyhow::Result<()> {
         }
         Checked::Cpu => Subject::Cpu {
             cutoff: options.cutoff,
+            fused,
         },
     };
     let report = hfsweep::check::check(&subject, &sweep, trials, steps)?;

@@ -2,6 +2,7 @@
 //! The TD error and the weight and trace updates are in `learn.rs`; how it
 //! uses the feedback it receives is its rule's (`rules/`, TRAINERS.md §B).
 
+use super::fused::mad;
 use super::learn::Update;
 use super::params::Params;
 use super::rng::{draw, normal_pair, Purpose};
@@ -54,7 +55,7 @@ impl Agent {
             step_mu: self.alpha_mu * delta,
             step_sigma: self.alpha_sigma * delta,
             deviation,
-            spread: deviation * deviation - sigma * sigma,
+            spread: mad(deviation, deviation, -(sigma * sigma)),
             step_rule,
         }
     }
@@ -68,7 +69,7 @@ impl Agent {
     #[inline(always)]
     pub fn action(&self, mu: f32, sigma: f32, key: [u32; 2], t: u32) -> f32 {
         let w = draw(key, t, Purpose::Policy, 0);
-        mu + sigma * normal_pair(w[0], w[1]).0
+        mad(sigma, normal_pair(w[0], w[1]).0, mu)
     }
 }
 

@@ -1,5 +1,6 @@
 //! MODEL.md §2: the simulated EMG, its filtering, and the per-trial PCA calibration.
 
+use super::fused::mad;
 use super::params::Params;
 use super::rng::{normals, Purpose};
 use super::task::Task;
@@ -47,7 +48,13 @@ impl Emg {
 
     /// env_c = tone + g_c^f·u + g_c^x·(1 − u).
     pub fn envelopes(&self, u: f32) -> [f32; CHANNELS] {
-        std::array::from_fn(|c| self.tone + self.gain_flex[c] * u + self.gain_ext[c] * (1.0 - u))
+        std::array::from_fn(|c| {
+            mad(
+                self.gain_ext[c],
+                1.0 - u,
+                mad(self.gain_flex[c], u, self.tone),
+            )
+        })
     }
 
     /// One control step of signal: S raw samples per channel s = env_c·z, rectified
@@ -67,7 +74,7 @@ impl Emg {
         let mut fold = |z: &[f32]| {
             for c in 0..CHANNELS {
                 let s = env[c] * z[c];
-                smoothed[c] += self.beta * (s.abs() - smoothed[c]);
+                smoothed[c] = mad(self.beta, s.abs() - smoothed[c], smoothed[c]);
             }
         };
         // Two samples (four Philox blocks) at a time: the generator's lanes.
@@ -154,7 +161,7 @@ impl Calibration {
     pub fn project(&self, smoothed: &[f32; CHANNELS]) -> f32 {
         let mut y = 0.0f32;
         for c in 0..CHANNELS {
-            y += self.pc[c] * (smoothed[c] - self.mean[c]);
+            y = mad(self.pc[c], smoothed[c] - self.mean[c], y);
         }
         y
     }

@@ -2,6 +2,7 @@
 //! imperfections (a change too small to see, feedback that arrives late) and
 //! §E's (hindsight, noise, inattention, fatigue).
 
+use super::fused::mad;
 use super::params::{Params, MAX_HORIZON, MAX_LATENESS};
 use super::rng::{draw, ln, uniform, Purpose};
 
@@ -157,7 +158,8 @@ impl Trainer {
     #[inline(always)]
     fn speaks(&self, key: [u32; 2], t: u32) -> bool {
         let u = uniform(draw(key, t, Purpose::FeedbackGiven, 0)[0]);
-        u <= self.p_feedback && (self.fade == 0.0 || ln(u) <= self.ln_p - t as f32 * self.fade)
+        u <= self.p_feedback
+            && (self.fade == 0.0 || ln(u) <= mad(-(t as f32), self.fade, self.ln_p))
     }
 
     /// The feedback the trainer believes correct, from the errors `after`
@@ -225,7 +227,7 @@ impl Trainer {
 
     /// H_{t+1} = smear·H_t + β·h_{t+1}.
     pub fn smear(&self, human: f32, h: f32) -> f32 {
-        self.smear * human + self.scale * h
+        mad(self.smear, human, self.scale * h)
     }
 }
 

@@ -6,11 +6,13 @@
 //! closed form to the others; they differ in which features they visit,
 //! never in this arithmetic.
 
+use super::fused::mad;
+
 /// §4.3: δ = r + γ·vᵀx(s_{t+1}) − vᵀx(s_t), with r = r_{t+1} plus what the
 /// feedback adds to it (`shaping`, the rule's: TRAINERS.md §B–C).
 #[inline(always)]
 pub fn td_error(mdp_reward: f32, shaping: f32, gamma: f32, v_next: f32, v_now: f32) -> f32 {
-    mdp_reward + shaping + gamma * v_next - v_now
+    mad(gamma, v_next, mdp_reward + shaping) - v_now
 }
 
 /// What §4.4–6 apply to every feature at one step: each weight's step α·δ,
@@ -30,18 +32,18 @@ pub struct Update {
 /// §4.4: e_v ← min(1, λ_v·γ·e_v + x), for one feature.
 #[inline(always)]
 pub fn critic_trace(critic_decay: f32, e_v: f32, x: f32) -> f32 {
-    (critic_decay * e_v + x).min(1.0)
+    mad(critic_decay, e_v, x).min(1.0)
 }
 
 /// §4.5–6: e ← λ_w·e + g·x, g the trace's gradient, for one feature (a
 /// rule's traces decay by their own λ).
 #[inline(always)]
 pub fn actor_trace(lambda_w: f32, e: f32, gradient: f32, x: f32) -> f32 {
-    lambda_w * e + gradient * x
+    mad(lambda_w, e, gradient * x)
 }
 
 /// §4.4–6: w ← w + α·δ·e, for one feature, `step` = α·δ (or a rule's step).
 #[inline(always)]
 pub fn weight(w: f32, step: f32, e: f32) -> f32 {
-    w + step * e
+    mad(step, e, w)
 }

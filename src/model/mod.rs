@@ -3,6 +3,7 @@
 pub mod agent;
 pub mod emg;
 pub mod feedback;
+pub mod fused;
 pub mod learn;
 pub mod params;
 pub mod record;

@@ -9,6 +9,8 @@
 //! draw the same normals bit for bit; the GPU's builtins may differ from
 //! them in the last bits.
 
+use super::fused::{mad_as, on};
+
 const M0: u32 = 0xD251_1F53;
 const M1: u32 = 0xCD9E_8D57;
 const W0: u32 = 0x9E37_79B9;
@@ -113,6 +115,16 @@ pub fn uniform(word: u32) -> f32 {
 /// so a loop of them vectorises.
 #[inline]
 pub fn ln(x: f32) -> f32 {
+    if on() {
+        ln_as::<true>(x)
+    } else {
+        ln_as::<false>(x)
+    }
+}
+
+/// `ln`, its multiply-adds fused when `F` (`fused`).
+#[inline(always)]
+fn ln_as<const F: bool>(x: f32) -> f32 {
     let bits = x.to_bits();
     let m = f32::from_bits((bits & 0x007F_FFFF) | 0x3F80_0000);
     let big = m > std::f32::consts::SQRT_2;
@@ -120,8 +132,17 @@ pub fn ln(x: f32) -> f32 {
     let e = ((bits >> 23) as i32 - 127 + i32::from(big)) as f32;
     let z = (m - 1.0) / (m + 1.0);
     let z2 = z * z;
-    let series = 1.0 + z2 * (1.0 / 3.0 + z2 * (1.0 / 5.0 + z2 * (1.0 / 7.0 + z2 * (1.0 / 9.0))));
-    e * std::f32::consts::LN_2 + 2.0 * z * series
+    let mad = mad_as::<F>;
+    let series = mad(
+        z2,
+        mad(
+            z2,
+            mad(z2, mad(z2, 1.0 / 9.0, 1.0 / 7.0), 1.0 / 5.0),
+            1.0 / 3.0,
+        ),
+        1.0,
+    );
+    mad(e, std::f32::consts::LN_2, 2.0 * z * series)
 }
 
 /// (sin πx, cos πx) for x in [−1, 1], within 2 ulp: x = q/2 + y with
@@ -129,6 +150,16 @@ pub fn ln(x: f32) -> f32 {
 /// the quadrant q. Branch-free, so a loop of them vectorises.
 #[inline]
 pub fn sin_cos_pi(x: f32) -> (f32, f32) {
+    if on() {
+        sin_cos_pi_as::<true>(x)
+    } else {
+        sin_cos_pi_as::<false>(x)
+    }
+}
+
+/// `sin_cos_pi`, its multiply-adds fused when `F` (`fused`).
+#[inline(always)]
+fn sin_cos_pi_as<const F: bool>(x: f32) -> (f32, f32) {
     use std::f64::consts::PI;
     // q = round(2x), by truncating a positive number (no SSE4.1 needed).
     let q = (2.0 * x + 2.5) as i32 - 2;
@@ -148,8 +179,13 @@ pub fn sin_cos_pi(x: f32) -> (f32, f32) {
         (PI * PI * PI * PI * PI * PI * PI * PI / 40_320.0) as f32,
         (-PI * PI * PI * PI * PI * PI * PI * PI * PI * PI / 3_628_800.0) as f32,
     ];
-    let sin = y * (S[0] + y2 * (S[1] + y2 * (S[2] + y2 * (S[3] + y2 * S[4]))));
-    let cos = 1.0 + y2 * (C[0] + y2 * (C[1] + y2 * (C[2] + y2 * (C[3] + y2 * C[4]))));
+    let mad = mad_as::<F>;
+    let sin = y * mad(y2, mad(y2, mad(y2, mad(y2, S[4], S[3]), S[2]), S[1]), S[0]);
+    let cos = mad(
+        y2,
+        mad(y2, mad(y2, mad(y2, mad(y2, C[4], C[3]), C[2]), C[1]), C[0]),
+        1.0,
+    );
     // Quadrant n = q mod 4: (s, c), (c, −s), (−s, −c), (−c, s).
     let n = q & 3;
     let (s, c) = if n & 1 == 1 { (cos, sin) } else { (sin, cos) };
@@ -162,8 +198,17 @@ pub fn sin_cos_pi(x: f32) -> (f32, f32) {
 /// angle π(2u − 1) in (−π, π]; 2u − 1 is exact in f32.
 #[inline]
 pub fn normal_pair(w0: u32, w1: u32) -> (f32, f32) {
-    let r = (-2.0 * ln(uniform(w0))).sqrt();
-    let (sin, cos) = sin_cos_pi(2.0 * uniform(w1) - 1.0);
+    if on() {
+        normal_pair_as::<true>(w0, w1)
+    } else {
+        normal_pair_as::<false>(w0, w1)
+    }
+}
+
+#[inline(always)]
+fn normal_pair_as<const F: bool>(w0: u32, w1: u32) -> (f32, f32) {
+    let r = (-2.0 * ln_as::<F>(uniform(w0))).sqrt();
+    let (sin, cos) = sin_cos_pi_as::<F>(2.0 * uniform(w1) - 1.0);
     (r * cos, r * sin)
 }
 
@@ -217,12 +262,19 @@ pub fn normals<const B: usize, const N: usize>(
     let blocks =
         philox4x32_10_lanes::<B>(std::array::from_fn(|b| [step, p, index + b as u32, 0]), key);
     let w: [u32; N] = std::array::from_fn(|i| blocks[i / 4][i % 4]);
+    if on() {
+        box_muller::<N, true>(w)
+    } else {
+        box_muller::<N, false>(w)
+    }
+}
+
+/// The N/2 pairs of `normal_pair` from N words, side by side.
+#[inline(always)]
+fn box_muller<const N: usize, const F: bool>(w: [u32; N]) -> [f32; N] {
     let mut out = [0.0f32; N];
     for k in 0..N / 2 {
-        let r = (-2.0 * ln(uniform(w[2 * k]))).sqrt();
-        let (sin, cos) = sin_cos_pi(2.0 * uniform(w[2 * k + 1]) - 1.0);
-        out[2 * k] = r * cos;
-        out[2 * k + 1] = r * sin;
+        (out[2 * k], out[2 * k + 1]) = normal_pair_as::<F>(w[2 * k], w[2 * k + 1]);
     }
     out
 }

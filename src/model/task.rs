@@ -1,5 +1,6 @@
 //! MODEL.md §1: the self-mirrored elbow tracking task of a simulated Nao.
 
+use super::fused::mad;
 use super::params::Params;
 
 /// The task's constants for one trial.
@@ -34,7 +35,11 @@ impl Task {
         let cycles = t as f32 / self.period;
         // floor(x + ½) rather than round(): WGSL's round() breaks ties to even.
         let phase = cycles - (cycles + 0.5).floor();
-        self.center + self.amplitude * (std::f32::consts::TAU * phase).sin()
+        mad(
+            self.amplitude,
+            (std::f32::consts::TAU * phase).sin(),
+            self.center,
+        )
     }
 
     /// θ_{t+1} = clamp(θ_t + clip(a, −clip, clip), θ_lo, θ_hi).

@@ -5,6 +5,7 @@
 
 use super::Rule;
 use crate::model::feedback::Trainer;
+use crate::model::fused::mad;
 use crate::model::learn::{self, Update};
 use crate::model::params::Params;
 
@@ -59,8 +60,8 @@ impl Rule for Coach {
     /// w moves by α_c·β·z(τ)·A_h(τ, s).
     #[inline(always)]
     fn fold(&self, z: &[f32], a_h: f32, w: &mut [f32; 3]) {
-        w[0] += self.step * z[0] * a_h;
-        w[1] += self.step * z[1] * a_h;
+        w[0] = mad(self.step * z[0], a_h, w[0]);
+        w[1] = mad(self.step * z[1], a_h, w[1]);
     }
 
     #[inline(always)]

@@ -6,6 +6,7 @@
 
 use super::Rule;
 use crate::model::feedback::Trainer;
+use crate::model::fused::mad;
 use crate::model::learn;
 use crate::model::params::{Params, MAX_LATENESS};
 use crate::model::Model;
@@ -126,7 +127,7 @@ impl Tamer {
     /// α_T·c·(β·h − Ĥ(s_k, a_k))·â_k.
     #[inline(always)]
     pub fn step_of(&self, h: f32, estimate: f32, applied: f32) -> f32 {
-        self.rate * (self.scale * h - estimate) * applied
+        self.rate * mad(self.scale, h, -estimate) * applied
     }
 
     /// Credits feedback `h`, received after step t, to each step k = t − hi,
