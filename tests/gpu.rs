@@ -349,6 +349,24 @@ fn a_dispatch_cut_short_fails_the_run_with_a_clear_error() {
     assert_eq!(done.into_inner(), 4 * u64::from(s.steps));
 }
 
+/// A rule that credits each feedback to 16 steps, with feedback reaching
+/// some lane of eight at about a third of the steps: lavapipe's compiler
+/// ends a shader invocation's loops after 65 535 iterations in all, so its
+/// dispatches are paced within that, and every trial runs whole (at the 14
+/// steps a dispatch that the rule's mean cost gave, one was cut short by
+/// step 70).
+#[test]
+fn dear_credits_are_paced_within_a_software_adapters_loop_limit() {
+    let Some(g) = gpu(None) else { return };
+    let text = "name = 'credit'\nseed = 3\nsteps = 400\n\
+        [base]\nfeedback_model = 'tamer'\ntamer_window = [0, 15]\np_feedback = 0.05\nfeedback_delay = 10\n\
+        [[group]]\nname = 'g'\nreplicates = 64\n";
+    let s = Sweep::parse(text, "credit").unwrap();
+    let out = g.run(&s, &s.trials, &|_| ()).unwrap();
+    assert_eq!(out.len(), 64);
+    assert!(out.iter().all(|o| o.steps_run == 400 && !o.diverged));
+}
+
 /// Under WebGPU's default limits (8 storage buffers a stage, 128 MiB
 /// bindings), as a browser grants them, the kernels run and give what
 /// they give under the adapter's own limits, bit for bit.

@@ -38,10 +38,7 @@ impl Backend for Cpu {
         sweep: &Sweep,
         trials: &[Trial],
     ) -> anyhow::Result<Box<dyn Resident + 'a>> {
-        let (cutoff, steps) = (self.cutoff, sweep.steps);
-        Ok(Box::new(Staged::new(sweep, trials, &|m| {
-            Lazy::new(m, cutoff, steps)
-        })?))
+        self.staged(sweep, trials, std::convert::identity)
     }
 
     fn run(
@@ -50,8 +47,34 @@ impl Backend for Cpu {
         trials: &[Trial],
         progress: &(dyn Fn(u64) + Sync),
     ) -> anyhow::Result<Vec<TrialOutcome>> {
+        self.run_as(sweep, trials, progress, std::convert::identity)
+    }
+}
+
+impl Cpu {
+    /// `start` with each trial's state made by `wrap` from its `Lazy`.
+    fn staged<'a, S: trial::Stepper + Send + 'a>(
+        &self,
+        sweep: &Sweep,
+        trials: &[Trial],
+        wrap: fn(Lazy) -> S,
+    ) -> anyhow::Result<Box<dyn Resident + 'a>> {
+        let (cutoff, steps) = (self.cutoff, sweep.steps);
+        Ok(Box::new(Staged::new(sweep, trials, &|m| {
+            wrap(Lazy::new(m, cutoff, steps))
+        })?))
+    }
+
+    /// `run` likewise.
+    fn run_as<S: trial::Stepper>(
+        &self,
+        sweep: &Sweep,
+        trials: &[Trial],
+        progress: &(dyn Fn(u64) + Sync),
+        wrap: fn(Lazy) -> S,
+    ) -> anyhow::Result<Vec<TrialOutcome>> {
         run_all(sweep, trials, progress, &|m| {
-            Lazy::new(m, self.cutoff, sweep.steps)
+            wrap(Lazy::new(m, self.cutoff, sweep.steps))
         })
     }
 }
@@ -95,10 +118,7 @@ impl Backend for FusedCpu {
         sweep: &Sweep,
         trials: &[Trial],
     ) -> anyhow::Result<Box<dyn Resident + 'a>> {
-        let (cutoff, steps) = (self.0.cutoff, sweep.steps);
-        Ok(Box::new(Staged::new(sweep, trials, &|m| {
-            Fused(Lazy::new(m, cutoff, steps))
-        })?))
+        self.0.staged(sweep, trials, Fused)
     }
 
     fn run(
@@ -107,8 +127,6 @@ impl Backend for FusedCpu {
         trials: &[Trial],
         progress: &(dyn Fn(u64) + Sync),
     ) -> anyhow::Result<Vec<TrialOutcome>> {
-        run_all(sweep, trials, progress, &|m| {
-            Fused(Lazy::new(m, self.0.cutoff, sweep.steps))
-        })
+        self.0.run_as(sweep, trials, progress, Fused)
     }
 }

@@ -5,7 +5,7 @@
 //! the last one left it; per submission the host reads back its 8-byte
 //! record, and the passes' timestamps where the adapter has them.
 
-use super::{Batch, Gpu};
+use super::{Batch, Config, Gpu, Kernel};
 use crate::model::Model;
 use anyhow::Context as _;
 use std::collections::VecDeque;
@@ -21,14 +21,20 @@ const DISPATCH: f64 = 0.02;
 const SUBMISSION: f64 = 0.06;
 /// The most dispatches in one submission (and one more that checks the last).
 pub(super) const MOST_PER_SUBMISSION: u32 = 64;
-/// Steps of a batch's first dispatch, before any is measured, and of every
-/// dispatch on a software adapter. Measured on lavapipe (Mesa 22.3), with
-/// a lazy kernel that gave each trial a workgroup:
-/// dispatches of more than about 80 dense or 150 lazy steps end early
-/// without an error; 100 lazy steps per dispatch ran only 3 % faster than
-/// 20, but 1 step per dispatch 30 % slower (a dispatch costs it about 5 ms).
-/// A software adapter has no watchdog to keep dispatches short for.
+/// Steps of a batch's first dispatch, before any is measured, and at most
+/// of every dispatch on a software adapter. Measured on lavapipe (Mesa
+/// 22.3), with a lazy kernel that gave each trial a workgroup: 100 lazy
+/// steps per dispatch ran only 3 % faster than 20, but 1 step per dispatch
+/// 30 % slower (a dispatch costs it about 5 ms). A software adapter has no
+/// watchdog to keep dispatches short for.
 const FIRST_STEPS: u32 = 20;
+/// Loop iterations one invocation may run in a dispatch on a software
+/// adapter: lavapipe's compiler (gallivm) ends every loop of a shader
+/// invocation, eight lanes run together, once they have run 65 535
+/// iterations in all, without an error (dispatches of more than about 80
+/// dense or 150 lazy steps of the kernels that gave each trial a workgroup
+/// ended early so). A third of it, for the spread between trials.
+const SOFTWARE_LOOPS: f64 = 65_535.0 / 3.0;
 /// The most steps of one dispatch on a hardware adapter.
 const MOST_STEPS: u32 = 4096;
 /// Submissions in flight: one running while the host checks the other.
@@ -48,10 +54,12 @@ pub(super) struct Pace {
 impl Pace {
     /// Before any measurement, for a batch of `models` on a software adapter
     /// or not: `FIRST_STEPS`, fewer where a rule makes a step dearer, one
-    /// dispatch a submission.
-    pub fn new(models: &[Model], software: bool) -> Pace {
+    /// dispatch a submission; on a software adapter also within
+    /// `SOFTWARE_LOOPS` at `loops` loop iterations a step (`loops_per_step`).
+    pub fn new(models: &[Model], software: bool, loops: f64) -> Pace {
         let first = first_steps(models);
         let (least, most) = if software {
+            let first = ((SOFTWARE_LOOPS / loops) as u32).clamp(1, first);
             (first, first)
         } else {
             (1, MOST_STEPS)
@@ -77,6 +85,34 @@ impl Pace {
         self.per_submission =
             ((SUBMISSION / dispatch).round() as u32).clamp(1, MOST_PER_SUBMISSION);
     }
+}
+
+/// The loop iterations of one step of a batch's dearest trial, as one
+/// invocation of `kernel` runs them on eight lanes at once: the passes over
+/// the m active features, the ring's K slots, the EMG's samples and the
+/// draws' Philox rounds (and the dense kernel's pass over its share of every
+/// feature), and a rule's credit to n steps, when any of the eight lanes
+/// has feedback to credit.
+pub(super) fn loops_per_step(kernel: Kernel, config: &Config, models: &[Model], lanes: u32) -> f64 {
+    let m = f64::from(config.active_count);
+    let samples = models
+        .iter()
+        .map(|x| x.emg.samples_per_step)
+        .max()
+        .unwrap_or(1);
+    let mut step = 6.0 * m + 2.0 * f64::from(config.follow) + 12.0 * f64::from(samples) + 150.0;
+    if kernel == Kernel::Dense {
+        step += 2.0 * f64::from(config.features) / f64::from(lanes);
+    }
+    let credit = models
+        .iter()
+        .map(|x| {
+            // `Rule::cost` is 1 + p·n/2.
+            let n = 2.0 * f64::from(x.agent.rule.cost(1.0) - 1.0);
+            (8.0 * f64::from(x.trainer.p_feedback)).min(1.0) * n * 4.0 * m
+        })
+        .fold(0.0, f64::max);
+    step + credit
 }
 
 /// `FIRST_STEPS` for a batch of `models`, fewer where a rule makes a step

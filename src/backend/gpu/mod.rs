@@ -598,15 +598,7 @@ impl Gpu {
         }
         entries.push(&progress);
         let layout = self.pipeline_of(kernel).get_bind_group_layout(0);
-        let trials_per_workgroup = match kernel {
-            Kernel::Dense => 1,
-            Kernel::Lazy => self.kernels.workgroup,
-        };
-        let windows = self
-            .windows(&layout, &entries, models.len())
-            .into_iter()
-            .map(|(trials, group)| (trials.div_ceil(trials_per_workgroup), group))
-            .collect();
+        let windows = self.windows(kernel, &layout, &entries, models.len());
         let config_size = std::mem::size_of::<Config>() as u64;
         let configs = (0..dispatch::IN_FLIGHT)
             .map(|_| {
@@ -619,7 +611,11 @@ impl Gpu {
         Batch {
             kernel,
             config,
-            pace: Pace::new(models, self.is_software()),
+            pace: Pace::new(
+                models,
+                self.is_software(),
+                dispatch::loops_per_step(kernel, &config, models, self.kernels.workgroup),
+            ),
             configs,
             timing: self
                 .timestamps
@@ -646,12 +642,13 @@ impl Gpu {
     }
 
     /// Bind groups over `trials` trials in windows that each fit one
-    /// binding: the first and last entries (the config and the dispatch
+    /// binding, with the workgroups `kernel` dispatches for each: the first and last entries (the config and the dispatch
     /// record) bound whole, every other buffer from its window's first
     /// trial. The kernels index trials from the window's start, so they need
     /// not know of windows.
     fn windows(
         &self,
+        kernel: Kernel,
         layout: &wgpu::BindGroupLayout,
         entries: &[&wgpu::Buffer],
         trials: usize,
@@ -698,7 +695,11 @@ impl Gpu {
                     layout,
                     entries: &bindings,
                 });
-                (count as u32, group)
+                let trials_per_workgroup = match kernel {
+                    Kernel::Dense => 1,
+                    Kernel::Lazy => self.kernels.workgroup,
+                };
+                ((count as u32).div_ceil(trials_per_workgroup), group)
             })
             .collect()
     }
