@@ -91,7 +91,7 @@ impl<S: std::borrow::BorrowMut<Lazy>> trial::Stepper for Fused<S> {
     }
 
     fn weights_finite(&mut self, model: &crate::model::Model) -> bool {
-        trial::Stepper::weights_finite(self.0.borrow_mut(), model)
+        crate::model::fused::within(|| trial::Stepper::weights_finite(self.0.borrow_mut(), model))
     }
 }
 

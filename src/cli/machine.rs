@@ -76,14 +76,15 @@ pub fn check(args: CheckArgs) -> anyhow::Result<()> {
         )
         .into());
     }
-    let backend = backend.unwrap_or_else(|| match options.hardware_gpu() {
-        _ if fused => Checked::Cpu,
-        true => Checked::Gpu,
-        false => {
+    let backend = match backend {
+        Some(b) => b,
+        None if fused => Checked::Cpu,
+        None if options.hardware_gpu() => Checked::Gpu,
+        None => {
             say!("check: no hardware GPU adapter found, so the fast CPU backend is checked (--backend gpu checks a software adapter)");
             Checked::Cpu
         }
-    });
+    };
     let device;
     let subject = match backend {
         Checked::Gpu => {

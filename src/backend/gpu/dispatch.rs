@@ -33,8 +33,8 @@ const FIRST_STEPS: u32 = 20;
 /// invocation, eight lanes run together, once they have run 65 535
 /// iterations in all, without an error (dispatches of more than about 80
 /// dense or 150 lazy steps of the kernels that gave each trial a workgroup
-/// ended early so). A third of it, for the spread between trials.
-const SOFTWARE_LOOPS: f64 = 65_535.0 / 3.0;
+/// ended early so). Most of it: `loops_per_step` prices a step's worst case.
+const SOFTWARE_LOOPS: f64 = 0.8 * 65_535.0;
 /// The most steps of one dispatch on a hardware adapter.
 const MOST_STEPS: u32 = 4096;
 /// Submissions in flight: one running while the host checks the other.
@@ -87,12 +87,14 @@ impl Pace {
     }
 }
 
-/// The loop iterations of one step of a batch's dearest trial, as one
-/// invocation of `kernel` runs them on eight lanes at once: the passes over
-/// the m active features, the ring's K slots, the EMG's samples and the
-/// draws' Philox rounds (and the dense kernel's pass over its share of every
-/// feature), and a rule's credit to n steps, when any of the eight lanes
-/// has feedback to credit.
+/// The loop iterations of one step at its dearest, as one invocation of
+/// `kernel` runs them on eight lanes at once (every pass through a loop
+/// counts, the last one too): the passes over the m active features (two
+/// of them walk the tiles, whose walk loops once more every T/3 features),
+/// the ring's K slots, the EMG's samples and the draws' Philox rounds (and
+/// the dense kernel's pass over its share of every feature); and, where a
+/// trial may get feedback, a rule's credit to n steps, two walks of the
+/// tiles each, as if one of the eight lanes credited at every step.
 pub(super) fn loops_per_step(kernel: Kernel, config: &Config, models: &[Model], lanes: u32) -> f64 {
     let m = f64::from(config.active_count);
     let samples = models
@@ -100,16 +102,19 @@ pub(super) fn loops_per_step(kernel: Kernel, config: &Config, models: &[Model], 
         .map(|x| x.emg.samples_per_step)
         .max()
         .unwrap_or(1);
-    let mut step = 6.0 * m + 2.0 * f64::from(config.follow) + 12.0 * f64::from(samples) + 150.0;
+    let walk = 2.0 + 3.0 / f64::from(config.tilings.max(1));
+    let mut step =
+        (5.0 + walk) * m + 2.0 * f64::from(config.follow) + 12.0 * f64::from(samples) + 150.0;
     if kernel == Kernel::Dense {
         step += 2.0 * f64::from(config.features) / f64::from(lanes);
     }
     let credit = models
         .iter()
+        .filter(|x| x.trainer.p_feedback > 0.0)
         .map(|x| {
             // `Rule::cost` is 1 + p·n/2.
             let n = 2.0 * f64::from(x.agent.rule.cost(1.0) - 1.0);
-            (8.0 * f64::from(x.trainer.p_feedback)).min(1.0) * n * 4.0 * m
+            n * 2.0 * walk * m
         })
         .fold(0.0, f64::max);
     step + credit
