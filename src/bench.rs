@@ -353,14 +353,17 @@ pub fn estimate(backend: &dyn Backend, sweep: &Sweep) -> anyhow::Result<(f64, St
 pub fn cost(steps: u32, models: &[&str], cutoff: f64) -> String {
     models
         .iter()
-        .map(|name| {
-            let sweep = sweep(1, steps, name);
-            let trial = &sweep.trials[0];
-            let model = sweep.model(trial);
-            let params = &sweep.cells[trial.cell as usize].params;
-            let follow = crate::backend::lazy::follow_of(params, cutoff, steps);
-            crate::cost::report(name, &crate::cost::Shape::measure(&model, follow, steps))
-        })
+        .map(|name| crate::cost::report(name, &cost_shape(steps, name, cutoff)))
         .collect::<Vec<_>>()
         .join("\n\n")
+}
+
+/// The shape of the first trial of the synthetic sweep whose agents use
+/// feedback as `feedback_model` says, followed as `cutoff` says.
+pub fn cost_shape(steps: u32, feedback_model: &str, cutoff: f64) -> crate::cost::Shape {
+    let sweep = sweep(1, steps, feedback_model);
+    let trial = &sweep.trials[0];
+    let params = &sweep.cells[trial.cell as usize].params;
+    let follow = crate::backend::lazy::follow_of(params, cutoff, steps);
+    crate::cost::Shape::measure(&sweep.model(trial), follow, steps)
 }

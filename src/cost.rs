@@ -51,19 +51,23 @@ pub struct Shape {
     pub width: f64,
     pub reads: bool,
     pub p_feedback: f64,
-    /// `Rule::cost`: how much dearer than a plain step its steps are.
-    pub rule_cost: f64,
-    /// Per step, the shares of m: s_{t+1}'s features not in s_t; s_t's
-    /// idle for 2 to K steps (the catch-up reads their ring slot and power
-    /// at random) and idle for longer (settled: no catch-up); and s_{t−K}'s
-    /// still idle since (the settle's branch, and its stores).
-    pub fresh: f64,
+    /// `Rule::credited_steps`: the steps each feedback is credited to.
+    pub credits: f64,
+    /// Per step, the shares of m: s_t's features idle for 2 to K steps
+    /// (the catch-up reads their ring slot and power at random) and idle
+    /// for longer (settled: no catch-up), together those new to s_t; and
+    /// s_{t−K}'s still idle since (the settle's branch, and its stores).
     pub idle: f64,
     pub asleep: f64,
     pub settled: f64,
 }
 
 impl Shape {
+    /// The share of s_t's features new to it each step.
+    pub fn fresh(&self) -> f64 {
+        self.idle + self.asleep
+    }
+
     /// The shape of `model`'s trials followed K = `follow` steps, with the
     /// moves of its active sets measured over `steps` steps on the CPU.
     pub fn measure(model: &Model, follow: u32, steps: u32) -> Shape {
@@ -73,8 +77,8 @@ impl Shape {
         // Each feature's last active step, and every step's active set.
         let mut last = vec![usize::MAX; model.layout.features];
         let mut sets: Vec<Vec<u32>> = vec![lazy.active().to_vec()];
-        let (mut fresh, mut settled, mut counted, mut settling) = (0usize, 0usize, 0usize, 0usize);
-        let (mut idle, mut asleep) = (0usize, 0usize);
+        let (mut idle, mut asleep, mut counted) = (0usize, 0usize, 0usize);
+        let (mut settled, mut settling) = (0usize, 0usize);
         for &i in &sets[0] {
             last[i as usize] = 0;
         }
@@ -100,7 +104,6 @@ impl Shape {
                     _ => asleep += 1,
                 }
             }
-            fresh += next.iter().filter(|&&i| last[i as usize] != t).count();
             for &i in &next {
                 last[i as usize] = t + 1;
             }
@@ -117,8 +120,7 @@ impl Shape {
             width: model.agent.rule.shape()[1] as f64,
             reads: model.agent.rule.reads(),
             p_feedback,
-            rule_cost: f64::from(model.agent.rule.cost(p_feedback as f32)),
-            fresh: per_step(fresh, counted),
+            credits: f64::from(model.agent.rule.credited_steps()),
             idle: per_step(idle, counted),
             asleep: per_step(asleep, counted),
             settled: per_step(settled, settling),
@@ -189,7 +191,7 @@ pub fn phases(s: &Shape) -> Vec<Phase> {
     let idle = s.follow * (5.0 + 8.0 + 2.0 + 3.0 + LOOP);
     let settle = m * (tile + RECORD_LOAD + 2.0 + LOOP);
     let settle_body = 6.0 + 2.0 * slot + RECORD_STORE;
-    let (credited, credit) = credits(s, tile);
+    let credit = credit(s.m, tile);
     let flat = |name, instructions, sectors| phase(name, instructions, 0.0, 0.0, sectors);
     let policy_sectors = record + caught * (record + 2.0 * own) + s.idle * (ring + power);
     vec![
@@ -207,11 +209,7 @@ pub fn phases(s: &Shape) -> Vec<Phase> {
             s.p_feedback,
             0.0,
         ),
-        flat(
-            "next_value",
-            next,
-            m * (record + (s.fresh - s.asleep) * ring) + indices,
-        ),
+        flat("next_value", next, m * (record + s.idle * ring) + indices),
         flat("learn_update", 40.0, 0.0),
         flat("record_step", 60.0, 0.0),
         flat(
@@ -231,9 +229,9 @@ pub fn phases(s: &Shape) -> Vec<Phase> {
         phase(
             "rule_after",
             0.0,
-            credited * credit,
+            s.credits * credit,
             s.p_feedback.min(1.0),
-            s.p_feedback * credited * 3.0 * m * own,
+            s.p_feedback * s.credits * 3.0 * m * own,
         ),
         flat("next_step", 8.0 + m * (4.0 + LOOP), 2.0 * indices + 1.0),
     ]
@@ -247,16 +245,10 @@ fn transition(s: &Shape) -> f64 {
     draws * PHILOX + (1.0 + 4.0 * s.samples) * NORMAL_PAIR + s.samples * 8.0 * 5.0 + 150.0
 }
 
-/// A rule dearer than a plain step credits each feedback to n steps
-/// (`Rule::cost` is 1 + p·n/2), each a walk of s_k's features summing their
-/// slots and one updating them: n, and one credit's instructions.
-fn credits(s: &Shape, tile: f64) -> (f64, f64) {
-    let n = 2.0 * (s.rule_cost - 1.0).max(0.0) / s.p_feedback.max(f64::MIN_POSITIVE);
-    let m = s.m;
-    (
-        n,
-        m * (tile + 2.0 + 3.0) + m * (tile + 2.0 + 4.0 + unit::LOOP) + 20.0,
-    )
+/// One credited step's instructions: a walk of its m features summing
+/// their slots, and one updating them.
+fn credit(m: f64, tile: f64) -> f64 {
+    m * (tile + 2.0 + 3.0) + m * (tile + 2.0 + 4.0 + unit::LOOP) + 20.0
 }
 
 /// A GPU's published limits.
@@ -332,13 +324,16 @@ fn issued(phases: &[Phase]) -> f64 {
     phases.iter().map(|p| p.instructions / p.lanes).sum()
 }
 
+/// Bytes a step moves from device memory.
+fn bytes(phases: &[Phase]) -> f64 {
+    32.0 * phases.iter().map(|p| p.sectors).sum::<f64>()
+}
+
 pub fn predict(phases: &[Phase], d: &Device) -> Prediction {
     use assumptions::*;
-    let issued = issued(phases);
-    let bytes: f64 = phases.iter().map(|p| p.sectors).sum::<f64>() * 32.0;
     Prediction {
-        issue: d.sms * ISSUE * d.clock * 1e9 * ISSUE_EFFICIENCY / issued,
-        memory: d.bandwidth * SECTOR_EFFICIENCY / bytes,
+        issue: d.sms * ISSUE * d.clock * 1e9 * ISSUE_EFFICIENCY / issued(phases),
+        memory: d.bandwidth * SECTOR_EFFICIENCY / bytes(phases),
         resident: d.sms * (d.registers / REGISTERS).min(2048.0),
     }
 }
@@ -354,7 +349,7 @@ pub fn report(what: &str, shape: &Shape) -> String {
         shape.m,
         shape.follow,
         shape.samples,
-        100.0 * shape.fresh,
+        100.0 * shape.fresh(),
         100.0 * shape.idle,
         100.0 * shape.asleep,
         100.0 * shape.settled
@@ -375,15 +370,13 @@ pub fn report(what: &str, shape: &Shape) -> String {
         );
     }
     let work: f64 = phases.iter().map(|p| p.instructions).sum();
-    let issued = issued(&phases);
-    let bytes: f64 = 32.0 * phases.iter().map(|p| p.sectors).sum::<f64>();
     let _ = writeln!(
         s,
         "  {:<14} {:>13.0} {:>10.0} {:>14.2}",
         "step",
         work,
-        bytes,
-        work / issued
+        bytes(&phases),
+        work / issued(&phases)
     );
     let _ = writeln!(
         s,
@@ -456,11 +449,7 @@ mod tests {
     }
 
     fn bench_shape() -> Shape {
-        let sweep = crate::bench::sweep(1, 1000, "reward");
-        let trial = &sweep.trials[0];
-        let params = &sweep.cells[trial.cell as usize].params;
-        let follow = crate::backend::lazy::follow_of(params, 1e-7, 1000);
-        Shape::measure(&sweep.model(trial), follow, 1000)
+        crate::bench::cost_shape(1000, "reward", crate::backend::lazy::DEFAULT_CUTOFF)
     }
 
     #[test]
@@ -487,7 +476,7 @@ mod tests {
     fn a_reward_step_keeps_at_least_half_the_lanes_at_work_in_every_phase() {
         let shape = bench_shape();
         assert_eq!(shape.m, 101.0);
-        assert!(shape.fresh > 0.0 && shape.fresh < 1.0, "{shape:?}");
+        assert!(shape.fresh() > 0.0 && shape.fresh() < 1.0, "{shape:?}");
         assert!(shape.settled > 0.0 && shape.settled < 1.0, "{shape:?}");
         for p in phases(&shape) {
             assert!(p.lanes >= 0.5 && p.lanes <= 1.0, "{p:?}");

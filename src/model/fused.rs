@@ -26,9 +26,9 @@ pub fn on() -> bool {
 #[inline(always)]
 pub fn mad(a: f32, b: f32, c: f32) -> f32 {
     if on() {
-        a.mul_add(b, c)
+        mad_as::<true>(a, b, c)
     } else {
-        a * b + c
+        mad_as::<false>(a, b, c)
     }
 }
 

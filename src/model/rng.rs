@@ -147,17 +147,8 @@ fn ln_as<const F: bool>(x: f32) -> f32 {
 
 /// (sin πx, cos πx) for x in [−1, 1], within 2 ulp: x = q/2 + y with
 /// |y| ≤ ¼, Taylor polynomials of sin πy (to y⁹) and cos πy (to y¹⁰), then
-/// the quadrant q. Branch-free, so a loop of them vectorises.
-#[inline]
-pub fn sin_cos_pi(x: f32) -> (f32, f32) {
-    if on() {
-        sin_cos_pi_as::<true>(x)
-    } else {
-        sin_cos_pi_as::<false>(x)
-    }
-}
-
-/// `sin_cos_pi`, its multiply-adds fused when `F` (`fused`).
+/// the quadrant q. Branch-free, so a loop of them vectorises. Its
+/// multiply-adds fused when `F` (`fused`); `normal_pair` chooses.
 #[inline(always)]
 fn sin_cos_pi_as<const F: bool>(x: f32) -> (f32, f32) {
     use std::f64::consts::PI;
@@ -359,7 +350,7 @@ mod tests {
     fn sin_cos_pi_is_within_two_ulp() {
         for k in 0..=1u32 << 20 {
             let x = -1.0 + k as f32 * (2.0 / (1 << 20) as f32);
-            let (s, c) = sin_cos_pi(x);
+            let (s, c) = sin_cos_pi_as::<false>(x);
             let angle = std::f64::consts::PI * f64::from(x);
             for (got, exact) in [(s, angle.sin()), (c, angle.cos())] {
                 // Near a zero the bound is absolute: a few ulp of 1.

@@ -111,11 +111,7 @@ pub(super) fn loops_per_step(kernel: Kernel, config: &Config, models: &[Model], 
     let credit = models
         .iter()
         .filter(|x| x.trainer.p_feedback > 0.0)
-        .map(|x| {
-            // `Rule::cost` is 1 + p·n/2.
-            let n = 2.0 * f64::from(x.agent.rule.cost(1.0) - 1.0);
-            n * 2.0 * walk * m
-        })
+        .map(|x| f64::from(x.agent.rule.credited_steps()) * 2.0 * walk * m)
         .fold(0.0, f64::max);
     step + credit
 }

@@ -467,10 +467,19 @@ impl Gpu {
             .min(self.limits.max_buffer_size)
     }
 
-    /// Trials per batch when a trial's largest buffer takes `largest` bytes
-    /// and all of them `per_trial`: all of them within the memory budget,
-    /// every buffer within the adapter's largest, and within one binding
-    /// unless a window of aligned trials fits one (`windows`).
+    /// Trials one workgroup of `kernel` steps: the lazy kernel's invocations
+    /// each step one, the dense kernel's workgroup steps one together.
+    fn trials_per_workgroup(&self, kernel: Kernel) -> u32 {
+        match kernel {
+            Kernel::Dense => 1,
+            Kernel::Lazy => self.kernels.workgroup,
+        }
+    }
+
+    /// Trials per lazy batch when a trial's largest buffer takes `largest`
+    /// bytes and all of them `per_trial`: all of them within the memory
+    /// budget, every buffer within the adapter's largest, and within one
+    /// binding unless a window of aligned trials fits one (`windows`).
     fn fit(&self, largest: u64, per_trial: u64) -> usize {
         let largest = largest.max(1);
         let by_buffer = if self.window(largest) > 0 {
@@ -479,8 +488,7 @@ impl Gpu {
             self.binding_limit() / largest
         };
         let by_budget = self.memory_budget / per_trial.max(1);
-        // The lazy kernel steps `workgroup` trials a workgroup.
-        let most = MAX_DISPATCH * self.kernels.workgroup as usize;
+        let most = MAX_DISPATCH * self.trials_per_workgroup(Kernel::Lazy) as usize;
         (by_buffer.min(by_budget) as usize).clamp(1, most)
     }
 
@@ -642,9 +650,9 @@ impl Gpu {
     }
 
     /// Bind groups over `trials` trials in windows that each fit one
-    /// binding, with the workgroups `kernel` dispatches for each: the first and last entries (the config and the dispatch
-    /// record) bound whole, every other buffer from its window's first
-    /// trial. The kernels index trials from the window's start, so they need
+    /// binding, with the workgroups `kernel` dispatches for each: the first
+    /// and last entries (the config and the dispatch record) bound whole,
+    /// every other buffer from its window's first trial. The kernels index trials from the window's start, so they need
     /// not know of windows.
     fn windows(
         &self,
@@ -695,11 +703,10 @@ impl Gpu {
                     layout,
                     entries: &bindings,
                 });
-                let trials_per_workgroup = match kernel {
-                    Kernel::Dense => 1,
-                    Kernel::Lazy => self.kernels.workgroup,
-                };
-                ((count as u32).div_ceil(trials_per_workgroup), group)
+                (
+                    (count as u32).div_ceil(self.trials_per_workgroup(kernel)),
+                    group,
+                )
             })
             .collect()
     }

@@ -64,10 +64,18 @@ pub trait Rule: Sized {
         0.0
     }
 
+    /// The steps `after` credits each feedback to, each a walk of that
+    /// step's features (0 for a rule that credits none).
+    fn credited_steps(&self) -> u32 {
+        0
+    }
+
     /// How much dearer than a plain step one of its steps is on average,
-    /// for the GPU's first dispatch size (`p_feedback` is the trainer's).
-    fn cost(&self, _p_feedback: f32) -> f32 {
-        1.0
+    /// for the GPU's first dispatch size (`p_feedback` is the trainer's): a
+    /// step that credits feedback (a share p_feedback of steps) to n steps
+    /// touches 2·n·m records more than the 4·m of a plain step.
+    fn cost(&self, p_feedback: f32) -> f32 {
+        1.0 + p_feedback * self.credited_steps() as f32 / 2.0
     }
 
     /// Its head before step 0, given s_0 (its slots start at zero).
@@ -353,6 +361,10 @@ macro_rules! rules {
 
             pub fn cost(&self, p_feedback: f32) -> f32 {
                 with_rule!(self, r => r.cost(p_feedback))
+            }
+
+            pub fn credited_steps(&self) -> u32 {
+                with_rule!(self, r => r.credited_steps())
             }
         }
 

@@ -71,11 +71,10 @@ impl Rule for Tamer {
         [lo as f32, hi as f32, self.scale, self.rate]
     }
 
-    /// A step that credits feedback (a share p_feedback of steps) to n
-    /// steps touches 2·n·m records more than the 4·m of a plain step.
-    fn cost(&self, p_feedback: f32) -> f32 {
+    /// Each feedback is credited to every step of the window.
+    fn credited_steps(&self) -> u32 {
         let [lo, hi] = self.window;
-        1.0 + p_feedback * (hi - lo + 1) as f32 / 2.0
+        hi - lo + 1
     }
 
     /// Slot 0 starts with s_0.
