@@ -6,7 +6,8 @@
 // it is brought up to date when next touched; its rule's slot (rules.wgsl)
 // is kept beside it, as of τ. A step touches only active features' records,
 // not every feature's six vectors: s_t's are read, caught up and summed in
-// one pass and updated in another, s_{t+1}'s read for V(s_{t+1}), and those
+// one pass and caught up again, updated and stored in another (so each is
+// written once), s_{t+1}'s read for V(s_{t+1}), and those
 // of the step leaving the ring read (and written where still idle) by the
 // settle. A trial's scalars stay in the invocation for the whole dispatch;
 // no step needs a barrier, so every invocation works on its own trial
@@ -26,7 +27,9 @@
 @group(0) @binding(5) var<storage, read_write> floats: array<f32>;
 // Per trial and ring slot τ & (slots − 1): s_τ and the sums since τ.
 @group(0) @binding(6) var<storage, read_write> ring: array<Slot>;
-// Per trial, (c^j, λ_w^j, λ_r^j, 0) for j in 0..=K, λ_r its rule's decay.
+// Per set of decays, (c^j, λ_w^j, λ_r^j, 0) for j in 0..=K, λ_r a rule's
+// decay; a trial's start at its params' `powers`. Bound whole: a batch's
+// trials mostly share one set.
 @group(0) @binding(7) var<storage, read> powers: array<vec4<f32>>;
 // The batch's dispatch record, bound whole: [0] trials found behind where
 // the last dispatch should have left them (cut short), [1] workgroups done.
@@ -83,21 +86,31 @@ fn store(index: u32, r: Record) {
     }
 }
 
+// A feature of s_t brought up to date, and its rule's slot.
+struct Current {
+    r: Record,
+    slot: vec2<f32>,
+}
+
 // Feature i's record brought to step t − 1 with no live trace left
-// (lazy::Record::catch_up), stored where it changed.
-fn caught_up(p: TrialParams, trial: u32, i: u32, t: u32) -> Record {
-    let index = record_index(trial, i);
-    let r = records[index];
-    if (r.since == 0u) {
-        return r;
-    }
+// (lazy::Record::catch_up). Not stored: the policy and the update each
+// compute it, from the same record, ring and powers, and the update stores
+// it updated, so a record of s_t is written once a step.
+fn caught_up(p: TrialParams, trial: u32, i: u32, t: u32) -> Current {
+    var r = records[record_index(trial, i)];
     let slot = rule_slot(p, trial, i);
+    if (r.since == 0u) {
+        return Current(r, slot);
+    }
     let w = weights(p, r, sums(trial, r.since), slot);
-    let decay = powers[trial * (config.follow + 1u) + t - r.since];
-    set_rule_slot(p, trial, i, rule_idle(p, slot, decay.z));
-    let now = Record(w.x, w.y, w.z, r.e_mu * decay.y, r.e_sigma * decay.y, 0u);
-    store(index, now);
-    return now;
+    let decay = powers[p.powers + t - r.since];
+    r.w_mu = w.x;
+    r.w_sigma = w.y;
+    r.v = w.z;
+    r.e_mu *= decay.y;
+    r.e_sigma *= decay.y;
+    r.since = 0u;
+    return Current(r, rule_idle(p, slot, decay.z));
 }
 
 // s_t's features, brought up to date, and §4.1's (μ, w_σ·x, V(s_t), what
@@ -111,13 +124,12 @@ fn policy(p: TrialParams, trial: u32, t: u32) -> vec4<f32> {
     var v_now = 0.0;
     var read = 0.0;
     for (var k = 0u; k < config.active_count; k++) {
-        let i = active_set[cur + k];
-        let r = caught_up(p, trial, i, t);
-        mu += r.w_mu;
-        w_sigma_x += r.w_sigma;
-        v_now += r.v;
+        let c = caught_up(p, trial, active_set[cur + k], t);
+        mu += c.r.w_mu;
+        w_sigma_x += c.r.w_sigma;
+        v_now += c.r.v;
         if (reads) {
-            read += rule_read(p, trial, i);
+            read += c.slot.x;
         }
     }
     return vec4<f32>(mu, w_sigma_x, v_now, read);
@@ -145,32 +157,31 @@ fn update_active(p: TrialParams, trial: u32, t: u32, u: Update) {
     let cur = trial * 2u * config.active_count;
     for (var k = 0u; k < config.active_count; k++) {
         let i = active_set[cur + k];
-        let index = record_index(trial, i);
-        var r = records[index];
+        let c = caught_up(p, trial, i, t);
+        var r = c.r;
         r.v = weight(r.v, u.step_v, 1.0);
         r.e_mu = actor_trace(p.lambda_w, r.e_mu, u.deviation, 1.0);
         var w: vec2<f32>;
         w.x = weight(r.w_mu, u.step_mu, r.e_mu);
         r.e_sigma = actor_trace(p.lambda_w, r.e_sigma, u.spread, 1.0);
         w.y = weight(r.w_sigma, u.step_sigma, r.e_sigma);
-        var slot = rule_slot(p, trial, i);
+        var slot = c.slot;
         rule_learn(p, &slot, &w, u, 1.0);
         set_rule_slot(p, trial, i, slot);
         r.w_mu = w.x;
         r.w_sigma = w.y;
         r.since = t + 1u;
-        store(index, r);
+        store(record_index(trial, i), r);
     }
 }
 
 // ... and where x = 0, into the sums of the last K steps (A_h for a rule
 // with traces, `h` its feedback).
-fn update_idle(trial: u32, t: u32, delta: f32, h: f32) {
+fn update_idle(p: TrialParams, trial: u32, t: u32, delta: f32, h: f32) {
     let lo = select(0u, t - config.follow, t >= config.follow);
-    let pow_base = trial * (config.follow + 1u);
     for (var tau = lo; tau < t; tau++) {
         let j = ring_index(trial, tau);
-        let pw = powers[pow_base + t - tau];
+        let pw = powers[p.powers + t - tau];
         ring[j].sums[0] += delta * pw.x;
         ring[j].sums[1] += delta * pw.y;
         if (h != 0.0) {
@@ -195,7 +206,14 @@ fn settle(p: TrialParams, trial: u32, t: u32) {
             let own = rule_slot(p, trial, i);
             let w = weights(p, r, slot_sums(slot), own);
             set_rule_slot(p, trial, i, rule_settle(p, own));
-            store(index, Record(w.x, w.y, w.z, 0.0, 0.0, 0u));
+            var now = r;
+            now.w_mu = w.x;
+            now.w_sigma = w.y;
+            now.v = w.z;
+            now.e_mu = 0.0;
+            now.e_sigma = 0.0;
+            now.since = 0u;
+            store(index, now);
         }
     }
 }
@@ -203,7 +221,9 @@ fn settle(p: TrialParams, trial: u32, t: u32) {
 // Slot t + 1 now holds s_{t+1} (its old step was settled), and s_t ← s_{t+1}.
 fn next_step(trial: u32, t: u32, s_next: vec2<f32>) {
     let cur = trial * 2u * config.active_count;
-    ring[ring_index(trial, t + 1u)] = Slot(s_next, array<f32, 3>(0.0, 0.0, 0.0), 0.0);
+    let j = ring_index(trial, t + 1u);
+    ring[j].s = s_next;
+    ring[j].sums = array<f32, 3>(0.0, 0.0, 0.0);
     for (var k = 0u; k < config.active_count; k++) {
         active_set[cur + k] = active_set[cur + config.active_count + k];
     }
@@ -251,7 +271,7 @@ fn step_trial(trial: u32) {
         record_step(p, trial, t, &next, tr, sigma);
         st = next;
         update_active(p, trial, t, u);
-        update_idle(trial, t, u.delta, select(0.0, tr.feedback, traces));
+        update_idle(p, trial, t, u.delta, select(0.0, tr.feedback, traces));
         settle(p, trial, t);
         // Whatever the rule does after the step.
         rule_after(p, trial, t, tr.feedback, tr.s, 0u);

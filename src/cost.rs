@@ -25,7 +25,7 @@ mod unit {
     /// remainders) once every T features.
     pub const TILE: f64 = 16.0;
     pub const TILE_RESOLUTION: f64 = 4.0 * 20.0 + 16.0;
-    /// A 24-byte record: its address and six words; a store adds
+    /// A record: its address and six words (not its padding); a store adds
     /// `is_finite` of three weights.
     pub const RECORD_LOAD: f64 = 9.0;
     pub const RECORD_STORE: f64 = 9.0 + 9.0;
@@ -33,9 +33,8 @@ mod unit {
     pub const LOOP: f64 = 3.0;
 }
 
-/// A random 24-byte record spans this many 32-byte sectors on average (its
-/// offset modulo 32 is 0, 8, 16 or 24 alike, and two of the four straddle).
-const RECORD_SECTORS: f64 = 1.5;
+/// A record and a ring slot are 32 bytes, aligned: one 32-byte sector each.
+const RECORD_SECTORS: f64 = 1.0;
 /// Lanes in a warp, on all three GPUs.
 const WARP: f64 = 32.0;
 
@@ -54,7 +53,7 @@ pub struct Shape {
     /// `Rule::credited_steps`: the steps each feedback is credited to.
     pub credits: f64,
     /// Per step, the shares of m: s_t's features idle for 2 to K steps
-    /// (the catch-up reads their ring slot and power at random) and idle
+    /// (the catch-up reads their ring slot at random) and idle
     /// for longer (settled: no catch-up), together those new to s_t; and
     /// s_{t−K}'s still idle since (the settle's branch, and its stores).
     pub idle: f64,
@@ -172,20 +171,22 @@ pub fn phases(s: &Shape) -> Vec<Phase> {
     let m = s.m;
     let slot = 2.0 * s.width + if s.width > 0.0 { 4.0 } else { 2.0 };
     let record = RECORD_SECTORS;
-    // A ring slot (24 bytes) and a power (16, aligned) read at random, for
-    // the features of s_t or s_{t+1} new to it (the others' are the last
-    // step's, or none).
-    let (ring, power) = (RECORD_SECTORS, 1.0);
+    // A ring slot read at random, for the features of s_t or s_{t+1} new to
+    // it (the others' are the last step's, or none); the powers are a
+    // batch's few shared tables, in the cache (see `Assumptions`).
+    let ring = RECORD_SECTORS;
     // The rule's slot, a word or two of `floats`: a sector a touch.
     let own = if s.width > 0.0 { 1.0 } else { 0.0 };
     // The active set's m indices, read or written in order.
     let indices = m * 4.0 / 32.0;
     let tile = TILE + TILE_RESOLUTION / s.tilings;
-    // The catch-up: the ring's sums and the decays' powers, the weights,
-    // the rule's slot, the store.
-    let catch_up = 8.0 + 8.0 + 6.0 + 2.0 * slot + RECORD_STORE;
+    // The catch-up, in the policy and again in the update (neither stores
+    // it): the ring's sums and the decays' powers, the weights, the rule's
+    // idle slot.
+    let catch_up = 8.0 + 8.0 + 6.0 + slot;
     let caught = 1.0 - s.asleep;
-    let policy = m * (2.0 + RECORD_LOAD + 2.0 + 3.0 + LOOP) + if s.reads { 4.0 * m } else { 0.0 };
+    let policy =
+        m * (2.0 + RECORD_LOAD + slot + 2.0 + 3.0 + LOOP) + if s.reads { 4.0 * m } else { 0.0 };
     let next = m * (tile + 2.0 + RECORD_LOAD + 5.0 + 3.0 + LOOP);
     let update = m * (2.0 + RECORD_LOAD + 8.0 + 2.0 * slot + RECORD_STORE + LOOP);
     let idle = s.follow * (5.0 + 8.0 + 2.0 + 3.0 + LOOP);
@@ -193,7 +194,7 @@ pub fn phases(s: &Shape) -> Vec<Phase> {
     let settle_body = 6.0 + 2.0 * slot + RECORD_STORE;
     let credit = credit(s.m, tile);
     let flat = |name, instructions, sectors| phase(name, instructions, 0.0, 0.0, sectors);
-    let policy_sectors = record + caught * (record + 2.0 * own) + s.idle * (ring + power);
+    let policy_sectors = record + own + s.idle * ring;
     vec![
         phase(
             "policy",
@@ -212,13 +213,15 @@ pub fn phases(s: &Shape) -> Vec<Phase> {
         flat("next_value", next, m * (record + s.idle * ring) + indices),
         flat("learn_update", 40.0, 0.0),
         flat("record_step", 60.0, 0.0),
-        flat(
+        phase(
             "update_active",
             update,
-            m * (2.0 * record + 2.0 * own) + indices,
+            m * catch_up,
+            caught,
+            m * (2.0 * record + 2.0 * own + s.idle * ring) + indices,
         ),
-        // The ring's and the powers' K slots, read in order.
-        flat("update_idle", idle, s.follow * (2.0 * 24.0 + 16.0) / 32.0),
+        // The ring's K slots, read and written in order.
+        flat("update_idle", idle, 2.0 * s.follow * ring),
         phase(
             "settle",
             settle,
@@ -401,7 +404,7 @@ pub fn report(what: &str, shape: &Shape) -> String {
     }
     let _ = write!(
         s,
-        "  assuming: {ISSUE} lane-instructions a multiprocessor a clock at {ISSUE_EFFICIENCY} of peak; random 32-byte sectors at {SECTOR_EFFICIENCY} of the memory's bandwidth; every record touch from device memory, since with the resident trials above each trial's share of the L2 cache is a few hundred bytes"
+        "  assuming: {ISSUE} lane-instructions a multiprocessor a clock at {ISSUE_EFFICIENCY} of peak; random 32-byte sectors at {SECTOR_EFFICIENCY} of the memory's bandwidth; every record and ring touch from device memory, since with the resident trials above each trial's share of the L2 cache is a few hundred bytes; the powers, a table per set of decays that a batch's trials share (one here), from the cache"
     );
     s
 }

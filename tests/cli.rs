@@ -283,7 +283,8 @@ fn plan_gives_the_memory_of_each_rule_a_sweep_mixes() {
         kib("reward") < kib("tamer") && kib("tamer") < kib("coach"),
         "{text}"
     );
-    assert!(kib("reward") <= 430.0, "{text}");
+    // 18 176 records of 32 bytes (568 KiB) and a few KiB beside them.
+    assert!(kib("reward") <= 575.0, "{text}");
 }
 
 #[test]

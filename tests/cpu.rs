@@ -138,13 +138,13 @@ fn memory_per_trial_is_the_records_and_the_rules_own() {
     let cpu = Cpu {
         cutoff: DEFAULT_CUTOFF,
     };
-    // 18 176 features × 24-byte records = 436 224 bytes: within 430 KiB for
+    // 18 176 features × 32-byte records = 581 632 bytes: within 575 KiB for
     // a reward-only sweep, which carries no rule state.
     let bytes = cpu.bytes_per_trial(&paper());
-    assert!((436_224..=430 * 1024).contains(&bytes), "{bytes}");
+    assert!((581_632..=575 * 1024).contains(&bytes), "{bytes}");
     // COACH adds two floats a feature (and a longer ring, K = 153), TAMER
     // one and its window of 64 × 3 floats.
-    for (model, least, most) in [("coach", 581_632, 600_000), ("tamer", 509_696, 520_000)] {
+    for (model, least, most) in [("coach", 727_040, 745_000), ("tamer", 654_336, 665_000)] {
         let text = format!(
             "name='m'\nseed=1\nsteps=10000\n[base]\nfeedback_model='{model}'\n[[group]]\nreplicates=1\n"
         );

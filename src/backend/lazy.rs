@@ -79,7 +79,8 @@ twin_struct! {
     pub struct Slot {
         pub s: [f32; 2] as "vec2<f32>",
         pub sums: [f32; 3],
-        pad: f32,
+        /// To 32 bytes, so that a slot read at random is one 32-byte sector.
+        pad: [f32; 3],
     }
 }
 
@@ -93,7 +94,7 @@ pub fn ring_sums(ring: &[Slot], since: u32) -> [f32; 3] {
 }
 
 twin_struct! {
-    /// One feature's learning state at its step τ, in one 24-byte record (its
+    /// One feature's learning state at its step τ, in one 32-byte record (its
     /// rule's slot is apart, in the trial's own state). The GPU's lazy kernel
     /// holds the same bytes.
     pub struct Record {
@@ -105,6 +106,9 @@ twin_struct! {
         /// τ + 1, or 0 for a feature with no live trace (so that zeroed memory
         /// is the state before step 0).
         since: u32,
+        /// To 32 bytes, so that a record read at random is one 32-byte
+        /// sector on a GPU, where 24 bytes straddle two half the time.
+        pad: [u32; 2],
     }
 }
 
@@ -239,6 +243,7 @@ impl Record {
             e_mu: self.e_mu * decay,
             e_sigma: self.e_sigma * decay,
             since: 0,
+            pad: [0; 2],
         };
     }
 }
@@ -341,7 +346,7 @@ impl Lazy {
             .map(|(&s, (&[a_c, a_lambda], &a_h))| Slot {
                 s,
                 sums: [a_c, a_lambda, a_h],
-                pad: 0.0,
+                pad: [0.0; 3],
             })
             .collect()
     }
@@ -535,6 +540,7 @@ impl Lazy {
                     e_mu: 0.0,
                     e_sigma: 0.0,
                     since: 0,
+                    pad: [0; 2],
                 };
             }
         }

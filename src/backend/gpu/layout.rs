@@ -85,6 +85,9 @@ twin_struct! {
         /// The trial's rule (`rules::AnyRule::number`) and its constants (`Rule::pack`).
         pub rule: u32,
         pub rule_params: [f32; 4],
+        /// The lazy kernel's first entry of this trial's powers (the trials
+        /// of a batch with the same decays share them).
+        pub powers: u32,
     }
 }
 
@@ -133,6 +136,7 @@ impl TrialParams {
             fatigue: trainer.fade,
             rule: agent.rule.number(),
             rule_params: agent.rule.pack(),
+            powers: 0,
         }
     }
 }

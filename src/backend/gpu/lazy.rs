@@ -2,7 +2,8 @@
 
 use super::layout::TrialState;
 use super::{
-    one_layout, own_states, past_states, Batch, Config, Gpu, Group, Kernel, Parts, TrialParams,
+    one_layout, own_states, past_states, Batch, Config, Gpu, Group, Kernel, LazyParts, Parts,
+    TrialParams,
 };
 use crate::backend::lazy::{current_weights, powers, ring_len, ring_sums, Lazy, Record, Slot};
 use crate::model::feedback::{Memory, HISTORY};
@@ -11,6 +12,7 @@ use crate::model::tiles::Layout;
 use crate::model::Model;
 use crate::model::Start;
 use anyhow::bail;
+use std::collections::HashMap;
 
 impl Gpu {
     /// Bytes one trial of `layout` occupies across a lazy batch's buffers,
@@ -24,6 +26,7 @@ impl Gpu {
     ) -> u64 {
         let records = std::mem::size_of::<Record>() as u64 * layout.features as u64;
         let active = 2 * 4 * layout.active as u64;
+        // The powers at most, when no two trials share their decays.
         let ring = std::mem::size_of::<Slot>() as u64 * u64::from(ring_len(follow))
             + 16 * (u64::from(follow) + 1);
         let fixed = (std::mem::size_of::<TrialParams>() + std::mem::size_of::<TrialState>()) as u64
@@ -126,8 +129,8 @@ impl Gpu {
         self.read(&batch.vecs)
     }
 
-    /// A lazy batch from its parts, with the ring and the powers of every
-    /// trial's decays (c, λ_w, λ_r) for K = `follow`.
+    /// A lazy batch from its parts, with the ring and the powers of the
+    /// trials' decays for K = `follow`.
     fn lazy_batch(
         &self,
         models: &[Model],
@@ -138,20 +141,13 @@ impl Gpu {
     ) -> Batch {
         config.follow = follow;
         config.slots = ring_len(follow);
-        let pows: Vec<[f32; 4]> = models
-            .iter()
-            .flat_map(|m| {
-                let a = &m.agent;
-                let c = powers(a.critic_decay, follow);
-                let l = powers(a.lambda_w, follow);
-                let z = powers(a.rule.decay(), follow);
-                (0..c.len()).map(move |j| [c[j], l[j], z[j], 0.0])
-            })
-            .collect();
-        let ring = self.storage("ring", bytemuck::cast_slice(ring));
-        let pows = self.storage("powers", bytemuck::cast_slice(&pows));
+        let (pows, tables) = power_tables(models, follow);
         let parts = Parts {
-            lazy: Some((ring, pows)),
+            lazy: Some(LazyParts {
+                ring: self.storage("ring", bytemuck::cast_slice(ring)),
+                powers: self.storage("powers", bytemuck::cast_slice(&pows)),
+                tables,
+            }),
             ..parts
         };
         self.assemble(Kernel::Lazy, models, config, parts)
@@ -182,5 +178,63 @@ impl Gpu {
             out.extend(w.into_iter().flatten());
         }
         Ok(out)
+    }
+}
+
+/// The powers (c^j, λ_w^j, λ_r^j, 0), j in 0..=K, of each distinct set of
+/// decays of `models` (c, λ_w and λ_r its rule's), table after table, and
+/// each trial's first entry: a sweep's trials mostly share one, so the
+/// kernel's reads of them stay in the cache.
+fn power_tables(models: &[Model], follow: u32) -> (Vec<[f32; 4]>, Vec<u32>) {
+    let mut pows: Vec<[f32; 4]> = Vec::new();
+    let mut seen: HashMap<[u32; 3], u32> = HashMap::new();
+    let tables = models
+        .iter()
+        .map(|m| {
+            let a = &m.agent;
+            let decays = [a.critic_decay, a.lambda_w, a.rule.decay()];
+            *seen.entry(decays.map(f32::to_bits)).or_insert_with(|| {
+                let first = pows.len() as u32;
+                let [c, l, z] = decays.map(|d| powers(d, follow));
+                pows.extend((0..c.len()).map(|j| [c[j], l[j], z[j], 0.0]));
+                first
+            })
+        })
+        .collect();
+    (pows, tables)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::params::Params;
+
+    #[test]
+    fn trials_with_the_same_decays_share_one_table_of_powers() {
+        let model = |lambda_w: f32, seed: u64| {
+            Model::new(
+                &Params {
+                    lambda_w,
+                    ..Params::default()
+                },
+                seed,
+            )
+        };
+        let models = [model(0.3, 1), model(0.5, 2), model(0.3, 3)];
+        let k = 4;
+        let (pows, tables) = power_tables(&models, k);
+        let len = k + 1;
+        assert_eq!(tables, [0, len, 0]);
+        assert_eq!(pows.len(), 2 * len as usize);
+        // Each table is the trial's own (c^j, λ_w^j, λ_r^j, 0).
+        for (m, &first) in models.iter().zip(&tables) {
+            let a = &m.agent;
+            let l = powers(a.lambda_w, k);
+            let c = powers(a.critic_decay, k);
+            for j in 0..len as usize {
+                let row = pows[first as usize + j];
+                assert_eq!((row[0], row[1], row[3]), (c[j], l[j], 0.0));
+            }
+        }
     }
 }

@@ -233,14 +233,22 @@ pub(super) fn own_states<'a>(own: impl Iterator<Item = &'a [f32]> + Clone) -> St
 
 /// What a batch's buffers start from: the trials' scalars, active features,
 /// rules' own states and trainers' past angles, the kernel's vectors or
-/// records, and the lazy kernel's ring and powers.
+/// records, and the lazy kernel's own.
 struct Parts<'a> {
     scalars: &'a [TrialState],
     active: &'a [u32],
     own: &'a Strided,
     past: &'a Strided,
     vecs: wgpu::Buffer,
-    lazy: Option<(wgpu::Buffer, wgpu::Buffer)>,
+    lazy: Option<LazyParts>,
+}
+
+/// The lazy kernel's ring, its powers' tables and each trial's first entry
+/// of them (`TrialParams::powers`).
+struct LazyParts {
+    ring: wgpu::Buffer,
+    powers: wgpu::Buffer,
+    tables: Vec<u32>,
 }
 
 impl<'a> Parts<'a> {
@@ -584,7 +592,12 @@ impl Gpu {
         config.past_stride = past.stride as u32;
         let bins = BIN_FIELDS * config.bins as usize;
         config.float_stride = (own.stride + past.stride + bins) as u32;
-        let params: Vec<TrialParams> = models.iter().map(TrialParams::new).collect();
+        let mut params: Vec<TrialParams> = models.iter().map(TrialParams::new).collect();
+        if let Some(lazy) = &lazy {
+            for (p, &first) in params.iter_mut().zip(&lazy.tables) {
+                p.powers = first;
+            }
+        }
         let floats: Vec<f32> = (0..models.len())
             .flat_map(|k| {
                 own.values[k * own.stride..][..own.stride]
@@ -601,12 +614,16 @@ impl Gpu {
         let floats = self.storage("floats", bytemuck::cast_slice(&floats));
         let progress = self.zeroed("progress", 8);
         let mut entries = vec![&config_buffer, &params, &state, &vecs, &active, &floats];
-        if let Some((ring, powers)) = &lazy {
-            entries.extend([ring, powers]);
+        // Bound whole after the per-trial buffers: the powers, then the
+        // dispatch record.
+        let mut whole = 1;
+        if let Some(lazy) = &lazy {
+            entries.extend([&lazy.ring, &lazy.powers]);
+            whole += 1;
         }
         entries.push(&progress);
         let layout = self.pipeline_of(kernel).get_bind_group_layout(0);
-        let windows = self.windows(kernel, &layout, &entries, models.len());
+        let windows = self.windows(kernel, &layout, &entries, whole, models.len());
         let config_size = std::mem::size_of::<Config>() as u64;
         let configs = (0..dispatch::IN_FLIGHT)
             .map(|_| {
@@ -630,7 +647,7 @@ impl Gpu {
                 .then(|| Timing::new(&self.device, &self.queue)),
             state,
             vecs,
-            ring: lazy.map(|(ring, _)| ring),
+            ring: lazy.map(|l| l.ring),
             floats,
             active,
             config_buffer,
@@ -651,19 +668,22 @@ impl Gpu {
 
     /// Bind groups over `trials` trials in windows that each fit one
     /// binding, with the workgroups `kernel` dispatches for each: the first
-    /// and last entries (the config and the dispatch record) bound whole,
-    /// every other buffer from its window's first trial. The kernels index trials from the window's start, so they need
-    /// not know of windows.
+    /// entry (the config) and the last `shared` (the dispatch record, and
+    /// the lazy kernel's powers) bound whole, every other buffer from its
+    /// window's first trial. The kernels index trials from the window's
+    /// start, so they need not know of windows.
     fn windows(
         &self,
         kernel: Kernel,
         layout: &wgpu::BindGroupLayout,
         entries: &[&wgpu::Buffer],
+        shared: usize,
         trials: usize,
     ) -> Vec<(u32, wgpu::BindGroup)> {
         let n = trials as u64;
-        let whole = |i: usize| i == 0 || i + 1 == entries.len();
-        let largest = entries[1..entries.len() - 1]
+        let per_trial = 1..entries.len() - shared;
+        let whole = |i: usize| !per_trial.contains(&i);
+        let largest = entries[per_trial.clone()]
             .iter()
             .map(|b| b.size() / n)
             .max()
