@@ -67,6 +67,34 @@ fn sums(trial: u32, since: u32) -> vec3<f32> {
     return slot_sums(ring[ring_index(trial, since - 1u)]);
 }
 
+// The ring's sums that a pass over s's features reads, held in the
+// invocation: the last step's slot, which every feature active then reads,
+// loaded once a pass; and the slot read last for the others, since the
+// features idle since one step come in runs in tile order.
+struct Held {
+    last_step: u32,
+    last: vec3<f32>,
+    since: u32,
+    sums: vec3<f32>,
+}
+
+// For a pass of step t, whose last step's features have since = t.
+fn held_at(trial: u32, t: u32) -> Held {
+    return Held(t, sums(trial, t), 0u, vec3<f32>(0.0));
+}
+
+// `sums(trial, since)`, read from the ring only when not held.
+fn held_sums(trial: u32, held: ptr<function, Held>, since: u32) -> vec3<f32> {
+    if (since == (*held).last_step) {
+        return (*held).last;
+    }
+    if (since != (*held).since) {
+        (*held).since = since;
+        (*held).sums = sums(trial, since);
+    }
+    return (*held).sums;
+}
+
 // (w_μ, w_σ, v) with the sums a = (A_c, A_λ, A_h) and the rule's slot
 // folded in (lazy::Record::weights).
 fn weights(p: TrialParams, r: Record, a: vec3<f32>, slot: vec2<f32>) -> vec3<f32> {
@@ -96,13 +124,13 @@ struct Current {
 // (lazy::Record::catch_up). Not stored: the policy and the update each
 // compute it, from the same record, ring and powers, and the update stores
 // it updated, so a record of s_t is written once a step.
-fn caught_up(p: TrialParams, trial: u32, i: u32, t: u32) -> Current {
+fn caught_up(p: TrialParams, trial: u32, i: u32, t: u32, held: ptr<function, Held>) -> Current {
     var r = records[record_index(trial, i)];
     let slot = rule_slot(p, trial, i);
     if (r.since == 0u) {
         return Current(r, slot);
     }
-    let w = weights(p, r, sums(trial, r.since), slot);
+    let w = weights(p, r, held_sums(trial, held, r.since), slot);
     let decay = powers[p.powers + t - r.since];
     r.w_mu = w.x;
     r.w_sigma = w.y;
@@ -123,8 +151,9 @@ fn policy(p: TrialParams, trial: u32, t: u32) -> vec4<f32> {
     var w_sigma_x = 0.0;
     var v_now = 0.0;
     var read = 0.0;
+    var held = held_at(trial, t);
     for (var k = 0u; k < config.active_count; k++) {
-        let c = caught_up(p, trial, active_set[cur + k], t);
+        let c = caught_up(p, trial, active_set[cur + k], t, &held);
         mu += c.r.w_mu;
         w_sigma_x += c.r.w_sigma;
         v_now += c.r.v;
@@ -137,16 +166,17 @@ fn policy(p: TrialParams, trial: u32, t: u32) -> vec4<f32> {
 
 // §3 and §4.3: s_{t+1}'s features, into the active set, and V(s_{t+1}) with
 // the weights before this step's update.
-fn next_value(p: TrialParams, trial: u32, s: vec2<f32>) -> f32 {
+fn next_value(p: TrialParams, trial: u32, t: u32, s: vec2<f32>) -> f32 {
     let m = config.active_count;
     let next = trial * 2u * m + m;
     var v_next = 0.0;
+    var held = held_at(trial, t);
     var tiles = tiles_from(s, 0u);
     for (var k = 0u; k < m; k++) {
         let i = tiles_next(&tiles);
         active_set[next + k] = i;
         let r = records[record_index(trial, i)];
-        v_next += r.v + p.alpha_v * sums(trial, r.since).x;
+        v_next += r.v + p.alpha_v * held_sums(trial, &held, r.since).x;
     }
     return v_next;
 }
@@ -155,9 +185,10 @@ fn next_value(p: TrialParams, trial: u32, s: vec2<f32>) -> f32 {
 // rule's slot.
 fn update_active(p: TrialParams, trial: u32, t: u32, u: Update) {
     let cur = trial * 2u * config.active_count;
+    var held = held_at(trial, t);
     for (var k = 0u; k < config.active_count; k++) {
         let i = active_set[cur + k];
-        let c = caught_up(p, trial, i, t);
+        let c = caught_up(p, trial, i, t, &held);
         var r = c.r;
         r.v = weight(r.v, u.step_v, 1.0);
         r.e_mu = actor_trace(p.lambda_w, r.e_mu, u.deviation, 1.0);
@@ -261,7 +292,7 @@ fn step_trial(trial: u32) {
         var next = st;
         let tr = transition(p, trial, t, &next, policy.x, sigma, policy.w);
         // §3 and §4.3: s_{t+1}'s features, V(s_{t+1}) and δ.
-        let delta = td_error(tr.mdp_reward, tr.shaping, p.gamma, next_value(p, trial, tr.s), policy.z);
+        let delta = td_error(tr.mdp_reward, tr.shaping, p.gamma, next_value(p, trial, t, tr.s), policy.z);
         if (!is_finite(delta)) {
             st.stopped = 1u;
             break;

@@ -53,12 +53,18 @@ pub struct Shape {
     /// `Rule::credited_steps`: the steps each feedback is credited to.
     pub credits: f64,
     /// Per step, the shares of m: s_t's features idle for 2 to K steps
-    /// (the catch-up reads their ring slot at random) and idle
+    /// (the catch-up reads their ring slot) and idle
     /// for longer (settled: no catch-up), together those new to s_t; and
     /// s_{t−K}'s still idle since (the settle's branch, and its stores).
     pub idle: f64,
     pub asleep: f64,
     pub settled: f64,
+    /// Per step, the ring slots read besides the last step's, which a pass
+    /// holds (`held_sums`): by a catch-up pass over s_t (the policy's, and
+    /// the update's again) and by V(s_{t+1})'s pass. A pass reads a slot
+    /// when a feature's differs from the one it read last.
+    pub slots_now: f64,
+    pub slots_next: f64,
 }
 
 impl Shape {
@@ -73,8 +79,11 @@ impl Shape {
         let m = model.layout.active;
         let k = follow as usize;
         let mut lazy = Lazy::following(model, follow);
-        // Each feature's last active step, and every step's active set.
+        // Each feature's last active step and the one before, and every
+        // step's active set.
         let mut last = vec![usize::MAX; model.layout.features];
+        let mut before = vec![usize::MAX; model.layout.features];
+        let (mut slots_now, mut slots_next) = (0usize, 0usize);
         let mut sets: Vec<Vec<u32>> = vec![lazy.active().to_vec()];
         let (mut idle, mut asleep, mut counted) = (0usize, 0usize, 0usize);
         let (mut settled, mut settling) = (0usize, 0usize);
@@ -96,6 +105,13 @@ impl Shape {
             }
             // s_{t+1}'s features by the steps since each was last active.
             let next = lazy.active().to_vec();
+            // V(s_{t+1}) sees the records as of before step t's update, the
+            // next step's catch-ups as of after it.
+            slots_next += ring_reads(&next, t, k, |i| match last[i] {
+                at if at == t => before[i],
+                at => at,
+            });
+            slots_now += ring_reads(&next, t + 1, k, |i| last[i]);
             for &i in &next {
                 match last[i as usize] {
                     at if at == t => {}
@@ -104,6 +120,7 @@ impl Shape {
                 }
             }
             for &i in &next {
+                before[i as usize] = last[i as usize];
                 last[i as usize] = t + 1;
             }
             sets.push(next);
@@ -123,8 +140,28 @@ impl Shape {
             idle: per_step(idle, counted),
             asleep: per_step(asleep, counted),
             settled: per_step(settled, settling),
+            slots_now: slots_now as f64 / counted.max(1) as f64,
+            slots_next: slots_next as f64 / counted.max(1) as f64,
         }
     }
+}
+
+/// The ring slots a pass of step `t` over `features` reads besides the last
+/// step's (`held_sums`), a feature's last active step before `t` being
+/// `active(i)`: none for one active at t − 1 (held), never active or
+/// settled (since = 0), or whose slot the pass read last.
+fn ring_reads(features: &[u32], t: usize, k: usize, active: impl Fn(usize) -> usize) -> usize {
+    let mut held = None;
+    let mut reads = 0;
+    for &i in features {
+        let at = active(i as usize);
+        let live = at != usize::MAX && t - at <= k;
+        if live && at + 1 != t && held != Some(at) {
+            held = Some(at);
+            reads += 1;
+        }
+    }
+    reads
 }
 
 /// One phase of a step, per trial.
@@ -171,9 +208,8 @@ pub fn phases(s: &Shape) -> Vec<Phase> {
     let m = s.m;
     let slot = 2.0 * s.width + if s.width > 0.0 { 4.0 } else { 2.0 };
     let record = RECORD_SECTORS;
-    // A ring slot read at random, for the features of s_t or s_{t+1} new to
-    // it (the others' are the last step's, or none); the powers are a
-    // batch's few shared tables, in the cache (see `Assumptions`).
+    // A ring slot read at random; the powers are a batch's few shared
+    // tables, in the cache (see `Assumptions`).
     let ring = RECORD_SECTORS;
     // The rule's slot, a word or two of `floats`: a sector a touch.
     let own = if s.width > 0.0 { 1.0 } else { 0.0 };
@@ -194,14 +230,15 @@ pub fn phases(s: &Shape) -> Vec<Phase> {
     let settle_body = 6.0 + 2.0 * slot + RECORD_STORE;
     let credit = credit(s.m, tile);
     let flat = |name, instructions, sectors| phase(name, instructions, 0.0, 0.0, sectors);
-    let policy_sectors = record + own + s.idle * ring;
+    // The last step's slot once a pass, and the others the pass reads.
+    let held = |slots: f64| (1.0 + slots) * ring;
     vec![
         phase(
             "policy",
             policy,
             m * catch_up,
             caught,
-            m * policy_sectors + indices,
+            m * (record + own) + held(s.slots_now) + indices,
         ),
         phase(
             "transition",
@@ -210,7 +247,11 @@ pub fn phases(s: &Shape) -> Vec<Phase> {
             s.p_feedback,
             0.0,
         ),
-        flat("next_value", next, m * (record + s.idle * ring) + indices),
+        flat(
+            "next_value",
+            next,
+            m * record + held(s.slots_next) + indices,
+        ),
         flat("learn_update", 40.0, 0.0),
         flat("record_step", 60.0, 0.0),
         phase(
@@ -218,7 +259,7 @@ pub fn phases(s: &Shape) -> Vec<Phase> {
             update,
             m * catch_up,
             caught,
-            m * (2.0 * record + 2.0 * own + s.idle * ring) + indices,
+            m * (2.0 * record + 2.0 * own) + held(s.slots_now) + indices,
         ),
         // The ring's K slots, read and written in order.
         flat("update_idle", idle, 2.0 * s.follow * ring),
@@ -348,14 +389,16 @@ pub fn report(what: &str, shape: &Shape) -> String {
     use std::fmt::Write as _;
     let phases = phases(shape);
     let mut s = format!(
-        "the lazy kernel's cost per trial-step, {what} (m = {}, K = {}, {} EMG samples); per step, of s_t's features {:.1} % new to it ({:.1} % idle 2 to K steps, {:.1} % longer), of s_{{t−K}}'s {:.1} % settled:\n",
+        "the lazy kernel's cost per trial-step, {what} (m = {}, K = {}, {} EMG samples); per step, of s_t's features {:.1} % new to it ({:.1} % idle 2 to K steps, {:.1} % longer), of s_{{t−K}}'s {:.1} % settled; ring slots read a pass, besides the last step's: {:.1} over s_t, {:.1} over s_{{t+1}}:\n",
         shape.m,
         shape.follow,
         shape.samples,
         100.0 * shape.fresh(),
         100.0 * shape.idle,
         100.0 * shape.asleep,
-        100.0 * shape.settled
+        100.0 * shape.settled,
+        shape.slots_now,
+        shape.slots_next
     );
     let _ = writeln!(
         s,
@@ -485,6 +528,18 @@ mod tests {
             assert!(p.lanes >= 0.5 && p.lanes <= 1.0, "{p:?}");
             assert!(p.instructions >= 0.0 && p.sectors >= 0.0, "{p:?}");
         }
+    }
+
+    #[test]
+    fn a_pass_reads_a_ring_slot_where_a_features_differs_from_the_last_read() {
+        let k = 4;
+        // Step 9: last active at 8 (held), never, at 3 (settled), then a run
+        // at 6, one at 7, one at 6 again.
+        let at = [8, usize::MAX, 3, 6, 6, 7, 8, 6];
+        let features: Vec<u32> = (0..at.len() as u32).collect();
+        assert_eq!(ring_reads(&features, 9, k, |i| at[i]), 3);
+        assert_eq!(ring_reads(&features[..5], 9, k, |i| at[i]), 1);
+        assert!(bench_shape().slots_now < bench_shape().idle * bench_shape().m);
     }
 
     #[test]
