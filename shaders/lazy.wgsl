@@ -7,26 +7,32 @@
 // is kept beside it, as of τ. A step touches only active features' records,
 // not every feature's six vectors: s_t's are read, caught up and summed in
 // one pass and caught up again, updated and stored in another (so each is
-// written once), s_{t+1}'s read for V(s_{t+1}), and those
-// of the step leaving the ring read (and written where still idle) by the
-// settle. A trial's scalars stay in the invocation for the whole dispatch;
-// no step needs a barrier, so every invocation works on its own trial
-// throughout, and invocations diverge only where their trials do.
+// written once), s_{t+1}'s read for V(s_{t+1}), and those of the step
+// leaving the ring that the step after it did not have read (and written
+// where still idle) by the settle. Each pass walks its state's tiles, and
+// holds the ring's sums it read. A trial's scalars stay in the invocation
+// for the whole dispatch; no step needs a barrier, so every invocation
+// works on its own trial throughout, and invocations diverge only where
+// their trials do. The layout is a GPU's: a record is one 32-byte sector,
+// a slot's sums 16 bytes (docs/PERFORMANCE.md, the cost model).
 
-// Record and Slot are lazy::Record and lazy::Slot, generated from them.
+// Record is lazy::Record, generated from it.
 
 @group(0) @binding(0) var<uniform> config: Config;
 @group(0) @binding(1) var<storage, read> params: array<TrialParams>;
 @group(0) @binding(2) var<storage, read_write> state: array<TrialState>;
 // Per trial, one record per feature.
 @group(0) @binding(3) var<storage, read_write> records: array<Record>;
-// Per trial, the active features of s_t, then those of s_{t+1}.
+// Per trial, the active features of s_{t+1} as V(s_{t+1})'s pass walked them
+// (s_t's after a step, which the host reads back); the passes over s_t walk
+// its tiles again rather than read them.
 @group(0) @binding(4) var<storage, read_write> active_set: array<u32>;
 // Per trial, its floats (layout.wgsl): its rule's own state, its trainer's
 // past angles and its bins.
 @group(0) @binding(5) var<storage, read_write> floats: array<f32>;
-// Per trial and ring slot τ & (slots − 1): s_τ and the sums since τ.
-@group(0) @binding(6) var<storage, read_write> ring: array<Slot>;
+// Per trial, `lazy::ring_entries`: per ring slot τ & (slots − 1) the sums
+// since τ (A_c, A_λ, A_h, 0), then the slots' s_τ, two an entry.
+@group(0) @binding(6) var<storage, read_write> ring: array<vec4<f32>>;
 // Per set of decays, (c^j, λ_w^j, λ_r^j, 0) for j in 0..=K, λ_r a rule's
 // decay; a trial's start at its params' `powers`. Bound whole: a batch's
 // trials mostly share one set.
@@ -51,12 +57,34 @@ fn record_index(trial: u32, i: u32) -> u32 {
     return trial * config.features + i;
 }
 
-fn ring_index(trial: u32, tau: u32) -> u32 {
-    return trial * config.slots + (tau & (config.slots - 1u));
+fn ring_at(trial: u32) -> u32 {
+    return trial * (config.slots + config.slots / 2u);
 }
 
-fn slot_sums(slot: Slot) -> vec3<f32> {
-    return vec3<f32>(slot.sums[0], slot.sums[1], slot.sums[2]);
+// Slot τ's sums.
+fn ring_index(trial: u32, tau: u32) -> u32 {
+    return ring_at(trial) + (tau & (config.slots - 1u));
+}
+
+// Slot τ's s_τ: the entry holding it, and which half.
+fn ring_s_index(trial: u32, tau: u32) -> u32 {
+    return ring_at(trial) + config.slots + ((tau & (config.slots - 1u)) >> 1u);
+}
+
+fn ring_s(trial: u32, tau: u32) -> vec2<f32> {
+    let e = ring[ring_s_index(trial, tau)];
+    return select(e.xy, e.zw, (tau & 1u) == 1u);
+}
+
+fn set_ring_s(trial: u32, tau: u32, s: vec2<f32>) {
+    let j = ring_s_index(trial, tau);
+    if ((tau & 1u) == 0u) {
+        ring[j].x = s.x;
+        ring[j].y = s.y;
+    } else {
+        ring[j].z = s.x;
+        ring[j].w = s.y;
+    }
 }
 
 // (A_c, A_λ, A_h) since a record's τ, up to the last step.
@@ -64,7 +92,7 @@ fn sums(trial: u32, since: u32) -> vec3<f32> {
     if (since == 0u) {
         return vec3<f32>(0.0);
     }
-    return slot_sums(ring[ring_index(trial, since - 1u)]);
+    return ring[ring_index(trial, since - 1u)].xyz;
 }
 
 // The ring's sums that a pass over s's features reads, held in the
@@ -144,16 +172,16 @@ fn caught_up(p: TrialParams, trial: u32, i: u32, t: u32, held: ptr<function, Hel
 // s_t's features, brought up to date, and §4.1's (μ, w_σ·x, V(s_t), what
 // the rule reads of s_t) read off them in one pass, sums in index order
 // (`Lazy::policy`).
-fn policy(p: TrialParams, trial: u32, t: u32) -> vec4<f32> {
-    let cur = trial * 2u * config.active_count;
+fn policy(p: TrialParams, trial: u32, t: u32, s: vec2<f32>) -> vec4<f32> {
     let reads = rule_reads(p.rule);
     var mu = 0.0;
     var w_sigma_x = 0.0;
     var v_now = 0.0;
     var read = 0.0;
     var held = held_at(trial, t);
+    var tiles = tiles_from(s, 0u);
     for (var k = 0u; k < config.active_count; k++) {
-        let c = caught_up(p, trial, active_set[cur + k], t, &held);
+        let c = caught_up(p, trial, tiles_next(&tiles), t, &held);
         mu += c.r.w_mu;
         w_sigma_x += c.r.w_sigma;
         v_now += c.r.v;
@@ -168,7 +196,7 @@ fn policy(p: TrialParams, trial: u32, t: u32) -> vec4<f32> {
 // the weights before this step's update.
 fn next_value(p: TrialParams, trial: u32, t: u32, s: vec2<f32>) -> f32 {
     let m = config.active_count;
-    let next = trial * 2u * m + m;
+    let next = trial * m;
     var v_next = 0.0;
     var held = held_at(trial, t);
     var tiles = tiles_from(s, 0u);
@@ -183,11 +211,11 @@ fn next_value(p: TrialParams, trial: u32, t: u32, s: vec2<f32>) -> f32 {
 
 // §4.4–6 where x = 1, whose critic trace is min(c·e_v + 1, 1) = 1, and the
 // rule's slot.
-fn update_active(p: TrialParams, trial: u32, t: u32, u: Update) {
-    let cur = trial * 2u * config.active_count;
+fn update_active(p: TrialParams, trial: u32, t: u32, s: vec2<f32>, u: Update) {
     var held = held_at(trial, t);
+    var tiles = tiles_from(s, 0u);
     for (var k = 0u; k < config.active_count; k++) {
-        let i = active_set[cur + k];
+        let i = tiles_next(&tiles);
         let c = caught_up(p, trial, i, t, &held);
         var r = c.r;
         r.v = weight(r.v, u.step_v, 1.0);
@@ -213,10 +241,10 @@ fn update_idle(p: TrialParams, trial: u32, t: u32, delta: f32, h: f32) {
     for (var tau = lo; tau < t; tau++) {
         let j = ring_index(trial, tau);
         let pw = powers[p.powers + t - tau];
-        ring[j].sums[0] += delta * pw.x;
-        ring[j].sums[1] += delta * pw.y;
+        ring[j].x += delta * pw.x;
+        ring[j].y += delta * pw.y;
         if (h != 0.0) {
-            ring[j].sums[2] += h * pw.z;
+            ring[j].z += h * pw.z;
         }
     }
 }
@@ -227,15 +255,21 @@ fn settle(p: TrialParams, trial: u32, t: u32) {
         return;
     }
     let tau = t - config.follow;
-    let slot = ring[ring_index(trial, tau)];
-    var tiles = tiles_from(slot.s, 0u);
+    let sums = ring[ring_index(trial, tau)].xyz;
+    var tiles = tiles_from(ring_s(trial, tau), 0u);
+    // Step τ + 1's features beside, tiling by tiling: one active then too
+    // is not idle since τ, and its record need not be read.
+    var after = tiles_from(ring_s(trial, tau + 1u), 0u);
     for (var k = 0u; k < config.active_count; k++) {
         let i = tiles_next(&tiles);
+        if (tiles_next(&after) == i) {
+            continue;
+        }
         let index = record_index(trial, i);
         let r = records[index];
         if (r.since == tau + 1u) {
             let own = rule_slot(p, trial, i);
-            let w = weights(p, r, slot_sums(slot), own);
+            let w = weights(p, r, sums, own);
             set_rule_slot(p, trial, i, rule_settle(p, own));
             var now = r;
             now.w_mu = w.x;
@@ -249,15 +283,10 @@ fn settle(p: TrialParams, trial: u32, t: u32) {
     }
 }
 
-// Slot t + 1 now holds s_{t+1} (its old step was settled), and s_t ← s_{t+1}.
+// Slot t + 1 now holds s_{t+1} (its old step was settled).
 fn next_step(trial: u32, t: u32, s_next: vec2<f32>) {
-    let cur = trial * 2u * config.active_count;
-    let j = ring_index(trial, t + 1u);
-    ring[j].s = s_next;
-    ring[j].sums = array<f32, 3>(0.0, 0.0, 0.0);
-    for (var k = 0u; k < config.active_count; k++) {
-        active_set[cur + k] = active_set[cur + config.active_count + k];
-    }
+    ring[ring_index(trial, t + 1u)] = vec4<f32>(0.0);
+    set_ring_s(trial, t + 1u, s_next);
 }
 
 // Steps config.t_begin .. config.t_end of one trial, as lazy::Lazy::step_as
@@ -277,12 +306,14 @@ fn step_trial(trial: u32) {
     }
     let p = params[trial];
     let traces = rule_traces(p.rule);
+    // s_t, whose features the passes over them walk again.
+    var s = ring_s(trial, config.t_begin);
     for (var t = config.t_begin; t < config.t_end; t++) {
         if (trial == 0u && t == CUT_SHORT) {
             break;
         }
         // §4.1: the policy, V(s_t) and what the rule reads of s_t.
-        let policy = policy(p, trial, t);
+        let policy = policy(p, trial, t, s);
         let sigma = agent_sigma(p, policy.y);
         if (!(is_finite(policy.x) && is_finite(policy.y) && is_finite(sigma))) {
             st.stopped = 1u;
@@ -301,12 +332,13 @@ fn step_trial(trial: u32) {
         rule_act(p, trial, t, tr.applied);
         record_step(p, trial, t, &next, tr, sigma);
         st = next;
-        update_active(p, trial, t, u);
+        update_active(p, trial, t, s, u);
         update_idle(p, trial, t, u.delta, select(0.0, tr.feedback, traces));
         settle(p, trial, t);
         // Whatever the rule does after the step.
         rule_after(p, trial, t, tr.feedback, tr.s, 0u);
         next_step(trial, t, tr.s);
+        s = tr.s;
     }
     if (weights_bad) {
         st.weights_bad = 1u;

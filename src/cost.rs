@@ -33,8 +33,10 @@ mod unit {
     pub const LOOP: f64 = 3.0;
 }
 
-/// A record and a ring slot are 32 bytes, aligned: one 32-byte sector each.
+/// A record is 32 bytes, aligned, and a ring slot's sums 16: one 32-byte
+/// sector each, read at random.
 const RECORD_SECTORS: f64 = 1.0;
+const SUMS_BYTES: f64 = 16.0;
 /// Lanes in a warp, on all three GPUs.
 const WARP: f64 = 32.0;
 
@@ -59,6 +61,9 @@ pub struct Shape {
     pub idle: f64,
     pub asleep: f64,
     pub settled: f64,
+    /// The share of s_{t−K}'s features that s_{t−K+1} has too, in the same
+    /// tiling: the settle skips them without reading their records.
+    pub skipped: f64,
     /// Per step, the ring slots read besides the last step's, which a pass
     /// holds (`held_sums`): by a catch-up pass over s_t (the policy's, and
     /// the update's again) and by V(s_{t+1})'s pass. A pass reads a slot
@@ -86,7 +91,7 @@ impl Shape {
         let (mut slots_now, mut slots_next) = (0usize, 0usize);
         let mut sets: Vec<Vec<u32>> = vec![lazy.active().to_vec()];
         let (mut idle, mut asleep, mut counted) = (0usize, 0usize, 0usize);
-        let (mut settled, mut settling) = (0usize, 0usize);
+        let (mut settled, mut skipped, mut settling) = (0usize, 0usize, 0usize);
         for &i in &sets[0] {
             last[i as usize] = 0;
         }
@@ -100,6 +105,11 @@ impl Shape {
                 settled += sets[t - k]
                     .iter()
                     .filter(|&&i| last[i as usize] == t - k)
+                    .count();
+                skipped += sets[t - k]
+                    .iter()
+                    .zip(&sets[t - k + 1])
+                    .filter(|(a, b)| a == b)
                     .count();
                 settling += 1;
             }
@@ -140,6 +150,7 @@ impl Shape {
             idle: per_step(idle, counted),
             asleep: per_step(asleep, counted),
             settled: per_step(settled, settling),
+            skipped: per_step(skipped, settling),
             slots_now: slots_now as f64 / counted.max(1) as f64,
             slots_next: slots_next as f64 / counted.max(1) as f64,
         }
@@ -188,8 +199,17 @@ fn branch_lanes(q: f64) -> f64 {
 /// A phase of a uniform part of `base` instructions and a branch of
 /// `body` instructions that each lane takes with probability `q`.
 fn phase(name: &'static str, base: f64, body: f64, q: f64, sectors: f64) -> Phase {
-    let work = base + body * q;
-    let issued = base + body * q / branch_lanes(q);
+    branches(name, base, &[(body, q)], sectors)
+}
+
+/// ... and of several branches, each `(body, q)`.
+fn branches(name: &'static str, base: f64, bodies: &[(f64, f64)], sectors: f64) -> Phase {
+    let work = base + bodies.iter().map(|(b, q)| b * q).sum::<f64>();
+    let issued = base
+        + bodies
+            .iter()
+            .map(|(b, q)| b * q / branch_lanes(*q))
+            .sum::<f64>();
     Phase {
         name,
         instructions: work,
@@ -213,20 +233,22 @@ pub fn phases(s: &Shape) -> Vec<Phase> {
     let ring = RECORD_SECTORS;
     // The rule's slot, a word or two of `floats`: a sector a touch.
     let own = if s.width > 0.0 { 1.0 } else { 0.0 };
-    // The active set's m indices, read or written in order.
+    // s_{t+1}'s m indices, written in order (the passes over s_t walk its
+    // tiles again).
     let indices = m * 4.0 / 32.0;
     let tile = TILE + TILE_RESOLUTION / s.tilings;
     // The catch-up, in the policy and again in the update (neither stores
-    // it): the ring's sums and the decays' powers, the weights, the rule's
-    // idle slot.
-    let catch_up = 8.0 + 8.0 + 6.0 + slot;
+    // it): the ring's sums held or read (`held_sums`) and the decays'
+    // powers, the weights, the rule's idle slot.
+    let catch_up = 4.0 + 8.0 + 8.0 + 6.0 + slot;
     let caught = 1.0 - s.asleep;
     let policy =
-        m * (2.0 + RECORD_LOAD + slot + 2.0 + 3.0 + LOOP) + if s.reads { 4.0 * m } else { 0.0 };
-    let next = m * (tile + 2.0 + RECORD_LOAD + 5.0 + 3.0 + LOOP);
-    let update = m * (2.0 + RECORD_LOAD + 8.0 + 2.0 * slot + RECORD_STORE + LOOP);
+        m * (tile + RECORD_LOAD + slot + 2.0 + 3.0 + LOOP) + if s.reads { 4.0 * m } else { 0.0 };
+    let next = m * (tile + 2.0 + RECORD_LOAD + 4.0 + 5.0 + 3.0 + LOOP);
+    let update = m * (tile + RECORD_LOAD + 8.0 + 2.0 * slot + RECORD_STORE + LOOP);
     let idle = s.follow * (5.0 + 8.0 + 2.0 + 3.0 + LOOP);
-    let settle = m * (tile + RECORD_LOAD + 2.0 + LOOP);
+    let settle = m * (2.0 * tile + 2.0 + LOOP);
+    let unskipped = 1.0 - s.skipped;
     let settle_body = 6.0 + 2.0 * slot + RECORD_STORE;
     let credit = credit(s.m, tile);
     let flat = |name, instructions, sectors| phase(name, instructions, 0.0, 0.0, sectors);
@@ -238,7 +260,7 @@ pub fn phases(s: &Shape) -> Vec<Phase> {
             policy,
             m * catch_up,
             caught,
-            m * (record + own) + held(s.slots_now) + indices,
+            m * (record + own) + held(s.slots_now),
         ),
         phase(
             "transition",
@@ -259,16 +281,19 @@ pub fn phases(s: &Shape) -> Vec<Phase> {
             update,
             m * catch_up,
             caught,
-            m * (2.0 * record + 2.0 * own) + held(s.slots_now) + indices,
+            m * (2.0 * record + 2.0 * own) + held(s.slots_now),
         ),
-        // The ring's K slots, read and written in order.
-        flat("update_idle", idle, 2.0 * s.follow * ring),
-        phase(
+        // The ring's K sums, 16 bytes each, read and written in order.
+        flat("update_idle", idle, 2.0 * s.follow * SUMS_BYTES / 32.0),
+        branches(
             "settle",
             settle,
-            m * settle_body,
-            s.settled,
-            m * record + m * s.settled * (record + 2.0 * own),
+            &[
+                (m * (RECORD_LOAD + 2.0), unskipped),
+                (m * settle_body, s.settled),
+            ],
+            // The slot's sums and s, the next slot's s, then the records.
+            3.0 + m * unskipped * record + m * s.settled * (record + 2.0 * own),
         ),
         phase(
             "rule_after",
@@ -277,7 +302,8 @@ pub fn phases(s: &Shape) -> Vec<Phase> {
             s.p_feedback.min(1.0),
             s.p_feedback * s.credits * 3.0 * m * own,
         ),
-        flat("next_step", 8.0 + m * (4.0 + LOOP), 2.0 * indices + 1.0),
+        // Slot t + 1's sums and s.
+        flat("next_step", 16.0, 2.0),
     ]
 }
 
@@ -389,7 +415,7 @@ pub fn report(what: &str, shape: &Shape) -> String {
     use std::fmt::Write as _;
     let phases = phases(shape);
     let mut s = format!(
-        "the lazy kernel's cost per trial-step, {what} (m = {}, K = {}, {} EMG samples); per step, of s_t's features {:.1} % new to it ({:.1} % idle 2 to K steps, {:.1} % longer), of s_{{t−K}}'s {:.1} % settled; ring slots read a pass, besides the last step's: {:.1} over s_t, {:.1} over s_{{t+1}}:\n",
+        "the lazy kernel's cost per trial-step, {what} (m = {}, K = {}, {} EMG samples); per step, of s_t's features {:.1} % new to it ({:.1} % idle 2 to K steps, {:.1} % longer), of s_{{t−K}}'s {:.1} % settled and {:.1} % skipped (active at t − K + 1); ring slots read a pass, besides the last step's: {:.1} over s_t, {:.1} over s_{{t+1}}:\n",
         shape.m,
         shape.follow,
         shape.samples,
@@ -397,6 +423,7 @@ pub fn report(what: &str, shape: &Shape) -> String {
         100.0 * shape.idle,
         100.0 * shape.asleep,
         100.0 * shape.settled,
+        100.0 * shape.skipped,
         shape.slots_now,
         shape.slots_next
     );
@@ -457,8 +484,10 @@ mod tests {
     use super::*;
 
     /// The scalar helpers `step_trial` calls that the model counts in the
-    /// phases beside them (`learn_update`'s and `record_step`'s figures).
-    const HELPERS: [&str; 8] = [
+    /// phases beside them (`learn_update`'s and `record_step`'s figures;
+    /// `ring_s` loads s_t once a dispatch).
+    const HELPERS: [&str; 9] = [
+        "ring_s",
         "atomicAdd",
         "rule_traces",
         "agent_sigma",

@@ -5,7 +5,7 @@
 
 use hfsweep::backend::gpu::layout::{Config, TrialParams, TrialState};
 use hfsweep::backend::gpu::{module, DENSE_ENTRIES, LAZY_ENTRIES};
-use hfsweep::backend::lazy::{Record, Slot};
+use hfsweep::backend::lazy::Record;
 use hfsweep::backend::twin::Twin;
 
 /// A struct's name, its fields' names and offsets, and its size.
@@ -50,7 +50,6 @@ fn every_shared_struct_has_the_same_layout_in_rust_and_wgsl() {
         rust::<TrialParams>(),
         rust::<TrialState>(),
         rust::<Record>(),
-        rust::<Slot>(),
     ];
     for (kernel, entries) in [("dense", DENSE_ENTRIES), ("lazy", LAZY_ENTRIES)] {
         let wgsl = reflect(&module(entries));

@@ -73,23 +73,23 @@ pub fn ring_len(k: u32) -> u32 {
     (k + 1).next_power_of_two()
 }
 
-twin_struct! {
-    /// One ring slot as [`Lazy::ring`] and the GPU's lazy kernel hold it: s_τ
-    /// and the sums (A_c, A_λ, A_h) since τ.
-    pub struct Slot {
-        pub s: [f32; 2] as "vec2<f32>",
-        pub sums: [f32; 3],
-        /// To 32 bytes, so that a slot read at random is one 32-byte sector.
-        pad: [f32; 3],
-    }
+/// Entries of a trial's ring as the GPU's lazy kernel holds it
+/// ([`Lazy::ring`]): per slot its sums (A_c, A_λ, A_h, 0), 16 bytes, so the
+/// K that each step adds to are read and written whole and one read at
+/// random is one sector; then the slots' s_τ, two an entry.
+pub fn ring_entries(slots: u32) -> usize {
+    (slots + slots / 2) as usize
 }
 
 /// The sums (A_c, A_λ, A_h) of a feature last active at τ = since − 1, read
-/// from one trial's ring.
-pub fn ring_sums(ring: &[Slot], since: u32) -> [f32; 3] {
+/// from one trial's ring sums (its first `slots` entries).
+pub fn ring_sums(sums: &[[f32; 4]], since: u32) -> [f32; 3] {
     match since {
         0 => [0.0; 3],
-        since => ring[(since - 1) as usize & (ring.len() - 1)].sums,
+        since => {
+            let [a_c, a_lambda, a_h, _] = sums[(since - 1) as usize & (sums.len() - 1)];
+            [a_c, a_lambda, a_h]
+        }
     }
 }
 
@@ -337,17 +337,17 @@ impl Lazy {
         &self.records
     }
 
-    /// Per ring slot: s_τ and the sums, as the GPU's lazy kernel holds it.
-    pub fn ring(&self) -> Vec<Slot> {
-        self.ring
+    /// The ring as the GPU's lazy kernel holds it ([`ring_entries`]).
+    pub fn ring(&self) -> Vec<[f32; 4]> {
+        let ring = &self.ring;
+        let sums = ring.sums.iter().zip(&ring.feedback_sums);
+        let s = ring
             .s
-            .iter()
-            .zip(self.ring.sums.iter().zip(&self.ring.feedback_sums))
-            .map(|(&s, (&[a_c, a_lambda], &a_h))| Slot {
-                s,
-                sums: [a_c, a_lambda, a_h],
-                pad: [0.0; 3],
-            })
+            .chunks(2)
+            .map(|p| [p[0][0], p[0][1], p[1][0], p[1][1]]);
+        sums.map(|(&[a_c, a_lambda], &a_h)| [a_c, a_lambda, a_h, 0.0])
+            .take(ring.s.len())
+            .chain(s)
             .collect()
     }
 }

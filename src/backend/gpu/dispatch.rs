@@ -89,12 +89,13 @@ impl Pace {
 
 /// The loop iterations of one step at its dearest, as one invocation of
 /// `kernel` runs them on eight lanes at once (every pass through a loop
-/// counts, the last one too): the passes over the m active features (two
-/// of them walk the tiles, whose walk loops once more every T/3 features),
+/// counts, the last one too): the four passes over the m active features
+/// and their five walks of the tiles (the settle's two), each walk's inner
+/// loop checked once a feature and looping once more every T/3 features;
 /// the ring's K slots, the EMG's samples and the draws' Philox rounds (and
 /// the dense kernel's pass over its share of every feature); and, where a
-/// trial may get feedback, a rule's credit to n steps, two walks of the
-/// tiles each, as if one of the eight lanes credited at every step.
+/// trial may get feedback, a rule's credit to n steps, two walking passes
+/// each, as if one of the eight lanes credited at every step.
 pub(super) fn loops_per_step(kernel: Kernel, config: &Config, models: &[Model], lanes: u32) -> f64 {
     let m = f64::from(config.active_count);
     let samples = models
@@ -102,16 +103,16 @@ pub(super) fn loops_per_step(kernel: Kernel, config: &Config, models: &[Model], 
         .map(|x| x.emg.samples_per_step)
         .max()
         .unwrap_or(1);
-    let walk = 2.0 + 3.0 / f64::from(config.tilings.max(1));
+    let walk = 1.0 + 3.0 / f64::from(config.tilings.max(1));
     let mut step =
-        (5.0 + walk) * m + 2.0 * f64::from(config.follow) + 12.0 * f64::from(samples) + 150.0;
+        (4.0 + 5.0 * walk) * m + 2.0 * f64::from(config.follow) + 12.0 * f64::from(samples) + 150.0;
     if kernel == Kernel::Dense {
         step += 2.0 * f64::from(config.features) / f64::from(lanes);
     }
     let credit = models
         .iter()
         .filter(|x| x.trainer.p_feedback > 0.0)
-        .map(|x| f64::from(x.agent.rule.credited_steps()) * 2.0 * walk * m)
+        .map(|x| f64::from(x.agent.rule.credited_steps()) * 2.0 * (1.0 + walk) * m)
         .fold(0.0, f64::max);
     step + credit
 }

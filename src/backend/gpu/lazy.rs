@@ -5,7 +5,9 @@ use super::{
     one_layout, own_states, past_states, Batch, Config, Gpu, Group, Kernel, LazyParts, Parts,
     TrialParams,
 };
-use crate::backend::lazy::{current_weights, powers, ring_len, ring_sums, Lazy, Record, Slot};
+use crate::backend::lazy::{
+    current_weights, powers, ring_entries, ring_len, ring_sums, Lazy, Record,
+};
 use crate::model::feedback::{Memory, HISTORY};
 use crate::model::record::BIN_FIELDS;
 use crate::model::tiles::Layout;
@@ -25,10 +27,9 @@ impl Gpu {
         past: usize,
     ) -> u64 {
         let records = std::mem::size_of::<Record>() as u64 * layout.features as u64;
-        let active = 2 * 4 * layout.active as u64;
+        let active = 4 * layout.active as u64;
         // The powers at most, when no two trials share their decays.
-        let ring = std::mem::size_of::<Slot>() as u64 * u64::from(ring_len(follow))
-            + 16 * (u64::from(follow) + 1);
+        let ring = 16 * ring_entries(ring_len(follow)) as u64 + 16 * (u64::from(follow) + 1);
         let fixed = (std::mem::size_of::<TrialParams>() + std::mem::size_of::<TrialState>()) as u64
             + 4 * (own.max(1) + past) as u64;
         records + active + ring + fixed + BIN_FIELDS as u64 * 4 * u64::from(bins)
@@ -61,12 +62,14 @@ impl Gpu {
             .collect();
         let active: Vec<u32> = starts
             .iter()
-            .flat_map(|s| s.active.iter().chain(&s.active).copied())
+            .flat_map(|s| s.active.iter().copied())
             .collect();
         // Slot 0 holds s_0 with empty sums; records start zeroed (no live trace).
-        let mut ring: Vec<Slot> = vec![bytemuck::Zeroable::zeroed(); slots as usize * models.len()];
+        let entries = ring_entries(slots);
+        let mut ring = vec![[0.0f32; 4]; entries * models.len()];
         for (k, s) in starts.iter().enumerate() {
-            ring[k * slots as usize].s = s.s;
+            let [s0, s1] = s.s;
+            ring[k * entries + slots as usize] = [s0, s1, 0.0, 0.0];
         }
         let own: Vec<Vec<f32>> = models
             .iter()
@@ -99,19 +102,19 @@ impl Gpu {
         if states.iter().any(|s| s.follow() != follow) {
             bail!("the trials of a lazy batch must follow their features for the same K");
         }
-        let slots = ring_len(follow) as usize;
+        let entries = ring_entries(ring_len(follow));
         let scalars: Vec<TrialState> = states
             .iter()
             .map(|s| TrialState::new(s.theta, s.human, &s.trainer, s.smoothed, t))
             .collect();
         let active: Vec<u32> = states
             .iter()
-            .flat_map(|s| s.active().iter().chain(s.active()).copied())
+            .flat_map(|s| s.active().iter().copied())
             .collect();
-        let ring: Vec<Slot> = states.iter().flat_map(Lazy::ring).collect();
+        let ring: Vec<[f32; 4]> = states.iter().flat_map(Lazy::ring).collect();
         let own = own_states(states.iter().map(|s| &s.own[..]));
         let past = past_states(models, states.iter().map(|s| s.trainer.past));
-        debug_assert_eq!(ring.len(), slots * states.len());
+        debug_assert_eq!(ring.len(), entries * states.len());
         let records: Vec<Record> = states
             .iter()
             .flat_map(|s| s.records().iter().copied())
@@ -122,6 +125,14 @@ impl Gpu {
         config.t_end = t;
         let parts = Parts::new(&scalars, &active, &own, &past, records);
         Ok(self.lazy_batch(models, config, follow, parts, &ring))
+    }
+
+    /// The active features of s_t of a lazy batch, trial by trial, as the
+    /// kernel's tile coder gave them.
+    pub fn read_active(&self, batch: &Batch) -> anyhow::Result<Vec<u32>> {
+        let mut active: Vec<u32> = self.read(&batch.active)?;
+        active.truncate(batch.config.trials as usize * batch.config.active_count as usize);
+        Ok(active)
     }
 
     /// Reads the batch's records back, trial after trial.
@@ -137,7 +148,7 @@ impl Gpu {
         mut config: Config,
         follow: u32,
         parts: Parts,
-        ring: &[Slot],
+        ring: &[[f32; 4]],
     ) -> Batch {
         config.follow = follow;
         config.slots = ring_len(follow);
@@ -158,14 +169,14 @@ impl Gpu {
     /// rule's slots folded in.
     pub fn read_lazy_weights(&self, batch: &Batch, models: &[Model]) -> anyhow::Result<Vec<f32>> {
         let records: Vec<Record> = self.read(&batch.vecs)?;
-        let ring: Vec<Slot> = self.read(batch.ring.as_ref().expect("a lazy batch"))?;
+        let ring: Vec<[f32; 4]> = self.read(batch.ring.as_ref().expect("a lazy batch"))?;
         let n = batch.config.features as usize;
         let own = self.read_own(batch, |k| models[k].agent.rule.own_len(n))?;
         let slots = batch.config.slots as usize;
         let mut out = Vec::with_capacity(3 * n * models.len());
         for (k, model) in models.iter().enumerate() {
             let mut w = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
-            let own_ring = &ring[k * slots..(k + 1) * slots];
+            let own_ring = &ring[k * ring_entries(slots as u32)..][..slots];
             let trial = &records[k * n..(k + 1) * n];
             let current = current_weights(&model.agent, trial, &own[k], |since| {
                 ring_sums(own_ring, since)

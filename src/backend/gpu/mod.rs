@@ -74,14 +74,13 @@ pub fn module(entries: &str) -> String {
 
 /// The WGSL declarations of every struct the buffers share.
 fn shared_structs() -> String {
-    use crate::backend::lazy::{Record, Slot};
+    use crate::backend::lazy::Record;
     use crate::backend::twin::Twin;
     [
         Config::wgsl(),
         TrialParams::wgsl(),
         TrialState::wgsl(),
         Record::wgsl(),
-        Slot::wgsl(),
     ]
     .concat()
 }
@@ -819,13 +818,6 @@ impl Gpu {
             .enumerate()
             .map(|(k, f)| f[..len(k)].to_vec())
             .collect())
-    }
-
-    /// The active features of s_t, trial by trial.
-    pub fn read_active(&self, batch: &Batch) -> anyhow::Result<Vec<u32>> {
-        let both: Vec<u32> = self.read(&batch.active)?;
-        let m = batch.config.active_count as usize;
-        Ok(both.chunks(2 * m).flat_map(|c| c[..m].to_vec()).collect())
     }
 }
 
