@@ -24,8 +24,9 @@
 // Per trial, one record per feature.
 @group(0) @binding(3) var<storage, read_write> records: array<Record>;
 // Per trial, the active features of s_{t+1} as V(s_{t+1})'s pass walked them
-// (s_t's after a step, which the host reads back); the passes over s_t walk
-// its tiles again rather than read them.
+// (s_t's after a step, which the host reads back; a trial stopped by a δ
+// that is not finite keeps those of the s_{t+1} it did not reach); the
+// passes over s_t walk its tiles again rather than read them.
 @group(0) @binding(4) var<storage, read_write> active_set: array<u32>;
 // Per trial, its floats (layout.wgsl): its rule's own state, its trainer's
 // past angles and its bins.
@@ -95,26 +96,25 @@ fn sums(trial: u32, since: u32) -> vec3<f32> {
     return ring[ring_index(trial, since - 1u)].xyz;
 }
 
-// The ring's sums that a pass over s's features reads, held in the
-// invocation: the last step's slot, which every feature active then reads,
-// loaded once a pass; and the slot read last for the others, since the
-// features idle since one step come in runs in tile order.
+// The ring's sums that a pass over s's features of step t reads, the slot
+// read last held in the invocation, since the features idle since one step
+// come in runs in tile order. None is read for a feature with no live trace
+// (since = 0) or active at t − 1 (since = t): slot t − 1's sums are empty
+// until step t's update_idle, after the passes.
 struct Held {
-    last_step: u32,
-    last: vec3<f32>,
+    t: u32,
     since: u32,
     sums: vec3<f32>,
 }
 
-// For a pass of step t, whose last step's features have since = t.
-fn held_at(trial: u32, t: u32) -> Held {
-    return Held(t, sums(trial, t), 0u, vec3<f32>(0.0));
+fn held_at(t: u32) -> Held {
+    return Held(t, 0u, vec3<f32>(0.0));
 }
 
 // `sums(trial, since)`, read from the ring only when not held.
 fn held_sums(trial: u32, held: ptr<function, Held>, since: u32) -> vec3<f32> {
-    if (since == (*held).last_step) {
-        return (*held).last;
+    if (since == 0u || since == (*held).t) {
+        return vec3<f32>(0.0);
     }
     if (since != (*held).since) {
         (*held).since = since;
@@ -178,7 +178,7 @@ fn policy(p: TrialParams, trial: u32, t: u32, s: vec2<f32>) -> vec4<f32> {
     var w_sigma_x = 0.0;
     var v_now = 0.0;
     var read = 0.0;
-    var held = held_at(trial, t);
+    var held = held_at(t);
     var tiles = tiles_from(s, 0u);
     for (var k = 0u; k < config.active_count; k++) {
         let c = caught_up(p, trial, tiles_next(&tiles), t, &held);
@@ -198,7 +198,7 @@ fn next_value(p: TrialParams, trial: u32, t: u32, s: vec2<f32>) -> f32 {
     let m = config.active_count;
     let next = trial * m;
     var v_next = 0.0;
-    var held = held_at(trial, t);
+    var held = held_at(t);
     var tiles = tiles_from(s, 0u);
     for (var k = 0u; k < m; k++) {
         let i = tiles_next(&tiles);
@@ -212,7 +212,7 @@ fn next_value(p: TrialParams, trial: u32, t: u32, s: vec2<f32>) -> f32 {
 // §4.4–6 where x = 1, whose critic trace is min(c·e_v + 1, 1) = 1, and the
 // rule's slot.
 fn update_active(p: TrialParams, trial: u32, t: u32, s: vec2<f32>, u: Update) {
-    var held = held_at(trial, t);
+    var held = held_at(t);
     var tiles = tiles_from(s, 0u);
     for (var k = 0u; k < config.active_count; k++) {
         let i = tiles_next(&tiles);

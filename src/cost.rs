@@ -64,8 +64,7 @@ pub struct Shape {
     /// The share of s_{t−K}'s features that s_{t−K+1} has too, in the same
     /// tiling: the settle skips them without reading their records.
     pub skipped: f64,
-    /// Per step, the ring slots read besides the last step's, which a pass
-    /// holds (`held_sums`): by a catch-up pass over s_t (the policy's, and
+    /// Per step, the ring slots read (`held_sums`): by a catch-up pass over s_t (the policy's, and
     /// the update's again) and by V(s_{t+1})'s pass. A pass reads a slot
     /// when a feature's differs from the one it read last.
     pub slots_now: f64,
@@ -157,10 +156,10 @@ impl Shape {
     }
 }
 
-/// The ring slots a pass of step `t` over `features` reads besides the last
-/// step's (`held_sums`), a feature's last active step before `t` being
-/// `active(i)`: none for one active at t − 1 (held), never active or
-/// settled (since = 0), or whose slot the pass read last.
+/// The ring slots a pass of step `t` over `features` reads (`held_sums`),
+/// a feature's last active step before `t` being `active(i)`: none for one
+/// active at t − 1 (its sums are empty), never active or settled (since =
+/// 0), or whose slot the pass read last.
 fn ring_reads(features: &[u32], t: usize, k: usize, active: impl Fn(usize) -> usize) -> usize {
     let mut held = None;
     let mut reads = 0;
@@ -247,13 +246,10 @@ pub fn phases(s: &Shape) -> Vec<Phase> {
     let next = m * (tile + 2.0 + RECORD_LOAD + 4.0 + 5.0 + 3.0 + LOOP);
     let update = m * (tile + RECORD_LOAD + 8.0 + 2.0 * slot + RECORD_STORE + LOOP);
     let idle = s.follow * (5.0 + 8.0 + 2.0 + 3.0 + LOOP);
-    let settle = m * (2.0 * tile + 2.0 + LOOP);
-    let unskipped = 1.0 - s.skipped;
-    let settle_body = 6.0 + 2.0 * slot + RECORD_STORE;
     let credit = credit(s.m, tile);
     let flat = |name, instructions, sectors| phase(name, instructions, 0.0, 0.0, sectors);
-    // The last step's slot once a pass, and the others the pass reads.
-    let held = |slots: f64| (1.0 + slots) * ring;
+    // The slots a pass reads (`held_sums`).
+    let held = |slots: f64| slots * ring;
     vec![
         phase(
             "policy",
@@ -285,16 +281,7 @@ pub fn phases(s: &Shape) -> Vec<Phase> {
         ),
         // The ring's K sums, 16 bytes each, read and written in order.
         flat("update_idle", idle, 2.0 * s.follow * SUMS_BYTES / 32.0),
-        branches(
-            "settle",
-            settle,
-            &[
-                (m * (RECORD_LOAD + 2.0), unskipped),
-                (m * settle_body, s.settled),
-            ],
-            // The slot's sums and s, the next slot's s, then the records.
-            3.0 + m * unskipped * record + m * s.settled * (record + 2.0 * own),
-        ),
+        settle(s, tile, slot, own),
         phase(
             "rule_after",
             0.0,
@@ -305,6 +292,24 @@ pub fn phases(s: &Shape) -> Vec<Phase> {
         // Slot t + 1's sums and s.
         flat("next_step", 16.0, 2.0),
     ]
+}
+
+/// The settle: s_{t−K}'s walk and s_{t−K+1}'s beside it; the records of
+/// the features not skipped; the stores of those still idle.
+fn settle(s: &Shape, tile: f64, slot: f64, own: f64) -> Phase {
+    use unit::*;
+    let (m, record) = (s.m, RECORD_SECTORS);
+    let unskipped = 1.0 - s.skipped;
+    branches(
+        "settle",
+        m * (2.0 * tile + 2.0 + LOOP),
+        &[
+            (m * (RECORD_LOAD + 2.0), unskipped),
+            (m * (6.0 + 2.0 * slot + RECORD_STORE), s.settled),
+        ],
+        // The slot's sums and s, the next slot's s, then the records.
+        3.0 + m * unskipped * record + m * s.settled * (record + 2.0 * own),
+    )
 }
 
 /// §4.2, §1, §5, §2: the policy's draw, the EMG's 2 blocks and 8 channels
@@ -415,7 +420,7 @@ pub fn report(what: &str, shape: &Shape) -> String {
     use std::fmt::Write as _;
     let phases = phases(shape);
     let mut s = format!(
-        "the lazy kernel's cost per trial-step, {what} (m = {}, K = {}, {} EMG samples); per step, of s_t's features {:.1} % new to it ({:.1} % idle 2 to K steps, {:.1} % longer), of s_{{t−K}}'s {:.1} % settled and {:.1} % skipped (active at t − K + 1); ring slots read a pass, besides the last step's: {:.1} over s_t, {:.1} over s_{{t+1}}:\n",
+        "the lazy kernel's cost per trial-step, {what} (m = {}, K = {}, {} EMG samples); per step, of s_t's features {:.1} % new to it ({:.1} % idle 2 to K steps, {:.1} % longer), of s_{{t−K}}'s {:.1} % settled and {:.1} % skipped (active at t − K + 1); ring slots read a pass: {:.1} over s_t, {:.1} over s_{{t+1}}:\n",
         shape.m,
         shape.follow,
         shape.samples,

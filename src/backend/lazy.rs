@@ -68,9 +68,10 @@ pub fn powers(x: f32, k: u32) -> Vec<f32> {
 }
 
 /// Ring slots for K followed steps and the current one: a power of two, so
-/// that a step's slot is a mask.
+/// that a step's slot is a mask, and at least two, so that the GPU's slots'
+/// states fill whole entries ([`ring_entries`]).
 pub fn ring_len(k: u32) -> u32 {
-    (k + 1).next_power_of_two()
+    (k.max(1) + 1).next_power_of_two()
 }
 
 /// Entries of a trial's ring as the GPU's lazy kernel holds it

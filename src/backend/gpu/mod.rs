@@ -230,6 +230,20 @@ pub(super) fn own_states<'a>(own: impl Iterator<Item = &'a [f32]> + Clone) -> St
     }
 }
 
+/// The `floats` of `trials` trials (layout.wgsl): each one's rule's own
+/// state, its trainer's past angles and `bins` zeroed floats.
+fn floats_of(own: &Strided, past: &Strided, bins: usize, trials: usize) -> Vec<f32> {
+    (0..trials)
+        .flat_map(|k| {
+            own.values[k * own.stride..][..own.stride]
+                .iter()
+                .chain(&past.values[k * past.stride..][..past.stride])
+                .copied()
+                .chain(std::iter::repeat_n(0.0, bins))
+        })
+        .collect()
+}
+
 /// What a batch's buffers start from: the trials' scalars, active features,
 /// rules' own states and trainers' past angles, the kernel's vectors or
 /// records, and the lazy kernel's own.
@@ -597,15 +611,7 @@ impl Gpu {
                 p.powers = first;
             }
         }
-        let floats: Vec<f32> = (0..models.len())
-            .flat_map(|k| {
-                own.values[k * own.stride..][..own.stride]
-                    .iter()
-                    .chain(&past.values[k * past.stride..][..past.stride])
-                    .copied()
-                    .chain(std::iter::repeat_n(0.0, bins))
-            })
-            .collect();
+        let floats = floats_of(own, past, bins, models.len());
         let params = self.storage("params", bytemuck::cast_slice(&params));
         let state = self.storage("state", bytemuck::cast_slice(scalars));
         let active = self.storage("active", bytemuck::cast_slice(active));

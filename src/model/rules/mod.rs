@@ -103,8 +103,9 @@ pub trait Rule: Sized {
     #[inline(always)]
     fn learn(&self, _slot: &mut [f32], _w: &mut [f32; 2], _u: &Update, _x: f32) {}
 
-    /// The lazy method's fold: what a slot as of τ adds to (w_μ, w_σ, v)
-    /// given the sum `a_h` since τ.
+    /// The lazy method's fold: what a slot as of τ adds to (w_μ, w_σ) given
+    /// the sum `a_h` since τ. It leaves v as it is: the GPU's lazy kernel
+    /// reads V(s_{t+1}) off records whose catch-up it has not stored.
     #[inline(always)]
     fn fold(&self, _slot: &[f32], _a_h: f32, _w: &mut [f32; 3]) {}
 
@@ -441,6 +442,27 @@ mod tests {
                 ..Params::default()
             };
             assert_eq!(AnyRule::new(&p, 1.0).name(), name);
+        }
+    }
+
+    #[test]
+    fn no_rule_folds_into_v() {
+        struct Fold;
+        impl Visit for Fold {
+            type Out = f32;
+            fn visit<R: Rule>(self, rule: &R) -> f32 {
+                let slot = [0.5, -0.3];
+                let mut w = [1.0, 2.0, 3.0];
+                rule.fold(&slot[..R::WIDTH], 2.0, &mut w);
+                w[2]
+            }
+        }
+        for &name in NAMES {
+            let p = Params {
+                feedback_model: name,
+                ..Params::default()
+            };
+            assert_eq!(AnyRule::new(&p, 1.0).visit(Fold), 3.0, "{name}");
         }
     }
 
