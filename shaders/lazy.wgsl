@@ -88,11 +88,9 @@ fn set_ring_s(trial: u32, tau: u32, s: vec2<f32>) {
     }
 }
 
-// (A_c, A_λ, A_h) since a record's τ, up to the last step.
+// (A_c, A_λ, A_h) since a record's τ = since − 1 (since > 0), up to the
+// last step.
 fn sums(trial: u32, since: u32) -> vec3<f32> {
-    if (since == 0u) {
-        return vec3<f32>(0.0);
-    }
     return ring[ring_index(trial, since - 1u)].xyz;
 }
 
@@ -102,18 +100,14 @@ fn sums(trial: u32, since: u32) -> vec3<f32> {
 // (since = 0) or active at t − 1 (since = t): slot t − 1's sums are empty
 // until step t's update_idle, after the passes.
 struct Held {
-    t: u32,
     since: u32,
     sums: vec3<f32>,
 }
 
-fn held_at(t: u32) -> Held {
-    return Held(t, 0u, vec3<f32>(0.0));
-}
-
-// `sums(trial, since)`, read from the ring only when not held.
-fn held_sums(trial: u32, held: ptr<function, Held>, since: u32) -> vec3<f32> {
-    if (since == 0u || since == (*held).t) {
+// `sums(trial, since)` for a pass of step t, read from the ring only when
+// not held.
+fn held_sums(trial: u32, t: u32, held: ptr<function, Held>, since: u32) -> vec3<f32> {
+    if (since == 0u || since == t) {
         return vec3<f32>(0.0);
     }
     if (since != (*held).since) {
@@ -142,6 +136,19 @@ fn store(index: u32, r: Record) {
     }
 }
 
+// r with weights w and actor traces e, and no live trace (since = 0), as
+// the catch-up and the settle leave a record (lazy::Record::resting).
+fn resting(r: Record, w: vec3<f32>, e: vec2<f32>) -> Record {
+    var now = r;
+    now.w_mu = w.x;
+    now.w_sigma = w.y;
+    now.v = w.z;
+    now.e_mu = e.x;
+    now.e_sigma = e.y;
+    now.since = 0u;
+    return now;
+}
+
 // A feature of s_t brought up to date, and its rule's slot.
 struct Current {
     r: Record,
@@ -153,20 +160,14 @@ struct Current {
 // compute it, from the same record, ring and powers, and the update stores
 // it updated, so a record of s_t is written once a step.
 fn caught_up(p: TrialParams, trial: u32, i: u32, t: u32, held: ptr<function, Held>) -> Current {
-    var r = records[record_index(trial, i)];
+    let r = records[record_index(trial, i)];
     let slot = rule_slot(p, trial, i);
     if (r.since == 0u) {
         return Current(r, slot);
     }
-    let w = weights(p, r, held_sums(trial, held, r.since), slot);
+    let w = weights(p, r, held_sums(trial, t, held, r.since), slot);
     let decay = powers[p.powers + t - r.since];
-    r.w_mu = w.x;
-    r.w_sigma = w.y;
-    r.v = w.z;
-    r.e_mu *= decay.y;
-    r.e_sigma *= decay.y;
-    r.since = 0u;
-    return Current(r, rule_idle(p, slot, decay.z));
+    return Current(resting(r, w, vec2<f32>(r.e_mu, r.e_sigma) * decay.y), rule_idle(p, slot, decay.z));
 }
 
 // s_t's features, brought up to date, and §4.1's (μ, w_σ·x, V(s_t), what
@@ -178,7 +179,7 @@ fn policy(p: TrialParams, trial: u32, t: u32, s: vec2<f32>) -> vec4<f32> {
     var w_sigma_x = 0.0;
     var v_now = 0.0;
     var read = 0.0;
-    var held = held_at(t);
+    var held = Held(0u, vec3<f32>(0.0));
     var tiles = tiles_from(s, 0u);
     for (var k = 0u; k < config.active_count; k++) {
         let c = caught_up(p, trial, tiles_next(&tiles), t, &held);
@@ -198,13 +199,13 @@ fn next_value(p: TrialParams, trial: u32, t: u32, s: vec2<f32>) -> f32 {
     let m = config.active_count;
     let next = trial * m;
     var v_next = 0.0;
-    var held = held_at(t);
+    var held = Held(0u, vec3<f32>(0.0));
     var tiles = tiles_from(s, 0u);
     for (var k = 0u; k < m; k++) {
         let i = tiles_next(&tiles);
         active_set[next + k] = i;
         let r = records[record_index(trial, i)];
-        v_next += r.v + p.alpha_v * held_sums(trial, &held, r.since).x;
+        v_next += r.v + p.alpha_v * held_sums(trial, t, &held, r.since).x;
     }
     return v_next;
 }
@@ -212,7 +213,7 @@ fn next_value(p: TrialParams, trial: u32, t: u32, s: vec2<f32>) -> f32 {
 // §4.4–6 where x = 1, whose critic trace is min(c·e_v + 1, 1) = 1, and the
 // rule's slot.
 fn update_active(p: TrialParams, trial: u32, t: u32, s: vec2<f32>, u: Update) {
-    var held = held_at(t);
+    var held = Held(0u, vec3<f32>(0.0));
     var tiles = tiles_from(s, 0u);
     for (var k = 0u; k < config.active_count; k++) {
         let i = tiles_next(&tiles);
@@ -271,14 +272,7 @@ fn settle(p: TrialParams, trial: u32, t: u32) {
             let own = rule_slot(p, trial, i);
             let w = weights(p, r, sums, own);
             set_rule_slot(p, trial, i, rule_settle(p, own));
-            var now = r;
-            now.w_mu = w.x;
-            now.w_sigma = w.y;
-            now.v = w.z;
-            now.e_mu = 0.0;
-            now.e_sigma = 0.0;
-            now.since = 0u;
-            store(index, now);
+            store(index, resting(r, w, vec2<f32>(0.0)));
         }
     }
 }

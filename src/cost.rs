@@ -124,7 +124,7 @@ impl Shape {
             for &i in &next {
                 match last[i as usize] {
                     at if at == t => {}
-                    at if at != usize::MAX && t + 1 - at <= k => idle += 1,
+                    at if live(at, t + 1, k) => idle += 1,
                     _ => asleep += 1,
                 }
             }
@@ -135,7 +135,8 @@ impl Shape {
             sets.push(next);
             counted += 1;
         }
-        let per_step = |n: usize, steps: usize| n as f64 / (steps.max(1) * m) as f64;
+        let mean = |n: usize, steps: usize| n as f64 / steps.max(1) as f64;
+        let per_step = |n: usize, steps: usize| mean(n, steps) / m as f64;
         let p_feedback = f64::from(model.trainer.p_feedback);
         Shape {
             m: m as f64,
@@ -150,10 +151,16 @@ impl Shape {
             asleep: per_step(asleep, counted),
             settled: per_step(settled, settling),
             skipped: per_step(skipped, settling),
-            slots_now: slots_now as f64 / counted.max(1) as f64,
-            slots_next: slots_next as f64 / counted.max(1) as f64,
+            slots_now: mean(slots_now, counted),
+            slots_next: mean(slots_next, counted),
         }
     }
+}
+
+/// Whether a feature last active at step `at` still has a live trace at
+/// step `t`'s passes (since ≠ 0): it was active, and not yet settled.
+fn live(at: usize, t: usize, k: usize) -> bool {
+    at != usize::MAX && t - at <= k
 }
 
 /// The ring slots a pass of step `t` over `features` reads (`held_sums`),
@@ -165,8 +172,7 @@ fn ring_reads(features: &[u32], t: usize, k: usize, active: impl Fn(usize) -> us
     let mut reads = 0;
     for &i in features {
         let at = active(i as usize);
-        let live = at != usize::MAX && t - at <= k;
-        if live && at + 1 != t && held != Some(at) {
+        if live(at, t, k) && at + 1 != t && held != Some(at) {
             held = Some(at);
             reads += 1;
         }

@@ -234,18 +234,25 @@ impl Record {
         t: u32,
     ) {
         let a = ring.sums(self.since, traces::<R>());
-        let [w_mu, w_sigma, v] = self.weights_as(agent, rule, slot, a);
+        let w = self.weights_as(agent, rule, slot, a);
         let [decay, decay_rule] = ring.decay(self.since, t);
         rule.idle(slot, decay_rule);
-        *self = Record {
+        *self = Record::resting(w, [self.e_mu * decay, self.e_sigma * decay]);
+    }
+
+    /// A record of weights `w` and actor traces `e` with no live trace
+    /// (since = 0), as the catch-up and the settle leave one.
+    #[inline(always)]
+    fn resting([w_mu, w_sigma, v]: [f32; 3], [e_mu, e_sigma]: [f32; 2]) -> Record {
+        Record {
             w_mu,
             w_sigma,
             v,
-            e_mu: self.e_mu * decay,
-            e_sigma: self.e_sigma * decay,
+            e_mu,
+            e_sigma,
             since: 0,
             pad: [0; 2],
-        };
+        }
     }
 }
 
@@ -532,17 +539,9 @@ impl Lazy {
             if r.since == tau + 1 {
                 let own = rules::slot_mut::<R>(&mut self.own, i);
                 let a = ring.sums(tau + 1, traces::<R>());
-                let [w_mu, w_sigma, v] = r.weights_as(&model.agent, rule, own, a);
+                let w = r.weights_as(&model.agent, rule, own, a);
                 rule.settle(own);
-                *r = Record {
-                    w_mu,
-                    w_sigma,
-                    v,
-                    e_mu: 0.0,
-                    e_sigma: 0.0,
-                    since: 0,
-                    pad: [0; 2],
-                };
+                *r = Record::resting(w, [0.0; 2]);
             }
         }
     }
