@@ -10,6 +10,7 @@ pub mod bench;
 pub mod check;
 pub mod cost;
 pub mod error;
+pub mod hold;
 pub mod memory;
 pub mod merge;
 pub mod model;

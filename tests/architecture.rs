@@ -268,3 +268,31 @@ fn no_two_modules_import_each_other() {
     circle.entry("y".into()).or_default().insert("x".into());
     assert!(!cycles(&circle).is_empty());
 }
+
+/// No test waits a fixed time for a run to reach a state, which a faster or
+/// busier machine than its author's reaches at another moment: tests wait
+/// for what they must see (`common::wait_until`, `Stderr::wait_for`) or
+/// hold the run at a point (`common::hold`). Only tests/common sleeps, in
+/// those waits and in the kills at random moments.
+#[test]
+fn no_test_sleeps_for_a_state() {
+    let mut found = Vec::new();
+    files(Path::new("tests"), &["rs"], &mut found);
+    files(Path::new("python/tests"), &["py"], &mut found);
+    files(Path::new("src"), &["rs"], &mut found);
+    let sleeps: Vec<String> = found
+        .iter()
+        .filter(|p| !p.starts_with("tests/common") && !p.ends_with("tests/architecture.rs"))
+        .filter(|p| {
+            let text = fs::read_to_string(p).unwrap();
+            // A unit test's sleep in src/ counts; the code's own waits do not.
+            let text = match p.starts_with("src") {
+                true => text.find("#[cfg(test)]").map_or("", |i| &text[i..]).to_string(),
+                false => text,
+            };
+            text.contains("sleep(")
+        })
+        .map(|p| p.display().to_string())
+        .collect();
+    assert!(sleeps.is_empty(), "tests that sleep: {sleeps:?}");
+}

@@ -11,7 +11,6 @@ use rand::{Rng, SeedableRng};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output};
-use std::time::{Duration, Instant};
 
 /// 40 trials in batches of 2: runs long enough to overlap and be killed.
 const SWEEP: &str = "tests/resume.toml";
@@ -68,20 +67,6 @@ fn all_trials() -> BTreeSet<u64> {
     sweep.trials.iter().map(|t| t.trial_id).collect()
 }
 
-/// Waits until the run has written its first part.
-fn wait_for_first_part(out: &Path) {
-    let started = Instant::now();
-    while !out.join("trials/part-00000.parquet").exists()
-        && !out.join("trials/part-s01of02-00000.parquet").exists()
-    {
-        assert!(
-            started.elapsed() < Duration::from_secs(30),
-            "no part written"
-        );
-        std::thread::sleep(Duration::from_millis(5));
-    }
-}
-
 /// Listed part files of a directory's unsharded manifest.
 fn listed(out: &Path) -> Vec<String> {
     let text = std::fs::read_to_string(out.join("manifest.json")).unwrap();
@@ -97,13 +82,16 @@ fn listed(out: &Path) -> Vec<String> {
 #[test]
 fn a_second_writer_is_refused_naming_the_first() {
     let out = dir("lock-second-writer");
-    let first = run_into(&out, &["--resume"]);
-    wait_for_first_part(&out);
+    let mut c = common::run_command(SWEEP, &out, &["--resume"]);
+    common::hold(&mut c, &out, "1:written");
+    let mut first = c.spawn().unwrap();
+    assert!(common::wait_held(&mut first, &out), "the first run never held");
     let o = finish(run_into(&out, &["--resume", "--batch", "10"]));
     let first_pid = first.id();
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{e}");
     assert!(e.contains(&format!("pid {first_pid}")), "{e}");
+    common::release(&out);
     let o = finish(first);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(trial_ids(&out), all_trials());
@@ -129,7 +117,7 @@ fn four_writers_at_random_offsets_leave_every_trial_once() {
         order.sort_by_key(|_| rng.random::<u32>());
         let mut children = Vec::new();
         for &w in &order {
-            std::thread::sleep(Duration::from_millis(rng.random_range(0..150)));
+            common::stagger(rng.random_range(0..150));
             children.push((w, run_into(&out, writers[w])));
         }
         for (w, child) in children {
@@ -531,16 +519,10 @@ fn huge_sweeps_are_refused_before_any_allocation() {
         vec!["run", s, "--backend", "cpu", "--out", out.to_str().unwrap()],
     ] {
         let command = args[0];
-        let started = Instant::now();
         let o = output(&args);
         let e = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{command}: {e}");
         assert!(e.contains("to expand"), "{command}: {e}");
-        assert!(
-            started.elapsed() < Duration::from_secs(10),
-            "{command} took {:?}",
-            started.elapsed()
-        );
     }
     assert!(!out.exists());
     // Under an address-space limit the same check uses the limit.
@@ -751,8 +733,10 @@ fn no_damaged_directory_makes_any_command_panic() {
 #[test]
 fn a_refused_writer_changes_nothing() {
     let out = dir("refused-force");
-    let first = run_into(&out, &["--resume"]);
-    wait_for_first_part(&out);
+    let mut c = common::run_command(SWEEP, &out, &["--resume"]);
+    common::hold(&mut c, &out, "1:written");
+    let mut first = c.spawn().unwrap();
+    assert!(common::wait_held(&mut first, &out), "the first run never held");
     let other = other_sweep(&out);
     let o = output(&[
         "run",
@@ -764,6 +748,7 @@ fn a_refused_writer_changes_nothing() {
         out.to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    common::release(&out);
     let o = finish(first);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(

@@ -8,7 +8,7 @@ use hfsweep::output::{read_table, CURVES, TRIALS};
 use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 const SWEEP: &str = "tests/resume.toml";
 
@@ -42,16 +42,15 @@ fn reference(test: &str) -> Vec<arrow_array::RecordBatch> {
     tables(&[&out])
 }
 
-/// Between a kill and the resume, now and then deletes, truncates or
-/// corrupts one listed part, as a disk or a careless hand might. Returns
-/// whether it did.
+/// Between a kill and the resume, deletes, truncates or corrupts one listed
+/// part, as a disk or a careless hand might. Returns whether it did.
 fn tamper(out: &Path, rng: &mut impl Rng) -> bool {
     let Ok(text) = std::fs::read_to_string(out.join("manifest.json")) else {
         return false;
     };
     let manifest: serde_json::Value = serde_json::from_str(&text).unwrap();
     let parts = manifest["parts"].as_array().unwrap();
-    if parts.is_empty() || rng.random_bool(0.5) {
+    if parts.is_empty() {
         return false;
     }
     let file = parts[rng.random_range(0..parts.len())]["file"]
@@ -75,24 +74,37 @@ fn tamper(out: &Path, rng: &mut impl Rng) -> bool {
     true
 }
 
+/// How many trials `out`'s manifest lists.
+fn listed_trials(out: &Path) -> usize {
+    let text = std::fs::read_to_string(out.join("manifest.json")).unwrap();
+    let manifest: serde_json::Value = serde_json::from_str(&text).unwrap();
+    manifest["parts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["trial_ids"].as_array().unwrap().len())
+        .sum()
+}
+
 #[test]
 fn runs_killed_at_random_moments_resume_to_the_same_results() {
     let expected = reference("killed");
     let out = dir("resume-killed");
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-    // A run takes about 80 ms to its first part when the machine is idle, and
-    // several times that beside the other tests (a resume first verifies
-    // and reads every part written): some waits must outlast it, and the
-    // bound grows with each kill so that they do. (A resume
-    // adopts the whole parts a kill left unlisted, so a run finishes in
-    // fewer tries than when it wrote them again.)
+    // Every other kill tampers with a part. (A resume adopts the whole
+    // parts a kill left unlisted, so a run finishes in fewer tries than
+    // when it wrote them again.)
     let mut tampers = 0;
     let kills = common::killed_until_done(
         SWEEP,
         &out,
         &mut rng,
         Duration::from_millis(200),
-        &mut |_, rng| tampers += tamper(&out, rng) as usize,
+        &mut |kills, rng| {
+            if kills % 2 == 1 {
+                tampers += tamper(&out, rng) as usize;
+            }
+        },
     );
     assert!(
         kills >= 3,
@@ -117,8 +129,12 @@ fn runs_killed_at_random_moments_resume_to_the_same_results() {
 fn sigint_writes_the_batch_in_flight_and_resume_finishes() {
     let expected = reference("sigint");
     let out = dir("resume-sigint");
-    let child = run_into(&out, &[]);
-    std::thread::sleep(Duration::from_millis(300));
+    // Held as it is about to write its second batch, while the backend
+    // runs its third: the signal releases it, and both are written.
+    let mut c = common::run_command(SWEEP, &out, &[]);
+    common::hold(&mut c, &out, "2:trials");
+    let mut child = c.spawn().unwrap();
+    assert!(common::wait_held(&mut child, &out), "the run never held");
     let pid = child.id().to_string();
     assert!(Command::new("kill")
         .args(["-INT", &pid])
@@ -127,11 +143,10 @@ fn sigint_writes_the_batch_in_flight_and_resume_finishes() {
         .success());
     let o = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&o.stderr);
-    if o.status.success() {
-        panic!("the run finished before the signal; make tests/resume.toml longer\n{stderr}");
-    }
     assert_eq!(o.status.code(), Some(130), "{stderr}");
     assert!(stderr.contains("--resume"), "{stderr}");
+    let written: usize = listed_trials(&out);
+    assert_eq!(written, 6, "three batches of two: {stderr}");
     let o = run_into(&out, &["--resume"]).wait_with_output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(tables(&[&out]), expected);
@@ -199,14 +214,11 @@ fn a_run_resumes_on_another_backend() {
         return;
     }
     let out = dir("resume-other-backend");
-    let mut child = run_into(&out, &[]);
     // Stop the CPU run after some of its parts, as a failing device would.
-    let manifest = out.join("manifest.json");
-    let lists_a_part = || std::fs::read_to_string(&manifest).is_ok_and(|m| m.contains("\"file\""));
-    let started = Instant::now();
-    while !lists_a_part() && started.elapsed() < Duration::from_secs(20) {
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    let mut c = common::run_command(SWEEP, &out, &[]);
+    common::hold(&mut c, &out, "2:written");
+    let mut child = c.spawn().unwrap();
+    assert!(common::wait_held(&mut child, &out), "the run never held");
     child.kill().unwrap();
     child.wait().unwrap();
     let o = hfsweep(&[

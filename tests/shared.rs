@@ -6,8 +6,8 @@ mod common;
 
 use common::{command, scratch};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Output, Stdio};
-use std::time::{Duration, Instant};
+use std::os::unix::fs::{FileTypeExt, PermissionsExt};
+use std::process::{Child, Command, Output, Stdio};
 
 /// A sweep whose shards run long enough (on the fast CPU backend, a trial a
 /// batch) for others to start beside them.
@@ -42,24 +42,16 @@ fn says(o: &Output, code: i32, words: &str) {
 }
 
 /// `hfsweep run` on the fast CPU backend, a trial a batch.
-fn run(sweep: &str, out: &Path, extra: &[&str]) -> Child {
+fn run_command(sweep: &str, out: &Path, extra: &[&str]) -> Command {
     let mut args = vec!["run", sweep, "--backend", "cpu", "--batch", "1", "--out"];
     args.push(out.to_str().unwrap());
     args.extend(extra);
-    command(&args).spawn().unwrap()
+    command(&args)
 }
 
-/// Waits until `path` exists.
-fn wait_for(path: &Path) {
-    let started = Instant::now();
-    while !path.exists() {
-        assert!(
-            started.elapsed() < Duration::from_secs(60),
-            "{} never appeared",
-            path.display()
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
+/// Starts `run_command(sweep, out, extra)`.
+fn run(sweep: &str, out: &Path, extra: &[&str]) -> Child {
+    run_command(sweep, out, extra).spawn().unwrap()
 }
 
 fn stop(mut child: Child) {
@@ -78,8 +70,10 @@ fn a_sweep_changed_while_another_shard_runs_is_refused() {
         &SLOW.replace("replicates = 40", "replicates = 4"),
     );
     let out = dir.join("out");
-    let running = run(&first, &out, &["--shard", "1/2"]);
-    wait_for(&out.join("manifest-s01of02.json"));
+    let mut c = run_command(&first, &out, &["--shard", "1/2"]);
+    common::hold(&mut c, &out, "1:written");
+    let mut running = c.spawn().unwrap();
+    assert!(common::wait_held(&mut running, &out), "the shard never held");
     for (sweep, what) in [(&edited, "0.7"), (&shrunk, "40 → 4")] {
         let o = run(sweep, &out, &["--shard", "2/2", "--resume"])
             .wait_with_output()
@@ -207,32 +201,16 @@ fn shards_started_together_never_fail_or_disagree() {
 #[test]
 fn a_run_whose_stderr_pipe_closes_still_writes_the_batch_in_flight() {
     let dir = scratch("shared-pipe");
-    let slower = SLOW
-        .replace("replicates = 40", "replicates = 2")
-        .replace("steps = 4000", "steps = 40000");
-    let sweep = write(&dir, "s.toml", &slower);
+    let sweep = write(&dir, "s.toml", &SLOW.replace("replicates = 40", "replicates = 2"));
     let out = dir.join("out");
-    // Two batches of two trials; the reader of stderr goes away at once,
-    // as `tee` does on Ctrl-C.
-    let mut child = command(&[
-        "run",
-        &sweep,
-        "--backend",
-        "cpu-ref",
-        "--batch",
-        "2",
-        "--out",
-        out.to_str().unwrap(),
-    ])
-    .stderr(Stdio::piped())
-    .spawn()
-    .unwrap();
+    // Four batches of a trial; the reader of stderr goes away at once, as
+    // `tee` does on Ctrl-C. The signal comes while the first batch is being
+    // written and the second run.
+    let mut c = run_command(&sweep, &out, &[]);
+    common::hold(&mut c, &out, "1:trials");
+    let mut child = c.stderr(Stdio::piped()).spawn().unwrap();
     drop(child.stderr.take());
-    // The cells table is written just before the first batch starts (a
-    // signal before it runs none): a moment later that batch, some half a
-    // second of the reference's steps, is in flight.
-    wait_for(&out.join("cells.parquet"));
-    std::thread::sleep(Duration::from_millis(150));
+    assert!(common::wait_held(&mut child, &out), "the run never held");
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
     let status = child.wait().unwrap();
     assert_eq!(status.code(), Some(130), "{status:?}");
@@ -321,7 +299,7 @@ fn a_writer_waiting_for_the_lock_says_whom_for_and_can_give_up() {
     let pid = format!("pid {}", std::process::id());
     assert!(err.contains("gave up after") && err.contains(&pid), "{err}");
     // Without a limit it waits, says so, and runs once the lock is free.
-    let child = command(&[
+    let mut child = command(&[
         "run",
         &sweep,
         "--backend",
@@ -331,11 +309,12 @@ fn a_writer_waiting_for_the_lock_says_whom_for_and_can_give_up() {
     ])
     .spawn()
     .unwrap();
-    std::thread::sleep(Duration::from_millis(600));
+    let said = common::Stderr::of(&mut child);
+    said.wait_for("waiting for the lock");
     drop(held);
-    let o = child.wait_with_output().unwrap();
-    let err = stderr(&o);
-    assert!(o.status.success(), "{err}");
+    let status = child.wait().unwrap();
+    let err = said.all();
+    assert!(status.success(), "{err}");
     assert!(
         err.contains("waiting for the lock") && err.contains(&pid),
         "{err}"
@@ -495,8 +474,10 @@ fn sigterm_at_the_start_stops_the_run_cleanly() {
     let dir = scratch("shared-term");
     let sweep = write(&dir, "s.toml", SLOW);
     let out = dir.join("out");
-    let child = run(&sweep, &out, &[]);
-    std::thread::sleep(Duration::from_millis(50));
+    let mut c = run_command(&sweep, &out, &[]);
+    common::hold(&mut c, &out, "start");
+    let mut child = c.spawn().unwrap();
+    assert!(common::wait_held(&mut child, &out), "the run never held");
     unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
     let o = child.wait_with_output().unwrap();
     assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
@@ -732,11 +713,12 @@ fn a_lock_names_no_one_once_its_writer_is_done_and_a_signal_stops_the_wait() {
     let fresh = dir.join("fresh");
     std::fs::create_dir_all(&fresh).unwrap();
     let held = hfsweep::output::lock::Lock::wait(&fresh.join(".hfsweep.lock"), None, None).unwrap();
-    let child = run(dir.join("s.toml").to_str().unwrap(), &fresh, &[]);
-    std::thread::sleep(Duration::from_millis(400));
+    let mut child = run(dir.join("s.toml").to_str().unwrap(), &fresh, &[]);
+    let said = common::Stderr::of(&mut child);
+    said.wait_for("waiting for the lock");
     unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
-    let o = child.wait_with_output().unwrap();
-    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130), "{}", said.all());
     assert!(
         !fresh.join("sweep.toml").exists(),
         "an interrupted wait wrote the sweep"
@@ -803,21 +785,77 @@ fn another_shards_lost_manifest_blocks_a_shrink() {
 fn a_part_that_cannot_be_read_now_is_kept_and_the_resume_stops() {
     let dir = scratch("shared-unreadable");
     let (out, _) = complete(&dir, RANDOM, &[]);
-    // A directory where a listed file should be reads as an I/O error, not as damage.
-    let curves = out.join("curves").join("part-00001.parquet");
-    let kept = dir.join("kept.parquet");
-    std::fs::rename(&curves, &kept).unwrap();
+    let sweep = dir.join("s.toml");
+    let sweep = sweep.to_str().unwrap();
+    let file = |table: &str, k: usize| out.join(table).join(format!("part-{k:05}.parquet"));
+    // A file this user may not read, listed (part 1) or not (part 2, its
+    // manifest entry dropped as a kill before listing would leave it),
+    // stops the run and repair with nothing changed: nothing can be said
+    // of it.
+    let mut manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    manifest["parts"].as_array_mut().unwrap().remove(2);
+    manifest.as_object_mut().unwrap().remove("checksum");
+    std::fs::write(out.join("manifest.json"), manifest.to_string()).unwrap();
+    for unreadable in [file("curves", 1), file("curves", 2)] {
+        let before = common::listing(&out);
+        std::fs::set_permissions(&unreadable, std::fs::Permissions::from_mode(0o000)).unwrap();
+        for args in [
+            vec!["run", sweep, "--backend", "cpu", "--resume", "--out"],
+            vec!["repair"],
+        ] {
+            let mut args = args.clone();
+            args.push(out.to_str().unwrap());
+            let o = common::unprivileged(&out, &args);
+            says(&o, 1, "nothing was changed");
+            says(&o, 1, "permission to read it");
+            std::fs::set_permissions(&unreadable, std::fs::Permissions::from_mode(0o000)).unwrap();
+            assert_eq!(common::listing(&out), before, "{args:?} changed the directory");
+        }
+        std::fs::set_permissions(&unreadable, std::fs::Permissions::from_mode(0o644)).unwrap();
+    }
+    // Readable again, the unlisted part is adopted whole.
+    let o = run(sweep, &out, &["--resume"]).wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("adopted"), "{}", stderr(&o));
+    assert!(file("trials", 2).exists() && file("curves", 2).exists());
+    // A directory in a listed file's place is left there, named, and its
+    // part's trials run again.
+    let curves = file("curves", 1);
+    std::fs::remove_file(&curves).unwrap();
     std::fs::create_dir(&curves).unwrap();
-    let o = run(dir.join("s.toml").to_str().unwrap(), &out, &["--resume"])
-        .wait_with_output()
-        .unwrap();
-    says(&o, 1, "nothing was changed");
-    assert!(out.join("trials").join("part-00001.parquet").exists());
-    std::fs::remove_dir(&curves).unwrap();
-    std::fs::rename(&kept, &curves).unwrap();
-    assert!(output(&["summarize", out.to_str().unwrap()])
-        .status
-        .success());
+    let o = run(sweep, &out, &["--resume"]).wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("a directory is in its place") && e.contains("run again"), "{e}");
+    assert!(curves.is_dir());
+    assert!(output(&["summarize", out.to_str().unwrap()]).status.success());
+}
+
+/// A FIFO named like a part is named and left; no command opens it.
+#[test]
+fn a_fifo_named_like_a_part_is_named_and_never_opened() {
+    let dir = scratch("shared-fifo");
+    let (out, _) = complete(&dir, RANDOM, &[]);
+    let sweep = dir.join("s.toml");
+    for name in ["part-00099.parquet", "part-00001.parquet"] {
+        let fifo = out.join("curves").join(name);
+        let _ = std::fs::remove_file(&fifo);
+        let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o644) }, 0);
+        // Unlisted (99) it is left; listed (1) its trials run again. Each
+        // command returns: one that opened the FIFO would block for ever.
+        for args in [
+            vec!["repair", out.to_str().unwrap()],
+            vec!["run", sweep.to_str().unwrap(), "--backend", "cpu", "--resume", "--out", out.to_str().unwrap()],
+        ] {
+            let o = output(&args);
+            assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+            assert!(stderr(&o).contains("a FIFO is in its place") || stderr(&o).contains("is not a file"), "{args:?}: {}", stderr(&o));
+        }
+        assert!(std::fs::symlink_metadata(&fifo).unwrap().file_type().is_fifo());
+        std::fs::remove_file(&fifo).unwrap();
+    }
 }
 
 #[test]

@@ -316,8 +316,16 @@ mod tests {
             let path = path.clone();
             std::thread::spawn(move || Lock::wait(&path, None, None).unwrap())
         };
-        // The waiter has opened the file; it goes, as a failed claim's does.
-        std::thread::sleep(Duration::from_millis(200));
+        // Once the waiter has opened the file, it goes, as a failed claim's does.
+        let opened = || {
+            std::fs::read_dir("/proc/self/fd")
+                .unwrap()
+                .filter(|fd| std::fs::read_link(fd.as_ref().unwrap().path()).is_ok_and(|p| p == path))
+                .count()
+        };
+        while opened() < 2 {
+            std::thread::yield_now();
+        }
         std::fs::remove_file(&path).unwrap();
         drop(held);
         let second = waiting.join().unwrap();

@@ -587,7 +587,8 @@ pub fn run(
     let resumed = manifest.parts.iter().map(|p| p.trial_ids.len()).sum();
     let searching = tuning_steps(sweep, &tuned, &manifest).div_ceil(u64::from(sweep.steps));
     progress.start(todo.len() + searching as usize, sweep.steps, resumed, share);
-    let mut writer = Writer::new(&out, sweep, &mut manifest, &provenance, resumed);
+    let mut writer = Writer::new(&out, sweep, &mut manifest, &provenance, resumed, stop);
+    crate::hold::at(format_args!("start"), Some(stop));
     let inc = |steps| progress.inc(steps);
     let next = || match stop.load(Ordering::SeqCst) {
         true => ControlFlow::Break(()),
@@ -697,6 +698,8 @@ struct Writer<'a> {
     parts: usize,
     diverged: usize,
     seconds: f64,
+    /// Releases a test's hold (crate::hold).
+    stop: &'a AtomicBool,
 }
 
 /// The trial-steps the tuned trials `tuned` take, if any is not written:
@@ -728,6 +731,7 @@ impl<'a> Writer<'a> {
         manifest: &'a mut Manifest,
         provenance: &'a Provenance,
         written: usize,
+        stop: &'a AtomicBool,
     ) -> Writer<'a> {
         Writer {
             out,
@@ -738,6 +742,7 @@ impl<'a> Writer<'a> {
             parts: 0,
             diverged: 0,
             seconds: 0.0,
+            stop,
         }
     }
 
@@ -754,10 +759,13 @@ impl<'a> Writer<'a> {
     ) -> anyhow::Result<()> {
         let began = Instant::now();
         let (out, provenance) = (self.out, self.provenance);
+        let (k, stop) = (self.parts + 1, Some(self.stop));
         let file = self.manifest.next_free_part_file(out);
         let rows = output::trials_batch(self.sweep, trials, outcomes, &provenance.backend);
+        crate::hold::at(format_args!("{k}:trials"), stop);
         let trials_sum = output::write_part(out, TRIALS, &file, &rows, provenance)?;
         let curves = output::curves_batch(trials, outcomes);
+        crate::hold::at(format_args!("{k}:curves"), stop);
         let curves_sum = output::write_part(out, CURVES, &file, &curves, provenance)?;
         self.manifest.parts.push(Part {
             file,
@@ -770,7 +778,9 @@ impl<'a> Writer<'a> {
             written: output::manifest::now(),
             engine: env!("CARGO_PKG_VERSION").into(),
         });
+        crate::hold::at(format_args!("{k}:manifest"), stop);
         self.manifest.save(out)?;
+        crate::hold::at(format_args!("{k}:written"), stop);
         self.written += trials.len();
         self.diverged += outcomes.iter().filter(|o| o.diverged).count();
         self.parts += 1;
@@ -909,7 +919,7 @@ mod tests {
                 .unwrap()
                 .is_none_or(|m| m.parts.is_empty())
             {
-                std::thread::sleep(Duration::from_millis(5));
+                std::thread::yield_now();
             }
             std::fs::rename(&curves, dir.join("curves-moved")).unwrap();
             std::fs::write(&curves, "in the way").unwrap();

@@ -21,16 +21,149 @@ pub fn command(args: &[&str]) -> Command {
     c
 }
 
-/// Starts `hfsweep run SWEEP` on the fast CPU backend into `out`, in
-/// batches of 2 unless `extra` says otherwise.
-pub fn run_into(sweep: &str, out: &Path, extra: &[&str]) -> Child {
+/// `hfsweep run SWEEP` on the fast CPU backend into `out`, in batches of 2
+/// unless `extra` says otherwise.
+pub fn run_command(sweep: &str, out: &Path, extra: &[&str]) -> Command {
     let mut args = vec!["run", sweep, "--backend", "cpu", "--out"];
     args.push(out.to_str().unwrap());
     args.extend(extra);
     if !extra.contains(&"--batch") {
         args.extend(["--batch", "2"]);
     }
-    command(&args).spawn().unwrap()
+    command(&args)
+}
+
+/// Starts `run_command(sweep, out, extra)`.
+pub fn run_into(sweep: &str, out: &Path, extra: &[&str]) -> Child {
+    run_command(sweep, out, extra).spawn().unwrap()
+}
+
+/// Polls `ready` until it holds; `what` names it if it never does. The
+/// bound only ends a test that would otherwise hang: nothing here waits a
+/// fixed time for a run to get somewhere, so a fast machine or a busy one
+/// sees the same states.
+pub fn wait_until(what: &str, mut ready: impl FnMut() -> bool) {
+    let started = std::time::Instant::now();
+    while !ready() {
+        assert!(
+            started.elapsed() < std::time::Duration::from_secs(300),
+            "{what}: not after 300 s"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+}
+
+/// Waits `ms` milliseconds between starting two processes, so that they
+/// meet at varied moments: nothing after it may depend on where either is.
+pub fn stagger(ms: u64) {
+    std::thread::sleep(std::time::Duration::from_millis(ms));
+}
+
+/// Where a run held by [`hold`] says it is held: beside `out`.
+pub fn held_file(out: &Path) -> PathBuf {
+    out.with_extension("held")
+}
+
+/// Makes `c`, a run into `out`, stop and wait at `point` (src/hold.rs).
+pub fn hold(c: &mut Command, out: &Path, point: &str) {
+    let _ = std::fs::remove_file(held_file(out));
+    c.env("HFSWEEP_HOLD", point).env("HFSWEEP_HELD", held_file(out));
+}
+
+/// Waits until `child`, a run into `out` started with [`hold`], is held
+/// (true) or has exited without reaching its point (false).
+pub fn wait_held(child: &mut Child, out: &Path) -> bool {
+    let held = held_file(out);
+    let mut exited = false;
+    wait_until("the run neither held nor exited", || {
+        exited = child.try_wait().unwrap().is_some();
+        exited || held.exists()
+    });
+    held.exists()
+}
+
+/// Lets a held run go on.
+pub fn release(out: &Path) {
+    std::fs::remove_file(held_file(out)).unwrap();
+}
+
+/// A child's standard error, read as it comes, so that a test can wait for
+/// what it says.
+pub struct Stderr {
+    text: std::sync::Arc<std::sync::Mutex<String>>,
+    reader: std::thread::JoinHandle<()>,
+}
+
+impl Stderr {
+    /// Takes `child`'s piped stderr.
+    pub fn of(child: &mut Child) -> Stderr {
+        use std::io::Read;
+        let text = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
+        let mut pipe = child.stderr.take().expect("stderr is piped");
+        let into = text.clone();
+        let reader = std::thread::spawn(move || {
+            let mut buffer = [0u8; 4096];
+            while let Ok(n @ 1..) = pipe.read(&mut buffer) {
+                let more = String::from_utf8_lossy(&buffer[..n]);
+                into.lock().unwrap().push_str(&more);
+            }
+        });
+        Stderr { text, reader }
+    }
+
+    /// Waits until the child has said `words`.
+    pub fn wait_for(&self, words: &str) {
+        wait_until(&format!("no {words:?} on stderr"), || {
+            self.text.lock().unwrap().contains(words)
+        });
+    }
+
+    /// All the child said, once it has closed its stderr (exited).
+    pub fn all(self) -> String {
+        self.reader.join().unwrap();
+        std::sync::Arc::try_unwrap(self.text)
+            .unwrap()
+            .into_inner()
+            .unwrap()
+    }
+}
+
+/// Every file under `dir` with its bytes, to see that a command changed
+/// nothing.
+pub fn listing(dir: &Path) -> std::collections::BTreeMap<PathBuf, Vec<u8>> {
+    let mut files = std::collections::BTreeMap::new();
+    let mut todo = vec![dir.to_path_buf()];
+    while let Some(d) = todo.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let path = e.unwrap().path();
+            if path.is_dir() {
+                todo.push(path);
+            } else {
+                // Unreadable files (a test's) count by their name alone.
+                files.insert(path.clone(), std::fs::read(&path).unwrap_or_default());
+            }
+        }
+    }
+    files
+}
+
+/// The binary with `args`, as a user who is not root where the test runs
+/// as root (so that a file's permissions bind it); `dir`, which it writes,
+/// is made theirs first.
+pub fn unprivileged(dir: &Path, args: &[&str]) -> Output {
+    use std::os::unix::process::CommandExt;
+    let mut c = command(args);
+    if unsafe { libc::geteuid() } == 0 {
+        const NOBODY: u32 = 65534;
+        let status = Command::new("chown")
+            .args(["-R", &format!("{NOBODY}:{NOBODY}")])
+            .arg(dir)
+            .status()
+            .unwrap();
+        assert!(status.success());
+        c.uid(NOBODY).gid(NOBODY);
+    }
+    c.output().unwrap()
 }
 
 /// Runs the binary and insists that it succeeds.
@@ -92,11 +225,14 @@ pub fn gpu(memory: Option<u64>) -> Option<Gpu> {
 }
 
 /// Runs `hfsweep run SWEEP --resume` into `out` (as `run_into`) again and
-/// again, each try SIGKILLed after a random wait below `most` (10 ms more
-/// after each kill, so that a loaded machine, where a resume takes longer to
-/// reach its first batch, finishes too) unless it finished first, and `after(kills, rng)` between a kill and the next try,
-/// until a try finishes (which must succeed); the number of kills. At
-/// most 400 tries.
+/// again until a try finishes (which must succeed), and `after(kills, rng)`
+/// between each SIGKILL and the next try; the number of kills. The first six
+/// tries, and every other one after them, are held (src/hold.rs) at a
+/// random step of writing one of their first three batches and killed
+/// there, which interrupts the run whatever the machine's speed; the others
+/// are killed after a random wait below `most` (10 ms more after each
+/// kill), which can land anywhere, inside a write too, or finish the run.
+/// At most 400 tries.
 pub fn killed_until_done(
     sweep: &str,
     out: &Path,
@@ -105,15 +241,30 @@ pub fn killed_until_done(
     after: &mut dyn FnMut(usize, &mut rand_chacha::ChaCha8Rng),
 ) -> usize {
     use rand::Rng;
+    const PHASES: [&str; 4] = ["trials", "curves", "manifest", "written"];
     let mut kills = 0;
-    loop {
-        let mut child = run_into(sweep, out, &["--resume"]);
-        let started = std::time::Instant::now();
-        let wait = rng.random_range(10..most.as_millis() as u64 + 10 * kills as u64);
-        while started.elapsed().as_millis() < u128::from(wait)
-            && child.try_wait().unwrap().is_none()
-        {
-            std::thread::sleep(std::time::Duration::from_millis(5));
+    for tries in 0..400 {
+        let mut c = run_command(sweep, out, &["--resume"]);
+        let held = tries < 6 || tries % 2 == 0;
+        if held {
+            let point = format!(
+                "{}:{}",
+                rng.random_range(1..=3),
+                PHASES[rng.random_range(0..PHASES.len())]
+            );
+            hold(&mut c, out, &point);
+        }
+        let mut child = c.spawn().unwrap();
+        if held {
+            wait_held(&mut child, out);
+        } else {
+            let started = std::time::Instant::now();
+            let wait = rng.random_range(10..most.as_millis() as u64 + 10 * kills as u64);
+            while started.elapsed().as_millis() < u128::from(wait)
+                && child.try_wait().unwrap().is_none()
+            {
+                std::thread::sleep(std::time::Duration::from_millis(5));
+            }
         }
         if let Some(status) = child.try_wait().unwrap() {
             let o = child.wait_with_output().unwrap();
@@ -122,8 +273,9 @@ pub fn killed_until_done(
         }
         child.kill().unwrap(); // SIGKILL
         child.wait().unwrap();
+        let _ = std::fs::remove_file(held_file(out));
         kills += 1;
         after(kills, rng);
-        assert!(kills < 400, "the run never finished");
     }
+    panic!("the run never finished in 400 tries")
 }
