@@ -42,16 +42,38 @@ pub fn check_part(out: &Path, id: &str, part: &Part) -> Result<(), Bad> {
 }
 
 fn read(path: &Path) -> Result<bytes::Bytes, Bad> {
-    std::fs::read(path).map(bytes::Bytes::from).map_err(|e| {
-        if e.kind() == std::io::ErrorKind::NotFound {
-            Bad::Damaged(format!(
+    output::read_file(path)
+        .map(bytes::Bytes::from)
+        .map_err(|e| match e.kind() {
+            std::io::ErrorKind::NotFound => Bad::Damaged(format!(
                 "{}: listed in the manifest but missing",
                 path.display()
-            ))
-        } else {
-            Bad::Unreadable(format!("{}: cannot read: {e}", path.display()))
-        }
-    })
+            )),
+            // Its trials run again; what is in its place is left.
+            std::io::ErrorKind::InvalidInput => Bad::Damaged(format!(
+                "{}: listed in the manifest, but {e} (left in place: move it out of the results directory)",
+                path.display()
+            )),
+            _ => Bad::Unreadable(format!(
+                "{}: cannot read: {e}; {}, then run again",
+                path.display(),
+                output::unreadable_remedy(&e)
+            )),
+        })
+}
+
+/// An unlisted part's file: its bytes, `None` where there is none, or the
+/// verdict on the whole part where it cannot be read or is not a file.
+fn read_unlisted(path: &Path) -> Result<Option<bytes::Bytes>, Verdict> {
+    match read(path) {
+        Ok(bytes) => Ok(Some(bytes)),
+        Err(Bad::Unreadable(why)) => Err(Verdict::Stop(why)),
+        Err(Bad::Damaged(_)) if !path.exists() => Ok(None),
+        Err(Bad::Damaged(_)) => Err(Verdict::Leave(format!(
+            "{} is not a file",
+            path.display()
+        ))),
+    }
 }
 
 /// The trials a part of sweep `id` holds, with its rows, or why it is not
@@ -87,9 +109,7 @@ pub fn drop_damaged(
         verdicts.push(match check_part(out, id, part) {
             Ok(()) => None,
             Err(Bad::Damaged(why)) => Some(why),
-            Err(Bad::Unreadable(why)) => {
-                anyhow::bail!("{why}; nothing was changed: try again once it reads")
-            }
+            Err(Bad::Unreadable(why)) => anyhow::bail!("{why} (nothing was changed)"),
         });
     }
     let mut dropped = 0;
@@ -104,10 +124,12 @@ pub fn drop_damaged(
             "{why}; its {} run again",
             plural(part.trial_ids.len(), "trial")
         ));
-        // Listed, so ours; but a part another sweep's run wrote there stays.
+        // Listed, so ours; but a part another sweep's run wrote there
+        // stays, and so does whatever is not a file.
         for table in [TRIALS, CURVES] {
             let path = out.join(table).join(&part.file);
-            if output::file_sweep_id(&path).is_none_or(|theirs| theirs == id) {
+            let file = std::fs::metadata(&path).is_ok_and(|m| m.is_file());
+            if file && output::file_sweep_id(&path).is_none_or(|theirs| theirs == id) {
                 let _ = std::fs::remove_file(path);
             }
         }
@@ -122,6 +144,8 @@ enum Verdict {
     Remove(String),
     /// Not hfsweep's for this sweep: left in place.
     Leave(String),
+    /// Not readable now: nothing can be said of it, so nothing is changed.
+    Stop(String),
 }
 
 /// Judges the unlisted part `file` of `out`: `share` is the trials its shard
@@ -136,28 +160,33 @@ fn judge(
     let id = sweep.id();
     let id = id.as_str();
     let paths = [TRIALS, CURVES].map(|t| out.join(t).join(file));
-    let ours: Vec<bool> = paths
+    let mut files = Vec::new();
+    for path in &paths {
+        match read_unlisted(path) {
+            Ok(bytes) => files.push(bytes),
+            Err(verdict) => return verdict,
+        }
+    }
+    let ours: Vec<bool> = files
         .iter()
-        .map(|p| output::file_sweep_id(p).as_deref() == Some(id))
+        .map(|b| b.as_ref().and_then(output::part_sweep_id).as_deref() == Some(id))
         .collect();
-    let present: Vec<bool> = paths.iter().map(|p| p.exists()).collect();
-    if !ours.iter().zip(&present).any(|(o, p)| *o && *p) {
+    if !ours.contains(&true) {
         return Verdict::Leave("not a part hfsweep wrote for this sweep".into());
     }
-    if present.contains(&false) || ours.contains(&false) {
-        return Verdict::Remove("one of its two files is missing or not of this sweep (a run was stopped between writing them)".into());
+    let [Some(trials), Some(curves)] = [&files[0], &files[1]] else {
+        return Verdict::Remove("one of its two files is missing (a run was stopped between writing them)".into());
+    };
+    if ours.contains(&false) {
+        return Verdict::Remove("one of its two files is truncated or not of this sweep (a run was stopped while writing it)".into());
     }
     // Whole, and of this sweep: adopted if it holds what its shard would
     // write now; else kept for the user to judge (it may be the work of a
     // sweep file since changed).
     let mut ids = Vec::new();
     let mut sums = Vec::new();
-    for (table, path) in [TRIALS, CURVES].iter().zip(&paths) {
-        let bytes = match read(path) {
-            Ok(b) => b,
-            Err(Bad::Damaged(why) | Bad::Unreadable(why)) => return Verdict::Leave(why),
-        };
-        let (held, rows) = match held(path, table, &bytes, id) {
+    for ((table, path), bytes) in [TRIALS, CURVES].iter().zip(&paths).zip([trials, curves]) {
+        let (held, rows) = match held(path, table, bytes, id) {
             Ok(held) => held,
             Err(why) => return Verdict::Leave(why),
         };
@@ -167,7 +196,7 @@ fn judge(
             }
         }
         ids.push(held);
-        sums.push(FileSum::of(&bytes));
+        sums.push(FileSum::of(bytes));
     }
     if ids[0] != ids[1] {
         return Verdict::Leave("its two files hold different trials".into());
@@ -238,21 +267,33 @@ pub fn adopt(
 ) -> anyhow::Result<()> {
     let id = sweep.id();
     let (files, temporary) = shard_files(out, manifest.shard);
+    let listed: HashSet<String> = manifest.parts.iter().map(|p| p.file.clone()).collect();
+    let mut done: HashSet<u64> = manifest.written();
+    // Every part judged before anything is changed: one that cannot be
+    // read stops it all, as a listed one does.
+    let mut verdicts = Vec::new();
+    for file in files.into_iter().filter(|f| !listed.contains(f)) {
+        let verdict = judge(out, sweep, &file, share, &done);
+        match &verdict {
+            Verdict::Stop(why) => anyhow::bail!("{why} (nothing was changed)"),
+            Verdict::Adopt(part) => done.extend(part.trial_ids.iter().copied()),
+            _ => {}
+        }
+        verdicts.push((file, verdict));
+    }
     for path in temporary {
         remove(&path)?;
     }
-    let listed: HashSet<String> = manifest.parts.iter().map(|p| p.file.clone()).collect();
-    let mut done: HashSet<u64> = manifest.written();
-    for file in files.into_iter().filter(|f| !listed.contains(f)) {
+    for (file, verdict) in verdicts {
         let shown = out.join(TRIALS).join(&file);
-        match judge(out, sweep, &file, share, &done) {
+        match verdict {
+            Verdict::Stop(_) => unreachable!("stopped above"),
             Verdict::Adopt(part) => {
                 notes.push(format!(
                     "{}: whole but not listed (a run was stopped before it could list it); adopted with its {}",
                     shown.display(),
                     plural(part.trial_ids.len(), "trial")
                 ));
-                done.extend(part.trial_ids.iter().copied());
                 manifest.parts.push(part);
             }
             Verdict::Remove(why) => {

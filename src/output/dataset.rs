@@ -105,8 +105,11 @@ impl Dataset {
         let mut cells = (table == TRIALS).then(|| Cells::new(&self.sweep));
         for part in self.parts() {
             let path = self.dir.join(table).join(&part.file);
-            let bytes = std::fs::read(&path)
-                .map_err(|e| refuse(format!("{}: cannot read: {e}", path.display())))?;
+            let bytes = super::read_file(&path)
+                .map_err(|e| {
+                    let remedy = super::unreadable_remedy(&e);
+                    refuse(format!("{}: cannot read: {e}; {remedy}", path.display()))
+                })?;
             part.check(&self.dir, table, Some(&bytes))
                 .map_err(|e| refuse(format!("{e}; rerun with --resume to run its trials again")))?;
             let bytes = bytes::Bytes::from(bytes);

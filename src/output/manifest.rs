@@ -373,13 +373,14 @@ impl Manifest {
 
     /// As [`Manifest::read`], but a damaged manifest is `Ok(Err(why))`.
     pub fn read_or_damage(path: &Path) -> anyhow::Result<Result<Option<Manifest>, String>> {
-        let bytes = match std::fs::read(path) {
+        let bytes = match super::read_file(path) {
             Ok(bytes) => bytes,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Ok(None)),
             Err(e) => {
                 return Err(InputError::new(format!(
-                    "{}: cannot read the manifest: {e}",
-                    path.display()
+                    "{}: cannot read the manifest: {e}; {}, then run again",
+                    path.display(),
+                    super::unreadable_remedy(&e)
                 ))
                 .into())
             }

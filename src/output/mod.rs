@@ -277,9 +277,60 @@ pub fn file_sweep_id(path: &Path) -> Option<String> {
 /// A key of a Parquet file's key-value metadata, reading only its footer.
 pub fn file_key(path: &Path, key: &str) -> Option<String> {
     key_of(
-        ParquetRecordBatchReaderBuilder::try_new(File::open(path).ok()?).ok()?,
+        ParquetRecordBatchReaderBuilder::try_new(open_file(path).ok()?).ok()?,
         key,
     )
+}
+
+/// Opens `path` if it is a regular file (or a link to one). A directory, a
+/// FIFO or a socket in the place of a part or a manifest is an error of
+/// kind `InvalidInput` that names it, never opened: a FIFO would block.
+pub fn open_file(path: &Path) -> std::io::Result<File> {
+    let kind = fs::metadata(path)?.file_type();
+    if !kind.is_file() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!("{} is in its place, not a file", kind_name(kind)),
+        ));
+    }
+    File::open(path)
+}
+
+/// As `std::fs::read`, of a regular file only ([`open_file`]).
+pub fn read_file(path: &Path) -> std::io::Result<Vec<u8>> {
+    let mut bytes = Vec::new();
+    std::io::Read::read_to_end(&mut open_file(path)?, &mut bytes)?;
+    Ok(bytes)
+}
+
+/// What a user does about a part or manifest that [`read_file`] could not
+/// read with `e` (other than its being missing).
+pub fn unreadable_remedy(e: &std::io::Error) -> &'static str {
+    match e.kind() {
+        std::io::ErrorKind::InvalidInput => "move it out of the results directory",
+        std::io::ErrorKind::PermissionDenied => "give this user permission to read it",
+        _ => "check the disk it is on",
+    }
+}
+
+fn kind_name(kind: fs::FileType) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if kind.is_fifo() {
+            return "a FIFO";
+        }
+        if kind.is_socket() {
+            return "a socket";
+        }
+        if kind.is_block_device() || kind.is_char_device() {
+            return "a device";
+        }
+    }
+    match kind.is_dir() {
+        true => "a directory",
+        false => "something other than a file",
+    }
 }
 
 fn key_of<T: parquet::file::reader::ChunkReader>(
