@@ -73,7 +73,9 @@ pub fn summarize(
     }
     let cells = summary::summarize(data, options)?;
     match question {
-        Question::Compare(groups) => {
+        Question::Compare(given) => {
+            let known: Vec<&str> = data.sweep.groups.iter().map(|g| g.name.as_str()).collect();
+            let groups = group_names(&given, &known)?;
             let [a, b] = groups.as_slice() else {
                 return Err(InputError::new(format!(
                     "--compare: {} groups given; give two, as --compare A,B",
@@ -138,8 +140,48 @@ pub fn claims(
     })
 }
 
+/// The groups `given` names (`--compare`'s words, split at every comma),
+/// read again as the sweep's group names joined by commas, so that a name
+/// that holds a comma can be given; refused where that reading is not the
+/// only one. Words that no reading makes group names are left as given,
+/// for the comparison to name.
+fn group_names(given: &[String], known: &[&str]) -> Result<Vec<String>, InputError> {
+    fn readings<'a>(rest: &str, known: &[&'a str], so_far: &mut Vec<&'a str>, out: &mut Vec<Vec<&'a str>>) {
+        for &name in known {
+            let Some(after) = rest.strip_prefix(name) else {
+                continue;
+            };
+            so_far.push(name);
+            match after.strip_prefix(',') {
+                _ if after.is_empty() => out.push(so_far.clone()),
+                Some(next) if out.len() < 2 => readings(next, known, so_far, out),
+                _ => {}
+            }
+            so_far.pop();
+        }
+    }
+    let text = given.join(",");
+    let mut found = Vec::new();
+    readings(&text, known, &mut Vec::new(), &mut found);
+    match found.as_slice() {
+        [] => Ok(given.to_vec()),
+        [one] => Ok(one.iter().map(|s| s.to_string()).collect()),
+        [a, b, ..] => Err(InputError::new(format!(
+            "--compare {text}: reads as the groups {} or as {}; rename a group so that the commas between names are the only ones",
+            a.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", "),
+            b.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")
+        ))),
+    }
+}
+
 /// Refuses a list flag that names a key twice (`--by p_feedback,p_feedback`).
 pub fn named_once(flag: &str, keys: &[String]) -> Result<(), InputError> {
+    if keys.iter().any(String::is_empty) {
+        return Err(InputError::new(format!(
+            "{flag} `{}` has an empty name: give the keys separated by commas, as {flag} p_feedback,smear",
+            keys.join(",")
+        )));
+    }
     for (i, key) in keys.iter().enumerate() {
         if keys[..i].contains(key) {
             return Err(InputError::new(format!(

@@ -123,7 +123,9 @@ pub fn merge(
         held,
         existing,
     } = claim_output(out, force, lock_timeout)?;
-    let provenance = Provenance::new(&data[0].sweep, "merged".into());
+    let cutoff = crate::output::manifest::one_cutoff(data.iter().flat_map(|d| d.parts()))
+        .map_err(|why| InputError::new(format!("the directories to merge: {why}")))?;
+    let provenance = Provenance::new(&data[0].sweep, "merged".into(), cutoff);
     let scratch = out.join(SCRATCH);
     let _ = std::fs::remove_dir_all(&scratch);
     let file = Manifest::part_file(None, 0);
@@ -357,6 +359,7 @@ fn merged_manifest(
             .max()
             .unwrap_or(0),
         engine: joined(data.iter().flat_map(|d| d.parts()).map(|p| &p.engine)),
+        trace_cutoff: provenance.trace_cutoff,
     });
     manifest
 }

@@ -226,6 +226,7 @@ fn judge(
         host: String::new(),
         written,
         engine: metadata("hfsweep.version"),
+        trace_cutoff: metadata(output::CUTOFF_KEY).parse().ok(),
     })
 }
 
@@ -262,6 +263,7 @@ pub fn adopt(
     out: &Path,
     sweep: &Sweep,
     share: &HashSet<u64>,
+    cutoff: Option<f64>,
     manifest: &mut Manifest,
     notes: &mut Vec<String>,
 ) -> anyhow::Result<()> {
@@ -273,7 +275,16 @@ pub fn adopt(
     // read stops it all, as a listed one does.
     let mut verdicts = Vec::new();
     for file in files.into_iter().filter(|f| !listed.contains(f)) {
-        let verdict = judge(out, sweep, &file, share, &done);
+        let verdict = match judge(out, sweep, &file, share, &done) {
+            Verdict::Adopt(part) if part.trace_cutoff.zip(cutoff).is_some_and(|(a, b)| a != b) => {
+                Verdict::Leave(format!(
+                    "run with --trace-cutoff {:e}, and this run's is {:e}",
+                    part.trace_cutoff.expect("zipped"),
+                    cutoff.expect("zipped")
+                ))
+            }
+            verdict => verdict,
+        };
         match &verdict {
             Verdict::Stop(why) => anyhow::bail!("{why} (nothing was changed)"),
             Verdict::Adopt(part) => done.extend(part.trial_ids.iter().copied()),
@@ -453,15 +464,17 @@ fn repair_shard(
     };
     if manifest.sweep_xxh3 != sweep.id() {
         return Err(InputError::new(format!(
-            "{}: was written for another sweep than the directory's sweep.toml; put back the sweep file it was run with",
-            path.display()
+            "{}: was written for another sweep than the directory's sweep.toml: if the manifest came from another directory, move it away and run `hfsweep repair {}` again, which rebuilds it from the parts that verify; if sweep.toml was replaced, put back the sweep file the parts were run with",
+            path.display(),
+            out.display()
         ))
         .into());
     }
     let before = notes.len();
     let dropped = drop_damaged(out, &sweep.id(), &mut manifest, notes)?;
     let listed = manifest.parts.len();
-    adopt(out, sweep, &share, &mut manifest, notes)?;
+    // Any cutoff: the readers refuse to pool parts of two.
+    adopt(out, sweep, &share, None, &mut manifest, notes)?;
     let adopted = manifest.parts.len() - listed;
     if state == "lost" && adopted == 0 {
         // Nothing to list: no manifest is written for it.

@@ -682,3 +682,49 @@ fn importance_ranks_a_planted_effect_first() {
         "the lead is within noise: {rows:?}"
     );
 }
+
+#[test]
+fn messages_say_what_to_do() {
+    let dir = scratch("cli-messages");
+    // A group whose name holds a comma is named in --compare all the same.
+    let text = "name = 'commas'\nseed = 2\nsteps = 300\n[[group]]\nname = 'fb, low'\nreplicates = 4\np_feedback = 0.1\n\
+                [[group]]\nname = 'control'\ncontrol = true\nreplicates = 4\np_feedback = 0.0\n";
+    let out = run_text(&dir, "commas", text);
+    let d = out.to_str().unwrap();
+    let o = hfsweep(&["summarize", d, "--compare", "fb, low,control", "--format", "csv"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).starts_with("aggregate,"), "{}", stdout(&o));
+    // `--by ,` names no key.
+    let o = hfsweep(&["summarize", d, "--by", ","]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("has an empty name"), "{}", stderr(&o));
+    // A manifest of another directory's sweep: the manifest is what to move.
+    let other = run_text(&dir, "other", &text.replace("seed = 2", "seed = 3"));
+    std::fs::copy(other.join("manifest.json"), out.join("manifest.json")).unwrap();
+    let o = hfsweep(&["repair", d]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("if the manifest came from another directory, move it away"), "{}", stderr(&o));
+}
+
+#[test]
+fn plan_names_each_backend_that_cannot_hold_a_tuned_population() {
+    let dir = scratch("cli-plan-population");
+    std::fs::create_dir_all(&dir).unwrap();
+    let sweep = dir.join("big.toml");
+    std::fs::write(
+        &sweep,
+        "name = 'big'\nseed = 1\nsteps = 1000\nbin_steps = 50\n[[group]]\nname = 'g'\n\
+         tile_resolutions = [[40, 40]]\ntilings = 16\n[group.tune]\nconfigurations = 20000\nreplicates = 4\n\
+         alpha_mu = { dist = 'loguniform', low = 0.001, high = 0.3 }\n",
+    )
+    .unwrap();
+    let o = Command::new("sh")
+        .arg("-c")
+        .arg(format!("ulimit -v 4000000 && exec {} plan {}", env!("CARGO_BIN_EXE_hfsweep"), sweep.display()))
+        .output()
+        .unwrap();
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}{}", stdout(&o));
+    assert!(e.starts_with("error: no backend here can hold the tuned population"), "{e}");
+    assert!(e.contains("\n  cpu: ") && e.contains("\n  cpu-ref: "), "{e}");
+}

@@ -75,15 +75,26 @@ fn every_failures_mode_counts_the_diverged_trials() {
         )),
         "{notes}"
     );
-    // Worst: above every finite error; a mean over it is +∞ (null), the
+    // Worst: above every finite error; a mean over it is +∞, written as
+    // JSON's "inf" (null would read as missing, and a mean drop it), the
     // median and the rank test stand.
     let (worst, notes) = summary(&dir, &["--failures", "worst", "--test", "rank"]);
     assert!(notes.contains("counted as the worst error"), "{notes}");
     let w = &worst[1];
     assert_eq!(w["n"], 12);
-    assert!(w["mean_final_error"].is_null() && w["sem"].is_null(), "{w}");
+    assert_eq!(w["mean_final_error"], "inf", "{w}");
+    // (No standard error of an infinite mean: null.)
+    assert!(w["sem"].is_null(), "{w}");
+    let csv = String::from_utf8(
+        hfsweep(&["summarize", dir.to_str().unwrap(), "--failures", "worst", "--format", "csv"]).stdout,
+    )
+    .unwrap();
+    assert!(csv.lines().nth(2).unwrap().contains(",inf,"), "{csv}");
     // (+∞ too, where most diverged.)
-    let median = w["median"].as_f64().unwrap_or(f64::INFINITY);
+    let median = match &w["median"] {
+        Value::String(s) => s.parse::<f64>().unwrap(),
+        m => m.as_f64().unwrap(),
+    };
     assert!(median >= bad["median"].as_f64().unwrap(), "{w}");
     assert_eq!(w["test"], "mann-whitney");
     assert!(w["p"].is_number(), "{w}");

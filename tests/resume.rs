@@ -245,3 +245,46 @@ fn a_run_resumes_on_another_backend() {
         .sum();
     assert_eq!(trials, 40);
 }
+
+#[test]
+fn a_run_at_another_trace_cutoff_never_mixes_with_the_parts_written() {
+    let out = dir("resume-cutoff");
+    let mut c = common::run_command(SWEEP, &out, &[]);
+    common::hold(&mut c, &out, "2:written");
+    let mut child = c.spawn().unwrap();
+    assert!(common::wait_held(&mut child, &out), "the run never held");
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let before = common::listing(&out);
+    let o = run_into(&out, &["--resume", "--trace-cutoff", "1e-3"])
+        .wait_with_output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("--trace-cutoff 1e-7") && e.contains("this run's is 1e-3"), "{e}");
+    let changed = common::changed(&before, &common::listing(&out));
+    assert!(changed.is_empty(), "a refused run changed {changed:?}");
+    // At the parts' own cutoff it finishes, and every part records it.
+    let o = run_into(&out, &["--resume"]).wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    for part in manifest["parts"].as_array().unwrap() {
+        assert_eq!(part["trace_cutoff"], 1e-7, "{part}");
+    }
+    // Shards run at two cutoffs are not merged into one directory.
+    let (a, b) = (dir("cutoff-shard-1"), dir("cutoff-shard-2"));
+    let o = run_into(&a, &["--shard", "1/2"]).wait_with_output().unwrap();
+    assert!(o.status.success());
+    let o = run_into(&b, &["--shard", "2/2", "--trace-cutoff", "1e-3"])
+        .wait_with_output()
+        .unwrap();
+    assert!(o.status.success());
+    let merged = dir("cutoff-merged");
+    let o = hfsweep(&["merge", a.to_str().unwrap(), b.to_str().unwrap(), "--out", merged.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("2 trace cutoffs"), "{e}");
+}

@@ -85,9 +85,16 @@ fn a_sweep_changed_while_another_shard_runs_is_refused() {
             "{err}"
         );
     }
+    // The same sweep with a comment and another layout is that sweep.
+    let restyled = format!("# the same sweep\n{}", SLOW.replace("seed = 5", "seed   =   5  # kept"));
+    let restyled = write(&dir, "d.toml", &restyled);
+    let o = run(&restyled, &out, &["--shard", "2/2", "--resume"])
+        .wait_with_output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
     stop(running);
     let kept = std::fs::read_to_string(out.join("sweep.toml")).unwrap();
-    assert_eq!(kept, SLOW, "a refused writer changed the directory's sweep");
+    assert_eq!(kept, SLOW, "a writer beside a running shard changed the directory's sweep");
 }
 
 #[test]
@@ -810,7 +817,8 @@ fn a_part_that_cannot_be_read_now_is_kept_and_the_resume_stops() {
             says(&o, 1, "nothing was changed");
             says(&o, 1, "permission to read it");
             std::fs::set_permissions(&unreadable, std::fs::Permissions::from_mode(0o000)).unwrap();
-            assert_eq!(common::listing(&out), before, "{args:?} changed the directory");
+            let changed = common::changed(&before, &common::listing(&out));
+            assert!(changed.is_empty(), "{args:?} changed {changed:?}");
         }
         std::fs::set_permissions(&unreadable, std::fs::Permissions::from_mode(0o644)).unwrap();
     }

@@ -131,12 +131,12 @@ fn a_trial_is_what_it_is_not_where_it_is() {
     assert_eq!(zero("-0.0"), zero("0.0"));
     assert!(
         error("name='a'\nseed=5\nsteps=10\n[[group]]\nname='g'\ntheta_lo=[0.0,-0.0]\n")
-            .contains("the same point")
+            .contains("0 is listed twice")
     );
-    // The same point twice in one group is refused.
+    // The same point twice in one group is refused, at the value listed twice.
     assert!(
         error("name='a'\nseed=5\nsteps=10\n[[group]]\nname='g'\nsmear=[0.2,0.2]\n")
-            .contains("group `g`: two of its cells are the same point (smear=0.2)")
+            .contains("key `smear`: 0.2 is listed twice")
     );
 }
 

@@ -75,10 +75,11 @@ fn value(v: &Bound<'_, PyAny>, at: &str, depth: usize) -> PyResult<toml::Value> 
             .collect::<PyResult<Vec<_>>>()
             .map(toml::Value::Array);
     }
-    // A numpy scalar (np.int64, np.float32, np.bool_) as the Python value it holds.
+    // A numpy scalar (np.int64, np.float32, np.bool_) as the Python value
+    // it holds, an array as the (nested) list of them: `tolist` gives both.
     let numpy = v.get_type().module().is_ok_and(|m| m == "numpy");
-    if numpy && v.hasattr("item")? {
-        return value(&v.call_method0("item")?, at, depth + 1);
+    if numpy && v.hasattr("tolist")? {
+        return value(&v.call_method0("tolist")?, at, depth + 1);
     }
     Err(refuse(if v.is_none() {
         "None; leave the key out for its default".into()
@@ -131,13 +132,28 @@ fn is_tables(v: &toml::Value) -> bool {
         .is_some_and(|a| !a.is_empty() && a.iter().all(toml::Value::is_table))
 }
 
-/// A key as TOML writes it: bare where it can be, else quoted.
+/// A key as TOML writes it: bare where it can be, else a basic string on
+/// one line, its quotes, backslashes and control characters escaped (a key
+/// cannot be a multi-line string, which a value with a newline becomes).
 fn key(k: &str) -> String {
     let bare = !k.is_empty()
         && k.chars()
             .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
-    match bare {
-        true => k.to_string(),
-        false => toml::Value::String(k.to_string()).to_string(),
+    if bare {
+        return k.to_string();
     }
+    let mut quoted = String::from('"');
+    for c in k.chars() {
+        match c {
+            '"' => quoted.push_str("\\\""),
+            '\\' => quoted.push_str("\\\\"),
+            '\n' => quoted.push_str("\\n"),
+            '\t' => quoted.push_str("\\t"),
+            '\r' => quoted.push_str("\\r"),
+            c if c.is_control() => quoted.push_str(&format!("\\u{:04X}", c as u32)),
+            c => quoted.push(c),
+        }
+    }
+    quoted.push('"');
+    quoted
 }

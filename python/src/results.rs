@@ -5,7 +5,7 @@ use crate::error::{input, one_of, to_py};
 use crate::table::{self, Table};
 use hfsweep::answers::{self, Question};
 use hfsweep::output::summary::{self, Failures, Format, Test};
-use hfsweep::output::{Dataset, CELLS, CURVES, TRIALS};
+use hfsweep::output::{Dataset, CURVES, TRIALS};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 use std::path::PathBuf;
@@ -15,8 +15,9 @@ use std::path::PathBuf;
 #[pyclass(module = "hfsweep", frozen)]
 pub struct Results {
     dir: PathBuf,
-    /// A run's own directory (`out=None`), removed with this object.
-    temporary: bool,
+    /// A run's own directory (`out=None`), removed with this object by the
+    /// process that made it: a child made by `os.fork()` leaves it.
+    temporary: Option<u32>,
     run: Option<Py<PyDict>>,
 }
 
@@ -24,7 +25,7 @@ impl Results {
     pub fn new(dir: PathBuf, temporary: bool, run: Option<Py<PyDict>>) -> Results {
         Results {
             dir,
-            temporary,
+            temporary: temporary.then(std::process::id),
             run,
         }
     }
@@ -49,7 +50,7 @@ impl Results {
 
 impl Drop for Results {
     fn drop(&mut self) {
-        if self.temporary {
+        if self.temporary == Some(std::process::id()) {
             let _ = std::fs::remove_dir_all(&self.dir);
         }
     }
@@ -82,14 +83,17 @@ impl Results {
         self.table(py, CURVES)
     }
 
-    /// The cells table (`cells.parquet`): one row per cell, with its
-    /// figures over the trials written.
-    fn cells(&self) -> PyResult<Table> {
-        let path = self.dir.join(CELLS);
-        let bytes = std::fs::read(&path)
-            .map_err(|e| input(&format!("{}: cannot read: {e}", path.display())))?;
-        let batches = hfsweep::output::read_parquet(&path, &bytes.into()).map_err(to_py)?;
-        Ok(Table::of(batches, table::no_columns))
+    /// The cells table (`cells.parquet`'s columns): one row per cell, with
+    /// its figures over the trials the manifests list now, read from the
+    /// parts as the other tables are (the file is as of its run's end).
+    fn cells(&self, py: Python<'_>) -> PyResult<Table> {
+        let data = self.data(py)?;
+        let summary = py
+            .detach(|| summary::summarize(&data, summary::Options::default()))
+            .map_err(to_py)?;
+        warn(py, &data.warnings)?;
+        let batch = hfsweep::output::cells_table(&data.sweep, Some(&summary));
+        Ok(Table::new(batch.schema(), vec![batch]))
     }
 
     /// The table `hfsweep summarize` prints, with every column its JSON

@@ -47,9 +47,19 @@ pub fn run(
     resume: bool,
     force: bool,
     shard: Option<&str>,
-    batch: Option<i64>,
+    batch: Option<&Bound<'_, PyAny>>,
     progress: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Results> {
+    if resume && force {
+        return Err(input(
+            "resume=True and force=True: give one; resume continues the run in `out`, force replaces its results",
+        ));
+    }
+    if out.as_ref().is_some_and(|o| o.as_os_str().is_empty()) {
+        return Err(input(
+            "out: an empty path; give the results directory, or out=None for a temporary one",
+        ));
+    }
     let sweep = Sweep::given(sweep)?;
     let choice: Choice = one_of("backend", backend)?;
     let shard = match shard {
@@ -59,12 +69,19 @@ pub fn run(
         ),
         None => Shard::from_slurm(|name| std::env::var(name).ok()).map_err(|e| input(&e.0))?,
     };
-    if let Some(b) = batch.filter(|b| !(1..=MOST_BATCH).contains(b)) {
-        return Err(input(&format!(
-            "batch: {b} is out of range (allowed range [1, {MOST_BATCH}])"
-        )));
-    }
+    let batch = match batch {
+        None => None,
+        Some(b) => match b.extract::<i64>() {
+            Ok(b) if (1..=MOST_BATCH).contains(&b) => Some(b),
+            _ => {
+                return Err(input(&format!(
+                    "batch: {b} is not allowed (allowed: a whole number in [1, {MOST_BATCH}])"
+                )))
+            }
+        },
+    };
     let (shown, callback) = progress_of(progress)?;
+    let (backend, _) = backend::select(choice, &backend::Options::default()).map_err(to_py)?;
     let opts = RunOptions {
         force,
         resume,
@@ -73,8 +90,8 @@ pub fn run(
         lock_timeout: None,
         // A run's stop flag outlives it: the library keeps it for its lock waits.
         stop: Some(Box::leak(Box::new(AtomicBool::new(false)))),
+        trace_cutoff: backend.trace_cutoff(),
     };
-    let (backend, _) = backend::select(choice, &backend::Options::default()).map_err(to_py)?;
     hfsweep::run::check_fits(&sweep, backend.as_ref(), &opts).map_err(|e| input(&e.0))?;
     if let Some(f) = &callback {
         // A callback that cannot be called fails before any trial runs.

@@ -146,6 +146,7 @@ impl Kind {
             V::Number(n) if n.is_u64() => Kind::UInt,
             V::Number(n) if n.is_i64() => Kind::Int,
             V::Number(_) => Kind::Float,
+            V::String(s) if non_finite(s).is_some() => Kind::Float,
             V::String(_) => Kind::Text,
             V::Array(_) | V::Object(_) => Kind::Mixed,
         }
@@ -171,6 +172,22 @@ impl Kind {
     }
 }
 
+/// The float an answer's JSON writes as a string (`"inf"`, `"-inf"`,
+/// `"nan"`: JSON has no such numbers).
+fn non_finite(s: &str) -> Option<f64> {
+    match s {
+        "inf" => Some(f64::INFINITY),
+        "-inf" => Some(f64::NEG_INFINITY),
+        "nan" => Some(f64::NAN),
+        _ => None,
+    }
+}
+
+/// A JSON value as a float: a number, or a non-finite one's string.
+fn float(v: &serde_json::Value) -> Option<f64> {
+    v.as_f64().or_else(|| v.as_str().and_then(non_finite))
+}
+
 /// One column of JSON values as an Arrow array: lists of one kind as a
 /// list array of that kind.
 fn json_column(values: &[&serde_json::Value]) -> ArrayRef {
@@ -187,13 +204,13 @@ fn json_column(values: &[&serde_json::Value]) -> ArrayRef {
     if let Some(lists) = lists.filter(|l| l.iter().any(Option::is_some)) {
         let kind = Kind::of_all(lists.iter().flatten().flat_map(|l| l.iter()));
         macro_rules! list {
-            ($builder:expr, $get:ident) => {{
+            ($builder:expr, $get:expr) => {{
                 let mut b = ListBuilder::new($builder);
                 for l in &lists {
                     match l {
                         Some(l) => {
                             for v in l.iter() {
-                                b.values().append_option(v.$get());
+                                b.values().append_option($get(v));
                             }
                             b.append(true);
                         }
@@ -204,9 +221,9 @@ fn json_column(values: &[&serde_json::Value]) -> ArrayRef {
             }};
         }
         match kind {
-            Kind::UInt => return list!(UInt64Builder::new(), as_u64),
-            Kind::Int => return list!(Int64Builder::new(), as_i64),
-            Kind::Float => return list!(Float64Builder::new(), as_f64),
+            Kind::UInt => return list!(UInt64Builder::new(), serde_json::Value::as_u64),
+            Kind::Int => return list!(Int64Builder::new(), serde_json::Value::as_i64),
+            Kind::Float => return list!(Float64Builder::new(), float),
             _ => {}
         }
     }
@@ -215,7 +232,7 @@ fn json_column(values: &[&serde_json::Value]) -> ArrayRef {
         Kind::Bool => Arc::new(values.iter().map(|v| v.as_bool()).collect::<BooleanArray>()),
         Kind::UInt => Arc::new(values.iter().map(|v| v.as_u64()).collect::<UInt64Array>()),
         Kind::Int => Arc::new(values.iter().map(|v| v.as_i64()).collect::<Int64Array>()),
-        Kind::Float => Arc::new(values.iter().map(|v| v.as_f64()).collect::<Float64Array>()),
+        Kind::Float => Arc::new(values.iter().map(|v| float(v)).collect::<Float64Array>()),
         Kind::Text => Arc::new(values.iter().map(|v| v.as_str()).collect::<StringArray>()),
         Kind::Mixed => Arc::new(
             values

@@ -104,6 +104,23 @@ def test_answers_equal_the_command_lines_json(cli, cli_smoke):
     assert pa.table(res.claims()).to_pylist() == claims
 
 
+def test_infinite_answers_stay_infinite(cli, tmp_path):
+    """`--failures worst` makes a diverging cell's mean +inf: JSON writes it
+    as "inf", and Python's table holds the float, which a mean keeps."""
+    sweep = {"name": "worst", "seed": 4, "steps": 200, "group": [
+        {"name": "wild", "replicates": 3, "alpha_mu": 1000.0, "alpha_v": 1000.0, "alpha_sigma": 1000.0},
+        {"name": "control", "replicates": 3, "p_feedback": 0.0},
+    ]}
+    res = hfsweep.run(sweep, out=tmp_path / "worst", backend="cpu", progress=False)
+    table = pa.table(res.summarize(failures="worst"))
+    assert pa.types.is_floating(table.schema.field("mean_final_error").type)
+    means = dict(zip(table.column("group").to_pylist(), table.column("mean_final_error").to_pylist()))
+    assert means["wild"] == float("inf"), means
+    assert pl.DataFrame(table)["mean_final_error"].mean() == float("inf")
+    theirs = json.loads(cli("summarize", tmp_path / "worst", "--failures", "worst", "--format", "json").stdout)
+    assert [c["mean_final_error"] for c in theirs if c["group"] == "wild"] == ["inf"]
+
+
 def test_conflicting_questions_are_refused(cli_smoke):
     res = hfsweep.open(cli_smoke)
     with pytest.raises(hfsweep.InputError, match="by and importance"):
@@ -332,3 +349,56 @@ def test_inside_a_slurm_array_a_run_is_its_tasks_shard(tmp_path, monkeypatch):
     res = hfsweep.run(SMOKE, out=tmp_path / "shard", backend="cpu", progress=False)
     assert 0 < res.run["total"] < 40
     assert [p.name for p in (tmp_path / "shard").glob("manifest*")] == ["manifest-s02of03.json"]
+
+
+def test_run_refuses_what_the_command_line_refuses(tmp_path):
+    with pytest.raises(hfsweep.InputError, match="resume=True and force=True"):
+        hfsweep.run(SMOKE_DICT, out=tmp_path / "both", resume=True, force=True, progress=False)
+    with pytest.raises(hfsweep.InputError, match="out: an empty path"):
+        hfsweep.run(SMOKE_DICT, out="", progress=False)
+    for batch in [10**20, 0, 2.5]:
+        with pytest.raises(hfsweep.InputError, match="batch: .* is not allowed"):
+            hfsweep.run(SMOKE_DICT, out=tmp_path / "batch", batch=batch, progress=False)
+    assert not (tmp_path / "both").exists() and not (tmp_path / "batch").exists()
+
+
+def test_a_forked_child_leaves_its_parents_temporary_directory():
+    res = hfsweep.run(SMOKE_DICT, backend="cpu", progress=False)
+    child = os.fork()
+    if child == 0:
+        # The child's copy of `res` goes before it exits.
+        del res
+        import gc
+        gc.collect()
+        os._exit(0)
+    os.waitpid(child, 0)
+    assert (res.dir / "sweep.toml").exists()
+
+
+def test_cells_are_those_of_the_listed_parts(tmp_path):
+    out = tmp_path / "cells"
+    res = hfsweep.run(SMOKE_DICT, out=out, backend="cpu", batch=20, progress=False)
+    held = lambda t: sum((n or 0) + (d or 0) for n, d in zip(t.column("n").to_pylist(), t.column("diverged").to_pylist()))
+    assert held(pa.table(res.cells())) == 40
+    # A part lost and a repair that drops it: cells() counts what is left,
+    # where cells.parquet still holds the run's end.
+    manifest = json.loads((out / "manifest.json").read_text())
+    (out / "trials" / manifest["parts"][0]["file"]).unlink()
+    import subprocess
+    from conftest import binary
+    subprocess.run([str(binary()), "repair", str(out)], check=True, capture_output=True)
+    left = pq.read_table(out / "trials").num_rows
+    assert left == 20
+    assert held(pa.table(hfsweep.open(out).cells())) == left
+
+
+def test_numpy_arrays_are_lists_and_odd_keys_are_named():
+    import numpy as np
+    d = {"name": "np", "seed": 1, "steps": 100, "group": [
+        {"name": "g", "p_feedback": np.array([0.1, 0.2]), "smear": np.array([0.3]), "p_correct": np.float64(0.9)},
+    ]}
+    text = hfsweep.Sweep(d).to_toml()
+    assert "p_feedback = [0.1, 0.2]" in text and "smear = [0.3]" in text and "p_correct = 0.9" in text, text
+    with pytest.raises(hfsweep.InputError, match="unknown key") as raised:
+        hfsweep.Sweep({"name": "x", "seed": 1, "steps": 100, "group": [{"name": "a", "p_feed\nback": 0.1}]})
+    assert "TOML" not in str(raised.value)

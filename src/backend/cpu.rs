@@ -17,6 +17,10 @@ impl Backend for Cpu {
         "cpu".into()
     }
 
+    fn trace_cutoff(&self) -> Option<f64> {
+        Some(self.cutoff)
+    }
+
     fn bytes_per_trial(&self, sweep: &Sweep) -> u64 {
         sweep
             .cells
@@ -103,6 +107,10 @@ pub struct FusedCpu(pub Cpu);
 impl Backend for FusedCpu {
     fn name(&self) -> String {
         "cpu (multiply-adds fused)".into()
+    }
+
+    fn trace_cutoff(&self) -> Option<f64> {
+        self.0.trace_cutoff()
     }
 
     fn bytes_per_trial(&self, sweep: &Sweep) -> u64 {

@@ -91,6 +91,13 @@ pub trait Backend: Sync {
         self.name()
     }
 
+    /// The lazy method's trace cutoff, where this backend's results depend
+    /// on it (each part records it, and a resume keeps it); none for the
+    /// dense reference.
+    fn trace_cutoff(&self) -> Option<f64> {
+        None
+    }
+
     /// Bytes of state one trial of `sweep` needs while it runs.
     fn bytes_per_trial(&self, sweep: &Sweep) -> u64;
 

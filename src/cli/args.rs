@@ -223,7 +223,7 @@ pub struct RunArgs {
     /// Run shard K of N (1 ≤ K ≤ N): the trials whose id is K − 1 modulo N,
     /// about one in N of every cell's (ids are hashes, so a small sweep's
     /// shards can be uneven); a tuned group's conditions are dealt whole,
-    /// round-robin. Without it, inside a Slurm job array, the task is shard
+    /// by their keys, likewise. Without it, inside a Slurm job array, the task is shard
     /// (SLURM_ARRAY_TASK_ID − _MIN) / _STEP + 1 of SLURM_ARRAY_TASK_COUNT.
     #[arg(long, value_parser = parse_shard)]
     pub shard: Option<Shard>,

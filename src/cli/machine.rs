@@ -43,11 +43,17 @@ pub fn plan(args: PlanArgs) -> anyhow::Result<()> {
     let opts = hfsweep::run::RunOptions::default();
     let refusals: Vec<String> = backends
         .iter()
-        .filter_map(|b| hfsweep::run::check_population_fits(&sweep, *b, &opts).err())
-        .map(|e| e.to_string())
+        .filter_map(|b| {
+            let e = hfsweep::run::check_population_fits(&sweep, *b, &opts).err()?;
+            Some(format!("{}: {e}", b.name()))
+        })
         .collect();
     if refusals.len() == backends.len() {
-        return Err(hfsweep::sweep::InputError::new(refusals.join("\n")).into());
+        return Err(hfsweep::sweep::InputError::new(format!(
+            "no backend here can hold the tuned population:\n  {}",
+            refusals.join("\n  ")
+        ))
+        .into());
     }
     for line in &refusals {
         outln!("  cannot tune here: {line}");

@@ -29,15 +29,17 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         Some(s) => Some(s),
         None => slurm_shard()?,
     };
-    let opts = RunOptions {
+    let mut opts = RunOptions {
         force,
         resume,
         shard,
         batch: batch.map(|b| b as usize),
         lock_timeout,
         stop: Some(stop),
+        trace_cutoff: None,
     };
     let (backend, picked) = backend::select(backend, &how.into_options())?;
+    opts.trace_cutoff = backend.trace_cutoff();
     hfsweep::run::check_fits(&sweep, backend.as_ref(), &opts)?;
     let claim = hfsweep::run::claim(&out, &sweep, &opts)?;
     say!("{picked}");

@@ -48,6 +48,8 @@ impl Dataset {
         }
         one_split(dir, &manifests)?;
         let held = verify_parts(dir, &sweep, &manifests)? as u64;
+        super::manifest::one_cutoff(manifests.iter().flat_map(|(_, m)| &m.parts))
+            .map_err(|why| refuse(format!("{}: {why}", dir.display())))?;
         // A shard may hold no trial at all (more shards than trials).
         let share: usize = manifests.iter().map(|(_, m)| m.trials).sum();
         if held == 0 && share > 0 {

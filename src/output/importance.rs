@@ -440,10 +440,11 @@ impl Importance {
                     .shares
                     .iter()
                     .map(|s| {
+                        let f = crate::output::json_float;
                         serde_json::json!({
                             "group": s.group, "effect": s.effect, "kind": s.kind,
-                            "levels": s.levels, "share": s.share, "sd": s.sd,
-                            "noise": s.noise,
+                            "levels": s.levels, "share": f(s.share), "sd": f(s.sd),
+                            "noise": s.noise.map(f),
                         })
                     })
                     .collect();

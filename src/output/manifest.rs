@@ -147,6 +147,35 @@ pub struct Part {
     pub written: u64,
     #[serde(default)]
     pub engine: String,
+    /// The trace cutoff its backend ran at (`--trace-cutoff`); none for the
+    /// dense reference, and in manifests from before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trace_cutoff: Option<f64>,
+}
+
+/// The one trace cutoff `parts` were run at, if any records one; why not,
+/// where they were run at several: results at two cutoffs differ, so
+/// they are never pooled. (A part that records none, of the dense
+/// reference or from before parts recorded it, mixes with any, as
+/// another backend's does.)
+pub fn one_cutoff<'a>(parts: impl IntoIterator<Item = &'a Part>) -> Result<Option<f64>, String> {
+    let mut counts: std::collections::BTreeMap<u64, usize> = Default::default();
+    for c in parts.into_iter().filter_map(|p| p.trace_cutoff) {
+        *counts.entry(c.to_bits()).or_default() += 1;
+    }
+    match counts.len() {
+        0 => Ok(None),
+        1 => Ok(counts.keys().next().map(|&b| f64::from_bits(b))),
+        _ => Err(format!(
+            "its parts were run at {} trace cutoffs, {}; results at two cutoffs differ, so they are not read together: run each --trace-cutoff into a directory of its own",
+            counts.len(),
+            counts
+                .iter()
+                .map(|(&b, &n)| format!("{:e} ({})", f64::from_bits(b), super::plural(n, "part")))
+                .collect::<Vec<_>>()
+                .join(" and ")
+        )),
+    }
 }
 
 /// This machine's name, as a part records it.

@@ -37,34 +37,42 @@ pub struct Provenance {
     pub backend: String,
     /// The keys the sweep varies, comma-separated.
     pub varying: String,
+    /// The backend's trace cutoff, where its results depend on one.
+    pub trace_cutoff: Option<f64>,
 }
 
 impl Provenance {
-    pub fn new(sweep: &Sweep, backend: String) -> Provenance {
+    pub fn new(sweep: &Sweep, backend: String, trace_cutoff: Option<f64>) -> Provenance {
         Provenance {
             sweep_xxh3: sweep.id(),
             backend,
             varying: sweep.varying().join(","),
+            trace_cutoff,
         }
     }
 }
+
+/// The key of a part's metadata that holds its trace cutoff, if it has one.
+pub const CUTOFF_KEY: &str = "hfsweep.trace_cutoff";
 
 /// The key of a part's metadata that names its sweep.
 pub const SWEEP_KEY: &str = "hfsweep.sweep_xxh3";
 
 fn properties(p: &Provenance) -> WriterProperties {
     let kv = |k: &str, v: &str| KeyValue::new(k.to_string(), v.to_string());
+    let mut keys = vec![
+        kv("hfsweep.version", env!("CARGO_PKG_VERSION")),
+        kv("hfsweep.backend", &p.backend),
+        kv(SWEEP_KEY, &p.sweep_xxh3),
+        kv("hfsweep.varying", &p.varying),
+        kv("hfsweep.schema_version", &SCHEMA_VERSION.to_string()),
+    ];
+    keys.extend(p.trace_cutoff.map(|c| kv(CUTOFF_KEY, &c.to_string())));
     WriterProperties::builder()
         .set_compression(Compression::ZSTD(
             ZstdLevel::try_new(3).expect("3 is a valid zstd level"),
         ))
-        .set_key_value_metadata(Some(vec![
-            kv("hfsweep.version", env!("CARGO_PKG_VERSION")),
-            kv("hfsweep.backend", &p.backend),
-            kv(SWEEP_KEY, &p.sweep_xxh3),
-            kv("hfsweep.varying", &p.varying),
-            kv("hfsweep.schema_version", &SCHEMA_VERSION.to_string()),
-        ]))
+        .set_key_value_metadata(Some(keys))
         .build()
 }
 
@@ -193,12 +201,17 @@ pub fn write_index(out: &Path, sweep: &Sweep, p: &Provenance) -> anyhow::Result<
     let summary = Dataset::open(out)
         .ok()
         .and_then(|data| summary::summarize(&data, summary::Options::default()).ok());
-    let keys: Vec<u64> = sweep.cells.iter().map(|c| c.key).collect();
-    let figures = summary::Summary::figures(summary.as_ref(), &keys);
-    let batch = schema::cells_batch(sweep, figures);
+    let batch = cells_table(sweep, summary.as_ref());
     let mut writer = ArrowWriter::try_new(Vec::new(), batch.schema(), Some(properties(p)))?;
     writer.write(&batch)?;
     write_file_atomic(&out.join(CELLS), &writer.into_inner()?)
+}
+
+/// The cells table: `sweep`'s cells, each with its figures in `summary`
+/// (null without one).
+pub fn cells_table(sweep: &Sweep, summary: Option<&summary::Summary>) -> RecordBatch {
+    let keys: Vec<u64> = sweep.cells.iter().map(|c| c.key).collect();
+    schema::cells_batch(sweep, summary::Summary::figures(summary, &keys))
 }
 
 /// Writes a small file atomically.
@@ -272,6 +285,19 @@ pub fn part_sweep_id(bytes: &bytes::Bytes) -> Option<String> {
 /// is not a Parquet file hfsweep wrote (or cannot be read).
 pub fn file_sweep_id(path: &Path) -> Option<String> {
     file_key(path, SWEEP_KEY)
+}
+
+/// A float as the JSON answers write it: a number where finite, else the
+/// string `"inf"`, `"-inf"` or `"nan"` (docs/OUTPUT.md). JSON has no such
+/// numbers, and `null` would read as a missing value, which a mean then
+/// drops: `--failures worst` gives infinite errors that must count.
+pub fn json_float(x: f64) -> serde_json::Value {
+    match serde_json::Number::from_f64(x) {
+        Some(n) => serde_json::Value::Number(n),
+        None if x.is_nan() => "nan".into(),
+        None if x > 0.0 => "inf".into(),
+        None => "-inf".into(),
+    }
 }
 
 /// A key of a Parquet file's key-value metadata, reading only its footer.

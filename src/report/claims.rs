@@ -624,9 +624,7 @@ fn json(header: &[&str], rows: &[Vec<String>], by: &[String]) -> String {
                     "holds" => serde_json::json!(f == "true"),
                     "statistic" => f
                         .parse::<f64>()
-                        .ok()
-                        .filter(|x| x.is_finite())
-                        .map_or(serde_json::Value::Null, |x| serde_json::json!(x)),
+                        .map_or(serde_json::Value::Null, crate::output::json_float),
                     _ => serde_json::json!(f),
                 };
                 (h.to_string(), value)

@@ -40,6 +40,9 @@ pub struct RunOptions {
     pub lock_timeout: Option<Duration>,
     /// Set by a signal: a claim waiting for the lock stops waiting.
     pub stop: Option<&'static AtomicBool>,
+    /// The backend's trace cutoff (`Backend::trace_cutoff`): a directory's
+    /// parts run at another are not resumed at this one.
+    pub trace_cutoff: Option<f64>,
 }
 
 impl RunOptions {
@@ -236,6 +239,7 @@ fn claim_in(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Clai
     // (Under the directory's lock no claim can take a lock meanwhile.)
     let own = Manifest::file_name(opts.shard);
     let (others, running) = other_writers(out, opts, &own)?;
+    check_cutoff(out, opts, &own, &others)?;
     let (write_sweep, grew) = sweep_to_write(out, sweep, opts, &own, &others, &running)?;
     if write_sweep {
         output::write_file_atomic(&out.join("sweep.toml"), sweep.source.as_bytes())
@@ -354,7 +358,9 @@ fn sweep_to_write(
     let mut grew = None;
     let write_sweep = match std::fs::read_to_string(&sweep_file) {
         Ok(text) if text == sweep.source => false,
-        // A running shard runs the sweep the directory holds, to its end.
+        // A running shard runs the sweep the directory holds, to its end;
+        // the same file but for comments and layout is that sweep, kept.
+        Ok(text) if !running.is_empty() && same_document(&text, &sweep.source) => false,
         Ok(text) if !running.is_empty() => {
             return Err(refused(format!(
                 "{}: its sweep.toml is being run ({}), and {} differs from it; a directory's sweep file changes only while no shard runs. Wait for {} to finish, or run into another --out. What differs:\n{}",
@@ -404,6 +410,41 @@ fn sweep_to_write(
     Ok((write_sweep, grew))
 }
 
+/// Refuses a run at another trace cutoff than the parts already in `out`
+/// (every shard's, this one's but under --force), whose results it would
+/// mix with its own.
+fn check_cutoff(out: &Path, opts: &RunOptions, own: &str, others: &[String]) -> anyhow::Result<()> {
+    let Some(ours) = opts.trace_cutoff else {
+        return Ok(());
+    };
+    let mut names: Vec<&str> = others.iter().map(String::as_str).collect();
+    if !opts.force {
+        names.push(own);
+    }
+    for name in names {
+        // A damaged manifest is judged later, part by part.
+        let Ok(Ok(Some(m))) = Manifest::read_or_damage(&out.join(name)) else {
+            continue;
+        };
+        if let Some(theirs) = m.parts.iter().find_map(|p| p.trace_cutoff.filter(|&c| c != ours)) {
+            return Err(refused(format!(
+                "{}: its parts ({name}) were run with --trace-cutoff {theirs:e}, and this run's is {ours:e}; results at two cutoffs differ and would be mixed: run with --trace-cutoff {theirs:e}, or into another --out",
+                out.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Whether two sweep files say the same, comments, layout, the spelling of
+/// numbers and the order of keys apart.
+fn same_document(a: &str, b: &str) -> bool {
+    match (a.parse::<toml::Table>(), b.parse::<toml::Table>()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
+}
+
 /// The run's manifest as its parts verify (or rebuilt from them), with the
 /// parts no manifest lists adopted, and what it noticed on the way.
 fn own_manifest(
@@ -431,7 +472,7 @@ fn own_manifest(
         }
     };
     let ids: HashSet<u64> = share.iter().map(|t| t.trial_id).collect();
-    crate::repair::adopt(out, sweep, &ids, &mut manifest, &mut notes)?;
+    crate::repair::adopt(out, sweep, &ids, opts.trace_cutoff, &mut manifest, &mut notes)?;
     manifest.save(out).map_err(as_input)?;
     Ok((manifest, notes))
 }
@@ -582,7 +623,7 @@ pub fn run(
         _lock: _held,
         ..
     } = claim;
-    let provenance = Provenance::new(sweep, backend.name());
+    let provenance = Provenance::new(sweep, backend.name(), backend.trace_cutoff());
     output::write_index(&out, sweep, &provenance)?;
     let resumed = manifest.parts.iter().map(|p| p.trial_ids.len()).sum();
     let searching = tuning_steps(sweep, &tuned, &manifest).div_ceil(u64::from(sweep.steps));
@@ -777,6 +818,7 @@ impl<'a> Writer<'a> {
             host: output::manifest::host(),
             written: output::manifest::now(),
             engine: env!("CARGO_PKG_VERSION").into(),
+            trace_cutoff: provenance.trace_cutoff,
         });
         crate::hold::at(format_args!("{k}:manifest"), stop);
         self.manifest.save(out)?;

@@ -196,6 +196,14 @@ fn grid(
         let (index, spec) = params::spec(key).expect("keys checked when parsed");
         let values = grid_values(spec, value)
             .map_err(|e| loc.at(value.span(), format!("{}: {e}", context(key))))?;
+        let mut seen = std::collections::HashSet::new();
+        let twice = (0..values.len()).find(|&i| !seen.insert(format!("{:?}", values[i])));
+        if let Some(i) = twice {
+            return Err(loc.at(
+                value.span(),
+                format!("{}: {} is listed twice; list each value once", context(key), values[i]),
+            ));
+        }
         axes.push((index, values));
     }
     let count = axes
@@ -500,6 +508,9 @@ fn grid_values(spec: &Spec, v: &Spanned<toml::Value>) -> Result<Vec<Value>, Stri
             }
             if stop < start || (stop == start && num > 1) {
                 return Err(format!("stop = {stop} must be above start = {start}"));
+            }
+            if num == 1 && stop != start {
+                return Err(format!("num = 1 gives one value, but start = {start} and stop = {stop} differ: give num ≥ 2 to span them, or start = stop (or the value alone)"));
             }
             if log && start <= 0.0 {
                 return Err(format!(

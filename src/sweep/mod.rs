@@ -222,14 +222,6 @@ impl Sweep {
         let (groups, cells) = expand::cells(&raw, text, origin)?;
         let total = cells.iter().map(|c| replicates(&groups, c) as usize).sum();
         let mut trials = Vec::with_capacity(total);
-        // Tuned conditions are dealt to shards by their place among the
-        // sweep's conditions, round-robin: there are few of them, and each
-        // shard gets ⌊C/N⌋ or ⌈C/N⌉ (a hash would leave some with none).
-        let mut places: HashMap<u64, u64> = HashMap::new();
-        for t in cells.iter().filter_map(|c| c.tuned) {
-            let next = places.len() as u64;
-            places.entry(t.condition).or_insert(next);
-        }
         for cell in &cells {
             let group: &Group = &groups[cell.group];
             for replicate in 0..replicates(&groups, cell) {
@@ -247,7 +239,9 @@ impl Sweep {
                     cell: cell.id,
                     replicate,
                     seed: trial_seed(raw.seed, drawn_as),
-                    deal: cell.tuned.map_or(trial_id, |t| places[&t.condition]),
+                    // A tuned condition is dealt whole, by its key, which
+                    // growth leaves where it is (docs/MODEL-CHOICES.md).
+                    deal: cell.tuned.map_or(trial_id, |t| t.condition),
                 });
             }
         }

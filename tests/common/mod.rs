@@ -129,7 +129,7 @@ impl Stderr {
 }
 
 /// Every file under `dir` with its bytes, to see that a command changed
-/// nothing.
+/// nothing; lock files apart, which every writer signs.
 pub fn listing(dir: &Path) -> std::collections::BTreeMap<PathBuf, Vec<u8>> {
     let mut files = std::collections::BTreeMap::new();
     let mut todo = vec![dir.to_path_buf()];
@@ -138,13 +138,26 @@ pub fn listing(dir: &Path) -> std::collections::BTreeMap<PathBuf, Vec<u8>> {
             let path = e.unwrap().path();
             if path.is_dir() {
                 todo.push(path);
-            } else {
+            } else if path.extension().is_none_or(|e| e != "lock") {
                 // Unreadable files (a test's) count by their name alone.
                 files.insert(path.clone(), std::fs::read(&path).unwrap_or_default());
             }
         }
     }
     files
+}
+
+/// The paths whose contents differ between two listings.
+pub fn changed(
+    before: &std::collections::BTreeMap<PathBuf, Vec<u8>>,
+    after: &std::collections::BTreeMap<PathBuf, Vec<u8>>,
+) -> Vec<PathBuf> {
+    let paths: std::collections::BTreeSet<&PathBuf> = before.keys().chain(after.keys()).collect();
+    paths
+        .into_iter()
+        .filter(|p| before.get(*p) != after.get(*p))
+        .cloned()
+        .collect()
 }
 
 /// The binary with `args`, as a user who is not root where the test runs

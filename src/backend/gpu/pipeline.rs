@@ -78,6 +78,10 @@ impl Backend for Gpu {
         self.adapter_name()
     }
 
+    fn trace_cutoff(&self) -> Option<f64> {
+        Some(self.cutoff())
+    }
+
     fn label(&self) -> String {
         let kind = if self.is_software() {
             "software adapter"

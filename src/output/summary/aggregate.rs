@@ -261,12 +261,16 @@ impl Aggregates {
                 s
             }
             Format::Json => {
+                let f = crate::output::json_float;
+                let interval = |x: f64, (lo, hi): (f64, f64)| {
+                    serde_json::json!({"value": f(x), "ci_low": f(lo), "ci_high": f(hi)})
+                };
                 let json = serde_json::json!({
                     "groups": self.groups,
                     "conditions": self.conditions,
                     "n": self.n,
-                    "iqm": self.iqm.iter().map(|(x, (lo, hi))| serde_json::json!({"value": x, "ci_low": lo, "ci_high": hi})).collect::<Vec<_>>(),
-                    "p_improvement": {"value": self.improvement.0, "ci_low": self.improvement.1.0, "ci_high": self.improvement.1.1},
+                    "iqm": self.iqm.iter().map(|&(x, ci)| interval(x, ci)).collect::<Vec<_>>(),
+                    "p_improvement": interval(self.improvement.0, self.improvement.1),
                 });
                 serde_json::to_string_pretty(&json).expect("values serialise") + "\n"
             }

@@ -35,17 +35,22 @@ pub enum Failures {
     AsError(f64),
 }
 
+/// The largest error `as-error=X` takes: the sums of squares of any count
+/// of trials a sweep can hold (below 2⁵³) stay finite. (A final error is
+/// an angle in radians: any sensible X is far below.)
+const MOST_AS_ERROR: f64 = 1e100;
+
 impl std::str::FromStr for Failures {
     type Err = String;
     fn from_str(s: &str) -> Result<Failures, String> {
         let bad = || {
-            format!("{s:?} is not allowed (allowed: exclude, worst, as-error=X with X a finite number ≥ 0, such as as-error=0.382)")
+            format!("{s:?} is not allowed (allowed: exclude, worst, as-error=X with X a number in [0, {MOST_AS_ERROR:e}], such as as-error=0.382)")
         };
         match s.trim() {
             "exclude" => Ok(Failures::Exclude),
             "worst" => Ok(Failures::Worst),
             other => match other.strip_prefix("as-error=").map(str::parse::<f64>) {
-                Some(Ok(x)) if x.is_finite() && x >= 0.0 => Ok(Failures::AsError(x)),
+                Some(Ok(x)) if (0.0..=MOST_AS_ERROR).contains(&x) => Ok(Failures::AsError(x)),
                 _ => Err(bad()),
             },
         }
@@ -690,7 +695,7 @@ mod tests {
         assert_eq!(parse("exclude"), Ok(Failures::Exclude));
         assert_eq!(parse("worst"), Ok(Failures::Worst));
         assert_eq!(parse("as-error=0.382"), Ok(Failures::AsError(0.382)));
-        for bad in ["as-error=", "as-error=-1", "as-error=inf", "drop"] {
+        for bad in ["as-error=", "as-error=-1", "as-error=inf", "as-error=1e308", "drop"] {
             assert!(
                 parse(bad).unwrap_err().contains("allowed: exclude, worst"),
                 "{bad}"

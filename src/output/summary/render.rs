@@ -192,7 +192,7 @@ impl Field {
 
     fn json(&self) -> serde_json::Value {
         use serde_json::Value;
-        let number = |v: f64| serde_json::Number::from_f64(v).map_or(Value::Null, Value::Number);
+        let number = crate::output::json_float;
         match self {
             Field::Key(k) => k.map_or(Value::Null, Value::from),
             Field::Count(n) => Value::from(*n),
