@@ -644,6 +644,81 @@ pub fn statistical(
     Ok((text, passed))
 }
 
+/// A tuned sweep's searches run on `backend` and on the reference, each as
+/// `hfsweep run` runs them (into a scratch directory, removed after), and
+/// their decisions compared rung by rung: which configurations each kept.
+/// Reported, not judged: where two configurations' objectives lie closer
+/// than the backends' tolerance, amplified by a chaotic landscape, the two
+/// may keep different ones (docs/TUNING.md).
+pub fn decisions(backend: &dyn Backend, sweep: &Sweep) -> anyhow::Result<String> {
+    let tuned = sweep.only(|c| c.tuned.is_some());
+    let ours = ladder(backend, &tuned)?;
+    let theirs: std::collections::HashMap<_, _> = ladder(&CpuRef, &tuned)?
+        .into_iter()
+        .map(|r| ((r.group.clone(), r.condition.clone(), r.steps), r))
+        .collect();
+    let kept = |r: &crate::output::manifest::Rung| {
+        let mut k: Vec<u32> = r.ranked[..r.kept].iter().map(|x| x.0).collect();
+        k.sort_unstable();
+        k
+    };
+    let (mut alike, mut flipped, mut winners) = (0, 0, 0);
+    let mut closest = f64::INFINITY;
+    for r in &ours {
+        let Some(t) = theirs.get(&(r.group.clone(), r.condition.clone(), r.steps)) else {
+            // A rung the reference never reached: an earlier one differed.
+            continue;
+        };
+        if kept(r) == kept(t) {
+            alike += 1;
+            continue;
+        }
+        flipped += 1;
+        winners += usize::from(r.steps == sweep.steps);
+        // How close the configurations on either side of the cut were.
+        let objectives: Vec<f64> = r.ranked.iter().filter_map(|x| x.1).collect();
+        if let (Some(a), Some(b)) = (objectives.get(r.kept - 1), objectives.get(r.kept)) {
+            closest = closest.min((b - a).abs());
+        }
+    }
+    let mut text = format!(
+        "decisions (the tuned searches run on both, {} rungs compared):\n  decided alike: {alike}; differently: {flipped} ({} at the last rung)\n",
+        alike + flipped,
+        crate::output::plural(winners, "winner")
+    );
+    if flipped > 0 {
+        let _ = writeln!(
+            text,
+            "  the closest objectives on either side of a differing cut: {closest:.2e} apart; the backends agree to a tolerance, which a chaotic landscape amplifies (docs/TUNING.md)"
+        );
+    }
+    Ok(text)
+}
+
+/// The tuned sweep `sweep` run on `backend` into a scratch directory; its
+/// ladder.
+fn ladder(backend: &dyn Backend, sweep: &Sweep) -> anyhow::Result<Vec<crate::output::manifest::Rung>> {
+    static RUNS: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let n = RUNS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let out = std::env::temp_dir().join(format!("hfsweep-check-{}-{n}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let ran = (|| {
+        let opts = crate::run::RunOptions {
+            trace_cutoff: backend.trace_cutoff(),
+            ..Default::default()
+        };
+        let claim = crate::run::claim(&out, sweep, &opts)?;
+        let batch = opts.batch_size(backend, sweep);
+        let stop = std::sync::atomic::AtomicBool::new(false);
+        let progress = crate::progress::Progress::hidden();
+        crate::run::run(sweep, backend, claim, batch, true, &progress, &stop)?;
+        let manifest = crate::output::manifest::Manifest::load(&out, None)?;
+        anyhow::Ok(manifest.map(|m| m.ladder).unwrap_or_default())
+    })();
+    let _ = std::fs::remove_dir_all(&out);
+    ran
+}
+
 /// The two-sample Kolmogorov–Smirnov statistic and its asymptotic p-value.
 pub fn ks_two_sample(a: &[f64], b: &[f64]) -> (f64, f64) {
     if a.is_empty() || b.is_empty() {
@@ -722,6 +797,13 @@ pub fn check(
     text.push('\n');
     text += &c;
     passed &= pb && pc;
+    if sweep.groups.iter().any(|g| g.tune.is_some()) {
+        text.push('\n');
+        text += &match subject {
+            Subject::Gpu(gpu) => decisions(*gpu, sweep)?,
+            Subject::Cpu { cutoff, fused } => decisions(&*fast_cpu(*cutoff, *fused)?, sweep)?,
+        };
+    }
     let _ = writeln!(
         text,
         "\n{}",
