@@ -146,7 +146,12 @@ pub fn claims(
 /// only one. Words that no reading makes group names are left as given,
 /// for the comparison to name.
 fn group_names(given: &[String], known: &[&str]) -> Result<Vec<String>, InputError> {
-    fn readings<'a>(rest: &str, known: &[&'a str], so_far: &mut Vec<&'a str>, out: &mut Vec<Vec<&'a str>>) {
+    fn readings<'a>(
+        rest: &str,
+        known: &[&'a str],
+        so_far: &mut Vec<&'a str>,
+        out: &mut Vec<Vec<&'a str>>,
+    ) {
         for &name in known {
             let Some(after) = rest.strip_prefix(name) else {
                 continue;

@@ -675,9 +675,12 @@ pub fn decisions(backend: &dyn Backend, sweep: &Sweep) -> anyhow::Result<String>
         }
         flipped += 1;
         winners += usize::from(r.steps == sweep.steps);
-        // How close the configurations on either side of the cut were.
-        let objectives: Vec<f64> = r.ranked.iter().filter_map(|x| x.1).collect();
-        if let (Some(a), Some(b)) = (objectives.get(r.kept - 1), objectives.get(r.kept)) {
+        // How close the configurations on either side of the cut were (a
+        // diverged one, ranked last, has no objective).
+        if let (Some(a), Some(b)) = (
+            r.ranked[r.kept - 1].1,
+            r.ranked.get(r.kept).and_then(|x| x.1),
+        ) {
             closest = closest.min((b - a).abs());
         }
     }
@@ -697,7 +700,10 @@ pub fn decisions(backend: &dyn Backend, sweep: &Sweep) -> anyhow::Result<String>
 
 /// The tuned sweep `sweep` run on `backend` into a scratch directory; its
 /// ladder.
-fn ladder(backend: &dyn Backend, sweep: &Sweep) -> anyhow::Result<Vec<crate::output::manifest::Rung>> {
+fn ladder(
+    backend: &dyn Backend,
+    sweep: &Sweep,
+) -> anyhow::Result<Vec<crate::output::manifest::Rung>> {
     static RUNS: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
     let n = RUNS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let out = std::env::temp_dir().join(format!("hfsweep-check-{}-{n}", std::process::id()));

@@ -1,12 +1,15 @@
 //! Holds for tests: a run built with the `test-hooks` feature stops at a
 //! named point and waits there, so that a test signals or kills it at a
 //! known place instead of after a guessed time, which a faster or busier
-//! machine than the test's author's reaches at another place. Builds
-//! without the feature (every release build) compile [`at`] to nothing.
+//! machine than the test's author's reaches at another place. Only builds
+//! that take the dev-dependencies have the feature (tests, benches); the
+//! others, `cargo build` and `cargo install` among them, compile [`at`] to
+//! nothing.
 //!
 //! `HFSWEEP_HOLD=POINT` names the point and `HFSWEEP_HELD=FILE` the file the
 //! run creates, holding the point's name, once it is held there; it goes
-//! on once the file is removed or the run is told to stop. The points:
+//! on once the file is removed or the run is told to stop, or after ten
+//! minutes (a test that died holding it). The points:
 //! - `start`: the directory is claimed, no batch has begun;
 //! - `K:trials`, `K:curves`, `K:manifest`: this process's `K`-th batch
 //!   (from 1) is about to write its trials part, its curves part, or the
@@ -31,7 +34,11 @@ pub fn at(point: std::fmt::Arguments, stop: Option<&AtomicBool>) {
     std::fs::write(&temporary, &point).expect("HFSWEEP_HELD's directory is writable");
     // Renamed into place, so that a test never reads it half-written.
     std::fs::rename(&temporary, &held).expect("HFSWEEP_HELD's directory is writable");
-    while held.exists() && !stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
+    let since = std::time::Instant::now();
+    while held.exists()
+        && !stop.is_some_and(|s| s.load(Ordering::SeqCst))
+        && since.elapsed() < std::time::Duration::from_secs(600)
+    {
         std::thread::sleep(std::time::Duration::from_millis(1));
     }
 }

@@ -340,6 +340,7 @@ fn merged_manifest(
         None,
         sweep.planned(),
     );
+    manifest.trace_cutoff = provenance.trace_cutoff;
     // Each condition was tuned inside one shard: the ladders only add up.
     manifest.ladder = data.iter().flat_map(|d| d.ladder()).cloned().collect();
     let [trials_sum, curves_sum] = [sums[0].clone(), sums[1].clone()];

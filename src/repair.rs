@@ -54,26 +54,62 @@ fn read(path: &Path) -> Result<bytes::Bytes, Bad> {
                 "{}: listed in the manifest, but {e} (left in place: move it out of the results directory)",
                 path.display()
             )),
-            _ => Bad::Unreadable(format!(
-                "{}: cannot read: {e}; {}, then run again",
-                path.display(),
-                output::unreadable_remedy(&e)
-            )),
+            _ => Bad::Unreadable(unreadable(path, &e)),
         })
 }
 
 /// An unlisted part's file: its bytes, `None` where there is none, or the
 /// verdict on the whole part where it cannot be read or is not a file.
 fn read_unlisted(path: &Path) -> Result<Option<bytes::Bytes>, Verdict> {
-    match read(path) {
-        Ok(bytes) => Ok(Some(bytes)),
-        Err(Bad::Unreadable(why)) => Err(Verdict::Stop(why)),
-        Err(Bad::Damaged(_)) if !path.exists() => Ok(None),
-        Err(Bad::Damaged(_)) => Err(Verdict::Leave(format!(
-            "{} is not a file",
-            path.display()
-        ))),
+    match output::read_file(path) {
+        Ok(bytes) => Ok(Some(bytes.into())),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) if e.kind() == std::io::ErrorKind::InvalidInput => {
+            Err(Verdict::Leave(format!("at {}, {e}", path.display())))
+        }
+        Err(e) => Err(Verdict::Stop(unreadable(path, &e))),
     }
+}
+
+fn unreadable(path: &Path, e: &std::io::Error) -> String {
+    format!(
+        "{}: cannot read: {e}; {}, then run again",
+        path.display(),
+        output::unreadable_remedy(e)
+    )
+}
+
+/// Stops, before anything is changed, where a part file of `shard` that
+/// `listed` does not list cannot be opened (permission denied): nothing can
+/// be said of such a part, so no listed part is dropped for it either. (A
+/// listed part's files are read, and judged so, before any is dropped.)
+pub fn stop_if_unreadable(
+    out: &Path,
+    shard: Option<Shard>,
+    listed: Option<&Manifest>,
+) -> anyhow::Result<()> {
+    let listed: HashSet<&str> = listed
+        .iter()
+        .flat_map(|m| m.parts.iter().map(|p| p.file.as_str()))
+        .collect();
+    let (files, _) = shard_files(out, shard);
+    for file in files.iter().filter(|f| !listed.contains(f.as_str())) {
+        for table in [TRIALS, CURVES] {
+            let path = out.join(table).join(file);
+            match output::open_file(&path) {
+                Err(e)
+                    if !matches!(
+                        e.kind(),
+                        std::io::ErrorKind::NotFound | std::io::ErrorKind::InvalidInput
+                    ) =>
+                {
+                    anyhow::bail!("{} (nothing was changed)", unreadable(&path, &e))
+                }
+                _ => {}
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The trials a part of sweep `id` holds, with its rows, or why it is not
@@ -175,7 +211,9 @@ fn judge(
         return Verdict::Leave("not a part hfsweep wrote for this sweep".into());
     }
     let [Some(trials), Some(curves)] = [&files[0], &files[1]] else {
-        return Verdict::Remove("one of its two files is missing (a run was stopped between writing them)".into());
+        return Verdict::Remove(
+            "one of its two files is missing (a run was stopped between writing them)".into(),
+        );
     };
     if ours.contains(&false) {
         return Verdict::Remove("one of its two files is truncated or not of this sweep (a run was stopped while writing it)".into());
@@ -274,6 +312,7 @@ pub fn adopt(
     // Every part judged before anything is changed: one that cannot be
     // read stops it all, as a listed one does.
     let mut verdicts = Vec::new();
+    let mut cutoff = cutoff;
     for file in files.into_iter().filter(|f| !listed.contains(f)) {
         let verdict = match judge(out, sweep, &file, share, &done) {
             Verdict::Adopt(part) if part.trace_cutoff.zip(cutoff).is_some_and(|(a, b)| a != b) => {
@@ -287,7 +326,10 @@ pub fn adopt(
         };
         match &verdict {
             Verdict::Stop(why) => anyhow::bail!("{why} (nothing was changed)"),
-            Verdict::Adopt(part) => done.extend(part.trial_ids.iter().copied()),
+            Verdict::Adopt(part) => {
+                done.extend(part.trial_ids.iter().copied());
+                cutoff = cutoff.or(part.trace_cutoff);
+            }
             _ => {}
         }
         verdicts.push((file, verdict));
@@ -454,7 +496,9 @@ fn repair_shard(
         .collect();
     let planned = sweep.planned_in(holds);
     let fresh = || Manifest::new(&sweep.name, sweep.id(), shard, planned);
-    let (mut manifest, state) = match Manifest::read_or_damage(&path)? {
+    let loaded = Manifest::read_or_damage(&path)?;
+    stop_if_unreadable(out, shard, loaded.as_ref().ok().and_then(Option::as_ref))?;
+    let (mut manifest, state) = match loaded {
         Ok(Some(m)) => (m, "checked"),
         Ok(None) => (fresh(), "lost"),
         Err(why) => {
@@ -473,8 +517,12 @@ fn repair_shard(
     let before = notes.len();
     let dropped = drop_damaged(out, &sweep.id(), &mut manifest, notes)?;
     let listed = manifest.parts.len();
-    // Any cutoff: the readers refuse to pool parts of two.
-    adopt(out, sweep, &share, None, &mut manifest, notes)?;
+    // The listed parts' cutoff, or the first adopted part's: the readers
+    // refuse to pool parts of two.
+    let cutoff = crate::output::manifest::one_cutoff(&manifest.parts)
+        .ok()
+        .flatten();
+    adopt(out, sweep, &share, cutoff, &mut manifest, notes)?;
     let adopted = manifest.parts.len() - listed;
     if state == "lost" && adopted == 0 {
         // Nothing to list: no manifest is written for it.

@@ -287,7 +287,10 @@ fn no_test_sleeps_for_a_state() {
             let text = fs::read_to_string(p).unwrap();
             // A unit test's sleep in src/ counts; the code's own waits do not.
             let text = match p.starts_with("src") {
-                true => text.find("#[cfg(test)]").map_or("", |i| &text[i..]).to_string(),
+                true => text
+                    .find("#[cfg(test)]")
+                    .map_or("", |i| &text[i..])
+                    .to_string(),
                 false => text,
             };
             text.contains("sleep(")

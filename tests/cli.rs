@@ -691,7 +691,14 @@ fn messages_say_what_to_do() {
                 [[group]]\nname = 'control'\ncontrol = true\nreplicates = 4\np_feedback = 0.0\n";
     let out = run_text(&dir, "commas", text);
     let d = out.to_str().unwrap();
-    let o = hfsweep(&["summarize", d, "--compare", "fb, low,control", "--format", "csv"]);
+    let o = hfsweep(&[
+        "summarize",
+        d,
+        "--compare",
+        "fb, low,control",
+        "--format",
+        "csv",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stdout(&o).starts_with("aggregate,"), "{}", stdout(&o));
     // `--by ,` names no key.
@@ -703,7 +710,11 @@ fn messages_say_what_to_do() {
     std::fs::copy(other.join("manifest.json"), out.join("manifest.json")).unwrap();
     let o = hfsweep(&["repair", d]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("if the manifest came from another directory, move it away"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("if the manifest came from another directory, move it away"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]
@@ -720,11 +731,21 @@ fn plan_names_each_backend_that_cannot_hold_a_tuned_population() {
     .unwrap();
     let o = Command::new("sh")
         .arg("-c")
-        .arg(format!("ulimit -v 4000000 && exec {} plan {}", env!("CARGO_BIN_EXE_hfsweep"), sweep.display()))
+        .arg(format!(
+            "ulimit -v 4000000 && exec {} plan {}",
+            env!("CARGO_BIN_EXE_hfsweep"),
+            sweep.display()
+        ))
         .output()
         .unwrap();
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{e}{}", stdout(&o));
-    assert!(e.starts_with("error: no backend here can hold the tuned population"), "{e}");
-    assert!(e.contains("\n  cpu: ") && e.contains("\n  cpu-ref: "), "{e}");
+    assert!(
+        e.starts_with("error: no backend here can hold the tuned population"),
+        "{e}"
+    );
+    assert!(
+        e.contains("\n  cpu: ") && e.contains("\n  cpu-ref: "),
+        "{e}"
+    );
 }

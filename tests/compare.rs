@@ -86,7 +86,15 @@ fn every_failures_mode_counts_the_diverged_trials() {
     // (No standard error of an infinite mean: null.)
     assert!(w["sem"].is_null(), "{w}");
     let csv = String::from_utf8(
-        hfsweep(&["summarize", dir.to_str().unwrap(), "--failures", "worst", "--format", "csv"]).stdout,
+        hfsweep(&[
+            "summarize",
+            dir.to_str().unwrap(),
+            "--failures",
+            "worst",
+            "--format",
+            "csv",
+        ])
+        .stdout,
     )
     .unwrap();
     assert!(csv.lines().nth(2).unwrap().contains(",inf,"), "{csv}");

@@ -82,10 +82,11 @@ fn listed(out: &Path) -> Vec<String> {
 #[test]
 fn a_second_writer_is_refused_naming_the_first() {
     let out = dir("lock-second-writer");
-    let mut c = common::run_command(SWEEP, &out, &["--resume"]);
-    common::hold(&mut c, &out, "1:written");
-    let mut first = c.spawn().unwrap();
-    assert!(common::wait_held(&mut first, &out), "the first run never held");
+    let mut first = common::start_held(
+        common::run_command(SWEEP, &out, &["--resume"]),
+        &out,
+        "1:written",
+    );
     let o = finish(run_into(&out, &["--resume", "--batch", "10"]));
     let first_pid = first.id();
     let e = stderr(&o);
@@ -733,10 +734,11 @@ fn no_damaged_directory_makes_any_command_panic() {
 #[test]
 fn a_refused_writer_changes_nothing() {
     let out = dir("refused-force");
-    let mut c = common::run_command(SWEEP, &out, &["--resume"]);
-    common::hold(&mut c, &out, "1:written");
-    let mut first = c.spawn().unwrap();
-    assert!(common::wait_held(&mut first, &out), "the first run never held");
+    let mut first = common::start_held(
+        common::run_command(SWEEP, &out, &["--resume"]),
+        &out,
+        "1:written",
+    );
     let other = other_sweep(&out);
     let o = output(&[
         "run",

@@ -130,11 +130,9 @@ fn sigint_writes_the_batch_in_flight_and_resume_finishes() {
     let expected = reference("sigint");
     let out = dir("resume-sigint");
     // Held as it is about to write its second batch, while the backend
-    // runs its third: the signal releases it, and both are written.
-    let mut c = common::run_command(SWEEP, &out, &[]);
-    common::hold(&mut c, &out, "2:trials");
-    let mut child = c.spawn().unwrap();
-    assert!(common::wait_held(&mut child, &out), "the run never held");
+    // runs its third (or, if the signal comes before it asks whether to go
+    // on, has stopped): the signal releases it, and what ran is written.
+    let mut child = common::start_held(common::run_command(SWEEP, &out, &[]), &out, "2:trials");
     let pid = child.id().to_string();
     assert!(Command::new("kill")
         .args(["-INT", &pid])
@@ -146,7 +144,10 @@ fn sigint_writes_the_batch_in_flight_and_resume_finishes() {
     assert_eq!(o.status.code(), Some(130), "{stderr}");
     assert!(stderr.contains("--resume"), "{stderr}");
     let written: usize = listed_trials(&out);
-    assert_eq!(written, 6, "three batches of two: {stderr}");
+    assert!(
+        (4..=6).contains(&written),
+        "{written} trials written: {stderr}"
+    );
     let o = run_into(&out, &["--resume"]).wait_with_output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(tables(&[&out]), expected);
@@ -215,10 +216,7 @@ fn a_run_resumes_on_another_backend() {
     }
     let out = dir("resume-other-backend");
     // Stop the CPU run after some of its parts, as a failing device would.
-    let mut c = common::run_command(SWEEP, &out, &[]);
-    common::hold(&mut c, &out, "2:written");
-    let mut child = c.spawn().unwrap();
-    assert!(common::wait_held(&mut child, &out), "the run never held");
+    let mut child = common::start_held(common::run_command(SWEEP, &out, &[]), &out, "2:written");
     child.kill().unwrap();
     child.wait().unwrap();
     let o = hfsweep(&[
@@ -249,10 +247,7 @@ fn a_run_resumes_on_another_backend() {
 #[test]
 fn a_run_at_another_trace_cutoff_never_mixes_with_the_parts_written() {
     let out = dir("resume-cutoff");
-    let mut c = common::run_command(SWEEP, &out, &[]);
-    common::hold(&mut c, &out, "2:written");
-    let mut child = c.spawn().unwrap();
-    assert!(common::wait_held(&mut child, &out), "the run never held");
+    let mut child = common::start_held(common::run_command(SWEEP, &out, &[]), &out, "2:written");
     child.kill().unwrap();
     child.wait().unwrap();
     let before = common::listing(&out);
@@ -261,7 +256,10 @@ fn a_run_at_another_trace_cutoff_never_mixes_with_the_parts_written() {
         .unwrap();
     let e = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{e}");
-    assert!(e.contains("--trace-cutoff 1e-7") && e.contains("this run's is 1e-3"), "{e}");
+    assert!(
+        e.contains("--trace-cutoff 1e-7") && e.contains("this run's is 1e-3"),
+        "{e}"
+    );
     let changed = common::changed(&before, &common::listing(&out));
     assert!(changed.is_empty(), "a refused run changed {changed:?}");
     // At the parts' own cutoff it finishes, and every part records it.
@@ -274,16 +272,24 @@ fn a_run_at_another_trace_cutoff_never_mixes_with_the_parts_written() {
     }
     // Shards run at two cutoffs are not merged into one directory.
     let (a, b) = (dir("cutoff-shard-1"), dir("cutoff-shard-2"));
-    let o = run_into(&a, &["--shard", "1/2"]).wait_with_output().unwrap();
+    let o = run_into(&a, &["--shard", "1/2"])
+        .wait_with_output()
+        .unwrap();
     assert!(o.status.success());
     let o = run_into(&b, &["--shard", "2/2", "--trace-cutoff", "1e-3"])
         .wait_with_output()
         .unwrap();
     assert!(o.status.success());
     let merged = dir("cutoff-merged");
-    let o = hfsweep(&["merge", a.to_str().unwrap(), b.to_str().unwrap(), "--out", merged.to_str().unwrap()])
-        .output()
-        .unwrap();
+    let o = hfsweep(&[
+        "merge",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+    ])
+    .output()
+    .unwrap();
     let e = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{e}");
     assert!(e.contains("2 trace cutoffs"), "{e}");

@@ -5,8 +5,8 @@
 mod common;
 
 use common::{command, scratch};
-use std::path::{Path, PathBuf};
 use std::os::unix::fs::{FileTypeExt, PermissionsExt};
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 
 /// A sweep whose shards run long enough (on the fast CPU backend, a trial a
@@ -70,10 +70,11 @@ fn a_sweep_changed_while_another_shard_runs_is_refused() {
         &SLOW.replace("replicates = 40", "replicates = 4"),
     );
     let out = dir.join("out");
-    let mut c = run_command(&first, &out, &["--shard", "1/2"]);
-    common::hold(&mut c, &out, "1:written");
-    let mut running = c.spawn().unwrap();
-    assert!(common::wait_held(&mut running, &out), "the shard never held");
+    let mut running = common::start_held(
+        run_command(&first, &out, &["--shard", "1/2"]),
+        &out,
+        "1:written",
+    );
     for (sweep, what) in [(&edited, "0.7"), (&shrunk, "40 → 4")] {
         let o = run(sweep, &out, &["--shard", "2/2", "--resume"])
             .wait_with_output()
@@ -86,7 +87,10 @@ fn a_sweep_changed_while_another_shard_runs_is_refused() {
         );
     }
     // The same sweep with a comment and another layout is that sweep.
-    let restyled = format!("# the same sweep\n{}", SLOW.replace("seed = 5", "seed   =   5  # kept"));
+    let restyled = format!(
+        "# the same sweep\n{}",
+        SLOW.replace("seed = 5", "seed   =   5  # kept")
+    );
     let restyled = write(&dir, "d.toml", &restyled);
     let o = run(&restyled, &out, &["--shard", "2/2", "--resume"])
         .wait_with_output()
@@ -94,7 +98,10 @@ fn a_sweep_changed_while_another_shard_runs_is_refused() {
     assert!(o.status.success(), "{}", stderr(&o));
     stop(running);
     let kept = std::fs::read_to_string(out.join("sweep.toml")).unwrap();
-    assert_eq!(kept, SLOW, "a writer beside a running shard changed the directory's sweep");
+    assert_eq!(
+        kept, SLOW,
+        "a writer beside a running shard changed the directory's sweep"
+    );
 }
 
 #[test]
@@ -208,16 +215,25 @@ fn shards_started_together_never_fail_or_disagree() {
 #[test]
 fn a_run_whose_stderr_pipe_closes_still_writes_the_batch_in_flight() {
     let dir = scratch("shared-pipe");
-    let sweep = write(&dir, "s.toml", &SLOW.replace("replicates = 40", "replicates = 2"));
+    let sweep = write(
+        &dir,
+        "s.toml",
+        &SLOW.replace("replicates = 40", "replicates = 2"),
+    );
     let out = dir.join("out");
     // Four batches of a trial; the reader of stderr goes away at once, as
     // `tee` does on Ctrl-C. The signal comes while the first batch is being
     // written and the second run.
-    let mut c = run_command(&sweep, &out, &[]);
-    common::hold(&mut c, &out, "1:trials");
-    let mut child = c.stderr(Stdio::piped()).spawn().unwrap();
+    let mut child = common::start_held(
+        {
+            let mut c = run_command(&sweep, &out, &[]);
+            c.stderr(Stdio::piped());
+            c
+        },
+        &out,
+        "1:trials",
+    );
     drop(child.stderr.take());
-    assert!(common::wait_held(&mut child, &out), "the run never held");
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
     let status = child.wait().unwrap();
     assert_eq!(status.code(), Some(130), "{status:?}");
@@ -481,10 +497,7 @@ fn sigterm_at_the_start_stops_the_run_cleanly() {
     let dir = scratch("shared-term");
     let sweep = write(&dir, "s.toml", SLOW);
     let out = dir.join("out");
-    let mut c = run_command(&sweep, &out, &[]);
-    common::hold(&mut c, &out, "start");
-    let mut child = c.spawn().unwrap();
-    assert!(common::wait_held(&mut child, &out), "the run never held");
+    let mut child = common::start_held(run_command(&sweep, &out, &[]), &out, "start");
     unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
     let o = child.wait_with_output().unwrap();
     assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
@@ -804,6 +817,9 @@ fn a_part_that_cannot_be_read_now_is_kept_and_the_resume_stops() {
     manifest["parts"].as_array_mut().unwrap().remove(2);
     manifest.as_object_mut().unwrap().remove("checksum");
     std::fs::write(out.join("manifest.json"), manifest.to_string()).unwrap();
+    // A damaged listed part beside it is not dropped either.
+    let damaged = std::fs::read(file("trials", 0)).unwrap();
+    std::fs::write(file("trials", 0), &damaged[..damaged.len() / 2]).unwrap();
     for unreadable in [file("curves", 1), file("curves", 2)] {
         let before = common::listing(&out);
         std::fs::set_permissions(&unreadable, std::fs::Permissions::from_mode(0o000)).unwrap();
@@ -835,9 +851,14 @@ fn a_part_that_cannot_be_read_now_is_kept_and_the_resume_stops() {
     let o = run(sweep, &out, &["--resume"]).wait_with_output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     let e = stderr(&o);
-    assert!(e.contains("a directory is in its place") && e.contains("run again"), "{e}");
+    assert!(
+        e.contains("a directory is in its place") && e.contains("run again"),
+        "{e}"
+    );
     assert!(curves.is_dir());
-    assert!(output(&["summarize", out.to_str().unwrap()]).status.success());
+    assert!(output(&["summarize", out.to_str().unwrap()])
+        .status
+        .success());
 }
 
 /// A FIFO named like a part is named and left; no command opens it.
@@ -855,13 +876,29 @@ fn a_fifo_named_like_a_part_is_named_and_never_opened() {
         // command returns: one that opened the FIFO would block for ever.
         for args in [
             vec!["repair", out.to_str().unwrap()],
-            vec!["run", sweep.to_str().unwrap(), "--backend", "cpu", "--resume", "--out", out.to_str().unwrap()],
+            vec![
+                "run",
+                sweep.to_str().unwrap(),
+                "--backend",
+                "cpu",
+                "--resume",
+                "--out",
+                out.to_str().unwrap(),
+            ],
         ] {
             let o = output(&args);
             assert!(o.status.success(), "{args:?}: {}", stderr(&o));
-            assert!(stderr(&o).contains("a FIFO is in its place") || stderr(&o).contains("is not a file"), "{args:?}: {}", stderr(&o));
+            assert!(
+                stderr(&o).contains("a FIFO is in its place")
+                    || stderr(&o).contains("is not a file"),
+                "{args:?}: {}",
+                stderr(&o)
+            );
         }
-        assert!(std::fs::symlink_metadata(&fifo).unwrap().file_type().is_fifo());
+        assert!(std::fs::symlink_metadata(&fifo)
+            .unwrap()
+            .file_type()
+            .is_fifo());
         std::fs::remove_file(&fifo).unwrap();
     }
 }

@@ -320,7 +320,10 @@ fn final_trials_are_fresh_and_paired_with_the_control() {
         })
         .collect();
     assert_eq!(conditions.len(), 4);
-    assert!(conditions.iter().all(|(c, deal)| c == deal), "{conditions:?}");
+    assert!(
+        conditions.iter().all(|(c, deal)| c == deal),
+        "{conditions:?}"
+    );
 }
 
 #[test]
@@ -499,20 +502,32 @@ fn a_sharded_tuned_sweep_grows_as_an_unsharded_one() {
     std::fs::create_dir_all(&dir).unwrap();
     let text = std::fs::read_to_string(SMOKE).unwrap();
     let grown = dir.join("grown.toml");
-    std::fs::write(&grown, text.replace("p_correct = [0.6, 0.9]", "p_correct = [0.6, 0.75, 0.9]")).unwrap();
+    std::fs::write(
+        &grown,
+        text.replace("p_correct = [0.6, 0.9]", "p_correct = [0.6, 0.75, 0.9]"),
+    )
+    .unwrap();
     let (smoke, grown) = (SMOKE.to_string(), grown.to_str().unwrap().to_string());
     let out = dir.join("sharded");
     for sweep in [&smoke, &grown] {
         for k in 1..=2 {
             let shard = format!("{k}/2");
-            run(sweep, &out, &["--backend", "cpu", "--resume", "--shard", &shard]);
+            run(
+                sweep,
+                &out,
+                &["--backend", "cpu", "--resume", "--shard", &shard],
+            );
         }
     }
     let unsharded = dir.join("unsharded");
     run(&smoke, &unsharded, &["--backend", "cpu"]);
     run(&grown, &unsharded, &["--backend", "cpu", "--resume"]);
     assert_eq!(decisions(&out), decisions(&unsharded));
-    assert_eq!(decisions(&out).len(), 6 * 3, "six conditions, two rungs and the end each");
+    assert_eq!(
+        decisions(&out).len(),
+        6 * 3,
+        "six conditions, two rungs and the end each"
+    );
     assert_eq!(trials(&out), trials(&unsharded));
 }
 
@@ -553,34 +568,64 @@ fn a_merge_of_a_repaired_shard_names_its_winners() {
     // A shard's manifest lost and rebuilt by `repair`, which keeps no
     // ladder: its conditions were decided all the same, by the winners
     // whose finals it holds.
-    let shards: Vec<_> = (1..=2).map(|k| scratch(&format!("tune-repaired-{k}"))).collect();
+    let shards: Vec<_> = (1..=2)
+        .map(|k| scratch(&format!("tune-repaired-{k}")))
+        .collect();
     for (k, out) in shards.iter().enumerate() {
-        run(SMOKE, out, &["--backend", "cpu", "--shard", &format!("{}/2", k + 1)]);
+        run(
+            SMOKE,
+            out,
+            &["--backend", "cpu", "--shard", &format!("{}/2", k + 1)],
+        );
     }
     std::fs::remove_file(shards[1].join("manifest-s02of02.json")).unwrap();
-    let o = hfsweep(&["repair", shards[1].to_str().unwrap()]).output().unwrap();
+    let o = hfsweep(&["repair", shards[1].to_str().unwrap()])
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let merged = scratch("tune-repaired-merged");
     hfsweep::merge::merge(&shards, &merged, false, None).unwrap();
-    let o = hfsweep(&["summarize", merged.to_str().unwrap(), "--tuning", "--format", "csv"])
-        .output()
-        .unwrap();
+    let o = hfsweep(&[
+        "summarize",
+        merged.to_str().unwrap(),
+        "--tuning",
+        "--format",
+        "csv",
+    ])
+    .output()
+    .unwrap();
     let csv = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(!csv.contains("not yet decided"), "{csv}");
     let winners = csv.lines().filter(|l| l.contains("winner")).count();
-    let lost = csv.lines().filter(|l| l.contains("winner (its ladder was lost")).count();
+    let lost = csv
+        .lines()
+        .filter(|l| l.contains("winner (its ladder was lost"))
+        .count();
     assert_eq!(winners, 4, "a winner per condition: {csv}");
     assert!((1..4).contains(&lost), "{csv}");
 }
 
 #[test]
 fn check_counts_the_decisions_the_backends_make_differently() {
-    let o = hfsweep(&["check", SMOKE, "--backend", "cpu", "--trials", "4", "--steps", "50"])
-        .output()
-        .unwrap();
+    let o = hfsweep(&[
+        "check",
+        SMOKE,
+        "--backend",
+        "cpu",
+        "--trials",
+        "4",
+        "--steps",
+        "50",
+    ])
+    .output()
+    .unwrap();
     let text = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "{text}{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     assert!(
         text.contains("decisions (the tuned searches run on both, 12 rungs compared)")
             && text.contains("decided alike: 12; differently: 0 (0 winners at the last rung)"),

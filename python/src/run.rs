@@ -71,8 +71,13 @@ pub fn run(
     };
     let batch = match batch {
         None => None,
+        // A bool is an int in Python, but not a batch size.
         Some(b) => match b.extract::<i64>() {
-            Ok(b) if (1..=MOST_BATCH).contains(&b) => Some(b),
+            Ok(n)
+                if (1..=MOST_BATCH).contains(&n) && !b.is_instance_of::<pyo3::types::PyBool>() =>
+            {
+                Some(n)
+            }
             _ => {
                 return Err(input(&format!(
                     "batch: {b} is not allowed (allowed: a whole number in [1, {MOST_BATCH}])"

@@ -356,7 +356,7 @@ def test_run_refuses_what_the_command_line_refuses(tmp_path):
         hfsweep.run(SMOKE_DICT, out=tmp_path / "both", resume=True, force=True, progress=False)
     with pytest.raises(hfsweep.InputError, match="out: an empty path"):
         hfsweep.run(SMOKE_DICT, out="", progress=False)
-    for batch in [10**20, 0, 2.5]:
+    for batch in [10**20, 0, 2.5, True]:
         with pytest.raises(hfsweep.InputError, match="batch: .* is not allowed"):
             hfsweep.run(SMOKE_DICT, out=tmp_path / "batch", batch=batch, progress=False)
     assert not (tmp_path / "both").exists() and not (tmp_path / "batch").exists()

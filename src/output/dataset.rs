@@ -107,11 +107,10 @@ impl Dataset {
         let mut cells = (table == TRIALS).then(|| Cells::new(&self.sweep));
         for part in self.parts() {
             let path = self.dir.join(table).join(&part.file);
-            let bytes = super::read_file(&path)
-                .map_err(|e| {
-                    let remedy = super::unreadable_remedy(&e);
-                    refuse(format!("{}: cannot read: {e}; {remedy}", path.display()))
-                })?;
+            let bytes = super::read_file(&path).map_err(|e| {
+                let remedy = super::unreadable_remedy(&e);
+                refuse(format!("{}: cannot read: {e}; {remedy}", path.display()))
+            })?;
             part.check(&self.dir, table, Some(&bytes))
                 .map_err(|e| refuse(format!("{e}; rerun with --resume to run its trials again")))?;
             let bytes = bytes::Bytes::from(bytes);
@@ -293,7 +292,7 @@ fn verify_parts(
     let id = sweep.id();
     let total = sweep.trials.len();
     // Each trial's id, and what it is dealt to a shard by.
-    let in_sweep: HashMap<u64, u64> = sweep.trials.iter().map(|t| (t.trial_id, t.deal)).collect();
+    let in_sweep: HashMap<u64, &crate::sweep::Trial> = sweep.by_id();
     let mut owner: HashMap<u64, &str> = HashMap::new();
     for (name, m) in manifests {
         if m.sweep_xxh3 != id {
@@ -304,8 +303,14 @@ fn verify_parts(
         }
         for part in &m.parts {
             for &t in &part.trial_ids {
-                let deal = in_sweep.get(&t);
-                if deal.is_none_or(|&d| m.shard.is_some_and(|s: Shard| !s.holds(d))) {
+                let trial = in_sweep.get(&t);
+                if let (Some(shard), Some(trial)) = (m.shard, trial) {
+                    if !shard.holds(trial.deal) && sweep.cells[trial.cell as usize].tuned.is_some()
+                    {
+                        return Err(refuse(super::manifest::dealt_by_place(&dir.join(name), t)));
+                    }
+                }
+                if trial.is_none_or(|t| m.shard.is_some_and(|s: Shard| !s.holds(t.deal))) {
                     return Err(refuse(format!(
                         "{}: lists trial {t}, which is not in {} of the directory's sweep.toml (the sweep has {total} trials): the sweep was changed after that trial was written. Run the shard again with --resume and a sweep file that holds it (the one it was run with; a sweep may grow back)",
                         dir.join(name).display(),

@@ -52,15 +52,25 @@ pub fn rows(data: &Dataset) -> (Vec<String>, Vec<Vec<String>>) {
     let labels = Labels::new(sweep);
     // A condition whose ladder is gone (`repair` keeps none) but whose
     // winner's finals are written was decided: by that winner.
-    let written: std::collections::HashSet<u64> =
-        data.parts().flat_map(|p| p.trial_ids.iter().copied()).collect();
+    let written: std::collections::HashSet<u64> = data
+        .parts()
+        .flat_map(|p| p.trial_ids.iter().copied())
+        .collect();
     let mut winners: HashMap<u64, u32> = HashMap::new();
-    for t in sweep.trials.iter().filter(|t| written.contains(&t.trial_id)) {
-        if let Some(f) = sweep.cells[t.cell as usize].tuned.filter(|f| f.role == Role::Final) {
+    for t in sweep
+        .trials
+        .iter()
+        .filter(|t| written.contains(&t.trial_id))
+    {
+        if let Some(f) = sweep.cells[t.cell as usize]
+            .tuned
+            .filter(|f| f.role == Role::Final)
+        {
             winners.insert(f.condition, f.configuration);
         }
     }
-    let lost = "its ladder was lost to a repair; `run --resume` searches again, to the same decisions";
+    let lost =
+        "its ladder was lost to a repair; `run --resume` searches again, to the same decisions";
     let mut rows = Vec::new();
     for cell in &sweep.cells {
         let Some(t) = cell.tuned.filter(|t| t.role == Role::Tune) else {
@@ -96,13 +106,15 @@ pub fn rows(data: &Dataset) -> (Vec<String>, Vec<Vec<String>>) {
                 None => String::new(),
             });
         }
-        row.push(end.get(&key).cloned().unwrap_or_else(|| {
-            match winners.get(&t.condition) {
-                Some(&w) if w == t.configuration => format!("winner ({lost})"),
-                Some(_) => format!("stopped ({lost})"),
-                None => "not yet decided".into(),
-            }
-        }));
+        row.push(
+            end.get(&key)
+                .cloned()
+                .unwrap_or_else(|| match winners.get(&t.condition) {
+                    Some(&w) if w == t.configuration => format!("winner ({lost})"),
+                    Some(_) => format!("stopped ({lost})"),
+                    None => "not yet decided".into(),
+                }),
+        );
         rows.push(row);
     }
     (header, rows)

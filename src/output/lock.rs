@@ -320,10 +320,17 @@ mod tests {
         let opened = || {
             std::fs::read_dir("/proc/self/fd")
                 .unwrap()
-                .filter(|fd| std::fs::read_link(fd.as_ref().unwrap().path()).is_ok_and(|p| p == path))
+                .filter(|fd| {
+                    std::fs::read_link(fd.as_ref().unwrap().path()).is_ok_and(|p| p == path)
+                })
                 .count()
         };
+        let since = Instant::now();
         while opened() < 2 {
+            assert!(
+                since.elapsed() < Duration::from_secs(300),
+                "the waiter never opened the lock file"
+            );
             std::thread::yield_now();
         }
         std::fs::remove_file(&path).unwrap();

@@ -39,7 +39,7 @@ impl std::str::FromStr for Shard {
 impl Shard {
     /// Whether a trial belongs to this shard by its `deal` (its id, a hash,
     /// so that every cell's replicates spread over the shards, evenly on
-    /// average; a tuned trial's condition's place).
+    /// average; a tuned trial's condition's key, likewise).
     pub fn holds(&self, deal: u64) -> bool {
         deal % u64::from(self.n) == u64::from(self.k - 1)
     }
@@ -178,6 +178,16 @@ pub fn one_cutoff<'a>(parts: impl IntoIterator<Item = &'a Part>) -> Result<Optio
     }
 }
 
+/// Why `manifest` lists tuned trial `t` of the sweep that its shard does
+/// not hold now: an earlier version dealt tuned conditions by their place
+/// in the sweep, this one by their key.
+pub fn dealt_by_place(manifest: &Path, t: u64) -> String {
+    format!(
+        "{}: lists tuned trial {t}, which this hfsweep deals to another shard: an earlier one dealt tuned conditions to shards by their place in the sweep, this one by their key, so that a sharded sweep can grow. Nothing is lost: merge the shards' directories with the hfsweep that ran them, then read or grow the merged (unsharded) directory with this one",
+        manifest.display()
+    )
+}
+
 /// This machine's name, as a part records it.
 pub fn host() -> String {
     #[cfg(unix)]
@@ -271,6 +281,10 @@ pub struct Manifest {
     /// of the trials it stopped (docs/TUNING.md).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub ladder: Vec<Rung>,
+    /// The trace cutoff the shard's runs ran at, recorded as it is claimed
+    /// (before any part is): a shard at another is refused beside it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trace_cutoff: Option<f64>,
 }
 
 /// One condition's decision at one rung of its ladder.
@@ -356,6 +370,7 @@ impl Manifest {
             trials,
             parts: Vec::new(),
             ladder: Vec::new(),
+            trace_cutoff: None,
         }
     }
 

@@ -426,7 +426,11 @@ fn check_cutoff(out: &Path, opts: &RunOptions, own: &str, others: &[String]) -> 
         let Ok(Ok(Some(m))) = Manifest::read_or_damage(&out.join(name)) else {
             continue;
         };
-        if let Some(theirs) = m.parts.iter().find_map(|p| p.trace_cutoff.filter(|&c| c != ours)) {
+        let cutoffs = m
+            .trace_cutoff
+            .into_iter()
+            .chain(m.parts.iter().filter_map(|p| p.trace_cutoff));
+        if let Some(theirs) = cutoffs.into_iter().find(|&c| c != ours) {
             return Err(refused(format!(
                 "{}: its parts ({name}) were run with --trace-cutoff {theirs:e}, and this run's is {ours:e}; results at two cutoffs differ and would be mixed: run with --trace-cutoff {theirs:e}, or into another --out",
                 out.display()
@@ -460,7 +464,13 @@ fn own_manifest(
     }
     let fresh = Manifest::new(&sweep.name, sweep.id(), opts.shard, planned);
     let path = Manifest::path(out, opts.shard);
-    let mut manifest = match Manifest::read_or_damage(&path)? {
+    let loaded = Manifest::read_or_damage(&path)?;
+    crate::repair::stop_if_unreadable(
+        out,
+        opts.shard,
+        loaded.as_ref().ok().and_then(Option::as_ref),
+    )?;
+    let mut manifest = match loaded {
         Ok(Some(m)) => verify(out, sweep, m, share, planned, &mut notes)?,
         Ok(None) => fresh,
         Err(why) => {
@@ -472,7 +482,17 @@ fn own_manifest(
         }
     };
     let ids: HashSet<u64> = share.iter().map(|t| t.trial_id).collect();
-    crate::repair::adopt(out, sweep, &ids, opts.trace_cutoff, &mut manifest, &mut notes)?;
+    crate::repair::adopt(
+        out,
+        sweep,
+        &ids,
+        opts.trace_cutoff,
+        &mut manifest,
+        &mut notes,
+    )?;
+    // Recorded before any part is, so that a shard started beside it at
+    // another cutoff is refused too.
+    manifest.trace_cutoff = opts.trace_cutoff.or(manifest.trace_cutoff);
     manifest.save(out).map_err(as_input)?;
     Ok((manifest, notes))
 }
@@ -532,9 +552,18 @@ fn verify(
         .into());
     }
     let ours: HashSet<u64> = share.iter().map(|t| t.trial_id).collect();
+    let in_sweep = sweep.by_id();
     let mut seen = HashSet::new();
     for part in &manifest.parts {
         for t in &part.trial_ids {
+            let tuned = in_sweep
+                .get(t)
+                .is_some_and(|t| sweep.cells[t.cell as usize].tuned.is_some());
+            if !ours.contains(t) && tuned && manifest.shard.is_some() {
+                return Err(
+                    InputError::new(crate::output::manifest::dealt_by_place(&path, *t)).into(),
+                );
+            }
             if !ours.contains(t) {
                 return Err(InputError::new(format!(
                     "{}: lists trial {t}, which is not one of this run's {planned} trials: the sweep no longer holds it (was it shrunk after that trial was written?). Resume with a sweep file that holds it (the one it was run with; a sweep may grow back), or run into another --out",

@@ -201,7 +201,11 @@ fn grid(
         if let Some(i) = twice {
             return Err(loc.at(
                 value.span(),
-                format!("{}: {} is listed twice; list each value once", context(key), values[i]),
+                format!(
+                    "{}: {} is listed twice; list each value once",
+                    context(key),
+                    values[i]
+                ),
             ));
         }
         axes.push((index, values));

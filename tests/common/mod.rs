@@ -67,7 +67,8 @@ pub fn held_file(out: &Path) -> PathBuf {
 /// Makes `c`, a run into `out`, stop and wait at `point` (src/hold.rs).
 pub fn hold(c: &mut Command, out: &Path, point: &str) {
     let _ = std::fs::remove_file(held_file(out));
-    c.env("HFSWEEP_HOLD", point).env("HFSWEEP_HELD", held_file(out));
+    c.env("HFSWEEP_HOLD", point)
+        .env("HFSWEEP_HELD", held_file(out));
 }
 
 /// Waits until `child`, a run into `out` started with [`hold`], is held
@@ -82,6 +83,17 @@ pub fn wait_held(child: &mut Child, out: &Path) -> bool {
     held.exists()
 }
 
+/// Starts `c`, a run into `out`, held at `point`; returns once it is held.
+pub fn start_held(mut c: Command, out: &Path, point: &str) -> Child {
+    hold(&mut c, out, point);
+    let mut child = c.spawn().unwrap();
+    assert!(
+        wait_held(&mut child, out),
+        "the run ended before it reached {point}"
+    );
+    child
+}
+
 /// Lets a held run go on.
 pub fn release(out: &Path) {
     std::fs::remove_file(held_file(out)).unwrap();
@@ -90,7 +102,7 @@ pub fn release(out: &Path) {
 /// A child's standard error, read as it comes, so that a test can wait for
 /// what it says.
 pub struct Stderr {
-    text: std::sync::Arc<std::sync::Mutex<String>>,
+    bytes: std::sync::Arc<std::sync::Mutex<Vec<u8>>>,
     reader: std::thread::JoinHandle<()>,
 }
 
@@ -98,33 +110,29 @@ impl Stderr {
     /// Takes `child`'s piped stderr.
     pub fn of(child: &mut Child) -> Stderr {
         use std::io::Read;
-        let text = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
+        let bytes = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
         let mut pipe = child.stderr.take().expect("stderr is piped");
-        let into = text.clone();
+        let into = bytes.clone();
         let reader = std::thread::spawn(move || {
             let mut buffer = [0u8; 4096];
             while let Ok(n @ 1..) = pipe.read(&mut buffer) {
-                let more = String::from_utf8_lossy(&buffer[..n]);
-                into.lock().unwrap().push_str(&more);
+                into.lock().unwrap().extend_from_slice(&buffer[..n]);
             }
         });
-        Stderr { text, reader }
+        Stderr { bytes, reader }
     }
 
     /// Waits until the child has said `words`.
     pub fn wait_for(&self, words: &str) {
         wait_until(&format!("no {words:?} on stderr"), || {
-            self.text.lock().unwrap().contains(words)
+            String::from_utf8_lossy(&self.bytes.lock().unwrap()).contains(words)
         });
     }
 
     /// All the child said, once it has closed its stderr (exited).
     pub fn all(self) -> String {
         self.reader.join().unwrap();
-        std::sync::Arc::try_unwrap(self.text)
-            .unwrap()
-            .into_inner()
-            .unwrap()
+        String::from_utf8_lossy(&self.bytes.lock().unwrap()).into_owned()
     }
 }
 

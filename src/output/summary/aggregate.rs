@@ -262,9 +262,7 @@ impl Aggregates {
             }
             Format::Json => {
                 let f = crate::output::json_float;
-                let interval = |x: f64, (lo, hi): (f64, f64)| {
-                    serde_json::json!({"value": f(x), "ci_low": f(lo), "ci_high": f(hi)})
-                };
+                let interval = |x: f64, (lo, hi): (f64, f64)| serde_json::json!({"value": f(x), "ci_low": f(lo), "ci_high": f(hi)});
                 let json = serde_json::json!({
                     "groups": self.groups,
                     "conditions": self.conditions,

@@ -695,7 +695,13 @@ mod tests {
         assert_eq!(parse("exclude"), Ok(Failures::Exclude));
         assert_eq!(parse("worst"), Ok(Failures::Worst));
         assert_eq!(parse("as-error=0.382"), Ok(Failures::AsError(0.382)));
-        for bad in ["as-error=", "as-error=-1", "as-error=inf", "as-error=1e308", "drop"] {
+        for bad in [
+            "as-error=",
+            "as-error=-1",
+            "as-error=inf",
+            "as-error=1e308",
+            "drop",
+        ] {
             assert!(
                 parse(bad).unwrap_err().contains("allowed: exclude, worst"),
                 "{bad}"
