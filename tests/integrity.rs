@@ -82,7 +82,7 @@ fn listed(out: &Path) -> Vec<String> {
 #[test]
 fn a_second_writer_is_refused_naming_the_first() {
     let out = dir("lock-second-writer");
-    let mut first = common::start_held(
+    let first = common::start_held(
         common::run_command(SWEEP, &out, &["--resume"]),
         &out,
         "1:written",
@@ -734,7 +734,7 @@ fn no_damaged_directory_makes_any_command_panic() {
 #[test]
 fn a_refused_writer_changes_nothing() {
     let out = dir("refused-force");
-    let mut first = common::start_held(
+    let first = common::start_held(
         common::run_command(SWEEP, &out, &["--resume"]),
         &out,
         "1:written",

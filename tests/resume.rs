@@ -132,7 +132,7 @@ fn sigint_writes_the_batch_in_flight_and_resume_finishes() {
     // Held as it is about to write its second batch, while the backend
     // runs its third (or, if the signal comes before it asks whether to go
     // on, has stopped): the signal releases it, and what ran is written.
-    let mut child = common::start_held(common::run_command(SWEEP, &out, &[]), &out, "2:trials");
+    let child = common::start_held(common::run_command(SWEEP, &out, &[]), &out, "2:trials");
     let pid = child.id().to_string();
     assert!(Command::new("kill")
         .args(["-INT", &pid])

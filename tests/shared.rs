@@ -70,7 +70,7 @@ fn a_sweep_changed_while_another_shard_runs_is_refused() {
         &SLOW.replace("replicates = 40", "replicates = 4"),
     );
     let out = dir.join("out");
-    let mut running = common::start_held(
+    let running = common::start_held(
         run_command(&first, &out, &["--shard", "1/2"]),
         &out,
         "1:written",
@@ -497,7 +497,7 @@ fn sigterm_at_the_start_stops_the_run_cleanly() {
     let dir = scratch("shared-term");
     let sweep = write(&dir, "s.toml", SLOW);
     let out = dir.join("out");
-    let mut child = common::start_held(run_command(&sweep, &out, &[]), &out, "start");
+    let child = common::start_held(run_command(&sweep, &out, &[]), &out, "start");
     unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
     let o = child.wait_with_output().unwrap();
     assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
