@@ -67,7 +67,7 @@ pub fn summarize(
                 true => "no tuned group has decided a rung yet (or `repair` rebuilt the manifest, which keeps no ladder: `run --resume` searches again, to the same decisions)",
                 false => "its sweep tunes no group (a group tunes with a [group.tune] table)",
             };
-            return Err(InputError::new(format!("{}: {why}", data.dir.display())).into());
+            return Err(InputError::in_origin(data.dir.display(), why).into());
         }
         return answer(data.warnings.clone(), None, Body::Tuning(data));
     }

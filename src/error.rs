@@ -3,19 +3,85 @@
 
 use std::fmt;
 
-/// Bad input: a message that says what to fix (exit 2).
+/// Bad input, refused before any work (exit 2): what to fix, and where it
+/// stands where that is known. `Display` prints the place before the
+/// message, as the command line shows it: `origin:line:column: message`,
+/// `origin: message`, or the message alone.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct InputError(pub String);
+pub struct InputError {
+    /// What the input came from: a sweep file's path (or `<string>`,
+    /// `<dict>`), an output directory, a part, `environment`.
+    pub origin: Option<String>,
+    /// The line and column of the value in the origin's text, from 1.
+    pub line: Option<u32>,
+    pub column: Option<u32>,
+    /// The sweep group the input belongs to.
+    pub group: Option<String>,
+    /// The key (a parameter, a sweep or group key) the message is about.
+    pub key: Option<String>,
+    /// What is wrong and what to do, after the place.
+    pub message: String,
+    /// Whether the message itself names the line and column (a TOML parse
+    /// error's does), so that `Display` shows the origin alone before it.
+    placed: bool,
+}
 
 impl InputError {
+    /// An error that names no place.
     pub fn new(message: impl Into<String>) -> InputError {
-        InputError(message.into())
+        InputError {
+            origin: None,
+            line: None,
+            column: None,
+            group: None,
+            key: None,
+            message: message.into(),
+            placed: false,
+        }
+    }
+
+    /// An error about `origin` as a whole (a file, a directory).
+    pub fn in_origin(origin: impl fmt::Display, message: impl Into<String>) -> InputError {
+        InputError {
+            origin: Some(origin.to_string()),
+            ..InputError::new(message)
+        }
+    }
+
+    /// This error at `line` and `column` of its origin; `placed` where the
+    /// message already says so in its own words.
+    pub fn at(mut self, line: u32, column: u32, placed: bool) -> InputError {
+        (self.line, self.column, self.placed) = (Some(line), Some(column), placed);
+        self
+    }
+
+    /// This error with its message rewritten by `f` (to say more).
+    pub fn map_message(mut self, f: impl FnOnce(&str) -> String) -> InputError {
+        self.message = f(&self.message);
+        self
+    }
+
+    /// This error as one about group `name`.
+    pub fn group(mut self, name: impl Into<String>) -> InputError {
+        self.group = Some(name.into());
+        self
+    }
+
+    /// This error as one about key `name`.
+    pub fn key(mut self, name: impl Into<String>) -> InputError {
+        self.key = Some(name.into());
+        self
     }
 }
 
 impl fmt::Display for InputError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.0)
+        match (&self.origin, self.line, self.column) {
+            (Some(o), Some(l), Some(c)) if !self.placed => write!(f, "{o}:{l}:{c}: ")?,
+            (Some(o), _, _) => write!(f, "{o}: ")?,
+            _ => {}
+        }
+        f.write_str(&self.message)
     }
 }
 

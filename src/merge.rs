@@ -191,9 +191,7 @@ fn check_paths(dirs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
     for dir in dirs {
         let input = resolved(dir);
         if input == target || input.starts_with(&target) || target.starts_with(&input) {
-            return Err(InputError::new(format!(
-                "{}: --out is, contains or lies inside the input {}; merge into a directory of its own",
-                out.display(),
+            return Err(InputError::in_origin(out.display(), format!("--out is, contains or lies inside the input {}; merge into a directory of its own",
                 dir.display()
             ))
             .into());
@@ -241,10 +239,10 @@ fn claim_output(
     // Under the lock: a second merge into the same new --out waits, then
     // finds it full.
     if dir::holds_files(out)? && !force {
-        return Err(InputError::new(format!(
-            "{}: the output directory is not empty; choose another --out or pass --force",
-            out.display()
-        ))
+        return Err(InputError::in_origin(
+            out.display(),
+            "the output directory is not empty; choose another --out or pass --force",
+        )
         .into());
     }
     // No run may be writing into the directory being replaced: every

@@ -405,11 +405,9 @@ pub fn repair(out: &Path, lock_timeout: Option<Duration>) -> anyhow::Result<Repa
         .map(|shard| repair_shard(out, &sweep, shard, &mut notes))
         .collect::<anyhow::Result<Vec<String>>>()?;
     if lines.is_empty() {
-        return Err(InputError::new(format!(
-            "{}: no manifest and no part to repair from",
-            out.display()
-        ))
-        .into());
+        return Err(
+            InputError::in_origin(out.display(), "no manifest and no part to repair from").into(),
+        );
     }
     Ok(Repaired { lines, notes })
 }
@@ -423,10 +421,7 @@ fn input(e: anyhow::Error) -> anyhow::Error {
 fn directory_sweep(out: &Path) -> anyhow::Result<Sweep> {
     let sweep_path = out.join("sweep.toml");
     let text = std::fs::read_to_string(&sweep_path).map_err(|e| {
-        InputError::new(format!(
-            "{}: cannot read ({e}); repair needs the sweep the directory was run with: put its sweep file back there as sweep.toml",
-            sweep_path.display()
-        ))
+        InputError::in_origin(sweep_path.display(), format!("cannot read ({e}); repair needs the sweep the directory was run with: put its sweep file back there as sweep.toml"))
     })?;
     Ok(Sweep::parse(&text, &sweep_path.display().to_string())?)
 }
@@ -465,9 +460,7 @@ fn shards_present(out: &Path) -> anyhow::Result<Vec<Option<Shard>>> {
             .into_iter()
             .map(|n| Shard::describe(n.map(|n| Shard { k: 1, n })))
             .collect();
-        return Err(InputError::new(format!(
-            "{}: holds parts of {} and no manifest says which are its own; move the others out of the directory, then repair it",
-            out.display(),
+        return Err(InputError::in_origin(out.display(), format!("holds parts of {} and no manifest says which are its own; move the others out of the directory, then repair it",
             named.join(" and ")
         ))
         .into());
@@ -507,9 +500,7 @@ fn repair_shard(
         }
     };
     if manifest.sweep_xxh3 != sweep.id() {
-        return Err(InputError::new(format!(
-            "{}: was written for another sweep than the directory's sweep.toml: if the manifest came from another directory, move it away and run `hfsweep repair {}` again, which rebuilds it from the parts that verify; if sweep.toml was replaced, put back the sweep file the parts were run with",
-            path.display(),
+        return Err(InputError::in_origin(path.display(), format!("was written for another sweep than the directory's sweep.toml: if the manifest came from another directory, move it away and run `hfsweep repair {}` again, which rebuilds it from the parts that verify; if sweep.toml was replaced, put back the sweep file the parts were run with",
             out.display()
         ))
         .into());

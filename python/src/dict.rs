@@ -2,7 +2,8 @@
 //! file's structure, with distributions and ranges as inline tables so
 //! that the text reads as a hand-written file does.
 
-use crate::error::input;
+use crate::error::from_input;
+use hfsweep::error::InputError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use std::fmt::Write;
@@ -26,7 +27,9 @@ fn value(v: &Bound<'_, PyAny>, at: &str, depth: usize) -> PyResult<toml::Value> 
         // The key the value is under, without its places in lists.
         let last = at.rsplit('.').next().unwrap_or(at);
         let key = last.split('[').next().unwrap_or(last);
-        input(&format!("<dict>: key `{key}` (at `{at}`): {what}"))
+        from_input(
+            &InputError::in_origin("<dict>", format!("key `{key}` (at `{at}`): {what}")).key(key),
+        )
     };
     if depth > DEEPEST {
         return Err(refuse(format!(

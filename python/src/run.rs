@@ -3,7 +3,7 @@
 //! from the progress callback) stops the run after the batch in flight,
 //! which is written, and is raised once it is.
 
-use crate::error::{input, one_of, to_py, INTERRUPTED};
+use crate::error::{from_input, input, one_of, to_py, INTERRUPTED};
 use crate::results::{warn, Results};
 use crate::sweep::Sweep;
 use hfsweep::backend::{self, Choice};
@@ -67,7 +67,7 @@ pub fn run(
             s.parse::<Shard>()
                 .map_err(|e| input(&format!("shard: {e}")))?,
         ),
-        None => Shard::from_slurm(|name| std::env::var(name).ok()).map_err(|e| input(&e.0))?,
+        None => Shard::from_slurm(|name| std::env::var(name).ok()).map_err(|e| from_input(&e))?,
     };
     let batch = match batch {
         None => None,
@@ -97,7 +97,7 @@ pub fn run(
         stop: Some(Box::leak(Box::new(AtomicBool::new(false)))),
         trace_cutoff: backend.trace_cutoff(),
     };
-    hfsweep::run::check_fits(&sweep, backend.as_ref(), &opts).map_err(|e| input(&e.0))?;
+    hfsweep::run::check_fits(&sweep, backend.as_ref(), &opts).map_err(|e| from_input(&e))?;
     if let Some(f) = &callback {
         // A callback that cannot be called fails before any trial runs.
         let share = sweep.planned_in(|t| shard.is_none_or(|s| s.holds(t.deal)));

@@ -1,7 +1,7 @@
 //! `hfsweep.Sweep`: a sweep file's sweep, read from a file, from TOML text
 //! or from a dict of the file's structure, and its plan.
 
-use crate::error::{input, input_from, to_py};
+use crate::error::{from_input, input, to_py};
 use hfsweep::backend::{self, Choice};
 use hfsweep::sweep::Sweep as Inner;
 use pyo3::prelude::*;
@@ -30,8 +30,7 @@ impl Sweep {
     /// A sweep from a sweep file.
     #[staticmethod]
     fn from_file(path: PathBuf) -> PyResult<Sweep> {
-        let origin = path.display().to_string();
-        let inner = Inner::load(&path).map_err(|e| input_from(&e.to_string(), Some(&origin)))?;
+        let inner = Inner::load(&path).map_err(|e| from_input(&e))?;
         Ok(Sweep { inner })
     }
 
@@ -39,8 +38,7 @@ impl Sweep {
     #[staticmethod]
     #[pyo3(signature = (text, origin = "<string>"))]
     fn from_toml(text: &str, origin: &str) -> PyResult<Sweep> {
-        let inner =
-            Inner::parse(text, origin).map_err(|e| input_from(&e.to_string(), Some(origin)))?;
+        let inner = Inner::parse(text, origin).map_err(|e| from_input(&e))?;
         Ok(Sweep { inner })
     }
 

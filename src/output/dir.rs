@@ -19,10 +19,10 @@ pub fn holds_files(out: &Path) -> Result<bool, InputError> {
     match std::fs::read_dir(out) {
         Ok(entries) => Ok(entries.flatten().any(|e| !scratch(&e))),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(false),
-        Err(e) => Err(InputError::new(format!(
-            "{}: cannot read the output directory: {e}",
-            out.display()
-        ))),
+        Err(e) => Err(InputError::in_origin(
+            out.display(),
+            format!("cannot read the output directory: {e}"),
+        )),
     }
 }
 
@@ -54,9 +54,7 @@ pub fn fits_paths(out: &Path, longest: &[&str]) -> Result<(), InputError> {
         let path = out.join(name);
         let len = path.as_os_str().len();
         if len > PATH_MAX {
-            return Err(InputError::new(format!(
-                "{}: too long a path for its files ({} has {len} bytes; the system allows {PATH_MAX}); choose a shorter --out",
-                out.display(),
+            return Err(InputError::in_origin(out.display(), format!("too long a path for its files ({} has {len} bytes; the system allows {PATH_MAX}); choose a shorter --out",
                 path.display()
             )));
         }
@@ -72,11 +70,13 @@ pub fn plain_path(out: &Path) -> Result<(), InputError> {
     let mut exists = true;
     for c in out.components() {
         if !exists && c == std::path::Component::ParentDir {
-            return Err(InputError::new(format!(
-                "{}: `..` after {}, which does not exist; give the directory's own path",
+            return Err(InputError::in_origin(
                 out.display(),
-                prefix.display()
-            )));
+                format!(
+                    "`..` after {}, which does not exist; give the directory's own path",
+                    prefix.display()
+                ),
+            ));
         }
         prefix.push(c);
         exists = exists && prefix.exists();
@@ -88,15 +88,16 @@ pub fn plain_path(out: &Path) -> Result<(), InputError> {
 /// what failed) leaving nothing behind: the directories it made are removed.
 pub fn create_output(out: &Path) -> Result<(), InputError> {
     plain_path(out)?;
-    let refuse =
-        |e: std::io::Error, what: &str| InputError::new(format!("{}: {what}: {e}", out.display()));
+    let refuse = |e: std::io::Error, what: &str| {
+        InputError::in_origin(out.display(), format!("{what}: {e}"))
+    };
     match std::fs::metadata(out) {
         Ok(m) if m.is_dir() => return Ok(()),
         Ok(_) => {
-            return Err(InputError::new(format!(
-                "{}: exists and is not a directory; choose another --out",
-                out.display()
-            )))
+            return Err(InputError::in_origin(
+                out.display(),
+                "exists and is not a directory; choose another --out",
+            ))
         }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
         Err(e) => return Err(refuse(e, "cannot use the output directory")),

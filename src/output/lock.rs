@@ -104,11 +104,13 @@ impl Lock {
                 let signed = sign(&mut file).is_ok();
                 Ok(Lock { file, signed })
             }
-            Err(TryLockError::WouldBlock) => Err(InputError::new(format!(
-                "{}: {what} is being written by {}; wait for it to finish, or write elsewhere",
+            Err(TryLockError::WouldBlock) => Err(InputError::in_origin(
                 parent(path).display(),
-                holder(&mut file)
-            ))
+                format!(
+                    "{what} is being written by {}; wait for it to finish, or write elsewhere",
+                    holder(&mut file)
+                ),
+            )
             .into()),
             Err(TryLockError::Error(e)) => {
                 Err(e).with_context(|| format!("{}: cannot lock", path.display()))
@@ -148,9 +150,7 @@ impl Lock {
             let waited = started.elapsed();
             let holder = holder(&mut file);
             if timeout.is_some_and(|t| waited >= t) {
-                return Err(InputError::new(format!(
-                    "{}: gave up after {} waiting for the directory's lock, held by {holder}; wait for it to finish, pass a longer --lock-timeout, or write elsewhere",
-                    parent(path).display(),
+                return Err(InputError::in_origin(parent(path).display(), format!("gave up after {} waiting for the directory's lock, held by {holder}; wait for it to finish, pass a longer --lock-timeout, or write elsewhere",
                     seconds(waited)
                 ))
                 .into());

@@ -406,9 +406,7 @@ impl Manifest {
     /// by a name its shard writes (never a path elsewhere).
     pub fn read(path: &Path) -> anyhow::Result<Option<Manifest>> {
         Manifest::read_or_damage(path)?.map_err(|why| {
-            InputError::new(format!(
-                "{}: {why}; the manifest is damaged: run `hfsweep repair {}` to rebuild it from the parts that verify (or resume that shard's run, which does the same)",
-                path.display(),
+            InputError::in_origin(path.display(), format!("{why}; the manifest is damaged: run `hfsweep repair {}` to rebuild it from the parts that verify (or resume that shard's run, which does the same)",
                 super::parent(path).display()
             ))
             .into()
@@ -421,11 +419,13 @@ impl Manifest {
             Ok(bytes) => bytes,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Ok(None)),
             Err(e) => {
-                return Err(InputError::new(format!(
-                    "{}: cannot read the manifest: {e}; {}, then run again",
+                return Err(InputError::in_origin(
                     path.display(),
-                    super::unreadable_remedy(&e)
-                ))
+                    format!(
+                        "cannot read the manifest: {e}; {}, then run again",
+                        super::unreadable_remedy(&e)
+                    ),
+                )
                 .into())
             }
         };
@@ -440,9 +440,7 @@ impl Manifest {
             Err(e) => return Ok(Err(format!("not a valid manifest ({e})"))),
         };
         if format != FORMAT {
-            return Err(InputError::new(format!(
-                "{}: written by {} hfsweep (manifest format {format}; this one reads {FORMAT}), whose trials have other ids and seeds; its Parquet files stay readable by any tool, but to continue or summarise the sweep here rerun it into another --out",
-                path.display(),
+            return Err(InputError::in_origin(path.display(), format!("written by {} hfsweep (manifest format {format}; this one reads {FORMAT}), whose trials have other ids and seeds; its Parquet files stay readable by any tool, but to continue or summarise the sweep here rerun it into another --out",
                 if format < FORMAT { "an earlier" } else { "a later" }
             ))
             .into());
@@ -480,7 +478,7 @@ impl Manifest {
     /// Every manifest in `dir`, with its file name, in name order.
     pub fn all(dir: &Path) -> anyhow::Result<Vec<(String, Manifest)>> {
         let entries = std::fs::read_dir(dir).map_err(|e| {
-            InputError::new(format!("{}: cannot read the directory: {e}", dir.display()))
+            InputError::in_origin(dir.display(), format!("cannot read the directory: {e}"))
         })?;
         let mut names: Vec<String> = entries
             .flatten()

@@ -255,19 +255,13 @@ pub fn read_parquet(path: &Path, bytes: &bytes::Bytes) -> anyhow::Result<Vec<Rec
     let reader = ParquetRecordBatchReaderBuilder::try_new(bytes.clone())
         .and_then(|b| b.build())
         .map_err(|e| {
-            InputError::new(format!(
-                "{}: not a readable Parquet file ({e})",
-                path.display()
-            ))
+            InputError::in_origin(path.display(), format!("not a readable Parquet file ({e})"))
         })?;
     reader
         .map(|b| {
             b.map_err(|e| {
-                InputError::new(format!(
-                    "{}: not a readable Parquet file ({e})",
-                    path.display()
-                ))
-                .into()
+                InputError::in_origin(path.display(), format!("not a readable Parquet file ({e})"))
+                    .into()
             })
         })
         .collect()

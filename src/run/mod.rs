@@ -65,7 +65,7 @@ pub fn check_fits(
     let origin = &sweep.origin;
     backend
         .check_fits(sweep)
-        .map_err(|e| InputError::new(format!("{origin}: {e}")))?;
+        .map_err(|e| InputError::in_origin(origin, e))?;
     let batch = opts.batch_size(backend, sweep).min(sweep.trials.len());
     let state = if backend.states_in_host_memory() {
         backend.bytes_per_trial(sweep)
@@ -76,13 +76,16 @@ pub fn check_fits(
     let needed = (state + curve_bytes(sweep)) * batch as u64;
     if let Some(available) = memory::available() {
         if needed > available.bytes {
-            return Err(InputError::new(format!(
-                "{origin}: a batch of {batch} trials needs {} on {} but {} leaves {}; pass a smaller --batch",
+            return Err(InputError::in_origin(
+                origin,
+                format!(
+                "a batch of {batch} trials needs {} on {} but {} leaves {}; pass a smaller --batch",
                 memory::bytes(needed),
                 backend.name(),
                 available.limit,
                 memory::bytes(available.bytes)
-            )));
+            ),
+            ));
         }
     }
     check_population_fits(sweep, backend, opts)
@@ -126,9 +129,7 @@ pub fn check_population_fits(
         ),
     };
     match budget {
-        Some(b) if needed > b => Err(InputError::new(format!(
-            "{}: the tuned groups' {population} tuning trials stay resident from rung to rung and need {}, more than {whose} of {}: at most {} fit; lower `configurations` or `replicates` in [group.tune], or split the conditions over shards (--shard)",
-            sweep.origin,
+        Some(b) if needed > b => Err(InputError::in_origin(&sweep.origin, format!("the tuned groups' {population} tuning trials stay resident from rung to rung and need {}, more than {whose} of {}: at most {} fit; lower `configurations` or `replicates` in [group.tune], or split the conditions over shards (--shard)",
             memory::bytes(needed),
             memory::bytes(b),
             b / per_trial.max(1)
@@ -545,10 +546,7 @@ fn verify(
     let path = Manifest::path(out, manifest.shard);
     let id = sweep.id();
     if manifest.sweep_xxh3 != id {
-        return Err(InputError::new(format!(
-            "{}: was written for another sweep than this one (was sweep.toml edited?); rerun with --force or use another --out",
-            path.display()
-        ))
+        return Err(InputError::in_origin(path.display(), "was written for another sweep than this one (was sweep.toml edited?); rerun with --force or use another --out")
         .into());
     }
     let ours: HashSet<u64> = share.iter().map(|t| t.trial_id).collect();
@@ -565,16 +563,12 @@ fn verify(
                 );
             }
             if !ours.contains(t) {
-                return Err(InputError::new(format!(
-                    "{}: lists trial {t}, which is not one of this run's {planned} trials: the sweep no longer holds it (was it shrunk after that trial was written?). Resume with a sweep file that holds it (the one it was run with; a sweep may grow back), or run into another --out",
-                    path.display(),
+                return Err(InputError::in_origin(path.display(), format!("lists trial {t}, which is not one of this run's {planned} trials: the sweep no longer holds it (was it shrunk after that trial was written?). Resume with a sweep file that holds it (the one it was run with; a sweep may grow back), or run into another --out",
                 ))
                 .into());
             }
             if !seen.insert(*t) {
-                return Err(InputError::new(format!(
-                    "{}: lists trial {t} twice; the manifest is damaged: run `hfsweep repair {}` to rebuild it from the parts that verify",
-                    path.display(),
+                return Err(InputError::in_origin(path.display(), format!("lists trial {t} twice; the manifest is damaged: run `hfsweep repair {}` to rebuild it from the parts that verify",
                     out.display()
                 ))
                 .into());
@@ -600,7 +594,7 @@ fn remove_own(out: &Path, shard: Option<Shard>, id: String) -> anyhow::Result<()
     }
     match std::fs::remove_file(&path) {
         Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-            return Err(InputError::new(format!("{}: cannot remove: {e}", path.display())).into())
+            return Err(InputError::in_origin(path.display(), format!("cannot remove: {e}")).into())
         }
         _ => {}
     }

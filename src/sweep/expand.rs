@@ -5,7 +5,7 @@
 
 use super::file::{InputError, Raw, RawGroup};
 use super::identity::{self, Made};
-use super::locate::{Entries, Locator};
+use super::locate::{Entries, Locator, Within};
 use super::{Cell, Group, Method, Role, Tuned, MAX_CELLS, MAX_TRIALS};
 use crate::memory;
 use crate::model::params::{self, Kind, Params, Spec, Value};
@@ -91,7 +91,7 @@ fn base_values(raw: &Raw, loc: &Locator) -> Result<Vec<Value>, InputError> {
     for (key, value) in &raw.base {
         let (index, spec) = params::spec(key).expect("keys checked when parsed");
         base[index] = single(spec, value.get_ref())
-            .map_err(|e| loc.at(value.span(), format!("[base], key `{key}`: {e}")))?;
+            .map_err(|e| loc.key_at(value.span(), &Within::Base, key, e))?;
     }
     Ok(base)
 }
@@ -108,8 +108,8 @@ impl Size {
         let needed =
             self.cells * CELL_BYTES + self.trials * std::mem::size_of::<super::Trial>() as u64;
         match memory::available() {
-            Some(available) if needed > available.bytes / 2 => Err(InputError::new(format!(
-                "{origin}: its {} cells and {} trials need about {} to expand, more than half of the {} that {} leaves; split the sweep or lower `replicates`",
+            Some(available) if needed > available.bytes / 2 => Err(InputError::in_origin(origin, format!(
+                "its {} cells and {} trials need about {} to expand, more than half of the {} that {} leaves; split the sweep or lower `replicates`",
                 self.cells,
                 self.trials,
                 memory::bytes(needed),
@@ -130,26 +130,25 @@ fn shapes(raw: &Raw, loc: &Locator) -> Result<(Vec<Shape>, Size), InputError> {
         trials: 0,
     };
     for group in &raw.groups {
-        let context = |key: &str| format!("group `{}`, key `{key}`", group.name);
+        let within = Within::Group(&group.name);
         let (shape, count) = match group.method {
             Method::Grid => {
-                let (axes, count) = grid(&group.params, loc, &context)?;
+                let (axes, count) = grid(&group.params, loc, &within)?;
                 (Shape::Grid(axes), count)
             }
             Method::Tune => {
-                let (axes, conditions) = grid(&group.params, loc, &context)?;
+                let (axes, conditions) = grid(&group.params, loc, &within)?;
                 let configurations = configurations(raw.seed, group, loc)?;
                 if configurations.len() < 2 {
-                    return Err(loc.at(group.span.clone(), format!("group `{}`, [group.tune]: its tuned keys make one configuration, and a search compares two at least; list more values or draw `configurations` ≥ 2", group.name)));
+                    return Err(loc.at(group.span.clone(), format!("group `{}`, [group.tune]: its tuned keys make one configuration, and a search compares two at least; list more values or draw `configurations` ≥ 2", group.name)).group(&group.name));
                 }
                 let count = conditions.saturating_mul(2 * configurations.len() as u64);
                 (Shape::Tuned(axes, configurations), count)
             }
             Method::Random => {
                 let draws = random_draws(&group.params)
-                    .map_err(|(span, key, e)| loc.at(span, format!("{}: {e}", context(&key))))?;
-                let cross =
-                    |key: &str| format!("group `{}`, [group.cross], key `{key}`", group.name);
+                    .map_err(|(span, key, e)| loc.key_at(span, &within, &key, e))?;
+                let cross = Within::Table(&group.name, "cross");
                 let (axes, points) = grid(&group.cross, loc, &cross)?;
                 let count = u64::from(group.samples).saturating_mul(points);
                 (Shape::Random(draws, axes), count)
@@ -168,13 +167,16 @@ fn shapes(raw: &Raw, loc: &Locator) -> Result<(Vec<Shape>, Size), InputError> {
             return Err(loc.at(
                 group.span.clone(),
                 format!("group `{}`: its {count} cells bring the sweep to {} cells; at most {MAX_CELLS} are allowed", group.name, size.cells),
-            ));
+            )
+            .group(&group.name));
         }
         if size.trials > MAX_TRIALS {
             return Err(loc.at(
                 group.span.clone(),
                 format!("group `{}`, key `replicates`: {count} cells × {} replicates bring the sweep to {} trials; at most {MAX_TRIALS} are allowed", group.name, group.replicates, size.trials),
-            ));
+            )
+            .group(&group.name)
+            .key("replicates"));
         }
         shapes.push(shape);
     }
@@ -185,27 +187,21 @@ fn shapes(raw: &Raw, loc: &Locator) -> Result<(Vec<Shape>, Size), InputError> {
 type Axis = (usize, Vec<Value>);
 
 /// The axes of a grid's `entries`, and how many points they make
-/// (`u64::MAX` past it); `context` names a key in messages.
-fn grid(
-    entries: &Entries,
-    loc: &Locator,
-    context: &dyn Fn(&str) -> String,
-) -> Result<(Vec<Axis>, u64), InputError> {
+/// (`u64::MAX` past it); `within` says where they are, for messages.
+fn grid(entries: &Entries, loc: &Locator, within: &Within) -> Result<(Vec<Axis>, u64), InputError> {
     let mut axes = Vec::new();
     for (key, value) in entries {
         let (index, spec) = params::spec(key).expect("keys checked when parsed");
-        let values = grid_values(spec, value)
-            .map_err(|e| loc.at(value.span(), format!("{}: {e}", context(key))))?;
+        let values =
+            grid_values(spec, value).map_err(|e| loc.key_at(value.span(), within, key, e))?;
         let mut seen = std::collections::HashSet::new();
         let twice = (0..values.len()).find(|&i| !seen.insert(format!("{:?}", values[i])));
         if let Some(i) = twice {
-            return Err(loc.at(
+            return Err(loc.key_at(
                 value.span(),
-                format!(
-                    "{}: {} is listed twice; list each value once",
-                    context(key),
-                    values[i]
-                ),
+                within,
+                key,
+                format!("{} is listed twice; list each value once", values[i]),
             ));
         }
         axes.push((index, values));
@@ -300,7 +296,7 @@ fn configurations(
     loc: &Locator,
 ) -> Result<Vec<Vec<(usize, Value)>>, InputError> {
     let (tune, entries) = group.tune.as_ref().expect("a tuned group");
-    let context = |key: &str| format!("group `{}`, [group.tune], key `{key}`", group.name);
+    let within = Within::Table(&group.name, "tune");
     // A distribution is a table with `dist`; a list or a range is a grid axis.
     let is_draw = |v: &toml::Value| v.as_table().is_some_and(|t| t.contains_key("dist"));
     let is_axis = |k: &str, v: &toml::Value| {
@@ -309,16 +305,15 @@ fn configurations(
     let drawn = entries.values().any(|v| is_draw(v.get_ref()));
     if !drawn {
         if let Some(n) = tune.configurations {
-            return Err(loc.at(group.span.clone(), format!("group `{}`, [group.tune], key `configurations`: {n} draws, but no tuned key is a distribution; the tuned lists' grid gives the configurations, so leave `configurations` out", group.name)));
+            return Err(loc.key_at(group.span.clone(), &within, "configurations", format!("{n} draws, but no tuned key is a distribution; the tuned lists' grid gives the configurations, so leave `configurations` out")));
         }
-        let (axes, count) = grid(entries, loc, &context)?;
+        let (axes, count) = grid(entries, loc, &within)?;
         if count > 1_000_000 {
-            return Err(loc.at(
+            return Err(loc.key_at(
                 group.span.clone(),
-                format!(
-                    "{}: the tuned lists make {count} configurations; at most 1000000 are allowed",
-                    context("tune")
-                ),
+                &within,
+                "tune",
+                format!("the tuned lists make {count} configurations; at most 1000000 are allowed"),
             ));
         }
         let mut all = Vec::new();
@@ -329,19 +324,18 @@ fn configurations(
         return Ok(all);
     }
     let Some(n) = tune.configurations else {
-        return Err(loc.at(
+        return Err(loc.key_at(
             group.span.clone(),
-            format!(
-                "{}: a tuned key is a distribution, so `configurations` must say how many to draw",
-                context("configurations")
-            ),
+            &within,
+            "configurations",
+            "a tuned key is a distribution, so `configurations` must say how many to draw",
         ));
     };
     if let Some((key, v)) = entries.iter().find(|(k, v)| is_axis(k, v.get_ref())) {
-        return Err(loc.at(v.span(), format!("{}: a list or range among distributions; draw every tuned key, or list every one (their grid gives the configurations)", context(key))));
+        return Err(loc.key_at(v.span(), &within, key, "a list or range among distributions; draw every tuned key, or list every one (their grid gives the configurations)"));
     }
-    let draws = random_draws(entries)
-        .map_err(|(span, key, e)| loc.at(span, format!("{}: {e}", context(&key))))?;
+    let draws =
+        random_draws(entries).map_err(|(span, key, e)| loc.key_at(span, &within, &key, e))?;
     Ok((0..n)
         .map(|c| {
             let mut rng = ChaCha8Rng::seed_from_u64(identity::sample_seed(seed, &group.name, c));
@@ -418,10 +412,13 @@ impl Checker<'_> {
             } else {
                 format!("one of its cells has the key of a cell of group `{}` (a hash collision); rename either group", self.raw.groups[twin].name)
             };
-            return Err(self.loc.at(
-                group.span.clone(),
-                format!("group `{}`: {message}", group.name),
-            ));
+            return Err(self
+                .loc
+                .at(
+                    group.span.clone(),
+                    format!("group `{}`: {message}", group.name),
+                )
+                .group(&group.name));
         }
         self.seen.insert(key, (g, check));
         let params = Params::from_values(values);
@@ -435,10 +432,9 @@ impl Checker<'_> {
                 .or_else(|| self.raw.base.get(key))
                 .map(Spanned::span)
                 .unwrap_or(0..0);
-            return Err(self.loc.at(
-                at,
-                format!("group `{}`, key `{key}`: {message}", group.name),
-            ));
+            return Err(self
+                .loc
+                .key_at(at, &Within::Group(&group.name), key, message));
         }
         Ok((key, params, tuned))
     }

@@ -82,37 +82,48 @@ const DEFAULT_BIN_STEPS: i64 = 100;
 
 pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
     let loc = Locator { text, origin };
-    let file: FileSweep = toml::from_str(text).map_err(|e| InputError(format!("{origin}: {e}")))?;
+    let file: FileSweep = toml::from_str(text).map_err(|e| {
+        let error = loc.parse_error(&e);
+        match top_level_key(text) {
+            Some(key) => error.key(key),
+            None => error,
+        }
+    })?;
 
     let name = sweep_name(&loc, &file.name)?;
     let seed = *file.seed.get_ref();
     if seed < 0 {
-        return Err(loc.at(
-            file.seed.span(),
-            format!(
-                "key `seed`: {seed} is out of range (allowed range [0, {}])",
-                i64::MAX
-            ),
-        ));
+        return Err(loc
+            .at(
+                file.seed.span(),
+                format!(
+                    "key `seed`: {seed} is out of range (allowed range [0, {}])",
+                    i64::MAX
+                ),
+            )
+            .key("seed"));
     }
     let steps = whole(&loc, &file.steps, "steps", 1, MAX_STEPS)?;
     let bin_steps = bin_steps(&loc, file.bin_steps.as_ref(), steps)?;
     for (key, value) in &file.base {
         if !is_param(key) {
-            return Err(loc.at(
-                value.span(),
-                format!("unknown key `{key}` in [base]{}", suggest(key, false)),
-            ));
+            return Err(loc
+                .at(
+                    value.span(),
+                    format!("unknown key `{key}` in [base]{}", suggest(key, false)),
+                )
+                .key(key));
         }
     }
     if file.group.is_empty() {
-        return Err(InputError(format!(
-            "{origin}: the sweep has no [[group]]; add at least one (an empty `[[group]]` runs the [base] parameters)"
-        )));
+        return Err(InputError::in_origin(
+            origin,
+            "the sweep has no [[group]]; add at least one (an empty `[[group]]` runs the [base] parameters)",
+        ));
     }
     let paired = match &file.paired {
         None => false,
-        Some(v) => flag(&loc, v, "key `paired`")?,
+        Some(v) => flag(&loc, v, "key `paired`").map_err(|e| e.key("paired"))?,
     };
     let tables = toml::from_str::<SubTables>(text)
         .map(|t| t.group)
@@ -122,13 +133,15 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
         let mut group = parse_group(&loc, index, g, paired)?;
         sub_tables(&loc, &mut group, g, tables.get(index), (steps, bin_steps))?;
         if groups.iter().any(|other| other.name == group.name) {
-            return Err(loc.at(
-                g.span(),
-                format!(
-                    "two groups are named `{}`; group names must be unique",
-                    group.name
-                ),
-            ));
+            return Err(loc
+                .at(
+                    g.span(),
+                    format!(
+                        "two groups are named `{}`; group names must be unique",
+                        group.name
+                    ),
+                )
+                .group(&group.name));
         }
         groups.push(group);
     }
@@ -165,7 +178,7 @@ fn parse_group(
     let name = match entries.get("name") {
         Some(v) => match v.get_ref() {
             toml::Value::String(s) if !s.is_empty() && s.chars().count() <= MAX_NAME && !s.chars().any(char::is_control) => s.clone(),
-            _ => return Err(loc.at(v.span(), format!("key `name` of a group must be a non-empty string of at most {MAX_NAME} characters, without control characters"))),
+            _ => return Err(loc.at(v.span(), format!("key `name` of a group must be a non-empty string of at most {MAX_NAME} characters, without control characters")).key("name")),
         },
         None => format!("group{}", index + 1),
     };
@@ -178,25 +191,29 @@ fn parse_group(
                 return Err(loc.at(
                     v.span(),
                     format!("group `{name}`, key `method`: {} is not allowed (allowed: \"grid\", \"random\")", shown(v.get_ref())),
-                ))
+                )
+                .group(&name)
+                .key("method"))
             }
         },
     };
     let replicates = count(loc, entries, &name, "replicates", 1)?;
     let control = match entries.get("control") {
         None => false,
-        Some(v) => flag(loc, v, &format!("group `{name}`, key `control`"))?,
+        Some(v) => flag(loc, v, &format!("group `{name}`, key `control`"))
+            .map_err(|e| e.group(&name).key("control"))?,
     };
     let paired = match entries.get("paired") {
         None => paired,
-        Some(v) => flag(loc, v, &format!("group `{name}`, key `paired`"))?,
+        Some(v) => flag(loc, v, &format!("group `{name}`, key `paired`"))
+            .map_err(|e| e.group(&name).key("paired"))?,
     };
     let samples = match (method, entries.get("samples")) {
         (Method::Random, None) => {
-            return Err(loc.at(g.span(), format!("group `{name}` has method = \"random\" but no `samples` (how many points to draw)")))
+            return Err(loc.at(g.span(), format!("group `{name}` has method = \"random\" but no `samples` (how many points to draw)")).group(&name).key("samples"))
         }
         (Method::Grid, Some(v)) => {
-            return Err(loc.at(v.span(), format!("group `{name}`: `samples` is for method = \"random\"; a grid's cells are its values")))
+            return Err(loc.at(v.span(), format!("group `{name}`: `samples` is for method = \"random\"; a grid's cells are its values")).group(&name).key("samples"))
         }
         (Method::Random, Some(_)) => count(loc, entries, &name, "samples", 1)?,
         (Method::Grid, None) => 1,
@@ -232,7 +249,9 @@ fn sub_tables(
         Err(loc.at(
             v.span(),
             format!("group `{}`, key `{key}`: must be a table of {of} ([group.{key}] after the group's keys)", name),
-        ))
+        )
+        .group(&name)
+        .key(key))
     };
     match (table.and_then(|t| t.tune.as_ref()), g.get_ref().get("tune")) {
         (Some(tune), _) => tuned(loc, group, g, tune, steps, bin_steps)?,
@@ -266,7 +285,7 @@ fn tuned(
         ("samples", "[group.tune]'s `configurations` says how many are drawn"),
     ] {
         if let Some(v) = g.get_ref().get(key) {
-            return Err(loc.at(v.span(), format!("group `{name}`, key `{key}`: not for a tuned group: {why}")));
+            return Err(loc.at(v.span(), format!("group `{name}`, key `{key}`: not for a tuned group: {why}")).group(&name).key(key));
         }
     }
     let (tune, params) = super::tune::parse(loc, &name, table, steps, bin_steps)?;
@@ -283,7 +302,8 @@ fn tuned(
         return Err(loc.at(
             g.span(),
             format!("group `{name}`'s [group.tune] tunes no key: give at least one parameter as a distribution or a list of values to search over"),
-        ));
+        )
+        .group(&name));
     }
     group.method = Method::Tune;
     group.replicates = tune.replicates;
@@ -305,7 +325,7 @@ fn crossed(
             Method::Tune => "a tuned group searches inside its conditions already",
             _ => "a grid group's keys are its grid already",
         };
-        return Err(loc.at(g.span(), format!("group `{name}`: [group.cross] crosses a random group's samples with a grid, and {why}; give the group method = \"random\" and `samples`")));
+        return Err(loc.at(g.span(), format!("group `{name}`: [group.cross] crosses a random group's samples with a grid, and {why}; give the group method = \"random\" and `samples`")).group(name));
     }
     sub_table_keys(
         loc,
@@ -320,10 +340,10 @@ fn crossed(
             .as_table()
             .is_some_and(|t| t.contains_key("dist"))
     }) {
-        return Err(loc.at(v.span(), format!("group `{name}`, [group.cross], key `{key}`: a distribution; the cross is a grid (a value, a list or a range), and the group's own keys are what is drawn")));
+        return Err(loc.at(v.span(), format!("group `{name}`, [group.cross], key `{key}`: a distribution; the cross is a grid (a value, a list or a range), and the group's own keys are what is drawn")).group(name).key(key));
     }
     if table.is_empty() {
-        return Err(loc.at(g.span(), format!("group `{name}`'s [group.cross] lists no key: give the grid keys every sample runs at, such as p_feedback = [0.0, 0.05]")));
+        return Err(loc.at(g.span(), format!("group `{name}`'s [group.cross] lists no key: give the grid keys every sample runs at, such as p_feedback = [0.0, 0.05]")).group(name));
     }
     group.cross = table.clone();
     Ok(())
@@ -347,7 +367,9 @@ fn sub_table_keys(
             return Err(loc.at(
                 value.span(),
                 format!("group `{name}`, [group.{table}], key `{key}`: a key of the group, not of its {noun}; put it above [group.{table}]"),
-            ));
+            )
+            .group(name)
+            .key(key));
         }
         if !is_param(key) {
             let near = own
@@ -359,16 +381,21 @@ fn sub_table_keys(
                 Some((_, k)) => format!("; did you mean `{k}`?"),
                 None => suggest(key, false),
             };
-            return Err(loc.at(
-                value.span(),
-                format!("unknown key `{key}` in group `{name}`'s [group.{table}]{hint}"),
-            ));
+            return Err(loc
+                .at(
+                    value.span(),
+                    format!("unknown key `{key}` in group `{name}`'s [group.{table}]{hint}"),
+                )
+                .group(name)
+                .key(key));
         }
         if group.params.contains_key(key) {
             return Err(loc.at(
                 value.span(),
                 format!("group `{name}`, key `{key}`: set both {what} and in [group.{table}]; keep it in one"),
-            ));
+            )
+            .group(name)
+            .key(key));
         }
     }
     Ok(())
@@ -382,7 +409,8 @@ fn sweep_name(loc: &Locator, name: &Spanned<String>) -> Result<String, InputErro
         return Err(loc.at(
             file_name.span(),
             format!("key `name`: {} characters; at most {MAX_NAME} are allowed (it names the output directory)", name.chars().count()),
-        ));
+        )
+        .key("name"));
     }
     if name.is_empty()
         || !name
@@ -393,7 +421,8 @@ fn sweep_name(loc: &Locator, name: &Spanned<String>) -> Result<String, InputErro
         return Err(loc.at(
             file_name.span(),
             format!("key `name`: {name:?} must be non-empty and use only ASCII letters and digits, '-', '_' and '.' (it names the output directory)"),
-        ));
+        )
+        .key("name"));
     }
     Ok(name.clone())
 }
@@ -411,8 +440,8 @@ fn bin_steps(loc: &Locator, given: Option<&Spanned<i64>>, steps: u32) -> Result<
             i64::from(steps),
         )
         .map_err(|e| {
-            InputError(format!(
-                "{e}: a bin is at most the run's steps, and a trial's curve has at most {MAX_BINS} bins (left out, bin_steps is {DEFAULT_BIN_STEPS} or the steps, whichever is fewer)"
+            e.map_message(|m| format!(
+                "{m}: a bin is at most the run's steps, and a trial's curve has at most {MAX_BINS} bins (left out, bin_steps is {DEFAULT_BIN_STEPS} or the steps, whichever is fewer)"
             ))
         })?,
         None => DEFAULT_BIN_STEPS.max(fewest).min(i64::from(steps)) as u32,
@@ -434,11 +463,15 @@ fn count(
             None => Err(loc.at(
                 v.span(),
                 format!("group `{name}`, key `{key}`: {} is not a whole number (allowed: a whole number in [1, {}], written without a decimal point)", shown(v.get_ref()), u32::MAX),
-            )),
+            )
+            .group(name)
+            .key(key)),
             Some(_) => Err(loc.at(
                 v.span(),
                 format!("group `{name}`, key `{key}`: {} is out of range (allowed: a whole number in [1, {}])", shown(v.get_ref()), u32::MAX),
-            )),
+            )
+            .group(name)
+            .key(key)),
         },
     }
 }
@@ -451,13 +484,16 @@ fn group_params(loc: &Locator, entries: &Entries, name: &str) -> Result<Entries,
             continue;
         }
         if !is_param(key) {
-            return Err(loc.at(
-                value.span(),
-                format!(
-                    "unknown key `{key}` in group `{name}`{}",
-                    suggest(key, true)
-                ),
-            ));
+            return Err(loc
+                .at(
+                    value.span(),
+                    format!(
+                        "unknown key `{key}` in group `{name}`{}",
+                        suggest(key, true)
+                    ),
+                )
+                .group(name)
+                .key(key));
         }
         params.insert(key.clone(), value.clone());
     }
@@ -467,12 +503,40 @@ fn group_params(loc: &Locator, entries: &Entries, name: &str) -> Result<Entries,
 fn whole(loc: &Locator, v: &Spanned<i64>, key: &str, lo: i64, hi: i64) -> Result<u32, InputError> {
     let n = *v.get_ref();
     if n < lo || n > hi {
-        return Err(loc.at(
-            v.span(),
-            format!("key `{key}`: {n} is out of range (allowed range [{lo}, {hi}])"),
-        ));
+        return Err(loc
+            .at(
+                v.span(),
+                format!("key `{key}`: {n} is out of range (allowed range [{lo}, {hi}])"),
+            )
+            .key(key));
     }
     Ok(n as u32)
+}
+
+/// The top-level key a file that does not read as a sweep gets wrong: the
+/// first it does not know, else the first it lacks; none where the file is
+/// not TOML at all.
+fn top_level_key(text: &str) -> Option<String> {
+    let table: toml::Table = text.parse().ok()?;
+    const KNOWN: [&str; 7] = [
+        "name",
+        "seed",
+        "steps",
+        "bin_steps",
+        "paired",
+        "base",
+        "group",
+    ];
+    table
+        .keys()
+        .find(|k| !KNOWN.contains(&k.as_str()))
+        .cloned()
+        .or_else(|| {
+            ["name", "seed", "steps"]
+                .into_iter()
+                .find(|k| !table.contains_key(*k))
+                .map(str::to_string)
+        })
 }
 
 fn is_param(key: &str) -> bool {
@@ -509,6 +573,11 @@ mod tests {
             text: "a\nbc = 1\n",
             origin: "f.toml",
         };
-        assert_eq!(loc.at(7..8, "x").0, "f.toml:2:6: x");
+        let e = loc.at(7..8, "x");
+        assert_eq!(e.to_string(), "f.toml:2:6: x");
+        assert_eq!(
+            (e.line, e.column, e.message.as_str()),
+            (Some(2), Some(6), "x")
+        );
     }
 }

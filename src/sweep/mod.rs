@@ -208,10 +208,7 @@ impl Sweep {
     /// Reads, validates and expands a sweep file.
     pub fn load(path: &Path) -> Result<Sweep, InputError> {
         let text = std::fs::read_to_string(path).map_err(|e| {
-            InputError::new(format!(
-                "{}: cannot read the sweep file: {e}",
-                path.display()
-            ))
+            InputError::in_origin(path.display(), format!("cannot read the sweep file: {e}"))
         })?;
         Sweep::parse(&text, &path.display().to_string())
     }
@@ -250,8 +247,8 @@ impl Sweep {
         if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
             let twins: Vec<&Trial> = trials.iter().filter(|t| t.trial_id == w[0]).collect();
             let name = |t: &Trial| &groups[cells[t.cell as usize].group].name;
-            return Err(InputError::new(format!(
-                "{origin}: a trial of group `{}` and one of group `{}` have the same id (a hash collision, which for a million trials happens about once in 4·10⁷ sweeps); rename either group",
+            return Err(InputError::in_origin(origin, format!(
+                "a trial of group `{}` and one of group `{}` have the same id (a hash collision, which for a million trials happens about once in 4·10⁷ sweeps); rename either group",
                 name(twins[0]),
                 name(twins[1])
             )));

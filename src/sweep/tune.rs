@@ -1,7 +1,7 @@
 //! A group's `[group.tune]` table: what is searched inside each of its
 //! conditions and how (successive halving, docs/TUNING.md).
 
-use super::locate::{shown, Entries, Locator};
+use super::locate::{shown, Entries, Locator, Within};
 use crate::error::InputError;
 use crate::model::record::COLUMNS;
 
@@ -136,11 +136,8 @@ impl Table<'_> {
     }
 
     fn at(&self, span: std::ops::Range<usize>, key: &str, message: String) -> InputError {
-        let group = self.group;
-        self.loc.at(
-            span,
-            format!("group `{group}`, [group.tune], key `{key}`: {message}"),
-        )
+        self.loc
+            .key_at(span, &Within::Table(self.group, "tune"), key, message)
     }
 
     /// A count in [1, MOST], if given.
