@@ -36,6 +36,7 @@ fn sizes(largest: usize) -> Vec<usize> {
 }
 
 fn throughput(c: &mut Criterion) {
+    hfsweep::backend::gpu::quiet_loader();
     let steps = steps();
     let mut backends: Vec<(Box<dyn Backend>, usize)> = vec![
         (Box::new(CpuRef), 16_384),

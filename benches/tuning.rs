@@ -79,6 +79,7 @@ fn winners(out: &Path) -> Vec<(String, f64)> {
 }
 
 fn main() {
+    hfsweep::backend::gpu::quiet_loader();
     let test = std::env::args().any(|a| a == "--test");
     let file = match test {
         true => "sweeps/tune-smoke.toml",

@@ -36,6 +36,12 @@ class Table:
     def __len__(self) -> int: ...
     def __arrow_c_stream__(self, requested_schema: Optional[object] = None) -> object: ...
     def __arrow_c_schema__(self) -> object: ...
+    def to_pandas(self) -> Any:
+        """A pandas DataFrame (needs pyarrow)."""
+    def to_polars(self) -> Any:
+        """A polars DataFrame (needs polars)."""
+    def _repr_html_(self) -> str:
+        """HTML a notebook shows: the first and last ten rows of a long table."""
 
 class Sweep:
     """A validated, expanded sweep: its groups, cells and trials."""

@@ -14,7 +14,7 @@ struct Count {
     /// Trial-steps done this run.
     steps: AtomicU64,
     /// Trial-steps this run will do, steps per trial, trials written before
-    /// it and trials in its share.
+    /// it and trials in its share (those before and those it will do).
     total: AtomicU64,
     per_trial: AtomicU64,
     resumed: AtomicU64,
@@ -83,16 +83,16 @@ impl Progress {
         Progress::shown(None)
     }
 
-    /// A run of `trials` trials of `steps` steps each starts, `resumed` of
-    /// its share of `share` trials written before.
-    pub fn start(&self, trials: usize, steps: u32, resumed: usize, share: usize) {
-        let total = trials as u64 * u64::from(steps);
+    /// A run of `total` trial-steps, trials of `steps` steps each, starts
+    /// after `resumed` trials of its share written before.
+    pub fn start(&self, total: u64, steps: u32, resumed: usize) {
+        let share = resumed as u64 + total / u64::from(steps).max(1);
         self.count.total.store(total, Ordering::Relaxed);
         self.count
             .per_trial
             .store(u64::from(steps), Ordering::Relaxed);
         self.count.resumed.store(resumed as u64, Ordering::Relaxed);
-        self.count.share.store(share as u64, Ordering::Relaxed);
+        self.count.share.store(share, Ordering::Relaxed);
         self.bar.set_length(total);
     }
 

@@ -5,6 +5,7 @@
 
 mod dict;
 mod error;
+mod html;
 mod results;
 mod run;
 mod sweep;
@@ -15,6 +16,8 @@ use pyo3::prelude::*;
 #[pymodule]
 #[pyo3(name = "hfsweep")]
 fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // On import, before a run's threads: as the command line does at its start.
+    hfsweep::backend::gpu::quiet_loader();
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("InputError", m.py().get_type::<error::InputError>())?;
     m.add_class::<sweep::Sweep>()?;

@@ -208,10 +208,11 @@ fn analysis(failures: &str, test: &str) -> PyResult<summary::Options> {
     Ok(summary::Options { failures, test })
 }
 
-/// Notes a reader should know, as Python warnings.
+/// Notes a reader should know, as Python warnings: each once a call.
 pub fn warn(py: Python<'_>, notes: &[String]) -> PyResult<()> {
     let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
-    for note in notes {
+    let mut said = std::collections::HashSet::new();
+    for note in notes.iter().filter(|n| said.insert(n.as_str())) {
         let text = std::ffi::CString::new(note.replace('\0', " ")).expect("no NUL left");
         PyErr::warn(py, category.as_any(), &text, 1)?;
     }

@@ -35,7 +35,9 @@ const MOST_BATCH: i64 = hfsweep::run::MOST_BATCH as i64;
 /// job array, the task's shard) and `batch` are the command's flags.
 /// `progress` is None or True (the command's bar or lines on standard
 /// error), False (nothing), or a callable called with the trials done and
-/// the trials in the run's share, about ten times a second.
+/// the trials in the run's share, about ten times a second; a tuning trial
+/// stopped at a rung counts as the part of its steps it ran, so that a
+/// finished run's last call gives its total twice.
 #[pyfunction]
 #[pyo3(signature = (sweep, out = None, *, backend = "auto", resume = false, force = false, shard = None, batch = None, progress = None))]
 #[allow(clippy::too_many_arguments)] // the command's flags, by name
@@ -100,8 +102,8 @@ pub fn run(
     hfsweep::run::check_fits(&sweep, backend.as_ref(), &opts).map_err(|e| from_input(&e))?;
     if let Some(f) = &callback {
         // A callback that cannot be called fails before any trial runs.
-        let share = sweep.planned_in(|t| shard.is_none_or(|s| s.holds(t.deal)));
-        f.call1(py, (0, share))?;
+        let work = hfsweep::run::work(&sweep, |t| shard.is_none_or(|s| s.holds(t.deal)));
+        f.call1(py, (0, work))?;
     }
     let (out, temporary) = match out {
         Some(out) => (out, false),
@@ -245,7 +247,9 @@ impl Poller<'_> {
         if let Err(e) = py.check_signals() {
             self.stopped(py, e);
         }
-        if let (Some(f), None) = (self.callback, &self.raised) {
+        // Before the run has counted its share, the callback has its first call.
+        let counted = bar.trials().1 > 0;
+        if let (Some(f), None, true) = (self.callback, &self.raised, counted) {
             if let Err(e) = f.call1(py, bar.trials()) {
                 // Ctrl-C lands in the callback as often as between polls.
                 self.stopped(py, e);

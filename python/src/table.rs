@@ -82,6 +82,34 @@ impl Table {
             self.column_names().join(", ")
         )
     }
+
+    /// The table as a pandas DataFrame (through pyarrow, which pandas reads
+    /// Arrow with).
+    fn to_pandas<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyAny>> {
+        needs(slf.py(), "pyarrow", "to_pandas")?
+            .call_method1("table", (slf,))?
+            .call_method0("to_pandas")
+    }
+
+    /// The table as a polars DataFrame.
+    fn to_polars<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyAny>> {
+        needs(slf.py(), "polars", "to_polars")?.call_method1("DataFrame", (slf,))
+    }
+
+    /// The table as HTML, which a notebook shows: its first and last rows
+    /// where it has many.
+    fn _repr_html_(&self) -> String {
+        crate::html::table(&self.schema, &self.batches)
+    }
+}
+
+/// Python's module `name`, or an ImportError saying what `method` needs.
+fn needs<'py>(py: Python<'py>, name: &str, method: &str) -> PyResult<Bound<'py, PyModule>> {
+    py.import(name).map_err(|_| {
+        pyo3::exceptions::PyImportError::new_err(format!(
+            "Table.{method}() needs {name}: pip install {name}"
+        ))
+    })
 }
 
 /// A table from an answer's JSON with its columns in the order of its

@@ -6,6 +6,8 @@ import json
 import os
 import pathlib
 import signal
+import subprocess
+import sys
 
 import duckdb
 import polars as pl
@@ -104,6 +106,21 @@ def test_answers_equal_the_command_lines_json(cli, cli_smoke):
     assert pa.table(res.claims()).to_pylist() == claims
 
 
+def test_a_table_shows_itself_in_a_notebook(cli_smoke):
+    res = hfsweep.open(cli_smoke)
+    answer = res.summarize()
+    frame = answer.to_pandas()
+    assert list(frame.columns) == answer.column_names and len(frame) == len(answer)
+    assert answer.to_polars().equals(pl.DataFrame(answer))
+    html = answer._repr_html_()
+    assert html.count("<tr>") == len(answer) + 1 and f"{len(answer)} rows × {len(answer.column_names)} columns" in html
+    first = pa.table(answer).to_pylist()[0]
+    assert f"<td>{first['group']}</td>" in html and f"<td>{first['mean_final_error']:.6g}</td>" in html
+    # A long table shows its first and last ten rows.
+    trials = res.trials()
+    assert len(trials) > 20 and trials._repr_html_().count("<tr>") == 1 + 10 + 1 + 10
+
+
 def test_infinite_answers_stay_infinite(cli, tmp_path):
     """`--failures worst` makes a diverging cell's mean +inf: JSON writes it
     as "inf", and Python's table holds the float, which a mean keeps."""
@@ -174,6 +191,26 @@ def test_an_interrupted_run_keeps_what_it_wrote_and_resumes(cli, tmp_path):
     (tmp_path / "long.toml").write_text(hfsweep.Sweep(long_sweep()).to_toml())
     said = cli("run", tmp_path / "long.toml", "--out", out, "--backend", "cpu", "--resume").stderr
     assert f"200 of 200 trials written, {kept} written before" in said
+
+
+def test_a_tuned_runs_progress_ends_at_its_total(tmp_path):
+    calls = []
+    hfsweep.run(ROOT / "sweeps" / "tune-smoke.toml", out=tmp_path / "t", backend="cpu",
+                progress=lambda done, total: calls.append((done, total)))
+    totals = {total for _, total in calls}
+    assert calls[0] == (0, calls[-1][1]) and len(totals) == 1, totals
+    assert calls[-1][0] == calls[-1][1]
+    assert all(a[0] <= b[0] for a, b in zip(calls, calls[1:]))
+
+
+def test_a_run_says_nothing_of_the_display(tmp_path):
+    """Vulkan's loader complains of an unset XDG_RUNTIME_DIR, which a run
+    that shows nothing on a display has no use for."""
+    env = {k: v for k, v in os.environ.items() if k != "XDG_RUNTIME_DIR"}
+    code = f"import hfsweep; hfsweep.run({SMOKE_DICT!r}, out={str(tmp_path / 'q')!r}, backend='auto', progress=False)"
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "XDG_RUNTIME_DIR" not in done.stderr, done.stderr
 
 
 def test_an_exception_in_the_callback_stops_the_run_after_its_batch(tmp_path):

@@ -649,8 +649,9 @@ pub fn run(
     let provenance = Provenance::new(sweep, backend.name(), backend.trace_cutoff());
     output::write_index(&out, sweep, &provenance)?;
     let resumed = manifest.parts.iter().map(|p| p.trial_ids.len()).sum();
-    let searching = tuning_steps(sweep, &tuned, &manifest).div_ceil(u64::from(sweep.steps));
-    progress.start(todo.len() + searching as usize, sweep.steps, resumed, share);
+    let searching = tuning_steps(sweep, &tuned, &manifest.written());
+    let total = todo.len() as u64 * u64::from(sweep.steps) + searching;
+    progress.start(total, sweep.steps, resumed);
     let mut writer = Writer::new(&out, sweep, &mut manifest, &provenance, resumed, stop);
     crate::hold::at(format_args!("start"), Some(stop));
     let inc = |steps| progress.inc(steps);
@@ -766,10 +767,22 @@ struct Writer<'a> {
     stop: &'a AtomicBool,
 }
 
-/// The trial-steps the tuned trials `tuned` take, if any is not written:
+/// The work of a fresh run of the trials `holds` keeps, in trials, as its
+/// progress counts it: a trial of an untuned group is one, and a tuning
+/// trial stopped at a rung the part of its steps it ran.
+pub fn work(sweep: &Sweep, holds: impl Fn(&Trial) -> bool) -> usize {
+    let (tuned, plain): (Vec<Trial>, Vec<Trial>) = sweep
+        .trials
+        .iter()
+        .filter(|t| holds(t))
+        .partition(|t| sweep.cells[t.cell as usize].tuned.is_some());
+    let searching = tuning_steps(sweep, &tuned, &HashSet::new());
+    plain.len() + (searching / u64::from(sweep.steps)) as usize
+}
+
+/// The trial-steps the tuned trials `tuned` take, if any is not `written`:
 /// each condition's ladder and its winner's finals.
-fn tuning_steps(sweep: &Sweep, tuned: &[Trial], manifest: &Manifest) -> u64 {
-    let written = manifest.written();
+fn tuning_steps(sweep: &Sweep, tuned: &[Trial], written: &HashSet<u64>) -> u64 {
     let mut conditions: std::collections::HashMap<u64, (usize, u32)> = Default::default();
     for t in tuned.iter().filter(|t| !written.contains(&t.trial_id)) {
         let cell = &sweep.cells[t.cell as usize];

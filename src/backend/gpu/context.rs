@@ -16,6 +16,31 @@ pub struct AdapterSummary {
     pub max_compute_workgroups_per_dimension: u32,
 }
 
+/// Mesa's Vulkan drivers print "XDG_RUNTIME_DIR is invalid or not set" to
+/// the terminal wherever it is (a Slurm job, ssh without a session, a
+/// container, a notebook's kernel), though the engine shows nothing on a
+/// display. A private directory of the user's keeps that noise away;
+/// adapter errors still show. Call it before any thread reads the
+/// environment: the binary at its start, the Python package on import.
+pub fn quiet_loader() {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let set = std::env::var_os("XDG_RUNTIME_DIR");
+        if set.is_some_and(|d| std::path::Path::new(&d).is_dir()) {
+            return;
+        }
+        // SAFETY: getuid has no preconditions.
+        let uid = unsafe { libc::getuid() };
+        let dir = std::env::temp_dir().join(format!("hfsweep-runtime-{uid}"));
+        let private = std::fs::create_dir_all(&dir).is_ok()
+            && std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700)).is_ok();
+        if private {
+            std::env::set_var("XDG_RUNTIME_DIR", &dir);
+        }
+    }
+}
+
 fn instance() -> wgpu::Instance {
     // WGPU_BACKEND and friends may override the defaults, as in wgpu's examples.
     let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();

@@ -9,7 +9,7 @@ mod lazy;
 mod pipeline;
 pub mod probe;
 
-pub use context::{adapters, AdapterSummary};
+pub use context::{adapters, quiet_loader, AdapterSummary};
 
 use super::dense::State;
 use super::{Bin, Phases, TrialOutcome, COLUMNS};
