@@ -1,7 +1,7 @@
 //! docs/ARCHITECTURE.md's recipes kept true: a feedback-use rule lives in
 //! its two files, one line of the rules' table and its parameters' lines,
-//! and nowhere else in the code; and no two modules of `src/` import each
-//! other, directly or through others.
+//! and nowhere else in the code; no two modules of `src/` import each
+//! other, directly or through others; and its module table is the tree.
 
 use hfsweep::model::rules::NAMES;
 use std::collections::{BTreeMap, BTreeSet};
@@ -298,4 +298,63 @@ fn no_test_sleeps_for_a_state() {
         .map(|p| p.display().to_string())
         .collect();
     assert!(sleeps.is_empty(), "tests that sleep: {sleeps:?}");
+}
+
+/// docs/ARCHITECTURE.md's module table is the tree: every module under
+/// src/ has a row (a directory by its `mod.rs`, as `dir/`), and every path
+/// a row names in its first column is a module (or a folder of the
+/// repository, as `shaders/`).
+#[test]
+fn the_module_table_is_the_tree() {
+    let doc = fs::read_to_string("docs/ARCHITECTURE.md").unwrap();
+    let (_, table) = doc
+        .split_once("## Modules, one line each")
+        .expect("the module table");
+    let table = table.split("\n## ").next().unwrap();
+    let mut named = BTreeSet::new();
+    for row in table.lines().filter(|l| l.starts_with("| `")) {
+        let first = row.split('|').nth(1).unwrap();
+        for token in first.split('`').skip(1).step_by(2) {
+            named.extend(expanded(token));
+        }
+    }
+    let mut found = Vec::new();
+    files(Path::new("src"), &["rs"], &mut found);
+    let tree: BTreeSet<String> = found
+        .iter()
+        .map(|p| {
+            let p = p
+                .strip_prefix("src")
+                .unwrap()
+                .to_str()
+                .unwrap()
+                .trim_start_matches('/');
+            p.strip_suffix("mod.rs").unwrap_or(p).to_string()
+        })
+        .collect();
+    let missing: Vec<&String> = tree.difference(&named).collect();
+    let stale: Vec<&String> = named
+        .difference(&tree)
+        .filter(|n| !Path::new(n.as_str()).is_dir())
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "modules without a row in docs/ARCHITECTURE.md: {missing:?}"
+    );
+    assert!(
+        stale.is_empty(),
+        "rows of docs/ARCHITECTURE.md that name no module: {stale:?}"
+    );
+}
+
+/// `a/{b,c}.rs` as `a/b.rs` and `a/c.rs`.
+fn expanded(token: &str) -> Vec<String> {
+    let Some((head, rest)) = token.split_once('{') else {
+        return vec![token.to_string()];
+    };
+    let (inside, tail) = rest.split_once('}').expect("a closed brace");
+    inside
+        .split(',')
+        .map(|item| format!("{head}{item}{tail}"))
+        .collect()
 }
