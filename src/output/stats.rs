@@ -236,8 +236,52 @@ pub fn mean_sem(xs: &[f64]) -> (Option<f64>, Option<f64>) {
     (Some(mean), Some((var / n).sqrt()))
 }
 
+/// The two-sample Kolmogorov–Smirnov statistic and its asymptotic p-value.
+pub fn ks_two_sample(a: &[f64], b: &[f64]) -> (f64, f64) {
+    if a.is_empty() || b.is_empty() {
+        return (0.0, 1.0);
+    }
+    let mut a = a.to_vec();
+    let mut b = b.to_vec();
+    a.sort_by(f64::total_cmp);
+    b.sort_by(f64::total_cmp);
+    let (mut i, mut j, mut d) = (0, 0, 0.0f64);
+    while i < a.len() && j < b.len() {
+        let x = a[i].min(b[j]);
+        while i < a.len() && a[i] <= x {
+            i += 1;
+        }
+        while j < b.len() && b[j] <= x {
+            j += 1;
+        }
+        d = d.max((i as f64 / a.len() as f64 - j as f64 / b.len() as f64).abs());
+    }
+    let ne = (a.len() * b.len()) as f64 / (a.len() + b.len()) as f64;
+    let lambda = (ne.sqrt() + 0.12 + 0.11 / ne.sqrt()) * d;
+    // Q_KS(λ) = 2 Σ (−1)^{k−1} exp(−2k²λ²).
+    let p: f64 = if lambda < 1e-3 {
+        1.0
+    } else {
+        (1..=100)
+            .map(|k| {
+                let k = k as f64;
+                2.0 * (-1f64).powf(k - 1.0) * (-2.0 * k * k * lambda * lambda).exp()
+            })
+            .sum()
+    };
+    (d, p.clamp(0.0, 1.0))
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn ks_distinguishes() {
+        let a: Vec<f64> = (0..200).map(|i| i as f64 / 200.0).collect();
+        let shifted: Vec<f64> = a.iter().map(|x| x + 0.5).collect();
+        assert!(super::ks_two_sample(&a, &a).1 > 0.99);
+        assert!(super::ks_two_sample(&a, &shifted).1 < 1e-6);
+    }
+
     use super::*;
 
     #[test]
