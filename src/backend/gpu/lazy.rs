@@ -1,10 +1,8 @@
 //! The lazy kernel's batches (shaders/lazy.wgsl): records, ring and powers.
 
+use super::buffers::{one_layout, own_states, past_states, LazyParts, Parts};
 use super::layout::TrialState;
-use super::{
-    one_layout, own_states, past_states, Batch, Config, Gpu, Group, Kernel, LazyParts, Parts,
-    TrialParams,
-};
+use super::{Batch, Config, Gpu, Group, Kernel, TrialParams};
 use crate::backend::lazy::{
     current_weights, powers, ring_entries, ring_len, ring_sums, Lazy, Record,
 };

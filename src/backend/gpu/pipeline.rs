@@ -4,7 +4,8 @@
 //! PCA), and the run's writer writes the last; the device waits only for an
 //! upload and a read-back between batches.
 
-use super::{one_layout, Batch, Gpu};
+use super::buffers::one_layout;
+use super::{Batch, Gpu};
 use crate::backend::{Backend, Phases, Resident, Sink, TrialOutcome};
 use crate::model::Model;
 use crate::sweep::{Sweep, Trial};

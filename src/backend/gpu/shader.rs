@@ -1,0 +1,115 @@
+//! The shader modules: the generated twins, the stages in MODEL.md's order
+//! and a kernel's entry points, built into pipelines with the kernels'
+//! override constants.
+
+use super::layout::{self, Config, TrialParams, TrialState};
+use super::WORKGROUP;
+use anyhow::bail;
+
+/// The buffers' structs and one file per stage, in MODEL.md's order.
+pub(super) const STAGES: &str = concat!(
+    include_str!("../../../shaders/layout.wgsl"),
+    include_str!("../../../shaders/rng.wgsl"),
+    include_str!("../../../shaders/task.wgsl"),
+    include_str!("../../../shaders/emg.wgsl"),
+    include_str!("../../../shaders/tiles.wgsl"),
+    include_str!("../../../shaders/feedback.wgsl"),
+    include_str!("../../../shaders/agent.wgsl"),
+    include_str!("../../../shaders/learn.wgsl"),
+    include_str!("../../../shaders/rules.wgsl"),
+);
+
+/// After the rules: the stages that call them.
+pub(super) const LATER_STAGES: &str = include_str!("../../../shaders/transition.wgsl");
+
+/// A shader module: the constants and structs generated from their Rust
+/// twins (the outcomes table, the model, the shared structs and the rules'
+/// table), the stages with each rule's file, then the file of its entry points.
+pub fn module(entries: &str) -> String {
+    format!(
+        "{}{}{}const PENDING: u32 = {}u;\nconst HISTORY: u32 = {}u;\nconst CHANNELS: u32 = {}u;\n{}{}{STAGES}{}{LATER_STAGES}{entries}",
+        crate::model::record::wgsl_constants(),
+        layout::wgsl_constants(),
+        crate::model::rng::wgsl_constants(),
+        crate::model::feedback::PENDING,
+        crate::model::feedback::HISTORY,
+        crate::model::emg::CHANNELS,
+        shared_structs(),
+        crate::model::rules::wgsl(),
+        crate::model::rules::WGSL_FILES.concat(),
+    )
+}
+
+/// The WGSL declarations of every struct the buffers share.
+pub(super) fn shared_structs() -> String {
+    use crate::backend::lazy::Record;
+    use crate::backend::twin::Twin;
+    [
+        Config::wgsl(),
+        TrialParams::wgsl(),
+        TrialState::wgsl(),
+        Record::wgsl(),
+    ]
+    .concat()
+}
+
+/// The dense kernel, MODEL.md §4 literally: the one-step check's mirror of the
+/// reference; a workgroup a trial.
+pub const DENSE_ENTRIES: &str = concat!(
+    include_str!("../../../shaders/lanes.wgsl"),
+    include_str!("../../../shaders/step.wgsl")
+);
+/// The lazy kernel that runs sweeps (`backend/lazy.rs`'s method); an
+/// invocation a trial.
+pub const LAZY_ENTRIES: &str = include_str!("../../../shaders/lazy.wgsl");
+
+/// The kernels' override constants (layout.wgsl).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) struct Kernels {
+    pub workgroup: u32,
+    pub cut_short: u32,
+}
+
+impl Default for Kernels {
+    fn default() -> Kernels {
+        Kernels {
+            workgroup: WORKGROUP,
+            cut_short: u32::MAX,
+        }
+    }
+}
+
+/// A compute pipeline for `entry` of the module of `entries` with the
+/// constants `kernels`; shader and pipeline errors come back as errors, not
+/// panics.
+pub(super) fn pipeline(
+    device: &wgpu::Device,
+    info: &wgpu::AdapterInfo,
+    entries: &str,
+    entry: &str,
+    kernels: Kernels,
+) -> anyhow::Result<wgpu::ComputePipeline> {
+    let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(entry),
+        source: wgpu::ShaderSource::Wgsl(module(entries).into()),
+    });
+    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some(entry),
+        layout: None,
+        module: &module,
+        entry_point: Some(entry),
+        compilation_options: wgpu::PipelineCompilationOptions {
+            constants: &[
+                ("WORKGROUP", f64::from(kernels.workgroup)),
+                ("CUT_SHORT", f64::from(kernels.cut_short)),
+            ],
+            ..Default::default()
+        },
+        cache: None,
+    });
+    if let Some(e) = pollster::block_on(scope.pop()) {
+        bail!("{} cannot build the {entry} shader: {e}", info.name);
+    }
+    Ok(pipeline)
+}
