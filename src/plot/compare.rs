@@ -7,7 +7,7 @@
 //! a number as its values side by side.
 
 use super::axis::{log_scale, power_label};
-use super::{axis_name, plot_error, span, PALETTE};
+use super::{axis_name, excluded, plot_error, span, Chart, PALETTE};
 use crate::model::params::{self, SPECS};
 use crate::output::summary::{level_order, shortest, CellSummary, Summary};
 use plotters::coord::types::RangedCoordf64;
@@ -26,9 +26,9 @@ const MAX_LINES: usize = 6;
 /// One value of a group's knob: its cells pooled (the other keys the group
 /// sweeps averaged over).
 pub struct Level {
-    /// The knob's value as the trials table holds it, and as labelled.
+    /// The knob's value as the trials table holds it (its label is the
+    /// knob's tick at `x`).
     pub value: String,
-    pub label: String,
     /// Where it is drawn: its value (its logarithm on a log axis), or its
     /// place among the values for a key that is not a number.
     pub x: f64,
@@ -66,6 +66,43 @@ pub struct Row {
 
 /// The control's mean and the 95 % interval of it.
 pub type Band = (f64, f64, f64);
+
+/// Each group's final error against its own knob, a row per level of `by`.
+pub struct Compare {
+    pub by: Option<String>,
+    pub rows: Vec<Row>,
+    pub control: Option<Band>,
+    pub diverged: usize,
+}
+
+impl Chart for Compare {
+    fn name(&self) -> &'static str {
+        "compare"
+    }
+
+    fn size(&self) -> (u32, u32) {
+        size(&self.rows)
+    }
+
+    fn title(&self) -> String {
+        let band = match self.control {
+            Some(_) => "; band: control",
+            None => "",
+        };
+        format!(
+            "Each group against its own knob (mean, 95 % interval{band}; dashed: default){}",
+            excluded(self.diverged)
+        )
+    }
+
+    fn csv(&self) -> String {
+        csv(&self.rows, self.by.as_deref(), self.control)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> anyhow::Result<()> {
+        draw(root, &self.rows, self.by.as_deref(), self.control)
+    }
+}
 
 /// The study figure's numbers: a row per level of `by`, a panel per group.
 pub fn study(
@@ -265,10 +302,9 @@ impl KnobAxis {
         c.finish();
         let mean = c.mean?;
         let (lo, hi) = c.ci.unwrap_or((mean, mean));
-        let (x, label) = self.ticks[k].clone();
+        let x = self.ticks[k].0;
         Some(Level {
             value: value.to_string(),
-            label,
             x,
             mean,
             lo,
@@ -298,14 +334,14 @@ fn columns(rows: &[Row]) -> usize {
 }
 
 /// The figure's size: a column per group, a row per level shown.
-pub fn size(rows: &[Row]) -> (u32, u32) {
+fn size(rows: &[Row]) -> (u32, u32) {
     let columns = columns(rows);
     let shown = rows.len().clamp(1, MAX_ROWS);
     ((340 * columns as u32).max(1200), 60 + 300 * shown as u32)
 }
 
 /// The plotted numbers, one row per point.
-pub fn csv(rows: &[Row], by: Option<&str>, band: Option<Band>) -> String {
+fn csv(rows: &[Row], by: Option<&str>, band: Option<Band>) -> String {
     let (cm, clo, chi) = band.unwrap_or((f64::NAN, f64::NAN, f64::NAN));
     let mut s = format!(
         "{},group,line,key,value,n,diverged,mean,ci_low,ci_high,control_mean,control_ci_low,control_ci_high\n",
@@ -336,7 +372,7 @@ pub fn csv(rows: &[Row], by: Option<&str>, band: Option<Band>) -> String {
 }
 
 /// Every row of panels on one error axis.
-pub fn draw<DB: DrawingBackend>(
+fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     rows: &[Row],
     by: Option<&str>,

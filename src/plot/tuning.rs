@@ -4,7 +4,7 @@
 //! EMNLP 2019, for successive halving), and at its end the winner on its
 //! fresh trials, mean ± SEM: how far the search's own estimate was optimistic.
 
-use super::{plot_error, short_name, span, PALETTE};
+use super::{plot_error, short_name, span, Chart, PALETTE};
 use crate::output::search::Search;
 use crate::output::summary::Summary;
 use plotters::coord::Shift;
@@ -58,12 +58,35 @@ fn line(s: &Search, fresh: Option<(usize, f64, f64)>) -> Line {
     }
 }
 
-pub fn title() -> String {
-    "Each condition's best objective at each rung (dot: its winner on fresh trials, mean ± SEM)"
-        .into()
+/// Each tuned group's search, a line per condition, and its winners afresh.
+pub struct Tuning {
+    pub panels: Vec<Panel>,
 }
 
-pub fn csv(panels: &[Panel]) -> String {
+impl Chart for Tuning {
+    fn name(&self) -> &'static str {
+        "tuning"
+    }
+
+    fn size(&self) -> (u32, u32) {
+        size(&self.panels)
+    }
+
+    fn title(&self) -> String {
+        "Each condition's best objective at each rung (dot: its winner on fresh trials, mean ± SEM)"
+            .into()
+    }
+
+    fn csv(&self) -> String {
+        csv(&self.panels)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> anyhow::Result<()> {
+        draw(root, &self.panels)
+    }
+}
+
+fn csv(panels: &[Panel]) -> String {
     let mut s =
         String::from("group,condition,trial_steps,best_objective,fresh_n,fresh_mean,fresh_sem\n");
     for p in panels {
@@ -81,14 +104,11 @@ pub fn csv(panels: &[Panel]) -> String {
 }
 
 /// The figure's width and height: a panel of 600 pixels per group.
-pub fn size(panels: &[Panel]) -> (u32, u32) {
+fn size(panels: &[Panel]) -> (u32, u32) {
     ((600 * panels.len() as u32).max(1200), 480)
 }
 
-pub fn draw<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    panels: &[Panel],
-) -> anyhow::Result<()> {
+fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, panels: &[Panel]) -> anyhow::Result<()> {
     let areas = root.split_evenly((1, panels.len()));
     for (area, panel) in areas.iter().zip(panels) {
         draw_panel(area, panel)?;

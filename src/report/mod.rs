@@ -234,7 +234,7 @@ pub fn html(
         compare: true,
         ..Default::default()
     };
-    let figures: Vec<Figure> = plot::figures(curves, drawn, &request)?;
+    let figures: Vec<Box<dyn Figure>> = plot::figures(curves, drawn, &request)?;
     let mut h = String::new();
     let _ = write!(
         h,
@@ -413,7 +413,7 @@ fn tuned_section(data: &Dataset, summary: &Summary) -> String {
     h
 }
 
-fn figures_section(figures: &[Figure], summary: &Summary) -> anyhow::Result<String> {
+fn figures_section(figures: &[Box<dyn Figure>], summary: &Summary) -> anyhow::Result<String> {
     let mut h = String::new();
     h += "<h2>Figures</h2>\n";
     for f in figures {
