@@ -2,6 +2,7 @@
 same tables, each resumes the other's runs, and bad input is refused as the
 command refuses it."""
 
+import contextlib
 import json
 import os
 import pathlib
@@ -175,17 +176,39 @@ def long_sweep() -> dict:
     return {"name": "long", "seed": 3, "steps": 2000, "group": [{"name": "g", "replicates": 200, "p_feedback": 0.1}]}
 
 
+@contextlib.contextmanager
+def holding(tmp_path):
+    """Holds the runs inside it once their first batch is listed in the
+    manifest (src/hold.rs), until they are told to stop, so that a callback
+    stops a run with batches left however fast the machine; yields the path
+    a run creates once held there."""
+    path = tmp_path / "held"
+    path.unlink(missing_ok=True)
+    os.environ.update(HFSWEEP_HOLD="1:written", HFSWEEP_HELD=str(path))
+    try:
+        yield path
+    finally:
+        del os.environ["HFSWEEP_HOLD"], os.environ["HFSWEEP_HELD"]
+        if not path.exists():
+            pytest.fail("the run never held: build the package with --features test-hooks, as scripts/test does")
+
+
+def when_held(held, act):
+    """A progress callback that does `act` once the run is held."""
+    def callback(done, total):
+        if held.exists():
+            act()
+    return callback
+
+
+def interrupt():
+    os.kill(os.getpid(), signal.SIGINT)
+
+
 def test_an_interrupted_run_keeps_what_it_wrote_and_resumes(cli, tmp_path):
     out = tmp_path / "long"
-    seen = []
-
-    def interrupt(done, total):
-        if done > 0 and not seen:
-            seen.append(done)
-            os.kill(os.getpid(), signal.SIGINT)
-
-    with pytest.raises(KeyboardInterrupt, match="resume=True"):
-        hfsweep.run(long_sweep(), out=out, backend="cpu", batch=2, progress=interrupt)
+    with holding(tmp_path) as held, pytest.raises(KeyboardInterrupt, match="resume=True"):
+        hfsweep.run(long_sweep(), out=out, backend="cpu", batch=2, progress=when_held(held, interrupt))
     kept = pq.read_table(out / "trials").num_rows
     assert 0 < kept < 200 and kept % 2 == 0
     (tmp_path / "long.toml").write_text(hfsweep.Sweep(long_sweep()).to_toml())
@@ -213,15 +236,14 @@ def test_a_run_says_nothing_of_the_display(tmp_path):
     assert "XDG_RUNTIME_DIR" not in done.stderr, done.stderr
 
 
+def enough():
+    raise RuntimeError("enough")
+
+
 def test_an_exception_in_the_callback_stops_the_run_after_its_batch(tmp_path):
     out = tmp_path / "stopped"
-
-    def fail(done, total):
-        if done > 0:
-            raise RuntimeError("enough")
-
-    with pytest.raises(RuntimeError, match="enough"):
-        hfsweep.run(long_sweep(), out=out, backend="cpu", batch=2, progress=fail)
+    with holding(tmp_path) as held, pytest.raises(RuntimeError, match="enough"):
+        hfsweep.run(long_sweep(), out=out, backend="cpu", batch=2, progress=when_held(held, enough))
     res = hfsweep.run(long_sweep(), out=out, backend="cpu", resume=True, progress=False)
     assert 0 < res.run["resumed"] < 200 and res.run["trials"] == 200
 
@@ -361,19 +383,10 @@ def test_a_failed_run_without_out_leaves_nothing(tmp_path):
     mine = lambda: set(glob.glob(os.path.join(tempfile.gettempdir(), f"hfsweep-{os.getpid()}-*")))
     before = mine()
 
-    def fail(done, total):
-        if done > 0:
-            raise RuntimeError("enough")
-
-    with pytest.raises(RuntimeError):
-        hfsweep.run(long_sweep(), backend="cpu", batch=2, progress=fail)
-
-    def interrupt(done, total):
-        if done > 0:
-            os.kill(os.getpid(), signal.SIGINT)
-
-    with pytest.raises(KeyboardInterrupt, match="out=None keeps nothing"):
-        hfsweep.run(long_sweep(), backend="cpu", batch=2, progress=interrupt)
+    with holding(tmp_path) as held, pytest.raises(RuntimeError):
+        hfsweep.run(long_sweep(), backend="cpu", batch=2, progress=when_held(held, enough))
+    with holding(tmp_path) as held, pytest.raises(KeyboardInterrupt, match="out=None keeps nothing"):
+        hfsweep.run(long_sweep(), backend="cpu", batch=2, progress=when_held(held, interrupt))
     with pytest.raises(TypeError):
         hfsweep.run(SMOKE, backend="cpu", progress=lambda: None)
     assert mine() == before
