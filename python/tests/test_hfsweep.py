@@ -185,9 +185,13 @@ def holding(tmp_path):
     path = tmp_path / "held"
     path.unlink(missing_ok=True)
     os.environ.update(HFSWEEP_HOLD="1:written", HFSWEEP_HELD=str(path))
+    # Ctrl-C as Python takes it by default, also where the tests were started
+    # with SIGINT ignored (a background job), which Python then leaves ignored.
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         yield path
     finally:
+        signal.signal(signal.SIGINT, before)
         del os.environ["HFSWEEP_HOLD"], os.environ["HFSWEEP_HELD"]
         if not path.exists():
             pytest.fail("the run never held: build the package with --features test-hooks, as scripts/test does")
