@@ -8,6 +8,7 @@ mod identity;
 mod locate;
 pub use identity::xxh3;
 mod tune;
+mod values;
 pub use tune::{Objective, Tune};
 
 pub use file::InputError;
