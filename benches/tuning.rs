@@ -9,8 +9,8 @@
 //! a minute on 2 cores). `-- --test` (CI) measures `sweeps/tune-smoke.toml`
 //! once: it shows the benchmark works and asserts nothing about speed.
 
+use hfsweep::analysis::summary::{self, Summary};
 use hfsweep::backend::{self, Backend};
-use hfsweep::output::summary::{self, Summary};
 use hfsweep::output::{read_table, Dataset, TRIALS};
 use hfsweep::progress::Progress;
 use hfsweep::run::{self, RunOptions};

@@ -2,9 +2,10 @@
 //! it is printed: the command line prints an answer in the format asked,
 //! and the Python package reads its JSON and CSV as a table.
 
-use crate::output::importance::{self, Importance};
-use crate::output::summary::{self, Aggregates, Format, Summary};
-use crate::output::{ladder, Dataset};
+use crate::analysis::importance::{self, Importance};
+use crate::analysis::ladder;
+use crate::analysis::summary::{self, Aggregates, Format, Summary};
+use crate::output::Dataset;
 use crate::report::{self, Claims};
 use crate::sweep::InputError;
 

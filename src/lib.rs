@@ -4,6 +4,7 @@
 //! [`backend`] runs them on the model ([`model`]), and [`output`] writes
 //! and reads the results.
 
+pub mod analysis;
 pub mod answers;
 pub mod backend;
 pub mod bench;

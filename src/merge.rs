@@ -144,7 +144,8 @@ pub fn merge(
     drop(held);
     // Read back as any reader does, once the directory is let go of.
     drop(_dir_lock);
-    let index = output::write_index(out, sweep, &provenance).err();
+    let cells = || crate::analysis::summary::cells_table_of(out, sweep);
+    let index = output::write_index(out, sweep, &provenance, cells).err();
 
     let missing = sweep.planned().saturating_sub(counts[0]);
     Ok(Merged {

@@ -200,7 +200,7 @@ fn imports() -> BTreeMap<String, BTreeSet<String>> {
 }
 
 /// The edge between the two siblings under the deepest module two modules
-/// share (`output::stats` → `output::summary`, `backend` → `output`), or
+/// share (`analysis::stats` → `analysis::summary`, `backend` → `output`), or
 /// none when one is inside the other.
 fn siblings(from: &str, to: &str) -> Option<(String, String)> {
     let (f, t): (Vec<&str>, Vec<&str>) = (from.split("::").collect(), to.split("::").collect());
@@ -267,6 +267,28 @@ fn no_two_modules_import_each_other() {
     circle.entry("x".into()).or_default().insert("y".into());
     circle.entry("y".into()).or_default().insert("x".into());
     assert!(!cycles(&circle).is_empty());
+}
+
+/// `output` is storage alone: it imports no backend and nothing that reads
+/// what it stores (analysis, figures, the report), so that those depend on
+/// it and never the other way.
+#[test]
+fn storage_imports_no_backend_and_no_analysis() {
+    let readers = ["backend", "analysis", "plot", "report", "answers", "run"];
+    let wrong: Vec<String> = imports()
+        .iter()
+        .filter(|(from, _)| *from == "output" || from.starts_with("output::"))
+        .flat_map(|(from, to)| {
+            to.iter()
+                .filter(|t| {
+                    readers
+                        .iter()
+                        .any(|r| *t == r || t.starts_with(&format!("{r}::")))
+                })
+                .map(move |t| format!("{from} imports {t}"))
+        })
+        .collect();
+    assert!(wrong.is_empty(), "{wrong:?}");
 }
 
 /// No test waits a fixed time for a run to reach a state, which a faster or

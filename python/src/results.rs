@@ -3,8 +3,8 @@
 
 use crate::error::{input, one_of, to_py};
 use crate::table::{self, Table};
+use hfsweep::analysis::summary::{self, Failures, Format, Test};
 use hfsweep::answers::{self, Question};
-use hfsweep::output::summary::{self, Failures, Format, Test};
 use hfsweep::output::{Dataset, CURVES, TRIALS};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
@@ -92,7 +92,7 @@ impl Results {
             .detach(|| summary::summarize(&data, summary::Options::default()))
             .map_err(to_py)?;
         warn(py, &data.warnings)?;
-        let batch = hfsweep::output::cells_table(&data.sweep, Some(&summary));
+        let batch = hfsweep::analysis::summary::cells_table(&data.sweep, Some(&summary));
         Ok(Table::new(batch.schema(), vec![batch]))
     }
 

@@ -4,8 +4,8 @@
 
 use super::search::Labels;
 use super::summary::{csv_field, Format};
-use super::Dataset;
 use crate::model::params::SPECS;
+use crate::output::Dataset;
 use crate::sweep::Role;
 use std::collections::{BTreeSet, HashMap};
 

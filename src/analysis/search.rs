@@ -1,9 +1,9 @@
 //! Each tuned condition's search in figures, read from the manifests'
 //! ladders: what the tuning figure draws and the summary carries.
 
-use super::manifest::Rung;
-use super::Dataset;
 use crate::model::params::SPECS;
+use crate::output::manifest::Rung;
+use crate::output::Dataset;
 use crate::sweep::Role;
 use std::collections::HashMap;
 

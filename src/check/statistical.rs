@@ -1,9 +1,9 @@
 //! Whole runs compared per cell and over all trials, and a tuned sweep's
 //! decisions on both backends.
 
+use crate::analysis::stats::{ks_two_sample, mean_sem};
 use crate::backend::cpu_ref::CpuRef;
 use crate::backend::{run_in_batches, Backend, TrialOutcome};
-use crate::output::stats::{ks_two_sample, mean_sem};
 use crate::sweep::{Sweep, Trial};
 use std::fmt::Write;
 

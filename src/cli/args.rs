@@ -1,9 +1,9 @@
 //! The command line's arguments: every subcommand's flags, with their help.
 
 use clap::{Parser, Subcommand};
+use hfsweep::analysis::summary::{self, Failures, Format, Test};
 use hfsweep::backend::{self, Choice};
 use hfsweep::output::manifest::Shard;
-use hfsweep::output::summary::{self, Failures, Format, Test};
 use std::path::PathBuf;
 
 /// Dense sweeps of human-feedback actor-critic trials (Mathewson & Pilarski 2017).

@@ -3,8 +3,8 @@
 use super::args::{ClaimsArgs, MergeArgs, PlotArgs, RepairArgs, ReportArgs, SummarizeArgs};
 use super::warn;
 use super::{out, outln};
+use hfsweep::analysis::summary;
 use hfsweep::answers::{self, Question};
-use hfsweep::output::summary;
 use hfsweep::output::Dataset;
 use hfsweep::say;
 

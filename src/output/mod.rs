@@ -4,19 +4,15 @@
 
 mod dataset;
 pub mod dir;
-pub mod importance;
-pub mod ladder;
 pub mod lock;
 pub mod manifest;
 mod schema;
-pub mod search;
-pub mod stats;
-pub mod summary;
 
 pub use dataset::{check_values, held_trials, plural, Dataset};
 pub use manifest::FileSum;
+pub(crate) use schema::text_value;
 pub use schema::{
-    curves_batch, curves_markdown, trials_batch, CELLS, CURVES, SCHEMA_VERSION, TRIALS,
+    cells_batch, curves_batch, curves_markdown, trials_batch, CELLS, CURVES, SCHEMA_VERSION, TRIALS,
 };
 
 use crate::sweep::{InputError, Sweep};
@@ -181,8 +177,15 @@ pub fn index_warning(out: &Path, e: &anyhow::Error) -> String {
 /// the cells table, `cells.parquet` (the sweep's cells as they stand, a
 /// grown sweep rewrites it, with each one's figures over the trials written
 /// when it is written: a run writes it as it starts and ends, a merge as it
-/// ends), and `dataset.json`, the metadata each part carries.
-pub fn write_index(out: &Path, sweep: &Sweep, p: &Provenance) -> anyhow::Result<()> {
+/// ends), and `dataset.json`, the metadata each part carries. `cells`
+/// makes the table (`analysis::summary::cells_table_of`) once
+/// `dataset.json` is written.
+pub fn write_index(
+    out: &Path,
+    sweep: &Sweep,
+    p: &Provenance,
+    cells: impl FnOnce() -> RecordBatch,
+) -> anyhow::Result<()> {
     let about = serde_json::json!({
         "sweep": sweep.name,
         "sweep_xxh3": p.sweep_xxh3,
@@ -196,22 +199,11 @@ pub fn write_index(out: &Path, sweep: &Sweep, p: &Provenance) -> anyhow::Result<
     });
     let text = serde_json::to_string_pretty(&about).expect("JSON of strings and numbers") + "\n";
     write_file_atomic(&out.join(DATASET_JSON), text.as_bytes())?;
-    // Nothing written yet (a fresh run) leaves the figures null. The cells
-    // table comes last: as a run starts, its batches follow at once.
-    let summary = Dataset::open(out)
-        .ok()
-        .and_then(|data| summary::summarize(&data, summary::Options::default()).ok());
-    let batch = cells_table(sweep, summary.as_ref());
+    // The cells table comes last: as a run starts, its batches follow at once.
+    let batch = cells();
     let mut writer = ArrowWriter::try_new(Vec::new(), batch.schema(), Some(properties(p)))?;
     writer.write(&batch)?;
     write_file_atomic(&out.join(CELLS), &writer.into_inner()?)
-}
-
-/// The cells table: `sweep`'s cells, each with its figures in `summary`
-/// (null without one).
-pub fn cells_table(sweep: &Sweep, summary: Option<&summary::Summary>) -> RecordBatch {
-    let keys: Vec<u64> = sweep.cells.iter().map(|c| c.key).collect();
-    schema::cells_batch(sweep, summary::Summary::figures(summary, &keys))
 }
 
 /// Writes a small file atomically.

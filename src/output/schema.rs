@@ -1,8 +1,8 @@
 //! The two tables' columns. Column names equal the sweep-file keys.
 
 use super::named;
-use crate::backend::{Accumulate, TrialOutcome, COLUMNS};
 use crate::model::params::{Kind, Value, SPECS};
+use crate::model::record::{Accumulate, TrialOutcome, COLUMNS};
 use crate::sweep::{Sweep, Trial};
 use anyhow::{bail, Context};
 use arrow_array::types::{ArrowPrimitiveType, Float64Type, Int32Type, Int64Type};

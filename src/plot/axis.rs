@@ -3,7 +3,7 @@
 //! on a log scale where its values spread evenly over more than a decade.
 //! Labels are in the fewest digits that tell the levels apart.
 
-use crate::output::summary::{level_order, shortest, Bins, CellSummary, Summary};
+use crate::analysis::summary::{level_order, shortest, Bins, CellSummary, Summary};
 use crate::sweep::InputError;
 
 /// One key of a figure, over the summary's cells outside the control group.

@@ -8,8 +8,8 @@
 
 use super::axis::{log_scale, power_label};
 use super::{axis_name, excluded, plot_error, span, Chart, PALETTE};
+use crate::analysis::summary::{level_order, shortest, CellSummary, Summary};
 use crate::model::params::{self, SPECS};
-use crate::output::summary::{level_order, shortest, CellSummary, Summary};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;

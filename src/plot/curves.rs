@@ -3,7 +3,7 @@
 
 use super::axis::Axis;
 use super::{plot_error, point, short_name, span, Chart, Point, LEGEND_WIDTH, MAX_LEGEND, PALETTE};
-use crate::output::summary::Summary;
+use crate::analysis::summary::Summary;
 use crate::output::{column, CURVES};
 use arrow_array::{Float32Array, RecordBatch, UInt32Array, UInt64Array};
 use plotters::coord::Shift;

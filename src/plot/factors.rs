@@ -6,8 +6,8 @@ use super::{
     axis_name, excluded, plot_error, point, span, swept, Chart, Point, ERROR_AXIS, FACTORS,
     MAX_LEVELS, MAX_PANELS,
 };
-use crate::output::stats::mean_sem;
-use crate::output::summary::{shortest, Summary};
+use crate::analysis::stats::mean_sem;
+use crate::analysis::summary::{shortest, Summary};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::fmt::Write;

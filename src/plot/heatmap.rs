@@ -3,7 +3,7 @@
 
 use super::axis::Axis;
 use super::{axis_name, excluded, plot_error, point, span, Chart, Point, LEGEND_WIDTH, MAX_LEVELS};
-use crate::output::summary::Summary;
+use crate::analysis::summary::Summary;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};

@@ -2,8 +2,8 @@
 //! their bootstrap spread and the share noise alone would give.
 
 use super::{excluded, plot_error, Chart, MAX_EFFECTS, SIZE};
-use crate::output::importance::{importance, Share};
-use crate::output::summary::Summary;
+use crate::analysis::importance::{importance, Share};
+use crate::analysis::summary::Summary;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -31,7 +31,7 @@ impl Chart for Importance {
     }
 
     fn csv(&self) -> String {
-        crate::output::importance::csv(&self.shares)
+        crate::analysis::importance::csv(&self.shares)
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> anyhow::Result<()> {

@@ -12,8 +12,8 @@ mod heatmap;
 mod importance;
 mod tuning;
 
-use crate::output::stats::mean_sem;
-use crate::output::summary::{Summary, BINS};
+use crate::analysis::stats::mean_sem;
+use crate::analysis::summary::{Summary, BINS};
 use anyhow::Context;
 use arrow_array::RecordBatch;
 pub(crate) use axis::log_scale;

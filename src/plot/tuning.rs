@@ -5,8 +5,8 @@
 //! fresh trials, mean ± SEM: how far the search's own estimate was optimistic.
 
 use super::{plot_error, short_name, span, Chart, PALETTE};
-use crate::output::search::Search;
-use crate::output::summary::Summary;
+use crate::analysis::search::Search;
+use crate::analysis::summary::Summary;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::fmt::Write;

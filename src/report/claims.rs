@@ -1,8 +1,8 @@
 //! The paper's claims (MODEL.md §8) against a sweep of its factors: its
 //! reported numbers beside ours, with a verdict per claim.
 
-use crate::output::stats::welch;
-use crate::output::summary::{
+use crate::analysis::stats::welch;
+use crate::analysis::summary::{
     csv_field, level_json, level_order, shortest, Bins, CellSummary, Format, Summary,
 };
 use crate::plot::FACTORS;
@@ -71,7 +71,7 @@ fn best_held_out<'a>(cells: &[&'a CellSummary]) -> Option<(&'a CellSummary, Cell
     held_out.n = held_out.errors.len();
     // (Its diverged trials belong to neither half; the cell's row counts them.)
     held_out.diverged = 0;
-    (held_out.mean, held_out.sem) = crate::output::stats::mean_sem(&held_out.errors);
+    (held_out.mean, held_out.sem) = crate::analysis::stats::mean_sem(&held_out.errors);
     Some((best, held_out))
 }
 

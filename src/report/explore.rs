@@ -3,7 +3,7 @@
 //! learning curve, its bins pooled in runs so that the page stays small
 //! (about a million numbers in all, up to 125 000 trials; beyond, 8 a trial).
 
-use crate::output::summary::Summary;
+use crate::analysis::summary::Summary;
 use crate::output::{column, Dataset, CURVES, TRIALS};
 use crate::plot::log_scale;
 use arrow_array::{

@@ -8,7 +8,7 @@
 mod claims;
 mod explore;
 
-use crate::output::summary::{summarize, Failures, Format, Options, Summary, Test, BINS};
+use crate::analysis::summary::{summarize, Failures, Format, Options, Summary, Test, BINS};
 use crate::output::{Dataset, CURVES, TRIALS};
 use crate::plot::{self, Figure};
 pub use claims::{claims_by, judged, paper_claims, render as render_claims, Claim, Claims};
@@ -370,7 +370,7 @@ fn tuned_section(data: &Dataset, summary: &Summary) -> String {
         h,
         "<p>Each condition of {} is searched by successive halving; its rows above are its winner's fresh trials, and the tuning figure below shows each search. The ladder, every configuration at every rung: {}.</p>",
         tuned.iter().map(|g| format!("<code>{}</code>", escape(g))).collect::<Vec<_>>().join(", "),
-        download("tuning-ladder.csv", &crate::output::ladder::render(data, Format::Csv))
+        download("tuning-ladder.csv", &crate::analysis::ladder::render(data, Format::Csv))
     );
     let control = summary
         .groups

@@ -9,6 +9,7 @@ mod tune;
 pub use claim::{claim, Claim};
 pub use tune::Decided;
 
+use crate::analysis::summary::cells_table_of;
 use crate::backend::{Backend, Bin, TrialOutcome};
 use crate::memory;
 use crate::output::manifest::{Manifest, Part, Shard};
@@ -183,7 +184,8 @@ pub fn run(
         ..
     } = claim;
     let provenance = Provenance::new(sweep, backend.name(), backend.trace_cutoff());
-    output::write_index(&out, sweep, &provenance)?;
+    let cells = || cells_table_of(&out, sweep);
+    output::write_index(&out, sweep, &provenance, cells)?;
     let resumed = manifest.parts.iter().map(|p| p.trial_ids.len()).sum();
     let searching = tuning_steps(sweep, &tuned, &manifest.written());
     let total = todo.len() as u64 * u64::from(sweep.steps) + searching;
@@ -231,7 +233,7 @@ pub fn run(
     };
     // The cells' figures over every trial written, this run's too; a
     // failure here loses nothing written, so it is a warning.
-    if let Err(e) = output::write_index(&out, sweep, &provenance) {
+    if let Err(e) = output::write_index(&out, sweep, &provenance, cells) {
         crate::say!("warning: {}", output::index_warning(&out, &e));
     }
     Ok(report)

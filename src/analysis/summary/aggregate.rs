@@ -17,8 +17,8 @@
 //! of it); a group of one cell (a control) stands in every condition.
 
 use super::{CellSummary, Format, Summary};
+use crate::analysis::stats::{self, RESAMPLES};
 use crate::model::params::SPECS;
-use crate::output::stats::{self, RESAMPLES};
 use crate::sweep::InputError;
 use rand::{RngCore, SeedableRng};
 

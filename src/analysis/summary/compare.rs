@@ -5,7 +5,7 @@
 //! correction across the cells compared.
 
 use super::{CellSummary, Summary, Test};
-use crate::output::stats;
+use crate::analysis::stats;
 use std::collections::BTreeMap;
 
 /// A sample's independent values: its errors, or where trials share seeds

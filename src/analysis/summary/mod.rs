@@ -8,90 +8,22 @@
 mod aggregate;
 mod compare;
 mod levels;
+mod options;
 mod render;
 
 pub use aggregate::Aggregates;
 pub(crate) use levels::{level_order, Bins};
 pub use levels::{shortest, BINS, MOST_BINS};
+pub use options::{Failures, Options, Test};
 pub use render::Format;
 pub(crate) use render::{csv_field, level_json};
 
 use super::stats::{self, mean_sem};
-use super::{column, named, Dataset, TRIALS};
 use crate::model::params::SPECS;
+use crate::output::{column, named, Dataset, TRIALS};
 use crate::sweep::{Group, InputError};
 use arrow_array::{Array, BooleanArray, Float64Array, StringArray, UInt32Array, UInt64Array};
 use std::collections::BTreeMap;
-
-/// What a diverged trial counts as (`--failures`).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Failures {
-    /// Left out of every statistic, and counted where it is.
-    Exclude,
-    /// +∞: above every finite error, for the median and the rank tests;
-    /// a mean over it is +∞.
-    Worst,
-    /// This final error (e.g. 0.382, the motionless arm's).
-    AsError(f64),
-}
-
-/// The largest error `as-error=X` takes: the sums of squares of any count
-/// of trials a sweep can hold (below 2⁵³) stay finite. (A final error is
-/// an angle in radians: any sensible X is far below.)
-const MOST_AS_ERROR: f64 = 1e100;
-
-impl std::str::FromStr for Failures {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Failures, String> {
-        let bad = || {
-            format!("{s:?} is not allowed (allowed: exclude, worst, as-error=X with X a number in [0, {MOST_AS_ERROR:e}], such as as-error=0.382)")
-        };
-        match s.trim() {
-            "exclude" => Ok(Failures::Exclude),
-            "worst" => Ok(Failures::Worst),
-            other => match other.strip_prefix("as-error=").map(str::parse::<f64>) {
-                Some(Ok(x)) if (0.0..=MOST_AS_ERROR).contains(&x) => Ok(Failures::AsError(x)),
-                _ => Err(bad()),
-            },
-        }
-    }
-}
-
-impl std::fmt::Display for Failures {
-    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-        match self {
-            Failures::Exclude => write!(f, "exclude"),
-            Failures::Worst => write!(f, "worst"),
-            Failures::AsError(x) => write!(f, "as-error={x}"),
-        }
-    }
-}
-
-/// Which family of tests compares a cell with the control (`--test`): on
-/// the means (Welch, or the paired t-test where the cell is paired with the
-/// control) or on the ranks (Mann–Whitney, or Wilcoxon's signed-rank test).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
-pub enum Test {
-    #[default]
-    T,
-    Rank,
-}
-
-/// How a summary counts failures and compares cells.
-#[derive(Clone, Copy, Debug)]
-pub struct Options {
-    pub failures: Failures,
-    pub test: Test,
-}
-
-impl Default for Options {
-    fn default() -> Options {
-        Options {
-            failures: Failures::Exclude,
-            test: Test::T,
-        }
-    }
-}
 
 /// One cell's row of the summary.
 #[derive(Clone, Debug)]
@@ -339,18 +271,6 @@ fn tuning_note(data: &Dataset, cells: &mut Vec<CellSummary>) -> Option<String> {
     })
 }
 
-impl Failures {
-    /// What a trial's final error (`None`: it diverged) counts as, if anything.
-    fn counts(self, error: Option<f64>) -> Option<f64> {
-        match (error, self) {
-            (Some(e), _) => Some(e),
-            (None, Failures::Exclude) => None,
-            (None, Failures::Worst) => Some(f64::INFINITY),
-            (None, Failures::AsError(x)) => Some(x),
-        }
-    }
-}
-
 /// One trial as the summary reads it.
 struct Member {
     replicate: u32,
@@ -396,12 +316,12 @@ fn read_trials(batches: &[arrow_array::RecordBatch]) -> anyhow::Result<Read> {
                     let values: Vec<String> = SPECS
                         .iter()
                         .zip(&params)
-                        .map(|(s, col)| super::schema::text_value(col.as_ref(), s.name, r))
+                        .map(|(s, col)| crate::output::text_value(col.as_ref(), s.name, r))
                         .collect::<anyhow::Result<_>>()?;
                     for (set, v) in distinct.iter_mut().zip(&values) {
                         set.insert(v.clone());
                     }
-                    let group = super::schema::text_value(group.as_ref(), "group", r)?;
+                    let group = crate::output::text_value(group.as_ref(), "group", r)?;
                     e.insert((
                         CellSummary::empty(cell.value(r), &group, values),
                         Vec::new(),
@@ -432,7 +352,7 @@ fn backends_note(dir: &std::path::Path, backends: &BTreeMap<String, usize>) -> O
     }
     let counts: Vec<String> = backends
         .iter()
-        .map(|(b, n)| format!("{b}: {}", super::plural(*n, "trial")))
+        .map(|(b, n)| format!("{b}: {}", crate::output::plural(*n, "trial")))
         .collect();
     Some(format!(
         "{}: mixes backends ({}); a trial repeats bit for bit on its own backend, and backends agree statistically, not bit for bit",
@@ -512,6 +432,28 @@ fn without_feedback(values: &[String]) -> bool {
         .position(|s| s.name == "p_feedback")
         .expect("p_feedback is a parameter");
     values[i].parse::<f64>().is_ok_and(|p| p == 0.0)
+}
+
+/// The cells table: `sweep`'s cells, each with its figures in `summary`
+/// (null without one).
+pub fn cells_table(
+    sweep: &crate::sweep::Sweep,
+    summary: Option<&Summary>,
+) -> arrow_array::RecordBatch {
+    let keys: Vec<u64> = sweep.cells.iter().map(|c| c.key).collect();
+    crate::output::cells_batch(sweep, Summary::figures(summary, &keys))
+}
+
+/// The cells table of the results directory `out` as it stands, with each
+/// cell's figures over the trials written (null before any: a fresh run).
+pub fn cells_table_of(
+    out: &std::path::Path,
+    sweep: &crate::sweep::Sweep,
+) -> arrow_array::RecordBatch {
+    let summary = Dataset::open(out)
+        .ok()
+        .and_then(|data| summarize(&data, Options::default()).ok());
+    cells_table(sweep, summary.as_ref())
 }
 
 impl Summary {
@@ -611,9 +553,9 @@ impl Summary {
         };
         Some(format!(
             "{} of {} diverged, in {}: {counted}",
-            super::plural(diverged, "trial"),
+            crate::output::plural(diverged, "trial"),
             total,
-            super::plural(cells, "cell")
+            crate::output::plural(cells, "cell")
         ))
     }
 

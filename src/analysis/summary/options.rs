@@ -1,0 +1,84 @@
+//! How a summary counts diverged trials (`--failures`) and which tests it
+//! compares cells with (`--test`).
+
+/// What a diverged trial counts as (`--failures`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Failures {
+    /// Left out of every statistic, and counted where it is.
+    Exclude,
+    /// +∞: above every finite error, for the median and the rank tests;
+    /// a mean over it is +∞.
+    Worst,
+    /// This final error (e.g. 0.382, the motionless arm's).
+    AsError(f64),
+}
+
+/// The largest error `as-error=X` takes: the sums of squares of any count
+/// of trials a sweep can hold (below 2⁵³) stay finite. (A final error is
+/// an angle in radians: any sensible X is far below.)
+const MOST_AS_ERROR: f64 = 1e100;
+
+impl std::str::FromStr for Failures {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Failures, String> {
+        let bad = || {
+            format!("{s:?} is not allowed (allowed: exclude, worst, as-error=X with X a number in [0, {MOST_AS_ERROR:e}], such as as-error=0.382)")
+        };
+        match s.trim() {
+            "exclude" => Ok(Failures::Exclude),
+            "worst" => Ok(Failures::Worst),
+            other => match other.strip_prefix("as-error=").map(str::parse::<f64>) {
+                Some(Ok(x)) if (0.0..=MOST_AS_ERROR).contains(&x) => Ok(Failures::AsError(x)),
+                _ => Err(bad()),
+            },
+        }
+    }
+}
+
+impl std::fmt::Display for Failures {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        match self {
+            Failures::Exclude => write!(f, "exclude"),
+            Failures::Worst => write!(f, "worst"),
+            Failures::AsError(x) => write!(f, "as-error={x}"),
+        }
+    }
+}
+
+/// Which family of tests compares a cell with the control (`--test`): on
+/// the means (Welch, or the paired t-test where the cell is paired with the
+/// control) or on the ranks (Mann–Whitney, or Wilcoxon's signed-rank test).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Test {
+    #[default]
+    T,
+    Rank,
+}
+
+/// How a summary counts failures and compares cells.
+#[derive(Clone, Copy, Debug)]
+pub struct Options {
+    pub failures: Failures,
+    pub test: Test,
+}
+
+impl Default for Options {
+    fn default() -> Options {
+        Options {
+            failures: Failures::Exclude,
+            test: Test::T,
+        }
+    }
+}
+
+impl Failures {
+    /// What a trial's final error (`None`: it diverged) counts as, if anything.
+    pub(super) fn counts(self, error: Option<f64>) -> Option<f64> {
+        match (error, self) {
+            (Some(e), _) => Some(e),
+            (None, Failures::Exclude) => None,
+            (None, Failures::Worst) => Some(f64::INFINITY),
+            (None, Failures::AsError(x)) => Some(x),
+        }
+    }
+}
