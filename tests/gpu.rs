@@ -10,7 +10,7 @@ use hfsweep::sweep::Sweep;
 use std::path::Path;
 
 mod common;
-use common::gpu;
+use common::{gpu, hfsweep};
 
 fn smoke() -> Sweep {
     Sweep::load(Path::new("sweeps/smoke.toml")).unwrap()
@@ -151,25 +151,20 @@ fn parts_overlapped_or_in_turn_give_the_same_outcomes_and_stop_when_told() {
 #[test]
 fn the_gpu_bench_splits_each_repeat_into_phases() {
     let Some(_) = gpu(None) else { return };
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_hfsweep"))
-        .args([
-            "bench",
-            "--backend",
-            "gpu",
-            "--trials",
-            "6",
-            "--steps",
-            "30",
-        ])
-        .args(["--repeats", "2", "--batch", "3"])
-        .output()
-        .unwrap();
+    let o = hfsweep(&[
+        "bench",
+        "--backend",
+        "gpu",
+        "--trials",
+        "6",
+        "--steps",
+        "30",
+        "--repeats",
+        "2",
+        "--batch",
+        "3",
+    ]);
     let text = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        o.status.success(),
-        "{text}{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
     assert!(
         text.contains(": 2 batches of up to 3 trials, overlapped"),
         "{text}"

@@ -14,7 +14,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::time::Duration;
 
-use common::{command as hfsweep, scratch};
+use common::{command as hfsweep, hfsweep as succeeds, scratch};
 
 const SMOKE: &str = "sweeps/tune-smoke.toml";
 const KILLED: &str = "tests/tune.toml";
@@ -88,6 +88,21 @@ fn col<'a, T: 'static>(b: &'a RecordBatch, name: &str) -> &'a T {
         .as_any()
         .downcast_ref::<T>()
         .unwrap()
+}
+
+/// The smoke sweep run as two shards, into `tune-NAME-1` and `tune-NAME-2`.
+fn two_shards(name: &str) -> Vec<std::path::PathBuf> {
+    let shards: Vec<_> = (1..=2)
+        .map(|k| scratch(&format!("tune-{name}-{k}")))
+        .collect();
+    for (k, out) in shards.iter().enumerate() {
+        run(
+            SMOKE,
+            out,
+            &["--backend", "cpu", "--shard", &format!("{}/2", k + 1)],
+        );
+    }
+    shards
 }
 
 fn run(sweep: &str, out: &Path, extra: &[&str]) -> std::process::Output {
@@ -202,15 +217,8 @@ fn decisions_are_the_same_on_every_backend_batch_size_and_shard() {
     exactly(&batch, "--batch 3");
     // Each shard decides whole conditions (`decisions` refuses a decision
     // made twice), and their merge holds every decision.
-    let shards: Vec<_> = (1..=2)
-        .map(|k| scratch(&format!("tune-shard-{k}")))
-        .collect();
+    let shards = two_shards("shard");
     for (k, out) in shards.iter().enumerate() {
-        run(
-            SMOKE,
-            out,
-            &["--backend", "cpu", "--shard", &format!("{}/2", k + 1)],
-        );
         assert!(
             !decisions(out).is_empty(),
             "shard {} decided nothing",
@@ -568,16 +576,7 @@ fn a_merge_of_a_repaired_shard_names_its_winners() {
     // A shard's manifest lost and rebuilt by `repair`, which keeps no
     // ladder: its conditions were decided all the same, by the winners
     // whose finals it holds.
-    let shards: Vec<_> = (1..=2)
-        .map(|k| scratch(&format!("tune-repaired-{k}")))
-        .collect();
-    for (k, out) in shards.iter().enumerate() {
-        run(
-            SMOKE,
-            out,
-            &["--backend", "cpu", "--shard", &format!("{}/2", k + 1)],
-        );
-    }
+    let shards = two_shards("repaired");
     std::fs::remove_file(shards[1].join("manifest-s02of02.json")).unwrap();
     let o = hfsweep(&["repair", shards[1].to_str().unwrap()])
         .output()
@@ -608,24 +607,9 @@ fn a_merge_of_a_repaired_shard_names_its_winners() {
 
 #[test]
 fn check_counts_the_decisions_the_backends_make_differently() {
-    let o = hfsweep(&[
-        "check",
-        SMOKE,
-        "--backend",
-        "cpu",
-        "--trials",
-        "4",
-        "--steps",
-        "50",
-    ])
-    .output()
-    .unwrap();
+    let args = ["--backend", "cpu", "--trials", "4", "--steps", "50"];
+    let o = succeeds(&[&["check", SMOKE][..], &args].concat());
     let text = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        o.status.success(),
-        "{text}{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
     assert!(
         text.contains("decisions (the tuned searches run on both, 12 rungs compared)")
             && text.contains("decided alike: 12; differently: 0 (0 winners at the last rung)"),

@@ -1,7 +1,7 @@
 //! The lockstep check: the same trials from step 0 on a backend and the
 //! reference, their largest differences at checkpoints.
 
-use super::{differences, header, models, row, Snapshot, LOCKSTEP_HORIZON, LOCKSTEP_TOL, NO_FUSED};
+use super::{differences, header, models, row, Snapshot, LOCKSTEP_HORIZON, LOCKSTEP_TOL};
 use crate::backend::dense::State;
 use crate::backend::gpu::{Batch, Gpu};
 use crate::backend::lazy::Lazy;
@@ -103,7 +103,7 @@ impl LazyCopies<'_> {
 
     #[cfg(not(feature = "fused"))]
     fn advance_fused(&mut self, _to: u32) -> anyhow::Result<()> {
-        anyhow::bail!(NO_FUSED)
+        anyhow::bail!(super::NO_FUSED)
     }
 }
 
