@@ -338,7 +338,12 @@ pub fn adopt(
         remove(&path)?;
     }
     for (file, verdict) in verdicts {
-        let shown = out.join(TRIALS).join(&file);
+        // Named by the file that is there, its trials' if both are.
+        let shown = [TRIALS, CURVES]
+            .map(|t| out.join(t).join(&file))
+            .into_iter()
+            .find(|p| p.symlink_metadata().is_ok())
+            .unwrap_or_else(|| out.join(TRIALS).join(&file));
         match verdict {
             Verdict::Stop(_) => unreachable!("stopped above"),
             Verdict::Adopt(part) => {
@@ -354,9 +359,12 @@ pub fn adopt(
                     "{}: {why}; removed, and its trials run again",
                     shown.display()
                 ));
+                // Both halves of the part: ours whole, or cut short (a
+                // Parquet file of another sweep stays).
                 for table in [TRIALS, CURVES] {
                     let path = out.join(table).join(&file);
-                    if output::file_sweep_id(&path).as_deref() == Some(id.as_str()) {
+                    let ours = output::file_sweep_id(&path).as_deref() == Some(id.as_str());
+                    if ours || output::is_cut_short(&path) {
                         remove(&path)?;
                     }
                 }

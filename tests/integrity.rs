@@ -275,6 +275,41 @@ fn resume_repairs_parts_that_are_missing_truncated_or_unlisted() {
     }
 }
 
+/// A part cut short as it was written, and no manifest to list it: repair
+/// removes both its files, as it says, so every reader's glob still reads.
+#[test]
+fn repair_removes_both_files_of_an_unlisted_part_cut_short() {
+    let expected = reference();
+    for table in [TRIALS, CURVES] {
+        let out = dir(&format!("repair-cut-short-{table}"));
+        complete(&out, &[]);
+        let part = listed(&out)[3].clone();
+        let cut = out.join(table).join(&part);
+        std::fs::OpenOptions::new()
+            .write(true)
+            .open(&cut)
+            .unwrap()
+            .set_len(500)
+            .unwrap();
+        std::fs::remove_file(out.join("manifest.json")).unwrap();
+        let o = output(&["repair", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{table}: {}", stderr(&o));
+        assert!(stderr(&o).contains("removed"), "{table}: {}", stderr(&o));
+        for t in [TRIALS, CURVES] {
+            assert!(
+                !out.join(t).join(&part).exists(),
+                "{table}: {t}/{part} left"
+            );
+        }
+        complete(&out, &["--resume"]);
+        assert_eq!(tables(&out), expected, "{table}");
+        for t in [TRIALS, CURVES] {
+            let files = std::fs::read_dir(out.join(t)).unwrap().count();
+            assert_eq!(files, listed(&out).len(), "{table}: a stray file in {t}/");
+        }
+    }
+}
+
 #[test]
 fn resume_refuses_manifests_that_are_not_of_this_sweep() {
     let (_, o) = tampered("tamper-foreign-ids", |out| {

@@ -294,6 +294,12 @@ pub fn file_key(path: &Path, key: &str) -> Option<String> {
     )
 }
 
+/// Whether `path` is a regular file that is not whole Parquet: a part cut
+/// short as it was written (or anything else in its place).
+pub fn is_cut_short(path: &Path) -> bool {
+    open_file(path).is_ok_and(|f| ParquetRecordBatchReaderBuilder::try_new(f).is_err())
+}
+
 /// Opens `path` if it is a regular file (or a link to one). A directory, a
 /// FIFO or a socket in the place of a part or a manifest is an error of
 /// kind `InvalidInput` that names it, never opened: a FIFO would block.
