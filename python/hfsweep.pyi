@@ -100,6 +100,24 @@ class Results:
         failures: str = "exclude",
         test: Literal["t", "rank"] = "t",
     ) -> Table: ...
+    def plot(
+        self,
+        out: Union[str, os.PathLike[str], None] = None,
+        *,
+        by: Optional[str] = None,
+        x: Optional[str] = None,
+        y: Optional[str] = None,
+        bins: int = 8,
+        compare: bool = False,
+    ) -> list[pathlib.Path]: ...
+    def report(
+        self,
+        out: Union[str, os.PathLike[str], None] = None,
+        *,
+        claims_by: Keys = None,
+        failures: str = "exclude",
+        test: Literal["t", "rank"] = "t",
+    ) -> pathlib.Path: ...
 
 def run(
     sweep: Union[Sweep, str, os.PathLike[str], dict[str, Any]],

@@ -1,13 +1,16 @@
 //! What `summarize` and `claims` answer about a results directory, before
-//! it is printed: the command line prints an answer in the format asked,
-//! and the Python package reads its JSON and CSV as a table.
+//! it is printed: each answer is a record batch of fixed columns per
+//! question (docs/OUTPUT.md), which the command line prints as text, CSV or
+//! JSON, and the Python package hands over as it is.
 
-use crate::analysis::importance::{self, Importance};
+use crate::analysis::importance;
 use crate::analysis::ladder;
-use crate::analysis::summary::{self, Aggregates, Format, Summary};
+use crate::analysis::summary::{self, named_once, Format};
 use crate::output::Dataset;
-use crate::report::{self, Claims};
+use crate::report;
 use crate::sweep::InputError;
+use crate::table::batch;
+use arrow_array::RecordBatch;
 
 /// What `summarize` is asked for.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -24,32 +27,82 @@ pub enum Question {
     Compare(Vec<String>),
 }
 
+impl Question {
+    /// The question the flags ask (`by`, `importance`, `tuning`,
+    /// `compare`), where at most one is given.
+    pub fn asked(
+        by: Vec<String>,
+        importance: bool,
+        tuning: bool,
+        compare: Option<Vec<String>>,
+    ) -> Result<Question, InputError> {
+        let asked: Vec<&str> = [
+            (!by.is_empty(), "by"),
+            (importance, "importance"),
+            (tuning, "tuning"),
+            (compare.is_some(), "compare"),
+        ]
+        .into_iter()
+        .filter_map(|(given, name)| given.then_some(name))
+        .collect();
+        if asked.len() > 1 {
+            return Err(InputError::new(format!(
+                "{} ask for different tables; give one of by, importance, tuning and compare",
+                asked.join(" and ")
+            )));
+        }
+        Ok(match (tuning, importance, compare) {
+            (true, _, _) => Question::Tuning,
+            (_, true, _) => Question::Importance,
+            (_, _, Some(groups)) => Question::Compare(groups),
+            _ => Question::By(by),
+        })
+    }
+}
+
 /// An answer: what a reader should be told (`notes`, printed as warnings,
 /// then `rule`, how the control was chosen), and the table itself.
-pub struct Answer<'a> {
+pub struct Answer {
     pub notes: Vec<String>,
     pub rule: Option<String>,
-    body: Body<'a>,
+    /// The table, its columns fixed by the question (docs/OUTPUT.md).
+    pub batch: RecordBatch,
+    /// The table for reading: rounded, and what only a reader needs.
+    text: String,
+    /// The JSON of an answer that is one object rather than rows (a
+    /// comparison: its groups and counts around the aggregates).
+    object: Option<String>,
 }
 
-enum Body<'a> {
-    Summary(Summary),
-    Aggregates(Aggregates),
-    Importance(Importance),
-    Tuning(&'a Dataset),
-    Claims(Vec<(Vec<String>, Claims)>, Vec<String>),
-}
+impl Answer {
+    fn of(notes: Vec<String>, rule: Option<String>, batch: RecordBatch, text: String) -> Answer {
+        Answer {
+            notes,
+            rule,
+            batch,
+            text,
+            object: None,
+        }
+    }
 
-impl Answer<'_> {
     /// The table in `format`, as the command line prints it.
     pub fn render(&self, format: Format) -> String {
-        match &self.body {
-            Body::Summary(s) => s.render(format),
-            Body::Aggregates(a) => a.render(format),
-            Body::Importance(i) => i.render(format),
-            Body::Tuning(data) => ladder::render(data, format),
-            Body::Claims(levels, by) => report::render_claims(levels, by, format),
+        match format {
+            Format::Table => self.text.clone(),
+            Format::Csv => batch::csv(&self.batch),
+            Format::Json => self.object.clone().unwrap_or_else(|| batch::json(&self.batch)),
         }
+    }
+}
+
+/// The number of quantile bins `--bins` allows.
+pub fn bins(bins: i64) -> Result<u32, InputError> {
+    match u32::try_from(bins) {
+        Ok(n) if (1..=summary::MOST_BINS).contains(&n) => Ok(n),
+        _ => Err(InputError::new(format!(
+            "bins: {bins} is out of range (allowed range [1, {}])",
+            summary::MOST_BINS
+        ))),
     }
 }
 
@@ -60,8 +113,8 @@ pub fn summarize(
     question: Question,
     bins: u32,
     options: summary::Options,
-) -> anyhow::Result<Answer<'_>> {
-    let answer = |notes, rule, body| Ok(Answer { notes, rule, body });
+) -> anyhow::Result<Answer> {
+    let bins = self::bins(i64::from(bins))?;
     if question == Question::Tuning {
         if data.ladder().next().is_none() {
             let why = match data.sweep.groups.iter().any(|g| g.tune.is_some()) {
@@ -70,7 +123,8 @@ pub fn summarize(
             };
             return Err(InputError::in_origin(data.dir.display(), why).into());
         }
-        return answer(data.warnings.clone(), None, Body::Tuning(data));
+        let text = ladder::text(data);
+        return Ok(Answer::of(data.warnings.clone(), None, ladder::batch(data), text));
     }
     let cells = summary::summarize(data, options)?;
     match question {
@@ -85,7 +139,10 @@ pub fn summarize(
                 .into());
             };
             let aggregates = cells.aggregates(a, b)?;
-            answer(cells.notes, None, Body::Aggregates(aggregates))
+            Ok(Answer {
+                object: Some(aggregates.json()),
+                ..Answer::of(cells.notes, None, aggregates.batch(), aggregates.text())
+            })
         }
         Question::Importance => {
             if options.failures == summary::Failures::Worst {
@@ -96,17 +153,18 @@ pub fn summarize(
             }
             let shares = importance::importance(&cells, bins as usize);
             let notes = [cells.notes, shares.notes.clone()].concat();
-            answer(notes, None, Body::Importance(shares))
+            let batch = importance::batch(&shares.shares);
+            Ok(Answer::of(notes, None, batch, shares.text()))
         }
         Question::By(by) if !by.is_empty() => {
             named_once("--by", &by)?;
             let table = cells.marginal(&by, Some(bins as usize))?;
             let rule = Some(table.control_rule.clone());
-            answer(table.notes.clone(), rule, Body::Summary(table))
+            Ok(Answer::of(table.notes.clone(), rule, table.batch(), table.text()))
         }
         Question::Cells | Question::By(_) | Question::Tuning => {
             let rule = Some(cells.control_rule.clone());
-            answer(cells.notes.clone(), rule, Body::Summary(cells))
+            Ok(Answer::of(cells.notes.clone(), rule, cells.batch(), cells.text()))
         }
     }
 }
@@ -117,7 +175,7 @@ pub fn claims(
     data: &Dataset,
     by: &[String],
     options: summary::Options,
-) -> anyhow::Result<Answer<'static>> {
+) -> anyhow::Result<Answer> {
     let cells = summary::summarize(data, options)?;
     named_once("--by", by)?;
     let mut notes = cells.notes.clone();
@@ -134,11 +192,8 @@ pub fn claims(
             vec![(Vec::new(), claims)]
         }
     };
-    Ok(Answer {
-        notes,
-        rule: None,
-        body: Body::Claims(levels, by.to_vec()),
-    })
+    let text = report::claims_text(&levels, by);
+    Ok(Answer::of(notes, None, report::claims_batch(&levels, by), text))
 }
 
 /// The groups `given` names (`--compare`'s words, split at every comma),
@@ -178,22 +233,4 @@ fn group_names(given: &[String], known: &[&str]) -> Result<Vec<String>, InputErr
             b.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")
         ))),
     }
-}
-
-/// Refuses a list flag that names a key twice (`--by p_feedback,p_feedback`).
-pub fn named_once(flag: &str, keys: &[String]) -> Result<(), InputError> {
-    if keys.iter().any(String::is_empty) {
-        return Err(InputError::new(format!(
-            "{flag} `{}` has an empty name: give the keys separated by commas, as {flag} p_feedback,smear",
-            keys.join(",")
-        )));
-    }
-    for (i, key) in keys.iter().enumerate() {
-        if keys[..i].contains(key) {
-            return Err(InputError::new(format!(
-                "{flag} names `{key}` twice; name each key once"
-            )));
-        }
-    }
-    Ok(())
 }

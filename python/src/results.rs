@@ -1,9 +1,9 @@
 //! `hfsweep.Results`: a results directory, read through its manifests as
 //! every command reads it, its tables and its answers as Arrow tables.
 
-use crate::error::{input, one_of, to_py};
+use crate::error::{from_input, input, to_py};
 use crate::table::{self, Table};
-use hfsweep::analysis::summary::{self, Failures, Format, Test};
+use hfsweep::analysis::summary;
 use hfsweep::answers::{self, Question};
 use hfsweep::output::{Dataset, CURVES, TRIALS};
 use pyo3::prelude::*;
@@ -42,9 +42,9 @@ impl Results {
     }
 
     /// An answer as a table, its notes as warnings.
-    fn answer(&self, py: Python<'_>, answer: &answers::Answer) -> PyResult<Table> {
+    fn answer(&self, py: Python<'_>, answer: answers::Answer) -> PyResult<Table> {
         warn(py, &answer.notes)?;
-        table::from_answer(&answer.render(Format::Json), &answer.render(Format::Csv)).map_err(to_py)
+        Ok(Table::new(answer.batch.schema(), vec![answer.batch]))
     }
 }
 
@@ -96,8 +96,8 @@ impl Results {
         Ok(Table::new(batch.schema(), vec![batch]))
     }
 
-    /// The table `hfsweep summarize` prints, with every column its JSON
-    /// has: one row per cell; per combination of levels of `by` (a key,
+    /// The table `hfsweep summarize` prints, as the library builds it
+    /// (docs/OUTPUT.md, Answers): one row per cell; per combination of levels of `by` (a key,
     /// `"a,b"` or a list); each parameter's share of the variance
     /// (`importance=True`, over `bins` curve bins); the tuned groups'
     /// ladders (`tuning=True`); or two groups compared (`compare=("A", "B")`).
@@ -115,41 +115,16 @@ impl Results {
         failures: &str,
         test: &str,
     ) -> PyResult<Table> {
-        if !(1..=i64::from(summary::MOST_BINS)).contains(&bins) {
-            return Err(input(&format!(
-                "bins: {bins} is out of range (allowed range [1, {}])",
-                summary::MOST_BINS
-            )));
-        }
+        let bins = answers::bins(bins).map_err(|e| from_input(&e))?;
         let by = keys(by)?;
         let compare = compare.map(|c| keys(Some(c))).transpose()?;
-        let asked: Vec<&str> = [
-            (!by.is_empty(), "by"),
-            (importance, "importance"),
-            (tuning, "tuning"),
-            (compare.is_some(), "compare"),
-        ]
-        .into_iter()
-        .filter_map(|(given, name)| given.then_some(name))
-        .collect();
-        if asked.len() > 1 {
-            return Err(input(&format!(
-                "{} ask for different tables; give one of by, importance, tuning and compare",
-                asked.join(" and ")
-            )));
-        }
-        let question = match (tuning, importance, compare) {
-            (true, _, _) => Question::Tuning,
-            (_, true, _) => Question::Importance,
-            (_, _, Some(groups)) => Question::Compare(groups),
-            _ => Question::By(by),
-        };
-        let options = analysis(failures, test)?;
+        let question = Question::asked(by, importance, tuning, compare).map_err(|e| from_input(&e))?;
+        let options = summary::Options::parse(failures, test).map_err(|e| from_input(&e))?;
         let data = self.data(py)?;
         let answer = py
-            .detach(|| answers::summarize(&data, question, bins as u32, options))
+            .detach(|| answers::summarize(&data, question, bins, options))
             .map_err(to_py)?;
-        self.answer(py, &answer)
+        self.answer(py, answer)
     }
 
     /// The paper's claims, each with its verdict, as `hfsweep claims`
@@ -163,12 +138,69 @@ impl Results {
         test: &str,
     ) -> PyResult<Table> {
         let by = keys(by)?;
-        let options = analysis(failures, test)?;
+        let options = summary::Options::parse(failures, test).map_err(|e| from_input(&e))?;
         let data = self.data(py)?;
         let answer = py
             .detach(|| answers::claims(&data, &by, options))
             .map_err(to_py)?;
-        self.answer(py, &answer)
+        self.answer(py, answer)
+    }
+
+    /// Draws the figures `hfsweep plot` draws (PNG, SVG and each one's
+    /// numbers as CSV) into `out`, by default the directory's `figures/`;
+    /// returns the paths written. `by`, `x`, `y`, `bins` and `compare` are
+    /// the command's flags.
+    #[pyo3(signature = (out = None, *, by = None, x = None, y = None, bins = summary::BINS as i64, compare = false))]
+    #[allow(clippy::too_many_arguments)] // the command's flags, by name
+    fn plot(
+        &self,
+        py: Python<'_>,
+        out: Option<PathBuf>,
+        by: Option<String>,
+        x: Option<String>,
+        y: Option<String>,
+        bins: i64,
+        compare: bool,
+    ) -> PyResult<Vec<PathBuf>> {
+        let request = hfsweep::plot::Request {
+            by,
+            x,
+            y,
+            bins: Some(hfsweep::plot::bins(bins).map_err(|e| from_input(&e))?),
+            compare,
+        };
+        let mut notes = Vec::new();
+        let written = py
+            .detach(|| hfsweep::plot::draw(&self.dir, out.as_deref(), &request, |n| notes = n.to_vec()))
+            .map_err(to_py)?;
+        warn(py, &notes)?;
+        Ok(written)
+    }
+
+    /// Writes the report `hfsweep report` writes, at `out` (by default the
+    /// directory's `report.html`); returns its path. `claims_by`,
+    /// `failures` and `test` are the command's flags.
+    #[pyo3(signature = (out = None, *, claims_by = None, failures = "exclude", test = "t"))]
+    fn report(
+        &self,
+        py: Python<'_>,
+        out: Option<PathBuf>,
+        claims_by: Option<&Bound<'_, PyAny>>,
+        failures: &str,
+        test: &str,
+    ) -> PyResult<PathBuf> {
+        let claims_by = keys(claims_by)?;
+        let options = summary::Options::parse(failures, test).map_err(|e| from_input(&e))?;
+        let mut notes = Vec::new();
+        let page = py
+            .detach(|| {
+                hfsweep::report::write(&self.dir, out.as_deref(), &claims_by, options, |n| {
+                    notes = n.to_vec()
+                })
+            })
+            .map_err(to_py)?;
+        warn(py, &notes)?;
+        Ok(page)
     }
 
     fn __repr__(&self) -> String {
@@ -197,15 +229,6 @@ fn keys(by: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
     }
     by.extract::<Vec<String>>()
         .map_err(|_| input("give a key, keys joined by commas, or a list of keys"))
-}
-
-/// `--failures` and `--test`, as the command line takes them.
-fn analysis(failures: &str, test: &str) -> PyResult<summary::Options> {
-    let failures: Failures = failures
-        .parse()
-        .map_err(|e: String| input(&format!("failures: {e}")))?;
-    let test: Test = one_of("test", test)?;
-    Ok(summary::Options { failures, test })
 }
 
 /// Notes a reader should know, as Python warnings: each once a call.

@@ -107,6 +107,57 @@ def test_answers_equal_the_command_lines_json(cli, cli_smoke):
     assert pa.table(res.claims()).to_pylist() == claims
 
 
+def test_answers_are_typed_as_docs_output_says(cli, tmp_path):
+    """Each answer's table is the library's batch: counts unsigned, figures
+    floats, a key's column of its parameter's type (a list as a list), and
+    the same rows as the command's JSON."""
+    sweep = {"name": "typed", "seed": 3, "steps": 200, "bin_steps": 50, "paired": True, "group": [
+        {"name": "tamer", "feedback_model": "tamer", "p_correct": [0.6, 0.9],
+         "tune": {"replicates": 2, "rungs": [100], "keep": 0.5, "final_replicates": 2,
+                  "tamer_window": [[0, 0], [5, 5]], "alpha_tamer": [0.01, 0.3]}},
+        {"name": "tiles", "replicates": 2, "tile_resolutions": [[5, 8], [12]]},
+        {"name": "control", "control": True, "replicates": 2, "p_feedback": 0.0},
+    ]}
+    out = tmp_path / "typed"
+    res = hfsweep.run(sweep, out=out, backend="cpu", progress=False)
+    cells = pa.table(res.summarize())
+    types = {f.name: f.type for f in cells.schema}
+    assert types["cell"] == pa.uint64() and types["n"] == pa.uint64()
+    assert types["p_correct"] == pa.float64() and types["p"] == pa.float64()
+    assert types["tile_resolutions"] == pa.list_(pa.int64())
+    assert cells.schema.field("tile_resolutions").metadata == {b"hfsweep.param": b"true"}
+    tuning = pa.table(res.summarize(tuning=True))
+    types = {f.name: f.type for f in tuning.schema}
+    assert types["configuration"] == pa.uint64() and types["at_100"] == pa.float64()
+    assert types["alpha_tamer"] == pa.float64() and types["tamer_window"] == pa.list_(pa.int64())
+    claims = pa.table(res.claims())
+    assert claims.schema.field("holds").type == pa.bool_()
+    for ours, args in [(tuning, ["--tuning"]), (pa.table(res.summarize(importance=True)), ["--importance"]),
+                       (pa.table(res.summarize(by="tile_resolutions")), ["--by", "tile_resolutions"])]:
+        theirs = json.loads(cli("summarize", out, "--format", "json", *args).stdout)
+        assert ours.to_pylist() == theirs, args
+    compared = res.summarize(compare="tamer,control")
+    groups = pa.table(compared).schema.metadata[b"groups"]
+    assert json.loads(groups) == ["tamer", "control"]
+
+
+def test_figures_and_the_report_are_the_command_lines(cli, cli_smoke, tmp_path):
+    res = hfsweep.open(cli_smoke)
+    ours = res.plot(tmp_path / "ours", by="p_feedback")
+    cli("plot", cli_smoke, "--out", tmp_path / "theirs", "--by", "p_feedback")
+    assert sorted(p.name for p in ours) == sorted(os.listdir(tmp_path / "theirs"))
+    for p in ours:
+        if p.suffix in (".csv", ".svg"):
+            assert p.read_bytes() == (tmp_path / "theirs" / p.name).read_bytes(), p.name
+    page = res.report(tmp_path / "page.html", claims_by="p_feedback")
+    assert page == tmp_path / "page.html" and "<h2>Against the paper" in page.read_text()
+    with pytest.raises(hfsweep.InputError, match=r"bins: 0 is out of range \(allowed range \[1, 100\]\)"):
+        res.plot(tmp_path / "none", bins=0)
+    with pytest.raises(hfsweep.InputError, match="--claims-by names `smear` twice"):
+        res.report(tmp_path / "none.html", claims_by="smear,smear")
+    assert not (tmp_path / "none").exists() and not (tmp_path / "none.html").exists()
+
+
 def test_a_table_shows_itself_in_a_notebook(cli_smoke):
     res = hfsweep.open(cli_smoke)
     answer = res.summarize()

@@ -16,7 +16,9 @@
 //! cells, s² and n each cell's variance and trials): the `noise` column, the
 //! share below which an effect cannot be told from the replicates' noise.
 
-use super::summary::{csv_field, Bins, CellSummary, Summary};
+use super::summary::{Bins, CellSummary, Summary};
+use crate::table::batch::Columns;
+use arrow_array::RecordBatch;
 use crate::model::params::SPECS;
 use rand::{Rng, SeedableRng};
 use std::collections::BTreeMap;
@@ -408,66 +410,40 @@ fn shares_of(effects: &[Effect], errors: &[Vec<f64>]) -> Vec<f64> {
     out
 }
 
-/// The columns of every rendering, and of the importance figure's CSV.
-const HEADER: [&str; 7] = ["group", "effect", "kind", "levels", "share", "sd", "noise"];
-
-/// `shares` as CSV at full precision, with a header.
-pub fn csv(shares: &[Share]) -> String {
-    let mut out = HEADER.join(",") + "\n";
-    for s in shares {
-        let row = [
-            csv_field(&s.group),
-            csv_field(&s.effect),
-            s.kind.to_string(),
-            s.levels.to_string(),
-            s.share.to_string(),
-            s.sd.to_string(),
-            s.noise.map_or(String::new(), |x| x.to_string()),
-        ];
-        out += &(row.join(",") + "\n");
-    }
-    out
+/// The shares' columns (`summarize --importance`'s, and the importance
+/// figure's CSV): `group`, `effect`, `kind`, `levels`, `share`, `sd`,
+/// `noise`.
+pub fn batch(shares: &[Share]) -> RecordBatch {
+    let mut c = Columns::default();
+    c.text("group", shares.iter().map(|s| Some(&s.group)));
+    c.text("effect", shares.iter().map(|s| Some(&s.effect)));
+    c.text("kind", shares.iter().map(|s| Some(s.kind)));
+    c.count("levels", shares.iter().map(|s| Some(s.levels as u64)));
+    c.number("share", shares.iter().map(|s| Some(s.share)));
+    c.number("sd", shares.iter().map(|s| Some(s.sd)));
+    c.number("noise", shares.iter().map(|s| s.noise));
+    c.batch(Default::default())
 }
 
 impl Importance {
-    /// The shares as a table, CSV or JSON, the same columns in each.
-    pub fn render(&self, format: super::summary::Format) -> String {
-        use super::summary::Format;
-        let header = HEADER;
-        match format {
-            Format::Json => {
-                let rows: Vec<serde_json::Value> = self
-                    .shares
-                    .iter()
-                    .map(|s| {
-                        let f = crate::output::json_float;
-                        serde_json::json!({
-                            "group": s.group, "effect": s.effect, "kind": s.kind,
-                            "levels": s.levels, "share": f(s.share), "sd": f(s.sd),
-                            "noise": s.noise.map(f),
-                        })
-                    })
-                    .collect();
-                serde_json::to_string_pretty(&rows).expect("shares serialise") + "\n"
-            }
-            Format::Csv => csv(&self.shares),
-            Format::Table => {
-                let mut rows = vec![header.map(String::from).to_vec()];
-                rows.extend(self.shares.iter().map(|s| {
-                    vec![
-                        s.group.clone(),
-                        s.effect.clone(),
-                        s.kind.to_string(),
-                        s.levels.to_string(),
-                        format!("{:.1} %", 100.0 * s.share),
-                        format!("± {:.1}", 100.0 * s.sd),
-                        s.noise
-                            .map_or(String::new(), |x| format!("{:.1} %", 100.0 * x)),
-                    ]
-                }));
-                crate::table::aligned(&rows, &[0, 1, 2], "")
-            }
-        }
+    /// The shares as an aligned table, in percent.
+    pub fn text(&self) -> String {
+        let batch = batch(&self.shares);
+        let header = batch.schema().fields().iter().map(|f| f.name().clone()).collect();
+        let mut rows = vec![header];
+        rows.extend(self.shares.iter().map(|s| {
+            vec![
+                s.group.clone(),
+                s.effect.clone(),
+                s.kind.to_string(),
+                s.levels.to_string(),
+                format!("{:.1} %", 100.0 * s.share),
+                format!("± {:.1}", 100.0 * s.sd),
+                s.noise
+                    .map_or(String::new(), |x| format!("{:.1} %", 100.0 * x)),
+            ]
+        }));
+        crate::table::aligned(&rows, &[0, 1, 2], "")
     }
 }
 

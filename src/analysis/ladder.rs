@@ -3,18 +3,77 @@
 //! rung it was ranked at, and where it stopped, from the manifests' ladders.
 
 use super::search::Labels;
-use super::summary::{csv_field, Format};
 use crate::model::params::SPECS;
 use crate::output::Dataset;
 use crate::sweep::Role;
+use crate::table::batch::{self, Columns};
+use arrow_array::cast::AsArray;
+use arrow_array::types::Float64Type;
+use arrow_array::{Array, RecordBatch};
 use std::collections::{BTreeSet, HashMap};
 
 /// A configuration of a condition: its group, the condition's key (hex)
 /// and the configuration's index.
 type Key<'a> = (&'a str, &'a str, u32);
 
-/// The table's header and rows, every value as text (objectives in full).
-pub fn rows(data: &Dataset) -> (Vec<String>, Vec<Vec<String>>) {
+/// One configuration's row.
+struct Row {
+    group: String,
+    condition: String,
+    configuration: u32,
+    /// Each tuned key's value, where the group tunes it.
+    values: Vec<Option<String>>,
+    /// The objective at each rung it was ranked at (NaN: a replicate
+    /// diverged).
+    objectives: Vec<Option<f64>>,
+    outcome: String,
+}
+
+/// The ladder's columns: `group`, `condition`, `configuration`, each tuned
+/// key, `at_S` for each rung of S steps (the objective there; NaN, written
+/// `diverged`, where a replicate diverged), and `outcome`.
+pub fn batch(data: &Dataset) -> RecordBatch {
+    let (keys, rungs, rows) = rows(data);
+    let mut c = Columns::default();
+    c.text("group", rows.iter().map(|r| Some(&r.group)));
+    c.text("condition", rows.iter().map(|r| Some(&r.condition)));
+    c.count("configuration", rows.iter().map(|r| Some(u64::from(r.configuration))));
+    for (i, key) in keys.iter().enumerate() {
+        let values: Vec<Option<&String>> = rows.iter().map(|r| r.values[i].as_ref()).collect();
+        c.param(key, &values);
+    }
+    for (i, steps) in rungs.iter().enumerate() {
+        c.number_or(&format!("at_{steps}"), "diverged", rows.iter().map(|r| r.objectives[i]));
+    }
+    c.text("outcome", rows.iter().map(|r| Some(&r.outcome)));
+    c.batch(Default::default())
+}
+
+/// The ladder as an aligned table, objectives to four places.
+pub fn text(data: &Dataset) -> String {
+    let batch = batch(data);
+    let schema = batch.schema();
+    let mut all = vec![schema.fields().iter().map(|f| f.name().clone()).collect::<Vec<_>>()];
+    all.extend((0..batch.num_rows()).map(|row| {
+        (0..batch.num_columns())
+            .map(|c| {
+                let (field, array) = (schema.field(c), batch.column(c));
+                let objective = field.name().starts_with("at_");
+                match array.as_primitive_opt::<Float64Type>() {
+                    Some(x) if objective && !x.is_null(row) && !x.value(row).is_nan() => {
+                        format!("{:.4}", x.value(row))
+                    }
+                    _ => batch::text(field, array, row).unwrap_or_default(),
+                }
+            })
+            .collect()
+    }));
+    let outcome = all[0].len() - 1;
+    crate::table::aligned(&all, &[0, 1, outcome], "")
+}
+
+/// The tuned keys, the rungs' steps, and the rows.
+fn rows(data: &Dataset) -> (Vec<String>, Vec<u32>, Vec<Row>) {
     let sweep = &data.sweep;
     let tuned_keys: BTreeSet<&str> = sweep
         .groups
@@ -43,12 +102,6 @@ pub fn rows(data: &Dataset) -> (Vec<String>, Vec<Vec<String>>) {
             }
         }
     }
-    let mut header: Vec<String> = ["group", "condition", "configuration"]
-        .map(String::from)
-        .to_vec();
-    header.extend(tuned_keys.iter().map(|k| k.to_string()));
-    header.extend(rungs.iter().map(|s| format!("at_{s}")));
-    header.push("outcome".into());
     let labels = Labels::new(sweep);
     // A condition whose ladder is gone (`repair` keeps none) but whose
     // winner's finals are written was decided: by that winner.
@@ -85,93 +138,28 @@ pub fn rows(data: &Dataset) -> (Vec<String>, Vec<Vec<String>>) {
         let hex = crate::output::manifest::Rung::condition_of(t.condition);
         let key = (group.name.as_str(), hex.as_str(), t.configuration);
         let ranked = at.get(&key);
-        let mut row = vec![
-            group.name.clone(),
-            labels.of(cell),
-            t.configuration.to_string(),
-        ];
-        row.extend(
-            tuned_keys
-                .iter()
-                .map(|k| match keys.iter().any(|x| x == k) {
-                    true => value(k),
-                    false => String::new(),
-                }),
-        );
-        for s in &rungs {
+        let objectives = rungs.iter().map(|s| {
             let objective = ranked.and_then(|r| r.iter().find(|(at, _)| at == s));
-            row.push(match objective {
-                Some((_, Some(x))) => x.to_string(),
-                Some((_, None)) => "diverged".into(),
-                None => String::new(),
-            });
-        }
-        row.push(
-            end.get(&key)
-                .cloned()
-                .unwrap_or_else(|| match winners.get(&t.condition) {
+            objective.map(|(_, x)| x.unwrap_or(f64::NAN))
+        });
+        rows.push(Row {
+            group: group.name.clone(),
+            condition: labels.of(cell),
+            configuration: t.configuration,
+            values: tuned_keys
+                .iter()
+                .map(|k| keys.iter().any(|x| x == k).then(|| value(k)))
+                .collect(),
+            objectives: objectives.collect(),
+            outcome: end.get(&key).cloned().unwrap_or_else(|| {
+                match winners.get(&t.condition) {
                     Some(&w) if w == t.configuration => format!("winner ({lost})"),
                     Some(_) => format!("stopped ({lost})"),
                     None => "not yet decided".into(),
-                }),
-        );
-        rows.push(row);
-    }
-    (header, rows)
-}
-
-/// The table in `format`: aligned (objectives to four places), CSV, or JSON
-/// (an array of objects, objectives as numbers).
-pub fn render(data: &Dataset, format: Format) -> String {
-    let (header, mut rows) = rows(data);
-    let numeric = |h: &str| h.starts_with("at_");
-    let text = |h: &str| ["group", "condition", "outcome"].contains(&h);
-    match format {
-        Format::Table => {
-            for row in &mut rows {
-                for (v, h) in row.iter_mut().zip(&header) {
-                    if let (true, Ok(x)) = (numeric(h), v.parse::<f64>()) {
-                        *v = format!("{x:.4}");
-                    }
                 }
-            }
-            let mut all = vec![header];
-            all.extend(rows);
-            let outcome = all[0].len() - 1;
-            crate::table::aligned(&all, &[0, 1, outcome], "")
-        }
-        Format::Csv => {
-            let line = |r: &[String]| r.iter().map(|v| csv_field(v)).collect::<Vec<_>>().join(",");
-            let mut s = line(&header) + "\n";
-            for row in &rows {
-                s += &(line(row) + "\n");
-            }
-            s
-        }
-        Format::Json => {
-            let objects: Vec<serde_json::Value> = rows
-                .iter()
-                .map(|row| {
-                    let mut o = serde_json::Map::new();
-                    for (h, v) in header.iter().zip(row) {
-                        // Numbers as numbers and lists as arrays, as the
-                        // table's text gives them; a diverged objective null.
-                        let json = match serde_json::from_str::<serde_json::Value>(v) {
-                            Ok(x) if (x.is_number() || x.is_array()) && !text(h) => x,
-                            _ if numeric(h) && v.parse::<f64>().is_ok() => {
-                                crate::output::json_float(v.parse().expect("parsed"))
-                            }
-                            _ if v.is_empty() || (numeric(h) && v == "diverged") => {
-                                serde_json::Value::Null
-                            }
-                            _ => serde_json::json!(v),
-                        };
-                        o.insert(h.clone(), json);
-                    }
-                    serde_json::Value::Object(o)
-                })
-                .collect();
-            serde_json::to_string_pretty(&objects).expect("values serialise") + "\n"
-        }
+            }),
+        });
     }
+    let keys = tuned_keys.into_iter().map(String::from).collect();
+    (keys, rungs.into_iter().collect(), rows)
 }

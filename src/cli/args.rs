@@ -262,7 +262,7 @@ pub struct PlotArgs {
     pub y: Option<String>,
     /// A key with more levels than a figure shows (16; the curves, this
     /// many) is pooled in this many quantile bins of its values.
-    #[arg(long, default_value_t = summary::BINS as u32, value_parser = clap::value_parser!(u32).range(1..=100))]
+    #[arg(long, default_value_t = summary::BINS as u32, value_parser = clap::value_parser!(u32).range(1..=i64::from(hfsweep::plot::MOST_BINS)))]
     pub bins: u32,
     /// Also draw the study figure, compare.png: each group's final error
     /// against the key it sweeps (its own knob), with the control's interval

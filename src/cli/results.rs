@@ -18,23 +18,14 @@ pub fn plot(args: PlotArgs) -> anyhow::Result<()> {
         bins,
         compare,
     } = args;
-    let out = out.unwrap_or_else(|| dir.join("figures"));
-    let bins = Some(bins as usize);
     let request = hfsweep::plot::Request {
         by,
         x,
         y,
-        bins,
+        bins: Some(bins as usize),
         compare,
     };
-    let mut data = Dataset::open(&dir)?;
-    let summary = summary::summarize(&data, summary::Options::default())?;
-    warn(&summary.notes);
-    let curves = data.read(hfsweep::output::CURVES)?;
-    // Drawing takes a while: writers need not wait for it.
-    data.done_reading();
-    let figures = hfsweep::plot::figures(curves, &summary, &request)?;
-    for path in hfsweep::plot::write(&figures, &out)? {
+    for path in hfsweep::plot::draw(&dir, out.as_deref(), &request, warn)? {
         outln!("{}", path.display());
     }
     Ok(())
@@ -47,12 +38,8 @@ pub fn report(args: ReportArgs) -> anyhow::Result<()> {
         claims_by,
         analysis,
     } = args;
-    let out = out.unwrap_or_else(|| dir.join("report.html"));
-    let data = Dataset::open(&dir)?;
-    warn(&data.warnings);
-    answers::named_once("--claims-by", &claims_by)?;
-    let page = hfsweep::report::html(&data, &out, &claims_by, analysis.options())?;
-    hfsweep::output::write_file_atomic(&out, page.as_bytes())?;
+    let options = analysis.options();
+    let out = hfsweep::report::write(&dir, out.as_deref(), &claims_by, options, warn)?;
     outln!("{}", out.display());
     Ok(())
 }
@@ -102,15 +89,9 @@ pub fn summarize(args: SummarizeArgs) -> anyhow::Result<()> {
         format,
         analysis,
     } = args;
-    let question = if tuning {
-        Question::Tuning
-    } else if !compare.is_empty() {
-        Question::Compare(compare)
-    } else if importance {
-        Question::Importance
-    } else {
-        Question::By(by)
-    };
+    // The flags' conflicts are clap's: one is given.
+    let compare = (!compare.is_empty()).then_some(compare);
+    let question = Question::asked(by, importance, tuning, compare)?;
     let data = Dataset::open(&dir)?;
     print(
         &answers::summarize(&data, question, bins, analysis.options())?,

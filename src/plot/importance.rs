@@ -31,7 +31,7 @@ impl Chart for Importance {
     }
 
     fn csv(&self) -> String {
-        crate::analysis::importance::csv(&self.shares)
+        crate::table::batch::csv(&crate::analysis::importance::batch(&self.shares))
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> anyhow::Result<()> {

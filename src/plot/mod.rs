@@ -297,6 +297,41 @@ fn excluded(diverged: usize) -> String {
     }
 }
 
+/// The most quantile bins a figure's key is pooled in (`plot --bins`).
+pub const MOST_BINS: u32 = 100;
+
+/// The quantile bins `plot --bins` allows.
+pub fn bins(n: i64) -> Result<usize, crate::sweep::InputError> {
+    match usize::try_from(n) {
+        Ok(b) if (1..=MOST_BINS as usize).contains(&b) => Ok(b),
+        _ => Err(crate::sweep::InputError::new(format!(
+            "bins: {n} is out of range (allowed range [1, {MOST_BINS}])"
+        ))),
+    }
+}
+
+/// `hfsweep plot`: the figures of the results directory `dir`, into `out`
+/// (by default `dir/figures`); `notes` hears what a reader should be told
+/// before the drawing starts. Returns the paths written.
+pub fn draw(
+    dir: &Path,
+    out: Option<&Path>,
+    request: &Request,
+    notes: impl FnOnce(&[String]),
+) -> anyhow::Result<Vec<PathBuf>> {
+    if let Some(n) = request.bins {
+        self::bins(i64::try_from(n).unwrap_or(i64::MAX))?;
+    }
+    let out = out.map_or_else(|| dir.join("figures"), Path::to_path_buf);
+    let mut data = crate::output::Dataset::open(dir)?;
+    let summary = crate::analysis::summary::summarize(&data, Default::default())?;
+    notes(&summary.notes);
+    let curves = data.read(crate::output::CURVES)?;
+    // Drawing takes a while: writers need not wait for it.
+    data.done_reading();
+    write(&figures(curves, &summary, request)?, &out)
+}
+
 /// Writes each figure as `NAME.png`, `NAME.svg` and `NAME.csv` into `out`;
 /// returns the paths written.
 pub fn write(figures: &[Box<dyn Figure>], out: &Path) -> anyhow::Result<Vec<PathBuf>> {

@@ -2,9 +2,11 @@
 //! reported numbers beside ours, with a verdict per claim.
 
 use crate::analysis::stats::welch;
-use crate::analysis::summary::{
-    csv_field, level_json, level_order, shortest, Bins, CellSummary, Format, Summary,
-};
+use crate::analysis::summary::{level_order, shortest, Bins, CellSummary, Summary};
+use crate::table::{self, batch::Columns};
+use arrow_array::cast::AsArray;
+use arrow_array::types::Float64Type;
+use arrow_array::{Array, RecordBatch};
 use crate::plot::FACTORS;
 use crate::sweep::Method;
 use std::collections::BTreeMap;
@@ -18,14 +20,70 @@ pub struct Claim {
     pub claim: &'static str,
     pub paper: String,
     pub ours: String,
-    pub verdict: &'static str,
-    pub holds: bool,
+    pub verdict: Verdict,
     /// The number the verdict rests on (docs/EXPLAIN.md states each).
     pub statistic: f64,
 }
 
+impl Claim {
+    pub fn holds(&self) -> bool {
+        self.verdict.holds()
+    }
+}
+
+/// What a claim's numbers say, beside the paper's.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    /// A mean within two combined standard errors of the paper's.
+    Agrees,
+    Differs,
+    NoData,
+    Reproduced,
+    NotReproduced,
+    /// The paper's worst condition is ours too.
+    AlsoOurWorst,
+    NotOurWorst,
+}
+
+impl Verdict {
+    pub fn holds(self) -> bool {
+        matches!(self, Verdict::Agrees | Verdict::Reproduced | Verdict::AlsoOurWorst)
+    }
+
+    fn of(holds: bool) -> Verdict {
+        match holds {
+            true => Verdict::Reproduced,
+            false => Verdict::NotReproduced,
+        }
+    }
+}
+
+impl std::fmt::Display for Verdict {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Verdict::Agrees => "agrees (within 2 combined SE)",
+            Verdict::Differs => "differs",
+            Verdict::NoData => "no data",
+            Verdict::Reproduced => "reproduced",
+            Verdict::NotReproduced => "not reproduced",
+            Verdict::AlsoOurWorst => "reproduced: also our worst",
+            Verdict::NotOurWorst => "not reproduced: not our worst",
+        })
+    }
+}
+
+/// Why the claims do not apply to a sweep (or to a level of `--by`).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct NotCompared(pub String);
+
+impl std::fmt::Display for NotCompared {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
 /// The claims of a sweep, or why they do not apply to it.
-pub type Claims = Result<Vec<Claim>, String>;
+pub type Claims = Result<Vec<Claim>, NotCompared>;
 
 /// Mean ± SEM and n, and how many trials diverged where any did.
 fn pm(c: &CellSummary) -> String {
@@ -42,13 +100,13 @@ fn pm(c: &CellSummary) -> String {
 
 /// Whether a mean ± SEM lies within two combined standard errors of the
 /// paper's mean ± SEM.
-fn agrees(c: &CellSummary, paper: (f64, f64)) -> (&'static str, bool) {
+fn agrees(c: &CellSummary, paper: (f64, f64)) -> Verdict {
     match (c.mean, c.sem) {
         (Some(m), Some(s)) if (m - paper.0).abs() <= 2.0 * (s * s + paper.1 * paper.1).sqrt() => {
-            ("agrees (within 2 combined SE)", true)
+            Verdict::Agrees
         }
-        (Some(_), _) => ("differs", false),
-        _ => ("no data", false),
+        (Some(_), _) => Verdict::Differs,
+        _ => Verdict::NoData,
     }
 }
 
@@ -90,7 +148,7 @@ pub fn paper_claims(summary: &Summary, steps: u32) -> anyhow::Result<(Claims, Op
     };
     let summary = &summary;
     if let Some(why) = cannot_judge(summary, steps) {
-        return Ok((Err(why), scope));
+        return Ok((Err(NotCompared(why)), scope));
     }
     let pooled = summary.control_group();
     // Every feedback cell with a trial counted, tested or not (a mean of +∞
@@ -143,7 +201,7 @@ const TERCILES: usize = 3;
 /// random group that draws all three, its cells pooled by the factors'
 /// terciles into the cells of a 3 × 3 × 3 grid. Where no group qualifies,
 /// why not.
-pub fn judged(summary: &Summary) -> Result<(Summary, Option<String>), String> {
+pub fn judged(summary: &Summary) -> Result<(Summary, Option<String>), NotCompared> {
     let members = |g: &crate::sweep::Group| -> Vec<&CellSummary> {
         let of = summary
             .cells
@@ -192,10 +250,10 @@ pub fn judged(summary: &Summary) -> Result<(Summary, Option<String>), String> {
         }
     }
     if kept.is_empty() {
-        return Err(match why_not.is_empty() {
+        return Err(NotCompared(match why_not.is_empty() {
             true => "this sweep does not vary the paper's p_feedback, p_correct and smear over its feedback cells".into(),
             false => format!("no group varies the paper's p_feedback, p_correct and smear as a grid: {}", why_not.join("; ")),
-        });
+        }));
     }
     let note = (!why_not.is_empty()).then(|| {
         format!(
@@ -347,14 +405,13 @@ fn cannot_judge(summary: &Summary, steps: u32) -> Option<String> {
 
 /// The control group against the paper's.
 fn control_claim(pooled: &CellSummary) -> Claim {
-    let (verdict, holds) = agrees(pooled, (0.22, 0.02));
+    let verdict = agrees(pooled, (0.22, 0.02));
     Claim {
         key: "control",
         claim: "control group (no feedback)",
         paper: "0.22 ± 0.02 (n = 60)".into(),
         ours: pm(pooled),
         verdict,
-        holds,
         statistic: pooled.mean.unwrap_or(f64::NAN),
     }
 }
@@ -369,7 +426,7 @@ fn best_and_helps(
     let Some((best, held_out)) = best_held_out(feedback) else {
         return Vec::new();
     };
-    let (verdict, holds) = agrees(&held_out, (0.12, 0.01));
+    let verdict = agrees(&held_out, (0.12, 0.01));
     let best = Claim {
         key: "best",
         claim: "best feedback condition",
@@ -380,7 +437,6 @@ fn best_and_helps(
             cell_name(summary, best)
         ),
         verdict,
-        holds,
         statistic: held_out.mean.unwrap_or(f64::NAN),
     };
     let control = summary.control();
@@ -396,12 +452,7 @@ fn best_and_helps(
             difference.unwrap_or(f64::NAN),
             p.unwrap_or(f64::NAN)
         ),
-        verdict: if better {
-            "reproduced"
-        } else {
-            "not reproduced"
-        },
-        holds: better,
+        verdict: Verdict::of(better),
         statistic: difference.unwrap_or(f64::NAN),
     };
     vec![best, helps]
@@ -432,12 +483,10 @@ fn worst_claim(summary: &Summary, feedback: &[&CellSummary]) -> Option<Claim> {
             pm(worst),
             cell_name(summary, worst)
         ),
-        verdict: if same {
-            "reproduced: also our worst"
-        } else {
-            "not reproduced: not our worst"
+        verdict: match same {
+            true => Verdict::AlsoOurWorst,
+            false => Verdict::NotOurWorst,
         },
-        holds: same,
         statistic: rank as f64,
     })
 }
@@ -505,8 +554,7 @@ fn direction(
             "{} (lowest vs highest level: Welch p = {p:.2e})",
             means.join(", ")
         ),
-        verdict: if ok { "reproduced" } else { "not reproduced" },
-        holds: ok,
+        verdict: Verdict::of(ok),
         statistic,
     })
 }
@@ -552,87 +600,61 @@ pub fn claims_by(
 }
 
 /// The claims of each combination of levels of the keys `by` (one, of no
-/// keys, without `--by`) in `format`: the terminal table short, CSV and
-/// JSON with every field.
-pub fn render(levels: &[(Vec<String>, Claims)], by: &[String], format: Format) -> String {
-    let mut header: Vec<&str> = by.iter().map(String::as_str).collect();
-    header.extend(["claim", "holds", "statistic", "verdict", "paper", "ours"]);
-    let mut rows: Vec<Vec<String>> = Vec::new();
-    for (level, claims) in levels {
-        let lead = level.clone();
-        match claims {
-            Ok(claims) => rows.extend(claims.iter().map(|c| {
-                let mut row = lead.clone();
-                row.extend([
-                    c.key.to_string(),
-                    c.holds.to_string(),
-                    c.statistic.to_string(),
-                    c.verdict.to_string(),
-                    c.paper.clone(),
-                    c.ours.clone(),
-                ]);
-                row
-            })),
-            Err(why) => {
-                let mut row = lead.clone();
-                row.extend(["", "", "", &format!("not compared: {why}"), "", ""].map(String::from));
-                rows.push(row);
-            }
-        }
-    }
-    match format {
-        Format::Table => {
-            // Level, claim, holds, statistic and verdict: the rest is long.
-            let keep = header.len() - 2;
-            let mut table = vec![header[..keep]
-                .iter()
-                .map(|h| h.to_string())
-                .collect::<Vec<_>>()];
-            table.extend(rows.iter().map(|r| {
-                let mut r = r[..keep].to_vec();
-                let s = keep - 2;
-                if let Ok(x) = r[s].parse::<f64>() {
-                    r[s] = statistic(x);
-                }
-                r
-            }));
-            let left: Vec<usize> = (0..=by.len()).chain([keep - 1]).collect();
-            crate::table::aligned(&table, &left, "")
-        }
-        Format::Csv => {
-            let mut out = header.join(",") + "\n";
-            for r in &rows {
-                out += &r.iter().map(|f| csv_field(f)).collect::<Vec<_>>().join(",");
-                out += "\n";
-            }
-            out
-        }
-        Format::Json => json(&header, &rows, by),
-    }
-}
-
-/// The claims' rows as JSON: a level typed as its key, `holds` a boolean
-/// (null for a level without claims), the statistic a number.
-fn json(header: &[&str], rows: &[Vec<String>], by: &[String]) -> String {
-    let objects: Vec<serde_json::Value> = rows
+/// keys, without `--by`): a column per key of `by`, then `claim`, `holds`,
+/// `statistic`, `verdict`, `paper`, `ours`; a level the claims do not apply
+/// to is one row whose verdict says why, its `holds` and `statistic` null.
+pub fn batch(levels: &[(Vec<String>, Claims)], by: &[String]) -> RecordBatch {
+    // Each row: its level, and its claim (none where not compared).
+    let rows: Vec<(&Vec<String>, Result<&Claim, &NotCompared>)> = levels
         .iter()
-        .map(|r| {
-            let fields = header.iter().zip(r).map(|(h, f)| {
-                let value = match *h {
-                    _ if by.iter().any(|k| k == h) => level_json(h, f),
-                    "holds" if f.is_empty() => serde_json::Value::Null,
-                    "holds" => serde_json::json!(f == "true"),
-                    "statistic" => f
-                        .parse::<f64>()
-                        .map_or(serde_json::Value::Null, crate::output::json_float),
-                    _ => serde_json::json!(f),
-                };
-                (h.to_string(), value)
-            });
-            serde_json::Value::Object(fields.collect())
+        .flat_map(|(level, claims)| match claims {
+            Ok(claims) => claims.iter().map(|c| (level, Ok(c))).collect::<Vec<_>>(),
+            Err(why) => vec![(level, Err(why))],
         })
         .collect();
-    serde_json::to_string_pretty(&objects).expect("JSON of strings and numbers") + "\n"
+    let mut c = Columns::default();
+    for (i, key) in by.iter().enumerate() {
+        let values: Vec<Option<&String>> = rows.iter().map(|(l, _)| Some(&l[i])).collect();
+        c.param(key, &values);
+    }
+    let claim = |f: fn(&Claim) -> String| rows.iter().map(move |(_, r)| Some(r.map_or(String::new(), f)));
+    c.text("claim", claim(|c| c.key.to_string()));
+    c.boolean("holds", rows.iter().map(|(_, r)| r.ok().map(Claim::holds)));
+    c.number("statistic", rows.iter().map(|(_, r)| r.ok().map(|c| c.statistic)));
+    c.text(
+        "verdict",
+        rows.iter().map(|(_, r)| {
+            Some(match r {
+                Ok(c) => c.verdict.to_string(),
+                Err(why) => format!("not compared: {why}"),
+            })
+        }),
+    );
+    c.text("paper", claim(|c| c.paper.clone()));
+    c.text("ours", claim(|c| c.ours.clone()));
+    c.batch(Default::default())
+}
+
+/// The claims as the terminal shows them: the level, claim, holds,
+/// statistic and verdict (the paper's numbers and ours are long).
+pub fn text(levels: &[(Vec<String>, Claims)], by: &[String]) -> String {
+    let batch = batch(levels, by);
+    let schema = batch.schema();
+    let keep = batch.num_columns() - 2;
+    let mut table = vec![schema.fields()[..keep].iter().map(|f| f.name().clone()).collect::<Vec<_>>()];
+    table.extend((0..batch.num_rows()).map(|row| {
+        (0..keep)
+            .map(|c| {
+                let (field, array) = (schema.field(c), batch.column(c));
+                match (field.name().as_str(), array.as_primitive_opt::<Float64Type>()) {
+                    ("statistic", Some(x)) if !x.is_null(row) => statistic(x.value(row)),
+                    _ => table::batch::text(field, array, row).unwrap_or_default(),
+                }
+            })
+            .collect()
+    }));
+    let left: Vec<usize> = (0..=by.len()).chain([keep - 1]).collect();
+    table::aligned(&table, &left, "")
 }
 
 /// A statistic for reading: four decimals, or two significant digits in

@@ -8,10 +8,12 @@
 mod claims;
 mod explore;
 
-use crate::analysis::summary::{summarize, Failures, Format, Options, Summary, Test, BINS};
+use crate::analysis::summary::{summarize, Failures, Options, Summary, Test, BINS};
+use crate::table::batch;
 use crate::output::{Dataset, CURVES, TRIALS};
 use crate::plot::{self, Figure};
-pub use claims::{claims_by, judged, paper_claims, render as render_claims, Claim, Claims};
+pub use claims::{batch as claims_batch, text as claims_text};
+pub use claims::{claims_by, judged, paper_claims, Claim, Claims, NotCompared, Verdict};
 use std::collections::BTreeSet;
 use std::fmt::Write;
 use std::path::Path;
@@ -134,7 +136,7 @@ fn claims_matrix(levels: &[(Vec<String>, claims::Claims)], keys: &[String]) -> S
                         h,
                         "<td class=\"verdict-by\" title=\"{}\">{} {}</td>",
                         escape(&c.ours).replace('"', "&quot;"),
-                        if c.holds { "✓" } else { "✗" },
+                        if c.holds() { "✓" } else { "✗" },
                         claims::statistic(c.statistic)
                     );
                 }
@@ -143,7 +145,7 @@ fn claims_matrix(levels: &[(Vec<String>, claims::Claims)], keys: &[String]) -> S
                     let _ = write!(
                         h,
                         "<td title=\"{}\">n/a</td>",
-                        escape(why).replace('"', "&quot;")
+                        escape(&why.0).replace('"', "&quot;")
                     );
                 }
             }
@@ -200,6 +202,25 @@ fn parts(data: &Dataset, page: &Path) -> String {
     h
 }
 
+/// `hfsweep report`: the report of the results directory `dir`, written
+/// at `out` (by default `dir/report.html`); `notes` hears the directory's
+/// warnings once it is open. Returns the page's path.
+pub fn write(
+    dir: &Path,
+    out: Option<&Path>,
+    claims_by: &[String],
+    options: Options,
+    notes: impl FnOnce(&[String]),
+) -> anyhow::Result<std::path::PathBuf> {
+    let out = out.map_or_else(|| dir.join("report.html"), Path::to_path_buf);
+    let data = Dataset::open(dir)?;
+    notes(&data.warnings);
+    crate::analysis::summary::named_once("--claims-by", claims_by)?;
+    let page = html(&data, &out, claims_by, options)?;
+    crate::output::write_file_atomic(&out, page.as_bytes())?;
+    Ok(out)
+}
+
 /// The report's HTML, to be written at `page`. Its script marks on the body,
 /// once it has rendered, how many figures did (`data-figures-rendered`),
 /// how long the explorer took (`data-render-ms`) and what it selects
@@ -251,7 +272,7 @@ pub fn html(
     h += &tuned_section(data, &summary);
     h += &figures_section(&figures, &summary)?;
     h += "<h2>Data</h2>\n<p>The numbers as CSV: ";
-    let mut links = vec![download("cells.csv", &summary.render(Format::Csv))];
+    let mut links = vec![download("cells.csv", &batch::csv(&summary.batch()))];
     links.extend(
         figures
             .iter()
@@ -295,7 +316,7 @@ fn claims_section(
             let _ = writeln!(
                 h,
                 "<p class=\"not-compared\">Not compared: {}.</p>",
-                escape(&why)
+                escape(&why.0)
             );
             Vec::new()
         }
@@ -370,7 +391,7 @@ fn tuned_section(data: &Dataset, summary: &Summary) -> String {
         h,
         "<p>Each condition of {} is searched by successive halving; its rows above are its winner's fresh trials, and the tuning figure below shows each search. The ladder, every configuration at every rung: {}.</p>",
         tuned.iter().map(|g| format!("<code>{}</code>", escape(g))).collect::<Vec<_>>().join(", "),
-        download("tuning-ladder.csv", &crate::analysis::ladder::render(data, Format::Csv))
+        download("tuning-ladder.csv", &batch::csv(&crate::analysis::ladder::batch(data)))
     );
     let control = summary
         .groups

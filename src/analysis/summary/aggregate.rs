@@ -16,11 +16,17 @@
 //! A tuned group enters as its winners' final trials (the summary's cells
 //! of it); a group of one cell (a control) stands in every condition.
 
-use super::{CellSummary, Format, Summary};
+use super::{CellSummary, Summary};
 use crate::analysis::stats::{self, RESAMPLES};
 use crate::model::params::SPECS;
 use crate::sweep::InputError;
+use crate::table::batch::Columns;
+use arrow_array::RecordBatch;
 use rand::{RngCore, SeedableRng};
+use std::collections::HashMap;
+
+/// A value and its 95 % interval.
+type Interval = (f64, (f64, f64));
 
 /// The two groups' aggregates and the probability that A's error is below B's.
 #[derive(Clone, Debug)]
@@ -32,9 +38,9 @@ pub struct Aggregates {
     /// though it stands in every condition).
     pub n: [usize; 2],
     /// Each group's IQM and its interval.
-    pub iqm: [(f64, (f64, f64)); 2],
+    pub iqm: [Interval; 2],
     /// P(A < B) and its interval.
-    pub improvement: (f64, (f64, f64)),
+    pub improvement: Interval,
 }
 
 /// Each condition's errors of each group: (condition, A's, B's).
@@ -222,57 +228,71 @@ fn resample(xs: &[f64], rng: &mut impl RngCore) -> Vec<f64> {
 }
 
 impl Aggregates {
-    /// The comparison in `format`.
-    pub fn render(&self, format: Format) -> String {
+    /// The aggregates and their intervals (`aggregate`, `value`, `ci_low`,
+    /// `ci_high`), with the groups, conditions and trial counts as JSON in
+    /// the schema's metadata (`groups`, `conditions`, `n`).
+    pub fn batch(&self) -> RecordBatch {
+        let rows = self.rows();
+        let mut c = Columns::default();
+        c.text("aggregate", rows.iter().map(|r| Some(&r.0)));
+        c.number("value", rows.iter().map(|r| Some(r.1 .0)));
+        c.number("ci_low", rows.iter().map(|r| Some(r.1 .1 .0)));
+        c.number("ci_high", rows.iter().map(|r| Some(r.1 .1 .1)));
+        let json = |v: serde_json::Value| v.to_string();
+        c.batch(HashMap::from([
+            ("groups".to_string(), json(serde_json::json!(self.groups))),
+            ("conditions".to_string(), json(serde_json::json!(self.conditions))),
+            ("n".to_string(), json(serde_json::json!(self.n))),
+        ]))
+    }
+
+    /// Each aggregate's name, value and interval.
+    fn rows(&self) -> [(String, Interval); 3] {
         let [a, b] = &self.groups;
-        let rows = [
+        [
             (format!("IQM final error, {a}"), self.iqm[0]),
             (format!("IQM final error, {b}"), self.iqm[1]),
             (format!("P({a} below {b})"), self.improvement),
-        ];
-        match format {
-            Format::Table => {
-                let mut table = vec![vec![
-                    "aggregate".to_string(),
-                    "value".into(),
-                    "95 % interval".into(),
-                ]];
-                for (name, (x, (lo, hi))) in &rows {
-                    table.push(vec![
-                        name.clone(),
-                        format!("{x:.4}"),
-                        format!("[{lo:.4}, {hi:.4}]"),
-                    ]);
-                }
-                format!(
-                    "{} over {} conditions ({} and {} trials; stratified bootstrap, {RESAMPLES} resamples):\n{}",
-                    self.groups.join(" against "),
-                    self.conditions.len(),
-                    self.n[0],
-                    self.n[1],
-                    crate::table::aligned(&table, &[0], "  ")
-                )
-            }
-            Format::Csv => {
-                let mut s = String::from("aggregate,value,ci_low,ci_high\n");
-                for (name, (x, (lo, hi))) in &rows {
-                    s += &format!("{},{x},{lo},{hi}\n", super::csv_field(name));
-                }
-                s
-            }
-            Format::Json => {
-                let f = crate::output::json_float;
-                let interval = |x: f64, (lo, hi): (f64, f64)| serde_json::json!({"value": f(x), "ci_low": f(lo), "ci_high": f(hi)});
-                let json = serde_json::json!({
-                    "groups": self.groups,
-                    "conditions": self.conditions,
-                    "n": self.n,
-                    "iqm": self.iqm.iter().map(|&(x, ci)| interval(x, ci)).collect::<Vec<_>>(),
-                    "p_improvement": interval(self.improvement.0, self.improvement.1),
-                });
-                serde_json::to_string_pretty(&json).expect("values serialise") + "\n"
-            }
+        ]
+    }
+
+    /// The comparison as the terminal shows it, with what it is over.
+    pub fn text(&self) -> String {
+        let mut table = vec![vec![
+            "aggregate".to_string(),
+            "value".into(),
+            "95 % interval".into(),
+        ]];
+        for (name, (x, (lo, hi))) in &self.rows() {
+            table.push(vec![
+                name.clone(),
+                format!("{x:.4}"),
+                format!("[{lo:.4}, {hi:.4}]"),
+            ]);
         }
+        format!(
+            "{} over {} conditions ({} and {} trials; stratified bootstrap, {RESAMPLES} resamples):\n{}",
+            self.groups.join(" against "),
+            self.conditions.len(),
+            self.n[0],
+            self.n[1],
+            crate::table::aligned(&table, &[0], "  ")
+        )
+    }
+
+    /// The comparison as one JSON object: its groups, conditions and
+    /// counts, and each aggregate with its interval.
+    pub fn json(&self) -> String {
+        let f = crate::output::json_float;
+        let interval = |x: f64, (lo, hi): (f64, f64)| serde_json::json!({"value": f(x), "ci_low": f(lo), "ci_high": f(hi)});
+        let json = serde_json::json!({
+            "groups": self.groups,
+            "conditions": self.conditions,
+            "n": self.n,
+            "iqm": self.iqm.iter().map(|&(x, ci)| interval(x, ci)).collect::<Vec<_>>(),
+            "p_improvement": interval(self.improvement.0, self.improvement.1),
+        });
+        serde_json::to_string_pretty(&json).expect("values serialise") + "\n"
     }
 }
 

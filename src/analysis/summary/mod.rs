@@ -14,9 +14,8 @@ mod render;
 pub use aggregate::Aggregates;
 pub(crate) use levels::{level_order, Bins};
 pub use levels::{shortest, BINS, MOST_BINS};
-pub use options::{Failures, Options, Test};
+pub use options::{named_once, Failures, Options, Test};
 pub use render::Format;
-pub(crate) use render::{csv_field, level_json};
 
 use super::stats::{self, mean_sem};
 use crate::model::params::SPECS;

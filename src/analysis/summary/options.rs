@@ -1,5 +1,7 @@
 //! How a summary counts diverged trials (`--failures`) and which tests it
-//! compares cells with (`--test`).
+//! compares cells with (`--test`), and the checks of their list flags.
+
+use crate::sweep::InputError;
 
 /// What a diverged trial counts as (`--failures`).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -81,4 +83,46 @@ impl Failures {
             (None, Failures::AsError(x)) => Some(x),
         }
     }
+}
+
+impl Options {
+    /// The options by the names `--failures` and `--test` take, for callers
+    /// without the command line's parser (Python); the message names the
+    /// argument.
+    pub fn parse(failures: &str, test: &str) -> Result<Options, InputError> {
+        use clap::ValueEnum;
+        let failures = failures
+            .parse()
+            .map_err(|e| InputError::new(format!("failures: {e}")))?;
+        let test = Test::from_str(test, false).map_err(|_| {
+            let names: Vec<String> = Test::value_variants()
+                .iter()
+                .filter_map(|v| v.to_possible_value())
+                .map(|p| p.get_name().to_string())
+                .collect();
+            InputError::new(format!(
+                "test: {test:?} is not allowed (allowed: {})",
+                names.join(", ")
+            ))
+        })?;
+        Ok(Options { failures, test })
+    }
+}
+
+/// Refuses a list flag that names a key twice (`--by p_feedback,p_feedback`).
+pub fn named_once(flag: &str, keys: &[String]) -> Result<(), InputError> {
+    if keys.iter().any(String::is_empty) {
+        return Err(InputError::new(format!(
+            "{flag} `{}` has an empty name: give the keys separated by commas, as {flag} p_feedback,smear",
+            keys.join(",")
+        )));
+    }
+    for (i, key) in keys.iter().enumerate() {
+        if keys[..i].contains(key) {
+            return Err(InputError::new(format!(
+                "{flag} names `{key}` twice; name each key once"
+            )));
+        }
+    }
+    Ok(())
 }

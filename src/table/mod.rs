@@ -1,6 +1,9 @@
 //! Plain-text tables for the terminal: each column padded to its widest
 //! cell, counted in characters. Padding is done by hand, not with format
-//! widths, which cap at 65 535 and would panic on a longer cell.
+//! widths, which cap at 65 535 and would panic on a longer cell. An
+//! answer's table as data is a record batch (`batch`).
+
+pub mod batch;
 
 /// `rows` as lines, two spaces between columns; the columns in `left` are
 /// aligned left (text), the others right (numbers). Each line is `indent`ed.
