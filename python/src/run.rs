@@ -9,12 +9,11 @@ use crate::sweep::Sweep;
 use hfsweep::backend::{self, Choice};
 use hfsweep::output::manifest::Shard;
 use hfsweep::progress::Progress;
-use hfsweep::run::{RunOptions, RunReport};
+use hfsweep::run::{Cancel, RunOptions, RunReport};
 use pyo3::exceptions::PyKeyboardInterrupt;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
@@ -95,8 +94,7 @@ pub fn run(
         shard,
         batch: batch.map(|b| b as usize),
         lock_timeout: None,
-        // A run's stop flag outlives it: the library keeps it for its lock waits.
-        stop: Some(Box::leak(Box::new(AtomicBool::new(false)))),
+        stop: Some(Cancel::default()),
         trace_cutoff: backend.trace_cutoff(),
     };
     hfsweep::run::check_fits(&sweep, backend.as_ref(), &opts).map_err(|e| from_input(&e))?;
@@ -163,7 +161,7 @@ fn run_polled(
     shown: bool,
     callback: Option<&Py<PyAny>>,
 ) -> PyResult<(RunReport, Option<usize>)> {
-    let stop = opts.stop.expect("a run's stop flag");
+    let stop = opts.stop.clone().expect("a run's stop flag");
     // The command's bar where standard error is a terminal; elsewhere (a
     // notebook) lines through Python's sys.stderr, which the notebook shows.
     let terminal = shown
@@ -177,7 +175,7 @@ fn run_polled(
     let batch = opts.batch_size(backend, sweep);
     let (claimed, notes) = mpsc::channel::<(Vec<String>, Option<usize>)>();
     let mut poller = Poller {
-        stop,
+        stop: stop.clone(),
         callback,
         lines: (shown && !terminal).then(|| (Instant::now(), LINES)),
         // Polled from this thread while the interpreter is let go.
@@ -191,7 +189,7 @@ fn run_polled(
             let worker = s.spawn(|| {
                 let claim = hfsweep::run::claim(out, sweep, opts)?;
                 let _ = claimed.send((claim.notes.clone(), claim.grew));
-                hfsweep::run::run(sweep, backend, claim, batch, true, &bar, stop)
+                hfsweep::run::run(sweep, backend, claim, batch, true, &bar, stop.flag())
             });
             let mut failed = None;
             while !worker.is_finished() {
@@ -225,7 +223,7 @@ const LINES: Duration = Duration::from_secs(10);
 
 /// What the polling thread keeps between polls.
 struct Poller<'a> {
-    stop: &'static AtomicBool,
+    stop: Cancel,
     callback: Option<&'a Py<PyAny>>,
     /// Where progress goes to sys.stderr: when the run started, and when
     /// the next line is due after it.
@@ -269,7 +267,7 @@ impl Poller<'_> {
 
     fn stopped(&mut self, py: Python<'_>, e: PyErr) {
         self.signalled |= e.is_instance_of::<PyKeyboardInterrupt>(py);
-        self.stop.store(true, Ordering::SeqCst);
+        self.stop.cancel();
         self.raised.get_or_insert(e);
     }
 }
@@ -281,7 +279,7 @@ fn stderr(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
 /// A directory of its own for a run with `out=None`: made now, readable by
 /// its owner only.
 fn private_dir() -> PyResult<PathBuf> {
-    use std::sync::atomic::AtomicU64;
+    use std::sync::atomic::{AtomicU64, Ordering};
     static NEXT: AtomicU64 = AtomicU64::new(0);
     let n = NEXT.fetch_add(1, Ordering::Relaxed);
     let nanos = std::time::SystemTime::now()

@@ -3,11 +3,10 @@
 use super::args::RunArgs;
 use hfsweep::backend;
 use hfsweep::output::manifest::Shard;
-use hfsweep::run::{Claim, RunOptions, RunReport};
+use hfsweep::run::{Cancel, Claim, RunOptions, RunReport};
 use hfsweep::say;
 use hfsweep::sweep::{InputError, Sweep};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
 
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let stop = stop_on_signal()?;
@@ -35,7 +34,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         shard,
         batch: batch.map(|b| b as usize),
         lock_timeout,
-        stop: Some(stop),
+        stop: Some(stop.clone()),
         trace_cutoff: None,
     };
     let (backend, picked) = backend::select(backend, &how.into_options())?;
@@ -53,7 +52,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         batch,
         true,
         &progress,
-        stop,
+        stop.flag(),
     )?;
     progress.finish();
     say_done(&report, &out);
@@ -66,16 +65,17 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
 /// SIGINT or SIGTERM, from the start: finish and write the batch in flight,
 /// then stop (before the first batch, or while waiting for the directory's
 /// lock: run none); a second signal stops now.
-fn stop_on_signal() -> anyhow::Result<&'static AtomicBool> {
-    static STOP: AtomicBool = AtomicBool::new(false);
-    ctrlc::set_handler(|| {
-        if STOP.swap(true, Ordering::SeqCst) {
+fn stop_on_signal() -> anyhow::Result<Cancel> {
+    let stop = Cancel::default();
+    let cancel = stop.clone();
+    ctrlc::set_handler(move || {
+        if cancel.cancel() {
             // Every written part is already whole.
             std::process::exit(130);
         }
         say!("\nstopping once the batch in flight is written, if one runs (signal again to stop now)");
     })?;
-    Ok(&STOP)
+    Ok(stop)
 }
 
 /// What the claim found and what the run will do.

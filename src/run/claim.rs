@@ -3,7 +3,7 @@
 //! and the shard count, the listed parts verified (or, with --force, this
 //! shard's removed), unlisted parts judged, and the trials still to run.
 
-use super::RunOptions;
+use super::{Cancel, RunOptions};
 use crate::output::dir::{create_output, fits_paths, holds_files, remove_parts, scratch};
 use crate::output::lock::{self, Lock};
 use crate::output::manifest::{Manifest, Shard};
@@ -51,7 +51,7 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
     let created = std::fs::symlink_metadata(out).is_err();
     create_output(out)?;
     let dir_lock =
-        Lock::wait(&out.join(lock::DIR_LOCK), opts.lock_timeout, opts.stop).map_err(|e| {
+        Lock::wait(&out.join(lock::DIR_LOCK), opts.lock_timeout, opts.stop.as_ref().map(Cancel::flag)).map_err(|e| {
             match e.downcast_ref::<crate::error::Interrupted>() {
                 Some(_) => e,
                 None => as_input(e),

@@ -22,11 +22,33 @@ use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+/// A run's cancellation, shared by whoever may cancel it (a signal
+/// handler, a caller's thread) and the run: set once, the run stops after
+/// its batch in flight, and a claim waiting for the lock stops waiting.
+#[derive(Clone, Debug, Default)]
+pub struct Cancel(std::sync::Arc<AtomicBool>);
+
+impl Cancel {
+    /// Cancels; whether it was cancelled already.
+    pub fn cancel(&self) -> bool {
+        self.0.swap(true, Ordering::SeqCst)
+    }
+
+    pub fn is_cancelled(&self) -> bool {
+        self.0.load(Ordering::SeqCst)
+    }
+
+    /// The flag the run's stages read.
+    pub fn flag(&self) -> &AtomicBool {
+        &self.0
+    }
+}
+
 /// The most trials a batch may hold (`--batch`).
 pub const MOST_BATCH: u32 = 1_000_000;
 
 /// How a run treats its output directory and which trials it runs.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Debug, Default)]
 pub struct RunOptions {
     /// Replace what a previous run wrote.
     pub force: bool,
@@ -39,7 +61,7 @@ pub struct RunOptions {
     /// its holder keeps it.
     pub lock_timeout: Option<Duration>,
     /// Set by a signal: a claim waiting for the lock stops waiting.
-    pub stop: Option<&'static AtomicBool>,
+    pub stop: Option<Cancel>,
     /// The backend's trace cutoff (`Backend::trace_cutoff`): a directory's
     /// parts run at another are not resumed at this one.
     pub trace_cutoff: Option<f64>,
