@@ -18,29 +18,7 @@
 
 // Record is lazy::Record, generated from it.
 
-@group(0) @binding(0) var<uniform> config: Config;
-@group(0) @binding(1) var<storage, read> params: array<TrialParams>;
-@group(0) @binding(2) var<storage, read_write> state: array<TrialState>;
-// Per trial, one record per feature.
-@group(0) @binding(3) var<storage, read_write> records: array<Record>;
-// Per trial, the active features of s_{t+1} as V(s_{t+1})'s pass walked them
-// (s_t's after a step, which the host reads back; a trial stopped by a δ
-// that is not finite keeps those of the s_{t+1} it did not reach); the
-// passes over s_t walk its tiles again rather than read them.
-@group(0) @binding(4) var<storage, read_write> active_set: array<u32>;
-// Per trial, its floats (layout.wgsl): its rule's own state, its trainer's
-// past angles and its bins.
-@group(0) @binding(5) var<storage, read_write> floats: array<f32>;
-// Per trial, `lazy::ring_entries`: per ring slot τ & (slots − 1) the sums
-// since τ (A_c, A_λ, A_h, 0), then the slots' s_τ, two an entry.
-@group(0) @binding(6) var<storage, read_write> ring: array<vec4<f32>>;
-// Per set of decays, (c^j, λ_w^j, λ_r^j, 0) for j in 0..=K, λ_r a rule's
-// decay; a trial's start at its params' `powers`. Bound whole: a batch's
-// trials mostly share one set.
-@group(0) @binding(7) var<storage, read> powers: array<vec4<f32>>;
-// The batch's dispatch record, bound whole: [0] trials found behind where
-// the last dispatch should have left them (cut short), [1] workgroups done.
-@group(0) @binding(8) var<storage, read_write> progress: array<atomic<u32>, 2>;
+// The bindings: `bindings::LAZY` (src/backend/gpu/bindings.rs), generated ahead of this file.
 
 // One invocation a trial (lanes.wgsl has the workgroup's version).
 const TRIAL_LANES: u32 = 1u;

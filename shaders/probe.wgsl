@@ -3,15 +3,7 @@
 // mirror. One invocation per case; a case's first input word is the index
 // of its trial's parameters. Floats travel as their bits.
 
-@group(0) @binding(0) var<uniform> config: Config;
-@group(0) @binding(1) var<storage, read> params: array<TrialParams>;
-@group(0) @binding(2) var<storage, read_write> active_set: array<u32>;
-@group(0) @binding(3) var<storage, read> input: array<u32>;
-@group(0) @binding(4) var<storage, read_write> output: array<u32>;
-// Per case, its floats (layout.wgsl): the rule's own state, for
-// probe_after (no probe touches the past angles or bins the shared
-// stages name, and the cases have none).
-@group(0) @binding(5) var<storage, read_write> floats: array<f32>;
+// The bindings: `bindings::PROBE` (src/backend/gpu/bindings.rs), generated ahead of this file.
 
 fn real(i: u32) -> f32 {
     return bitcast<f32>(input[i]);

@@ -4,20 +4,7 @@
 // the dense vectors and its rule's slots, the rule's `after` runs on the
 // whole workgroup, and the dense x is moved to s_{t+1}.
 
-@group(0) @binding(0) var<uniform> config: Config;
-@group(0) @binding(1) var<storage, read> params: array<TrialParams>;
-@group(0) @binding(2) var<storage, read_write> state: array<TrialState>;
-// Per trial, VECTORS vectors of `features`: w_μ, w_σ, v, e_μ, e_σ, e_v, x
-// (the constants W_MU, … say which is where).
-@group(0) @binding(3) var<storage, read_write> vecs: array<f32>;
-// Per trial, the active features of s_t, then those of s_{t+1}.
-@group(0) @binding(4) var<storage, read_write> active_set: array<u32>;
-// Per trial, its floats (layout.wgsl): its rule's own state, its trainer's
-// past angles and its bins.
-@group(0) @binding(5) var<storage, read_write> floats: array<f32>;
-// The batch's dispatch record, bound whole: [0] trials found behind where
-// the last dispatch should have left them (cut short), [1] workgroups done.
-@group(0) @binding(6) var<storage, read_write> progress: array<atomic<u32>, 2>;
+// The bindings: `bindings::DENSE` (src/backend/gpu/bindings.rs), generated ahead of this file.
 
 var<workgroup> wg_stop: u32;
 var<workgroup> wg_update: Update;

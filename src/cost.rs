@@ -511,7 +511,7 @@ mod tests {
 
     /// The functions `step_trial`'s body calls, in the order written.
     fn calls_of_step_trial() -> Vec<String> {
-        let src = crate::backend::gpu::LAZY_ENTRIES;
+        let src = crate::backend::gpu::LAZY_ENTRIES.source;
         let body = &src[src.find("fn step_trial(").expect("step_trial")..];
         let body = &body[body.find('{').unwrap()..body.find("\n}\n").unwrap()];
         let code: String = body

@@ -322,6 +322,21 @@ fn no_test_sleeps_for_a_state() {
     assert!(sleeps.is_empty(), "tests that sleep: {sleeps:?}");
 }
 
+/// The kernels' bindings are declared once, in src/backend/gpu/bindings.rs,
+/// and generated into each module: no shader writes its own.
+#[test]
+fn no_shader_writes_a_binding() {
+    let mut found = Vec::new();
+    files(Path::new("shaders"), &["wgsl"], &mut found);
+    assert!(!found.is_empty());
+    let written: Vec<String> = found
+        .iter()
+        .filter(|p| fs::read_to_string(p).unwrap().contains("@binding"))
+        .map(|p| p.display().to_string())
+        .collect();
+    assert!(written.is_empty(), "shaders that write a binding: {written:?}");
+}
+
 /// docs/ARCHITECTURE.md's module table is the tree: every module under
 /// src/ has a row (a directory by its `mod.rs`, as `dir/`), and every path
 /// a row names in its first column is a module (or a folder of the

@@ -1,9 +1,12 @@
 //! The Rust↔WGSL contract: every struct the buffers share is declared once
 //! in Rust and generated into the shaders (src/backend/twin.rs); here naga
 //! reflects each kernel's module and checks every field's name and offset
-//! and each struct's size against the Rust `#[repr(C)]` twin.
+//! and each struct's size against the Rust `#[repr(C)]` twin, and each
+//! kernel's bindings against its table (src/backend/gpu/bindings.rs).
 
 use hfsweep::backend::gpu::layout::{Config, TrialParams, TrialState};
+use hfsweep::backend::gpu::bindings::Access;
+use hfsweep::backend::gpu::probe::PROBE_ENTRIES;
 use hfsweep::backend::gpu::{module, DENSE_ENTRIES, LAZY_ENTRIES};
 use hfsweep::backend::lazy::Record;
 use hfsweep::backend::twin::Twin;
@@ -51,7 +54,7 @@ fn every_shared_struct_has_the_same_layout_in_rust_and_wgsl() {
         rust::<TrialState>(),
         rust::<Record>(),
     ];
-    for (kernel, entries) in [("dense", DENSE_ENTRIES), ("lazy", LAZY_ENTRIES)] {
+    for (kernel, entries) in [("dense", &DENSE_ENTRIES), ("lazy", &LAZY_ENTRIES)] {
         let wgsl = reflect(&module(entries));
         for (name, fields, size) in &twins {
             let Some((_, members, wgsl_size)) = wgsl.iter().find(|(n, ..)| n == name) else {
@@ -78,7 +81,7 @@ const WEBGPU_STORAGE_BUFFERS: usize = 8;
 
 #[test]
 fn each_kernel_binds_at_most_webgpus_default_of_storage_buffers() {
-    for (kernel, entries) in [("dense", DENSE_ENTRIES), ("lazy", LAZY_ENTRIES)] {
+    for (kernel, entries) in [("dense", &DENSE_ENTRIES), ("lazy", &LAZY_ENTRIES)] {
         let source = module(entries);
         let module = naga::front::wgsl::parse_str(&source).unwrap();
         let storage = module
@@ -99,5 +102,37 @@ fn each_kernel_binds_at_most_webgpus_default_of_storage_buffers() {
             uniform, 1,
             "the {kernel} kernel's config is its one uniform"
         );
+    }
+}
+
+#[test]
+fn each_kernel_binds_what_its_table_declares_where_it_declares_it() {
+    for (kernel, entries) in [("dense", &DENSE_ENTRIES), ("lazy", &LAZY_ENTRIES), ("probe", &PROBE_ENTRIES)] {
+        let source = module(entries);
+        let module = naga::front::wgsl::parse_str(&source).unwrap();
+        let mut bound: Vec<(u32, String, Access)> = module
+            .global_variables
+            .iter()
+            .filter_map(|(_, v)| {
+                let b = v.binding.as_ref()?;
+                assert_eq!(b.group, 0, "the {kernel} kernel binds only group 0");
+                let access = match v.space {
+                    naga::AddressSpace::Uniform => Access::Uniform,
+                    naga::AddressSpace::Storage { access } if access.contains(naga::StorageAccess::STORE) => {
+                        Access::ReadWrite
+                    }
+                    _ => Access::Read,
+                };
+                Some((b.binding, v.name.clone().unwrap_or_default(), access))
+            })
+            .collect();
+        bound.sort_by_key(|b| b.0);
+        let declared: Vec<(u32, String, Access)> = entries
+            .bindings
+            .iter()
+            .enumerate()
+            .map(|(i, b)| (i as u32, b.name.to_string(), b.access))
+            .collect();
+        assert_eq!(bound, declared, "the {kernel} kernel's bindings");
     }
 }

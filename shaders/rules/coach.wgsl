@@ -1,15 +1,8 @@
 // TRAINERS.md §B `coach`: the feedback as the actor's advantage, through
 // each feature's traces z = (z_μ, z_σ). Mirrors src/model/rules/coach.rs.
 
-// λ_c and α_c·β, as `Coach::pack` packs them.
-struct Coach {
-    lambda: f32,
-    step: f32,
-}
-
-fn coach_of(p: TrialParams) -> Coach {
-    return Coach(p.rule_params[0], p.rule_params[1]);
-}
+// `Coach` (λ_c and α_c·β) and `coach_of(p)` are generated from the Rust
+// struct (`constants!`).
 
 fn coach_shaping(p: TrialParams, human: f32, feedback: f32, read: f32, applied: f32) -> vec2<f32> {
     return vec2<f32>(0.0);
@@ -44,6 +37,3 @@ fn coach_settle(p: TrialParams, z: vec2<f32>) -> vec2<f32> {
     return vec2<f32>(0.0);
 }
 
-fn coach_act(p: TrialParams, trial: u32, t: u32, applied: f32) {}
-
-fn coach_after(p: TrialParams, trial: u32, t: u32, feedback: f32, s_next: vec2<f32>, lid: u32) {}

@@ -4,17 +4,8 @@
 // the head is the window, per slot k mod WINDOW s_k and â_k; each feature's
 // slot is its u.
 
-// The window [lo, hi], β and α_T·c, as `Tamer::pack` packs them.
-struct Tamer {
-    lo: u32,
-    hi: u32,
-    scale: f32,
-    rate: f32,
-}
-
-fn tamer_of(p: TrialParams) -> Tamer {
-    return Tamer(u32(p.rule_params[0]), u32(p.rule_params[1]), p.rule_params[2], p.rule_params[3]);
-}
+// `Tamer` (the window [lo, hi], β and α_T·c) and `tamer_of(p)` are
+// generated from the Rust struct (`constants!`).
 
 fn tamer_estimate(u_x: f32, applied: f32) -> f32 {
     return u_x * applied;
@@ -32,18 +23,6 @@ fn tamer_shaping(p: TrialParams, human: f32, feedback: f32, read: f32, applied: 
 
 fn tamer_step(p: TrialParams, feedback: f32) -> f32 {
     return 0.0;
-}
-
-fn tamer_learn(p: TrialParams, slot: ptr<function, vec2<f32>>, w: ptr<function, vec2<f32>>, u: Update, x: f32) {}
-
-fn tamer_fold(p: TrialParams, slot: vec2<f32>, a_h: f32, w: ptr<function, vec3<f32>>) {}
-
-fn tamer_idle(p: TrialParams, slot: vec2<f32>, pow: f32) -> vec2<f32> {
-    return slot;
-}
-
-fn tamer_settle(p: TrialParams, slot: vec2<f32>) -> vec2<f32> {
-    return slot;
 }
 
 // â_t, before step t's feedback is credited (it may be about step t).

@@ -1,6 +1,7 @@
 //! A batch's buffers: the trials' state laid out as the shaders read it,
 //! uploaded, and bound in windows that each fit one binding.
 
+use super::bindings;
 use super::dispatch::{self, Pace, Timing};
 use super::layout::{self, Config, TrialParams, TrialState, MAX_RESOLUTIONS};
 use super::{Batch, Gpu, Kernel};
@@ -264,17 +265,22 @@ impl Gpu {
         let config_buffer = self.uniform("config", bytemuck::bytes_of(&config));
         let floats = self.storage("floats", bytemuck::cast_slice(&floats));
         let progress = self.zeroed("progress", 8);
-        let mut entries = vec![&config_buffer, &params, &state, &vecs, &active, &floats];
-        // Bound whole after the per-trial buffers: the powers, then the
-        // dispatch record.
-        let mut whole = 1;
-        if let Some(lazy) = &lazy {
-            entries.extend([&lazy.ring, &lazy.powers]);
-            whole += 1;
-        }
-        entries.push(&progress);
+        let bindings = kernel.entries().bindings;
+        let entries = bindings::in_order(bindings, |name| match name {
+            "config" => Some(&config_buffer),
+            "params" => Some(&params),
+            "state" => Some(&state),
+            // The dense kernel's vectors, or the lazy kernel's records.
+            "vecs" | "records" => Some(&vecs),
+            "active_set" => Some(&active),
+            "floats" => Some(&floats),
+            "ring" => lazy.as_ref().map(|l| &l.ring),
+            "powers" => lazy.as_ref().map(|l| &l.powers),
+            "progress" => Some(&progress),
+            _ => None,
+        });
         let layout = self.pipeline_of(kernel).get_bind_group_layout(0);
-        let windows = self.windows(kernel, &layout, &entries, whole, models.len());
+        let windows = self.windows(kernel, &layout, &entries, models.len());
         let config_size = std::mem::size_of::<Config>() as u64;
         let configs = (0..dispatch::IN_FLIGHT)
             .map(|_| {
@@ -318,25 +324,24 @@ impl Gpu {
     }
 
     /// Bind groups over `trials` trials in windows that each fit one
-    /// binding, with the workgroups `kernel` dispatches for each: the first
-    /// entry (the config) and the last `shared` (the dispatch record, and
-    /// the lazy kernel's powers) bound whole, every other buffer from its
-    /// window's first trial. The kernels index trials from the window's
-    /// start, so they need not know of windows.
+    /// binding, with the workgroups `kernel` dispatches for each: the
+    /// buffers `entries`, in its bindings' order, each per-trial one bound
+    /// from its window's first trial and the rest (the config, the dispatch
+    /// record, the lazy kernel's powers) whole. The kernels index trials
+    /// from the window's start, so they need not know of windows.
     pub(super) fn windows(
         &self,
         kernel: Kernel,
         layout: &wgpu::BindGroupLayout,
         entries: &[&wgpu::Buffer],
-        shared: usize,
         trials: usize,
     ) -> Vec<(u32, wgpu::BindGroup)> {
         let n = trials as u64;
-        let per_trial = 1..entries.len() - shared;
-        let whole = |i: usize| !per_trial.contains(&i);
-        let largest = entries[per_trial.clone()]
-            .iter()
-            .map(|b| b.size() / n)
+        let bindings = kernel.entries().bindings;
+        let whole = |i: usize| !bindings[i].per_trial;
+        let largest = (0..entries.len())
+            .filter(|&i| !whole(i))
+            .map(|i| entries[i].size() / n)
             .max()
             .unwrap_or(1);
         let window = if n * largest <= self.binding_limit() {

@@ -2,6 +2,7 @@
 //! shaders in `shaders/`, through wgpu. Trial state stays on the GPU for the
 //! whole batch; curves are accumulated there and read back once per batch.
 
+pub mod bindings;
 mod buffers;
 mod context;
 mod dispatch;
@@ -15,7 +16,7 @@ mod shader;
 pub use buffers::{Initial, Strided};
 pub use context::{adapters, quiet_loader, AdapterSummary};
 pub use readback::{outcome, Readback, HALTED};
-pub use shader::{module, DENSE_ENTRIES, LAZY_ENTRIES};
+pub use shader::{module, Entries, DENSE_ENTRIES, LAZY_ENTRIES};
 
 use super::Phases;
 use crate::model::feedback::HISTORY;
@@ -40,6 +41,16 @@ const MAX_DISPATCH: usize = 65_535;
 pub enum Kernel {
     Dense,
     Lazy,
+}
+
+impl Kernel {
+    /// Its bindings and entry points.
+    pub fn entries(self) -> &'static shader::Entries {
+        match self {
+            Kernel::Dense => &DENSE_ENTRIES,
+            Kernel::Lazy => &LAZY_ENTRIES,
+        }
+    }
 }
 
 pub struct Gpu {
@@ -139,8 +150,8 @@ impl Gpu {
                 .get_or_insert(format!("the device was lost ({reason:?}): {message}"));
         });
         let kernels = Kernels::default();
-        let dense = pipeline(&device, &info, DENSE_ENTRIES, "step_trials", kernels)?;
-        let lazy = pipeline(&device, &info, LAZY_ENTRIES, "step_lazy", kernels)?;
+        let dense = pipeline(&device, &info, &DENSE_ENTRIES, "step_trials", kernels)?;
+        let lazy = pipeline(&device, &info, &LAZY_ENTRIES, "step_lazy", kernels)?;
         // Half the largest buffer the adapter allows, unless told otherwise.
         let memory_budget = memory_budget.unwrap_or(limits.max_buffer_size / 2).max(1);
         Ok(Gpu {
@@ -223,11 +234,11 @@ impl Gpu {
         let dense = pipeline(
             &self.device,
             &self.info,
-            DENSE_ENTRIES,
+            &DENSE_ENTRIES,
             "step_trials",
             kernels,
         )?;
-        let lazy = pipeline(&self.device, &self.info, LAZY_ENTRIES, "step_lazy", kernels)?;
+        let lazy = pipeline(&self.device, &self.info, &LAZY_ENTRIES, "step_lazy", kernels)?;
         Ok(Gpu {
             dense,
             lazy,

@@ -7,10 +7,13 @@ use crate::model::Model;
 use anyhow::bail;
 
 /// The stages and the probe's entry points.
-const PROBE_ENTRIES: &str = concat!(
-    include_str!("../../../shaders/lanes.wgsl"),
-    include_str!("../../../shaders/probe.wgsl")
-);
+pub const PROBE_ENTRIES: super::shader::Entries = super::shader::Entries {
+    bindings: super::bindings::PROBE,
+    source: concat!(
+        include_str!("../../../shaders/lanes.wgsl"),
+        include_str!("../../../shaders/probe.wgsl")
+    ),
+};
 
 pub struct Probe<'a> {
     gpu: &'a Gpu,
@@ -42,34 +45,16 @@ impl<'a> Probe<'a> {
             .device
             .create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some("hfsweep probe"),
-                source: wgpu::ShaderSource::Wgsl(super::module(PROBE_ENTRIES).into()),
+                source: wgpu::ShaderSource::Wgsl(super::module(&PROBE_ENTRIES).into()),
             });
         if let Some(e) = pollster::block_on(scope.pop()) {
             bail!("the probe shader does not compile: {e}");
         }
-        let entry = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty,
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
-        let storage = |read_only| wgpu::BufferBindingType::Storage { read_only };
         let layout = gpu
             .device
             .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("probe"),
-                entries: &[
-                    entry(0, wgpu::BufferBindingType::Uniform),
-                    entry(1, storage(true)),
-                    entry(2, storage(false)),
-                    entry(3, storage(true)),
-                    entry(4, storage(false)),
-                    entry(5, storage(false)),
-                ],
+                entries: &super::bindings::layout_entries(PROBE_ENTRIES.bindings),
             });
         Ok(Probe {
             gpu,
@@ -129,15 +114,22 @@ impl<'a> Probe<'a> {
         config.float_stride = stride as u32;
         let params: Vec<TrialParams> = models.iter().map(TrialParams::new).collect();
         let gpu = self.gpu;
-        let buffers = [
-            gpu.uniform("config", bytemuck::bytes_of(&config)),
-            gpu.storage("params", bytemuck::cast_slice(&params)),
-            gpu.zeroed("active_set", 4 * (cases * layout.active) as u64),
-            gpu.storage("input", bytemuck::cast_slice(input)),
-            gpu.zeroed("output", 4 * (cases * out_per_case) as u64),
-            gpu.storage("floats", bytemuck::cast_slice(own)),
-        ];
-        let bind_group = gpu.bind_group(&self.layout, &buffers.iter().collect::<Vec<_>>());
+        let config = gpu.uniform("config", bytemuck::bytes_of(&config));
+        let params = gpu.storage("params", bytemuck::cast_slice(&params));
+        let active = gpu.zeroed("active_set", 4 * (cases * layout.active) as u64);
+        let input = gpu.storage("input", bytemuck::cast_slice(input));
+        let output = gpu.zeroed("output", 4 * (cases * out_per_case) as u64);
+        let floats = gpu.storage("floats", bytemuck::cast_slice(own));
+        let buffers = super::bindings::in_order(PROBE_ENTRIES.bindings, |name| match name {
+            "config" => Some(&config),
+            "params" => Some(&params),
+            "active_set" => Some(&active),
+            "input" => Some(&input),
+            "output" => Some(&output),
+            "floats" => Some(&floats),
+            _ => None,
+        });
+        let bind_group = gpu.bind_group(&self.layout, &buffers);
         let mut encoder = device.create_command_encoder(&Default::default());
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
@@ -149,9 +141,9 @@ impl<'a> Probe<'a> {
         if let Some(e) = pollster::block_on(scope.pop()) {
             bail!("probe {entry}: {e}");
         }
-        let mut output = self.gpu.read(&buffers[4])?;
-        let mut active = self.gpu.read(&buffers[2])?;
-        let own = self.gpu.read(&buffers[5])?;
+        let mut output = self.gpu.read(&output)?;
+        let mut active = self.gpu.read(&active)?;
+        let own = self.gpu.read(&floats)?;
         output.truncate(cases * out_per_case);
         active.truncate(cases * layout.active);
         Ok(Probed {

@@ -2,6 +2,7 @@
 //! and a kernel's entry points, built into pipelines with the kernels'
 //! override constants.
 
+use super::bindings::{self, Binding};
 use super::layout::{self, Config, TrialParams, TrialState};
 use super::WORKGROUP;
 use anyhow::bail;
@@ -22,12 +23,21 @@ pub(super) const STAGES: &str = concat!(
 /// After the rules: the stages that call them.
 pub(super) const LATER_STAGES: &str = include_str!("../../../shaders/transition.wgsl");
 
+/// A kernel's entry points: its bindings, and the file (or files) of its
+/// entry points, which read them.
+#[derive(Clone, Copy, Debug)]
+pub struct Entries {
+    pub bindings: &'static [Binding],
+    pub source: &'static str,
+}
+
 /// A shader module: the constants and structs generated from their Rust
 /// twins (the outcomes table, the model, the shared structs and the rules'
-/// table), the stages with each rule's file, then the file of its entry points.
-pub fn module(entries: &str) -> String {
+/// table), the stages with each rule's file, then the kernel's bindings and
+/// the file of its entry points.
+pub fn module(entries: &Entries) -> String {
     format!(
-        "{}{}{}const PENDING: u32 = {}u;\nconst HISTORY: u32 = {}u;\nconst CHANNELS: u32 = {}u;\n{}{}{STAGES}{}{LATER_STAGES}{entries}",
+        "{}{}{}const PENDING: u32 = {}u;\nconst HISTORY: u32 = {}u;\nconst CHANNELS: u32 = {}u;\n{}{}{STAGES}{}{LATER_STAGES}{}{}",
         crate::model::record::wgsl_constants(),
         layout::wgsl_constants(),
         crate::model::rng::wgsl_constants(),
@@ -37,6 +47,8 @@ pub fn module(entries: &str) -> String {
         shared_structs(),
         crate::model::rules::wgsl(),
         crate::model::rules::WGSL_FILES.concat(),
+        bindings::wgsl(entries.bindings),
+        entries.source,
     )
 }
 
@@ -55,13 +67,19 @@ pub(super) fn shared_structs() -> String {
 
 /// The dense kernel, MODEL.md §4 literally: the one-step check's mirror of the
 /// reference; a workgroup a trial.
-pub const DENSE_ENTRIES: &str = concat!(
-    include_str!("../../../shaders/lanes.wgsl"),
-    include_str!("../../../shaders/step.wgsl")
-);
+pub const DENSE_ENTRIES: Entries = Entries {
+    bindings: bindings::DENSE,
+    source: concat!(
+        include_str!("../../../shaders/lanes.wgsl"),
+        include_str!("../../../shaders/step.wgsl")
+    ),
+};
 /// The lazy kernel that runs sweeps (`backend/lazy.rs`'s method); an
 /// invocation a trial.
-pub const LAZY_ENTRIES: &str = include_str!("../../../shaders/lazy.wgsl");
+pub const LAZY_ENTRIES: Entries = Entries {
+    bindings: bindings::LAZY,
+    source: include_str!("../../../shaders/lazy.wgsl"),
+};
 
 /// The kernels' override constants (layout.wgsl).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -85,7 +103,7 @@ impl Default for Kernels {
 pub(super) fn pipeline(
     device: &wgpu::Device,
     info: &wgpu::AdapterInfo,
-    entries: &str,
+    entries: &Entries,
     entry: &str,
     kernels: Kernels,
 ) -> anyhow::Result<wgpu::ComputePipeline> {

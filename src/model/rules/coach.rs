@@ -9,12 +9,13 @@ use crate::model::fused::mad;
 use crate::model::learn::{self, Update};
 use crate::model::params::Params;
 
-#[derive(Clone, Debug)]
-pub struct Coach {
-    /// λ_c.
-    pub lambda: f32,
-    /// α_c·β, the step of w by z per unit of feedback, α_c = alpha_coach / m.
-    pub step: f32,
+super::constants! {
+    pub struct Coach {
+        /// λ_c.
+        pub lambda: f32,
+        /// α_c·β, the step of w by z per unit of feedback, α_c = alpha_coach / m.
+        pub step: f32,
+    }
 }
 
 impl Rule for Coach {
@@ -28,10 +29,6 @@ impl Rule for Coach {
             lambda: p.coach_lambda,
             step: p.alpha_coach / m * p.feedback_scale,
         }
-    }
-
-    fn pack(&self) -> [f32; 4] {
-        [self.lambda, self.step, 0.0, 0.0]
     }
 
     fn decay(&self) -> f32 {

@@ -21,7 +21,7 @@ use super::Model;
 /// A feedback-use rule: its constants for one trial and its hooks, in the
 /// order Algorithm 1 calls them. Each hook's default is "nothing": a rule
 /// states only what it does.
-pub trait Rule: Sized {
+pub trait Rule: Sized + Constants {
     /// The rule's `feedback_model` value.
     const NAME: &'static str;
     /// Floats the rule keeps per trial, ahead of its per-feature slots.
@@ -51,11 +51,6 @@ pub trait Rule: Sized {
     /// to blame and the message.
     fn validate(_p: &Params) -> Result<(), (&'static str, String)> {
         Ok(())
-    }
-
-    /// Its constants as the kernels read them (`TrialParams.rule_params`).
-    fn pack(&self) -> [f32; 4] {
-        [0.0; 4]
     }
 
     /// The decay of its own traces, λ, which the lazy method follows with
@@ -135,6 +130,74 @@ pub trait Rule: Sized {
     }
 }
 
+/// A rule's constants as the kernels read them: packed in order into
+/// `TrialParams.rule_params`, and a WGSL struct of the rule's type's name
+/// that `<rule>_of(p)` unpacks. `constants!` writes both from the rule's
+/// struct; a rule without constants takes the defaults (none).
+pub trait Constants {
+    fn pack(&self) -> [f32; 4] {
+        [0.0; 4]
+    }
+
+    /// The struct and `fn <rule>_of(p: TrialParams)`, for the rule `rule`.
+    fn wgsl(_rule: &str) -> String {
+        String::new()
+    }
+}
+
+/// A rule's struct of constants and its [`Constants`]: at most four fields,
+/// each an `f32` or a `u32` (packed as an f32, exact below 2²⁴), a fifth
+/// refused when the crate builds.
+macro_rules! constants {
+    (
+        $(#[$meta:meta])*
+        pub struct $ty:ident {
+            $($(#[$field_meta:meta])* pub $field:ident: $field_ty:ident,)*
+        }
+    ) => {
+        $(#[$meta])*
+        #[derive(Clone, Debug)]
+        pub struct $ty {
+            $($(#[$field_meta])* pub $field: $field_ty,)*
+        }
+
+        const _: () = assert!(
+            0 $(+ { let _ = stringify!($field); 1 })* <= 4,
+            "a rule packs at most 4 constants: TrialParams.rule_params holds 4"
+        );
+
+        impl $crate::model::rules::Constants for $ty {
+            fn pack(&self) -> [f32; 4] {
+                let mut packed = [0.0f32; 4];
+                let values = [$(self.$field as f32),*];
+                packed[..values.len()].copy_from_slice(&values);
+                packed
+            }
+
+            fn wgsl(rule: &str) -> String {
+                let fields = [$((stringify!($field), stringify!($field_ty))),*];
+                let mut s = format!("struct {} {{\n", stringify!($ty));
+                let mut unpacked = Vec::new();
+                for (i, (name, ty)) in fields.iter().enumerate() {
+                    s += &format!("    {name}: {ty},\n");
+                    unpacked.push(match *ty {
+                        "u32" => format!("u32(p.rule_params[{i}])"),
+                        _ => format!("p.rule_params[{i}]"),
+                    });
+                }
+                s += &format!(
+                    "}}\n\nfn {rule}_of(p: TrialParams) -> {} {{\n    return {}({});\n}}\n",
+                    stringify!($ty),
+                    stringify!($ty),
+                    unpacked.join(", ")
+                );
+                s
+            }
+        }
+    };
+}
+pub(crate) use constants;
+
 /// Code run on a trial's rule as its own type (`AnyRule::visit`).
 pub trait Visit {
     type Out;
@@ -160,70 +223,116 @@ pub fn slot<R: Rule>(own: &[f32], i: u32) -> &[f32] {
     &own[at..at + R::WIDTH]
 }
 
-/// The WGSL dispatch of each hook: the function every rule's file defines
-/// as `<name>_<hook>`, with its parameters and result.
-const HOOKS: &[(&str, &str, &str, &str)] = &[
-    // (hook, parameters, arguments, result)
-    (
-        "shaping",
-        "p: TrialParams, human: f32, feedback: f32, read: f32, applied: f32",
-        "p, human, feedback, read, applied",
-        "vec2<f32>",
-    ),
-    ("step", "p: TrialParams, feedback: f32", "p, feedback", "f32"),
-    (
-        "learn",
-        "p: TrialParams, slot: ptr<function, vec2<f32>>, w: ptr<function, vec2<f32>>, u: Update, x: f32",
-        "p, slot, w, u, x",
-        "",
-    ),
-    (
-        "fold",
-        "p: TrialParams, slot: vec2<f32>, a_h: f32, w: ptr<function, vec3<f32>>",
-        "p, slot, a_h, w",
-        "",
-    ),
-    (
-        "idle",
-        "p: TrialParams, slot: vec2<f32>, pow: f32",
-        "p, slot, pow",
-        "vec2<f32>",
-    ),
-    ("settle", "p: TrialParams, slot: vec2<f32>", "p, slot", "vec2<f32>"),
-    (
-        "act",
-        "p: TrialParams, trial: u32, t: u32, applied: f32",
-        "p, trial, t, applied",
-        "",
-    ),
-    (
-        "after",
-        "p: TrialParams, trial: u32, t: u32, feedback: f32, s_next: vec2<f32>, lid: u32",
-        "p, trial, t, feedback, s_next, lid",
-        "",
-    ),
+/// A hook of the WGSL rules: `rule_<name>` dispatches to each rule's
+/// `<rule>_<name>`, which a rule's file defines or, where it leaves the hook
+/// out, gets as a stub with the trait's default.
+struct Hook {
+    name: &'static str,
+    params: &'static str,
+    args: &'static str,
+    /// The result's type; empty for none.
+    result: &'static str,
+    /// The stub's body, as the trait's default does; `None` for a hook
+    /// every rule states.
+    default: Option<&'static str>,
+}
+
+const HOOKS: &[Hook] = &[
+    Hook {
+        name: "shaping",
+        params: "p: TrialParams, human: f32, feedback: f32, read: f32, applied: f32",
+        args: "p, human, feedback, read, applied",
+        result: "vec2<f32>",
+        default: None,
+    },
+    Hook {
+        name: "step",
+        params: "p: TrialParams, feedback: f32",
+        args: "p, feedback",
+        result: "f32",
+        default: Some("return 0.0;"),
+    },
+    Hook {
+        name: "learn",
+        params: "p: TrialParams, slot: ptr<function, vec2<f32>>, w: ptr<function, vec2<f32>>, u: Update, x: f32",
+        args: "p, slot, w, u, x",
+        result: "",
+        default: Some(""),
+    },
+    Hook {
+        name: "fold",
+        params: "p: TrialParams, slot: vec2<f32>, a_h: f32, w: ptr<function, vec3<f32>>",
+        args: "p, slot, a_h, w",
+        result: "",
+        default: Some(""),
+    },
+    Hook {
+        name: "idle",
+        params: "p: TrialParams, slot: vec2<f32>, pow: f32",
+        args: "p, slot, pow",
+        result: "vec2<f32>",
+        default: Some("return slot;"),
+    },
+    Hook {
+        name: "settle",
+        params: "p: TrialParams, slot: vec2<f32>",
+        args: "p, slot",
+        result: "vec2<f32>",
+        default: Some("return slot;"),
+    },
+    Hook {
+        name: "act",
+        params: "p: TrialParams, trial: u32, t: u32, applied: f32",
+        args: "p, trial, t, applied",
+        result: "",
+        default: Some(""),
+    },
+    Hook {
+        name: "after",
+        params: "p: TrialParams, trial: u32, t: u32, feedback: f32, s_next: vec2<f32>, lid: u32",
+        args: "p, trial, t, feedback, s_next, lid",
+        result: "",
+        default: Some(""),
+    },
 ];
 
-/// `fn rule_<hook>(…)`: a switch on the trial's rule to `<name>_<hook>`.
-fn wgsl_hook(names: &[&str], (hook, params, args, result): (&str, &str, &str, &str)) -> String {
-    let ret = if result.is_empty() {
-        String::new()
-    } else {
-        format!(" -> {result}")
-    };
-    let call = |name: &str| {
-        if result.is_empty() {
-            format!("{name}_{hook}({args});")
-        } else {
-            format!("return {name}_{hook}({args});")
+impl Hook {
+    fn ret(&self) -> String {
+        match self.result {
+            "" => String::new(),
+            ty => format!(" -> {ty}"),
         }
-    };
-    let mut s = format!("fn rule_{hook}({params}){ret} {{\n    switch p.rule {{\n");
-    for (n, name) in names.iter().enumerate().skip(1) {
-        s += &format!("        case {n}u: {{ {} }}\n", call(name));
     }
-    s += &format!("        default: {{ {} }}\n    }}\n}}\n", call(names[0]));
-    s
+
+    /// `fn rule_<hook>(…)`: a switch on the trial's rule to `<name>_<hook>`.
+    fn dispatch(&self, names: &[&str]) -> String {
+        let call = |name: &str| match self.result {
+            "" => format!("{name}_{}({});", self.name, self.args),
+            _ => format!("return {name}_{}({});", self.name, self.args),
+        };
+        let head = format!("fn rule_{}({}){}", self.name, self.params, self.ret());
+        let mut s = format!("{head} {{\n    switch p.rule {{\n");
+        for (n, name) in names.iter().enumerate().skip(1) {
+            s += &format!("        case {n}u: {{ {} }}\n", call(name));
+        }
+        s += &format!("        default: {{ {} }}\n    }}\n}}\n", call(names[0]));
+        s
+    }
+
+    /// The stub of `rule`'s hook where its file `wgsl` leaves it out.
+    fn stub(&self, rule: &str, wgsl: &str) -> String {
+        if wgsl.contains(&format!("fn {rule}_{}(", self.name)) {
+            return String::new();
+        }
+        let body = self.default.unwrap_or_else(|| {
+            panic!(
+                "shaders/rules/{rule}.wgsl must define {rule}_{}: the hook has no default",
+                self.name
+            )
+        });
+        let ret = self.ret();
+        format!("fn {rule}_{}({}){ret} {{ {body} }}\n", self.name, self.params)
+    }
 }
 
 /// `fn rule_<constant>(rule: u32) -> <type>`: a rule's constant by its
@@ -381,6 +490,7 @@ macro_rules! rules {
                 s += &format!("const {upper}_READS: bool = {};\n", <$name::$ty as Rule>::READS);
                 s += &format!("const {upper}_TRACES: bool = {};\n", traces::<$name::$ty>());
                 s += &<$name::$ty as Rule>::wgsl_constants();
+                s += &<$name::$ty as Constants>::wgsl(stringify!($name));
                 assert!(
                     <$name::$ty as Rule>::WIDTH <= 2,
                     "the kernels hold a rule's slot in a vec2"
@@ -394,8 +504,11 @@ macro_rules! rules {
             for what in [("head", "u32"), ("width", "u32"), ("reads", "bool"), ("traces", "bool")] {
                 s += &wgsl_constant(NAMES, what.0, what.1);
             }
-            for &hook in HOOKS {
-                s += &wgsl_hook(NAMES, hook);
+            for hook in HOOKS {
+                s += &hook.dispatch(NAMES);
+                for (name, file) in NAMES.iter().zip(WGSL_FILES) {
+                    s += &hook.stub(name, file);
+                }
             }
             s
         }
@@ -467,15 +580,16 @@ mod tests {
     }
 
     #[test]
-    fn every_rule_states_every_hook_in_its_wgsl() {
-        for &name in NAMES {
-            let file = std::fs::read_to_string(format!("shaders/rules/{name}.wgsl")).unwrap();
-            for (hook, ..) in HOOKS {
-                assert!(
-                    file.contains(&format!("fn {name}_{hook}(")),
-                    "shaders/rules/{name}.wgsl lacks {name}_{hook}"
-                );
-            }
-        }
+    fn a_hook_a_rule_leaves_out_is_the_traits_default() {
+        let idle = HOOKS.iter().find(|h| h.name == "idle").unwrap();
+        assert_eq!(
+            idle.stub("x", "fn x_step("),
+            "fn x_idle(p: TrialParams, slot: vec2<f32>, pow: f32) -> vec2<f32> { return slot; }\n"
+        );
+        assert_eq!(idle.stub("x", "fn x_idle(p: TrialParams"), "");
+        // Every hook but shaping has a default, as the trait has.
+        let required: Vec<&str> = HOOKS.iter().filter(|h| h.default.is_none()).map(|h| h.name).collect();
+        assert_eq!(required, ["shaping"]);
+        assert!(wgsl().contains("fn reward_learn("), "reward's file leaves learn to its stub");
     }
 }

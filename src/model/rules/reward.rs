@@ -9,6 +9,9 @@ use crate::model::params::Params;
 #[derive(Clone, Debug)]
 pub struct Reward;
 
+/// No constants.
+impl super::Constants for Reward {}
+
 impl Rule for Reward {
     const NAME: &'static str = "reward";
 

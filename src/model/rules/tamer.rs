@@ -15,14 +15,17 @@ use crate::model::Model;
 /// (`tamer_window`'s hi ≤ 63), and the current step.
 pub const WINDOW: usize = MAX_LATENESS as usize + 1;
 
-#[derive(Clone, Debug)]
-pub struct Tamer {
-    /// The window [lo, hi] of delays a feedback may be about.
-    pub window: [u32; 2],
-    /// β.
-    pub scale: f32,
-    /// α_T·c with α_T = alpha_tamer / m and c = 1/(hi − lo + 1).
-    pub rate: f32,
+super::constants! {
+    pub struct Tamer {
+        /// The window [lo, hi] of delays a feedback may be about (small
+        /// integers, exact as the f32s the kernels get them as).
+        pub lo: u32,
+        pub hi: u32,
+        /// β.
+        pub scale: f32,
+        /// α_T·c with α_T = alpha_tamer / m and c = 1/(hi − lo + 1).
+        pub rate: f32,
+    }
 }
 
 impl Rule for Tamer {
@@ -42,7 +45,8 @@ impl Rule for Tamer {
     fn new(p: &Params, m: f32) -> Tamer {
         let [lo, hi] = [p.tamer_window[0], p.tamer_window[1]];
         Tamer {
-            window: [lo, hi],
+            lo,
+            hi,
             scale: p.feedback_scale,
             rate: p.alpha_tamer / m / (hi - lo + 1) as f32,
         }
@@ -65,15 +69,9 @@ impl Rule for Tamer {
         }
     }
 
-    /// lo and hi are small integers, exact in f32.
-    fn pack(&self) -> [f32; 4] {
-        let [lo, hi] = self.window;
-        [lo as f32, hi as f32, self.scale, self.rate]
-    }
-
     /// Each feedback is credited to every step of the window.
     fn credited_steps(&self) -> u32 {
-        let [lo, hi] = self.window;
+        let [lo, hi] = [self.lo, self.hi];
         hi - lo + 1
     }
 
@@ -143,7 +141,7 @@ impl Tamer {
         features: &mut [u32],
         u: &mut [f32],
     ) {
-        let [lo, hi] = self.window;
+        let [lo, hi] = [self.lo, self.hi];
         if t < lo {
             return;
         }
