@@ -2,26 +2,27 @@
 //! a time, in a build for AVX2 where the CPU has it.
 
 use super::lazy::{follow_of, ring_len, Lazy};
-use super::trial::{self, run_all, Staged};
-use super::{Backend, Resident, TrialOutcome};
+#[cfg(feature = "fused")]
+use super::trial::Stepper;
+use super::trial::Threads;
 use crate::model::rules::AnyRule;
-use crate::sweep::{Sweep, Trial};
+use crate::model::Model;
+use crate::sweep::Sweep;
 
 /// The fast CPU backend: lazy updates, trials in parallel across all cores.
 pub struct Cpu {
     pub cutoff: f64,
 }
 
-impl Backend for Cpu {
-    fn name(&self) -> String {
-        "cpu".into()
-    }
+impl Threads for Cpu {
+    type State = Lazy;
+    const NAME: &'static str = "cpu";
 
-    fn trace_cutoff(&self) -> Option<f64> {
+    fn cutoff(&self) -> Option<f64> {
         Some(self.cutoff)
     }
 
-    fn bytes_per_trial(&self, sweep: &Sweep) -> u64 {
+    fn bytes(&self, sweep: &Sweep) -> u64 {
         sweep
             .cells
             .iter()
@@ -33,53 +34,8 @@ impl Backend for Cpu {
             .unwrap_or(0)
     }
 
-    fn batch_size(&self, _sweep: &Sweep) -> usize {
-        trial::batch_size()
-    }
-
-    fn start<'a>(
-        &'a self,
-        sweep: &Sweep,
-        trials: &[Trial],
-    ) -> anyhow::Result<Box<dyn Resident + 'a>> {
-        self.staged(sweep, trials, std::convert::identity)
-    }
-
-    fn run(
-        &self,
-        sweep: &Sweep,
-        trials: &[Trial],
-        progress: &(dyn Fn(u64) + Sync),
-    ) -> anyhow::Result<Vec<TrialOutcome>> {
-        self.run_as(sweep, trials, progress, std::convert::identity)
-    }
-}
-
-impl Cpu {
-    /// `start` with each trial's state made by `wrap` from its `Lazy`.
-    fn staged<'a, S: trial::Stepper + Send + 'a>(
-        &self,
-        sweep: &Sweep,
-        trials: &[Trial],
-        wrap: fn(Lazy) -> S,
-    ) -> anyhow::Result<Box<dyn Resident + 'a>> {
-        let (cutoff, steps) = (self.cutoff, sweep.steps);
-        Ok(Box::new(Staged::new(sweep, trials, &|m| {
-            wrap(Lazy::new(m, cutoff, steps))
-        })?))
-    }
-
-    /// `run` likewise.
-    fn run_as<S: trial::Stepper>(
-        &self,
-        sweep: &Sweep,
-        trials: &[Trial],
-        progress: &(dyn Fn(u64) + Sync),
-        wrap: fn(Lazy) -> S,
-    ) -> anyhow::Result<Vec<TrialOutcome>> {
-        run_all(sweep, trials, progress, &|m| {
-            wrap(Lazy::new(m, self.cutoff, sweep.steps))
-        })
+    fn state(&self, model: &Model, steps: u32) -> Lazy {
+        Lazy::new(model, self.cutoff, steps)
     }
 }
 
@@ -89,13 +45,13 @@ impl Cpu {
 pub struct Fused<S>(pub S);
 
 #[cfg(feature = "fused")]
-impl<S: std::borrow::BorrowMut<Lazy>> trial::Stepper for Fused<S> {
-    fn step(&mut self, model: &crate::model::Model, t: u32) -> Option<super::StepReport> {
-        crate::model::fused::within(|| trial::Stepper::step(self.0.borrow_mut(), model, t))
+impl<S: std::borrow::BorrowMut<Lazy>> Stepper for Fused<S> {
+    fn step(&mut self, model: &Model, t: u32) -> Option<super::StepReport> {
+        crate::model::fused::within(|| Stepper::step(self.0.borrow_mut(), model, t))
     }
 
-    fn weights_finite(&mut self, model: &crate::model::Model) -> bool {
-        crate::model::fused::within(|| trial::Stepper::weights_finite(self.0.borrow_mut(), model))
+    fn weights_finite(&mut self, model: &Model) -> bool {
+        crate::model::fused::within(|| Stepper::weights_finite(self.0.borrow_mut(), model))
     }
 }
 
@@ -104,37 +60,19 @@ impl<S: std::borrow::BorrowMut<Lazy>> trial::Stepper for Fused<S> {
 pub struct FusedCpu(pub Cpu);
 
 #[cfg(feature = "fused")]
-impl Backend for FusedCpu {
-    fn name(&self) -> String {
-        "cpu (multiply-adds fused)".into()
+impl Threads for FusedCpu {
+    type State = Fused<Lazy>;
+    const NAME: &'static str = "cpu (multiply-adds fused)";
+
+    fn cutoff(&self) -> Option<f64> {
+        self.0.cutoff()
     }
 
-    fn trace_cutoff(&self) -> Option<f64> {
-        self.0.trace_cutoff()
+    fn bytes(&self, sweep: &Sweep) -> u64 {
+        self.0.bytes(sweep)
     }
 
-    fn bytes_per_trial(&self, sweep: &Sweep) -> u64 {
-        self.0.bytes_per_trial(sweep)
-    }
-
-    fn batch_size(&self, sweep: &Sweep) -> usize {
-        self.0.batch_size(sweep)
-    }
-
-    fn start<'a>(
-        &'a self,
-        sweep: &Sweep,
-        trials: &[Trial],
-    ) -> anyhow::Result<Box<dyn Resident + 'a>> {
-        self.0.staged(sweep, trials, Fused)
-    }
-
-    fn run(
-        &self,
-        sweep: &Sweep,
-        trials: &[Trial],
-        progress: &(dyn Fn(u64) + Sync),
-    ) -> anyhow::Result<Vec<TrialOutcome>> {
-        self.0.run_as(sweep, trials, progress, Fused)
+    fn state(&self, model: &Model, steps: u32) -> Fused<Lazy> {
+        Fused(self.0.state(model, steps))
     }
 }

@@ -3,20 +3,19 @@
 //! checked against.
 
 use super::dense::State;
-use super::trial::{self, run_all, Staged};
-use super::{Backend, Resident, TrialOutcome};
+use super::trial::Threads;
 use crate::model::rules::AnyRule;
-use crate::sweep::{Sweep, Trial};
+use crate::model::Model;
+use crate::sweep::Sweep;
 
 /// The reference backend: trials in parallel across all cores, each dense.
 pub struct CpuRef;
 
-impl Backend for CpuRef {
-    fn name(&self) -> String {
-        "cpu-ref".into()
-    }
+impl Threads for CpuRef {
+    type State = State;
+    const NAME: &'static str = "cpu-ref";
 
-    fn bytes_per_trial(&self, sweep: &Sweep) -> u64 {
+    fn bytes(&self, sweep: &Sweep) -> u64 {
         // Six weight and trace vectors and the dense x, in f32, and the
         // rule's own state.
         sweep
@@ -31,24 +30,7 @@ impl Backend for CpuRef {
             .unwrap_or(0)
     }
 
-    fn batch_size(&self, _sweep: &Sweep) -> usize {
-        trial::batch_size()
-    }
-
-    fn start<'a>(
-        &'a self,
-        sweep: &Sweep,
-        trials: &[Trial],
-    ) -> anyhow::Result<Box<dyn Resident + 'a>> {
-        Ok(Box::new(Staged::new(sweep, trials, &State::new)?))
-    }
-
-    fn run(
-        &self,
-        sweep: &Sweep,
-        trials: &[Trial],
-        progress: &(dyn Fn(u64) + Sync),
-    ) -> anyhow::Result<Vec<TrialOutcome>> {
-        run_all(sweep, trials, progress, &State::new)
+    fn state(&self, model: &Model, _steps: u32) -> State {
+        State::new(model)
     }
 }

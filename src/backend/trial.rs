@@ -17,6 +17,59 @@ pub trait Stepper {
     fn weights_finite(&mut self, model: &Model) -> bool;
 }
 
+/// A CPU backend: how it makes each trial's state (the method it runs)
+/// and what that state costs. Each is a [`Backend`](super::Backend) that
+/// runs its trials across all cores, `batch_size` at a time.
+pub trait Threads: Sync {
+    type State: Stepper + Send;
+    /// What the `backend` column calls it.
+    const NAME: &'static str;
+    /// The lazy method's trace cutoff, where the state depends on it.
+    fn cutoff(&self) -> Option<f64> {
+        None
+    }
+    /// Bytes of state one trial of `sweep` needs while it runs.
+    fn bytes(&self, sweep: &Sweep) -> u64;
+    /// A trial's state before step 0, for a run of `steps` steps.
+    fn state(&self, model: &Model, steps: u32) -> Self::State;
+}
+
+impl<T: Threads> super::Backend for T {
+    fn name(&self) -> String {
+        T::NAME.into()
+    }
+
+    fn trace_cutoff(&self) -> Option<f64> {
+        self.cutoff()
+    }
+
+    fn bytes_per_trial(&self, sweep: &Sweep) -> u64 {
+        self.bytes(sweep)
+    }
+
+    fn batch_size(&self, _sweep: &Sweep) -> usize {
+        batch_size()
+    }
+
+    fn start<'a>(
+        &'a self,
+        sweep: &Sweep,
+        trials: &[Trial],
+    ) -> anyhow::Result<Box<dyn super::Resident + 'a>> {
+        let steps = sweep.steps;
+        Ok(Box::new(Staged::new(sweep, trials, &|m| self.state(m, steps))?))
+    }
+
+    fn run(
+        &self,
+        sweep: &Sweep,
+        trials: &[Trial],
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> anyhow::Result<Vec<TrialOutcome>> {
+        run_all(sweep, trials, progress, &|m| self.state(m, sweep.steps))
+    }
+}
+
 /// Runs one trial from its state before step 0 to the end, or until it diverges.
 #[inline(always)]
 pub fn run_trial<S: Stepper>(
