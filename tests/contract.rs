@@ -15,22 +15,37 @@ use hfsweep::sweep::Sweep;
 
 mod common;
 
-/// Every rule, late and jittered trainers, trainers blind to small changes,
-/// TAMER's window at its edges, trainers as people are (TRAINERS.md §E:
-/// hindsighted, noisy, inattentive and tiring, and one whose attention
-/// flickers every step), and a control: one cell of each, short.
-const MIXED: &str = "name='contract'\nseed=5\nsteps=150\nbin_steps=50\n\
+/// Every rule of the table, late and jittered trainers, trainers blind to
+/// small changes, TAMER's window at its edges, trainers as people are
+/// (TRAINERS.md §E: hindsighted, noisy, inattentive and tiring, and one
+/// whose attention flickers every step), and a control: one cell of each,
+/// short.
+fn mixed() -> String {
+    let rules = format!("feedback_model={:?}", hfsweep::model::rules::NAMES);
+    format!(
+        "name='contract'\nseed=5\nsteps=150\nbin_steps=50\n\
     [base]\np_feedback=0.5\np_correct=0.9\nsmear=0.5\n\
-    [[group]]\nname='late'\nreplicates=2\nfeedback_model=['reward', 'coach', 'tamer']\n\
+    [[group]]\nname='late'\nreplicates=2\n{rules}\n\
     feedback_delay=[0, 7]\ndelay_jitter=[0, 5]\nperception_threshold=[0.01]\n\
     [[group]]\nname='window'\nreplicates=2\nfeedback_model='tamer'\nfeedback_delay=7\n\
     tamer_window=[[0, 0], [0, 63]]\n\
     [[group]]\nname='traces'\nreplicates=2\nlambda_v=[0.3, 0.95]\nlambda_w=[0.1]\n\
-    [[group]]\nname='people'\nreplicates=2\nfeedback_model=['reward', 'coach', 'tamer']\n\
+    [[group]]\nname='people'\nreplicates=2\n{rules}\n\
     trainer_horizon=[5]\ntrainer_noise=[0.01]\nattention_on=[20.0]\nattention_off=[10.0]\n\
     feedback_half_life=[100.0]\nfeedback_delay=[3]\n\
     [[group]]\nname='flicker'\nreplicates=2\ntrainer_horizon=[63]\nattention_on=[1.0]\nattention_off=[1.0]\n\
-    [[group]]\nname='control'\nreplicates=2\np_feedback=0.0\n";
+    [[group]]\nname='control'\nreplicates=2\np_feedback=0.0\n"
+    )
+}
+
+#[test]
+fn the_mixed_sweep_holds_every_rule_of_the_table() {
+    let s = sweep(&mixed());
+    for &name in hfsweep::model::rules::NAMES {
+        let trials = s.trials.iter().filter(|t| s.model(t).agent.rule.name() == name).count();
+        assert!(trials >= 4, "the contract sweep runs {trials} trials of the rule `{name}`");
+    }
+}
 
 /// Trials that diverge beside trials that do not.
 const DIVERGING: &str = "name='div'\nseed=3\nsteps=400\nbin_steps=50\n\
@@ -42,7 +57,7 @@ fn sweep(text: &str) -> Sweep {
 }
 
 fn batches_of_any_size_give_the_same_outcomes(backend: &dyn Backend) {
-    let s = sweep(MIXED);
+    let s = sweep(&mixed());
     let whole = backend.run(&s, &s.trials, &|_| ()).unwrap();
     for size in [7, 3] {
         let mut pieces = Vec::new();
@@ -54,7 +69,7 @@ fn batches_of_any_size_give_the_same_outcomes(backend: &dyn Backend) {
 }
 
 fn a_mixed_batch_gives_each_trial_what_it_gets_alone(backend: &dyn Backend) {
-    let s = sweep(MIXED);
+    let s = sweep(&mixed());
     // One trial of each cell, side by side.
     let mixed: Vec<_> = s
         .cells
@@ -95,7 +110,7 @@ fn a_diverging_trial_is_marked_and_stays_in_its_own(backend: &dyn Backend) {
 }
 
 fn stages_and_stops_give_what_a_whole_run_gives(backend: &dyn Backend) {
-    let s = sweep(MIXED);
+    let s = sweep(&mixed());
     let name = backend.name();
     let whole = backend.run(&s, &s.trials, &|_| ()).unwrap();
     let mut staged = backend.start(&s, &s.trials).unwrap();

@@ -328,15 +328,25 @@ fn the_learning_rule_matches_the_cpu() {
 
 /// Trials of every rule side by side, with one tile layout.
 fn rule_models() -> Vec<Model> {
+    let rules = hfsweep::model::rules::NAMES;
     let s = Sweep::parse(
-        "name = 't'\nseed = 1\nsteps = 100\n[base]\ntile_resolutions = [3, 5]\ntilings = 4\n\
-         p_feedback = 0.5\n[[group]]\nname = 'g'\nreplicates = 2\nfeedback_model = ['reward', 'coach', 'tamer']\n\
-         [[group]]\nname = 'windows'\nfeedback_model = 'tamer'\nsmear = 0.5\n\
-         tamer_window = [[0, 0], [3, 9], [7, 20], [0, 63]]\n",
+        &format!(
+            "name = 't'\nseed = 1\nsteps = 100\n[base]\ntile_resolutions = [3, 5]\ntilings = 4\n\
+             p_feedback = 0.5\n[[group]]\nname = 'g'\nreplicates = 2\nfeedback_model = {rules:?}\n\
+             [[group]]\nname = 'windows'\nfeedback_model = 'tamer'\nsmear = 0.5\n\
+             tamer_window = [[0, 0], [3, 9], [7, 20], [0, 63]]\n"
+        ),
         "t",
     )
     .unwrap();
-    s.trials.iter().map(|t| s.model(t)).collect()
+    let models: Vec<Model> = s.trials.iter().map(|t| s.model(t)).collect();
+    for &name in rules {
+        assert!(
+            models.iter().any(|m| m.agent.rule.name() == name),
+            "the rules' probe has no trial of `{name}`"
+        );
+    }
+    models
 }
 
 /// One case of `probe_rule` on the CPU: the input words after the trial's.
