@@ -2,7 +2,7 @@
 // The TD error and the weight and trace updates are in learn.wgsl.
 
 fn agent_sigma(p: TrialParams, w_sigma_x: f32) -> f32 {
-    return max(p.sigma_min, exp(w_sigma_x));
+    return max(p.agent.sigma_min, exp(w_sigma_x));
 }
 
 fn agent_action(p: TrialParams, mu: f32, sigma: f32, t: u32) -> f32 {
@@ -12,5 +12,5 @@ fn agent_action(p: TrialParams, mu: f32, sigma: f32, t: u32) -> f32 {
 
 // â = clip(a, −clip, clip)/clip: the applied displacement, normalised.
 fn agent_applied(p: TrialParams, action: f32) -> f32 {
-    return clamp(action, -p.action_clip, p.action_clip) / p.action_clip;
+    return clamp(action, -p.task.action_clip, p.task.action_clip) / p.task.action_clip;
 }

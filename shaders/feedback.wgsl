@@ -4,15 +4,15 @@
 
 // θ_{t+1−k} from the trial's ring of past angles, where θ = θ_t.
 fn trainer_before(p: TrialParams, trial: u32, t: u32, theta: f32) -> f32 {
-    if (p.trainer_horizon == 1u) {
+    if (p.trainer.horizon == 1u) {
         return theta;
     }
-    return floats[past_at(trial) + (t + 1u + HISTORY - p.trainer_horizon) % HISTORY];
+    return floats[past_at(trial) + (t + 1u + HISTORY - p.trainer.horizon) % HISTORY];
 }
 
 // θ_{t+1} kept once step t is finite, by a trainer in hindsight only.
 fn trainer_remember(p: TrialParams, trial: u32, t: u32, theta_next: f32) {
-    if (p.trainer_horizon > 1u) {
+    if (p.trainer.horizon > 1u) {
         floats[past_at(trial) + (t + 1u) % HISTORY] = theta_next;
     }
 }
@@ -26,11 +26,11 @@ fn trainer_feedback(p: TrialParams, t: u32, attentive: bool, before: f32, theta_
     }
     let after = abs(theta_next - target_next);
     let was = abs(before - target_next);
-    if (abs(after - was) < p.perception_threshold) {
+    if (abs(after - was) < p.trainer.threshold) {
         return 0.0;
     }
     let correct = trainer_believed(p, t, after, was);
-    if (uniform01(draw(trial_key(p), t, PURPOSE_FEEDBACK_CORRECT, 0u).x) <= p.p_correct) {
+    if (uniform01(draw(trial_key(p), t, PURPOSE_FEEDBACK_CORRECT, 0u).x) <= p.trainer.p_correct) {
         return correct;
     }
     return -correct;
@@ -39,40 +39,40 @@ fn trainer_feedback(p: TrialParams, t: u32, attentive: bool, before: f32, theta_
 // u ≤ P(feedback)·2^(−t/T), as ln u ≤ ln P − t·ln 2/T.
 fn trainer_speaks(p: TrialParams, t: u32) -> bool {
     let u = uniform01(draw(trial_key(p), t, PURPOSE_FEEDBACK_GIVEN, 0u).x);
-    return u <= p.p_feedback && (p.fatigue == 0.0 || ln_poly(u) <= p.ln_p_feedback - f32(t) * p.fatigue);
+    return u <= p.trainer.p_feedback && (p.trainer.fade == 0.0 || ln_poly(u) <= p.trainer.ln_p - f32(t) * p.trainer.fade);
 }
 
 // +1 iff closer (τ = 0), else +1 with probability σ(Δ/τ): Δ ≥ τ·(ln u − ln(1 − u)).
 fn trainer_believed(p: TrialParams, t: u32, after: f32, before: f32) -> f32 {
     var closer = after < before;
-    if (p.trainer_noise != 0.0) {
+    if (p.trainer.noise != 0.0) {
         let u = uniform01(draw(trial_key(p), t, PURPOSE_FEEDBACK_NOISE, 0u).x);
-        closer = u < 1.0 && before - after >= p.trainer_noise * (ln_poly(u) - ln_poly(1.0 - u));
+        closer = u < 1.0 && before - after >= p.trainer.noise * (ln_poly(u) - ln_poly(1.0 - u));
     }
     return select(-1.0, 1.0, closer);
 }
 
 // Whether the trainer is attentive at step t + 1, from step t's.
 fn trainer_attend(p: TrialParams, t: u32, attentive: bool) -> bool {
-    if (p.attention_leave == 0.0) {
+    if (p.trainer.leave == 0.0) {
         return true;
     }
     let v = uniform01(draw(trial_key(p), t, PURPOSE_ATTENTION, 0u).x);
-    return select(v <= p.attention_back, v > p.attention_leave, attentive);
+    return select(v <= p.trainer.back, v > p.trainer.leave, attentive);
 }
 
 // d + k steps after step t + 1, k from the top 24 bits of a draw, in integers.
 fn trainer_lateness(p: TrialParams, t: u32) -> u32 {
-    if (p.delay_jitter == 0u) {
-        return p.feedback_delay;
+    if (p.trainer.jitter == 0u) {
+        return p.trainer.delay;
     }
     let w = draw(trial_key(p), t, PURPOSE_FEEDBACK_DELAY, 0u).x >> 8u;
-    return p.feedback_delay + ((w * (p.delay_jitter + 1u)) >> 24u);
+    return p.trainer.delay + ((w * (p.trainer.jitter + 1u)) >> 24u);
 }
 
 // h_{t+1}: what was given about step t, or what arrives from earlier steps.
 fn trainer_receive(p: TrialParams, st: ptr<function, TrialState>, t: u32, given: f32) -> f32 {
-    if (p.feedback_delay == 0u && p.delay_jitter == 0u) {
+    if (p.trainer.delay == 0u && p.trainer.jitter == 0u) {
         return given;
     }
     if (given != 0.0) {
@@ -86,5 +86,5 @@ fn trainer_receive(p: TrialParams, st: ptr<function, TrialState>, t: u32, given:
 }
 
 fn trainer_smear(p: TrialParams, human: f32, h: f32) -> f32 {
-    return p.smear * human + p.feedback_scale * h;
+    return p.trainer.smear * human + p.trainer.scale * h;
 }

@@ -99,9 +99,9 @@ fn held_sums(trial: u32, t: u32, held: ptr<function, Held>, since: u32) -> vec3<
 // folded in (lazy::Record::weights).
 fn weights(p: TrialParams, r: Record, a: vec3<f32>, slot: vec2<f32>) -> vec3<f32> {
     var w = vec3<f32>(
-        r.w_mu + p.alpha_mu * r.e_mu * a.y,
-        r.w_sigma + p.alpha_sigma * r.e_sigma * a.y,
-        r.v + p.alpha_v * a.x,
+        r.w_mu + p.agent.alpha_mu * r.e_mu * a.y,
+        r.w_sigma + p.agent.alpha_sigma * r.e_sigma * a.y,
+        r.v + p.agent.alpha_v * a.x,
     );
     rule_fold(p, slot, a.z, &w);
     return w;
@@ -183,7 +183,7 @@ fn next_value(p: TrialParams, trial: u32, t: u32, s: vec2<f32>) -> f32 {
         let i = tiles_next(&tiles);
         active_set[next + k] = i;
         let r = records[record_index(trial, i)];
-        v_next += r.v + p.alpha_v * held_sums(trial, t, &held, r.since).x;
+        v_next += r.v + p.agent.alpha_v * held_sums(trial, t, &held, r.since).x;
     }
     return v_next;
 }
@@ -198,10 +198,10 @@ fn update_active(p: TrialParams, trial: u32, t: u32, s: vec2<f32>, u: Update) {
         let c = caught_up(p, trial, i, t, &held);
         var r = c.r;
         r.v = weight(r.v, u.step_v, 1.0);
-        r.e_mu = actor_trace(p.lambda_w, r.e_mu, u.deviation, 1.0);
+        r.e_mu = actor_trace(p.agent.lambda_w, r.e_mu, u.deviation, 1.0);
         var w: vec2<f32>;
         w.x = weight(r.w_mu, u.step_mu, r.e_mu);
-        r.e_sigma = actor_trace(p.lambda_w, r.e_sigma, u.spread, 1.0);
+        r.e_sigma = actor_trace(p.agent.lambda_w, r.e_sigma, u.spread, 1.0);
         w.y = weight(r.w_sigma, u.step_sigma, r.e_sigma);
         var slot = c.slot;
         rule_learn(p, &slot, &w, u, 1.0);
@@ -295,7 +295,7 @@ fn step_trial(trial: u32) {
         var next = st;
         let tr = transition(p, trial, t, &next, policy.x, sigma, policy.w);
         // §3 and §4.3: s_{t+1}'s features, V(s_{t+1}) and δ.
-        let delta = td_error(tr.mdp_reward, tr.shaping, p.gamma, next_value(p, trial, t, tr.s), policy.z);
+        let delta = td_error(tr.mdp_reward, tr.shaping, p.agent.gamma, next_value(p, trial, t, tr.s), policy.z);
         if (!is_finite(delta)) {
             st.stopped = 1u;
             break;

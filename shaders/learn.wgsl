@@ -23,9 +23,9 @@ fn learn_update(p: TrialParams, step_rule: f32, delta: f32, action: f32, mu: f32
     let deviation = action - mu;
     return Update(
         delta,
-        p.alpha_v * delta,
-        p.alpha_mu * delta,
-        p.alpha_sigma * delta,
+        p.agent.alpha_v * delta,
+        p.agent.alpha_mu * delta,
+        p.agent.alpha_sigma * delta,
         deviation,
         deviation * deviation - sigma * sigma,
         step_rule,

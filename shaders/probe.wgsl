@@ -147,12 +147,12 @@ fn probe_learn(@builtin(global_invocation_id) id: vec3<u32>) {
     }
     let a = 12u * i;
     let p = params[input[a]];
-    let delta = td_error(real(a + 1u), real(a + 2u), p.gamma, real(a + 3u), real(a + 4u));
+    let delta = td_error(real(a + 1u), real(a + 2u), p.agent.gamma, real(a + 3u), real(a + 4u));
     let u = learn_update(p, 0.0, delta, real(a + 5u), real(a + 6u), real(a + 7u));
     let x = real(a + 8u);
-    let e_v = critic_trace(p.critic_decay, real(a + 9u), x);
-    let e_mu = actor_trace(p.lambda_w, real(a + 10u), u.deviation, x);
-    let e_sigma = actor_trace(p.lambda_w, real(a + 10u), u.spread, x);
+    let e_v = critic_trace(p.agent.critic_decay, real(a + 9u), x);
+    let e_mu = actor_trace(p.agent.lambda_w, real(a + 10u), u.deviation, x);
+    let e_sigma = actor_trace(p.agent.lambda_w, real(a + 10u), u.spread, x);
     let o = 7u * i;
     put(o, delta);
     put(o + 1u, e_v);

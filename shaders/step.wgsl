@@ -56,7 +56,7 @@ fn scalar_stage(trial: u32, t: u32) -> u32 {
     // §4.3: the TD error.
     let v_next = dot_active(vec_base(trial, V), next);
     let v_now = dot_active(vec_base(trial, V), cur);
-    let delta = td_error(tr.mdp_reward, tr.shaping, p.gamma, v_next, v_now);
+    let delta = td_error(tr.mdp_reward, tr.shaping, p.agent.gamma, v_next, v_now);
     if (!is_finite(delta)) {
         state[trial].stopped = 1u;
         return 1u;
@@ -96,8 +96,8 @@ fn step_trials(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
         // §4.4–6 on every feature, as written, and the rule's slot.
         let u = workgroupUniformLoad(&wg_update);
         let p = params[trial];
-        let critic_decay = p.critic_decay;
-        let lambda_w = p.lambda_w;
+        let critic_decay = p.agent.critic_decay;
+        let lambda_w = p.agent.lambda_w;
         for (var i = lid; i < n; i += WORKGROUP) {
             let xi = vecs[x + i];
             let e_v = critic_trace(critic_decay, vecs[vec_base(trial, E_V) + i], xi);

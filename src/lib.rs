@@ -25,3 +25,4 @@ pub mod run;
 pub mod streams;
 pub mod sweep;
 pub mod table;
+pub mod twin;

@@ -1,5 +1,5 @@
 //! The Rust↔WGSL contract: every struct the buffers share is declared once
-//! in Rust and generated into the shaders (src/backend/twin.rs); here naga
+//! in Rust and generated into the shaders (src/twin.rs); here naga
 //! reflects each kernel's module and checks every field's name and offset
 //! and each struct's size against the Rust `#[repr(C)]` twin, and each
 //! kernel's bindings against its table (src/backend/gpu/bindings.rs).
@@ -9,7 +9,11 @@ use hfsweep::backend::gpu::bindings::Access;
 use hfsweep::backend::gpu::probe::PROBE_ENTRIES;
 use hfsweep::backend::gpu::{module, DENSE_ENTRIES, LAZY_ENTRIES};
 use hfsweep::backend::lazy::Record;
-use hfsweep::backend::twin::Twin;
+use hfsweep::model::agent::AgentConstants;
+use hfsweep::model::emg::{Calibration, Emg};
+use hfsweep::model::feedback::Trainer;
+use hfsweep::model::task::Task;
+use hfsweep::twin::Twin;
 
 /// A struct's name, its fields' names and offsets, and its size.
 type Shape = (String, Vec<(String, u32)>, u32);
@@ -50,6 +54,11 @@ fn rust<T: Twin>() -> Shape {
 fn every_shared_struct_has_the_same_layout_in_rust_and_wgsl() {
     let twins = [
         rust::<Config>(),
+        rust::<Task>(),
+        rust::<Emg>(),
+        rust::<Calibration>(),
+        rust::<AgentConstants>(),
+        rust::<Trainer>(),
         rust::<TrialParams>(),
         rust::<TrialState>(),
         rust::<Record>(),

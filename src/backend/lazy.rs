@@ -23,7 +23,7 @@
 //! and ring, slot for slot, so states move between them unchanged.
 
 use super::trial::Stepper;
-use super::twin::twin_struct;
+use crate::twin::twin_struct;
 use super::StepReport;
 use crate::model::agent::Agent;
 use crate::model::feedback::Memory;

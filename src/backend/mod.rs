@@ -7,7 +7,6 @@ mod ftz;
 pub mod gpu;
 pub mod lazy;
 pub mod trial;
-pub mod twin;
 
 pub use crate::model::record::{
     final_from, Accumulate, Bin, Recorder, StepReport, TrialOutcome, COLUMNS,

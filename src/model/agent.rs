@@ -8,32 +8,51 @@ use super::params::Params;
 use super::rng::{draw, normal_pair, Purpose};
 use super::rules::AnyRule;
 
-/// The agent's constants for one trial, step sizes already divided by m.
+crate::twin::twin_struct! {
+    /// The agent's numbers for one trial, step sizes already divided by m,
+    /// as the kernels read them too.
+    pub struct AgentConstants {
+        pub gamma: f32,
+        pub lambda_w: f32,
+        /// λ_v·γ: the critic trace's decay, scaled by γ as the paper states.
+        pub critic_decay: f32,
+        pub alpha_v: f32,
+        pub alpha_mu: f32,
+        pub alpha_sigma: f32,
+        pub sigma_min: f32,
+    }
+}
+
+/// The agent's constants for one trial (read as `agent.gamma`, …, through
+/// its numbers) and its rule.
 #[derive(Clone, Debug)]
 pub struct Agent {
-    pub gamma: f32,
-    pub lambda_w: f32,
-    /// λ_v·γ: the critic trace's decay, scaled by γ as the paper states.
-    pub critic_decay: f32,
-    pub alpha_v: f32,
-    pub alpha_mu: f32,
-    pub alpha_sigma: f32,
-    pub sigma_min: f32,
+    pub constants: AgentConstants,
     /// How it uses the feedback it receives, with the rule's constants.
     pub rule: AnyRule,
+}
+
+impl std::ops::Deref for Agent {
+    type Target = AgentConstants;
+
+    fn deref(&self) -> &AgentConstants {
+        &self.constants
+    }
 }
 
 impl Agent {
     pub fn new(p: &Params, active: usize) -> Agent {
         let m = active as f32;
         Agent {
-            gamma: p.gamma,
-            lambda_w: p.lambda_w,
-            critic_decay: p.lambda_v * p.gamma,
-            alpha_v: p.alpha_v / m,
-            alpha_mu: p.alpha_mu / m,
-            alpha_sigma: p.alpha_sigma / m,
-            sigma_min: p.sigma_min,
+            constants: AgentConstants {
+                gamma: p.gamma,
+                lambda_w: p.lambda_w,
+                critic_decay: p.lambda_v * p.gamma,
+                alpha_v: p.alpha_v / m,
+                alpha_mu: p.alpha_mu / m,
+                alpha_sigma: p.alpha_sigma / m,
+                sigma_min: p.sigma_min,
+            },
             rule: AnyRule::new(p, m),
         }
     }

@@ -9,17 +9,18 @@ use nalgebra::{SMatrix, SVector};
 /// C: channels of the armband. Channels 0–3 are flexors, 4–7 extensors.
 pub const CHANNELS: usize = 8;
 
-/// The signal's constants for one trial.
-#[derive(Clone, Debug)]
-pub struct Emg {
-    /// g_c^f, each channel's gain on the flexor drive f = u.
-    pub gain_flex: [f32; CHANNELS],
-    /// g_c^x, each channel's gain on the extensor drive x = 1 − u.
-    pub gain_ext: [f32; CHANNELS],
-    pub tone: f32,
-    pub beta: f32,
-    pub samples_per_step: u32,
-    pub lead: u32,
+crate::twin::twin_struct! {
+    /// The signal's constants for one trial.
+    pub struct Emg {
+        /// g_c^f, each channel's gain on the flexor drive f = u.
+        pub gain_flex: [f32; CHANNELS],
+        /// g_c^x, each channel's gain on the extensor drive x = 1 − u.
+        pub gain_ext: [f32; CHANNELS],
+        pub tone: f32,
+        pub beta: f32,
+        pub samples_per_step: u32,
+        pub lead: u32,
+    }
 }
 
 impl Emg {
@@ -90,15 +91,17 @@ impl Emg {
     }
 }
 
-/// The calibration of one trial's dimensional reduction: the first principal
-/// component `pc` of the smoothed channels, their mean, and the projection's
-/// range over the calibration run.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Calibration {
-    pub pc: [f32; CHANNELS],
-    pub mean: [f32; CHANNELS],
-    pub y_min: f32,
-    pub y_max: f32,
+crate::twin::twin_struct! {
+    /// The calibration of one trial's dimensional reduction: the first principal
+    /// component `pc` of the smoothed channels, their mean, and the projection's
+    /// range over the calibration run.
+    #[derive(PartialEq)]
+    pub struct Calibration {
+        pub pc: [f32; CHANNELS],
+        pub mean: [f32; CHANNELS],
+        pub y_min: f32,
+        pub y_max: f32,
+    }
 }
 
 impl Calibration {

@@ -14,30 +14,31 @@ pub const PENDING: usize = MAX_LATENESS as usize + 1;
 /// j the longest horizon reaches back to.
 pub const HISTORY: usize = MAX_HORIZON as usize + 1;
 
-#[derive(Clone, Debug)]
-pub struct Trainer {
-    pub p_feedback: f32,
-    pub p_correct: f32,
-    pub smear: f32,
-    pub scale: f32,
-    /// ε, rad.
-    pub threshold: f32,
-    /// d and j, steps.
-    pub delay: u32,
-    pub jitter: u32,
-    /// k, steps (§E).
-    pub horizon: u32,
-    /// τ, rad (§E).
-    pub noise: f32,
-    /// 1/`attention_on` and 1/`attention_off`: the chance, after a step, that
-    /// an attentive trainer tires and that an inattentive one returns; 0 and
-    /// 0 when always attentive.
-    pub leave: f32,
-    pub back: f32,
-    /// ln P(feedback) and ln 2 / T, for the fatigue's test in logarithms;
-    /// 0 and 0 when the trainer never tires.
-    pub ln_p: f32,
-    pub fade: f32,
+crate::twin::twin_struct! {
+    pub struct Trainer {
+        pub p_feedback: f32,
+        pub p_correct: f32,
+        pub smear: f32,
+        pub scale: f32,
+        /// ε, rad.
+        pub threshold: f32,
+        /// d and j, steps.
+        pub delay: u32,
+        pub jitter: u32,
+        /// k, steps (§E).
+        pub horizon: u32,
+        /// τ, rad (§E).
+        pub noise: f32,
+        /// 1/`attention_on` and 1/`attention_off`: the chance, after a step, that
+        /// an attentive trainer tires and that an inattentive one returns; 0 and
+        /// 0 when always attentive.
+        pub leave: f32,
+        pub back: f32,
+        /// ln P(feedback) and ln 2 / T, for the fatigue's test in logarithms;
+        /// 0 and 0 when the trainer never tires.
+        pub ln_p: f32,
+        pub fade: f32,
+    }
 }
 
 /// What the trainer carries from one step to the next.

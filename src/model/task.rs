@@ -3,16 +3,17 @@
 use super::fused::mad;
 use super::params::Params;
 
-/// The task's constants for one trial.
-#[derive(Clone, Debug)]
-pub struct Task {
-    pub theta_lo: f32,
-    pub theta_hi: f32,
-    pub center: f32,
-    pub amplitude: f32,
-    pub period: f32,
-    pub action_clip: f32,
-    pub error_threshold: f32,
+crate::twin::twin_struct! {
+    /// The task's constants for one trial.
+    pub struct Task {
+        pub theta_lo: f32,
+        pub theta_hi: f32,
+        pub center: f32,
+        pub amplitude: f32,
+        pub period: f32,
+        pub action_clip: f32,
+        pub error_threshold: f32,
+    }
 }
 
 impl Task {

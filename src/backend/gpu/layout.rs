@@ -1,9 +1,12 @@
 //! The GPU's buffers, laid out byte for byte as the structs of shaders/layout.wgsl.
 
 use crate::backend::dense::State;
-use crate::backend::twin::twin_struct;
+use crate::twin::twin_struct;
 use crate::model::emg::CHANNELS;
-use crate::model::feedback::{Memory, PENDING};
+use crate::model::agent::AgentConstants;
+use crate::model::emg::{Calibration, Emg};
+use crate::model::feedback::{Memory, Trainer, PENDING};
+use crate::model::task::Task;
 use crate::model::Model;
 
 /// Resolutions a layout may have on the GPU (`Config.resolution`).
@@ -42,47 +45,16 @@ twin_struct! {
 }
 
 twin_struct! {
+    /// A trial's parameters as the kernels read them: the model's parts
+    /// as the CPU holds them, and its rule.
     pub struct TrialParams {
         pub key: [u32; 2],
-        pub theta_lo: f32,
-        pub theta_hi: f32,
-        pub center: f32,
-        pub amplitude: f32,
-        pub period: f32,
-        pub action_clip: f32,
-        pub error_threshold: f32,
-        pub gain_flex: [f32; CHANNELS],
-        pub gain_ext: [f32; CHANNELS],
-        pub emg_tone: f32,
-        pub emg_beta: f32,
-        pub samples_per_step: u32,
-        pub emg_lead: u32,
-        pub pc: [f32; CHANNELS],
-        pub pc_mean: [f32; CHANNELS],
-        pub y_min: f32,
-        pub y_max: f32,
-        pub gamma: f32,
-        pub lambda_w: f32,
-        pub critic_decay: f32,
-        pub alpha_v: f32,
-        pub alpha_mu: f32,
-        pub alpha_sigma: f32,
-        pub sigma_min: f32,
-        pub p_feedback: f32,
-        pub p_correct: f32,
-        pub smear: f32,
-        pub feedback_scale: f32,
-        pub perception_threshold: f32,
-        pub feedback_delay: u32,
-        pub delay_jitter: u32,
-        /// TRAINERS.md §E, as model/feedback.rs's `Trainer` holds it.
-        pub trainer_horizon: u32,
-        pub trainer_noise: f32,
-        pub attention_leave: f32,
-        pub attention_back: f32,
-        pub ln_p_feedback: f32,
-        pub fatigue: f32,
-        /// The trial's rule (`rules::AnyRule::number`) and its constants (`Rule::pack`).
+        pub task: Task,
+        pub emg: Emg,
+        pub calibration: Calibration,
+        pub agent: AgentConstants,
+        pub trainer: Trainer,
+        /// The trial's rule (`rules::AnyRule::number`) and its constants (`Constants::pack`).
         pub rule: u32,
         pub rule_params: [f32; 4],
         /// The lazy kernel's first entry of this trial's powers (the trials
@@ -93,49 +65,15 @@ twin_struct! {
 
 impl TrialParams {
     pub fn new(m: &Model) -> TrialParams {
-        let (task, emg, cal, agent, trainer) =
-            (&m.task, &m.emg, &m.calibration, &m.agent, &m.trainer);
         TrialParams {
             key: m.key,
-            theta_lo: task.theta_lo,
-            theta_hi: task.theta_hi,
-            center: task.center,
-            amplitude: task.amplitude,
-            period: task.period,
-            action_clip: task.action_clip,
-            error_threshold: task.error_threshold,
-            gain_flex: emg.gain_flex,
-            gain_ext: emg.gain_ext,
-            emg_tone: emg.tone,
-            emg_beta: emg.beta,
-            samples_per_step: emg.samples_per_step,
-            emg_lead: emg.lead,
-            pc: cal.pc,
-            pc_mean: cal.mean,
-            y_min: cal.y_min,
-            y_max: cal.y_max,
-            gamma: agent.gamma,
-            lambda_w: agent.lambda_w,
-            critic_decay: agent.critic_decay,
-            alpha_v: agent.alpha_v,
-            alpha_mu: agent.alpha_mu,
-            alpha_sigma: agent.alpha_sigma,
-            sigma_min: agent.sigma_min,
-            p_feedback: trainer.p_feedback,
-            p_correct: trainer.p_correct,
-            smear: trainer.smear,
-            feedback_scale: trainer.scale,
-            perception_threshold: trainer.threshold,
-            feedback_delay: trainer.delay,
-            delay_jitter: trainer.jitter,
-            trainer_horizon: trainer.horizon,
-            trainer_noise: trainer.noise,
-            attention_leave: trainer.leave,
-            attention_back: trainer.back,
-            ln_p_feedback: trainer.ln_p,
-            fatigue: trainer.fade,
-            rule: agent.rule.number(),
-            rule_params: agent.rule.pack(),
+            task: m.task,
+            emg: m.emg,
+            calibration: m.calibration,
+            agent: m.agent.constants,
+            trainer: m.trainer,
+            rule: m.agent.rule.number(),
+            rule_params: m.agent.rule.pack(),
             powers: 0,
         }
     }

@@ -55,9 +55,15 @@ pub fn module(entries: &Entries) -> String {
 /// The WGSL declarations of every struct the buffers share.
 pub(super) fn shared_structs() -> String {
     use crate::backend::lazy::Record;
-    use crate::backend::twin::Twin;
+    use crate::twin::Twin;
+    use crate::model::{agent::AgentConstants, emg, feedback::Trainer, task::Task};
     [
         Config::wgsl(),
+        Task::wgsl(),
+        emg::Emg::wgsl(),
+        emg::Calibration::wgsl(),
+        AgentConstants::wgsl(),
+        Trainer::wgsl(),
         TrialParams::wgsl(),
         TrialState::wgsl(),
         Record::wgsl(),

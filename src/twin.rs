@@ -1,7 +1,9 @@
 //! The structs the CPU and the kernels share, declared once in Rust: each is
 //! a `#[repr(C)]` struct whose WGSL twin `twin_struct!` writes, field for
-//! field, into every shader module. tests/layout.rs reflects the WGSL with
-//! naga and checks every field's offset and each size against Rust's.
+//! field, into every shader module. A twin may hold another (the model's
+//! parts in `TrialParams`). tests/layout.rs reflects the WGSL with naga and
+//! checks every field's offset and each size against Rust's. It imports
+//! nothing of the crate, so the model and the backends both declare twins.
 
 /// A Rust type's WGSL spelling.
 pub trait WgslType {
@@ -59,20 +61,26 @@ macro_rules! twin_struct {
             $($(#[$field_meta])* $vis $field: $ty),*
         }
 
-        impl $crate::backend::twin::Twin for $name {
+        impl $crate::twin::WgslType for $name {
+            fn wgsl() -> String {
+                stringify!($name).into()
+            }
+        }
+
+        impl $crate::twin::Twin for $name {
             const NAME: &'static str = stringify!($name);
 
             fn fields() -> Vec<(&'static str, usize, String)> {
                 vec![$((
                     stringify!($field),
                     std::mem::offset_of!($name, $field),
-                    twin_struct!(@ty $ty $(, $wgsl)?),
+                    $crate::twin::twin_struct!(@ty $ty $(, $wgsl)?),
                 )),*]
             }
         }
     };
     (@ty $ty:ty) => {
-        <$ty as $crate::backend::twin::WgslType>::wgsl()
+        <$ty as $crate::twin::WgslType>::wgsl()
     };
     (@ty $ty:ty, $wgsl:literal) => {
         String::from($wgsl)
