@@ -300,8 +300,10 @@ fn configurations(
     let within = Within::Table(&group.name, "tune");
     // A distribution is a table with `dist`; a list or a range is a grid axis.
     let is_draw = |v: &toml::Value| v.as_table().is_some_and(|t| t.contains_key("dist"));
+    // A list-valued key's one value is a list; a list of lists is its axis.
+    let of_lists = |v: &toml::Value| v.as_array().is_some_and(|a| a.iter().any(toml::Value::is_array));
     let is_axis = |k: &str, v: &toml::Value| {
-        (v.is_array() && !is_list_kind(k)) || (v.is_table() && !is_draw(v))
+        (v.is_array() && (!is_list_kind(k) || of_lists(v))) || (v.is_table() && !is_draw(v))
     };
     let drawn = entries.values().any(|v| is_draw(v.get_ref()));
     if !drawn {
@@ -333,7 +335,7 @@ fn configurations(
         ));
     };
     if let Some((key, v)) = entries.iter().find(|(k, v)| is_axis(k, v.get_ref())) {
-        return Err(loc.key_at(v.span(), &within, key, "a list or range among distributions; draw every tuned key, or list every one (their grid gives the configurations)"));
+        return Err(loc.key_at(v.span(), &within, key, "a list or range among distributions; draw every tuned key (a list as { dist = \"choice\", values = [...] }), or list every one (their grid gives the configurations)"));
     }
     let draws =
         random_draws(entries).map_err(|(span, key, e)| loc.key_at(span, &within, &key, e))?;

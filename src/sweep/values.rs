@@ -152,6 +152,8 @@ pub(super) enum Draw {
     Uniform(f64, f64),
     LogUniform(f64, f64),
     UniformInt(i64, i64),
+    /// One of these values, each as likely (`dist = "choice"`).
+    Choice(Vec<Value>),
 }
 
 impl Draw {
@@ -163,6 +165,7 @@ impl Draw {
                 Value::Real(rng.random_range(lo.ln()..hi.ln()).exp().clamp(lo, hi))
             }
             Draw::UniformInt(lo, hi) => Value::Int(rng.random_range(lo..=hi)),
+            Draw::Choice(ref values) => values[rng.random_range(0..values.len())].clone(),
         }
     }
 }
@@ -174,8 +177,16 @@ pub(super) fn random_draws(entries: &Entries) -> Result<Vec<(usize, Draw)>, Draw
     for (key, value) in entries {
         let (index, spec) = params::spec(key).expect("keys checked when parsed");
         let fail = |e: String| (value.span(), key.clone(), e);
+        let list_kind = matches!(spec.kind, Kind::RealList | Kind::IntList);
         let draw = match value.get_ref() {
             toml::Value::Table(t) => distribution(spec, t).map_err(fail)?,
+            toml::Value::Array(a) if !list_kind || a.iter().any(toml::Value::is_array) => {
+                return Err(fail(format!(
+                    "{} is a list of values, and a drawn key takes one value or a distribution: draw from them as {{ dist = \"choice\", values = {} }}, or sweep them in [group.cross]",
+                    super::locate::shown(value.get_ref()),
+                    super::locate::shown(value.get_ref())
+                )))
+            }
             other => Draw::Fixed(single(spec, other).map_err(fail)?),
         };
         draws.push((index, draw));
@@ -184,6 +195,9 @@ pub(super) fn random_draws(entries: &Entries) -> Result<Vec<(usize, Draw)>, Draw
 }
 
 pub(super) fn distribution(spec: &Spec, t: &toml::Table) -> Result<Draw, String> {
+    if t.get("dist").and_then(toml::Value::as_str) == Some("choice") {
+        return choice(spec, t);
+    }
     for key in t.keys() {
         if !["dist", "low", "high"].contains(&key.as_str()) {
             return Err(format!(
@@ -194,7 +208,7 @@ pub(super) fn distribution(spec: &Spec, t: &toml::Table) -> Result<Draw, String>
     let dist = t
         .get("dist")
         .and_then(toml::Value::as_str)
-        .ok_or("a distribution needs `dist` = \"uniform\" or \"loguniform\"")?;
+        .ok_or("a distribution needs `dist` = \"uniform\", \"loguniform\" or \"choice\"")?;
     let bound = |k: &str| -> Result<f64, String> {
         match t.get(k) {
             Some(toml::Value::Integer(i)) => Ok(*i as f64),
@@ -227,9 +241,31 @@ pub(super) fn distribution(spec: &Spec, t: &toml::Table) -> Result<Draw, String>
         (Kind::Real, "loguniform") => Err(format!("loguniform needs low > 0, got {low}")),
         (Kind::Int, "uniform") if low.fract() == 0.0 && high.fract() == 0.0 => Ok(Draw::UniformInt(low as i64, high as i64)),
         (Kind::Int, "uniform") => Err("a whole-number parameter needs whole-number bounds".into()),
-        (Kind::Real | Kind::Int, other) => Err(format!("dist = {other:?} is not allowed (allowed: \"uniform\", \"loguniform\" for real-valued parameters)")),
-        _ => Err(format!("a list-valued parameter cannot be drawn; give one value ({})", spec.kind.describe())),
+        (Kind::Real | Kind::Int, other) => Err(format!("dist = {other:?} is not allowed (allowed: \"uniform\", \"loguniform\" for real-valued parameters, \"choice\" for any)")),
+        _ => Err(format!("a list-valued parameter is drawn from its values: {{ dist = \"choice\", values = [...] }}, each value {}", spec.kind.describe())),
     }
+}
+
+/// `{ dist = "choice", values = [...] }`: one of the values, each as likely,
+/// every one a value of the key (a list for a list-valued key, a name for
+/// a choice).
+fn choice(spec: &Spec, t: &toml::Table) -> Result<Draw, String> {
+    if let Some(key) = t.keys().find(|k| !["dist", "values"].contains(&k.as_str())) {
+        return Err(format!(
+            "unknown key `{key}` in a choice (allowed: dist, values)"
+        ));
+    }
+    let Some(values) = t.get("values").and_then(toml::Value::as_array) else {
+        return Err("a choice needs `values`, a list of the values to draw from".into());
+    };
+    if values.is_empty() {
+        return Err("a choice needs at least one value in `values`".into());
+    }
+    let values = values
+        .iter()
+        .map(|v| single(spec, v).map_err(|e| format!("values: {e}")))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(Draw::Choice(values))
 }
 
 #[cfg(test)]
@@ -258,5 +294,59 @@ mod tests {
         assert!(matches!(model.allowed, Allowed::OneOf(_)));
         let table: toml::Table = toml::from_str("dist = \"uniform\"\nlow = 0\nhigh = 1").unwrap();
         assert!(distribution(model, &table).is_err());
+    }
+
+    #[test]
+    fn a_choice_draws_each_of_its_values_of_any_kind() {
+        let table = |text: &str| -> toml::Table { toml::from_str(text).unwrap() };
+        let window = spec("tamer_window").unwrap().1;
+        let Draw::Choice(values) =
+            distribution(window, &table("dist = \"choice\"\nvalues = [[0, 0], [0, 10]]")).unwrap()
+        else {
+            panic!("a choice")
+        };
+        assert_eq!(values, [Value::IntList(vec![0, 0]), Value::IntList(vec![0, 10])]);
+        let model = spec("feedback_model").unwrap().1;
+        let draw = distribution(model, &table("dist = \"choice\"\nvalues = [\"reward\", \"tamer\"]")).unwrap();
+        let mut rng = <ChaCha8Rng as rand::SeedableRng>::seed_from_u64(1);
+        let drawn: std::collections::HashSet<String> =
+            (0..64).map(|_| draw.draw(&mut rng).to_string()).collect();
+        assert_eq!(drawn, ["reward", "tamer"].map(String::from).into());
+        let smear = spec("smear").unwrap().1;
+        for (text, why) in [
+            ("dist = \"choice\"\nvalues = []", "at least one value"),
+            ("dist = \"choice\"", "needs `values`"),
+            ("dist = \"choice\"\nvalues = [0.5, 2.0]", "values: 2 is out of range"),
+            ("dist = \"choice\"\nvalues = [0.5]\nlow = 0", "unknown key `low` in a choice"),
+        ] {
+            let Err(e) = distribution(smear, &table(text)) else {
+                panic!("{text} is refused")
+            };
+            assert!(e.contains(why), "{text}: {e}");
+        }
+    }
+
+    #[test]
+    fn a_grown_random_group_keeps_its_choices() {
+        let sweep = |samples: u32| {
+            crate::sweep::Sweep::parse(
+                &format!(
+                    "name = 'c'\nseed = 3\nsteps = 100\n[[group]]\nname = 'r'\nmethod = 'random'\nsamples = {samples}\n\
+                     feedback_model = {{ dist = 'choice', values = ['reward', 'coach', 'tamer'] }}\n\
+                     tamer_window = {{ dist = 'choice', values = [[0, 0], [0, 10], [5, 20]] }}\n\
+                     smear = {{ dist = 'uniform', low = 0.1, high = 0.9 }}\n"
+                ),
+                "c.toml",
+            )
+            .unwrap()
+        };
+        let (small, grown) = (sweep(6), sweep(40));
+        let cells = |s: &crate::sweep::Sweep| {
+            s.cells.iter().map(|c| (c.key, c.values.clone())).collect::<Vec<_>>()
+        };
+        assert_eq!(cells(&small)[..], cells(&grown)[..6], "the first samples stay as they were");
+        let models: std::collections::HashSet<String> =
+            grown.cells.iter().map(|c| c.params.feedback_model.to_string()).collect();
+        assert_eq!(models.len(), 3, "every rule drawn: {models:?}");
     }
 }
