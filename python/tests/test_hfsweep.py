@@ -394,6 +394,19 @@ smear = { start = 0.1, stop = 0.5, num = 3 }
     assert from_dict.plan() == from_file.plan() and from_dict.trials == 9
 
 
+def test_a_choice_of_pairs_is_drawn_from_a_dict_as_from_a_file(tmp_path):
+    window = {"dist": "choice", "values": [[0, 0], [0, 10], [5, 20]]}
+    spec = {"name": "c", "seed": 2, "steps": 100, "group": [{
+        "name": "s", "method": "random", "samples": 12, "feedback_model": "tamer", "tamer_window": window,
+    }]}
+    res = hfsweep.run(spec, out=tmp_path / "c", backend="cpu", progress=False)
+    drawn = pa.table(res.trials()).column("tamer_window").to_pylist()
+    assert {tuple(w) for w in drawn} <= {(0, 0), (0, 10), (5, 20)} and len({tuple(w) for w in drawn}) > 1
+    with pytest.raises(hfsweep.InputError, match="at least one value") as raised:
+        hfsweep.Sweep({**spec, "group": [{**spec["group"][0], "tamer_window": {"dist": "choice", "values": []}}]})
+    assert raised.value.key == "tamer_window"
+
+
 def test_odd_dict_values_are_refused_or_taken_as_python_takes_them():
     numpy = __import__("numpy")
     spec = {"name": "x", "seed": numpy.int64(1), "steps": 100,
