@@ -336,3 +336,34 @@ fn pooled_mean(cells: &[&serde_json::Value]) -> f64 {
         .sum();
     sum / cells.iter().map(|c| n(c)).sum::<f64>()
 }
+
+/// A random group of 60 samples of two replicates, judged in terciles:
+/// some tercile cells hold fewer than four trials, which can neither choose
+/// the best condition on one half nor estimate it on the other.
+const SMALL_RANDOM: &str = "name = \"r\"\nseed = 11\nsteps = 10000\n\
+    [[group]]\nname = \"search\"\nmethod = \"random\"\nsamples = 60\nreplicates = 2\n\
+    p_feedback = { dist = \"loguniform\", low = 0.01, high = 0.5 }\n\
+    p_correct = { dist = \"uniform\", low = 0.5, high = 1.0 }\n\
+    smear = { dist = \"uniform\", low = 0.0, high = 0.95 }\n\
+    [[group]]\nname = \"control\"\nreplicates = 30\np_feedback = 0.0\n";
+
+#[test]
+fn claims_on_a_small_random_group_state_no_nan_and_no_best_of_one() {
+    let out = run(&scratch("claims-small-random"), "r", SMALL_RANDOM);
+    let o = hfsweep(&["claims", out.to_str().unwrap(), "--format", "json"]);
+    let claims: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let claims = claims.as_array().unwrap();
+    let ours = |key: &str| {
+        let c = claims.iter().find(|c| c["claim"] == key).unwrap_or_else(|| panic!("no {key}"));
+        c["ours"].as_str().unwrap().to_string()
+    };
+    for c in claims {
+        let text = c["ours"].as_str().unwrap();
+        assert!(!text.contains("NaN") && !text.contains("(n = 1)"), "{c}");
+    }
+    let best = ours("best");
+    assert!(best.contains("of fewer than 4 trials left out"), "{best}");
+    let n: usize = best.split("n = ").nth(1).unwrap().split(')').next().unwrap().parse().unwrap();
+    assert!(n >= 2, "{best}");
+    assert!(ours("helps").contains("Welch p = "), "{}", ours("helps"));
+}

@@ -122,7 +122,7 @@ fn best_held_out<'a>(cells: &[&'a CellSummary]) -> Option<(&'a CellSummary, Cell
     let mean = |xs: &[f64]| xs.iter().sum::<f64>() / xs.len() as f64;
     let best = cells
         .iter()
-        .filter(|c| c.errors.len() >= 2)
+        .filter(|c| c.errors.len() >= SPLIT)
         .min_by(|a, b| mean(&half(a, 0)).total_cmp(&mean(&half(b, 0))))?;
     let mut held_out = (*best).clone();
     held_out.errors = half(best, 1);
@@ -132,6 +132,11 @@ fn best_held_out<'a>(cells: &[&'a CellSummary]) -> Option<(&'a CellSummary, Cell
     (held_out.mean, held_out.sem) = crate::analysis::stats::mean_sem(&held_out.errors);
     Some((best, held_out))
 }
+
+/// The fewest trials a cell needs to take part in the choice of the best:
+/// two to choose on and two to estimate with (a mean of one and a test of
+/// one are no estimate; the smallest cells would win by noise alone).
+const SPLIT: usize = 4;
 
 /// The paper's trials: 10 000 steps, whose last half gives the final error.
 pub const PAPER_STEPS: u32 = 10_000;
@@ -423,16 +428,40 @@ fn best_and_helps(
     pooled: &CellSummary,
     feedback: &[&CellSummary],
 ) -> Vec<Claim> {
+    let (best_claim, helps_claim) = (
+        ("best feedback condition", "0.12 ± 0.01 (n = 7)"),
+        ("feedback helps: the best condition below the control group", "0.12 against 0.22"),
+    );
+    let small = feedback.iter().filter(|c| c.errors.len() < SPLIT).count();
     let Some((best, held_out)) = best_held_out(feedback) else {
-        return Vec::new();
+        let most = feedback.iter().map(|c| c.errors.len()).max().unwrap_or(0);
+        let ours = format!(
+            "too few trials per cell: at most {most}, and choosing on one half and estimating on the other needs {SPLIT}"
+        );
+        let no_data = |key, (claim, paper): (&'static str, &str)| Claim {
+            key,
+            claim,
+            paper: paper.into(),
+            ours: ours.clone(),
+            verdict: Verdict::NoData,
+            statistic: f64::NAN,
+        };
+        return match feedback.is_empty() {
+            true => Vec::new(),
+            false => vec![no_data("best", best_claim), no_data("helps", helps_claim)],
+        };
     };
     let verdict = agrees(&held_out, (0.12, 0.01));
+    let left_out = match small {
+        0 => String::new(),
+        n => format!("; {} of fewer than {SPLIT} trials left out", crate::output::plural(n, "cell")),
+    };
     let best = Claim {
         key: "best",
-        claim: "best feedback condition",
-        paper: "0.12 ± 0.01 (n = 7)".into(),
+        claim: best_claim.0,
+        paper: best_claim.1.into(),
         ours: format!(
-            "{} at {} (chosen on half of each cell's trials, estimated on the other half)",
+            "{} at {} (chosen on half of each cell's trials, estimated on the other half{left_out})",
             pm(&held_out),
             cell_name(summary, best)
         ),
@@ -445,12 +474,12 @@ fn best_and_helps(
     let better = difference.is_some_and(|d| d < 0.0) && p.is_some_and(|p| p < 0.05);
     let helps = Claim {
         key: "helps",
-        claim: "feedback helps: the best condition below the control group",
-        paper: "0.12 against 0.22".into(),
+        claim: helps_claim.0,
+        paper: helps_claim.1.into(),
         ours: format!(
-            "{:+.3} on the held-out half (Welch p = {:.2e})",
+            "{:+.3} on the held-out half ({})",
             difference.unwrap_or(f64::NAN),
-            p.unwrap_or(f64::NAN)
+            welch_p(p)
         ),
         verdict: Verdict::of(better),
         statistic: difference.unwrap_or(f64::NAN),
@@ -520,7 +549,8 @@ fn direction(
         .map(|(v, c)| format!("{v} → {:.4}", c.mean.unwrap_or(f64::NAN)))
         .collect();
     let (first, last) = (&levels.cells[0], &levels.cells[levels.cells.len() - 1]);
-    let p = welch(&first.errors, &last.errors).map_or(f64::NAN, |(_, _, p)| p);
+    let tested = welch(&first.errors, &last.errors).map(|(_, _, p)| p);
+    let p = tested.unwrap_or(f64::NAN);
     let lowest = levels
         .cells
         .iter()
@@ -551,12 +581,25 @@ fn direction(
         claim,
         paper: paper.into(),
         ours: format!(
-            "{} (lowest vs highest level: Welch p = {p:.2e})",
-            means.join(", ")
+            "{} (lowest vs highest level: {})",
+            means.join(", "),
+            welch_p(tested)
         ),
-        verdict: Verdict::of(ok),
+        // Flatness rests on the test: without one, there is no verdict.
+        verdict: match (want, tested) {
+            (Shape::Flat, None) => Verdict::NoData,
+            _ => Verdict::of(ok),
+        },
         statistic,
     })
+}
+
+/// Welch's p as a claim states it, or why there is none.
+fn welch_p(p: Option<f64>) -> String {
+    match p {
+        Some(p) => format!("Welch p = {p:.2e}"),
+        None => "too few trials for Welch's test".into(),
+    }
 }
 
 fn by_mean(a: &CellSummary, b: &CellSummary) -> std::cmp::Ordering {
