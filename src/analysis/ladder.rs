@@ -49,6 +49,12 @@ pub fn batch(data: &Dataset) -> RecordBatch {
     c.batch(Default::default())
 }
 
+/// How many winners the ladder finds at the edge of their range.
+pub fn winners_at_an_edge(data: &Dataset) -> usize {
+    let (_, _, rows) = rows(data);
+    rows.iter().filter(|r| r.outcome.contains("at the edge")).count()
+}
+
 /// The ladder as an aligned table, objectives to four places.
 pub fn text(data: &Dataset) -> String {
     let batch = batch(data);
@@ -70,6 +76,27 @@ pub fn text(data: &Dataset) -> String {
     }));
     let outcome = all[0].len() - 1;
     crate::table::aligned(&all, &[0, 1, outcome], "")
+}
+
+/// A winner's outcome with the tuned values that lie at the edge of their
+/// range (the outer 5 % of a distribution, an end of a grid): a search
+/// that may have stopped short of a better value, to widen.
+fn with_edges(outcome: String, group: &crate::sweep::Group, cell: &crate::sweep::Cell) -> String {
+    if !outcome.contains("winner") {
+        return outcome;
+    }
+    let edges: Vec<String> = group
+        .tuned_spans
+        .iter()
+        .filter_map(|(key, span)| {
+            let i = SPECS.iter().position(|s| s.name == key)?;
+            span.edge(&cell.values[i]).map(|e| format!("{key} = {e}"))
+        })
+        .collect();
+    match edges.is_empty() {
+        true => outcome,
+        false => format!("{outcome}; at the edge of its range: {}", edges.join(", ")),
+    }
 }
 
 /// The tuned keys, the rungs' steps, and the rows.
@@ -151,15 +178,52 @@ fn rows(data: &Dataset) -> (Vec<String>, Vec<u32>, Vec<Row>) {
                 .map(|k| keys.iter().any(|x| x == k).then(|| value(k)))
                 .collect(),
             objectives: objectives.collect(),
-            outcome: end.get(&key).cloned().unwrap_or_else(|| {
-                match winners.get(&t.condition) {
+            outcome: with_edges(
+                end.get(&key).cloned().unwrap_or_else(|| match winners.get(&t.condition) {
                     Some(&w) if w == t.configuration => format!("winner ({lost})"),
                     Some(_) => format!("stopped ({lost})"),
                     None => "not yet decided".into(),
-                }
-            }),
+                }),
+                group,
+                cell,
+            ),
         });
     }
     let keys = tuned_keys.into_iter().map(String::from).collect();
     (keys, rungs.into_iter().collect(), rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::model::params::Value;
+    use crate::sweep::{Span, Sweep};
+
+    #[test]
+    fn a_value_at_the_edge_of_its_range_is_named() {
+        let sweep = Sweep::parse(
+            "name = 't'\nseed = 1\nsteps = 1000\nbin_steps = 50\n[[group]]\nname = 'g'\n\
+             [group.tune]\nconfigurations = 4\nrungs = [500]\n\
+             alpha_mu = { dist = 'loguniform', low = 0.001, high = 1.0 }\n\
+             feedback_scale = { dist = 'uniform', low = 0.3, high = 3.0 }\n",
+            "t.toml",
+        )
+        .unwrap();
+        let spans = &sweep.groups[0].tuned_spans;
+        let span = |k: &str| &spans.iter().find(|(key, _)| key == k).unwrap().1;
+        // 0.0012 is 2.6 % of the way from 0.001 to 1 on a log scale.
+        assert_eq!(
+            span("alpha_mu").edge(&Value::Real(0.0012)).as_deref(),
+            Some("0.0012 of [0.001, 1]")
+        );
+        assert_eq!(span("alpha_mu").edge(&Value::Real(0.03)), None);
+        assert!(span("feedback_scale").edge(&Value::Real(2.98)).is_some());
+        assert_eq!(span("feedback_scale").edge(&Value::Real(1.5)), None);
+        let grid = Span::Values([0.01, 0.03, 0.1, 0.3].map(Value::Real).to_vec());
+        assert_eq!(grid.edge(&Value::Real(0.3)).as_deref(), Some("0.3, an end of its grid"));
+        assert_eq!(grid.edge(&Value::Real(0.1)), None);
+        let two = Span::Values([0.1, 0.3].map(Value::Real).to_vec());
+        assert_eq!(two.edge(&Value::Real(0.3)), None, "two values have no inside");
+        let pairs = Span::Values(vec![Value::IntList(vec![0, 0]), Value::IntList(vec![0, 10])]);
+        assert_eq!(pairs.edge(&Value::IntList(vec![0, 10])), None);
+    }
 }

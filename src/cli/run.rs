@@ -56,6 +56,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     )?;
     progress.finish();
     say_done(&report, &out);
+    if sweep.groups.iter().any(|g| g.tune.is_some()) {
+        say_edges(&out);
+    }
     if report.interrupted {
         return Err(hfsweep::error::Interrupted.into());
     }
@@ -123,6 +126,20 @@ fn say_done(report: &RunReport, out: &Path) {
         hfsweep::output::plural(report.parts, "new part"),
         out.display()
     );
+}
+
+/// How many of the directory's tuned winners lie at the edge of their
+/// range, where a wider range may hold a better one.
+fn say_edges(out: &Path) {
+    let Ok(data) = hfsweep::output::Dataset::open(out) else {
+        return;
+    };
+    let lie = match hfsweep::analysis::ladder::winners_at_an_edge(&data) {
+        0 => return,
+        1 => "1 winner lies".to_string(),
+        n => format!("{n} winners lie"),
+    };
+    say!("warning: {lie} at the edge of the tuned range: `summarize --tuning` names them; a wider range may hold a better one");
 }
 
 /// The shard of a Slurm job array's task, if this runs in one.

@@ -6,7 +6,7 @@
 use super::file::{InputError, Raw, RawGroup};
 use super::identity::{self, Made};
 use super::locate::{Entries, Locator, Within};
-use super::values::{grid_values, random_draws, single, Draw};
+use super::values::{grid_values, random_draws, single, span, Draw};
 use super::{Cell, Group, Method, Role, Tuned, MAX_CELLS, MAX_TRIALS};
 use crate::memory;
 use crate::model::params::{self, Kind, Params, Value};
@@ -81,6 +81,12 @@ pub(super) fn cells(
                 .as_ref()
                 .map(|(tune, keys)| (tune.clone(), keys.keys().cloned().collect())),
             cross: group.cross.keys().cloned().collect(),
+            tuned_spans: group
+                .tune
+                .iter()
+                .flat_map(|(_, entries)| entries.iter())
+                .filter_map(|(key, v)| Some((key.clone(), span(params::spec(key)?.1, v)?)))
+                .collect(),
         })
         .collect();
     Ok((groups, cells))

@@ -13,7 +13,7 @@ pub use tune::{Objective, Tune};
 
 pub use file::InputError;
 
-use crate::model::params::{Params, Value, SPECS};
+use crate::model::params::{self, Params, Value, SPECS};
 use crate::model::rng::trial_seed;
 use crate::model::tiles::Layout;
 use crate::model::Model;
@@ -31,6 +31,53 @@ pub const MAX_CELLS: u64 = 1 << 24;
 pub const MAX_BINS: i64 = 1 << 16;
 /// The longest sweep or group name.
 pub const MAX_NAME: usize = 200;
+
+/// Where a tuned key's values come from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Span {
+    /// Drawn from `[low, high]`, evenly or (`log`) by equal ratios.
+    Interval { low: f64, high: f64, log: bool },
+    /// One of these values: a grid, or a choice.
+    Values(Vec<Value>),
+}
+
+impl Span {
+    /// Where `value` lies in the span, where that is near an edge: in the
+    /// outer 5 % of an interval (on its own scale), or at either end of a
+    /// grid of three numbers or more. None for a value well inside, or
+    /// for values with no order (names, lists).
+    pub fn edge(&self, value: &Value) -> Option<String> {
+        let x = match value {
+            Value::Real(x) => *x,
+            Value::Int(i) => *i as f64,
+            _ => return None,
+        };
+        match self {
+            Span::Interval { low, high, log } => {
+                let at = |v: f64| if *log { v.ln() } else { v };
+                let share = (at(x) - at(*low)) / (at(*high) - at(*low));
+                (!(0.05..=0.95).contains(&share)).then(|| {
+                    format!("{} of [{}, {}]", value, params::real_text(*low), params::real_text(*high))
+                })
+            }
+            Span::Values(values) => {
+                let mut numbers: Vec<f64> = values
+                    .iter()
+                    .filter_map(|v| match v {
+                        Value::Real(x) => Some(*x),
+                        Value::Int(i) => Some(*i as f64),
+                        _ => None,
+                    })
+                    .collect();
+                numbers.sort_by(f64::total_cmp);
+                numbers.dedup();
+                let ends = [numbers.first().copied(), numbers.last().copied()];
+                (numbers.len() >= 3 && ends.contains(&Some(x)))
+                    .then(|| format!("{value}, an end of its grid"))
+            }
+        }
+    }
+}
 
 /// How a group makes its cells.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -59,6 +106,9 @@ pub struct Group {
     pub keys: Vec<String>,
     /// A tuned group's search, and the keys it tunes, sorted.
     pub tune: Option<(Tune, Vec<String>)>,
+    /// Where each tuned key's configurations come from, by key: what a
+    /// winner at the edge of its range is judged against.
+    pub tuned_spans: Vec<(String, Span)>,
     /// The keys of the grid a random group's every sample runs at
     /// (`[group.cross]`), sorted; empty where it crosses none.
     pub cross: Vec<String>,

@@ -146,6 +146,25 @@ pub(super) fn range_fields(t: &toml::Table) -> Result<(f64, f64, u64, bool), Str
     Ok((field("start")?, field("stop")?, num, log))
 }
 
+/// Where a tuned key's values come from (already checked: None where
+/// they do not parse).
+pub(super) fn span(spec: &Spec, v: &Spanned<toml::Value>) -> Option<super::Span> {
+    match v.get_ref() {
+        toml::Value::Table(t) if t.contains_key("dist") => match distribution(spec, t).ok()? {
+            Draw::Uniform(low, high) => Some(super::Span::Interval { low, high, log: false }),
+            Draw::LogUniform(low, high) => Some(super::Span::Interval { low, high, log: true }),
+            Draw::UniformInt(low, high) => Some(super::Span::Interval {
+                low: low as f64,
+                high: high as f64,
+                log: false,
+            }),
+            Draw::Choice(values) => Some(super::Span::Values(values)),
+            Draw::Fixed(_) => None,
+        },
+        _ => grid_values(spec, v).ok().map(super::Span::Values),
+    }
+}
+
 /// A random group's parameter: a distribution or one fixed value.
 pub(super) enum Draw {
     Fixed(Value),
