@@ -49,10 +49,19 @@ fn paired_cells_draw_the_same_noise() {
         notes.contains("2 of 2 cells are paired with the control"),
         "{notes}"
     );
+    // Pooled, the two paired cells are one value per replicate, and say so;
+    // n still counts their trials.
+    let (levels, notes) = summary(&paired, &["--by", "group"]);
+    let idle = levels.iter().find(|c| c["group"] == "idle").unwrap();
+    assert_eq!(idle["n"], 12, "{idle}");
+    assert_eq!(errors(idle), errors(&cells[0]), "the same trials, seed by seed");
+    assert!(notes.contains("levels pool paired cells: their mean, sem, interval and median are over one value per paired replicate"), "{notes}");
     let (cells, notes) = summary(&unpaired, &[]);
     assert_ne!(errors(&cells[0]), errors(&cells[1]));
     assert_eq!(cells[0]["test"], "welch");
     assert!(!notes.contains("paired"), "{notes}");
+    let (_, notes) = summary(&unpaired, &["--by", "group"]);
+    assert!(!notes.contains("pool paired cells"), "{notes}");
 }
 
 /// COACH with a step size that diverges about half of its trials.

@@ -12,13 +12,19 @@ use std::collections::BTreeMap;
 /// (paired cells pooled into one level) the mean of each seed's, one per
 /// paired replicate, in seed order.
 pub(super) fn units(errors: &[f64], seeds: &[u64]) -> Vec<f64> {
+    match shares_seeds(seeds) {
+        false => errors.to_vec(),
+        true => by_seed(errors, seeds).into_values().collect(),
+    }
+}
+
+/// Whether a sample's trials share seeds (paired cells pooled into one
+/// level), so that its figures are over one mean per seed.
+pub(super) fn shares_seeds(seeds: &[u64]) -> bool {
     let mut distinct = seeds.to_vec();
     distinct.sort_unstable();
     distinct.dedup();
-    match distinct.len() == seeds.len() {
-        true => errors.to_vec(),
-        false => by_seed(errors, seeds).into_values().collect(),
-    }
+    distinct.len() != seeds.len()
 }
 
 /// The mean error of each seed's trials in a sample: one value per paired

@@ -199,6 +199,13 @@ impl Summary {
             .collect();
         let mut notes = self.notes.clone();
         notes.extend(apart);
+        let per_seed = cells.iter().filter(|c| super::compare::shares_seeds(&c.seeds)).count();
+        if per_seed > 0 {
+            notes.push(format!(
+                "{per_seed} of {} levels pool paired cells: their mean, sem, interval and median are over one value per paired replicate (the mean of its trials in the level's cells), and n counts the trials",
+                cells.len()
+            ));
+        }
         let mut varying = columns;
         varying.extend(drawn.iter().map(|&i| SPECS[i].name.to_string()));
         let mut pooled = self.with(cells, varying, notes);
