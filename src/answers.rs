@@ -90,7 +90,10 @@ impl Answer {
         match format {
             Format::Table => self.text.clone(),
             Format::Csv => batch::csv(&self.batch),
-            Format::Json => self.object.clone().unwrap_or_else(|| batch::json(&self.batch)),
+            Format::Json => self
+                .object
+                .clone()
+                .unwrap_or_else(|| batch::json(&self.batch)),
         }
     }
 }
@@ -124,7 +127,12 @@ pub fn summarize(
             return Err(InputError::in_origin(data.dir.display(), why).into());
         }
         let text = ladder::text(data);
-        return Ok(Answer::of(data.warnings.clone(), None, ladder::batch(data), text));
+        return Ok(Answer::of(
+            data.warnings.clone(),
+            None,
+            ladder::batch(data),
+            text,
+        ));
     }
     let cells = summary::summarize(data, options)?;
     match question {
@@ -160,22 +168,28 @@ pub fn summarize(
             named_once("--by", &by)?;
             let table = cells.marginal(&by, Some(bins as usize))?;
             let rule = Some(table.control_rule.clone());
-            Ok(Answer::of(table.notes.clone(), rule, table.batch(), table.text()))
+            Ok(Answer::of(
+                table.notes.clone(),
+                rule,
+                table.batch(),
+                table.text(),
+            ))
         }
         Question::Cells | Question::By(_) | Question::Tuning => {
             let rule = Some(cells.control_rule.clone());
-            Ok(Answer::of(cells.notes.clone(), rule, cells.batch(), cells.text()))
+            Ok(Answer::of(
+                cells.notes.clone(),
+                rule,
+                cells.batch(),
+                cells.text(),
+            ))
         }
     }
 }
 
 /// `claims`: the paper's claims over the directory, or at each combination
 /// of levels of the keys `by`.
-pub fn claims(
-    data: &Dataset,
-    by: &[String],
-    options: summary::Options,
-) -> anyhow::Result<Answer> {
+pub fn claims(data: &Dataset, by: &[String], options: summary::Options) -> anyhow::Result<Answer> {
     let cells = summary::summarize(data, options)?;
     named_once("--by", by)?;
     let mut notes = cells.notes.clone();
@@ -193,7 +207,12 @@ pub fn claims(
         }
     };
     let text = report::claims_text(&levels, by);
-    Ok(Answer::of(notes, None, report::claims_batch(&levels, by), text))
+    Ok(Answer::of(
+        notes,
+        None,
+        report::claims_batch(&levels, by),
+        text,
+    ))
 }
 
 /// The groups `given` names (`--compare`'s words, split at every comma),

@@ -334,7 +334,10 @@ fn no_shader_writes_a_binding() {
         .filter(|p| fs::read_to_string(p).unwrap().contains("@binding"))
         .map(|p| p.display().to_string())
         .collect();
-    assert!(written.is_empty(), "shaders that write a binding: {written:?}");
+    assert!(
+        written.is_empty(),
+        "shaders that write a binding: {written:?}"
+    );
 }
 
 /// docs/ARCHITECTURE.md's module table is the tree: every module under

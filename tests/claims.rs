@@ -354,7 +354,10 @@ fn claims_on_a_small_random_group_state_no_nan_and_no_best_of_one() {
     let claims: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let claims = claims.as_array().unwrap();
     let ours = |key: &str| {
-        let c = claims.iter().find(|c| c["claim"] == key).unwrap_or_else(|| panic!("no {key}"));
+        let c = claims
+            .iter()
+            .find(|c| c["claim"] == key)
+            .unwrap_or_else(|| panic!("no {key}"));
         c["ours"].as_str().unwrap().to_string()
     };
     for c in claims {
@@ -363,7 +366,15 @@ fn claims_on_a_small_random_group_state_no_nan_and_no_best_of_one() {
     }
     let best = ours("best");
     assert!(best.contains("of fewer than 4 trials left out"), "{best}");
-    let n: usize = best.split("n = ").nth(1).unwrap().split(')').next().unwrap().parse().unwrap();
+    let n: usize = best
+        .split("n = ")
+        .nth(1)
+        .unwrap()
+        .split(')')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
     assert!(n >= 2, "{best}");
     assert!(ours("helps").contains("Welch p = "), "{}", ours("helps"));
 }

@@ -54,7 +54,11 @@ fn paired_cells_draw_the_same_noise() {
     let (levels, notes) = summary(&paired, &["--by", "group"]);
     let idle = levels.iter().find(|c| c["group"] == "idle").unwrap();
     assert_eq!(idle["n"], 12, "{idle}");
-    assert_eq!(errors(idle), errors(&cells[0]), "the same trials, seed by seed");
+    assert_eq!(
+        errors(idle),
+        errors(&cells[0]),
+        "the same trials, seed by seed"
+    );
     assert!(notes.contains("levels pool paired cells: their mean, sem, interval and median are over one value per paired replicate"), "{notes}");
     let (cells, notes) = summary(&unpaired, &[]);
     assert_ne!(errors(&cells[0]), errors(&cells[1]));

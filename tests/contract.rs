@@ -42,8 +42,15 @@ fn mixed() -> String {
 fn the_mixed_sweep_holds_every_rule_of_the_table() {
     let s = sweep(&mixed());
     for &name in hfsweep::model::rules::NAMES {
-        let trials = s.trials.iter().filter(|t| s.model(t).agent.rule.name() == name).count();
-        assert!(trials >= 4, "the contract sweep runs {trials} trials of the rule `{name}`");
+        let trials = s
+            .trials
+            .iter()
+            .filter(|t| s.model(t).agent.rule.name() == name)
+            .count();
+        assert!(
+            trials >= 4,
+            "the contract sweep runs {trials} trials of the rule `{name}`"
+        );
     }
 }
 

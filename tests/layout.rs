@@ -4,8 +4,8 @@
 //! and each struct's size against the Rust `#[repr(C)]` twin, and each
 //! kernel's bindings against its table (src/backend/gpu/bindings.rs).
 
-use hfsweep::backend::gpu::layout::{Config, TrialParams, TrialState};
 use hfsweep::backend::gpu::bindings::Access;
+use hfsweep::backend::gpu::layout::{Config, TrialParams, TrialState};
 use hfsweep::backend::gpu::probe::PROBE_ENTRIES;
 use hfsweep::backend::gpu::{module, DENSE_ENTRIES, LAZY_ENTRIES};
 use hfsweep::backend::lazy::Record;
@@ -116,7 +116,11 @@ fn each_kernel_binds_at_most_webgpus_default_of_storage_buffers() {
 
 #[test]
 fn each_kernel_binds_what_its_table_declares_where_it_declares_it() {
-    for (kernel, entries) in [("dense", &DENSE_ENTRIES), ("lazy", &LAZY_ENTRIES), ("probe", &PROBE_ENTRIES)] {
+    for (kernel, entries) in [
+        ("dense", &DENSE_ENTRIES),
+        ("lazy", &LAZY_ENTRIES),
+        ("probe", &PROBE_ENTRIES),
+    ] {
         let source = module(entries);
         let module = naga::front::wgsl::parse_str(&source).unwrap();
         let mut bound: Vec<(u32, String, Access)> = module
@@ -127,7 +131,9 @@ fn each_kernel_binds_what_its_table_declares_where_it_declares_it() {
                 assert_eq!(b.group, 0, "the {kernel} kernel binds only group 0");
                 let access = match v.space {
                     naga::AddressSpace::Uniform => Access::Uniform,
-                    naga::AddressSpace::Storage { access } if access.contains(naga::StorageAccess::STORE) => {
+                    naga::AddressSpace::Storage { access }
+                        if access.contains(naga::StorageAccess::STORE) =>
+                    {
                         Access::ReadWrite
                     }
                     _ => Access::Read,

@@ -118,7 +118,8 @@ impl Results {
         let bins = answers::bins(bins).map_err(|e| from_input(&e))?;
         let by = keys(by)?;
         let compare = compare.map(|c| keys(Some(c))).transpose()?;
-        let question = Question::asked(by, importance, tuning, compare).map_err(|e| from_input(&e))?;
+        let question =
+            Question::asked(by, importance, tuning, compare).map_err(|e| from_input(&e))?;
         let options = summary::Options::parse(failures, test).map_err(|e| from_input(&e))?;
         let data = self.data(py)?;
         let answer = py
@@ -171,7 +172,9 @@ impl Results {
         };
         let mut notes = Vec::new();
         let written = py
-            .detach(|| hfsweep::plot::draw(&self.dir, out.as_deref(), &request, |n| notes = n.to_vec()))
+            .detach(|| {
+                hfsweep::plot::draw(&self.dir, out.as_deref(), &request, |n| notes = n.to_vec())
+            })
             .map_err(to_py)?;
         warn(py, &notes)?;
         Ok(written)

@@ -17,9 +17,9 @@
 //! share below which an effect cannot be told from the replicates' noise.
 
 use super::summary::{Bins, CellSummary, Summary};
+use crate::model::params::SPECS;
 use crate::table::batch::Columns;
 use arrow_array::RecordBatch;
-use crate::model::params::SPECS;
 use rand::{Rng, SeedableRng};
 use std::collections::BTreeMap;
 
@@ -429,7 +429,12 @@ impl Importance {
     /// The shares as an aligned table, in percent.
     pub fn text(&self) -> String {
         let batch = batch(&self.shares);
-        let header = batch.schema().fields().iter().map(|f| f.name().clone()).collect();
+        let header = batch
+            .schema()
+            .fields()
+            .iter()
+            .map(|f| f.name().clone())
+            .collect();
         let mut rows = vec![header];
         rows.extend(self.shares.iter().map(|s| {
             vec![

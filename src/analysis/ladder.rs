@@ -37,13 +37,20 @@ pub fn batch(data: &Dataset) -> RecordBatch {
     let mut c = Columns::default();
     c.text("group", rows.iter().map(|r| Some(&r.group)));
     c.text("condition", rows.iter().map(|r| Some(&r.condition)));
-    c.count("configuration", rows.iter().map(|r| Some(u64::from(r.configuration))));
+    c.count(
+        "configuration",
+        rows.iter().map(|r| Some(u64::from(r.configuration))),
+    );
     for (i, key) in keys.iter().enumerate() {
         let values: Vec<Option<&String>> = rows.iter().map(|r| r.values[i].as_ref()).collect();
         c.param(key, &values);
     }
     for (i, steps) in rungs.iter().enumerate() {
-        c.number_or(&format!("at_{steps}"), "diverged", rows.iter().map(|r| r.objectives[i]));
+        c.number_or(
+            &format!("at_{steps}"),
+            "diverged",
+            rows.iter().map(|r| r.objectives[i]),
+        );
     }
     c.text("outcome", rows.iter().map(|r| Some(&r.outcome)));
     c.batch(Default::default())
@@ -52,14 +59,20 @@ pub fn batch(data: &Dataset) -> RecordBatch {
 /// How many winners the ladder finds at the edge of their range.
 pub fn winners_at_an_edge(data: &Dataset) -> usize {
     let (_, _, rows) = rows(data);
-    rows.iter().filter(|r| r.outcome.contains("at the edge")).count()
+    rows.iter()
+        .filter(|r| r.outcome.contains("at the edge"))
+        .count()
 }
 
 /// The ladder as an aligned table, objectives to four places.
 pub fn text(data: &Dataset) -> String {
     let batch = batch(data);
     let schema = batch.schema();
-    let mut all = vec![schema.fields().iter().map(|f| f.name().clone()).collect::<Vec<_>>()];
+    let mut all = vec![schema
+        .fields()
+        .iter()
+        .map(|f| f.name().clone())
+        .collect::<Vec<_>>()];
     all.extend((0..batch.num_rows()).map(|row| {
         (0..batch.num_columns())
             .map(|c| {
@@ -179,11 +192,13 @@ fn rows(data: &Dataset) -> (Vec<String>, Vec<u32>, Vec<Row>) {
                 .collect(),
             objectives: objectives.collect(),
             outcome: with_edges(
-                end.get(&key).cloned().unwrap_or_else(|| match winners.get(&t.condition) {
-                    Some(&w) if w == t.configuration => format!("winner ({lost})"),
-                    Some(_) => format!("stopped ({lost})"),
-                    None => "not yet decided".into(),
-                }),
+                end.get(&key)
+                    .cloned()
+                    .unwrap_or_else(|| match winners.get(&t.condition) {
+                        Some(&w) if w == t.configuration => format!("winner ({lost})"),
+                        Some(_) => format!("stopped ({lost})"),
+                        None => "not yet decided".into(),
+                    }),
                 group,
                 cell,
             ),
@@ -219,11 +234,21 @@ mod tests {
         assert!(span("feedback_scale").edge(&Value::Real(2.98)).is_some());
         assert_eq!(span("feedback_scale").edge(&Value::Real(1.5)), None);
         let grid = Span::Values([0.01, 0.03, 0.1, 0.3].map(Value::Real).to_vec());
-        assert_eq!(grid.edge(&Value::Real(0.3)).as_deref(), Some("0.3, an end of its grid"));
+        assert_eq!(
+            grid.edge(&Value::Real(0.3)).as_deref(),
+            Some("0.3, an end of its grid")
+        );
         assert_eq!(grid.edge(&Value::Real(0.1)), None);
         let two = Span::Values([0.1, 0.3].map(Value::Real).to_vec());
-        assert_eq!(two.edge(&Value::Real(0.3)), None, "two values have no inside");
-        let pairs = Span::Values(vec![Value::IntList(vec![0, 0]), Value::IntList(vec![0, 10])]);
+        assert_eq!(
+            two.edge(&Value::Real(0.3)),
+            None,
+            "two values have no inside"
+        );
+        let pairs = Span::Values(vec![
+            Value::IntList(vec![0, 0]),
+            Value::IntList(vec![0, 10]),
+        ]);
         assert_eq!(pairs.edge(&Value::IntList(vec![0, 10])), None);
     }
 }

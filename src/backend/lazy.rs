@@ -23,7 +23,6 @@
 //! and ring, slot for slot, so states move between them unchanged.
 
 use super::trial::Stepper;
-use crate::twin::twin_struct;
 use super::StepReport;
 use crate::model::agent::Agent;
 use crate::model::feedback::Memory;
@@ -33,6 +32,7 @@ use crate::model::params::Params;
 use crate::model::rules::{self, traces, with_rule, AnyRule, Rule};
 use crate::model::tiles::Layout;
 use crate::model::{emg::CHANNELS, Model, Start, Transition};
+use crate::twin::twin_struct;
 
 /// The default truncation of the lazy sums (see the module's comment).
 pub const DEFAULT_CUTOFF: f64 = 1e-7;

@@ -57,7 +57,9 @@ impl<T: Threads> super::Backend for T {
         trials: &[Trial],
     ) -> anyhow::Result<Box<dyn super::Resident + 'a>> {
         let steps = sweep.steps;
-        Ok(Box::new(Staged::new(sweep, trials, &|m| self.state(m, steps))?))
+        Ok(Box::new(Staged::new(sweep, trials, &|m| {
+            self.state(m, steps)
+        })?))
     }
 
     fn run(

@@ -157,7 +157,10 @@ impl Kernel for LazyKernel {
         batch: &crate::backend::gpu::Batch,
         models: &[Model],
     ) -> anyhow::Result<Self::Read> {
-        Ok((gpu.read_lazy_weights(batch, models)?, gpu.read_records(batch)?))
+        Ok((
+            gpu.read_lazy_weights(batch, models)?,
+            gpu.read_records(batch)?,
+        ))
     }
 
     fn compare(
@@ -225,7 +228,11 @@ fn check<K: Kernel>(
 ) -> anyhow::Result<(String, bool)> {
     let models = models(sweep, trials);
     let mut text = format!("{}:\n", K::TITLE);
-    let tau_column = if K::EXACT_TAU { format!("  {:>7}", "τ≠") } else { String::new() };
+    let tau_column = if K::EXACT_TAU {
+        format!("  {:>7}", "τ≠")
+    } else {
+        String::new()
+    };
     let _ = writeln!(text, "{}{tau_column}", header(K::COLUMNS));
     let mut passed = true;
     let mut states: Vec<K::State> = models.iter().map(|m| K::start(gpu, sweep, m)).collect();
@@ -242,7 +249,12 @@ fn check<K: Kernel>(
         at = t + 1;
         let mut worst = vec![0.0f32; K::COLUMNS.len()];
         let mut other_tau = 0;
-        for (i, (s, m)) in states.iter().zip(&models).enumerate().filter(|(i, _)| alive[*i]) {
+        for (i, (s, m)) in states
+            .iter()
+            .zip(&models)
+            .enumerate()
+            .filter(|(i, _)| alive[*i])
+        {
             let (d, tau) = K::compare(i, m, s, &back, &read, &own[i]);
             other_tau += tau;
             for (w, x) in worst.iter_mut().zip(d) {
@@ -251,7 +263,11 @@ fn check<K: Kernel>(
         }
         let ok = worst.iter().all(|&w| w <= ONE_STEP_TOL) && other_tau == 0;
         passed &= ok;
-        let tau = if K::EXACT_TAU { format!("  {other_tau:>7}") } else { String::new() };
+        let tau = if K::EXACT_TAU {
+            format!("  {other_tau:>7}")
+        } else {
+            String::new()
+        };
         let verdict = if ok { "ok" } else { "FAIL" };
         let _ = writeln!(text, "{}{tau}  {verdict}", row(t, &worst));
     }

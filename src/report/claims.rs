@@ -3,12 +3,12 @@
 
 use crate::analysis::stats::welch;
 use crate::analysis::summary::{level_order, shortest, Bins, CellSummary, Summary};
+use crate::plot::FACTORS;
+use crate::sweep::Method;
 use crate::table::{self, batch::Columns};
 use arrow_array::cast::AsArray;
 use arrow_array::types::Float64Type;
 use arrow_array::{Array, RecordBatch};
-use crate::plot::FACTORS;
-use crate::sweep::Method;
 use std::collections::BTreeMap;
 
 /// One of the paper's claims with our numbers and whether they agree.
@@ -47,7 +47,10 @@ pub enum Verdict {
 
 impl Verdict {
     pub fn holds(self) -> bool {
-        matches!(self, Verdict::Agrees | Verdict::Reproduced | Verdict::AlsoOurWorst)
+        matches!(
+            self,
+            Verdict::Agrees | Verdict::Reproduced | Verdict::AlsoOurWorst
+        )
     }
 
     fn of(holds: bool) -> Verdict {
@@ -430,7 +433,10 @@ fn best_and_helps(
 ) -> Vec<Claim> {
     let (best_claim, helps_claim) = (
         ("best feedback condition", "0.12 ± 0.01 (n = 7)"),
-        ("feedback helps: the best condition below the control group", "0.12 against 0.22"),
+        (
+            "feedback helps: the best condition below the control group",
+            "0.12 against 0.22",
+        ),
     );
     let small = feedback.iter().filter(|c| c.errors.len() < SPLIT).count();
     let Some((best, held_out)) = best_held_out(feedback) else {
@@ -454,7 +460,10 @@ fn best_and_helps(
     let verdict = agrees(&held_out, (0.12, 0.01));
     let left_out = match small {
         0 => String::new(),
-        n => format!("; {} of fewer than {SPLIT} trials left out", crate::output::plural(n, "cell")),
+        n => format!(
+            "; {} of fewer than {SPLIT} trials left out",
+            crate::output::plural(n, "cell")
+        ),
     };
     let best = Claim {
         key: "best",
@@ -660,10 +669,16 @@ pub fn batch(levels: &[(Vec<String>, Claims)], by: &[String]) -> RecordBatch {
         let values: Vec<Option<&String>> = rows.iter().map(|(l, _)| Some(&l[i])).collect();
         c.param(key, &values);
     }
-    let claim = |f: fn(&Claim) -> String| rows.iter().map(move |(_, r)| Some(r.map_or(String::new(), f)));
+    let claim = |f: fn(&Claim) -> String| {
+        rows.iter()
+            .map(move |(_, r)| Some(r.map_or(String::new(), f)))
+    };
     c.text("claim", claim(|c| c.key.to_string()));
     c.boolean("holds", rows.iter().map(|(_, r)| r.ok().map(Claim::holds)));
-    c.number("statistic", rows.iter().map(|(_, r)| r.ok().map(|c| c.statistic)));
+    c.number(
+        "statistic",
+        rows.iter().map(|(_, r)| r.ok().map(|c| c.statistic)),
+    );
     c.text(
         "verdict",
         rows.iter().map(|(_, r)| {
@@ -684,12 +699,18 @@ pub fn text(levels: &[(Vec<String>, Claims)], by: &[String]) -> String {
     let batch = batch(levels, by);
     let schema = batch.schema();
     let keep = batch.num_columns() - 2;
-    let mut table = vec![schema.fields()[..keep].iter().map(|f| f.name().clone()).collect::<Vec<_>>()];
+    let mut table = vec![schema.fields()[..keep]
+        .iter()
+        .map(|f| f.name().clone())
+        .collect::<Vec<_>>()];
     table.extend((0..batch.num_rows()).map(|row| {
         (0..keep)
             .map(|c| {
                 let (field, array) = (schema.field(c), batch.column(c));
-                match (field.name().as_str(), array.as_primitive_opt::<Float64Type>()) {
+                match (
+                    field.name().as_str(),
+                    array.as_primitive_opt::<Float64Type>(),
+                ) {
                     ("statistic", Some(x)) if !x.is_null(row) => statistic(x.value(row)),
                     _ => table::batch::text(field, array, row).unwrap_or_default(),
                 }

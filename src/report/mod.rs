@@ -9,9 +9,9 @@ mod claims;
 mod explore;
 
 use crate::analysis::summary::{summarize, Failures, Options, Summary, Test, BINS};
-use crate::table::batch;
 use crate::output::{Dataset, CURVES, TRIALS};
 use crate::plot::{self, Figure};
+use crate::table::batch;
 pub use claims::{batch as claims_batch, text as claims_text};
 pub use claims::{claims_by, judged, paper_claims, Claim, Claims, NotCompared, Verdict};
 use std::collections::BTreeSet;

@@ -50,13 +50,15 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
     )?;
     let created = std::fs::symlink_metadata(out).is_err();
     create_output(out)?;
-    let dir_lock =
-        Lock::wait(&out.join(lock::DIR_LOCK), opts.lock_timeout, opts.stop.as_ref().map(Cancel::flag)).map_err(|e| {
-            match e.downcast_ref::<crate::error::Interrupted>() {
-                Some(_) => e,
-                None => as_input(e),
-            }
-        });
+    let dir_lock = Lock::wait(
+        &out.join(lock::DIR_LOCK),
+        opts.lock_timeout,
+        opts.stop.as_ref().map(Cancel::flag),
+    )
+    .map_err(|e| match e.downcast_ref::<crate::error::Interrupted>() {
+        Some(_) => e,
+        None => as_input(e),
+    });
     let claimed = dir_lock.and_then(|_held| {
         // A claim that fails in a directory it created (a full disk, say)
         // leaves nothing behind, unless another writer came meanwhile.

@@ -307,7 +307,10 @@ fn configurations(
     // A distribution is a table with `dist`; a list or a range is a grid axis.
     let is_draw = |v: &toml::Value| v.as_table().is_some_and(|t| t.contains_key("dist"));
     // A list-valued key's one value is a list; a list of lists is its axis.
-    let of_lists = |v: &toml::Value| v.as_array().is_some_and(|a| a.iter().any(toml::Value::is_array));
+    let of_lists = |v: &toml::Value| {
+        v.as_array()
+            .is_some_and(|a| a.iter().any(toml::Value::is_array))
+    };
     let is_axis = |k: &str, v: &toml::Value| {
         (v.is_array() && (!is_list_kind(k) || of_lists(v))) || (v.is_table() && !is_draw(v))
     };

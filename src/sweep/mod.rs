@@ -57,7 +57,12 @@ impl Span {
                 let at = |v: f64| if *log { v.ln() } else { v };
                 let share = (at(x) - at(*low)) / (at(*high) - at(*low));
                 (!(0.05..=0.95).contains(&share)).then(|| {
-                    format!("{} of [{}, {}]", value, params::real_text(*low), params::real_text(*high))
+                    format!(
+                        "{} of [{}, {}]",
+                        value,
+                        params::real_text(*low),
+                        params::real_text(*high)
+                    )
                 })
             }
             Span::Values(values) => {

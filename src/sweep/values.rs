@@ -151,8 +151,16 @@ pub(super) fn range_fields(t: &toml::Table) -> Result<(f64, f64, u64, bool), Str
 pub(super) fn span(spec: &Spec, v: &Spanned<toml::Value>) -> Option<super::Span> {
     match v.get_ref() {
         toml::Value::Table(t) if t.contains_key("dist") => match distribution(spec, t).ok()? {
-            Draw::Uniform(low, high) => Some(super::Span::Interval { low, high, log: false }),
-            Draw::LogUniform(low, high) => Some(super::Span::Interval { low, high, log: true }),
+            Draw::Uniform(low, high) => Some(super::Span::Interval {
+                low,
+                high,
+                log: false,
+            }),
+            Draw::LogUniform(low, high) => Some(super::Span::Interval {
+                low,
+                high,
+                log: true,
+            }),
             Draw::UniformInt(low, high) => Some(super::Span::Interval {
                 low: low as f64,
                 high: high as f64,
@@ -319,14 +327,23 @@ mod tests {
     fn a_choice_draws_each_of_its_values_of_any_kind() {
         let table = |text: &str| -> toml::Table { toml::from_str(text).unwrap() };
         let window = spec("tamer_window").unwrap().1;
-        let Draw::Choice(values) =
-            distribution(window, &table("dist = \"choice\"\nvalues = [[0, 0], [0, 10]]")).unwrap()
-        else {
+        let Draw::Choice(values) = distribution(
+            window,
+            &table("dist = \"choice\"\nvalues = [[0, 0], [0, 10]]"),
+        )
+        .unwrap() else {
             panic!("a choice")
         };
-        assert_eq!(values, [Value::IntList(vec![0, 0]), Value::IntList(vec![0, 10])]);
+        assert_eq!(
+            values,
+            [Value::IntList(vec![0, 0]), Value::IntList(vec![0, 10])]
+        );
         let model = spec("feedback_model").unwrap().1;
-        let draw = distribution(model, &table("dist = \"choice\"\nvalues = [\"reward\", \"tamer\"]")).unwrap();
+        let draw = distribution(
+            model,
+            &table("dist = \"choice\"\nvalues = [\"reward\", \"tamer\"]"),
+        )
+        .unwrap();
         let mut rng = <ChaCha8Rng as rand::SeedableRng>::seed_from_u64(1);
         let drawn: std::collections::HashSet<String> =
             (0..64).map(|_| draw.draw(&mut rng).to_string()).collect();
@@ -335,8 +352,14 @@ mod tests {
         for (text, why) in [
             ("dist = \"choice\"\nvalues = []", "at least one value"),
             ("dist = \"choice\"", "needs `values`"),
-            ("dist = \"choice\"\nvalues = [0.5, 2.0]", "values: 2 is out of range"),
-            ("dist = \"choice\"\nvalues = [0.5]\nlow = 0", "unknown key `low` in a choice"),
+            (
+                "dist = \"choice\"\nvalues = [0.5, 2.0]",
+                "values: 2 is out of range",
+            ),
+            (
+                "dist = \"choice\"\nvalues = [0.5]\nlow = 0",
+                "unknown key `low` in a choice",
+            ),
         ] {
             let Err(e) = distribution(smear, &table(text)) else {
                 panic!("{text} is refused")
@@ -361,11 +384,21 @@ mod tests {
         };
         let (small, grown) = (sweep(6), sweep(40));
         let cells = |s: &crate::sweep::Sweep| {
-            s.cells.iter().map(|c| (c.key, c.values.clone())).collect::<Vec<_>>()
+            s.cells
+                .iter()
+                .map(|c| (c.key, c.values.clone()))
+                .collect::<Vec<_>>()
         };
-        assert_eq!(cells(&small)[..], cells(&grown)[..6], "the first samples stay as they were");
-        let models: std::collections::HashSet<String> =
-            grown.cells.iter().map(|c| c.params.feedback_model.to_string()).collect();
+        assert_eq!(
+            cells(&small)[..],
+            cells(&grown)[..6],
+            "the first samples stay as they were"
+        );
+        let models: std::collections::HashSet<String> = grown
+            .cells
+            .iter()
+            .map(|c| c.params.feedback_model.to_string())
+            .collect();
         assert_eq!(models.len(), 3, "every rule drawn: {models:?}");
     }
 }

@@ -82,7 +82,10 @@ impl Columns {
     /// where the key is no parameter (a group's name). A missing value is
     /// null.
     pub fn param<S: AsRef<str>>(&mut self, key: &str, values: &[Option<S>]) {
-        let texts: Vec<Option<&str>> = values.iter().map(|v| v.as_ref().map(|s| s.as_ref())).collect();
+        let texts: Vec<Option<&str>> = values
+            .iter()
+            .map(|v| v.as_ref().map(|s| s.as_ref()))
+            .collect();
         let array = typed(kind_of(key), &texts)
             .unwrap_or_else(|| Arc::new(texts.iter().copied().collect::<StringArray>()));
         let field = Field::new(key, array.data_type().clone(), true)
@@ -114,7 +117,10 @@ fn kind_of(key: &str) -> Option<Kind> {
 /// text; None where one does not (or the kind is text).
 fn typed(kind: Option<Kind>, texts: &[Option<&str>]) -> Option<ArrayRef> {
     fn all<T>(texts: &[Option<&str>], read: impl Fn(&str) -> Option<T>) -> Option<Vec<Option<T>>> {
-        texts.iter().map(|t| t.map_or(Some(None), |s| read(s).map(Some))).collect()
+        texts
+            .iter()
+            .map(|t| t.map_or(Some(None), |s| read(s).map(Some)))
+            .collect()
     }
     fn list<T>(s: &str, item: impl Fn(&str) -> Option<T>) -> Option<Vec<T>> {
         let inner = s.strip_prefix('[')?.strip_suffix(']')?;
@@ -146,7 +152,11 @@ fn typed(kind: Option<Kind>, texts: &[Option<&str>]) -> Option<ArrayRef> {
 /// The batch as CSV: a header of its column names, then a line a row.
 pub fn csv(batch: &RecordBatch) -> String {
     let schema = batch.schema();
-    let names: Vec<String> = schema.fields().iter().map(|f| csv_field(f.name())).collect();
+    let names: Vec<String> = schema
+        .fields()
+        .iter()
+        .map(|f| csv_field(f.name()))
+        .collect();
     let mut out = names.join(",") + "\n";
     for row in 0..batch.num_rows() {
         let fields: Vec<String> = (0..batch.num_columns())
@@ -162,9 +172,11 @@ pub fn json(batch: &RecordBatch) -> String {
     let schema = batch.schema();
     let rows: Vec<serde_json::Value> = (0..batch.num_rows())
         .map(|row| {
-            let object = schema.fields().iter().zip(batch.columns()).map(|(field, array)| {
-                (field.name().clone(), json_value(field, array, row))
-            });
+            let object = schema
+                .fields()
+                .iter()
+                .zip(batch.columns())
+                .map(|(field, array)| (field.name().clone(), json_value(field, array, row)));
             serde_json::Value::Object(object.collect())
         })
         .collect();
@@ -195,7 +207,11 @@ pub fn text(field: &Field, array: &ArrayRef, row: usize) -> Option<String> {
             let values = array.as_list::<i32>().value(row);
             let item = Field::new("item", item.data_type().clone(), true)
                 .with_metadata(field.metadata().clone());
-            join((0..values.len()).filter_map(|i| text(&item, &values, i)).collect())
+            join(
+                (0..values.len())
+                    .filter_map(|i| text(&item, &values, i))
+                    .collect(),
+            )
         }
         other => unreachable!("answers hold no {other} column"),
     })
@@ -278,7 +294,11 @@ mod tests {
         assert_eq!(csv(&b), "tile_resolutions\n\"[5, 8]\"\n[12]\n");
         assert_eq!(json(&b), "[\n  {\n    \"tile_resolutions\": [\n      5,\n      8\n    ]\n  },\n  {\n    \"tile_resolutions\": [\n      12\n    ]\n  }\n]\n");
         let b = one("emg_gains", &["[1, 0.8]"]);
-        assert!(json(&b).contains("1,\n") && csv(&b).contains("\"[1, 0.8]\""), "{}", json(&b));
+        assert!(
+            json(&b).contains("1,\n") && csv(&b).contains("\"[1, 0.8]\""),
+            "{}",
+            json(&b)
+        );
         let b = one("p_feedback", &["0.5", "1e-12"]);
         assert_eq!(b.column(0).data_type(), &DataType::Float64);
         assert_eq!(csv(&b), "p_feedback\n0.5\n1e-12\n");
@@ -292,7 +312,10 @@ mod tests {
         let b = one("p_feedback", &["[0.01, 0.02)", "0.5"]);
         assert_eq!(b.column(0).data_type(), &DataType::Utf8);
         assert_eq!(csv(&b), "p_feedback\n\"[0.01, 0.02)\"\n0.5\n");
-        assert!(json(&b).contains("\"p_feedback\": 0.5"), "a number stays one in JSON");
+        assert!(
+            json(&b).contains("\"p_feedback\": 0.5"),
+            "a number stays one in JSON"
+        );
         let b = one("group", &["coach"]);
         assert_eq!(json(&b), "[\n  {\n    \"group\": \"coach\"\n  }\n]\n");
     }
@@ -311,6 +334,10 @@ mod tests {
         let json: serde_json::Value = serde_json::from_str(&json(&b)).unwrap();
         assert_eq!(json[0]["at_100"], serde_json::Value::Null);
         assert_eq!(json[2]["x"], "inf");
-        assert_eq!(json[0]["cell"].as_u64(), Some(u64::MAX), "a cell key is exact");
+        assert_eq!(
+            json[0]["cell"].as_u64(),
+            Some(u64::MAX),
+            "a cell key is exact"
+        );
     }
 }

@@ -241,7 +241,10 @@ impl Aggregates {
         let json = |v: serde_json::Value| v.to_string();
         c.batch(HashMap::from([
             ("groups".to_string(), json(serde_json::json!(self.groups))),
-            ("conditions".to_string(), json(serde_json::json!(self.conditions))),
+            (
+                "conditions".to_string(),
+                json(serde_json::json!(self.conditions)),
+            ),
             ("n".to_string(), json(serde_json::json!(self.n))),
         ]))
     }

@@ -199,7 +199,10 @@ impl Summary {
             .collect();
         let mut notes = self.notes.clone();
         notes.extend(apart);
-        let per_seed = cells.iter().filter(|c| super::compare::shares_seeds(&c.seeds)).count();
+        let per_seed = cells
+            .iter()
+            .filter(|c| super::compare::shares_seeds(&c.seeds))
+            .count();
         if per_seed > 0 {
             notes.push(format!(
                 "{per_seed} of {} levels pool paired cells: their mean, sem, interval and median are over one value per paired replicate (the mean of its trials in the level's cells), and n counts the trials",

@@ -29,7 +29,10 @@ impl Summary {
     pub fn batch(&self) -> RecordBatch {
         let cells = &self.cells;
         let mut c = Columns::default();
-        c.count("cell", cells.iter().map(|c| (c.cell != 0).then_some(c.cell)));
+        c.count(
+            "cell",
+            cells.iter().map(|c| (c.cell != 0).then_some(c.cell)),
+        );
         c.text("group", cells.iter().map(|c| Some(&c.group)));
         for key in &self.varying {
             let values: Vec<Option<&String>> = cells.iter().map(|c| Some(&c.params[key])).collect();
@@ -63,9 +66,16 @@ impl Summary {
     pub fn rows(&self) -> Vec<Vec<String>> {
         let batch = self.batch();
         let schema = batch.schema();
-        let header: Vec<String> = schema.fields()[1..].iter().map(|f| f.name().clone()).collect();
+        let header: Vec<String> = schema.fields()[1..]
+            .iter()
+            .map(|f| f.name().clone())
+            .collect();
         let mut rows: Vec<Vec<String>> = (0..batch.num_rows())
-            .map(|row| (1..batch.num_columns()).map(|c| rounded(&batch, c, row)).collect())
+            .map(|row| {
+                (1..batch.num_columns())
+                    .map(|c| rounded(&batch, c, row))
+                    .collect()
+            })
             .collect();
         // A numeric parameter's column in the fewest digits that keep its
         // values apart (a linspace's 0.1357142857142857 is 0.14 beside 0.2).
@@ -104,7 +114,6 @@ impl Summary {
         }
         shown
     }
-
 }
 
 /// A value of column `c` for reading: a figure to 4 decimals, a p-value

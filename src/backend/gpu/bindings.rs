@@ -142,7 +142,10 @@ pub fn wgsl(bindings: &[Binding]) -> String {
             Read => "storage, read",
             ReadWrite => "storage, read_write",
         };
-        s += &format!("@group(0) @binding({i}) var<{space}> {}: {};\n", b.name, b.ty);
+        s += &format!(
+            "@group(0) @binding({i}) var<{space}> {}: {};\n",
+            b.name, b.ty
+        );
     }
     s
 }

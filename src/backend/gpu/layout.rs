@@ -1,13 +1,13 @@
 //! The GPU's buffers, laid out byte for byte as the structs of shaders/layout.wgsl.
 
 use crate::backend::dense::State;
-use crate::twin::twin_struct;
-use crate::model::emg::CHANNELS;
 use crate::model::agent::AgentConstants;
+use crate::model::emg::CHANNELS;
 use crate::model::emg::{Calibration, Emg};
 use crate::model::feedback::{Memory, Trainer, PENDING};
 use crate::model::task::Task;
 use crate::model::Model;
+use crate::twin::twin_struct;
 
 /// Resolutions a layout may have on the GPU (`Config.resolution`).
 pub const MAX_RESOLUTIONS: usize = 64;

@@ -238,7 +238,13 @@ impl Gpu {
             "step_trials",
             kernels,
         )?;
-        let lazy = pipeline(&self.device, &self.info, &LAZY_ENTRIES, "step_lazy", kernels)?;
+        let lazy = pipeline(
+            &self.device,
+            &self.info,
+            &LAZY_ENTRIES,
+            "step_lazy",
+            kernels,
+        )?;
         Ok(Gpu {
             dense,
             lazy,

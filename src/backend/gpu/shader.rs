@@ -55,8 +55,8 @@ pub fn module(entries: &Entries) -> String {
 /// The WGSL declarations of every struct the buffers share.
 pub(super) fn shared_structs() -> String {
     use crate::backend::lazy::Record;
-    use crate::twin::Twin;
     use crate::model::{agent::AgentConstants, emg, feedback::Trainer, task::Task};
+    use crate::twin::Twin;
     [
         Config::wgsl(),
         Task::wgsl(),

@@ -331,7 +331,10 @@ impl Hook {
             )
         });
         let ret = self.ret();
-        format!("fn {rule}_{}({}){ret} {{ {body} }}\n", self.name, self.params)
+        format!(
+            "fn {rule}_{}({}){ret} {{ {body} }}\n",
+            self.name, self.params
+        )
     }
 }
 
@@ -588,8 +591,15 @@ mod tests {
         );
         assert_eq!(idle.stub("x", "fn x_idle(p: TrialParams"), "");
         // Every hook but shaping has a default, as the trait has.
-        let required: Vec<&str> = HOOKS.iter().filter(|h| h.default.is_none()).map(|h| h.name).collect();
+        let required: Vec<&str> = HOOKS
+            .iter()
+            .filter(|h| h.default.is_none())
+            .map(|h| h.name)
+            .collect();
         assert_eq!(required, ["shaping"]);
-        assert!(wgsl().contains("fn reward_learn("), "reward's file leaves learn to its stub");
+        assert!(
+            wgsl().contains("fn reward_learn("),
+            "reward's file leaves learn to its stub"
+        );
     }
 }
