@@ -100,13 +100,7 @@ impl Answer {
 
 /// The number of quantile bins `--bins` allows.
 pub fn bins(bins: i64) -> Result<u32, InputError> {
-    match u32::try_from(bins) {
-        Ok(n) if (1..=summary::MOST_BINS).contains(&n) => Ok(n),
-        _ => Err(InputError::new(format!(
-            "bins: {bins} is out of range (allowed range [1, {}])",
-            summary::MOST_BINS
-        ))),
-    }
+    crate::error::count("bins", bins, summary::MOST_BINS)
 }
 
 /// `summarize`: the table `question` asks for, of `bins` curve bins where

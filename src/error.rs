@@ -74,6 +74,33 @@ impl InputError {
     }
 }
 
+/// One of a named choice's values (`--backend`, `--test`) by the name the
+/// command line takes, for callers without its parser; `key` names the
+/// argument in the message.
+pub fn one_of<T: clap::ValueEnum>(key: &str, value: &str) -> Result<T, InputError> {
+    T::from_str(value, false).map_err(|_| {
+        let names: Vec<String> = T::value_variants()
+            .iter()
+            .filter_map(|v| v.to_possible_value())
+            .map(|p| p.get_name().to_string())
+            .collect();
+        InputError::new(format!(
+            "{key}: {value:?} is not allowed (allowed: {})",
+            names.join(", ")
+        ))
+    })
+}
+
+/// A count `key` given as `n`, where 1 to `most` are allowed.
+pub fn count(key: &str, n: i64, most: u32) -> Result<u32, InputError> {
+    match u32::try_from(n) {
+        Ok(c) if (1..=most).contains(&c) => Ok(c),
+        _ => Err(InputError::new(format!(
+            "{key}: {n} is out of range (allowed range [1, {most}])"
+        ))),
+    }
+}
+
 impl fmt::Display for InputError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match (&self.origin, self.line, self.column) {

@@ -33,17 +33,7 @@ pub fn to_py(e: anyhow::Error) -> PyErr {
 /// One of the command line's named choices (`--backend`, `--test`), by the
 /// name it takes there; `key` names the argument in the message.
 pub fn one_of<T: clap::ValueEnum>(key: &str, value: &str) -> PyResult<T> {
-    T::from_str(value, false).map_err(|_| {
-        let names: Vec<String> = T::value_variants()
-            .iter()
-            .filter_map(|v| v.to_possible_value())
-            .map(|p| p.get_name().to_string())
-            .collect();
-        input(&format!(
-            "{key}: {value:?} is not allowed (allowed: {})",
-            names.join(", ")
-        ))
-    })
+    hfsweep::error::one_of(key, value).map_err(|e| from_input(&e))
 }
 
 /// An `InputError` that names no place.

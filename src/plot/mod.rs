@@ -302,12 +302,7 @@ pub const MOST_BINS: u32 = 100;
 
 /// The quantile bins `plot --bins` allows.
 pub fn bins(n: i64) -> Result<usize, crate::sweep::InputError> {
-    match usize::try_from(n) {
-        Ok(b) if (1..=MOST_BINS as usize).contains(&b) => Ok(b),
-        _ => Err(crate::sweep::InputError::new(format!(
-            "bins: {n} is out of range (allowed range [1, {MOST_BINS}])"
-        ))),
-    }
+    crate::error::count("bins", n, MOST_BINS).map(|b| b as usize)
 }
 
 /// `hfsweep plot`: the figures of the results directory `dir`, into `out`

@@ -90,21 +90,10 @@ impl Options {
     /// without the command line's parser (Python); the message names the
     /// argument.
     pub fn parse(failures: &str, test: &str) -> Result<Options, InputError> {
-        use clap::ValueEnum;
         let failures = failures
             .parse()
             .map_err(|e| InputError::new(format!("failures: {e}")))?;
-        let test = Test::from_str(test, false).map_err(|_| {
-            let names: Vec<String> = Test::value_variants()
-                .iter()
-                .filter_map(|v| v.to_possible_value())
-                .map(|p| p.get_name().to_string())
-                .collect();
-            InputError::new(format!(
-                "test: {test:?} is not allowed (allowed: {})",
-                names.join(", ")
-            ))
-        })?;
+        let test = crate::error::one_of("test", test)?;
         Ok(Options { failures, test })
     }
 }
