@@ -7,16 +7,18 @@
 
 mod claims;
 mod explore;
+mod verdict;
 
 use crate::analysis::summary::{summarize, Failures, Options, Summary, Test, BINS};
 use crate::output::{Dataset, CURVES, TRIALS};
 use crate::plot::{self, Figure};
 use crate::table::batch;
-pub use claims::{batch as claims_batch, text as claims_text};
-pub use claims::{claims_by, judged, paper_claims, Claim, Claims, NotCompared, Verdict};
+pub use claims::{claims_by, judged, paper_claims};
 use std::collections::BTreeSet;
 use std::fmt::Write;
 use std::path::Path;
+pub use verdict::{batch as claims_batch, text as claims_text};
+pub use verdict::{Claim, Claims, NotCompared, Verdict};
 
 fn escape(s: &str) -> String {
     s.replace('&', "&amp;")
@@ -103,7 +105,7 @@ fn utc(secs: u64) -> String {
 
 /// The claims (rows) at each combination of levels of `keys` (columns): ✓ where one holds,
 /// ✗ where not, with its statistic; hover for our numbers.
-fn claims_matrix(levels: &[(Vec<String>, claims::Claims)], keys: &[String]) -> String {
+fn claims_matrix(levels: &[(Vec<String>, Claims)], keys: &[String]) -> String {
     let mut h = format!(
         "<h3>The claims by {}</h3>\n<table><tr><th>claim</th>",
         escape(&keys.join(", "))
@@ -137,7 +139,7 @@ fn claims_matrix(levels: &[(Vec<String>, claims::Claims)], keys: &[String]) -> S
                         "<td class=\"verdict-by\" title=\"{}\">{} {}</td>",
                         escape(&c.ours).replace('"', "&quot;"),
                         if c.holds() { "✓" } else { "✗" },
-                        claims::statistic(c.statistic)
+                        verdict::statistic(c.statistic)
                     );
                 }
                 Ok(None) => h += "<td>—</td>",
