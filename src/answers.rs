@@ -75,12 +75,18 @@ pub struct Answer {
 }
 
 impl Answer {
-    fn of(notes: Vec<String>, rule: Option<String>, batch: RecordBatch, text: String) -> Answer {
+    /// The answer of `batch`, its reading drawn from it by `text`.
+    fn of(
+        notes: Vec<String>,
+        rule: Option<String>,
+        batch: RecordBatch,
+        text: impl FnOnce(&RecordBatch) -> String,
+    ) -> Answer {
         Answer {
             notes,
             rule,
+            text: text(&batch),
             batch,
-            text,
             object: None,
         }
     }
@@ -120,13 +126,8 @@ pub fn summarize(
             };
             return Err(InputError::in_origin(data.dir.display(), why).into());
         }
-        let text = ladder::text(data);
-        return Ok(Answer::of(
-            data.warnings.clone(),
-            None,
-            ladder::batch(data),
-            text,
-        ));
+        let (notes, batch) = (data.warnings.clone(), ladder::batch(data));
+        return Ok(Answer::of(notes, None, batch, ladder::text));
     }
     let cells = summary::summarize(data, options)?;
     match question {
@@ -143,7 +144,7 @@ pub fn summarize(
             let aggregates = cells.aggregates(a, b)?;
             Ok(Answer {
                 object: Some(aggregates.json()),
-                ..Answer::of(cells.notes, None, aggregates.batch(), aggregates.text())
+                ..Answer::of(cells.notes, None, aggregates.batch(), |_| aggregates.text())
             })
         }
         Question::Importance => {
@@ -156,27 +157,21 @@ pub fn summarize(
             let shares = importance::importance(&cells, bins as usize);
             let notes = [cells.notes, shares.notes.clone()].concat();
             let batch = importance::batch(&shares.shares);
-            Ok(Answer::of(notes, None, batch, shares.text()))
+            Ok(Answer::of(notes, None, batch, |b| shares.text(b)))
         }
         Question::By(by) if !by.is_empty() => {
             named_once("--by", &by)?;
             let table = cells.marginal(&by, Some(bins as usize))?;
             let rule = Some(table.control_rule.clone());
-            Ok(Answer::of(
-                table.notes.clone(),
-                rule,
-                table.batch(),
-                table.text(),
-            ))
+            Ok(Answer::of(table.notes.clone(), rule, table.batch(), |b| {
+                table.text(b)
+            }))
         }
         Question::Cells | Question::By(_) | Question::Tuning => {
             let rule = Some(cells.control_rule.clone());
-            Ok(Answer::of(
-                cells.notes.clone(),
-                rule,
-                cells.batch(),
-                cells.text(),
-            ))
+            Ok(Answer::of(cells.notes.clone(), rule, cells.batch(), |b| {
+                cells.text(b)
+            }))
         }
     }
 }
@@ -200,13 +195,10 @@ pub fn claims(data: &Dataset, by: &[String], options: summary::Options) -> anyho
             vec![(Vec::new(), claims)]
         }
     };
-    let text = report::claims_text(&levels, by);
-    Ok(Answer::of(
-        notes,
-        None,
-        report::claims_batch(&levels, by),
-        text,
-    ))
+    let batch = report::claims_batch(&levels, by);
+    Ok(Answer::of(notes, None, batch, |b| {
+        report::claims_text(b, by)
+    }))
 }
 
 /// The groups `given` names (`--compare`'s words, split at every comma),

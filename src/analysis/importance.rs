@@ -426,9 +426,9 @@ pub fn batch(shares: &[Share]) -> RecordBatch {
 }
 
 impl Importance {
-    /// The shares as an aligned table, in percent.
-    pub fn text(&self) -> String {
-        let batch = batch(&self.shares);
+    /// The shares as an aligned table, in percent, under the names of
+    /// their `batch`.
+    pub fn text(&self, batch: &RecordBatch) -> String {
         let header = batch
             .schema()
             .fields()

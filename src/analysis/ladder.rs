@@ -64,9 +64,8 @@ pub fn winners_at_an_edge(data: &Dataset) -> usize {
         .count()
 }
 
-/// The ladder as an aligned table, objectives to four places.
-pub fn text(data: &Dataset) -> String {
-    let batch = batch(data);
+/// The ladder's `batch` as an aligned table, objectives to four places.
+pub fn text(batch: &RecordBatch) -> String {
     let schema = batch.schema();
     let mut all = vec![schema
         .fields()

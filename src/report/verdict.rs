@@ -128,8 +128,7 @@ pub fn batch(levels: &[(Vec<String>, Claims)], by: &[String]) -> RecordBatch {
 
 /// The claims as the terminal shows them: the level, claim, holds,
 /// statistic and verdict (the paper's numbers and ours are long).
-pub fn text(levels: &[(Vec<String>, Claims)], by: &[String]) -> String {
-    let batch = batch(levels, by);
+pub fn text(batch: &RecordBatch, by: &[String]) -> String {
     let schema = batch.schema();
     let keep = batch.num_columns() - 2;
     let mut table = vec![schema.fields()[..keep]

@@ -54,9 +54,10 @@ impl Summary {
         c.batch(HashMap::new())
     }
 
-    /// The aligned table: the group's name left, numbers right.
-    pub fn text(&self) -> String {
-        crate::table::aligned(&self.rows(), &[0], "")
+    /// The aligned table of `batch`, this summary's: the group's name
+    /// left, numbers right.
+    pub fn text(&self, batch: &RecordBatch) -> String {
+        crate::table::aligned(&self.rows_of(batch), &[0], "")
     }
 
     /// The header, then one row per cell, rounded for reading (the table
@@ -64,7 +65,11 @@ impl Summary {
     /// swept key's value only where the cell's group sets that key in its
     /// own table (elsewhere it is the [base] value or the default).
     pub fn rows(&self) -> Vec<Vec<String>> {
-        let batch = self.batch();
+        self.rows_of(&self.batch())
+    }
+
+    /// `rows` of this summary's `batch`.
+    fn rows_of(&self, batch: &RecordBatch) -> Vec<Vec<String>> {
         let schema = batch.schema();
         let header: Vec<String> = schema.fields()[1..]
             .iter()
@@ -73,7 +78,7 @@ impl Summary {
         let mut rows: Vec<Vec<String>> = (0..batch.num_rows())
             .map(|row| {
                 (1..batch.num_columns())
-                    .map(|c| rounded(&batch, c, row))
+                    .map(|c| rounded(batch, c, row))
                     .collect()
             })
             .collect();
