@@ -26,7 +26,26 @@ struct Row {
     /// The objective at each rung it was ranked at (NaN: a replicate
     /// diverged).
     objectives: Vec<Option<f64>>,
+    /// Where it stopped, or that it won.
     outcome: String,
+    /// A winner's tuned values at the edge of their range.
+    edges: Vec<String>,
+}
+
+impl Row {
+    /// The `outcome` column: where it stopped or that it won, and a
+    /// winner's values at the edge of their range (a search that may have
+    /// stopped short of a better value, to widen).
+    fn outcome(&self) -> String {
+        match self.edges.is_empty() {
+            true => self.outcome.clone(),
+            false => format!(
+                "{}; at the edge of its range: {}",
+                self.outcome,
+                self.edges.join(", ")
+            ),
+        }
+    }
 }
 
 /// The ladder's columns: `group`, `condition`, `configuration`, each tuned
@@ -52,16 +71,14 @@ pub fn batch(data: &Dataset) -> RecordBatch {
             rows.iter().map(|r| r.objectives[i]),
         );
     }
-    c.text("outcome", rows.iter().map(|r| Some(&r.outcome)));
+    c.text("outcome", rows.iter().map(|r| Some(r.outcome())));
     c.batch(Default::default())
 }
 
 /// How many winners the ladder finds at the edge of their range.
 pub fn winners_at_an_edge(data: &Dataset) -> usize {
     let (_, _, rows) = rows(data);
-    rows.iter()
-        .filter(|r| r.outcome.contains("at the edge"))
-        .count()
+    rows.iter().filter(|r| !r.edges.is_empty()).count()
 }
 
 /// The ladder's `batch` as an aligned table, objectives to four places.
@@ -90,40 +107,29 @@ pub fn text(batch: &RecordBatch) -> String {
     crate::table::aligned(&all, &[0, 1, outcome], "")
 }
 
-/// A winner's outcome with the tuned values that lie at the edge of their
-/// range (the outer 5 % of a distribution, an end of a grid): a search
-/// that may have stopped short of a better value, to widen.
-fn with_edges(outcome: String, group: &crate::sweep::Group, cell: &crate::sweep::Cell) -> String {
-    if !outcome.contains("winner") {
-        return outcome;
-    }
-    let edges: Vec<String> = group
+/// The tuned values of `cell` that lie at the edge of their range in
+/// `group` (the outer 5 % of a distribution, an end of a grid).
+fn edges(group: &crate::sweep::Group, cell: &crate::sweep::Cell) -> Vec<String> {
+    group
         .tuned_spans
         .iter()
         .filter_map(|(key, span)| {
             let i = SPECS.iter().position(|s| s.name == key)?;
             span.edge(&cell.values[i]).map(|e| format!("{key} = {e}"))
         })
-        .collect();
-    match edges.is_empty() {
-        true => outcome,
-        false => format!("{outcome}; at the edge of its range: {}", edges.join(", ")),
-    }
+        .collect()
 }
 
-/// The tuned keys, the rungs' steps, and the rows.
-fn rows(data: &Dataset) -> (Vec<String>, Vec<u32>, Vec<Row>) {
-    let sweep = &data.sweep;
-    let tuned_keys: BTreeSet<&str> = sweep
-        .groups
-        .iter()
-        .filter_map(|g| g.tune.as_ref())
-        .flat_map(|(_, keys)| keys.iter().map(String::as_str))
-        .collect();
-    let rungs: BTreeSet<u32> = data.ladder().map(|r| r.steps).collect();
-    // Each condition's rank of each configuration, and where it stopped.
+/// Each configuration's objective at each rung it was ranked at, and where
+/// it stopped or that it won (true), from the manifests' ladders.
+type Decisions<'a> = (
+    HashMap<Key<'a>, Vec<(u32, Option<f64>)>>,
+    HashMap<Key<'a>, (String, bool)>,
+);
+
+fn decisions(data: &Dataset) -> Decisions<'_> {
     let mut at: HashMap<Key, Vec<(u32, Option<f64>)>> = HashMap::new();
-    let mut end: HashMap<Key, String> = HashMap::new();
+    let mut end: HashMap<Key, (String, bool)> = HashMap::new();
     for r in data.ladder() {
         for (i, (k, objective)) in r.ranked.iter().enumerate() {
             let key = (r.group.as_str(), r.condition.as_str(), *k);
@@ -134,16 +140,20 @@ fn rows(data: &Dataset) -> (Vec<String>, Vec<u32>, Vec<Row>) {
             } else {
                 ""
             };
-            if r.steps == sweep.steps && i == 0 {
-                end.insert(key, format!("{diverged}winner"));
-            } else if i >= r.kept || r.steps == sweep.steps {
-                end.insert(key, format!("{diverged}stopped at {}", r.steps));
+            if r.steps == data.sweep.steps && i == 0 {
+                end.insert(key, (format!("{diverged}winner"), true));
+            } else if i >= r.kept || r.steps == data.sweep.steps {
+                end.insert(key, (format!("{diverged}stopped at {}", r.steps), false));
             }
         }
     }
-    let labels = Labels::new(sweep);
-    // A condition whose ladder is gone (`repair` keeps none) but whose
-    // winner's finals are written was decided: by that winner.
+    (at, end)
+}
+
+/// Each condition's winner where its ladder is gone (`repair` keeps none)
+/// but the winner's finals are written: the condition was decided by it.
+fn winners_written(data: &Dataset) -> HashMap<u64, u32> {
+    let sweep = &data.sweep;
     let written: std::collections::HashSet<u64> = data
         .parts()
         .flat_map(|p| p.trial_ids.iter().copied())
@@ -161,6 +171,22 @@ fn rows(data: &Dataset) -> (Vec<String>, Vec<u32>, Vec<Row>) {
             winners.insert(f.condition, f.configuration);
         }
     }
+    winners
+}
+
+/// The tuned keys, the rungs' steps, and the rows.
+fn rows(data: &Dataset) -> (Vec<String>, Vec<u32>, Vec<Row>) {
+    let sweep = &data.sweep;
+    let tuned_keys: BTreeSet<&str> = sweep
+        .groups
+        .iter()
+        .filter_map(|g| g.tune.as_ref())
+        .flat_map(|(_, keys)| keys.iter().map(String::as_str))
+        .collect();
+    let rungs: BTreeSet<u32> = data.ladder().map(|r| r.steps).collect();
+    let (at, end) = decisions(data);
+    let labels = Labels::new(sweep);
+    let winners = winners_written(data);
     let lost =
         "its ladder was lost to a repair; `run --resume` searches again, to the same decisions";
     let mut rows = Vec::new();
@@ -177,6 +203,14 @@ fn rows(data: &Dataset) -> (Vec<String>, Vec<u32>, Vec<Row>) {
         let hex = crate::output::manifest::Rung::condition_of(t.condition);
         let key = (group.name.as_str(), hex.as_str(), t.configuration);
         let ranked = at.get(&key);
+        let (outcome, winner) =
+            end.get(&key)
+                .cloned()
+                .unwrap_or_else(|| match winners.get(&t.condition) {
+                    Some(&w) if w == t.configuration => (format!("winner ({lost})"), true),
+                    Some(_) => (format!("stopped ({lost})"), false),
+                    None => ("not yet decided".into(), false),
+                });
         let objectives = rungs.iter().map(|s| {
             let objective = ranked.and_then(|r| r.iter().find(|(at, _)| at == s));
             objective.map(|(_, x)| x.unwrap_or(f64::NAN))
@@ -190,17 +224,11 @@ fn rows(data: &Dataset) -> (Vec<String>, Vec<u32>, Vec<Row>) {
                 .map(|k| keys.iter().any(|x| x == k).then(|| value(k)))
                 .collect(),
             objectives: objectives.collect(),
-            outcome: with_edges(
-                end.get(&key)
-                    .cloned()
-                    .unwrap_or_else(|| match winners.get(&t.condition) {
-                        Some(&w) if w == t.configuration => format!("winner ({lost})"),
-                        Some(_) => format!("stopped ({lost})"),
-                        None => "not yet decided".into(),
-                    }),
-                group,
-                cell,
-            ),
+            edges: match winner {
+                true => edges(group, cell),
+                false => Vec::new(),
+            },
+            outcome,
         });
     }
     let keys = tuned_keys.into_iter().map(String::from).collect();

@@ -199,16 +199,7 @@ impl Summary {
             .collect();
         let mut notes = self.notes.clone();
         notes.extend(apart);
-        let per_seed = cells
-            .iter()
-            .filter(|c| super::compare::shares_seeds(&c.seeds))
-            .count();
-        if per_seed > 0 {
-            notes.push(format!(
-                "{per_seed} of {} levels pool paired cells: their mean, sem, interval and median are over one value per paired replicate (the mean of its trials in the level's cells), and n counts the trials",
-                cells.len()
-            ));
-        }
+        notes.extend(per_replicate(&cells));
         let mut varying = columns;
         varying.extend(drawn.iter().map(|&i| SPECS[i].name.to_string()));
         let mut pooled = self.with(cells, varying, notes);
@@ -458,6 +449,21 @@ pub(crate) fn level_order(a: &str, b: &str) -> std::cmp::Ordering {
         (p, q) if !p.is_nan() && !q.is_nan() => p.total_cmp(&q),
         _ => a.cmp(b),
     }
+}
+
+/// The note on `levels` that pool paired cells: their figures are over one
+/// value per paired replicate (`compare::units`), their `n` over trials.
+fn per_replicate(levels: &[CellSummary]) -> Option<String> {
+    let pooled = levels
+        .iter()
+        .filter(|c| super::compare::shares_seeds(&c.seeds))
+        .count();
+    (pooled > 0).then(|| {
+        format!(
+            "{pooled} of {} levels pool paired cells: their mean, sem, interval and median are over one value per paired replicate (the mean of its trials in the level's cells), and n counts the trials",
+            levels.len()
+        )
+    })
 }
 
 #[cfg(test)]
