@@ -72,7 +72,12 @@ fn winners(out: &Path) -> Vec<(String, f64)> {
         .map(|g| {
             (
                 g.name.clone(),
-                summary.aggregates(&g.name, &control).unwrap().iqm[0].0,
+                summary
+                    .versus(&[g.name.clone(), control.clone()])
+                    .unwrap()
+                    .overall
+                    .iqm[0]
+                    .0,
             )
         })
         .collect()

@@ -93,6 +93,13 @@ class Results:
         failures: str = "exclude",
         test: Literal["t", "rank"] = "t",
     ) -> Table: ...
+    def compare(
+        self,
+        groups: Keys,
+        *,
+        failures: str = "exclude",
+        test: Literal["t", "rank"] = "t",
+    ) -> Table: ...
     def claims(
         self,
         by: Keys = None,
@@ -108,7 +115,7 @@ class Results:
         x: Optional[str] = None,
         y: Optional[str] = None,
         bins: int = 8,
-        compare: bool = False,
+        compare: Union[bool, Keys] = None,
     ) -> list[pathlib.Path]: ...
     def report(
         self,

@@ -23,7 +23,8 @@ pub enum Question {
     Importance,
     /// The tuned groups' ladders (`--tuning`).
     Tuning,
-    /// Two groups compared over their shared conditions (`--compare A,B`).
+    /// Groups compared inside every condition they share, and over all
+    /// (`--compare A,B,C…` or `--compare all`).
     Compare(Vec<String>),
 }
 
@@ -69,9 +70,6 @@ pub struct Answer {
     pub batch: RecordBatch,
     /// The table for reading: rounded, and what only a reader needs.
     text: String,
-    /// The JSON of an answer that is one object rather than rows (a
-    /// comparison: its groups and counts around the aggregates).
-    object: Option<String>,
 }
 
 impl Answer {
@@ -87,7 +85,6 @@ impl Answer {
             rule,
             text: text(&batch),
             batch,
-            object: None,
         }
     }
 
@@ -96,10 +93,7 @@ impl Answer {
         match format {
             Format::Table => self.text.clone(),
             Format::Csv => batch::csv(&self.batch),
-            Format::Json => self
-                .object
-                .clone()
-                .unwrap_or_else(|| batch::json(&self.batch)),
+            Format::Json => batch::json(&self.batch),
         }
     }
 }
@@ -132,20 +126,14 @@ pub fn summarize(
     let cells = summary::summarize(data, options)?;
     match question {
         Question::Compare(given) => {
-            let known: Vec<&str> = data.sweep.groups.iter().map(|g| g.name.as_str()).collect();
-            let groups = group_names(&given, &known)?;
-            let [a, b] = groups.as_slice() else {
-                return Err(InputError::new(format!(
-                    "--compare: {} groups given; give two, as --compare A,B",
-                    groups.len()
-                ))
-                .into());
-            };
-            let aggregates = cells.aggregates(a, b)?;
-            Ok(Answer {
-                object: Some(aggregates.json()),
-                ..Answer::of(cells.notes, None, aggregates.batch(), |_| aggregates.text())
-            })
+            let versus = cells.versus(&given)?;
+            // (Each cell against the control is not this answer's question.)
+            let own = cells
+                .notes
+                .iter()
+                .filter(|n| !n.contains("are paired with the control"));
+            let notes = own.chain(&versus.notes).cloned().collect();
+            Ok(Answer::of(notes, None, versus.batch(), |_| versus.text()))
         }
         Question::Importance => {
             if options.failures == summary::Failures::Worst {
@@ -199,43 +187,4 @@ pub fn claims(data: &Dataset, by: &[String], options: summary::Options) -> anyho
     Ok(Answer::of(notes, None, batch, |b| {
         report::claims_text(b, by)
     }))
-}
-
-/// The groups `given` names (`--compare`'s words, split at every comma),
-/// read again as the sweep's group names joined by commas, so that a name
-/// that holds a comma can be given; refused where that reading is not the
-/// only one. Words that no reading makes group names are left as given,
-/// for the comparison to name.
-fn group_names(given: &[String], known: &[&str]) -> Result<Vec<String>, InputError> {
-    fn readings<'a>(
-        rest: &str,
-        known: &[&'a str],
-        so_far: &mut Vec<&'a str>,
-        out: &mut Vec<Vec<&'a str>>,
-    ) {
-        for &name in known {
-            let Some(after) = rest.strip_prefix(name) else {
-                continue;
-            };
-            so_far.push(name);
-            match after.strip_prefix(',') {
-                _ if after.is_empty() => out.push(so_far.clone()),
-                Some(next) if out.len() < 2 => readings(next, known, so_far, out),
-                _ => {}
-            }
-            so_far.pop();
-        }
-    }
-    let text = given.join(",");
-    let mut found = Vec::new();
-    readings(&text, known, &mut Vec::new(), &mut found);
-    match found.as_slice() {
-        [] => Ok(given.to_vec()),
-        [one] => Ok(one.iter().map(|s| s.to_string()).collect()),
-        [a, b, ..] => Err(InputError::new(format!(
-            "--compare {text}: reads as the groups {} or as {}; rename a group so that the commas between names are the only ones",
-            a.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", "),
-            b.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")
-        ))),
-    }
 }

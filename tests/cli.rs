@@ -700,7 +700,16 @@ fn messages_say_what_to_do() {
         "csv",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stdout(&o).starts_with("aggregate,"), "{}", stdout(&o));
+    assert!(
+        stdout(&o).starts_with("scope,row,group,versus,"),
+        "{}",
+        stdout(&o)
+    );
+    assert!(
+        stdout(&o).contains("\"fb, low\",control,"),
+        "{}",
+        stdout(&o)
+    );
     // `--by ,` names no key.
     let o = hfsweep(&["summarize", d, "--by", ","]);
     assert_eq!(o.status.code(), Some(2));

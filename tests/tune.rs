@@ -402,7 +402,7 @@ fn a_population_the_device_cannot_hold_is_refused_with_what_fits() {
 }
 
 #[test]
-fn two_groups_are_aggregated_as_rliable_defines_it() {
+fn groups_are_aggregated_over_conditions_as_rliable_defines_it() {
     let out = scratch("tune-aggregates");
     run(SMOKE, &out, &["--backend", "cpu"]);
     let o = hfsweep(&[
@@ -461,17 +461,34 @@ fn two_groups_are_aggregated_as_rliable_defines_it() {
             / (x.len() * y.len()) as f64
     };
     let p = coach.values().map(|x| below(x, &control)).sum::<f64>() / coach.len() as f64;
-    let close = |a: f64, b: &serde_json::Value| (a - b.as_f64().unwrap()).abs() < 1e-12;
-    assert!(close(iqm(&mut pooled), &got["iqm"][0]["value"]), "{got}");
+    // The rows over all the conditions: each group's IQM, the pair's P.
+    let overall = |row: &str, group: &str, column: &str| -> f64 {
+        let rows = got.as_array().unwrap().iter();
+        let mut found =
+            rows.filter(|r| r["scope"] == "all" && r["row"] == row && r["group"] == group);
+        found.next().unwrap()[column].as_f64().unwrap()
+    };
+    let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
     assert!(
-        close(iqm(&mut control.clone()), &got["iqm"][1]["value"]),
+        close(iqm(&mut pooled), overall("group", "coach", "value")),
         "{got}"
     );
-    assert!(close(p, &got["p_improvement"]["value"]), "{got}");
-    assert_eq!(got["conditions"].as_array().unwrap().len(), 4);
+    assert!(
+        close(
+            iqm(&mut control.clone()),
+            overall("group", "control", "value")
+        ),
+        "{got}"
+    );
+    assert!(close(p, overall("pair", "coach", "p_improvement")), "{got}");
+    let rows = got.as_array().unwrap();
+    let conditions = rows
+        .iter()
+        .filter(|r| r["scope"] == "condition" && r["row"] == "pair");
+    assert_eq!(conditions.count(), 4, "{got}");
     let (lo, hi) = (
-        got["p_improvement"]["ci_low"].as_f64().unwrap(),
-        got["p_improvement"]["ci_high"].as_f64().unwrap(),
+        overall("pair", "coach", "pi_low"),
+        overall("pair", "coach", "pi_high"),
     );
     assert!(lo <= p && p <= hi && lo < hi, "{got}");
 }
@@ -496,8 +513,16 @@ fn each_search_is_drawn_and_the_report_compares_the_tuned_groups() {
     let page = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(
         page.contains("<h2>Tuned groups</h2>")
-            && page.contains("<tr><td>coach</td><td>control</td><td>4</td>"),
+            && page.contains(
+                "<th>p_correct</th><th>feedback_delay</th><th>coach</th><th>control</th>"
+            )
+            && page.contains("<tr><td>coach</td><td>control</td><td>0.")
+            && page.contains("compare.csv"),
         "no tuned section"
+    );
+    assert!(
+        page.contains("The groups in each condition"),
+        "no figure of them"
     );
     assert!(page.contains("tuning-ladder.csv") && page.contains("tuning.csv"));
 }

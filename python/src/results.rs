@@ -100,7 +100,8 @@ impl Results {
     /// (docs/OUTPUT.md, Answers): one row per cell; per combination of levels of `by` (a key,
     /// `"a,b"` or a list); each parameter's share of the variance
     /// (`importance=True`, over `bins` curve bins); the tuned groups'
-    /// ladders (`tuning=True`); or two groups compared (`compare=("A", "B")`).
+    /// ladders (`tuning=True`); or groups compared (`compare=["A", "B", …]`,
+    /// as `compare` gives it).
     /// `failures` and `test` are the command's `--failures` and `--test`.
     #[pyo3(signature = (by = None, *, bins = summary::BINS as i64, importance = false, tuning = false, compare = None, failures = "exclude", test = "t"))]
     #[allow(clippy::too_many_arguments)] // the command's flags, by name
@@ -128,6 +129,29 @@ impl Results {
         self.answer(py, answer)
     }
 
+    /// Groups compared inside every condition they share, and over all
+    /// of them, as `hfsweep summarize --compare` compares them: `groups` a
+    /// list of names, names joined by commas, or `"all"`. One table
+    /// (docs/OUTPUT.md): per condition a row per group (its rank) and per
+    /// pair (the difference, its test, p and p_holm); over all the
+    /// conditions a row per group (its IQM, wins and ties) and per pair.
+    #[pyo3(signature = (groups, *, failures = "exclude", test = "t"))]
+    fn compare(
+        &self,
+        py: Python<'_>,
+        groups: &Bound<'_, PyAny>,
+        failures: &str,
+        test: &str,
+    ) -> PyResult<Table> {
+        let question = Question::Compare(keys(Some(groups))?);
+        let options = summary::Options::parse(failures, test).map_err(|e| from_input(&e))?;
+        let data = self.data(py)?;
+        let answer = py
+            .detach(|| answers::summarize(&data, question, summary::BINS as u32, options))
+            .map_err(to_py)?;
+        self.answer(py, answer)
+    }
+
     /// The paper's claims, each with its verdict, as `hfsweep claims`
     /// gives them; with `by`, at each combination of its keys' levels.
     #[pyo3(signature = (by = None, *, failures = "exclude", test = "t"))]
@@ -150,8 +174,10 @@ impl Results {
     /// Draws the figures `hfsweep plot` draws (PNG, SVG and each one's
     /// numbers as CSV) into `out`, by default the directory's `figures/`;
     /// returns the paths written. `by`, `x`, `y`, `bins` and `compare` are
-    /// the command's flags.
-    #[pyo3(signature = (out = None, *, by = None, x = None, y = None, bins = summary::BINS as i64, compare = false))]
+    /// the command's flags: `compare=True` draws the study figure, and
+    /// groups (a list, names joined by commas, or `"all"`) the figure of
+    /// those groups in each condition.
+    #[pyo3(signature = (out = None, *, by = None, x = None, y = None, bins = summary::BINS as i64, compare = None))]
     #[allow(clippy::too_many_arguments)] // the command's flags, by name
     fn plot(
         &self,
@@ -161,14 +187,19 @@ impl Results {
         x: Option<String>,
         y: Option<String>,
         bins: i64,
-        compare: bool,
+        compare: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Vec<PathBuf>> {
+        let (study, versus) = match compare {
+            Some(c) if c.is_instance_of::<pyo3::types::PyBool>() => (c.extract()?, Vec::new()),
+            other => (false, keys(other)?),
+        };
         let request = hfsweep::plot::Request {
             by,
             x,
             y,
             bins: Some(hfsweep::plot::bins(bins).map_err(|e| from_input(&e))?),
-            compare,
+            compare: study,
+            versus,
         };
         let mut notes = Vec::new();
         let written = py

@@ -436,13 +436,115 @@ def test_places_are_read_from_every_kind_of_message(tmp_path):
     assert (raised.value.line, raised.value.key) == (5, "stpes")
 
 
-def test_compare_gives_the_aggregates_as_rows(cli, cli_smoke):
-    import csv
-    ours = pa.table(hfsweep.open(cli_smoke).summarize(compare="feedback,control"))
-    theirs = list(csv.DictReader(cli("summarize", cli_smoke, "--compare", "feedback,control", "--format", "csv").stdout.splitlines()))
-    assert ours.column_names == ["aggregate", "value", "ci_low", "ci_high"]
-    assert ours.to_pylist() == [{k: v if k == "aggregate" else float(v) for k, v in row.items()} for row in theirs]
+def test_compare_gives_the_command_lines_rows(cli, cli_smoke):
+    ours = pa.table(hfsweep.open(cli_smoke).compare(["feedback", "control"]))
+    theirs = json.loads(cli("summarize", cli_smoke, "--compare", "feedback,control", "--format", "json").stdout)
+    assert ours.to_pylist() == theirs
+    assert pa.table(hfsweep.open(cli_smoke).summarize(compare="feedback,control")).equals(ours)
     assert pa.types.is_floating(ours.schema.field("value").type)
+    assert pa.types.is_floating(ours.schema.field("smear").type)
+
+
+THREE_RULES = {
+    "name": "three-rules", "seed": 31, "steps": 400, "bin_steps": 50, "paired": True,
+    "base": {"p_feedback": 0.5, "smear": 0.5},
+    "group": [
+        *({"name": rule, "feedback_model": rule, "replicates": 8,
+           "p_correct": [0.6, 0.9], "feedback_delay": [0, 5]} for rule in ("reward", "coach", "tamer")),
+        {"name": "control", "control": True, "replicates": 8, "p_feedback": 0.0},
+    ],
+}
+
+
+@pytest.mark.parametrize("test", ["t", "rank"])
+def test_every_pair_in_every_condition_is_scipys(tmp_path, test):
+    """The comparison of three rules and the control, recomputed from the
+    trials table with scipy: paired differences, their tests, Holm's
+    correction over every pair of every condition, the ranks, and rliable's
+    IQM and probability of improvement."""
+    import itertools
+    import numpy as np
+    from scipy import stats
+
+    res = hfsweep.run(THREE_RULES, out=tmp_path / "three", backend="cpu", progress=False)
+    trials = written(res.dir, "trials").to_pandas()
+    trials = trials[~trials.diverged]
+    groups = ["reward", "coach", "tamer", "control"]
+    got = pa.table(res.compare(groups, test=test)).to_pandas()
+    location = np.mean if test == "t" else np.median
+    rules = trials[trials.group != "control"]
+    conditions = sorted({(p, d) for p, d in zip(rules.p_correct, rules.feedback_delay)}, key=lambda c: (c[1], c[0]))
+
+    def errors(group, p, d):
+        rows = trials[trials.group == group]
+        if group != "control":
+            rows = rows[(rows.p_correct == p) & (rows.feedback_delay == d)]
+        return dict(zip(rows.seed, rows.final_error))
+
+    expected, pvalues = [], []
+    for (p, d) in conditions:
+        for a, b in itertools.combinations(groups, 2):
+            ea, eb = errors(a, p, d), errors(b, p, d)
+            seeds = sorted(set(ea) & set(eb))
+            diff = np.array([ea[s] - eb[s] for s in seeds])
+            if test == "t":
+                pv = stats.ttest_rel([ea[s] for s in seeds], [eb[s] for s in seeds]).pvalue
+            else:
+                pv = stats.wilcoxon(diff, zero_method="wilcox", correction=True, method="approx").pvalue
+            expected.append(dict(p_correct=p, feedback_delay=d, group=a, versus=b, value=location(diff),
+                                 p_improvement=np.mean(diff < 0) + 0.5 * np.mean(diff == 0), p=pv))
+            pvalues.append(pv)
+    order = np.argsort(pvalues, kind="stable")
+    holm, running = np.empty(len(pvalues)), 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (len(pvalues) - rank) * pvalues[i]))
+        holm[i] = running
+    pairs = got[(got.scope == "condition") & (got.row == "pair")].reset_index(drop=True)
+    assert len(pairs) == len(expected) == 4 * 6
+    assert pairs.paired.all()
+    for row, want, adjusted in zip(pairs.itertuples(), expected, holm):
+        assert (row.p_correct, row.feedback_delay, row.group, row.versus) == (
+            want["p_correct"], want["feedback_delay"], want["group"], want["versus"])
+        assert row.value == pytest.approx(want["value"], abs=1e-12)
+        assert row.p_improvement == pytest.approx(want["p_improvement"], abs=1e-12)
+        assert row.p == pytest.approx(want["p"], rel=1e-6)
+        assert row.p_holm == pytest.approx(adjusted, rel=1e-6)
+        assert row.test == ("paired t" if test == "t" else "wilcoxon")
+    # Ranks: 1 + the groups of a lower location told apart by Holm.
+    standing = got[(got.scope == "condition") & (got.row == "group")]
+    wins = {g: [0, 0] for g in groups}
+    for (p, d) in conditions:
+        here = standing[(standing.p_correct == p) & (standing.feedback_delay == d)].set_index("group")
+        for g in groups:
+            assert here.value[g] == pytest.approx(location(list(errors(g, p, d).values())), abs=1e-12)
+        apart = {(r.group, r.versus): r.p_holm < 0.05 for r in pairs.itertuples()
+                 if (r.p_correct, r.feedback_delay) == (p, d)}
+        ranks = {g: 1 + sum(bool(here.value[h] < here.value[g] and apart.get((g, h), apart.get((h, g))))
+                            for h in groups) for g in groups}
+        assert {g: here["rank"][g] for g in groups} == ranks
+        first = [g for g in groups if ranks[g] == 1]
+        for g in first:
+            wins[g][0 if len(first) == 1 else 1] += 1
+    overall = got[got.scope == "all"]
+    for g in groups:
+        row = overall[(overall.row == "group") & (overall.group == g)].iloc[0]
+        pooled = [e for c in ([conditions[0]] if g == "control" else conditions) for e in errors(g, *c).values()]
+        assert row.value == pytest.approx(stats.trim_mean(pooled, 0.25), abs=1e-12)
+        assert row.ci_low <= row.value <= row.ci_high
+        assert [row.wins, row.ties] == wins[g]
+    for a, b in itertools.combinations(groups, 2):
+        row = overall[(overall.row == "pair") & (overall.group == a) & (overall.versus == b)].iloc[0]
+        each = []
+        for c in conditions:
+            x, y = list(errors(a, *c).values()), list(errors(b, *c).values())
+            each.append(1 - stats.mannwhitneyu(x, y).statistic / (len(x) * len(y)))
+        assert row.p_improvement == pytest.approx(np.mean(each), abs=1e-12)
+    with pytest.raises(hfsweep.InputError, match="only `reward` given"):
+        res.compare("reward")
+    with pytest.raises(hfsweep.InputError, match="no cells of a group `nobody`"):
+        res.compare(["reward", "nobody"])
+    paths = res.plot(tmp_path / "figures", compare="all")
+    assert {p.name for p in paths} >= {"versus.png", "versus.svg", "versus.csv"}
 
 
 def test_a_failed_run_without_out_leaves_nothing(tmp_path):

@@ -1,7 +1,8 @@
 //! The statistics `summarize` reports: Welch's two-sample t-test and the
 //! paired t-test, their rank counterparts (Mann–Whitney's U and Wilcoxon's
 //! signed-rank test), Holm's correction for testing many cells against one
-//! control, medians and bootstrap intervals of a mean.
+//! control, medians, bootstrap intervals, and the probability of
+//! improvement.
 
 use rand::{RngCore, SeedableRng};
 use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
@@ -187,6 +188,61 @@ pub fn bootstrap_mean(xs: &[f64], seed: u64) -> Option<(f64, f64)> {
         selected_quantile(&mut means, 0.025),
         selected_quantile(&mut means, 0.975),
     ))
+}
+
+/// A 95 % percentile bootstrap interval of `statistic` over `samples`, each
+/// resampled on its own (two samples compared, or one), `RESAMPLES` times
+/// from a generator seeded by `seed`. `None` where a sample has fewer than
+/// two values or an infinite one, or the statistic is not finite.
+pub fn bootstrap(
+    samples: &[&[f64]],
+    seed: u64,
+    statistic: impl Fn(&[Vec<f64>]) -> f64,
+) -> Option<(f64, f64)> {
+    if samples
+        .iter()
+        .any(|s| s.len() < 2 || s.iter().any(|x| !x.is_finite()))
+    {
+        return None;
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut draws: Vec<f64> = (0..RESAMPLES)
+        .map(|_| {
+            let drawn: Vec<Vec<f64>> = samples.iter().map(|s| resample(s, &mut rng)).collect();
+            statistic(&drawn)
+        })
+        .collect();
+    if draws.iter().any(|d| !d.is_finite()) {
+        return None;
+    }
+    Some((
+        selected_quantile(&mut draws, 0.025),
+        selected_quantile(&mut draws, 0.975),
+    ))
+}
+
+/// `xs` resampled with replacement, an index a draw by multiply-shift.
+pub fn resample(xs: &[f64], rng: &mut impl RngCore) -> Vec<f64> {
+    let n = xs.len() as u64;
+    (0..xs.len())
+        .map(|_| xs[((rng.next_u32() as u64 * n) >> 32) as usize])
+        .collect()
+}
+
+/// P(x < y) for one draw of each, ties counted ½: Mann–Whitney's
+/// U/(n_x·n_y), the probability of improvement where lower is better.
+pub fn below(x: &[f64], y: &[f64]) -> f64 {
+    let mut count = 0.0;
+    for a in x {
+        for b in y {
+            count += match a.total_cmp(b) {
+                std::cmp::Ordering::Less => 1.0,
+                std::cmp::Ordering::Equal => 0.5,
+                std::cmp::Ordering::Greater => 0.0,
+            };
+        }
+    }
+    count / (x.len() * y.len()) as f64
 }
 
 /// [`quantile`] of values not yet sorted, by selecting the two nearest

@@ -150,8 +150,9 @@ pub enum Command {
     Params,
     /// The final error of each cell of a results directory against the
     /// control; or pooled by levels of keys (--by), each key's share of its
-    /// variance (--importance), the tuned groups' searches (--tuning), or two
-    /// groups compared (--compare).
+    /// variance (--importance), the tuned groups' searches (--tuning), or
+    /// groups compared inside every condition they share (--compare A,B,C or
+    /// all).
     ///
     /// One row per cell, in the sweep file's order: the swept parameters, n,
     /// diverged trials, mean, SEM, 95 % bootstrap interval and median of the
@@ -185,16 +186,23 @@ pub enum Command {
     /// condition's configurations, their tuned values, their objective at each
     /// rung they were ranked at, and where each stopped or won.
     ///
-    /// With --compare: Two groups over the conditions they share, as rliable
-    /// aggregates them: each one's interquartile mean of the final error, the
-    /// probability that A's error is below B's (Mann–Whitney's U over the
-    /// pairs, averaged over conditions), each with a stratified bootstrap 95 %
-    /// interval; a tuned group enters as its winners' final trials, a group of
-    /// one cell (a control) stands in every condition.
+    /// With --compare: Groups compared inside every condition they share (the
+    /// keys that vary inside them, their tuned keys aside; a tuned group
+    /// enters as its winners' final trials, a group of one cell stands in
+    /// every condition). In each condition, each group's mean final error
+    /// (median with --test rank) and rank, groups not told apart at
+    /// p_holm < 0.05 sharing one; each pair's difference with its bootstrap
+    /// interval, P(A below B), and its test (paired t or Wilcoxon where the
+    /// two share seeds, Welch or Mann–Whitney otherwise), Holm's correction
+    /// over every pair of every condition. Over all conditions, as rliable
+    /// aggregates them: each group's IQM with a stratified bootstrap 95 %
+    /// interval, its wins and ties, and each pair's P(A below B).
     #[command(after_long_help = "Examples:
   hfsweep summarize results/paper
   hfsweep summarize results/paper --by p_feedback
   hfsweep summarize results/paper --importance
+  hfsweep summarize results/trainers-tuned --compare all
+  hfsweep summarize results/trainers-tuned --compare all --test rank --format csv
   hfsweep summarize results/paper --format csv > paper.csv")]
     Summarize(SummarizeArgs),
 }
@@ -266,9 +274,12 @@ pub struct PlotArgs {
     pub bins: u32,
     /// Also draw the study figure, compare.png: each group's final error
     /// against the key it sweeps (its own knob), with the control's interval
-    /// as a band and the knob's default dashed.
-    #[arg(long)]
-    pub compare: bool,
+    /// as a band and the knob's default dashed. With groups (two or more, or
+    /// `all`), versus.png instead: a panel per condition they share (as
+    /// `summarize --compare` has them), each group a point with its
+    /// interval, the control a band.
+    #[arg(long, value_delimiter = ',', num_args = 0..=1, value_name = "A,B,…|all")]
+    pub compare: Option<Vec<String>>,
 }
 
 #[derive(clap::Args)]
@@ -427,12 +438,12 @@ pub struct SummarizeArgs {
     /// they were ranked at, and where each stopped (or won).
     #[arg(long, conflicts_with_all = ["by", "importance"])]
     pub tuning: bool,
-    /// Instead of the cells, two groups over the conditions they share, as
-    /// rliable aggregates them: each one's interquartile mean of the final
-    /// error, the probability that A's error is below B's, and stratified
-    /// bootstrap 95 % intervals (a tuned group enters as its winners'
-    /// final trials), e.g. --compare tuned,control.
-    #[arg(long, value_delimiter = ',', num_args = 1, value_name = "A,B", conflicts_with_all = ["by", "importance", "tuning"])]
+    /// Instead of the cells, groups compared inside every condition they
+    /// share and over all of them: each group's rank in each condition,
+    /// each pair's difference and test (Holm-adjusted), and rliable's
+    /// aggregates (IQM, P(A below B), stratified bootstrap intervals); two
+    /// groups or more, or `all`, e.g. --compare A,B,C.
+    #[arg(long, value_delimiter = ',', num_args = 1, value_name = "A,B,…|all", conflicts_with_all = ["by", "importance", "tuning"])]
     pub compare: Vec<String>,
     /// An aligned table to read, or CSV or JSON for other tools (full
     /// precision, the same columns and a `cell` key to join the trials

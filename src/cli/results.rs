@@ -23,7 +23,8 @@ pub fn plot(args: PlotArgs) -> anyhow::Result<()> {
         x,
         y,
         bins: Some(bins as usize),
-        compare,
+        compare: compare.as_ref().is_some_and(Vec::is_empty),
+        versus: compare.unwrap_or_default(),
     };
     for path in hfsweep::plot::draw(&dir, out.as_deref(), &request, warn)? {
         outln!("{}", path.display());

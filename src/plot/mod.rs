@@ -1,7 +1,8 @@
 //! `hfsweep plot`: the paper's Figure 2, learning curves, a heatmap, the
 //! importance of each swept key of a results directory and, with
-//! `--compare`, the study figure of each group against its own knob, each
-//! as PNG and SVG with its numbers as CSV beside it. A figure that leaves
+//! `--compare`, the study figure of each group against its own knob (or,
+//! `--compare A,B,C`, those groups in each condition), each as PNG and SVG
+//! with its numbers as CSV beside it. A figure that leaves
 //! diverged trials out says how many.
 
 mod axis;
@@ -11,6 +12,7 @@ mod factors;
 mod heatmap;
 mod importance;
 mod tuning;
+mod versus;
 
 use crate::analysis::stats::mean_sem;
 use crate::analysis::summary::{Summary, BINS};
@@ -73,6 +75,8 @@ pub struct Request {
     /// The study figure too: each group against its own knob, a row of
     /// panels per level of `by`.
     pub compare: bool,
+    /// The figure of these groups compared in each condition (two or more).
+    pub versus: Vec<String>,
 }
 
 /// A mean with its standard error, over `n` trials.
@@ -285,6 +289,9 @@ pub fn figures(
             control,
             diverged,
         }));
+    }
+    if !request.versus.is_empty() {
+        out.push(Box::new(versus::Versus::of(summary, &request.versus)?));
     }
     Ok(out)
 }

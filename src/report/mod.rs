@@ -255,6 +255,7 @@ pub fn html(
     let (json, explored) = explore::data(data, drawn, &curves)?;
     let request = plot::Request {
         compare: true,
+        versus: drawn_versus(drawn),
         ..Default::default()
     };
     let figures: Vec<Box<dyn Figure>> = plot::figures(curves, drawn, &request)?;
@@ -373,8 +374,8 @@ fn explore_section(summary: &Summary) -> String {
 
 /// Every figure with its caption, and a table per swept key.
 /// For a sweep with tuned groups: what their rows are, the ladder to
-/// download, and every pair of tuned groups (and each against the control)
-/// over the conditions they share, as rliable aggregates them.
+/// download, and the tuned groups and the control compared in every
+/// condition they share and over all of them (`summarize --compare`).
 fn tuned_section(data: &Dataset, summary: &Summary) -> String {
     let tuned: Vec<&str> = summary
         .groups
@@ -395,44 +396,86 @@ fn tuned_section(data: &Dataset, summary: &Summary) -> String {
         tuned.iter().map(|g| format!("<code>{}</code>", escape(g))).collect::<Vec<_>>().join(", "),
         download("tuning-ladder.csv", &batch::csv(&crate::analysis::ladder::batch(data)))
     );
-    let control = summary
-        .groups
-        .iter()
-        .find(|g| g.control)
-        .map(|g| g.name.as_str());
-    let mut pairs: Vec<(&str, &str)> = Vec::new();
-    for (i, a) in tuned.iter().enumerate() {
-        pairs.extend(tuned[i + 1..].iter().map(|b| (*a, *b)));
-        pairs.extend(control.map(|c| (*a, c)));
-    }
-    h += "<table><tr><th>A</th><th>B</th><th>conditions</th><th>IQM of A</th><th>IQM of B</th><th>P(A below B)</th></tr>\n";
-    for (a, b) in pairs {
-        let shown = |(x, (lo, hi)): (f64, (f64, f64))| format!("{x:.4} [{lo:.4}, {hi:.4}]");
-        match summary.aggregates(a, b) {
-            Ok(g) => {
-                let _ = writeln!(
-                    h,
-                    "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
-                    escape(a),
-                    escape(b),
-                    g.conditions.len(),
-                    shown(g.iqm[0]),
-                    shown(g.iqm[1]),
-                    shown(g.improvement)
-                );
-            }
-            Err(e) => {
-                let _ = writeln!(
-                    h,
-                    "<tr><td>{}</td><td>{}</td><td colspan=\"4\">{}</td></tr>",
-                    escape(a),
-                    escape(b),
-                    escape(&e.to_string())
-                );
-            }
+    match summary.versus(&compared(summary)) {
+        Ok(v) => h += &versus_tables(&v),
+        Err(e) => {
+            let _ = writeln!(h, "<p class=\"note\">{}</p>", escape(&e.to_string()));
         }
     }
-    h += "</table>\n<p class=\"note\">IQM: the mean of the middle half of the final errors, every condition's trials pooled; P(A below B): in each condition, the chance that a trial of A ends below one of B (Mann–Whitney's U over the pairs), averaged; 95 % intervals by the stratified bootstrap (Agarwal et al., NeurIPS 2021).</p>\n";
+    h
+}
+
+/// The groups the report compares in each condition: the tuned groups
+/// and the control, where any group is tuned (else none).
+fn compared(summary: &Summary) -> Vec<String> {
+    let tuned = summary.groups.iter().filter(|g| g.tune.is_some());
+    let control = summary.groups.iter().filter(|g| g.control);
+    match tuned.clone().next() {
+        Some(_) => tuned.chain(control).map(|g| g.name.clone()).collect(),
+        None => Vec::new(),
+    }
+}
+
+/// `compared`, where they can be compared (the tuned section says why
+/// not): the groups of the report's figure of them.
+fn drawn_versus(summary: &Summary) -> Vec<String> {
+    let groups = compared(summary);
+    match summary.versus(&groups) {
+        Ok(_) => groups,
+        Err(_) => Vec::new(),
+    }
+}
+
+/// A comparison's ranks in each condition, and its aggregates over all
+/// the conditions, as tables; the whole table to download.
+fn versus_tables(v: &crate::analysis::summary::Versus) -> String {
+    let mut h = String::from("<table><tr>");
+    for name in v.keys.iter().chain(&v.groups) {
+        let _ = write!(h, "<th>{}</th>", escape(name));
+    }
+    h += "</tr>\n";
+    for c in &v.conditions {
+        h += "<tr>";
+        for shown in &c.shown {
+            let _ = write!(h, "<td>{}</td>", escape(shown));
+        }
+        for s in &c.groups {
+            let mean = s.location.map_or(String::new(), |m| format!("{m:.4}"));
+            let _ = write!(h, "<td>{mean} ({})</td>", s.rank);
+        }
+        h += "</tr>\n";
+    }
+    h += "</table>\n<table><tr><th>group</th><th>IQM over all conditions</th><th>wins</th><th>ties</th></tr>\n";
+    let shown = |(x, ci): (f64, Option<(f64, f64)>)| match ci {
+        Some((lo, hi)) => format!("{x:.4} [{lo:.4}, {hi:.4}]"),
+        None => format!("{x:.4}"),
+    };
+    for (g, name) in v.groups.iter().enumerate() {
+        let _ = writeln!(
+            h,
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            escape(name),
+            shown(v.overall.iqm[g]),
+            v.wins[g].0,
+            v.wins[g].1
+        );
+    }
+    h += "</table>\n<table><tr><th>A</th><th>B</th><th>P(A below B)</th></tr>\n";
+    for (&(a, b), &p) in v.pairs.iter().zip(&v.overall.improvement) {
+        let _ = writeln!(
+            h,
+            "<tr><td>{}</td><td>{}</td><td>{}</td></tr>",
+            escape(&v.groups[a]),
+            escape(&v.groups[b]),
+            shown(p)
+        );
+    }
+    let _ = writeln!(
+        h,
+        "</table>\n<p class=\"note\">In each condition, each group's mean final error and its rank (1 is the lowest; groups whose Holm-adjusted difference is not below p = {} share a rank). IQM: the mean of the middle half of the final errors, every condition's trials pooled; P(A below B): in each condition, the chance that a trial of A ends below one of B (Mann–Whitney's U over the pairs), averaged; 95 % intervals by the stratified bootstrap (Agarwal et al., NeurIPS 2021). Every pair in every condition, with its test: {}.</p>",
+        crate::analysis::summary::ALPHA,
+        download("compare.csv", &batch::csv(&v.batch()))
+    );
     h
 }
 

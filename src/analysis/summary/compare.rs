@@ -29,7 +29,7 @@ pub(super) fn shares_seeds(seeds: &[u64]) -> bool {
 
 /// The mean error of each seed's trials in a sample: one value per paired
 /// replicate, however many cells a pooled level holds at it.
-fn by_seed(errors: &[f64], seeds: &[u64]) -> BTreeMap<u64, f64> {
+pub(super) fn by_seed(errors: &[f64], seeds: &[u64]) -> BTreeMap<u64, f64> {
     let mut sums: BTreeMap<u64, (f64, f64)> = BTreeMap::new();
     for (&e, &s) in errors.iter().zip(seeds) {
         let t = sums.entry(s).or_default();
@@ -38,9 +38,10 @@ fn by_seed(errors: &[f64], seeds: &[u64]) -> BTreeMap<u64, f64> {
     sums.into_iter().map(|(s, (sum, n))| (s, sum / n)).collect()
 }
 
-/// The paired differences of a cell from the control, seed by seed, over
-/// the seeds both have; two diverged trials under `--failures worst` tie.
-fn differences(cell: &CellSummary, control: &BTreeMap<u64, f64>) -> Vec<f64> {
+/// The paired differences of a cell from another sample (`control`, by
+/// seed), seed by seed, over the seeds both have; two diverged trials under
+/// `--failures worst` tie.
+pub(super) fn differences(cell: &CellSummary, control: &BTreeMap<u64, f64>) -> Vec<f64> {
     by_seed(&cell.errors, &cell.seeds)
         .into_iter()
         .filter_map(|(s, e)| {
@@ -48,6 +49,18 @@ fn differences(cell: &CellSummary, control: &BTreeMap<u64, f64>) -> Vec<f64> {
             Some(if e == *c { 0.0 } else { e - c })
         })
         .collect()
+}
+
+/// The test of sample `a` against `b`: of their paired differences `d`,
+/// where they have any (seeds are shared only by design: one in common is
+/// a pairing), else of their independent values; its name and two-sided p.
+pub(super) fn tested(d: &[f64], a: &[f64], b: &[f64], test: Test) -> Option<(&'static str, f64)> {
+    match (d.is_empty(), test) {
+        (true, Test::T) => stats::welch(a, b).map(|(_, _, p)| ("welch", p)),
+        (true, Test::Rank) => stats::mann_whitney(a, b).map(|(_, p)| ("mann-whitney", p)),
+        (false, Test::T) => stats::paired_t(d).map(|(_, _, p)| ("paired t", p)),
+        (false, Test::Rank) => stats::wilcoxon(d).map(|(_, p)| ("wilcoxon", p)),
+    }
 }
 
 /// A control sample as a comparison reads it: its independent values, their
@@ -109,17 +122,7 @@ impl Summary {
                 .unwrap_or(&pooled);
             let d = differences(c, &control.by_seed);
             let sample = units(&c.errors, &c.seeds);
-            // Seeds are shared only by design: one in common is a pairing.
-            let outcome = match (d.is_empty(), test) {
-                (true, Test::T) => {
-                    stats::welch(&sample, &control.units).map(|(_, _, p)| ("welch", p))
-                }
-                (true, Test::Rank) => {
-                    stats::mann_whitney(&sample, &control.units).map(|(_, p)| ("mann-whitney", p))
-                }
-                (false, Test::T) => stats::paired_t(&d).map(|(_, _, p)| ("paired t", p)),
-                (false, Test::Rank) => stats::wilcoxon(&d).map(|(_, p)| ("wilcoxon", p)),
-            };
+            let outcome = self::tested(&d, &sample, &control.units, test);
             // (+∞ less +∞, under --failures worst, is no difference to show.)
             c.vs_control = match d.is_empty() {
                 true => c.mean.zip(control.base).map(|(m, b)| m - b),

@@ -10,12 +10,14 @@ mod compare;
 mod levels;
 mod options;
 mod render;
+mod versus;
 
 pub use aggregate::Aggregates;
 pub(crate) use levels::{level_order, Bins};
 pub use levels::{shortest, BINS, MOST_BINS};
 pub use options::{named_once, Failures, Options, Test};
 pub use render::Format;
+pub use versus::{Versus, ALPHA};
 
 use super::stats::{self, mean_sem};
 use crate::model::params::SPECS;
