@@ -531,23 +531,21 @@ fn control_groups_are_what_the_sweep_says() {
     let (levels, _) = summary_json(&hyper, &["--by", "alpha_v"]);
     assert_eq!(levels.len(), 2);
     assert_eq!(levels[0]["n"], 6);
-    // Its figures are over its own keys, its report compares nothing.
+    // It sweeps none of the paper's factors: no Figure 2, and the plot
+    // says so; its heatmap is over its own keys, its report compares nothing.
     let o = hfsweep(&["plot", hyper.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let figure2 = std::fs::read_to_string(hyper.join("figures/figure2.csv")).unwrap();
-    let panels: std::collections::BTreeSet<&str> = figure2
-        .lines()
-        .skip(1)
-        .filter_map(|l| l.split(',').next())
-        .collect();
-    assert_eq!(
-        panels.into_iter().collect::<Vec<_>>(),
-        ["alpha_mu", "alpha_v"]
+    assert!(stderr(&o).contains("figure2 (the paper's Figure 2) is not drawn: no group sweeps p_feedback, p_correct or smear"), "{}", stderr(&o));
+    assert!(!hyper.join("figures/figure2.csv").exists());
+    let heatmap = std::fs::read_to_string(hyper.join("figures/heatmap.csv")).unwrap();
+    assert!(
+        heatmap.starts_with("alpha_v,alpha_mu,") || heatmap.starts_with("alpha_mu,alpha_v,"),
+        "{heatmap}"
     );
     let o = hfsweep(&["report", hyper.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     let page = std::fs::read_to_string(hyper.join("report.html")).unwrap();
-    assert!(page.contains("Nothing is compared") && page.contains("by swept parameter"));
+    assert!(page.contains("Nothing is compared"));
     // A group that says it is the control, though it has feedback.
     let named = run("named", "name='named'\nseed=1\nsteps=300\n[base]\np_feedback=0.1\n[[group]]\nname='usual'\ncontrol=true\nreplicates=4\n[[group]]\nname='smeared'\nreplicates=4\nsmear=[0.5,0.9]\n");
     let (cells, note) = summary_json(&named, &[]);

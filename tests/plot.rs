@@ -292,3 +292,76 @@ p_feedback = 0.0
     }
     assert!(!svg.contains("0.0699999"), "levels are shown short");
 }
+
+#[test]
+fn each_figure_draws_only_the_groups_that_sweep_its_keys() {
+    let out = common::run_text(
+        &common::scratch("plot-groups"),
+        "results",
+        r#"
+name = "groups"
+seed = 13
+steps = 300
+bin_steps = 50
+[base]
+p_feedback = 0.2
+[[group]]
+name = "reward"
+feedback_model = "reward"
+replicates = 3
+p_correct = [0.6, 0.9]
+smear = [0.2, 0.5]
+[[group]]
+name = "coach"
+feedback_model = "coach"
+replicates = 2
+p_correct = [0.6, 0.9]
+[[group]]
+name = "scaled"
+replicates = 2
+feedback_scale = [0.5, 2.0]
+[[group]]
+name = "control"
+control = true
+replicates = 4
+p_feedback = 0.0
+"#,
+    );
+    let o = hfsweep(&["plot", out.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    // Figure 2: reward's cells only (6 trials a level), COACH left out and said.
+    assert!(
+        stderr.contains(
+            "figure2 draws the groups of rule reward (`reward`) and leaves out `coach` (coach)"
+        ),
+        "{stderr}"
+    );
+    let figures = out.join("figures");
+    let rows = csv(&figures.join("figure2.csv"));
+    assert_eq!(rows.len(), 4, "{rows:?}");
+    assert!(rows.iter().all(|r| r[2] == "6"), "{rows:?}");
+    // A tick at each level, labelled as the level.
+    let svg = std::fs::read_to_string(figures.join("figure2.svg")).unwrap();
+    let texts: Vec<&str> = svg
+        .split("<text")
+        .skip(1)
+        .filter_map(|t| Some(t.split_once('>')?.1.split_once("</text>")?.0.trim()))
+        .collect();
+    for label in ["0.6", "0.9", "0.2", "0.5"] {
+        assert!(texts.contains(&label), "{label}: {texts:?}");
+    }
+    assert!(
+        svg.contains("by feedback parameter, reward ("),
+        "the title names it"
+    );
+    // The heatmap: reward's own two keys, its cells alone.
+    let heat = csv(&figures.join("heatmap.csv"));
+    assert_eq!(heat.len(), 4, "{heat:?}");
+    assert!(heat.iter().all(|r| r[2] == "3"), "{heat:?}");
+    let svg = std::fs::read_to_string(figures.join("heatmap.svg")).unwrap();
+    assert!(
+        svg.contains("p_correct × smear, reward ("),
+        "the title names it"
+    );
+}

@@ -14,6 +14,8 @@ pub struct Search {
     pub group: String,
     /// The condition, as `key=value` of its keys.
     pub condition: String,
+    /// The same keys and values, apart.
+    pub keys: Vec<(String, String)>,
     /// What it was ranked by.
     pub objective: &'static str,
     /// (trial-steps spent up to the rung, the best objective there), in
@@ -71,10 +73,10 @@ pub fn searches(data: &Dataset) -> Vec<Search> {
         let last = rungs.last().expect("one rung at least");
         let winner = (last.steps == sweep.steps)
             .then(|| finals.get(&(t.condition, last.ranked[0].0)).copied());
-        let condition = labels.of(cell);
         out.push(Search {
             group: group.name.clone(),
-            condition,
+            condition: labels.of(cell),
+            keys: labels.parts(cell),
             objective: tune.objective.name(),
             rungs: points,
             winner: winner.flatten(),
@@ -120,12 +122,17 @@ impl Labels {
 
     /// A tuned cell's condition, as `key=value` of the keys shown.
     pub(crate) fn of(&self, cell: &crate::sweep::Cell) -> String {
-        self.0
-            .get(&cell.group)
+        let parts = self
+            .parts(cell)
             .into_iter()
-            .flatten()
-            .map(|(i, k)| format!("{k}={}", cell.values[*i]))
-            .collect::<Vec<_>>()
-            .join(" ")
+            .map(|(k, v)| format!("{k}={v}"));
+        parts.collect::<Vec<_>>().join(" ")
+    }
+
+    /// The keys shown of a tuned cell's condition, each with its value.
+    pub(crate) fn parts(&self, cell: &crate::sweep::Cell) -> Vec<(String, String)> {
+        let keys = self.0.get(&cell.group).into_iter().flatten();
+        keys.map(|(i, k)| (k.clone(), cell.values[*i].to_string()))
+            .collect()
     }
 }

@@ -237,10 +237,25 @@ fn line_names<'a>(
     here: &[&CellSummary],
     others: &'a [usize],
 ) -> impl Fn(&CellSummary) -> String + 'a {
-    let named = |c: &CellSummary| {
+    // Each key's values in the fewest digits that tell them apart.
+    let mut shown: std::collections::HashMap<(usize, String), String> = Default::default();
+    for &i in others {
+        let raw: Vec<&str> = here.iter().map(|c| c.values[i].as_str()).collect();
+        let numbers: Option<Vec<f64>> = raw.iter().map(|v| v.parse().ok()).collect();
+        let labels = match numbers {
+            Some(n) => shortest(&n),
+            None => raw.iter().map(|v| v.to_string()).collect(),
+        };
+        shown.extend(
+            raw.into_iter()
+                .zip(labels)
+                .map(|(v, l)| ((i, v.to_string()), l)),
+        );
+    }
+    let named = move |c: &CellSummary| {
         others
             .iter()
-            .map(|&i| format!("{} = {}", SPECS[i].name, c.values[i]))
+            .map(|&i| format!("{} = {}", SPECS[i].name, shown[&(i, c.values[i].clone())]))
             .collect::<Vec<_>>()
             .join(", ")
     };

@@ -1,16 +1,21 @@
-//! The paper's Figure 2: final error against each feedback factor (or each
-//! of the first swept keys), a panel each, with the control group as a band.
+//! The paper's Figure 2: final error against each feedback factor a group
+//! sweeps at one rule, a panel each, with the control group as a band.
 
-use super::axis::{power_label, Axis};
+use super::axis::Axis;
 use super::{
-    axis_name, excluded, plot_error, point, span, swept, Chart, Point, ERROR_AXIS, FACTORS,
-    MAX_LEVELS, MAX_PANELS,
+    axis_name, excluded, plot_error, point, span, Chart, Point, ERROR_AXIS, FACTORS, MAX_LEVELS,
 };
 use crate::analysis::stats::mean_sem;
-use crate::analysis::summary::{shortest, Summary};
+use crate::analysis::summary::{shortest, CellSummary, Summary};
+use crate::model::params::SPECS;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::fmt::Write;
+
+/// The key that names a trial's rule.
+const RULE: &str = "feedback_model";
 
 /// Final error against one key, the others pooled: a point per level or
 /// bin (at the mean of its cells' values).
@@ -26,13 +31,15 @@ pub struct Panel {
     pub log: bool,
 }
 
-/// Final error against each of the paper's factors (or, where the sweep
-/// varies none, its first numeric keys), with the control group's mean ±
-/// SEM as a band.
+/// Final error against each of the paper's factors its groups sweep, with
+/// the control group's mean ± SEM as a band.
 pub struct Factors {
     pub panels: Vec<Panel>,
     pub control: Option<(f64, f64)>,
-    pub paper: bool,
+    /// The groups drawn, where others are left out, and what a reader
+    /// should know of those of another rule.
+    pub only: Option<String>,
+    pub notes: Vec<String>,
     /// Diverged trials left out.
     pub diverged: usize,
 }
@@ -43,11 +50,6 @@ impl Chart for Factors {
     }
 
     fn title(&self) -> String {
-        let what = if self.paper {
-            "feedback parameter"
-        } else {
-            "swept parameter"
-        };
         let dots = if self.panels.iter().any(|p| p.binned) {
             "; dots: cells"
         } else {
@@ -59,7 +61,10 @@ impl Chart for Factors {
             ""
         };
         format!(
-            "Final tracking error by {what} (mean ± SEM{band}{dots}{})",
+            "Final tracking error by feedback parameter{} (mean ± SEM{band}{dots}{})",
+            self.only
+                .as_ref()
+                .map_or(String::new(), |g| format!(", {g}")),
             excluded(self.diverged)
         )
     }
@@ -144,22 +149,18 @@ fn draw_panel<DB: DrawingBackend>(
         .y_label_area_size(60)
         .build_cartesian_2d(x0..x1, errors.clone())
         .map_err(plot_error)?;
-    let log = panel.log;
-    let ticks = move |v: &f64| {
-        if log {
-            power_label(*v)
-        } else {
-            shortest(&[*v]).remove(0)
-        }
-    };
-    let scale = if log { " (log scale)" } else { "" };
+    let scale = if panel.log { " (log scale)" } else { "" };
     chart
         .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(0)
         .x_desc(format!("{}{scale}", axis_name(&panel.key)))
         .y_desc(ERROR_AXIS)
-        .x_label_formatter(&ticks)
         .draw()
         .map_err(plot_error)?;
+    let values: Vec<f64> = panel.points.iter().map(|p| p.x).collect();
+    let places = values.iter().map(|&x| (at(x), errors.start));
+    value_ticks(area, &chart, places.zip(shortest(&values)))?;
     if let Some((m, s)) = control {
         let band = [(x0, m - s), (x1, m + s)];
         chart
@@ -201,21 +202,39 @@ fn draw_panel<DB: DrawingBackend>(
     Ok(())
 }
 
-/// The paper's Figure 2 over its factors where the sweep varies one, else
-/// the same over the sweep's first numeric keys; `None` if it varies none.
-pub fn factors(summary: &Summary, bins: usize) -> anyhow::Result<Option<Factors>> {
-    let paper = FACTORS
-        .iter()
-        .any(|f| summary.varying.iter().any(|v| v == f));
-    let keys: Vec<String> = if paper {
-        summary
-            .varying
-            .iter()
-            .filter(|v| FACTORS.contains(&v.as_str()))
-            .cloned()
-            .collect()
-    } else {
-        swept(summary)
+/// A tick and its label below the x axis at each point's value: one per
+/// point, in the fewest digits that tell the points apart (the axis's own
+/// ticks would label a narrow range's ten ticks alike).
+fn value_ticks<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    chart: &ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    ticks: impl Iterator<Item = ((f64, f64), String)>,
+) -> anyhow::Result<()> {
+    let (bx, by) = area.get_base_pixel();
+    let font = ("sans-serif", 12)
+        .into_font()
+        .into_text_style(area)
+        .pos(Pos::new(HPos::Center, VPos::Top));
+    for (at, label) in ticks {
+        let (x, y) = chart.backend_coord(&at);
+        let (x, y) = (x - bx, y - by);
+        area.draw(&PathElement::new([(x, y), (x, y + 5)], BLACK))
+            .map_err(plot_error)?;
+        area.draw(&Text::new(label, (x, y + 8), font.clone()))
+            .map_err(plot_error)?;
+    }
+    Ok(())
+}
+
+/// The paper's Figure 2 over its factors, from the groups that sweep one
+/// of them (outside their tuned keys) at one rule: those of the first such
+/// group's rule, the others left out. `None`, with why, where no group
+/// does (a sweep of other keys, or of several rules in one group): pooling
+/// rules, or cells at one value of a factor, would draw what no group ran.
+pub fn factors(summary: &Summary, bins: usize) -> anyhow::Result<Result<Factors, String>> {
+    let (groups, keys, notes) = match paper_groups(summary) {
+        Ok(chosen) => chosen,
+        Err(why) => return Ok(Err(why)),
     };
     let mut panels = Vec::new();
     for key in &keys {
@@ -223,7 +242,7 @@ pub fn factors(summary: &Summary, bins: usize) -> anyhow::Result<Option<Factors>
         let mut errors = vec![Vec::new(); axis.len()];
         let mut values = vec![Vec::new(); axis.len()];
         let mut cells = Vec::new();
-        for c in summary.cells.iter().filter(|c| !c.control) {
+        for c in summary.cells.iter().filter(|c| groups.contains(&c.group)) {
             let (Some(k), Some(v)) = (axis.of_cell(c), axis.value(c)) else {
                 continue;
             };
@@ -254,19 +273,82 @@ pub fn factors(summary: &Summary, bins: usize) -> anyhow::Result<Option<Factors>
                 log: axis.log,
             });
         }
-        if !paper && panels.len() == MAX_PANELS {
-            break;
-        }
-    }
-    if panels.is_empty() {
-        return Ok(None);
     }
     let control = summary.control();
     let control = point(0.0, &control).map(|p| (p.mean, p.sem));
-    Ok(Some(Factors {
+    let drawn = summary
+        .cells
+        .iter()
+        .filter(|c| c.control || groups.contains(&c.group));
+    let diverged = drawn.map(|c| c.diverged).sum();
+    let mut others: Vec<&str> = summary
+        .cells
+        .iter()
+        .filter(|c| !c.control)
+        .map(|c| c.group.as_str())
+        .collect();
+    others.dedup();
+    Ok(Ok(Factors {
         panels,
         control,
-        paper,
-        diverged: summary.cells.iter().map(|c| c.diverged).sum(),
+        only: (groups.len() < others.len()).then(|| groups.join(", ")),
+        notes,
+        diverged,
     }))
+}
+
+/// The groups Figure 2 draws and the factors they sweep, and a note of the
+/// groups it leaves out; or why it draws none.
+fn paper_groups(summary: &Summary) -> Result<(Vec<String>, Vec<String>, Vec<String>), String> {
+    let mut chosen: Vec<(String, String, Vec<String>)> = Vec::new();
+    for g in &summary.groups {
+        let cells: Vec<&CellSummary> = summary
+            .cells
+            .iter()
+            .filter(|c| c.group == g.name && !c.control)
+            .collect();
+        let Some(first) = cells.first() else { continue };
+        let tuned: Vec<&String> = g.tune.iter().flat_map(|(_, keys)| keys).collect();
+        let varies = |key: &str| {
+            let i = SPECS
+                .iter()
+                .position(|s| s.name == key)
+                .expect("a parameter");
+            cells.iter().any(|c| c.values[i] != first.values[i])
+        };
+        let factors: Vec<String> = FACTORS
+            .iter()
+            .filter(|f| !tuned.iter().any(|t| t == *f) && varies(f))
+            .map(|f| f.to_string())
+            .collect();
+        if !factors.is_empty() && !varies(RULE) {
+            let rule = SPECS
+                .iter()
+                .position(|s| s.name == RULE)
+                .expect("a parameter");
+            chosen.push((g.name.clone(), first.values[rule].clone(), factors));
+        }
+    }
+    let Some((_, rule, _)) = chosen.first().cloned() else {
+        return Err(format!(
+            "figure2 (the paper's Figure 2) is not drawn: no group sweeps {} or {} at one rule; the heatmap and the curves show this sweep's keys",
+            FACTORS[..FACTORS.len() - 1].join(", "),
+            FACTORS[FACTORS.len() - 1]
+        ));
+    };
+    let (same, other): (Vec<_>, Vec<_>) = chosen.into_iter().partition(|c| c.1 == rule);
+    let keys: Vec<String> = FACTORS
+        .iter()
+        .filter(|f| same.iter().any(|c| c.2.iter().any(|k| k == *f)))
+        .map(|f| f.to_string())
+        .collect();
+    let notes = match other.is_empty() {
+        true => Vec::new(),
+        false => vec![format!(
+            "figure2 draws the groups of rule {rule} ({}) and leaves out {}, of another rule: their cells would pool two rules",
+            same.iter().map(|c| format!("`{}`", c.0)).collect::<Vec<_>>().join(", "),
+            other.iter().map(|c| format!("`{}` ({})", c.0, c.1)).collect::<Vec<_>>().join(", ")
+        )],
+    };
+    Ok((same.into_iter().map(|c| c.0).collect(), keys, notes))
 }

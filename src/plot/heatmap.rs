@@ -3,7 +3,7 @@
 
 use super::axis::Axis;
 use super::{axis_name, excluded, plot_error, point, span, Chart, Point, LEGEND_WIDTH, MAX_LEVELS};
-use crate::analysis::summary::Summary;
+use crate::analysis::summary::{CellSummary, Summary};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -23,6 +23,8 @@ pub struct Heatmap {
     pub y: Levels,
     pub cells: BTreeMap<(usize, usize), Point>,
     pub diverged: usize,
+    /// The groups drawn, where others are left out.
+    pub only: Option<String>,
 }
 
 impl Chart for Heatmap {
@@ -38,8 +40,12 @@ impl Chart for Heatmap {
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
                 (l.min(p.mean), h.max(p.mean))
             });
+        let only = self
+            .only
+            .as_ref()
+            .map_or(String::new(), |g| format!(", {g}"));
         format!(
-            "Mean final tracking error over {x} × {y} (purple {lo:.3} → yellow {hi:.3} rad{})",
+            "Mean final tracking error over {x} × {y}{only} (purple {lo:.3} → yellow {hi:.3} rad{})",
             excluded(self.diverged)
         )
     }
@@ -175,8 +181,16 @@ fn colour_bar<DB: DrawingBackend>(
 pub fn heatmap(summary: &Summary, x: &str, y: &str, bins: usize) -> anyhow::Result<Heatmap> {
     let ax = Axis::of(summary, "--x", x, MAX_LEVELS, bins)?;
     let ay = Axis::of(summary, "--y", y, MAX_LEVELS, bins)?;
+    // The groups that sweep both keys, where any does: a group at one value
+    // of a key would be pooled into its row or column.
+    let both: Vec<String> = super::inside(summary)
+        .into_iter()
+        .filter(|(_, keys)| keys.iter().any(|k| k == x) && keys.iter().any(|k| k == y))
+        .map(|(g, _)| g)
+        .collect();
+    let drawn = |c: &&CellSummary| !c.control && (both.is_empty() || both.contains(&c.group));
     let mut pooled: BTreeMap<(usize, usize), Vec<f64>> = BTreeMap::new();
-    for c in summary.cells.iter().filter(|c| !c.control) {
+    for c in summary.cells.iter().filter(drawn) {
         if let (Some(i), Some(j)) = (ax.of_cell(c), ay.of_cell(c)) {
             pooled.entry((i, j)).or_default().extend(&c.errors);
         }
@@ -190,11 +204,18 @@ pub fn heatmap(summary: &Summary, x: &str, y: &str, bins: usize) -> anyhow::Resu
         data: (0..a.len()).map(|k| a.level(k).to_string()).collect(),
         labels: a.labels.clone(),
     };
-    let outside = summary.cells.iter().filter(|c| !c.control);
+    let mut outside: Vec<&str> = summary
+        .cells
+        .iter()
+        .filter(|c| !c.control)
+        .map(|c| c.group.as_str())
+        .collect();
+    outside.dedup();
     Ok(Heatmap {
         x: levels(&ax),
         y: levels(&ay),
         cells,
-        diverged: outside.map(|c| c.diverged).sum(),
+        diverged: summary.cells.iter().filter(drawn).map(|c| c.diverged).sum(),
+        only: (!both.is_empty() && both.len() < outside.len()).then(|| both.join(", ")),
     })
 }

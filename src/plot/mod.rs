@@ -39,8 +39,6 @@ const MAX_SERIES: usize = 10;
 /// Figure 2 and the heatmap show a key's levels up to this many; beyond, its
 /// quantile bins (the curves bin beyond `--bins`, to stay within ten series).
 const MAX_LEVELS: usize = 16;
-/// Figure 2's panels for a sweep that varies none of the paper's factors.
-const MAX_PANELS: usize = 4;
 /// The most curves a legend names (the rest are in the CSV).
 const MAX_LEGEND: usize = 18;
 /// Ten colours that stay distinct side by side (Tableau 10); a figure of
@@ -220,46 +218,91 @@ fn point(x: f64, errors: &[f64]) -> Option<Point> {
     })
 }
 
-/// The keys with two levels or more among the cells outside the control
-/// group, in the summary's order.
-fn swept(summary: &Summary) -> Vec<String> {
-    summary
-        .varying
-        .iter()
-        .filter(|k| {
-            let mut levels = summary
-                .cells
-                .iter()
-                .filter(|c| !c.control)
-                .filter_map(|c| c.params.get(*k));
-            levels
-                .next()
-                .is_some_and(|first| levels.any(|l| l != first))
-        })
-        .cloned()
-        .collect()
+/// Each group's keys that vary among its cells outside the control group,
+/// its tuned keys aside, in the summary's order: the figures' default keys
+/// are one group's, so that no default pools groups at keys they do not
+/// sweep.
+fn inside(summary: &Summary) -> Vec<(String, Vec<String>)> {
+    let mut out: Vec<(String, Vec<String>)> = Vec::new();
+    for g in &summary.groups {
+        let tuned: Vec<&String> = g.tune.iter().flat_map(|(_, keys)| keys).collect();
+        let cells: Vec<_> = summary
+            .cells
+            .iter()
+            .filter(|c| c.group == g.name && !c.control)
+            .collect();
+        let keys: Vec<String> = summary
+            .varying
+            .iter()
+            .filter(|k| !tuned.contains(k))
+            .filter(|k| {
+                let mut values = cells.iter().filter_map(|c| c.params.get(*k));
+                let first = values.next();
+                first.is_some_and(|f| values.any(|v| v != f))
+            })
+            .cloned()
+            .collect();
+        if !keys.is_empty() {
+            out.push((g.name.clone(), keys));
+        }
+    }
+    out
+}
+
+/// The heatmap's axes: those asked for, else two keys that vary inside
+/// one group (beside the one asked for, where one is).
+fn heatmap_keys(summary: &Summary, request: &Request) -> Option<(String, String)> {
+    if let (Some(x), Some(y)) = (&request.x, &request.y) {
+        return Some((x.clone(), y.clone()));
+    }
+    let given = request.x.as_ref().or(request.y.as_ref());
+    let groups = inside(summary);
+    let found = groups.iter().find_map(|(_, keys)| {
+        let other = |taken: &String| keys.iter().find(|k| *k != taken).cloned();
+        match given {
+            Some(g) if keys.contains(g) => Some((g.clone(), other(g)?)),
+            Some(_) => None,
+            None => Some((keys.first()?.clone(), keys.get(1)?.clone())),
+        }
+    });
+    // A key no group sweeps with another: beside any swept key, for the
+    // heatmap to draw or to refuse by its flag.
+    let (a, b) = found.or_else(|| {
+        let g = given?;
+        let mut all = groups.iter().flat_map(|(_, keys)| keys);
+        Some((g.clone(), all.find(|k| *k != g)?.clone()))
+    })?;
+    Some(match request.y.is_some() {
+        true => (b, a),
+        false => (a, b),
+    })
 }
 
 /// Every figure of a results directory, from its summary and its curves
 /// table (`Dataset::read(CURVES)`, taken so that it is freed as the curves
-/// count it): Figure 2 (over the paper's factors, or the first
-/// swept keys), the curves, a heatmap over `x`, `y` or the first two
+/// count it): Figure 2 (over the paper's factors, where a group sweeps
+/// them), the curves, a heatmap over `x`, `y` or the first two
 /// varying parameters, and the importance of each swept key.
 pub fn figures(
     curves_table: Vec<RecordBatch>,
     summary: &Summary,
     request: &Request,
-) -> anyhow::Result<Vec<Box<dyn Figure>>> {
+) -> anyhow::Result<Figures> {
     let bins = request.bins.unwrap_or(BINS);
     let mut out: Vec<Box<dyn Figure>> = Vec::new();
-    if let Some(f) = factors(summary, bins)? {
-        out.push(Box::new(f));
-    }
-    // The defaults: keys swept outside the control group, not by it alone.
-    let swept = swept(summary);
+    let notes = match factors(summary, bins)? {
+        Ok(f) => {
+            let notes = f.notes.clone();
+            out.push(Box::new(f));
+            notes
+        }
+        Err(why) => vec![why],
+    };
+    // The defaults: keys one group sweeps outside the control group.
     let by = request.by.clone().or_else(|| {
+        let first = inside(summary).into_iter().next();
         (summary.cells.len() > MAX_SERIES)
-            .then(|| swept.first().cloned())
+            .then(|| first.map(|(_, keys)| keys[0].clone()))
             .flatten()
     });
     out.push(Box::new(curves(
@@ -268,11 +311,7 @@ pub fn figures(
         by.as_deref(),
         bins,
     )?));
-    // Each axis as asked, else the first swept key the other does not take.
-    let free = |taken: Option<&String>| swept.iter().find(|k| Some(*k) != taken).cloned();
-    let x = request.x.clone().or_else(|| free(request.y.as_ref()));
-    let y = request.y.clone().or_else(|| free(x.as_ref()));
-    if let (Some(x), Some(y)) = (x, y) {
+    if let Some((x, y)) = heatmap_keys(summary, request) {
         out.push(Box::new(heatmap(summary, &x, &y, bins)?));
     }
     if let Some(f) = importance_figure(summary, bins) {
@@ -293,7 +332,17 @@ pub fn figures(
     if !request.versus.is_empty() {
         out.push(Box::new(versus::Versus::of(summary, &request.versus)?));
     }
-    Ok(out)
+    Ok(Figures {
+        figures: out,
+        notes,
+    })
+}
+
+/// The figures of a results directory, and what a reader should know of
+/// those not drawn or drawn from some groups only.
+pub struct Figures {
+    pub figures: Vec<Box<dyn Figure>>,
+    pub notes: Vec<String>,
 }
 
 /// A title's word on the diverged trials a figure leaves out, if any.
@@ -327,11 +376,12 @@ pub fn draw(
     let out = out.map_or_else(|| dir.join("figures"), Path::to_path_buf);
     let mut data = crate::output::Dataset::open(dir)?;
     let summary = crate::analysis::summary::summarize(&data, Default::default())?;
-    notes(&summary.notes);
     let curves = data.read(crate::output::CURVES)?;
     // Drawing takes a while: writers need not wait for it.
     data.done_reading();
-    write(&figures(curves, &summary, request)?, &out)
+    let drawn = figures(curves, &summary, request)?;
+    notes(&[summary.notes, drawn.notes].concat());
+    write(&drawn.figures, &out)
 }
 
 /// Writes each figure as `NAME.png`, `NAME.svg` and `NAME.csv` into `out`;

@@ -4,9 +4,9 @@
 //! EMNLP 2019, for successive halving), and at its end the winner on its
 //! fresh trials, mean ± SEM: how far the search's own estimate was optimistic.
 
-use super::{plot_error, short_name, span, Chart, PALETTE};
+use super::{plot_error, span, Chart, PALETTE};
 use crate::analysis::search::Search;
-use crate::analysis::summary::Summary;
+use crate::analysis::summary::{shortest, Summary};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::fmt::Write;
@@ -15,13 +15,18 @@ use std::fmt::Write;
 #[derive(Clone, Debug)]
 pub struct Panel {
     pub group: String,
+    /// The keys the legend's values are of.
+    pub keys: Vec<String>,
     pub objective: &'static str,
     pub lines: Vec<Line>,
 }
 
 #[derive(Clone, Debug)]
 pub struct Line {
+    /// The condition, as `key=value` of its keys.
     pub condition: String,
+    /// Its values of those keys, as the legend names it.
+    pub label: String,
     /// (trial-steps spent, best objective) at each rung.
     pub rungs: Vec<(f64, f64)>,
     /// The winner's fresh trials: (n, mean, SEM) of their final error.
@@ -42,17 +47,51 @@ pub fn panels(summary: &Summary) -> Option<Vec<Panel>> {
             Some(p) => p.lines.push(line),
             None => panels.push(Panel {
                 group: s.group.clone(),
+                keys: s.keys.iter().map(|k| k.0.clone()).collect(),
                 objective: s.objective,
                 lines: vec![line],
             }),
         }
     }
+    for p in &mut panels {
+        let searches = summary.searches.iter().filter(|s| s.group == p.group);
+        for (line, values) in p.lines.iter_mut().zip(shown(searches.collect())) {
+            line.label = values;
+        }
+    }
     (!panels.is_empty()).then_some(panels)
+}
+
+/// Each search's values of its keys, joined, each key's in the fewest
+/// digits that tell its values apart: a legend's label, whole at any
+/// number of keys.
+fn shown(searches: Vec<&Search>) -> Vec<String> {
+    let keys = searches.first().map_or(0, |s| s.keys.len());
+    let columns: Vec<Vec<String>> = (0..keys)
+        .map(|k| {
+            let raw: Vec<&str> = searches.iter().map(|s| s.keys[k].1.as_str()).collect();
+            let numbers: Option<Vec<f64>> = raw.iter().map(|v| v.parse().ok()).collect();
+            match numbers {
+                Some(n) => shortest(&n),
+                None => raw.iter().map(|v| v.to_string()).collect(),
+            }
+        })
+        .collect();
+    (0..searches.len())
+        .map(|i| {
+            columns
+                .iter()
+                .map(|c| c[i].as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        })
+        .collect()
 }
 
 fn line(s: &Search, fresh: Option<(usize, f64, f64)>) -> Line {
     Line {
         condition: s.condition.clone(),
+        label: s.condition.clone(),
         rungs: s.rungs.iter().map(|&(x, y)| (x as f64, y)).collect(),
         fresh,
     }
@@ -135,7 +174,7 @@ fn draw_panel<DB: DrawingBackend>(
     // The winner's dot stands a little right of the last rung.
     let right = x1 * 1.15;
     let mut chart = ChartBuilder::on(area)
-        .caption(&panel.group, ("sans-serif", 16))
+        .caption(caption(panel), ("sans-serif", 16))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(60)
@@ -156,7 +195,7 @@ fn draw_panel<DB: DrawingBackend>(
                 color.stroke_width(2),
             ))
             .map_err(plot_error)?
-            .label(short_name(&line.condition))
+            .label(line.label.clone())
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color.stroke_width(3)));
         chart
             .draw_series(
@@ -187,4 +226,12 @@ fn draw_panel<DB: DrawingBackend>(
         .draw()
         .map_err(plot_error)?;
     Ok(())
+}
+
+/// A panel's caption: its group, and the keys its legend's values are of.
+fn caption(panel: &Panel) -> String {
+    match panel.keys.is_empty() {
+        true => panel.group.clone(),
+        false => format!("{} (legend: {})", panel.group, panel.keys.join(", ")),
+    }
 }

@@ -258,7 +258,7 @@ pub fn html(
         versus: drawn_versus(drawn),
         ..Default::default()
     };
-    let figures: Vec<Box<dyn Figure>> = plot::figures(curves, drawn, &request)?;
+    let figures: Vec<Box<dyn Figure>> = plot::figures(curves, drawn, &request)?.figures;
     let mut h = String::new();
     let _ = write!(
         h,
