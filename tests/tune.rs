@@ -198,6 +198,44 @@ fn a_landscape_is_searched_to_its_best_at_a_fraction_of_the_steps() {
 }
 
 #[test]
+fn a_configuration_is_ranked_by_its_replicates_aggregated_as_asked() {
+    // The worst replicate's error, and the mean of the worst half of four.
+    let worst = |xs: &[f64]| xs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let worst_half = |xs: &[f64]| {
+        let mut xs = xs.to_vec();
+        xs.sort_by(|a, b| b.total_cmp(a));
+        (xs[0] + xs[1]) / 2.0
+    };
+    type Of = fn(&[f64]) -> f64;
+    let cases: [(&str, usize, &str, Of); 2] = [
+        ("worst", 2, "aggregate = \"worst\"", worst),
+        ("cvar", 4, "aggregate = \"cvar\"\ncvar = 0.5", worst_half),
+    ];
+    for (name, replicates, table, of) in cases {
+        let text = LANDSCAPE
+            .replace("replicates = 2\n", &format!("replicates = {replicates}\n"))
+            .replace("keep = 0.334", &format!("keep = 0.334\n{table}"));
+        let out = common::run_text(&scratch(&format!("tune-aggregate-{name}")), name, &text);
+        let written = trials(&out);
+        for ((_, _, steps), (order, kept, objectives)) in decisions(&out) {
+            for (k, objective) in order.iter().zip(&objectives).skip(kept) {
+                let errors: Vec<f64> = written
+                    .values()
+                    .filter(|t| t.1 == Some(*k) && t.0 == "tune" && t.2 == steps)
+                    .map(|t| t.3.unwrap())
+                    .collect();
+                assert_eq!(errors.len(), replicates, "{name} {k}");
+                let want = of(&errors);
+                assert!(
+                    (want - objective.unwrap()).abs() < 1e-12,
+                    "{name}: configuration {k}: {want} against {objective:?}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
 fn decisions_are_the_same_on_every_backend_batch_size_and_shard() {
     let reference = scratch("tune-cpu");
     run(SMOKE, &reference, &["--backend", "cpu"]);

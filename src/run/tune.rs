@@ -115,20 +115,23 @@ fn conditions<'a>(sweep: &'a Sweep, share: &[Trial], writer: &mut Writer) -> Vec
 /// The tracking error's place among the curve columns (a test checks it).
 const TRACKING_ERROR: usize = 0;
 
-/// A configuration's objective at a rung: the mean over its replicates,
-/// `None` (ranked worst) where one diverged.
+/// A configuration's objective at a rung: its replicates' aggregated
+/// (`aggregate`: their mean by default), `None` (ranked worst) where one
+/// diverged.
 fn objective(tune: &Tune, outcomes: &[&TrialOutcome], at: u32, steps: u32) -> Option<f64> {
-    let mut sum = 0.0;
-    for o in outcomes {
-        let x = match tune.objective {
-            _ if o.diverged => None,
-            Objective::FinalError if at == steps => o.final_error,
-            Objective::FinalError => Some(half_mean(o, TRACKING_ERROR, at)),
-            Objective::Column(c) => Some(half_mean(o, c, at)),
-        };
-        sum += x.filter(|x| !x.is_nan())?;
-    }
-    Some(sum / outcomes.len() as f64)
+    let values = outcomes
+        .iter()
+        .map(|o| {
+            let x = match tune.objective {
+                _ if o.diverged => None,
+                Objective::FinalError if at == steps => o.final_error,
+                Objective::FinalError => Some(half_mean(o, TRACKING_ERROR, at)),
+                Objective::Column(c) => Some(half_mean(o, c, at)),
+            };
+            x.filter(|x| !x.is_nan())
+        })
+        .collect::<Option<Vec<f64>>>()?;
+    Some(tune.aggregate.of(&values, tune.maximise))
 }
 
 /// Column `c`'s mean over the bins of the second half of the first `at`

@@ -24,6 +24,50 @@ impl Objective {
     }
 }
 
+/// How a configuration's replicates make its objective at a rung.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Aggregate {
+    Mean,
+    Median,
+    /// The worst replicate's.
+    Worst,
+    /// The mean of the worst fraction (`cvar`) of the replicates, at least one.
+    Cvar(f64),
+}
+
+impl Aggregate {
+    /// The aggregate of `values` (a configuration's replicates, none
+    /// missing): the worst are the highest where `maximise` is false.
+    pub fn of(self, values: &[f64], maximise: bool) -> f64 {
+        let n = values.len() as f64;
+        let mut worst_first = values.to_vec();
+        worst_first.sort_by(|a, b| match maximise {
+            false => b.total_cmp(a),
+            true => a.total_cmp(b),
+        });
+        match self {
+            // (Summed in replicate order, as every mean before this choice.)
+            Aggregate::Mean => values.iter().sum::<f64>() / n,
+            Aggregate::Median => crate::analysis::stats::median(values).unwrap_or(f64::NAN),
+            Aggregate::Worst => worst_first[0],
+            Aggregate::Cvar(q) => {
+                let k = ((q * n).ceil() as usize).clamp(1, values.len());
+                worst_first[..k].iter().sum::<f64>() / k as f64
+            }
+        }
+    }
+
+    /// As the file writes it.
+    pub fn name(self) -> String {
+        match self {
+            Aggregate::Mean => "mean".into(),
+            Aggregate::Median => "median".into(),
+            Aggregate::Worst => "worst".into(),
+            Aggregate::Cvar(q) => format!("cvar({q})"),
+        }
+    }
+}
+
 /// A tuned group's search, as its `[group.tune]` table gives it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Tune {
@@ -40,6 +84,8 @@ pub struct Tune {
     pub final_replicates: u32,
     pub objective: Objective,
     pub maximise: bool,
+    /// How the replicates' objectives make a configuration's.
+    pub aggregate: Aggregate,
 }
 
 impl Tune {
@@ -51,8 +97,14 @@ impl Tune {
     /// Everything that decides the tuning: a tuned group that has written
     /// trials may change only its `final_replicates`.
     pub fn decides(&self) -> String {
+        // (The mean, the default, is left unsaid: directories tuned before
+        // `aggregate` was a key keep their identity.)
+        let aggregate = match self.aggregate {
+            Aggregate::Mean => String::new(),
+            other => format!(" aggregate={}", other.name()),
+        };
         format!(
-            "configurations={:?} replicates={} ladder={:?} keep={} objective={} maximise={}",
+            "configurations={:?} replicates={} ladder={:?} keep={} objective={} maximise={}{aggregate}",
             self.configurations,
             self.replicates,
             self.ladder,
@@ -75,7 +127,7 @@ impl Tune {
 }
 
 /// The keys of a `[group.tune]` table besides the tuned parameters.
-pub(super) const TUNE_KEYS: [&str; 7] = [
+pub(super) const TUNE_KEYS: [&str; 9] = [
     "configurations",
     "replicates",
     "rungs",
@@ -83,6 +135,8 @@ pub(super) const TUNE_KEYS: [&str; 7] = [
     "final_replicates",
     "objective",
     "maximise",
+    "aggregate",
+    "cvar",
 ];
 
 /// A group's `[group.tune]` table read (`entries`, each with its place):
@@ -107,6 +161,7 @@ pub(super) fn parse(
         final_replicates: table.whole("final_replicates")?.unwrap_or(10),
         objective: table.objective()?,
         maximise: table.maximise()?,
+        aggregate: table.aggregate()?,
     };
     if tune.maximise && tune.objective == Objective::FinalError {
         let (span, _) = table.get("maximise").expect("maximise = true was read");
@@ -229,6 +284,51 @@ impl Table<'_> {
         }
     }
 
+    /// `aggregate`, and `cvar` (the fraction, 0.25 by default), which only
+    /// `aggregate = "cvar"` takes.
+    fn aggregate(&self) -> Result<Aggregate, InputError> {
+        let cvar = match self.get("cvar") {
+            None => None,
+            Some((span, v)) => match v.as_float().or(v.as_integer().map(|i| i as f64)) {
+                Some(q) if q > 0.0 && q <= 1.0 => Some((span, q)),
+                _ => {
+                    return Err(self.at(
+                        span,
+                        "cvar",
+                        format!("{} is out of range (allowed: a number in (0, 1], the fraction of the worst replicates averaged; 0.25 by default)", shown(v)),
+                    ))
+                }
+            },
+        };
+        let aggregate = match self.get("aggregate") {
+            None => Aggregate::Mean,
+            Some((span, v)) => match v.as_str() {
+                Some("mean") => Aggregate::Mean,
+                Some("median") => Aggregate::Median,
+                Some("worst") => Aggregate::Worst,
+                Some("cvar") => Aggregate::Cvar(cvar.as_ref().map_or(0.25, |c| c.1)),
+                _ => {
+                    return Err(self.at(
+                        span,
+                        "aggregate",
+                        format!(
+                        "{} is not allowed (allowed: \"mean\", \"median\", \"worst\", \"cvar\")",
+                        shown(v)
+                    ),
+                    ))
+                }
+            },
+        };
+        match (cvar, aggregate) {
+            (Some((span, _)), a) if !matches!(a, Aggregate::Cvar(_)) => Err(self.at(
+                span,
+                "cvar",
+                format!("the fraction `cvar` is for aggregate = \"cvar\" (this table's aggregate is {}); set aggregate = \"cvar\" or remove `cvar`", a.name()),
+            )),
+            _ => Ok(aggregate),
+        }
+    }
+
     fn maximise(&self) -> Result<bool, InputError> {
         match self.get("maximise") {
             None => Ok(false),
@@ -240,5 +340,29 @@ impl Table<'_> {
                 )
             }),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn replicates_aggregate_as_named() {
+        let xs = [0.3, 0.1, 0.4, 0.2];
+        assert!((Aggregate::Mean.of(&xs, false) - 0.25).abs() < 1e-15);
+        assert!((Aggregate::Median.of(&xs, false) - 0.25).abs() < 1e-15);
+        assert_eq!(Aggregate::Worst.of(&xs, false), 0.4);
+        assert_eq!(
+            Aggregate::Worst.of(&xs, true),
+            0.1,
+            "the worst of a maximised column is its lowest"
+        );
+        assert!((Aggregate::Cvar(0.5).of(&xs, false) - 0.35).abs() < 1e-15);
+        // ⌈0.25 · 4⌉ = 1, and never fewer than one.
+        assert_eq!(Aggregate::Cvar(0.25).of(&xs, false), 0.4);
+        assert_eq!(Aggregate::Cvar(0.01).of(&xs, true), 0.1);
+        let all = Aggregate::Cvar(1.0).of(&xs, false);
+        assert!((all - Aggregate::Mean.of(&xs, false)).abs() < 1e-15);
     }
 }
