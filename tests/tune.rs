@@ -529,6 +529,41 @@ fn groups_are_aggregated_over_conditions_as_rliable_defines_it() {
         overall("pair", "coach", "pi_high"),
     );
     assert!(lo <= p && p <= hi && lo < hi, "{got}");
+    // Its importance is over its conditions: the tuned keys, chosen in
+    // each, are not weighed, and the shares split the variance whole.
+    let o = hfsweep(&[
+        "summarize",
+        out.to_str().unwrap(),
+        "--importance",
+        "--format",
+        "json",
+    ])
+    .output()
+    .unwrap();
+    assert!(
+        String::from_utf8_lossy(&o.stderr)
+            .contains("tuned groups `coach` (alpha_coach, coach_lambda)"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let shares: Vec<serde_json::Value> = serde_json::from_slice(&o.stdout).unwrap();
+    let coach: Vec<&serde_json::Value> = shares.iter().filter(|r| r["group"] == "coach").collect();
+    let effects: Vec<&str> = coach
+        .iter()
+        .map(|r| r["effect"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        effects,
+        [
+            "p_correct",
+            "feedback_delay",
+            "p_correct × feedback_delay",
+            "replicates"
+        ],
+        "{effects:?}"
+    );
+    let total: f64 = coach.iter().map(|r| r["share"].as_f64().unwrap()).sum();
+    assert!((total - 1.0).abs() < 1e-9, "{total}");
 }
 
 #[test]

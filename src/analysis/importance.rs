@@ -71,11 +71,23 @@ pub fn importance(summary: &Summary, bins: usize) -> Importance {
         shares: Vec::new(),
         notes: Vec::new(),
     };
+    let mut chosen = Vec::new();
     for name in order {
         let cells = &groups[name];
+        // A tuned group's cells are its conditions' winners: their tuned
+        // values were chosen in each condition, not swept across them.
+        let tuned: Vec<&String> = summary
+            .group(name)
+            .and_then(|g| g.tune.as_ref())
+            .map_or(Vec::new(), |(_, keys)| keys.iter().collect());
         let keys: Vec<usize> = (0..SPECS.len())
+            .filter(|&i| !tuned.iter().any(|t| *t == SPECS[i].name))
             .filter(|&i| cells.iter().any(|c| c.values[i] != cells[0].values[i]))
             .collect();
+        if !tuned.is_empty() {
+            let keys: Vec<&str> = tuned.iter().map(|k| k.as_str()).collect();
+            chosen.push(format!("`{name}` ({})", keys.join(", ")));
+        }
         if keys.is_empty() {
             out.notes.push(format!("group `{name}` varies no key"));
             continue;
@@ -111,9 +123,30 @@ pub fn importance(summary: &Summary, bins: usize) -> Importance {
                 }
             }
         }
-        out.shares.extend(group.shares(bins));
+        let shares = group.shares(bins);
+        out.notes.extend(overlap_note(name, &shares));
+        out.shares.extend(shares);
+    }
+    if !chosen.is_empty() {
+        out.notes.push(format!(
+            "tuned groups {}: their shares are over their conditions, each its winner's fresh trials; the tuned keys were chosen inside each condition, and are not weighed as keys swept across them",
+            chosen.join(", ")
+        ));
     }
     out
+}
+
+/// Where a group's binned main effects sum to more than the variance,
+/// why they may.
+fn overlap_note(group: &str, shares: &[Share]) -> Option<String> {
+    let binned = shares.iter().filter(|s| s.kind == "binned main");
+    let explained: f64 = binned.map(|s| s.share).sum();
+    (explained > 1.0).then(|| {
+        format!(
+            "group `{group}`'s binned main effects sum to {:.0} % of the variance: each is estimated on its own, from bins whose means the replicates' noise spreads, and keys drawn together share what each explains; read each against its noise share",
+            100.0 * explained
+        )
+    })
 }
 
 fn describe(c: &CellSummary, keys: &[usize]) -> String {
