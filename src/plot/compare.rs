@@ -7,8 +7,8 @@
 //! a number as its values side by side.
 
 use super::axis::{log_scale, power_label};
-use super::{axis_name, excluded, plot_error, span, Chart, PALETTE};
-use crate::analysis::summary::{level_order, shortest, CellSummary, Summary};
+use super::{axis_name, excluded, plot_error, span, Chart, MAX_COLUMNS, MAX_ROWS, PALETTE};
+use crate::analysis::summary::{level_order, shortest, shown_values, CellSummary, Summary};
 use crate::model::params::{self, SPECS};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
@@ -16,9 +16,6 @@ use plotters::prelude::*;
 use std::collections::BTreeMap;
 use std::fmt::Write;
 
-/// The most panels a row draws, and rows a figure draws (the rest are in its CSV).
-const MAX_COLUMNS: usize = 8;
-const MAX_ROWS: usize = 6;
 /// The most lines a panel draws, one per combination of the keys its group
 /// sweeps besides the knob; beyond, they are pooled into one.
 const MAX_LINES: usize = 6;
@@ -241,11 +238,7 @@ fn line_names<'a>(
     let mut shown: std::collections::HashMap<(usize, String), String> = Default::default();
     for &i in others {
         let raw: Vec<&str> = here.iter().map(|c| c.values[i].as_str()).collect();
-        let numbers: Option<Vec<f64>> = raw.iter().map(|v| v.parse().ok()).collect();
-        let labels = match numbers {
-            Some(n) => shortest(&n),
-            None => raw.iter().map(|v| v.to_string()).collect(),
-        };
+        let labels = shown_values(&raw);
         shown.extend(
             raw.into_iter()
                 .zip(labels)

@@ -281,17 +281,10 @@ pub fn factors(summary: &Summary, bins: usize) -> anyhow::Result<Result<Factors,
         .iter()
         .filter(|c| c.control || groups.contains(&c.group));
     let diverged = drawn.map(|c| c.diverged).sum();
-    let mut others: Vec<&str> = summary
-        .cells
-        .iter()
-        .filter(|c| !c.control)
-        .map(|c| c.group.as_str())
-        .collect();
-    others.dedup();
     Ok(Ok(Factors {
         panels,
         control,
-        only: (groups.len() < others.len()).then(|| groups.join(", ")),
+        only: super::only(summary, &groups),
         notes,
         diverged,
     }))

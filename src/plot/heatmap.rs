@@ -204,18 +204,11 @@ pub fn heatmap(summary: &Summary, x: &str, y: &str, bins: usize) -> anyhow::Resu
         data: (0..a.len()).map(|k| a.level(k).to_string()).collect(),
         labels: a.labels.clone(),
     };
-    let mut outside: Vec<&str> = summary
-        .cells
-        .iter()
-        .filter(|c| !c.control)
-        .map(|c| c.group.as_str())
-        .collect();
-    outside.dedup();
     Ok(Heatmap {
         x: levels(&ax),
         y: levels(&ay),
         cells,
         diverged: summary.cells.iter().filter(drawn).map(|c| c.diverged).sum(),
-        only: (!both.is_empty() && both.len() < outside.len()).then(|| both.join(", ")),
+        only: super::only(summary, &both),
     })
 }

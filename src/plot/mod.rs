@@ -39,6 +39,10 @@ const MAX_SERIES: usize = 10;
 /// Figure 2 and the heatmap show a key's levels up to this many; beyond, its
 /// quantile bins (the curves bin beyond `--bins`, to stay within ten series).
 const MAX_LEVELS: usize = 16;
+/// The most panels a row of a faceted figure draws, and rows it draws (the
+/// rest are in its CSV).
+const MAX_COLUMNS: usize = 8;
+const MAX_ROWS: usize = 6;
 /// The most curves a legend names (the rest are in the CSV).
 const MAX_LEGEND: usize = 18;
 /// Ten colours that stay distinct side by side (Tableau 10); a figure of
@@ -247,6 +251,19 @@ fn inside(summary: &Summary) -> Vec<(String, Vec<String>)> {
         }
     }
     out
+}
+
+/// The groups `drawn`, named for a title where the sweep has others
+/// outside the control group that a figure leaves out (none: all drawn).
+fn only(summary: &Summary, drawn: &[String]) -> Option<String> {
+    let mut outside: Vec<&str> = summary
+        .cells
+        .iter()
+        .filter(|c| !c.control)
+        .map(|c| c.group.as_str())
+        .collect();
+    outside.dedup();
+    (!drawn.is_empty() && drawn.len() < outside.len()).then(|| drawn.join(", "))
 }
 
 /// The heatmap's axes: those asked for, else two keys that vary inside

@@ -6,7 +6,7 @@
 
 use super::{plot_error, span, Chart, PALETTE};
 use crate::analysis::search::Search;
-use crate::analysis::summary::{shortest, Summary};
+use crate::analysis::summary::{shown_values, Summary};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::fmt::Write;
@@ -70,11 +70,7 @@ fn shown(searches: Vec<&Search>) -> Vec<String> {
     let columns: Vec<Vec<String>> = (0..keys)
         .map(|k| {
             let raw: Vec<&str> = searches.iter().map(|s| s.keys[k].1.as_str()).collect();
-            let numbers: Option<Vec<f64>> = raw.iter().map(|v| v.parse().ok()).collect();
-            match numbers {
-                Some(n) => shortest(&n),
-                None => raw.iter().map(|v| v.to_string()).collect(),
-            }
+            shown_values(&raw)
         })
         .collect();
     (0..searches.len())

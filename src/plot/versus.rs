@@ -4,16 +4,12 @@
 //! 95 % interval and the control group a band. The numbers are
 //! `summarize --compare`'s conditions, pooled where a key is.
 
-use super::{excluded, plot_error, span, Chart, PALETTE};
+use super::{excluded, plot_error, span, Chart, MAX_COLUMNS, MAX_ROWS, PALETTE};
 use crate::analysis::summary::{CellSummary, Summary};
 use crate::model::params::SPECS;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::fmt::Write;
-
-/// The most panels a row draws, and rows a figure draws (the rest are in its CSV).
-const MAX_COLUMNS: usize = 8;
-const MAX_ROWS: usize = 6;
 
 /// A group's point in one panel.
 pub struct Mark {

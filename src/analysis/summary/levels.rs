@@ -394,6 +394,16 @@ impl Bins {
     }
 }
 
+/// Values as the trials table writes them, for reading: numbers by
+/// `shortest`, where all are numbers; else as they are.
+pub fn shown_values(raw: &[&str]) -> Vec<String> {
+    let numbers: Option<Vec<f64>> = raw.iter().map(|v| v.parse().ok()).collect();
+    match numbers {
+        Some(n) => shortest(&n),
+        None => raw.iter().map(|v| v.to_string()).collect(),
+    }
+}
+
 /// Numbers in the fewest significant digits (at least 2, and at least their
 /// whole part's, at most 17) that keep the distinct ones apart: levels for
 /// reading, not for computing.

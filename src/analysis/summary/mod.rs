@@ -14,7 +14,7 @@ mod versus;
 
 pub use aggregate::Aggregates;
 pub(crate) use levels::{level_order, Bins};
-pub use levels::{shortest, BINS, MOST_BINS};
+pub use levels::{shortest, shown_values, BINS, MOST_BINS};
 pub use options::{named_once, Failures, Options, Test};
 pub use render::Format;
 pub use versus::{Versus, ALPHA};

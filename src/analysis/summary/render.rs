@@ -103,18 +103,13 @@ impl Summary {
     pub fn shown(&self) -> HashMap<(String, String), String> {
         let mut shown = HashMap::new();
         for key in &self.varying {
-            let raw: Vec<&String> = self
+            let raw: Vec<&str> = self
                 .cells
                 .iter()
-                .filter_map(|c| c.params.get(key))
+                .filter_map(|c| c.params.get(key).map(String::as_str))
                 .collect();
-            let numbers: Option<Vec<f64>> = raw.iter().map(|v| v.parse().ok()).collect();
-            let labels = match numbers {
-                Some(numbers) => super::shortest(&numbers),
-                None => raw.iter().map(|v| v.to_string()).collect(),
-            };
-            for (v, label) in raw.into_iter().zip(labels) {
-                shown.insert((key.clone(), v.clone()), label);
+            for (v, label) in raw.iter().zip(super::shown_values(&raw)) {
+                shown.insert((key.clone(), v.to_string()), label);
             }
         }
         shown
