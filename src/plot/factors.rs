@@ -290,9 +290,13 @@ pub fn factors(summary: &Summary, bins: usize) -> anyhow::Result<Result<Factors,
     }))
 }
 
+/// What Figure 2 draws: groups, the factors they sweep, and notes of the
+/// groups it leaves out.
+type Chosen = (Vec<String>, Vec<String>, Vec<String>);
+
 /// The groups Figure 2 draws and the factors they sweep, and a note of the
 /// groups it leaves out; or why it draws none.
-fn paper_groups(summary: &Summary) -> Result<(Vec<String>, Vec<String>, Vec<String>), String> {
+fn paper_groups(summary: &Summary) -> Result<Chosen, String> {
     let mut chosen: Vec<(String, String, Vec<String>)> = Vec::new();
     for g in &summary.groups {
         let cells: Vec<&CellSummary> = summary

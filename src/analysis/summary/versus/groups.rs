@@ -134,7 +134,7 @@ impl Summary {
         for at in found {
             let samples: Vec<CellSummary> = (0..names.len()).map(|g| sample(g, &at)).collect();
             match samples.iter().find(|s| s.errors.is_empty()) {
-                Some(s) => missing.push(format!("{} (no `{}`)", self.named(&keys, &at), s.group)),
+                Some(s) => missing.push(format!("{} (no `{}`)", self.named(keys, &at), s.group)),
                 None => kept.push((at, samples)),
             }
         }
