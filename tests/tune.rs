@@ -714,3 +714,39 @@ fn check_counts_the_decisions_the_backends_make_differently() {
         "{text}"
     );
 }
+
+#[test]
+fn a_winner_at_the_end_of_its_grid_is_named_by_the_run_the_ladder_and_the_report() {
+    // Step sizes all far too small: the largest wins, at the grid's end.
+    let dir = scratch("tune-edge");
+    std::fs::create_dir_all(&dir).unwrap();
+    let sweep = dir.join("edge.toml");
+    std::fs::write(
+        &sweep,
+        "name = 'edge'\nseed = 4\nsteps = 1000\nbin_steps = 100\n[base]\np_feedback = 0.0\n\
+         [[group]]\nname = 'tuned'\n[group.tune]\nreplicates = 2\nrungs = [400]\nfinal_replicates = 2\n\
+         alpha_mu = [0.00001, 0.00003, 0.0001]\n",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let o = run(sweep.to_str().unwrap(), &out, &["--backend", "cpu"]);
+    let said = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        said.contains("warning: 1 winner lies at the edge of the tuned range"),
+        "{said}"
+    );
+    let d = out.to_str().unwrap();
+    let o = hfsweep(&["summarize", d, "--tuning"]).output().unwrap();
+    let ladder = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        ladder.contains("winner; at the edge of its range: alpha_mu = 0.0001, an end of its grid"),
+        "{ladder}"
+    );
+    assert!(hfsweep(&["report", d]).output().unwrap().status.success());
+    let page = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(
+        page.contains("1 winner lies at the edge of the tuned range, where a wider range may hold a better one: `tuned`: alpha_mu = 0.0001")
+            && !page.contains("--compare:"),
+        "no note in the report"
+    );
+}

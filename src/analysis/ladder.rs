@@ -75,10 +75,26 @@ pub fn batch(data: &Dataset) -> RecordBatch {
     c.batch(Default::default())
 }
 
-/// How many winners the ladder finds at the edge of their range.
-pub fn winners_at_an_edge(data: &Dataset) -> usize {
+/// The winners the ladder finds at the edge of their range, each as
+/// "`group` at condition: key = value of its range".
+pub fn winners_at_an_edge(data: &Dataset) -> Vec<String> {
     let (_, _, rows) = rows(data);
-    rows.iter().filter(|r| !r.edges.is_empty()).count()
+    let at = rows.iter().filter(|r| !r.edges.is_empty());
+    at.map(|r| match r.condition.is_empty() {
+        true => format!("`{}`: {}", r.group, r.edges.join(", ")),
+        false => format!("`{}` at {}: {}", r.group, r.condition, r.edges.join(", ")),
+    })
+    .collect()
+}
+
+/// "N winners lie at the edge of the tuned range", where any does.
+pub fn edge_note(edges: &[String]) -> Option<String> {
+    let lie = match edges.len() {
+        0 => return None,
+        1 => "1 winner lies".to_string(),
+        n => format!("{n} winners lie"),
+    };
+    Some(format!("{lie} at the edge of the tuned range"))
 }
 
 /// The ladder's `batch` as an aligned table, objectives to four places.

@@ -134,12 +134,12 @@ fn say_edges(out: &Path) {
     let Ok(data) = hfsweep::output::Dataset::open(out) else {
         return;
     };
-    let lie = match hfsweep::analysis::ladder::winners_at_an_edge(&data) {
-        0 => return,
-        1 => "1 winner lies".to_string(),
-        n => format!("{n} winners lie"),
-    };
-    say!("warning: {lie} at the edge of the tuned range: `summarize --tuning` names them; a wider range may hold a better one");
+    let ladder = &hfsweep::analysis::ladder::winners_at_an_edge(&data);
+    if let Some(note) = hfsweep::analysis::ladder::edge_note(ladder) {
+        say!(
+            "warning: {note}: `summarize --tuning` names them; a wider range may hold a better one"
+        );
+    }
 }
 
 /// The shard of a Slurm job array's task, if this runs in one.

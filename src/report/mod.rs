@@ -396,8 +396,18 @@ fn tuned_section(data: &Dataset, summary: &Summary) -> String {
         tuned.iter().map(|g| format!("<code>{}</code>", escape(g))).collect::<Vec<_>>().join(", "),
         download("tuning-ladder.csv", &batch::csv(&crate::analysis::ladder::batch(data)))
     );
+    let edges = crate::analysis::ladder::winners_at_an_edge(data);
+    if let Some(note) = crate::analysis::ladder::edge_note(&edges) {
+        let _ = writeln!(
+            h,
+            "<p class=\"note\">{note}, where a wider range may hold a better one: {}.</p>",
+            escape(&edges.join("; "))
+        );
+    }
     match summary.versus(&compared(summary)) {
         Ok(v) => h += &versus_tables(&v),
+        // (One tuned group and no control: nothing to compare it with.)
+        Err(_) if compared(summary).len() < 2 => {}
         Err(e) => {
             let _ = writeln!(h, "<p class=\"note\">{}</p>", escape(&e.to_string()));
         }
