@@ -48,7 +48,13 @@ impl Aggregate {
         match self {
             // (Summed in replicate order, as every mean before this choice.)
             Aggregate::Mean => values.iter().sum::<f64>() / n,
-            Aggregate::Median => crate::analysis::stats::median(values).unwrap_or(f64::NAN),
+            Aggregate::Median => {
+                // (As the analysis's median: the two middle values' mean.)
+                let mut sorted = values.to_vec();
+                sorted.sort_by(f64::total_cmp);
+                let (lower, upper) = (sorted[(sorted.len() - 1) / 2], sorted[sorted.len() / 2]);
+                lower + (upper - lower) * 0.5
+            }
             Aggregate::Worst => worst_first[0],
             Aggregate::Cvar(q) => {
                 let k = ((q * n).ceil() as usize).clamp(1, values.len());
