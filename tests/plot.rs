@@ -317,6 +317,12 @@ feedback_model = "coach"
 replicates = 2
 p_correct = [0.6, 0.9]
 [[group]]
+name = "tamer"
+feedback_model = "tamer"
+replicates = 2
+p_correct = [0.6, 0.9]
+smear = [0.2, 0.5]
+[[group]]
 name = "scaled"
 replicates = 2
 feedback_scale = [0.5, 2.0]
@@ -355,7 +361,12 @@ p_feedback = 0.0
         svg.contains("by feedback parameter, reward ("),
         "the title names it"
     );
-    // The heatmap: reward's own two keys, its cells alone.
+    // The heatmap: reward's own two keys, its cells alone; TAMER sweeps
+    // them too, at another rule, and is left out and said.
+    assert!(
+        stderr.contains("the heatmap draws the groups of rule reward (`reward`) and leaves out `tamer`, of another rule"),
+        "{stderr}"
+    );
     let heat = csv(&figures.join("heatmap.csv"));
     assert_eq!(heat.len(), 4, "{heat:?}");
     assert!(heat.iter().all(|r| r[2] == "3"), "{heat:?}");

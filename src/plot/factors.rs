@@ -14,9 +14,6 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::fmt::Write;
 
-/// The key that names a trial's rule.
-const RULE: &str = "feedback_model";
-
 /// Final error against one key, the others pooled: a point per level or
 /// bin (at the mean of its cells' values).
 pub struct Panel {
@@ -318,12 +315,8 @@ fn paper_groups(summary: &Summary) -> Result<Chosen, String> {
             .filter(|f| !tuned.iter().any(|t| t == *f) && varies(f))
             .map(|f| f.to_string())
             .collect();
-        if !factors.is_empty() && !varies(RULE) {
-            let rule = SPECS
-                .iter()
-                .position(|s| s.name == RULE)
-                .expect("a parameter");
-            chosen.push((g.name.clone(), first.values[rule].clone(), factors));
+        if let (false, Some(rule)) = (factors.is_empty(), super::rule_of(summary, &g.name)) {
+            chosen.push((g.name.clone(), rule, factors));
         }
     }
     let Some((_, rule, _)) = chosen.first().cloned() else {

@@ -23,8 +23,10 @@ pub struct Heatmap {
     pub y: Levels,
     pub cells: BTreeMap<(usize, usize), Point>,
     pub diverged: usize,
-    /// The groups drawn, where others are left out.
+    /// The groups drawn, where others are left out, and what a reader
+    /// should know of those of another rule.
     pub only: Option<String>,
+    pub notes: Vec<String>,
 }
 
 impl Chart for Heatmap {
@@ -188,6 +190,20 @@ pub fn heatmap(summary: &Summary, x: &str, y: &str, bins: usize) -> anyhow::Resu
         .filter(|(_, keys)| keys.iter().any(|k| k == x) && keys.iter().any(|k| k == y))
         .map(|(g, _)| g)
         .collect();
+    // Of those, the groups of the first one's rule: two rules pooled in a
+    // cell would be a mean that no group ran.
+    let rule = |g: &str| super::rule_of(summary, g);
+    let first = both.first().map(|g| rule(g));
+    let (both, other): (Vec<String>, Vec<String>) =
+        both.into_iter().partition(|g| Some(rule(g)) == first);
+    let notes = match (first.flatten(), other.is_empty()) {
+        (Some(r), false) => vec![format!(
+            "the heatmap draws the groups of rule {r} ({}) and leaves out {}, of another rule",
+            named(&both),
+            named(&other)
+        )],
+        _ => Vec::new(),
+    };
     let drawn = |c: &&CellSummary| !c.control && (both.is_empty() || both.contains(&c.group));
     let mut pooled: BTreeMap<(usize, usize), Vec<f64>> = BTreeMap::new();
     for c in summary.cells.iter().filter(drawn) {
@@ -210,5 +226,12 @@ pub fn heatmap(summary: &Summary, x: &str, y: &str, bins: usize) -> anyhow::Resu
         cells,
         diverged: summary.cells.iter().filter(drawn).map(|c| c.diverged).sum(),
         only: super::only(summary, &both),
+        notes,
     })
+}
+
+/// Group names in backticks, as a list.
+fn named(groups: &[String]) -> String {
+    let quoted: Vec<String> = groups.iter().map(|g| format!("`{g}`")).collect();
+    quoted.join(", ")
 }

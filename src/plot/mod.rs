@@ -266,6 +266,22 @@ fn only(summary: &Summary, drawn: &[String]) -> Option<String> {
     (!drawn.is_empty() && drawn.len() < outside.len()).then(|| drawn.join(", "))
 }
 
+/// Group `group`'s rule, where its cells outside the control group have
+/// one (`None` where they cross several).
+fn rule_of(summary: &Summary, group: &str) -> Option<String> {
+    let i = crate::model::params::SPECS
+        .iter()
+        .position(|s| s.name == "feedback_model")
+        .expect("a parameter");
+    let mut rules = summary
+        .cells
+        .iter()
+        .filter(|c| c.group == group && !c.control)
+        .map(|c| &c.values[i]);
+    let first = rules.next()?;
+    rules.all(|r| r == first).then(|| first.clone())
+}
+
 /// The heatmap's axes: those asked for, else two keys that vary inside
 /// one group (beside the one asked for, where one is).
 fn heatmap_keys(summary: &Summary, request: &Request) -> Option<(String, String)> {
@@ -307,7 +323,7 @@ pub fn figures(
 ) -> anyhow::Result<Figures> {
     let bins = request.bins.unwrap_or(BINS);
     let mut out: Vec<Box<dyn Figure>> = Vec::new();
-    let notes = match factors(summary, bins)? {
+    let mut notes = match factors(summary, bins)? {
         Ok(f) => {
             let notes = f.notes.clone();
             out.push(Box::new(f));
@@ -329,7 +345,9 @@ pub fn figures(
         bins,
     )?));
     if let Some((x, y)) = heatmap_keys(summary, request) {
-        out.push(Box::new(heatmap(summary, &x, &y, bins)?));
+        let map = heatmap(summary, &x, &y, bins)?;
+        notes.extend(map.notes.iter().cloned());
+        out.push(Box::new(map));
     }
     if let Some(f) = importance_figure(summary, bins) {
         out.push(Box::new(f));
