@@ -238,6 +238,12 @@ pub fn held_trials(batches: &[RecordBatch], table: &str) -> anyhow::Result<Vec<u
 }
 
 /// "1 file", "3 files", "2 directories", "4 batches".
+/// Names in backticks, joined by commas: how messages list groups.
+pub fn quoted(names: &[String]) -> String {
+    let each: Vec<String> = names.iter().map(|n| format!("`{n}`")).collect();
+    each.join(", ")
+}
+
 pub fn plural(n: usize, noun: &str) -> String {
     let sibilant = ["ch", "sh", "s", "x"].iter().any(|end| noun.ends_with(end));
     match (n, noun.strip_suffix('y')) {

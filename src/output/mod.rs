@@ -8,7 +8,7 @@ pub mod lock;
 pub mod manifest;
 mod schema;
 
-pub use dataset::{check_values, held_trials, plural, Dataset};
+pub use dataset::{check_values, held_trials, plural, quoted, Dataset};
 pub use manifest::FileSum;
 pub(crate) use schema::text_value;
 pub use schema::{

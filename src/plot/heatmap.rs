@@ -199,8 +199,8 @@ pub fn heatmap(summary: &Summary, x: &str, y: &str, bins: usize) -> anyhow::Resu
     let notes = match (first.flatten(), other.is_empty()) {
         (Some(r), false) => vec![format!(
             "the heatmap draws the groups of rule {r} ({}) and leaves out {}, of another rule",
-            named(&both),
-            named(&other)
+            crate::output::quoted(&both),
+            crate::output::quoted(&other)
         )],
         _ => Vec::new(),
     };
@@ -228,10 +228,4 @@ pub fn heatmap(summary: &Summary, x: &str, y: &str, bins: usize) -> anyhow::Resu
         only: super::only(summary, &both),
         notes,
     })
-}
-
-/// Group names in backticks, as a list.
-fn named(groups: &[String]) -> String {
-    let quoted: Vec<String> = groups.iter().map(|g| format!("`{g}`")).collect();
-    quoted.join(", ")
 }

@@ -42,7 +42,7 @@ impl Versus {
     /// (the same conditions, refused for the same reasons).
     pub fn of(summary: &Summary, given: &[String]) -> anyhow::Result<Versus> {
         let versus = summary.versus(given)?;
-        let names = &summary.group_names(given)?;
+        let names = &versus.groups;
         let control: Vec<&String> = names
             .iter()
             .filter(|g| summary.group(g).is_some_and(|g| g.control))

@@ -430,8 +430,8 @@ fn compared(summary: &Summary) -> Vec<String> {
 /// not): the groups of the report's figure of them.
 fn drawn_versus(summary: &Summary) -> Vec<String> {
     let groups = compared(summary);
-    match summary.versus(&groups) {
-        Ok(_) => groups,
+    match summary.comparable(&groups) {
+        Ok(()) => groups,
         Err(_) => Vec::new(),
     }
 }

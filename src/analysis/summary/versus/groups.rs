@@ -3,6 +3,7 @@
 
 use super::super::{CellSummary, Summary};
 use crate::model::params::SPECS;
+use crate::output::quoted;
 use crate::sweep::InputError;
 
 /// Each condition's values of the keys, and each group's trials there.
@@ -20,7 +21,7 @@ impl Summary {
                     Some(one) => format!("only `{one}`"),
                     None => "no group".into(),
                 },
-                list(&known)
+                quoted(&known)
             )));
         }
         for (i, name) in names.iter().enumerate() {
@@ -38,7 +39,7 @@ impl Summary {
                 match cells.is_empty() {
                     true => Err(InputError::new(format!(
                         "--compare: no cells of a group `{g}` (the groups: {})",
-                        list(&known)
+                        quoted(&known)
                     ))),
                     false => Ok(cells),
                 }
@@ -141,7 +142,7 @@ impl Summary {
         if kept.is_empty() {
             return Err(InputError::new(format!(
                 "--compare: {} share no condition with trials in every one of them",
-                list(names)
+                quoted(names)
             )));
         }
         Ok((kept, missing))
@@ -169,7 +170,7 @@ impl Summary {
     /// can be given, refused where that reading is not the only one. Words
     /// no reading makes group names are left as given, for `compared` to
     /// name.
-    pub(crate) fn group_names(&self, given: &[String]) -> Result<Vec<String>, InputError> {
+    pub(super) fn group_names(&self, given: &[String]) -> Result<Vec<String>, InputError> {
         let known: Vec<&str> = self.groups.iter().map(|g| g.name.as_str()).collect();
         if given == ["all"] && !known.contains(&"all") {
             let with = |g: &&str| self.cells.iter().any(|c| c.group == *g);
@@ -212,13 +213,4 @@ fn group_names(given: &[String], known: &[&str]) -> Result<Vec<String>, InputErr
             b.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")
         ))),
     }
-}
-
-/// Names as a list in backticks.
-pub(super) fn list(names: &[String]) -> String {
-    names
-        .iter()
-        .map(|n| format!("`{n}`"))
-        .collect::<Vec<_>>()
-        .join(", ")
 }

@@ -99,10 +99,8 @@ impl Summary {
     /// The groups `given` names (two or more, each once, or `all`)
     /// compared in every condition they share, and over all of them.
     pub fn versus(&self, given: &[String]) -> Result<Versus, InputError> {
-        let names = &self.group_names(given)?;
-        let cells = self.compared(names)?;
-        let keys = self.condition_keys(names, &cells)?;
-        let (kept, missing) = self.samples(names, &cells, &keys)?;
+        let (names, cells, keys, (kept, missing)) = self.conditions(given)?;
+        let names = &names;
         let pairs: Vec<(usize, usize)> = (0..names.len())
             .flat_map(|a| (a + 1..names.len()).map(move |b| (a, b)))
             .collect();
@@ -165,6 +163,33 @@ impl Summary {
         })
     }
 }
+
+impl Summary {
+    /// Whether the groups `given` names can be compared (as `versus`
+    /// refuses them), without the comparison's tests and bootstraps.
+    pub fn comparable(&self, given: &[String]) -> Result<(), InputError> {
+        self.conditions(given).map(|_| ())
+    }
+
+    /// The groups `given` names, their cells, the keys that tell their
+    /// conditions apart, and the conditions they share with each group's
+    /// trials there (and those left out).
+    fn conditions(&self, given: &[String]) -> Result<Conditions<'_>, InputError> {
+        let names = self.group_names(given)?;
+        let cells = self.compared(&names)?;
+        let keys = self.condition_keys(&names, &cells)?;
+        let samples = self.samples(&names, &cells, &keys)?;
+        Ok((names, cells, keys, samples))
+    }
+}
+
+/// What `Summary::conditions` finds.
+type Conditions<'a> = (
+    Vec<String>,
+    Vec<Vec<&'a CellSummary>>,
+    Vec<usize>,
+    (groups::Samples, Vec<String>),
+);
 
 /// A group's figures in one condition (its rank comes later).
 fn standing(sample: &CellSummary, test: Test) -> Standing {
