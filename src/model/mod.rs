@@ -2,6 +2,7 @@
 
 pub mod agent;
 pub mod emg;
+pub mod failure;
 pub mod feedback;
 pub mod fused;
 pub mod learn;

@@ -58,6 +58,15 @@ impl Task {
         }
     }
 
+    /// The mean tracking error e_{t+1} over the steps t in [from, to) of an
+    /// arm held still at `theta`: what doing nothing scores there.
+    pub fn still_error(&self, theta: f32, from: u32, to: u32) -> f64 {
+        let sum: f64 = (from..to)
+            .map(|t| f64::from((theta - self.target(t + 1)).abs()))
+            .sum();
+        sum / f64::from(to - from)
+    }
+
     /// A joint angle mapped to [0, 1] over the joint's range.
     pub fn normalize(&self, theta: f32) -> f32 {
         (theta - self.theta_lo) / (self.theta_hi - self.theta_lo)
