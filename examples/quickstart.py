@@ -14,7 +14,10 @@
 # 16 trials a cell of 1500 steps take a few seconds on a laptop's CPU.
 # `out=None` keeps the results in a private temporary directory; give a path
 # to keep them where `hfsweep summarize` and the rest of the command line
-# read them. This cell needs nothing but the package.
+# read them. 1500 steps are too few to beat an arm held still at the
+# task's centre (0.382 rad, what a trial must beat by default to count as
+# learned), so `fail_above` fails only a trial worse than an arm pinned at a
+# joint limit, or collapsed there. This cell needs nothing but the package.
 
 # %%
 import hfsweep
@@ -24,6 +27,7 @@ sweep = hfsweep.Sweep({
     "seed": 1,
     "steps": 1500,
     "bin_steps": 100,
+    "fail_above": 0.76,
     "group": [
         {"name": "feedback", "replicates": 16,
          "p_feedback": [0.05, 0.5], "p_correct": [0.6, 0.9], "smear": [0.2, 0.9]},

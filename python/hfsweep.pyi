@@ -92,6 +92,7 @@ class Results:
         compare: Keys = None,
         failures: str = "exclude",
         test: Literal["t", "rank"] = "t",
+        fail_above: Optional[float] = None,
     ) -> Table: ...
     def compare(
         self,
@@ -99,6 +100,7 @@ class Results:
         *,
         failures: str = "exclude",
         test: Literal["t", "rank"] = "t",
+        fail_above: Optional[float] = None,
     ) -> Table: ...
     def claims(
         self,
@@ -106,6 +108,7 @@ class Results:
         *,
         failures: str = "exclude",
         test: Literal["t", "rank"] = "t",
+        fail_above: Optional[float] = None,
     ) -> Table: ...
     def plot(
         self,
@@ -116,6 +119,7 @@ class Results:
         y: Optional[str] = None,
         bins: int = 8,
         compare: Union[bool, Keys] = None,
+        fail_above: Optional[float] = None,
     ) -> list[pathlib.Path]: ...
     def report(
         self,
@@ -124,6 +128,7 @@ class Results:
         claims_by: Keys = None,
         failures: str = "exclude",
         test: Literal["t", "rank"] = "t",
+        fail_above: Optional[float] = None,
     ) -> pathlib.Path: ...
 
 def run(

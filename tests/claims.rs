@@ -106,7 +106,7 @@ fn claims_by_an_unknown_key_is_refused_with_the_swept_ones() {
     let out = run(
         &dir,
         "short",
-        "name = \"s\"\nseed = 1\nsteps = 300\n[[group]]\nsmear = [0.2, 0.5]\n",
+        "name = \"s\"\nseed = 1\nsteps = 300\nfail_above = 0.76\n[[group]]\nsmear = [0.2, 0.5]\n",
     );
     let o = common::command(&["claims", out.to_str().unwrap(), "--by", "smaer"])
         .output()
@@ -277,7 +277,7 @@ fn a_samples_control_is_matched_on_the_crossed_keys_that_shape_learning() {
         )
     };
     let text = format!(
-        "name = \"learning\"\nseed = 3\nsteps = 300\n{}{}",
+        "name = \"learning\"\nseed = 3\nsteps = 300\nfail_above = 0.76\n{}{}",
         group("a"),
         group("b")
     );

@@ -520,7 +520,7 @@ fn control_groups_are_what_the_sweep_says() {
     let dir = scratch("cli-controls");
     let run = |name: &str, text: &str| run_text(&dir, name, text);
     // A hyperparameter sweep without feedback: no control, every table whole.
-    let hyper = run("hyper", "name='hyper'\nseed=1\nsteps=300\n[[group]]\nname='lr'\nreplicates=3\nalpha_v=[0.05,0.2]\nalpha_mu=[0.005,0.02]\n");
+    let hyper = run("hyper", "name='hyper'\nseed=1\nsteps=300\nfail_above=0.76\n[[group]]\nname='lr'\nreplicates=3\nalpha_v=[0.05,0.2]\nalpha_mu=[0.005,0.02]\n");
     let (cells, note) = summary_json(&hyper, &[]);
     assert_eq!(cells.len(), 4);
     assert!(note.contains("no control group"), "{note}");
@@ -547,7 +547,7 @@ fn control_groups_are_what_the_sweep_says() {
     let page = std::fs::read_to_string(hyper.join("report.html")).unwrap();
     assert!(page.contains("Nothing is compared"));
     // A group that says it is the control, though it has feedback.
-    let named = run("named", "name='named'\nseed=1\nsteps=300\n[base]\np_feedback=0.1\n[[group]]\nname='usual'\ncontrol=true\nreplicates=4\n[[group]]\nname='smeared'\nreplicates=4\nsmear=[0.5,0.9]\n");
+    let named = run("named", "name='named'\nseed=1\nsteps=300\nfail_above=0.76\n[base]\np_feedback=0.1\n[[group]]\nname='usual'\ncontrol=true\nreplicates=4\n[[group]]\nname='smeared'\nreplicates=4\nsmear=[0.5,0.9]\n");
     let (cells, note) = summary_json(&named, &[]);
     assert!(note.contains("usual (control = true)"), "{note}");
     assert!(cells[0]["group"] == "usual" && cells[0]["p"].is_null());
@@ -571,7 +571,7 @@ fn a_random_key_is_pooled_in_quantile_bins() {
     let out = run_text(
         &scratch("cli-bins"),
         "rnd",
-        "name='rnd'\nseed=3\nsteps=200\n[[group]]\nname='explore'\nmethod='random'\nsamples=40\np_feedback={dist='loguniform',low=0.001,high=0.3}\n[[group]]\nname='control'\nreplicates=4\np_feedback=0.0\n",
+        "name='rnd'\nseed=3\nsteps=200\nfail_above=10\n[[group]]\nname='explore'\nmethod='random'\nsamples=40\np_feedback={dist='loguniform',low=0.001,high=0.3}\n[[group]]\nname='control'\nreplicates=4\np_feedback=0.0\n",
     );
     for (bins, expect) in [(None, 8usize), (Some("3"), 3), (Some("100"), 40)] {
         let mut extra = vec!["--by", "p_feedback"];
@@ -599,7 +599,7 @@ fn importance_weighs_every_swept_key_and_the_noise() {
     let out = run_text(
         &scratch("cli-importance"),
         "imp",
-        "name='imp'\nseed=2\nsteps=300\n[base]\np_feedback=0.1\naction_clip=0.001\n[[group]]\nname='grid'\n\
+        "name='imp'\nseed=2\nsteps=300\nfail_above=0.76\n[base]\np_feedback=0.1\naction_clip=0.001\n[[group]]\nname='grid'\n\
          replicates=4\namplitude=[0.0, 0.6]\np_correct=[0.5, 1.0]\nsmear=[0.0, 0.5]\n\
          [[group]]\nname='drawn'\nmethod='random'\nsamples=24\n\
          amplitude={dist='uniform',low=0.0,high=0.6}\n",
@@ -660,7 +660,7 @@ fn importance_ranks_a_planted_effect_first() {
     let out = run_text(
         &scratch("cli-planted"),
         "planted",
-        "name='planted'\nseed=5\nsteps=2000\n[base]\np_feedback=0.5\nsmear=0.5\n\
+        "name='planted'\nseed=5\nsteps=2000\nfail_above=0.76\n[base]\np_feedback=0.5\nsmear=0.5\n\
          [[group]]\nname='grid'\nreplicates=8\np_correct=[0.5, 1.0]\nemg_lead=[1, 3]\n",
     );
     let (rows, _) = summary_json(&out, &["--importance"]);
@@ -685,7 +685,7 @@ fn importance_ranks_a_planted_effect_first() {
 fn messages_say_what_to_do() {
     let dir = scratch("cli-messages");
     // A group whose name holds a comma is named in --compare all the same.
-    let text = "name = 'commas'\nseed = 2\nsteps = 300\n[[group]]\nname = 'fb, low'\nreplicates = 4\np_feedback = 0.1\n\
+    let text = "name = 'commas'\nseed = 2\nsteps = 300\nfail_above = 0.76\n[[group]]\nname = 'fb, low'\nreplicates = 4\np_feedback = 0.1\n\
                 [[group]]\nname = 'control'\ncontrol = true\nreplicates = 4\np_feedback = 0.0\n";
     let out = run_text(&dir, "commas", text);
     let d = out.to_str().unwrap();

@@ -30,7 +30,7 @@ fn refused(args: &[&str]) -> String {
 /// Two cells without feedback that differ only in P(correct), which they
 /// never use, and a control: paired, their trials are the same trials.
 const IDLE: &str =
-    "name = \"idle\"\nseed = 9\nsteps = 1500\npaired = true\n[base]\np_feedback = 0.0\n\
+    "name = \"idle\"\nseed = 9\nsteps = 1500\nfail_above = 0.76\npaired = true\n[base]\np_feedback = 0.0\n\
                     [[group]]\nname = \"idle\"\nreplicates = 6\np_correct = [0.6, 0.9]\n\
                     [[group]]\nname = \"control\"\ncontrol = true\nreplicates = 6\n";
 
@@ -69,7 +69,7 @@ fn paired_cells_draw_the_same_noise() {
 }
 
 /// COACH with a step size that diverges about half of its trials.
-const DIVERGING: &str = "name = \"diverging\"\nseed = 3\nsteps = 2000\n[base]\np_feedback = 0.05\n\
+const DIVERGING: &str = "name = \"diverging\"\nseed = 3\nsteps = 2000\nfail_above = 0.76\n[base]\np_feedback = 0.05\n\
                          [[group]]\nname = \"coach\"\nreplicates = 12\nfeedback_model = \"coach\"\nalpha_coach = [0.001, 0.3]\n\
                          [[group]]\nname = \"reward\"\nreplicates = 12\nsmear = [0.2, 0.5]\n\
                          [[group]]\nname = \"control\"\ncontrol = true\nreplicates = 12\np_feedback = 0.0\n";
@@ -80,14 +80,14 @@ fn every_failures_mode_counts_the_diverged_trials() {
     let (cells, notes) = summary(&dir, &[]);
     let bad = &cells[1];
     let diverged = bad["diverged"].as_u64().unwrap();
+    let failed = bad["failed"].as_u64().unwrap();
     assert!((1..12).contains(&diverged), "{bad}");
-    assert_eq!(bad["n"].as_u64().unwrap() + diverged, 12);
-    assert!(
-        notes.contains(&format!(
-            "{diverged} trials of 60 diverged, in 1 cell: excluded"
-        )),
-        "{notes}"
-    );
+    assert_eq!(bad["n"].as_u64().unwrap() + diverged + failed, 12);
+    let lost = match failed {
+        0 => format!("{diverged} trials of 60 diverged, in 1 cell: excluded"),
+        f => format!("{diverged} trials of 60 diverged and {f} failed"),
+    };
+    assert!(notes.contains(&lost), "{notes}");
     // Worst: above every finite error; a mean over it is +∞, written as
     // JSON's "inf" (null would read as missing, and a mean drop it), the
     // median and the rank test stand.
@@ -130,7 +130,7 @@ fn every_failures_mode_counts_the_diverged_trials() {
         bad["n"].as_f64().unwrap(),
         bad["mean_final_error"].as_f64().unwrap(),
     );
-    let expected = (n * m + diverged as f64 * 0.382) / 12.0;
+    let expected = (n * m + (diverged + failed) as f64 * 0.382) / 12.0;
     assert!(
         (f["mean_final_error"].as_f64().unwrap() - expected).abs() < 1e-12,
         "{f}"
@@ -227,7 +227,7 @@ fn the_claims_judge_a_random_group_by_its_terciles() {
 
 #[test]
 fn the_tables_join_on_the_cell_key() {
-    let text = "name = \"windows\"\nseed = 4\nsteps = 600\n[base]\np_feedback = 0.05\nfeedback_model = \"tamer\"\n\
+    let text = "name = \"windows\"\nseed = 4\nsteps = 600\nfail_above = 0.76\n[base]\np_feedback = 0.05\nfeedback_model = \"tamer\"\n\
                 [[group]]\nname = \"tamer\"\nreplicates = 3\ntamer_window = [[0, 0], [5, 5]]\nfeedback_delay = [0, 5]\n";
     let dir = run(&scratch("compare-join"), "windows", text);
     // The cells table holds summarize's figures, cell by cell.
@@ -370,5 +370,152 @@ fn the_report_and_study_figure_read_a_study_of_several_rules() {
     assert_eq!(
         n.values().iter().sum::<u64>(),
         cells.iter().map(|c| c["n"].as_u64().unwrap()).sum::<u64>()
+    );
+}
+
+/// COACH at a step size whose trials often collapse within 2 000 steps:
+/// the policy's mean runs past the action clip and the arm stays at a
+/// joint limit. `fail_above` pinned-arm high, so that only collapse fails
+/// a trial that does not diverge.
+const COLLAPSING: &str = "name = \"collapsing\"\nseed = 2026\nsteps = 2000\nfail_above = 0.76\n[base]\n\
+                          p_feedback = 0.05\nsmear = 0.5\nfeedback_model = \"coach\"\np_correct = 0.6\nfeedback_delay = 5\ncoach_lambda = 0.69\n\
+                          [[group]]\nname = \"coach\"\nreplicates = 30\nalpha_coach = [0.01, 0.34]\n";
+
+/// Each trial of `dir`'s trials table: id, α_coach, final error, diverged,
+/// collapsed, failed.
+fn judged(dir: &Path) -> Vec<(u64, f64, Option<f64>, bool, bool, bool)> {
+    use arrow_array::{Array, BooleanArray, Float64Array, UInt64Array};
+    let mut rows = Vec::new();
+    for b in hfsweep::output::read_table(dir, hfsweep::output::TRIALS).unwrap() {
+        let col = |name: &str| b.column_by_name(name).unwrap().clone();
+        let (id, alpha, error) = (col("trial_id"), col("alpha_coach"), col("final_error"));
+        let id: &UInt64Array = id.as_any().downcast_ref().unwrap();
+        let alpha: &Float64Array = alpha.as_any().downcast_ref().unwrap();
+        let error: &Float64Array = error.as_any().downcast_ref().unwrap();
+        let flags: Vec<BooleanArray> = ["diverged", "collapsed", "failed"]
+            .map(|c| {
+                col(c)
+                    .as_any()
+                    .downcast_ref::<BooleanArray>()
+                    .unwrap()
+                    .clone()
+            })
+            .into();
+        for r in 0..b.num_rows() {
+            let e = (!error.is_null(r)).then(|| error.value(r));
+            let [d, c, f] = [0, 1, 2].map(|k| flags[k].value(r));
+            rows.push((id.value(r), alpha.value(r), e, d, c, f));
+        }
+    }
+    rows
+}
+
+/// Each trial's last `n` bins of its curve: (tracking error, σ).
+fn last_bins(dir: &Path, n: usize) -> std::collections::HashMap<u64, Vec<(f32, f32)>> {
+    use arrow_array::{Array, Float32Array, UInt64Array};
+    let mut bins: std::collections::HashMap<u64, Vec<(f32, f32)>> = Default::default();
+    for b in hfsweep::output::read_table(dir, hfsweep::output::CURVES).unwrap() {
+        let col = |name: &str| b.column_by_name(name).unwrap().clone();
+        let (id, error, sigma) = (col("trial_id"), col("tracking_error"), col("sigma"));
+        let id: &UInt64Array = id.as_any().downcast_ref().unwrap();
+        let error: &Float32Array = error.as_any().downcast_ref().unwrap();
+        let sigma: &Float32Array = sigma.as_any().downcast_ref().unwrap();
+        for r in 0..b.num_rows() {
+            bins.entry(id.value(r))
+                .or_default()
+                .push((error.value(r), sigma.value(r)));
+        }
+    }
+    for v in bins.values_mut() {
+        v.drain(..v.len().saturating_sub(n));
+    }
+    bins
+}
+
+#[test]
+fn a_collapsed_trial_fails_and_counts_as_a_diverged_one_does() {
+    let dir = run(&scratch("compare-collapse"), "collapsing", COLLAPSING);
+    let trials = judged(&dir);
+    let bins = last_bins(&dir, 2);
+    // (θ_hi − θ_lo)/2: an arm pinned at either limit, over a whole period.
+    let pinned = (1.5446 - 0.0349) / 2.0;
+    let mut collapsed = [0usize; 2];
+    for &(id, alpha, error, diverged, c, failed) in &trials {
+        assert!(!(diverged && (c || failed)), "a diverged trial is neither");
+        // The last period (two bins of 100 steps): σ below a step, the arm
+        // at a limit while the target swings, as MODEL-CHOICES.md says.
+        let last = &bins[&id];
+        let mean = last.iter().map(|b| f64::from(b.0)).sum::<f64>() / 2.0;
+        let pinned_there = last.iter().all(|b| b.1 <= 0.1) && mean >= 0.9 * pinned;
+        assert_eq!(c, !diverged && pinned_there, "trial {id}: {last:?}");
+        if c {
+            collapsed[usize::from(alpha > 0.1)] += 1;
+            let (low, high) = (last[0].0.min(last[1].0), last[0].0.max(last[1].0));
+            assert!(low < 0.45 && high > 1.0, "the bins alternate: {last:?}");
+        }
+        let above = error.is_some_and(|e| e > 0.76);
+        assert_eq!(failed, !diverged && (c || above), "trial {id}");
+    }
+    assert_eq!(collapsed[0], 0, "the small step size does not collapse");
+    assert!((2..30).contains(&collapsed[1]), "{collapsed:?}");
+    let failed_big = trials.iter().filter(|t| t.1 > 0.1 && t.5).count();
+    let diverged_big = trials.iter().filter(|t| t.1 > 0.1 && t.3).count();
+
+    // The summary leaves failed trials out as it does diverged ones, counts
+    // them in its own column and says by what rule.
+    let (cells, notes) = summary(&dir, &[]);
+    let big = &cells[1];
+    assert_eq!(
+        big["failed"].as_u64().unwrap() as usize,
+        failed_big,
+        "{big}"
+    );
+    assert_eq!(big["diverged"].as_u64().unwrap() as usize, diverged_big);
+    assert_eq!(
+        big["n"].as_u64().unwrap() as usize + failed_big + diverged_big,
+        30
+    );
+    assert!(
+        notes.contains(&format!("and {failed_big} failed (a final error above fail_above = 0.76 rad, or an arm collapsed at a joint limit)")),
+        "{notes}"
+    );
+    // Counted as the worst, every trial is in n and the mean is +∞.
+    let (worst, _) = summary(&dir, &["--failures", "worst"]);
+    assert_eq!(worst[1]["n"], 30);
+    assert_eq!(worst[1]["mean_final_error"], "inf");
+    // --fail-above judges a trial that ran all its steps by another error;
+    // a collapse stays a failure.
+    let (strict, notes) = summary(&dir, &["--fail-above", "0.3"]);
+    assert!(notes.contains("above 0.3 rad (--fail-above)"), "{notes}");
+    let strict_failed = trials
+        .iter()
+        .filter(|t| t.1 > 0.1 && !t.3 && (t.4 || t.2.is_some_and(|e| e > 0.3)))
+        .count();
+    assert_eq!(
+        strict[1]["failed"].as_u64().unwrap() as usize,
+        strict_failed
+    );
+    assert!(strict_failed > failed_big);
+    let err = refused(&["summarize", dir.to_str().unwrap(), "--fail-above=-1"]);
+    assert!(err.contains("out of range"), "{err}");
+
+    // Judged by its own rule, the sweep may not change it once written.
+    let changed = COLLAPSING.replace("fail_above = 0.76", "fail_above = 0.5");
+    let file = dir.parent().unwrap().join("collapsing-changed.toml");
+    std::fs::write(&file, changed).unwrap();
+    let o = common::command(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--resume",
+    ])
+    .output()
+    .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("changes `fail_above` from 0.76 to 0.5"),
+        "{err}"
     );
 }

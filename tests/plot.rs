@@ -186,6 +186,7 @@ fn a_random_groups_keys_are_binned_and_a_loguniform_one_drawn_on_a_log_axis() {
 name = "random"
 seed = 11
 steps = 300
+fail_above = 10
 bin_steps = 50
 [[group]]
 name = "explore"
@@ -249,6 +250,7 @@ fn a_16_by_16_grid_keeps_its_levels_and_draws_at_most_ten_curves() {
 name = "grid16"
 seed = 12
 steps = 300
+fail_above = 10
 bin_steps = 50
 [[group]]
 name = "feedback"
@@ -302,6 +304,7 @@ fn each_figure_draws_only_the_groups_that_sweep_its_keys() {
 name = "groups"
 seed = 13
 steps = 300
+fail_above = 10
 bin_steps = 50
 [base]
 p_feedback = 0.2

@@ -43,17 +43,23 @@ assert trials.column("tile_resolutions")[0].as_py() == [5, 8, 12, 20], trials.co
 import pyarrow.parquet as pq
 cells = pq.read_table(f"{out}/cells.parquet")
 varying = pq.ParquetFile(f"{out}/cells.parquet").metadata.metadata[b"hfsweep.varying"].decode().split(",")
-figures = ["n", "diverged", "mean_final_error", "sem", "ci_low", "ci_high", "median"]
+figures = ["n", "diverged", "failed", "mean_final_error", "sem", "ci_low", "ci_high", "median"]
 assert cells.column_names == ["cell", "group"] + varying + figures, (cells.column_names, varying)
 assert cells.num_rows == len(set(trials.column("cell").to_pylist())), cells.num_rows
 assert len(set(cells.column("cell").to_pylist())) == cells.num_rows
-# Each cell's n and mean are its finished trials'.
+# Each cell's n and mean are its finished trials' that did not fail, and
+# its `failed` theirs: collapsed, or above the error the trial was judged by.
 by_cell = duckdb.sql(
-    f"""SELECT c.cell, c.n, c.mean_final_error, count(t.final_error) AS finished, avg(t.final_error) AS mean
+    f"""SELECT c.cell, c.n, c.mean_final_error, c.failed,
+               count(t.final_error) FILTER (WHERE NOT t.failed) AS finished,
+               avg(t.final_error) FILTER (WHERE NOT t.failed) AS mean,
+               count(*) FILTER (WHERE t.failed) AS failed_t,
+               count(*) FILTER (WHERE t.failed <> (t.collapsed OR coalesce(t.final_error > t.fail_above, false))) AS misjudged
         FROM '{out}/cells.parquet' c JOIN '{out}/trials/*.parquet' t USING (cell) GROUP BY ALL"""
 ).fetchall()
-for cell, n, mean, finished, mean_t in by_cell:
-    assert n == finished and abs(mean - mean_t) < 1e-12, (cell, n, finished, mean, mean_t)
+for cell, n, mean, failed, finished, mean_t, failed_t, misjudged in by_cell:
+    assert n == finished and failed == failed_t and misjudged == 0, (cell, n, finished, failed, failed_t, misjudged)
+    assert n == 0 or abs(mean - mean_t) < 1e-12, (cell, mean, mean_t)
 # The directory's metadata, for readers that do not read Parquet metadata.
 import json
 about = json.load(open(f"{out}/dataset.json"))

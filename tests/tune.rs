@@ -123,6 +123,7 @@ const LANDSCAPE: &str = r#"
 name = "landscape"
 seed = 3
 steps = 3000
+fail_above = 0.76
 bin_steps = 100
 [base]
 p_feedback = 0.0
@@ -644,6 +645,7 @@ fn a_condition_whose_every_configuration_diverges_is_said_to() {
 name = "diverged"
 seed = 1
 steps = 400
+fail_above = 0.76
 bin_steps = 50
 [[group]]
 name = "g"
@@ -723,7 +725,7 @@ fn a_winner_at_the_end_of_its_grid_is_named_by_the_run_the_ladder_and_the_report
     let sweep = dir.join("edge.toml");
     std::fs::write(
         &sweep,
-        "name = 'edge'\nseed = 4\nsteps = 1000\nbin_steps = 100\n[base]\np_feedback = 0.0\n\
+        "name = 'edge'\nseed = 4\nsteps = 1000\nfail_above = 0.76\nbin_steps = 100\n[base]\np_feedback = 0.0\n\
          [[group]]\nname = 'tuned'\n[group.tune]\nreplicates = 2\nrungs = [400]\nfinal_replicates = 2\n\
          alpha_mu = [0.00001, 0.00003, 0.0001]\n",
     )

@@ -102,8 +102,9 @@ impl Results {
     /// (`importance=True`, over `bins` curve bins); the tuned groups'
     /// ladders (`tuning=True`); or groups compared (`compare=["A", "B", …]`,
     /// as `compare` gives it).
-    /// `failures` and `test` are the command's `--failures` and `--test`.
-    #[pyo3(signature = (by = None, *, bins = summary::BINS as i64, importance = false, tuning = false, compare = None, failures = "exclude", test = "t"))]
+    /// `failures`, `test` and `fail_above` are the command's `--failures`,
+    /// `--test` and `--fail-above`.
+    #[pyo3(signature = (by = None, *, bins = summary::BINS as i64, importance = false, tuning = false, compare = None, failures = "exclude", test = "t", fail_above = None))]
     #[allow(clippy::too_many_arguments)] // the command's flags, by name
     fn summarize(
         &self,
@@ -115,13 +116,15 @@ impl Results {
         compare: Option<&Bound<'_, PyAny>>,
         failures: &str,
         test: &str,
+        fail_above: Option<f64>,
     ) -> PyResult<Table> {
         let bins = answers::bins(bins).map_err(|e| from_input(&e))?;
         let by = keys(by)?;
         let compare = compare.map(|c| keys(Some(c))).transpose()?;
         let question =
             Question::asked(by, importance, tuning, compare).map_err(|e| from_input(&e))?;
-        let options = summary::Options::parse(failures, test).map_err(|e| from_input(&e))?;
+        let options =
+            summary::Options::parse(failures, test, fail_above).map_err(|e| from_input(&e))?;
         let data = self.data(py)?;
         let answer = py
             .detach(|| answers::summarize(&data, question, bins, options))
@@ -135,16 +138,18 @@ impl Results {
     /// (docs/OUTPUT.md): per condition a row per group (its rank) and per
     /// pair (the difference, its test, p and p_holm); over all the
     /// conditions a row per group (its IQM, wins and ties) and per pair.
-    #[pyo3(signature = (groups, *, failures = "exclude", test = "t"))]
+    #[pyo3(signature = (groups, *, failures = "exclude", test = "t", fail_above = None))]
     fn compare(
         &self,
         py: Python<'_>,
         groups: &Bound<'_, PyAny>,
         failures: &str,
         test: &str,
+        fail_above: Option<f64>,
     ) -> PyResult<Table> {
         let question = Question::Compare(keys(Some(groups))?);
-        let options = summary::Options::parse(failures, test).map_err(|e| from_input(&e))?;
+        let options =
+            summary::Options::parse(failures, test, fail_above).map_err(|e| from_input(&e))?;
         let data = self.data(py)?;
         let answer = py
             .detach(|| answers::summarize(&data, question, summary::BINS as u32, options))
@@ -154,16 +159,18 @@ impl Results {
 
     /// The paper's claims, each with its verdict, as `hfsweep claims`
     /// gives them; with `by`, at each combination of its keys' levels.
-    #[pyo3(signature = (by = None, *, failures = "exclude", test = "t"))]
+    #[pyo3(signature = (by = None, *, failures = "exclude", test = "t", fail_above = None))]
     fn claims(
         &self,
         py: Python<'_>,
         by: Option<&Bound<'_, PyAny>>,
         failures: &str,
         test: &str,
+        fail_above: Option<f64>,
     ) -> PyResult<Table> {
         let by = keys(by)?;
-        let options = summary::Options::parse(failures, test).map_err(|e| from_input(&e))?;
+        let options =
+            summary::Options::parse(failures, test, fail_above).map_err(|e| from_input(&e))?;
         let data = self.data(py)?;
         let answer = py
             .detach(|| answers::claims(&data, &by, options))
@@ -177,7 +184,7 @@ impl Results {
     /// the command's flags: `compare=True` draws the study figure, and
     /// groups (a list, names joined by commas, or `"all"`) the figure of
     /// those groups in each condition.
-    #[pyo3(signature = (out = None, *, by = None, x = None, y = None, bins = summary::BINS as i64, compare = None))]
+    #[pyo3(signature = (out = None, *, by = None, x = None, y = None, bins = summary::BINS as i64, compare = None, fail_above = None))]
     #[allow(clippy::too_many_arguments)] // the command's flags, by name
     fn plot(
         &self,
@@ -188,6 +195,7 @@ impl Results {
         y: Option<String>,
         bins: i64,
         compare: Option<&Bound<'_, PyAny>>,
+        fail_above: Option<f64>,
     ) -> PyResult<Vec<PathBuf>> {
         let (study, versus) = match compare {
             Some(c) if c.is_instance_of::<pyo3::types::PyBool>() => (c.extract()?, Vec::new()),
@@ -200,6 +208,10 @@ impl Results {
             bins: Some(hfsweep::plot::bins(bins).map_err(|e| from_input(&e))?),
             compare: study,
             versus,
+            fail_above: fail_above
+                .map(summary::fail_above)
+                .transpose()
+                .map_err(|e| from_input(&e))?,
         };
         let mut notes = Vec::new();
         let written = py
@@ -214,7 +226,7 @@ impl Results {
     /// Writes the report `hfsweep report` writes, at `out` (by default the
     /// directory's `report.html`); returns its path. `claims_by`,
     /// `failures` and `test` are the command's flags.
-    #[pyo3(signature = (out = None, *, claims_by = None, failures = "exclude", test = "t"))]
+    #[pyo3(signature = (out = None, *, claims_by = None, failures = "exclude", test = "t", fail_above = None))]
     fn report(
         &self,
         py: Python<'_>,
@@ -222,9 +234,11 @@ impl Results {
         claims_by: Option<&Bound<'_, PyAny>>,
         failures: &str,
         test: &str,
+        fail_above: Option<f64>,
     ) -> PyResult<PathBuf> {
         let claims_by = keys(claims_by)?;
-        let options = summary::Options::parse(failures, test).map_err(|e| from_input(&e))?;
+        let options =
+            summary::Options::parse(failures, test, fail_above).map_err(|e| from_input(&e))?;
         let mut notes = Vec::new();
         let page = py
             .detach(|| {

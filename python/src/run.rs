@@ -310,6 +310,7 @@ fn about(
     d.set_item("resumed", report.resumed)?;
     d.set_item("total", report.total)?;
     d.set_item("diverged", report.diverged)?;
+    d.set_item("failed", report.failed)?;
     d.set_item("parts", report.parts)?;
     d.set_item("seconds", report.elapsed.as_secs_f64())?;
     d.set_item("interrupted", report.interrupted)?;

@@ -4,6 +4,7 @@ command refuses it."""
 
 import contextlib
 import json
+import math
 import os
 import pathlib
 import signal
@@ -27,6 +28,7 @@ SMOKE_DICT = {
     "seed": 7,
     "steps": 400,
     "bin_steps": 50,
+    "fail_above": 0.76,
     "group": [
         {"name": "feedback", "replicates": 8, "p_feedback": [0.05, 0.5], "p_correct": [0.9], "smear": [0.2, 0.9]},
         {"name": "control", "replicates": 8, "p_feedback": 0.0},
@@ -99,6 +101,8 @@ def test_answers_equal_the_command_lines_json(cli, cli_smoke):
         (res.summarize(by=["p_feedback", "smear"], failures="worst", test="rank"), ["--by", "p_feedback,smear", "--failures", "worst", "--test", "rank"]),
     ]:
         theirs = json.loads(cli("summarize", cli_smoke, "--format", "json", *args).stdout)
+        # (JSON writes an infinite mean as "inf".)
+        theirs = [{k: math.inf if v == "inf" else v for k, v in row.items()} for row in theirs]
         assert pa.table(ours).to_pylist() == theirs, args
     # Columns come in the order the command's CSV gives them.
     header = cli("summarize", cli_smoke, "--format", "csv").stdout.splitlines()[0].split(",")
@@ -111,7 +115,7 @@ def test_answers_are_typed_as_docs_output_says(cli, tmp_path):
     """Each answer's table is the library's batch: counts unsigned, figures
     floats, a key's column of its parameter's type (a list as a list), and
     the same rows as the command's JSON."""
-    sweep = {"name": "typed", "seed": 3, "steps": 200, "bin_steps": 50, "paired": True, "group": [
+    sweep = {"name": "typed", "seed": 3, "steps": 200, "bin_steps": 50, "fail_above": 10, "paired": True, "group": [
         {"name": "tamer", "feedback_model": "tamer", "p_correct": [0.6, 0.9],
          "tune": {"replicates": 2, "rungs": [100], "keep": 0.5, "final_replicates": 2,
                   "tamer_window": [[0, 0], [5, 5]], "alpha_tamer": [0.01, 0.3]}},
@@ -468,7 +472,7 @@ def test_every_pair_in_every_condition_is_scipys(tmp_path, test):
 
     res = hfsweep.run(THREE_RULES, out=tmp_path / "three", backend="cpu", progress=False)
     trials = written(res.dir, "trials").to_pandas()
-    trials = trials[~trials.diverged]
+    trials = trials[~(trials.diverged | trials.failed)]
     groups = ["reward", "coach", "tamer", "control"]
     got = pa.table(res.compare(groups, test=test)).to_pandas()
     location = np.mean if test == "t" else np.median
@@ -598,7 +602,7 @@ def test_a_forked_child_leaves_its_parents_temporary_directory():
 def test_cells_are_those_of_the_listed_parts(tmp_path):
     out = tmp_path / "cells"
     res = hfsweep.run(SMOKE_DICT, out=out, backend="cpu", batch=20, progress=False)
-    held = lambda t: sum((n or 0) + (d or 0) for n, d in zip(t.column("n").to_pylist(), t.column("diverged").to_pylist()))
+    held = lambda t: sum((n or 0) + (d or 0) + (f or 0) for n, d, f in zip(*(t.column(c).to_pylist() for c in ["n", "diverged", "failed"])))
     assert held(pa.table(res.cells())) == 40
     # A part lost and a repair that drops it: cells() counts what is left,
     # where cells.parquet still holds the run's end.

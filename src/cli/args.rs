@@ -280,6 +280,8 @@ pub struct PlotArgs {
     /// interval, the control a band.
     #[arg(long, value_delimiter = ',', num_args = 0..=1, value_name = "A,B,…|all")]
     pub compare: Option<Vec<String>>,
+    #[command(flatten)]
+    pub fail: FailArgs,
 }
 
 #[derive(clap::Args)]
@@ -469,6 +471,8 @@ pub struct AnalysisArgs {
     /// ranks (Mann–Whitney's U, or Wilcoxon's signed-rank test).
     #[arg(long, value_enum, default_value_t = Test::T)]
     pub test: Test,
+    #[command(flatten)]
+    pub fail: FailArgs,
 }
 
 impl AnalysisArgs {
@@ -476,8 +480,25 @@ impl AnalysisArgs {
         summary::Options {
             failures: self.failures,
             test: self.test,
+            fail_above: self.fail.fail_above,
         }
     }
+}
+
+/// What fails a trial that ran all its steps, for a reader.
+#[derive(clap::Args)]
+pub struct FailArgs {
+    /// A trial that ran all its steps fails where its final error is above
+    /// X rad, or it collapsed at a joint limit; counted as `--failures`
+    /// counts diverged trials [default: as the trials table's `failed`
+    /// says, the sweep's `fail_above` or the still arm's error].
+    #[arg(long, value_name = "X", value_parser = parse_fail_above)]
+    pub fail_above: Option<f64>,
+}
+
+fn parse_fail_above(s: &str) -> Result<f64, String> {
+    let x: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
+    summary::fail_above(x).map_err(|e| e.to_string())
 }
 
 fn parse_failures(s: &str) -> Result<Failures, String> {

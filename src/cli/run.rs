@@ -56,6 +56,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     )?;
     progress.finish();
     say_done(&report, &out);
+    say_failed(&report, &sweep);
     if sweep.groups.iter().any(|g| g.tune.is_some()) {
         say_edges(&out);
     }
@@ -105,6 +106,24 @@ fn say_claimed(claim: &Claim, sweep: &Sweep, shard: Option<Shard>, out: &Path) {
     );
 }
 
+/// What failed means, where a trial of this run failed, and a word where
+/// most did: short trials are often still learning.
+fn say_failed(report: &RunReport, sweep: &Sweep) {
+    if report.failed == 0 {
+        return;
+    }
+    let ran = report.trials - report.resumed;
+    let most = match 2 * report.failed >= ran {
+        true => format!("; most did: a trial of {} steps may still be learning (set `fail_above` in the sweep, or read with --fail-above X)", sweep.steps),
+        false => String::new(),
+    };
+    say!(
+        "note: {} failed: {} (the trials table's `failed`; summaries leave them out as they do diverged ones){most}",
+        hfsweep::output::plural(report.failed, "trial"),
+        sweep.failure_rule()
+    );
+}
+
 /// The run's last line: `done: …` or `interrupted: …`.
 fn say_done(report: &RunReport, out: &Path) {
     let resumed = if report.resumed > 0 {
@@ -113,7 +132,7 @@ fn say_done(report: &RunReport, out: &Path) {
         String::new()
     };
     say!(
-        "{}: {} of {} trials written{resumed} ({} diverged this run) in {:.1} s, {} in {}",
+        "{}: {} of {} trials written{resumed} ({} diverged, {} failed this run) in {:.1} s, {} in {}",
         if report.interrupted {
             "interrupted"
         } else {
@@ -122,6 +141,7 @@ fn say_done(report: &RunReport, out: &Path) {
         report.trials,
         report.total,
         report.diverged,
+        report.failed,
         report.elapsed.as_secs_f64(),
         hfsweep::output::plural(report.parts, "new part"),
         out.display()

@@ -131,7 +131,7 @@ impl Dataset {
             }
             for batch in part_batches {
                 let batch = match table {
-                    TRIALS => super::schema::upgrade(batch)?,
+                    TRIALS => super::schema::upgrade(batch, &self.sweep)?,
                     _ => batch,
                 };
                 if let Some(cells) = cells.as_mut() {
@@ -217,7 +217,7 @@ impl<'a> Cells<'a> {
 pub fn check_values(sweep: &Sweep, batches: &[RecordBatch]) -> anyhow::Result<()> {
     let mut cells = Cells::new(sweep);
     for batch in batches {
-        cells.check(&super::schema::upgrade(batch.clone())?)?;
+        cells.check(&super::schema::upgrade(batch.clone(), sweep)?)?;
     }
     Ok(())
 }

@@ -1,6 +1,7 @@
 //! The two tables' columns. Column names equal the sweep-file keys.
 
 use super::named;
+use crate::model::failure::{self, Judgement};
 use crate::model::params::{Kind, Value, SPECS};
 use crate::model::record::{Accumulate, TrialOutcome, COLUMNS};
 use crate::sweep::{Sweep, Trial};
@@ -21,7 +22,7 @@ pub const CELLS: &str = "cells.parquet";
 
 /// The tables' columns as of this version of the engine: it grows when a
 /// column is added, renamed or retyped (`dataset.json`, each part's metadata).
-pub const SCHEMA_VERSION: u32 = 2;
+pub const SCHEMA_VERSION: u32 = 3;
 
 /// The cells table: one row per cell of the sweep, with its key (the trials
 /// table's `cell`, to join on), its group, its value of each key the sweep
@@ -100,13 +101,23 @@ pub fn trials_batch(
         fields.push(Field::new(spec.name, ty, false));
         columns.push(column);
     }
+    let mut thresholds = std::collections::HashMap::new();
+    let judged: Vec<Judgement> = trials
+        .iter()
+        .zip(outcomes)
+        .map(|(t, o)| {
+            let fail_above = *thresholds
+                .entry(t.cell)
+                .or_insert_with(|| sweep.fail_above(cell(t)));
+            failure::judge(o, &cell(t).params, sweep.steps, fail_above)
+        })
+        .collect();
     fields.extend([
         Field::new("steps", DataType::UInt32, false),
         Field::new("final_error", DataType::Float64, true),
         Field::new("diverged", DataType::Boolean, false),
-        Field::new("backend", DataType::Utf8, false),
     ]);
-    columns.extend::<[ArrayRef; 4]>([
+    columns.extend::<[ArrayRef; 3]>([
         Arc::new(UInt32Array::from_iter_values(
             outcomes.iter().map(|o| o.steps_run),
         )),
@@ -116,11 +127,39 @@ pub fn trials_batch(
         Arc::new(BooleanArray::from_iter(
             outcomes.iter().map(|o| Some(o.diverged)),
         )),
-        Arc::new(StringArray::from_iter_values(
-            outcomes.iter().map(|_| backend),
-        )),
     ]);
+    for (field, column) in failure_columns(&judged) {
+        fields.push(field);
+        columns.push(column);
+    }
+    fields.push(Field::new("backend", DataType::Utf8, false));
+    columns.push(Arc::new(StringArray::from_iter_values(
+        outcomes.iter().map(|_| backend),
+    )));
     RecordBatch::try_new(Arc::new(Schema::new(fields)), columns).expect("columns match the schema")
+}
+
+/// The trials table's `collapsed`, `fail_above` and `failed`
+/// (model/failure.rs).
+fn failure_columns(judged: &[Judgement]) -> [(Field, ArrayRef); 3] {
+    [
+        (
+            Field::new("collapsed", DataType::Boolean, false),
+            Arc::new(BooleanArray::from_iter(
+                judged.iter().map(|j| Some(j.collapsed)),
+            )),
+        ),
+        (
+            Field::new("fail_above", DataType::Float64, true),
+            Arc::new(Float64Array::from_iter(judged.iter().map(|j| j.fail_above))),
+        ),
+        (
+            Field::new("failed", DataType::Boolean, false),
+            Arc::new(BooleanArray::from_iter(
+                judged.iter().map(|j| Some(j.failed)),
+            )),
+        ),
+    ]
 }
 
 /// The trials table's columns that only some sweeps have
@@ -201,8 +240,11 @@ fn dictionary_type() -> DataType {
 /// A trials batch in today's columns, from a part an earlier version wrote
 /// (the values are the same; only how they are stored changed): `group` as
 /// text, list-valued parameters as text, or a parameter added since (its
-/// trials ran at its default) missing.
-pub(crate) fn upgrade(batch: RecordBatch) -> anyhow::Result<RecordBatch> {
+/// trials ran at its default) missing; or, before failures were judged,
+/// `collapsed`, `fail_above` and `failed` missing (judged from the final
+/// error alone, as `sweep` judges it: a part keeps no curve to judge
+/// collapse by).
+pub(crate) fn upgrade(batch: RecordBatch, sweep: &Sweep) -> anyhow::Result<RecordBatch> {
     let mut fields = Vec::new();
     let mut columns: Vec<ArrayRef> = Vec::new();
     let text = |name: &str| text_column(&batch, name);
@@ -228,6 +270,12 @@ pub(crate) fn upgrade(batch: RecordBatch) -> anyhow::Result<RecordBatch> {
         };
         fields.push(Field::new(name, ty, field.is_nullable()));
         columns.push(column);
+        if name == "diverged" && batch.column_by_name("failed").is_none() {
+            for (field, column) in failure_columns(&judged_before(&batch, sweep)?) {
+                fields.push(field);
+                columns.push(column);
+            }
+        }
         // A parameter the part predates goes where today's table has it.
         if let Some(i) = SPECS.iter().position(|s| s.name == name) {
             for later in SPECS[i + 1..]
@@ -245,6 +293,35 @@ pub(crate) fn upgrade(batch: RecordBatch) -> anyhow::Result<RecordBatch> {
         Arc::new(Schema::new(fields)),
         columns,
     )?)
+}
+
+/// The judgement of the trials of a part written before failures were
+/// judged, from their final errors: never collapsed.
+fn judged_before(batch: &RecordBatch, sweep: &Sweep) -> anyhow::Result<Vec<Judgement>> {
+    let cell: &UInt64Array = super::column(batch, TRIALS, "cell")?;
+    let steps: &UInt32Array = super::column(batch, TRIALS, "steps")?;
+    let error: &Float64Array = super::column(batch, TRIALS, "final_error")?;
+    let diverged: &BooleanArray = super::column(batch, TRIALS, "diverged")?;
+    let cells: std::collections::HashMap<u64, &crate::sweep::Cell> =
+        sweep.cells.iter().map(|c| (c.key, c)).collect();
+    (0..batch.num_rows())
+        .map(|r| {
+            let c = cells.get(&cell.value(r)).with_context(|| {
+                format!(
+                    "the {TRIALS} table holds cell {}, which the sweep has not",
+                    cell.value(r)
+                )
+            })?;
+            let whole = !diverged.value(r) && steps.value(r) == sweep.steps;
+            let fail_above = whole.then(|| sweep.fail_above(c));
+            let failed = matches!(fail_above, Some(x) if !error.is_null(r) && error.value(r) > x);
+            Ok(Judgement {
+                collapsed: false,
+                fail_above,
+                failed,
+            })
+        })
+        .collect()
 }
 
 /// A list-valued parameter from its old text form, `[a, b]`.
@@ -406,8 +483,8 @@ pub(crate) fn text_value(col: &dyn Array, name: &str, r: usize) -> anyhow::Resul
 mod tests {
     use super::*;
 
-    /// A part as versions before list columns, a dictionary `group` and
-    /// `feedback_model` wrote it reads as today's.
+    /// A part as versions before list columns, a dictionary `group`,
+    /// `feedback_model` and the failure columns wrote it reads as today's.
     #[test]
     fn an_earlier_versions_part_upgrades_to_todays_columns() {
         let text = "name = \"u\"\nseed = 1\nsteps = 10\n[[group]]\nname = \"g\"\nreplicates = 2\nsmear = [0.1, 0.2]\n";
@@ -428,7 +505,7 @@ mod tests {
         for (field, column) in today.schema().fields().iter().zip(today.columns()) {
             let name = field.name().as_str();
             let old: ArrayRef = match name {
-                "feedback_model" => continue,
+                "feedback_model" | "collapsed" | "fail_above" | "failed" => continue,
                 "group" | "tile_resolutions" | "emg_gains" => {
                     let text = text_column(&today, name).unwrap();
                     Arc::new(StringArray::from(text))
@@ -444,9 +521,9 @@ mod tests {
         }
         let old = RecordBatch::try_new(Arc::new(Schema::new(fields)), columns).unwrap();
         assert_ne!(old.schema(), today.schema());
-        assert_eq!(upgrade(old).unwrap(), today);
+        assert_eq!(upgrade(old, &sweep).unwrap(), today);
         assert_eq!(
-            upgrade(today.clone()).unwrap(),
+            upgrade(today.clone(), &sweep).unwrap(),
             today,
             "today's parts stay as they are"
         );

@@ -188,7 +188,7 @@ pub fn curves(
     let mut failed: BTreeMap<u64, Vec<(u32, f64)>> = summary
         .cells
         .iter()
-        .flat_map(|c| c.failed.iter().map(|&t| (t, Vec::new())))
+        .flat_map(|c| c.diverged_trials.iter().map(|&t| (t, Vec::new())))
         .collect();
     // Each part of the table freed as soon as it is counted.
     for batch in curves {

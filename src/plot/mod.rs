@@ -79,6 +79,8 @@ pub struct Request {
     pub compare: bool,
     /// The figure of these groups compared in each condition (two or more).
     pub versus: Vec<String>,
+    /// What fails a trial that ran all its steps (`--fail-above`).
+    pub fail_above: Option<f64>,
 }
 
 /// A mean with its standard error, over `n` trials.
@@ -410,7 +412,11 @@ pub fn draw(
     }
     let out = out.map_or_else(|| dir.join("figures"), Path::to_path_buf);
     let mut data = crate::output::Dataset::open(dir)?;
-    let summary = crate::analysis::summary::summarize(&data, Default::default())?;
+    let options = crate::analysis::summary::Options {
+        fail_above: request.fail_above,
+        ..Default::default()
+    };
+    let summary = crate::analysis::summary::summarize(&data, options)?;
     let curves = data.read(crate::output::CURVES)?;
     // Drawing takes a while: writers need not wait for it.
     data.done_reading();

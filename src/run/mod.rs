@@ -170,6 +170,8 @@ pub struct RunReport {
     /// Trials of this run's share.
     pub total: usize,
     pub diverged: usize,
+    /// Trials of this run that failed without diverging (model/failure.rs).
+    pub failed: usize,
     pub parts: usize,
     pub elapsed: Duration,
     /// Seconds spent writing parts and the manifest.
@@ -247,6 +249,7 @@ pub fn run(
         resumed,
         total: share,
         diverged: writer.diverged,
+        failed: writer.failed,
         parts: writer.parts,
         elapsed: start.elapsed(),
         write: writer.seconds,
@@ -318,10 +321,11 @@ struct Writer<'a> {
     manifest: &'a mut Manifest,
     provenance: &'a Provenance,
     /// Trials of the share written, batches written, trials of them that
-    /// diverged, and seconds spent writing.
+    /// diverged or failed, and seconds spent writing.
     written: usize,
     parts: usize,
     diverged: usize,
+    failed: usize,
     seconds: f64,
     /// Releases a test's hold (crate::hold).
     stop: &'a AtomicBool,
@@ -378,6 +382,7 @@ impl<'a> Writer<'a> {
             written,
             parts: 0,
             diverged: 0,
+            failed: 0,
             seconds: 0.0,
             stop,
         }
@@ -421,6 +426,8 @@ impl<'a> Writer<'a> {
         crate::hold::at(format_args!("{k}:written"), stop);
         self.written += trials.len();
         self.diverged += outcomes.iter().filter(|o| o.diverged).count();
+        let failed: &arrow_array::BooleanArray = output::column(&rows, TRIALS, "failed")?;
+        self.failed += failed.true_count();
         self.parts += 1;
         self.seconds += began.elapsed().as_secs_f64();
         Ok(())

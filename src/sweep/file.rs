@@ -17,6 +17,7 @@ struct FileSweep {
     steps: Spanned<i64>,
     bin_steps: Option<Spanned<i64>>,
     paired: Option<Spanned<toml::Value>>,
+    fail_above: Option<Spanned<toml::Value>>,
     #[serde(default)]
     base: Entries,
     #[serde(default)]
@@ -43,6 +44,9 @@ pub(super) struct Raw {
     pub seed: u64,
     pub steps: u32,
     pub bin_steps: u32,
+    /// The final error above which a trial that ran all its steps fails;
+    /// `None`: the still arm's (model/failure.rs).
+    pub fail_above: Option<f64>,
     pub base: Entries,
     pub groups: Vec<RawGroup>,
 }
@@ -125,6 +129,11 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
         None => false,
         Some(v) => flag(&loc, v, "key `paired`").map_err(|e| e.key("paired"))?,
     };
+    let fail_above = file
+        .fail_above
+        .as_ref()
+        .map(|v| fail_above(&loc, v))
+        .transpose()?;
     let tables = toml::from_str::<SubTables>(text)
         .map(|t| t.group)
         .unwrap_or_default();
@@ -150,8 +159,31 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
         seed: seed as u64,
         steps,
         bin_steps,
+        fail_above,
         base: file.base,
         groups,
+    })
+}
+
+/// The most `fail_above` may be, rad: no arm's error reaches it.
+pub const MOST_FAIL_ABOVE: f64 = 10.0;
+
+/// `fail_above`: a final error in (0, MOST_FAIL_ABOVE].
+fn fail_above(loc: &Locator, v: &Spanned<toml::Value>) -> Result<f64, InputError> {
+    let x = match v.get_ref() {
+        toml::Value::Float(x) => Some(*x),
+        toml::Value::Integer(i) => Some(*i as f64),
+        _ => None,
+    };
+    x.filter(|x| *x > 0.0 && *x <= MOST_FAIL_ABOVE).ok_or_else(|| {
+        loc.at(
+            v.span(),
+            format!(
+                "key `fail_above`: {} is not allowed (allowed: a final error in (0, {MOST_FAIL_ABOVE}] rad; left out, a trial fails above the still arm's error, 0.382 at the default task)",
+                shown(v.get_ref())
+            ),
+        )
+        .key("fail_above")
     })
 }
 
@@ -518,12 +550,13 @@ fn whole(loc: &Locator, v: &Spanned<i64>, key: &str, lo: i64, hi: i64) -> Result
 /// not TOML at all.
 fn top_level_key(text: &str) -> Option<String> {
     let table: toml::Table = text.parse().ok()?;
-    const KNOWN: [&str; 7] = [
+    const KNOWN: [&str; 8] = [
         "name",
         "seed",
         "steps",
         "bin_steps",
         "paired",
+        "fail_above",
         "base",
         "group",
     ];

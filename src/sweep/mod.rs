@@ -11,7 +11,7 @@ mod tune;
 mod values;
 pub use tune::{Objective, Tune};
 
-pub use file::InputError;
+pub use file::{InputError, MOST_FAIL_ABOVE};
 
 use crate::model::params::{self, Params, Value, SPECS};
 use crate::model::rng::trial_seed;
@@ -215,6 +215,9 @@ pub struct Sweep {
     pub seed: u64,
     pub steps: u32,
     pub bin_steps: u32,
+    /// The final error above which a trial that ran all its steps fails
+    /// (`fail_above`); `None`: the still arm's (model/failure.rs).
+    pub fail_above: Option<f64>,
     /// The sweep file's text, kept with the results.
     pub source: String,
     /// Where the text came from (the file's path), for messages.
@@ -314,6 +317,7 @@ impl Sweep {
             seed: raw.seed,
             steps: raw.steps,
             bin_steps: raw.bin_steps,
+            fail_above: raw.fail_above,
             source: text.to_string(),
             origin: origin.to_string(),
             groups,
@@ -490,6 +494,33 @@ impl Sweep {
         columns
     }
 
+    /// The final error above which a trial of `cell` that ran all its
+    /// steps fails: `fail_above`, or else the still arm's.
+    pub fn fail_above(&self, cell: &Cell) -> f64 {
+        self.fail_above
+            .unwrap_or_else(|| crate::model::failure::still_arm(&cell.params, self.steps))
+    }
+
+    /// What fails a trial of this sweep, in words: its final error above
+    /// `fail_above` or the still arm's (a range where cells' tasks differ),
+    /// or a collapse.
+    pub fn failure_rule(&self) -> String {
+        let above = match self.fail_above {
+            Some(x) => format!("fail_above = {x} rad"),
+            None => {
+                let errors = self.cells.iter().map(|c| self.fail_above(c));
+                let (lo, hi) = errors.fold((f64::INFINITY, 0.0f64), |(lo, hi), x| {
+                    (lo.min(x), hi.max(x))
+                });
+                match hi - lo < 5e-4 {
+                    true => format!("the still arm's {lo:.3} rad"),
+                    false => format!("the still arm's {lo:.3}–{hi:.3} rad (by task)"),
+                }
+            }
+        };
+        format!("a final error above {above}, or an arm collapsed at a joint limit")
+    }
+
     /// The trials by id.
     pub fn by_id(&self) -> std::collections::HashMap<u64, &Trial> {
         self.trials.iter().map(|t| (t.trial_id, t)).collect()
@@ -511,6 +542,17 @@ impl Sweep {
             .iter()
             .filter(|t| written.contains(&t.trial_id))
             .collect();
+        if self.fail_above != grown.fail_above && !ours.is_empty() {
+            let shown =
+                |x: Option<f64>| x.map_or("the still arm's error".to_string(), |x| x.to_string());
+            return Err(InputError::new(format!(
+                "{} changes `fail_above` from {} to {}, but the {} trials already written were judged by the first (their `failed` column); set it back, or read the results with --fail-above",
+                grown.origin,
+                shown(self.fail_above),
+                shown(grown.fail_above),
+                ours.len()
+            )).key("fail_above"));
+        }
         let (mut changed, mut dropped) = (0usize, 0usize);
         if self.id() == grown.id() {
             for t in &ours {

@@ -15,7 +15,7 @@ mod versus;
 pub use aggregate::Aggregates;
 pub(crate) use levels::{level_order, Bins};
 pub use levels::{shortest, shown_values, BINS, MOST_BINS};
-pub use options::{named_once, Failures, Options, Test};
+pub use options::{fail_above, named_once, Failures, Options, Test};
 pub use render::Format;
 pub use versus::{Versus, ALPHA};
 
@@ -35,10 +35,13 @@ pub struct CellSummary {
     pub group: String,
     /// The values of the parameters that vary across the sweep, by name.
     pub params: BTreeMap<String, String>,
-    /// Trials counted (finished ones; diverged ones too, where `--failures`
-    /// gives them a value).
+    /// Trials counted (finished ones; diverged and failed ones too, where
+    /// `--failures` gives them a value).
     pub n: usize,
     pub diverged: usize,
+    /// Trials that ran but failed (model/failure.rs), counted as diverged
+    /// ones are.
+    pub failed: usize,
     pub mean: Option<f64>,
     pub sem: Option<f64>,
     pub median: Option<f64>,
@@ -62,7 +65,7 @@ pub struct CellSummary {
     /// replicate order.
     pub trials: Vec<u64>,
     /// The ids of those that diverged.
-    pub failed: Vec<u64>,
+    pub diverged_trials: Vec<u64>,
     /// Whether the cell belongs to the control group.
     pub control: bool,
     /// A random group's cell's sample (a level of `--by sample`).
@@ -77,6 +80,7 @@ impl CellSummary {
             params: BTreeMap::new(),
             n: 0,
             diverged: 0,
+            failed: 0,
             mean: None,
             sem: None,
             median: None,
@@ -89,29 +93,31 @@ impl CellSummary {
             seeds: Vec::new(),
             values,
             trials: Vec::new(),
-            failed: Vec::new(),
+            diverged_trials: Vec::new(),
             control: false,
             sample: None,
         }
     }
 
     /// The cell's trials `members`, in replicate order, and its figures: the
-    /// errors `failures` counts, and the values of the `varying` parameters.
+    /// errors `failures` counts (a failed trial's as a diverged one's), and
+    /// the values of the `varying` parameters.
     fn gather(&mut self, mut members: Vec<Member>, varying: &[usize], failures: Failures) {
         members.sort_by_key(|m| m.replicate);
         self.trials = members.iter().map(|m| m.id).collect();
         for m in &members {
-            if let Some(e) = failures.counts(m.error) {
+            if let Some(e) = failures.counts(m.error.filter(|_| !m.failed)) {
                 self.errors.push(e);
                 self.seeds.push(m.seed);
             }
         }
-        self.failed = members
+        self.diverged_trials = members
             .iter()
             .filter(|m| m.error.is_none())
             .map(|m| m.id)
             .collect();
-        self.diverged = self.failed.len();
+        self.diverged = self.diverged_trials.len();
+        self.failed = members.iter().filter(|m| m.failed).count();
         self.params = varying
             .iter()
             .map(|&i| (SPECS[i].name.to_string(), self.values[i].clone()))
@@ -125,8 +131,9 @@ impl CellSummary {
         self.errors.extend(&other.errors);
         self.seeds.extend(&other.seeds);
         self.trials.extend(&other.trials);
-        self.failed.extend(&other.failed);
+        self.diverged_trials.extend(&other.diverged_trials);
         self.diverged += other.diverged;
+        self.failed += other.failed;
     }
 
     /// n (the trials counted), and mean, SEM, median and interval from
@@ -190,7 +197,7 @@ pub fn summarize(data: &Dataset, options: Options) -> anyhow::Result<Summary> {
         rows,
         distinct,
         backends,
-    } = read_trials(&data.read(TRIALS)?)?;
+    } = read_trials(&data.read(TRIALS)?, options.fail_above)?;
     let varying: Vec<usize> = (0..SPECS.len())
         .filter(|&i| distinct[i].len() > 1)
         .collect();
@@ -247,7 +254,13 @@ pub fn summarize(data: &Dataset, options: Options) -> anyhow::Result<Summary> {
     };
     summary.pool_control();
     summary.notes.extend(backends_note(&data.dir, &backends));
-    summary.notes.extend(summary.failures_note());
+    let rule = match options.fail_above {
+        Some(x) => format!(
+            "a final error above {x} rad (--fail-above), or an arm collapsed at a joint limit"
+        ),
+        None => data.sweep.failure_rule(),
+    };
+    summary.notes.extend(summary.failures_note(&rule));
     summary.compare();
     Ok(summary)
 }
@@ -279,6 +292,8 @@ struct Member {
     seed: u64,
     /// Its final error; `None` where it diverged.
     error: Option<f64>,
+    /// Whether it failed without diverging.
+    failed: bool,
 }
 
 /// The trials table, cell by cell.
@@ -291,7 +306,12 @@ struct Read {
     backends: BTreeMap<String, usize>,
 }
 
-fn read_trials(batches: &[arrow_array::RecordBatch]) -> anyhow::Result<Read> {
+/// The trials table's `batches`, each trial failed as the table says or,
+/// where `fail_above` is given, as it judges a trial that ran all its steps.
+fn read_trials(
+    batches: &[arrow_array::RecordBatch],
+    fail_above: Option<f64>,
+) -> anyhow::Result<Read> {
     let mut backends: BTreeMap<String, usize> = BTreeMap::new();
     let mut rows: BTreeMap<u64, (CellSummary, Vec<Member>)> = BTreeMap::new();
     let mut distinct: Vec<std::collections::BTreeSet<String>> =
@@ -304,6 +324,9 @@ fn read_trials(batches: &[arrow_array::RecordBatch]) -> anyhow::Result<Read> {
         let group = named(batch, TRIALS, "group")?;
         let final_error: &Float64Array = column(batch, TRIALS, "final_error")?;
         let diverged: &BooleanArray = column(batch, TRIALS, "diverged")?;
+        let failed: &BooleanArray = column(batch, TRIALS, "failed")?;
+        let collapsed: &BooleanArray = column(batch, TRIALS, "collapsed")?;
+        let judged_above: &Float64Array = column(batch, TRIALS, "fail_above")?;
         let backend: &StringArray = column(batch, TRIALS, "backend")?;
         let params = SPECS
             .iter()
@@ -331,11 +354,19 @@ fn read_trials(batches: &[arrow_array::RecordBatch]) -> anyhow::Result<Read> {
             };
             *backends.entry(backend.value(r).to_string()).or_default() += 1;
             let finished = !(diverged.value(r) || final_error.is_null(r));
+            let failed = match fail_above {
+                None => failed.value(r),
+                Some(x) => {
+                    let whole = !judged_above.is_null(r);
+                    finished && (collapsed.value(r) || (whole && final_error.value(r) > x))
+                }
+            };
             members.push(Member {
                 replicate: replicate.value(r),
                 id: trial_id.value(r),
                 seed: seed.value(r),
                 error: finished.then(|| final_error.value(r)),
+                failed,
             });
         }
     }
@@ -459,7 +490,7 @@ pub fn cells_table_of(
 
 impl Summary {
     /// The cells table's figures of the cells `keys`, in that order: n,
-    /// diverged, mean, SEM, the bootstrap interval and median of the final
+    /// diverged, failed, mean, SEM, the bootstrap interval and median of the final
     /// error, each null where `summary` has no trial of the cell (or none).
     pub fn figures(
         summary: Option<&Summary>,
@@ -473,7 +504,11 @@ impl Summary {
         let cells: Vec<Option<&&CellSummary>> = keys.iter().map(|k| of.get(k)).collect();
         let mut columns: Vec<(Field, arrow_array::ArrayRef)> = Vec::new();
         type Count = fn(&CellSummary) -> usize;
-        let counts: [(&str, Count); 2] = [("n", |c| c.n), ("diverged", |c| c.diverged)];
+        let counts: [(&str, Count); 3] = [
+            ("n", |c| c.n),
+            ("diverged", |c| c.diverged),
+            ("failed", |c| c.failed),
+        ];
         for (name, count) in counts {
             let values = cells.iter().map(|c| c.map(|c| count(c) as u64));
             columns.push((
@@ -538,24 +573,40 @@ impl Summary {
             .collect()
     }
 
-    /// How many trials diverged, and what they count as: said wherever one
-    /// did, so that no mean hides them.
-    fn failures_note(&self) -> Option<String> {
+    /// How many trials diverged or failed, what failed means and what they
+    /// count as: said wherever one did, so that no mean hides them.
+    fn failures_note(&self, rule: &str) -> Option<String> {
         let diverged: usize = self.cells.iter().map(|c| c.diverged).sum();
+        let failed: usize = self.cells.iter().map(|c| c.failed).sum();
         let total: usize = self.cells.iter().map(|c| c.trials.len()).sum();
-        let cells = self.cells.iter().filter(|c| c.diverged > 0).count();
-        if diverged == 0 {
-            return None;
-        }
+        let cells = self
+            .cells
+            .iter()
+            .filter(|c| c.diverged + c.failed > 0)
+            .count();
+        let lost = match (diverged, failed) {
+            (0, 0) => return None,
+            (d, 0) => format!("{} of {total} diverged", crate::output::plural(d, "trial")),
+            (0, f) => format!(
+                "{} of {total} failed ({rule})",
+                crate::output::plural(f, "trial")
+            ),
+            (d, f) => format!(
+                "{} of {total} diverged and {f} failed ({rule})",
+                crate::output::plural(d, "trial")
+            ),
+        };
         let counted = match self.options.failures {
-            Failures::Exclude => "excluded from n, the means and the tests (the `diverged` column counts them; --failures worst or as-error=X counts them)".to_string(),
-            Failures::Worst => "counted as the worst error (+∞): a cell's mean is +∞ where one diverged; its median and the rank tests (--test rank) rank it last".to_string(),
+            Failures::Exclude => "excluded from n, the means and the tests (the `diverged` and `failed` columns count them; --failures worst or as-error=X counts them)".to_string(),
+            Failures::Worst => "counted as the worst error (+∞): a cell's mean is +∞ where one is; its median and the rank tests (--test rank) rank it last".to_string(),
             Failures::AsError(x) => format!("counted as a final error of {x} (--failures as-error={x})"),
         };
+        let most = match 2 * failed >= total {
+            true => "; most failed: short trials may still be learning (--fail-above X judges them by another error)",
+            false => "",
+        };
         Some(format!(
-            "{} of {} diverged, in {}: {counted}",
-            crate::output::plural(diverged, "trial"),
-            total,
+            "{lost}, in {}: {counted}{most}",
             crate::output::plural(cells, "cell")
         ))
     }
@@ -570,12 +621,9 @@ impl Summary {
         let mut c = CellSummary::empty(0, "control", Vec::new());
         c.errors = self.control();
         c.seeds = self.control_seeds.clone();
-        c.diverged = self
-            .cells
-            .iter()
-            .filter(|c| c.control)
-            .map(|c| c.diverged)
-            .sum();
+        let controls = self.cells.iter().filter(|c| c.control);
+        c.diverged = controls.clone().map(|c| c.diverged).sum();
+        c.failed = controls.map(|c| c.failed).sum();
         c.finish();
         c
     }

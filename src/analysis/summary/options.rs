@@ -62,6 +62,9 @@ pub enum Test {
 pub struct Options {
     pub failures: Failures,
     pub test: Test,
+    /// The final error above which a trial that ran all its steps fails
+    /// (`--fail-above`), in place of the judgement the trials table holds.
+    pub fail_above: Option<f64>,
 }
 
 impl Default for Options {
@@ -69,7 +72,19 @@ impl Default for Options {
         Options {
             failures: Failures::Exclude,
             test: Test::T,
+            fail_above: None,
         }
+    }
+}
+
+/// `--fail-above`'s value: a final error in (0, MOST_FAIL_ABOVE] rad.
+pub fn fail_above(x: f64) -> Result<f64, InputError> {
+    use crate::sweep::MOST_FAIL_ABOVE;
+    match x > 0.0 && x <= MOST_FAIL_ABOVE {
+        true => Ok(x),
+        false => Err(InputError::new(format!(
+            "fail_above: {x} is out of range (allowed: a final error in (0, {MOST_FAIL_ABOVE}] rad)"
+        ))),
     }
 }
 
@@ -86,15 +101,24 @@ impl Failures {
 }
 
 impl Options {
-    /// The options by the names `--failures` and `--test` take, for callers
+    /// The options by the names `--failures`, `--test` and `--fail-above` take, for callers
     /// without the command line's parser (Python); the message names the
     /// argument.
-    pub fn parse(failures: &str, test: &str) -> Result<Options, InputError> {
+    pub fn parse(
+        failures: &str,
+        test: &str,
+        fail_above: Option<f64>,
+    ) -> Result<Options, InputError> {
         let failures = failures
             .parse()
             .map_err(|e| InputError::new(format!("failures: {e}")))?;
         let test = crate::error::one_of("test", test)?;
-        Ok(Options { failures, test })
+        let fail_above = fail_above.map(self::fail_above).transpose()?;
+        Ok(Options {
+            failures,
+            test,
+            fail_above,
+        })
     }
 }
 

@@ -23,7 +23,7 @@ const P: [&str; 2] = ["p", "p_holm"];
 
 impl Summary {
     /// The summary's columns: `cell` (the trials table's key; null for a
-    /// pooled level), `group`, each swept key, `n`, `diverged`,
+    /// pooled level), `group`, each swept key, `n`, `diverged`, `failed`,
     /// `mean_final_error`, `sem`, `ci_low`, `ci_high`, `median`, and where
     /// cells are compared `vs_control`, `test`, `p`, `p_holm`.
     pub fn batch(&self) -> RecordBatch {
@@ -40,6 +40,7 @@ impl Summary {
         }
         c.count("n", cells.iter().map(|c| Some(c.n as u64)));
         c.count("diverged", cells.iter().map(|c| Some(c.diverged as u64)));
+        c.count("failed", cells.iter().map(|c| Some(c.failed as u64)));
         c.number("mean_final_error", cells.iter().map(|c| c.mean));
         c.number("sem", cells.iter().map(|c| c.sem));
         c.number("ci_low", cells.iter().map(|c| c.ci.map(|i| i.0)));
