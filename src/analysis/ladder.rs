@@ -147,14 +147,22 @@ fn decisions(data: &Dataset) -> Decisions<'_> {
     let mut at: HashMap<Key, Vec<(u32, Option<f64>)>> = HashMap::new();
     let mut end: HashMap<Key, (String, bool)> = HashMap::new();
     for r in data.ladder() {
+        let replicates = data
+            .sweep
+            .groups
+            .iter()
+            .find(|g| g.name == r.group)
+            .and_then(|g| g.tune.as_ref())
+            .map_or(0, |(t, _)| t.replicates);
+        let failed: HashMap<u32, usize> = r.failed.iter().copied().collect();
         for (i, (k, objective)) in r.ranked.iter().enumerate() {
             let key = (r.group.as_str(), r.condition.as_str(), *k);
             at.entry(key).or_default().push((r.steps, *objective));
-            // A configuration whose replicate diverged ranks last.
-            let diverged = if objective.is_none() {
-                "diverged; "
-            } else {
-                ""
+            // A configuration whose replicate failed or diverged ranks last.
+            let diverged = match (failed.get(k), objective) {
+                (Some(n), _) => format!("{n} of {replicates} failed or diverged; "),
+                (None, None) => "diverged; ".to_string(),
+                (None, Some(_)) => String::new(),
             };
             if r.steps == data.sweep.steps && i == 0 {
                 end.insert(key, (format!("{diverged}winner"), true));

@@ -296,10 +296,15 @@ pub struct Rung {
     /// The steps every configuration ranked had run.
     pub steps: u32,
     /// The configurations still running, best first, each with its
-    /// objective (the mean over its replicates; `null` where one diverged).
+    /// objective (its replicates' aggregate; `null` where one diverged):
+    /// those whose failed replicates exceed `max_failed` rank last.
     pub ranked: Vec<(u32, Option<f64>)>,
     /// How many of `ranked` go on: at the last rung, 1, the winner.
     pub kept: usize,
+    /// The configurations with a replicate that failed or diverged by this
+    /// rung, and how many did.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub failed: Vec<(u32, usize)>,
 }
 
 impl Rung {

@@ -7,6 +7,7 @@
 
 use super::Writer;
 use crate::backend::{Backend, Resident, TrialOutcome};
+use crate::model::failure;
 use crate::output::manifest::Rung;
 use crate::sweep::{Objective, Role, Sweep, Trial, Tune};
 use std::collections::{BTreeSet, HashMap, HashSet};
@@ -134,6 +135,21 @@ fn objective(tune: &Tune, outcomes: &[&TrialOutcome], at: u32, steps: u32) -> Op
     Some(tune.aggregate.of(&values, tune.maximise))
 }
 
+/// How many of a configuration's replicates (`trials`, their `outcomes`)
+/// failed or diverged by rung `at`: at the sweep's end as the trials table
+/// judges them, before it by collapse alone (model/failure.rs).
+fn failures(sweep: &Sweep, trials: &[Trial], outcomes: &[&TrialOutcome], at: u32) -> usize {
+    let failed = |(t, o): (&Trial, &&TrialOutcome)| {
+        let cell = &sweep.cells[t.cell as usize];
+        o.diverged
+            || match at == sweep.steps {
+                true => failure::judge(o, &cell.params, at, sweep.fail_above(cell)).failed,
+                false => failure::collapsed(&o.bins, &cell.params, at),
+            }
+    };
+    trials.iter().zip(outcomes).filter(|x| failed(*x)).count()
+}
+
 /// Column `c`'s mean over the bins of the second half of the first `at`
 /// steps, each weighted by its steps (exact where the half starts on a
 /// bin's edge, as a rung's does).
@@ -151,18 +167,25 @@ fn half_mean(o: &TrialOutcome, c: usize, at: u32) -> f64 {
     sum / n
 }
 
-/// Ranks `alive` best first by objective (`None` last; ties to the lower index).
-fn rank(tune: &Tune, mut scored: Vec<(u32, Option<f64>)>) -> Vec<(u32, Option<f64>)> {
+/// A configuration's index, objective and replicates failed at a rung.
+type Scored = (u32, Option<f64>, usize);
+
+/// Ranks `alive` best first: those within `max_failed` before the rest,
+/// each by objective (`None` last; ties to the lower index).
+fn rank(tune: &Tune, mut scored: Vec<Scored>) -> Vec<Scored> {
     let sign = if tune.maximise { -1.0 } else { 1.0 };
     scored.sort_by(|a, b| {
         let key = |x: &Option<f64>| x.map(|v| sign * v);
-        match (key(&a.1), key(&b.1)) {
+        let objective = match (key(&a.1), key(&b.1)) {
             (Some(x), Some(y)) => x.total_cmp(&y),
             (Some(_), None) => std::cmp::Ordering::Less,
             (None, Some(_)) => std::cmp::Ordering::Greater,
             (None, None) => std::cmp::Ordering::Equal,
-        }
-        .then(a.0.cmp(&b.0))
+        };
+        tune.too_many_failed(a.2)
+            .cmp(&tune.too_many_failed(b.2))
+            .then(objective)
+            .then(a.0.cmp(&b.0))
     });
     scored
 }
@@ -319,7 +342,7 @@ pub(super) fn search(
             let mut stopped = Vec::new();
             for c in conditions.iter_mut().filter(|c| c.winner.is_none()) {
                 if c.tune.ladder[c.next] == at {
-                    stopped.extend(decide(c, &outcomes, at, sweep.steps, writer));
+                    stopped.extend(decide(c, &outcomes, at, sweep, writer));
                 }
             }
             if !end {
@@ -349,22 +372,21 @@ fn decide(
     c: &mut Condition,
     outcomes: &HashMap<u64, TrialOutcome>,
     at: u32,
-    steps: u32,
+    sweep: &Sweep,
     writer: &mut Writer,
 ) -> Vec<Trial> {
     let scored = c
         .alive
         .iter()
         .map(|&k| {
-            let os: Vec<&TrialOutcome> = c.configurations[k as usize]
-                .iter()
-                .map(|t| &outcomes[&t.trial_id])
-                .collect();
-            (k, objective(c.tune, &os, at, steps))
+            let trials = &c.configurations[k as usize];
+            let os: Vec<&TrialOutcome> = trials.iter().map(|t| &outcomes[&t.trial_id]).collect();
+            let failed = failures(sweep, trials, &os, at);
+            (k, objective(c.tune, &os, at, sweep.steps), failed)
         })
         .collect();
     let ranked = rank(c.tune, scored);
-    let last = at == steps;
+    let last = at == sweep.steps;
     let kept = if last { 1 } else { c.tune.kept(ranked.len()) };
     let ended: Vec<u32> = match last {
         true => ranked.iter().map(|r| r.0).collect(),
@@ -380,8 +402,13 @@ fn decide(
         group: c.group.to_string(),
         condition: c.hex(),
         steps: at,
-        ranked,
+        ranked: ranked.iter().map(|r| (r.0, r.1)).collect(),
         kept,
+        failed: ranked
+            .iter()
+            .filter(|r| r.2 > 0)
+            .map(|r| (r.0, r.2))
+            .collect(),
     });
     ended
         .iter()
@@ -456,18 +483,38 @@ mod tests {
     }
 
     #[test]
-    fn configurations_rank_by_objective_diverged_last_ties_to_the_lower_index() {
+    fn configurations_rank_by_objective_failed_and_diverged_last_ties_to_the_lower_index() {
         let sweep = Sweep::load(std::path::Path::new("sweeps/tune-smoke.toml")).unwrap();
         let (tune, _) = sweep.groups[0].tune.clone().unwrap();
-        let scored = vec![(3, Some(0.5)), (1, None), (2, Some(0.5)), (0, Some(0.7))];
+        let scored = vec![
+            (3, Some(0.5), 0),
+            (1, None, 1),
+            (2, Some(0.5), 0),
+            (0, Some(0.7), 0),
+        ];
         let order: Vec<u32> = rank(&tune, scored.clone()).iter().map(|r| r.0).collect();
         assert_eq!(order, [2, 3, 0, 1]);
         let maximise = Tune {
             maximise: true,
             ..tune.clone()
         };
-        let order: Vec<u32> = rank(&maximise, scored).iter().map(|r| r.0).collect();
+        let order: Vec<u32> = rank(&maximise, scored.clone())
+            .iter()
+            .map(|r| r.0)
+            .collect();
         assert_eq!(order, [0, 2, 3, 1]);
+        // A failed replicate ranks a configuration below every one without,
+        // unless `max_failed` allows it.
+        let mut failing = scored;
+        failing[2].2 = 1;
+        let order: Vec<u32> = rank(&tune, failing.clone()).iter().map(|r| r.0).collect();
+        assert_eq!(order, [3, 0, 2, 1]);
+        let lenient = Tune {
+            max_failed: 1.0 / f64::from(tune.replicates),
+            ..tune.clone()
+        };
+        let order: Vec<u32> = rank(&lenient, failing).iter().map(|r| r.0).collect();
+        assert_eq!(order, [2, 3, 0, 1]);
         // ⌈0.34 · n⌉, at least one.
         assert_eq!([8, 3, 2, 1].map(|n| tune.kept(n)), [3, 2, 1, 1]);
     }

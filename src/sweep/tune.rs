@@ -92,9 +92,18 @@ pub struct Tune {
     pub maximise: bool,
     /// How the replicates' objectives make a configuration's.
     pub aggregate: Aggregate,
+    /// The share of a configuration's replicates that may fail or diverge
+    /// at a rung before it ranks below every configuration within it.
+    pub max_failed: f64,
 }
 
 impl Tune {
+    /// Whether `failed` of a configuration's replicates failing or
+    /// diverging rank it below every configuration within `max_failed`.
+    pub fn too_many_failed(&self, failed: usize) -> bool {
+        failed as f64 > self.max_failed * f64::from(self.replicates)
+    }
+
     /// How many of `n` configurations continue past a rung: ⌈keep·n⌉, at least one.
     pub fn kept(&self, n: usize) -> usize {
         ((self.keep * n as f64).ceil() as usize).clamp(1, n.max(1))
@@ -103,14 +112,18 @@ impl Tune {
     /// Everything that decides the tuning: a tuned group that has written
     /// trials may change only its `final_replicates`.
     pub fn decides(&self) -> String {
-        // (The mean, the default, is left unsaid: directories tuned before
-        // `aggregate` was a key keep their identity.)
+        // (The defaults of keys added later are left unsaid: directories
+        // tuned before them keep their identity.)
         let aggregate = match self.aggregate {
             Aggregate::Mean => String::new(),
             other => format!(" aggregate={}", other.name()),
         };
+        let max_failed = match self.max_failed {
+            0.0 => String::new(),
+            x => format!(" max_failed={x}"),
+        };
         format!(
-            "configurations={:?} replicates={} ladder={:?} keep={} objective={} maximise={}{aggregate}",
+            "configurations={:?} replicates={} ladder={:?} keep={} objective={} maximise={}{aggregate}{max_failed}",
             self.configurations,
             self.replicates,
             self.ladder,
@@ -133,7 +146,7 @@ impl Tune {
 }
 
 /// The keys of a `[group.tune]` table besides the tuned parameters.
-pub(super) const TUNE_KEYS: [&str; 9] = [
+pub(super) const TUNE_KEYS: [&str; 10] = [
     "configurations",
     "replicates",
     "rungs",
@@ -143,6 +156,7 @@ pub(super) const TUNE_KEYS: [&str; 9] = [
     "maximise",
     "aggregate",
     "cvar",
+    "max_failed",
 ];
 
 /// A group's `[group.tune]` table read (`entries`, each with its place):
@@ -168,6 +182,7 @@ pub(super) fn parse(
         objective: table.objective()?,
         maximise: table.maximise()?,
         aggregate: table.aggregate()?,
+        max_failed: table.fraction("max_failed")?,
     };
     if tune.maximise && tune.objective == Objective::FinalError {
         let (span, _) = table.get("maximise").expect("maximise = true was read");
@@ -332,6 +347,21 @@ impl Table<'_> {
                 format!("the fraction `cvar` is for aggregate = \"cvar\" (this table's aggregate is {}); set aggregate = \"cvar\" or remove `cvar`", a.name()),
             )),
             _ => Ok(aggregate),
+        }
+    }
+
+    /// A fraction in [0, 1], 0 where not given.
+    fn fraction(&self, key: &str) -> Result<f64, InputError> {
+        match self.get(key) {
+            None => Ok(0.0),
+            Some((span, v)) => match v.as_float().or(v.as_integer().map(|i| i as f64)) {
+                Some(x) if (0.0..=1.0).contains(&x) => Ok(x),
+                _ => Err(self.at(
+                    span,
+                    key,
+                    format!("{} is out of range (allowed: a fraction in [0, 1] of a configuration's replicates that may fail or diverge at a rung; 0 by default)", shown(v)),
+                )),
+            },
         }
     }
 
