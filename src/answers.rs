@@ -120,7 +120,11 @@ pub fn summarize(
             };
             return Err(InputError::in_origin(data.dir.display(), why).into());
         }
-        let (notes, batch) = (data.warnings.clone(), ladder::batch(data));
+        let mut notes = data.warnings.clone();
+        if data.sweep.optional_columns().contains(&"search_repeat") {
+            notes.extend(ladder::repeats(data, &summary::summarize(data, options)?));
+        }
+        let batch = ladder::batch(data);
         return Ok(Answer::of(notes, None, batch, ladder::text));
     }
     let cells = summary::summarize(data, options)?;

@@ -752,3 +752,100 @@ fn a_winner_at_the_end_of_its_grid_is_named_by_the_run_the_ladder_and_the_report
         "no note in the report"
     );
 }
+
+#[test]
+fn a_repeated_search_runs_on_seeds_of_its_own_the_same_in_every_batch_and_shard() {
+    let dir = scratch("tune-repeats");
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(SMOKE).unwrap();
+    let sweep = dir.join("repeated.toml");
+    std::fs::write(
+        &sweep,
+        text.replace(
+            "final_replicates = 4",
+            "final_replicates = 4\nsearch_repeats = 2",
+        ),
+    )
+    .unwrap();
+    let sweep = sweep.to_str().unwrap();
+    let reference = dir.join("reference");
+    run(sweep, &reference, &["--backend", "cpu"]);
+    let expected = decisions(&reference);
+    assert_eq!(
+        expected.len(),
+        2 * 4 * 3,
+        "two searches of four conditions, three rungs each"
+    );
+    let batch = dir.join("batch");
+    run(sweep, &batch, &["--backend", "cpu", "--batch", "3"]);
+    assert_eq!(decisions(&batch), expected, "--batch 3");
+    assert_eq!(trials(&batch), trials(&reference), "--batch 3");
+    let shards: Vec<_> = (1..=2).map(|k| dir.join(format!("shard-{k}"))).collect();
+    for (k, out) in shards.iter().enumerate() {
+        run(
+            sweep,
+            out,
+            &["--backend", "cpu", "--shard", &format!("{}/2", k + 1)],
+        );
+    }
+    let merged = dir.join("merged");
+    hfsweep::merge::merge(&shards, &merged, false, None).unwrap();
+    assert_eq!(decisions(&merged), expected, "two shards, merged");
+    assert_eq!(trials(&merged), trials(&reference), "two shards, merged");
+
+    // Each repeat tunes on seeds of its own and measures its winner afresh;
+    // the first repeat is the search without repeats, trial for trial.
+    let mut seeds: BTreeMap<(String, u32), BTreeSet<u64>> = BTreeMap::new();
+    for b in read_table(&reference, TRIALS).unwrap() {
+        let role: &DictionaryArray<Int32Type> = col(&b, "role");
+        let names: &StringArray = role.values().as_any().downcast_ref().unwrap();
+        let repeat: &UInt32Array = col(&b, "search_repeat");
+        let seed: &UInt64Array = col(&b, "seed");
+        for r in 0..b.num_rows() {
+            if let Some(k) = role.key(r) {
+                let key = (names.value(k).to_string(), repeat.value(r));
+                seeds.entry(key).or_default().insert(seed.value(r));
+            }
+        }
+    }
+    assert_eq!(seeds.len(), 4, "tune and final, in each of two repeats");
+    for role in ["tune", "final"] {
+        let (first, second) = (&seeds[&(role.into(), 0)], &seeds[&(role.into(), 1)]);
+        assert!(first.is_disjoint(second), "{role}: the repeats share seeds");
+    }
+    let plain = scratch("tune-repeats-plain");
+    run(SMOKE, &plain, &["--backend", "cpu"]);
+    let once = trials(&plain);
+    let repeated = trials(&reference);
+    assert!(once.iter().all(|(id, t)| repeated.get(id) == Some(t)));
+    // The tables say which search each winner is of, and how often each
+    // configuration won.
+    let o = hfsweep(&["summarize", reference.to_str().unwrap(), "--tuning"])
+        .output()
+        .unwrap();
+    let (out, err) = (
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr),
+    );
+    assert!(
+        out.lines().next().unwrap().contains("search_repeat"),
+        "{out}"
+    );
+    assert_eq!(
+        err.matches("2 searches chose configurations").count(),
+        4,
+        "{err}"
+    );
+    assert!(err.contains("(sd across searches) beside ±"), "{err}");
+    let o = hfsweep(&["summarize", reference.to_str().unwrap(), "--format", "json"])
+        .output()
+        .unwrap();
+    let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let repeats: BTreeSet<u64> = rows
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|r| r["search_repeat"].as_u64())
+        .collect();
+    assert_eq!(repeats, [0, 1].into());
+}

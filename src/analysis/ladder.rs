@@ -20,6 +20,8 @@ type Key<'a> = (&'a str, &'a str, u32);
 struct Row {
     group: String,
     condition: String,
+    /// Which of the condition's searches.
+    repeat: u32,
     configuration: u32,
     /// Each tuned key's value, where the group tunes it.
     values: Vec<Option<String>>,
@@ -48,14 +50,20 @@ impl Row {
     }
 }
 
-/// The ladder's columns: `group`, `condition`, `configuration`, each tuned
-/// key, `at_S` for each rung of S steps (the objective there; NaN, written
+/// The ladder's columns: `group`, `condition`, `search_repeat` (where a
+/// search repeats), `configuration`, each tuned key, `at_S` for each rung of S steps (the objective there; NaN, written
 /// `diverged`, where a replicate diverged), and `outcome`.
 pub fn batch(data: &Dataset) -> RecordBatch {
     let (keys, rungs, rows) = rows(data);
     let mut c = Columns::default();
     c.text("group", rows.iter().map(|r| Some(&r.group)));
     c.text("condition", rows.iter().map(|r| Some(&r.condition)));
+    if data.sweep.optional_columns().contains(&"search_repeat") {
+        c.count(
+            "search_repeat",
+            rows.iter().map(|r| Some(u64::from(r.repeat))),
+        );
+    }
     c.count(
         "configuration",
         rows.iter().map(|r| Some(u64::from(r.configuration))),
@@ -95,6 +103,82 @@ pub fn edge_note(edges: &[String]) -> Option<String> {
         n => format!("{n} winners lie"),
     };
     Some(format!("{lie} at the edge of the tuned range"))
+}
+
+/// Where a search repeats, one line per condition: which configuration
+/// each repeat chose and how often each won, and the spread of the winners'
+/// fresh means across repeats beside the interval within one (`summary`'s
+/// final cells: the noise of choosing beside the noise of measuring).
+pub fn repeats(data: &Dataset, summary: &crate::analysis::summary::Summary) -> Vec<String> {
+    let sweep = &data.sweep;
+    let labels = Labels::new(sweep);
+    let cells: HashMap<u64, &crate::sweep::Cell> = sweep.cells.iter().map(|c| (c.key, c)).collect();
+    // By group and condition: each repeat's winner, its mean and interval.
+    let mut searches: Vec<(
+        (String, String),
+        Vec<(u32, u32, Option<f64>, Option<(f64, f64)>)>,
+    )> = Vec::new();
+    for s in &summary.cells {
+        let Some(cell) = cells.get(&s.cell) else {
+            continue;
+        };
+        let Some(t) = cell.tuned.filter(|t| t.role == Role::Final) else {
+            continue;
+        };
+        let repeats = sweep.groups[cell.group]
+            .tune
+            .as_ref()
+            .map_or(1, |(t, _)| t.search_repeats);
+        if repeats < 2 || s.trials.is_empty() {
+            continue;
+        }
+        let at = (s.group.clone(), labels.of(cell));
+        let won = (t.repeat, t.configuration, s.mean, s.ci);
+        match searches.iter_mut().find(|(k, _)| *k == at) {
+            Some((_, v)) => v.push(won),
+            None => searches.push((at, vec![won])),
+        }
+    }
+    searches
+        .into_iter()
+        .map(|((group, condition), mut won)| {
+            won.sort_by_key(|w| w.0);
+            let chosen: Vec<String> = won.iter().map(|w| w.1.to_string()).collect();
+            let mut counts: Vec<(u32, usize)> = Vec::new();
+            for w in &won {
+                match counts.iter_mut().find(|c| c.0 == w.1) {
+                    Some(c) => c.1 += 1,
+                    None => counts.push((w.1, 1)),
+                }
+            }
+            counts.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+            let wins: Vec<String> = counts
+                .iter()
+                .map(|(k, n)| format!("{k} won {n} of {}", won.len()))
+                .collect();
+            let means: Vec<f64> = won.iter().filter_map(|w| w.2).collect();
+            let (mean, sd) = crate::analysis::stats::mean_sem(&means);
+            let sd = sd.map(|se| se * (means.len() as f64).sqrt());
+            let halves: Vec<f64> = won.iter().filter_map(|w| w.3.map(|(lo, hi)| (hi - lo) / 2.0)).collect();
+            let within = (!halves.is_empty()).then(|| halves.iter().sum::<f64>() / halves.len() as f64);
+            let at = match condition.is_empty() {
+                true => format!("`{group}`"),
+                false => format!("`{group}` at {condition}"),
+            };
+            let spread = match (mean, sd, within) {
+                (Some(m), Some(sd), Some(w)) => format!(
+                    "; the winners' fresh means {m:.4} ± {sd:.4} (sd across searches) beside ± {w:.4} (the mean 95 % half-interval within one)"
+                ),
+                _ => String::new(),
+            };
+            format!(
+                "{at}: {} searches chose configurations {} ({}){spread}",
+                won.len(),
+                chosen.join(", "),
+                wins.join(", ")
+            )
+        })
+        .collect()
 }
 
 /// The ladder's `batch` as an aligned table, objectives to four places.
@@ -242,6 +326,7 @@ fn rows(data: &Dataset) -> (Vec<String>, Vec<u32>, Vec<Row>) {
         rows.push(Row {
             group: group.name.clone(),
             condition: labels.of(cell),
+            repeat: t.repeat,
             configuration: t.configuration,
             values: tuned_keys
                 .iter()

@@ -187,6 +187,13 @@ fn optional_columns(sweep: &Sweep, trials: &[Trial]) -> Vec<(Field, ArrayRef)> {
             trials.iter().map(|t| tuned(t).map(|c| c.configuration)),
         )));
     }
+    // A sweep whose search repeats says each tuned trial's repeat.
+    if optional.contains(&"search_repeat") {
+        fields.push(Field::new("search_repeat", DataType::UInt32, true));
+        columns.push(Arc::new(UInt32Array::from_iter(
+            trials.iter().map(|t| cell(t).tuned.map(|c| c.repeat)),
+        )));
+    }
     // A sweep that crosses samples with a grid says each trial's sample,
     // which its cell no longer is (null outside random groups).
     if optional.contains(&"sample") {

@@ -149,7 +149,11 @@ fn shapes(raw: &Raw, loc: &Locator) -> Result<(Vec<Shape>, Size), InputError> {
                 if configurations.len() < 2 {
                     return Err(loc.at(group.span.clone(), format!("group `{}`, [group.tune]: its tuned keys make one configuration, and a search compares two at least; list more values or draw `configurations` ≥ 2", group.name)).group(&group.name));
                 }
-                let count = conditions.saturating_mul(2 * configurations.len() as u64);
+                let repeats = group
+                    .tune
+                    .as_ref()
+                    .map_or(1, |(t, _)| u64::from(t.search_repeats));
+                let count = conditions.saturating_mul(2 * repeats * configurations.len() as u64);
                 (Shape::Tuned(axes, configurations), count)
             }
             Method::Random => {
@@ -233,18 +237,23 @@ fn points(
 ) -> Result<(), InputError> {
     match shape {
         Shape::Grid(axes) => odometer(axes, base, &mut |values| each(Point::Grid, values)),
-        Shape::Tuned(axes, configurations) => odometer(axes, base, &mut |condition| {
-            for role in [Role::Tune, Role::Final] {
-                for (c, configuration) in configurations.iter().enumerate() {
-                    let mut values = condition.clone();
-                    for (index, value) in configuration {
-                        values[*index] = value.clone();
+        Shape::Tuned(axes, configurations) => {
+            let repeats = group.tune.as_ref().map_or(1, |(t, _)| t.search_repeats);
+            odometer(axes, base, &mut |condition| {
+                for repeat in 0..repeats {
+                    for role in [Role::Tune, Role::Final] {
+                        for (c, configuration) in configurations.iter().enumerate() {
+                            let mut values = condition.clone();
+                            for (index, value) in configuration {
+                                values[*index] = value.clone();
+                            }
+                            each(Point::Tuned(&condition, c as u32, role, repeat), values)?;
+                        }
                     }
-                    each(Point::Tuned(&condition, c as u32, role), values)?;
                 }
-            }
-            Ok(())
-        }),
+                Ok(())
+            })
+        }
         Shape::Random(draws, cross) => {
             let defaults = params::defaults();
             for sample in 0..group.samples {
@@ -367,8 +376,9 @@ enum Point<'a> {
     /// A random group's sample at a point of the grid it crosses (the
     /// defaults but for the crossed keys).
     Random(u32, &'a [Value]),
-    /// A tuned group's configuration in a condition (its values).
-    Tuned(&'a [Value], u32, Role),
+    /// A tuned group's configuration in a condition (its values), its role
+    /// and its search's repeat.
+    Tuned(&'a [Value], u32, Role, u32),
 }
 
 /// What the cells are checked against: the file, the defaults, and the
@@ -395,16 +405,23 @@ impl Checker<'_> {
         let (made, tuned) = match point {
             Point::Grid => (Made::Grid(values), None),
             Point::Random(sample, cross) => (Made::Random { sample, cross }, None),
-            Point::Tuned(condition, configuration, role) => (
+            Point::Tuned(condition, configuration, role, repeat) => (
                 Made::Tuned {
                     condition,
                     configuration,
                     role,
+                    repeat,
                 },
                 Some(Tuned {
-                    condition: identity::condition_key(&group.name, condition, &self.defaults),
+                    condition: identity::condition_key(
+                        &group.name,
+                        condition,
+                        &self.defaults,
+                        repeat,
+                    ),
                     configuration,
                     role,
+                    repeat,
                 }),
             ),
         };

@@ -34,13 +34,15 @@ pub enum Made<'a> {
         condition: &'a [Value],
         configuration: u32,
         role: Role,
+        repeat: u32,
     },
 }
 
 /// The text a cell's key hashes: `cell\0<group>\0` then `<key>=<value>\0`
 /// for each non-default value in registry order, or `sample=<index>\0` and
 /// the crossed point's as a grid's; a tuned cell's condition as a grid's,
-/// then `configuration=<index>\0` and `role=tune\0` or `role=final\0`.
+/// then `configuration=<index>\0` and `role=tune\0` or `role=final\0`,
+/// and past a search's first repeat, `repeat=<index>\0`.
 pub fn cell_text(group: &str, made: &Made, defaults: &[Value]) -> String {
     let mut text = format!("cell\0{group}\0");
     match made {
@@ -53,11 +55,15 @@ pub fn cell_text(group: &str, made: &Made, defaults: &[Value]) -> String {
             condition,
             configuration,
             role,
-        } => text.push_str(&format!(
-            "{}configuration={configuration}\0role={}\0",
-            non_defaults(condition, defaults),
-            role.name()
-        )),
+            repeat,
+        } => {
+            text.push_str(&format!(
+                "{}configuration={configuration}\0role={}\0",
+                non_defaults(condition, defaults),
+                role.name()
+            ));
+            text.push_str(&repeat_text(*repeat));
+        }
     }
     text
 }
@@ -74,9 +80,22 @@ fn non_defaults(values: &[Value], defaults: &[Value]) -> String {
 }
 
 /// A tuned group's condition, as a number: its trials' shard is dealt by it.
-pub fn condition_key(group: &str, condition: &[Value], defaults: &[Value]) -> u64 {
-    let text = format!("condition\0{group}\0{}", non_defaults(condition, defaults));
+pub fn condition_key(group: &str, condition: &[Value], defaults: &[Value], repeat: u32) -> u64 {
+    let text = format!(
+        "condition\0{group}\0{}{}",
+        non_defaults(condition, defaults),
+        repeat_text(repeat)
+    );
     XxHash3_64::oneshot(text.as_bytes())
+}
+
+/// What a search's repeat adds to the texts hashed: nothing for the first,
+/// so that a search without repeats keeps its identity.
+fn repeat_text(repeat: u32) -> String {
+    match repeat {
+        0 => String::new(),
+        r => format!("repeat={r}\0"),
+    }
 }
 
 /// A cell's key: the `cell` column of the trials table.
@@ -99,17 +118,21 @@ pub fn trial_id(cell: u64, replicate: u32) -> u64 {
 }
 
 /// What a paired trial's seed is drawn from: its replicate index alone, so
-/// replicate r of every paired cell draws the same noise (MODEL.md §7). The
-/// tag keeps it apart from every trial id, which hashes 12 bytes, not text.
-pub fn pair_id(replicate: u32) -> u64 {
-    XxHash3_64::oneshot(format!("pair\0{replicate}\0").as_bytes())
+/// replicate r of every paired cell draws the same noise (MODEL.md §7), and
+/// a tuned group's finals past a search's first repeat the repeat too (so
+/// each repeat's finals are fresh, paired with the same repeat's of other
+/// groups). The tag keeps it apart from every trial id, which hashes 12
+/// bytes, not text.
+pub fn pair_id(replicate: u32, repeat: u32) -> u64 {
+    XxHash3_64::oneshot(format!("pair\0{replicate}\0{}", repeat_text(repeat)).as_bytes())
 }
 
 /// What a tuning trial's seed is drawn from: its replicate index, from
 /// pairs apart from `pair_id`'s, so that replicate r of every configuration
-/// draws the same noise and no final trial draws a tuning trial's.
-pub fn tune_pair_id(replicate: u32) -> u64 {
-    XxHash3_64::oneshot(format!("tune\0{replicate}\0").as_bytes())
+/// draws the same noise and no final trial draws a tuning trial's; each
+/// repeat of a search from pairs of its own.
+pub fn tune_pair_id(replicate: u32, repeat: u32) -> u64 {
+    XxHash3_64::oneshot(format!("tune\0{replicate}\0{}", repeat_text(repeat)).as_bytes())
 }
 
 /// The seed of a random group's sample: its values are drawn from a

@@ -123,10 +123,13 @@ pub struct Group {
 /// trials tune or measure the condition's winner afresh.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Tuned {
-    /// The condition's key: what the ladder names it by.
+    /// The search's key: its condition's (and, past the first, its
+    /// repeat's), what the ladder names it by.
     pub condition: u64,
     pub configuration: u32,
     pub role: Role,
+    /// Which of the condition's searches (`search_repeats`) it belongs to.
+    pub repeat: u32,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -285,9 +288,10 @@ impl Sweep {
                 // MODEL.md §7: a paired trial's seed is its replicate's; a
                 // tuning trial's is always its replicate's, from pairs of
                 // its own (docs/TUNING.md).
+                let repeat = cell.tuned.map_or(0, |t| t.repeat);
                 let drawn_as = match (cell.tuned.map(|t| t.role), group.paired) {
-                    (Some(Role::Tune), _) => identity::tune_pair_id(replicate),
-                    (_, true) => identity::pair_id(replicate),
+                    (Some(Role::Tune), _) => identity::tune_pair_id(replicate, repeat),
+                    (_, true) => identity::pair_id(replicate, repeat),
                     (_, false) => trial_id,
                 };
                 trials.push(Trial {
@@ -342,6 +346,7 @@ impl Sweep {
                     role: Role::Final,
                     condition,
                     configuration,
+                    ..
                 }) => {
                     // One configuration's finals stand for the winner's.
                     if configuration == 0 {
@@ -482,11 +487,19 @@ impl Sweep {
     }
 
     /// The trials table's columns that only some sweeps have: `role` and
-    /// `configuration` where a group tunes, `sample` where one crosses.
+    /// `configuration` where a group tunes, `search_repeat` where a search
+    /// repeats, `sample` where one crosses.
     pub fn optional_columns(&self) -> Vec<&'static str> {
         let mut columns = Vec::new();
         if self.groups.iter().any(|g| g.tune.is_some()) {
             columns.extend(["role", "configuration"]);
+        }
+        if self
+            .groups
+            .iter()
+            .any(|g| g.tune.as_ref().is_some_and(|(t, _)| t.search_repeats > 1))
+        {
+            columns.push("search_repeat");
         }
         if self.groups.iter().any(|g| !g.cross.is_empty()) {
             columns.push("sample");

@@ -95,6 +95,9 @@ pub struct Tune {
     /// The share of a configuration's replicates that may fail or diverge
     /// at a rung before it ranks below every configuration within it.
     pub max_failed: f64,
+    /// How many times the whole search runs in each condition, each on
+    /// tuning seeds of its own, with its own winner and finals.
+    pub search_repeats: u32,
 }
 
 impl Tune {
@@ -122,8 +125,12 @@ impl Tune {
             0.0 => String::new(),
             x => format!(" max_failed={x}"),
         };
+        let repeats = match self.search_repeats {
+            1 => String::new(),
+            k => format!(" search_repeats={k}"),
+        };
         format!(
-            "configurations={:?} replicates={} ladder={:?} keep={} objective={} maximise={}{aggregate}{max_failed}",
+            "configurations={:?} replicates={} ladder={:?} keep={} objective={} maximise={}{aggregate}{max_failed}{repeats}",
             self.configurations,
             self.replicates,
             self.ladder,
@@ -146,7 +153,7 @@ impl Tune {
 }
 
 /// The keys of a `[group.tune]` table besides the tuned parameters.
-pub(super) const TUNE_KEYS: [&str; 10] = [
+pub(super) const TUNE_KEYS: [&str; 11] = [
     "configurations",
     "replicates",
     "rungs",
@@ -157,6 +164,7 @@ pub(super) const TUNE_KEYS: [&str; 10] = [
     "aggregate",
     "cvar",
     "max_failed",
+    "search_repeats",
 ];
 
 /// A group's `[group.tune]` table read (`entries`, each with its place):
@@ -183,6 +191,7 @@ pub(super) fn parse(
         maximise: table.maximise()?,
         aggregate: table.aggregate()?,
         max_failed: table.fraction("max_failed")?,
+        search_repeats: table.repeats()?,
     };
     if tune.maximise && tune.objective == Objective::FinalError {
         let (span, _) = table.get("maximise").expect("maximise = true was read");
@@ -205,6 +214,9 @@ struct Table<'a> {
 
 /// The most configurations, replicates or final replicates a table may ask for.
 const MOST: i64 = 1_000_000;
+
+/// The most times a search may be repeated.
+const MOST_REPEATS: u32 = 100;
 
 impl Table<'_> {
     fn get(&self, key: &str) -> Option<(std::ops::Range<usize>, &toml::Value)> {
@@ -347,6 +359,21 @@ impl Table<'_> {
                 format!("the fraction `cvar` is for aggregate = \"cvar\" (this table's aggregate is {}); set aggregate = \"cvar\" or remove `cvar`", a.name()),
             )),
             _ => Ok(aggregate),
+        }
+    }
+
+    /// `search_repeats`: 1 to MOST_REPEATS, 1 where not given.
+    fn repeats(&self) -> Result<u32, InputError> {
+        match self.get("search_repeats") {
+            None => Ok(1),
+            Some((span, v)) => match v.as_integer() {
+                Some(n) if (1..=i64::from(MOST_REPEATS)).contains(&n) => Ok(n as u32),
+                _ => Err(self.at(
+                    span,
+                    "search_repeats",
+                    format!("{} is out of range (allowed: a whole number in [1, {MOST_REPEATS}], the times the search runs in each condition on seeds of its own; 1 by default)", shown(v)),
+                )),
+            },
         }
     }
 

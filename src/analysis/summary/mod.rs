@@ -70,6 +70,8 @@ pub struct CellSummary {
     pub control: bool,
     /// A random group's cell's sample (a level of `--by sample`).
     pub sample: Option<u32>,
+    /// A tuned group's final cell's search repeat, where its search repeats.
+    pub repeat: Option<u32>,
 }
 
 impl CellSummary {
@@ -96,6 +98,7 @@ impl CellSummary {
             diverged_trials: Vec::new(),
             control: false,
             sample: None,
+            repeat: None,
         }
     }
 
@@ -201,16 +204,21 @@ pub fn summarize(data: &Dataset, options: Options) -> anyhow::Result<Summary> {
     let varying: Vec<usize> = (0..SPECS.len())
         .filter(|&i| distinct[i].len() > 1)
         .collect();
-    let place: std::collections::HashMap<u64, (u32, Option<u32>)> = data
+    let repeats = data.sweep.optional_columns().contains(&"search_repeat");
+    let place: std::collections::HashMap<u64, (u32, Option<u32>, Option<u32>)> = data
         .sweep
         .cells
         .iter()
-        .map(|c| (c.key, (c.id, c.sample)))
+        .map(|c| {
+            let repeat = c.tuned.filter(|_| repeats).map(|t| t.repeat);
+            (c.key, (c.id, c.sample, repeat))
+        })
         .collect();
     let mut cells: Vec<CellSummary> = rows
         .into_values()
         .map(|(mut c, members)| {
             c.sample = place.get(&c.cell).and_then(|p| p.1);
+            c.repeat = place.get(&c.cell).and_then(|p| p.2);
             c.gather(members, &varying, options.failures);
             c
         })

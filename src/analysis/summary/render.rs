@@ -23,7 +23,8 @@ const P: [&str; 2] = ["p", "p_holm"];
 
 impl Summary {
     /// The summary's columns: `cell` (the trials table's key; null for a
-    /// pooled level), `group`, each swept key, `n`, `diverged`, `failed`,
+    /// pooled level), `group`, each swept key, `search_repeat` (where a
+    /// search repeats), `n`, `diverged`, `failed`,
     /// `mean_final_error`, `sem`, `ci_low`, `ci_high`, `median`, and where
     /// cells are compared `vs_control`, `test`, `p`, `p_holm`.
     pub fn batch(&self) -> RecordBatch {
@@ -37,6 +38,10 @@ impl Summary {
         for key in &self.varying {
             let values: Vec<Option<&String>> = cells.iter().map(|c| Some(&c.params[key])).collect();
             c.param(key, &values);
+        }
+        if cells.iter().any(|c| c.repeat.is_some()) {
+            let repeats = cells.iter().map(|c| c.repeat.map(u64::from));
+            c.count("search_repeat", repeats);
         }
         c.count("n", cells.iter().map(|c| Some(c.n as u64)));
         c.count("diverged", cells.iter().map(|c| Some(c.diverged as u64)));
