@@ -146,7 +146,10 @@ pub fn summarize(
                 )
                 .into());
             }
-            let shares = importance::importance(&cells, bins as usize);
+            let mut shares = importance::importance(&cells, bins as usize);
+            let within = importance::within_searches(data, bins as usize)?;
+            shares.shares.extend(within.shares);
+            shares.notes.extend(within.notes);
             let notes = [cells.notes, shares.notes.clone()].concat();
             let batch = importance::batch(&shares.shares);
             Ok(Answer::of(notes, None, batch, |b| shares.text(b)))

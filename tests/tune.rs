@@ -849,3 +849,50 @@ fn a_repeated_search_runs_on_seeds_of_its_own_the_same_in_every_batch_and_shard(
         .collect();
     assert_eq!(repeats, [0, 1].into());
 }
+
+#[test]
+fn importance_weighs_the_tuned_keys_inside_each_conditions_search() {
+    // The action's clip decides how far the arm can move; the EMG's lead of
+    // one step or three hardly matters.
+    let dir = scratch("tune-importance");
+    std::fs::create_dir_all(&dir).unwrap();
+    let sweep = dir.join("planted.toml");
+    std::fs::write(
+        &sweep,
+        "name = 'planted'\nseed = 3\nsteps = 2000\nfail_above = 10\n[base]\np_feedback = 0.3\n\
+         [[group]]\nname = 'reward'\np_correct = [0.6, 0.9]\n\
+         [group.tune]\nreplicates = 3\nrungs = [1000]\nkeep = 0.5\nfinal_replicates = 2\n\
+         action_clip = [0.002, 0.1]\nemg_lead = [1, 3]\n",
+    )
+    .unwrap();
+    let out = dir.join("planted");
+    run(sweep.to_str().unwrap(), &out, &["--backend", "cpu"]);
+    let o = hfsweep(&["summarize", out.to_str().unwrap(), "--importance", "--format", "json"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("first rung (1000 steps)"), "{err}");
+    let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let share = |condition: &str, effect: &str| {
+        rows.as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["condition"] == condition && r["effect"] == effect)
+            .unwrap_or_else(|| panic!("no {effect} at {condition}: {rows}"))["share"]
+            .as_f64()
+            .unwrap()
+    };
+    for condition in ["p_correct=0.6", "p_correct=0.9"] {
+        let (clip, lead) = (share(condition, "action_clip"), share(condition, "emg_lead"));
+        assert!(clip > 0.3 && clip > 5.0 * lead, "{condition}: {clip} against {lead}");
+        let total: f64 = ["action_clip", "emg_lead", "action_clip × emg_lead", "replicates"]
+            .iter()
+            .map(|e| share(condition, e))
+            .sum();
+        assert!((total - 1.0).abs() < 1e-9, "{condition}: a grid's shares sum to {total}");
+    }
+    // The shares across conditions stay as they were: no condition there.
+    let across = rows.as_array().unwrap().iter().filter(|r| r["condition"].is_null());
+    assert!(across.clone().any(|r| r["effect"] == "p_correct"), "{rows}");
+}

@@ -16,6 +16,14 @@ pub enum Objective {
 }
 
 impl Objective {
+    /// The curve column it is read from.
+    pub fn column(&self) -> &'static str {
+        match *self {
+            Objective::FinalError => "tracking_error",
+            Objective::Column(c) => COLUMNS[c].name,
+        }
+    }
+
     pub fn name(&self) -> &'static str {
         match *self {
             Objective::FinalError => "final_error",
