@@ -314,7 +314,7 @@ fn the_report_and_study_figure_read_a_study_of_several_rules() {
         // the group that sets it, a panel per level.
         let svg = std::fs::read_to_string(dir.join("figures/compare.svg")).unwrap();
         assert_eq!(
-            svg.contains("diverged trials excluded"),
+            svg.contains("diverged") && svg.contains("excluded"),
             by != Some("smear"),
             "the figure counts the failures it leaves out (none where COACH is not drawn)"
         );

@@ -548,7 +548,12 @@ fn groups_are_aggregated_over_conditions_as_rliable_defines_it() {
         String::from_utf8_lossy(&o.stderr)
     );
     let shares: Vec<serde_json::Value> = serde_json::from_slice(&o.stdout).unwrap();
-    let coach: Vec<&serde_json::Value> = shares.iter().filter(|r| r["group"] == "coach").collect();
+    // Across the conditions (the shares within each condition's search
+    // carry it).
+    let coach: Vec<&serde_json::Value> = shares
+        .iter()
+        .filter(|r| r["group"] == "coach" && r["condition"].is_null())
+        .collect();
     let effects: Vec<&str> = coach
         .iter()
         .map(|r| r["effect"].as_str().unwrap())
@@ -867,9 +872,15 @@ fn importance_weighs_the_tuned_keys_inside_each_conditions_search() {
     .unwrap();
     let out = dir.join("planted");
     run(sweep.to_str().unwrap(), &out, &["--backend", "cpu"]);
-    let o = hfsweep(&["summarize", out.to_str().unwrap(), "--importance", "--format", "json"])
-        .output()
-        .unwrap();
+    let o = hfsweep(&[
+        "summarize",
+        out.to_str().unwrap(),
+        "--importance",
+        "--format",
+        "json",
+    ])
+    .output()
+    .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     assert!(err.contains("first rung (1000 steps)"), "{err}");
@@ -884,15 +895,33 @@ fn importance_weighs_the_tuned_keys_inside_each_conditions_search() {
             .unwrap()
     };
     for condition in ["p_correct=0.6", "p_correct=0.9"] {
-        let (clip, lead) = (share(condition, "action_clip"), share(condition, "emg_lead"));
-        assert!(clip > 0.3 && clip > 5.0 * lead, "{condition}: {clip} against {lead}");
-        let total: f64 = ["action_clip", "emg_lead", "action_clip × emg_lead", "replicates"]
-            .iter()
-            .map(|e| share(condition, e))
-            .sum();
-        assert!((total - 1.0).abs() < 1e-9, "{condition}: a grid's shares sum to {total}");
+        let (clip, lead) = (
+            share(condition, "action_clip"),
+            share(condition, "emg_lead"),
+        );
+        assert!(
+            clip > 0.3 && clip > 5.0 * lead,
+            "{condition}: {clip} against {lead}"
+        );
+        let total: f64 = [
+            "action_clip",
+            "emg_lead",
+            "action_clip × emg_lead",
+            "replicates",
+        ]
+        .iter()
+        .map(|e| share(condition, e))
+        .sum();
+        assert!(
+            (total - 1.0).abs() < 1e-9,
+            "{condition}: a grid's shares sum to {total}"
+        );
     }
     // The shares across conditions stay as they were: no condition there.
-    let across = rows.as_array().unwrap().iter().filter(|r| r["condition"].is_null());
+    let across = rows
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|r| r["condition"].is_null());
     assert!(across.clone().any(|r| r["effect"] == "p_correct"), "{rows}");
 }

@@ -483,17 +483,21 @@ impl Importance {
                 .into_iter()
                 .chain(condition)
                 .chain([
-                s.effect.clone(),
-                s.kind.to_string(),
-                s.levels.to_string(),
-                format!("{:.1} %", 100.0 * s.share),
-                format!("± {:.1}", 100.0 * s.sd),
-                s.noise
-                    .map_or(String::new(), |x| format!("{:.1} %", 100.0 * x)),
-            ])
-            .collect()
+                    s.effect.clone(),
+                    s.kind.to_string(),
+                    s.levels.to_string(),
+                    format!("{:.1} %", 100.0 * s.share),
+                    format!("± {:.1}", 100.0 * s.sd),
+                    s.noise
+                        .map_or(String::new(), |x| format!("{:.1} %", 100.0 * x)),
+                ])
+                .collect()
         }));
-        let left: &[usize] = if conditions { &[0, 1, 2, 3] } else { &[0, 1, 2] };
+        let left: &[usize] = if conditions {
+            &[0, 1, 2, 3]
+        } else {
+            &[0, 1, 2]
+        };
         crate::table::aligned(&rows, left, "")
     }
 }
@@ -516,7 +520,10 @@ pub fn within_searches(data: &crate::output::Dataset, bins: usize) -> anyhow::Re
         let cell = &sweep.cells[t.cell as usize];
         if let (Some(tuned), Some((tune, _))) = (cell.tuned, &sweep.groups[cell.group].tune) {
             if tuned.role == Role::Tune {
-                read.insert(t.trial_id, (t.cell as usize, tune.ladder[0], tune.objective.column()));
+                read.insert(
+                    t.trial_id,
+                    (t.cell as usize, tune.ladder[0], tune.objective.column()),
+                );
             }
         }
     }
@@ -592,7 +599,11 @@ pub fn within_searches(data: &crate::output::Dataset, bins: usize) -> anyhow::Re
             cells: cells.iter().collect(),
         }
         .shares(bins);
-        if !out.notes.iter().any(|n| n.starts_with(&format!("`{}`", group.name))) {
+        if !out
+            .notes
+            .iter()
+            .any(|n| n.starts_with(&format!("`{}`", group.name)))
+        {
             out.notes.push(format!(
                 "`{}` within each condition's search: the tuned keys' shares of the variance of {} at its first rung ({} steps), where every configuration is measured, over its {} configurations",
                 group.name,
@@ -620,8 +631,14 @@ fn number(b: &RecordBatch, name: &str, r: usize) -> anyhow::Result<f64> {
     let x = col
         .as_primitive_opt::<Float32Type>()
         .map(|a| f64::from(a.value(r)))
-        .or_else(|| col.as_primitive_opt::<UInt32Type>().map(|a| f64::from(a.value(r))))
-        .or_else(|| col.as_primitive_opt::<Int32Type>().map(|a| f64::from(a.value(r))));
+        .or_else(|| {
+            col.as_primitive_opt::<UInt32Type>()
+                .map(|a| f64::from(a.value(r)))
+        })
+        .or_else(|| {
+            col.as_primitive_opt::<Int32Type>()
+                .map(|a| f64::from(a.value(r)))
+        });
     x.ok_or_else(|| anyhow::anyhow!("the curves table's `{name}` is not a number"))
 }
 

@@ -7,7 +7,7 @@
 //! a number as its values side by side.
 
 use super::axis::{log_scale, power_label};
-use super::{axis_name, excluded, plot_error, span, Chart, MAX_COLUMNS, MAX_ROWS, PALETTE};
+use super::{axis_name, excluded, plot_error, span, Chart, Lost, MAX_COLUMNS, MAX_ROWS, PALETTE};
 use crate::analysis::summary::{level_order, shortest, shown_values, CellSummary, Summary};
 use crate::model::params::{self, SPECS};
 use plotters::coord::types::RangedCoordf64;
@@ -35,6 +35,7 @@ pub struct Level {
     pub hi: f64,
     pub n: usize,
     pub diverged: usize,
+    pub failed: usize,
 }
 
 /// One group at one level of `--by`: its final error against its knob, a
@@ -69,7 +70,7 @@ pub struct Compare {
     pub by: Option<String>,
     pub rows: Vec<Row>,
     pub control: Option<Band>,
-    pub diverged: usize,
+    pub lost: Lost,
 }
 
 impl Chart for Compare {
@@ -88,7 +89,7 @@ impl Chart for Compare {
         };
         format!(
             "Each group against its own knob (mean, 95 % interval{band}; dashed: default){}",
-            excluded(self.diverged)
+            excluded(self.lost)
         )
     }
 
@@ -105,7 +106,7 @@ impl Chart for Compare {
 pub fn study(
     summary: &Summary,
     by: Option<&str>,
-) -> anyhow::Result<(Vec<Row>, Option<Band>, usize)> {
+) -> anyhow::Result<(Vec<Row>, Option<Band>, Lost)> {
     // Each group has its panels already: `--by group` splits nothing more.
     let by = by.filter(|k| *k != "group");
     let index = by.map(|k| summary.parameter("--by", k)).transpose()?;
@@ -159,8 +160,8 @@ pub fn study(
         let (lo, hi) = control.ci.unwrap_or((m, m));
         (m, lo, hi)
     });
-    let diverged = outside.iter().map(|c| c.diverged).sum::<usize>() + control.diverged;
-    Ok((rows, band, diverged))
+    let lost = Lost::of(outside.iter().copied().chain([&control]));
+    Ok((rows, band, lost))
 }
 
 /// Group `group`'s panel over the cells `here`: against the first numeric
@@ -319,6 +320,7 @@ impl KnobAxis {
             hi,
             n: c.n,
             diverged: c.diverged,
+            failed: c.failed,
         })
     }
 
@@ -352,7 +354,7 @@ fn size(rows: &[Row]) -> (u32, u32) {
 fn csv(rows: &[Row], by: Option<&str>, band: Option<Band>) -> String {
     let (cm, clo, chi) = band.unwrap_or((f64::NAN, f64::NAN, f64::NAN));
     let mut s = format!(
-        "{},group,line,key,value,n,diverged,mean,ci_low,ci_high,control_mean,control_ci_low,control_ci_high\n",
+        "{},group,line,key,value,n,diverged,failed,mean,ci_low,ci_high,control_mean,control_ci_low,control_ci_high\n",
         by.unwrap_or("level")
     );
     for row in rows {
@@ -361,13 +363,14 @@ fn csv(rows: &[Row], by: Option<&str>, band: Option<Band>) -> String {
                 for l in levels {
                     let _ = writeln!(
                         s,
-                        "\"{}\",\"{}\",\"{line}\",{},\"{}\",{},{},{},{},{},{cm},{clo},{chi}",
+                        "\"{}\",\"{}\",\"{line}\",{},\"{}\",{},{},{},{},{},{},{cm},{clo},{chi}",
                         row.level.as_deref().unwrap_or(""),
                         k.group,
                         k.key.as_deref().unwrap_or(""),
                         l.value,
                         l.n,
                         l.diverged,
+                        l.failed,
                         l.mean,
                         l.lo,
                         l.hi

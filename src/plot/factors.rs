@@ -3,7 +3,8 @@
 
 use super::axis::Axis;
 use super::{
-    axis_name, excluded, plot_error, point, span, Chart, Point, ERROR_AXIS, FACTORS, MAX_LEVELS,
+    axis_name, excluded, plot_error, point, span, Chart, Lost, Point, ERROR_AXIS, FACTORS,
+    MAX_LEVELS,
 };
 use crate::analysis::stats::mean_sem;
 use crate::analysis::summary::{shortest, CellSummary, Summary};
@@ -38,7 +39,7 @@ pub struct Factors {
     pub only: Option<String>,
     pub notes: Vec<String>,
     /// Diverged trials left out.
-    pub diverged: usize,
+    pub lost: Lost,
 }
 
 impl Chart for Factors {
@@ -62,7 +63,7 @@ impl Chart for Factors {
             self.only
                 .as_ref()
                 .map_or(String::new(), |g| format!(", {g}")),
-            excluded(self.diverged)
+            excluded(self.lost)
         )
     }
 
@@ -277,13 +278,13 @@ pub fn factors(summary: &Summary, bins: usize) -> anyhow::Result<Result<Factors,
         .cells
         .iter()
         .filter(|c| c.control || groups.contains(&c.group));
-    let diverged = drawn.map(|c| c.diverged).sum();
+    let lost = Lost::of(drawn);
     Ok(Ok(Factors {
         panels,
         control,
         only: super::only(summary, &groups),
         notes,
-        diverged,
+        lost,
     }))
 }
 

@@ -2,7 +2,9 @@
 //! colour bar.
 
 use super::axis::Axis;
-use super::{axis_name, excluded, plot_error, point, span, Chart, Point, LEGEND_WIDTH, MAX_LEVELS};
+use super::{
+    axis_name, excluded, plot_error, point, span, Chart, Lost, Point, LEGEND_WIDTH, MAX_LEVELS,
+};
 use crate::analysis::summary::{CellSummary, Summary};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -22,7 +24,7 @@ pub struct Heatmap {
     pub x: Levels,
     pub y: Levels,
     pub cells: BTreeMap<(usize, usize), Point>,
-    pub diverged: usize,
+    pub lost: Lost,
     /// The groups drawn, where others are left out, and what a reader
     /// should know of those of another rule.
     pub only: Option<String>,
@@ -48,7 +50,7 @@ impl Chart for Heatmap {
             .map_or(String::new(), |g| format!(", {g}"));
         format!(
             "Mean final tracking error over {x} × {y}{only} (purple {lo:.3} → yellow {hi:.3} rad{})",
-            excluded(self.diverged)
+            excluded(self.lost)
         )
     }
 
@@ -224,7 +226,7 @@ pub fn heatmap(summary: &Summary, x: &str, y: &str, bins: usize) -> anyhow::Resu
         x: levels(&ax),
         y: levels(&ay),
         cells,
-        diverged: summary.cells.iter().filter(drawn).map(|c| c.diverged).sum(),
+        lost: Lost::of(summary.cells.iter().filter(drawn)),
         only: super::only(summary, &both),
         notes,
     })

@@ -1,7 +1,7 @@
 //! Each group's shares of the variance of the final error, as bars with
 //! their bootstrap spread and the share noise alone would give.
 
-use super::{excluded, plot_error, Chart, MAX_EFFECTS, SIZE};
+use super::{excluded, plot_error, Chart, Lost, MAX_EFFECTS, SIZE};
 use crate::analysis::importance::{importance, Share};
 use crate::analysis::summary::Summary;
 use plotters::coord::Shift;
@@ -10,7 +10,7 @@ use plotters::prelude::*;
 /// Each group's shares of the variance of the final error, largest first.
 pub struct Importance {
     pub shares: Vec<Share>,
-    pub diverged: usize,
+    pub lost: Lost,
 }
 
 impl Chart for Importance {
@@ -26,7 +26,7 @@ impl Chart for Importance {
     fn title(&self) -> String {
         format!(
             "Share of the variance of the final error (± bootstrap SD; tick: noise alone{})",
-            excluded(self.diverged)
+            excluded(self.lost)
         )
     }
 
@@ -137,6 +137,6 @@ pub fn importance_figure(summary: &Summary, bins: usize) -> Option<Importance> {
             .cmp(&rank(&b.group))
             .then(b.share.total_cmp(&a.share))
     });
-    let diverged = summary.cells.iter().map(|c| c.diverged).sum();
-    Some(Importance { shares, diverged })
+    let lost = Lost::of(&summary.cells);
+    Some(Importance { shares, lost })
 }

@@ -358,12 +358,12 @@ pub fn figures(
         out.push(Box::new(tuning::Tuning { panels }));
     }
     if request.compare {
-        let (rows, control, diverged) = compare::study(summary, request.by.as_deref())?;
+        let (rows, control, lost) = compare::study(summary, request.by.as_deref())?;
         out.push(Box::new(compare::Compare {
             by: request.by.clone(),
             rows,
             control,
-            diverged,
+            lost,
         }));
     }
     if !request.versus.is_empty() {
@@ -382,11 +382,41 @@ pub struct Figures {
     pub notes: Vec<String>,
 }
 
-/// A title's word on the diverged trials a figure leaves out, if any.
-fn excluded(diverged: usize) -> String {
-    match diverged {
-        0 => String::new(),
-        n => format!("; {} excluded", crate::output::plural(n, "diverged trial")),
+/// The trials a figure leaves out: those that diverged, and those that
+/// ran but failed (model/failure.rs).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Lost {
+    pub diverged: usize,
+    pub failed: usize,
+}
+
+impl Lost {
+    fn plus(self, other: Lost) -> Lost {
+        Lost {
+            diverged: self.diverged + other.diverged,
+            failed: self.failed + other.failed,
+        }
+    }
+
+    /// What `cells` leave out, together.
+    pub fn of<'a>(
+        cells: impl IntoIterator<Item = &'a crate::analysis::summary::CellSummary>,
+    ) -> Lost {
+        cells.into_iter().fold(Lost::default(), |l, c| Lost {
+            diverged: l.diverged + c.diverged,
+            failed: l.failed + c.failed,
+        })
+    }
+}
+
+/// A title's word on the trials a figure leaves out, if any.
+fn excluded(lost: Lost) -> String {
+    use crate::output::plural;
+    match (lost.diverged, lost.failed) {
+        (0, 0) => String::new(),
+        (d, 0) => format!("; {} excluded", plural(d, "diverged trial")),
+        (0, f) => format!("; {} excluded", plural(f, "failed trial")),
+        (d, f) => format!("; {d} diverged and {f} failed trials excluded"),
     }
 }
 

@@ -4,7 +4,7 @@
 //! 95 % interval and the control group a band. The numbers are
 //! `summarize --compare`'s conditions, pooled where a key is.
 
-use super::{excluded, plot_error, span, Chart, MAX_COLUMNS, MAX_ROWS, PALETTE};
+use super::{excluded, plot_error, span, Chart, Lost, MAX_COLUMNS, MAX_ROWS, PALETTE};
 use crate::analysis::summary::{CellSummary, Summary};
 use crate::model::params::SPECS;
 use plotters::coord::Shift;
@@ -15,6 +15,7 @@ use std::fmt::Write;
 pub struct Mark {
     pub n: usize,
     pub diverged: usize,
+    pub failed: usize,
     pub mean: f64,
     pub lo: f64,
     pub hi: f64,
@@ -34,7 +35,7 @@ pub struct Versus {
     pub pooled: Vec<String>,
     pub panels: Vec<Panel>,
     pub control: Option<(String, (f64, f64, f64))>,
-    pub diverged: usize,
+    pub lost: Lost,
 }
 
 impl Versus {
@@ -69,7 +70,7 @@ impl Versus {
                 });
             }
         }
-        let mut diverged = 0;
+        let mut lost = Lost::default();
         for (panel, at) in panels.iter_mut().zip(&raw) {
             for g in &groups {
                 let own: Vec<&CellSummary> =
@@ -81,12 +82,13 @@ impl Versus {
                     pooled.pool(c);
                 }
                 pooled.finish();
-                diverged += pooled.diverged;
+                lost = Lost::of([&pooled]).plus(lost);
                 panel.marks.push(pooled.mean.map(|mean| {
                     let (lo, hi) = pooled.ci.unwrap_or((mean, mean));
                     Mark {
                         n: pooled.n,
                         diverged: pooled.diverged,
+                        failed: pooled.failed,
                         mean,
                         lo,
                         hi,
@@ -100,7 +102,7 @@ impl Versus {
                 c.pool(cell);
             }
             c.finish();
-            diverged += c.diverged;
+            lost = Lost::of([&c]).plus(lost);
             let mean = c.mean.unwrap_or(f64::NAN);
             let (lo, hi) = c.ci.unwrap_or((mean, mean));
             (name.to_string(), (mean, lo, hi))
@@ -111,7 +113,7 @@ impl Versus {
             facets,
             panels,
             control,
-            diverged,
+            lost,
         })
     }
 
@@ -167,7 +169,7 @@ impl Chart for Versus {
         };
         format!(
             "The groups in each condition (mean, 95 % interval{band}){pooled}{}",
-            excluded(self.diverged)
+            excluded(self.lost)
         )
     }
 
@@ -176,7 +178,7 @@ impl Chart for Versus {
         for key in &self.facets {
             let _ = write!(s, "{key},");
         }
-        s += "group,n,diverged,mean,ci_low,ci_high,control_mean,control_ci_low,control_ci_high\n";
+        s += "group,n,diverged,failed,mean,ci_low,ci_high,control_mean,control_ci_low,control_ci_high\n";
         let (cm, clo, chi) = self
             .control
             .as_ref()
@@ -189,10 +191,11 @@ impl Chart for Versus {
                 }
                 let _ = writeln!(
                     s,
-                    "{},{},{},{},{},{},{cm},{clo},{chi}",
+                    "{},{},{},{},{},{},{},{cm},{clo},{chi}",
                     crate::table::batch::csv_field(g),
                     m.n,
                     m.diverged,
+                    m.failed,
                     m.mean,
                     m.lo,
                     m.hi
