@@ -153,9 +153,13 @@ fn tuning(sweep: &Sweep) -> String {
         let Some(t) = sweep.tuning(g) else { continue };
         let _ = writeln!(
             s,
-            "  `{}` tunes {} × {}: its ladder takes {:.3e} trial-steps, against {:.3e} to run every configuration's tuning trials to the end ({:.2}×); its winners' finals {:.3e} more",
+            "  `{}` tunes {}{} × {}: its ladder takes {:.3e} trial-steps, against {:.3e} to run every configuration's tuning trials to the end ({:.2}×); its winners' finals {:.3e} more",
             group.name,
-            crate::output::plural(t.conditions, "condition"),
+            crate::output::plural(t.conditions / t.repeats.max(1) as usize, "condition"),
+            match t.repeats {
+                1 => String::new(),
+                k => format!(" (each searched {k} times)"),
+            },
             crate::output::plural(t.configurations, "configuration"),
             t.ladder as f64,
             t.full as f64,

@@ -580,15 +580,11 @@ pub fn within_searches(data: &crate::output::Dataset, bins: usize) -> anyhow::Re
             CellSummary::empty(cell.key, &sweep.groups[cell.group].name, values)
         });
         summary.errors.push(sum / weight);
-        summary.seeds.push(t.seed);
     }
     for ((g, condition), configurations) in searches {
         let group = &sweep.groups[g];
         let (tune, tuned) = group.tune.as_ref().expect("a tuned group");
-        let mut cells: Vec<CellSummary> = configurations.into_values().collect();
-        for c in &mut cells {
-            c.finish_means();
-        }
+        let cells: Vec<CellSummary> = configurations.into_values().collect();
         let keys: Vec<usize> = (0..SPECS.len())
             .filter(|&i| tuned.iter().any(|k| k == SPECS[i].name))
             .filter(|&i| cells.iter().any(|c| c.values[i] != cells[0].values[i]))

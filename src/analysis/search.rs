@@ -73,10 +73,19 @@ pub fn searches(data: &Dataset) -> Vec<Search> {
         let last = rungs.last().expect("one rung at least");
         let winner = (last.steps == sweep.steps)
             .then(|| finals.get(&(t.condition, last.ranked[0].0)).copied());
+        // A repeated search names which of the condition's searches it is.
+        let (condition, mut keys) = (labels.of(cell), labels.parts(cell));
+        let condition = match tune.search_repeats {
+            1 => condition,
+            _ => {
+                keys.push(("search".into(), (t.repeat + 1).to_string()));
+                format!("{condition} (search {})", t.repeat + 1)
+            }
+        };
         out.push(Search {
             group: group.name.clone(),
-            condition: labels.of(cell),
-            keys: labels.parts(cell),
+            condition,
+            keys,
             objective: tune.objective.name(),
             rungs: points,
             winner: winner.flatten(),

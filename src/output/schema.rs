@@ -311,16 +311,16 @@ fn judged_before(batch: &RecordBatch, sweep: &Sweep) -> anyhow::Result<Vec<Judge
     let diverged: &BooleanArray = super::column(batch, TRIALS, "diverged")?;
     let cells: std::collections::HashMap<u64, &crate::sweep::Cell> =
         sweep.cells.iter().map(|c| (c.key, c)).collect();
+    let mut thresholds: std::collections::HashMap<u64, f64> = Default::default();
     (0..batch.num_rows())
         .map(|r| {
-            let c = cells.get(&cell.value(r)).with_context(|| {
-                format!(
-                    "the {TRIALS} table holds cell {}, which the sweep has not",
-                    cell.value(r)
-                )
+            let key = cell.value(r);
+            let c = cells.get(&key).with_context(|| {
+                format!("the {TRIALS} table holds cell {key}, which the sweep has not")
             })?;
             let whole = !diverged.value(r) && steps.value(r) == sweep.steps;
-            let fail_above = whole.then(|| sweep.fail_above(c));
+            let fail_above =
+                whole.then(|| *thresholds.entry(key).or_insert_with(|| sweep.fail_above(c)));
             let failed = matches!(fail_above, Some(x) if !error.is_null(r) && error.value(r) > x);
             Ok(Judgement {
                 collapsed: false,

@@ -12,10 +12,12 @@ use std::collections::{BTreeMap, HashMap};
 use std::fmt::Write;
 
 /// Tracking error per bin (x = the bin's last step), one series each; a
-/// diverged trial drawn up to the bin before the one it diverged in.
+/// diverged trial drawn up to the bin before the one it diverged in, a
+/// failed one whole (its curve shows how it failed).
 pub struct Curves {
     pub series: Vec<(String, Vec<Point>)>,
     pub diverged: usize,
+    pub failed: usize,
 }
 
 impl Chart for Curves {
@@ -31,7 +33,11 @@ impl Chart for Curves {
                 crate::output::plural(n, "diverged trial")
             ),
         };
-        format!("Learning curves: tracking error per bin (mean ± SEM{stopped})")
+        let failed = match self.failed {
+            0 => String::new(),
+            n => format!("; {} drawn whole", crate::output::plural(n, "failed trial")),
+        };
+        format!("Learning curves: tracking error per bin (mean ± SEM{stopped}{failed})")
     }
 
     fn csv(&self) -> String {
@@ -228,5 +234,15 @@ pub fn curves(
             (name, points)
         })
         .collect();
-    Ok(Curves { series, diverged })
+    let failed = summary
+        .cells
+        .iter()
+        .filter(|c| series_of.contains_key(&c.cell))
+        .map(|c| c.failed)
+        .sum();
+    Ok(Curves {
+        series,
+        diverged,
+        failed,
+    })
 }

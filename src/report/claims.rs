@@ -8,11 +8,13 @@ use crate::plot::FACTORS;
 use crate::sweep::Method;
 use std::collections::BTreeMap;
 
-/// Mean ± SEM and n, and how many trials diverged where any did.
+/// Mean ± SEM and n, and how many trials diverged or failed where any did.
 fn pm(c: &CellSummary) -> String {
-    let n = match c.diverged {
-        0 => format!("n = {}", c.n),
-        d => format!("n = {}, {d} diverged", c.n),
+    let n = match (c.diverged, c.failed) {
+        (0, 0) => format!("n = {}", c.n),
+        (d, 0) => format!("n = {}, {d} diverged", c.n),
+        (0, f) => format!("n = {}, {f} failed", c.n),
+        (d, f) => format!("n = {}, {d} diverged, {f} failed", c.n),
     };
     match (c.mean, c.sem) {
         (Some(m), Some(s)) => format!("{m:.3} ± {s:.3} ({n})"),

@@ -64,16 +64,19 @@ fn keys(summary: &Summary) -> Vec<Value> {
         .collect()
 }
 
-/// Each trial's final error (None if it diverged) and replicate.
+/// Each trial's final error (None if it diverged or failed, as the trials
+/// table judged it) and replicate.
 fn outcomes(data: &Dataset) -> anyhow::Result<HashMap<u64, (Option<f64>, u32)>> {
     let mut outcome = HashMap::new();
     for batch in data.read(TRIALS)? {
         let ids: &UInt64Array = column(&batch, TRIALS, "trial_id")?;
         let err: &Float64Array = column(&batch, TRIALS, "final_error")?;
         let diverged: &BooleanArray = column(&batch, TRIALS, "diverged")?;
+        let failed: &BooleanArray = column(&batch, TRIALS, "failed")?;
         let replicate: &UInt32Array = column(&batch, TRIALS, "replicate")?;
         for r in 0..batch.num_rows() {
-            let e = (!err.is_null(r) && !diverged.value(r)).then(|| err.value(r));
+            let lost = diverged.value(r) || failed.value(r);
+            let e = (!err.is_null(r) && !lost).then(|| err.value(r));
             outcome.insert(ids.value(r), (e, replicate.value(r)));
         }
     }
@@ -97,6 +100,7 @@ fn cells(summary: &Summary) -> (Vec<Value>, Vec<u64>) {
             "v": summary.varying.iter().map(|k| value(&c.params[k])).collect::<Vec<_>>(),
             "n": c.n,
             "diverged": c.diverged,
+            "failed": c.failed,
             "mean": c.mean,
             "sem": c.sem,
             "diff": c.vs_control,

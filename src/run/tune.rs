@@ -117,12 +117,13 @@ fn conditions<'a>(sweep: &'a Sweep, share: &[Trial], writer: &mut Writer) -> Vec
 const TRACKING_ERROR: usize = 0;
 
 /// A configuration's objective at a rung: its replicates' aggregated
-/// (`aggregate`: their mean by default), `None` (ranked worst) where one
-/// diverged.
+/// (`aggregate`: their mean by default) over those that did not diverge
+/// (`failures` ranks a configuration with a diverged one by `max_failed`);
+/// `None` (ranked worst) where every one diverged.
 fn objective(tune: &Tune, outcomes: &[&TrialOutcome], at: u32, steps: u32) -> Option<f64> {
-    let values = outcomes
+    let values: Vec<f64> = outcomes
         .iter()
-        .map(|o| {
+        .filter_map(|o| {
             let x = match tune.objective {
                 _ if o.diverged => None,
                 Objective::FinalError if at == steps => o.final_error,
@@ -131,8 +132,8 @@ fn objective(tune: &Tune, outcomes: &[&TrialOutcome], at: u32, steps: u32) -> Op
             };
             x.filter(|x| !x.is_nan())
         })
-        .collect::<Option<Vec<f64>>>()?;
-    Some(tune.aggregate.of(&values, tune.maximise))
+        .collect();
+    (!values.is_empty()).then(|| tune.aggregate.of(&values, tune.maximise))
 }
 
 /// How many of a configuration's replicates (`trials`, their `outcomes`)

@@ -202,7 +202,9 @@ fn replicates(groups: &[Group], cell: &Cell) -> u32 {
 /// A tuned group's search in figures, for `plan` and `run`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Tuning {
+    /// Its searches: conditions × `search_repeats`.
     pub conditions: usize,
+    pub repeats: u32,
     pub configurations: usize,
     /// Trial-steps its ladders run, and its winners' finals.
     pub ladder: u64,
@@ -391,6 +393,7 @@ impl Sweep {
         let n = conditions as u64;
         Some(Tuning {
             conditions,
+            repeats: tune.search_repeats,
             configurations,
             ladder: n * tune.ladder_steps(configurations),
             finals: n * u64::from(tune.final_replicates) * steps,
@@ -481,7 +484,7 @@ impl Sweep {
                     .collect::<Vec<_>>()
                     .join(", "),
             };
-            return fail(format!("would change the trials table's optional columns, which a group that tunes adds (`role`, `configuration`) and one that crosses a grid (`sample`): the directory's has {}, this sweep's would have {}; run it into another --out", named(&ours), named(&theirs)));
+            return fail(format!("would change the trials table's optional columns, which a group that tunes adds (`role`, `configuration`), one whose search repeats (`search_repeat`) and one that crosses a grid (`sample`): the directory's has {}, this sweep's would have {}; run it into another --out", named(&ours), named(&theirs)));
         }
         Ok(())
     }

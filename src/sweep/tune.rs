@@ -112,7 +112,10 @@ impl Tune {
     /// Whether `failed` of a configuration's replicates failing or
     /// diverging rank it below every configuration within `max_failed`.
     pub fn too_many_failed(&self, failed: usize) -> bool {
-        failed as f64 > self.max_failed * f64::from(self.replicates)
+        // (0.29 · 100 is 28.999…: the allowance is the whole replicates
+        // the share names.)
+        let allowed = (self.max_failed * f64::from(self.replicates) + 1e-9).floor();
+        failed as f64 > allowed
     }
 
     /// How many of `n` configurations continue past a rung: ⌈keep·n⌉, at least one.
