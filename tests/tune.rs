@@ -117,6 +117,16 @@ fn run(sweep: &str, out: &Path, extra: &[&str]) -> std::process::Output {
     o
 }
 
+/// A directory of the test's own (`scratch(name)`) holding `text` as
+/// `file`: the directory and the sweep file's path.
+fn sweep_file(name: &str, file: &str, text: &str) -> (std::path::PathBuf, String) {
+    let dir = scratch(name);
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(file);
+    std::fs::write(&path, text).unwrap();
+    (dir, path.to_str().unwrap().to_string())
+}
+
 /// 27 configurations of the actor's and critic's step sizes, without a
 /// trainer: tuned by successive halving, and each run in full on fresh seeds.
 const LANDSCAPE: &str = r#"
@@ -725,18 +735,15 @@ fn check_counts_the_decisions_the_backends_make_differently() {
 #[test]
 fn a_winner_at_the_end_of_its_grid_is_named_by_the_run_the_ladder_and_the_report() {
     // Step sizes all far too small: the largest wins, at the grid's end.
-    let dir = scratch("tune-edge");
-    std::fs::create_dir_all(&dir).unwrap();
-    let sweep = dir.join("edge.toml");
-    std::fs::write(
-        &sweep,
+    let (dir, sweep) = sweep_file(
+        "tune-edge",
+        "edge.toml",
         "name = 'edge'\nseed = 4\nsteps = 1000\nfail_above = 0.76\nbin_steps = 100\n[base]\np_feedback = 0.0\n\
          [[group]]\nname = 'tuned'\n[group.tune]\nreplicates = 2\nrungs = [400]\nfinal_replicates = 2\n\
          alpha_mu = [0.00001, 0.00003, 0.0001]\n",
-    )
-    .unwrap();
+    );
     let out = dir.join("out");
-    let o = run(sweep.to_str().unwrap(), &out, &["--backend", "cpu"]);
+    let o = run(&sweep, &out, &["--backend", "cpu"]);
     let said = String::from_utf8_lossy(&o.stderr);
     assert!(
         said.contains("warning: 1 winner lies at the edge of the tuned range"),
@@ -760,19 +767,13 @@ fn a_winner_at_the_end_of_its_grid_is_named_by_the_run_the_ladder_and_the_report
 
 #[test]
 fn a_repeated_search_runs_on_seeds_of_its_own_the_same_in_every_batch_and_shard() {
-    let dir = scratch("tune-repeats");
-    std::fs::create_dir_all(&dir).unwrap();
     let text = std::fs::read_to_string(SMOKE).unwrap();
-    let sweep = dir.join("repeated.toml");
-    std::fs::write(
-        &sweep,
-        text.replace(
-            "final_replicates = 4",
-            "final_replicates = 4\nsearch_repeats = 2",
-        ),
-    )
-    .unwrap();
-    let sweep = sweep.to_str().unwrap();
+    let repeated = text.replace(
+        "final_replicates = 4",
+        "final_replicates = 4\nsearch_repeats = 2",
+    );
+    let (dir, sweep) = sweep_file("tune-repeats", "repeated.toml", &repeated);
+    let sweep = sweep.as_str();
     let reference = dir.join("reference");
     run(sweep, &reference, &["--backend", "cpu"]);
     let expected = decisions(&reference);
@@ -859,19 +860,16 @@ fn a_repeated_search_runs_on_seeds_of_its_own_the_same_in_every_batch_and_shard(
 fn importance_weighs_the_tuned_keys_inside_each_conditions_search() {
     // The action's clip decides how far the arm can move; the EMG's lead of
     // one step or three hardly matters.
-    let dir = scratch("tune-importance");
-    std::fs::create_dir_all(&dir).unwrap();
-    let sweep = dir.join("planted.toml");
-    std::fs::write(
-        &sweep,
+    let (dir, sweep) = sweep_file(
+        "tune-importance",
+        "planted.toml",
         "name = 'planted'\nseed = 3\nsteps = 2000\nfail_above = 10\n[base]\np_feedback = 0.3\n\
          [[group]]\nname = 'reward'\np_correct = [0.6, 0.9]\n\
          [group.tune]\nreplicates = 3\nrungs = [1000]\nkeep = 0.5\nfinal_replicates = 2\n\
          action_clip = [0.002, 0.1]\nemg_lead = [1, 3]\n",
-    )
-    .unwrap();
+    );
     let out = dir.join("planted");
-    run(sweep.to_str().unwrap(), &out, &["--backend", "cpu"]);
+    run(&sweep, &out, &["--backend", "cpu"]);
     let o = hfsweep(&[
         "summarize",
         out.to_str().unwrap(),
