@@ -147,7 +147,7 @@ pub fn summarize(
                 .into());
             }
             let mut shares = importance::importance(&cells, bins as usize);
-            let within = importance::within_searches(data, bins as usize)?;
+            let within = crate::analysis::within::within_searches(data, bins as usize)?;
             shares.shares.extend(within.shares);
             shares.notes.extend(within.notes);
             let notes = [cells.notes, shares.notes.clone()].concat();

@@ -218,13 +218,12 @@ fn open_inputs(dirs: &[PathBuf]) -> anyhow::Result<Vec<Dataset>> {
             .into());
         }
         if set.sweep.fail_above != data[0].sweep.fail_above {
-            let shown = |x: Option<f64>| x.map_or("left out".to_string(), |x| x.to_string());
             return Err(InputError::new(format!(
                 "{} and {} judge failed trials by different `fail_above` ({} and {}): their `failed` columns cannot be pooled; run both with the same sweep file",
                 data[0].dir.display(),
                 set.dir.display(),
-                shown(data[0].sweep.fail_above),
-                shown(set.sweep.fail_above)
+                data[0].sweep.fail_above_said(),
+                set.sweep.fail_above_said()
             ))
             .key("fail_above")
             .into());

@@ -117,6 +117,22 @@ fn run(sweep: &str, out: &Path, extra: &[&str]) -> std::process::Output {
     o
 }
 
+/// `summarize DIR --importance --format json`: its rows, and what it said
+/// on standard error.
+fn importance(out: &Path) -> (Vec<serde_json::Value>, String) {
+    let args = [
+        "summarize",
+        out.to_str().unwrap(),
+        "--importance",
+        "--format",
+        "json",
+    ];
+    let o = hfsweep(&args).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success(), "{err}");
+    (serde_json::from_slice(&o.stdout).unwrap(), err)
+}
+
 /// A directory of the test's own (`scratch(name)`) holding `text` as
 /// `file`: the directory and the sweep file's path.
 fn sweep_file(name: &str, file: &str, text: &str) -> (std::path::PathBuf, String) {
@@ -542,22 +558,11 @@ fn groups_are_aggregated_over_conditions_as_rliable_defines_it() {
     assert!(lo <= p && p <= hi && lo < hi, "{got}");
     // Its importance is over its conditions: the tuned keys, chosen in
     // each, are not weighed, and the shares split the variance whole.
-    let o = hfsweep(&[
-        "summarize",
-        out.to_str().unwrap(),
-        "--importance",
-        "--format",
-        "json",
-    ])
-    .output()
-    .unwrap();
+    let (shares, err) = importance(&out);
     assert!(
-        String::from_utf8_lossy(&o.stderr)
-            .contains("tuned groups `coach` (alpha_coach, coach_lambda)"),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
+        err.contains("tuned groups `coach` (alpha_coach, coach_lambda)"),
+        "{err}"
     );
-    let shares: Vec<serde_json::Value> = serde_json::from_slice(&o.stdout).unwrap();
     // Across the conditions (the shares within each condition's search
     // carry it).
     let coach: Vec<&serde_json::Value> = shares
@@ -870,25 +875,12 @@ fn importance_weighs_the_tuned_keys_inside_each_conditions_search() {
     );
     let out = dir.join("planted");
     run(&sweep, &out, &["--backend", "cpu"]);
-    let o = hfsweep(&[
-        "summarize",
-        out.to_str().unwrap(),
-        "--importance",
-        "--format",
-        "json",
-    ])
-    .output()
-    .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(o.status.success(), "{err}");
+    let (rows, err) = importance(&out);
     assert!(err.contains("first rung (1000 steps)"), "{err}");
-    let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let share = |condition: &str, effect: &str| {
-        rows.as_array()
-            .unwrap()
-            .iter()
+        rows.iter()
             .find(|r| r["condition"] == condition && r["effect"] == effect)
-            .unwrap_or_else(|| panic!("no {effect} at {condition}: {rows}"))["share"]
+            .unwrap_or_else(|| panic!("no {effect} at {condition}: {rows:?}"))["share"]
             .as_f64()
             .unwrap()
     };
@@ -916,10 +908,9 @@ fn importance_weighs_the_tuned_keys_inside_each_conditions_search() {
         );
     }
     // The shares across conditions stay as they were: no condition there.
-    let across = rows
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|r| r["condition"].is_null());
-    assert!(across.clone().any(|r| r["effect"] == "p_correct"), "{rows}");
+    let across = rows.iter().filter(|r| r["condition"].is_null());
+    assert!(
+        across.clone().any(|r| r["effect"] == "p_correct"),
+        "{rows:?}"
+    );
 }

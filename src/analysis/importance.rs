@@ -53,10 +53,10 @@ pub struct Importance {
 }
 
 /// A group's cells: each one's value of every key it varies, and errors.
-struct Group<'a> {
-    name: String,
-    keys: Vec<usize>,
-    cells: Vec<&'a CellSummary>,
+pub(super) struct Group<'a> {
+    pub(super) name: String,
+    pub(super) keys: Vec<usize>,
+    pub(super) cells: Vec<&'a CellSummary>,
 }
 
 /// The importance of every key swept within each group of `summary` other
@@ -188,7 +188,7 @@ impl Group<'_> {
 
     /// Each effect's share, from the cells' replicates as they are and from
     /// `RESAMPLES` bootstrap resamples of them.
-    fn shares(&self, bins: usize) -> Vec<Share> {
+    pub(super) fn shares(&self, bins: usize) -> Vec<Share> {
         let grid = self.is_full_grid(bins);
         let effects = if grid {
             self.grid_effects()
@@ -500,142 +500,6 @@ impl Importance {
         };
         crate::table::aligned(&rows, left, "")
     }
-}
-
-/// Within each tuned condition's search, how much of the variance of its
-/// first rung's objective (the rung every configuration reaches) each tuned
-/// key explains, over the configurations, each configuration's replicates
-/// (of every repeat of the search) its cell's: the shares' `condition` says
-/// which. Read from the curves, as the search read them.
-pub fn within_searches(data: &crate::output::Dataset, bins: usize) -> anyhow::Result<Importance> {
-    use crate::sweep::Role;
-    let sweep = &data.sweep;
-    let mut out = Importance {
-        shares: Vec::new(),
-        notes: Vec::new(),
-    };
-    // Each tuning trial: its cell, and the rung and curve column it is read at.
-    let mut read: std::collections::HashMap<u64, (usize, u32, &'static str)> = Default::default();
-    for t in &sweep.trials {
-        let cell = &sweep.cells[t.cell as usize];
-        if let (Some(tuned), Some((tune, _))) = (cell.tuned, &sweep.groups[cell.group].tune) {
-            if tuned.role == Role::Tune {
-                read.insert(
-                    t.trial_id,
-                    (t.cell as usize, tune.ladder[0], tune.objective.column()),
-                );
-            }
-        }
-    }
-    if read.is_empty() {
-        return Ok(out);
-    }
-    // Each trial's objective over the second half of its first rung.
-    let mut sums: std::collections::HashMap<u64, (f64, f64, u32)> = Default::default();
-    for b in data.read(crate::output::CURVES)? {
-        let ids: &arrow_array::UInt64Array = crate::output::column(&b, "curves", "trial_id")?;
-        let ends: &arrow_array::UInt32Array = crate::output::column(&b, "curves", "step_end")?;
-        for r in 0..b.num_rows() {
-            let Some(&(_, at, name)) = read.get(&ids.value(r)) else {
-                continue;
-            };
-            let from = crate::model::record::final_from(at);
-            let (sum, weight, last) = sums.entry(ids.value(r)).or_insert((0.0, 0.0, 0));
-            let end = ends.value(r);
-            if end > from && end <= at {
-                let w = f64::from(end - *last);
-                *sum += number(&b, name, r)? * w;
-                *weight += w;
-            }
-            *last = end;
-        }
-    }
-    // Each search's configurations, by group and condition in the sweep's
-    // order (repeats pooled: their configurations are the same).
-    let labels = super::search::Labels::new(sweep);
-    type Configurations = BTreeMap<u32, CellSummary>;
-    let mut searches: Vec<((usize, String), Configurations)> = Vec::new();
-    for t in &sweep.trials {
-        let Some(&(c, at, _)) = read.get(&t.trial_id) else {
-            continue;
-        };
-        let Some(&(sum, weight, _)) = sums.get(&t.trial_id) else {
-            continue;
-        };
-        let cell = &sweep.cells[c];
-        if weight < f64::from(at - crate::model::record::final_from(at)) {
-            continue; // diverged before the rung
-        }
-        let configuration = cell.tuned.expect("a tuning cell").configuration;
-        let at = (cell.group, labels.of(cell));
-        let configurations = match searches.iter().position(|(k, _)| *k == at) {
-            Some(i) => &mut searches[i].1,
-            None => {
-                searches.push((at, Configurations::new()));
-                &mut searches.last_mut().expect("pushed").1
-            }
-        };
-        let summary = configurations.entry(configuration).or_insert_with(|| {
-            let values = cell.values.iter().map(|v| v.to_string()).collect();
-            CellSummary::empty(cell.key, &sweep.groups[cell.group].name, values)
-        });
-        summary.errors.push(sum / weight);
-    }
-    for ((g, condition), configurations) in searches {
-        let group = &sweep.groups[g];
-        let (tune, tuned) = group.tune.as_ref().expect("a tuned group");
-        let cells: Vec<CellSummary> = configurations.into_values().collect();
-        let keys: Vec<usize> = (0..SPECS.len())
-            .filter(|&i| tuned.iter().any(|k| k == SPECS[i].name))
-            .filter(|&i| cells.iter().any(|c| c.values[i] != cells[0].values[i]))
-            .collect();
-        let shares = Group {
-            name: group.name.clone(),
-            keys,
-            cells: cells.iter().collect(),
-        }
-        .shares(bins);
-        if !out
-            .notes
-            .iter()
-            .any(|n| n.starts_with(&format!("`{}`", group.name)))
-        {
-            out.notes.push(format!(
-                "`{}` within each condition's search: the tuned keys' shares of the variance of {} at its first rung ({} steps), where every configuration is measured, over its {} configurations",
-                group.name,
-                tune.objective.name(),
-                tune.ladder[0],
-                cells.len()
-            ));
-        }
-        let at = |mut s: Share| {
-            s.condition = Some(condition.clone());
-            s
-        };
-        out.shares.extend(shares.into_iter().map(at));
-    }
-    Ok(out)
-}
-
-/// Row `r` of curve column `name`, whatever its accumulation's type.
-fn number(b: &RecordBatch, name: &str, r: usize) -> anyhow::Result<f64> {
-    use arrow_array::cast::AsArray;
-    use arrow_array::types::{Float32Type, Int32Type, UInt32Type};
-    let col = b
-        .column_by_name(name)
-        .ok_or_else(|| anyhow::anyhow!("the curves table has no column `{name}`"))?;
-    let x = col
-        .as_primitive_opt::<Float32Type>()
-        .map(|a| f64::from(a.value(r)))
-        .or_else(|| {
-            col.as_primitive_opt::<UInt32Type>()
-                .map(|a| f64::from(a.value(r)))
-        })
-        .or_else(|| {
-            col.as_primitive_opt::<Int32Type>()
-                .map(|a| f64::from(a.value(r)))
-        });
-    x.ok_or_else(|| anyhow::anyhow!("the curves table's `{name}` is not a number"))
 }
 
 #[cfg(test)]

@@ -9,3 +9,4 @@ pub mod ladder;
 pub mod search;
 pub mod stats;
 pub mod summary;
+pub mod within;

@@ -55,6 +55,12 @@ pub fn collapsed(bins: &[Bin], p: &Params, upto: u32) -> bool {
     false
 }
 
+/// What fails a trial, in words, with `above` the final error (or the
+/// threshold's name) a whole trial must not exceed.
+pub fn rule(above: &str) -> String {
+    format!("a final error above {above}, or an arm collapsed at a joint limit")
+}
+
 /// A trial as the trials table's `collapsed`, `fail_above` and `failed`
 /// judge it.
 #[derive(Clone, Copy, Debug, PartialEq)]

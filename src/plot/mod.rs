@@ -402,9 +402,11 @@ impl Lost {
     pub fn of<'a>(
         cells: impl IntoIterator<Item = &'a crate::analysis::summary::CellSummary>,
     ) -> Lost {
-        cells.into_iter().fold(Lost::default(), |l, c| Lost {
-            diverged: l.diverged + c.diverged,
-            failed: l.failed + c.failed,
+        cells.into_iter().fold(Lost::default(), |l, c| {
+            l.plus(Lost {
+                diverged: c.diverged,
+                failed: c.failed,
+            })
         })
     }
 }

@@ -517,6 +517,13 @@ impl Sweep {
             .unwrap_or_else(|| crate::model::failure::still_arm(&cell.params, self.steps))
     }
 
+    /// `fail_above` as the file gives it, or what stands in where it is
+    /// left out.
+    pub fn fail_above_said(&self) -> String {
+        self.fail_above
+            .map_or("the still arm's error".to_string(), |x| x.to_string())
+    }
+
     /// What fails a trial of this sweep, in words: its final error above
     /// `fail_above` or the still arm's (a range where cells' tasks differ),
     /// or a collapse.
@@ -534,7 +541,7 @@ impl Sweep {
                 }
             }
         };
-        format!("a final error above {above}, or an arm collapsed at a joint limit")
+        crate::model::failure::rule(&above)
     }
 
     /// The trials by id.
@@ -559,13 +566,11 @@ impl Sweep {
             .filter(|t| written.contains(&t.trial_id))
             .collect();
         if self.fail_above != grown.fail_above && !ours.is_empty() {
-            let shown =
-                |x: Option<f64>| x.map_or("the still arm's error".to_string(), |x| x.to_string());
             return Err(InputError::new(format!(
                 "{} changes `fail_above` from {} to {}, but the {} trials already written were judged by the first (their `failed` column); set it back, or read the results with --fail-above",
                 grown.origin,
-                shown(self.fail_above),
-                shown(grown.fail_above),
+                self.fail_above_said(),
+                grown.fail_above_said(),
                 ours.len()
             )).key("fail_above"));
         }

@@ -262,13 +262,7 @@ pub fn summarize(data: &Dataset, options: Options) -> anyhow::Result<Summary> {
     };
     summary.pool_control();
     summary.notes.extend(backends_note(&data.dir, &backends));
-    let rule = match options.fail_above {
-        Some(x) => format!(
-            "a final error above {x} rad (--fail-above), or an arm collapsed at a joint limit"
-        ),
-        None => data.sweep.failure_rule(),
-    };
-    summary.notes.extend(summary.failures_note(&rule));
+    summary.notes.extend(summary.failures_note(&data.sweep));
     summary.compare();
     Ok(summary)
 }
@@ -579,44 +573,6 @@ impl Summary {
             .filter(|(s, _)| g.cross.iter().any(|k| k == s.name))
             .map(|(_, v)| v.clone())
             .collect()
-    }
-
-    /// How many trials diverged or failed, what failed means and what they
-    /// count as: said wherever one did, so that no mean hides them.
-    fn failures_note(&self, rule: &str) -> Option<String> {
-        let diverged: usize = self.cells.iter().map(|c| c.diverged).sum();
-        let failed: usize = self.cells.iter().map(|c| c.failed).sum();
-        let total: usize = self.cells.iter().map(|c| c.trials.len()).sum();
-        let cells = self
-            .cells
-            .iter()
-            .filter(|c| c.diverged + c.failed > 0)
-            .count();
-        let lost = match (diverged, failed) {
-            (0, 0) => return None,
-            (d, 0) => format!("{} of {total} diverged", crate::output::plural(d, "trial")),
-            (0, f) => format!(
-                "{} of {total} failed ({rule})",
-                crate::output::plural(f, "trial")
-            ),
-            (d, f) => format!(
-                "{} of {total} diverged and {f} failed ({rule})",
-                crate::output::plural(d, "trial")
-            ),
-        };
-        let counted = match self.options.failures {
-            Failures::Exclude => "excluded from n, the means and the tests (the `diverged` and `failed` columns count them; --failures worst or as-error=X counts them)".to_string(),
-            Failures::Worst => "counted as the worst error (+∞): a cell's mean is +∞ where one is; its median and the rank tests (--test rank) rank it last".to_string(),
-            Failures::AsError(x) => format!("counted as a final error of {x} (--failures as-error={x})"),
-        };
-        let most = match 2 * failed >= total {
-            true => "; most failed: short trials may still be learning (--fail-above X judges them by another error)",
-            false => "",
-        };
-        Some(format!(
-            "{lost}, in {}: {counted}{most}",
-            crate::output::plural(cells, "cell")
-        ))
     }
 
     /// The final errors of every control trial, pooled.

@@ -1,5 +1,6 @@
-//! How a summary counts diverged trials (`--failures`) and which tests it
-//! compares cells with (`--test`), and the checks of their list flags.
+//! How a summary counts diverged and failed trials (`--failures`,
+//! `--fail-above`) and says so, which tests it compares cells with
+//! (`--test`), and the checks of their list flags.
 
 use crate::sweep::InputError;
 
@@ -119,6 +120,50 @@ impl Options {
             test,
             fail_above,
         })
+    }
+}
+
+impl super::Summary {
+    /// How many trials diverged or failed, what failed means and what they
+    /// count as: said wherever one did, so that no mean hides them.
+    pub(super) fn failures_note(&self, sweep: &crate::sweep::Sweep) -> Option<String> {
+        let rule = match self.options.fail_above {
+            Some(x) => crate::model::failure::rule(&format!("{x} rad (--fail-above)")),
+            None => sweep.failure_rule(),
+        };
+        let diverged: usize = self.cells.iter().map(|c| c.diverged).sum();
+        let failed: usize = self.cells.iter().map(|c| c.failed).sum();
+        let total: usize = self.cells.iter().map(|c| c.trials.len()).sum();
+        let cells = self
+            .cells
+            .iter()
+            .filter(|c| c.diverged + c.failed > 0)
+            .count();
+        let lost = match (diverged, failed) {
+            (0, 0) => return None,
+            (d, 0) => format!("{} of {total} diverged", crate::output::plural(d, "trial")),
+            (0, f) => format!(
+                "{} of {total} failed ({rule})",
+                crate::output::plural(f, "trial")
+            ),
+            (d, f) => format!(
+                "{} of {total} diverged and {f} failed ({rule})",
+                crate::output::plural(d, "trial")
+            ),
+        };
+        let counted = match self.options.failures {
+            Failures::Exclude => "excluded from n, the means and the tests (the `diverged` and `failed` columns count them; --failures worst or as-error=X counts them)".to_string(),
+            Failures::Worst => "counted as the worst error (+∞): a cell's mean is +∞ where one is; its median and the rank tests (--test rank) rank it last".to_string(),
+            Failures::AsError(x) => format!("counted as a final error of {x} (--failures as-error={x})"),
+        };
+        let most = match 2 * failed >= total {
+            true => "; most failed: short trials may still be learning (--fail-above X judges them by another error)",
+            false => "",
+        };
+        Some(format!(
+            "{lost}, in {}: {counted}{most}",
+            crate::output::plural(cells, "cell")
+        ))
     }
 }
 
