@@ -5,6 +5,7 @@ pub mod cpu_ref;
 pub mod dense;
 mod ftz;
 pub mod gpu;
+pub mod isa;
 pub mod lazy;
 pub mod trial;
 
@@ -235,6 +236,13 @@ impl Default for Options {
 /// CPU backend otherwise: a software adapter is slower than the CPU.
 pub fn select(choice: Choice, options: &Options) -> anyhow::Result<(Box<dyn Backend>, String)> {
     let open = || options.open_gpu();
+    // The CPU backends' path, refused here, before any work, if
+    // HFSWEEP_CPU_ISA names one this CPU cannot run.
+    let isa = || {
+        isa::Isa::chosen()
+            .map(isa::Isa::name)
+            .map_err(anyhow::Error::msg)
+    };
     let cpu = || {
         Box::new(cpu::Cpu {
             cutoff: options.cutoff,
@@ -253,9 +261,13 @@ pub fn select(choice: Choice, options: &Options) -> anyhow::Result<(Box<dyn Back
                     return Ok((Box::new(g), line));
                 }
             }
-            Ok((cpu(), "backend: cpu (auto: no hardware GPU adapter)".into()))
+            let line = format!("backend: cpu, {} (auto: no hardware GPU adapter)", isa()?);
+            Ok((cpu(), line))
         }
-        Choice::Cpu => Ok((cpu(), "backend: cpu".into())),
-        Choice::CpuRef => Ok((Box::new(cpu_ref::CpuRef), "backend: cpu-ref".into())),
+        Choice::Cpu => Ok((cpu(), format!("backend: cpu, {}", isa()?))),
+        Choice::CpuRef => Ok((
+            Box::new(cpu_ref::CpuRef),
+            format!("backend: cpu-ref, {}", isa()?),
+        )),
     }
 }

@@ -1,6 +1,7 @@
 //! One trial from step 0 to its end, on either CPU backend's state, and a
 //! batch of them across all cores.
 
+use super::isa::{self, Isa};
 use super::{ftz, Recorder, StepReport, TrialOutcome};
 use crate::model::Model;
 use crate::sweep::{Sweep, Trial};
@@ -186,17 +187,22 @@ impl<S: Stepper + Send> super::Resident for Staged<S> {
         if to <= from {
             return Ok(());
         }
+        let isa = Isa::in_use();
         ftz::pool()?.install(|| {
             self.trials
                 .par_iter_mut()
                 .zip(&self.models)
                 .for_each(|(trial, model)| {
-                    #[cfg(target_arch = "x86_64")]
-                    if std::arch::is_x86_feature_detected!("avx2") {
-                        // SAFETY: this CPU has AVX2.
-                        return unsafe { advance_avx2(trial, model, from, to, progress) };
-                    }
-                    trial.advance(model, from, to, progress);
+                    isa::dispatch(
+                        isa,
+                        Advance {
+                            trial,
+                            model,
+                            from,
+                            to,
+                            progress,
+                        },
+                    )
                 })
         });
         self.t = to;
@@ -234,17 +240,23 @@ impl<S: Stepper + Send> super::Resident for Staged<S> {
     }
 }
 
-/// [`Staging::advance`] compiled for AVX2 (see [`one_trial_avx2`]).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn advance_avx2<S: Stepper>(
-    trial: &mut Staging<S>,
-    model: &Model,
+/// [`Staging::advance`] as one path's work (`isa::Kernel`).
+struct Advance<'a, S> {
+    trial: &'a mut Staging<S>,
+    model: &'a Model,
     from: u32,
     to: u32,
-    progress: &(dyn Fn(u64) + Sync),
-) {
-    trial.advance(model, from, to, progress)
+    progress: &'a (dyn Fn(u64) + Sync),
+}
+
+impl<S: Stepper> isa::Kernel for Advance<'_, S> {
+    type Out = ();
+
+    #[inline(always)]
+    fn run(self) {
+        self.trial
+            .advance(self.model, self.from, self.to, self.progress)
+    }
 }
 
 /// Trials per batch on the CPU: enough to keep every core busy, few enough
@@ -261,52 +273,48 @@ pub fn run_all<S: Stepper>(
     progress: &(dyn Fn(u64) + Sync),
     start: &(dyn Fn(&Model) -> S + Sync),
 ) -> anyhow::Result<Vec<TrialOutcome>> {
+    let isa = Isa::in_use();
     Ok(ftz::pool()?.install(|| {
         trials
             .par_iter()
             .map(|trial| {
-                #[cfg(target_arch = "x86_64")]
-                if std::arch::is_x86_feature_detected!("avx2") {
-                    // SAFETY: this CPU has AVX2.
-                    return unsafe { one_trial_avx2(sweep, trial, progress, start) };
-                }
-                one_trial(sweep, trial, progress, start)
+                isa::dispatch(
+                    isa,
+                    OneTrial {
+                        sweep,
+                        trial,
+                        progress,
+                        start,
+                    },
+                )
             })
             .collect()
     }))
 }
 
-/// Builds a trial's model (its calibration run) and runs the trial.
-#[inline(always)]
-fn one_trial<S: Stepper>(
-    sweep: &Sweep,
-    trial: &Trial,
-    progress: &(dyn Fn(u64) + Sync),
-    start: &(dyn Fn(&Model) -> S + Sync),
-) -> TrialOutcome {
-    let model = sweep.model(trial);
-    run_trial(
-        start(&model),
-        &model,
-        sweep.steps,
-        sweep.bin_steps,
-        progress,
-    )
+/// A trial's model built (its calibration run) and the trial run, as one
+/// path's work (`isa::Kernel`).
+struct OneTrial<'a, S> {
+    sweep: &'a Sweep,
+    trial: &'a Trial,
+    progress: &'a (dyn Fn(u64) + Sync),
+    start: &'a (dyn Fn(&Model) -> S + Sync),
 }
 
-/// [`one_trial`] compiled for AVX2. It gives the same bits as the baseline
-/// build: Rust neither fuses nor reorders floating-point operations, so wider
-/// vectors only do the same operations several at a time. The hot functions
-/// of a step are `#[inline(always)]` so that they are compiled in here.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn one_trial_avx2<S: Stepper>(
-    sweep: &Sweep,
-    trial: &Trial,
-    progress: &(dyn Fn(u64) + Sync),
-    start: &(dyn Fn(&Model) -> S + Sync),
-) -> TrialOutcome {
-    one_trial(sweep, trial, progress, start)
+impl<S: Stepper> isa::Kernel for OneTrial<'_, S> {
+    type Out = TrialOutcome;
+
+    #[inline(always)]
+    fn run(self) -> TrialOutcome {
+        let model = self.sweep.model(self.trial);
+        run_trial(
+            (self.start)(&model),
+            &model,
+            self.sweep.steps,
+            self.sweep.bin_steps,
+            self.progress,
+        )
+    }
 }
 
 /// Steps every state whose `alive` flag is set from step `from` to `to`, on
@@ -336,48 +344,47 @@ pub fn step_all<S: Stepper + Send>(
     Ok(())
 }
 
-#[cfg(all(test, target_arch = "x86_64"))]
+#[cfg(test)]
 mod tests {
     use super::*;
     use crate::backend::dense::State;
     use crate::backend::lazy::{Lazy, DEFAULT_CUTOFF};
 
-    fn outcomes<S: Stepper>(start: &(dyn Fn(&Model) -> S + Sync)) -> [Vec<TrialOutcome>; 2] {
+    /// A small sweep's outcomes on each path this CPU runs.
+    fn outcomes<S: Stepper>(start: &(dyn Fn(&Model) -> S + Sync)) -> Vec<Vec<TrialOutcome>> {
         let sweep = Sweep::parse(
             "name = 'wide'\nseed = 3\nsteps = 600\nbin_steps = 100\n[[group]]\nname = 'g'\n\
              replicates = 2\np_feedback = [0.0, 0.3]\np_correct = [0.8]\nsmear = [0.7]\n",
             "wide",
         )
         .unwrap();
-        let run = |avx2: bool| {
-            sweep
-                .trials
-                .iter()
-                .map(|trial| {
-                    if avx2 {
-                        // SAFETY: the caller checked that this CPU has AVX2.
-                        unsafe { one_trial_avx2(&sweep, trial, &|_| {}, start) }
-                    } else {
-                        one_trial(&sweep, trial, &|_| {}, start)
-                    }
-                })
-                .collect()
-        };
-        [run(false), run(true)]
+        Isa::on_this_cpu()
+            .into_iter()
+            .map(|isa| {
+                let run = |trial| {
+                    let one = OneTrial {
+                        sweep: &sweep,
+                        trial,
+                        progress: &|_| {},
+                        start,
+                    };
+                    isa::dispatch(isa, one)
+                };
+                sweep.trials.iter().map(run).collect()
+            })
+            .collect()
     }
 
     #[test]
-    fn the_avx2_build_gives_the_baseline_bits() {
-        if !std::arch::is_x86_feature_detected!("avx2") {
-            eprintln!(
-                "no AVX2 on this CPU: every trial runs the baseline build, nothing to compare"
-            );
-            return;
-        }
+    fn every_instruction_set_gives_the_baseline_bits() {
         ftz::enable();
-        let [base, wide] = outcomes(&|m| Lazy::new(m, DEFAULT_CUTOFF, 600));
-        assert_eq!(base, wide);
-        let [base, wide] = outcomes(&State::new);
-        assert_eq!(base, wide);
+        for runs in [
+            outcomes(&|m| Lazy::new(m, DEFAULT_CUTOFF, 600)),
+            outcomes(&State::new),
+        ] {
+            for (isa, run) in Isa::on_this_cpu().into_iter().zip(&runs) {
+                assert_eq!(run, &runs[0], "{} against scalar", isa.name());
+            }
+        }
     }
 }

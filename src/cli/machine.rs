@@ -74,6 +74,8 @@ pub fn check(args: CheckArgs) -> anyhow::Result<()> {
         how,
     } = args;
     let sweep = Sweep::load(&sweep)?;
+    // The reference runs on the CPU whatever is checked against it.
+    hfsweep::backend::isa::Isa::chosen().map_err(anyhow::Error::msg)?;
     let options = how.into_options();
     if fused && matches!(backend, Some(Checked::Gpu)) {
         return Err(hfsweep::sweep::InputError::new(
@@ -178,6 +180,11 @@ fn defaults(options: &backend::Options, cpu_side: &[Choice]) -> Vec<Choice> {
 }
 
 pub fn devices() -> anyhow::Result<()> {
+    outln!(
+        "cpu: {} threads; instruction set: {}",
+        rayon::current_num_threads(),
+        hfsweep::backend::isa::Isa::describe()
+    );
     let adapters = hfsweep::backend::gpu::adapters();
     if adapters.is_empty() {
         outln!("no GPU adapter found; runs use the CPU (on Linux, Mesa's lavapipe gives a software adapter: apt-get install mesa-vulkan-drivers)");
