@@ -177,11 +177,17 @@ impl Ring {
     #[inline(always)]
     fn sums(&self, since: u32, traces: bool) -> [f32; 3] {
         let e = self.entry(since);
-        let [a_c, a_lambda] = self.sums[e];
+        // SAFETY: `entry` is at most mask + 1, the last of the sums' slots + 1.
+        let [a_c, a_lambda] = *unsafe { self.sums.get_unchecked(e) };
         [
             a_c,
             a_lambda,
-            if traces { self.feedback_sums[e] } else { 0.0 },
+            // SAFETY: as above; the feedback sums have as many entries.
+            if traces {
+                *unsafe { self.feedback_sums.get_unchecked(e) }
+            } else {
+                0.0
+            },
         ]
     }
 
@@ -191,7 +197,13 @@ impl Ring {
     #[inline(always)]
     fn decay(&self, since: u32, t: u32) -> [f32; 2] {
         let j = t.wrapping_sub(since).min(self.k) as usize;
-        [self.pow_lambda[j], self.pow_rule[j]]
+        // SAFETY: j ≤ K, and the powers' tables hold j in 0..=K.
+        unsafe {
+            [
+                *self.pow_lambda.get_unchecked(j),
+                *self.pow_rule.get_unchecked(j),
+            ]
+        }
     }
 }
 
