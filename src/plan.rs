@@ -200,6 +200,13 @@ fn groups(sweep: &Sweep) -> String {
                     )
                 }
                 Method::Tune => "tune".into(),
+                Method::Pbt => {
+                    let pbt = group.pbt.as_ref().expect("a population-trained group");
+                    format!(
+                        "pbt: {} members, every {} steps",
+                        pbt.population, pbt.interval
+                    )
+                }
             },
             cells.to_string(),
             replicates,

@@ -18,6 +18,17 @@ pub enum Value {
     Choice(&'static str),
 }
 
+impl Value {
+    /// A one-number value as a number (a learned key's, docs/PBT.md).
+    pub fn number(&self) -> Option<f64> {
+        match *self {
+            Value::Real(x) => Some(x),
+            Value::Int(i) => Some(i as f64),
+            _ => None,
+        }
+    }
+}
+
 impl fmt::Display for Value {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         fn join(f: &mut fmt::Formatter<'_>, parts: Vec<String>) -> fmt::Result {

@@ -161,6 +161,10 @@ pub fn judged(summary: &Summary) -> Result<(Summary, Option<String>), NotCompare
                 "`{}` tunes inside each condition (its winners are compared in `summarize`)",
                 g.name
             )),
+            (_, Method::Pbt) => why_not.push(format!(
+                "`{}` trains a population inside each condition (`summarize --pbt` shows its schedules)",
+                g.name
+            )),
             (Err(why), _) => why_not.push(why),
             (Ok(()), Method::Random) if grid && !gridded(g) => why_not.push(format!(
                 "`{}` is a random group, judged only in a sweep without a grid group (its terciles are not the grid's levels)",
@@ -174,7 +178,7 @@ pub fn judged(summary: &Summary) -> Result<(Summary, Option<String>), NotCompare
                         cells.extend(pooled_by_factors(&members(g), None))
                     }
                     Method::Random => cells.extend(pooled_by_factors(&members(g), Some(TERCILES))),
-                    Method::Tune => unreachable!("left out above"),
+                    Method::Tune | Method::Pbt => unreachable!("left out above"),
                 }
             }
         }

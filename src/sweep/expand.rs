@@ -71,6 +71,7 @@ pub(super) fn cells(
                 .params
                 .keys()
                 .chain(group.tune.iter().flat_map(|(_, keys)| keys.keys()))
+                .chain(group.pbt.iter().flat_map(|(_, keys)| keys.keys()))
                 .chain(group.cross.keys())
                 .cloned()
                 .collect::<std::collections::BTreeSet<_>>()
@@ -80,6 +81,7 @@ pub(super) fn cells(
                 .tune
                 .as_ref()
                 .map(|(tune, keys)| (tune.clone(), keys.keys().cloned().collect())),
+            pbt: group.pbt.as_ref().map(|(pbt, _)| pbt.clone()),
             cross: group.cross.keys().cloned().collect(),
             tuned_spans: group
                 .tune
@@ -155,6 +157,12 @@ fn shapes(raw: &Raw, loc: &Locator) -> Result<(Vec<Shape>, Size), InputError> {
                     .map_or(1, |(t, _)| u64::from(t.search_repeats));
                 let count = conditions.saturating_mul(2 * repeats * configurations.len() as u64);
                 (Shape::Tuned(axes, configurations), count)
+            }
+            Method::Pbt => {
+                let (axes, conditions) = grid(&group.params, loc, &within)?;
+                let members = members(raw.seed, group, loc)?;
+                let count = conditions.saturating_mul(members.len() as u64);
+                (Shape::Tuned(axes, members), count)
             }
             Method::Random => {
                 let draws = random_draws(&group.params)
@@ -237,6 +245,18 @@ fn points(
 ) -> Result<(), InputError> {
     match shape {
         Shape::Grid(axes) => odometer(axes, base, &mut |values| each(Point::Grid, values)),
+        Shape::Tuned(axes, members) if group.method == Method::Pbt => {
+            odometer(axes, base, &mut |condition| {
+                for (m, member) in members.iter().enumerate() {
+                    let mut values = condition.clone();
+                    for (index, value) in member {
+                        values[*index] = value.clone();
+                    }
+                    each(Point::Tuned(&condition, m as u32, Role::Member, 0), values)?;
+                }
+                Ok(())
+            })
+        }
         Shape::Tuned(axes, configurations) => {
             let repeats = group.tune.as_ref().map_or(1, |(t, _)| t.search_repeats);
             odometer(axes, base, &mut |condition| {
@@ -365,6 +385,26 @@ fn configurations(
         .collect())
 }
 
+/// A population's members' first values, the same in every condition:
+/// each member's draws from the learned keys' distributions, from a
+/// generator of its own (as a random group's samples).
+fn members(
+    seed: u64,
+    group: &RawGroup,
+    loc: &Locator,
+) -> Result<Vec<Vec<(usize, Value)>>, InputError> {
+    let (pbt, entries) = group.pbt.as_ref().expect("a population-trained group");
+    let within = Within::Table(&group.name, "pbt");
+    let draws =
+        random_draws(entries).map_err(|(span, key, e)| loc.key_at(span, &within, &key, e))?;
+    Ok((0..pbt.population)
+        .map(|m| {
+            let mut rng = ChaCha8Rng::seed_from_u64(identity::sample_seed(seed, &group.name, m));
+            draws.iter().map(|(i, d)| (*i, d.draw(&mut rng))).collect()
+        })
+        .collect())
+}
+
 /// Whether a parameter's one value is itself a list.
 fn is_list_kind(key: &str) -> bool {
     params::spec(key).is_some_and(|(_, s)| matches!(s.kind, Kind::RealList | Kind::IntList))
@@ -452,7 +492,11 @@ impl Checker<'_> {
         self.seen.insert(key, (g, check));
         let params = Params::from_values(values);
         if let Err((key, message)) = params.validate() {
-            let tuned = group.tune.as_ref().and_then(|(_, keys)| keys.get(key));
+            let tuned = group
+                .tune
+                .as_ref()
+                .and_then(|(_, keys)| keys.get(key))
+                .or_else(|| group.pbt.as_ref().and_then(|(_, keys)| keys.get(key)));
             let at = group
                 .params
                 .get(key)

@@ -35,6 +35,7 @@ struct SubTables {
 #[derive(Deserialize)]
 struct SubTable {
     tune: Option<Entries>,
+    pbt: Option<Entries>,
     cross: Option<Entries>,
 }
 
@@ -66,13 +67,15 @@ pub(super) struct RawGroup {
     pub params: Entries,
     /// A tuned group's search and its tuned keys (`[group.tune]`).
     pub tune: Option<(super::Tune, Entries)>,
+    /// A population's training and its learned keys (`[group.pbt]`).
+    pub pbt: Option<(super::Pbt, Entries)>,
     /// A random group's grid that every sample runs at (`[group.cross]`);
     /// empty where it crosses none.
     pub cross: Entries,
 }
 
 /// Keys a group has besides parameters.
-const GROUP_KEYS: [&str; 8] = [
+const GROUP_KEYS: [&str; 9] = [
     "name",
     "method",
     "replicates",
@@ -80,6 +83,7 @@ const GROUP_KEYS: [&str; 8] = [
     "control",
     "paired",
     "tune",
+    "pbt",
     "cross",
 ];
 const DEFAULT_BIN_STEPS: i64 = 100;
@@ -249,7 +253,9 @@ fn parse_group(
         }
         (Method::Random, Some(_)) => count(loc, entries, &name, "samples", 1)?,
         (Method::Grid, None) => 1,
-        (Method::Tune, _) => unreachable!("a group is made a tuned one after it is read"),
+        (Method::Tune | Method::Pbt, _) => {
+            unreachable!("a group is made a tuned or trained one after it is read")
+        }
     };
     let params = group_params(loc, entries, &name)?;
     Ok(RawGroup {
@@ -262,6 +268,7 @@ fn parse_group(
         paired,
         params,
         tune: None,
+        pbt: None,
         cross: Entries::new(),
     })
 }
@@ -288,6 +295,11 @@ fn sub_tables(
     match (table.and_then(|t| t.tune.as_ref()), g.get_ref().get("tune")) {
         (Some(tune), _) => tuned(loc, group, g, tune, steps, bin_steps)?,
         (None, Some(v)) => return not_a_table("tune", v, "the search"),
+        (None, None) => {}
+    }
+    match (table.and_then(|t| t.pbt.as_ref()), g.get_ref().get("pbt")) {
+        (Some(pbt), _) => trained(loc, group, g, pbt, steps, bin_steps)?,
+        (None, Some(v)) => return not_a_table("pbt", v, "the training"),
         (None, None) => {}
     }
     match (
@@ -343,6 +355,67 @@ fn tuned(
     Ok(())
 }
 
+/// Makes `group` a population-trained one: its grid keys are its
+/// conditions, in each of which `[group.pbt]`'s population trains.
+fn trained(
+    loc: &Locator,
+    group: &mut RawGroup,
+    g: &Spanned<Entries>,
+    table: &Entries,
+    steps: u32,
+    bin_steps: u32,
+) -> Result<(), InputError> {
+    let name = group.name.clone();
+    if group.method == Method::Tune {
+        return Err(loc.at(g.span(), format!("group `{name}`: [group.pbt] beside [group.tune]; a group either searches by successive halving or trains a population, so make them two groups")).group(&name).key("pbt"));
+    }
+    for (key, why) in [
+        (
+            "method",
+            "its conditions are the grid of its keys, and [group.pbt] says what trains inside each",
+        ),
+        (
+            "replicates",
+            "its trials are [group.pbt]'s `population`, one trial a member",
+        ),
+        (
+            "samples",
+            "[group.pbt]'s `population` says how many members are drawn",
+        ),
+    ] {
+        if let Some(v) = g.get_ref().get(key) {
+            return Err(loc
+                .at(
+                    v.span(),
+                    format!(
+                        "group `{name}`, key `{key}`: not for a population-trained group: {why}"
+                    ),
+                )
+                .group(&name)
+                .key(key));
+        }
+    }
+    let learned: Entries = table
+        .iter()
+        .filter(|(key, _)| !super::pbt::PBT_KEYS.contains(&key.as_str()))
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    let keys = &super::pbt::PBT_KEYS;
+    sub_table_keys(
+        loc,
+        group,
+        ("pbt", "training"),
+        &learned,
+        keys,
+        "as a condition",
+    )?;
+    let (pbt, learned) = super::pbt::parse(loc, (&name, g.span()), table, steps, bin_steps)?;
+    group.method = Method::Pbt;
+    group.replicates = 1;
+    group.pbt = Some((pbt, learned));
+    Ok(())
+}
+
 /// Makes random group `group` cross its samples with the grid of `table`:
 /// every sample runs at every point of it.
 fn crossed(
@@ -355,6 +428,7 @@ fn crossed(
     if group.method != Method::Random {
         let why = match group.method {
             Method::Tune => "a tuned group searches inside its conditions already",
+            Method::Pbt => "a population-trained group trains inside its conditions already",
             _ => "a grid group's keys are its grid already",
         };
         return Err(loc.at(g.span(), format!("group `{name}`: [group.cross] crosses a random group's samples with a grid, and {why}; give the group method = \"random\" and `samples`")).group(name));

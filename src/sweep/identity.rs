@@ -144,6 +144,15 @@ pub fn sample_seed(sweep_seed: u64, group: &str, sample: u32) -> u64 {
     )
 }
 
+/// The seed of a population's draws at a decision: who copies whom, and
+/// how each perturbs (docs/PBT.md).
+pub fn decision_seed(sweep_seed: u64, group: &str, condition: u64, step: u32) -> u64 {
+    XxHash3_64::oneshot_with_seed(
+        sweep_seed,
+        format!("pbt\0{group}\0{condition:016x}\0{step}\0").as_bytes(),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -6,9 +6,11 @@ mod expand;
 mod file;
 mod identity;
 mod locate;
-pub use identity::xxh3;
+pub use identity::{decision_seed, xxh3};
+mod pbt;
 mod tune;
 mod values;
+pub use pbt::{Learned, Pbt, LEARNABLE};
 pub use tune::{Objective, Tune};
 
 pub use file::{InputError, MOST_FAIL_ABOVE};
@@ -94,6 +96,9 @@ pub enum Method {
     /// A grid of conditions, each searched by successive halving over the
     /// configurations `[group.tune]` gives.
     Tune,
+    /// A grid of conditions, in each of which a population trains
+    /// (`[group.pbt]`).
+    Pbt,
 }
 
 #[derive(Clone, Debug)]
@@ -111,6 +116,8 @@ pub struct Group {
     pub keys: Vec<String>,
     /// A tuned group's search, and the keys it tunes, sorted.
     pub tune: Option<(Tune, Vec<String>)>,
+    /// A population-trained group's training (its learned keys in it).
+    pub pbt: Option<Pbt>,
     /// Where each tuned key's configurations come from, by key: what a
     /// winner at the edge of its range is judged against.
     pub tuned_spans: Vec<(String, Span)>,
@@ -138,6 +145,8 @@ pub enum Role {
     Tune,
     /// Fresh trials of a condition's winner: only these estimate its outcome.
     Final,
+    /// A member of a condition's population (`[group.pbt]`).
+    Member,
 }
 
 impl Role {
@@ -146,6 +155,7 @@ impl Role {
         match self {
             Role::Tune => "tune",
             Role::Final => "final",
+            Role::Member => "member",
         }
     }
 }
@@ -168,6 +178,17 @@ pub struct Cell {
 }
 
 impl Cell {
+    /// Whether the cell is a tuned group's (a configuration's tuning or
+    /// final trials), which its search runs.
+    pub fn searched(&self) -> bool {
+        self.tuned.is_some_and(|t| t.role != Role::Member)
+    }
+
+    /// Where a population member's cell stands: its condition and index.
+    pub fn member(&self) -> Option<Tuned> {
+        self.tuned.filter(|t| t.role == Role::Member)
+    }
+
     pub fn layout(&self) -> Layout {
         Layout::new(&self.params.tile_resolutions, self.params.tilings)
     }
@@ -371,7 +392,7 @@ impl Sweep {
         let plain = self
             .trials
             .iter()
-            .filter(|t| self.cells[t.cell as usize].tuned.is_none())
+            .filter(|t| !self.cells[t.cell as usize].searched())
             .count() as u64;
         plain * u64::from(self.steps) + tuned
     }
@@ -442,7 +463,8 @@ impl Sweep {
     }
 
     /// Refuses `grown` if a tuned group that has written trials searches
-    /// otherwise there (only `final_replicates` may change), or if its
+    /// otherwise there (only `final_replicates` may change), or a
+    /// population-trained one trains otherwise, or if its
     /// trials table's columns would differ from the written one's (tuning or
     /// crossing added or taken away).
     fn check_tuning_kept(
@@ -463,6 +485,15 @@ impl Sweep {
             )))
         };
         for (g, group) in self.groups.iter().enumerate() {
+            if let Some(pbt) = &group.pbt {
+                let theirs = grown.groups.iter().find(|o| o.name == group.name);
+                let same = theirs
+                    .and_then(|o| o.pbt.as_ref())
+                    .is_some_and(|p| p.decides() == pbt.decides());
+                if !same && wrote(g) {
+                    return fail(format!("changes the training of population-trained group `{}`, which has written trials; its [group.pbt] may not change (its conditions may grow), so run the changed training into another --out", group.name));
+                }
+            }
             let Some((tune, keys)) = &group.tune else {
                 continue;
             };
@@ -494,7 +525,11 @@ impl Sweep {
     /// repeats, `sample` where one crosses.
     pub fn optional_columns(&self) -> Vec<&'static str> {
         let mut columns = Vec::new();
-        if self.groups.iter().any(|g| g.tune.is_some()) {
+        if self
+            .groups
+            .iter()
+            .any(|g| g.tune.is_some() || g.pbt.is_some())
+        {
             columns.extend(["role", "configuration"]);
         }
         if self

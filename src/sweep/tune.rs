@@ -190,24 +190,22 @@ pub(super) fn parse(
     let table = Table {
         loc,
         group,
+        name: "tune",
         entries,
     };
+    let (objective, maximise) = table.ranking()?;
     let tune = Tune {
         configurations: table.whole("configurations")?,
         replicates: table.whole("replicates")?.unwrap_or(1),
         ladder: table.ladder(steps, bin_steps)?,
         keep: table.keep()?,
         final_replicates: table.whole("final_replicates")?.unwrap_or(10),
-        objective: table.objective()?,
-        maximise: table.maximise()?,
+        objective,
+        maximise,
         aggregate: table.aggregate()?,
         max_failed: table.fraction("max_failed")?,
         search_repeats: table.repeats()?,
     };
-    if tune.maximise && tune.objective == Objective::FinalError {
-        let (span, _) = table.get("maximise").expect("maximise = true was read");
-        return Err(table.at(span, "maximise", "the objective is final_error, an error, which is minimised; maximise = true is for a curve column to maximise, such as objective = \"mdp_reward\"".into()));
-    }
     let params: Entries = entries
         .iter()
         .filter(|(key, _)| !TUNE_KEYS.contains(&key.as_str()))
@@ -216,11 +214,13 @@ pub(super) fn parse(
     Ok((tune, params))
 }
 
-/// A `[group.tune]` table as read, for its keys one at a time.
-struct Table<'a> {
-    loc: &'a Locator<'a>,
-    group: &'a str,
-    entries: &'a Entries,
+/// A `[group.tune]` (or `[group.pbt]`) table as read, for its keys one at a time.
+pub(super) struct Table<'a> {
+    pub loc: &'a Locator<'a>,
+    pub group: &'a str,
+    /// `tune` or `pbt`.
+    pub name: &'static str,
+    pub entries: &'a Entries,
 }
 
 /// The most configurations, replicates or final replicates a table may ask for.
@@ -230,17 +230,17 @@ const MOST: i64 = 1_000_000;
 const MOST_REPEATS: u32 = 100;
 
 impl Table<'_> {
-    fn get(&self, key: &str) -> Option<(std::ops::Range<usize>, &toml::Value)> {
+    pub fn get(&self, key: &str) -> Option<(std::ops::Range<usize>, &toml::Value)> {
         self.entries.get(key).map(|v| (v.span(), v.get_ref()))
     }
 
-    fn at(&self, span: std::ops::Range<usize>, key: &str, message: String) -> InputError {
+    pub fn at(&self, span: std::ops::Range<usize>, key: &str, message: String) -> InputError {
         self.loc
-            .key_at(span, &Within::Table(self.group, "tune"), key, message)
+            .key_at(span, &Within::Table(self.group, self.name), key, message)
     }
 
     /// A count in [1, MOST], if given.
-    fn whole(&self, key: &str) -> Result<Option<u32>, InputError> {
+    pub fn whole(&self, key: &str) -> Result<Option<u32>, InputError> {
         match self.get(key) {
             None => Ok(None),
             Some((span, v)) => match v.as_integer() {
@@ -300,6 +300,16 @@ impl Table<'_> {
                 )),
             },
         }
+    }
+
+    /// `objective` and `maximise`: final_error, an error, is never maximised.
+    pub fn ranking(&self) -> Result<(Objective, bool), InputError> {
+        let (objective, maximise) = (self.objective()?, self.maximise()?);
+        if maximise && objective == Objective::FinalError {
+            let (span, _) = self.get("maximise").expect("maximise = true was read");
+            return Err(self.at(span, "maximise", "the objective is final_error, an error, which is minimised; maximise = true is for a curve column to maximise, such as objective = \"mdp_reward\"".into()));
+        }
+        Ok((objective, maximise))
     }
 
     fn objective(&self) -> Result<Objective, InputError> {
