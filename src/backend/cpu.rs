@@ -53,6 +53,14 @@ impl<S: std::borrow::BorrowMut<Lazy>> Stepper for Fused<S> {
     fn weights_finite(&mut self, model: &Model) -> bool {
         crate::model::fused::within(|| Stepper::weights_finite(self.0.borrow_mut(), model))
     }
+
+    fn take_learned(&mut self, from: &Self, t: u32) {
+        Stepper::take_learned(self.0.borrow_mut(), from.0.borrow(), t)
+    }
+
+    fn retune(&mut self, old: &Model, new: &Model) {
+        crate::model::fused::within(|| Stepper::retune(self.0.borrow_mut(), old, new))
+    }
 }
 
 /// The fast CPU backend with every trial `Fused`.

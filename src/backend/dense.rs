@@ -178,6 +178,21 @@ impl Stepper for State {
             .iter()
             .all(|w| w.iter().all(|x| x.is_finite()))
     }
+
+    fn take_learned(&mut self, from: &State, _t: u32) {
+        for (to, from) in [
+            (&mut self.w_mu, &from.w_mu),
+            (&mut self.w_sigma, &from.w_sigma),
+            (&mut self.v, &from.v),
+            (&mut self.e_mu, &from.e_mu),
+            (&mut self.e_sigma, &from.e_sigma),
+            (&mut self.e_v, &from.e_v),
+            (&mut self.own, &from.own),
+        ] {
+            to.copy_from_slice(from);
+        }
+        self.human = from.human;
+    }
 }
 
 /// wᵀx for a binary x given by its active indices, summed in index order

@@ -397,6 +397,54 @@ impl Stepper for Lazy {
         self.current(&model.agent)
             .all(|w| w.iter().all(|x| x.is_finite()))
     }
+
+    /// The records, the rule's state, H and the ring's sums are `from`'s;
+    /// so are the ring's inputs of the steps before this one, which its
+    /// records' features were active at (settle finds them there). The
+    /// current step's slot keeps this trial's own s_t, whose features
+    /// `active` holds.
+    fn take_learned(&mut self, from: &Lazy, t: u32) {
+        assert_eq!(
+            (self.ring.k, self.records.len()),
+            (from.ring.k, from.records.len()),
+            "members of one population follow their traces alike"
+        );
+        self.records.copy_from_slice(&from.records);
+        self.own.copy_from_slice(&from.own);
+        self.human = from.human;
+        let (ring, theirs) = (&mut self.ring, &from.ring);
+        ring.sums.copy_from_slice(&theirs.sums);
+        ring.feedback_sums.copy_from_slice(&theirs.feedback_sums);
+        let now = t & ring.mask;
+        for (slot, (s, their)) in ring.s.iter_mut().zip(&theirs.s).enumerate() {
+            if slot as u32 != now {
+                *s = *their;
+            }
+        }
+    }
+
+    /// A feature last active at τ moves later by α·e(τ)·A(τ, s), its sums
+    /// taken whole with the step sizes current at s. So that the steps
+    /// before this one keep the old sizes, each feature with a live trace
+    /// takes (α_old − α_new)·e(τ)·A(τ, t − 1) now: exact, but for rounding.
+    fn retune(&mut self, old: &Model, new: &Model) {
+        let (a, b) = (&old.agent, &new.agent);
+        let d = [
+            a.alpha_mu - b.alpha_mu,
+            a.alpha_sigma - b.alpha_sigma,
+            a.alpha_v - b.alpha_v,
+        ];
+        if d == [0.0; 3] {
+            return;
+        }
+        let traces = a.rule.traces();
+        for r in self.records.iter_mut().filter(|r| r.since != 0) {
+            let [a_c, a_lambda, _] = self.ring.sums(r.since, traces);
+            r.w_mu = mad(d[0] * r.e_mu, a_lambda, r.w_mu);
+            r.w_sigma = mad(d[1] * r.e_sigma, a_lambda, r.w_sigma);
+            r.v = mad(d[2], a_c, r.v);
+        }
+    }
 }
 
 impl Lazy {

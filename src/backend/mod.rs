@@ -77,6 +77,21 @@ pub trait Resident {
     /// Each trial's outcome: as a whole run gives it for a trial that ran
     /// every step, as `so_far` for one stopped.
     fn finish(self: Box<Self>) -> anyhow::Result<Vec<TrialOutcome>>;
+
+    /// Population-based training's exploit, between two steps: each trial
+    /// `to` takes trial `from`'s learned state (`Stepper::take_learned`) and
+    /// goes on under `params`. A trial that diverged or stopped is neither.
+    fn exploit(&mut self, _copies: &[Exploit]) -> anyhow::Result<()> {
+        anyhow::bail!("this backend does not train populations ([group.pbt]); run them with --backend cpu or cpu-ref")
+    }
+}
+
+/// One member's exploit at a decision (`Resident::exploit`).
+#[derive(Clone, Debug)]
+pub struct Exploit {
+    pub to: usize,
+    pub from: usize,
+    pub params: crate::model::params::Params,
 }
 
 /// A way of running trials. Backends know nothing of files: they take trials
@@ -161,6 +176,11 @@ pub trait Backend: Sync {
     /// that measure it.
     fn take_phases(&self) -> Option<Phases> {
         None
+    }
+
+    /// Whether its batches run `Resident::exploit` (population-based training).
+    fn trains_populations(&self) -> bool {
+        false
     }
 }
 

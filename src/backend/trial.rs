@@ -16,6 +16,16 @@ pub trait Stepper {
     fn step(&mut self, model: &Model, t: u32) -> Option<StepReport>;
     /// Whether every weight is finite once the trial has ended.
     fn weights_finite(&mut self, model: &Model) -> bool;
+    /// Takes `from`'s learned state before step `t`: its weights and
+    /// traces, its rule's state and its smeared H; it keeps its own arm,
+    /// EMG and trainer (population-based training's exploit,
+    /// docs/MODEL-CHOICES.md §9).
+    fn take_learned(&mut self, from: &Self, t: u32)
+    where
+        Self: Sized;
+    /// Carries the learned state, made under `old`'s step sizes, over to
+    /// `new`'s, between two steps (what a method folds in later).
+    fn retune(&mut self, _old: &Model, _new: &Model) {}
 }
 
 /// A CPU backend: how it makes each trial's state (the method it runs)
@@ -50,6 +60,10 @@ impl<T: Threads> super::Backend for T {
 
     fn batch_size(&self, _sweep: &Sweep) -> usize {
         batch_size()
+    }
+
+    fn trains_populations(&self) -> bool {
+        true
     }
 
     fn start<'a>(
@@ -230,6 +244,25 @@ impl<S: Stepper + Send> super::Resident for Staged<S> {
         Ok(())
     }
 
+    fn exploit(&mut self, copies: &[super::Exploit]) -> anyhow::Result<()> {
+        for c in copies {
+            let live = |i: usize| self.trials[i].status == Status::Running;
+            anyhow::ensure!(
+                c.to != c.from && live(c.to) && live(c.from),
+                "an exploit between trials {} and {} of a batch, not both running",
+                c.from,
+                c.to
+            );
+            let (to, from) = pair(&mut self.trials, c.to, c.from);
+            to.state.take_learned(&from.state, self.t);
+            let made_under = &self.models[c.from];
+            let new = self.models[c.to].retuned(&c.params);
+            to.state.retune(made_under, &new);
+            self.models[c.to] = new;
+        }
+        Ok(())
+    }
+
     fn finish(self: Box<Self>) -> anyhow::Result<Vec<TrialOutcome>> {
         let Staged { models, trials, .. } = *self;
         Ok(trials
@@ -237,6 +270,17 @@ impl<S: Stepper + Send> super::Resident for Staged<S> {
             .zip(&models)
             .map(|(t, m)| t.end(m))
             .collect())
+    }
+}
+
+/// Elements `a` and `b` (distinct) of `xs`, the first mutable.
+fn pair<T>(xs: &mut [T], a: usize, b: usize) -> (&mut T, &T) {
+    if a < b {
+        let (low, high) = xs.split_at_mut(b);
+        (&mut low[a], &high[0])
+    } else {
+        let (low, high) = xs.split_at_mut(a);
+        (&mut high[0], &low[b])
     }
 }
 

@@ -57,6 +57,20 @@ impl Model {
     }
 }
 
+impl Model {
+    /// The model under `p`'s settings of the keys a population learns
+    /// (`sweep::LEARNABLE`: the agent's step sizes and σ_min, the
+    /// feedback's smear and scale): its agent and trainer made again from
+    /// `p`, the rest, its calibration with it, kept.
+    pub fn retuned(&self, p: &Params) -> Model {
+        Model {
+            agent: Agent::new(p, self.layout.active),
+            trainer: Trainer::new(p),
+            ..self.clone()
+        }
+    }
+}
+
 /// What follows the agent's policy at step t, the same for every CPU backend:
 /// §4.2 the action, §1 the arm's move and reward, §5 the trainer's feedback
 /// and what the trial's rule adds to the reward (TRAINERS.md §B), §2 the EMG of step t + 1,
