@@ -89,6 +89,7 @@ class Results:
         bins: int = ...,
         importance: bool = False,
         tuning: bool = False,
+        pbt: bool = False,
         compare: Keys = None,
         failures: str = "exclude",
         test: Literal["t", "rank"] = "t",

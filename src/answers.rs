@@ -5,6 +5,7 @@
 
 use crate::analysis::importance;
 use crate::analysis::ladder;
+use crate::analysis::lineage;
 use crate::analysis::summary::{self, named_once, Format};
 use crate::output::Dataset;
 use crate::report;
@@ -23,24 +24,27 @@ pub enum Question {
     Importance,
     /// The tuned groups' ladders (`--tuning`).
     Tuning,
+    /// The trained populations' best schedules (`--pbt`).
+    Pbt,
     /// Groups compared inside every condition they share, and over all
     /// (`--compare A,B,C…` or `--compare all`).
     Compare(Vec<String>),
 }
 
 impl Question {
-    /// The question the flags ask (`by`, `importance`, `tuning`,
+    /// The question the flags ask (`by`, `importance`, `tuning`, `pbt`,
     /// `compare`), where at most one is given.
     pub fn asked(
         by: Vec<String>,
         importance: bool,
-        tuning: bool,
+        [tuning, pbt]: [bool; 2],
         compare: Option<Vec<String>>,
     ) -> Result<Question, InputError> {
         let asked: Vec<&str> = [
             (!by.is_empty(), "by"),
             (importance, "importance"),
             (tuning, "tuning"),
+            (pbt, "pbt"),
             (compare.is_some(), "compare"),
         ]
         .into_iter()
@@ -48,9 +52,12 @@ impl Question {
         .collect();
         if asked.len() > 1 {
             return Err(InputError::new(format!(
-                "{} ask for different tables; give one of by, importance, tuning and compare",
+                "{} ask for different tables; give one of by, importance, tuning, pbt and compare",
                 asked.join(" and ")
             )));
+        }
+        if pbt {
+            return Ok(Question::Pbt);
         }
         Ok(match (tuning, importance, compare) {
             (true, _, _) => Question::Tuning,
@@ -128,6 +135,9 @@ pub fn summarize(
         return Ok(Answer::of(notes, None, batch, ladder::text));
     }
     let cells = summary::summarize(data, options)?;
+    if question == Question::Pbt {
+        return schedules(data, &cells);
+    }
     match question {
         Question::Compare(given) => {
             let versus = cells.versus(&given)?;
@@ -162,13 +172,33 @@ pub fn summarize(
                 table.text(b)
             }))
         }
-        Question::Cells | Question::By(_) | Question::Tuning => {
+        Question::Cells | Question::By(_) | Question::Tuning | Question::Pbt => {
             let rule = Some(cells.control_rule.clone());
             Ok(Answer::of(cells.notes.clone(), rule, cells.batch(), |b| {
                 cells.text(b)
             }))
         }
     }
+}
+
+/// `summarize --pbt`: each trained population's best schedule, its final
+/// errors from `cells`.
+fn schedules(data: &Dataset, cells: &summary::Summary) -> anyhow::Result<Answer> {
+    let populations = lineage::populations(data);
+    if populations.is_empty() {
+        let why = match data.sweep.groups.iter().any(|g| g.pbt.is_some()) {
+            true => "no population has finished training yet (or `repair` rebuilt the manifest, which keeps no decisions: `run --resume` trains them again, to the same decisions)",
+            false => "its sweep trains no population (a group trains one with a [group.pbt] table)",
+        };
+        return Err(InputError::in_origin(data.dir.display(), why).into());
+    }
+    let batch = lineage::batch(&populations, data, cells);
+    Ok(Answer::of(
+        data.warnings.clone(),
+        None,
+        batch,
+        lineage::text,
+    ))
 }
 
 /// `claims`: the paper's claims over the directory, or at each combination

@@ -144,7 +144,7 @@ pub fn merge(
     drop(held);
     // Read back as any reader does, once the directory is let go of.
     drop(_dir_lock);
-    let cells = || crate::analysis::summary::cells_table_of(out, sweep);
+    let cells = || crate::analysis::index_tables(out, sweep);
     let index = output::write_index(out, sweep, &provenance, cells).err();
 
     let missing = sweep.planned().saturating_sub(counts[0]);
@@ -353,6 +353,8 @@ fn merged_manifest(
     manifest.trace_cutoff = provenance.trace_cutoff;
     // Each condition was tuned inside one shard: the ladders only add up.
     manifest.ladder = data.iter().flat_map(|d| d.ladder()).cloned().collect();
+    // So was each population trained.
+    manifest.pbt = data.iter().flat_map(|d| d.decisions()).cloned().collect();
     let [trials_sum, curves_sum] = [sums[0].clone(), sums[1].clone()];
     manifest.parts.push(Part {
         file: file.to_string(),

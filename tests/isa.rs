@@ -10,8 +10,9 @@ use common::{command, scratch};
 use hfsweep::backend::isa::{Isa, VARIABLE};
 use hfsweep::output::{read_table, CURVES, TRIALS};
 
-const SWEEPS: [&str; 5] = [
+const SWEEPS: [&str; 6] = [
     "sweeps/smoke.toml",
+    "sweeps/pbt-smoke.toml",
     "sweeps/trainers-smoke.toml",
     "sweeps/people-smoke.toml",
     "sweeps/tune-smoke.toml",

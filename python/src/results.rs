@@ -100,11 +100,12 @@ impl Results {
     /// (docs/OUTPUT.md, Answers): one row per cell; per combination of levels of `by` (a key,
     /// `"a,b"` or a list); each parameter's share of the variance
     /// (`importance=True`, over `bins` curve bins); the tuned groups'
-    /// ladders (`tuning=True`); or groups compared (`compare=["A", "B", …]`,
+    /// ladders (`tuning=True`); the trained populations' best schedules
+    /// (`pbt=True`); or groups compared (`compare=["A", "B", …]`,
     /// as `compare` gives it).
     /// `failures`, `test` and `fail_above` are the command's `--failures`,
     /// `--test` and `--fail-above`.
-    #[pyo3(signature = (by = None, *, bins = summary::BINS as i64, importance = false, tuning = false, compare = None, failures = "exclude", test = "t", fail_above = None))]
+    #[pyo3(signature = (by = None, *, bins = summary::BINS as i64, importance = false, tuning = false, pbt = false, compare = None, failures = "exclude", test = "t", fail_above = None))]
     #[allow(clippy::too_many_arguments)] // the command's flags, by name
     fn summarize(
         &self,
@@ -113,6 +114,7 @@ impl Results {
         bins: i64,
         importance: bool,
         tuning: bool,
+        pbt: bool,
         compare: Option<&Bound<'_, PyAny>>,
         failures: &str,
         test: &str,
@@ -122,7 +124,7 @@ impl Results {
         let by = keys(by)?;
         let compare = compare.map(|c| keys(Some(c))).transpose()?;
         let question =
-            Question::asked(by, importance, tuning, compare).map_err(|e| from_input(&e))?;
+            Question::asked(by, importance, [tuning, pbt], compare).map_err(|e| from_input(&e))?;
         let options =
             summary::Options::parse(failures, test, fail_above).map_err(|e| from_input(&e))?;
         let data = self.data(py)?;

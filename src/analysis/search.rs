@@ -95,16 +95,18 @@ pub fn searches(data: &Dataset) -> Vec<Search> {
     out
 }
 
-/// Each tuned group's condition keys to show: those its conditions vary
-/// (all of them where none varies), by registry index.
+/// Each tuned or population-trained group's condition keys to show: those
+/// its conditions vary (all of them where none varies), by registry index.
 pub(crate) struct Labels(HashMap<usize, Vec<(usize, String)>>);
 
 impl Labels {
     pub(crate) fn new(sweep: &crate::sweep::Sweep) -> Labels {
         let mut shown = HashMap::new();
         for (g, group) in sweep.groups.iter().enumerate() {
-            let Some((_, tuned)) = &group.tune else {
-                continue;
+            let tuned: Vec<String> = match (&group.tune, &group.pbt) {
+                (Some((_, tuned)), _) => tuned.clone(),
+                (_, Some(pbt)) => pbt.learned.iter().map(|l| l.key.clone()).collect(),
+                _ => continue,
             };
             let keys: Vec<(usize, String)> = group
                 .keys

@@ -150,9 +150,9 @@ pub enum Command {
     Params,
     /// The final error of each cell of a results directory against the
     /// control; or pooled by levels of keys (--by), each key's share of its
-    /// variance (--importance), the tuned groups' searches (--tuning), or
-    /// groups compared inside every condition they share (--compare A,B,C or
-    /// all).
+    /// variance (--importance), the tuned groups' searches (--tuning), the
+    /// trained populations' best schedules (--pbt), or groups compared
+    /// inside every condition they share (--compare A,B,C or all).
     ///
     /// One row per cell, in the sweep file's order: the swept parameters, n,
     /// diverged trials, mean, SEM, 95 % bootstrap interval and median of the
@@ -440,12 +440,18 @@ pub struct SummarizeArgs {
     /// they were ranked at, and where each stopped (or won).
     #[arg(long, conflicts_with_all = ["by", "importance"])]
     pub tuning: bool,
+    /// Instead of the cells, the trained populations ([group.pbt]): per
+    /// condition, its best member's whole schedule (its parents' included),
+    /// a row per interval, with the population's range of each learned
+    /// key then and of the final error.
+    #[arg(long, conflicts_with_all = ["by", "importance", "tuning"])]
+    pub pbt: bool,
     /// Instead of the cells, groups compared inside every condition they
     /// share and over all of them: each group's rank in each condition,
     /// each pair's difference and test (Holm-adjusted), and rliable's
     /// aggregates (IQM, P(A below B), stratified bootstrap intervals); two
     /// groups or more, or `all`, e.g. --compare A,B,C.
-    #[arg(long, value_delimiter = ',', num_args = 1, value_name = "A,B,…|all", conflicts_with_all = ["by", "importance", "tuning"])]
+    #[arg(long, value_delimiter = ',', num_args = 1, value_name = "A,B,…|all", conflicts_with_all = ["by", "importance", "tuning", "pbt"])]
     pub compare: Vec<String>,
     /// An aligned table to read, or CSV or JSON for other tools (full
     /// precision, the same columns and a `cell` key to join the trials

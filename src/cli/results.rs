@@ -88,13 +88,14 @@ pub fn summarize(args: SummarizeArgs) -> anyhow::Result<()> {
         bins,
         importance,
         tuning,
+        pbt,
         compare,
         format,
         analysis,
     } = args;
     // The flags' conflicts are clap's: one is given.
     let compare = (!compare.is_empty()).then_some(compare);
-    let question = Question::asked(by, importance, tuning, compare)?;
+    let question = Question::asked(by, importance, [tuning, pbt], compare)?;
     let data = Dataset::open(&dir)?;
     print(
         &answers::summarize(&data, question, bins, analysis.options())?,

@@ -93,6 +93,11 @@ impl Dataset {
         self.manifests.iter().flat_map(|(_, m)| m.ladder.iter())
     }
 
+    /// The population-trained groups' decisions, every shard's.
+    pub fn decisions(&self) -> impl Iterator<Item = &crate::output::manifest::Decision> {
+        self.manifests.iter().flat_map(|(_, m)| m.pbt.iter())
+    }
+
     /// The trials the listed parts hold.
     pub fn trials(&self) -> usize {
         self.parts().map(|p| p.trial_ids.len()).sum()

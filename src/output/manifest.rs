@@ -125,6 +125,7 @@ impl FileSum {
     }
 }
 
+pub use super::decisions::{Copied, Decision, Rung};
 pub use crate::sweep::xxh3;
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -281,37 +282,14 @@ pub struct Manifest {
     /// of the trials it stopped (docs/TUNING.md).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub ladder: Vec<Rung>,
+    /// The population-trained groups' decisions, saved with the part of
+    /// the population they decided for (docs/PBT.md).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub pbt: Vec<Decision>,
     /// The trace cutoff the shard's runs ran at, recorded as it is claimed
     /// (before any part is): a shard at another is refused beside it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub trace_cutoff: Option<f64>,
-}
-
-/// One condition's decision at one rung of its ladder.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Rung {
-    pub group: String,
-    /// The condition's key, as 16 hex digits.
-    pub condition: String,
-    /// The steps every configuration ranked had run.
-    pub steps: u32,
-    /// The configurations still running, best first, each with its
-    /// objective (its replicates' aggregate; `null` where one diverged):
-    /// those whose failed replicates exceed `max_failed` rank last.
-    pub ranked: Vec<(u32, Option<f64>)>,
-    /// How many of `ranked` go on: at the last rung, 1, the winner.
-    pub kept: usize,
-    /// The configurations with a replicate that failed or diverged by this
-    /// rung, and how many did.
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub failed: Vec<(u32, usize)>,
-}
-
-impl Rung {
-    /// How a rung names condition `key`: 16 hex digits.
-    pub fn condition_of(key: u64) -> String {
-        format!("{key:016x}")
-    }
 }
 
 /// The key of a manifest's own checksum: the last, over the text before it.
@@ -375,6 +353,7 @@ impl Manifest {
             trials,
             parts: Vec::new(),
             ladder: Vec::new(),
+            pbt: Vec::new(),
             trace_cutoff: None,
         }
     }

@@ -3,6 +3,7 @@
 //! reader never sees a half-written file.
 
 mod dataset;
+mod decisions;
 pub mod dir;
 pub mod lock;
 pub mod manifest;
@@ -168,24 +169,29 @@ pub const DATASET_JSON: &str = "dataset.json";
 /// What a reader is told where `write_index` failed: the results stand.
 pub fn index_warning(out: &Path, e: &anyhow::Error) -> String {
     format!(
-        "{}: the trials are written, but {CELLS} and {DATASET_JSON} could not be updated ({e:#}); `hfsweep summarize` reads the trials themselves",
+        "{}: the trials are written, but {CELLS} (or {LINEAGE}) and {DATASET_JSON} could not be updated ({e:#}); `hfsweep summarize` reads the trials themselves",
         out.display()
     )
 }
 
 /// Writes what describes the directory as a whole, each file atomically:
-/// the cells table, `cells.parquet` (the sweep's cells as they stand, a
-/// grown sweep rewrites it, with each one's figures over the trials written
-/// when it is written: a run writes it as it starts and ends, a merge as it
-/// ends), and `dataset.json`, the metadata each part carries. `cells`
-/// makes the table (`analysis::summary::cells_table_of`) once
-/// `dataset.json` is written.
+/// `dataset.json`, the metadata each part carries, then the tables
+/// `tables` makes once it is written (`analysis::index_tables`): the cells
+/// table, `cells.parquet` (the sweep's cells as they stand, a grown sweep
+/// rewrites it, with each one's figures over the trials written when it is
+/// written: a run writes it as it starts and ends, a merge as it ends), and
+/// for a sweep that trains populations, `lineage.parquet`, made from the
+/// decisions the manifests keep.
 pub fn write_index(
     out: &Path,
     sweep: &Sweep,
     p: &Provenance,
-    cells: impl FnOnce() -> RecordBatch,
+    tables: impl FnOnce() -> Vec<(&'static str, RecordBatch)>,
 ) -> anyhow::Result<()> {
+    let mut listed = serde_json::json!({"trials": "trials/*.parquet", "curves": "curves/*.parquet", "cells": CELLS});
+    if sweep.groups.iter().any(|g| g.pbt.is_some()) {
+        listed["lineage"] = LINEAGE.into();
+    }
     let about = serde_json::json!({
         "sweep": sweep.name,
         "sweep_xxh3": p.sweep_xxh3,
@@ -195,16 +201,21 @@ pub fn write_index(
         "varying": sweep.varying(),
         "engine": env!("CARGO_PKG_VERSION"),
         "schema_version": SCHEMA_VERSION,
-        "tables": {"trials": "trials/*.parquet", "curves": "curves/*.parquet", "cells": CELLS},
+        "tables": listed,
     });
     let text = serde_json::to_string_pretty(&about).expect("JSON of strings and numbers") + "\n";
     write_file_atomic(&out.join(DATASET_JSON), text.as_bytes())?;
-    // The cells table comes last: as a run starts, its batches follow at once.
-    let batch = cells();
-    let mut writer = ArrowWriter::try_new(Vec::new(), batch.schema(), Some(properties(p)))?;
-    writer.write(&batch)?;
-    write_file_atomic(&out.join(CELLS), &writer.into_inner()?)
+    // The tables come last: as a run starts, its batches follow at once.
+    for (name, batch) in tables() {
+        let mut writer = ArrowWriter::try_new(Vec::new(), batch.schema(), Some(properties(p)))?;
+        writer.write(&batch)?;
+        write_file_atomic(&out.join(name), &writer.into_inner()?)?;
+    }
+    Ok(())
 }
+
+/// The lineage of a sweep's populations, beside `cells.parquet`.
+pub const LINEAGE: &str = "lineage.parquet";
 
 /// Writes a small file atomically.
 pub fn write_file_atomic(path: &Path, contents: &[u8]) -> anyhow::Result<()> {

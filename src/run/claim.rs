@@ -25,6 +25,9 @@ pub struct Claim {
     /// The share's trials of tuned groups, written or not: which run is
     /// decided as they run.
     pub(super) tuned: Vec<Trial>,
+    /// The share's population members, written or not: a population
+    /// whose members and decisions are not all written trains again.
+    pub(super) members: Vec<Trial>,
     /// What the claim found wrong and will redo, one line each.
     pub notes: Vec<String>,
     /// The trials of the sweep the directory was run with, where this one
@@ -134,8 +137,11 @@ fn claim_in(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Clai
     let planned = sweep.planned_in(holds);
     let (manifest, notes) = own_manifest(out, sweep, opts, &share, planned)?;
     let done = manifest.written();
-    let (tuned, plain): (Vec<Trial>, Vec<Trial>) = share
+    let (members, rest): (Vec<Trial>, Vec<Trial>) = share
         .iter()
+        .partition(|t| sweep.cells[t.cell as usize].member().is_some());
+    let (tuned, plain): (Vec<Trial>, Vec<Trial>) = rest
+        .into_iter()
         .partition(|t| sweep.cells[t.cell as usize].tuned.is_some());
     let todo = plain
         .into_iter()
@@ -147,6 +153,7 @@ fn claim_in(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Clai
         share: planned,
         todo,
         tuned,
+        members,
         notes,
         grew: grew.filter(|&n| n != sweep.planned()),
         _lock: held,

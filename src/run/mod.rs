@@ -5,11 +5,11 @@
 //! final trials.
 
 mod claim;
+mod pbt;
 mod tune;
 pub use claim::{claim, Claim};
 pub use tune::Decided;
 
-use crate::analysis::summary::cells_table_of;
 use crate::backend::{Backend, Bin, TrialOutcome};
 use crate::memory;
 use crate::output::manifest::{Manifest, Part, Shard};
@@ -110,7 +110,36 @@ pub fn check_fits(
             ));
         }
     }
-    check_population_fits(sweep, backend, opts)
+    check_population_fits(sweep, backend, opts)?;
+    check_trains(sweep, backend, opts)
+}
+
+/// Refuses a share with population members on a backend that cannot train
+/// them, or whose largest population cannot be held at once: a population
+/// trains resident in one batch.
+fn check_trains(sweep: &Sweep, backend: &dyn Backend, opts: &RunOptions) -> Result<(), InputError> {
+    let mut members: std::collections::HashMap<u64, u64> = Default::default();
+    for t in sweep
+        .trials
+        .iter()
+        .filter(|t| opts.shard.is_none_or(|s| s.holds(t.deal)))
+    {
+        if let Some(m) = sweep.cells[t.cell as usize].member() {
+            *members.entry(m.condition).or_default() += 1;
+        }
+    }
+    let Some(&largest) = members.values().max() else {
+        return Ok(());
+    };
+    let origin = &sweep.origin;
+    if !backend.trains_populations() {
+        return Err(InputError::in_origin(origin, format!("its [group.pbt] populations train on the CPU backends only for now; run it with --backend cpu (or cpu-ref), not {}", backend.name())));
+    }
+    let needed = (backend.bytes_per_trial(sweep) + curve_bytes(sweep)) * largest;
+    match memory::available() {
+        Some(a) if needed > a.bytes => Err(InputError::in_origin(origin, format!("a population of {largest} members trains resident in one batch and needs {}, more than the {} that {} leaves; lower `population` in [group.pbt]", memory::bytes(needed), memory::bytes(a.bytes), a.limit))),
+        _ => Ok(()),
+    }
 }
 
 /// The bytes of one trial's curve, held in host memory until it is written.
@@ -203,15 +232,16 @@ pub fn run(
         share,
         mut todo,
         tuned,
+        members,
         // Held to the end of the run.
         _lock: _held,
         ..
     } = claim;
     let provenance = Provenance::new(sweep, backend.name(), backend.trace_cutoff());
-    let cells = || cells_table_of(&out, sweep);
+    let cells = || crate::analysis::index_tables(&out, sweep);
     output::write_index(&out, sweep, &provenance, cells)?;
     let resumed = manifest.parts.iter().map(|p| p.trial_ids.len()).sum();
-    let searching = tuning_steps(sweep, &tuned, &manifest.written());
+    let searching = searching_steps(sweep, &tuned, &members, &manifest.written());
     let total = todo.len() as u64 * u64::from(sweep.steps) + searching;
     progress.start(total, sweep.steps, resumed);
     let mut writer = Writer::new(&out, sweep, &mut manifest, &provenance, resumed, stop);
@@ -224,7 +254,9 @@ pub fn run(
     // Each batch's share of the wall time, for its manifest entry.
     let mut last = Instant::now();
     let mut lap = move || std::mem::replace(&mut last, Instant::now()).elapsed();
-    // Tuned conditions first: their winners' finals then run with the rest.
+    // Populations first, then tuned conditions: their winners' finals
+    // then run with the rest.
+    pbt::train(sweep, backend, &members, batch, &mut writer, &inc, stop)?;
     let mut decided = Decided::default();
     if !tuned.is_empty() && !stop.load(Ordering::SeqCst) {
         let searched;
@@ -339,9 +371,19 @@ pub fn work(sweep: &Sweep, holds: impl Fn(&Trial) -> bool) -> usize {
         .trials
         .iter()
         .filter(|t| holds(t))
-        .partition(|t| sweep.cells[t.cell as usize].tuned.is_some());
+        .partition(|t| sweep.cells[t.cell as usize].searched());
     let searching = tuning_steps(sweep, &tuned, &HashSet::new());
     plain.len() + (searching / u64::from(sweep.steps)) as usize
+}
+
+/// The trial-steps the tuned trials and population members still take.
+fn searching_steps(
+    sweep: &Sweep,
+    tuned: &[Trial],
+    members: &[Trial],
+    written: &HashSet<u64>,
+) -> u64 {
+    tuning_steps(sweep, tuned, written) + pbt::training_steps(sweep, members, written)
 }
 
 /// The trial-steps the tuned trials `tuned` take, if any is not `written`:

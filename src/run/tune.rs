@@ -114,7 +114,7 @@ fn conditions<'a>(sweep: &'a Sweep, share: &[Trial], writer: &mut Writer) -> Vec
 }
 
 /// The tracking error's place among the curve columns (a test checks it).
-const TRACKING_ERROR: usize = 0;
+pub(super) const TRACKING_ERROR: usize = 0;
 
 /// A configuration's objective at a rung: its replicates' aggregated
 /// (`aggregate`: their mean by default) over those that did not diverge

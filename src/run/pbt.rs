@@ -1,0 +1,317 @@
+//! Population-based training inside every condition of the
+//! population-trained groups (docs/PBT.md). A population's members train
+//! in lockstep, resident in one batch; at every decision the live members
+//! are ranked by their objective over the last interval, and each of the
+//! bottom quantile takes the learned state of a top member, drawn, and goes
+//! on with that member's settings perturbed. A population is written whole
+//! with its decisions once its members end, so an interrupted one trains
+//! again from its start and decides the same.
+
+use super::Writer;
+use crate::backend::{Backend, Exploit, TrialOutcome};
+use crate::model::params::{Params, Value};
+use crate::output::manifest::{Copied, Decision, Rung};
+use crate::sweep::{decision_seed, Objective, Pbt, Sweep, Trial};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::collections::{BTreeSet, HashMap, HashSet};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// One condition's population.
+struct Population<'a> {
+    group: &'a str,
+    key: u64,
+    pbt: &'a Pbt,
+    /// Its members' trials, by member index.
+    members: Vec<Trial>,
+}
+
+impl Population<'_> {
+    fn hex(&self) -> String {
+        Rung::condition_of(self.key)
+    }
+}
+
+/// The share's populations still to train, in (group, condition) order:
+/// those whose members or decisions are not all written. Decisions kept
+/// for one that trains again are dropped: it makes them anew.
+fn populations<'a>(
+    sweep: &'a Sweep,
+    members: &[Trial],
+    writer: &mut Writer,
+) -> Vec<Population<'a>> {
+    let mut by_key: HashMap<u64, Population<'a>> = HashMap::new();
+    for t in members {
+        let cell = &sweep.cells[t.cell as usize];
+        let member = cell.member().expect("a population member");
+        let group = &sweep.groups[cell.group];
+        let p = by_key
+            .entry(member.condition)
+            .or_insert_with(|| Population {
+                group: &group.name,
+                key: member.condition,
+                pbt: group
+                    .pbt
+                    .as_ref()
+                    .expect("a member's group trains populations"),
+                members: Vec::new(),
+            });
+        p.members.push(*t);
+    }
+    let written = writer.manifest.written();
+    let mut all: Vec<Population> = by_key.into_values().collect();
+    all.sort_by_key(|p| (p.group.to_string(), p.key));
+    for p in &mut all {
+        p.members.sort_by_key(|t| {
+            let cell = &sweep.cells[t.cell as usize];
+            cell.member().map(|m| m.configuration)
+        });
+    }
+    all.retain(|p| {
+        let hex = p.hex();
+        let decided = writer
+            .manifest
+            .pbt
+            .iter()
+            .filter(|d| d.group == p.group && d.condition == hex)
+            .count();
+        let done = decided == p.pbt.decisions(sweep.steps).len()
+            && p.members.iter().all(|t| written.contains(&t.trial_id));
+        if !done {
+            let group = p.group;
+            writer
+                .manifest
+                .pbt
+                .retain(|d| !(d.group == group && d.condition == hex));
+        }
+        !done
+    });
+    all
+}
+
+/// Trains the share's populations, each to its end, writing each batch's
+/// members with their decisions, until `stop` is set (a batch stopped part
+/// way writes nothing, and trains again on resume).
+pub(super) fn train(
+    sweep: &Sweep,
+    backend: &dyn Backend,
+    members: &[Trial],
+    batch: usize,
+    writer: &mut Writer,
+    progress: &(dyn Fn(u64) + Sync),
+    stop: &AtomicBool,
+) -> anyhow::Result<()> {
+    let populations = populations(sweep, members, writer);
+    for chunk in batches(sweep, &populations, batch) {
+        if stop.load(Ordering::SeqCst) {
+            return Ok(());
+        }
+        let ran = std::time::Instant::now();
+        let Some((outcomes, decisions)) = run_batch(sweep, backend, &chunk, progress, stop)? else {
+            return Ok(());
+        };
+        let trials: Vec<Trial> = chunk.iter().flat_map(|p| p.members.clone()).collect();
+        writer.manifest.pbt.extend(decisions);
+        let written = writer.manifest.written();
+        let (trials, outcomes): (Vec<Trial>, Vec<TrialOutcome>) = trials
+            .into_iter()
+            .zip(outcomes)
+            .filter(|(t, _)| !written.contains(&t.trial_id))
+            .unzip();
+        match trials.is_empty() {
+            true => writer.save()?,
+            false => writer.write(&trials, &outcomes, ran.elapsed())?,
+        }
+    }
+    Ok(())
+}
+
+/// Populations packed into batches of at most `batch` trials (a
+/// population larger than that alone), one tile layout each: a population
+/// is never split.
+fn batches<'p, 'a>(
+    sweep: &Sweep,
+    populations: &'p [Population<'a>],
+    batch: usize,
+) -> Vec<Vec<&'p Population<'a>>> {
+    let layout = |p: &Population| sweep.cells[p.members[0].cell as usize].layout();
+    let mut by_layout: Vec<(crate::model::tiles::Layout, Vec<&Population>)> = Vec::new();
+    for p in populations {
+        match by_layout.iter_mut().find(|(l, _)| *l == layout(p)) {
+            Some((_, ps)) => ps.push(p),
+            None => by_layout.push((layout(p), vec![p])),
+        }
+    }
+    let mut out: Vec<Vec<&Population>> = Vec::new();
+    for (_, ps) in by_layout {
+        let (mut current, mut size): (Vec<&Population>, usize) = (Vec::new(), 0);
+        for p in ps {
+            if !current.is_empty() && size + p.members.len() > batch {
+                out.push(std::mem::take(&mut current));
+                size = 0;
+            }
+            size += p.members.len();
+            current.push(p);
+        }
+        out.push(current);
+    }
+    out
+}
+
+/// One batch of populations trained to the end: each member's outcome, in
+/// the batch's order, and every decision; `None` if `stop` was set between
+/// two decisions.
+fn run_batch(
+    sweep: &Sweep,
+    backend: &dyn Backend,
+    chunk: &[&Population],
+    progress: &(dyn Fn(u64) + Sync),
+    stop: &AtomicBool,
+) -> anyhow::Result<Option<(Vec<TrialOutcome>, Vec<Decision>)>> {
+    let trials: Vec<Trial> = chunk.iter().flat_map(|p| p.members.clone()).collect();
+    let mut values: Vec<Vec<Value>> = trials
+        .iter()
+        .map(|t| sweep.cells[t.cell as usize].values.clone())
+        .collect();
+    let mut resident = backend.start(sweep, &trials)?;
+    let steps: BTreeSet<u32> = chunk
+        .iter()
+        .flat_map(|p| p.pbt.decisions(sweep.steps))
+        .collect();
+    let mut decisions = Vec::new();
+    for at in steps {
+        if stop.load(Ordering::SeqCst) {
+            return Ok(None);
+        }
+        resident.advance(at, progress)?;
+        let so_far = resident.so_far()?;
+        let mut exploits = Vec::new();
+        let mut offset = 0;
+        for p in chunk {
+            let n = p.members.len();
+            if p.pbt.decisions(sweep.steps).contains(&at) {
+                let range = offset..offset + n;
+                let d = decide(sweep, p, at, &so_far[range.clone()], &mut values[range]);
+                exploits.extend(d.copies.iter().map(|c| Exploit {
+                    to: offset + c.member as usize,
+                    from: offset + c.parent as usize,
+                    params: Params::from_values(&values[offset + c.member as usize]),
+                }));
+                decisions.push(d);
+            }
+            offset += n;
+        }
+        resident.exploit(&exploits)?;
+    }
+    resident.advance(sweep.steps, progress)?;
+    Ok(Some((resident.finish()?, decisions)))
+}
+
+/// Population `p`'s decision at step `at`, from its members' outcomes so
+/// far; `values` (its members' settings) are updated for those replaced.
+fn decide(
+    sweep: &Sweep,
+    p: &Population,
+    at: u32,
+    so_far: &[TrialOutcome],
+    values: &mut [Vec<Value>],
+) -> Decision {
+    let pbt = p.pbt;
+    let from = at - pbt.interval;
+    let mut ranked: Vec<(u32, Option<f64>)> = so_far
+        .iter()
+        .enumerate()
+        .filter(|(_, o)| !o.diverged)
+        .map(|(m, o)| (m as u32, objective(pbt, o, from, at)))
+        .collect();
+    let sign = if pbt.maximise { -1.0 } else { 1.0 };
+    ranked.sort_by(|a, b| {
+        let key = |x: &Option<f64>| x.map(|v| sign * v);
+        match (key(&a.1), key(&b.1)) {
+            (Some(x), Some(y)) => x.total_cmp(&y),
+            (Some(_), None) => std::cmp::Ordering::Less,
+            (None, Some(_)) => std::cmp::Ordering::Greater,
+            (None, None) => std::cmp::Ordering::Equal,
+        }
+        .then(a.0.cmp(&b.0))
+    });
+    // The bottom and the top never meet.
+    let k = pbt.replaced().min(ranked.len() / 2);
+    let seed = decision_seed(sweep.seed, p.group, p.key, at);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let top: Vec<u32> = ranked[..k].iter().map(|r| r.0).collect();
+    let mut copies = Vec::new();
+    for &(member, _) in ranked[ranked.len() - k..].iter().rev() {
+        let parent = top[rng.random_range(0..k)];
+        let theirs = values[parent as usize].clone();
+        let mut mine = theirs.clone();
+        for l in &pbt.learned {
+            mine[l.index] = pbt.explore(l, &theirs[l.index], &mut rng);
+        }
+        // A value perturbed onto an open bound of its key's range keeps
+        // its parent's settings instead.
+        if Params::from_values(&mine).validate().is_err() {
+            mine = theirs;
+        }
+        copies.push(Copied {
+            member,
+            parent,
+            values: pbt
+                .learned
+                .iter()
+                .map(|l| learned(&mine[l.index]))
+                .collect(),
+        });
+        values[member as usize] = mine;
+    }
+    Decision {
+        group: p.group.to_string(),
+        condition: p.hex(),
+        steps: at,
+        ranked,
+        copies,
+    }
+}
+
+/// A learned key's value, as the decisions keep it (a learned key is a number).
+fn learned(v: &Value) -> f64 {
+    v.number().expect("a learned key is a number")
+}
+
+/// A member's objective over the interval (`from`, `at`]: its curve
+/// column's mean over the interval's bins, each weighted by its steps.
+fn objective(pbt: &Pbt, o: &TrialOutcome, from: u32, at: u32) -> Option<f64> {
+    let column = match pbt.objective {
+        Objective::FinalError => super::tune::TRACKING_ERROR,
+        Objective::Column(c) => c,
+    };
+    let (mut sum, mut n, mut start) = (0.0, 0.0, 0);
+    for b in &o.bins {
+        if b.step_end > from && b.step_end <= at {
+            let w = f64::from(b.step_end - start);
+            sum += b.value(column) * w;
+            n += w;
+        }
+        start = b.step_end;
+    }
+    let mean = sum / n;
+    (n > 0.0 && !mean.is_nan()).then_some(mean)
+}
+
+/// The trial-steps the share's members take, of the populations not all written.
+pub(super) fn training_steps(sweep: &Sweep, members: &[Trial], written: &HashSet<u64>) -> u64 {
+    let mut left: HashMap<u64, (u64, bool)> = HashMap::new();
+    for t in members {
+        let cell = &sweep.cells[t.cell as usize];
+        let entry = left
+            .entry(cell.member().expect("a member").condition)
+            .or_insert((0, true));
+        entry.0 += 1;
+        entry.1 &= written.contains(&t.trial_id);
+    }
+    let steps = u64::from(sweep.steps);
+    left.values()
+        .filter(|(_, done)| !done)
+        .map(|(n, _)| n * steps)
+        .sum()
+}

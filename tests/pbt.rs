@@ -1,0 +1,553 @@
+//! Population-based training (docs/PBT.md): a run is the same trial for
+//! trial across batch sizes and shards and after kills at random moments;
+//! the fast backend decides as the dense reference does and follows it;
+//! the lineage replays; bad tables are refused before any work.
+
+mod common;
+
+use arrow_array::{Array, Float32Array, Float64Array, UInt64Array};
+use common::{command, scratch};
+use hfsweep::backend::cpu_ref::CpuRef;
+use hfsweep::backend::lazy::{Lazy, DEFAULT_CUTOFF};
+use hfsweep::backend::trial::Stepper;
+use hfsweep::backend::{Backend, Exploit};
+use hfsweep::model::params::{Params, Value};
+use hfsweep::output::{read_table, CURVES, TRIALS};
+use hfsweep::sweep::Sweep;
+use rand::SeedableRng;
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::Duration;
+
+const SWEEP: &str = r#"name = "pbt"
+seed = 11
+steps = 1200
+bin_steps = 100
+fail_above = 10
+[[group]]
+name = "control"
+control = true
+replicates = 2
+[[group]]
+name = "learn"
+p_feedback = [0.2]
+p_correct = [0.7, 1.0]
+[group.pbt]
+population = 6
+interval = 400
+smear = { dist = "uniform", low = 0.0, high = 0.95 }
+alpha_mu = { dist = "loguniform", low = 0.002, high = 0.05 }
+"#;
+
+/// Each decision of a directory's manifests: (group, condition, steps) →
+/// (members best first, their objectives, (member, parent, values) copied).
+type Decisions =
+    BTreeMap<(String, String, u32), (Vec<u32>, Vec<Option<f64>>, Vec<(u32, u32, Vec<f64>)>)>;
+
+fn decisions(out: &Path) -> Decisions {
+    let mut all = Decisions::new();
+    for entry in std::fs::read_dir(out).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        if !name.starts_with("manifest") || !name.ends_with(".json") {
+            continue;
+        }
+        let m: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        for d in m["pbt"].as_array().into_iter().flatten() {
+            let key = (
+                d["group"].as_str().unwrap().to_string(),
+                d["condition"].as_str().unwrap().to_string(),
+                d["steps"].as_u64().unwrap() as u32,
+            );
+            let ranked = d["ranked"].as_array().unwrap();
+            let copies = d["copies"].as_array().unwrap().iter().map(|c| {
+                let values = c["values"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.as_f64().unwrap());
+                let n = |k: &str| c[k].as_u64().unwrap() as u32;
+                (n("member"), n("parent"), values.collect())
+            });
+            let value = (
+                ranked
+                    .iter()
+                    .map(|x| x[0].as_u64().unwrap() as u32)
+                    .collect(),
+                ranked.iter().map(|x| x[1].as_f64()).collect(),
+                copies.collect(),
+            );
+            assert!(all.insert(key, value).is_none(), "a decision made twice");
+        }
+    }
+    all
+}
+
+/// Each trial's final error and its curve's tracking errors, by id.
+fn trials(out: &Path) -> BTreeMap<u64, (Option<f64>, Vec<f32>)> {
+    let mut all: BTreeMap<u64, (Option<f64>, Vec<f32>)> = BTreeMap::new();
+    for b in read_table(out, TRIALS).unwrap() {
+        let ids: &UInt64Array = col(&b, "trial_id");
+        let error: &Float64Array = col(&b, "final_error");
+        for r in 0..b.num_rows() {
+            let e = error.is_valid(r).then(|| error.value(r));
+            assert!(
+                all.insert(ids.value(r), (e, Vec::new())).is_none(),
+                "a trial written twice"
+            );
+        }
+    }
+    for b in read_table(out, CURVES).unwrap() {
+        let ids: &UInt64Array = col(&b, "trial_id");
+        let error: &Float32Array = col(&b, "tracking_error");
+        for r in 0..b.num_rows() {
+            all.get_mut(&ids.value(r)).unwrap().1.push(error.value(r));
+        }
+    }
+    all
+}
+
+fn col<'a, T: 'static>(b: &'a arrow_array::RecordBatch, name: &str) -> &'a T {
+    b.column_by_name(name)
+        .unwrap()
+        .as_any()
+        .downcast_ref()
+        .unwrap()
+}
+
+fn run(dir: &Path, name: &str, text: &str, extra: &[&str]) -> std::path::PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let file = dir.join(format!("{name}.toml"));
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join(name);
+    let mut args = vec![
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(extra);
+    let o = command(&args).output().unwrap();
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    out
+}
+
+#[test]
+fn populations_are_the_same_across_batch_sizes_and_shards() {
+    let dir = scratch("pbt-same");
+    let whole = run(&dir, "whole", SWEEP, &["--backend", "cpu", "--batch", "64"]);
+    let (expected, written) = (decisions(&whole), trials(&whole));
+    assert_eq!(expected.len(), 2 * 2, "two populations, two decisions each");
+    assert_eq!(written.len(), 2 + 2 * 6);
+    assert!(expected
+        .values()
+        .all(|(ranked, _, copies)| ranked.len() == 6 && copies.len() == 1));
+    let small = run(&dir, "small", SWEEP, &["--backend", "cpu", "--batch", "2"]);
+    assert_eq!(decisions(&small), expected, "batches of 2");
+    assert_eq!(trials(&small), written, "batches of 2");
+    let sharded = dir.join("sharded");
+    for shard in ["1/3", "2/3", "3/3"] {
+        run(
+            &dir,
+            "sharded",
+            SWEEP,
+            &["--backend", "cpu", "--shard", shard, "--resume"],
+        );
+    }
+    assert_eq!(decisions(&sharded), expected, "three shards");
+    assert_eq!(trials(&sharded), written, "three shards");
+}
+
+#[test]
+fn the_fast_backend_decides_as_the_reference_and_follows_it() {
+    let dir = scratch("pbt-backends");
+    let fast = run(&dir, "fast", SWEEP, &["--backend", "cpu"]);
+    let reference = run(&dir, "reference", SWEEP, &["--backend", "cpu-ref"]);
+    let (ours, theirs) = (decisions(&fast), decisions(&reference));
+    assert_eq!(
+        ours.keys().collect::<Vec<_>>(),
+        theirs.keys().collect::<Vec<_>>()
+    );
+    for (key, (ranked, objectives, copies)) in &ours {
+        let (r, o, c) = &theirs[key];
+        assert_eq!((ranked, copies), (r, c), "{key:?}");
+        for (a, b) in objectives.iter().zip(o) {
+            assert!(
+                (a.unwrap() - b.unwrap()).abs() < 1e-5,
+                "{key:?}: {a:?} against {b:?}"
+            );
+        }
+    }
+    let (ours, theirs) = (trials(&fast), trials(&reference));
+    for (id, (error, curve)) in &ours {
+        let (e, c) = &theirs[id];
+        assert!((error.unwrap() - e.unwrap()).abs() < 1e-4, "trial {id}");
+        for (a, b) in curve.iter().zip(c) {
+            assert!((a - b).abs() < 1e-4, "trial {id}'s curve");
+        }
+    }
+}
+
+#[test]
+fn the_lineage_replays_from_its_decisions() {
+    let dir = scratch("pbt-replay");
+    let out = run(&dir, "reference", SWEEP, &["--backend", "cpu-ref"]);
+    let (recorded, written) = (decisions(&out), trials(&out));
+    let sweep = Sweep::parse(SWEEP, "pbt").unwrap();
+    let group = sweep.groups.iter().find(|g| g.name == "learn").unwrap();
+    let pbt = group.pbt.as_ref().unwrap();
+    let by_condition = |hex: &str| {
+        let mut members: Vec<_> = sweep
+            .trials
+            .iter()
+            .filter(|t| {
+                let c = &sweep.cells[t.cell as usize];
+                c.member()
+                    .is_some_and(|m| format!("{:016x}", m.condition) == hex)
+            })
+            .copied()
+            .collect();
+        members.sort_by_key(|t| sweep.cells[t.cell as usize].member().unwrap().configuration);
+        members
+    };
+    let conditions: std::collections::BTreeSet<String> =
+        recorded.keys().map(|(_, c, _)| c.clone()).collect();
+    for hex in conditions {
+        let members = by_condition(&hex);
+        let mut values: Vec<Vec<Value>> = members
+            .iter()
+            .map(|t| sweep.cells[t.cell as usize].values.clone())
+            .collect();
+        let mut resident = CpuRef.start(&sweep, &members).unwrap();
+        for ((_, _, at), (ranked, _, copies)) in recorded.range(
+            ("learn".to_string(), hex.clone(), 0)..=("learn".to_string(), hex.clone(), u32::MAX),
+        ) {
+            // Every parent is a live member of the top, every copy one of the bottom.
+            let k = pbt.replaced().min(ranked.len() / 2);
+            for (member, parent, vs) in copies {
+                assert!(
+                    ranked[..k].contains(parent),
+                    "{hex} at {at}: parent {parent}"
+                );
+                assert!(
+                    ranked[ranked.len() - k..].contains(member),
+                    "{hex} at {at}: {member}"
+                );
+                for (l, v) in pbt.learned.iter().zip(vs) {
+                    values[*member as usize][l.index] = Value::Real(*v);
+                }
+            }
+            resident.advance(*at, &|_| {}).unwrap();
+            let exploits: Vec<Exploit> = copies
+                .iter()
+                .map(|(member, parent, _)| Exploit {
+                    to: *member as usize,
+                    from: *parent as usize,
+                    params: Params::from_values(&values[*member as usize]),
+                })
+                .collect();
+            resident.exploit(&exploits).unwrap();
+        }
+        resident.advance(sweep.steps, &|_| {}).unwrap();
+        let outcomes = resident.finish().unwrap();
+        for (t, o) in members.iter().zip(outcomes) {
+            assert_eq!(
+                o.final_error, written[&t.trial_id].0,
+                "{hex}: trial {}",
+                t.trial_id
+            );
+        }
+    }
+}
+
+#[test]
+fn a_member_that_takes_a_parents_state_goes_on_from_its_weights() {
+    let sweep = Sweep::parse(SWEEP, "pbt").unwrap();
+    let members: Vec<_> = sweep
+        .trials
+        .iter()
+        .filter(|t| sweep.cells[t.cell as usize].member().is_some())
+        .take(2)
+        .collect();
+    let models: Vec<_> = members.iter().map(|t| sweep.model(t)).collect();
+    let mut states: Vec<Lazy> = models
+        .iter()
+        .map(|m| Lazy::new(m, DEFAULT_CUTOFF, 1200))
+        .collect();
+    for t in 0..300 {
+        for (s, m) in states.iter_mut().zip(&models) {
+            s.step(m, t).unwrap();
+        }
+    }
+    let (a, b) = states.split_at_mut(1);
+    let (theta, active) = (a[0].theta, a[0].active().to_vec());
+    // Its records and sums are its parent's; carried over to its own step
+    // sizes, they give its parent's weights (but for rounding).
+    let gap = |x: &Lazy, y: &Lazy| {
+        let (wx, wy) = (x.weights(&models[0]), y.weights(&models[1]));
+        let pairs = wx.iter().flatten().zip(wy.iter().flatten());
+        pairs.map(|(p, q)| (p - q).abs()).fold(0.0f32, f32::max)
+    };
+    assert!(gap(&a[0], &b[0]) > 1e-4);
+    a[0].take_learned(&b[0], 300);
+    assert!(
+        gap(&a[0], &b[0]) > 1e-6,
+        "the parent's sums under the child's step sizes"
+    );
+    a[0].retune(&models[1], &models[0]);
+    assert!(gap(&a[0], &b[0]) < 1e-7, "{}", gap(&a[0], &b[0]));
+    // It keeps its own arm and its own s_t.
+    assert_eq!((a[0].theta, a[0].active()), (theta, &active[..]));
+    a[0].step(&models[0], 300).unwrap();
+}
+
+#[test]
+fn a_killed_population_trains_again_to_the_same_decisions() {
+    let text = SWEEP.replace("steps = 1200", "steps = 2400").replace(
+        "p_correct = [0.7, 1.0]",
+        "p_correct = [0.6, 0.7, 0.8, 0.9, 1.0]",
+    );
+    let dir = scratch("pbt-killed");
+    let reference = run(
+        &dir,
+        "reference",
+        &text,
+        &["--backend", "cpu", "--batch", "2"],
+    );
+    let (expected, written) = (decisions(&reference), trials(&reference));
+    let file = dir.join("killed.toml");
+    std::fs::write(&file, &text).unwrap();
+    let out = dir.join("killed");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let kills = common::killed_until_done(
+        file.to_str().unwrap(),
+        &out,
+        &mut rng,
+        Duration::from_millis(300),
+        &mut |kills, rng| {
+            if kills % 2 == 0 {
+                lose_a_part(&out, rng);
+            }
+        },
+    );
+    assert!(
+        kills >= 3,
+        "only {kills} kills: the test did not interrupt the run"
+    );
+    eprintln!("{kills} kills");
+    assert_eq!(decisions(&out), expected, "after {kills} kills");
+    assert_eq!(trials(&out), written, "after {kills} kills");
+}
+
+/// Deletes one listed part of `out`'s trials table, if it has one: its
+/// population trains again on resume, to the same decisions.
+fn lose_a_part(out: &Path, rng: &mut impl rand::Rng) {
+    let Ok(text) = std::fs::read_to_string(out.join("manifest.json")) else {
+        return;
+    };
+    let m: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let parts = m["parts"].as_array().unwrap();
+    if !parts.is_empty() {
+        let file = parts[rng.random_range(0..parts.len())]["file"]
+            .as_str()
+            .unwrap();
+        let _ = std::fs::remove_file(out.join(TRIALS).join(file));
+    }
+}
+
+#[test]
+fn bad_population_tables_are_refused_before_any_work() {
+    let dir = scratch("pbt-bad");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cases: [(&str, &str, &str); 9] = [
+        ("population = 6", "population = 3", "key `population`: 3 is out of range"),
+        ("interval = 400", "interval = 300", "not a multiple of 2 × bin_steps = 200"),
+        ("interval = 400", "interval = 1200", "strictly between 0 and the sweep's steps (1200)"),
+        ("interval = 400", "interval = 400\nperturb = [0.8, 0.0]", "0.0 is not a factor > 0"),
+        ("interval = 400", "interval = 400\ntilings = { dist = \"choice\", values = [10, 20] }", "key `tilings`: cannot change during a trial: the tile layout"),
+        ("interval = 400", "interval = 400\ncalibration_steps = { dist = \"choice\", values = [100, 200] }", "key `calibration_steps`: cannot change during a trial"),
+        ("interval = 400", "interval = 400\nfeedback_model = { dist = \"choice\", values = [\"reward\", \"coach\"] }", "key `feedback_model`: cannot change during a trial"),
+        ("interval = 400", "interval = 400\nquantile = 0.75", "key `quantile`: 0.75 is out of range"),
+        ("[group.pbt]", "[group.tune]\nconfigurations = 2\nalpha_v = { dist = \"uniform\", low = 0.05, high = 0.2 }\n[group.pbt]", "[group.pbt] beside [group.tune]"),
+    ];
+    for (from, to, says) in cases {
+        let text = SWEEP.replacen(from, to, 1);
+        let file = dir.join("bad.toml");
+        std::fs::write(&file, &text).unwrap();
+        let out = dir.join("bad");
+        let o = command(&[
+            "run",
+            file.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{to}: {err}");
+        assert!(
+            err.contains(says) && err.contains("bad.toml:"),
+            "{to}: {err}"
+        );
+        assert!(!out.exists(), "{to}: wrote {}", out.display());
+    }
+}
+
+#[test]
+fn the_lineage_table_and_the_best_schedules_follow_the_decisions() {
+    let dir = scratch("pbt-lineage");
+    let out = run(&dir, "run", SWEEP, &["--backend", "cpu"]);
+    let recorded = decisions(&out);
+    let path = out.join(hfsweep::output::LINEAGE);
+    let bytes = bytes::Bytes::from(std::fs::read(&path).unwrap());
+    let batches = hfsweep::output::read_parquet(&path, &bytes).unwrap();
+    let b = arrow_select::concat::concat_batches(&batches[0].schema(), &batches).unwrap();
+    // Two populations of 6, each at step 0 and its two decisions.
+    assert_eq!(b.num_rows(), 2 * 6 * 3);
+    let text = |name: &str| -> Vec<String> {
+        let a = b.column_by_name(name).unwrap();
+        (0..b.num_rows())
+            .map(|r| {
+                hfsweep::table::batch::text(b.schema().field_with_name(name).unwrap(), a, r)
+                    .unwrap()
+            })
+            .collect()
+    };
+    let (condition, member, trial, step, parent, smear) = (
+        text("condition"),
+        text("member"),
+        text("trial_id"),
+        text("step"),
+        text("parent"),
+        text("smear"),
+    );
+    let trial_of: BTreeMap<(String, String), String> = (0..b.num_rows())
+        .map(|r| ((condition[r].clone(), member[r].clone()), trial[r].clone()))
+        .collect();
+    for r in 0..b.num_rows() {
+        let s: u32 = step[r].parse().unwrap();
+        let x: f64 = smear[r].parse().unwrap();
+        assert!((0.0..=0.95).contains(&x), "smear {x} out of its range");
+        if s == 0 {
+            assert_eq!(parent[r], trial[r], "a member starts from itself");
+            continue;
+        }
+        let (_, _, copies) = &recorded[&("learn".to_string(), condition[r].clone(), s)];
+        let m: u32 = member[r].parse().unwrap();
+        match copies.iter().find(|c| c.0 == m) {
+            Some((_, p, values)) => {
+                assert_eq!(parent[r], trial_of[&(condition[r].clone(), p.to_string())]);
+                assert_eq!(x, values[pbt_index("smear")]);
+            }
+            None => assert_eq!(
+                parent[r], trial[r],
+                "a member that took no state is its own parent"
+            ),
+        }
+    }
+    // `summarize --pbt`: each population's best member, interval by interval.
+    let o = command(&[
+        "summarize",
+        out.to_str().unwrap(),
+        "--pbt",
+        "--format",
+        "json",
+    ])
+    .output()
+    .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows: Vec<serde_json::Value> = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(rows.len(), 2 * 3, "two populations, three intervals each");
+    let finals = trials(&out);
+    for r in &rows {
+        let best = r["final_error"].as_f64().unwrap();
+        assert_eq!(r["population_min"].as_f64().unwrap(), best);
+        let smear = r["smear"].as_f64().unwrap();
+        assert!(
+            r["smear_min"].as_f64().unwrap() <= smear && smear <= r["smear_max"].as_f64().unwrap()
+        );
+        assert!(finals.values().any(|(e, _)| *e == Some(best)));
+    }
+    let (first, last) = (&rows[0], &rows[2]);
+    assert_eq!(
+        (first["from_step"].as_u64(), last["to_step"].as_u64()),
+        (Some(0), Some(1200))
+    );
+    // A sweep that trains no population is told so.
+    let control = "name = \"plain\"\nseed = 1\nsteps = 400\nfail_above = 10\n[[group]]\nname = \"control\"\ncontrol = true\n";
+    let plain = run(&dir, "plain", control, &["--backend", "cpu"]);
+    let o = command(&["summarize", plain.to_str().unwrap(), "--pbt"])
+        .output()
+        .unwrap();
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("trains no population"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// A learned key's place among the sweep's learned keys (sorted).
+fn pbt_index(key: &str) -> usize {
+    ["alpha_mu", "smear"]
+        .iter()
+        .position(|k| *k == key)
+        .unwrap()
+}
+
+#[test]
+fn a_written_population_keeps_its_training_and_its_conditions_may_grow() {
+    let dir = scratch("pbt-grow");
+    let out = run(&dir, "grow", SWEEP, &["--backend", "cpu"]);
+    let (before, written) = (decisions(&out), trials(&out));
+    let file = dir.join("grow.toml");
+    // Another training is refused, with what differs.
+    std::fs::write(&file, SWEEP.replace("population = 6", "population = 8")).unwrap();
+    let o = command(&[
+        "run",
+        file.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+        "--resume",
+    ])
+    .output()
+    .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success()
+            && err.contains("changes the training of population-trained group `learn`"),
+        "{err}"
+    );
+    assert!(err.contains("population = 8"), "{err}");
+    // A new condition trains a population of its own; the others stay as written.
+    std::fs::write(
+        &file,
+        SWEEP.replace("p_correct = [0.7, 1.0]", "p_correct = [0.7, 0.85, 1.0]"),
+    )
+    .unwrap();
+    let o = command(&[
+        "run",
+        file.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+        "--resume",
+    ])
+    .output()
+    .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (after, grown) = (decisions(&out), trials(&out));
+    assert_eq!(after.len(), before.len() + 2);
+    assert!(before.iter().all(|(k, v)| after.get(k) == Some(v)));
+    assert_eq!(grown.len(), written.len() + 6);
+    assert!(written.iter().all(|(k, v)| grown.get(k) == Some(v)));
+}
