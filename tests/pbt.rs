@@ -163,34 +163,91 @@ fn populations_are_the_same_across_batch_sizes_and_shards() {
     assert_eq!(trials(&sharded), written, "three shards");
 }
 
+/// The sweep with its learned group using `rule` and learning `keys`
+/// (their TOML lines) instead.
+fn with_rule(rule: &str, keys: &str) -> String {
+    let learned = "smear = { dist = \"uniform\", low = 0.0, high = 0.95 }\nalpha_mu = { dist = \"loguniform\", low = 0.002, high = 0.05 }\n";
+    SWEEP
+        .replace(
+            "p_feedback = [0.2]",
+            &format!("p_feedback = [0.2]\nfeedback_model = \"{rule}\""),
+        )
+        .replace(learned, keys)
+}
+
 #[test]
 fn the_fast_backend_decides_as_the_reference_and_follows_it() {
-    let dir = scratch("pbt-backends");
-    let fast = run(&dir, "fast", SWEEP, &["--backend", "cpu"]);
-    let reference = run(&dir, "reference", SWEEP, &["--backend", "cpu-ref"]);
-    let (ours, theirs) = (decisions(&fast), decisions(&reference));
-    assert_eq!(
-        ours.keys().collect::<Vec<_>>(),
-        theirs.keys().collect::<Vec<_>>()
-    );
-    for (key, (ranked, objectives, copies)) in &ours {
-        let (r, o, c) = &theirs[key];
-        assert_eq!((ranked, copies), (r, c), "{key:?}");
-        for (a, b) in objectives.iter().zip(o) {
+    let scale = "feedback_scale = { dist = \"uniform\", low = 0.5, high = 2.0 }\n";
+    let alpha = "alpha_mu = { dist = \"loguniform\", low = 0.002, high = 0.05 }\n";
+    // Each rule, learning a step size the lazy method folds into its sums
+    // (COACH's own scales with feedback_scale).
+    for (name, text) in [
+        ("reward", SWEEP.to_string()),
+        ("coach", with_rule("coach", &format!("{scale}{alpha}"))),
+        ("tamer", with_rule("tamer", &format!("{scale}{alpha}"))),
+    ] {
+        let dir = scratch(&format!("pbt-backends-{name}"));
+        let fast = run(&dir, "fast", &text, &["--backend", "cpu"]);
+        let reference = run(&dir, "reference", &text, &["--backend", "cpu-ref"]);
+        let (ours, theirs) = (decisions(&fast), decisions(&reference));
+        assert_eq!(
+            ours.keys().collect::<Vec<_>>(),
+            theirs.keys().collect::<Vec<_>>()
+        );
+        assert!(
+            ours.values().any(|(_, _, copies)| !copies.is_empty()),
+            "{name}: no copy"
+        );
+        for (key, (ranked, objectives, copies)) in &ours {
+            let (r, o, c) = &theirs[key];
+            assert_eq!((ranked, copies), (r, c), "{name}: {key:?}");
+            for (a, b) in objectives.iter().zip(o) {
+                assert!(
+                    (a.unwrap() - b.unwrap()).abs() < 1e-5,
+                    "{name}: {key:?}: {a:?} against {b:?}"
+                );
+            }
+        }
+        let (ours, theirs) = (trials(&fast), trials(&reference));
+        for (id, (error, curve)) in &ours {
+            let (e, c) = &theirs[id];
             assert!(
-                (a.unwrap() - b.unwrap()).abs() < 1e-5,
-                "{key:?}: {a:?} against {b:?}"
+                (error.unwrap() - e.unwrap()).abs() < 1e-4,
+                "{name}: trial {id}: {error:?} against {e:?}"
             );
+            for (a, b) in curve.iter().zip(c) {
+                assert!((a - b).abs() < 1e-4, "{name}: trial {id}'s curve");
+            }
         }
     }
-    let (ours, theirs) = (trials(&fast), trials(&reference));
-    for (id, (error, curve)) in &ours {
-        let (e, c) = &theirs[id];
-        assert!((error.unwrap() - e.unwrap()).abs() < 1e-4, "trial {id}");
-        for (a, b) in curve.iter().zip(c) {
-            assert!((a - b).abs() < 1e-4, "trial {id}'s curve");
+}
+
+#[test]
+fn paired_members_draw_noise_of_their_own_shared_across_conditions() {
+    let dir = scratch("pbt-paired");
+    let text = SWEEP.replace(
+        "[[group]]\nname = \"learn\"",
+        "[[group]]\nname = \"learn\"\npaired = true",
+    );
+    let out = run(&dir, "paired", &text, &["--backend", "cpu"]);
+    let sweep = Sweep::parse(&text, "paired").unwrap();
+    let mut seeds: BTreeMap<u32, Vec<u64>> = BTreeMap::new();
+    for t in &sweep.trials {
+        if let Some(m) = sweep.cells[t.cell as usize].member() {
+            seeds.entry(m.configuration).or_default().push(t.seed);
         }
     }
+    assert_eq!(seeds.len(), 6);
+    for (m, s) in &seeds {
+        assert_eq!(s.len(), 2, "member {m} in both conditions");
+        assert_eq!(s[0], s[1], "member {m} shares its noise across conditions");
+    }
+    let firsts: std::collections::BTreeSet<u64> = seeds.values().map(|s| s[0]).collect();
+    assert_eq!(firsts.len(), 6, "each member its own noise");
+    let finals: Vec<Option<f64>> = trials(&out).values().map(|(e, _)| *e).collect();
+    let distinct: std::collections::BTreeSet<u64> =
+        finals.iter().map(|e| e.unwrap().to_bits()).collect();
+    assert!(distinct.len() > 6, "members' outcomes differ");
 }
 
 #[test]
@@ -294,7 +351,7 @@ fn a_member_that_takes_a_parents_state_goes_on_from_its_weights() {
         pairs.map(|(p, q)| (p - q).abs()).fold(0.0f32, f32::max)
     };
     assert!(gap(&a[0], &b[0]) > 1e-4);
-    a[0].take_learned(&b[0], 300);
+    a[0].take_learned(&b[0], &models[0], 300);
     assert!(
         gap(&a[0], &b[0]) > 1e-6,
         "the parent's sums under the child's step sizes"
@@ -364,7 +421,10 @@ fn lose_a_part(out: &Path, rng: &mut impl rand::Rng) {
 fn bad_population_tables_are_refused_before_any_work() {
     let dir = scratch("pbt-bad");
     std::fs::create_dir_all(&dir).unwrap();
-    let cases: [(&str, &str, &str); 9] = [
+    let cases: [(&str, &str, &str); 12] = [
+        ("name = \"learn\"", "name = \"learn\"\ncontrol = true", "key `control`: not for a population-trained group"),
+        ("high = 0.95", "high = 1.5", "out of range"),
+        ("population = 6", "population = \"6\"", "\"6\" is not a whole number"),
         ("population = 6", "population = 3", "key `population`: 3 is out of range"),
         ("interval = 400", "interval = 300", "not a multiple of 2 × bin_steps = 200"),
         ("interval = 400", "interval = 1200", "strictly between 0 and the sweep's steps (1200)"),
@@ -550,4 +610,28 @@ fn a_written_population_keeps_its_training_and_its_conditions_may_grow() {
     assert!(before.iter().all(|(k, v)| after.get(k) == Some(v)));
     assert_eq!(grown.len(), written.len() + 6);
     assert!(written.iter().all(|(k, v)| grown.get(k) == Some(v)));
+}
+
+#[test]
+fn auto_takes_the_cpu_for_a_sweep_that_trains_populations() {
+    let dir = scratch("pbt-auto");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("auto.toml");
+    std::fs::write(&file, SWEEP).unwrap();
+    let out = dir.join("auto");
+    let o = command(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .output()
+    .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("backend: cpu")
+            && err.contains("(auto: its [group.pbt] populations train on the CPU backends)"),
+        "{err}"
+    );
 }

@@ -74,22 +74,21 @@ pub fn importance(summary: &Summary, bins: usize) -> Importance {
         shares: Vec::new(),
         notes: Vec::new(),
     };
-    let mut chosen = Vec::new();
+    // Tuned groups' and populations' keys chosen inside each condition.
+    let (mut chosen, mut learned) = (Vec::new(), Vec::new());
     for name in order {
         let cells = &groups[name];
         // A tuned group's cells are its conditions' winners: their tuned
         // values were chosen in each condition, not swept across them.
-        let tuned: Vec<&String> = summary
-            .group(name)
-            .and_then(|g| g.tune.as_ref())
-            .map_or(Vec::new(), |(_, keys)| keys.iter().collect());
+        let tuned: Vec<&str> = summary.group(name).map_or(Vec::new(), |g| g.chosen_keys());
         let keys: Vec<usize> = (0..SPECS.len())
-            .filter(|&i| !tuned.iter().any(|t| *t == SPECS[i].name))
+            .filter(|&i| !tuned.contains(&SPECS[i].name))
             .filter(|&i| cells.iter().any(|c| c.values[i] != cells[0].values[i]))
             .collect();
         if !tuned.is_empty() {
-            let keys: Vec<&str> = tuned.iter().map(|k| k.as_str()).collect();
-            chosen.push(format!("`{name}` ({})", keys.join(", ")));
+            let trains = summary.group(name).is_some_and(|g| g.pbt.is_some());
+            let list = if trains { &mut learned } else { &mut chosen };
+            list.push(format!("`{name}` ({})", tuned.join(", ")));
         }
         if keys.is_empty() {
             out.notes.push(format!("group `{name}` varies no key"));
@@ -130,13 +129,28 @@ pub fn importance(summary: &Summary, bins: usize) -> Importance {
         out.notes.extend(overlap_note(name, &shares));
         out.shares.extend(shares);
     }
-    if !chosen.is_empty() {
-        out.notes.push(format!(
+    out.notes.extend(chosen_notes(&chosen, &learned));
+    out
+}
+
+/// What the groups whose keys were chosen inside each condition are
+/// weighed over: `tuned` groups and `learned` populations, each named with
+/// its keys.
+fn chosen_notes(tuned: &[String], learned: &[String]) -> Vec<String> {
+    let mut notes = Vec::new();
+    if !tuned.is_empty() {
+        notes.push(format!(
             "tuned groups {}: their shares are over their conditions, each its winner's fresh trials; the tuned keys were chosen inside each condition, and are not weighed as keys swept across them",
-            chosen.join(", ")
+            tuned.join(", ")
         ));
     }
-    out
+    if !learned.is_empty() {
+        notes.push(format!(
+            "population-trained groups {}: their shares are over their conditions, each its members; the learned keys changed as each population trained, and are not weighed as keys swept across them",
+            learned.join(", ")
+        ));
+    }
+    notes
 }
 
 /// Where a group's binned main effects sum to more than the variance,

@@ -315,6 +315,7 @@ pub fn batch(
 
 /// `batch` for reading: numbers to four significant figures.
 pub fn text(batch: &RecordBatch) -> String {
+    use arrow_array::cast::AsArray;
     let schema = batch.schema();
     let mut all = vec![schema
         .fields()
@@ -323,19 +324,26 @@ pub fn text(batch: &RecordBatch) -> String {
         .collect::<Vec<_>>()];
     all.extend((0..batch.num_rows()).map(|row| {
         (0..batch.num_columns())
-                .map(|c| {
-                    let (field, array) = (schema.field(c), batch.column(c));
-                    match arrow_array::cast::AsArray::as_primitive_opt::<
-                        arrow_array::types::Float64Type,
-                    >(array.as_ref())
-                    {
-                        Some(x) if arrow_array::Array::is_valid(x, row) => {
-                            format!("{:.4}", x.value(row))
-                        }
-                        _ => crate::table::batch::text(field, array, row).unwrap_or_default(),
-                    }
-                })
-                .collect()
+            .map(|c| {
+                let (field, array) = (schema.field(c), batch.column(c));
+                match array.as_primitive_opt::<arrow_array::types::Float64Type>() {
+                    Some(x) if arrow_array::Array::is_valid(x, row) => significant(x.value(row)),
+                    _ => crate::table::batch::text(field, array, row).unwrap_or_default(),
+                }
+            })
+            .collect()
     }));
     crate::table::aligned(&all, &[0, 1], "")
+}
+
+/// `x` to four significant figures (in exponent form below 10⁻³).
+fn significant(x: f64) -> String {
+    match x.abs() {
+        0.0 => "0".into(),
+        a if a < 1e-3 => format!("{x:.3e}"),
+        a => {
+            let decimals = (3 - a.log10().floor() as i32).max(0) as usize;
+            format!("{x:.decimals$}")
+        }
+    }
 }

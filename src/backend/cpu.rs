@@ -54,8 +54,8 @@ impl<S: std::borrow::BorrowMut<Lazy>> Stepper for Fused<S> {
         crate::model::fused::within(|| Stepper::weights_finite(self.0.borrow_mut(), model))
     }
 
-    fn take_learned(&mut self, from: &Self, t: u32) {
-        Stepper::take_learned(self.0.borrow_mut(), from.0.borrow(), t)
+    fn take_learned(&mut self, from: &Self, model: &Model, t: u32) {
+        Stepper::take_learned(self.0.borrow_mut(), from.0.borrow(), model, t)
     }
 
     fn retune(&mut self, old: &Model, new: &Model) {

@@ -179,15 +179,16 @@ impl Stepper for State {
             .all(|w| w.iter().all(|x| x.is_finite()))
     }
 
-    fn take_learned(&mut self, from: &State, _t: u32) {
+    fn take_learned(&mut self, from: &State, model: &Model, _t: u32) {
+        let head = model.agent.rule.shape()[0];
         for (to, from) in [
-            (&mut self.w_mu, &from.w_mu),
+            (&mut self.w_mu[..], &from.w_mu[..]),
             (&mut self.w_sigma, &from.w_sigma),
             (&mut self.v, &from.v),
             (&mut self.e_mu, &from.e_mu),
             (&mut self.e_sigma, &from.e_sigma),
             (&mut self.e_v, &from.e_v),
-            (&mut self.own, &from.own),
+            (&mut self.own[head..], &from.own[head..]),
         ] {
             to.copy_from_slice(from);
         }

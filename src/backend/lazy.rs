@@ -398,19 +398,20 @@ impl Stepper for Lazy {
             .all(|w| w.iter().all(|x| x.is_finite()))
     }
 
-    /// The records, the rule's state, H and the ring's sums are `from`'s;
+    /// The records, the rule's slots, H and the ring's sums are `from`'s;
     /// so are the ring's inputs of the steps before this one, which its
     /// records' features were active at (settle finds them there). The
     /// current step's slot keeps this trial's own s_t, whose features
-    /// `active` holds.
-    fn take_learned(&mut self, from: &Lazy, t: u32) {
+    /// `active` holds, and the rule's head its own recent steps.
+    fn take_learned(&mut self, from: &Lazy, model: &Model, t: u32) {
         assert_eq!(
             (self.ring.k, self.records.len()),
             (from.ring.k, from.records.len()),
             "members of one population follow their traces alike"
         );
+        let head = model.agent.rule.shape()[0];
         self.records.copy_from_slice(&from.records);
-        self.own.copy_from_slice(&from.own);
+        self.own[head..].copy_from_slice(&from.own[head..]);
         self.human = from.human;
         let (ring, theirs) = (&mut self.ring, &from.ring);
         ring.sums.copy_from_slice(&theirs.sums);
@@ -423,26 +424,27 @@ impl Stepper for Lazy {
         }
     }
 
-    /// A feature last active at τ moves later by α·e(τ)·A(τ, s), its sums
-    /// taken whole with the step sizes current at s. So that the steps
-    /// before this one keep the old sizes, each feature with a live trace
-    /// takes (α_old − α_new)·e(τ)·A(τ, t − 1) now: exact, but for rounding.
+    /// A feature last active at τ moves later by its sums since τ, taken
+    /// whole with the step sizes current then (α·e(τ)·A(τ, s), and a
+    /// rule's own folded step). So that the steps before this one keep the
+    /// old sizes, each feature with a live trace takes now what its sums so
+    /// far give under `old` less what they give under `new`: exact, but for
+    /// rounding.
     fn retune(&mut self, old: &Model, new: &Model) {
-        let (a, b) = (&old.agent, &new.agent);
-        let d = [
-            a.alpha_mu - b.alpha_mu,
-            a.alpha_sigma - b.alpha_sigma,
-            a.alpha_v - b.alpha_v,
-        ];
-        if d == [0.0; 3] {
-            return;
-        }
-        let traces = a.rule.traces();
-        for r in self.records.iter_mut().filter(|r| r.since != 0) {
-            let [a_c, a_lambda, _] = self.ring.sums(r.since, traces);
-            r.w_mu = mad(d[0] * r.e_mu, a_lambda, r.w_mu);
-            r.w_sigma = mad(d[1] * r.e_sigma, a_lambda, r.w_sigma);
-            r.v = mad(d[2], a_c, r.v);
+        let traces = old.agent.rule.traces();
+        for (i, r) in self.records.iter_mut().enumerate() {
+            if r.since == 0 {
+                continue;
+            }
+            let slot = old.agent.rule.slot(&self.own, i);
+            let a = self.ring.sums(r.since, traces);
+            let (was, now) = (
+                r.weights(&old.agent, slot, a),
+                r.weights(&new.agent, slot, a),
+            );
+            r.w_mu += was[0] - now[0];
+            r.w_sigma += was[1] - now[1];
+            r.v += was[2] - now[2];
         }
     }
 }

@@ -221,6 +221,9 @@ pub struct Options {
     pub cutoff: f64,
     /// Invocations per GPU workgroup.
     pub workgroup: u32,
+    /// Why `auto` must take the CPU whatever GPU is found
+    /// (`Sweep::cpu_only`).
+    pub cpu_only: Option<&'static str>,
 }
 
 impl Options {
@@ -247,6 +250,7 @@ impl Default for Options {
             memory: None,
             cutoff: lazy::DEFAULT_CUTOFF,
             workgroup: gpu::WORKGROUP,
+            cpu_only: None,
         }
     }
 }
@@ -275,6 +279,9 @@ pub fn select(choice: Choice, options: &Options) -> anyhow::Result<(Box<dyn Back
             Ok((Box::new(g), line))
         }
         Choice::Auto => {
+            if let Some(why) = options.cpu_only {
+                return Ok((cpu(), format!("backend: cpu, {} (auto: {why})", isa()?)));
+            }
             if options.hardware_gpu() {
                 if let Ok(g) = open() {
                     let line = format!("backend: {} (auto: a GPU adapter was found)", g.label());

@@ -17,10 +17,11 @@ pub trait Stepper {
     /// Whether every weight is finite once the trial has ended.
     fn weights_finite(&mut self, model: &Model) -> bool;
     /// Takes `from`'s learned state before step `t`: its weights and
-    /// traces, its rule's state and its smeared H; it keeps its own arm,
-    /// EMG and trainer (population-based training's exploit,
-    /// docs/MODEL-CHOICES.md §9).
-    fn take_learned(&mut self, from: &Self, t: u32)
+    /// traces, its rule's per-feature state and its smeared H; it keeps its
+    /// own arm, EMG, trainer and the rule's record of its own recent steps
+    /// (the rule's head; `model` is its own), as population-based
+    /// training's exploit does (docs/MODEL-CHOICES.md §9).
+    fn take_learned(&mut self, from: &Self, model: &Model, t: u32)
     where
         Self: Sized;
     /// Carries the learned state, made under `old`'s step sizes, over to
@@ -254,7 +255,8 @@ impl<S: Stepper + Send> super::Resident for Staged<S> {
                 c.to
             );
             let (to, from) = pair(&mut self.trials, c.to, c.from);
-            to.state.take_learned(&from.state, self.t);
+            to.state
+                .take_learned(&from.state, &self.models[c.to], self.t);
             let made_under = &self.models[c.from];
             let new = self.models[c.to].retuned(&c.params);
             to.state.retune(made_under, &new);

@@ -303,7 +303,7 @@ fn paper_groups(summary: &Summary) -> Result<Chosen, String> {
             .filter(|c| c.group == g.name && !c.control)
             .collect();
         let Some(first) = cells.first() else { continue };
-        let tuned: Vec<&String> = g.tune.iter().flat_map(|(_, keys)| keys).collect();
+        let tuned: Vec<&str> = g.chosen_keys();
         let varies = |key: &str| {
             let i = SPECS
                 .iter()

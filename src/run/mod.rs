@@ -133,7 +133,7 @@ fn check_trains(sweep: &Sweep, backend: &dyn Backend, opts: &RunOptions) -> Resu
     };
     let origin = &sweep.origin;
     if !backend.trains_populations() {
-        return Err(InputError::in_origin(origin, format!("its [group.pbt] populations train on the CPU backends only for now; run it with --backend cpu (or cpu-ref), not {}", backend.name())));
+        return Err(InputError::in_origin(origin, format!("its [group.pbt] populations train on the CPU backends only for now; run it with --backend cpu (or cpu-ref, or auto), not {}", backend.name())));
     }
     let needed = (backend.bytes_per_trial(sweep) + curve_bytes(sweep)) * largest;
     match memory::available() {

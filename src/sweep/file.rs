@@ -369,6 +369,9 @@ fn trained(
     if group.method == Method::Tune {
         return Err(loc.at(g.span(), format!("group `{name}`: [group.pbt] beside [group.tune]; a group either searches by successive halving or trains a population, so make them two groups")).group(&name).key("pbt"));
     }
+    if let (true, Some(v)) = (group.control, g.get_ref().get("control")) {
+        return Err(loc.at(v.span(), format!("group `{name}`, key `control`: not for a population-trained group: its members share learned state through their copies, so they are not independent controls; make the control a group of its own")).group(&name).key("control"));
+    }
     for (key, why) in [
         (
             "method",

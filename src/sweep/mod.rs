@@ -126,6 +126,22 @@ pub struct Group {
     pub cross: Vec<String>,
 }
 
+impl Group {
+    /// The keys chosen inside each condition rather than swept across
+    /// them: a tuned group's tuned keys, a population's learned ones.
+    pub fn chosen_keys(&self) -> Vec<&str> {
+        let tuned = self
+            .tune
+            .iter()
+            .flat_map(|(_, keys)| keys.iter().map(String::as_str));
+        let learned = self
+            .pbt
+            .iter()
+            .flat_map(|p| p.learned.iter().map(|l| l.key.as_str()));
+        tuned.chain(learned).collect()
+    }
+}
+
 /// What a cell of a tuned group is: a configuration in a condition, whose
 /// trials tune or measure the condition's winner afresh.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -314,6 +330,12 @@ impl Sweep {
                 let repeat = cell.tuned.map_or(0, |t| t.repeat);
                 let drawn_as = match (cell.tuned.map(|t| t.role), group.paired) {
                     (Some(Role::Tune), _) => identity::tune_pair_id(replicate, repeat),
+                    // Every member is replicate 0: a paired member draws
+                    // its member index's pair, so each keeps noise of its own.
+                    (Some(Role::Member), true) => {
+                        let member = cell.tuned.map_or(0, |t| t.configuration);
+                        identity::pair_id(member, repeat)
+                    }
                     (_, true) => identity::pair_id(replicate, repeat),
                     (_, false) => trial_id,
                 };
@@ -466,7 +488,7 @@ impl Sweep {
     /// otherwise there (only `final_replicates` may change), or a
     /// population-trained one trains otherwise, or if its
     /// trials table's columns would differ from the written one's (tuning or
-    /// crossing added or taken away).
+    /// crossing, or a population, added or taken away).
     fn check_tuning_kept(
         &self,
         grown: &Sweep,
@@ -515,7 +537,7 @@ impl Sweep {
                     .collect::<Vec<_>>()
                     .join(", "),
             };
-            return fail(format!("would change the trials table's optional columns, which a group that tunes adds (`role`, `configuration`), one whose search repeats (`search_repeat`) and one that crosses a grid (`sample`): the directory's has {}, this sweep's would have {}; run it into another --out", named(&ours), named(&theirs)));
+            return fail(format!("would change the trials table's optional columns, which a group that tunes or trains a population adds (`role`, `configuration`), one whose search repeats (`search_repeat`) and one that crosses a grid (`sample`): the directory's has {}, this sweep's would have {}; run it into another --out", named(&ours), named(&theirs)));
         }
         Ok(())
     }
@@ -543,6 +565,15 @@ impl Sweep {
             columns.push("sample");
         }
         columns
+    }
+
+    /// Why the sweep runs on the CPU backends only, if it does: its
+    /// populations train there (`auto` takes the CPU then).
+    pub fn cpu_only(&self) -> Option<&'static str> {
+        self.groups
+            .iter()
+            .any(|g| g.pbt.is_some())
+            .then_some("its [group.pbt] populations train on the CPU backends")
     }
 
     /// The final error above which a trial of `cell` that ran all its

@@ -224,12 +224,18 @@ fn population(table: &Table, at: &std::ops::Range<usize>) -> Result<u32, InputEr
             "`population` is missing: how many members train in each condition, at least 4".into(),
         ));
     };
+    let allowed = format!("a whole number in [4, {MOST_MEMBERS}]: a decision needs a bottom and a top that do not meet");
     match v.as_integer() {
         Some(n) if (4..=MOST_MEMBERS).contains(&n) => Ok(n as u32),
-        _ => Err(table.at(
+        Some(_) => Err(table.at(
             span,
             "population",
-            format!("{} is out of range (allowed: a whole number in [4, {MOST_MEMBERS}]: a decision needs a bottom and a top that do not meet)", shown(v)),
+            format!("{} is out of range (allowed: {allowed})", shown(v)),
+        )),
+        None => Err(table.at(
+            span,
+            "population",
+            format!("{} is not a whole number (allowed: {allowed})", shown(v)),
         )),
     }
 }
@@ -251,7 +257,7 @@ fn interval(
         return Err(bad(format!("{n} is out of range: a decision must fall strictly between 0 and the sweep's steps ({steps})")));
     }
     if n % (2 * i64::from(bin_steps)) != 0 {
-        return Err(bad(format!("{n} is not a multiple of 2 × bin_steps = {}: members are ranked over the bins of the last interval's second half, which must start and end on a bin's edge", 2 * bin_steps)));
+        return Err(bad(format!("{n} is not a multiple of 2 × bin_steps = {}: the interval and its second half must start and end on a bin's edge, as a rung's do", 2 * bin_steps)));
     }
     Ok(n as u32)
 }
@@ -268,10 +274,15 @@ fn number(
         None => Ok(default),
         Some((span, v)) => match v.as_float().or(v.as_integer().map(|i| i as f64)) {
             Some(x) if ok(x) => Ok(x),
-            _ => Err(table.at(
+            Some(_) => Err(table.at(
                 span,
                 key,
                 format!("{} is out of range (allowed: {allowed})", shown(v)),
+            )),
+            None => Err(table.at(
+                span,
+                key,
+                format!("{} is not a number (allowed: {allowed})", shown(v)),
             )),
         },
     }
@@ -318,10 +329,14 @@ fn learned(
             .get_ref()
             .as_table()
             .is_some_and(|t| t.contains_key("dist"));
-        let span = super::values::span(spec, value).filter(|_| is_draw);
-        let Some(span) = span else {
+        if !is_draw {
             return Err(table.at(value.span(), key, format!("{} is not a distribution: a learned key is drawn for each member and perturbed within its range, such as {{ dist = \"uniform\", low = 0.0, high = 0.99 }}", shown(value.get_ref()))));
-        };
+        }
+        // The distribution's own errors (its bounds against the key's
+        // range), as a random group's draw words them.
+        let one = Entries::from([(key.clone(), value.clone())]);
+        super::values::random_draws(&one).map_err(|(span, key, e)| table.at(span, &key, e))?;
+        let span = super::values::span(spec, value).expect("a distribution that draws");
         out.push(Learned {
             key: key.clone(),
             index,

@@ -48,8 +48,8 @@ impl Summary {
     }
 
     /// The registry indices of the keys that tell conditions apart: those
-    /// that vary inside a compared group of several cells, its tuned keys
-    /// aside; refused where two such groups vary different keys.
+    /// that vary inside a compared group of several cells, its tuned or
+    /// learned keys aside; refused where two such groups vary different keys.
     pub(super) fn condition_keys(
         &self,
         names: &[String],
@@ -59,8 +59,7 @@ impl Summary {
             .groups
             .iter()
             .filter(|g| names.contains(&g.name))
-            .filter_map(|g| g.tune.as_ref())
-            .flat_map(|(_, keys)| keys.iter().map(String::as_str))
+            .flat_map(|g| g.chosen_keys())
             .collect();
         let varying = |cells: &[&CellSummary]| -> Vec<usize> {
             (0..SPECS.len())
