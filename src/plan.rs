@@ -136,8 +136,10 @@ pub fn parameters() -> String {
 /// The cells a whole run writes: a tuned condition's final cell only for
 /// its winner.
 fn planned_cells(sweep: &Sweep) -> usize {
-    let finals =
-        |c: &&crate::sweep::Cell| c.tuned.is_some_and(|t| t.role == crate::sweep::Role::Final);
+    // (A population's one final cell runs whatever its training finds.)
+    let finals = |c: &&crate::sweep::Cell| {
+        c.searched(&sweep.groups) && c.tuned.is_some_and(|t| t.role == crate::sweep::Role::Final)
+    };
     let conditions: usize = (0..sweep.groups.len())
         .filter_map(|g| sweep.tuning(g))
         .map(|t| t.conditions)
@@ -178,13 +180,14 @@ fn groups(sweep: &Sweep) -> String {
     for (g, group) in sweep.groups.iter().enumerate() {
         let cells = sweep.cells.iter().filter(|c| c.group == g).count();
         let planned = sweep.planned_in(|t| sweep.cells[t.cell as usize].group == g);
-        let (cells, replicates) = match &group.tune {
+        let (cells, replicates) = match (&group.tune, &group.pbt) {
             // A tuned group's cells: its conditions × configurations.
-            Some((tune, _)) => (
+            (Some((tune, _)), _) => (
                 cells / 2,
                 format!("{} + {} final", tune.replicates, tune.final_replicates),
             ),
-            None => (cells, group.replicates.to_string()),
+            (_, Some(pbt)) => (cells, format!("1 + {} final", pbt.final_replicates)),
+            _ => (cells, group.replicates.to_string()),
         };
         rows.push(vec![
             group.name.clone(),

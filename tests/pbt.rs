@@ -14,7 +14,6 @@ use hfsweep::backend::{Backend, Exploit};
 use hfsweep::model::params::{Params, Value};
 use hfsweep::output::{read_table, CURVES, TRIALS};
 use hfsweep::sweep::Sweep;
-use rand::SeedableRng;
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Duration;
@@ -143,7 +142,11 @@ fn populations_are_the_same_across_batch_sizes_and_shards() {
     let whole = run(&dir, "whole", SWEEP, &["--backend", "cpu", "--batch", "64"]);
     let (expected, written) = (decisions(&whole), trials(&whole));
     assert_eq!(expected.len(), 2 * 2, "two populations, two decisions each");
-    assert_eq!(written.len(), 2 + 2 * 6);
+    assert_eq!(
+        written.len(),
+        2 + 2 * 6 + 2 * 10,
+        "controls, members and finals"
+    );
     assert!(expected
         .values()
         .all(|(ranked, _, copies)| ranked.len() == 6 && copies.len() == 1));
@@ -304,7 +307,7 @@ fn the_lineage_replays_from_its_decisions() {
                 .iter()
                 .map(|(member, parent, _)| Exploit {
                     to: *member as usize,
-                    from: *parent as usize,
+                    from: Some(*parent as usize),
                     params: Params::from_values(&values[*member as usize]),
                 })
                 .collect();
@@ -380,41 +383,15 @@ fn a_killed_population_trains_again_to_the_same_decisions() {
     let file = dir.join("killed.toml");
     std::fs::write(&file, &text).unwrap();
     let out = dir.join("killed");
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-    let kills = common::killed_until_done(
+    let kills = common::killed_and_resumed(
         file.to_str().unwrap(),
         &out,
-        &mut rng,
+        5,
         Duration::from_millis(300),
-        &mut |kills, rng| {
-            if kills % 2 == 0 {
-                lose_a_part(&out, rng);
-            }
-        },
+        2,
     );
-    assert!(
-        kills >= 3,
-        "only {kills} kills: the test did not interrupt the run"
-    );
-    eprintln!("{kills} kills");
     assert_eq!(decisions(&out), expected, "after {kills} kills");
     assert_eq!(trials(&out), written, "after {kills} kills");
-}
-
-/// Deletes one listed part of `out`'s trials table, if it has one: its
-/// population trains again on resume, to the same decisions.
-fn lose_a_part(out: &Path, rng: &mut impl rand::Rng) {
-    let Ok(text) = std::fs::read_to_string(out.join("manifest.json")) else {
-        return;
-    };
-    let m: serde_json::Value = serde_json::from_str(&text).unwrap();
-    let parts = m["parts"].as_array().unwrap();
-    if !parts.is_empty() {
-        let file = parts[rng.random_range(0..parts.len())]["file"]
-            .as_str()
-            .unwrap();
-        let _ = std::fs::remove_file(out.join(TRIALS).join(file));
-    }
 }
 
 #[test]
@@ -469,8 +446,9 @@ fn the_lineage_table_and_the_best_schedules_follow_the_decisions() {
     let bytes = bytes::Bytes::from(std::fs::read(&path).unwrap());
     let batches = hfsweep::output::read_parquet(&path, &bytes).unwrap();
     let b = arrow_select::concat::concat_batches(&batches[0].schema(), &batches).unwrap();
-    // Two populations of 6, each at step 0 and its two decisions.
-    assert_eq!(b.num_rows(), 2 * 6 * 3);
+    // Two populations of 6, each at step 0 and its two decisions, and
+    // their 10 finals over the three stretches of the schedule they replay.
+    assert_eq!(b.num_rows(), 2 * 6 * 3 + 2 * 10 * 3);
     let text = |name: &str| -> Vec<String> {
         let a = b.column_by_name(name).unwrap();
         (0..b.num_rows())
@@ -480,6 +458,7 @@ fn the_lineage_table_and_the_best_schedules_follow_the_decisions() {
             })
             .collect()
     };
+    let role = text("role");
     let (condition, member, trial, step, parent, smear) = (
         text("condition"),
         text("member"),
@@ -489,9 +468,10 @@ fn the_lineage_table_and_the_best_schedules_follow_the_decisions() {
         text("smear"),
     );
     let trial_of: BTreeMap<(String, String), String> = (0..b.num_rows())
+        .filter(|&r| role[r] == "member")
         .map(|r| ((condition[r].clone(), member[r].clone()), trial[r].clone()))
         .collect();
-    for r in 0..b.num_rows() {
+    for r in (0..b.num_rows()).filter(|&r| role[r] == "member") {
         let s: u32 = step[r].parse().unwrap();
         let x: f64 = smear[r].parse().unwrap();
         assert!((0.0..=0.95).contains(&x), "smear {x} out of its range");
@@ -561,6 +541,14 @@ fn pbt_index(key: &str) -> usize {
         .unwrap()
 }
 
+/// `run FILE --resume` into `out` on the fast CPU backend.
+fn resume(file: &Path, out: &Path) -> std::process::Output {
+    let (file, out) = (file.to_str().unwrap(), out.to_str().unwrap());
+    command(&["run", file, "--backend", "cpu", "--out", out, "--resume"])
+        .output()
+        .unwrap()
+}
+
 #[test]
 fn a_written_population_keeps_its_training_and_its_conditions_may_grow() {
     let dir = scratch("pbt-grow");
@@ -569,17 +557,7 @@ fn a_written_population_keeps_its_training_and_its_conditions_may_grow() {
     let file = dir.join("grow.toml");
     // Another training is refused, with what differs.
     std::fs::write(&file, SWEEP.replace("population = 6", "population = 8")).unwrap();
-    let o = command(&[
-        "run",
-        file.to_str().unwrap(),
-        "--backend",
-        "cpu",
-        "--out",
-        out.to_str().unwrap(),
-        "--resume",
-    ])
-    .output()
-    .unwrap();
+    let o = resume(&file, &out);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
         !o.status.success()
@@ -593,22 +571,12 @@ fn a_written_population_keeps_its_training_and_its_conditions_may_grow() {
         SWEEP.replace("p_correct = [0.7, 1.0]", "p_correct = [0.7, 0.85, 1.0]"),
     )
     .unwrap();
-    let o = command(&[
-        "run",
-        file.to_str().unwrap(),
-        "--backend",
-        "cpu",
-        "--out",
-        out.to_str().unwrap(),
-        "--resume",
-    ])
-    .output()
-    .unwrap();
+    let o = resume(&file, &out);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let (after, grown) = (decisions(&out), trials(&out));
     assert_eq!(after.len(), before.len() + 2);
     assert!(before.iter().all(|(k, v)| after.get(k) == Some(v)));
-    assert_eq!(grown.len(), written.len() + 6);
+    assert_eq!(grown.len(), written.len() + 6 + 10);
     assert!(written.iter().all(|(k, v)| grown.get(k) == Some(v)));
 }
 
@@ -634,4 +602,119 @@ fn auto_takes_the_cpu_for_a_sweep_that_trains_populations() {
             && err.contains("(auto: its [group.pbt] populations train on the CPU backends)"),
         "{err}"
     );
+}
+
+#[test]
+fn each_populations_best_schedule_is_replayed_on_fresh_final_trials() {
+    let dir = scratch("pbt-finals");
+    let out = run(&dir, "finals", SWEEP, &["--backend", "cpu-ref"]);
+    let (recorded, written) = (decisions(&out), trials(&out));
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let sweep = Sweep::parse(SWEEP, "pbt").unwrap();
+    let pbt = sweep
+        .groups
+        .iter()
+        .find(|g| g.name == "learn")
+        .unwrap()
+        .pbt
+        .clone()
+        .unwrap();
+    for t in manifest["trained"].as_array().unwrap() {
+        let hex = t["condition"].as_str().unwrap();
+        let of = |role: hfsweep::sweep::Role| -> Vec<&hfsweep::sweep::Trial> {
+            let mut ts: Vec<_> = sweep
+                .trials
+                .iter()
+                .filter(|x| {
+                    sweep.cells[x.cell as usize]
+                        .tuned
+                        .is_some_and(|c| c.role == role && format!("{:016x}", c.condition) == hex)
+                })
+                .collect();
+            ts.sort_by_key(|x| {
+                (
+                    sweep.cells[x.cell as usize].tuned.unwrap().configuration,
+                    x.replicate,
+                )
+            });
+            ts
+        };
+        let (members, finals) = (
+            of(hfsweep::sweep::Role::Member),
+            of(hfsweep::sweep::Role::Final),
+        );
+        assert_eq!((members.len(), finals.len()), (6, 10));
+        // The best is the member of the lowest final error.
+        let errors: Vec<f64> = members
+            .iter()
+            .map(|m| written[&m.trial_id].0.unwrap())
+            .collect();
+        let best = t["best"].as_u64().unwrap() as usize;
+        assert!(
+            errors.iter().all(|&e| e >= errors[best]),
+            "{errors:?}, best {best}"
+        );
+        // Its schedule, read back through its parents from the decisions.
+        let ours: Vec<_> = recorded.iter().filter(|((_, c, _), _)| c == hex).collect();
+        let mut schedule: Vec<(u32, Vec<f64>)> = Vec::new();
+        let mut holder = best as u32;
+        let first = |m: u32| -> Vec<f64> {
+            let v = &sweep.cells[members[m as usize].cell as usize].values;
+            pbt.learned
+                .iter()
+                .map(|l| v[l.index].number().unwrap())
+                .collect()
+        };
+        // The settings member m ran with after decision k (k = 0: its first).
+        let settings = |m: u32, k: usize| -> Vec<f64> {
+            let mut now = first(m);
+            for (_, (_, _, copies)) in &ours[..k] {
+                if let Some(c) = copies.iter().find(|c| c.0 == m) {
+                    now = c.2.clone();
+                }
+            }
+            now
+        };
+        for k in (0..=ours.len()).rev() {
+            let from = if k == 0 { 0 } else { ours[k - 1].0 .2 };
+            schedule.push((from, settings(holder, k)));
+            if k > 0 {
+                if let Some(c) = ours[k - 1].1 .2.iter().find(|c| c.0 == holder) {
+                    holder = c.1;
+                }
+            }
+        }
+        schedule.reverse();
+        // Replayed from step 0, without copies, on the finals' own seeds.
+        let finals_owned: Vec<hfsweep::sweep::Trial> = finals.iter().map(|t| **t).collect();
+        let mut resident = CpuRef.start(&sweep, &finals_owned).unwrap();
+        let mut values = sweep.cells[finals[0].cell as usize].values.clone();
+        for (from, vs) in &schedule {
+            resident.advance(*from, &|_| {}).unwrap();
+            for (l, v) in pbt.learned.iter().zip(vs) {
+                values[l.index] = Value::Real(*v);
+            }
+            let params = Params::from_values(&values);
+            let all: Vec<Exploit> = (0..finals.len())
+                .map(|to| Exploit {
+                    to,
+                    from: None,
+                    params: params.clone(),
+                })
+                .collect();
+            resident.exploit(&all).unwrap();
+        }
+        resident.advance(sweep.steps, &|_| {}).unwrap();
+        for (t, o) in finals.iter().zip(resident.finish().unwrap()) {
+            assert_eq!(
+                o.final_error, written[&t.trial_id].0,
+                "{hex}: final {}",
+                t.trial_id
+            );
+        }
+        let seeds: std::collections::BTreeSet<u64> =
+            members.iter().chain(&finals).map(|t| t.seed).collect();
+        assert_eq!(seeds.len(), 16, "every final draws seeds of its own");
+    }
 }

@@ -9,7 +9,6 @@ use arrow_array::types::Int32Type;
 use arrow_array::{Array, DictionaryArray, RecordBatch, StringArray, UInt32Array, UInt64Array};
 use hfsweep::output::{read_table, TRIALS};
 use hfsweep::sweep::{Role, Sweep};
-use rand::{Rng, SeedableRng};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::time::Duration;
@@ -323,42 +322,11 @@ fn a_search_killed_at_random_moments_resumes_to_the_same_decisions() {
     run(KILLED, &reference, &["--backend", "cpu", "--batch", "2"]);
     let (expected, written) = (decisions(&reference), trials(&reference));
     let out = scratch("tune-killed");
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     // Now and then a part is lost between a kill and the resume: its
     // condition is searched again, to the same decisions.
-    let kills = common::killed_until_done(
-        KILLED,
-        &out,
-        &mut rng,
-        Duration::from_millis(700),
-        &mut |kills, rng| {
-            if kills % 4 == 0 {
-                lose_a_part(&out, rng);
-            }
-        },
-    );
-    assert!(
-        kills >= 3,
-        "only {kills} kills: the test did not interrupt the run"
-    );
-    eprintln!("{kills} kills");
+    let kills = common::killed_and_resumed(KILLED, &out, 7, Duration::from_millis(700), 4);
     assert_eq!(decisions(&out), expected, "after {kills} kills");
     assert_eq!(trials(&out), written, "after {kills} kills");
-}
-
-/// Deletes one listed part of `out`'s trials table, if it has one.
-fn lose_a_part(out: &Path, rng: &mut impl Rng) {
-    let Ok(text) = std::fs::read_to_string(out.join("manifest.json")) else {
-        return;
-    };
-    let m: serde_json::Value = serde_json::from_str(&text).unwrap();
-    let parts = m["parts"].as_array().unwrap();
-    if !parts.is_empty() {
-        let file = parts[rng.random_range(0..parts.len())]["file"]
-            .as_str()
-            .unwrap();
-        let _ = std::fs::remove_file(out.join(TRIALS).join(file));
-    }
 }
 
 #[test]

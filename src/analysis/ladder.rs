@@ -7,9 +7,7 @@ use crate::model::params::SPECS;
 use crate::output::Dataset;
 use crate::sweep::Role;
 use crate::table::batch::{self, Columns};
-use arrow_array::cast::AsArray;
-use arrow_array::types::Float64Type;
-use arrow_array::{Array, RecordBatch};
+use arrow_array::RecordBatch;
 use std::collections::{BTreeSet, HashMap};
 
 /// A configuration of a condition: its group, the condition's key (hex)
@@ -183,28 +181,10 @@ pub fn repeats(data: &Dataset, summary: &crate::analysis::summary::Summary) -> V
 
 /// The ladder's `batch` as an aligned table, objectives to four places.
 pub fn text(batch: &RecordBatch) -> String {
-    let schema = batch.schema();
-    let mut all = vec![schema
-        .fields()
-        .iter()
-        .map(|f| f.name().clone())
-        .collect::<Vec<_>>()];
-    all.extend((0..batch.num_rows()).map(|row| {
-        (0..batch.num_columns())
-            .map(|c| {
-                let (field, array) = (schema.field(c), batch.column(c));
-                let objective = field.name().starts_with("at_");
-                match array.as_primitive_opt::<Float64Type>() {
-                    Some(x) if objective && !x.is_null(row) && !x.value(row).is_nan() => {
-                        format!("{:.4}", x.value(row))
-                    }
-                    _ => batch::text(field, array, row).unwrap_or_default(),
-                }
-            })
-            .collect()
-    }));
-    let outcome = all[0].len() - 1;
-    crate::table::aligned(&all, &[0, 1, outcome], "")
+    let outcome = batch.num_columns() - 1;
+    let objective =
+        |name: &str, x: f64| (name.starts_with("at_") && !x.is_nan()).then(|| format!("{x:.4}"));
+    batch::readable(batch, &[0, 1, outcome], objective)
 }
 
 /// The tuned values of `cell` that lie at the edge of their range in

@@ -1,18 +1,18 @@
 //! The population-trained groups' lineage (docs/PBT.md), from the
-//! decisions the manifests keep: each member's learned settings from each
-//! decision on and whose learned state it took; each member's whole
-//! schedule, its ancestors' included; the `lineage.parquet` table and
-//! `summarize --pbt`.
+//! decisions and outcomes the manifests keep: each member's learned
+//! settings from each decision on and whose learned state it took; the
+//! best member's whole schedule, its ancestors' included, which the final
+//! trials replay; the `lineage.parquet` table and `summarize --pbt`.
 
 use super::search::Labels;
-use crate::output::manifest::Decision;
+use crate::output::manifest::{Decision, Lineage, Stretch, Trained};
 use crate::output::Dataset;
-use crate::sweep::Sweep;
+use crate::sweep::{Role, Sweep};
 use crate::table::batch::Columns;
 use arrow_array::RecordBatch;
 use std::collections::{BTreeSet, HashMap};
 
-/// One condition's population, as far as its decisions are written.
+/// One condition's trained population.
 pub struct Population {
     pub group: String,
     /// The condition's key, as 16 hex digits, and its label.
@@ -22,51 +22,23 @@ pub struct Population {
     pub keys: Vec<String>,
     /// Each member's trial, by member index.
     pub trials: Vec<u64>,
-    /// The decisions' steps, in order.
-    pub steps: Vec<u32>,
-    /// Each member's settings from step 0 and from each decision on
-    /// (`values[member][k]`, k = 0 before the first decision), and whose
-    /// state it took at each decision (itself where it took none).
-    pub values: Vec<Vec<Vec<f64>>>,
-    pub parents: Vec<Vec<u32>>,
-}
-
-/// One stretch of a schedule: steps `from`..`to` run with `values`, by the
-/// member whose state the schedule's member holds then.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Stretch {
-    pub from: u32,
-    pub to: u32,
-    pub holder: u32,
-    pub values: Vec<f64>,
+    /// Its final trials, and their cell's key.
+    pub finals: Vec<u64>,
+    pub final_cell: Option<u64>,
+    pub lineage: Lineage,
+    /// Its members' final errors and the best member.
+    pub trained: Trained,
 }
 
 impl Population {
-    /// Member `m`'s whole schedule: the settings its learned state ran
-    /// with over each interval, back through every parent it took it from.
-    pub fn schedule(&self, m: u32, steps: u32) -> Vec<Stretch> {
-        let n = self.steps.len();
-        let mut holder = m;
-        let mut out = Vec::with_capacity(n + 1);
-        for k in (0..=n).rev() {
-            let from = if k == 0 { 0 } else { self.steps[k - 1] };
-            let to = self.steps.get(k).copied().unwrap_or(steps);
-            out.push(Stretch {
-                from,
-                to,
-                holder,
-                values: self.values[holder as usize][k].clone(),
-            });
-            if k > 0 {
-                holder = self.parents[holder as usize][k - 1];
-            }
-        }
-        out.reverse();
-        out
+    /// The best member's whole schedule, which the final trials replay.
+    pub fn best_schedule(&self, steps: u32) -> Vec<Stretch> {
+        self.lineage.schedule(self.trained.best, steps)
     }
 }
 
-/// Every population whose decisions are all written, in (group, condition) order.
+/// Every population whose decisions and outcome are written, in (group,
+/// condition) order.
 pub fn populations(data: &Dataset) -> Vec<Population> {
     let sweep = &data.sweep;
     let mut decided: HashMap<(String, String), Vec<&Decision>> = HashMap::new();
@@ -74,121 +46,182 @@ pub fn populations(data: &Dataset) -> Vec<Population> {
         let key = (d.group.clone(), d.condition.clone());
         decided.entry(key).or_default().push(d);
     }
+    let trained: HashMap<(String, String), &Trained> = data
+        .manifests
+        .iter()
+        .flat_map(|(_, m)| m.trained.iter())
+        .map(|t| ((t.group.clone(), t.condition.clone()), t))
+        .collect();
     let labels = Labels::new(sweep);
     let mut out = Vec::new();
-    for (key, members) in members(sweep) {
-        let cell = &sweep.cells[members[0].1];
+    for (key, trials) in trials(sweep) {
+        let cell = &sweep.cells[trials.members[0].1];
         let group = &sweep.groups[cell.group];
         let pbt = group
             .pbt
             .as_ref()
             .expect("a member's group trains populations");
         let condition = crate::output::manifest::Rung::condition_of(key);
-        let mut ds = decided
-            .remove(&(group.name.clone(), condition.clone()))
-            .unwrap_or_default();
+        let id = (group.name.clone(), condition.clone());
+        let mut ds = decided.remove(&id).unwrap_or_default();
         ds.sort_by_key(|d| d.steps);
+        let Some(&outcome) = trained.get(&id) else {
+            continue;
+        };
         if ds.len() != pbt.decisions(sweep.steps).len() {
             continue;
         }
-        let first = |&(_, c): &(u64, usize)| -> Vec<f64> {
-            let values = &sweep.cells[c].values;
-            pbt.learned
-                .iter()
-                .map(|l| values[l.index].number().expect("a learned key is a number"))
-                .collect()
-        };
-        let mut values: Vec<Vec<Vec<f64>>> = members.iter().map(|m| vec![first(m)]).collect();
-        let mut parents: Vec<Vec<u32>> = vec![Vec::new(); members.len()];
-        for d in &ds {
-            let copied: HashMap<u32, &crate::output::manifest::Copied> =
-                d.copies.iter().map(|c| (c.member, c)).collect();
-            for m in 0..members.len() {
-                let (parent, now) = match copied.get(&(m as u32)) {
-                    Some(c) => (c.parent, c.values.clone()),
-                    None => (m as u32, values[m].last().expect("step 0's").clone()),
-                };
-                values[m].push(now);
-                parents[m].push(parent);
-            }
-        }
+        let first = trials
+            .members
+            .iter()
+            .map(|&(_, c)| {
+                let values = &sweep.cells[c].values;
+                let number = |i: usize| values[i].number().expect("a learned key is a number");
+                pbt.learned.iter().map(|l| number(l.index)).collect()
+            })
+            .collect();
         out.push(Population {
             group: group.name.clone(),
             label: labels.of(cell),
             condition,
             keys: pbt.learned.iter().map(|l| l.key.clone()).collect(),
-            trials: members.iter().map(|m| m.0).collect(),
-            steps: ds.iter().map(|d| d.steps).collect(),
-            values,
-            parents,
+            trials: trials.members.iter().map(|m| m.0).collect(),
+            finals: trials.finals,
+            final_cell: trials.final_cell,
+            lineage: Lineage::of(&ds, first),
+            trained: outcome.clone(),
         });
     }
     out
 }
 
-/// Each population's members, (trial id, cell index) by member index, by
-/// condition key in (group, key) order.
-fn members(sweep: &Sweep) -> Vec<(u64, Vec<(u64, usize)>)> {
-    let mut by: HashMap<u64, Vec<(u32, u64, usize)>> = HashMap::new();
+/// A population's trials: its members' (trial id, cell index) by member
+/// index, its finals' ids and their cell's key.
+struct Trials {
+    members: Vec<(u64, usize)>,
+    finals: Vec<u64>,
+    final_cell: Option<u64>,
+}
+
+/// Each population's trials, by condition key, in (group, key) order.
+fn trials(sweep: &Sweep) -> Vec<(u64, Trials)> {
+    let mut by: HashMap<u64, (Vec<(u32, u64, usize)>, Trials)> = HashMap::new();
     for t in &sweep.trials {
-        if let Some(m) = sweep.cells[t.cell as usize].member() {
-            by.entry(m.condition)
-                .or_default()
-                .push((m.configuration, t.trial_id, t.cell as usize));
+        let cell = &sweep.cells[t.cell as usize];
+        let Some(tuned) = cell
+            .tuned
+            .filter(|_| sweep.groups[cell.group].pbt.is_some())
+        else {
+            continue;
+        };
+        let empty = || {
+            (
+                Vec::new(),
+                Trials {
+                    members: Vec::new(),
+                    finals: Vec::new(),
+                    final_cell: None,
+                },
+            )
+        };
+        let (members, trials) = by.entry(tuned.condition).or_insert_with(empty);
+        match tuned.role {
+            Role::Member => members.push((tuned.configuration, t.trial_id, t.cell as usize)),
+            _ => {
+                trials.finals.push(t.trial_id);
+                trials.final_cell = Some(cell.key);
+            }
         }
     }
-    let mut out: Vec<(u64, Vec<(u64, usize)>)> = by
+    let mut out: Vec<(u64, Trials)> = by
         .into_iter()
-        .map(|(k, mut ms)| {
+        .map(|(k, (mut ms, mut trials))| {
             ms.sort_unstable();
-            (k, ms.into_iter().map(|(_, id, c)| (id, c)).collect())
+            trials.members = ms.into_iter().map(|(_, id, c)| (id, c)).collect();
+            (k, trials)
         })
         .collect();
-    let group = |(_, ms): &(u64, Vec<(u64, usize)>)| sweep.cells[ms[0].1].group;
+    let group = |(_, t): &(u64, Trials)| sweep.cells[t.members[0].1].group;
     out.sort_by_key(|p| (group(p), p.0));
     out
 }
 
+/// One row of the lineage table: a member's settings from a step on, or
+/// a final trial's over one stretch of the schedule it replays.
+struct Row<'a> {
+    p: &'a Population,
+    role: &'static str,
+    member: u32,
+    trial: u64,
+    step: u32,
+    parent: u64,
+    values: &'a [f64],
+}
+
 /// The `lineage.parquet` table: one row per member per decision (and at
-/// step 0): `group`, `condition`, `member`, `trial_id`, `step`, `parent`
-/// (the trial whose learned state it took, or its own) and each learned
-/// key's value from that step on (null in a group that does not learn it).
-pub fn table(populations: &[Population]) -> RecordBatch {
+/// step 0), and one per final trial per stretch of its schedule: `group`,
+/// `condition`, `role` (`member` or `final`), `member` (a final's: the best
+/// member), `trial_id`, `step` (from which the row's settings hold),
+/// `parent` (the trial whose learned state it took, or its own; a final's:
+/// the member whose stretch it replays) and each learned key's value (null
+/// in a group that does not learn it).
+pub fn table(populations: &[Population], steps: u32) -> RecordBatch {
     let keys: BTreeSet<&str> = populations
         .iter()
         .flat_map(|p| p.keys.iter().map(String::as_str))
         .collect();
-    struct Row<'a> {
-        p: &'a Population,
-        member: usize,
-        k: usize,
+    let mut rows: Vec<Row> = Vec::new();
+    for p in populations {
+        let (lineage, ids) = (&p.lineage, &p.trials);
+        for m in 0..ids.len() {
+            for k in 0..=lineage.steps.len() {
+                let step = if k == 0 { 0 } else { lineage.steps[k - 1] };
+                let parent = if k == 0 {
+                    m as u32
+                } else {
+                    lineage.parents[m][k - 1]
+                };
+                let values = &lineage.values[m][k];
+                rows.push(Row {
+                    p,
+                    role: "member",
+                    member: m as u32,
+                    trial: ids[m],
+                    step,
+                    parent: ids[parent as usize],
+                    values,
+                });
+            }
+        }
+        let best = p.trained.best;
+        let schedule: Vec<Stretch> = p.best_schedule(steps);
+        for &f in &p.finals {
+            for s in &schedule {
+                let values = &lineage.values[s.holder as usize]
+                    [lineage.steps.iter().filter(|&&d| d <= s.from).count()];
+                rows.push(Row {
+                    p,
+                    role: "final",
+                    member: best,
+                    trial: f,
+                    step: s.from,
+                    parent: ids[s.holder as usize],
+                    values,
+                });
+            }
+        }
     }
-    let rows: Vec<Row> = populations
-        .iter()
-        .flat_map(|p| {
-            (0..p.trials.len())
-                .flat_map(move |member| (0..=p.steps.len()).map(move |k| Row { p, member, k }))
-        })
-        .collect();
     let mut c = Columns::default();
     c.text("group", rows.iter().map(|r| Some(&r.p.group)));
     c.text("condition", rows.iter().map(|r| Some(&r.p.condition)));
-    c.count("member", rows.iter().map(|r| Some(r.member as u64)));
-    c.count("trial_id", rows.iter().map(|r| Some(r.p.trials[r.member])));
-    let step = |r: &Row| if r.k == 0 { 0 } else { r.p.steps[r.k - 1] };
-    c.count("step", rows.iter().map(|r| Some(u64::from(step(r)))));
-    let parent = |r: &Row| match r.k {
-        0 => r.p.trials[r.member],
-        k => r.p.trials[r.p.parents[r.member][k - 1] as usize],
-    };
-    c.count("parent", rows.iter().map(|r| Some(parent(r))));
+    c.text("role", rows.iter().map(|r| Some(r.role)));
+    c.count("member", rows.iter().map(|r| Some(u64::from(r.member))));
+    c.count("trial_id", rows.iter().map(|r| Some(r.trial)));
+    c.count("step", rows.iter().map(|r| Some(u64::from(r.step))));
+    c.count("parent", rows.iter().map(|r| Some(r.parent)));
     for key in keys {
         let at = |r: &Row| r.p.keys.iter().position(|k| k == key);
-        c.number(
-            key,
-            rows.iter()
-                .map(|r| at(r).map(|i| r.p.values[r.member][r.k][i])),
-        );
+        c.number(key, rows.iter().map(|r| at(r).map(|i| r.values[i])));
     }
     c.batch(Default::default())
 }
@@ -196,76 +229,48 @@ pub fn table(populations: &[Population]) -> RecordBatch {
 /// One interval of a population's best member's schedule.
 struct Best<'a> {
     p: &'a Population,
-    /// The best member, the interval's index and its stretch.
-    best: u32,
+    /// The interval's index and its stretch.
     k: usize,
     stretch: Stretch,
     /// The population's final errors, lowest first.
-    finals: Vec<f64>,
-}
-
-/// Each population's best member (by final error, from `summary`'s
-/// cells), interval by interval.
-fn best<'a>(
-    populations: &'a [Population],
-    data: &Dataset,
-    summary: &super::summary::Summary,
-) -> Vec<Best<'a>> {
-    let sweep = &data.sweep;
-    let by_id = sweep.by_id();
-    let errors: HashMap<u64, f64> = summary
-        .cells
-        .iter()
-        .filter_map(|c| Some((c.cell, c.mean?)))
-        .collect();
-    let error = |trial: u64| {
-        let t = by_id.get(&trial)?;
-        errors.get(&sweep.cells[t.cell as usize].key).copied()
-    };
-    let mut rows = Vec::new();
-    for p in populations {
-        let mut finals: Vec<(f64, u32)> = (0..p.trials.len() as u32)
-            .filter_map(|m| Some((error(p.trials[m as usize])?, m)))
-            .collect();
-        finals.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        let Some(&(_, best)) = finals.first() else {
-            continue;
-        };
-        let finals: Vec<f64> = finals.iter().map(|f| f.0).collect();
-        for (k, stretch) in p.schedule(best, sweep.steps).into_iter().enumerate() {
-            let finals = finals.clone();
-            rows.push(Best {
-                p,
-                best,
-                k,
-                stretch,
-                finals,
-            });
-        }
-    }
-    rows
+    errors: Vec<f64>,
 }
 
 /// `summarize --pbt`: per population, its best member's whole schedule, a
 /// row per interval: `group`, `condition`, `member` (the best, by final
 /// error), `from_step`, `to_step`, `held_by` (whose learned state it was
 /// then), each learned key's value with the population's range then
-/// (`<key>_min`, `<key>_max`), the best's `final_error`, and the
-/// population's final errors (`population_min`, `_median`, `_max`).
+/// (`<key>_min`, `<key>_max`), the best's `final_error`, the population's
+/// (`population_min`, `_median`, `_max`), and its schedule replayed on
+/// fresh trials (`finals_n`, `finals_mean`, from `summary`'s cells).
 pub fn batch(
     populations: &[Population],
     data: &Dataset,
     summary: &super::summary::Summary,
 ) -> RecordBatch {
-    let rows = best(populations, data, summary);
-    let keys: BTreeSet<&str> = populations
+    let finals: HashMap<u64, &super::summary::CellSummary> =
+        summary.cells.iter().map(|c| (c.cell, c)).collect();
+    let rows: Vec<Best> = populations
         .iter()
-        .flat_map(|p| p.keys.iter().map(String::as_str))
+        .flat_map(|p| {
+            let mut errors: Vec<f64> = p.trained.errors.iter().flatten().copied().collect();
+            errors.sort_by(f64::total_cmp);
+            let schedule = p.best_schedule(data.sweep.steps).into_iter().enumerate();
+            schedule.map(move |(k, stretch)| Best {
+                p,
+                k,
+                stretch,
+                errors: errors.clone(),
+            })
+        })
         .collect();
     let mut c = Columns::default();
     c.text("group", rows.iter().map(|r| Some(&r.p.group)));
     c.text("condition", rows.iter().map(|r| Some(&r.p.label)));
-    c.count("member", rows.iter().map(|r| Some(u64::from(r.best))));
+    c.count(
+        "member",
+        rows.iter().map(|r| Some(u64::from(r.p.trained.best))),
+    );
     c.count(
         "from_step",
         rows.iter().map(|r| Some(u64::from(r.stretch.from))),
@@ -278,12 +283,52 @@ pub fn batch(
         "held_by",
         rows.iter().map(|r| Some(u64::from(r.stretch.holder))),
     );
+    learned_columns(&mut c, populations, &rows);
+    let best = |r: &Best| {
+        r.p.trained
+            .errors
+            .get(r.p.trained.best as usize)
+            .copied()
+            .flatten()
+    };
+    c.number("final_error", rows.iter().map(best));
+    c.number(
+        "population_min",
+        rows.iter().map(|r| r.errors.first().copied()),
+    );
+    c.number(
+        "population_median",
+        rows.iter().map(|r| super::stats::median(&r.errors)),
+    );
+    c.number(
+        "population_max",
+        rows.iter().map(|r| r.errors.last().copied()),
+    );
+    let replayed = |r: &Best| r.p.final_cell.and_then(|k| finals.get(&k));
+    c.count(
+        "finals_n",
+        rows.iter().map(|r| replayed(r).map(|f| f.n as u64)),
+    );
+    c.number(
+        "finals_mean",
+        rows.iter().map(|r| replayed(r).and_then(|f| f.mean)),
+    );
+    c.batch(Default::default())
+}
+
+/// Each learned key's column of the best schedules' `rows`, with the
+/// population's range of it in each interval.
+fn learned_columns(c: &mut Columns, populations: &[Population], rows: &[Best]) {
+    let keys: BTreeSet<&str> = populations
+        .iter()
+        .flat_map(|p| p.keys.iter().map(String::as_str))
+        .collect();
     for key in keys {
         let at = |r: &Best| r.p.keys.iter().position(|k| k == key);
         c.number(key, rows.iter().map(|r| at(r).map(|i| r.stretch.values[i])));
         let spread = |r: &Best, pick: fn(f64, f64) -> f64| {
             let i = at(r)?;
-            r.p.values.iter().map(|v| v[r.k][i]).reduce(pick)
+            r.p.lineage.values.iter().map(|v| v[r.k][i]).reduce(pick)
         };
         c.number(
             &format!("{key}_min"),
@@ -294,46 +339,11 @@ pub fn batch(
             rows.iter().map(|r| spread(r, f64::max)),
         );
     }
-    c.number(
-        "final_error",
-        rows.iter().map(|r| r.finals.first().copied()),
-    );
-    c.number(
-        "population_min",
-        rows.iter().map(|r| r.finals.first().copied()),
-    );
-    c.number(
-        "population_median",
-        rows.iter().map(|r| super::stats::median(&r.finals)),
-    );
-    c.number(
-        "population_max",
-        rows.iter().map(|r| r.finals.last().copied()),
-    );
-    c.batch(Default::default())
 }
 
 /// `batch` for reading: numbers to four significant figures.
 pub fn text(batch: &RecordBatch) -> String {
-    use arrow_array::cast::AsArray;
-    let schema = batch.schema();
-    let mut all = vec![schema
-        .fields()
-        .iter()
-        .map(|f| f.name().clone())
-        .collect::<Vec<_>>()];
-    all.extend((0..batch.num_rows()).map(|row| {
-        (0..batch.num_columns())
-            .map(|c| {
-                let (field, array) = (schema.field(c), batch.column(c));
-                match array.as_primitive_opt::<arrow_array::types::Float64Type>() {
-                    Some(x) if arrow_array::Array::is_valid(x, row) => significant(x.value(row)),
-                    _ => crate::table::batch::text(field, array, row).unwrap_or_default(),
-                }
-            })
-            .collect()
-    }));
-    crate::table::aligned(&all, &[0, 1], "")
+    crate::table::batch::readable(batch, &[0, 1], |_, x| Some(significant(x)))
 }
 
 /// `x` to four significant figures (in exponent form below 10⁻³).

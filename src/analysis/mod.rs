@@ -24,7 +24,10 @@ pub fn index_tables(
         let populations = crate::output::Dataset::open(out)
             .map(|data| lineage::populations(&data))
             .unwrap_or_default();
-        tables.push((crate::output::LINEAGE, lineage::table(&populations)));
+        tables.push((
+            crate::output::LINEAGE,
+            lineage::table(&populations, sweep.steps),
+        ));
     }
     tables
 }

@@ -79,18 +79,20 @@ pub trait Resident {
     fn finish(self: Box<Self>) -> anyhow::Result<Vec<TrialOutcome>>;
 
     /// Population-based training's exploit, between two steps: each trial
-    /// `to` takes trial `from`'s learned state (`Stepper::take_learned`) and
-    /// goes on under `params`. A trial that diverged or stopped is neither.
+    /// `to` takes trial `from`'s learned state (`Stepper::take_learned`),
+    /// or keeps its own, and goes on under `params`. A trial that diverged
+    /// or stopped is left as it is, and is no trial's `from`.
     fn exploit(&mut self, _copies: &[Exploit]) -> anyhow::Result<()> {
         anyhow::bail!("this backend does not train populations ([group.pbt]); run them with --backend cpu or cpu-ref")
     }
 }
 
-/// One member's exploit at a decision (`Resident::exploit`).
+/// One member's exploit at a decision (`Resident::exploit`): it takes
+/// `from`'s learned state (none: it keeps its own) and goes on under `params`.
 #[derive(Clone, Debug)]
 pub struct Exploit {
     pub to: usize,
-    pub from: usize,
+    pub from: Option<usize>,
     pub params: crate::model::params::Params,
 }
 

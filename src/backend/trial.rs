@@ -248,18 +248,27 @@ impl<S: Stepper + Send> super::Resident for Staged<S> {
     fn exploit(&mut self, copies: &[super::Exploit]) -> anyhow::Result<()> {
         for c in copies {
             let live = |i: usize| self.trials[i].status == Status::Running;
-            anyhow::ensure!(
-                c.to != c.from && live(c.to) && live(c.from),
-                "an exploit between trials {} and {} of a batch, not both running",
-                c.from,
-                c.to
-            );
-            let (to, from) = pair(&mut self.trials, c.to, c.from);
-            to.state
-                .take_learned(&from.state, &self.models[c.to], self.t);
-            let made_under = &self.models[c.from];
+            if !live(c.to) {
+                continue;
+            }
+            let made_under = match c.from {
+                Some(from) => {
+                    anyhow::ensure!(
+                        from != c.to && live(from),
+                        "an exploit of trial {} from {from} of a batch, not running",
+                        c.to
+                    );
+                    let (to, from_trial) = pair(&mut self.trials, c.to, from);
+                    to.state
+                        .take_learned(&from_trial.state, &self.models[c.to], self.t);
+                    from
+                }
+                None => c.to,
+            };
             let new = self.models[c.to].retuned(&c.params);
-            to.state.retune(made_under, &new);
+            self.trials[c.to]
+                .state
+                .retune(&self.models[made_under], &new);
             self.models[c.to] = new;
         }
         Ok(())

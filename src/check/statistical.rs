@@ -78,7 +78,7 @@ pub fn statistical(
 /// than the backends' tolerance, amplified by a chaotic landscape, the two
 /// may keep different ones (docs/TUNING.md).
 pub fn decisions(backend: &dyn Backend, sweep: &Sweep) -> anyhow::Result<String> {
-    let tuned = sweep.only(|c| c.searched());
+    let tuned = sweep.only(|c| c.searched(&sweep.groups));
     let ours = ladder(backend, &tuned)?;
     let theirs: std::collections::HashMap<_, _> = ladder(&CpuRef, &tuned)?
         .into_iter()

@@ -125,7 +125,7 @@ impl FileSum {
     }
 }
 
-pub use super::decisions::{Copied, Decision, Rung};
+pub use super::decisions::{Copied, Decision, Lineage, Rung, Stretch, Trained};
 pub use crate::sweep::xxh3;
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -286,6 +286,9 @@ pub struct Manifest {
     /// the population they decided for (docs/PBT.md).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub pbt: Vec<Decision>,
+    /// Each trained population's outcome, saved with its members.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub trained: Vec<Trained>,
     /// The trace cutoff the shard's runs ran at, recorded as it is claimed
     /// (before any part is): a shard at another is refused beside it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -354,6 +357,7 @@ impl Manifest {
             parts: Vec::new(),
             ladder: Vec::new(),
             pbt: Vec::new(),
+            trained: Vec::new(),
             trace_cutoff: None,
         }
     }

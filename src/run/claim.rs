@@ -25,8 +25,9 @@ pub struct Claim {
     /// The share's trials of tuned groups, written or not: which run is
     /// decided as they run.
     pub(super) tuned: Vec<Trial>,
-    /// The share's population members, written or not: a population
-    /// whose members and decisions are not all written trains again.
+    /// The share's trials of population-trained groups (members and
+    /// finals), written or not: a population whose members and decisions
+    /// are not all written trains again, then its finals run.
     pub(super) members: Vec<Trial>,
     /// What the claim found wrong and will redo, one line each.
     pub notes: Vec<String>,
@@ -137,9 +138,11 @@ fn claim_in(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Clai
     let planned = sweep.planned_in(holds);
     let (manifest, notes) = own_manifest(out, sweep, opts, &share, planned)?;
     let done = manifest.written();
-    let (members, rest): (Vec<Trial>, Vec<Trial>) = share
-        .iter()
-        .partition(|t| sweep.cells[t.cell as usize].member().is_some());
+    let (members, rest): (Vec<Trial>, Vec<Trial>) = share.iter().partition(|t| {
+        sweep.groups[sweep.cells[t.cell as usize].group]
+            .pbt
+            .is_some()
+    });
     let (tuned, plain): (Vec<Trial>, Vec<Trial>) = rest
         .into_iter()
         .partition(|t| sweep.cells[t.cell as usize].tuned.is_some());

@@ -371,7 +371,7 @@ pub fn work(sweep: &Sweep, holds: impl Fn(&Trial) -> bool) -> usize {
         .trials
         .iter()
         .filter(|t| holds(t))
-        .partition(|t| sweep.cells[t.cell as usize].searched());
+        .partition(|t| sweep.cells[t.cell as usize].searched(&sweep.groups));
     let searching = tuning_steps(sweep, &tuned, &HashSet::new());
     plain.len() + (searching / u64::from(sweep.steps)) as usize
 }

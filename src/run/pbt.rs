@@ -10,8 +10,8 @@
 use super::Writer;
 use crate::backend::{Backend, Exploit, TrialOutcome};
 use crate::model::params::{Params, Value};
-use crate::output::manifest::{Copied, Decision, Rung};
-use crate::sweep::{decision_seed, Objective, Pbt, Sweep, Trial};
+use crate::output::manifest::{Copied, Decision, Lineage, Rung, Trained};
+use crate::sweep::{decision_seed, Objective, Pbt, Role, Sweep, Trial};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::{BTreeSet, HashMap, HashSet};
@@ -22,8 +22,11 @@ struct Population<'a> {
     group: &'a str,
     key: u64,
     pbt: &'a Pbt,
-    /// Its members' trials, by member index.
+    /// Its members' trials, by member index, and its final trials.
     members: Vec<Trial>,
+    finals: Vec<Trial>,
+    /// Whether its members, decisions and outcome are all written.
+    trained: bool,
 }
 
 impl Population<'_> {
@@ -32,77 +35,73 @@ impl Population<'_> {
     }
 }
 
-/// The share's populations still to train, in (group, condition) order:
-/// those whose members or decisions are not all written. Decisions kept
-/// for one that trains again are dropped: it makes them anew.
-fn populations<'a>(
-    sweep: &'a Sweep,
-    members: &[Trial],
-    writer: &mut Writer,
-) -> Vec<Population<'a>> {
+/// The share's populations, in (group, condition) order, each marked
+/// trained where its members, decisions and outcome are all written. The
+/// decisions and outcome kept for one that trains again are dropped: it
+/// makes them anew.
+fn populations<'a>(sweep: &'a Sweep, trials: &[Trial], writer: &mut Writer) -> Vec<Population<'a>> {
     let mut by_key: HashMap<u64, Population<'a>> = HashMap::new();
-    for t in members {
+    for t in trials {
         let cell = &sweep.cells[t.cell as usize];
-        let member = cell.member().expect("a population member");
+        let tuned = cell.tuned.expect("a population's trial");
         let group = &sweep.groups[cell.group];
-        let p = by_key
-            .entry(member.condition)
-            .or_insert_with(|| Population {
-                group: &group.name,
-                key: member.condition,
-                pbt: group
-                    .pbt
-                    .as_ref()
-                    .expect("a member's group trains populations"),
-                members: Vec::new(),
-            });
-        p.members.push(*t);
+        let p = by_key.entry(tuned.condition).or_insert_with(|| Population {
+            group: &group.name,
+            key: tuned.condition,
+            pbt: group.pbt.as_ref().expect("a population-trained group"),
+            members: Vec::new(),
+            finals: Vec::new(),
+            trained: false,
+        });
+        match tuned.role {
+            Role::Member => p.members.push(*t),
+            _ => p.finals.push(*t),
+        }
     }
     let written = writer.manifest.written();
     let mut all: Vec<Population> = by_key.into_values().collect();
     all.sort_by_key(|p| (p.group.to_string(), p.key));
     for p in &mut all {
-        p.members.sort_by_key(|t| {
-            let cell = &sweep.cells[t.cell as usize];
-            cell.member().map(|m| m.configuration)
-        });
-    }
-    all.retain(|p| {
-        let hex = p.hex();
-        let decided = writer
-            .manifest
+        let member = |t: &Trial| sweep.cells[t.cell as usize].tuned.map(|m| m.configuration);
+        p.members.sort_by_key(member);
+        let (group, hex) = (p.group, p.hex());
+        let ours = |g: &str, c: &str| g == group && c == hex;
+        let manifest = &mut *writer.manifest;
+        let decided = manifest
             .pbt
             .iter()
-            .filter(|d| d.group == p.group && d.condition == hex)
+            .filter(|d| ours(&d.group, &d.condition))
             .count();
-        let done = decided == p.pbt.decisions(sweep.steps).len()
+        p.trained = decided == p.pbt.decisions(sweep.steps).len()
+            && manifest
+                .trained
+                .iter()
+                .any(|t| ours(&t.group, &t.condition))
             && p.members.iter().all(|t| written.contains(&t.trial_id));
-        if !done {
-            let group = p.group;
-            writer
-                .manifest
-                .pbt
-                .retain(|d| !(d.group == group && d.condition == hex));
+        if !p.trained {
+            manifest.pbt.retain(|d| !ours(&d.group, &d.condition));
+            manifest.trained.retain(|t| !ours(&t.group, &t.condition));
         }
-        !done
-    });
+    }
     all
 }
 
 /// Trains the share's populations, each to its end, writing each batch's
-/// members with their decisions, until `stop` is set (a batch stopped part
-/// way writes nothing, and trains again on resume).
+/// members with their decisions and outcome, then runs each population's
+/// finals on its best member's schedule, until `stop` is set (a batch
+/// stopped part way writes nothing, and runs again on resume).
 pub(super) fn train(
     sweep: &Sweep,
     backend: &dyn Backend,
-    members: &[Trial],
+    trials: &[Trial],
     batch: usize,
     writer: &mut Writer,
     progress: &(dyn Fn(u64) + Sync),
     stop: &AtomicBool,
 ) -> anyhow::Result<()> {
-    let populations = populations(sweep, members, writer);
-    for chunk in batches(sweep, &populations, batch) {
+    let populations = populations(sweep, trials, writer);
+    let untrained: Vec<&Population> = populations.iter().filter(|p| !p.trained).collect();
+    for chunk in batches(sweep, &untrained, batch) {
         if stop.load(Ordering::SeqCst) {
             return Ok(());
         }
@@ -110,20 +109,133 @@ pub(super) fn train(
         let Some((outcomes, decisions)) = run_batch(sweep, backend, &chunk, progress, stop)? else {
             return Ok(());
         };
-        let trials: Vec<Trial> = chunk.iter().flat_map(|p| p.members.clone()).collect();
-        writer.manifest.pbt.extend(decisions);
-        let written = writer.manifest.written();
-        let (trials, outcomes): (Vec<Trial>, Vec<TrialOutcome>) = trials
-            .into_iter()
-            .zip(outcomes)
-            .filter(|(t, _)| !written.contains(&t.trial_id))
-            .unzip();
-        match trials.is_empty() {
-            true => writer.save()?,
-            false => writer.write(&trials, &outcomes, ran.elapsed())?,
+        let members: Vec<Trial> = chunk.iter().flat_map(|p| p.members.clone()).collect();
+        let mut offset = 0;
+        for p in &chunk {
+            let n = p.members.len();
+            writer
+                .manifest
+                .trained
+                .push(outcome(p, &outcomes[offset..offset + n]));
+            offset += n;
         }
+        writer.manifest.pbt.extend(decisions);
+        write_new(writer, &members, outcomes, ran)?;
+    }
+    for p in &populations {
+        let written = writer.manifest.written();
+        let todo: Vec<Trial> = p
+            .finals
+            .iter()
+            .filter(|t| !written.contains(&t.trial_id))
+            .copied()
+            .collect();
+        if todo.is_empty() || stop.load(Ordering::SeqCst) {
+            continue;
+        }
+        let ran = std::time::Instant::now();
+        let outcomes = replay(sweep, backend, p, &todo, writer, progress)?;
+        write_new(writer, &todo, outcomes, ran)?;
     }
     Ok(())
+}
+
+/// Writes those of `trials` not yet written, with their outcomes (and the
+/// manifest, with whatever it was given since the last write).
+fn write_new(
+    writer: &mut Writer,
+    trials: &[Trial],
+    outcomes: Vec<TrialOutcome>,
+    ran: std::time::Instant,
+) -> anyhow::Result<()> {
+    let written = writer.manifest.written();
+    let (trials, outcomes): (Vec<Trial>, Vec<TrialOutcome>) = trials
+        .iter()
+        .copied()
+        .zip(outcomes)
+        .filter(|(t, _)| !written.contains(&t.trial_id))
+        .unzip();
+    match trials.is_empty() {
+        true => writer.save(),
+        false => writer.write(&trials, &outcomes, ran.elapsed()),
+    }
+}
+
+/// A trained population's outcome: each member's final error and the best
+/// (the lowest; ties to the lower index), whose schedule its finals replay.
+fn outcome(p: &Population, outcomes: &[TrialOutcome]) -> Trained {
+    let errors: Vec<Option<f64>> = outcomes
+        .iter()
+        .map(|o| o.final_error.filter(|_| !o.diverged))
+        .collect();
+    let best = (0..errors.len())
+        .filter_map(|m| Some((errors[m]?, m as u32)))
+        .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
+        .map_or(0, |(_, m)| m);
+    Trained {
+        group: p.group.to_string(),
+        condition: p.hex(),
+        best,
+        errors,
+    }
+}
+
+/// Population `p`'s best member's whole schedule, from the decisions and
+/// outcome the manifest keeps, replayed from step 0 on its final trials
+/// `todo`: fresh seeds, no copies, the settings changed at each decision.
+fn replay(
+    sweep: &Sweep,
+    backend: &dyn Backend,
+    p: &Population,
+    todo: &[Trial],
+    writer: &Writer,
+    progress: &(dyn Fn(u64) + Sync),
+) -> anyhow::Result<Vec<TrialOutcome>> {
+    let hex = p.hex();
+    let manifest = &*writer.manifest;
+    let mut decisions: Vec<&Decision> = manifest
+        .pbt
+        .iter()
+        .filter(|d| d.group == p.group && d.condition == hex)
+        .collect();
+    decisions.sort_by_key(|d| d.steps);
+    let trained = manifest
+        .trained
+        .iter()
+        .find(|t| t.group == p.group && t.condition == hex)
+        .expect("a trained population's outcome");
+    let first = p
+        .members
+        .iter()
+        .map(|t| {
+            let values = &sweep.cells[t.cell as usize].values;
+            p.pbt
+                .learned
+                .iter()
+                .map(|l| learned(&values[l.index]))
+                .collect()
+        })
+        .collect();
+    let schedule = Lineage::of(&decisions, first).schedule(trained.best, sweep.steps);
+    let mut values = sweep.cells[todo[0].cell as usize].values.clone();
+    let mut resident = backend.start(sweep, todo)?;
+    for stretch in schedule {
+        resident.advance(stretch.from, progress)?;
+        for (l, v) in p.pbt.learned.iter().zip(&stretch.values) {
+            values[l.index] = Value::Real(*v);
+        }
+        let params = Params::from_values(&values);
+        let retuned: Vec<Exploit> = (0..todo.len())
+            .map(|to| Exploit {
+                to,
+                from: None,
+                params: params.clone(),
+            })
+            .collect();
+        resident.exploit(&retuned)?;
+    }
+    resident.advance(sweep.steps, progress)?;
+    resident.finish()
 }
 
 /// Populations packed into batches of at most `batch` trials (a
@@ -131,12 +243,12 @@ pub(super) fn train(
 /// is never split.
 fn batches<'p, 'a>(
     sweep: &Sweep,
-    populations: &'p [Population<'a>],
+    populations: &[&'p Population<'a>],
     batch: usize,
 ) -> Vec<Vec<&'p Population<'a>>> {
     let layout = |p: &Population| sweep.cells[p.members[0].cell as usize].layout();
     let mut by_layout: Vec<(crate::model::tiles::Layout, Vec<&Population>)> = Vec::new();
-    for p in populations {
+    for &p in populations {
         match by_layout.iter_mut().find(|(l, _)| *l == layout(p)) {
             Some((_, ps)) => ps.push(p),
             None => by_layout.push((layout(p), vec![p])),
@@ -194,7 +306,7 @@ fn run_batch(
                 let d = decide(sweep, p, at, &so_far[range.clone()], &mut values[range]);
                 exploits.extend(d.copies.iter().map(|c| Exploit {
                     to: offset + c.member as usize,
-                    from: offset + c.parent as usize,
+                    from: Some(offset + c.parent as usize),
                     params: Params::from_values(&values[offset + c.member as usize]),
                 }));
                 decisions.push(d);
@@ -298,20 +410,26 @@ fn objective(pbt: &Pbt, o: &TrialOutcome, from: u32, at: u32) -> Option<f64> {
     (n > 0.0 && !mean.is_nan()).then_some(mean)
 }
 
-/// The trial-steps the share's members take, of the populations not all written.
-pub(super) fn training_steps(sweep: &Sweep, members: &[Trial], written: &HashSet<u64>) -> u64 {
+/// The trial-steps the share's population trials still take: every
+/// member of a population not all written, and every final not written.
+pub(super) fn training_steps(sweep: &Sweep, trials: &[Trial], written: &HashSet<u64>) -> u64 {
     let mut left: HashMap<u64, (u64, bool)> = HashMap::new();
-    for t in members {
+    let mut finals = 0;
+    for t in trials {
         let cell = &sweep.cells[t.cell as usize];
-        let entry = left
-            .entry(cell.member().expect("a member").condition)
-            .or_insert((0, true));
-        entry.0 += 1;
-        entry.1 &= written.contains(&t.trial_id);
+        match cell.member() {
+            Some(m) => {
+                let entry = left.entry(m.condition).or_insert((0, true));
+                entry.0 += 1;
+                entry.1 &= written.contains(&t.trial_id);
+            }
+            None => finals += u64::from(!written.contains(&t.trial_id)),
+        }
     }
-    let steps = u64::from(sweep.steps);
-    left.values()
+    let members: u64 = left
+        .values()
         .filter(|(_, done)| !done)
-        .map(|(n, _)| n * steps)
-        .sum()
+        .map(|(n, _)| n)
+        .sum();
+    (members + finals) * u64::from(sweep.steps)
 }

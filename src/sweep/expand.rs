@@ -161,7 +161,8 @@ fn shapes(raw: &Raw, loc: &Locator) -> Result<(Vec<Shape>, Size), InputError> {
             Method::Pbt => {
                 let (axes, conditions) = grid(&group.params, loc, &within)?;
                 let members = members(raw.seed, group, loc)?;
-                let count = conditions.saturating_mul(members.len() as u64);
+                // Its members and one final cell.
+                let count = conditions.saturating_mul(members.len() as u64 + 1);
                 (Shape::Tuned(axes, members), count)
             }
             Method::Random => {
@@ -174,10 +175,17 @@ fn shapes(raw: &Raw, loc: &Locator) -> Result<(Vec<Shape>, Size), InputError> {
             }
         };
         size.cells = size.cells.saturating_add(count);
-        let replicates = match &group.tune {
+        let replicates = match (&group.tune, &group.pbt) {
             // Half its cells tune, half are finals.
-            Some((tune, _)) => (u64::from(tune.replicates) + u64::from(tune.final_replicates)) / 2,
-            None => u64::from(group.replicates),
+            (Some((tune, _)), _) => {
+                (u64::from(tune.replicates) + u64::from(tune.final_replicates)) / 2
+            }
+            // A trial a member, and the finals of one cell a condition.
+            (_, Some((pbt, _))) => {
+                let (n, finals) = (u64::from(pbt.population), u64::from(pbt.final_replicates));
+                (n + finals).div_ceil(n + 1)
+            }
+            _ => u64::from(group.replicates),
         };
         size.trials = size
             .trials
@@ -254,7 +262,12 @@ fn points(
                     }
                     each(Point::Tuned(&condition, m as u32, Role::Member, 0), values)?;
                 }
-                Ok(())
+                // Its final trials replay its best member's schedule, which
+                // the run learns: the cell holds the condition's values.
+                each(
+                    Point::Tuned(&condition, 0, Role::Final, 0),
+                    condition.clone(),
+                )
             })
         }
         Shape::Tuned(axes, configurations) => {

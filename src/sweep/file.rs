@@ -312,6 +312,23 @@ fn sub_tables(
     }
 }
 
+/// Refuses group `g`'s keys that `kind` of group does not take, each with why.
+fn not_for<const N: usize>(
+    loc: &Locator,
+    g: &Spanned<Entries>,
+    name: &str,
+    kind: &str,
+    keys: [(&str, &str); N],
+) -> Result<(), InputError> {
+    for (key, why) in keys {
+        if let Some(v) = g.get_ref().get(key) {
+            let message = format!("group `{name}`, key `{key}`: not for {kind}: {why}");
+            return Err(loc.at(v.span(), message).group(name).key(key));
+        }
+    }
+    Ok(())
+}
+
 /// Makes `group` a tuned one: its grid keys are its conditions, and its
 /// trials are what `[group.tune]` says.
 fn tuned(
@@ -323,15 +340,11 @@ fn tuned(
     bin_steps: u32,
 ) -> Result<(), InputError> {
     let name = group.name.clone();
-    for (key, why) in [
+    not_for(loc, g, &name, "a tuned group", [
         ("method", "its conditions are the grid of its keys, and [group.tune] says what is searched inside each"),
         ("replicates", "its trials are [group.tune]'s `replicates` (each configuration while tuning) and `final_replicates` (each condition's winner)"),
         ("samples", "[group.tune]'s `configurations` says how many are drawn"),
-    ] {
-        if let Some(v) = g.get_ref().get(key) {
-            return Err(loc.at(v.span(), format!("group `{name}`, key `{key}`: not for a tuned group: {why}")).group(&name).key(key));
-        }
-    }
+    ])?;
     let (tune, params) = super::tune::parse(loc, &name, table, steps, bin_steps)?;
     let keys = &super::tune::TUNE_KEYS;
     sub_table_keys(
@@ -372,32 +385,11 @@ fn trained(
     if let (true, Some(v)) = (group.control, g.get_ref().get("control")) {
         return Err(loc.at(v.span(), format!("group `{name}`, key `control`: not for a population-trained group: its members share learned state through their copies, so they are not independent controls; make the control a group of its own")).group(&name).key("control"));
     }
-    for (key, why) in [
-        (
-            "method",
-            "its conditions are the grid of its keys, and [group.pbt] says what trains inside each",
-        ),
-        (
-            "replicates",
-            "its trials are [group.pbt]'s `population`, one trial a member",
-        ),
-        (
-            "samples",
-            "[group.pbt]'s `population` says how many members are drawn",
-        ),
-    ] {
-        if let Some(v) = g.get_ref().get(key) {
-            return Err(loc
-                .at(
-                    v.span(),
-                    format!(
-                        "group `{name}`, key `{key}`: not for a population-trained group: {why}"
-                    ),
-                )
-                .group(&name)
-                .key(key));
-        }
-    }
+    not_for(loc, g, &name, "a population-trained group", [
+        ("method", "its conditions are the grid of its keys, and [group.pbt] says what trains inside each"),
+        ("replicates", "its trials are [group.pbt]'s `population`, one trial a member"),
+        ("samples", "[group.pbt]'s `population` says how many members are drawn"),
+    ])?;
     let learned: Entries = table
         .iter()
         .filter(|(key, _)| !super::pbt::PBT_KEYS.contains(&key.as_str()))

@@ -195,9 +195,9 @@ pub struct Cell {
 
 impl Cell {
     /// Whether the cell is a tuned group's (a configuration's tuning or
-    /// final trials), which its search runs.
-    pub fn searched(&self) -> bool {
-        self.tuned.is_some_and(|t| t.role != Role::Member)
+    /// final trials), which its search runs, rather than a population's.
+    pub fn searched(&self, groups: &[Group]) -> bool {
+        self.tuned.is_some() && groups[self.group].tune.is_some()
     }
 
     /// Where a population member's cell stands: its condition and index.
@@ -229,9 +229,10 @@ pub struct Trial {
 /// final replicates.
 fn replicates(groups: &[Group], cell: &Cell) -> u32 {
     let group = &groups[cell.group];
-    match (cell.tuned, &group.tune) {
-        (Some(t), Some((tune, _))) if t.role == Role::Final => tune.final_replicates,
-        (Some(_), Some((tune, _))) => tune.replicates,
+    match (cell.tuned, &group.tune, &group.pbt) {
+        (Some(t), Some((tune, _)), _) if t.role == Role::Final => tune.final_replicates,
+        (Some(_), Some((tune, _)), _) => tune.replicates,
+        (Some(t), _, Some(pbt)) if t.role == Role::Final => pbt.final_replicates,
         _ => group.replicates,
     }
 }
@@ -414,7 +415,7 @@ impl Sweep {
         let plain = self
             .trials
             .iter()
-            .filter(|t| !self.cells[t.cell as usize].searched())
+            .filter(|t| !self.cells[t.cell as usize].searched(&self.groups))
             .count() as u64;
         plain * u64::from(self.steps) + tuned
     }

@@ -26,6 +26,8 @@ pub struct Pbt {
     /// What members are ranked by, over the last interval.
     pub objective: Objective,
     pub maximise: bool,
+    /// Fresh trials replaying each condition's best member's schedule.
+    pub final_replicates: u32,
     /// The learned keys, sorted, each with its range: the initial draw's,
     /// which bounds every perturbed value too.
     pub learned: Vec<Learned>,
@@ -41,7 +43,7 @@ pub struct Learned {
 }
 
 /// The keys of a `[group.pbt]` table besides the learned parameters.
-pub(super) const PBT_KEYS: [&str; 7] = [
+pub(super) const PBT_KEYS: [&str; 8] = [
     "population",
     "interval",
     "quantile",
@@ -49,6 +51,7 @@ pub(super) const PBT_KEYS: [&str; 7] = [
     "resample",
     "objective",
     "maximise",
+    "final_replicates",
 ];
 
 /// The keys a population may learn: read at every step, so that a member
@@ -100,7 +103,7 @@ impl Pbt {
     }
 
     /// Everything that decides the training: a group that has written
-    /// trials may change none of it.
+    /// trials may change none of it (but `final_replicates`).
     pub fn decides(&self) -> String {
         let learned: Vec<String> = self
             .learned
@@ -198,6 +201,7 @@ pub(super) fn parse(
         resample: number(&table, "resample", 0.0, |p| (0.0..=1.0).contains(&p), "a probability in [0, 1] of drawing a replaced member's key afresh instead of perturbing it; 0 by default")?,
         objective,
         maximise,
+        final_replicates: table.whole("final_replicates")?.unwrap_or(10),
         learned: learned(&table, &at, &learned_entries)?,
     };
     Ok((pbt, learned_entries))
@@ -361,6 +365,7 @@ mod tests {
             resample: 0.0,
             objective: Objective::FinalError,
             maximise: false,
+            final_replicates: 10,
             learned,
         }
     }

@@ -300,3 +300,45 @@ pub fn killed_until_done(
     }
     panic!("the run never finished in 400 tries")
 }
+
+/// Deletes one listed part of `out`'s trials table, if it has one: what a
+/// lost part does to a resume (its trials, or its search or population,
+/// run again to the same results).
+pub fn lose_a_part(out: &Path, rng: &mut impl rand::Rng) {
+    let Ok(text) = std::fs::read_to_string(out.join("manifest.json")) else {
+        return;
+    };
+    let m: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let parts = m["parts"].as_array().unwrap();
+    if !parts.is_empty() {
+        let file = parts[rng.random_range(0..parts.len())]["file"]
+            .as_str()
+            .unwrap();
+        let _ = std::fs::remove_file(out.join(hfsweep::output::TRIALS).join(file));
+    }
+}
+
+/// Runs `sweep` into `out`, killed and resumed (`killed_until_done`) with
+/// a listed part lost after every `lose_every`-th kill; the kills, at
+/// least three (else the test interrupted nothing).
+pub fn killed_and_resumed(
+    sweep: &str,
+    out: &Path,
+    seed: u64,
+    most: std::time::Duration,
+    lose_every: usize,
+) -> usize {
+    use rand::SeedableRng;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let kills = killed_until_done(sweep, out, &mut rng, most, &mut |kills, rng| {
+        if kills % lose_every == 0 {
+            lose_a_part(out, rng);
+        }
+    });
+    assert!(
+        kills >= 3,
+        "only {kills} kills: the test did not interrupt the run"
+    );
+    eprintln!("{kills} kills");
+    kills
+}

@@ -267,24 +267,30 @@ pub fn summarize(data: &Dataset, options: Options) -> anyhow::Result<Summary> {
     Ok(summary)
 }
 
-/// Leaves the tuning cells out of `cells`: a tuned condition's outcome is
-/// its winner's final trials, measured afresh (its ladder is `--tuning`'s).
-fn tuning_note(data: &Dataset, cells: &mut Vec<CellSummary>) -> Option<String> {
-    let tuning: std::collections::HashSet<u64> = data
-        .sweep
-        .cells
-        .iter()
-        .filter(|c| c.tuned.is_some_and(|t| t.role == crate::sweep::Role::Tune))
-        .map(|c| c.key)
-        .collect();
-    let before = cells.len();
-    cells.retain(|c| !tuning.contains(&c.cell));
-    (cells.len() < before).then(|| {
-        format!(
-            "{} tuning cells are left out: each tuned condition is its winner's final trials, run afresh (its search: summarize --tuning)",
-            before - cells.len()
-        )
-    })
+/// Leaves the tuning cells and population members out of `cells`: a
+/// tuned condition's outcome is its winner's final trials, measured afresh
+/// (its ladder is `--tuning`'s), and a population's its best schedule's
+/// (its training is `--pbt`'s).
+fn tuning_note(data: &Dataset, cells: &mut Vec<CellSummary>) -> Vec<String> {
+    let left_out = |role: crate::sweep::Role| -> std::collections::HashSet<u64> {
+        let of = data.sweep.cells.iter();
+        of.filter(|c| c.tuned.is_some_and(|t| t.role == role))
+            .map(|c| c.key)
+            .collect()
+    };
+    let mut notes = Vec::new();
+    for (role, why) in [
+        (crate::sweep::Role::Tune, "tuning cells are left out: each tuned condition is its winner's final trials, run afresh (its search: summarize --tuning)"),
+        (crate::sweep::Role::Member, "population members are left out: each population's condition is its best member's schedule replayed on final trials, run afresh, whose learned keys' columns hold their defaults, not the schedule they ran (the training and the schedule: summarize --pbt)"),
+    ] {
+        let out = left_out(role);
+        let before = cells.len();
+        cells.retain(|c| !out.contains(&c.cell));
+        if cells.len() < before {
+            notes.push(format!("{} {why}", before - cells.len()));
+        }
+    }
+    notes
 }
 
 /// One trial as the summary reads it.
