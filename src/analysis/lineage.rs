@@ -105,7 +105,9 @@ struct Trials {
 
 /// Each population's trials, by condition key, in (group, key) order.
 fn trials(sweep: &Sweep) -> Vec<(u64, Trials)> {
-    let mut by: HashMap<u64, (Vec<(u32, u64, usize)>, Trials)> = HashMap::new();
+    // By condition: its members as (index, trial id, cell index), the rest.
+    type Gathered = (Vec<(u32, u64, usize)>, Trials);
+    let mut by: HashMap<u64, Gathered> = HashMap::new();
     for t in &sweep.trials {
         let cell = &sweep.cells[t.cell as usize];
         let Some(tuned) = cell

@@ -270,6 +270,36 @@ pub fn csv_field(s: &str) -> String {
     }
 }
 
+/// `batch` as an aligned table to read (`left`: the columns aligned left),
+/// each valid float of a column written as `number` writes it where it
+/// does (given the column's name), every other value as `text` writes it.
+pub fn readable(
+    batch: &RecordBatch,
+    left: &[usize],
+    number: impl Fn(&str, f64) -> Option<String>,
+) -> String {
+    let schema = batch.schema();
+    let mut all = vec![schema
+        .fields()
+        .iter()
+        .map(|f| f.name().clone())
+        .collect::<Vec<_>>()];
+    all.extend((0..batch.num_rows()).map(|row| {
+        (0..batch.num_columns())
+            .map(|c| {
+                let (field, array) = (schema.field(c), batch.column(c));
+                let float = array.as_primitive_opt::<Float64Type>();
+                float
+                    .filter(|x| x.is_valid(row))
+                    .and_then(|x| number(field.name(), x.value(row)))
+                    .or_else(|| text(field, array, row))
+                    .unwrap_or_default()
+            })
+            .collect()
+    }));
+    crate::table::aligned(&all, left, "")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -340,34 +370,4 @@ mod tests {
             "a cell key is exact"
         );
     }
-}
-
-/// `batch` as an aligned table to read (`left`: the columns aligned left),
-/// each valid float of a column written as `number` writes it where it
-/// does (given the column's name), every other value as `text` writes it.
-pub fn readable(
-    batch: &RecordBatch,
-    left: &[usize],
-    number: impl Fn(&str, f64) -> Option<String>,
-) -> String {
-    let schema = batch.schema();
-    let mut all = vec![schema
-        .fields()
-        .iter()
-        .map(|f| f.name().clone())
-        .collect::<Vec<_>>()];
-    all.extend((0..batch.num_rows()).map(|row| {
-        (0..batch.num_columns())
-            .map(|c| {
-                let (field, array) = (schema.field(c), batch.column(c));
-                let float = array.as_primitive_opt::<Float64Type>();
-                float
-                    .filter(|x| x.is_valid(row))
-                    .and_then(|x| number(field.name(), x.value(row)))
-                    .or_else(|| text(field, array, row))
-                    .unwrap_or_default()
-            })
-            .collect()
-    }));
-    crate::table::aligned(&all, left, "")
 }
