@@ -45,14 +45,7 @@ type Decisions =
 
 fn decisions(out: &Path) -> Decisions {
     let mut all = Decisions::new();
-    for entry in std::fs::read_dir(out).unwrap() {
-        let path = entry.unwrap().path();
-        let name = path.file_name().unwrap().to_string_lossy().into_owned();
-        if !name.starts_with("manifest") || !name.ends_with(".json") {
-            continue;
-        }
-        let m: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    for m in common::manifests(out) {
         for d in m["pbt"].as_array().into_iter().flatten() {
             let key = (
                 d["group"].as_str().unwrap().to_string(),

@@ -24,14 +24,7 @@ type Decisions = BTreeMap<(String, String, u32), (Vec<u32>, usize, Vec<Option<f6
 
 fn decisions(out: &Path) -> Decisions {
     let mut all = Decisions::new();
-    for entry in std::fs::read_dir(out).unwrap() {
-        let path = entry.unwrap().path();
-        let name = path.file_name().unwrap().to_string_lossy().into_owned();
-        if !name.starts_with("manifest") || !name.ends_with(".json") {
-            continue;
-        }
-        let m: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    for m in common::manifests(out) {
         for r in m["ladder"].as_array().into_iter().flatten() {
             let ranked = r["ranked"].as_array().unwrap();
             let key = (

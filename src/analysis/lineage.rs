@@ -74,11 +74,7 @@ pub fn populations(data: &Dataset) -> Vec<Population> {
         let first = trials
             .members
             .iter()
-            .map(|&(_, c)| {
-                let values = &sweep.cells[c].values;
-                let number = |i: usize| values[i].number().expect("a learned key is a number");
-                pbt.learned.iter().map(|l| number(l.index)).collect()
-            })
+            .map(|&(_, c)| pbt.learned_values(&sweep.cells[c].values))
             .collect();
         out.push(Population {
             group: group.name.clone(),

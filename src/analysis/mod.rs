@@ -13,17 +13,24 @@ pub mod stats;
 pub mod summary;
 pub mod within;
 
-/// The tables `output::write_index` writes beside the manifests: the
-/// cells, and where the sweep trains populations, their lineage.
+/// The tables `output::write_index` writes beside the manifests, from the
+/// results directory `out` as it stands: the cells, each with its figures
+/// over the trials written (null before any: a fresh run), and where the
+/// sweep trains populations, their lineage.
 pub fn index_tables(
     out: &std::path::Path,
     sweep: &crate::sweep::Sweep,
 ) -> Vec<(&'static str, arrow_array::RecordBatch)> {
-    let mut tables = vec![(crate::output::CELLS, summary::cells_table_of(out, sweep))];
+    let data = crate::output::Dataset::open(out).ok();
+    let figures = data
+        .as_ref()
+        .and_then(|d| summary::summarize(d, summary::Options::default()).ok());
+    let mut tables = vec![(
+        crate::output::CELLS,
+        summary::cells_table(sweep, figures.as_ref()),
+    )];
     if sweep.groups.iter().any(|g| g.pbt.is_some()) {
-        let populations = crate::output::Dataset::open(out)
-            .map(|data| lineage::populations(&data))
-            .unwrap_or_default();
+        let populations = data.as_ref().map(lineage::populations).unwrap_or_default();
         tables.push((
             crate::output::LINEAGE,
             lineage::table(&populations, sweep.steps),

@@ -7,6 +7,7 @@
 //! with its decisions once its members end, so an interrupted one trains
 //! again from its start and decides the same.
 
+use super::tune::{by_objective, window_mean};
 use super::Writer;
 use crate::backend::{Backend, Exploit, TrialOutcome};
 use crate::model::params::{Params, Value};
@@ -207,14 +208,7 @@ fn replay(
     let first = p
         .members
         .iter()
-        .map(|t| {
-            let values = &sweep.cells[t.cell as usize].values;
-            p.pbt
-                .learned
-                .iter()
-                .map(|l| learned(&values[l.index]))
-                .collect()
-        })
+        .map(|t| p.pbt.learned_values(&sweep.cells[t.cell as usize].values))
         .collect();
     let schedule = Lineage::of(&decisions, first).schedule(trained.best, sweep.steps);
     let mut values = sweep.cells[todo[0].cell as usize].values.clone();
@@ -336,17 +330,7 @@ fn decide(
         .filter(|(_, o)| !o.diverged)
         .map(|(m, o)| (m as u32, objective(pbt, o, from, at)))
         .collect();
-    let sign = if pbt.maximise { -1.0 } else { 1.0 };
-    ranked.sort_by(|a, b| {
-        let key = |x: &Option<f64>| x.map(|v| sign * v);
-        match (key(&a.1), key(&b.1)) {
-            (Some(x), Some(y)) => x.total_cmp(&y),
-            (Some(_), None) => std::cmp::Ordering::Less,
-            (None, Some(_)) => std::cmp::Ordering::Greater,
-            (None, None) => std::cmp::Ordering::Equal,
-        }
-        .then(a.0.cmp(&b.0))
-    });
+    ranked.sort_by(|a, b| by_objective(pbt.maximise, a.1, b.1).then(a.0.cmp(&b.0)));
     // The bottom and the top never meet.
     let k = pbt.replaced().min(ranked.len() / 2);
     let seed = decision_seed(sweep.seed, p.group, p.key, at);
@@ -368,11 +352,7 @@ fn decide(
         copies.push(Copied {
             member,
             parent,
-            values: pbt
-                .learned
-                .iter()
-                .map(|l| learned(&mine[l.index]))
-                .collect(),
+            values: pbt.learned_values(&mine),
         });
         values[member as usize] = mine;
     }
@@ -385,11 +365,6 @@ fn decide(
     }
 }
 
-/// A learned key's value, as the decisions keep it (a learned key is a number).
-fn learned(v: &Value) -> f64 {
-    v.number().expect("a learned key is a number")
-}
-
 /// A member's objective over the interval (`from`, `at`]: its curve
 /// column's mean over the interval's bins, each weighted by its steps.
 fn objective(pbt: &Pbt, o: &TrialOutcome, from: u32, at: u32) -> Option<f64> {
@@ -397,17 +372,8 @@ fn objective(pbt: &Pbt, o: &TrialOutcome, from: u32, at: u32) -> Option<f64> {
         Objective::FinalError => super::tune::TRACKING_ERROR,
         Objective::Column(c) => c,
     };
-    let (mut sum, mut n, mut start) = (0.0, 0.0, 0);
-    for b in &o.bins {
-        if b.step_end > from && b.step_end <= at {
-            let w = f64::from(b.step_end - start);
-            sum += b.value(column) * w;
-            n += w;
-        }
-        start = b.step_end;
-    }
-    let mean = sum / n;
-    (n > 0.0 && !mean.is_nan()).then_some(mean)
+    let mean = window_mean(o, column, from, at);
+    (!mean.is_nan()).then_some(mean)
 }
 
 /// The trial-steps the share's population trials still take: every

@@ -155,7 +155,12 @@ fn failures(sweep: &Sweep, trials: &[Trial], outcomes: &[&TrialOutcome], at: u32
 /// steps, each weighted by its steps (exact where the half starts on a
 /// bin's edge, as a rung's does).
 fn half_mean(o: &TrialOutcome, c: usize, at: u32) -> f64 {
-    let from = crate::backend::final_from(at);
+    window_mean(o, c, crate::backend::final_from(at), at)
+}
+
+/// Column `c`'s mean over the bins that end in (`from`, `at`], each
+/// weighted by its steps; NaN where none does.
+pub(super) fn window_mean(o: &TrialOutcome, c: usize, from: u32, at: u32) -> f64 {
     let (mut sum, mut n, mut start) = (0.0, 0.0, 0);
     for b in &o.bins {
         if b.step_end > from && b.step_end <= at {
@@ -168,24 +173,28 @@ fn half_mean(o: &TrialOutcome, c: usize, at: u32) -> f64 {
     sum / n
 }
 
+/// Two objectives in rank order, best first (`maximise` ranks the
+/// highest first); one that could not be read ranks last.
+pub(super) fn by_objective(maximise: bool, a: Option<f64>, b: Option<f64>) -> std::cmp::Ordering {
+    let sign = if maximise { -1.0 } else { 1.0 };
+    match (a.map(|v| sign * v), b.map(|v| sign * v)) {
+        (Some(x), Some(y)) => x.total_cmp(&y),
+        (Some(_), None) => std::cmp::Ordering::Less,
+        (None, Some(_)) => std::cmp::Ordering::Greater,
+        (None, None) => std::cmp::Ordering::Equal,
+    }
+}
+
 /// A configuration's index, objective and replicates failed at a rung.
 type Scored = (u32, Option<f64>, usize);
 
 /// Ranks `alive` best first: those within `max_failed` before the rest,
 /// each by objective (`None` last; ties to the lower index).
 fn rank(tune: &Tune, mut scored: Vec<Scored>) -> Vec<Scored> {
-    let sign = if tune.maximise { -1.0 } else { 1.0 };
     scored.sort_by(|a, b| {
-        let key = |x: &Option<f64>| x.map(|v| sign * v);
-        let objective = match (key(&a.1), key(&b.1)) {
-            (Some(x), Some(y)) => x.total_cmp(&y),
-            (Some(_), None) => std::cmp::Ordering::Less,
-            (None, Some(_)) => std::cmp::Ordering::Greater,
-            (None, None) => std::cmp::Ordering::Equal,
-        };
         tune.too_many_failed(a.2)
             .cmp(&tune.too_many_failed(b.2))
-            .then(objective)
+            .then(by_objective(tune.maximise, a.1, b.1))
             .then(a.0.cmp(&b.0))
     });
     scored

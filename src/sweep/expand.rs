@@ -388,14 +388,7 @@ fn configurations(
     if let Some((key, v)) = entries.iter().find(|(k, v)| is_axis(k, v.get_ref())) {
         return Err(loc.key_at(v.span(), &within, key, "a list or range among distributions; draw every tuned key (a list as { dist = \"choice\", values = [...] }), or list every one (their grid gives the configurations)"));
     }
-    let draws =
-        random_draws(entries).map_err(|(span, key, e)| loc.key_at(span, &within, &key, e))?;
-    Ok((0..n)
-        .map(|c| {
-            let mut rng = ChaCha8Rng::seed_from_u64(identity::sample_seed(seed, &group.name, c));
-            draws.iter().map(|(i, d)| (*i, d.draw(&mut rng))).collect()
-        })
-        .collect())
+    draws_of(seed, group, entries, &within, n, loc)
 }
 
 /// A population's members' first values, the same in every condition:
@@ -408,11 +401,24 @@ fn members(
 ) -> Result<Vec<Vec<(usize, Value)>>, InputError> {
     let (pbt, entries) = group.pbt.as_ref().expect("a population-trained group");
     let within = Within::Table(&group.name, "pbt");
+    draws_of(seed, group, entries, &within, pbt.population, loc)
+}
+
+/// `n` draws of `entries`' distributions, each from a generator of its
+/// own keyed by the group and its index (as a random group's samples).
+fn draws_of(
+    seed: u64,
+    group: &RawGroup,
+    entries: &Entries,
+    within: &Within,
+    n: u32,
+    loc: &Locator,
+) -> Result<Vec<Vec<(usize, Value)>>, InputError> {
     let draws =
-        random_draws(entries).map_err(|(span, key, e)| loc.key_at(span, &within, &key, e))?;
-    Ok((0..pbt.population)
-        .map(|m| {
-            let mut rng = ChaCha8Rng::seed_from_u64(identity::sample_seed(seed, &group.name, m));
+        random_draws(entries).map_err(|(span, key, e)| loc.key_at(span, within, &key, e))?;
+    Ok((0..n)
+        .map(|k| {
+            let mut rng = ChaCha8Rng::seed_from_u64(identity::sample_seed(seed, &group.name, k));
             draws.iter().map(|(i, d)| (*i, d.draw(&mut rng))).collect()
         })
         .collect())

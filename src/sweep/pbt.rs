@@ -96,6 +96,16 @@ impl Pbt {
             .collect()
     }
 
+    /// The learned keys' values among a cell's `values`, in the group's
+    /// order (a learned key is a number).
+    pub fn learned_values(&self, values: &[Value]) -> Vec<f64> {
+        let number = |v: &Value| v.number().expect("a learned key is a number");
+        self.learned
+            .iter()
+            .map(|l| number(&values[l.index]))
+            .collect()
+    }
+
     /// How many members are replaced at a decision: ⌊quantile · population⌋,
     /// at least one.
     pub fn replaced(&self) -> usize {

@@ -342,3 +342,16 @@ pub fn killed_and_resumed(
     eprintln!("{kills} kills");
     kills
 }
+
+/// Every manifest of the results directory `out` (one per shard), parsed.
+pub fn manifests(out: &Path) -> Vec<serde_json::Value> {
+    let mut all = Vec::new();
+    for entry in std::fs::read_dir(out).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        if name.starts_with("manifest") && name.ends_with(".json") {
+            all.push(serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap());
+        }
+    }
+    all
+}

@@ -484,18 +484,6 @@ pub fn cells_table(
     crate::output::cells_batch(sweep, Summary::figures(summary, &keys))
 }
 
-/// The cells table of the results directory `out` as it stands, with each
-/// cell's figures over the trials written (null before any: a fresh run).
-pub fn cells_table_of(
-    out: &std::path::Path,
-    sweep: &crate::sweep::Sweep,
-) -> arrow_array::RecordBatch {
-    let summary = Dataset::open(out)
-        .ok()
-        .and_then(|data| summarize(&data, Options::default()).ok());
-    cells_table(sweep, summary.as_ref())
-}
-
 impl Summary {
     /// The cells table's figures of the cells `keys`, in that order: n,
     /// diverged, failed, mean, SEM, the bootstrap interval and median of the final
