@@ -120,6 +120,7 @@ class Results:
         y: Optional[str] = None,
         bins: int = 8,
         compare: Union[bool, Keys] = None,
+        pbt: bool = False,
         fail_above: Optional[float] = None,
     ) -> list[pathlib.Path]: ...
     def report(

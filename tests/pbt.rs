@@ -527,6 +527,149 @@ fn the_lineage_table_and_the_best_schedules_follow_the_decisions() {
 }
 
 /// A learned key's place among the sweep's learned keys (sorted).
+#[test]
+fn the_population_figure_and_the_report_show_every_members_schedule() {
+    let dir = scratch("pbt-figure");
+    let out = run(&dir, "run", SWEEP, &["--backend", "cpu"]);
+    let figures = dir.join("figures");
+    let drawn = command(&[
+        "plot",
+        out.to_str().unwrap(),
+        "--pbt",
+        "--out",
+        figures.to_str().unwrap(),
+    ])
+    .output()
+    .unwrap();
+    assert!(
+        drawn.status.success(),
+        "{}",
+        String::from_utf8_lossy(&drawn.stderr)
+    );
+    assert!(std::fs::metadata(figures.join("pbt.png")).unwrap().len() > 10_000);
+    // A row per population, key, member and interval, each the value the
+    // lineage table gives that member from that step on.
+    let lineage = lineage_values(&out);
+    let csv = std::fs::read_to_string(figures.join("pbt.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let at = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<String>> = lines.map(split_csv).collect();
+    assert_eq!(rows.len(), 2 * 2 * 6 * 3);
+    let mut best = BTreeMap::<(String, String), Vec<String>>::new();
+    for r in &rows {
+        let key = (r[at("condition")].clone(), r[at("key")].clone());
+        let member: u32 = r[at("member")].parse().unwrap();
+        let from: u32 = r[at("from_step")].parse().unwrap();
+        let value: f64 = r[at("value")].parse().unwrap();
+        let (group, condition) = (&r[at("group")], &r[at("condition")]);
+        assert_eq!(group, "learn");
+        let expected = lineage
+            .iter()
+            .find(|l| {
+                l.0 == member && l.1 == from && condition.contains(&format!("p_correct={}", l.2))
+            })
+            .map(|l| if key.1 == "smear" { l.3 } else { l.4 });
+        assert_eq!(Some(value), expected, "{r:?}");
+        if r[at("best")] == "true" {
+            best.entry(key).or_default().push(r[at("member")].clone());
+        }
+    }
+    assert_eq!(
+        best.len(),
+        4,
+        "every population's every key has a best member"
+    );
+    for members in best.values() {
+        assert!(members.windows(2).all(|w| w[0] == w[1]) && members.len() == 3);
+    }
+    // The report shows the populations' section and the same figure.
+    let page = dir.join("report.html");
+    let report = command(&[
+        "report",
+        out.to_str().unwrap(),
+        "--out",
+        page.to_str().unwrap(),
+    ])
+    .output()
+    .unwrap();
+    assert!(
+        report.status.success(),
+        "{}",
+        String::from_utf8_lossy(&report.stderr)
+    );
+    let html = std::fs::read_to_string(&page).unwrap();
+    assert!(html.contains("Each condition of <code>learn</code> trains a population"));
+    assert!(html.contains("download=\"pbt.csv\"") && html.contains("download=\"lineage.csv\""));
+    assert!(
+        html.contains("black: the best member&#39;s schedule")
+            || html.contains("black: the best member's schedule")
+    );
+    // A directory without populations is told so.
+    let plain = run(&dir, "plain", "name = \"plain\"\nseed = 1\nsteps = 200\nfail_above = 10\n[[group]]\nname = \"g\"\nreplicates = 2\n", &["--backend", "cpu"]);
+    let refused = command(&["plot", plain.to_str().unwrap(), "--pbt"])
+        .output()
+        .unwrap();
+    assert!(!refused.status.success());
+    let why = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        why.contains("holds no trained population ([group.pbt]"),
+        "{why}"
+    );
+}
+
+/// The lineage table's member rows: (member, step, p_correct of its
+/// condition, smear, alpha_mu).
+fn lineage_values(out: &Path) -> Vec<(u32, u32, f64, f64, f64)> {
+    let path = out.join(hfsweep::output::LINEAGE);
+    let bytes = bytes::Bytes::from(std::fs::read(&path).unwrap());
+    let batches = hfsweep::output::read_parquet(&path, &bytes).unwrap();
+    let sweep = Sweep::parse(SWEEP, "pbt").unwrap();
+    let mut rows = Vec::new();
+    for b in &batches {
+        let text = |name: &str, r: usize| {
+            let a = b.column_by_name(name).unwrap();
+            hfsweep::table::batch::text(b.schema().field_with_name(name).unwrap(), a, r).unwrap()
+        };
+        for r in 0..b.num_rows() {
+            if text("role", r) != "member" {
+                continue;
+            }
+            let trial: u64 = text("trial_id", r).parse().unwrap();
+            let t = sweep.trials.iter().find(|t| t.trial_id == trial).unwrap();
+            let p_correct = hfsweep::model::params::SPECS
+                .iter()
+                .position(|s| s.name == "p_correct")
+                .map(|i| sweep.cells[t.cell as usize].values[i].number().unwrap())
+                .unwrap();
+            rows.push((
+                text("member", r).parse().unwrap(),
+                text("step", r).parse().unwrap(),
+                p_correct,
+                text("smear", r).parse().unwrap(),
+                text("alpha_mu", r).parse().unwrap(),
+            ));
+        }
+    }
+    rows
+}
+
+/// A CSV line's fields, quotes removed (no field holds a comma in quotes
+/// but the condition, which this splits around).
+fn split_csv(line: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let (mut field, mut quoted) = (String::new(), false);
+    for ch in line.chars() {
+        match ch {
+            '"' => quoted = !quoted,
+            ',' if !quoted => out.push(std::mem::take(&mut field)),
+            c => field.push(c),
+        }
+    }
+    out.push(field);
+    out
+}
+
 fn pbt_index(key: &str) -> usize {
     ["alpha_mu", "smear"]
         .iter()

@@ -182,11 +182,12 @@ impl Results {
 
     /// Draws the figures `hfsweep plot` draws (PNG, SVG and each one's
     /// numbers as CSV) into `out`, by default the directory's `figures/`;
-    /// returns the paths written. `by`, `x`, `y`, `bins` and `compare` are
-    /// the command's flags: `compare=True` draws the study figure, and
-    /// groups (a list, names joined by commas, or `"all"`) the figure of
-    /// those groups in each condition.
-    #[pyo3(signature = (out = None, *, by = None, x = None, y = None, bins = summary::BINS as i64, compare = None, fail_above = None))]
+    /// returns the paths written. `by`, `x`, `y`, `bins`, `compare` and
+    /// `pbt` are the command's flags: `compare=True` draws the study
+    /// figure, groups (a list, names joined by commas, or `"all"`) the
+    /// figure of those groups in each condition, and `pbt=True` every
+    /// trained population's schedules.
+    #[pyo3(signature = (out = None, *, by = None, x = None, y = None, bins = summary::BINS as i64, compare = None, pbt = false, fail_above = None))]
     #[allow(clippy::too_many_arguments)] // the command's flags, by name
     fn plot(
         &self,
@@ -197,6 +198,7 @@ impl Results {
         y: Option<String>,
         bins: i64,
         compare: Option<&Bound<'_, PyAny>>,
+        pbt: bool,
         fail_above: Option<f64>,
     ) -> PyResult<Vec<PathBuf>> {
         let (study, versus) = match compare {
@@ -214,6 +216,7 @@ impl Results {
                 .map(summary::fail_above)
                 .transpose()
                 .map_err(|e| from_input(&e))?,
+            pbt,
         };
         let mut notes = Vec::new();
         let written = py

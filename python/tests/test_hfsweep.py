@@ -162,6 +162,18 @@ def test_figures_and_the_report_are_the_command_lines(cli, cli_smoke, tmp_path):
     assert not (tmp_path / "none").exists() and not (tmp_path / "none.html").exists()
 
 
+def test_the_population_figure_is_the_command_lines(cli, tmp_path):
+    sweep = ROOT / "sweeps" / "pbt-smoke.toml"
+    res = hfsweep.run(sweep, out=tmp_path / "pbt", backend="cpu", progress=False)
+    ours = res.plot(tmp_path / "ours", pbt=True)
+    cli("plot", tmp_path / "pbt", "--out", tmp_path / "theirs", "--pbt")
+    assert {"pbt.png", "pbt.svg", "pbt.csv"} <= {p.name for p in ours}
+    for name in ("pbt.csv", "pbt.svg"):
+        assert (tmp_path / "ours" / name).read_bytes() == (tmp_path / "theirs" / name).read_bytes(), name
+    schedules = pl.read_csv(tmp_path / "ours" / "pbt.csv")
+    assert set(schedules["key"]) == {"smear", "alpha_mu"} and schedules["best"].any()
+
+
 def test_a_table_shows_itself_in_a_notebook(cli_smoke):
     res = hfsweep.open(cli_smoke)
     answer = res.summarize()

@@ -280,6 +280,11 @@ pub struct PlotArgs {
     /// interval, the control a band.
     #[arg(long, value_delimiter = ',', num_args = 0..=1, value_name = "A,B,…|all")]
     pub compare: Option<Vec<String>>,
+    /// Also draw pbt.png: for each trained population ([group.pbt]), every
+    /// member's learned keys over its steps, coloured by its final error,
+    /// and the best member's schedule, which its finals replay.
+    #[arg(long)]
+    pub pbt: bool,
     #[command(flatten)]
     pub fail: FailArgs,
 }

@@ -17,6 +17,7 @@ pub fn plot(args: PlotArgs) -> anyhow::Result<()> {
         y,
         bins,
         compare,
+        pbt,
         fail,
     } = args;
     let request = hfsweep::plot::Request {
@@ -27,6 +28,7 @@ pub fn plot(args: PlotArgs) -> anyhow::Result<()> {
         compare: compare.as_ref().is_some_and(Vec::is_empty),
         versus: compare.unwrap_or_default(),
         fail_above: fail.fail_above,
+        pbt,
     };
     for path in hfsweep::plot::draw(&dir, out.as_deref(), &request, warn)? {
         outln!("{}", path.display());

@@ -143,7 +143,7 @@ fn draw_heatmap<DB: DrawingBackend>(
 
 /// A vertical colour bar from `lo` (bottom) to `hi` (top) in the heatmap's
 /// viridis scale, labelled at its ends and middle, rad.
-fn colour_bar<DB: DrawingBackend>(
+pub(super) fn colour_bar<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     lo: f64,
     hi: f64,

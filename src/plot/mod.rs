@@ -1,7 +1,8 @@
 //! `hfsweep plot`: the paper's Figure 2, learning curves, a heatmap, the
 //! importance of each swept key of a results directory and, with
 //! `--compare`, the study figure of each group against its own knob (or,
-//! `--compare A,B,C`, those groups in each condition), each as PNG and SVG
+//! `--compare A,B,C`, those groups in each condition) and, with `--pbt`,
+//! every trained population's schedules, each as PNG and SVG
 //! with its numbers as CSV beside it. A figure that leaves
 //! diverged trials out says how many.
 
@@ -11,6 +12,7 @@ mod curves;
 mod factors;
 mod heatmap;
 mod importance;
+mod pbt;
 mod tuning;
 mod versus;
 
@@ -81,6 +83,9 @@ pub struct Request {
     pub versus: Vec<String>,
     /// What fails a trial that ran all its steps (`--fail-above`).
     pub fail_above: Option<f64>,
+    /// The population figure too: every member's learned settings over
+    /// its steps (`pbt::Schedules`).
+    pub pbt: bool,
 }
 
 /// A mean with its standard error, over `n` trials.
@@ -450,11 +455,26 @@ pub fn draw(
     };
     let summary = crate::analysis::summary::summarize(&data, options)?;
     let curves = data.read(crate::output::CURVES)?;
+    let schedules = match request.pbt {
+        true => Some(schedules(&data).ok_or_else(|| {
+            anyhow::anyhow!("{} holds no trained population ([group.pbt], its decisions and outcome written) to draw with --pbt", dir.display())
+        })?),
+        false => None,
+    };
     // Drawing takes a while: writers need not wait for it.
     data.done_reading();
-    let drawn = figures(curves, &summary, request)?;
+    let mut drawn = figures(curves, &summary, request)?;
+    drawn
+        .figures
+        .extend(schedules.map(|s| Box::new(s) as Box<dyn Figure>));
     notes(&[summary.notes, drawn.notes].concat());
     write(&drawn.figures, &out)
+}
+
+/// The population figure of `data`'s trained populations, if it has any.
+pub fn schedules(data: &crate::output::Dataset) -> Option<impl Figure> {
+    let populations = crate::analysis::lineage::populations(data);
+    pbt::Schedules::of(&populations, data.sweep.steps)
 }
 
 /// Writes each figure as `NAME.png`, `NAME.svg` and `NAME.csv` into `out`;

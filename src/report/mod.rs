@@ -258,7 +258,8 @@ pub fn html(
         versus: drawn_versus(drawn),
         ..Default::default()
     };
-    let figures: Vec<Box<dyn Figure>> = plot::figures(curves, drawn, &request)?.figures;
+    let mut figures: Vec<Box<dyn Figure>> = plot::figures(curves, drawn, &request)?.figures;
+    figures.extend(plot::schedules(data).map(|s| Box::new(s) as Box<dyn Figure>));
     let mut h = String::new();
     let _ = write!(
         h,
@@ -373,36 +374,40 @@ fn explore_section(summary: &Summary) -> String {
 }
 
 /// Every figure with its caption, and a table per swept key.
-/// For a sweep with tuned groups: what their rows are, the ladder to
-/// download, and the tuned groups and the control compared in every
-/// condition they share and over all of them (`summarize --compare`).
+/// For a sweep with tuned or population-trained groups: what their rows
+/// are, the ladder and the lineage to download, each population's best
+/// schedule, and those groups and the control compared in every condition
+/// they share and over all of them (`summarize --compare`).
 fn tuned_section(data: &Dataset, summary: &Summary) -> String {
-    let tuned: Vec<&str> = summary
-        .groups
-        .iter()
-        .filter(|g| g.tune.is_some())
-        .map(|g| g.name.as_str())
-        .collect();
-    if tuned.is_empty() {
+    let named = |pick: fn(&crate::sweep::Group) -> bool| -> Vec<String> {
+        let groups = summary.groups.iter().filter(|g| pick(g));
+        groups
+            .map(|g| format!("<code>{}</code>", escape(&g.name)))
+            .collect()
+    };
+    let (tuned, trained) = (named(|g| g.tune.is_some()), named(|g| g.pbt.is_some()));
+    if tuned.is_empty() && trained.is_empty() {
         return String::new();
     }
-    let mut h = String::from(
-        "<h2>Tuned groups</h2>
-",
-    );
-    let _ = writeln!(
-        h,
-        "<p>Each condition of {} is searched by successive halving; its rows above are its winner's fresh trials, and the tuning figure below shows each search. The ladder, every configuration at every rung: {}.</p>",
-        tuned.iter().map(|g| format!("<code>{}</code>", escape(g))).collect::<Vec<_>>().join(", "),
-        download("tuning-ladder.csv", &batch::csv(&crate::analysis::ladder::batch(data)))
-    );
-    let edges = crate::analysis::ladder::winners_at_an_edge(data);
-    if let Some(note) = crate::analysis::ladder::edge_note(&edges) {
+    let mut h = String::from("<h2>Tuned groups</h2>\n");
+    if !tuned.is_empty() {
         let _ = writeln!(
             h,
-            "<p class=\"note\">{note}, where a wider range may hold a better one: {}.</p>",
-            escape(&edges.join("; "))
+            "<p>Each condition of {} is searched by successive halving; its rows above are its winner's fresh trials, and the tuning figure below shows each search. The ladder, every configuration at every rung: {}.</p>",
+            tuned.join(", "),
+            download("tuning-ladder.csv", &batch::csv(&crate::analysis::ladder::batch(data)))
         );
+        let edges = crate::analysis::ladder::winners_at_an_edge(data);
+        if let Some(note) = crate::analysis::ladder::edge_note(&edges) {
+            let _ = writeln!(
+                h,
+                "<p class=\"note\">{note}, where a wider range may hold a better one: {}.</p>",
+                escape(&edges.join("; "))
+            );
+        }
+    }
+    if !trained.is_empty() {
+        h += &populations(data, summary, &trained);
     }
     match summary.versus(&compared(summary)) {
         Ok(v) => h += &versus_tables(&v),
@@ -415,10 +420,70 @@ fn tuned_section(data: &Dataset, summary: &Summary) -> String {
     h
 }
 
-/// The groups the report compares in each condition: the tuned groups
-/// and the control, where any group is tuned (else none).
+/// The population-trained groups `trained`: what their rows are, each
+/// condition's best member and its schedule (each key's value from each
+/// step it changed at), and the lineage and `summarize --pbt` to download.
+fn populations(data: &Dataset, summary: &Summary, trained: &[String]) -> String {
+    use crate::analysis::lineage;
+    let all = lineage::populations(data);
+    let mut h = String::new();
+    let _ = writeln!(
+        h,
+        "<p>Each condition of {} trains a population that learns its settings while it trains (docs/PBT.md); its rows above are its best member's schedule replayed on fresh trials, and the population figure below shows every member's settings. Every member's settings at every decision: {}; each best schedule interval by interval: {}.</p>",
+        trained.join(", "),
+        download("lineage.csv", &batch::csv(&lineage::table(&all, data.sweep.steps))),
+        download("pbt-schedules.csv", &batch::csv(&lineage::batch(&all, data, summary)))
+    );
+    h += "<table><tr><th>group</th><th>condition</th><th>best member</th><th>its final error</th><th>population: min, median, max</th><th>best schedule (value from step)</th></tr>\n";
+    for p in &all {
+        let mut errors: Vec<f64> = p.trained.errors.iter().flatten().copied().collect();
+        errors.sort_by(f64::total_cmp);
+        let best = p
+            .trained
+            .errors
+            .get(p.trained.best as usize)
+            .copied()
+            .flatten();
+        let shown = |x: Option<f64>| x.map_or("—".into(), |x| format!("{x:.4}"));
+        let _ = writeln!(
+            h,
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}, {}, {}</td><td>{}</td></tr>",
+            escape(&p.group),
+            escape(&p.label),
+            p.trained.best,
+            shown(best),
+            shown(errors.first().copied()),
+            shown(crate::analysis::stats::median(&errors)),
+            shown(errors.last().copied()),
+            escape(&schedule(p, data.sweep.steps))
+        );
+    }
+    h + "</table>\n"
+}
+
+/// A population's best schedule, key by key: each value and the step it
+/// holds from, where it changes.
+fn schedule(p: &crate::analysis::lineage::Population, steps: u32) -> String {
+    let stretches = p.best_schedule(steps);
+    let keys = p.keys.iter().enumerate().map(|(i, key)| {
+        let mut changes: Vec<String> = Vec::new();
+        let mut last = None;
+        for s in &stretches {
+            if last != Some(s.values[i]) {
+                changes.push(format!("{:.3} ({})", s.values[i], s.from));
+                last = Some(s.values[i]);
+            }
+        }
+        format!("{key}: {}", changes.join(" → "))
+    });
+    keys.collect::<Vec<_>>().join("; ")
+}
+
+/// The groups the report compares in each condition: the tuned and
+/// population-trained groups and the control, where there are any (else
+/// none).
 fn compared(summary: &Summary) -> Vec<String> {
-    let tuned = summary.groups.iter().filter(|g| g.tune.is_some());
+    let tuned = (summary.groups.iter()).filter(|g| g.tune.is_some() || g.pbt.is_some());
     let control = summary.groups.iter().filter(|g| g.control);
     match tuned.clone().next() {
         Some(_) => tuned.chain(control).map(|g| g.name.clone()).collect(),
