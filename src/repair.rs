@@ -420,7 +420,7 @@ pub fn repair(out: &Path, lock_timeout: Option<Duration>) -> anyhow::Result<Repa
     // A rebuilt manifest keeps no population's decisions, so the lineage
     // made from them would outlive them: the next run makes it anew.
     let lineage = out.join(output::LINEAGE);
-    if sweep.cpu_only().is_some() && lineage.exists() {
+    if sweep.trains_populations() && lineage.exists() {
         std::fs::remove_file(&lineage)
             .with_context(|| format!("removing {}", lineage.display()))?;
         notes.push(format!("{}: removed; `run --resume` makes it again from the decisions kept (a population whose decisions a rebuilt manifest lost trains again, to the same decisions)", lineage.display()));

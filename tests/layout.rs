@@ -5,9 +5,9 @@
 //! kernel's bindings against its table (src/backend/gpu/bindings.rs).
 
 use hfsweep::backend::gpu::bindings::Access;
-use hfsweep::backend::gpu::layout::{Config, TrialParams, TrialState};
+use hfsweep::backend::gpu::layout::{Config, Retune, TrialParams, TrialState};
 use hfsweep::backend::gpu::probe::PROBE_ENTRIES;
-use hfsweep::backend::gpu::{module, DENSE_ENTRIES, LAZY_ENTRIES};
+use hfsweep::backend::gpu::{module, DENSE_ENTRIES, EXPLOIT_ENTRIES, LAZY_ENTRIES};
 use hfsweep::backend::lazy::Record;
 use hfsweep::model::agent::AgentConstants;
 use hfsweep::model::emg::{Calibration, Emg};
@@ -62,8 +62,13 @@ fn every_shared_struct_has_the_same_layout_in_rust_and_wgsl() {
         rust::<TrialParams>(),
         rust::<TrialState>(),
         rust::<Record>(),
+        rust::<Retune>(),
     ];
-    for (kernel, entries) in [("dense", &DENSE_ENTRIES), ("lazy", &LAZY_ENTRIES)] {
+    for (kernel, entries) in [
+        ("dense", &DENSE_ENTRIES),
+        ("lazy", &LAZY_ENTRIES),
+        ("exploit", &EXPLOIT_ENTRIES),
+    ] {
         let wgsl = reflect(&module(entries));
         for (name, fields, size) in &twins {
             let Some((_, members, wgsl_size)) = wgsl.iter().find(|(n, ..)| n == name) else {
@@ -88,30 +93,66 @@ fn a_field_whose_wgsl_type_aligns_otherwise_is_caught() {
 /// kernel within it runs under any adapter's limits, a browser's too.
 const WEBGPU_STORAGE_BUFFERS: usize = 8;
 
+/// Each entry point of a module and the bindings it uses (wgpu derives a
+/// pipeline's layout from them): (entry, [(name, space)]).
+fn used(source: &str) -> Vec<(String, Vec<(String, naga::AddressSpace)>)> {
+    let module = naga::front::wgsl::parse_str(source).unwrap();
+    let info = naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::all(),
+    )
+    .validate(&module)
+    .unwrap();
+    module
+        .entry_points
+        .iter()
+        .enumerate()
+        .map(|(i, e)| {
+            let function = info.get_entry_point(i);
+            let globals = (module.global_variables.iter())
+                .filter(|(h, v)| v.binding.is_some() && !function[*h].is_empty())
+                .map(|(_, v)| (v.name.clone().unwrap_or_default(), v.space))
+                .collect();
+            (e.name.clone(), globals)
+        })
+        .collect()
+}
+
 #[test]
 fn each_kernel_binds_at_most_webgpus_default_of_storage_buffers() {
-    for (kernel, entries) in [("dense", &DENSE_ENTRIES), ("lazy", &LAZY_ENTRIES)] {
-        let source = module(entries);
-        let module = naga::front::wgsl::parse_str(&source).unwrap();
-        let storage = module
-            .global_variables
-            .iter()
-            .filter(|(_, v)| matches!(v.space, naga::AddressSpace::Storage { .. }))
-            .count();
-        let uniform = module
-            .global_variables
-            .iter()
-            .filter(|(_, v)| v.space == naga::AddressSpace::Uniform)
-            .count();
-        assert!(
-            storage <= WEBGPU_STORAGE_BUFFERS,
-            "the {kernel} kernel declares {storage} storage buffers, more than WebGPU's default of {WEBGPU_STORAGE_BUFFERS}"
-        );
-        assert_eq!(
-            uniform, 1,
-            "the {kernel} kernel's config is its one uniform"
-        );
+    for (kernel, entries) in [
+        ("dense", &DENSE_ENTRIES),
+        ("lazy", &LAZY_ENTRIES),
+        ("exploit", &EXPLOIT_ENTRIES),
+    ] {
+        for (entry, globals) in used(&module(entries)) {
+            let storage = (globals.iter())
+                .filter(|(_, space)| matches!(space, naga::AddressSpace::Storage { .. }))
+                .count();
+            let uniform = (globals.iter())
+                .filter(|(_, space)| *space == naga::AddressSpace::Uniform)
+                .count();
+            assert!(
+                storage <= WEBGPU_STORAGE_BUFFERS,
+                "the {kernel} kernel's {entry} binds {storage} storage buffers, more than WebGPU's default of {WEBGPU_STORAGE_BUFFERS}"
+            );
+            assert_eq!(
+                uniform, 1,
+                "the {kernel} kernel's {entry}: its config is its one uniform"
+            );
+        }
     }
+}
+
+#[test]
+fn the_retune_binds_what_its_bind_group_is_built_from() {
+    let entries = used(&module(&EXPLOIT_ENTRIES));
+    let (_, globals) = entries.iter().find(|(e, _)| e == "retune_lazy").unwrap();
+    let mut names: Vec<&str> = globals.iter().map(|(n, _)| n.as_str()).collect();
+    names.sort_unstable();
+    let mut declared = hfsweep::backend::gpu::bindings::RETUNE.to_vec();
+    declared.sort_unstable();
+    assert_eq!(names, declared);
 }
 
 #[test]
@@ -119,6 +160,7 @@ fn each_kernel_binds_what_its_table_declares_where_it_declares_it() {
     for (kernel, entries) in [
         ("dense", &DENSE_ENTRIES),
         ("lazy", &LAZY_ENTRIES),
+        ("exploit", &EXPLOIT_ENTRIES),
         ("probe", &PROBE_ENTRIES),
     ] {
         let source = module(entries);

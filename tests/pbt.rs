@@ -172,48 +172,74 @@ fn with_rule(rule: &str, keys: &str) -> String {
 }
 
 #[test]
-fn the_fast_backend_decides_as_the_reference_and_follows_it() {
+fn every_backend_decides_as_the_fast_one_and_follows_it() {
     let scale = "feedback_scale = { dist = \"uniform\", low = 0.5, high = 2.0 }\n";
     let alpha = "alpha_mu = { dist = \"loguniform\", low = 0.002, high = 0.05 }\n";
+    // The reference within rounding; a GPU (lavapipe in CI) within the
+    // tolerance of its own arithmetic (loose transcendentals, fused
+    // multiply-adds).
+    let mut others = vec![("cpu-ref", 1e-5, 1e-4)];
+    if common::gpu(None).is_some() {
+        others.push(("gpu", 1e-3, 2e-3));
+    }
     // Each rule, learning a step size the lazy method folds into its sums
     // (COACH's own scales with feedback_scale).
+    // And a layout of fewer features than the ring has slots (the GPU's
+    // copies go through one buffer of the largest region's size).
+    let tiny = with_rule("coach", &format!("{scale}{alpha}")).replace(
+        "fail_above = 10\n",
+        "fail_above = 10\n[base]\ntile_resolutions = [2]\ntilings = 1\n",
+    );
     for (name, text) in [
         ("reward", SWEEP.to_string()),
         ("coach", with_rule("coach", &format!("{scale}{alpha}"))),
         ("tamer", with_rule("tamer", &format!("{scale}{alpha}"))),
+        ("tiny", tiny),
     ] {
         let dir = scratch(&format!("pbt-backends-{name}"));
         let fast = run(&dir, "fast", &text, &["--backend", "cpu"]);
-        let reference = run(&dir, "reference", &text, &["--backend", "cpu-ref"]);
-        let (ours, theirs) = (decisions(&fast), decisions(&reference));
-        assert_eq!(
-            ours.keys().collect::<Vec<_>>(),
-            theirs.keys().collect::<Vec<_>>()
-        );
-        assert!(
-            ours.values().any(|(_, _, copies)| !copies.is_empty()),
-            "{name}: no copy"
-        );
-        for (key, (ranked, objectives, copies)) in &ours {
-            let (r, o, c) = &theirs[key];
-            assert_eq!((ranked, copies), (r, c), "{name}: {key:?}");
-            for (a, b) in objectives.iter().zip(o) {
-                assert!(
-                    (a.unwrap() - b.unwrap()).abs() < 1e-5,
-                    "{name}: {key:?}: {a:?} against {b:?}"
-                );
-            }
+        for &(backend, objective, error) in &others {
+            let other = run(&dir, backend, &text, &["--backend", backend]);
+            let what = format!("{name} on {backend}");
+            follows(&fast, &other, &what, objective, error);
         }
-        let (ours, theirs) = (trials(&fast), trials(&reference));
-        for (id, (error, curve)) in &ours {
-            let (e, c) = &theirs[id];
+    }
+}
+
+/// Whether the run in `other` made `fast`'s decisions, with objectives
+/// within `objective`, and its trials' final errors and curves within
+/// `error`.
+fn follows(fast: &Path, other: &Path, what: &str, objective: f64, error: f64) {
+    let (ours, theirs) = (decisions(fast), decisions(other));
+    assert_eq!(
+        ours.keys().collect::<Vec<_>>(),
+        theirs.keys().collect::<Vec<_>>()
+    );
+    assert!(
+        ours.values().any(|(_, _, copies)| !copies.is_empty()),
+        "{what}: no copy"
+    );
+    for (key, (ranked, objectives, copies)) in &ours {
+        let (r, o, c) = &theirs[key];
+        assert_eq!((ranked, copies), (r, c), "{what}: {key:?}");
+        for (a, b) in objectives.iter().zip(o) {
             assert!(
-                (error.unwrap() - e.unwrap()).abs() < 1e-4,
-                "{name}: trial {id}: {error:?} against {e:?}"
+                (a.unwrap() - b.unwrap()).abs() < objective,
+                "{what}: {key:?}: {a:?} against {b:?}"
             );
-            for (a, b) in curve.iter().zip(c) {
-                assert!((a - b).abs() < 1e-4, "{name}: trial {id}'s curve");
-            }
+        }
+    }
+    let (ours, theirs) = (trials(fast), trials(other));
+    assert_eq!(ours.len(), theirs.len(), "{what}");
+    for (id, (e, curve)) in &ours {
+        let (f, c) = &theirs[id];
+        // (None: the trial diverged on both.)
+        assert!(
+            e.zip(*f).map_or(e == f, |(e, f)| (e - f).abs() < error),
+            "{what}: trial {id}: {e:?} against {f:?}"
+        );
+        for (a, b) in curve.iter().zip(c) {
+            assert!((a - b).abs() < error as f32, "{what}: trial {id}'s curve");
         }
     }
 }
@@ -714,30 +740,6 @@ fn a_written_population_keeps_its_training_and_its_conditions_may_grow() {
     assert!(before.iter().all(|(k, v)| after.get(k) == Some(v)));
     assert_eq!(grown.len(), written.len() + 6 + 10);
     assert!(written.iter().all(|(k, v)| grown.get(k) == Some(v)));
-}
-
-#[test]
-fn auto_takes_the_cpu_for_a_sweep_that_trains_populations() {
-    let dir = scratch("pbt-auto");
-    std::fs::create_dir_all(&dir).unwrap();
-    let file = dir.join("auto.toml");
-    std::fs::write(&file, SWEEP).unwrap();
-    let out = dir.join("auto");
-    let o = command(&[
-        "run",
-        file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ])
-    .output()
-    .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(o.status.success(), "{err}");
-    assert!(
-        err.contains("backend: cpu")
-            && err.contains("(auto: its [group.pbt] populations train on the CPU backends)"),
-        "{err}"
-    );
 }
 
 #[test]

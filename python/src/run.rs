@@ -87,11 +87,7 @@ pub fn run(
         },
     };
     let (shown, callback) = progress_of(progress)?;
-    let options = backend::Options {
-        cpu_only: sweep.cpu_only(),
-        ..backend::Options::default()
-    };
-    let (backend, _) = backend::select(choice, &options).map_err(to_py)?;
+    let (backend, _) = backend::select(choice, &backend::Options::default()).map_err(to_py)?;
     let opts = RunOptions {
         force,
         resume,

@@ -82,9 +82,7 @@ pub trait Resident {
     /// `to` takes trial `from`'s learned state (`Stepper::take_learned`),
     /// or keeps its own, and goes on under `params`. A trial that diverged
     /// or stopped is left as it is, and is no trial's `from`.
-    fn exploit(&mut self, _copies: &[Exploit]) -> anyhow::Result<()> {
-        anyhow::bail!("this backend does not train populations ([group.pbt]); run them with --backend cpu or cpu-ref")
-    }
+    fn exploit(&mut self, copies: &[Exploit]) -> anyhow::Result<()>;
 }
 
 /// One member's exploit at a decision (`Resident::exploit`): it takes
@@ -179,11 +177,6 @@ pub trait Backend: Sync {
     fn take_phases(&self) -> Option<Phases> {
         None
     }
-
-    /// Whether its batches run `Resident::exploit` (population-based training).
-    fn trains_populations(&self) -> bool {
-        false
-    }
 }
 
 /// A backend's outcomes for `trials`, run in its own batch sizes.
@@ -223,9 +216,6 @@ pub struct Options {
     pub cutoff: f64,
     /// Invocations per GPU workgroup.
     pub workgroup: u32,
-    /// Why `auto` must take the CPU whatever GPU is found
-    /// (`Sweep::cpu_only`).
-    pub cpu_only: Option<&'static str>,
 }
 
 impl Options {
@@ -252,7 +242,6 @@ impl Default for Options {
             memory: None,
             cutoff: lazy::DEFAULT_CUTOFF,
             workgroup: gpu::WORKGROUP,
-            cpu_only: None,
         }
     }
 }
@@ -281,9 +270,6 @@ pub fn select(choice: Choice, options: &Options) -> anyhow::Result<(Box<dyn Back
             Ok((Box::new(g), line))
         }
         Choice::Auto => {
-            if let Some(why) = options.cpu_only {
-                return Ok((cpu(), format!("backend: cpu, {} (auto: {why})", isa()?)));
-            }
             if options.hardware_gpu() {
                 if let Ok(g) = open() {
                     let line = format!("backend: {} (auto: a GPU adapter was found)", g.label());

@@ -63,10 +63,6 @@ impl<T: Threads> super::Backend for T {
         batch_size()
     }
 
-    fn trains_populations(&self) -> bool {
-        true
-    }
-
     fn start<'a>(
         &'a self,
         sweep: &Sweep,

@@ -550,7 +550,6 @@ impl BackendArgs {
             memory: self.gpu_memory,
             cutoff: self.trace_cutoff,
             workgroup: self.workgroup,
-            cpu_only: None,
         }
     }
 }

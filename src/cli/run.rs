@@ -37,11 +37,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         stop: Some(stop.clone()),
         trace_cutoff: None,
     };
-    let options = backend::Options {
-        cpu_only: sweep.cpu_only(),
-        ..how.into_options()
-    };
-    let (backend, picked) = backend::select(backend, &options)?;
+    let (backend, picked) = backend::select(backend, &how.into_options())?;
     opts.trace_cutoff = backend.trace_cutoff();
     hfsweep::run::check_fits(&sweep, backend.as_ref(), &opts)?;
     let claim = hfsweep::run::claim(&out, &sweep, &opts)?;

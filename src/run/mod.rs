@@ -114,9 +114,9 @@ pub fn check_fits(
     check_trains(sweep, backend, opts)
 }
 
-/// Refuses a share with population members on a backend that cannot train
-/// them, or whose largest population cannot be held at once: a population
-/// trains resident in one batch.
+/// Refuses a share whose largest population cannot be held at once: a
+/// population trains resident in one batch, its states in the device's
+/// memory on a GPU and its curves in the host's.
 fn check_trains(sweep: &Sweep, backend: &dyn Backend, opts: &RunOptions) -> Result<(), InputError> {
     let mut members: std::collections::HashMap<u64, u64> = Default::default();
     for t in sweep
@@ -132,12 +132,30 @@ fn check_trains(sweep: &Sweep, backend: &dyn Backend, opts: &RunOptions) -> Resu
         return Ok(());
     };
     let origin = &sweep.origin;
-    if !backend.trains_populations() {
-        return Err(InputError::in_origin(origin, format!("its [group.pbt] populations train on the CPU backends only for now; run it with --backend cpu (or cpu-ref, or auto), not {}", backend.name())));
+    let states = backend.bytes_per_trial(sweep) * largest;
+    let too_many = |needed: u64, room: u64, of: &str| -> InputError {
+        InputError::in_origin(origin, format!("a population of {largest} members trains resident in one batch and needs {}, more than the {} that {of} leaves; lower `population` in [group.pbt]", memory::bytes(needed), memory::bytes(room)))
+    };
+    if let Some(budget) = backend.device_budget().filter(|&b| states > b) {
+        return Err(too_many(
+            states,
+            budget,
+            &format!("{}'s memory budget (--gpu-memory)", backend.name()),
+        ));
     }
-    let needed = (backend.bytes_per_trial(sweep) + curve_bytes(sweep)) * largest;
+    // A device's batch is bounded by its buffers' limits too.
+    let holds = backend.batch_size(sweep) as u64;
+    if !backend.states_in_host_memory() && largest > holds {
+        return Err(InputError::in_origin(origin, format!("a population of {largest} members trains resident in one batch, and {} holds at most {holds} trials of this sweep in one; lower `population` in [group.pbt], raise --gpu-memory, or use --backend cpu", backend.name())));
+    }
+    let host = curve_bytes(sweep) * largest
+        + if backend.states_in_host_memory() {
+            states
+        } else {
+            0
+        };
     match memory::available() {
-        Some(a) if needed > a.bytes => Err(InputError::in_origin(origin, format!("a population of {largest} members trains resident in one batch and needs {}, more than the {} that {} leaves; lower `population` in [group.pbt]", memory::bytes(needed), memory::bytes(a.bytes), a.limit))),
+        Some(a) if host > a.bytes => Err(too_many(host, a.bytes, a.limit)),
         _ => Ok(()),
     }
 }

@@ -559,6 +559,9 @@ mod tests {
         fn finish(self: Box<Self>) -> anyhow::Result<Vec<TrialOutcome>> {
             self.inner.finish()
         }
+        fn exploit(&mut self, copies: &[crate::backend::Exploit]) -> anyhow::Result<()> {
+            self.inner.exploit(copies)
+        }
     }
 
     impl Backend for Watch<'_> {

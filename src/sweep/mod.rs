@@ -568,13 +568,9 @@ impl Sweep {
         columns
     }
 
-    /// Why the sweep runs on the CPU backends only, if it does: its
-    /// populations train there (`auto` takes the CPU then).
-    pub fn cpu_only(&self) -> Option<&'static str> {
-        self.groups
-            .iter()
-            .any(|g| g.pbt.is_some())
-            .then_some("its [group.pbt] populations train on the CPU backends")
+    /// Whether a group of the sweep trains populations (`[group.pbt]`).
+    pub fn trains_populations(&self) -> bool {
+        self.groups.iter().any(|g| g.pbt.is_some())
     }
 
     /// The final error above which a trial of `cell` that ran all its

@@ -83,36 +83,74 @@ pub const DENSE: &[Binding] = &[
     PROGRESS,
 ];
 
+const RECORDS: Binding = binding(
+    "records",
+    "array<Record>",
+    ReadWrite,
+    true,
+    "Per trial, one record per feature.",
+);
+const LAZY_ACTIVE: Binding = binding(
+    "active_set",
+    "array<u32>",
+    ReadWrite,
+    true,
+    "Per trial, the active features of s_{t+1} as V(s_{t+1})'s pass walked them (s_t's after a step, which the host reads back; a trial stopped by a δ that is not finite keeps those of the s_{t+1} it did not reach); the passes over s_t walk its tiles again rather than read them.",
+);
+const RING: Binding = binding(
+    "ring",
+    "array<vec4<f32>>",
+    ReadWrite,
+    true,
+    "Per trial, `lazy::ring_entries`: per ring slot τ & (slots − 1) the sums since τ (A_c, A_λ, A_h, 0), then the slots' s_τ, two an entry.",
+);
+const POWERS: Binding = binding(
+    "powers",
+    "array<vec4<f32>>",
+    Read,
+    false,
+    "Per set of decays, (c^j, λ_w^j, λ_r^j, 0) for j in 0..=K, λ_r a rule's decay; a trial's start at its params' `powers`. Bound whole: a batch's trials mostly share one set.",
+);
+
 /// The lazy kernel's (`lazy.wgsl`).
 pub const LAZY: &[Binding] = &[
     CONFIG,
     PARAMS,
     STATE,
-    binding("records", "array<Record>", ReadWrite, true, "Per trial, one record per feature."),
-    binding(
-        "active_set",
-        "array<u32>",
-        ReadWrite,
-        true,
-        "Per trial, the active features of s_{t+1} as V(s_{t+1})'s pass walked them (s_t's after a step, which the host reads back; a trial stopped by a δ that is not finite keeps those of the s_{t+1} it did not reach); the passes over s_t walk its tiles again rather than read them.",
-    ),
+    RECORDS,
+    LAZY_ACTIVE,
     FLOATS,
-    binding(
-        "ring",
-        "array<vec4<f32>>",
-        ReadWrite,
-        true,
-        "Per trial, `lazy::ring_entries`: per ring slot τ & (slots − 1) the sums since τ (A_c, A_λ, A_h, 0), then the slots' s_τ, two an entry.",
-    ),
-    binding(
-        "powers",
-        "array<vec4<f32>>",
-        Read,
-        false,
-        "Per set of decays, (c^j, λ_w^j, λ_r^j, 0) for j in 0..=K, λ_r a rule's decay; a trial's start at its params' `powers`. Bound whole: a batch's trials mostly share one set.",
-    ),
+    RING,
+    POWERS,
     PROGRESS,
 ];
+
+/// The lazy kernel's module with population-based training's retune
+/// (`exploit.wgsl`): the lazy kernel's bindings, whose functions it calls,
+/// and the retunes. Its entry point binds only those it uses (`RETUNE`).
+pub const EXPLOIT: &[Binding] = &[
+    CONFIG,
+    PARAMS,
+    STATE,
+    RECORDS,
+    LAZY_ACTIVE,
+    FLOATS,
+    RING,
+    POWERS,
+    PROGRESS,
+    binding(
+        "retunes",
+        "array<Retune>",
+        Read,
+        false,
+        "The exploit's retunes, one per replaced trial of the window (layout::Retune).",
+    ),
+];
+
+/// The bindings of `EXPLOIT` that its entry point `retune_lazy` uses: its
+/// pipeline's layout, which wgpu derives from what the entry point uses,
+/// has these and no others.
+pub const RETUNE: [&str; 5] = ["config", "records", "floats", "ring", "retunes"];
 
 /// The probe's (`probe.wgsl`): one case an invocation or a workgroup.
 pub const PROBE: &[Binding] = &[

@@ -259,6 +259,7 @@ impl Gpu {
             }
         }
         let floats = floats_of(own, past, bins, models.len());
+        let tables = params.iter().map(|p| p.powers).collect();
         let params = self.storage("params", bytemuck::cast_slice(&params));
         let state = self.storage("state", bytemuck::cast_slice(scalars));
         let active = self.storage("active", bytemuck::cast_slice(active));
@@ -303,6 +304,8 @@ impl Gpu {
                 .timestamps
                 .then(|| Timing::new(&self.device, &self.queue)),
             state,
+            params,
+            tables,
             vecs,
             ring: lazy.map(|l| l.ring),
             floats,
@@ -336,12 +339,31 @@ impl Gpu {
         entries: &[&wgpu::Buffer],
         trials: usize,
     ) -> Vec<(u32, wgpu::BindGroup)> {
-        let n = trials as u64;
-        let bindings = kernel.entries().bindings;
-        let whole = |i: usize| !bindings[i].per_trial;
-        let largest = (0..entries.len())
-            .filter(|&i| !whole(i))
-            .map(|i| entries[i].size() / n)
+        let bound: Vec<Bound> = (kernel.entries().bindings.iter().zip(entries))
+            .enumerate()
+            .map(|(i, (b, &buffer))| Bound {
+                binding: i as u32,
+                buffer,
+                per_trial: b.per_trial,
+            })
+            .collect();
+        self.spans(&bound, trials as u64)
+            .into_iter()
+            .map(|(first, count)| {
+                (
+                    (count as u32).div_ceil(self.trials_per_workgroup(kernel)),
+                    self.window_group(layout, &bound, trials as u64, first, count),
+                )
+            })
+            .collect()
+    }
+
+    /// The windows (first trial, trials) of `n` trials over the buffers
+    /// `bound`: all of them where every per-trial buffer fits one binding,
+    /// else as many as the largest's binding holds.
+    pub(super) fn spans(&self, bound: &[Bound], n: u64) -> Vec<(u64, u64)> {
+        let largest = (bound.iter().filter(|b| b.per_trial))
+            .map(|b| b.buffer.size() / n)
             .max()
             .unwrap_or(1);
         let window = if n * largest <= self.binding_limit() {
@@ -352,40 +374,55 @@ impl Gpu {
         .max(1);
         (0..n)
             .step_by(window as usize)
-            .map(|first| {
-                let count = window.min(n - first);
-                let bindings: Vec<wgpu::BindGroupEntry> = entries
-                    .iter()
-                    .enumerate()
-                    .map(|(i, b)| {
-                        let resource = if whole(i) {
-                            b.as_entire_binding()
-                        } else {
-                            let per = b.size() / n;
-                            wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                                buffer: b,
-                                offset: first * per,
-                                size: wgpu::BufferSize::new(count * per),
-                            })
-                        };
-                        wgpu::BindGroupEntry {
-                            binding: i as u32,
-                            resource,
-                        }
-                    })
-                    .collect();
-                let group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                    label: None,
-                    layout,
-                    entries: &bindings,
-                });
-                (
-                    (count as u32).div_ceil(self.trials_per_workgroup(kernel)),
-                    group,
-                )
-            })
+            .map(|first| (first, window.min(n - first)))
             .collect()
     }
+
+    /// A bind group of `bound` for the window of `count` trials from
+    /// `first` of `n`: each per-trial buffer from the window's first trial,
+    /// the rest whole.
+    pub(super) fn window_group(
+        &self,
+        layout: &wgpu::BindGroupLayout,
+        bound: &[Bound],
+        n: u64,
+        first: u64,
+        count: u64,
+    ) -> wgpu::BindGroup {
+        let entries: Vec<wgpu::BindGroupEntry> = bound
+            .iter()
+            .map(|b| {
+                let resource = if b.per_trial {
+                    let per = b.buffer.size() / n;
+                    wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                        buffer: b.buffer,
+                        offset: first * per,
+                        size: wgpu::BufferSize::new(count * per),
+                    })
+                } else {
+                    b.buffer.as_entire_binding()
+                };
+                wgpu::BindGroupEntry {
+                    binding: b.binding,
+                    resource,
+                }
+            })
+            .collect();
+        self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout,
+            entries: &entries,
+        })
+    }
+}
+
+/// A buffer at a binding of a window's bind group.
+#[derive(Clone, Copy)]
+pub(super) struct Bound<'a> {
+    pub binding: u32,
+    pub buffer: &'a wgpu::Buffer,
+    /// Bound from the window's first trial (else whole).
+    pub per_trial: bool,
 }
 
 /// The tile layout every trial of a batch shares.

@@ -80,6 +80,18 @@ impl TrialParams {
 }
 
 twin_struct! {
+    /// A replaced trial's change of settings at an exploit
+    /// (shaders/exploit.wgsl): the settings its learned state was made
+    /// under, those it goes on under (`now`: WGSL reserves `new`), and the
+    /// trial, from its window's first.
+    pub struct Retune {
+        pub old: TrialParams,
+        pub now: TrialParams,
+        pub trial: u32,
+    }
+}
+
+twin_struct! {
     pub struct TrialState {
         pub theta: f32,
         pub human: f32,

@@ -6,6 +6,7 @@ pub mod bindings;
 mod buffers;
 mod context;
 mod dispatch;
+mod exploit;
 pub mod layout;
 mod lazy;
 mod pipeline;
@@ -16,7 +17,7 @@ mod shader;
 pub use buffers::{Initial, Strided};
 pub use context::{adapters, quiet_loader, AdapterSummary};
 pub use readback::{outcome, Readback, HALTED};
-pub use shader::{module, Entries, DENSE_ENTRIES, LAZY_ENTRIES};
+pub use shader::{module, Entries, DENSE_ENTRIES, EXPLOIT_ENTRIES, LAZY_ENTRIES};
 
 use super::Phases;
 use crate::model::feedback::HISTORY;
@@ -58,6 +59,9 @@ pub struct Gpu {
     queue: wgpu::Queue,
     dense: wgpu::ComputePipeline,
     lazy: wgpu::ComputePipeline,
+    /// Population-based training's retune (`exploit.rs`), built when first
+    /// needed.
+    retune: std::sync::OnceLock<wgpu::ComputePipeline>,
     /// The kernels' override constants.
     kernels: Kernels,
     /// The lazy kernel's truncation (see `lazy.rs`).
@@ -81,6 +85,10 @@ pub struct Batch {
     config: Config,
     pace: Pace,
     state: wgpu::Buffer,
+    params: wgpu::Buffer,
+    /// Each trial's first entry of the lazy kernel's powers (its params'
+    /// `powers`; 0 for the dense kernel).
+    tables: Vec<u32>,
     /// The dense kernel's vectors, or the lazy kernel's records.
     vecs: wgpu::Buffer,
     /// The lazy kernel's ring.
@@ -159,6 +167,7 @@ impl Gpu {
             queue,
             dense,
             lazy,
+            retune: Default::default(),
             kernels,
             cutoff: crate::backend::lazy::DEFAULT_CUTOFF,
             fault,
@@ -248,6 +257,7 @@ impl Gpu {
         Ok(Gpu {
             dense,
             lazy,
+            retune: Default::default(),
             kernels,
             ..self
         })

@@ -26,6 +26,8 @@ struct Unit {
 struct Staged<'a> {
     gpu: &'a Gpu,
     batch: Batch,
+    /// Its trials' models, as population-based training changes them.
+    models: Vec<Model>,
     t: u32,
     steps: u32,
     bin_steps: u32,
@@ -58,6 +60,11 @@ impl Resident for Staged<'_> {
 
     fn finish(self: Box<Self>) -> anyhow::Result<Vec<TrialOutcome>> {
         self.outcomes()
+    }
+
+    fn exploit(&mut self, copies: &[crate::backend::Exploit]) -> anyhow::Result<()> {
+        self.gpu
+            .exploit(&self.batch, &mut self.models, self.t, copies)
     }
 }
 
@@ -157,6 +164,7 @@ impl Backend for Gpu {
         Ok(Box::new(Staged {
             gpu: self,
             batch,
+            models,
             t: 0,
             steps: sweep.steps,
             bin_steps: sweep.bin_steps,

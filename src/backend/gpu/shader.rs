@@ -3,7 +3,7 @@
 //! override constants.
 
 use super::bindings::{self, Binding};
-use super::layout::{self, Config, TrialParams, TrialState};
+use super::layout::{self, Config, Retune, TrialParams, TrialState};
 use super::WORKGROUP;
 use anyhow::bail;
 
@@ -67,6 +67,7 @@ pub(super) fn shared_structs() -> String {
         TrialParams::wgsl(),
         TrialState::wgsl(),
         Record::wgsl(),
+        Retune::wgsl(),
     ]
     .concat()
 }
@@ -85,6 +86,16 @@ pub const DENSE_ENTRIES: Entries = Entries {
 pub const LAZY_ENTRIES: Entries = Entries {
     bindings: bindings::LAZY,
     source: include_str!("../../../shaders/lazy.wgsl"),
+};
+
+/// The lazy kernel's module with population-based training's retune, which
+/// calls its functions (`Gpu::exploit`).
+pub const EXPLOIT_ENTRIES: Entries = Entries {
+    bindings: bindings::EXPLOIT,
+    source: concat!(
+        include_str!("../../../shaders/lazy.wgsl"),
+        include_str!("../../../shaders/exploit.wgsl")
+    ),
 };
 
 /// The kernels' override constants (layout.wgsl).
