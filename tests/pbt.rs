@@ -558,20 +558,13 @@ fn the_population_figure_and_the_report_show_every_members_schedule() {
     let dir = scratch("pbt-figure");
     let out = run(&dir, "run", SWEEP, &["--backend", "cpu"]);
     let figures = dir.join("figures");
-    let drawn = command(&[
+    common::hfsweep(&[
         "plot",
         out.to_str().unwrap(),
         "--pbt",
         "--out",
         figures.to_str().unwrap(),
-    ])
-    .output()
-    .unwrap();
-    assert!(
-        drawn.status.success(),
-        "{}",
-        String::from_utf8_lossy(&drawn.stderr)
-    );
+    ]);
     assert!(std::fs::metadata(figures.join("pbt.png")).unwrap().len() > 10_000);
     // A row per population, key, member and interval, each the value the
     // lineage table gives that member from that step on.
@@ -611,19 +604,12 @@ fn the_population_figure_and_the_report_show_every_members_schedule() {
     }
     // The report shows the populations' section and the same figure.
     let page = dir.join("report.html");
-    let report = command(&[
+    common::hfsweep(&[
         "report",
         out.to_str().unwrap(),
         "--out",
         page.to_str().unwrap(),
-    ])
-    .output()
-    .unwrap();
-    assert!(
-        report.status.success(),
-        "{}",
-        String::from_utf8_lossy(&report.stderr)
-    );
+    ]);
     let html = std::fs::read_to_string(&page).unwrap();
     assert!(html.contains("Each condition of <code>learn</code> trains a population"));
     assert!(html.contains("download=\"pbt.csv\"") && html.contains("download=\"lineage.csv\""));

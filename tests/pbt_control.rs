@@ -7,21 +7,14 @@
 
 mod common;
 
-use common::{command, scratch};
+use common::{hfsweep, scratch};
 
 #[test]
 fn a_replayed_schedule_is_within_noise_of_the_grids_best_at_a_third_of_its_cost() {
     let out = scratch("pbt-control");
     let file = concat!(env!("CARGO_MANIFEST_DIR"), "/sweeps/pbt-control.toml");
     let out = out.to_str().unwrap();
-    let ran = command(&["run", file, "--out", out, "--backend", "cpu"])
-        .output()
-        .unwrap();
-    assert!(
-        ran.status.success(),
-        "{}",
-        String::from_utf8_lossy(&ran.stderr)
-    );
+    hfsweep(&["run", file, "--out", out, "--backend", "cpu"]);
 
     // Trial-steps: every trial runs all its steps (no rungs, no divergence).
     let trials =
@@ -48,14 +41,7 @@ fn a_replayed_schedule_is_within_noise_of_the_grids_best_at_a_third_of_its_cost(
     // In each tone, the paired difference pbt − grid of the replayed
     // trials: its interval holds zero, and it is small beside the grid's
     // own range (the best against the worst value's error).
-    let compared = command(&["summarize", out, "--compare", "pbt,grid", "--format", "csv"])
-        .output()
-        .unwrap();
-    assert!(
-        compared.status.success(),
-        "{}",
-        String::from_utf8_lossy(&compared.stderr)
-    );
+    let compared = hfsweep(&["summarize", out, "--compare", "pbt,grid", "--format", "csv"]);
     let text = String::from_utf8(compared.stdout).unwrap();
     let mut lines = text.lines().filter(|l| l.contains(','));
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();

@@ -112,40 +112,26 @@ const POWERS: Binding = binding(
     "Per set of decays, (c^j, λ_w^j, λ_r^j, 0) for j in 0..=K, λ_r a rule's decay; a trial's start at its params' `powers`. Bound whole: a batch's trials mostly share one set.",
 );
 
+/// The lazy kernel's bindings, then any `extra`.
+macro_rules! lazy {
+    ($($extra:expr),*) => {
+        &[CONFIG, PARAMS, STATE, RECORDS, LAZY_ACTIVE, FLOATS, RING, POWERS, PROGRESS, $($extra),*]
+    };
+}
+
 /// The lazy kernel's (`lazy.wgsl`).
-pub const LAZY: &[Binding] = &[
-    CONFIG,
-    PARAMS,
-    STATE,
-    RECORDS,
-    LAZY_ACTIVE,
-    FLOATS,
-    RING,
-    POWERS,
-    PROGRESS,
-];
+pub const LAZY: &[Binding] = lazy!();
 
 /// The lazy kernel's module with population-based training's retune
 /// (`exploit.wgsl`): the lazy kernel's bindings, whose functions it calls,
 /// and the retunes. Its entry point binds only those it uses (`RETUNE`).
-pub const EXPLOIT: &[Binding] = &[
-    CONFIG,
-    PARAMS,
-    STATE,
-    RECORDS,
-    LAZY_ACTIVE,
-    FLOATS,
-    RING,
-    POWERS,
-    PROGRESS,
-    binding(
-        "retunes",
-        "array<Retune>",
-        Read,
-        false,
-        "The exploit's retunes, one per replaced trial of the window (layout::Retune).",
-    ),
-];
+pub const EXPLOIT: &[Binding] = lazy!(binding(
+    "retunes",
+    "array<Retune>",
+    Read,
+    false,
+    "The exploit's retunes, one per replaced trial of the window (layout::Retune).",
+));
 
 /// The bindings of `EXPLOIT` that its entry point `retune_lazy` uses: its
 /// pipeline's layout, which wgpu derives from what the entry point uses,

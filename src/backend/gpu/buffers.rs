@@ -248,18 +248,18 @@ impl Gpu {
             vecs,
             lazy,
         } = parts;
-        config.rule_stride = own.stride as u32;
-        config.past_stride = past.stride as u32;
-        let bins = BIN_FIELDS * config.bins as usize;
-        config.float_stride = (own.stride + past.stride + bins) as u32;
-        let mut params: Vec<TrialParams> = models.iter().map(TrialParams::new).collect();
-        if let Some(lazy) = &lazy {
-            for (p, &first) in params.iter_mut().zip(&lazy.tables) {
-                p.powers = first;
-            }
-        }
+        let bins = config.set_strides(own.stride, past.stride);
+        let tables: Vec<u32> = match &lazy {
+            Some(lazy) => lazy.tables.clone(),
+            None => vec![0; models.len()],
+        };
+        let params: Vec<TrialParams> = (models.iter().zip(&tables))
+            .map(|(m, &powers)| TrialParams {
+                powers,
+                ..TrialParams::new(m)
+            })
+            .collect();
         let floats = floats_of(own, past, bins, models.len());
-        let tables = params.iter().map(|p| p.powers).collect();
         let params = self.storage("params", bytemuck::cast_slice(&params));
         let state = self.storage("state", bytemuck::cast_slice(scalars));
         let active = self.storage("active", bytemuck::cast_slice(active));
@@ -282,14 +282,10 @@ impl Gpu {
         });
         let layout = self.pipeline_of(kernel).get_bind_group_layout(0);
         let windows = self.windows(kernel, &layout, &entries, models.len());
-        let config_size = std::mem::size_of::<Config>() as u64;
+        let configs_size =
+            std::mem::size_of::<Config>() as u64 * u64::from(dispatch::MOST_PER_SUBMISSION + 1);
         let configs = (0..dispatch::IN_FLIGHT)
-            .map(|_| {
-                self.zeroed(
-                    "configs",
-                    config_size * u64::from(dispatch::MOST_PER_SUBMISSION + 1),
-                )
-            })
+            .map(|_| self.zeroed("configs", configs_size))
             .collect();
         Batch {
             kernel,
@@ -438,6 +434,17 @@ pub(super) fn one_layout(models: &[Model]) -> anyhow::Result<&Layout> {
 }
 
 impl Config {
+    /// Sets the strides of each trial's share of `floats` for a rule's own
+    /// state of `own` floats and past angles of `past`; returns the floats
+    /// of its bins, which follow them.
+    fn set_strides(&mut self, own: usize, past: usize) -> usize {
+        let bins = BIN_FIELDS * self.bins as usize;
+        self.rule_stride = own as u32;
+        self.past_stride = past as u32;
+        self.float_stride = (own + past + bins) as u32;
+        bins
+    }
+
     /// A batch's configuration before its first dispatch.
     pub(super) fn for_batch(layout: &Layout, trials: usize, steps: u32, bin_steps: u32) -> Config {
         let bins = steps.div_ceil(bin_steps);
