@@ -270,6 +270,23 @@ pub fn select(choice: Choice, options: &Options) -> anyhow::Result<(Box<dyn Back
             Ok((Box::new(g), line))
         }
         Choice::Auto => {
+            // A scheduler's binding decides: its GPU, or the CPU where it
+            // binds none; a GPU it names but wgpu lacks is an error.
+            match gpu::bound()? {
+                Some(b) if b.first.is_none() => {
+                    let why = format!("{}={} binds no GPU", b.variable, b.value);
+                    return Ok((cpu(), format!("backend: cpu, {} (auto: {why})", isa()?)));
+                }
+                Some(_) if options.adapter.is_none() => {
+                    let g = open()?;
+                    let line = format!(
+                        "backend: {} (auto: a scheduler bound this task to a GPU)",
+                        g.label()
+                    );
+                    return Ok((Box::new(g), line));
+                }
+                _ => {}
+            }
             if options.hardware_gpu() {
                 if let Ok(g) = open() {
                     let line = format!("backend: {} (auto: a GPU adapter was found)", g.label());

@@ -525,8 +525,11 @@ pub enum Checked {
 
 #[derive(clap::Args)]
 pub struct BackendArgs {
-    /// Choose the GPU adapter whose name contains this (see `hfsweep devices`).
-    #[arg(long)]
+    /// Choose the GPU adapter by its index in `hfsweep devices`, its UUID
+    /// (or its leading digits) or part of its name. Without it, a
+    /// scheduler's binding (CUDA_VISIBLE_DEVICES, ROCR_VISIBLE_DEVICES,
+    /// SLURM_STEP_GPUS) chooses, else the best.
+    #[arg(long, value_name = "INDEX|UUID|NAME")]
     pub adapter: Option<String>,
     /// Cap the GPU memory one batch may use, e.g. 512MiB or 4GiB.
     #[arg(long, value_parser = parse_bytes)]

@@ -186,12 +186,28 @@ pub fn devices() -> anyhow::Result<()> {
         hfsweep::backend::isa::Isa::describe()
     );
     let adapters = hfsweep::backend::gpu::adapters();
+    if let Some(b) = hfsweep::backend::gpu::bound()? {
+        outln!(
+            "{}={}: this task's GPU is the one it names (--adapter INDEX|UUID|NAME overrides it)",
+            b.variable,
+            b.value
+        );
+    }
     if adapters.is_empty() {
         outln!("no GPU adapter found; runs use the CPU (on Linux, Mesa's lavapipe gives a software adapter: apt-get install mesa-vulkan-drivers)");
     }
-    for a in adapters {
+    for (i, a) in adapters.into_iter().enumerate() {
+        let bus = if a.pci_bus_id.is_empty() {
+            "unknown"
+        } else {
+            &a.pci_bus_id
+        };
+        let uuid = a
+            .uuid
+            .as_ref()
+            .map_or("unknown".into(), |u| format!("GPU-{u}"));
         outln!(
-            "{} ({}, {}, {}, {})\n  max_storage_buffer_binding_size {}, max_buffer_size {}, max_compute_workgroups_per_dimension {}",
+            "{i}: {} ({}, {}, {}, {})\n  PCI bus {bus}, UUID {uuid}\n  max_storage_buffer_binding_size {}, max_buffer_size {}, max_compute_workgroups_per_dimension {}",
             a.name,
             if a.hardware { "hardware" } else { "software" },
             a.kind,

@@ -1,6 +1,9 @@
 //! Finding and choosing a wgpu adapter. Kept apart from the work so that a
-//! test or a user can hand in any adapter by name.
+//! test or a user can hand in any adapter by index, UUID or name, and a
+//! cluster's scheduler by its binding (`scheduler`).
 
+use super::scheduler::{self, Identity};
+use crate::sweep::InputError;
 use anyhow::bail;
 
 /// An adapter as `hfsweep devices` lists it.
@@ -14,6 +17,10 @@ pub struct AdapterSummary {
     pub max_storage_buffer_binding_size: u64,
     pub max_buffer_size: u64,
     pub max_compute_workgroups_per_dimension: u32,
+    /// `domain:bus:device.function`, empty where the driver does not say.
+    pub pci_bus_id: String,
+    /// Vulkan's deviceUUID, where the adapter is Vulkan's.
+    pub uuid: Option<String>,
 }
 
 /// Mesa's Vulkan drivers print "XDG_RUNTIME_DIR is invalid or not set" to
@@ -65,13 +72,49 @@ fn all() -> Vec<wgpu::Adapter> {
     adapters
 }
 
+/// An adapter's identity, for matching a scheduler's binding.
+fn identity(a: &wgpu::Adapter) -> Identity {
+    let info = a.get_info();
+    Identity {
+        hardware: rank(info.device_type) < rank(wgpu::DeviceType::Cpu),
+        name: info.name,
+        vendor: info.vendor,
+        pci_bus_id: info.device_pci_bus_id,
+        uuid: vulkan_uuid(a),
+    }
+}
+
+/// A Vulkan adapter's deviceUUID (VkPhysicalDeviceIDProperties), which
+/// NVIDIA's driver gives as the GPU's CUDA UUID; `None` on other backends
+/// or before Vulkan 1.1.
+fn vulkan_uuid(a: &wgpu::Adapter) -> Option<String> {
+    use wgpu::hal::api::Vulkan;
+    // SAFETY: the raw handles are only read, while `a` holds them.
+    let hal = unsafe { a.as_hal::<Vulkan>() }?;
+    let instance = hal.shared_instance();
+    if instance.instance_api_version() < ash::vk::API_VERSION_1_1 {
+        return None;
+    }
+    let mut id = ash::vk::PhysicalDeviceIDProperties::default();
+    let mut properties = ash::vk::PhysicalDeviceProperties2::default().push_next(&mut id);
+    // SAFETY: a valid physical device of this instance, which is 1.1.
+    unsafe {
+        instance
+            .raw_instance()
+            .get_physical_device_properties2(hal.raw_physical_device(), &mut properties)
+    };
+    Some(scheduler::uuid_text(id.device_uuid))
+}
+
 /// Every adapter wgpu finds, best first.
 pub fn adapters() -> Vec<AdapterSummary> {
     all()
         .iter()
         .map(|a| {
-            let (info, limits) = (a.get_info(), a.limits());
+            let (info, limits, id) = (a.get_info(), a.limits(), identity(a));
             AdapterSummary {
+                pci_bus_id: id.pci_bus_id,
+                uuid: id.uuid,
                 name: info.name,
                 kind: format!("{:?}", info.device_type),
                 backend: format!("{:?}", info.backend),
@@ -87,26 +130,32 @@ pub fn adapters() -> Vec<AdapterSummary> {
         .collect()
 }
 
-/// The best adapter, or the best whose name contains `name` (case-insensitive).
-pub fn pick(name: Option<&str>) -> anyhow::Result<wgpu::Adapter> {
+/// The scheduler's binding of this task to a GPU, read from the
+/// environment (`scheduler::binding`), if any.
+pub fn bound() -> Result<Option<scheduler::Binding>, InputError> {
+    scheduler::binding(|k| std::env::var(k).ok()).map_err(InputError::new)
+}
+
+/// The adapter `--adapter` names (an index in `hfsweep devices`' list, a
+/// UUID or part of a name), else the one the scheduler bound this task to,
+/// else the best; with what chose it, for the run's `backend:` line.
+pub fn pick(asked: Option<&str>) -> anyhow::Result<(wgpu::Adapter, Option<String>)> {
     let adapters = all();
     if adapters.is_empty() {
         bail!("no GPU adapter found (on Linux without a GPU, Mesa's lavapipe provides one: apt-get install mesa-vulkan-drivers)");
     }
-    let Some(name) = name else {
-        return Ok(adapters.into_iter().next().expect("not empty"));
+    let ids: Vec<Identity> = adapters.iter().map(identity).collect();
+    let (at, why) = match (asked, bound()?) {
+        (Some(wanted), _) => (
+            scheduler::asked(wanted, &ids).map_err(InputError::new)?,
+            None,
+        ),
+        (None, Some(b)) => {
+            let at = scheduler::chosen(&b, &ids).map_err(InputError::new)?;
+            (at, Some(format!("bound by {}={}", b.variable, b.value)))
+        }
+        (None, None) => (0, None),
     };
-    let wanted = name.to_lowercase();
-    let names: Vec<String> = adapters.iter().map(|a| a.get_info().name).collect();
-    match adapters
-        .into_iter()
-        .find(|a| a.get_info().name.to_lowercase().contains(&wanted))
-    {
-        Some(a) => Ok(a),
-        None => Err(crate::sweep::InputError::new(format!(
-            "--adapter {name:?}: no adapter's name contains it; found: {} (see `hfsweep devices`)",
-            names.join(", ")
-        ))
-        .into()),
-    }
+    let adapter = adapters.into_iter().nth(at).expect("an index into them");
+    Ok((adapter, why))
 }

@@ -12,10 +12,11 @@ mod lazy;
 mod pipeline;
 pub mod probe;
 mod readback;
+pub mod scheduler;
 mod shader;
 
 pub use buffers::{Initial, Strided};
-pub use context::{adapters, quiet_loader, AdapterSummary};
+pub use context::{adapters, bound, quiet_loader, AdapterSummary};
 pub use readback::{outcome, Readback, HALTED};
 pub use shader::{module, Entries, DENSE_ENTRIES, EXPLOIT_ENTRIES, LAZY_ENTRIES};
 
@@ -70,6 +71,8 @@ pub struct Gpu {
     /// that failed, a lost device): the run stops with it at the next check.
     fault: Arc<Mutex<Option<String>>>,
     info: wgpu::AdapterInfo,
+    /// What chose the adapter, where a scheduler's binding did.
+    bound: Option<String>,
     limits: wgpu::Limits,
     /// The most bytes of buffers one batch may allocate.
     memory_budget: u64,
@@ -133,7 +136,7 @@ impl Gpu {
         memory_budget: Option<u64>,
         limits: impl FnOnce(&wgpu::Adapter) -> wgpu::Limits,
     ) -> anyhow::Result<Gpu> {
-        let adapter = context::pick(adapter)?;
+        let (adapter, bound) = context::pick(adapter)?;
         let info = adapter.get_info();
         let limits = limits(&adapter);
         let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
@@ -172,6 +175,7 @@ impl Gpu {
             cutoff: crate::backend::lazy::DEFAULT_CUTOFF,
             fault,
             info,
+            bound,
             limits,
             memory_budget,
             timestamps,

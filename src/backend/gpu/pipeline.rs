@@ -96,8 +96,12 @@ impl Backend for Gpu {
         } else {
             "hardware adapter"
         };
+        let bound = self
+            .bound
+            .as_ref()
+            .map_or(String::new(), |b| format!(", {b}"));
         format!(
-            "{} ({kind}, workgroup {})",
+            "{} ({kind}, workgroup {}{bound})",
             self.adapter_name(),
             self.kernels.workgroup
         )
