@@ -245,6 +245,23 @@ fn follows(fast: &Path, other: &Path, what: &str, objective: f64, error: f64) {
 }
 
 #[test]
+fn check_passes_on_a_sweep_of_populations_on_every_backend() {
+    // Its members are cells of one trial, which the statistical check pools.
+    let mut backends = vec!["cpu"];
+    if common::gpu(None).is_some() {
+        backends.push("gpu");
+    }
+    for backend in backends {
+        let o = common::hfsweep(&["check", "sweeps/pbt-smoke.toml", "--backend", backend]);
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            text.contains("cells of one trial, pooled") && text.contains("check passed"),
+            "{backend}: {text}"
+        );
+    }
+}
+
+#[test]
 fn paired_members_draw_noise_of_their_own_shared_across_conditions() {
     let dir = scratch("pbt-paired");
     let text = SWEEP.replace(

@@ -35,21 +35,23 @@ pub fn statistical(
             .filter_map(|(_, o)| o.final_error)
             .collect()
     };
+    // A cell of one trial (a population's member, a random group's
+    // sample) has no standard error of its own: such cells are pooled into
+    // one row.
+    let (mut lone, mut pooled) = ((Vec::new(), Vec::new()), 0);
     for cell in cells {
         let (c, g) = (finals(&cpu_out, cell), finals(&gpu_out, cell));
-        let ((cm, cs), (gm, gs)) = (mean_sem(&c), mean_sem(&g));
-        let (Some(cm), Some(gm)) = (cm, gm) else {
+        if c.len() < 2 || g.len() < 2 {
+            lone.0.extend(c);
+            lone.1.extend(g);
+            pooled += 1;
             continue;
-        };
-        let bound = 3.0 * (cs.unwrap_or(0.0).powi(2) + gs.unwrap_or(0.0).powi(2)).sqrt();
-        let ok = (cm - gm).abs() <= bound.max(1e-9);
-        passed &= ok;
-        let _ = writeln!(
-            text,
-            "  {cell:>5}  {cm:>10.5}  {gm:>10.5}  {:>10.2e}  {bound:>10.2e}  {:>9}",
-            (cm - gm).abs(),
-            if ok { "ok" } else { "FAIL" }
-        );
+        }
+        passed &= compared(&mut text, &format!("{cell:>5}"), &c, &g);
+    }
+    if pooled > 0 {
+        let label = format!("{pooled} cells of one trial, pooled");
+        passed &= compared(&mut text, &label, &lone.0, &lone.1);
     }
     let all = |o: &[TrialOutcome]| -> Vec<f64> { o.iter().filter_map(|o| o.final_error).collect() };
     let (d, p) = ks_two_sample(&all(&cpu_out), &all(&gpu_out));
@@ -69,6 +71,25 @@ pub fn statistical(
         if ks_ok { "ok" } else { "FAIL" }
     );
     Ok((text, passed))
+}
+
+/// One row of the per-cell table: the reference's final errors `c` and the
+/// backend's `g`, whose means must lie within three standard errors of
+/// their difference; whether they do.
+fn compared(text: &mut String, label: &str, c: &[f64], g: &[f64]) -> bool {
+    let ((cm, cs), (gm, gs)) = (mean_sem(c), mean_sem(g));
+    let (Some(cm), Some(gm)) = (cm, gm) else {
+        return true;
+    };
+    let bound = 3.0 * (cs.unwrap_or(0.0).powi(2) + gs.unwrap_or(0.0).powi(2)).sqrt();
+    let ok = (cm - gm).abs() <= bound.max(1e-9);
+    let _ = writeln!(
+        text,
+        "  {label:>5}  {cm:>10.5}  {gm:>10.5}  {:>10.2e}  {bound:>10.2e}  {:>9}",
+        (cm - gm).abs(),
+        if ok { "ok" } else { "FAIL" }
+    );
+    ok
 }
 
 /// A tuned sweep's searches run on `backend` and on the reference, each as
