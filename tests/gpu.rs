@@ -380,3 +380,31 @@ fn the_kernels_run_within_webgpus_default_limits() {
     };
     assert_eq!(outcome(&webgpu), outcome(&own));
 }
+
+#[test]
+fn the_sector_bench_measures_a_bandwidth() {
+    if gpu(None).is_none() {
+        return;
+    }
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_hfsweep"))
+        .args([
+            "bench",
+            "--backend",
+            "gpu",
+            "--sectors",
+            "16MiB",
+            "--repeats",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rate: f64 = text
+        .split("written back: ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|r| r.parse().ok())
+        .unwrap_or_else(|| panic!("{text}"));
+    assert!(rate > 0.0 && text.contains("over 16.0 MiB"), "{text}");
+}

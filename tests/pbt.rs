@@ -255,7 +255,8 @@ fn check_passes_on_a_sweep_of_populations_on_every_backend() {
         let o = common::hfsweep(&["check", "sweeps/pbt-smoke.toml", "--backend", backend]);
         let text = String::from_utf8_lossy(&o.stdout);
         assert!(
-            text.contains("cells of one trial, pooled") && text.contains("check passed"),
+            text.contains("cells of under two trials, trial by trial")
+                && text.contains("check passed"),
             "{backend}: {text}"
         );
     }

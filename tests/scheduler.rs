@@ -102,3 +102,23 @@ fn a_uuid_the_binding_or_adapter_names_takes_that_adapter() {
         "{err}"
     );
 }
+
+#[test]
+fn a_binding_it_cannot_read_is_said_by_devices_and_overridden_by_adapter() {
+    let mig = [("CUDA_VISIBLE_DEVICES", "MIG-GPU-aaaa/1/0")];
+    let mut c = command(&["devices"]);
+    let o = c.envs(mig).output().unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success() && text.contains("is a MIG instance, which Vulkan cannot open"),
+        "{text}"
+    );
+    let o = run(&scratch("scheduler-mig"), &mig, &[]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("MIG instance"));
+    if common::gpu(None).is_none() {
+        return;
+    }
+    let o = run(&scratch("scheduler-mig-adapter"), &mig, &["--adapter", "0"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success() && err.contains("backend: gpu"), "{err}");
+}

@@ -270,14 +270,19 @@ pub fn select(choice: Choice, options: &Options) -> anyhow::Result<(Box<dyn Back
             Ok((Box::new(g), line))
         }
         Choice::Auto => {
-            // A scheduler's binding decides: its GPU, or the CPU where it
-            // binds none; a GPU it names but wgpu lacks is an error.
-            match gpu::bound()? {
+            // A scheduler's binding decides, unless --adapter chooses: its
+            // GPU, or the CPU where it binds none; a GPU it names but wgpu
+            // lacks is an error.
+            let bound = match options.adapter {
+                Some(_) => Vec::new(),
+                None => gpu::bound()?,
+            };
+            match bound.first() {
                 Some(b) if b.first.is_none() => {
                     let why = format!("{}={} binds no GPU", b.variable, b.value);
                     return Ok((cpu(), format!("backend: cpu, {} (auto: {why})", isa()?)));
                 }
-                Some(_) if options.adapter.is_none() => {
+                Some(_) => {
                     let g = open()?;
                     let line = format!(
                         "backend: {} (auto: a scheduler bound this task to a GPU)",
@@ -285,7 +290,7 @@ pub fn select(choice: Choice, options: &Options) -> anyhow::Result<(Box<dyn Back
                     );
                     return Ok((Box::new(g), line));
                 }
-                _ => {}
+                None => {}
             }
             if options.hardware_gpu() {
                 if let Ok(g) = open() {

@@ -26,6 +26,7 @@ pub fn statistical(
     );
     let mut passed = true;
     let mut cells: Vec<u32> = trials.iter().map(|t| t.cell).collect();
+    cells.sort_unstable();
     cells.dedup();
     let finals = |o: &[TrialOutcome], cell: u32| -> Vec<f64> {
         trials
@@ -35,23 +36,25 @@ pub fn statistical(
             .filter_map(|(_, o)| o.final_error)
             .collect()
     };
-    // A cell of one trial (a population's member, a random group's
-    // sample) has no standard error of its own: such cells are pooled into
-    // one row.
-    let (mut lone, mut pooled) = ((Vec::new(), Vec::new()), 0);
+    // A cell of under two trials with a final error on either side (a
+    // population's member, a random group's sample, one that diverged) has
+    // no standard error of its own: such cells' trials are compared trial by
+    // trial, their differences within three standard errors of zero.
+    let (mut lone, mut pooled) = (Vec::new(), 0);
     for cell in cells {
         let (c, g) = (finals(&cpu_out, cell), finals(&gpu_out, cell));
         if c.len() < 2 || g.len() < 2 {
-            lone.0.extend(c);
-            lone.1.extend(g);
+            let of_cell = (trials.iter().zip(cpu_out.iter().zip(&gpu_out)))
+                .filter(|(t, _)| t.cell == cell)
+                .filter_map(|(_, (c, g))| Some(g.final_error? - c.final_error?));
+            lone.extend(of_cell);
             pooled += 1;
             continue;
         }
         passed &= compared(&mut text, &format!("{cell:>5}"), &c, &g);
     }
     if pooled > 0 {
-        let label = format!("{pooled} cells of one trial, pooled");
-        passed &= compared(&mut text, &label, &lone.0, &lone.1);
+        passed &= paired(&mut text, pooled, &lone);
     }
     let all = |o: &[TrialOutcome]| -> Vec<f64> { o.iter().filter_map(|o| o.final_error).collect() };
     let (d, p) = ks_two_sample(&all(&cpu_out), &all(&gpu_out));
@@ -87,6 +90,33 @@ fn compared(text: &mut String, label: &str, c: &[f64], g: &[f64]) -> bool {
         text,
         "  {label:>5}  {cm:>10.5}  {gm:>10.5}  {:>10.2e}  {bound:>10.2e}  {:>9}",
         (cm - gm).abs(),
+        if ok { "ok" } else { "FAIL" }
+    );
+    ok
+}
+
+/// The row of `cells` cells of under two trials: the backend's final error
+/// less the reference's, trial by trial (`differences`), whose mean must lie
+/// within three standard errors of zero (or 10⁻⁵ rad); whether it does (too few to judge:
+/// yes, and the Kolmogorov–Smirnov test covers them).
+fn paired(text: &mut String, cells: usize, differences: &[f64]) -> bool {
+    let label = format!("{cells} cells of under two trials, trial by trial");
+    let (Some(mean), Some(sem)) = mean_sem(differences) else {
+        let _ = writeln!(
+            text,
+            "  {label}: {} trials, too few to judge",
+            differences.len()
+        );
+        return true;
+    };
+    // (Or within 10⁻⁵ rad: trial by trial the backends differ by rounding,
+    // whose mean need not be zero, and nothing below that is weighed.)
+    let bound = (3.0 * sem).max(1e-5);
+    let ok = mean.abs() <= bound;
+    let _ = writeln!(
+        text,
+        "  {label}: mean difference {mean:.2e}, 3·SE {bound:.2e} over {} trials  {}",
+        differences.len(),
         if ok { "ok" } else { "FAIL" }
     );
     ok

@@ -404,6 +404,12 @@ pub struct BenchArgs {
     /// assumptions (no GPU needed; docs/PERFORMANCE.md).
     #[arg(long)]
     pub cost: bool,
+    /// Instead of the model, measure the GPU's bandwidth for random 32-byte
+    /// sectors (the lazy kernel's records), a quarter written back, over
+    /// this much device memory (at most the batch budget) [default: 8GiB],
+    /// beside the share of rated bandwidth the cost model assumes.
+    #[arg(long, value_parser = parse_bytes, num_args = 0..=1, default_missing_value = "8GiB", value_name = "BYTES")]
+    pub sectors: Option<u64>,
     #[command(flatten)]
     pub how: BackendArgs,
 }

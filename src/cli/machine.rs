@@ -124,6 +124,7 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         batch,
         serial,
         cost,
+        sectors,
         how,
     } = args;
     let options = how.into_options();
@@ -131,6 +132,9 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
     if cost {
         out!("{}", hfsweep::bench::cost(steps, &models, options.cutoff));
         return Ok(());
+    }
+    if let Some(span) = sectors {
+        return bandwidth(&options, span, repeats);
     }
     let asked = !backend.is_empty();
     let backend = match asked {
@@ -169,6 +173,39 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `bench --sectors`: the GPU's bandwidth for random 32-byte sectors over
+/// `span` bytes (at most its batch budget), each buffer swept `passes`
+/// times, beside the cost model's assumption for the devices it models.
+fn bandwidth(options: &backend::Options, span: u64, passes: u32) -> anyhow::Result<()> {
+    let gpu = options.open_gpu()?;
+    say!("backend: {}", backend::Backend::label(&gpu));
+    let budget = backend::Backend::device_budget(&gpu).unwrap_or(span);
+    if span > budget {
+        say!("bench: {} is more than the batch budget of {}; measuring over that (--gpu-memory raises it)", hfsweep::memory::bytes(span), hfsweep::memory::bytes(budget));
+    }
+    let s = gpu.sectors(span.min(budget), passes.max(1))?;
+    let assumed = hfsweep::cost::DEVICES
+        .iter()
+        .map(|d| {
+            format!(
+                "{} {:.2} TB/s",
+                d.name,
+                d.bandwidth * hfsweep::cost::assumptions::SECTOR_EFFICIENCY / 1e12
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(", ");
+    outln!(
+        "random 32-byte sectors over {}, a quarter written back: {:.1} GB/s ({} moved in {:.3} s); the cost model assumes {} of the rated bandwidth: {assumed}",
+        hfsweep::memory::bytes(s.span),
+        s.bytes_per_second() / 1e9,
+        hfsweep::memory::bytes(s.moved),
+        s.seconds,
+        hfsweep::cost::assumptions::SECTOR_EFFICIENCY
+    );
+    Ok(())
+}
+
 /// A command's backends where none is named: `cpu_side`, and the GPU
 /// where `auto` would take it (`Options::hardware_gpu`).
 fn defaults(options: &backend::Options, cpu_side: &[Choice]) -> Vec<Choice> {
@@ -186,12 +223,15 @@ pub fn devices() -> anyhow::Result<()> {
         hfsweep::backend::isa::Isa::describe()
     );
     let adapters = hfsweep::backend::gpu::adapters();
-    if let Some(b) = hfsweep::backend::gpu::bound()? {
-        outln!(
-            "{}={}: this task's GPU is the one it names (--adapter INDEX|UUID|NAME overrides it)",
-            b.variable,
-            b.value
-        );
+    // (A binding that cannot be read is said, not fatal: this is where the
+    // messages send the user to look.)
+    match hfsweep::backend::gpu::bound() {
+        Ok(bound) => {
+            for b in bound {
+                outln!("{}={}: a scheduler's binding, which chooses the GPU (--adapter INDEX|UUID|NAME overrides it)", b.variable, b.value);
+            }
+        }
+        Err(e) => outln!("{e}"),
     }
     if adapters.is_empty() {
         outln!("no GPU adapter found; runs use the CPU (on Linux, Mesa's lavapipe gives a software adapter: apt-get install mesa-vulkan-drivers)");

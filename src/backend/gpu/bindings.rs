@@ -138,6 +138,25 @@ pub const EXPLOIT: &[Binding] = lazy!(binding(
 /// has these and no others.
 pub const RETUNE: [&str; 5] = ["config", "records", "floats", "ring", "retunes"];
 
+/// The sector bandwidth bench's (`sectors.wgsl`).
+pub const SECTORS: &[Binding] = &[
+    binding("sweep", "SectorSweep", Uniform, false, ""),
+    binding(
+        "data",
+        "array<vec4<u32>>",
+        ReadWrite,
+        false,
+        "The sectors, two vectors each.",
+    ),
+    binding(
+        "sums",
+        "array<u32>",
+        ReadWrite,
+        false,
+        "What each invocation read, summed, so that no read is dropped.",
+    ),
+];
+
 /// The probe's (`probe.wgsl`): one case an invocation or a workgroup.
 pub const PROBE: &[Binding] = &[
     CONFIG,

@@ -77,6 +77,7 @@ fn identity(a: &wgpu::Adapter) -> Identity {
     let info = a.get_info();
     Identity {
         hardware: rank(info.device_type) < rank(wgpu::DeviceType::Cpu),
+        discrete: info.device_type == wgpu::DeviceType::DiscreteGpu,
         name: info.name,
         vendor: info.vendor,
         pci_bus_id: info.device_pci_bus_id,
@@ -130,10 +131,10 @@ pub fn adapters() -> Vec<AdapterSummary> {
         .collect()
 }
 
-/// The scheduler's binding of this task to a GPU, read from the
-/// environment (`scheduler::binding`), if any.
-pub fn bound() -> Result<Option<scheduler::Binding>, InputError> {
-    scheduler::binding(|k| std::env::var(k).ok()).map_err(InputError::new)
+/// The scheduler's bindings of this task to a GPU, read from the
+/// environment (`scheduler::bindings`): none, or those set, in order.
+pub fn bound() -> Result<Vec<scheduler::Binding>, InputError> {
+    scheduler::bindings(|k| std::env::var(k).ok()).map_err(InputError::new)
 }
 
 /// The adapter `--adapter` names (an index in `hfsweep devices`' list, a
@@ -145,16 +146,18 @@ pub fn pick(asked: Option<&str>) -> anyhow::Result<(wgpu::Adapter, Option<String
         bail!("no GPU adapter found (on Linux without a GPU, Mesa's lavapipe provides one: apt-get install mesa-vulkan-drivers)");
     }
     let ids: Vec<Identity> = adapters.iter().map(identity).collect();
-    let (at, why) = match (asked, bound()?) {
-        (Some(wanted), _) => (
+    let (at, why) = match asked {
+        Some(wanted) => (
             scheduler::asked(wanted, &ids).map_err(InputError::new)?,
             None,
         ),
-        (None, Some(b)) => {
-            let at = scheduler::chosen(&b, &ids).map_err(InputError::new)?;
-            (at, Some(format!("bound by {}={}", b.variable, b.value)))
-        }
-        (None, None) => (0, None),
+        None => match scheduler::deciding(&bound()?, &ids) {
+            Some(b) => {
+                let at = scheduler::chosen(b, &ids).map_err(InputError::new)?;
+                (at, Some(format!("bound by {}={}", b.variable, b.value)))
+            }
+            None => (0, None),
+        },
     };
     let adapter = adapters.into_iter().nth(at).expect("an index into them");
     Ok((adapter, why))

@@ -13,11 +13,13 @@ mod pipeline;
 pub mod probe;
 mod readback;
 pub mod scheduler;
+mod sectors;
 mod shader;
 
 pub use buffers::{Initial, Strided};
 pub use context::{adapters, bound, quiet_loader, AdapterSummary};
 pub use readback::{outcome, Readback, HALTED};
+pub use sectors::Sectors;
 pub use shader::{module, Entries, DENSE_ENTRIES, EXPLOIT_ENTRIES, LAZY_ENTRIES};
 
 use super::Phases;

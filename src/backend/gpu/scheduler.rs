@@ -15,6 +15,8 @@ pub struct Identity {
     /// PCI vendor id (0x10de NVIDIA, 0x1002 AMD).
     pub vendor: u32,
     pub hardware: bool,
+    /// A discrete GPU (not an integrated one beside it).
+    pub discrete: bool,
     /// `domain:bus:device.function`, empty where the driver does not say.
     pub pci_bus_id: String,
     /// Vulkan's deviceUUID as 8-4-4-4-12 hex digits, where the adapter
@@ -41,7 +43,7 @@ pub enum Named {
     Uuid(String),
 }
 
-/// The binding the environment gives: the variable, its value, and the GPU
+/// A binding the environment gives: the variable, its value, and the GPU
 /// this task takes (the first it names: one GPU a task).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Binding {
@@ -52,26 +54,42 @@ pub struct Binding {
     pub first: Option<Named>,
 }
 
-/// The first variable set in `env` that binds GPUs, if any; an error names
-/// a value that is neither indices nor UUIDs.
-pub fn binding(env: impl Fn(&str) -> Option<String>) -> Result<Option<Binding>, String> {
+/// Every variable set in `env` that binds GPUs, in the order read; an
+/// error names a value that is neither indices nor UUIDs, or a MIG
+/// instance (Vulkan cannot open one).
+pub fn bindings(env: impl Fn(&str) -> Option<String>) -> Result<Vec<Binding>, String> {
+    let mut out = Vec::new();
     for (variable, vendor) in VARIABLES {
         let Some(value) = env(variable) else { continue };
         let first = value.split(',').next().unwrap_or("").trim();
         let first = match first {
             "" | "-1" | "none" | "NoDevFiles" => None,
+            s if s.starts_with("MIG-") => {
+                return Err(format!("{variable}={value}: {s} is a MIG instance, which Vulkan cannot open; give this task a whole GPU, or run it with --backend cpu"));
+            }
             s => Some(named(s).ok_or_else(|| {
                 format!("{variable}={value}: {s:?} is neither a GPU index nor a UUID (GPU-…)")
             })?),
         };
-        return Ok(Some(Binding {
+        out.push(Binding {
             variable,
             value,
             vendor,
             first,
-        }));
+        });
     }
-    Ok(None)
+    Ok(out)
+}
+
+/// The binding that decides among `adapters`: the first whose vendor has a
+/// hardware adapter here (Slurm sets CUDA_VISIBLE_DEVICES on an AMD node
+/// too), else the first.
+pub fn deciding<'a>(bindings: &'a [Binding], adapters: &[Identity]) -> Option<&'a Binding> {
+    let has = |b: &&Binding| {
+        b.vendor
+            .is_none_or(|v| adapters.iter().any(|a| a.hardware && a.vendor == v))
+    };
+    bindings.iter().find(has).or(bindings.first())
 }
 
 fn named(s: &str) -> Option<Named> {
@@ -104,12 +122,29 @@ pub fn chosen(binding: &Binding, adapters: &[Identity]) -> Result<usize, String>
         Named::Uuid(u) => adapters
             .iter()
             .position(|a| a.uuid.as_ref().is_some_and(|id| id.starts_with(u.as_str())))
-            .ok_or_else(|| format!("{said} binds this task to GPU-{u}, which is not among the adapters found: {} (see `hfsweep devices`)", listed())),
+            .ok_or_else(|| {
+                // ROCm's UUIDs are not the Vulkan driver's.
+                let amd = match binding.vendor {
+                    Some(AMD) => "; ROCm's GPU UUIDs are not Vulkan's: bind AMD GPUs by index",
+                    _ => "",
+                };
+                format!("{said} binds this task to GPU-{u}, which is not among the adapters found: {} (see `hfsweep devices`){amd}", listed())
+            }),
         Named::Index(i) => {
-            let mut order: Vec<usize> = (0..adapters.len())
-                .filter(|&k| adapters[k].hardware)
-                .filter(|&k| binding.vendor.is_none_or(|v| adapters[k].vendor == v))
-                .collect();
+            let candidates = |discrete: bool| -> Vec<usize> {
+                (0..adapters.len())
+                    .filter(|&k| adapters[k].hardware && (!discrete || adapters[k].discrete))
+                    .filter(|&k| binding.vendor.is_none_or(|v| adapters[k].vendor == v))
+                    .collect()
+            };
+            // SLURM_STEP_GPUS names any vendor's: its GPUs, not an
+            // integrated one beside them, where there are discrete ones.
+            let mut order = candidates(binding.vendor.is_none() && !candidates(true).is_empty());
+            if order.len() > 1 {
+                if let Some(&k) = order.iter().find(|&&k| adapters[k].pci_bus_id.is_empty()) {
+                    return Err(format!("{said} names a GPU by its place in PCI bus order, but the driver gives {} no bus id; bind this task by UUID, or choose with --adapter INDEX|UUID (see `hfsweep devices`)", adapters[k].name));
+                }
+            }
             order.sort_by(|&a, &b| adapters[a].pci_bus_id.cmp(&adapters[b].pci_bus_id));
             order.get(*i).copied().ok_or_else(|| {
                 // A container without NVIDIA's graphics capability has
@@ -143,28 +178,23 @@ pub fn shown(a: &Identity) -> String {
 /// Which of `adapters` `--adapter` names: its index in `hfsweep devices`'
 /// list, a UUID (or its leading digits), or part of its name.
 pub fn asked(wanted: &str, adapters: &[Identity]) -> Result<usize, String> {
+    let lower = wanted.to_lowercase();
+    let by_name = || (adapters.iter()).position(|a| a.name.to_lowercase().contains(&lower));
     if let Ok(i) = wanted.parse::<usize>() {
-        return (i < adapters.len()).then_some(i).ok_or_else(|| {
-            format!(
-                "--adapter {i}: `hfsweep devices` lists {} adapters, 0 to {}",
-                adapters.len(),
-                adapters.len().saturating_sub(1)
-            )
+        // (A number beyond the list may be a model's, as `4090`.)
+        return (i < adapters.len()).then_some(i).or_else(by_name).ok_or_else(|| {
+            format!("--adapter {i}: taken as an index, but `hfsweep devices` lists {} adapters, 0 to {}, and none has {i} in its name", adapters.len(), adapters.len().saturating_sub(1))
         });
     }
     let by_uuid = match named(wanted) {
-        Some(Named::Uuid(u)) => adapters
-            .iter()
+        Some(Named::Uuid(u)) => (adapters.iter())
             .position(|a| a.uuid.as_ref().is_some_and(|id| id.starts_with(u.as_str()))),
         _ => None,
     };
-    let lower = wanted.to_lowercase();
-    by_uuid
-        .or_else(|| adapters.iter().position(|a| a.name.to_lowercase().contains(&lower)))
-        .ok_or_else(|| {
-            let each: Vec<String> = adapters.iter().map(shown).collect();
-            format!("--adapter {wanted:?}: no adapter has that index, UUID or name; found: {} (see `hfsweep devices`)", each.join("; "))
-        })
+    by_uuid.or_else(by_name).ok_or_else(|| {
+        let each: Vec<String> = adapters.iter().map(shown).collect();
+        format!("--adapter {wanted:?}: no adapter has that index, UUID or name; found: {} (see `hfsweep devices`)", each.join("; "))
+    })
 }
 
 /// Vulkan's 16-byte deviceUUID as 8-4-4-4-12 lower-case hex digits.
@@ -189,6 +219,7 @@ mod tests {
             name: name.into(),
             vendor,
             hardware: true,
+            discrete: true,
             pci_bus_id: bus.into(),
             uuid: Some(uuid.into()),
         }
@@ -202,7 +233,7 @@ mod tests {
             "",
             "6d657361-3232-2e33-2e36-000000000000",
         );
-        lavapipe.hardware = false;
+        (lavapipe.hardware, lavapipe.discrete) = (false, false);
         vec![
             gpu(
                 "H100 c",
@@ -242,8 +273,13 @@ mod tests {
     }
 
     fn pick(pairs: &[(&str, &str)]) -> Result<String, String> {
-        let b = binding(env(pairs))?.expect("a binding");
-        chosen(&b, &node()).map(|i| node()[i].name.clone())
+        pick_on(pairs, &node())
+    }
+
+    fn pick_on(pairs: &[(&str, &str)], on: &[Identity]) -> Result<String, String> {
+        let all = bindings(env(pairs))?;
+        let b = deciding(&all, on).expect("a binding");
+        chosen(b, on).map(|i| on[i].name.clone())
     }
 
     #[test]
@@ -299,10 +335,50 @@ mod tests {
                 "{e}"
             );
         }
-        assert_eq!(binding(env(&[])).unwrap(), None);
-        let e = binding(env(&[("CUDA_VISIBLE_DEVICES", "gpu0")])).unwrap_err();
+        assert!(bindings(env(&[])).unwrap().is_empty());
+        let e = bindings(env(&[("CUDA_VISIBLE_DEVICES", "gpu0")])).unwrap_err();
         assert!(
             e.contains("\"gpu0\" is neither a GPU index nor a UUID"),
+            "{e}"
+        );
+        let e = bindings(env(&[("CUDA_VISIBLE_DEVICES", "MIG-GPU-aaaa/1/0")])).unwrap_err();
+        assert!(
+            e.contains("is a MIG instance, which Vulkan cannot open"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn an_amd_node_reads_rocr_past_a_cuda_binding() {
+        let amd: Vec<Identity> = node()
+            .into_iter()
+            .map(|a| Identity {
+                vendor: if a.hardware { AMD } else { a.vendor },
+                ..a
+            })
+            .collect();
+        let both = [("CUDA_VISIBLE_DEVICES", "0"), ("ROCR_VISIBLE_DEVICES", "3")];
+        assert_eq!(pick_on(&both, &amd).unwrap(), "H100 d");
+        let e = pick_on(&[("ROCR_VISIBLE_DEVICES", "GPU-0123abcd")], &amd).unwrap_err();
+        assert!(e.contains("ROCm's GPU UUIDs are not Vulkan's"), "{e}");
+    }
+
+    #[test]
+    fn an_index_needs_every_bus_id_and_skips_an_integrated_gpu() {
+        let mut n = node();
+        n.push(Identity {
+            name: "Intel UHD".into(),
+            vendor: 0x8086,
+            hardware: true,
+            discrete: false,
+            pci_bus_id: "0000:00:02.0".into(),
+            uuid: None,
+        });
+        assert_eq!(pick_on(&[("SLURM_STEP_GPUS", "0")], &n).unwrap(), "H100 a");
+        n[0].pci_bus_id.clear();
+        let e = pick_on(&[("CUDA_VISIBLE_DEVICES", "1")], &n).unwrap_err();
+        assert!(
+            e.contains("the driver gives H100 c no bus id; bind this task by UUID"),
             "{e}"
         );
     }
@@ -316,7 +392,10 @@ mod tests {
         assert_eq!(asked("llvm", &n), Ok(2));
         assert!(asked("9", &n)
             .unwrap_err()
-            .contains("lists 5 adapters, 0 to 4"));
+            .contains("taken as an index, but `hfsweep devices` lists 5 adapters, 0 to 4"));
+        let mut named = n.clone();
+        named[3].name = "RTX 4090".into();
+        assert_eq!(asked("4090", &named), Ok(3));
         assert!(asked("radeon", &n)
             .unwrap_err()
             .contains("no adapter has that index, UUID or name"));

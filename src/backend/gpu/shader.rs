@@ -124,10 +124,35 @@ pub(super) fn pipeline(
     entry: &str,
     kernels: Kernels,
 ) -> anyhow::Result<wgpu::ComputePipeline> {
+    let constants = [
+        ("WORKGROUP", f64::from(kernels.workgroup)),
+        ("CUT_SHORT", f64::from(kernels.cut_short)),
+    ];
+    built(device, info, &module(entries), entry, &constants)
+}
+
+/// A compute pipeline for `entry` of a module of its own (`source`), with
+/// no override constants.
+pub(super) fn plain_pipeline(
+    device: &wgpu::Device,
+    info: &wgpu::AdapterInfo,
+    source: &str,
+    entry: &str,
+) -> anyhow::Result<wgpu::ComputePipeline> {
+    built(device, info, source, entry, &[])
+}
+
+fn built(
+    device: &wgpu::Device,
+    info: &wgpu::AdapterInfo,
+    source: &str,
+    entry: &str,
+    constants: &[(&str, f64)],
+) -> anyhow::Result<wgpu::ComputePipeline> {
     let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some(entry),
-        source: wgpu::ShaderSource::Wgsl(module(entries).into()),
+        source: wgpu::ShaderSource::Wgsl(source.into()),
     });
     let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
         label: Some(entry),
@@ -135,10 +160,7 @@ pub(super) fn pipeline(
         module: &module,
         entry_point: Some(entry),
         compilation_options: wgpu::PipelineCompilationOptions {
-            constants: &[
-                ("WORKGROUP", f64::from(kernels.workgroup)),
-                ("CUT_SHORT", f64::from(kernels.cut_short)),
-            ],
+            constants,
             ..Default::default()
         },
         cache: None,
