@@ -98,7 +98,8 @@ fn a_uuid_the_binding_or_adapter_names_takes_that_adapter() {
     );
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
-        !o.status.success() && err.contains("--adapter 99: taken as an index, but `hfsweep devices` lists"),
+        !o.status.success()
+            && err.contains("--adapter 99: taken as an index, but `hfsweep devices` lists"),
         "{err}"
     );
 }
