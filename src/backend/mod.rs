@@ -94,6 +94,25 @@ pub struct Exploit {
     pub params: crate::model::params::Params,
 }
 
+impl Exploit {
+    /// The trial whose settings `to`'s learned state was made under, once
+    /// the exploit is done: its parent's, or its own; an error where the
+    /// parent is `to` itself or not running (`live`).
+    pub fn made_under(&self, live: impl Fn(usize) -> bool) -> anyhow::Result<usize> {
+        match self.from {
+            Some(from) => {
+                anyhow::ensure!(
+                    from != self.to && live(from),
+                    "an exploit of trial {} from {from} of a batch, not running",
+                    self.to
+                );
+                Ok(from)
+            }
+            None => Ok(self.to),
+        }
+    }
+}
+
 /// A way of running trials. Backends know nothing of files: they take trials
 /// and give back outcomes in the same order.
 pub trait Backend: Sync {

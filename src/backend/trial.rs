@@ -247,20 +247,12 @@ impl<S: Stepper + Send> super::Resident for Staged<S> {
             if !live(c.to) {
                 continue;
             }
-            let made_under = match c.from {
-                Some(from) => {
-                    anyhow::ensure!(
-                        from != c.to && live(from),
-                        "an exploit of trial {} from {from} of a batch, not running",
-                        c.to
-                    );
-                    let (to, from_trial) = pair(&mut self.trials, c.to, from);
-                    to.state
-                        .take_learned(&from_trial.state, &self.models[c.to], self.t);
-                    from
-                }
-                None => c.to,
-            };
+            let made_under = c.made_under(live)?;
+            if let Some(from) = c.from {
+                let (to, from_trial) = pair(&mut self.trials, c.to, from);
+                to.state
+                    .take_learned(&from_trial.state, &self.models[c.to], self.t);
+            }
             let new = self.models[c.to].retuned(&c.params);
             self.trials[c.to]
                 .state

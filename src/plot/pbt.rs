@@ -84,15 +84,13 @@ impl Schedules {
 /// The lowest and highest final error of any member of `block`: its
 /// colour scale.
 fn errors(block: &[Column]) -> (f64, f64) {
-    {
-        let all = block.iter().flat_map(|c| c.errors.iter().flatten());
-        let (lo, hi) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &e| {
-            (l.min(e), h.max(e))
-        });
-        match lo.is_finite() {
-            true => (lo, hi),
-            false => (0.0, 1.0),
-        }
+    let all = block.iter().flat_map(|c| c.errors.iter().flatten());
+    let (lo, hi) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &e| {
+        (l.min(e), h.max(e))
+    });
+    match lo.is_finite() {
+        true => (lo, hi),
+        false => (0.0, 1.0),
     }
 }
 
