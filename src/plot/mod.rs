@@ -456,7 +456,7 @@ pub fn draw(
     let summary = crate::analysis::summary::summarize(&data, options)?;
     let curves = data.read(crate::output::CURVES)?;
     let schedules = match request.pbt {
-        true => Some(schedules(&data).ok_or_else(|| {
+        true => Some(schedules(&crate::analysis::lineage::populations(&data), data.sweep.steps).ok_or_else(|| {
             anyhow::anyhow!("{} holds no trained population ([group.pbt], its decisions and outcome written) to draw with --pbt", dir.display())
         })?),
         false => None,
@@ -471,10 +471,13 @@ pub fn draw(
     write(&drawn.figures, &out)
 }
 
-/// The population figure of `data`'s trained populations, if it has any.
-pub fn schedules(data: &crate::output::Dataset) -> Option<impl Figure> {
-    let populations = crate::analysis::lineage::populations(data);
-    pbt::Schedules::of(&populations, data.sweep.steps)
+/// The population figure of trained `populations` (of a sweep of `steps`
+/// steps), if there are any.
+pub fn schedules(
+    populations: &[crate::analysis::lineage::Population],
+    steps: u32,
+) -> Option<impl Figure> {
+    pbt::Schedules::of(populations, steps)
 }
 
 /// Writes each figure as `NAME.png`, `NAME.svg` and `NAME.csv` into `out`;

@@ -9,6 +9,7 @@ mod claims;
 mod explore;
 mod verdict;
 
+use crate::analysis::lineage::Population;
 use crate::analysis::summary::{summarize, Failures, Options, Summary, Test, BINS};
 use crate::output::{Dataset, CURVES, TRIALS};
 use crate::plot::{self, Figure};
@@ -259,7 +260,11 @@ pub fn html(
         ..Default::default()
     };
     let mut figures: Vec<Box<dyn Figure>> = plot::figures(curves, drawn, &request)?.figures;
-    figures.extend(plot::schedules(data).map(|s| Box::new(s) as Box<dyn Figure>));
+    // The trained populations, read once: for their section and figure.
+    let trained = crate::analysis::lineage::populations(data);
+    figures.extend(
+        plot::schedules(&trained, data.sweep.steps).map(|s| Box::new(s) as Box<dyn Figure>),
+    );
     let mut h = String::new();
     let _ = write!(
         h,
@@ -273,7 +278,7 @@ pub fn html(
     h += &run_info(data, &summary);
     h += &claims_section(data, &summary, claims_by)?;
     h += &explore_section(&summary);
-    h += &tuned_section(data, &summary);
+    h += &tuned_section(data, &summary, &trained);
     h += &figures_section(&figures, &summary)?;
     h += "<h2>Data</h2>\n<p>The numbers as CSV: ";
     let mut links = vec![download("cells.csv", &batch::csv(&summary.batch()))];
@@ -373,12 +378,11 @@ fn explore_section(summary: &Summary) -> String {
     h
 }
 
-/// Every figure with its caption, and a table per swept key.
 /// For a sweep with tuned or population-trained groups: what their rows
 /// are, the ladder and the lineage to download, each population's best
 /// schedule, and those groups and the control compared in every condition
 /// they share and over all of them (`summarize --compare`).
-fn tuned_section(data: &Dataset, summary: &Summary) -> String {
+fn tuned_section(data: &Dataset, summary: &Summary, populations: &[Population]) -> String {
     let named = |pick: fn(&crate::sweep::Group) -> bool| -> Vec<String> {
         let groups = summary.groups.iter().filter(|g| pick(g));
         groups
@@ -407,7 +411,7 @@ fn tuned_section(data: &Dataset, summary: &Summary) -> String {
         }
     }
     if !trained.is_empty() {
-        h += &populations(data, summary, &trained);
+        h += &populations_table(data, summary, &trained, populations);
     }
     match summary.versus(&compared(summary)) {
         Ok(v) => h += &versus_tables(&v),
@@ -423,19 +427,23 @@ fn tuned_section(data: &Dataset, summary: &Summary) -> String {
 /// The population-trained groups `trained`: what their rows are, each
 /// condition's best member and its schedule (each key's value from each
 /// step it changed at), and the lineage and `summarize --pbt` to download.
-fn populations(data: &Dataset, summary: &Summary, trained: &[String]) -> String {
+fn populations_table(
+    data: &Dataset,
+    summary: &Summary,
+    trained: &[String],
+    all: &[Population],
+) -> String {
     use crate::analysis::lineage;
-    let all = lineage::populations(data);
     let mut h = String::new();
     let _ = writeln!(
         h,
         "<p>Each condition of {} trains a population that learns its settings while it trains (docs/PBT.md); its rows above are its best member's schedule replayed on fresh trials, and the population figure below shows every member's settings. Every member's settings at every decision: {}; each best schedule interval by interval: {}.</p>",
         trained.join(", "),
-        download("lineage.csv", &batch::csv(&lineage::table(&all, data.sweep.steps))),
-        download("pbt-schedules.csv", &batch::csv(&lineage::batch(&all, data, summary)))
+        download("lineage.csv", &batch::csv(&lineage::table(all, data.sweep.steps))),
+        download("pbt-schedules.csv", &batch::csv(&lineage::batch(all, data, summary)))
     );
     h += "<table><tr><th>group</th><th>condition</th><th>best member</th><th>its final error</th><th>population: min, median, max</th><th>best schedule (value from step)</th></tr>\n";
-    for p in &all {
+    for p in all {
         let mut errors: Vec<f64> = p.trained.errors.iter().flatten().copied().collect();
         errors.sort_by(f64::total_cmp);
         let best = p
@@ -554,6 +562,7 @@ fn versus_tables(v: &crate::analysis::summary::Versus) -> String {
     h
 }
 
+/// Every figure with its caption, and a table per swept key.
 fn figures_section(figures: &[Box<dyn Figure>], summary: &Summary) -> anyhow::Result<String> {
     let mut h = String::new();
     h += "<h2>Figures</h2>\n";
