@@ -10,8 +10,10 @@ override CUT_SHORT: u32 = 0xffffffffu;
 
 // A trial's share of the `floats` buffer, `config.float_stride` floats: its
 // rule's own state (`rule_stride`), its trainer's past angles
-// (`past_stride`), then its bins (`bins` × BIN_FIELDS). One buffer keeps
-// the kernels within WebGPU's default of 8 storage buffers.
+// (`past_stride`), its bins (`bins` × BIN_FIELDS), then, where the batch
+// records its feedback, its path (`path_stride`: θ_{t+1} and the sign given
+// about step t, a step). One buffer keeps the kernels within WebGPU's
+// default of 8 storage buffers.
 fn own_at(trial: u32) -> u32 {
     return trial * config.float_stride;
 }
@@ -22,6 +24,10 @@ fn past_at(trial: u32) -> u32 {
 
 fn bins_at(trial: u32) -> u32 {
     return past_at(trial) + config.past_stride;
+}
+
+fn path_at(trial: u32) -> u32 {
+    return bins_at(trial) + config.bins * BIN_FIELDS;
 }
 
 fn trial_key(p: TrialParams) -> vec2<u32> {

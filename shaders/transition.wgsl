@@ -66,6 +66,11 @@ fn record_step(p: TrialParams, trial: u32, t: u32, st: ptr<function, TrialState>
     floats[b + BIN_SIGMA] += sigma;
     floats[b + BIN_ATTENTIVE] += select(0.0, 1.0, tr.attended);
     floats[b + BIN_STEPS] += 1.0;
+    if (config.path_stride != 0u) {
+        let q = path_at(trial) + 2u * t;
+        floats[q] = tr.theta;
+        floats[q + 1u] = tr.given;
+    }
     if (t >= config.final_from) {
         let y = tr.error - (*st).final_comp;
         let sum = (*st).final_sum + y;

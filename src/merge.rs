@@ -9,7 +9,7 @@
 use crate::output::dir::{self, SCRATCH};
 use crate::output::lock::{self, Lock};
 use crate::output::manifest::{FileSum, Manifest, Part, Shard};
-use crate::output::{self, plural, Dataset, Provenance, CURVES, TRIALS};
+use crate::output::{self, plural, Dataset, Provenance, CURVES, FEEDBACK, TABLES, TRIALS};
 use crate::sweep::InputError;
 use anyhow::Context;
 use arrow_array::{Array, RecordBatch, StringArray, UInt64Array};
@@ -109,7 +109,8 @@ pub fn merge(
 ) -> anyhow::Result<Merged> {
     check_paths(dirs, out)?;
     let mut data = open_inputs(dirs)?;
-    let tables: Vec<(Vec<RecordBatch>, RowOrder)> = [TRIALS, CURVES]
+    let names = merged_tables(&data);
+    let tables: Vec<(Vec<RecordBatch>, RowOrder)> = names
         .iter()
         .map(|t| rows_by_trial(&data, t))
         .collect::<anyhow::Result<_>>()?;
@@ -137,7 +138,7 @@ pub fn merge(
     } = write_scratch(&scratch, &file, &tables, &provenance)?;
     let sweep = &data[0].sweep;
     let manifest = merged_manifest(&data, &provenance, &file, &sums, trial_ids, backends);
-    replace(out, &existing, &provenance, &scratch, &file)?;
+    replace(out, &existing, &provenance, &scratch, &file, names)?;
     output::write_file_atomic(&out.join("sweep.toml"), data[0].source.as_bytes())?;
     manifest.save(out)?;
     std::fs::remove_dir_all(&scratch).with_context(|| format!("removing {}", scratch.display()))?;
@@ -175,6 +176,19 @@ pub fn merge(
             }))
             .collect(),
     })
+}
+
+/// The tables a merge writes: the feedback log's too where any input's
+/// trials recorded theirs.
+fn merged_tables(data: &[Dataset]) -> &'static [&'static str] {
+    let logs = data
+        .iter()
+        .any(|d| d.parts().any(|p| p.feedback_sums.is_some()));
+    if logs {
+        &TABLES
+    } else {
+        &TABLES[..2]
+    }
 }
 
 /// --out is a plain path with room for the longest name a merge writes,
@@ -299,20 +313,23 @@ fn write_scratch(
     let mut counts = Vec::new();
     let mut trial_ids = Vec::new();
     let mut backends = BTreeSet::new();
-    for (table, (batches, index)) in [TRIALS, CURVES].iter().zip(tables) {
-        let schema = batches
-            .first()
-            .map(|b| b.schema())
-            .with_context(|| format!("no {table} rows to merge"))?;
-        let order: Vec<(usize, usize)> = index.values().copied().collect();
-        let columns = (0..schema.fields().len())
-            .map(|c| {
-                let column: Vec<&dyn Array> =
-                    batches.iter().map(|b| b.column(c).as_ref()).collect();
-                arrow_select::interleave::interleave(&column, &order)
-            })
-            .collect::<Result<Vec<_>, _>>()?;
-        let merged = RecordBatch::try_new(schema, columns)?;
+    for (table, (batches, index)) in TABLES.iter().zip(tables) {
+        let merged = match batches.first() {
+            Some(first) => {
+                let order: Vec<(usize, usize)> = index.values().copied().collect();
+                let columns = (0..first.num_columns())
+                    .map(|c| {
+                        let column: Vec<&dyn Array> =
+                            batches.iter().map(|b| b.column(c).as_ref()).collect();
+                        arrow_select::interleave::interleave(&column, &order)
+                    })
+                    .collect::<Result<Vec<_>, _>>()?;
+                RecordBatch::try_new(first.schema(), columns)?
+            }
+            // A log may hold no event at all.
+            None if *table == FEEDBACK => output::feedback::feedback_batch(&[]),
+            None => anyhow::bail!("no {table} rows to merge"),
+        };
         if *table == TRIALS {
             let ids: &UInt64Array = output::column(&merged, TRIALS, "trial_id")?;
             trial_ids = ids.values().to_vec();
@@ -356,6 +373,7 @@ fn merged_manifest(
     // So was each population trained.
     manifest.pbt = data.iter().flat_map(|d| d.decisions()).cloned().collect();
     let [trials_sum, curves_sum] = [sums[0].clone(), sums[1].clone()];
+    let feedback_sums = (sums.len() == 4).then(|| [sums[2].clone(), sums[3].clone()]);
     manifest.parts.push(Part {
         file: file.to_string(),
         backend: backends.into_iter().collect::<Vec<_>>().join(", "),
@@ -363,6 +381,7 @@ fn merged_manifest(
         seconds: data.iter().flat_map(|d| d.parts()).map(|p| p.seconds).sum(),
         trials_sum,
         curves_sum,
+        feedback_sums,
         host: joined(data.iter().flat_map(|d| d.parts()).map(|p| &p.host)),
         // When the newest of its results was computed.
         written: data
@@ -384,6 +403,7 @@ fn replace(
     provenance: &Provenance,
     scratch: &Path,
     file: &str,
+    tables: &[&str],
 ) -> anyhow::Result<()> {
     // Replace what the engine wrote there before, manifests first, so that
     // at no moment does the directory look complete with old and new parts.
@@ -399,7 +419,7 @@ fn replace(
     for (_, shard) in existing {
         dir::remove_parts(out, *shard, &ids)?;
     }
-    for table in [TRIALS, CURVES] {
+    for table in tables {
         let (from, to) = (scratch.join(table).join(file), out.join(table).join(file));
         std::fs::create_dir_all(out.join(table))
             .with_context(|| format!("creating {}", out.join(table).display()))?;

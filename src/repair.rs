@@ -6,7 +6,7 @@
 
 use crate::output::lock::{self, Lock};
 use crate::output::manifest::{FileSum, Manifest, Part, Shard};
-use crate::output::{self, plural, CURVES, TRIALS};
+use crate::output::{self, plural, FEEDBACK, PATHS, TABLES, TRIALS};
 use crate::sweep::{InputError, Sweep};
 use anyhow::Context;
 use std::collections::{BTreeSet, HashSet};
@@ -26,12 +26,16 @@ pub enum Bad {
 /// Whether both files of a listed part are what the manifest says, and of
 /// this sweep, holding exactly its listed trials.
 pub fn check_part(out: &Path, id: &str, part: &Part) -> Result<(), Bad> {
-    for table in [TRIALS, CURVES] {
+    for &table in part.tables() {
         let path = out.join(table).join(&part.file);
         let bytes = read(&path)?;
         part.check(out, table, Some(&bytes)).map_err(Bad::Damaged)?;
         let (ids, _) = held(&path, table, &bytes, id).map_err(Bad::Damaged)?;
-        if ids != part.trial_ids {
+        let holds = match table {
+            FEEDBACK | PATHS => ids.iter().all(|t| part.trial_ids.contains(t)),
+            _ => ids == part.trial_ids,
+        };
+        if !holds {
             return Err(Bad::Damaged(format!(
                 "{}: does not hold the trials its manifest lists",
                 path.display()
@@ -94,7 +98,7 @@ pub fn stop_if_unreadable(
         .collect();
     let (files, _) = shard_files(out, shard);
     for file in files.iter().filter(|f| !listed.contains(f.as_str())) {
-        for table in [TRIALS, CURVES] {
+        for table in TABLES {
             let path = out.join(table).join(file);
             match output::open_file(&path) {
                 Err(e)
@@ -162,7 +166,7 @@ pub fn drop_damaged(
         ));
         // Listed, so ours; but a part another sweep's run wrote there
         // stays, and so does whatever is not a file.
-        for table in [TRIALS, CURVES] {
+        for table in TABLES {
             let path = out.join(table).join(&part.file);
             let file = std::fs::metadata(&path).is_ok_and(|m| m.is_file());
             if file && output::file_sweep_id(&path).is_none_or(|theirs| theirs == id) {
@@ -175,7 +179,7 @@ pub fn drop_damaged(
 
 /// What to do with a part no manifest lists.
 enum Verdict {
-    Adopt(Part),
+    Adopt(Box<Part>),
     /// Written by hfsweep for this sweep but not whole or not wanted: removed.
     Remove(String),
     /// Not hfsweep's for this sweep: left in place.
@@ -195,7 +199,7 @@ fn judge(
 ) -> Verdict {
     let id = sweep.id();
     let id = id.as_str();
-    let paths = [TRIALS, CURVES].map(|t| out.join(t).join(file));
+    let paths = [TABLES[0], TABLES[1]].map(|t| out.join(t).join(file));
     let mut files = Vec::new();
     for path in &paths {
         match read_unlisted(path) {
@@ -223,12 +227,12 @@ fn judge(
     // sweep file since changed).
     let mut ids = Vec::new();
     let mut sums = Vec::new();
-    for ((table, path), bytes) in [TRIALS, CURVES].iter().zip(&paths).zip([trials, curves]) {
+    for ((&table, path), bytes) in TABLES.iter().zip(&paths).zip([trials, curves]) {
         let (held, rows) = match held(path, table, bytes, id) {
             Ok(held) => held,
             Err(why) => return Verdict::Leave(why),
         };
-        if *table == TRIALS {
+        if table == TRIALS {
             if let Err(e) = output::check_values(sweep, &rows) {
                 return Verdict::Leave(format!("{e:#}, so it is not this sweep's"));
             }
@@ -247,25 +251,87 @@ fn judge(
     if ids[0].iter().any(|t| done.contains(t)) {
         return Verdict::Leave("holds trials another part already holds".into());
     }
-    let metadata = |key: &str| output::file_key(&paths[0], key).unwrap_or_default();
-    let written = std::fs::metadata(&paths[0])
+    let feedback_sums = match log_sums(out, sweep, file, &ids[0]) {
+        Ok(sums) => sums,
+        Err(verdict) => return verdict,
+    };
+    let [trials_sum, curves_sum] = [sums[0].clone(), sums[1].clone()];
+    let sums = (trials_sum, curves_sum, feedback_sums);
+    Verdict::Adopt(Box::new(adopted(file, &paths[0], ids.swap_remove(0), sums)))
+}
+
+/// The part that adopts `file`, of trials `trial_ids`, from what its
+/// trials file at `trials` says of it and the files' `sums`.
+fn adopted(
+    file: &str,
+    trials: &Path,
+    trial_ids: Vec<u64>,
+    (trials_sum, curves_sum, feedback_sums): (FileSum, FileSum, Option<[FileSum; 2]>),
+) -> Part {
+    let metadata = |key: &str| output::file_key(trials, key).unwrap_or_default();
+    let written = std::fs::metadata(trials)
         .and_then(|m| m.modified())
         .ok()
         .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
         .map_or(0, |d| d.as_secs());
-    let curves_sum = sums.pop().expect("two sums");
-    Verdict::Adopt(Part {
+    Part {
         file: file.to_string(),
         backend: metadata("hfsweep.backend"),
-        trial_ids: ids.swap_remove(0),
+        trial_ids,
         seconds: 0.0,
-        trials_sum: sums.pop().expect("two sums"),
+        trials_sum,
         curves_sum,
+        feedback_sums,
         host: String::new(),
         written,
         engine: metadata("hfsweep.version"),
         trace_cutoff: metadata(output::CUTOFF_KEY).parse().ok(),
-    })
+    }
+}
+
+/// The sums of an unlisted part's feedback log, where its trials record
+/// their feedback: both files whole, of this sweep, and of its trials
+/// `ids`. A part whose log is missing or cut short is removed (a run was
+/// stopped between writing them), so that its trials run again with theirs.
+fn log_sums(
+    out: &Path,
+    sweep: &Sweep,
+    file: &str,
+    ids: &[u64],
+) -> Result<Option<[FileSum; 2]>, Verdict> {
+    let records: HashSet<u64> = sweep
+        .trials
+        .iter()
+        .filter(|t| sweep.groups[sweep.cells[t.cell as usize].group].records)
+        .map(|t| t.trial_id)
+        .collect();
+    if !ids.iter().any(|t| records.contains(t)) {
+        return Ok(None);
+    }
+    let mut sums = Vec::new();
+    for table in [FEEDBACK, PATHS] {
+        let path = out.join(table).join(file);
+        let Some(bytes) = read_unlisted(&path)? else {
+            return Err(Verdict::Remove(format!(
+                "its {table}/ file is missing (a run was stopped between writing its files)"
+            )));
+        };
+        match held(&path, table, &bytes, &sweep.id()) {
+            Ok((held, _)) if held.iter().all(|t| ids.contains(t)) => sums.push(FileSum::of(&bytes)),
+            Ok(_) => {
+                return Err(Verdict::Leave(format!(
+                    "its {table}/ file holds other trials"
+                )))
+            }
+            Err(_) if output::is_cut_short(&path) => {
+                return Err(Verdict::Remove(format!(
+                    "its {table}/ file is truncated (a run was stopped while writing it)"
+                )))
+            }
+            Err(why) => return Err(Verdict::Leave(why)),
+        }
+    }
+    Ok(Some([sums[0].clone(), sums[1].clone()]))
 }
 
 /// The names in `out`'s table directories that `shard` writes, temporary
@@ -273,7 +339,7 @@ fn judge(
 fn shard_files(out: &Path, shard: Option<Shard>) -> (BTreeSet<String>, Vec<PathBuf>) {
     let mut parts = BTreeSet::new();
     let mut temporary = Vec::new();
-    for table in [TRIALS, CURVES] {
+    for table in TABLES {
         for entry in std::fs::read_dir(out.join(table))
             .into_iter()
             .flatten()
@@ -339,7 +405,7 @@ pub fn adopt(
     }
     for (file, verdict) in verdicts {
         // Named by the file that is there, its trials' if both are.
-        let shown = [TRIALS, CURVES]
+        let shown = TABLES
             .map(|t| out.join(t).join(&file))
             .into_iter()
             .find(|p| p.symlink_metadata().is_ok())
@@ -352,7 +418,7 @@ pub fn adopt(
                     shown.display(),
                     plural(part.trial_ids.len(), "trial")
                 ));
-                manifest.parts.push(part);
+                manifest.parts.push(*part);
             }
             Verdict::Remove(why) => {
                 notes.push(format!(
@@ -361,7 +427,7 @@ pub fn adopt(
                 ));
                 // Both halves of the part: ours whole, or cut short (a
                 // Parquet file of another sweep stays).
-                for table in [TRIALS, CURVES] {
+                for table in TABLES {
                     let path = out.join(table).join(&file);
                     let ours = output::file_sweep_id(&path).as_deref() == Some(id.as_str());
                     if ours || output::is_cut_short(&path) {
@@ -457,7 +523,7 @@ fn shards_present(out: &Path) -> anyhow::Result<Vec<Option<Shard>>> {
         }
     }
     let counts: BTreeSet<Option<u32>> = shards.iter().map(|s| s.map(|(n, _)| n)).collect();
-    for table in [TRIALS, CURVES] {
+    for table in TABLES {
         for entry in std::fs::read_dir(out.join(table))
             .into_iter()
             .flatten()

@@ -93,7 +93,7 @@ pub fn run_trial<S: Stepper>(
     bin_steps: u32,
     progress: &(dyn Fn(u64) + Sync),
 ) -> TrialOutcome {
-    let mut trial = Staging::new(state, steps, bin_steps);
+    let mut trial = Staging::new(state, model, steps, bin_steps);
     trial.advance(model, 0, steps, progress);
     trial.end(model)
 }
@@ -114,10 +114,10 @@ struct Staging<S> {
 }
 
 impl<S: Stepper> Staging<S> {
-    fn new(state: S, steps: u32, bin_steps: u32) -> Staging<S> {
+    fn new(state: S, model: &Model, steps: u32, bin_steps: u32) -> Staging<S> {
         Staging {
             state,
-            recorder: Recorder::new(steps, bin_steps),
+            recorder: Recorder::new(steps, bin_steps, model.records),
             status: Status::Running,
         }
     }
@@ -178,7 +178,7 @@ impl<S: Stepper + Send> Staged<S> {
                 .par_iter()
                 .map(|t| {
                     let model = sweep.model(t);
-                    let state = Staging::new(start(&model), sweep.steps, sweep.bin_steps);
+                    let state = Staging::new(start(&model), &model, sweep.steps, sweep.bin_steps);
                     (model, state)
                 })
                 .unzip()

@@ -105,7 +105,7 @@ mod tests {
     /// policy σ `sigma`, recorded as a backend records it.
     fn arm(p: &Params, steps: u32, sigma: f32, theta: impl Fn(u32) -> f32) -> TrialOutcome {
         let task = Task::new(p);
-        let mut r = Recorder::new(steps, 100);
+        let mut r = Recorder::new(steps, 100, false);
         for t in 0..steps {
             let report = StepReport {
                 tracking_error: (theta(t + 1) - task.target(t + 1)).abs(),
@@ -166,7 +166,7 @@ mod tests {
     fn a_trial_stopped_early_is_judged_by_collapse_alone() {
         let p = Params::default();
         let task = Task::new(&p);
-        let mut r = Recorder::new(2_000, 100);
+        let mut r = Recorder::new(2_000, 100, false);
         for t in 0..600 {
             let report = StepReport {
                 tracking_error: (task.center - task.target(t + 1)).abs() + 0.2,

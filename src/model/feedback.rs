@@ -448,7 +448,7 @@ mod tests {
         }
         let silent = Trainer {
             p_feedback: 0.0,
-            ..tr.clone()
+            ..tr
         };
         assert!((0..2_000).all(|t| !silent.speaks([1, 1], t)));
     }

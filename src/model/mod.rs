@@ -33,6 +33,8 @@ pub struct Model {
     pub agent: Agent,
     pub trainer: Trainer,
     pub key: [u32; 2],
+    /// Whether the trial keeps its path and feedback (`record_feedback`).
+    pub records: bool,
 }
 
 impl Model {
@@ -53,6 +55,7 @@ impl Model {
             agent,
             trainer: Trainer::new(p),
             key,
+            records: false,
         }
     }
 }

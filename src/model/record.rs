@@ -36,6 +36,11 @@ macro_rules! outcomes {
         #[derive(Clone, Copy, Debug, Default, PartialEq)]
         pub struct StepReport {
             $( $(#[doc = $doc])+ pub $name: f32, )+
+            /// θ_{t+1} and the sign of the feedback given about step t (0
+            /// for none): not curve columns, but what a trial that records
+            /// its feedback keeps of every step (output/feedback.rs).
+            pub theta: f32,
+            pub sign: f32,
         }
 
         /// One bin of a learning curve.
@@ -117,6 +122,8 @@ impl StepReport {
             feedback_received: tr.feedback,
             sigma,
             attentive: if tr.attended { 1.0 } else { 0.0 },
+            theta: tr.theta,
+            sign: tr.given,
         }
     }
 }
@@ -147,6 +154,9 @@ pub struct TrialOutcome {
     /// Steps that ran: all of them unless the trial diverged.
     pub steps_run: u32,
     pub bins: Vec<Bin>,
+    /// Where the trial records its feedback (`record_feedback`): each step's
+    /// θ_{t+1} and the sign given about it, step by step as they ran.
+    pub path: Option<Vec<[f32; 2]>>,
 }
 
 /// Accumulates a trial's curve and final error as its steps run.
@@ -160,10 +170,13 @@ pub struct Recorder {
     in_bin: u32,
     steps_run: u32,
     bins: Vec<Bin>,
+    path: Option<Vec<[f32; 2]>>,
 }
 
 impl Recorder {
-    pub fn new(steps: u32, bin_steps: u32) -> Recorder {
+    /// A recorder of a trial of `steps` in bins of `bin_steps`, which keeps
+    /// its path where it `records` its feedback.
+    pub fn new(steps: u32, bin_steps: u32, records: bool) -> Recorder {
         Recorder {
             steps,
             bin_steps,
@@ -173,6 +186,7 @@ impl Recorder {
             in_bin: 0,
             steps_run: 0,
             bins: Vec::with_capacity(steps.div_ceil(bin_steps) as usize),
+            path: records.then(|| Vec::with_capacity(steps as usize)),
         }
     }
 
@@ -188,6 +202,9 @@ impl Recorder {
         }
         for (s, x) in self.sums.iter_mut().zip(report.values()) {
             *s += f64::from(x);
+        }
+        if let Some(path) = &mut self.path {
+            path.push([report.theta, report.sign]);
         }
         self.in_bin += 1;
         self.steps_run = t + 1;
@@ -215,6 +232,7 @@ impl Recorder {
             diverged,
             steps_run: self.steps_run,
             bins: self.bins,
+            path: self.path,
         }
     }
 
@@ -229,6 +247,7 @@ impl Recorder {
             diverged: false,
             steps_run: self.steps_run,
             bins: self.bins,
+            path: self.path,
         }
     }
 }
@@ -244,7 +263,7 @@ mod tests {
 
     #[test]
     fn bins_and_final_error() {
-        let mut r = Recorder::new(10, 4);
+        let mut r = Recorder::new(10, 4, false);
         for t in 0..10 {
             let report = StepReport {
                 tracking_error: t as f32,
@@ -267,7 +286,7 @@ mod tests {
 
     #[test]
     fn a_diverged_trial_keeps_its_curve() {
-        let mut r = Recorder::new(100, 10);
+        let mut r = Recorder::new(100, 10, false);
         for t in 0..25 {
             let report = StepReport {
                 tracking_error: 1.0,

@@ -5,7 +5,7 @@
 //! part that changed are refused with what to do about it.
 
 use super::manifest::{Manifest, Part, Shard};
-use super::{read_parquet, CURVES, TRIALS};
+use super::{read_parquet, TABLES, TRIALS};
 use crate::model::params::SPECS;
 use crate::sweep::{InputError, Sweep};
 use arrow_array::RecordBatch;
@@ -110,7 +110,7 @@ impl Dataset {
         let id = self.sweep.id();
         // Only the trials table holds each trial's parameters.
         let mut cells = (table == TRIALS).then(|| Cells::new(&self.sweep));
-        for part in self.parts() {
+        for part in self.parts().filter(|p| p.tables().contains(&table)) {
             let path = self.dir.join(table).join(&part.file);
             let bytes = super::read_file(&path).map_err(|e| {
                 let remedy = super::unreadable_remedy(&e);
@@ -127,7 +127,13 @@ impl Dataset {
                 )));
             }
             let part_batches = read_parquet(&path, &bytes)?;
-            if held_trials(&part_batches, table)? != part.trial_ids {
+            let held = held_trials(&part_batches, table)?;
+            // The feedback log holds only the part's recording trials.
+            let holds = match table {
+                super::FEEDBACK | super::PATHS => held.iter().all(|t| part.trial_ids.contains(t)),
+                _ => held == part.trial_ids,
+            };
+            if !holds {
                 return Err(refuse(format!(
                     "{}: does not hold the trials its manifest lists; the manifest is damaged: run `hfsweep repair {}` to rebuild it from the parts that verify",
                     path.display(),
@@ -227,14 +233,15 @@ pub fn check_values(sweep: &Sweep, batches: &[RecordBatch]) -> anyhow::Result<()
     Ok(())
 }
 
-/// The trials a part's rows hold, in order: each row's `trial_id`; in the
-/// curves table a trial's consecutive rows (its curve's bins) count once.
+/// The trials a part's rows hold, in order: each row's `trial_id`; outside
+/// the trials table a trial's consecutive rows (its curve's bins, its
+/// events, its path's steps) count once.
 pub fn held_trials(batches: &[RecordBatch], table: &str) -> anyhow::Result<Vec<u64>> {
     let mut ids: Vec<u64> = Vec::new();
     for batch in batches {
         let col: &arrow_array::UInt64Array = super::column(batch, table, "trial_id")?;
         for &id in col.values() {
-            if table != CURVES || ids.last() != Some(&id) {
+            if table == TRIALS || ids.last() != Some(&id) {
                 ids.push(id);
             }
         }
@@ -336,7 +343,7 @@ fn verify_parts(
                     )));
                 }
             }
-            for table in [TRIALS, CURVES] {
+            for table in part.tables() {
                 part.check(dir, table, None).map_err(|e| {
                     refuse(format!("{e}; rerun with --resume to run its trials again"))
                 })?;
@@ -353,7 +360,7 @@ fn unlisted_files(dir: &Path, manifests: &[(String, Manifest)]) -> Option<String
         .flat_map(|(_, m)| m.parts.iter().map(|p| p.file.as_str()))
         .collect();
     let mut ignored = Vec::new();
-    for table in [TRIALS, CURVES] {
+    for table in TABLES {
         for entry in std::fs::read_dir(dir.join(table))
             .into_iter()
             .flatten()

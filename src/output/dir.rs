@@ -4,7 +4,7 @@
 
 use super::lock;
 use super::manifest::{Manifest, Shard};
-use super::{CURVES, TRIALS};
+use super::TABLES;
 use crate::sweep::InputError;
 use anyhow::Context;
 use std::path::{Path, PathBuf};
@@ -34,7 +34,7 @@ pub fn scratch(entry: &std::fs::DirEntry) -> bool {
     if lock::is_lock(&name) || temporary || name == SCRATCH {
         return true;
     }
-    (name == TRIALS || name == CURVES)
+    TABLES.contains(&name.as_str())
         && entry.file_type().is_ok_and(|t| t.is_dir())
         && std::fs::read_dir(entry.path())
             .is_ok_and(|mut inside| inside.all(|e| e.is_ok_and(|e| scratch(&e))))
@@ -117,7 +117,7 @@ pub fn create_output(out: &Path) -> Result<(), InputError> {
 /// Removes every part of `shard` that hfsweep wrote for one of the sweeps
 /// `ids` (any other file of a part's name stays), and its temporary files.
 pub fn remove_parts(out: &Path, shard: Option<Shard>, ids: &[String]) -> anyhow::Result<()> {
-    for table in [TRIALS, CURVES] {
+    for table in TABLES {
         let dir = out.join(table);
         let Ok(entries) = std::fs::read_dir(&dir) else {
             continue;

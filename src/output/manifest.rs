@@ -140,6 +140,10 @@ pub struct Part {
     /// The size and checksum of `trials/<file>` and `curves/<file>`.
     pub trials_sum: FileSum,
     pub curves_sum: FileSum,
+    /// Those of `feedback/<file>` and `paths/<file>`, where its trials
+    /// record their feedback (output/feedback.rs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub feedback_sums: Option<[FileSum; 2]>,
     /// Where, when (Unix seconds) and by which engine version it was
     /// written; empty in manifests from before they were recorded.
     #[serde(default)]
@@ -218,10 +222,19 @@ pub fn now() -> u64 {
 impl Part {
     /// The recorded size and checksum of this part's file in `table`.
     pub fn sum(&self, table: &str) -> &FileSum {
-        if table == super::TRIALS {
-            &self.trials_sum
-        } else {
-            &self.curves_sum
+        match (table, &self.feedback_sums) {
+            (super::TRIALS, _) => &self.trials_sum,
+            (super::FEEDBACK, Some([sum, _])) => sum,
+            (super::PATHS, Some([_, sum])) => sum,
+            _ => &self.curves_sum,
+        }
+    }
+
+    /// The tables this part has a file in.
+    pub fn tables(&self) -> &'static [&'static str] {
+        match self.feedback_sums {
+            Some(_) => &super::TABLES,
+            None => &super::TABLES[..2],
         }
     }
 
@@ -548,11 +561,7 @@ impl Manifest {
     /// The next part's name that no file in `out`'s tables has: a file
     /// left there that hfsweep did not write is never overwritten.
     pub fn next_free_part_file(&self, out: &Path) -> String {
-        let taken = |f: &str| {
-            [super::TRIALS, super::CURVES]
-                .iter()
-                .any(|t| out.join(t).join(f).exists())
-        };
+        let taken = |f: &str| super::TABLES.iter().any(|t| out.join(t).join(f).exists());
         (self.next_index()..)
             .map(|i| Manifest::part_file(self.shard, i))
             .find(|f| !taken(f))

@@ -5,11 +5,13 @@
 mod dataset;
 mod decisions;
 pub mod dir;
+pub mod feedback;
 pub mod lock;
 pub mod manifest;
 mod schema;
 
 pub use dataset::{check_values, held_trials, plural, quoted, Dataset};
+pub use feedback::{FEEDBACK, PATHS};
 pub use manifest::FileSum;
 pub(crate) use schema::text_value;
 pub use schema::{
@@ -26,6 +28,10 @@ use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 use std::fs::{self, File};
 use std::path::Path;
+
+/// Every table a part may have a file in: the trials and curves always,
+/// the feedback log's two where its trials record their feedback.
+pub const TABLES: [&str; 4] = [TRIALS, CURVES, FEEDBACK, PATHS];
 
 /// What every part carries in its key-value metadata. The sweep's text is
 /// kept once, in `sweep.toml`; a part carries what its trials share (`Sweep::id`).
@@ -191,6 +197,10 @@ pub fn write_index(
     let mut listed = serde_json::json!({"trials": "trials/*.parquet", "curves": "curves/*.parquet", "cells": CELLS});
     if sweep.groups.iter().any(|g| g.pbt.is_some()) {
         listed["lineage"] = LINEAGE.into();
+    }
+    if sweep.records() {
+        listed["feedback"] = "feedback/*.parquet".into();
+        listed["paths"] = "paths/*.parquet".into();
     }
     let about = serde_json::json!({
         "sweep": sweep.name,

@@ -501,6 +501,7 @@ mod tests {
             diverged: false,
             steps_run: 10,
             bins: Vec::new(),
+            path: None,
         };
         let today = trials_batch(
             &sweep,

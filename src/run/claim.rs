@@ -7,7 +7,7 @@ use super::{Cancel, RunOptions};
 use crate::output::dir::{create_output, fits_paths, holds_files, remove_parts, scratch};
 use crate::output::lock::{self, Lock};
 use crate::output::manifest::{Manifest, Shard};
-use crate::output::{self, CURVES, TRIALS};
+use crate::output::{self, TABLES, TRIALS};
 use crate::sweep::{InputError, Sweep, Trial};
 use anyhow::Context;
 use std::collections::HashSet;
@@ -107,7 +107,7 @@ fn claim_in(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Clai
             out.display()
         )));
     }
-    for table in [TRIALS, CURVES] {
+    for table in TABLES {
         let dir = out.join(table);
         if dir.exists() && !dir.is_dir() {
             return Err(refused(format!(
@@ -127,7 +127,12 @@ fn claim_in(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Clai
         output::write_file_atomic(&out.join("sweep.toml"), sweep.source.as_bytes())
             .map_err(as_input)?;
     }
-    for table in [TRIALS, CURVES] {
+    let tables = if sweep.records() {
+        &TABLES[..]
+    } else {
+        &TABLES[..2]
+    };
+    for table in tables {
         let dir = out.join(table);
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("creating {}", dir.display()))

@@ -13,7 +13,7 @@ pub use tune::Decided;
 use crate::backend::{Backend, Bin, TrialOutcome};
 use crate::memory;
 use crate::output::manifest::{Manifest, Part, Shard};
-use crate::output::{self, Provenance, CURVES, TRIALS};
+use crate::output::{self, Provenance, CURVES, FEEDBACK, PATHS, TRIALS};
 use crate::progress::Progress;
 use crate::sweep::{InputError, Sweep, Trial};
 use std::collections::HashSet;
@@ -162,7 +162,11 @@ fn check_trains(sweep: &Sweep, backend: &dyn Backend, opts: &RunOptions) -> Resu
 
 /// The bytes of one trial's curve, held in host memory until it is written.
 fn curve_bytes(sweep: &Sweep) -> u64 {
-    u64::from(sweep.bins()) * std::mem::size_of::<Bin>() as u64
+    let path = match sweep.records() {
+        true => u64::from(sweep.steps) * std::mem::size_of::<[f32; 2]>() as u64,
+        false => 0,
+    };
+    u64::from(sweep.bins()) * std::mem::size_of::<Bin>() as u64 + path
 }
 
 /// Refuses a share whose tuning trials cannot all be held at once: a
@@ -453,6 +457,27 @@ impl<'a> Writer<'a> {
         self.manifest.save(self.out)
     }
 
+    /// The part's feedback log, where any of its trials records one.
+    fn write_log(
+        &self,
+        file: &str,
+        trials: &[Trial],
+        outcomes: &[TrialOutcome],
+    ) -> anyhow::Result<Option<[output::FileSum; 2]>> {
+        if outcomes.iter().all(|o| o.path.is_none()) {
+            return Ok(None);
+        }
+        let (out, provenance) = (self.out, self.provenance);
+        let logs = output::feedback::logs(self.sweep, trials, outcomes);
+        let k = self.parts + 1;
+        crate::hold::at(format_args!("{k}:feedback"), Some(self.stop));
+        let batch = output::feedback::feedback_batch(&logs);
+        let feedback = output::write_part(out, FEEDBACK, file, &batch, provenance)?;
+        let batch = output::feedback::paths_batch(&logs);
+        let paths = output::write_part(out, PATHS, file, &batch, provenance)?;
+        Ok(Some([feedback, paths]))
+    }
+
     fn write(
         &mut self,
         trials: &[Trial],
@@ -469,6 +494,7 @@ impl<'a> Writer<'a> {
         let curves = output::curves_batch(trials, outcomes);
         crate::hold::at(format_args!("{k}:curves"), stop);
         let curves_sum = output::write_part(out, CURVES, &file, &curves, provenance)?;
+        let feedback_sums = self.write_log(&file, trials, outcomes)?;
         self.manifest.parts.push(Part {
             file,
             backend: provenance.backend.clone(),
@@ -476,6 +502,7 @@ impl<'a> Writer<'a> {
             seconds: ran.as_secs_f64(),
             trials_sum,
             curves_sum,
+            feedback_sums,
             host: output::manifest::host(),
             written: output::manifest::now(),
             engine: env!("CARGO_PKG_VERSION").into(),

@@ -67,6 +67,7 @@ pub(super) fn cells(
             replicates: group.replicates,
             control: group.control,
             paired: group.paired,
+            records: group.records,
             keys: group
                 .params
                 .keys()

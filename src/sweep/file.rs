@@ -2,6 +2,7 @@
 //! each error can name the file, line, key and allowed range.
 
 use super::locate::{shown, Entries, Locator};
+use super::values::flag_or;
 use super::{Method, MAX_BINS, MAX_NAME, MAX_STEPS};
 use crate::model::params::{edit_distance, SPECS};
 use serde::Deserialize;
@@ -17,6 +18,7 @@ struct FileSweep {
     steps: Spanned<i64>,
     bin_steps: Option<Spanned<i64>>,
     paired: Option<Spanned<toml::Value>>,
+    record_feedback: Option<Spanned<toml::Value>>,
     fail_above: Option<Spanned<toml::Value>>,
     #[serde(default)]
     base: Entries,
@@ -64,6 +66,9 @@ pub(super) struct RawGroup {
     /// Whether its replicate r draws the same noise as replicate r of every
     /// other paired cell (`paired`, the group's or else the sweep's).
     pub paired: bool,
+    /// Whether its trials record their feedback (`record_feedback`, the
+    /// group's or else the sweep's): output/feedback.rs.
+    pub records: bool,
     pub params: Entries,
     /// A tuned group's search and its tuned keys (`[group.tune]`).
     pub tune: Option<(super::Tune, Entries)>,
@@ -75,13 +80,14 @@ pub(super) struct RawGroup {
 }
 
 /// Keys a group has besides parameters.
-const GROUP_KEYS: [&str; 9] = [
+const GROUP_KEYS: [&str; 10] = [
     "name",
     "method",
     "replicates",
     "samples",
     "control",
     "paired",
+    "record_feedback",
     "tune",
     "pbt",
     "cross",
@@ -129,35 +135,14 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
             "the sweep has no [[group]]; add at least one (an empty `[[group]]` runs the [base] parameters)",
         ));
     }
-    let paired = match &file.paired {
-        None => false,
-        Some(v) => flag(&loc, v, "key `paired`").map_err(|e| e.key("paired"))?,
-    };
+    let paired = flag_or(&loc, file.paired.as_ref(), "paired", None)?;
+    let records = flag_or(&loc, file.record_feedback.as_ref(), "record_feedback", None)?;
     let fail_above = file
         .fail_above
         .as_ref()
         .map(|v| fail_above(&loc, v))
         .transpose()?;
-    let tables = toml::from_str::<SubTables>(text)
-        .map(|t| t.group)
-        .unwrap_or_default();
-    let mut groups: Vec<RawGroup> = Vec::with_capacity(file.group.len());
-    for (index, g) in file.group.iter().enumerate() {
-        let mut group = parse_group(&loc, index, g, paired)?;
-        sub_tables(&loc, &mut group, g, tables.get(index), (steps, bin_steps))?;
-        if groups.iter().any(|other| other.name == group.name) {
-            return Err(loc
-                .at(
-                    g.span(),
-                    format!(
-                        "two groups are named `{}`; group names must be unique",
-                        group.name
-                    ),
-                )
-                .group(&group.name));
-        }
-        groups.push(group);
-    }
+    let groups = parse_groups(&loc, &file.group, [paired, records], (steps, bin_steps))?;
     Ok(Raw {
         name,
         seed: seed as u64,
@@ -167,6 +152,33 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Raw, InputError> {
         base: file.base,
         groups,
     })
+}
+
+/// Every `[[group]]`, with the sweep's flags `[paired, records]` as theirs
+/// unless they say otherwise; names unique.
+fn parse_groups(
+    loc: &Locator,
+    file_groups: &[Spanned<Entries>],
+    flags: [bool; 2],
+    steps: (u32, u32),
+) -> Result<Vec<RawGroup>, InputError> {
+    let tables = toml::from_str::<SubTables>(loc.text)
+        .map(|t| t.group)
+        .unwrap_or_default();
+    let mut groups: Vec<RawGroup> = Vec::with_capacity(file_groups.len());
+    for (index, g) in file_groups.iter().enumerate() {
+        let mut group = parse_group(loc, index, g, flags)?;
+        sub_tables(loc, &mut group, g, tables.get(index), steps)?;
+        if groups.iter().any(|other| other.name == group.name) {
+            let why = format!(
+                "two groups are named `{}`; group names must be unique",
+                group.name
+            );
+            return Err(loc.at(g.span(), why).group(&group.name));
+        }
+        groups.push(group);
+    }
+    Ok(groups)
 }
 
 /// The most `fail_above` may be, rad: no arm's error reaches it.
@@ -192,23 +204,11 @@ fn fail_above(loc: &Locator, v: &Spanned<toml::Value>) -> Result<f64, InputError
 }
 
 /// A `true` or `false`; `what` names the key in the message.
-fn flag(loc: &Locator, v: &Spanned<toml::Value>, what: &str) -> Result<bool, InputError> {
-    v.get_ref().as_bool().ok_or_else(|| {
-        loc.at(
-            v.span(),
-            format!(
-                "{what}: {} is not allowed (allowed: true, false)",
-                shown(v.get_ref())
-            ),
-        )
-    })
-}
-
 fn parse_group(
     loc: &Locator,
     index: usize,
     g: &Spanned<Entries>,
-    paired: bool,
+    [paired, records]: [bool; 2],
 ) -> Result<RawGroup, InputError> {
     let entries = g.get_ref();
     let name = match entries.get("name") {
@@ -234,16 +234,10 @@ fn parse_group(
         },
     };
     let replicates = count(loc, entries, &name, "replicates", 1)?;
-    let control = match entries.get("control") {
-        None => false,
-        Some(v) => flag(loc, v, &format!("group `{name}`, key `control`"))
-            .map_err(|e| e.group(&name).key("control"))?,
-    };
-    let paired = match entries.get("paired") {
-        None => paired,
-        Some(v) => flag(loc, v, &format!("group `{name}`, key `paired`"))
-            .map_err(|e| e.group(&name).key("paired"))?,
-    };
+    let flag = |key: &str, sweep: bool| flag_or(loc, entries.get(key), key, Some((&name, sweep)));
+    let control = flag("control", false)?;
+    let paired = flag("paired", paired)?;
+    let records = flag("record_feedback", records)?;
     let samples = match (method, entries.get("samples")) {
         (Method::Random, None) => {
             return Err(loc.at(g.span(), format!("group `{name}` has method = \"random\" but no `samples` (how many points to draw)")).group(&name).key("samples"))
@@ -266,6 +260,7 @@ fn parse_group(
         samples,
         control,
         paired,
+        records,
         params,
         tune: None,
         pbt: None,
@@ -619,12 +614,13 @@ fn whole(loc: &Locator, v: &Spanned<i64>, key: &str, lo: i64, hi: i64) -> Result
 /// not TOML at all.
 fn top_level_key(text: &str) -> Option<String> {
     let table: toml::Table = text.parse().ok()?;
-    const KNOWN: [&str; 8] = [
+    const KNOWN: [&str; 9] = [
         "name",
         "seed",
         "steps",
         "bin_steps",
         "paired",
+        "record_feedback",
         "fail_above",
         "base",
         "group",

@@ -111,6 +111,8 @@ pub struct Group {
     /// Whether its replicates draw paired noise (`paired = true`): the
     /// seed of replicate r is the same in every paired cell.
     pub paired: bool,
+    /// Whether its trials record their feedback (`record_feedback = true`).
+    pub records: bool,
     /// The keys this group sets, sorted (a tuned group's conditions and
     /// tuned keys).
     pub keys: Vec<String>,
@@ -448,7 +450,16 @@ impl Sweep {
     /// The model of one of the sweep's trials; this records its calibration run.
     #[inline(always)]
     pub fn model(&self, trial: &Trial) -> Model {
-        Model::new(&self.cells[trial.cell as usize].params, trial.seed)
+        let cell = &self.cells[trial.cell as usize];
+        Model {
+            records: self.groups[cell.group].records,
+            ..Model::new(&cell.params, trial.seed)
+        }
+    }
+
+    /// Whether any trial of the sweep records its feedback.
+    pub fn records(&self) -> bool {
+        self.groups.iter().any(|g| g.records)
     }
 
     /// Total trial-steps of the sweep.

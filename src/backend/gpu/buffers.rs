@@ -248,7 +248,7 @@ impl Gpu {
             vecs,
             lazy,
         } = parts;
-        let bins = config.set_strides(own.stride, past.stride);
+        let bins = config.set_strides(own.stride, past.stride, models.iter().any(|m| m.records));
         let tables: Vec<u32> = match &lazy {
             Some(lazy) => lazy.tables.clone(),
             None => vec![0; models.len()],
@@ -435,14 +435,21 @@ pub(super) fn one_layout(models: &[Model]) -> anyhow::Result<&Layout> {
 
 impl Config {
     /// Sets the strides of each trial's share of `floats` for a rule's own
-    /// state of `own` floats and past angles of `past`; returns the floats
-    /// of its bins, which follow them.
-    fn set_strides(&mut self, own: usize, past: usize) -> usize {
+    /// state of `own` floats, past angles of `past` and, where a trial
+    /// `records` its feedback, a path of two floats a step; returns the
+    /// floats of its bins and path, which follow them.
+    fn set_strides(&mut self, own: usize, past: usize, records: bool) -> usize {
         let bins = BIN_FIELDS * self.bins as usize;
+        let path = if records {
+            2 * (self.bins * self.bin_steps) as usize
+        } else {
+            0
+        };
         self.rule_stride = own as u32;
         self.past_stride = past as u32;
-        self.float_stride = (own + past + bins) as u32;
-        bins
+        self.path_stride = path as u32;
+        self.float_stride = (own + past + bins + path) as u32;
+        bins + path
     }
 
     /// A batch's configuration before its first dispatch.

@@ -33,10 +33,13 @@ twin_struct! {
         /// of the batch judges in hindsight, else 1 (unused).
         pub past_stride: u32,
         /// Floats of each trial's share of `floats`: its rule's own state,
-        /// its past angles, then its bins (layout.wgsl's `own_at`).
+        /// its past angles, its bins, then its path (layout.wgsl's `own_at`).
         pub float_stride: u32,
-        /// A uniform buffer's arrays start on 16 bytes.
-        pub pad: u32,
+        /// Floats of its path, θ_{t+1} and the sign given about step t a
+        /// step, where a trial of the batch records its feedback, else 0.
+        /// (Also the field that starts the arrays below on 16 bytes, as a
+        /// uniform buffer needs.)
+        pub path_stride: u32,
         /// Read as vectors of four: a uniform buffer's array elements are
         /// 16 bytes apart (tiles.wgsl).
         pub resolution: [u32; MAX_RESOLUTIONS] as "array<vec4<u32>, 16>",

@@ -21,15 +21,14 @@ impl Gpu {
         layout: &Layout,
         bins: u32,
         follow: u32,
-        own: usize,
-        past: usize,
+        [own, past, path]: [usize; 3],
     ) -> u64 {
         let records = std::mem::size_of::<Record>() as u64 * layout.features as u64;
         let active = 4 * layout.active as u64;
         // The powers at most, when no two trials share their decays.
         let ring = 16 * ring_entries(ring_len(follow)) as u64 + 16 * (u64::from(follow) + 1);
         let fixed = (std::mem::size_of::<TrialParams>() + std::mem::size_of::<TrialState>()) as u64
-            + 4 * (own.max(1) + past) as u64;
+            + 4 * (own.max(1) + past + path) as u64;
         records + active + ring + fixed + BIN_FIELDS as u64 * 4 * u64::from(bins)
     }
 
@@ -38,7 +37,8 @@ impl Gpu {
     pub(super) fn max_lazy_batch(&self, group: &Group, bins: u32) -> usize {
         let largest = (std::mem::size_of::<Record>() as u64 * group.layout.features as u64)
             .max(4 * group.own as u64)
-            .max(BIN_FIELDS as u64 * 4 * u64::from(bins));
+            .max(BIN_FIELDS as u64 * 4 * u64::from(bins))
+            .max(4 * group.path as u64);
         self.fit(largest, group.bytes_per_trial(bins))
     }
 

@@ -347,13 +347,17 @@ pub(super) struct Group {
     pub follow: u32,
     pub own: usize,
     pub past: usize,
+    /// Floats of each trial's path, where one of the group records its
+    /// feedback (`Config::path_stride`).
+    pub path: usize,
     pub members: Vec<usize>,
 }
 
 impl Group {
     /// Bytes one of its trials occupies across a lazy batch's buffers.
     pub fn bytes_per_trial(&self, bins: u32) -> u64 {
-        Gpu::lazy_bytes_per_trial(&self.layout, bins, self.follow, self.own, self.past)
+        let floats = [self.own, self.past, self.path];
+        Gpu::lazy_bytes_per_trial(&self.layout, bins, self.follow, floats)
     }
 }
 
@@ -374,6 +378,10 @@ impl Gpu {
                 } else {
                     1
                 };
+                let path = match sweep.groups[c.group].records {
+                    true => 2 * (sweep.bins() * sweep.bin_steps) as usize,
+                    false => 0,
+                };
                 let at = groups
                     .iter()
                     .position(|(r, g)| *r == rule.number() && g.layout == layout)
@@ -382,6 +390,7 @@ impl Gpu {
                             follow: self.follow(sweep, &layout),
                             own: rule.own_len(layout.features),
                             past,
+                            path,
                             layout,
                             members: Vec::new(),
                         };
@@ -389,6 +398,7 @@ impl Gpu {
                         groups.len() - 1
                     });
                 groups[at].1.past = groups[at].1.past.max(past);
+                groups[at].1.path = groups[at].1.path.max(path);
                 at
             })
             .collect();

@@ -36,7 +36,7 @@ struct Staged<'a> {
 impl Staged<'_> {
     fn outcomes(&self) -> anyhow::Result<Vec<TrialOutcome>> {
         let back = self.gpu.read_back(&self.batch)?;
-        Ok(back.outcomes(self.steps, self.bin_steps))
+        Ok(back.outcomes(&self.models, self.steps, self.bin_steps))
     }
 }
 
@@ -311,7 +311,7 @@ impl Gpu {
         self.advance(&mut batch, sweep.steps, progress)?;
         *idle = Instant::now();
         let back = self.read_back(&batch)?;
-        let done = back.outcomes(sweep.steps, sweep.bin_steps);
+        let done = back.outcomes(models, sweep.steps, sweep.bin_steps);
         let read_back = idle.elapsed().as_secs_f64();
         self.add_phases(|p| {
             p.upload += upload;

@@ -6,22 +6,36 @@ use super::{Batch, Gpu};
 use crate::backend::{Bin, TrialOutcome, COLUMNS};
 use crate::model::record::final_from;
 use crate::model::record::BIN_FIELDS;
+use crate::model::Model;
 use anyhow::Context as _;
 
-/// What a batch reads back.
+/// What a batch reads back: each trial's state, curve sums and, where the
+/// batch records its feedback, path.
 pub struct Readback {
     pub states: Vec<TrialState>,
     pub bins: Vec<f32>,
+    pub paths: Vec<f32>,
 }
 
 impl Readback {
-    /// Each trial's outcome (`outcome`), in batch order.
-    pub fn outcomes(&self, steps: u32, bin_steps: u32) -> Vec<TrialOutcome> {
-        let per_trial = self.bins.len() / self.states.len().max(1);
+    /// Each trial's outcome (`outcome`), in batch order, with its path
+    /// where its model records its feedback.
+    pub fn outcomes(&self, models: &[Model], steps: u32, bin_steps: u32) -> Vec<TrialOutcome> {
+        let trials = self.states.len().max(1);
+        let (per_trial, per_path) = (self.bins.len() / trials, self.paths.len() / trials);
         self.states
             .iter()
-            .zip(self.bins.chunks(per_trial.max(1)))
-            .map(|(state, sums)| outcome(state, sums, steps, bin_steps))
+            .zip(models)
+            .enumerate()
+            .map(|(k, (state, model))| {
+                let sums = &self.bins[k * per_trial..][..per_trial];
+                let mut o = outcome(state, sums, steps, bin_steps);
+                if model.records && per_path > 0 {
+                    let path = &self.paths[k * per_path..][..2 * o.steps_run as usize];
+                    o.path = Some(path.chunks(2).map(|p| [p[0], p[1]]).collect());
+                }
+                o
+            })
             .collect()
     }
 }
@@ -65,14 +79,18 @@ impl Gpu {
             (c.rule_stride + c.past_stride) as usize,
             BIN_FIELDS * c.bins as usize,
         );
-        Ok(Readback {
-            states: self.read(&batch.state)?,
-            bins: self
-                .read_floats(batch)?
+        let floats = self.read_floats(batch)?;
+        let region = |at: usize, len: usize| -> Vec<f32> {
+            floats
                 .chunks(c.float_stride as usize)
                 .flat_map(|f| &f[at..][..len])
                 .copied()
-                .collect(),
+                .collect()
+        };
+        Ok(Readback {
+            states: self.read(&batch.state)?,
+            bins: region(at, len),
+            paths: region(at + len, c.path_stride as usize),
         })
     }
 
@@ -143,5 +161,6 @@ pub fn outcome(state: &TrialState, sums: &[f32], steps: u32, bin_steps: u32) -> 
         diverged,
         steps_run: state.steps_run,
         bins,
+        path: None,
     }
 }
