@@ -81,6 +81,10 @@ class Results:
         directory held where this run grew it (else None)."""
     def trials(self) -> Table: ...
     def curves(self) -> Table: ...
+    def feedback(self) -> Table:
+        """The feedback log's events, of the trials that recorded theirs."""
+    def paths(self) -> Table:
+        """The feedback log's paths: the arm and its target at every step."""
     def cells(self) -> Table: ...
     def summarize(
         self,
@@ -153,3 +157,12 @@ def run(
 
 def open(path: Union[str, os.PathLike[str]]) -> Results:
     """Opens a results directory, checking it as every command does."""
+
+def fit(
+    path: Union[str, os.PathLike[str]],
+    *,
+    model: Literal["paper", "delay", "judgment", "attention", "fatigue"] = "fatigue",
+    models: bool = False,
+) -> Table:
+    """`hfsweep fit`'s table of a feedback log (docs/PEOPLE.md): one row
+    per person and parameter, or with `models=True` per nested model."""

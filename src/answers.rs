@@ -81,7 +81,7 @@ pub struct Answer {
 
 impl Answer {
     /// The answer of `batch`, its reading drawn from it by `text`.
-    fn of(
+    pub(crate) fn of(
         notes: Vec<String>,
         rule: Option<String>,
         batch: RecordBatch,

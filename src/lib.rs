@@ -11,6 +11,7 @@ pub mod bench;
 pub mod check;
 pub mod cost;
 pub mod error;
+pub mod fit;
 pub mod hold;
 pub mod memory;
 pub mod merge;

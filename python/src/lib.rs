@@ -25,5 +25,6 @@ fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<table::Table>()?;
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
     m.add_function(wrap_pyfunction!(results::open, m)?)?;
+    m.add_function(wrap_pyfunction!(results::fit, m)?)?;
     Ok(())
 }

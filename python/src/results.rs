@@ -5,7 +5,7 @@ use crate::error::{from_input, input, to_py};
 use crate::table::{self, Table};
 use hfsweep::analysis::summary;
 use hfsweep::answers::{self, Question};
-use hfsweep::output::{Dataset, CURVES, TRIALS};
+use hfsweep::output::{Dataset, CURVES, FEEDBACK, PATHS, TRIALS};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 use std::path::PathBuf;
@@ -81,6 +81,17 @@ impl Results {
     /// The curves table: one row per trial and bin of steps.
     fn curves(&self, py: Python<'_>) -> PyResult<Table> {
         self.table(py, CURVES)
+    }
+
+    /// The feedback log's events (docs/OUTPUT.md), of the trials that
+    /// recorded theirs (`record_feedback = true`).
+    fn feedback(&self, py: Python<'_>) -> PyResult<Table> {
+        self.table(py, FEEDBACK)
+    }
+
+    /// The feedback log's paths: the arm and its target at every step.
+    fn paths(&self, py: Python<'_>) -> PyResult<Table> {
+        self.table(py, PATHS)
     }
 
     /// The cells table (`cells.parquet`'s columns): one row per cell, with
@@ -268,6 +279,31 @@ pub fn open(py: Python<'_>, path: PathBuf) -> PyResult<Results> {
     let results = Results::new(path, false, None);
     results.data(py)?;
     Ok(results)
+}
+
+/// `hfsweep fit`'s table of a feedback log (a results directory whose
+/// trials recorded their feedback, or a directory holding feedback.parquet
+/// and paths.parquet): one row per person and parameter, or with
+/// `models=True` per person and nested model; `model` is the largest to fit.
+#[pyfunction]
+#[pyo3(signature = (path, *, model = "fatigue", models = false))]
+pub fn fit(py: Python<'_>, path: PathBuf, model: &str, models: bool) -> PyResult<Table> {
+    let names = hfsweep::fit::MODEL_NAMES;
+    let Some(upto) = names.iter().position(|m| *m == model) else {
+        return Err(input(&format!(
+            "model {model:?} is not one of {}",
+            names.join(", ")
+        )));
+    };
+    let fitted = py
+        .detach(|| hfsweep::fit::read(&path).and_then(|logs| hfsweep::fit::fit(&logs, upto)))
+        .map_err(to_py)?;
+    let answer = match models {
+        true => hfsweep::fit::table::models(&fitted),
+        false => hfsweep::fit::table::parameters(&fitted),
+    };
+    warn(py, &answer.notes)?;
+    Ok(Table::new(answer.batch.schema(), vec![answer.batch]))
 }
 
 /// `by` (or `compare`) as keys: None, a key, keys joined by commas, or a

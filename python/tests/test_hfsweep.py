@@ -638,3 +638,26 @@ def test_numpy_arrays_are_lists_and_odd_keys_are_named():
     with pytest.raises(hfsweep.InputError, match="unknown key") as raised:
         hfsweep.Sweep({"name": "x", "seed": 1, "steps": 100, "group": [{"name": "a", "p_feed\nback": 0.1}]})
     assert "TOML" not in str(raised.value)
+
+
+def test_fit_gives_the_command_lines_rows(cli, tmp_path):
+    sweep = tmp_path / "one.toml"
+    sweep.write_text(
+        'name = "one"\nseed = 3\nsteps = 2000\nfail_above = 10.0\nrecord_feedback = true\n'
+        '[[group]]\nname = "person"\nreplicates = 2\np_feedback = 0.2\np_correct = 0.8\nfeedback_delay = 4\n'
+    )
+    out = tmp_path / "out"
+    cli("run", sweep, "--out", out, "--backend", "cpu")
+    res = hfsweep.open(out)
+    events = pl.from_arrow(pa.table(res.feedback()))
+    assert events.height > 0 and set(events["sign"].to_list()) <= {-1, 1}
+    assert pa.table(res.paths()).num_rows == 2 * 2001
+    for models in [False, True]:
+        flag = ["--models"] if models else []
+        theirs = json.loads(cli("fit", out, "--model", "delay", "--format", "json", *flag).stdout)
+        words = {"inf": math.inf, "-inf": -math.inf}
+        theirs = [{k: words.get(v, v) if isinstance(v, str) else v for k, v in row.items()} for row in theirs]
+        assert pa.table(hfsweep.fit(out, model="delay", models=models)).to_pylist() == theirs
+    with pytest.raises(hfsweep.InputError, match="not one of"):
+        hfsweep.fit(out, model="everything")
+

@@ -106,6 +106,23 @@ pub enum Command {
     #[command(after_long_help = "Example:
   hfsweep repair results/paper")]
     Repair(RepairArgs),
+    /// Fit the trainer model (TRAINERS.md) to a feedback log by maximum
+    /// likelihood: each parameter's estimate and 95 % interval, the nested
+    /// models compared, and a sweep around the person.
+    ///
+    /// Fits the trainer model of TRAINERS.md to a feedback log (a results
+    /// directory run with `record_feedback = true`, one person per cell, or a
+    /// directory holding feedback.parquet and paths.parquet, one person) by
+    /// maximum likelihood: each parameter's estimate and 95 % profile-likelihood
+    /// interval, or "not identifiable" where the log cannot tell; the nested
+    /// models (paper, + delay, + judgment, + attention, + fatigue) compared by
+    /// likelihood ratio and AIC (`--models`); `--out` writes a sweep centred
+    /// on the fit (docs/PEOPLE.md).
+    #[command(after_long_help = "Examples:
+  hfsweep fit results/people --out person.toml
+  hfsweep fit recording --models --format csv
+  hfsweep fit results/short-log --model delay")]
+    Fit(FitArgs),
     /// Cross-check the GPU (or the fast CPU) backend against the CPU reference (exit 1 if any check fails).
     ///
     /// Cross-checks a backend against the CPU reference: one-step (GPU only),
@@ -335,6 +352,29 @@ pub struct MergeArgs {
     /// [default: wait, saying whom for once a minute].
     #[arg(long, value_parser = parse_interval)]
     pub lock_timeout: Option<std::time::Duration>,
+}
+
+#[derive(clap::Args)]
+pub struct FitArgs {
+    /// A results directory whose trials recorded their feedback, or a
+    /// directory holding feedback.parquet and paths.parquet.
+    pub log: PathBuf,
+    /// Write a sweep centred on the fit here (refused if it exists, unless
+    /// --force).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Replace the file --out names.
+    #[arg(long)]
+    pub force: bool,
+    /// The largest nested model to fit: each adds a family of TRAINERS.md.
+    #[arg(long, default_value = "fatigue", value_parser = clap::builder::PossibleValuesParser::new(hfsweep::fit::MODEL_NAMES))]
+    pub model: String,
+    /// Print the nested models' comparison instead of the parameters.
+    #[arg(long)]
+    pub models: bool,
+    /// An aligned table to read, or CSV or JSON with every field.
+    #[arg(long, value_enum, default_value_t = Format::Table)]
+    pub format: Format,
 }
 
 #[derive(clap::Args)]

@@ -36,6 +36,7 @@ pub fn execute(command: Command) -> anyhow::Result<()> {
         Command::Claims(a) => results::claims(a),
         Command::Merge(a) => results::merge(a),
         Command::Repair(a) => results::repair(a),
+        Command::Fit(a) => results::fit(a),
         Command::Summarize(a) => results::summarize(a),
         Command::Plan(a) => machine::plan(a),
         Command::Check(a) => machine::check(a),

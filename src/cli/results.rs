@@ -1,6 +1,8 @@
 //! The commands that read, merge or repair results directories.
 
-use super::args::{ClaimsArgs, MergeArgs, PlotArgs, RepairArgs, ReportArgs, SummarizeArgs};
+use super::args::{
+    ClaimsArgs, FitArgs, MergeArgs, PlotArgs, RepairArgs, ReportArgs, SummarizeArgs,
+};
 use super::warn;
 use super::{out, outln};
 use hfsweep::analysis::summary;
@@ -81,6 +83,49 @@ pub fn repair(args: RepairArgs) -> anyhow::Result<()> {
         outln!("{line}");
     }
     Ok(())
+}
+
+pub fn fit(args: FitArgs) -> anyhow::Result<()> {
+    let FitArgs {
+        log,
+        out,
+        force,
+        model,
+        models,
+        format,
+    } = args;
+    let upto = hfsweep::fit::MODEL_NAMES
+        .iter()
+        .position(|m| *m == model)
+        .expect("clap checked the name");
+    if let Some(out) = out.as_deref().filter(|o| o.exists() && !force) {
+        return Err(hfsweep::sweep::InputError::in_origin(
+            out.display(),
+            "exists; choose another --out or pass --force to replace it",
+        )
+        .into());
+    }
+    let logs = hfsweep::fit::read(&log)?;
+    let fitted = hfsweep::fit::fit(&logs, upto)?;
+    if let Some(out) = &out {
+        let name = log
+            .file_name()
+            .map_or("person".into(), |n| n.to_string_lossy().into_owned());
+        let steps = logs
+            .iter()
+            .flat_map(|l| &l.trials)
+            .map(|t| t.steps())
+            .max()
+            .unwrap_or(1);
+        let text = hfsweep::fit::person::sweep_text(&name, &fitted, steps as u32, 1);
+        hfsweep::output::write_file_atomic(out, text.as_bytes())?;
+        say!("wrote {}", out.display());
+    }
+    let answer = match models {
+        true => hfsweep::fit::table::models(&fitted),
+        false => hfsweep::fit::table::parameters(&fitted),
+    };
+    print(&answer, format)
 }
 
 pub fn summarize(args: SummarizeArgs) -> anyhow::Result<()> {
