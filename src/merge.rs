@@ -9,7 +9,7 @@
 use crate::output::dir::{self, SCRATCH};
 use crate::output::lock::{self, Lock};
 use crate::output::manifest::{FileSum, Manifest, Part, Shard};
-use crate::output::{self, plural, Dataset, Provenance, CURVES, FEEDBACK, TABLES, TRIALS};
+use crate::output::{self, plural, Dataset, Provenance, FEEDBACK, TABLES, TRIALS};
 use crate::sweep::InputError;
 use anyhow::Context;
 use arrow_array::{Array, RecordBatch, StringArray, UInt64Array};
@@ -198,7 +198,7 @@ fn check_paths(dirs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
     dir::fits_paths(
         out,
         &[&format!(
-            "{SCRATCH}/{CURVES}/{}",
+            "{SCRATCH}/{FEEDBACK}/{}",
             output::longest_temporary(&Manifest::part_file(None, 0))
         )],
     )?;

@@ -32,7 +32,10 @@ pub fn check_part(out: &Path, id: &str, part: &Part) -> Result<(), Bad> {
         part.check(out, table, Some(&bytes)).map_err(Bad::Damaged)?;
         let (ids, _) = held(&path, table, &bytes, id).map_err(Bad::Damaged)?;
         let holds = match table {
-            FEEDBACK | PATHS => ids.iter().all(|t| part.trial_ids.contains(t)),
+            FEEDBACK | PATHS => {
+                let listed: HashSet<&u64> = part.trial_ids.iter().collect();
+                ids.iter().all(|t| listed.contains(t))
+            }
             _ => ids == part.trial_ids,
         };
         if !holds {
@@ -309,6 +312,7 @@ fn log_sums(
         return Ok(None);
     }
     let mut sums = Vec::new();
+    let listed: HashSet<&u64> = ids.iter().collect();
     for table in [FEEDBACK, PATHS] {
         let path = out.join(table).join(file);
         let Some(bytes) = read_unlisted(&path)? else {
@@ -317,7 +321,9 @@ fn log_sums(
             )));
         };
         match held(&path, table, &bytes, &sweep.id()) {
-            Ok((held, _)) if held.iter().all(|t| ids.contains(t)) => sums.push(FileSum::of(&bytes)),
+            Ok((held, _)) if held.iter().all(|t| listed.contains(t)) => {
+                sums.push(FileSum::of(&bytes))
+            }
             Ok(_) => {
                 return Err(Verdict::Leave(format!(
                     "its {table}/ file holds other trials"

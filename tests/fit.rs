@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{command, hfsweep, scratch};
+use common::{command, hfsweep, run_cpu, scratch};
 use hfsweep::output::feedback::{read_logs, write_log, Event, TrialLog};
 use hfsweep::output::{Dataset, FEEDBACK, PATHS};
 use std::path::Path;
@@ -19,18 +19,6 @@ fn write(dir: &Path, name: &str, text: &str) -> String {
     let path = dir.join(name);
     std::fs::write(&path, text).unwrap();
     path.to_str().unwrap().to_string()
-}
-
-/// `hfsweep run SWEEP` on the fast CPU backend into `out`.
-fn run_cpu(sweep: &str, out: &Path) {
-    hfsweep(&[
-        "run",
-        sweep,
-        "--backend",
-        "cpu",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
 }
 
 fn logs_of(dir: &Path) -> Vec<TrialLog> {
@@ -187,7 +175,12 @@ fn the_gpu_writes_the_log_the_cpu_writes() {
 #[test]
 fn the_fit_recovers_a_late_trainer_and_its_sweep_runs() {
     let dir = scratch("fit-one");
-    let sweep = write(&dir, "one.toml", ONE);
+    // The quiet group records too, and gives no feedback: it is not fitted.
+    let text = ONE.replace(
+        "record_feedback = false\nreplicates = 1\np_feedback = 0.2",
+        "replicates = 1\np_feedback = 0.0",
+    );
+    let sweep = write(&dir, "one.toml", &text);
     let out = dir.join("run");
     run_cpu(&sweep, &out);
     let person = dir.join("person.toml");
@@ -201,7 +194,17 @@ fn the_fit_recovers_a_late_trainer_and_its_sweep_runs() {
         "--out",
         person.to_str().unwrap(),
     ]);
+    let said = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        said.contains("gave no feedback, so it is not fitted"),
+        "{said}"
+    );
     let json: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(json
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|r| r["group"] == "person"));
     for (key, truth) in [
         ("p_feedback", 0.2),
         ("p_correct", 0.8),
@@ -217,7 +220,9 @@ fn the_fit_recovers_a_late_trainer_and_its_sweep_runs() {
     // The sweep around the person plans and runs as it is.
     let text = std::fs::read_to_string(&person).unwrap();
     assert!(
-        text.contains("feedback_delay = 6") && text.contains("[group.cross]"),
+        text.contains("name = \"run-person\"")
+            && text.contains("feedback_delay = 6")
+            && text.contains("[group.cross]"),
         "{text}"
     );
     hfsweep(&["plan", person.to_str().unwrap()]);

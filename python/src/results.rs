@@ -295,9 +295,13 @@ pub fn fit(py: Python<'_>, path: PathBuf, model: &str, models: bool) -> PyResult
             names.join(", ")
         )));
     };
-    let fitted = py
-        .detach(|| hfsweep::fit::read(&path).and_then(|logs| hfsweep::fit::fit(&logs, upto)))
+    let (fitted, notes) = py
+        .detach(|| {
+            let (logs, notes) = hfsweep::fit::read(&path)?;
+            Ok::<_, anyhow::Error>((hfsweep::fit::fit(&logs, upto)?, notes))
+        })
         .map_err(to_py)?;
+    warn(py, &notes)?;
     let answer = match models {
         true => hfsweep::fit::table::models(&fitted),
         false => hfsweep::fit::table::parameters(&fitted),

@@ -105,12 +105,11 @@ pub fn fit(args: FitArgs) -> anyhow::Result<()> {
         )
         .into());
     }
-    let logs = hfsweep::fit::read(&log)?;
+    let (logs, notes) = hfsweep::fit::read(&log)?;
+    warn(&notes);
     let fitted = hfsweep::fit::fit(&logs, upto)?;
     if let Some(out) = &out {
-        let name = log
-            .file_name()
-            .map_or("person".into(), |n| n.to_string_lossy().into_owned());
+        let name = hfsweep::fit::person::name_of(&log);
         let steps = logs
             .iter()
             .flat_map(|l| &l.trials)
@@ -118,6 +117,8 @@ pub fn fit(args: FitArgs) -> anyhow::Result<()> {
             .max()
             .unwrap_or(1);
         let text = hfsweep::fit::person::sweep_text(&name, &fitted, steps as u32, 1);
+        // What it writes must run as it is.
+        hfsweep::sweep::Sweep::parse(&text, &out.display().to_string())?;
         hfsweep::output::write_file_atomic(out, text.as_bytes())?;
         say!("wrote {}", out.display());
     }

@@ -63,12 +63,17 @@ pub struct Fitted {
     pub steps: usize,
     pub events: usize,
     pub rows: Vec<Row>,
+    /// The rows of the model AIC chose, at its own estimate: what a sweep
+    /// around the person draws from (`person.rs`).
+    pub around: Vec<Row>,
     pub models: Vec<ModelRow>,
 }
 
 /// Reads the logs under `path`: a results directory's (one person per
-/// cell), or a directory holding `feedback.parquet` and `paths.parquet`.
-pub fn read(path: &Path) -> anyhow::Result<Vec<Log>> {
+/// cell), or a directory holding `feedback.parquet` and `paths.parquet`;
+/// with a note for each cell that gave no feedback (a control), which is
+/// not fitted.
+pub fn read(path: &Path) -> anyhow::Result<(Vec<Log>, Vec<String>)> {
     let origin = path.display().to_string();
     if path.join("sweep.toml").exists() {
         let data = Dataset::open(path)?;
@@ -91,7 +96,20 @@ pub fn read(path: &Path) -> anyhow::Result<Vec<Log>> {
                 }),
             }
         }
-        return Ok(logs);
+        let (silent, logs): (Vec<Log>, Vec<Log>) = logs
+            .into_iter()
+            .partition(|l| l.trials.iter().all(|t| t.events.is_empty()));
+        let notes = silent
+            .iter()
+            .map(|l| {
+                format!(
+                    "cell {} (group `{}`) gave no feedback, so it is not fitted",
+                    l.cell.unwrap_or_default(),
+                    l.group.as_deref().unwrap_or_default()
+                )
+            })
+            .collect();
+        return Ok((logs, notes));
     }
     let table = |name: &str| -> anyhow::Result<Vec<arrow_array::RecordBatch>> {
         let file = path.join(format!("{name}.parquet"));
@@ -101,11 +119,12 @@ pub fn read(path: &Path) -> anyhow::Result<Vec<Log>> {
         crate::output::read_parquet(&file, &bytes.into())
     };
     let trials = read_logs(&origin, &table(FEEDBACK)?, &table(PATHS)?)?;
-    Ok(vec![Log {
+    let log = Log {
         group: None,
         cell: None,
         trials,
-    }])
+    };
+    Ok((vec![log], Vec::new()))
 }
 
 /// What each parameter needs of a log before a fit can say anything of
@@ -170,6 +189,13 @@ fn fit_one(log: &Log, upto: usize) -> Fitted {
     let chosen = models.iter().position(|m| m.chosen).expect("one chosen");
     let found = intervals::all(&person, &estimates[upto], MODELS[upto].1);
     let rows = rows(found, upto, chosen);
+    let around = match chosen == upto {
+        true => rows.clone(),
+        false => {
+            let found = intervals::all(&person, &estimates[chosen], MODELS[chosen].1);
+            self::rows(found, chosen, chosen)
+        }
+    };
     Fitted {
         group: log.group.clone(),
         cell: log.cell,
@@ -177,6 +203,7 @@ fn fit_one(log: &Log, upto: usize) -> Fitted {
         steps: person.steps(),
         events: person.events(),
         rows,
+        around,
         models,
     }
 }

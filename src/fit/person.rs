@@ -14,6 +14,32 @@ pub const REPLICATES: u32 = 2;
 /// Whole-step parameters, drawn as integers.
 const WHOLE: [&str; 3] = ["feedback_delay", "delay_jitter", "trainer_horizon"];
 
+/// The name of the sweep around the person of the log at `log`: the log's
+/// directory's name in the characters a sweep name allows, and `-person`,
+/// so that its results go to a directory of their own.
+pub fn name_of(log: &std::path::Path) -> String {
+    let dir = log
+        .canonicalize()
+        .ok()
+        .and_then(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .unwrap_or_default();
+    let kept: String = dir
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "-_".contains(c) {
+                c
+            } else {
+                '-'
+            }
+        })
+        .take(40)
+        .collect();
+    match kept.trim_matches('-') {
+        "" => "person".into(),
+        k => format!("{k}-person"),
+    }
+}
+
 /// The sweep file's text, named `name`, of `steps` steps a trial.
 pub fn sweep_text(name: &str, fitted: &[Fitted], steps: u32, seed: u64) -> String {
     let mut s = String::new();
@@ -56,20 +82,20 @@ pub fn sweep_text(name: &str, fitted: &[Fitted], steps: u32, seed: u64) -> Strin
 /// value where its interval is a point, else a uniform draw over it.
 fn lines(f: &Fitted) -> Vec<String> {
     let interval = |name: &str| {
-        f.rows
+        f.around
             .iter()
             .find(|r| r.parameter == name && r.chosen)
             .and_then(|r| r.interval)
     };
     let mut out = Vec::new();
     let mut delay_hi = 0.0;
-    for r in f.rows.iter().filter(|r| r.chosen) {
+    for r in f.around.iter().filter(|r| r.chosen) {
         let Some([mut lo, mut hi]) = r.interval else {
             continue;
         };
         match r.parameter {
             // d + j ≤ 63 for every draw.
-            "delay_jitter" => hi = hi.min(63.0 - delay_hi),
+            "delay_jitter" => (lo, hi) = (lo.min(63.0 - delay_hi), hi.min(63.0 - delay_hi)),
             "feedback_delay" => delay_hi = hi,
             // A spell or half-life without end is a sweep file's 0; a
             // draw stays within a thousand times its interval's start.

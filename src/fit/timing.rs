@@ -180,7 +180,7 @@ fn expectation_maximisation(evidence: &[Evidence], mut x: Timing, attends: bool)
         let Some(post) = post else { break };
         x[0] = best_p(evidence, &x, &post.attentive);
         if attends {
-            x[1] = (post.leave / (post.leave + post.stay)).clamp(1e-6, 1.0);
+            x[1] = (post.leave / (post.leave + post.stay).max(1e-300)).clamp(1e-6, 1.0);
             x[2] = (post.back / (post.back + post.away).max(1e-300)).clamp(1e-6, 1.0);
         }
         if (ll - last).abs() < 1e-8 * (1.0 + ll.abs()) || !attends {

@@ -130,7 +130,10 @@ impl Dataset {
             let held = held_trials(&part_batches, table)?;
             // The feedback log holds only the part's recording trials.
             let holds = match table {
-                super::FEEDBACK | super::PATHS => held.iter().all(|t| part.trial_ids.contains(t)),
+                super::FEEDBACK | super::PATHS => {
+                    let listed: std::collections::HashSet<&u64> = part.trial_ids.iter().collect();
+                    held.iter().all(|t| listed.contains(t))
+                }
                 _ => held == part.trial_ids,
             };
             if !holds {

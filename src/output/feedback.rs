@@ -56,7 +56,8 @@ pub fn logs(sweep: &Sweep, trials: &[Trial], outcomes: &[TrialOutcome]) -> Vec<T
         .iter()
         .zip(outcomes)
         .filter_map(|(t, o)| {
-            let path = o.path.as_ref()?;
+            // A trial that diverged at its first step has no path to fit.
+            let path = o.path.as_ref().filter(|p| !p.is_empty())?;
             let params = &sweep.cells[t.cell as usize].params;
             let (task, trainer, key) = (Task::new(params), Trainer::new(params), key_of(t.seed));
             let theta: Vec<f32> = std::iter::once(task.center)
@@ -181,6 +182,7 @@ fn read_paths(
     bad: &dyn Fn(String) -> anyhow::Error,
 ) -> anyhow::Result<Vec<TrialLog>> {
     let mut logs: Vec<TrialLog> = Vec::new();
+    let mut seen = std::collections::HashSet::new();
     for batch in paths {
         let ids: &UInt64Array = column(batch, PATHS, "trial_id")?;
         let steps: &UInt32Array = column(batch, PATHS, "step")?;
@@ -189,7 +191,7 @@ fn read_paths(
         for i in 0..batch.num_rows() {
             let (id, t) = (ids.value(i), steps.value(i) as usize);
             if logs.last().is_none_or(|l| l.trial_id != id) {
-                if logs.iter().any(|l| l.trial_id == id) {
+                if !seen.insert(id) {
                     return Err(bad(format!(
                         "paths: the rows of trial {id} are not together"
                     )));
@@ -231,6 +233,11 @@ fn read_events(
     logs: &mut [TrialLog],
     bad: &dyn Fn(String) -> anyhow::Error,
 ) -> anyhow::Result<()> {
+    let at: std::collections::HashMap<u64, usize> = logs
+        .iter()
+        .enumerate()
+        .map(|(i, l)| (l.trial_id, i))
+        .collect();
     for batch in feedback {
         let ids: &UInt64Array = column(batch, FEEDBACK, "trial_id")?;
         let steps: &UInt32Array = column(batch, FEEDBACK, "step")?;
@@ -240,7 +247,7 @@ fn read_events(
             .and_then(|c| c.as_any().downcast_ref::<UInt32Array>());
         for i in 0..batch.num_rows() {
             let (id, step, sign) = (ids.value(i), steps.value(i), signs.value(i));
-            let Some(log) = logs.iter_mut().find(|l| l.trial_id == id) else {
+            let Some(log) = at.get(&id).map(|&i| &mut logs[i]) else {
                 return Err(bad(format!(
                     "feedback: trial {id} has events but no path in paths"
                 )));

@@ -48,7 +48,12 @@ pub fn claim(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Cla
     fits_paths(
         out,
         &[
-            &format!("{TRIALS}/{}", output::longest_temporary(&longest)),
+            // `feedback`: the longest table's name.
+            &format!(
+                "{}/{}",
+                output::FEEDBACK,
+                output::longest_temporary(&longest)
+            ),
             &lock,
         ],
     )?;

@@ -296,6 +296,36 @@ fn choice(spec: &Spec, t: &toml::Table) -> Result<Draw, String> {
     Ok(Draw::Choice(values))
 }
 
+/// A flag `key` of the sweep, or of group `group`, or else false (or what
+/// the sweep says, for a group).
+pub(super) fn flag_or(
+    loc: &Locator,
+    v: Option<&Spanned<toml::Value>>,
+    key: &str,
+    group: Option<(&str, bool)>,
+) -> Result<bool, InputError> {
+    let Some(v) = v else {
+        return Ok(group.is_some_and(|(_, sweep)| sweep));
+    };
+    match group {
+        None => flag(loc, v, &format!("key `{key}`")).map_err(|e| e.key(key)),
+        Some((name, _)) => flag(loc, v, &format!("group `{name}`, key `{key}`"))
+            .map_err(|e| e.group(name).key(key)),
+    }
+}
+
+fn flag(loc: &Locator, v: &Spanned<toml::Value>, what: &str) -> Result<bool, InputError> {
+    v.get_ref().as_bool().ok_or_else(|| {
+        loc.at(
+            v.span(),
+            format!(
+                "{what}: {} is not allowed (allowed: true, false)",
+                shown(v.get_ref())
+            ),
+        )
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -402,34 +432,4 @@ mod tests {
             .collect();
         assert_eq!(models.len(), 3, "every rule drawn: {models:?}");
     }
-}
-
-/// A flag `key` of the sweep, or of group `group`, or else false (or what
-/// the sweep says, for a group).
-pub(super) fn flag_or(
-    loc: &Locator,
-    v: Option<&Spanned<toml::Value>>,
-    key: &str,
-    group: Option<(&str, bool)>,
-) -> Result<bool, InputError> {
-    let Some(v) = v else {
-        return Ok(group.is_some_and(|(_, sweep)| sweep));
-    };
-    match group {
-        None => flag(loc, v, &format!("key `{key}`")).map_err(|e| e.key(key)),
-        Some((name, _)) => flag(loc, v, &format!("group `{name}`, key `{key}`"))
-            .map_err(|e| e.group(name).key(key)),
-    }
-}
-
-fn flag(loc: &Locator, v: &Spanned<toml::Value>, what: &str) -> Result<bool, InputError> {
-    v.get_ref().as_bool().ok_or_else(|| {
-        loc.at(
-            v.span(),
-            format!(
-                "{what}: {} is not allowed (allowed: true, false)",
-                shown(v.get_ref())
-            ),
-        )
-    })
 }

@@ -208,14 +208,12 @@ pub fn run_text(dir: &Path, name: &str, text: &str) -> PathBuf {
     let file = dir.join(format!("{name}.toml"));
     std::fs::write(&file, text).unwrap();
     let out = dir.join(name);
-    let (f, o) = (file.to_str().unwrap(), out.to_str().unwrap());
-    hfsweep(&["run", f, "--backend", "cpu", "--out", o]);
+    run_cpu(file.to_str().unwrap(), &out);
     out
 }
 
-/// A sweep's results on the fast CPU backend, in a directory of the test's own.
-pub fn results(sweep: &str, name: &str) -> PathBuf {
-    let out = scratch(name);
+/// `hfsweep run SWEEP` on the fast CPU backend into `out`.
+pub fn run_cpu(sweep: &str, out: &Path) {
     hfsweep(&[
         "run",
         sweep,
@@ -224,6 +222,12 @@ pub fn results(sweep: &str, name: &str) -> PathBuf {
         "--out",
         out.to_str().unwrap(),
     ]);
+}
+
+/// A sweep's results on the fast CPU backend, in a directory of the test's own.
+pub fn results(sweep: &str, name: &str) -> PathBuf {
+    let out = scratch(name);
+    run_cpu(sweep, &out);
     out
 }
 
