@@ -139,16 +139,15 @@ fn shape_row(person: &Person, e: &Estimate, family: Family, part: usize) -> Foun
         _ => {
             let top = e.ll().max(max_of(&prof));
             let at = f64::from(shape.threshold);
-            return (
-                "perception_threshold",
-                at,
-                discrete(&prof, top, ONE_SIDED),
-                [0.0, f64::INFINITY],
-            );
+            let [lo, hi] = discrete(&prof, top, ONE_SIDED);
+            let interval = [lo.min(at), hi.max(at)];
+            return ("perception_threshold", at, interval, [0.0, f64::INFINITY]);
         }
     };
     let top = e.ll().max(max_of(&prof));
-    (name, f64::from(at), discrete(&prof, top, DROP), range)
+    // The profiles refit less than the search did: the estimate stays in.
+    let (at, [lo, hi]) = (f64::from(at), discrete(&prof, top, DROP));
+    (name, at, [lo.min(at), hi.max(at)], range)
 }
 
 /// A parameter's name, estimate, interval and range, in the fit's units.
