@@ -75,6 +75,13 @@ fn a_recording_run_writes_the_log_that_the_trainer_gave() {
             serde_json::from_slice(&std::fs::read(out.join("dataset.json")).unwrap()).unwrap();
         assert_eq!(json["tables"]["feedback"], "feedback/*.parquet");
     }
+    // The report links the log's parts beside the trials' and curves'.
+    let cpu = dir.join("cpu");
+    hfsweep(&["report", cpu.to_str().unwrap()]);
+    let page = std::fs::read_to_string(cpu.join("report.html")).unwrap();
+    assert!(
+        page.contains("feedback/: 1 Parquet parts") && page.contains("paths/: 1 Parquet parts")
+    );
     // Both CPU backends saw the same arm.
     let (a, b) = (logs_of(&dir.join("cpu-ref")), logs_of(&dir.join("cpu")));
     for (x, y) in a.iter().zip(&b) {

@@ -11,7 +11,7 @@ mod verdict;
 
 use crate::analysis::lineage::Population;
 use crate::analysis::summary::{summarize, Failures, Options, Summary, Test, BINS};
-use crate::output::{Dataset, CURVES, TRIALS};
+use crate::output::{Dataset, CURVES};
 use crate::plot::{self, Figure};
 use crate::table::batch;
 pub use claims::{claims_by, judged, paper_claims};
@@ -190,11 +190,16 @@ fn parts(data: &Dataset, page: &Path) -> String {
         }
     };
     let mut h = String::new();
-    for table in [TRIALS, CURVES] {
+    // The feedback log's tables too, where trials recorded one.
+    for table in crate::output::TABLES {
         let links: Vec<String> = data
             .parts()
+            .filter(|p| p.tables().contains(&table))
             .map(|p| format!("<a href=\"{base}{table}/{0}\">{0}</a>", escape(&p.file)))
             .collect();
+        if links.is_empty() {
+            continue;
+        }
         let _ = writeln!(
             h,
             "<details><summary>{table}/: {} Parquet parts</summary><p class=\"parts\">{}</p></details>",
