@@ -31,6 +31,15 @@ fn logs_of(dir: &Path) -> Vec<TrialLog> {
     .unwrap()
 }
 
+/// The largest difference between two logs' arm angles.
+fn apart(a: &TrialLog, b: &TrialLog) -> f32 {
+    a.theta
+        .iter()
+        .zip(&b.theta)
+        .map(|(p, q)| (p - q).abs())
+        .fold(0.0, f32::max)
+}
+
 /// The fit's JSON rows for one parameter: (estimate, lo, hi).
 fn row(json: &serde_json::Value, parameter: &str) -> (f64, f64, f64) {
     let r = json
@@ -86,12 +95,7 @@ fn a_recording_run_writes_the_log_that_the_trainer_gave() {
     let (a, b) = (logs_of(&dir.join("cpu-ref")), logs_of(&dir.join("cpu")));
     for (x, y) in a.iter().zip(&b) {
         assert_eq!(x.events.len(), y.events.len());
-        let most = x
-            .theta
-            .iter()
-            .zip(&y.theta)
-            .map(|(p, q)| (p - q).abs())
-            .fold(0.0, f32::max);
+        let most = apart(x, y);
         assert!(most < 1e-4, "{most}");
     }
 }
@@ -169,12 +173,7 @@ fn the_gpu_writes_the_log_the_cpu_writes() {
             "{same} of {}",
             c.events.len()
         );
-        let most = g
-            .theta
-            .iter()
-            .zip(&c.theta)
-            .map(|(p, q)| (p - q).abs())
-            .fold(0.0, f32::max);
+        let most = apart(g, c);
         assert!(most < 1e-3, "{most}");
     }
 }

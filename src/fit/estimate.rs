@@ -3,12 +3,14 @@
 //! rest held, the continuous parameters then fitted at the best shape.
 
 use super::evidence::{improvements, Evidence, Shape};
-use super::optimize::golden;
+use super::optimize::{golden, logistic};
 use super::signs;
 use super::timing::{self, Free, Timing};
 use crate::model::params::{MAX_HORIZON, MAX_LATENESS};
 use crate::output::feedback::TrialLog;
+use std::cell::RefCell;
 use std::collections::HashMap;
+use std::rc::Rc;
 
 /// Which families of TRAINERS.md a model adds to §5's P(feedback) and
 /// P(correct).
@@ -32,10 +34,9 @@ impl Family {
 }
 
 /// The nested models, each the last with one family more, and the
-/// parameters it adds.
-pub const MODELS: [(&str, Family, &[&str]); 5] = [
+/// parameters it adds (their names: `MODEL_NAMES`).
+pub const MODELS: [(Family, &[&str]); 5] = [
     (
-        "§5",
         Family {
             late: false,
             judges: false,
@@ -45,7 +46,6 @@ pub const MODELS: [(&str, Family, &[&str]); 5] = [
         &["p_feedback", "p_correct"],
     ),
     (
-        "+ delay",
         Family {
             late: true,
             judges: false,
@@ -55,7 +55,6 @@ pub const MODELS: [(&str, Family, &[&str]); 5] = [
         &["feedback_delay", "delay_jitter"],
     ),
     (
-        "+ judgment",
         Family {
             late: true,
             judges: true,
@@ -65,7 +64,6 @@ pub const MODELS: [(&str, Family, &[&str]); 5] = [
         &["trainer_horizon", "perception_threshold", "trainer_noise"],
     ),
     (
-        "+ attention",
         Family {
             late: true,
             judges: true,
@@ -75,7 +73,6 @@ pub const MODELS: [(&str, Family, &[&str]); 5] = [
         &["attention_on", "attention_off"],
     ),
     (
-        "+ fatigue",
         Family {
             late: true,
             judges: true,
@@ -103,10 +100,11 @@ impl Estimate {
     }
 }
 
-/// A person's logs, with each horizon's improvements made once.
+/// A person's logs, with each horizon's improvements made once (a person
+/// is fitted on one thread).
 pub struct Person<'a> {
     pub logs: &'a [&'a TrialLog],
-    deltas: std::sync::Mutex<HashMap<u32, std::sync::Arc<Vec<Vec<f32>>>>>,
+    deltas: RefCell<HashMap<u32, Rc<Vec<Vec<f32>>>>>,
 }
 
 impl<'a> Person<'a> {
@@ -117,12 +115,12 @@ impl<'a> Person<'a> {
         }
     }
 
-    pub fn deltas(&self, horizon: u32) -> std::sync::Arc<Vec<Vec<f32>>> {
-        let mut cache = self.deltas.lock().expect("not poisoned");
-        cache
+    pub fn deltas(&self, horizon: u32) -> Rc<Vec<Vec<f32>>> {
+        self.deltas
+            .borrow_mut()
             .entry(horizon)
             .or_insert_with(|| {
-                std::sync::Arc::new(self.logs.iter().map(|l| improvements(l, horizon)).collect())
+                Rc::new(self.logs.iter().map(|l| improvements(l, horizon)).collect())
             })
             .clone()
     }
@@ -202,29 +200,20 @@ impl<'a> Person<'a> {
 
 /// The log-likelihood at `shape` with c and P(feedback) refitted and the
 /// rest as `at` has them.
-pub fn quick(
-    person: &Person,
-    shape: Shape,
-    at: &Estimate,
-    family: Family,
-) -> Option<(f64, f64, f64)> {
+pub fn quick(person: &Person, shape: Shape, at: &Estimate, family: Family) -> Option<f64> {
     let ev = person.evidence(shape)?;
     let xs = signs::beliefs(&ev, at.noise);
-    let c = signs::best_correct(&xs);
-    let s = signs::log_likelihood(&xs, c);
+    let s = signs::log_likelihood(&xs, signs::best_correct(&xs));
     let free = family.free();
     if !(free.attends || free.tires) {
-        let (x, t) = timing::best(&ev, at.timing, free);
-        return Some((s + t, c, x[0]));
+        return Some(s + timing::best(&ev, at.timing, free).1);
     }
     let with_p = |z: f64| {
         let mut x = at.timing;
-        x[0] = 1.0 / (1.0 + (-z).exp());
+        x[0] = logistic(z);
         timing::log_likelihood(&ev, &x, free)
     };
-    let z = golden(with_p, -14.0, 14.0, 40);
-    let t = with_p(z);
-    Some((s + t, c, 1.0 / (1.0 + (-z).exp())))
+    Some(s + with_p(golden(with_p, -14.0, 14.0, 40)))
 }
 
 /// Every continuous parameter of `family` fitted at `shape`, from `from`.
@@ -307,7 +296,7 @@ pub fn search(person: &Person, family: Family, from: &Estimate, rounds: usize) -
         for part in scans {
             let scanned = candidates(person, best.shape, part)
                 .into_iter()
-                .filter_map(|s| Some((quick(person, s, &best, family)?.0, s)))
+                .filter_map(|s| Some((quick(person, s, &best, family)?, s)))
                 .max_by(|a, b| a.0.total_cmp(&b.0));
             if let Some((_, shape)) = scanned {
                 if let Some(e) = continuous(person, shape, &best, family) {

@@ -85,16 +85,18 @@ pub fn read(path: &Path) -> anyhow::Result<(Vec<Log>, Vec<String>)> {
         let cell_of: std::collections::HashMap<u64, u32> =
             sweep.trials.iter().map(|t| (t.trial_id, t.cell)).collect();
         let mut logs: Vec<Log> = Vec::new();
+        let mut log_of: std::collections::HashMap<u64, usize> = Default::default();
         for t in trials {
             let cell = &sweep.cells[cell_of[&t.trial_id] as usize];
-            match logs.iter_mut().find(|l| l.cell == Some(cell.key)) {
-                Some(l) => l.trials.push(t),
-                None => logs.push(Log {
+            let at = *log_of.entry(cell.key).or_insert_with(|| {
+                logs.push(Log {
                     group: Some(sweep.groups[cell.group].name.clone()),
                     cell: Some(cell.key),
-                    trials: vec![t],
-                }),
-            }
+                    trials: Vec::new(),
+                });
+                logs.len() - 1
+            });
+            logs[at].trials.push(t);
         }
         let (silent, logs): (Vec<Log>, Vec<Log>) = logs
             .into_iter()
@@ -148,7 +150,7 @@ fn check_length(log: &Log, upto: usize) -> Result<(), InputError> {
     let steps: usize = log.trials.iter().map(TrialLog::steps).sum();
     let asked: Vec<&str> = MODELS[..=upto]
         .iter()
-        .flat_map(|m| m.2.iter().copied())
+        .flat_map(|m| m.1.iter().copied())
         .collect();
     let short: Vec<String> = NEEDS
         .iter()
@@ -177,7 +179,7 @@ fn fit_one(log: &Log, upto: usize) -> Fitted {
     let refs: Vec<&TrialLog> = log.trials.iter().collect();
     let person = Person::new(&refs);
     let mut estimates: Vec<Estimate> = Vec::new();
-    for (i, (_, family, _)) in MODELS[..=upto].iter().enumerate() {
+    for (i, (family, _)) in MODELS[..=upto].iter().enumerate() {
         let from = estimates
             .last()
             .cloned()
@@ -187,12 +189,12 @@ fn fit_one(log: &Log, upto: usize) -> Fitted {
     }
     let models = compare(&estimates);
     let chosen = models.iter().position(|m| m.chosen).expect("one chosen");
-    let found = intervals::all(&person, &estimates[upto], MODELS[upto].1);
+    let found = intervals::all(&person, &estimates[upto], MODELS[upto].0);
     let rows = rows(found, upto, chosen);
     let around = match chosen == upto {
         true => rows.clone(),
         false => {
-            let found = intervals::all(&person, &estimates[chosen], MODELS[chosen].1);
+            let found = intervals::all(&person, &estimates[chosen], MODELS[chosen].0);
             self::rows(found, chosen, chosen)
         }
     };
@@ -216,11 +218,11 @@ fn compare(estimates: &[Estimate]) -> Vec<ModelRow> {
     let mut rows: Vec<ModelRow> = Vec::new();
     let mut k = 0;
     for (i, e) in estimates.iter().enumerate() {
-        k += MODELS[i].2.len();
+        k += MODELS[i].1.len();
         let ll = e.ll();
         let test = rows.last().map(|prev| {
             let stat = (2.0 * (ll - prev.log_likelihood)).max(0.0);
-            let df = MODELS[i].2.len();
+            let df = MODELS[i].1.len();
             let p = ChiSquared::new(df as f64).map_or(f64::NAN, |d| d.sf(stat));
             (stat, df, p)
         });
@@ -244,7 +246,7 @@ fn compare(estimates: &[Estimate]) -> Vec<ModelRow> {
 /// the fit's own (`intervals::all`).
 fn rows(found: Vec<intervals::Found>, upto: usize, chosen: usize) -> Vec<Row> {
     let mut out = Vec::new();
-    for (i, (_, _, names)) in MODELS[..=upto].iter().enumerate() {
+    for (i, (_, names)) in MODELS[..=upto].iter().enumerate() {
         for &name in names.iter() {
             let (_, at, [lo, hi], range) =
                 *found.iter().find(|f| f.0 == name).expect("every parameter");

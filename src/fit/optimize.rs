@@ -1,5 +1,10 @@
 //! The one-dimensional searches and the simplex a fit maximises with.
 
+/// σ(z) = 1/(1 + e^(−z)): a chance from its logit.
+pub fn logistic(z: f64) -> f64 {
+    1.0 / (1.0 + (-z).exp())
+}
+
 /// The x in [lo, hi] at which `f` is largest, by golden-section search
 /// (`f` unimodal there), after `iterations` narrowings.
 pub fn golden(f: impl Fn(f64) -> f64, lo: f64, hi: f64, iterations: usize) -> f64 {

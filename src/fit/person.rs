@@ -4,15 +4,13 @@
 //! paper's control, with no feedback.
 
 use super::Fitted;
+use crate::model::params::{self, Kind, MAX_LATENESS};
 use crate::model::rules::NAMES;
 use std::fmt::Write;
 
 /// Samples each person's group draws, and their replicates.
 pub const SAMPLES: u32 = 32;
 pub const REPLICATES: u32 = 2;
-
-/// Whole-step parameters, drawn as integers.
-const WHOLE: [&str; 3] = ["feedback_delay", "delay_jitter", "trainer_horizon"];
 
 /// The name of the sweep around the person of the log at `log`: the log's
 /// directory's name in the characters a sweep name allows, and `-person`,
@@ -95,7 +93,10 @@ fn lines(f: &Fitted) -> Vec<String> {
         };
         match r.parameter {
             // d + j ≤ 63 for every draw.
-            "delay_jitter" => (lo, hi) = (lo.min(63.0 - delay_hi), hi.min(63.0 - delay_hi)),
+            "delay_jitter" => {
+                let most = f64::from(MAX_LATENESS) - delay_hi;
+                (lo, hi) = (lo.min(most), hi.min(most));
+            }
             "feedback_delay" => delay_hi = hi,
             // A spell or half-life without end is a sweep file's 0; a
             // draw stays within a thousand times its interval's start.
@@ -112,11 +113,13 @@ fn lines(f: &Fitted) -> Vec<String> {
         {
             continue;
         }
-        if WHOLE.contains(&r.parameter) {
+        // Whole-step parameters are drawn as integers.
+        let whole = params::spec(r.parameter).is_some_and(|(_, s)| s.kind == Kind::Int);
+        if whole {
             (lo, hi) = (lo.round(), hi.round());
         }
         let value = |x: f64| {
-            if WHOLE.contains(&r.parameter) {
+            if whole {
                 format!("{}", x as i64)
             } else {
                 format!("{x:?}")

@@ -5,7 +5,7 @@
 //! each as likely where the trainer could see it.
 
 use super::evidence::Evidence;
-use super::optimize::{bisect_decreasing, golden};
+use super::optimize::{bisect_decreasing, golden, logistic};
 
 /// The most τ a fit considers, rad: ten times the largest step the arm
 /// takes (the action's clip, 0.1 rad), far beyond which every sign is a coin.
@@ -15,7 +15,7 @@ fn believed(delta: f32, tau: f64) -> f64 {
     if tau == 0.0 {
         f64::from(u8::from(delta > 0.0))
     } else {
-        1.0 / (1.0 + (-f64::from(delta) / tau).exp())
+        logistic(f64::from(delta) / tau)
     }
 }
 
@@ -70,31 +70,34 @@ pub fn best(evidence: &[Evidence], noisy: bool, tau: Option<f64>) -> (f64, f64, 
         let c = best_correct(&xs);
         (c, tau, log_likelihood(&xs, c))
     };
-    if let Some(tau) = tau {
-        return at(tau);
-    }
-    let sharp = at(0.0);
-    if !noisy {
-        return sharp;
-    }
-    // τ on a log scale from 10⁻⁵ rad, against τ = 0 itself.
-    let (lo, hi) = (1e-5f64.ln(), MOST_NOISE.ln());
-    let x = golden(|x| at(x.exp()).2, lo, hi, 40);
-    let soft = at(x.exp());
-    if soft.2 > sharp.2 {
-        soft
-    } else {
-        sharp
+    match tau {
+        Some(tau) => at(tau),
+        None => noisiest(noisy, at, |r| r.2),
     }
 }
 
 /// The best log-likelihood with c held at `c` and τ free (or 0).
 pub fn with_correct(evidence: &[Evidence], c: f64, noisy: bool) -> f64 {
-    let at = |tau: f64| log_likelihood(&beliefs(evidence, tau), c);
+    noisiest(
+        noisy,
+        |tau| log_likelihood(&beliefs(evidence, tau), c),
+        |&ll| ll,
+    )
+}
+
+/// What `at` gives at τ = 0 or, where the trainer may be `noisy`, at the
+/// τ on a log scale from 10⁻⁵ rad to `MOST_NOISE` whose `score` is best,
+/// if that is better.
+fn noisiest<T>(noisy: bool, at: impl Fn(f64) -> T, score: impl Fn(&T) -> f64) -> T {
     let sharp = at(0.0);
     if !noisy {
         return sharp;
     }
-    let x = golden(|x| at(x.exp()), 1e-5f64.ln(), MOST_NOISE.ln(), 40);
-    sharp.max(at(x.exp()))
+    let x = golden(|x| score(&at(x.exp())), 1e-5f64.ln(), MOST_NOISE.ln(), 40);
+    let soft = at(x.exp());
+    if score(&soft) > score(&sharp) {
+        soft
+    } else {
+        sharp
+    }
 }

@@ -5,7 +5,7 @@
 //! origins u = s − d of the steps s at which feedback may arrive.
 
 use super::evidence::Evidence;
-use super::optimize::{golden, nelder_mead};
+use super::optimize::{golden, logistic, nelder_mead};
 
 /// P(feedback), 1/`attention_on`, 1/`attention_off` and 1/T: the chance
 /// to speak, to tire of attending, to return, and the fatigue's rate.
@@ -153,7 +153,7 @@ fn best_p(evidence: &[Evidence], x: &Timing, attentive: &[Vec<f64>]) -> f64 {
     }
     let expected = |z: f64| {
         let mut y = *x;
-        y[0] = 1.0 / (1.0 + (-z).exp());
+        y[0] = logistic(z);
         chains(evidence, &y)
             .iter()
             .zip(attentive)
@@ -167,8 +167,7 @@ fn best_p(evidence: &[Evidence], x: &Timing, attentive: &[Vec<f64>]) -> f64 {
             })
             .sum::<f64>()
     };
-    let z = golden(expected, -20.0, 20.0, 50);
-    1.0 / (1.0 + (-z).exp())
+    logistic(golden(expected, -20.0, 20.0, 50))
 }
 
 /// EM at the fatigue `x[3]`: P(feedback) and, where the trainer
@@ -237,7 +236,7 @@ fn to_free(i: usize, v: f64) -> f64 {
 fn from_free(i: usize, z: f64) -> f64 {
     match i {
         3 => z.exp().min(MOST_FADE),
-        _ => 1.0 / (1.0 + (-z).exp()),
+        _ => logistic(z),
     }
 }
 
