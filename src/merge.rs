@@ -184,11 +184,7 @@ fn merged_tables(data: &[Dataset]) -> &'static [&'static str] {
     let logs = data
         .iter()
         .any(|d| d.parts().any(|p| p.feedback_sums.is_some()));
-    if logs {
-        &TABLES
-    } else {
-        &TABLES[..2]
-    }
+    output::tables(logs)
 }
 
 /// --out is a plain path with room for the longest name a merge writes,

@@ -31,14 +31,7 @@ pub fn check_part(out: &Path, id: &str, part: &Part) -> Result<(), Bad> {
         let bytes = read(&path)?;
         part.check(out, table, Some(&bytes)).map_err(Bad::Damaged)?;
         let (ids, _) = held(&path, table, &bytes, id).map_err(Bad::Damaged)?;
-        let holds = match table {
-            FEEDBACK | PATHS => {
-                let listed: HashSet<&u64> = part.trial_ids.iter().collect();
-                ids.iter().all(|t| listed.contains(t))
-            }
-            _ => ids == part.trial_ids,
-        };
-        if !holds {
+        if !output::holds_listed(table, &ids, &part.trial_ids) {
             return Err(Bad::Damaged(format!(
                 "{}: does not hold the trials its manifest lists",
                 path.display()
@@ -302,6 +295,9 @@ fn log_sums(
     file: &str,
     ids: &[u64],
 ) -> Result<Option<[FileSum; 2]>, Verdict> {
+    if !sweep.records() {
+        return Ok(None);
+    }
     let records: HashSet<u64> = sweep
         .trials
         .iter()
@@ -312,7 +308,6 @@ fn log_sums(
         return Ok(None);
     }
     let mut sums = Vec::new();
-    let listed: HashSet<&u64> = ids.iter().collect();
     for table in [FEEDBACK, PATHS] {
         let path = out.join(table).join(file);
         let Some(bytes) = read_unlisted(&path)? else {
@@ -321,7 +316,7 @@ fn log_sums(
             )));
         };
         match held(&path, table, &bytes, &sweep.id()) {
-            Ok((held, _)) if held.iter().all(|t| listed.contains(t)) => {
+            Ok((held, _)) if output::holds_listed(table, &held, ids) => {
                 sums.push(FileSum::of(&bytes))
             }
             Ok(_) => {
@@ -337,7 +332,7 @@ fn log_sums(
             Err(why) => return Err(Verdict::Leave(why)),
         }
     }
-    Ok(Some([sums[0].clone(), sums[1].clone()]))
+    Ok(Some(sums.try_into().expect("a sum of each")))
 }
 
 /// The names in `out`'s table directories that `shard` writes, temporary

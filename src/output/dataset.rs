@@ -127,16 +127,7 @@ impl Dataset {
                 )));
             }
             let part_batches = read_parquet(&path, &bytes)?;
-            let held = held_trials(&part_batches, table)?;
-            // The feedback log holds only the part's recording trials.
-            let holds = match table {
-                super::FEEDBACK | super::PATHS => {
-                    let listed: std::collections::HashSet<&u64> = part.trial_ids.iter().collect();
-                    held.iter().all(|t| listed.contains(t))
-                }
-                _ => held == part.trial_ids,
-            };
-            if !holds {
+            if !holds_listed(table, &held_trials(&part_batches, table)?, &part.trial_ids) {
                 return Err(refuse(format!(
                     "{}: does not hold the trials its manifest lists; the manifest is damaged: run `hfsweep repair {}` to rebuild it from the parts that verify",
                     path.display(),
@@ -250,6 +241,19 @@ pub fn held_trials(batches: &[RecordBatch], table: &str) -> anyhow::Result<Vec<u
         }
     }
     Ok(ids)
+}
+
+/// Whether `held`, the trials a part's file of `table` holds, are those
+/// its manifest lists (`listed`): all of them in order, but in the
+/// feedback log, which holds only the part's recording trials, some.
+pub fn holds_listed(table: &str, held: &[u64], listed: &[u64]) -> bool {
+    match table {
+        super::FEEDBACK | super::PATHS => {
+            let listed: std::collections::HashSet<&u64> = listed.iter().collect();
+            held.iter().all(|t| listed.contains(t))
+        }
+        _ => held == listed,
+    }
 }
 
 /// "1 file", "3 files", "2 directories", "4 batches".

@@ -151,9 +151,8 @@ pub fn paths_batch(logs: &[TrialLog]) -> RecordBatch {
 pub fn write_log(dir: &std::path::Path, logs: &[TrialLog]) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir)?;
     for (name, batch) in [(FEEDBACK, feedback_batch(logs)), (PATHS, paths_batch(logs))] {
-        let mut writer = parquet::arrow::ArrowWriter::try_new(Vec::new(), batch.schema(), None)?;
-        writer.write(&batch)?;
-        super::write_file_atomic(&dir.join(format!("{name}.parquet")), &writer.into_inner()?)?;
+        let bytes = super::parquet_bytes(&batch, None)?;
+        super::write_file_atomic(&dir.join(format!("{name}.parquet")), &bytes)?;
     }
     Ok(())
 }

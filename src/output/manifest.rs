@@ -232,10 +232,7 @@ impl Part {
 
     /// The tables this part has a file in.
     pub fn tables(&self) -> &'static [&'static str] {
-        match self.feedback_sums {
-            Some(_) => &super::TABLES,
-            None => &super::TABLES[..2],
-        }
+        super::tables(self.feedback_sums.is_some())
     }
 
     /// Checks this part's file of `table` under `dir` against the manifest:

@@ -10,7 +10,7 @@ pub mod lock;
 pub mod manifest;
 mod schema;
 
-pub use dataset::{check_values, held_trials, plural, quoted, Dataset};
+pub use dataset::{check_values, held_trials, holds_listed, plural, quoted, Dataset};
 pub use feedback::{FEEDBACK, PATHS};
 pub use manifest::FileSum;
 pub(crate) use schema::text_value;
@@ -32,6 +32,15 @@ use std::path::Path;
 /// Every table a part may have a file in: the trials and curves always,
 /// the feedback log's two where its trials record their feedback.
 pub const TABLES: [&str; 4] = [TRIALS, CURVES, FEEDBACK, PATHS];
+
+/// The tables a part has a file in, a run writes or a merge writes: all of
+/// `TABLES` where there is a feedback log (`logs`), else the first two.
+pub fn tables(logs: bool) -> &'static [&'static str] {
+    match logs {
+        true => &TABLES,
+        false => &TABLES[..2],
+    }
+}
 
 /// What every part carries in its key-value metadata. The sweep's text is
 /// kept once, in `sweep.toml`; a part carries what its trials share (`Sweep::id`).
@@ -161,9 +170,7 @@ pub fn write_part(
     batch: &RecordBatch,
     p: &Provenance,
 ) -> anyhow::Result<FileSum> {
-    let mut writer = ArrowWriter::try_new(Vec::new(), batch.schema(), Some(properties(p)))?;
-    writer.write(batch)?;
-    let bytes = writer.into_inner()?;
+    let bytes = parquet_bytes(batch, Some(properties(p)))?;
     write_file_atomic(&out.join(table).join(file), &bytes)?;
     Ok(FileSum::of(&bytes))
 }
@@ -217,11 +224,23 @@ pub fn write_index(
     write_file_atomic(&out.join(DATASET_JSON), text.as_bytes())?;
     // The tables come last: as a run starts, its batches follow at once.
     for (name, batch) in tables() {
-        let mut writer = ArrowWriter::try_new(Vec::new(), batch.schema(), Some(properties(p)))?;
-        writer.write(&batch)?;
-        write_file_atomic(&out.join(name), &writer.into_inner()?)?;
+        write_file_atomic(
+            &out.join(name),
+            &parquet_bytes(&batch, Some(properties(p)))?,
+        )?;
     }
     Ok(())
+}
+
+/// `batch` as a Parquet file's bytes, written with `properties` (or the
+/// writer's defaults).
+pub(crate) fn parquet_bytes(
+    batch: &RecordBatch,
+    properties: Option<WriterProperties>,
+) -> anyhow::Result<Vec<u8>> {
+    let mut writer = ArrowWriter::try_new(Vec::new(), batch.schema(), properties)?;
+    writer.write(batch)?;
+    Ok(writer.into_inner()?)
 }
 
 /// The lineage of a sweep's populations, beside `cells.parquet`.

@@ -132,12 +132,7 @@ fn claim_in(out: &Path, sweep: &Sweep, opts: &RunOptions) -> anyhow::Result<Clai
         output::write_file_atomic(&out.join("sweep.toml"), sweep.source.as_bytes())
             .map_err(as_input)?;
     }
-    let tables = if sweep.records() {
-        &TABLES[..]
-    } else {
-        &TABLES[..2]
-    };
-    for table in tables {
+    for table in output::tables(sweep.records()) {
         let dir = out.join(table);
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("creating {}", dir.display()))
