@@ -39,6 +39,16 @@ impl Chart for Importance {
     }
 }
 
+/// A share's bar colour, by its kind: grey noise, orange interactions,
+/// blue main effects.
+fn colour(kind: &str) -> RGBColor {
+    match kind {
+        "replicates" => RGBColor(190, 190, 190),
+        "interaction" | "higher order" => RGBColor(230, 159, 0),
+        _ => RGBColor(0, 114, 178),
+    }
+}
+
 /// The variance shares as bars, with the noise marks.
 fn draw_importance<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
@@ -78,11 +88,6 @@ fn draw_importance<DB: DrawingBackend>(
         .y_labels(shown.len())
         .draw()
         .map_err(plot_error)?;
-    let colour = |e: &Share| match e.kind {
-        "replicates" => RGBColor(190, 190, 190),
-        "interaction" | "higher order" => RGBColor(230, 159, 0),
-        _ => RGBColor(0, 114, 178),
-    };
     chart
         .draw_series(shown.iter().enumerate().map(|(i, e)| {
             let mut bar = Rectangle::new(
@@ -90,7 +95,7 @@ fn draw_importance<DB: DrawingBackend>(
                     (0.0, SegmentValue::Exact(at(i))),
                     (e.share, SegmentValue::Exact(at(i) + 1)),
                 ],
-                colour(e).filled(),
+                colour(e.kind).filled(),
             );
             bar.set_margin(4, 4, 0, 0);
             bar
